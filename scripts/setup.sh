@@ -1,0 +1,70 @@
+#!/usr/bin/env bash
+# Set up tmkit from nothing, idempotently:
+#   1. a venv in .venv (CPython 3.11+),
+#   2. every dependency from requirements.txt (pinned),
+#   3. the CMake-export fix for the ROS wheels,
+#   4. colcon build of ros_ws (symlink install).
+# Each step is skipped when its inputs have not changed since it last succeeded,
+# so a second run finishes in seconds.
+set -euo pipefail
+ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
+cd "$ROOT"
+export ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST
+VENV="$ROOT/.venv"
+STAMPS="$VENV/.tmkit-stamps"
+PY="${PYTHON:-python3}"
+
+say() { printf '[setup] %s\n' "$*"; }
+sha() { cat "$@" | sha256sum | cut -d' ' -f1; }
+
+# 1. venv
+if [ ! -x "$VENV/bin/python" ]; then
+  "$PY" -c 'import sys; sys.exit(0 if sys.version_info >= (3, 11) else "tmkit needs Python 3.11 or newer, found " + sys.version.split()[0])'
+  say "creating venv $VENV with $("$PY" --version)"
+  "$PY" -m venv "$VENV"
+fi
+mkdir -p "$STAMPS"
+
+# 2. dependencies
+req_sum="$(sha requirements.txt)"
+if [ "$(cat "$STAMPS/requirements" 2>/dev/null || true)" != "$req_sum" ]; then
+  say "installing pinned dependencies (requirements.txt) ..."
+  "$VENV/bin/python" -m pip install --quiet --disable-pip-version-check "$(grep -E '^pip==' requirements.txt)"
+  "$VENV/bin/python" -m pip install --quiet --disable-pip-version-check -r requirements.txt
+  rm -f "$STAMPS/cmake-fix" "$STAMPS/colcon"
+  echo "$req_sum" > "$STAMPS/requirements"
+else
+  say "dependencies up to date"
+fi
+
+# 3. CMake exports of the ROS wheels
+if [ ! -f "$STAMPS/cmake-fix" ]; then
+  "$VENV/bin/python" scripts/fix_cmake_exports.py
+  touch "$STAMPS/cmake-fix"
+fi
+
+# 4. colcon build (symlink install: Python edits need no rebuild; build files do)
+build_inputs=$(find tmkit_msgs tmkit_planner tmkit_executor \
+  \( -name package.xml -o -name setup.py -o -name setup.cfg -o -name CMakeLists.txt \
+     -o -name '*.msg' -o -name '*.srv' -o -name '*.action' -o -path '*/launch/*' \
+     -o -path '*/resource/*' \) -type f | LC_ALL=C sort)
+build_sum="$(sha $build_inputs)"
+if [ "$(cat "$STAMPS/colcon" 2>/dev/null || true)" != "$build_sum" ] || [ ! -f ros_ws/install/setup.bash ]; then
+  say "colcon build of ros_ws ..."
+  (
+    # shellcheck disable=SC1091
+    source "$VENV/bin/activate"
+    export AMENT_PREFIX_PATH="$VENV" CMAKE_PREFIX_PATH="$VENV"
+    export PYTHONWARNINGS="ignore::DeprecationWarning,ignore::UserWarning"
+    cd ros_ws && mkdir -p log
+    colcon --log-base log build --symlink-install --base-paths src \
+      --event-handlers console_cohesion- console_direct- summary+ status- \
+      --cmake-args -DPython3_EXECUTABLE="$VENV/bin/python" -DBUILD_TESTING=OFF \
+      > log/last_build.txt 2>&1 || { tail -n 60 log/last_build.txt >&2; say "colcon build FAILED (full log: ros_ws/log/last_build.txt)"; exit 1; }
+    tail -n 3 log/last_build.txt
+  )
+  echo "$build_sum" > "$STAMPS/colcon"
+else
+  say "ros_ws build up to date"
+fi
+say "done. Use: source env.sh"

@@ -1,0 +1,28 @@
+from glob import glob
+
+from setuptools import find_packages, setup
+
+package_name = "tmkit_executor"
+
+setup(
+    name=package_name,
+    version="0.1.0",
+    packages=find_packages(exclude=["test"]),
+    package_data={package_name: ["examples/*"]},
+    data_files=[
+        ("share/ament_index/resource_index/packages", ["resource/" + package_name]),
+        ("share/" + package_name, ["package.xml"]),
+        ("share/" + package_name + "/launch", glob("launch/*.py")),
+    ],
+    install_requires=["setuptools"],
+    zip_safe=False,
+    maintainer="tmkit maintainers",
+    maintainer_email="maintainers@tmkit-ros.org",
+    description="Plan execution, checking, replay, recording and the tmkit command",
+    license="BSD-3-Clause",
+    entry_points={
+        "console_scripts": [
+            "tmkit = tmkit_executor.cli:main",
+        ],
+    },
+)

@@ -1,0 +1,50 @@
+"""The ``tmkit`` command: one entry point with subcommands.
+
+Subcommands are imported lazily so that ``tmkit validate`` does not pay for
+Pinocchio, OMPL or rclpy.
+"""
+
+from __future__ import annotations
+
+import importlib
+import os
+
+import click
+
+from tmkit_executor import __version__
+
+# name -> (module, attribute, one-line help)
+_COMMANDS: dict[str, tuple[str, str, str]] = {
+    "validate": ("tmkit_executor.cli.planfile_cmds", "validate", "Check that plan files parse; print a summary of each."),
+    "cat": ("tmkit_executor.cli.planfile_cmds", "cat", "Print a plan file in canonical form (or as JSON)."),
+    "check": ("tmkit_executor.cli.check_cmd", "check", "Check a plan against a scene: limits, collisions, jumps."),
+    "bench": ("tmkit_executor.cli.bench_cmd", "bench", "Run benchmarks and print results as JSON or tables."),
+}
+
+
+class _LazyGroup(click.Group):
+    def list_commands(self, ctx: click.Context) -> list[str]:
+        return sorted(set(super().list_commands(ctx)) | set(_COMMANDS))
+
+    def get_command(self, ctx: click.Context, name: str) -> click.Command | None:
+        cmd = super().get_command(ctx, name)
+        if cmd is not None or name not in _COMMANDS:
+            return cmd
+        module, attr, _ = _COMMANDS[name]
+        return getattr(importlib.import_module(module), attr)
+
+    def format_commands(self, ctx: click.Context, formatter: click.HelpFormatter) -> None:
+        rows = [(name, _COMMANDS[name][2]) for name in sorted(_COMMANDS)]
+        with formatter.section("Commands"):
+            formatter.write_dl(rows)
+
+
+@click.group(cls=_LazyGroup, context_settings={"help_option_names": ["-h", "--help"]})
+@click.version_option(__version__, prog_name="tmkit")
+def main() -> None:
+    """tmkit: task-motion planning for ROS 2, after TMKit.
+
+    Plan files use TMKit's format: 'a' action, 'r' reparent, 'm' motion start,
+    'p' waypoint, '#' comment.
+    """
+    os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
