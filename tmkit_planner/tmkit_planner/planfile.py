@@ -325,8 +325,11 @@ class _Parser:
         if len(tokens) != count * (k + 1) or tokens[:: k + 1].count("p") != count:
             return i
         del tokens[:: k + 1]
+        joined = "," + ",".join(tokens) + ","
+        if ",-0," in joined:  # JSON reads the integer -0 as +0; Python's float keeps the sign
+            return i
         try:
-            values = orjson.loads("[" + ",".join(tokens) + "]")
+            values = orjson.loads("[" + joined[1:-1] + "]")
             if len(values) != count * k:
                 return i
             arr = np.array(values, dtype=np.float64)

@@ -19,6 +19,7 @@ _COMMANDS: dict[str, tuple[str, str, str]] = {
     "cat": ("tmkit_executor.cli.planfile_cmds", "cat", "Print a plan file in canonical form (or as JSON)."),
     "check": ("tmkit_executor.cli.check_cmd", "check", "Check a plan against a scene: limits, collisions, jumps."),
     "bench": ("tmkit_executor.cli.bench_cmd", "bench", "Run benchmarks and print results as JSON or tables."),
+    "demo": ("tmkit_executor.cli.demo_cmd", "demo", "The main job: run the pipeline on the Sussman anomaly."),
 }
 
 

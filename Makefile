@@ -1,0 +1,40 @@
+# tmkit for ROS 2. Every target runs inside env.sh (venv + workspace + loopback-only DDS).
+SHELL := /bin/bash
+.SHELLFLAGS := -eu -o pipefail -c
+export ROS_AUTOMATIC_DISCOVERY_RANGE := LOCALHOST
+ENV := source ./env.sh &&
+PYTEST_ARGS ?=
+
+.PHONY: help setup test test-unit test-system bench demo clean distclean
+
+help:
+	@echo "make setup   - install everything into .venv and build ros_ws (idempotent)"
+	@echo "make test    - set up if needed, then run the whole test suite"
+	@echo "make bench   - run the benchmarks and print their tables"
+	@echo "make demo    - the main job: plan, execute, check and record the Sussman anomaly"
+	@echo "make clean   - remove ros_ws build/install/log (make distclean also removes .venv)"
+
+setup:
+	@bash scripts/setup.sh
+
+test: setup
+	@$(ENV) pytest $(PYTEST_ARGS)
+
+test-unit: setup
+	@$(ENV) pytest -m "not system" $(PYTEST_ARGS)
+
+test-system: setup
+	@$(ENV) pytest -m system $(PYTEST_ARGS)
+
+bench: setup
+	@$(ENV) tmkit bench all
+
+demo: setup
+	@$(ENV) tmkit demo
+
+clean:
+	rm -rf ros_ws/build ros_ws/install ros_ws/log
+	rm -f .venv/.tmkit-stamps/colcon
+
+distclean: clean
+	rm -rf .venv

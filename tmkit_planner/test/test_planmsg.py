@@ -1,0 +1,67 @@
+"""Plan <-> TaskMotionPlan and MotionPlan <-> JointTrajectory conversions."""
+
+import numpy as np
+import pytest
+from tmkit_msgs.msg import PlanOp, TaskMotionPlan
+from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
+
+from tmkit_planner import planfile as pf
+from tmkit_planner import planmsg
+
+
+def _plan():
+    return pf.Plan(
+        [
+            pf.Action("PICK-UP block_a"),
+            pf.MotionPlan(("j1", "j2"), [[0.1, 0.2], [1 / 3, -2e-9], [5e-324, -0.0]]),
+            pf.Reparent("block_a", "hand"),
+            pf.Action(""),
+        ]
+    )
+
+
+def test_plan_message_round_trip_is_lossless():
+    plan = _plan()
+    msg = planmsg.plan_to_msg(plan)
+    assert [op.type for op in msg.ops] == [PlanOp.ACTION, PlanOp.MOTION_PLAN, PlanOp.REPARENT, PlanOp.ACTION]
+    assert msg.ops[1].motion.joint_names == ["j1", "j2"]
+    assert list(msg.ops[1].motion.points[1].positions) == [1 / 3, -2e-9]
+    assert (msg.ops[2].frame, msg.ops[2].new_parent) == ("block_a", "hand")
+    assert msg.header.frame_id == "world"
+    back = planmsg.msg_to_plan(msg)
+    assert back == plan
+    assert pf.dumps(back) == pf.dumps(plan)
+
+
+def test_timed_trajectory():
+    mp = pf.MotionPlan(("a",), [[0.0], [1.0]])
+    traj = planmsg.motion_to_trajectory(mp, times=[0.0, 1.25], velocities=np.zeros((2, 1)), accelerations=np.ones((2, 1)))
+    assert planmsg.trajectory_times(traj).tolist() == [0.0, 1.25]
+    assert (traj.points[1].time_from_start.sec, traj.points[1].time_from_start.nanosec) == (1, 250_000_000)
+    assert list(traj.points[0].accelerations) == [1.0]
+    assert planmsg.trajectory_to_motion(traj) == mp
+    with pytest.raises(ValueError, match="2 waypoints"):
+        planmsg.motion_to_trajectory(mp, times=[0.0])
+    with pytest.raises(ValueError, match="shape"):
+        planmsg.motion_to_trajectory(mp, velocities=np.zeros((3, 1)))
+    with pytest.raises(ValueError, match="non-negative"):
+        planmsg.seconds_to_duration(-1.0)
+
+
+def test_bad_messages_name_the_op():
+    msg = TaskMotionPlan()
+    bad = PlanOp(type=7)
+    msg.ops = [PlanOp(type=PlanOp.ACTION, action="ok"), bad]
+    with pytest.raises(ValueError, match="op 1: unknown op type 7"):
+        planmsg.msg_to_plan(msg)
+    empty = PlanOp(type=PlanOp.MOTION_PLAN, motion=JointTrajectory(joint_names=["a"]))
+    msg.ops = [empty]
+    with pytest.raises(ValueError, match="op 0: .*no points"):
+        planmsg.msg_to_plan(msg)
+    ragged = JointTrajectory(joint_names=["a", "b"], points=[JointTrajectoryPoint(positions=[1.0])])
+    msg.ops = [PlanOp(type=PlanOp.MOTION_PLAN, motion=ragged)]
+    with pytest.raises(ValueError, match="1 positions for 2 joint names"):
+        planmsg.msg_to_plan(msg)
+    msg.ops = [PlanOp(type=PlanOp.REPARENT, frame="a b", new_parent="c")]
+    with pytest.raises(ValueError, match="op 0: .*blanks"):
+        planmsg.msg_to_plan(msg)
