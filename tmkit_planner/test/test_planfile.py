@@ -345,3 +345,13 @@ def test_integer_minus_zero_keeps_its_sign_in_large_blocks():
     text = "m a b\n" + "p 1 2\n" * 30 + "p -0 1\n"
     plan = pf.parse_string(text)
     assert np.signbit(plan[0].waypoints[-1, 0])
+
+
+@pytest.mark.parametrize("sep", ["\x1f", "\x0b", "\x0c", "\xa0", "\u2003"])
+def test_only_space_and_tab_separate_tokens(sep):
+    # Python's str.split() treats these as blanks; TMKit's lexer does not
+    rows = "".join(f"p 1{sep}2 3\n" for _ in range(20))
+    e = err("m a b\n" + rows)
+    assert (e.line, e.column) == (2, 3) and "malformed number" in e.message
+    e = err(f"{sep}{sep}\n")
+    assert e.line == 1 and "unknown statement" in e.message

@@ -321,6 +321,8 @@ class _Parser:
         block = " ".join(lines[i:j])
         if "#" in block or "u" in block or "a" in block:  # comments, true/null/false/nan
             return i
+        if not block.isprintable():  # tabs, CR, other control or exotic blank characters
+            return i
         tokens = block.split()
         if len(tokens) != count * (k + 1) or tokens[:: k + 1].count("p") != count:
             return i
@@ -354,7 +356,7 @@ class _Parser:
         col0 = len(line) - len(body)  # 0-based column of the statement letter
         letter = body[0]
         if len(body) > 1 and body[1] not in _BLANKS:
-            word = body.split(None, 1)[0]
+            word = _tokens_with_columns(body, 0)[0][0]
             self.error(lineno, col0 + 1, f"unknown statement {word!r}; expected 'a', 'r', 'm', 'p' or '#'")
             return
         if letter == "p":

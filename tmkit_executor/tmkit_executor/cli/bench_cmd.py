@@ -63,10 +63,21 @@ def bench_check(as_json: bool, states: int, seed: int) -> None:
     emit("check", result, as_json)
 
 
+@bench.command("motion")
+@click.option("--json", "as_json", is_flag=True, help="Print one JSON object.")
+@click.option("--queries", default=50, show_default=True, help="Seeded queries per planner.")
+@click.option("--seed", default=0, show_default=True)
+def bench_motion(as_json: bool, queries: int, seed: int) -> None:
+    """OMPL planners on panda_blocks: success rate, median/p95 time, path length."""
+    result = _runner("tmkit_planner.bench_motion")(seed=seed, n_queries=queries)
+    emit("motion", result, as_json)
+
+
 #: benchmarks run by ``tmkit bench all`` (``make bench``): name -> (module, kwargs)
 ALL: dict[str, tuple[str, dict]] = {
     "planfile": ("tmkit_planner.bench_planfile", {}),
     "check": ("tmkit_planner.bench_check", {}),
+    "motion": ("tmkit_planner.bench_motion", {}),
 }
 
 

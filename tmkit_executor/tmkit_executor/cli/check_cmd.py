@@ -1,0 +1,94 @@
+"""``tmkit check``: check a plan file against a scene (limits, collisions, jumps).
+
+Exit status: 0 when the plan is valid, 1 when it is not (or when the plan or
+start file cannot be read or parsed), 2 when the scene cannot be loaded (and
+for usage errors).
+"""
+
+from __future__ import annotations
+
+import math
+
+import click
+import orjson
+
+from tmkit_planner import planfile
+from tmkit_planner.checker import CLEARANCE_MODES, DEFAULT_JUMP_TOLERANCE, DEFAULT_RESOLUTION, Checker
+from tmkit_planner.planfile import Plan, PlanFileError
+from tmkit_planner.scene import ConfigurationError, SceneError, SceneModel, load_scene
+
+
+def _positive(ctx: click.Context, param: click.Parameter, value: float) -> float:
+    if not (value > 0 and math.isfinite(value)):
+        raise click.BadParameter(f"must be a positive number, got {value}")
+    return value
+
+
+def _read_plan(path: str) -> Plan:
+    """Parse ``path``; on error print ``FILE:LINE:COL: error: MESSAGE`` and exit 1."""
+    try:
+        return planfile.parse_file(path)
+    except PlanFileError as e:
+        for err in e.errors:
+            click.echo(f"{err.filename}:{err.line}:{err.column}: error: {err.message}", err=True)
+        raise SystemExit(1) from None
+    except OSError as e:
+        click.echo(f"{path}: error: {e.strerror or e}", err=True)
+        raise SystemExit(1) from None
+
+
+@click.command("check")
+@click.argument("plan", type=click.Path(dir_okay=False))
+@click.option("--scene", "-s", "scene_name", required=True, metavar="SCENE",
+              help="Bundled scene name (e.g. panda_blocks) or path of a scene YAML file.")
+@click.option("--start", "start_path", type=click.Path(dir_okay=False), default=None, metavar="START.tmp",
+              help="One-waypoint plan file with the start configuration (TMKit's q0.tmp); "
+                   "default: the scene's start configuration.")
+@click.option("--resolution", "-r", type=float, default=DEFAULT_RESOLUTION, show_default=True, callback=_positive,
+              help="Maximum joint step between checked states (rad, or m for prismatic joints).")
+@click.option("--jump-tolerance", type=float, default=DEFAULT_JUMP_TOLERANCE, show_default=True, callback=_positive,
+              help="Largest allowed gap between a motion's first waypoint and the current configuration.")
+@click.option("--clearance", type=click.Choice(CLEARANCE_MODES), default="waypoints", show_default=True,
+              help="Where the minimum clearance is computed (collision checking always covers every state).")
+@click.option("--json", "as_json", is_flag=True, help="Print the report as JSON.")
+def check(
+    plan: str,
+    scene_name: str,
+    start_path: str | None,
+    resolution: float,
+    jump_tolerance: float,
+    clearance: str,
+    as_json: bool,
+) -> None:
+    """Check PLAN against a scene: joint limits, self and world collisions
+    (with held objects), jumps between motions, and reparents.
+
+    Prints a summary and exits 0 when the plan is valid; otherwise prints the
+    first violation (op index, waypoint, what was violated) and exits 1.
+    """
+    try:
+        scene: SceneModel = load_scene(scene_name)
+    except SceneError as e:
+        click.echo(f"error: {e}", err=True)
+        raise SystemExit(2) from None
+    the_plan = _read_plan(plan)
+    start = None
+    if start_path is not None:
+        start_plan = _read_plan(start_path)
+        try:
+            start = scene.q_from_dict(start_plan.configuration())
+        except (ValueError, ConfigurationError) as e:
+            click.echo(f"{start_path}: error: {e}", err=True)
+            raise SystemExit(1) from None
+    report = Checker(scene).check_plan(
+        the_plan, start=start, resolution=resolution, jump_tolerance=jump_tolerance, clearance=clearance
+    )
+    if as_json:
+        d = report.to_dict()
+        d["plan"] = plan
+        d["scene"] = scene.name
+        click.echo(orjson.dumps(d, option=orjson.OPT_INDENT_2).decode())
+    else:
+        click.echo(f"{plan}: {report.summary()}")
+    if not report.ok:
+        raise SystemExit(1)

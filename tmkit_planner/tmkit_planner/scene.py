@@ -1,0 +1,1135 @@
+"""Scene files and the immutable scene model (ROS-free).
+
+A scene is a robot (URDF, optional SRDF) plus a tree of environment frames
+(table, blocks, ...) described by a YAML file; see ``tmkit_planner/docs/scenes.md``
+for the format.  This module parses and validates scene files
+(:func:`parse_scene_file`), finds bundled scenes by name (:func:`resolve_scene`)
+and builds a :class:`SceneModel`: the Pinocchio kinematic model, the coal
+collision model of robot links and environment objects, joint limits, named
+configurations and the initial :class:`SceneState`.
+
+The split follows Pinocchio's ``Model``/``Data``: a :class:`SceneModel` is built
+once and never changes; every query needs per-caller scratch data, a
+:class:`tmkit_planner.checker.Checker`.  The scene graph state (which frame has
+which parent, and the relative transforms) is a separate small, immutable and
+hashable value, :class:`SceneState`, so that a planner can branch it freely.
+
+Every problem in a scene file raises :class:`SceneError` naming the file and
+the offending key, e.g.
+``scenes/x.yaml: frames[2].geometry.size: box size needs 3 positive numbers``.
+"""
+
+from __future__ import annotations
+
+import importlib.util
+import math
+import os
+import site
+import sys
+import sysconfig
+import xml.etree.ElementTree as ET
+from dataclasses import dataclass, replace
+from pathlib import Path
+from typing import Any, Iterable, Mapping, Sequence
+
+import coal
+import numpy as np
+import pinocchio as pin
+import yaml
+
+__all__ = [
+    "SceneError",
+    "ConfigurationError",
+    "ReparentError",
+    "GeometrySpec",
+    "FrameSpec",
+    "RobotSpec",
+    "SceneSpec",
+    "SceneState",
+    "SceneModel",
+    "FRAME_TYPES",
+    "WORLD",
+    "DEFAULT_CONTACT_TOLERANCE",
+    "EXAMPLE_ROBOT_DATA_ROBOTS",
+    "bundled_scenes",
+    "resolve_scene",
+    "parse_scene_file",
+    "parse_scene_dict",
+    "load_scene",
+    "example_robot_data_share",
+    "package_dirs",
+    "pose_to_xyzquat",
+    "xyzquat_to_pose",
+]
+
+#: Name of the root frame (Pinocchio's ``universe``).
+WORLD = "world"
+
+#: Frame types a scene file may use.
+FRAME_TYPES = frozenset({"surface", "moveable", "stackable"})
+
+#: Default for ``contact_tolerance`` (m): penetration up to this depth between
+#: a supported object and its support is touching, not a collision.
+DEFAULT_CONTACT_TOLERANCE = 1e-3
+
+#: Short forms ``example-robot-data:NAME`` -> (URDF, SRDF) relative to
+#: ``<share>/example-robot-data/robots``.
+EXAMPLE_ROBOT_DATA_ROBOTS: dict[str, tuple[str, str | None]] = {
+    "panda": ("panda_description/urdf/panda.urdf", "panda_description/srdf/panda.srdf"),
+    "ur5": ("ur_description/urdf/ur5_robot.urdf", "ur_description/srdf/ur5.srdf"),
+    "ur5_limited": (
+        "ur_description/urdf/ur5_joint_limited_robot.urdf",
+        "ur_description/srdf/ur5.srdf",
+    ),
+}
+
+_ERD_PREFIX = "example-robot-data:"
+_SCENES_DIR = Path(__file__).resolve().parent / "scenes"
+
+_NAMED_COLORS: dict[str, tuple[float, float, float, float]] = {
+    "red": (0.85, 0.1, 0.1, 1.0),
+    "green": (0.1, 0.7, 0.1, 1.0),
+    "blue": (0.1, 0.2, 0.85, 1.0),
+    "yellow": (0.9, 0.85, 0.1, 1.0),
+    "white": (1.0, 1.0, 1.0, 1.0),
+    "black": (0.05, 0.05, 0.05, 1.0),
+    "gray": (0.5, 0.5, 0.5, 1.0),
+    "grey": (0.5, 0.5, 0.5, 1.0),
+    "brown": (0.55, 0.35, 0.2, 1.0),
+    "wood": (0.72, 0.55, 0.35, 1.0),
+}
+
+
+# --------------------------------------------------------------------------- errors
+
+
+class SceneError(ValueError):
+    """A scene file (or scene specification) is invalid.
+
+    ``filename`` is the scene file, ``key`` the dotted path of the offending
+    entry (``frames[2].geometry.size``; ``""`` for the file as a whole) and
+    ``message`` says what is wrong and what is expected.
+    """
+
+    def __init__(self, filename: str, key: str, message: str):
+        self.filename = filename
+        self.key = key
+        self.message = message
+        where = f"{filename}: {key}" if key else filename
+        super().__init__(f"{where}: {message}")
+
+
+class ConfigurationError(ValueError):
+    """A configuration names unknown variables or has the wrong shape."""
+
+
+class ReparentError(ValueError):
+    """A reparent names an unknown frame or parent, a fixed frame, or makes a cycle."""
+
+
+# --------------------------------------------------------------------------- poses
+
+
+def pose_to_xyzquat(pose: pin.SE3) -> tuple[float, ...]:
+    """``(x, y, z, qx, qy, qz, qw)`` of an SE3, as plain floats (hashable)."""
+    return tuple(float(v) for v in pin.SE3ToXYZQUAT(pose))
+
+
+def xyzquat_to_pose(v: Sequence[float]) -> pin.SE3:
+    """The SE3 of ``(x, y, z, qx, qy, qz, qw)``."""
+    return pin.XYZQUATToSE3(np.asarray(v, dtype=np.float64))
+
+
+_IDENTITY_XYZQUAT = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0)
+
+
+# --------------------------------------------------------------------------- specs
+
+
+@dataclass(frozen=True)
+class GeometrySpec:
+    """Collision geometry of an environment frame, centred on the frame origin.
+
+    ``kind`` is ``box`` (``size`` = full edge lengths x, y, z), ``cylinder``
+    (``radius``, ``length`` along the frame's z axis), ``sphere`` (``radius``)
+    or ``mesh`` (``mesh`` = absolute file path, ``scale`` per axis).
+    ``color`` is RGBA in [0, 1].
+    """
+
+    kind: str
+    size: tuple[float, float, float] | None = None
+    radius: float | None = None
+    length: float | None = None
+    mesh: str | None = None
+    scale: tuple[float, float, float] = (1.0, 1.0, 1.0)
+    color: tuple[float, float, float, float] = (0.7, 0.7, 0.7, 1.0)
+
+    def make_shape(self) -> coal.CollisionGeometry:
+        """A new coal collision geometry for this spec."""
+        if self.kind == "box":
+            assert self.size is not None
+            return coal.Box(*self.size)
+        if self.kind == "cylinder":
+            assert self.radius is not None and self.length is not None
+            return coal.Cylinder(self.radius, self.length)
+        if self.kind == "sphere":
+            assert self.radius is not None
+            return coal.Sphere(self.radius)
+        if self.kind == "mesh":
+            assert self.mesh is not None
+            loader = coal.MeshLoader()
+            return loader.load(self.mesh, np.asarray(self.scale, dtype=np.float64))
+        raise ValueError(f"unknown geometry kind {self.kind!r}")  # pragma: no cover
+
+
+@dataclass(frozen=True)
+class FrameSpec:
+    """One environment frame of a scene file.
+
+    ``pose`` is the pose in ``parent`` as ``(x, y, z, qx, qy, qz, qw)``;
+    ``parent`` is ``world``, a robot frame (link) name or another frame's name.
+    """
+
+    name: str
+    parent: str
+    pose: tuple[float, ...] = _IDENTITY_XYZQUAT
+    geometry: GeometrySpec | None = None
+    types: frozenset[str] = frozenset()
+    index: int = 0  # position in the scene file's ``frames`` list
+
+    @property
+    def moveable(self) -> bool:
+        return "moveable" in self.types
+
+
+@dataclass(frozen=True)
+class RobotSpec:
+    """The robot of a scene file, with paths already resolved to files."""
+
+    urdf: str
+    srdf: str | None
+    group: tuple[str, ...]
+    end_effector: str
+    gripper_links: tuple[str, ...]
+    configurations: Mapping[str, Mapping[str, float]]
+    start: str
+    source: str = ""  # the ``robot.urdf`` text as written
+
+
+@dataclass(frozen=True)
+class SceneSpec:
+    """A parsed (not yet built) scene file."""
+
+    name: str
+    filename: str
+    robot: RobotSpec
+    frames: tuple[FrameSpec, ...]
+    allowed_collisions: tuple[tuple[str, str], ...] = ()
+    contact_tolerance: float = DEFAULT_CONTACT_TOLERANCE
+    description: str = ""
+
+
+# --------------------------------------------------------------------------- paths
+
+
+def example_robot_data_share() -> Path:
+    """The ``share`` directory holding ``example-robot-data`` (the cmeel prefix).
+
+    Searched in the interpreter's site-packages directories; raises
+    ``FileNotFoundError`` when example-robot-data is not installed.
+    """
+    candidates: list[str] = []
+    for key in ("purelib", "platlib"):
+        p = sysconfig.get_paths().get(key)
+        if p:
+            candidates.append(p)
+    try:
+        candidates.extend(site.getsitepackages())
+    except AttributeError:  # pragma: no cover - virtualenv without site.getsitepackages
+        pass
+    spec = importlib.util.find_spec("pinocchio")
+    if spec is not None and spec.origin:
+        candidates.append(str(Path(spec.origin).resolve().parents[1]))
+    candidates.extend(p for p in sys.path if p)
+    for c in candidates:
+        share = Path(c) / "cmeel.prefix" / "share"
+        if (share / "example-robot-data" / "robots").is_dir():
+            return share
+    raise FileNotFoundError(
+        "example-robot-data is not installed (no cmeel.prefix/share/example-robot-data "
+        "in site-packages); install the 'example-robot-data' package"
+    )
+
+
+def package_dirs() -> list[str]:
+    """Directories searched for ``package://NAME/...`` URIs.
+
+    The example-robot-data share directory (when installed), then the ``share``
+    directory of every prefix on ``AMENT_PREFIX_PATH`` and every entry of
+    ``ROS_PACKAGE_PATH``.
+    """
+    dirs: list[str] = []
+    try:
+        dirs.append(str(example_robot_data_share()))
+    except FileNotFoundError:
+        pass
+    for prefix in os.environ.get("AMENT_PREFIX_PATH", "").split(os.pathsep):
+        if prefix:
+            dirs.append(os.path.join(prefix, "share"))
+    for p in os.environ.get("ROS_PACKAGE_PATH", "").split(os.pathsep):
+        if p:
+            dirs.append(p)
+    return dirs
+
+
+def _resolve_uri(uri: str, base_dir: Path) -> Path | None:
+    """File path of a plain path (relative to ``base_dir``) or ``package://`` URI."""
+    if uri.startswith("package://"):
+        rest = uri[len("package://") :]
+        for d in package_dirs():
+            p = Path(d) / rest
+            if p.exists():
+                return p
+        return None
+    if uri.startswith("file://"):
+        uri = uri[len("file://") :]
+    p = Path(os.path.expanduser(uri))
+    if not p.is_absolute():
+        p = base_dir / p
+    return p if p.exists() else None
+
+
+def bundled_scenes() -> list[str]:
+    """Names of the scenes shipped in ``tmkit_planner/scenes``."""
+    return sorted(p.stem for p in _SCENES_DIR.glob("*.yaml"))
+
+
+def resolve_scene(name_or_path: str | os.PathLike[str]) -> Path:
+    """The scene file for a bundled scene name (``panda_blocks``) or a path.
+
+    A string naming an existing file is that file; otherwise a bundled scene of
+    that name (with or without ``.yaml``).  Raises :class:`SceneError`.
+    """
+    s = os.fspath(name_or_path)
+    p = Path(s)
+    if p.is_file():
+        return p
+    stem = s[:-5] if s.endswith(".yaml") else s
+    if os.sep not in stem and "/" not in stem:
+        bundled = _SCENES_DIR / f"{stem}.yaml"
+        if bundled.is_file():
+            return bundled
+    raise SceneError(
+        s,
+        "",
+        f"no such scene file, and no bundled scene of that name (bundled: {', '.join(bundled_scenes())})",
+    )
+
+
+# --------------------------------------------------------------------------- YAML
+
+
+class _UniqueKeyLoader(yaml.SafeLoader):
+    """A safe YAML loader that rejects duplicate mapping keys."""
+
+
+def _construct_mapping(loader: _UniqueKeyLoader, node: yaml.MappingNode, deep: bool = False) -> dict:
+    loader.flatten_mapping(node)
+    out: dict = {}
+    for key_node, value_node in node.value:
+        key = loader.construct_object(key_node, deep=deep)
+        if key in out:
+            raise yaml.constructor.ConstructorError(
+                None, None, f"duplicate key {key!r}", key_node.start_mark
+            )
+        out[key] = loader.construct_object(value_node, deep=deep)
+    return out
+
+
+_UniqueKeyLoader.add_constructor(
+    yaml.resolver.BaseResolver.DEFAULT_MAPPING_TAG, _construct_mapping
+)
+
+
+class _Ctx:
+    """Error helper bound to one scene file."""
+
+    def __init__(self, filename: str, base_dir: Path):
+        self.filename = filename
+        self.base_dir = base_dir
+
+    def err(self, key: str, message: str) -> SceneError:
+        return SceneError(self.filename, key, message)
+
+    def mapping(self, value: Any, key: str, allowed: Iterable[str], required: Iterable[str] = ()) -> dict:
+        if not isinstance(value, dict):
+            raise self.err(key, f"expected a mapping, got {_type_name(value)}")
+        allowed = list(allowed)
+        for k in value:
+            if not isinstance(k, str):
+                raise self.err(key, f"keys must be strings, got {k!r}")
+            if k not in allowed:
+                raise self.err(_join(key, k), f"unknown key; expected one of: {', '.join(allowed)}")
+        for r in required:
+            if r not in value:
+                raise self.err(_join(key, r), "missing required key")
+        return value
+
+    def string(self, value: Any, key: str) -> str:
+        if not isinstance(value, str) or not value.strip():
+            raise self.err(key, f"expected a non-empty string, got {value!r}")
+        if any(c.isspace() for c in value) or "#" in value:
+            raise self.err(key, f"name {value!r} must not contain blanks or '#'")
+        return value
+
+    def number(self, value: Any, key: str) -> float:
+        if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
+            raise self.err(key, f"expected a finite number, got {value!r}")
+        return float(value)
+
+    def numbers(self, value: Any, key: str, n: int, what: str) -> tuple[float, ...]:
+        if (
+            not isinstance(value, (list, tuple))
+            or len(value) != n
+            or any(isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) for v in value)
+        ):
+            raise self.err(key, f"{what} needs {n} numbers, got {value!r}")
+        return tuple(float(v) for v in value)
+
+    def string_list(self, value: Any, key: str) -> list[str]:
+        if not isinstance(value, (list, tuple)):
+            raise self.err(key, f"expected a list of names, got {_type_name(value)}")
+        return [self.string(v, f"{key}[{i}]") for i, v in enumerate(value)]
+
+
+def _join(key: str, sub: str) -> str:
+    return f"{key}.{sub}" if key else sub
+
+
+def _type_name(v: Any) -> str:
+    if v is None:
+        return "nothing (null)"
+    return {dict: "a mapping", list: "a list", str: "a string", bool: "a boolean"}.get(
+        type(v), f"a {type(v).__name__}"
+    )
+
+
+def parse_scene_file(path: str | os.PathLike[str]) -> SceneSpec:
+    """Read and validate a scene file (see :func:`parse_scene_dict`)."""
+    p = Path(os.fspath(path))
+    fname = os.fspath(path)
+    try:
+        text = p.read_text(encoding="utf-8")
+    except FileNotFoundError:
+        raise SceneError(fname, "", "no such file") from None
+    except (OSError, UnicodeDecodeError) as e:
+        raise SceneError(fname, "", f"cannot read: {e}") from None
+    try:
+        data = yaml.load(text, Loader=_UniqueKeyLoader)  # noqa: S506 - a SafeLoader subclass
+    except yaml.YAMLError as e:
+        mark = getattr(e, "problem_mark", None)
+        where = f"line {mark.line + 1}, column {mark.column + 1}: " if mark is not None else ""
+        problem = getattr(e, "problem", None) or str(e)
+        raise SceneError(fname, "", f"invalid YAML: {where}{problem}") from None
+    return parse_scene_dict(data, filename=fname, base_dir=p.resolve().parent, default_name=p.stem)
+
+
+_TOP_KEYS = ("name", "description", "robot", "frames", "allowed_collisions", "contact_tolerance")
+_ROBOT_KEYS = ("urdf", "srdf", "group", "end_effector", "gripper_links", "configurations", "start")
+_FRAME_KEYS = ("name", "parent", "pose", "geometry", "types")
+_POSE_KEYS = ("translation", "rpy", "quaternion")
+_GEOM_KEYS = {
+    "box": ("type", "size", "color"),
+    "cylinder": ("type", "radius", "length", "color"),
+    "sphere": ("type", "radius", "color"),
+    "mesh": ("type", "file", "scale", "color"),
+}
+
+
+def parse_scene_dict(
+    data: Any,
+    filename: str = "<scene>",
+    base_dir: str | os.PathLike[str] | None = None,
+    default_name: str = "scene",
+) -> SceneSpec:
+    """Validate the loaded YAML of a scene file and resolve its file references.
+
+    Checks keys, types, shapes, frame names and the frame tree (missing
+    parents, cycles).  Checks that need the robot model (joint and link names)
+    happen in :meth:`SceneModel.from_spec`.  Raises :class:`SceneError`.
+    """
+    ctx = _Ctx(filename, Path(base_dir) if base_dir is not None else Path.cwd())
+    top = ctx.mapping(data, "", _TOP_KEYS, required=("robot",))
+    name = ctx.string(top["name"], "name") if "name" in top else default_name
+    description = top.get("description", "")
+    if not isinstance(description, str):
+        raise ctx.err("description", "expected a string")
+    robot = _parse_robot(ctx, top["robot"])
+    tol = DEFAULT_CONTACT_TOLERANCE
+    if "contact_tolerance" in top:
+        tol = ctx.number(top["contact_tolerance"], "contact_tolerance")
+        if tol < 0:
+            raise ctx.err("contact_tolerance", f"must be >= 0 (metres), got {tol}")
+    frames_raw = top.get("frames", [])
+    if frames_raw is None:
+        frames_raw = []
+    if not isinstance(frames_raw, list):
+        raise ctx.err("frames", f"expected a list of frames, got {_type_name(frames_raw)}")
+    frames = tuple(_parse_frame(ctx, f, i) for i, f in enumerate(frames_raw))
+    seen: dict[str, int] = {}
+    for f in frames:
+        if f.name == WORLD:
+            raise ctx.err(f"frames[{f.index}].name", f"{WORLD!r} is the root frame and cannot be redefined")
+        if f.name in seen:
+            raise ctx.err(f"frames[{f.index}].name", f"duplicate frame name {f.name!r} (also frames[{seen[f.name]}])")
+        seen[f.name] = f.index
+    _check_tree(ctx, frames)
+    allowed: list[tuple[str, str]] = []
+    ac = top.get("allowed_collisions", [])
+    if ac is None:
+        ac = []
+    if not isinstance(ac, list):
+        raise ctx.err("allowed_collisions", "expected a list of [NAME, NAME] pairs")
+    for i, pair in enumerate(ac):
+        key = f"allowed_collisions[{i}]"
+        if not isinstance(pair, list) or len(pair) != 2:
+            raise ctx.err(key, f"expected a pair [NAME, NAME], got {pair!r}")
+        a = ctx.string(pair[0], f"{key}[0]")
+        b = ctx.string(pair[1], f"{key}[1]")
+        if a == b:
+            raise ctx.err(key, f"a pair needs two different names, got {a!r} twice")
+        allowed.append((a, b))
+    return SceneSpec(
+        name=name,
+        filename=filename,
+        robot=robot,
+        frames=frames,
+        allowed_collisions=tuple(allowed),
+        contact_tolerance=tol,
+        description=description,
+    )
+
+
+def _parse_robot(ctx: _Ctx, raw: Any) -> RobotSpec:
+    r = ctx.mapping(raw, "robot", _ROBOT_KEYS, required=("urdf", "group", "end_effector", "configurations", "start"))
+    urdf_text = r["urdf"]
+    if not isinstance(urdf_text, str) or not urdf_text:
+        raise ctx.err("robot.urdf", "expected a path, package:// URI or example-robot-data:NAME")
+    srdf: str | None = None
+    if urdf_text.startswith(_ERD_PREFIX):
+        short = urdf_text[len(_ERD_PREFIX) :]
+        try:
+            robots = example_robot_data_share() / "example-robot-data" / "robots"
+        except FileNotFoundError as e:
+            raise ctx.err("robot.urdf", str(e)) from None
+        if short in EXAMPLE_ROBOT_DATA_ROBOTS:
+            u, s = EXAMPLE_ROBOT_DATA_ROBOTS[short]
+            urdf_path = robots / u
+            srdf = str(robots / s) if s else None
+        elif "/" in short:
+            urdf_path = robots / short
+        else:
+            raise ctx.err(
+                "robot.urdf",
+                f"unknown example-robot-data robot {short!r}; known: "
+                f"{', '.join(sorted(EXAMPLE_ROBOT_DATA_ROBOTS))} (or give a path under robots/, "
+                "e.g. example-robot-data:ur_description/urdf/ur5_robot.urdf)",
+            )
+        if not urdf_path.is_file():
+            raise ctx.err("robot.urdf", f"no such file in example-robot-data: {urdf_path}")
+        urdf = str(urdf_path)
+    else:
+        found = _resolve_uri(urdf_text, ctx.base_dir)
+        if found is None or not found.is_file():
+            raise ctx.err("robot.urdf", f"URDF file not found: {urdf_text}")
+        urdf = str(found)
+    if "srdf" in r:
+        if r["srdf"] is None:
+            srdf = None  # explicitly no SRDF, even for a short form
+        else:
+            if not isinstance(r["srdf"], str) or not r["srdf"]:
+                raise ctx.err("robot.srdf", "expected a path or package:// URI (or null for none)")
+            if r["srdf"].startswith(_ERD_PREFIX):
+                p: Path | None = example_robot_data_share() / "example-robot-data" / "robots" / r["srdf"][len(_ERD_PREFIX) :]
+                if not p.is_file():  # type: ignore[union-attr]
+                    p = None
+            else:
+                p = _resolve_uri(r["srdf"], ctx.base_dir)
+            if p is None or not p.is_file():
+                raise ctx.err("robot.srdf", f"SRDF file not found: {r['srdf']}")
+            srdf = str(p)
+    group = ctx.string_list(r["group"], "robot.group")
+    if not group:
+        raise ctx.err("robot.group", "the planning group needs at least one joint")
+    if len(set(group)) != len(group):
+        dup = next(g for g in group if group.count(g) > 1)
+        raise ctx.err("robot.group", f"joint {dup!r} listed twice")
+    ee = ctx.string(r["end_effector"], "robot.end_effector")
+    gripper = ctx.string_list(r.get("gripper_links", []) or [], "robot.gripper_links")
+    confs_raw = r["configurations"]
+    if not isinstance(confs_raw, dict) or not confs_raw:
+        raise ctx.err("robot.configurations", "expected a mapping of NAME: {JOINT: VALUE, ...}")
+    confs: dict[str, dict[str, float]] = {}
+    for cname, values in confs_raw.items():
+        key = f"robot.configurations.{cname}"
+        ctx.string(cname, key)
+        if not isinstance(values, dict) or not values:
+            raise ctx.err(key, "expected a mapping JOINT: VALUE")
+        confs[cname] = {ctx.string(j, key): ctx.number(v, f"{key}.{j}") for j, v in values.items()}
+    start = ctx.string(r["start"], "robot.start")
+    if start not in confs:
+        raise ctx.err("robot.start", f"no configuration named {start!r}; defined: {', '.join(confs)}")
+    return RobotSpec(
+        urdf=urdf,
+        srdf=srdf,
+        group=tuple(group),
+        end_effector=ee,
+        gripper_links=tuple(gripper),
+        configurations=confs,
+        start=start,
+        source=urdf_text,
+    )
+
+
+def _parse_pose(ctx: _Ctx, raw: Any, key: str) -> tuple[float, ...]:
+    if raw is None:
+        return _IDENTITY_XYZQUAT
+    p = ctx.mapping(raw, key, _POSE_KEYS)
+    t = ctx.numbers(p["translation"], f"{key}.translation", 3, "translation") if "translation" in p else (0.0, 0.0, 0.0)
+    if "rpy" in p and "quaternion" in p:
+        raise ctx.err(key, "give either rpy or quaternion, not both")
+    if "rpy" in p:
+        rpy = ctx.numbers(p["rpy"], f"{key}.rpy", 3, "rpy (roll, pitch, yaw in radians)")
+        rot = pin.rpy.rpyToMatrix(*rpy)
+    elif "quaternion" in p:
+        qx, qy, qz, qw = ctx.numbers(p["quaternion"], f"{key}.quaternion", 4, "quaternion (x, y, z, w)")
+        norm = math.sqrt(qx * qx + qy * qy + qz * qz + qw * qw)
+        if abs(norm - 1.0) > 1e-3:
+            raise ctx.err(f"{key}.quaternion", f"quaternion (x, y, z, w) must have unit norm, got norm {norm:.6g}")
+        rot = pin.Quaternion(qw / norm, qx / norm, qy / norm, qz / norm).toRotationMatrix()
+    else:
+        rot = np.eye(3)
+    return pose_to_xyzquat(pin.SE3(rot, np.asarray(t)))
+
+
+def _parse_color(ctx: _Ctx, raw: Any, key: str) -> tuple[float, float, float, float]:
+    if isinstance(raw, str):
+        if raw not in _NAMED_COLORS:
+            raise ctx.err(key, f"unknown color name {raw!r}; use [r, g, b(, a)] in 0..1 or one of {', '.join(_NAMED_COLORS)}")
+        return _NAMED_COLORS[raw]
+    if isinstance(raw, (list, tuple)) and len(raw) in (3, 4):
+        vals = ctx.numbers(raw, key, len(raw), "color")
+        if all(0.0 <= v <= 1.0 for v in vals):
+            return vals + (1.0,) if len(vals) == 3 else vals  # type: ignore[return-value]
+    raise ctx.err(key, f"color needs [r, g, b] or [r, g, b, a] in 0..1 or a color name, got {raw!r}")
+
+
+def _positive(ctx: _Ctx, raw: Any, key: str, what: str) -> float:
+    if isinstance(raw, bool) or not isinstance(raw, (int, float)) or not math.isfinite(raw) or raw <= 0:
+        raise ctx.err(key, f"{what} needs a positive number, got {raw!r}")
+    return float(raw)
+
+
+def _parse_geometry(ctx: _Ctx, raw: Any, key: str) -> GeometrySpec:
+    if not isinstance(raw, dict):
+        raise ctx.err(key, f"expected a mapping with 'type', got {_type_name(raw)}")
+    kind = raw.get("type")
+    if kind not in _GEOM_KEYS:
+        raise ctx.err(f"{key}.type", f"unknown geometry type {kind!r}; expected one of: {', '.join(_GEOM_KEYS)}")
+    ctx.mapping(raw, key, _GEOM_KEYS[kind])
+    color = _parse_color(ctx, raw["color"], f"{key}.color") if "color" in raw else (0.7, 0.7, 0.7, 1.0)
+    if kind == "box":
+        size = raw.get("size")
+        if (
+            not isinstance(size, (list, tuple))
+            or len(size) != 3
+            or any(isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) or v <= 0 for v in size)
+        ):
+            raise ctx.err(f"{key}.size", f"box size needs 3 positive numbers, got {size!r}")
+        return GeometrySpec("box", size=tuple(float(v) for v in size), color=color)  # type: ignore[arg-type]
+    if kind == "cylinder":
+        return GeometrySpec(
+            "cylinder",
+            radius=_positive(ctx, raw.get("radius"), f"{key}.radius", "cylinder radius"),
+            length=_positive(ctx, raw.get("length"), f"{key}.length", "cylinder length"),
+            color=color,
+        )
+    if kind == "sphere":
+        return GeometrySpec("sphere", radius=_positive(ctx, raw.get("radius"), f"{key}.radius", "sphere radius"), color=color)
+    # mesh
+    f = raw.get("file")
+    if not isinstance(f, str) or not f:
+        raise ctx.err(f"{key}.file", "mesh needs a file path or package:// URI")
+    path = _resolve_uri(f, ctx.base_dir)
+    if path is None or not path.is_file():
+        raise ctx.err(f"{key}.file", f"mesh file not found: {f}")
+    scale: tuple[float, float, float] = (1.0, 1.0, 1.0)
+    if "scale" in raw:
+        s = raw["scale"]
+        if isinstance(s, (int, float)) and not isinstance(s, bool):
+            s = [s, s, s]
+        if (
+            not isinstance(s, (list, tuple))
+            or len(s) != 3
+            or any(isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) or v <= 0 for v in s)
+        ):
+            raise ctx.err(f"{key}.scale", f"mesh scale needs 1 or 3 positive numbers, got {raw['scale']!r}")
+        scale = tuple(float(v) for v in s)  # type: ignore[assignment]
+    return GeometrySpec("mesh", mesh=str(path), scale=scale, color=color)
+
+
+def _parse_frame(ctx: _Ctx, raw: Any, i: int) -> FrameSpec:
+    key = f"frames[{i}]"
+    f = ctx.mapping(raw, key, _FRAME_KEYS, required=("name", "parent"))
+    name = ctx.string(f["name"], f"{key}.name")
+    parent = ctx.string(f["parent"], f"{key}.parent")
+    pose = _parse_pose(ctx, f.get("pose"), f"{key}.pose")
+    geometry = _parse_geometry(ctx, f["geometry"], f"{key}.geometry") if f.get("geometry") is not None else None
+    types = ctx.string_list(f.get("types", []) or [], f"{key}.types")
+    for j, t in enumerate(types):
+        if t not in FRAME_TYPES:
+            raise ctx.err(f"{key}.types[{j}]", f"unknown frame type {t!r}; expected one of: {', '.join(sorted(FRAME_TYPES))}")
+    return FrameSpec(name=name, parent=parent, pose=pose, geometry=geometry, types=frozenset(types), index=i)
+
+
+def _check_tree(ctx: _Ctx, frames: Sequence[FrameSpec]) -> None:
+    """Cycles among environment frames (parents outside the list are robot frames, checked later)."""
+    by_name = {f.name: f for f in frames}
+    for f in frames:
+        seen = [f.name]
+        cur = f.parent
+        while cur in by_name:
+            if cur in seen:
+                cycle = " -> ".join(seen[seen.index(cur) :] + [cur])
+                raise ctx.err(f"frames[{f.index}].parent", f"frame tree has a cycle: {cycle}")
+            seen.append(cur)
+            cur = by_name[cur].parent
+
+
+# --------------------------------------------------------------------------- state
+
+
+@dataclass(frozen=True)
+class SceneState:
+    """The scene-graph state: each environment frame's parent and pose in it.
+
+    A small immutable, hashable value; a planner branches it by keeping old
+    states around.  ``names``/``parents``/``poses`` are aligned (scene-file
+    frame order); poses are ``(x, y, z, qx, qy, qz, qw)`` in the parent frame.
+    ``grasped_from`` maps each object currently held by the robot to the frame
+    it was taken from (its support at the moment of the grasp), which it may
+    keep touching until it is placed.
+    """
+
+    names: tuple[str, ...]
+    parents: tuple[str, ...]
+    poses: tuple[tuple[float, ...], ...]
+    grasped_from: tuple[tuple[str, str], ...] = ()
+
+    def index(self, name: str) -> int:
+        try:
+            return self.names.index(name)
+        except ValueError:
+            raise KeyError(f"no environment frame {name!r}") from None
+
+    def parent(self, name: str) -> str:
+        """Current parent of environment frame ``name``."""
+        return self.parents[self.index(name)]
+
+    def pose(self, name: str) -> pin.SE3:
+        """Pose of environment frame ``name`` in its current parent."""
+        return xyzquat_to_pose(self.poses[self.index(name)])
+
+    def held_from(self, name: str) -> str | None:
+        """The frame ``name`` was grasped from, or None when it is not held."""
+        for obj, src in self.grasped_from:
+            if obj == name:
+                return src
+        return None
+
+    def as_dict(self) -> dict[str, dict[str, Any]]:
+        """``{frame: {"parent": ..., "pose": [x, y, z, qx, qy, qz, qw]}}``."""
+        return {n: {"parent": p, "pose": list(x)} for n, p, x in zip(self.names, self.parents, self.poses)}
+
+    def with_parent(
+        self,
+        name: str,
+        parent: str,
+        pose_in_parent: pin.SE3 | Sequence[float],
+        grasped_from: str | None = None,
+    ) -> SceneState:
+        """A copy with ``name`` under ``parent`` at ``pose_in_parent``.
+
+        ``grasped_from`` records the support of a newly held object (None: the
+        object is not held any more, e.g. placed).  No validation here; use
+        :meth:`SceneModel.check_reparent` / :meth:`Checker.reparent`.
+        """
+        i = self.index(name)
+        xq = pose_to_xyzquat(pose_in_parent) if isinstance(pose_in_parent, pin.SE3) else tuple(float(v) for v in pose_in_parent)
+        parents = list(self.parents)
+        poses = list(self.poses)
+        parents[i] = parent
+        poses[i] = xq
+        grasps = tuple((o, s) for o, s in self.grasped_from if o != name)
+        if grasped_from is not None:
+            grasps = grasps + ((name, grasped_from),)
+        return replace(self, parents=tuple(parents), poses=tuple(poses), grasped_from=grasps)
+
+
+# --------------------------------------------------------------------------- model
+
+
+def _parse_mimics(urdf_path: str) -> dict[str, tuple[str, float, float]]:
+    """``{joint: (master, multiplier, offset)}`` from a URDF's ``<mimic>`` tags."""
+    out: dict[str, tuple[str, float, float]] = {}
+    root = ET.parse(urdf_path).getroot()
+    for j in root.iter("joint"):
+        m = j.find("mimic")
+        if m is not None and j.get("name") and m.get("joint"):
+            out[j.get("name")] = (m.get("joint"), float(m.get("multiplier", 1.0)), float(m.get("offset", 0.0)))  # type: ignore[index]
+    return out
+
+
+@dataclass(frozen=True)
+class _Mimic:
+    index: int
+    master: int
+    multiplier: float
+    offset: float
+
+
+class SceneModel:
+    """The immutable model of a scene: robot, environment, collision pairs.
+
+    Build it once (:func:`load_scene` or :meth:`from_spec`) and share it; all
+    queries go through a per-caller :class:`tmkit_planner.checker.Checker`.
+
+    Configurations are numpy vectors of length :attr:`nq` in model order
+    (:attr:`joint_names`); only one-dof joints (revolute, prismatic) are
+    supported.  Mimic joints (URDF ``<mimic>``) are part of the vector and are
+    filled from their master by :meth:`q_from_dict` / :meth:`motion_states`
+    whenever a caller does not give them.
+
+    Attributes (read-only by convention): ``spec``, ``name``, ``filename``,
+    ``model`` (pinocchio.Model), ``geometry_model`` (the template
+    pinocchio.GeometryModel, copied by each Checker), ``joint_names``,
+    ``lower``/``upper`` (position limits), ``group``, ``end_effector``,
+    ``gripper_links``, ``configurations``, ``start_q``, ``frames`` (env
+    :class:`FrameSpec` by name), ``initial_state``, ``contact_tolerance``.
+    """
+
+    def __init__(self, spec: SceneSpec):
+        self.spec = spec
+        self.name = spec.name
+        self.filename = spec.filename
+        self.contact_tolerance = spec.contact_tolerance
+        fname = spec.filename
+        rs = spec.robot
+        try:
+            model, gmodel = pin.buildModelsFromUrdf(
+                rs.urdf, package_dirs=package_dirs(), geometry_types=pin.GeometryType.COLLISION
+            )
+        except (ValueError, RuntimeError, OSError) as e:
+            raise SceneError(fname, "robot.urdf", f"cannot load URDF {rs.urdf}: {e}") from None
+        self.model: pin.Model = model
+        for j in range(1, model.njoints):
+            if model.nqs[j] != 1 or model.nvs[j] != 1:
+                raise SceneError(
+                    fname,
+                    "robot.urdf",
+                    f"joint {model.names[j]!r} has {model.nqs[j]} position variables; only one-dof "
+                    "joints (revolute, prismatic) are supported",
+                )
+        self.nq: int = model.nq
+        self.joint_names: tuple[str, ...] = tuple(model.names[j] for j in range(1, model.njoints))
+        self._jidx: dict[str, int] = {n: model.idx_qs[j] for j, n in enumerate(model.names) if j > 0}
+        lower = np.array(model.lowerPositionLimit, dtype=np.float64)
+        upper = np.array(model.upperPositionLimit, dtype=np.float64)
+        lower.flags.writeable = False
+        upper.flags.writeable = False
+        self.lower = lower
+        self.upper = upper
+
+        mimics: list[_Mimic] = []
+        for j, (master, mult, off) in _parse_mimics(rs.urdf).items():
+            if j in self._jidx and master in self._jidx:
+                mimics.append(_Mimic(self._jidx[j], self._jidx[master], mult, off))
+        self.mimics: tuple[_Mimic, ...] = tuple(mimics)
+        self._mimic_names = frozenset(self.joint_names[m.index] for m in mimics)
+
+        # robot frames and the planning group
+        self._robot_frames: dict[str, int] = {}
+        for i, f in enumerate(model.frames):
+            self._robot_frames.setdefault(f.name, i)
+        self._robot_frames[WORLD] = 0
+        for i, g in enumerate(rs.group):
+            if g not in self._jidx:
+                raise SceneError(fname, f"robot.group[{i}]", f"unknown joint {g!r}; robot joints: {', '.join(self.joint_names)}")
+        self.group: tuple[str, ...] = rs.group
+        gi = np.array([self._jidx[g] for g in rs.group], dtype=np.intp)
+        gi.flags.writeable = False
+        self.group_indices = gi
+        if rs.end_effector not in self._robot_frames or rs.end_effector == WORLD:
+            raise SceneError(fname, "robot.end_effector", f"unknown robot frame {rs.end_effector!r}")
+        self.end_effector: str = rs.end_effector
+        link_names = {model.frames[g.parentFrame].name for g in gmodel.geometryObjects}
+        body_names = {f.name for f in model.frames if f.type == pin.FrameType.BODY}
+        for i, ln in enumerate(rs.gripper_links):
+            if ln not in body_names:
+                raise SceneError(fname, f"robot.gripper_links[{i}]", f"unknown robot link {ln!r}")
+        self.gripper_links: frozenset[str] = frozenset(rs.gripper_links)
+
+        # named configurations
+        confs: dict[str, np.ndarray] = {}
+        for cname, values in rs.configurations.items():
+            key = f"robot.configurations.{cname}"
+            unknown = [j for j in values if j not in self._jidx]
+            if unknown:
+                raise SceneError(fname, f"{key}.{unknown[0]}", f"unknown joint {unknown[0]!r}; robot joints: {', '.join(self.joint_names)}")
+            missing = [j for j in self.joint_names if j not in values and j not in self._mimic_names]
+            if missing:
+                raise SceneError(fname, key, f"missing joints: {', '.join(missing)} (every joint needs a value)")
+            q = self.q_from_dict(values, base=np.zeros(self.nq))
+            for j, v in values.items():
+                k = self._jidx[j]
+                if not (self.lower[k] - 1e-9 <= v <= self.upper[k] + 1e-9):
+                    raise SceneError(
+                        fname,
+                        f"{key}.{j}",
+                        f"value {v:g} outside the joint limits [{self.lower[k]:g}, {self.upper[k]:g}]",
+                    )
+            q.flags.writeable = False
+            confs[cname] = q
+        self.configurations: Mapping[str, np.ndarray] = confs
+        self.start_q: np.ndarray = confs[rs.start]
+
+        # environment frames
+        self.frames: dict[str, FrameSpec] = {f.name: f for f in spec.frames}
+        for f in spec.frames:
+            if f.name in self._robot_frames:
+                raise SceneError(fname, f"frames[{f.index}].name", f"{f.name!r} is already a robot frame")
+            if f.parent not in self.frames and f.parent not in self._robot_frames:
+                raise SceneError(
+                    fname,
+                    f"frames[{f.index}].parent",
+                    f"unknown parent {f.parent!r}: not 'world', a robot link or another frame",
+                )
+        self.initial_state = SceneState(
+            names=tuple(f.name for f in spec.frames),
+            parents=tuple(f.parent for f in spec.frames),
+            poses=tuple(f.pose for f in spec.frames),
+        )
+
+        # collision model: robot geometries (SRDF-filtered pairs) + environment objects
+        n_robot = len(gmodel.geometryObjects)
+        gmodel.addAllCollisionPairs()
+        if rs.srdf is not None:
+            try:
+                pin.removeCollisionPairs(model, gmodel, rs.srdf)
+            except (ValueError, RuntimeError, OSError) as e:
+                raise SceneError(fname, "robot.srdf", f"cannot apply SRDF {rs.srdf}: {e}") from None
+        self.n_robot_geometries = n_robot
+        owners: list[str] = [model.frames[g.parentFrame].name for g in gmodel.geometryObjects]
+        env_geom: dict[str, int] = {}
+        for f in spec.frames:
+            if f.geometry is None:
+                continue
+            try:
+                shape = f.geometry.make_shape()
+            except Exception as e:  # coal raises plain exceptions on unreadable meshes
+                raise SceneError(fname, f"frames[{f.index}].geometry", f"cannot build geometry: {e}") from None
+            go = pin.GeometryObject(f"env/{f.name}", 0, 0, pin.SE3.Identity(), shape)
+            go.meshColor = np.asarray(f.geometry.color, dtype=np.float64)
+            if f.geometry.mesh:
+                go.meshPath = f.geometry.mesh
+                go.meshScale = np.asarray(f.geometry.scale, dtype=np.float64)
+            env_geom[f.name] = gmodel.addGeometryObject(go)
+            owners.append(f.name)
+        self.env_geometry: Mapping[str, int] = env_geom
+        self.geometry_owner: tuple[str, ...] = tuple(owners)
+        env_ids = list(env_geom.values())
+        for a in env_ids:
+            for b in range(gmodel.ngeoms):
+                if b != a and not (b in env_ids and b > a):
+                    gmodel.addCollisionPair(pin.CollisionPair(min(a, b), max(a, b)))
+
+        # explicit allowed pairs are removed from the model altogether
+        names_known = set(link_names) | body_names | set(self.frames)
+        allowed: set[frozenset[str]] = set()
+        for i, (a, b) in enumerate(spec.allowed_collisions):
+            for j, n in enumerate((a, b)):
+                if n not in names_known:
+                    raise SceneError(fname, f"allowed_collisions[{i}][{j}]", f"unknown link or frame {n!r}")
+            allowed.add(frozenset((a, b)))
+        self.allowed_collisions: frozenset[frozenset[str]] = frozenset(allowed)
+        if allowed:
+            keep = [
+                cp
+                for cp in gmodel.collisionPairs
+                if frozenset((owners[cp.first], owners[cp.second])) not in allowed
+            ]
+            gmodel.removeAllCollisionPairs()
+            for cp in keep:
+                gmodel.addCollisionPair(cp)
+        self.geometry_model: pin.GeometryModel = gmodel
+        self.pairs: tuple[tuple[int, int], ...] = tuple((cp.first, cp.second) for cp in gmodel.collisionPairs)
+        self.pair_names: tuple[tuple[str, str], ...] = tuple((owners[a], owners[b]) for a, b in self.pairs)
+        self.geometry_parent_joint: tuple[int, ...] = tuple(g.parentJoint for g in gmodel.geometryObjects)
+
+    # -- construction
+
+    @classmethod
+    def from_spec(cls, spec: SceneSpec) -> SceneModel:
+        """Build the model of a parsed scene.  Raises :class:`SceneError`."""
+        return cls(spec)
+
+    def __repr__(self) -> str:
+        return (
+            f"SceneModel({self.name!r}, nq={self.nq}, frames={len(self.frames)}, "
+            f"geometries={self.geometry_model.ngeoms}, pairs={len(self.pairs)})"
+        )
+
+    # -- frames
+
+    def is_robot_frame(self, name: str) -> bool:
+        """True for ``world`` and every robot (Pinocchio) frame name."""
+        return name in self._robot_frames
+
+    def robot_frame_id(self, name: str) -> int:
+        """Pinocchio frame index of a robot frame (``world`` is 0)."""
+        try:
+            return self._robot_frames[name]
+        except KeyError:
+            raise KeyError(f"no robot frame {name!r}") from None
+
+    def has_frame(self, name: str) -> bool:
+        """True for ``world``, robot frames and environment frames."""
+        return name in self._robot_frames or name in self.frames
+
+    def frames_of_type(self, type_: str) -> list[str]:
+        """Environment frames with a type (``surface``, ``moveable``, ``stackable``)."""
+        return [n for n, f in self.frames.items() if type_ in f.types]
+
+    def check_reparent(self, state: SceneState, frame: str, new_parent: str) -> None:
+        """Raise :class:`ReparentError` unless ``frame`` may move under ``new_parent``.
+
+        ``frame`` must be a ``moveable`` environment frame; ``new_parent`` must
+        be ``world``, a robot frame or an environment frame that is not
+        ``frame`` itself nor (transitively) attached to it.
+        """
+        if frame not in self.frames:
+            if self.is_robot_frame(frame):
+                raise ReparentError(f"reparent: {frame!r} is a robot frame and cannot be reparented")
+            raise ReparentError(f"reparent: unknown frame {frame!r}")
+        if not self.frames[frame].moveable:
+            raise ReparentError(f"reparent: frame {frame!r} is not moveable")
+        if not self.has_frame(new_parent):
+            raise ReparentError(f"reparent: unknown parent frame {new_parent!r}")
+        cur = new_parent
+        while cur in self.frames:
+            if cur == frame:
+                raise ReparentError(f"reparent: {frame!r} under {new_parent!r} would make a cycle")
+            cur = state.parent(cur)
+
+    # -- configurations
+
+    def joint_index(self, name: str) -> int:
+        """Index of joint ``name`` in the configuration vector."""
+        try:
+            return self._jidx[name]
+        except KeyError:
+            raise ConfigurationError(f"unknown joint {name!r}; robot joints: {', '.join(self.joint_names)}") from None
+
+    def variable_indices(self, variables: Sequence[str]) -> np.ndarray:
+        """Configuration-vector indices of joint names; unknown names are an error naming them all."""
+        unknown = [v for v in variables if v not in self._jidx]
+        if unknown:
+            raise ConfigurationError(
+                f"variables not in robot {self.spec.robot.source or self.name}: {', '.join(unknown)}"
+            )
+        return np.array([self._jidx[v] for v in variables], dtype=np.intp)
+
+    def apply_mimics(self, q: np.ndarray, given: Iterable[int] = ()) -> np.ndarray:
+        """Set mimic joints of ``q`` (in place, also returned) from their masters.
+
+        Mimic joints whose index is in ``given`` keep their value.  ``q`` may be
+        a single configuration or an array of them (last axis = joints).
+        """
+        given_set = set(int(i) for i in given)
+        for m in self.mimics:
+            if m.index not in given_set:
+                q[..., m.index] = m.multiplier * q[..., m.master] + m.offset
+        return q
+
+    def q_from_dict(self, values: Mapping[str, float], base: np.ndarray | None = None) -> np.ndarray:
+        """The full configuration from ``{joint: value}``; unnamed joints keep ``base``.
+
+        ``base`` defaults to :attr:`start_q`.  Mimic joints follow their master
+        unless given.  Unknown names raise :class:`ConfigurationError`.
+        """
+        q = np.array(self.start_q if base is None else base, dtype=np.float64)
+        if q.shape != (self.nq,):
+            raise ConfigurationError(f"configuration needs {self.nq} values, got shape {q.shape}")
+        idx = self.variable_indices(list(values))
+        q[idx] = np.fromiter((float(v) for v in values.values()), dtype=np.float64, count=len(idx))
+        return self.apply_mimics(q, idx)
+
+    def q_to_dict(self, q: np.ndarray) -> dict[str, float]:
+        """``{joint: value}`` of a full configuration."""
+        q = self.check_q(q)
+        return {n: float(q[self._jidx[n]]) for n in self.joint_names}
+
+    def q_from_group(self, values: Sequence[float], base: np.ndarray | None = None) -> np.ndarray:
+        """The full configuration from planning-group values (order of :attr:`group`)."""
+        v = np.asarray(values, dtype=np.float64)
+        if v.shape != (len(self.group),):
+            raise ConfigurationError(f"group {self.group} needs {len(self.group)} values, got shape {v.shape}")
+        q = np.array(self.start_q if base is None else base, dtype=np.float64)
+        q[self.group_indices] = v
+        return self.apply_mimics(q, self.group_indices)
+
+    def group_values(self, q: np.ndarray) -> np.ndarray:
+        """The planning-group values of a full configuration."""
+        return self.check_q(q)[self.group_indices].copy()
+
+    def check_q(self, q: np.ndarray | Sequence[float]) -> np.ndarray:
+        """``q`` as a float64 vector of the right length (ConfigurationError otherwise)."""
+        a = np.asarray(q, dtype=np.float64)
+        if a.shape != (self.nq,):
+            raise ConfigurationError(f"configuration needs {self.nq} values ({', '.join(self.joint_names)}), got shape {a.shape}")
+        return a
+
+    def motion_states(self, variables: Sequence[str], waypoints: np.ndarray, base: np.ndarray) -> np.ndarray:
+        """Full configurations ``(n, nq)`` of a motion's waypoints.
+
+        Joints the motion does not name keep their value in ``base``; mimic
+        joints not named follow their master.
+        """
+        idx = self.variable_indices(variables)
+        w = np.asarray(waypoints, dtype=np.float64)
+        out = np.repeat(self.check_q(base)[None, :], w.shape[0], axis=0)
+        out[:, idx] = w
+        return self.apply_mimics(out, idx)
+
+    def random_q(self, rng: np.random.Generator, n: int | None = None) -> np.ndarray:
+        """Uniform random configuration(s) within the joint limits (mimics applied)."""
+        shape = (self.nq,) if n is None else (n, self.nq)
+        q = rng.uniform(self.lower, self.upper, size=shape)
+        return self.apply_mimics(q)
+
+    def limit_violations(self, q: np.ndarray, tolerance: float = 0.0) -> list[str]:
+        """Messages for joints of ``q`` outside their limits (empty when within)."""
+        out: list[str] = []
+        for k in np.flatnonzero((q < self.lower - tolerance) | (q > self.upper + tolerance)):
+            n = self.joint_names[k]
+            if q[k] < self.lower[k]:
+                out.append(f"{n} below lower limit {self.lower[k]:g} (value {q[k]:.6g})")
+            else:
+                out.append(f"{n} above upper limit {self.upper[k]:g} (value {q[k]:.6g})")
+        return out
+
+
+def load_scene(name_or_path: str | os.PathLike[str]) -> SceneModel:
+    """Load a bundled scene by name (``panda_blocks``) or a scene file by path."""
+    path = resolve_scene(name_or_path)
+    return SceneModel.from_spec(parse_scene_file(path))
