@@ -7,6 +7,7 @@ Pinocchio, OMPL or rclpy.
 from __future__ import annotations
 
 import importlib
+import importlib.util
 import os
 
 import click
@@ -20,6 +21,12 @@ _COMMANDS: dict[str, tuple[str, str, str]] = {
     "check": ("tmkit_executor.cli.check_cmd", "check", "Check a plan against a scene: limits, collisions, jumps."),
     "bench": ("tmkit_executor.cli.bench_cmd", "bench", "Run benchmarks and print results as JSON or tables."),
     "demo": ("tmkit_executor.cli.demo_cmd", "demo", "The main job: run the pipeline on the Sussman anomaly."),
+    "node": ("tmkit_executor.cli.node_cmd", "node", "Run a tmkit node (planner, executor, monitor, recorder)."),
+    "replay": ("tmkit_executor.cli.replay_cmd", "replay", "Stream a plan file onto the ROS topics, checked."),
+    "record": ("tmkit_executor.cli.record_cmd", "record", "Record topics to a rosbag2 bag (MCAP or sqlite3)."),
+    "bag": ("tmkit_executor.cli.bag_cmd", "bag", "Inspect recorded bags (tmkit bag info DIR)."),
+    "bag2plan": ("tmkit_executor.cli.bag_cmd", "bag2plan", "Rebuild a TMKit plan file from a recorded execution."),
+    "plan": ("tmkit_executor.cli.plan_cmd", "plan", "Plan a task (PDDL) over a scene; write a TMKit plan file."),
 }
 
 
@@ -32,10 +39,16 @@ class _LazyGroup(click.Group):
         if cmd is not None or name not in _COMMANDS:
             return cmd
         module, attr, _ = _COMMANDS[name]
-        return getattr(importlib.import_module(module), attr)
+        try:
+            mod = importlib.import_module(module)
+        except ModuleNotFoundError as e:
+            if e.name == module:  # that subcommand is not part of this build
+                return None
+            raise
+        return getattr(mod, attr, None)
 
     def format_commands(self, ctx: click.Context, formatter: click.HelpFormatter) -> None:
-        rows = [(name, _COMMANDS[name][2]) for name in sorted(_COMMANDS)]
+        rows = [(name, _COMMANDS[name][2]) for name in sorted(_COMMANDS) if importlib.util.find_spec(_COMMANDS[name][0])]
         with formatter.section("Commands"):
             formatter.write_dl(rows)
 

@@ -1,0 +1,32 @@
+"""``tmkit node NAME [ROS ARGS...]``: run one of the tmkit nodes in this process.
+
+The same nodes run with ``ros2 run tmkit_planner planner_node`` etc. on a full ROS 2
+install; here the ``ros2`` CLI is not available, so this command passes every
+argument after NAME through to the node (``--ros-args -p scene:=panda_blocks``).
+"""
+
+from __future__ import annotations
+
+import importlib
+
+import click
+
+#: node name -> module whose ``main(args: list[str] | None) -> int`` runs it
+NODES: dict[str, str] = {
+    "planner": "tmkit_planner.planner_node",
+    "executor": "tmkit_executor.executor_node",
+    "monitor": "tmkit_executor.monitor_node",
+    "recorder": "tmkit_executor.recorder_node",
+}
+
+
+@click.command(context_settings={"ignore_unknown_options": True, "allow_interspersed_args": False})
+@click.argument("name", type=click.Choice(sorted(NODES)))
+@click.argument("ros_args", nargs=-1, type=click.UNPROCESSED)
+def node(name: str, ros_args: tuple[str, ...]) -> None:
+    """Run node NAME (planner, executor, monitor, recorder) with ROS_ARGS passed through.
+
+    Example: tmkit node executor --ros-args -p scene:=panda_blocks -p rate:=500.0
+    """
+    module = importlib.import_module(NODES[name])
+    raise SystemExit(module.main([f"tmkit_{name}", *ros_args]))
