@@ -1,0 +1,165 @@
+"""Task layer: PDDL parsing and grounding, incremental SMT planning with learned constraints."""
+
+from importlib import resources
+
+import pytest
+
+from tmkit_planner import task
+
+DOMAINS = resources.files("tmkit_planner") / "domains"
+
+
+def tm_blocks():
+    return task.parse_domain((DOMAINS / "tm-blocks.pddl").read_text(), "tm-blocks.pddl")
+
+
+def sussman(n_locations=4):
+    objs = {"block_a": "block", "block_b": "block", "block_c": "block"}
+    objs.update({f"loc{i}": "location" for i in range(n_locations)})
+    init = {
+        ("on", "block_c", "block_a"),
+        ("ontable", "block_a", "loc0"),
+        ("ontable", "block_b", "loc1"),
+        ("clear", "block_c"),
+        ("clear", "block_b"),
+        ("handempty",),
+    } | {("clear", f"loc{i}") for i in range(2, n_locations)}
+    return objs, init
+
+
+SUSSMAN_GOAL = "(and (on block_a block_b) (on block_b block_c))"
+
+
+def test_sussman_gives_the_six_action_plan():
+    objs, init = sussman()
+    prob = task.make_problem(tm_blocks(), objs, init, SUSSMAN_GOAL)
+    plan = task.SmtPlanner(prob).next_plan()
+    names = [a.text.split()[0] for a in plan.actions]
+    assert names == ["UNSTACK", "PUT-DOWN", "PICK-UP", "STACK", "PICK-UP", "STACK"]
+    assert plan.actions[0].text == "UNSTACK block_c block_a"
+    assert plan.actions[3].text == "STACK block_b block_c"
+    assert plan.actions[5].text == "STACK block_a block_b"
+    assert prob.holds(prob.goal, plan.states[-1])
+
+
+def test_learned_constraint_changes_the_plan_in_the_same_solver():
+    objs, init = sussman(n_locations=3)  # free locations: loc2 only
+    prob = task.make_problem(tm_blocks(), objs, init, SUSSMAN_GOAL)
+    planner = task.SmtPlanner(prob)
+    first = planner.next_plan()
+    assert first.actions[1].text == "PUT-DOWN block_c loc2"
+    solver = planner.solver
+    # "block_c cannot be put down at loc2 in that situation"
+    planner.forbid(first.states[1], first.actions[1])
+    second = planner.next_plan()
+    assert planner.solver is solver and planner.stats.constraints_learned == 1
+    assert second is not None and second.actions != first.actions
+    for state, act in zip(second.states, second.actions):
+        assert not (state == first.states[1] and act == first.actions[1])
+    assert prob.holds(prob.goal, second.states[-1])
+
+
+def test_infeasible_problem_is_proven_at_the_maximum_horizon():
+    objs, init = sussman(n_locations=2)
+    prob = task.make_problem(tm_blocks(), objs, init, "(and (on block_a block_b) (on block_b block_a))")
+    planner = task.SmtPlanner(prob, max_horizon=8)
+    assert planner.next_plan() is None
+    assert planner.stats.horizon == 8
+
+
+def test_goal_connectives_or_not_imply():
+    objs, init = sussman()
+    dom = tm_blocks()
+    prob = task.make_problem(dom, objs, init, "(or (holding block_b) (holding block_c))")
+    plan = task.SmtPlanner(prob).next_plan()
+    assert len(plan.actions) == 1
+    prob = task.make_problem(dom, objs, init, "(and (not (on block_c block_a)) (handempty))")
+    plan = task.SmtPlanner(prob).next_plan()
+    assert len(plan.actions) == 2 and plan.actions[0].text == "UNSTACK block_c block_a"
+    assert prob.holds(prob.goal, plan.states[-1])
+    prob = task.make_problem(dom, objs, init, "(imply (clear block_a) (on block_a block_b))")
+    assert len(task.SmtPlanner(prob).next_plan().actions) == 0  # already true: block_a is not clear
+
+
+def test_pddl_problem_with_typing_constants_and_negative_preconditions():
+    dom = task.parse_domain(
+        """(define (domain door)
+          (:requirements :strips :typing :negative-preconditions)
+          (:types room - place agent)
+          (:constants hall - room)
+          (:predicates (at ?a - agent ?p - place) (locked ?r - room))
+          (:action go :parameters (?a - agent ?from - place ?to - room)
+             :precondition (and (at ?a ?from) (not (locked ?to)))
+             :effect (and (at ?a ?to) (not (at ?a ?from))))
+          (:action unlock :parameters (?r - room)
+             :precondition (locked ?r) :effect (not (locked ?r))))"""
+    )
+    prob = task.parse_problem(
+        dom,
+        """(define (problem p) (:domain door)
+          (:objects bob - agent kitchen - room)
+          (:init (at bob hall) (locked kitchen))
+          (:goal (at bob kitchen)))""",
+    )
+    plan = task.SmtPlanner(prob).next_plan()
+    assert [str(a) for a in plan.actions] == ["(unlock kitchen)", "(go bob hall kitchen)"]
+
+
+def test_classic_blocks_domain_ships_and_plans():
+    dom = task.parse_domain((DOMAINS / "blocks.pddl").read_text())
+    prob = task.parse_problem(
+        dom,
+        """(define (problem s) (:domain blocks) (:objects a b c - block)
+          (:init (on c a) (ontable a) (ontable b) (clear c) (clear b) (handempty))
+          (:goal (and (on a b) (on b c))))""",
+    )
+    assert len(task.SmtPlanner(prob).next_plan().actions) == 6
+
+
+@pytest.mark.parametrize(
+    "goal,fragment",
+    [
+        ("(on block_a zz)", "unknown object 'zz'"),
+        ("(onn block_a block_b)", "unknown predicate 'onn'"),
+        ("(on block_a)", "takes 2 arguments, got 1"),
+        ("(on block_a", "cannot parse the goal formula"),
+        ("on a b", "must be a PDDL formula in parentheses"),
+        ("", "the goal is empty"),
+    ],
+)
+def test_bad_goals_name_the_construct(goal, fragment):
+    objs, init = sussman()
+    with pytest.raises(task.TaskError, match="^<goal>: .*" if goal else "the goal is empty") as info:
+        task.make_problem(tm_blocks(), objs, init, goal)
+    assert fragment in str(info.value)
+
+
+def test_malformed_domain_names_the_file():
+    with pytest.raises(task.TaskError, match=r"^bad.pddl: cannot parse the PDDL domain: .*line"):
+        task.parse_domain("(define (domain x) (:predicates (p)) (:action a :parameters () :effect (p))", "bad.pddl")
+    # constructs outside the supported subset are a TaskError naming the file, never a crash
+    with pytest.raises(task.TaskError, match=r"^bad.pddl: "):
+        task.parse_domain(
+            """(define (domain x) (:requirements :strips :conditional-effects) (:predicates (p) (q))
+               (:action a :parameters () :effect (when (p) (q))))""",
+            "bad.pddl",
+        )
+
+
+def test_problem_for_another_domain_and_unknown_init():
+    dom = tm_blocks()
+    with pytest.raises(task.TaskError, match="p.pddl: problem is for domain 'other'"):
+        task.parse_problem(dom, "(define (problem p) (:domain other) (:objects) (:init) (:goal (handempty)))", "p.pddl")
+    with pytest.raises(task.TaskError, match="unknown object 'ghost'"):
+        task.parse_problem(
+            dom, "(define (problem p) (:domain tm-blocks) (:objects a - block) (:init (holding ghost)) (:goal (handempty)))", "p.pddl"
+        )
+
+
+def test_timeout_is_reported():
+    import time
+
+    objs, init = sussman()
+    prob = task.make_problem(tm_blocks(), objs, init, SUSSMAN_GOAL)
+    with pytest.raises(TimeoutError, match="timed out"):
+        task.SmtPlanner(prob).next_plan(deadline=time.monotonic() - 1)

@@ -1,0 +1,671 @@
+"""The task layer: PDDL domains and problems, grounding, and incremental SMT planning.
+
+PDDL text is parsed with the ``pddl`` library; this module grounds the actions
+over the problem's objects (typed, with static and relaxed-reachability pruning)
+and plans with Z3 the way TMKit does: the grounded problem is encoded for a
+horizon (one action per step, explanatory frame axioms), solved, and the horizon
+deepened while the goal is unsatisfiable.  One solver is kept for the whole
+search: step constraints are added permanently, the goal at horizon h is an
+assumption literal, and constraints learned from the motion layer
+(:meth:`SmtPlanner.forbid`) go into the same solver, for every step, present and
+future.
+
+Supported PDDL: ``:strips``, ``:typing`` (type hierarchies), ``:negative-preconditions``,
+``:disjunctive-preconditions``, ``:equality``, constants; preconditions and goals
+with ``and``/``or``/``not``/``imply``/``=``; effects that are conjunctions of
+literals.  Anything else is a :class:`TaskError` naming the construct.
+"""
+
+from __future__ import annotations
+
+import itertools
+import re
+import time
+from dataclasses import dataclass, field
+from typing import Callable, Iterable, Mapping, Sequence
+
+import z3
+from pddl.core import Domain, Problem
+from pddl.logic.base import And, Formula, Imply, Not, Or
+from pddl.logic.predicates import EqualTo, Predicate
+from pddl.logic.terms import Constant, Variable
+from pddl.parser.domain import DomainParser
+from pddl.parser.problem import ProblemParser
+from pddl.requirements import Requirements
+
+__all__ = [
+    "TaskError",
+    "Atom",
+    "GroundAction",
+    "TaskProblem",
+    "TaskPlan",
+    "SmtPlanner",
+    "parse_domain",
+    "parse_problem",
+    "make_problem",
+    "load_domain_file",
+    "load_problem_file",
+]
+
+Atom = tuple[str, ...]  # ("on", "block_a", "block_b")
+
+
+class TaskError(ValueError):
+    """Bad PDDL or an unsupported construct; the message names the file and the construct."""
+
+
+def _atom_text(a: Atom) -> str:
+    return "(" + " ".join(a) + ")"
+
+
+# --------------------------------------------------------------------------- parsing
+
+
+def _pddl_error(filename: str, what: str, e: Exception) -> TaskError:
+    msg = str(e).strip()
+    # lark errors span lines; keep them, but lead with the file
+    return TaskError(f"{filename}: cannot parse the PDDL {what}: {msg}")
+
+
+def parse_domain(text: str, filename: str = "<domain>") -> Domain:
+    """Parse PDDL domain text; TaskError names the file and the problem."""
+    try:
+        return DomainParser()(text)
+    except Exception as e:  # the library raises lark and its own exception types
+        raise _pddl_error(filename, "domain", e) from None
+
+
+def load_domain_file(path: str) -> Domain:
+    try:
+        with open(path, encoding="utf-8") as f:
+            text = f.read()
+    except OSError as e:
+        raise TaskError(f"{path}: cannot read the PDDL domain: {e.strerror or e}") from None
+    return parse_domain(text, filename=path)
+
+
+def _requirements_text(domain: Domain) -> str:
+    return " ".join(sorted(str(r) if str(r).startswith(":") else f":{r}" for r in domain.requirements))
+
+
+def _parse_problem_text(domain: Domain, text: str, filename: str) -> Problem:
+    parser = ProblemParser()
+    # pddl 0.5.1 checks goal connectives against the requirements of an empty
+    # inner domain transformer; give it the domain's requirements (extended).
+    reqs = set(domain.requirements)
+    if Requirements.ADL in reqs:
+        reqs |= {Requirements.DIS_PRECONDITION, Requirements.NEG_PRECONDITION, Requirements.EQUALITY}
+    inner = getattr(getattr(parser, "_transformer", None), "_domain_transformer", None)
+    if inner is not None and hasattr(inner, "_extended_requirements"):
+        inner._extended_requirements = reqs
+    try:
+        return parser(text)
+    except Exception as e:
+        raise _pddl_error(filename, "problem", e) from None
+
+
+# --------------------------------------------------------------------------- grounding
+
+
+@dataclass(frozen=True)
+class GroundAction:
+    """One grounded action: ``name`` with ``args``, its precondition and effects."""
+
+    name: str
+    args: tuple[str, ...]
+    pre: Formula  # ground pddl formula
+    add: frozenset[Atom]
+    delete: frozenset[Atom]
+
+    @property
+    def text(self) -> str:
+        """The plan-file form, e.g. ``UNSTACK block_c block_a`` (TMKit upper-cases names)."""
+        return " ".join([self.name.upper(), *self.args])
+
+    def __str__(self) -> str:
+        return "(" + " ".join([self.name, *self.args]) + ")"
+
+
+@dataclass
+class TaskProblem:
+    """A grounded planning problem."""
+
+    domain_name: str
+    objects: dict[str, str]  # name -> type
+    init: frozenset[Atom]
+    goal: Formula
+    fluents: list[Atom]
+    actions: list[GroundAction]
+    static_true: frozenset[Atom]
+    filename: str = "<problem>"
+
+    def action_by_text(self, text: str) -> GroundAction:
+        for a in self.actions:
+            if a.text == text or str(a) == text:
+                return a
+        raise KeyError(text)
+
+    def holds(self, formula: Formula, state: frozenset[Atom]) -> bool:
+        return _eval(formula, state | self.static_true)
+
+    def apply(self, state: frozenset[Atom], action: GroundAction) -> frozenset[Atom]:
+        if not self.holds(action.pre, state):
+            raise ValueError(f"{action} is not applicable")
+        return frozenset((state - action.delete) | action.add)
+
+
+def _type_closure(domain: Domain) -> dict[str, set[str]]:
+    """type -> itself and all its ancestors."""
+    parents = {str(k): (str(v) if v is not None else None) for k, v in domain.types.items()}
+    out: dict[str, set[str]] = {}
+    for t in parents:
+        seen = {t}
+        p = parents.get(t)
+        while p is not None and p not in seen:
+            seen.add(p)
+            p = parents.get(p)
+        out[t] = seen
+    return out
+
+
+def _single_type(tags: Iterable, what: str, filename: str) -> str:
+    tags = sorted(str(t) for t in tags)
+    if len(tags) > 1:
+        raise TaskError(f"{filename}: {what}: 'either' types are not supported ({tags})")
+    return tags[0] if tags else "object"
+
+
+def _subst(f: Formula, binding: Mapping[str, str], objects: Mapping[str, str], where: str) -> Formula:
+    """Ground formula ``f`` under ``binding`` (variable name -> object)."""
+
+    def term(t) -> Constant:
+        if isinstance(t, Variable):
+            if t.name not in binding:
+                raise TaskError(f"{where}: unbound variable ?{t.name}")
+            return Constant(binding[t.name])
+        if isinstance(t, Constant):
+            return Constant(t.name)
+        raise TaskError(f"{where}: unsupported term {t!r}")
+
+    if isinstance(f, Predicate):
+        return Predicate(f.name, *[term(t) for t in f.terms])
+    if isinstance(f, EqualTo):
+        return EqualTo(term(f.left), term(f.right))
+    if isinstance(f, Not):
+        return Not(_subst(f.argument, binding, objects, where))
+    if isinstance(f, And):
+        return And(*[_subst(x, binding, objects, where) for x in f.operands])
+    if isinstance(f, Or):
+        return Or(*[_subst(x, binding, objects, where) for x in f.operands])
+    if isinstance(f, Imply):
+        return Imply(_subst(f.operands[0], binding, objects, where), _subst(f.operands[1], binding, objects, where))
+    raise TaskError(f"{where}: unsupported construct {type(f).__name__} ({f})")
+
+
+def _atom(p: Predicate) -> Atom:
+    return (str(p.name), *[str(t.name) for t in p.terms])
+
+
+def _eval(f: Formula, state: frozenset[Atom] | set[Atom]) -> bool:
+    if isinstance(f, Predicate):
+        return _atom(f) in state
+    if isinstance(f, EqualTo):
+        return f.left.name == f.right.name
+    if isinstance(f, Not):
+        return not _eval(f.argument, state)
+    if isinstance(f, And):
+        return all(_eval(x, state) for x in f.operands)
+    if isinstance(f, Or):
+        return any(_eval(x, state) for x in f.operands)
+    if isinstance(f, Imply):
+        return (not _eval(f.operands[0], state)) or _eval(f.operands[1], state)
+    raise TaskError(f"unsupported construct {type(f).__name__} ({f})")
+
+
+def _atoms_in(f: Formula, out: set[Atom]) -> set[Atom]:
+    if isinstance(f, Predicate):
+        out.add(_atom(f))
+    elif isinstance(f, Not):
+        _atoms_in(f.argument, out)
+    elif isinstance(f, (And, Or, Imply)):
+        for x in f.operands:
+            _atoms_in(x, out)
+    return out
+
+
+def _positive_atoms(f: Formula) -> set[Atom] | None:
+    """Atoms that must be true for ``f`` (None when f is not a plain conjunction)."""
+    if isinstance(f, Predicate):
+        return {_atom(f)}
+    if isinstance(f, And):
+        out: set[Atom] = set()
+        for x in f.operands:
+            sub = _positive_atoms(x)
+            if sub is None:
+                continue
+            out |= sub
+        return out
+    return set()
+
+
+def _effects(f: Formula, where: str) -> tuple[set[Atom], set[Atom]]:
+    add: set[Atom] = set()
+    delete: set[Atom] = set()
+    items = f.operands if isinstance(f, And) else (f,)
+    for x in items:
+        if isinstance(x, Predicate):
+            add.add(_atom(x))
+        elif isinstance(x, Not) and isinstance(x.argument, Predicate):
+            delete.add(_atom(x.argument))
+        else:
+            raise TaskError(
+                f"{where}: effect {x} is not supported (effects must be a conjunction of literals; "
+                "no conditional, quantified or numeric effects)"
+            )
+    return add, delete - add
+
+
+def _simplify(f: Formula, static: frozenset[Atom], fluent_preds: set[str]) -> Formula | bool:
+    """Evaluate static atoms and equality; return True/False or the residual formula."""
+    if isinstance(f, Predicate):
+        if f.name in fluent_preds:
+            return f
+        return _atom(f) in static
+    if isinstance(f, EqualTo):
+        return f.left.name == f.right.name
+    if isinstance(f, Not):
+        s = _simplify(f.argument, static, fluent_preds)
+        return (not s) if isinstance(s, bool) else Not(s)
+    if isinstance(f, And):
+        parts = []
+        for x in f.operands:
+            s = _simplify(x, static, fluent_preds)
+            if s is False:
+                return False
+            if s is not True:
+                parts.append(s)
+        return True if not parts else (parts[0] if len(parts) == 1 else And(*parts))
+    if isinstance(f, Or):
+        parts = []
+        for x in f.operands:
+            s = _simplify(x, static, fluent_preds)
+            if s is True:
+                return True
+            if s is not False:
+                parts.append(s)
+        return False if not parts else (parts[0] if len(parts) == 1 else Or(*parts))
+    if isinstance(f, Imply):
+        a = _simplify(f.operands[0], static, fluent_preds)
+        b = _simplify(f.operands[1], static, fluent_preds)
+        if a is False or b is True:
+            return True
+        if a is True:
+            return b
+        if b is False:
+            return Not(a)  # type: ignore[arg-type]
+        return Imply(a, b)  # type: ignore[arg-type]
+    raise TaskError(f"unsupported construct {type(f).__name__} ({f})")
+
+
+def _check_formula_symbols(
+    f: Formula, predicates: Mapping[str, int], objects: Mapping[str, str], where: str
+) -> None:
+    if isinstance(f, Predicate):
+        name = str(f.name)
+        if name not in predicates:
+            raise TaskError(f"{where}: unknown predicate '{name}' (known: {', '.join(sorted(predicates))})")
+        if len(f.terms) != predicates[name]:
+            raise TaskError(f"{where}: predicate '{name}' takes {predicates[name]} arguments, got {len(f.terms)} in {f}")
+        for t in f.terms:
+            if isinstance(t, Constant) and str(t.name) not in objects:
+                raise TaskError(f"{where}: unknown object '{t.name}' in {f} (objects: {', '.join(sorted(objects))})")
+    elif isinstance(f, EqualTo):
+        for t in (f.left, f.right):
+            if isinstance(t, Constant) and str(t.name) not in objects:
+                raise TaskError(f"{where}: unknown object '{t.name}' in {f}")
+    elif isinstance(f, Not):
+        _check_formula_symbols(f.argument, predicates, objects, where)
+    elif isinstance(f, (And, Or, Imply)):
+        for x in f.operands:
+            _check_formula_symbols(x, predicates, objects, where)
+    else:
+        raise TaskError(f"{where}: unsupported construct {type(f).__name__} ({f})")
+
+
+def ground(
+    domain: Domain,
+    objects: Mapping[str, str],
+    init: Iterable[Atom],
+    goal: Formula,
+    filename: str = "<problem>",
+) -> TaskProblem:
+    """Ground ``domain`` over ``objects`` (name -> type) with initial atoms and a goal."""
+    closure = _type_closure(domain)
+    all_objects = dict(objects)
+    for c in domain.constants:
+        all_objects.setdefault(str(c.name), _single_type(c.type_tags, f"constant {c.name}", filename))
+    for name, t in all_objects.items():
+        if t != "object" and t not in closure:
+            raise TaskError(f"{filename}: object '{name}' has unknown type '{t}' (types: {', '.join(sorted(closure))})")
+    predicates = {str(p.name): len(p.terms) for p in domain.predicates}
+    init = frozenset(init)
+    for a in init:
+        if a[0] not in predicates:
+            raise TaskError(f"{filename}: :init uses unknown predicate '{a[0]}'")
+        if len(a) - 1 != predicates[a[0]]:
+            raise TaskError(f"{filename}: :init atom {_atom_text(a)} has {len(a) - 1} arguments, '{a[0]}' takes {predicates[a[0]]}")
+        for o in a[1:]:
+            if o not in all_objects:
+                raise TaskError(f"{filename}: :init atom {_atom_text(a)} names unknown object '{o}'")
+    _check_formula_symbols(goal, predicates, all_objects, f"{filename}: :goal")
+
+    def objs_of(t: str) -> list[str]:
+        if t == "object":
+            return sorted(all_objects)
+        return sorted(o for o, ot in all_objects.items() if t in closure.get(ot, {ot}))
+
+    # fluent predicates: the ones some action changes
+    fluent_preds: set[str] = set()
+    schemas = []
+    for act in domain.actions:
+        where = f"action '{act.name}'"
+        if act.effect is None:
+            add_s, del_s = set(), set()
+        else:
+            add_s, del_s = _effects(act.effect, where)
+        for a in add_s | del_s:
+            fluent_preds.add(a[0])
+        schemas.append((act, where))
+    static = frozenset(a for a in init if a[0] not in fluent_preds)
+
+    grounded: list[GroundAction] = []
+    for act, where in schemas:
+        params = [(p.name, _single_type(p.type_tags, f"{where} parameter ?{p.name}", filename)) for p in act.parameters]
+        domains = [objs_of(t) for _, t in params]
+        pre_schema = act.precondition if act.precondition is not None else And()
+        for combo in itertools.product(*domains):
+            binding = {name: o for (name, _), o in zip(params, combo)}
+            pre = _subst(pre_schema, binding, all_objects, where)
+            simple = _simplify(pre, static, fluent_preds)
+            if simple is False:
+                continue
+            eff = _subst(act.effect, binding, all_objects, where) if act.effect is not None else And()
+            add, delete = _effects(eff, where)
+            grounded.append(
+                GroundAction(
+                    name=str(act.name),
+                    args=tuple(combo),
+                    pre=And() if simple is True else simple,
+                    add=frozenset(add),
+                    delete=frozenset(delete),
+                )
+            )
+
+    # relaxed reachability: keep actions whose positive preconditions can become true
+    reached = set(init)
+    live: list[GroundAction] = []
+    pending = grounded
+    changed = True
+    while changed:
+        changed = False
+        rest = []
+        for a in pending:
+            need = _positive_atoms(a.pre) or set()
+            if need <= reached | static:
+                live.append(a)
+                if not a.add <= reached:
+                    reached |= a.add
+                    changed = True
+            else:
+                rest.append(a)
+        pending = rest
+    fluents = sorted({a for a in init if a[0] in fluent_preds} | {x for a in live for x in a.add | a.delete}
+                     | {x for a in live for x in _atoms_in(a.pre, set()) if x[0] in fluent_preds}
+                     | {x for x in _atoms_in(goal, set()) if x[0] in fluent_preds})
+    return TaskProblem(
+        domain_name=str(domain.name),
+        objects=all_objects,
+        init=frozenset(a for a in init if a[0] in fluent_preds),
+        goal=goal,
+        fluents=fluents,
+        actions=live,
+        static_true=static,
+        filename=filename,
+    )
+
+
+def parse_problem(domain: Domain, text: str, filename: str = "<problem>") -> TaskProblem:
+    """Parse and ground a PDDL problem for ``domain``."""
+    prob = _parse_problem_text(domain, text, filename)
+    if prob.domain_name and str(prob.domain_name) != str(domain.name):
+        raise TaskError(f"{filename}: problem is for domain '{prob.domain_name}', not '{domain.name}'")
+    objects = {str(o.name): _single_type(o.type_tags, f"object {o.name}", filename) for o in prob.objects}
+    init: list[Atom] = []
+    for x in prob.init:
+        if not isinstance(x, Predicate):
+            raise TaskError(f"{filename}: :init element {x} is not supported (only atoms)")
+        init.append(_atom(x))
+    if prob.goal is None:
+        raise TaskError(f"{filename}: problem has no :goal")
+    return ground(domain, objects, init, prob.goal, filename=filename)
+
+
+def load_problem_file(domain: Domain, path: str) -> TaskProblem:
+    try:
+        with open(path, encoding="utf-8") as f:
+            text = f.read()
+    except OSError as e:
+        raise TaskError(f"{path}: cannot read the PDDL problem: {e.strerror or e}") from None
+    return parse_problem(domain, text, filename=path)
+
+
+_NAME_RE = re.compile(r"^[A-Za-z][A-Za-z0-9_\-]*$")
+
+
+def make_problem(
+    domain: Domain,
+    objects: Mapping[str, str],
+    init: Iterable[Atom],
+    goal_text: str,
+    filename: str = "<goal>",
+) -> TaskProblem:
+    """Ground a problem whose objects and initial state come from a scene and whose goal is a formula."""
+    for name in objects:
+        if not _NAME_RE.match(name):
+            raise TaskError(f"{filename}: object name '{name}' is not a PDDL name")
+    goal_text = goal_text.strip()
+    if not goal_text:
+        raise TaskError(f"{filename}: the goal is empty")
+    if not goal_text.startswith("("):
+        raise TaskError(f"{filename}: the goal must be a PDDL formula in parentheses, got {goal_text!r}")
+    decl = " ".join(f"{o} - {t}" for o, t in objects.items())
+    text = (
+        f"(define (problem goal) (:domain {domain.name})\n"
+        f" (:requirements {_requirements_text(domain)})\n"
+        f" (:objects {decl})\n (:init)\n (:goal {goal_text}))"
+    )
+    try:
+        prob = _parse_problem_text(domain, text, filename)
+    except TaskError as e:
+        # point at the goal text, not at the problem wrapped around it
+        msg = re.sub(
+            r"line 5, column (\d+)",
+            lambda m: f"column {max(1, int(m.group(1)) - 8)} of the goal",
+            str(e),
+        ).replace("cannot parse the PDDL problem", "cannot parse the goal formula")
+        raise TaskError(msg) from None
+    return ground(domain, objects, init, prob.goal, filename=filename)
+
+
+# --------------------------------------------------------------------------- SMT planning
+
+
+@dataclass
+class TaskPlan:
+    actions: list[GroundAction]
+    states: list[frozenset[Atom]]  # states[0] = init, states[i+1] after actions[i]
+    horizon: int
+
+
+@dataclass
+class SmtStats:
+    horizon: int = 0
+    solver_calls: int = 0
+    solve_time: float = 0.0
+    encode_time: float = 0.0
+    constraints_learned: int = 0
+
+
+class SmtPlanner:
+    """Incremental SMT planner over a grounded :class:`TaskProblem` (TMKit's task layer).
+
+    ``next_plan()`` returns the shortest plan not excluded by learned constraints,
+    deepening the horizon as needed; ``forbid(state, action)`` excludes an action
+    in a state at every step, in the same solver.
+    """
+
+    def __init__(self, problem: TaskProblem, max_horizon: int = 40):
+        self.problem = problem
+        self.max_horizon = max_horizon
+        self.solver = z3.Solver()
+        self.stats = SmtStats()
+        self._fidx = {f: i for i, f in enumerate(problem.fluents)}
+        self._F: list[list[z3.BoolRef]] = []
+        self._A: list[list[z3.BoolRef]] = []
+        self._goal_lits: dict[int, z3.BoolRef] = {}
+        self._learned: list[tuple[frozenset[Atom], int]] = []
+        self._adders: dict[Atom, list[int]] = {f: [] for f in problem.fluents}
+        self._deleters: dict[Atom, list[int]] = {f: [] for f in problem.fluents}
+        for i, a in enumerate(problem.actions):
+            for f in a.add:
+                self._adders[f].append(i)
+            for f in a.delete:
+                self._deleters[f].append(i)
+        t0 = time.perf_counter()
+        self._add_state_vars()
+        for f, v in zip(problem.fluents, self._F[0]):
+            self.solver.add(v if f in problem.init else z3.Not(v))
+        self.horizon = 0
+        self.stats.encode_time += time.perf_counter() - t0
+
+    # -- encoding
+    def _add_state_vars(self) -> None:
+        t = len(self._F)
+        self._F.append([z3.Bool(f"f{t}_{'_'.join(f)}") for f in self.problem.fluents])
+
+    def _formula(self, f: Formula, t: int) -> z3.BoolRef:
+        if isinstance(f, Predicate):
+            a = _atom(f)
+            if a in self._fidx:
+                return self._F[t][self._fidx[a]]
+            return z3.BoolVal(a in self.problem.static_true)
+        if isinstance(f, EqualTo):
+            return z3.BoolVal(f.left.name == f.right.name)
+        if isinstance(f, Not):
+            return z3.Not(self._formula(f.argument, t))
+        if isinstance(f, And):
+            return z3.And([self._formula(x, t) for x in f.operands]) if f.operands else z3.BoolVal(True)
+        if isinstance(f, Or):
+            return z3.Or([self._formula(x, t) for x in f.operands]) if f.operands else z3.BoolVal(False)
+        if isinstance(f, Imply):
+            return z3.Implies(self._formula(f.operands[0], t), self._formula(f.operands[1], t))
+        raise TaskError(f"unsupported construct {type(f).__name__} ({f})")
+
+    def _state_is(self, state: frozenset[Atom], t: int) -> z3.BoolRef:
+        return z3.And([v if f in state else z3.Not(v) for f, v in zip(self.problem.fluents, self._F[t])])
+
+    def _add_step(self) -> None:
+        """Add the transition from step t = horizon to t + 1."""
+        t = self.horizon
+        self._add_state_vars()
+        acts = [z3.Bool(f"a{t}_{a.name}_{'_'.join(a.args)}") for a in self.problem.actions]
+        self._A.append(acts)
+        s = self.solver
+        F0, F1 = self._F[t], self._F[t + 1]
+        if acts:
+            s.add(z3.PbEq([(a, 1) for a in acts], 1))
+        else:
+            s.add(z3.BoolVal(False))
+        for a, v in zip(self.problem.actions, acts):
+            s.add(z3.Implies(v, self._formula(a.pre, t)))
+            for f in a.add:
+                s.add(z3.Implies(v, F1[self._fidx[f]]))
+            for f in a.delete:
+                s.add(z3.Implies(v, z3.Not(F1[self._fidx[f]])))
+        for f, i in self._fidx.items():
+            adders = [acts[j] for j in self._adders[f]]
+            deleters = [acts[j] for j in self._deleters[f]]
+            s.add(z3.Implies(z3.And(z3.Not(F0[i]), F1[i]), z3.Or(adders) if adders else z3.BoolVal(False)))
+            s.add(z3.Implies(z3.And(F0[i], z3.Not(F1[i])), z3.Or(deleters) if deleters else z3.BoolVal(False)))
+        for state, ai in self._learned:
+            s.add(z3.Not(z3.And(self._state_is(state, t), acts[ai])))
+        self.horizon = t + 1
+
+    def _goal_lit(self, h: int) -> z3.BoolRef:
+        if h not in self._goal_lits:
+            g = z3.Bool(f"goal_at_{h}")
+            self.solver.add(z3.Implies(g, self._formula(self.problem.goal, h)))
+            self._goal_lits[h] = g
+        return self._goal_lits[h]
+
+    # -- search
+    def forbid(self, state: frozenset[Atom], action: GroundAction) -> None:
+        """Exclude ``action`` in symbolic ``state`` at every step (a learned constraint)."""
+        ai = self.problem.actions.index(action)
+        state = frozenset(f for f in state if f in self._fidx)
+        self._learned.append((state, ai))
+        self.stats.constraints_learned += 1
+        for t in range(self.horizon):
+            self.solver.add(z3.Not(z3.And(self._state_is(state, t), self._A[t][ai])))
+
+    def next_plan(
+        self,
+        deadline: float | None = None,
+        on_horizon: Callable[[int], None] | None = None,
+    ) -> TaskPlan | None:
+        """The shortest plan consistent with everything learned, or None when none
+        exists up to ``max_horizon``.  Raises TimeoutError past ``deadline``
+        (a ``time.monotonic()`` value)."""
+        h = self._first_open_horizon()
+        while h <= self.max_horizon:
+            if deadline is not None and time.monotonic() > deadline:
+                raise TimeoutError(f"task planning timed out at horizon {h}")
+            t0 = time.perf_counter()
+            while self.horizon < h:
+                self._add_step()
+            g = self._goal_lit(h)
+            self.stats.encode_time += time.perf_counter() - t0
+            if on_horizon:
+                on_horizon(h)
+            if deadline is not None:
+                self.solver.set("timeout", max(1, int((deadline - time.monotonic()) * 1000)))
+            t0 = time.perf_counter()
+            res = self.solver.check(g)
+            self.stats.solve_time += time.perf_counter() - t0
+            self.stats.solver_calls += 1
+            self.stats.horizon = h
+            if res == z3.sat:
+                self._open_horizon = h
+                return self._extract(self.solver.model(), h)
+            if res == z3.unknown:
+                raise TimeoutError(f"task planning timed out at horizon {h} ({self.solver.reason_unknown()})")
+            h += 1
+            self._open_horizon = h
+        return None
+
+    _open_horizon = 0
+
+    def _first_open_horizon(self) -> int:
+        return self._open_horizon
+
+    def _extract(self, model: z3.ModelRef, h: int) -> TaskPlan:
+        actions: list[GroundAction] = []
+        for t in range(h):
+            chosen = [a for a, v in zip(self.problem.actions, self._A[t]) if z3.is_true(model.eval(v, model_completion=True))]
+            actions.append(chosen[0])
+        states = [self.problem.init]
+        for a in actions:
+            states.append(self.problem.apply(states[-1], a))
+        if not self.problem.holds(self.problem.goal, states[-1]):  # pragma: no cover - encoding bug guard
+            raise AssertionError("SMT plan does not reach the goal")
+        return TaskPlan(actions=actions, states=states, horizon=h)
