@@ -75,7 +75,26 @@ def parse_domain(text: str, filename: str = "<domain>") -> Domain:
         raise _pddl_error(filename, "domain", e) from None
 
 
+def bundled_domains() -> list[str]:
+    """Names of the PDDL domains shipped with tmkit_planner (``blocks``, ``tm-blocks``)."""
+    from importlib import resources
+
+    return sorted(p.name[: -len(".pddl")] for p in (resources.files("tmkit_planner") / "domains").iterdir() if p.name.endswith(".pddl"))
+
+
+def resolve_domain(name_or_path: str) -> str:
+    """Path of a bundled domain given by name, or ``name_or_path`` itself."""
+    import os
+    from importlib import resources
+
+    if not os.path.exists(name_or_path) and name_or_path in bundled_domains():
+        return str(resources.files("tmkit_planner") / "domains" / f"{name_or_path}.pddl")
+    return name_or_path
+
+
 def load_domain_file(path: str) -> Domain:
+    """Parse a PDDL domain file (or a bundled domain by name, see :func:`bundled_domains`)."""
+    path = resolve_domain(path)
     try:
         with open(path, encoding="utf-8") as f:
             text = f.read()
