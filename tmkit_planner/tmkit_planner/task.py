@@ -39,6 +39,7 @@ __all__ = [
     "GroundAction",
     "TaskProblem",
     "TaskPlan",
+    "PartialState",
     "SmtPlanner",
     "parse_domain",
     "parse_problem",
@@ -519,6 +520,18 @@ def make_problem(
 # --------------------------------------------------------------------------- SMT planning
 
 
+@dataclass(frozen=True)
+class PartialState:
+    """A learned constraint's context that fixes only some fluents (``true`` ones and
+    ``false`` ones); ``PartialState()`` matches every state."""
+
+    true: frozenset[Atom] = frozenset()
+    false: frozenset[Atom] = frozenset()
+
+    def __bool__(self) -> bool:
+        return bool(self.true or self.false)
+
+
 @dataclass
 class TaskPlan:
     actions: list[GroundAction]
@@ -590,8 +603,49 @@ class SmtPlanner:
             return z3.Implies(self._formula(f.operands[0], t), self._formula(f.operands[1], t))
         raise TaskError(f"unsupported construct {type(f).__name__} ({f})")
 
-    def _state_is(self, state: frozenset[Atom], t: int) -> z3.BoolRef:
+    def _state_is(self, state: frozenset[Atom] | "PartialState", t: int) -> z3.BoolRef:
+        if isinstance(state, PartialState):
+            lits = [self._F[t][self._fidx[f]] for f in state.true if f in self._fidx]
+            lits += [z3.Not(self._F[t][self._fidx[f]]) for f in state.false if f in self._fidx]
+            return z3.And(lits) if lits else z3.BoolVal(True)
         return z3.And([v if f in state else z3.Not(v) for f, v in zip(self.problem.fluents, self._F[t])])
+
+    def _transition_template(self) -> z3.BoolRef:
+        """The transition constraints over placeholder variables, built once.
+
+        Each new step is a ``z3.substitute`` of this template (one call into Z3),
+        which is much faster than building the step's terms from Python again.
+        """
+        if self._template is not None:
+            return self._template
+        k = len(self.problem.fluents)
+        F0 = [z3.Bool(f"__f0_{i}") for i in range(k)]
+        F1 = [z3.Bool(f"__f1_{i}") for i in range(k)]
+        acts = [z3.Bool(f"__a_{j}") for j in range(len(self.problem.actions))]
+        self._tpl_vars = (F0, F1, acts)
+        saved = self._F
+        self._F = [F0]  # _formula() reads state variables of step 0 from here
+        parts: list[z3.BoolRef] = []
+        if acts:
+            parts.append(z3.PbEq([(a, 1) for a in acts], 1))
+        else:
+            parts.append(z3.BoolVal(False))
+        for a, v in zip(self.problem.actions, acts):
+            parts.append(z3.Implies(v, self._formula(a.pre, 0)))
+            for f in a.add:
+                parts.append(z3.Or(z3.Not(v), F1[self._fidx[f]]))
+            for f in a.delete:
+                parts.append(z3.Or(z3.Not(v), z3.Not(F1[self._fidx[f]])))
+        for f, i in self._fidx.items():
+            adders = [acts[j] for j in self._adders[f]]
+            deleters = [acts[j] for j in self._deleters[f]]
+            parts.append(z3.Or(F0[i], z3.Not(F1[i]), *adders))
+            parts.append(z3.Or(z3.Not(F0[i]), F1[i], *deleters))
+        self._F = saved
+        self._template = z3.And(parts)
+        return self._template
+
+    _template: z3.BoolRef | None = None
 
     def _add_step(self) -> None:
         """Add the transition from step t = horizon to t + 1."""
@@ -599,25 +653,12 @@ class SmtPlanner:
         self._add_state_vars()
         acts = [z3.Bool(f"a{t}_{a.name}_{'_'.join(a.args)}") for a in self.problem.actions]
         self._A.append(acts)
-        s = self.solver
-        F0, F1 = self._F[t], self._F[t + 1]
-        if acts:
-            s.add(z3.PbEq([(a, 1) for a in acts], 1))
-        else:
-            s.add(z3.BoolVal(False))
-        for a, v in zip(self.problem.actions, acts):
-            s.add(z3.Implies(v, self._formula(a.pre, t)))
-            for f in a.add:
-                s.add(z3.Implies(v, F1[self._fidx[f]]))
-            for f in a.delete:
-                s.add(z3.Implies(v, z3.Not(F1[self._fidx[f]])))
-        for f, i in self._fidx.items():
-            adders = [acts[j] for j in self._adders[f]]
-            deleters = [acts[j] for j in self._deleters[f]]
-            s.add(z3.Implies(z3.And(z3.Not(F0[i]), F1[i]), z3.Or(adders) if adders else z3.BoolVal(False)))
-            s.add(z3.Implies(z3.And(F0[i], z3.Not(F1[i])), z3.Or(deleters) if deleters else z3.BoolVal(False)))
+        tpl = self._transition_template()
+        F0, F1, A = self._tpl_vars
+        pairs = list(zip(F0, self._F[t])) + list(zip(F1, self._F[t + 1])) + list(zip(A, acts))
+        self.solver.add(z3.substitute(tpl, *pairs) if pairs else tpl)
         for state, ai in self._learned:
-            s.add(z3.Not(z3.And(self._state_is(state, t), acts[ai])))
+            self.solver.add(z3.Not(z3.And(self._state_is(state, t), acts[ai])))
         self.horizon = t + 1
 
     def _goal_lit(self, h: int) -> z3.BoolRef:
@@ -628,14 +669,21 @@ class SmtPlanner:
         return self._goal_lits[h]
 
     # -- search
-    def forbid(self, state: frozenset[Atom], action: GroundAction) -> None:
-        """Exclude ``action`` in symbolic ``state`` at every step (a learned constraint)."""
+    def forbid(self, state: "frozenset[Atom] | PartialState", action: GroundAction) -> None:
+        """Exclude ``action`` in symbolic ``state`` at every step (a learned constraint).
+
+        ``state`` is a full state, or a :class:`PartialState` naming only the
+        fluents the failure depends on."""
         ai = self.problem.actions.index(action)
-        state = frozenset(f for f in state if f in self._fidx)
+        if not isinstance(state, PartialState):
+            state = frozenset(f for f in state if f in self._fidx)
         self._learned.append((state, ai))
         self.stats.constraints_learned += 1
         for t in range(self.horizon):
             self.solver.add(z3.Not(z3.And(self._state_is(state, t), self._A[t][ai])))
+
+    # a learned constraint's state is matched on the fluents it names only: an
+    # empty state forbids the action everywhere
 
     def next_plan(
         self,
