@@ -19,6 +19,7 @@ rosidl_generate_interfaces(${PROJECT_NAME}
   "srv/PlanTask.srv"
   "srv/CheckPlan.srv"
   "action/ExecutePlan.action"
+  "action/PlanTaskMotion.action"
   DEPENDENCIES std_msgs geometry_msgs sensor_msgs trajectory_msgs diagnostic_msgs action_msgs
 )
 

@@ -327,6 +327,18 @@ def _simplify(f: Formula, static: frozenset[Atom], fluent_preds: set[str]) -> Fo
     raise TaskError(f"unsupported construct {type(f).__name__} ({f})")
 
 
+def _object_list(objects: Mapping[str, str], limit: int = 12) -> str:
+    """Objects for a message, grouped by type, long groups shortened."""
+    by_type: dict[str, list[str]] = {}
+    for o, t in sorted(objects.items()):
+        by_type.setdefault(t, []).append(o)
+    parts = []
+    for t, names in by_type.items():
+        shown = ", ".join(names[:limit]) + (f", ... ({len(names)} in all)" if len(names) > limit else "")
+        parts.append(f"{t}: {shown}")
+    return "; ".join(parts)
+
+
 def _check_formula_symbols(
     f: Formula, predicates: Mapping[str, int], objects: Mapping[str, str], where: str
 ) -> None:
@@ -338,7 +350,7 @@ def _check_formula_symbols(
             raise TaskError(f"{where}: predicate '{name}' takes {predicates[name]} arguments, got {len(f.terms)} in {f}")
         for t in f.terms:
             if isinstance(t, Constant) and str(t.name) not in objects:
-                raise TaskError(f"{where}: unknown object '{t.name}' in {f} (objects: {', '.join(sorted(objects))})")
+                raise TaskError(f"{where}: unknown object '{t.name}' in {f} (objects: {_object_list(objects)})")
     elif isinstance(f, EqualTo):
         for t in (f.left, f.right):
             if isinstance(t, Constant) and str(t.name) not in objects:

@@ -27,6 +27,7 @@ _COMMANDS: dict[str, tuple[str, str, str]] = {
     "bag": ("tmkit_executor.cli.bag_cmd", "bag", "Inspect recorded bags (tmkit bag info DIR)."),
     "bag2plan": ("tmkit_executor.cli.bag_cmd", "bag2plan", "Rebuild a TMKit plan file from a recorded execution."),
     "plan": ("tmkit_executor.cli.plan_cmd", "plan", "Plan a task (PDDL) over a scene; write a TMKit plan file."),
+    "request": ("tmkit_executor.cli.request_cmd", "request", "Ask a running planner node for a plan (/tmkit/plan_task)."),
 }
 
 

@@ -5,6 +5,7 @@ from __future__ import annotations
 import importlib
 import json
 import platform
+import sys
 from typing import Callable
 
 import click
@@ -16,22 +17,54 @@ def machine() -> dict:
     return {"machine": platform.machine(), "cpus": os.cpu_count(), "python": platform.python_version()}
 
 
+def _fmt(v) -> str:
+    if isinstance(v, float):
+        return f"{v:.4g}"
+    if isinstance(v, (list, dict)):
+        return json.dumps(v)
+    return str(v)
+
+
 def emit(name: str, result: dict, as_json: bool) -> None:
-    """Print a benchmark result: JSON on one line, or a two-column table."""
+    """Print a benchmark result: JSON on one line, or tables.
+
+    Scalars go into a metric/value table; a list of row dicts (``rows``) or a dict
+    of dicts (``planners``) becomes a table of its own, one line per row.
+    """
     if as_json:
-        click.echo(json.dumps(result, sort_keys=False))
+        click.echo(json.dumps(result, sort_keys=False, default=str))
         return
     from rich.console import Console
     from rich.table import Table
 
-    table = Table(title=f"tmkit bench {name}", show_header=True, header_style="bold")
-    table.add_column("metric")
-    table.add_column("value", justify="right")
+    con = Console(width=200) if not sys.stdout.isatty() else Console()
+    scalars = Table(title=f"tmkit bench {name}", show_header=True, header_style="bold")
+    scalars.add_column("metric")
+    scalars.add_column("value", justify="right")
+    subtables = []
     for k, v in result.items():
-        if isinstance(v, (list, dict)):
-            v = json.dumps(v)
-        table.add_row(k, str(v))
-    Console().print(table)
+        rows = None
+        if isinstance(v, list) and v and all(isinstance(r, dict) for r in v):
+            rows = v
+        elif isinstance(v, dict) and v and all(isinstance(r, dict) for r in v.values()):
+            rows = [{"name": n, **{kk: vv for kk, vv in r.items() if not isinstance(vv, (list, dict))}} for n, r in v.items()]
+        elif isinstance(v, dict) and v and all(isinstance(r, list) for r in v.values()):
+            scalars.add_row(k, "(per-item details: see --json)")
+            continue
+        if rows is None:
+            scalars.add_row(k, _fmt(v))
+            continue
+        cols = list(dict.fromkeys(c for r in rows for c in r))
+        t = Table(title=f"{name}: {k}", show_header=True, header_style="bold")
+        for c in cols:
+            t.add_column(c, justify="right")
+        for r in rows:
+            t.add_row(*(_fmt(r.get(c, "")) for c in cols))
+        subtables.append(t)
+    for t in subtables:
+        con.print(t)
+    if scalars.row_count:
+        con.print(scalars)
 
 
 def _runner(module: str) -> Callable[..., dict]:
@@ -69,15 +102,33 @@ def bench_check(as_json: bool, states: int, seed: int) -> None:
 @click.option("--seed", default=0, show_default=True)
 def bench_motion(as_json: bool, queries: int, seed: int) -> None:
     """OMPL planners on panda_blocks: success rate, median/p95 time, path length."""
-    result = _runner("tmkit_planner.bench_motion")(seed=seed, n_queries=queries)
+    result = _runner("tmkit_planner.bench_motion")(seed=seed, n_queries=queries, planners=MOTION_PLANNERS, verbose=False)
     emit("motion", result, as_json)
+
+
+#: OMPL planners compared by ``tmkit bench motion`` (BiTRRT is not in the PyPI bindings)
+MOTION_PLANNERS = ("RRTConnect", "LBKPIECE1")
+
+
+@bench.command("task")
+@click.option("--json", "as_json", is_flag=True, help="Print one JSON object.")
+@click.option("--sizes", default="4,5,6,7,8,9,10", show_default=True, help="Numbers of blocks.")
+@click.option("--problems", default=3, show_default=True, help="Random problems per size.")
+@click.option("--timeout", default=20.0, show_default=True, help="Time limit per problem and planner (s).")
+def bench_task(as_json: bool, sizes: str, problems: int, timeout: float) -> None:
+    """Random blocks-world problems: our SMT planner vs Fast Downward (lama-first)."""
+    result = _runner("tmkit_planner.bench_task")(
+        sizes=tuple(int(x) for x in sizes.split(",")), problems_per_size=problems, timeout=timeout
+    )
+    emit("task", result, as_json)
 
 
 #: benchmarks run by ``tmkit bench all`` (``make bench``): name -> (module, kwargs)
 ALL: dict[str, tuple[str, dict]] = {
     "planfile": ("tmkit_planner.bench_planfile", {}),
     "check": ("tmkit_planner.bench_check", {}),
-    "motion": ("tmkit_planner.bench_motion", {}),
+    "motion": ("tmkit_planner.bench_motion", {"planners": ("RRTConnect", "LBKPIECE1"), "verbose": False}),
+    "task": ("tmkit_planner.bench_task", {"timeout": 20.0}),
 }
 
 

@@ -1,0 +1,135 @@
+"""System tests of the planner node: a real node process, real clients over DDS."""
+
+from __future__ import annotations
+
+import os
+import shutil
+import subprocess
+import sys
+import time
+
+import pytest
+
+from tmkit_planner import planfile
+from tmkit_planner.checker import check_plan
+from tmkit_planner.scene import load_scene
+
+pytestmark = pytest.mark.system
+
+SUSSMAN = "(and (on block_a block_b) (on block_b block_c))"
+TMKIT = shutil.which("tmkit")
+
+
+@pytest.fixture(scope="module")
+def planner(tmp_path_factory):
+    out = tmp_path_factory.mktemp("plans")
+    env = dict(os.environ, ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST", PYTHONUNBUFFERED="1")
+    proc = subprocess.Popen(
+        [TMKIT, "node", "planner", "--ros-args", "-p", "scene:=panda_blocks", "-p", f"output_dir:={out}", "-p", "timeout:=60.0"],
+        env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
+    )
+    # wait for "ready"
+    deadline = time.monotonic() + 60
+    lines = []
+    while time.monotonic() < deadline:
+        line = proc.stdout.readline()
+        lines.append(line)
+        if "ready:" in line:
+            break
+        if proc.poll() is not None:
+            pytest.fail("planner exited: " + "".join(lines))
+    yield proc, out
+    proc.terminate()
+    try:
+        proc.wait(timeout=10)
+    except subprocess.TimeoutExpired:
+        proc.kill()
+
+
+def request(*args, timeout=180):
+    return subprocess.run([TMKIT, "request", "--wait", "30", *args], capture_output=True, text=True, timeout=timeout)
+
+
+def test_sussman_request_succeeds_and_the_plan_passes_the_checker(planner, tmp_path):
+    proc, out = planner
+    dst = tmp_path / "sussman.tmp"
+    r = request("--goal", SUSSMAN, "-o", str(dst))
+    assert r.returncode == 0, r.stderr
+    plan = planfile.parse_file(dst)
+    assert [a.text.split()[0] for a in plan.actions] == ["UNSTACK", "PUT-DOWN", "PICK-UP", "STACK", "PICK-UP", "STACK"]
+    assert check_plan(load_scene("panda_blocks"), plan).ok
+    # the node wrote it to its output directory too
+    assert any(planfile.parse_file(p) == plan for p in out.glob("plan-*.tmp"))
+
+
+@pytest.mark.parametrize(
+    "goal,fragment",
+    [
+        ("(and (on block_a block_b)", "cannot parse the goal formula"),
+        ("(on block_a block_q)", "unknown object 'block_q'"),
+        ("(onn block_a block_b)", "unknown predicate 'onn'"),
+    ],
+)
+def test_bad_requests_fail_with_a_message_and_the_node_keeps_serving(planner, goal, fragment):
+    r = request("--goal", goal)
+    assert r.returncode == 1
+    assert fragment in r.stderr
+    assert planner[0].poll() is None
+
+
+def test_bad_scene_yaml_is_named(planner):
+    r = request("--goal", "(holding block_a)", "--scene", "robot: {urdf: nowhere}\nframes: [\n")
+    assert r.returncode == 1 and "bad scene" in r.stderr
+
+
+def test_five_concurrent_requests_are_all_answered(planner):
+    goals = [SUSSMAN, "(on block_c block_b)", "(holding block_b)", "(on block_a block_q)", "(on block_b block_a)"]
+    procs = [
+        subprocess.Popen([TMKIT, "request", "--wait", "30", "--goal", g, "-o", os.devnull], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+        for g in goals
+    ]
+    results = [p.communicate(timeout=300) for p in procs]
+    codes = [p.returncode for p in procs]
+    assert codes == [0, 0, 0, 1, 0], results
+    assert "unknown object 'block_q'" in results[3][1]
+
+
+def test_late_subscriber_gets_the_last_plan(planner, tmp_path):
+    r = request("--goal", "(on block_c block_b)", "-o", str(tmp_path / "sent.tmp"))
+    assert r.returncode == 0, r.stderr
+    # a subscriber that starts after the plan was published (transient local)
+    sub = subprocess.run(
+        [sys.executable, os.path.join(os.path.dirname(__file__), "procs", "plan_subscriber.py"), str(tmp_path / "got.tmp"), "/tmkit/plan"],
+        capture_output=True, text=True, timeout=60,
+    )
+    assert sub.returncode == 0, sub.stderr
+    got = planfile.parse_file(tmp_path / "got.tmp")
+    sent = planfile.parse_file(tmp_path / "sent.tmp")
+    assert [a.text for a in got.actions] == [a.text for a in sent.actions]
+    assert got.reparents == sent.reparents
+
+
+def _action(*args):
+    import json
+
+    r = subprocess.run([sys.executable, os.path.join(os.path.dirname(__file__), "procs", "plan_action_client.py"), *args],
+                       capture_output=True, text=True, timeout=180)
+    assert r.returncode == 0, r.stderr
+    return json.loads(r.stdout.strip().splitlines()[-1])
+
+
+def test_planning_action_gives_feedback(planner):
+    from action_msgs.msg import GoalStatus
+
+    res = _action(SUSSMAN)
+    assert res["success"] and res["goal_status"] == GoalStatus.STATUS_SUCCEEDED
+    assert res["feedback"] >= 3 and "task" in res["phases"] and res["max_horizon"] == 6
+    assert "a STACK block_a block_b" in res["plan_file"]
+
+
+def test_planning_action_can_be_canceled(planner):
+    from action_msgs.msg import GoalStatus
+
+    res = _action(SUSSMAN, "cancel")
+    assert res["goal_status"] == GoalStatus.STATUS_CANCELED
+    assert res["result_status"] == "canceled" and not res["success"]

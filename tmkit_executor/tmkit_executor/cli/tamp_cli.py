@@ -1,0 +1,129 @@
+"""``tmkit plan --scene ...``: task-motion planning with progress and a summary."""
+
+from __future__ import annotations
+
+import sys
+
+import click
+
+from tmkit_planner import planfile
+
+
+def _read(path: str | None, what: str) -> str | None:
+    if path is None:
+        return None
+    try:
+        with open(path, encoding="utf-8") as f:
+            return f.read()
+    except OSError as e:
+        raise click.ClickException(f"{path}: cannot read the {what}: {e.strerror or e}") from None
+
+
+def run_tamp_cli(
+    *,
+    scene: str,
+    domain_path: str | None,
+    problem_path: str | None,
+    goal: str | None,
+    goal_scene: str | None,
+    semantics: str | None,
+    start: str | None,
+    timeout: float,
+    seed: int,
+    max_horizon: int,
+    ompl_planner: str,
+    output: str | None,
+) -> int:
+    from rich.console import Console
+    from rich.table import Table
+
+    from tmkit_planner import task
+    from tmkit_planner.scene import SceneError, load_scene
+    from tmkit_planner.tamp import TampOptions, plan_tamp
+
+    con = Console(stderr=True)
+    if sum(x is not None for x in (goal, problem_path, goal_scene)) != 1:
+        raise click.UsageError("give exactly one of --goal, --problem or --goal-scene")
+    try:
+        sc = load_scene(scene)
+        gs = load_scene(goal_scene) if goal_scene else None
+    except SceneError as e:
+        click.echo(f"error: {e}", err=True)
+        return 2
+    start_plan = None
+    if start:
+        try:
+            start_plan = planfile.parse_file(start)
+        except planfile.PlanFileError as e:
+            click.echo(f"{e.filename}:{e.line}:{e.column}: error: {e.message}", err=True)
+            return 2
+    domain_text = None
+    if domain_path:
+        domain_path = task.resolve_domain(domain_path)
+        domain_text = _read(domain_path, "PDDL domain")
+    problem_text = _read(problem_path, "PDDL problem")
+    opts = TampOptions(timeout=timeout, seed=seed, max_horizon=max_horizon, planner=ompl_planner)
+    with con.status("planning ...") as status:
+        info = {"horizon": 0, "candidates": 0, "motions": 0, "learned": 0}
+
+        def progress(kind: str, d: dict) -> None:
+            if kind == "horizon":
+                info["horizon"] = d["horizon"]
+            elif kind == "candidate":
+                info["candidates"] = d["n"]
+            elif kind == "motion":
+                info["motions"] += 1
+            elif kind == "learned":
+                info["learned"] += 1
+                con.log(f"learned: {d['constraint']}")
+            status.update(
+                f"planning: horizon {info['horizon']}, task plans {info['candidates']}, "
+                f"motion attempts {info['motions']}, constraints {info['learned']}"
+            )
+
+        try:
+            res = plan_tamp(
+                sc,
+                goal=goal,
+                problem_text=problem_text,
+                goal_scene=gs,
+                domain_text=domain_text,
+                semantics=semantics,
+                start=start_plan,
+                options=opts,
+                progress=progress,
+                problem_filename=problem_path or "<problem>",
+                domain_filename=domain_path or "<domain>",
+            )
+        except (task.TaskError, ValueError) as e:
+            click.echo(f"error: {e}", err=True)
+            return 2
+    if not res.ok:
+        click.echo(f"error: {res.status}: {res.message}", err=True)
+        return 1
+    header = f"task-motion plan on scene {sc.name}: {res.message}"
+    if output and output != "-":
+        planfile.write_file(res.plan, output, header=header)
+    else:
+        planfile.write(res.plan, sys.stdout, header=header)
+    s, st = res.plan.summary(), res.stats
+    t = Table(title="tmkit plan", show_header=False)
+    t.add_column("what")
+    t.add_column("value", justify="right")
+    for k, v in [
+        ("actions", s.actions),
+        ("motions", s.motion_plans),
+        ("waypoints", s.waypoints),
+        ("reparents", s.reparents),
+        ("task plans tried", st.candidates),
+        ("constraints learned", st.constraints),
+        ("horizon", st.horizon),
+        ("time: task layer", f"{st.task_time:.3f} s"),
+        ("time: motion layer", f"{st.motion_time:.3f} s"),
+        ("time: final check", f"{st.check_time:.3f} s"),
+        ("time: total", f"{st.total_time:.3f} s"),
+        ("trajectory duration", f"{sum(tr.duration for tr in res.trajectories.values()):.2f} s"),
+    ] + ([("plan file", output)] if output and output != "-" else []):
+        t.add_row(k, str(v))
+    con.print(t)
+    return 0

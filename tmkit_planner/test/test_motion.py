@@ -1,0 +1,257 @@
+"""Motion planning (OMPL + checker), failures, timing and the benchmark's shape."""
+
+from __future__ import annotations
+
+import numpy as np
+import pinocchio as pin
+import pytest
+
+from tmkit_planner.checker import Checker
+from tmkit_planner.grasps import top_down_rotation, top_grasps
+from tmkit_planner.motion import (
+    FAILURE_REASONS,
+    MotionPlanner,
+    MotionPlanningError,
+    UnknownPlannerError,
+    available_planners,
+)
+from tmkit_planner.planfile import MotionPlan
+from tmkit_planner.scene import load_scene
+
+RES = 0.01
+#: the tool 4 cm off block_b's centre, fingers along x: one finger inside block_b
+BAD_POSE = pin.SE3(top_down_rotation(0.0), np.array([0.54, -0.15, 0.24]))
+
+
+@pytest.fixture(scope="module")
+def panda():
+    scene = load_scene("panda_blocks")
+    return scene, MotionPlanner(scene, timeout=5.0)
+
+
+@pytest.fixture(scope="module")
+def around(panda):
+    """Two configurations on either side of the block_a/block_c stack, hand low:
+    the straight line between them hits block_c."""
+    scene, mp = panda
+    R = top_down_rotation(0.0)
+    qa = mp.solve_ik(pin.SE3(R, np.array([0.5, 0.07, 0.23])), scene.start_q).q
+    qb = mp.solve_ik(pin.SE3(R, np.array([0.5, 0.23, 0.23])), qa).q
+    direct = mp.checker.check_path(np.stack([qa, qb]), scene.initial_state, resolution=RES)
+    assert not direct.ok and any("block_c" in v for v in direct.violations)
+    return qa, qb
+
+
+def in_collision(scene, mp, pose):
+    """A configuration placing the tool at ``pose`` regardless of collisions."""
+    return mp.ik.solve(pose, scene.start_q, collision_free=False).q
+
+
+def test_around_obstacle_path_is_valid(panda, around):
+    scene, mp = panda
+    qa, qb = around
+    res = mp.plan_to_configuration(qa, qb, seed=1)
+    assert res.ok, res.message
+    assert not res.direct and res.planner == "RRTConnect"
+    W = res.path
+    assert W is not None and W.shape[1] == scene.nq and W.shape[0] >= 3
+    assert np.array_equal(W[0], qa) and np.array_equal(W[-1], qb)
+    # the checker accepts it at 0.01 rad, as a path and as the plan-file motion
+    checker = Checker(scene)
+    assert checker.check_path(W, resolution=RES).ok
+    assert isinstance(res.motion, MotionPlan)
+    assert res.motion.variables == scene.group
+    assert checker.check_motion(res.motion, qa, resolution=RES).ok
+    assert np.array_equal(res.motion.waypoints, W[:, scene.group_indices])
+    st = res.stats
+    assert st.checker_calls > 0 and st.recheck_states > 0 and st.motion_checks > 0
+    assert res.path_length > 0
+    d = res.to_dict()
+    assert d["ok"] and d["stats"]["checker_calls"] == st.checker_calls
+
+
+def test_same_seed_same_path(panda, around):
+    scene, mp = panda
+    qa, qb = around
+    a = mp.plan_to_configuration(qa, qb, seed=7)
+    b = mp.plan_to_configuration(qa, qb, seed=7)
+    other = MotionPlanner(scene).plan_to_configuration(qa, qb, seed=7)
+    assert a.ok and b.ok and other.ok
+    assert np.array_equal(a.path, b.path)
+    assert np.array_equal(a.path, other.path)
+
+
+def test_direct_connection_first(panda):
+    scene, mp = panda
+    g = top_grasps(mp.checker, "block_b", scene.start_q, standoff=0.1)
+    res = mp.plan_to_pose(scene.start_q, [x.pregrasp for x in g])
+    assert res.ok and res.direct and res.planner == "direct"
+    assert res.path.shape[0] == 2
+    assert res.stats.state_checks == 0 and res.stats.direct_states > 0
+    pose = mp.ik.frame_pose(res.q_goal)
+    target = g[0].pregrasp
+    assert np.linalg.norm(pose.translation - target.translation) < 1e-3
+
+
+def test_plan_to_pose_and_grasp(panda):
+    scene, mp = panda
+    q0 = scene.start_q
+    g = top_grasps(mp.checker, "block_c", q0, depth=0.02, standoff=0.1)
+    pre = mp.plan_to_pose(q0, [x.pregrasp for x in g]).raise_if_failed()
+    down = mp.plan_to_pose(pre.q_goal, [x.pose for x in g]).raise_if_failed()
+    assert Checker(scene).check_path(np.vstack([pre.path, down.path]), resolution=RES).ok
+
+
+def test_start_in_collision_names_the_pair(panda):
+    scene, mp = panda
+    q_bad = in_collision(scene, mp, BAD_POSE)
+    res = mp.plan_to_configuration(q_bad, scene.start_q)
+    assert not res.ok and res.reason == "start_invalid"
+    assert res.pair is not None and "block_b" in res.pair
+    assert "block_b" in res.message and "start" in res.message
+    with pytest.raises(MotionPlanningError) as ei:
+        res.raise_if_failed()
+    assert ei.value.reason == "start_invalid"
+
+
+def test_goal_in_collision_names_the_pair(panda):
+    scene, mp = panda
+    q_bad = in_collision(scene, mp, BAD_POSE)
+    res = mp.plan_to_configuration(scene.start_q, q_bad)
+    assert res.reason == "goal_invalid" and "block_b" in res.pair and "goal" in res.message
+
+
+def test_goal_outside_limits(panda):
+    scene, mp = panda
+    q = scene.start_q.copy()
+    q[3] = 0.5  # panda_joint4 upper limit is -0.0698
+    res = mp.plan_to_configuration(scene.start_q, q)
+    assert res.reason == "goal_invalid" and "panda_joint4" in res.message
+
+
+def test_unreachable_pose(panda):
+    scene, mp = panda
+    res = mp.plan_to_pose(scene.start_q, pin.SE3(top_down_rotation(0.0), np.array([2.0, 0.0, 0.4])))
+    assert not res.ok and res.reason == "unreachable_pose"
+    assert "2.0000" in res.message
+
+
+def test_tiny_timeout(panda, around):
+    scene, mp = panda
+    qa, qb = around
+    res = mp.plan_to_configuration(qa, qb, timeout=1e-5)
+    assert not res.ok and res.reason in ("timeout", "no_path")
+    assert res.reason in FAILURE_REASONS and res.message
+
+
+def test_planner_by_name(panda, around):
+    scene, mp = panda
+    qa, qb = around
+    assert "RRTConnect" in available_planners() and "PRM" in available_planners()
+    for name in ("PRM", "LBKPIECE1"):
+        res = mp.plan_to_configuration(qa, qb, seed=2, planner=name, timeout=10.0)
+        assert res.ok and res.planner == name, res.message
+        assert Checker(scene).check_path(res.path, resolution=RES).ok
+    with pytest.raises(UnknownPlannerError) as ei:
+        mp.plan_to_configuration(qa, qb, planner="NoSuchPlanner")
+    assert "RRTConnect" in str(ei.value) and "NoSuchPlanner" in str(ei.value)
+    with pytest.raises(UnknownPlannerError, match="did you mean 'RRTConnect'"):
+        MotionPlanner(scene, planner="rrtconnect")
+
+
+def test_only_group_joints_move(panda):
+    scene, mp = panda
+    q = scene.start_q.copy()
+    q[7] = 0.01  # a finger
+    with pytest.raises(ValueError, match="panda_finger_joint1"):
+        mp.plan_to_configuration(scene.start_q, q)
+
+
+def test_holding_an_object(panda):
+    """Planning with block_c in the hand checks the held block too."""
+    scene, mp = panda
+    q0 = scene.start_q
+    checker = mp.checker
+    g = top_grasps(checker, "block_c", q0, depth=0.02, standoff=0.1)[0]
+    qg = mp.solve_ik(g.pose, q0).q
+    held = checker.reparent(scene.initial_state, qg, "block_c", scene.end_effector)
+    R = top_down_rotation(g.yaw)
+    q_lift = mp.solve_ik(pin.SE3(R, g.pose.translation + [0, 0, 0.15]), qg, state=held).q
+    target = pin.SE3(R, np.array([0.5, -0.15, 0.33]))  # block_c just above block_b
+    res = mp.plan_to_pose(q_lift, target, state=held)
+    assert res.ok, res.message
+    assert Checker(scene, held).check_path(res.path, resolution=RES).ok
+    # the held block may not go into the table
+    low = pin.SE3(R, np.array([0.6, -0.3, 0.21]))
+    res = mp.plan_to_pose(q_lift, low, state=held)
+    assert res.reason == "goal_invalid" and "block_c" in res.message
+
+
+def test_joint_trajectory_limits_and_waypoints(panda, around):
+    pytest.importorskip("trajectory_msgs.msg")
+    from tmkit_planner.planmsg import duration_to_seconds
+
+    scene, mp = panda
+    qa, qb = around
+    res = mp.plan_to_configuration(qa, qb, seed=1)
+    for scale in (1.0, 0.5):
+        timed = mp.time_parameterize(res, speed_scale=scale)
+        lim = mp.limits.scaled(scale)
+        assert np.all(np.abs(timed.velocities) <= lim.velocity + 1e-6)
+        assert np.all(np.abs(timed.accelerations) <= lim.acceleration + 1e-6)
+        msg = timed.to_msg()
+        assert list(msg.joint_names) == list(scene.group)
+        t = np.array([duration_to_seconds(p.time_from_start) for p in msg.points])
+        assert np.all(np.diff(t) > 0) and t[0] == 0.0
+        assert np.max(np.diff(t)) <= 0.02 + 1e-9
+        P = np.array([list(p.positions) for p in msg.points])
+        V = np.array([list(p.velocities) for p in msg.points])
+        A = np.array([list(p.accelerations) for p in msg.points])
+        assert np.all(np.abs(V) <= lim.velocity + 1e-6) and np.all(np.abs(A) <= lim.acceleration + 1e-6)
+        # every waypoint is a point, exactly, at its time, at rest
+        for w, tw in zip(res.motion.waypoints, timed.waypoint_times):
+            j = int(np.argmin(np.abs(t - tw)))
+            assert abs(t[j] - tw) < 1e-8
+            assert np.array_equal(P[j], w)
+            assert np.all(V[j] == 0.0)
+    slow = mp.time_parameterize(res.motion, speed_scale=0.5)
+    fast = mp.time_parameterize(res.motion)
+    assert slow.duration == pytest.approx(2 * fast.duration, rel=1e-3)
+
+
+def test_ur5(around):
+    scene = load_scene("ur5_blocks")
+    mp = MotionPlanner(scene, timeout=5.0)
+    q0 = scene.start_q
+    checker = Checker(scene)
+    for block in ("block_b", "block_c"):
+        g = top_grasps(mp.checker, block, q0, depth=0.0, standoff=0.1)
+        res = mp.plan_to_pose(q0, [x.pregrasp for x in g], seed=3)
+        assert res.ok, res.message
+        assert checker.check_path(res.path, resolution=RES).ok
+        down = mp.plan_to_pose(res.q_goal, [x.pose for x in g]).raise_if_failed()
+        assert checker.check_path(down.path, resolution=RES).ok
+        timed = mp.time_parameterize(down)
+        assert timed.duration > 0
+    # around block_c: tool over block_b to over the far side
+    R = top_down_rotation(0.0)
+    qa = mp.solve_ik(pin.SE3(R, np.array([0.15, 0.40, 0.26])), q0).q
+    qb = mp.solve_ik(pin.SE3(R, np.array([0.15, 0.62, 0.26])), qa).q
+    res = mp.plan_to_configuration(qa, qb, seed=0)
+    assert res.ok, res.message
+    assert checker.check_path(res.path, resolution=RES).ok
+
+
+def test_bench_shape():
+    from tmkit_planner import bench_motion
+
+    out = bench_motion.run(seed=0, n_queries=4, planners=("RRTConnect", "BiTRRT"), verbose=False)
+    assert out["n_queries"] == 4
+    row = out["planners"]["RRTConnect"]
+    for key in ("success_rate", "median_ms", "p95_ms", "mean_path_length", "checker_calls_per_plan", "direct_share"):
+        assert key in row
+    assert len(out["rows"]["RRTConnect"]) == 4
+    if "BiTRRT" not in available_planners():
+        assert out["planners"]["BiTRRT"]["available"] is False
+    text = bench_motion.format_table(out)
+    assert "RRTConnect" in text

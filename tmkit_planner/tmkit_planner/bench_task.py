@@ -1,0 +1,139 @@
+"""Task-layer benchmark: seeded random 4-operator blocks-world problems, ours vs Fast Downward.
+
+For each size (number of blocks) a few problems with random start and goal towers
+are planned by our incremental SMT planner and by Fast Downward (``up-fast-downward``,
+alias ``lama-first``) on the same PDDL files, in the same run.  Fast Downward runs as
+a subprocess (its own driver): we report its wall time and the planner time it
+prints.  Our planner finds shortest sequential plans; lama-first is satisficing.
+"""
+
+from __future__ import annotations
+
+import os
+import random
+import re
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+from importlib import resources
+
+from . import task
+
+
+def _towers(rng: random.Random, blocks: list[str]) -> list[list[str]]:
+    order = blocks[:]
+    rng.shuffle(order)
+    towers: list[list[str]] = []
+    for b in order:
+        if towers and rng.random() < 0.6:
+            rng.choice(towers).append(b)
+        else:
+            towers.append([b])
+    return towers
+
+
+def _facts(towers: list[list[str]], with_hand: bool) -> list[str]:
+    out = []
+    for t in towers:
+        out.append(f"(ontable {t[0]})")
+        out += [f"(on {a} {b})" for b, a in zip(t, t[1:])]
+        out.append(f"(clear {t[-1]})")
+    if with_hand:
+        out.append("(handempty)")
+    return out
+
+
+def random_problem(n: int, seed: int) -> str:
+    rng = random.Random(seed * 1000 + n)
+    blocks = [f"b{i}" for i in range(n)]
+    init = _facts(_towers(rng, blocks), True)
+    goal = [f for f in _facts(_towers(rng, blocks), False) if f.startswith("(on ")]
+    if not goal:
+        goal = ["(on b1 b0)"]
+    return (
+        f"(define (problem bw-{n}-{seed}) (:domain blocks)\n (:objects {' '.join(blocks)} - block)\n"
+        f" (:init {' '.join(init)})\n (:goal (and {' '.join(goal)})))\n"
+    )
+
+
+def _fast_downward(domain: str, problem: str, timeout: float) -> tuple[float, float | None, int | None]:
+    """(wall s, planner s or None, plan length or None)."""
+    import importlib.util
+
+    # the driver script shipped inside the wheel (importing the package itself
+    # would need unified_planning, which we do not use)
+    spec = importlib.util.find_spec("up_fast_downward")
+    if spec is None or not spec.submodule_search_locations:
+        raise RuntimeError("up-fast-downward is not installed")
+    fd = os.path.join(list(spec.submodule_search_locations)[0], "downward", "fast-downward.py")
+    with tempfile.TemporaryDirectory() as d:
+        plan = os.path.join(d, "plan")
+        t0 = time.perf_counter()
+        try:
+            r = subprocess.run(
+                [sys.executable, fd, "--plan-file", plan, "--alias", "lama-first", domain, problem],
+                capture_output=True, text=True, timeout=timeout, cwd=d,
+            )
+        except subprocess.TimeoutExpired:
+            return timeout, None, None
+        wall = time.perf_counter() - t0
+        m = re.search(r"Planner time: ([0-9.]+)s", r.stdout)
+        length = None
+        if os.path.exists(plan):
+            with open(plan) as f:
+                length = sum(1 for line in f if line.startswith("("))
+        return wall, (float(m.group(1)) if m else None), length
+
+
+def _ours(dom, problem_text: str, timeout: float) -> tuple[float, int | None]:
+    t0 = time.perf_counter()
+    prob = task.parse_problem(dom, problem_text)
+    planner = task.SmtPlanner(prob, max_horizon=60)
+    try:
+        plan = planner.next_plan(deadline=time.monotonic() + timeout)
+    except TimeoutError:
+        return timeout, None
+    return time.perf_counter() - t0, (len(plan.actions) if plan else None)
+
+
+def run(sizes=(4, 5, 6, 7, 8, 9, 10), problems_per_size: int = 3, timeout: float = 60.0, seed: int = 0) -> dict:
+    domain_path = str(resources.files("tmkit_planner") / "domains" / "blocks.pddl")
+    dom = task.load_domain_file(domain_path)
+    rows = []
+    with tempfile.TemporaryDirectory() as d:
+        for n in sizes:
+            ours_t, fd_t, fd_pt, ours_len, fd_len, solved = [], [], [], [], [], 0
+            for k in range(problems_per_size):
+                text = random_problem(n, seed + k)
+                path = os.path.join(d, f"p{n}_{k}.pddl")
+                with open(path, "w") as f:
+                    f.write(text)
+                t, length = _ours(dom, text, timeout)
+                ours_t.append(t)
+                if length is not None:
+                    solved += 1
+                    ours_len.append(length)
+                w, pt, fl = _fast_downward(domain_path, path, timeout)
+                fd_t.append(w)
+                if pt is not None:
+                    fd_pt.append(pt)
+                if fl is not None:
+                    fd_len.append(fl)
+            rows.append({
+                "blocks": n,
+                "problems": problems_per_size,
+                "ours_solved": solved,
+                "ours_median_s": round(statistics.median(ours_t), 4),
+                "fd_median_wall_s": round(statistics.median(fd_t), 4),
+                "fd_median_planner_s": round(statistics.median(fd_pt), 4) if fd_pt else None,
+                "ours_mean_length": round(statistics.mean(ours_len), 2) if ours_len else None,
+                "fd_mean_length": round(statistics.mean(fd_len), 2) if fd_len else None,
+                "ratio_vs_fast_downward": round(statistics.median(ours_t) / statistics.median(fd_t), 3),
+            })
+    return {
+        "rows": rows,
+        "ratio_vs_fast_downward": round(statistics.median(r["ratio_vs_fast_downward"] for r in rows), 3),
+        "note": "ratio = our median time / Fast Downward's median wall time (lama-first, subprocess)",
+    }

@@ -1,0 +1,807 @@
+"""The motion layer: OMPL in the planning group's joint space (ROS-free core).
+
+:class:`MotionPlanner` is built once per scene (and thread) and answers many
+queries cheaply: the OMPL state space (bounds from the URDF), space
+information, validity checker and motion validator are set up once; each
+query only makes a fresh planner object (so that a ``seed`` gives the same
+path every time).
+
+A query (:meth:`MotionPlanner.plan_to_configuration`,
+:meth:`MotionPlanner.plan_to_pose`):
+
+1. checks the start and the goal (``start_invalid`` / ``goal_invalid``,
+   naming the colliding pair or the joint out of its limits);
+2. tries the straight line from start to goal, checked with
+   :meth:`Checker.check_path` at the resolution -- often valid and far
+   cheaper than sampling;
+3. otherwise runs the OMPL geometric planner (RRTConnect by default, any
+   planner of :func:`available_planners` by name) with validity from the
+   checker's fast boolean :meth:`Checker.is_valid` and motions checked by
+   interpolating so that no joint moves more than ``resolution`` between
+   checked states (the checker's own rule), then OMPL's path simplifier;
+4. re-checks the final path with :meth:`Checker.check_path` at the
+   resolution: a path that fails is a planning failure (``no_path``), never
+   an output.
+
+The result (:class:`MotionResult`) carries the full-configuration waypoints,
+the group waypoints as a plan-file :class:`~tmkit_planner.planfile.MotionPlan`
+(what goes into the plan file), timing statistics and checker call counts.
+:meth:`MotionPlanner.time_parameterize` times a motion under the URDF
+velocity limits, configurable acceleration (and jerk) limits and a speed
+scale (:mod:`tmkit_planner.timing`, Ruckig per straight segment), sampled at
+a fixed period with every waypoint included exactly;
+:func:`to_joint_trajectory` turns that into a ``trajectory_msgs/JointTrajectory``
+(the only function here that touches ROS message types).
+
+OMPL's random seed is process-global: a query seeds it (``seed``), so do not
+run OMPL from several threads at once.
+"""
+
+from __future__ import annotations
+
+import functools
+import math
+import time
+import weakref
+from collections import deque
+from dataclasses import dataclass, field
+from typing import TYPE_CHECKING, Any, Sequence
+
+import numpy as np
+import pinocchio as pin
+from ompl import base as ob
+from ompl import geometric as og
+from ompl import util as ou
+
+from . import timing
+from .checker import DEFAULT_RESOLUTION, Checker
+from .ik import FAILURE_REASONS, IKOptions, IKSolution, IKSolver, MotionPlanningError
+from .planfile import MotionPlan
+from .scene import ConfigurationError, SceneModel, SceneState
+
+if TYPE_CHECKING:  # pragma: no cover
+    from trajectory_msgs.msg import JointTrajectory
+
+__all__ = [
+    "FAILURE_REASONS",
+    "DEFAULT_PLANNER",
+    "DEFAULT_SAMPLE_PERIOD",
+    "MotionPlanningError",
+    "UnknownPlannerError",
+    "PlanStats",
+    "MotionResult",
+    "TimedTrajectory",
+    "MotionPlanner",
+    "available_planners",
+    "to_joint_trajectory",
+    "path_length",
+]
+
+#: The planner used when none is named.
+DEFAULT_PLANNER = "RRTConnect"
+#: Default sample period (s) of timed trajectories.
+DEFAULT_SAMPLE_PERIOD = 0.02
+#: Default spacing (rad) at which paths are subdivided for shortcutting.
+DEFAULT_SHORTCUT_STEP = 0.5
+
+
+class UnknownPlannerError(ValueError):
+    """A planner name that the OMPL bindings do not provide."""
+
+
+@functools.lru_cache(maxsize=1)
+def available_planners() -> tuple[str, ...]:
+    """Names of the OMPL geometric planners these bindings provide, sorted."""
+    names = []
+    for n in dir(og):
+        c = getattr(og, n)
+        if isinstance(c, type) and issubclass(c, ob.Planner) and c is not ob.Planner:
+            names.append(n)
+    return tuple(sorted(names))
+
+
+def _planner_class(name: str) -> type:
+    known = available_planners()
+    if name not in known:
+        close = [k for k in known if k.lower() == name.lower()]
+        hint = f" (did you mean {close[0]!r}?)" if close else ""
+        raise UnknownPlannerError(
+            f"unknown planner {name!r}{hint}; planners available in these OMPL bindings: {', '.join(known)}"
+        )
+    return getattr(og, name)
+
+
+def path_length(waypoints: np.ndarray) -> float:
+    """Euclidean joint-space length of the polyline through ``waypoints`` (n, k)."""
+    w = np.asarray(waypoints, dtype=np.float64)
+    if w.shape[0] < 2:
+        return 0.0
+    return float(np.linalg.norm(np.diff(w, axis=0), axis=1).sum())
+
+
+@functools.lru_cache(maxsize=4096)
+def _bisection_order(n: int) -> tuple[int, ...]:
+    """Indices 0..n-1 of a segment's interpolated states: the end first, then midpoints
+    breadth-first (finds a collision in the middle of a motion early)."""
+    order = [n - 1]
+    queue: deque[tuple[int, int]] = deque([(-1, n - 1)])
+    while queue:
+        lo, hi = queue.popleft()
+        if hi - lo < 2:
+            continue
+        mid = (lo + hi) // 2
+        order.append(mid)
+        queue.append((lo, mid))
+        queue.append((mid, hi))
+    return tuple(order)
+
+
+@dataclass
+class PlanStats:
+    """Timing (seconds) and checker call counts of one query.
+
+    ``state_checks``: OMPL state validity calls; ``motion_checks``: OMPL
+    motion validations and ``motion_states`` the states they checked;
+    ``direct_states``/``recheck_states``: states checked on the straight line
+    and in the final re-check; ``ik_checks``: checks of IK solutions;
+    ``endpoint_checks``: start/goal checks.
+    """
+
+    total: float = 0.0
+    ik: float = 0.0
+    direct: float = 0.0
+    ompl: float = 0.0
+    simplify: float = 0.0
+    recheck: float = 0.0
+    state_checks: int = 0
+    motion_checks: int = 0
+    motion_states: int = 0
+    direct_states: int = 0
+    recheck_states: int = 0
+    ik_checks: int = 0
+    ik_attempts: int = 0
+    endpoint_checks: int = 0
+    waypoints_raw: int = 0
+    recheck_failures: int = 0
+
+    @property
+    def checker_calls(self) -> int:
+        """Every configuration the checker was asked about in this query."""
+        return (
+            self.state_checks
+            + self.motion_states
+            + self.direct_states
+            + self.recheck_states
+            + self.ik_checks
+            + self.endpoint_checks
+        )
+
+    def to_dict(self) -> dict[str, float | int]:
+        """JSON-ready: times in milliseconds, counts as they are."""
+        d: dict[str, float | int] = {
+            f"{k}_ms": round(getattr(self, k) * 1e3, 4) for k in ("total", "ik", "direct", "ompl", "simplify", "recheck")
+        }
+        for k in (
+            "state_checks",
+            "motion_checks",
+            "motion_states",
+            "direct_states",
+            "recheck_states",
+            "ik_checks",
+            "ik_attempts",
+            "endpoint_checks",
+            "waypoints_raw",
+            "recheck_failures",
+        ):
+            d[k] = getattr(self, k)
+        d["checker_calls"] = self.checker_calls
+        return d
+
+
+@dataclass
+class MotionResult:
+    """Outcome of one planning query.
+
+    When ``ok``: ``path`` holds the full configurations ``(n, nq)`` of the
+    waypoints (first = start, last = goal), ``motion`` the group waypoints as
+    a plan-file motion, ``q_goal`` the goal reached, ``direct`` whether the
+    straight line was used (then ``planner`` is ``"direct"``).  When not:
+    ``reason`` is one of :data:`FAILURE_REASONS` and ``message`` says what
+    failed (``pair`` names a colliding pair where there is one).
+    """
+
+    ok: bool
+    reason: str | None
+    message: str
+    planner: str
+    direct: bool = False
+    path: np.ndarray | None = field(default=None, repr=False)
+    motion: MotionPlan | None = field(default=None, repr=False)
+    q_goal: np.ndarray | None = field(default=None, repr=False)
+    path_length: float = 0.0
+    pair: tuple[str, str] | None = None
+    stats: PlanStats = field(default_factory=PlanStats)
+
+    @property
+    def error(self) -> MotionPlanningError | None:
+        """The failure as an exception (None when ok)."""
+        if self.ok:
+            return None
+        assert self.reason is not None
+        return MotionPlanningError(self.reason, self.message, self.pair)
+
+    def raise_if_failed(self) -> MotionResult:
+        """``self`` when ok; raises the :class:`MotionPlanningError` otherwise."""
+        err = self.error
+        if err is not None:
+            raise err
+        return self
+
+    def to_dict(self) -> dict[str, Any]:
+        """A JSON-ready summary (no waypoints)."""
+        return {
+            "ok": self.ok,
+            "reason": self.reason,
+            "message": self.message,
+            "planner": self.planner,
+            "direct": self.direct,
+            "waypoints": 0 if self.path is None else int(self.path.shape[0]),
+            "path_length": self.path_length,
+            "pair": list(self.pair) if self.pair else None,
+            "stats": self.stats.to_dict(),
+        }
+
+
+@dataclass
+class TimedTrajectory:
+    """A sampled, timed motion: ``positions``/``velocities``/``accelerations``
+    ``(m, k)`` at ``times`` ``(m,)``; every waypoint is a sample, reached at
+    ``waypoint_times`` (at rest)."""
+
+    variables: tuple[str, ...]
+    times: np.ndarray
+    positions: np.ndarray
+    velocities: np.ndarray
+    accelerations: np.ndarray
+    waypoint_times: np.ndarray
+    limits: timing.Limits
+
+    @property
+    def duration(self) -> float:
+        return float(self.times[-1])
+
+    def to_msg(self, frame_id: str = "") -> "JointTrajectory":
+        """This trajectory as a ``trajectory_msgs/JointTrajectory``."""
+        return to_joint_trajectory(self, frame_id)
+
+
+def to_joint_trajectory(timed: TimedTrajectory, frame_id: str = "") -> "JointTrajectory":
+    """``trajectory_msgs/JointTrajectory`` with positions, velocities,
+    accelerations and ``time_from_start`` for every sample of ``timed``."""
+    from .planmsg import motion_to_trajectory  # ROS message types only here
+
+    return motion_to_trajectory(
+        MotionPlan(timed.variables, timed.positions),
+        timed.times,
+        timed.velocities,
+        timed.accelerations,
+        frame_id=frame_id,
+    )
+
+
+class _MotionValidator(ob.MotionValidator):
+    """OMPL motion validator that interpolates like :meth:`Checker.check_path`."""
+
+    def __init__(self, si: ob.SpaceInformation, planner: "MotionPlanner"):
+        super().__init__(si)
+        self._planner = weakref.proxy(planner)
+
+    def checkMotion(self, s1: ob.State, s2: ob.State) -> bool:  # noqa: N802 - OMPL's name
+        return self._planner._motion_valid(s1, s2)
+
+
+def _seed_ompl(seed: int) -> None:
+    """Seed OMPL's RNG for the objects created from now on (quietly: OMPL
+    complains when sampling already started, but reseeds nevertheless)."""
+    level = ou.getLogLevel()
+    ou.setLogLevel(ou.LOG_NONE)
+    try:
+        ou.RNG.setSeed(int(seed) % 2_147_483_646 + 1)
+    finally:
+        ou.setLogLevel(level)
+
+
+class MotionPlanner:
+    """IK and OMPL planning for the planning group of one scene.
+
+    Build once and query many times; not thread-safe (use one per thread).
+
+    ``checker``: the :class:`Checker` to use (default: a new one).
+    ``planner``: default OMPL planner name.  ``resolution``: maximum joint
+    step between checked states (rad or m).  ``timeout``: default planning
+    time limit (s).  ``simplify``: run OMPL's path simplifier (see
+    :meth:`_simplify`; ``shortcut_step`` in rad).  ``try_direct``: try the straight line first.
+    ``acceleration``/``jerk``: limits for timing (scalar or per group joint;
+    default :data:`timing.DEFAULT_ACCELERATION`/``DEFAULT_JERK``);
+    ``speed_scale`` in (0, 1]; ``sample_period`` (s) of timed trajectories.
+    ``ik_options``: see :class:`IKOptions`.  ``ompl_log_level``: OMPL's
+    (process-global) log level, warnings and errors by default.
+    """
+
+    def __init__(
+        self,
+        scene: SceneModel,
+        checker: Checker | None = None,
+        *,
+        planner: str = DEFAULT_PLANNER,
+        resolution: float = DEFAULT_RESOLUTION,
+        timeout: float = 1.0,
+        simplify: bool = True,
+        shortcut_step: float = DEFAULT_SHORTCUT_STEP,
+        try_direct: bool = True,
+        acceleration: float | Sequence[float] | None = None,
+        jerk: float | Sequence[float] | None = None,
+        speed_scale: float = 1.0,
+        sample_period: float = DEFAULT_SAMPLE_PERIOD,
+        ik_options: IKOptions | None = None,
+        ompl_log_level: Any = ou.LOG_WARN,
+    ):
+        if not (resolution > 0 and math.isfinite(resolution)):
+            raise ValueError(f"resolution must be a positive number, got {resolution!r}")
+        _check_timeout(timeout)
+        if not (sample_period > 0 and math.isfinite(sample_period)):
+            raise ValueError(f"sample_period must be positive, got {sample_period!r}")
+        _planner_class(planner)
+        self.scene = scene
+        self.checker = checker if checker is not None else Checker(scene)
+        if self.checker.scene is not scene:
+            raise ValueError("the checker belongs to another scene model")
+        self.planner_name = planner
+        self.resolution = float(resolution)
+        self.timeout = float(timeout)
+        self.simplify = simplify
+        if not (shortcut_step > 0 and math.isfinite(shortcut_step)):
+            raise ValueError(f"shortcut_step must be positive, got {shortcut_step!r}")
+        self.shortcut_step = float(shortcut_step)
+        self.try_direct = try_direct
+        self.sample_period = float(sample_period)
+        self.ik = IKSolver(scene, self.checker, options=ik_options)
+        self.variables: tuple[str, ...] = tuple(scene.group)
+        self._qi = np.asarray(scene.group_indices, dtype=np.intp)
+        self._k = len(self._qi)
+        self._lo = scene.lower[self._qi].copy()
+        self._hi = scene.upper[self._qi].copy()
+        self._mimic_from_group = any(m.master in set(self._qi.tolist()) for m in scene.mimics)
+
+        # timing limits (group joints)
+        model = scene.model
+        vidx = [model.joints[model.getJointId(j)].idx_v for j in self.variables]
+        vel = np.asarray(model.velocityLimit, dtype=np.float64)[vidx]
+        bad = [j for j, v in zip(self.variables, vel) if not (v > 0 and math.isfinite(v))]
+        if bad:
+            raise ValueError(f"the URDF gives no positive velocity limit for {', '.join(bad)}")
+        self.limits = timing.Limits.from_velocity(
+            vel,
+            None if acceleration is None else np.asarray(acceleration, dtype=np.float64),
+            None if jerk is None else np.asarray(jerk, dtype=np.float64),
+        )
+        self.speed_scale = float(speed_scale)
+        self.limits.scaled(self.speed_scale)  # validates
+
+        ou.setLogLevel(ompl_log_level)
+        # OMPL: the state space, space information and setup, built once
+        space = ob.RealVectorStateSpace(self._k)
+        bounds = ob.RealVectorBounds(self._k)
+        for i in range(self._k):
+            bounds.setLow(i, float(self._lo[i]))
+            bounds.setHigh(i, float(self._hi[i]))
+            space.setDimensionName(i, self.variables[i])
+        space.setBounds(bounds)
+        self._space = space
+        self._ss = og.SimpleSetup(space)
+        self._si = self._ss.getSpaceInformation()
+        # per-query scratch used by the callbacks
+        self._base = scene.start_q.copy()
+        self._qbuf = scene.start_q.copy()
+        self._counts = [0, 0, 0]  # state checks, motion checks, motion states
+        self._ss.setStateValidityChecker(self._make_state_validity())
+        self._mv = _MotionValidator(self._si, self)
+        self._si.setMotionValidator(self._mv)
+        # OMPL's own interpolation (path simplification) at no more than the
+        # resolution: an L2 step <= resolution keeps every joint step <= resolution
+        self._si.setStateValidityCheckingResolution(self.resolution / space.getMaximumExtent())
+        self._si.setup()  # before any seeded query: setup draws random numbers once
+        self._start = space.allocState()
+        self._goal = space.allocState()
+
+    # ------------------------------------------------------------------ callbacks
+
+    def _make_state_validity(self):
+        k = self._k
+        qi = self._qi
+        qbuf = self._qbuf
+        counts = self._counts
+        checker = self.checker
+        scene = self.scene
+        mimic = self._mimic_from_group
+        gbuf = np.empty(k)
+
+        def valid(s: ob.State) -> bool:
+            counts[0] += 1
+            for i in range(k):
+                gbuf[i] = s[i]
+            qbuf[qi] = gbuf
+            if mimic:
+                scene.apply_mimics(qbuf)
+            return checker.is_valid(qbuf)
+
+        return valid
+
+    def _group(self, s: ob.State) -> np.ndarray:
+        return np.fromiter((s[i] for i in range(self._k)), dtype=np.float64, count=self._k)
+
+    def _motion_valid(self, s1: ob.State, s2: ob.State) -> bool:
+        counts = self._counts
+        counts[1] += 1
+        a = self._group(s1)
+        b = self._group(s2)
+        d = float(np.max(np.abs(b - a)))
+        steps = max(1, int(math.ceil(d / self.resolution - 1e-12)))
+        ts = np.arange(1, steps + 1, dtype=np.float64) / steps
+        seg = np.repeat(self._base[None, :], steps, axis=0)
+        seg[:, self._qi] = a[None, :] + ts[:, None] * (b - a)[None, :]
+        seg[-1, self._qi] = b
+        if self._mimic_from_group:
+            self.scene.apply_mimics(seg)
+        is_valid = self.checker.is_valid
+        for j in _bisection_order(steps):
+            counts[2] += 1
+            if not is_valid(seg[j]):
+                return False
+        return True
+
+    # ------------------------------------------------------------------ helpers
+
+    def full(self, group_values: Sequence[float], base: np.ndarray) -> np.ndarray:
+        """The full configuration with the group joints set (mimics follow)."""
+        return self.scene.q_from_group(group_values, base=base)
+
+    def _endpoint(self, q: np.ndarray, what: str, stats: PlanStats) -> tuple[str, tuple[str, str] | None] | None:
+        """None when valid, else (message, pair)."""
+        stats.endpoint_checks += 1
+        sc = self.checker.check(q)
+        if sc.ok:
+            return None
+        pairs = self.checker.collisions(q)
+        pair = tuple(pairs[0]) if pairs else None
+        return f"{what} configuration is invalid: {'; '.join(sc.violations)}", pair  # type: ignore[return-value]
+
+    def _fail(self, reason: str, message: str, planner: str, stats: PlanStats, t0: float, pair=None) -> MotionResult:
+        stats.total = time.perf_counter() - t0
+        return MotionResult(False, reason, message, planner, pair=pair, stats=stats)
+
+    # ------------------------------------------------------------------ queries
+
+    def plan_to_configuration(
+        self,
+        q_start: np.ndarray,
+        q_goal: np.ndarray,
+        state: SceneState | None = None,
+        timeout: float | None = None,
+        seed: int = 0,
+        planner: str | None = None,
+    ) -> MotionResult:
+        """Plan from ``q_start`` to ``q_goal`` (full configurations) in ``state``
+        (default: the scene's initial state).
+
+        Only the planning group moves: the other joints of ``q_goal`` must
+        equal those of ``q_start`` (:class:`ConfigurationError` otherwise).  ``timeout`` (s) defaults to the planner's; ``seed`` makes
+        the result reproducible; ``planner`` names an OMPL planner
+        (:class:`UnknownPlannerError` lists the known ones).
+        """
+        return self._plan(q_start, q_goal, state, timeout, seed, planner, PlanStats(), time.perf_counter())
+
+    def _plan(
+        self,
+        q_start: np.ndarray,
+        q_goal: np.ndarray,
+        state: SceneState | None,
+        timeout: float | None,
+        seed: int,
+        planner: str | None,
+        stats: PlanStats,
+        t0: float,
+        check_start: bool = True,
+    ) -> MotionResult:
+        scene = self.scene
+        name = self.planner_name if planner is None else planner
+        cls = _planner_class(name)
+        timeout = self.timeout if timeout is None else float(timeout)
+        _check_timeout(timeout)
+        qs = scene.check_q(q_start).astype(np.float64, copy=True)
+        qg = scene.check_q(q_goal).astype(np.float64, copy=True)
+        others = np.ones(scene.nq, dtype=bool)
+        others[self._qi] = False
+        if self._mimic_from_group:
+            for m in scene.mimics:
+                others[m.index] = False
+        diff = np.flatnonzero(others & (np.abs(qs - qg) > 1e-9))
+        if diff.size:
+            names = ", ".join(scene.joint_names[i] for i in diff)
+            raise ConfigurationError(
+                f"goal differs from the start in joints outside the planning group ({names}); "
+                f"only {', '.join(self.variables)} move"
+            )
+        self.checker.set_state(scene.initial_state if state is None else state)
+
+        if check_start:
+            bad = self._endpoint(qs, "start", stats)
+            if bad is not None:
+                return self._fail("start_invalid", bad[0], name, stats, t0, bad[1])
+        bad = self._endpoint(qg, "goal", stats)
+        if bad is not None:
+            return self._fail("goal_invalid", bad[0], name, stats, t0, bad[1])
+
+        # 1. the straight line
+        if self.try_direct:
+            t1 = time.perf_counter()
+            mc = self.checker.check_path(np.stack([qs, qg]), resolution=self.resolution)
+            stats.direct = time.perf_counter() - t1
+            stats.direct_states = mc.states_checked
+            if mc.ok:
+                return self._success(np.stack([qs, qg]), "direct", True, stats, t0)
+
+        # 2. OMPL
+        self._base[:] = qs
+        self._qbuf[:] = qs
+        self._counts[:] = [0, 0, 0]
+        ss = self._ss
+        for i in range(self._k):
+            self._start[i] = float(qs[self._qi[i]])
+            self._goal[i] = float(qg[self._qi[i]])
+        ss.clear()
+        _seed_ompl(seed)
+        p = cls(self._si)
+        ss.setPlanner(p)
+        # a goal reached within the resolution (L2, so every joint too) is joined
+        # to the exact goal by one step that checks only the (valid) goal
+        ss.setStartAndGoalStates(self._start, self._goal, self.resolution)
+        t1 = time.perf_counter()
+        status = ss.solve(timeout)
+        stats.ompl = time.perf_counter() - t1
+        exact = ss.haveExactSolutionPath()
+        if not exact:
+            self._take_counts(stats)
+            st = str(status)
+            reason = "timeout" if ("timeout" in st.lower() or "approximate" in st.lower()) else "no_path"
+            if reason == "timeout":
+                msg = f"{name} found no path within {timeout:g} s (OMPL status: {st}); raise the timeout"
+            else:
+                msg = f"{name} found no path (OMPL status: {st})"
+            return self._fail(reason, msg, name, stats, t0)
+        path = ss.getSolutionPath()
+        stats.waypoints_raw = path.getStateCount()
+        candidates = [self._path_array(path)]
+        if self.simplify:
+            t1 = time.perf_counter()
+            candidates = self._simplify(path) + candidates
+            stats.simplify = time.perf_counter() - t1
+        self._take_counts(stats)
+        gs, gg = qs[self._qi], qg[self._qi]
+        last: MotionResult | None = None
+        for G in candidates:
+            # the ends are the query's, exactly
+            if float(np.max(np.abs(G[0] - gs))) > 1e-6 or float(np.linalg.norm(G[-1] - gg)) > self.resolution + 1e-9:
+                return self._fail("no_path", f"{name} returned a path that does not join start and goal", name, stats, t0)
+            G[0] = gs
+            if float(np.max(np.abs(G[-1] - gg))) <= 1e-9:
+                G[-1] = gg
+            else:
+                G = np.vstack([G, gg[None, :]])
+            keep = np.ones(G.shape[0], dtype=bool)
+            keep[1:] = np.any(np.diff(G, axis=0) != 0.0, axis=1)
+            keep[-1] = True
+            G = G[keep]
+            if G.shape[0] == 1:
+                G = np.vstack([G, G])
+            W = np.repeat(qs[None, :], G.shape[0], axis=0)
+            W[:, self._qi] = G
+            if self._mimic_from_group:
+                scene.apply_mimics(W)
+            last = self._success(W, name, False, stats, t0)
+            if last.ok:
+                return last
+            stats.recheck_failures += 1
+        assert last is not None
+        return last
+
+    def _path_array(self, path: og.PathGeometric) -> np.ndarray:
+        n = path.getStateCount()
+        G = np.empty((n, self._k))
+        for i in range(n):
+            G[i] = self._group(path.getState(i))
+        return G
+
+    def _simplify(self, path: og.PathGeometric) -> list[np.ndarray]:
+        """OMPL path simplification, most simplified first.
+
+        1. ``reduceVertices`` (shortcuts between vertices, each checked by the
+           motion validator) and ``collapseCloseVertices``: every segment of
+           the result was checked exactly as the final re-check will;
+        2. the path interpolated at ``shortcut_step`` and reduced again, which
+           shortcuts from the middle of segments: much shorter paths, but its
+           untouched sub-segments were sampled differently from the re-check,
+           so stage 1 is kept as the fallback should it fail the re-check.
+        (OMPL's B-spline smoothing is not used: it adds many waypoints, and a
+        timed motion stops at every waypoint.)
+        """
+        ps = og.PathSimplifier(self._si)
+        for _ in range(3):
+            if not ps.reduceVertices(path, 0, 0, 1.0):
+                break
+        ps.collapseCloseVertices(path)
+        reduced = self._path_array(path)
+        n = int(path.length() / self.shortcut_step) + 1
+        if n > path.getStateCount():
+            path.interpolate(n)
+            for _ in range(4):
+                if not ps.reduceVertices(path, 0, 0, 0.5):
+                    break
+            ps.collapseCloseVertices(path)
+            return [self._path_array(path), reduced]
+        return [reduced]
+
+    def _take_counts(self, stats: PlanStats) -> None:
+        stats.state_checks += self._counts[0]
+        stats.motion_checks += self._counts[1]
+        stats.motion_states += self._counts[2]
+        self._counts[:] = [0, 0, 0]
+
+    def _success(self, W: np.ndarray, name: str, direct: bool, stats: PlanStats, t0: float) -> MotionResult:
+        if direct:
+            # the direct check is the re-check: same path, same resolution
+            stats.recheck = 0.0
+        else:
+            t1 = time.perf_counter()
+            mc = self.checker.check_path(W, resolution=self.resolution)
+            stats.recheck += time.perf_counter() - t1
+            stats.recheck_states += mc.states_checked
+            if not mc.ok:
+                pair = None
+                return self._fail(
+                    "no_path",
+                    f"{name}'s path failed the re-check at resolution {self.resolution:g} "
+                    f"(waypoint {mc.waypoint_index} + {mc.parameter:.3g}): {'; '.join(mc.violations)}",
+                    name,
+                    stats,
+                    t0,
+                    pair,
+                )
+        G = W[:, self._qi]
+        stats.total = time.perf_counter() - t0
+        return MotionResult(
+            True,
+            None,
+            f"{'direct connection' if direct else name}: {W.shape[0]} waypoints, length {path_length(G):.4g} rad",
+            name,
+            direct=direct,
+            path=W,
+            motion=MotionPlan(self.variables, G),
+            q_goal=W[-1].copy(),
+            path_length=path_length(G),
+            stats=stats,
+        )
+
+    def solve_ik(
+        self,
+        pose: pin.SE3 | Sequence[pin.SE3],
+        q_seed: np.ndarray,
+        state: SceneState | None = None,
+        seed: int = 0,
+        frame: str | None = None,
+    ) -> IKSolution:
+        """A collision-free IK solution near ``q_seed`` in ``state`` (default:
+        the scene's initial state); see :meth:`IKSolver.solve`."""
+        self.checker.set_state(self.scene.initial_state if state is None else state)
+        return self.ik.solve(pose, q_seed, seed=seed, frame=frame)
+
+    def plan_to_pose(
+        self,
+        q_start: np.ndarray,
+        pose: pin.SE3 | Sequence[pin.SE3],
+        state: SceneState | None = None,
+        timeout: float | None = None,
+        seed: int = 0,
+        planner: str | None = None,
+        frame: str | None = None,
+        goal_candidates: int = 3,
+    ) -> MotionResult:
+        """Plan from ``q_start`` to a configuration placing ``frame`` (default:
+        the end effector) at ``pose`` (or at one of several alternative poses).
+
+        IK first (seeded from ``q_start``, so the goal stays near it), then
+        :meth:`plan_to_configuration`; when that finds no path, up to
+        ``goal_candidates`` other IK solutions are tried within the overall
+        ``timeout``.  Failures: ``start_invalid``, ``unreachable_pose``,
+        ``goal_invalid`` (every IK solution collides), ``timeout``, ``no_path``.
+        """
+        t0 = time.perf_counter()
+        stats = PlanStats()
+        name = self.planner_name if planner is None else planner
+        _planner_class(name)
+        timeout = self.timeout if timeout is None else float(timeout)
+        _check_timeout(timeout)
+        qs = self.scene.check_q(q_start).astype(np.float64, copy=True)
+        self.checker.set_state(self.scene.initial_state if state is None else state)
+        bad = self._endpoint(qs, "start", stats)
+        if bad is not None:
+            return self._fail("start_invalid", bad[0], name, stats, t0, bad[1])
+        deadline = t0 + timeout
+        tried: list[np.ndarray] = []
+        last: MotionResult | None = None
+        for round_ in range(2 if goal_candidates > 1 else 1):
+            if round_ and time.perf_counter() >= deadline:
+                break
+            t1 = time.perf_counter()
+            try:
+                # the nearest solution first; more only when planning to it fails
+                sols = self.ik.solve_many(
+                    pose, qs, seed=seed + round_, frame=frame, count=1 if round_ == 0 else goal_candidates
+                )
+            except MotionPlanningError as e:
+                stats.ik += time.perf_counter() - t1
+                if last is not None:
+                    break
+                return self._fail(e.reason, e.message, name, stats, t0, e.pair)
+            stats.ik += time.perf_counter() - t1
+            stats.ik_checks += sols[0].checker_calls
+            stats.ik_attempts += max(s.attempts for s in sols)
+            for sol in sols:
+                if any(float(np.max(np.abs(sol.q - q))) <= 1e-3 for q in tried):
+                    continue
+                remaining = deadline - time.perf_counter()
+                if remaining <= 0 and last is not None:
+                    break
+                tried.append(sol.q)
+                res = self._plan(qs, sol.q, state, max(remaining, 1e-3), seed, name, stats, t0, check_start=False)
+                if res.ok or res.reason not in ("timeout", "no_path"):
+                    return res
+                last = res
+        assert last is not None
+        return last
+
+    # ------------------------------------------------------------------ timing
+
+    def time_parameterize(
+        self,
+        motion: MotionResult | MotionPlan,
+        speed_scale: float | None = None,
+        sample_period: float | None = None,
+        quantum: float | None = None,
+    ) -> TimedTrajectory:
+        """Time ``motion`` under the velocity/acceleration/jerk limits times the
+        speed scale, sampled every ``sample_period`` s plus every waypoint."""
+        if isinstance(motion, MotionResult):
+            motion.raise_if_failed()
+            assert motion.motion is not None
+            motion = motion.motion
+        if tuple(motion.variables) != self.variables:
+            idx = {v: i for i, v in enumerate(self.variables)}
+            unknown = [v for v in motion.variables if v not in idx]
+            if unknown:
+                raise ValueError(f"motion variables not in the planning group: {', '.join(unknown)}")
+            sel = [idx[v] for v in motion.variables]
+            base = self.limits
+            lim = timing.Limits(base.velocity[sel], base.acceleration[sel], base.jerk[sel])
+        else:
+            lim = self.limits
+        lim = lim.scaled(self.speed_scale if speed_scale is None else speed_scale)
+        dt = self.sample_period if sample_period is None else float(sample_period)
+        tp = timing.time_parameterize(motion.waypoints, lim, quantum=quantum)
+        t, q, qd, qdd = tp.sample_uniform(dt)
+        return TimedTrajectory(tuple(motion.variables), t, q, qd, qdd, tp.times.copy(), lim)
+
+
+def _check_timeout(timeout: float) -> None:
+    if not (timeout > 0 and math.isfinite(timeout)):
+        raise ValueError(f"timeout must be a positive number of seconds, got {timeout!r}")

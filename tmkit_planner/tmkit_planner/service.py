@@ -1,0 +1,198 @@
+"""What the planner node serves, without ROS: requests in, answers out.
+
+:class:`PlanningService` resolves a request's scene (bundled name, path or YAML
+text; cached), domain, goal and start state, runs :func:`tamp.plan_tamp`, and
+turns every bad input into an answer with ``success=False`` and a message naming
+the cause -- it never raises for user input, so the node keeps serving.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import os
+import threading
+import time
+from dataclasses import dataclass, field
+from typing import Any, Callable, Mapping
+
+import yaml
+
+from . import planfile, task
+from .checker import check_plan, start_configuration
+from .planfile import PlanFileError
+from .scene import ConfigurationError, SceneError, SceneModel, SceneSpec, load_scene, parse_scene_dict
+from .tamp import TampOptions, TampResult, plan_tamp
+
+__all__ = ["PlanRequest", "PlanAnswer", "CheckAnswer", "PlanningService"]
+
+
+@dataclass
+class PlanRequest:
+    domain: str = ""
+    problem: str = ""
+    goal: str = ""
+    scene: str = ""
+    start: Mapping[str, float] = field(default_factory=dict)  # joint name -> position
+    timeout: float = 0.0
+    seed: int = -1
+
+
+@dataclass
+class PlanAnswer:
+    success: bool
+    status: str
+    message: str
+    plan_file: str = ""
+    result: TampResult | None = None
+    scene: SceneModel | None = None
+    planning_time: float = 0.0
+    statistics: dict[str, str] = field(default_factory=dict)
+
+
+@dataclass
+class CheckAnswer:
+    ok: bool
+    message: str
+    report: Any = None  # checker.CheckReport
+
+
+class PlanningService:
+    """Serves planning and checking requests for one configured default scene and domain."""
+
+    def __init__(
+        self,
+        scene: str = "panda_blocks",
+        domain: str = "",
+        semantics: str = "blocks",
+        timeout: float = 60.0,
+        seed: int = 0,
+        options: TampOptions | None = None,
+        cache_size: int = 8,
+    ):
+        self.default_scene = scene
+        self.default_domain = domain
+        self.semantics = semantics
+        self.default_timeout = timeout
+        self.default_seed = seed
+        self.options = options or TampOptions()
+        self.cache_size = cache_size
+        self._scenes: dict[str, SceneModel] = {}
+        self._lock = threading.Lock()
+
+    # ------------------------------------------------------------------ inputs
+    def scene(self, spec: str) -> SceneModel:
+        """A scene from a bundled name, a path or YAML text (cached). Raises SceneError."""
+        spec = spec.strip() or self.default_scene
+        key = spec if "\n" not in spec else "yaml:" + hashlib.sha256(spec.encode()).hexdigest()
+        with self._lock:
+            if key in self._scenes:
+                return self._scenes[key]
+        if "\n" in spec or spec.lstrip().startswith("{"):
+            try:
+                data = yaml.safe_load(spec)
+            except yaml.YAMLError as e:
+                raise SceneError("<request scene>", "", f"invalid YAML: {e}") from None
+            model = SceneModel.from_spec(parse_scene_dict(data, filename="<request scene>", base_dir=os.getcwd()))
+        else:
+            model = load_scene(spec)
+        with self._lock:
+            if len(self._scenes) >= self.cache_size:
+                self._scenes.pop(next(iter(self._scenes)))
+            self._scenes[key] = model
+        return model
+
+    def domain_text(self, spec: str) -> tuple[str | None, str]:
+        """(domain text or None for the semantics' own, file name for messages)."""
+        spec = spec.strip() or self.default_domain
+        if not spec:
+            return None, "<domain>"
+        if spec.startswith("("):
+            return spec, "<request domain>"
+        path = task.resolve_domain(spec)
+        try:
+            with open(path, encoding="utf-8") as f:
+                return f.read(), path
+        except OSError as e:
+            raise task.TaskError(f"{path}: cannot read the PDDL domain: {e.strerror or e}") from None
+
+    # ------------------------------------------------------------------ planning
+    def plan(self, req: PlanRequest, progress: Callable[[str, dict], None] | None = None,
+             cancel: Callable[[], bool] | None = None) -> PlanAnswer:
+        t0 = time.perf_counter()
+
+        def fail(status: str, msg: str) -> PlanAnswer:
+            return PlanAnswer(False, status, msg, planning_time=time.perf_counter() - t0)
+
+        try:
+            sc = self.scene(req.scene)
+        except SceneError as e:
+            return fail("invalid_request", f"bad scene: {e}")
+        try:
+            domain_text, domain_name = self.domain_text(req.domain)
+        except task.TaskError as e:
+            return fail("invalid_request", str(e))
+        if bool(req.goal.strip()) == bool(req.problem.strip()):
+            return fail("invalid_request", "give exactly one of goal (a PDDL formula) or problem (PDDL problem text)")
+        try:
+            start = start_configuration(sc, dict(req.start)) if req.start else None
+        except (ConfigurationError, ValueError) as e:
+            return fail("invalid_request", f"bad start state: {e}")
+        opts = TampOptions(**{**self.options.__dict__})
+        opts.timeout = req.timeout if req.timeout > 0 else self.default_timeout
+        opts.seed = req.seed if req.seed >= 0 else self.default_seed
+
+        def prog(kind: str, info: dict) -> None:
+            if cancel is not None and cancel():
+                raise _Canceled()
+            if progress is not None:
+                progress(kind, info)
+
+        try:
+            res = plan_tamp(
+                sc,
+                goal=req.goal.strip() or None,
+                problem_text=req.problem.strip() or None,
+                domain_text=domain_text,
+                semantics=self.semantics,
+                start=start,
+                options=opts,
+                progress=prog,
+                problem_filename="<request problem>",
+                domain_filename=domain_name,
+            )
+        except _Canceled:
+            return fail("canceled", "planning was canceled")
+        except task.TaskError as e:
+            return fail("invalid_request", str(e))
+        except (ValueError, SceneError, ConfigurationError) as e:
+            return fail("invalid_request", f"{type(e).__name__}: {e}")
+        elapsed = time.perf_counter() - t0
+        stats = {k: (f"{v:.4f}" if isinstance(v, float) else str(v)) for k, v in res.stats.to_dict().items()}
+        if not res.ok:
+            return PlanAnswer(False, res.status, res.message, result=res, scene=sc, planning_time=elapsed, statistics=stats)
+        text = planfile.dumps(res.plan, header=f"tmkit plan on scene {sc.name}: {res.message}")
+        return PlanAnswer(True, "success", res.message, plan_file=text, result=res, scene=sc,
+                          planning_time=elapsed, statistics=stats)
+
+    # ------------------------------------------------------------------ checking
+    def check(self, plan_text: str, scene: str = "", start: Mapping[str, float] | None = None,
+              resolution: float = 0.0) -> CheckAnswer:
+        try:
+            sc = self.scene(scene)
+        except SceneError as e:
+            return CheckAnswer(False, f"bad scene: {e}")
+        try:
+            plan = planfile.parse_string(plan_text, filename="<plan_file>")
+        except PlanFileError as e:
+            return CheckAnswer(False, "; ".join(f"{x.filename}:{x.line}:{x.column}: {x.message}" for x in e.errors[:5]))
+        try:
+            q0 = start_configuration(sc, dict(start)) if start else None
+            kw = {"resolution": resolution} if resolution > 0 else {}
+            report = check_plan(sc, plan, start=q0, **kw)
+        except (ConfigurationError, ValueError) as e:
+            return CheckAnswer(False, str(e))
+        return CheckAnswer(report.ok, report.summary(), report)
+
+
+class _Canceled(Exception):
+    pass

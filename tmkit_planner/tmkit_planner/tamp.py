@@ -1,0 +1,322 @@
+"""The task-motion planning loop (TMKit's IDTMP), ROS-free.
+
+1. The semantics give the PDDL objects and initial state of the scene; the goal
+   comes from a PDDL formula, a PDDL problem (its goal) or a goal scene.
+2. The incremental SMT task planner proposes the shortest task plan consistent
+   with everything learned so far.
+3. Its actions are refined in order: the semantics turn each action into
+   end-effector targets and reparents, the motion layer plans the motions
+   (IK + OMPL, every path re-checked), reparents are applied to the scene graph.
+   Refinements are cached by task-plan prefix, so a new candidate that shares a
+   prefix with an earlier one reuses its motions.
+4. When an action cannot be refined, the failure becomes a constraint on the
+   task level -- "not this action in this symbolic state" -- added to the same
+   solver, and the solver is asked again.
+5. The loop stops on success (the assembled plan must pass the checker against
+   the start scene), on the time limit, or when the solver proves that no plan
+   up to the maximum horizon is left; the result says which.
+
+Soundness of learned constraints: a constraint is sound when the symbolic
+state determines the geometry the refinement depends on.  For the blocks
+semantics (blocks on grid cells or on each other) it does, up to the yaw of the
+blocks.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+from typing import Any, Callable
+
+import numpy as np
+
+from . import task as tasklib
+from .checker import Checker, start_configuration
+from .motion import MotionPlanner, TimedTrajectory
+from .planfile import Action, MotionPlan, Op, Plan, Reparent
+from .scene import ReparentError, SceneModel, SceneState
+from .semantics import Attach, MoveTo, RefinementError, SemanticsPlugin, World, load_semantics
+
+__all__ = ["TampOptions", "TampResult", "TampStats", "plan_tamp", "STATUSES"]
+
+#: Result statuses: success, or why there is no plan.
+STATUSES = ("success", "timeout", "infeasible", "unreachable", "invalid_request")
+
+
+@dataclass
+class TampOptions:
+    """Knobs of :func:`plan_tamp`."""
+
+    timeout: float = 60.0  # s, whole call
+    seed: int = 0
+    planner: str = "RRTConnect"
+    max_horizon: int = 40
+    motion_timeout: float = 2.0  # s, one motion query
+    resolution: float = 0.01  # rad, checker step
+    speed_scale: float = 1.0
+    sample_period: float = 0.02  # s, of the timed trajectories
+
+
+@dataclass
+class TampStats:
+    task_time: float = 0.0
+    motion_time: float = 0.0
+    check_time: float = 0.0
+    total_time: float = 0.0
+    horizon: int = 0
+    candidates: int = 0
+    motion_attempts: int = 0
+    motion_failures: int = 0
+    constraints: int = 0
+    cache_hits: int = 0
+
+    def to_dict(self) -> dict[str, float | int]:
+        return dict(self.__dict__)
+
+
+@dataclass
+class TampResult:
+    """Outcome of :func:`plan_tamp`; ``status`` is one of :data:`STATUSES`."""
+
+    ok: bool
+    status: str
+    message: str
+    plan: Plan | None = None
+    trajectories: dict[int, TimedTrajectory] = field(default_factory=dict)  # op index -> timed
+    task_plan: list[str] = field(default_factory=list)
+    learned: list[str] = field(default_factory=list)  # human-readable constraints
+    stats: TampStats = field(default_factory=TampStats)
+    start_q: np.ndarray | None = None
+
+
+@dataclass
+class _Prefix:
+    """Refinement of a task-plan prefix: the ops so far and the world after them."""
+
+    ops: list[Op]
+    q: np.ndarray
+    state: SceneState
+
+
+ProgressFn = Callable[[str, dict[str, Any]], None]
+
+
+def _goal_text(
+    sem: SemanticsPlugin,
+    world: World,
+    domain: Any,
+    goal: str | None,
+    problem_text: str | None,
+    goal_scene: SceneModel | None,
+    problem_filename: str,
+) -> tuple[str | None, Any]:
+    """(goal formula text or None, parsed goal formula or None)."""
+    given = [x is not None and x != "" for x in (goal, problem_text, goal_scene)]
+    if sum(given) != 1:
+        raise tasklib.TaskError("give exactly one of a goal formula, a PDDL problem or a goal scene")
+    if goal:
+        return goal, None
+    if goal_scene is not None:
+        return sem.goal_from_scene(world, goal_scene), None
+    prob = tasklib._parse_problem_text(domain, problem_text or "", problem_filename)
+    if prob.goal is None:
+        raise tasklib.TaskError(f"{problem_filename}: problem has no :goal")
+    return None, prob.goal
+
+
+def plan_tamp(
+    scene: SceneModel,
+    *,
+    goal: str | None = None,
+    problem_text: str | None = None,
+    goal_scene: SceneModel | None = None,
+    domain_text: str | None = None,
+    semantics: SemanticsPlugin | str | None = None,
+    start: Any = None,
+    options: TampOptions | None = None,
+    progress: ProgressFn | None = None,
+    problem_filename: str = "<problem>",
+    domain_filename: str = "<domain>",
+) -> TampResult:
+    """Plan a task-motion plan for ``goal`` (or ``problem_text``'s goal, or ``goal_scene``).
+
+    ``start``: None (the scene's start), a full configuration, a joint-name dict
+    or a one-waypoint plan (see :func:`checker.start_configuration`).
+    Bad input raises ``TaskError``/``ValueError`` with a message naming it;
+    planning outcomes (timeout, infeasible, unreachable) come back as a result.
+    """
+    opts = options or TampOptions()
+    t_start = time.perf_counter()
+    deadline = time.monotonic() + opts.timeout
+    stats = TampStats()
+    emit = progress or (lambda kind, info: None)
+
+    checker = Checker(scene)
+    q0 = start_configuration(scene, start)
+    state0 = scene.initial_state
+    sem = semantics if (semantics is not None and not isinstance(semantics, str)) else load_semantics(semantics, scene)
+    world0 = World(scene, checker, q0, state0)
+    bad = checker.check(q0, state0)
+    if not bad.ok:
+        return TampResult(False, "invalid_request", f"the start configuration is invalid: {'; '.join(bad.violations)}", stats=stats)
+
+    dom = tasklib.parse_domain(domain_text if domain_text else sem.domain_text(), domain_filename)
+    objects = sem.objects(world0)
+    init = sem.initial_state(world0)
+    gtext, gformula = _goal_text(sem, world0, dom, goal, problem_text, goal_scene, problem_filename)
+    far = getattr(sem, "unreachable_in", lambda g: [])(gtext if gtext is not None else str(gformula))
+    if far:
+        return TampResult(
+            False,
+            "unreachable",
+            f"the goal needs {', '.join(far)}, out of the robot's reach (no IK solution there)",
+            stats=stats,
+        )
+    if gtext is not None:
+        prob = tasklib.make_problem(dom, objects, init, gtext)
+    else:
+        prob = tasklib.ground(dom, objects, init, gformula, filename=problem_filename)
+
+    smt = tasklib.SmtPlanner(prob, max_horizon=opts.max_horizon)
+    mp = MotionPlanner(
+        scene,
+        checker,
+        planner=opts.planner,
+        resolution=opts.resolution,
+        timeout=opts.motion_timeout,
+        speed_scale=opts.speed_scale,
+        sample_period=opts.sample_period,
+    )
+    cache: dict[tuple[str, ...], _Prefix] = {(): _Prefix([], q0.copy(), state0)}
+    learned: list[str] = []
+    reasons: dict[str, int] = {}
+    motion_seed = opts.seed
+
+    while True:
+        if time.monotonic() > deadline:
+            stats.total_time = time.perf_counter() - t_start
+            return TampResult(False, "timeout", f"no plan within {opts.timeout:g} s "
+                              f"({stats.candidates} task plans tried, {stats.constraints} constraints learned)",
+                              learned=learned, stats=stats)
+        t0 = time.perf_counter()
+        try:
+            cand = smt.next_plan(deadline=deadline, on_horizon=lambda h: emit("horizon", {"horizon": h}))
+        except TimeoutError:
+            stats.task_time += time.perf_counter() - t0
+            continue
+        stats.task_time += time.perf_counter() - t0
+        stats.horizon = smt.stats.horizon
+        if cand is None:
+            stats.total_time = time.perf_counter() - t_start
+            if stats.constraints:
+                top = ", ".join(f"{k} x{v}" for k, v in sorted(reasons.items(), key=lambda kv: -kv[1]))
+                why = f"{stats.constraints} constraints learned from the motion layer: {top}; last: {learned[-1]}"
+            else:
+                why = "by the task layer alone"
+            return TampResult(
+                False,
+                "infeasible",
+                f"no task plan of {opts.max_horizon} actions or fewer can be refined into motion ({why})",
+                learned=learned,
+                stats=stats,
+            )
+        stats.candidates += 1
+        texts = [a.text for a in cand.actions]
+        emit("candidate", {"n": stats.candidates, "actions": texts})
+        failed = False
+        for i, act in enumerate(cand.actions):
+            key = tuple(texts[: i + 1])
+            if key in cache:
+                stats.cache_hits += 1
+                continue
+            pre = cache[tuple(texts[:i])]
+            world = World(scene, checker, pre.q, pre.state)
+            ops: list[Op] = [Action(act.text)]
+            q, state = pre.q.copy(), pre.state
+            error = None
+            reason = "refinement"
+            try:
+                steps = sem.refine(act, world)
+                for step in steps:
+                    if isinstance(step, MoveTo):
+                        stats.motion_attempts += 1
+                        remaining = deadline - time.monotonic()
+                        if remaining <= 0:
+                            error = "time limit reached"
+                            break
+                        tm = time.perf_counter()
+                        to = min(opts.motion_timeout, remaining)
+                        if step.configuration is not None:
+                            res = mp.plan_to_configuration(q, np.asarray(step.configuration), state, timeout=to, seed=motion_seed)
+                        else:
+                            res = mp.plan_to_pose(q, list(step.poses), state, timeout=to, seed=motion_seed)
+                        motion_seed += 1
+                        stats.motion_time += time.perf_counter() - tm
+                        emit("motion", {"action": act.text, "target": step.label, "ok": res.ok, "reason": res.reason})
+                        if not res.ok:
+                            stats.motion_failures += 1
+                            reason = res.reason or "no_path"
+                            error = f"{step.label or 'motion'}: {res.reason}: {res.message}"
+                            break
+                        assert res.motion is not None and res.q_goal is not None
+                        ops.append(res.motion)
+                        q = res.q_goal.copy()
+                    elif isinstance(step, Attach):
+                        state = checker.reparent(state, q, step.frame, step.new_parent)
+                        ops.append(Reparent(step.frame, step.new_parent))
+            except RefinementError as e:
+                error, reason = str(e), e.reason
+            except ReparentError as e:
+                error, reason = str(e), "reparent"
+            if error is not None:
+                if time.monotonic() > deadline:
+                    break  # the outer loop reports the timeout
+                # the symbolic situation the failure depends on (the whole state unless
+                # the semantics know better, e.g. an unreachable fixed place)
+                narrow = getattr(sem, "failure_context", None)
+                context = narrow(act, cand.states[i], reason) if narrow else cand.states[i]
+                smt.forbid(context, act)
+                stats.constraints += 1
+                where = "in any state" if not context else f"in state #{i} of candidate {stats.candidates}"
+                note = f"not {act} {where}: {error}"
+                reasons[reason] = reasons.get(reason, 0) + 1
+                learned.append(note)
+                emit("learned", {"constraint": note})
+                failed = True
+                break
+            cache[key] = _Prefix(pre.ops + ops, q, state)
+        if failed or time.monotonic() > deadline:
+            continue
+        final = cache[tuple(texts)]
+        plan = Plan(list(final.ops))
+        tc = time.perf_counter()
+        report = checker.check_plan(plan, start=q0, state=state0, resolution=opts.resolution)
+        stats.check_time += time.perf_counter() - tc
+        if not report.ok:
+            # map the failing op back to its action and learn from it
+            idx = report.op_index or 0
+            n_actions = sum(1 for op in plan.ops[: idx + 1] if isinstance(op, Action))
+            ai = max(0, n_actions - 1)
+            smt.forbid(cand.states[ai], cand.actions[ai])
+            stats.constraints += 1
+            learned.append(f"not {cand.actions[ai]}: the assembled plan fails the check: {'; '.join(report.violations)}")
+            for k in [k for k in cache if len(k) > ai and k[:ai + 1] == tuple(texts[: ai + 1])]:
+                del cache[k]
+            continue
+        trajectories = {
+            i: mp.time_parameterize(op) for i, op in enumerate(plan.ops) if isinstance(op, MotionPlan)
+        }
+        stats.total_time = time.perf_counter() - t_start
+        s = plan.summary()
+        return TampResult(
+            True,
+            "success",
+            f"found a plan with {s.actions} actions, {s.motion_plans} motions and {s.waypoints} waypoints "
+            f"in {stats.total_time:.2f} s ({stats.candidates} task plans tried, {stats.constraints} constraints learned)",
+            plan=plan,
+            trajectories=trajectories,
+            task_plan=texts,
+            learned=learned,
+            stats=stats,
+            start_q=q0,
+        )
