@@ -1,0 +1,196 @@
+"""System tests of the recorder: a plan execution published by one process, recorded by
+another over real DDS, read back with rosbags and rebuilt into a plan with bag2plan."""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+from ament_index_python import get_package_share_directory
+from rclpy.serialization import deserialize_message
+from rosbags.highlevel import AnyReader
+from rosbags.rosbag2 import Reader
+from sensor_msgs.msg import JointState
+from tmkit_msgs.msg import ActionEvent, CheckReport, Reparent, TaskMotionPlan
+
+from tmkit_executor import bag2plan, bagio
+from tmkit_planner import planfile as pf
+from tmkit_planner import planmsg
+
+pytestmark = pytest.mark.system
+
+PROCS = Path(__file__).resolve().parent / "procs"
+TOPICS = ["/joint_states", "/tmkit/action", "/tmkit/reparent", "/tmkit/plan", "/tmkit/check"]
+
+
+def _env() -> dict[str, str]:
+    env = dict(os.environ)
+    env["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
+    env["PYTHONUNBUFFERED"] = "1"
+    return env
+
+
+def start(cmd: list[str]) -> subprocess.Popen:
+    return subprocess.Popen(cmd, env=_env(), stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+
+
+def proc(name: str, *args: object) -> list[str]:
+    return [sys.executable, str(PROCS / f"{name}.py"), *map(str, args)]
+
+
+def expect_line(p: subprocess.Popen, text: str, timeout: float = 30) -> None:
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        line = p.stdout.readline()
+        if not line:
+            break
+        if line.strip() == text:
+            return
+    p.kill()
+    raise AssertionError(f"{p.args}: no {text!r} line; stderr:\n{p.stderr.read()}")
+
+
+def finish(p: subprocess.Popen, sig: int | None = signal.SIGINT, timeout: float = 30) -> tuple[int, str]:
+    if sig is not None:
+        p.send_signal(sig)
+    try:
+        _, err = p.communicate(timeout=timeout)
+    except subprocess.TimeoutExpired:
+        p.kill()
+        _, err = p.communicate()
+        raise AssertionError(f"{p.args} did not end: {err}") from None
+    return p.returncode, err
+
+
+def published(dump: Path) -> dict[str, int]:
+    return json.loads((dump / "counts.json").read_text())
+
+
+def joint_states(path: Path) -> tuple[np.ndarray, np.ndarray]:
+    msgs = [deserialize_message(m.data, JointState) for m in bagio.read_messages(path, ["/joint_states"])]
+    pos = np.array([m.position for m in msgs]).reshape(len(msgs), -1)
+    stamps = np.array([m.header.stamp.sec * 1_000_000_000 + m.header.stamp.nanosec for m in msgs], dtype=np.int64)
+    return pos, stamps
+
+
+@pytest.fixture(scope="module")
+def run(tmp_path_factory):
+    """One recorded execution (MCAP, recorder node process, plan latched before it started)."""
+    tmp = tmp_path_factory.mktemp("rec")
+    dump, bag = tmp / "published", tmp / "bag"
+    pub = start(proc("rec_publisher", dump, "--rate", 500))
+    expect_line(pub, "ready")  # the latched plan is out before the recorder exists
+    rec = start(proc("rec_recorder", "--ros-args", "-p", f"output:={bag}", "-p", "discovery_period:=0.2"))
+    try:
+        rc, err = finish(pub, None, timeout=60)
+        assert rc == 0, err
+        time.sleep(0.3)
+        rc, log = finish(rec)
+        assert rc == 0, log
+    finally:
+        for p in (pub, rec):
+            if p.poll() is None:
+                p.kill()
+    return dump, bag, log
+
+
+def test_every_published_message_is_recorded(run):
+    dump, bag, log = run
+    counts = published(dump)
+    assert counts["/joint_states"] > 1000 and counts["/tmkit/check"] > 0
+    info = bagio.bag_info(bag)
+    assert info.complete and info.storage == "mcap"
+    assert info.counts() == counts
+    assert "/joint_states" in log and "total" in log  # per-topic counts logged at shutdown
+
+
+def test_joint_states_are_the_published_values(run):
+    dump, bag, _ = run
+    pos, stamps = joint_states(bag)
+    np.testing.assert_array_equal(pos, np.load(dump / "positions.npy"))
+    np.testing.assert_array_equal(stamps, np.load(dump / "stamps.npy"))
+
+
+def test_custom_messages_decode_to_the_published_values(run):
+    dump, bag, _ = run
+    plan = pf.parse_file(dump / "plan.tmp")
+    msgs: dict[str, list] = {t: [] for t in TOPICS[1:]}
+    types = {"/tmkit/action": ActionEvent, "/tmkit/reparent": Reparent, "/tmkit/plan": TaskMotionPlan,
+             "/tmkit/check": CheckReport}
+    for m in bagio.read_messages(bag, msgs):
+        msgs[m.topic].append(deserialize_message(m.data, types[m.topic]))
+    # the transient-local plan, published before the recorder started, is in the bag
+    (plan_msg,) = msgs["/tmkit/plan"]
+    assert planmsg.msg_to_plan(plan_msg) == plan
+    assert [(e.op_index, e.action, e.status) for e in msgs["/tmkit/action"]] == [
+        (0, "PICK-UP block_a", ActionEvent.STARTED), (0, "PICK-UP block_a", ActionEvent.FINISHED),
+        (4, "STACK block_a block_b", ActionEvent.STARTED), (4, "STACK block_a block_b", ActionEvent.FINISHED),
+    ]
+    assert [(r.op_index, r.frame, r.new_parent) for r in msgs["/tmkit/reparent"]] == [
+        (2, "block_a", "panda_hand_tcp"), (6, "block_a", "block_b")
+    ]
+    assert all(c.ok and c.min_distance == 0.05 for c in msgs["/tmkit/check"])
+
+
+def test_bag_carries_definitions_hashes_and_qos(run):
+    _, bag, _ = run
+    with Reader(bag) as r:
+        conns = {c.topic: c for c in r.connections}
+        assert set(conns) == set(TOPICS)
+        for c in conns.values():
+            pkg, _, name = c.msgtype.split("/")
+            rosidl = json.loads((Path(get_package_share_directory(pkg)) / "msg" / f"{name}.json").read_text())
+            assert c.digest == rosidl["type_hashes"][0]["hash_string"]
+            assert c.msgdef.data.startswith((Path(get_package_share_directory(pkg)) / "msg" / f"{name}.msg")
+                                            .read_text().rstrip("\n"))
+        assert conns["/tmkit/plan"].ext.offered_qos_profiles[0].durability.name == "TRANSIENT_LOCAL"
+        assert conns["/joint_states"].ext.offered_qos_profiles[0].reliability.name == "RELIABLE"
+    with AnyReader([bag]) as r:  # types from the bag alone
+        conn = next(c for c in r.connections if c.topic == "/tmkit/reparent")
+        first = r.deserialize(next(r.messages(connections=[conn]))[2], conn.msgtype)
+        assert first.frame == "block_a"
+
+
+def test_bag2plan_gives_back_the_executed_plan(run, tmp_path):
+    dump, bag, _ = run
+    sent = pf.parse_file(dump / "plan.tmp")
+    out = tmp_path / "rebuilt.tmp"
+    cp = subprocess.run(["tmkit", "bag2plan", str(bag), "-o", str(out)], env=_env(), capture_output=True, text=True,
+                        timeout=60)
+    assert cp.returncode == 0, cp.stderr
+    got = pf.parse_file(out)
+    assert [op for op in got if not isinstance(op, pf.MotionPlan)] == [
+        op for op in sent if not isinstance(op, pf.MotionPlan)
+    ]
+    assert [type(op) for op in got] == [type(op) for op in sent]
+    pos, _ = joint_states(bag)
+    for g, s in zip(got, sent):
+        if isinstance(g, pf.MotionPlan):
+            assert g.variables == s.variables  # the finger never moved, so it is left out
+            assert g.waypoints.shape == s.waypoints.shape
+            np.testing.assert_allclose(g.waypoints, s.waypoints, atol=1e-4)
+    # every recorded state lies within the tolerance of the rebuilt path
+    motions = np.vstack([m.waypoints for m in got.motion_plans])
+    arm = pos[:, :7]
+    dev = np.min([bag2plan.segment_deviation(arm, a, b) for a, b in zip(motions[:-1], motions[1:])], axis=0)
+    assert dev.max() <= 1e-4 + 1e-12
+
+
+def test_bag_info_command(run):
+    dump, bag, _ = run
+    cp = subprocess.run(["tmkit", "bag", "info", "--json", str(bag)], env=_env(), capture_output=True, text=True,
+                        timeout=60)
+    assert cp.returncode == 0, cp.stderr
+    info = json.loads(cp.stdout)
+    assert {t["name"]: t["count"] for t in info["topics"]} == published(dump)
+    assert info["storage"] == "mcap" and info["duration_s"] > 1.0 and info["size_bytes"] > 0
+    text = subprocess.run(["tmkit", "bag", "info", str(bag)], env=_env(), capture_output=True, text=True,
+                          timeout=60).stdout
+    assert "tmkit_msgs/msg/TaskMotionPlan" in text and "reliable/transient_local" in text

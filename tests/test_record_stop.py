@@ -1,0 +1,97 @@
+"""System tests of the recorder's other faces and endings: the in-process Recorder with
+sqlite3, `tmkit record` stopped by SIGINT mid-run, and a recorder killed with SIGKILL."""
+
+from __future__ import annotations
+
+import signal
+import subprocess
+import time
+
+import numpy as np
+import pytest
+
+from tmkit_executor import bagio
+from tmkit_executor.recorder_node import Recorder
+
+from test_record import _env, expect_line, finish, joint_states, proc, published, start
+
+pytestmark = pytest.mark.system
+
+
+def test_in_process_recorder_with_sqlite3(tmp_path):
+    dump, bag = tmp_path / "published", tmp_path / "bag"
+    pub = start(proc("rec_publisher", dump, "--rate", 500, "--segment-steps", 60))
+    try:
+        expect_line(pub, "ready")
+        with Recorder(bag, storage="sqlite3") as rec:
+            assert rec.wait_for_topics(["/joint_states", "/tmkit/plan", "/tmkit/action"], timeout=20)
+            rc, err = finish(pub, None, timeout=60)
+            assert rc == 0, err
+            time.sleep(0.3)
+        assert rec.summary is not None and rec.summary.counts == published(dump)
+    finally:
+        if pub.poll() is None:
+            pub.kill()
+    info = bagio.bag_info(bag)
+    assert info.storage == "sqlite3" and info.complete and info.counts() == published(dump)
+    assert (bag / "bag.db3").is_file()
+    pos, _ = joint_states(bag)
+    np.testing.assert_array_equal(pos, np.load(dump / "positions.npy"))
+
+
+def _recorded_prefix(bag, dump) -> int:
+    """The recorded JointStates are exactly the first n published ones; returns n."""
+    pos, _ = joint_states(bag)
+    sent = np.load(dump / "positions.npy")
+    assert 0 < len(pos) <= len(sent)
+    np.testing.assert_array_equal(pos, sent[: len(pos)])
+    return len(pos)
+
+
+def test_sigint_mid_run_leaves_a_complete_bag(tmp_path):
+    dump, bag = tmp_path / "published", tmp_path / "bag"
+    pub = start(proc("rec_publisher", dump, "--rate", 500, "--repeat", 20))
+    rec = start(["tmkit", "record", "-o", str(bag), "--discovery-period", "0.2"])
+    try:
+        expect_line(pub, "subscribed")
+        time.sleep(1.5)
+        rc, err = finish(rec, signal.SIGINT)
+        assert rc == 0, err
+        assert "/joint_states" in err and "total" in err
+    finally:
+        finish(pub, signal.SIGTERM)
+    info = bagio.bag_info(bag)
+    assert info.complete and info.counts()["/tmkit/plan"] == 1
+    n = _recorded_prefix(bag, dump)
+    assert n > 300  # about 1.5 s at 500 Hz
+    # a second recording into the same directory is refused unless --overwrite
+    cp = subprocess.run(["tmkit", "record", "-o", str(bag), "-d", "0.1"], env=_env(), capture_output=True,
+                        text=True, timeout=60)
+    assert cp.returncode == 2 and "exists already" in cp.stderr and "--overwrite" in cp.stderr
+
+
+@pytest.mark.parametrize("storage", ["mcap", "sqlite3"])
+def test_sigkill_leaves_a_recoverable_bag(tmp_path, storage):
+    dump, bag = tmp_path / "published", tmp_path / "bag"
+    pub = start(proc("rec_publisher", dump, "--rate", 500, "--repeat", 20))
+    rec = start(proc("rec_recorder", "--ros-args", "-p", f"output:={bag}", "-p", f"storage:={storage}",
+                     "-p", "flush_period:=0.25", "-p", "discovery_period:=0.2"))
+    try:
+        expect_line(pub, "subscribed")
+        time.sleep(2.0)
+        rec.kill()
+        rec.wait(timeout=10)
+    finally:
+        finish(pub, signal.SIGTERM)
+    assert bagio.is_incomplete(bag)
+    if storage == "mcap":
+        with pytest.raises(bagio.BagError, match="tmkit bag recover"):
+            bagio.bag_info(bag)
+    cp = subprocess.run(["tmkit", "bag", "recover", str(bag)], env=_env(), capture_output=True, text=True,
+                        timeout=60)
+    assert cp.returncode == 0, cp.stderr
+    assert "was incomplete" in cp.stdout
+    info = bagio.bag_info(bag)
+    assert info.complete and info.counts()["/tmkit/plan"] == 1
+    n = _recorded_prefix(bag, dump)
+    assert n > 500  # 2 s at 500 Hz, less at most the last flush period and start-up
