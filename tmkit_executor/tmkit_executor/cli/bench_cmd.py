@@ -123,12 +123,33 @@ def bench_task(as_json: bool, sizes: str, problems: int, timeout: float) -> None
     emit("task", result, as_json)
 
 
+@bench.command("tamp")
+@click.option("--json", "as_json", is_flag=True, help="Print one JSON object.")
+@click.option("--seeds", default=5, show_default=True, help="Seeds per problem.")
+@click.option("--timeout", default=120.0, show_default=True, help="Time limit per planning call (s).")
+def bench_tamp(as_json: bool, seeds: int, timeout: float) -> None:
+    """Sussman and towers of 4-6 blocks on panda_blocks-style scenes."""
+    emit("tamp", _runner("tmkit_planner.bench_tamp")(seeds=seeds, timeout=timeout), as_json)
+
+
+@bench.command("record")
+@click.option("--json", "as_json", is_flag=True, help="Print one JSON object.")
+@click.option("--duration", default=20.0, show_default=True, help="Seconds of recording.")
+@click.option("--rate", default=1000.0, show_default=True, help="JointState rate (Hz).")
+@click.option("--storage", type=click.Choice(["mcap", "sqlite3"]), default="mcap", show_default=True)
+def bench_record(as_json: bool, duration: float, rate: float, storage: str) -> None:
+    """Record 1 kHz JointState plus events in another process: losses, CPU, bytes/s."""
+    emit("record", _runner("tmkit_executor.bench_record")(duration=duration, rate=rate, storage=storage), as_json)
+
+
 #: benchmarks run by ``tmkit bench all`` (``make bench``): name -> (module, kwargs)
 ALL: dict[str, tuple[str, dict]] = {
     "planfile": ("tmkit_planner.bench_planfile", {}),
     "check": ("tmkit_planner.bench_check", {}),
     "motion": ("tmkit_planner.bench_motion", {"planners": ("RRTConnect", "LBKPIECE1"), "verbose": False}),
     "task": ("tmkit_planner.bench_task", {"timeout": 20.0}),
+    "tamp": ("tmkit_planner.bench_tamp", {}),
+    "record": ("tmkit_executor.bench_record", {}),
 }
 
 
