@@ -133,3 +133,12 @@ def test_planning_action_can_be_canceled(planner):
     res = _action(SUSSMAN, "cancel")
     assert res["goal_status"] == GoalStatus.STATUS_CANCELED
     assert res["result_status"] == "canceled" and not res["success"]
+
+
+def test_the_readme_example_client_node_works(planner, tmp_path):
+    example = os.path.join(os.path.dirname(__file__), "..", "examples", "plan_client_node.py")
+    out = tmp_path / "from_example.tmp"
+    r = subprocess.run([sys.executable, example, "(on block_c block_b)", str(out)], capture_output=True, text=True, timeout=120)
+    assert r.returncode == 0, r.stderr
+    plan = planfile.parse_file(out)
+    assert [a.text for a in plan.actions] == ["UNSTACK block_c block_a", "STACK block_c block_b"]

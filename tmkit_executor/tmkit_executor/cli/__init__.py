@@ -28,6 +28,8 @@ _COMMANDS: dict[str, tuple[str, str, str]] = {
     "bag2plan": ("tmkit_executor.cli.bag_cmd", "bag2plan", "Rebuild a TMKit plan file from a recorded execution."),
     "plan": ("tmkit_executor.cli.plan_cmd", "plan", "Plan a task (PDDL) over a scene; write a TMKit plan file."),
     "request": ("tmkit_executor.cli.request_cmd", "request", "Ask a running planner node for a plan (/tmkit/plan_task)."),
+    "render": ("tmkit_executor.cli.render_cmd", "render", "Draw a plan: storyboard PNG or animated GIF."),
+    "plot": ("tmkit_executor.cli.render_cmd", "plot", "Plot joint positions and velocities over time."),
 }
 
 
