@@ -23,6 +23,9 @@ setup(
     entry_points={
         "console_scripts": [
             "tmkit = tmkit_executor.cli:main",
+            "executor_node = tmkit_executor.executor_node:main",
+            "monitor_node = tmkit_executor.monitor_node:main",
+            "recorder_node = tmkit_executor.recorder_node:main",
         ],
     },
 )

@@ -20,5 +20,9 @@ setup(
     maintainer_email="maintainers@tmkit-ros.org",
     description="Task-motion planning core and planner node for tmkit",
     license="BSD-3-Clause",
-    entry_points={"console_scripts": []},
+    entry_points={
+        "console_scripts": [
+            "planner_node = tmkit_planner.planner_node:main",
+        ],
+    },
 )
