@@ -226,7 +226,8 @@ def main(args: list[str] | None = None) -> int:
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:
-        node.get_logger().info("shutting down")
+        if rclpy.ok():
+            node.get_logger().info("shutting down")
         executor.shutdown()
         node.destroy_node()
         if rclpy.ok():
