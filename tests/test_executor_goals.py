@@ -1,0 +1,152 @@
+"""System tests of the executor node (a separate process) through its action server:
+refusal before streaming, bad plan files, one goal at a time, feedback, cancel,
+(auto_execute: test_executor_auto.py)."""
+
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+sys.path.insert(0, str(Path(__file__).resolve().parent / "procs"))
+from exec_ros import Ros  # noqa: E402
+
+from action_msgs.msg import GoalStatus  # noqa: E402
+from tmkit_msgs.action import ExecutePlan  # noqa: E402
+from tmkit_msgs.msg import ActionEvent  # noqa: E402
+
+from tmkit_planner import planfile  # noqa: E402
+from tmkit_planner.scene import load_scene  # noqa: E402
+
+pytestmark = pytest.mark.system
+
+ROOT = Path(__file__).resolve().parents[1]
+DATA = ROOT / "tmkit_planner" / "test" / "data"
+PROCS = Path(__file__).resolve().parent / "procs"
+RATE = 500.0
+
+
+def _start(*ros_args: str) -> subprocess.Popen:
+    env = dict(os.environ, ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST", PYTHONUNBUFFERED="1")
+    return subprocess.Popen([sys.executable, str(PROCS / "exec_node.py"), "--ros-args", *ros_args],
+                            env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+
+
+def _stop(p: subprocess.Popen) -> str:
+    if p.poll() is None:
+        p.terminate()
+        try:
+            p.wait(timeout=10)
+        except subprocess.TimeoutExpired:
+            p.kill()
+            p.wait()
+    return p.stderr.read() if p.stderr else ""
+
+
+@pytest.fixture(scope="module")
+def ros():
+    r = Ros("tmkit_test_executor")
+    yield r
+    r.close()
+
+
+@pytest.fixture(scope="module")
+def executor(ros):
+    """One executor for the module's tests, in order: they share its robot and scene state."""
+    p = _start("-p", "scene:=panda_blocks", "-p", f"rate:={RATE}", "-p", "idle_rate:=20.0")
+    try:
+        assert ros.client.wait_for_server(timeout_sec=30), _stop(p)
+        ros.wait_for(lambda: len(ros.rec.joint_states) > 0, 10, "idle joint states")
+        yield p
+    finally:
+        _stop(p)
+
+
+def _goal(text: str = "", speed: float = 0.0) -> ExecutePlan.Goal:
+    g = ExecutePlan.Goal()
+    g.plan_file = text
+    g.speed_scale = speed
+    return g
+
+
+def test_plan_with_a_collision_is_refused_before_anything_moves(ros, executor):
+    scene = load_scene("panda_blocks")
+    ros.clear()
+    h = ros.send_goal(_goal((DATA / "panda_carry_into_table.tmp").read_text()))
+    assert h.accepted
+    res = ros.result(h)
+    assert res.status == GoalStatus.STATUS_ABORTED
+    r = res.result
+    assert not r.success and r.ops_executed == 0
+    assert "op 2" in r.message and "collision table <-> block_c" in r.message
+    assert not r.report.ok and r.report.op_index == 2 and r.report.violations == ["collision table <-> block_c"]
+    time.sleep(0.2)
+    assert ros.rec.actions == [] and ros.rec.reparents == []
+    # only idle states (the start configuration) were published
+    assert ros.rec.joint_states and all(np.array_equal(p, scene.start_q) for _, _, p in ros.rec.joint_states)
+    assert any(not c.ok and c.op_index == 2 for c in ros.rec.checks)
+
+
+def test_bad_plan_file_is_rejected_with_its_line_and_the_node_keeps_serving(ros, executor):
+    ros.clear()
+    h = ros.send_goal(_goal("a move\nm panda_joint1\np 0.0\np 0.1 oops\n"))
+    res = ros.result(h)
+    assert res.status == GoalStatus.STATUS_ABORTED
+    assert res.result.message.startswith("<plan_file>:4:"), res.result.message
+    assert "has 2 values" in res.result.message or "malformed" in res.result.message
+
+    # a good goal right after: streamed completely, with feedback; a second goal meanwhile is rejected
+    plan = planfile.parse_file(DATA / "panda_unstack_c.tmp")
+    feedback: list = []
+    h = ros.send_goal(_goal((DATA / "panda_unstack_c.tmp").read_text()), feedback=feedback)
+    assert h.accepted
+    ros.wait_for(lambda: len(feedback) >= 2, 10, "feedback")
+    other = ros.send_goal(_goal((DATA / "panda_unstack_c.tmp").read_text()))
+    assert not other.accepted, "a second goal while one runs is rejected"
+    res = ros.result(h)
+    assert res.status == GoalStatus.STATUS_SUCCEEDED, res.result.message
+    assert res.result.success and res.result.ops_executed == len(plan.ops)
+    assert res.result.report.ok and res.result.report.states_checked > 1000
+    fb = [f.feedback for f in feedback]
+    assert all(f.op_count == len(plan.ops) for f in fb)
+    prog = [f.progress for f in fb]
+    assert prog == sorted(prog) and 0 <= prog[0] <= prog[-1] <= 1
+    assert {f.action for f in fb} == {"unstack block_c block_a"}
+    ros.wait_for(lambda: len(ros.rec.actions) >= 2, 5, "action events")
+    assert [(a.op_index, a.status) for a in ros.rec.actions] == [(0, ActionEvent.STARTED), (0, ActionEvent.FINISHED)]
+    assert [r.new_parent for r in ros.rec.reparents] == ["panda_hand_tcp", "table"]
+
+
+def test_cancel_stops_the_stream_and_holds_the_last_state(ros, executor):
+    scene = load_scene("panda_blocks")
+    end = planfile.parse_file(DATA / "panda_unstack_c.tmp").ops[-1].waypoints[-1]  # where the robot is now
+    ready = scene.group_values(scene.start_q)
+    names = " ".join(scene.group)
+    text = f"a GO-HOME\nm {names}\np {' '.join(map(repr, end.tolist()))}\np {' '.join(map(repr, ready.tolist()))}\n"
+    ros.clear()
+    h = ros.send_goal(_goal(text, speed=0.05))
+    assert h.accepted
+    ros.wait_for(lambda: len(ros.rec.actions) >= 1, 10, "the stream to start")
+    time.sleep(0.5)
+    t_cancel = time.monotonic()
+    cf = h.cancel_goal_async()
+    ros.wait_for(cf.done, 5, "cancel response")
+    res = ros.result(h)
+    assert res.status == GoalStatus.STATUS_CANCELED
+    assert not res.result.success and "cancelled" in res.result.message
+    assert time.monotonic() - t_cancel < 2.0
+    ros.wait_for(lambda: any(a.status == ActionEvent.FAILED for a in ros.rec.actions), 5, "FAILED event")
+    n_at_cancel = len(ros.rec.joint_states)
+    time.sleep(0.4)  # idle states only from now on: the last streamed state, held
+    js = ros.rec.joint_states
+    streamed = [p for _, _, p in js[:n_at_cancel]]
+    later = [p for _, _, p in js[n_at_cancel:]]
+    assert later and all(np.array_equal(p, streamed[-1]) for p in later)
+    moving = np.array(streamed)
+    assert not np.array_equal(moving[-1], np.r_[end, scene.start_q[7:]]), "it moved before the cancel"
+    assert not np.allclose(moving[-1][:7], ready), "it stopped before reaching the goal"

@@ -1,0 +1,96 @@
+"""System test: the monitor (a separate process) catches a collision in a stream that a
+test publisher (another process) produces, at the right state, with the held object
+tracked through the reparent it receives; unknown joint names are reported once."""
+
+from __future__ import annotations
+
+import importlib.util
+import signal
+import sys
+from pathlib import Path
+
+import pytest
+
+sys.path.insert(0, str(Path(__file__).resolve().parent / "procs"))
+from exec_ros import Ros, ns  # noqa: E402
+
+from tmkit_planner import planfile  # noqa: E402
+from tmkit_planner.checker import Checker  # noqa: E402
+from tmkit_planner.scene import load_scene  # noqa: E402
+
+pytestmark = pytest.mark.system
+
+DATA = Path(__file__).resolve().parents[1] / "tmkit_planner" / "test" / "data"
+PROCS = Path(__file__).resolve().parent / "procs"
+RATE = 500.0
+
+
+def _publisher_module():
+    spec = importlib.util.spec_from_file_location("mon_stream_publisher", PROCS / "mon_stream_publisher.py")
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod
+
+
+@pytest.fixture
+def ros():
+    r = Ros("tmkit_test_monitor")
+    yield r
+    r.close()
+
+
+def test_monitor_catches_a_carried_block_hitting_the_table(ros, spawn):
+    plan_path = DATA / "panda_carry_into_table.tmp"
+    scene = load_scene("panda_blocks")
+    qs, reparents = _publisher_module().states(scene, planfile.parse_file(plan_path))
+    # where the first invalid state is, with the block attached after the reparent
+    ck = Checker(scene)
+    st = scene.initial_state
+    first_bad = None
+    for k, q in enumerate(qs):
+        if not ck.is_valid(q, st):
+            first_bad = k
+            break
+        if k in reparents:
+            st = ck.reparent(st, q, *reparents[k])
+    assert first_bad is not None and first_bad > min(reparents)
+
+    mon = spawn("mon_node", "--ros-args", "-p", "scene:=panda_blocks", "-p", "summary_period:=0.5")
+    ros.wait_publishers("/tmkit/check")
+    pub = spawn("mon_stream_publisher", plan_path, RATE, 2)  # the monitor and this test's recorder
+    base = int(pub.stdout.readline().split()[1])
+    assert pub.stdout.readline().startswith("done"), pub.stderr.read()
+    assert pub.wait(timeout=20) == 0
+    ros.wait_for(lambda: any(not c.ok and c.states_checked <= len(qs) + 2 and "collision" in " ".join(c.violations)
+                             for c in ros.rec.checks), 10, "the monitor's violation report")
+    bad = [c for c in ros.rec.checks if not c.ok]
+    first = bad[0]
+    assert ns(first.header.stamp) == base + first_bad * int(1e9 / RATE), "reported at the first colliding state"
+    assert first.violations == ["collision table <-> block_c"]
+    assert abs(first.time - first_bad / RATE) < 1e-6
+    ros.wait_for(lambda: any(c.states_checked >= len(qs) + 2 and not c.ok and c.violations == first.violations
+                             for c in ros.rec.checks), 5, "a summary counting every state")
+    mon.send_signal(signal.SIGINT)
+    _, err = mon.communicate(timeout=15)
+    assert err.count("bogus_joint") == 1, err  # two messages named it: reported once
+    assert "reparent: block_c now under panda_hand_tcp" in err
+    assert f"{len(qs) + 2} states checked, 1 violations" in err
+
+
+def test_monitor_reports_no_violation_for_a_valid_stream(ros, spawn):
+    plan_path = DATA / "panda_unstack_c.tmp"
+    scene = load_scene("panda_blocks")
+    qs, _ = _publisher_module().states(scene, planfile.parse_file(plan_path))
+    mon = spawn("mon_node", "--ros-args", "-p", "scene:=panda_blocks", "-p", "summary_period:=0.3",
+                "-p", "clearance_rate:=50.0")
+    ros.wait_publishers("/tmkit/check")
+    pub = spawn("mon_stream_publisher", plan_path, 1000.0, 2)
+    assert pub.wait(timeout=30) == 0, pub.stderr.read()
+    n = len(qs) + 2
+    ros.wait_for(lambda: any(c.states_checked >= n for c in ros.rec.checks), 10, "the monitor's summary")
+    assert all(c.ok and not c.violations for c in ros.rec.checks)
+    last = max(ros.rec.checks, key=lambda c: c.states_checked)
+    assert 0 < last.min_distance < 0.2  # the clearance was computed along the way
+    mon.send_signal(signal.SIGINT)
+    _, err = mon.communicate(timeout=15)
+    assert f"{n} states checked, 0 violations" in err and "2 reparents" in err

@@ -1,0 +1,107 @@
+"""System test: ``tmkit replay`` streams a plan file; a recorder and the monitor (separate
+process) watch it: waypoints on their ticks, stable joint names, events between the right
+motions, no violations."""
+
+from __future__ import annotations
+
+import signal
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+sys.path.insert(0, str(Path(__file__).resolve().parent / "procs"))
+from exec_ros import Ros  # noqa: E402
+
+from tmkit_executor.stream import motion_limits  # noqa: E402
+from tmkit_msgs.msg import ActionEvent  # noqa: E402
+from tmkit_planner import planfile  # noqa: E402
+from tmkit_planner.checker import Checker  # noqa: E402
+from tmkit_planner.planfile import MotionPlan, Reparent  # noqa: E402
+from tmkit_planner.scene import load_scene  # noqa: E402
+from tmkit_planner.timing import time_parameterize  # noqa: E402
+
+pytestmark = pytest.mark.system
+
+ROOT = Path(__file__).resolve().parents[1]
+PLAN = ROOT / "tmkit_planner" / "test" / "data" / "panda_unstack_c.tmp"
+RATE = 500.0
+
+
+@pytest.fixture
+def ros():
+    r = Ros("tmkit_test_replay")
+    yield r
+    r.close()
+
+
+def test_replayed_plan_streams_every_waypoint_at_its_time(ros, spawn):
+    scene = load_scene("panda_blocks")
+    plan = planfile.parse_file(PLAN)
+    mon = spawn("mon_node", "--ros-args", "-p", "scene:=panda_blocks", "-p", "summary_period:=0.5")
+    ros.wait_publishers("/tmkit/check")  # the monitor is up
+    rep = spawn("exec_replay", str(PLAN), "--scene", "panda_blocks", "--rate", str(RATE),
+                "--wait-subscribers", "2", "--wait-timeout", "20")
+    out, err = rep.communicate(timeout=60)
+    assert rep.returncode == 0, err
+    assert "states streamed" in out and "no violation" in out
+
+    # expected: one tick per 1/RATE; each motion starts on the tick after the previous one,
+    # waypoints at the ticks of the Ruckig parameterization with quantum 1/RATE
+    expected: list[tuple[int, int, np.ndarray, np.ndarray]] = []  # (op, tick, idx, values)
+    tick = 0
+    bounds: dict[int, tuple[int, int]] = {}
+    for i, op in enumerate(plan.ops):
+        if isinstance(op, MotionPlan):
+            idx = scene.variable_indices(op.variables)
+            tp = time_parameterize(op.waypoints, motion_limits(scene, idx, 1.0), quantum=1 / RATE)
+            wt = np.rint(tp.times * RATE).astype(int)
+            for k, w in zip(wt, op.waypoints):
+                expected.append((i, tick + int(k), idx, w))
+            bounds[i] = (tick, tick + int(wt[-1]))
+            tick += int(wt[-1]) + 1
+    n_ticks = tick
+    ros.wait_for(lambda: len(ros.rec.joint_states) >= n_ticks and len(ros.rec.actions) >= 2, 10, "the whole stream")
+
+    js = ros.rec.joint_states
+    assert len(js) == n_ticks, "exactly one JointState per tick (replay publishes no idle states)"
+    assert {names for _, names, _ in js} == {scene.joint_names}
+    t0 = js[0][0]
+    ticks = [round((s - t0) * RATE / 1e9) for s, _, _ in js]
+    assert ticks == list(range(n_ticks)), "stamps are k / rate after the first, in order, none lost"
+    assert all(abs((s - t0) - k * 1e9 / RATE) <= 1 for (s, _, _), k in zip(js, ticks))
+    pos = np.array([p for _, _, p in js])
+    for op, k, idx, w in expected:
+        assert np.array_equal(pos[k, idx], w), f"op {op}: waypoint not on tick {k}"
+
+    # reparents between the right motions, with the scene graph's pose
+    stamp = lambda k: t0 + round(k * 1e9 / RATE)  # noqa: E731
+    reps = ros.rec.reparents
+    assert [(r.op_index, r.frame, r.new_parent) for r in reps] == [
+        (i, op.frame, op.new_parent) for i, op in enumerate(plan.ops) if isinstance(op, Reparent)
+    ]
+    ck = Checker(scene)
+    st = scene.initial_state
+    for r in reps:
+        before, after = bounds[r.op_index - 1], bounds[r.op_index + 1]
+        t = r.header.stamp.sec * 1_000_000_000 + r.header.stamp.nanosec
+        assert stamp(before[1]) <= t < stamp(after[0])
+        st = ck.reparent(st, pos[before[1]], r.frame, r.new_parent)
+        want = st.poses[st.index(r.frame)]
+        got = (r.pose.position.x, r.pose.position.y, r.pose.position.z,
+               r.pose.orientation.x, r.pose.orientation.y, r.pose.orientation.z, r.pose.orientation.w)
+        assert np.allclose(got, want, atol=1e-9)
+    acts = ros.rec.actions
+    assert [(a.op_index, a.status) for a in acts] == [(0, ActionEvent.STARTED), (0, ActionEvent.FINISHED)]
+    assert acts[0].action == "unstack block_c block_a"
+    ns_ = lambda s: s.sec * 1_000_000_000 + s.nanosec  # noqa: E731
+    assert ns_(acts[0].header.stamp) <= t0 and ns_(acts[1].header.stamp) >= js[-1][0]
+
+    # the monitor checked the whole stream and found nothing
+    ros.wait_for(lambda: any(c.states_checked >= n_ticks and c.op_index == -1 and c.ok
+                             for c in ros.rec.checks), 10, "the monitor's summary")
+    assert all(c.ok for c in ros.rec.checks), [c.violations for c in ros.rec.checks if not c.ok]
+    mon.send_signal(signal.SIGINT)
+    _, merr = mon.communicate(timeout=15)
+    assert f"{n_ticks} states checked, 0 violations" in merr, merr
