@@ -142,6 +142,17 @@ def bench_record(as_json: bool, duration: float, rate: float, storage: str) -> N
     emit("record", _runner("tmkit_executor.bench_record")(duration=duration, rate=rate, storage=storage), as_json)
 
 
+@bench.command("stream")
+@click.option("--json", "as_json", is_flag=True, help="Print one JSON object.")
+@click.option("--duration", default=20.0, show_default=True, help="Seconds of streaming (at least).")
+@click.option("--rate", default=1000.0, show_default=True, help="Stream rate (Hz).")
+@click.option("--priority", default=50, show_default=True,
+              help="SCHED_FIFO priority of the stream thread; 0 = normal scheduling.")
+def bench_stream(as_json: bool, duration: float, rate: float, priority: int) -> None:
+    """Stream a long plan at 1 kHz with every state checked; a subscriber in another process counts."""
+    emit("stream", _runner("tmkit_executor.bench_stream")(duration=duration, rate=rate, priority=priority), as_json)
+
+
 #: benchmarks run by ``tmkit bench all`` (``make bench``): name -> (module, kwargs)
 ALL: dict[str, tuple[str, dict]] = {
     "planfile": ("tmkit_planner.bench_planfile", {}),
@@ -150,6 +161,7 @@ ALL: dict[str, tuple[str, dict]] = {
     "task": ("tmkit_planner.bench_task", {"timeout": 20.0}),
     "tamp": ("tmkit_planner.bench_tamp", {}),
     "record": ("tmkit_executor.bench_record", {}),
+    "stream": ("tmkit_executor.bench_stream", {"priority": 50}),
 }
 
 

@@ -43,8 +43,10 @@ def _positive(ctx: click.Context, param: click.Parameter, value: float) -> float
 @click.option("--wait-timeout", type=float, default=2.0, show_default=True, help="Seconds to wait for subscribers.")
 @click.option("--priority", type=int, default=0, show_default=True,
               help="SCHED_FIFO priority of the stream thread (0: normal scheduling).")
+@click.option("--record", "record_dir", type=click.Path(file_okay=False), default=None, metavar="DIR",
+              help="Record the execution (/joint_states and /tmkit/*) to this rosbag2 directory (MCAP).")
 def replay(plan: str, scene_name: str, rate: float, speed: float, start_path: str | None,
-           wait_subscribers: int, wait_timeout: float, priority: int) -> None:
+           wait_subscribers: int, wait_timeout: float, priority: int, record_dir: str | None) -> None:
     """Stream PLAN (a TMKit plan file) on /joint_states, /tmkit/reparent and /tmkit/action, checked.
 
     Accepts TMKit's own plan files when the robot's joint names match the scene's.
@@ -86,6 +88,23 @@ def replay(plan: str, scene_name: str, rate: float, speed: float, start_path: st
         click.echo(f"error: {e}", err=True)
         rclpy.try_shutdown(context=context)
         raise SystemExit(2) from None
+    recorder = None
+    if record_dir:
+        from ..bagio import BagError
+        from ..recorder_node import Recorder
+
+        try:
+            recorder = Recorder(record_dir).start()
+        except BagError as e:
+            click.echo(f"error: {e}", err=True)
+            node.destroy_node()
+            rclpy.try_shutdown(context=context)
+            raise SystemExit(2) from None
+        # the recorder subscribes as the topics appear; wait for the ones we publish
+        topics = [node.joint_state_pub.topic_name, node.reparent_pub.topic_name, node.action_pub.topic_name]
+        if not recorder.wait_for_topics(topics, timeout=10.0):
+            click.echo(f"warning: the recorder did not subscribe to all of {topics} in time", err=True)
+        wait_subscribers = max(wait_subscribers, 1)
     ex = SingleThreadedExecutor(context=context)
     ex.add_node(node)
     spinner = threading.Thread(target=ex.spin, daemon=True)
@@ -139,6 +158,10 @@ def replay(plan: str, scene_name: str, rate: float, speed: float, start_path: st
         click.echo(f"{plan}: interrupted", err=True)
         code = 130
     finally:
+        if recorder is not None:
+            summary = recorder.stop()
+            click.echo(f"recorded {summary.total} messages to {record_dir}: "
+                       + ", ".join(f"{t} {n}" for t, n in sorted(summary.counts.items())))
         ex.shutdown(timeout_sec=1.0)
         spinner.join(timeout=2.0)
         node.destroy_node()

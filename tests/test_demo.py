@@ -1,0 +1,49 @@
+"""The main job end to end: every node in its own process, real DDS, a real bag, real pictures."""
+
+import shutil
+import subprocess
+
+import numpy as np
+import pytest
+from PIL import Image
+
+from tmkit_executor.bagio import bag_info, read_messages
+from tmkit_planner import planfile
+
+pytestmark = pytest.mark.system
+
+
+def test_demo_plans_executes_records_and_draws(tmp_path):
+    tmkit = shutil.which("tmkit")
+    out = tmp_path / "demo"
+    r = subprocess.run(
+        [tmkit, "demo", "-o", str(out), "--goal", "(on block_c block_b)", "--rate", "500", "--gif-frames", "12"],
+        capture_output=True, text=True, timeout=600,
+    )
+    assert r.returncode == 0, r.stdout[-3000:] + r.stderr[-3000:]
+    assert "violations" in r.stdout and "states checked (monitor)" in r.stdout
+    # the plan file passes tmkit check
+    plan_path = out / "plan.tmp"
+    plan = planfile.parse_file(plan_path)
+    assert [a.text for a in plan.actions] == ["UNSTACK block_c block_a", "STACK block_c block_b"]
+    c = subprocess.run([tmkit, "check", str(plan_path), "--scene", "panda_blocks"], capture_output=True, text=True)
+    assert c.returncode == 0, c.stdout + c.stderr
+    # the bag reads back: JointStates, both actions' events, the reparents
+    info = bag_info(out / "bag")
+    counts = info.counts()
+    assert info.complete and counts["/joint_states"] > 100
+    assert counts["/tmkit/action"] == 4 and counts["/tmkit/reparent"] == 2
+    from rclpy.serialization import deserialize_message
+    from tmkit_msgs.msg import Reparent
+
+    reparents = [deserialize_message(m.data, Reparent) for m in read_messages(out / "bag", topics=["/tmkit/reparent"])]
+    assert [(m.frame, m.new_parent) for m in reparents] == [("block_c", "panda_hand_tcp"), ("block_c", "block_b")]
+    # pictures decode and are not blank
+    png = np.asarray(Image.open(out / "plan.png").convert("RGB"), dtype=float)
+    assert png.shape[0] > 200 and png.std() > 10
+    gif = Image.open(out / "plan.gif")
+    assert gif.n_frames >= 5
+    # a failure exits non-zero with the reason
+    bad = subprocess.run([tmkit, "demo", "-o", str(tmp_path / "bad"), "--goal", "(on block_c block_q)", "--no-pictures"],
+                         capture_output=True, text=True, timeout=300)
+    assert bad.returncode == 1 and "unknown object 'block_q'" in bad.stderr

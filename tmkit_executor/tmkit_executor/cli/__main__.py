@@ -1,0 +1,5 @@
+"""``python -m tmkit_executor.cli``: the tmkit command."""
+
+from . import main
+
+main()
