@@ -29,7 +29,7 @@ mkdir -p "$STAMPS"
 req_sum="$(sha requirements.txt)"
 if [ "$(cat "$STAMPS/requirements" 2>/dev/null || true)" != "$req_sum" ]; then
   say "installing pinned dependencies (requirements.txt) ..."
-  "$VENV/bin/python" -m pip install --quiet --disable-pip-version-check "$(grep -E '^pip==' requirements.txt)"
+  "$VENV/bin/python" -m pip install --quiet --disable-pip-version-check "$(grep -E '^pip==' requirements.txt)" 2>&1 | { grep -v "^WARNING: Location" || true; }
   "$VENV/bin/python" -m pip install --quiet --disable-pip-version-check -r requirements.txt 2>&1 | { grep -v "^WARNING: Location" || true; }
   rm -f "$STAMPS/cmake-fix" "$STAMPS/colcon"
   echo "$req_sum" > "$STAMPS/requirements"

@@ -142,3 +142,26 @@ def test_the_readme_example_client_node_works(planner, tmp_path):
     assert r.returncode == 0, r.stderr
     plan = planfile.parse_file(out)
     assert [a.text for a in plan.actions] == ["UNSTACK block_c block_a", "STACK block_c block_b"]
+
+
+def _check(path, scene=""):
+    import json
+
+    r = subprocess.run([sys.executable, os.path.join(os.path.dirname(__file__), "procs", "check_plan_client.py"), str(path), scene],
+                       capture_output=True, text=True, timeout=120)
+    assert r.returncode == 0, r.stderr
+    return json.loads(r.stdout.strip().splitlines()[-1])
+
+
+def test_check_plan_service(planner, tmp_path):
+    data = os.path.join(os.path.dirname(__file__), "..", "tmkit_planner", "test", "data")
+    good = _check(os.path.join(data, "panda_unstack_c.tmp"))
+    assert good["ok"] and good["states_checked"] > 0
+    bad = _check(os.path.join(data, "panda_carry_into_table.tmp"))
+    assert not bad["ok"] and bad["op_index"] >= 0 and any("collision" in v for v in bad["violations"])
+    broken = tmp_path / "broken.tmp"
+    broken.write_text("a X\nm j1\np 1 2\n")
+    res = _check(broken)
+    assert not res["ok"] and "<plan_file>:3:1:" in res["message"]
+    res = _check(os.path.join(data, "panda_unstack_c.tmp"), "no_such_scene")
+    assert not res["ok"] and "bad scene" in res["message"]
