@@ -2,22 +2,12 @@
 
 from __future__ import annotations
 
-import os
 import subprocess
 import sys
-from pathlib import Path
 
 import pytest
 
-TESTS = Path(__file__).resolve().parent
-PROCS = TESTS / "procs"
-
-
-def proc_env() -> dict[str, str]:
-    env = dict(os.environ)
-    env["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
-    env["PYTHONUNBUFFERED"] = "1"
-    return env
+from sysproc import PROCS, proc_env
 
 
 @pytest.fixture
@@ -46,3 +36,4 @@ def spawn():
             except subprocess.TimeoutExpired:
                 p.kill()
                 p.wait()
+

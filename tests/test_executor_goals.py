@@ -22,6 +22,7 @@ from tmkit_msgs.msg import ActionEvent  # noqa: E402
 
 from tmkit_planner import planfile  # noqa: E402
 from tmkit_planner.scene import load_scene  # noqa: E402
+from sysproc import start_exec_node, stop_proc  # noqa: E402
 
 pytestmark = pytest.mark.system
 
@@ -32,20 +33,11 @@ RATE = 500.0
 
 
 def _start(*ros_args: str) -> subprocess.Popen:
-    env = dict(os.environ, ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST", PYTHONUNBUFFERED="1")
-    return subprocess.Popen([sys.executable, str(PROCS / "exec_node.py"), "--ros-args", *ros_args],
-                            env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    return start_exec_node(*ros_args)
 
 
 def _stop(p: subprocess.Popen) -> str:
-    if p.poll() is None:
-        p.terminate()
-        try:
-            p.wait(timeout=10)
-        except subprocess.TimeoutExpired:
-            p.kill()
-            p.wait()
-    return p.stderr.read() if p.stderr else ""
+    return stop_proc(p)
 
 
 @pytest.fixture(scope="module")

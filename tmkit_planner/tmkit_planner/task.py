@@ -563,15 +563,18 @@ class SmtStats:
 class SmtPlanner:
     """Incremental SMT planner over a grounded :class:`TaskProblem` (TMKit's task layer).
 
+    ``logic`` selects the Z3 solver (``"QF_FD"``, its SAT core, by default).
     ``next_plan()`` returns the shortest plan not excluded by learned constraints,
     deepening the horizon as needed; ``forbid(state, action)`` excludes an action
     in a state at every step, in the same solver.
     """
 
-    def __init__(self, problem: TaskProblem, max_horizon: int = 40):
+    def __init__(self, problem: TaskProblem, max_horizon: int = 40, logic: str = "QF_FD"):
         self.problem = problem
         self.max_horizon = max_horizon
-        self.solver = z3.Solver()
+        # QF_FD: Z3's incremental SAT core (Boolean + pseudo-Boolean constraints), several
+        # times faster than the general SMT core on these encodings; "" = the default solver
+        self.solver = z3.SolverFor(logic) if logic else z3.Solver()
         self.stats = SmtStats()
         self._fidx = {f: i for i, f in enumerate(problem.fluents)}
         self._F: list[list[z3.BoolRef]] = []

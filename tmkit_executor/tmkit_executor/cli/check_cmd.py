@@ -12,10 +12,10 @@ import math
 import click
 import orjson
 
-from tmkit_planner import planfile
 from tmkit_planner.checker import CLEARANCE_MODES, DEFAULT_JUMP_TOLERANCE, DEFAULT_RESOLUTION, Checker
-from tmkit_planner.planfile import Plan, PlanFileError
+from tmkit_planner.planfile import Plan
 from tmkit_planner.scene import ConfigurationError, SceneError, SceneModel, load_scene
+from tmkit_executor.cli.planfile_cmds import load_plan_or_exit
 
 
 def _positive(ctx: click.Context, param: click.Parameter, value: float) -> float:
@@ -26,15 +26,7 @@ def _positive(ctx: click.Context, param: click.Parameter, value: float) -> float
 
 def _read_plan(path: str) -> Plan:
     """Parse ``path``; on error print ``FILE:LINE:COL: error: MESSAGE`` and exit 1."""
-    try:
-        return planfile.parse_file(path)
-    except PlanFileError as e:
-        for err in e.errors:
-            click.echo(f"{err.filename}:{err.line}:{err.column}: error: {err.message}", err=True)
-        raise SystemExit(1) from None
-    except OSError as e:
-        click.echo(f"{path}: error: {e.strerror or e}", err=True)
-        raise SystemExit(1) from None
+    return load_plan_or_exit(path)
 
 
 @click.command("check")

@@ -20,9 +20,9 @@ from pathlib import Path
 
 import click
 
-from tmkit_planner import planfile
-from tmkit_planner.planfile import Plan, PlanFileError
+from tmkit_planner.planfile import Plan
 from tmkit_planner.scene import ConfigurationError, SceneError, SceneModel, load_scene
+from tmkit_executor.cli.planfile_cmds import load_plan_or_exit
 
 __all__ = ["render", "plot"]
 
@@ -32,15 +32,7 @@ _PLOT_FORMATS = (".png", ".svg", ".pdf")
 
 def _read_plan(path: str) -> Plan:
     """Parse ``path``; on error print ``FILE:LINE:COL: error: MESSAGE`` and exit 1."""
-    try:
-        return planfile.parse_file(path)
-    except PlanFileError as e:
-        for err in e.errors:
-            click.echo(f"{err.filename}:{err.line}:{err.column}: error: {err.message}", err=True)
-        raise SystemExit(1) from None
-    except OSError as e:
-        click.echo(f"{path}: error: {e.strerror or e}", err=True)
-        raise SystemExit(1) from None
+    return load_plan_or_exit(path)
 
 
 def _load_scene(name: str) -> SceneModel:
