@@ -22,7 +22,6 @@ from tmkit_planner.tamp import TampOptions, plan_tamp
 
 DATA = Path(__file__).resolve().parents[2] / "tmkit_planner" / "test" / "data"
 EXAMPLE = Path(__file__).resolve().parents[1] / "tmkit_executor" / "examples" / "sussman_panda.tmp"
-SUSSMAN_GOAL = "(and (on block_a block_b) (on block_b block_c))"
 
 
 @pytest.fixture(scope="module")
@@ -32,10 +31,11 @@ def panda():
 
 @pytest.fixture(scope="module")
 def sussman(panda) -> Plan:
-    """A real six-action plan with reparents (planned, seeded)."""
-    res = plan_tamp(panda, goal=SUSSMAN_GOAL, options=TampOptions(timeout=30.0, seed=0))
-    assert res.ok and res.plan is not None, res.message
-    return res.plan
+    """A real six-action plan with reparents, made by ``tmkit plan`` and kept as a file so
+    that the pictures (camera, occlusions) do not depend on the planner's timing."""
+    plan = planfile.parse_file(Path(__file__).parent / "data" / "sussman_planned.tmp")
+    assert len(plan.actions) == 6 and len(plan.reparents) == 6
+    return plan
 
 
 @pytest.fixture(scope="module")
@@ -205,7 +205,9 @@ def test_gif_frames_and_content(panda, sussman, tmp_path):
             im.seek(k)
             frames.append(np.asarray(im.convert("RGB"), dtype=np.int16))
     assert all(f.std() > 15 for f in frames)
-    assert _dominant(frames[0], 0).sum() > 5 and _dominant(frames[0], 2).sum() > 5
+    # red and blue blocks are visible (in some frames: the arm may hide one of them at times)
+    assert sum(_dominant(f, 0).sum() > 5 for f in frames) >= 6
+    assert sum(_dominant(f, 2).sum() > 5 for f in frames) >= 6
     # the robot moves: consecutive frames differ
     assert sum(np.abs(a - b).mean() > 0.5 for a, b in zip(frames, frames[1:])) >= 8
     # at the natural rate every 1/fps s gets a frame (plus the end)
