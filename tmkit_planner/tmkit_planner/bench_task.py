@@ -114,12 +114,12 @@ def run(sizes=(4, 5, 6, 7, 8, 9, 10), problems_per_size: int = 3, timeout: float
                 ours_t.append(t)
                 if length is not None:
                     solved += 1
-                    ours_len.append(length)
                 w, pt, fl = _fast_downward(domain_path, path, timeout)
                 fd_t.append(w)
                 if pt is not None:
                     fd_pt.append(pt)
-                if fl is not None:
+                if length is not None and fl is not None:  # lengths compared where both solved
+                    ours_len.append(length)
                     fd_len.append(fl)
             rows.append({
                 "blocks": n,
@@ -135,5 +135,6 @@ def run(sizes=(4, 5, 6, 7, 8, 9, 10), problems_per_size: int = 3, timeout: float
     return {
         "rows": rows,
         "ratio_vs_fast_downward": round(statistics.median(r["ratio_vs_fast_downward"] for r in rows), 3),
-        "note": "ratio = our median time / Fast Downward's median wall time (lama-first, subprocess)",
+        "note": "ratio = our median time (a timeout counts as the time limit) / Fast Downward's median wall "
+                "time (lama-first, subprocess); mean lengths over the problems both solved",
     }
