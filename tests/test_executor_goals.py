@@ -112,6 +112,13 @@ def test_bad_plan_file_is_rejected_with_its_line_and_the_node_keeps_serving(ros,
     ros.wait_for(lambda: len(ros.rec.actions) >= 2, 5, "action events")
     assert [(a.op_index, a.status) for a in ros.rec.actions] == [(0, ActionEvent.STARTED), (0, ActionEvent.FINISHED)]
     assert [r.new_parent for r in ros.rec.reparents] == ["panda_hand_tcp", "table"]
+    # running CheckReports every report_period (1 s of plan time) while streaming, then the final one
+    ros.wait_for(lambda: any(c.ok and c.op_index == -1 and c.states_checked == res.result.report.states_checked
+                             for c in ros.rec.checks), 5, "the final report")
+    running = [c for c in ros.rec.checks if c.ok and c.op_index >= 0]
+    assert len(running) >= res.result.report.states_checked // RATE - 1
+    counts = [c.states_checked for c in running]
+    assert counts == sorted(counts) and counts[0] == RATE + 1
 
 
 def test_cancel_stops_the_stream_and_holds_the_last_state(ros, executor):

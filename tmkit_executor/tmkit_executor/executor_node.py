@@ -162,6 +162,9 @@ class _RosSink:
         self.msg = JointState()
         self.msg.name = list(schedule.joint_names)
         self.pub = node.joint_state_pub
+        period = float(node.get_parameter("report_period").value)
+        # a running CheckReport every report_period of plan time (ticks); 0 = none
+        self.report_every = max(1, int(round(period / schedule.period))) if period > 0 else 0
 
     def on_start(self, t0_mono_ns: int) -> None:
         # the node clock at the monotonic instant t0 of tick 0
@@ -173,6 +176,12 @@ class _RosSink:
         m.position = _f64(q)
         m.velocity = _f64(qd)
         self.pub.publish(m)
+        if self.report_every and tick > 0 and tick % self.report_every == 0:
+            # every state up to this one passed the online check (a violation stops before publishing)
+            sch = self.schedule
+            self.node.check_pub.publish(self.node._report(
+                True, [], int(sch.op_index[tick]), int(sch.waypoint_index[tick]), sch.time(tick),
+                None, tick + 1, self.base_ns + offset_ns))
 
     def event(self, ev: StreamEvent, offset_ns: int) -> None:
         stamp = _stamp(self.base_ns + offset_ns)
@@ -230,6 +239,7 @@ class ExecutorNode(Node):
                         "Needs CAP_SYS_NICE or an rtprio limit; falls back with a warning."))
         p("check_resolution", DEFAULT_RESOLUTION, _descriptor("Maximum joint step between states checked before streaming (rad).", fp=(1e-5, 1.0)))
         p("jump_tolerance", DEFAULT_JUMP_TOLERANCE, _descriptor("Largest allowed gap between a motion's first waypoint and the current state.", fp=(0.0, 1.0)))
+        p("report_period", 1.0, _descriptor("Seconds of plan time between running CheckReports while streaming; 0 disables.", fp=(0.0, 3600.0)))
 
         scene_name = self.get_parameter("scene").value
         self.scene: SceneModel = load_scene(scene_name)
