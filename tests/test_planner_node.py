@@ -165,3 +165,14 @@ def test_check_plan_service(planner, tmp_path):
     assert not res["ok"] and "<plan_file>:3:1:" in res["message"]
     res = _check(os.path.join(data, "panda_unstack_c.tmp"), "no_such_scene")
     assert not res["ok"] and "bad scene" in res["message"]
+
+
+def test_a_client_that_gives_up_does_not_break_the_node(planner, tmp_path):
+    quitter = subprocess.Popen([TMKIT, "request", "--wait", "30", "--goal", SUSSMAN, "-o", os.devnull],
+                               stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    time.sleep(2.5)  # the request is in flight (or queued) when the client goes away
+    quitter.kill()
+    quitter.wait()
+    r = request("--goal", "(on block_c block_b)", "-o", str(tmp_path / "after.tmp"))
+    assert r.returncode == 0, r.stderr
+    assert planner[0].poll() is None
