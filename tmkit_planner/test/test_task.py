@@ -163,3 +163,36 @@ def test_timeout_is_reported():
     prob = task.make_problem(tm_blocks(), objs, init, SUSSMAN_GOAL)
     with pytest.raises(TimeoutError, match="timed out"):
         task.SmtPlanner(prob).next_plan(deadline=time.monotonic() - 1)
+
+
+def _classic(n_blocks_text):
+    dom = task.parse_domain((DOMAINS / "blocks.pddl").read_text())
+    return task.parse_problem(dom, n_blocks_text)
+
+
+def test_h2_mutexes_are_the_blocks_world_invariants_and_keep_plans_shortest():
+    from tmkit_planner import bench_task
+
+    prob = _classic(bench_task.random_problem(6, 0))
+    mx = {frozenset(p) for p in task.mutex_pairs(prob)}
+    assert frozenset({("holding", "b0"), ("handempty",)}) in mx
+    assert frozenset({("on", "b0", "b1"), ("ontable", "b0")}) in mx
+    assert frozenset({("on", "b0", "b1"), ("on", "b0", "b2")}) in mx
+    assert frozenset({("on", "b0", "b1"), ("clear", "b1")}) in mx
+    assert frozenset({("clear", "b0"), ("clear", "b1")}) not in mx  # both can be clear
+    # no reachable state violates them: check along random walks from the start
+    import random
+
+    rng = random.Random(0)
+    for _ in range(20):
+        state = prob.init
+        for _ in range(30):
+            assert not any(frozenset((p, q)) <= state for p, q in map(tuple, mx))
+            app = [a for a in prob.actions if prob.holds(a.pre, state)]
+            state = prob.apply(state, rng.choice(app))
+    # same (shortest) plan length with and without the invariants
+    for k in range(3):
+        p = _classic(bench_task.random_problem(6, k))
+        with_inv = task.SmtPlanner(p, invariants_from=0).next_plan()
+        without = task.SmtPlanner(p, invariants_from=None).next_plan()
+        assert len(with_inv.actions) == len(without.actions)

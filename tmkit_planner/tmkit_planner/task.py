@@ -41,6 +41,7 @@ __all__ = [
     "TaskPlan",
     "PartialState",
     "SmtPlanner",
+    "mutex_pairs",
     "parse_domain",
     "parse_problem",
     "make_problem",
@@ -532,6 +533,48 @@ def make_problem(
 # --------------------------------------------------------------------------- SMT planning
 
 
+def mutex_pairs(problem: TaskProblem) -> list[tuple[Atom, Atom]]:
+    """Pairs of fluents never true together in a reachable state (h^2 reachability).
+
+    Sound: negative and disjunctive preconditions are ignored (a relaxation), so a
+    pair reported here is unreachable in the real problem too.  Added to the SMT
+    encoding as clauses, these invariants (e.g. "a block is on one thing at a time")
+    shorten the proofs that a horizon is too short by an order of magnitude.
+    """
+    init = set(problem.init)
+    r1: set[Atom] = set(init)
+    r2: set[frozenset] = {frozenset((p, q)) for p in init for q in init}
+    acts = [
+        (frozenset(_positive_atoms(a.pre) or set()) - problem.static_true, a.add, a.delete)
+        for a in problem.actions
+    ]
+    changed = True
+    while changed:
+        changed = False
+        for pre, add, delete in acts:
+            if not pre <= r1 or any(frozenset((p, q)) not in r2 for p in pre for q in pre):
+                continue
+            for a1 in add:
+                if a1 not in r1:
+                    r1.add(a1)
+                    changed = True
+                for a2 in add:
+                    k = frozenset((a1, a2))
+                    if k not in r2:
+                        r2.add(k)
+                        changed = True
+            for q in list(r1):
+                if q in delete or q in add or any(frozenset((q, p)) not in r2 for p in pre):
+                    continue
+                for a1 in add:
+                    k = frozenset((a1, q))
+                    if k not in r2:
+                        r2.add(k)
+                        changed = True
+    fl = [f for f in problem.fluents if f in r1]
+    return [(p, q) for i, p in enumerate(fl) for q in fl[i + 1:] if frozenset((p, q)) not in r2]
+
+
 @dataclass(frozen=True)
 class PartialState:
     """A learned constraint's context that fixes only some fluents (``true`` ones and
@@ -558,20 +601,27 @@ class SmtStats:
     solve_time: float = 0.0
     encode_time: float = 0.0
     constraints_learned: int = 0
+    invariants: int = 0  # h^2 mutex pairs asserted (0 until the horizon reaches invariants_from)
 
 
 class SmtPlanner:
     """Incremental SMT planner over a grounded :class:`TaskProblem` (TMKit's task layer).
 
-    ``logic`` selects the Z3 solver (``"QF_FD"``, its SAT core, by default).
+    ``logic`` selects the Z3 solver (``"QF_FD"``, its SAT core, by default);
+    From horizon ``invariants_from`` on (None: never) the h^2 mutexes of
+    :func:`mutex_pairs` are asserted at every step.
     ``next_plan()`` returns the shortest plan not excluded by learned constraints,
     deepening the horizon as needed; ``forbid(state, action)`` excludes an action
     in a state at every step, in the same solver.
     """
 
-    def __init__(self, problem: TaskProblem, max_horizon: int = 40, logic: str = "QF_FD"):
+    def __init__(self, problem: TaskProblem, max_horizon: int = 40, logic: str = "QF_FD",
+                 invariants_from: int | None = 10):
         self.problem = problem
         self.max_horizon = max_horizon
+        self.invariants_from = invariants_from
+        self.mutexes: list[tuple[Atom, Atom]] = []
+        self._mutex_tpl: z3.BoolRef | None = None
         # QF_FD: Z3's incremental SAT core (Boolean + pseudo-Boolean constraints), several
         # times faster than the general SMT core on these encodings; "" = the default solver
         self.solver = z3.SolverFor(logic) if logic else z3.Solver()
@@ -656,6 +706,7 @@ class SmtPlanner:
             deleters = [acts[j] for j in self._deleters[f]]
             parts.append(z3.Or(F0[i], z3.Not(F1[i]), *adders))
             parts.append(z3.Or(z3.Not(F0[i]), F1[i], *deleters))
+
         self._F = saved
         self._template = z3.And(parts)
         return self._template
@@ -672,9 +723,33 @@ class SmtPlanner:
         F0, F1, A = self._tpl_vars
         pairs = list(zip(F0, self._F[t])) + list(zip(F1, self._F[t + 1])) + list(zip(A, acts))
         self.solver.add(z3.substitute(tpl, *pairs) if pairs else tpl)
+        if self._mutex_tpl is not None:
+            self._add_invariants(t + 1)
         for state, ai in self._learned:
             self.solver.add(z3.Not(z3.And(self._state_is(state, t), acts[ai])))
         self.horizon = t + 1
+
+    def _enable_invariants(self) -> None:
+        """Compute the h^2 mutexes and assert them at every step, present and future.
+
+        Done once the search gets past ``invariants_from`` steps: short problems do not
+        pay for it, long ones prove too-short horizons unsatisfiable much faster."""
+        t0 = time.perf_counter()
+        self.mutexes = mutex_pairs(self.problem)
+        self._transition_template()  # defines the placeholder variables
+        F1 = self._tpl_vars[1]
+        idx = self._fidx
+        clauses = [z3.Or(z3.Not(F1[idx[p]]), z3.Not(F1[idx[q]])) for p, q in self.mutexes]
+        self._mutex_tpl = z3.And(clauses) if clauses else z3.BoolVal(True)
+        for t in range(1, self.horizon + 1):
+            self._add_invariants(t)
+        self.stats.invariants = len(self.mutexes)
+        self.stats.encode_time += time.perf_counter() - t0
+
+    def _add_invariants(self, t: int) -> None:
+        assert self._mutex_tpl is not None
+        F1 = self._tpl_vars[1]
+        self.solver.add(z3.substitute(self._mutex_tpl, *zip(F1, self._F[t])) if F1 else self._mutex_tpl)
 
     def _goal_lit(self, h: int) -> z3.BoolRef:
         if h not in self._goal_lits:
@@ -713,6 +788,8 @@ class SmtPlanner:
             if deadline is not None and time.monotonic() > deadline:
                 raise TimeoutError(f"task planning timed out at horizon {h}")
             t0 = time.perf_counter()
+            if self._mutex_tpl is None and self.invariants_from is not None and h >= self.invariants_from:
+                self._enable_invariants()
             while self.horizon < h:
                 self._add_step()
             g = self._goal_lit(h)
