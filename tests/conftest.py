@@ -7,7 +7,7 @@ import sys
 
 import pytest
 
-from sysproc import PROCS, proc_env
+from sysproc import PROCS, proc_env, stop_proc
 
 
 @pytest.fixture
@@ -29,11 +29,5 @@ def spawn():
 
     yield _spawn
     for p in procs:
-        if p.poll() is None:
-            p.terminate()
-            try:
-                p.wait(timeout=5)
-            except subprocess.TimeoutExpired:
-                p.kill()
-                p.wait()
+        stop_proc(p)
 
