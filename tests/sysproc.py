@@ -33,4 +33,6 @@ def stop_proc(p: subprocess.Popen) -> str:
         except subprocess.TimeoutExpired:
             p.kill()
             p.wait()
-    return p.stderr.read() if p.stderr else ""
+    if p.stderr is None or p.stderr.closed:
+        return ""
+    return p.stderr.read()

@@ -31,7 +31,7 @@ from builtin_interfaces.msg import Time
 from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor
 from rclpy.action import ActionServer, CancelResponse, GoalResponse
 from rclpy.callback_groups import MutuallyExclusiveCallbackGroup, ReentrantCallbackGroup
-from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor
+from rclpy.executors import MultiThreadedExecutor
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState
@@ -45,6 +45,7 @@ from tmkit_planner.checker import DEFAULT_JUMP_TOLERANCE, DEFAULT_RESOLUTION, Ch
 from tmkit_planner.planfile import Plan, PlanFileError
 from tmkit_planner.planmsg import msg_to_plan, trajectory_times
 from tmkit_planner.scene import ConfigurationError, SceneError, SceneModel, SceneState, load_scene
+from tmkit_planner.nodeutil import spin_until_shutdown
 
 from . import markers as markers_mod
 from .stream import (
@@ -600,20 +601,7 @@ def main(args: list[str] | None = None) -> int:
         print(f"tmkit executor: error: {e}", file=sys.stderr)
         rclpy.try_shutdown()
         return 2
-    executor = MultiThreadedExecutor(num_threads=4)
-    executor.add_node(node)
-    try:
-        executor.spin()
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        try:
-            node.shutdown()
-            executor.shutdown(timeout_sec=1.0)
-            node.destroy_node()
-            rclpy.try_shutdown()
-        except KeyboardInterrupt:  # a second signal while cleaning up
-            pass
+    spin_until_shutdown(node, MultiThreadedExecutor(num_threads=4), node.shutdown)
     return 0
 
 

@@ -34,7 +34,7 @@ import numpy as np
 import pinocchio as pin
 import rclpy
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
-from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState
@@ -43,6 +43,7 @@ from tmkit_msgs.msg import CheckReport, Reparent
 from tmkit_planner import planfile
 from tmkit_planner.checker import Checker
 from tmkit_planner.scene import ConfigurationError, ReparentError, SceneError, SceneModel, SceneState, load_scene
+from tmkit_planner.nodeutil import spin_until_shutdown
 
 __all__ = ["MonitorNode", "MonitorStats", "main"]
 
@@ -289,25 +290,14 @@ def main(args: list[str] | None = None) -> int:
         print(f"tmkit monitor: error: {e}", file=sys.stderr)
         rclpy.try_shutdown()
         return 2
-    ex = SingleThreadedExecutor()
-    ex.add_node(node)
-    try:
-        ex.spin()
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        summary = f"monitor summary: {node.stats.summary()}"
-        print(summary, file=sys.stderr, flush=True)
+    def on_exit() -> None:
+        print(f"monitor summary: {node.stats.summary()}", file=sys.stderr, flush=True)
         try:
             node.publish_summary()
         except Exception:  # the context may already be shut down
             pass
-        try:
-            ex.shutdown(timeout_sec=1.0)
-            node.destroy_node()
-            rclpy.try_shutdown()
-        except KeyboardInterrupt:  # a second signal while cleaning up
-            pass
+
+    spin_until_shutdown(node, SingleThreadedExecutor(), on_exit)
     return 0
 
 

@@ -24,7 +24,7 @@ from diagnostic_msgs.msg import KeyValue
 from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.action import ActionServer, CancelResponse, GoalResponse
 from rclpy.callback_groups import ReentrantCallbackGroup
-from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor
+from rclpy.executors import MultiThreadedExecutor
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from tmkit_msgs.action import PlanTaskMotion
@@ -33,6 +33,7 @@ from tmkit_msgs.srv import CheckPlan, PlanTask
 
 from . import planmsg
 from .service import PlanAnswer, PlanningService, PlanRequest
+from .nodeutil import spin_until_shutdown
 from .tamp import TampOptions
 
 #: QoS of /tmkit/plan: late subscribers (an executor started later) get the last plan.
@@ -219,19 +220,12 @@ def main(args: list[str] | None = None) -> int:
     os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
     rclpy.init(args=args if args is not None else sys.argv)
     node = PlannerNode()
-    executor = MultiThreadedExecutor(num_threads=max(4, (os.cpu_count() or 2) + 2))
-    executor.add_node(node)
-    try:
-        executor.spin()
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
+
+    def on_exit() -> None:
         if rclpy.ok():
             node.get_logger().info("shutting down")
-        executor.shutdown()
-        node.destroy_node()
-        if rclpy.ok():
-            rclpy.try_shutdown()
+
+    spin_until_shutdown(node, MultiThreadedExecutor(num_threads=max(4, (os.cpu_count() or 2) + 2)), on_exit)
     return 0
 
 
