@@ -16,7 +16,7 @@ def test_plan_file_round_trips_through_dds(tmp_path, spawn):
             pf.Action("UNSTACK block_c block_a"),
             pf.MotionPlan(names, rng.uniform(-2.8, 2.8, size=(250, 7))),
             pf.Reparent("block_c", "panda_hand_tcp"),
-            pf.Action(""),
+            pf.Action("NOOP"),
             pf.MotionPlan(names[:3], np.array([[0.1, -1 / 3, 1e-300]])),
             pf.Reparent("block_c", "table"),
         ]

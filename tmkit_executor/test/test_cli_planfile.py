@@ -40,14 +40,42 @@ def test_validate_reports_every_error_with_location(files):
     assert r.stdout.startswith(f"{good}: ok")
     errs = r.stderr.splitlines()
     assert errs[0] == f"{bad}:2:6: error: variable 'j1' named twice in motion plan 'm'"
-    assert errs[1] == f"{bad}:4:3: error: non-finite number 'nan'; waypoints must be finite"
+    assert errs[1] == f"{bad}:4:3: error: malformed number 'nan'"
     assert errs[2].startswith(f"{bad}:5:1: error: unknown statement 'q'")
     assert len(errs) == 3
 
 
 def test_validate_missing_file(tmp_path):
     r = run("validate", str(tmp_path / "nope.tmp"))
-    assert r.returncode == 1 and "nope.tmp: error:" in r.stderr
+    assert r.returncode == 1 and "nope.tmp:1:1: error: cannot open" in r.stderr
+
+
+@pytest.mark.parametrize(
+    "data,where",
+    [(b"a a\ra\n", ":1:4: error: carriage return"), (b"r a\xc2\xa0b c\n", ":1:4: error: character U+00A0"),
+     (b"a ok\na \xff\n", ":2:3: error: file is not UTF-8"), (b"# c\ra x\r", ":1:4: error: carriage return")],
+)
+def test_validate_bad_bytes_are_located_errors_not_tracebacks(tmp_path, data, where):
+    path = tmp_path / "odd.tmp"
+    path.write_bytes(data)
+    r = run("validate", str(path))
+    assert r.returncode == 1
+    assert r.stderr.startswith(f"{path}{where}"), r.stderr
+    assert "Traceback" not in r.stderr
+
+
+def test_validate_refuses_devices_and_fifos(tmp_path):
+    r = run("validate", "/dev/zero")
+    assert r.returncode == 1 and r.stderr.startswith("/dev/zero:1:1: error: not a regular file")
+    fifo = tmp_path / "p.fifo"
+    os.mkfifo(fifo)
+    r = subprocess.run([TMKIT, "validate", str(fifo)], capture_output=True, text=True, timeout=60)
+    assert r.returncode == 1 and "not a regular file" in r.stderr
+
+
+def test_validate_stdin_that_is_not_utf8():
+    r = subprocess.run([TMKIT, "validate", "-"], input=b"a \xff\n", capture_output=True)
+    assert r.returncode == 1 and r.stderr.decode().startswith("<stdin>:1:3: error: file is not UTF-8")
 
 
 def test_cat_canonical_and_json(files):

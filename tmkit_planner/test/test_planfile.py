@@ -45,7 +45,7 @@ def test_sample_parses_into_ordered_ops():
 
 
 def test_leading_blanks_trailing_comments_crlf_and_no_final_newline():
-    text = "  a   GO  home  # why\r\n\t m a b # vars\r\n  p 1 2   # first\r\n\r\n# mid\r\np 3 4\r\n r x  y#c"
+    text = "  a   GO  home  # why\r\n\t m a b # vars\r\n  p 1 2   # first\r\n\r\n# mid\r\np 3 4\r\n r x  y #c"
     plan = pf.parse_string(text)
     assert plan[0] == Action("GO  home")
     assert plan[1].variables == ("a", "b")
@@ -53,10 +53,18 @@ def test_leading_blanks_trailing_comments_crlf_and_no_final_newline():
     assert plan[2] == Reparent("x", "y")
 
 
-def test_bare_a_is_the_empty_action_and_is_written_bare():
-    plan = pf.parse_string("a\na   \na # only a comment\n")
-    assert plan.ops == [Action(""), Action(""), Action("")]
-    assert pf.dumps(plan) == "a\na\na\n"
+@pytest.mark.parametrize("text", ["a\n", "a   \n", "a # only a comment\n", "a#c\n", "\ta"])
+def test_an_action_without_text_is_an_error(text):
+    # TMKit's lexer reads no empty action (not even its own writer's bare `a`)
+    e = err(text)
+    assert e.line == 1 and ("no text" in e.message or "unknown statement" in e.message)
+
+
+def test_there_is_no_empty_action():
+    with pytest.raises(ValueError, match="empty"):
+        Action("")
+    with pytest.raises(ValueError, match="empty"):
+        Action(" \t ")
 
 
 @pytest.mark.parametrize(
@@ -148,11 +156,18 @@ def test_waypoint_width_mismatch_names_both_counts():
     assert "2 values" in e.message and "3 variables" in e.message and "line 1" in e.message
 
 
-@pytest.mark.parametrize("token", ["nan", "inf", "-inf", "NaN", "infinity", "1e999"])
-def test_non_finite_numbers(token):
+@pytest.mark.parametrize("token", ["1e999", "-2e400", "1" * 400])
+def test_numbers_out_of_range(token):
     e = err(f"m a b\np 0 {token}\n")
     assert (e.line, e.column) == (2, 5)
-    assert "non-finite" in e.message
+    assert "out of range" in e.message and "finite" in e.message
+
+
+@pytest.mark.parametrize("token", ["nan", "inf", "-inf", "NaN", "infinity", "1_0", "\u0661", "0x1p3"])
+def test_words_python_reads_as_floats_are_malformed_numbers(token):
+    e = err(f"m a b\np 0 {token}\n")
+    assert (e.line, e.column) == (2, 5)
+    assert "malformed number" in e.message
 
 
 @pytest.mark.parametrize("token", ["1x", "--1", "1.2.3", "0x10", "true", "null", "[1]", "1,2", "é"])
@@ -181,10 +196,17 @@ def test_unknown_statement_letters():
     assert "unknown statement 'p1'" in e.message
 
 
-@pytest.mark.parametrize("line,count", [("r", 0), ("r a", 1), ("r a b c", 3), ("r a # b", 1)])
+@pytest.mark.parametrize("line,count", [("r", 0), ("r a", 1), ("r a   ", 1)])
 def test_reparent_needs_exactly_two_names(line, count):
     e = err(line + "\n")
     assert f"exactly two names (FRAME NEW_PARENT), got {count}" in e.message
+
+
+@pytest.mark.parametrize("line,col,word", [("r a b c", 7, "c"), ("r a # b", 7, "b"), ("r a b  xy # c", 8, "xy")])
+def test_reparent_takes_no_third_name(line, col, word):
+    e = err(line + "\n")
+    assert (e.line, e.column) == (1, col)
+    assert f"unexpected {word!r} after the two names" in e.message
 
 
 def test_motion_without_variables():
@@ -277,21 +299,20 @@ def test_write_header_and_stream(tmp_path):
 
 # --------------------------------------------------------------------------- properties
 
-_name = st.text(
-    alphabet=st.characters(blacklist_categories=("Zs", "Zl", "Zp", "Cc", "Cs"), blacklist_characters="#"),
-    min_size=1,
-    max_size=12,
-).filter(lambda s: not any(c.isspace() for c in s))
+# TMKit's names: [[:graph:]]+ in the C locale; a variable name cannot start with '#'
+_name = st.text(alphabet=st.characters(min_codepoint=0x21, max_codepoint=0x7E), min_size=1, max_size=12)
+_var_name = _name.filter(lambda s: not s.startswith("#"))
 _action_text = st.text(
-    alphabet=st.characters(blacklist_categories=("Zl", "Zp", "Cc", "Cs"), blacklist_characters="#\r\n"),
+    alphabet=st.characters(blacklist_categories=("Zl", "Zp", "Cc", "Cs"), blacklist_characters="#"),
+    min_size=1,
     max_size=30,
-).map(lambda s: s.strip(" \t")).filter(lambda s: s == s.strip())
+).map(lambda s: s.strip(" \t")).filter(bool)
 _finite = st.floats(allow_nan=False, allow_infinity=False, width=64)
 
 
 @st.composite
 def _motion(draw):
-    names = draw(st.lists(_name, min_size=1, max_size=6, unique=True))
+    names = draw(st.lists(_var_name, min_size=1, max_size=6, unique=True))
     n = draw(st.integers(1, 30))
     rows = draw(st.lists(st.lists(_finite, min_size=len(names), max_size=len(names)), min_size=n, max_size=n))
     return MotionPlan(tuple(names), np.array(rows, dtype=np.float64).reshape(n, len(names)))
@@ -347,9 +368,18 @@ def test_integer_minus_zero_keeps_its_sign_in_large_blocks():
     assert np.signbit(plan[0].waypoints[-1, 0])
 
 
-@pytest.mark.parametrize("sep", ["\x1f", "\x0b", "\x0c", "\xa0", "\u2003"])
-def test_only_space_and_tab_separate_tokens(sep):
+@pytest.mark.parametrize("sep", ["\x1f", "\x0b", "\x0c", "\x1c", "\x85"])
+def test_control_characters_are_located_errors(sep):
     # Python's str.split() treats these as blanks; TMKit's lexer does not
+    rows = "".join(f"p 1{sep}2 3\n" for _ in range(20))
+    e = err("m a b\n" + rows)
+    assert (e.line, e.column) == (2, 4) and "control character" in e.message
+    e = err(f"{sep}{sep}\n")
+    assert (e.line, e.column) == (1, 1) and "control character" in e.message
+
+
+@pytest.mark.parametrize("sep", ["\xa0", "\u2003", "\u3000"])
+def test_only_space_and_tab_separate_tokens(sep):
     rows = "".join(f"p 1{sep}2 3\n" for _ in range(20))
     e = err("m a b\n" + rows)
     assert (e.line, e.column) == (2, 3) and "malformed number" in e.message

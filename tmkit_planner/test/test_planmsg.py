@@ -15,7 +15,7 @@ def _plan():
             pf.Action("PICK-UP block_a"),
             pf.MotionPlan(("j1", "j2"), [[0.1, 0.2], [1 / 3, -2e-9], [5e-324, -0.0]]),
             pf.Reparent("block_a", "hand"),
-            pf.Action(""),
+            pf.Action("NOOP"),
         ]
     )
 

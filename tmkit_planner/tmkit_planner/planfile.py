@@ -1,6 +1,7 @@
 """TMKit plan files: parse, build and write task-motion plans.
 
-A plan file has one statement a line (TMKit ``tmplan.h``)::
+A plan file has one statement a line (TMKit ``tmplan.h``; the grammar is the one
+of TMKit's lexer ``src/planfile.l``, see the comment above :class:`_Parser`)::
 
     a ACTION TEXT...      # an action; the rest of the line, trimmed
     r FRAME NEW_PARENT    # a reparent: FRAME moves under NEW_PARENT
@@ -20,6 +21,9 @@ from __future__ import annotations
 
 import math
 import os
+import re
+import stat
+import threading
 from dataclasses import dataclass, field
 from typing import IO, Iterable, Iterator, Sequence, Union
 
@@ -41,6 +45,10 @@ __all__ = [
     "write_file",
     "dumps",
     "MAX_REPORTED_ERRORS",
+    "MAX_FILE_BYTES",
+    "TMKIT_NUMBER",
+    "read_bytes",
+    "decode",
 ]
 
 #: A parse stops collecting errors after this many (the first is always raised).
@@ -66,27 +74,39 @@ class PlanFileError(ValueError):
         super().__init__(f"{filename}:{line}:{column}: {message}")
 
 
-def _check_name(kind: str, name: str) -> str:
+def _check_name(kind: str, name: str, comment_start: bool = False) -> str:
+    """A name as TMKit's lexer reads it: ``[!-~]+`` (``#`` may not start a variable name)."""
     if not isinstance(name, str) or not name:
         raise ValueError(f"{kind} must be a non-empty string, got {name!r}")
-    if "#" in name or any(c.isspace() for c in name):
-        raise ValueError(f"{kind} {name!r} must not contain blanks or '#'")
+    if not _NAME.fullmatch(name):
+        raise ValueError(f"{kind} {name!r} must be printable ASCII without blanks")
+    if comment_start and name.startswith("#"):
+        raise ValueError(f"{kind} {name!r} must not start with '#' (it would start a comment)")
     return name
 
 
 @dataclass(frozen=True, slots=True)
 class Action:
-    """A discrete action, e.g. ``Action("PICK-UP block_a")``; ``""`` is TMKit's bare ``a``."""
+    """A discrete action, e.g. ``Action("PICK-UP block_a")``.
 
-    text: str = ""
+    The text is trimmed of blanks and must be non-empty, without ``#``, line
+    breaks or control characters other than tab: TMKit's lexer reads no empty
+    action (its writer's bare ``a`` is rejected by its own lexer), so none exists here.
+    """
+
+    text: str
 
     def __post_init__(self) -> None:
         if not isinstance(self.text, str):
             raise ValueError(f"action text must be a string, got {self.text!r}")
-        if "#" in self.text or "\n" in self.text or "\r" in self.text:
-            raise ValueError(f"action text {self.text!r} must not contain '#' or line breaks")
-        if self.text != self.text.strip(_BLANKS):
-            object.__setattr__(self, "text", self.text.strip(_BLANKS))
+        text = self.text.strip(_BLANKS)
+        if not text:
+            raise ValueError("action text must not be empty (a plan file cannot hold an empty action)")
+        bad = _BAD_CHAR.search(text)
+        if "#" in text or bad is not None:
+            raise ValueError(f"action text {text!r} must not contain '#', line breaks or control characters")
+        if text != self.text:
+            object.__setattr__(self, "text", text)
 
 
 @dataclass(frozen=True, slots=True)
@@ -118,7 +138,7 @@ class MotionPlan:
             raise ValueError("a motion plan needs at least one variable")
         seen: set[str] = set()
         for v in self.variables:
-            _check_name("variable name", v)
+            _check_name("variable name", v, comment_start=True)
             if v in seen:
                 raise ValueError(f"variable {v!r} named twice in a motion plan")
             seen.add(v)
@@ -237,10 +257,54 @@ class Plan:
 
 
 # --------------------------------------------------------------------------- parsing
+#
+# The grammar is TMKit's lexer (``src/planfile.l``), line by line:
+#
+# * ``[ \t]*`` then ``#...`` or nothing: a comment or blank line.
+# * ``[ \t]*`` then one of ``a m p r`` then ``[ \t]+`` starts a statement.
+# * ``a``: the text up to the first ``#`` (which starts a comment), trimmed; it
+#   must not be empty.
+# * ``m``: names ``[!-~]+`` separated by blanks; a name cannot start with ``#``
+#   (there ``#`` starts a comment), but may contain it (``m j#1 j2``).
+# * ``p``: numbers separated by blanks; ``#`` anywhere starts a comment.
+# * ``r``: exactly two names ``[!-~]+`` (here ``#`` is part of a name, even at its
+#   start); after them a comment, or another statement on the same line.
+#
+# Extensions (input TMKit rejects, read here): CRLF line ends and the number
+# spellings ``+1``, ``.5``, ``1E5``, ``1e+5``.  Deliberately
+# stricter than TMKit: an action must have text, a motion plan at least one
+# variable and one waypoint, every waypoint one finite value per variable, and no
+# control character (other than tab) may appear anywhere, comments included.
+
+#: TMKit's number token: ``-?[0-9]+(\.[0-9]*)?(e-?[0-9]+)?``.
+TMKIT_NUMBER = re.compile(r"-?[0-9]+(?:\.[0-9]*)?(?:e-?[0-9]+)?")
+#: Numbers read here: TMKit's, plus a leading ``+``, ``.5``, ``E`` and ``e+``.
+_NUMBER = re.compile(r"[+-]?(?:[0-9]+\.?[0-9]*|\.[0-9]+)(?:[eE][+-]?[0-9]+)?")
+#: TMKit's ``[[:graph:]]+`` (C locale): printable ASCII without the space.
+_NAME = re.compile(r"[!-~]+")
+_TOKEN = re.compile(r"[^ \t]+")
+#: Control characters (except tab; line feeds never reach a line) and the Unicode
+#: line and paragraph separators.
+_BAD_CHAR = re.compile("[\x00-\x08\x0a-\x1f\x7f-\x9f\u2028\u2029]")
+#: A line that is not a plain waypoint line (used to find blocks of ``p`` lines).
+_NOT_P_LINE = re.compile(r"\n(?!p )")
+#: Bytes a bulk block of waypoint lines may hold.
+_BULK_BYTES = b"p 0123456789.-+eE\n"
+#: Waypoint blocks are parsed in bulk in pieces of about this many characters.
+_BULK_CHUNK = 1 << 20
+
+
+def _char_name(c: str) -> str:
+    return f"U+{ord(c):04X}"
 
 
 class _Parser:
-    """Line-based parser with a bulk fast path for blocks of canonical ``p`` lines."""
+    """TMKit's grammar, line by line, with a bulk path for blocks of plain ``p`` lines.
+
+    The bulk path only ever takes a block when every line in it is ``p`` followed
+    by numbers in JSON's number syntax separated by single spaces (a subset of
+    the exact grammar, read to the same values); any other block goes line by line.
+    """
 
     def __init__(self, filename: str, max_errors: int = MAX_REPORTED_ERRORS):
         self.filename = filename
@@ -260,13 +324,20 @@ class _Parser:
         if len(self.errors) < self.max_errors:
             self.errors.append(PlanFileError(self.filename, line, col, msg))
 
+    @property
+    def full(self) -> bool:
+        return len(self.errors) >= self.max_errors
+
     # -- motion plan assembly
-    def close_motion(self) -> None:
-        if self.m_vars is None:
-            return
+    def _flush_rows(self) -> None:
         if self.m_rows:
             self.m_blocks.append(np.array(self.m_rows, dtype=np.float64).reshape(-1, len(self.m_vars)))
             self.m_rows = []
+
+    def close_motion(self) -> None:
+        if self.m_vars is None:
+            return
+        self._flush_rows()
         if not self.m_blocks:
             if not self.m_bad:
                 self.error(self.m_line, self.m_col, "motion plan 'm' is not followed by any waypoint 'p' line")
@@ -283,145 +354,230 @@ class _Parser:
         self.m_bad = False
 
     # -- main loop
-    def parse(self, lines: Sequence[str]) -> Plan:
-        n = len(lines)
-        i = 0
-        while i < n:
-            line = lines[i]
-            if (
-                self.m_vars is not None
-                and not self.m_bad
-                and line.startswith("p ")
-            ):
-                j = self._fast_block(lines, i)
-                if j > i:
-                    i = j
-                    continue
-            self.statement(i + 1, line)
-            i += 1
-            if len(self.errors) >= self.max_errors:
+    def parse(self, text: str) -> Plan:
+        n = len(text)
+        cur, lineno = 0, 1
+        starts = _NOT_P_LINE.finditer(text)
+        first = 0 if not text.startswith("p ") else None
+        while not self.full:
+            if first is not None:
+                s, first = first, None
+            else:
+                m = next(starts, None)
+                s = n if m is None else m.end()
+            if s > cur:  # text[cur:s] is a run of lines that all start with "p "
+                lineno = self.p_lines(text, cur, s, lineno)
+                if self.full:
+                    break
+            if s >= n:
                 break
+            e = text.find("\n", s)
+            if e < 0:
+                e = n
+            self.statement(lineno, text[s:e])
+            lineno += 1
+            cur = e + 1
         self.close_motion()
         if self.errors:
-            first = self.errors[0]
-            first.errors = list(self.errors)
-            raise first
+            first_error = self.errors[0]
+            first_error.errors = list(self.errors)
+            raise first_error
         return Plan(self.ops)
 
-    def _fast_block(self, lines: Sequence[str], i: int) -> int:
-        """Parse lines[i:j] of plain ``p`` lines in bulk; return j (== i when not applicable)."""
-        n = len(lines)
-        j = i
-        while j < n and lines[j].startswith("p "):
-            j += 1
-        count = j - i
-        if count < 8:
-            return i
-        k = len(self.m_vars)  # type: ignore[arg-type]
-        block = " ".join(lines[i:j])
-        if "#" in block or "u" in block or "a" in block:  # comments, true/null/false/nan
-            return i
-        if not block.isprintable():  # tabs, CR, other control or exotic blank characters
-            return i
-        tokens = block.split()
-        if len(tokens) != count * (k + 1) or tokens[:: k + 1].count("p") != count:
-            return i
-        del tokens[:: k + 1]
-        joined = "," + ",".join(tokens) + ","
-        if ",-0," in joined:  # JSON reads the integer -0 as +0; Python's float keeps the sign
-            return i
-        try:
-            values = orjson.loads("[" + joined[1:-1] + "]")
-            if len(values) != count * k:
-                return i
-            arr = np.array(values, dtype=np.float64)
-        except (orjson.JSONDecodeError, TypeError, ValueError):
-            return i
-        if arr.shape != (count * k,) or not np.isfinite(arr).all():
-            return i
-        if self.m_rows:
-            self.m_blocks.append(np.array(self.m_rows, dtype=np.float64).reshape(-1, k))
-            self.m_rows = []
-        self.m_blocks.append(arr.reshape(count, k))
-        return j
+    def p_lines(self, text: str, start: int, end: int, lineno: int) -> int:
+        """Parse the ``p`` lines of ``text[start:end]`` (which ends at a line end); return the next line number."""
+        while start < end and not self.full:
+            stop = end
+            if end - start > _BULK_CHUNK:
+                stop = text.find("\n", start + _BULK_CHUNK, end) + 1 or end
+            block = text[start:stop]
+            rows = block.count("\n") + (0 if block.endswith("\n") else 1)
+            if not (self.m_vars is not None and not self.m_bad and self._bulk(block, rows)):
+                lines = block.split("\n")
+                if block.endswith("\n"):
+                    lines.pop()
+                for k, line in enumerate(lines):
+                    self.statement(lineno + k, line)
+                    if self.full:
+                        break
+            lineno += rows
+            start = stop
+        return lineno
 
+    def _bulk(self, block: str, rows: int) -> bool:
+        """Read a block of canonical waypoint lines at once; False when it is not one.
+
+        Every row becomes its numbers followed by a ``null`` marker in one flat
+        JSON array; the markers must then fall exactly at every (k+1)-th place,
+        which checks the width of every row without a Python loop over rows.
+        """
+        b = block.encode()
+        if len(b) != len(block) or b.translate(None, _BULK_BYTES):
+            return False  # other characters: the exact path reports or reads them
+        if b.endswith(b"\n"):
+            b = b[:-1]
+        # blanks other than single spaces, stray letters, empty rows: all invalid JSON
+        j = b"[" + b[2:].replace(b"\np ", b",null,").replace(b" ", b",") + b",null]"
+        if b"-0," in j:
+            return False  # JSON's integer -0 is +0; the exact path keeps the sign
+        try:
+            flat = np.array(orjson.loads(j), dtype=np.float64)
+        except (orjson.JSONDecodeError, ValueError, TypeError, OverflowError):
+            return False
+        k = len(self.m_vars)  # type: ignore[arg-type]
+        if flat.shape != (rows * (k + 1),):
+            return False
+        grid = flat.reshape(rows, k + 1)
+        arr = grid[:, :k]
+        if not np.isnan(grid[:, k]).all() or not np.isfinite(arr).all():
+            return False
+        self._flush_rows()
+        self.m_blocks.append(np.ascontiguousarray(arr))
+        return True
+
+    # -- one line
     def statement(self, lineno: int, raw: str) -> None:
         line = raw[:-1] if raw.endswith("\r") else raw
-        hash_at = line.find("#")
-        if hash_at >= 0:
-            line = line[:hash_at]
-        body = line.lstrip(_BLANKS)
-        if not body.strip(_BLANKS + "\r"):
-            return  # blank or comment line
-        col0 = len(line) - len(body)  # 0-based column of the statement letter
-        letter = body[0]
-        if len(body) > 1 and body[1] not in _BLANKS:
-            word = _tokens_with_columns(body, 0)[0][0]
-            self.error(lineno, col0 + 1, f"unknown statement {word!r}; expected 'a', 'r', 'm', 'p' or '#'")
+        bad = _BAD_CHAR.search(line)
+        if bad is not None:
+            c = bad.group()
+            if c == "\r":
+                msg = "carriage return not followed by a line feed (line ends are LF or CRLF)"
+            else:
+                msg = f"control character {_char_name(c)} is not allowed in a plan file"
+            self.error(lineno, bad.start() + 1, msg)
+            if self.m_vars is not None:
+                self.m_bad = True
+            return
+        self._statement(lineno, line, 0)
+
+    def _statement(self, lineno: int, line: str, i: int) -> None:
+        n = len(line)
+        while i < n and line[i] in _BLANKS:
+            i += 1
+        if i >= n or line[i] == "#":
+            return  # blank or comment
+        letter = line[i]
+        if i + 1 < n and line[i + 1] not in _BLANKS:
+            word = _TOKEN.match(line, i).group()
+            self.error(lineno, i + 1, f"unknown statement {word!r}; expected 'a', 'r', 'm', 'p' or '#'")
             return
         if letter == "p":
-            self.waypoint(lineno, line, col0)
+            self.waypoint(lineno, line, i)
             return
         if letter not in "arm":
-            self.error(lineno, col0 + 1, f"unknown statement {letter!r}; expected 'a', 'r', 'm', 'p' or '#'")
+            self.error(lineno, i + 1, f"unknown statement {letter!r}; expected 'a', 'r', 'm', 'p' or '#'")
             return
         self.close_motion()
         if letter == "a":
-            self.ops.append(Action(body[1:].strip(_BLANKS + "\r")))
+            hash_at = line.find("#", i + 1)
+            text = line[i + 1 : n if hash_at < 0 else hash_at].strip(_BLANKS)
+            if not text:
+                self.error(lineno, i + 1, "action 'a' has no text (TMKit's plan files have no empty action)")
+                return
+            self.ops.append(Action(text))
         elif letter == "r":
-            names = _tokens_with_columns(line, col0 + 1)
-            if len(names) != 2:
+            self.reparent(lineno, line, i)
+        else:
+            self.motion(lineno, line, i)
+
+    def _names(self, lineno: int, line: str, tokens: list[re.Match]) -> bool:
+        ok = True
+        for t in tokens:
+            if not _NAME.fullmatch(t.group()):
+                off = next(k for k, c in enumerate(t.group()) if not ("!" <= c <= "~"))
+                c = t.group()[off]
                 self.error(
                     lineno,
-                    col0 + 1,
-                    f"reparent 'r' needs exactly two names (FRAME NEW_PARENT), got {len(names)}",
+                    t.start() + off + 1,
+                    f"character {_char_name(c)} is not allowed in a name "
+                    "(names are printable ASCII without blanks)",
                 )
-                return
-            self.ops.append(Reparent(names[0][0], names[1][0]))
-        elif letter == "m":
-            names = _tokens_with_columns(line, col0 + 1)
-            self.m_line, self.m_col = lineno, col0 + 1
-            self.m_vars = tuple(t for t, _ in names)
-            self.m_blocks, self.m_rows, self.m_bad = [], [], False
-            if not names:
-                self.error(lineno, col0 + 1, "motion plan 'm' needs at least one variable name")
-                self.m_bad = True
-                return
-            seen: dict[str, int] = {}
-            for name, c in names:
-                if name in seen:
-                    self.error(lineno, c + 1, f"variable {name!r} named twice in motion plan 'm'")
-                    self.m_bad = True
-                seen[name] = c
+                ok = False
+        return ok
 
-    def waypoint(self, lineno: int, line: str, col0: int) -> None:
+    def reparent(self, lineno: int, line: str, i: int) -> None:
+        tokens = []
+        pos = i + 1
+        for t in _TOKEN.finditer(line, pos):
+            tokens.append(t)
+            if len(tokens) == 2:
+                break
+        if len(tokens) != 2:
+            self.error(
+                lineno, i + 1, f"reparent 'r' needs exactly two names (FRAME NEW_PARENT), got {len(tokens)}"
+            )
+            return
+        if not self._names(lineno, line, tokens):
+            return
+        self.ops.append(Reparent(tokens[0].group(), tokens[1].group()))
+        rest = tokens[1].end()
+        tail = _TOKEN.search(line, rest)
+        if tail is None or tail.group().startswith("#"):
+            return
+        if tail.group() in ("a", "r", "m", "p"):
+            self._statement(lineno, line, rest)  # as in TMKit, another statement may follow
+            return
+        self.error(
+            lineno,
+            tail.start() + 1,
+            f"unexpected {tail.group()!r} after the two names of reparent 'r' "
+            "(expected a comment or the end of the line)",
+        )
+
+    def motion(self, lineno: int, line: str, i: int) -> None:
+        tokens = []
+        for t in _TOKEN.finditer(line, i + 1):
+            if t.group().startswith("#"):
+                break  # a comment
+            tokens.append(t)
+        self.m_line, self.m_col = lineno, i + 1
+        self.m_vars = tuple(t.group() for t in tokens)
+        self.m_blocks, self.m_rows, self.m_bad = [], [], False
+        if not tokens:
+            self.error(lineno, i + 1, "motion plan 'm' needs at least one variable name")
+            self.m_bad = True
+            return
+        if not self._names(lineno, line, tokens):
+            self.m_bad = True
+        seen: set[str] = set()
+        for t in tokens:
+            name = t.group()
+            if name in seen:
+                self.error(lineno, t.start() + 1, f"variable {name!r} named twice in motion plan 'm'")
+                self.m_bad = True
+            seen.add(name)
+
+    def waypoint(self, lineno: int, line: str, i: int) -> None:
         if self.m_vars is None:
             self.error(
                 lineno,
-                col0 + 1,
+                i + 1,
                 "waypoint 'p' does not follow a motion plan 'm' line or another 'p' line",
             )
             return
-        toks = _tokens_with_columns(line, col0 + 1)
+        hash_at = line.find("#", i + 1)
+        end = len(line) if hash_at < 0 else hash_at
+        toks = list(_TOKEN.finditer(line, i + 1, end))
         k = len(self.m_vars)
         row: list[float] = []
         ok = True
-        for tok, c in toks:
-            try:
-                x = float(tok)
-            except ValueError:
-                self.error(lineno, c + 1, f"malformed number {tok!r}")
+        for t in toks:
+            tok = t.group()
+            if not _NUMBER.fullmatch(tok):
+                self.error(lineno, t.start() + 1, f"malformed number {tok!r}")
                 ok = False
                 continue
+            x = float(tok)
             if not math.isfinite(x):
-                self.error(lineno, c + 1, f"non-finite number {tok!r}; waypoints must be finite")
+                self.error(lineno, t.start() + 1, f"number {tok!r} is out of range; waypoints must be finite")
                 ok = False
                 continue
             row.append(x)
         if ok and len(toks) != k:
             self.error(
                 lineno,
-                col0 + 1,
+                i + 1,
                 f"waypoint has {len(toks)} values but the motion plan 'm' on line {self.m_line} "
                 f"has {k} variables",
             )
@@ -432,51 +588,85 @@ class _Parser:
             self.m_rows.append(row)
 
 
-def _tokens_with_columns(line: str, start: int) -> list[tuple[str, int]]:
-    """Blank-separated tokens of ``line[start:]`` with their 0-based columns."""
-    out: list[tuple[str, int]] = []
-    i, n = start, len(line)
-    while i < n:
-        while i < n and line[i] in " \t\r":
-            i += 1
-        if i >= n:
-            break
-        j = i
-        while j < n and line[j] not in " \t\r":
-            j += 1
-        out.append((line[i:j], i))
-        i = j
-    return out
+#: Largest plan file :func:`parse_file` and :func:`parse_stream` read (bytes).
+MAX_FILE_BYTES = 256 * 1024 * 1024
 
 
 def parse_string(text: str, filename: str = "<string>") -> Plan:
     """Parse plan-file text.  Raises :class:`PlanFileError` on bad input."""
     if not isinstance(text, str):
         raise TypeError(f"plan-file text must be str, got {type(text).__name__}")
-    lines = text.split("\n")
-    if lines and lines[-1] == "":
-        lines.pop()
-    return _Parser(filename).parse(lines)
+    return _Parser(filename).parse(text)
 
 
-def parse_stream(stream: IO[str], filename: str | None = None) -> Plan:
-    """Parse a plan file from an open text stream."""
-    name = filename or getattr(stream, "name", None) or "<stream>"
-    return parse_string(stream.read(), filename=str(name))
+def _too_big(name: str) -> PlanFileError:
+    return PlanFileError(
+        name, 1, 1, f"plan file is larger than the maximum of {MAX_FILE_BYTES} bytes (planfile.MAX_FILE_BYTES)"
+    )
+
+
+def parse_stream(stream: IO, filename: str | None = None) -> Plan:
+    """Parse a plan file from an open stream, text or binary (at most :data:`MAX_FILE_BYTES`)."""
+    name = str(filename or getattr(stream, "name", None) or "<stream>")
+    data = stream.read(MAX_FILE_BYTES + 1)
+    if len(data) > MAX_FILE_BYTES:
+        raise _too_big(name)
+    if isinstance(data, bytes):
+        data = decode(data, name)
+    return parse_string(data, filename=name)
+
+
+def decode(data: bytes, filename: str) -> str:
+    """Plan-file bytes as text; bytes that are not UTF-8 are a located PlanFileError."""
+    try:
+        return data.decode("utf-8")
+    except UnicodeDecodeError as e:
+        line = data.count(b"\n", 0, e.start) + 1
+        col = len(data[data.rfind(b"\n", 0, e.start) + 1 : e.start].decode("utf-8", "replace")) + 1
+        raise PlanFileError(filename, line, col, "file is not UTF-8 text") from None
+
+
+def read_bytes(path: str | os.PathLike[str], limit: int | None = None) -> bytes:
+    """The bytes of a regular file of at most ``limit`` (default :data:`MAX_FILE_BYTES`) bytes.
+
+    Devices, FIFOs, sockets and directories are refused at once (the file is opened
+    without blocking and checked before anything is read); so is a file that is or
+    grows larger than the limit.  Errors are :class:`PlanFileError` at ``path:1:1``.
+    """
+    p = os.fspath(path)
+    limit = MAX_FILE_BYTES if limit is None else limit
+    try:
+        fd = os.open(p, os.O_RDONLY | os.O_NONBLOCK | getattr(os, "O_CLOEXEC", 0))
+    except OSError as e:
+        raise PlanFileError(p, 1, 1, f"cannot open: {e.strerror}") from None
+    try:
+        st = os.fstat(fd)
+        if not stat.S_ISREG(st.st_mode):
+            raise PlanFileError(p, 1, 1, "not a regular file (devices, FIFOs and directories are refused)")
+        if st.st_size > limit:
+            raise PlanFileError(p, 1, 1, f"file is larger than the maximum of {limit} bytes")
+        chunks = []
+        total = 0
+        while True:
+            chunk = os.read(fd, min(1 << 24, limit + 1 - total))
+            if not chunk:
+                break
+            chunks.append(chunk)
+            total += len(chunk)
+            if total > limit:
+                raise PlanFileError(p, 1, 1, f"file is larger than the maximum of {limit} bytes")
+        return b"".join(chunks)
+    finally:
+        os.close(fd)
 
 
 def parse_file(path: str | os.PathLike[str]) -> Plan:
-    """Parse a plan file from a path.  A file that is not UTF-8 is a PlanFileError."""
+    """Parse a plan file from a path (a regular file of at most :data:`MAX_FILE_BYTES` bytes).
+
+    Anything unreadable, too large, not a regular file or not UTF-8 is a PlanFileError.
+    """
     p = os.fspath(path)
-    with open(p, "rb") as f:
-        data = f.read()
-    try:
-        text = data.decode("utf-8")
-    except UnicodeDecodeError as e:
-        line = data.count(b"\n", 0, e.start) + 1
-        col = e.start - (data.rfind(b"\n", 0, e.start) + 1) + 1
-        raise PlanFileError(p, line, col, "file is not UTF-8 text") from None
-    return parse_string(text, filename=p)
+    return parse_string(decode(read_bytes(p), p), filename=p)
 
 
 # --------------------------------------------------------------------------- writing
@@ -485,8 +675,8 @@ def parse_file(path: str | os.PathLike[str]) -> Plan:
 def _waypoint_text(w: np.ndarray) -> str:
     """``p`` lines of a waypoint block, shortest round-trip float text."""
     body = orjson.dumps(np.ascontiguousarray(w, dtype=np.float64), option=orjson.OPT_SERIALIZE_NUMPY).decode()
-    # body is "[[x,y],[z,w]]"
-    return "p " + body[2:-2].replace("],[", "\np ").replace(",", " ") + "\n"
+    # body is "[[x,y],[z,w]]"; TMKit's numbers have no "+" in the exponent
+    return "p " + body[2:-2].replace("],[", "\np ").replace(",", " ").replace("e+", "e") + "\n"
 
 
 def _chunks(plan: Plan, header: str | None) -> Iterable[str]:
@@ -495,7 +685,7 @@ def _chunks(plan: Plan, header: str | None) -> Iterable[str]:
             yield f"# {hl}\n" if hl else "#\n"
     for op in plan.ops:
         if isinstance(op, Action):
-            yield f"a {op.text}\n" if op.text else "a\n"
+            yield f"a {op.text}\n"
         elif isinstance(op, Reparent):
             yield f"r {op.frame} {op.new_parent}\n"
         elif isinstance(op, MotionPlan):
@@ -516,11 +706,27 @@ def dumps(plan: Plan, header: str | None = None) -> str:
     return "".join(_chunks(plan, header))
 
 
-def write_file(plan: Plan, path: str | os.PathLike[str], header: str | None = None) -> None:
-    """Write ``plan`` to ``path`` atomically (a temporary file renamed into place)."""
-    p = os.fspath(path)
-    tmp = f"{p}.tmp-{os.getpid()}"
-    with open(tmp, "w", encoding="utf-8", newline="\n") as f:
-        write(plan, f, header=header)
-    os.replace(tmp, p)
+_tmp_counter = 0
+_tmp_lock = threading.Lock()
 
+
+def write_file(plan: Plan, path: str | os.PathLike[str], header: str | None = None) -> None:
+    """Write ``plan`` to ``path`` atomically (a temporary file renamed into place).
+
+    On any failure the temporary file is removed and ``path`` is left as it was.
+    """
+    global _tmp_counter
+    p = os.fspath(path)
+    with _tmp_lock:
+        _tmp_counter += 1
+        tmp = f"{p}.tmp-{os.getpid()}-{_tmp_counter}"
+    try:
+        with open(tmp, "x", encoding="utf-8", newline="\n") as f:
+            write(plan, f, header=header)
+        os.replace(tmp, p)
+    except BaseException:
+        try:
+            os.unlink(tmp)
+        except OSError:
+            pass
+        raise

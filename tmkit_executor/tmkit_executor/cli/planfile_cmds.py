@@ -23,7 +23,7 @@ def load_plan_or_exit(path: str) -> Plan:
     """Parse ``path`` (``-`` is stdin); on error report and exit 1."""
     try:
         if path == "-":
-            return planfile.parse_stream(sys.stdin, filename="<stdin>")
+            return planfile.parse_stream(sys.stdin.buffer, filename="<stdin>")
         return planfile.parse_file(path)
     except PlanFileError as e:
         report_parse_error(e)
@@ -56,7 +56,7 @@ def validate(files: tuple[str, ...]) -> None:
     bad = 0
     for path in files:
         try:
-            plan = planfile.parse_stream(sys.stdin, "<stdin>") if path == "-" else planfile.parse_file(path)
+            plan = planfile.parse_stream(sys.stdin.buffer, "<stdin>") if path == "-" else planfile.parse_file(path)
         except PlanFileError as e:
             report_parse_error(e)
             bad += 1
