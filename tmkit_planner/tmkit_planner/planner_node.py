@@ -65,12 +65,14 @@ class PlannerNode(Node):
         horizon = p("max_horizon", 40, "Longest task plan considered")
         motion_timeout = p("motion_timeout", 2.0, "Time limit (s) of one motion query")
         self.frame_id = p("frame_id", "world", "frame_id of published plans")
+        roots = p("allowed_roots", "", "Directories (':'-separated) whose files requests may name; empty = bundled data and package share dirs")
         self.service = PlanningService(
             scene=scene,
             domain=domain,
             semantics=semantics,
             timeout=timeout,
             seed=seed,
+            allowed_roots=roots,
             options=TampOptions(planner=planner, max_horizon=horizon, motion_timeout=motion_timeout),
         )
         self._plan_lock = threading.Lock()

@@ -24,6 +24,8 @@ from __future__ import annotations
 import importlib.util
 import math
 import os
+import reprlib
+import stat
 import site
 import sys
 import sysconfig
@@ -101,6 +103,33 @@ _NAMED_COLORS: dict[str, tuple[float, float, float, float]] = {
 
 
 # --------------------------------------------------------------------------- errors
+
+
+#: Largest scene file read (bytes); larger files are a SceneError.
+MAX_SCENE_BYTES = 4 * 1024 * 1024
+#: Largest URDF or SRDF file a scene may name (bytes).
+MAX_URDF_BYTES = 16 * 1024 * 1024
+#: Largest mesh file a scene may name (bytes).
+MAX_MESH_BYTES = 64 * 1024 * 1024
+#: Deepest nesting of YAML collections accepted in a scene.
+MAX_YAML_DEPTH = 32
+
+_short_repr = reprlib.Repr()
+_short_repr.maxstring = 60
+_short_repr.maxother = 60
+_short_repr.maxlong = 40
+
+
+def _r(v: Any) -> str:
+    """A bounded repr for error messages (huge or deeply nested values stay short)."""
+    try:
+        return _short_repr.repr(v)
+    except (RecursionError, ValueError):
+        return f"<{type(v).__name__}>"
+
+
+class FileRefused(Exception):
+    """A scene names a file outside the places this reader may read (see ``allow``)."""
 
 
 class SceneError(ValueError):
@@ -282,21 +311,41 @@ def package_dirs() -> list[str]:
     return dirs
 
 
-def _resolve_uri(uri: str, base_dir: Path) -> Path | None:
-    """File path of a plain path (relative to ``base_dir``) or ``package://`` URI."""
+def _resolve_uri(uri: str, base_dir: Path, allow=None) -> Path | None:
+    """File path of a plain path (relative to ``base_dir``) or ``package://`` URI.
+
+    ``allow(path) -> bool``, when given, is asked before anything about a path is
+    looked at: a plain path it refuses raises :class:`FileRefused`; package
+    directories it refuses are skipped, so "not found" says nothing about them.
+    """
     if uri.startswith("package://"):
         rest = uri[len("package://") :]
         for d in package_dirs():
             p = Path(d) / rest
+            if allow is not None and not allow(p):
+                continue
             if p.exists():
                 return p
         return None
     if uri.startswith("file://"):
         uri = uri[len("file://") :]
-    p = Path(os.path.expanduser(uri))
+    p = Path(os.path.expanduser(uri)) if allow is None else Path(uri)
     if not p.is_absolute():
         p = base_dir / p
+    if allow is not None and not allow(p):
+        raise FileRefused(uri)
     return p if p.exists() else None
+
+
+def _check_file_size(ctx: "_Ctx", path: Path, key: str, limit: int, what: str) -> None:
+    try:
+        st = path.stat()
+    except OSError as e:
+        raise ctx.err(key, f"cannot read the {what}: {e.strerror}") from None
+    if not stat.S_ISREG(st.st_mode):
+        raise ctx.err(key, f"the {what} is not a regular file")
+    if st.st_size > limit:
+        raise ctx.err(key, f"the {what} has {st.st_size} bytes, more than the maximum of {limit}")
 
 
 def bundled_scenes() -> list[str]:
@@ -329,8 +378,35 @@ def resolve_scene(name_or_path: str | os.PathLike[str]) -> Path:
 # --------------------------------------------------------------------------- YAML
 
 
+#: The one answer to a file a request may not read (whether or not it exists).
+REFUSED_MESSAGE = "this file is outside the directories the planner may read (parameter 'allowed_roots')"
+
+
 class _UniqueKeyLoader(yaml.SafeLoader):
-    """A safe YAML loader that rejects duplicate mapping keys."""
+    """A safe YAML loader that rejects duplicate mapping keys, huge integers and deep nesting."""
+
+    def compose_node(self, parent, index):  # type: ignore[override]
+        self._depth = getattr(self, "_depth", 0) + 1
+        try:
+            if self._depth > MAX_YAML_DEPTH:
+                raise yaml.composer.ComposerError(
+                    None, None, f"nesting deeper than {MAX_YAML_DEPTH} levels", self.peek_event().start_mark
+                )
+            return super().compose_node(parent, index)
+        finally:
+            self._depth -= 1
+
+
+def _construct_int(loader: _UniqueKeyLoader, node: yaml.ScalarNode) -> int:
+    try:
+        return yaml.constructor.SafeConstructor.construct_yaml_int(loader, node)
+    except ValueError:
+        raise yaml.constructor.ConstructorError(
+            None, None, f"integer too large: {_r(node.value)}", node.start_mark
+        ) from None
+
+
+_UniqueKeyLoader.add_constructor("tag:yaml.org,2002:int", _construct_int)
 
 
 def _construct_mapping(loader: _UniqueKeyLoader, node: yaml.MappingNode, deep: bool = False) -> dict:
@@ -354,9 +430,16 @@ _UniqueKeyLoader.add_constructor(
 class _Ctx:
     """Error helper bound to one scene file."""
 
-    def __init__(self, filename: str, base_dir: Path):
+    def __init__(self, filename: str, base_dir: Path, allow=None):
         self.filename = filename
         self.base_dir = base_dir
+        self.allow = allow
+
+    def resolve(self, uri: str, key: str) -> Path | None:
+        try:
+            return _resolve_uri(uri, self.base_dir, self.allow)
+        except FileRefused:
+            raise self.err(key, REFUSED_MESSAGE) from None
 
     def err(self, key: str, message: str) -> SceneError:
         return SceneError(self.filename, key, message)
@@ -367,7 +450,7 @@ class _Ctx:
         allowed = list(allowed)
         for k in value:
             if not isinstance(k, str):
-                raise self.err(key, f"keys must be strings, got {k!r}")
+                raise self.err(key, f"keys must be strings, got {_r(k)}")
             if k not in allowed:
                 raise self.err(_join(key, k), f"unknown key; expected one of: {', '.join(allowed)}")
         for r in required:
@@ -377,29 +460,39 @@ class _Ctx:
 
     def string(self, value: Any, key: str) -> str:
         if not isinstance(value, str) or not value.strip():
-            raise self.err(key, f"expected a non-empty string, got {value!r}")
+            raise self.err(key, f"expected a non-empty string, got {_r(value)}")
         if any(c.isspace() for c in value) or "#" in value:
-            raise self.err(key, f"name {value!r} must not contain blanks or '#'")
+            raise self.err(key, f"name {_r(value)} must not contain blanks or '#'")
         return value
 
     def number(self, value: Any, key: str) -> float:
-        if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
-            raise self.err(key, f"expected a finite number, got {value!r}")
+        if not _is_finite(value):
+            raise self.err(key, f"expected a finite number, got {_r(value)}")
         return float(value)
 
     def numbers(self, value: Any, key: str, n: int, what: str) -> tuple[float, ...]:
         if (
             not isinstance(value, (list, tuple))
             or len(value) != n
-            or any(isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) for v in value)
+            or any(not _is_finite(v) for v in value)
         ):
-            raise self.err(key, f"{what} needs {n} numbers, got {value!r}")
+            raise self.err(key, f"{what} needs {n} numbers, got {_r(value)}")
         return tuple(float(v) for v in value)
 
     def string_list(self, value: Any, key: str) -> list[str]:
         if not isinstance(value, (list, tuple)):
             raise self.err(key, f"expected a list of names, got {_type_name(value)}")
         return [self.string(v, f"{key}[{i}]") for i, v in enumerate(value)]
+
+
+def _is_finite(v: Any) -> bool:
+    """A finite number, ints too large for a float included as not finite."""
+    if isinstance(v, bool) or not isinstance(v, (int, float)):
+        return False
+    try:
+        return math.isfinite(v)
+    except OverflowError:
+        return False
 
 
 def _join(key: str, sub: str) -> str:
@@ -414,24 +507,61 @@ def _type_name(v: Any) -> str:
     )
 
 
+def load_yaml(text: str, filename: str) -> Any:
+    """Scene YAML text as data: safe, duplicate keys, huge integers and deep nesting refused.
+
+    The one loader of scene files and of scene text sent in requests.
+    Raises :class:`SceneError` with the line and column of the problem.
+    """
+    if len(text) > MAX_SCENE_BYTES:
+        raise SceneError(filename, "", f"scene text is longer than the maximum of {MAX_SCENE_BYTES} characters")
+    try:
+        return yaml.load(text, Loader=_UniqueKeyLoader)  # noqa: S506 - a SafeLoader subclass
+    except yaml.YAMLError as e:
+        mark = getattr(e, "problem_mark", None)
+        where = f"line {mark.line + 1}, column {mark.column + 1}: " if mark is not None else ""
+        problem = getattr(e, "problem", None) or str(e)
+        raise SceneError(filename, "", f"invalid YAML: {where}{problem}") from None
+    except RecursionError:
+        raise SceneError(filename, "", f"invalid YAML: nesting deeper than {MAX_YAML_DEPTH} levels") from None
+
+
+def parse_scene_text(
+    text: str, filename: str = "<scene>", base_dir: str | os.PathLike[str] | None = None, allow=None
+) -> SceneSpec:
+    """Parse scene YAML text exactly as a scene file is parsed (see :func:`parse_scene_dict`)."""
+    return parse_scene_dict(load_yaml(text, filename), filename=filename, base_dir=base_dir, allow=allow)
+
+
 def parse_scene_file(path: str | os.PathLike[str]) -> SceneSpec:
     """Read and validate a scene file (see :func:`parse_scene_dict`)."""
     p = Path(os.fspath(path))
     fname = os.fspath(path)
     try:
-        text = p.read_text(encoding="utf-8")
+        fd = os.open(p, os.O_RDONLY | os.O_NONBLOCK | getattr(os, "O_CLOEXEC", 0))
     except FileNotFoundError:
         raise SceneError(fname, "", "no such file") from None
-    except (OSError, UnicodeDecodeError) as e:
-        raise SceneError(fname, "", f"cannot read: {e}") from None
+    except OSError as e:
+        raise SceneError(fname, "", f"cannot read: {e.strerror}") from None
     try:
-        data = yaml.load(text, Loader=_UniqueKeyLoader)  # noqa: S506 - a SafeLoader subclass
-    except yaml.YAMLError as e:
-        mark = getattr(e, "problem_mark", None)
-        where = f"line {mark.line + 1}, column {mark.column + 1}: " if mark is not None else ""
-        problem = getattr(e, "problem", None) or str(e)
-        raise SceneError(fname, "", f"invalid YAML: {where}{problem}") from None
-    return parse_scene_dict(data, filename=fname, base_dir=p.resolve().parent, default_name=p.stem)
+        st = os.fstat(fd)
+        if not stat.S_ISREG(st.st_mode):
+            raise SceneError(fname, "", "not a regular file")
+        if st.st_size > MAX_SCENE_BYTES:
+            raise SceneError(fname, "", f"file has {st.st_size} bytes, more than the maximum of {MAX_SCENE_BYTES}")
+        with os.fdopen(os.dup(fd), "rb") as f:
+            data = f.read(MAX_SCENE_BYTES + 1)
+    finally:
+        os.close(fd)
+    if len(data) > MAX_SCENE_BYTES:
+        raise SceneError(fname, "", f"file is larger than the maximum of {MAX_SCENE_BYTES} bytes")
+    try:
+        text = data.decode("utf-8")
+    except UnicodeDecodeError as e:
+        line = data.count(b"\n", 0, e.start) + 1
+        raise SceneError(fname, "", f"not UTF-8 text (line {line})") from None
+    data_ = load_yaml(text, fname)
+    return parse_scene_dict(data_, filename=fname, base_dir=p.resolve().parent, default_name=p.stem)
 
 
 _TOP_KEYS = ("name", "description", "robot", "frames", "allowed_collisions", "contact_tolerance")
@@ -451,14 +581,19 @@ def parse_scene_dict(
     filename: str = "<scene>",
     base_dir: str | os.PathLike[str] | None = None,
     default_name: str = "scene",
+    allow=None,
 ) -> SceneSpec:
     """Validate the loaded YAML of a scene file and resolve its file references.
 
     Checks keys, types, shapes, frame names and the frame tree (missing
     parents, cycles).  Checks that need the robot model (joint and link names)
     happen in :meth:`SceneModel.from_spec`.  Raises :class:`SceneError`.
+
+    ``allow(path) -> bool``, when given, decides which files (URDF, SRDF, meshes)
+    the scene may name; any other is refused with :data:`REFUSED_MESSAGE`, before
+    its existence is looked at.
     """
-    ctx = _Ctx(filename, Path(base_dir) if base_dir is not None else Path.cwd())
+    ctx = _Ctx(filename, Path(base_dir) if base_dir is not None else Path.cwd(), allow)
     top = ctx.mapping(data, "", _TOP_KEYS, required=("robot",))
     name = ctx.string(top["name"], "name") if "name" in top else default_name
     description = top.get("description", "")
@@ -493,7 +628,7 @@ def parse_scene_dict(
     for i, pair in enumerate(ac):
         key = f"allowed_collisions[{i}]"
         if not isinstance(pair, list) or len(pair) != 2:
-            raise ctx.err(key, f"expected a pair [NAME, NAME], got {pair!r}")
+            raise ctx.err(key, f"expected a pair [NAME, NAME], got {_r(pair)}")
         a = ctx.string(pair[0], f"{key}[0]")
         b = ctx.string(pair[1], f"{key}[1]")
         if a == b:
@@ -539,10 +674,13 @@ def _parse_robot(ctx: _Ctx, raw: Any) -> RobotSpec:
             raise ctx.err("robot.urdf", f"no such file in example-robot-data: {urdf_path}")
         urdf = str(urdf_path)
     else:
-        found = _resolve_uri(urdf_text, ctx.base_dir)
+        found = ctx.resolve(urdf_text, "robot.urdf")
         if found is None or not found.is_file():
-            raise ctx.err("robot.urdf", f"URDF file not found: {urdf_text}")
+            raise ctx.err("robot.urdf", f"URDF file not found: {_r(urdf_text)}")
         urdf = str(found)
+    if ctx.allow is not None and not ctx.allow(Path(urdf)):
+        raise ctx.err("robot.urdf", REFUSED_MESSAGE)
+    _check_file_size(ctx, Path(urdf), "robot.urdf", MAX_URDF_BYTES, "URDF")
     if "srdf" in r:
         if r["srdf"] is None:
             srdf = None  # explicitly no SRDF, even for a short form
@@ -554,10 +692,14 @@ def _parse_robot(ctx: _Ctx, raw: Any) -> RobotSpec:
                 if not p.is_file():  # type: ignore[union-attr]
                     p = None
             else:
-                p = _resolve_uri(r["srdf"], ctx.base_dir)
+                p = ctx.resolve(r["srdf"], "robot.srdf")
             if p is None or not p.is_file():
-                raise ctx.err("robot.srdf", f"SRDF file not found: {r['srdf']}")
+                raise ctx.err("robot.srdf", f"SRDF file not found: {_r(r['srdf'])}")
             srdf = str(p)
+    if srdf is not None:
+        if ctx.allow is not None and not ctx.allow(Path(srdf)):
+            raise ctx.err("robot.srdf", REFUSED_MESSAGE)
+        _check_file_size(ctx, Path(srdf), "robot.srdf", MAX_URDF_BYTES, "SRDF")
     group = ctx.string_list(r["group"], "robot.group")
     if not group:
         raise ctx.err("robot.group", "the planning group needs at least one joint")
@@ -615,18 +757,18 @@ def _parse_pose(ctx: _Ctx, raw: Any, key: str) -> tuple[float, ...]:
 def _parse_color(ctx: _Ctx, raw: Any, key: str) -> tuple[float, float, float, float]:
     if isinstance(raw, str):
         if raw not in _NAMED_COLORS:
-            raise ctx.err(key, f"unknown color name {raw!r}; use [r, g, b(, a)] in 0..1 or one of {', '.join(_NAMED_COLORS)}")
+            raise ctx.err(key, f"unknown color name {_r(raw)}; use [r, g, b(, a)] in 0..1 or one of {', '.join(_NAMED_COLORS)}")
         return _NAMED_COLORS[raw]
     if isinstance(raw, (list, tuple)) and len(raw) in (3, 4):
         vals = ctx.numbers(raw, key, len(raw), "color")
         if all(0.0 <= v <= 1.0 for v in vals):
             return vals + (1.0,) if len(vals) == 3 else vals  # type: ignore[return-value]
-    raise ctx.err(key, f"color needs [r, g, b] or [r, g, b, a] in 0..1 or a color name, got {raw!r}")
+    raise ctx.err(key, f"color needs [r, g, b] or [r, g, b, a] in 0..1 or a color name, got {_r(raw)}")
 
 
 def _positive(ctx: _Ctx, raw: Any, key: str, what: str) -> float:
-    if isinstance(raw, bool) or not isinstance(raw, (int, float)) or not math.isfinite(raw) or raw <= 0:
-        raise ctx.err(key, f"{what} needs a positive number, got {raw!r}")
+    if not _is_finite(raw) or raw <= 0:
+        raise ctx.err(key, f"{what} needs a positive number, got {_r(raw)}")
     return float(raw)
 
 
@@ -635,7 +777,7 @@ def _parse_geometry(ctx: _Ctx, raw: Any, key: str) -> GeometrySpec:
         raise ctx.err(key, f"expected a mapping with 'type', got {_type_name(raw)}")
     kind = raw.get("type")
     if kind not in _GEOM_KEYS:
-        raise ctx.err(f"{key}.type", f"unknown geometry type {kind!r}; expected one of: {', '.join(_GEOM_KEYS)}")
+        raise ctx.err(f"{key}.type", f"unknown geometry type {_r(kind)}; expected one of: {', '.join(_GEOM_KEYS)}")
     ctx.mapping(raw, key, _GEOM_KEYS[kind])
     color = _parse_color(ctx, raw["color"], f"{key}.color") if "color" in raw else (0.7, 0.7, 0.7, 1.0)
     if kind == "box":
@@ -643,9 +785,9 @@ def _parse_geometry(ctx: _Ctx, raw: Any, key: str) -> GeometrySpec:
         if (
             not isinstance(size, (list, tuple))
             or len(size) != 3
-            or any(isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) or v <= 0 for v in size)
+            or any(not _is_finite(v) or v <= 0 for v in size)
         ):
-            raise ctx.err(f"{key}.size", f"box size needs 3 positive numbers, got {size!r}")
+            raise ctx.err(f"{key}.size", f"box size needs 3 positive numbers, got {_r(size)}")
         return GeometrySpec("box", size=tuple(float(v) for v in size), color=color)  # type: ignore[arg-type]
     if kind == "cylinder":
         return GeometrySpec(
@@ -660,20 +802,21 @@ def _parse_geometry(ctx: _Ctx, raw: Any, key: str) -> GeometrySpec:
     f = raw.get("file")
     if not isinstance(f, str) or not f:
         raise ctx.err(f"{key}.file", "mesh needs a file path or package:// URI")
-    path = _resolve_uri(f, ctx.base_dir)
+    path = ctx.resolve(f, f"{key}.file")
     if path is None or not path.is_file():
-        raise ctx.err(f"{key}.file", f"mesh file not found: {f}")
+        raise ctx.err(f"{key}.file", f"mesh file not found: {_r(f)}")
+    _check_file_size(ctx, path, f"{key}.file", MAX_MESH_BYTES, "mesh file")
     scale: tuple[float, float, float] = (1.0, 1.0, 1.0)
     if "scale" in raw:
         s = raw["scale"]
-        if isinstance(s, (int, float)) and not isinstance(s, bool):
+        if _is_finite(s):
             s = [s, s, s]
         if (
             not isinstance(s, (list, tuple))
             or len(s) != 3
-            or any(isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) or v <= 0 for v in s)
+            or any(not _is_finite(v) or v <= 0 for v in s)
         ):
-            raise ctx.err(f"{key}.scale", f"mesh scale needs 1 or 3 positive numbers, got {raw['scale']!r}")
+            raise ctx.err(f"{key}.scale", f"mesh scale needs 1 or 3 positive numbers, got {_r(raw['scale'])}")
         scale = tuple(float(v) for v in s)  # type: ignore[assignment]
     return GeometrySpec("mesh", mesh=str(path), scale=scale, color=color)
 
@@ -688,7 +831,7 @@ def _parse_frame(ctx: _Ctx, raw: Any, i: int) -> FrameSpec:
     types = ctx.string_list(f.get("types", []) or [], f"{key}.types")
     for j, t in enumerate(types):
         if t not in FRAME_TYPES:
-            raise ctx.err(f"{key}.types[{j}]", f"unknown frame type {t!r}; expected one of: {', '.join(sorted(FRAME_TYPES))}")
+            raise ctx.err(f"{key}.types[{j}]", f"unknown frame type {_r(t)}; expected one of: {', '.join(sorted(FRAME_TYPES))}")
     return FrameSpec(name=name, parent=parent, pose=pose, geometry=geometry, types=frozenset(types), index=i)
 
 

@@ -13,14 +13,13 @@ import os
 import threading
 import time
 from dataclasses import dataclass, field
-from typing import Any, Callable, Mapping
-
-import yaml
+from typing import Any, Callable, Mapping, Sequence
 
 from . import planfile, task
-from .checker import check_plan, start_configuration
+from .checker import DEFAULT_RESOLUTION, check_plan, start_configuration
+from .guard import RequestGuard, RequestRefused, default_roots
 from .planfile import PlanFileError
-from .scene import ConfigurationError, SceneError, SceneModel, SceneSpec, load_scene, parse_scene_dict
+from .scene import ConfigurationError, SceneError, SceneModel, SceneSpec, load_scene, parse_scene_text, resolve_scene
 from .tamp import TampOptions, TampResult, plan_tamp
 
 __all__ = ["PlanRequest", "PlanAnswer", "CheckAnswer", "PlanningService"]
@@ -68,6 +67,8 @@ class PlanningService:
         seed: int = 0,
         options: TampOptions | None = None,
         cache_size: int = 8,
+        guard: RequestGuard | None = None,
+        allowed_roots: str | Sequence[str] = "",
     ):
         self.default_scene = scene
         self.default_domain = domain
@@ -78,6 +79,22 @@ class PlanningService:
         self.cache_size = cache_size
         self._scenes: dict[str, SceneModel] = {}
         self._lock = threading.Lock()
+        if isinstance(allowed_roots, str):
+            allowed_roots = [r for r in allowed_roots.split(os.pathsep) if r]
+        roots = default_roots() if not allowed_roots else [*default_roots()[:2], *allowed_roots]
+        self.guard = guard or RequestGuard(roots, files=self.parameter_files())
+
+    def parameter_files(self) -> list[str]:
+        """The files this service's own settings name (requests may name them too)."""
+        out = []
+        try:
+            out.append(str(resolve_scene(self.default_scene)))
+        except SceneError:
+            pass
+        for p in (self.default_domain, self.semantics):
+            if p and os.path.isfile(p):
+                out.append(p)
+        return out
 
     # ------------------------------------------------------------------ inputs
     def scene(self, spec: str) -> SceneModel:
@@ -88,12 +105,14 @@ class PlanningService:
             if key in self._scenes:
                 return self._scenes[key]
         if "\n" in spec or spec.lstrip().startswith("{"):
-            try:
-                data = yaml.safe_load(spec)
-            except yaml.YAMLError as e:
-                raise SceneError("<request scene>", "", f"invalid YAML: {e}") from None
-            model = SceneModel.from_spec(parse_scene_dict(data, filename="<request scene>", base_dir=os.getcwd()))
+            spec_ = parse_scene_text(spec, filename="<request scene>", base_dir=os.getcwd(), allow=self.guard.allows)
+            model = SceneModel.from_spec(spec_)
         else:
+            if spec != self.default_scene and not _is_bundled_name(spec):
+                try:
+                    self.guard.file("scene", spec)
+                except RequestRefused as e:
+                    raise SceneError(spec, "", e.message) from None
             model = load_scene(spec)
         with self._lock:
             if len(self._scenes) >= self.cache_size:
@@ -109,6 +128,8 @@ class PlanningService:
         if spec.startswith("("):
             return spec, "<request domain>"
         path = task.resolve_domain(spec)
+        if spec != self.default_domain and path == spec:  # a path, not a bundled name
+            self.guard.file("domain", path)
         try:
             with open(path, encoding="utf-8") as f:
                 return f.read(), path
@@ -124,12 +145,16 @@ class PlanningService:
             return PlanAnswer(False, status, msg, planning_time=time.perf_counter() - t0)
 
         try:
+            self.guard.plan_request(req.domain, req.problem, req.goal, req.scene, dict(req.start), req.timeout)
+        except RequestRefused as e:
+            return fail("invalid_request", str(e))
+        try:
             sc = self.scene(req.scene)
         except SceneError as e:
             return fail("invalid_request", f"bad scene: {e}")
         try:
             domain_text, domain_name = self.domain_text(req.domain)
-        except task.TaskError as e:
+        except (task.TaskError, RequestRefused) as e:
             return fail("invalid_request", str(e))
         if bool(req.goal.strip()) == bool(req.problem.strip()):
             return fail("invalid_request", "give exactly one of goal (a PDDL formula) or problem (PDDL problem text)")
@@ -164,6 +189,8 @@ class PlanningService:
             return fail("canceled", "planning was canceled")
         except task.TaskError as e:
             return fail("invalid_request", str(e))
+        except RecursionError:
+            return fail("invalid_request", "the goal, problem or domain is nested too deeply")
         except (ValueError, SceneError, ConfigurationError) as e:
             return fail("invalid_request", f"{type(e).__name__}: {e}")
         elapsed = time.perf_counter() - t0
@@ -178,6 +205,13 @@ class PlanningService:
     def check(self, plan_text: str, scene: str = "", start: Mapping[str, float] | None = None,
               resolution: float = 0.0) -> CheckAnswer:
         try:
+            self.guard.text("plan_file", plan_text, self.guard.limits.max_plan_chars)
+            self.guard.text("scene", scene, self.guard.limits.max_scene_chars)
+            self.guard.resolution(resolution)
+            self.guard.start(dict(start or {}))
+        except RequestRefused as e:
+            return CheckAnswer(False, str(e))
+        try:
             sc = self.scene(scene)
         except SceneError as e:
             return CheckAnswer(False, f"bad scene: {e}")
@@ -186,12 +220,23 @@ class PlanningService:
         except PlanFileError as e:
             return CheckAnswer(False, "; ".join(f"{x.filename}:{x.line}:{x.column}: {x.message}" for x in e.errors[:5]))
         try:
+            self.guard.check_states(plan, resolution if resolution > 0 else DEFAULT_RESOLUTION)
+        except RequestRefused as e:
+            return CheckAnswer(False, str(e))
+        try:
             q0 = start_configuration(sc, dict(start)) if start else None
             kw = {"resolution": resolution} if resolution > 0 else {}
             report = check_plan(sc, plan, start=q0, **kw)
         except (ConfigurationError, ValueError) as e:
             return CheckAnswer(False, str(e))
         return CheckAnswer(report.ok, report.summary(), report)
+
+
+def _is_bundled_name(spec: str) -> bool:
+    from .scene import bundled_scenes
+
+    stem = spec[:-5] if spec.endswith(".yaml") else spec
+    return "/" not in stem and os.sep not in stem and stem in bundled_scenes() and not os.path.exists(spec)
 
 
 class _Canceled(Exception):
