@@ -5,13 +5,14 @@ export ROS_AUTOMATIC_DISCOVERY_RANGE := LOCALHOST
 ENV := source ./env.sh &&
 PYTEST_ARGS ?=
 
-.PHONY: help setup test test-unit test-system bench demo clean distclean
+.PHONY: help setup test test-unit test-system bench demo fuzz clean distclean
 
 help:
 	@echo "make setup   - install everything into .venv and build ros_ws (idempotent)"
 	@echo "make test    - set up if needed, then run the whole test suite"
 	@echo "make bench   - run the benchmarks and print their tables"
 	@echo "make demo    - the main job: plan, execute, check and record the Sussman anomaly"
+	@echo "make fuzz    - fuzz the plan-file parser and the scene loader (FUZZ_SECONDS per campaign)"
 	@echo "make clean   - remove ros_ws build/install/log (make distclean also removes .venv)"
 
 setup:
@@ -31,6 +32,10 @@ bench: setup
 
 demo: setup
 	@$(ENV) tmkit demo
+
+FUZZ_SECONDS ?= 180
+fuzz: setup
+	@$(ENV) python -m tmkit_planner.fuzz --seconds $(FUZZ_SECONDS)
 
 clean:
 	rm -rf ros_ws/build ros_ws/install ros_ws/log

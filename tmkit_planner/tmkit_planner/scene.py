@@ -675,7 +675,7 @@ def _parse_robot(ctx: _Ctx, raw: Any) -> RobotSpec:
         urdf = str(urdf_path)
     else:
         found = ctx.resolve(urdf_text, "robot.urdf")
-        if found is None or not found.is_file():
+        if found is None:
             raise ctx.err("robot.urdf", f"URDF file not found: {_r(urdf_text)}")
         urdf = str(found)
     if ctx.allow is not None and not ctx.allow(Path(urdf)):
@@ -693,7 +693,7 @@ def _parse_robot(ctx: _Ctx, raw: Any) -> RobotSpec:
                     p = None
             else:
                 p = ctx.resolve(r["srdf"], "robot.srdf")
-            if p is None or not p.is_file():
+            if p is None:
                 raise ctx.err("robot.srdf", f"SRDF file not found: {_r(r['srdf'])}")
             srdf = str(p)
     if srdf is not None:
@@ -803,7 +803,7 @@ def _parse_geometry(ctx: _Ctx, raw: Any, key: str) -> GeometrySpec:
     if not isinstance(f, str) or not f:
         raise ctx.err(f"{key}.file", "mesh needs a file path or package:// URI")
     path = ctx.resolve(f, f"{key}.file")
-    if path is None or not path.is_file():
+    if path is None:
         raise ctx.err(f"{key}.file", f"mesh file not found: {_r(f)}")
     _check_file_size(ctx, path, f"{key}.file", MAX_MESH_BYTES, "mesh file")
     scale: tuple[float, float, float] = (1.0, 1.0, 1.0)

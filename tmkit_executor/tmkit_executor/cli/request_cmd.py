@@ -14,7 +14,15 @@ import click
 
 def call_plan_task(goal: str = "", problem: str = "", scene: str = "", domain: str = "",
                    timeout: float = 0.0, seed: int = -1, wait: float = 10.0, service: str = "/tmkit/plan_task"):
-    """Call the planner; returns the PlanTask response (raises TimeoutError if no planner answers)."""
+    """Call the planner; returns the PlanTask response (raises TimeoutError if no planner answers).
+
+    Text holding a NUL is refused with ValueError before anything is sent (ROS strings end at NUL).
+    """
+    from tmkit_planner.guard import nul_refusal
+
+    refusal = nul_refusal({"goal": goal, "problem": problem, "scene": scene, "domain": domain})
+    if refusal:
+        raise ValueError(refusal)
     import rclpy
     from tmkit_msgs.srv import PlanTask
 
@@ -54,7 +62,7 @@ def request(goal, problem_path, scene, domain, timeout, seed, wait, output):
     problem = open(problem_path, encoding="utf-8").read() if problem_path else ""
     try:
         res = call_plan_task(goal=goal, problem=problem, scene=scene, domain=domain, timeout=timeout, seed=seed, wait=wait)
-    except TimeoutError as e:
+    except (TimeoutError, ValueError) as e:
         click.echo(f"error: {e}", err=True)
         raise SystemExit(2) from None
     if not res.success:
