@@ -71,7 +71,7 @@ def test_sigint_mid_run_leaves_a_complete_bag(tmp_path):
 
 
 @pytest.mark.parametrize("storage", ["mcap", "sqlite3"])
-def test_sigkill_leaves_a_recoverable_bag(tmp_path, storage):
+def test_sigkill_leaves_a_bag_that_opens_as_is(tmp_path, storage):
     dump, bag = tmp_path / "published", tmp_path / "bag"
     pub = start(proc("rec_publisher", dump, "--rate", 500, "--repeat", 20))
     rec = start(proc("rec_recorder", "--ros-args", "-p", f"output:={bag}", "-p", f"storage:={storage}",
@@ -84,9 +84,11 @@ def test_sigkill_leaves_a_recoverable_bag(tmp_path, storage):
     finally:
         finish(pub, signal.SIGTERM)
     assert bagio.is_incomplete(bag)
-    if storage == "mcap":
-        with pytest.raises(bagio.BagError, match="tmkit bag recover"):
-            bagio.bag_info(bag)
+    from rosbags.rosbag2 import Reader
+
+    with Reader(bag) as r:  # plain rosbags, the bag exactly as the kill left it
+        as_is = sum(1 for c, _, _ in r.messages() if c.topic == "/joint_states")
+    assert _recorded_prefix(bag, dump) == as_is > 500
     cp = subprocess.run(["tmkit", "bag", "recover", str(bag)], env=_env(), capture_output=True, text=True,
                         timeout=60)
     assert cp.returncode == 0, cp.stderr
@@ -95,3 +97,24 @@ def test_sigkill_leaves_a_recoverable_bag(tmp_path, storage):
     assert info.complete and info.counts()["/tmkit/plan"] == 1
     n = _recorded_prefix(bag, dump)
     assert n > 500  # 2 s at 500 Hz, less at most the last flush period and start-up
+
+
+def test_record_says_when_it_records_and_picks_up_later_topics(tmp_path):
+    dump, bag, ready = tmp_path / "published", tmp_path / "bag", tmp_path / "ready"
+    rec = start(["tmkit", "record", "-o", str(bag), "--ready-file", str(ready)])
+    try:
+        line = rec.stdout.readline()
+        assert line.startswith(f"recording {bag} (mcap): /joint_states /tmkit/*"), line + rec.stderr.read()
+        assert ready.is_file()
+        # the publisher starts only now; it waits until the recorder has subscribed
+        pub = start(proc("rec_publisher", dump, "--rate", 500, "--segment-steps", 30))
+        rc, err = finish(pub, None, timeout=120)
+        assert rc == 0, err
+        time.sleep(0.3)
+        rc, err = finish(rec, signal.SIGINT)
+        assert rc == 0, err
+    finally:
+        if rec.poll() is None:
+            rec.kill()
+    info = bagio.bag_info(bag)
+    assert info.complete and info.counts() == published(dump)

@@ -135,12 +135,13 @@ def _crashed_recording(path: Path, storage: str, flushed: int, unflushed: int) -
     snapshot.rename(path)
 
 
-def test_killed_mcap_needs_recovery_and_keeps_flushed_messages(tmp_path):
+def test_killed_mcap_opens_as_is_and_recovery_keeps_flushed_messages(tmp_path):
     path = tmp_path / "bag"
     _crashed_recording(path, "mcap", 3000, 100)
     assert bagio.is_incomplete(path)
-    with pytest.raises(bagio.BagError, match="tmkit bag recover"):
-        bagio.bag_info(path)
+    with Reader(path) as r:  # plain rosbags, as the kill left it
+        assert sum(1 for _ in r.messages()) == 3000
+    assert [m.data for m in bagio.read_messages(path)] == [js(i) for i in range(3000)]
     report = bagio.recover_bag(path)
     assert report.was_incomplete and report.counts == {"/joint_states": 3000}
     info = bagio.bag_info(path)

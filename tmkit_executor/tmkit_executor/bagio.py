@@ -17,9 +17,11 @@ is re-serialized.  Bags are standard rosbag2 directories (``metadata.yaml`` plus
 Crash safety (see ``tmkit_executor/docs/recording.md``): :class:`BagWriter` writes a
 provisional ``metadata.yaml`` as soon as the bag is opened and whenever a topic is
 added, and :meth:`BagWriter.flush` (called periodically by :class:`BagRecorder`) closes
-the current MCAP chunk and hands it to the OS, or commits the sqlite3 transaction.  A
-recorder killed with SIGKILL therefore loses at most the last flush period, and
-:func:`recover_bag` turns what is left into a complete, indexed bag.
+the current MCAP chunk and writes it, followed by a footer without summary, over the
+previous footer in one ``pwrite`` (so the file on disk is always a complete MCAP file),
+or commits the sqlite3 transaction.  A recorder killed with SIGKILL therefore leaves a
+bag that opens as it is and loses at most the last flush period; :func:`recover_bag`
+adds the index and summary (and repairs a file cut inside a write).
 """
 
 from __future__ import annotations
@@ -37,7 +39,7 @@ import zlib
 from collections.abc import Iterable, Iterator, Sequence
 from contextlib import contextmanager
 from dataclasses import dataclass
-from io import StringIO
+from io import BytesIO, StringIO
 from pathlib import Path
 from typing import Any
 
@@ -374,6 +376,83 @@ def is_incomplete(path: str | os.PathLike[str]) -> bool:
 
 # --------------------------------------------------------------------------- writing
 
+class _OffsetBuffer(BytesIO):
+    """An in-memory file whose positions start at ``base`` (a file's tail being built)."""
+
+    def __init__(self, base: int) -> None:
+        super().__init__()
+        self._offset = base
+
+    def tell(self) -> int:
+        return self._offset + super().tell()
+
+    def close(self) -> None:  # the summary writer closes its file when done
+        pass
+
+
+def _mcap_summary(st: McapWriter, base: int, metadata: str) -> bytes:
+    """The summary section and footer rosbags' MCAP writer would write now, for a file whose data ends at ``base``."""
+    from types import SimpleNamespace
+
+    out = _OffsetBuffer(base)
+    view = SimpleNamespace(
+        chunk=SimpleNamespace(bio=BytesIO()), bio=out, schemas=st.schemas, channels=st.channels,
+        chunks=st.chunks, channel_stats=st.channel_stats, message_start_time=st.message_start_time,
+        message_end_time=st.message_end_time, close_chunk=lambda: None,
+    )
+    McapWriter.close(view, BAG_VERSION, metadata)  # type: ignore[arg-type]
+    return out.getvalue()
+
+
+class _CrashSafeMcapFile:
+    """The file object under rosbags' MCAP writer, keeping the file complete on disk.
+
+    Whatever the writer writes is held in memory until :meth:`commit`, which writes
+    it with one ``pwrite`` over the previous summary, followed by a fresh summary
+    section and footer (an index of every chunk so far).  Between commits the file
+    on disk is therefore always a complete, indexed MCAP file that ends at the last
+    commit: a recorder killed with SIGKILL leaves a bag that opens as it is.
+    :meth:`close` writes the rest (the writer's own summary and footer) the same way.
+    """
+
+    def __init__(self, raw: Any) -> None:
+        raw.flush()
+        self._raw = raw
+        self._fd = raw.fileno()
+        self._base = raw.tell()  # bytes on disk that stay (everything before the footer)
+        self._buf = bytearray()
+
+    def write(self, data: bytes | bytearray | memoryview) -> int:
+        self._buf += data
+        return len(data)
+
+    def tell(self) -> int:
+        return self._base + len(self._buf)
+
+    def flush(self) -> None:
+        """Nothing: data reaches the file only in :meth:`commit` (so that it is always complete)."""
+
+    def _pwrite(self, data: bytes, at: int) -> None:
+        view = memoryview(data)
+        while view:
+            n = os.pwrite(self._fd, view, at)
+            view, at = view[n:], at + n
+
+    def commit(self, tail: bytes = b"") -> None:
+        data = bytes(self._buf) + tail
+        self._pwrite(data, self._base)
+        end = self._base + len(data)
+        if os.fstat(self._fd).st_size > end:
+            os.ftruncate(self._fd, end)
+        self._base += len(self._buf)
+        self._buf.clear()
+
+    def close(self) -> None:
+        if not self._raw.closed:
+            self.commit()
+            self._raw.close()
+
+
 
 @dataclass(frozen=True)
 class TopicSpec:
@@ -415,6 +494,12 @@ class BagWriter:
         except Exception as e:
             raise BagError(f"cannot create bag {self.path}: {e}") from e
         self.filename = f"{self.path.name}{_SUFFIX[storage]}"
+        st = self._writer.storage
+        self._mcap_file: _CrashSafeMcapFile | None = None
+        if isinstance(st, McapWriter):
+            self._mcap_file = _CrashSafeMcapFile(st.bio)
+            st.bio = self._mcap_file
+            self._mcap_file.commit(_mcap_summary(st, self._mcap_file.tell(), ""))
         self._topics: list[_TopicMeta] = []
         self._conns: list[Any] = []
         self._start = 2**63 - 1
@@ -467,7 +552,8 @@ class BagWriter:
         if isinstance(st, McapWriter):
             if st.chunk.msgs:
                 st.close_chunk()
-            st.bio.flush()
+            if self._mcap_file is not None:
+                self._mcap_file.commit(_mcap_summary(st, self._mcap_file.tell(), ""))
         elif isinstance(st, Sqlite3Writer):
             st.conn.commit()
         if metadata:
@@ -491,6 +577,8 @@ class BagWriter:
         """Stop writing without finishing (what a crash leaves, minus the last flush)."""
         if not self._closed:
             self._closed = True
+            if self._mcap_file is not None:
+                self._mcap_file._buf.clear()  # what was not committed is lost, as in a crash
             self._writer.abort()
 
     def __enter__(self) -> BagWriter:

@@ -69,7 +69,7 @@ class RecorderConfig:
     output: str
     topics: Sequence[str] = DEFAULT_TOPICS
     storage: str = "mcap"
-    discovery_period: float = 0.5
+    discovery_period: float = 0.1
     flush_period: float = 0.5
     overwrite: bool = False
     queue_depth: int = 1000
@@ -133,7 +133,7 @@ class RecorderNode(Node):
         self.declare_parameter(
             "storage", "mcap", _descriptor(s, "Storage plugin: mcap or sqlite3.", additional_constraints="mcap|sqlite3")
         )
-        self.declare_parameter("discovery_period", 0.5, _descriptor(d, "Seconds between polls of the ROS graph."))
+        self.declare_parameter("discovery_period", 0.1, _descriptor(d, "Seconds between polls of the ROS graph."))
         self.declare_parameter("flush_period", 0.5, _descriptor(d, "Seconds between flushes to disk (crash safety)."))
         self.declare_parameter("overwrite", False, _descriptor(b, "Replace an existing bag directory."))
         self.declare_parameter("queue_depth", 1000, _descriptor(i, "History depth of each subscription."))
@@ -408,14 +408,16 @@ class Recorder:
 
 
 def run(config: RecorderConfig | None = None, *, args: Sequence[str] | None = None,
-        duration: float | None = None, echo: Callable[[str], None] | None = None) -> int:
+        duration: float | None = None, echo: Callable[[str], None] | None = None,
+        ready: Callable[[RecorderNode], None] | None = None) -> int:
     """Record in this process until SIGINT/SIGTERM (or ``duration`` seconds).
 
     With ``config`` the parameters come from it, otherwise from ``args``
     (``--ros-args -p output:=DIR ...``).  Per-topic counts are logged at the end;
     ``echo`` prints configuration errors (default: stderr).  Exit status: 0, 1 when a
     received message could not be written, 2 for a bad configuration (e.g. the output
-    exists).
+    exists).  ``ready(node)`` is called once the bag is open and the node polls the
+    ROS graph (topics appearing from then on are subscribed within ``discovery_period``).
     """
     rclpy.init(args=list(args) if args is not None else None, signal_handler_options=SignalHandlerOptions.NO)
     stop = threading.Event()
@@ -432,6 +434,8 @@ def run(config: RecorderConfig | None = None, *, args: Sequence[str] | None = No
             previous[sig] = signal.signal(sig, lambda *_: stop.set())
         executor = SingleThreadedExecutor()
         executor.add_node(node)
+        if ready is not None:
+            ready(node)
         try:
             _spin(executor, node, stop, None if duration is None else time.monotonic() + duration)
             summary = node.finish()
