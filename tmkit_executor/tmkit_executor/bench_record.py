@@ -6,7 +6,10 @@ DDS on loopback): the publisher streams ``sensor_msgs/JointState`` (9 joints) at
 events at 2 Hz each and CheckReports at 10 Hz.  It reports what was published and
 recorded per topic, the loss (must be 0), the recorder process's CPU use over the
 streaming window (``utime + stime`` from ``/proc/PID/stat``, in percent of one core)
-and the bag's growth rate.
+and the bag's growth rate.  A second run kills the recorder with SIGKILL in the middle
+of the stream: the bag must open as it is with rosbags, and the JointStates published
+before the kill but missing from it are reported (``kill9_lost``; the flush period,
+0.5 s, bounds them).
 
 ``python -m tmkit_executor.bench_record --publish SECONDS RATE`` is the publisher.
 """
@@ -58,6 +61,48 @@ def _readline(proc: subprocess.Popen, timeout: float) -> str:
     raise RuntimeError(f"benchmark process {proc.args!r} gave no output: {proc.stderr.read() if proc.stderr else ''}")
 
 
+def _kill_run(duration: float, rate: float, storage: str, tmp: str) -> dict:
+    """Stream, kill the recorder with SIGKILL at 60% of the stream, read the bag as it is."""
+    out = Path(tmp) / "killed_bag"
+    rec = subprocess.Popen(
+        [sys.executable, "-m", "tmkit_executor.recorder_node", "--ros-args",
+         "-p", f"output:={out}", "-p", f"storage:={storage}", "--log-level", "warn"],
+        env=_env(), stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+    )
+    pub = subprocess.Popen(
+        [sys.executable, "-m", "tmkit_executor.bench_record", "--publish", str(duration), str(rate)],
+        env=_env(), stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+    )
+    try:
+        if _readline(pub, 60) != "start":
+            raise RuntimeError("publisher did not start")
+        t_start = time.monotonic()
+        time.sleep(0.6 * duration)
+        t_kill = time.monotonic()
+        rec.kill()
+        rec.wait(timeout=30)
+        pub.wait(timeout=duration + 60)
+    finally:
+        for p in (pub, rec):
+            if p.poll() is None:
+                p.kill()
+                p.wait()
+    from rosbags.rosbag2 import Reader
+
+    try:
+        with Reader(out) as r:
+            conns = [c for c in r.connections if c.topic == "/joint_states"]
+            recorded = sum(1 for _ in r.messages(connections=conns))
+        opens = True
+    except Exception:  # noqa: BLE001 - reported, not raised: the benchmark shows it
+        recorded, opens = 0, False
+    # message k leaves the publisher at start + k / rate (it paces itself on the monotonic clock)
+    before_kill = int((t_kill - t_start) * rate)
+    lost = max(0, before_kill - recorded)
+    return {"kill9_opens_as_is": opens, "kill9_published_before_kill": before_kill,
+            "kill9_recorded": recorded, "kill9_lost": lost, "kill9_lost_s": round(lost / rate, 3)}
+
+
 def run(duration: float = 20.0, rate: float = 1000.0, storage: str = "mcap") -> dict:
     """Record ``rate`` Hz JointStates plus events for ``duration`` s; see the module doc."""
     if not duration > 0 or not rate > 0:
@@ -94,6 +139,7 @@ def run(duration: float = 20.0, rate: float = 1000.0, storage: str = "mcap") -> 
 
         info = bag_info(out)
         recorded = info.counts()
+        killed = _kill_run(min(duration, 10.0), rate, storage, tmp)
         stream_s = published.pop("_seconds")
         lost = {t: n - recorded.get(t, 0) for t, n in published.items()}
         return {
@@ -108,6 +154,8 @@ def run(duration: float = 20.0, rate: float = 1000.0, storage: str = "mcap") -> 
             "recorder_cpu_percent": round(100.0 * (cpu1 - cpu0) / (t1 - t0), 1),
             "bytes_per_s": round(info.size_bytes / stream_s),
             "bag_bytes": info.size_bytes,
+            "sigint_lost": sum(lost.values()),
+            **killed,
         }
 
 
