@@ -231,15 +231,21 @@ def test_bulk_and_exact_paths_accept_the_same_inputs_with_the_same_values(text):
     assert _outcome(text, bulk=True) == _outcome(text, bulk=False)
 
 
-def test_the_bulk_path_is_taken_for_canonical_blocks():
+@pytest.mark.parametrize("zeros", [False, True])
+def test_the_bulk_path_is_taken_for_canonical_blocks(zeros):
     rng = np.random.default_rng(3)
-    plan = Plan([MotionPlan(("a", "b", "c"), rng.normal(size=(200, 3)) * 10.0 ** rng.integers(-20, 20, (200, 3)))])
+    w = rng.normal(size=(200, 3)) * 10.0 ** rng.integers(-20, 20, (200, 3))
+    if zeros:  # exact zeros (held joints) take the second bulk form
+        w[::3, 1] = 0.0
+        w[::7, 2] = -0.0
+    plan = Plan([MotionPlan(("a", "b", "c"), w)])
     text = pf.dumps(plan)
     taken = []
     parser = pf._Parser("f.tmp")
     real = parser._bulk
     parser._bulk = lambda block, rows: taken.append(real(block, rows)) or taken[-1]  # type: ignore[method-assign]
-    assert parser.parse(text) == plan
+    back = parser.parse(text)
+    assert back == plan and np.array_equal(np.signbit(back[0].waypoints), np.signbit(w))
     assert taken == [True]
 
 

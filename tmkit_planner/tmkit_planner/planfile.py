@@ -290,6 +290,8 @@ _BAD_CHAR = re.compile("[\x00-\x08\x0a-\x1f\x7f-\x9f\u2028\u2029]")
 _NOT_P_LINE = re.compile(r"\n(?!p )")
 #: Bytes a bulk block of waypoint lines may hold.
 _BULK_BYTES = b"p 0123456789.-+eE\n"
+#: A waypoint block as one JSON array: each row's ``p`` becomes a 0 marker, blanks and line ends commas.
+_TO_JSON = bytes.maketrans(b"p \n", b"0,,")
 #: Waypoint blocks are parsed in bulk in pieces of about this many characters.
 _BULK_CHUNK = 1 << 20
 
@@ -407,16 +409,33 @@ class _Parser:
     def _bulk(self, block: str, rows: int) -> bool:
         """Read a block of canonical waypoint lines at once; False when it is not one.
 
-        Every row becomes its numbers followed by a ``null`` marker in one flat
-        JSON array; the markers must then fall exactly at every (k+1)-th place,
-        which checks the width of every row without a Python loop over rows.
+        Every row becomes a marker followed by its numbers in one flat JSON array;
+        the markers must then fall exactly at every (k+1)-th place, which checks
+        the width of every row without a Python loop over rows.
         """
         b = block.encode()
         if len(b) != len(block) or b.translate(None, _BULK_BYTES):
             return False  # other characters: the exact path reports or reads them
         if b.endswith(b"\n"):
             b = b[:-1]
-        # blanks other than single spaces, stray letters, empty rows: all invalid JSON
+        if b.count(b"p") != rows:
+            return False
+        k = len(self.m_vars)  # type: ignore[arg-type]
+        # Fast form: every "p" a 0 marker.  Blanks other than single spaces and empty
+        # rows are invalid JSON.  When the only zeros are the rows' markers and they
+        # sit at every (k+1)-th place, every row has exactly k values.
+        try:
+            flat = np.array(orjson.loads(b"[" + b.translate(_TO_JSON) + b"]"), dtype=np.float64)
+        except (orjson.JSONDecodeError, ValueError, TypeError, OverflowError):
+            return False
+        if flat.shape == (rows * (k + 1),) and np.count_nonzero(flat == 0.0) == rows:
+            grid = flat.reshape(rows, k + 1)
+            if not grid[:, 0].any() and np.isfinite(grid).all():
+                self._flush_rows()
+                self.m_blocks.append(np.ascontiguousarray(grid[:, 1:]))
+                return True
+            return False
+        # Values that are zero: null markers instead (JSON's integer -0 is +0, so -0 goes the exact way).
         j = b"[" + b[2:].replace(b"\np ", b",null,").replace(b" ", b",") + b",null]"
         if b"-0," in j:
             return False  # JSON's integer -0 is +0; the exact path keeps the sign
@@ -424,7 +443,6 @@ class _Parser:
             flat = np.array(orjson.loads(j), dtype=np.float64)
         except (orjson.JSONDecodeError, ValueError, TypeError, OverflowError):
             return False
-        k = len(self.m_vars)  # type: ignore[arg-type]
         if flat.shape != (rows * (k + 1),):
             return False
         grid = flat.reshape(rows, k + 1)
