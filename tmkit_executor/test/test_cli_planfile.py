@@ -47,7 +47,7 @@ def test_validate_reports_every_error_with_location(files):
 
 def test_validate_missing_file(tmp_path):
     r = run("validate", str(tmp_path / "nope.tmp"))
-    assert r.returncode == 1 and "nope.tmp:1:1: error: cannot open" in r.stderr
+    assert r.returncode == 1 and "nope.tmp: error:" in r.stderr
 
 
 @pytest.mark.parametrize(

@@ -275,7 +275,7 @@ def test_a_fifo_is_refused_without_blocking(tmp_path):
 
 def test_a_directory_is_refused(tmp_path):
     e = pytest.raises(PlanFileError, pf.parse_file, tmp_path).value
-    assert "not a regular file" in e.message or "cannot open" in e.message
+    assert "not a regular file" in e.message
 
 
 def test_files_over_the_maximum_size_are_refused(tmp_path, monkeypatch):
@@ -288,9 +288,9 @@ def test_files_over_the_maximum_size_are_refused(tmp_path, monkeypatch):
     assert len(pf.parse_file(path)) == 100
 
 
-def test_a_missing_file_is_a_plan_file_error(tmp_path):
-    e = pytest.raises(PlanFileError, pf.parse_file, tmp_path / "nope.tmp").value
-    assert "cannot open" in e.message
+def test_a_missing_file_is_the_os_error(tmp_path):
+    with pytest.raises(FileNotFoundError):
+        pf.parse_file(tmp_path / "nope.tmp")
 
 
 def test_write_file_leaves_no_temporary_file_on_failure(tmp_path, monkeypatch):

@@ -649,14 +649,12 @@ def read_bytes(path: str | os.PathLike[str], limit: int | None = None) -> bytes:
 
     Devices, FIFOs, sockets and directories are refused at once (the file is opened
     without blocking and checked before anything is read); so is a file that is or
-    grows larger than the limit.  Errors are :class:`PlanFileError` at ``path:1:1``.
+    grows larger than the limit: :class:`PlanFileError` at ``path:1:1``.  A file that
+    cannot be opened (missing, no permission) is the ``OSError`` of ``open``.
     """
     p = os.fspath(path)
     limit = MAX_FILE_BYTES if limit is None else limit
-    try:
-        fd = os.open(p, os.O_RDONLY | os.O_NONBLOCK | getattr(os, "O_CLOEXEC", 0))
-    except OSError as e:
-        raise PlanFileError(p, 1, 1, f"cannot open: {e.strerror}") from None
+    fd = os.open(p, os.O_RDONLY | os.O_NONBLOCK | getattr(os, "O_CLOEXEC", 0))  # OSError: missing, no permission
     try:
         st = os.fstat(fd)
         if not stat.S_ISREG(st.st_mode):
@@ -681,7 +679,8 @@ def read_bytes(path: str | os.PathLike[str], limit: int | None = None) -> bytes:
 def parse_file(path: str | os.PathLike[str]) -> Plan:
     """Parse a plan file from a path (a regular file of at most :data:`MAX_FILE_BYTES` bytes).
 
-    Anything unreadable, too large, not a regular file or not UTF-8 is a PlanFileError.
+    Too large, not a regular file or not UTF-8 is a PlanFileError; a file that cannot
+    be opened is an ``OSError``.
     """
     p = os.fspath(path)
     return parse_string(decode(read_bytes(p), p), filename=p)
@@ -699,7 +698,10 @@ def _waypoint_text(w: np.ndarray) -> str:
 
 def _chunks(plan: Plan, header: str | None) -> Iterable[str]:
     if header:
-        for hl in header.splitlines():
+        for hl in header.split("\n"):
+            hl = hl[:-1] if hl.endswith("\r") else hl
+            if _BAD_CHAR.search(hl):
+                raise ValueError(f"header line {hl!r} holds a control character; a plan file cannot")
             yield f"# {hl}\n" if hl else "#\n"
     for op in plan.ops:
         if isinstance(op, Action):
