@@ -323,7 +323,7 @@ class Recorder:
         storage: str = "mcap",
         *,
         overwrite: bool = False,
-        discovery_period: float = 0.2,
+        discovery_period: float = 0.1,
         flush_period: float = 0.5,
         queue_depth: int = 1000,
         domain_id: int | None = None,

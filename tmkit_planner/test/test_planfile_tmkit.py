@@ -45,7 +45,7 @@ TMKIT_ACCEPTS = [
     ("r a b\t#c\n", [Reparent("a", "b")]),
     # in p and a lines '#' starts a comment anywhere
     ("m a b\np 1 2#c\n", [mp("a b", [1, 2])]),
-    ("m a b\np 1#c 2\np 3 4\n".replace("p 1#c 2\n", "p 1 2#c\n"), [mp("a b", [1, 2], [3, 4])]),
+    ("m a b\np 1 2#c\np 3 4  #\n", [mp("a b", [1, 2], [3, 4])]),
     ("a GO#home\n", [Action("GO")]),
     ("a GO home   # why\n", [Action("GO home")]),
     # action text: the rest of the line trimmed, inner blanks kept
