@@ -63,7 +63,7 @@ TMKIT_ACCEPTS = [
     ("a x", [Action("x")]),
     ("m a\np 1", [mp("a", [1])]),
     ("r a b", [Reparent("a", "b")]),
-    ("# only a comment", []),
+    ("# only a comment\n", []),
     ("", []),
 ]
 
@@ -119,6 +119,9 @@ def test_files_tmkit_rejects_are_located_errors(text, line, col):
 EXTENSIONS = [
     ("a x\r\nm q\r\np 1\r\nr a b\r\n", [Action("x"), mp("q", [1]), Reparent("a", "b")]),
     ("m q\np +1\np .5\np -.5\np 1E2\np 1e+2\np 2.5E-1\n", [mp("q", [1], [0.5], [-0.5], [100], [100], [0.25])]),
+    ("a x  # no line end", [Action("x")]),
+    ("r a b  ", [Reparent("a", "b")]),
+    ("# only a comment", []),
 ]
 
 

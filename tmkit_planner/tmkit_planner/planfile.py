@@ -270,8 +270,9 @@ class Plan:
 # * ``r``: exactly two names ``[!-~]+`` (here ``#`` is part of a name, even at its
 #   start); after them a comment, or another statement on the same line.
 #
-# Extensions (input TMKit rejects, read here): CRLF line ends and the number
-# spellings ``+1``, ``.5``, ``1E5``, ``1e+5``.  Deliberately
+# Extensions (input TMKit rejects, read here): CRLF line ends, the number
+# spellings ``+1``, ``.5``, ``1E5``, ``1e+5``, and trailing blanks or a comment on a
+# last line without a line end.  Deliberately
 # stricter than TMKit: an action must have text, a motion plan at least one
 # variable and one waypoint, every waypoint one finite value per variable, and no
 # control character (other than tab) may appear anywhere, comments included.
