@@ -35,6 +35,7 @@ import numpy as np
 import pinocchio as pin
 
 from .checker import Checker
+from .scene import is_urdf
 from .grasps import object_top, place_poses, top_down_rotation, top_grasps, gripper_for
 from .ik import IKOptions, IKSolver, MotionPlanningError
 from .scene import WORLD, SceneModel, SceneState
@@ -52,6 +53,34 @@ class Location:
     surface: str
     offset: tuple[float, float]
     center: tuple[float, float, float]  # world position of the cell centre on the top face
+
+
+def tool_protrusion(scene: SceneModel) -> float:
+    """How far (m) the robot's geometry beyond the last planning-group joint reaches past
+    the end-effector frame along its approach axis (+z), at the start configuration."""
+    import pinocchio as pin
+
+    model, data = scene.model, scene.model.createData()
+    pin.framesForwardKinematics(model, data, scene.start_q)
+    T_ee = data.oMf[scene.robot_frame_id(scene.end_effector)]
+    last = int(model.getJointId(scene.group[-1]))
+    gm = scene.geometry_model
+    best = 0.0
+    for i in range(scene.n_robot_geometries):
+        go = gm.geometryObjects[i]
+        j = int(go.parentJoint)
+        while j > 0 and j != last:
+            j = int(model.parents[j])
+        if j != last:
+            continue
+        geom = go.geometry
+        geom.computeLocalAABB()
+        lo, hi = np.asarray(geom.aabb_local.min_), np.asarray(geom.aabb_local.max_)
+        corners = np.array([[x, y, z] for x in (lo[0], hi[0]) for y in (lo[1], hi[1]) for z in (lo[2], hi[2])])
+        M = T_ee.inverse() * data.oMi[int(go.parentJoint)] * go.placement
+        z = (M.rotation @ corners.T)[2] + M.translation[2]
+        best = max(best, float(z.max()))
+    return best
 
 
 class BlocksSemantics(Semantics):
@@ -74,7 +103,12 @@ class BlocksSemantics(Semantics):
         # tool point below the top face of a grasped block: 2 cm into the fingers of a
         # gripper; 2 mm above the face for a bare flange or suction tool (no fingers)
         if grasp_depth is None:
-            grasp_depth = 0.02 if gripper_for(scene).max_opening is not None else -0.002
+            if gripper_for(scene).max_opening is not None:
+                grasp_depth = 0.02
+            else:
+                # a robot from a bare URDF (TMKit's way): the hand may reach past the tool
+                # frame (Baxter's closed fingers); hover 2 mm beyond the farthest part
+                grasp_depth = -0.002 - (tool_protrusion(scene) if is_urdf(scene.spec.robot.source) else 0.0)
         self.grasp_depth = float(grasp_depth)
         self.checker = Checker(scene)
         self.blocks = [f for f in scene.frames if "moveable" in scene.frames[f].types]
@@ -218,8 +252,9 @@ class BlocksSemantics(Semantics):
         parts = []
         gst = goal_scene.initial_state
         gchk = Checker(goal_scene)
+        named = getattr(goal_scene, "goal_frames", None)  # a partial goal scene constrains only these
         for b in self.blocks:
-            if b not in goal_scene.frames:
+            if b not in goal_scene.frames or (named is not None and b not in named):
                 continue
             p = gst.parent(b)
             if p in self.blocks:

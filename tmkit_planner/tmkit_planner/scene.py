@@ -60,6 +60,15 @@ __all__ = [
     "package_dirs",
     "pose_to_xyzquat",
     "xyzquat_to_pose",
+    "is_robray",
+    "is_urdf",
+    "resolve_urdf",
+    "map_amino_name",
+    "robot_from_urdf",
+    "parse_scene_args",
+    "load_scene_args",
+    "load_goal_scene",
+    "split_scene_arg",
 ]
 
 #: Name of the root frame (Pinocchio's ``universe``).
@@ -1130,6 +1139,529 @@ class SceneModel:
 
 
 def load_scene(name_or_path: str | os.PathLike[str]) -> SceneModel:
-    """Load a bundled scene by name (``panda_blocks``) or a scene file by path."""
+    """Load a bundled scene by name (``panda_blocks``) or a scene file by path.
+
+    ``.robray`` files, URDFs and comma-separated lists of scene arguments
+    (``baxter.urdf,sussman-0.robray``) go through :func:`load_scene_args`.
+    """
+    s = os.fspath(name_or_path)
+    parts = split_scene_arg(s)
+    if len(parts) > 1 or is_robray(s) or is_urdf(s):
+        return load_scene_args(parts)
     path = resolve_scene(name_or_path)
     return SceneModel.from_spec(parse_scene_file(path))
+
+
+# --------------------------------------------------------------------------- several scene files, robray, URDF
+#
+# TMKit's command line takes a URDF, robray scene files and an allowed-collision
+# file, merged in order.  The functions below do the same for this project's
+# scene model: each argument is a bundled scene name or a YAML scene file
+# (robot and frames), a URDF path or ``package://`` URI (the robot), or a
+# ``.robray`` file (frames and allowed collisions, amino's names mapped onto the
+# URDF).  Later frames of the same name replace earlier ones.
+
+
+def is_robray(arg: str) -> bool:
+    """True for a ``.robray`` scene file argument."""
+    return os.fspath(arg).endswith(".robray")
+
+
+def is_urdf(arg: str) -> bool:
+    """True for a URDF path or ``package://`` URI argument (``.urdf``, ``.urdf.xml``)."""
+    a = os.fspath(arg)
+    return a.endswith(".urdf") or a.endswith(".urdf.xml")
+
+
+def resolve_urdf(uri: str, base_dir: Path | None = None) -> Path:
+    """File of a URDF path or ``package://PKG/...`` URI.
+
+    ``package://`` is searched in :func:`package_dirs` (example-robot-data's
+    share, the ament index, ``ROS_PACKAGE_PATH``) and in example-robot-data's
+    ``robots`` directory (``package://baxter_description/urdf/baxter.urdf``).
+    Raises :class:`SceneError` naming the places searched.
+    """
+    base = base_dir if base_dir is not None else Path.cwd()
+    found = _resolve_uri(uri, base)
+    if found is None and uri.startswith("package://"):
+        try:
+            robots = example_robot_data_share() / "example-robot-data" / "robots"
+            p = robots / uri[len("package://") :]
+            found = p if p.exists() else None
+        except FileNotFoundError:
+            pass
+    if found is None or not found.is_file():
+        where = ", ".join(package_dirs()) or "(no package directories)"
+        raise SceneError(uri, "", f"URDF file not found (package:// searched in: {where} and example-robot-data's robots/)")
+    return found
+
+
+@dataclass(frozen=True)
+class _UrdfInfo:
+    links: tuple[str, ...]
+    joints: Mapping[str, tuple[str, str, str, float, float, bool]]  # name -> (type, parent, child, lower, upper, mimic)
+
+
+def _urdf_info(path: str) -> _UrdfInfo:
+    try:
+        root = ET.parse(path).getroot()
+    except (ET.ParseError, OSError) as e:
+        raise SceneError(path, "", f"cannot read URDF: {e}") from None
+    links = tuple(l.get("name", "") for l in root.findall("link"))
+    joints: dict[str, tuple[str, str, str, float, float, bool]] = {}
+    for j in root.findall("joint"):
+        p, c, lim = j.find("parent"), j.find("child"), j.find("limit")
+        if p is None or c is None:
+            continue
+        lo = float(lim.get("lower", "-inf")) if lim is not None else -math.inf
+        hi = float(lim.get("upper", "inf")) if lim is not None else math.inf
+        joints[j.get("name", "")] = (j.get("type", "fixed"), p.get("link", ""), c.get("link", ""), lo, hi, j.find("mimic") is not None)
+    return _UrdfInfo(links, joints)
+
+
+def map_amino_name(name: str, info: _UrdfInfo, frames: Iterable[str] = ()) -> str | None:
+    """The link or frame an amino name means, or None.
+
+    Amino names a URDF link's collision geometry ``LINK-collision`` and the
+    frame after a joint by the joint's name: ``right_hand-collision`` -> the link
+    ``right_hand``, ``left_s0`` -> the joint's child link.  example-robot-data's
+    Baxter spells some links with a ``_link`` suffix (``right_hand_link``); that
+    spelling is tried last.
+    """
+    frames = set(frames)
+    links = set(info.links)
+    if name in frames or name in links:
+        return name
+    base = name[: -len("-collision")] if name.endswith("-collision") else name
+    if base in links:
+        return base
+    if base in info.joints:
+        return info.joints[base][2]
+    if base + "_link" in links:
+        return base + "_link"
+    return None
+
+
+def _chain(info: _UrdfInfo, link: str) -> list[str]:
+    """Joints from the root to ``link`` (root first)."""
+    by_child = {c: (n, p) for n, (_, p, c, *_rest) in info.joints.items()}
+    out: list[str] = []
+    cur = link
+    while cur in by_child:
+        n, p = by_child[cur]
+        out.append(n)
+        cur = p
+    return out[::-1]
+
+
+def robot_from_urdf(
+    urdf: str,
+    *,
+    grasp_link: str | None = None,
+    start: Mapping[str, float] | None = None,
+    warn: Any = None,
+    filename: str | None = None,
+) -> RobotSpec:
+    """A robot spec for a bare URDF (TMKit's way: no planning group given).
+
+    The planning group is the moving joints of the chain from the root to
+    ``grasp_link`` (the link TMKit's grasp frame hangs on; default the deepest
+    link of the URDF), the end effector is that link, the gripper links are the
+    links rigidly attached to the chain's last moving joint.  The start
+    configuration is ``start`` (joints it does not name: 0, clamped into the
+    limits).  Start values outside the URDF limits are clamped, with
+    ``warn(message)`` naming them, for joints outside the group, and a
+    :class:`SceneError` for joints in the group.  An SRDF next to the URDF
+    (``../srdf/NAME*.srdf``) is used for self-collision pairs.
+    """
+    fname = filename or urdf
+    path = resolve_urdf(urdf)
+    info = _urdf_info(str(path))
+    if grasp_link is None:
+        depth = {l: len(_chain(info, l)) for l in info.links}
+        grasp_link = max(info.links, key=lambda l: depth[l]) if info.links else None
+    link = grasp_link
+    if link is not None and link not in info.links:
+        mapped = map_amino_name(link, info)
+        if mapped is None:
+            raise SceneError(fname, "", f"the grasp frame hangs on '{link}', which is neither a link nor a joint of {path.name}")
+        link = mapped
+    if link is None:
+        raise SceneError(fname, "", f"{path.name} has no links")
+    chain = _chain(info, link)
+    group = [j for j in chain if info.joints[j][0] in ("revolute", "prismatic", "continuous") and not info.joints[j][5]]
+    if not group:
+        raise SceneError(fname, "", f"no moving joint between the root of {path.name} and '{link}'")
+    # links rigidly attached to the last moving joint of the chain
+    last_child = info.joints[group[-1]][2]
+    gripper = [last_child]
+    frontier = [last_child]
+    while frontier:
+        cur = frontier.pop()
+        for _n, (typ, p, c, *_r) in info.joints.items():
+            if p == cur and typ == "fixed":
+                gripper.append(c)
+                frontier.append(c)
+    values: dict[str, float] = {}
+    given = dict(start or {})
+    unknown = [j for j in given if j not in info.joints]
+    if unknown:
+        raise SceneError(fname, "", f"start configuration names joints not in {path.name}: {', '.join(unknown)}")
+    clamped: list[str] = []
+    for n, (typ, _p, _c, lo, hi, mimic) in info.joints.items():
+        if typ == "fixed" or typ == "floating" or typ == "planar" or mimic:
+            continue
+        v = float(given.get(n, 0.0))
+        if typ == "continuous":
+            values[n] = v
+            continue
+        if not (lo - 1e-9 <= v <= hi + 1e-9):
+            if n in group and n in given:
+                raise SceneError(
+                    fname,
+                    "",
+                    f"start value {v:g} of joint {n!r} is outside its URDF limits [{lo:g}, {hi:g}], "
+                    "and the joint is in the planning group",
+                )
+            c = min(max(v, lo), hi)
+            if n in given:
+                clamped.append(f"{n} {v:g} -> {c:g} (limits [{lo:g}, {hi:g}])")
+            v = c
+        values[n] = v
+    if clamped and warn is not None:
+        warn("start joints outside the URDF limits and not in the planning group, clamped: " + "; ".join(clamped))
+    srdf = None
+    srdf_dir = path.parent.parent / "srdf"
+    if srdf_dir.is_dir():
+        cands = sorted(srdf_dir.glob(f"{path.stem}*.srdf"))
+        srdf = str(cands[0]) if cands else None
+    return RobotSpec(
+        urdf=str(path),
+        srdf=srdf,
+        group=tuple(group),
+        end_effector=link,
+        gripper_links=tuple(dict.fromkeys(gripper)),
+        configurations={"start": values},
+        start="start",
+        source=urdf,
+    )
+
+
+def _robray_frames(rs: Any, start_index: int) -> list[FrameSpec]:
+    """This project's frames for the frames of a parsed robray scene."""
+    from .robray import RobrayError
+
+    out: list[FrameSpec] = []
+    i = start_index
+    for f in rs.frames.values():
+        pose = tuple(float(v) for v in f.translation) + tuple(float(v) for v in f.quaternion)
+        geoms = [g for g in f.geometry if g.collision]
+        if len(geoms) > 1:
+            raise RobrayError(f.loc.filename, f.loc.line, f.loc.column, f"frame '{f.name}' has {len(geoms)} geometries; one per frame is supported")
+        spec = None
+        aux: FrameSpec | None = None
+        if geoms:
+            g = geoms[0]
+            rgb = g.color if g.color is not None else (0.7, 0.7, 0.7)
+            color = (float(rgb[0]), float(rgb[1]), float(rgb[2]), float(g.alpha))
+            if g.shape == "box":
+                spec = GeometrySpec("box", size=tuple(float(v) for v in g.dimension), color=color)  # type: ignore[arg-type]
+            elif g.shape == "sphere":
+                spec = GeometrySpec("sphere", radius=float(g.radius), color=color)  # type: ignore[arg-type]
+            elif g.shape == "cylinder":
+                # amino's cylinder stands on the frame origin; ours is centred: a child frame holds it
+                aux = FrameSpec(
+                    name=f"{f.name}-cylinder",
+                    parent=f.name,
+                    pose=(0.0, 0.0, float(g.height) / 2, 0.0, 0.0, 0.0, 1.0),  # type: ignore[arg-type]
+                    geometry=GeometrySpec("cylinder", radius=float(g.radius), length=float(g.height), color=color),  # type: ignore[arg-type]
+                    types=frozenset(),
+                    index=0,
+                )
+            else:
+                mesh = g.mesh
+                p = _resolve_uri(mesh, Path.cwd()) if mesh.startswith("package://") else Path(mesh)
+                if p is None or not p.is_file():
+                    raise RobrayError(g.loc.filename, g.loc.line, g.loc.column, f"mesh file not found: {mesh}")
+                spec = GeometrySpec("mesh", mesh=str(p), scale=(g.scale,) * 3, color=color)  # type: ignore[arg-type]
+        types = frozenset(t for t in f.types if t in FRAME_TYPES)
+        out.append(FrameSpec(name=f.name, parent=f.parent or WORLD, pose=pose, geometry=spec, types=types, index=i))
+        i += 1
+        if aux is not None:
+            out.append(replace(aux, index=i))
+            i += 1
+    return out
+
+
+def parse_scene_args(
+    args: Sequence[str],
+    *,
+    start: Mapping[str, float] | None = None,
+    warn: Any = None,
+    name: str | None = None,
+) -> tuple[SceneSpec, frozenset[str]]:
+    """Merge scene arguments in order into one :class:`SceneSpec`.
+
+    Returns the spec and the names of the frames the ``.robray``/YAML
+    arguments defined.  ``start`` and ``warn`` go to :func:`robot_from_urdf`
+    when the robot comes from a bare URDF.  Raises :class:`SceneError` (and
+    :class:`tmkit_planner.robray.RobrayError`, located ``FILE:LINE:COL``).
+    """
+    from . import robray
+
+    if isinstance(args, (str, os.PathLike)):
+        args = [os.fspath(args)]
+    if not args:
+        raise SceneError("<scene>", "", "no scene arguments")
+    robot: RobotSpec | None = None
+    robot_from: str | None = None
+    urdf_arg: str | None = None
+    frames: dict[str, FrameSpec] = {}
+    allowed: list[tuple[str, str]] = []
+    amino_pairs: list[tuple[str, str, Any]] = []
+    robray_frames: set[str] = set()
+    tol = DEFAULT_CONTACT_TOLERANCE
+    description_parts: list[str] = []
+    for arg in args:
+        arg = os.fspath(arg)
+        if is_robray(arg):
+            rs = robray.parse_file(arg)
+            for f in _robray_frames(rs, len(frames)):
+                frames[f.name] = f
+                robray_frames.add(f.name)
+            amino_pairs += rs.allowed_collisions
+            description_parts.append(Path(arg).name)
+        elif is_urdf(arg):
+            if robot_from is not None:
+                raise SceneError(arg, "", f"a second robot: {robot_from} already gives one")
+            urdf_arg, robot_from = arg, arg
+        else:
+            spec = parse_scene_file(resolve_scene(arg))
+            if robot_from is not None:
+                raise SceneError(spec.filename, "", f"a second robot: {robot_from} already gives one")
+            robot, robot_from = spec.robot, spec.filename
+            for f in spec.frames:
+                frames[f.name] = f
+            allowed += list(spec.allowed_collisions)
+            tol = spec.contact_tolerance
+            description_parts.append(spec.name)
+    if robot_from is None:
+        raise SceneError(
+            ", ".join(map(os.fspath, args)),
+            "",
+            "no robot: a .robray scene names none; give the robot as another scene argument "
+            "(a URDF such as package://baxter_description/urdf/baxter.urdf, or a YAML scene)",
+        )
+    if urdf_arg is not None:
+        # TMKit's grasp frame (end_effector_grasp) picks the arm that plans
+        grasp = frames.get("end_effector_grasp")
+        grasp_link = grasp.parent if grasp is not None and grasp.parent not in frames else None
+        robot = robot_from_urdf(urdf_arg, grasp_link=grasp_link, start=start, warn=warn)
+        if grasp is not None and grasp.parent != robot.end_effector and grasp_link is not None:
+            frames["end_effector_grasp"] = replace(grasp, parent=robot.end_effector)
+    assert robot is not None
+    info = _urdf_info(robot.urdf)
+    # frame parents in amino's spelling (a joint name for the frame after it)
+    for n, f in list(frames.items()):
+        if f.parent != WORLD and f.parent not in frames and f.parent not in info.links:
+            mapped = map_amino_name(f.parent, info)
+            if mapped is not None:
+                frames[n] = replace(f, parent=mapped)
+    for a, b, loc in amino_pairs:
+        pair = []
+        for x in (a, b):
+            m = map_amino_name(x, info, frames)
+            if m is None:
+                raise robray.RobrayError(
+                    loc.filename, loc.line, loc.column,
+                    f"allow_collision: '{x}' is no link, joint or frame of the robot or the scene "
+                    f"(amino's forms: LINK-collision, a joint name, a frame name)",
+                )
+            pair.append(m)
+        if pair[0] != pair[1]:
+            allowed.append((pair[0], pair[1]))
+    # fixed robray objects never move against each other: their contacts are not collisions
+    static = [f.name for f in frames.values() if f.name in robray_frames and f.geometry is not None and not _moves(f, frames)]
+    for i, a in enumerate(static):
+        for b in static[i + 1 :]:
+            allowed.append((a, b))
+    ordered = tuple(replace(f, index=i) for i, f in enumerate(frames.values()))
+    spec = SceneSpec(
+        name=name or "+".join(description_parts + [Path(robot.urdf).stem]),
+        filename=", ".join(os.fspath(a) for a in args),
+        robot=robot,
+        frames=ordered,
+        allowed_collisions=tuple(dict.fromkeys(allowed)),
+        contact_tolerance=tol,
+        description="merged from " + ", ".join(os.fspath(a) for a in args),
+    )
+    ctx = _Ctx(spec.filename, Path.cwd())
+    _check_tree(ctx, ordered)
+    return spec, frozenset(robray_frames | {f.name for f in ordered if f.name not in robray_frames})
+
+
+def _moves(f: FrameSpec, frames: Mapping[str, FrameSpec]) -> bool:
+    """True when ``f`` or a frame it hangs on is moveable, or it hangs on the robot."""
+    cur: FrameSpec | None = f
+    seen: set[str] = set()
+    while cur is not None and cur.name not in seen:
+        seen.add(cur.name)
+        if cur.moveable:
+            return True
+        if cur.parent == WORLD:
+            return False
+        nxt = frames.get(cur.parent)
+        if nxt is None:
+            return True  # hangs on a robot link
+        cur = nxt
+    return False
+
+
+def load_scene_args(
+    args: Sequence[str] | str,
+    *,
+    start: Mapping[str, float] | None = None,
+    warn: Any = None,
+) -> SceneModel:
+    """Build the model of merged scene arguments (see :func:`parse_scene_args`).
+
+    A single string may hold several arguments separated by commas
+    (``baxter.urdf,sussman-0.robray``), for commands that take one ``--scene``.
+    """
+    if isinstance(args, (str, os.PathLike)):
+        args = split_scene_arg(os.fspath(args))
+    spec, _ = parse_scene_args(args, start=start, warn=warn)
+    model = SceneModel.from_spec(spec)
+    if not any(not is_robray(a) and not is_urdf(a) for a in args):
+        model = _allow_start_contacts(model, warn)
+    return model
+
+
+def _allow_start_contacts(model: SceneModel, warn: Any) -> SceneModel:
+    """For a bare URDF robot: allow the collisions of the start configuration that
+    no planning-group joint can change (parts the group does not move, fixed objects).
+
+    A URDF carries no allowed-collision matrix; TMKit's allowed-collision files
+    cover its own Baxter model.  Pairs touching in the start state whose relative
+    pose the planning group never changes would make every state invalid; they
+    are allowed, and ``warn`` names them.
+    """
+    from .checker import Checker
+
+    chk = Checker(model)
+    rep = chk.check(model.start_q, model.initial_state)
+    if rep.ok:
+        return model
+    moved_joints = set(int(model.model.getJointId(j)) for j in model.group)
+    robot_owner = set(model.geometry_owner[: model.n_robot_geometries])
+
+    def moved_by_group(name: str) -> bool:
+        if name in model.frames:
+            cur = name
+            while cur in model.frames:
+                if model.frames[cur].moveable:
+                    return True
+                cur = model.initial_state.parent(cur)
+            if cur == WORLD:
+                return False
+            name = cur
+        if name not in robot_owner and not model.is_robot_frame(name):
+            return False
+        j = int(model.model.frames[model.robot_frame_id(name)].parentJoint)
+        while j > 0:
+            if j in moved_joints:
+                return True
+            j = int(model.model.parents[j])
+        return False
+
+    extra: list[tuple[str, str]] = []
+    for a, b in model.pair_names:
+        if (a, b) in extra or moved_by_group(a) or moved_by_group(b):
+            continue
+        if any(v == f"collision {a} <-> {b}" or v == f"collision {b} <-> {a}" for v in rep.violations):
+            extra.append((a, b))
+    if not extra:
+        return model
+    if warn is not None:
+        warn(
+            "allowed, touching in the start configuration and never moved by the planning group: "
+            + ", ".join(f"{a} <-> {b}" for a, b in extra)
+        )
+    spec = replace(model.spec, allowed_collisions=tuple(dict.fromkeys(model.spec.allowed_collisions + tuple(extra))))
+    return SceneModel.from_spec(spec)
+
+
+def split_scene_arg(arg: str) -> list[str]:
+    """``a.urdf,b.robray`` -> ``[a.urdf, b.robray]`` (an existing file is never split)."""
+    if "," in arg and not Path(arg).exists():
+        return [a for a in arg.split(",") if a]
+    return [arg]
+
+
+def load_goal_scene(start_args: Sequence[str], goal_args: Sequence[str], *, start: Mapping[str, float] | None = None) -> SceneModel:
+    """A goal scene over a start scene: the goal files' frames replace the start's.
+
+    A partial goal scene (TMKit's ``sussman-1.robray`` places only the blocks
+    that move) keeps every other frame of the start scene; the model's
+    ``goal_frames`` are the frames the goal files name, and only those
+    constrain the goal.  A goal given as one complete YAML scene is used as is.
+    """
+    from . import robray
+
+    if len(goal_args) == 1 and not is_robray(goal_args[0]) and not is_urdf(goal_args[0]):
+        model = load_scene(goal_args[0])
+        model.goal_frames = frozenset(model.frames)  # type: ignore[attr-defined]
+        return model
+    spec, _ = parse_scene_args(list(start_args), start=start)
+    frames = {f.name: f for f in spec.frames}
+    named: set[str] = set()
+    for g in goal_args:
+        if not is_robray(g):
+            raise SceneError(g, "", "a goal scene over a start scene must be a .robray file (or give one complete YAML scene)")
+        rs = robray.parse_file(g)
+        for f in _robray_frames(rs, len(frames)):
+            if f.name in frames:
+                f = replace(f, index=frames[f.name].index)
+            frames[f.name] = f
+            named.add(f.name)
+    info = _urdf_info(spec.robot.urdf)
+    for n, f in list(frames.items()):
+        if f.parent != WORLD and f.parent not in frames and f.parent not in info.links:
+            mapped = map_amino_name(f.parent, info)
+            if mapped is not None:
+                frames[n] = replace(f, parent=mapped)
+    # frames the goal does not name stay where they start, also when what they stood on moves
+    start_frames = {f.name: f for f in spec.frames}
+
+    def world_pose(name: str) -> pin.SE3 | None:
+        T = pin.SE3.Identity()
+        cur = name
+        while cur != WORLD:
+            f = start_frames.get(cur)
+            if f is None:
+                return None  # hangs on the robot
+            T = xyzquat_to_pose(f.pose) * T
+            cur = f.parent
+        return T
+
+    def hangs_on_named(name: str) -> bool:
+        cur = start_frames[name].parent
+        while cur in start_frames:
+            if cur in named:
+                return True
+            cur = start_frames[cur].parent
+        return False
+
+    for n in list(frames):
+        if n not in named and n in start_frames and hangs_on_named(n):
+            T = world_pose(n)
+            if T is not None:
+                frames[n] = replace(frames[n], parent=WORLD, pose=pose_to_xyzquat(T))
+    if "end_effector_grasp" in frames and frames["end_effector_grasp"].parent not in frames:
+        frames["end_effector_grasp"] = replace(frames["end_effector_grasp"], parent=spec.robot.end_effector)
+    ordered = tuple(replace(f, index=i) for i, f in enumerate(frames.values()))
+    gspec = replace(spec, frames=ordered, filename=", ".join(goal_args), name="goal")
+    _check_tree(_Ctx(gspec.filename, Path.cwd()), ordered)
+    model = SceneModel.from_spec(gspec)
+    model.goal_frames = frozenset(named)  # type: ignore[attr-defined]
+    return model
