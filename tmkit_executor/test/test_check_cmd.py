@@ -50,12 +50,40 @@ def test_json_of_a_valid_plan():
     assert fine["states_checked"] > d["states_checked"]
 
 
-def test_start_file():
+def test_start_file(tmp_path):
     plan = DATA / "panda_q0.tmp"
-    # the q0 file itself as a plan: valid from itself, a jump from the scene start
+    # the q0 file itself as a plan: valid from itself, a jump from another start
     assert run(plan, "--scene", "panda_blocks", "--start", plan).exit_code == 0
-    r = run(plan, "--scene", "panda_blocks")
+    other = tmp_path / "other_q0.tmp"
+    other.write_text("m panda_joint1\np 0.0\n")
+    r = run(plan, "--scene", "panda_blocks", "--start", other)
     assert r.exit_code == 1 and "jump: panda_joint1" in r.stdout
+
+
+def test_start_header_is_the_start_when_none_is_given(tmp_path):
+    from tmkit_planner import planfile
+    from tmkit_planner.planstart import start_header, with_start_header
+
+    q0 = planfile.parse_file(DATA / "panda_q0.tmp")
+    body = planfile.parse_file(DATA / "panda_unstack_c.tmp")
+    # the body starts at the scene's start, so it jumps when it starts at q0's configuration
+    assert run(DATA / "panda_unstack_c.tmp", "--scene", "panda_blocks").exit_code == 0
+    assert run(DATA / "panda_unstack_c.tmp", "--scene", "panda_blocks", "--start", DATA / "panda_q0.tmp").exit_code == 1
+    # a leading one-waypoint motion is the plan's own start: a plan beginning at q0 ...
+    mp = q0[0]
+    headed = with_start_header(body, mp.variables, mp.waypoints[0])
+    assert start_header(headed) == start_header(q0)
+    path = tmp_path / "headed.tmp"
+    planfile.write_file(headed, path)
+    r = run(path, "--scene", "panda_blocks")
+    assert r.exit_code == 1 and "jump" in r.stdout  # ... starts from q0, and the body's first motion jumps
+    # the same body under a header at the scene's start is valid with no --start
+    from tmkit_planner.scene import load_scene
+
+    sc = load_scene("panda_blocks")
+    good = tmp_path / "good.tmp"
+    planfile.write_file(with_start_header(body, sc.joint_names, sc.start_q), good)
+    assert run(good, "--scene", "panda_blocks").exit_code == 0
 
 
 def test_plan_parse_error_exits_1_with_location(tmp_path):

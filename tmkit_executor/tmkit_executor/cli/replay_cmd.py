@@ -36,7 +36,8 @@ def _positive(ctx: click.Context, param: click.Parameter, value: float) -> float
 @click.option("--speed", type=float, default=1.0, show_default=True, callback=_positive,
               help="Velocity scale of the time parameterization, in (0, 1].")
 @click.option("--start", "start_path", type=click.Path(dir_okay=False), default=None, metavar="START.tmp",
-              help="One-waypoint plan file with the start configuration (TMKit's q0.tmp).")
+              help="One-waypoint plan file with the start configuration (TMKit's q0.tmp); "
+                   "default: the plan's start header, else the scene's start.")
 @click.option("--wait-subscribers", type=int, default=1, show_default=True, metavar="N",
               help="Before streaming, wait until N subscribers of /joint_states (and one of each event "
                    "topic) are matched, at most --wait-timeout seconds.")
@@ -60,6 +61,10 @@ def replay(plan: str, scene_name: str, rate: float, speed: float, start_path: st
         click.echo(f"{plan}: error: {getattr(e, 'strerror', None) or e}", err=True)
         raise SystemExit(1) from None
 
+    if start_path is None:  # the plan's start header (a leading one-waypoint motion), as TMKit reads it
+        from tmkit_planner.planstart import header_file
+
+        start_path = header_file(text)
     import rclpy
     from rclpy.executors import SingleThreadedExecutor
     from rclpy.parameter import Parameter
