@@ -12,8 +12,12 @@ future.
 
 Supported PDDL: ``:strips``, ``:typing`` (type hierarchies), ``:negative-preconditions``,
 ``:disjunctive-preconditions``, ``:equality``, constants; preconditions and goals
-with ``and``/``or``/``not``/``imply``/``=``; effects that are conjunctions of
-literals.  Anything else is a :class:`TaskError` naming the construct.
+with ``and``/``or``/``not``/``imply``/``=``/``exists``/``forall`` (expanded over the
+typed objects); ``:derived`` predicates (non-recursive, replaced by their
+definitions); effects that are conjunctions of literals and ``forall``; actions
+without ``:precondition`` or ``:effect``; problems without ``:init``/``:objects``.
+Anything else (conditional effects, object-valued functions, ...) is a
+:class:`TaskError` naming the construct.
 """
 
 from __future__ import annotations
@@ -26,7 +30,9 @@ from typing import Callable, Iterable, Mapping, Sequence
 
 import z3
 from pddl.core import Domain, Problem
-from pddl.logic.base import And, Formula, Imply, Not, Or
+from pddl.logic.base import And, ExistsCondition, ForallCondition, Formula, Imply, Not, Or
+from pddl.logic.effects import Forall as ForallEffect
+from pddl.logic.effects import When
 from pddl.logic.predicates import EqualTo, Predicate
 from pddl.logic.terms import Constant, Variable
 from pddl.parser.domain import DomainParser
@@ -69,12 +75,133 @@ def _pddl_error(filename: str, what: str, e: Exception) -> TaskError:
     return TaskError(f"{filename}: cannot parse the PDDL {what}: {msg}")
 
 
+def _sexp_spans(text: str) -> list[tuple[int, int, int]]:
+    """(start, end, depth) of every parenthesised list, comments (``;``) skipped."""
+    spans: list[tuple[int, int, int]] = []
+    stack: list[int] = []
+    i, n = 0, len(text)
+    while i < n:
+        c = text[i]
+        if c == ";":
+            j = text.find("\n", i)
+            i = n if j < 0 else j
+            continue
+        if c == "(":
+            stack.append(i)
+        elif c == ")" and stack:
+            start = stack.pop()
+            spans.append((start, i + 1, len(stack)))
+        i += 1
+    return spans
+
+
+def _line_col(text: str, pos: int) -> tuple[int, int]:
+    line = text.count("\n", 0, pos) + 1
+    return line, pos - (text.rfind("\n", 0, pos) + 1) + 1
+
+
+def _fill_action_parts(text: str) -> str:
+    """Give actions without ``:precondition`` or ``:effect`` empty ones (legal PDDL the
+    ``pddl`` library does not take)."""
+    inserts: list[tuple[int, str]] = []
+    for start, end, depth in _sexp_spans(text):
+        if depth != 1 or not re.match(r"\(\s*:action\b", text[start:end], re.IGNORECASE):
+            continue
+        body = re.sub(r";[^\n]*", lambda m: " " * len(m.group()), text[start:end]).lower()
+        eff = re.search(r":effect\b", body)
+        pre = ":precondition" in body
+        if not pre and eff is None:
+            inserts.append((end - 1, " :precondition (and) :effect (and)"))
+        elif not pre:  # the grammar wants :precondition before :effect
+            inserts.append((start + eff.start(), " :precondition (and) "))
+        elif eff is None:
+            inserts.append((end - 1, " :effect (and)"))
+    for pos, add in sorted(inserts, reverse=True):
+        text = text[:pos] + add + text[pos:]
+    return text
+
+
+def _declare_derived(text: str) -> str:
+    """Declare ``:derived`` predicates in ``:predicates`` when the domain does not
+    (PDDL allows it, TMKit's domains do it; the ``pddl`` library insists)."""
+    clean = re.sub(r";[^\n]*", lambda m: " " * len(m.group()), text)
+    spans = _sexp_spans(clean)
+    top = [(a, b) for a, b, d in spans if d == 1]
+    preds = next(((a, b) for a, b in top if re.match(r"\(\s*:predicates\b", clean[a:b], re.IGNORECASE)), None)
+    declared = set()
+    if preds is not None:
+        declared = {m.group(1).lower() for m in re.finditer(r"\(\s*([^\s()]+)", clean[preds[0] + 1 : preds[1]])}
+    missing: list[str] = []
+    first_derived = None
+    for a, b in top:
+        if not re.match(r"\(\s*:derived\b", clean[a:b], re.IGNORECASE):
+            continue
+        first_derived = a if first_derived is None else first_derived
+        inner = next(((x, y) for x, y, d in spans if d == 2 and a < x < b), None)
+        if inner is None:
+            continue
+        head = clean[inner[0] : inner[1]]
+        m = re.match(r"\(\s*([^\s()]+)", head)
+        if m and m.group(1).lower() not in declared:
+            declared.add(m.group(1).lower())
+            missing.append(head)
+    if not missing:
+        return text
+    if preds is not None:
+        return text[: preds[1] - 1] + " " + " ".join(missing) + text[preds[1] - 1 :]
+    assert first_derived is not None
+    return text[:first_derived] + "(:predicates " + " ".join(missing) + ") " + text[first_derived:]
+
+
+def _unsupported_domain_constructs(text: str, filename: str) -> None:
+    """Constructs the ``pddl`` library cannot parse, named with their place."""
+    clean = re.sub(r";[^\n]*", lambda m: " " * len(m.group()), text)
+    for start, end, depth in _sexp_spans(clean):
+        if depth != 1:
+            continue
+        m = re.match(r"\(\s*:functions\b", clean[start:end], re.IGNORECASE)
+        if not m:
+            continue
+        for t in re.finditer(r"\)\s*-\s*([A-Za-z][\w\-]*)", clean[start:end]):
+            if t.group(1).lower() != "number":
+                line, col = _line_col(text, start + t.start(1))
+                raise TaskError(
+                    f"{filename}:{line}:{col}: object-valued :functions (a function of type '{t.group(1)}') are not "
+                    "supported: the pddl parser takes numeric functions only. Write the function as a predicate, "
+                    "e.g. (position ?obj ?loc) for (= (position ?obj) ?loc)"
+                )
+
+
 def parse_domain(text: str, filename: str = "<domain>") -> Domain:
-    """Parse PDDL domain text; TaskError names the file and the problem."""
+    """Parse PDDL domain text; TaskError names the file and the problem.
+
+    Actions without ``:precondition`` or ``:effect`` are taken as having empty
+    ones; object-valued ``:functions`` are refused with their place.
+    """
+    _unsupported_domain_constructs(text, filename)
     try:
-        return DomainParser()(text)
+        domain = DomainParser()(_declare_derived(_fill_action_parts(text)))
     except Exception as e:  # the library raises lark and its own exception types
         raise _pddl_error(filename, "domain", e) from None
+    for act in domain.actions:
+        bad = _find_when(act.effect)
+        if bad is not None:
+            raise TaskError(f"{filename}: action '{act.name}': conditional effect {bad} is not supported "
+                            "(effects are literals, conjunctions and forall)")
+    return domain
+
+
+def _find_when(f) -> object | None:
+    if isinstance(f, When):
+        return f
+    if isinstance(f, And):
+        for y in f.operands:
+            w = _find_when(y)
+            if w is not None:
+                return w
+    if isinstance(f, ForallEffect):
+        return _find_when(f.effect)
+    return None
 
 
 def bundled_domains() -> list[str]:
@@ -109,7 +236,115 @@ def _requirements_text(domain: Domain) -> str:
     return " ".join(sorted(str(r) if str(r).startswith(":") else f":{r}" for r in domain.requirements))
 
 
-def _parse_problem_text(domain: Domain, text: str, filename: str) -> Problem:
+def _sexp_parse(text: str):
+    """Nested lists of atoms of an s-expression text (comments skipped)."""
+    toks = re.findall(r"\(|\)|[^\s()]+", re.sub(r";[^\n]*", " ", text))
+    stack: list[list] = [[]]
+    for t in toks:
+        if t == "(":
+            stack.append([])
+        elif t == ")":
+            if len(stack) == 1:
+                raise ValueError("unbalanced ')'")
+            done = stack.pop()
+            stack[-1].append(done)
+        else:
+            stack[-1].append(t)
+    if len(stack) != 1:
+        raise ValueError("unbalanced '('")
+    return stack[0]
+
+
+def _sexp_text(x) -> str:
+    return "(" + " ".join(_sexp_text(y) for y in x) + ")" if isinstance(x, list) else x
+
+
+def _typed_vars(items: list) -> list[tuple[str, str]]:
+    out: list[tuple[str, str]] = []
+    pending: list[str] = []
+    i = 0
+    while i < len(items):
+        t = items[i]
+        if t == "-" and i + 1 < len(items):
+            out += [(v, str(items[i + 1])) for v in pending]
+            pending = []
+            i += 2
+            continue
+        pending.append(str(t))
+        i += 1
+    return out + [(v, "object") for v in pending]
+
+
+def _expand_quantifiers(x, objs_of: Callable[[str], list[str]]):
+    """``exists``/``forall`` of a goal s-expression expanded into ``or``/``and`` over the objects.
+
+    (pddl 0.5.1 parses quantifiers in domains but not in problem goals.)
+    """
+    if not isinstance(x, list) or not x:
+        return x
+    head = x[0].lower() if isinstance(x[0], str) else None
+    if head in ("exists", "forall") and len(x) == 3 and isinstance(x[1], list):
+        vs = _typed_vars(x[1])
+        parts = []
+        for combo in itertools.product(*[objs_of(t) for _, t in vs]):
+            sub = dict(zip((v.lower() for v, _ in vs), combo))
+            parts.append(_expand_quantifiers(_rename(x[2], sub), objs_of))
+        return ["or" if head == "exists" else "and", *parts]
+    return [_expand_quantifiers(y, objs_of) for y in x]
+
+
+def _rename(x, sub: Mapping[str, str]):
+    if isinstance(x, list):
+        return [_rename(y, sub) for y in x]
+    return sub.get(x.lower(), x) if isinstance(x, str) else x
+
+
+def _has_quantifier(text: str) -> bool:
+    return re.search(r"\(\s*(exists|forall)\b", re.sub(r";[^\n]*", " ", text), re.IGNORECASE) is not None
+
+
+def _goal_span(text: str) -> tuple[int, int] | None:
+    """(start, end) of the formula inside a problem's ``(:goal ...)``."""
+    clean = re.sub(r";[^\n]*", lambda m: " " * len(m.group()), text)
+    for a, b, d in _sexp_spans(clean):
+        if d == 1 and re.match(r"\(\s*:goal\b", clean[a:b], re.IGNORECASE):
+            inner = [(x, y) for x, y, dd in _sexp_spans(clean) if dd == 2 and a < x < b]
+            return inner[0] if inner else None
+    return None
+
+
+def _objects_by_type(domain: Domain, objects: Mapping[str, str]) -> Callable[[str], list[str]]:
+    closure = _type_closure(domain)
+    allobj = dict(objects)
+    for c in domain.constants:
+        allobj.setdefault(str(c.name), _single_type(c.type_tags, f"constant {c.name}", "<domain>"))
+
+    def objs_of(t: str) -> list[str]:
+        if t == "object":
+            return sorted(allobj)
+        return sorted(o for o, ot in allobj.items() if t in closure.get(ot, {ot}))
+
+    return objs_of
+
+
+def _parse_problem_text(domain: Domain, text: str, filename: str, objects: Mapping[str, str] | None = None) -> Problem:
+    """Parse a problem; quantified goals are expanded over ``objects`` (default:
+    the problem's own :objects) before the library sees them."""
+    span = _goal_span(text) if _has_quantifier(text) else None
+    if span is not None:
+        goal_text = text[span[0] : span[1]]
+        if objects is None:
+            bare = _parse_problem_text(domain, text[: span[0]] + "(and)" + text[span[1] :], filename, {})
+            objects = {str(o.name): _single_type(o.type_tags, f"object {o.name}", filename) for o in bare.objects}
+        try:
+            expanded = _expand_quantifiers(_sexp_parse(goal_text)[0], _objects_by_type(domain, objects))
+        except (ValueError, IndexError) as e:
+            raise TaskError(f"{filename}: cannot parse the goal: {e}") from None
+        text = text[: span[0]] + _sexp_text(expanded) + text[span[1] :]
+    return _parse_problem_text_plain(domain, text, filename)
+
+
+def _parse_problem_text_plain(domain: Domain, text: str, filename: str) -> Problem:
     parser = ProblemParser()
     # pddl 0.5.1 checks goal connectives against the requirements of an empty
     # inner domain transformer; give it the domain's requirements (extended).
@@ -119,6 +354,11 @@ def _parse_problem_text(domain: Domain, text: str, filename: str) -> Problem:
     inner = getattr(getattr(parser, "_transformer", None), "_domain_transformer", None)
     if inner is not None and hasattr(inner, "_extended_requirements"):
         inner._extended_requirements = reqs
+    clean = re.sub(r";[^\n]*", lambda m: " " * len(m.group()), text)
+    if not re.search(r"\(\s*:init\b", clean, re.IGNORECASE):
+        g = re.search(r"\(\s*:goal\b", clean, re.IGNORECASE)
+        if g is not None:  # a goal-only file (TMKit's blocks-safety-goal.pddl): no facts of its own
+            text = text[: g.start()] + "(:init) " + text[g.start() :]
     try:
         return parser(text)
     except Exception as e:
@@ -221,6 +461,107 @@ def _subst(f: Formula, binding: Mapping[str, str], objects: Mapping[str, str], w
     if isinstance(f, Imply):
         return Imply(_subst(f.operands[0], binding, objects, where), _subst(f.operands[1], binding, objects, where))
     raise TaskError(f"{where}: unsupported construct {type(f).__name__} ({f})")
+
+
+@dataclass
+class _Grounder:
+    """Grounds formulas and effects: quantifiers expanded over the typed objects,
+    derived predicates (``:derived``) replaced by their ground definitions."""
+
+    objs_of: Callable[[str], list[str]]
+    derived: Mapping[str, tuple[tuple[str, ...], Formula]]  # name -> (parameter names, body)
+    filename: str
+
+    def formula(self, f: Formula, binding: Mapping[str, str], where: str, expanding: tuple[str, ...] = ()) -> Formula:
+        def term(t) -> Constant:
+            if isinstance(t, Variable):
+                if t.name not in binding:
+                    raise TaskError(f"{where}: unbound variable ?{t.name}")
+                return Constant(binding[t.name])
+            if isinstance(t, Constant):
+                return Constant(t.name)
+            raise TaskError(f"{where}: unsupported term {t!r} (function terms are not supported)")
+
+        if isinstance(f, Predicate):
+            name = str(f.name)
+            if name in self.derived:
+                params, body = self.derived[name]
+                if name in expanding:
+                    raise TaskError(f"{self.filename}: {where}: recursive :derived predicate '{name}' is not supported")
+                if len(params) != len(f.terms):
+                    raise TaskError(f"{where}: derived predicate '{name}' takes {len(params)} arguments, got {len(f.terms)}")
+                inner = {p: str(term(t).name) for p, t in zip(params, f.terms)}
+                return self.formula(body, inner, where, expanding + (name,))
+            return Predicate(f.name, *[term(t) for t in f.terms])
+        if isinstance(f, EqualTo):
+            return EqualTo(term(f.left), term(f.right))
+        if isinstance(f, Not):
+            return Not(self.formula(f.argument, binding, where, expanding))
+        if isinstance(f, And):
+            return And(*[self.formula(x, binding, where, expanding) for x in f.operands])
+        if isinstance(f, Or):
+            return Or(*[self.formula(x, binding, where, expanding) for x in f.operands])
+        if isinstance(f, Imply):
+            return Imply(self.formula(f.operands[0], binding, where, expanding),
+                         self.formula(f.operands[1], binding, where, expanding))
+        if isinstance(f, (ExistsCondition, ForallCondition)):
+            parts = [self.formula(f.condition, b, where, expanding) for b in self._bindings(f.variables, binding, where)]
+            return Or(*parts) if isinstance(f, ExistsCondition) else And(*parts)
+        raise TaskError(f"{where}: unsupported construct {type(f).__name__} ({f})")
+
+    def _bindings(self, variables, binding: Mapping[str, str], where: str):
+        vs = sorted(variables, key=lambda v: str(v.name))
+        domains = [self.objs_of(_single_type(v.type_tags, f"{where}: variable ?{v.name}", self.filename)) for v in vs]
+        for combo in itertools.product(*domains):
+            b = dict(binding)
+            b.update({str(v.name): o for v, o in zip(vs, combo)})
+            yield b
+
+    def effect(self, f: Formula | None, binding: Mapping[str, str], where: str) -> tuple[set[Atom], set[Atom]]:
+        add: set[Atom] = set()
+        delete: set[Atom] = set()
+
+        def walk(x, b) -> None:
+            if x is None:
+                return
+            if isinstance(x, And):
+                for y in x.operands:
+                    walk(y, b)
+            elif isinstance(x, ForallEffect):
+                for bb in self._bindings(x.variables, b, where):
+                    walk(x.effect, bb)
+            elif isinstance(x, Predicate):
+                if str(x.name) in self.derived:
+                    raise TaskError(f"{where}: effect on derived predicate '{x.name}' (derived predicates cannot be changed by actions)")
+                add.add(_atom(self.formula(x, b, where)))
+            elif isinstance(x, Not) and isinstance(x.argument, Predicate):
+                delete.add(_atom(self.formula(x.argument, b, where)))
+            elif isinstance(x, When):
+                raise TaskError(f"{where}: conditional effect (when ...) is not supported: {x}")
+            else:
+                raise TaskError(
+                    f"{where}: effect {x} is not supported (effects are literals, conjunctions and forall; "
+                    "no conditional or numeric effects)"
+                )
+
+        walk(f, binding)
+        return add, delete - add
+
+
+def _effect_predicates(f: Formula | None, out: set[str]) -> set[str]:
+    """Names of the predicates an (ungrounded) effect changes."""
+    if isinstance(f, And):
+        for y in f.operands:
+            _effect_predicates(y, out)
+    elif isinstance(f, ForallEffect):
+        _effect_predicates(f.effect, out)
+    elif isinstance(f, When):
+        _effect_predicates(f.effect, out)
+    elif isinstance(f, Predicate):
+        out.add(str(f.name))
+    elif isinstance(f, Not):
+        _effect_predicates(f.argument, out)
+    return out
 
 
 def _atom(p: Predicate) -> Atom:
@@ -365,6 +706,21 @@ def _check_formula_symbols(
         raise TaskError(f"{where}: unsupported construct {type(f).__name__} ({f})")
 
 
+def _check_goal_terms(f: Formula, objects: Mapping[str, str], where: str) -> None:
+    """Unknown objects in a goal, named before quantifiers and derived predicates are expanded."""
+    if isinstance(f, Predicate):
+        for t in f.terms:
+            if isinstance(t, Constant) and str(t.name) not in objects:
+                raise TaskError(f"{where}: unknown object '{t.name}' in {f} (objects: {_object_list(objects)})")
+    elif isinstance(f, Not):
+        _check_goal_terms(f.argument, objects, where)
+    elif isinstance(f, (And, Or, Imply)):
+        for x in f.operands:
+            _check_goal_terms(x, objects, where)
+    elif isinstance(f, (ExistsCondition, ForallCondition)):
+        _check_goal_terms(f.condition, objects, where)
+
+
 def ground(
     domain: Domain,
     objects: Mapping[str, str],
@@ -380,7 +736,11 @@ def ground(
     for name, t in all_objects.items():
         if t != "object" and t not in closure:
             raise TaskError(f"{filename}: object '{name}' has unknown type '{t}' (types: {', '.join(sorted(closure))})")
-    predicates = {str(p.name): len(p.terms) for p in domain.predicates}
+    derived = {
+        str(d.predicate.name): (tuple(str(t.name) for t in d.predicate.terms), d.condition)
+        for d in getattr(domain, "derived_predicates", ()) or ()
+    }
+    predicates = {str(p.name): len(p.terms) for p in domain.predicates if str(p.name) not in derived}
     init = frozenset(init)
     for a in init:
         if a[0] not in predicates:
@@ -390,24 +750,28 @@ def ground(
         for o in a[1:]:
             if o not in all_objects:
                 raise TaskError(f"{filename}: :init atom {_atom_text(a)} names unknown object '{o}'")
-    _check_formula_symbols(goal, predicates, all_objects, f"{filename}: :goal")
 
     def objs_of(t: str) -> list[str]:
         if t == "object":
             return sorted(all_objects)
+        if t not in closure and not any(t in c for c in closure.values()):
+            raise TaskError(f"{filename}: unknown type '{t}' (types: {', '.join(sorted(closure)) or 'none'})")
         return sorted(o for o, ot in all_objects.items() if t in closure.get(ot, {ot}))
+
+    gr = _Grounder(objs_of, derived, filename)
+    for a in init:
+        if a[0] in derived:
+            raise TaskError(f"{filename}: :init sets derived predicate '{a[0]}' (it is defined by :derived)")
+    _check_goal_terms(goal, all_objects, f"{filename}: :goal")
+    goal = gr.formula(goal, {}, f"{filename}: :goal")
+    _check_formula_symbols(goal, predicates, all_objects, f"{filename}: :goal")
 
     # fluent predicates: the ones some action changes
     fluent_preds: set[str] = set()
     schemas = []
     for act in domain.actions:
         where = f"action '{act.name}'"
-        if act.effect is None:
-            add_s, del_s = set(), set()
-        else:
-            add_s, del_s = _effects(act.effect, where)
-        for a in add_s | del_s:
-            fluent_preds.add(a[0])
+        fluent_preds |= _effect_predicates(act.effect, set())
         schemas.append((act, where))
     static = frozenset(a for a in init if a[0] not in fluent_preds)
 
@@ -418,12 +782,11 @@ def ground(
         pre_schema = act.precondition if act.precondition is not None else And()
         for combo in itertools.product(*domains):
             binding = {name: o for (name, _), o in zip(params, combo)}
-            pre = _subst(pre_schema, binding, all_objects, where)
+            pre = gr.formula(pre_schema, binding, where)
             simple = _simplify(pre, static, fluent_preds)
             if simple is False:
                 continue
-            eff = _subst(act.effect, binding, all_objects, where) if act.effect is not None else And()
-            add, delete = _effects(eff, where)
+            add, delete = gr.effect(act.effect, binding, where)
             grounded.append(
                 GroundAction(
                     name=str(act.name),
@@ -511,14 +874,20 @@ def make_problem(
         raise TaskError(f"{filename}: the goal is empty")
     if not goal_text.startswith("("):
         raise TaskError(f"{filename}: the goal must be a PDDL formula in parentheses, got {goal_text!r}")
-    decl = " ".join(f"{o} - {t}" for o, t in objects.items())
+    if all(t == "object" for t in objects.values()):
+        decl = " ".join(objects)  # an untyped domain takes no '- object'
+    else:
+        decl = " ".join(f"{o} - {t}" for o, t in objects.items())
+    reqs = _requirements_text(domain)
+    # a domain without :requirements gets none here either (an empty list does not parse);
+    # the goal stays on line 5 for the error positions below
     text = (
         f"(define (problem goal) (:domain {domain.name})\n"
-        f" (:requirements {_requirements_text(domain)})\n"
-        f" (:objects {decl})\n (:init)\n (:goal {goal_text}))"
+        + (f" (:requirements {reqs})\n" if reqs else "\n")
+        + f" (:objects {decl})\n (:init)\n (:goal {goal_text}))"
     )
     try:
-        prob = _parse_problem_text(domain, text, filename)
+        prob = _parse_problem_text(domain, text, filename, objects)
     except TaskError as e:
         # point at the goal text, not at the problem wrapped around it
         msg = re.sub(
