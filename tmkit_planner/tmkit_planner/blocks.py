@@ -35,7 +35,6 @@ import numpy as np
 import pinocchio as pin
 
 from .checker import Checker
-from .scene import is_urdf
 from .grasps import object_top, place_poses, top_down_rotation, top_grasps, gripper_for
 from .ik import IKOptions, IKSolver, MotionPlanningError
 from .scene import WORLD, SceneModel, SceneState
@@ -106,9 +105,9 @@ class BlocksSemantics(Semantics):
             if gripper_for(scene).max_opening is not None:
                 grasp_depth = 0.02
             else:
-                # a robot from a bare URDF (TMKit's way): the hand may reach past the tool
-                # frame (Baxter's closed fingers); hover 2 mm beyond the farthest part
-                grasp_depth = -0.002 - (tool_protrusion(scene) if is_urdf(scene.spec.robot.source) else 0.0)
+                # no finger joints among the gripper links: the hand may still reach past
+                # the tool frame (Baxter's closed fingers); hover 2 mm beyond its farthest part
+                grasp_depth = -0.002 - tool_protrusion(scene)
         self.grasp_depth = float(grasp_depth)
         self.checker = Checker(scene)
         self.blocks = [f for f in scene.frames if "moveable" in scene.frames[f].types]

@@ -1538,20 +1538,15 @@ def load_scene_args(
 
 
 def _allow_start_contacts(model: SceneModel, warn: Any) -> SceneModel:
-    """For a bare URDF robot: allow the collisions of the start configuration that
-    no planning-group joint can change (parts the group does not move, fixed objects).
+    """For a bare URDF robot: collision pairs between parts the planning group never
+    moves (the rest of the robot, objects fixed in the world) are not checked.
 
-    A URDF carries no allowed-collision matrix; TMKit's allowed-collision files
-    cover its own Baxter model.  Pairs touching in the start state whose relative
-    pose the planning group never changes would make every state invalid; they
-    are allowed, and ``warn`` names them.
+    A URDF carries no allowed-collision matrix, and TMKit plans only the grasp
+    frame's chain: the other arm, the head and the pedestal are scenery whose
+    mutual contacts no plan changes (example-robot-data's Baxter touches its own
+    head with the left elbow near TMKit's q0).  Pairs with a group link, a held
+    or moveable object are all checked.
     """
-    from .checker import Checker
-
-    chk = Checker(model)
-    rep = chk.check(model.start_q, model.initial_state)
-    if rep.ok:
-        return model
     moved_joints = set(int(model.model.getJointId(j)) for j in model.group)
     robot_owner = set(model.geometry_owner[: model.n_robot_geometries])
 
@@ -1574,18 +1569,14 @@ def _allow_start_contacts(model: SceneModel, warn: Any) -> SceneModel:
             j = int(model.model.parents[j])
         return False
 
-    extra: list[tuple[str, str]] = []
-    for a, b in model.pair_names:
-        if (a, b) in extra or moved_by_group(a) or moved_by_group(b):
-            continue
-        if any(v == f"collision {a} <-> {b}" or v == f"collision {b} <-> {a}" for v in rep.violations):
-            extra.append((a, b))
+    moved = {n: moved_by_group(n) for n in set(model.geometry_owner)}
+    extra = [(a, b) for a, b in dict.fromkeys(model.pair_names) if not moved[a] and not moved[b]]
     if not extra:
         return model
     if warn is not None:
         warn(
-            "allowed, touching in the start configuration and never moved by the planning group: "
-            + ", ".join(f"{a} <-> {b}" for a, b in extra)
+            f"{len(extra)} collision pairs between parts the planning group ({model.group[0]} ... "
+            f"{model.group[-1]}) never moves are not checked (the rest of the robot, fixed objects)"
         )
     spec = replace(model.spec, allowed_collisions=tuple(dict.fromkeys(model.spec.allowed_collisions + tuple(extra))))
     return SceneModel.from_spec(spec)

@@ -118,9 +118,11 @@ def _goal_text(
         return goal, None
     if goal_scene is not None:
         return sem.goal_from_scene(world, goal_scene), None
-    prob = tasklib._parse_problem_text(domain, problem_text or "", problem_filename)
+    prob = tasklib._parse_problem_text(domain, problem_text or "", problem_filename, sem.objects(world))
     if prob.goal is None:
         raise tasklib.TaskError(f"{problem_filename}: problem has no :goal")
+    tasklib.check_problem_against_scene(prob, sem.objects(world), sem.initial_state(world), problem_filename,
+                                        hint=" (examples/panda_blocks_sussman.pddl fits the bundled panda_blocks scene)")
     return None, prob.goal
 
 

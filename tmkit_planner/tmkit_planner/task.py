@@ -1197,3 +1197,58 @@ class SmtPlanner:
         if not self.problem.holds(self.problem.goal, states[-1]):  # pragma: no cover - encoding bug guard
             raise AssertionError("SMT plan does not reach the goal")
         return TaskPlan(actions=actions, states=states, horizon=h)
+
+
+# --------------------------------------------------------------------------- problems over scenes
+
+
+def check_problem_against_scene(
+    problem: Problem,
+    objects: Mapping[str, str],
+    init: Iterable[Atom],
+    filename: str = "<problem>",
+    hint: str = "",
+) -> None:
+    """A PDDL problem given together with a scene: its :objects and :init must fit.
+
+    With a scene the objects and the initial state come from the scene (its
+    frames and the start configuration).  A problem may leave out :objects and
+    :init (its goal is used); when it gives them, every object must be one of
+    the scene's, and the :init must be the scene's initial state exactly --
+    anything else is refused here, never dropped silently.
+    """
+    declared = {str(o.name): _single_type(o.type_tags, f"object {o.name}", filename) for o in problem.objects}
+    unknown = sorted(o for o in declared if o not in objects)
+    if unknown:
+        raise TaskError(
+            f"{filename}: :objects names {', '.join(repr(u) for u in unknown)}, not in the scene "
+            f"(scene objects: {_object_list(objects)}). With a scene, the objects come from it: "
+            f"leave out :objects or use the scene's names{hint}"
+        )
+    given: set[Atom] = set()
+    for x in problem.init:
+        if not isinstance(x, Predicate):
+            raise TaskError(f"{filename}: :init element {x} is not supported (only atoms)")
+        given.add(_atom(x))
+    if not given:
+        return
+    scene_init = set(init)
+    key = lambda a: (a[0] == "clear", a)  # noqa: E731 - the telling atoms first
+    only_problem = sorted(given - scene_init, key=key)
+    only_scene = sorted(scene_init - given, key=key)
+    if only_problem or only_scene:
+
+        def show(atoms: list[Atom]) -> str:
+            s = " ".join(_atom_text(a) for a in atoms[:6])
+            return s + (f" ... ({len(atoms)} in all)" if len(atoms) > 6 else "")
+
+        parts = []
+        if only_problem:
+            parts.append(f"true in :init but not in the scene: {show(only_problem)}")
+        if only_scene:
+            parts.append(f"true in the scene but not in :init: {show(only_scene)}")
+        raise TaskError(
+            f"{filename}: the problem's :init is not the scene's initial state ({'; '.join(parts)}). "
+            "With a scene, the initial state comes from the scene: leave out :init (the goal is used), "
+            f"or change the scene so that it holds{hint}"
+        )
