@@ -152,3 +152,17 @@ def test_bundled_baxter_blocks_scene_plans_sussman(tmp_path):
     assert len(plan.actions) == 6
     assert set(plan.motion_plans[0].variables) == {f"right_{j}" for j in ("s0", "s1", "e0", "e1", "w0", "w1", "w2")}
     assert run("check", out, "--scene", "baxter_blocks", cwd=tmp_path).returncode == 0
+
+
+def test_plan_with_a_partial_robray_goal_scene(tmp_path):
+    goal = tmp_path / "goal.robray"
+    goal.write_text("# only block_b moves: onto block_c\n"
+                    "frame block_b { parent block_c; translation [0, 0, .05];\n"
+                    "  geometry { shape box; dimension [.05, .05, .05]; isa moveable; isa stackable; } }\n")
+    out = tmp_path / "g.tmp"
+    r = run("plan", "--scene", "panda_blocks", "--goal-scene", goal, "-o", out, cwd=tmp_path)
+    assert r.returncode == 0, r.stderr
+    actions = [a.text for a in planfile.parse_file(out).actions]
+    # block_a and block_c are not named: they may stay; the goal is only (on block_b block_c)
+    assert [a.split()[:2] for a in actions] == [["PICK-UP", "block_b"], ["STACK", "block_b"]]
+    assert actions[-1] == "STACK block_b block_c"

@@ -75,11 +75,13 @@ def plan_task_only(domain_path: str, problem_path: str, output: str | None, time
 
 
 @click.command()
-@click.option("--scene", help="Scene: bundled name (panda_blocks) or YAML path. Without it: pure task planning.")
+@click.option("--scene", help="Scene: bundled name (panda_blocks), YAML path, .robray/URDF, or several joined by commas "
+              "(baxter.urdf,start.robray). Without it: pure task planning.")
 @click.option("--domain", "domain_path", help="PDDL domain file, or a bundled one by name (blocks, tm-blocks); default: the semantics' own.")
 @click.option("--problem", "problem_path", type=click.Path(dir_okay=False), help="PDDL problem file.")
 @click.option("--goal", help='PDDL goal formula, e.g. "(and (on block_a block_b) (on block_b block_c))".')
-@click.option("--goal-scene", type=click.Path(dir_okay=False), help="A scene file that places the objects as wanted.")
+@click.option("--goal-scene", help="A scene that places the objects as wanted: a complete YAML scene, or .robray files "
+              "(comma-joined) naming only the frames that move.")
 @click.option("--semantics", help="Domain semantics: 'blocks' (default) or a Python file defining them.")
 @click.option("--start", type=click.Path(dir_okay=False), help="Start configuration as a one-waypoint plan file.")
 @click.option("--timeout", default=60.0, show_default=True, help="Planning time limit in seconds.")

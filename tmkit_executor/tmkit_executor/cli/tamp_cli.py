@@ -38,7 +38,8 @@ def run_tamp_cli(
     from rich.table import Table
 
     from tmkit_planner import task
-    from tmkit_planner.scene import SceneError, load_scene
+    from tmkit_planner.robray import RobrayError
+    from tmkit_planner.scene import SceneError, load_goal_scene, load_scene, split_scene_arg
     from tmkit_planner.tamp import TampOptions, plan_tamp
 
     con = Console(stderr=True)
@@ -46,8 +47,9 @@ def run_tamp_cli(
         raise click.UsageError("give exactly one of --goal, --problem or --goal-scene")
     try:
         sc = load_scene(scene)
-        gs = load_scene(goal_scene) if goal_scene else None
-    except SceneError as e:
+        # a goal scene may be partial (.robray naming only the frames that move)
+        gs = load_goal_scene(split_scene_arg(scene), split_scene_arg(goal_scene)) if goal_scene else None
+    except (SceneError, RobrayError) as e:
         click.echo(f"error: {e}", err=True)
         return 2
     start_plan = None
