@@ -166,3 +166,21 @@ def test_plan_with_a_partial_robray_goal_scene(tmp_path):
     # block_a and block_c are not named: they may stay; the goal is only (on block_b block_c)
     assert [a.split()[:2] for a in actions] == [["PICK-UP", "block_b"], ["STACK", "block_b"]]
     assert actions[-1] == "STACK block_b block_c"
+
+
+def test_the_readme_port_of_a_tmkit_script_plans_and_checks(tmp_path):
+    port = ROOT / "examples" / "tmkit_port"
+    out = tmp_path / "c.tmp"
+    r = run("plan", "--scene", "panda_blocks", "--domain", port / "centers.pddl", "--semantics", port / "centers_semantics.py",
+            "--goal", "(on block_c table)", "-o", out, cwd=tmp_path)
+    assert r.returncode == 0, r.stderr
+    plan = planfile.parse_file(out)
+    assert [a.text for a in plan.actions] == ["PICK block_c block_a", "PLACE block_c table"]
+    assert [(x.frame, x.new_parent) for x in plan.reparents] == [("block_c", "panda_hand_tcp"), ("block_c", "table")]
+    assert run("check", out, "--scene", "panda_blocks", cwd=tmp_path).returncode == 0
+    # its TMKit original is named, and refused: the domain is not the blocks world
+    t = run("plan", "--scene", "panda_blocks", "--domain", port / "centers.pddl", "--semantics", port / "centers_tmkit.py",
+            "--goal", "(on block_c table)", cwd=tmp_path)
+    assert t.returncode == 2
+    assert "centers_tmkit.py:3: imports aminopy: TMKit's Python 2 runtime" in t.stderr
+    assert "ModuleNotFoundError" not in t.stderr

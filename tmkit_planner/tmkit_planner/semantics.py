@@ -27,6 +27,7 @@ from __future__ import annotations
 
 import importlib.util
 import os
+import re
 from dataclasses import dataclass, field
 from typing import Protocol, Sequence, runtime_checkable
 
@@ -130,6 +131,22 @@ class Semantics:
         raise NotImplementedError
 
 
+_TMKIT_IMPORT = re.compile(r"^\s*(?:import|from)\s+(aminopy|tmsmtpy|TMSMT|CL)\b", re.MULTILINE)
+
+
+def tmkit_script_import(path: str) -> str | None:
+    """``FILE:LINE: imports MODULE`` when a Python file imports TMKit's runtime, else None."""
+    try:
+        with open(path, encoding="utf-8", errors="replace") as f:
+            text = f.read()
+    except OSError:
+        return None
+    m = _TMKIT_IMPORT.search(text)
+    if m is None:
+        return None
+    return f"{path}:{text.count(chr(10), 0, m.start(1)) + 1}: imports {m.group(1)}"
+
+
 def load_semantics(spec: str | None, scene: SceneModel) -> SemanticsPlugin:
     """``None``/``"blocks"``: the built-in blocks semantics; otherwise a Python file path."""
     if spec in (None, "", "blocks", "tm-blocks"):
@@ -138,6 +155,14 @@ def load_semantics(spec: str | None, scene: SceneModel) -> SemanticsPlugin:
         return BlocksSemantics(scene)
     if not os.path.isfile(spec):
         raise ValueError(f"semantics {spec!r} is neither 'blocks' nor a Python file")
+    tmkit = tmkit_script_import(spec)
+    if tmkit is not None:
+        raise ValueError(
+            f"{tmkit}: TMKit's Python 2 runtime (aminopy/tmsmtpy), which cannot run here. For TMKit's "
+            "blocks domains the built-in blocks semantics stands in (the default, or --semantics blocks; "
+            "`tmkit tmsmt` picks it by itself); other scripts need porting to tmkit_planner.semantics "
+            "(README: Coming from TMKit)"
+        )
     mod_spec = importlib.util.spec_from_file_location(f"tmkit_user_semantics_{abs(hash(spec))}", spec)
     if mod_spec is None or mod_spec.loader is None:
         raise ValueError(f"{spec}: cannot load as a Python module")

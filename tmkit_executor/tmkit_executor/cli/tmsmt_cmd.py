@@ -45,7 +45,6 @@ _REFUSED = {
 }
 
 _BLOCKS_ACTIONS = {"pick-up": 2, "put-down": 2, "stack": 2, "unstack": 2}
-_TMKIT_IMPORT = re.compile(r"^\s*(?:import|from)\s+(aminopy|tmsmtpy|TMSMT|CL)\b", re.MULTILINE)
 
 USAGE = """Usage: tmkit tmsmt [OPTIONS] INPUT...
 
@@ -239,6 +238,7 @@ def run(args: TmsmtArgs) -> int:
     from tmkit_planner.planstart import with_start_header
     from tmkit_planner.robray import RobrayError
     from tmkit_planner.scene import SceneError
+    from tmkit_planner.semantics import tmkit_script_import
 
     say = lambda m: click.echo(m, err=True)  # noqa: E731
     note = (lambda m: click.echo(f"tmsmt: {m}", err=True)) if args.verbose else (lambda m: None)
@@ -278,10 +278,9 @@ def run(args: TmsmtArgs) -> int:
         except OSError as e:
             say(f"error: {s}: cannot read: {e.strerror or e}")
             return 2
-        m = _TMKIT_IMPORT.search(text)
-        if m:
-            line = text.count("\n", 0, m.start(1)) + 1
-            tmkit_scripts.append((s, f"{s}:{line}: imports {m.group(1)}"))
+        found = tmkit_script_import(s)
+        if found:
+            tmkit_scripts.append((s, found))
         elif semantics is None:
             semantics = s
         else:
