@@ -184,3 +184,15 @@ def test_the_readme_port_of_a_tmkit_script_plans_and_checks(tmp_path):
     assert t.returncode == 2
     assert "centers_tmkit.py:3: imports aminopy: TMKit's Python 2 runtime" in t.stderr
     assert "ModuleNotFoundError" not in t.stderr
+
+
+def test_goal_scene_and_goal_file_together_with_symbolic_actions(tmp_path):
+    out = tmp_path / "lit.tmp"
+    r = run("tmsmt", BAXTER, "start.robray", "hands.robray", "lit_blocks.pddl", "lamp_off.pddl", "tm_script.py",
+            "-q", "q0.tmp", "-g", "goal.robray", "-o", out)
+    assert r.returncode == 0, r.stderr
+    assert "lamp-off, lamp-on: no motion in the blocks semantics" in r.stderr
+    plan = planfile.parse_file(out)
+    texts = [a.text for a in plan.actions]
+    assert texts[0] == "LAMP-ON" and texts[-1] == "LAMP-OFF" and len(texts) == 8
+    assert "STACK cube_a cube_b" in texts and len(plan.motion_plans) == 1 + 6  # the header and one per block action

@@ -348,9 +348,11 @@ def _parse_problem_text_plain(domain: Domain, text: str, filename: str) -> Probl
     parser = ProblemParser()
     # pddl 0.5.1 checks goal connectives against the requirements of an empty
     # inner domain transformer; give it the domain's requirements (extended).
+    # Goals may use not/or/= whatever the domain declares (TMKit's goal files do, e.g.
+    # blocks-safety-goal.pddl's (not (safety-light)) over a :typing-only domain); the
+    # grounder supports them all.
     reqs = set(domain.requirements)
-    if Requirements.ADL in reqs:
-        reqs |= {Requirements.DIS_PRECONDITION, Requirements.NEG_PRECONDITION, Requirements.EQUALITY}
+    reqs |= {Requirements.DIS_PRECONDITION, Requirements.NEG_PRECONDITION, Requirements.EQUALITY}
     inner = getattr(getattr(parser, "_transformer", None), "_domain_transformer", None)
     if inner is not None and hasattr(inner, "_extended_requirements"):
         inner._extended_requirements = reqs

@@ -196,9 +196,30 @@ def _pddl_kind(path: str) -> tuple[str, str]:
 
 
 def _is_blocks_domain(domain) -> bool:
+    """TMKit's blocks world: its four actions (others, like tm-blocks-safety's
+    enable-motion, may come on top) and its predicates."""
     acts = {str(a.name).lower(): len(a.parameters) for a in domain.actions}
     preds = {str(p.name).lower() for p in domain.predicates}
-    return acts == _BLOCKS_ACTIONS and {"on", "ontable", "clear", "holding", "handempty"} <= preds
+    return all(acts.get(k) == n for k, n in _BLOCKS_ACTIONS.items()) and {"on", "ontable", "clear", "holding", "handempty"} <= preds
+
+
+def _symbolic_actions(domain) -> list[str]:
+    return sorted(str(a.name) for a in domain.actions if str(a.name).lower() not in _BLOCKS_ACTIONS)
+
+
+def _blocks_with_symbolic(scene, cell: float, symbolic: list[str]):
+    """The blocks semantics; actions outside its four refine to no motion at all."""
+    from tmkit_planner.blocks import BlocksSemantics
+
+    names = {n.lower() for n in symbolic}
+
+    class _Blocks(BlocksSemantics):
+        def refine(self, action, world):
+            if action.name.lower() in names:
+                return []
+            return super().refine(action, world)
+
+    return _Blocks(scene, cell=cell)
 
 
 def _facts_text(domain, objects: dict[str, str], init, goal_text: str | None) -> str:
@@ -317,7 +338,6 @@ def run(args: TmsmtArgs) -> int:
             say(f"{args.start}: error: {getattr(e, 'strerror', None) or e}")
             return 2
 
-    from tmkit_planner.blocks import BlocksSemantics
     from tmkit_planner.checker import Checker
     from tmkit_planner.scene import load_goal_scene, load_scene_args
     from tmkit_planner.semantics import World, load_semantics
@@ -334,19 +354,34 @@ def run(args: TmsmtArgs) -> int:
          f"planning group {', '.join(scene.group)} (the chain of {scene.end_effector})")
     try:
         if semantics is None:
-            sem = BlocksSemantics(scene, cell=args.resolution or 0.1)
+            symbolic = _symbolic_actions(dom) if dom is not None else []
+            if symbolic:
+                say(f"tmsmt: {', '.join(symbolic)}: no motion in the blocks semantics; planned as symbolic "
+                    "actions (plan lines without motion), as in TMKit when a script binds no operator for them")
+            sem = _blocks_with_symbolic(scene, args.resolution or 0.1, symbolic)
         else:
             sem = load_semantics(semantics, scene)
     except (ValueError, RuntimeError) as e:
         say(f"error: {e}")
         return 2
 
-    if goal_scene is not None and problem_text is not None and re.search(r":goal", problem_text):
-        say(f"error: both a goal scene ({', '.join(args.goals)}) and a PDDL goal ({problem_path}); give one")
-        return 2
     if goal_scene is None and problem_text is None:
         say("error: no goal: give a goal scene (-g GOAL.robray) or a PDDL goal file")
         return 2
+    # a goal scene and a PDDL goal together: both must hold (TMKit's safety demo)
+    goal_text = None
+    if goal_scene is not None and problem_text is not None:
+        try:
+            d = dom or task.parse_domain(sem.domain_text())
+            w0 = World(scene, Checker(scene), scene.start_q, scene.initial_state)
+            prob = task._parse_problem_text(d, problem_text, problem_path or "<problem>", sem.objects(w0))
+            task.check_problem_against_scene(prob, sem.objects(w0), sem.initial_state(w0), problem_path or "<problem>")
+            if prob.goal is not None:
+                goal_text = f"(and {sem.goal_from_scene(w0, goal_scene)} {prob.goal})"
+                note(f"goal: the goal scene and {problem_path}: {goal_text}")
+        except (task.TaskError, ValueError) as e:
+            say(f"error: {e}")
+            return 2
 
     if args.write_facts:
         try:
@@ -373,8 +408,9 @@ def run(args: TmsmtArgs) -> int:
     try:
         res = plan_tamp(
             scene,
+            goal=goal_text,
             problem_text=problem_text if goal_scene is None else None,
-            goal_scene=goal_scene,
+            goal_scene=goal_scene if goal_text is None else None,
             domain_text=domain_text,
             semantics=sem,
             options=opts,
