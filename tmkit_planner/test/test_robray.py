@@ -224,3 +224,25 @@ def test_baxter_urdf_with_robray_scene_builds_and_is_valid(tmp_path):
     assert frozenset(("pedestal", "torso")) in sc.allowed_collisions
     assert Checker(sc).check(sc.start_q, sc.initial_state).ok
     assert np.all(sc.start_q >= sc.lower) and np.all(sc.start_q <= sc.upper)
+
+
+def test_package_uri_through_the_ament_index(tmp_path, monkeypatch):
+    share = tmp_path / "prefix" / "share" / "tiny_description" / "urdf"
+    share.mkdir(parents=True)
+    (share / "tiny.urdf").write_text(
+        '<robot name="tiny"><link name="base"/><link name="arm">'
+        '<collision><geometry><box size="0.02 0.02 0.3"/></geometry><origin xyz="0 0 0.15"/></collision></link>'
+        '<link name="tip"/>'
+        '<joint name="yaw" type="revolute"><parent link="base"/><child link="arm"/><axis xyz="0 0 1"/>'
+        '<limit lower="-1" upper="1" effort="1" velocity="1"/></joint>'
+        '<joint name="tip_fixed" type="fixed"><parent link="arm"/><child link="tip"/><origin xyz="0 0 0.3"/></joint>'
+        "</robot>"
+    )
+    monkeypatch.setenv("AMENT_PREFIX_PATH", str(tmp_path / "prefix"))
+    warnings: list[str] = []
+    rs = robot_from_urdf("package://tiny_description/urdf/tiny.urdf", start={"yaw": 0.5}, warn=warnings.append)
+    assert rs.urdf == str(share / "tiny.urdf")
+    assert rs.group == ("yaw",) and rs.end_effector == "tip"  # the deepest link without a grasp frame
+    assert rs.configurations["start"] == {"yaw": 0.5} and warnings == []
+    sc = load_scene_args(["package://tiny_description/urdf/tiny.urdf"])
+    assert sc.joint_names == ("yaw",) and Checker(sc).check(sc.start_q, sc.initial_state).ok
