@@ -298,9 +298,7 @@ class _Parser:
                 self.run_file(p, f.loc)
             elif t.kind == "keyword" and t.text == "def":
                 name = self.expect("ident", what="a name after 'def'")
-                if name.text in self.defs:
-                    pass  # amino lets a later def shadow an earlier one
-                v = self.expr()
+                v = self.expr()  # a later def of the same name shadows the earlier one, as in amino
                 self.expect("punct", ";", "';' after the definition")
                 self.defs[name.text] = v
             elif t.kind == "keyword" and t.text == "class":
