@@ -1533,11 +1533,11 @@ def load_scene_args(
     spec, _ = parse_scene_args(args, start=start, warn=warn)
     model = SceneModel.from_spec(spec)
     if not any(not is_robray(a) and not is_urdf(a) for a in args):
-        model = _allow_start_contacts(model, warn)
+        model = _allow_unplanned_pairs(model, warn)
     return model
 
 
-def _allow_start_contacts(model: SceneModel, warn: Any) -> SceneModel:
+def _allow_unplanned_pairs(model: SceneModel, warn: Any) -> SceneModel:
     """For a bare URDF robot: collision pairs between parts the planning group never
     moves (the rest of the robot, objects fixed in the world) are not checked.
 
