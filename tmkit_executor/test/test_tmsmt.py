@@ -196,3 +196,12 @@ def test_goal_scene_and_goal_file_together_with_symbolic_actions(tmp_path):
     texts = [a.text for a in plan.actions]
     assert texts[0] == "LAMP-ON" and texts[-1] == "LAMP-OFF" and len(texts) == 8
     assert "STACK cube_a cube_b" in texts and len(plan.motion_plans) == 1 + 6  # the header and one per block action
+
+
+def test_tmkit_plan_takes_the_same_files_as_tmsmt(tmp_path):
+    out = tmp_path / "p.tmp"
+    r = run("plan", "--scene", f"{BAXTER},start.robray,hands.robray", "--start", "q0.tmp",
+            "--goal-scene", "goal.robray", "-o", out)
+    assert r.returncode == 0, r.stderr
+    assert "left_s0 2.1 -> 1.70168" in r.stderr
+    assert len(planfile.parse_file(out).actions) == 6

@@ -39,19 +39,12 @@ def run_tamp_cli(
 
     from tmkit_planner import task
     from tmkit_planner.robray import RobrayError
-    from tmkit_planner.scene import SceneError, load_goal_scene, load_scene, split_scene_arg
+    from tmkit_planner.scene import SceneError, is_urdf, load_goal_scene, load_scene, load_scene_args, split_scene_arg
     from tmkit_planner.tamp import TampOptions, plan_tamp
 
     con = Console(stderr=True)
     if sum(x is not None for x in (goal, problem_path, goal_scene)) != 1:
         raise click.UsageError("give exactly one of --goal, --problem or --goal-scene")
-    try:
-        sc = load_scene(scene)
-        # a goal scene may be partial (.robray naming only the frames that move)
-        gs = load_goal_scene(split_scene_arg(scene), split_scene_arg(goal_scene)) if goal_scene else None
-    except (SceneError, RobrayError) as e:
-        click.echo(f"error: {e}", err=True)
-        return 2
     start_plan = None
     if start:
         try:
@@ -59,6 +52,23 @@ def run_tamp_cli(
         except planfile.PlanFileError as e:
             click.echo(f"{e.filename}:{e.line}:{e.column}: error: {e.message}", err=True)
             return 2
+    parts = split_scene_arg(scene)
+    try:
+        if any(is_urdf(p) for p in parts):
+            # a bare URDF robot starts at --start, with TMKit's limits rule (see tmkit tmsmt)
+            values = start_plan.configuration() if start_plan is not None else None
+            sc = load_scene_args(parts, start=values, warn=lambda m: click.echo(f"warning: {m}", err=True))
+            start_plan = None
+        else:
+            sc = load_scene(scene)
+        # a goal scene may be partial (.robray naming only the frames that move)
+        gs = load_goal_scene(parts, split_scene_arg(goal_scene)) if goal_scene else None
+    except (SceneError, RobrayError) as e:
+        click.echo(f"error: {e}", err=True)
+        return 2
+    except ValueError as e:  # a --start file that is not one waypoint
+        click.echo(f"{start}: error: {e}", err=True)
+        return 2
     domain_text = None
     if domain_path:
         domain_path = task.resolve_domain(domain_path)
