@@ -30,6 +30,7 @@ _COMMANDS: dict[str, tuple[str, str, str]] = {
     "request": ("tmkit_executor.cli.request_cmd", "request", "Ask a running planner node for a plan (/tmkit/plan_task)."),
     "render": ("tmkit_executor.cli.render_cmd", "render", "Draw a plan: storyboard PNG or animated GIF."),
     "plot": ("tmkit_executor.cli.render_cmd", "plot", "Plot joint positions and velocities over time."),
+    "view": ("tmkit_executor.cli.view_cmd", "view", "3D view in the browser: live system, plan file or bag (viser)."),
 }
 
 

@@ -268,6 +268,13 @@ class ViewModel:
             self._progress = math.nan if schedule is None else 0.0
             self._bump()
 
+    def set_paths(self, paths: Sequence[np.ndarray]) -> None:
+        """End-effector paths to draw (one (m, 3) array per motion), e.g. of a recorded execution."""
+        with self._lock:
+            self._paths = tuple(np.asarray(p, dtype=np.float64) for p in paths)
+            self._plan_version += 1
+            self._bump()
+
     @property
     def schedule(self) -> Schedule | None:
         return self._schedule

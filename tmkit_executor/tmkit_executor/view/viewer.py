@@ -23,7 +23,7 @@ import numpy as np
 
 from .model import Poser, RobotGeometry, Snapshot, ViewModel
 
-__all__ = ["Viewer", "DEFAULT_HOST", "DEFAULT_PORT", "DEFAULT_FPS"]
+__all__ = ["Viewer", "Camera", "default_camera", "project", "add_player_controls", "DEFAULT_HOST", "DEFAULT_PORT", "DEFAULT_FPS"]
 
 DEFAULT_HOST = "127.0.0.1"
 DEFAULT_PORT = 8080
@@ -36,6 +36,42 @@ _DEFAULT_ROBOT = (0.85, 0.85, 0.88, 1.0)
 
 def _rgb(c) -> tuple[int, int, int]:
     return tuple(int(round(255 * max(0.0, min(1.0, float(v))))) for v in c[:3])  # type: ignore[return-value]
+
+
+@dataclass(frozen=True)
+class Camera:
+    """A perspective camera: position, target, up, vertical field of view (rad)."""
+
+    position: np.ndarray
+    look_at: np.ndarray
+    up: np.ndarray
+    fov: float
+
+
+def default_camera(model_scene) -> Camera:
+    """The page's initial camera for a scene: the robot and its work space from the front-left, above."""
+    from tmkit_planner.checker import Checker
+
+    scene = model_scene
+    ee = np.array(Checker(scene).frame_pose(scene.end_effector, scene.start_q).translation)
+    target = np.array([ee[0] * 0.5, ee[1] * 0.5, max(0.3, ee[2] * 0.6)])
+    return Camera(target + np.array([1.1, -1.3, 0.7]), target, np.array([0.0, 0.0, 1.0]), math.radians(55.0))
+
+
+def project(points: np.ndarray, camera: Camera, width: int, height: int) -> np.ndarray:
+    """Pixel coordinates (n, 2) of world points seen by ``camera`` in a ``width`` x ``height`` view."""
+    p = np.atleast_2d(np.asarray(points, dtype=np.float64))
+    f = camera.look_at - camera.position
+    f = f / np.linalg.norm(f)
+    r = np.cross(f, camera.up)
+    r = r / np.linalg.norm(r)
+    u = np.cross(r, f)
+    d = p - camera.position
+    z = d @ f
+    t = math.tan(camera.fov / 2)
+    x = (d @ r) / (z * t * (width / height))
+    y = (d @ u) / (z * t)
+    return np.stack([(x + 1) / 2 * width, (1 - y) / 2 * height], axis=1)
 
 
 @dataclass
@@ -57,7 +93,10 @@ class Viewer:
         self.model = model
         self.fps = fps
         self.poser = Poser(model.scene)
-        self.server = viser.ViserServer(host=host, port=port, label=title, verbose=False)
+        import contextlib
+
+        with contextlib.redirect_stdout(io.StringIO()):  # viser prints its own banner; we print the URL
+            self.server = viser.ViserServer(host=host, port=port, label=title, verbose=False)
         self.server.gui.configure_theme(dark_mode=True, show_share_button=False, control_width="medium")
         self.server.scene.set_up_direction("+z")
         self._meshes: dict[str, tuple[bytes, object]] = {}
@@ -70,6 +109,7 @@ class Viewer:
         self._thread: threading.Thread | None = None
         self.frames_drawn = 0
         self.extra_status: Callable[[], str] | None = None
+        self.before_draw: Callable[[], object] | None = None
         self.draw(force=True)
 
     # ------------------------------------------------------------------ setup
@@ -146,14 +186,15 @@ class Viewer:
         sc.add_grid("/grid", width=4.0, height=4.0, cell_size=0.1, section_size=1.0, position=(0.0, 0.0, 0.0005))
         self.robot = [self._add_robot_geometry(g) for g in self.poser.geometries]
         self.objects = {n: self._add_object(n) for n in self.poser.objects}
-        self.caption = sc.add_label("/caption", "", font_screen_scale=1.2, visible=False)
+        self.caption = sc.add_label("/caption/0", "", font_screen_scale=1.2, visible=False)
+        self._caption_text = ""
+        self._caption_n = 0
         self._paths: list[object] = []
-        # look at the robot and its work space from the front-left, above
-        q = scene.start_q
-        ee = self.poser.frame_position(scene.end_effector, q, scene.initial_state)
-        target = np.array([ee[0] * 0.5, ee[1] * 0.5, max(0.3, ee[2] * 0.6)])
-        self.server.initial_camera.look_at = tuple(target)
-        self.server.initial_camera.position = tuple(target + np.array([1.2, -1.5, 0.8]))
+        cam = default_camera(scene)
+        self.server.initial_camera.fov = cam.fov
+        self.server.initial_camera.look_at = tuple(cam.look_at)
+        self.server.initial_camera.position = tuple(cam.position)
+        sc.add_light_directional("/lights/key", color=(255, 255, 255), intensity=1.2, position=(2.0, -2.5, 3.0))
 
     def _build_gui(self, title: str) -> None:
         gui = self.server.gui
@@ -234,13 +275,28 @@ class Viewer:
             self.check_md.content = f"**Check: violation**\n{lines}"
         elif snap.check_ok and snap.version > 0:
             self.check_md.content = "Check: ok"
+        self._draw_status(snap)
+        ee = self.poser.frame_position(self.model.scene.end_effector, snap.q, snap.state)
+        text = action if not snap.violations else f"{action}\nVIOLATION: {snap.violations[0]}"
+        visible = bool(snap.action or snap.violations)
+        pos = ee + np.array([0.0, 0.0, 0.15])
+        if text != self._caption_text:
+            # the client does not redraw a label whose text changes: replace it
+            self.caption.remove()  # type: ignore[attr-defined]
+            self._caption_n += 1
+            self.caption = self.server.scene.add_label(f"/caption/{self._caption_n}", text, font_screen_scale=1.2,
+                                                       position=pos, visible=visible)
+            self._caption_text = text
+        else:
+            self.caption.position = pos  # type: ignore[attr-defined]
+            self.caption.visible = visible  # type: ignore[attr-defined]
+
+    def _draw_status(self, snap: Snapshot) -> None:
         extra = self.extra_status() if self.extra_status is not None else ""
         notes = "\n".join(f"- {html.escape(n)}" for n in snap.notes)
-        self.notes_md.content = "\n\n".join(x for x in (extra, notes) if x)
-        ee = self.poser.frame_position(self.model.scene.end_effector, snap.q, snap.state)
-        self.caption.text = action if not snap.violations else f"{action}\nVIOLATION: {snap.violations[0]}"  # type: ignore[attr-defined]
-        self.caption.position = ee + np.array([0.0, 0.0, 0.15])  # type: ignore[attr-defined]
-        self.caption.visible = bool(snap.action or snap.violations)  # type: ignore[attr-defined]
+        content = "\n\n".join(x for x in (extra, notes) if x)
+        if content != self.notes_md.content:
+            self.notes_md.content = content
 
     # ------------------------------------------------------------------ loop
 
@@ -254,8 +310,17 @@ class Viewer:
     def _loop(self) -> None:
         period = 1.0 / self.fps
         nxt = time.monotonic()
+        last_status = 0.0
         while not self._stop.is_set():
-            self.draw()
+            if self.before_draw is not None:
+                self.before_draw()
+            drawn = self.draw()
+            now = time.monotonic()
+            if drawn:
+                last_status = now
+            elif self.extra_status is not None and now - last_status > 0.5:
+                self._draw_status(self.model.snapshot())  # counters move even when the picture does not
+                last_status = now
             nxt += period
             delay = nxt - time.monotonic()
             if delay < 0:
@@ -268,3 +333,43 @@ class Viewer:
         if self._thread is not None:
             self._thread.join(timeout=5)
         self.server.stop()
+
+
+def add_player_controls(viewer: Viewer, player, step: float) -> dict:
+    """Timeline scrubber, play/pause, speed and loop in the page's panel, bound to ``player``."""
+    gui = viewer.server.gui
+    tl = player.timeline
+    duration = max(tl.duration, step)
+    folder = gui.add_folder("Timeline")
+    with folder:
+        slider = gui.add_slider("Time (s)", min=0.0, max=duration, step=step, initial_value=0.0)
+        play = gui.add_button("Play / pause")
+        speed = gui.add_dropdown("Speed", ("0.25", "0.5", "1", "2", "4"), initial_value="1")
+        loop = gui.add_checkbox("Loop", initial_value=player.loop)
+
+    @slider.on_update
+    def _(event) -> None:
+        if event.client is not None:  # the user scrubbed (the player's own updates come without a client)
+            player.pause()
+            player.seek(slider.value)
+
+    @play.on_click
+    def _(_event) -> None:
+        if player.playing:
+            player.pause()
+        else:
+            player.play()
+
+    @speed.on_update
+    def _(_event) -> None:
+        player.speed = float(speed.value)
+
+    @loop.on_update
+    def _(_event) -> None:
+        player.loop = bool(loop.value)
+
+    def on_time(t: float) -> None:
+        slider.value = round(min(t, duration) / step) * step
+
+    player.on_time = on_time
+    return {"slider": slider, "play": play, "speed": speed, "loop": loop}

@@ -1,0 +1,142 @@
+"""The live view's ROS side: a node that feeds a :class:`~.model.ViewModel` from the topics.
+
+Subscriptions use relative names, so ``--namespace /r1`` (``__ns``) follows
+``/r1/joint_states``, ``/r1/tmkit/...``:
+
+* ``joint_states`` (sensor_msgs/JointState): best effort, depth 1, taken as raw
+  bytes; only the newest message is decoded, once per drawn frame, so a 1 kHz
+  stream costs the view little and the publisher nothing extra (no
+  acknowledgements to a best-effort reader);
+* ``tmkit/reparent``, ``tmkit/action``, ``tmkit/check``: reliable, depth 1000;
+* ``tmkit/plan`` (TaskMotionPlan): reliable, transient local (the latest plan).
+
+The plan's timing comes from :func:`tmkit_executor.stream.build_schedule` with
+the scene and the rate of the stream it is executed at, exactly as the
+executor builds it.
+"""
+
+from __future__ import annotations
+
+import threading
+import time
+from dataclasses import dataclass
+
+from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+
+from .model import ViewError, ViewModel
+
+__all__ = ["ViewNode", "JointStateStats"]
+
+JOINT_STATE_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1, reliability=ReliabilityPolicy.BEST_EFFORT)
+EVENT_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1000, reliability=ReliabilityPolicy.RELIABLE)
+PLAN_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1, reliability=ReliabilityPolicy.RELIABLE,
+                      durability=DurabilityPolicy.TRANSIENT_LOCAL)
+
+
+@dataclass
+class JointStateStats:
+    """Counters of the joint-state subscription (read by the page's status line and benchmarks)."""
+
+    received: int = 0
+    decoded: int = 0
+    rate_hz: float = 0.0
+    latency_ms: float = float("nan")  # receive clock minus header stamp of the last decoded state
+
+
+class ViewNode(Node):
+    """Subscribes to the system's topics and updates ``model``; :meth:`pump` decodes the newest state."""
+
+    def __init__(self, model: ViewModel, rate: float = 250.0, node_name: str = "tmkit_view", **kwargs):
+        super().__init__(node_name, **kwargs)
+        from sensor_msgs.msg import JointState
+        from tmkit_msgs.msg import ActionEvent, CheckReport, Reparent, TaskMotionPlan
+
+        self.model = model
+        self.rate = rate
+        self.stats = JointStateStats()
+        self._latest: bytes | None = None
+        self._latest_lock = threading.Lock()
+        self._JointState = JointState
+        self._window: list[float] = []
+        self.js_sub = self.create_subscription(JointState, "joint_states", self._on_joint_state_raw, JOINT_STATE_QOS, raw=True)
+        self.create_subscription(Reparent, "tmkit/reparent", self._on_reparent, EVENT_QOS)
+        self.create_subscription(ActionEvent, "tmkit/action", self._on_action, EVENT_QOS)
+        self.create_subscription(CheckReport, "tmkit/check", self._on_check, EVENT_QOS)
+        self.create_subscription(TaskMotionPlan, "tmkit/plan", self._on_plan, PLAN_QOS)
+        self._ActionEvent = ActionEvent
+
+    # ------------------------------------------------------------------ callbacks
+
+    def _on_joint_state_raw(self, data: bytes) -> None:
+        with self._latest_lock:
+            self._latest = data
+            self.stats.received += 1
+
+    def pump(self) -> bool:
+        """Decode the newest joint state (if a new one came) into the model; True when there was one."""
+        with self._latest_lock:
+            data, self._latest = self._latest, None
+            received = self.stats.received
+        now = time.monotonic()
+        w = self._window
+        w.append((now, received))  # type: ignore[arg-type]
+        while len(w) > 2 and now - w[0][0] > 2.0:  # type: ignore[index]
+            w.pop(0)
+        if len(w) >= 2 and w[-1][0] > w[0][0]:  # type: ignore[index]
+            self.stats.rate_hz = (w[-1][1] - w[0][1]) / (w[-1][0] - w[0][0])  # type: ignore[index]
+        if data is None:
+            return False
+        from rclpy.serialization import deserialize_message
+
+        msg = deserialize_message(data, self._JointState)
+        stamp = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
+        try:
+            self.model.set_joint_positions(msg.name, msg.position, stamp_ns=stamp if stamp > 0 else None)
+        except ViewError as e:
+            self.model.note(f"joint_states: {e}")
+            return False
+        self.stats.decoded += 1
+        if stamp > 0:
+            self.stats.latency_ms = (self.get_clock().now().nanoseconds - stamp) * 1e-6
+        return True
+
+    def _on_reparent(self, msg) -> None:
+        p = msg.pose
+        pose = (p.position.x, p.position.y, p.position.z, p.orientation.x, p.orientation.y, p.orientation.z, p.orientation.w)
+        self.pump()  # the reparent happens at the state streamed just before it
+        try:
+            self.model.reparent(msg.frame, msg.new_parent, pose)
+        except ViewError as e:
+            self.model.note(f"tmkit/reparent: {e}")
+
+    def _on_action(self, msg) -> None:
+        stamp = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
+        started = msg.status == self._ActionEvent.STARTED
+        self.model.set_action(int(msg.op_index), msg.action, started=started, stamp_ns=stamp if stamp > 0 else None)
+        if msg.status == self._ActionEvent.FAILED:
+            self.model.note(f"action failed: {msg.action}: {msg.message}")
+
+    def _on_check(self, msg) -> None:
+        if msg.ok and self.model.snapshot().violations and msg.op_index == -1:
+            return  # a monitor's running summary does not clear a violation the executor reported
+        self.model.set_check(bool(msg.ok), list(msg.violations))
+
+    def _on_plan(self, msg) -> None:
+        from ..executor_node import PlanRequest
+        from ..stream import ScheduleError, build_schedule
+
+        try:
+            req = PlanRequest.from_msg(msg)
+            sched = build_schedule(self.model.scene, req.plan, rate=self.rate, timed=req.timed)
+        except (ScheduleError, ValueError) as e:
+            self.model.note(f"tmkit/plan: cannot draw the plan: {e}")
+            return
+        self.model.set_schedule(sched)
+
+    def status_line(self) -> str:
+        s = self.stats
+        lat = "-" if s.latency_ms != s.latency_ms else f"{s.latency_ms:.1f} ms"
+        ns = self.get_namespace()
+        return (f"`{ns.rstrip('/')}/joint_states`: {s.received} received, {s.rate_hz:.0f} Hz, "
+                f"latency {lat}")
