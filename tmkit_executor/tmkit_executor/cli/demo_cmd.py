@@ -84,7 +84,8 @@ def _tail(path: Path, n: int = 8) -> str:
         return ""
 
 
-def run_demo(scene: str, goal: str, out: Path, rate: float, pictures: bool, gif_frames: int, timeout: float, echo) -> dict:
+def run_demo(scene: str, goal: str, out: Path, rate: float, pictures: bool, gif_frames: int, timeout: float, echo,
+             view_port: int | None = None) -> dict:
     """Run the demo; returns the summary rows.  Raises DemoError with the reason."""
     import rclpy
     from rclpy.action import ActionClient
@@ -107,6 +108,12 @@ def run_demo(scene: str, goal: str, out: Path, rate: float, pictures: bool, gif_
     t_all = time.monotonic()
     echo(f"[1/6] starting planner, executor, monitor and recorder (ROS_DOMAIN_ID={env['ROS_DOMAIN_ID']}, loopback only)")
     procs = _start_nodes(scene, rate, out, bag, env)
+    if view_port is not None:  # the browser view (tmkit view), a process of its own like the nodes
+        from .view_cmd import start_live_view
+
+        vp, url = start_live_view(scene, port=view_port, env=env, log=open(out / "view.log", "w"))
+        procs.append(_Proc("view", vp, out / "view.log"))
+        echo(f"      3D view: {url}")
     rclpy.init(domain_id=int(env["ROS_DOMAIN_ID"]))
     node = rclpy.create_node("tmkit_demo_client")
     watch = _Watch()
@@ -260,14 +267,18 @@ def run_demo(scene: str, goal: str, out: Path, rate: float, pictures: bool, gif_
 @click.option("--timeout", default=60.0, show_default=True, help="Planning time limit (s).")
 @click.option("--pictures/--no-pictures", default=True, show_default=True, help="Draw the storyboard and the GIF.")
 @click.option("--gif-frames", default=120, show_default=True, help="Most frames in the GIF.")
-def demo(scene: str, goal: str, output_dir: str, rate: float, timeout: float, pictures: bool, gif_frames: int) -> None:
+@click.option("--view", "view_port", type=int, default=None, is_flag=False, flag_value=8080, metavar="[PORT]",
+              help="Serve the live 3D view (tmkit view) on 127.0.0.1 while the demo runs (default port 8080).")
+def demo(scene: str, goal: str, output_dir: str, rate: float, timeout: float, pictures: bool, gif_frames: int,
+         view_port: int | None) -> None:
     """Plan, execute, check and record a task on a scene, with every node in its own process."""
     from rich.console import Console
     from rich.table import Table
 
     con = Console() if sys.stdout.isatty() else Console(width=120)
     try:
-        rows = run_demo(scene, goal, Path(output_dir), rate, pictures, gif_frames, timeout, lambda m: con.print(m, highlight=False))
+        rows = run_demo(scene, goal, Path(output_dir), rate, pictures, gif_frames, timeout,
+                        lambda m: con.print(m, highlight=False), view_port=view_port)
     except DemoError as e:
         click.echo(f"demo failed: {e}", err=True)
         raise SystemExit(1) from None

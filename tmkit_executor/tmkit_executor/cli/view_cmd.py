@@ -36,14 +36,16 @@ def _fail(message: str, code: int = 2) -> None:
 
 
 def _wait_for_stop(duration: float | None) -> None:
+    """Block until SIGINT or SIGTERM (or ``duration`` seconds); rclpy's own SIGINT handler is set aside."""
     stop = threading.Event()
-    old = signal.signal(signal.SIGTERM, lambda *_: stop.set())
+    old = {s: signal.signal(s, lambda *_: stop.set()) for s in (signal.SIGINT, signal.SIGTERM)}
     try:
         stop.wait(duration)
     except KeyboardInterrupt:
         pass
     finally:
-        signal.signal(signal.SIGTERM, old)
+        for s, h in old.items():
+            signal.signal(s, h)
 
 
 @click.command("view")
