@@ -156,7 +156,9 @@ def timeline_from_bag(scene: SceneModel, path: str | os.PathLike[str], namespace
     bounds = [0]
     ei = 0
     for k in range(n):
-        while ei < len(events) and events[ei].time_ns < times_ns[k]:
+        # an event is stamped with the state it follows: apply it before the next state
+        # (events at the very first stamp come before the first state)
+        while ei < len(events) and (events[ei].time_ns < times_ns[k] or (k == 0 and events[ei].time_ns <= times_ns[0])):
             e = events[ei]
             ei += 1
             prev = max(k - 1, 0)
