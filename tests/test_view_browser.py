@@ -96,7 +96,7 @@ def test_live_view_in_chromium_during_replay(tmp_path):
     from tmkit_executor.stream import build_schedule
 
     scene = load_scene("panda_blocks")
-    schedule = build_schedule(scene, planfile.parse_file(PLAN), rate=250.0, speed_scale=0.5)
+    schedule = build_schedule(scene, planfile.parse_file(PLAN), rate=250.0, speed_scale=0.3)
     region = _robot_region(scene, schedule.positions[:: max(1, len(schedule) // 50)])
 
     view, url = _start_view("--scene", "panda_blocks", "--port", str(PORT))
@@ -114,7 +114,7 @@ def test_live_view_in_chromium_during_replay(tmp_path):
                 time.sleep(0.2)
             replay = subprocess.Popen(
                 [sys.executable, "-m", "tmkit_executor.cli", "replay", str(PLAN), "--scene", "panda_blocks",
-                 "--speed", "0.5", "--wait-subscribers", "1", "--wait-timeout", "30"],
+                 "--speed", "0.3", "--wait-subscribers", "1", "--wait-timeout", "30"],
                 env=proc_env(), stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
             # the page shows states arriving and the first action's caption
             b.wait_for(r"/([1-9]\d*) received/.test(document.body.innerText)", 60, "joint states in the page")

@@ -225,6 +225,10 @@ def _run_live(model, scene_name: str, namespace: str, host: str, port: int, fps:
             _wait_for_stop(duration)
         finally:
             viewer.stop()
+            st = node.stats
+            click.echo(f"tmkit view: {topic}: {st.received} received, {st.decoded} drawn in {viewer.frames_drawn} "
+                       f"frames; newest state age when drawn: mean {st.latency_mean_ms:.1f} ms, "
+                       f"max {st.latency_max_ms:.1f} ms", err=True)
             ex.shutdown(timeout_sec=1.0)
             spinner.join(timeout=2.0)
             node.destroy_node()

@@ -144,9 +144,15 @@ class Browser:
     def wait_for(self, expression: str, timeout: float | None = None, what: str = "") -> None:
         """Poll a JavaScript condition until it is true; BrowserError after ``timeout``."""
         deadline = time.monotonic() + (self.timeout if timeout is None else timeout)
-        while not self.evaluate(f"Boolean({expression})"):
+        while True:
+            try:
+                if self.evaluate(f"Boolean({expression})"):
+                    return
+                problem = ""
+            except BrowserError as e:  # e.g. the page is still loading (no document.body yet)
+                problem = f" (last: {e})"
             if time.monotonic() > deadline:
-                raise BrowserError(f"timed out waiting for {what or expression}")
+                raise BrowserError(f"timed out waiting for {what or expression}{problem}")
             time.sleep(0.1)
 
     def screenshot(self, path: str | os.PathLike[str] | None = None) -> bytes:

@@ -3,10 +3,11 @@
 Subscriptions use relative names, so ``--namespace /r1`` (``__ns``) follows
 ``/r1/joint_states``, ``/r1/tmkit/...``:
 
-* ``joint_states`` (sensor_msgs/JointState): best effort, depth 1, taken as raw
-  bytes; only the newest message is decoded, once per drawn frame, so a 1 kHz
-  stream costs the view little and the publisher nothing extra (no
-  acknowledgements to a best-effort reader);
+* ``joint_states`` (sensor_msgs/JointState): best effort, keep last 1, on a
+  helper node that no executor spins: once per drawn frame :meth:`ViewNode.pump`
+  takes the newest sample (raw bytes) and decodes only that one, so a 1 kHz
+  stream wakes the view 30 times a second instead of 1000, and costs the
+  publisher nothing extra (no acknowledgements from a best-effort reader);
 * ``tmkit/reparent``, ``tmkit/action``, ``tmkit/check``: reliable, depth 1000;
 * ``tmkit/plan`` (TaskMotionPlan): reliable, transient local (the latest plan).
 
@@ -18,7 +19,6 @@ executor builds it.
 from __future__ import annotations
 
 import threading
-import time
 from dataclasses import dataclass
 
 from rclpy.node import Node
@@ -36,12 +36,24 @@ PLAN_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1, reliability=Reli
 
 @dataclass
 class JointStateStats:
-    """Counters of the joint-state subscription (read by the page's status line and benchmarks)."""
+    """Counters of the joint-state subscription (read by the page's status line and benchmarks).
+
+    ``received``: samples taken (the newest one at each frame; older ones are
+    replaced in the keep-last-1 history, by design); ``latency_ms``: this node's
+    clock minus the header stamp of the newest drawn state (the last one, the
+    mean and the maximum).
+    """
 
     received: int = 0
     decoded: int = 0
-    rate_hz: float = 0.0
-    latency_ms: float = float("nan")  # receive clock minus header stamp of the last decoded state
+    latency_ms: float = float("nan")
+    latency_sum_ms: float = 0.0
+    latency_max_ms: float = 0.0
+    latency_n: int = 0
+
+    @property
+    def latency_mean_ms(self) -> float:
+        return self.latency_sum_ms / self.latency_n if self.latency_n else float("nan")
 
 
 class ViewNode(Node):
@@ -55,11 +67,13 @@ class ViewNode(Node):
         self.model = model
         self.rate = rate
         self.stats = JointStateStats()
-        self._latest: bytes | None = None
-        self._latest_lock = threading.Lock()
+        self._pump_lock = threading.Lock()
         self._JointState = JointState
-        self._window: list[float] = []
-        self.js_sub = self.create_subscription(JointState, "joint_states", self._on_joint_state_raw, JOINT_STATE_QOS, raw=True)
+        # a node of its own that no executor spins: pump() takes the newest sample itself
+        self._js_node = Node(f"{node_name}_joint_states", context=kwargs.get("context"),
+                             namespace=kwargs.get("namespace"))
+        self.js_sub = self._js_node.create_subscription(JointState, "joint_states", lambda _m: None,
+                                                        JOINT_STATE_QOS, raw=True)
         self.create_subscription(Reparent, "tmkit/reparent", self._on_reparent, EVENT_QOS)
         self.create_subscription(ActionEvent, "tmkit/action", self._on_action, EVENT_QOS)
         self.create_subscription(CheckReport, "tmkit/check", self._on_check, EVENT_QOS)
@@ -68,38 +82,37 @@ class ViewNode(Node):
 
     # ------------------------------------------------------------------ callbacks
 
-    def _on_joint_state_raw(self, data: bytes) -> None:
-        with self._latest_lock:
-            self._latest = data
-            self.stats.received += 1
-
     def pump(self) -> bool:
-        """Decode the newest joint state (if a new one came) into the model; True when there was one."""
-        with self._latest_lock:
-            data, self._latest = self._latest, None
-            received = self.stats.received
-        now = time.monotonic()
-        w = self._window
-        w.append((now, received))  # type: ignore[arg-type]
-        while len(w) > 2 and now - w[0][0] > 2.0:  # type: ignore[index]
-            w.pop(0)
-        if len(w) >= 2 and w[-1][0] > w[0][0]:  # type: ignore[index]
-            self.stats.rate_hz = (w[-1][1] - w[0][1]) / (w[-1][0] - w[0][0])  # type: ignore[index]
-        if data is None:
-            return False
-        from rclpy.serialization import deserialize_message
+        """Take the newest joint state (if one came since the last call) into the model; True when there was one."""
+        with self._pump_lock:
+            data = None
+            sub = self.js_sub
+            with sub.handle:
+                while True:
+                    info = sub.handle.take_message(sub.msg_type, True)
+                    if info is None:
+                        break
+                    data = info[0]
+            if data is None:
+                return False
+            from rclpy.serialization import deserialize_message
 
-        msg = deserialize_message(data, self._JointState)
-        stamp = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
-        try:
-            self.model.set_joint_positions(msg.name, msg.position, stamp_ns=stamp if stamp > 0 else None)
-        except ViewError as e:
-            self.model.note(f"joint_states: {e}")
-            return False
-        self.stats.decoded += 1
-        if stamp > 0:
-            self.stats.latency_ms = (self.get_clock().now().nanoseconds - stamp) * 1e-6
-        return True
+            self.stats.received += 1
+            msg = deserialize_message(data, self._JointState)
+            stamp = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
+            try:
+                self.model.set_joint_positions(msg.name, msg.position, stamp_ns=stamp if stamp > 0 else None)
+            except ViewError as e:
+                self.model.note(f"joint_states: {e}")
+                return False
+            self.stats.decoded += 1
+            if stamp > 0:
+                s = self.stats
+                s.latency_ms = (self.get_clock().now().nanoseconds - stamp) * 1e-6
+                s.latency_sum_ms += s.latency_ms
+                s.latency_max_ms = max(s.latency_max_ms, s.latency_ms)
+                s.latency_n += 1
+            return True
 
     def _on_reparent(self, msg) -> None:
         p = msg.pose
@@ -137,6 +150,8 @@ class ViewNode(Node):
     def status_line(self) -> str:
         s = self.stats
         lat = "-" if s.latency_ms != s.latency_ms else f"{s.latency_ms:.1f} ms"
-        ns = self.get_namespace()
-        return (f"`{ns.rstrip('/')}/joint_states`: {s.received} received, {s.rate_hz:.0f} Hz, "
-                f"latency {lat}")
+        return f"`{self.js_sub.topic_name}`: {s.received} received, newest state {lat} old when drawn"
+
+    def destroy_node(self) -> None:
+        self._js_node.destroy_node()
+        super().destroy_node()
