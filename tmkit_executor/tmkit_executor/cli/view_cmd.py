@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import math
 import os
+import re
 import signal
 import sys
 import threading
@@ -67,10 +68,16 @@ def _wait_for_stop(duration: float | None) -> None:
               help="Start configuration of a plan file (one-waypoint plan file).")
 @click.option("--play/--no-play", default=True, show_default=True, help="Offline: start playing at once.")
 @click.option("--loop/--no-loop", default=True, show_default=True, help="Offline: play in a loop.")
+@click.option("--at", "at_time", type=float, default=None, metavar="T",
+              help="Offline: start at T seconds into the timeline, paused.")
+@click.option("--screenshot", "screenshot_path", type=click.Path(dir_okay=False), default=None, metavar="FILE.png",
+              help="Offline: load the page in headless Chromium, save a screenshot once it is drawn, and exit.")
+@click.option("--size", default="1280x800", show_default=True, metavar="WxH", help="Screenshot size.")
 @click.option("--duration", type=float, default=None, callback=lambda c, p, v: v if v is None else _positive(c, p, v),
               help="Stop after this many seconds (default: until Ctrl-C).")
 def view(source: str | None, scene_name: str, namespace: str, host: str, port: int, fps: float, rate: float,
-         speed: float, start_path: str | None, play: bool, loop: bool, duration: float | None) -> None:
+         speed: float, start_path: str | None, play: bool, loop: bool, at_time: float | None,
+         screenshot_path: str | None, size: str, duration: float | None) -> None:
     """Serve a 3D view of the robot, the scene, the plan and the checks in the browser.
 
     Without SOURCE: follow the live system (joint_states, tmkit/reparent,
@@ -90,6 +97,8 @@ def view(source: str | None, scene_name: str, namespace: str, host: str, port: i
     from ..view.viewer import Viewer, add_player_controls
 
     model = ViewModel(scene)
+    if source is None and (screenshot_path or at_time is not None):
+        _fail("--screenshot and --at need a plan file or a bag (offline)")
     if source is None:
         _run_live(model, scene_name, namespace, host, port, fps, rate, duration)
         return
@@ -122,13 +131,58 @@ def view(source: str | None, scene_name: str, namespace: str, host: str, port: i
     viewer.start()
     click.echo(f"tmkit view: {viewer.url}  ({what}, scene {scene.name}; Ctrl-C stops)", nl=True)
     sys.stdout.flush()
-    if play:
+    if at_time is not None:
+        player.seek(at_time)
+        player.on_time(player.time)  # the scrubber shows it
+    elif play:
         player.play()
+    if screenshot_path:
+        try:
+            _screenshot(viewer.url, screenshot_path, size)
+        finally:
+            player.close()
+            viewer.stop()
+        click.echo(f"tmkit view: wrote {screenshot_path}")
+        return
     try:
         _wait_for_stop(duration)
     finally:
         player.close()
         viewer.stop()
+
+
+_HIDE_NOTIFICATIONS = """document.querySelectorAll('button[class*="Notification-close"], .mantine-Notification-closeButton')
+  .forEach(b => b.click()); true"""
+
+
+def _screenshot(url: str, path: str, size: str) -> None:
+    """Save a screenshot of the page once the scene is drawn and still (two equal frames in a row)."""
+    from ..view.browser import Browser, BrowserError, find_chromium
+
+    m = re.fullmatch(r"(\d+)x(\d+)", size)
+    if not m:
+        _fail(f"--size must be WIDTHxHEIGHT, got {size!r}")
+    if find_chromium() is None:
+        _fail("--screenshot needs chromium (Debian: apt-get install chromium)")
+    w, h = int(m.group(1)), int(m.group(2))
+    try:
+        with Browser(w, h, timeout=60) as b:
+            b.navigate(url)
+            b.wait_for("document.querySelector('canvas')", 60, "the page's canvas")
+            deadline = time.monotonic() + 90
+            prev = None
+            while True:
+                b.evaluate(_HIDE_NOTIFICATIONS)
+                time.sleep(0.5)
+                png = b.screenshot()
+                if png == prev:
+                    break
+                if time.monotonic() > deadline:
+                    raise BrowserError("the page did not settle in 90 s")
+                prev = png
+            Path(path).write_bytes(png)
+    except BrowserError as e:
+        _fail(f"screenshot: {e}", 1)
 
 
 def _plan_timeline(scene, path: Path, rate: float, speed: float, start_path: str | None):

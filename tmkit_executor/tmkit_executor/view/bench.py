@@ -79,15 +79,27 @@ def _stop_view(p: subprocess.Popen) -> dict:
             "age_mean_ms": float(m.group(4)), "age_max_ms": float(m.group(5))}
 
 
-def run(rate: float = 1000.0, browser: bool = False, port: int = 8131) -> list[dict]:
+def run(rate: float = 1000.0, browser: bool = False, port: int = 8131, repeat: int = 1) -> list[dict]:
+    """``repeat`` rounds of every kind of run (interleaved); the row of each kind is the median round."""
+    kinds = ["executor alone", "executor + view"] + (["executor + view + headless Chromium"] if browser else [])
+    rounds = [_round(rate, kinds, port) for _ in range(repeat)]
+    rows = []
+    for i, kind in enumerate(kinds):
+        runs = sorted((r[i] for r in rounds), key=lambda r: r["added_cpu_pct"])
+        row = dict(runs[len(runs) // 2])
+        row["added_cpu_pct_all"] = [round(r["added_cpu_pct"], 2) for r in runs]
+        rows.append(row)
+    return rows
+
+
+def _round(rate: float, kinds: list[str], port: int) -> list[dict]:
     env = dict(os.environ)
     env["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
     env["PYTHONUNBUFFERED"] = "1"
     rows = []
     base = _replay(PLAN, rate, env, wait=0)
-    rows.append({"run": "executor alone", **base})
-    kinds = ["executor + view"] + (["executor + view + headless Chromium"] if browser else [])
-    for kind in kinds:
+    rows.append({"run": kinds[0], **base})
+    for kind in kinds[1:]:
         view, url = _start_view(env, port)
         b = None
         try:
@@ -117,9 +129,10 @@ def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--rate", type=float, default=1000.0)
     ap.add_argument("--browser", action="store_true", help="also a run with headless Chromium drawing the page")
+    ap.add_argument("--repeat", type=int, default=1, help="rounds; each row is the median round")
     ap.add_argument("--json", action="store_true")
     a = ap.parse_args(argv)
-    rows = run(a.rate, a.browser)
+    rows = run(a.rate, a.browser, repeat=a.repeat)
     if a.json:
         print(json.dumps(rows, indent=1))
         return 0
