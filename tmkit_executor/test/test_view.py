@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+import time
 from pathlib import Path
 
 import numpy as np
@@ -253,3 +254,32 @@ def test_cli_errors_are_located(tmp_path):
     empty_bag.mkdir()
     res = r.invoke(cli, ["view", str(empty_bag)])
     assert res.exit_code == 1 and "error" in res.output
+
+
+def test_player_plays_to_the_end_and_seeks(scene):
+    from tmkit_executor.view.timeline import Player
+
+    q0 = scene.start_q
+    names = " ".join(scene.group)
+    a = " ".join(repr(float(v)) for v in scene.group_values(q0))
+    b = " ".join(repr(float(v) + (0.2 if i == 0 else 0.0)) for i, v in enumerate(scene.group_values(q0)))
+    plan = planfile.parse_string(f"a TURN\nm {names}\np {a}\np {b}\n")
+    tl = timeline_from_schedule(scene, build_schedule(scene, plan, rate=250.0))
+    m = ViewModel(scene)
+    seen: list[float] = []
+    player = Player(tl, m, on_time=seen.append)
+    try:
+        player.seek(1e9)
+        assert player.time == tl.duration
+        np.testing.assert_array_equal(m.snapshot().q, tl.positions[-1])
+        player.seek(0.0)
+        player.play()
+        deadline = time.monotonic() + 60
+        while player.playing:
+            assert time.monotonic() < deadline, "the player did not reach the end"
+            time.sleep(0.02)
+        assert player.time == tl.duration and seen and seen[-1] == tl.duration
+        assert m.snapshot().action == "TURN" and m.snapshot().progress == 1.0
+        assert all(x <= y for x, y in zip(seen, seen[1:]))  # time only moves forward
+    finally:
+        player.close()

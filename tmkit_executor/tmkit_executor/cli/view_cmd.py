@@ -232,11 +232,14 @@ def start_live_view(scene_name: str, namespace: str = "", port: int = 8080, host
     p = subprocess.Popen(cmd, env=env, stdout=subprocess.PIPE, stderr=log if log is not None else subprocess.STDOUT,
                          text=True, start_new_session=True)
     assert p.stdout is not None
-    line = p.stdout.readline()
-    if not line.startswith("tmkit view: http"):
-        rest = p.stdout.read() if p.poll() is not None else ""
-        p.terminate()
-        raise RuntimeError(f"the view did not start: {line}{rest}")
+    seen = []
+    for line in p.stdout:
+        if line.startswith("tmkit view: http"):
+            break
+        seen.append(line)
+    else:
+        p.wait()
+        raise RuntimeError(f"the view did not start (exit code {p.returncode}): {''.join(seen)}")
     url = line.split()[2]
     # keep draining stdout so that the view never blocks on a full pipe
     threading.Thread(target=lambda: [None for _ in p.stdout], daemon=True).start()  # type: ignore[union-attr]

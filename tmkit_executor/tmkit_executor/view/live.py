@@ -131,8 +131,8 @@ class ViewNode(Node):
             self.model.note(f"action failed: {msg.action}: {msg.message}")
 
     def _on_check(self, msg) -> None:
-        if msg.ok and self.model.snapshot().violations and msg.op_index == -1:
-            return  # a monitor's running summary does not clear a violation the executor reported
+        if msg.op_index == -1 and (msg.ok or not msg.violations) and self.model.snapshot().violations:
+            return  # a monitor's running summary names nothing new: the reported violation stays shown
         self.model.set_check(bool(msg.ok), list(msg.violations))
 
     def _on_plan(self, msg) -> None:
