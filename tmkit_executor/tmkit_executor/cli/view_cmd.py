@@ -110,8 +110,10 @@ def view(source: str | None, scene_name: str, namespace: str, host: str, port: i
 
             try:
                 tl = timeline_from_bag(scene, path, namespace=namespace)
-            except BagError as e:
-                raise ViewError(str(e)) from None
+            except ViewError:
+                raise
+            except (BagError, ValueError) as e:  # not a bag, or joint states that disagree with each other
+                raise ViewError(f"{path}: {e}") from None
             import numpy as np
 
             step = float(max(1e-3, min(0.01, np.median(np.diff(tl.times))))) if len(tl) > 1 else 0.01

@@ -27,6 +27,7 @@ import threading
 from dataclasses import dataclass, field
 from typing import Iterable, Mapping, Sequence
 
+import coal
 import numpy as np
 import pinocchio as pin
 
@@ -370,8 +371,6 @@ class Poser:
             path = go.meshPath or ""
             scale = tuple(float(v) for v in go.meshScale)
             color = tuple(float(v) for v in go.meshColor) if go.overrideMaterial else None
-            import coal
-
             if isinstance(g, coal.Box):
                 rg = RobotGeometry(i, go.name, link, "box", "", scale, tuple(float(v) * 2 for v in g.halfSide), color)
             elif isinstance(g, coal.Cylinder):
