@@ -369,7 +369,7 @@ def add_player_controls(viewer: Viewer, player, step: float) -> dict:
         player.loop = bool(loop.value)
 
     def on_time(t: float) -> None:
-        slider.value = round(min(t, duration) / step) * step
+        slider.value = round(round(min(t, duration) / step) * step, 6)
 
     player.on_time = on_time
     return {"slider": slider, "play": play, "speed": speed, "loop": loop}
