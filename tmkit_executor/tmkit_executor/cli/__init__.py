@@ -31,6 +31,7 @@ _COMMANDS: dict[str, tuple[str, str, str]] = {
     "render": ("tmkit_executor.cli.render_cmd", "render", "Draw a plan: storyboard PNG or animated GIF."),
     "plot": ("tmkit_executor.cli.render_cmd", "plot", "Plot joint positions and velocities over time."),
     "tmsmt": ("tmkit_executor.cli.tmsmt_cmd", "tmsmt", "TMKit's tmsmt command line: URDF, robray, PDDL and script files in."),
+    "view": ("tmkit_executor.cli.view_cmd", "view", "3D view in the browser: live system, plan file or bag (viser)."),
 }
 
 
