@@ -189,34 +189,39 @@ def test_holding_an_object(panda):
 
 def test_joint_trajectory_limits_and_waypoints(panda, around):
     pytest.importorskip("trajectory_msgs.msg")
-    from tmkit_planner.planmsg import duration_to_seconds
+    from tmkit_planner.interp import Interpolation
+    from tmkit_planner.planmsg import trajectory_to_motion
 
     scene, mp = panda
     qa, qb = around
     res = mp.plan_to_configuration(qa, qb, seed=1)
     for scale in (1.0, 0.5):
-        timed = mp.time_parameterize(res, speed_scale=scale)
+        timed = mp.time_parameterize(res, speed_scale=scale, max_step=0.05)
         lim = mp.limits.scaled(scale)
-        assert np.all(np.abs(timed.velocities) <= lim.velocity + 1e-6)
-        assert np.all(np.abs(timed.accelerations) <= lim.acceleration + 1e-6)
-        msg = timed.to_msg()
+        assert timed.timed and np.all(np.diff(timed.times) > 0) and timed.times[0] == 0.0
+        # the polyline's waypoints are kept, points are only added on it
+        for w in res.motion.waypoints:
+            assert np.any(np.all(timed.waypoints == w, axis=1))
+        # limits hold on a fine sampling of the interpolation, which a controller executes
+        it = Interpolation(timed.times, timed.waypoints, timed.velocities, timed.accelerations)
+        ts = np.linspace(0, timed.duration, 20001)
+        _, qd, qdd = it.sample(ts)
+        assert np.all(np.abs(qd) <= lim.velocity * (1 + 1e-3))
+        assert np.all(np.abs(qdd) <= lim.acceleration * (1 + 1e-3))
+        # it does not stop at every waypoint
+        assert np.count_nonzero(np.linalg.norm(timed.velocities, axis=1) > 1e-3) > len(timed) // 2
+        msg = mp_to_msg(timed)
         assert list(msg.joint_names) == list(scene.group)
-        t = np.array([duration_to_seconds(p.time_from_start) for p in msg.points])
-        assert np.all(np.diff(t) > 0) and t[0] == 0.0
-        assert np.max(np.diff(t)) <= 0.02 + 1e-9
-        P = np.array([list(p.positions) for p in msg.points])
-        V = np.array([list(p.velocities) for p in msg.points])
-        A = np.array([list(p.accelerations) for p in msg.points])
-        assert np.all(np.abs(V) <= lim.velocity + 1e-6) and np.all(np.abs(A) <= lim.acceleration + 1e-6)
-        # every waypoint is a point, exactly, at its time, at rest
-        for w, tw in zip(res.motion.waypoints, timed.waypoint_times):
-            j = int(np.argmin(np.abs(t - tw)))
-            assert abs(t[j] - tw) < 1e-8
-            assert np.array_equal(P[j], w)
-            assert np.all(V[j] == 0.0)
-    slow = mp.time_parameterize(res.motion, speed_scale=0.5)
-    fast = mp.time_parameterize(res.motion)
-    assert slow.duration == pytest.approx(2 * fast.duration, rel=1e-3)
+        assert trajectory_to_motion(msg) == timed  # the message is the same points, lossless
+    slow = mp.time_parameterize(res.motion, speed_scale=0.5, max_step=0.05)
+    fast = mp.time_parameterize(res.motion, max_step=0.05)
+    assert slow.duration == pytest.approx(2 * fast.duration, rel=2e-2)
+
+
+def mp_to_msg(timed):
+    from tmkit_planner.motion import to_joint_trajectory
+
+    return to_joint_trajectory(timed)
 
 
 def test_ur5(around):

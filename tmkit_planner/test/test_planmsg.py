@@ -34,18 +34,61 @@ def test_plan_message_round_trip_is_lossless():
 
 
 def test_timed_trajectory():
-    mp = pf.MotionPlan(("a",), [[0.0], [1.0]])
-    traj = planmsg.motion_to_trajectory(mp, times=[0.0, 1.25], velocities=np.zeros((2, 1)), accelerations=np.ones((2, 1)))
+    mp = pf.MotionPlan(("a",), [[0.0], [1.0]], times=[0.0, 1.25], velocities=np.zeros((2, 1)), accelerations=np.ones((2, 1)))
+    traj = planmsg.motion_to_trajectory(mp)
     assert planmsg.trajectory_times(traj).tolist() == [0.0, 1.25]
     assert (traj.points[1].time_from_start.sec, traj.points[1].time_from_start.nanosec) == (1, 250_000_000)
     assert list(traj.points[0].accelerations) == [1.0]
-    assert planmsg.trajectory_to_motion(traj) == mp
+    assert planmsg.trajectory_to_motion(traj) == mp  # timing kept
+    assert planmsg.trajectory_to_motion(traj).geometry() == pf.MotionPlan(("a",), [[0.0], [1.0]])
     with pytest.raises(ValueError, match="2 waypoints"):
         planmsg.motion_to_trajectory(mp, times=[0.0])
     with pytest.raises(ValueError, match="shape"):
         planmsg.motion_to_trajectory(mp, velocities=np.zeros((3, 1)))
+    with pytest.raises(ValueError, match="need times"):
+        pf.MotionPlan(("a",), [[0.0], [1.0]], velocities=np.zeros((2, 1)))
     with pytest.raises(ValueError, match="non-negative"):
         planmsg.seconds_to_duration(-1.0)
+
+
+def test_timed_plan_message_round_trip_is_lossless():
+    from tmkit_planner.limits import Limits
+    from tmkit_planner.timing import densify, time_motion
+
+    geo = pf.MotionPlan(("j1", "j2"), densify(np.array([[0.0, 0.0], [1 / 3, 0.2], [0.5, -0.7]]), 0.05))
+    timed = time_motion(geo, Limits.from_velocity([1.0, 2.0]))
+    plan = pf.Plan([pf.Action("MOVE"), timed, pf.Reparent("x", "y")])
+    msg = planmsg.plan_to_msg(plan)
+    back = planmsg.msg_to_plan(msg)
+    assert back == plan  # times, velocities, accelerations: all equal
+    again = planmsg.plan_to_msg(back)
+    for p, q in zip(msg.ops[1].motion.points, again.ops[1].motion.points):
+        assert p == q
+    # the plan file holds the same waypoints (no resampling)
+    assert pf.parse_string(pf.dumps(plan)) == plan.geometry()
+    assert len(msg.ops[1].motion.points) == len(geo)
+
+
+def _traj(names, rows):
+    tr = JointTrajectory(joint_names=names)
+    pts = []
+    for t, pos, vel in rows:
+        p = JointTrajectoryPoint(positions=pos, velocities=vel)
+        p.time_from_start = planmsg.seconds_to_duration(t)
+        pts.append(p)
+    tr.points = pts
+    return tr
+
+
+def test_bad_timing_in_messages_is_named():
+    with pytest.raises(ValueError, match="point 1: time_from_start .* not after point 0"):
+        planmsg.trajectory_to_motion(_traj(["a"], [(0.5, [0.0], []), (0.5, [1.0], [])]))
+    with pytest.raises(ValueError, match="point 1: velocity of a is not finite"):
+        planmsg.trajectory_to_motion(_traj(["a"], [(0.0, [0.0], [0.0]), (0.5, [1.0], [float("nan")])]))
+    with pytest.raises(ValueError, match="point 0: position of b is not finite"):
+        planmsg.trajectory_to_motion(_traj(["a", "b"], [(0.0, [0.0, float("inf")], [])]))
+    with pytest.raises(ValueError, match="point 1 has 0 velocities"):
+        planmsg.trajectory_to_motion(_traj(["a"], [(0.0, [0.0], [0.0]), (0.5, [1.0], [])]))
 
 
 def test_bad_messages_name_the_op():

@@ -39,8 +39,10 @@ def test_sussman_anomaly_six_actions_and_passes_the_checker(panda):
     # one timed trajectory per motion, starting and ending at the waypoints
     assert sorted(res.trajectories) == [i for i, op in enumerate(ops) if isinstance(op, MotionPlan)]
     for i, tr in res.trajectories.items():
-        assert (tr.positions[0] == ops[i].waypoints[0]).all() and (tr.positions[-1] == ops[i].waypoints[-1]).all()
+        assert tr is ops[i] and tr.timed  # the plan's own motions carry the timing
         assert tr.times[0] == 0 and tr.duration > 0
+    # the plan file holds the same waypoints (geometry only)
+    assert planfile.parse_string(text) == res.plan.geometry()
 
 
 def test_blocked_task_plan_is_learned_around():

@@ -26,12 +26,12 @@ A query (:meth:`MotionPlanner.plan_to_configuration`,
 The result (:class:`MotionResult`) carries the full-configuration waypoints,
 the group waypoints as a plan-file :class:`~tmkit_planner.planfile.MotionPlan`
 (what goes into the plan file), timing statistics and checker call counts.
-:meth:`MotionPlanner.time_parameterize` times a motion under the URDF
-velocity limits, configurable acceleration (and jerk) limits and a speed
-scale (:mod:`tmkit_planner.timing`, Ruckig per straight segment), sampled at
-a fixed period with every waypoint included exactly;
-:func:`to_joint_trajectory` turns that into a ``trajectory_msgs/JointTrajectory``
-(the only function here that touches ROS message types).
+:meth:`MotionPlanner.time_parameterize` times a motion at its waypoints under
+:func:`tmkit_planner.limits.joint_limits` and a speed scale
+(:mod:`tmkit_planner.timing`, TOPP-RA through the waypoints), checking every
+timed segment for collisions; :func:`to_joint_trajectory` turns that into a
+``trajectory_msgs/JointTrajectory`` (the only function here that touches ROS
+message types).
 
 OMPL's random seed is process-global: a query seeds it (``seed``), so do not
 run OMPL from several threads at once.
@@ -54,6 +54,7 @@ from ompl import geometric as og
 from ompl import util as ou
 
 from . import timing
+from .limits import LimitError, joint_limits
 from .checker import DEFAULT_RESOLUTION, Checker
 from .ik import FAILURE_REASONS, IKOptions, IKSolution, IKSolver, MotionPlanningError
 from .planfile import MotionPlan
@@ -70,7 +71,6 @@ __all__ = [
     "UnknownPlannerError",
     "PlanStats",
     "MotionResult",
-    "TimedTrajectory",
     "MotionPlanner",
     "available_planners",
     "to_joint_trajectory",
@@ -252,41 +252,11 @@ class MotionResult:
         }
 
 
-@dataclass
-class TimedTrajectory:
-    """A sampled, timed motion: ``positions``/``velocities``/``accelerations``
-    ``(m, k)`` at ``times`` ``(m,)``; every waypoint is a sample, reached at
-    ``waypoint_times`` (at rest)."""
-
-    variables: tuple[str, ...]
-    times: np.ndarray
-    positions: np.ndarray
-    velocities: np.ndarray
-    accelerations: np.ndarray
-    waypoint_times: np.ndarray
-    limits: timing.Limits
-
-    @property
-    def duration(self) -> float:
-        return float(self.times[-1])
-
-    def to_msg(self, frame_id: str = "") -> "JointTrajectory":
-        """This trajectory as a ``trajectory_msgs/JointTrajectory``."""
-        return to_joint_trajectory(self, frame_id)
-
-
-def to_joint_trajectory(timed: TimedTrajectory, frame_id: str = "") -> "JointTrajectory":
-    """``trajectory_msgs/JointTrajectory`` with positions, velocities,
-    accelerations and ``time_from_start`` for every sample of ``timed``."""
+def to_joint_trajectory(timed: MotionPlan, frame_id: str = "") -> "JointTrajectory":
+    """``trajectory_msgs/JointTrajectory`` of a timed motion: one point per waypoint."""
     from .planmsg import motion_to_trajectory  # ROS message types only here
 
-    return motion_to_trajectory(
-        MotionPlan(timed.variables, timed.positions),
-        timed.times,
-        timed.velocities,
-        timed.accelerations,
-        frame_id=frame_id,
-    )
+    return motion_to_trajectory(timed, frame_id=frame_id)
 
 
 class _MotionValidator(ob.MotionValidator):
@@ -373,18 +343,16 @@ class MotionPlanner:
         self._hi = scene.upper[self._qi].copy()
         self._mimic_from_group = any(m.master in set(self._qi.tolist()) for m in scene.mimics)
 
-        # timing limits (group joints)
-        model = scene.model
-        vidx = [model.joints[model.getJointId(j)].idx_v for j in self.variables]
-        vel = np.asarray(model.velocityLimit, dtype=np.float64)[vidx]
-        bad = [j for j, v in zip(self.variables, vel) if not (v > 0 and math.isfinite(v))]
-        if bad:
-            raise ValueError(f"the URDF gives no positive velocity limit for {', '.join(bad)}")
-        self.limits = timing.Limits.from_velocity(
-            vel,
-            None if acceleration is None else np.asarray(acceleration, dtype=np.float64),
-            None if jerk is None else np.asarray(jerk, dtype=np.float64),
-        )
+        # timing limits (group joints): the one source of joint limits
+        try:
+            self.limits = joint_limits(
+                scene,
+                self.variables,
+                None if acceleration is None else np.asarray(acceleration, dtype=np.float64),
+                None if jerk is None else np.asarray(jerk, dtype=np.float64),
+            )
+        except LimitError as e:
+            raise ValueError(str(e)) from None
         self.speed_scale = float(speed_scale)
         self.limits.scaled(self.speed_scale)  # validates
 
@@ -776,11 +744,16 @@ class MotionPlanner:
         self,
         motion: MotionResult | MotionPlan,
         speed_scale: float | None = None,
-        sample_period: float | None = None,
-        quantum: float | None = None,
-    ) -> TimedTrajectory:
-        """Time ``motion`` under the velocity/acceleration/jerk limits times the
-        speed scale, sampled every ``sample_period`` s plus every waypoint."""
+        state: SceneState | None = None,
+        q_base: np.ndarray | None = None,
+        max_step: float | None = None,
+        tolerance: float = timing.DEFAULT_TOLERANCE,
+    ) -> MotionPlan:
+        """``motion`` timed at its waypoints (a timed :class:`MotionPlan`) under the
+        limits times the speed scale; every timed segment is checked for
+        collisions along its interpolation in ``state`` with the joints the motion
+        does not name at ``q_base`` (default: the scene's start).  ``max_step``:
+        densify the polyline first (:func:`tmkit_planner.timing.densify`)."""
         if isinstance(motion, MotionResult):
             motion.raise_if_failed()
             assert motion.motion is not None
@@ -790,16 +763,18 @@ class MotionPlanner:
             unknown = [v for v in motion.variables if v not in idx]
             if unknown:
                 raise ValueError(f"motion variables not in the planning group: {', '.join(unknown)}")
-            sel = [idx[v] for v in motion.variables]
-            base = self.limits
-            lim = timing.Limits(base.velocity[sel], base.acceleration[sel], base.jerk[sel])
+            lim = self.limits.select([idx[v] for v in motion.variables])
         else:
             lim = self.limits
         lim = lim.scaled(self.speed_scale if speed_scale is None else speed_scale)
-        dt = self.sample_period if sample_period is None else float(sample_period)
-        tp = timing.time_parameterize(motion.waypoints, lim, quantum=quantum)
-        t, q, qd, qdd = tp.sample_uniform(dt)
-        return TimedTrajectory(tuple(motion.variables), t, q, qd, qdd, tp.times.copy(), lim)
+        base = self.scene.start_q if q_base is None else q_base
+        checker = self.checker
+
+        def valid(j: int, q: np.ndarray) -> bool:
+            states = self.scene.motion_states(motion.variables, q, base)
+            return checker.check_path(states, state=state, resolution=self.resolution).ok
+
+        return timing.time_motion(motion.geometry(), lim, tolerance=tolerance, valid=valid, max_step=max_step)
 
 
 def _check_timeout(timeout: float) -> None:

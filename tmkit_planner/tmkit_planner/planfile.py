@@ -101,16 +101,30 @@ class Reparent:
         _check_name("parent frame name", self.new_parent)
 
 
-@dataclass(eq=False, slots=True)
+@dataclass(eq=False)  # no slots: the timing fields default to None (class attributes) however built
 class MotionPlan:
-    """A path in configuration space.
+    """A path in configuration space, optionally timed.
 
     ``variables`` names the configuration variables (joint names), and
-    ``waypoints`` is a float64 array of shape ``(n, len(variables))``, n >= 1.
+    ``waypoints`` is a float64 array of shape ``(n, len(variables))``, n >= 1:
+    the geometry, which is all a plan file holds.
+
+    A timed motion also has ``times`` (``(n,)``, seconds from the motion's
+    start, starting at 0 and strictly increasing) and optionally
+    ``velocities`` and ``accelerations`` (``(n, k)``), the same points a
+    ``trajectory_msgs/JointTrajectory`` carries.  Between points the motion
+    follows ros2_control's joint_trajectory_controller rule
+    (:mod:`tmkit_planner.interp`): quintic with velocities and accelerations,
+    cubic with velocities only, linear with positions only.  Derivatives
+    without times are an error.  Equality compares timing too; use
+    :meth:`geometry` to compare paths only.
     """
 
     variables: tuple[str, ...]
     waypoints: np.ndarray
+    times: np.ndarray | None = None
+    velocities: np.ndarray | None = None
+    accelerations: np.ndarray | None = None
 
     def __post_init__(self) -> None:
         self.variables = tuple(self.variables)
@@ -135,19 +149,73 @@ class MotionPlan:
             raise ValueError("waypoints must be finite numbers")
         w.flags.writeable = False
         self.waypoints = w
+        n = w.shape[0]
+        if self.times is None:
+            if self.velocities is not None or self.accelerations is not None:
+                raise ValueError("velocities/accelerations need times (time_from_start of every waypoint)")
+            return
+        t = np.array(self.times, dtype=np.float64, copy=True).reshape(-1)
+        if t.shape != (n,):
+            raise ValueError(f"{t.shape[0]} times for {n} waypoints")
+        if not np.isfinite(t).all():
+            j = int(np.flatnonzero(~np.isfinite(t))[0])
+            raise ValueError(f"time of waypoint {j} is not finite ({t[j]})")
+        if t[0] < 0.0:
+            raise ValueError(f"time of waypoint 0 must not be negative, got {t[0]:g} s")
+        d = np.diff(t)
+        if (d <= 0).any():
+            j = int(np.flatnonzero(d <= 0)[0]) + 1
+            raise ValueError(f"times must be strictly increasing: waypoint {j} at {t[j]:g} s after {t[j - 1]:g} s")
+        t.flags.writeable = False
+        self.times = t
+        for name in ("velocities", "accelerations"):
+            a = getattr(self, name)
+            if a is None:
+                continue
+            a = np.array(a, dtype=np.float64, order="C", copy=True)
+            if a.shape != w.shape:
+                raise ValueError(f"{name} must have shape {w.shape}, got {a.shape}")
+            if not np.isfinite(a).all():
+                j, c = (int(x[0]) for x in np.nonzero(~np.isfinite(a)))
+                raise ValueError(f"{name[:-3]}y of {self.variables[c]} at waypoint {j} is not finite ({a[j, c]})")
+            a.flags.writeable = False
+            setattr(self, name, a)
 
     def __eq__(self, other: object) -> bool:
         if not isinstance(other, MotionPlan):
             return NotImplemented
-        return self.variables == other.variables and np.array_equal(
-            self.waypoints, other.waypoints
+
+        def same(a: np.ndarray | None, b: np.ndarray | None) -> bool:
+            return (a is None and b is None) or (a is not None and b is not None and np.array_equal(a, b))
+
+        return (
+            self.variables == other.variables
+            and np.array_equal(self.waypoints, other.waypoints)
+            and same(self.times, other.times)
+            and same(self.velocities, other.velocities)
+            and same(self.accelerations, other.accelerations)
         )
 
     def __len__(self) -> int:
         return int(self.waypoints.shape[0])
 
     def __repr__(self) -> str:
-        return f"MotionPlan(variables={self.variables!r}, waypoints=<{len(self)}x{len(self.variables)}>)"
+        timed = "" if self.times is None else f", timed {float(self.times[-1]):.6g} s"
+        return f"MotionPlan(variables={self.variables!r}, waypoints=<{len(self)}x{len(self.variables)}>{timed})"
+
+    @property
+    def timed(self) -> bool:
+        """True when the motion carries per-waypoint times."""
+        return self.times is not None
+
+    @property
+    def duration(self) -> float | None:
+        """Time of the last waypoint (s), or None for an untimed motion."""
+        return None if self.times is None else float(self.times[-1])
+
+    def geometry(self) -> "MotionPlan":
+        """The same waypoints without timing (what a plan file holds)."""
+        return MotionPlan(self.variables, self.waypoints)
 
     def column(self, variable: str) -> np.ndarray:
         """The values of one variable along the path."""
@@ -209,6 +277,10 @@ class Plan:
     @property
     def reparents(self) -> list[Reparent]:
         return [op for op in self.ops if isinstance(op, Reparent)]
+
+    def geometry(self) -> "Plan":
+        """The same plan with every motion untimed (what a plan file holds)."""
+        return Plan([op.geometry() if isinstance(op, MotionPlan) else op for op in self.ops])
 
     def summary(self) -> PlanSummary:
         mps = self.motion_plans

@@ -1,9 +1,15 @@
-"""Conversions between plan files and ROS messages.
+"""Conversions between plans and ROS messages.
 
 * :func:`plan_to_msg` / :func:`msg_to_plan`: :class:`~tmkit_planner.planfile.Plan`
-  <-> ``tmkit_msgs/TaskMotionPlan`` (lossless: float64 both ways).
+  <-> ``tmkit_msgs/TaskMotionPlan``.
 * :func:`motion_to_trajectory` / :func:`trajectory_to_motion`:
   :class:`~tmkit_planner.planfile.MotionPlan` <-> ``trajectory_msgs/JointTrajectory``.
+
+A message point is a waypoint: positions, and for a timed motion its
+``time_from_start``, velocities and accelerations.  An untimed motion (a plan
+file's) has every ``time_from_start`` zero and no derivatives.  Both directions
+are lossless: float64 values, and times as whole nanoseconds (the planner's
+times are whole nanoseconds; :func:`quantize_times`).
 
 This is the one core module that imports ROS message types (no node, no DDS).
 """
@@ -30,6 +36,7 @@ __all__ = [
     "duration_to_seconds",
     "seconds_to_duration",
     "trajectory_times",
+    "quantize_times",
 ]
 
 
@@ -40,17 +47,21 @@ def _f64(values: np.ndarray) -> array.array:
 
 
 def seconds_to_duration(t: float) -> Duration:
+    """``t`` seconds as a Duration, rounded to the nanosecond."""
     if not math.isfinite(t) or t < 0:
         raise ValueError(f"time_from_start must be a finite non-negative number, got {t}")
-    sec = int(math.floor(t))
-    nsec = int(round((t - sec) * 1e9))
-    if nsec >= 1_000_000_000:
-        sec, nsec = sec + 1, nsec - 1_000_000_000
-    return Duration(sec=sec, nanosec=nsec)
+    ns = int(round(t * 1e9))
+    return Duration(sec=ns // 1_000_000_000, nanosec=ns % 1_000_000_000)
 
 
 def duration_to_seconds(d: Duration) -> float:
-    return d.sec + d.nanosec * 1e-9
+    """A Duration in seconds (the float nearest to its whole nanoseconds)."""
+    return (int(d.sec) * 1_000_000_000 + int(d.nanosec)) / 1e9
+
+
+def quantize_times(times: np.ndarray) -> np.ndarray:
+    """Times rounded to whole nanoseconds (exactly what a message carries)."""
+    return np.round(np.asarray(times, dtype=np.float64) * 1e9) / 1e9
 
 
 def motion_to_trajectory(
@@ -60,18 +71,19 @@ def motion_to_trajectory(
     accelerations: np.ndarray | None = None,
     frame_id: str = "",
 ) -> JointTrajectory:
-    """A ``JointTrajectory`` with one point per waypoint.
+    """A ``JointTrajectory`` with one point per waypoint of ``motion``, with its timing.
 
-    ``times`` (seconds from start, non-decreasing), ``velocities`` and
-    ``accelerations`` (arrays shaped like the waypoints) are optional: an untimed
-    plan-file motion has all ``time_from_start`` zero and no derivatives.
+    ``times``/``velocities``/``accelerations`` given here replace the motion's own.
     """
+    if times is not None or velocities is not None or accelerations is not None:
+        motion = MotionPlan(
+            motion.variables,
+            motion.waypoints,
+            motion.times if times is None else times,
+            motion.velocities if velocities is None else velocities,
+            motion.accelerations if accelerations is None else accelerations,
+        )
     n, k = motion.waypoints.shape
-    if times is not None and len(times) != n:
-        raise ValueError(f"{len(times)} times for {n} waypoints")
-    for name, arr in (("velocities", velocities), ("accelerations", accelerations)):
-        if arr is not None and np.shape(arr) != (n, k):
-            raise ValueError(f"{name} must have shape {(n, k)}, got {np.shape(arr)}")
     traj = JointTrajectory()
     traj.header.frame_id = frame_id
     traj.joint_names = list(motion.variables)
@@ -79,22 +91,41 @@ def motion_to_trajectory(
     for i in range(n):
         pt = JointTrajectoryPoint()
         pt.positions = _f64(motion.waypoints[i])
-        if velocities is not None:
-            pt.velocities = _f64(velocities[i])
-        if accelerations is not None:
-            pt.accelerations = _f64(accelerations[i])
-        if times is not None:
-            pt.time_from_start = seconds_to_duration(float(times[i]))
+        if motion.velocities is not None:
+            pt.velocities = _f64(motion.velocities[i])
+        if motion.accelerations is not None:
+            pt.accelerations = _f64(motion.accelerations[i])
+        if motion.times is not None:
+            pt.time_from_start = seconds_to_duration(float(motion.times[i]))
         points.append(pt)
     traj.points = points
     return traj
 
 
-def trajectory_to_motion(traj: JointTrajectory) -> MotionPlan:
-    """The waypoints of a ``JointTrajectory`` as a plan-file motion (times dropped).
+def _field(traj: JointTrajectory, name: str, k: int) -> np.ndarray | None:
+    """One field of every point as an (n, k) array, None when no point has it."""
+    lens = [len(getattr(p, name)) for p in traj.points]
+    if not any(lens):
+        return None
+    out = np.empty((len(traj.points), k))
+    for i, (p, ln) in enumerate(zip(traj.points, lens)):
+        if ln != k:
+            raise ValueError(
+                f"trajectory point {i} has {ln} {name} for {k} joint names "
+                f"(give {name} for every point or for none)"
+            )
+        v = getattr(p, name)
+        out[i] = np.frombuffer(v, dtype=np.float64) if isinstance(v, array.array) else v
+    return out
 
-    Raises ValueError naming the problem for an empty trajectory, a point whose
-    width differs from ``joint_names``, or non-finite positions.
+
+def trajectory_to_motion(traj: JointTrajectory) -> MotionPlan:
+    """The motion of a ``JointTrajectory``: its points as waypoints, with their timing.
+
+    A trajectory whose ``time_from_start`` are all zero (and has no
+    derivatives) is an untimed motion.  Raises ValueError naming the problem for
+    an empty trajectory, a point whose width differs from ``joint_names``,
+    non-finite values, or times that are not strictly increasing.
     """
     names = tuple(traj.joint_names)
     if not traj.points:
@@ -106,7 +137,33 @@ def trajectory_to_motion(traj: JointTrajectory) -> MotionPlan:
         if len(pos) != k:
             raise ValueError(f"trajectory point {i} has {len(pos)} positions for {k} joint names")
         flat[i] = np.frombuffer(pos, dtype=np.float64) if isinstance(pos, array.array) else pos
-    return MotionPlan(names, flat)
+    bad = np.argwhere(~np.isfinite(flat))
+    if bad.size:
+        i, j = (int(x) for x in bad[0])
+        raise ValueError(f"trajectory point {i}: position of {names[j]} is not finite ({flat[i, j]})")
+    vel = _field(traj, "velocities", k)
+    acc = _field(traj, "accelerations", k)
+    t = trajectory_times(traj)
+    if not t.any() and vel is None and acc is None:
+        return MotionPlan(names, flat)
+    if len(t) == 1 and vel is None and acc is None and t[0] == 0:
+        return MotionPlan(names, flat)
+    if acc is not None and vel is None:
+        raise ValueError("trajectory has accelerations but no velocities")
+    for name, arr in (("velocity", vel), ("acceleration", acc)):
+        if arr is not None:
+            bad = np.argwhere(~np.isfinite(arr))
+            if bad.size:
+                i, j = (int(x) for x in bad[0])
+                raise ValueError(f"trajectory point {i}: {name} of {names[j]} is not finite ({arr[i, j]})")
+    d = np.diff(t)
+    if (d <= 0).any():
+        i = int(np.flatnonzero(d <= 0)[0]) + 1
+        raise ValueError(
+            f"trajectory point {i}: time_from_start {t[i]:.9g} s is not after point {i - 1}'s {t[i - 1]:.9g} s "
+            "(times must be strictly increasing)"
+        )
+    return MotionPlan(names, flat, t, vel, acc)
 
 
 def trajectory_times(traj: JointTrajectory) -> np.ndarray:
@@ -120,10 +177,10 @@ def plan_to_msg(
     stamp: Time | None = None,
     frame_id: str = "world",
 ) -> TaskMotionPlan:
-    """A ``TaskMotionPlan`` for ``plan``.
+    """A ``TaskMotionPlan`` for ``plan`` (timed motions carry their timing).
 
-    ``trajectories`` maps op indices of motion plans to timed trajectories to use
-    instead of the untimed waypoints (their positions must be the same path).
+    ``trajectories`` optionally maps op indices of motion plans to trajectories
+    to use instead; their positions must be the motion's waypoints.
     """
     msg = TaskMotionPlan()
     msg.header.frame_id = frame_id
@@ -138,9 +195,12 @@ def plan_to_msg(
         elif isinstance(op, MotionPlan):
             m.type = PlanOp.MOTION_PLAN
             if trajectories is not None and i in trajectories:
-                m.motion = trajectories[i]
+                tr = trajectories[i]
+                if trajectory_to_motion(tr).geometry() != op.geometry():
+                    raise ValueError(f"op {i}: the trajectory given for the motion has other waypoints")
+                m.motion = tr
             else:
-                m.motion = motion_to_trajectory(op)
+                m.motion = motion_to_trajectory(op, frame_id=frame_id)
         elif isinstance(op, Reparent):
             m.type = PlanOp.REPARENT
             m.frame = op.frame
@@ -151,7 +211,7 @@ def plan_to_msg(
 
 
 def msg_to_plan(msg: TaskMotionPlan) -> Plan:
-    """The plan of a ``TaskMotionPlan``; ValueError names the first bad op."""
+    """The plan of a ``TaskMotionPlan`` (with timing); ValueError names the first bad op."""
     ops = []
     for i, m in enumerate(msg.ops):
         try:

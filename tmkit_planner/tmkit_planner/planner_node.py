@@ -123,8 +123,7 @@ class PlannerNode(Node):
 
     def _plan_msg(self, ans: PlanAnswer) -> TaskMotionPlan:
         res = ans.result
-        trajs = {i: tr.to_msg(self.frame_id) for i, tr in res.trajectories.items()}
-        return planmsg.plan_to_msg(res.plan, trajectories=trajs, stamp=self.get_clock().now().to_msg(), frame_id=self.frame_id)
+        return planmsg.plan_to_msg(res.plan, stamp=self.get_clock().now().to_msg(), frame_id=self.frame_id)
 
     def _fill(self, out, ans: PlanAnswer) -> None:
         out.success = ans.success

@@ -32,7 +32,8 @@ import numpy as np
 
 from . import task as tasklib
 from .checker import Checker, start_configuration
-from .motion import MotionPlanner, TimedTrajectory
+from .motion import MotionPlanner
+from .timeplan import DEFAULT_MAX_STEP, time_plan
 from .planfile import Action, MotionPlan, Op, Plan, Reparent
 from .scene import ReparentError, SceneModel, SceneState
 from .semantics import Attach, MoveTo, RefinementError, SemanticsPlugin, World, load_semantics
@@ -54,7 +55,8 @@ class TampOptions:
     motion_timeout: float = 2.0  # s, one motion query
     resolution: float = 0.01  # rad, checker step
     speed_scale: float = 1.0
-    sample_period: float = 0.02  # s, of the timed trajectories
+    sample_period: float = 0.02  # s, unused (motions are timed at their waypoints)
+    max_step: float | None = DEFAULT_MAX_STEP  # rad, largest joint step between returned waypoints
 
 
 @dataclass
@@ -82,7 +84,7 @@ class TampResult:
     status: str
     message: str
     plan: Plan | None = None
-    trajectories: dict[int, TimedTrajectory] = field(default_factory=dict)  # op index -> timed
+    trajectories: dict[int, MotionPlan] = field(default_factory=dict)  # op index -> the timed motion of plan
     task_plan: list[str] = field(default_factory=list)
     learned: list[str] = field(default_factory=list)  # human-readable constraints
     stats: TampStats = field(default_factory=TampStats)
@@ -303,9 +305,12 @@ def plan_tamp(
             for k in [k for k in cache if len(k) > ai and k[:ai + 1] == tuple(texts[: ai + 1])]:
                 del cache[k]
             continue
-        trajectories = {
-            i: mp.time_parameterize(op) for i, op in enumerate(plan.ops) if isinstance(op, MotionPlan)
-        }
+        # the plan returned is timed: the same waypoints in the plan file and the messages
+        tc = time.perf_counter()
+        plan = time_plan(scene, plan, checker, start_q=q0, start_state=state0,
+                         speed_scale=opts.speed_scale, resolution=opts.resolution, max_step=opts.max_step)
+        stats.check_time += time.perf_counter() - tc
+        trajectories = {i: op for i, op in enumerate(plan.ops) if isinstance(op, MotionPlan)}
         stats.total_time = time.perf_counter() - t_start
         s = plan.summary()
         return TampResult(

@@ -1,195 +1,357 @@
-"""Time parameterization of piecewise-linear joint-space paths with Ruckig.
+"""Time-optimal timing of a path through its waypoints (TOPP-RA), by ros2_control's rule.
 
-The checked geometry of a motion is the polyline through its waypoints (the
-checker interpolates linearly between them), so the timed motion must follow
-exactly that polyline.  Each segment is parameterized by its arc length s, and s(t)
-is a time-optimal, jerk-limited, rest-to-rest Ruckig profile under the tightest
-joint limits projected onto the segment direction, so every joint stays on the
-straight segment and within its own limits.  Every waypoint is reached exactly,
-at rest, at a known time.
+:func:`time_waypoints` gives every waypoint of a path a time, a velocity and an
+acceleration, such that the motion ros2_control's joint_trajectory_controller
+makes of them (quintic between points, :mod:`tmkit_planner.interp`):
 
-With ``quantum`` set (the executor passes its stream period), segment durations
-are rounded up to whole multiples of it (Ruckig's discrete duration mode), so
-every waypoint falls exactly on a stream tick.
+* passes exactly through every waypoint, without stopping at interior ones
+  (velocity and acceleration continuous there);
+* stays within joint velocity and acceleration limits (times the speed scale)
+  on a fine sampling of every segment (``SAMPLES_PER_SEGMENT``);
+* stays within ``tolerance`` (Euclidean joint-space distance, default
+  :data:`DEFAULT_TOLERANCE`) of the polyline through the waypoints;
+* passes an optional ``valid(j, q)`` test of the densely sampled configurations
+  of each segment (the planner's collision check).
 
-Limits: velocities from the URDF, accelerations and jerks from the scene or the
-defaults below, all multiplied by a speed scale in (0, 1].
+How: the path is cut at its ends, at repeated waypoints and at corners sharper
+than ``corner_angle`` into stretches; through the waypoints of each stretch a
+cubic spline in arc length is the geometric path, and TOPP-RA (toppra, exact
+constraints at a grid that includes every waypoint) finds the time-optimal path
+velocity under the joint velocity and acceleration limits, at rest at the
+stretch ends.  Times, velocities and accelerations are read at the waypoints;
+each stretch is then uniformly slowed down (t -> c t, exact for the geometry) until
+its quintic segments respect the limits.  A segment that leaves the tolerance
+or fails ``valid`` turns its two waypoints into stops, where the robot is at
+rest: a segment between two stops is the exact straight line, so the process
+ends, at worst with the rest-to-rest polyline.
+
+Jerk is not bounded (TOPP-RA bounds velocity and acceleration; segments between
+two stops are the minimum-jerk quintic).
 """
 
 from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import Callable
 
 import numpy as np
-import ruckig
 
-__all__ = ["Limits", "TimedPath", "time_parameterize", "DEFAULT_ACCELERATION", "DEFAULT_JERK"]
+from .interp import Interpolation
+from .limits import DEFAULT_ACCELERATION, DEFAULT_JERK, Limits
 
-#: Joint acceleration limit (rad/s^2 or m/s^2) used when neither scene nor caller gives one.
-DEFAULT_ACCELERATION = 3.0
-#: Joint jerk limit (rad/s^3 or m/s^3) used when neither scene nor caller gives one.
-DEFAULT_JERK = 30.0
+__all__ = [
+    "Limits",
+    "DEFAULT_ACCELERATION",
+    "DEFAULT_JERK",
+    "DEFAULT_TOLERANCE",
+    "DEFAULT_CORNER_ANGLE",
+    "SAMPLES_PER_SEGMENT",
+    "TimedWaypoints",
+    "TimingError",
+    "time_waypoints",
+    "toppra_duration",
+    "densify",
+]
+
+#: Largest distance (Euclidean, joint space, rad or m) of the timed motion from the polyline.
+DEFAULT_TOLERANCE = 0.01
+#: Interior waypoints where the path turns by more than this (degrees) are stops.
+DEFAULT_CORNER_ANGLE = 30.0
+#: Samples per segment at which limits and the polyline tolerance are verified.
+SAMPLES_PER_SEGMENT = 48
+#: Grid points per stretch for TOPP-RA (at least; every waypoint is one).
+_GRID = 200
+#: Limits are met with this margin on the samples (so finer samples stay within them).
+_MARGIN = 0.995
+#: Duration given to a segment between two identical waypoints (s).
+HOLD_TIME = 1e-3
+
+Valid = Callable[[int, np.ndarray], bool]
+
+
+class TimingError(ValueError):
+    """A path cannot be timed; the message says why and where."""
 
 
 @dataclass(frozen=True)
-class Limits:
-    """Per-joint velocity, acceleration and jerk limits (positive, finite)."""
-
-    velocity: np.ndarray
-    acceleration: np.ndarray
-    jerk: np.ndarray
-
-    def __post_init__(self) -> None:
-        k = len(self.velocity)
-        for name in ("velocity", "acceleration", "jerk"):
-            a = np.asarray(getattr(self, name), dtype=np.float64).reshape(-1)
-            if a.shape != (k,):
-                raise ValueError(f"{name} limits must have {k} entries, got {a.shape[0]}")
-            if not (np.isfinite(a).all() and (a > 0).all()):
-                raise ValueError(f"{name} limits must be positive and finite, got {a.tolist()}")
-            object.__setattr__(self, name, a)
-
-    @classmethod
-    def from_velocity(
-        cls,
-        velocity,
-        acceleration: float | np.ndarray | None = None,
-        jerk: float | np.ndarray | None = None,
-    ) -> "Limits":
-        v = np.asarray(velocity, dtype=np.float64).reshape(-1)
-        a = np.full_like(v, DEFAULT_ACCELERATION) if acceleration is None else np.broadcast_to(acceleration, v.shape)
-        j = np.full_like(v, DEFAULT_JERK) if jerk is None else np.broadcast_to(jerk, v.shape)
-        return cls(v, np.array(a, dtype=np.float64), np.array(j, dtype=np.float64))
-
-    def scaled(self, speed_scale: float) -> "Limits":
-        """Limits for a speed scale s in (0, 1]: velocity*s, acceleration*s^2, jerk*s^3.
-
-        Scaling this way slows the same profile down uniformly in time.
-        """
-        if not (math.isfinite(speed_scale) and 0 < speed_scale <= 1):
-            raise ValueError(f"speed_scale must be in (0, 1], got {speed_scale}")
-        s = float(speed_scale)
-        return Limits(self.velocity * s, self.acceleration * s * s, self.jerk * s**3)
-
-
-@dataclass
-class TimedPath:
-    """A timed motion through ``waypoints`` (n, k); ``times[i]`` is when waypoint i is reached."""
+class TimedWaypoints:
+    """Times ``(n,)``, velocities and accelerations ``(n, k)`` of the waypoints ``(n, k)``."""
 
     waypoints: np.ndarray
     times: np.ndarray
-    _segments: list  # ruckig.Trajectory per segment (None for zero-length segments)
+    velocities: np.ndarray
+    accelerations: np.ndarray
+    stops: tuple[int, ...]
 
     @property
     def duration(self) -> float:
         return float(self.times[-1])
 
-    def segment_at(self, t: float) -> int:
-        """Index i of the segment [times[i], times[i+1]] that holds time t (clamped)."""
-        n = len(self.times)
-        if n == 1 or t <= 0:
-            return 0
-        i = int(np.searchsorted(self.times, t, side="right")) - 1
-        return min(max(i, 0), n - 2)
-
-    def sample(self, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """Position, velocity and acceleration at time t (clamped to [0, duration]).
-
-        At a waypoint's time the position is exactly that waypoint.
-        """
-        k = self.waypoints.shape[1]
-        if len(self.times) == 1 or t <= 0:
-            return self.waypoints[0].copy(), np.zeros(k), np.zeros(k)
-        if t >= self.duration:
-            return self.waypoints[-1].copy(), np.zeros(k), np.zeros(k)
-        i = self.segment_at(t)
-        local = t - self.times[i]
-        if local <= 0:
-            return self.waypoints[i].copy(), np.zeros(k), np.zeros(k)
-        traj = self._segments[i]
-        if traj is None:
-            return self.waypoints[i].copy(), np.zeros(k), np.zeros(k)
-        seg_t = self.times[i + 1] - self.times[i]
-        if local >= seg_t:
-            return self.waypoints[i + 1].copy(), np.zeros(k), np.zeros(k)
-        p, v, a = traj.at_time(local)
-        a_, b_ = self.waypoints[i], self.waypoints[i + 1]
-        d = b_ - a_
-        length = float(np.linalg.norm(d))
-        u = d / length
-        return a_ + d * (p[0] / length), u * v[0], u * a[0]
-
-    def sample_uniform(self, dt: float) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-        """Samples every ``dt`` seconds plus every waypoint time: (t, q, qd, qdd)."""
-        if not (dt > 0 and math.isfinite(dt)):
-            raise ValueError(f"sample period must be positive, got {dt}")
-        grid = np.arange(0.0, self.duration, dt)
-        ts = np.union1d(np.round(grid, 12), self.times)
-        q = np.empty((len(ts), self.waypoints.shape[1]))
-        qd = np.empty_like(q)
-        qdd = np.empty_like(q)
-        wp_index = {float(t): i for i, t in enumerate(self.times)}
-        for j, t in enumerate(ts):
-            if float(t) in wp_index:  # exact waypoint values at waypoint times
-                q[j] = self.waypoints[wp_index[float(t)]]
-                qd[j] = 0.0
-                qdd[j] = 0.0
-            else:
-                q[j], qd[j], qdd[j] = self.sample(float(t))
-        return ts, q, qd, qdd
+    def interpolation(self) -> Interpolation:
+        return Interpolation(self.times, self.waypoints, self.velocities, self.accelerations)
 
 
-def time_parameterize(
+def _turn_angles(w: np.ndarray) -> np.ndarray:
+    d = np.diff(w, axis=0)
+    ln = np.linalg.norm(d, axis=1)
+    ang = np.zeros(len(w))
+    for i in range(1, len(w) - 1):
+        if ln[i - 1] > 0 and ln[i] > 0:
+            c = float(np.dot(d[i - 1], d[i]) / (ln[i - 1] * ln[i]))
+            ang[i] = math.degrees(math.acos(max(-1.0, min(1.0, c))))
+    return ang
+
+
+def _straight(p0: np.ndarray, p1: np.ndarray, lim: Limits) -> float:
+    """Duration of the rest-to-rest quintic (minimum jerk) from p0 to p1 within the limits."""
+    d = np.abs(p1 - p0)
+    # peak |v| = 1.875 d/T, |a| = 5.7735 d/T^2, |j| = 60 d/T^3
+    T = np.maximum.reduce([1.875 * d / lim.velocity, np.sqrt(5.773502691896258 * d / lim.acceleration),
+                           np.cbrt(60.0 * d / lim.jerk)])
+    return float(np.max(T)) / _MARGIN
+
+
+def _toppra_stretch(pts: np.ndarray, lim: Limits, grid_min: int = _GRID, smooth: float = 3.0, shape: bool = True,
+                    ramp_start: bool = False, ramp_end: bool = False):
+    """TOPP-RA on the spline through ``pts`` (>= 3 points): (waypoint times, velocities,
+    accelerations, duration).  ``shape=False``: TOPP-RA's own profile (the benchmark's
+    reference; only its duration is meaningful).  ``ramp_start``/``ramp_end``: zero acceleration
+    at that end (an interior stop, shared with the next stretch); else the motion starts (ends)
+    at rest with TOPP-RA's acceleration."""
+    import toppra as ta
+    import toppra.algorithm as algo
+    import toppra.constraint as constraint
+
+    ss = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(pts, axis=0), axis=1))])
+    ss = ss / ss[-1]  # normalised arc length
+    path = ta.SplineInterpolator(ss, pts, bc_type="natural")
+    per = max(1, int(math.ceil(grid_min / (len(pts) - 1))))
+    grid = np.concatenate([np.linspace(ss[j], ss[j + 1], per + 1)[:-1] for j in range(len(pts) - 1)] + [[1.0]])
+    wp_idx = np.arange(len(pts)) * per
+    vlim = np.stack([-lim.velocity, lim.velocity], axis=1)
+    alim = np.stack([-lim.acceleration, lim.acceleration], axis=1)
+    cons = [constraint.JointVelocityConstraint(vlim),
+            constraint.JointAccelerationConstraint(alim, discretization_scheme=constraint.DiscretizationType.Collocation)]
+    inst = algo.TOPPRA(cons, path, gridpoints=grid, solver_wrapper="seidel")
+    sdd, sd, _ = inst.compute_parameterization(0.0, 0.0)
+    if sd is None or not np.isfinite(sd).all() or not np.isfinite(sdd).all():
+        raise TimingError("TOPP-RA found no parameterization (limits too tight for the path?)")
+    x = np.maximum(sd, 0.0) ** 2  # path speed squared: piecewise linear, slopes 2*sdd within bounds
+    ds = np.diff(grid)
+    if not shape:
+        vs = np.sqrt(x[:-1]) + np.sqrt(x[1:])
+        return None, None, None, float(np.sum(2 * ds / vs))
+    # Shape the profile so that polynomials through the waypoints alone can follow it.  Every
+    # operation keeps the slopes of x within the acceleration bounds and x below the optimum:
+    # (1) the lower envelope with its moving average rounds sharp velocity peaks;
+    # (2) the profile shifted by a quarter of the first (last) segment: the first segment then
+    #     ramps the acceleration up linearly from rest (3/4 of the speed squared at its end,
+    #     duration 3 * length / speed), likewise down in the last one.
+    h = max(2, int(smooth * per))
+    if len(x) > 2 * h + 1:
+        pad = np.concatenate([np.full(h, x[0]), x, np.full(h, x[-1])])
+        cs = np.concatenate([[0.0], np.cumsum(pad)])
+        x = np.minimum(x, (cs[2 * h + 1 :] - cs[: -2 * h - 1]) / (2 * h + 1))
+    if ramp_start:
+        x = np.minimum(x, np.interp(grid - 0.25 * (ss[1] - ss[0]), grid, x, left=0.0))
+    if ramp_end:
+        x = np.minimum(x, np.interp(grid + 0.25 * (ss[-1] - ss[-2]), grid, x, right=0.0))
+    x[0] = x[-1] = 0.0
+    sd = np.sqrt(x)
+    sdd = np.diff(x) / (2 * ds)
+    vs = sd[:-1] + sd[1:]
+    lo, hi = wp_idx[1], wp_idx[-2]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        dt = np.where(vs > 0, 2 * ds / vs, np.sqrt(2 * ds / np.maximum(np.abs(sdd), 1e-12)))
+    if ramp_start:
+        dt[:lo] = 0.0
+    if ramp_end:
+        dt[hi:] = 0.0
+    tg = np.concatenate([[0.0], np.cumsum(dt)])
+    tw = tg[wp_idx].copy()
+    if ramp_start:
+        tw[1:] += 3 * (ss[1] - ss[0]) / sd[lo]
+    if ramp_end:
+        tw[-1] = tw[-2] + 3 * (ss[-1] - ss[-2]) / sd[hi]
+    s_w = grid[wp_idx]
+    d1 = path(s_w, 1)
+    d2 = path(s_w, 2)
+    # the acceleration at a waypoint: average of the two adjacent grid intervals
+    sdd_r = np.concatenate([sdd, [sdd[-1]]])[wp_idx]
+    sdd_l = np.concatenate([[sdd[0]], sdd])[wp_idx]
+    sdd_w = 0.5 * (sdd_r + sdd_l)
+    sdd_w[0], sdd_w[-1] = sdd_r[0], sdd_l[-1]
+    if ramp_start:
+        sdd_w[1] = sdd_r[1]  # the ramp ends at full acceleration
+    if ramp_end:
+        sdd_w[-2] = sdd_l[-2]
+    sd_w = sd[wp_idx]
+    v = d1 * sd_w[:, None]
+    a = d2 * (sd_w**2)[:, None] + d1 * sdd_w[:, None]
+    v[0] = v[-1] = 0.0
+    if ramp_start:  # at rest at interior stops: no acceleration jump between stretches
+        a[0] = 0.0
+    if ramp_end:
+        a[-1] = 0.0
+    return tw, v, a, float(tw[-1])
+
+
+def _deviation(interp: Interpolation, w: np.ndarray, j: int, m: int) -> float:
+    _, q, _, _ = interp.segment_samples(j, m)
+    a, b = w[j], w[j + 1]
+    d = b - a
+    dd = float(np.dot(d, d))
+    u = np.clip((q - a) @ d / dd, 0.0, 1.0) if dd > 0 else np.zeros(len(q))
+    return float(np.max(np.linalg.norm(q - a - u[:, None] * d, axis=1)))
+
+
+def time_waypoints(
     waypoints: np.ndarray,
     limits: Limits,
-    quantum: float | None = None,
-) -> TimedPath:
-    """Time-parameterize the polyline through ``waypoints`` under ``limits``.
+    tolerance: float = DEFAULT_TOLERANCE,
+    corner_angle: float = DEFAULT_CORNER_ANGLE,
+    valid: Valid | None = None,
+    stops: set[int] | None = None,
+) -> TimedWaypoints:
+    """Time ``waypoints`` ``(n, k)`` under ``limits`` (see the module docstring).
 
-    ``quantum``: when given, each segment's duration is a whole multiple of it.
-    Raises ValueError for bad shapes or when Ruckig cannot find a profile.
+    ``valid(j, q)`` gets segment j's densely sampled configurations ``(m, k)``
+    and returns whether they are acceptable (e.g. collision-free).  ``stops``:
+    waypoint indices where the motion must be at rest (ends are always stops).
+    Raises :class:`TimingError` naming the problem (bad shapes, a segment that is
+    invalid even as the straight line).
     """
     w = np.asarray(waypoints, dtype=np.float64)
     if w.ndim != 2 or w.shape[0] < 1:
-        raise ValueError(f"waypoints must be an (n, k) array with n >= 1, got shape {w.shape}")
+        raise TimingError(f"waypoints must be an (n, k) array with n >= 1, got shape {w.shape}")
     n, k = w.shape
     if len(limits.velocity) != k:
-        raise ValueError(f"limits are for {len(limits.velocity)} joints, waypoints have {k}")
-    if quantum is not None and not (quantum > 0 and math.isfinite(quantum)):
-        raise ValueError(f"quantum must be positive, got {quantum}")
+        raise TimingError(f"limits are for {len(limits.velocity)} joints, waypoints have {k}")
+    if not np.isfinite(w).all():
+        raise TimingError("waypoints must be finite")
+    if not (tolerance > 0 and math.isfinite(tolerance)):
+        raise TimingError(f"tolerance must be positive, got {tolerance}")
+    if n == 1:
+        z = np.zeros((1, k))
+        return TimedWaypoints(w, np.zeros(1), z, z.copy(), (0,))
+    seglen = np.linalg.norm(np.diff(w, axis=0), axis=1)
+    stop = {0, n - 1} | set(stops or ())
+    for j in np.flatnonzero(seglen == 0):
+        stop |= {int(j), int(j) + 1}
+    stop |= {int(i) for i in np.flatnonzero(_turn_angles(w) > corner_angle)}
+    checked_straight: set[int] = set()
+    for _ in range(n + 2):
+        times, V, A = _fit(w, sorted(stop), limits, seglen)
+        interp = Interpolation(times, w, V, A)
+        bad: set[int] = set()
+        for j in range(n - 1):
+            straight = j in stop and (j + 1) in stop
+            if not straight and _deviation(interp, w, j, SAMPLES_PER_SEGMENT) > tolerance:
+                bad.add(j)
+                continue
+            if valid is not None and not (straight and j in checked_straight):
+                dense = _segment_dense(interp, j)
+                if not valid(j, dense):
+                    if straight:
+                        raise TimingError(f"segment {j} -> {j + 1} is invalid even as the straight line")
+                    bad.add(j)
+                elif straight:
+                    checked_straight.add(j)
+        if not bad:
+            return TimedWaypoints(w, times, V, A, tuple(sorted(stop)))
+        for j in bad:
+            stop |= {j, j + 1}
+    raise TimingError("timing did not converge")  # pragma: no cover - each round adds stops
 
-    otg = ruckig.Ruckig(1, quantum) if quantum else ruckig.Ruckig(1)
-    inp = ruckig.InputParameter(1)
-    if quantum:
-        inp.duration_discretization = ruckig.DurationDiscretization.Discrete
+
+_DENSE_RESOLUTION = [0.01]
+
+
+def _segment_dense(interp: Interpolation, j: int) -> np.ndarray:
+    T = interp.segment_duration(j)
+    travel = float(np.max(interp.speed_bound(j))) * T
+    m = max(1, int(math.ceil(travel / _DENSE_RESOLUTION[0])))
+    _, q, _, _ = interp.segment_samples(j, m)
+    return q
+
+
+def _fit(w: np.ndarray, stops: list[int], lim: Limits, seglen: np.ndarray):
+    n, k = w.shape
     times = np.zeros(n)
-    ticks = 0  # with a quantum, waypoint times are whole ticks (no accumulated rounding)
-    segments: list = []
-    for i in range(n - 1):
-        d = w[i + 1] - w[i]
-        length = float(np.linalg.norm(d))
-        if length == 0.0:
-            segments.append(None)
-            times[i + 1] = times[i]
+    V = np.zeros((n, k))
+    A = np.zeros((n, k))
+    for s0, s1 in zip(stops[:-1], stops[1:]):
+        pts = w[s0 : s1 + 1]
+        if s1 - s0 == 1:
+            T = HOLD_TIME if seglen[s0] == 0 else _straight(w[s0], w[s1], lim)
+            times[s1] = times[s0] + T
             continue
-        u = np.abs(d) / length
-        moving = u > 0
-        # limits of the path parameter s (arc length along the segment) such that
-        # every joint q_j = a_j + u_j s stays within its own limits
-        inp.max_velocity = [float(np.min(limits.velocity[moving] / u[moving]))]
-        inp.max_acceleration = [float(np.min(limits.acceleration[moving] / u[moving]))]
-        inp.max_jerk = [float(np.min(limits.jerk[moving] / u[moving]))]
-        inp.current_position, inp.current_velocity, inp.current_acceleration = [0.0], [0.0], [0.0]
-        inp.target_position, inp.target_velocity, inp.target_acceleration = [length], [0.0], [0.0]
-        traj = ruckig.Trajectory(1)
-        result = otg.calculate(inp, traj)
-        if result not in (ruckig.Result.Working, ruckig.Result.Finished):
-            raise ValueError(f"no time parameterization for segment {i} -> {i + 1}: ruckig {result}")
-        segments.append(traj)
-        if quantum:
-            ticks += max(1, int(round(traj.duration / quantum)))
-            times[i + 1] = ticks * quantum
-        else:
-            times[i + 1] = times[i] + traj.duration
-    return TimedPath(waypoints=w, times=times, _segments=segments)
+        t, v, a, _ = _toppra_stretch(pts, lim, ramp_start=s0 != 0, ramp_end=s1 != n - 1)
+        # uniform slow-down until the quintic segments respect the limits
+        interp = Interpolation(t, pts, v, a)
+        r = 0.0
+        for j in range(s1 - s0):
+            _, _, qd, qdd = interp.segment_samples(j, SAMPLES_PER_SEGMENT)
+            r = max(r, float(np.max(np.abs(qd) / lim.velocity)), math.sqrt(float(np.max(np.abs(qdd) / lim.acceleration))))
+        c = max(1.0, r / _MARGIN)
+        times[s0 : s1 + 1] = times[s0] + t * c
+        V[s0 : s1 + 1] = v / c
+        A[s0 : s1 + 1] = a / (c * c)
+    return times, V, A
+
+
+def toppra_duration(waypoints: np.ndarray, limits: Limits, stops: tuple[int, ...] | None = None, grid: int = 2000) -> float:
+    """TOPP-RA's time-optimal duration of the same geometric path (the spline through the
+    waypoints of each stretch between ``stops``, at rest at stops) on a fine grid: the reference
+    the benchmark compares :func:`time_waypoints` with."""
+    w = np.asarray(waypoints, dtype=np.float64)
+    n = len(w)
+    st = sorted(set(stops or ()) | {0, n - 1})
+    total = 0.0
+    for s0, s1 in zip(st[:-1], st[1:]):
+        pts = w[s0 : s1 + 1]
+        if np.linalg.norm(pts[-1] - pts[0]) == 0 and len(pts) == 2:
+            continue
+        if len(pts) == 2:  # a straight line: TOPP-RA on the line through a midpoint
+            pts = np.stack([pts[0], 0.5 * (pts[0] + pts[1]), pts[1]])
+        total += _toppra_stretch(pts, limits, grid_min=grid, shape=False)[3]
+    return total
+
+
+def densify(waypoints: np.ndarray, max_step: float) -> np.ndarray:
+    """The polyline through ``waypoints`` with points inserted so that no joint moves more
+    than ``max_step`` between consecutive points (the original waypoints are kept)."""
+    w = np.asarray(waypoints, dtype=np.float64)
+    if not (max_step > 0 and math.isfinite(max_step)):
+        raise ValueError(f"max_step must be positive, got {max_step}")
+    out = [w[:1]]
+    for a, b in zip(w[:-1], w[1:]):
+        m = max(1, int(math.ceil(float(np.max(np.abs(b - a))) / max_step - 1e-12)))
+        s = (np.arange(1, m + 1) / m)[:, None]
+        seg = a + s * (b - a)
+        seg[-1] = b
+        out.append(seg)
+    return np.concatenate(out)
+
+
+def time_motion(
+    motion,
+    limits: Limits,
+    tolerance: float = DEFAULT_TOLERANCE,
+    valid: Valid | None = None,
+    max_step: float | None = None,
+):
+    """``motion`` (a :class:`~tmkit_planner.planfile.MotionPlan`) timed by :func:`time_waypoints`,
+    as a timed MotionPlan (times in whole nanoseconds, as messages carry them).
+
+    ``max_step``: first insert points on the polyline so that no joint moves more
+    than this between waypoints (:func:`densify`); the result's waypoints are then
+    the plan's waypoints everywhere (plan file, messages, execution).
+    """
+    from .planfile import MotionPlan
+
+    w = motion.waypoints if max_step is None else densify(motion.waypoints, max_step)
+    tw = time_waypoints(w, limits, tolerance=tolerance, valid=valid)
+    t = np.round(tw.times * 1e9) / 1e9
+    return MotionPlan(motion.variables, w, t, tw.velocities, tw.accelerations)

@@ -1,0 +1,65 @@
+"""Timing a whole plan for execution: every motion timed, checked densely, in one walk.
+
+:func:`time_plan` is what the planner does to a checked plan before returning
+it: each motion is (optionally densified and) timed by
+:func:`tmkit_planner.timing.time_motion` under :func:`tmkit_planner.limits.joint_limits`
+times the speed scale, and each timed segment is checked for collisions
+along its interpolation (``resolution`` in configuration space) in the scene
+state of that op; a segment whose blend collides becomes the exact straight
+line between its waypoints.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .checker import Checker
+from .limits import joint_limits
+from .planfile import MotionPlan, Plan
+from .scene import SceneModel, SceneState
+from .timing import DEFAULT_TOLERANCE, TimingError, time_motion
+from .walk import walk
+
+__all__ = ["DEFAULT_MAX_STEP", "time_plan"]
+
+#: Largest joint step (rad or m) between the waypoints of a planned motion.
+DEFAULT_MAX_STEP = 0.05
+
+
+def time_plan(
+    scene: SceneModel,
+    plan: Plan,
+    checker: Checker | None = None,
+    start_q: np.ndarray | None = None,
+    start_state: SceneState | None = None,
+    speed_scale: float = 1.0,
+    acceleration=None,
+    jerk=None,
+    tolerance: float = DEFAULT_TOLERANCE,
+    resolution: float = 0.01,
+    max_step: float | None = DEFAULT_MAX_STEP,
+) -> Plan:
+    """``plan`` with every motion timed (see the module docstring).
+
+    Raises :class:`~tmkit_planner.timing.TimingError` naming the op when a motion
+    cannot be timed, :class:`~tmkit_planner.limits.LimitError` for a joint
+    without limits, :class:`~tmkit_planner.walk.WalkError` for a bad op.
+    """
+    checker = checker if checker is not None else Checker(scene)
+    ops = []
+    for step in walk(scene, plan, start_q, start_state, checker):
+        op = step.op
+        if not isinstance(op, MotionPlan):
+            ops.append(op)
+            continue
+        lim = joint_limits(scene, op.variables, acceleration, jerk).scaled(speed_scale)
+
+        def valid(j: int, q: np.ndarray, step=step) -> bool:
+            states = scene.motion_states(step.op.variables, q, step.q_before)
+            return checker.check_path(states, state=step.state_before, resolution=resolution).ok
+
+        try:
+            ops.append(time_motion(op, lim, tolerance=tolerance, valid=valid, max_step=max_step))
+        except TimingError as e:
+            raise TimingError(f"op {step.index}: {e}") from None
+    return Plan(ops)
