@@ -12,8 +12,8 @@ from tmkit_executor.stream import (
     EventKind,
     ScheduleError,
     StreamStatus,
-    TimedMotion,
     build_schedule,
+    check_schedule_path,
     run_stream,
     tick_offset_ns,
 )
@@ -21,7 +21,9 @@ from tmkit_planner import planfile
 from tmkit_planner.checker import Checker
 from tmkit_planner.planfile import Action, MotionPlan, Plan, Reparent
 from tmkit_planner.scene import load_scene
-from tmkit_planner.timing import time_parameterize
+from tmkit_planner.interp import Interpolation
+from tmkit_planner.limits import joint_limits
+from tmkit_planner.timing import time_waypoints
 
 DATA = Path(__file__).resolve().parents[2] / "tmkit_planner" / "test" / "data"
 EXAMPLES = Path(__file__).resolve().parents[1] / "tmkit_executor" / "examples"
@@ -43,7 +45,7 @@ class ListSink:
         self.items.append(("event", ev, offset_ns))
 
 
-def test_every_waypoint_is_on_its_tick_with_exact_values(scene):
+def test_untimed_motions_stream_their_timing_through_the_waypoints(scene):
     plan = planfile.parse_file(DATA / "panda_unstack_c.tmp")
     rate = 400.0
     s = build_schedule(scene, plan, rate=rate)
@@ -53,17 +55,68 @@ def test_every_waypoint_is_on_its_tick_with_exact_values(scene):
         op = plan.ops[m.op_index]
         idx = scene.variable_indices(op.variables)
         assert m.first_tick == prev_last + 1  # each motion starts on the tick after the previous one
-        assert np.array_equal(s.positions[m.waypoint_ticks][:, idx], op.waypoints)
-        assert s.at_waypoint[m.waypoint_ticks].all()
-        # the times are those of the Ruckig parameterization with quantum = 1/rate
-        v = np.array(scene.model.velocityLimit)[idx]
-        from tmkit_executor.stream import motion_limits
-
-        tp = time_parameterize(op.waypoints, motion_limits(scene, idx, 1.0), quantum=1 / rate)
-        assert np.array_equal(m.waypoint_ticks - m.first_tick, np.rint(tp.times * rate).astype(int))
-        assert (v > 0).all()
+        # the streamed motion: the plan's waypoints, timed under the URDF limits (no resampling)
+        assert np.array_equal(m.motion.waypoints, op.waypoints)
+        want = time_waypoints(op.waypoints, joint_limits(scene, op.variables))
+        assert np.allclose(m.motion.times, want.times)
+        # first and last ticks are exactly the first and last waypoints
+        assert np.array_equal(s.positions[m.first_tick][idx], op.waypoints[0])
+        assert np.array_equal(s.positions[m.last_tick][idx], op.waypoints[-1])
+        # every tick is the controller-rule interpolation at its time
+        it = Interpolation(m.motion.times, m.motion.waypoints, m.motion.velocities, m.motion.accelerations)
+        for k in range(m.first_tick, m.last_tick + 1, 7):
+            q, qd, _ = it.sample(m.local_time(k))
+            assert np.allclose(s.positions[k][idx], q) and np.allclose(s.velocities[k][idx], qd)
         prev_last = m.last_tick
     assert len(s) == prev_last + 1
+
+
+def test_a_dense_sweep_streams_as_fast_as_its_corner_twin(scene):
+    names = ("panda_joint1",)
+    w = np.linspace(0.0, 1.0, 201)[:, None]
+    dense = build_schedule(scene, Plan([MotionPlan(names, w)]), rate=250.0)
+    twin = build_schedule(scene, Plan([MotionPlan(names, w[[0, -1]])]), rate=250.0)
+    assert dense.duration <= 1.2 * twin.duration
+    v = np.abs(dense.velocities[:, scene.joint_index("panda_joint1")])
+    assert v.max() > 0.5 * 2.175  # it does not creep from waypoint to waypoint
+    assert np.all(v <= 2.175 * (1 + 1e-6))
+
+
+def test_schedule_memory_does_not_grow_with_duration(scene):
+    import tracemalloc
+
+    names = ("panda_joint1",)
+    w = np.array([[0.0], [0.1]])
+    short = Plan([MotionPlan(names, w, times=[0.0, 10.0])])
+    long = Plan([MotionPlan(names, w, times=[0.0, 100000.0])])
+    sizes = []
+    for plan in (short, long):
+        tracemalloc.start()
+        s = build_schedule(scene, plan, rate=250.0)
+        _, peak = tracemalloc.get_traced_memory()
+        tracemalloc.stop()
+        sizes.append(peak)
+        assert len(s) == int(round(plan.ops[0].times[-1] * 250)) + 1
+    assert sizes[1] < 2 * sizes[0] + 100_000  # 25 M ticks would be > 400 MB if materialised
+    assert np.isclose(s.positions[len(s) // 2][scene.joint_index("panda_joint1")], 0.05)
+
+
+def test_collisions_are_checked_along_the_interpolation_not_only_at_ticks(scene):
+    # a timed motion whose waypoints and straight line are free but whose cubic
+    # interpolation swings the arm down through the table between two points
+    j2 = scene.joint_index("panda_joint2")
+    q0 = scene.start_q
+    names = ("panda_joint2",)
+    w = np.array([[q0[j2]], [q0[j2]]]) + np.array([[0.0], [0.01]])
+    v = np.array([[40.0], [40.0]])  # far out and back within the segment
+    plan = Plan([MotionPlan(names, w, times=[0.0, 1.0], velocities=v)])
+    ck = Checker(scene)
+    assert ck.check_plan(plan).ok  # the polyline is fine
+    s = build_schedule(scene, plan, rate=1.0)  # only two ticks: both at the waypoints
+    assert all(ck.is_valid(s.positions[k], s.states[0]) for k in range(len(s)))
+    r = check_schedule_path(s, ck, 0.01)
+    assert not r.ok and r.op_index == 0 and r.waypoint_index == 0
+    assert "between waypoints 0 and 1" in r.violations[0]
 
 
 def test_unnamed_joints_hold_and_mimic_joints_follow(scene):
@@ -117,18 +170,16 @@ def test_names_the_op_with_unknown_joints_and_frames(scene):
         build_schedule(scene, Plan([Action("x")]), speed_scale=1.5)
 
 
-def test_timed_motions_keep_their_times_and_land_on_ticks(scene):
+def test_timed_motions_keep_their_times(scene):
     names = ("panda_joint1",)
     w = np.array([[0.0], [0.1], [0.3]])
-    tm = TimedMotion(np.array([0.0, 0.1003, 0.5]))
-    s = build_schedule(scene, Plan([MotionPlan(names, w)]), rate=100.0, timed={0: tm})
+    s = build_schedule(scene, Plan([MotionPlan(names, w, times=[0.0, 0.1003, 0.5])]), rate=100.0)
     m = s.motions[0]
-    assert list(m.waypoint_ticks) == [0, 10, 50]
+    assert list(m.waypoint_ticks) == [0, 11, 50] and len(s) == 51
     j = scene.joint_index("panda_joint1")
-    assert np.array_equal(s.positions[m.waypoint_ticks, j], w[:, 0])
-    assert np.isclose(s.positions[5, j], 0.05)  # linear between points without velocities
-    with pytest.raises(ScheduleError, match="decreases"):
-        build_schedule(scene, Plan([MotionPlan(names, w)]), timed={0: TimedMotion(np.array([0.0, 0.2, 0.1]))})
+    assert s.positions[0][j] == 0.0 and s.positions[50][j] == 0.3
+    assert np.isclose(s.positions[5][j], 0.05 / 0.1003 * 0.1)  # linear between points without velocities
+    assert np.isclose(s.velocities[5][j], 0.1 / 0.1003)
 
 
 def test_run_stream_delivers_ticks_and_events_in_order_on_time(scene):
@@ -163,15 +214,34 @@ def test_run_stream_stops_before_the_first_invalid_state(scene):
     assert r.last_state.parent("block_c") == "panda_hand_tcp"
 
 
-def test_cancel_stops_within_one_period(scene):
+def test_cancel_stops_before_the_next_tick(scene):
     plan = planfile.parse_file(EXAMPLES / "sussman_panda.tmp")
-    s = build_schedule(scene, plan, rate=100.0)
+    s = build_schedule(scene, plan, rate=1000.0)
     cancel = threading.Event()
-    sink = ListSink()
-    timer = threading.Timer(0.3, cancel.set)
-    timer.start()
+
+    class CancelAt(ListSink):
+        def state(self, tick, q, qd, offset_ns):
+            super().state(tick, q, qd, offset_ns)
+            if tick == 30:
+                cancel.set()
+
+    sink = CancelAt()
     r = run_stream(s, sink, cancel=cancel)
     assert r.status is StreamStatus.CANCELLED
-    assert 20 <= r.ticks <= 40  # 0.3 s at 100 Hz, give or take scheduling
-    assert r.wall_s < 0.3 + 0.05
-    assert np.array_equal(r.last_q, s.positions[r.ticks - 1])
+    assert r.ticks == 31  # the tick after the cancel is not published
+    assert np.array_equal(r.last_q, s.positions[30])
+
+
+def test_non_finite_states_are_never_published(scene):
+    names = ("panda_joint1",)
+    plan = Plan([MotionPlan(names, [[0.0], [0.1]], times=[0.0, 0.1])])
+    s = build_schedule(scene, plan, rate=100.0)
+    # corrupt the streamed motion as a buggy producer could (bypassing validation)
+    bad = s.motions[0].interpolation
+    bad._c[0, 1, 0] = np.nan
+    s._cache = None
+    sink = ListSink()
+    r = run_stream(s, sink)
+    assert r.status is StreamStatus.VIOLATION and r.violation_tick == 1
+    assert "non-finite" in r.violation.violations[0] and "panda_joint1" in r.violation.violations[0]
+    assert all(np.isfinite(it[2]).all() for it in sink.items if it[0] == "state")

@@ -43,7 +43,8 @@ from visualization_msgs.msg import MarkerArray
 from tmkit_planner import planfile
 from tmkit_planner.checker import DEFAULT_JUMP_TOLERANCE, DEFAULT_RESOLUTION, Checker
 from tmkit_planner.planfile import Plan, PlanFileError
-from tmkit_planner.planmsg import msg_to_plan, trajectory_times
+from tmkit_planner.planmsg import msg_to_plan
+from tmkit_planner.trajcheck import validate_timed_plan
 from tmkit_planner.scene import ConfigurationError, SceneError, SceneModel, SceneState, load_scene
 from tmkit_planner.nodeutil import spin_until_shutdown
 
@@ -57,7 +58,7 @@ from .stream import (
     StreamProgress,
     StreamResult,
     StreamStatus,
-    TimedMotion,
+    check_schedule_path,
     build_schedule,
     run_stream,
     set_realtime_priority,
@@ -90,10 +91,9 @@ def _f64(values: np.ndarray) -> array.array:
 
 @dataclass
 class PlanRequest:
-    """What to execute: a plan (with optional timing per motion op) or plan-file text."""
+    """What to execute: a plan (its motions may be timed) or plan-file text."""
 
     plan: Plan | None = None
-    timed: dict[int, TimedMotion] = field(default_factory=dict)
     text: str | None = None
     filename: str = "<plan_file>"
     speed_scale: float = 0.0  # 0: the node's speed_scale parameter
@@ -103,19 +103,7 @@ class PlanRequest:
     @classmethod
     def from_msg(cls, msg: TaskMotionPlan, **kw) -> PlanRequest:
         """The plan of a ``TaskMotionPlan``; motions whose points have times are timed."""
-        plan = msg_to_plan(msg)
-        timed: dict[int, TimedMotion] = {}
-        for i, op in enumerate(msg.ops):
-            if op.type != PlanOp.MOTION_PLAN or len(op.motion.points) < 2:
-                continue
-            t = trajectory_times(op.motion)
-            if t[-1] > t[0]:
-                k = len(op.motion.joint_names)
-                vel = None
-                if all(len(p.velocities) == k for p in op.motion.points):
-                    vel = np.array([list(p.velocities) for p in op.motion.points], dtype=np.float64)
-                timed[i] = TimedMotion(t, vel)
-        return cls(plan=plan, timed=timed, **kw)
+        return cls(plan=msg_to_plan(msg), **kw)
 
 
 @dataclass
@@ -425,10 +413,15 @@ class ExecutorNode(Node):
         if not (math.isfinite(speed) and 0 < speed <= 1):
             return self._refuse(job, f"speed_scale must be in (0, 1] (or 0 for the node's default), got {speed}")
         q0, st0 = self._q.copy(), self._state
-        # 2. names and timing
+        resolution = float(self.get_parameter("check_resolution").value)
+        # 2. timed motions: finite, increasing, bounded times, velocities within the limits
+        why = validate_timed_plan(self.scene, plan)
+        if why is not None:
+            return self._refuse(job, why.message, op_index=why.op_index, waypoint_index=why.waypoint_index)
+        # 3. names and timing
         try:
             schedule = build_schedule(self.scene, plan, rate=rate, start_q=q0, start_state=st0,
-                                      speed_scale=speed, timed=req.timed, checker=self.checker)
+                                      speed_scale=speed, checker=self.checker, resolution=resolution)
         except ScheduleError as e:
             return self._refuse(job, str(e), op_index=e.op_index)
         job.schedule = schedule
@@ -436,10 +429,15 @@ class ExecutorNode(Node):
         min_distance: float | None = None
         pre = self.checker.check_plan(
             plan, start=q0, state=st0,
-            resolution=float(self.get_parameter("check_resolution").value),
+            resolution=resolution,
             jump_tolerance=float(self.get_parameter("jump_tolerance").value),
             clearance="waypoints",
         )
+        if pre.ok:  # the polyline is fine: now the interpolated path that is streamed
+            along = check_schedule_path(schedule, self.checker, resolution)
+            if not along.ok:
+                pre.ok, pre.op_index, pre.waypoint_index, pre.violations = (
+                    False, along.op_index, along.waypoint_index, along.violations)
         if pre.ok:
             min_distance = pre.min_distance
         else:

@@ -2,32 +2,37 @@
 
 Two parts, both free of ROS:
 
-* :func:`build_schedule` turns a :class:`~tmkit_planner.planfile.Plan` (plus
-  optional timed trajectories), a scene, a start configuration and a rate into
-  a :class:`Schedule`: one full-robot configuration per tick (joint names and
-  order from the model, joints a motion does not name hold their value, mimic
-  joints follow their master) and the plan's events (action started/finished,
-  reparents with the pose of the frame in its new parent) in plan order.
+* :func:`build_schedule` turns a :class:`~tmkit_planner.planfile.Plan` (timed
+  or not), a scene, a start configuration and a rate into a :class:`Schedule`:
+  one full-robot state per tick (joint names and order from the model, joints a
+  motion does not name hold their value, mimic joints follow their master) and
+  the plan's events (action started/finished, reparents with the pose of the
+  frame in its new parent) in plan order.  States are computed when asked for
+  (lazily): a schedule's memory grows with the plan's points, never with its
+  duration.
 * :func:`run_stream` plays a schedule in real time: absolute monotonic
   deadlines (``t0 + k / rate``, no accumulated ``sleep(dt)`` drift), every state
   checked with :meth:`Checker.is_valid` before it is handed to a
-  :class:`StreamSink`, events emitted between the states they separate, and
-  cancellation seen within one period.
+  :class:`StreamSink` (a non-finite state is never handed on), events emitted
+  between the states they separate, and cancellation seen within one period.
 
 Timing model
 ------------
 Tick ``k`` is at ``k / rate`` seconds after the stream start.  Each motion
-occupies consecutive ticks: its first waypoint is on the tick after the last
-tick of the previous motion (the robot holds its state for one period at each
-boundary), and every waypoint lands exactly on a tick with its exact values:
+occupies consecutive ticks: its first tick is the tick after the last tick of
+the previous motion (the robot holds its state for one period at each
+boundary) and is at the motion's first point; tick ``j`` of the motion is at
+motion time ``min(j / rate, duration)``, so its last tick is exactly its last
+point.  Between points the state follows ros2_control's
+joint_trajectory_controller rule (:mod:`tmkit_planner.interp`: quintic,
+cubic or linear by what the points carry):
 
-* untimed motions (plan files) are parameterized with
-  :func:`tmkit_planner.timing.time_parameterize` under the URDF velocity limits
-  times ``speed_scale`` with ``quantum = 1 / rate``;
-* timed motions (``time_from_start`` given) keep their times relative to their
-  first point, each rounded to the nearest tick (a later, different waypoint is
-  pushed to the next tick if two would share one); between waypoints the
-  positions are cubic Hermite when every point has velocities, else linear.
+* timed motions (``MotionPlan.times``, e.g. from a ``JointTrajectory``) keep
+  their times (relative to their first point);
+* untimed motions (plan files) are timed through their waypoints by
+  :func:`tmkit_planner.timing.time_waypoints` under
+  :func:`tmkit_planner.limits.joint_limits` times ``speed_scale``; a blend whose
+  interpolation collides (checked at ``resolution``) follows the straight line.
 
 An event that happens between motions is emitted before tick ``event.tick``
 and is timed at ``event.time``, the time of the state the robot is at when it
@@ -36,6 +41,7 @@ happens (the last tick before it; 0 before the first tick).
 
 from __future__ import annotations
 
+import bisect
 import ctypes
 import enum
 import math
@@ -48,23 +54,28 @@ from typing import Callable, Mapping, Protocol, Sequence
 import numpy as np
 
 from tmkit_planner.checker import Checker, StateCheck
+from tmkit_planner.interp import Interpolation
+from tmkit_planner.limits import LimitError, joint_limits
 from tmkit_planner.planfile import Action, MotionPlan, Plan, Reparent
-from tmkit_planner.scene import ConfigurationError, ReparentError, SceneModel, SceneState
-from tmkit_planner.timing import Limits, time_parameterize
+from tmkit_planner.scene import SceneModel, SceneState
+from tmkit_planner.timing import DEFAULT_TOLERANCE, TimingError, time_waypoints
+from tmkit_planner.walk import WalkError, walk
 
 __all__ = [
     "DEFAULT_RATE",
+    "MAX_TICKS",
     "EventKind",
     "StreamEvent",
-    "TimedMotion",
+    "MotionSpan",
     "Schedule",
     "ScheduleError",
     "StreamSink",
     "StreamStatus",
     "StreamProgress",
     "StreamResult",
-    "motion_limits",
+    "PathCheck",
     "build_schedule",
+    "check_schedule_path",
     "run_stream",
     "tick_offset_ns",
     "set_realtime_priority",
@@ -72,6 +83,11 @@ __all__ = [
 
 #: Default stream rate (Hz).
 DEFAULT_RATE = 250.0
+#: A schedule has at most this many ticks (about 46 days at 250 Hz); goals are also bounded by
+#: :data:`tmkit_planner.trajcheck.MAX_TIME_FROM_START` before a schedule is built.
+MAX_TICKS = 1_000_000_000
+#: :attr:`StreamResult.lateness_ns` keeps the lateness of the first this many ticks.
+MAX_LATENESS_SAMPLES = 250_000
 
 
 class ScheduleError(ValueError):
@@ -113,43 +129,111 @@ class StreamEvent:
     pose: tuple[float, ...] | None = None
 
 
-@dataclass(frozen=True)
-class TimedMotion:
-    """Times (s, one per waypoint, non-decreasing) and optional velocities ``(n, k)`` of a motion."""
-
-    times: np.ndarray
-    velocities: np.ndarray | None = None
-
-
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class MotionSpan:
-    """Where a motion op lies in the schedule: its first and last tick and each waypoint's tick."""
+    """Where a motion op lies in the schedule, and how it moves.
+
+    ``first_tick``/``last_tick``: its ticks; ``motion``: the timed motion that is
+    streamed (the plan's own when it was timed; times from 0);
+    ``interpolation``: its interpolation; ``indices``: configuration indices of
+    its variables; ``q_base``: the full configuration before it;
+    ``state_index``: its scene state (into :attr:`Schedule.states`).
+    """
 
     op_index: int
     first_tick: int
     last_tick: int
-    waypoint_ticks: np.ndarray
+    motion: MotionPlan
+    interpolation: Interpolation
+    indices: np.ndarray
+    q_base: np.ndarray
+    state_index: int
+    rate: float
+
+    @property
+    def n_ticks(self) -> int:
+        return self.last_tick - self.first_tick + 1
+
+    @property
+    def duration(self) -> float:
+        return self.interpolation.duration
+
+    def local_time(self, tick: int) -> float:
+        return min((tick - self.first_tick) / self.rate, self.duration)
+
+    @property
+    def waypoint_ticks(self) -> np.ndarray:
+        """For each waypoint, the first tick at or after its time."""
+        t = self.interpolation.times - self.interpolation.times[0]
+        j = np.ceil(t * self.rate - 1e-9).astype(np.int64)
+        return np.minimum(self.first_tick + j, self.last_tick)
+
+
+class _Column:
+    """One per-tick quantity of a schedule, computed on access (int, slice or index array)."""
+
+    def __init__(self, schedule: "Schedule", field_: int, width: int | None, dtype):
+        self._s = schedule
+        self._f = field_
+        self._w = width
+        self._dtype = dtype
+
+    def __len__(self) -> int:
+        return len(self._s)
+
+    @property
+    def shape(self) -> tuple[int, ...]:
+        return (len(self._s),) if self._w is None else (len(self._s), self._w)
+
+    def __getitem__(self, key):
+        if isinstance(key, tuple):
+            rows, rest = key[0], key[1:]
+            base = np.asarray(self[rows])
+            if isinstance(rows, (int, np.integer)):
+                return base[rest]
+            return base[(slice(None),) + rest]
+        if isinstance(key, (int, np.integer)):
+            k = int(key)
+            if k < 0:
+                k += len(self._s)
+            if not 0 <= k < len(self._s):
+                raise IndexError(f"tick {key} out of range 0..{len(self._s) - 1}")
+            return self._s._tick(k)[self._f]
+        if isinstance(key, slice):
+            ks = range(*key.indices(len(self._s)))
+        else:
+            arr = np.asarray(key)
+            if arr.dtype == bool:
+                arr = np.flatnonzero(arr)
+            ks = [int(k) + (len(self._s) if k < 0 else 0) for k in arr.reshape(-1)]
+        vals = [self[int(k)] for k in ks]
+        if not vals:
+            return np.zeros((0,) if self._w is None else (0, self._w), dtype=self._dtype)
+        return np.array(vals, dtype=self._dtype)
+
+    def __array__(self, dtype=None, copy=None):
+        a = self[slice(None)]
+        return a if dtype is None else a.astype(dtype)
+
+    def __iter__(self):
+        for k in range(len(self._s)):
+            yield self[k]
 
 
 @dataclass(eq=False)
 class Schedule:
     """The ticks and events of one plan at one rate (see the module docstring).
 
-    Per tick ``k`` (arrays of length ``len(self)``): ``positions[k]`` and
-    ``velocities[k]`` (full robot, order :attr:`joint_names`), ``op_index[k]``
-    (the motion op), ``waypoint_index[k]`` (the last waypoint of that motion at
-    or before the tick), ``at_waypoint[k]`` (the tick is exactly a waypoint) and
+    Per tick ``k`` (lazy columns of length ``len(self)``; index them with an int,
+    a slice or an index array): ``positions[k]`` and ``velocities[k]`` (full
+    robot, order :attr:`joint_names`), ``op_index[k]`` (the motion op),
+    ``waypoint_index[k]`` (the last waypoint of that motion at or before the
+    tick), ``at_waypoint[k]`` (the tick is exactly at a waypoint's time) and
     ``state_index[k]`` (scene state, into :attr:`states`).
     """
 
     rate: float
     joint_names: tuple[str, ...]
-    positions: np.ndarray
-    velocities: np.ndarray
-    op_index: np.ndarray
-    waypoint_index: np.ndarray
-    at_waypoint: np.ndarray
-    state_index: np.ndarray
     states: list[SceneState]
     events: list[StreamEvent]
     motions: list[MotionSpan]
@@ -157,13 +241,26 @@ class Schedule:
     final_q: np.ndarray
     n_ops: int
     op_actions: list[str] = field(default_factory=list)
+    scene: SceneModel | None = None
+
+    def __post_init__(self) -> None:
+        self._firsts = [m.first_tick for m in self.motions]
+        self._n = self.motions[-1].last_tick + 1 if self.motions else 0
+        self._cache: tuple[int, tuple] | None = None
+        nq = len(self.joint_names)
+        self.positions = _Column(self, 0, nq, np.float64)
+        self.velocities = _Column(self, 1, nq, np.float64)
+        self.op_index = _Column(self, 2, None, np.int32)
+        self.waypoint_index = _Column(self, 3, None, np.int32)
+        self.at_waypoint = _Column(self, 4, None, bool)
+        self.state_index = _Column(self, 5, None, np.int32)
 
     @property
     def period(self) -> float:
         return 1.0 / self.rate
 
     def __len__(self) -> int:
-        return int(self.positions.shape[0])
+        return self._n
 
     @property
     def duration(self) -> float:
@@ -184,89 +281,39 @@ class Schedule:
             return ""
         return self.op_actions[min(op_index, len(self.op_actions) - 1)]
 
+    def span_of_tick(self, k: int) -> MotionSpan:
+        return self.motions[bisect.bisect_right(self._firsts, k) - 1]
+
+    def _tick(self, k: int) -> tuple:
+        c = self._cache
+        if c is not None and c[0] == k:
+            return c[1]
+        m = self.span_of_tick(k)
+        t = m.local_time(k)
+        it = m.interpolation
+        tt = it.times[0] + t
+        q_m, qd_m, _ = it.sample(tt)
+        q = m.q_base.copy()
+        q[m.indices] = q_m
+        qd = np.zeros_like(q)
+        qd[m.indices] = qd_m
+        named = m.indices
+        if self.scene is not None and self.scene.mimics:
+            named_set = set(named.tolist())
+            for mm in self.scene.mimics:
+                if mm.index not in named_set:
+                    q[mm.index] = mm.multiplier * q[mm.master] + mm.offset
+                    qd[mm.index] = mm.multiplier * qd[mm.master]
+        wi = int(np.searchsorted(it.times, tt, side="right")) - 1
+        at = bool(it.times[max(wi, 0)] == tt)
+        out = (q, qd, m.op_index, max(wi, 0), at, m.state_index)
+        self._cache = (k, out)
+        return out
+
 
 def tick_offset_ns(tick: int, rate: float) -> int:
     """Nanoseconds from the stream start to tick ``tick`` (no accumulated rounding)."""
     return int(round(tick * 1e9 / rate))
-
-
-def motion_limits(scene: SceneModel, indices: np.ndarray, speed_scale: float) -> Limits:
-    """Velocity/acceleration/jerk limits of the named joints: URDF velocities times ``speed_scale``."""
-    v = np.array(scene.model.velocityLimit, dtype=np.float64)[indices]
-    v = np.where(np.isfinite(v) & (v > 0), v, 1.0)  # URDFs without a velocity limit
-    return Limits.from_velocity(v).scaled(speed_scale)
-
-
-def _timed_ticks(tm: TimedMotion, waypoints: np.ndarray, rate: float, op: int) -> np.ndarray:
-    t = np.asarray(tm.times, dtype=np.float64).reshape(-1)
-    n = waypoints.shape[0]
-    if t.shape != (n,):
-        raise ScheduleError(op, f"{t.shape[0]} times for {n} waypoints")
-    if not np.isfinite(t).all():
-        raise ScheduleError(op, "time_from_start must be finite")
-    d = np.diff(t)
-    if (d < 0).any():
-        j = int(np.flatnonzero(d < 0)[0]) + 1
-        raise ScheduleError(op, f"time_from_start decreases at point {j} ({t[j]:g} s after {t[j - 1]:g} s)")
-    ticks = np.rint((t - t[0]) * rate).astype(np.int64)
-    for j in range(1, n):
-        if ticks[j] <= ticks[j - 1] and not np.array_equal(waypoints[j], waypoints[j - 1]):
-            ticks[j] = ticks[j - 1] + 1
-        ticks[j] = max(ticks[j], ticks[j - 1])
-    return ticks
-
-
-def _sample_timed(
-    waypoints: np.ndarray, ticks: np.ndarray, velocities: np.ndarray | None, rate: float
-) -> tuple[np.ndarray, np.ndarray]:
-    """Positions and velocities at every tick 0..ticks[-1] of a timed motion."""
-    n, k = waypoints.shape
-    m = int(ticks[-1]) + 1
-    q = np.empty((m, k))
-    qd = np.zeros((m, k))
-    for j in range(n - 1):
-        a, b = int(ticks[j]), int(ticks[j + 1])
-        if b <= a:
-            continue
-        h = (b - a) / rate
-        s = (np.arange(a, b) - a) / (b - a)
-        p0, p1 = waypoints[j], waypoints[j + 1]
-        if velocities is None:
-            q[a:b] = p0 + s[:, None] * (p1 - p0)
-            qd[a:b] = (p1 - p0) / h
-        else:
-            v0, v1 = velocities[j], velocities[j + 1]
-            s2, s3 = s * s, s * s * s
-            h00, h10, h01, h11 = 2 * s3 - 3 * s2 + 1, s3 - 2 * s2 + s, -2 * s3 + 3 * s2, s3 - s2
-            q[a:b] = h00[:, None] * p0 + h10[:, None] * (h * v0) + h01[:, None] * p1 + h11[:, None] * (h * v1)
-            d00, d10, d01, d11 = 6 * s2 - 6 * s, 3 * s2 - 4 * s + 1, -6 * s2 + 6 * s, 3 * s2 - 2 * s
-            qd[a:b] = (d00[:, None] * p0 + d10[:, None] * (h * v0) + d01[:, None] * p1 + d11[:, None] * (h * v1)) / h
-    for j in range(n):  # exact waypoint values on their ticks
-        q[ticks[j]] = waypoints[j]
-        qd[ticks[j]] = 0.0 if velocities is None else velocities[j]
-    return q, qd
-
-
-def _sample_untimed(
-    waypoints: np.ndarray, limits: Limits, rate: float, op: int
-) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Ticks of each waypoint, and positions/velocities at every tick, of a Ruckig-timed motion."""
-    try:
-        path = time_parameterize(waypoints, limits, quantum=1.0 / rate)
-    except ValueError as e:
-        raise ScheduleError(op, f"time parameterization failed: {e}") from None
-    ticks = np.rint(path.times * rate).astype(np.int64)
-    m = int(ticks[-1]) + 1
-    k = waypoints.shape[1]
-    q = np.empty((m, k))
-    qd = np.zeros((m, k))
-    for j in range(m):
-        p, v, _ = path.sample(j / rate)
-        q[j] = p
-        qd[j] = v
-    q[ticks] = waypoints  # exact values (waypoints are reached at rest)
-    qd[ticks] = 0.0
-    return ticks, q, qd
 
 
 def build_schedule(
@@ -276,43 +323,36 @@ def build_schedule(
     start_q: np.ndarray | None = None,
     start_state: SceneState | None = None,
     speed_scale: float = 1.0,
-    timed: Mapping[int, TimedMotion] | None = None,
     checker: Checker | None = None,
+    tolerance: float = DEFAULT_TOLERANCE,
+    resolution: float | None = 0.01,
 ) -> Schedule:
     """The :class:`Schedule` of ``plan`` (see the module docstring).
 
     ``start_q`` (full configuration; default the scene's start) and
     ``start_state`` (default the scene's initial state) are where the plan
-    begins.  ``timed`` maps op indices of motions to their given timing; other
-    motions are parameterized from the URDF limits times ``speed_scale``.
-    ``checker`` is used for reparent poses (a new one by default).
+    begins.  Timed motions keep their timing; untimed ones are timed under the
+    joint limits times ``speed_scale`` within ``tolerance`` of their polyline,
+    blends checked for collisions at ``resolution`` (None: not checked).
+    ``checker`` is used for reparent poses and those checks (a new one by default).
 
     Raises :class:`ScheduleError` naming the op for unknown joints, unknown or
-    fixed frames, bad times and a bad ``rate``/``speed_scale``.  Limits and
-    collisions are not checked here (use ``Checker.check_plan`` first).
+    fixed frames, joints without limits, and a bad ``rate``/``speed_scale``.
+    The streamed path is not checked here (:func:`check_schedule_path`).
     """
     if not (math.isfinite(rate) and rate > 0):
         raise ScheduleError(None, f"rate must be a positive number of Hz, got {rate}")
     if not (math.isfinite(speed_scale) and 0 < speed_scale <= 1):
         raise ScheduleError(None, f"speed_scale must be in (0, 1], got {speed_scale}")
     checker = checker if checker is not None else Checker(scene)
-    timed = timed or {}
-    nq = scene.nq
     q = scene.start_q.copy() if start_q is None else scene.check_q(start_q).copy()
-    st = scene.initial_state if start_state is None else start_state
-    states: list[SceneState] = [st]
+    st0 = scene.initial_state if start_state is None else start_state
+    states: list[SceneState] = [st0]
     events: list[StreamEvent] = []
     motions: list[MotionSpan] = []
-    pos_chunks: list[np.ndarray] = []
-    vel_chunks: list[np.ndarray] = []
-    op_chunks: list[np.ndarray] = []
-    wp_chunks: list[np.ndarray] = []
-    at_chunks: list[np.ndarray] = []
-    st_chunks: list[np.ndarray] = []
     n_ticks = 0
     action: tuple[int, str] | None = None
     op_actions: list[str] = []
-    mimics = scene.mimics
 
     def event_time() -> float:
         return max(n_ticks - 1, 0) / rate
@@ -320,97 +360,107 @@ def build_schedule(
     def add_event(kind: EventKind, op: int, **kw) -> None:
         events.append(StreamEvent(kind, op, n_ticks, event_time(), len(states) - 1, **kw))
 
-    for i, op in enumerate(plan.ops):
-        if isinstance(op, Action):
-            if action is not None:
-                add_event(EventKind.ACTION_FINISHED, action[0], action=action[1])
-            action = (i, op.text)
-            add_event(EventKind.ACTION_STARTED, i, action=op.text)
-        elif isinstance(op, Reparent):
-            try:
-                new = checker.reparent(st, q, op.frame, op.new_parent)
-            except ReparentError as e:
-                raise ScheduleError(i, str(e)) from None
-            st = new
-            states.append(st)
-            add_event(
-                EventKind.REPARENT,
-                i,
-                action=action[1] if action else "",
-                frame=op.frame,
-                new_parent=op.new_parent,
-                pose=tuple(st.poses[st.index(op.frame)]),
-            )
-        elif isinstance(op, MotionPlan):
-            try:
-                idx = scene.variable_indices(op.variables)
-            except ConfigurationError as e:
-                raise ScheduleError(i, f"motion: {e}") from None
-            w = op.waypoints
-            tm = timed.get(i)
-            if tm is not None and len(w) > 1:
-                ticks = _timed_ticks(tm, w, rate, i)
-                vel = None
-                if tm.velocities is not None:
-                    vel = np.asarray(tm.velocities, dtype=np.float64)
-                    if vel.shape != w.shape:
-                        raise ScheduleError(i, f"velocities must have shape {w.shape}, got {vel.shape}")
-                mq, mqd = _sample_timed(w, ticks, vel, rate)
-            elif len(w) > 1:
-                ticks, mq, mqd = _sample_untimed(w, motion_limits(scene, idx, speed_scale), rate, i)
-            else:
-                ticks, mq, mqd = np.zeros(1, dtype=np.int64), w.copy(), np.zeros_like(w)
-            m = mq.shape[0]
-            full = np.repeat(q[None, :], m, axis=0)
-            full[:, idx] = mq
-            fvel = np.zeros((m, nq))
-            fvel[:, idx] = mqd
-            named = set(idx.tolist())
-            for mm in mimics:
-                if mm.index not in named:
-                    full[:, mm.index] = mm.multiplier * full[:, mm.master] + mm.offset
-                    fvel[:, mm.index] = mm.multiplier * fvel[:, mm.master]
-            wpi = np.zeros(m, dtype=np.int32)
-            at = np.zeros(m, dtype=bool)
-            at[ticks] = True
-            # the last waypoint at or before each tick
-            marks = np.zeros(m, dtype=np.int32)
-            for j, tk in enumerate(ticks):
-                marks[tk] = j
-            np.maximum.accumulate(np.where(at, marks, 0), out=wpi)
-            pos_chunks.append(full)
-            vel_chunks.append(fvel)
-            op_chunks.append(np.full(m, i, dtype=np.int32))
-            wp_chunks.append(wpi)
-            at_chunks.append(at)
-            st_chunks.append(np.full(m, len(states) - 1, dtype=np.int32))
-            motions.append(MotionSpan(i, n_ticks, n_ticks + m - 1, ticks + n_ticks))
-            n_ticks += m
-            q = full[-1].copy()
-        op_actions.append(action[1] if action else "")
+    try:
+        for step in walk(scene, plan, q, st0, checker):
+            i, op = step.index, step.op
+            if isinstance(op, Action):
+                if action is not None:
+                    add_event(EventKind.ACTION_FINISHED, action[0], action=action[1])
+                action = (i, op.text)
+                add_event(EventKind.ACTION_STARTED, i, action=op.text)
+            elif isinstance(op, Reparent):
+                st = step.state_after
+                states.append(st)
+                add_event(
+                    EventKind.REPARENT,
+                    i,
+                    action=action[1] if action else "",
+                    frame=op.frame,
+                    new_parent=op.new_parent,
+                    pose=tuple(st.poses[st.index(op.frame)]),
+                )
+            elif isinstance(op, MotionPlan):
+                timed = _streamed_motion(scene, step, speed_scale, checker, tolerance, resolution)
+                it = Interpolation(timed.times, timed.waypoints, timed.velocities, timed.accelerations) \
+                    if timed.times is not None else Interpolation(np.zeros(1), timed.waypoints[:1])
+                m = max(1, int(math.ceil(it.duration * rate - 1e-9)) + 1) if it.n_segments else 1
+                if n_ticks + m > MAX_TICKS:
+                    raise ScheduleError(i, f"the plan would stream more than {MAX_TICKS} states at {rate:g} Hz")
+                motions.append(MotionSpan(i, n_ticks, n_ticks + m - 1, timed, it, step.indices,
+                                          step.q_before.copy(), len(states) - 1, float(rate)))
+                n_ticks += m
+            op_actions.append(action[1] if action else "")
+            q = step.q_after
+    except WalkError as e:
+        raise ScheduleError(e.op_index, e.message) from None
     if action is not None:
         add_event(EventKind.ACTION_FINISHED, action[0], action=action[1])
-
-    def cat(chunks: list[np.ndarray], shape: tuple[int, ...], dtype) -> np.ndarray:
-        return np.concatenate(chunks) if chunks else np.zeros(shape, dtype=dtype)
-
     return Schedule(
         rate=float(rate),
         joint_names=scene.joint_names,
-        positions=cat(pos_chunks, (0, nq), np.float64),
-        velocities=cat(vel_chunks, (0, nq), np.float64),
-        op_index=cat(op_chunks, (0,), np.int32),
-        waypoint_index=cat(wp_chunks, (0,), np.int32),
-        at_waypoint=cat(at_chunks, (0,), bool),
-        state_index=cat(st_chunks, (0,), np.int32),
         states=states,
         events=events,
         motions=motions,
         start_q=(scene.start_q.copy() if start_q is None else np.array(start_q, dtype=np.float64)),
-        final_q=q,
+        final_q=np.array(q, dtype=np.float64),
         n_ops=len(plan.ops),
         op_actions=op_actions,
+        scene=scene,
     )
+
+
+def _streamed_motion(scene, step, speed_scale, checker, tolerance, resolution) -> MotionPlan:
+    """The timed motion to stream for a walk step's motion (times from 0)."""
+    op: MotionPlan = step.op
+    if len(op) == 1:
+        return op
+    if op.times is not None:
+        if op.times[0] == 0.0:
+            return op
+        return MotionPlan(op.variables, op.waypoints, op.times - op.times[0], op.velocities, op.accelerations)
+    try:
+        lim = joint_limits(scene, op.variables).scaled(speed_scale)
+    except LimitError as e:
+        raise ScheduleError(step.index, str(e)) from None
+    valid = None
+    if resolution is not None:
+        def valid(j: int, q: np.ndarray) -> bool:
+            full = scene.motion_states(op.variables, q, step.q_before)
+            return checker.check_path(full, state=step.state_before, resolution=resolution).ok
+    try:
+        tw = time_waypoints(op.waypoints, lim, tolerance=tolerance, valid=valid, strict=False)
+    except TimingError as e:
+        raise ScheduleError(step.index, f"timing failed: {e}") from None
+    return MotionPlan(op.variables, op.waypoints, tw.times, tw.velocities, tw.accelerations)
+
+
+@dataclass(frozen=True)
+class PathCheck:
+    """Outcome of :func:`check_schedule_path`."""
+
+    ok: bool
+    op_index: int | None = None
+    waypoint_index: int | None = None
+    violations: list[str] = field(default_factory=list)
+    states_checked: int = 0
+
+
+def check_schedule_path(schedule: Schedule, checker: Checker, resolution: float) -> PathCheck:
+    """Check every motion of ``schedule`` along its interpolation (the path the stream
+    follows between ticks), no joint moving more than ``resolution`` between checked
+    states; the first invalid state is reported with its op and segment."""
+    scene = schedule.scene
+    assert scene is not None
+    total = 0
+    for m in schedule.motions:
+        st = schedule.states[m.state_index]
+        for j, _, q in m.interpolation.iter_dense(resolution):
+            full = scene.motion_states(m.motion.variables, q, m.q_base)
+            mc = checker.check_path(full, state=st, resolution=resolution)
+            total += mc.states_checked
+            if not mc.ok:
+                return PathCheck(False, m.op_index, j, [f"between waypoints {j} and {j + 1}: {v}" for v in mc.violations], total)
+    return PathCheck(True, states_checked=total)
 
 
 # --------------------------------------------------------------------------- real-time loop
@@ -450,7 +500,8 @@ class StreamProgress:
 class StreamResult:
     """How a stream ended and how well it kept time.
 
-    ``lateness_ns[k]``: publication time minus deadline of each published tick.
+    ``lateness_ns[k]``: publication time minus deadline of each published tick (the first
+    :data:`MAX_LATENESS_SAMPLES`).
     ``missed_ticks``: ticks published more than one period after their deadline.
     On a violation, ``violation_tick`` is the tick whose state was invalid (not
     published) and ``violation`` names what is wrong.
@@ -534,10 +585,10 @@ def run_stream(
     events = schedule.events
     states = schedule.states
     positions, velocities, state_index = schedule.positions, schedule.velocities, schedule.state_index
-    motion_end = {m.last_tick: m.op_index for m in schedule.motions}
+    motion_end = {m.last_tick: m.op_index for m in schedule.motions}  # one entry per motion op
     prog = progress if progress is not None else StreamProgress()
     prog.total_ticks = n
-    lateness = np.zeros(n, dtype=np.int64)
+    lateness = np.zeros(min(n, MAX_LATENESS_SAMPLES), dtype=np.int64)  # bounded: memory never grows with duration
     ev_i = 0
     n_events = 0
     ops_done = 0
@@ -571,6 +622,13 @@ def run_stream(
             status = StreamStatus.CANCELLED
             break
         q = positions[k]
+        qd = velocities[k]
+        if not (np.isfinite(q).all() and np.isfinite(qd).all()):  # never published
+            bad = [schedule.joint_names[j] for j in np.flatnonzero(~(np.isfinite(q) & np.isfinite(qd)))]
+            violation = StateCheck(False, [f"non-finite position or velocity of {', '.join(bad)}"])
+            violation_tick = k
+            status = StreamStatus.VIOLATION
+            break
         if checker is not None:
             c0 = clock()
             st = states[state_index[k]]
@@ -590,10 +648,11 @@ def run_stream(
             time.sleep((deadline - now) * 1e-9)
             now = clock()
         late = now - deadline
-        lateness[k] = late
+        if k < lateness.shape[0]:
+            lateness[k] = late
         if late > period_ns:
             missed += 1
-        sink.state(k, q, velocities[k], int(round(k * period_ns)))
+        sink.state(k, q, qd, int(round(k * period_ns)))
         last = k
         prog.tick = k + 1
         prog.op_index = int(schedule.op_index[k])
@@ -625,7 +684,7 @@ def run_stream(
         ops_done=ops_done,
         checks=checks,
         missed_ticks=missed,
-        lateness_ns=lateness[: last + 1],
+        lateness_ns=lateness[: min(last + 1, lateness.shape[0])],
         wall_s=time.perf_counter() - wall0,
         last_tick=last,
         last_q=last_q,

@@ -213,6 +213,7 @@ def time_waypoints(
     corner_angle: float = DEFAULT_CORNER_ANGLE,
     valid: Valid | None = None,
     stops: set[int] | None = None,
+    strict: bool = True,
 ) -> TimedWaypoints:
     """Time ``waypoints`` ``(n, k)`` under ``limits`` (see the module docstring).
 
@@ -220,7 +221,8 @@ def time_waypoints(
     and returns whether they are acceptable (e.g. collision-free).  ``stops``:
     waypoint indices where the motion must be at rest (ends are always stops).
     Raises :class:`TimingError` naming the problem (bad shapes, a segment that is
-    invalid even as the straight line).
+    invalid even as the straight line; with ``strict=False`` such a segment is kept
+    as the straight line, for a caller that checks the polyline itself).
     """
     w = np.asarray(waypoints, dtype=np.float64)
     if w.ndim != 2 or w.shape[0] < 1:
@@ -254,7 +256,10 @@ def time_waypoints(
                 dense = _segment_dense(interp, j)
                 if not valid(j, dense):
                     if straight:
-                        raise TimingError(f"segment {j} -> {j + 1} is invalid even as the straight line")
+                        if strict:
+                            raise TimingError(f"segment {j} -> {j + 1} is invalid even as the straight line")
+                        checked_straight.add(j)  # left to the caller's own check of the path
+                        continue
                     bad.add(j)
                 elif straight:
                     checked_straight.add(j)
