@@ -84,7 +84,7 @@ def test_monitor_reports_no_violation_for_a_valid_stream(ros, spawn):
     mon = spawn("mon_node", "--ros-args", "-p", "scene:=panda_blocks", "-p", "summary_period:=0.3",
                 "-p", "clearance_rate:=50.0")
     ros.wait_publishers("/tmkit/check")
-    pub = spawn("mon_stream_publisher", plan_path, 1000.0, 2)
+    pub = spawn("mon_stream_publisher", plan_path, RATE, 2)  # 1 rad/s: within the URDF limits
     assert pub.wait(timeout=30) == 0, pub.stderr.read()
     n = len(qs) + 2
     ros.wait_for(lambda: any(c.states_checked >= n for c in ros.rec.checks), 10, "the monitor's summary")

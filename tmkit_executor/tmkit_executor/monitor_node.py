@@ -4,8 +4,11 @@ Independent of the executor: it subscribes to ``/joint_states`` and
 ``/tmkit/reparent``, keeps its own :class:`~tmkit_planner.scene.SceneState`
 (applying each reparent with its own forward kinematics), checks every state
 with Pinocchio and coal (:meth:`Checker.is_valid`, then :meth:`Checker.check`
-to name the violation) and publishes ``tmkit_msgs/CheckReport`` on
-``/tmkit/check``:
+to name the violation), the straight line from the previous state at
+``check_resolution``, and the joint velocities implied by consecutive stamps
+(URDF limits via :func:`tmkit_planner.limits.joint_limits` times
+``velocity_tolerance``; non-finite values are violations too), and publishes
+``tmkit_msgs/CheckReport`` on ``/tmkit/check``:
 
 * one report per violation (a run of consecutive invalid states with the same
   violations is one violation; the report carries the first such state's stamp);
@@ -42,6 +45,8 @@ from tmkit_msgs.msg import CheckReport, Reparent
 
 from tmkit_planner import planfile
 from tmkit_planner.checker import Checker
+from tmkit_planner.limits import joint_limits
+from tmkit_planner.trajcheck import VELOCITY_TOLERANCE, step_violations
 from tmkit_planner.scene import ConfigurationError, ReparentError, SceneError, SceneModel, SceneState, load_scene
 from tmkit_planner.nodeutil import spin_until_shutdown
 
@@ -98,8 +103,14 @@ class MonitorNode(Node):
         self.declare_parameter("pose_tolerance", 1e-3, d(
             description="Warn when a Reparent's pose differs from the monitor's own by more than this (m / rad)."))
 
+        self.declare_parameter("check_resolution", 0.01, d(
+            description="Largest joint step (rad or m) between checked states on the straight line between received states."))
+        self.declare_parameter("velocity_tolerance", VELOCITY_TOLERANCE, d(
+            description="A joint velocity implied by consecutive states may exceed the URDF limit by this factor."))
         self.scene: SceneModel = load_scene(self.get_parameter("scene").value)
         self.checker = Checker(self.scene)
+        self._vlim = joint_limits(self.scene, self.scene.joint_names).velocity  # the one source of limits
+        self._prev: tuple[int, np.ndarray, SceneState] | None = None  # last checked (stamp, q, state)
         start = self.get_parameter("start").value
         if start:
             try:
@@ -230,13 +241,29 @@ class MonitorNode(Node):
         """Check the current configuration (stamped ``stamp_ns``); report a new violation."""
         q, st, stats = self.q, self.state, self.stats
         stats.states_checked += 1
-        ok = self.checker.is_valid(q, st)
+        prev, self._prev = self._prev, (stamp_ns, q.copy(), st)
+        # non-finite values and velocities implied by the step from the previous state
+        step = step_violations(self.scene.joint_names, None if prev is None else prev[1], q,
+                               (stamp_ns - prev[0]) * 1e-9 if prev is not None else 0.0, self._vlim,
+                               float(self.get_parameter("velocity_tolerance").value))
+        ok = not step and self.checker.is_valid(q, st)
+        if ok and prev is not None and prev[2] is st and np.isfinite(prev[1]).all():
+            # the straight line from the previous state, not only the states themselves
+            ok = self.checker.check_path(np.stack([prev[1], q]),
+                                         resolution=float(self.get_parameter("check_resolution").value)).ok
         if ok:
             self._in_violation = None
         else:
             stats.invalid_states += 1
-            sc = self.checker.check(q, st)
-            viol = sc.violations or ["invalid state (no violation named on re-check)"]
+            if step:
+                viol = step
+            else:
+                sc = self.checker.check(q, st)
+                if sc.ok and prev is not None:
+                    sc = self.checker.check_path(np.stack([prev[1], q]),
+                                                 resolution=float(self.get_parameter("check_resolution").value))
+                    sc.violations = [f"between states: {v}" for v in sc.violations]
+                viol = sc.violations or ["invalid state (no violation named on re-check)"]
             key = frozenset(viol)
             if key != self._in_violation:
                 self._in_violation = key

@@ -55,12 +55,13 @@ from tmkit_planner.planfile import Action, MotionPlan, Plan, Reparent
 from tmkit_planner.scene import (
     WORLD,
     ConfigurationError,
-    ReparentError,
     SceneModel,
     SceneState,
     package_dirs,
 )
-from tmkit_planner.timing import Limits, TimedPath, time_parameterize
+from tmkit_planner.walk import WalkError, walk
+
+from .stream import DEFAULT_RATE, EventKind, ScheduleError, build_schedule
 
 __all__ = [
     "RenderError",
@@ -132,20 +133,6 @@ class Step:
     motions: np.ndarray
 
 
-def _apply_motion(scene: SceneModel, op: MotionPlan, q: np.ndarray, where: str) -> np.ndarray:
-    try:
-        return scene.motion_states(op.variables, op.waypoints, q)
-    except ConfigurationError as e:
-        raise RenderError(f"{where}: {e}") from None
-
-
-def _apply_reparent(checker: Checker, state: SceneState, q: np.ndarray, op: Reparent, where: str) -> SceneState:
-    try:
-        return checker.reparent(state, q, op.frame, op.new_parent)
-    except ReparentError as e:
-        raise RenderError(f"{where}: {e}") from None
-
-
 def _op_where(i: int, op: object) -> str:
     kind = {Action: "action", MotionPlan: "motion", Reparent: "reparent"}.get(type(op), "op")
     return f"op {i} ({kind})"
@@ -158,6 +145,16 @@ def _named_moveables(scene: SceneModel, text: str) -> list[str]:
         if f is not None and f.moveable and word not in out:
             out.append(word)
     return out
+
+
+def _walk(scene: SceneModel, plan: Plan, q: np.ndarray, checker: Checker):
+    """The one plan walker (:func:`tmkit_planner.walk.walk`), errors as RenderErrors."""
+    try:
+        yield from walk(scene, plan, q, scene.initial_state, checker)
+    except WalkError as e:
+        op = plan.ops[e.op_index]
+        msg = e.message[len("motion: "):] if e.message.startswith("motion: ") else e.message
+        raise RenderError(f"{_op_where(e.op_index, op)}: {msg}") from None
 
 
 def plan_steps(scene: SceneModel, plan: Plan, start: object = None) -> list[Step]:
@@ -176,72 +173,71 @@ def plan_steps(scene: SceneModel, plan: Plan, start: object = None) -> list[Step
     state = scene.initial_state
     empty = np.zeros((0, scene.nq))
     steps: list[Step] = [Step(0, "start", None, q.copy(), state, q.copy(), state, (), empty)]
-
-    # group ops into (action text or None, [ops])
-    groups: list[tuple[str | None, list[tuple[int, object]]]] = []
-    for i, op in enumerate(plan.ops):
-        if isinstance(op, Action):
-            groups.append((op.text, []))
-        else:
-            if not groups:
-                groups.append((None, []))
-            groups[-1][1].append((i, op))
-
     n_actions = 0
-    for text, ops in groups:
-        q0, s0 = q.copy(), state
-        moved: list[str] = []
-        motion_qs: list[np.ndarray] = []
-        for i, op in ops:
-            where = _op_where(i, op)
-            if isinstance(op, MotionPlan):
-                qs = _apply_motion(scene, op, q, where)
-                motion_qs.append(qs)
-                q = qs[-1].copy()
-            elif isinstance(op, Reparent):
-                state = _apply_reparent(checker, state, q, op, where)
-                if op.frame not in moved:
-                    moved.append(op.frame)
-        if text is None:
-            caption = "(before the first action)"
-        else:
-            n_actions += 1
-            caption = f"{n_actions}. {text}" if text else f"{n_actions}. (empty action)"
-            if not moved:
-                moved = _named_moveables(scene, text)
-        steps.append(
-            Step(
-                index=len(steps),
-                caption=caption,
-                action=text,
-                q=q.copy(),
-                state=state,
-                q_before=q0,
-                state_before=s0,
-                moved=tuple(moved),
-                motions=np.concatenate(motion_qs) if motion_qs else empty,
-            )
-        )
+    cur: dict | None = None
+
+    def close() -> None:
+        if cur is None:
+            return
+        moved = cur["moved"]
+        if cur["text"] is not None and not moved:
+            moved = _named_moveables(scene, cur["text"])
+        steps.append(Step(
+            index=len(steps), caption=cur["caption"], action=cur["text"], q=cur["q"].copy(),
+            state=cur["state"], q_before=cur["q0"], state_before=cur["s0"], moved=tuple(moved),
+            motions=np.concatenate(cur["qs"]) if cur["qs"] else empty,
+        ))
+
+    for st in _walk(scene, plan, q, checker):
+        op = st.op
+        if isinstance(op, Action) or cur is None:
+            close()
+            if isinstance(op, Action):
+                n_actions += 1
+                caption = f"{n_actions}. {op.text}" if op.text else f"{n_actions}. (empty action)"
+                text = op.text
+            else:
+                caption, text = "(before the first action)", None
+            cur = {"caption": caption, "text": text, "q0": st.q_before.copy(), "s0": st.state_before,
+                   "moved": [], "qs": [], "q": st.q_before, "state": st.state_before}
+        if isinstance(op, MotionPlan):
+            cur["qs"].append(st.motion_states(scene))
+        elif isinstance(op, Reparent) and op.frame not in cur["moved"]:
+            cur["moved"].append(op.frame)
+        cur["q"], cur["state"] = st.q_after, st.state_after
+    close()
     return steps
 
 
-def _velocity_limits(scene: SceneModel, variables: Sequence[str]) -> np.ndarray:
-    model = scene.model
-    v = np.empty(len(variables))
-    for k, name in enumerate(variables):
-        jid = model.getJointId(name)
-        v[k] = model.velocityLimit[model.joints[jid].idx_v]
-    bad = [n for n, x in zip(variables, v) if not (x > 0 and math.isfinite(x))]
-    if bad:
-        raise RenderError(f"no usable URDF velocity limit for joint(s) {', '.join(bad)}")
-    return v
+class _SpanPath:
+    """The streamed motion of one schedule span, as the pictures sample it."""
+
+    def __init__(self, span):
+        self.span = span
+        self.interp = span.interpolation
+
+    @property
+    def duration(self) -> float:
+        return self.interp.duration
+
+    def sample(self, t: float):
+        return self.interp.sample(self.interp.times[0] + min(max(t, 0.0), self.duration))
+
+    def sample_uniform(self, dt: float):
+        """Samples every ``dt`` s plus every waypoint: (t, q, qd, qdd), t from the motion's start."""
+        if not (dt > 0 and math.isfinite(dt)):
+            raise ValueError(f"sample period must be positive, got {dt}")
+        t0 = self.interp.times[0]
+        ts = np.union1d(np.arange(0.0, self.duration, dt), self.interp.times - t0)
+        q, qd, qdd = self.interp.sample(ts + t0)
+        return ts, q, qd, qdd
 
 
 @dataclass(frozen=True)
 class _Segment:
     step: int
     t0: float
-    path: TimedPath
+    path: _SpanPath
     indices: np.ndarray
     q_base: np.ndarray
     q_end: np.ndarray
@@ -253,8 +249,9 @@ class _Segment:
 
 @dataclass
 class Timeline:
-    """The executed plan in time: motions back to back, actions and reparents
-    instantaneous at the motion boundaries.
+    """The executed plan in time, exactly as the executor streams it (its
+    :class:`~tmkit_executor.stream.Schedule`): motions back to back one stream
+    period apart, actions and reparents instantaneous at the motion boundaries.
 
     ``step_times[k]`` is when step ``k`` (action ``k``; 0 is the start) begins,
     ``duration`` the total time.  :meth:`sample` gives the full configuration,
@@ -307,9 +304,11 @@ class Timeline:
         return q, qd, self.state_at(t), self.step_at(t)
 
 
-def plan_timeline(scene: SceneModel, plan: Plan, start: object = None, speed_scale: float = 1.0) -> Timeline:
-    """Time-parameterize every motion of ``plan`` (URDF velocity limits, default
-    acceleration and jerk limits, times ``speed_scale``) and lay them end to end.
+def plan_timeline(scene: SceneModel, plan: Plan, start: object = None, speed_scale: float = 1.0,
+                  rate: float = DEFAULT_RATE) -> Timeline:
+    """The timeline of ``plan`` as the executor streams it at ``rate`` and ``speed_scale``
+    (:func:`tmkit_executor.stream.build_schedule`: timed motions keep their timing,
+    untimed ones are timed through their waypoints under the URDF limits).
 
     Raises :class:`RenderError` like :func:`plan_steps`.
     """
@@ -318,58 +317,61 @@ def plan_timeline(scene: SceneModel, plan: Plan, start: object = None, speed_sca
         q = start_configuration(scene, start)
     except ConfigurationError as e:
         raise RenderError(f"start configuration: {e}") from None
-    state = scene.initial_state
-    t = 0.0
-    segments: list[_Segment] = []
-    events: list[tuple[float, SceneState]] = [(-math.inf, state)]
+    for _ in _walk(scene, plan, q, checker):  # names and reparents, as RenderErrors
+        pass
+    try:
+        sch = build_schedule(scene, plan, rate=rate, start_q=q, speed_scale=speed_scale, checker=checker)
+    except ScheduleError as e:
+        where = _op_where(e.op_index, plan.ops[e.op_index]) if e.op_index is not None else "plan"
+        raise RenderError(f"{where}: cannot time the plan: {e.message}") from None
+    # step boundaries: each action starts a step; ops before any action form a step of their own
+    step_of_op: list[int] = []
     step_times = [0.0]
     captions = ["start"]
     step = 0
     n_actions = 0
-    seen_vars: list[str] = []
-    q_start = q.copy()
+    first_op_time: dict[int, float] = {}
+    for m in sch.motions:
+        first_op_time[m.op_index] = sch.time(m.first_tick)
+    for ev in sch.events:
+        first_op_time.setdefault(ev.op_index, ev.time)
+    t_cursor = 0.0
     for i, op in enumerate(plan.ops):
-        where = _op_where(i, op)
+        t_cursor = first_op_time.get(i, t_cursor)
         if isinstance(op, Action):
             n_actions += 1
             step += 1
-            step_times.append(t)
+            step_times.append(t_cursor)
             captions.append(f"{n_actions}. {op.text}" if op.text else f"{n_actions}. (empty action)")
-        elif isinstance(op, MotionPlan):
-            if step == 0 and len(step_times) == 1:
-                # motion before any action: a step of its own, as in plan_steps
-                step = 1
-                step_times.append(t)
-                captions.append("(before the first action)")
-            qs = _apply_motion(scene, op, q, where)
-            idx = scene.variable_indices(op.variables)
-            try:
-                limits = Limits.from_velocity(_velocity_limits(scene, op.variables)).scaled(speed_scale)
-                path = time_parameterize(np.asarray(op.waypoints, dtype=np.float64), limits)
-            except ValueError as e:
-                raise RenderError(f"{where}: cannot time-parameterize: {e}") from None
-            segments.append(_Segment(step, t, path, idx, q.copy(), qs[-1].copy()))
-            t += path.duration
-            q = qs[-1].copy()
-            for v in op.variables:
-                if v not in seen_vars:
-                    seen_vars.append(v)
-        elif isinstance(op, Reparent):
-            if step == 0 and len(step_times) == 1:
-                step = 1
-                step_times.append(t)
-                captions.append("(before the first action)")
-            state = _apply_reparent(checker, state, q, op, where)
-            events.append((t, state))
+        elif step == 0:
+            step = 1
+            step_times.append(t_cursor)
+            captions.append("(before the first action)")
+        step_of_op.append(step)
+    segments = []
+    seen_vars: list[str] = []
+    for m in sch.motions:
+        q_end = m.q_base.copy()
+        q_end[m.indices] = m.motion.waypoints[-1]
+        scene.apply_mimics(q_end, m.indices)
+        segments.append(_Segment(step_of_op[m.op_index], sch.time(m.first_tick), _SpanPath(m), m.indices,
+                                 m.q_base.copy(), q_end))
+        for v in m.motion.variables:
+            if v not in seen_vars:
+                seen_vars.append(v)
+    events: list[tuple[float, SceneState]] = [(-math.inf, sch.states[0])]
+    for ev in sch.events:
+        if ev.kind is EventKind.REPARENT:
+            events.append((ev.time, sch.states[ev.state_index]))
     order = {n: k for k, n in enumerate(scene.joint_names)}
     return Timeline(
         scene=scene,
-        q_start=q_start,
+        q_start=q.copy(),
         segments=segments,
         events=events,
         step_times=step_times,
         captions=captions,
-        duration=t,
+        duration=sch.duration,
         variables=tuple(sorted(seen_vars, key=lambda n: order.get(n, 0))),
     )
 

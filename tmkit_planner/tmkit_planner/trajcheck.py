@@ -138,3 +138,28 @@ def validate_timed_plan(
         if why is not None:
             return Refusal(i, point, f"op {i}: {why}")
     return None
+
+
+def step_violations(
+    names: tuple[str, ...] | list[str],
+    q_prev: np.ndarray | None,
+    q: np.ndarray,
+    dt: float,
+    velocity_limits: np.ndarray,
+    velocity_tolerance: float = VELOCITY_TOLERANCE,
+) -> list[str]:
+    """Violations of one received state ``q`` after ``q_prev`` (``dt`` s earlier): non-finite
+    values, and joint velocities implied by the step above the limit x tolerance (a monitor's
+    check of a stream it does not produce; ``dt <= 0`` skips the velocity check)."""
+    bad = np.flatnonzero(~np.isfinite(q))
+    if bad.size:
+        return [f"non-finite position of {', '.join(names[j] for j in bad)}"]
+    if q_prev is None or not (dt > 0):
+        return []
+    v = np.abs(q - q_prev) / dt
+    over = np.flatnonzero(v > velocity_limits * velocity_tolerance)
+    return [
+        f"velocity: {names[j]} moves {abs(q[j] - q_prev[j]):.6g} in {dt:.6g} s ({v[j]:.6g}/s), "
+        f"above its limit {velocity_limits[j]:g}/s x {velocity_tolerance:g}"
+        for j in over
+    ]
