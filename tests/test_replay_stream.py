@@ -14,13 +14,13 @@ import pytest
 sys.path.insert(0, str(Path(__file__).resolve().parent / "procs"))
 from exec_ros import Ros  # noqa: E402
 
-from tmkit_executor.stream import motion_limits  # noqa: E402
 from tmkit_msgs.msg import ActionEvent  # noqa: E402
 from tmkit_planner import planfile  # noqa: E402
 from tmkit_planner.checker import Checker  # noqa: E402
 from tmkit_planner.planfile import MotionPlan, Reparent  # noqa: E402
 from tmkit_planner.scene import load_scene  # noqa: E402
-from tmkit_planner.timing import time_parameterize  # noqa: E402
+from tmkit_planner.limits import joint_limits  # noqa: E402
+from tmkit_planner.timing import time_waypoints  # noqa: E402
 
 pytestmark = pytest.mark.system
 
@@ -48,19 +48,19 @@ def test_replayed_plan_streams_every_waypoint_at_its_time(ros, spawn):
     assert "states streamed" in out and "no violation" in out
 
     # expected: one tick per 1/RATE; each motion starts on the tick after the previous one,
-    # waypoints at the ticks of the Ruckig parameterization with quantum 1/RATE
+    # its ticks the controller-rule interpolation of its waypoints timed under the URDF limits
     expected: list[tuple[int, int, np.ndarray, np.ndarray]] = []  # (op, tick, idx, values)
     tick = 0
     bounds: dict[int, tuple[int, int]] = {}
     for i, op in enumerate(plan.ops):
         if isinstance(op, MotionPlan):
             idx = scene.variable_indices(op.variables)
-            tp = time_parameterize(op.waypoints, motion_limits(scene, idx, 1.0), quantum=1 / RATE)
-            wt = np.rint(tp.times * RATE).astype(int)
-            for k, w in zip(wt, op.waypoints):
-                expected.append((i, tick + int(k), idx, w))
-            bounds[i] = (tick, tick + int(wt[-1]))
-            tick += int(wt[-1]) + 1
+            it = time_waypoints(op.waypoints, joint_limits(scene, op.variables)).interpolation()
+            m = int(np.ceil(it.duration * RATE - 1e-9)) + 1
+            for k in range(m):
+                expected.append((i, tick + k, idx, it.sample(min(k / RATE, it.duration))[0]))
+            bounds[i] = (tick, tick + m - 1)
+            tick += m
     n_ticks = tick
     ros.wait_for(lambda: len(ros.rec.joint_states) >= n_ticks and len(ros.rec.actions) >= 2, 10, "the whole stream")
 
@@ -73,7 +73,11 @@ def test_replayed_plan_streams_every_waypoint_at_its_time(ros, spawn):
     assert all(abs((s - t0) - k * 1e9 / RATE) <= 1 for (s, _, _), k in zip(js, ticks))
     pos = np.array([p for _, _, p in js])
     for op, k, idx, w in expected:
-        assert np.array_equal(pos[k, idx], w), f"op {op}: waypoint not on tick {k}"
+        assert np.allclose(pos[k, idx], w, atol=1e-12), f"op {op}: tick {k} is not the interpolation"
+    for i, (a, b) in bounds.items():  # each motion starts and ends exactly at its waypoints
+        idx = scene.variable_indices(plan.ops[i].variables)
+        assert np.array_equal(pos[a, idx], plan.ops[i].waypoints[0])
+        assert np.array_equal(pos[b, idx], plan.ops[i].waypoints[-1])
 
     # reparents between the right motions, with the scene graph's pose
     stamp = lambda k: t0 + round(k * 1e9 / RATE)  # noqa: E731

@@ -80,6 +80,12 @@ def test_build_plan_orders_ops_and_drops_static_stretches():
     assert plan[1].variables == ("j1", "j2")  # "fixed" never moved
     np.testing.assert_allclose(plan[1].waypoints, [[0, 0], [1, 0]])
     np.testing.assert_allclose(plan[4].waypoints, [[1, 0], [1, 1], [0, 1]])
+    # the kept waypoints carry their recorded times, from the stretch's first state
+    dt = (t[1] - t[0]) / 1e9
+    np.testing.assert_allclose(plan[1].times, [0.0, 29 * dt])
+    np.testing.assert_allclose(plan[4].times, [0.0, (t[69] - t[40]) / 1e9, (t[100] - t[40]) / 1e9])
+    untimed = b2p.build_plan(events, samples, tolerance=1e-6, timed=False)
+    assert untimed == plan.geometry() and untimed.ops[1].times is None
 
 
 def test_build_plan_with_given_joints_and_unknown_joint():

@@ -10,7 +10,11 @@ such a run, :func:`bag_to_plan` gives back a :class:`~tmkit_planner.planfile.Pla
 * the JointStates between two consecutive events become one motion plan over the
   joints that moved anywhere in the recording (or a given ``joints`` list), reduced to
   the waypoints needed to stay within ``tolerance`` of every recorded state
-  (:func:`simplify`); stretches with no motion are dropped.
+  (:func:`simplify`); stretches with no motion are dropped.  The plan is timed: each
+  waypoint keeps its recorded time (from the stretch's first state; ``timed=False``
+  drops the times), so replaying the plan reproduces the recorded motion within the
+  tolerance (linear interpolation between the kept points), and the plan file written
+  from it holds the same waypoints.
 
 Message times are the header stamps (the executor stamps states and events with one
 clock); when a bag has unstamped messages the receive times are used instead.  The
@@ -130,6 +134,7 @@ def build_plan(
     *,
     joints: Sequence[str] | None = None,
     tolerance: float = DEFAULT_TOLERANCE,
+    timed: bool = True,
 ) -> Plan:
     """Turn events and joint samples (both time-stamped) into a plan; see the module doc."""
     if joints:
@@ -155,7 +160,13 @@ def build_plan(
         seg = q[lo:hi]
         if np.abs(seg - seg[0]).max() <= tolerance:
             return  # no motion here
-        plan.append(MotionPlan(names, seg[simplify(seg, tolerance)]))
+        keep = simplify(seg, tolerance)
+        times = None
+        if timed and len(keep) > 1:
+            ts = t[lo:hi][keep]
+            if np.all(np.diff(ts) > 0):  # recorded times of the kept states, from the first
+                times = (ts - ts[0]) / 1e9
+        plan.append(MotionPlan(names, seg[keep], times))
 
     for k, ev in enumerate(evs):
         add_motion(edges[k], edges[k + 1])
@@ -258,6 +269,7 @@ def bag_to_plan(
     joint_topic: str = "/joint_states",
     action_topic: str = "/tmkit/action",
     reparent_topic: str = "/tmkit/reparent",
+    timed: bool = True,
 ) -> Plan:
     """The plan a recorded execution carried out (see the module doc)."""
     ex = read_execution(path, joint_topic=joint_topic, action_topic=action_topic, reparent_topic=reparent_topic)
@@ -265,4 +277,4 @@ def bag_to_plan(
     jl = list(joints) if joints is not None else None
     if jl and ex.samples is None:
         raise ValueError(f"{path}: no {joint_topic} messages in the bag")
-    return build_plan(ex.events, samples, joints=jl, tolerance=tolerance)
+    return build_plan(ex.events, samples, joints=jl, tolerance=tolerance, timed=timed)

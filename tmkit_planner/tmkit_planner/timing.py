@@ -324,18 +324,27 @@ def toppra_duration(waypoints: np.ndarray, limits: Limits, stops: tuple[int, ...
     return total
 
 
-def densify(waypoints: np.ndarray, max_step: float) -> np.ndarray:
-    """The polyline through ``waypoints`` with points inserted so that no joint moves more
-    than ``max_step`` between consecutive points (the original waypoints are kept)."""
+def densify(waypoints: np.ndarray, max_step: float, min_pieces: int = 1, end_step: float | None = None) -> np.ndarray:
+    """The polyline through ``waypoints`` with points inserted on it (the original waypoints
+    are kept): no joint moves more than ``max_step`` between consecutive points, each original
+    segment is cut into at least ``min_pieces`` pieces, and with ``end_step`` a point is put that
+    far (largest joint step) from both ends of each original segment (short segments next to
+    corners, where the motion stops, make the stops cheap)."""
     w = np.asarray(waypoints, dtype=np.float64)
     if not (max_step > 0 and math.isfinite(max_step)):
         raise ValueError(f"max_step must be positive, got {max_step}")
     out = [w[:1]]
     for a, b in zip(w[:-1], w[1:]):
-        m = max(1, int(math.ceil(float(np.max(np.abs(b - a))) / max_step - 1e-12)))
-        s = (np.arange(1, m + 1) / m)[:, None]
-        seg = a + s * (b - a)
+        d = float(np.max(np.abs(b - a)))
+        m = max(int(min_pieces), int(math.ceil(d / max_step - 1e-12)), 1)
+        s = np.arange(1, m + 1) / m
+        if end_step is not None and d > 4 * end_step and m > 1:
+            e = end_step / d
+            s = np.concatenate([[e], s[s > e][:-1][s[s > e][:-1] < 1 - e], [1 - e, 1.0]])
+        seg = a + s[:, None] * (b - a)
         seg[-1] = b
+        if d == 0.0:
+            seg = b[None, :]
         out.append(seg)
     return np.concatenate(out)
 
@@ -346,17 +355,21 @@ def time_motion(
     tolerance: float = DEFAULT_TOLERANCE,
     valid: Valid | None = None,
     max_step: float | None = None,
+    min_pieces: int = 4,
+    end_step: float | None = None,
 ):
     """``motion`` (a :class:`~tmkit_planner.planfile.MotionPlan`) timed by :func:`time_waypoints`,
     as a timed MotionPlan (times in whole nanoseconds, as messages carry them).
 
     ``max_step``: first insert points on the polyline so that no joint moves more
-    than this between waypoints (:func:`densify`); the result's waypoints are then
+    than this between waypoints, at least ``min_pieces`` per segment and ``end_step``
+    (default ``max_step / 25``) from each end of a segment (:func:`densify`); the result's waypoints are then
     the plan's waypoints everywhere (plan file, messages, execution).
     """
     from .planfile import MotionPlan
 
-    w = motion.waypoints if max_step is None else densify(motion.waypoints, max_step)
+    w = motion.waypoints if max_step is None else densify(
+        motion.waypoints, max_step, min_pieces, max_step / 25 if end_step is None else end_step)
     tw = time_waypoints(w, limits, tolerance=tolerance, valid=valid)
     t = np.round(tw.times * 1e9) / 1e9
     return MotionPlan(motion.variables, w, t, tw.velocities, tw.accelerations)

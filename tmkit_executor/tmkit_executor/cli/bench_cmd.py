@@ -153,6 +153,15 @@ def bench_stream(as_json: bool, duration: float, rate: float, priority: int) -> 
     emit("stream", _runner("tmkit_executor.bench_stream")(duration=duration, rate=rate, priority=priority), as_json)
 
 
+@bench.command("timing")
+@click.option("--json", "as_json", is_flag=True, help="Print one JSON object.")
+@click.option("--seed", default=1, show_default=True, help="Seed of the Sussman plan.")
+@click.option("--no-sussman", is_flag=True, help="Skip the planned Sussman plan (no planning).")
+def bench_timing(as_json: bool, seed: int, no_sussman: bool) -> None:
+    """Timing through waypoints: dense, corner and curved paths and the Sussman plan vs TOPP-RA."""
+    emit("timing", _runner("tmkit_planner.bench_timing")(seed=seed, sussman=not no_sussman), as_json)
+
+
 #: benchmarks run by ``tmkit bench all`` (``make bench``): name -> (module, kwargs)
 ALL: dict[str, tuple[str, dict]] = {
     "planfile": ("tmkit_planner.bench_planfile", {}),
@@ -162,6 +171,7 @@ ALL: dict[str, tuple[str, dict]] = {
     "tamp": ("tmkit_planner.bench_tamp", {}),
     "record": ("tmkit_executor.bench_record", {}),
     "stream": ("tmkit_executor.bench_stream", {"priority": 50}),
+    "timing": ("tmkit_planner.bench_timing", {}),
 }
 
 
