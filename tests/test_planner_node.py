@@ -107,6 +107,7 @@ def test_late_subscriber_gets_the_last_plan(planner, tmp_path):
     sent = planfile.parse_file(tmp_path / "sent.tmp")
     assert [a.text for a in got.actions] == [a.text for a in sent.actions]
     assert got.reparents == sent.reparents
+    assert got == sent  # /tmkit/plan and the plan file: the same waypoints, no resampling
 
 
 def _action(*args):

@@ -281,3 +281,25 @@ def test_cli_unknown_format_is_a_usage_error(sussman_file, tmp_path):
     assert r.exit_code == 2 and "unknown format '.bmp'" in r.stderr
     r = CliRunner().invoke(plot, [str(sussman_file), "-o", str(tmp_path / "x.gif")])
     assert r.exit_code == 2
+
+
+def test_pictures_show_the_trajectory_the_executor_streams(panda):
+    from tmkit_executor.stream import build_schedule
+
+    ready = panda.group_values(panda.start_q)
+    w = np.repeat(ready[None, :], 201, axis=0)
+    w[:, 0] += np.linspace(0.0, 1.0, 201)
+    plan = Plan([Action("SWEEP"), MotionPlan(panda.group, w)])
+    tl = rnd.plan_timeline(panda, plan)
+    sch = build_schedule(panda, plan, rate=250.0)
+    assert tl.duration == pytest.approx(sch.duration)
+    for k in range(0, len(sch), 3):
+        q, qd, _, _ = tl.sample(sch.time(k))
+        assert np.allclose(q, sch.positions[k], atol=1e-12) and np.allclose(qd, sch.velocities[k], atol=1e-12)
+    # one smooth velocity profile: up, then down, never back to rest in between
+    (seg,) = tl.segments
+    ts = np.linspace(seg.t0, seg.t1, 2000)
+    v = np.array([tl.sample(float(t))[1][0] for t in ts])
+    assert np.all(v[1:-1] > 0)
+    peak = int(np.argmax(v))
+    assert np.all(np.diff(v[: peak + 1]) >= -1e-9) and np.all(np.diff(v[peak:]) <= 1e-9)
