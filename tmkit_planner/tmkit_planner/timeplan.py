@@ -18,6 +18,7 @@ from .limits import joint_limits
 from .planfile import MotionPlan, Plan
 from .scene import SceneModel, SceneState
 from .timing import DEFAULT_TOLERANCE, TimingError, time_motion
+from .trajcheck import validate_timed_plan
 from .walk import walk
 
 __all__ = ["DEFAULT_MAX_STEP", "time_plan"]
@@ -62,4 +63,9 @@ def time_plan(
             ops.append(time_motion(op, lim, tolerance=tolerance, valid=valid, max_step=max_step))
         except TimingError as e:
             raise TimingError(f"op {step.index}: {e}") from None
-    return Plan(ops)
+    timed = Plan(ops)
+    # what the executor will check before streaming it holds by construction; verify anyway
+    why = validate_timed_plan(scene, timed)
+    if why is not None:  # pragma: no cover - a bug in the timing
+        raise TimingError(f"the timed plan fails the execution checks: {why.message}")
+    return timed
