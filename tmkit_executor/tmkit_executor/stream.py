@@ -149,6 +149,8 @@ class MotionSpan:
     q_base: np.ndarray
     state_index: int
     rate: float
+    #: mimic joints the motion does not name: (indices, masters, multipliers, offsets)
+    mimic: tuple = (np.zeros(0, dtype=np.intp),) * 2 + (np.zeros(0),) * 2
 
     @property
     def n_ticks(self) -> int:
@@ -289,24 +291,17 @@ class Schedule:
         if c is not None and c[0] == k:
             return c[1]
         m = self.span_of_tick(k)
-        t = m.local_time(k)
         it = m.interpolation
-        tt = it.times[0] + t
-        q_m, qd_m, _ = it.sample(tt)
+        q_m, qd_m, wi, at = it.sample_at(it.times[0] + m.local_time(k))
         q = m.q_base.copy()
         q[m.indices] = q_m
-        qd = np.zeros_like(q)
+        qd = np.zeros(q.shape[0])
         qd[m.indices] = qd_m
-        named = m.indices
-        if self.scene is not None and self.scene.mimics:
-            named_set = set(named.tolist())
-            for mm in self.scene.mimics:
-                if mm.index not in named_set:
-                    q[mm.index] = mm.multiplier * q[mm.master] + mm.offset
-                    qd[mm.index] = mm.multiplier * qd[mm.master]
-        wi = int(np.searchsorted(it.times, tt, side="right")) - 1
-        at = bool(it.times[max(wi, 0)] == tt)
-        out = (q, qd, m.op_index, max(wi, 0), at, m.state_index)
+        mi, ma, mm, mo = m.mimic
+        if len(mi):
+            q[mi] = mm * q[ma] + mo
+            qd[mi] = mm * qd[ma]
+        out = (q, qd, m.op_index, wi, at, m.state_index)
         self._cache = (k, out)
         return out
 
@@ -386,8 +381,12 @@ def build_schedule(
                 m = max(1, int(math.ceil(it.duration * rate - 1e-9)) + 1) if it.n_segments else 1
                 if n_ticks + m > MAX_TICKS:
                     raise ScheduleError(i, f"the plan would stream more than {MAX_TICKS} states at {rate:g} Hz")
+                named = set(step.indices.tolist())
+                mims = [mm for mm in scene.mimics if mm.index not in named]
+                mimic = (np.array([mm.index for mm in mims], dtype=np.intp), np.array([mm.master for mm in mims], dtype=np.intp),
+                         np.array([mm.multiplier for mm in mims], dtype=np.float64), np.array([mm.offset for mm in mims], dtype=np.float64))
                 motions.append(MotionSpan(i, n_ticks, n_ticks + m - 1, timed, it, step.indices,
-                                          step.q_before.copy(), len(states) - 1, float(rate)))
+                                          step.q_before.copy(), len(states) - 1, float(rate), mimic))
                 n_ticks += m
             op_actions.append(action[1] if action else "")
             q = step.q_after

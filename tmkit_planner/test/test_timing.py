@@ -169,6 +169,13 @@ def test_interpolation_follows_the_controller_rule():
     q, qd, qdd = qu.sample(ts)
     h = 1e-6
     assert np.allclose((qu.sample(ts + h)[0] - qu.sample(ts - h)[0]) / (2 * h), qd, atol=1e-5)
+    # the fast scalar evaluation (what the executor streams) agrees, including at the points
+    for it in (lin, cub, qu):
+        for tt in list(np.linspace(0.0, 3.0, 61)) + [1.0]:
+            a_q, a_qd, _ = it.sample(float(tt))
+            b_q, b_qd, j, exact = it.sample_at(float(tt))
+            assert np.allclose(a_q, b_q, atol=1e-12) and np.allclose(a_qd, b_qd, atol=1e-9), (it.kind, tt)
+            assert exact == (float(tt) in (0.0, 1.0, 3.0))
     # outside: hold the end points
     assert qu.sample(-1.0)[0][0] == 0.0 and qu.sample(10.0)[0][0] == 0.0
     # dense samples never step farther than the resolution

@@ -13,6 +13,7 @@ of points, never with the duration); evaluation at any time is O(log n).
 
 from __future__ import annotations
 
+import bisect
 import math
 from typing import Iterator
 
@@ -72,6 +73,7 @@ class Interpolation:
                 c[:, 4] = (-30 * dp + (14 * v1 + 16 * v0) * T + (3 * a0 - 2 * a1) * T2) / (2 * T**4)
                 c[:, 5] = (12 * dp - 6 * (v1 + v0) * T - (a0 - a1) * T2) / (2 * T**5)
         self._c = c
+        self._times_list = t.tolist()
 
     @property
     def duration(self) -> float:
@@ -125,6 +127,29 @@ class Interpolation:
         if scalar:
             return q[0], qd[0], qdd[0]
         return q, qd, qdd
+
+    def sample_at(self, t: float) -> tuple[np.ndarray, np.ndarray, int, bool]:
+        """Fast scalar evaluation: ``(q, qd, point, exact)`` at time ``t`` (clamped), where
+        ``point`` is the last point at or before ``t`` and ``exact`` says ``t`` is its time."""
+        times = self._times_list
+        n = len(times)
+        if n == 1 or t <= times[0]:
+            v0 = self.velocities[0] if self.velocities is not None else np.zeros(self.positions.shape[1])
+            return self.positions[0].copy(), (v0.copy() if n > 1 else np.zeros_like(v0)), 0, t == times[0]
+        if t >= times[-1]:
+            vn = self.velocities[-1] if self.velocities is not None else np.zeros(self.positions.shape[1])
+            return self.positions[-1].copy(), vn.copy(), n - 1, t == times[-1]
+        j = bisect.bisect_right(times, t) - 1
+        if t == times[j]:
+            if self.velocities is not None:
+                return self.positions[j].copy(), self.velocities[j].copy(), j, True
+            return self.positions[j].copy(), self._c[j, 1].copy(), j, True
+        x = t - times[j]
+        x2 = x * x
+        x3 = x2 * x
+        basis = np.array([[1.0, x, x2, x3, x3 * x, x3 * x2], [0.0, 1.0, 2 * x, 3 * x2, 4 * x3, 5 * x3 * x]])
+        qq = basis @ self._c[j]
+        return qq[0], qq[1], j, False
 
     def segment_samples(self, j: int, m: int, include_end: bool = True) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """``m`` (+1 with the end) evenly spaced samples of segment ``j``: (t, q, qd, qdd)."""
