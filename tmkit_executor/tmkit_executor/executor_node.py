@@ -203,7 +203,7 @@ def _descriptor(description: str, read_only: bool = False, fp: tuple[float, floa
 
 
 class ExecutorNode(Node):
-    """Executes plans: validates, time-parameterizes, streams and checks them.
+    """Executes plans: validates, times, streams and checks them.
 
     ``serve=False`` leaves out the action server and the ``/tmkit/plan``
     subscription (``tmkit replay`` and the benchmark drive :meth:`start_job`

@@ -7,9 +7,9 @@ parsed :class:`~tmkit_planner.planfile.Plan`:
   (motions and reparents applied in order, as the checker does) in a grid of
   panels, one caption per action, the objects the action moved outlined and
   labelled, the hand's path of that action traced.  PNG, SVG or PDF.
-- :func:`render_animation` plays the time-parameterized execution (Ruckig
-  profiles under the URDF velocity limits, as the executor streams it) into
-  an animated GIF written with Pillow.
+- :func:`render_animation` plays the timed execution (the executor's own
+  schedule, :func:`tmkit_executor.stream.build_schedule`: the same states it
+  streams) into an animated GIF written with Pillow.
 - :func:`plot_joints` plots joint positions and velocities over time with the
   action boundaries marked.
 
@@ -1215,7 +1215,7 @@ def render_animation(
     title: str | None = None,
     drawing: SceneDrawing | None = None,
 ) -> AnimationInfo:
-    """Play the time-parameterized execution of ``plan`` into an animated GIF.
+    """Play the timed execution of ``plan`` (as the executor streams it) into an animated GIF.
 
     Motions are timed like the executor does (URDF velocity limits times
     ``speed_scale``); frames are sampled every ``1/fps`` s of plan time, or
@@ -1324,7 +1324,7 @@ def plot_joints(
     title: str | None = None,
     plan_name: str | None = None,
 ) -> PlotInfo:
-    """Plot joint positions and velocities of the time-parameterized ``plan``.
+    """Plot joint positions and velocities of ``plan`` as the executor streams it.
 
     Two stacked subplots share the time axis, one line per joint that a motion
     moves, a legend; every action start is a vertical line labelled with the
