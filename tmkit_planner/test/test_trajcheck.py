@@ -88,3 +88,25 @@ def test_the_walker_gives_the_world_before_and_after_each_op():
         list(walk(scene, Plan([Reparent("nope", "table")])))
     with pytest.raises(WalkError, match="op 0: motion: variables not in robot"):
         list(walk(scene, Plan([MotionPlan(("elbow",), [[0.0]])])))
+
+
+def test_time_plan_keeps_the_checked_waypoints_where_densified_ones_would_touch():
+    # a motion whose polyline passes the check at its own states; a checker that rejects
+    # every state off the original waypoints stands for a grazing contact seen only there
+    from tmkit_planner.checker import Checker
+    from tmkit_planner.timeplan import time_plan
+
+    scene = load_scene("panda_blocks")
+    w = np.array([[0.0], [0.2], [0.5]])
+
+    class Picky(Checker):
+        def check_motion(self, motion, *a, **kw):
+            res = super().check_motion(motion, *a, **kw)
+            if len(motion) > len(w):
+                res.ok = False
+            return res
+
+    plain = time_plan(scene, Plan([MotionPlan(("panda_joint1",), w)]))
+    assert len(plain.ops[0]) > len(w) and plain.ops[0].timed  # densified when that is fine
+    kept = time_plan(scene, Plan([MotionPlan(("panda_joint1",), w)]), checker=Picky(scene))
+    assert np.array_equal(kept.ops[0].waypoints, w) and kept.ops[0].timed

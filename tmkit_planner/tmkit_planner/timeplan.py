@@ -59,13 +59,28 @@ def time_plan(
             states = scene.motion_states(step.op.variables, q, step.q_before)
             return checker.check_path(states, state=step.state_before, resolution=resolution).ok
 
-        try:
-            ops.append(time_motion(op, lim, tolerance=tolerance, valid=valid, max_step=max_step))
-        except TimingError as e:
-            raise TimingError(f"op {step.index}: {e}") from None
-    timed = Plan(ops)
+        # The densified polyline is checked at other states than the planner's check of the
+        # original one; where the checker's own rule finds a (grazing) contact there, keep the
+        # waypoints that passed, whose straight segments are that checked path.
+        timed = None
+        if max_step is not None:
+            try:
+                timed = time_motion(op, lim, tolerance=tolerance, valid=valid, max_step=max_step)
+            except TimingError:
+                timed = None
+            if timed is not None and len(timed) != len(op):
+                mc = checker.check_motion(timed.geometry(), step.q_before, state=step.state_before,
+                                          resolution=resolution)
+                timed = timed if mc.ok else None
+        if timed is None:
+            try:
+                timed = time_motion(op, lim, tolerance=tolerance, valid=valid, strict=False)
+            except TimingError as e:
+                raise TimingError(f"op {step.index}: {e}") from None
+        ops.append(timed)
+    plan_out = Plan(ops)
     # what the executor will check before streaming it holds by construction; verify anyway
-    why = validate_timed_plan(scene, timed)
+    why = validate_timed_plan(scene, plan_out)
     if why is not None:  # pragma: no cover - a bug in the timing
         raise TimingError(f"the timed plan fails the execution checks: {why.message}")
-    return timed
+    return plan_out

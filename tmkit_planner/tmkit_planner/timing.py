@@ -214,11 +214,13 @@ def time_waypoints(
     valid: Valid | None = None,
     stops: set[int] | None = None,
     strict: bool = True,
+    valid_resolution: float = 0.01,
 ) -> TimedWaypoints:
     """Time ``waypoints`` ``(n, k)`` under ``limits`` (see the module docstring).
 
-    ``valid(j, q)`` gets segment j's densely sampled configurations ``(m, k)``
-    and returns whether they are acceptable (e.g. collision-free).  ``stops``:
+    ``valid(j, q)`` gets segment j's densely sampled configurations ``(m, k)``, no
+    coordinate moving more than ``valid_resolution`` between samples, and returns
+    whether they are acceptable (e.g. collision-free).  ``stops``:
     waypoint indices where the motion must be at rest (ends are always stops).
     Raises :class:`TimingError` naming the problem (bad shapes, a segment that is
     invalid even as the straight line; with ``strict=False`` such a segment is kept
@@ -253,7 +255,7 @@ def time_waypoints(
                 bad.add(j)
                 continue
             if valid is not None and not (straight and j in checked_straight):
-                dense = _segment_dense(interp, j)
+                dense = _segment_dense(interp, j, valid_resolution)
                 if not valid(j, dense):
                     if straight:
                         if strict:
@@ -270,13 +272,10 @@ def time_waypoints(
     raise TimingError("timing did not converge")  # pragma: no cover - each round adds stops
 
 
-_DENSE_RESOLUTION = [0.01]
-
-
-def _segment_dense(interp: Interpolation, j: int) -> np.ndarray:
+def _segment_dense(interp: Interpolation, j: int, resolution: float) -> np.ndarray:
     T = interp.segment_duration(j)
     travel = float(np.max(interp.speed_bound(j))) * T
-    m = max(1, int(math.ceil(travel / _DENSE_RESOLUTION[0])))
+    m = max(1, int(math.ceil(travel / resolution)))
     _, q, _, _ = interp.segment_samples(j, m)
     return q
 
@@ -357,6 +356,7 @@ def time_motion(
     max_step: float | None = None,
     min_pieces: int = 4,
     end_step: float | None = None,
+    strict: bool = True,
 ):
     """``motion`` (a :class:`~tmkit_planner.planfile.MotionPlan`) timed by :func:`time_waypoints`,
     as a timed MotionPlan (times in whole nanoseconds, as messages carry them).
@@ -370,6 +370,6 @@ def time_motion(
 
     w = motion.waypoints if max_step is None else densify(
         motion.waypoints, max_step, min_pieces, max_step / 25 if end_step is None else end_step)
-    tw = time_waypoints(w, limits, tolerance=tolerance, valid=valid)
+    tw = time_waypoints(w, limits, tolerance=tolerance, valid=valid, strict=strict)
     t = np.round(tw.times * 1e9) / 1e9
     return MotionPlan(motion.variables, w, t, tw.velocities, tw.accelerations)
