@@ -88,7 +88,7 @@ def test_monitor_reports_no_violation_for_a_valid_stream(ros, spawn):
     assert pub.wait(timeout=30) == 0, pub.stderr.read()
     n = len(qs) + 2
     ros.wait_for(lambda: any(c.states_checked >= n for c in ros.rec.checks), 10, "the monitor's summary")
-    assert all(c.ok and not c.violations for c in ros.rec.checks)
+    assert all(c.ok and not c.violations for c in ros.rec.checks), [c.violations for c in ros.rec.checks if not c.ok]
     last = max(ros.rec.checks, key=lambda c: c.states_checked)
     assert 0 < last.min_distance < 0.2  # the clearance was computed along the way
     mon.send_signal(signal.SIGINT)
