@@ -94,3 +94,18 @@ def test_monitor_reports_no_violation_for_a_valid_stream(ros, spawn):
     mon.send_signal(signal.SIGINT)
     _, err = mon.communicate(timeout=15)
     assert f"{n} states checked, 0 violations" in err and "2 reparents" in err
+
+
+def test_monitor_catches_a_stream_faster_than_the_robot(ros, spawn):
+    plan_path = DATA / "panda_unstack_c.tmp"
+    mon = spawn("mon_node", "--ros-args", "-p", "scene:=panda_blocks", "-p", "summary_period:=0.3")
+    ros.wait_publishers("/tmkit/check")
+    # 0.02 rad per state at 500 Hz: up to 10 rad/s, above every arm joint's URDF limit
+    pub = spawn("mon_stream_publisher", plan_path, RATE, 2, 0.02)
+    assert pub.wait(timeout=30) == 0, pub.stderr.read()
+    ros.wait_for(lambda: any(not c.ok and any(v.startswith("velocity: ") for v in c.violations)
+                             for c in ros.rec.checks), 10, "the monitor's velocity violation")
+    first = next(c for c in ros.rec.checks if not c.ok)
+    assert first.violations[0].startswith("velocity: panda_joint") and "above its limit" in first.violations[0]
+    mon.send_signal(signal.SIGINT)
+    mon.communicate(timeout=15)

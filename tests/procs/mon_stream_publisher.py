@@ -1,6 +1,6 @@
 """Test process: a stream produced by someone else than the executor.
 
-``mon_stream_publisher.py PLAN RATE [SUBSCRIBERS]`` waits for SUBSCRIBERS (default 1)
+``mon_stream_publisher.py PLAN RATE [SUBSCRIBERS [STEP]]`` waits for SUBSCRIBERS (default 1)
 matched subscribers on both topics, then publishes the plan's motions as JointStates,
 linearly interpolated with at most STEP rad per state, at RATE Hz, and each reparent
 as a Reparent stamped with the state it happens at (no pose: the monitor computes its
@@ -18,7 +18,7 @@ import numpy as np
 STEP = 0.004
 
 
-def states(scene, plan) -> tuple[np.ndarray, dict[int, tuple[str, str]]]:
+def states(scene, plan, step: float = STEP) -> tuple[np.ndarray, dict[int, tuple[str, str]]]:
     """Full configurations of the stream, and {index of the state a reparent follows: (frame, parent)}."""
     from tmkit_planner.planfile import MotionPlan, Reparent
 
@@ -32,7 +32,7 @@ def states(scene, plan) -> tuple[np.ndarray, dict[int, tuple[str, str]]]:
             full = scene.motion_states(op.variables, op.waypoints, q)
             out.append(full[0])
             for a, b in zip(full[:-1], full[1:]):
-                n = max(1, int(np.ceil(np.abs(b - a).max() / STEP)))
+                n = max(1, int(np.ceil(np.abs(b - a).max() / step)))
                 for t in np.arange(1, n + 1) / n:
                     out.append(a + t * (b - a))
             q = full[-1]
@@ -50,8 +50,9 @@ def main() -> int:
 
     path, rate = sys.argv[1], float(sys.argv[2])
     want = int(sys.argv[3]) if len(sys.argv) > 3 else 1
+    step = float(sys.argv[4]) if len(sys.argv) > 4 else STEP
     scene = load_scene("panda_blocks")
-    qs, reparents = states(scene, planfile.parse_file(path))
+    qs, reparents = states(scene, planfile.parse_file(path), step)
     rclpy.init()
     node = rclpy.create_node("test_stream_publisher")
     qos = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1000, reliability=ReliabilityPolicy.RELIABLE)

@@ -111,6 +111,7 @@ class MonitorNode(Node):
         self.checker = Checker(self.scene)
         self._vlim = joint_limits(self.scene, self.scene.joint_names).velocity  # the one source of limits
         self._prev: tuple[int, np.ndarray, SceneState] | None = None  # last checked (stamp, q, state)
+        self._last_state_wall = 0.0  # monotonic time the last joint state was processed
         start = self.get_parameter("start").value
         if start:
             try:
@@ -190,9 +191,12 @@ class MonitorNode(Node):
             self._apply(self._pending.pop(0)[2])
 
     def _flush_pending(self) -> None:
-        """Apply reparents no later state has arrived for within 0.5 s (e.g. at the end of a plan)."""
+        """Apply reparents no later state has arrived for within 0.5 s (e.g. at the end of a plan).
+
+        Only once the stream has been quiet for 0.5 s: a monitor still working through a
+        backlog of states must not apply a reparent at an earlier configuration."""
         now = time.monotonic()
-        while self._pending and now - self._pending[0][1] > 0.5:
+        while self._pending and now - max(self._pending[0][1], self._last_state_wall) > 0.5:
             self._apply(self._pending.pop(0)[2])
 
     # ------------------------------------------------------------------ states
@@ -235,6 +239,7 @@ class MonitorNode(Node):
             self.q[idx] = values[cols]
             self.scene.apply_mimics(self.q, idx)
         self._last_ns = max(self._last_ns, stamp)
+        self._last_state_wall = time.monotonic()
         self.check_state(stamp)
 
     def check_state(self, stamp_ns: int) -> bool:
@@ -247,10 +252,12 @@ class MonitorNode(Node):
                                (stamp_ns - prev[0]) * 1e-9 if prev is not None else 0.0, self._vlim,
                                float(self.get_parameter("velocity_tolerance").value))
         ok = not step and self.checker.is_valid(q, st)
-        if ok and prev is not None and prev[2] is st and np.isfinite(prev[1]).all():
+        resolution = float(self.get_parameter("check_resolution").value)
+        if (ok and prev is not None and prev[2] is st and np.isfinite(prev[1]).all()
+                and float(np.max(np.abs(q - prev[1]))) > resolution):
             # the straight line from the previous state, not only the states themselves
-            ok = self.checker.check_path(np.stack([prev[1], q]),
-                                         resolution=float(self.get_parameter("check_resolution").value)).ok
+            # (a step within the resolution has no states to check between its ends)
+            ok = self.checker.check_path(np.stack([prev[1], q]), resolution=resolution).ok
         if ok:
             self._in_violation = None
         else:
@@ -260,8 +267,7 @@ class MonitorNode(Node):
             else:
                 sc = self.checker.check(q, st)
                 if sc.ok and prev is not None:
-                    sc = self.checker.check_path(np.stack([prev[1], q]),
-                                                 resolution=float(self.get_parameter("check_resolution").value))
+                    sc = self.checker.check_path(np.stack([prev[1], q]), resolution=resolution)
                     sc.violations = [f"between states: {v}" for v in sc.violations]
                 viol = sc.violations or ["invalid state (no violation named on re-check)"]
             key = frozenset(viol)
