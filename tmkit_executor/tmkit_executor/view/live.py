@@ -141,7 +141,7 @@ class ViewNode(Node):
 
         try:
             req = PlanRequest.from_msg(msg)
-            sched = build_schedule(self.model.scene, req.plan, rate=self.rate, timed=req.timed)
+            sched = build_schedule(self.model.scene, req.plan, rate=self.rate)
         except (ScheduleError, ValueError) as e:
             self.model.note(f"tmkit/plan: cannot draw the plan: {e}")
             return

@@ -94,13 +94,14 @@ def timeline_from_schedule(scene: SceneModel, schedule: Schedule, source: str = 
     n = len(schedule)
     if n == 0:
         raise ViewError(f"{source or 'the plan'}: no motion to play (the plan has no waypoints)")
-    actions = [schedule.action_of_op(int(i)) for i in schedule.op_index]
+    op_index = np.asarray(schedule.op_index)
+    actions = [schedule.action_of_op(int(i)) for i in op_index]
     return Timeline(
         times=np.arange(n, dtype=np.float64) / schedule.rate,
-        positions=schedule.positions,
+        positions=np.asarray(schedule.positions),
         states=list(schedule.states),
         state_index=np.asarray(schedule.state_index),
-        op_index=np.asarray(schedule.op_index),
+        op_index=op_index,
         actions=actions,
         paths=ee_paths(scene, schedule),
         n_ops=schedule.n_ops,
