@@ -16,6 +16,7 @@ rosidl_generate_interfaces(${PROJECT_NAME}
   "msg/Reparent.msg"
   "msg/ActionEvent.msg"
   "msg/CheckReport.msg"
+  "msg/WorldState.msg"
   "srv/PlanTask.srv"
   "srv/CheckPlan.srv"
   "action/ExecutePlan.action"

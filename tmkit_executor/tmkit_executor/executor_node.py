@@ -2,14 +2,21 @@
 
 A thin ROS shell over :mod:`tmkit_executor.stream` (see ``docs/executor.md``):
 
-* action ``/tmkit/execute_plan`` (``tmkit_msgs/action/ExecutePlan``), one goal
+* action ``tmkit/execute_plan`` (``tmkit_msgs/action/ExecutePlan``), one goal
   at a time (a goal arriving while a plan executes is rejected);
-* ``/joint_states`` (``sensor_msgs/JointState``) at ``rate`` while executing,
+* ``joint_states`` (``sensor_msgs/JointState``) at ``rate`` while executing,
   at ``idle_rate`` otherwise (the current state, for late subscribers);
-* ``/tmkit/reparent`` (``tmkit_msgs/Reparent``), ``/tmkit/action``
-  (``tmkit_msgs/ActionEvent``), ``/tmkit/check`` (``tmkit_msgs/CheckReport``);
-* ``/tmkit/scene_markers`` (``visualization_msgs/MarkerArray``) at ``marker_rate``;
-* with ``auto_execute``, every new plan on ``/tmkit/plan`` (transient local).
+* ``tmkit/reparent`` (``tmkit_msgs/Reparent``), ``tmkit/action``
+  (``tmkit_msgs/ActionEvent``), ``tmkit/check`` (``tmkit_msgs/CheckReport``);
+* ``tmkit/world`` (``tmkit_msgs/WorldState``, transient local): the world it owns
+  (robot configuration, every frame's parent and pose), at start, after every
+  reparent and at the end of every goal; each change has the next version;
+* ``robot_description`` (``std_msgs/String``, transient local): the URDF, mesh
+  URIs as ``file://`` paths;
+* ``tmkit/scene_markers`` (``visualization_msgs/MarkerArray``) at ``marker_rate``;
+* with ``auto_execute``, every new plan on ``tmkit/plan`` (transient local).
+
+All names are relative: ``__ns:=/r1`` gives a separate stack.
 
 Run: ``tmkit node executor --ros-args -p scene:=panda_blocks`` (or
 ``ros2 run tmkit_executor executor_node`` on a full ROS 2 install).
@@ -35,6 +42,7 @@ from rclpy.executors import MultiThreadedExecutor
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState
+from std_msgs.msg import String
 from tmkit_msgs.action import ExecutePlan
 from tmkit_msgs.msg import ActionEvent, CheckReport, Reparent, TaskMotionPlan
 from tmkit_msgs.msg import PlanOp
@@ -45,7 +53,9 @@ from tmkit_planner.checker import DEFAULT_JUMP_TOLERANCE, DEFAULT_RESOLUTION, Ch
 from tmkit_planner.planfile import Plan, PlanFileError
 from tmkit_planner.planmsg import msg_to_plan, trajectory_times
 from tmkit_planner.scene import ConfigurationError, SceneError, SceneModel, SceneState, load_scene
-from tmkit_planner.nodeutil import spin_until_shutdown
+from tmkit_planner.nodeutil import declare, spin_until_shutdown
+from tmkit_planner.world import WorldModel, WorldState
+from tmkit_planner.worldmsg import WORLD_QOS, WORLD_TOPIC, WorldStateMsg, world_to_msg
 
 from . import markers as markers_mod
 from .stream import (
@@ -129,6 +139,7 @@ class JobResult:
     report: CheckReport
     stream: StreamResult | None = None
     schedule: Schedule | None = None
+    world_version: int = 0  # the world published when the goal ended
 
 
 class Job:
@@ -198,6 +209,10 @@ class _RosSink:
             r.pose.position.x, r.pose.position.y, r.pose.position.z = x, y, z
             r.pose.orientation.x, r.pose.orientation.y, r.pose.orientation.z, r.pose.orientation.w = qx, qy, qz, qw
             self.node.reparent_pub.publish(r)
+            sch = self.schedule
+            k = min(max(ev.tick - 1, 0), len(sch) - 1) if len(sch) else -1
+            q = sch.positions[k] if k >= 0 else sch.start_q
+            self.node.publish_world(q, sch.states[ev.state_index], self.base_ns + offset_ns)
         else:
             a = ActionEvent()
             a.header.stamp = stamp
@@ -224,23 +239,31 @@ class ExecutorNode(Node):
 
     def __init__(self, node_name: str = "tmkit_executor", serve: bool = True, **kwargs):
         super().__init__(node_name, **kwargs)
-        p = self.declare_parameter
-        p("scene", "panda_blocks", _descriptor("Bundled scene name or scene YAML path (read at start).", read_only=True))
-        p("start", "", _descriptor("One-waypoint plan file with the start configuration; empty: the scene's start.", read_only=True))
-        p("rate", DEFAULT_RATE, _descriptor("Stream rate of /joint_states while executing (Hz).", fp=(1.0, 10000.0)))
-        p("speed_scale", 1.0, _descriptor("Velocity scale for untimed motions in (0, 1]; a goal's nonzero speed_scale wins.", fp=(0.001, 1.0)))
-        p("allow_unchecked", False, _descriptor("Stream plans that fail the pre-check (limits, collisions, jumps) with a warning; online checks still stop the stream."))
-        p("auto_execute", False, _descriptor("Execute every new plan published on /tmkit/plan."))
-        p("idle_rate", 10.0, _descriptor("Rate of /joint_states with the current state while idle (Hz); 0 disables.", fp=(0.0, 1000.0)))
-        p("marker_rate", 10.0, _descriptor("Rate of /tmkit/scene_markers (Hz); 0 disables.", fp=(0.0, 100.0)))
-        p("markers_include_robot", False, _descriptor("Also draw the robot's collision geometries in /tmkit/scene_markers."))
-        p("frame_id", "world", _descriptor("Frame of the scene markers (the scene's root).", read_only=True))
-        p("stream_priority", 0, ParameterDescriptor(
-            description="SCHED_FIFO priority (1-99) of the stream thread; 0 keeps normal scheduling. "
-                        "Needs CAP_SYS_NICE or an rtprio limit; falls back with a warning."))
-        p("check_resolution", DEFAULT_RESOLUTION, _descriptor("Maximum joint step between states checked before streaming (rad).", fp=(1e-5, 1.0)))
-        p("jump_tolerance", DEFAULT_JUMP_TOLERANCE, _descriptor("Largest allowed gap between a motion's first waypoint and the current state.", fp=(0.0, 1.0)))
-        p("report_period", 1.0, _descriptor("Seconds of plan time between running CheckReports while streaming; 0 disables.", fp=(0.0, 3600.0)))
+        start_only = "read at start"
+        safety = "a safety setting, fixed for the node's life"
+
+        def p(name, default, description, read_only=None, fp=None, ir=None):
+            declare(self, name, default, description, read_only=read_only, fp=fp, ir=ir)
+
+        p("scene", "panda_blocks", "Bundled scene name or scene YAML path.", read_only=start_only)
+        p("start", "", "One-waypoint plan file with the start configuration; empty: the scene's start.", read_only=start_only)
+        p("rate", float(DEFAULT_RATE), "Stream rate of joint_states while executing (Hz); used from the next goal on.", fp=(1.0, 10000.0))
+        p("speed_scale", 1.0, "Velocity scale for untimed motions in (0, 1]; a goal's nonzero speed_scale wins.", fp=(0.001, 1.0))
+        p("allow_unchecked", False, "Stream plans that fail the pre-check (limits, collisions, jumps) with a warning; "
+          "online checks still stop the stream.", read_only=safety)
+        p("auto_execute", False, "Execute every new plan published on tmkit/plan.")
+        p("idle_rate", 10.0, "Rate of joint_states with the current state while idle (Hz); 0 disables.", read_only=start_only, fp=(0.0, 1000.0))
+        p("marker_rate", 10.0, "Rate of tmkit/scene_markers (Hz); 0 disables.", read_only=start_only, fp=(0.0, 100.0))
+        p("markers_include_robot", False, "Also draw the robot's collision geometries in tmkit/scene_markers.")
+        p("frame_id", "world", "Frame of the scene markers and worlds (the scene's root).", read_only=start_only)
+        p("stream_priority", 0, "SCHED_FIFO priority (1-99) of the stream thread; 0 keeps normal scheduling. "
+          "Needs CAP_SYS_NICE or an rtprio limit; falls back with a warning.", ir=(0, 99))
+        p("check_resolution", DEFAULT_RESOLUTION, "Maximum joint step between states checked before streaming (rad).",
+          read_only=safety, fp=(1e-5, 1.0))
+        p("jump_tolerance", DEFAULT_JUMP_TOLERANCE, "Largest allowed gap between a motion's first waypoint and the current state (rad).",
+          read_only=safety, fp=(0.0, 1.0))
+        p("report_period", 1.0, "Seconds of plan time between running CheckReports while streaming; 0 disables.", fp=(0.0, 3600.0))
+        p("publish_robot_description", True, "Publish the URDF on robot_description (transient local).", read_only=start_only)
 
         scene_name = self.get_parameter("scene").value
         self.scene: SceneModel = load_scene(scene_name)
@@ -259,12 +282,22 @@ class ExecutorNode(Node):
         self._job: Job | None = None
         self._busy = False
         self._markers_sent = False
+        self.world = WorldModel.start(self.scene, self._q, self._state, frame_id=self.get_parameter("frame_id").value)
 
-        self.joint_state_pub = self.create_publisher(JointState, "/joint_states", JOINT_STATE_QOS)
-        self.reparent_pub = self.create_publisher(Reparent, "/tmkit/reparent", EVENT_QOS)
-        self.action_pub = self.create_publisher(ActionEvent, "/tmkit/action", EVENT_QOS)
-        self.check_pub = self.create_publisher(CheckReport, "/tmkit/check", EVENT_QOS)
-        self.marker_pub = self.create_publisher(MarkerArray, "/tmkit/scene_markers", 10)
+        self.joint_state_pub = self.create_publisher(JointState, "joint_states", JOINT_STATE_QOS)
+        self.reparent_pub = self.create_publisher(Reparent, "tmkit/reparent", EVENT_QOS)
+        self.action_pub = self.create_publisher(ActionEvent, "tmkit/action", EVENT_QOS)
+        self.check_pub = self.create_publisher(CheckReport, "tmkit/check", EVENT_QOS)
+        self.marker_pub = self.create_publisher(MarkerArray, "tmkit/scene_markers", 10)
+        self.world_pub = self.create_publisher(WorldStateMsg, WORLD_TOPIC, WORLD_QOS)
+        self._world_lock = threading.Lock()
+        self.publish_world(self._q, self._state)
+        if self.get_parameter("publish_robot_description").value:
+            self.description_pub = self.create_publisher(String, "robot_description", WORLD_QOS)
+            try:
+                self.description_pub.publish(String(data=markers_mod.robot_description(self.scene)))
+            except (OSError, FileNotFoundError) as e:
+                self.get_logger().error(f"robot_description not published: {e}")
 
         self._timers_group = MutuallyExclusiveCallbackGroup()
         idle_rate = float(self.get_parameter("idle_rate").value)
@@ -280,17 +313,17 @@ class ExecutorNode(Node):
             self._action_server = ActionServer(
                 self,
                 ExecutePlan,
-                "/tmkit/execute_plan",
+                "tmkit/execute_plan",
                 execute_callback=self._execute,
                 goal_callback=self._on_goal,
                 cancel_callback=self._on_cancel,
                 callback_group=group,
             )
-            self.create_subscription(TaskMotionPlan, "/tmkit/plan", self._on_plan, PLAN_QOS, callback_group=group)
+            self.create_subscription(TaskMotionPlan, "tmkit/plan", self._on_plan, PLAN_QOS, callback_group=group)
         self.get_logger().info(
             f"executor ready: scene {self.scene.name} ({len(self.scene.joint_names)} joints), "
             f"rate {self.get_parameter('rate').value:g} Hz"
-            + (", serving /tmkit/execute_plan" if serve else "")
+            + (f", serving {self.resolve_topic_name('tmkit/execute_plan')}" if serve else "")
             + (", auto_execute on" if self.get_parameter("auto_execute").value else "")
         )
 
@@ -303,6 +336,14 @@ class ExecutorNode(Node):
             k = min(job.progress.tick, len(job.schedule)) - 1
             return job.schedule.positions[k], job.schedule.states[job.schedule.state_index[k]]
         return self._q, self._state
+
+    def publish_world(self, q: np.ndarray, state: SceneState, stamp_ns: int | None = None) -> WorldState:
+        """Make (q, state) the world; publish it on tmkit/world (the version grows when it changed)."""
+        with self._world_lock:
+            ns = self.get_clock().now().nanoseconds if stamp_ns is None else int(stamp_ns)
+            w = self.world.update(self.scene, q, state, ns)
+            self.world_pub.publish(world_to_msg(w))
+            return w
 
     @property
     def busy(self) -> bool:
@@ -365,6 +406,14 @@ class ExecutorNode(Node):
             finally:
                 with self._lock:
                     job.streaming = False
+                    q, st = self._q.copy(), self._state
+                try:  # the world at the end (or abort) of every goal, before its result goes out
+                    w = self.publish_world(q, st)
+                    if job.result is not None:
+                        job.result.world_version = w.version
+                except Exception as e:
+                    self.get_logger().error(f"cannot publish the world: {type(e).__name__}: {e}")
+                with self._lock:
                     self._busy = False
                 job.done.set()
                 if on_done is not None and job.result is not None:
@@ -560,6 +609,7 @@ class ExecutorNode(Node):
         result.message = r.message
         result.ops_executed = r.ops_executed
         result.report = r.report
+        result.world_version = int(r.world_version)
         if r.status == "succeeded":
             goal_handle.succeed()
         elif r.status == "canceled" and goal_handle.is_cancel_requested:
@@ -574,12 +624,12 @@ class ExecutorNode(Node):
         if not self.get_parameter("auto_execute").value:
             return
         try:
-            req = PlanRequest.from_msg(msg, source="/tmkit/plan")
+            req = PlanRequest.from_msg(msg, source="tmkit/plan")
         except ValueError as e:
-            self.get_logger().error(f"ignored a plan on /tmkit/plan: {e}")
+            self.get_logger().error(f"ignored a plan on tmkit/plan: {e}")
             return
         if not self.try_reserve():
-            self.get_logger().warning("ignored a plan on /tmkit/plan: a plan is already executing")
+            self.get_logger().warning("ignored a plan on tmkit/plan: a plan is already executing")
             return
         self.start_job(req, reserved=True)
 
@@ -588,7 +638,7 @@ class ExecutorNode(Node):
         job = self._job
         if job is not None and not job.done.is_set():
             job.cancel.set()
-            job.done.wait(5.0)
+            job.done.wait(1.0)
 
 
 def main(args: list[str] | None = None) -> int:
@@ -601,7 +651,7 @@ def main(args: list[str] | None = None) -> int:
         print(f"tmkit executor: error: {e}", file=sys.stderr)
         rclpy.try_shutdown()
         return 2
-    spin_until_shutdown(node, MultiThreadedExecutor(num_threads=4), node.shutdown)
+    spin_until_shutdown(node, MultiThreadedExecutor(num_threads=4), stop=node.shutdown)
     return 0
 
 

@@ -10,6 +10,7 @@ messages: boxes, cylinders and spheres as primitives, meshes as
 
 from __future__ import annotations
 
+import re
 from dataclasses import dataclass
 
 import coal
@@ -137,3 +138,39 @@ def to_marker_array(shapes: list[Shape], stamp, frame_id: str = "world", delete_
         markers.append(m)
     arr.markers = markers
     return arr
+
+
+# --------------------------------------------------------------------------- robot_description
+
+_MESH_URI = re.compile(r'(<mesh\b[^>]*?\bfilename\s*=\s*)(["\'])(.*?)\2', re.S)
+
+
+def robot_description(scene) -> str:
+    """The robot's URDF text for ``robot_description``, mesh URIs made absolute.
+
+    Every mesh ``filename`` (``package://NAME/...`` as in example-robot-data, or a
+    path relative to the URDF) becomes a ``file://`` URI of the mesh on this machine,
+    so ``robot_state_publisher`` and RViz resolve it on a full install without a ROS
+    package of that name.  A mesh that cannot be found raises ``FileNotFoundError``
+    naming it.
+    """
+    from pathlib import Path
+
+    from tmkit_planner.scene import _resolve_uri
+
+    urdf = Path(scene.spec.robot.urdf)
+    text = urdf.read_text(encoding="utf-8")
+    missing: list[str] = []
+
+    def fix(m: re.Match) -> str:
+        uri = m.group(3)
+        p = _resolve_uri(uri, urdf.parent)
+        if p is None:
+            missing.append(uri)
+            return m.group(0)
+        return f"{m.group(1)}{m.group(2)}file://{p.resolve()}{m.group(2)}"
+
+    out = _MESH_URI.sub(fix, text)
+    if missing:
+        raise FileNotFoundError(f"{urdf}: meshes not found: {', '.join(sorted(set(missing))[:5])}")
+    return out

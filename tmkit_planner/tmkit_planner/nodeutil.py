@@ -1,29 +1,133 @@
-"""What every tmkit node's ``main`` shares: spin until shutdown, then clean up once."""
+"""What every tmkit node shares: parameter declaration and spinning until shutdown.
+
+* :func:`declare` declares a parameter with its description, marks it read-only
+  when it cannot take effect at run time (saying why in the descriptor), and
+  accepts an integer where a float is declared (``-p rate:=250``), both as a
+  ``--ros-args`` override and in a later ``set_parameters`` call.
+* :func:`spin_until_shutdown` spins until the first SIGINT/SIGTERM, runs the
+  node's clean-up once and makes sure the process ends within about 2 s even
+  when a callback (a planning call, a stream) is still busy.
+"""
 
 from __future__ import annotations
 
-from typing import Callable
+import os
+import signal
+import sys
+import threading
+from typing import Any, Callable
 
 import rclpy
+from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor, ParameterType
 from rclpy.executors import Executor, ExternalShutdownException
 from rclpy.node import Node
+from rclpy.parameter import Parameter
+
+__all__ = ["declare", "spin_until_shutdown", "EXIT_DEADLINE"]
+
+#: Seconds from the shutdown signal to the end of the process at the latest.
+EXIT_DEADLINE = 1.8
 
 
-def spin_until_shutdown(node: Node, executor: Executor, on_exit: Callable[[], None] | None = None) -> None:
-    """Spin ``node`` on ``executor`` until SIGINT/SIGTERM or shutdown, then run
-    ``on_exit`` (e.g. a final summary), shut the executor down, destroy the node
-    and shut rclpy down.  A second signal during the clean-up is ignored."""
+def _float_names(node: Node) -> set[str]:
+    names = getattr(node, "_tmkit_float_params", None)
+    if names is None:
+        names = set()
+        node._tmkit_float_params = names  # type: ignore[attr-defined]
+
+        def coerce(params: list[Parameter]) -> list[Parameter]:
+            out = []
+            for p in params:
+                if p.name in names and p.type_ == Parameter.Type.INTEGER:
+                    p = Parameter(p.name, Parameter.Type.DOUBLE, float(p.value))
+                out.append(p)
+            return out
+
+        node.add_pre_set_parameters_callback(coerce)
+    return names
+
+
+def declare(
+    node: Node,
+    name: str,
+    default: Any,
+    description: str,
+    *,
+    read_only: str | None = None,
+    fp: tuple[float, float] | None = None,
+    ir: tuple[int, int] | None = None,
+) -> Any:
+    """Declare ``name`` on ``node`` and return its value.
+
+    ``read_only``: None for a parameter that may change at run time, else the reason
+    it may not (e.g. "read at start", "safety: fixed for the node's life"); the
+    reason is appended to the description.  ``fp``/``ir``: an inclusive range.
+    A float parameter also accepts an integer value.
+    """
+    text = description if read_only is None else f"{description} Read-only ({read_only})."
+    d = ParameterDescriptor(description=text, read_only=read_only is not None)
+    if fp is not None:
+        d.floating_point_range = [FloatingPointRange(from_value=float(fp[0]), to_value=float(fp[1]), step=0.0)]
+    if ir is not None:
+        d.integer_range = [IntegerRange(from_value=int(ir[0]), to_value=int(ir[1]), step=1)]
+    if isinstance(default, float):
+        _float_names(node).add(name)
+        ov = node._parameter_overrides.get(name)  # noqa: SLF001 (rclpy keeps overrides here)
+        if ov is not None and ov.type_ == Parameter.Type.INTEGER:
+            node._parameter_overrides[name] = Parameter(name, Parameter.Type.DOUBLE, float(ov.value))  # noqa: SLF001
+    return node.declare_parameter(name, default, d).value
+
+
+def _hard_exit_after(seconds: float, code: int) -> None:
+    def run() -> None:
+        try:
+            sys.stdout.flush()
+            sys.stderr.flush()
+        finally:
+            os._exit(code)
+
+    t = threading.Timer(seconds, run)
+    t.daemon = True
+    t.start()
+
+
+def spin_until_shutdown(node: Node, executor: Executor, on_exit: Callable[[], None] | None = None,
+                        stop: Callable[[], None] | None = None) -> None:
+    """Spin ``node`` on ``executor`` until SIGINT/SIGTERM or shutdown, then clean up once.
+
+    ``stop`` (optional) is called first and should ask running work to end (cancel a
+    stream or a planning call); ``on_exit`` then runs (e.g. a final summary), the
+    executor shuts down, the node is destroyed and rclpy shut down.  Clean-up that
+    is still busy after :data:`EXIT_DEADLINE` seconds (a callback that does not
+    return) ends the process anyway, so the first signal always stops the node.
+    A second signal during the clean-up is ignored.
+    """
     executor.add_node(node)
     try:
         executor.spin()
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:
+        for sig in (signal.SIGINT, signal.SIGTERM):
+            try:
+                signal.signal(sig, signal.SIG_IGN)
+            except (ValueError, OSError):  # not the main thread
+                pass
+        _hard_exit_after(EXIT_DEADLINE, 0)
         try:
+            if stop is not None:
+                stop()
             if on_exit is not None:
                 on_exit()
-            executor.shutdown(timeout_sec=1.0)
+            executor.shutdown(timeout_sec=0.5)
             node.destroy_node()
             rclpy.try_shutdown()
         except KeyboardInterrupt:
             pass
+        except Exception as e:  # the context may already be gone; never a traceback on the way out
+            print(f"{node.get_name()}: during shutdown: {type(e).__name__}: {e}", file=sys.stderr, flush=True)
+    # threads still busy (a planning call in C code) would keep the interpreter alive
+    if threading.active_count() > 2:
+        sys.stdout.flush()
+        sys.stderr.flush()
+        os._exit(0)

@@ -1,12 +1,20 @@
-"""The planner node: ``/tmkit/plan_task`` (service), ``/tmkit/plan_task_motion`` (action
-with feedback and cancel), ``/tmkit/check_plan`` (service); publishes every new plan
-on ``/tmkit/plan`` (transient local).
+"""The planner node: ``tmkit/plan_task`` (service), ``tmkit/plan_task_motion`` (action
+with feedback and cancel), ``tmkit/check_plan`` (service); publishes every new plan
+on ``tmkit/plan`` (transient local).  All names are relative: ``__ns:=/r1`` gives a
+separate stack.
+
+It plans from the world: by default from the latest ``tmkit_msgs/WorldState`` it
+has received on ``tmkit/world`` (the executor publishes one after every change:
+robot configuration and object placement, the symbolic initial state derived from
+it), from the scene file's start while no world has been published; a request may
+give its own start world.  Every answer says which world version it planned from.
 
 Concurrency: requests are served by a multi-threaded executor, each callback in its
 own thread, and planning calls are queued on one planning lock (one plan at a time,
 first come first served; a planning call holds a CPU core).  Every request gets an
 answer; a client that gives up does not affect the node.  Checking requests are not
-queued behind planning.
+queued behind planning.  SIGINT/SIGTERM cancels a running planning call and ends the
+node within 2 s.
 
 Run: ``ros2 run tmkit_planner planner_node --ros-args -p scene:=panda_blocks`` on a
 full ROS 2 install, or ``tmkit node planner --ros-args ...`` here.
@@ -21,7 +29,6 @@ import time
 
 import rclpy
 from diagnostic_msgs.msg import KeyValue
-from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.action import ActionServer, CancelResponse, GoalResponse
 from rclpy.callback_groups import ReentrantCallbackGroup
 from rclpy.executors import MultiThreadedExecutor
@@ -31,18 +38,25 @@ from tmkit_msgs.action import PlanTaskMotion
 from tmkit_msgs.msg import CheckReport, TaskMotionPlan
 from tmkit_msgs.srv import CheckPlan, PlanTask
 
-from . import planmsg
+from . import planfile, planmsg
+from .nodeutil import declare, spin_until_shutdown
 from .service import PlanAnswer, PlanningService, PlanRequest
-from .nodeutil import spin_until_shutdown
 from .tamp import TampOptions
+from .world import WorldError, WorldState
+from .worldmsg import WORLD_QOS, WORLD_TOPIC, WorldStateMsg, msg_to_world
 
-#: QoS of /tmkit/plan: late subscribers (an executor started later) get the last plan.
+#: QoS of tmkit/plan: late subscribers (an executor started later) get the last plan.
 PLAN_QOS = QoSProfile(
     depth=1,
     history=HistoryPolicy.KEEP_LAST,
     reliability=ReliabilityPolicy.RELIABLE,
     durability=DurabilityPolicy.TRANSIENT_LOCAL,
 )
+
+#: Longest wait for a request's ``min_world_version`` (s).
+WORLD_WAIT = 5.0
+
+_AT_START = "read at start"
 
 
 def _start_dict(js) -> dict[str, float]:
@@ -54,35 +68,42 @@ def _start_dict(js) -> dict[str, float]:
 class PlannerNode(Node):
     def __init__(self) -> None:
         super().__init__("tmkit_planner")
-        p = self._param
-        scene = p("scene", "panda_blocks", "Default scene: bundled name, path to a scene YAML file")
-        domain = p("domain", "", "Default PDDL domain: path or bundled name; empty = the semantics' own")
-        semantics = p("semantics", "blocks", "Domain semantics: 'blocks' or a Python file")
-        timeout = p("timeout", 60.0, "Default planning time limit (s) when a request gives 0")
-        seed = p("seed", 0, "Default motion-layer seed when a request gives a negative seed")
-        self.output_dir = p("output_dir", "", "Directory to write each plan file to; empty = do not write")
-        planner = p("planner", "RRTConnect", "OMPL geometric planner (RRTConnect, RRT, PRM, BiTRRT, ...)")
-        horizon = p("max_horizon", 40, "Longest task plan considered")
-        motion_timeout = p("motion_timeout", 2.0, "Time limit (s) of one motion query")
-        self.frame_id = p("frame_id", "world", "frame_id of published plans")
+        p = lambda *a, **k: declare(self, *a, **k)  # noqa: E731
+        scene = p("scene", "panda_blocks", "Default scene: bundled name or path to a scene YAML file.", read_only=_AT_START)
+        domain = p("domain", "", "Default PDDL domain: path or bundled name; empty = the semantics' own.", read_only=_AT_START)
+        semantics = p("semantics", "blocks", "Domain semantics: 'blocks' or a Python file.", read_only=_AT_START)
+        p("timeout", 60.0, "Default planning time limit (s) when a request gives 0.", fp=(0.001, 86400.0))
+        p("seed", 0, "Default motion-layer seed when a request gives a negative seed.", ir=(0, 2**31 - 1))
+        self.output_dir = p("output_dir", "", "Directory to write each plan file to; empty = do not write.", read_only=_AT_START)
+        planner = p("planner", "RRTConnect", "OMPL geometric planner (RRTConnect, RRT, PRM, BiTRRT, ...).", read_only=_AT_START)
+        horizon = p("max_horizon", 40, "Longest task plan considered.", read_only=_AT_START, ir=(1, 1000))
+        motion_timeout = p("motion_timeout", 2.0, "Time limit (s) of one motion query.", read_only=_AT_START, fp=(0.001, 3600.0))
+        self.frame_id = p("frame_id", "world", "frame_id of published plans.", read_only=_AT_START)
+        self.use_world = p("use_world", True, "Plan from the latest world on tmkit/world when a request gives no start world "
+                           "(false: always from the scene file's start).", read_only=_AT_START)
         self.service = PlanningService(
             scene=scene,
             domain=domain,
             semantics=semantics,
-            timeout=timeout,
-            seed=seed,
+            timeout=float(self.get_parameter("timeout").value),
+            seed=int(self.get_parameter("seed").value),
             options=TampOptions(planner=planner, max_horizon=horizon, motion_timeout=motion_timeout),
         )
         self._plan_lock = threading.Lock()
+        self._count_lock = threading.Lock()
         self._count = 0
+        self._stopping = threading.Event()
+        self._world_cv = threading.Condition()
+        self._world: WorldStateMsg | None = None
         group = ReentrantCallbackGroup()
-        self.plan_pub = self.create_publisher(TaskMotionPlan, "/tmkit/plan", PLAN_QOS)
-        self.create_service(PlanTask, "/tmkit/plan_task", self._on_plan_task, callback_group=group)
-        self.create_service(CheckPlan, "/tmkit/check_plan", self._on_check_plan, callback_group=group)
+        self.plan_pub = self.create_publisher(TaskMotionPlan, "tmkit/plan", PLAN_QOS)
+        self.create_subscription(WorldStateMsg, WORLD_TOPIC, self._on_world, WORLD_QOS, callback_group=group)
+        self.create_service(PlanTask, "tmkit/plan_task", self._on_plan_task, callback_group=group)
+        self.create_service(CheckPlan, "tmkit/check_plan", self._on_check_plan, callback_group=group)
         self._action = ActionServer(
             self,
             PlanTaskMotion,
-            "/tmkit/plan_task_motion",
+            "tmkit/plan_task_motion",
             execute_callback=self._on_plan_goal,
             goal_callback=lambda goal: GoalResponse.ACCEPT,
             cancel_callback=lambda handle: CancelResponse.ACCEPT,
@@ -95,25 +116,71 @@ class PlannerNode(Node):
         except Exception as e:  # keep serving: requests may name another scene
             self.get_logger().error(f"default scene '{scene}' does not load: {e}")
 
-    def _param(self, name: str, default, description: str):
-        return self.declare_parameter(name, default, ParameterDescriptor(description=description)).value
+    # ------------------------------------------------------------------ world
+    def _on_world(self, msg: WorldStateMsg) -> None:
+        with self._world_cv:
+            if self._world is None or msg.version >= self._world.version or msg.scene != self._world.scene:
+                self._world = msg
+            self._world_cv.notify_all()
+
+    def latest_world(self, min_version: int = 0, wait: float = WORLD_WAIT) -> WorldStateMsg | None:
+        """The latest world received; with ``min_version``, wait up to ``wait`` s for one that new.
+        Raises ValueError when it does not come."""
+        with self._world_cv:
+            if min_version > 0:
+                ok = self._world_cv.wait_for(
+                    lambda: (self._world is not None and self._world.version >= min_version) or self._stopping.is_set(),
+                    timeout=wait)
+                if not ok or self._world is None or self._world.version < min_version:
+                    have = "none" if self._world is None else str(self._world.version)
+                    raise ValueError(f"min_world_version {min_version}: no such world received on {WORLD_TOPIC} "
+                                     f"within {wait:g} s (latest: {have})")
+            return self._world
+
+    def _start_world(self, r, scene_spec: str) -> WorldState | None:
+        """The start world of a request: its own, the latest received, or None (the scene file's start)."""
+        given = msg_to_world(r.start_world)
+        if not given.empty:
+            return given
+        latest = self.latest_world(int(r.min_world_version))
+        if latest is None or not self.use_world:
+            return None
+        w = msg_to_world(latest)
+        try:
+            name = self.service.scene(scene_spec).name
+        except Exception:
+            return w  # the planning call reports the bad scene
+        if w.scene and w.scene != name:
+            self.get_logger().info(f"the current world is of scene '{w.scene}'; planning on scene '{name}' from its file's start")
+            return None
+        return w
 
     # ------------------------------------------------------------------ planning
     def _run(self, req: PlanRequest, progress=None, cancel=None) -> PlanAnswer:
+        def stop() -> bool:
+            return self._stopping.is_set() or (cancel is not None and cancel())
+
+        self.service.default_timeout = float(self.get_parameter("timeout").value)
+        self.service.default_seed = int(self.get_parameter("seed").value)
         with self._plan_lock:  # one planning call at a time; others wait here (queued)
-            self.get_logger().info(f"planning: goal {req.goal or '<from problem>'} on scene '{req.scene or self.service.default_scene}'")
-            ans = self.service.plan(req, progress=progress, cancel=cancel)
+            if self._stopping.is_set():
+                return PlanAnswer(False, "canceled", "the planner is shutting down")
+            where = f"world version {req.world.version}" if req.world is not None else "the scene file's start"
+            self.get_logger().info(f"planning: goal {req.goal or '<from problem>'} on scene "
+                                   f"'{req.scene or self.service.default_scene}' from {where}")
+            ans = self.service.plan(req, progress=progress, cancel=stop)
         if ans.success:
-            self._count += 1
+            with self._count_lock:
+                self._count += 1
+                n = self._count
             self.get_logger().info(ans.message)
             msg = self._plan_msg(ans)
             self.plan_pub.publish(msg)
             if self.output_dir:
                 try:
                     os.makedirs(self.output_dir, exist_ok=True)
-                    path = os.path.join(self.output_dir, time.strftime("plan-%Y%m%d-%H%M%S") + f"-{self._count}.tmp")
-                    with open(path, "w", encoding="utf-8") as f:
-                        f.write(ans.plan_file)
+                    path = os.path.join(self.output_dir, time.strftime("plan-%Y%m%d-%H%M%S") + f"-{n}.tmp")
+                    planfile.write_file(ans.result.plan, path, header=ans.plan_file.splitlines()[0].lstrip("# ").rstrip())
                     self.get_logger().info(f"wrote {path}")
                 except OSError as e:
                     self.get_logger().error(f"cannot write the plan file to {self.output_dir}: {e}")
@@ -130,6 +197,7 @@ class PlannerNode(Node):
         out.success = ans.success
         out.message = ans.message
         out.planning_time = float(ans.planning_time)
+        out.world_version = int(ans.world_version)
         out.statistics = [KeyValue(key=k, value=v) for k, v in ans.statistics.items()]
         if ans.success:
             msg = self._plan_msg(ans)
@@ -137,11 +205,11 @@ class PlannerNode(Node):
             out.plan = msg
             out.trajectories = [op.motion for op in msg.ops if op.type == op.MOTION_PLAN]
 
-    @staticmethod
-    def _request(r) -> PlanRequest:
+    def _request(self, r) -> PlanRequest:
         return PlanRequest(
             domain=r.domain, problem=r.problem, goal=r.goal, scene=r.scene,
             start=_start_dict(r.start) if r.start.name else {}, timeout=float(r.timeout), seed=int(r.seed),
+            world=self._start_world(r, r.scene),
         )
 
     def _on_plan_task(self, request: PlanTask.Request, response: PlanTask.Response) -> PlanTask.Response:
@@ -221,11 +289,13 @@ def main(args: list[str] | None = None) -> int:
     rclpy.init(args=args if args is not None else sys.argv)
     node = PlannerNode()
 
-    def on_exit() -> None:
-        if rclpy.ok():
-            node.get_logger().info("shutting down")
+    def stop() -> None:
+        node._stopping.set()  # a running planning call is canceled at its next step
+        with node._world_cv:
+            node._world_cv.notify_all()
+        print("tmkit_planner: shutting down", file=sys.stderr, flush=True)
 
-    spin_until_shutdown(node, MultiThreadedExecutor(num_threads=max(4, (os.cpu_count() or 2) + 2)), on_exit)
+    spin_until_shutdown(node, MultiThreadedExecutor(num_threads=max(4, (os.cpu_count() or 2) + 2)), stop=stop)
     return 0
 
 

@@ -22,6 +22,7 @@ from .checker import check_plan, start_configuration
 from .planfile import PlanFileError
 from .scene import ConfigurationError, SceneError, SceneModel, SceneSpec, load_scene, parse_scene_dict
 from .tamp import TampOptions, TampResult, plan_tamp
+from .world import WorldError, WorldState
 
 __all__ = ["PlanRequest", "PlanAnswer", "CheckAnswer", "PlanningService"]
 
@@ -35,6 +36,7 @@ class PlanRequest:
     start: Mapping[str, float] = field(default_factory=dict)  # joint name -> position
     timeout: float = 0.0
     seed: int = -1
+    world: WorldState | None = None  # start world; None: the scene file's start
 
 
 @dataclass
@@ -47,6 +49,7 @@ class PlanAnswer:
     scene: SceneModel | None = None
     planning_time: float = 0.0
     statistics: dict[str, str] = field(default_factory=dict)
+    world_version: int = 0  # version of the start world (0: the scene file's start)
 
 
 @dataclass
@@ -133,8 +136,23 @@ class PlanningService:
             return fail("invalid_request", str(e))
         if bool(req.goal.strip()) == bool(req.problem.strip()):
             return fail("invalid_request", "give exactly one of goal (a PDDL formula) or problem (PDDL problem text)")
+        start_state = None
+        base = None
+        wv = 0
+        if req.world is not None:
+            if req.world.scene and req.world.scene != sc.name:
+                return fail("invalid_request", f"bad start world: it is a world of scene '{req.world.scene}', "
+                            f"the request plans on scene '{sc.name}'")
+            try:
+                base, start_state = req.world.check(sc)
+            except WorldError as e:
+                return fail("invalid_request", f"bad start world: {e}")
+            wv = req.world.version
         try:
-            start = start_configuration(sc, dict(req.start)) if req.start else None
+            if req.start:
+                start = sc.q_from_dict(dict(req.start), base=base)
+            else:
+                start = base
         except (ConfigurationError, ValueError) as e:
             return fail("invalid_request", f"bad start state: {e}")
         opts = TampOptions(**{**self.options.__dict__})
@@ -155,6 +173,7 @@ class PlanningService:
                 domain_text=domain_text,
                 semantics=self.semantics,
                 start=start,
+                start_state=start_state,
                 options=opts,
                 progress=prog,
                 problem_filename="<request problem>",
@@ -169,10 +188,12 @@ class PlanningService:
         elapsed = time.perf_counter() - t0
         stats = {k: (f"{v:.4f}" if isinstance(v, float) else str(v)) for k, v in res.stats.to_dict().items()}
         if not res.ok:
-            return PlanAnswer(False, res.status, res.message, result=res, scene=sc, planning_time=elapsed, statistics=stats)
-        text = planfile.dumps(res.plan, header=f"tmkit plan on scene {sc.name}: {res.message}")
+            return PlanAnswer(False, res.status, res.message, result=res, scene=sc, planning_time=elapsed,
+                              statistics=stats, world_version=wv)
+        where = f"world version {wv}" if wv else "the scene file's start"
+        text = planfile.dumps(res.plan, header=f"tmkit plan on scene {sc.name} from {where}: {res.message}")
         return PlanAnswer(True, "success", res.message, plan_file=text, result=res, scene=sc,
-                          planning_time=elapsed, statistics=stats)
+                          planning_time=elapsed, statistics=stats, world_version=wv)
 
     # ------------------------------------------------------------------ checking
     def check(self, plan_text: str, scene: str = "", start: Mapping[str, float] | None = None,

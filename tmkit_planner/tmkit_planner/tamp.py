@@ -133,6 +133,7 @@ def plan_tamp(
     domain_text: str | None = None,
     semantics: SemanticsPlugin | str | None = None,
     start: Any = None,
+    start_state: SceneState | None = None,
     options: TampOptions | None = None,
     progress: ProgressFn | None = None,
     problem_filename: str = "<problem>",
@@ -142,6 +143,8 @@ def plan_tamp(
 
     ``start``: None (the scene's start), a full configuration, a joint-name dict
     or a one-waypoint plan (see :func:`checker.start_configuration`).
+    ``start_state``: the scene-graph state to start from (None: the scene's initial
+    state); the symbolic initial state is derived from it and ``start``.
     Bad input raises ``TaskError``/``ValueError`` with a message naming it;
     planning outcomes (timeout, infeasible, unreachable) come back as a result.
     """
@@ -153,7 +156,7 @@ def plan_tamp(
 
     checker = Checker(scene)
     q0 = start_configuration(scene, start)
-    state0 = scene.initial_state
+    state0 = scene.initial_state if start_state is None else start_state
     sem = semantics if (semantics is not None and not isinstance(semantics, str)) else load_semantics(semantics, scene)
     world0 = World(scene, checker, q0, state0)
     bad = checker.check(q0, state0)
