@@ -1,11 +1,11 @@
 """The monitor node: check every received robot state against its own scene graph.
 
-Independent of the executor: it subscribes to ``/joint_states`` and
-``/tmkit/reparent``, keeps its own :class:`~tmkit_planner.scene.SceneState`
+Independent of the executor: it subscribes to ``joint_states`` and
+``tmkit/reparent``, keeps its own :class:`~tmkit_planner.scene.SceneState`
 (applying each reparent with its own forward kinematics), checks every state
 with Pinocchio and coal (:meth:`Checker.is_valid`, then :meth:`Checker.check`
 to name the violation) and publishes ``tmkit_msgs/CheckReport`` on
-``/tmkit/check``:
+``tmkit/check`` (all names relative):
 
 * one report per violation (a run of consecutive invalid states with the same
   violations is one violation; the report carries the first such state's stamp);
@@ -18,16 +18,29 @@ Reparents are applied in stream-time order: a reparent stamped ``r`` takes
 effect for states stamped after ``r``, at the configuration of the last state
 stamped at or before ``r`` (the executor stamps a reparent with the time of
 the state it happens at), however the two topics interleave on arrival.
-Unknown joint names in a JointState are logged once each and ignored.
+A reparent that arrives after states later than its stamp were checked is
+applied at the configuration of the last state stamped at or before it (kept in
+a short history).  Unknown joint names in a JointState are logged once each and
+ignored.
+
+It follows the world: a ``tmkit_msgs/WorldState`` on ``tmkit/world`` (transient
+local, so a monitor started late begins where the executor is) replaces its
+scene-graph state, unless reparents stamped after that world were applied already.
+
+Two ``joint_states`` publishers heard within a second of each other are one
+conflict, reported as such (one CheckReport naming the publishers); their
+interleaved states are not checked (they would read as jumps and collisions).
 
 Run: ``tmkit node monitor --ros-args -p scene:=panda_blocks``.
 """
 
 from __future__ import annotations
 
+import bisect
 import math
 import sys
 import time
+from collections import deque
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -43,7 +56,9 @@ from tmkit_msgs.msg import CheckReport, Reparent
 from tmkit_planner import planfile
 from tmkit_planner.checker import Checker
 from tmkit_planner.scene import ConfigurationError, ReparentError, SceneError, SceneModel, SceneState, load_scene
-from tmkit_planner.nodeutil import spin_until_shutdown
+from tmkit_planner.nodeutil import PublisherSources, declare, publisher_names, spin_until_shutdown
+from tmkit_planner.world import WorldError
+from tmkit_planner.worldmsg import WORLD_QOS, WORLD_TOPIC, WorldStateMsg, msg_to_world
 
 __all__ = ["MonitorNode", "MonitorStats", "main"]
 
@@ -62,13 +77,19 @@ class MonitorStats:
     closest_pair: tuple[str, str] | None = None
     clearance_queries: int = 0
     reparents: int = 0
+    worlds: int = 0  # worlds applied from tmkit/world
+    source_conflicts: int = 0  # episodes of two joint_states publishers
+    unchecked_states: int = 0  # states not checked because of a source conflict
     seen: list[str] = field(default_factory=list)  # distinct violation texts, first _MAX_LISTED
 
     def summary(self) -> str:
         md = "n/a" if not math.isfinite(self.min_distance) else f"{self.min_distance:.4f} m"
         pair = f" ({self.closest_pair[0]} <-> {self.closest_pair[1]})" if self.closest_pair else ""
         head = f"{self.states_checked} states checked, {self.violations} violations ({self.invalid_states} invalid states)"
-        return f"{head}, {self.reparents} reparents, minimum clearance {md}{pair} over {self.clearance_queries} queries"
+        conflict = (f", {self.source_conflicts} times two joint_states publishers ({self.unchecked_states} states not checked)"
+                    if self.source_conflicts else "")
+        return (f"{head}, {self.reparents} reparents, {self.worlds} worlds{conflict}, "
+                f"minimum clearance {md}{pair} over {self.clearance_queries} queries")
 
 
 def _ns(stamp) -> int:
@@ -80,23 +101,19 @@ class MonitorNode(Node):
 
     def __init__(self, node_name: str = "tmkit_monitor", **kwargs):
         super().__init__(node_name, **kwargs)
-        d = ParameterDescriptor
-        self.declare_parameter("scene", "panda_blocks", d(description="Bundled scene name or scene YAML path.", read_only=True))
-        self.declare_parameter("start", "", d(description="One-waypoint plan file with the initial configuration; empty: the scene's start.", read_only=True))
-        self.declare_parameter("summary_period", 1.0, d(
-            description="Seconds between running-summary CheckReports; 0 disables.",
-            floating_point_range=[FloatingPointRange(from_value=0.0, to_value=3600.0, step=0.0)]))
-        self.declare_parameter("clearance_rate", 20.0, d(
-            description="Clearance (minimum distance) queries per second at most; 0 disables.",
-            floating_point_range=[FloatingPointRange(from_value=0.0, to_value=10000.0, step=0.0)]))
-        self.declare_parameter("reliability", "reliable", d(
-            description="QoS reliability of the /joint_states subscription: reliable or best_effort "
-                        "(best_effort also hears best-effort publishers).", read_only=True))
-        self.declare_parameter("depth", 1000, d(
-            description="History depth of the /joint_states subscription.", read_only=True,
-            integer_range=[IntegerRange(from_value=1, to_value=100000, step=1)]))
-        self.declare_parameter("pose_tolerance", 1e-3, d(
-            description="Warn when a Reparent's pose differs from the monitor's own by more than this (m / rad)."))
+        at_start = "read at start"
+        p = lambda *a, **k: declare(self, *a, **k)  # noqa: E731
+        p("scene", "panda_blocks", "Bundled scene name or scene YAML path.", read_only=at_start)
+        p("start", "", "One-waypoint plan file with the initial configuration; empty: the scene's start "
+          "(a world on tmkit/world replaces it).", read_only=at_start)
+        p("summary_period", 1.0, "Seconds between running-summary CheckReports; 0 disables.", read_only=at_start, fp=(0.0, 3600.0))
+        p("clearance_rate", 20.0, "Clearance (minimum distance) queries per second at most; 0 disables.",
+          read_only=at_start, fp=(0.0, 10000.0))
+        p("reliability", "reliable", "QoS reliability of the joint_states subscription: reliable or best_effort "
+          "(best_effort also hears best-effort publishers).", read_only=at_start)
+        p("depth", 1000, "History depth of the joint_states subscription.", read_only=at_start, ir=(1, 100000))
+        p("pose_tolerance", 1e-3, "Warn when a Reparent's pose differs from the monitor's own by more than this (m / rad).",
+          read_only="a safety tolerance, fixed for the node's life")
 
         self.scene: SceneModel = load_scene(self.get_parameter("scene").value)
         self.checker = Checker(self.scene)
@@ -117,6 +134,11 @@ class MonitorNode(Node):
         self._first_ns: int | None = None
         self._last_ns = 0
         self._pending: list[tuple[int, float, Reparent]] = []  # (stamp, wall time, msg)
+        self._history: deque[tuple[int, np.ndarray]] = deque(maxlen=5000)  # (stamp, q) of recent states
+        self._last_reparent_ns = 0
+        self._world_version = 0
+        self._sources = PublisherSources(window=1.0)
+        self._in_conflict = False
         self._clearance_period = 0.0
         rate = float(self.get_parameter("clearance_rate").value)
         self._clearance_period = 1.0 / rate if rate > 0 else math.inf
@@ -130,33 +152,67 @@ class MonitorNode(Node):
             depth=int(self.get_parameter("depth").value),
             reliability=ReliabilityPolicy.RELIABLE if rel == "reliable" else ReliabilityPolicy.BEST_EFFORT,
         )
-        self.check_pub = self.create_publisher(CheckReport, "/tmkit/check", _EVENT_QOS)
-        self.create_subscription(JointState, "/joint_states", self._on_joint_state, qos)
-        self.create_subscription(Reparent, "/tmkit/reparent", self._on_reparent, _EVENT_QOS)
+        self.check_pub = self.create_publisher(CheckReport, "tmkit/check", _EVENT_QOS)
+        self.create_subscription(JointState, "joint_states", self._on_joint_state, qos)
+        self.create_subscription(Reparent, "tmkit/reparent", self._on_reparent, _EVENT_QOS)
+        self.create_subscription(WorldStateMsg, WORLD_TOPIC, self._on_world, WORLD_QOS)
         period = float(self.get_parameter("summary_period").value)
         if period > 0:
             self.create_timer(period, self.publish_summary)
         self.create_timer(0.25, self._flush_pending)
         self.get_logger().info(
             f"monitor ready: scene {self.scene.name}, {len(self.scene.pairs)} collision pairs, "
-            f"clearance at most {rate:g}/s, /joint_states QoS {rel}"
+            f"clearance at most {rate:g}/s, {self.resolve_topic_name('joint_states')} QoS {rel}"
         )
 
     # ------------------------------------------------------------------ reparents
 
-    def _apply(self, msg: Reparent) -> None:
+    def _q_at(self, stamp_ns: int) -> np.ndarray:
+        """The configuration of the last state stamped at or before ``stamp_ns`` (else the current one)."""
+        h = self._history
+        if not h or stamp_ns <= 0 or stamp_ns >= h[-1][0]:
+            return self.q
+        i = bisect.bisect_right([t for t, _ in h], stamp_ns) - 1
+        return h[i][1] if i >= 0 else h[0][1]
+
+    def _on_world(self, msg: WorldStateMsg) -> None:
         try:
-            new = self.checker.reparent(self.state, self.q, msg.frame, msg.new_parent)
+            w = msg_to_world(msg)
+            if w.scene and w.scene != self.scene.name:
+                raise WorldError(f"it is a world of scene '{w.scene}', the monitor checks scene '{self.scene.name}'")
+            q, st = w.check(self.scene)
+        except WorldError as e:
+            self.get_logger().error(f"ignored world version {msg.version}: {e}")
+            return
+        if w.version <= self._world_version:
+            return
+        self._world_version = w.version
+        if w.stamp_ns and w.stamp_ns < self._last_reparent_ns:
+            return  # reparents after this world were applied already; they are newer
+        self.state = st
+        if not self._history:
+            self.q = q.copy()  # no state received yet: start where the world says the robot is
+        self.stats.worlds += 1
+        self._pending = [x for x in self._pending if not (w.stamp_ns and x[0] <= w.stamp_ns)]
+
+    def _apply(self, msg: Reparent) -> None:
+        stamp = _ns(msg.header.stamp)
+        try:
+            new = self.checker.reparent(self.state, self._q_at(stamp), msg.frame, msg.new_parent)
         except ReparentError as e:
             self.get_logger().error(f"ignored reparent of op {msg.op_index}: {e}")
             return
         self.state = new
+        self._last_reparent_ns = max(self._last_reparent_ns, stamp)
         self.stats.reparents += 1
         mine = new.pose(msg.frame)
         p, o = msg.pose.position, msg.pose.orientation
-        theirs = pin.XYZQUATToSE3(np.array([p.x, p.y, p.z, o.x, o.y, o.z, o.w]))
-        given = (p.x, p.y, p.z, o.x, o.y, o.z) != (0.0,) * 6 or o.w not in (0.0, 1.0)
-        if given:  # an all-default pose means "not given"
+        norm = math.sqrt(o.x * o.x + o.y * o.y + o.z * o.z + o.w * o.w)
+        if not 0.9 < norm < 1.1:
+            self.get_logger().warning(
+                f"reparent {msg.frame} -> {msg.new_parent}: the message's orientation quaternion has norm {norm:.4g}, not 1")
+        else:  # every pose is a pose: the identity (the message default) is compared like any other
+            theirs = pin.XYZQUATToSE3(np.array([p.x, p.y, p.z, o.x / norm, o.y / norm, o.z / norm, o.w / norm]))
             err = pin.log6(mine.inverse() * theirs).vector
             tol = float(self.get_parameter("pose_tolerance").value)
             if np.abs(err).max() > tol:
@@ -203,7 +259,25 @@ class MonitorNode(Node):
         self._names[names] = got
         return got
 
-    def _on_joint_state(self, msg: JointState) -> None:
+    def _on_joint_state(self, msg: JointState, info) -> None:
+        gid = info.get("publisher_gid") if isinstance(info, dict) else None
+        if gid is not None and self._sources.see(gid, time.monotonic()):
+            self.stats.unchecked_states += 1
+            if not self._in_conflict:
+                self._in_conflict = True
+                self.stats.source_conflicts += 1
+                who = publisher_names(self, "joint_states")
+                text = (f"{len(self._sources.last_seen)} publishers on {self.resolve_topic_name('joint_states')} "
+                        f"({', '.join(who) or 'unknown nodes'}): their states interleave and are not checked; "
+                        "stop all but one source")
+                self.get_logger().error(text)
+                if text not in self.stats.seen and len(self.stats.seen) < _MAX_LISTED:
+                    self.stats.seen.append(text)
+                self.check_pub.publish(self._report(False, [text], _ns(msg.header.stamp)))
+            return
+        if self._in_conflict:
+            self._in_conflict = False
+            self.get_logger().info("one joint_states publisher again: checking resumed")
         names = tuple(msg.name)
         pos = msg.position
         if len(pos) != len(names):
@@ -224,6 +298,7 @@ class MonitorNode(Node):
             self.q[idx] = values[cols]
             self.scene.apply_mimics(self.q, idx)
         self._last_ns = max(self._last_ns, stamp)
+        self._history.append((stamp, self.q.copy()))
         self.check_state(stamp)
 
     def check_state(self, stamp_ns: int) -> bool:

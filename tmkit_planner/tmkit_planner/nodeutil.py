@@ -131,3 +131,33 @@ def spin_until_shutdown(node: Node, executor: Executor, on_exit: Callable[[], No
         sys.stdout.flush()
         sys.stderr.flush()
         os._exit(0)
+
+
+class PublisherSources:
+    """Tells when messages on one topic come from more than one publisher at a time.
+
+    Feed :meth:`see` with each message's publisher GID (rclpy's message info
+    ``publisher_gid``) and a monotonic time; it returns True while a second
+    publisher has been heard within ``window`` seconds (two ``joint_states``
+    sources interleave: their states are not one robot's motion).
+    """
+
+    def __init__(self, window: float = 1.0):
+        self.window = window
+        self.last_seen: dict[bytes, float] = {}
+
+    def see(self, gid, now: float) -> bool:
+        key = bytes(gid) if gid is not None else b""
+        self.last_seen[key] = now
+        for k in [k for k, t in self.last_seen.items() if now - t > self.window]:
+            del self.last_seen[k]
+        return len(self.last_seen) > 1
+
+
+def publisher_names(node: Node, topic: str) -> list[str]:
+    """``/ns/node`` of every publisher on ``topic`` (as the graph knows them now)."""
+    out = []
+    for info in node.get_publishers_info_by_topic(node.resolve_topic_name(topic)):
+        ns = info.node_namespace.rstrip("/")
+        out.append(f"{ns}/{info.node_name}")
+    return sorted(out)
