@@ -27,7 +27,8 @@ _COMMANDS: dict[str, tuple[str, str, str]] = {
     "record": ("tmkit_executor.cli.record_cmd", "record", "Record topics to a rosbag2 bag (MCAP or sqlite3)."),
     "bag2plan": ("tmkit_executor.cli.bag_cmd", "bag2plan", "Rebuild a TMKit plan file from a recorded execution."),
     "plan": ("tmkit_executor.cli.plan_cmd", "plan", "Plan a task (PDDL) over a scene; write a TMKit plan file."),
-    "request": ("tmkit_executor.cli.request_cmd", "request", "Ask a running planner node for a plan (/tmkit/plan_task)."),
+    "request": ("tmkit_executor.cli.request_cmd", "request", "Ask a running planner for a plan from the current world; --execute runs it."),
+    "world": ("tmkit_executor.cli.world_cmd", "world", "Print the current world (tmkit/world): robot, frames, held objects."),
     "render": ("tmkit_executor.cli.render_cmd", "render", "Draw a plan: storyboard PNG or animated GIF."),
     "plot": ("tmkit_executor.cli.render_cmd", "plot", "Plot joint positions and velocities over time."),
 }
@@ -58,10 +59,14 @@ class _LazyGroup(click.Group):
 
 @click.group(cls=_LazyGroup, context_settings={"help_option_names": ["-h", "--help"]})
 @click.version_option(__version__, prog_name="tmkit")
-def main() -> None:
+@click.option("--namespace", "-n", default=None, envvar="TMKIT_NAMESPACE", metavar="NS",
+              help="ROS namespace of the stack to talk to (e.g. /r1); nodes started with 'tmkit node' run in it.")
+def main(namespace: str | None) -> None:
     """tmkit: task-motion planning for ROS 2, after TMKit.
 
     Plan files use TMKit's format: 'a' action, 'r' reparent, 'm' motion start,
     'p' waypoint, '#' comment.
     """
     os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+    if namespace:
+        os.environ["TMKIT_NAMESPACE"] = namespace

@@ -28,5 +28,12 @@ def node(name: str, ros_args: tuple[str, ...]) -> None:
 
     Example: tmkit node executor --ros-args -p scene:=panda_blocks -p rate:=500.0
     """
+    import os
+
+    args = list(ros_args)
+    ns = os.environ.get("TMKIT_NAMESPACE", "").strip()
+    if ns:  # tmkit --namespace /r1 node ...: the node runs in that namespace
+        ns = "/" + ns.strip("/")
+        args += (["-r", f"__ns:={ns}"] if "--ros-args" in args else ["--ros-args", "-r", f"__ns:={ns}"])
     module = importlib.import_module(NODES[name])
-    raise SystemExit(module.main([f"tmkit_{name}", *ros_args]))
+    raise SystemExit(module.main([f"tmkit_{name}", *args]))

@@ -7,7 +7,9 @@ reparent and action events, every state checked online.
 
 Exit status: 0 when the whole plan was streamed; 1 when the plan is invalid or
 a violation stopped it (the report is printed); 2 when the scene or the start
-file cannot be loaded.
+file cannot be loaded; 3 when another node already publishes ``joint_states``
+(an executor, another replay): two sources would interleave, and a monitor would
+read them as jumps and collisions.
 """
 
 from __future__ import annotations
@@ -82,6 +84,7 @@ def replay(plan: str, scene_name: str, rate: float, speed: float, start_path: st
                 Parameter("rate", value=float(rate)),
                 Parameter("idle_rate", value=0.0),
                 Parameter("stream_priority", value=int(priority)),
+                Parameter("publish_robot_description", value=False),
             ],
         )
     except (SceneError, ConfigurationError, FileNotFoundError) as e:
@@ -120,6 +123,15 @@ def replay(plan: str, scene_name: str, rate: float, speed: float, start_path: st
                 or any(p.get_subscription_count() < 1 for p in pubs)
             ):
                 time.sleep(0.02)
+        from tmkit_planner.nodeutil import publisher_names
+
+        others = [n for n in publisher_names(node, "joint_states") if not n.endswith("/tmkit_replay")]
+        if others:
+            click.echo(f"{plan}: error: {node.joint_state_pub.topic_name} already has a publisher ({', '.join(others)}); "
+                       "a second source would interleave with it (a monitor reports it as such). Stop it, or execute "
+                       "through the running executor: tmkit request --execute", err=True)
+            code = 3
+            raise SystemExit(code)
         job = node.start_job(PlanRequest(text=text, filename=plan, speed_scale=speed, source=plan))
         with Progress(
             TextColumn("[bold]{task.description}"), BarColumn(), TextColumn("{task.percentage:>5.1f}%"),

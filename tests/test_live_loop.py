@@ -1,0 +1,108 @@
+"""A live system: one planner + executor + monitor, goals planned and executed one
+after another, each from the world the last one left; two namespaced stacks."""
+
+from __future__ import annotations
+
+import json
+import os
+import shutil
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+from sysproc import proc_env, stop_proc
+
+pytestmark = pytest.mark.system
+
+ROOT = Path(__file__).resolve().parents[1]
+TMKIT = shutil.which("tmkit")
+SUSSMAN = "(and (on block_a block_b) (on block_b block_c))"
+REVERSED = "(and (on block_c block_b) (on block_b block_a))"
+THIRD = "(on block_a block_c)"
+
+
+def _tmkit(*args, ns: str = "", timeout: float = 240, **kw) -> subprocess.CompletedProcess:
+    pre = ["--namespace", ns] if ns else []
+    return subprocess.run([TMKIT, *pre, *args], capture_output=True, text=True, timeout=timeout, env=proc_env(), **kw)
+
+
+def _start(name: str, *ros_args: str, ns: str = "") -> subprocess.Popen:
+    pre = ["--namespace", ns] if ns else []
+    return subprocess.Popen([TMKIT, *pre, "node", name, "--ros-args", *ros_args], env=proc_env(),
+                            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+
+
+def _world(ns: str = "") -> dict:
+    r = _tmkit("world", "--json", "--wait", "20", ns=ns, timeout=60)
+    assert r.returncode == 0, r.stderr
+    return json.loads(r.stdout)
+
+
+def _on(world: dict) -> dict[str, str]:
+    return {f: v["parent"] for f, v in world["frames"].items() if f.startswith("block_")}
+
+
+@pytest.fixture
+def stack():
+    procs: list[subprocess.Popen] = []
+
+    def start(ns: str = "") -> None:
+        procs.append(_start("planner", "-p", "timeout:=90", ns=ns))
+        procs.append(_start("executor", "-p", "rate:=500", "-p", "marker_rate:=0.0", ns=ns))
+        procs.append(_start("monitor", "-p", "summary_period:=0.0", ns=ns))
+
+    yield start
+    for p in procs:
+        stop_proc(p)
+    for p in procs:  # every node stops on the first SIGTERM
+        assert p.returncode is not None
+
+
+def test_plan_execute_three_goals_each_from_where_the_last_left(stack, tmp_path):
+    stack()
+    w0 = _world()
+    assert w0["version"] == 1 and _on(w0) == {"block_a": "table", "block_b": "table", "block_c": "block_a"}
+    # 1. tmkit request --execute, twice, no start given
+    r = _tmkit("request", "--wait", "60", "--goal", SUSSMAN, "--execute", "-o", str(tmp_path / "1.tmp"))
+    assert r.returncode == 0, r.stderr
+    assert "from world version 1" in r.stderr and "execution succeeded" in r.stderr
+    w1 = _world()
+    assert w1["version"] > 1 and _on(w1) == {"block_a": "block_b", "block_b": "block_c", "block_c": "table"}
+    assert w1["robot"] != w0["robot"] and not w1["held"]
+    r = _tmkit("request", "--wait", "30", "--goal", REVERSED, "--execute", "-o", str(tmp_path / "2.tmp"))
+    assert r.returncode == 0, r.stderr
+    assert f"from world version {w1['version']}" in r.stderr and "execution succeeded" in r.stderr
+    w2 = _world()
+    assert w2["version"] > w1["version"] and _on(w2) == {"block_a": "table", "block_b": "block_a", "block_c": "block_b"}
+    # the second plan starts by unstacking block_a from the tower the first one built
+    assert (tmp_path / "2.tmp").read_text().count("\na UNSTACK block_a block_b") == 1
+    # 2. the example client runs the next goal the same way (plan + execute from the current world)
+    ex = subprocess.run([sys.executable, str(ROOT / "examples" / "plan_client_node.py"), "--execute", THIRD],
+                        capture_output=True, text=True, timeout=240, env=proc_env())
+    assert ex.returncode == 0, ex.stderr
+    assert f"from world version {w2['version']}" in ex.stderr and "execution SUCCEEDED" in ex.stderr
+    w3 = _world()
+    assert w3["version"] > w2["version"]
+    assert _on(w3)["block_a"] == "block_c"
+
+
+def test_two_namespaced_stacks_plan_and_execute_without_cross_talk(stack):
+    stack("/r1")
+    stack("/r2")
+    r1 = _tmkit("request", "--wait", "60", "--goal", "(on block_c block_b)", "--execute", "-o", os.devnull, ns="/r1")
+    assert r1.returncode == 0, r1.stderr
+    # /r1 moved; /r2 did not
+    assert _on(_world("/r1"))["block_c"] == "block_b"
+    w2 = _world("/r2")
+    assert w2["version"] == 1 and _on(w2)["block_c"] == "block_a"
+    r2 = _tmkit("request", "--wait", "60", "--goal", "(holding block_b)", "--execute", "-o", os.devnull, ns="/r2")
+    assert r2.returncode == 0, r2.stderr
+    assert "from world version 1" in r2.stderr
+    assert _world("/r2")["held"] == {"block_b": "table"}
+    assert "block_b" not in _world("/r1")["held"]
+    # nothing in the root namespace
+    r = _tmkit("world", "--wait", "2", timeout=30)
+    assert r.returncode == 2 and "no world on /tmkit/world" in r.stderr
