@@ -8,6 +8,8 @@
   <license>BSD-3-Clause</license>
 
   <exec_depend>rclpy</exec_depend>
+  <exec_depend>rcl_interfaces</exec_depend>
+  <exec_depend>ament_index_python</exec_depend>
   <exec_depend>launch</exec_depend>
   <exec_depend>launch_ros</exec_depend>
   <exec_depend>tmkit_msgs</exec_depend>
@@ -18,10 +20,19 @@
   <exec_depend>geometry_msgs</exec_depend>
   <exec_depend>visualization_msgs</exec_depend>
   <exec_depend>action_msgs</exec_depend>
+  <exec_depend>builtin_interfaces</exec_depend>
+  <exec_depend>python3-numpy</exec_depend>
+  <exec_depend>python3-yaml</exec_depend>
   <exec_depend>python3-click</exec_depend>
-  <exec_depend>python3-rich-pip</exec_depend>
-  <exec_depend>python3-rosbags-pip</exec_depend>
-
+  <exec_depend>python3-matplotlib</exec_depend>
+  <exec_depend>python3-pil</exec_depend>
+  <exec_depend>python3-ruamel.yaml</exec_depend>
+  <exec_depend>python3-lz4</exec_depend>
+  <!-- Python modules without a rosdep key that provides them (the PyPI wheels are the
+       ones with Python bindings: Pinocchio, coal, OMPL; example-robot-data ships the
+       robot models), installed with pip into the same environment as rclpy:
+         pip install pin==4.1.0 coal==3.0.3 ompl==2.0.1 example-robot-data==6.0.0 z3-solver==5.4.1.0 pddl==0.5.1 ruckig==0.19.4 orjson==3.13.0 rosbags==0.11.9 rich==15.0.0
+       (requirements.txt pins every version; README "Package dependencies"). -->
   <test_depend>python3-pytest</test_depend>
 
   <export>

@@ -8,6 +8,7 @@
   <license>BSD-3-Clause</license>
 
   <exec_depend>rclpy</exec_depend>
+  <exec_depend>rcl_interfaces</exec_depend>
   <exec_depend>launch</exec_depend>
   <exec_depend>launch_ros</exec_depend>
   <exec_depend>tmkit_msgs</exec_depend>
@@ -19,13 +20,11 @@
   <exec_depend>builtin_interfaces</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
-  <exec_depend>pinocchio</exec_depend>
-  <exec_depend>coal</exec_depend>
-  <exec_depend>ompl</exec_depend>
-  <exec_depend>example-robot-data</exec_depend>
-  <exec_depend>python3-z3-solver-pip</exec_depend>
-  <exec_depend>python3-orjson-pip</exec_depend>
-
+  <!-- Python modules without a rosdep key that provides them (the PyPI wheels are the
+       ones with Python bindings: Pinocchio, coal, OMPL; example-robot-data ships the
+       robot models), installed with pip into the same environment as rclpy:
+         pip install pin==4.1.0 coal==3.0.3 ompl==2.0.1 example-robot-data==6.0.0 z3-solver==5.4.1.0 pddl==0.5.1 ruckig==0.19.4 orjson==3.13.0 rosbags==0.11.9 rich==15.0.0
+       (requirements.txt pins every version; README "Package dependencies"). -->
   <test_depend>python3-pytest</test_depend>
   <test_depend>python3-hypothesis</test_depend>
 
