@@ -106,3 +106,30 @@ def test_two_namespaced_stacks_plan_and_execute_without_cross_talk(stack):
     # nothing in the root namespace
     r = _tmkit("world", "--wait", "2", timeout=30)
     assert r.returncode == 2 and "no world on /tmkit/world" in r.stderr
+
+
+def test_a_request_whose_planner_dies_ends_at_once_and_ctrl_c_exits_130():
+    import signal
+
+    planner = subprocess.Popen([TMKIT, "node", "planner"], env=proc_env(), stdout=subprocess.DEVNULL,
+                               stderr=subprocess.PIPE, text=True)
+    try:
+        req = subprocess.Popen([TMKIT, "request", "--wait", "60", "--goal", "(and (on block_a block_b) (on block_b block_c) (on block_c block_a))",
+                                "--timeout", "300", "-o", os.devnull],
+                               env=proc_env(), stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+        for line in planner.stderr:  # the request is being planned (an impossible goal: it takes the time limit)
+            if "planning:" in line:
+                break
+        planner.terminate()  # the planner stops mid-planning on the first SIGTERM and leaves the graph
+        planner.wait(timeout=10)
+        _, err = req.communicate(timeout=15)  # long before the 300 s planning limit
+        assert req.returncode == 2 and "left the ROS graph" in err, err
+    finally:
+        stop_proc(planner)
+    # nothing serves: Ctrl-C while the client waits exits 130 without a traceback
+    req = subprocess.Popen([TMKIT, "request", "--wait", "60", "--goal", SUSSMAN], env=proc_env(),
+                           stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True)
+    time.sleep(3)  # the client is up and waiting (sleeping is fine here: no result depends on it)
+    req.send_signal(signal.SIGINT)
+    _, err = req.communicate(timeout=20)
+    assert req.returncode == 130 and "Traceback" not in err and "interrupted" in err, err

@@ -100,7 +100,8 @@ def run_demo(scene: str, goal: str, out: Path, rate: float, pictures: bool, gif_
         shutil.rmtree(bag)
     env = dict(os.environ)
     env["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
-    env.setdefault("ROS_DOMAIN_ID", str(150 + os.getpid() % 80))
+    # 1..100: Linux's ephemeral ports leave domains 0-101 (and 215-232) free of clashes
+    env.setdefault("ROS_DOMAIN_ID", str(1 + os.getpid() % 100))
     env["PYTHONUNBUFFERED"] = "1"
     os.environ["ROS_DOMAIN_ID"] = env["ROS_DOMAIN_ID"]
     rows: dict = {}
@@ -127,11 +128,15 @@ def run_demo(scene: str, goal: str, out: Path, rate: float, pictures: bool, gif_
     exec_client = ActionClient(node, ExecutePlan, "/tmkit/execute_plan")
 
     def spin_until(pred, limit: float, what: str) -> None:
+        """Spin until pred(); any node that exits meanwhile ends the demo at once, naming it."""
         deadline = time.monotonic() + limit
-        while not pred():
+        while True:
             for p in procs:
                 if p.popen.poll() is not None:
-                    raise DemoError(f"the {p.name} node exited (code {p.popen.returncode}) while {what}:\n{_tail(p.log)}")
+                    raise DemoError(f"the {p.name} node exited (code {p.popen.returncode}) while {what}; "
+                                    f"the end of {p.log}:\n{_tail(p.log)}")
+            if pred():
+                return
             if time.monotonic() > deadline:
                 raise DemoError(f"timed out after {limit:g} s {what}")
             rclpy.spin_once(node, timeout_sec=0.05)
@@ -170,16 +175,16 @@ def run_demo(scene: str, goal: str, out: Path, rate: float, pictures: bool, gif_
         if not handle.accepted:
             raise DemoError("the executor rejected the plan")
         rfut = handle.get_result_async()
-        last = -1.0
-        deadline = time.monotonic() + 600
-        while not rfut.done():
-            spin_until(lambda: True, 1, "executing")
-            rclpy.spin_once(node, timeout_sec=0.05)
-            if progress["p"] - last >= 0.2:
-                last = progress["p"]
+        last = [-1.0]
+
+        def executed() -> bool:
+            # a progress line when there is something to say: an action running, 20 % more done
+            if progress["action"] and progress["p"] - last[0] >= 0.2:
+                last[0] = progress["p"]
                 echo(f"      {100 * progress['p']:5.1f}%  {progress['action']}")
-            if time.monotonic() > deadline:
-                raise DemoError("execution did not finish in 600 s")
+            return rfut.done()
+
+        spin_until(executed, 600, "executing")
         result = rfut.result().result
         if not result.success:
             raise DemoError(f"execution failed: {result.message}")
