@@ -342,7 +342,8 @@ class ExecutorNode(Node):
         with self._world_lock:
             ns = self.get_clock().now().nanoseconds if stamp_ns is None else int(stamp_ns)
             w = self.world.update(self.scene, q, state, ns)
-            self.world_pub.publish(world_to_msg(w))
+            if self.context.ok():
+                self.world_pub.publish(world_to_msg(w))
             return w
 
     @property
@@ -412,7 +413,8 @@ class ExecutorNode(Node):
                     if job.result is not None:
                         job.result.world_version = w.version
                 except Exception as e:
-                    self.get_logger().error(f"cannot publish the world: {type(e).__name__}: {e}")
+                    if self.context.ok():  # not during shutdown
+                        self.get_logger().error(f"cannot publish the world: {type(e).__name__}: {e}")
                 with self._lock:
                     self._busy = False
                 job.done.set()
@@ -624,7 +626,7 @@ class ExecutorNode(Node):
         if not self.get_parameter("auto_execute").value:
             return
         try:
-            req = PlanRequest.from_msg(msg, source="tmkit/plan")
+            req = PlanRequest.from_msg(msg, source=self.resolve_topic_name("tmkit/plan"))
         except ValueError as e:
             self.get_logger().error(f"ignored a plan on tmkit/plan: {e}")
             return

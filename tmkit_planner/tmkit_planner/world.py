@@ -22,7 +22,7 @@ from typing import Any, Mapping, Sequence
 
 import numpy as np
 
-from .scene import ConfigurationError, SceneModel, SceneState
+from .scene import WORLD, ConfigurationError, SceneModel, SceneState
 
 __all__ = ["WorldError", "WorldState", "WorldModel"]
 
@@ -167,7 +167,7 @@ class WorldState:
             cur = obj
             while cur in by:
                 cur = by[cur]
-            if not scene.is_robot_frame(cur):
+            if cur == WORLD or not scene.is_robot_frame(cur):
                 raise WorldError(f"world: {obj!r} is listed as held but does not hang from the robot")
         return SceneState(names=tuple(names), parents=parents, poses=poses, grasped_from=tuple(self.held))
 
