@@ -138,6 +138,9 @@ class MonitorNode(Node):
         self._last_reparent_ns = 0
         self._world_version = 0
         self._sources = PublisherSources(window=1.0)
+        self._js_topic = self.resolve_topic_name("joint_states")
+        self._n_pubs = 1
+        self._pubs_checked_at = -math.inf
         self._in_conflict = False
         self._clearance_period = 0.0
         rate = float(self.get_parameter("clearance_rate").value)
@@ -260,14 +263,18 @@ class MonitorNode(Node):
         return got
 
     def _on_joint_state(self, msg: JointState, info) -> None:
-        gid = info.get("publisher_gid") if isinstance(info, dict) else None
-        if gid is not None and self._sources.see(gid, time.monotonic()):
+        now = time.monotonic()
+        if now >= self._pubs_checked_at + 0.25:  # the graph, at most 4 times a second
+            self._pubs_checked_at = now
+            self._n_pubs = self.count_publishers(self._js_topic)
+        seq = info.get("publication_sequence_number") if isinstance(info, dict) else None
+        if self._sources.see(seq, self._n_pubs, now):
             self.stats.unchecked_states += 1
             if not self._in_conflict:
                 self._in_conflict = True
                 self.stats.source_conflicts += 1
                 who = publisher_names(self, "joint_states")
-                text = (f"{len(self._sources.last_seen)} publishers on {self.resolve_topic_name('joint_states')} "
+                text = (f"{self._n_pubs} publishers on {self._js_topic} "
                         f"({', '.join(who) or 'unknown nodes'}): their states interleave and are not checked; "
                         "stop all but one source")
                 self.get_logger().error(text)

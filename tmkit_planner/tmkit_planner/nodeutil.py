@@ -136,22 +136,27 @@ def spin_until_shutdown(node: Node, executor: Executor, on_exit: Callable[[], No
 class PublisherSources:
     """Tells when messages on one topic come from more than one publisher at a time.
 
-    Feed :meth:`see` with each message's publisher GID (rclpy's message info
-    ``publisher_gid``) and a monotonic time; it returns True while a second
-    publisher has been heard within ``window`` seconds (two ``joint_states``
-    sources interleave: their states are not one robot's motion).
+    rclpy's message info carries each message's ``publication_sequence_number``
+    (consecutive per publisher) but not the publisher.  With more than one
+    publisher in the graph, a sequence number that does not follow the last one
+    means two sources interleave (their states are not one robot's motion); the
+    conflict lasts until ``window`` seconds pass without such a break.  Without
+    sequence numbers, more than one publisher is taken as a conflict.
     """
 
     def __init__(self, window: float = 1.0):
         self.window = window
-        self.last_seen: dict[bytes, float] = {}
+        self.last_seq: int | None = None
+        self.last_break = -float("inf")
 
-    def see(self, gid, now: float) -> bool:
-        key = bytes(gid) if gid is not None else b""
-        self.last_seen[key] = now
-        for k in [k for k, t in self.last_seen.items() if now - t > self.window]:
-            del self.last_seen[k]
-        return len(self.last_seen) > 1
+    def see(self, seq: int | None, n_publishers: int, now: float) -> bool:
+        if seq is None:
+            return n_publishers > 1
+        brk = self.last_seq is not None and seq != self.last_seq + 1
+        self.last_seq = seq
+        if brk and n_publishers > 1:
+            self.last_break = now
+        return n_publishers > 1 and now - self.last_break < self.window
 
 
 def publisher_names(node: Node, topic: str) -> list[str]:
