@@ -56,9 +56,15 @@ def stack():
 
     yield start
     for p in procs:
+        p.terminate()
+    codes = []
+    for p in procs:  # every node stops cleanly on the first SIGTERM (stop_proc would kill it after 10 s)
+        try:
+            codes.append(p.wait(timeout=10))
+        except subprocess.TimeoutExpired:
+            codes.append("hung")
         stop_proc(p)
-    for p in procs:  # every node stops on the first SIGTERM
-        assert p.returncode is not None
+    assert codes == [0] * len(procs), codes
 
 
 def test_plan_execute_three_goals_each_from_where_the_last_left(stack, tmp_path):
@@ -133,3 +139,29 @@ def test_a_request_whose_planner_dies_ends_at_once_and_ctrl_c_exits_130():
     req.send_signal(signal.SIGINT)
     _, err = req.communicate(timeout=20)
     assert req.returncode == 130 and "Traceback" not in err and "interrupted" in err, err
+
+
+def test_the_demo_ends_at_once_naming_a_node_that_dies_while_executing(tmp_path):
+    import signal
+
+    demo = subprocess.Popen([TMKIT, "demo", "-o", str(tmp_path / "demo"), "--no-pictures", "--rate", "250"],
+                            env=proc_env(), stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        for line in demo.stdout:
+            if "[3/6]" in line:  # executing the Sussman plan (about 14 s of motion)
+                break
+        log = tmp_path / "demo" / "executor.log"
+        deadline = time.monotonic() + 60
+        while "executing plan from goal" not in log.read_text() and time.monotonic() < deadline:
+            time.sleep(0.05)  # poll the node's log until it streams
+        kids = subprocess.run(["pgrep", "-P", str(demo.pid), "-f", "node executor"], capture_output=True, text=True)
+        pid = int(kids.stdout.split()[0])
+        os.kill(pid, signal.SIGKILL)
+        _, err = demo.communicate(timeout=60)  # long before the 600 s execution limit
+    finally:
+        if demo.poll() is None:
+            demo.kill()
+            demo.wait()
+    assert demo.returncode == 1
+    assert "the executor node exited (code -9) while executing" in err, err
+    assert "executing plan from goal" in err  # the tail of its log
