@@ -187,8 +187,8 @@ class MonitorNode(Node):
         except WorldError as e:
             self.get_logger().error(f"ignored world version {msg.version}: {e}")
             return
-        if w.version <= self._world_version:
-            return
+        if w.version == self._world_version:
+            return  # seen (a lower version: the executor restarted)
         self._world_version = w.version
         if w.stamp_ns and w.stamp_ns < self._last_reparent_ns:
             return  # reparents after this world were applied already; they are newer

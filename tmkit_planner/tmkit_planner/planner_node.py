@@ -118,9 +118,8 @@ class PlannerNode(Node):
 
     # ------------------------------------------------------------------ world
     def _on_world(self, msg: WorldStateMsg) -> None:
-        with self._world_cv:
-            if self._world is None or msg.version >= self._world.version or msg.scene != self._world.scene:
-                self._world = msg
+        with self._world_cv:  # the latest received (a restarted executor starts again at version 1)
+            self._world = msg
             self._world_cv.notify_all()
 
     def latest_world(self, min_version: int = 0, wait: float = WORLD_WAIT) -> WorldStateMsg | None:
