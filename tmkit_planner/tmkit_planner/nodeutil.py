@@ -137,11 +137,12 @@ class PublisherSources:
     """Tells when messages on one topic come from more than one publisher at a time.
 
     rclpy's message info carries each message's ``publication_sequence_number``
-    (consecutive per publisher) but not the publisher.  With more than one
-    publisher in the graph, a sequence number that does not follow the last one
-    means two sources interleave (their states are not one robot's motion); the
-    conflict lasts until ``window`` seconds pass without such a break.  Without
-    sequence numbers, more than one publisher is taken as a conflict.
+    (increasing per publisher) but not the publisher.  With more than one
+    publisher in the graph, a sequence number that goes back means two sources
+    interleave (their states are not one robot's motion); the conflict lasts
+    until ``window`` seconds pass without going back.  A gap forward is not one
+    (a reader that drops messages under load sees gaps).  Without sequence
+    numbers, more than one publisher is taken as a conflict.
     """
 
     def __init__(self, window: float = 1.0):
@@ -152,7 +153,7 @@ class PublisherSources:
     def see(self, seq: int | None, n_publishers: int, now: float) -> bool:
         if seq is None:
             return n_publishers > 1
-        brk = self.last_seq is not None and seq != self.last_seq + 1
+        brk = self.last_seq is not None and seq <= self.last_seq
         self.last_seq = seq
         if brk and n_publishers > 1:
             self.last_break = now
