@@ -93,6 +93,17 @@ def test_plan_execute_three_goals_each_from_where_the_last_left(stack, tmp_path)
     w3 = _world()
     assert w3["version"] > w2["version"]
     assert _on(w3)["block_a"] == "block_c"
+    # an explicit start world: the scene file's start again, whatever the executor's world is now
+    (tmp_path / "w0.json").write_text(json.dumps(w0))
+    r = _tmkit("request", "--goal", SUSSMAN, "--start-world", str(tmp_path / "w0.json"), "-o", str(tmp_path / "4.tmp"))
+    assert r.returncode == 0, r.stderr
+    assert "from world version 1" in r.stderr
+    assert (tmp_path / "4.tmp").read_text().split("\na ")[1].startswith("UNSTACK block_c block_a")
+    bad = dict(w0, frames={**w0["frames"], "block_z": {"parent": "table", "pose": [0, 0, 0, 0, 0, 0, 1]}})
+    (tmp_path / "bad.json").write_text(json.dumps(bad))
+    r = _tmkit("request", "--goal", SUSSMAN, "--start-world", str(tmp_path / "bad.json"))
+    assert r.returncode == 1 and "bad start world: world: frames not in scene panda_blocks: block_z" in r.stderr
+    assert _world()["version"] == w3["version"]  # planning changes no world
 
 
 def test_two_namespaced_stacks_plan_and_execute_without_cross_talk(stack):

@@ -1,5 +1,6 @@
 """The world model (ROS-free) and its message adapter."""
 
+import math
 from dataclasses import replace
 
 import numpy as np
@@ -108,3 +109,22 @@ def test_a_world_of_another_scene_is_refused(scene):
     ans = svc.plan(PlanRequest(goal="(holding block_a)", world=w))
     assert not ans.success and ans.status == "invalid_request"
     assert "a world of scene 'ur5_blocks'" in ans.message
+
+
+def test_a_world_round_trip_gives_back_the_exact_scene_state(scene):
+    """The planner must see the executor's scene graph bit for bit (contacts are checked to the last ulp)."""
+    from tmkit_planner.worldmsg import msg_to_world, world_to_msg
+
+    chk = Checker(scene)
+    q = scene.start_q.copy()
+    q[0], q[5] = 0.4123456789, 1.234567
+    st = chk.reparent(scene.initial_state, q, "block_c", scene.end_effector)
+    q[0] = -0.3
+    st = chk.reparent(st, q, "block_c", "table")
+    # a unit quaternion that dividing by its computed norm would change in the last digit
+    z, w = 0.14943813247359924, 0.9887710779360422
+    n = math.sqrt(z * z + w * w)
+    assert (z / n, w / n) != (z, w)
+    st = st.with_parent("block_b", "table", (0.1, 0.2, 0.125, 0.0, 0.0, z, w))
+    back = msg_to_world(world_to_msg(WorldState.of(scene, q, st))).scene_state(scene)
+    assert back == st

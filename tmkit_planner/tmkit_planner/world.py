@@ -38,6 +38,8 @@ def _pose7(v: Sequence[float], what: str) -> tuple[float, ...]:
     n = math.sqrt(sum(x * x for x in t[3:]))
     if not 0.9 < n < 1.1:
         raise WorldError(f"{what}: the orientation quaternion has norm {n:.4g}, not 1")
+    if abs(n - 1.0) < 1e-9:
+        return t  # bit-exact: the planner must see the executor's poses, not a rounding of them
     return t[:3] + tuple(x / n for x in t[3:])
 
 

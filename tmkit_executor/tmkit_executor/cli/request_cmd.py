@@ -26,9 +26,13 @@ DEFAULT_PLANNING = 120.0
 
 def call_plan_task(node, goal: str = "", problem: str = "", scene: str = "", domain: str = "",
                    timeout: float = 0.0, seed: int = -1, wait: float = 10.0, service: str = "tmkit/plan_task",
-                   min_world_version: int = 0):
-    """Call the planner from ``node``; returns the PlanTask response (raises ClientError)."""
+                   min_world_version: int = 0, start_world=None):
+    """Call the planner from ``node``; returns the PlanTask response (raises ClientError).
+
+    ``start_world``: a :class:`tmkit_planner.world.WorldState` to plan from (None: the current world)."""
     from tmkit_msgs.srv import PlanTask
+
+    from tmkit_planner.worldmsg import world_to_msg
 
     client = node.create_client(PlanTask, service)
     name = node.resolve_service_name(service)
@@ -36,6 +40,8 @@ def call_plan_task(node, goal: str = "", problem: str = "", scene: str = "", dom
         wait_for_server(node, client.service_is_ready, f"planner serves {name}; start one with: tmkit node planner", wait)
         req = PlanTask.Request(goal=goal, problem=problem, scene=scene, domain=domain, timeout=float(timeout),
                                seed=int(seed), min_world_version=int(min_world_version))
+        if start_world is not None:
+            req.start_world = world_to_msg(start_world)
         limit = (timeout if timeout > 0 else DEFAULT_PLANNING) + ANSWER_MARGIN
         return wait_future(node, client.call_async(req), limit, client.service_is_ready, f"the planner ({name})")
     finally:
@@ -96,16 +102,30 @@ _STATUS = {4: "succeeded", 5: "canceled", 6: "aborted"}
 @click.option("--timeout", default=0.0, help="Planning time limit (s); 0 = the planner's default.")
 @click.option("--seed", default=-1, help="Motion seed; negative = the planner's default.")
 @click.option("--wait", default=10.0, show_default=True, help="Seconds to wait for the planner (and executor) to appear.")
+@click.option("--start-world", "start_world_path", type=click.Path(exists=True, dir_okay=False),
+              help="Plan from this world (JSON, as 'tmkit world --json' prints it) instead of the current one.")
 @click.option("--execute", is_flag=True, help="Execute the plan on the running executor (tmkit/execute_plan) and wait for the result.")
 @click.option("--speed", default=0.0, help="With --execute: speed scale in (0, 1]; 0 = the executor's default.")
 @click.option("-o", "--output", type=click.Path(dir_okay=False, allow_dash=True), help="Write the plan file here (default stdout).")
-def request(goal, problem_path, scene, domain, timeout, seed, wait, execute, speed, output):
+def request(goal, problem_path, scene, domain, timeout, seed, wait, start_world_path, execute, speed, output):
     """Ask a running planner node for a plan (tmkit/plan_task), from the current world; optionally execute it."""
     problem = open(problem_path, encoding="utf-8").read() if problem_path else ""
+    start_world = None
+    if start_world_path:
+        import json
+
+        from tmkit_planner.world import WorldError, WorldState
+
+        try:
+            with open(start_world_path, encoding="utf-8") as f:
+                start_world = WorldState.from_dict(json.load(f))
+        except (OSError, ValueError, WorldError) as e:
+            click.echo(f"{start_world_path}: error: {e}", err=True)
+            raise SystemExit(2) from None
     code = 0
     with client_session("tmkit_request") as node:
         res = call_plan_task(node, goal=goal, problem=problem, scene=scene, domain=domain, timeout=timeout,
-                             seed=seed, wait=wait)
+                             seed=seed, wait=wait, start_world=start_world)
         if not res.success:
             click.echo(f"error: {res.message}", err=True)
             raise SystemExit(1)
