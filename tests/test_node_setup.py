@@ -108,7 +108,8 @@ def test_executor_parameters_robot_description_and_a_second_joint_states_source(
         # replay refuses to become a second source while the executor runs
         r = subprocess.run([TMKIT, "replay", str(DATA / "panda_unstack_c.tmp"), "--scene", "panda_blocks"],
                            capture_output=True, text=True, timeout=120, env=proc_env())
-        assert r.returncode == 3 and "already has a publisher" in r.stderr and "/tmkit_executor" in r.stderr, r.stderr
+        # before streaming, or within a moment when DDS discovery of the executor came late
+        assert r.returncode == 3 and "another publisher" in r.stderr, r.stderr
     finally:
         err = stop_proc(ex)
         stop_proc(mon)

@@ -125,13 +125,30 @@ def replay(plan: str, scene_name: str, rate: float, speed: float, start_path: st
                 time.sleep(0.02)
         from tmkit_planner.nodeutil import publisher_names
 
-        others = [n for n in publisher_names(node, "joint_states") if not n.endswith("/tmkit_replay")]
-        if others:
-            click.echo(f"{plan}: error: {node.joint_state_pub.topic_name} already has a publisher ({', '.join(others)}); "
-                       "a second source would interleave with it (a monitor reports it as such). Stop it, or execute "
+        def other_sources() -> list[str]:
+            names = [n for n in publisher_names(node, "joint_states") if not n.endswith("/tmkit_replay")]
+            return ["a node not yet known by name" if "_UNKNOWN_" in n else n for n in names]
+
+        # let discovery settle (the graph unchanged for 0.5 s, at most --wait-timeout) before looking
+        settle_until = time.monotonic() + max(wait_timeout, 0.5)
+        last, stable_since = None, time.monotonic()
+        while time.monotonic() < settle_until:
+            snap = (tuple(sorted(node.get_node_names_and_namespaces())), tuple(other_sources()))
+            if snap != last:
+                last, stable_since = snap, time.monotonic()
+            elif time.monotonic() - stable_since >= 0.5:
+                break
+            time.sleep(0.05)
+
+        def refuse(others: list[str], when: str) -> None:
+            click.echo(f"{plan}: error: {node.joint_state_pub.topic_name} {when} another publisher ({', '.join(others)}); "
+                       "a second source interleaves with it (a monitor reports it as such). Stop it, or execute "
                        "through the running executor: tmkit request --execute", err=True)
-            code = 3
-            raise SystemExit(code)
+            raise SystemExit(3)
+
+        others = other_sources()
+        if others:
+            refuse(others, "already has")
         job = node.start_job(PlanRequest(text=text, filename=plan, speed_scale=speed, source=plan))
         with Progress(
             TextColumn("[bold]{task.description}"), BarColumn(), TextColumn("{task.percentage:>5.1f}%"),
@@ -140,6 +157,10 @@ def replay(plan: str, scene_name: str, rate: float, speed: float, start_path: st
         ) as progress:
             task = progress.add_task("replay", total=1.0, action="")
             while not job.done.wait(0.1):
+                others = other_sources()  # one discovered late (or started meanwhile): stop at once
+                if others:
+                    node.shutdown()
+                    refuse(others, "has")
                 if job.schedule is not None and job.streaming:
                     p = job.progress
                     progress.update(task, completed=p.fraction, action=job.schedule.action_of_op(p.op_index))
