@@ -95,6 +95,9 @@ def spin_until_shutdown(node: Node, executor: Executor, on_exit: Callable[[], No
                         stop: Callable[[], None] | None = None) -> None:
     """Spin ``node`` on ``executor`` until SIGINT/SIGTERM or shutdown, then clean up once.
 
+    The executor spins on a thread of its own while the main thread waits for the
+    signal with Python's own handlers (they replace rclpy's): a main thread blocked
+    inside a DDS wait could miss a signal, so the node would keep spinning.
     ``stop`` (optional) is called first and should ask running work to end (cancel a
     stream or a planning call); ``on_exit`` then runs (e.g. a final summary), the
     executor shuts down, the node is destroyed and rclpy shut down.  Clean-up that
@@ -102,30 +105,51 @@ def spin_until_shutdown(node: Node, executor: Executor, on_exit: Callable[[], No
     return) ends the process anyway, so the first signal always stops the node.
     A second signal during the clean-up is ignored.
     """
-    executor.add_node(node)
-    try:
-        executor.spin()
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
+    stop_requested = threading.Event()
+
+    def on_signal(signum, frame) -> None:  # noqa: ARG001
+        stop_requested.set()
+
+    in_main = threading.current_thread() is threading.main_thread()
+    if in_main:
         for sig in (signal.SIGINT, signal.SIGTERM):
-            try:
-                signal.signal(sig, signal.SIG_IGN)
-            except (ValueError, OSError):  # not the main thread
-                pass
-        _hard_exit_after(EXIT_DEADLINE, 0)
+            signal.signal(sig, on_signal)
+    executor.add_node(node)
+
+    def spin() -> None:
         try:
-            if stop is not None:
-                stop()
-            if on_exit is not None:
-                on_exit()
-            executor.shutdown(timeout_sec=0.5)
-            node.destroy_node()
-            rclpy.try_shutdown()
-        except KeyboardInterrupt:
+            executor.spin()
+        except (KeyboardInterrupt, ExternalShutdownException):
             pass
-        except Exception as e:  # the context may already be gone; never a traceback on the way out
-            print(f"{node.get_name()}: during shutdown: {type(e).__name__}: {e}", file=sys.stderr, flush=True)
+        except Exception as e:  # a failing callback ends the node, with its reason
+            print(f"{node.get_name()}: {type(e).__name__}: {e}", file=sys.stderr, flush=True)
+        finally:
+            stop_requested.set()
+
+    spinner = threading.Thread(target=spin, name="tmkit-spin", daemon=True)
+    spinner.start()
+    try:
+        while not stop_requested.wait(0.2):
+            pass
+    except KeyboardInterrupt:
+        pass
+    if in_main:
+        for sig in (signal.SIGINT, signal.SIGTERM):
+            signal.signal(sig, signal.SIG_IGN)
+    _hard_exit_after(EXIT_DEADLINE, 0)
+    try:
+        if stop is not None:
+            stop()
+        if on_exit is not None:
+            on_exit()
+        executor.shutdown(timeout_sec=0.5)
+        node.destroy_node()
+        rclpy.try_shutdown()
+    except KeyboardInterrupt:
+        pass
+    except Exception as e:  # the context may already be gone; never a traceback on the way out
+        print(f"{node.get_name()}: during shutdown: {type(e).__name__}: {e}", file=sys.stderr, flush=True)
+    spinner.join(timeout=0.5)
     # threads still busy (a planning call in C code) would keep the interpreter alive
     if threading.active_count() > 2:
         sys.stdout.flush()
