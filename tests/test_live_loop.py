@@ -74,7 +74,8 @@ def test_plan_execute_three_goals_each_from_where_the_last_left(stack, tmp_path)
     # 1. tmkit request --execute, twice, no start given
     r = _tmkit("request", "--wait", "60", "--goal", SUSSMAN, "--execute", "-o", str(tmp_path / "1.tmp"))
     assert r.returncode == 0, r.stderr
-    assert "from world version 1" in r.stderr and "execution succeeded" in r.stderr
+    # world 1 is the scene file's start: a planner that has not heard the executor yet plans from the same place
+    assert ("from world version 1" in r.stderr or "from the scene file's start" in r.stderr) and "execution succeeded" in r.stderr
     w1 = _world()
     assert w1["version"] > 1 and _on(w1) == {"block_a": "block_b", "block_b": "block_c", "block_c": "table"}
     assert w1["robot"] != w0["robot"] and not w1["held"]
