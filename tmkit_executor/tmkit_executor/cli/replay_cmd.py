@@ -7,7 +7,9 @@ reparent and action events, every state checked online.
 
 Exit status: 0 when the whole plan was streamed; 1 when the plan is invalid or
 a violation stopped it (the report is printed); 2 when the scene or the start
-file cannot be loaded.
+file cannot be loaded; 3 when another node already publishes ``joint_states``
+(an executor, another replay): two sources would interleave, and a monitor would
+read them as jumps and collisions.
 """
 
 from __future__ import annotations
@@ -87,6 +89,7 @@ def replay(plan: str, scene_name: str, rate: float, speed: float, start_path: st
                 Parameter("rate", value=float(rate)),
                 Parameter("idle_rate", value=0.0),
                 Parameter("stream_priority", value=int(priority)),
+                Parameter("publish_robot_description", value=False),
             ],
         )
     except (SceneError, ConfigurationError, FileNotFoundError) as e:
@@ -125,6 +128,32 @@ def replay(plan: str, scene_name: str, rate: float, speed: float, start_path: st
                 or any(p.get_subscription_count() < 1 for p in pubs)
             ):
                 time.sleep(0.02)
+        from tmkit_planner.nodeutil import publisher_names
+
+        def other_sources() -> list[str]:
+            names = [n for n in publisher_names(node, "joint_states") if not n.endswith("/tmkit_replay")]
+            return ["a node not yet known by name" if "_UNKNOWN_" in n else n for n in names]
+
+        # let discovery settle (the graph unchanged for 0.5 s, at most --wait-timeout) before looking
+        settle_until = time.monotonic() + max(wait_timeout, 0.5)
+        last, stable_since = None, time.monotonic()
+        while time.monotonic() < settle_until:
+            snap = (tuple(sorted(node.get_node_names_and_namespaces())), tuple(other_sources()))
+            if snap != last:
+                last, stable_since = snap, time.monotonic()
+            elif time.monotonic() - stable_since >= 0.5:
+                break
+            time.sleep(0.05)
+
+        def refuse(others: list[str], when: str) -> None:
+            click.echo(f"{plan}: error: {node.joint_state_pub.topic_name} {when} another publisher ({', '.join(others)}); "
+                       "a second source interleaves with it (a monitor reports it as such). Stop it, or execute "
+                       "through the running executor: tmkit request --execute", err=True)
+            raise SystemExit(3)
+
+        others = other_sources()
+        if others:
+            refuse(others, "already has")
         job = node.start_job(PlanRequest(text=text, filename=plan, speed_scale=speed, source=plan))
         with Progress(
             TextColumn("[bold]{task.description}"), BarColumn(), TextColumn("{task.percentage:>5.1f}%"),
@@ -133,6 +162,10 @@ def replay(plan: str, scene_name: str, rate: float, speed: float, start_path: st
         ) as progress:
             task = progress.add_task("replay", total=1.0, action="")
             while not job.done.wait(0.1):
+                others = other_sources()  # one discovered late (or started meanwhile): stop at once
+                if others:
+                    node.shutdown()
+                    refuse(others, "has")
                 if job.schedule is not None and job.streaming:
                     p = job.progress
                     progress.update(task, completed=p.fraction, action=job.schedule.action_of_op(p.op_index))
