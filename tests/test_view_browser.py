@@ -147,8 +147,10 @@ def test_live_view_in_chromium_during_replay(tmp_path):
         corner = (np.abs(a[:40, 350:650] - c[:40, 350:650]).max(axis=2) > 40).mean()
         assert corner < changed
     finally:
-        if replay is not None:
-            replay.wait(timeout=120)
-            out, err = replay.communicate()
-            assert replay.returncode == 0, f"replay failed:\n{out}\n{err}"
-        stop_proc(view)
+        try:
+            if replay is not None:
+                replay.wait(timeout=120)
+                out, err = replay.communicate()
+                assert replay.returncode == 0, f"replay failed:\n{out}\n{err}"
+        finally:
+            stop_proc(view)  # whatever failed above: no view process outlives the test
