@@ -132,6 +132,11 @@ def test_unsafe_timed_goals_are_refused_naming_joint_point_and_limit(ros, execut
     ahead[0] += 1.0
     msg = _refused(ros, _timed_goal(names, [(0.0, g, back_v), (0.5, ahead, back_v)]))
     assert "between points 0 and 1: panda_joint1 reaches" in msg and "cubic" in msg, msg
+    # a speed scale too small to be meaningful is refused by name, not an internal error
+    tiny = _timed_goal(names, [(0.0, g, []), (2.0, moved, [])])
+    tiny.speed_scale = 1e-300
+    msg = _refused(ros, tiny)
+    assert msg.startswith("speed_scale: must be 0 (the default) or in [0.001, 1]"), msg
 
 
 def test_a_dense_plan_file_streams_smoothly_over_dds(ros, executor, scene):

@@ -49,6 +49,7 @@ from tmkit_msgs.msg import PlanOp
 from visualization_msgs.msg import MarkerArray
 
 from tmkit_planner import planfile
+from tmkit_planner.guard import RequestGuard, RequestRefused
 from tmkit_planner.checker import DEFAULT_JUMP_TOLERANCE, DEFAULT_RESOLUTION, Checker
 from tmkit_planner.planfile import Plan, PlanFileError
 from tmkit_planner.planmsg import msg_to_plan
@@ -460,9 +461,11 @@ class ExecutorNode(Node):
         if not plan.ops:
             return self._refuse(job, "the plan has no ops (empty TaskMotionPlan and empty plan_file)")
         rate = float(self.get_parameter("rate").value)
+        try:
+            RequestGuard().speed_scale(req.speed_scale)  # the same bounds as every request: [0.001, 1] or 0
+        except RequestRefused as e:
+            return self._refuse(job, str(e))
         speed = req.speed_scale if req.speed_scale else float(self.get_parameter("speed_scale").value)
-        if not (math.isfinite(speed) and 0 < speed <= 1):
-            return self._refuse(job, f"speed_scale must be in (0, 1] (or 0 for the node's default), got {speed}")
         q0, st0 = self._q.copy(), self._state
         resolution = float(self.get_parameter("check_resolution").value)
         # 2. timed motions: finite, increasing, bounded times, velocities within the limits
@@ -587,7 +590,11 @@ class ExecutorNode(Node):
             except ValueError as e:
                 req = PlanRequest(error=f"bad TaskMotionPlan: {e}", source="goal")
         else:
-            req = PlanRequest(text=goal.plan_file, speed_scale=goal.speed_scale, source="goal")
+            try:
+                RequestGuard().text("plan_file", goal.plan_file, RequestGuard().limits.max_plan_chars)
+                req = PlanRequest(text=goal.plan_file, speed_scale=goal.speed_scale, source="goal")
+            except RequestRefused as e:
+                req = PlanRequest(error=str(e), source="goal")
         job = self.start_job(req, reserved=True)
         fb = ExecutePlan.Feedback()
         while not job.done.wait(0.1):
