@@ -10,8 +10,13 @@ whose environment-object placements follow the current
 
 Queries:
 
-* :meth:`Checker.is_valid` -- fast boolean: joint limits, then
-  ``pin.computeCollisions`` with stop at the first collision, no distances.
+* :meth:`Checker.is_valid` -- fast boolean: joint limits, then a
+  conservative bounding-volume filter (:mod:`tmkit_planner.bounds`: covering
+  spheres, compiled; it never passes a state that can collide), and only for
+  the states it cannot pass ``pin.computeCollisions`` on the full meshes with
+  stop at the first collision.  The answer is always the full-mesh answer.
+* :meth:`Checker.states_valid` / :meth:`Checker.all_valid` -- the same for a
+  batch of configurations (one filter call for the batch).
 * :meth:`Checker.check` -- every violation of one configuration, named
   (``collision panda_link1 <-> panda_hand``,
   ``panda_joint4 above upper limit -0.0698 (value 0.1)``), optionally clearance.
@@ -47,9 +52,11 @@ import math
 from dataclasses import dataclass, field
 from typing import Any, Mapping, Sequence
 
+import coal
 import numpy as np
 import pinocchio as pin
 
+from . import bounds
 from .planfile import Action, MotionPlan, Plan, Reparent
 from .scene import ConfigurationError, ReparentError, SceneModel, SceneState, WORLD
 
@@ -68,6 +75,9 @@ __all__ = [
 
 #: Default maximum joint step (rad, or m for prismatic joints) between checked states.
 DEFAULT_RESOLUTION = 0.01
+#: Pairs whose covering spheres overlap in more than this fraction of random
+#: configurations are checked exactly on their own instead of by the filter.
+HARD_PAIR_RATE = 0.5
 #: Default tolerance for "first waypoint equals the current configuration".
 DEFAULT_JUMP_TOLERANCE = 1e-6
 
@@ -217,6 +227,12 @@ class Checker:
         self._active: np.ndarray = np.zeros(self._n_pairs, dtype=bool)
         self._has_clearance_pairs = False
         self._broadphase: Any = None
+        # bounding-volume prefilter (None when the model has joints it does not support)
+        self._filter: bounds.PairFilter | None = None
+        self._use_filter = bounds.supported(self.model)
+        self._robot_covers: dict[int, tuple[np.ndarray, np.ndarray]] = {}
+        self._hard_pairs: list[int] = []
+        self._sample: np.ndarray | None = None
         self.set_state(scene.initial_state if state is None else state)
 
     # ------------------------------------------------------------------ state
@@ -307,6 +323,7 @@ class Checker:
         self._has_clearance_pairs = int(active.sum()) > len(tolerant_active)
         # rebuilt per state so that it sees the new placements and pair flags
         self._broadphase = pin.BroadPhaseManager_DynamicAABBTreeCollisionManager(self.model, gm, gd)
+        self._filter = self._make_filter(active) if self._use_filter else None
         # configuration-independent pairs: any configuration gives the same answer
         pin.updateGeometryPlacements(self.model, self.data, gm, gd, self.scene.start_q)
         coll: list[tuple[str, str]] = []
@@ -315,6 +332,50 @@ class Checker:
                 coll.append(scene.pair_names[k])
         self._static_collisions = _dedupe(coll)
         self._state = state
+
+    def _make_filter(self, active: np.ndarray) -> bounds.PairFilter:
+        """The bounding-volume filter for the current placements and active pairs."""
+        scene, gm, gd = self.scene, self.geometry_model, self.geometry_data
+        n_robot = scene.n_robot_geometries
+        covers, joints, boxes = [], [], []
+        for g, go in enumerate(gm.geometryObjects):
+            if g < n_robot:
+                cover = self._robot_covers.get(g)
+                if cover is None:
+                    cover = self._robot_covers[g] = bounds.sphere_cover(go.geometry, go.placement)
+            else:
+                cover = bounds.sphere_cover(go.geometry, go.placement)
+            covers.append(cover)
+            joints.append(int(go.parentJoint))
+            if isinstance(go.geometry, coal.Box):
+                pl = go.placement
+                boxes.append((pl.rotation.copy(), pl.translation.copy(), np.asarray(go.geometry.halfSide, dtype=np.float64).copy()))
+            else:
+                boxes.append(None)
+        ks = np.flatnonzero(active).tolist()
+        pairs = [(scene.pairs[k][0], scene.pairs[k][1], float(gd.collisionRequests[k].security_margin)) for k in ks]
+        flt = bounds.PairFilter(self.model, covers, joints, boxes, pairs)
+        # pairs whose covers overlap in most configurations (a link resting just
+        # above the floor, say) would flag nearly every state: they leave the
+        # filter and get the exact check of their own (see _hard_pairs_ok)
+        if self._sample is None:
+            self._sample = scene.random_q(np.random.default_rng(0), 256)
+        rates = flt.pair_hit_rates(self._sample)
+        hard = [i for i, r in enumerate(rates) if r > HARD_PAIR_RATE]
+        self._hard_pairs = [ks[i] for i in hard]
+        if hard:
+            keep = [i for i in range(len(ks)) if i not in set(hard)]
+            flt = bounds.PairFilter(self.model, covers, joints, boxes, [pairs[i] for i in keep])
+        return flt
+
+    def _hard_pairs_ok(self, q: np.ndarray) -> bool:
+        """Exact check of the pairs the filter leaves out, at ``q``."""
+        gm, gd = self.geometry_model, self.geometry_data
+        pin.updateGeometryPlacements(self.model, self.data, gm, gd, q)
+        for k in self._hard_pairs:
+            if pin.computeCollision(gm, gd, k):
+                return False
+        return True
 
     # ------------------------------------------------------------------ poses
 
@@ -377,7 +438,70 @@ class Checker:
         scene = self.scene
         if (q < scene.lower).any() or (q > scene.upper).any():
             return False
+        f = self._filter
+        if f is not None and not f.maybe_colliding_one(q):
+            return not self._hard_pairs or self._hard_pairs_ok(q)
         return not pin.computeCollisions(self.model, self.data, self._broadphase, q, True)
+
+    def states_valid(self, states: np.ndarray, state: SceneState | None = None) -> np.ndarray:
+        """:meth:`is_valid` for each row of ``states`` ``(n, nq)``: a boolean array."""
+        if state is not None and state is not self._state:
+            self.set_state(state)
+        Q = np.ascontiguousarray(states, dtype=np.float64)
+        n = Q.shape[0]
+        if self._static_collisions:
+            return np.zeros(n, dtype=bool)
+        ok = ~((Q < self.scene.lower) | (Q > self.scene.upper)).any(axis=1)
+        rows = np.flatnonzero(ok)
+        f = self._filter
+        if f is not None:
+            flagged = f.maybe_colliding(Q[rows])
+            if self._hard_pairs:
+                for k in rows[~flagged].tolist():
+                    ok[k] = self._hard_pairs_ok(Q[k])
+            rows = rows[flagged]
+        model, data, bp = self.model, self.data, self._broadphase
+        for k in rows.tolist():
+            if pin.computeCollisions(model, data, bp, Q[k], True):
+                ok[k] = False
+        return ok
+
+    def all_valid(self, states: np.ndarray, order: Sequence[int] | None = None, state: SceneState | None = None) -> bool:
+        """True when every row of ``states`` is valid (:meth:`is_valid`); stops at
+        the first invalid one.  ``order``: the order in which the rows the
+        filter cannot pass are checked exactly (default: row order), e.g. a
+        bisection order that finds a collision in the middle of a motion early."""
+        if state is not None and state is not self._state:
+            self.set_state(state)
+        if self._static_collisions:
+            return False
+        Q = np.ascontiguousarray(states, dtype=np.float64)
+        if ((Q < self.scene.lower) | (Q > self.scene.upper)).any():
+            return False
+        f = self._filter
+        if f is None:
+            rows = list(order) if order is not None else range(Q.shape[0])
+        else:
+            flagged = f.maybe_colliding(Q)
+            if self._hard_pairs:
+                # every row gets the exact check: the flagged ones in full, the others on the hard pairs
+                rows = list(order) if order is not None else range(Q.shape[0])
+                model, data, bp = self.model, self.data, self._broadphase
+                for k in rows:
+                    if flagged[k]:
+                        if pin.computeCollisions(model, data, bp, Q[k], True):
+                            return False
+                    elif not self._hard_pairs_ok(Q[k]):
+                        return False
+                return True
+            if not flagged.any():
+                return True
+            rows = [k for k in order if flagged[k]] if order is not None else np.flatnonzero(flagged).tolist()
+        model, data, bp = self.model, self.data, self._broadphase
+        for k in rows:
+            if pin.computeCollisions(model, data, bp, Q[k], True):
+                return False
+        return True
 
     def collisions(self, q: np.ndarray, state: SceneState | None = None) -> list[tuple[str, str]]:
         """Every colliding pair at ``q`` as (name, name), deduplicated."""
@@ -469,6 +593,8 @@ class Checker:
         best = Clearance(math.inf, None)
         n_checked = 0
         static_bad = bool(self._static_collisions)
+        flt = self._filter
+        fast = flt is not None and clearance == "none"
 
         def fail(i: int, t: float, q: np.ndarray) -> MotionCheck:
             sc = self.check(q)
@@ -492,6 +618,34 @@ class Checker:
                 base_i = i - 1
             bad = np.flatnonzero(((seg < lower) | (seg > upper)).any(axis=1))
             first_bad = int(bad[0]) if bad.size else seg.shape[0]
+            if fast and not static_bad:
+                # the filter passes most states; the rest get the exact check, in order
+                seg = np.ascontiguousarray(seg)
+                hit = first_bad
+                if self._hard_pairs:
+                    flags = flt.maybe_colliding(seg[:first_bad])
+                    for k in range(first_bad):
+                        if (
+                            pin.computeCollisions(model, data, bp, seg[k], True)
+                            if flags[k]
+                            else not self._hard_pairs_ok(seg[k])
+                        ):
+                            hit = k
+                            break
+                else:
+                    flagged = np.flatnonzero(flt.maybe_colliding(seg[:first_bad]))
+                    for k in flagged.tolist():
+                        if pin.computeCollisions(model, data, bp, seg[k], True):
+                            hit = k
+                            break
+                if hit < seg.shape[0]:
+                    n_checked += hit + 1
+                    t = float(ts[hit])
+                    if t >= 1.0:
+                        return fail(i, 0.0, seg[hit])
+                    return fail(base_i, t, seg[hit])
+                n_checked += seg.shape[0]
+                continue
             for k in range(seg.shape[0]):
                 q = seg[k]
                 n_checked += 1

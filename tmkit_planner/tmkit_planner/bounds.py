@@ -1,0 +1,440 @@
+"""Conservative bounding volumes: a fast "cannot collide" test (ROS-free).
+
+The exact collision check (Pinocchio + coal on the full meshes) costs tens of
+microseconds per configuration.  Most states of a motion are far from any
+contact, and proving that needs much less: every geometry is covered by a few
+spheres (in the frame of the joint it hangs from), boxes fixed in the world
+stay boxes, and a compiled kernel (numba) runs the forward kinematics and the
+sphere tests for a whole batch of configurations.  A configuration whose
+covering volumes are separated for every active collision pair cannot
+collide; only the other ones go to the exact check.
+
+The filter never accepts a colliding state: the covers contain every triangle
+of a mesh (each triangle is clipped to slabs along the mesh's principal axis
+and a sphere is fitted around each clipped piece), boxes are covered by
+spheres around slabs of the box, and a pair is only passed when the
+separation of the covers exceeds the pair's security margin plus
+:data:`SAFETY` metres.  Each pair is tested first with one sphere enclosing
+each geometry, then with the finer covers.
+
+:func:`supported` says whether a model has only the joints the kernel knows
+(one-dof revolute and prismatic, aligned or not).  :class:`PairFilter` is
+built for one scene state (placements of environment objects, active pairs,
+margins) and answers :meth:`PairFilter.maybe_colliding`.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Sequence
+
+import coal
+import numpy as np
+import pinocchio as pin
+from numba import njit
+
+__all__ = ["SAFETY", "PairFilter", "supported", "sphere_cover"]
+
+#: Extra separation (m) a pair of covers must have to be passed without the exact check.
+SAFETY = 1e-6
+#: Target length (m) of the slabs a mesh is cut into along its principal axis.
+SLAB_LENGTH = 0.05
+#: Most slabs (spheres) per geometry.
+MAX_SLABS = 8
+
+_REVOLUTE = {"JointModelRX": (1.0, 0.0, 0.0), "JointModelRY": (0.0, 1.0, 0.0), "JointModelRZ": (0.0, 0.0, 1.0)}
+_PRISMATIC = {"JointModelPX": (1.0, 0.0, 0.0), "JointModelPY": (0.0, 1.0, 0.0), "JointModelPZ": (0.0, 0.0, 1.0)}
+
+
+def _joint_kind(jm) -> tuple[str, np.ndarray] | None:
+    name = jm.shortname()
+    if name in _REVOLUTE:
+        return "r", np.array(_REVOLUTE[name])
+    if name in _PRISMATIC:
+        return "p", np.array(_PRISMATIC[name])
+    if name == "JointModelRevoluteUnaligned":
+        return "r", np.asarray(jm.extract().axis, dtype=np.float64).copy()
+    if name == "JointModelPrismaticUnaligned":
+        return "p", np.asarray(jm.extract().axis, dtype=np.float64).copy()
+    return None
+
+
+def supported(model: pin.Model) -> bool:
+    """True when every joint of ``model`` (after the universe) is one-dof revolute or prismatic."""
+    return all(_joint_kind(model.joints[j]) is not None for j in range(1, model.njoints))
+
+
+def _principal_frame(points: np.ndarray) -> np.ndarray:
+    """Rows: orthonormal axes, the first along the largest spread of ``points``."""
+    centered = points - points.mean(axis=0)
+    _, _, vt = np.linalg.svd(centered, full_matrices=False)
+    if vt.shape[0] < 3:
+        return np.eye(3)
+    return vt
+
+
+def _fit_sphere(points: np.ndarray, axes: np.ndarray) -> tuple[np.ndarray, float]:
+    local = points @ axes.T
+    center_local = 0.5 * (local.min(axis=0) + local.max(axis=0))
+    center = center_local @ axes
+    radius = float(np.sqrt(((points - center) ** 2).sum(axis=1)).max())
+    return center, radius
+
+
+def _mesh_cover(vertices: np.ndarray, triangles: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Spheres containing every triangle: slabs along the principal axis, each
+    clipped piece of every triangle (its vertices in the slab and its edges'
+    crossings of the slab planes) inside one sphere."""
+    axes = _principal_frame(vertices)
+    t = vertices @ axes[0]
+    lo, hi = float(t.min()), float(t.max())
+    length = hi - lo
+    k = int(min(MAX_SLABS, max(1, math.ceil(length / SLAB_LENGTH))))
+    edges = np.concatenate([triangles[:, [0, 1]], triangles[:, [1, 2]], triangles[:, [2, 0]]])
+    a, b = vertices[edges[:, 0]], vertices[edges[:, 1]]
+    ta, tb = t[edges[:, 0]], t[edges[:, 1]]
+    centers, radii = [], []
+    cuts = np.linspace(lo, hi, k + 1)
+    for i in range(k):
+        s0, s1 = cuts[i], cuts[i + 1]
+        pts = [vertices[(t >= s0) & (t <= s1)]]
+        for plane in (s0, s1):
+            cross = (np.minimum(ta, tb) <= plane) & (np.maximum(ta, tb) >= plane) & (ta != tb)
+            if cross.any():
+                u = (plane - ta[cross]) / (tb[cross] - ta[cross])
+                pts.append(a[cross] + u[:, None] * (b[cross] - a[cross]))
+        P = np.concatenate(pts)
+        if P.shape[0] == 0:
+            continue
+        c, r = _fit_sphere(P, axes)
+        centers.append(c)
+        radii.append(r)
+    return np.asarray(centers), np.asarray(radii)
+
+
+def _box_cover(center: np.ndarray, axes: np.ndarray, half: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Spheres covering a box (center, rows of ``axes`` its axes, half extents)."""
+    order = np.argsort(half)[::-1]
+    h0 = float(half[order[0]])
+    rest = float(np.hypot(half[order[1]], half[order[2]]))
+    k = int(min(MAX_SLABS, max(1, math.ceil(h0 / max(rest, 1e-9)))))
+    hs = h0 / k
+    r = math.hypot(hs, rest)
+    offsets = (np.arange(k) * 2 + 1 - k) * hs
+    centers = center[None, :] + offsets[:, None] * axes[order[0]][None, :]
+    return centers, np.full(k, r)
+
+
+def sphere_cover(geometry, placement: pin.SE3) -> tuple[np.ndarray, np.ndarray]:
+    """Spheres ``(centers (k, 3), radii (k,))`` in the parent-joint frame that
+    contain ``geometry`` placed at ``placement``."""
+    R = np.asarray(placement.rotation)
+    p = np.asarray(placement.translation)
+    if isinstance(geometry, coal.BVHModelBase) and geometry.num_tris > 0:
+        V = np.asarray(geometry.vertices(), dtype=np.float64)
+        T = np.array([[geometry.tri_indices(i)[j] for j in range(3)] for i in range(geometry.num_tris)], dtype=np.intp)
+        c, r = _mesh_cover(V @ R.T + p, T)
+        return c, r
+    if isinstance(geometry, coal.Sphere):
+        return p[None, :].copy(), np.array([float(geometry.radius)])
+    if isinstance(geometry, coal.Box):
+        return _box_cover(p, R.T, np.asarray(geometry.halfSide, dtype=np.float64))
+    # anything else: its local AABB as a box
+    geometry.computeLocalAABB()
+    lo = np.asarray(geometry.aabb_local.min_, dtype=np.float64)
+    hi = np.asarray(geometry.aabb_local.max_, dtype=np.float64)
+    return _box_cover(R @ (0.5 * (lo + hi)) + p, R.T, 0.5 * (hi - lo))
+
+
+# ---------------------------------------------------------------------- kernel
+# Layout of the packed tables (one int array I, one float array F; offsets in I's header).
+# Per pair: kind (0 spheres, 1 sphere set against a world box), the enclosing
+# spheres (or box) of both sides, and the ranges of both sides' fine spheres
+# in the list "members".
+_I_NAMES = ("parents", "idx_q", "kind", "sph_joint", "p_kind", "p_ca", "p_cb", "p_a0", "p_a1", "p_b0", "p_b1", "members")
+_F_NAMES = ("axis", "R0", "p0", "sph_c", "radius", "box_R", "box_p", "box_h", "p_margin")
+_HDR = 6 + len(_I_NAMES) + len(_F_NAMES)  # nj, n_sph, n_box, n_pairs, n_members, nq + offsets
+
+
+@njit(cache=True, nogil=True, inline="always")
+def _ss(a, b, m, C, F, o_r):  # pragma: no cover - compiled
+    dx = C[a, 0] - C[b, 0]
+    dy = C[a, 1] - C[b, 1]
+    dz = C[a, 2] - C[b, 2]
+    t = F[o_r + a] + F[o_r + b] + m
+    return dx * dx + dy * dy + dz * dz <= t * t
+
+
+@njit(cache=True, nogil=True, inline="always")
+def _sb(a, b, m, C, F, o_r, o_bR, o_bp, o_bh):  # pragma: no cover - compiled
+    rx = C[a, 0] - F[o_bp + 3 * b]
+    ry = C[a, 1] - F[o_bp + 3 * b + 1]
+    rz = C[a, 2] - F[o_bp + 3 * b + 2]
+    acc = 0.0
+    r = o_bR + 9 * b
+    for k in range(3):
+        lk = rx * F[r + k] + ry * F[r + 3 + k] + rz * F[r + 6 + k]
+        e = abs(lk) - F[o_bh + 3 * b + k]
+        if e > 0.0:
+            acc += e * e
+    t = F[o_r + a] + m
+    return acc <= t * t
+
+
+@njit(cache=True, nogil=True, inline="always")
+def _offsets(I):  # pragma: no cover - compiled
+    o = 6
+    return (
+        I[o], I[o + 1], I[o + 2], I[o + 3], I[o + 4], I[o + 5], I[o + 6], I[o + 7], I[o + 8], I[o + 9], I[o + 10], I[o + 11],
+        I[o + 12], I[o + 13], I[o + 14], I[o + 15], I[o + 16], I[o + 17], I[o + 18], I[o + 19], I[o + 20],
+    )
+
+
+@njit(cache=True, nogil=True)
+def _place(Q, n, I, F, R, P, C):  # pragma: no cover - compiled
+    """Forward kinematics of row ``n`` of ``Q`` and the world sphere centres."""
+    nj, ns = I[0], I[1]
+    o_par, o_iq, o_kind, o_sj, _pk, _ca, _cb, _a0, _a1, _b0, _b1, _mem, o_ax, o_R0, o_p0, o_sc, _r, _bR, _bp, _bh, _m = _offsets(I)
+    # forward kinematics
+    for i in range(3):
+        for k in range(3):
+            R[0, i, k] = 1.0 if i == k else 0.0
+        P[0, i] = 0.0
+    for j in range(1, nj):
+        par = I[o_par + j]
+        q = Q[n, I[o_iq + j]]
+        ax = F[o_ax + 3 * j]
+        ay = F[o_ax + 3 * j + 1]
+        az = F[o_ax + 3 * j + 2]
+        r0 = o_R0 + 9 * j
+        p0 = o_p0 + 3 * j
+        if I[o_kind + j] == 1:
+            c = np.cos(q)
+            s = np.sin(q)
+            t = 1.0 - c
+            m00 = c + ax * ax * t
+            m01 = ax * ay * t - az * s
+            m02 = ax * az * t + ay * s
+            m10 = ay * ax * t + az * s
+            m11 = c + ay * ay * t
+            m12 = ay * az * t - ax * s
+            m20 = az * ax * t - ay * s
+            m21 = az * ay * t + ax * s
+            m22 = c + az * az * t
+        else:
+            m00, m01, m02, m10, m11, m12, m20, m21, m22 = 1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0
+        for i in range(3):
+            # row i of (parent rotation) x (placement rotation)
+            a0 = R[par, i, 0] * F[r0] + R[par, i, 1] * F[r0 + 3] + R[par, i, 2] * F[r0 + 6]
+            a1 = R[par, i, 0] * F[r0 + 1] + R[par, i, 1] * F[r0 + 4] + R[par, i, 2] * F[r0 + 7]
+            a2 = R[par, i, 0] * F[r0 + 2] + R[par, i, 1] * F[r0 + 5] + R[par, i, 2] * F[r0 + 8]
+            P[j, i] = P[par, i] + R[par, i, 0] * F[p0] + R[par, i, 1] * F[p0 + 1] + R[par, i, 2] * F[p0 + 2]
+            if I[o_kind + j] == 2:
+                P[j, i] += (a0 * ax + a1 * ay + a2 * az) * q
+            R[j, i, 0] = a0 * m00 + a1 * m10 + a2 * m20
+            R[j, i, 1] = a0 * m01 + a1 * m11 + a2 * m21
+            R[j, i, 2] = a0 * m02 + a1 * m12 + a2 * m22
+    # sphere centres in the world
+    for si in range(ns):
+        j = I[o_sj + si]
+        cx = F[o_sc + 3 * si]
+        cy = F[o_sc + 3 * si + 1]
+        cz = F[o_sc + 3 * si + 2]
+        for i in range(3):
+            C[si, i] = R[j, i, 0] * cx + R[j, i, 1] * cy + R[j, i, 2] * cz + P[j, i]
+
+
+@njit(cache=True, nogil=True)
+def _pair_hit(pk, I, F, C):  # pragma: no cover - compiled
+    """True when the covers of pair ``pk`` overlap (centres ``C`` placed)."""
+    _par, _iq, _kind, _sj, o_pk, o_ca, o_cb, o_a0, o_a1, o_b0, o_b1, o_mem, _ax, _R0, _p0, _sc, o_r, o_bR, o_bp, o_bh, o_m = _offsets(I)
+    m = F[o_m + pk]
+    ca = I[o_ca + pk]
+    cb = I[o_cb + pk]
+    if I[o_pk + pk] == 1:
+        if not _sb(ca, cb, m, C, F, o_r, o_bR, o_bp, o_bh):
+            return False
+        for u in range(I[o_a0 + pk], I[o_a1 + pk]):
+            if _sb(I[o_mem + u], cb, m, C, F, o_r, o_bR, o_bp, o_bh):
+                return True
+        return False
+    if not _ss(ca, cb, m, C, F, o_r):
+        return False
+    for u in range(I[o_a0 + pk], I[o_a1 + pk]):
+        sa = I[o_mem + u]
+        if not _ss(sa, cb, m, C, F, o_r):
+            continue
+        for v in range(I[o_b0 + pk], I[o_b1 + pk]):
+            if _ss(sa, I[o_mem + v], m, C, F, o_r):
+                return True
+    return False
+
+
+@njit(cache=True, nogil=True)
+def _maybe_colliding(Q, I, F, out, R, P, C):  # pragma: no cover - compiled
+    npairs = I[3]
+    for n in range(Q.shape[0]):
+        _place(Q, n, I, F, R, P, C)
+        hit = False
+        for pk in range(npairs):
+            if _pair_hit(pk, I, F, C):
+                hit = True
+                break
+        out[n] = hit
+    return out
+
+
+@njit(cache=True, nogil=True)
+def _pair_hits(Q, I, F, counts, R, P, C):  # pragma: no cover - compiled
+    npairs = I[3]
+    for n in range(Q.shape[0]):
+        _place(Q, n, I, F, R, P, C)
+        for pk in range(npairs):
+            if _pair_hit(pk, I, F, C):
+                counts[pk] += 1
+    return counts
+
+
+def _enclosing(centers: np.ndarray, radii: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """One sphere containing the given spheres."""
+    c = 0.5 * (centers.min(axis=0) + centers.max(axis=0))
+    r = float((np.sqrt(((centers - c) ** 2).sum(axis=1)) + radii).max())
+    return c[None, :], np.array([r])
+
+
+class PairFilter:
+    """"Cannot collide" test for the active pairs of one scene state.
+
+    ``model``: the Pinocchio model (see :func:`supported`).  ``covers[g]``:
+    spheres of geometry ``g`` in its joint frame (from :func:`sphere_cover`
+    with the current placement); ``joints[g]``: its joint; ``boxes[g]``:
+    ``(R, p, half)`` of ``g`` in its joint frame when ``g`` is a box, else None
+    (a box is tested as a box only when it is fixed in the world, joint 0).
+    ``pairs``: ``(ga, gb, margin)`` of every active pair.
+    """
+
+    def __init__(
+        self,
+        model: pin.Model,
+        covers: Sequence[tuple[np.ndarray, np.ndarray]],
+        joints: Sequence[int],
+        boxes: Sequence[tuple[np.ndarray, np.ndarray, np.ndarray] | None],
+        pairs: Sequence[tuple[int, int, float]],
+    ):
+        if not supported(model):
+            raise ValueError("the bounding-volume filter supports one-dof revolute and prismatic joints only")
+        nj = model.njoints
+        kinds = [None] + [_joint_kind(model.joints[j]) for j in range(1, nj)]
+        ints: dict[str, list] = {k: [] for k in _I_NAMES}
+        floats: dict[str, list] = {k: [] for k in _F_NAMES}
+        for j in range(nj):
+            ints["parents"].append(max(0, int(model.parents[j])))
+            ints["idx_q"].append(max(0, int(model.joints[j].idx_q)) if j else 0)
+            kind = kinds[j]
+            ints["kind"].append(0 if kind is None else (1 if kind[0] == "r" else 2))
+            floats["axis"].extend((np.zeros(3) if kind is None else kind[1]).tolist())
+            floats["R0"].extend(np.asarray(model.jointPlacements[j].rotation).ravel().tolist())
+            floats["p0"].extend(np.asarray(model.jointPlacements[j].translation).ravel().tolist())
+        # spheres: the fine covers, then one enclosing sphere per geometry
+        fine_ids: list[list[int]] = []
+        coarse_id: list[int] = []
+        n_s = 0
+        for g, (c, r) in enumerate(covers):
+            ids = list(range(n_s, n_s + len(r)))
+            fine_ids.append(ids)
+            for k in range(len(r)):
+                ints["sph_joint"].append(int(joints[g]))
+                floats["sph_c"].extend(np.asarray(c[k], dtype=np.float64).tolist())
+            n_s += len(r)
+        radius = np.concatenate([np.asarray(r, dtype=np.float64) for _, r in covers]) if covers else np.zeros(0)
+        radius = list(radius)
+        for g, (c, r) in enumerate(covers):
+            if len(r) == 1:
+                coarse_id.append(fine_ids[g][0])
+                continue
+            ec, er = _enclosing(np.asarray(c), np.asarray(r))
+            ints["sph_joint"].append(int(joints[g]))
+            floats["sph_c"].extend(ec[0].tolist())
+            radius.append(float(er[0]))
+            coarse_id.append(n_s)
+            n_s += 1
+        box_id: dict[int, int] = {}
+        for g, b in enumerate(boxes):
+            if b is not None and joints[g] == 0:
+                box_id[g] = len(box_id)
+                R, p, half = b
+                floats["box_R"].extend(np.asarray(R, dtype=np.float64).ravel().tolist())
+                floats["box_p"].extend(np.asarray(p, dtype=np.float64).ravel().tolist())
+                floats["box_h"].extend(np.asarray(half, dtype=np.float64).ravel().tolist())
+        vol = {g: float(np.prod(boxes[g][2])) for g in box_id}  # type: ignore[index]
+        members = ints["members"]
+        floats["radius"] = radius
+        for ga, gb, margin in pairs:
+            floats["p_margin"].append(max(0.0, float(margin)) + SAFETY)
+            use_box = other = None
+            if gb in box_id and (ga not in box_id or vol[gb] >= vol[ga]):
+                use_box, other = gb, ga
+            elif ga in box_id:
+                use_box, other = ga, gb
+            if use_box is not None:
+                ints["p_kind"].append(1)
+                ints["p_ca"].append(coarse_id[other])
+                ints["p_cb"].append(box_id[use_box])
+                side_a, side_b = fine_ids[other], []
+            else:
+                ints["p_kind"].append(0)
+                ints["p_ca"].append(coarse_id[ga])
+                ints["p_cb"].append(coarse_id[gb])
+                side_a, side_b = fine_ids[ga], fine_ids[gb]
+            ints["p_a0"].append(len(members))
+            members.extend(side_a)
+            ints["p_a1"].append(len(members))
+            ints["p_b0"].append(len(members))
+            members.extend(side_b)
+            ints["p_b1"].append(len(members))
+        header = [nj, n_s, len(box_id), len(pairs), len(members), model.nq]
+        offs_i, data_i, pos = [], [], _HDR
+        for k in _I_NAMES:
+            offs_i.append(pos)
+            data_i.extend(int(x) for x in ints[k])
+            pos += len(ints[k])
+        offs_f, data_f, pos = [], [], 0
+        for k in _F_NAMES:
+            offs_f.append(pos)
+            data_f.extend(float(x) for x in floats[k])
+            pos += len(floats[k])
+        self._I = np.asarray(header + offs_i + offs_f + data_i, dtype=np.int64)
+        self._F = np.asarray(data_f + [0.0], dtype=np.float64)
+        self.n_pairs = len(pairs)
+        self.n_spheres = n_s
+        self.nq = model.nq
+        self._one = np.zeros(1, dtype=np.bool_)
+        self._R = np.empty((nj, 3, 3))
+        self._P = np.empty((nj, 3))
+        self._C = np.empty((max(1, n_s), 3))
+
+    def maybe_colliding(self, Q: np.ndarray) -> np.ndarray:
+        """Boolean ``(N,)`` for configurations ``Q`` ``(N, nq)``: False where no
+        active pair can collide (proven by the covers), True where the exact
+        check must decide."""
+        Q = np.ascontiguousarray(Q, dtype=np.float64)
+        out = np.zeros(Q.shape[0], dtype=np.bool_)
+        if Q.shape[0] and self.n_pairs:
+            _maybe_colliding(Q, self._I, self._F, out, self._R, self._P, self._C)
+        return out
+
+    def pair_hit_rates(self, Q: np.ndarray) -> np.ndarray:
+        """For each pair (in the order given), the fraction of the rows of ``Q``
+        where its covers overlap."""
+        Q = np.ascontiguousarray(Q, dtype=np.float64)
+        counts = np.zeros(self.n_pairs, dtype=np.int64)
+        if Q.shape[0] and self.n_pairs:
+            _pair_hits(Q, self._I, self._F, counts, self._R, self._P, self._C)
+        return counts / max(1, Q.shape[0])
+
+    def maybe_colliding_one(self, q: np.ndarray) -> bool:
+        """:meth:`maybe_colliding` for one configuration ``q`` ``(nq,)``."""
+        if not self.n_pairs:
+            return False
+        _maybe_colliding(q.reshape(1, -1), self._I, self._F, self._one, self._R, self._P, self._C)
+        return bool(self._one[0])
