@@ -8,7 +8,11 @@ top-down poses at random points above the table.  Every query is planned
 with each planner; per planner the benchmark reports the success rate,
 median and 95th-percentile planning time, mean path length (rad), checker
 calls per plan and the share solved by the direct (straight-line)
-connection.
+connection; over the queries the straight line does not solve (they need the
+sampling planner) the success rate, median and 95th percentile
+(``ompl_*``); and the fraction of returned paths that a checker without the
+bounding-volume filter (full meshes, state by state) accepts at the
+planner's resolution (``paths_valid_full_mesh``, must be 1.0).
 
 Run: ``python -m tmkit_planner.bench_motion [--seed N] [--queries N] [--planners A,B] [--json]``.
 """
@@ -28,6 +32,7 @@ import pinocchio as pin
 
 from .grasps import top_down_rotation, top_grasps
 from .ik import MotionPlanningError
+from .checker import Checker
 from .motion import MotionPlanner, UnknownPlannerError, available_planners
 from .scene import SceneModel, load_scene
 
@@ -109,6 +114,8 @@ def _summary(name: str, rows: list[dict[str, Any]]) -> dict[str, Any]:
         if not r["ok"]:
             failures[r["reason"]] = failures.get(r["reason"], 0) + 1
     ompl = [r for r in ok if not r["direct"]]
+    sampled = [r for r in rows if not r["direct"]]
+    checked = [r for r in ok if r.get("full_mesh_valid") is not None]
     return {
         "planner": name,
         "available": True,
@@ -121,6 +128,9 @@ def _summary(name: str, rows: list[dict[str, Any]]) -> dict[str, Any]:
         "checker_calls_per_plan": float(np.mean([r["checker_calls"] for r in rows])) if rows else math.nan,
         "direct_share": (len(ok) - len(ompl)) / len(rows) if rows else math.nan,
         "ompl_median_ms": float(np.median([r["ms"] for r in ompl])) if ompl else math.nan,
+        "ompl_p95_ms": float(np.percentile([r["ms"] for r in ompl], 95)) if ompl else math.nan,
+        "ompl_success_rate": len(ompl) / len(sampled) if sampled else math.nan,
+        "paths_valid_full_mesh": (sum(bool(r["full_mesh_valid"]) for r in checked) / len(checked)) if checked else math.nan,
         "failures": failures,
     }
 
@@ -145,6 +155,7 @@ def run(
     mp = MotionPlanner(scene, timeout=timeout)
     queries = make_queries(mp, seed, n_queries)
     setup_ms = (time.perf_counter() - t0) * 1e3
+    reference = Checker(scene, prefilter=False)
     summaries: dict[str, Any] = {}
     all_rows: dict[str, list[dict[str, Any]]] = {}
     for name in planners:
@@ -159,6 +170,11 @@ def run(
             t1 = time.perf_counter()
             res = mp_p.plan_to_configuration(q.start, q.goal, seed=seed + qi)
             ms = (time.perf_counter() - t1) * 1e3
+            # every returned path, re-checked state by state on the full meshes
+            # (no bounding-volume filter) at the planner's resolution
+            full_ok = None
+            if res.ok and res.path is not None:
+                full_ok = reference.check_path(res.path, resolution=mp_p.resolution).ok
             rows.append(
                 {
                     "query": qi,
@@ -171,6 +187,7 @@ def run(
                     "path_length": res.path_length,
                     "waypoints": 0 if res.path is None else int(res.path.shape[0]),
                     "checker_calls": res.stats.checker_calls,
+                    "full_mesh_valid": full_ok,
                 }
             )
         summaries[name] = _summary(name, rows)
@@ -196,7 +213,7 @@ def format_table(result: dict[str, Any]) -> str:
         f"motion benchmark: scene {result['scene']}, {result['n_queries']} queries, seed {result['seed']}, "
         f"timeout {result['timeout_s']:g} s (query set built in {result['setup_ms']:.0f} ms)",
         f"{'planner':<12} {'success_rate':>12} {'median_ms':>10} {'p95_ms':>9} {'mean_path_length':>17} "
-        f"{'checker_calls_per_plan':>23} {'direct_share':>13} {'ompl_median_ms':>15}",
+        f"{'checker_calls_per_plan':>23} {'direct_share':>13} {'ompl_median_ms':>15} {'ompl_p95_ms':>12} {'full_mesh_valid':>16}",
     ]
     for name, s in result["planners"].items():
         if not s.get("available", True):
@@ -205,7 +222,7 @@ def format_table(result: dict[str, Any]) -> str:
         lines.append(
             f"{name:<12} {s['success_rate']:>12.3f} {s['median_ms']:>10.2f} {s['p95_ms']:>9.2f} "
             f"{s['mean_path_length']:>17.3f} {s['checker_calls_per_plan']:>23.0f} {s['direct_share']:>13.3f} "
-            f"{s['ompl_median_ms']:>15.2f}"
+            f"{s['ompl_median_ms']:>15.2f} {s['ompl_p95_ms']:>12.2f} {s['paths_valid_full_mesh']:>16.3f}"
         )
         if s["failures"]:
             lines.append(f"{'':<12} failures: {s['failures']}")

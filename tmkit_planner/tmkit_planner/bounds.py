@@ -156,143 +156,144 @@ _F_NAMES = ("axis", "R0", "p0", "sph_c", "radius", "box_R", "box_p", "box_h", "p
 _HDR = 6 + len(_I_NAMES) + len(_F_NAMES)  # nj, n_sph, n_box, n_pairs, n_members, nq + offsets
 
 
-@njit(cache=True, nogil=True, inline="always")
-def _ss(a, b, m, C, F, o_r):  # pragma: no cover - compiled
-    dx = C[a, 0] - C[b, 0]
-    dy = C[a, 1] - C[b, 1]
-    dz = C[a, 2] - C[b, 2]
-    t = F[o_r + a] + F[o_r + b] + m
-    return dx * dx + dy * dy + dz * dz <= t * t
-
-
-@njit(cache=True, nogil=True, inline="always")
-def _sb(a, b, m, C, F, o_r, o_bR, o_bp, o_bh):  # pragma: no cover - compiled
-    rx = C[a, 0] - F[o_bp + 3 * b]
-    ry = C[a, 1] - F[o_bp + 3 * b + 1]
-    rz = C[a, 2] - F[o_bp + 3 * b + 2]
-    acc = 0.0
-    r = o_bR + 9 * b
-    for k in range(3):
-        lk = rx * F[r + k] + ry * F[r + 3 + k] + rz * F[r + 6 + k]
-        e = abs(lk) - F[o_bh + 3 * b + k]
-        if e > 0.0:
-            acc += e * e
-    t = F[o_r + a] + m
-    return acc <= t * t
-
-
-@njit(cache=True, nogil=True, inline="always")
-def _offsets(I):  # pragma: no cover - compiled
+@njit(cache=True, nogil=True)
+def _run(Q, I, F, out, counts, R, P, C, count):  # pragma: no cover - compiled
+    """For each row of ``Q``: ``out[n]`` = some pair's covers overlap (stops at
+    the first), or with ``count`` every pair's overlaps added to ``counts``."""
+    nj, ns, npairs = I[0], I[1], I[3]
     o = 6
-    return (
-        I[o], I[o + 1], I[o + 2], I[o + 3], I[o + 4], I[o + 5], I[o + 6], I[o + 7], I[o + 8], I[o + 9], I[o + 10], I[o + 11],
-        I[o + 12], I[o + 13], I[o + 14], I[o + 15], I[o + 16], I[o + 17], I[o + 18], I[o + 19], I[o + 20],
+    o_par, o_iq, o_kind, o_sj = I[o], I[o + 1], I[o + 2], I[o + 3]
+    o_pk, o_ca, o_cb, o_a0, o_a1, o_b0, o_b1, o_mem = (
+        I[o + 4], I[o + 5], I[o + 6], I[o + 7], I[o + 8], I[o + 9], I[o + 10], I[o + 11]
     )
-
-
-@njit(cache=True, nogil=True)
-def _place(Q, n, I, F, R, P, C):  # pragma: no cover - compiled
-    """Forward kinematics of row ``n`` of ``Q`` and the world sphere centres."""
-    nj, ns = I[0], I[1]
-    o_par, o_iq, o_kind, o_sj, _pk, _ca, _cb, _a0, _a1, _b0, _b1, _mem, o_ax, o_R0, o_p0, o_sc, _r, _bR, _bp, _bh, _m = _offsets(I)
-    # forward kinematics
-    for i in range(3):
-        for k in range(3):
-            R[0, i, k] = 1.0 if i == k else 0.0
-        P[0, i] = 0.0
-    for j in range(1, nj):
-        par = I[o_par + j]
-        q = Q[n, I[o_iq + j]]
-        ax = F[o_ax + 3 * j]
-        ay = F[o_ax + 3 * j + 1]
-        az = F[o_ax + 3 * j + 2]
-        r0 = o_R0 + 9 * j
-        p0 = o_p0 + 3 * j
-        if I[o_kind + j] == 1:
-            c = np.cos(q)
-            s = np.sin(q)
-            t = 1.0 - c
-            m00 = c + ax * ax * t
-            m01 = ax * ay * t - az * s
-            m02 = ax * az * t + ay * s
-            m10 = ay * ax * t + az * s
-            m11 = c + ay * ay * t
-            m12 = ay * az * t - ax * s
-            m20 = az * ax * t - ay * s
-            m21 = az * ay * t + ax * s
-            m22 = c + az * az * t
-        else:
-            m00, m01, m02, m10, m11, m12, m20, m21, m22 = 1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0
-        for i in range(3):
-            # row i of (parent rotation) x (placement rotation)
-            a0 = R[par, i, 0] * F[r0] + R[par, i, 1] * F[r0 + 3] + R[par, i, 2] * F[r0 + 6]
-            a1 = R[par, i, 0] * F[r0 + 1] + R[par, i, 1] * F[r0 + 4] + R[par, i, 2] * F[r0 + 7]
-            a2 = R[par, i, 0] * F[r0 + 2] + R[par, i, 1] * F[r0 + 5] + R[par, i, 2] * F[r0 + 8]
-            P[j, i] = P[par, i] + R[par, i, 0] * F[p0] + R[par, i, 1] * F[p0 + 1] + R[par, i, 2] * F[p0 + 2]
-            if I[o_kind + j] == 2:
-                P[j, i] += (a0 * ax + a1 * ay + a2 * az) * q
-            R[j, i, 0] = a0 * m00 + a1 * m10 + a2 * m20
-            R[j, i, 1] = a0 * m01 + a1 * m11 + a2 * m21
-            R[j, i, 2] = a0 * m02 + a1 * m12 + a2 * m22
-    # sphere centres in the world
-    for si in range(ns):
-        j = I[o_sj + si]
-        cx = F[o_sc + 3 * si]
-        cy = F[o_sc + 3 * si + 1]
-        cz = F[o_sc + 3 * si + 2]
-        for i in range(3):
-            C[si, i] = R[j, i, 0] * cx + R[j, i, 1] * cy + R[j, i, 2] * cz + P[j, i]
-
-
-@njit(cache=True, nogil=True)
-def _pair_hit(pk, I, F, C):  # pragma: no cover - compiled
-    """True when the covers of pair ``pk`` overlap (centres ``C`` placed)."""
-    _par, _iq, _kind, _sj, o_pk, o_ca, o_cb, o_a0, o_a1, o_b0, o_b1, o_mem, _ax, _R0, _p0, _sc, o_r, o_bR, o_bp, o_bh, o_m = _offsets(I)
-    m = F[o_m + pk]
-    ca = I[o_ca + pk]
-    cb = I[o_cb + pk]
-    if I[o_pk + pk] == 1:
-        if not _sb(ca, cb, m, C, F, o_r, o_bR, o_bp, o_bh):
-            return False
-        for u in range(I[o_a0 + pk], I[o_a1 + pk]):
-            if _sb(I[o_mem + u], cb, m, C, F, o_r, o_bR, o_bp, o_bh):
-                return True
-        return False
-    if not _ss(ca, cb, m, C, F, o_r):
-        return False
-    for u in range(I[o_a0 + pk], I[o_a1 + pk]):
-        sa = I[o_mem + u]
-        if not _ss(sa, cb, m, C, F, o_r):
-            continue
-        for v in range(I[o_b0 + pk], I[o_b1 + pk]):
-            if _ss(sa, I[o_mem + v], m, C, F, o_r):
-                return True
-    return False
-
-
-@njit(cache=True, nogil=True)
-def _maybe_colliding(Q, I, F, out, R, P, C):  # pragma: no cover - compiled
-    npairs = I[3]
+    o = 6 + 12
+    o_ax, o_R0, o_p0, o_sc, o_r, o_bR, o_bp, o_bh, o_m = (
+        I[o], I[o + 1], I[o + 2], I[o + 3], I[o + 4], I[o + 5], I[o + 6], I[o + 7], I[o + 8]
+    )
     for n in range(Q.shape[0]):
-        _place(Q, n, I, F, R, P, C)
-        hit = False
+        # forward kinematics
+        for i in range(3):
+            for k in range(3):
+                R[0, i, k] = 1.0 if i == k else 0.0
+            P[0, i] = 0.0
+        for j in range(1, nj):
+            par = I[o_par + j]
+            q = Q[n, I[o_iq + j]]
+            ax = F[o_ax + 3 * j]
+            ay = F[o_ax + 3 * j + 1]
+            az = F[o_ax + 3 * j + 2]
+            r0 = o_R0 + 9 * j
+            p0 = o_p0 + 3 * j
+            if I[o_kind + j] == 1:
+                c = np.cos(q)
+                s = np.sin(q)
+                t = 1.0 - c
+                m00 = c + ax * ax * t
+                m01 = ax * ay * t - az * s
+                m02 = ax * az * t + ay * s
+                m10 = ay * ax * t + az * s
+                m11 = c + ay * ay * t
+                m12 = ay * az * t - ax * s
+                m20 = az * ax * t - ay * s
+                m21 = az * ay * t + ax * s
+                m22 = c + az * az * t
+            else:
+                m00, m01, m02, m10, m11, m12, m20, m21, m22 = 1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0
+            for i in range(3):
+                # row i of (parent rotation) x (placement rotation)
+                a0 = R[par, i, 0] * F[r0] + R[par, i, 1] * F[r0 + 3] + R[par, i, 2] * F[r0 + 6]
+                a1 = R[par, i, 0] * F[r0 + 1] + R[par, i, 1] * F[r0 + 4] + R[par, i, 2] * F[r0 + 7]
+                a2 = R[par, i, 0] * F[r0 + 2] + R[par, i, 1] * F[r0 + 5] + R[par, i, 2] * F[r0 + 8]
+                P[j, i] = P[par, i] + R[par, i, 0] * F[p0] + R[par, i, 1] * F[p0 + 1] + R[par, i, 2] * F[p0 + 2]
+                if I[o_kind + j] == 2:
+                    P[j, i] += (a0 * ax + a1 * ay + a2 * az) * q
+                R[j, i, 0] = a0 * m00 + a1 * m10 + a2 * m20
+                R[j, i, 1] = a0 * m01 + a1 * m11 + a2 * m21
+                R[j, i, 2] = a0 * m02 + a1 * m12 + a2 * m22
+        # sphere centres in the world
+        for si in range(ns):
+            j = I[o_sj + si]
+            cx = F[o_sc + 3 * si]
+            cy = F[o_sc + 3 * si + 1]
+            cz = F[o_sc + 3 * si + 2]
+            for i in range(3):
+                C[si, i] = R[j, i, 0] * cx + R[j, i, 1] * cy + R[j, i, 2] * cz + P[j, i]
+        any_hit = False
         for pk in range(npairs):
-            if _pair_hit(pk, I, F, C):
-                hit = True
-                break
-        out[n] = hit
+            m = F[o_m + pk]
+            ca = I[o_ca + pk]
+            cb = I[o_cb + pk]
+            hit = False
+            if I[o_pk + pk] == 1:
+                # sphere(s) against a box fixed in the world
+                bp = o_bp + 3 * cb
+                r9 = o_bR + 9 * cb
+                bh = o_bh + 3 * cb
+                u = -1
+                end = I[o_a1 + pk]
+                first = True
+                while True:
+                    if first:
+                        sa = ca
+                    else:
+                        u += 1
+                        if u >= end:
+                            break
+                        sa = I[o_mem + u]
+                    rx = C[sa, 0] - F[bp]
+                    ry = C[sa, 1] - F[bp + 1]
+                    rz = C[sa, 2] - F[bp + 2]
+                    acc = 0.0
+                    for k in range(3):
+                        lk = rx * F[r9 + k] + ry * F[r9 + 3 + k] + rz * F[r9 + 6 + k]
+                        e = abs(lk) - F[bh + k]
+                        if e > 0.0:
+                            acc += e * e
+                    t = F[o_r + sa] + m
+                    ov = acc <= t * t
+                    if first:
+                        if not ov:
+                            break
+                        first = False
+                        u = I[o_a0 + pk] - 1
+                    elif ov:
+                        hit = True
+                        break
+            else:
+                dx = C[ca, 0] - C[cb, 0]
+                dy = C[ca, 1] - C[cb, 1]
+                dz = C[ca, 2] - C[cb, 2]
+                t = F[o_r + ca] + F[o_r + cb] + m
+                if dx * dx + dy * dy + dz * dz <= t * t:
+                    rb = F[o_r + cb]
+                    for u in range(I[o_a0 + pk], I[o_a1 + pk]):
+                        sa = I[o_mem + u]
+                        ra = F[o_r + sa]
+                        dx = C[sa, 0] - C[cb, 0]
+                        dy = C[sa, 1] - C[cb, 1]
+                        dz = C[sa, 2] - C[cb, 2]
+                        t = ra + rb + m
+                        if dx * dx + dy * dy + dz * dz > t * t:
+                            continue
+                        for v in range(I[o_b0 + pk], I[o_b1 + pk]):
+                            sb = I[o_mem + v]
+                            dx = C[sa, 0] - C[sb, 0]
+                            dy = C[sa, 1] - C[sb, 1]
+                            dz = C[sa, 2] - C[sb, 2]
+                            t = ra + F[o_r + sb] + m
+                            if dx * dx + dy * dy + dz * dz <= t * t:
+                                hit = True
+                                break
+                        if hit:
+                            break
+            if hit:
+                any_hit = True
+                if count:
+                    counts[pk] += 1
+                else:
+                    break
+        out[n] = any_hit
     return out
-
-
-@njit(cache=True, nogil=True)
-def _pair_hits(Q, I, F, counts, R, P, C):  # pragma: no cover - compiled
-    npairs = I[3]
-    for n in range(Q.shape[0]):
-        _place(Q, n, I, F, R, P, C)
-        for pk in range(npairs):
-            if _pair_hit(pk, I, F, C):
-                counts[pk] += 1
-    return counts
 
 
 def _enclosing(centers: np.ndarray, radii: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -412,6 +413,7 @@ class PairFilter:
         self._R = np.empty((nj, 3, 3))
         self._P = np.empty((nj, 3))
         self._C = np.empty((max(1, n_s), 3))
+        self._counts = np.zeros(max(1, len(pairs)), dtype=np.int64)
 
     def maybe_colliding(self, Q: np.ndarray) -> np.ndarray:
         """Boolean ``(N,)`` for configurations ``Q`` ``(N, nq)``: False where no
@@ -420,7 +422,7 @@ class PairFilter:
         Q = np.ascontiguousarray(Q, dtype=np.float64)
         out = np.zeros(Q.shape[0], dtype=np.bool_)
         if Q.shape[0] and self.n_pairs:
-            _maybe_colliding(Q, self._I, self._F, out, self._R, self._P, self._C)
+            _run(Q, self._I, self._F, out, self._counts, self._R, self._P, self._C, False)
         return out
 
     def pair_hit_rates(self, Q: np.ndarray) -> np.ndarray:
@@ -429,12 +431,12 @@ class PairFilter:
         Q = np.ascontiguousarray(Q, dtype=np.float64)
         counts = np.zeros(self.n_pairs, dtype=np.int64)
         if Q.shape[0] and self.n_pairs:
-            _pair_hits(Q, self._I, self._F, counts, self._R, self._P, self._C)
+            _run(Q, self._I, self._F, np.zeros(Q.shape[0], dtype=np.bool_), counts, self._R, self._P, self._C, True)
         return counts / max(1, Q.shape[0])
 
     def maybe_colliding_one(self, q: np.ndarray) -> bool:
         """:meth:`maybe_colliding` for one configuration ``q`` ``(nq,)``."""
         if not self.n_pairs:
             return False
-        _maybe_colliding(q.reshape(1, -1), self._I, self._F, self._one, self._R, self._P, self._C)
+        _run(q.reshape(1, -1), self._I, self._F, self._one, self._counts, self._R, self._P, self._C, False)
         return bool(self._one[0])

@@ -78,6 +78,8 @@ DEFAULT_RESOLUTION = 0.01
 #: Pairs whose covering spheres overlap in more than this fraction of random
 #: configurations are checked exactly on their own instead of by the filter.
 HARD_PAIR_RATE = 0.5
+#: States in the first batch of a motion given to the filter (later batches grow).
+_FIRST_CHUNK = 8
 #: Default tolerance for "first waypoint equals the current configuration".
 DEFAULT_JUMP_TOLERANCE = 1e-6
 
@@ -208,13 +210,17 @@ def start_configuration(scene: SceneModel, start: Any = None) -> np.ndarray:
 class Checker:
     """Per-caller scratch data and queries for one :class:`SceneModel`.
 
+    ``prefilter=False`` turns the bounding-volume filter off (every state goes
+    to the full-mesh check; the answers are the same, only slower): the
+    reference for benchmarks and tests.
+
     Not thread-safe itself; use one Checker per thread.  Every query takes an
     optional ``state``; without it the last state set (initially the scene's
     initial state) is used.  Switching state costs a little (pair
     classification and the once-per-state checks) and is cached.
     """
 
-    def __init__(self, scene: SceneModel, state: SceneState | None = None):
+    def __init__(self, scene: SceneModel, state: SceneState | None = None, prefilter: bool = True):
         self.scene = scene
         self.model = scene.model
         self.data = scene.model.createData()
@@ -229,7 +235,7 @@ class Checker:
         self._broadphase: Any = None
         # bounding-volume prefilter (None when the model has joints it does not support)
         self._filter: bounds.PairFilter | None = None
-        self._use_filter = bounds.supported(self.model)
+        self._use_filter = prefilter and bounds.supported(self.model)
         self._robot_covers: dict[int, tuple[np.ndarray, np.ndarray]] = {}
         self._hard_pairs: list[int] = []
         self._sample: np.ndarray | None = None
@@ -479,28 +485,29 @@ class Checker:
         if ((Q < self.scene.lower) | (Q > self.scene.upper)).any():
             return False
         f = self._filter
-        if f is None:
-            rows = list(order) if order is not None else range(Q.shape[0])
-        else:
-            flagged = f.maybe_colliding(Q)
-            if self._hard_pairs:
-                # every row gets the exact check: the flagged ones in full, the others on the hard pairs
-                rows = list(order) if order is not None else range(Q.shape[0])
-                model, data, bp = self.model, self.data, self._broadphase
-                for k in rows:
-                    if flagged[k]:
-                        if pin.computeCollisions(model, data, bp, Q[k], True):
-                            return False
-                    elif not self._hard_pairs_ok(Q[k]):
-                        return False
-                return True
-            if not flagged.any():
-                return True
-            rows = [k for k in order if flagged[k]] if order is not None else np.flatnonzero(flagged).tolist()
         model, data, bp = self.model, self.data, self._broadphase
-        for k in rows:
-            if pin.computeCollisions(model, data, bp, Q[k], True):
-                return False
+        n = Q.shape[0]
+        if f is None:
+            for k in order if order is not None else range(n):
+                if pin.computeCollisions(model, data, bp, Q[k], True):
+                    return False
+            return True
+        idx = np.asarray(order, dtype=np.intp) if order is not None else np.arange(n)
+        hard = self._hard_pairs
+        # growing chunks in the given order: an invalid motion is usually
+        # rejected after a few states, a valid one costs few filter calls
+        a, size = 0, _FIRST_CHUNK
+        while a < idx.size:
+            rows = idx[a : a + size]
+            flagged = f.maybe_colliding(Q[rows])
+            for k, fl in zip(rows.tolist(), flagged.tolist()):
+                if fl:
+                    if pin.computeCollisions(model, data, bp, Q[k], True):
+                        return False
+                elif hard and not self._hard_pairs_ok(Q[k]):
+                    return False
+            a += size
+            size *= 4
         return True
 
     def collisions(self, q: np.ndarray, state: SceneState | None = None) -> list[tuple[str, str]]:
@@ -622,22 +629,20 @@ class Checker:
                 # the filter passes most states; the rest get the exact check, in order
                 seg = np.ascontiguousarray(seg)
                 hit = first_bad
-                if self._hard_pairs:
-                    flags = flt.maybe_colliding(seg[:first_bad])
-                    for k in range(first_bad):
+                hard = self._hard_pairs
+                a, size = 0, _FIRST_CHUNK * 4
+                while a < first_bad and hit == first_bad:
+                    b = min(first_bad, a + size)
+                    flags = flt.maybe_colliding(seg[a:b])
+                    for k in range(a, b):
                         if (
                             pin.computeCollisions(model, data, bp, seg[k], True)
-                            if flags[k]
-                            else not self._hard_pairs_ok(seg[k])
+                            if flags[k - a]
+                            else (hard and not self._hard_pairs_ok(seg[k]))
                         ):
                             hit = k
                             break
-                else:
-                    flagged = np.flatnonzero(flt.maybe_colliding(seg[:first_bad]))
-                    for k in flagged.tolist():
-                        if pin.computeCollisions(model, data, bp, seg[k], True):
-                            hit = k
-                            break
+                    a, size = b, size * 4
                 if hit < seg.shape[0]:
                     n_checked += hit + 1
                     t = float(ts[hit])

@@ -453,12 +453,11 @@ class MotionPlanner:
         seg[-1, self._qi] = b
         if self._mimic_from_group:
             self.scene.apply_mimics(seg)
-        is_valid = self.checker.is_valid
-        for j in _bisection_order(steps):
-            counts[2] += 1
-            if not is_valid(seg[j]):
-                return False
-        return True
+        # one batch: the bounding-volume filter passes most states at once, the
+        # rest get the full-mesh check in bisection order (a collision in the
+        # middle of the motion is found early)
+        counts[2] += steps
+        return self.checker.all_valid(seg, order=_bisection_order(steps))
 
     # ------------------------------------------------------------------ helpers
 
