@@ -196,3 +196,58 @@ def test_h2_mutexes_are_the_blocks_world_invariants_and_keep_plans_shortest():
         with_inv = task.SmtPlanner(p, invariants_from=0).next_plan()
         without = task.SmtPlanner(p, invariants_from=None).next_plan()
         assert len(with_inv.actions) == len(without.actions)
+
+
+def test_a_deadline_does_not_carry_over_to_the_next_call():
+    """Regression: the Z3 time limit of a call with a deadline stayed set on the
+    solver, so a later call without a deadline could stop as 'unknown'."""
+    import time
+
+    objs, init = sussman(n_locations=3)
+    prob = task.make_problem(tm_blocks(), objs, init, SUSSMAN_GOAL)
+    planner = task.SmtPlanner(prob)
+    applied = []
+    z3_set = planner.solver.set
+
+    def recording_set(*args, **kw):  # the real solver, its parameter calls observed
+        applied.append(args)
+        return z3_set(*args, **kw)
+
+    planner.solver.set = recording_set
+    first = planner.next_plan(deadline=time.monotonic() + 60)
+    assert first is not None
+    assert applied and all(a[0] == "timeout" and 0 < a[1] <= 60_000 for a in applied)
+    applied.clear()
+    planner.forbid(first.states[1], first.actions[1])
+    second = planner.next_plan()
+    assert second is not None and second.actions != first.actions
+    assert applied and all(a == ("timeout", task.SmtPlanner.NO_TIMEOUT_MS) for a in applied)
+    assert planner.solver_timeout_ms == task.SmtPlanner.NO_TIMEOUT_MS
+
+
+def test_encode_time_counts_the_invariants_once(monkeypatch):
+    """Regression: the h^2 set-up was added to encode_time twice, so encode time
+    could exceed the wall time of the whole call."""
+    import time
+
+    from tmkit_planner import bench_task
+
+    real = task.mutex_pairs
+    big = _classic(bench_task.random_problem(9, 1))
+
+    def heavier(problem):  # real work that makes the invariant set-up dominate the call
+        real(big)
+        return real(problem)
+
+    monkeypatch.setattr(task, "mutex_pairs", heavier)
+    p = _classic(bench_task.random_problem(5, 0))
+    t0 = time.perf_counter()
+    planner = task.SmtPlanner(p, invariants_from=0)
+    plan = planner.next_plan()
+    wall = time.perf_counter() - t0
+    st = planner.stats
+    assert plan is not None and st.invariants > 0
+    assert 0 < st.invariant_time <= st.encode_time
+    # the set-up dominates the call, so counting it twice would pass the wall time
+    assert st.invariant_time > 0.5 * wall
+    assert st.encode_time + st.solve_time <= wall

@@ -602,6 +602,7 @@ class SmtStats:
     encode_time: float = 0.0
     constraints_learned: int = 0
     invariants: int = 0  # h^2 mutex pairs asserted (0 until the horizon reaches invariants_from)
+    invariant_time: float = 0.0  # computing and asserting them (already part of encode_time)
 
 
 class SmtPlanner:
@@ -744,7 +745,8 @@ class SmtPlanner:
         for t in range(1, self.horizon + 1):
             self._add_invariants(t)
         self.stats.invariants = len(self.mutexes)
-        self.stats.encode_time += time.perf_counter() - t0
+        # part of encode_time: the caller (next_plan) times the whole set-up step
+        self.stats.invariant_time += time.perf_counter() - t0
 
     def _add_invariants(self, t: int) -> None:
         assert self._mutex_tpl is not None
@@ -796,8 +798,8 @@ class SmtPlanner:
             self.stats.encode_time += time.perf_counter() - t0
             if on_horizon:
                 on_horizon(h)
-            if deadline is not None:
-                self.solver.set("timeout", max(1, int((deadline - time.monotonic()) * 1000)))
+            # set on every check: a limit from an earlier call must not carry over
+            self._set_timeout(None if deadline is None else max(1, int((deadline - time.monotonic()) * 1000)))
             t0 = time.perf_counter()
             res = self.solver.check(g)
             self.stats.solve_time += time.perf_counter() - t0
@@ -813,6 +815,16 @@ class SmtPlanner:
         return None
 
     _open_horizon = 0
+
+    #: Z3's "no time limit" value of the ``timeout`` parameter (ms).
+    NO_TIMEOUT_MS = 4294967295
+
+    def _set_timeout(self, ms: int | None) -> None:
+        """Limit the next solver check to ``ms`` milliseconds (None: no limit)."""
+        self.solver_timeout_ms = self.NO_TIMEOUT_MS if ms is None else int(ms)
+        self.solver.set("timeout", self.solver_timeout_ms)
+
+    solver_timeout_ms: int = NO_TIMEOUT_MS
 
     def _first_open_horizon(self) -> int:
         return self._open_horizon
