@@ -112,13 +112,22 @@ MOTION_PLANNERS = ("RRTConnect", "LBKPIECE1")
 
 @bench.command("task")
 @click.option("--json", "as_json", is_flag=True, help="Print one JSON object.")
-@click.option("--sizes", default="4,5,6,7,8,9,10", show_default=True, help="Numbers of blocks.")
+@click.option("--sizes", default="4-10", show_default=True, help="Numbers of blocks: ranges and lists, e.g. 4-20,30.")
 @click.option("--problems", default=3, show_default=True, help="Random problems per size.")
-@click.option("--timeout", default=20.0, show_default=True, help="Time limit per problem and planner (s).")
-def bench_task(as_json: bool, sizes: str, problems: int, timeout: float) -> None:
-    """Random blocks-world problems: our SMT planner vs Fast Downward (lama-first)."""
-    result = _runner("tmkit_planner.bench_task")(
-        sizes=tuple(int(x) for x in sizes.split(",")), problems_per_size=problems, timeout=timeout
+@click.option("--timeout", default=60.0, show_default=True, help="Time limit per problem and planner (s).")
+@click.option("--optimal", is_flag=True, help="Time the SMT planner (shortest plans) instead of the default task planner.")
+@click.option("--goal", type=click.Choice(["full", "on"]), default="full", show_default=True,
+              help="full: complete goal states; on: the goal towers' on facts only.")
+def bench_task(as_json: bool, sizes: str, problems: int, timeout: float, optimal: bool, goal: str) -> None:
+    """Random blocks-world problems: our task layer vs Fast Downward (lama-first), same run."""
+    mod = importlib.import_module("tmkit_planner.bench_task")
+    try:
+        size_list = mod.parse_sizes(sizes)
+    except ValueError as e:
+        raise click.BadParameter(str(e), param_hint="--sizes") from None
+    result = mod.run(
+        sizes=size_list, problems_per_size=problems, timeout=timeout,
+        planner="optimal" if optimal else "default", goal=goal,
     )
     emit("task", result, as_json)
 
