@@ -61,6 +61,7 @@ def test_learned_constraint_changes_the_plan():
     second = planner.next_plan()
     assert second is not None and _valid(prob, second)
     assert planner.stats.constraints_learned == 1
+    assert planner.stats.translator_runs == 0  # the full-state context became an axiom of the SAS+ task
     for state, act in zip(second.states, second.actions):
         assert not (state == first.states[i] and act == first.actions[i])
 

@@ -43,10 +43,11 @@ def test_sussman_anomaly_six_actions_and_passes_the_checker(panda):
         assert tr.times[0] == 0 and tr.duration > 0
 
 
-def test_blocked_task_plan_is_learned_around():
+@pytest.mark.parametrize("optimal", [True, False], ids=["smt", "fast-downward"])
+def test_blocked_task_plan_is_learned_around(optimal):
     scene = load_scene(DATA / "panda_boxed_in.yaml")
     sem = BlocksSemantics(scene, cell=0.06)  # 1 cm gaps: no finger fits between neighbours
-    res = plan_tamp(scene, goal="(on block_a block_c)", semantics=sem, options=TampOptions(timeout=90))
+    res = plan_tamp(scene, goal="(on block_a block_c)", semantics=sem, options=TampOptions(timeout=90, optimal=optimal))
     assert res.ok, res.message
     assert res.stats.constraints >= 1
     assert res.learned[0].startswith("not (pick-up block_a ")  # boxed in by block_b and block_d
@@ -124,4 +125,15 @@ def test_ur5_scene_plans_too():
     assert len(blocks) >= 2
     res = plan_tamp(scene, goal=f"(holding {blocks[0]})", options=TampOptions(timeout=60))
     assert res.ok, res.message
+    assert check_plan(scene, res.plan).ok
+
+
+def test_tower_of_eight_on_the_room_scene_with_fast_downward():
+    from tmkit_planner.bench_tamp import room_scene, tower_goal
+
+    scene = room_scene(8)
+    res = plan_tamp(scene, goal=tower_goal(8), options=TampOptions(timeout=120, seed=0))
+    assert res.ok, res.message
+    stacks = [t for t in res.task_plan if t.startswith("STACK")]
+    assert {f"STACK b{i + 1} b{i}" for i in range(7)} <= set(stacks)
     assert check_plan(scene, res.plan).ok

@@ -1,7 +1,10 @@
 """Task-motion planning benchmark on panda_blocks-style scenes.
 
-Problems: the Sussman anomaly (3 blocks) and towers of 4, 5 and 6 blocks built
-from blocks standing apart on the table; each over several seeds.  Reported per
+Problems: the Sussman anomaly (3 blocks), towers of 4, 5 and 6 blocks built
+from blocks standing apart on the table, and towers of 8 and 10 blocks on the
+bundled ``panda_tower_room`` scene (a wider table, blocks 14 cm or more
+apart); each over several seeds.  ``optimal``: the task planner
+(:class:`TampOptions`; None, the default, picks by problem size).  Reported per
 problem: success rate, median total time, time in the task and motion layers,
 motion plans and plan length.
 """
@@ -39,20 +42,40 @@ def tower_scene(n: int) -> SceneModel:
     return SceneModel.from_spec(parse_scene_dict(data, filename=f"<tower {n}>", base_dir=str(path.parent)))
 
 
+def room_scene(n: int) -> SceneModel:
+    """The bundled ``panda_tower_room`` scene with its first ``n`` blocks (b0 ... b{n-1}, 1 <= n <= 10)."""
+    path = resources.files("tmkit_planner") / "scenes" / "panda_tower_room.yaml"
+    data = yaml.safe_load(path.read_text())
+    blocks = [f for f in data["frames"] if "moveable" in f.get("types", [])]
+    if not 1 <= n <= len(blocks):
+        raise ValueError(f"panda_tower_room has {len(blocks)} blocks; asked for {n}")
+    keep = {f["name"] for f in blocks[:n]}
+    data["frames"] = [f for f in data["frames"] if "moveable" not in f.get("types", []) or f["name"] in keep]
+    data["name"] = f"panda_tower_room{n}"
+    return SceneModel.from_spec(parse_scene_dict(data, filename=str(path), base_dir=str(path.parent)))
+
+
+def tower_goal(n: int) -> str:
+    return "(and " + " ".join(f"(on b{i + 1} b{i})" for i in range(n - 1)) + ")"
+
+
 def problems() -> list[tuple[str, SceneModel, str]]:
     out = [("sussman", load_scene("panda_blocks"), "(and (on block_a block_b) (on block_b block_c))")]
     for n in (4, 5, 6):
-        goal = "(and " + " ".join(f"(on b{i + 1} b{i})" for i in range(n - 1)) + ")"
-        out.append((f"tower{n}", tower_scene(n), goal))
+        out.append((f"tower{n}", tower_scene(n), tower_goal(n)))
+    for n in (8, 10):
+        out.append((f"room_tower{n}", room_scene(n), tower_goal(n)))
     return out
 
 
-def run(seeds: int = 5, timeout: float = 120.0) -> dict:
+def run(seeds: int = 5, timeout: float = 120.0, optimal: bool | None = None, only: tuple[str, ...] = ()) -> dict:
     rows = []
     for name, scene, goal in problems():
+        if only and name not in only:
+            continue
         times, task_t, motion_t, motions, lengths, ok = [], [], [], [], [], 0
         for seed in range(seeds):
-            res = plan_tamp(scene, goal=goal, options=TampOptions(timeout=timeout, seed=seed))
+            res = plan_tamp(scene, goal=goal, options=TampOptions(timeout=timeout, seed=seed, optimal=optimal))
             times.append(res.stats.total_time)
             task_t.append(res.stats.task_time)
             motion_t.append(res.stats.motion_time)
@@ -72,4 +95,5 @@ def run(seeds: int = 5, timeout: float = 120.0) -> dict:
             "motion_plans": round(statistics.mean(motions), 1) if motions else None,
             "plan_length": round(statistics.mean(lengths), 1) if lengths else None,
         })
-    return {"rows": rows, "seeds": seeds, "timeout_s": timeout}
+    planner = {True: "smt (shortest plans)", False: "fast downward", None: "auto (smt up to 400 ground actions, else fast downward)"}[optimal]
+    return {"rows": rows, "seeds": seeds, "timeout_s": timeout, "task_planner": planner}

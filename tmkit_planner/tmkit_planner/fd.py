@@ -43,6 +43,8 @@ __all__ = [
     "driver_path",
     "grounded_pddl",
     "make_task_planner",
+    "sas_task",
+    "AUTO_SMT_ACTIONS",
     "DEFAULT_ALIAS",
 ]
 
@@ -200,6 +202,9 @@ def grounded_pddl(
 
 #: Most operators one ground action may become (disjunctions are split).
 MAX_SPLIT = 64
+#: Learned contexts of up to this many literals are split into operators; longer
+#: ones (a full state) become a derived variable set by one axiom.
+SPLIT_LITERALS = 3
 
 _Term = dict  # fluent index -> required value (True: holds)
 
@@ -262,7 +267,12 @@ def sas_task(
     goal = _dnf(problem.goal, fidx, st, False, limit)
     if goal is None or len(goal) > 1:
         return None
-    ctx: dict[int, list[list[_Term]]] = {}
+    ctx: dict[int, list[list[tuple[int, bool]]]] = {}
+    # contexts of more than SPLIT_LITERALS literals (a full state, typically), and
+    # those that would split an action into more than ``limit`` operators, become
+    # derived variables: an axiom sets "context j holds", the action requires it not to
+    axioms: list[list[tuple[int, bool]]] = []
+    blocked: dict[int, list[int]] = {}
     for state, ai in forbidden:
         if isinstance(state, PartialState):
             true, false = state.true, state.false
@@ -271,18 +281,22 @@ def sas_task(
             false = frozenset(f for f in problem.fluents if f not in state)
         if any(a not in fidx and a not in st for a in true) or any(a in st for a in false):
             continue  # matches no state
-        lits = [(fidx[a], True) for a in true if a in fidx] + [(fidx[a], False) for a in false if a in fidx]
-        # not (l1 and ... and lk) = (not l1) or ... or (not lk); [] (false) when k = 0
-        ctx.setdefault(ai, []).append([{v: not val} for v, val in lits])
+        lits = sorted([(fidx[a], True) for a in true if a in fidx] + [(fidx[a], False) for a in false if a in fidx])
+        ctx.setdefault(ai, []).append(lits)  # type: ignore[arg-type]
     ops, index = [], []
     for ai, a in enumerate(problem.actions):
         terms = _dnf(a.pre, fidx, st, False, limit)
         if terms is None:
             return None
-        for c in ctx.get(ai, []):
-            terms = _and_dnf(terms, c, limit)
-            if terms is None:
-                return None
+        for lits in ctx.get(ai, []):
+            if len(lits) <= SPLIT_LITERALS:
+                # not (l1 and ... and lk) = (not l1) or ... or (not lk); false when k = 0
+                split = _and_dnf(terms, [{v: not val} for v, val in lits], limit)
+                if split is not None:
+                    terms = split
+                    continue
+            blocked.setdefault(ai, []).append(len(axioms))
+            axioms.append(lits)
         if not terms:
             continue
         post = {fidx[f]: 0 for f in a.add if f in fidx}
@@ -290,8 +304,10 @@ def sas_task(
             if f in fidx and fidx[f] not in post:
                 post[fidx[f]] = 1
         name = " ".join([a.name, *a.args]) if a.args else a.name
+        n_fl = len(problem.fluents)
         for t in terms:
             prevail = [(v, 0 if val else 1) for v, val in sorted(t.items()) if v not in post]
+            prevail += [(n_fl + j, 1) for j in blocked.get(ai, [])]  # the derived "context j" is false
             effs = [(v, (0 if t[v] else 1) if v in t else -1, post[v]) for v in sorted(post)]
             lines = [f"begin_operator\n{name} {len(index)}\n{len(prevail)}"]
             lines += [f"{v} {x}" for v, x in prevail]
@@ -301,19 +317,25 @@ def sas_task(
             ops.append("\n".join(lines))
             index.append(ai)
     n = len(problem.fluents)
-    out = ["begin_version\n3\nend_version\nbegin_metric\n0\nend_metric", str(n)]
+    out = ["begin_version\n3\nend_version\nbegin_metric\n0\nend_metric", str(n + len(axioms))]
     for i, f in enumerate(problem.fluents):
         text = f"{f[0]}({', '.join(f[1:])})"
         out.append(f"begin_variable\nvar{i}\n-1\n2\nAtom {text}\nNegatedAtom {text}\nend_variable")
+    for j in range(len(axioms)):  # derived, axiom layer 0, default value 1 (false)
+        out.append(f"begin_variable\nctx{j}\n0\n2\nAtom learned-context-{j}()\nNegatedAtom learned-context-{j}()\nend_variable")
     out.append("0")  # mutex groups (none given; the search does not need them)
-    out.append("begin_state\n" + "\n".join("0" if f in problem.init else "1" for f in problem.fluents) + "\nend_state")
+    init_vals = ["0" if f in problem.init else "1" for f in problem.fluents] + ["1"] * len(axioms)
+    out.append("begin_state\n" + "\n".join(init_vals) + "\nend_state")
     g = sorted(goal[0].items()) if goal else []
     if not goal:  # unsatisfiable goal: a goal on a variable no operator changes, opposite to the start
         return None
     out.append(f"begin_goal\n{len(g)}\n" + "".join(f"{v} {0 if val else 1}\n" for v, val in g) + "end_goal")
     out.append(str(len(ops)))
     out.extend(ops)
-    out.append("0")  # axioms
+    out.append(str(len(axioms)))
+    for j, lits in enumerate(axioms):
+        body = "\n".join(f"{v} {0 if val else 1}" for v, val in lits)
+        out.append(f"begin_rule\n{len(lits)}\n{body}\n{n + j} 1 0\nend_rule")
     return "\n".join(out) + "\n", index
 
 
@@ -429,12 +451,21 @@ class FastDownwardPlanner:
         return TaskPlan(actions=actions, states=states, horizon=len(actions))
 
 
+#: With ``optimal=None``, problems with at most this many ground actions get the
+#: SMT planner (shortest plans, fast on small problems), larger ones Fast Downward.
+AUTO_SMT_ACTIONS = 400
+
+
 def make_task_planner(
-    problem: TaskProblem, optimal: bool = False, max_horizon: int = 40, alias: str = DEFAULT_ALIAS
+    problem: TaskProblem, optimal: bool | None = False, max_horizon: int = 40, alias: str = DEFAULT_ALIAS
 ) -> SmtPlanner | FastDownwardPlanner:
     """The task planner to use: the SMT planner for shortest plans
     (``optimal=True``), else Fast Downward (the SMT planner when Fast
-    Downward is not installed or the problem uses a construct it is not given)."""
+    Downward is not installed or the problem uses a construct it is not given).
+    ``optimal=None``: the SMT planner up to :data:`AUTO_SMT_ACTIONS` ground
+    actions, Fast Downward above."""
+    if optimal is None:
+        optimal = len(problem.actions) <= AUTO_SMT_ACTIONS
     if optimal:
         return SmtPlanner(problem, max_horizon=max_horizon)
     try:

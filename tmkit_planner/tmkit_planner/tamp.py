@@ -2,8 +2,11 @@
 
 1. The semantics give the PDDL objects and initial state of the scene; the goal
    comes from a PDDL formula, a PDDL problem (its goal) or a goal scene.
-2. The incremental SMT task planner proposes the shortest task plan consistent
-   with everything learned so far.
+2. The task planner proposes a task plan consistent with everything learned
+   so far: Fast Downward with the learned constraints compiled in by default
+   (:mod:`tmkit_planner.fd`), or the incremental SMT planner, which proposes
+   the shortest one (``TampOptions.optimal``; by default the SMT planner on
+   small problems, Fast Downward on large ones).
 3. Its actions are refined in order: the semantics turn each action into
    end-effector targets and reparents, the motion layer plans the motions
    (IK + OMPL, every path re-checked), reparents are applied to the scene graph.
@@ -31,6 +34,7 @@ from typing import Any, Callable
 import numpy as np
 
 from . import task as tasklib
+from .fd import make_task_planner
 from .checker import Checker, start_configuration
 from .motion import MotionPlanner, TimedTrajectory
 from .planfile import Action, MotionPlan, Op, Plan, Reparent
@@ -55,6 +59,11 @@ class TampOptions:
     resolution: float = 0.01  # rad, checker step
     speed_scale: float = 1.0
     sample_period: float = 0.02  # s, of the timed trajectories
+    # True: the SMT task planner (shortest task plans); False: Fast Downward with
+    # the learned constraints compiled in (much faster on long plans, not always
+    # shortest); None: the SMT planner for small problems (at most
+    # fd.AUTO_SMT_ACTIONS ground actions), Fast Downward for larger ones
+    optimal: bool | None = None
 
 
 @dataclass
@@ -177,7 +186,7 @@ def plan_tamp(
     else:
         prob = tasklib.ground(dom, objects, init, gformula, filename=problem_filename)
 
-    smt = tasklib.SmtPlanner(prob, max_horizon=opts.max_horizon)
+    smt = make_task_planner(prob, optimal=opts.optimal, max_horizon=opts.max_horizon)
     mp = MotionPlanner(
         scene,
         checker,
@@ -216,7 +225,8 @@ def plan_tamp(
             return TampResult(
                 False,
                 "infeasible",
-                f"no task plan of {opts.max_horizon} actions or fewer can be refined into motion ({why})",
+                (f"no task plan of {opts.max_horizon} actions or fewer" if isinstance(smt, tasklib.SmtPlanner)
+                 else "no task plan") + f" can be refined into motion ({why})",
                 learned=learned,
                 stats=stats,
             )
@@ -290,7 +300,8 @@ def plan_tamp(
         final = cache[tuple(texts)]
         plan = Plan(list(final.ops))
         tc = time.perf_counter()
-        report = checker.check_plan(plan, start=q0, state=state0, resolution=opts.resolution)
+        # validity only (every interpolated state, full meshes); no clearance distances
+        report = checker.check_plan(plan, start=q0, state=state0, resolution=opts.resolution, clearance="none")
         stats.check_time += time.perf_counter() - tc
         if not report.ok:
             # map the failing op back to its action and learn from it
