@@ -3,8 +3,9 @@ with feedback and cancel), ``/tmkit/check_plan`` (service); publishes every new 
 on ``/tmkit/plan`` (transient local).
 
 Concurrency: requests are served by a multi-threaded executor, each callback in its
-own thread, and planning calls are queued on one planning lock (one plan at a time,
-first come first served; a planning call holds a CPU core).  Every request gets an
+own thread; planning calls run in ``workers`` worker processes (parameter; default
+one per core, :mod:`tmkit_planner.pool`), first come first served, or with
+``workers`` = 1 in the node behind one lock (a planning call holds a CPU core).  Every request gets an
 answer; a client that gives up does not affect the node.  Checking requests are not
 queued behind planning.
 
@@ -32,6 +33,7 @@ from tmkit_msgs.msg import CheckReport, TaskMotionPlan
 from tmkit_msgs.srv import CheckPlan, PlanTask
 
 from . import planmsg
+from .pool import PlanningPool, default_workers
 from .service import PlanAnswer, PlanningService, PlanRequest
 from .nodeutil import spin_until_shutdown
 from .tamp import TampOptions
@@ -65,14 +67,11 @@ class PlannerNode(Node):
         horizon = p("max_horizon", 40, "Longest task plan considered")
         motion_timeout = p("motion_timeout", 2.0, "Time limit (s) of one motion query")
         self.frame_id = p("frame_id", "world", "frame_id of published plans")
-        self.service = PlanningService(
-            scene=scene,
-            domain=domain,
-            semantics=semantics,
-            timeout=timeout,
-            seed=seed,
-            options=TampOptions(planner=planner, max_horizon=horizon, motion_timeout=motion_timeout),
-        )
+        workers = p("workers", default_workers(), "Planning worker processes (1 = plan in the node, one at a time)")
+        settings = dict(scene=scene, domain=domain, semantics=semantics, timeout=timeout, seed=seed,
+                        options=TampOptions(planner=planner, max_horizon=horizon, motion_timeout=motion_timeout))
+        self.service = PlanningService(**settings)
+        self.pool = PlanningPool(workers, **settings) if workers > 1 else None
         self._plan_lock = threading.Lock()
         self._count = 0
         group = ReentrantCallbackGroup()
@@ -100,9 +99,12 @@ class PlannerNode(Node):
 
     # ------------------------------------------------------------------ planning
     def _run(self, req: PlanRequest, progress=None, cancel=None) -> PlanAnswer:
-        with self._plan_lock:  # one planning call at a time; others wait here (queued)
-            self.get_logger().info(f"planning: goal {req.goal or '<from problem>'} on scene '{req.scene or self.service.default_scene}'")
-            ans = self.service.plan(req, progress=progress, cancel=cancel)
+        self.get_logger().info(f"planning: goal {req.goal or '<from problem>'} on scene '{req.scene or self.service.default_scene}'")
+        if self.pool is not None:  # in a free worker process (queued when all are busy)
+            ans = self.pool.plan(req, progress=progress, cancel=cancel)
+        else:
+            with self._plan_lock:  # one planning call at a time; others wait here (queued)
+                ans = self.service.plan(req, progress=progress, cancel=cancel)
         if ans.success:
             self._count += 1
             self.get_logger().info(ans.message)
@@ -224,6 +226,8 @@ def main(args: list[str] | None = None) -> int:
     def on_exit() -> None:
         if rclpy.ok():
             node.get_logger().info("shutting down")
+        if node.pool is not None:
+            node.pool.close()
 
     spin_until_shutdown(node, MultiThreadedExecutor(num_threads=max(4, (os.cpu_count() or 2) + 2)), on_exit)
     return 0
