@@ -139,7 +139,7 @@ def parse_sizes(text: str) -> tuple[int, ...]:
     return tuple(out)
 
 
-def run(sizes=(4, 5, 6, 7, 8, 9, 10), problems_per_size: int = 3, timeout: float = 60.0, seed: int = 0,
+def run(sizes=tuple(range(4, 21)), problems_per_size: int = 3, timeout: float = 60.0, seed: int = 0,
         planner: str = "default", goal: str = "full") -> dict:
     if planner not in ("default", "optimal"):
         raise ValueError(f"planner must be 'default' or 'optimal', got {planner!r}")

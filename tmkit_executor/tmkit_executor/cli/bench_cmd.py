@@ -112,7 +112,7 @@ MOTION_PLANNERS = ("RRTConnect", "LBKPIECE1")
 
 @bench.command("task")
 @click.option("--json", "as_json", is_flag=True, help="Print one JSON object.")
-@click.option("--sizes", default="4-10", show_default=True, help="Numbers of blocks: ranges and lists, e.g. 4-20,30.")
+@click.option("--sizes", default="4-20", show_default=True, help="Numbers of blocks: ranges and lists, e.g. 4-20,30.")
 @click.option("--problems", default=3, show_default=True, help="Random problems per size.")
 @click.option("--timeout", default=60.0, show_default=True, help="Time limit per problem and planner (s).")
 @click.option("--optimal", is_flag=True, help="Time the SMT planner (shortest plans) instead of the default task planner.")
@@ -136,9 +136,22 @@ def bench_task(as_json: bool, sizes: str, problems: int, timeout: float, optimal
 @click.option("--json", "as_json", is_flag=True, help="Print one JSON object.")
 @click.option("--seeds", default=5, show_default=True, help="Seeds per problem.")
 @click.option("--timeout", default=120.0, show_default=True, help="Time limit per planning call (s).")
-def bench_tamp(as_json: bool, seeds: int, timeout: float) -> None:
-    """Sussman and towers of 4-6 blocks on panda_blocks-style scenes."""
-    emit("tamp", _runner("tmkit_planner.bench_tamp")(seeds=seeds, timeout=timeout), as_json)
+@click.option("--optimal/--fast", default=None,
+              help="Task planner: SMT (shortest plans) or Fast Downward; default: by problem size.")
+def bench_tamp(as_json: bool, seeds: int, timeout: float, optimal: bool | None) -> None:
+    """Sussman, towers of 4-6 blocks, and towers of 8 and 10 on panda_tower_room."""
+    emit("tamp", _runner("tmkit_planner.bench_tamp")(seeds=seeds, timeout=timeout, optimal=optimal), as_json)
+
+
+@bench.command("serve")
+@click.option("--json", "as_json", is_flag=True, help="Print one JSON object.")
+@click.option("--clients", default=10, show_default=True, help="Concurrent clients.")
+@click.option("--requests", default=5, show_default=True, help="Sussman requests per client.")
+@click.option("--workers", default=0, show_default=True, help="Worker processes; 0 = one per core.")
+def bench_serve(as_json: bool, clients: int, requests: int, workers: int) -> None:
+    """Concurrent planning requests: worker processes vs one at a time (same run)."""
+    result = _runner("tmkit_planner.bench_serve")(clients=clients, requests=requests, workers=workers or None)
+    emit("serve", result, as_json)
 
 
 @bench.command("record")
@@ -167,8 +180,9 @@ ALL: dict[str, tuple[str, dict]] = {
     "planfile": ("tmkit_planner.bench_planfile", {}),
     "check": ("tmkit_planner.bench_check", {}),
     "motion": ("tmkit_planner.bench_motion", {"planners": ("RRTConnect", "LBKPIECE1"), "verbose": False}),
-    "task": ("tmkit_planner.bench_task", {"timeout": 20.0}),
+    "task": ("tmkit_planner.bench_task", {"sizes": tuple(range(4, 21)), "timeout": 60.0}),
     "tamp": ("tmkit_planner.bench_tamp", {}),
+    "serve": ("tmkit_planner.bench_serve", {}),
     "record": ("tmkit_executor.bench_record", {}),
     "stream": ("tmkit_executor.bench_stream", {"priority": 50}),
 }
