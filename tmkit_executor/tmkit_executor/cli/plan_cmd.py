@@ -28,7 +28,8 @@ def _summary_table(title: str, rows: list[tuple[str, str]]):
     return t
 
 
-def plan_task_only(domain_path: str, problem_path: str, output: str | None, timeout: float, max_horizon: int) -> int:
+def plan_task_only(domain_path: str, problem_path: str, output: str | None, timeout: float, max_horizon: int,
+                   optimal: bool | None = None) -> int:
     """TMKit without a scene: an action-only plan file."""
     from tmkit_planner import task
 
@@ -41,7 +42,9 @@ def plan_task_only(domain_path: str, problem_path: str, output: str | None, time
         click.echo(f"error: {e}", err=True)
         return 2
     t_ground = time.perf_counter() - t0
-    planner = task.SmtPlanner(prob, max_horizon=max_horizon)
+    from tmkit_planner.fd import make_task_planner
+
+    planner = make_task_planner(prob, optimal=optimal, max_horizon=max_horizon)
     deadline = time.monotonic() + timeout if timeout > 0 else None
     with con.status("task planning ...") as status:
         try:
@@ -50,7 +53,8 @@ def plan_task_only(domain_path: str, problem_path: str, output: str | None, time
             click.echo(f"error: timeout: {e}", err=True)
             return 1
     if result is None:
-        click.echo(f"error: infeasible: no plan of length {max_horizon} or less (proven by the solver)", err=True)
+        bound = f" of length {max_horizon} or less" if isinstance(planner, task.SmtPlanner) else ""
+        click.echo(f"error: infeasible: no plan{bound} (proven by the solver)", err=True)
         return 1
     plan = Plan([Action(a.text) for a in result.actions])
     header = f"task plan for {problem_path} (domain {domain_path})"
@@ -86,8 +90,10 @@ def plan_task_only(domain_path: str, problem_path: str, output: str | None, time
 @click.option("--seed", default=0, show_default=True, help="Random seed of the motion layer.")
 @click.option("--max-horizon", default=40, show_default=True, help="Longest task plan considered.")
 @click.option("--planner", "ompl_planner", default="RRTConnect", show_default=True, help="OMPL planner.")
+@click.option("--optimal/--fast", default=None,
+              help="Task planner: SMT, shortest plans (--optimal) or Fast Downward (--fast); default: by problem size.")
 @click.option("-o", "--output", type=click.Path(dir_okay=False, allow_dash=True), help="Plan file to write (default stdout).")
-def plan(scene, domain_path, problem_path, goal, goal_scene, semantics, start, timeout, seed, max_horizon, ompl_planner, output):
+def plan(scene, domain_path, problem_path, goal, goal_scene, semantics, start, timeout, seed, max_horizon, ompl_planner, optimal, output):
     """Plan a task over a scene and write a TMKit plan file.
 
     Without --scene, plans the PDDL --domain/--problem and writes an action-only plan.
@@ -95,7 +101,7 @@ def plan(scene, domain_path, problem_path, goal, goal_scene, semantics, start, t
     if scene is None:
         if not (domain_path and problem_path):
             raise click.UsageError("without --scene, give both --domain and --problem (pure task planning)")
-        raise SystemExit(plan_task_only(domain_path, problem_path, output, timeout, max_horizon))
+        raise SystemExit(plan_task_only(domain_path, problem_path, output, timeout, max_horizon, optimal))
     from tmkit_executor.cli.tamp_cli import run_tamp_cli
 
     raise SystemExit(
@@ -111,6 +117,7 @@ def plan(scene, domain_path, problem_path, goal, goal_scene, semantics, start, t
             seed=seed,
             max_horizon=max_horizon,
             ompl_planner=ompl_planner,
+            optimal=optimal,
             output=output,
         )
     )
