@@ -116,3 +116,15 @@ def test_deadline_in_the_past_is_a_timeout():
     planner = fd.FastDownwardPlanner(_tm_sussman())
     with pytest.raises(TimeoutError, match="timed out"):
         planner.next_plan(deadline=time.monotonic() - 1)
+
+
+def test_bench_size_lists_and_full_goals():
+    assert bench_task.parse_sizes("4-6,10") == (4, 5, 6, 10)
+    for bad in ("", "6-4", "x", "0"):
+        with pytest.raises(ValueError, match="size list"):
+            bench_task.parse_sizes(bad)
+    prob = _blocks(bench_task.random_problem(6, 3, "full"))
+    # a full goal fixes the place of every block
+    goal_atoms = set()
+    task._atoms_in(prob.goal, goal_atoms)
+    assert sum(a[0] in ("on", "ontable") for a in goal_atoms) == 6
