@@ -303,6 +303,25 @@ def _enclosing(centers: np.ndarray, radii: np.ndarray) -> tuple[np.ndarray, np.n
     return c[None, :], np.array([r])
 
 
+def kinematic_tables(model: pin.Model) -> dict:
+    """The joint tables of the kernel for ``model`` (build once, pass to every
+    :class:`PairFilter` of the model).  Raises ValueError for unsupported joints."""
+    if not supported(model):
+        raise ValueError("the bounding-volume filter supports one-dof revolute and prismatic joints only")
+    nj = model.njoints
+    kinds = [None] + [_joint_kind(model.joints[j]) for j in range(1, nj)]
+    out: dict[str, list] = {"parents": [], "idx_q": [], "kind": [], "axis": [], "R0": [], "p0": []}
+    for j in range(nj):
+        out["parents"].append(max(0, int(model.parents[j])))
+        out["idx_q"].append(max(0, int(model.joints[j].idx_q)) if j else 0)
+        kind = kinds[j]
+        out["kind"].append(0 if kind is None else (1 if kind[0] == "r" else 2))
+        out["axis"].extend((np.zeros(3) if kind is None else kind[1]).tolist())
+        out["R0"].extend(np.asarray(model.jointPlacements[j].rotation).ravel().tolist())
+        out["p0"].extend(np.asarray(model.jointPlacements[j].translation).ravel().tolist())
+    return out
+
+
 class PairFilter:
     """"Cannot collide" test for the active pairs of one scene state.
 
@@ -311,7 +330,8 @@ class PairFilter:
     with the current placement); ``joints[g]``: its joint; ``boxes[g]``:
     ``(R, p, half)`` of ``g`` in its joint frame when ``g`` is a box, else None
     (a box is tested as a box only when it is fixed in the world, joint 0).
-    ``pairs``: ``(ga, gb, margin)`` of every active pair.
+    ``pairs``: ``(ga, gb, margin)`` of every active pair.  ``kinematics``:
+    :func:`kinematic_tables` of ``model`` when already built.
     """
 
     def __init__(
@@ -321,21 +341,16 @@ class PairFilter:
         joints: Sequence[int],
         boxes: Sequence[tuple[np.ndarray, np.ndarray, np.ndarray] | None],
         pairs: Sequence[tuple[int, int, float]],
+        kinematics: dict | None = None,
     ):
-        if not supported(model):
-            raise ValueError("the bounding-volume filter supports one-dof revolute and prismatic joints only")
+        kin = kinematics if kinematics is not None else kinematic_tables(model)
         nj = model.njoints
-        kinds = [None] + [_joint_kind(model.joints[j]) for j in range(1, nj)]
         ints: dict[str, list] = {k: [] for k in _I_NAMES}
         floats: dict[str, list] = {k: [] for k in _F_NAMES}
-        for j in range(nj):
-            ints["parents"].append(max(0, int(model.parents[j])))
-            ints["idx_q"].append(max(0, int(model.joints[j].idx_q)) if j else 0)
-            kind = kinds[j]
-            ints["kind"].append(0 if kind is None else (1 if kind[0] == "r" else 2))
-            floats["axis"].extend((np.zeros(3) if kind is None else kind[1]).tolist())
-            floats["R0"].extend(np.asarray(model.jointPlacements[j].rotation).ravel().tolist())
-            floats["p0"].extend(np.asarray(model.jointPlacements[j].translation).ravel().tolist())
+        for k in ("parents", "idx_q", "kind"):
+            ints[k] = kin[k]
+        for k in ("axis", "R0", "p0"):
+            floats[k] = kin[k]
         # spheres: the fine covers, then one enclosing sphere per geometry
         fine_ids: list[list[int]] = []
         coarse_id: list[int] = []
@@ -343,9 +358,8 @@ class PairFilter:
         for g, (c, r) in enumerate(covers):
             ids = list(range(n_s, n_s + len(r)))
             fine_ids.append(ids)
-            for k in range(len(r)):
-                ints["sph_joint"].append(int(joints[g]))
-                floats["sph_c"].extend(np.asarray(c[k], dtype=np.float64).tolist())
+            ints["sph_joint"].extend([int(joints[g])] * len(r))
+            floats["sph_c"].extend(np.asarray(c, dtype=np.float64).reshape(-1).tolist())
             n_s += len(r)
         radius = np.concatenate([np.asarray(r, dtype=np.float64) for _, r in covers]) if covers else np.zeros(0)
         radius = list(radius)
@@ -394,18 +408,18 @@ class PairFilter:
             members.extend(side_b)
             ints["p_b1"].append(len(members))
         header = [nj, n_s, len(box_id), len(pairs), len(members), model.nq]
-        offs_i, data_i, pos = [], [], _HDR
+        offs_i, pos = [], _HDR
         for k in _I_NAMES:
             offs_i.append(pos)
-            data_i.extend(int(x) for x in ints[k])
             pos += len(ints[k])
-        offs_f, data_f, pos = [], [], 0
+        offs_f, pos = [], 0
         for k in _F_NAMES:
             offs_f.append(pos)
-            data_f.extend(float(x) for x in floats[k])
             pos += len(floats[k])
-        self._I = np.asarray(header + offs_i + offs_f + data_i, dtype=np.int64)
-        self._F = np.asarray(data_f + [0.0], dtype=np.float64)
+        self._I = np.concatenate(
+            [np.asarray(header + offs_i + offs_f, dtype=np.int64)] + [np.asarray(ints[k], dtype=np.int64) for k in _I_NAMES]
+        )
+        self._F = np.concatenate([np.asarray(floats[k], dtype=np.float64) for k in _F_NAMES] + [np.zeros(1)])
         self.n_pairs = len(pairs)
         self.n_spheres = n_s
         self.nq = model.nq

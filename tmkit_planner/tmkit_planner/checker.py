@@ -78,6 +78,8 @@ DEFAULT_RESOLUTION = 0.01
 #: Pairs whose covering spheres overlap in more than this fraction of random
 #: configurations are checked exactly on their own instead of by the filter.
 HARD_PAIR_RATE = 0.5
+#: Random configurations (fixed seed) the rate is measured on.
+HARD_PAIR_SAMPLES = 64
 #: States in the first batch of a motion given to the filter (later batches grow).
 _FIRST_CHUNK = 8
 #: Default tolerance for "first waypoint equals the current configuration".
@@ -239,6 +241,7 @@ class Checker:
         self._robot_covers: dict[int, tuple[np.ndarray, np.ndarray]] = {}
         self._hard_pairs: list[int] = []
         self._sample: np.ndarray | None = None
+        self._kin: dict | None = None
         self.set_state(scene.initial_state if state is None else state)
 
     # ------------------------------------------------------------------ state
@@ -360,18 +363,20 @@ class Checker:
                 boxes.append(None)
         ks = np.flatnonzero(active).tolist()
         pairs = [(scene.pairs[k][0], scene.pairs[k][1], float(gd.collisionRequests[k].security_margin)) for k in ks]
-        flt = bounds.PairFilter(self.model, covers, joints, boxes, pairs)
+        if self._kin is None:
+            self._kin = bounds.kinematic_tables(self.model)
+        flt = bounds.PairFilter(self.model, covers, joints, boxes, pairs, self._kin)
         # pairs whose covers overlap in most configurations (a link resting just
         # above the floor, say) would flag nearly every state: they leave the
         # filter and get the exact check of their own (see _hard_pairs_ok)
         if self._sample is None:
-            self._sample = scene.random_q(np.random.default_rng(0), 256)
+            self._sample = np.ascontiguousarray(scene.random_q(np.random.default_rng(0), HARD_PAIR_SAMPLES))
         rates = flt.pair_hit_rates(self._sample)
         hard = [i for i, r in enumerate(rates) if r > HARD_PAIR_RATE]
         self._hard_pairs = [ks[i] for i in hard]
         if hard:
             keep = [i for i in range(len(ks)) if i not in set(hard)]
-            flt = bounds.PairFilter(self.model, covers, joints, boxes, [pairs[i] for i in keep])
+            flt = bounds.PairFilter(self.model, covers, joints, boxes, [pairs[i] for i in keep], self._kin)
         return flt
 
     def _hard_pairs_ok(self, q: np.ndarray) -> bool:
