@@ -128,3 +128,39 @@ def test_bench_size_lists_and_full_goals():
     goal_atoms = set()
     task._atoms_in(prob.goal, goal_atoms)
     assert sum(a[0] in ("on", "ontable") for a in goal_atoms) == 6
+
+
+def test_a_timeout_leaves_no_fast_downward_process_behind():
+    """Regression: on a timeout only the driver was killed, its search process ran on."""
+    import time
+
+    prob = _blocks(bench_task.random_problem(60, 0, "full"))
+    planner = fd.FastDownwardPlanner(prob)
+    with pytest.raises(TimeoutError, match="timed out"):
+        planner.next_plan(deadline=time.monotonic() + 0.5)
+    pgid = planner.last_process_group
+    assert pgid is not None
+    # SIGKILL takes effect asynchronously: wait (bounded) until no process of the group runs;
+    # killed ones may linger as zombies until reaped
+    t_end = time.monotonic() + 10
+    while _running_in_group(pgid) and time.monotonic() < t_end:
+        time.sleep(0.01)
+    assert _running_in_group(pgid) == []
+
+
+def _running_in_group(pgid: int) -> list[int]:
+    import os
+
+    out = []
+    for d in os.listdir("/proc"):
+        if not d.isdigit():
+            continue
+        try:
+            with open(f"/proc/{d}/stat") as f:
+                fields = f.read().rsplit(")", 1)[1].split()
+        except OSError:
+            continue
+        state, pgrp = fields[0], int(fields[2])
+        if pgrp == pgid and state != "Z":
+            out.append(int(d))
+    return out

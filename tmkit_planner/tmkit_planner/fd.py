@@ -24,6 +24,7 @@ from __future__ import annotations
 
 import importlib.util
 import os
+import signal
 import subprocess
 import sys
 import tempfile
@@ -376,6 +377,12 @@ class FastDownwardPlanner:
         self._index = {a: i for i, a in enumerate(problem.actions)}
         self._driver = driver_path()
 
+    #: Process group of the last Fast Downward run (gone once next_plan returns or raises).
+    last_process_group: int | None = None
+
+    def _started(self, pid: int) -> None:
+        self.last_process_group = pid
+
     def forbid(self, state: frozenset[Atom] | PartialState, action: GroundAction) -> None:
         """Exclude ``action`` in ``state`` (a full state, or a :class:`PartialState`)."""
         ai = self._index[action]
@@ -416,9 +423,9 @@ class FastDownwardPlanner:
             timeout = None if deadline is None else max(0.05, deadline - time.monotonic())
             t0 = time.perf_counter()
             try:
-                r = subprocess.run(
-                    [sys.executable, self._driver, "--plan-file", plan_path, "--alias", self.alias, *paths],
-                    capture_output=True, text=True, timeout=timeout, cwd=d,
+                r = _run_driver(
+                    [sys.executable, self._driver, "--plan-file", plan_path, "--alias", self.alias, *paths], d, timeout,
+                    started=self._started,
                 )
             except subprocess.TimeoutExpired:
                 raise TimeoutError("task planning timed out in Fast Downward") from None
@@ -454,6 +461,32 @@ class FastDownwardPlanner:
 #: With ``optimal=None``, problems with at most this many ground actions get the
 #: SMT planner (shortest plans, fast on small problems), larger ones Fast Downward.
 AUTO_SMT_ACTIONS = 400
+
+
+def _run_driver(cmd: list[str], cwd: str, timeout: float | None, started: Callable[[int], None] | None = None) -> subprocess.CompletedProcess:
+    """Run the Fast Downward driver in a process group of its own; on a timeout
+    (or any interruption) the whole group goes, the search process included."""
+    proc = subprocess.Popen(
+        cmd, cwd=cwd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True
+    )
+    if started is not None:
+        started(proc.pid)
+    try:
+        out, err = proc.communicate(timeout=timeout)
+    except BaseException:
+        try:
+            os.killpg(proc.pid, signal.SIGKILL)
+        except ProcessLookupError:
+            pass
+        proc.communicate()
+        raise
+    finally:
+        # the driver has exited: nothing of its group may outlive it
+        try:
+            os.killpg(proc.pid, signal.SIGKILL)
+        except (ProcessLookupError, PermissionError):
+            pass
+    return subprocess.CompletedProcess(cmd, proc.returncode, out, err)
 
 
 def make_task_planner(
