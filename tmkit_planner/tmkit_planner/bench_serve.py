@@ -19,7 +19,10 @@ checker on the full meshes, and ``identical_plans`` the requests whose plans
 are identical to the waypoint.  (They need not be: Z3's models depend on the
 solver's history in a process, and the IK and OMPL time limits on the
 machine's load, so a request can get another, equally short and valid, plan.)  Worker start-up (interpreter, imports, scene) is excluded: the pool is
-warmed up before the clock starts.
+warmed up before the clock starts.  ``cpu_parallelism_before``/``_after``:
+how much faster ``workers`` plain CPU-bound jobs run in parallel than one
+after the other, measured just before and after the pool (on a shared machine
+other jobs take cores too; this bounds what the pool can gain).
 """
 
 from __future__ import annotations
@@ -108,6 +111,27 @@ def _stats(wall: float, lat: list[float], answers: dict[int, PlanAnswer]) -> dic
     }
 
 
+def _spin(n: int) -> float:
+    t0 = time.perf_counter()
+    x = 0
+    for i in range(n):
+        x += i * i
+    return time.perf_counter() - t0
+
+
+def cpu_parallelism(workers: int, n: int = 20_000_000) -> float:
+    """How many times faster ``workers`` CPU-bound jobs finish in ``workers``
+    processes than one after the other, right now (other jobs on the machine
+    take cores too): the most any pool can gain here."""
+    import multiprocessing as mp
+
+    one = _spin(n)
+    with mp.get_context("spawn").Pool(workers) as p:
+        p.map(_spin, [1000] * workers)  # processes up
+        par = max(p.map(_spin, [n] * workers))
+    return round(workers * one / par, 3) if par > 0 else float("nan")
+
+
 def run(clients: int = 10, requests: int = 5, workers: int | None = None, timeout: float = 60.0) -> dict[str, Any]:
     """Serve ``clients`` x ``requests`` Sussman requests serially and with a pool; see the module docstring."""
     if clients < 1 or requests < 1:
@@ -126,11 +150,13 @@ def run(clients: int = 10, requests: int = 5, workers: int | None = None, timeou
 
     wall_s, lat_s, ans_s = _serve(serial_call, clients, requests, timeout)
 
+    available_before = cpu_parallelism(workers)
     with PlanningPool(workers, **kwargs) as pool:
         pool.wait_ready()
         for f in [pool.submit(PlanRequest(goal=GOAL, seed=10_000 + i)) for i in range(workers)]:
             f.result()  # warm-up in every worker
         wall_p, lat_p, ans_p = _serve(pool.plan, clients, requests, timeout)
+    available_after = cpu_parallelism(workers)
 
     missing = PlanAnswer(False, "missing", "")
     same = all(_key(ans_s[k]) == _key(ans_p.get(k, missing)) for k in ans_s)
@@ -145,6 +171,8 @@ def run(clients: int = 10, requests: int = 5, workers: int | None = None, timeou
         "serial": _stats(wall_s, lat_s, ans_s),
         "pool": _stats(wall_p, lat_p, ans_p),
         "speedup": round(wall_s / wall_p, 3) if wall_p > 0 else None,
+        "cpu_parallelism_before": available_before,
+        "cpu_parallelism_after": available_after,
         "same_answers": same,
         "plans_valid": f"{valid}/{len(ans_s) + len(ans_p)}",
         "identical_plans": f"{identical}/{len(ans_s)}",
