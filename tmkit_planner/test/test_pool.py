@@ -71,3 +71,18 @@ def test_workers_must_be_positive():
     assert default_workers() >= 1
     with pytest.raises(ValueError, match="at least 1"):
         PlanningPool(0)
+
+
+def _worker_env():
+    import os
+
+    return {k: os.environ.get(k) for k in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS")}
+
+
+def test_workers_run_single_threaded_math_and_leave_the_parent_alone(pool):
+    import os
+
+    before = {k: os.environ.get(k) for k in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS")}
+    env = pool._exec.submit(_worker_env).result(timeout=60)
+    assert env == {"OMP_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1"}
+    assert {k: os.environ.get(k) for k in before} == before

@@ -34,6 +34,8 @@ from .service import PlanAnswer, PlanningService, PlanRequest
 __all__ = ["PlanningPool", "default_workers"]
 
 _service: PlanningService | None = None
+#: Thread-count variables set to 1 in the workers.
+_SINGLE_THREADED = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS")
 
 
 def default_workers() -> int:
@@ -109,9 +111,21 @@ class PlanningPool:
         self._manager: Any = None
         self._manager_lock = threading.Lock()
         # start every worker and load the default scene now, without waiting for it
-        # (a barrier makes each warm-up task run in its own worker)
+        # (a barrier makes each warm-up task run in its own worker).  Workers are
+        # spawned by these submits; they get single-threaded BLAS/OpenMP, since
+        # the pool is the parallelism (BLAS threads of several workers would
+        # fight over the same cores)
         barrier = self._mgr().Barrier(self.workers) if self.workers > 1 else None
-        self._warmup = [self._exec.submit(_warm, barrier) for _ in range(self.workers)]
+        saved = {k: os.environ.get(k) for k in _SINGLE_THREADED}
+        os.environ.update({k: "1" for k in _SINGLE_THREADED})
+        try:
+            self._warmup = [self._exec.submit(_warm, barrier) for _ in range(self.workers)]
+        finally:
+            for k, v in saved.items():
+                if v is None:
+                    os.environ.pop(k, None)
+                else:
+                    os.environ[k] = v
 
     def wait_ready(self, timeout: float | None = None) -> list[int]:
         """Wait until every worker has started; their process ids."""
