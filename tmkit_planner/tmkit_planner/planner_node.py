@@ -10,8 +10,9 @@ it), from the scene file's start while no world has been published; a request ma
 give its own start world.  Every answer says which world version it planned from.
 
 Concurrency: requests are served by a multi-threaded executor, each callback in its
-own thread, and planning calls are queued on one planning lock (one plan at a time,
-first come first served; a planning call holds a CPU core).  Every request gets an
+own thread; planning calls run in ``workers`` worker processes (parameter; default
+one per core, :mod:`tmkit_planner.pool`), first come first served, or with
+``workers`` = 1 in the node behind one lock (a planning call holds a CPU core).  Every request gets an
 answer; a client that gives up does not affect the node.  Checking requests are not
 queued behind planning.  SIGINT/SIGTERM cancels a running planning call and ends the
 node within 2 s.
@@ -21,6 +22,8 @@ full ROS 2 install, or ``tmkit node planner --ros-args ...`` here.
 """
 
 from __future__ import annotations
+
+import dataclasses
 
 import os
 import sys
@@ -40,6 +43,7 @@ from tmkit_msgs.srv import CheckPlan, PlanTask
 
 from . import planfile, planmsg
 from .nodeutil import declare, spin_until_shutdown
+from .pool import PlanningPool, default_workers
 from .service import PlanAnswer, PlanningService, PlanRequest
 from .tamp import TampOptions
 from .world import WorldError, WorldState
@@ -83,15 +87,14 @@ class PlannerNode(Node):
                   "data and package share dirs.", read_only=_AT_START)
         self.use_world = p("use_world", True, "Plan from the latest world on tmkit/world when a request gives no start world "
                            "(false: always from the scene file's start).", read_only=_AT_START)
-        self.service = PlanningService(
-            scene=scene,
-            domain=domain,
-            semantics=semantics,
-            timeout=float(self.get_parameter("timeout").value),
-            seed=int(self.get_parameter("seed").value),
-            allowed_roots=roots,
-            options=TampOptions(planner=planner, max_horizon=horizon, motion_timeout=motion_timeout),
-        )
+        workers = p("workers", default_workers(), "Planning worker processes (1: plan in the node, one at a time).",
+                    read_only=_AT_START, ir=(1, 256))
+        settings = dict(scene=scene, domain=domain, semantics=semantics,
+                        timeout=float(self.get_parameter("timeout").value),
+                        seed=int(self.get_parameter("seed").value), allowed_roots=roots,
+                        options=TampOptions(planner=planner, max_horizon=horizon, motion_timeout=motion_timeout))
+        self.service = PlanningService(**settings)
+        self.pool = PlanningPool(workers, **settings) if workers > 1 else None
         self._plan_lock = threading.Lock()
         self._count_lock = threading.Lock()
         self._count = 0
@@ -164,13 +167,19 @@ class PlannerNode(Node):
 
         self.service.default_timeout = float(self.get_parameter("timeout").value)
         self.service.default_seed = int(self.get_parameter("seed").value)
-        with self._plan_lock:  # one planning call at a time; others wait here (queued)
-            if self._stopping.is_set():
-                return PlanAnswer(False, "canceled", "the planner is shutting down")
-            where = f"world version {req.world.version}" if req.world is not None else "the scene file's start"
-            self.get_logger().info(f"planning: goal {req.goal or '<from problem>'} on scene "
-                                   f"'{req.scene or self.service.default_scene}' from {where}")
-            ans = self.service.plan(req, progress=progress, cancel=stop)
+        if self._stopping.is_set():
+            return PlanAnswer(False, "canceled", "the planner is shutting down")
+        where = f"world version {req.world.version}" if req.world is not None else "the scene file's start"
+        self.get_logger().info(f"planning: goal {req.goal or '<from problem>'} on scene "
+                               f"'{req.scene or self.service.default_scene}' from {where}")
+        if self.pool is not None:  # in a free worker process (queued when all are busy)
+            # the workers were started with the defaults of that time: send today's
+            req = dataclasses.replace(req, timeout=req.timeout or self.service.default_timeout,
+                                      seed=req.seed if req.seed >= 0 else self.service.default_seed)
+            ans = self.pool.plan(req, progress=progress, cancel=stop)
+        else:
+            with self._plan_lock:  # one planning call at a time; others wait here (queued)
+                ans = self.service.plan(req, progress=progress, cancel=stop)
         if ans.success:
             with self._count_lock:
                 self._count += 1
@@ -295,6 +304,8 @@ def main(args: list[str] | None = None) -> int:
         with node._world_cv:
             node._world_cv.notify_all()
         print("tmkit_planner: shutting down", file=sys.stderr, flush=True)
+        if node.pool is not None:
+            node.pool.close()
 
     spin_until_shutdown(node, MultiThreadedExecutor(num_threads=max(4, (os.cpu_count() or 2) + 2)), stop=stop)
     return 0

@@ -112,13 +112,22 @@ MOTION_PLANNERS = ("RRTConnect", "LBKPIECE1")
 
 @bench.command("task")
 @click.option("--json", "as_json", is_flag=True, help="Print one JSON object.")
-@click.option("--sizes", default="4,5,6,7,8,9,10", show_default=True, help="Numbers of blocks.")
+@click.option("--sizes", default="4-20", show_default=True, help="Numbers of blocks: ranges and lists, e.g. 4-20,30.")
 @click.option("--problems", default=3, show_default=True, help="Random problems per size.")
-@click.option("--timeout", default=20.0, show_default=True, help="Time limit per problem and planner (s).")
-def bench_task(as_json: bool, sizes: str, problems: int, timeout: float) -> None:
-    """Random blocks-world problems: our SMT planner vs Fast Downward (lama-first)."""
-    result = _runner("tmkit_planner.bench_task")(
-        sizes=tuple(int(x) for x in sizes.split(",")), problems_per_size=problems, timeout=timeout
+@click.option("--timeout", default=60.0, show_default=True, help="Time limit per problem and planner (s).")
+@click.option("--optimal", is_flag=True, help="Time the SMT planner (shortest plans) instead of the default task planner.")
+@click.option("--goal", type=click.Choice(["full", "on"]), default="full", show_default=True,
+              help="full: complete goal states; on: the goal towers' on facts only.")
+def bench_task(as_json: bool, sizes: str, problems: int, timeout: float, optimal: bool, goal: str) -> None:
+    """Random blocks-world problems: our task layer vs Fast Downward (lama-first), same run."""
+    mod = importlib.import_module("tmkit_planner.bench_task")
+    try:
+        size_list = mod.parse_sizes(sizes)
+    except ValueError as e:
+        raise click.BadParameter(str(e), param_hint="--sizes") from None
+    result = mod.run(
+        sizes=size_list, problems_per_size=problems, timeout=timeout,
+        planner="optimal" if optimal else "default", goal=goal,
     )
     emit("task", result, as_json)
 
@@ -127,9 +136,22 @@ def bench_task(as_json: bool, sizes: str, problems: int, timeout: float) -> None
 @click.option("--json", "as_json", is_flag=True, help="Print one JSON object.")
 @click.option("--seeds", default=5, show_default=True, help="Seeds per problem.")
 @click.option("--timeout", default=120.0, show_default=True, help="Time limit per planning call (s).")
-def bench_tamp(as_json: bool, seeds: int, timeout: float) -> None:
-    """Sussman and towers of 4-6 blocks on panda_blocks-style scenes."""
-    emit("tamp", _runner("tmkit_planner.bench_tamp")(seeds=seeds, timeout=timeout), as_json)
+@click.option("--optimal/--fast", default=None,
+              help="Task planner: SMT (shortest plans) or Fast Downward; default: by problem size.")
+def bench_tamp(as_json: bool, seeds: int, timeout: float, optimal: bool | None) -> None:
+    """Sussman, towers of 4-6 blocks, and towers of 8 and 10 on panda_tower_room."""
+    emit("tamp", _runner("tmkit_planner.bench_tamp")(seeds=seeds, timeout=timeout, optimal=optimal), as_json)
+
+
+@bench.command("serve")
+@click.option("--json", "as_json", is_flag=True, help="Print one JSON object.")
+@click.option("--clients", default=10, show_default=True, help="Concurrent clients.")
+@click.option("--requests", default=5, show_default=True, help="Sussman requests per client.")
+@click.option("--workers", default=0, show_default=True, help="Worker processes; 0 = one per core.")
+def bench_serve(as_json: bool, clients: int, requests: int, workers: int) -> None:
+    """Concurrent planning requests: worker processes vs one at a time (same run)."""
+    result = _runner("tmkit_planner.bench_serve")(clients=clients, requests=requests, workers=workers or None)
+    emit("serve", result, as_json)
 
 
 @bench.command("record")
@@ -167,8 +189,9 @@ ALL: dict[str, tuple[str, dict]] = {
     "planfile": ("tmkit_planner.bench_planfile", {}),
     "check": ("tmkit_planner.bench_check", {}),
     "motion": ("tmkit_planner.bench_motion", {"planners": ("RRTConnect", "LBKPIECE1"), "verbose": False}),
-    "task": ("tmkit_planner.bench_task", {"timeout": 20.0}),
+    "task": ("tmkit_planner.bench_task", {"sizes": tuple(range(4, 21)), "timeout": 60.0}),
     "tamp": ("tmkit_planner.bench_tamp", {}),
+    "serve": ("tmkit_planner.bench_serve", {}),
     "record": ("tmkit_executor.bench_record", {}),
     "stream": ("tmkit_executor.bench_stream", {"priority": 50}),
     "timing": ("tmkit_planner.bench_timing", {}),
