@@ -245,3 +245,22 @@ def test_non_finite_states_are_never_published(scene):
     assert r.status is StreamStatus.VIOLATION and r.violation_tick == 1
     assert "non-finite" in r.violation.violations[0] and "panda_joint1" in r.violation.violations[0]
     assert all(np.isfinite(it[2]).all() for it in sink.items if it[0] == "state")
+
+
+def test_lift_off_from_a_block_is_valid_whatever_was_checked_before(scene):
+    """Regression: at the exact face contact of a block lifted off the block it stood
+    on, a warm-started GJK (the previous query's guess) made EPA fail and report a
+    collision a fresh query does not see, so the stored Sussman plan was refused at
+    op 4 by the executor's path check. Checking is history-independent now."""
+    plan = planfile.parse_file(Path(__file__).resolve().parent / "data" / "sussman_planned.tmp")
+    schedule = build_schedule(scene, plan, rate=250.0, checker=Checker(scene))
+    assert check_schedule_path(schedule, Checker(scene), 0.01).ok
+    lift = schedule.motions[1]  # op 4: block_c leaves block_a
+    assert lift.op_index == 4
+    state = schedule.states[lift.state_index]
+    _, _, q = next(iter(lift.interpolation.iter_dense(0.01)))
+    states = scene.motion_states(lift.motion.variables, q[:6], lift.q_base)
+    for checker_kind in (dict(prefilter=True), dict(prefilter=False)):
+        in_order = Checker(scene, **checker_kind).states_valid(states, state)
+        alone = [Checker(scene, **checker_kind).is_valid(s, state) for s in states]
+        assert in_order.tolist() == alone == [True] * len(states)

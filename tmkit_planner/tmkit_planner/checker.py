@@ -228,6 +228,7 @@ class Checker:
         self.data = scene.model.createData()
         self.geometry_model = scene.geometry_model.copy()
         self.geometry_data = pin.GeometryData(self.geometry_model)
+        _no_warm_start(self.geometry_data)
         self._n_pairs = len(scene.pairs)
         self._state: SceneState | None = None
         self._static_collisions: list[tuple[str, str]] = []
@@ -789,6 +790,25 @@ class Checker:
             q = mc.q_end
         return report(True, None, None, None, [], None)
 
+
+
+def _no_warm_start(gd: Any) -> None:
+    """Make every collision query of ``gd`` independent of the queries before it.
+
+    Pinocchio's GeometryData warm-starts GJK with the previous query's result
+    (coal's cached guess).  At an exact face-to-face contact (a block lifted off
+    the block it stood on) a stale guess can make EPA fail and report a collision
+    with depth -DBL_MAX that a fresh query does not see, so the same state was
+    valid or not depending on what the checker had checked before.  A fixed
+    initial guess gives every caller (planner, executor, monitor) the same answer.
+    """
+    import warnings
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", DeprecationWarning)  # coal: use gjk_initial_guess instead
+        for req in gd.collisionRequests:
+            req.enable_cached_gjk_guess = False
+            req.gjk_initial_guess = coal.GJKInitialGuess.DefaultGuess
 
 def check_plan(
     scene: SceneModel,
