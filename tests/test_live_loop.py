@@ -141,7 +141,9 @@ def test_a_request_whose_planner_dies_ends_at_once_and_ctrl_c_exits_130():
         planner.terminate()  # the planner stops mid-planning on the first SIGTERM and leaves the graph
         planner.wait(timeout=10)
         _, err = req.communicate(timeout=15)  # long before the 300 s planning limit
-        assert req.returncode == 2 and "left the ROS graph" in err, err
+        # either the planner answers on its way out, or the client sees it leave the graph
+        assert (req.returncode == 2 and "left the ROS graph" in err) or (
+            req.returncode == 1 and "the planner is shutting down" in err), err
     finally:
         stop_proc(planner)
     # nothing serves: Ctrl-C while the client waits exits 130 without a traceback

@@ -95,6 +95,7 @@ class PlannerNode(Node):
                         options=TampOptions(planner=planner, max_horizon=horizon, motion_timeout=motion_timeout))
         self.service = PlanningService(**settings)
         self.pool = PlanningPool(workers, **settings) if workers > 1 else None
+        self._pool_args = (workers, settings)
         self._plan_lock = threading.Lock()
         self._count_lock = threading.Lock()
         self._count = 0
@@ -161,6 +162,15 @@ class PlannerNode(Node):
         return w
 
     # ------------------------------------------------------------------ planning
+    def _restart_pool(self) -> None:
+        old, (workers, settings) = self.pool, self._pool_args
+        self.pool = PlanningPool(workers, **settings)
+        if old is not None:
+            try:
+                old.close()
+            except Exception:  # already broken
+                pass
+
     def _run(self, req: PlanRequest, progress=None, cancel=None) -> PlanAnswer:
         def stop() -> bool:
             return self._stopping.is_set() or (cancel is not None and cancel())
@@ -176,7 +186,15 @@ class PlannerNode(Node):
             # the workers were started with the defaults of that time: send today's
             req = dataclasses.replace(req, timeout=req.timeout or self.service.default_timeout,
                                       seed=req.seed if req.seed >= 0 else self.service.default_seed)
-            ans = self.pool.plan(req, progress=progress, cancel=stop)
+            try:
+                ans = self.pool.plan(req, progress=progress, cancel=stop)
+            except Exception as e:  # a worker died (killed, out of memory) or the pool is closing
+                if self._stopping.is_set():
+                    return PlanAnswer(False, "canceled", "the planner is shutting down")
+                self.get_logger().error(f"planning worker failed ({type(e).__name__}: {e}); restarting the workers")
+                self._restart_pool()
+                return PlanAnswer(False, "error", f"the planning worker failed ({type(e).__name__}); "
+                                  "the workers were restarted, send the request again")
         else:
             with self._plan_lock:  # one planning call at a time; others wait here (queued)
                 ans = self.service.plan(req, progress=progress, cancel=stop)
