@@ -4,7 +4,9 @@
   positive, finite velocity limit is a :class:`LimitError` naming it; there is
   no silent default);
 * acceleration and jerk: the caller's values (scalar or one per joint), else
-  :data:`DEFAULT_ACCELERATION` and :data:`DEFAULT_JERK`.
+  the scene's ``robot.limits.acceleration`` / ``robot.limits.jerk`` (one number
+  for every joint, or ``{JOINT: number}``), else :data:`DEFAULT_ACCELERATION`
+  and :data:`DEFAULT_JERK` (also for joints a per-joint mapping leaves out).
 
 Everything that times or checks a motion (planner, executor, monitor, pictures,
 benchmarks) calls :func:`joint_limits`, so all of them agree.
@@ -14,7 +16,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Sequence
+from typing import Mapping, Sequence
 
 import numpy as np
 
@@ -92,6 +94,9 @@ def joint_limits(
 ) -> Limits:
     """Limits of the joints ``names`` of ``scene`` (a :class:`~tmkit_planner.scene.SceneModel`).
 
+    ``acceleration``/``jerk`` given here win over the scene's
+    ``robot.limits``; without either, the defaults apply (see the module doc).
+
     Raises :class:`LimitError` for an unknown joint or a joint whose URDF gives
     no positive, finite velocity limit.
     """
@@ -116,6 +121,21 @@ def joint_limits(
             f"{'have' if len(missing) > 1 else 'has'} no positive velocity limit in {urdf} "
             f"(add <limit velocity=\"...\"/> to the joint)"
         )
-    acc = None if acceleration is None else np.asarray(acceleration, dtype=np.float64)
-    jk = None if jerk is None else np.asarray(jerk, dtype=np.float64)
+    spec_limits = getattr(getattr(getattr(scene, "spec", None), "robot", None), "limits", None) or {}
+    acc = (
+        _scene_limit(spec_limits, "acceleration", names, DEFAULT_ACCELERATION)
+        if acceleration is None
+        else np.asarray(acceleration, dtype=np.float64)
+    )
+    jk = _scene_limit(spec_limits, "jerk", names, DEFAULT_JERK) if jerk is None else np.asarray(jerk, dtype=np.float64)
     return Limits.from_velocity(vel, acc, jk)
+
+
+def _scene_limit(spec_limits, what: str, names: Sequence[str], default: float) -> np.ndarray:
+    """Per-joint ``what`` limits from a scene's ``robot.limits`` (validated when parsed)."""
+    value = spec_limits.get(what)
+    if value is None:
+        return np.full(len(names), default)
+    if isinstance(value, Mapping):
+        return np.array([float(value.get(n, default)) for n in names], dtype=np.float64)
+    return np.full(len(names), float(value))

@@ -30,7 +30,7 @@ import site
 import sys
 import sysconfig
 import xml.etree.ElementTree as ET
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any, Iterable, Mapping, Sequence
 
@@ -252,6 +252,9 @@ class RobotSpec:
     configurations: Mapping[str, Mapping[str, float]]
     start: str
     source: str = ""  # the ``robot.urdf`` text as written
+    #: ``robot.limits`` as written: ``{"acceleration": v | {JOINT: v}, "jerk": ...}``
+    #: (keys absent when not given; the defaults live in :mod:`tmkit_planner.limits`).
+    limits: Mapping[str, float | Mapping[str, float]] = field(default_factory=dict)
 
 
 @dataclass(frozen=True)
@@ -574,7 +577,9 @@ def parse_scene_file(path: str | os.PathLike[str]) -> SceneSpec:
 
 
 _TOP_KEYS = ("name", "description", "robot", "frames", "allowed_collisions", "contact_tolerance")
-_ROBOT_KEYS = ("urdf", "srdf", "group", "end_effector", "gripper_links", "configurations", "start")
+_ROBOT_KEYS = ("urdf", "srdf", "group", "end_effector", "gripper_links", "configurations", "start", "limits")
+#: Keys of ``robot.limits`` and the unit of each.
+_LIMIT_KEYS = {"acceleration": "rad/s^2 or m/s^2", "jerk": "rad/s^3 or m/s^3"}
 _FRAME_KEYS = ("name", "parent", "pose", "geometry", "types")
 _POSE_KEYS = ("translation", "rpy", "quaternion")
 _GEOM_KEYS = {
@@ -730,6 +735,7 @@ def _parse_robot(ctx: _Ctx, raw: Any) -> RobotSpec:
     start = ctx.string(r["start"], "robot.start")
     if start not in confs:
         raise ctx.err("robot.start", f"no configuration named {start!r}; defined: {', '.join(confs)}")
+    limits = _parse_limits(ctx, r["limits"]) if "limits" in r else {}
     return RobotSpec(
         urdf=urdf,
         srdf=srdf,
@@ -739,7 +745,32 @@ def _parse_robot(ctx: _Ctx, raw: Any) -> RobotSpec:
         configurations=confs,
         start=start,
         source=urdf_text,
+        limits=limits,
     )
+
+
+def _limit_value(ctx: _Ctx, raw: Any, key: str, what: str) -> float:
+    if not _is_finite(raw) or raw <= 0:
+        raise ctx.err(key, f"{what} limit must be a positive, finite number ({_LIMIT_KEYS[what]}), got {_r(raw)}")
+    return float(raw)
+
+
+def _parse_limits(ctx: _Ctx, raw: Any) -> dict[str, float | dict[str, float]]:
+    """``robot.limits``: acceleration and jerk, each one number or ``{JOINT: number}``.
+
+    Joint names are checked against the robot in :meth:`SceneModel.from_spec`.
+    """
+    m = ctx.mapping(raw, "robot.limits", _LIMIT_KEYS)
+    out: dict[str, float | dict[str, float]] = {}
+    for what, value in m.items():
+        key = f"robot.limits.{what}"
+        if isinstance(value, dict):
+            if not value:
+                raise ctx.err(key, f"expected a number or a mapping JOINT: {what.upper()}, got an empty mapping")
+            out[what] = {ctx.string(j, key): _limit_value(ctx, v, f"{key}.{j}", what) for j, v in value.items()}
+        else:
+            out[what] = _limit_value(ctx, value, key, what)
+    return out
 
 
 def _parse_pose(ctx: _Ctx, raw: Any, key: str) -> tuple[float, ...]:
@@ -1030,6 +1061,13 @@ class SceneModel:
             if ln not in body_names:
                 raise SceneError(fname, f"robot.gripper_links[{i}]", f"unknown robot link {ln!r}")
         self.gripper_links: frozenset[str] = frozenset(rs.gripper_links)
+        for what, value in rs.limits.items():
+            if isinstance(value, Mapping):
+                for j in value:
+                    if j not in self._jidx:
+                        raise SceneError(
+                            fname, f"robot.limits.{what}.{j}", f"unknown joint {j!r}; robot joints: {', '.join(self.joint_names)}"
+                        )
 
         # named configurations
         confs: dict[str, np.ndarray] = {}
