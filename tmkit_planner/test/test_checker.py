@@ -380,3 +380,37 @@ def test_bench_check_reports_all_rates():
         assert r[key] > 0, key
     assert r["n_states"] == 200 and r["trajectory_states"] >= 200
     assert 0 < r["valid_fraction"] < 1
+
+
+# ------------------------------------------------------------------ check_plan walks with the one walker
+
+
+def test_check_plan_ends_where_the_walker_says(panda):
+    """After every prefix of a grasp-and-place plan, check_plan's final configuration and
+    scene state are exactly the walker's state after that op."""
+    from tmkit_planner.walk import walk_list
+
+    plan = parse_file(DATA / "panda_unstack_c.tmp")
+    steps = walk_list(panda, plan)
+    assert len(steps) == len(plan.ops) and any(isinstance(s.op, Reparent) for s in steps)
+    for k in range(1, len(plan.ops) + 1):
+        r = check_plan(panda, Plan(list(plan.ops[:k])), clearance="none")
+        assert r.ok, r.summary()
+        assert np.array_equal(r.final_q, steps[k - 1].q_after)
+        assert r.final_state == steps[k - 1].state_after
+
+
+def test_walk_errors_are_reported_as_the_underlying_error(panda):
+    """A bad reparent or unknown variables: the violation is the error's own text (no op prefix),
+    and the report's final state is the one before the bad op."""
+    bad = Reparent("table", "panda_hand_tcp")
+    with pytest.raises(ReparentError) as want:
+        Checker(panda).reparent(panda.initial_state, panda.start_q, bad.frame, bad.new_parent)
+    r = check_plan(panda, Plan([Action("x"), bad]))
+    assert not r.ok and r.op_index == 1 and r.violations == [str(want.value)]
+    assert r.final_state == panda.initial_state and np.array_equal(r.final_q, panda.start_q)
+    names = ("panda_joint1", "elbow")
+    with pytest.raises(ConfigurationError) as want:
+        panda.variable_indices(names)
+    r = check_plan(panda, Plan([Action("y"), MotionPlan(names, np.zeros((2, 2)))]))
+    assert not r.ok and r.op_index == 1 and r.waypoint_index is None and r.violations == [str(want.value)]

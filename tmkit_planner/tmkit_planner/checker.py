@@ -597,14 +597,21 @@ class Checker:
             return report(False, None, None, None, [f"start configuration: {v}" for v in sc.violations], q)
         if sc.min_distance is not None and sc.closest_pair is not None:
             best = Clearance(sc.min_distance, sc.closest_pair)
-        for i, op in enumerate(plan.ops):
+        from .walk import WalkError, walk  # local: only check_plan walks plans here
+
+        steps = walk(scene, plan, start_q=q, start_state=st, checker=self)
+        while True:
+            try:
+                step = next(steps, None)
+            except WalkError as e:  # a reparent of an unknown or fixed frame, unknown motion variables
+                return report(False, e.op_index, None, None, [str(e.error if e.error is not None else e.message)], None)
+            if step is None:
+                break
+            i, op = step.index, step.op
             if isinstance(op, Action):
                 continue
             if isinstance(op, Reparent):
-                try:
-                    st = self.reparent(st, q, op.frame, op.new_parent)
-                except ReparentError as e:
-                    return report(False, i, None, None, [str(e)], None)
+                st = step.state_after
                 self.set_state(st)
                 sc = self.check(q, distance=want)
                 total += 1
@@ -621,8 +628,7 @@ class Checker:
             if not mc.ok:
                 return report(False, i, mc.waypoint_index, mc.parameter, mc.violations, mc.q_violation)
             n_motions += 1
-            assert mc.q_end is not None
-            q = mc.q_end
+            q = step.q_after
         return report(True, None, None, None, [], None)
 
 

@@ -21,11 +21,17 @@ __all__ = ["WalkError", "WalkStep", "walk", "walk_list"]
 
 
 class WalkError(ValueError):
-    """A plan cannot be walked; ``op_index`` names the op."""
+    """A plan cannot be walked; ``op_index`` names the op.
 
-    def __init__(self, op_index: int, message: str):
+    ``error`` is the underlying :class:`ReparentError` or
+    :class:`ConfigurationError` (its text without the ``op N:`` prefix), when
+    there is one.
+    """
+
+    def __init__(self, op_index: int, message: str, error: Exception | None = None):
         self.op_index = op_index
         self.message = message
+        self.error = error
         super().__init__(f"op {op_index}: {message}")
 
 
@@ -89,14 +95,14 @@ def walk(
             try:
                 new = checker.reparent(st, q, op.frame, op.new_parent)
             except ReparentError as e:
-                raise WalkError(i, str(e)) from None
+                raise WalkError(i, str(e), e) from None
             yield WalkStep(i, op, q, st, q, new, action, action_index)
             st = new
         elif isinstance(op, MotionPlan):
             try:
                 idx = scene.variable_indices(op.variables)
             except ConfigurationError as e:
-                raise WalkError(i, f"motion: {e}") from None
+                raise WalkError(i, f"motion: {e}", e) from None
             after = scene.motion_states(op.variables, op.waypoints[-1:], q)[0]
             yield WalkStep(i, op, q, st, after, st, action, action_index, idx)
             q = after
