@@ -303,3 +303,55 @@ def test_pictures_show_the_trajectory_the_executor_streams(panda):
     assert np.all(v[1:-1] > 0)
     peak = int(np.argmax(v))
     assert np.all(np.diff(v[: peak + 1]) >= -1e-9) and np.all(np.diff(v[peak:]) <= 1e-9)
+
+
+# --------------------------------------------------------------------------- start headers
+
+
+def _headed_plan(panda, tmp_path):
+    """A plan that starts away from the scene's start, with its start header in front, and
+    one-waypoint start files: at the header, and at the scene's start."""
+    from tmkit_planner.planstart import with_start_header
+
+    a = panda.group_values(panda.start_q).copy()
+    a[0] += 0.8
+    b = a.copy()
+    b[1] += 0.3
+    at_a = panda.q_from_dict(dict(zip(panda.group, a)))
+    body = Plan([Action("MOVE"), MotionPlan(panda.group, np.stack([a, b]))])
+    headed = tmp_path / "headed.tmp"
+    planfile.write_file(with_start_header(body, panda.joint_names, at_a), headed)
+    there, scene_start = tmp_path / "there.tmp", tmp_path / "scene_start.tmp"
+    planfile.write_file(Plan([MotionPlan(panda.joint_names, at_a[None, :])]), there)
+    planfile.write_file(Plan([MotionPlan(panda.joint_names, panda.start_q[None, :])]), scene_start)
+    return headed, there, scene_start
+
+
+def test_cli_render_and_plot_start_from_the_plans_start_header(panda, tmp_path):
+    headed, there, scene_start = _headed_plan(panda, tmp_path)
+    pictures = {}
+    for name, extra in [("header", []), ("there", ["--start", str(there)]), ("scene", ["--start", str(scene_start)])]:
+        out = tmp_path / f"{name}.png"
+        r = CliRunner().invoke(render, [str(headed), "-o", str(out), "--dpi", "40", "--title", "t"] + extra)
+        assert r.exit_code == 0, r.output
+        pictures[name] = _rgb(out)
+    # without --start the start panel shows the header's configuration, as with --start at it
+    assert np.array_equal(pictures["header"], pictures["there"])
+    assert not np.array_equal(pictures["header"], pictures["scene"])
+    outs = {}
+    for name, extra in [("header", []), ("there", ["--start", str(there)])]:
+        out = tmp_path / f"j_{name}.png"
+        r = CliRunner().invoke(plot, [str(headed), "-o", str(out), "--dpi", "40", "--title", "t"] + extra)
+        assert r.exit_code == 0, r.output
+        outs[name] = _rgb(out)
+    assert np.array_equal(outs["header"], outs["there"])
+
+
+def test_cli_bad_start_header_is_named(tmp_path):
+    bad = tmp_path / "bad_header.tmp"
+    bad.write_text("m no_such_joint\np 0.5\na MOVE\n")
+    for cmd in (render, plot):
+        r = CliRunner().invoke(cmd, [str(bad), "-o", str(tmp_path / "x.png")])
+        assert r.exit_code == 1
+        assert f"{bad}: start header: error:" in r.stderr and "no_such_joint" in r.stderr
+        assert not (tmp_path / "x.png").exists()

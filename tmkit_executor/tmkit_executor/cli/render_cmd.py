@@ -43,14 +43,17 @@ def _load_scene(name: str) -> SceneModel:
         raise SystemExit(2) from None
 
 
-def _start(scene: SceneModel, start_path: str | None) -> object:
-    if start_path is None:
-        return None
-    start_plan = _read_plan(start_path)
+def _start(scene: SceneModel, start_path: str | None, plan: Plan, plan_path: str) -> object:
+    """The start: ``--start`` when given, else the plan's start header, else None (the scene's)."""
+    from tmkit_planner.planstart import plan_start
+
+    start_plan = _read_plan(start_path) if start_path is not None else None
+    where = start_path if start_path is not None else f"{plan_path}: start header"
     try:
-        return scene.q_from_dict(start_plan.configuration())
+        values = plan_start(plan, start_plan)
+        return None if values is None else scene.q_from_dict(values)
     except (ValueError, ConfigurationError) as e:
-        click.echo(f"{start_path}: error: {e}", err=True)
+        click.echo(f"{where}: error: {e}", err=True)
         raise SystemExit(1) from None
 
 
@@ -82,7 +85,8 @@ _scene_option = click.option(
 )
 _start_option = click.option(
     "--start", "start_path", type=click.Path(dir_okay=False), default=None, metavar="START.tmp",
-    help="One-waypoint plan file with the start configuration; default: the scene's.",
+    help="One-waypoint plan file with the start configuration; default: the plan's start header "
+         "(a leading one-waypoint motion), else the scene's start.",
 )
 _speed_option = click.option(
     "--speed-scale", type=float, default=1.0, show_default=True, callback=_speed,
@@ -140,7 +144,7 @@ def render(
 
     scene = _load_scene(scene_name)
     the_plan = _read_plan(plan)
-    start = _start(scene, start_path)
+    start = _start(scene, start_path, the_plan, plan)
     n_actions = len(the_plan.actions)
     if title is None:
         title = f"{scene.name} \u2014 {Path(plan).name}: {n_actions} action{'s' if n_actions != 1 else ''}"
@@ -199,7 +203,7 @@ def plot(
 
     scene = _load_scene(scene_name)
     the_plan = _read_plan(plan)
-    start = _start(scene, start_path)
+    start = _start(scene, start_path, the_plan, plan)
     try:
         info = rnd.plot_joints(scene, the_plan, output, start=start, speed_scale=speed_scale, dpi=dpi,
                                title=title, plan_name=Path(plan).name)
