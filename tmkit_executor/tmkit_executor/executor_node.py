@@ -53,6 +53,7 @@ from tmkit_planner.guard import RequestGuard, RequestRefused
 from tmkit_planner.checker import DEFAULT_JUMP_TOLERANCE, DEFAULT_RESOLUTION, Checker
 from tmkit_planner.planfile import Plan, PlanFileError
 from tmkit_planner.planmsg import msg_to_plan
+from tmkit_planner.planstart import StartHeaderMismatch, settle_start_header
 from tmkit_planner.trajcheck import validate_timed_plan
 from tmkit_planner.scene import ConfigurationError, SceneError, SceneModel, SceneState, load_scene
 from tmkit_planner.nodeutil import declare, spin_until_shutdown
@@ -468,6 +469,12 @@ class ExecutorNode(Node):
         speed = req.speed_scale if req.speed_scale else float(self.get_parameter("speed_scale").value)
         q0, st0 = self._q.copy(), self._state
         resolution = float(self.get_parameter("check_resolution").value)
+        # a leading one-waypoint motion is the plan's start header: where the robot must already be
+        try:
+            plan = settle_start_header(plan, dict(zip(self.scene.joint_names, q0.tolist())),
+                                       float(self.get_parameter("jump_tolerance").value))
+        except StartHeaderMismatch as e:
+            return self._refuse(job, str(e), op_index=0, waypoint_index=0)
         # 2. timed motions: finite, increasing, bounded times, velocities within the limits
         why = validate_timed_plan(self.scene, plan)
         if why is not None:

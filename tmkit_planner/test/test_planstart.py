@@ -5,7 +5,14 @@ from __future__ import annotations
 import pytest
 
 from tmkit_planner import planfile
-from tmkit_planner.planstart import header_file, plan_start, start_header, with_start_header
+from tmkit_planner.planstart import (
+    StartHeaderMismatch,
+    header_file,
+    plan_start,
+    settle_start_header,
+    start_header,
+    with_start_header,
+)
 
 BODY = "a PICK x\nm j1 j2\np 0 0\np 1 1\n"
 
@@ -49,3 +56,24 @@ def test_header_file_holds_only_the_header():
     assert planfile.parse_file(path).configuration() == {"j1": 0.5, "j2": 1.5}
     assert header_file(BODY) is None
     assert header_file("m j1\np 1 2\n") is None  # does not parse: the consumer reports it
+
+
+def test_a_header_where_the_robot_is_settles_to_a_motion_of_length_zero():
+    plan = planfile.parse_string("m j1 j2 other\np 0.5 1.5 7\n" + BODY)
+    settled = settle_start_header(plan, {"j1": 0.5004, "j2": 1.4999, "j3": 0.0}, tolerance=1e-3)
+    # the header now holds the current values (no jump, nothing to move); a variable the
+    # robot does not name is left for the consumer to report; the ops after it are unchanged
+    assert start_header(settled) == {"j1": 0.5004, "j2": 1.4999, "other": 7.0}
+    assert settled.ops[1:] == plan.ops[1:] and len(settled) == len(plan)
+    body = planfile.parse_string(BODY)
+    assert settle_start_header(body, {"j1": 5.0}, 1e-3) is body  # no header: unchanged
+
+
+def test_a_header_elsewhere_is_refused_naming_the_joints():
+    plan = planfile.parse_string("m j1 j2 j3\np 0.5 1.5 2\n" + BODY)
+    with pytest.raises(StartHeaderMismatch) as e:
+        settle_start_header(plan, {"j1": 0.5, "j2": 1.0, "j3": 2.5}, tolerance=0.01)
+    msg = str(e.value)
+    assert "start header" in msg and "does not match where the robot is" in msg
+    assert "j2 = 1.5 (robot at 1)" in msg and "j3 = 2 (robot at 2.5)" in msg and "j1 =" not in msg
+    assert "0.01" in msg

@@ -11,7 +11,11 @@ consumer (``check``, ``replay``, pictures, the executor):
   one-waypoint plan or a mapping) wins, else the plan's header, else None
   (the scene's start);
 * :func:`with_start_header` -- a plan with a header for ``q`` in front (what
-  ``tmkit tmsmt`` writes).
+  ``tmkit tmsmt``, ``tmkit plan`` and the planner node write);
+* :func:`settle_start_header` -- for a consumer that cannot move the robot to
+  the header first (the executor): a header that matches the current
+  configuration becomes a motion of length zero there; one that does not is
+  refused (:class:`StartHeaderMismatch`).
 
 A header is an ordinary motion as far as streaming and checking go: starting
 from it, it is a motion of length zero.
@@ -25,7 +29,8 @@ import numpy as np
 
 from .planfile import MotionPlan, Plan
 
-__all__ = ["start_header", "plan_start", "with_start_header", "header_file"]
+__all__ = ["start_header", "plan_start", "with_start_header", "header_file", "settle_start_header",
+           "StartHeaderMismatch"]
 
 
 def start_header(plan: Plan) -> dict[str, float] | None:
@@ -92,3 +97,38 @@ def header_file(text: str) -> str | None:
     atexit.register(lambda: os.path.exists(path) and os.remove(path))
     planfile.write_file(Plan([plan[0]]), path)
     return path
+
+
+class StartHeaderMismatch(ValueError):
+    """A plan's start header is not where the robot is."""
+
+
+def settle_start_header(plan: Plan, current: Mapping[str, float], tolerance: float) -> Plan:
+    """``plan`` with its start header (if any) set to the ``current`` configuration.
+
+    The header is the configuration the plan starts from; a robot that is already
+    there (every header value within ``tolerance`` of ``current``) has nothing to
+    move, so the header's values are replaced by the current ones (a motion of
+    length zero: no jump, no motion).  Variables ``current`` does not name are left
+    as they are, for the consumer to report.  Raises :class:`StartHeaderMismatch`
+    naming the joints (header value, current value) when the header differs by more
+    than ``tolerance``.  A plan without a header is returned unchanged.
+    """
+    header = start_header(plan)
+    if header is None:
+        return plan
+    off = [(v, x, float(current[v])) for v, x in header.items()
+           if v in current and not abs(x - float(current[v])) <= tolerance]
+    if off:
+        shown = ", ".join(f"{v} = {x:g} (robot at {c:g})" for v, x, c in off[:6])
+        more = f" and {len(off) - 6} more" if len(off) > 6 else ""
+        raise StartHeaderMismatch(
+            f"op 0 is a start header (a one-waypoint motion: the configuration the plan starts from) "
+            f"that does not match where the robot is: {shown}{more}, beyond the jump tolerance "
+            f"{tolerance:g}; move the robot there first, or drop the header to start from here"
+        )
+    first: MotionPlan = plan[0]
+    row = np.array([[float(current[v]) if v in current else float(x)
+                     for v, x in zip(first.variables, first.waypoints[0])]], dtype=np.float64)
+    settled = MotionPlan(list(first.variables), row, first.times, first.velocities, first.accelerations)
+    return Plan([settled, *list(plan.ops)[1:]])
