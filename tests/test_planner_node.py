@@ -12,6 +12,8 @@ import pytest
 
 from tmkit_planner import planfile
 from tmkit_planner.checker import check_plan
+from tmkit_planner.planfile import Plan
+from tmkit_planner.planstart import start_header
 from tmkit_planner.scene import load_scene
 
 pytestmark = pytest.mark.system
@@ -58,6 +60,8 @@ def test_sussman_request_succeeds_and_the_plan_passes_the_checker(planner, tmp_p
     plan = planfile.parse_file(dst)
     assert [a.text.split()[0] for a in plan.actions] == ["UNSTACK", "PUT-DOWN", "PICK-UP", "STACK", "PICK-UP", "STACK"]
     assert check_plan(load_scene("panda_blocks"), plan).ok
+    scene = load_scene("panda_blocks")
+    assert start_header(plan) == dict(zip(scene.joint_names, scene.start_q.tolist()))
     # the node wrote it to its output directory too
     assert any(planfile.parse_file(p) == plan for p in out.glob("plan-*.tmp"))
 
@@ -107,7 +111,11 @@ def test_late_subscriber_gets_the_last_plan(planner, tmp_path):
     sent = planfile.parse_file(tmp_path / "sent.tmp")
     assert [a.text for a in got.actions] == [a.text for a in sent.actions]
     assert got.reparents == sent.reparents
-    assert got == sent  # /tmkit/plan and the plan file: the same waypoints, no resampling
+    # the plan file begins with its start header (where the plan starts: the scene's start);
+    # the message carries the ops alone: the same waypoints, no resampling
+    scene = load_scene("panda_blocks")
+    assert start_header(sent) == dict(zip(scene.joint_names, scene.start_q.tolist()))
+    assert got == Plan(list(sent.ops)[1:])
 
 
 def _action(*args):

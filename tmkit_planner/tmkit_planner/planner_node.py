@@ -182,7 +182,7 @@ class PlannerNode(Node):
                 try:
                     os.makedirs(self.output_dir, exist_ok=True)
                     path = os.path.join(self.output_dir, time.strftime("plan-%Y%m%d-%H%M%S") + f"-{n}.tmp")
-                    planfile.write_file(ans.result.plan, path, header=ans.plan_file.splitlines()[0].lstrip("# ").rstrip())
+                    planfile.write_file(ans.file_plan, path, header=ans.plan_file.splitlines()[0].lstrip("# ").rstrip())
                     self.get_logger().info(f"wrote {path}")
                 except OSError as e:
                     self.get_logger().error(f"cannot write the plan file to {self.output_dir}: {e}")

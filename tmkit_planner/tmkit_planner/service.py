@@ -18,7 +18,8 @@ from typing import Any, Callable, Mapping, Sequence
 from . import planfile, task
 from .checker import DEFAULT_RESOLUTION, check_plan, start_configuration
 from .guard import RequestGuard, RequestRefused, default_roots
-from .planfile import PlanFileError
+from .planfile import Plan, PlanFileError
+from .planstart import with_start_header
 from .scene import ConfigurationError, SceneError, SceneModel, SceneSpec, load_scene, parse_scene_text, resolve_scene
 from .tamp import TampOptions, TampResult, plan_tamp
 from .world import WorldError, WorldState
@@ -43,8 +44,9 @@ class PlanAnswer:
     success: bool
     status: str
     message: str
-    plan_file: str = ""
-    result: TampResult | None = None
+    plan_file: str = ""  # the plan-file text: a start header (where the plan starts), then the ops
+    result: TampResult | None = None  # result.plan: the ops alone (what TaskMotionPlan carries)
+    file_plan: Plan | None = None  # what plan_file holds: the start header, then result.plan's ops
     scene: SceneModel | None = None
     planning_time: float = 0.0
     statistics: dict[str, str] = field(default_factory=dict)
@@ -218,8 +220,10 @@ class PlanningService:
             return PlanAnswer(False, res.status, res.message, result=res, scene=sc, planning_time=elapsed,
                               statistics=stats, world_version=wv)
         where = f"world version {wv}" if wv else "the scene file's start"
-        text = planfile.dumps(res.plan, header=f"tmkit plan on scene {sc.name} from {where}: {res.message}")
-        return PlanAnswer(True, "success", res.message, plan_file=text, result=res, scene=sc,
+        headed = with_start_header(res.plan, sc.joint_names, res.start_q if res.start_q is not None else sc.start_q)
+        text = planfile.dumps(headed, header=f"tmkit plan on scene {sc.name} from {where}: {res.message}; "
+                                             "the first motion is the start configuration")
+        return PlanAnswer(True, "success", res.message, plan_file=text, result=res, file_plan=headed, scene=sc,
                           planning_time=elapsed, statistics=stats, world_version=wv)
 
     # ------------------------------------------------------------------ checking

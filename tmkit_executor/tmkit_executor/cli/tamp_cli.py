@@ -113,11 +113,14 @@ def run_tamp_cli(
     if not res.ok:
         click.echo(f"error: {res.status}: {res.message}", err=True)
         return 1
-    header = f"task-motion plan on scene {sc.name}: {res.message}"
+    from tmkit_planner.planstart import with_start_header
+
+    header = f"task-motion plan on scene {sc.name}: {res.message}; the first motion is the start configuration"
+    headed = with_start_header(res.plan, sc.joint_names, res.start_q if res.start_q is not None else sc.start_q)
     if output and output != "-":
-        planfile.write_file(res.plan, output, header=header)
+        planfile.write_file(headed, output, header=header)
     else:
-        planfile.write(res.plan, sys.stdout, header=header)
+        planfile.write(headed, sys.stdout, header=header)
     s, st = res.plan.summary(), res.stats
     t = Table(title="tmkit plan", show_header=False)
     t.add_column("what")
