@@ -150,7 +150,10 @@ def test_bundled_baxter_blocks_scene_plans_sussman(tmp_path):
     assert r.returncode == 0, r.stderr
     plan = planfile.parse_file(out)
     assert len(plan.actions) == 6
-    assert set(plan.motion_plans[0].variables) == {f"right_{j}" for j in ("s0", "s1", "e0", "e1", "w0", "w1", "w2")}
+    # the start header (every joint) first, then the planned motions of the right arm
+    header = start_header(plan)
+    assert header is not None and len(header) == len(plan.motion_plans[0].variables) > 7
+    assert set(plan.motion_plans[1].variables) == {f"right_{j}" for j in ("s0", "s1", "e0", "e1", "w0", "w1", "w2")}
     assert run("check", out, "--scene", "baxter_blocks", cwd=tmp_path).returncode == 0
 
 
