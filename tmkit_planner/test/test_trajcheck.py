@@ -110,3 +110,21 @@ def test_time_plan_keeps_the_checked_waypoints_where_densified_ones_would_touch(
     assert len(plain.ops[0]) > len(w) and plain.ops[0].timed  # densified when that is fine
     kept = time_plan(scene, Plan([MotionPlan(("panda_joint1",), w)]), checker=Picky(scene))
     assert np.array_equal(kept.ops[0].waypoints, w) and kept.ops[0].timed
+
+
+def test_the_streamed_interpolation_is_rechecked_finely():
+    """What the planner returns is checked along the interpolation the executor
+    streams: a timed motion through the table is named, a valid plan passes."""
+    from pathlib import Path
+
+    from tmkit_planner import planfile
+    from tmkit_planner.scene import load_scene
+    from tmkit_planner.timeplan import streamed_path_violation, time_plan
+
+    scene = load_scene("panda_blocks")
+    data = Path(__file__).resolve().parent / "data"
+    good = time_plan(scene, planfile.parse_file(data / "panda_unstack_c.tmp"))
+    assert streamed_path_violation(scene, good) is None
+    bad = time_plan(scene, planfile.parse_file(data / "panda_carry_into_table.tmp"))
+    why = streamed_path_violation(scene, bad)
+    assert why is not None and why.startswith("op ") and "collision" in why and "table" in why, why

@@ -12,7 +12,7 @@ import hashlib
 import os
 import threading
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Any, Callable, Mapping, Sequence
 
 from . import planfile, task
@@ -21,11 +21,15 @@ from .guard import RequestGuard, RequestRefused, default_roots
 from .planfile import Plan, PlanFileError
 from .planstart import with_start_header
 from .scene import ConfigurationError, SceneError, SceneModel, SceneSpec, load_scene, parse_scene_text, resolve_scene
+from .timeplan import streamed_path_violation
 from .tamp import TampOptions, TampResult, plan_tamp
 from .world import WorldError, WorldState
 
 __all__ = ["PlanRequest", "PlanAnswer", "CheckAnswer", "PlanningService"]
 
+
+#: Plans tried (with the next seeds) when the streamed trajectory fails the fine re-check.
+VERIFY_ATTEMPTS = 3
 
 @dataclass
 class PlanRequest:
@@ -193,19 +197,32 @@ class PlanningService:
                 progress(kind, info)
 
         try:
-            res = plan_tamp(
-                sc,
-                goal=req.goal.strip() or None,
-                problem_text=req.problem.strip() or None,
-                domain_text=domain_text,
-                semantics=self.semantics,
-                start=start,
-                start_state=start_state,
-                options=opts,
-                progress=prog,
-                problem_filename="<request problem>",
-                domain_filename=domain_name,
-            )
+            for attempt in range(VERIFY_ATTEMPTS):
+                res = plan_tamp(
+                    sc,
+                    goal=req.goal.strip() or None,
+                    problem_text=req.problem.strip() or None,
+                    domain_text=domain_text,
+                    semantics=self.semantics,
+                    start=start,
+                    start_state=start_state,
+                    options=opts,
+                    progress=prog,
+                    problem_filename="<request problem>",
+                    domain_filename=domain_name,
+                )
+                if not res.ok or res.plan is None:
+                    break
+                # what the executor streams, checked more finely than the planner sampled it
+                why = streamed_path_violation(sc, res.plan, start_q=res.start_q, start_state=start_state)
+                if why is None:
+                    break
+                prog("replan", {"attempt": attempt + 1, "reason": why})
+                if attempt + 1 == VERIFY_ATTEMPTS:
+                    res = replace(res, ok=False, status="unreachable",
+                                  message=f"every planned trajectory grazed an obstacle between checked states "
+                                          f"({VERIFY_ATTEMPTS} tries; last: {why})")
+                opts.seed += 1
         except _Canceled:
             return fail("canceled", "planning was canceled")
         except task.TaskError as e:

@@ -14,6 +14,7 @@ from __future__ import annotations
 import numpy as np
 
 from .checker import Checker
+from .interp import Interpolation
 from .limits import joint_limits
 from .planfile import MotionPlan, Plan
 from .scene import SceneModel, SceneState
@@ -21,7 +22,7 @@ from .timing import DEFAULT_TOLERANCE, TimingError, time_motion
 from .trajcheck import validate_timed_plan
 from .walk import walk
 
-__all__ = ["DEFAULT_MAX_STEP", "time_plan"]
+__all__ = ["DEFAULT_MAX_STEP", "VERIFY_RESOLUTION", "streamed_path_violation", "time_plan"]
 
 #: Largest joint step (rad or m) between the waypoints of a planned motion.
 DEFAULT_MAX_STEP = 0.05
@@ -84,3 +85,36 @@ def time_plan(
     if why is not None:  # pragma: no cover - a bug in the timing
         raise TimingError(f"the timed plan fails the execution checks: {why.message}")
     return plan_out
+
+
+#: Joint step (rad or m) at which the planner re-checks the interpolation it returns:
+#: a fifth of the executor's default ``check_resolution``, so that a state streamed
+#: between two checked states is very close to one of them.
+VERIFY_RESOLUTION = 0.002
+
+
+def streamed_path_violation(
+    scene: SceneModel,
+    plan: Plan,
+    checker: Checker | None = None,
+    start_q: np.ndarray | None = None,
+    start_state: SceneState | None = None,
+    resolution: float = VERIFY_RESOLUTION,
+) -> str | None:
+    """None when every timed motion of ``plan`` is collision-free along the
+    interpolation the executor streams (ros2_control's rule, checked every
+    ``resolution`` in configuration space, in each op's scene state), else the first
+    violation, naming op and segment.  The planner's own checks sample the motions at
+    other states; this is the check of what will actually move."""
+    checker = checker if checker is not None else Checker(scene)
+    for step in walk(scene, plan, start_q, start_state, checker):
+        op = step.op
+        if not isinstance(op, MotionPlan) or op.times is None or len(op) < 2:
+            continue
+        it = Interpolation(op.times - op.times[0], op.waypoints, op.velocities, op.accelerations)
+        for j, _, q in it.iter_dense(resolution):
+            states = scene.motion_states(op.variables, q, step.q_before)
+            mc = checker.check_path(states, state=step.state_before, resolution=resolution)
+            if not mc.ok:
+                return f"op {step.index}: between waypoints {j} and {j + 1}: {'; '.join(mc.violations)}"
+    return None
