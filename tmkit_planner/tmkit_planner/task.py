@@ -438,33 +438,6 @@ def _single_type(tags: Iterable, what: str, filename: str) -> str:
     return tags[0] if tags else "object"
 
 
-def _subst(f: Formula, binding: Mapping[str, str], objects: Mapping[str, str], where: str) -> Formula:
-    """Ground formula ``f`` under ``binding`` (variable name -> object)."""
-
-    def term(t) -> Constant:
-        if isinstance(t, Variable):
-            if t.name not in binding:
-                raise TaskError(f"{where}: unbound variable ?{t.name}")
-            return Constant(binding[t.name])
-        if isinstance(t, Constant):
-            return Constant(t.name)
-        raise TaskError(f"{where}: unsupported term {t!r}")
-
-    if isinstance(f, Predicate):
-        return Predicate(f.name, *[term(t) for t in f.terms])
-    if isinstance(f, EqualTo):
-        return EqualTo(term(f.left), term(f.right))
-    if isinstance(f, Not):
-        return Not(_subst(f.argument, binding, objects, where))
-    if isinstance(f, And):
-        return And(*[_subst(x, binding, objects, where) for x in f.operands])
-    if isinstance(f, Or):
-        return Or(*[_subst(x, binding, objects, where) for x in f.operands])
-    if isinstance(f, Imply):
-        return Imply(_subst(f.operands[0], binding, objects, where), _subst(f.operands[1], binding, objects, where))
-    raise TaskError(f"{where}: unsupported construct {type(f).__name__} ({f})")
-
-
 @dataclass
 class _Grounder:
     """Grounds formulas and effects: quantifiers expanded over the typed objects,
