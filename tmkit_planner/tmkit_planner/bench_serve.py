@@ -10,7 +10,7 @@ in the same run:
 * ``pool``: a :class:`~tmkit_planner.pool.PlanningPool` of ``workers``
   processes (the planner node's default: one per core).
 
-Reported per mode: wall time, throughput (answers/s), latency percentiles
+Reported per mode (``modes``: ``serial`` and ``pool``, one table row each): wall time, throughput (answers/s), latency percentiles
 (time from sending to answer, so queueing included) and answers; ``speedup``
 is the serial wall time over the pool's; ``same_answers`` says whether every
 request got the same outcome both ways (status and task-plan length: every
@@ -168,8 +168,7 @@ def run(clients: int = 10, requests: int = 5, workers: int | None = None, timeou
         "requests_per_client": requests,
         "workers": workers,
         "cpus": default_workers(),
-        "serial": _stats(wall_s, lat_s, ans_s),
-        "pool": _stats(wall_p, lat_p, ans_p),
+        "modes": {"serial": _stats(wall_s, lat_s, ans_s), "pool": _stats(wall_p, lat_p, ans_p)},
         "speedup": round(wall_s / wall_p, 3) if wall_p > 0 else None,
         "cpu_parallelism_before": available_before,
         "cpu_parallelism_after": available_after,
