@@ -23,11 +23,15 @@ from action_msgs.msg import GoalStatus
 from rclpy.action import ActionClient
 from rclpy.node import Node
 from rclpy.signals import SignalHandlerOptions
+
 from tmkit_msgs.action import ExecutePlan
 from tmkit_msgs.srv import PlanTask
 
-STATUS = {GoalStatus.STATUS_SUCCEEDED: "SUCCEEDED", GoalStatus.STATUS_ABORTED: "ABORTED",
-          GoalStatus.STATUS_CANCELED: "CANCELED"}
+STATUS = {
+    GoalStatus.STATUS_SUCCEEDED: "SUCCEEDED",
+    GoalStatus.STATUS_ABORTED: "ABORTED",
+    GoalStatus.STATUS_CANCELED: "CANCELED",
+}
 
 
 class Gone(RuntimeError):
@@ -57,7 +61,9 @@ class PlanClient(Node):
         if not self.plan_client.wait_for_service(timeout_sec=10.0):
             raise Gone("no planner is serving tmkit/plan_task")
         request = PlanTask.Request(goal=goal, timeout=timeout, seed=-1, min_world_version=min_world_version)
-        return self._wait(self.plan_client.call_async(request), timeout + 30.0, self.plan_client.service_is_ready, "the planner")
+        return self._wait(
+            self.plan_client.call_async(request), timeout + 30.0, self.plan_client.service_is_ready, "the planner"
+        )
 
     def execute(self, plan_msg) -> tuple[int, ExecutePlan.Result]:
         if not self.exec_client.wait_for_server(timeout_sec=10.0):
@@ -65,8 +71,9 @@ class PlanClient(Node):
 
         def feedback(msg):
             f = msg.feedback  # op_index, op_count, action, progress
-            self.get_logger().info(f"op {f.op_index + 1}/{f.op_count} {f.action}: {100 * f.progress:.0f}%",
-                                   throttle_duration_sec=0.5)
+            self.get_logger().info(
+                f"op {f.op_index + 1}/{f.op_count} {f.action}: {100 * f.progress:.0f}%", throttle_duration_sec=0.5
+            )
 
         sent = self.exec_client.send_goal_async(ExecutePlan.Goal(plan=plan_msg), feedback_callback=feedback)
         handle = self._wait(sent, 10.0, self.exec_client.server_is_ready, "the executor")
@@ -94,12 +101,16 @@ def main() -> int:
             if out:
                 with open(out, "w") as f:
                     f.write(response.plan_file)  # TMKit plan-file text
-                node.get_logger().info(f"wrote {out}: {len(response.plan.ops)} ops, {len(response.trajectories)} timed trajectories")
+                node.get_logger().info(
+                    f"wrote {out}: {len(response.plan.ops)} ops, {len(response.trajectories)} timed trajectories"
+                )
             if not execute:
                 continue
             status, result = node.execute(response.plan)
-            node.get_logger().info(f"execution {STATUS.get(status, status)}: {result.message}; "
-                                   f"{result.ops_executed} ops, now world version {result.world_version}")
+            node.get_logger().info(
+                f"execution {STATUS.get(status, status)}: {result.message}; "
+                f"{result.ops_executed} ops, now world version {result.world_version}"
+            )
             if status != GoalStatus.STATUS_SUCCEEDED:
                 return 1
             world_version = result.world_version

@@ -6,7 +6,6 @@ import subprocess
 import sys
 
 import pytest
-
 from sysproc import PROCS, proc_env, stop_proc
 
 
@@ -30,4 +29,3 @@ def spawn():
     yield _spawn
     for p in procs:
         stop_proc(p)
-

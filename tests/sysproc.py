@@ -20,8 +20,13 @@ def proc_env() -> dict[str, str]:
 
 def start_exec_node(*ros_args: str) -> subprocess.Popen:
     """Start the executor node (tests/procs/exec_node.py) with ROS arguments."""
-    return subprocess.Popen([sys.executable, str(PROCS / "exec_node.py"), "--ros-args", *ros_args],
-                            env=proc_env(), stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    return subprocess.Popen(
+        [sys.executable, str(PROCS / "exec_node.py"), "--ros-args", *ros_args],
+        env=proc_env(),
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
 
 
 def stop_proc(p: subprocess.Popen) -> str:

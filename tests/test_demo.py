@@ -18,7 +18,9 @@ def test_demo_plans_executes_records_and_draws(tmp_path):
     out = tmp_path / "demo"
     r = subprocess.run(
         [tmkit, "demo", "-o", str(out), "--goal", "(on block_c block_b)", "--rate", "500", "--gif-frames", "12"],
-        capture_output=True, text=True, timeout=600,
+        capture_output=True,
+        text=True,
+        timeout=600,
     )
     assert r.returncode == 0, r.stdout[-3000:] + r.stderr[-3000:]
     assert "violations" in r.stdout and "states checked (monitor)" in r.stdout
@@ -34,6 +36,7 @@ def test_demo_plans_executes_records_and_draws(tmp_path):
     assert info.complete and counts["/joint_states"] > 100
     assert counts["/tmkit/action"] == 4 and counts["/tmkit/reparent"] == 2
     from rclpy.serialization import deserialize_message
+
     from tmkit_msgs.msg import Reparent
 
     reparents = [deserialize_message(m.data, Reparent) for m in read_messages(out / "bag", topics=["/tmkit/reparent"])]
@@ -44,6 +47,10 @@ def test_demo_plans_executes_records_and_draws(tmp_path):
     gif = Image.open(out / "plan.gif")
     assert gif.n_frames >= 5
     # a failure exits non-zero with the reason
-    bad = subprocess.run([tmkit, "demo", "-o", str(tmp_path / "bad"), "--goal", "(on block_c block_q)", "--no-pictures"],
-                         capture_output=True, text=True, timeout=300)
+    bad = subprocess.run(
+        [tmkit, "demo", "-o", str(tmp_path / "bad"), "--goal", "(on block_c block_q)", "--no-pictures"],
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
     assert bad.returncode == 1 and "unknown object 'block_q'" in bad.stderr

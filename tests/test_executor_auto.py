@@ -3,7 +3,6 @@ latched on /tmkit/plan, and draws the scene on /tmkit/scene_markers."""
 
 from __future__ import annotations
 
-import os
 import subprocess
 import sys
 from pathlib import Path
@@ -11,15 +10,14 @@ from pathlib import Path
 import pytest
 
 sys.path.insert(0, str(Path(__file__).resolve().parent / "procs"))
-from exec_ros import Ros  # noqa: E402
+from exec_ros import Ros
+from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+from sysproc import start_exec_node, stop_proc
+from visualization_msgs.msg import Marker, MarkerArray
 
-from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy  # noqa: E402
-from tmkit_msgs.msg import ActionEvent, TaskMotionPlan  # noqa: E402
-from visualization_msgs.msg import Marker, MarkerArray  # noqa: E402
-
-from tmkit_planner import planfile, planmsg  # noqa: E402
-from tmkit_planner.scene import load_scene  # noqa: E402
-from sysproc import start_exec_node, stop_proc  # noqa: E402
+from tmkit_msgs.msg import ActionEvent, TaskMotionPlan
+from tmkit_planner import planfile, planmsg
+from tmkit_planner.scene import load_scene
 
 pytestmark = pytest.mark.system
 
@@ -51,11 +49,13 @@ def test_auto_execute_runs_plans_from_the_plan_topic_and_draws_the_scene(ros):
     pub = ros.node.create_publisher(TaskMotionPlan, "/tmkit/plan", qos)
     pub.publish(planmsg.plan_to_msg(plan))  # published before the executor starts: transient local
     ros.clear()
-    p = _start("-p", "scene:=panda_blocks", "-p", "rate:=1000.0", "-p", "auto_execute:=true",
-               "-p", "marker_rate:=20.0")
+    p = _start("-p", "scene:=panda_blocks", "-p", "rate:=1000.0", "-p", "auto_execute:=true", "-p", "marker_rate:=20.0")
     try:
-        ros.wait_for(lambda: any(a.status == ActionEvent.FINISHED for a in ros.rec.actions), 40,
-                     "the auto-executed plan to finish")
+        ros.wait_for(
+            lambda: any(a.status == ActionEvent.FINISHED for a in ros.rec.actions),
+            40,
+            "the auto-executed plan to finish",
+        )
         ros.wait_for(lambda: len(markers) >= 2, 5, "scene markers")
         m = [x for x in markers[-1].markers if x.action == Marker.ADD]
         assert sorted(x.text for x in m) == sorted(n for n, f in scene.frames.items() if f.geometry)
@@ -68,4 +68,3 @@ def test_auto_execute_runs_plans_from_the_plan_topic_and_draws_the_scene(ros):
     finally:
         err = _stop(p)
     assert "executing plan from /tmkit/plan" in err
-

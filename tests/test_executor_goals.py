@@ -4,7 +4,6 @@ refusal before streaming, bad plan files, one goal at a time, feedback, cancel,
 
 from __future__ import annotations
 
-import os
 import subprocess
 import sys
 import time
@@ -14,15 +13,14 @@ import numpy as np
 import pytest
 
 sys.path.insert(0, str(Path(__file__).resolve().parent / "procs"))
-from exec_ros import Ros  # noqa: E402
+from action_msgs.msg import GoalStatus
+from exec_ros import Ros
+from sysproc import start_exec_node, stop_proc
 
-from action_msgs.msg import GoalStatus  # noqa: E402
-from tmkit_msgs.action import ExecutePlan  # noqa: E402
-from tmkit_msgs.msg import ActionEvent  # noqa: E402
-
-from tmkit_planner import planfile  # noqa: E402
-from tmkit_planner.scene import load_scene  # noqa: E402
-from sysproc import start_exec_node, stop_proc  # noqa: E402
+from tmkit_msgs.action import ExecutePlan
+from tmkit_msgs.msg import ActionEvent
+from tmkit_planner import planfile
+from tmkit_planner.scene import load_scene
 
 pytestmark = pytest.mark.system
 
@@ -113,8 +111,13 @@ def test_bad_plan_file_is_rejected_with_its_line_and_the_node_keeps_serving(ros,
     assert [(a.op_index, a.status) for a in ros.rec.actions] == [(0, ActionEvent.STARTED), (0, ActionEvent.FINISHED)]
     assert [r.new_parent for r in ros.rec.reparents] == ["panda_hand_tcp", "table"]
     # running CheckReports every report_period (1 s of plan time) while streaming, then the final one
-    ros.wait_for(lambda: any(c.ok and c.op_index == -1 and c.states_checked == res.result.report.states_checked
-                             for c in ros.rec.checks), 5, "the final report")
+    ros.wait_for(
+        lambda: any(
+            c.ok and c.op_index == -1 and c.states_checked == res.result.report.states_checked for c in ros.rec.checks
+        ),
+        5,
+        "the final report",
+    )
     running = [c for c in ros.rec.checks if c.ok and c.op_index >= 0]
     assert len(running) >= res.result.report.states_checked // RATE - 1
     counts = [c.states_checked for c in running]

@@ -12,17 +12,16 @@ import numpy as np
 import pytest
 
 sys.path.insert(0, str(Path(__file__).resolve().parent / "procs"))
-from exec_ros import Ros  # noqa: E402
+from action_msgs.msg import GoalStatus
+from exec_ros import Ros
+from sysproc import start_exec_node, stop_proc
 
-from action_msgs.msg import GoalStatus  # noqa: E402
-from tmkit_msgs.action import ExecutePlan  # noqa: E402
-
-from tmkit_planner import planfile  # noqa: E402
-from tmkit_planner.planfile import Action, MotionPlan, Plan  # noqa: E402
-from tmkit_planner.planmsg import plan_to_msg  # noqa: E402
-from tmkit_planner.planstart import with_start_header  # noqa: E402
-from tmkit_planner.scene import load_scene  # noqa: E402
-from sysproc import start_exec_node, stop_proc  # noqa: E402
+from tmkit_msgs.action import ExecutePlan
+from tmkit_planner import planfile
+from tmkit_planner.planfile import Action, MotionPlan, Plan
+from tmkit_planner.planmsg import plan_to_msg
+from tmkit_planner.planstart import with_start_header
+from tmkit_planner.scene import load_scene
 
 pytestmark = pytest.mark.system
 
@@ -43,8 +42,16 @@ def scene():
 
 @pytest.fixture(scope="module")
 def executor(ros):
-    p = start_exec_node("-p", "scene:=panda_blocks", "-p", "rate:=500.0", "-p", "idle_rate:=20.0",
-                        "-p", f"jump_tolerance:={JUMP_TOLERANCE}")
+    p = start_exec_node(
+        "-p",
+        "scene:=panda_blocks",
+        "-p",
+        "rate:=500.0",
+        "-p",
+        "idle_rate:=20.0",
+        "-p",
+        f"jump_tolerance:={JUMP_TOLERANCE}",
+    )
     try:
         assert ros.client.wait_for_server(timeout_sec=30), stop_proc(p)
         ros.wait_for(lambda: len(ros.rec.joint_states) > 0, 10, "idle joint states")
@@ -58,7 +65,7 @@ def _current(ros, scene) -> np.ndarray:
     ros.clear()
     ros.wait_for(lambda: len(ros.rec.joint_states) > 0, 10, "an idle joint state")
     _, names, pos = ros.rec.joint_states[-1]
-    by_name = dict(zip(names, pos))
+    by_name = dict(zip(names, pos, strict=True))
     return np.array([by_name[n] for n in scene.joint_names])
 
 
@@ -94,7 +101,9 @@ def test_a_header_where_the_robot_is_is_its_start_and_nothing_jumps(ros, executo
     ros.wait_for(lambda: any(a.status == a.FINISHED for a in ros.rec.actions), 10, "the action finished")
     assert [(a.op_index, a.action, a.status) for a in ros.rec.actions] == [(1, "WIGGLE", 0), (1, "WIGGLE", 1)]
     # the header's values were never streamed: the robot stayed where it was until the motion
-    streamed = [np.array([dict(zip(n, p))[j] for j in scene.joint_names]) for _, n, p in ros.rec.joint_states]
+    streamed = [
+        np.array([dict(zip(n, p, strict=True))[j] for j in scene.joint_names]) for _, n, p in ros.rec.joint_states
+    ]
     assert streamed and not any(np.array_equal(s, near) for s in streamed)
     assert any(np.allclose(s, q, atol=0, rtol=0) for s in streamed)
 

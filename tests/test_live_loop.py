@@ -12,7 +12,6 @@ import time
 from pathlib import Path
 
 import pytest
-
 from sysproc import proc_env, stop_proc
 
 pytestmark = pytest.mark.system
@@ -31,8 +30,13 @@ def _tmkit(*args, ns: str = "", timeout: float = 240, **kw) -> subprocess.Comple
 
 def _start(name: str, *ros_args: str, ns: str = "") -> subprocess.Popen:
     pre = ["--namespace", ns] if ns else []
-    return subprocess.Popen([TMKIT, *pre, "node", name, "--ros-args", *ros_args], env=proc_env(),
-                            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+    return subprocess.Popen(
+        [TMKIT, *pre, "node", name, "--ros-args", *ros_args],
+        env=proc_env(),
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
 
 
 def _world(ns: str = "") -> dict:
@@ -75,7 +79,9 @@ def test_plan_execute_three_goals_each_from_where_the_last_left(stack, tmp_path)
     r = _tmkit("request", "--wait", "60", "--goal", SUSSMAN, "--execute", "-o", str(tmp_path / "1.tmp"))
     assert r.returncode == 0, r.stderr
     # world 1 is the scene file's start: a planner that has not heard the executor yet plans from the same place
-    assert ("from world version 1" in r.stderr or "from the scene file's start" in r.stderr) and "execution succeeded" in r.stderr
+    assert (
+        "from world version 1" in r.stderr or "from the scene file's start" in r.stderr
+    ) and "execution succeeded" in r.stderr
     w1 = _world()
     assert w1["version"] > 1 and _on(w1) == {"block_a": "block_b", "block_b": "block_c", "block_c": "table"}
     assert w1["robot"] != w0["robot"] and not w1["held"]
@@ -87,8 +93,13 @@ def test_plan_execute_three_goals_each_from_where_the_last_left(stack, tmp_path)
     # the second plan starts by unstacking block_a from the tower the first one built
     assert (tmp_path / "2.tmp").read_text().count("\na UNSTACK block_a block_b") == 1
     # 2. the example client runs the next goal the same way (plan + execute from the current world)
-    ex = subprocess.run([sys.executable, str(ROOT / "examples" / "plan_client_node.py"), "--execute", THIRD],
-                        capture_output=True, text=True, timeout=240, env=proc_env())
+    ex = subprocess.run(
+        [sys.executable, str(ROOT / "examples" / "plan_client_node.py"), "--execute", THIRD],
+        capture_output=True,
+        text=True,
+        timeout=240,
+        env=proc_env(),
+    )
     assert ex.returncode == 0, ex.stderr
     assert f"from world version {w2['version']}" in ex.stderr and "execution SUCCEEDED" in ex.stderr
     w3 = _world()
@@ -129,12 +140,28 @@ def test_two_namespaced_stacks_plan_and_execute_without_cross_talk(stack):
 def test_a_request_whose_planner_dies_ends_at_once_and_ctrl_c_exits_130():
     import signal
 
-    planner = subprocess.Popen([TMKIT, "node", "planner"], env=proc_env(), stdout=subprocess.DEVNULL,
-                               stderr=subprocess.PIPE, text=True)
+    planner = subprocess.Popen(
+        [TMKIT, "node", "planner"], env=proc_env(), stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True
+    )
     try:
-        req = subprocess.Popen([TMKIT, "request", "--wait", "60", "--goal", "(and (on block_a block_b) (on block_b block_c) (on block_c block_a))",
-                                "--timeout", "300", "-o", os.devnull],
-                               env=proc_env(), stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+        req = subprocess.Popen(
+            [
+                TMKIT,
+                "request",
+                "--wait",
+                "60",
+                "--goal",
+                "(and (on block_a block_b) (on block_b block_c) (on block_c block_a))",
+                "--timeout",
+                "300",
+                "-o",
+                os.devnull,
+            ],
+            env=proc_env(),
+            stdout=subprocess.PIPE,
+            stderr=subprocess.PIPE,
+            text=True,
+        )
         for line in planner.stderr:  # the request is being planned (an impossible goal: it takes the time limit)
             if "planning:" in line:
                 break
@@ -143,12 +170,19 @@ def test_a_request_whose_planner_dies_ends_at_once_and_ctrl_c_exits_130():
         _, err = req.communicate(timeout=15)  # long before the 300 s planning limit
         # either the planner answers on its way out, or the client sees it leave the graph
         assert (req.returncode == 2 and "left the ROS graph" in err) or (
-            req.returncode == 1 and "the planner is shutting down" in err), err
+            req.returncode == 1 and "the planner is shutting down" in err
+        ), err
     finally:
         stop_proc(planner)
     # nothing serves: Ctrl-C while the client waits exits 130 without a traceback
-    req = subprocess.Popen([TMKIT, "request", "--wait", "60", "--goal", SUSSMAN], env=proc_env(),
-                           stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True)
+    req = subprocess.Popen(
+        [TMKIT, "request", "--wait", "60", "--goal", SUSSMAN],
+        env=proc_env(),
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        start_new_session=True,
+    )
     time.sleep(3)  # the client is up and waiting (sleeping is fine here: no result depends on it)
     req.send_signal(signal.SIGINT)
     _, err = req.communicate(timeout=20)
@@ -158,8 +192,13 @@ def test_a_request_whose_planner_dies_ends_at_once_and_ctrl_c_exits_130():
 def test_the_demo_ends_at_once_naming_a_node_that_dies_while_executing(tmp_path):
     import signal
 
-    demo = subprocess.Popen([TMKIT, "demo", "-o", str(tmp_path / "demo"), "--no-pictures", "--rate", "250"],
-                            env=proc_env(), stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    demo = subprocess.Popen(
+        [TMKIT, "demo", "-o", str(tmp_path / "demo"), "--no-pictures", "--rate", "250"],
+        env=proc_env(),
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
     try:
         for line in demo.stdout:
             if "[3/6]" in line:  # executing the Sussman plan (about 14 s of motion)

@@ -12,11 +12,11 @@ from pathlib import Path
 import pytest
 
 sys.path.insert(0, str(Path(__file__).resolve().parent / "procs"))
-from exec_ros import Ros, ns  # noqa: E402
+from exec_ros import Ros, ns
 
-from tmkit_planner import planfile  # noqa: E402
-from tmkit_planner.checker import Checker  # noqa: E402
-from tmkit_planner.scene import load_scene  # noqa: E402
+from tmkit_planner import planfile
+from tmkit_planner.checker import Checker
+from tmkit_planner.scene import load_scene
 
 pytestmark = pytest.mark.system
 
@@ -61,15 +61,26 @@ def test_monitor_catches_a_carried_block_hitting_the_table(ros, spawn):
     base = int(pub.stdout.readline().split()[1])
     assert pub.stdout.readline().startswith("done"), pub.stderr.read()
     assert pub.wait(timeout=20) == 0
-    ros.wait_for(lambda: any(not c.ok and c.states_checked <= len(qs) + 2 and "collision" in " ".join(c.violations)
-                             for c in ros.rec.checks), 10, "the monitor's violation report")
+    ros.wait_for(
+        lambda: any(
+            not c.ok and c.states_checked <= len(qs) + 2 and "collision" in " ".join(c.violations)
+            for c in ros.rec.checks
+        ),
+        10,
+        "the monitor's violation report",
+    )
     bad = [c for c in ros.rec.checks if not c.ok]
     first = bad[0]
     assert ns(first.header.stamp) == base + first_bad * int(1e9 / RATE), "reported at the first colliding state"
     assert first.violations == ["collision table <-> block_c"]
     assert abs(first.time - first_bad / RATE) < 1e-6
-    ros.wait_for(lambda: any(c.states_checked >= len(qs) + 2 and not c.ok and c.violations == first.violations
-                             for c in ros.rec.checks), 5, "a summary counting every state")
+    ros.wait_for(
+        lambda: any(
+            c.states_checked >= len(qs) + 2 and not c.ok and c.violations == first.violations for c in ros.rec.checks
+        ),
+        5,
+        "a summary counting every state",
+    )
     mon.send_signal(signal.SIGINT)
     _, err = mon.communicate(timeout=15)
     assert err.count("bogus_joint") == 1, err  # two messages named it: reported once
@@ -81,8 +92,9 @@ def test_monitor_reports_no_violation_for_a_valid_stream(ros, spawn):
     plan_path = DATA / "panda_unstack_c.tmp"
     scene = load_scene("panda_blocks")
     qs, _ = _publisher_module().states(scene, planfile.parse_file(plan_path))
-    mon = spawn("mon_node", "--ros-args", "-p", "scene:=panda_blocks", "-p", "summary_period:=0.3",
-                "-p", "clearance_rate:=50.0")
+    mon = spawn(
+        "mon_node", "--ros-args", "-p", "scene:=panda_blocks", "-p", "summary_period:=0.3", "-p", "clearance_rate:=50.0"
+    )
     ros.wait_publishers("/tmkit/check")
     pub = spawn("mon_stream_publisher", plan_path, RATE, 2)  # 1 rad/s: within the URDF limits
     assert pub.wait(timeout=30) == 0, pub.stderr.read()
@@ -103,8 +115,11 @@ def test_monitor_catches_a_stream_faster_than_the_robot(ros, spawn):
     # 0.02 rad per state at 500 Hz: up to 10 rad/s, above every arm joint's URDF limit
     pub = spawn("mon_stream_publisher", plan_path, RATE, 2, 0.02)
     assert pub.wait(timeout=30) == 0, pub.stderr.read()
-    ros.wait_for(lambda: any(not c.ok and any(v.startswith("velocity: ") for v in c.violations)
-                             for c in ros.rec.checks), 10, "the monitor's velocity violation")
+    ros.wait_for(
+        lambda: any(not c.ok and any(v.startswith("velocity: ") for v in c.violations) for c in ros.rec.checks),
+        10,
+        "the monitor's velocity violation",
+    )
     first = next(c for c in ros.rec.checks if not c.ok)
     assert first.violations[0].startswith("velocity: panda_joint") and "above its limit" in first.violations[0]
     mon.send_signal(signal.SIGINT)

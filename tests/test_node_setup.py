@@ -14,19 +14,19 @@ import numpy as np
 import pytest
 
 sys.path.insert(0, str(Path(__file__).resolve().parent / "procs"))
-from exec_ros import Ros  # noqa: E402
+import rclpy
+from exec_ros import Ros
+from rcl_interfaces.msg import Parameter as ParameterMsg
+from rcl_interfaces.msg import ParameterType, ParameterValue
+from rcl_interfaces.srv import SetParameters
+from sensor_msgs.msg import JointState
+from std_msgs.msg import String
+from sysproc import proc_env, start_exec_node, stop_proc
 
-import rclpy  # noqa: E402
-from rcl_interfaces.msg import Parameter as ParameterMsg, ParameterType, ParameterValue  # noqa: E402
-from rcl_interfaces.srv import SetParameters  # noqa: E402
-from sensor_msgs.msg import JointState  # noqa: E402
-from std_msgs.msg import String  # noqa: E402
-from tmkit_msgs.msg import Reparent  # noqa: E402
-
-from tmkit_planner.checker import Checker  # noqa: E402
-from tmkit_planner.scene import load_scene  # noqa: E402
-from tmkit_planner.worldmsg import WORLD_QOS  # noqa: E402
-from sysproc import proc_env, start_exec_node, stop_proc  # noqa: E402
+from tmkit_msgs.msg import Reparent
+from tmkit_planner.checker import Checker
+from tmkit_planner.scene import load_scene
+from tmkit_planner.worldmsg import WORLD_QOS
 
 pytestmark = pytest.mark.system
 
@@ -67,16 +67,26 @@ def test_executor_parameters_robot_description_and_a_second_joint_states_source(
     got: list[String] = []
     ros.node.create_subscription(String, "/robot_description", got.append, WORLD_QOS)
     ex = start_exec_node("-p", "scene:=panda_blocks", "-p", "rate:=250", "-p", "idle_rate:=20")  # an integer rate
-    mon = subprocess.Popen([TMKIT, "node", "monitor", "--ros-args", "-p", "summary_period:=0.0"], env=proc_env(),
-                           stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+    mon = subprocess.Popen(
+        [TMKIT, "node", "monitor", "--ros-args", "-p", "summary_period:=0.0"],
+        env=proc_env(),
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
     try:
         ros.wait_for(lambda: got, 30, "robot_description")
         urdf = got[-1].data
         uris = [u.split('"')[0] for u in urdf.split('filename="')[1:]]
-        assert uris and all(u.startswith("file://") and os.path.isfile(u[len("file://"):]) for u in uris)
+        assert uris and all(u.startswith("file://") and os.path.isfile(u[len("file://") :]) for u in uris)
         assert "<robot" in urdf and "panda_joint1" in urdf
         # safety settings cannot be changed by any peer; run-time ones can, integers for floats too
-        for name, value in [("check_resolution", 1.0), ("allow_unchecked", True), ("jump_tolerance", 0.5), ("scene", "ur5_blocks")]:
+        for name, value in [
+            ("check_resolution", 1.0),
+            ("allow_unchecked", True),
+            ("jump_tolerance", 0.5),
+            ("scene", "ur5_blocks"),
+        ]:
             ok, reason = _set(ros, "tmkit_executor", name, value)
             assert not ok and "read-only" in reason.lower(), (name, reason)
         assert _set(ros, "tmkit_executor", "rate", 300) == (True, "")
@@ -95,7 +105,9 @@ def test_executor_parameters_robot_description_and_a_second_joint_states_source(
         ros.clear()
         m = JointState(name=list(scene.joint_names), position=[float(x) for x in q])
         deadline = time.monotonic() + 20
-        while time.monotonic() < deadline and not any("publishers on /joint_states" in " ".join(c.violations) for c in ros.rec.checks):
+        while time.monotonic() < deadline and not any(
+            "publishers on /joint_states" in " ".join(c.violations) for c in ros.rec.checks
+        ):
             m.header.stamp = ros.node.get_clock().now().to_msg()
             pub.publish(m)
             time.sleep(0.02)
@@ -106,8 +118,13 @@ def test_executor_parameters_robot_description_and_a_second_joint_states_source(
         ros.node.destroy_publisher(pub)
 
         # replay refuses to become a second source while the executor runs
-        r = subprocess.run([TMKIT, "replay", str(DATA / "panda_unstack_c.tmp"), "--scene", "panda_blocks"],
-                           capture_output=True, text=True, timeout=120, env=proc_env())
+        r = subprocess.run(
+            [TMKIT, "replay", str(DATA / "panda_unstack_c.tmp"), "--scene", "panda_blocks"],
+            capture_output=True,
+            text=True,
+            timeout=120,
+            env=proc_env(),
+        )
         # before streaming, or within a moment when DDS discovery of the executor came late
         assert r.returncode == 3 and "another publisher" in r.stderr, r.stderr
     finally:
@@ -117,8 +134,13 @@ def test_executor_parameters_robot_description_and_a_second_joint_states_source(
 
 
 def test_planner_start_parameters_are_read_only(ros):
-    p = subprocess.Popen([TMKIT, "node", "planner", "--ros-args", "-p", "timeout:=30"], env=proc_env(),
-                         stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+    p = subprocess.Popen(
+        [TMKIT, "node", "planner", "--ros-args", "-p", "timeout:=30"],
+        env=proc_env(),
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
     try:
         for name, value in [("scene", "ur5_blocks"), ("semantics", "x.py"), ("output_dir", "/tmp")]:
             ok, reason = _set(ros, "tmkit_planner", name, value)

@@ -27,7 +27,10 @@ def planner(tmp_path_factory):
     env = dict(os.environ, ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST", PYTHONUNBUFFERED="1")
     proc = subprocess.Popen(
         [TMKIT, "node", "planner", "--ros-args", "-p", "scene:=panda_blocks", "-p", f"allowed_roots:={root}"],
-        env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
+        env=env,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.STDOUT,
+        text=True,
     )
     deadline = time.monotonic() + 60
     lines = []
@@ -52,7 +55,7 @@ def request(*args):
 
 
 def test_files_outside_the_roots_are_refused_alike(planner):
-    root, outside = planner
+    _root, outside = planner
     answers = []
     for scene in (outside / "theirs.yaml", outside / "missing.yaml", "/etc/passwd"):
         r = request("--goal", "(on block_c block_b)", "--scene", str(scene))

@@ -27,8 +27,22 @@ def planner(tmp_path_factory):
     out = tmp_path_factory.mktemp("plans")
     env = dict(os.environ, ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST", PYTHONUNBUFFERED="1")
     proc = subprocess.Popen(
-        [TMKIT, "node", "planner", "--ros-args", "-p", "scene:=panda_blocks", "-p", f"output_dir:={out}", "-p", "timeout:=60.0"],
-        env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
+        [
+            TMKIT,
+            "node",
+            "planner",
+            "--ros-args",
+            "-p",
+            "scene:=panda_blocks",
+            "-p",
+            f"output_dir:={out}",
+            "-p",
+            "timeout:=60.0",
+        ],
+        env=env,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.STDOUT,
+        text=True,
     )
     # wait for "ready"
     deadline = time.monotonic() + 60
@@ -53,7 +67,7 @@ def request(*args, timeout=180):
 
 
 def test_sussman_request_succeeds_and_the_plan_passes_the_checker(planner, tmp_path):
-    proc, out = planner
+    _proc, out = planner
     dst = tmp_path / "sussman.tmp"
     r = request("--goal", SUSSMAN, "-o", str(dst))
     assert r.returncode == 0, r.stderr
@@ -61,7 +75,7 @@ def test_sussman_request_succeeds_and_the_plan_passes_the_checker(planner, tmp_p
     assert [a.text.split()[0] for a in plan.actions] == ["UNSTACK", "PUT-DOWN", "PICK-UP", "STACK", "PICK-UP", "STACK"]
     assert check_plan(load_scene("panda_blocks"), plan).ok
     scene = load_scene("panda_blocks")
-    assert start_header(plan) == dict(zip(scene.joint_names, scene.start_q.tolist()))
+    assert start_header(plan) == dict(zip(scene.joint_names, scene.start_q.tolist(), strict=True))
     # the node wrote it to its output directory too
     assert any(planfile.parse_file(p) == plan for p in out.glob("plan-*.tmp"))
 
@@ -89,7 +103,12 @@ def test_bad_scene_yaml_is_named(planner):
 def test_five_concurrent_requests_are_all_answered(planner):
     goals = [SUSSMAN, "(on block_c block_b)", "(holding block_b)", "(on block_a block_q)", "(on block_b block_a)"]
     procs = [
-        subprocess.Popen([TMKIT, "request", "--wait", "30", "--goal", g, "-o", os.devnull], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+        subprocess.Popen(
+            [TMKIT, "request", "--wait", "30", "--goal", g, "-o", os.devnull],
+            stdout=subprocess.PIPE,
+            stderr=subprocess.PIPE,
+            text=True,
+        )
         for g in goals
     ]
     results = [p.communicate(timeout=300) for p in procs]
@@ -103,8 +122,15 @@ def test_late_subscriber_gets_the_last_plan(planner, tmp_path):
     assert r.returncode == 0, r.stderr
     # a subscriber that starts after the plan was published (transient local)
     sub = subprocess.run(
-        [sys.executable, os.path.join(os.path.dirname(__file__), "procs", "plan_subscriber.py"), str(tmp_path / "got.tmp"), "/tmkit/plan"],
-        capture_output=True, text=True, timeout=60,
+        [
+            sys.executable,
+            os.path.join(os.path.dirname(__file__), "procs", "plan_subscriber.py"),
+            str(tmp_path / "got.tmp"),
+            "/tmkit/plan",
+        ],
+        capture_output=True,
+        text=True,
+        timeout=60,
     )
     assert sub.returncode == 0, sub.stderr
     got = planfile.parse_file(tmp_path / "got.tmp")
@@ -114,15 +140,19 @@ def test_late_subscriber_gets_the_last_plan(planner, tmp_path):
     # the plan file begins with its start header (where the plan starts: the scene's start);
     # the message carries the ops alone: the same waypoints, no resampling
     scene = load_scene("panda_blocks")
-    assert start_header(sent) == dict(zip(scene.joint_names, scene.start_q.tolist()))
+    assert start_header(sent) == dict(zip(scene.joint_names, scene.start_q.tolist(), strict=True))
     assert got == Plan(list(sent.ops)[1:])
 
 
 def _action(*args):
     import json
 
-    r = subprocess.run([sys.executable, os.path.join(os.path.dirname(__file__), "procs", "plan_action_client.py"), *args],
-                       capture_output=True, text=True, timeout=180)
+    r = subprocess.run(
+        [sys.executable, os.path.join(os.path.dirname(__file__), "procs", "plan_action_client.py"), *args],
+        capture_output=True,
+        text=True,
+        timeout=180,
+    )
     assert r.returncode == 0, r.stderr
     return json.loads(r.stdout.strip().splitlines()[-1])
 
@@ -147,7 +177,9 @@ def test_planning_action_can_be_canceled(planner):
 def test_the_readme_example_client_node_works(planner, tmp_path):
     example = os.path.join(os.path.dirname(__file__), "..", "examples", "plan_client_node.py")
     out = tmp_path / "from_example.tmp"
-    r = subprocess.run([sys.executable, example, "(on block_c block_b)", str(out)], capture_output=True, text=True, timeout=120)
+    r = subprocess.run(
+        [sys.executable, example, "(on block_c block_b)", str(out)], capture_output=True, text=True, timeout=120
+    )
     assert r.returncode == 0, r.stderr
     plan = planfile.parse_file(out)
     assert [a.text for a in plan.actions] == ["UNSTACK block_c block_a", "STACK block_c block_b"]
@@ -156,8 +188,12 @@ def test_the_readme_example_client_node_works(planner, tmp_path):
 def _check(path, scene=""):
     import json
 
-    r = subprocess.run([sys.executable, os.path.join(os.path.dirname(__file__), "procs", "check_plan_client.py"), str(path), scene],
-                       capture_output=True, text=True, timeout=120)
+    r = subprocess.run(
+        [sys.executable, os.path.join(os.path.dirname(__file__), "procs", "check_plan_client.py"), str(path), scene],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
     assert r.returncode == 0, r.stderr
     return json.loads(r.stdout.strip().splitlines()[-1])
 
@@ -177,8 +213,12 @@ def test_check_plan_service(planner, tmp_path):
 
 
 def test_a_client_that_gives_up_does_not_break_the_node(planner, tmp_path):
-    quitter = subprocess.Popen([TMKIT, "request", "--wait", "30", "--goal", SUSSMAN, "-o", os.devnull],
-                               stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    quitter = subprocess.Popen(
+        [TMKIT, "request", "--wait", "30", "--goal", SUSSMAN, "-o", os.devnull],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
     time.sleep(2.5)  # the request is in flight (or queued) when the client goes away
     quitter.kill()
     quitter.wait()

@@ -3,6 +3,7 @@ another over real DDS, read back with rosbags and rebuilt into a plan with bag2p
 
 from __future__ import annotations
 
+import itertools
 import json
 import os
 import signal
@@ -18,9 +19,9 @@ from rclpy.serialization import deserialize_message
 from rosbags.highlevel import AnyReader
 from rosbags.rosbag2 import Reader
 from sensor_msgs.msg import JointState
-from tmkit_msgs.msg import ActionEvent, CheckReport, Reparent, TaskMotionPlan
 
 from tmkit_executor import bag2plan, bagio
+from tmkit_msgs.msg import ActionEvent, CheckReport, Reparent, TaskMotionPlan
 from tmkit_planner import planfile as pf
 from tmkit_planner import planmsg
 
@@ -122,19 +123,26 @@ def test_custom_messages_decode_to_the_published_values(run):
     dump, bag, _ = run
     plan = pf.parse_file(dump / "plan.tmp")
     msgs: dict[str, list] = {t: [] for t in TOPICS[1:]}
-    types = {"/tmkit/action": ActionEvent, "/tmkit/reparent": Reparent, "/tmkit/plan": TaskMotionPlan,
-             "/tmkit/check": CheckReport}
+    types = {
+        "/tmkit/action": ActionEvent,
+        "/tmkit/reparent": Reparent,
+        "/tmkit/plan": TaskMotionPlan,
+        "/tmkit/check": CheckReport,
+    }
     for m in bagio.read_messages(bag, msgs):
         msgs[m.topic].append(deserialize_message(m.data, types[m.topic]))
     # the transient-local plan, published before the recorder started, is in the bag
     (plan_msg,) = msgs["/tmkit/plan"]
     assert planmsg.msg_to_plan(plan_msg) == plan
     assert [(e.op_index, e.action, e.status) for e in msgs["/tmkit/action"]] == [
-        (0, "PICK-UP block_a", ActionEvent.STARTED), (0, "PICK-UP block_a", ActionEvent.FINISHED),
-        (4, "STACK block_a block_b", ActionEvent.STARTED), (4, "STACK block_a block_b", ActionEvent.FINISHED),
+        (0, "PICK-UP block_a", ActionEvent.STARTED),
+        (0, "PICK-UP block_a", ActionEvent.FINISHED),
+        (4, "STACK block_a block_b", ActionEvent.STARTED),
+        (4, "STACK block_a block_b", ActionEvent.FINISHED),
     ]
     assert [(r.op_index, r.frame, r.new_parent) for r in msgs["/tmkit/reparent"]] == [
-        (2, "block_a", "panda_hand_tcp"), (6, "block_a", "block_b")
+        (2, "block_a", "panda_hand_tcp"),
+        (6, "block_a", "block_b"),
     ]
     assert all(c.ok and c.min_distance == 0.05 for c in msgs["/tmkit/check"])
 
@@ -148,8 +156,9 @@ def test_bag_carries_definitions_hashes_and_qos(run):
             pkg, _, name = c.msgtype.split("/")
             rosidl = json.loads((Path(get_package_share_directory(pkg)) / "msg" / f"{name}.json").read_text())
             assert c.digest == rosidl["type_hashes"][0]["hash_string"]
-            assert c.msgdef.data.startswith((Path(get_package_share_directory(pkg)) / "msg" / f"{name}.msg")
-                                            .read_text().rstrip("\n"))
+            assert c.msgdef.data.startswith(
+                (Path(get_package_share_directory(pkg)) / "msg" / f"{name}.msg").read_text().rstrip("\n")
+            )
         assert conns["/tmkit/plan"].ext.offered_qos_profiles[0].durability.name == "TRANSIENT_LOCAL"
         assert conns["/joint_states"].ext.offered_qos_profiles[0].reliability.name == "RELIABLE"
     with AnyReader([bag]) as r:  # types from the bag alone
@@ -162,8 +171,9 @@ def test_bag2plan_gives_back_the_executed_plan(run, tmp_path):
     dump, bag, _ = run
     sent = pf.parse_file(dump / "plan.tmp")
     out = tmp_path / "rebuilt.tmp"
-    cp = subprocess.run(["tmkit", "bag2plan", str(bag), "-o", str(out)], env=_env(), capture_output=True, text=True,
-                        timeout=60)
+    cp = subprocess.run(
+        ["tmkit", "bag2plan", str(bag), "-o", str(out)], env=_env(), capture_output=True, text=True, timeout=60
+    )
     assert cp.returncode == 0, cp.stderr
     got = pf.parse_file(out)
     assert [op for op in got if not isinstance(op, pf.MotionPlan)] == [
@@ -171,7 +181,7 @@ def test_bag2plan_gives_back_the_executed_plan(run, tmp_path):
     ]
     assert [type(op) for op in got] == [type(op) for op in sent]
     pos, _ = joint_states(bag)
-    for g, s in zip(got, sent):
+    for g, s in zip(got, sent, strict=True):
         if isinstance(g, pf.MotionPlan):
             assert g.variables == s.variables  # the finger never moved, so it is left out
             assert g.waypoints.shape == s.waypoints.shape
@@ -179,18 +189,20 @@ def test_bag2plan_gives_back_the_executed_plan(run, tmp_path):
     # every recorded state lies within the tolerance of the rebuilt path
     motions = np.vstack([m.waypoints for m in got.motion_plans])
     arm = pos[:, :7]
-    dev = np.min([bag2plan.segment_deviation(arm, a, b) for a, b in zip(motions[:-1], motions[1:])], axis=0)
+    dev = np.min([bag2plan.segment_deviation(arm, a, b) for a, b in itertools.pairwise(motions)], axis=0)
     assert dev.max() <= 1e-4 + 1e-12
 
 
 def test_bag_info_command(run):
     dump, bag, _ = run
-    cp = subprocess.run(["tmkit", "bag", "info", "--json", str(bag)], env=_env(), capture_output=True, text=True,
-                        timeout=60)
+    cp = subprocess.run(
+        ["tmkit", "bag", "info", "--json", str(bag)], env=_env(), capture_output=True, text=True, timeout=60
+    )
     assert cp.returncode == 0, cp.stderr
     info = json.loads(cp.stdout)
     assert {t["name"]: t["count"] for t in info["topics"]} == published(dump)
     assert info["storage"] == "mcap" and info["duration_s"] > 1.0 and info["size_bytes"] > 0
-    text = subprocess.run(["tmkit", "bag", "info", str(bag)], env=_env(), capture_output=True, text=True,
-                          timeout=60).stdout
+    text = subprocess.run(
+        ["tmkit", "bag", "info", str(bag)], env=_env(), capture_output=True, text=True, timeout=60
+    ).stdout
     assert "tmkit_msgs/msg/TaskMotionPlan" in text and "reliable/transient_local" in text

@@ -9,11 +9,10 @@ import time
 
 import numpy as np
 import pytest
+from test_record import _env, expect_line, finish, joint_states, proc, published, start
 
 from tmkit_executor import bagio
 from tmkit_executor.recorder_node import Recorder
-
-from test_record import _env, expect_line, finish, joint_states, proc, published, start
 
 pytestmark = pytest.mark.system
 
@@ -65,8 +64,9 @@ def test_sigint_mid_run_leaves_a_complete_bag(tmp_path):
     n = _recorded_prefix(bag, dump)
     assert n > 300  # about 1.5 s at 500 Hz
     # a second recording into the same directory is refused unless --overwrite
-    cp = subprocess.run(["tmkit", "record", "-o", str(bag), "-d", "0.1"], env=_env(), capture_output=True,
-                        text=True, timeout=60)
+    cp = subprocess.run(
+        ["tmkit", "record", "-o", str(bag), "-d", "0.1"], env=_env(), capture_output=True, text=True, timeout=60
+    )
     assert cp.returncode == 2 and "exists already" in cp.stderr and "--overwrite" in cp.stderr
 
 
@@ -74,8 +74,20 @@ def test_sigint_mid_run_leaves_a_complete_bag(tmp_path):
 def test_sigkill_leaves_a_bag_that_opens_as_is(tmp_path, storage):
     dump, bag = tmp_path / "published", tmp_path / "bag"
     pub = start(proc("rec_publisher", dump, "--rate", 500, "--repeat", 20))
-    rec = start(proc("rec_recorder", "--ros-args", "-p", f"output:={bag}", "-p", f"storage:={storage}",
-                     "-p", "flush_period:=0.25", "-p", "discovery_period:=0.2"))
+    rec = start(
+        proc(
+            "rec_recorder",
+            "--ros-args",
+            "-p",
+            f"output:={bag}",
+            "-p",
+            f"storage:={storage}",
+            "-p",
+            "flush_period:=0.25",
+            "-p",
+            "discovery_period:=0.2",
+        )
+    )
     try:
         expect_line(pub, "subscribed")
         time.sleep(2.0)
@@ -89,8 +101,7 @@ def test_sigkill_leaves_a_bag_that_opens_as_is(tmp_path, storage):
     with Reader(bag) as r:  # plain rosbags, the bag exactly as the kill left it
         as_is = sum(1 for c, _, _ in r.messages() if c.topic == "/joint_states")
     assert _recorded_prefix(bag, dump) == as_is > 500
-    cp = subprocess.run(["tmkit", "bag", "recover", str(bag)], env=_env(), capture_output=True, text=True,
-                        timeout=60)
+    cp = subprocess.run(["tmkit", "bag", "recover", str(bag)], env=_env(), capture_output=True, text=True, timeout=60)
     assert cp.returncode == 0, cp.stderr
     assert "was incomplete" in cp.stdout
     info = bagio.bag_info(bag)

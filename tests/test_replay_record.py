@@ -23,8 +23,12 @@ def test_replay_records_its_execution(tmp_path):
     plan = tmp_path / "p.tmp"
     plan.write_text(PLAN)
     bag = tmp_path / "bag"
-    r = subprocess.run([tmkit, "replay", str(plan), "--scene", "panda_blocks", "--rate", "500", "--record", str(bag)],
-                       capture_output=True, text=True, timeout=180)
+    r = subprocess.run(
+        [tmkit, "replay", str(plan), "--scene", "panda_blocks", "--rate", "500", "--record", str(bag)],
+        capture_output=True,
+        text=True,
+        timeout=180,
+    )
     assert r.returncode == 0, r.stdout + r.stderr
     info = bag_info(bag)
     counts = info.counts()
@@ -35,11 +39,13 @@ def test_replay_records_its_execution(tmp_path):
     back = planfile.parse_file(out)
     assert [a.text for a in back.actions] == ["UNSTACK block_c block_a", "PAUSE"]
     mp = back.motion_plans[0]
-    goal = dict(zip([f"panda_joint{i}" for i in range(1, 8)], [0.1, -0.6, 0.0, -2.2, 0.0, 1.6, 0.785]))
+    goal = dict(zip([f"panda_joint{i}" for i in range(1, 8)], [0.1, -0.6, 0.0, -2.2, 0.0, 1.6, 0.785], strict=True))
     # bag2plan keeps the joints that moved: 1, 2, 4 and 6 here
     assert set(mp.variables) == {"panda_joint1", "panda_joint2", "panda_joint4", "panda_joint6"}
     for v in mp.variables:
         assert abs(mp.column(v)[-1] - goal[v]) < 1e-3
     # an existing output directory is refused, nothing streamed
-    r = subprocess.run([tmkit, "replay", str(plan), "--scene", "panda_blocks", "--record", str(bag)], capture_output=True, text=True)
+    r = subprocess.run(
+        [tmkit, "replay", str(plan), "--scene", "panda_blocks", "--record", str(bag)], capture_output=True, text=True
+    )
     assert r.returncode == 2 and "exist" in r.stderr

@@ -12,15 +12,15 @@ import numpy as np
 import pytest
 
 sys.path.insert(0, str(Path(__file__).resolve().parent / "procs"))
-from exec_ros import Ros  # noqa: E402
+from exec_ros import Ros
 
-from tmkit_msgs.msg import ActionEvent  # noqa: E402
-from tmkit_planner import planfile  # noqa: E402
-from tmkit_planner.checker import Checker  # noqa: E402
-from tmkit_planner.planfile import MotionPlan, Reparent  # noqa: E402
-from tmkit_planner.scene import load_scene  # noqa: E402
-from tmkit_planner.limits import joint_limits  # noqa: E402
-from tmkit_planner.timing import time_waypoints  # noqa: E402
+from tmkit_msgs.msg import ActionEvent
+from tmkit_planner import planfile
+from tmkit_planner.checker import Checker
+from tmkit_planner.limits import joint_limits
+from tmkit_planner.planfile import MotionPlan, Reparent
+from tmkit_planner.scene import load_scene
+from tmkit_planner.timing import time_waypoints
 
 pytestmark = pytest.mark.system
 
@@ -41,8 +41,18 @@ def test_replayed_plan_streams_every_waypoint_at_its_time(ros, spawn):
     plan = planfile.parse_file(PLAN)
     mon = spawn("mon_node", "--ros-args", "-p", "scene:=panda_blocks", "-p", "summary_period:=0.5")
     ros.wait_publishers("/tmkit/check")  # the monitor is up
-    rep = spawn("exec_replay", str(PLAN), "--scene", "panda_blocks", "--rate", str(RATE),
-                "--wait-subscribers", "2", "--wait-timeout", "20")
+    rep = spawn(
+        "exec_replay",
+        str(PLAN),
+        "--scene",
+        "panda_blocks",
+        "--rate",
+        str(RATE),
+        "--wait-subscribers",
+        "2",
+        "--wait-timeout",
+        "20",
+    )
     out, err = rep.communicate(timeout=60)
     assert rep.returncode == 0, err
     assert "states streamed" in out and "no violation" in out
@@ -70,7 +80,7 @@ def test_replayed_plan_streams_every_waypoint_at_its_time(ros, spawn):
     t0 = js[0][0]
     ticks = [round((s - t0) * RATE / 1e9) for s, _, _ in js]
     assert ticks == list(range(n_ticks)), "stamps are k / rate after the first, in order, none lost"
-    assert all(abs((s - t0) - k * 1e9 / RATE) <= 1 for (s, _, _), k in zip(js, ticks))
+    assert all(abs((s - t0) - k * 1e9 / RATE) <= 1 for (s, _, _), k in zip(js, ticks, strict=True))
     pos = np.array([p for _, _, p in js])
     for op, k, idx, w in expected:
         assert np.allclose(pos[k, idx], w, atol=1e-12), f"op {op}: tick {k} is not the interpolation"
@@ -93,8 +103,15 @@ def test_replayed_plan_streams_every_waypoint_at_its_time(ros, spawn):
         assert stamp(before[1]) <= t < stamp(after[0])
         st = ck.reparent(st, pos[before[1]], r.frame, r.new_parent)
         want = st.poses[st.index(r.frame)]
-        got = (r.pose.position.x, r.pose.position.y, r.pose.position.z,
-               r.pose.orientation.x, r.pose.orientation.y, r.pose.orientation.z, r.pose.orientation.w)
+        got = (
+            r.pose.position.x,
+            r.pose.position.y,
+            r.pose.position.z,
+            r.pose.orientation.x,
+            r.pose.orientation.y,
+            r.pose.orientation.z,
+            r.pose.orientation.w,
+        )
         assert np.allclose(got, want, atol=1e-9)
     acts = ros.rec.actions
     assert [(a.op_index, a.status) for a in acts] == [(0, ActionEvent.STARTED), (0, ActionEvent.FINISHED)]
@@ -103,8 +120,11 @@ def test_replayed_plan_streams_every_waypoint_at_its_time(ros, spawn):
     assert ns_(acts[0].header.stamp) <= t0 and ns_(acts[1].header.stamp) >= js[-1][0]
 
     # the monitor checked the whole stream and found nothing
-    ros.wait_for(lambda: any(c.states_checked >= n_ticks and c.op_index == -1 and c.ok
-                             for c in ros.rec.checks), 10, "the monitor's summary")
+    ros.wait_for(
+        lambda: any(c.states_checked >= n_ticks and c.op_index == -1 and c.ok for c in ros.rec.checks),
+        10,
+        "the monitor's summary",
+    )
     assert all(c.ok for c in ros.rec.checks), [c.violations for c in ros.rec.checks if not c.ok]
     mon.send_signal(signal.SIGINT)
     _, merr = mon.communicate(timeout=15)

@@ -14,20 +14,19 @@ import numpy as np
 import pytest
 
 sys.path.insert(0, str(Path(__file__).resolve().parent / "procs"))
-from exec_ros import QOS, Ros, ns  # noqa: E402
+from action_msgs.msg import GoalStatus
+from exec_ros import QOS, Ros, ns
+from sensor_msgs.msg import JointState
+from sysproc import start_exec_node, stop_proc
+from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
-from action_msgs.msg import GoalStatus  # noqa: E402
-from sensor_msgs.msg import JointState  # noqa: E402
-from tmkit_msgs.action import ExecutePlan  # noqa: E402
-from tmkit_msgs.msg import PlanOp, TaskMotionPlan  # noqa: E402
-from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint  # noqa: E402
-
-from tmkit_planner import planfile, planmsg  # noqa: E402
-from tmkit_planner.interp import Interpolation  # noqa: E402
-from tmkit_planner.limits import joint_limits  # noqa: E402
-from tmkit_planner.scene import load_scene  # noqa: E402
-from tmkit_planner.timing import time_motion  # noqa: E402
-from sysproc import start_exec_node, stop_proc  # noqa: E402
+from tmkit_msgs.action import ExecutePlan
+from tmkit_msgs.msg import PlanOp, TaskMotionPlan
+from tmkit_planner import planfile, planmsg
+from tmkit_planner.interp import Interpolation
+from tmkit_planner.limits import joint_limits
+from tmkit_planner.scene import load_scene
+from tmkit_planner.timing import time_motion
 
 pytestmark = pytest.mark.system
 

@@ -19,7 +19,6 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-
 from sysproc import proc_env, stop_proc
 
 from tmkit_executor.view.browser import Browser, find_chromium
@@ -43,8 +42,13 @@ PANEL_JS = """(() => {
 
 
 def _start_view(*args: str) -> tuple[subprocess.Popen, str]:
-    p = subprocess.Popen([sys.executable, "-m", "tmkit_executor.cli", "view", *args], env=proc_env(),
-                         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    p = subprocess.Popen(
+        [sys.executable, "-m", "tmkit_executor.cli", "view", *args],
+        env=proc_env(),
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
     assert p.stdout is not None
     for line in p.stdout:
         if line.startswith("tmkit view: http"):
@@ -89,11 +93,13 @@ def _drawn(img: np.ndarray, region) -> tuple[bool, dict]:
 def test_live_view_in_chromium_during_replay(tmp_path):
     exe = find_chromium()
     if exe is None:
-        pytest.skip("chromium is not installed here: the browser test needs Debian's `chromium` package "
-                    "(apt-get install chromium; .ci/run installs it) and installs nothing at run time")
+        pytest.skip(
+            "chromium is not installed here: the browser test needs Debian's `chromium` package "
+            "(apt-get install chromium; .ci/run installs it) and installs nothing at run time"
+        )
+    from tmkit_executor.stream import build_schedule
     from tmkit_planner import planfile
     from tmkit_planner.scene import load_scene
-    from tmkit_executor.stream import build_schedule
 
     scene = load_scene("panda_blocks")
     schedule = build_schedule(scene, planfile.parse_file(PLAN), rate=250.0, speed_scale=0.3)
@@ -113,9 +119,26 @@ def test_live_view_in_chromium_during_replay(tmp_path):
                 assert time.monotonic() < deadline, f"the robot was never drawn: {_drawn(_rgb(b.screenshot()), region)}"
                 time.sleep(0.2)
             replay = subprocess.Popen(
-                [sys.executable, "-m", "tmkit_executor.cli", "replay", str(PLAN), "--scene", "panda_blocks",
-                 "--speed", "0.3", "--wait-subscribers", "1", "--wait-timeout", "30"],
-                env=proc_env(), stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+                [
+                    sys.executable,
+                    "-m",
+                    "tmkit_executor.cli",
+                    "replay",
+                    str(PLAN),
+                    "--scene",
+                    "panda_blocks",
+                    "--speed",
+                    "0.3",
+                    "--wait-subscribers",
+                    "1",
+                    "--wait-timeout",
+                    "30",
+                ],
+                env=proc_env(),
+                stdout=subprocess.PIPE,
+                stderr=subprocess.PIPE,
+                text=True,
+            )
             # the page shows states arriving and the first action's caption
             b.wait_for(r"/([1-9]\d*) received/.test(document.body.innerText)", 60, "joint states in the page")
             b.wait_for("document.body.innerText.includes('UNSTACK')", 60, "the action caption")
@@ -124,7 +147,9 @@ def test_live_view_in_chromium_during_replay(tmp_path):
             time.sleep(1.0)  # the two pictures are a second apart by design
             second = b.screenshot(tmp_path / "view_2.png")
             still_running = replay.poll() is None
-            outside = [u for u in b.requests if not u.startswith(("data:", "blob:", "http://127.0.0.1", "ws://127.0.0.1"))]
+            outside = [
+                u for u in b.requests if not u.startswith(("data:", "blob:", "http://127.0.0.1", "ws://127.0.0.1"))
+            ]
         assert still_running, "the replay ended before the second screenshot"
         assert outside == [], f"the page fetched from outside: {outside}"
 
@@ -138,7 +163,7 @@ def test_live_view_in_chromium_during_replay(tmp_path):
         mask = np.ones((H, W), dtype=bool)
         if panel:
             px0, py0, px1, py1 = (int(round(v)) for v in panel)
-            mask[max(0, py0):py1, max(0, px0):px1] = False
+            mask[max(0, py0) : py1, max(0, px0) : px1] = False
         ra, rc, rm = a[y0:y1, x0:x1], c[y0:y1, x0:x1], mask[y0:y1, x0:x1]
         # moved: a second later, part of the robot region changed
         changed = (np.abs(ra - rc).max(axis=2) > 40)[rm].mean()

@@ -43,9 +43,9 @@ def _until(pred, what: str, spin, timeout: float = 30.0) -> None:
 @pytest.mark.timeout(120)
 def test_view_node_follows_its_namespace_only(scene):
     from sensor_msgs.msg import JointState
-    from tmkit_msgs.msg import ActionEvent, CheckReport, Reparent, TaskMotionPlan
 
     from tmkit_executor.executor_node import EVENT_QOS, JOINT_STATE_QOS, PLAN_QOS
+    from tmkit_msgs.msg import ActionEvent, CheckReport, Reparent, TaskMotionPlan
     from tmkit_planner.planmsg import plan_to_msg
 
     model = ViewModel(scene)
@@ -75,8 +75,16 @@ def test_view_node_follows_its_namespace_only(scene):
         _until(lambda: model.schedule is not None, "the plan", spin)
         assert len(model.snapshot().paths) == sum(isinstance(op, planfile.MotionPlan) for op in plan.ops)
 
-        _until(lambda: js_r1.get_subscription_count() >= 1 and act.get_subscription_count() >= 1
-               and rep.get_subscription_count() >= 1 and chk.get_subscription_count() >= 1, "the view's subscriptions", spin)
+        _until(
+            lambda: (
+                js_r1.get_subscription_count() >= 1
+                and act.get_subscription_count() >= 1
+                and rep.get_subscription_count() >= 1
+                and chk.get_subscription_count() >= 1
+            ),
+            "the view's subscriptions",
+            spin,
+        )
         names = list(scene.joint_names)
         q_r1 = scene.start_q.copy()
         q_r1[0] = 0.7

@@ -53,8 +53,7 @@ class Centers(Semantics):
             grasps = top_grasps(chk, obj, q, st, depth=0.02)
             if not grasps:
                 raise RefinementError("no_grasp", f"no top-down grasp of {obj}")
-            return [MoveTo(poses=[g.pose for g in grasps], label=f"grasp {obj}"),
-                    Attach(obj, world.scene.end_effector)]
+            return [MoveTo(poses=[g.pose for g in grasps], label=f"grasp {obj}"), Attach(obj, world.scene.end_effector)]
         if action.name == "place":
             obj, dst = action.args
             try:

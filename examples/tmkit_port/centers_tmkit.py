@@ -39,14 +39,14 @@ def centre_free(scene, surface):
 
 
 def op_pick(scene, config, op):
-    (act, obj, src) = op
+    (_act, obj, _src) = op
     nop = tm.op_nop(scene, config)
     mp = tm.op_motion(nop, aa.scene_chain(scene, "", FRAME), tm.op_tf_abs(nop, obj))
     return tm.op_reparent(mp, FRAME, obj)
 
 
 def op_place(scene, config, op):
-    (act, obj, dst) = op
+    (_act, obj, dst) = op
     nop = tm.op_nop(scene, config)
     h = scene[obj].collision[0].shape.dimension[2] / 2 + scene[dst].collision[0].shape.dimension[2] / 2
     g_tf_o = aa.mul(tm.op_tf_abs(nop, dst), aa.tf2(1, [0, 0, h + 1e-4]))

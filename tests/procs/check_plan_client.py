@@ -4,6 +4,7 @@ import json
 import sys
 
 import rclpy
+
 from tmkit_msgs.srv import CheckPlan
 
 
@@ -17,8 +18,17 @@ def main() -> int:
     fut = client.call_async(CheckPlan.Request(plan_file=text, scene=sys.argv[2] if len(sys.argv) > 2 else ""))
     rclpy.spin_until_future_complete(node, fut, timeout_sec=60)
     r = fut.result()
-    print(json.dumps({"ok": r.ok, "message": r.message, "op_index": r.report.op_index,
-                      "violations": list(r.report.violations), "states_checked": r.report.states_checked}))
+    print(
+        json.dumps(
+            {
+                "ok": r.ok,
+                "message": r.message,
+                "op_index": r.report.op_index,
+                "violations": list(r.report.violations),
+                "states_checked": r.report.states_checked,
+            }
+        )
+    )
     node.destroy_node()
     rclpy.shutdown()
     return 0

@@ -12,6 +12,7 @@ from rclpy.action import ActionClient
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState
+
 from tmkit_msgs.action import ExecutePlan
 from tmkit_msgs.msg import ActionEvent, CheckReport, Reparent
 

@@ -10,6 +10,7 @@ own).  A first JointState names an unknown joint (twice).  Prints ``base STAMP_N
 
 from __future__ import annotations
 
+import itertools
 import sys
 import time
 
@@ -31,7 +32,7 @@ def states(scene, plan, step: float = STEP) -> tuple[np.ndarray, dict[int, tuple
         elif isinstance(op, MotionPlan):
             full = scene.motion_states(op.variables, op.waypoints, q)
             out.append(full[0])
-            for a, b in zip(full[:-1], full[1:]):
+            for a, b in itertools.pairwise(full):
                 n = max(1, int(np.ceil(np.abs(b - a).max() / step)))
                 for t in np.arange(1, n + 1) / n:
                     out.append(a + t * (b - a))
@@ -43,8 +44,8 @@ def main() -> int:
     import rclpy
     from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
     from sensor_msgs.msg import JointState
-    from tmkit_msgs.msg import Reparent
 
+    from tmkit_msgs.msg import Reparent
     from tmkit_planner import planfile
     from tmkit_planner.scene import load_scene
 
@@ -59,7 +60,9 @@ def main() -> int:
     js_pub = node.create_publisher(JointState, "/joint_states", qos)
     rp_pub = node.create_publisher(Reparent, "/tmkit/reparent", qos)
     deadline = time.monotonic() + 20
-    while (js_pub.get_subscription_count() < want or rp_pub.get_subscription_count() < want) and time.monotonic() < deadline:
+    while (
+        js_pub.get_subscription_count() < want or rp_pub.get_subscription_count() < want
+    ) and time.monotonic() < deadline:
         time.sleep(0.02)
     time.sleep(0.3)
     bogus = JointState()

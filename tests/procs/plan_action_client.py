@@ -9,6 +9,7 @@ import time
 
 import rclpy
 from rclpy.action import ActionClient
+
 from tmkit_msgs.action import PlanTaskMotion
 
 
@@ -38,12 +39,20 @@ def main() -> int:
     rf = handle.get_result_async()
     rclpy.spin_until_future_complete(node, rf, timeout_sec=120)
     res = rf.result()
-    print(json.dumps({
-        "goal_status": int(res.status),
-        "success": res.result.success, "result_status": res.result.status, "message": res.result.message,
-        "feedback": len(feedback), "phases": sorted({f.phase for f in feedback}),
-        "max_horizon": max((f.horizon for f in feedback), default=0), "plan_file": res.result.plan_file,
-    }))
+    print(
+        json.dumps(
+            {
+                "goal_status": int(res.status),
+                "success": res.result.success,
+                "result_status": res.result.status,
+                "message": res.result.message,
+                "feedback": len(feedback),
+                "phases": sorted({f.phase for f in feedback}),
+                "max_horizon": max((f.horizon for f in feedback), default=0),
+                "plan_file": res.result.plan_file,
+            }
+        )
+    )
     node.destroy_node()
     rclpy.shutdown()
     return 0

@@ -5,8 +5,8 @@ import time
 
 import rclpy
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
-from tmkit_msgs.msg import TaskMotionPlan
 
+from tmkit_msgs.msg import TaskMotionPlan
 from tmkit_planner import planfile, planmsg
 
 

@@ -21,6 +21,7 @@ SIGTERM/SIGINT end the stream early (counts are still written).
 from __future__ import annotations
 
 import argparse
+import itertools
 import json
 import signal
 import sys
@@ -32,14 +33,13 @@ import rclpy
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.signals import SignalHandlerOptions
 from sensor_msgs.msg import JointState
-from tmkit_msgs.msg import ActionEvent, CheckReport
-from tmkit_msgs.msg import Reparent as ReparentMsg
-from tmkit_msgs.msg import TaskMotionPlan
 
+from tmkit_msgs.msg import ActionEvent, CheckReport, TaskMotionPlan
+from tmkit_msgs.msg import Reparent as ReparentMsg
 from tmkit_planner import planfile as pf
 from tmkit_planner import planmsg
 
-JOINTS = tuple(f"panda_joint{i}" for i in range(1, 8)) + ("panda_finger_joint1",)
+JOINTS = (*tuple(f"panda_joint{i}" for i in range(1, 8)), "panda_finger_joint1")
 ARM = JOINTS[:7]
 
 
@@ -162,15 +162,20 @@ def main() -> int:
                 tick(arm)
             if isinstance(op, pf.Action):
                 if current_action >= 0:
-                    event(ActionEvent(op_index=current_action, action=plan[current_action].text,
-                                      status=ActionEvent.FINISHED), pub_act, "/tmkit/action")
+                    event(
+                        ActionEvent(
+                            op_index=current_action, action=plan[current_action].text, status=ActionEvent.FINISHED
+                        ),
+                        pub_act,
+                        "/tmkit/action",
+                    )
                 current_action = i
                 event(ActionEvent(op_index=i, action=op.text, status=ActionEvent.STARTED), pub_act, "/tmkit/action")
             elif isinstance(op, pf.Reparent):
                 event(ReparentMsg(op_index=i, frame=op.frame, new_parent=op.new_parent), pub_rep, "/tmkit/reparent")
             else:
                 w = op.waypoints
-                for a, b in zip(w[:-1], w[1:]):
+                for a, b in itertools.pairwise(w):
                     for s in np.linspace(0.0, 1.0, opt.segment_steps, endpoint=False):
                         if stop:
                             break
@@ -178,8 +183,11 @@ def main() -> int:
                 arm = w[-1].copy()
                 tick(arm)
         if current_action >= 0 and not stop:
-            event(ActionEvent(op_index=current_action, action=plan[current_action].text,
-                              status=ActionEvent.FINISHED), pub_act, "/tmkit/action")
+            event(
+                ActionEvent(op_index=current_action, action=plan[current_action].text, status=ActionEvent.FINISHED),
+                pub_act,
+                "/tmkit/action",
+            )
     for _ in range(opt.hold):
         if stop:
             break

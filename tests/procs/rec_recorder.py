@@ -1,6 +1,6 @@
 """Test process: the recorder node, as ``ros2 run``/``tmkit node recorder`` would start it.
 
-    rec_recorder.py --ros-args -p output:=DIR [-p storage:=sqlite3] ...
+rec_recorder.py --ros-args -p output:=DIR [-p storage:=sqlite3] ...
 """
 
 import sys

@@ -22,19 +22,21 @@ def generate_launch_description() -> LaunchDescription:
     planner = os.path.join(get_package_share_directory("tmkit_planner"), "launch", "planner.launch.py")
     executor = os.path.join(get_package_share_directory("tmkit_executor"), "launch", "executor.launch.py")
     scene = LaunchConfiguration("scene")
-    return LaunchDescription([
-        DeclareLaunchArgument("scene", default_value="panda_blocks"),
-        DeclareLaunchArgument("bag", default_value="tmkit_demo_bag", description="output rosbag2 directory"),
-        IncludeLaunchDescription(PythonLaunchDescriptionSource(planner), launch_arguments={"scene": scene}.items()),
-        IncludeLaunchDescription(
-            PythonLaunchDescriptionSource(executor),
-            launch_arguments={"scene": scene, "auto_execute": "true"}.items(),
-        ),
-        Node(
-            package="tmkit_executor",
-            executable="recorder_node",
-            name="tmkit_recorder",
-            output="screen",
-            parameters=[{"output": LaunchConfiguration("bag")}],
-        ),
-    ])
+    return LaunchDescription(
+        [
+            DeclareLaunchArgument("scene", default_value="panda_blocks"),
+            DeclareLaunchArgument("bag", default_value="tmkit_demo_bag", description="output rosbag2 directory"),
+            IncludeLaunchDescription(PythonLaunchDescriptionSource(planner), launch_arguments={"scene": scene}.items()),
+            IncludeLaunchDescription(
+                PythonLaunchDescriptionSource(executor),
+                launch_arguments={"scene": scene, "auto_execute": "true"}.items(),
+            ),
+            Node(
+                package="tmkit_executor",
+                executable="recorder_node",
+                name="tmkit_recorder",
+                output="screen",
+                parameters=[{"output": LaunchConfiguration("bag")}],
+            ),
+        ]
+    )

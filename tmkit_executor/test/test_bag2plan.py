@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import itertools
+
 import numpy as np
 import pytest
 
@@ -13,9 +15,7 @@ def polyline_deviation(points: np.ndarray, waypoints: np.ndarray) -> np.ndarray:
     """For every point, the smallest max-norm deviation from any segment of the polyline."""
     if len(waypoints) == 1:
         return np.abs(points - waypoints[0]).max(axis=1)
-    return np.min(
-        [b2p.segment_deviation(points, a, b) for a, b in zip(waypoints[:-1], waypoints[1:])], axis=0
-    )
+    return np.min([b2p.segment_deviation(points, a, b) for a, b in itertools.pairwise(waypoints)], axis=0)
 
 
 def test_straight_line_keeps_its_ends():
@@ -26,7 +26,7 @@ def test_straight_line_keeps_its_ends():
 def test_corners_are_kept_and_repeats_dropped():
     corners = np.array([[0, 0], [1, 0], [1, 1], [0, 1]], dtype=float)
     pts = [np.repeat(corners[:1], 20, axis=0)]  # a hold at the start
-    for a, b in zip(corners[:-1], corners[1:]):
+    for a, b in itertools.pairwise(corners):
         pts.append(np.linspace(a, b, 50, endpoint=False))
     pts.append(corners[-1:])
     pts = np.vstack(pts)
@@ -100,10 +100,10 @@ def test_build_plan_with_given_joints_and_unknown_joint():
 def test_bag_to_plan_from_a_bag_written_without_dds(tmp_path):
     from rclpy.serialization import serialize_message
     from sensor_msgs.msg import JointState
-    from tmkit_msgs.msg import ActionEvent
-    from tmkit_msgs.msg import Reparent as ReparentMsg
 
     from tmkit_executor.bagio import BagWriter, TopicSpec
+    from tmkit_msgs.msg import ActionEvent
+    from tmkit_msgs.msg import Reparent as ReparentMsg
 
     bag = BagWriter(tmp_path / "bag")
     js = bag.add_topic(TopicSpec("/joint_states", "sensor_msgs/msg/JointState"))
@@ -118,17 +118,23 @@ def test_bag_to_plan_from_a_bag_written_without_dds(tmp_path):
     wps = np.array([[0.0, 0.0], [0.3, -0.2], [0.1, 0.4]])
     bag.write(act, t, serialize_message(stamp(ActionEvent(op_index=0, action="GRASP x"), t)))
     k = 0
-    for a, b in zip(wps[:-1], wps[1:]):
+    for a, b in itertools.pairwise(wps):
         for s in np.linspace(0, 1, 40, endpoint=False):
             k += 1
             q = a + s * (b - a)
             # names in another order than the first message for half of the states
             names, pos = (["a", "b"], q) if k % 2 else (["b", "a"], q[::-1])
-            bag.write(js, t + k * 1000, serialize_message(stamp(JointState(name=names, position=pos.tolist()), t + k * 1000)))
+            bag.write(
+                js, t + k * 1000, serialize_message(stamp(JointState(name=names, position=pos.tolist()), t + k * 1000))
+            )
     k += 1
-    bag.write(js, t + k * 1000, serialize_message(stamp(JointState(name=["a", "b"], position=wps[-1].tolist()), t + k * 1000)))
+    bag.write(
+        js, t + k * 1000, serialize_message(stamp(JointState(name=["a", "b"], position=wps[-1].tolist()), t + k * 1000))
+    )
     k += 1
-    bag.write(rep, t + k * 1000, serialize_message(stamp(ReparentMsg(op_index=2, frame="x", new_parent="hand"), t + k * 1000)))
+    bag.write(
+        rep, t + k * 1000, serialize_message(stamp(ReparentMsg(op_index=2, frame="x", new_parent="hand"), t + k * 1000))
+    )
     bag.close()
     plan = b2p.bag_to_plan(tmp_path / "bag")
     assert [type(op).__name__ for op in plan] == ["Action", "MotionPlan", "Reparent"]

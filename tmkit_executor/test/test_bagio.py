@@ -18,9 +18,9 @@ from rosbags.highlevel import AnyReader
 from rosbags.rosbag2 import Reader
 from rosbags.typesys import Stores, get_types_from_msg, get_typestore
 from sensor_msgs.msg import JointState
-from tmkit_msgs.msg import ActionEvent, PlanOp, TaskMotionPlan
 
 from tmkit_executor import bagio
+from tmkit_msgs.msg import ActionEvent, PlanOp, TaskMotionPlan
 
 T0 = 1_700_000_000_000_000_000
 LATCHED = bagio.make_qos(history=1, depth=1, reliability=1, durability=1)
@@ -46,8 +46,11 @@ def test_definition_is_rosbag2_ros2msg_with_dependencies(defs):
     names = [b.splitlines()[0] for b in blocks]
     assert names == [f"MSG: {t}" for t in defs.dependencies("tmkit_msgs/msg/TaskMotionPlan")]
     assert set(names) == {
-        "MSG: std_msgs/msg/Header", "MSG: builtin_interfaces/msg/Time", "MSG: tmkit_msgs/msg/PlanOp",
-        "MSG: trajectory_msgs/msg/JointTrajectory", "MSG: trajectory_msgs/msg/JointTrajectoryPoint",
+        "MSG: std_msgs/msg/Header",
+        "MSG: builtin_interfaces/msg/Time",
+        "MSG: tmkit_msgs/msg/PlanOp",
+        "MSG: trajectory_msgs/msg/JointTrajectory",
+        "MSG: trajectory_msgs/msg/JointTrajectoryPoint",
         "MSG: builtin_interfaces/msg/Duration",
     }
     # a reader that only has the bag (rosbags) can build the type from it
@@ -60,8 +63,15 @@ def test_definition_is_rosbag2_ros2msg_with_dependencies(defs):
     assert "tmkit_msgs/msg/PlanOp" in store.fielddefs
 
 
-@pytest.mark.parametrize("msgtype", ["sensor_msgs/msg/JointState", "tmkit_msgs/msg/Reparent",
-                                     "tmkit_msgs/msg/TaskMotionPlan", "visualization_msgs/msg/MarkerArray"])
+@pytest.mark.parametrize(
+    "msgtype",
+    [
+        "sensor_msgs/msg/JointState",
+        "tmkit_msgs/msg/Reparent",
+        "tmkit_msgs/msg/TaskMotionPlan",
+        "visualization_msgs/msg/MarkerArray",
+    ],
+)
 def test_type_hash_matches_rosidl(defs, msgtype):
     pkg, _, name = msgtype.split("/")
     js_file = Path(get_package_share_directory(pkg)) / "msg" / f"{name}.json"
@@ -100,7 +110,7 @@ def test_write_and_read_back(tmp_path, storage):
     # rosbags alone (types from the bag's own definitions) reads the custom message
     with AnyReader([path]) as r:
         conn = next(c for c in r.connections if c.topic == "/tmkit/plan")
-        (_, _, raw), = list(r.messages(connections=[conn]))
+        ((_, _, raw),) = list(r.messages(connections=[conn]))
         assert r.deserialize(raw, conn.msgtype).ops[0].action == "PICK-UP a"
         assert conn.digest.startswith("RIHS01_")
         assert conn.ext.offered_qos_profiles[0].durability.name == "TRANSIENT_LOCAL"
@@ -194,8 +204,10 @@ def test_recorder_thread_writes_in_order_and_summarizes(tmp_path):
     assert summary.counts == {"/joint_states": 2000, "/tmkit/action": 20}
     assert summary.total == 2020 and summary.bytes > 0
     assert "total" in summary.lines()[-1]
-    events = [deserialize_message(m.data, ActionEvent).op_index
-              for m in bagio.read_messages(tmp_path / "bag", ["/tmkit/action"])]
+    events = [
+        deserialize_message(m.data, ActionEvent).op_index
+        for m in bagio.read_messages(tmp_path / "bag", ["/tmkit/action"])
+    ]
     assert events == list(range(0, 2000, 100))
 
 

@@ -19,7 +19,12 @@ def test_pure_task_plan_writes_action_only_plan(tmp_path):
     assert r.returncode == 0, r.stderr
     plan = planfile.parse_file(out)
     assert [a.text for a in plan.actions] == [
-        "UNSTACK c a", "PUT-DOWN c", "PICK-UP b", "STACK b c", "PICK-UP a", "STACK a b",
+        "UNSTACK c a",
+        "PUT-DOWN c",
+        "PICK-UP b",
+        "STACK b c",
+        "PICK-UP a",
+        "STACK a b",
     ]
     assert plan.summary().motion_plans == 0
 

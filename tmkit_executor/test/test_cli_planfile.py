@@ -52,8 +52,12 @@ def test_validate_missing_file(tmp_path):
 
 @pytest.mark.parametrize(
     "data,where",
-    [(b"a a\ra\n", ":1:4: error: carriage return"), (b"r a\xc2\xa0b c\n", ":1:4: error: character U+00A0"),
-     (b"a ok\na \xff\n", ":2:3: error: file is not UTF-8"), (b"# c\ra x\r", ":1:4: error: carriage return")],
+    [
+        (b"a a\ra\n", ":1:4: error: carriage return"),
+        (b"r a\xc2\xa0b c\n", ":1:4: error: character U+00A0"),
+        (b"a ok\na \xff\n", ":2:3: error: file is not UTF-8"),
+        (b"# c\ra x\r", ":1:4: error: carriage return"),
+    ],
 )
 def test_validate_bad_bytes_are_located_errors_not_tracebacks(tmp_path, data, where):
     path = tmp_path / "odd.tmp"

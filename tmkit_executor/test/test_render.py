@@ -6,6 +6,7 @@ the scene's block colors present, one panel per action plus the start.
 
 from __future__ import annotations
 
+import itertools
 from pathlib import Path
 
 import numpy as np
@@ -98,7 +99,7 @@ def test_held_object_moves_with_the_hand(panda, sussman):
 def test_timeline_is_continuous_and_within_velocity_limits(panda, sussman):
     tl = rnd.plan_timeline(panda, sussman)
     assert tl.duration > 0 and len(tl.step_times) == 7
-    assert all(a <= b for a, b in zip(tl.step_times, tl.step_times[1:]))
+    assert all(a <= b for a, b in zip(tl.step_times, tl.step_times[1:], strict=True))
     ts = np.linspace(0, tl.duration, 400)
     qs = np.array([tl.sample(float(t))[0] for t in ts])
     qds = np.array([tl.sample(float(t))[1] for t in ts])
@@ -209,7 +210,7 @@ def test_gif_frames_and_content(panda, sussman, tmp_path):
     assert sum(_dominant(f, 0).sum() > 5 for f in frames) >= 6
     assert sum(_dominant(f, 2).sum() > 5 for f in frames) >= 6
     # the robot moves: consecutive frames differ
-    assert sum(np.abs(a - b).mean() > 0.5 for a, b in zip(frames, frames[1:])) >= 8
+    assert sum(np.abs(a - b).mean() > 0.5 for a, b in itertools.pairwise(frames)) >= 8
     # at the natural rate every 1/fps s gets a frame (plus the end)
     short = Plan([op for op in sussman.ops[:3]])  # UNSTACK: its motion and the grasp
     info2 = rnd.render_animation(panda, short, tmp_path / "s.gif", fps=5, max_frames=500, size=(160, 120))
@@ -227,7 +228,7 @@ def test_plot_png(panda, sussman, tmp_path):
     assert info.joints == tuple(f"panda_joint{i}" for i in range(1, 8))
     assert info.samples > 100 and len(info.step_times) == 7
     rgb = _rgb(out)
-    assert rgb.shape == (info.height, info.width, 3) == (round(6.5 * 60), round(11 * 60), 3)
+    assert rgb.shape == (info.height, info.width, 3) == (round(6.5 * 60), (11 * 60), 3)
     assert rgb.std() > 10
     # tab10 blue and orange lines are drawn
     assert _count_color(rgb, (31, 119, 180), 25) > 100 and _count_color(rgb, (255, 127, 14), 25) > 100
@@ -237,14 +238,17 @@ def test_plot_png(panda, sussman, tmp_path):
 
 
 def test_cli_render_png_gif_and_plot(sussman_file, tmp_path):
-    r = CliRunner().invoke(render, [str(sussman_file), "--scene", "panda_blocks", "-o", str(tmp_path / "a.png"),
-                                    "--dpi", "50"])
+    r = CliRunner().invoke(
+        render, [str(sussman_file), "--scene", "panda_blocks", "-o", str(tmp_path / "a.png"), "--dpi", "50"]
+    )
     assert r.exit_code == 0, r.output
     assert "7 panels (2x4)" in r.output
     with Image.open(tmp_path / "a.png") as im:
         assert im.size == (800, 387)
-    r = CliRunner().invoke(render, [str(sussman_file), "-o", str(tmp_path / "a.gif"), "--fps", "2",
-                                    "--max-frames", "6", "--size", "200x150"])
+    r = CliRunner().invoke(
+        render,
+        [str(sussman_file), "-o", str(tmp_path / "a.gif"), "--fps", "2", "--max-frames", "6", "--size", "200x150"],
+    )
     assert r.exit_code == 0, r.output
     with Image.open(tmp_path / "a.gif") as im:
         assert im.n_frames == 6 and im.size == (200, 150)
@@ -317,7 +321,7 @@ def _headed_plan(panda, tmp_path):
     a[0] += 0.8
     b = a.copy()
     b[1] += 0.3
-    at_a = panda.q_from_dict(dict(zip(panda.group, a)))
+    at_a = panda.q_from_dict(dict(zip(panda.group, a, strict=True)))
     body = Plan([Action("MOVE"), MotionPlan(panda.group, np.stack([a, b]))])
     headed = tmp_path / "headed.tmp"
     planfile.write_file(with_start_header(body, panda.joint_names, at_a), headed)
@@ -332,7 +336,7 @@ def test_cli_render_and_plot_start_from_the_plans_start_header(panda, tmp_path):
     pictures = {}
     for name, extra in [("header", []), ("there", ["--start", str(there)]), ("scene", ["--start", str(scene_start)])]:
         out = tmp_path / f"{name}.png"
-        r = CliRunner().invoke(render, [str(headed), "-o", str(out), "--dpi", "40", "--title", "t"] + extra)
+        r = CliRunner().invoke(render, [str(headed), "-o", str(out), "--dpi", "40", "--title", "t", *extra])
         assert r.exit_code == 0, r.output
         pictures[name] = _rgb(out)
     # without --start the start panel shows the header's configuration, as with --start at it
@@ -341,7 +345,7 @@ def test_cli_render_and_plot_start_from_the_plans_start_header(panda, tmp_path):
     outs = {}
     for name, extra in [("header", []), ("there", ["--start", str(there)])]:
         out = tmp_path / f"j_{name}.png"
-        r = CliRunner().invoke(plot, [str(headed), "-o", str(out), "--dpi", "40", "--title", "t"] + extra)
+        r = CliRunner().invoke(plot, [str(headed), "-o", str(out), "--dpi", "40", "--title", "t", *extra])
         assert r.exit_code == 0, r.output
         outs[name] = _rgb(out)
     assert np.array_equal(outs["header"], outs["there"])

@@ -8,7 +8,12 @@ import subprocess
 def test_request_refuses_a_problem_file_with_a_nul(tmp_path):
     problem = tmp_path / "p.pddl"
     problem.write_text("(define (problem p) (:domain blocks) (:goal (on a\0 b)))")
-    r = subprocess.run([shutil.which("tmkit"), "request", "--problem", str(problem), "--wait", "0.1"],
-                       capture_output=True, text=True, env=os.environ, timeout=120)
+    r = subprocess.run(
+        [shutil.which("tmkit"), "request", "--problem", str(problem), "--wait", "0.1"],
+        capture_output=True,
+        text=True,
+        env=os.environ,
+        timeout=120,
+    )
     assert r.returncode == 2
     assert "problem contains a NUL character" in r.stderr and "ROS strings end at NUL" in r.stderr

@@ -19,10 +19,10 @@ from tmkit_executor.stream import (
 )
 from tmkit_planner import planfile
 from tmkit_planner.checker import Checker
-from tmkit_planner.planfile import Action, MotionPlan, Plan, Reparent
-from tmkit_planner.scene import load_scene
 from tmkit_planner.interp import Interpolation
 from tmkit_planner.limits import joint_limits
+from tmkit_planner.planfile import Action, MotionPlan, Plan, Reparent
+from tmkit_planner.scene import load_scene
 from tmkit_planner.timing import time_waypoints
 
 DATA = Path(__file__).resolve().parents[2] / "tmkit_planner" / "test" / "data"

@@ -22,12 +22,42 @@ def run(*args, cwd=DATA):
 
 
 def test_arguments_dispatch_on_extension_in_any_order():
-    a = parse_args(["blocks.pddl", "-q", "q0.tmp", BAXTER, "start.robray", "tm_script.py", "hands.robray",
-                    "-g", "goal.robray", "-o", "out.tmp", "--write-facts=f.pddl", "-v", "-t", "facts.pddl",
-                    "-l", "more.py", "--steps", "9", "-m", "1.5", "-r", "0.2"])
+    a = parse_args(
+        [
+            "blocks.pddl",
+            "-q",
+            "q0.tmp",
+            BAXTER,
+            "start.robray",
+            "tm_script.py",
+            "hands.robray",
+            "-g",
+            "goal.robray",
+            "-o",
+            "out.tmp",
+            "--write-facts=f.pddl",
+            "-v",
+            "-t",
+            "facts.pddl",
+            "-l",
+            "more.py",
+            "--steps",
+            "9",
+            "-m",
+            "1.5",
+            "-r",
+            "0.2",
+        ]
+    )
     assert a.scenes == [BAXTER, "start.robray", "hands.robray"]
     assert a.pddl == ["blocks.pddl", "facts.pddl"] and a.scripts == ["tm_script.py", "more.py"]
-    assert (a.start, a.goals, a.output, a.write_facts, a.verbose) == ("q0.tmp", ["goal.robray"], "out.tmp", "f.pddl", True)
+    assert (a.start, a.goals, a.output, a.write_facts, a.verbose) == (
+        "q0.tmp",
+        ["goal.robray"],
+        "out.tmp",
+        "f.pddl",
+        True,
+    )
     assert (a.steps, a.motion_timeout, a.resolution) == (9, 1.5, 0.2)
 
 
@@ -62,8 +92,21 @@ def test_gui_option_refused_on_the_command_line():
 
 def test_tmkit_demo_command_shape_writes_a_checked_six_action_plan(tmp_path):
     out, facts = tmp_path / "plan.tmp", tmp_path / "facts.pddl"
-    r = run("tmsmt", BAXTER, "start.robray", "hands.robray", "blocks.pddl", "tm_script.py",
-            "-q", "q0.tmp", "-g", "goal.robray", "-o", out, f"--write-facts={facts}")
+    r = run(
+        "tmsmt",
+        BAXTER,
+        "start.robray",
+        "hands.robray",
+        "blocks.pddl",
+        "tm_script.py",
+        "-q",
+        "q0.tmp",
+        "-g",
+        "goal.robray",
+        "-o",
+        out,
+        f"--write-facts={facts}",
+    )
     assert r.returncode == 0, r.stderr
     # the TMKit script is named, and what stands in for it is said
     assert "tm_script.py:4: imports tmsmtpy" in r.stderr
@@ -98,8 +141,10 @@ def test_start_outside_limits_in_the_planning_group_is_an_error(tmp_path):
 
 def test_tmkit_script_for_another_domain_is_refused_with_what_to_do(tmp_path):
     dom = tmp_path / "move.pddl"
-    dom.write_text("(define (domain mover) (:requirements :typing) (:types block) (:predicates (at ?b - block))"
-                   " (:action transfer :parameters (?b - block) :precondition (at ?b) :effect (not (at ?b))))")
+    dom.write_text(
+        "(define (domain mover) (:requirements :typing) (:types block) (:predicates (at ?b - block))"
+        " (:action transfer :parameters (?b - block) :precondition (at ?b) :effect (not (at ?b))))"
+    )
     r = run("tmsmt", BAXTER, "start.robray", dom, "tm_script.py", "-g", "goal.robray")
     assert r.returncode == 2
     assert "tm_script.py:4: imports tmsmtpy" in r.stderr and "is not TMKit's blocks world" in r.stderr
@@ -108,8 +153,10 @@ def test_tmkit_script_for_another_domain_is_refused_with_what_to_do(tmp_path):
 
 def test_pure_task_plan_from_domain_and_facts(tmp_path):
     facts = tmp_path / "facts.pddl"
-    facts.write_text("(define (problem p) (:domain cubes) (:objects a b - block l m - location)"
-                     " (:init (ontable a l) (ontable b m) (clear a) (clear b) (handempty)) (:goal (on a b)))")
+    facts.write_text(
+        "(define (problem p) (:domain cubes) (:objects a b - block l m - location)"
+        " (:init (ontable a l) (ontable b m) (clear a) (clear b) (handempty)) (:goal (on a b)))"
+    )
     out = tmp_path / "p.tmp"
     r = run("tmsmt", "blocks.pddl", facts, "-o", out)
     assert r.returncode == 0, r.stderr
@@ -121,7 +168,16 @@ def test_pure_task_plan_from_domain_and_facts(tmp_path):
 
 def test_plan_with_the_shipped_panda_problem(tmp_path):
     out = tmp_path / "s.tmp"
-    r = run("plan", "--scene", "panda_blocks", "--problem", ROOT / "examples" / "panda_blocks_sussman.pddl", "-o", out, cwd=tmp_path)
+    r = run(
+        "plan",
+        "--scene",
+        "panda_blocks",
+        "--problem",
+        ROOT / "examples" / "panda_blocks_sussman.pddl",
+        "-o",
+        out,
+        cwd=tmp_path,
+    )
     assert r.returncode == 0, r.stderr
     assert [a.text for a in planfile.parse_file(out).actions][-1] == "STACK block_a block_b"
 
@@ -135,8 +191,9 @@ def test_problem_objects_not_in_the_scene_are_refused_with_the_fitting_example(t
 
 def test_problem_init_disagreeing_with_the_scene_is_refused_not_dropped(tmp_path):
     p = tmp_path / "p.pddl"
-    p.write_text("(define (problem p) (:domain tm-blocks) (:init (on block_a block_b) (handempty))"
-                 " (:goal (on block_c block_b)))")
+    p.write_text(
+        "(define (problem p) (:domain tm-blocks) (:init (on block_a block_b) (handempty)) (:goal (on block_c block_b)))"
+    )
     r = run("plan", "--scene", "panda_blocks", "--problem", p, cwd=tmp_path)
     assert r.returncode == 2
     assert "the problem's :init is not the scene's initial state" in r.stderr
@@ -146,7 +203,16 @@ def test_problem_init_disagreeing_with_the_scene_is_refused_not_dropped(tmp_path
 
 def test_bundled_baxter_blocks_scene_plans_sussman(tmp_path):
     out = tmp_path / "b.tmp"
-    r = run("plan", "--scene", "baxter_blocks", "--goal", "(and (on block_a block_b) (on block_b block_c))", "-o", out, cwd=tmp_path)
+    r = run(
+        "plan",
+        "--scene",
+        "baxter_blocks",
+        "--goal",
+        "(and (on block_a block_b) (on block_b block_c))",
+        "-o",
+        out,
+        cwd=tmp_path,
+    )
     assert r.returncode == 0, r.stderr
     plan = planfile.parse_file(out)
     assert len(plan.actions) == 6
@@ -159,9 +225,11 @@ def test_bundled_baxter_blocks_scene_plans_sussman(tmp_path):
 
 def test_plan_with_a_partial_robray_goal_scene(tmp_path):
     goal = tmp_path / "goal.robray"
-    goal.write_text("# only block_b moves: onto block_c\n"
-                    "frame block_b { parent block_c; translation [0, 0, .05];\n"
-                    "  geometry { shape box; dimension [.05, .05, .05]; isa moveable; isa stackable; } }\n")
+    goal.write_text(
+        "# only block_b moves: onto block_c\n"
+        "frame block_b { parent block_c; translation [0, 0, .05];\n"
+        "  geometry { shape box; dimension [.05, .05, .05]; isa moveable; isa stackable; } }\n"
+    )
     out = tmp_path / "g.tmp"
     r = run("plan", "--scene", "panda_blocks", "--goal-scene", goal, "-o", out, cwd=tmp_path)
     assert r.returncode == 0, r.stderr
@@ -174,16 +242,38 @@ def test_plan_with_a_partial_robray_goal_scene(tmp_path):
 def test_the_readme_port_of_a_tmkit_script_plans_and_checks(tmp_path):
     port = ROOT / "examples" / "tmkit_port"
     out = tmp_path / "c.tmp"
-    r = run("plan", "--scene", "panda_blocks", "--domain", port / "centers.pddl", "--semantics", port / "centers_semantics.py",
-            "--goal", "(on block_c table)", "-o", out, cwd=tmp_path)
+    r = run(
+        "plan",
+        "--scene",
+        "panda_blocks",
+        "--domain",
+        port / "centers.pddl",
+        "--semantics",
+        port / "centers_semantics.py",
+        "--goal",
+        "(on block_c table)",
+        "-o",
+        out,
+        cwd=tmp_path,
+    )
     assert r.returncode == 0, r.stderr
     plan = planfile.parse_file(out)
     assert [a.text for a in plan.actions] == ["PICK block_c block_a", "PLACE block_c table"]
     assert [(x.frame, x.new_parent) for x in plan.reparents] == [("block_c", "panda_hand_tcp"), ("block_c", "table")]
     assert run("check", out, "--scene", "panda_blocks", cwd=tmp_path).returncode == 0
     # its TMKit original is named, and refused: the domain is not the blocks world
-    t = run("plan", "--scene", "panda_blocks", "--domain", port / "centers.pddl", "--semantics", port / "centers_tmkit.py",
-            "--goal", "(on block_c table)", cwd=tmp_path)
+    t = run(
+        "plan",
+        "--scene",
+        "panda_blocks",
+        "--domain",
+        port / "centers.pddl",
+        "--semantics",
+        port / "centers_tmkit.py",
+        "--goal",
+        "(on block_c table)",
+        cwd=tmp_path,
+    )
     assert t.returncode == 2
     assert "centers_tmkit.py:3: imports aminopy: TMKit's Python 2 runtime" in t.stderr
     assert "ModuleNotFoundError" not in t.stderr
@@ -191,8 +281,21 @@ def test_the_readme_port_of_a_tmkit_script_plans_and_checks(tmp_path):
 
 def test_goal_scene_and_goal_file_together_with_symbolic_actions(tmp_path):
     out = tmp_path / "lit.tmp"
-    r = run("tmsmt", BAXTER, "start.robray", "hands.robray", "lit_blocks.pddl", "lamp_off.pddl", "tm_script.py",
-            "-q", "q0.tmp", "-g", "goal.robray", "-o", out)
+    r = run(
+        "tmsmt",
+        BAXTER,
+        "start.robray",
+        "hands.robray",
+        "lit_blocks.pddl",
+        "lamp_off.pddl",
+        "tm_script.py",
+        "-q",
+        "q0.tmp",
+        "-g",
+        "goal.robray",
+        "-o",
+        out,
+    )
     assert r.returncode == 0, r.stderr
     assert "lamp-off, lamp-on: no motion in the blocks semantics" in r.stderr
     plan = planfile.parse_file(out)
@@ -203,8 +306,17 @@ def test_goal_scene_and_goal_file_together_with_symbolic_actions(tmp_path):
 
 def test_tmkit_plan_takes_the_same_files_as_tmsmt(tmp_path):
     out = tmp_path / "p.tmp"
-    r = run("plan", "--scene", f"{BAXTER},start.robray,hands.robray", "--start", "q0.tmp",
-            "--goal-scene", "goal.robray", "-o", out)
+    r = run(
+        "plan",
+        "--scene",
+        f"{BAXTER},start.robray,hands.robray",
+        "--start",
+        "q0.tmp",
+        "--goal-scene",
+        "goal.robray",
+        "-o",
+        out,
+    )
     assert r.returncode == 0, r.stderr
     assert "left_s0 2.1 -> 1.70168" in r.stderr
     assert len(planfile.parse_file(out).actions) == 6

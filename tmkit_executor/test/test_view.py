@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import itertools
 import math
 import time
 from pathlib import Path
@@ -38,7 +39,9 @@ def _world(scene, q, state, name):
 
 
 def test_violation_bodies_from_checker_texts(scene):
-    bodies = violation_bodies(scene, ["collision panda_hand <-> block_b", "panda_joint4 above upper limit -0.0698 (value 0.1)"])
+    bodies = violation_bodies(
+        scene, ["collision panda_hand <-> block_b", "panda_joint4 above upper limit -0.0698 (value 0.1)"]
+    )
     assert bodies == {"panda_hand", "block_b", "panda_link4"}
     assert violation_bodies(scene, ["something else entirely"]) == frozenset()
 
@@ -75,7 +78,9 @@ def test_reparent_keeps_world_pose_then_follows_the_hand(scene):
     moved = poser.object_poses(s2.q, s2.state)["block_c"][0]
     hand = _world(scene, q2, s2.state, "panda_hand_tcp")
     rel = hand.inverse() * _world(scene, q2, s2.state, "block_c")
-    np.testing.assert_allclose(rel.homogeneous, (_world(scene, q, s.state, "panda_hand_tcp").inverse() * before).homogeneous, atol=1e-9)
+    np.testing.assert_allclose(
+        rel.homogeneous, (_world(scene, q, s.state, "panda_hand_tcp").inverse() * before).homogeneous, atol=1e-9
+    )
     assert np.linalg.norm(moved - before.translation) > 0.05
     with pytest.raises(ViewError, match="unknown frame 'nope'"):
         m.reparent("nope", "world")
@@ -107,7 +112,7 @@ def test_plan_paths_follow_the_end_effector_and_progress_follows_stamps(scene, s
     assert len(s.paths) == len(schedule.motions) > 0
     data = pin.Data(scene.model)
     fid = scene.robot_frame_id(scene.end_effector)
-    for path, span in zip(s.paths, schedule.motions):
+    for path, span in zip(s.paths, schedule.motions, strict=True):
         for tick, point in ((span.first_tick, path[0]), (span.last_tick, path[-1])):
             pin.framesForwardKinematics(scene.model, data, schedule.positions[tick])
             np.testing.assert_allclose(point, data.oMf[fid].translation, atol=1e-12)
@@ -150,11 +155,11 @@ def _write_bag(path, schedule, violation_tick=None):
     """What an executor streaming ``schedule`` publishes, written as a bag (no DDS)."""
     from rclpy.serialization import serialize_message
     from sensor_msgs.msg import JointState
-    from tmkit_msgs.msg import ActionEvent, CheckReport
-    from tmkit_msgs.msg import Reparent as ReparentMsg
 
     from tmkit_executor.bagio import BagWriter, TopicSpec
     from tmkit_executor.stream import EventKind
+    from tmkit_msgs.msg import ActionEvent, CheckReport
+    from tmkit_msgs.msg import Reparent as ReparentMsg
 
     bag = BagWriter(path)
     js = bag.add_topic(TopicSpec("/joint_states", "sensor_msgs/msg/JointState"))
@@ -177,7 +182,11 @@ def _write_bag(path, schedule, violation_tick=None):
                 bag.write(rep, t, serialize_message(stamped(m, t)))
             else:
                 status = ActionEvent.STARTED if ev.kind is EventKind.ACTION_STARTED else ActionEvent.FINISHED
-                bag.write(act, t, serialize_message(stamped(ActionEvent(op_index=ev.op_index, action=ev.action, status=status), t)))
+                bag.write(
+                    act,
+                    t,
+                    serialize_message(stamped(ActionEvent(op_index=ev.op_index, action=ev.action, status=status), t)),
+                )
             ei += 1
 
     ei = 0
@@ -191,7 +200,9 @@ def _write_bag(path, schedule, violation_tick=None):
         emit_events(len(schedule))
     else:
         t = base + round(violation_tick * 1e9 / schedule.rate)
-        r = CheckReport(ok=False, op_index=int(schedule.op_index[violation_tick]), violations=["collision panda_hand <-> table"])
+        r = CheckReport(
+            ok=False, op_index=int(schedule.op_index[violation_tick]), violations=["collision panda_hand <-> table"]
+        )
         bag.write(chk, t, serialize_message(stamped(r, t)))
     bag.close()
 
@@ -210,7 +221,7 @@ def test_timeline_of_a_bag_shows_what_the_plan_shows(tmp_path, scene, schedule):
             np.testing.assert_allclose(got[name][0], want[name][0], atol=1e-9)
         assert tl.actions[k] == schedule.action_of_op(int(schedule.op_index[k]))
     assert len(tl.paths) == len(schedule.motions)
-    for got, want in zip(tl.paths, ee_paths(scene, schedule)):
+    for got, want in zip(tl.paths, ee_paths(scene, schedule), strict=True):
         np.testing.assert_allclose(got[[0, -1]], want[[0, -1]], atol=1e-9)
 
 
@@ -280,6 +291,6 @@ def test_player_plays_to_the_end_and_seeks(scene):
             time.sleep(0.02)
         assert player.time == tl.duration and seen and seen[-1] == tl.duration
         assert m.snapshot().action == "TURN" and m.snapshot().progress == 1.0
-        assert all(x <= y for x, y in zip(seen, seen[1:]))  # time only moves forward
+        assert all(x <= y for x, y in itertools.pairwise(seen))  # time only moves forward
     finally:
         player.close()

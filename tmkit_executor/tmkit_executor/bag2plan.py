@@ -36,12 +36,12 @@ __all__ = [
     "DEFAULT_TOLERANCE",
     "Event",
     "JointSamples",
+    "bag_to_plan",
+    "build_plan",
+    "moving_joints",
+    "read_execution",
     "segment_deviation",
     "simplify",
-    "moving_joints",
-    "build_plan",
-    "read_execution",
-    "bag_to_plan",
 ]
 
 #: default waypoint tolerance, rad (or m for prismatic joints)
@@ -125,7 +125,7 @@ def moving_joints(samples: JointSamples, tolerance: float = DEFAULT_TOLERANCE) -
     if len(samples.times) == 0:
         return ()
     span = samples.positions.max(axis=0) - samples.positions.min(axis=0)
-    return tuple(n for n, s in zip(samples.names, span) if s > tolerance)
+    return tuple(n for n, s in zip(samples.names, span, strict=True) if s > tolerance)
 
 
 def build_plan(
@@ -208,10 +208,10 @@ def read_execution(
     """Decode the joint states and events of a bag (``rclpy.serialization``)."""
     from rclpy.serialization import deserialize_message
     from sensor_msgs.msg import JointState
-    from tmkit_msgs.msg import ActionEvent
-    from tmkit_msgs.msg import Reparent as ReparentMsg
 
     from tmkit_executor.bagio import read_messages
+    from tmkit_msgs.msg import ActionEvent
+    from tmkit_msgs.msg import Reparent as ReparentMsg
 
     raw_events: list[tuple[int, int, Event]] = []
     stamps: list[int] = []
@@ -247,9 +247,7 @@ def read_execution(
             ev = Event(_stamp_ns(r.header), "reparent", int(r.op_index), frame=r.frame, new_parent=r.new_parent)
             raw_events.append((ev.time_ns, m.timestamp_ns, ev))
     # header stamps unless a stream is entirely unstamped (a stream clock may start at 0)
-    use_stamps = (not stamps or any(s > 0 for s in stamps)) and (
-        not raw_events or any(e[0] > 0 for e in raw_events)
-    )
+    use_stamps = (not stamps or any(s > 0 for s in stamps)) and (not raw_events or any(e[0] > 0 for e in raw_events))
     events = [
         e if use_stamps else Event(r, e.kind, e.op_index, e.text, e.frame, e.new_parent, e.status)
         for _s, r, e in raw_events

@@ -37,7 +37,7 @@ import threading
 import time
 import zlib
 from collections.abc import Iterable, Iterator, Sequence
-from contextlib import contextmanager
+from contextlib import contextmanager, suppress
 from dataclasses import dataclass
 from io import BytesIO, StringIO
 from pathlib import Path
@@ -63,21 +63,21 @@ __all__ = [
     "BAG_VERSION",
     "STORAGES",
     "BagError",
+    "BagInfo",
+    "BagRecorder",
+    "BagWriter",
     "MessageDefinitions",
+    "RecordedMessage",
+    "RecordingSummary",
+    "RecoveryReport",
+    "TopicInfo",
+    "TopicSpec",
+    "bag_info",
+    "is_incomplete",
     "make_qos",
     "qos_summary",
-    "TopicSpec",
-    "BagWriter",
-    "BagRecorder",
-    "RecordingSummary",
-    "RecordedMessage",
     "read_messages",
-    "TopicInfo",
-    "BagInfo",
-    "bag_info",
-    "RecoveryReport",
     "recover_bag",
-    "is_incomplete",
 ]
 
 #: rosbag2 metadata version written (ROS 2 Jazzy's).
@@ -92,8 +92,23 @@ INCOMPLETE_VALUE = "incomplete: the recorder has not finished this bag (run `tmk
 
 _DELIM = "=" * 80
 _PRIMITIVES = frozenset(
-    "bool byte char float32 float64 int8 uint8 int16 uint16 int32 uint32 int64 uint64 "
-    "string wstring".split()
+    [
+        "bool",
+        "byte",
+        "char",
+        "float32",
+        "float64",
+        "int8",
+        "uint8",
+        "int16",
+        "uint16",
+        "int32",
+        "uint32",
+        "int64",
+        "uint64",
+        "string",
+        "wstring",
+    ]
 )
 
 
@@ -161,10 +176,8 @@ class MessageDefinitions:
         try:
             from ament_index_python import PackageNotFoundError, get_package_share_directory
 
-            try:
+            with suppress(PackageNotFoundError):
                 candidates.append(Path(get_package_share_directory(pkg)) / "msg" / f"{name}.msg")
-            except PackageNotFoundError:
-                pass
         except ImportError:  # pragma: no cover - ament_index_python ships with rclpy
             pass
         for prefix in os.environ.get("AMENT_PREFIX_PATH", "").split(os.pathsep):
@@ -364,7 +377,7 @@ def _read_metadata(path: Path) -> dict[str, Any]:
         raise BagError(f"{path}: not a rosbag2 directory (no metadata.yaml)")
     try:
         return YAML(typ="safe").load(meta.read_text(encoding="utf-8"))["rosbag2_bagfile_information"]
-    except Exception as e:  # noqa: BLE001 - any parse problem is a bad bag
+    except Exception as e:
         raise BagError(f"{meta}: unreadable metadata ({e})") from e
 
 
@@ -375,6 +388,7 @@ def is_incomplete(path: str | os.PathLike[str]) -> bool:
 
 
 # --------------------------------------------------------------------------- writing
+
 
 class _OffsetBuffer(BytesIO):
     """An in-memory file whose positions start at ``base`` (a file's tail being built)."""
@@ -396,9 +410,15 @@ def _mcap_summary(st: McapWriter, base: int, metadata: str) -> bytes:
 
     out = _OffsetBuffer(base)
     view = SimpleNamespace(
-        chunk=SimpleNamespace(bio=BytesIO()), bio=out, schemas=st.schemas, channels=st.channels,
-        chunks=st.chunks, channel_stats=st.channel_stats, message_start_time=st.message_start_time,
-        message_end_time=st.message_end_time, close_chunk=lambda: None,
+        chunk=SimpleNamespace(bio=BytesIO()),
+        bio=out,
+        schemas=st.schemas,
+        channels=st.channels,
+        chunks=st.chunks,
+        channel_stats=st.channel_stats,
+        message_start_time=st.message_start_time,
+        message_end_time=st.message_end_time,
+        close_chunk=lambda: None,
     )
     McapWriter.close(view, BAG_VERSION, metadata)  # type: ignore[arg-type]
     return out.getvalue()
@@ -451,7 +471,6 @@ class _CrashSafeMcapFile:
         if not self._raw.closed:
             self.commit()
             self._raw.close()
-
 
 
 @dataclass(frozen=True)
@@ -663,7 +682,7 @@ class BagRecorder:
             # the bag is opened by the thread that writes it (sqlite3 connections are per thread)
             try:
                 self._bag = BagWriter(path, storage, overwrite=overwrite, definitions=definitions)
-            except BaseException as e:  # noqa: BLE001 - re-raised in the constructor
+            except BaseException as e:
                 self._error = e
                 return
             finally:
@@ -735,12 +754,10 @@ class BagRecorder:
             else:
                 bag.flush()
                 bag.abort()
-        except BaseException as e:  # noqa: BLE001 - reported by close()
+        except BaseException as e:
             self._error = e
-            try:
+            with suppress(Exception):
                 bag.abort()
-            except Exception:  # noqa: BLE001
-                pass
 
     @property
     def counts(self) -> dict[str, int]:
@@ -794,9 +811,7 @@ class RecordedMessage:
     data: bytes
 
 
-def read_messages(
-    path: str | os.PathLike[str], topics: Iterable[str] | None = None
-) -> Iterator[RecordedMessage]:
+def read_messages(path: str | os.PathLike[str], topics: Iterable[str] | None = None) -> Iterator[RecordedMessage]:
     """Yield the messages of a bag in timestamp order, optionally only some topics."""
     path = Path(path)
     wanted = set(topics) if topics is not None else None
@@ -815,7 +830,7 @@ def _open_reader(path: Path) -> Iterator[Reader]:
     try:
         reader = Reader(path)
         reader.open()
-    except Exception as e:  # noqa: BLE001
+    except Exception as e:
         hint = ""
         try:
             if is_incomplete(path):
@@ -908,7 +923,10 @@ def _human_bytes(n: int) -> str:
 
 
 def _fmt_time(ns: int) -> str:
-    return time.strftime("%Y-%m-%d %H:%M:%S", time.localtime(ns / 1e9)) + f".{ns % 1_000_000_000 // 1_000_000:03d} ({ns / 1e9:.9f})"
+    return (
+        time.strftime("%Y-%m-%d %H:%M:%S", time.localtime(ns / 1e9))
+        + f".{ns % 1_000_000_000 // 1_000_000:03d} ({ns / 1e9:.9f})"
+    )
 
 
 def bag_info(path: str | os.PathLike[str]) -> BagInfo:
@@ -1010,7 +1028,9 @@ def recover_bag(path: str | os.PathLike[str]) -> RecoveryReport:
 _MAGIC = b"\x89MCAP0\r\n"
 
 
-def _mcap_scan(data: bytes) -> tuple[dict[int, tuple[str, str, str]], dict[int, tuple[int, str, str, bytes]], list[tuple[int, int, bytes]], int]:
+def _mcap_scan(
+    data: bytes,
+) -> tuple[dict[int, tuple[str, str, str]], dict[int, tuple[int, str, str, bytes]], list[tuple[int, int, bytes]], int]:
     """Parse an MCAP file without relying on its summary.
 
     Returns schemas {id: (name, encoding, text)}, channels {id: (schema, topic,
@@ -1141,7 +1161,7 @@ def _qos_from_channel_metadata(meta: bytes) -> list[Qos]:
         if key == "offered_qos_profiles":
             try:
                 return parse_qos(YAML(typ="safe").load(value) or [])
-            except Exception:  # noqa: BLE001 - QoS is informative only
+            except Exception:
                 return []
     return []
 
@@ -1151,11 +1171,11 @@ def _hash_from_definition(msgtype: str, text: str) -> str:
     if msgtype not in store.fielddefs:
         try:
             store.register(get_types_from_msg(text, msgtype))
-        except Exception:  # noqa: BLE001
+        except Exception:
             return ""
     try:
         return store.hash_rihs01(msgtype)
-    except Exception:  # noqa: BLE001
+    except Exception:
         return ""
 
 
@@ -1182,11 +1202,13 @@ def _recover_sqlite3(path: Path, db: Path) -> RecoveryReport:
         n, lo, hi = stats.get(tid, (0, None, None))
         try:
             qos = parse_qos(YAML(typ="safe").load(qos_text) or [])
-        except Exception:  # noqa: BLE001
+        except Exception:
             qos = []
         topics.append(_TopicMeta(name, msgtype, qos, digest, n))
         if n:
             start, end = min(start, lo), max(end, hi)
-    text = _metadata_text("sqlite3", db.name, topics, start, end, {"tmkit.recovered": "metadata rebuilt from the database"})
+    text = _metadata_text(
+        "sqlite3", db.name, topics, start, end, {"tmkit.recovered": "metadata rebuilt from the database"}
+    )
     _write_atomic(path / "metadata.yaml", text)
     return RecoveryReport(path, "sqlite3", {t.name: t.count for t in topics}, 0, True)

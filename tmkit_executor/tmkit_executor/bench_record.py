@@ -65,13 +65,28 @@ def _kill_run(duration: float, rate: float, storage: str, tmp: str) -> dict:
     """Stream, kill the recorder with SIGKILL at 60% of the stream, read the bag as it is."""
     out = Path(tmp) / "killed_bag"
     rec = subprocess.Popen(
-        [sys.executable, "-m", "tmkit_executor.recorder_node", "--ros-args",
-         "-p", f"output:={out}", "-p", f"storage:={storage}", "--log-level", "warn"],
-        env=_env(), stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+        [
+            sys.executable,
+            "-m",
+            "tmkit_executor.recorder_node",
+            "--ros-args",
+            "-p",
+            f"output:={out}",
+            "-p",
+            f"storage:={storage}",
+            "--log-level",
+            "warn",
+        ],
+        env=_env(),
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
     )
     pub = subprocess.Popen(
         [sys.executable, "-m", "tmkit_executor.bench_record", "--publish", str(duration), str(rate)],
-        env=_env(), stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+        env=_env(),
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
     )
     try:
         if _readline(pub, 60) != "start":
@@ -94,13 +109,18 @@ def _kill_run(duration: float, rate: float, storage: str, tmp: str) -> dict:
             conns = [c for c in r.connections if c.topic == "/joint_states"]
             recorded = sum(1 for _ in r.messages(connections=conns))
         opens = True
-    except Exception:  # noqa: BLE001 - reported, not raised: the benchmark shows it
+    except Exception:
         recorded, opens = 0, False
     # message k leaves the publisher at start + k / rate (it paces itself on the monotonic clock)
     before_kill = int((t_kill - t_start) * rate)
     lost = max(0, before_kill - recorded)
-    return {"kill9_opens_as_is": opens, "kill9_published_before_kill": before_kill,
-            "kill9_recorded": recorded, "kill9_lost": lost, "kill9_lost_s": round(lost / rate, 3)}
+    return {
+        "kill9_opens_as_is": opens,
+        "kill9_published_before_kill": before_kill,
+        "kill9_recorded": recorded,
+        "kill9_lost": lost,
+        "kill9_lost_s": round(lost / rate, 3),
+    }
 
 
 def run(duration: float = 20.0, rate: float = 1000.0, storage: str = "mcap") -> dict:
@@ -110,13 +130,29 @@ def run(duration: float = 20.0, rate: float = 1000.0, storage: str = "mcap") -> 
     with tempfile.TemporaryDirectory(prefix="tmkit-bench-record-") as tmp:
         out = Path(tmp) / "bench_bag"
         rec = subprocess.Popen(
-            [sys.executable, "-m", "tmkit_executor.recorder_node", "--ros-args",
-             "-p", f"output:={out}", "-p", f"storage:={storage}", "--log-level", "warn"],
-            env=_env(), stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True,
+            [
+                sys.executable,
+                "-m",
+                "tmkit_executor.recorder_node",
+                "--ros-args",
+                "-p",
+                f"output:={out}",
+                "-p",
+                f"storage:={storage}",
+                "--log-level",
+                "warn",
+            ],
+            env=_env(),
+            stdout=subprocess.DEVNULL,
+            stderr=subprocess.PIPE,
+            text=True,
         )
         pub = subprocess.Popen(
             [sys.executable, "-m", "tmkit_executor.bench_record", "--publish", str(duration), str(rate)],
-            env=_env(), stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+            env=_env(),
+            stdout=subprocess.PIPE,
+            stderr=subprocess.PIPE,
+            text=True,
         )
         try:
             if _readline(pub, 60) != "start":
@@ -164,6 +200,7 @@ def _publish(duration: float, rate: float) -> int:
     import rclpy
     from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
     from sensor_msgs.msg import JointState
+
     from tmkit_msgs.msg import ActionEvent, CheckReport, Reparent, TaskMotionPlan
 
     rclpy.init()
@@ -175,7 +212,8 @@ def _publish(duration: float, rate: float) -> int:
         "/tmkit/reparent": node.create_publisher(Reparent, "/tmkit/reparent", qos),
         "/tmkit/check": node.create_publisher(CheckReport, "/tmkit/check", qos),
         "/tmkit/plan": node.create_publisher(
-            TaskMotionPlan, "/tmkit/plan",
+            TaskMotionPlan,
+            "/tmkit/plan",
             QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL),
         ),
     }

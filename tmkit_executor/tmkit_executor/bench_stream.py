@@ -34,7 +34,7 @@ from typing import Any
 
 import numpy as np
 
-__all__ = ["run", "bench_plan"]
+__all__ = ["bench_plan", "run"]
 
 
 def bench_plan(duration: float, rate: float):
@@ -56,7 +56,7 @@ def bench_plan(duration: float, rate: float):
     loop[:, 1] -= 0.15 * c
     loop[:, 3] += 0.2 * c
     ops: list = [Action("SWEEP")]
-    plan = Plan(ops + [MotionPlan(names, loop)])
+    plan = Plan([*ops, MotionPlan(names, loop)])
     one = build_schedule(scene, plan, rate=rate).duration
     reps = max(1, int(np.ceil(duration / max(one, 1e-9))))
     ops += [MotionPlan(names, loop) for _ in range(reps)]
@@ -146,9 +146,19 @@ def run(duration: float = 20.0, rate: float = 1000.0, priority: int = 0) -> dict
     with tempfile.TemporaryDirectory() as tmp:
         out = os.path.join(tmp, "sub.json")
         sub = subprocess.Popen(
-            [sys.executable, "-m", "tmkit_executor.bench_stream", "--subscribe", out, str(expect), str(rate),
-             str(duration * 2 + 60)],
-            env=env, stdout=subprocess.PIPE, text=True,
+            [
+                sys.executable,
+                "-m",
+                "tmkit_executor.bench_stream",
+                "--subscribe",
+                out,
+                str(expect),
+                str(rate),
+                str(duration * 2 + 60),
+            ],
+            env=env,
+            stdout=subprocess.PIPE,
+            text=True,
         )
         try:
             assert sub.stdout is not None
@@ -159,7 +169,9 @@ def run(duration: float = 20.0, rate: float = 1000.0, priority: int = 0) -> dict
             context = rclpy.Context()
             rclpy.init(context=context)
             node = ExecutorNode(
-                "tmkit_bench_stream", serve=False, context=context,
+                "tmkit_bench_stream",
+                serve=False,
+                context=context,
                 parameter_overrides=[
                     Parameter("scene", value="panda_blocks"),
                     Parameter("rate", value=float(rate)),

@@ -29,8 +29,8 @@ import math
 import sys
 import threading
 import time
-from dataclasses import dataclass, field
-from typing import Callable
+from collections.abc import Callable
+from dataclasses import dataclass
 
 import numpy as np
 import rclpy
@@ -43,20 +43,19 @@ from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState
 from std_msgs.msg import String
-from tmkit_msgs.action import ExecutePlan
-from tmkit_msgs.msg import ActionEvent, CheckReport, Reparent, TaskMotionPlan
-from tmkit_msgs.msg import PlanOp
 from visualization_msgs.msg import MarkerArray
 
+from tmkit_msgs.action import ExecutePlan
+from tmkit_msgs.msg import ActionEvent, CheckReport, Reparent, TaskMotionPlan
 from tmkit_planner import planfile
-from tmkit_planner.guard import RequestGuard, RequestRefused
 from tmkit_planner.checker import DEFAULT_JUMP_TOLERANCE, DEFAULT_RESOLUTION, Checker
+from tmkit_planner.guard import RequestGuard, RequestRefused
+from tmkit_planner.nodeutil import declare, spin_until_shutdown
 from tmkit_planner.planfile import Plan, PlanFileError
 from tmkit_planner.planmsg import msg_to_plan
 from tmkit_planner.planstart import StartHeaderMismatch, settle_start_header
-from tmkit_planner.trajcheck import validate_timed_plan
 from tmkit_planner.scene import ConfigurationError, SceneError, SceneModel, SceneState, load_scene
-from tmkit_planner.nodeutil import declare, spin_until_shutdown
+from tmkit_planner.trajcheck import validate_timed_plan
 from tmkit_planner.world import WorldModel, WorldState
 from tmkit_planner.worldmsg import WORLD_QOS, WORLD_TOPIC, WorldStateMsg, world_to_msg
 
@@ -70,13 +69,13 @@ from .stream import (
     StreamProgress,
     StreamResult,
     StreamStatus,
-    check_schedule_path,
     build_schedule,
+    check_schedule_path,
     run_stream,
     set_realtime_priority,
 )
 
-__all__ = ["ExecutorNode", "PlanRequest", "Job", "JobResult", "main", "EVENT_QOS", "JOINT_STATE_QOS", "PLAN_QOS"]
+__all__ = ["EVENT_QOS", "JOINT_STATE_QOS", "PLAN_QOS", "ExecutorNode", "Job", "JobResult", "PlanRequest", "main"]
 
 #: ``/joint_states``: reliable, keep last 100 (reliable writers also serve best-effort readers).
 JOINT_STATE_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=100, reliability=ReliabilityPolicy.RELIABLE)
@@ -181,9 +180,18 @@ class _RosSink:
         if self.report_every and tick > 0 and tick % self.report_every == 0:
             # every state up to this one passed the online check (a violation stops before publishing)
             sch = self.schedule
-            self.node.check_pub.publish(self.node._report(
-                True, [], int(sch.op_index[tick]), int(sch.waypoint_index[tick]), sch.time(tick),
-                None, tick + 1, self.base_ns + offset_ns))
+            self.node.check_pub.publish(
+                self.node._report(
+                    True,
+                    [],
+                    int(sch.op_index[tick]),
+                    int(sch.waypoint_index[tick]),
+                    sch.time(tick),
+                    None,
+                    tick + 1,
+                    self.base_ns + offset_ns,
+                )
+            )
 
     def event(self, ev: StreamEvent, offset_ns: int) -> None:
         stamp = _stamp(self.base_ns + offset_ns)
@@ -212,7 +220,9 @@ class _RosSink:
             self.node.action_pub.publish(a)
 
 
-def _descriptor(description: str, read_only: bool = False, fp: tuple[float, float] | None = None) -> ParameterDescriptor:
+def _descriptor(
+    description: str, read_only: bool = False, fp: tuple[float, float] | None = None
+) -> ParameterDescriptor:
     d = ParameterDescriptor(description=description, read_only=read_only)
     if fp is not None:
         d.floating_point_range = [FloatingPointRange(from_value=fp[0], to_value=fp[1], step=0.0)]
@@ -236,24 +246,75 @@ class ExecutorNode(Node):
             declare(self, name, default, description, read_only=read_only, fp=fp, ir=ir)
 
         p("scene", "panda_blocks", "Bundled scene name or scene YAML path.", read_only=start_only)
-        p("start", "", "One-waypoint plan file with the start configuration; empty: the scene's start.", read_only=start_only)
-        p("rate", float(DEFAULT_RATE), "Stream rate of joint_states while executing (Hz); used from the next goal on.", fp=(1.0, 10000.0))
-        p("speed_scale", 1.0, "Velocity scale for untimed motions in (0, 1]; a goal's nonzero speed_scale wins.", fp=(0.001, 1.0))
-        p("allow_unchecked", False, "Stream plans that fail the pre-check (limits, collisions, jumps) with a warning; "
-          "online checks still stop the stream.", read_only=safety)
+        p(
+            "start",
+            "",
+            "One-waypoint plan file with the start configuration; empty: the scene's start.",
+            read_only=start_only,
+        )
+        p(
+            "rate",
+            float(DEFAULT_RATE),
+            "Stream rate of joint_states while executing (Hz); used from the next goal on.",
+            fp=(1.0, 10000.0),
+        )
+        p(
+            "speed_scale",
+            1.0,
+            "Velocity scale for untimed motions in (0, 1]; a goal's nonzero speed_scale wins.",
+            fp=(0.001, 1.0),
+        )
+        p(
+            "allow_unchecked",
+            False,
+            "Stream plans that fail the pre-check (limits, collisions, jumps) with a warning; "
+            "online checks still stop the stream.",
+            read_only=safety,
+        )
         p("auto_execute", False, "Execute every new plan published on tmkit/plan.")
-        p("idle_rate", 10.0, "Rate of joint_states with the current state while idle (Hz); 0 disables.", read_only=start_only, fp=(0.0, 1000.0))
+        p(
+            "idle_rate",
+            10.0,
+            "Rate of joint_states with the current state while idle (Hz); 0 disables.",
+            read_only=start_only,
+            fp=(0.0, 1000.0),
+        )
         p("marker_rate", 10.0, "Rate of tmkit/scene_markers (Hz); 0 disables.", read_only=start_only, fp=(0.0, 100.0))
         p("markers_include_robot", False, "Also draw the robot's collision geometries in tmkit/scene_markers.")
         p("frame_id", "world", "Frame of the scene markers and worlds (the scene's root).", read_only=start_only)
-        p("stream_priority", 0, "SCHED_FIFO priority (1-99) of the stream thread; 0 keeps normal scheduling. "
-          "Needs CAP_SYS_NICE or an rtprio limit; falls back with a warning.", ir=(0, 99))
-        p("check_resolution", DEFAULT_RESOLUTION, "Maximum joint step between states checked before streaming (rad).",
-          read_only=safety, fp=(1e-5, 1.0))
-        p("jump_tolerance", DEFAULT_JUMP_TOLERANCE, "Largest allowed gap between a motion's first waypoint and the current state (rad).",
-          read_only=safety, fp=(0.0, 1.0))
-        p("report_period", 1.0, "Seconds of plan time between running CheckReports while streaming; 0 disables.", fp=(0.0, 3600.0))
-        p("publish_robot_description", True, "Publish the URDF on robot_description (transient local).", read_only=start_only)
+        p(
+            "stream_priority",
+            0,
+            "SCHED_FIFO priority (1-99) of the stream thread; 0 keeps normal scheduling. "
+            "Needs CAP_SYS_NICE or an rtprio limit; falls back with a warning.",
+            ir=(0, 99),
+        )
+        p(
+            "check_resolution",
+            DEFAULT_RESOLUTION,
+            "Maximum joint step between states checked before streaming (rad).",
+            read_only=safety,
+            fp=(1e-5, 1.0),
+        )
+        p(
+            "jump_tolerance",
+            DEFAULT_JUMP_TOLERANCE,
+            "Largest allowed gap between a motion's first waypoint and the current state (rad).",
+            read_only=safety,
+            fp=(0.0, 1.0),
+        )
+        p(
+            "report_period",
+            1.0,
+            "Seconds of plan time between running CheckReports while streaming; 0 disables.",
+            fp=(0.0, 3600.0),
+        )
+        p(
+            "publish_robot_description",
+            True,
+            "Publish the URDF on robot_description (transient local).",
+            read_only=start_only,
+        )
 
         scene_name = self.get_parameter("scene").value
         self.scene: SceneModel = load_scene(scene_name)
@@ -356,13 +417,19 @@ class ExecutorNode(Node):
         q, st = self.current()
         try:
             shapes = markers_mod.scene_shapes(
-                self._marker_checker, np.array(q), st, include_robot=bool(self.get_parameter("markers_include_robot").value)
+                self._marker_checker,
+                np.array(q),
+                st,
+                include_robot=bool(self.get_parameter("markers_include_robot").value),
             )
         except Exception as e:  # never let drawing take the node down
             self.get_logger().warning(f"scene markers: {e}", throttle_duration_sec=10.0)
             return
         arr = markers_mod.to_marker_array(
-            shapes, self.get_clock().now().to_msg(), self.get_parameter("frame_id").value, delete_first=not self._markers_sent
+            shapes,
+            self.get_clock().now().to_msg(),
+            self.get_parameter("frame_id").value,
+            delete_first=not self._markers_sent,
         )
         self._markers_sent = True
         self.marker_pub.publish(arr)
@@ -377,7 +444,9 @@ class ExecutorNode(Node):
             self._busy = True
             return True
 
-    def start_job(self, request: PlanRequest, reserved: bool = False, on_done: Callable[[JobResult], None] | None = None) -> Job:
+    def start_job(
+        self, request: PlanRequest, reserved: bool = False, on_done: Callable[[JobResult], None] | None = None
+    ) -> Job:
         """Validate and stream ``request`` on a new thread; returns at once.
 
         Raises RuntimeError when a plan is already executing (unless the caller
@@ -438,10 +507,21 @@ class ExecutorNode(Node):
         r.states_checked = int(states_checked)
         return r
 
-    def _refuse(self, job: Job, message: str, op_index: int | None = None, status: str = "rejected",
-                violations: list[str] | None = None, waypoint_index: int | None = None) -> JobResult:
-        report = self._report(False, violations or [message], -1 if op_index is None else op_index,
-                              -1 if waypoint_index is None else waypoint_index)
+    def _refuse(
+        self,
+        job: Job,
+        message: str,
+        op_index: int | None = None,
+        status: str = "rejected",
+        violations: list[str] | None = None,
+        waypoint_index: int | None = None,
+    ) -> JobResult:
+        report = self._report(
+            False,
+            violations or [message],
+            -1 if op_index is None else op_index,
+            -1 if waypoint_index is None else waypoint_index,
+        )
         self.check_pub.publish(report)
         self.get_logger().error(f"plan from {job.request.source} refused: {message}")
         return JobResult(False, status, message, 0, report)
@@ -471,8 +551,11 @@ class ExecutorNode(Node):
         resolution = float(self.get_parameter("check_resolution").value)
         # a leading one-waypoint motion is the plan's start header: where the robot must already be
         try:
-            plan = settle_start_header(plan, dict(zip(self.scene.joint_names, q0.tolist())),
-                                       float(self.get_parameter("jump_tolerance").value))
+            plan = settle_start_header(
+                plan,
+                dict(zip(self.scene.joint_names, q0.tolist(), strict=True)),
+                float(self.get_parameter("jump_tolerance").value),
+            )
         except StartHeaderMismatch as e:
             return self._refuse(job, str(e), op_index=0, waypoint_index=0)
         # 2. timed motions: finite, increasing, bounded times, velocities within the limits
@@ -481,15 +564,25 @@ class ExecutorNode(Node):
             return self._refuse(job, why.message, op_index=why.op_index, waypoint_index=why.waypoint_index)
         # 3. names and timing
         try:
-            schedule = build_schedule(self.scene, plan, rate=rate, start_q=q0, start_state=st0,
-                                      speed_scale=speed, checker=self.checker, resolution=resolution)
+            schedule = build_schedule(
+                self.scene,
+                plan,
+                rate=rate,
+                start_q=q0,
+                start_state=st0,
+                speed_scale=speed,
+                checker=self.checker,
+                resolution=resolution,
+            )
         except ScheduleError as e:
             return self._refuse(job, str(e), op_index=e.op_index)
         job.schedule = schedule
         # 3. limits, collisions and jumps along the whole plan
         min_distance: float | None = None
         pre = self.checker.check_plan(
-            plan, start=q0, state=st0,
+            plan,
+            start=q0,
+            state=st0,
             resolution=resolution,
             jump_tolerance=float(self.get_parameter("jump_tolerance").value),
             clearance="waypoints",
@@ -498,7 +591,11 @@ class ExecutorNode(Node):
             along = check_schedule_path(schedule, self.checker, resolution)
             if not along.ok:
                 pre.ok, pre.op_index, pre.waypoint_index, pre.violations = (
-                    False, along.op_index, along.waypoint_index, along.violations)
+                    False,
+                    along.op_index,
+                    along.waypoint_index,
+                    along.violations,
+                )
         if pre.ok:
             min_distance = pre.min_distance
         else:
@@ -507,21 +604,27 @@ class ExecutorNode(Node):
                 where += f", waypoint {pre.waypoint_index}"
             msg = f"plan invalid at {where}: {'; '.join(pre.violations)}"
             if not self.get_parameter("allow_unchecked").value:
-                return self._refuse(job, msg, op_index=pre.op_index, violations=pre.violations,
-                                    waypoint_index=pre.waypoint_index)
-            log.warning(f"allow_unchecked is set: streaming a plan that failed the check ({msg}); "
-                        "online checks still stop the stream at the first invalid state")
+                return self._refuse(
+                    job, msg, op_index=pre.op_index, violations=pre.violations, waypoint_index=pre.waypoint_index
+                )
+            log.warning(
+                f"allow_unchecked is set: streaming a plan that failed the check ({msg}); "
+                "online checks still stop the stream at the first invalid state"
+            )
         # 4. stream
         sink = _RosSink(self, schedule)
         with self._lock:
             job.streaming = True
-        log.info(f"executing plan from {req.source}: {plan.summary()}, {len(schedule)} states at {rate:g} Hz "
-                 f"({schedule.duration:.3f} s, speed_scale {speed:g})")
+        log.info(
+            f"executing plan from {req.source}: {plan.summary()}, {len(schedule)} states at {rate:g} Hz "
+            f"({schedule.duration:.3f} s, speed_scale {speed:g})"
+        )
         why = set_realtime_priority(int(self.get_parameter("stream_priority").value))
         if why:
             log.warning(f"stream_priority: {why}; streaming with normal scheduling", once=True)
-        res = run_stream(schedule, sink, checker=self.checker, cancel=job.cancel, progress=job.progress,
-                         on_start=sink.on_start)
+        res = run_stream(
+            schedule, sink, checker=self.checker, cancel=job.cancel, progress=job.progress, on_start=sink.on_start
+        )
         with self._lock:
             self._q, self._state = res.last_q.copy(), res.last_state
             job.streaming = False
@@ -533,16 +636,17 @@ class ExecutorNode(Node):
         wp_at = int(schedule.waypoint_index[end_tick]) if len(schedule) else -1
         if res.status is StreamStatus.DONE:
             report = self._report(True, [], -1, -1, schedule.duration, min_distance, res.checks, stamp_ns)
-            message = (f"executed {schedule.n_ops} ops: {len(schedule)} states in {schedule.duration:.3f} s, "
-                       f"{res.events} events, {res.checks} states checked, no violation")
+            message = (
+                f"executed {schedule.n_ops} ops: {len(schedule)} states in {schedule.duration:.3f} s, "
+                f"{res.events} events, {res.checks} states checked, no violation"
+            )
             status, success = "succeeded", True
             log.info(message + f" (jitter p99 {res.jitter_percentile_us(99):.0f} us, {res.missed_ticks} late ticks)")
         else:
             if res.status is StreamStatus.VIOLATION:
                 assert res.violation is not None
                 viol = res.violation.violations
-                message = (f"stopped at op {op_at}, waypoint {wp_at}, t = {t_end:.4f} s: "
-                           f"{'; '.join(viol)}")
+                message = f"stopped at op {op_at}, waypoint {wp_at}, t = {t_end:.4f} s: {'; '.join(viol)}"
                 status = "aborted"
                 log.error(message)
             else:
@@ -550,8 +654,9 @@ class ExecutorNode(Node):
                 message = f"cancelled at op {op_at}, t = {t_end:.4f} s; the last published state is held"
                 status = "canceled"
                 log.warning(message)
-            report = self._report(res.status is StreamStatus.CANCELLED, viol, op_at, wp_at, t_end,
-                                  min_distance, res.checks, stamp_ns)
+            report = self._report(
+                res.status is StreamStatus.CANCELLED, viol, op_at, wp_at, t_end, min_distance, res.checks, stamp_ns
+            )
             self._publish_failed(schedule, res, message, stamp_ns)
             success = False
         self.check_pub.publish(report)

@@ -20,7 +20,7 @@ import pinocchio as pin
 from tmkit_planner.checker import Checker
 from tmkit_planner.scene import SceneState, pose_to_xyzquat
 
-__all__ = ["Shape", "scene_shapes", "to_marker_array", "OBJECTS_NS", "ROBOT_NS"]
+__all__ = ["OBJECTS_NS", "ROBOT_NS", "Shape", "scene_shapes", "to_marker_array"]
 
 #: Marker namespaces.
 OBJECTS_NS = "tmkit/objects"
@@ -46,7 +46,9 @@ class Shape:
     robot: bool = False
 
 
-def _geometry_shape(name: str, geom: coal.CollisionGeometry, mesh_path: str, mesh_scale, pose: pin.SE3, color) -> Shape | None:
+def _geometry_shape(
+    name: str, geom: coal.CollisionGeometry, mesh_path: str, mesh_scale, pose: pin.SE3, color
+) -> Shape | None:
     xyzq = pose_to_xyzquat(pose)
     if isinstance(geom, coal.Box):
         he = np.asarray(geom.halfSide, dtype=float) * 2

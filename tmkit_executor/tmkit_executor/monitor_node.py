@@ -49,19 +49,18 @@ from dataclasses import dataclass, field
 import numpy as np
 import pinocchio as pin
 import rclpy
-from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState
-from tmkit_msgs.msg import CheckReport, Reparent
 
+from tmkit_msgs.msg import CheckReport, Reparent
 from tmkit_planner import planfile
 from tmkit_planner.checker import Checker
 from tmkit_planner.limits import joint_limits
-from tmkit_planner.trajcheck import VELOCITY_TOLERANCE, step_violations
-from tmkit_planner.scene import ConfigurationError, ReparentError, SceneError, SceneModel, SceneState, load_scene
 from tmkit_planner.nodeutil import PublisherSources, declare, publisher_names, spin_until_shutdown
+from tmkit_planner.scene import ConfigurationError, ReparentError, SceneError, SceneModel, SceneState, load_scene
+from tmkit_planner.trajcheck import VELOCITY_TOLERANCE, step_violations
 from tmkit_planner.world import WorldError
 from tmkit_planner.worldmsg import WORLD_QOS, WORLD_TOPIC, WorldStateMsg, msg_to_world
 
@@ -90,11 +89,18 @@ class MonitorStats:
     def summary(self) -> str:
         md = "n/a" if not math.isfinite(self.min_distance) else f"{self.min_distance:.4f} m"
         pair = f" ({self.closest_pair[0]} <-> {self.closest_pair[1]})" if self.closest_pair else ""
-        head = f"{self.states_checked} states checked, {self.violations} violations ({self.invalid_states} invalid states)"
-        conflict = (f", {self.source_conflicts} times two joint_states publishers ({self.unchecked_states} states not checked)"
-                    if self.source_conflicts else "")
-        return (f"{head}, {self.reparents} reparents, {self.worlds} worlds{conflict}, "
-                f"minimum clearance {md}{pair} over {self.clearance_queries} queries")
+        head = (
+            f"{self.states_checked} states checked, {self.violations} violations ({self.invalid_states} invalid states)"
+        )
+        conflict = (
+            f", {self.source_conflicts} times two joint_states publishers ({self.unchecked_states} states not checked)"
+            if self.source_conflicts
+            else ""
+        )
+        return (
+            f"{head}, {self.reparents} reparents, {self.worlds} worlds{conflict}, "
+            f"minimum clearance {md}{pair} over {self.clearance_queries} queries"
+        )
 
 
 def _ns(stamp) -> int:
@@ -109,22 +115,57 @@ class MonitorNode(Node):
         at_start = "read at start"
         p = lambda *a, **k: declare(self, *a, **k)  # noqa: E731
         p("scene", "panda_blocks", "Bundled scene name or scene YAML path.", read_only=at_start)
-        p("start", "", "One-waypoint plan file with the initial configuration; empty: the scene's start "
-          "(a world on tmkit/world replaces it).", read_only=at_start)
-        p("summary_period", 1.0, "Seconds between running-summary CheckReports; 0 disables.", read_only=at_start, fp=(0.0, 3600.0))
-        p("clearance_rate", 20.0, "Clearance (minimum distance) queries per second at most; 0 disables.",
-          read_only=at_start, fp=(0.0, 10000.0))
-        p("reliability", "reliable", "QoS reliability of the joint_states subscription: reliable or best_effort "
-          "(best_effort also hears best-effort publishers).", read_only=at_start)
+        p(
+            "start",
+            "",
+            "One-waypoint plan file with the initial configuration; empty: the scene's start "
+            "(a world on tmkit/world replaces it).",
+            read_only=at_start,
+        )
+        p(
+            "summary_period",
+            1.0,
+            "Seconds between running-summary CheckReports; 0 disables.",
+            read_only=at_start,
+            fp=(0.0, 3600.0),
+        )
+        p(
+            "clearance_rate",
+            20.0,
+            "Clearance (minimum distance) queries per second at most; 0 disables.",
+            read_only=at_start,
+            fp=(0.0, 10000.0),
+        )
+        p(
+            "reliability",
+            "reliable",
+            "QoS reliability of the joint_states subscription: reliable or best_effort "
+            "(best_effort also hears best-effort publishers).",
+            read_only=at_start,
+        )
         p("depth", 1000, "History depth of the joint_states subscription.", read_only=at_start, ir=(1, 100000))
-        p("pose_tolerance", 1e-3, "Warn when a Reparent's pose differs from the monitor's own by more than this (m / rad).",
-          read_only="a safety tolerance, fixed for the node's life")
+        p(
+            "pose_tolerance",
+            1e-3,
+            "Warn when a Reparent's pose differs from the monitor's own by more than this (m / rad).",
+            read_only="a safety tolerance, fixed for the node's life",
+        )
 
         safety = "a safety setting, fixed for the node's life"
-        p("check_resolution", 0.01, "Largest joint step (rad or m) between checked states on the straight line "
-          "between received states.", read_only=safety, fp=(0.001, 1.0))
-        p("velocity_tolerance", VELOCITY_TOLERANCE, "A joint velocity implied by consecutive states may exceed the "
-          "URDF limit by this factor.", read_only=safety, fp=(1.0, 10.0))
+        p(
+            "check_resolution",
+            0.01,
+            "Largest joint step (rad or m) between checked states on the straight line between received states.",
+            read_only=safety,
+            fp=(0.001, 1.0),
+        )
+        p(
+            "velocity_tolerance",
+            VELOCITY_TOLERANCE,
+            "A joint velocity implied by consecutive states may exceed the URDF limit by this factor.",
+            read_only=safety,
+            fp=(1.0, 10.0),
+        )
         self.scene: SceneModel = load_scene(self.get_parameter("scene").value)
         self.checker = Checker(self.scene)
         self._vlim = joint_limits(self.scene, self.scene.joint_names).velocity  # the one source of limits
@@ -226,7 +267,8 @@ class MonitorNode(Node):
         norm = math.sqrt(o.x * o.x + o.y * o.y + o.z * o.z + o.w * o.w)
         if not 0.9 < norm < 1.1:
             self.get_logger().warning(
-                f"reparent {msg.frame} -> {msg.new_parent}: the message's orientation quaternion has norm {norm:.4g}, not 1")
+                f"reparent {msg.frame} -> {msg.new_parent}: the message's orientation quaternion has norm {norm:.4g}, not 1"
+            )
         else:  # every pose is a pose: the identity (the message default) is compared like any other
             theirs = pin.XYZQUATToSE3(np.array([p.x, p.y, p.z, o.x / norm, o.y / norm, o.z / norm, o.w / norm]))
             err = pin.log6(mine.inverse() * theirs).vector
@@ -290,9 +332,11 @@ class MonitorNode(Node):
                 self._in_conflict = True
                 self.stats.source_conflicts += 1
                 who = publisher_names(self, "joint_states")
-                text = (f"{self._n_pubs} publishers on {self._js_topic} "
-                        f"({', '.join(who) or 'unknown nodes'}): their states interleave and are not checked; "
-                        "stop all but one source")
+                text = (
+                    f"{self._n_pubs} publishers on {self._js_topic} "
+                    f"({', '.join(who) or 'unknown nodes'}): their states interleave and are not checked; "
+                    "stop all but one source"
+                )
                 self.get_logger().error(text)
                 if text not in self.stats.seen and len(self.stats.seen) < _MAX_LISTED:
                     self.stats.seen.append(text)
@@ -331,13 +375,23 @@ class MonitorNode(Node):
         stats.states_checked += 1
         prev, self._prev = self._prev, (stamp_ns, q.copy(), st)
         # non-finite values and velocities implied by the step from the previous state
-        step = step_violations(self.scene.joint_names, None if prev is None else prev[1], q,
-                               (stamp_ns - prev[0]) * 1e-9 if prev is not None else 0.0, self._vlim,
-                               float(self.get_parameter("velocity_tolerance").value))
+        step = step_violations(
+            self.scene.joint_names,
+            None if prev is None else prev[1],
+            q,
+            (stamp_ns - prev[0]) * 1e-9 if prev is not None else 0.0,
+            self._vlim,
+            float(self.get_parameter("velocity_tolerance").value),
+        )
         ok = not step and self.checker.is_valid(q, st)
         resolution = float(self.get_parameter("check_resolution").value)
-        if (ok and prev is not None and prev[2] is st and np.isfinite(prev[1]).all()
-                and float(np.max(np.abs(q - prev[1]))) > resolution):
+        if (
+            ok
+            and prev is not None
+            and prev[2] is st
+            and np.isfinite(prev[1]).all()
+            and float(np.max(np.abs(q - prev[1]))) > resolution
+        ):
             # the straight line from the previous state, not only the states themselves
             # (a step within the resolution has no states to check between its ends)
             ok = self.checker.check_path(np.stack([prev[1], q]), resolution=resolution).ok
@@ -406,6 +460,7 @@ def main(args: list[str] | None = None) -> int:
         print(f"tmkit monitor: error: {e}", file=sys.stderr)
         rclpy.try_shutdown()
         return 2
+
     def on_exit() -> None:
         print(f"monitor summary: {node.stats.summary()}", file=sys.stderr, flush=True)
         try:

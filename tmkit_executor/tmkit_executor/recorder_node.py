@@ -53,7 +53,7 @@ from tmkit_executor.bagio import (
     qos_summary,
 )
 
-__all__ = ["DEFAULT_TOPICS", "RecorderConfig", "RecorderNode", "Recorder", "run", "main"]
+__all__ = ["DEFAULT_TOPICS", "Recorder", "RecorderConfig", "RecorderNode", "main", "run"]
 
 #: seconds the spin loop rests between wake-ups (messages are batched meanwhile)
 BATCH_PERIOD = 0.005
@@ -126,7 +126,9 @@ class RecorderNode(Node):
             ParameterType.PARAMETER_BOOL,
             ParameterType.PARAMETER_INTEGER,
         )
-        self.declare_parameter("output", "", _descriptor(s, "Bag directory to create (must not exist unless overwrite)."))
+        self.declare_parameter(
+            "output", "", _descriptor(s, "Bag directory to create (must not exist unless overwrite).")
+        )
         self.declare_parameter(
             "topics", list(DEFAULT_TOPICS), _descriptor(sa, "Topic names or fnmatch patterns to record.")
         )
@@ -155,8 +157,9 @@ class RecorderNode(Node):
         if not c.discovery_period > 0 or not c.flush_period > 0 or c.queue_depth < 1:
             raise BagError("discovery_period and flush_period must be positive and queue_depth at least 1")
         self.definitions = MessageDefinitions()
-        self.bag = BagRecorder(c.output, c.storage, overwrite=c.overwrite, flush_period=c.flush_period,
-                               definitions=self.definitions)
+        self.bag = BagRecorder(
+            c.output, c.storage, overwrite=c.overwrite, flush_period=c.flush_period, definitions=self.definitions
+        )
         #: messages received (queued) per topic id
         self.received: list[int] = []
         self._topic_names: list[str] = []
@@ -164,9 +167,7 @@ class RecorderNode(Node):
         self._skipped: set[str] = set()
         self._takers: list[tuple[int, Any]] = []
         self._closed = False
-        self.get_logger().info(
-            f"recording {', '.join(c.topics)} to {c.output} ({c.storage})"
-        )
+        self.get_logger().info(f"recording {', '.join(c.topics)} to {c.output} ({c.storage})")
         self._timer = self.create_timer(c.discovery_period, self.poll_graph)
         self.poll_graph()
 
@@ -292,8 +293,9 @@ def _drain(executor: SingleThreadedExecutor, node: RecorderNode, limit: float = 
         last = total
 
 
-def _spin(executor: SingleThreadedExecutor, node: RecorderNode, stop: threading.Event,
-          deadline: float | None = None) -> None:
+def _spin(
+    executor: SingleThreadedExecutor, node: RecorderNode, stop: threading.Event, deadline: float | None = None
+) -> None:
     # Wake up at most every BATCH_PERIOD and take everything waiting: DDS buffers the
     # samples meanwhile (history depth queue_depth), and one wake-up per message would
     # cost far more CPU than the writing itself.
@@ -328,8 +330,15 @@ class Recorder:
         queue_depth: int = 1000,
         domain_id: int | None = None,
     ) -> None:
-        self.config = RecorderConfig(str(output), tuple(topics) or DEFAULT_TOPICS, storage,
-                                     discovery_period, flush_period, overwrite, queue_depth)
+        self.config = RecorderConfig(
+            str(output),
+            tuple(topics) or DEFAULT_TOPICS,
+            storage,
+            discovery_period,
+            flush_period,
+            overwrite,
+            queue_depth,
+        )
         self.domain_id = domain_id
         self.summary: RecordingSummary | None = None
         self._context: Context | None = None
@@ -380,7 +389,7 @@ class Recorder:
         node = self._node
         if node is None:
             return dict(self.summary.counts) if self.summary else {}
-        return dict(zip(node.subscribed_topics, node.received))
+        return dict(zip(node.subscribed_topics, node.received, strict=True))
 
     def stop(self) -> RecordingSummary:
         """Stop recording and finish the bag; returns what was written."""
@@ -407,9 +416,14 @@ class Recorder:
         self.stop()
 
 
-def run(config: RecorderConfig | None = None, *, args: Sequence[str] | None = None,
-        duration: float | None = None, echo: Callable[[str], None] | None = None,
-        ready: Callable[[RecorderNode], None] | None = None) -> int:
+def run(
+    config: RecorderConfig | None = None,
+    *,
+    args: Sequence[str] | None = None,
+    duration: float | None = None,
+    echo: Callable[[str], None] | None = None,
+    ready: Callable[[RecorderNode], None] | None = None,
+) -> int:
     """Record in this process until SIGINT/SIGTERM (or ``duration`` seconds).
 
     With ``config`` the parameters come from it, otherwise from ``args``

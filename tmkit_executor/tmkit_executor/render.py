@@ -33,15 +33,17 @@ import math
 import os
 import re
 import time
+from collections.abc import Iterable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Iterable, Sequence
 
 import coal
 import matplotlib
 import matplotlib.patches
 
 matplotlib.use("Agg", force=False)  # headless; harmless when a backend is already chosen
+
+import itertools
 
 import numpy as np
 import pinocchio as pin
@@ -64,25 +66,25 @@ from tmkit_planner.walk import WalkError, walk
 from .stream import DEFAULT_RATE, EventKind, ScheduleError, build_schedule
 
 __all__ = [
-    "RenderError",
-    "STORYBOARD_FORMATS",
     "ANIMATION_FORMATS",
-    "PLOT_FORMATS",
     "MESH_SOURCES",
-    "Step",
-    "plan_steps",
-    "Timeline",
-    "plan_timeline",
+    "PLOT_FORMATS",
+    "STORYBOARD_FORMATS",
+    "AnimationInfo",
+    "PanelLayout",
+    "PlotInfo",
+    "RenderError",
     "SceneDrawing",
+    "Step",
+    "StoryboardLayout",
+    "Timeline",
     "View",
     "auto_view",
-    "PanelLayout",
-    "StoryboardLayout",
-    "AnimationInfo",
-    "PlotInfo",
-    "render_storyboard",
-    "render_animation",
+    "plan_steps",
+    "plan_timeline",
     "plot_joints",
+    "render_animation",
+    "render_storyboard",
 ]
 
 #: Output extensions of a storyboard (matplotlib's savefig formats).
@@ -153,7 +155,7 @@ def _walk(scene: SceneModel, plan: Plan, q: np.ndarray, checker: Checker):
         yield from walk(scene, plan, q, scene.initial_state, checker)
     except WalkError as e:
         op = plan.ops[e.op_index]
-        msg = e.message[len("motion: "):] if e.message.startswith("motion: ") else e.message
+        msg = e.message[len("motion: ") :] if e.message.startswith("motion: ") else e.message
         raise RenderError(f"{_op_where(e.op_index, op)}: {msg}") from None
 
 
@@ -182,11 +184,19 @@ def plan_steps(scene: SceneModel, plan: Plan, start: object = None) -> list[Step
         moved = cur["moved"]
         if cur["text"] is not None and not moved:
             moved = _named_moveables(scene, cur["text"])
-        steps.append(Step(
-            index=len(steps), caption=cur["caption"], action=cur["text"], q=cur["q"].copy(),
-            state=cur["state"], q_before=cur["q0"], state_before=cur["s0"], moved=tuple(moved),
-            motions=np.concatenate(cur["qs"]) if cur["qs"] else empty,
-        ))
+        steps.append(
+            Step(
+                index=len(steps),
+                caption=cur["caption"],
+                action=cur["text"],
+                q=cur["q"].copy(),
+                state=cur["state"],
+                q_before=cur["q0"],
+                state_before=cur["s0"],
+                moved=tuple(moved),
+                motions=np.concatenate(cur["qs"]) if cur["qs"] else empty,
+            )
+        )
 
     for st in _walk(scene, plan, q, checker):
         op = st.op
@@ -198,8 +208,16 @@ def plan_steps(scene: SceneModel, plan: Plan, start: object = None) -> list[Step
                 text = op.text
             else:
                 caption, text = "(before the first action)", None
-            cur = {"caption": caption, "text": text, "q0": st.q_before.copy(), "s0": st.state_before,
-                   "moved": [], "qs": [], "q": st.q_before, "state": st.state_before}
+            cur = {
+                "caption": caption,
+                "text": text,
+                "q0": st.q_before.copy(),
+                "s0": st.state_before,
+                "moved": [],
+                "qs": [],
+                "q": st.q_before,
+                "state": st.state_before,
+            }
         if isinstance(op, MotionPlan):
             cur["qs"].append(st.motion_states(scene))
         elif isinstance(op, Reparent) and op.frame not in cur["moved"]:
@@ -304,8 +322,9 @@ class Timeline:
         return q, qd, self.state_at(t), self.step_at(t)
 
 
-def plan_timeline(scene: SceneModel, plan: Plan, start: object = None, speed_scale: float = 1.0,
-                  rate: float = DEFAULT_RATE) -> Timeline:
+def plan_timeline(
+    scene: SceneModel, plan: Plan, start: object = None, speed_scale: float = 1.0, rate: float = DEFAULT_RATE
+) -> Timeline:
     """The timeline of ``plan`` as the executor streams it at ``rate`` and ``speed_scale``
     (:func:`tmkit_executor.stream.build_schedule`: timed motions keep their timing,
     untimed ones are timed through their waypoints under the URDF limits).
@@ -354,8 +373,9 @@ def plan_timeline(scene: SceneModel, plan: Plan, start: object = None, speed_sca
         q_end = m.q_base.copy()
         q_end[m.indices] = m.motion.waypoints[-1]
         scene.apply_mimics(q_end, m.indices)
-        segments.append(_Segment(step_of_op[m.op_index], sch.time(m.first_tick), _SpanPath(m), m.indices,
-                                 m.q_base.copy(), q_end))
+        segments.append(
+            _Segment(step_of_op[m.op_index], sch.time(m.first_tick), _SpanPath(m), m.indices, m.q_base.copy(), q_end)
+        )
         for v in m.motion.variables:
             if v not in seen_vars:
                 seen_vars.append(v)
@@ -414,7 +434,7 @@ def _cylinder_triangles(radius: float, length: float, n: int = 24) -> np.ndarray
     """Outward triangles of a z-axis cylinder centred at the origin."""
     a = np.linspace(0.0, 2 * math.pi, n + 1)[:-1]
     ring = np.stack([radius * np.cos(a), radius * np.sin(a), np.zeros(n)], axis=1)
-    top = ring + [0, 0, length / 2]
+    top = [*ring, 0, 0, length / 2]
     bot = ring - [0, 0, length / 2]
     ct, cb = np.array([0, 0, length / 2]), np.array([0, 0, -length / 2])
     tris = []
@@ -433,7 +453,9 @@ def _sphere_triangles(radius: float, n_lat: int = 10, n_lon: int = 18) -> np.nda
     ph = np.linspace(0.0, 2 * math.pi, n_lon + 1)
 
     def p(i: int, j: int) -> np.ndarray:
-        return radius * np.array([math.sin(th[i]) * math.cos(ph[j]), math.sin(th[i]) * math.sin(ph[j]), math.cos(th[i])])
+        return radius * np.array(
+            [math.sin(th[i]) * math.cos(ph[j]), math.sin(th[i]) * math.sin(ph[j]), math.cos(th[i])]
+        )
 
     tris = []
     for i in range(n_lat):
@@ -576,7 +598,9 @@ class SceneDrawing:
             # visual meshes are often open or inconsistently wound: no back-face culling
             cull = mesh == "collision" or not isinstance(go.geometry, coal.BVHModelBase)
             self.parts.append(
-                _Part(owner, tris, _normals(tris), np.r_[_ROBOT_RGB, 1.0], cull, int(go.parentJoint), go.placement.copy())
+                _Part(
+                    owner, tris, _normals(tris), np.r_[_ROBOT_RGB, 1.0], cull, int(go.parentJoint), go.placement.copy()
+                )
             )
         for j in sorted(missing_joints):
             self._add_link_capsule(j)
@@ -892,14 +916,17 @@ class _Panel:
             x0, y0, x1, y1 = view.ground_rect
             z = view.ground_z
             quad = np.array([[x0, y0, z], [x1, y0, z], [x1, y1, z], [x0, y1, z]])
-            self._ground = Poly3DCollection([quad], facecolors=[(*pale, 1.0)], edgecolors=[(0.78, 0.78, 0.78, 1.0)],
-                                            linewidths=0.6, zorder=0)
+            self._ground = Poly3DCollection(
+                [quad], facecolors=[(*pale, 1.0)], edgecolors=[(0.78, 0.78, 0.78, 1.0)], linewidths=0.6, zorder=0
+            )
             ax.add_collection3d(self._ground, autolim=False)
         self._mesh = Poly3DCollection(np.zeros((1, 3, 3)), zorder=1, linewidths=0.6, zsort="average")
         ax.add_collection3d(self._mesh, autolim=False)
         self._path = Line3DCollection(_NO_SEGMENTS, colors=[_PATH], linewidths=1.1, linestyles="-", alpha=0.8, zorder=2)
         ax.add_collection3d(self._path, autolim=False)
-        self._ghost = Line3DCollection(_NO_SEGMENTS, colors=[_GHOST], linewidths=1.1, linestyles=(0, (3.0, 2.0)), zorder=3)
+        self._ghost = Line3DCollection(
+            _NO_SEGMENTS, colors=[_GHOST], linewidths=1.1, linestyles=(0, (3.0, 2.0)), zorder=3
+        )
         ax.add_collection3d(self._ghost, autolim=False)
         self._outline = Line3DCollection(_NO_SEGMENTS, colors=[_OUTLINE], linewidths=1.0, zorder=4)
         ax.add_collection3d(self._outline, autolim=False)
@@ -961,7 +988,7 @@ class _Panel:
         tri_list: list[np.ndarray] = []
         col_list: list[np.ndarray] = []
         by_name: dict[str, int] = {}
-        for i, (part, T) in enumerate(zip(d.parts, poses)):
+        for i, (part, T) in enumerate(zip(d.parts, poses, strict=True)):
             if part.frame is not None:
                 by_name[part.frame] = i
             if i in view.ground:
@@ -983,7 +1010,9 @@ class _Panel:
         self._mesh.set_facecolor(rgba)
         self._mesh.set_edgecolor(rgba)
         # highlights
-        segs = [_outline_segments(d.parts[by_name[f]], poses[by_name[f]], eye, 0.005) for f in highlight if f in by_name]
+        segs = [
+            _outline_segments(d.parts[by_name[f]], poses[by_name[f]], eye, 0.005) for f in highlight if f in by_name
+        ]
         self._outline.set_segments(np.concatenate(segs) if segs else _NO_SEGMENTS)
         gsegs = [_outline_segments(d.parts[by_name[f]], T, eye, 0.0) for f, T in ghosts if f in by_name]
         self._ghost.set_segments(np.concatenate(gsegs) if gsegs else _NO_SEGMENTS)
@@ -1000,10 +1029,17 @@ class _Panel:
                 continue
             i = by_name[f]
             p = poses[i].translation
-            lo, hi = d.bounds(poses, [i])
+            _lo, hi = d.bounds(poses, [i])
             color = d.parts[i].rgba
             txt = self.ax.text(
-                p[0], p[1], hi[2] + 0.05 * top, f, fontsize=self.label_size, ha="center", va="bottom", zorder=5,
+                p[0],
+                p[1],
+                hi[2] + 0.05 * top,
+                f,
+                fontsize=self.label_size,
+                ha="center",
+                va="bottom",
+                zorder=5,
                 color="#111111",
                 bbox=dict(boxstyle="round,pad=0.18", fc=(1, 1, 1, 0.85), ec=tuple(color[:3]), lw=1.2),
             )
@@ -1110,8 +1146,14 @@ def render_storyboard(
         # panel frame + caption
         fig.patches.append(
             matplotlib.patches.FancyBboxPatch(
-                (left + 0.004, bottom + 0.004), pw / fig_w - 0.008, (ph + cap_h) / fig_h - 0.008,
-                boxstyle="round,pad=0,rounding_size=0.004", transform=fig.transFigure, fc="#f7f7f5", ec="#d0d0d0", lw=0.8,
+                (left + 0.004, bottom + 0.004),
+                pw / fig_w - 0.008,
+                (ph + cap_h) / fig_h - 0.008,
+                boxstyle="round,pad=0,rounding_size=0.004",
+                transform=fig.transFigure,
+                fc="#f7f7f5",
+                ec="#d0d0d0",
+                lw=0.8,
                 zorder=-10,
             )
         )
@@ -1127,11 +1169,22 @@ def render_storyboard(
                     ghosts.append((f, T_before))
         panel.draw(step.q, step.state, highlight=step.moved, ghosts=ghosts, path=paths[k])
         cap_y = 1 - (top_in + cap_h * 0.55) / fig_h
-        fig.text(left + 0.12 / fig_w, cap_y, _ellipsize(step.caption, 44), ha="left", va="center",
-                 fontsize=10.5, weight="bold" if k == 0 else "normal", color="#202020", family="DejaVu Sans")
+        fig.text(
+            left + 0.12 / fig_w,
+            cap_y,
+            _ellipsize(step.caption, 44),
+            ha="left",
+            va="center",
+            fontsize=10.5,
+            weight="bold" if k == 0 else "normal",
+            color="#202020",
+            family="DejaVu Sans",
+        )
         px_l = int(round(left * W))
         px_t = int(round(top_in * dpi))
-        panels.append(PanelLayout(k, step.caption, step.moved, (px_l, px_t, px_l + int(pw * dpi), px_t + int((ph + cap_h) * dpi))))
+        panels.append(
+            PanelLayout(k, step.caption, step.moved, (px_l, px_t, px_l + int(pw * dpi), px_t + int((ph + cap_h) * dpi)))
+        )
     fig.savefig(os.fspath(path), dpi=dpi, facecolor=_BG)
     return StoryboardLayout(os.fspath(path), rows, cols, tuple(panels), W, H, time.perf_counter() - t_start)
 
@@ -1141,12 +1194,22 @@ def _storyboard_legend(fig: Figure, y: float) -> None:
     from matplotlib.lines import Line2D
 
     handles = [
-        Line2D([], [], color=_OUTLINE, lw=1.2, marker="s", mfc="none", mec=_OUTLINE, ms=7, ls="none", label="moved object"),
+        Line2D(
+            [], [], color=_OUTLINE, lw=1.2, marker="s", mfc="none", mec=_OUTLINE, ms=7, ls="none", label="moved object"
+        ),
         Line2D([], [], color=_GHOST, lw=1.1, ls=(0, (3.0, 2.0)), label="where it was"),
         Line2D([], [], color=_PATH, lw=1.3, label="hand path"),
     ]
-    fig.legend(handles=handles, loc="center right", bbox_to_anchor=(0.995, y), ncol=3, frameon=False, fontsize=8.5,
-               handlelength=1.8, columnspacing=1.2)
+    fig.legend(
+        handles=handles,
+        loc="center right",
+        bbox_to_anchor=(0.995, y),
+        ncol=3,
+        frameon=False,
+        fontsize=8.5,
+        handlelength=1.8,
+        columnspacing=1.2,
+    )
 
 
 def _ellipsize(s: str, n: int) -> str:
@@ -1158,7 +1221,7 @@ def _densify(qs: np.ndarray, per_segment: int = 6) -> np.ndarray:
     if len(qs) < 2:
         return qs
     out = [qs[0]]
-    for a, b in zip(qs[:-1], qs[1:]):
+    for a, b in itertools.pairwise(qs):
         for s in np.linspace(0, 1, per_segment + 1)[1:]:
             out.append(a + (b - a) * s)
     return np.array(out)
@@ -1248,12 +1311,13 @@ def render_animation(
         title = scene.name
     fig.text(0.015, 1 - head * 0.32, title, ha="left", va="center", fontsize=9, color="#666666")
     cap = fig.text(0.015, 1 - head * 0.74, "", ha="left", va="center", fontsize=11, color="#202020")
-    clock = fig.text(0.985, 1 - head * 0.5, "", ha="right", va="center", fontsize=11, color="#202020",
-                     family="DejaVu Sans Mono")
+    clock = fig.text(
+        0.985, 1 - head * 0.5, "", ha="right", va="center", fontsize=11, color="#202020", family="DejaVu Sans Mono"
+    )
     # per-step trace of the hand, for the running action
     frames: list[Image.Image] = []
     steps = plan_steps(scene, plan, start)
-    for t, (q, _qd, state, step) in zip(times, samples):
+    for t, (q, _qd, state, step) in zip(times, samples, strict=True):
         moved = steps[step].moved if step < len(steps) else ()
         moved = tuple(dict.fromkeys(moved + _held_frames(scene, state)))
         seg_mask = [i for i, tt in enumerate(times) if tl.step_at(float(tt)) == step and tt <= t + 1e-12]
@@ -1274,11 +1338,24 @@ def render_animation(
     durations = [int(round(1000.0 / fps))] * len(pframes)
     durations[-1] = int(round(1000.0 * max(hold, 1.0 / fps)))
     pframes[0].save(
-        os.fspath(path), save_all=True, append_images=pframes[1:], duration=durations, loop=0, optimize=True,
+        os.fspath(path),
+        save_all=True,
+        append_images=pframes[1:],
+        duration=durations,
+        loop=0,
+        optimize=True,
         disposal=1,
     )
-    return AnimationInfo(os.fspath(path), len(pframes), float(fps), tl.duration, w, h,
-                         tuple(float(t) for t in times), time.perf_counter() - t_start)
+    return AnimationInfo(
+        os.fspath(path),
+        len(pframes),
+        float(fps),
+        tl.duration,
+        w,
+        h,
+        tuple(float(t) for t in times),
+        time.perf_counter() - t_start,
+    )
 
 
 def _held_frames(scene: SceneModel, state: SceneState) -> tuple[str, ...]:
@@ -1374,9 +1451,19 @@ def plot_joints(
         t0 = tl.step_times[k]
         for ax in (ax_q, ax_v):
             ax.axvline(t0, color="#555555", lw=0.8, ls="--", zorder=0)
-        ax_q.text(t0, 0.985, " " + _ellipsize(tl.captions[k], 30), transform=ax_q.get_xaxis_transform(),
-                  rotation=0, ha="left", va="top", fontsize=7.5, color="#333333",
-                  bbox=dict(fc=(1, 1, 1, 0.9), ec="none", pad=0.6), zorder=5)
+        ax_q.text(
+            t0,
+            0.985,
+            " " + _ellipsize(tl.captions[k], 30),
+            transform=ax_q.get_xaxis_transform(),
+            rotation=0,
+            ha="left",
+            va="top",
+            fontsize=7.5,
+            color="#333333",
+            bbox=dict(fc=(1, 1, 1, 0.9), ec="none", pad=0.6),
+            zorder=5,
+        )
     # stagger labels that would overlap: alternate heights
     _stagger(ax_q, fig)
     ax_q.legend(loc="upper left", bbox_to_anchor=(1.005, 1.0), fontsize=8, frameon=False)
@@ -1387,8 +1474,15 @@ def plot_joints(
     fig.suptitle(title, fontsize=11)
     fig.subplots_adjust(left=0.07, right=0.83, top=0.92, bottom=0.09, hspace=0.08)
     fig.savefig(os.fspath(path), dpi=dpi, facecolor=_BG)
-    return PlotInfo(os.fspath(path), tuple(joints), len(T), tl.duration, int(round(size[0] * dpi)),
-                    int(round(size[1] * dpi)), tuple(tl.step_times))
+    return PlotInfo(
+        os.fspath(path),
+        tuple(joints),
+        len(T),
+        tl.duration,
+        int(round(size[0] * dpi)),
+        int(round(size[1] * dpi)),
+        tuple(tl.step_times),
+    )
 
 
 def _stagger(ax: matplotlib.axes.Axes, fig: Figure) -> None:

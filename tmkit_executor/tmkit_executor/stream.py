@@ -48,8 +48,9 @@ import math
 import os
 import threading
 import time
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
-from typing import Callable, Mapping, Protocol, Sequence
+from typing import Protocol
 
 import numpy as np
 
@@ -65,20 +66,20 @@ __all__ = [
     "DEFAULT_RATE",
     "MAX_TICKS",
     "EventKind",
-    "StreamEvent",
     "MotionSpan",
+    "PathCheck",
     "Schedule",
     "ScheduleError",
-    "StreamSink",
-    "StreamStatus",
+    "StreamEvent",
     "StreamProgress",
     "StreamResult",
-    "PathCheck",
+    "StreamSink",
+    "StreamStatus",
     "build_schedule",
     "check_schedule_path",
     "run_stream",
-    "tick_offset_ns",
     "set_realtime_priority",
+    "tick_offset_ns",
 ]
 
 #: Default stream rate (Hz).
@@ -174,7 +175,7 @@ class MotionSpan:
 class _Column:
     """One per-tick quantity of a schedule, computed on access (int, slice or index array)."""
 
-    def __init__(self, schedule: "Schedule", field_: int, width: int | None, dtype):
+    def __init__(self, schedule: Schedule, field_: int, width: int | None, dtype):
         self._s = schedule
         self._f = field_
         self._w = width
@@ -193,7 +194,7 @@ class _Column:
             base = np.asarray(self[rows])
             if isinstance(rows, (int, np.integer)):
                 return base[rest]
-            return base[(slice(None),) + rest]
+            return base[(slice(None), *rest)]
         if isinstance(key, (int, np.integer)):
             k = int(key)
             if k < 0:
@@ -376,17 +377,36 @@ def build_schedule(
                 )
             elif isinstance(op, MotionPlan):
                 timed = _streamed_motion(scene, step, speed_scale, checker, tolerance, resolution)
-                it = Interpolation(timed.times, timed.waypoints, timed.velocities, timed.accelerations) \
-                    if timed.times is not None else Interpolation(np.zeros(1), timed.waypoints[:1])
+                it = (
+                    Interpolation(timed.times, timed.waypoints, timed.velocities, timed.accelerations)
+                    if timed.times is not None
+                    else Interpolation(np.zeros(1), timed.waypoints[:1])
+                )
                 m = max(1, int(math.ceil(it.duration * rate - 1e-9)) + 1) if it.n_segments else 1
                 if n_ticks + m > MAX_TICKS:
                     raise ScheduleError(i, f"the plan would stream more than {MAX_TICKS} states at {rate:g} Hz")
                 named = set(step.indices.tolist())
                 mims = [mm for mm in scene.mimics if mm.index not in named]
-                mimic = (np.array([mm.index for mm in mims], dtype=np.intp), np.array([mm.master for mm in mims], dtype=np.intp),
-                         np.array([mm.multiplier for mm in mims], dtype=np.float64), np.array([mm.offset for mm in mims], dtype=np.float64))
-                motions.append(MotionSpan(i, n_ticks, n_ticks + m - 1, timed, it, step.indices,
-                                          step.q_before.copy(), len(states) - 1, float(rate), mimic))
+                mimic = (
+                    np.array([mm.index for mm in mims], dtype=np.intp),
+                    np.array([mm.master for mm in mims], dtype=np.intp),
+                    np.array([mm.multiplier for mm in mims], dtype=np.float64),
+                    np.array([mm.offset for mm in mims], dtype=np.float64),
+                )
+                motions.append(
+                    MotionSpan(
+                        i,
+                        n_ticks,
+                        n_ticks + m - 1,
+                        timed,
+                        it,
+                        step.indices,
+                        step.q_before.copy(),
+                        len(states) - 1,
+                        float(rate),
+                        mimic,
+                    )
+                )
                 n_ticks += m
             op_actions.append(action[1] if action else "")
             q = step.q_after
@@ -423,11 +443,13 @@ def _streamed_motion(scene, step, speed_scale, checker, tolerance, resolution) -
         raise ScheduleError(step.index, str(e)) from None
     valid = None
     if resolution is not None:
+
         def valid(j: int, q: np.ndarray) -> bool:
             full = scene.motion_states(op.variables, q, step.q_before)
             return checker.check_path(full, state=step.state_before, resolution=resolution).ok
+
     try:
-        tw = time_waypoints(op.waypoints, lim, tolerance=tolerance, valid=valid, strict=False)
+        tw = time_waypoints(op.waypoints, lim, tolerance=tolerance, valid=valid, strict=True)
     except TimingError as e:
         raise ScheduleError(step.index, f"timing failed: {e}") from None
     return MotionPlan(op.variables, op.waypoints, tw.times, tw.velocities, tw.accelerations)
@@ -458,7 +480,9 @@ def check_schedule_path(schedule: Schedule, checker: Checker, resolution: float)
             mc = checker.check_path(full, state=st, resolution=resolution)
             total += mc.states_checked
             if not mc.ok:
-                return PathCheck(False, m.op_index, j, [f"between waypoints {j} and {j + 1}: {v}" for v in mc.violations], total)
+                return PathCheck(
+                    False, m.op_index, j, [f"between waypoints {j} and {j + 1}: {v}" for v in mc.violations], total
+                )
     return PathCheck(True, states_checked=total)
 
 

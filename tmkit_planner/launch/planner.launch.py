@@ -1,6 +1,6 @@
 """Start the tmkit planner node.
 
-    ros2 launch tmkit_planner planner.launch.py scene:=panda_blocks output_dir:=/tmp/plans
+ros2 launch tmkit_planner planner.launch.py scene:=panda_blocks output_dir:=/tmp/plans
 """
 
 from launch import LaunchDescription

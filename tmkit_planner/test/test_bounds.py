@@ -60,7 +60,13 @@ def test_mesh_covers_contain_every_triangle(scene):
 
 @pytest.mark.parametrize(
     "shape",
-    [coal.Box(0.3, 0.05, 0.02), coal.Box(0.05, 0.05, 0.05), coal.Cylinder(0.04, 0.3), coal.Sphere(0.07), coal.Capsule(0.02, 0.2)],
+    [
+        coal.Box(0.3, 0.05, 0.02),
+        coal.Box(0.05, 0.05, 0.05),
+        coal.Cylinder(0.04, 0.3),
+        coal.Sphere(0.07),
+        coal.Capsule(0.02, 0.2),
+    ],
     ids=["long box", "cube", "cylinder", "sphere", "capsule"],
 )
 def test_shape_covers_contain_the_shape(shape):
@@ -96,7 +102,9 @@ def test_filter_never_passes_a_colliding_state(scene):
     Q = scene.random_q(rng, 3000)
     flagged = checker._filter.maybe_colliding(Q)
     data = scene.model.createData()
-    colliding = np.array([pin.computeCollisions(scene.model, data, checker._broadphase, np.ascontiguousarray(q), True) for q in Q])
+    colliding = np.array(
+        [pin.computeCollisions(scene.model, data, checker._broadphase, np.ascontiguousarray(q), True) for q in Q]
+    )
     # the pairs left out of the filter (covers overlapping almost always) get their own exact check
     hard_hit = np.array([not checker._hard_pairs_ok(np.ascontiguousarray(q)) for q in Q])
     assert colliding.any() and (~colliding).any()
@@ -111,7 +119,7 @@ def test_is_valid_and_batch_equal_the_full_mesh_answer(scene):
     Q = scene.random_q(rng, 2000)
     Q[:50] += rng.uniform(-0.5, 0.5, size=(50, scene.nq))  # some outside the limits
     batch = checker.states_valid(Q)
-    for q, b in zip(Q, batch):
+    for q, b in zip(Q, batch, strict=True):
         q = np.ascontiguousarray(q)
         ref = _mesh_valid(checker, q)
         assert checker.is_valid(q) == ref
@@ -183,7 +191,9 @@ def test_filter_follows_held_objects():
     sm.apply_mimics(Q)
     flagged = checker._filter.maybe_colliding(Q)
     data = sm.model.createData()
-    colliding = np.array([pin.computeCollisions(sm.model, data, checker._broadphase, np.ascontiguousarray(x), True) for x in Q])
+    colliding = np.array(
+        [pin.computeCollisions(sm.model, data, checker._broadphase, np.ascontiguousarray(x), True) for x in Q]
+    )
     hard_hit = np.array([not checker._hard_pairs_ok(np.ascontiguousarray(x)) for x in Q])
     assert colliding.any()
     assert not (colliding & ~flagged & ~hard_hit).any()

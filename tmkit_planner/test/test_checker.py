@@ -44,9 +44,9 @@ def at(panda):
     targets = {
         "grasp_c": [0.5, 0.15, 0.275],
         "lift_c": [0.5, 0.15, 0.42],
-        "into_table": [0.5, 0.0, 0.21],     # held block 15 mm into the table
+        "into_table": [0.5, 0.0, 0.21],  # held block 15 mm into the table
         "touch_table": [0.5, 0.0, 0.2245],  # held block 0.5 mm into the table (within 1 mm)
-        "press_table": [0.5, 0.0, 0.222],   # held block 3 mm into the table
+        "press_table": [0.5, 0.0, 0.222],  # held block 3 mm into the table
     }
     return {k: make_plans.ik(panda, t, q0) for k, t in targets.items()}
 
@@ -109,7 +109,9 @@ def test_fast_path_agrees_with_full_report(panda):
         fast = c.is_valid(q)
         assert fast == c.check(q).ok
         # and the broad phase agrees with checking every active pair exhaustively
-        exhaustive = not pin.computeCollisions(panda.model, panda.model.createData(), c.geometry_model, c.geometry_data, q, False)
+        exhaustive = not pin.computeCollisions(
+            panda.model, panda.model.createData(), c.geometry_model, c.geometry_data, q, False
+        )
         assert fast == exhaustive
     assert 0.2 < np.mean([c.is_valid(q) for q in Q]) < 1.0  # both outcomes are exercised
 
@@ -143,8 +145,11 @@ def test_reparent_keeps_world_pose_and_object_moves_with_the_hand(checker, at, p
     assert np.allclose(checker.frame_pose("block_c", q2, st0).homogeneous, before.homogeneous)
     # placing it back keeps the world pose too, and ends the grasp
     st2 = checker.reparent(st1, q2, "block_c", "table")
-    assert np.allclose(checker.frame_pose("block_c", q2, st2).homogeneous,
-                       checker.frame_pose("block_c", q2, st1).homogeneous, atol=1e-12)
+    assert np.allclose(
+        checker.frame_pose("block_c", q2, st2).homogeneous,
+        checker.frame_pose("block_c", q2, st1).homogeneous,
+        atol=1e-12,
+    )
     assert st2.held_from("block_c") is None
 
 
@@ -189,14 +194,17 @@ def test_checkers_are_independent(panda, at):
     q = at["into_table"]
     assert not a.is_valid(q) and b.is_valid(q)
     assert Checker(panda).is_valid(q)  # the shared model was not changed
-    assert all(g.parentJoint == 0 for g in panda.geometry_model.geometryObjects[panda.n_robot_geometries:])
+    assert all(g.parentJoint == 0 for g in panda.geometry_model.geometryObjects[panda.n_robot_geometries :])
     results = {}
 
     def work(name, state):
         c = Checker(panda, state)
         results[name] = [c.is_valid(q) for _ in range(200)]
 
-    threads = [threading.Thread(target=work, args=("held", held)), threading.Thread(target=work, args=("free", panda.initial_state))]
+    threads = [
+        threading.Thread(target=work, args=("held", held)),
+        threading.Thread(target=work, args=("free", panda.initial_state)),
+    ]
     for t in threads:
         t.start()
     for t in threads:
@@ -222,7 +230,9 @@ def test_reparent_errors(checker, panda):
 def test_frame_pose(checker, panda):
     assert np.allclose(checker.frame_pose("world", panda.start_q).homogeneous, np.eye(4))
     np.testing.assert_allclose(checker.frame_pose("block_c", panda.start_q).translation, [0.5, 0.15, 0.275], atol=1e-12)
-    np.testing.assert_allclose(checker.frame_pose("panda_hand_tcp", panda.start_q).translation, [0.307, 0, 0.487], atol=2e-3)
+    np.testing.assert_allclose(
+        checker.frame_pose("panda_hand_tcp", panda.start_q).translation, [0.307, 0, 0.487], atol=2e-3
+    )
 
 
 # ------------------------------------------------------------------ motions and plans
@@ -291,11 +301,13 @@ def test_start_from_q0_file(panda):
 
 
 def test_motions_over_some_joints_keep_the_others(panda):
-    plan = Plan([
-        MotionPlan(("panda_joint1",), np.array([[0.0], [0.5], [-0.5]])),
-        MotionPlan(("panda_finger_joint1",), np.array([[0.04], [0.0]])),  # close the hand; joint2 follows
-        Action("done"),
-    ])
+    plan = Plan(
+        [
+            MotionPlan(("panda_joint1",), np.array([[0.0], [0.5], [-0.5]])),
+            MotionPlan(("panda_finger_joint1",), np.array([[0.04], [0.0]])),  # close the hand; joint2 follows
+            Action("done"),
+        ]
+    )
     r = check_plan(panda, plan)
     assert r.ok and r.motions == 2
     expected = panda.start_q.copy()
@@ -364,10 +376,17 @@ def test_ur5_plan_with_held_block(ur5):
     q2 = q.copy()
     q2[0] = 0.5
     assert not np.allclose(c.frame_pose("block_b", q2, st).translation, before.translation)
-    plan = Plan([MotionPlan(("shoulder_pan_joint",), np.array([[0.0], [0.3]])), MotionPlan(("wrist_3_joint",), np.array([[0.0], [1.0]]))])
+    plan = Plan(
+        [
+            MotionPlan(("shoulder_pan_joint",), np.array([[0.0], [0.3]])),
+            MotionPlan(("wrist_3_joint",), np.array([[0.0], [1.0]])),
+        ]
+    )
     r = Checker(ur5).check_plan(plan)
     assert r.ok and r.motions == 2 and r.final_q[0] == 0.3 and r.final_q[5] == 1.0
-    down = Plan([MotionPlan(("shoulder_lift_joint",), np.array([[q[1]], [0.0]]))])  # swing the arm down to the floor/table
+    down = Plan(
+        [MotionPlan(("shoulder_lift_joint",), np.array([[q[1]], [0.0]]))]
+    )  # swing the arm down to the floor/table
     r = Checker(ur5).check_plan(down)
     assert not r.ok and any(("floor" in v) or ("table" in v) or ("block" in v) for v in r.violations)
 
@@ -376,7 +395,13 @@ def test_bench_check_reports_all_rates():
     from tmkit_planner import bench_check
 
     r = bench_check.run(seed=1, n_states=200)
-    for key in ("states_per_s", "full_report_states_per_s", "trajectory_states_per_s", "baseline_states_per_s", "ratio"):
+    for key in (
+        "states_per_s",
+        "full_report_states_per_s",
+        "trajectory_states_per_s",
+        "baseline_states_per_s",
+        "ratio",
+    ):
         assert r[key] > 0, key
     assert r["n_states"] == 200 and r["trajectory_states"] >= 200
     assert 0 < r["valid_fraction"] < 1

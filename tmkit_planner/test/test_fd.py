@@ -33,7 +33,7 @@ def _tm_sussman(n_locations: int = 3) -> task.TaskProblem:
 
 def _valid(prob: task.TaskProblem, plan: task.TaskPlan) -> bool:
     state = prob.init
-    for a, s in zip(plan.actions, plan.states):
+    for a, s in zip(plan.actions, plan.states, strict=True):
         assert s == state
         if not prob.holds(a.pre, state):
             return False
@@ -62,7 +62,7 @@ def test_learned_constraint_changes_the_plan():
     assert second is not None and _valid(prob, second)
     assert planner.stats.constraints_learned == 1
     assert planner.stats.translator_runs == 0  # the full-state context became an axiom of the SAS+ task
-    for state, act in zip(second.states, second.actions):
+    for state, act in zip(second.states, second.actions, strict=True):
         assert not (state == first.states[i] and act == first.actions[i])
 
 
@@ -84,10 +84,16 @@ def test_partial_state_constraints_and_proven_infeasibility():
 
 def test_disjunctive_goal_goes_through_the_translator():
     dom = task.parse_domain((DOMAINS / "tm-blocks.pddl").read_text(), "tm-blocks.pddl")
-    objs, init = {"block_a": "block", "block_b": "block", "loc0": "location", "loc1": "location"}, {
-        ("ontable", "block_a", "loc0"), ("ontable", "block_b", "loc1"),
-        ("clear", "block_a"), ("clear", "block_b"), ("handempty",),
-    }
+    objs, init = (
+        {"block_a": "block", "block_b": "block", "loc0": "location", "loc1": "location"},
+        {
+            ("ontable", "block_a", "loc0"),
+            ("ontable", "block_b", "loc1"),
+            ("clear", "block_a"),
+            ("clear", "block_b"),
+            ("handempty",),
+        },
+    )
     prob = task.make_problem(dom, objs, init, "(or (on block_a block_b) (on block_b block_a))")
     planner = fd.FastDownwardPlanner(prob)
     assert fd.sas_task(prob) is None

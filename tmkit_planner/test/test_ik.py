@@ -61,7 +61,7 @@ def test_pregrasp_above_each_block(panda, block):
     T = ik.frame_pose(sol.q)
     assert T.rotation[:, 2] == pytest.approx([0, 0, -1], abs=1e-3)
     top = object_top(checker, block, q0)
-    assert T.translation == pytest.approx(top.center + [0, 0, 0.1], abs=1e-3)
+    assert T.translation == pytest.approx([*top.center, 0, 0, 0.1], abs=1e-3)
     # fingers untouched
     assert sol.q[7:] == pytest.approx(q0[7:])
 
@@ -87,7 +87,7 @@ def test_grasp_of_covered_block_is_goal_invalid_naming_the_pair(panda):
 
 
 def test_unreachable_pose(panda):
-    scene, checker, ik = panda
+    scene, _checker, ik = panda
     far = pin.SE3(top_down_rotation(0.0), np.array([2.0, 0.0, 0.5]))
     with pytest.raises(MotionPlanningError) as ei:
         ik.solve(far, scene.start_q)
@@ -139,7 +139,7 @@ def test_ik_respects_attached_objects(panda):
     assert checker.check(sol.q, held).ok
     T = checker.frame_pose("block_c", sol.q, held)
     top_b = object_top(checker, "block_b", q0, scene.initial_state)
-    assert T.translation == pytest.approx(top_b.center + [0, 0, 0.025], abs=1e-3)
+    assert T.translation == pytest.approx([*top_b.center, 0, 0, 0.025], abs=1e-3)
     assert T.rotation[:, 2] == pytest.approx([0, 0, 1], abs=1e-3)
     # a pose that puts the held block into the table is refused, naming it
     inside = pin.SE3(poses[0].rotation, poses[0].translation - np.array([0, 0, 0.07]))
@@ -149,7 +149,7 @@ def test_ik_respects_attached_objects(panda):
 
 
 def test_place_needs_a_held_object(panda):
-    scene, checker, ik = panda
+    scene, checker, _ik = panda
     with pytest.raises(ValueError, match="not held"):
         place_poses(checker, "block_c", "block_b", scene.start_q, scene.initial_state)
 
@@ -168,8 +168,8 @@ def test_gripper_spec(panda, ur5):
 def test_top_down_rotation():
     for yaw in (0.0, 0.7, -2.0):
         R = top_down_rotation(yaw)
-        assert R @ [0, 0, 1] == pytest.approx([0, 0, -1])
-        assert R @ [0, 1, 0] == pytest.approx([math.cos(yaw), math.sin(yaw), 0])
+        assert pytest.approx([0, 0, -1]) == R @ [0, 0, 1]
+        assert pytest.approx([math.cos(yaw), math.sin(yaw), 0]) == R @ [0, 1, 0]
         assert np.linalg.det(R) == pytest.approx(1.0)
 
 

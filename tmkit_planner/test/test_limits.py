@@ -8,7 +8,8 @@ from importlib import resources
 import numpy as np
 import pytest
 
-from tmkit_planner import planfile, scene as sc
+from tmkit_planner import planfile
+from tmkit_planner import scene as sc
 from tmkit_planner.limits import DEFAULT_ACCELERATION, DEFAULT_JERK, LimitError, joint_limits
 from tmkit_planner.timeplan import time_plan
 
@@ -39,7 +40,7 @@ def test_defaults_when_the_scene_names_no_limits():
 
 def test_one_number_applies_to_every_joint(tmp_path):
     scene = load(tmp_path, with_limits("  limits: {acceleration: 1.5, jerk: 12}\n"))
-    lim = joint_limits(scene, GROUP + ["panda_finger_joint1"])
+    lim = joint_limits(scene, [*GROUP, "panda_finger_joint1"])
     assert lim.acceleration.tolist() == [1.5] * 8
     assert lim.jerk.tolist() == [12.0] * 8
     assert lim.velocity.tolist()[:2] == [2.175, 2.175]  # velocity stays the URDF's
@@ -129,7 +130,10 @@ def test_scene_limits_do_not_stand_in_for_a_missing_velocity_limit(tmp_path):
     srdf = sc.example_robot_data_share() / "example-robot-data/robots/panda_description/srdf/panda.srdf"
     base = PANDA.replace("urdf: example-robot-data:panda", f"urdf: {urdf}\n  srdf: {srdf}", 1)
     messages = []
-    for name, text_ in (("plain.yaml", base), ("lim.yaml", base.replace(ANCHOR, ANCHOR + "  limits: {acceleration: 1.0, jerk: 9}\n"))):
+    for name, text_ in (
+        ("plain.yaml", base),
+        ("lim.yaml", base.replace(ANCHOR, ANCHOR + "  limits: {acceleration: 1.0, jerk: 9}\n")),
+    ):
         scene = load(tmp_path, text_, name)
         with pytest.raises(LimitError) as info:
             joint_limits(scene, GROUP)

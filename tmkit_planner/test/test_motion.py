@@ -137,7 +137,7 @@ def test_unreachable_pose(panda):
 
 
 def test_tiny_timeout(panda, around):
-    scene, mp = panda
+    _scene, mp = panda
     qa, qb = around
     res = mp.plan_to_configuration(qa, qb, timeout=1e-5)
     assert not res.ok and res.reason in ("timeout", "no_path")
@@ -176,7 +176,7 @@ def test_holding_an_object(panda):
     qg = mp.solve_ik(g.pose, q0).q
     held = checker.reparent(scene.initial_state, qg, "block_c", scene.end_effector)
     R = top_down_rotation(g.yaw)
-    q_lift = mp.solve_ik(pin.SE3(R, g.pose.translation + [0, 0, 0.15]), qg, state=held).q
+    q_lift = mp.solve_ik(pin.SE3(R, [*g.pose.translation, 0, 0, 0.15]), qg, state=held).q
     target = pin.SE3(R, np.array([0.5, -0.15, 0.33]))  # block_c just above block_b
     res = mp.plan_to_pose(q_lift, target, state=held)
     assert res.ok, res.message

@@ -95,7 +95,9 @@ def test_derived_predicates_exists_forall_in_preconditions_effects_and_goals():
 
 
 def test_recursive_derived_predicate_is_refused():
-    text = DERIVED_DOMAIN.replace("(:derived (movable ?x - block) (free ?x))", "(:derived (movable ?x - block) (movable ?x))")
+    text = DERIVED_DOMAIN.replace(
+        "(:derived (movable ?x - block) (free ?x))", "(:derived (movable ?x - block) (movable ?x))"
+    )
     dom = task.parse_domain(text, "rec.pddl")
     with pytest.raises(task.TaskError, match="recursive :derived predicate 'movable'"):
         task.make_problem(dom, {"a": "block"}, set(), "(on a table)")

@@ -27,7 +27,7 @@ def test_the_service_plan_file_is_the_start_header_then_the_plan(service):
     ans = service.plan(PlanRequest(goal="(holding block_c)", seed=0))
     assert ans.success, ans.message
     parsed = planfile.parse_string(ans.plan_file)
-    assert start_header(parsed) == dict(zip(scene.joint_names, scene.start_q.tolist()))
+    assert start_header(parsed) == dict(zip(scene.joint_names, scene.start_q.tolist(), strict=True))
     # a plan file holds paths (no times): the same ops, the same waypoints, after the header
     assert parsed == ans.file_plan.geometry()
     assert Plan(list(parsed.ops)[1:]) == ans.result.plan.geometry()
@@ -42,13 +42,28 @@ def test_the_header_is_the_requested_start(service):
     header = start_header(planfile.parse_string(ans.plan_file))
     want = scene.start_q.copy()
     want[scene.joint_names.index("panda_joint1")] = 0.3
-    assert header == dict(zip(scene.joint_names, want.tolist()))
+    assert header == dict(zip(scene.joint_names, want.tolist(), strict=True))
 
 
 def test_tmkit_plan_writes_a_start_header(tmp_path):
     out = tmp_path / "p.tmp"
-    r = subprocess.run([shutil.which("tmkit"), "plan", "--scene", "panda_blocks", "--goal", "(holding block_c)",
-                        "--seed", "0", "-o", str(out)], capture_output=True, text=True, timeout=300)
+    r = subprocess.run(
+        [
+            shutil.which("tmkit"),
+            "plan",
+            "--scene",
+            "panda_blocks",
+            "--goal",
+            "(holding block_c)",
+            "--seed",
+            "0",
+            "-o",
+            str(out),
+        ],
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
     assert r.returncode == 0, r.stderr
     plan = planfile.parse_file(out)
     scene = load_scene("panda_blocks")
@@ -57,6 +72,10 @@ def test_tmkit_plan_writes_a_start_header(tmp_path):
     assert np.array_equal(np.array(list(header.values())), scene.start_q)
     assert [a.text for a in plan.actions] == ["UNSTACK block_c block_a"]
     # every consumer starts from it: the checker accepts the file as written
-    r = subprocess.run([shutil.which("tmkit"), "check", str(out), "--scene", "panda_blocks"],
-                       capture_output=True, text=True, timeout=120)
+    r = subprocess.run(
+        [shutil.which("tmkit"), "check", str(out), "--scene", "panda_blocks"],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
     assert r.returncode == 0, r.stdout + r.stderr

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import contextlib
 import io
 import math
 
@@ -281,7 +282,7 @@ def test_write_is_canonical_and_lossless():
     assert text.splitlines()[1] == "m v0 v1 v2 v3 v4 v5 v6 v7"
     assert text.splitlines()[-1] == "r o p"
     # floats are written with the shortest text that reads back exactly
-    for tok, v in zip(text.splitlines()[2].split()[1:], vals):
+    for tok, v in zip(text.splitlines()[2].split()[1:], vals, strict=True):
         assert float(tok) == v and len(tok) <= len(repr(v)) + 1
 
 
@@ -302,11 +303,15 @@ def test_write_header_and_stream(tmp_path):
 # TMKit's names: [[:graph:]]+ in the C locale; a variable name cannot start with '#'
 _name = st.text(alphabet=st.characters(min_codepoint=0x21, max_codepoint=0x7E), min_size=1, max_size=12)
 _var_name = _name.filter(lambda s: not s.startswith("#"))
-_action_text = st.text(
-    alphabet=st.characters(blacklist_categories=("Zl", "Zp", "Cc", "Cs"), blacklist_characters="#"),
-    min_size=1,
-    max_size=30,
-).map(lambda s: s.strip(" \t")).filter(bool)
+_action_text = (
+    st.text(
+        alphabet=st.characters(blacklist_categories=("Zl", "Zp", "Cc", "Cs"), blacklist_characters="#"),
+        min_size=1,
+        max_size=30,
+    )
+    .map(lambda s: s.strip(" \t"))
+    .filter(bool)
+)
 _finite = st.floats(allow_nan=False, allow_infinity=False, width=64)
 
 
@@ -333,12 +338,12 @@ def test_write_then_parse_is_the_identity(ops):
     back = pf.parse_string(text)
     assert back == plan
     # signed zeros survive too
-    for a, b in zip(plan.motion_plans, back.motion_plans):
+    for a, b in zip(plan.motion_plans, back.motion_plans, strict=True):
         assert np.array_equal(np.signbit(a.waypoints), np.signbit(b.waypoints))
     assert pf.dumps(back) == text
 
 
-_plan_alphabet = st.sampled_from(list("armp# \t\r\n01-.e+x5naif,[]") + ["\n", "p ", "m a b\n", "é"])
+_plan_alphabet = st.sampled_from([*list("armp# \t\r\n01-.e+x5naif,[]"), "\n", "p ", "m a b\n", "é"])
 
 
 @settings(max_examples=1000, deadline=None)
@@ -356,10 +361,8 @@ def test_arbitrary_text_parses_or_raises_plan_file_error(text):
 @settings(max_examples=300, deadline=None)
 @given(st.text(max_size=200))
 def test_any_unicode_text_parses_or_raises_plan_file_error(text):
-    try:
+    with contextlib.suppress(PlanFileError):
         pf.parse_string(text)
-    except PlanFileError:
-        pass
 
 
 def test_integer_minus_zero_keeps_its_sign_in_large_blocks():

@@ -57,8 +57,10 @@ TMKIT_ACCEPTS = [
     # leading blanks, blank and comment lines, comments between waypoints
     ("  \t a x\n\n   \n# c\n\tm q\n  p 1\n# c\n\np 2\n", [Action("x"), mp("q", [1], [2])]),
     # TMKit's number forms: -?INT(.DIGITS*)?(e-?INT)?
-    ("m q\np 01\np -0\np 2.\np 2.50\np 1e3\np 1.e3\np 1.5e-3\np 0e0\np -7.25e-01\n",
-     [mp("q", [1], [-0.0], [2], [2.5], [1000], [1000], [1.5e-3], [0], [-0.725])]),
+    (
+        "m q\np 01\np -0\np 2.\np 2.50\np 1e3\np 1.e3\np 1.5e-3\np 0e0\np -7.25e-01\n",
+        [mp("q", [1], [-0.0], [2], [2.5], [1000], [1000], [1.5e-3], [0], [-0.725])],
+    ),
     # no final line end
     ("a x", [Action("x")]),
     ("m a\np 1", [mp("a", [1])]),
@@ -72,7 +74,7 @@ TMKIT_ACCEPTS = [
 def test_files_tmkit_accepts_read_the_same_ops(text, expected):
     got = ops(text)
     assert got == expected
-    for a, b in zip(got, expected):
+    for a, b in zip(got, expected, strict=True):
         if isinstance(a, MotionPlan):
             assert np.array_equal(np.signbit(a.waypoints), np.signbit(b.waypoints))
 
@@ -85,24 +87,24 @@ def test_signed_zero_from_tmkit_spelling():
 # ------------------------------------------------------------------ files TMKit's lexer rejects
 
 TMKIT_REJECTS = [
-    ("a\n", 1, 1),            # a statement letter needs a blank after it
-    ("a #c\n", 1, 1),         # an action needs text
+    ("a\n", 1, 1),  # a statement letter needs a blank after it
+    ("a #c\n", 1, 1),  # an action needs text
     ("p1\n", 1, 1),
     ("ab c\n", 1, 1),
     ("x 1\n", 1, 1),
-    ("m a\np 1,5\n", 2, 3),   # numbers are separated by blanks
+    ("m a\np 1,5\n", 2, 3),  # numbers are separated by blanks
     ("m a\np 1.2.3\n", 2, 3),
     ("m a\np 1e\n", 2, 3),
     ("m a\np -\n", 2, 3),
     ("m a\np 0x1\n", 2, 3),
-    ("m a\np \"1\"\n", 2, 3),
+    ('m a\np "1"\n', 2, 3),
     ("m a\np 'nan'\n", 2, 3),
-    ("m a\x0bb\np 1\n", 1, 4),   # only space and tab are blanks
-    ("m a\xa0b\np 1\n", 1, 4),   # names are ASCII ([[:graph:]] in the C locale)
+    ("m a\x0bb\np 1\n", 1, 4),  # only space and tab are blanks
+    ("m a\xa0b\np 1\n", 1, 4),  # names are ASCII ([[:graph:]] in the C locale)
     ("r a\x1cb c\n", 1, 4),
     ("r caf\xe9 b\n", 1, 6),
-    ("r a b c\n", 1, 7),      # nothing but a comment or a statement after a reparent
-    ("a x\x00y\n", 1, 4),     # NUL
+    ("r a b c\n", 1, 7),  # nothing but a comment or a statement after a reparent
+    ("a x\x00y\n", 1, 4),  # NUL
     ("# \x07 bell\n", 1, 3),  # control characters are errors anywhere, comments included
 ]
 
@@ -136,7 +138,7 @@ def test_extensions(text, expected):
 @pytest.mark.parametrize(
     "text,line,col",
     [
-        ("a a\ra\n", 1, 4),                 # a CR inside an action
+        ("a a\ra\n", 1, 4),  # a CR inside an action
         ("# c\ra PICK\rm j\rp 1\r", 1, 4),  # CR-only line ends: never an empty plan
         ("a x\r\r\n", 1, 4),
         ("m a\np 1\r2\n", 2, 4),

@@ -2,9 +2,9 @@
 
 import numpy as np
 import pytest
-from tmkit_msgs.msg import PlanOp, TaskMotionPlan
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
+from tmkit_msgs.msg import PlanOp, TaskMotionPlan
 from tmkit_planner import planfile as pf
 from tmkit_planner import planmsg
 
@@ -34,7 +34,9 @@ def test_plan_message_round_trip_is_lossless():
 
 
 def test_timed_trajectory():
-    mp = pf.MotionPlan(("a",), [[0.0], [1.0]], times=[0.0, 1.25], velocities=np.zeros((2, 1)), accelerations=np.ones((2, 1)))
+    mp = pf.MotionPlan(
+        ("a",), [[0.0], [1.0]], times=[0.0, 1.25], velocities=np.zeros((2, 1)), accelerations=np.ones((2, 1))
+    )
     traj = planmsg.motion_to_trajectory(mp)
     assert planmsg.trajectory_times(traj).tolist() == [0.0, 1.25]
     assert (traj.points[1].time_from_start.sec, traj.points[1].time_from_start.nanosec) == (1, 250_000_000)
@@ -62,7 +64,7 @@ def test_timed_plan_message_round_trip_is_lossless():
     back = planmsg.msg_to_plan(msg)
     assert back == plan  # times, velocities, accelerations: all equal
     again = planmsg.plan_to_msg(back)
-    for p, q in zip(msg.ops[1].motion.points, again.ops[1].motion.points):
+    for p, q in zip(msg.ops[1].motion.points, again.ops[1].motion.points, strict=True):
         assert p == q
     # the plan file holds the same waypoints (no resampling)
     assert pf.parse_string(pf.dumps(plan)) == plan.geometry()

@@ -56,7 +56,11 @@ def test_parse_units_classes_and_frames():
     assert g2.color == (0.0, 0.0, 1.0) and g2.alpha == 1.0  # cube wins over red; own alpha over both
     pole = s.frames["pole"]
     assert pole.quaternion == pytest.approx(_quat_of_rpy(math.pi / 2, 0, 0))
-    assert (pole.geometry[0].shape, pole.geometry[0].radius, pole.geometry[0].height) == ("cylinder", 0.01, pytest.approx(0.08))
+    assert (pole.geometry[0].shape, pole.geometry[0].radius, pole.geometry[0].height) == (
+        "cylinder",
+        0.01,
+        pytest.approx(0.08),
+    )
     ball = s.frames["ball"]
     assert ball.translation[0] == pytest.approx(0.0254) and ball.geometry[0].radius == pytest.approx(0.003)
 
@@ -67,9 +71,7 @@ def test_rpy_matches_pinocchio_convention():
 
 
 def test_arithmetic_precedence_and_unary_minus():
-    s = robray.parse_string(
-        "def a 2; def b -a*3 + 10/4 - (1 - 2)^2; frame f { translation [b, -(a + 1)/2, 2^3^0]; }"
-    )
+    s = robray.parse_string("def a 2; def b -a*3 + 10/4 - (1 - 2)^2; frame f { translation [b, -(a + 1)/2, 2^3^0]; }")
     assert s.frames["f"].translation == pytest.approx((-6 + 2.5 - 1, -1.5, 2.0))
 
 
@@ -88,7 +90,11 @@ def test_arithmetic_precedence_and_unary_minus():
         ("frame f { }\nframe f { }", "2:7", "defined twice"),
         ('include "nowhere.robray"', "1:9", "included file not found"),
         ("frame f { type revolute; }", "1:11", "joint frames"),
-        ("frame f { geometry { shape box; dimension [1,1,1]; color [2, 0, 0]; } }", "1:52", "color needs [r, g, b] in 0..1"),
+        (
+            "frame f { geometry { shape box; dimension [1,1,1]; color [2, 0, 0]; } }",
+            "1:52",
+            "color needs [r, g, b] in 0..1",
+        ),
         ("def x 1/0;", "1:8", "division by zero"),
     ],
 )
@@ -182,7 +188,9 @@ def test_partial_goal_scene_constrains_only_named_frames(tmp_path):
     w = World(start, Checker(start), start.start_q, start.initial_state)
     assert sem.goal_from_scene(w, g) == "(and (on block_a block_b) (on block_b block_c))"
     only_b = tmp_path / "b.robray"
-    only_b.write_text("frame block_b { parent block_c; translation [0, 0, .05]; geometry { shape box; dimension [.05,.05,.05]; isa moveable; } }\n")
+    only_b.write_text(
+        "frame block_b { parent block_c; translation [0, 0, .05]; geometry { shape box; dimension [.05,.05,.05]; isa moveable; } }\n"
+    )
     g2 = load_goal_scene(["panda_blocks"], [str(only_b)])
     assert sem.goal_from_scene(w, g2) == "(and (on block_b block_c))"
 
@@ -192,7 +200,9 @@ def test_partial_goal_scene_constrains_only_named_frames(tmp_path):
 
 def test_robot_from_urdf_follows_the_grasp_frames_chain():
     warnings: list[str] = []
-    rs = robot_from_urdf(BAXTER, grasp_link="right_endpoint", start={"left_s0": 2.04204, "right_s1": -0.5}, warn=warnings.append)
+    rs = robot_from_urdf(
+        BAXTER, grasp_link="right_endpoint", start={"left_s0": 2.04204, "right_s1": -0.5}, warn=warnings.append
+    )
     assert rs.group == ("right_s0", "right_s1", "right_e0", "right_e1", "right_w0", "right_w1", "right_w2")
     assert rs.end_effector == "right_gripper"  # the joint right_endpoint's child link
     assert "right_hand_link" in rs.gripper_links and "r_gripper_l_finger" not in rs.gripper_links

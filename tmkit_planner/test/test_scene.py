@@ -22,8 +22,16 @@ from tmkit_planner.scene import (
 )
 
 ARM = [f"panda_joint{i}" for i in range(1, 8)]
-READY = {"panda_joint1": 0.0, "panda_joint2": -0.785, "panda_joint3": 0.0, "panda_joint4": -2.356,
-         "panda_joint5": 0.0, "panda_joint6": 1.571, "panda_joint7": 0.785, "panda_finger_joint1": 0.04}
+READY = {
+    "panda_joint1": 0.0,
+    "panda_joint2": -0.785,
+    "panda_joint3": 0.0,
+    "panda_joint4": -2.356,
+    "panda_joint5": 0.0,
+    "panda_joint6": 1.571,
+    "panda_joint7": 0.785,
+    "panda_finger_joint1": 0.04,
+}
 
 BASE = {
     "name": "t",
@@ -36,10 +44,20 @@ BASE = {
         "start": "ready",
     },
     "frames": [
-        {"name": "table", "parent": "world", "pose": {"translation": [0.55, 0, 0.1]},
-         "geometry": {"type": "box", "size": [0.4, 0.9, 0.2]}, "types": ["surface"]},
-        {"name": "block", "parent": "table", "pose": {"translation": [0, 0, 0.125]},
-         "geometry": {"type": "box", "size": [0.05, 0.05, 0.05], "color": "red"}, "types": ["moveable"]},
+        {
+            "name": "table",
+            "parent": "world",
+            "pose": {"translation": [0.55, 0, 0.1]},
+            "geometry": {"type": "box", "size": [0.4, 0.9, 0.2]},
+            "types": ["surface"],
+        },
+        {
+            "name": "block",
+            "parent": "table",
+            "pose": {"translation": [0, 0, 0.125]},
+            "geometry": {"type": "box", "size": [0.05, 0.05, 0.05], "color": "red"},
+            "types": ["moveable"],
+        },
         {"name": "marker", "parent": "block"},
     ],
 }
@@ -106,19 +124,36 @@ def test_panda_blocks_content(panda):
 def test_ur5_scene_is_not_panda_specific():
     ur5 = load_scene("ur5_blocks")
     assert ur5.nq == 6 and ur5.end_effector == "tool0"
-    assert ur5.group == ("shoulder_pan_joint", "shoulder_lift_joint", "elbow_joint",
-                         "wrist_1_joint", "wrist_2_joint", "wrist_3_joint")
+    assert ur5.group == (
+        "shoulder_pan_joint",
+        "shoulder_lift_joint",
+        "elbow_joint",
+        "wrist_1_joint",
+        "wrist_2_joint",
+        "wrist_3_joint",
+    )
     assert not ur5.mimics
 
 
 def test_minimal_scene_from_path_with_mesh_and_quaternion(tmp_path):
     data = copy.deepcopy(BASE)
     stl = example_robot_data_share() / "example-robot-data/robots/panda_description/meshes/collision/link0.stl"
-    data["frames"].append({"name": "thing", "parent": "world",
-                           "pose": {"translation": [0, 0.6, 0.3], "quaternion": [0, 0, 0.7071068, 0.7071068]},
-                           "geometry": {"type": "mesh", "file": str(stl), "scale": 0.5}})
-    data["frames"].append({"name": "can", "parent": "table", "pose": {"translation": [0.1, 0.3, 0.15], "rpy": [0, 0, 1]},
-                           "geometry": {"type": "cylinder", "radius": 0.03, "length": 0.1, "color": [0, 1, 0]}})
+    data["frames"].append(
+        {
+            "name": "thing",
+            "parent": "world",
+            "pose": {"translation": [0, 0.6, 0.3], "quaternion": [0, 0, 0.7071068, 0.7071068]},
+            "geometry": {"type": "mesh", "file": str(stl), "scale": 0.5},
+        }
+    )
+    data["frames"].append(
+        {
+            "name": "can",
+            "parent": "table",
+            "pose": {"translation": [0.1, 0.3, 0.15], "rpy": [0, 0, 1]},
+            "geometry": {"type": "cylinder", "radius": 0.03, "length": 0.1, "color": [0, 1, 0]},
+        }
+    )
     s = load_scene(write_scene(tmp_path, data))
     assert s.frames["thing"].geometry.kind == "mesh" and s.frames["thing"].geometry.scale == (0.5, 0.5, 0.5)
     pose = s.initial_state.pose("thing")
@@ -143,7 +178,9 @@ def test_unknown_frame_key(tmp_path):
 
 def test_unknown_robot_and_geometry_keys(tmp_path):
     assert scene_error(tmp_path, lambda d: d["robot"].update(gruop=[])).key == "robot.gruop"
-    assert scene_error(tmp_path, lambda d: d["frames"][0]["geometry"].update(radius=1)).key == "frames[0].geometry.radius"
+    assert (
+        scene_error(tmp_path, lambda d: d["frames"][0]["geometry"].update(radius=1)).key == "frames[0].geometry.radius"
+    )
 
 
 def test_missing_parent(tmp_path):
@@ -159,6 +196,7 @@ def test_missing_required_key(tmp_path):
 def test_cycle(tmp_path):
     def mutate(d):
         d["frames"][0]["parent"] = "marker"  # table -> marker -> block -> table
+
     e = scene_error(tmp_path, mutate)
     assert e.key.startswith("frames[") and e.key.endswith("].parent") and "cycle" in e.message
 
@@ -243,7 +281,9 @@ def test_configuration_helpers(panda):
         panda.q_from_dict({"elbow": 1.0, "panda_joint1": 0.0, "wrist": 2.0})
     with pytest.raises(ConfigurationError):
         panda.check_q(np.zeros(7))
-    states = panda.motion_states(("panda_joint1", "panda_finger_joint1"), np.array([[0.1, 0.02], [0.2, 0.03]]), panda.start_q)
+    states = panda.motion_states(
+        ("panda_joint1", "panda_finger_joint1"), np.array([[0.1, 0.02], [0.2, 0.03]]), panda.start_q
+    )
     assert states.shape == (2, 9)
     np.testing.assert_array_equal(states[:, 0], [0.1, 0.2])
     np.testing.assert_array_equal(states[:, 8], [0.02, 0.03])

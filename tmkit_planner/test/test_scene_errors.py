@@ -55,7 +55,12 @@ def test_the_cli_exits_2_on_a_huge_integer(tmp_path):
     path.write_text(PANDA.replace("size: [2.0, 2.0, 0.02]", f"size: [{HUGE}, 2.0, 0.02]", 1))
     plan = tmp_path / "p.tmp"
     plan.write_text("a X\n")
-    r = subprocess.run([shutil.which("tmkit"), "check", str(plan), "--scene", str(path)],
-                       capture_output=True, text=True, env=os.environ, timeout=120)
+    r = subprocess.run(
+        [shutil.which("tmkit"), "check", str(plan), "--scene", str(path)],
+        capture_output=True,
+        text=True,
+        env=os.environ,
+        timeout=120,
+    )
     assert r.returncode == 2, r.stderr
     assert r.stderr.startswith(f"error: {path}: invalid YAML: line ") and "Traceback" not in r.stderr

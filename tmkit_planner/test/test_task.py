@@ -54,7 +54,7 @@ def test_learned_constraint_changes_the_plan_in_the_same_solver():
     second = planner.next_plan()
     assert planner.solver is solver and planner.stats.constraints_learned == 1
     assert second is not None and second.actions != first.actions
-    for state, act in zip(second.states, second.actions):
+    for state, act in zip(second.states, second.actions, strict=True):
         assert not (state == first.states[1] and act == first.actions[1])
     assert prob.holds(prob.goal, second.states[-1])
 
@@ -152,7 +152,9 @@ def test_problem_for_another_domain_and_unknown_init():
         task.parse_problem(dom, "(define (problem p) (:domain other) (:objects) (:init) (:goal (handempty)))", "p.pddl")
     with pytest.raises(task.TaskError, match="unknown object 'ghost'"):
         task.parse_problem(
-            dom, "(define (problem p) (:domain tm-blocks) (:objects a - block) (:init (holding ghost)) (:goal (handempty)))", "p.pddl"
+            dom,
+            "(define (problem p) (:domain tm-blocks) (:objects a - block) (:init (holding ghost)) (:goal (handempty)))",
+            "p.pddl",
         )
 
 

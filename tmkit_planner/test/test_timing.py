@@ -1,10 +1,12 @@
 """Timing through waypoints (TOPP-RA) and interpolation by ros2_control's rule."""
 
+import itertools
+
 import numpy as np
 import pytest
 
 from tmkit_planner.interp import Interpolation
-from tmkit_planner.limits import Limits, LimitError, joint_limits
+from tmkit_planner.limits import LimitError, Limits, joint_limits
 from tmkit_planner.scene import load_scene
 from tmkit_planner.timing import (
     DEFAULT_TOLERANCE,
@@ -25,12 +27,18 @@ def _fine(tw):
     it = tw.interpolation()
     parts = [it.segment_samples(j, FINE) for j in range(it.n_segments)]
     t = np.concatenate([p[0] for p in parts])
-    return it, t, np.concatenate([p[1] for p in parts]), np.concatenate([p[2] for p in parts]), np.concatenate([p[3] for p in parts])
+    return (
+        it,
+        t,
+        np.concatenate([p[1] for p in parts]),
+        np.concatenate([p[2] for p in parts]),
+        np.concatenate([p[3] for p in parts]),
+    )
 
 
 def _polyline_distance(q, w):
     best = np.full(len(q), np.inf)
-    for a, b in zip(w[:-1], w[1:]):
+    for a, b in itertools.pairwise(w):
         d = b - a
         u = np.clip((q - a) @ d / max(float(d @ d), 1e-300), 0, 1)
         best = np.minimum(best, np.linalg.norm(q - a - u[:, None] * d, axis=1))
@@ -38,7 +46,7 @@ def _polyline_distance(q, w):
 
 
 def _assert_good(tw, w, lim, tol=DEFAULT_TOLERANCE):
-    it, t, q, qd, qdd = _fine(tw)
+    it, _t, q, qd, qdd = _fine(tw)
     # exactly through every waypoint, strictly increasing times, at rest at both ends
     assert np.array_equal(tw.waypoints, w)
     assert np.all(np.diff(tw.times) > 0) and tw.times[0] == 0
@@ -171,7 +179,7 @@ def test_interpolation_follows_the_controller_rule():
     assert np.allclose((qu.sample(ts + h)[0] - qu.sample(ts - h)[0]) / (2 * h), qd, atol=1e-5)
     # the fast scalar evaluation (what the executor streams) agrees, including at the points
     for it in (lin, cub, qu):
-        for tt in list(np.linspace(0.0, 3.0, 61)) + [1.0]:
+        for tt in [*list(np.linspace(0.0, 3.0, 61)), 1.0]:
             a_q, a_qd, _ = it.sample(float(tt))
             b_q, b_qd, j, exact = it.sample_at(float(tt))
             assert np.allclose(a_q, b_q, atol=1e-12) and np.allclose(a_qd, b_qd, atol=1e-9), (it.kind, tt)

@@ -74,8 +74,14 @@ def test_the_walker_gives_the_world_before_and_after_each_op():
     scene = load_scene("panda_blocks")
     q0 = scene.start_q
     w = np.array([[0.0], [0.3]])
-    plan = Plan([Action("PICK block_c"), MotionPlan(("panda_joint1",), w), Reparent("block_c", "panda_hand_tcp"),
-                 MotionPlan(("panda_joint1",), w[::-1])])
+    plan = Plan(
+        [
+            Action("PICK block_c"),
+            MotionPlan(("panda_joint1",), w),
+            Reparent("block_c", "panda_hand_tcp"),
+            MotionPlan(("panda_joint1",), w[::-1]),
+        ]
+    )
     steps = list(walk(scene, plan))
     assert [s.index for s in steps] == [0, 1, 2, 3]
     assert all(s.action == "PICK block_c" and s.action_index == 0 for s in steps)

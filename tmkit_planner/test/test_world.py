@@ -54,13 +54,28 @@ def test_dict_and_message_round_trips_are_lossless(scene):
 @pytest.mark.parametrize(
     "change,fragment",
     [
-        (lambda w: replace(w, joint_names=w.joint_names[:-1] + ("elbow",)), "joints not in the robot of scene panda_blocks: elbow"),
-        (lambda w: replace(w, frames=w.frames[:-1], parents=w.parents[:-1], poses=w.poses[:-1]), "frames missing from the world: block_c"),
-        (lambda w: replace(w, parents=w.parents[:2] + ("nowhere",) + w.parents[3:]), "frame 'block_a' has unknown parent 'nowhere'"),
-        (lambda w: replace(w, parents=w.parents[:2] + ("block_c",) + w.parents[3:]), "cycle: block_a -> block_c -> block_a"),
-        (lambda w: replace(w, parents=("table",) + w.parents[1:]), "frame 'floor' is not moveable"),
-        (lambda w: replace(w, poses=w.poses[:2] + ((0, 0, 0, 0, 0, 0, 0),) + w.poses[3:]), "quaternion has norm 0"),
-        (lambda w: replace(w, held=(("block_a", "table"),)), "'block_a' is listed as held but does not hang from the robot"),
+        (
+            lambda w: replace(w, joint_names=(*w.joint_names[:-1], "elbow")),
+            "joints not in the robot of scene panda_blocks: elbow",
+        ),
+        (
+            lambda w: replace(w, frames=w.frames[:-1], parents=w.parents[:-1], poses=w.poses[:-1]),
+            "frames missing from the world: block_c",
+        ),
+        (
+            lambda w: replace(w, parents=(*w.parents[:2], "nowhere", *w.parents[3:])),
+            "frame 'block_a' has unknown parent 'nowhere'",
+        ),
+        (
+            lambda w: replace(w, parents=(*w.parents[:2], "block_c", *w.parents[3:])),
+            "cycle: block_a -> block_c -> block_a",
+        ),
+        (lambda w: replace(w, parents=("table", *w.parents[1:])), "frame 'floor' is not moveable"),
+        (lambda w: replace(w, poses=(*w.poses[:2], (0, 0, 0, 0, 0, 0, 0), *w.poses[3:])), "quaternion has norm 0"),
+        (
+            lambda w: replace(w, held=(("block_a", "table"),)),
+            "'block_a' is listed as held but does not hang from the robot",
+        ),
     ],
 )
 def test_a_world_that_does_not_fit_the_scene_is_named(scene, change, fragment):
@@ -88,7 +103,7 @@ def test_the_planner_plans_from_a_given_world_and_derives_the_symbolic_state(sce
     q, st = scene.start_q.copy(), scene.initial_state
     for op in first.result.plan.ops:
         if hasattr(op, "waypoints"):
-            q = scene.q_from_dict(dict(zip(op.variables, op.waypoints[-1])), base=q)
+            q = scene.q_from_dict(dict(zip(op.variables, op.waypoints[-1], strict=True)), base=q)
         elif hasattr(op, "new_parent"):
             st = chk.reparent(st, q, op.frame, op.new_parent)
     after = WorldState.of(scene, q, st, version=7)

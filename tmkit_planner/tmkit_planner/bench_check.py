@@ -103,7 +103,7 @@ def run(
     full = [checker.check(q).ok for q in states]
     t_full = time.perf_counter() - t0
     if full != valid:  # both paths must agree; a mismatch is a bug worth failing loudly on
-        bad = sum(a != b for a, b in zip(full, valid))
+        bad = sum(a != b for a, b in zip(full, valid, strict=True))
         raise RuntimeError(f"is_valid and check disagree on {bad} of {n_states} states")
 
     model, data = sm.model, sm.model.createData()
@@ -146,7 +146,7 @@ def run(
     data_e = sm.model.createData()
     state_bad = 0
     fast_e = checker.states_valid(QE)
-    for q, f in zip(QE, fast_e):
+    for q, f in zip(QE, fast_e, strict=True):
         q = np.ascontiguousarray(q)
         ref = _mesh_valid(sm, model, data_e, checker._broadphase, q)
         state_bad += int(checker.is_valid(q) != ref) + int(bool(f) != ref)

@@ -24,19 +24,20 @@ import json
 import math
 import sys
 import time
+from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Any, Sequence
+from typing import Any
 
 import numpy as np
 import pinocchio as pin
 
+from .checker import Checker
 from .grasps import top_down_rotation, top_grasps
 from .ik import MotionPlanningError
-from .checker import Checker
 from .motion import MotionPlanner, UnknownPlannerError, available_planners
 from .scene import SceneModel, load_scene
 
-__all__ = ["Query", "make_queries", "run", "main"]
+__all__ = ["Query", "main", "make_queries", "run"]
 
 SCENE = "panda_blocks"
 
@@ -130,7 +131,9 @@ def _summary(name: str, rows: list[dict[str, Any]]) -> dict[str, Any]:
         "ompl_median_ms": float(np.median([r["ms"] for r in ompl])) if ompl else math.nan,
         "ompl_p95_ms": float(np.percentile([r["ms"] for r in ompl], 95)) if ompl else math.nan,
         "ompl_success_rate": len(ompl) / len(sampled) if sampled else math.nan,
-        "paths_valid_full_mesh": (sum(bool(r["full_mesh_valid"]) for r in checked) / len(checked)) if checked else math.nan,
+        "paths_valid_full_mesh": (sum(bool(r["full_mesh_valid"]) for r in checked) / len(checked))
+        if checked
+        else math.nan,
         "failures": failures,
     }
 

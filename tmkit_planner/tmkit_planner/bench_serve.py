@@ -57,7 +57,7 @@ def _identical(a: PlanAnswer, b: PlanAnswer) -> bool:
         return a.status == b.status
     if a.result.task_plan != b.result.task_plan or len(a.result.plan.ops) != len(b.result.plan.ops):
         return False
-    for x, y in zip(a.result.plan.ops, b.result.plan.ops):
+    for x, y in zip(a.result.plan.ops, b.result.plan.ops, strict=True):
         if isinstance(x, MotionPlan) != isinstance(y, MotionPlan):
             return False
         if isinstance(x, MotionPlan):
@@ -176,7 +176,7 @@ def run(clients: int = 10, requests: int = 5, workers: int | None = None, timeou
         "plans_valid": f"{valid}/{len(ans_s) + len(ans_p)}",
         "identical_plans": f"{identical}/{len(ans_s)}",
         "note": "serial = one planning call at a time in one process (workers=1); pool = worker processes; "
-                "same seeds per request in both; latency includes queueing",
+        "same seeds per request in both; latency includes queueing",
     }
 
 

@@ -84,16 +84,22 @@ def run(seeds: int = 5, timeout: float = 120.0, optimal: bool | None = None, onl
                 s = res.plan.summary()
                 motions.append(s.motion_plans)
                 lengths.append(s.actions)
-        rows.append({
-            "problem": name,
-            "blocks": len([f for f in scene.frames if "moveable" in scene.frames[f].types]),
-            "success": f"{ok}/{seeds}",
-            "median_total_s": round(statistics.median(times), 3),
-            "max_total_s": round(max(times), 3),
-            "median_task_s": round(statistics.median(task_t), 3),
-            "median_motion_s": round(statistics.median(motion_t), 3),
-            "motion_plans": round(statistics.mean(motions), 1) if motions else None,
-            "plan_length": round(statistics.mean(lengths), 1) if lengths else None,
-        })
-    planner = {True: "smt (shortest plans)", False: "fast downward", None: "auto (smt up to 400 ground actions, else fast downward)"}[optimal]
+        rows.append(
+            {
+                "problem": name,
+                "blocks": len([f for f in scene.frames if "moveable" in scene.frames[f].types]),
+                "success": f"{ok}/{seeds}",
+                "median_total_s": round(statistics.median(times), 3),
+                "max_total_s": round(max(times), 3),
+                "median_task_s": round(statistics.median(task_t), 3),
+                "median_motion_s": round(statistics.median(motion_t), 3),
+                "motion_plans": round(statistics.mean(motions), 1) if motions else None,
+                "plan_length": round(statistics.mean(lengths), 1) if lengths else None,
+            }
+        )
+    planner = {
+        True: "smt (shortest plans)",
+        False: "fast downward",
+        None: "auto (smt up to 400 ground actions, else fast downward)",
+    }[optimal]
     return {"rows": rows, "seeds": seeds, "timeout_s": timeout, "task_planner": planner}

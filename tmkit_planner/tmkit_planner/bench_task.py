@@ -15,6 +15,7 @@ towers: a complete goal state) or ``"on"`` (the ``on`` facts only).
 
 from __future__ import annotations
 
+import itertools
 import os
 import random
 import re
@@ -44,7 +45,7 @@ def _facts(towers: list[list[str]], with_hand: bool) -> list[str]:
     out = []
     for t in towers:
         out.append(f"(ontable {t[0]})")
-        out += [f"(on {a} {b})" for b, a in zip(t, t[1:])]
+        out += [f"(on {a} {b})" for b, a in itertools.pairwise(t)]
         out.append(f"(clear {t[-1]})")
     if with_hand:
         out.append("(handempty)")
@@ -60,7 +61,7 @@ def random_problem(n: int, seed: int, goal: str = "on") -> str:
     blocks = [f"b{i}" for i in range(n)]
     init = _facts(_towers(rng, blocks), True)
     facts = _facts(_towers(rng, blocks), False)
-    goal = [f for f in facts if f.startswith("(on ")] if goal == "on" else facts + ["(handempty)"]
+    goal = [f for f in facts if f.startswith("(on ")] if goal == "on" else [*facts, "(handempty)"]
     goal_facts = goal
     if not goal_facts:
         goal_facts = ["(on b1 b0)"]
@@ -79,14 +80,17 @@ def _fast_downward(domain: str, problem: str, timeout: float) -> tuple[float, fl
     spec = importlib.util.find_spec("up_fast_downward")
     if spec is None or not spec.submodule_search_locations:
         raise RuntimeError("up-fast-downward is not installed")
-    fd = os.path.join(list(spec.submodule_search_locations)[0], "downward", "fast-downward.py")
+    fd = os.path.join(next(iter(spec.submodule_search_locations)), "downward", "fast-downward.py")
     with tempfile.TemporaryDirectory() as d:
         plan = os.path.join(d, "plan")
         t0 = time.perf_counter()
         try:
             r = subprocess.run(
                 [sys.executable, fd, "--plan-file", plan, "--alias", "lama-first", domain, problem],
-                capture_output=True, text=True, timeout=timeout, cwd=d,
+                capture_output=True,
+                text=True,
+                timeout=timeout,
+                cwd=d,
             )
         except subprocess.TimeoutExpired:
             return timeout, None, None
@@ -139,8 +143,14 @@ def parse_sizes(text: str) -> tuple[int, ...]:
     return tuple(out)
 
 
-def run(sizes=tuple(range(4, 21)), problems_per_size: int = 3, timeout: float = 60.0, seed: int = 0,
-        planner: str = "default", goal: str = "full") -> dict:
+def run(
+    sizes=tuple(range(4, 21)),
+    problems_per_size: int = 3,
+    timeout: float = 60.0,
+    seed: int = 0,
+    planner: str = "default",
+    goal: str = "full",
+) -> dict:
     if planner not in ("default", "optimal"):
         raise ValueError(f"planner must be 'default' or 'optimal', got {planner!r}")
     domain_path = str(resources.files("tmkit_planner") / "domains" / "blocks.pddl")
@@ -169,19 +179,21 @@ def run(sizes=tuple(range(4, 21)), problems_per_size: int = 3, timeout: float = 
                 if length is not None and fl is not None:  # lengths compared where both solved
                     ours_len.append(length)
                     fd_len.append(fl)
-            rows.append({
-                "blocks": n,
-                "problems": problems_per_size,
-                "ours_solved": solved,
-                "ours_median_s": round(statistics.median(ours_t), 4),
-                "fd_median_wall_s": round(statistics.median(fd_t), 4),
-                "fd_median_planner_s": round(statistics.median(fd_pt), 4) if fd_pt else None,
-                "ours_mean_length": round(statistics.mean(ours_len), 2) if ours_len else None,
-                "fd_mean_length": round(statistics.mean(fd_len), 2) if fd_len else None,
-                "ours_lengths": ours_len_all,
-                "fd_lengths": fd_len_all,
-                "ratio_vs_fast_downward": round(statistics.median(ours_t) / statistics.median(fd_t), 3),
-            })
+            rows.append(
+                {
+                    "blocks": n,
+                    "problems": problems_per_size,
+                    "ours_solved": solved,
+                    "ours_median_s": round(statistics.median(ours_t), 4),
+                    "fd_median_wall_s": round(statistics.median(fd_t), 4),
+                    "fd_median_planner_s": round(statistics.median(fd_pt), 4) if fd_pt else None,
+                    "ours_mean_length": round(statistics.mean(ours_len), 2) if ours_len else None,
+                    "fd_mean_length": round(statistics.mean(fd_len), 2) if fd_len else None,
+                    "ours_lengths": ours_len_all,
+                    "fd_lengths": fd_len_all,
+                    "ratio_vs_fast_downward": round(statistics.median(ours_t) / statistics.median(fd_t), 3),
+                }
+            )
     return {
         "planner": planner,
         "goal": goal,
@@ -189,5 +201,5 @@ def run(sizes=tuple(range(4, 21)), problems_per_size: int = 3, timeout: float = 
         "ratio_vs_fast_downward": round(statistics.median(r["ratio_vs_fast_downward"] for r in rows), 3),
         "max_ratio_vs_fast_downward": max(r["ratio_vs_fast_downward"] for r in rows),
         "note": "ratio = our median time (a timeout counts as the time limit) / Fast Downward's median wall "
-                "time (lama-first, subprocess); mean lengths over the problems both solved",
+        "time (lama-first, subprocess); mean lengths over the problems both solved",
     }

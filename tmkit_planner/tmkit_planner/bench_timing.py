@@ -31,7 +31,7 @@ from .limits import Limits, joint_limits
 from .planfile import MotionPlan
 from .timing import time_waypoints, toppra_duration
 
-__all__ = ["run", "measure"]
+__all__ = ["measure", "run"]
 
 SUSSMAN = "(and (on block_a block_b) (on block_b block_c))"
 _FINE = 400
@@ -87,9 +87,9 @@ def _timed(names, w: np.ndarray, lim: Limits) -> tuple[MotionPlan, float]:
 
 def run(seed: int = 1, sussman: bool = True, timeout: float = 120.0) -> dict[str, Any]:
     """Time the benchmark paths; see the module docstring for the keys."""
-    from .scene import load_scene
-
     import toppra  # noqa: F401 - imported before anything is timed
+
+    from .scene import load_scene
 
     scene = load_scene("panda_blocks")
     names = scene.group

@@ -35,7 +35,7 @@ import numpy as np
 import pinocchio as pin
 
 from .checker import Checker
-from .grasps import object_top, place_poses, top_down_rotation, top_grasps, gripper_for
+from .grasps import gripper_for, object_top, place_poses, top_down_rotation, top_grasps
 from .ik import IKOptions, IKSolver, MotionPlanningError
 from .scene import WORLD, SceneModel, SceneState
 from .semantics import Attach, MoveTo, RefinementError, Semantics, Step, World
@@ -173,7 +173,11 @@ class BlocksSemantics(Semantics):
         return Location(name, surface, (float(w[0]), float(w[1])), tuple(float(x) for x in center))
 
     def _drop_unreachable(self, q0: np.ndarray) -> None:
-        ik = IKSolver(self.scene, self.checker, options=IKOptions(attempts=12, timeout=0.3, position_tolerance=1e-4, orientation_tolerance=1e-3))
+        ik = IKSolver(
+            self.scene,
+            self.checker,
+            options=IKOptions(attempts=12, timeout=0.3, position_tolerance=1e-4, orientation_tolerance=1e-3),
+        )
         heights = [2 * object_top(self.checker, b, q0).half_height for b in self.blocks] or [0.05]
         h = max(heights)
         g = gripper_for(self.scene)
@@ -234,7 +238,9 @@ class BlocksSemantics(Semantics):
                 atoms.add(("ontable", b, cell))
                 occupied.add(cell)
             else:
-                raise RefinementError("unsupported", f"{b} stands on '{p}', which is neither a block nor a working surface")
+                raise RefinementError(
+                    "unsupported", f"{b} stands on '{p}', which is neither a block nor a working surface"
+                )
         supports = {st.parent(b) for b in self.blocks}
         for b in self.blocks:
             if b not in held and b not in supports:
@@ -261,12 +267,18 @@ class BlocksSemantics(Semantics):
             elif p in self.surfaces:
                 pos = gchk.frame_pose(b, goal_scene.start_q, gst).translation
                 best = min(
-                    (loc for loc in list(self.locations.values()) + list(getattr(self, "unreachable", {}).values()) if loc.surface == p),
+                    (
+                        loc
+                        for loc in list(self.locations.values()) + list(getattr(self, "unreachable", {}).values())
+                        if loc.surface == p
+                    ),
                     key=lambda loc: math.hypot(pos[0] - loc.center[0], pos[1] - loc.center[1]),
                     default=None,
                 )
                 if best is None or math.hypot(pos[0] - best.center[0], pos[1] - best.center[1]) > self.cell / 2:
-                    raise ValueError(f"{goal_scene.spec.filename if hasattr(goal_scene, 'spec') else 'goal scene'}: {b} is not on a location of {p}")
+                    raise ValueError(
+                        f"{goal_scene.spec.filename if hasattr(goal_scene, 'spec') else 'goal scene'}: {b} is not on a location of {p}"
+                    )
                 parts.append(f"(ontable {b} {best.name})")
             else:
                 raise ValueError(f"goal scene puts {b} on '{p}', which is neither a block nor a working surface")
@@ -276,7 +288,9 @@ class BlocksSemantics(Semantics):
 
     def unreachable_in(self, goal_text: str) -> list[str]:
         """Locations named in a goal that the robot cannot reach."""
-        return [n for n in getattr(self, "unreachable", {}) if n in goal_text.replace("(", " ").replace(")", " ").split()]
+        return [
+            n for n in getattr(self, "unreachable", {}) if n in goal_text.replace("(", " ").replace(")", " ").split()
+        ]
 
     def failure_context(self, action: GroundAction, state, reason: str):
         """The symbolic situation a refinement failure depends on.

@@ -26,14 +26,14 @@ margins) and answers :meth:`PairFilter.maybe_colliding`.
 from __future__ import annotations
 
 import math
-from typing import Sequence
+from collections.abc import Sequence
 
 import coal
 import numpy as np
 import pinocchio as pin
 from numba import njit
 
-__all__ = ["SAFETY", "PairFilter", "supported", "sphere_cover"]
+__all__ = ["SAFETY", "PairFilter", "sphere_cover", "supported"]
 
 #: Extra separation (m) a pair of covers must have to be passed without the exact check.
 SAFETY = 1e-6
@@ -151,7 +151,20 @@ def sphere_cover(geometry, placement: pin.SE3) -> tuple[np.ndarray, np.ndarray]:
 # Per pair: kind (0 spheres, 1 sphere set against a world box), the enclosing
 # spheres (or box) of both sides, and the ranges of both sides' fine spheres
 # in the list "members".
-_I_NAMES = ("parents", "idx_q", "kind", "sph_joint", "p_kind", "p_ca", "p_cb", "p_a0", "p_a1", "p_b0", "p_b1", "members")
+_I_NAMES = (
+    "parents",
+    "idx_q",
+    "kind",
+    "sph_joint",
+    "p_kind",
+    "p_ca",
+    "p_cb",
+    "p_a0",
+    "p_a1",
+    "p_b0",
+    "p_b1",
+    "members",
+)
 _F_NAMES = ("axis", "R0", "p0", "sph_c", "radius", "box_R", "box_p", "box_h", "p_margin")
 _HDR = 6 + len(_I_NAMES) + len(_F_NAMES)  # nj, n_sph, n_box, n_pairs, n_members, nq + offsets
 
@@ -164,11 +177,26 @@ def _run(Q, I, F, out, counts, R, P, C, count):  # pragma: no cover - compiled
     o = 6
     o_par, o_iq, o_kind, o_sj = I[o], I[o + 1], I[o + 2], I[o + 3]
     o_pk, o_ca, o_cb, o_a0, o_a1, o_b0, o_b1, o_mem = (
-        I[o + 4], I[o + 5], I[o + 6], I[o + 7], I[o + 8], I[o + 9], I[o + 10], I[o + 11]
+        I[o + 4],
+        I[o + 5],
+        I[o + 6],
+        I[o + 7],
+        I[o + 8],
+        I[o + 9],
+        I[o + 10],
+        I[o + 11],
     )
     o = 6 + 12
     o_ax, o_R0, o_p0, o_sc, o_r, o_bR, o_bp, o_bh, o_m = (
-        I[o], I[o + 1], I[o + 2], I[o + 3], I[o + 4], I[o + 5], I[o + 6], I[o + 7], I[o + 8]
+        I[o],
+        I[o + 1],
+        I[o + 2],
+        I[o + 3],
+        I[o + 4],
+        I[o + 5],
+        I[o + 6],
+        I[o + 7],
+        I[o + 8],
     )
     for n in range(Q.shape[0]):
         # forward kinematics
@@ -323,7 +351,7 @@ def kinematic_tables(model: pin.Model) -> dict:
 
 
 class PairFilter:
-    """"Cannot collide" test for the active pairs of one scene state.
+    """ "Cannot collide" test for the active pairs of one scene state.
 
     ``model``: the Pinocchio model (see :func:`supported`).  ``covers[g]``:
     spheres of geometry ``g`` in its joint frame (from :func:`sphere_cover`
@@ -417,7 +445,8 @@ class PairFilter:
             offs_f.append(pos)
             pos += len(floats[k])
         self._I = np.concatenate(
-            [np.asarray(header + offs_i + offs_f, dtype=np.int64)] + [np.asarray(ints[k], dtype=np.int64) for k in _I_NAMES]
+            [np.asarray(header + offs_i + offs_f, dtype=np.int64)]
+            + [np.asarray(ints[k], dtype=np.int64) for k in _I_NAMES]
         )
         self._F = np.concatenate([np.asarray(floats[k], dtype=np.float64) for k in _F_NAMES] + [np.zeros(1)])
         self.n_pairs = len(pairs)

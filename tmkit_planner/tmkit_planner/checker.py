@@ -49,8 +49,9 @@ Allowed contacts (see also ``docs/scenes.md``):
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
-from typing import Any, Mapping, Sequence
+from typing import Any
 
 import coal
 import numpy as np
@@ -58,19 +59,19 @@ import pinocchio as pin
 
 from . import bounds
 from .planfile import Action, MotionPlan, Plan, Reparent
-from .scene import ConfigurationError, ReparentError, SceneModel, SceneState, WORLD
+from .scene import WORLD, ConfigurationError, ReparentError, SceneModel, SceneState
 
 __all__ = [
+    "CLEARANCE_MODES",
+    "DEFAULT_JUMP_TOLERANCE",
+    "DEFAULT_RESOLUTION",
+    "CheckReport",
     "Checker",
-    "StateCheck",
     "Clearance",
     "MotionCheck",
-    "CheckReport",
-    "DEFAULT_RESOLUTION",
-    "DEFAULT_JUMP_TOLERANCE",
-    "CLEARANCE_MODES",
-    "start_configuration",
+    "StateCheck",
     "check_plan",
+    "start_configuration",
 ]
 
 #: Default maximum joint step (rad, or m for prismatic joints) between checked states.
@@ -172,7 +173,9 @@ class CheckReport:
 
     def summary(self) -> str:
         """One human-readable paragraph."""
-        md = "n/a" if self.min_distance is None or not math.isfinite(self.min_distance) else f"{self.min_distance:.4f} m"
+        md = (
+            "n/a" if self.min_distance is None or not math.isfinite(self.min_distance) else f"{self.min_distance:.4f} m"
+        )
         if self.ok:
             pair = f" ({self.closest_pair[0]} <-> {self.closest_pair[1]})" if self.closest_pair else ""
             return (
@@ -296,7 +299,7 @@ class Checker:
         static: list[int] = []
         tolerant_active: list[int] = []
         n_robot = scene.n_robot_geometries
-        for k, ((ga, gb), (na, nb)) in enumerate(zip(scene.pairs, scene.pair_names)):
+        for k, ((ga, gb), (na, nb)) in enumerate(zip(scene.pairs, scene.pair_names, strict=True)):
             a_env, b_env = ga >= n_robot, gb >= n_robot
             margin = 0.0
             allowed = False
@@ -304,16 +307,19 @@ class Checker:
                 obj, link = (na, nb) if a_env else (nb, na)
                 if obj in carrier and (link in scene.gripper_links or link == carrier[obj]):
                     allowed = True
-            elif a_env and b_env:
-                if (
+            elif (
+                a_env
+                and b_env
+                and (
                     state.parent(na) == nb
                     or state.parent(nb) == na
                     or held_from.get(na) == nb
                     or held_from.get(nb) == na
                     or (na in carrier and frames[nb].types & {"surface", "stackable"})
                     or (nb in carrier and frames[na].types & {"surface", "stackable"})
-                ):
-                    margin = -tol
+                )
+            ):
+                margin = -tol
             gd.collisionRequests[k].security_margin = margin
             if allowed:
                 continue
@@ -359,7 +365,13 @@ class Checker:
             joints.append(int(go.parentJoint))
             if isinstance(go.geometry, coal.Box):
                 pl = go.placement
-                boxes.append((pl.rotation.copy(), pl.translation.copy(), np.asarray(go.geometry.halfSide, dtype=np.float64).copy()))
+                boxes.append(
+                    (
+                        pl.rotation.copy(),
+                        pl.translation.copy(),
+                        np.asarray(go.geometry.halfSide, dtype=np.float64).copy(),
+                    )
+                )
             else:
                 boxes.append(None)
         ks = np.flatnonzero(active).tolist()
@@ -384,10 +396,7 @@ class Checker:
         """Exact check of the pairs the filter leaves out, at ``q``."""
         gm, gd = self.geometry_model, self.geometry_data
         pin.updateGeometryPlacements(self.model, self.data, gm, gd, q)
-        for k in self._hard_pairs:
-            if pin.computeCollision(gm, gd, k):
-                return False
-        return True
+        return all(not pin.computeCollision(gm, gd, k) for k in self._hard_pairs)
 
     # ------------------------------------------------------------------ poses
 
@@ -463,7 +472,7 @@ class Checker:
         n = Q.shape[0]
         if self._static_collisions:
             return np.zeros(n, dtype=bool)
-        ok = ~((Q < self.scene.lower) | (Q > self.scene.upper)).any(axis=1)
+        ok = ~((self.scene.lower > Q) | (self.scene.upper < Q)).any(axis=1)
         rows = np.flatnonzero(ok)
         f = self._filter
         if f is not None:
@@ -478,7 +487,9 @@ class Checker:
                 ok[k] = False
         return ok
 
-    def all_valid(self, states: np.ndarray, order: Sequence[int] | None = None, state: SceneState | None = None) -> bool:
+    def all_valid(
+        self, states: np.ndarray, order: Sequence[int] | None = None, state: SceneState | None = None
+    ) -> bool:
         """True when every row of ``states`` is valid (:meth:`is_valid`); stops at
         the first invalid one.  ``order``: the order in which the rows the
         filter cannot pass are checked exactly (default: row order), e.g. a
@@ -488,7 +499,7 @@ class Checker:
         if self._static_collisions:
             return False
         Q = np.ascontiguousarray(states, dtype=np.float64)
-        if ((Q < self.scene.lower) | (Q > self.scene.upper)).any():
+        if ((self.scene.lower > Q) | (self.scene.upper < Q)).any():
             return False
         f = self._filter
         model, data, bp = self.model, self.data, self._broadphase
@@ -506,7 +517,7 @@ class Checker:
         while a < idx.size:
             rows = idx[a : a + size]
             flagged = f.maybe_colliding(Q[rows])
-            for k, fl in zip(rows.tolist(), flagged.tolist()):
+            for k, fl in zip(rows.tolist(), flagged.tolist(), strict=True):
                 if fl:
                     if pin.computeCollisions(model, data, bp, Q[k], True):
                         return False
@@ -704,7 +715,17 @@ class Checker:
                 f"value is {q0[idx[j]]:.6g} (|difference| {jump[j]:.3g} > {jump_tolerance:g})"
                 for j in bad
             ]
-            return MotionCheck(False, 0, 0.0, viol, 0, None, None, None, scene.motion_states(motion.variables, motion.waypoints[:1], q0)[0])
+            return MotionCheck(
+                False,
+                0,
+                0.0,
+                viol,
+                0,
+                None,
+                None,
+                None,
+                scene.motion_states(motion.variables, motion.waypoints[:1], q0)[0],
+            )
         states = scene.motion_states(motion.variables, motion.waypoints, q0)
         return self.check_path(states, resolution=resolution, clearance=clearance)
 
@@ -736,7 +757,9 @@ class Checker:
         total = 0
         best = Clearance(math.inf, None)
 
-        def report(ok: bool, op: int | None, wp: int | None, t: float | None, viol: list[str], qv: np.ndarray | None) -> CheckReport:
+        def report(
+            ok: bool, op: int | None, wp: int | None, t: float | None, viol: list[str], qv: np.ndarray | None
+        ) -> CheckReport:
             md = best.distance if best.pair is not None else None
             return CheckReport(
                 ok=ok,
@@ -797,7 +820,6 @@ class Checker:
         return report(True, None, None, None, [], None)
 
 
-
 def _no_warm_start(gd: Any) -> None:
     """Make every collision query of ``gd`` independent of the queries before it.
 
@@ -815,6 +837,7 @@ def _no_warm_start(gd: Any) -> None:
         for req in gd.collisionRequests:
             req.enable_cached_gjk_guess = False
             req.gjk_initial_guess = coal.GJKInitialGuess.DefaultGuess
+
 
 def check_plan(
     scene: SceneModel,

@@ -22,6 +22,7 @@ plans are asked for (``optimal=True``), else Fast Downward.
 
 from __future__ import annotations
 
+import contextlib
 import importlib.util
 import os
 import signal
@@ -29,8 +30,8 @@ import subprocess
 import sys
 import tempfile
 import time
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
-from typing import Callable, Sequence
 
 from pddl.logic.base import And, Formula, Imply, Not, Or
 from pddl.logic.predicates import EqualTo, Predicate
@@ -38,6 +39,8 @@ from pddl.logic.predicates import EqualTo, Predicate
 from .task import Atom, GroundAction, PartialState, SmtPlanner, TaskError, TaskPlan, TaskProblem, _atom
 
 __all__ = [
+    "AUTO_SMT_ACTIONS",
+    "DEFAULT_ALIAS",
     "FastDownwardError",
     "FastDownwardPlanner",
     "FdStats",
@@ -45,8 +48,6 @@ __all__ = [
     "grounded_pddl",
     "make_task_planner",
     "sas_task",
-    "AUTO_SMT_ACTIONS",
-    "DEFAULT_ALIAS",
 ]
 
 #: Fast Downward configuration used by default (greedy search, FF + landmarks).
@@ -69,7 +70,7 @@ def driver_path() -> str:
     spec = importlib.util.find_spec("up_fast_downward")
     if spec is None or not spec.submodule_search_locations:
         raise FastDownwardError("Fast Downward is not installed (pip package up-fast-downward)")
-    path = os.path.join(list(spec.submodule_search_locations)[0], "downward", "fast-downward.py")
+    path = os.path.join(next(iter(spec.submodule_search_locations)), "downward", "fast-downward.py")
     if not os.path.isfile(path):
         raise FastDownwardError(f"the up-fast-downward package has no driver at {path}")
     return path
@@ -129,7 +130,9 @@ def _context(state: frozenset[Atom] | PartialState, problem: TaskProblem, fidx: 
     else:
         true = frozenset(state)
         false = frozenset(f for f in problem.fluents if f not in state)
-    if any(a not in fidx and a not in problem.static_true for a in true) or any(a in problem.static_true for a in false):
+    if any(a not in fidx and a not in problem.static_true for a in true) or any(
+        a in problem.static_true for a in false
+    ):
         return False  # asks for a fact that never holds (or one that always holds to be false): no state matches
     lits = [_lit(a) for a in sorted(true) if a in fidx]
     lits += [f"(not {_lit(a)})" for a in sorted(false) if a in fidx]
@@ -171,9 +174,7 @@ def grounded_pddl(
         k = len(index)
         index.append(ai)
         pre_text = "(and)" if not parts else (parts[0] if len(parts) == 1 else f"(and {' '.join(parts)})")
-        acts.append(
-            f" (:action a{k}\n  :parameters ()\n  :precondition {pre_text}\n  :effect (and {' '.join(eff)}))"
-        )
+        acts.append(f" (:action a{k}\n  :parameters ()\n  :precondition {pre_text}\n  :effect (and {' '.join(eff)}))")
     # predicates keep their names and objects (untyped constants): Fast Downward's
     # invariant synthesis then finds the mutex groups it finds in the lifted task
     arity: dict[str, int] = {}
@@ -184,13 +185,12 @@ def grounded_pddl(
     domain = (
         "(define (domain grounded)\n (:requirements :strips :negative-preconditions :disjunctive-preconditions)\n"
         + (f" (:constants {consts})\n" if consts else "")
-        + f" (:predicates {preds})\n" + "\n".join(acts) + ")\n"
+        + f" (:predicates {preds})\n"
+        + "\n".join(acts)
+        + ")\n"
     )
     goal = _fmt(problem.goal, fidx, problem.static_true)
-    if goal is False:
-        goal_text = None
-    else:
-        goal_text = "(and)" if goal is True else goal
+    goal_text = None if goal is False else "(and)" if goal is True else goal
     init = " ".join(_lit(f) for f in problem.fluents if f in problem.init)
     prob = (
         "(define (problem grounded-problem) (:domain grounded)\n"
@@ -323,7 +323,9 @@ def sas_task(
         text = f"{f[0]}({', '.join(f[1:])})"
         out.append(f"begin_variable\nvar{i}\n-1\n2\nAtom {text}\nNegatedAtom {text}\nend_variable")
     for j in range(len(axioms)):  # derived, axiom layer 0, default value 1 (false)
-        out.append(f"begin_variable\nctx{j}\n0\n2\nAtom learned-context-{j}()\nNegatedAtom learned-context-{j}()\nend_variable")
+        out.append(
+            f"begin_variable\nctx{j}\n0\n2\nAtom learned-context-{j}()\nNegatedAtom learned-context-{j}()\nend_variable"
+        )
     out.append("0")  # mutex groups (none given; the search does not need them)
     init_vals = ["0" if f in problem.init else "1" for f in problem.fluents] + ["1"] * len(axioms)
     out.append("begin_state\n" + "\n".join(init_vals) + "\nend_state")
@@ -424,7 +426,9 @@ class FastDownwardPlanner:
             t0 = time.perf_counter()
             try:
                 r = _run_driver(
-                    [sys.executable, self._driver, "--plan-file", plan_path, "--alias", self.alias, *paths], d, timeout,
+                    [sys.executable, self._driver, "--plan-file", plan_path, "--alias", self.alias, *paths],
+                    d,
+                    timeout,
                     started=self._started,
                 )
             except subprocess.TimeoutExpired:
@@ -463,7 +467,9 @@ class FastDownwardPlanner:
 AUTO_SMT_ACTIONS = 400
 
 
-def _run_driver(cmd: list[str], cwd: str, timeout: float | None, started: Callable[[int], None] | None = None) -> subprocess.CompletedProcess:
+def _run_driver(
+    cmd: list[str], cwd: str, timeout: float | None, started: Callable[[int], None] | None = None
+) -> subprocess.CompletedProcess:
     """Run the Fast Downward driver in a process group of its own; on a timeout
     (or any interruption) the whole group goes, the search process included."""
     proc = subprocess.Popen(
@@ -474,18 +480,14 @@ def _run_driver(cmd: list[str], cwd: str, timeout: float | None, started: Callab
     try:
         out, err = proc.communicate(timeout=timeout)
     except BaseException:
-        try:
+        with contextlib.suppress(ProcessLookupError):
             os.killpg(proc.pid, signal.SIGKILL)
-        except ProcessLookupError:
-            pass
         proc.communicate()
         raise
     finally:
         # the driver has exited: nothing of its group may outlive it
-        try:
+        with contextlib.suppress(ProcessLookupError, PermissionError):
             os.killpg(proc.pid, signal.SIGKILL)
-        except (ProcessLookupError, PermissionError):
-            pass
     return subprocess.CompletedProcess(cmd, proc.returncode, out, err)
 
 

@@ -28,10 +28,37 @@ from . import scene as sc
 
 __all__ = ["Campaign", "fuzz_planfile", "fuzz_scene", "main"]
 
-_PALETTE = list("amprp #\t \n\n\r-+.e0123456789x,\"'[]{}:") + [
-    "\r\n", "\x00", "\x01", "\x0b", "\x0c", "\x1c", "\x1f", "\x7f", "\x85", "\xa0", "\u2028", "\u3000",
-    "\ufeff", "\xe9", "\U0001f916", "nan", "inf", "1e999", "-0", "01", "1.", ".5", "1e+5", "#", "a ", "m j ", "p ",
-    "r x y ", "9" * 30,
+_PALETTE = [
+    *list("amprp #\t \n\n\r-+.e0123456789x,\"'[]{}:"),
+    "\r\n",
+    "\x00",
+    "\x01",
+    "\x0b",
+    "\x0c",
+    "\x1c",
+    "\x1f",
+    "\x7f",
+    "\x85",
+    "\xa0",
+    "\u2028",
+    "\u3000",
+    "\ufeff",
+    "é",
+    "🤖",
+    "nan",
+    "inf",
+    "1e999",
+    "-0",
+    "01",
+    "1.",
+    ".5",
+    "1e+5",
+    "#",
+    "a ",
+    "m j ",
+    "p ",
+    "r x y ",
+    "9" * 30,
 ]
 
 
@@ -74,9 +101,9 @@ def _mutate(rng: random.Random, text: str, rounds: int) -> str:
         if op == 0:
             text = text[:i] + rng.choice(_PALETTE) + text[i:]
         elif op == 1 and text:
-            text = text[:i] + text[i + rng.randrange(1, 4):]
+            text = text[:i] + text[i + rng.randrange(1, 4) :]
         elif op == 2 and text:
-            text = text[:i] + rng.choice(_PALETTE) + text[i + 1:]
+            text = text[:i] + rng.choice(_PALETTE) + text[i + 1 :]
         else:
             lines = text.split("\n")
             a, b = rng.randrange(len(lines)), rng.randrange(len(lines))
@@ -98,16 +125,18 @@ def _parse_outcome(text: str, bulk: bool):
         plan = parser.parse(text)
     except pf.PlanFileError as e:
         return "error", [(x.line, x.column, x.message) for x in e.errors], None
-    return "ok", [
-        (type(op).__name__, op.waypoints.tobytes() if isinstance(op, pf.MotionPlan) else repr(op)) for op in plan
-    ], plan
+    return (
+        "ok",
+        [(type(op).__name__, op.waypoints.tobytes() if isinstance(op, pf.MotionPlan) else repr(op)) for op in plan],
+        plan,
+    )
 
 
 def check_planfile_case(text: str, camp: Campaign) -> None:
     try:
         fast = _parse_outcome(text, bulk=True)
         exact = _parse_outcome(text, bulk=False)
-    except Exception:  # noqa: BLE001 - every other exception is the defect being looked for
+    except Exception:
         camp.defect(text, traceback.format_exc(limit=3))
         return
     if fast[:2] != exact[:2]:
@@ -153,9 +182,31 @@ def fuzz_planfile(seed: int = 0, cases: int = 1000, seconds: float | None = None
 # ------------------------------------------------------------------ scenes
 
 _SCENE_VALUES = [
-    "1" + "0" * 5000, "1e999", "-1", "0", ".nan", ".inf", "null", "[]", "{}", "x", "'a b'", "[1, 2]", "true",
-    "[" * 40 + "]" * 40, "*undefined", "&a [1]", "!!python/object:os.system 'ls'", "example-robot-data:nope",
-    "/etc/passwd", "../../x.stl", "package://../../etc/passwd", "\"\\0\"", "1_000", "0x10", "1.5",
+    "1" + "0" * 5000,
+    "1e999",
+    "-1",
+    "0",
+    ".nan",
+    ".inf",
+    "null",
+    "[]",
+    "{}",
+    "x",
+    "'a b'",
+    "[1, 2]",
+    "true",
+    "[" * 40 + "]" * 40,
+    "*undefined",
+    "&a [1]",
+    "!!python/object:os.system 'ls'",
+    "example-robot-data:nope",
+    "/etc/passwd",
+    "../../x.stl",
+    "package://../../etc/passwd",
+    '"\\0"',
+    "1_000",
+    "0x10",
+    "1.5",
 ]
 
 
@@ -188,7 +239,7 @@ def check_scene_case(text: str, camp: Campaign, build: bool = False, allow=None)
             return
         camp.counts["rejected"] += 1
         return
-    except Exception:  # noqa: BLE001
+    except Exception:
         camp.defect(text, traceback.format_exc(limit=3))
         return
     camp.counts["ok"] += 1

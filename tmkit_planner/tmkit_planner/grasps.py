@@ -18,16 +18,25 @@ Other grippers: pass a :class:`GripperSpec`.
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Sequence
 
 import numpy as np
 import pinocchio as pin
 
 from .checker import Checker
-from .scene import SceneModel, SceneState, WORLD
+from .scene import WORLD, SceneModel, SceneState
 
-__all__ = ["GripperSpec", "Grasp", "ObjectTop", "gripper_for", "object_top", "top_grasps", "place_poses", "top_down_rotation"]
+__all__ = [
+    "Grasp",
+    "GripperSpec",
+    "ObjectTop",
+    "gripper_for",
+    "object_top",
+    "place_poses",
+    "top_down_rotation",
+    "top_grasps",
+]
 
 _Z = np.array([0.0, 0.0, 1.0])
 _UPRIGHT_COS = math.cos(math.radians(5.0))
@@ -93,7 +102,9 @@ class ObjectTop:
     round: bool
 
 
-def _half_height_and_axes(kind: str, R: np.ndarray, spec) -> tuple[float, tuple[np.ndarray, ...], tuple[float, ...], bool]:
+def _half_height_and_axes(
+    kind: str, R: np.ndarray, spec
+) -> tuple[float, tuple[np.ndarray, ...], tuple[float, ...], bool]:
     if kind == "box":
         size = np.asarray(spec.size, dtype=float)
         up = int(np.argmax(np.abs(R[2, :])))
@@ -203,7 +214,7 @@ def top_grasps(
         if g.max_opening is None or w <= g.max_opening:
             yaws = [(2 * math.pi * k / round_yaws, w) for k in range(round_yaws)]
     else:
-        for axis, w in zip(top.axes, top.widths):
+        for axis, w in zip(top.axes, top.widths, strict=True):
             if g.max_opening is None or w <= g.max_opening:
                 y = _yaw_of(axis)
                 yaws += [(y, w), (y + math.pi, w)]
@@ -268,10 +279,7 @@ def place_poses(
     R0 = T_obj.rotation
     obj_yaw = _yaw_of(R0[:, int(np.argmin(np.abs(R0[2, :])))])
     if yaws is None:
-        if sup_top.axes and "stackable" in scene.frames[support].types:
-            ref = _yaw_of(sup_top.axes[0])
-        else:
-            ref = obj_yaw
+        ref = _yaw_of(sup_top.axes[0]) if sup_top.axes and "stackable" in scene.frames[support].types else obj_yaw
         base = _wrap(ref - obj_yaw)
         # a quarter-turn set: alignments equivalent modulo pi/2 for the object
         cands = sorted((_wrap(base + k * math.pi / 2) for k in range(4)), key=abs)

@@ -22,10 +22,9 @@ from __future__ import annotations
 import math
 import os
 import re
+from collections.abc import Iterable, Mapping
 from dataclasses import dataclass
 from importlib import resources
-from pathlib import Path
-from typing import Iterable, Mapping
 
 import numpy as np
 
@@ -114,10 +113,7 @@ class RequestGuard:
         real = os.path.realpath(os.fspath(path))
         if real in self.files:
             return True
-        for root in self.roots:
-            if real == root or real.startswith(root.rstrip(os.sep) + os.sep):
-                return True
-        return False
+        return any(real == root or real.startswith(root.rstrip(os.sep) + os.sep) for root in self.roots)
 
     def file(self, field: str, path: str | os.PathLike[str]) -> str:
         """``path`` itself when it may be read; otherwise :class:`RequestRefused` (one message for all)."""
@@ -140,18 +136,23 @@ class RequestGuard:
     def timeout(self, timeout: float, field: str = "timeout") -> None:
         lim = self.limits.max_timeout
         if not isinstance(timeout, (int, float)) or math.isnan(timeout) or timeout < 0 or timeout > lim:
-            raise RequestRefused(field, f"must be 0 (the node's default) or a number of seconds in (0, {lim:g}], got {timeout!r}")
+            raise RequestRefused(
+                field, f"must be 0 (the node's default) or a number of seconds in (0, {lim:g}], got {timeout!r}"
+            )
 
     def start(self, start: Mapping[str, float], field: str = "start") -> None:
         if len(start) > self.limits.max_start_joints:
-            raise RequestRefused(field, f"names {len(start)} joints, more than the maximum of {self.limits.max_start_joints}")
+            raise RequestRefused(
+                field, f"names {len(start)} joints, more than the maximum of {self.limits.max_start_joints}"
+            )
         for name, v in start.items():
             _no_nul(f"{field}.name", name)
             if not isinstance(v, (int, float)) or not math.isfinite(v):
                 raise RequestRefused(f"{field}.position", f"joint {name[:64]!r} has a non-finite position {v!r}")
 
-    def plan_request(self, domain: str, problem: str, goal: str, scene: str, start: Mapping[str, float],
-                     timeout: float) -> None:
+    def plan_request(
+        self, domain: str, problem: str, goal: str, scene: str, start: Mapping[str, float], timeout: float
+    ) -> None:
         """Bounds of a PlanTask request (files are checked where they are resolved)."""
         lim = self.limits
         self.text("goal", goal, lim.max_goal_chars, depth=True)
@@ -163,8 +164,15 @@ class RequestGuard:
 
     def resolution(self, resolution: float, field: str = "resolution") -> None:
         lim = self.limits.min_resolution
-        if not isinstance(resolution, (int, float)) or math.isnan(resolution) or resolution < 0 or math.isinf(resolution):
-            raise RequestRefused(field, f"must be 0 (the default) or a finite number >= {lim:g} rad, got {resolution!r}")
+        if (
+            not isinstance(resolution, (int, float))
+            or math.isnan(resolution)
+            or resolution < 0
+            or math.isinf(resolution)
+        ):
+            raise RequestRefused(
+                field, f"must be 0 (the default) or a finite number >= {lim:g} rad, got {resolution!r}"
+            )
         if 0 < resolution < lim:
             raise RequestRefused(field, f"{resolution:g} rad is finer than the minimum of {lim:g} rad")
 

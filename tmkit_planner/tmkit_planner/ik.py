@@ -24,8 +24,8 @@ from __future__ import annotations
 import math
 import time
 from collections import Counter
+from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Sequence
 
 import numpy as np
 import pinocchio as pin
@@ -35,10 +35,10 @@ from .scene import SceneModel, SceneState
 
 __all__ = [
     "FAILURE_REASONS",
-    "MotionPlanningError",
     "IKOptions",
     "IKSolution",
     "IKSolver",
+    "MotionPlanningError",
     "format_pose",
 ]
 
@@ -158,9 +158,7 @@ class IKSolver:
         self.frame = scene.end_effector if frame is None else frame
         self._fid = scene.robot_frame_id(self.frame)
         self._qidx = np.asarray(scene.group_indices, dtype=np.intp)
-        self._vidx = np.array(
-            [self.model.joints[self.model.getJointId(j)].idx_v for j in scene.group], dtype=np.intp
-        )
+        self._vidx = np.array([self.model.joints[self.model.getJointId(j)].idx_v for j in scene.group], dtype=np.intp)
         self._lo = scene.lower[self._qidx].copy()
         self._hi = scene.upper[self._qidx].copy()
         self._mimic_from_group = any(m.master in set(self._qidx.tolist()) for m in scene.mimics)
@@ -298,9 +296,7 @@ class IKSolver:
                         if not pairs:
                             limit_msgs = scene.limit_violations(q)
                 if ok and all(float(np.max(np.abs(s.q - q))) > 1e-3 for s in found):
-                    found.append(
-                        IKSolution(q.copy(), pe, re, iters, attempt, checks, ti, time.perf_counter() - t0)
-                    )
+                    found.append(IKSolution(q.copy(), pe, re, iters, attempt, checks, ti, time.perf_counter() - t0))
                     if len(found) >= count:
                         break
             if o.timeout is not None and time.perf_counter() - t0 > o.timeout:

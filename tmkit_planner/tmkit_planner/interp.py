@@ -15,11 +15,11 @@ from __future__ import annotations
 
 import bisect
 import math
-from typing import Iterator
+from collections.abc import Iterator
 
 import numpy as np
 
-__all__ = ["Interpolation", "LINEAR", "CUBIC", "QUINTIC"]
+__all__ = ["CUBIC", "LINEAR", "QUINTIC", "Interpolation"]
 
 LINEAR = "linear"
 CUBIC = "cubic"
@@ -151,7 +151,9 @@ class Interpolation:
         qq = basis @ self._c[j]
         return qq[0], qq[1], j, False
 
-    def segment_samples(self, j: int, m: int, include_end: bool = True) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    def segment_samples(
+        self, j: int, m: int, include_end: bool = True
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """``m`` (+1 with the end) evenly spaced samples of segment ``j``: (t, q, qd, qdd)."""
         T = self.segment_duration(j)
         tau = np.linspace(0.0, T, m + 1)[: m + 1 if include_end else m][:, None]

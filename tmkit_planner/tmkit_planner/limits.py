@@ -15,16 +15,16 @@ benchmarks) calls :func:`joint_limits`, so all of them agree.
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
-from typing import Mapping, Sequence
 
 import numpy as np
 
 __all__ = [
     "DEFAULT_ACCELERATION",
     "DEFAULT_JERK",
-    "Limits",
     "LimitError",
+    "Limits",
     "joint_limits",
 ]
 
@@ -65,13 +65,13 @@ class Limits:
         velocity,
         acceleration: float | np.ndarray | None = None,
         jerk: float | np.ndarray | None = None,
-    ) -> "Limits":
+    ) -> Limits:
         v = np.asarray(velocity, dtype=np.float64).reshape(-1)
         a = np.full_like(v, DEFAULT_ACCELERATION) if acceleration is None else np.broadcast_to(acceleration, v.shape)
         j = np.full_like(v, DEFAULT_JERK) if jerk is None else np.broadcast_to(jerk, v.shape)
         return cls(v, np.array(a, dtype=np.float64), np.array(j, dtype=np.float64))
 
-    def scaled(self, speed_scale: float) -> "Limits":
+    def scaled(self, speed_scale: float) -> Limits:
         """Limits for a speed scale s in (0, 1]: velocity*s, acceleration*s^2, jerk*s^3.
 
         Scaling this way slows the same profile down uniformly in time.
@@ -81,7 +81,7 @@ class Limits:
         s = float(speed_scale)
         return Limits(self.velocity * s, self.acceleration * s * s, self.jerk * s**3)
 
-    def select(self, indices: Sequence[int] | np.ndarray) -> "Limits":
+    def select(self, indices: Sequence[int] | np.ndarray) -> Limits:
         i = np.asarray(indices, dtype=np.intp)
         return Limits(self.velocity[i], self.acceleration[i], self.jerk[i])
 
@@ -119,7 +119,7 @@ def joint_limits(
         raise LimitError(
             f"joint{'s' if len(missing) > 1 else ''} {', '.join(missing)} "
             f"{'have' if len(missing) > 1 else 'has'} no positive velocity limit in {urdf} "
-            f"(add <limit velocity=\"...\"/> to the joint)"
+            f'(add <limit velocity="..."/> to the joint)'
         )
     spec_limits = getattr(getattr(getattr(scene, "spec", None), "robot", None), "limits", None) or {}
     acc = (

@@ -44,8 +44,9 @@ import math
 import time
 import weakref
 from collections import deque
+from collections.abc import Sequence
 from dataclasses import dataclass, field
-from typing import TYPE_CHECKING, Any, Sequence
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import pinocchio as pin
@@ -54,9 +55,9 @@ from ompl import geometric as og
 from ompl import util as ou
 
 from . import timing
-from .limits import LimitError, joint_limits
 from .checker import DEFAULT_RESOLUTION, Checker
 from .ik import FAILURE_REASONS, IKOptions, IKSolution, IKSolver, MotionPlanningError
+from .limits import LimitError, joint_limits
 from .planfile import MotionPlan
 from .scene import ConfigurationError, SceneModel, SceneState
 
@@ -64,17 +65,17 @@ if TYPE_CHECKING:  # pragma: no cover
     from trajectory_msgs.msg import JointTrajectory
 
 __all__ = [
-    "FAILURE_REASONS",
     "DEFAULT_PLANNER",
     "DEFAULT_SAMPLE_PERIOD",
-    "MotionPlanningError",
-    "UnknownPlannerError",
-    "PlanStats",
-    "MotionResult",
+    "FAILURE_REASONS",
     "MotionPlanner",
+    "MotionPlanningError",
+    "MotionResult",
+    "PlanStats",
+    "UnknownPlannerError",
     "available_planners",
-    "to_joint_trajectory",
     "path_length",
+    "to_joint_trajectory",
 ]
 
 #: The planner used when none is named.
@@ -179,7 +180,8 @@ class PlanStats:
     def to_dict(self) -> dict[str, float | int]:
         """JSON-ready: times in milliseconds, counts as they are."""
         d: dict[str, float | int] = {
-            f"{k}_ms": round(getattr(self, k) * 1e3, 4) for k in ("total", "ik", "direct", "ompl", "simplify", "recheck")
+            f"{k}_ms": round(getattr(self, k) * 1e3, 4)
+            for k in ("total", "ik", "direct", "ompl", "simplify", "recheck")
         }
         for k in (
             "state_checks",
@@ -252,7 +254,7 @@ class MotionResult:
         }
 
 
-def to_joint_trajectory(timed: MotionPlan, frame_id: str = "") -> "JointTrajectory":
+def to_joint_trajectory(timed: MotionPlan, frame_id: str = "") -> JointTrajectory:
     """``trajectory_msgs/JointTrajectory`` of a timed motion: one point per waypoint."""
     from .planmsg import motion_to_trajectory  # ROS message types only here
 
@@ -262,11 +264,11 @@ def to_joint_trajectory(timed: MotionPlan, frame_id: str = "") -> "JointTrajecto
 class _MotionValidator(ob.MotionValidator):
     """OMPL motion validator that interpolates like :meth:`Checker.check_path`."""
 
-    def __init__(self, si: ob.SpaceInformation, planner: "MotionPlanner"):
+    def __init__(self, si: ob.SpaceInformation, planner: MotionPlanner):
         super().__init__(si)
         self._planner = weakref.proxy(planner)
 
-    def checkMotion(self, s1: ob.State, s2: ob.State) -> bool:  # noqa: N802 - OMPL's name
+    def checkMotion(self, s1: ob.State, s2: ob.State) -> bool:
         return self._planner._motion_valid(s1, s2)
 
 
@@ -559,7 +561,9 @@ class MotionPlanner:
         for G in candidates:
             # the ends are the query's, exactly
             if float(np.max(np.abs(G[0] - gs))) > 1e-6 or float(np.linalg.norm(G[-1] - gg)) > self.resolution + 1e-9:
-                return self._fail("no_path", f"{name} returned a path that does not join start and goal", name, stats, t0)
+                return self._fail(
+                    "no_path", f"{name} returned a path that does not join start and goal", name, stats, t0
+                )
             G[0] = gs
             if float(np.max(np.abs(G[-1] - gg))) <= 1e-9:
                 G[-1] = gg

@@ -15,15 +15,16 @@ import os
 import signal
 import sys
 import threading
-from typing import Any, Callable
+from collections.abc import Callable
+from typing import Any
 
 import rclpy
-from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor, ParameterType
+from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
 from rclpy.executors import Executor, ExternalShutdownException
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 
-__all__ = ["declare", "spin_until_shutdown", "EXIT_DEADLINE"]
+__all__ = ["EXIT_DEADLINE", "declare", "spin_until_shutdown"]
 
 #: Seconds from the shutdown signal to the end of the process at the latest.
 EXIT_DEADLINE = 1.8
@@ -72,9 +73,9 @@ def declare(
         d.integer_range = [IntegerRange(from_value=int(ir[0]), to_value=int(ir[1]), step=1)]
     if isinstance(default, float):
         _float_names(node).add(name)
-        ov = node._parameter_overrides.get(name)  # noqa: SLF001 (rclpy keeps overrides here)
+        ov = node._parameter_overrides.get(name)
         if ov is not None and ov.type_ == Parameter.Type.INTEGER:
-            node._parameter_overrides[name] = Parameter(name, Parameter.Type.DOUBLE, float(ov.value))  # noqa: SLF001
+            node._parameter_overrides[name] = Parameter(name, Parameter.Type.DOUBLE, float(ov.value))
     return node.declare_parameter(name, default, d).value
 
 
@@ -91,8 +92,9 @@ def _hard_exit_after(seconds: float, code: int) -> None:
     t.start()
 
 
-def spin_until_shutdown(node: Node, executor: Executor, on_exit: Callable[[], None] | None = None,
-                        stop: Callable[[], None] | None = None) -> None:
+def spin_until_shutdown(
+    node: Node, executor: Executor, on_exit: Callable[[], None] | None = None, stop: Callable[[], None] | None = None
+) -> None:
     """Spin ``node`` on ``executor`` until SIGINT/SIGTERM or shutdown, then clean up once.
 
     The executor spins on a thread of its own while the main thread waits for the
@@ -107,7 +109,7 @@ def spin_until_shutdown(node: Node, executor: Executor, on_exit: Callable[[], No
     """
     stop_requested = threading.Event()
 
-    def on_signal(signum, frame) -> None:  # noqa: ARG001
+    def on_signal(signum, frame) -> None:
         stop_requested.set()
 
     in_main = threading.current_thread() is threading.main_thread()

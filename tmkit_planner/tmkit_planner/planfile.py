@@ -19,36 +19,38 @@ The module is ROS-free; see :mod:`tmkit_planner.planmsg` for the conversions to
 
 from __future__ import annotations
 
+import contextlib
 import math
 import os
 import re
 import stat
 import threading
+from collections.abc import Iterable, Iterator
 from dataclasses import dataclass, field
-from typing import IO, Iterable, Iterator, Sequence, Union
+from typing import IO, Union
 
 import numpy as np
 import orjson
 
 __all__ = [
+    "MAX_FILE_BYTES",
+    "MAX_REPORTED_ERRORS",
+    "TMKIT_NUMBER",
     "Action",
     "MotionPlan",
-    "Reparent",
     "Op",
     "Plan",
-    "PlanSummary",
     "PlanFileError",
+    "PlanSummary",
+    "Reparent",
+    "decode",
+    "dumps",
     "parse_file",
-    "parse_string",
     "parse_stream",
+    "parse_string",
+    "read_bytes",
     "write",
     "write_file",
-    "dumps",
-    "MAX_REPORTED_ERRORS",
-    "MAX_FILE_BYTES",
-    "TMKIT_NUMBER",
-    "read_bytes",
-    "decode",
 ]
 
 #: A parse stops collecting errors after this many (the first is always raised).
@@ -160,9 +162,7 @@ class MotionPlan:
         if w.ndim == 1 and w.size == len(self.variables):
             w = w.reshape(1, -1)
         if w.ndim != 2 or w.shape[1] != len(self.variables):
-            raise ValueError(
-                f"waypoints must have shape (n, {len(self.variables)}), got {w.shape}"
-            )
+            raise ValueError(f"waypoints must have shape (n, {len(self.variables)}), got {w.shape}")
         if w.shape[0] == 0:
             raise ValueError("a motion plan needs at least one waypoint")
         if not np.isfinite(w).all():
@@ -233,7 +233,7 @@ class MotionPlan:
         """Time of the last waypoint (s), or None for an untimed motion."""
         return None if self.times is None else float(self.times[-1])
 
-    def geometry(self) -> "MotionPlan":
+    def geometry(self) -> MotionPlan:
         """The same waypoints without timing (what a plan file holds)."""
         return MotionPlan(self.variables, self.waypoints)
 
@@ -298,7 +298,7 @@ class Plan:
     def reparents(self) -> list[Reparent]:
         return [op for op in self.ops if isinstance(op, Reparent)]
 
-    def geometry(self) -> "Plan":
+    def geometry(self) -> Plan:
         """The same plan with every motion untimed (what a plan file holds)."""
         return Plan([op.geometry() if isinstance(op, MotionPlan) else op for op in self.ops])
 
@@ -318,11 +318,9 @@ class Plan:
         Raises ValueError unless the plan is exactly one motion plan with one waypoint.
         """
         if len(self.ops) != 1 or not isinstance(self.ops[0], MotionPlan) or len(self.ops[0]) != 1:
-            raise ValueError(
-                "a start-configuration plan file must hold exactly one 'm' line and one 'p' line"
-            )
+            raise ValueError("a start-configuration plan file must hold exactly one 'm' line and one 'p' line")
         mp = self.ops[0]
-        return dict(zip(mp.variables, mp.waypoints[0].tolist()))
+        return dict(zip(mp.variables, mp.waypoints[0].tolist(), strict=True))
 
     def to_string(self, header: str | None = None) -> str:
         return dumps(self, header=header)
@@ -581,8 +579,7 @@ class _Parser:
                 self.error(
                     lineno,
                     t.start() + off + 1,
-                    f"character {_char_name(c)} is not allowed in a name "
-                    "(names are printable ASCII without blanks)",
+                    f"character {_char_name(c)} is not allowed in a name (names are printable ASCII without blanks)",
                 )
                 ok = False
         return ok
@@ -595,9 +592,7 @@ class _Parser:
             if len(tokens) == 2:
                 break
         if len(tokens) != 2:
-            self.error(
-                lineno, i + 1, f"reparent 'r' needs exactly two names (FRAME NEW_PARENT), got {len(tokens)}"
-            )
+            self.error(lineno, i + 1, f"reparent 'r' needs exactly two names (FRAME NEW_PARENT), got {len(tokens)}")
             return
         if not self._names(lineno, line, tokens):
             return
@@ -669,8 +664,7 @@ class _Parser:
             self.error(
                 lineno,
                 i + 1,
-                f"waypoint has {len(toks)} values but the motion plan 'm' on line {self.m_line} "
-                f"has {k} variables",
+                f"waypoint has {len(toks)} values but the motion plan 'm' on line {self.m_line} has {k} variables",
             )
             ok = False
         if not ok:
@@ -818,8 +812,6 @@ def write_file(plan: Plan, path: str | os.PathLike[str], header: str | None = No
             write(plan, f, header=header)
         os.replace(tmp, p)
     except BaseException:
-        try:
+        with contextlib.suppress(OSError):
             os.unlink(tmp)
-        except OSError:
-            pass
         raise

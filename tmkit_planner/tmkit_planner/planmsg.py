@@ -18,25 +18,25 @@ from __future__ import annotations
 
 import array
 import math
-from typing import Mapping, Sequence
+from collections.abc import Mapping, Sequence
 
 import numpy as np
-from builtin_interfaces.msg import Duration
-from builtin_interfaces.msg import Time
-from tmkit_msgs.msg import PlanOp, TaskMotionPlan
+from builtin_interfaces.msg import Duration, Time
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
+
+from tmkit_msgs.msg import PlanOp, TaskMotionPlan
 
 from .planfile import Action, MotionPlan, Plan, Reparent
 
 __all__ = [
-    "plan_to_msg",
-    "msg_to_plan",
-    "motion_to_trajectory",
-    "trajectory_to_motion",
     "duration_to_seconds",
+    "motion_to_trajectory",
+    "msg_to_plan",
+    "plan_to_msg",
+    "quantize_times",
     "seconds_to_duration",
     "trajectory_times",
-    "quantize_times",
+    "trajectory_to_motion",
 ]
 
 
@@ -83,7 +83,7 @@ def motion_to_trajectory(
             motion.velocities if velocities is None else velocities,
             motion.accelerations if accelerations is None else accelerations,
         )
-    n, k = motion.waypoints.shape
+    n, _k = motion.waypoints.shape
     traj = JointTrajectory()
     traj.header.frame_id = frame_id
     traj.joint_names = list(motion.variables)
@@ -108,11 +108,10 @@ def _field(traj: JointTrajectory, name: str, k: int) -> np.ndarray | None:
     if not any(lens):
         return None
     out = np.empty((len(traj.points), k))
-    for i, (p, ln) in enumerate(zip(traj.points, lens)):
+    for i, (p, ln) in enumerate(zip(traj.points, lens, strict=True)):
         if ln != k:
             raise ValueError(
-                f"trajectory point {i} has {ln} {name} for {k} joint names "
-                f"(give {name} for every point or for none)"
+                f"trajectory point {i} has {ln} {name} for {k} joint names (give {name} for every point or for none)"
             )
         v = getattr(p, name)
         out[i] = np.frombuffer(v, dtype=np.float64) if isinstance(v, array.array) else v

@@ -24,7 +24,6 @@ full ROS 2 install, or ``tmkit node planner --ros-args ...`` here.
 from __future__ import annotations
 
 import dataclasses
-
 import os
 import sys
 import threading
@@ -37,6 +36,7 @@ from rclpy.callback_groups import ReentrantCallbackGroup
 from rclpy.executors import MultiThreadedExecutor
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+
 from tmkit_msgs.action import PlanTaskMotion
 from tmkit_msgs.msg import CheckReport, TaskMotionPlan
 from tmkit_msgs.srv import CheckPlan, PlanTask
@@ -46,7 +46,7 @@ from .nodeutil import declare, spin_until_shutdown
 from .pool import PlanningPool, default_workers
 from .service import PlanAnswer, PlanningService, PlanRequest
 from .tamp import TampOptions
-from .world import WorldError, WorldState
+from .world import WorldState
 from .worldmsg import WORLD_QOS, WORLD_TOPIC, WorldStateMsg, msg_to_world
 
 #: QoS of tmkit/plan: late subscribers (an executor started later) get the last plan.
@@ -66,33 +66,62 @@ _AT_START = "read at start"
 def _start_dict(js) -> dict[str, float]:
     if len(js.name) != len(js.position):
         raise ValueError(f"start: {len(js.name)} joint names but {len(js.position)} positions")
-    return dict(zip(js.name, (float(x) for x in js.position)))
+    return dict(zip(js.name, (float(x) for x in js.position), strict=True))
 
 
 class PlannerNode(Node):
     def __init__(self) -> None:
         super().__init__("tmkit_planner")
         p = lambda *a, **k: declare(self, *a, **k)  # noqa: E731
-        scene = p("scene", "panda_blocks", "Default scene: bundled name or path to a scene YAML file.", read_only=_AT_START)
-        domain = p("domain", "", "Default PDDL domain: path or bundled name; empty = the semantics' own.", read_only=_AT_START)
+        scene = p(
+            "scene", "panda_blocks", "Default scene: bundled name or path to a scene YAML file.", read_only=_AT_START
+        )
+        domain = p(
+            "domain", "", "Default PDDL domain: path or bundled name; empty = the semantics' own.", read_only=_AT_START
+        )
         semantics = p("semantics", "blocks", "Domain semantics: 'blocks' or a Python file.", read_only=_AT_START)
         p("timeout", 60.0, "Default planning time limit (s) when a request gives 0.", fp=(0.001, 86400.0))
         p("seed", 0, "Default motion-layer seed when a request gives a negative seed.", ir=(0, 2**31 - 1))
-        self.output_dir = p("output_dir", "", "Directory to write each plan file to; empty = do not write.", read_only=_AT_START)
-        planner = p("planner", "RRTConnect", "OMPL geometric planner (RRTConnect, RRT, PRM, BiTRRT, ...).", read_only=_AT_START)
+        self.output_dir = p(
+            "output_dir", "", "Directory to write each plan file to; empty = do not write.", read_only=_AT_START
+        )
+        planner = p(
+            "planner", "RRTConnect", "OMPL geometric planner (RRTConnect, RRT, PRM, BiTRRT, ...).", read_only=_AT_START
+        )
         horizon = p("max_horizon", 40, "Longest task plan considered.", read_only=_AT_START, ir=(1, 1000))
-        motion_timeout = p("motion_timeout", 2.0, "Time limit (s) of one motion query.", read_only=_AT_START, fp=(0.001, 3600.0))
+        motion_timeout = p(
+            "motion_timeout", 2.0, "Time limit (s) of one motion query.", read_only=_AT_START, fp=(0.001, 3600.0)
+        )
         self.frame_id = p("frame_id", "world", "frame_id of published plans.", read_only=_AT_START)
-        roots = p("allowed_roots", "", "Directories (':'-separated) whose files requests may name; empty = bundled "
-                  "data and package share dirs.", read_only=_AT_START)
-        self.use_world = p("use_world", True, "Plan from the latest world on tmkit/world when a request gives no start world "
-                           "(false: always from the scene file's start).", read_only=_AT_START)
-        workers = p("workers", default_workers(), "Planning worker processes (1: plan in the node, one at a time).",
-                    read_only=_AT_START, ir=(1, 256))
-        settings = dict(scene=scene, domain=domain, semantics=semantics,
-                        timeout=float(self.get_parameter("timeout").value),
-                        seed=int(self.get_parameter("seed").value), allowed_roots=roots,
-                        options=TampOptions(planner=planner, max_horizon=horizon, motion_timeout=motion_timeout))
+        roots = p(
+            "allowed_roots",
+            "",
+            "Directories (':'-separated) whose files requests may name; empty = bundled data and package share dirs.",
+            read_only=_AT_START,
+        )
+        self.use_world = p(
+            "use_world",
+            True,
+            "Plan from the latest world on tmkit/world when a request gives no start world "
+            "(false: always from the scene file's start).",
+            read_only=_AT_START,
+        )
+        workers = p(
+            "workers",
+            default_workers(),
+            "Planning worker processes (1: plan in the node, one at a time).",
+            read_only=_AT_START,
+            ir=(1, 256),
+        )
+        settings = dict(
+            scene=scene,
+            domain=domain,
+            semantics=semantics,
+            timeout=float(self.get_parameter("timeout").value),
+            seed=int(self.get_parameter("seed").value),
+            allowed_roots=roots,
+            options=TampOptions(planner=planner, max_horizon=horizon, motion_timeout=motion_timeout),
+        )
         self.service = PlanningService(**settings)
         self.pool = PlanningPool(workers, **settings) if workers > 1 else None
         self._pool_args = (workers, settings)
@@ -136,11 +165,14 @@ class PlannerNode(Node):
             if min_version > 0:
                 ok = self._world_cv.wait_for(
                     lambda: (self._world is not None and self._world.version >= min_version) or self._stopping.is_set(),
-                    timeout=wait)
+                    timeout=wait,
+                )
                 if not ok or self._world is None or self._world.version < min_version:
                     have = "none" if self._world is None else str(self._world.version)
-                    raise ValueError(f"min_world_version {min_version}: no such world received on {WORLD_TOPIC} "
-                                     f"within {wait:g} s (latest: {have})")
+                    raise ValueError(
+                        f"min_world_version {min_version}: no such world received on {WORLD_TOPIC} "
+                        f"within {wait:g} s (latest: {have})"
+                    )
             return self._world
 
     def _start_world(self, r, scene_spec: str) -> WorldState | None:
@@ -157,7 +189,9 @@ class PlannerNode(Node):
         except Exception:
             return w  # the planning call reports the bad scene
         if w.scene and w.scene != name:
-            self.get_logger().info(f"the current world is of scene '{w.scene}'; planning on scene '{name}' from its file's start")
+            self.get_logger().info(
+                f"the current world is of scene '{w.scene}'; planning on scene '{name}' from its file's start"
+            )
             return None
         return w
 
@@ -180,12 +214,17 @@ class PlannerNode(Node):
         if self._stopping.is_set():
             return PlanAnswer(False, "canceled", "the planner is shutting down")
         where = f"world version {req.world.version}" if req.world is not None else "the scene file's start"
-        self.get_logger().info(f"planning: goal {req.goal or '<from problem>'} on scene "
-                               f"'{req.scene or self.service.default_scene}' from {where}")
+        self.get_logger().info(
+            f"planning: goal {req.goal or '<from problem>'} on scene "
+            f"'{req.scene or self.service.default_scene}' from {where}"
+        )
         if self.pool is not None:  # in a free worker process (queued when all are busy)
             # the workers were started with the defaults of that time: send today's
-            req = dataclasses.replace(req, timeout=req.timeout or self.service.default_timeout,
-                                      seed=req.seed if req.seed >= 0 else self.service.default_seed)
+            req = dataclasses.replace(
+                req,
+                timeout=req.timeout or self.service.default_timeout,
+                seed=req.seed if req.seed >= 0 else self.service.default_seed,
+            )
             try:
                 ans = self.pool.plan(req, progress=progress, cancel=stop)
             except Exception as e:  # a worker died (killed, out of memory) or the pool is closing
@@ -193,8 +232,12 @@ class PlannerNode(Node):
                     return PlanAnswer(False, "canceled", "the planner is shutting down")
                 self.get_logger().error(f"planning worker failed ({type(e).__name__}: {e}); restarting the workers")
                 self._restart_pool()
-                return PlanAnswer(False, "error", f"the planning worker failed ({type(e).__name__}); "
-                                  "the workers were restarted, send the request again")
+                return PlanAnswer(
+                    False,
+                    "error",
+                    f"the planning worker failed ({type(e).__name__}); "
+                    "the workers were restarted, send the request again",
+                )
         else:
             with self._plan_lock:  # one planning call at a time; others wait here (queued)
                 ans = self.service.plan(req, progress=progress, cancel=stop)
@@ -235,8 +278,13 @@ class PlannerNode(Node):
 
     def _request(self, r) -> PlanRequest:
         return PlanRequest(
-            domain=r.domain, problem=r.problem, goal=r.goal, scene=r.scene,
-            start=_start_dict(r.start) if r.start.name else {}, timeout=float(r.timeout), seed=int(r.seed),
+            domain=r.domain,
+            problem=r.problem,
+            goal=r.goal,
+            scene=r.scene,
+            start=_start_dict(r.start) if r.start.name else {},
+            timeout=float(r.timeout),
+            seed=int(r.seed),
             world=self._start_world(r, r.scene),
         )
 

@@ -23,14 +23,20 @@ from it, it is a motion of length zero.
 
 from __future__ import annotations
 
-from typing import Mapping, Sequence
+from collections.abc import Mapping, Sequence
 
 import numpy as np
 
 from .planfile import MotionPlan, Plan
 
-__all__ = ["start_header", "plan_start", "with_start_header", "header_file", "settle_start_header",
-           "StartHeaderMismatch"]
+__all__ = [
+    "StartHeaderMismatch",
+    "header_file",
+    "plan_start",
+    "settle_start_header",
+    "start_header",
+    "with_start_header",
+]
 
 
 def start_header(plan: Plan) -> dict[str, float] | None:
@@ -44,7 +50,7 @@ def start_header(plan: Plan) -> dict[str, float] | None:
     first = plan[0]
     if not isinstance(first, MotionPlan) or len(first) != 1:
         return None
-    return {v: float(x) for v, x in zip(first.variables, first.waypoints[0])}
+    return {v: float(x) for v, x in zip(first.variables, first.waypoints[0], strict=True)}
 
 
 def plan_start(plan: Plan, explicit: Plan | Mapping[str, float] | None = None) -> dict[str, float] | None:
@@ -117,8 +123,11 @@ def settle_start_header(plan: Plan, current: Mapping[str, float], tolerance: flo
     header = start_header(plan)
     if header is None:
         return plan
-    off = [(v, x, float(current[v])) for v, x in header.items()
-           if v in current and not abs(x - float(current[v])) <= tolerance]
+    off = [
+        (v, x, float(current[v]))
+        for v, x in header.items()
+        if v in current and not abs(x - float(current[v])) <= tolerance
+    ]
     if off:
         shown = ", ".join(f"{v} = {x:g} (robot at {c:g})" for v, x, c in off[:6])
         more = f" and {len(off) - 6} more" if len(off) > 6 else ""
@@ -128,7 +137,14 @@ def settle_start_header(plan: Plan, current: Mapping[str, float], tolerance: flo
             f"{tolerance:g}; move the robot there first, or drop the header to start from here"
         )
     first: MotionPlan = plan[0]
-    row = np.array([[float(current[v]) if v in current else float(x)
-                     for v, x in zip(first.variables, first.waypoints[0])]], dtype=np.float64)
+    row = np.array(
+        [
+            [
+                float(current[v]) if v in current else float(x)
+                for v, x in zip(first.variables, first.waypoints[0], strict=True)
+            ]
+        ],
+        dtype=np.float64,
+    )
     settled = MotionPlan(list(first.variables), row, first.times, first.velocities, first.accelerations)
     return Plan([settled, *list(plan.ops)[1:]])

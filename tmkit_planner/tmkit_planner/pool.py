@@ -22,12 +22,14 @@ threads or DDS state) and load the default scene once, in the background.
 
 from __future__ import annotations
 
+import contextlib
 import multiprocessing as mp
 import os
 import queue
 import threading
+from collections.abc import Callable
 from concurrent.futures import Future, ProcessPoolExecutor
-from typing import Any, Callable
+from typing import Any
 
 from .service import PlanAnswer, PlanningService, PlanRequest
 
@@ -70,10 +72,8 @@ def _warm(barrier: Any = None) -> int:
     except Exception:  # a bad default scene is reported per request, not here
         pass
     if barrier is not None:  # hold this worker until every worker has a warm-up task
-        try:
+        with contextlib.suppress(Exception):
             barrier.wait(timeout=120)
-        except Exception:
-            pass
     return os.getpid()
 
 
@@ -82,8 +82,10 @@ def _plan(req: PlanRequest, events: Any = None, cancel_flag: Any = None) -> Plan
     progress = None
     cancel = None
     if events is not None:
+
         def progress(kind: str, info: dict) -> None:
             events.put((kind, dict(info)))
+
     if cancel_flag is not None:
         cancel = cancel_flag.is_set
     ans = _service.plan(req, progress=progress, cancel=cancel)
@@ -189,7 +191,7 @@ class PlanningPool:
             self._manager.shutdown()
             self._manager = None
 
-    def __enter__(self) -> "PlanningPool":
+    def __enter__(self) -> PlanningPool:
         return self
 
     def __exit__(self, *exc: Any) -> None:

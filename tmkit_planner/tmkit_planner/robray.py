@@ -35,11 +35,11 @@ from pathlib import Path
 from typing import Any
 
 __all__ = [
-    "RobrayError",
-    "RobrayGeometry",
-    "RobrayFrame",
-    "RobrayScene",
     "BUILTIN_TYPES",
+    "RobrayError",
+    "RobrayFrame",
+    "RobrayGeometry",
+    "RobrayScene",
     "parse_file",
     "parse_string",
 ]
@@ -220,8 +220,23 @@ class _Class:
 
 _FRAME_KEYS = {"parent", "translation", "quaternion", "rpy", "type", "axis", "offset", "variable", "isa"}
 _GEOM_KEYS = {
-    "shape", "mesh", "dimension", "radius", "height", "color", "alpha", "scale", "isa",
-    "visual", "collision", "no-shadow", "specular", "delta", "thickness", "start_radius", "end_radius",
+    "shape",
+    "mesh",
+    "dimension",
+    "radius",
+    "height",
+    "color",
+    "alpha",
+    "scale",
+    "isa",
+    "visual",
+    "collision",
+    "no-shadow",
+    "specular",
+    "delta",
+    "thickness",
+    "start_radius",
+    "end_radius",
 }
 _CLASS_KEYS = _GEOM_KEYS | _FRAME_KEYS
 
@@ -268,7 +283,7 @@ class _Parser:
         except OSError:
             real = shown
         if real in self.stack:
-            chain = " -> ".join(self.stack[self.stack.index(real):] + [real])
+            chain = " -> ".join([*self.stack[self.stack.index(real) :], real])
             raise (loc or Loc(shown, 1, 1)).err(f"include cycle: {chain}")
         try:
             text = path.read_text(encoding="utf-8")
@@ -279,7 +294,7 @@ class _Parser:
         except (OSError, UnicodeDecodeError) as e:
             raise (loc or Loc(shown, 1, 1)).err(f"cannot read {shown}: {e}") from None
         self.scene.files.append(shown)
-        sub = _Parser(self.scene, self.defs, self.classes, self.stack + [real])
+        sub = _Parser(self.scene, self.defs, self.classes, [*self.stack, real])
         sub.base = path.parent  # type: ignore[attr-defined]
         sub.toks = tokenize(text, shown)
         sub.statements()
@@ -309,8 +324,9 @@ class _Parser:
                 a = self.name_tok("a frame name after 'allow_collision'")
                 b = self.name_tok("a second frame name after 'allow_collision'")
                 self.expect("punct", ";", "';' after allow_collision")
-                self.scene.allowed_collisions.append((a.value if a.kind == "string" else a.text,
-                                                      b.value if b.kind == "string" else b.text, a.loc))
+                self.scene.allowed_collisions.append(
+                    (a.value if a.kind == "string" else a.text, b.value if b.kind == "string" else b.text, a.loc)
+                )
             else:
                 got = "end of file" if t.kind == "eof" else repr(t.text)
                 raise t.loc.err(f"expected a statement (include, def, class, frame, allow_collision), got {got}")
@@ -318,7 +334,9 @@ class _Parser:
     def name_tok(self, what: str) -> Tok:
         t = self.next()
         if t.kind not in ("ident", "string"):
-            raise t.loc.err(f"expected {what}, got {t.text!r}" if t.kind != "eof" else f"expected {what}, got end of file")
+            raise t.loc.err(
+                f"expected {what}, got {t.text!r}" if t.kind != "eof" else f"expected {what}, got end of file"
+            )
         return t
 
     # -- expressions (precedence climbing)
@@ -377,7 +395,9 @@ class _Parser:
         if t.kind == "ident":
             if t.text not in self.defs:
                 known = ", ".join(sorted(self.defs)) or "none"
-                raise t.loc.err(f"undefined name '{t.text}' in an expression (defined so far: {known}; built-in: pi, deg)")
+                raise t.loc.err(
+                    f"undefined name '{t.text}' in an expression (defined so far: {known}; built-in: pi, deg)"
+                )
             return self.defs[t.text]
         if t.kind == "punct" and t.text == "(":
             v = self.expr()
@@ -428,7 +448,9 @@ class _Parser:
                 got = "end of file" if t.kind == "eof" else repr(t.text)
                 raise t.loc.err(f"expected an attribute name or '}}' in {what}, got {got}")
             if t.text not in allowed:
-                raise t.loc.err(f"unknown attribute '{t.text}' in {what}; expected one of: {', '.join(sorted(allowed))}")
+                raise t.loc.err(
+                    f"unknown attribute '{t.text}' in {what}; expected one of: {', '.join(sorted(allowed))}"
+                )
             if t.text == "isa":
                 n = self.name_tok("a class name after 'isa'")
                 self.expect("punct", ";", "';' after the class name")
@@ -448,7 +470,9 @@ class _Parser:
                 types |= c.types
             elif name not in BUILTIN_TYPES:
                 known = ", ".join(sorted(self.classes)) or "none"
-                raise loc.err(f"unknown class '{name}' (classes so far: {known}; built-in types: {', '.join(sorted(BUILTIN_TYPES))})")
+                raise loc.err(
+                    f"unknown class '{name}' (classes so far: {known}; built-in types: {', '.join(sorted(BUILTIN_TYPES))})"
+                )
             types.add(name)
         for p in props:  # own attributes win
             merged[p.key] = p
@@ -489,7 +513,9 @@ class _Parser:
         parent = enclosing
         if "parent" in merged:
             if enclosing is not None:
-                raise merged["parent"].loc.err(f"{what} is nested in frame '{enclosing}' and cannot name another parent")
+                raise merged["parent"].loc.err(
+                    f"{what} is nested in frame '{enclosing}' and cannot name another parent"
+                )
             pv = merged["parent"].value
             if not isinstance(pv, (_Sym, str)):
                 raise merged["parent"].loc.err(f"{what}: parent must be a frame name, got {pv!r}")
@@ -545,7 +571,9 @@ class _Parser:
                 return None
             v = merged[key].value
             if not isinstance(v, float) or not math.isfinite(v) or (positive and v <= 0):
-                raise merged[key].loc.err(f"{gw}: {key} needs a {'positive ' if positive else ''}number, got {_show(v)}")
+                raise merged[key].loc.err(
+                    f"{gw}: {key} needs a {'positive ' if positive else ''}number, got {_show(v)}"
+                )
             return v
 
         mesh = None

@@ -21,18 +21,20 @@ the offending key, e.g.
 
 from __future__ import annotations
 
+import contextlib
 import importlib.util
 import math
 import os
 import reprlib
-import stat
 import site
+import stat
 import sys
 import sysconfig
 import xml.etree.ElementTree as ET
+from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass, field, replace
 from pathlib import Path
-from typing import Any, Iterable, Mapping, Sequence
+from typing import Any
 
 import coal
 import numpy as np
@@ -40,37 +42,37 @@ import pinocchio as pin
 import yaml
 
 __all__ = [
-    "SceneError",
-    "ConfigurationError",
-    "ReparentError",
-    "GeometrySpec",
-    "FrameSpec",
-    "RobotSpec",
-    "SceneSpec",
-    "SceneState",
-    "SceneModel",
-    "FRAME_TYPES",
-    "WORLD",
     "DEFAULT_CONTACT_TOLERANCE",
     "EXAMPLE_ROBOT_DATA_ROBOTS",
+    "FRAME_TYPES",
+    "WORLD",
+    "ConfigurationError",
+    "FrameSpec",
+    "GeometrySpec",
+    "ReparentError",
+    "RobotSpec",
+    "SceneError",
+    "SceneModel",
+    "SceneSpec",
+    "SceneState",
     "bundled_scenes",
-    "resolve_scene",
-    "parse_scene_file",
-    "parse_scene_dict",
-    "load_scene",
     "example_robot_data_share",
-    "package_dirs",
-    "pose_to_xyzquat",
-    "xyzquat_to_pose",
     "is_robray",
     "is_urdf",
-    "resolve_urdf",
-    "map_amino_name",
-    "robot_from_urdf",
-    "parse_scene_args",
-    "load_scene_args",
     "load_goal_scene",
+    "load_scene",
+    "load_scene_args",
+    "map_amino_name",
+    "package_dirs",
+    "parse_scene_args",
+    "parse_scene_dict",
+    "parse_scene_file",
+    "pose_to_xyzquat",
+    "resolve_scene",
+    "resolve_urdf",
+    "robot_from_urdf",
     "split_scene_arg",
+    "xyzquat_to_pose",
 ]
 
 #: Name of the root frame (Pinocchio's ``universe``).
@@ -310,10 +312,8 @@ def package_dirs() -> list[str]:
     ``ROS_PACKAGE_PATH``.
     """
     dirs: list[str] = []
-    try:
+    with contextlib.suppress(FileNotFoundError):
         dirs.append(str(example_robot_data_share()))
-    except FileNotFoundError:
-        pass
     for prefix in os.environ.get("AMENT_PREFIX_PATH", "").split(os.pathsep):
         if prefix:
             dirs.append(os.path.join(prefix, "share"))
@@ -349,7 +349,7 @@ def _resolve_uri(uri: str, base_dir: Path, allow=None) -> Path | None:
     return p if p.exists() else None
 
 
-def _check_file_size(ctx: "_Ctx", path: Path, key: str, limit: int, what: str) -> None:
+def _check_file_size(ctx: _Ctx, path: Path, key: str, limit: int, what: str) -> None:
     try:
         st = path.stat()
     except OSError as e:
@@ -427,16 +427,12 @@ def _construct_mapping(loader: _UniqueKeyLoader, node: yaml.MappingNode, deep: b
     for key_node, value_node in node.value:
         key = loader.construct_object(key_node, deep=deep)
         if key in out:
-            raise yaml.constructor.ConstructorError(
-                None, None, f"duplicate key {key!r}", key_node.start_mark
-            )
+            raise yaml.constructor.ConstructorError(None, None, f"duplicate key {key!r}", key_node.start_mark)
         out[key] = loader.construct_object(value_node, deep=deep)
     return out
 
 
-_UniqueKeyLoader.add_constructor(
-    yaml.resolver.BaseResolver.DEFAULT_MAPPING_TAG, _construct_mapping
-)
+_UniqueKeyLoader.add_constructor(yaml.resolver.BaseResolver.DEFAULT_MAPPING_TAG, _construct_mapping)
 
 
 class _Ctx:
@@ -483,11 +479,7 @@ class _Ctx:
         return float(value)
 
     def numbers(self, value: Any, key: str, n: int, what: str) -> tuple[float, ...]:
-        if (
-            not isinstance(value, (list, tuple))
-            or len(value) != n
-            or any(not _is_finite(v) for v in value)
-        ):
+        if not isinstance(value, (list, tuple)) or len(value) != n or any(not _is_finite(v) for v in value):
             raise self.err(key, f"{what} needs {n} numbers, got {_r(value)}")
         return tuple(float(v) for v in value)
 
@@ -514,9 +506,7 @@ def _join(key: str, sub: str) -> str:
 def _type_name(v: Any) -> str:
     if v is None:
         return "nothing (null)"
-    return {dict: "a mapping", list: "a list", str: "a string", bool: "a boolean"}.get(
-        type(v), f"a {type(v).__name__}"
-    )
+    return {dict: "a mapping", list: "a list", str: "a string", bool: "a boolean"}.get(type(v), f"a {type(v).__name__}")
 
 
 def load_yaml(text: str, filename: str) -> Any:
@@ -528,7 +518,7 @@ def load_yaml(text: str, filename: str) -> Any:
     if len(text) > MAX_SCENE_BYTES:
         raise SceneError(filename, "", f"scene text is longer than the maximum of {MAX_SCENE_BYTES} characters")
     try:
-        return yaml.load(text, Loader=_UniqueKeyLoader)  # noqa: S506 - a SafeLoader subclass
+        return yaml.load(text, Loader=_UniqueKeyLoader)
     except yaml.YAMLError as e:
         mark = getattr(e, "problem_mark", None)
         where = f"line {mark.line + 1}, column {mark.column + 1}: " if mark is not None else ""
@@ -702,7 +692,9 @@ def _parse_robot(ctx: _Ctx, raw: Any) -> RobotSpec:
             if not isinstance(r["srdf"], str) or not r["srdf"]:
                 raise ctx.err("robot.srdf", "expected a path or package:// URI (or null for none)")
             if r["srdf"].startswith(_ERD_PREFIX):
-                p: Path | None = example_robot_data_share() / "example-robot-data" / "robots" / r["srdf"][len(_ERD_PREFIX) :]
+                p: Path | None = (
+                    example_robot_data_share() / "example-robot-data" / "robots" / r["srdf"][len(_ERD_PREFIX) :]
+                )
                 if not p.is_file():  # type: ignore[union-attr]
                     p = None
             else:
@@ -797,12 +789,14 @@ def _parse_pose(ctx: _Ctx, raw: Any, key: str) -> tuple[float, ...]:
 def _parse_color(ctx: _Ctx, raw: Any, key: str) -> tuple[float, float, float, float]:
     if isinstance(raw, str):
         if raw not in _NAMED_COLORS:
-            raise ctx.err(key, f"unknown color name {_r(raw)}; use [r, g, b(, a)] in 0..1 or one of {', '.join(_NAMED_COLORS)}")
+            raise ctx.err(
+                key, f"unknown color name {_r(raw)}; use [r, g, b(, a)] in 0..1 or one of {', '.join(_NAMED_COLORS)}"
+            )
         return _NAMED_COLORS[raw]
     if isinstance(raw, (list, tuple)) and len(raw) in (3, 4):
         vals = ctx.numbers(raw, key, len(raw), "color")
         if all(0.0 <= v <= 1.0 for v in vals):
-            return vals + (1.0,) if len(vals) == 3 else vals  # type: ignore[return-value]
+            return (*vals, 1.0) if len(vals) == 3 else vals  # type: ignore[return-value]
     raise ctx.err(key, f"color needs [r, g, b] or [r, g, b, a] in 0..1 or a color name, got {_r(raw)}")
 
 
@@ -822,11 +816,7 @@ def _parse_geometry(ctx: _Ctx, raw: Any, key: str) -> GeometrySpec:
     color = _parse_color(ctx, raw["color"], f"{key}.color") if "color" in raw else (0.7, 0.7, 0.7, 1.0)
     if kind == "box":
         size = raw.get("size")
-        if (
-            not isinstance(size, (list, tuple))
-            or len(size) != 3
-            or any(not _is_finite(v) or v <= 0 for v in size)
-        ):
+        if not isinstance(size, (list, tuple)) or len(size) != 3 or any(not _is_finite(v) or v <= 0 for v in size):
             raise ctx.err(f"{key}.size", f"box size needs 3 positive numbers, got {_r(size)}")
         return GeometrySpec("box", size=tuple(float(v) for v in size), color=color)  # type: ignore[arg-type]
     if kind == "cylinder":
@@ -837,7 +827,9 @@ def _parse_geometry(ctx: _Ctx, raw: Any, key: str) -> GeometrySpec:
             color=color,
         )
     if kind == "sphere":
-        return GeometrySpec("sphere", radius=_positive(ctx, raw.get("radius"), f"{key}.radius", "sphere radius"), color=color)
+        return GeometrySpec(
+            "sphere", radius=_positive(ctx, raw.get("radius"), f"{key}.radius", "sphere radius"), color=color
+        )
     # mesh
     f = raw.get("file")
     if not isinstance(f, str) or not f:
@@ -851,11 +843,7 @@ def _parse_geometry(ctx: _Ctx, raw: Any, key: str) -> GeometrySpec:
         s = raw["scale"]
         if _is_finite(s):
             s = [s, s, s]
-        if (
-            not isinstance(s, (list, tuple))
-            or len(s) != 3
-            or any(not _is_finite(v) or v <= 0 for v in s)
-        ):
+        if not isinstance(s, (list, tuple)) or len(s) != 3 or any(not _is_finite(v) or v <= 0 for v in s):
             raise ctx.err(f"{key}.scale", f"mesh scale needs 1 or 3 positive numbers, got {_r(raw['scale'])}")
         scale = tuple(float(v) for v in s)  # type: ignore[assignment]
     return GeometrySpec("mesh", mesh=str(path), scale=scale, color=color)
@@ -871,7 +859,9 @@ def _parse_frame(ctx: _Ctx, raw: Any, i: int) -> FrameSpec:
     types = ctx.string_list(f.get("types", []) or [], f"{key}.types")
     for j, t in enumerate(types):
         if t not in FRAME_TYPES:
-            raise ctx.err(f"{key}.types[{j}]", f"unknown frame type {_r(t)}; expected one of: {', '.join(sorted(FRAME_TYPES))}")
+            raise ctx.err(
+                f"{key}.types[{j}]", f"unknown frame type {_r(t)}; expected one of: {', '.join(sorted(FRAME_TYPES))}"
+            )
     return FrameSpec(name=name, parent=parent, pose=pose, geometry=geometry, types=frozenset(types), index=i)
 
 
@@ -883,7 +873,7 @@ def _check_tree(ctx: _Ctx, frames: Sequence[FrameSpec]) -> None:
         cur = f.parent
         while cur in by_name:
             if cur in seen:
-                cycle = " -> ".join(seen[seen.index(cur) :] + [cur])
+                cycle = " -> ".join([*seen[seen.index(cur) :], cur])
                 raise ctx.err(f"frames[{f.index}].parent", f"frame tree has a cycle: {cycle}")
             seen.append(cur)
             cur = by_name[cur].parent
@@ -932,7 +922,7 @@ class SceneState:
 
     def as_dict(self) -> dict[str, dict[str, Any]]:
         """``{frame: {"parent": ..., "pose": [x, y, z, qx, qy, qz, qw]}}``."""
-        return {n: {"parent": p, "pose": list(x)} for n, p, x in zip(self.names, self.parents, self.poses)}
+        return {n: {"parent": p, "pose": list(x)} for n, p, x in zip(self.names, self.parents, self.poses, strict=True)}
 
     def with_parent(
         self,
@@ -948,14 +938,18 @@ class SceneState:
         :meth:`SceneModel.check_reparent` / :meth:`Checker.reparent`.
         """
         i = self.index(name)
-        xq = pose_to_xyzquat(pose_in_parent) if isinstance(pose_in_parent, pin.SE3) else tuple(float(v) for v in pose_in_parent)
+        xq = (
+            pose_to_xyzquat(pose_in_parent)
+            if isinstance(pose_in_parent, pin.SE3)
+            else tuple(float(v) for v in pose_in_parent)
+        )
         parents = list(self.parents)
         poses = list(self.poses)
         parents[i] = parent
         poses[i] = xq
         grasps = tuple((o, s) for o, s in self.grasped_from if o != name)
         if grasped_from is not None:
-            grasps = grasps + ((name, grasped_from),)
+            grasps = (*grasps, (name, grasped_from))
         return replace(self, parents=tuple(parents), poses=tuple(poses), grasped_from=grasps)
 
 
@@ -1047,7 +1041,9 @@ class SceneModel:
         self._robot_frames[WORLD] = 0
         for i, g in enumerate(rs.group):
             if g not in self._jidx:
-                raise SceneError(fname, f"robot.group[{i}]", f"unknown joint {g!r}; robot joints: {', '.join(self.joint_names)}")
+                raise SceneError(
+                    fname, f"robot.group[{i}]", f"unknown joint {g!r}; robot joints: {', '.join(self.joint_names)}"
+                )
         self.group: tuple[str, ...] = rs.group
         gi = np.array([self._jidx[g] for g in rs.group], dtype=np.intp)
         gi.flags.writeable = False
@@ -1066,7 +1062,9 @@ class SceneModel:
                 for j in value:
                     if j not in self._jidx:
                         raise SceneError(
-                            fname, f"robot.limits.{what}.{j}", f"unknown joint {j!r}; robot joints: {', '.join(self.joint_names)}"
+                            fname,
+                            f"robot.limits.{what}.{j}",
+                            f"unknown joint {j!r}; robot joints: {', '.join(self.joint_names)}",
                         )
 
         # named configurations
@@ -1075,7 +1073,11 @@ class SceneModel:
             key = f"robot.configurations.{cname}"
             unknown = [j for j in values if j not in self._jidx]
             if unknown:
-                raise SceneError(fname, f"{key}.{unknown[0]}", f"unknown joint {unknown[0]!r}; robot joints: {', '.join(self.joint_names)}")
+                raise SceneError(
+                    fname,
+                    f"{key}.{unknown[0]}",
+                    f"unknown joint {unknown[0]!r}; robot joints: {', '.join(self.joint_names)}",
+                )
             missing = [j for j in self.joint_names if j not in values and j not in self._mimic_names]
             if missing:
                 raise SceneError(fname, key, f"missing joints: {', '.join(missing)} (every joint needs a value)")
@@ -1154,9 +1156,7 @@ class SceneModel:
         self.allowed_collisions: frozenset[frozenset[str]] = frozenset(allowed)
         if allowed:
             keep = [
-                cp
-                for cp in gmodel.collisionPairs
-                if frozenset((owners[cp.first], owners[cp.second])) not in allowed
+                cp for cp in gmodel.collisionPairs if frozenset((owners[cp.first], owners[cp.second])) not in allowed
             ]
             gmodel.removeAllCollisionPairs()
             for cp in keep:
@@ -1286,7 +1286,9 @@ class SceneModel:
         """``q`` as a float64 vector of the right length (ConfigurationError otherwise)."""
         a = np.asarray(q, dtype=np.float64)
         if a.shape != (self.nq,):
-            raise ConfigurationError(f"configuration needs {self.nq} values ({', '.join(self.joint_names)}), got shape {a.shape}")
+            raise ConfigurationError(
+                f"configuration needs {self.nq} values ({', '.join(self.joint_names)}), got shape {a.shape}"
+            )
         return a
 
     def motion_states(self, variables: Sequence[str], waypoints: np.ndarray, base: np.ndarray) -> np.ndarray:
@@ -1373,7 +1375,9 @@ def resolve_urdf(uri: str, base_dir: Path | None = None) -> Path:
             pass
     if found is None or not found.is_file():
         where = ", ".join(package_dirs()) or "(no package directories)"
-        raise SceneError(uri, "", f"URDF file not found (package:// searched in: {where} and example-robot-data's robots/)")
+        raise SceneError(
+            uri, "", f"URDF file not found (package:// searched in: {where} and example-robot-data's robots/)"
+        )
     return found
 
 
@@ -1396,7 +1400,14 @@ def _urdf_info(path: str) -> _UrdfInfo:
             continue
         lo = float(lim.get("lower", "-inf")) if lim is not None else -math.inf
         hi = float(lim.get("upper", "inf")) if lim is not None else math.inf
-        joints[j.get("name", "")] = (j.get("type", "fixed"), p.get("link", ""), c.get("link", ""), lo, hi, j.find("mimic") is not None)
+        joints[j.get("name", "")] = (
+            j.get("type", "fixed"),
+            p.get("link", ""),
+            c.get("link", ""),
+            lo,
+            hi,
+            j.find("mimic") is not None,
+        )
     return _UrdfInfo(links, joints)
 
 
@@ -1465,7 +1476,9 @@ def robot_from_urdf(
     if link is not None and link not in info.links:
         mapped = map_amino_name(link, info)
         if mapped is None:
-            raise SceneError(fname, "", f"the grasp frame hangs on '{link}', which is neither a link nor a joint of {path.name}")
+            raise SceneError(
+                fname, "", f"the grasp frame hangs on '{link}', which is neither a link nor a joint of {path.name}"
+            )
         link = mapped
     if link is None:
         raise SceneError(fname, "", f"{path.name} has no links")
@@ -1538,7 +1551,12 @@ def _robray_frames(rs: Any, start_index: int) -> list[FrameSpec]:
         pose = tuple(float(v) for v in f.translation) + tuple(float(v) for v in f.quaternion)
         geoms = [g for g in f.geometry if g.collision]
         if len(geoms) > 1:
-            raise RobrayError(f.loc.filename, f.loc.line, f.loc.column, f"frame '{f.name}' has {len(geoms)} geometries; one per frame is supported")
+            raise RobrayError(
+                f.loc.filename,
+                f.loc.line,
+                f.loc.column,
+                f"frame '{f.name}' has {len(geoms)} geometries; one per frame is supported",
+            )
         spec = None
         aux: FrameSpec | None = None
         if geoms:
@@ -1654,7 +1672,9 @@ def parse_scene_args(
             m = map_amino_name(x, info, frames)
             if m is None:
                 raise robray.RobrayError(
-                    loc.filename, loc.line, loc.column,
+                    loc.filename,
+                    loc.line,
+                    loc.column,
                     f"allow_collision: '{x}' is no link, joint or frame of the robot or the scene "
                     f"(amino's forms: LINK-collision, a joint name, a frame name)",
                 )
@@ -1662,13 +1682,15 @@ def parse_scene_args(
         if pair[0] != pair[1]:
             allowed.append((pair[0], pair[1]))
     # fixed robray objects never move against each other: their contacts are not collisions
-    static = [f.name for f in frames.values() if f.name in robray_frames and f.geometry is not None and not _moves(f, frames)]
+    static = [
+        f.name for f in frames.values() if f.name in robray_frames and f.geometry is not None and not _moves(f, frames)
+    ]
     for i, a in enumerate(static):
         for b in static[i + 1 :]:
             allowed.append((a, b))
     ordered = tuple(replace(f, index=i) for i, f in enumerate(frames.values()))
     spec = SceneSpec(
-        name=name or "+".join(description_parts + [Path(robot.urdf).stem]),
+        name=name or "+".join([*description_parts, Path(robot.urdf).stem]),
         filename=", ".join(os.fspath(a) for a in args),
         robot=robot,
         frames=ordered,
@@ -1770,7 +1792,9 @@ def split_scene_arg(arg: str) -> list[str]:
     return [arg]
 
 
-def load_goal_scene(start_args: Sequence[str], goal_args: Sequence[str], *, start: Mapping[str, float] | None = None) -> SceneModel:
+def load_goal_scene(
+    start_args: Sequence[str], goal_args: Sequence[str], *, start: Mapping[str, float] | None = None
+) -> SceneModel:
     """A goal scene over a start scene: the goal files' frames replace the start's.
 
     A partial goal scene (TMKit's ``sussman-1.robray`` places only the blocks
@@ -1789,7 +1813,9 @@ def load_goal_scene(start_args: Sequence[str], goal_args: Sequence[str], *, star
     named: set[str] = set()
     for g in goal_args:
         if not is_robray(g):
-            raise SceneError(g, "", "a goal scene over a start scene must be a .robray file (or give one complete YAML scene)")
+            raise SceneError(
+                g, "", "a goal scene over a start scene must be a .robray file (or give one complete YAML scene)"
+            )
         rs = robray.parse_file(g)
         for f in _robray_frames(rs, len(frames)):
             if f.name in frames:

@@ -28,8 +28,9 @@ from __future__ import annotations
 import importlib.util
 import os
 import re
-from dataclasses import dataclass, field
-from typing import Protocol, Sequence, runtime_checkable
+from collections.abc import Sequence
+from dataclasses import dataclass
+from typing import Protocol, runtime_checkable
 
 import numpy as np
 import pinocchio as pin
@@ -39,13 +40,13 @@ from .scene import SceneModel, SceneState
 from .task import Atom, GroundAction
 
 __all__ = [
-    "World",
-    "MoveTo",
     "Attach",
-    "Step",
+    "MoveTo",
     "RefinementError",
     "Semantics",
     "SemanticsPlugin",
+    "Step",
+    "World",
     "load_semantics",
 ]
 

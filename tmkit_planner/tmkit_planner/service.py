@@ -8,28 +8,31 @@ the cause -- it never raises for user input, so the node keeps serving.
 
 from __future__ import annotations
 
+import contextlib
 import hashlib
 import os
 import threading
 import time
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field, replace
-from typing import Any, Callable, Mapping, Sequence
+from typing import Any
 
 from . import planfile, task
 from .checker import DEFAULT_RESOLUTION, check_plan, start_configuration
 from .guard import RequestGuard, RequestRefused, default_roots
 from .planfile import Plan, PlanFileError
 from .planstart import with_start_header
-from .scene import ConfigurationError, SceneError, SceneModel, SceneSpec, load_scene, parse_scene_text, resolve_scene
-from .timeplan import streamed_path_violation
+from .scene import ConfigurationError, SceneError, SceneModel, load_scene, parse_scene_text, resolve_scene
 from .tamp import TampOptions, TampResult, plan_tamp
+from .timeplan import streamed_path_violation
 from .world import WorldError, WorldState
 
-__all__ = ["PlanRequest", "PlanAnswer", "CheckAnswer", "PlanningService"]
+__all__ = ["CheckAnswer", "PlanAnswer", "PlanRequest", "PlanningService"]
 
 
 #: Plans tried (with the next seeds) when the streamed trajectory fails the fine re-check.
 VERIFY_ATTEMPTS = 3
+
 
 @dataclass
 class PlanRequest:
@@ -96,10 +99,8 @@ class PlanningService:
     def parameter_files(self) -> list[str]:
         """The files this service's own settings name (requests may name them too)."""
         out = []
-        try:
+        with contextlib.suppress(SceneError):
             out.append(str(resolve_scene(self.default_scene)))
-        except SceneError:
-            pass
         for p in (self.default_domain, self.semantics):
             if p and os.path.isfile(p):
                 out.append(p)
@@ -146,8 +147,12 @@ class PlanningService:
             raise task.TaskError(f"{path}: cannot read the PDDL domain: {e.strerror or e}") from None
 
     # ------------------------------------------------------------------ planning
-    def plan(self, req: PlanRequest, progress: Callable[[str, dict], None] | None = None,
-             cancel: Callable[[], bool] | None = None) -> PlanAnswer:
+    def plan(
+        self,
+        req: PlanRequest,
+        progress: Callable[[str, dict], None] | None = None,
+        cancel: Callable[[], bool] | None = None,
+    ) -> PlanAnswer:
         t0 = time.perf_counter()
 
         def fail(status: str, msg: str) -> PlanAnswer:
@@ -172,18 +177,18 @@ class PlanningService:
         wv = 0
         if req.world is not None:
             if req.world.scene and req.world.scene != sc.name:
-                return fail("invalid_request", f"bad start world: it is a world of scene '{req.world.scene}', "
-                            f"the request plans on scene '{sc.name}'")
+                return fail(
+                    "invalid_request",
+                    f"bad start world: it is a world of scene '{req.world.scene}', "
+                    f"the request plans on scene '{sc.name}'",
+                )
             try:
                 base, start_state = req.world.check(sc)
             except WorldError as e:
                 return fail("invalid_request", f"bad start world: {e}")
             wv = req.world.version
         try:
-            if req.start:
-                start = sc.q_from_dict(dict(req.start), base=base)
-            else:
-                start = base
+            start = sc.q_from_dict(dict(req.start), base=base) if req.start else base
         except (ConfigurationError, ValueError) as e:
             return fail("invalid_request", f"bad start state: {e}")
         opts = TampOptions(**{**self.options.__dict__})
@@ -219,9 +224,13 @@ class PlanningService:
                     break
                 prog("replan", {"attempt": attempt + 1, "reason": why})
                 if attempt + 1 == VERIFY_ATTEMPTS:
-                    res = replace(res, ok=False, status="unreachable",
-                                  message=f"every planned trajectory grazed an obstacle between checked states "
-                                          f"({VERIFY_ATTEMPTS} tries; last: {why})")
+                    res = replace(
+                        res,
+                        ok=False,
+                        status="unreachable",
+                        message=f"every planned trajectory grazed an obstacle between checked states "
+                        f"({VERIFY_ATTEMPTS} tries; last: {why})",
+                    )
                 opts.seed += 1
         except _Canceled:
             return fail("canceled", "planning was canceled")
@@ -234,18 +243,40 @@ class PlanningService:
         elapsed = time.perf_counter() - t0
         stats = {k: (f"{v:.4f}" if isinstance(v, float) else str(v)) for k, v in res.stats.to_dict().items()}
         if not res.ok:
-            return PlanAnswer(False, res.status, res.message, result=res, scene=sc, planning_time=elapsed,
-                              statistics=stats, world_version=wv)
+            return PlanAnswer(
+                False,
+                res.status,
+                res.message,
+                result=res,
+                scene=sc,
+                planning_time=elapsed,
+                statistics=stats,
+                world_version=wv,
+            )
         where = f"world version {wv}" if wv else "the scene file's start"
         headed = with_start_header(res.plan, sc.joint_names, res.start_q if res.start_q is not None else sc.start_q)
-        text = planfile.dumps(headed, header=f"tmkit plan on scene {sc.name} from {where}: {res.message}; "
-                                             "the first motion is the start configuration")
-        return PlanAnswer(True, "success", res.message, plan_file=text, result=res, file_plan=headed, scene=sc,
-                          planning_time=elapsed, statistics=stats, world_version=wv)
+        text = planfile.dumps(
+            headed,
+            header=f"tmkit plan on scene {sc.name} from {where}: {res.message}; "
+            "the first motion is the start configuration",
+        )
+        return PlanAnswer(
+            True,
+            "success",
+            res.message,
+            plan_file=text,
+            result=res,
+            file_plan=headed,
+            scene=sc,
+            planning_time=elapsed,
+            statistics=stats,
+            world_version=wv,
+        )
 
     # ------------------------------------------------------------------ checking
-    def check(self, plan_text: str, scene: str = "", start: Mapping[str, float] | None = None,
-              resolution: float = 0.0) -> CheckAnswer:
+    def check(
+        self, plan_text: str, scene: str = "", start: Mapping[str, float] | None = None, resolution: float = 0.0
+    ) -> CheckAnswer:
         try:
             self.guard.text("plan_file", plan_text, self.guard.limits.max_plan_chars)
             self.guard.text("scene", scene, self.guard.limits.max_scene_chars)

@@ -28,21 +28,22 @@ blocks.
 from __future__ import annotations
 
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import Any, Callable
+from typing import Any
 
 import numpy as np
 
 from . import task as tasklib
-from .fd import make_task_planner
 from .checker import Checker, start_configuration
+from .fd import make_task_planner
 from .motion import MotionPlanner
-from .timeplan import DEFAULT_MAX_STEP, time_plan
 from .planfile import Action, MotionPlan, Op, Plan, Reparent
 from .scene import ReparentError, SceneModel, SceneState
 from .semantics import Attach, MoveTo, RefinementError, SemanticsPlugin, World, load_semantics
+from .timeplan import DEFAULT_MAX_STEP, time_plan
 
-__all__ = ["TampOptions", "TampResult", "TampStats", "plan_tamp", "STATUSES"]
+__all__ = ["STATUSES", "TampOptions", "TampResult", "TampStats", "plan_tamp"]
 
 #: Result statuses: success, or why there is no plan.
 STATUSES = ("success", "timeout", "infeasible", "unreachable", "invalid_request")
@@ -132,8 +133,13 @@ def _goal_text(
     prob = tasklib._parse_problem_text(domain, problem_text or "", problem_filename, sem.objects(world))
     if prob.goal is None:
         raise tasklib.TaskError(f"{problem_filename}: problem has no :goal")
-    tasklib.check_problem_against_scene(prob, sem.objects(world), sem.initial_state(world), problem_filename,
-                                        hint=" (examples/panda_blocks_sussman.pddl fits the bundled panda_blocks scene)")
+    tasklib.check_problem_against_scene(
+        prob,
+        sem.objects(world),
+        sem.initial_state(world),
+        problem_filename,
+        hint=" (examples/panda_blocks_sussman.pddl fits the bundled panda_blocks scene)",
+    )
     return None, prob.goal
 
 
@@ -174,7 +180,9 @@ def plan_tamp(
     world0 = World(scene, checker, q0, state0)
     bad = checker.check(q0, state0)
     if not bad.ok:
-        return TampResult(False, "invalid_request", f"the start configuration is invalid: {'; '.join(bad.violations)}", stats=stats)
+        return TampResult(
+            False, "invalid_request", f"the start configuration is invalid: {'; '.join(bad.violations)}", stats=stats
+        )
 
     dom = tasklib.parse_domain(domain_text if domain_text else sem.domain_text(), domain_filename)
     objects = sem.objects(world0)
@@ -211,9 +219,14 @@ def plan_tamp(
     while True:
         if time.monotonic() > deadline:
             stats.total_time = time.perf_counter() - t_start
-            return TampResult(False, "timeout", f"no plan within {opts.timeout:g} s "
-                              f"({stats.candidates} task plans tried, {stats.constraints} constraints learned)",
-                              learned=learned, stats=stats)
+            return TampResult(
+                False,
+                "timeout",
+                f"no plan within {opts.timeout:g} s "
+                f"({stats.candidates} task plans tried, {stats.constraints} constraints learned)",
+                learned=learned,
+                stats=stats,
+            )
         t0 = time.perf_counter()
         try:
             cand = smt.next_plan(deadline=deadline, on_horizon=lambda h: emit("horizon", {"horizon": h}))
@@ -232,8 +245,12 @@ def plan_tamp(
             return TampResult(
                 False,
                 "infeasible",
-                (f"no task plan of {opts.max_horizon} actions or fewer" if isinstance(smt, tasklib.SmtPlanner)
-                 else "no task plan") + f" can be refined into motion ({why})",
+                (
+                    f"no task plan of {opts.max_horizon} actions or fewer"
+                    if isinstance(smt, tasklib.SmtPlanner)
+                    else "no task plan"
+                )
+                + f" can be refined into motion ({why})",
                 learned=learned,
                 stats=stats,
             )
@@ -264,7 +281,9 @@ def plan_tamp(
                         tm = time.perf_counter()
                         to = min(opts.motion_timeout, remaining)
                         if step.configuration is not None:
-                            res = mp.plan_to_configuration(q, np.asarray(step.configuration), state, timeout=to, seed=motion_seed)
+                            res = mp.plan_to_configuration(
+                                q, np.asarray(step.configuration), state, timeout=to, seed=motion_seed
+                            )
                         else:
                             res = mp.plan_to_pose(q, list(step.poses), state, timeout=to, seed=motion_seed)
                         motion_seed += 1
@@ -317,14 +336,24 @@ def plan_tamp(
             ai = max(0, n_actions - 1)
             smt.forbid(cand.states[ai], cand.actions[ai])
             stats.constraints += 1
-            learned.append(f"not {cand.actions[ai]}: the assembled plan fails the check: {'; '.join(report.violations)}")
-            for k in [k for k in cache if len(k) > ai and k[:ai + 1] == tuple(texts[: ai + 1])]:
+            learned.append(
+                f"not {cand.actions[ai]}: the assembled plan fails the check: {'; '.join(report.violations)}"
+            )
+            for k in [k for k in cache if len(k) > ai and k[: ai + 1] == tuple(texts[: ai + 1])]:
                 del cache[k]
             continue
         # the plan returned is timed: the same waypoints in the plan file and the messages
         tc = time.perf_counter()
-        plan = time_plan(scene, plan, checker, start_q=q0, start_state=state0,
-                         speed_scale=opts.speed_scale, resolution=opts.resolution, max_step=opts.max_step)
+        plan = time_plan(
+            scene,
+            plan,
+            checker,
+            start_q=q0,
+            start_state=state0,
+            speed_scale=opts.speed_scale,
+            resolution=opts.resolution,
+            max_step=opts.max_step,
+        )
         stats.check_time += time.perf_counter() - tc
         trajectories = {i: op for i, op in enumerate(plan.ops) if isinstance(op, MotionPlan)}
         stats.total_time = time.perf_counter() - t_start

@@ -25,8 +25,8 @@ from __future__ import annotations
 import itertools
 import re
 import time
-from dataclasses import dataclass, field
-from typing import Callable, Iterable, Mapping, Sequence
+from collections.abc import Callable, Iterable, Mapping
+from dataclasses import dataclass
 
 import z3
 from pddl.core import Domain, Problem
@@ -40,19 +40,19 @@ from pddl.parser.problem import ProblemParser
 from pddl.requirements import Requirements
 
 __all__ = [
-    "TaskError",
     "Atom",
     "GroundAction",
-    "TaskProblem",
-    "TaskPlan",
     "PartialState",
     "SmtPlanner",
+    "TaskError",
+    "TaskPlan",
+    "TaskProblem",
+    "load_domain_file",
+    "load_problem_file",
+    "make_problem",
     "mutex_pairs",
     "parse_domain",
     "parse_problem",
-    "make_problem",
-    "load_domain_file",
-    "load_problem_file",
 ]
 
 Atom = tuple[str, ...]  # ("on", "block_a", "block_b")
@@ -186,8 +186,10 @@ def parse_domain(text: str, filename: str = "<domain>") -> Domain:
     for act in domain.actions:
         bad = _find_when(act.effect)
         if bad is not None:
-            raise TaskError(f"{filename}: action '{act.name}': conditional effect {bad} is not supported "
-                            "(effects are literals, conjunctions and forall)")
+            raise TaskError(
+                f"{filename}: action '{act.name}': conditional effect {bad} is not supported "
+                "(effects are literals, conjunctions and forall)"
+            )
     return domain
 
 
@@ -208,7 +210,11 @@ def bundled_domains() -> list[str]:
     """Names of the PDDL domains shipped with tmkit_planner (``blocks``, ``tm-blocks``)."""
     from importlib import resources
 
-    return sorted(p.name[: -len(".pddl")] for p in (resources.files("tmkit_planner") / "domains").iterdir() if p.name.endswith(".pddl"))
+    return sorted(
+        p.name[: -len(".pddl")]
+        for p in (resources.files("tmkit_planner") / "domains").iterdir()
+        if p.name.endswith(".pddl")
+    )
 
 
 def resolve_domain(name_or_path: str) -> str:
@@ -287,7 +293,7 @@ def _expand_quantifiers(x, objs_of: Callable[[str], list[str]]):
         vs = _typed_vars(x[1])
         parts = []
         for combo in itertools.product(*[objs_of(t) for _, t in vs]):
-            sub = dict(zip((v.lower() for v, _ in vs), combo))
+            sub = dict(zip((v.lower() for v, _ in vs), combo, strict=True))
             parts.append(_expand_quantifiers(_rename(x[2], sub), objs_of))
         return ["or" if head == "exists" else "and", *parts]
     return [_expand_quantifiers(y, objs_of) for y in x]
@@ -464,9 +470,11 @@ class _Grounder:
                 if name in expanding:
                     raise TaskError(f"{self.filename}: {where}: recursive :derived predicate '{name}' is not supported")
                 if len(params) != len(f.terms):
-                    raise TaskError(f"{where}: derived predicate '{name}' takes {len(params)} arguments, got {len(f.terms)}")
-                inner = {p: str(term(t).name) for p, t in zip(params, f.terms)}
-                return self.formula(body, inner, where, expanding + (name,))
+                    raise TaskError(
+                        f"{where}: derived predicate '{name}' takes {len(params)} arguments, got {len(f.terms)}"
+                    )
+                inner = {p: str(term(t).name) for p, t in zip(params, f.terms, strict=True)}
+                return self.formula(body, inner, where, (*expanding, name))
             return Predicate(f.name, *[term(t) for t in f.terms])
         if isinstance(f, EqualTo):
             return EqualTo(term(f.left), term(f.right))
@@ -477,10 +485,14 @@ class _Grounder:
         if isinstance(f, Or):
             return Or(*[self.formula(x, binding, where, expanding) for x in f.operands])
         if isinstance(f, Imply):
-            return Imply(self.formula(f.operands[0], binding, where, expanding),
-                         self.formula(f.operands[1], binding, where, expanding))
+            return Imply(
+                self.formula(f.operands[0], binding, where, expanding),
+                self.formula(f.operands[1], binding, where, expanding),
+            )
         if isinstance(f, (ExistsCondition, ForallCondition)):
-            parts = [self.formula(f.condition, b, where, expanding) for b in self._bindings(f.variables, binding, where)]
+            parts = [
+                self.formula(f.condition, b, where, expanding) for b in self._bindings(f.variables, binding, where)
+            ]
             return Or(*parts) if isinstance(f, ExistsCondition) else And(*parts)
         raise TaskError(f"{where}: unsupported construct {type(f).__name__} ({f})")
 
@@ -489,7 +501,7 @@ class _Grounder:
         domains = [self.objs_of(_single_type(v.type_tags, f"{where}: variable ?{v.name}", self.filename)) for v in vs]
         for combo in itertools.product(*domains):
             b = dict(binding)
-            b.update({str(v.name): o for v, o in zip(vs, combo)})
+            b.update({str(v.name): o for v, o in zip(vs, combo, strict=True)})
             yield b
 
     def effect(self, f: Formula | None, binding: Mapping[str, str], where: str) -> tuple[set[Atom], set[Atom]]:
@@ -507,7 +519,9 @@ class _Grounder:
                     walk(x.effect, bb)
             elif isinstance(x, Predicate):
                 if str(x.name) in self.derived:
-                    raise TaskError(f"{where}: effect on derived predicate '{x.name}' (derived predicates cannot be changed by actions)")
+                    raise TaskError(
+                        f"{where}: effect on derived predicate '{x.name}' (derived predicates cannot be changed by actions)"
+                    )
                 add.add(_atom(self.formula(x, b, where)))
             elif isinstance(x, Not) and isinstance(x.argument, Predicate):
                 delete.add(_atom(self.formula(x.argument, b, where)))
@@ -528,9 +542,7 @@ def _effect_predicates(f: Formula | None, out: set[str]) -> set[str]:
     if isinstance(f, And):
         for y in f.operands:
             _effect_predicates(y, out)
-    elif isinstance(f, ForallEffect):
-        _effect_predicates(f.effect, out)
-    elif isinstance(f, When):
+    elif isinstance(f, (ForallEffect, When)):
         _effect_predicates(f.effect, out)
     elif isinstance(f, Predicate):
         out.add(str(f.name))
@@ -656,15 +668,15 @@ def _object_list(objects: Mapping[str, str], limit: int = 12) -> str:
     return "; ".join(parts)
 
 
-def _check_formula_symbols(
-    f: Formula, predicates: Mapping[str, int], objects: Mapping[str, str], where: str
-) -> None:
+def _check_formula_symbols(f: Formula, predicates: Mapping[str, int], objects: Mapping[str, str], where: str) -> None:
     if isinstance(f, Predicate):
         name = str(f.name)
         if name not in predicates:
             raise TaskError(f"{where}: unknown predicate '{name}' (known: {', '.join(sorted(predicates))})")
         if len(f.terms) != predicates[name]:
-            raise TaskError(f"{where}: predicate '{name}' takes {predicates[name]} arguments, got {len(f.terms)} in {f}")
+            raise TaskError(
+                f"{where}: predicate '{name}' takes {predicates[name]} arguments, got {len(f.terms)} in {f}"
+            )
         for t in f.terms:
             if isinstance(t, Constant) and str(t.name) not in objects:
                 raise TaskError(f"{where}: unknown object '{t.name}' in {f} (objects: {_object_list(objects)})")
@@ -721,7 +733,9 @@ def ground(
         if a[0] not in predicates:
             raise TaskError(f"{filename}: :init uses unknown predicate '{a[0]}'")
         if len(a) - 1 != predicates[a[0]]:
-            raise TaskError(f"{filename}: :init atom {_atom_text(a)} has {len(a) - 1} arguments, '{a[0]}' takes {predicates[a[0]]}")
+            raise TaskError(
+                f"{filename}: :init atom {_atom_text(a)} has {len(a) - 1} arguments, '{a[0]}' takes {predicates[a[0]]}"
+            )
         for o in a[1:]:
             if o not in all_objects:
                 raise TaskError(f"{filename}: :init atom {_atom_text(a)} names unknown object '{o}'")
@@ -756,7 +770,7 @@ def ground(
         domains = [objs_of(t) for _, t in params]
         pre_schema = act.precondition if act.precondition is not None else And()
         for combo in itertools.product(*domains):
-            binding = {name: o for (name, _), o in zip(params, combo)}
+            binding = {name: o for (name, _), o in zip(params, combo, strict=True)}
             pre = gr.formula(pre_schema, binding, where)
             simple = _simplify(pre, static, fluent_preds)
             if simple is False:
@@ -790,9 +804,12 @@ def ground(
             else:
                 rest.append(a)
         pending = rest
-    fluents = sorted({a for a in init if a[0] in fluent_preds} | {x for a in live for x in a.add | a.delete}
-                     | {x for a in live for x in _atoms_in(a.pre, set()) if x[0] in fluent_preds}
-                     | {x for x in _atoms_in(goal, set()) if x[0] in fluent_preds})
+    fluents = sorted(
+        {a for a in init if a[0] in fluent_preds}
+        | {x for a in live for x in a.add | a.delete}
+        | {x for a in live for x in _atoms_in(a.pre, set()) if x[0] in fluent_preds}
+        | {x for x in _atoms_in(goal, set()) if x[0] in fluent_preds}
+    )
     return TaskProblem(
         domain_name=str(domain.name),
         objects=all_objects,
@@ -889,8 +906,7 @@ def mutex_pairs(problem: TaskProblem) -> list[tuple[Atom, Atom]]:
     r1: set[Atom] = set(init)
     r2: set[frozenset] = {frozenset((p, q)) for p in init for q in init}
     acts = [
-        (frozenset(_positive_atoms(a.pre) or set()) - problem.static_true, a.add, a.delete)
-        for a in problem.actions
+        (frozenset(_positive_atoms(a.pre) or set()) - problem.static_true, a.add, a.delete) for a in problem.actions
     ]
     changed = True
     while changed:
@@ -916,7 +932,7 @@ def mutex_pairs(problem: TaskProblem) -> list[tuple[Atom, Atom]]:
                         r2.add(k)
                         changed = True
     fl = [f for f in problem.fluents if f in r1]
-    return [(p, q) for i, p in enumerate(fl) for q in fl[i + 1:] if frozenset((p, q)) not in r2]
+    return [(p, q) for i, p in enumerate(fl) for q in fl[i + 1 :] if frozenset((p, q)) not in r2]
 
 
 @dataclass(frozen=True)
@@ -960,8 +976,9 @@ class SmtPlanner:
     in a state at every step, in the same solver.
     """
 
-    def __init__(self, problem: TaskProblem, max_horizon: int = 40, logic: str = "QF_FD",
-                 invariants_from: int | None = 10):
+    def __init__(
+        self, problem: TaskProblem, max_horizon: int = 40, logic: str = "QF_FD", invariants_from: int | None = 10
+    ):
         self.problem = problem
         self.max_horizon = max_horizon
         self.invariants_from = invariants_from
@@ -985,7 +1002,7 @@ class SmtPlanner:
                 self._deleters[f].append(i)
         t0 = time.perf_counter()
         self._add_state_vars()
-        for f, v in zip(problem.fluents, self._F[0]):
+        for f, v in zip(problem.fluents, self._F[0], strict=True):
             self.solver.add(v if f in problem.init else z3.Not(v))
         self.horizon = 0
         self.stats.encode_time += time.perf_counter() - t0
@@ -1013,12 +1030,12 @@ class SmtPlanner:
             return z3.Implies(self._formula(f.operands[0], t), self._formula(f.operands[1], t))
         raise TaskError(f"unsupported construct {type(f).__name__} ({f})")
 
-    def _state_is(self, state: frozenset[Atom] | "PartialState", t: int) -> z3.BoolRef:
+    def _state_is(self, state: frozenset[Atom] | PartialState, t: int) -> z3.BoolRef:
         if isinstance(state, PartialState):
             lits = [self._F[t][self._fidx[f]] for f in state.true if f in self._fidx]
             lits += [z3.Not(self._F[t][self._fidx[f]]) for f in state.false if f in self._fidx]
             return z3.And(lits) if lits else z3.BoolVal(True)
-        return z3.And([v if f in state else z3.Not(v) for f, v in zip(self.problem.fluents, self._F[t])])
+        return z3.And([v if f in state else z3.Not(v) for f, v in zip(self.problem.fluents, self._F[t], strict=True)])
 
     def _transition_template(self) -> z3.BoolRef:
         """The transition constraints over placeholder variables, built once.
@@ -1040,7 +1057,7 @@ class SmtPlanner:
             parts.append(z3.PbEq([(a, 1) for a in acts], 1))
         else:
             parts.append(z3.BoolVal(False))
-        for a, v in zip(self.problem.actions, acts):
+        for a, v in zip(self.problem.actions, acts, strict=True):
             parts.append(z3.Implies(v, self._formula(a.pre, 0)))
             for f in a.add:
                 parts.append(z3.Or(z3.Not(v), F1[self._fidx[f]]))
@@ -1066,7 +1083,11 @@ class SmtPlanner:
         self._A.append(acts)
         tpl = self._transition_template()
         F0, F1, A = self._tpl_vars
-        pairs = list(zip(F0, self._F[t])) + list(zip(F1, self._F[t + 1])) + list(zip(A, acts))
+        pairs = (
+            list(zip(F0, self._F[t], strict=True))
+            + list(zip(F1, self._F[t + 1], strict=True))
+            + list(zip(A, acts, strict=True))
+        )
         self.solver.add(z3.substitute(tpl, *pairs) if pairs else tpl)
         if self._mutex_tpl is not None:
             self._add_invariants(t + 1)
@@ -1095,7 +1116,7 @@ class SmtPlanner:
     def _add_invariants(self, t: int) -> None:
         assert self._mutex_tpl is not None
         F1 = self._tpl_vars[1]
-        self.solver.add(z3.substitute(self._mutex_tpl, *zip(F1, self._F[t])) if F1 else self._mutex_tpl)
+        self.solver.add(z3.substitute(self._mutex_tpl, *zip(F1, self._F[t], strict=True)) if F1 else self._mutex_tpl)
 
     def _goal_lit(self, h: int) -> z3.BoolRef:
         if h not in self._goal_lits:
@@ -1105,7 +1126,7 @@ class SmtPlanner:
         return self._goal_lits[h]
 
     # -- search
-    def forbid(self, state: "frozenset[Atom] | PartialState", action: GroundAction) -> None:
+    def forbid(self, state: frozenset[Atom] | PartialState, action: GroundAction) -> None:
         """Exclude ``action`` in symbolic ``state`` at every step (a learned constraint).
 
         ``state`` is a full state, or a :class:`PartialState` naming only the
@@ -1176,7 +1197,11 @@ class SmtPlanner:
     def _extract(self, model: z3.ModelRef, h: int) -> TaskPlan:
         actions: list[GroundAction] = []
         for t in range(h):
-            chosen = [a for a, v in zip(self.problem.actions, self._A[t]) if z3.is_true(model.eval(v, model_completion=True))]
+            chosen = [
+                a
+                for a, v in zip(self.problem.actions, self._A[t], strict=True)
+                if z3.is_true(model.eval(v, model_completion=True))
+            ]
             actions.append(chosen[0])
         states = [self.problem.init]
         for a in actions:

@@ -70,12 +70,13 @@ def time_plan(
             except TimingError:
                 timed = None
             if timed is not None and len(timed) != len(op):
-                mc = checker.check_motion(timed.geometry(), step.q_before, state=step.state_before,
-                                          resolution=resolution)
+                mc = checker.check_motion(
+                    timed.geometry(), step.q_before, state=step.state_before, resolution=resolution
+                )
                 timed = timed if mc.ok else None
         if timed is None:
             try:
-                timed = time_motion(op, lim, tolerance=tolerance, valid=valid, strict=False)
+                timed = time_motion(op, lim, tolerance=tolerance, valid=valid, strict=True)
             except TimingError as e:
                 raise TimingError(f"op {step.index}: {e}") from None
         ops.append(timed)

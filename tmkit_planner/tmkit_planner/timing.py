@@ -31,9 +31,10 @@ two stops are the minimum-jerk quintic).
 
 from __future__ import annotations
 
+import itertools
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Callable
 
 import numpy as np
 
@@ -41,17 +42,17 @@ from .interp import Interpolation
 from .limits import DEFAULT_ACCELERATION, DEFAULT_JERK, Limits
 
 __all__ = [
-    "Limits",
     "DEFAULT_ACCELERATION",
+    "DEFAULT_CORNER_ANGLE",
     "DEFAULT_JERK",
     "DEFAULT_TOLERANCE",
-    "DEFAULT_CORNER_ANGLE",
     "SAMPLES_PER_SEGMENT",
+    "Limits",
     "TimedWaypoints",
     "TimingError",
+    "densify",
     "time_waypoints",
     "toppra_duration",
-    "densify",
 ]
 
 #: Largest distance (Euclidean, joint space, rad or m) of the timed motion from the polyline.
@@ -107,13 +108,21 @@ def _straight(p0: np.ndarray, p1: np.ndarray, lim: Limits) -> float:
     """Duration of the rest-to-rest quintic (minimum jerk) from p0 to p1 within the limits."""
     d = np.abs(p1 - p0)
     # peak |v| = 1.875 d/T, |a| = 5.7735 d/T^2, |j| = 60 d/T^3
-    T = np.maximum.reduce([1.875 * d / lim.velocity, np.sqrt(5.773502691896258 * d / lim.acceleration),
-                           np.cbrt(60.0 * d / lim.jerk)])
+    T = np.maximum.reduce(
+        [1.875 * d / lim.velocity, np.sqrt(5.773502691896258 * d / lim.acceleration), np.cbrt(60.0 * d / lim.jerk)]
+    )
     return float(np.max(T)) / _MARGIN
 
 
-def _toppra_stretch(pts: np.ndarray, lim: Limits, grid_min: int = _GRID, smooth: float = 3.0, shape: bool = True,
-                    ramp_start: bool = False, ramp_end: bool = False):
+def _toppra_stretch(
+    pts: np.ndarray,
+    lim: Limits,
+    grid_min: int = _GRID,
+    smooth: float = 3.0,
+    shape: bool = True,
+    ramp_start: bool = False,
+    ramp_end: bool = False,
+):
     """TOPP-RA on the spline through ``pts`` (>= 3 points): (waypoint times, velocities,
     accelerations, duration).  ``shape=False``: TOPP-RA's own profile (the benchmark's
     reference; only its duration is meaningful).  ``ramp_start``/``ramp_end``: zero acceleration
@@ -131,8 +140,10 @@ def _toppra_stretch(pts: np.ndarray, lim: Limits, grid_min: int = _GRID, smooth:
     wp_idx = np.arange(len(pts)) * per
     vlim = np.stack([-lim.velocity, lim.velocity], axis=1)
     alim = np.stack([-lim.acceleration, lim.acceleration], axis=1)
-    cons = [constraint.JointVelocityConstraint(vlim),
-            constraint.JointAccelerationConstraint(alim, discretization_scheme=constraint.DiscretizationType.Collocation)]
+    cons = [
+        constraint.JointVelocityConstraint(vlim),
+        constraint.JointAccelerationConstraint(alim, discretization_scheme=constraint.DiscretizationType.Collocation),
+    ]
     inst = algo.TOPPRA(cons, path, gridpoints=grid, solver_wrapper="seidel")
     sdd, sd, _ = inst.compute_parameterization(0.0, 0.0)
     if sd is None or not np.isfinite(sd).all() or not np.isfinite(sdd).all():
@@ -223,7 +234,7 @@ def time_waypoints(
     whether they are acceptable (e.g. collision-free).  ``stops``:
     waypoint indices where the motion must be at rest (ends are always stops).
     Raises :class:`TimingError` naming the problem (bad shapes, a segment that is
-    invalid even as the straight line; with ``strict=False`` such a segment is kept
+    invalid even as the straight line; with ``strict=True`` such a segment is kept
     as the straight line, for a caller that checks the polyline itself).
     """
     w = np.asarray(waypoints, dtype=np.float64)
@@ -285,7 +296,7 @@ def _fit(w: np.ndarray, stops: list[int], lim: Limits, seglen: np.ndarray):
     times = np.zeros(n)
     V = np.zeros((n, k))
     A = np.zeros((n, k))
-    for s0, s1 in zip(stops[:-1], stops[1:]):
+    for s0, s1 in itertools.pairwise(stops):
         pts = w[s0 : s1 + 1]
         if s1 - s0 == 1:
             T = HOLD_TIME if seglen[s0] == 0 else _straight(w[s0], w[s1], lim)
@@ -297,7 +308,9 @@ def _fit(w: np.ndarray, stops: list[int], lim: Limits, seglen: np.ndarray):
         r = 0.0
         for j in range(s1 - s0):
             _, _, qd, qdd = interp.segment_samples(j, SAMPLES_PER_SEGMENT)
-            r = max(r, float(np.max(np.abs(qd) / lim.velocity)), math.sqrt(float(np.max(np.abs(qdd) / lim.acceleration))))
+            r = max(
+                r, float(np.max(np.abs(qd) / lim.velocity)), math.sqrt(float(np.max(np.abs(qdd) / lim.acceleration)))
+            )
         c = max(1.0, r / _MARGIN)
         times[s0 : s1 + 1] = times[s0] + t * c
         V[s0 : s1 + 1] = v / c
@@ -305,7 +318,9 @@ def _fit(w: np.ndarray, stops: list[int], lim: Limits, seglen: np.ndarray):
     return times, V, A
 
 
-def toppra_duration(waypoints: np.ndarray, limits: Limits, stops: tuple[int, ...] | None = None, grid: int = 2000) -> float:
+def toppra_duration(
+    waypoints: np.ndarray, limits: Limits, stops: tuple[int, ...] | None = None, grid: int = 2000
+) -> float:
     """TOPP-RA's time-optimal duration of the same geometric path (the spline through the
     waypoints of each stretch between ``stops``, at rest at stops) on a fine grid: the reference
     the benchmark compares :func:`time_waypoints` with."""
@@ -313,7 +328,7 @@ def toppra_duration(waypoints: np.ndarray, limits: Limits, stops: tuple[int, ...
     n = len(w)
     st = sorted(set(stops or ()) | {0, n - 1})
     total = 0.0
-    for s0, s1 in zip(st[:-1], st[1:]):
+    for s0, s1 in itertools.pairwise(st):
         pts = w[s0 : s1 + 1]
         if np.linalg.norm(pts[-1] - pts[0]) == 0 and len(pts) == 2:
             continue
@@ -333,7 +348,7 @@ def densify(waypoints: np.ndarray, max_step: float, min_pieces: int = 1, end_ste
     if not (max_step > 0 and math.isfinite(max_step)):
         raise ValueError(f"max_step must be positive, got {max_step}")
     out = [w[:1]]
-    for a, b in zip(w[:-1], w[1:]):
+    for a, b in itertools.pairwise(w):
         d = float(np.max(np.abs(b - a)))
         m = max(int(min_pieces), int(math.ceil(d / max_step - 1e-12)), 1)
         s = np.arange(1, m + 1) / m
@@ -368,8 +383,11 @@ def time_motion(
     """
     from .planfile import MotionPlan
 
-    w = motion.waypoints if max_step is None else densify(
-        motion.waypoints, max_step, min_pieces, max_step / 25 if end_step is None else end_step)
+    w = (
+        motion.waypoints
+        if max_step is None
+        else densify(motion.waypoints, max_step, min_pieces, max_step / 25 if end_step is None else end_step)
+    )
     tw = time_waypoints(w, limits, tolerance=tolerance, valid=valid, strict=strict)
     t = np.round(tw.times * 1e9) / 1e9
     return MotionPlan(motion.variables, w, t, tw.velocities, tw.accelerations)

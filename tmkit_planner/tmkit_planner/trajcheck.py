@@ -30,10 +30,10 @@ from .planfile import MotionPlan, Plan
 
 __all__ = [
     "MAX_TIME_FROM_START",
-    "VELOCITY_TOLERANCE",
     "SAMPLES_PER_SEGMENT",
-    "check_timed_motion",
+    "VELOCITY_TOLERANCE",
     "Refusal",
+    "check_timed_motion",
     "validate_timed_plan",
 ]
 

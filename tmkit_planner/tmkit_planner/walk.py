@@ -9,8 +9,8 @@ joints hold), and actions change nothing but the current action text.
 
 from __future__ import annotations
 
+from collections.abc import Iterator
 from dataclasses import dataclass
-from typing import Iterator
 
 import numpy as np
 

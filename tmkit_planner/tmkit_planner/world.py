@@ -17,14 +17,15 @@ from __future__ import annotations
 
 import math
 import threading
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field, replace
-from typing import Any, Mapping, Sequence
+from typing import Any
 
 import numpy as np
 
 from .scene import WORLD, ConfigurationError, SceneModel, SceneState
 
-__all__ = ["WorldError", "WorldState", "WorldModel"]
+__all__ = ["WorldError", "WorldModel", "WorldState"]
 
 
 class WorldError(ValueError):
@@ -78,8 +79,15 @@ class WorldState:
 
     # ------------------------------------------------------------------ building
     @classmethod
-    def of(cls, scene: SceneModel, q: np.ndarray, state: SceneState, version: int = 1,
-           stamp_ns: int = 0, frame_id: str = "world") -> WorldState:
+    def of(
+        cls,
+        scene: SceneModel,
+        q: np.ndarray,
+        state: SceneState,
+        version: int = 1,
+        stamp_ns: int = 0,
+        frame_id: str = "world",
+    ) -> WorldState:
         """The world of configuration ``q`` and scene-graph ``state`` of ``scene``."""
         q = scene.check_q(q)
         return cls(
@@ -124,7 +132,7 @@ class WorldState:
         if unknown:
             raise WorldError(f"world: joints not in the robot of scene {scene.name}: {', '.join(unknown)}")
         try:
-            return scene.q_from_dict(dict(zip(self.joint_names, self.positions)), base=base)
+            return scene.q_from_dict(dict(zip(self.joint_names, self.positions, strict=True)), base=base)
         except (ConfigurationError, ValueError) as e:
             raise WorldError(f"world: {e}") from None
 
@@ -146,19 +154,21 @@ class WorldState:
             raise WorldError(f"world: scene {scene.name} frames missing from the world: {', '.join(missing)}")
         parents = tuple(self.parents[given[f]] for f in names)
         poses = tuple(_pose7(self.poses[given[f]], f"world: pose of {f!r}") for f in names)
-        for f, p in zip(names, parents):
+        for f, p in zip(names, parents, strict=True):
             if not scene.has_frame(p):
                 raise WorldError(f"world: frame {f!r} has unknown parent {p!r}")
             if p != scene.initial_state.parent(f) and not scene.frames[f].moveable:
-                raise WorldError(f"world: frame {f!r} is not moveable but has parent {p!r} "
-                                 f"(the scene has {scene.initial_state.parent(f)!r})")
-        by = dict(zip(names, parents))
+                raise WorldError(
+                    f"world: frame {f!r} is not moveable but has parent {p!r} "
+                    f"(the scene has {scene.initial_state.parent(f)!r})"
+                )
+        by = dict(zip(names, parents, strict=True))
         for f in names:
             seen = [f]
             cur = by[f]
             while cur in by:
                 if cur in seen:
-                    raise WorldError(f"world: the frame tree has a cycle: {' -> '.join(seen + [cur])}")
+                    raise WorldError(f"world: the frame tree has a cycle: {' -> '.join([*seen, cur])}")
                 seen.append(cur)
                 cur = by[cur]
         for obj, src in self.held:
@@ -184,8 +194,10 @@ class WorldState:
             "scene": self.scene,
             "stamp_ns": self.stamp_ns,
             "frame_id": self.frame_id,
-            "robot": dict(zip(self.joint_names, self.positions)),
-            "frames": {f: {"parent": p, "pose": list(x)} for f, p, x in zip(self.frames, self.parents, self.poses)},
+            "robot": dict(zip(self.joint_names, self.positions, strict=True)),
+            "frames": {
+                f: {"parent": p, "pose": list(x)} for f, p, x in zip(self.frames, self.parents, self.poses, strict=True)
+            },
             "held": {f: src for f, src in self.held},
         }
 
@@ -214,9 +226,11 @@ class WorldState:
     def describe(self) -> str:
         """Several lines for a terminal."""
         lines = [f"world version {self.version} (scene {self.scene or '?'})"]
-        lines.append("robot: " + " ".join(f"{n}={v:.4f}" for n, v in zip(self.joint_names, self.positions)))
+        lines.append(
+            "robot: " + " ".join(f"{n}={v:.4f}" for n, v in zip(self.joint_names, self.positions, strict=True))
+        )
         held = dict(self.held)
-        for f, p, x in zip(self.frames, self.parents, self.poses):
+        for f, p, x in zip(self.frames, self.parents, self.poses, strict=True):
             extra = f"  held (taken from {held[f]})" if f in held else ""
             lines.append(f"  {f} on {p} at ({x[0]:.4f}, {x[1]:.4f}, {x[2]:.4f}){extra}")
         return "\n".join(lines)
@@ -230,8 +244,9 @@ class WorldModel:
     _lock: threading.Lock = field(default_factory=threading.Lock, repr=False)
 
     @classmethod
-    def start(cls, scene: SceneModel, q: np.ndarray | None = None, state: SceneState | None = None,
-              frame_id: str = "world") -> WorldModel:
+    def start(
+        cls, scene: SceneModel, q: np.ndarray | None = None, state: SceneState | None = None, frame_id: str = "world"
+    ) -> WorldModel:
         st = scene.initial_state if state is None else state
         return cls(WorldState.of(scene, scene.start_q if q is None else q, st, version=1, frame_id=frame_id))
 
@@ -244,8 +259,13 @@ class WorldModel:
         with self._lock:
             cur = self.current
             new = WorldState.of(scene, q, state, version=cur.version, stamp_ns=stamp_ns, frame_id=cur.frame_id)
-            same = (new.positions == cur.positions and new.frames == cur.frames and new.parents == cur.parents
-                    and new.poses == cur.poses and new.held == cur.held)
+            same = (
+                new.positions == cur.positions
+                and new.frames == cur.frames
+                and new.parents == cur.parents
+                and new.poses == cur.poses
+                and new.held == cur.held
+            )
             if not same:
                 new = replace(new, version=cur.version + 1)
                 self.current = new

@@ -10,11 +10,12 @@ import array
 
 from geometry_msgs.msg import Pose
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+
 from tmkit_msgs.msg import WorldState as WorldStateMsg
 
 from .world import WorldError, WorldState
 
-__all__ = ["WORLD_TOPIC", "WORLD_QOS", "world_to_msg", "msg_to_world", "WorldStateMsg"]
+__all__ = ["WORLD_QOS", "WORLD_TOPIC", "WorldStateMsg", "msg_to_world", "world_to_msg"]
 
 #: Relative name of the world topic (``/tmkit/world`` in the root namespace).
 WORLD_TOPIC = "tmkit/world"
@@ -63,9 +64,19 @@ def msg_to_world(m: WorldStateMsg) -> WorldState:
         positions=tuple(float(x) for x in m.robot.position),
         frames=tuple(m.frames),
         parents=tuple(m.parents),
-        poses=tuple((p.position.x, p.position.y, p.position.z,
-                     p.orientation.x, p.orientation.y, p.orientation.z, p.orientation.w) for p in m.poses),
-        held=tuple(zip(m.held, m.held_from)),
+        poses=tuple(
+            (
+                p.position.x,
+                p.position.y,
+                p.position.z,
+                p.orientation.x,
+                p.orientation.y,
+                p.orientation.z,
+                p.orientation.w,
+            )
+            for p in m.poses
+        ),
+        held=tuple(zip(m.held, m.held_from, strict=True)),
         stamp_ns=int(m.header.stamp.sec) * 1_000_000_000 + int(m.header.stamp.nanosec),
         frame_id=m.header.frame_id or "world",
     )

@@ -16,22 +16,42 @@ from tmkit_executor import __version__
 
 # name -> (module, attribute, one-line help)
 _COMMANDS: dict[str, tuple[str, str, str]] = {
-    "validate": ("tmkit_executor.cli.planfile_cmds", "validate", "Check that plan files parse; print a summary of each."),
+    "validate": (
+        "tmkit_executor.cli.planfile_cmds",
+        "validate",
+        "Check that plan files parse; print a summary of each.",
+    ),
     "cat": ("tmkit_executor.cli.planfile_cmds", "cat", "Print a plan file in canonical form (or as JSON)."),
     "check": ("tmkit_executor.cli.check_cmd", "check", "Check a plan against a scene: limits, collisions, jumps."),
     "bench": ("tmkit_executor.cli.bench_cmd", "bench", "Run benchmarks and print results as JSON or tables."),
-    "demo": ("tmkit_executor.cli.demo_cmd", "demo", "The main job: plan, execute, check and record, every node in its own process."),
+    "demo": (
+        "tmkit_executor.cli.demo_cmd",
+        "demo",
+        "The main job: plan, execute, check and record, every node in its own process.",
+    ),
     "bag": ("tmkit_executor.cli.bag_cmd", "bag", "Inspect and recover recorded bags (tmkit bag info|recover DIR)."),
     "node": ("tmkit_executor.cli.node_cmd", "node", "Run a tmkit node (planner, executor, monitor, recorder)."),
     "replay": ("tmkit_executor.cli.replay_cmd", "replay", "Stream a plan file onto the ROS topics, checked."),
     "record": ("tmkit_executor.cli.record_cmd", "record", "Record topics to a rosbag2 bag (MCAP or sqlite3)."),
     "bag2plan": ("tmkit_executor.cli.bag_cmd", "bag2plan", "Rebuild a TMKit plan file from a recorded execution."),
     "plan": ("tmkit_executor.cli.plan_cmd", "plan", "Plan a task (PDDL) over a scene; write a TMKit plan file."),
-    "request": ("tmkit_executor.cli.request_cmd", "request", "Ask a running planner for a plan from the current world; --execute runs it."),
-    "world": ("tmkit_executor.cli.world_cmd", "world", "Print the current world (tmkit/world): robot, frames, held objects."),
+    "request": (
+        "tmkit_executor.cli.request_cmd",
+        "request",
+        "Ask a running planner for a plan from the current world; --execute runs it.",
+    ),
+    "world": (
+        "tmkit_executor.cli.world_cmd",
+        "world",
+        "Print the current world (tmkit/world): robot, frames, held objects.",
+    ),
     "render": ("tmkit_executor.cli.render_cmd", "render", "Draw a plan: storyboard PNG or animated GIF."),
     "plot": ("tmkit_executor.cli.render_cmd", "plot", "Plot joint positions and velocities over time."),
-    "tmsmt": ("tmkit_executor.cli.tmsmt_cmd", "tmsmt", "TMKit's tmsmt command line: URDF, robray, PDDL and script files in."),
+    "tmsmt": (
+        "tmkit_executor.cli.tmsmt_cmd",
+        "tmsmt",
+        "TMKit's tmsmt command line: URDF, robray, PDDL and script files in.",
+    ),
     "view": ("tmkit_executor.cli.view_cmd", "view", "3D view in the browser: live system, plan file or bag (viser)."),
 }
 
@@ -54,15 +74,23 @@ class _LazyGroup(click.Group):
         return getattr(mod, attr, None)
 
     def format_commands(self, ctx: click.Context, formatter: click.HelpFormatter) -> None:
-        rows = [(name, _COMMANDS[name][2]) for name in sorted(_COMMANDS) if importlib.util.find_spec(_COMMANDS[name][0])]
+        rows = [
+            (name, _COMMANDS[name][2]) for name in sorted(_COMMANDS) if importlib.util.find_spec(_COMMANDS[name][0])
+        ]
         with formatter.section("Commands"):
             formatter.write_dl(rows)
 
 
 @click.group(cls=_LazyGroup, context_settings={"help_option_names": ["-h", "--help"]})
 @click.version_option(__version__, prog_name="tmkit")
-@click.option("--namespace", "-n", default=None, envvar="TMKIT_NAMESPACE", metavar="NS",
-              help="ROS namespace of the stack to talk to (e.g. /r1); nodes started with 'tmkit node' run in it.")
+@click.option(
+    "--namespace",
+    "-n",
+    default=None,
+    envvar="TMKIT_NAMESPACE",
+    metavar="NS",
+    help="ROS namespace of the stack to talk to (e.g. /r1); nodes started with 'tmkit node' run in it.",
+)
 def main(namespace: str | None) -> None:
     """tmkit: task-motion planning for ROS 2, after TMKit.
 

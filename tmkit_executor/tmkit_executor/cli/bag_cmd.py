@@ -24,7 +24,9 @@ def bag() -> None:
 @bag.command("info")
 @click.argument("path", type=click.Path(exists=True, file_okay=False))
 @click.option("--json", "as_json", is_flag=True, help="Print one JSON object.")
-@click.option("--recover", is_flag=True, help="First recover a bag whose recorder was killed (see `tmkit bag recover`).")
+@click.option(
+    "--recover", is_flag=True, help="First recover a bag whose recorder was killed (see `tmkit bag recover`)."
+)
 def info(path: str, as_json: bool, recover: bool) -> None:
     """Topics, types, message counts, duration, storage and size of the bag PATH."""
     from tmkit_executor.bagio import BagError, bag_info, recover_bag
@@ -65,15 +67,33 @@ def recover(path: str) -> None:
 @click.command("bag2plan")
 @click.argument("path", type=click.Path(exists=True, file_okay=False))
 @click.option("-o", "--output", required=True, metavar="PLAN.tmp", help="Plan file to write ('-' for stdout).")
-@click.option("-t", "--tolerance", type=float, default=1e-4, show_default=True,
-              help="Largest joint deviation (rad) of a recorded state from the rebuilt path.")
-@click.option("-j", "--joints", default=None, metavar="J1,J2,...",
-              help="Configuration variables of the motions (default: the joints that moved).")
+@click.option(
+    "-t",
+    "--tolerance",
+    type=float,
+    default=1e-4,
+    show_default=True,
+    help="Largest joint deviation (rad) of a recorded state from the rebuilt path.",
+)
+@click.option(
+    "-j",
+    "--joints",
+    default=None,
+    metavar="J1,J2,...",
+    help="Configuration variables of the motions (default: the joints that moved).",
+)
 @click.option("--joint-topic", default="/joint_states", show_default=True)
 @click.option("--action-topic", default="/tmkit/action", show_default=True)
 @click.option("--reparent-topic", default="/tmkit/reparent", show_default=True)
-def bag2plan(path: str, output: str, tolerance: float, joints: str | None, joint_topic: str,
-             action_topic: str, reparent_topic: str) -> None:
+def bag2plan(
+    path: str,
+    output: str,
+    tolerance: float,
+    joints: str | None,
+    joint_topic: str,
+    action_topic: str,
+    reparent_topic: str,
+) -> None:
     """Rebuild a TMKit plan file from the recorded execution in the bag PATH.
 
     Actions come from /tmkit/action STARTED events, reparents from /tmkit/reparent,
@@ -88,8 +108,14 @@ def bag2plan(path: str, output: str, tolerance: float, joints: str | None, joint
 
     names = [j.strip() for j in joints.split(",") if j.strip()] if joints else None
     try:
-        plan = bag_to_plan(path, joints=names, tolerance=tolerance, joint_topic=joint_topic,
-                           action_topic=action_topic, reparent_topic=reparent_topic)
+        plan = bag_to_plan(
+            path,
+            joints=names,
+            tolerance=tolerance,
+            joint_topic=joint_topic,
+            action_topic=action_topic,
+            reparent_topic=reparent_topic,
+        )
     except (BagError, ValueError) as e:
         _fail(str(e))
         return

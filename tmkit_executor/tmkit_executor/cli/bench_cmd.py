@@ -6,7 +6,7 @@ import importlib
 import json
 import platform
 import sys
-from typing import Callable
+from collections.abc import Callable
 
 import click
 
@@ -47,7 +47,10 @@ def emit(name: str, result: dict, as_json: bool) -> None:
         if isinstance(v, list) and v and all(isinstance(r, dict) for r in v):
             rows = v
         elif isinstance(v, dict) and v and all(isinstance(r, dict) for r in v.values()):
-            rows = [{"name": n, **{kk: vv for kk, vv in r.items() if not isinstance(vv, (list, dict))}} for n, r in v.items()]
+            rows = [
+                {"name": n, **{kk: vv for kk, vv in r.items() if not isinstance(vv, (list, dict))}}
+                for n, r in v.items()
+            ]
         elif isinstance(v, dict) and v and all(isinstance(r, list) for r in v.values()):
             scalars.add_row(k, "(per-item details: see --json)")
             continue
@@ -68,7 +71,7 @@ def emit(name: str, result: dict, as_json: bool) -> None:
 
 
 def _runner(module: str) -> Callable[..., dict]:
-    return getattr(importlib.import_module(module), "run")
+    return importlib.import_module(module).run
 
 
 @click.group()
@@ -102,7 +105,9 @@ def bench_check(as_json: bool, states: int, seed: int) -> None:
 @click.option("--seed", default=0, show_default=True)
 def bench_motion(as_json: bool, queries: int, seed: int) -> None:
     """OMPL planners on panda_blocks: success rate, median/p95 time, path length."""
-    result = _runner("tmkit_planner.bench_motion")(seed=seed, n_queries=queries, planners=MOTION_PLANNERS, verbose=False)
+    result = _runner("tmkit_planner.bench_motion")(
+        seed=seed, n_queries=queries, planners=MOTION_PLANNERS, verbose=False
+    )
     emit("motion", result, as_json)
 
 
@@ -115,9 +120,16 @@ MOTION_PLANNERS = ("RRTConnect", "LBKPIECE1")
 @click.option("--sizes", default="4-20", show_default=True, help="Numbers of blocks: ranges and lists, e.g. 4-20,30.")
 @click.option("--problems", default=3, show_default=True, help="Random problems per size.")
 @click.option("--timeout", default=60.0, show_default=True, help="Time limit per problem and planner (s).")
-@click.option("--optimal", is_flag=True, help="Time the SMT planner (shortest plans) instead of the default task planner.")
-@click.option("--goal", type=click.Choice(["full", "on"]), default="full", show_default=True,
-              help="full: complete goal states; on: the goal towers' on facts only.")
+@click.option(
+    "--optimal", is_flag=True, help="Time the SMT planner (shortest plans) instead of the default task planner."
+)
+@click.option(
+    "--goal",
+    type=click.Choice(["full", "on"]),
+    default="full",
+    show_default=True,
+    help="full: complete goal states; on: the goal towers' on facts only.",
+)
 def bench_task(as_json: bool, sizes: str, problems: int, timeout: float, optimal: bool, goal: str) -> None:
     """Random blocks-world problems: our task layer vs Fast Downward (lama-first), same run."""
     mod = importlib.import_module("tmkit_planner.bench_task")
@@ -126,8 +138,11 @@ def bench_task(as_json: bool, sizes: str, problems: int, timeout: float, optimal
     except ValueError as e:
         raise click.BadParameter(str(e), param_hint="--sizes") from None
     result = mod.run(
-        sizes=size_list, problems_per_size=problems, timeout=timeout,
-        planner="optimal" if optimal else "default", goal=goal,
+        sizes=size_list,
+        problems_per_size=problems,
+        timeout=timeout,
+        planner="optimal" if optimal else "default",
+        goal=goal,
     )
     emit("task", result, as_json)
 
@@ -136,8 +151,11 @@ def bench_task(as_json: bool, sizes: str, problems: int, timeout: float, optimal
 @click.option("--json", "as_json", is_flag=True, help="Print one JSON object.")
 @click.option("--seeds", default=5, show_default=True, help="Seeds per problem.")
 @click.option("--timeout", default=120.0, show_default=True, help="Time limit per planning call (s).")
-@click.option("--optimal/--fast", default=None,
-              help="Task planner: SMT (shortest plans) or Fast Downward; default: by problem size.")
+@click.option(
+    "--optimal/--fast",
+    default=None,
+    help="Task planner: SMT (shortest plans) or Fast Downward; default: by problem size.",
+)
 def bench_tamp(as_json: bool, seeds: int, timeout: float, optimal: bool | None) -> None:
     """Sussman, towers of 4-6 blocks, and towers of 8 and 10 on panda_tower_room."""
     emit("tamp", _runner("tmkit_planner.bench_tamp")(seeds=seeds, timeout=timeout, optimal=optimal), as_json)
@@ -168,8 +186,9 @@ def bench_record(as_json: bool, duration: float, rate: float, storage: str) -> N
 @click.option("--json", "as_json", is_flag=True, help="Print one JSON object.")
 @click.option("--duration", default=20.0, show_default=True, help="Seconds of streaming (at least).")
 @click.option("--rate", default=1000.0, show_default=True, help="Stream rate (Hz).")
-@click.option("--priority", default=50, show_default=True,
-              help="SCHED_FIFO priority of the stream thread; 0 = normal scheduling.")
+@click.option(
+    "--priority", default=50, show_default=True, help="SCHED_FIFO priority of the stream thread; 0 = normal scheduling."
+)
 def bench_stream(as_json: bool, duration: float, rate: float, priority: int) -> None:
     """Stream a long plan at 1 kHz with every state checked; a subscriber in another process counts."""
     emit("stream", _runner("tmkit_executor.bench_stream")(duration=duration, rate=rate, priority=priority), as_json)

@@ -12,10 +12,19 @@ import math
 import click
 import orjson
 
+from tmkit_executor.cli.planfile_cmds import load_plan_or_exit
 from tmkit_planner.checker import CLEARANCE_MODES, DEFAULT_JUMP_TOLERANCE, DEFAULT_RESOLUTION, Checker
 from tmkit_planner.planfile import Plan
-from tmkit_planner.scene import ConfigurationError, SceneError, SceneModel, is_robray, is_urdf, load_scene, load_scene_args, split_scene_arg
-from tmkit_executor.cli.planfile_cmds import load_plan_or_exit
+from tmkit_planner.scene import (
+    ConfigurationError,
+    SceneError,
+    SceneModel,
+    is_robray,
+    is_urdf,
+    load_scene,
+    load_scene_args,
+    split_scene_arg,
+)
 
 
 def _positive(ctx: click.Context, param: click.Parameter, value: float) -> float:
@@ -31,18 +40,49 @@ def _read_plan(path: str) -> Plan:
 
 @click.command("check")
 @click.argument("plan", type=click.Path(dir_okay=False))
-@click.option("--scene", "-s", "scene_name", required=True, metavar="SCENE", multiple=True,
-              help="Bundled scene name (e.g. panda_blocks), a scene YAML file, a URDF (path or package://) "
-                   "or a .robray file; repeat to merge several in order, as TMKit's command line does.")
-@click.option("--start", "start_path", type=click.Path(dir_okay=False), default=None, metavar="START.tmp",
-              help="One-waypoint plan file with the start configuration (TMKit's q0.tmp); "
-                   "default: the plan's start header (a leading one-waypoint motion), else the scene's start.")
-@click.option("--resolution", "-r", type=float, default=DEFAULT_RESOLUTION, show_default=True, callback=_positive,
-              help="Maximum joint step between checked states (rad, or m for prismatic joints).")
-@click.option("--jump-tolerance", type=float, default=DEFAULT_JUMP_TOLERANCE, show_default=True, callback=_positive,
-              help="Largest allowed gap between a motion's first waypoint and the current configuration.")
-@click.option("--clearance", type=click.Choice(CLEARANCE_MODES), default="waypoints", show_default=True,
-              help="Where the minimum clearance is computed (collision checking always covers every state).")
+@click.option(
+    "--scene",
+    "-s",
+    "scene_name",
+    required=True,
+    metavar="SCENE",
+    multiple=True,
+    help="Bundled scene name (e.g. panda_blocks), a scene YAML file, a URDF (path or package://) "
+    "or a .robray file; repeat to merge several in order, as TMKit's command line does.",
+)
+@click.option(
+    "--start",
+    "start_path",
+    type=click.Path(dir_okay=False),
+    default=None,
+    metavar="START.tmp",
+    help="One-waypoint plan file with the start configuration (TMKit's q0.tmp); "
+    "default: the plan's start header (a leading one-waypoint motion), else the scene's start.",
+)
+@click.option(
+    "--resolution",
+    "-r",
+    type=float,
+    default=DEFAULT_RESOLUTION,
+    show_default=True,
+    callback=_positive,
+    help="Maximum joint step between checked states (rad, or m for prismatic joints).",
+)
+@click.option(
+    "--jump-tolerance",
+    type=float,
+    default=DEFAULT_JUMP_TOLERANCE,
+    show_default=True,
+    callback=_positive,
+    help="Largest allowed gap between a motion's first waypoint and the current configuration.",
+)
+@click.option(
+    "--clearance",
+    type=click.Choice(CLEARANCE_MODES),
+    default="waypoints",
+    show_default=True,
+    help="Where the minimum clearance is computed (collision checking always covers every state).",
+)
 @click.option("--json", "as_json", is_flag=True, help="Print the report as JSON.")
 def check(
     plan: str,

@@ -57,7 +57,9 @@ def _start_nodes(scene: str, rate: float, out: Path, bag: Path, env: dict[str, s
     for name in NODES:
         log = out / f"{name}.log"
         f = open(log, "w")
-        p = subprocess.Popen([*tmkit, "node", name, "--ros-args", *args[name]], env=env, stdout=f, stderr=subprocess.STDOUT)
+        p = subprocess.Popen(
+            [*tmkit, "node", name, "--ros-args", *args[name]], env=env, stdout=f, stderr=subprocess.STDOUT
+        )
         procs.append(_Proc(name, p, log))
     return procs
 
@@ -84,11 +86,21 @@ def _tail(path: Path, n: int = 8) -> str:
         return ""
 
 
-def run_demo(scene: str, goal: str, out: Path, rate: float, pictures: bool, gif_frames: int, timeout: float, echo,
-             view_port: int | None = None) -> dict:
+def run_demo(
+    scene: str,
+    goal: str,
+    out: Path,
+    rate: float,
+    pictures: bool,
+    gif_frames: int,
+    timeout: float,
+    echo,
+    view_port: int | None = None,
+) -> dict:
     """Run the demo; returns the summary rows.  Raises DemoError with the reason."""
     import rclpy
     from rclpy.action import ActionClient
+
     from tmkit_msgs.action import ExecutePlan
     from tmkit_msgs.msg import CheckReport
     from tmkit_msgs.srv import PlanTask
@@ -107,7 +119,9 @@ def run_demo(scene: str, goal: str, out: Path, rate: float, pictures: bool, gif_
     os.environ["ROS_DOMAIN_ID"] = env["ROS_DOMAIN_ID"]
     rows: dict = {}
     t_all = time.monotonic()
-    echo(f"[1/6] starting planner, executor, monitor and recorder (ROS_DOMAIN_ID={env['ROS_DOMAIN_ID']}, loopback only)")
+    echo(
+        f"[1/6] starting planner, executor, monitor and recorder (ROS_DOMAIN_ID={env['ROS_DOMAIN_ID']}, loopback only)"
+    )
     procs = _start_nodes(scene, rate, out, bag, env)
     if view_port is not None:  # the browser view (tmkit view), a process of its own like the nodes
         from .view_cmd import start_live_view
@@ -130,7 +144,9 @@ def run_demo(scene: str, goal: str, out: Path, rate: float, pictures: bool, gif_
 
     from rclpy.qos import QoSProfile, ReliabilityPolicy
 
-    node.create_subscription(CheckReport, "/tmkit/check", on_check, QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE))
+    node.create_subscription(
+        CheckReport, "/tmkit/check", on_check, QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE)
+    )
     plan_client = node.create_client(PlanTask, "/tmkit/plan_task")
     exec_client = ActionClient(node, ExecutePlan, "/tmkit/execute_plan")
 
@@ -140,8 +156,10 @@ def run_demo(scene: str, goal: str, out: Path, rate: float, pictures: bool, gif_
         while True:
             for p in procs:
                 if p.popen.poll() is not None:
-                    raise DemoError(f"the {p.name} node exited (code {p.popen.returncode}) while {what}; "
-                                    f"the end of {p.log}:\n{_tail(p.log)}")
+                    raise DemoError(
+                        f"the {p.name} node exited (code {p.popen.returncode}) while {what}; "
+                        f"the end of {p.log}:\n{_tail(p.log)}"
+                    )
             if pred():
                 return
             if time.monotonic() > deadline:
@@ -149,7 +167,11 @@ def run_demo(scene: str, goal: str, out: Path, rate: float, pictures: bool, gif_
             rclpy.spin_once(node, timeout_sec=0.05)
 
     try:
-        spin_until(lambda: plan_client.service_is_ready() and exec_client.server_is_ready(), 90, "waiting for the planner and executor")
+        spin_until(
+            lambda: plan_client.service_is_ready() and exec_client.server_is_ready(),
+            90,
+            "waiting for the planner and executor",
+        )
 
         def recording() -> bool:
             names = {i.node_name for i in node.get_subscriptions_info_by_topic("/joint_states")}
@@ -226,7 +248,9 @@ def run_demo(scene: str, goal: str, out: Path, rate: float, pictures: bool, gif_
     if not report.ok:
         raise DemoError(f"the plan file does not pass the checker: {report.summary()}")
     if counts.get("/joint_states", 0) < result.report.states_checked:
-        raise DemoError(f"the bag holds {counts.get('/joint_states', 0)} JointStates, fewer than the {result.report.states_checked} streamed")
+        raise DemoError(
+            f"the bag holds {counts.get('/joint_states', 0)} JointStates, fewer than the {result.report.states_checked} streamed"
+        )
 
     png = gif = None
     if pictures:
@@ -266,24 +290,55 @@ def run_demo(scene: str, goal: str, out: Path, rate: float, pictures: bool, gif_
 @click.command()
 @click.option("--scene", default="panda_blocks", show_default=True, help="Scene for every node.")
 @click.option("--goal", default=SUSSMAN, show_default=True, help="PDDL goal formula.")
-@click.option("-o", "--output-dir", default="out/demo", show_default=True, type=click.Path(file_okay=False),
-              help="Where the plan file, bag, pictures and node logs go.")
+@click.option(
+    "-o",
+    "--output-dir",
+    default="out/demo",
+    show_default=True,
+    type=click.Path(file_okay=False),
+    help="Where the plan file, bag, pictures and node logs go.",
+)
 @click.option("--rate", default=250.0, show_default=True, help="JointState stream rate (Hz).")
 @click.option("--timeout", default=60.0, show_default=True, help="Planning time limit (s).")
 @click.option("--pictures/--no-pictures", default=True, show_default=True, help="Draw the storyboard and the GIF.")
 @click.option("--gif-frames", default=120, show_default=True, help="Most frames in the GIF.")
-@click.option("--view", "view_port", type=int, default=None, is_flag=False, flag_value=8080, metavar="[PORT]",
-              help="Serve the live 3D view (tmkit view) on 127.0.0.1 while the demo runs (default port 8080).")
-def demo(scene: str, goal: str, output_dir: str, rate: float, timeout: float, pictures: bool, gif_frames: int,
-         view_port: int | None) -> None:
+@click.option(
+    "--view",
+    "view_port",
+    type=int,
+    default=None,
+    is_flag=False,
+    flag_value=8080,
+    metavar="[PORT]",
+    help="Serve the live 3D view (tmkit view) on 127.0.0.1 while the demo runs (default port 8080).",
+)
+def demo(
+    scene: str,
+    goal: str,
+    output_dir: str,
+    rate: float,
+    timeout: float,
+    pictures: bool,
+    gif_frames: int,
+    view_port: int | None,
+) -> None:
     """Plan, execute, check and record a task on a scene, with every node in its own process."""
     from rich.console import Console
     from rich.table import Table
 
     con = Console() if sys.stdout.isatty() else Console(width=120)
     try:
-        rows = run_demo(scene, goal, Path(output_dir), rate, pictures, gif_frames, timeout,
-                        lambda m: con.print(m, highlight=False), view_port=view_port)
+        rows = run_demo(
+            scene,
+            goal,
+            Path(output_dir),
+            rate,
+            pictures,
+            gif_frames,
+            timeout,
+            lambda m: con.print(m, highlight=False),
+            view_port=view_port,
+        )
     except DemoError as e:
         click.echo(f"demo failed: {e}", err=True)
         raise SystemExit(1) from None

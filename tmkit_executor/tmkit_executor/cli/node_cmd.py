@@ -34,6 +34,6 @@ def node(name: str, ros_args: tuple[str, ...]) -> None:
     ns = os.environ.get("TMKIT_NAMESPACE", "").strip()
     if ns:  # tmkit --namespace /r1 node ...: the node runs in that namespace
         ns = "/" + ns.strip("/")
-        args += (["-r", f"__ns:={ns}"] if "--ros-args" in args else ["--ros-args", "-r", f"__ns:={ns}"])
+        args += ["-r", f"__ns:={ns}"] if "--ros-args" in args else ["--ros-args", "-r", f"__ns:={ns}"]
     module = importlib.import_module(NODES[name])
     raise SystemExit(module.main([f"tmkit_{name}", *args]))

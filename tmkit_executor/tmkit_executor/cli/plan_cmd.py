@@ -28,8 +28,14 @@ def _summary_table(title: str, rows: list[tuple[str, str]]):
     return t
 
 
-def plan_task_only(domain_path: str, problem_path: str, output: str | None, timeout: float, max_horizon: int,
-                   optimal: bool | None = None) -> int:
+def plan_task_only(
+    domain_path: str,
+    problem_path: str,
+    output: str | None,
+    timeout: float,
+    max_horizon: int,
+    optimal: bool | None = None,
+) -> int:
     """TMKit without a scene: an action-only plan file."""
     from tmkit_planner import task
 
@@ -48,7 +54,9 @@ def plan_task_only(domain_path: str, problem_path: str, output: str | None, time
     deadline = time.monotonic() + timeout if timeout > 0 else None
     with con.status("task planning ...") as status:
         try:
-            result = planner.next_plan(deadline=deadline, on_horizon=lambda h: status.update(f"task planning: horizon {h}"))
+            result = planner.next_plan(
+                deadline=deadline, on_horizon=lambda h: status.update(f"task planning: horizon {h}")
+            )
         except TimeoutError as e:
             click.echo(f"error: timeout: {e}", err=True)
             return 1
@@ -79,23 +87,52 @@ def plan_task_only(domain_path: str, problem_path: str, output: str | None, time
 
 
 @click.command()
-@click.option("--scene", help="Scene: bundled name (panda_blocks), YAML path, .robray/URDF, or several joined by commas "
-              "(baxter.urdf,start.robray). Without it: pure task planning.")
-@click.option("--domain", "domain_path", help="PDDL domain file, or a bundled one by name (blocks, tm-blocks); default: the semantics' own.")
+@click.option(
+    "--scene",
+    help="Scene: bundled name (panda_blocks), YAML path, .robray/URDF, or several joined by commas "
+    "(baxter.urdf,start.robray). Without it: pure task planning.",
+)
+@click.option(
+    "--domain",
+    "domain_path",
+    help="PDDL domain file, or a bundled one by name (blocks, tm-blocks); default: the semantics' own.",
+)
 @click.option("--problem", "problem_path", type=click.Path(dir_okay=False), help="PDDL problem file.")
 @click.option("--goal", help='PDDL goal formula, e.g. "(and (on block_a block_b) (on block_b block_c))".')
-@click.option("--goal-scene", help="A scene that places the objects as wanted: a complete YAML scene, or .robray files "
-              "(comma-joined) naming only the frames that move.")
+@click.option(
+    "--goal-scene",
+    help="A scene that places the objects as wanted: a complete YAML scene, or .robray files "
+    "(comma-joined) naming only the frames that move.",
+)
 @click.option("--semantics", help="Domain semantics: 'blocks' (default) or a Python file defining them.")
 @click.option("--start", type=click.Path(dir_okay=False), help="Start configuration as a one-waypoint plan file.")
 @click.option("--timeout", default=60.0, show_default=True, help="Planning time limit in seconds.")
 @click.option("--seed", default=0, show_default=True, help="Random seed of the motion layer.")
 @click.option("--max-horizon", default=40, show_default=True, help="Longest task plan considered.")
 @click.option("--planner", "ompl_planner", default="RRTConnect", show_default=True, help="OMPL planner.")
-@click.option("--optimal/--fast", default=None,
-              help="Task planner: SMT, shortest plans (--optimal) or Fast Downward (--fast); default: by problem size.")
-@click.option("-o", "--output", type=click.Path(dir_okay=False, allow_dash=True), help="Plan file to write (default stdout).")
-def plan(scene, domain_path, problem_path, goal, goal_scene, semantics, start, timeout, seed, max_horizon, ompl_planner, optimal, output):
+@click.option(
+    "--optimal/--fast",
+    default=None,
+    help="Task planner: SMT, shortest plans (--optimal) or Fast Downward (--fast); default: by problem size.",
+)
+@click.option(
+    "-o", "--output", type=click.Path(dir_okay=False, allow_dash=True), help="Plan file to write (default stdout)."
+)
+def plan(
+    scene,
+    domain_path,
+    problem_path,
+    goal,
+    goal_scene,
+    semantics,
+    start,
+    timeout,
+    seed,
+    max_horizon,
+    ompl_planner,
+    optimal,
+    output,
+):
     """Plan a task over a scene and write a TMKit plan file.
 
     Without --scene, plans the PDDL --domain/--problem and writes an action-only plan.

@@ -20,11 +20,11 @@ from pathlib import Path
 
 import click
 
+from tmkit_executor.cli.planfile_cmds import load_plan_or_exit
 from tmkit_planner.planfile import Plan
 from tmkit_planner.scene import ConfigurationError, SceneError, SceneModel, load_scene
-from tmkit_executor.cli.planfile_cmds import load_plan_or_exit
 
-__all__ = ["render", "plot"]
+__all__ = ["plot", "render"]
 
 _RENDER_FORMATS = (".png", ".svg", ".pdf", ".gif")
 _PLOT_FORMATS = (".png", ".svg", ".pdf")
@@ -80,16 +80,29 @@ def _speed(ctx: click.Context, param: click.Parameter, value: float) -> float:
 
 
 _scene_option = click.option(
-    "--scene", "-s", "scene_name", default="panda_blocks", show_default=True, metavar="SCENE",
+    "--scene",
+    "-s",
+    "scene_name",
+    default="panda_blocks",
+    show_default=True,
+    metavar="SCENE",
     help="Bundled scene name (panda_blocks, ur5_blocks) or path of a scene YAML file.",
 )
 _start_option = click.option(
-    "--start", "start_path", type=click.Path(dir_okay=False), default=None, metavar="START.tmp",
+    "--start",
+    "start_path",
+    type=click.Path(dir_okay=False),
+    default=None,
+    metavar="START.tmp",
     help="One-waypoint plan file with the start configuration; default: the plan's start header "
-         "(a leading one-waypoint motion), else the scene's start.",
+    "(a leading one-waypoint motion), else the scene's start.",
 )
 _speed_option = click.option(
-    "--speed-scale", type=float, default=1.0, show_default=True, callback=_speed,
+    "--speed-scale",
+    type=float,
+    default=1.0,
+    show_default=True,
+    callback=_speed,
     help="Scale of the URDF velocity limits (acceleration and jerk scale with its square and cube).",
 )
 
@@ -97,21 +110,52 @@ _speed_option = click.option(
 @click.command("render")
 @click.argument("plan", type=click.Path(dir_okay=False))
 @_scene_option
-@click.option("--output", "-o", required=True, metavar="OUT", callback=_output(_RENDER_FORMATS),
-              help="Output file: .png/.svg/.pdf for a storyboard, .gif for an animation.")
+@click.option(
+    "--output",
+    "-o",
+    required=True,
+    metavar="OUT",
+    callback=_output(_RENDER_FORMATS),
+    help="Output file: .png/.svg/.pdf for a storyboard, .gif for an animation.",
+)
 @_start_option
-@click.option("--fps", type=float, default=10.0, show_default=True, callback=_positive,
-              help="GIF: frames per second of plan time.")
-@click.option("--max-frames", type=click.IntRange(min=2), default=200, show_default=True,
-              help="GIF: at most this many frames (spread over the plan when there would be more).")
+@click.option(
+    "--fps",
+    type=float,
+    default=10.0,
+    show_default=True,
+    callback=_positive,
+    help="GIF: frames per second of plan time.",
+)
+@click.option(
+    "--max-frames",
+    type=click.IntRange(min=2),
+    default=200,
+    show_default=True,
+    help="GIF: at most this many frames (spread over the plan when there would be more).",
+)
 @_speed_option
-@click.option("--mesh", type=click.Choice(["collision", "visual"]), default="collision", show_default=True,
-              help="Robot meshes to draw (visual meshes are decimated).")
-@click.option("--max-faces", type=click.IntRange(min=20), default=None,
-              help="Triangles per robot mesh at most [storyboard 400, GIF 160].")
+@click.option(
+    "--mesh",
+    type=click.Choice(["collision", "visual"]),
+    default="collision",
+    show_default=True,
+    help="Robot meshes to draw (visual meshes are decimated).",
+)
+@click.option(
+    "--max-faces",
+    type=click.IntRange(min=20),
+    default=None,
+    help="Triangles per robot mesh at most [storyboard 400, GIF 160].",
+)
 @click.option("--columns", type=click.IntRange(min=1), default=None, help="Storyboard: panels per row.")
-@click.option("--dpi", type=click.IntRange(min=30, max=600), default=100, show_default=True,
-              help="Storyboard: pixels per inch (a panel is 4 x 3.6 inches).")
+@click.option(
+    "--dpi",
+    type=click.IntRange(min=30, max=600),
+    default=100,
+    show_default=True,
+    help="Storyboard: pixels per inch (a panel is 4 x 3.6 inches).",
+)
 @click.option("--size", default="640x480", show_default=True, metavar="WxH", help="GIF: frame size in pixels.")
 @click.option("--azim", type=float, default=None, help="Camera azimuth in degrees (default: from the scene).")
 @click.option("--elev", type=float, default=None, help="Camera elevation in degrees [28].")
@@ -158,8 +202,19 @@ def render(
             except ValueError:
                 raise click.BadParameter(f"expected WxH in pixels (64..4096), got {size!r}", param_hint="--size")
             info = rnd.render_animation(
-                scene, the_plan, output, fps=fps, max_frames=max_frames, start=start, speed_scale=speed_scale,
-                size=(w, h), mesh=mesh, max_faces=max_faces or 160, azim=azim, elev=elev, title=title,
+                scene,
+                the_plan,
+                output,
+                fps=fps,
+                max_frames=max_frames,
+                start=start,
+                speed_scale=speed_scale,
+                size=(w, h),
+                mesh=mesh,
+                max_faces=max_faces or 160,
+                azim=azim,
+                elev=elev,
+                title=title,
             )
             click.echo(
                 f"{output}: {info.frames} frames, {info.width}x{info.height}, plan {info.duration:.1f} s "
@@ -167,8 +222,17 @@ def render(
             )
         else:
             lay = rnd.render_storyboard(
-                scene, the_plan, output, start=start, title=title, columns=columns, dpi=dpi, mesh=mesh,
-                max_faces=max_faces or 400, azim=azim, elev=elev,
+                scene,
+                the_plan,
+                output,
+                start=start,
+                title=title,
+                columns=columns,
+                dpi=dpi,
+                mesh=mesh,
+                max_faces=max_faces or 400,
+                azim=azim,
+                elev=elev,
             )
             click.echo(
                 f"{output}: {len(lay.panels)} panels ({lay.rows}x{lay.columns}), {lay.width}x{lay.height} px "
@@ -182,8 +246,14 @@ def render(
 @click.command("plot")
 @click.argument("plan", type=click.Path(dir_okay=False))
 @_scene_option
-@click.option("--output", "-o", required=True, metavar="OUT", callback=_output(_PLOT_FORMATS),
-              help="Output file (.png, .svg or .pdf).")
+@click.option(
+    "--output",
+    "-o",
+    required=True,
+    metavar="OUT",
+    callback=_output(_PLOT_FORMATS),
+    help="Output file (.png, .svg or .pdf).",
+)
 @_start_option
 @_speed_option
 @click.option("--dpi", type=click.IntRange(min=30, max=600), default=100, show_default=True, help="Pixels per inch.")
@@ -205,8 +275,16 @@ def plot(
     the_plan = _read_plan(plan)
     start = _start(scene, start_path, the_plan, plan)
     try:
-        info = rnd.plot_joints(scene, the_plan, output, start=start, speed_scale=speed_scale, dpi=dpi,
-                               title=title, plan_name=Path(plan).name)
+        info = rnd.plot_joints(
+            scene,
+            the_plan,
+            output,
+            start=start,
+            speed_scale=speed_scale,
+            dpi=dpi,
+            title=title,
+            plan_name=Path(plan).name,
+        )
     except rnd.RenderError as e:
         click.echo(f"{plan}: error: {e}", err=True)
         raise SystemExit(1) from None

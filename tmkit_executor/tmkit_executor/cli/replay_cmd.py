@@ -31,25 +31,76 @@ def _positive(ctx: click.Context, param: click.Parameter, value: float) -> float
 
 @click.command("replay")
 @click.argument("plan", type=click.Path(dir_okay=False))
-@click.option("--scene", "-s", "scene_name", required=True, metavar="SCENE",
-              help="Bundled scene name (e.g. panda_blocks) or path of a scene YAML file.")
-@click.option("--rate", "-r", type=float, default=250.0, show_default=True, callback=_positive,
-              help="Stream rate of /joint_states (Hz).")
-@click.option("--speed", type=float, default=1.0, show_default=True, callback=_positive,
-              help="Velocity scale of the time parameterization, in (0, 1].")
-@click.option("--start", "start_path", type=click.Path(dir_okay=False), default=None, metavar="START.tmp",
-              help="One-waypoint plan file with the start configuration (TMKit's q0.tmp); "
-                   "default: the plan's start header, else the scene's start.")
-@click.option("--wait-subscribers", type=int, default=1, show_default=True, metavar="N",
-              help="Before streaming, wait until N subscribers of /joint_states (and one of each event "
-                   "topic) are matched, at most --wait-timeout seconds.")
+@click.option(
+    "--scene",
+    "-s",
+    "scene_name",
+    required=True,
+    metavar="SCENE",
+    help="Bundled scene name (e.g. panda_blocks) or path of a scene YAML file.",
+)
+@click.option(
+    "--rate",
+    "-r",
+    type=float,
+    default=250.0,
+    show_default=True,
+    callback=_positive,
+    help="Stream rate of /joint_states (Hz).",
+)
+@click.option(
+    "--speed",
+    type=float,
+    default=1.0,
+    show_default=True,
+    callback=_positive,
+    help="Velocity scale of the time parameterization, in (0, 1].",
+)
+@click.option(
+    "--start",
+    "start_path",
+    type=click.Path(dir_okay=False),
+    default=None,
+    metavar="START.tmp",
+    help="One-waypoint plan file with the start configuration (TMKit's q0.tmp); "
+    "default: the plan's start header, else the scene's start.",
+)
+@click.option(
+    "--wait-subscribers",
+    type=int,
+    default=1,
+    show_default=True,
+    metavar="N",
+    help="Before streaming, wait until N subscribers of /joint_states (and one of each event "
+    "topic) are matched, at most --wait-timeout seconds.",
+)
 @click.option("--wait-timeout", type=float, default=2.0, show_default=True, help="Seconds to wait for subscribers.")
-@click.option("--priority", type=int, default=0, show_default=True,
-              help="SCHED_FIFO priority of the stream thread (0: normal scheduling).")
-@click.option("--record", "record_dir", type=click.Path(file_okay=False), default=None, metavar="DIR",
-              help="Record the execution (/joint_states and /tmkit/*) to this rosbag2 directory (MCAP).")
-def replay(plan: str, scene_name: str, rate: float, speed: float, start_path: str | None,
-           wait_subscribers: int, wait_timeout: float, priority: int, record_dir: str | None) -> None:
+@click.option(
+    "--priority",
+    type=int,
+    default=0,
+    show_default=True,
+    help="SCHED_FIFO priority of the stream thread (0: normal scheduling).",
+)
+@click.option(
+    "--record",
+    "record_dir",
+    type=click.Path(file_okay=False),
+    default=None,
+    metavar="DIR",
+    help="Record the execution (/joint_states and /tmkit/*) to this rosbag2 directory (MCAP).",
+)
+def replay(
+    plan: str,
+    scene_name: str,
+    rate: float,
+    speed: float,
+    start_path: str | None,
+    wait_subscribers: int,
+    wait_timeout: float,
+    priority: int,
+    record_dir: str | None,
+) -> None:
     """Stream PLAN (a TMKit plan file) on /joint_states, /tmkit/reparent and /tmkit/action, checked.
 
     Accepts TMKit's own plan files when the robot's joint names match the scene's.
@@ -82,7 +133,9 @@ def replay(plan: str, scene_name: str, rate: float, speed: float, start_path: st
     rclpy.init(args=["tmkit_replay", "--ros-args", "--log-level", "warn"], context=context)
     try:
         node = ExecutorNode(
-            "tmkit_replay", serve=False, context=context,
+            "tmkit_replay",
+            serve=False,
+            context=context,
             parameter_overrides=[
                 Parameter("scene", value=scene_name),
                 Parameter("start", value=start_path or ""),
@@ -146,9 +199,12 @@ def replay(plan: str, scene_name: str, rate: float, speed: float, start_path: st
             time.sleep(0.05)
 
         def refuse(others: list[str], when: str) -> None:
-            click.echo(f"{plan}: error: {node.joint_state_pub.topic_name} {when} another publisher ({', '.join(others)}); "
-                       "a second source interleaves with it (a monitor reports it as such). Stop it, or execute "
-                       "through the running executor: tmkit request --execute", err=True)
+            click.echo(
+                f"{plan}: error: {node.joint_state_pub.topic_name} {when} another publisher ({', '.join(others)}); "
+                "a second source interleaves with it (a monitor reports it as such). Stop it, or execute "
+                "through the running executor: tmkit request --execute",
+                err=True,
+            )
             raise SystemExit(3)
 
         others = other_sources()
@@ -156,9 +212,14 @@ def replay(plan: str, scene_name: str, rate: float, speed: float, start_path: st
             refuse(others, "already has")
         job = node.start_job(PlanRequest(text=text, filename=plan, speed_scale=speed, source=plan))
         with Progress(
-            TextColumn("[bold]{task.description}"), BarColumn(), TextColumn("{task.percentage:>5.1f}%"),
-            TextColumn("{task.fields[action]}"), TimeRemainingColumn(),
-            console=err, disable=not err.is_terminal, transient=False,
+            TextColumn("[bold]{task.description}"),
+            BarColumn(),
+            TextColumn("{task.percentage:>5.1f}%"),
+            TextColumn("{task.fields[action]}"),
+            TimeRemainingColumn(),
+            console=err,
+            disable=not err.is_terminal,
+            transient=False,
         ) as progress:
             task = progress.add_task("replay", total=1.0, action="")
             while not job.done.wait(0.1):
@@ -198,8 +259,10 @@ def replay(plan: str, scene_name: str, rate: float, speed: float, start_path: st
     finally:
         if recorder is not None:
             summary = recorder.stop()
-            click.echo(f"recorded {summary.total} messages to {record_dir}: "
-                       + ", ".join(f"{t} {n}" for t, n in sorted(summary.counts.items())))
+            click.echo(
+                f"recorded {summary.total} messages to {record_dir}: "
+                + ", ".join(f"{t} {n}" for t, n in sorted(summary.counts.items()))
+            )
         ex.shutdown(timeout_sec=1.0)
         spinner.join(timeout=2.0)
         node.destroy_node()

@@ -24,9 +24,19 @@ ANSWER_MARGIN = 30.0
 DEFAULT_PLANNING = 120.0
 
 
-def call_plan_task(node, goal: str = "", problem: str = "", scene: str = "", domain: str = "",
-                   timeout: float = 0.0, seed: int = -1, wait: float = 10.0, service: str = "tmkit/plan_task",
-                   min_world_version: int = 0, start_world=None):
+def call_plan_task(
+    node,
+    goal: str = "",
+    problem: str = "",
+    scene: str = "",
+    domain: str = "",
+    timeout: float = 0.0,
+    seed: int = -1,
+    wait: float = 10.0,
+    service: str = "tmkit/plan_task",
+    min_world_version: int = 0,
+    start_world=None,
+):
     """Call the planner from ``node``; returns the PlanTask response (raises ClientError).
 
     ``start_world``: a :class:`tmkit_planner.world.WorldState` to plan from (None: the current world).
@@ -37,15 +47,23 @@ def call_plan_task(node, goal: str = "", problem: str = "", scene: str = "", dom
     if refusal:
         raise ClientError(refusal)
     from tmkit_msgs.srv import PlanTask
-
     from tmkit_planner.worldmsg import world_to_msg
 
     client = node.create_client(PlanTask, service)
     name = node.resolve_service_name(service)
     try:
-        wait_for_server(node, client.service_is_ready, f"planner serves {name}; start one with: tmkit node planner", wait)
-        req = PlanTask.Request(goal=goal, problem=problem, scene=scene, domain=domain, timeout=float(timeout),
-                               seed=int(seed), min_world_version=int(min_world_version))
+        wait_for_server(
+            node, client.service_is_ready, f"planner serves {name}; start one with: tmkit node planner", wait
+        )
+        req = PlanTask.Request(
+            goal=goal,
+            problem=problem,
+            scene=scene,
+            domain=domain,
+            timeout=float(timeout),
+            seed=int(seed),
+            min_world_version=int(min_world_version),
+        )
         if start_world is not None:
             req.start_world = world_to_msg(start_world)
         limit = (timeout if timeout > 0 else DEFAULT_PLANNING) + ANSWER_MARGIN
@@ -54,19 +72,28 @@ def call_plan_task(node, goal: str = "", problem: str = "", scene: str = "", dom
         node.destroy_client(client)
 
 
-def execute_plan(node, plan_msg, speed_scale: float = 0.0, wait: float = 10.0, action: str = "tmkit/execute_plan",
-                 timeout: float = 0.0, echo=lambda s: click.echo(s, err=True)):
+def execute_plan(
+    node,
+    plan_msg,
+    speed_scale: float = 0.0,
+    wait: float = 10.0,
+    action: str = "tmkit/execute_plan",
+    timeout: float = 0.0,
+    echo=lambda s: click.echo(s, err=True),
+):
     """Send a TaskMotionPlan to the executor; print feedback; return (GoalStatus, Result)."""
-    from action_msgs.msg import GoalStatus
     from rclpy.action import ActionClient
-    from tmkit_msgs.action import ExecutePlan
 
+    from tmkit_msgs.action import ExecutePlan
     from tmkit_planner.planmsg import duration_to_seconds
 
     client = ActionClient(node, ExecutePlan, action)
     name = node.resolve_topic_name(action)
-    duration = sum(duration_to_seconds(op.motion.points[-1].time_from_start)
-                   for op in plan_msg.ops if op.type == op.MOTION_PLAN and op.motion.points)
+    duration = sum(
+        duration_to_seconds(op.motion.points[-1].time_from_start)
+        for op in plan_msg.ops
+        if op.type == op.MOTION_PLAN and op.motion.points
+    )
     limit = timeout if timeout > 0 else 60.0 + 4.0 * duration  # untimed motions are slower at small speed scales
     last = [None]
 
@@ -78,10 +105,17 @@ def execute_plan(node, plan_msg, speed_scale: float = 0.0, wait: float = 10.0, a
             echo(f"  op {f.op_index + 1}/{f.op_count} {f.action or '-'}: {100 * f.progress:.0f}%")
 
     try:
-        wait_for_server(node, client.server_is_ready, f"executor serves {name}; start one with: tmkit node executor", wait)
+        wait_for_server(
+            node, client.server_is_ready, f"executor serves {name}; start one with: tmkit node executor", wait
+        )
         goal = ExecutePlan.Goal(plan=plan_msg, speed_scale=float(speed_scale))
-        handle = wait_future(node, client.send_goal_async(goal, feedback_callback=feedback), 10.0,
-                             client.server_is_ready, f"the executor ({name})")
+        handle = wait_future(
+            node,
+            client.send_goal_async(goal, feedback_callback=feedback),
+            10.0,
+            client.server_is_ready,
+            f"the executor ({name})",
+        )
         if not handle.accepted:
             raise ClientError(f"the executor ({name}) rejected the goal: a plan is already executing")
         try:
@@ -107,12 +141,27 @@ _STATUS = {4: "succeeded", 5: "canceled", 6: "aborted"}
 @click.option("--domain", default="", help="PDDL domain; empty = the planner's default.")
 @click.option("--timeout", default=0.0, help="Planning time limit (s); 0 = the planner's default.")
 @click.option("--seed", default=-1, help="Motion seed; negative = the planner's default.")
-@click.option("--wait", default=10.0, show_default=True, help="Seconds to wait for the planner (and executor) to appear.")
-@click.option("--start-world", "start_world_path", type=click.Path(exists=True, dir_okay=False),
-              help="Plan from this world (JSON, as 'tmkit world --json' prints it) instead of the current one.")
-@click.option("--execute", is_flag=True, help="Execute the plan on the running executor (tmkit/execute_plan) and wait for the result.")
+@click.option(
+    "--wait", default=10.0, show_default=True, help="Seconds to wait for the planner (and executor) to appear."
+)
+@click.option(
+    "--start-world",
+    "start_world_path",
+    type=click.Path(exists=True, dir_okay=False),
+    help="Plan from this world (JSON, as 'tmkit world --json' prints it) instead of the current one.",
+)
+@click.option(
+    "--execute",
+    is_flag=True,
+    help="Execute the plan on the running executor (tmkit/execute_plan) and wait for the result.",
+)
 @click.option("--speed", default=0.0, help="With --execute: speed scale in (0, 1]; 0 = the executor's default.")
-@click.option("-o", "--output", type=click.Path(dir_okay=False, allow_dash=True), help="Write the plan file here (default stdout).")
+@click.option(
+    "-o",
+    "--output",
+    type=click.Path(dir_okay=False, allow_dash=True),
+    help="Write the plan file here (default stdout).",
+)
 def request(goal, problem_path, scene, domain, timeout, seed, wait, start_world_path, execute, speed, output):
     """Ask a running planner node for a plan (tmkit/plan_task), from the current world; optionally execute it."""
     problem = open(problem_path, encoding="utf-8").read() if problem_path else ""
@@ -130,8 +179,17 @@ def request(goal, problem_path, scene, domain, timeout, seed, wait, start_world_
             raise SystemExit(2) from None
     code = 0
     with client_session("tmkit_request") as node:
-        res = call_plan_task(node, goal=goal, problem=problem, scene=scene, domain=domain, timeout=timeout,
-                             seed=seed, wait=wait, start_world=start_world)
+        res = call_plan_task(
+            node,
+            goal=goal,
+            problem=problem,
+            scene=scene,
+            domain=domain,
+            timeout=timeout,
+            seed=seed,
+            wait=wait,
+            start_world=start_world,
+        )
         if not res.success:
             click.echo(f"error: {res.message}", err=True)
             raise SystemExit(1)

@@ -15,11 +15,11 @@ import contextlib
 import os
 import sys
 import time
-from typing import Callable, Iterator
+from collections.abc import Callable, Iterator
 
 import click
 
-__all__ = ["ClientError", "namespace", "client_session", "wait_future", "wait_for_server"]
+__all__ = ["ClientError", "client_session", "namespace", "wait_for_server", "wait_future"]
 
 #: Seconds a server may be missing from the graph before a waiting client gives up.
 GONE_AFTER = 1.0
@@ -50,7 +50,7 @@ def client_session(name: str) -> Iterator:
         node = rclpy.create_node(name, namespace=namespace() or None)
         yield node
     except KeyboardInterrupt:
-        click.echo(f"tmkit: interrupted", err=True)
+        click.echo("tmkit: interrupted", err=True)
         code = 130
     except ClientError as e:
         click.echo(f"error: {e}", err=True)
@@ -76,8 +76,9 @@ def wait_for_server(node, ready: Callable[[], bool], what: str, wait: float) -> 
         rclpy.spin_once(node, timeout_sec=0.05)
 
 
-def wait_future(node, future, timeout: float, alive: Callable[[], bool], what: str,
-                on_spin: Callable[[], None] | None = None) -> object:
+def wait_future(
+    node, future, timeout: float, alive: Callable[[], bool], what: str, on_spin: Callable[[], None] | None = None
+) -> object:
     """The result of ``future``; ClientError at ``timeout`` s or when ``alive()`` stays
     False for :data:`GONE_AFTER` s (the server left the graph)."""
     import rclpy

@@ -29,7 +29,7 @@ import click
 # options that need TMKit's GUI, renderer or Lisp runtime, and what to use instead
 _REFUSED = {
     "--gui": "TMKit's GUI is not part of this project; draw the plan with `tmkit render PLAN --scene ...` "
-             "or stream it with `tmkit replay` (RViz/Foxglove read /tmkit/scene_markers)",
+    "or stream it with `tmkit replay` (RViz/Foxglove read /tmkit/scene_markers)",
     "--render": "use `tmkit render PLAN --scene ... -o plan.gif` for an animation",
     "--camera-tf": "the renderer's camera is not configurable here; `tmkit render` draws a fixed view",
     "--render-options": "use `tmkit render` (see its --help)",
@@ -172,11 +172,15 @@ def parse_args(argv: list[str]) -> TmsmtArgs:
             elif low.endswith(".py"):
                 a.scripts.append(arg)
             elif low.endswith(".lisp"):
-                raise _ArgError(f"{arg}: Lisp domain scripts need TMKit's Lisp runtime; write the semantics in Python "
-                                "against tmkit_planner.semantics (README: Coming from TMKit)")
+                raise _ArgError(
+                    f"{arg}: Lisp domain scripts need TMKit's Lisp runtime; write the semantics in Python "
+                    "against tmkit_planner.semantics (README: Coming from TMKit)"
+                )
             elif low.endswith(".tmp"):
-                raise _ArgError(f"{arg}: a plan file as input loads a plan into TMKit's GUI; "
-                                "use `tmkit check`/`tmkit render`/`tmkit replay` with it, or -q for a start configuration")
+                raise _ArgError(
+                    f"{arg}: a plan file as input loads a plan into TMKit's GUI; "
+                    "use `tmkit check`/`tmkit render`/`tmkit replay` with it, or -q for a start configuration"
+                )
             else:
                 raise _ArgError(f"unknown input type {arg!r} (expected .urdf, .robray, .pddl or .py)")
         i += 1
@@ -191,7 +195,9 @@ def _pddl_kind(path: str) -> tuple[str, str]:
     stripped = re.sub(r";[^\n]*", "", text)
     m = re.search(r"\(\s*define\s*\(\s*(domain|problem)\b", stripped, re.IGNORECASE)
     if m is None:
-        raise click.ClickException(f"{path}: neither a PDDL domain nor a problem: no '(define (domain ...' or '(define (problem ...'")
+        raise click.ClickException(
+            f"{path}: neither a PDDL domain nor a problem: no '(define (domain ...' or '(define (problem ...'"
+        )
     return m.group(1).lower(), text
 
 
@@ -200,7 +206,10 @@ def _is_blocks_domain(domain) -> bool:
     enable-motion, may come on top) and its predicates."""
     acts = {str(a.name).lower(): len(a.parameters) for a in domain.actions}
     preds = {str(p.name).lower() for p in domain.predicates}
-    return all(acts.get(k) == n for k, n in _BLOCKS_ACTIONS.items()) and {"on", "ontable", "clear", "holding", "handempty"} <= preds
+    return (
+        all(acts.get(k) == n for k, n in _BLOCKS_ACTIONS.items())
+        and {"on", "ontable", "clear", "holding", "handempty"} <= preds
+    )
 
 
 def _symbolic_actions(domain) -> list[str]:
@@ -229,12 +238,17 @@ def _facts_text(domain, objects: dict[str, str], init, goal_text: str | None) ->
     objs = "\n    ".join(" ".join(names) + f" - {t}" for t, names in by_type.items())
     atoms = "\n    ".join("(" + " ".join(a) + ")" for a in sorted(init))
     goal = f"\n  (:goal {goal_text})" if goal_text else ""
-    return (f"(define (problem tmsmt-facts)\n  (:domain {domain.name})\n  (:objects\n    {objs})\n"
-            f"  (:init\n    {atoms}){goal})\n")
+    return (
+        f"(define (problem tmsmt-facts)\n  (:domain {domain.name})\n  (:objects\n    {objs})\n"
+        f"  (:init\n    {atoms}){goal})\n"
+    )
 
 
-@click.command("tmsmt", context_settings={"ignore_unknown_options": True, "allow_extra_args": True,
-                                         "help_option_names": []}, add_help_option=False)
+@click.command(
+    "tmsmt",
+    context_settings={"ignore_unknown_options": True, "allow_extra_args": True, "help_option_names": []},
+    add_help_option=False,
+)
 @click.argument("argv", nargs=-1, type=click.UNPROCESSED)
 def tmsmt(argv: tuple[str, ...]) -> None:
     """TMKit's tmsmt command line: plan from URDF, robray, PDDL and script files."""
@@ -316,14 +330,18 @@ def run(args: TmsmtArgs) -> int:
     if tmkit_scripts:
         where = "; ".join(w for _, w in tmkit_scripts)
         if semantics is None and (dom is None or _is_blocks_domain(dom)):
-            say(f"tmsmt: {where} -- TMKit's Python 2 runtime (aminopy/tmsmtpy), which cannot run here. "
+            say(
+                f"tmsmt: {where} -- TMKit's Python 2 runtime (aminopy/tmsmtpy), which cannot run here. "
                 "The domain is TMKit's blocks world, so the built-in blocks semantics stands in "
-                "(tmkit_planner/blocks.py: grid locations on surfaces, top-down grasps).")
+                "(tmkit_planner/blocks.py: grid locations on surfaces, top-down grasps)."
+            )
         elif semantics is None:
-            say(f"error: {where} -- TMKit's Python 2 runtime (aminopy/tmsmtpy), which cannot run here, and the "
+            say(
+                f"error: {where} -- TMKit's Python 2 runtime (aminopy/tmsmtpy), which cannot run here, and the "
                 f"domain{' ' + repr(str(dom.name)) if dom is not None else ''} is not TMKit's blocks world. Write its "
                 "scene_objects/scene_state/goal_state/refine operators as a semantics plug-in "
-                "(README: Coming from TMKit) and pass that .py instead.")
+                "(README: Coming from TMKit) and pass that .py instead."
+            )
             return 2
 
     # start configuration
@@ -350,14 +368,18 @@ def run(args: TmsmtArgs) -> int:
     except (SceneError, RobrayError) as e:
         say(f"error: {e}")
         return 2
-    note(f"scene: {len(scene.frames)} frames, robot {Path(scene.spec.robot.urdf).name}, "
-         f"planning group {', '.join(scene.group)} (the chain of {scene.end_effector})")
+    note(
+        f"scene: {len(scene.frames)} frames, robot {Path(scene.spec.robot.urdf).name}, "
+        f"planning group {', '.join(scene.group)} (the chain of {scene.end_effector})"
+    )
     try:
         if semantics is None:
             symbolic = _symbolic_actions(dom) if dom is not None else []
             if symbolic:
-                say(f"tmsmt: {', '.join(symbolic)}: no motion in the blocks semantics; planned as symbolic "
-                    "actions (plan lines without motion), as in TMKit when a script binds no operator for them")
+                say(
+                    f"tmsmt: {', '.join(symbolic)}: no motion in the blocks semantics; planned as symbolic "
+                    "actions (plan lines without motion), as in TMKit when a script binds no operator for them"
+                )
             sem = _blocks_with_symbolic(scene, args.resolution or 0.1, symbolic)
         else:
             sem = load_semantics(semantics, scene)
@@ -388,7 +410,9 @@ def run(args: TmsmtArgs) -> int:
             chk = Checker(scene)
             w = World(scene, chk, scene.start_q, scene.initial_state)
             gtext = sem.goal_from_scene(w, goal_scene) if goal_scene is not None else None
-            Path(args.write_facts).write_text(_facts_text(dom or task.parse_domain(sem.domain_text()), sem.objects(w), sem.initial_state(w), gtext))
+            Path(args.write_facts).write_text(
+                _facts_text(dom or task.parse_domain(sem.domain_text()), sem.objects(w), sem.initial_state(w), gtext)
+            )
             note(f"facts written to {args.write_facts}")
         except (OSError, ValueError) as e:
             say(f"error: --write-facts={args.write_facts}: {e}")
@@ -438,6 +462,8 @@ def run(args: TmsmtArgs) -> int:
     else:
         planfile.write(plan, sys.stdout, header=header)
     s = res.plan.summary()
-    say(f"tmsmt: {s.actions} actions, {s.motion_plans} motions, {s.waypoints} waypoints in {elapsed:.2f} s"
-        + (f" -> {args.output}" if args.output and args.output != "-" else ""))
+    say(
+        f"tmsmt: {s.actions} actions, {s.motion_plans} motions, {s.waypoints} waypoints in {elapsed:.2f} s"
+        + (f" -> {args.output}" if args.output and args.output != "-" else "")
+    )
     return 0

@@ -51,33 +51,104 @@ def _wait_for_stop(duration: float | None) -> None:
 
 @click.command("view")
 @click.argument("source", required=False, type=click.Path(exists=True), metavar="[PLAN.tmp|BAG_DIR]")
-@click.option("--scene", "-s", "scene_name", default="panda_blocks", show_default=True, metavar="SCENE",
-              help="Bundled scene name or scene YAML: the robot and objects to draw (a bag must match it).")
-@click.option("--namespace", "-n", default="", metavar="NS",
-              help="ROS namespace of the system to follow (live) or of the recorded topics (bag).")
-@click.option("--host", default="127.0.0.1", show_default=True,
-              help="Interface to serve on; anything but loopback exposes the page to the network.")
-@click.option("--port", "-p", type=click.IntRange(0, 65535), default=8080, show_default=True,
-              help="HTTP/WebSocket port (0: any free port; a taken port: the next free one).")
+@click.option(
+    "--scene",
+    "-s",
+    "scene_name",
+    default="panda_blocks",
+    show_default=True,
+    metavar="SCENE",
+    help="Bundled scene name or scene YAML: the robot and objects to draw (a bag must match it).",
+)
+@click.option(
+    "--namespace",
+    "-n",
+    default="",
+    metavar="NS",
+    help="ROS namespace of the system to follow (live) or of the recorded topics (bag).",
+)
+@click.option(
+    "--host",
+    default="127.0.0.1",
+    show_default=True,
+    help="Interface to serve on; anything but loopback exposes the page to the network.",
+)
+@click.option(
+    "--port",
+    "-p",
+    type=click.IntRange(0, 65535),
+    default=8080,
+    show_default=True,
+    help="HTTP/WebSocket port (0: any free port; a taken port: the next free one).",
+)
 @click.option("--fps", type=float, default=30.0, show_default=True, callback=_positive, help="Most redraws per second.")
-@click.option("--rate", type=float, default=250.0, show_default=True, callback=_positive,
-              help="Stream rate the plan is timed at (the executor's `rate`), Hz.")
-@click.option("--speed", type=float, default=1.0, show_default=True, callback=_positive,
-              help="Velocity scale of untimed plan-file motions, in (0, 1] (as tmkit replay --speed).")
-@click.option("--start", "start_path", type=click.Path(dir_okay=False, exists=True), default=None, metavar="START.tmp",
-              help="Start configuration of a plan file (one-waypoint plan file).")
+@click.option(
+    "--rate",
+    type=float,
+    default=250.0,
+    show_default=True,
+    callback=_positive,
+    help="Stream rate the plan is timed at (the executor's `rate`), Hz.",
+)
+@click.option(
+    "--speed",
+    type=float,
+    default=1.0,
+    show_default=True,
+    callback=_positive,
+    help="Velocity scale of untimed plan-file motions, in (0, 1] (as tmkit replay --speed).",
+)
+@click.option(
+    "--start",
+    "start_path",
+    type=click.Path(dir_okay=False, exists=True),
+    default=None,
+    metavar="START.tmp",
+    help="Start configuration of a plan file (one-waypoint plan file).",
+)
 @click.option("--play/--no-play", default=True, show_default=True, help="Offline: start playing at once.")
 @click.option("--loop/--no-loop", default=True, show_default=True, help="Offline: play in a loop.")
-@click.option("--at", "at_time", type=float, default=None, metavar="T",
-              help="Offline: start at T seconds into the timeline, paused.")
-@click.option("--screenshot", "screenshot_path", type=click.Path(dir_okay=False), default=None, metavar="FILE.png",
-              help="Offline: load the page in headless Chromium, save a screenshot once it is drawn, and exit.")
+@click.option(
+    "--at",
+    "at_time",
+    type=float,
+    default=None,
+    metavar="T",
+    help="Offline: start at T seconds into the timeline, paused.",
+)
+@click.option(
+    "--screenshot",
+    "screenshot_path",
+    type=click.Path(dir_okay=False),
+    default=None,
+    metavar="FILE.png",
+    help="Offline: load the page in headless Chromium, save a screenshot once it is drawn, and exit.",
+)
 @click.option("--size", default="1280x800", show_default=True, metavar="WxH", help="Screenshot size.")
-@click.option("--duration", type=float, default=None, callback=lambda c, p, v: v if v is None else _positive(c, p, v),
-              help="Stop after this many seconds (default: until Ctrl-C).")
-def view(source: str | None, scene_name: str, namespace: str, host: str, port: int, fps: float, rate: float,
-         speed: float, start_path: str | None, play: bool, loop: bool, at_time: float | None,
-         screenshot_path: str | None, size: str, duration: float | None) -> None:
+@click.option(
+    "--duration",
+    type=float,
+    default=None,
+    callback=lambda c, p, v: v if v is None else _positive(c, p, v),
+    help="Stop after this many seconds (default: until Ctrl-C).",
+)
+def view(
+    source: str | None,
+    scene_name: str,
+    namespace: str,
+    host: str,
+    port: int,
+    fps: float,
+    rate: float,
+    speed: float,
+    start_path: str | None,
+    play: bool,
+    loop: bool,
+    at_time: float | None,
+    screenshot_path: str | None,
+    size: str,
+    duration: float | None,
+) -> None:
     """Serve a 3D view of the robot, the scene, the plan and the checks in the browser.
 
     Without SOURCE: follow the live system (joint_states, tmkit/reparent,
@@ -208,7 +279,7 @@ def _plan_timeline(scene, path: Path, rate: float, speed: float, start_path: str
         if len(motions) != 1 or len(motions[0].waypoints) != 1:
             raise ViewError(f"{start_path}: a start file holds exactly one waypoint")
         try:
-            start_q = scene.q_from_dict(dict(zip(motions[0].variables, motions[0].waypoints[0])))
+            start_q = scene.q_from_dict(dict(zip(motions[0].variables, motions[0].waypoints[0], strict=True)))
         except ValueError as e:
             raise ViewError(f"{start_path}: {e}") from None
     try:
@@ -218,8 +289,14 @@ def _plan_timeline(scene, path: Path, rate: float, speed: float, start_path: str
     return timeline_from_schedule(scene, schedule, source=str(path)), 1.0 / rate
 
 
-def start_live_view(scene_name: str, namespace: str = "", port: int = 8080, host: str = "127.0.0.1",
-                    env: dict[str, str] | None = None, log=None):
+def start_live_view(
+    scene_name: str,
+    namespace: str = "",
+    port: int = 8080,
+    host: str = "127.0.0.1",
+    env: dict[str, str] | None = None,
+    log=None,
+):
     """Start ``tmkit view`` (live) in a process of its own; returns (Popen, URL).
 
     For other commands (``tmkit demo --view``).  Waits until the page is
@@ -227,12 +304,28 @@ def start_live_view(scene_name: str, namespace: str = "", port: int = 8080, host
     """
     import subprocess
 
-    cmd = [sys.executable, "-m", "tmkit_executor.cli", "view", "--scene", scene_name, "--port", str(port),
-           "--host", host]
+    cmd = [
+        sys.executable,
+        "-m",
+        "tmkit_executor.cli",
+        "view",
+        "--scene",
+        scene_name,
+        "--port",
+        str(port),
+        "--host",
+        host,
+    ]
     if namespace:
         cmd += ["--namespace", namespace]
-    p = subprocess.Popen(cmd, env=env, stdout=subprocess.PIPE, stderr=log if log is not None else subprocess.STDOUT,
-                         text=True, start_new_session=True)
+    p = subprocess.Popen(
+        cmd,
+        env=env,
+        stdout=subprocess.PIPE,
+        stderr=log if log is not None else subprocess.STDOUT,
+        text=True,
+        start_new_session=True,
+    )
     assert p.stdout is not None
     seen = []
     for line in p.stdout:
@@ -248,8 +341,9 @@ def start_live_view(scene_name: str, namespace: str = "", port: int = 8080, host
     return p, url
 
 
-def _run_live(model, scene_name: str, namespace: str, host: str, port: int, fps: float, rate: float,
-              duration: float | None) -> None:
+def _run_live(
+    model, scene_name: str, namespace: str, host: str, port: int, fps: float, rate: float, duration: float | None
+) -> None:
     import rclpy
     from rclpy.executors import SingleThreadedExecutor
 
@@ -268,7 +362,13 @@ def _run_live(model, scene_name: str, namespace: str, host: str, port: int, fps:
             if "namespace" in type(e).__name__.lower() or "namespace" in str(e).lower():
                 _fail(f"--namespace {namespace!r}: {e}")
             raise
-        viewer = Viewer(model, host=host, port=port, title=f"tmkit view: {model.scene.name} (live{', ' + ns if ns else ''})", fps=fps)
+        viewer = Viewer(
+            model,
+            host=host,
+            port=port,
+            title=f"tmkit view: {model.scene.name} (live{', ' + ns if ns else ''})",
+            fps=fps,
+        )
         viewer.before_draw = node.pump
         viewer.extra_status = node.status_line
         ex = SingleThreadedExecutor(context=context)
@@ -277,17 +377,22 @@ def _run_live(model, scene_name: str, namespace: str, host: str, port: int, fps:
         spinner.start()
         viewer.start()
         topic = node.resolve_topic_name("joint_states")
-        click.echo(f"tmkit view: {viewer.url}  (live: {topic}, {node.resolve_topic_name('tmkit/plan')}, ...; "
-                   f"scene {model.scene.name}; Ctrl-C stops)")
+        click.echo(
+            f"tmkit view: {viewer.url}  (live: {topic}, {node.resolve_topic_name('tmkit/plan')}, ...; "
+            f"scene {model.scene.name}; Ctrl-C stops)"
+        )
         sys.stdout.flush()
         try:
             _wait_for_stop(duration)
         finally:
             viewer.stop()
             st = node.stats
-            click.echo(f"tmkit view: {topic}: {st.received} received, {st.decoded} drawn in {viewer.frames_drawn} "
-                       f"frames; newest state age when drawn: mean {st.latency_mean_ms:.1f} ms, "
-                       f"max {st.latency_max_ms:.1f} ms", err=True)
+            click.echo(
+                f"tmkit view: {topic}: {st.received} received, {st.decoded} drawn in {viewer.frames_drawn} "
+                f"frames; newest state age when drawn: mean {st.latency_mean_ms:.1f} ms, "
+                f"max {st.latency_max_ms:.1f} ms",
+                err=True,
+            )
             ex.shutdown(timeout_sec=1.0)
             spinner.join(timeout=2.0)
             node.destroy_node()

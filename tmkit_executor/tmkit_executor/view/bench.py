@@ -37,8 +37,21 @@ def _cpu_s(pid: int) -> float:
 
 
 def _replay(plan: Path, rate: float, env: dict, wait: int) -> dict:
-    cmd = [sys.executable, "-m", "tmkit_executor.cli", "replay", str(plan), "--scene", "panda_blocks",
-           "--rate", str(rate), "--wait-subscribers", str(wait), "--wait-timeout", "30"]
+    cmd = [
+        sys.executable,
+        "-m",
+        "tmkit_executor.cli",
+        "replay",
+        str(plan),
+        "--scene",
+        "panda_blocks",
+        "--rate",
+        str(rate),
+        "--wait-subscribers",
+        str(wait),
+        "--wait-timeout",
+        "30",
+    ]
     p = subprocess.Popen(cmd, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     out_lines: list[str] = []
     t = threading.Thread(target=lambda: out_lines.extend(p.stdout), daemon=True)  # type: ignore[arg-type]
@@ -54,13 +67,23 @@ def _replay(plan: Path, rate: float, env: dict, wait: int) -> dict:
     if not m:
         raise RuntimeError(f"unexpected replay output:\n{out}")
     late = re.search(r"(\d+) late ticks", out)
-    return {"states": int(m.group(1)), "stream_s": float(m.group(2)), "cpu_s": usage.ru_utime + usage.ru_stime,
-            "late_ticks": int(late.group(1)) if late else -1}
+    return {
+        "states": int(m.group(1)),
+        "stream_s": float(m.group(2)),
+        "cpu_s": usage.ru_utime + usage.ru_stime,
+        "late_ticks": int(late.group(1)) if late else -1,
+    }
 
 
 def _start_view(env: dict, port: int) -> tuple[subprocess.Popen, str]:
-    p = subprocess.Popen([sys.executable, "-m", "tmkit_executor.cli", "view", "--scene", "panda_blocks", "--port", str(port)],
-                         env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True)
+    p = subprocess.Popen(
+        [sys.executable, "-m", "tmkit_executor.cli", "view", "--scene", "panda_blocks", "--port", str(port)],
+        env=env,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        start_new_session=True,
+    )
     assert p.stdout is not None
     for line in p.stdout:
         if line.startswith("tmkit view: http"):
@@ -75,8 +98,13 @@ def _stop_view(p: subprocess.Popen) -> dict:
     m = re.search(r"(\d+) received, (\d+) drawn in (\d+) frames; .* mean ([\d.]+) ms, max ([\d.]+) ms", err or "")
     if not m:
         raise RuntimeError(f"no statistics from the view:\n{err}")
-    return {"received": int(m.group(1)), "drawn": int(m.group(2)), "frames": int(m.group(3)),
-            "age_mean_ms": float(m.group(4)), "age_max_ms": float(m.group(5))}
+    return {
+        "received": int(m.group(1)),
+        "drawn": int(m.group(2)),
+        "frames": int(m.group(3)),
+        "age_mean_ms": float(m.group(4)),
+        "age_max_ms": float(m.group(5)),
+    }
 
 
 def run(rate: float = 1000.0, browser: bool = False, port: int = 8131, repeat: int = 1) -> list[dict]:
@@ -136,11 +164,19 @@ def main(argv: list[str] | None = None) -> int:
     if a.json:
         print(json.dumps(rows, indent=1))
         return 0
-    print(f"{'run':40} {'states':>7} {'stream s':>8} {'late':>5} {'exec CPU':>9} {'added':>7} {'view CPU':>9} {'drawn':>6} {'age mean':>9} {'age max':>8}")
+    print(
+        f"{'run':40} {'states':>7} {'stream s':>8} {'late':>5} {'exec CPU':>9} {'added':>7} {'view CPU':>9} {'drawn':>6} {'age mean':>9} {'age max':>8}"
+    )
     for r in rows:
-        print(f"{r['run']:40} {r['states']:7d} {r['stream_s']:8.2f} {r['late_ticks']:5d} {r['cpu_pct_of_stream']:8.1f}% "
-              f"{r['added_cpu_pct']:6.1f}% " + (f"{r['view_cpu_pct']:8.1f}% {r['drawn']:6d} {r['age_mean_ms']:6.1f} ms {r['age_max_ms']:5.1f} ms"
-                 if 'drawn' in r else ""))
+        print(
+            f"{r['run']:40} {r['states']:7d} {r['stream_s']:8.2f} {r['late_ticks']:5d} {r['cpu_pct_of_stream']:8.1f}% "
+            f"{r['added_cpu_pct']:6.1f}% "
+            + (
+                f"{r['view_cpu_pct']:8.1f}% {r['drawn']:6d} {r['age_mean_ms']:6.1f} ms {r['age_max_ms']:5.1f} ms"
+                if "drawn" in r
+                else ""
+            )
+        )
     return 0
 
 

@@ -10,6 +10,7 @@ nothing was fetched from outside.  Nothing is downloaded.
 from __future__ import annotations
 
 import base64
+import contextlib
 import itertools
 import json
 import os
@@ -21,7 +22,7 @@ import time
 import urllib.request
 from pathlib import Path
 
-__all__ = ["BrowserError", "Browser", "find_chromium"]
+__all__ = ["Browser", "BrowserError", "find_chromium"]
 
 _CANDIDATES = ("chromium", "chromium-browser", "google-chrome", "google-chrome-stable")
 
@@ -56,13 +57,26 @@ class Browser:
         self.timeout = timeout
         self._profile = tempfile.mkdtemp(prefix="tmkit-chromium-")
         args = [
-            exe, "--headless", "--no-sandbox", "--use-angle=swiftshader", "--enable-unsafe-swiftshader",
-            "--disable-gpu", "--disable-quic", "--no-first-run", "--disable-background-networking",
-            "--disable-component-update", "--disable-sync", "--disable-extensions",
-            "--disable-background-timer-throttling", "--disable-renderer-backgrounding",
+            exe,
+            "--headless",
+            "--no-sandbox",
+            "--use-angle=swiftshader",
+            "--enable-unsafe-swiftshader",
+            "--disable-gpu",
+            "--disable-quic",
+            "--no-first-run",
+            "--disable-background-networking",
+            "--disable-component-update",
+            "--disable-sync",
+            "--disable-extensions",
+            "--disable-background-timer-throttling",
+            "--disable-renderer-backgrounding",
             "--host-resolver-rules=MAP * ~NOTFOUND, EXCLUDE 127.0.0.1, EXCLUDE localhost",
-            f"--user-data-dir={self._profile}", f"--window-size={width},{height}",
-            "--remote-debugging-address=127.0.0.1", "--remote-debugging-port=0", "about:blank",
+            f"--user-data-dir={self._profile}",
+            f"--window-size={width},{height}",
+            "--remote-debugging-address=127.0.0.1",
+            "--remote-debugging-port=0",
+            "about:blank",
         ]
         self._log = open(Path(self._profile) / "chromium.log", "wb")
         self.proc = subprocess.Popen(args, stdout=self._log, stderr=subprocess.STDOUT, start_new_session=True)
@@ -138,7 +152,13 @@ class Browser:
     # ------------------------------------------------------------------ page
 
     def navigate(self, url: str) -> None:
-        self.call("Emulation.setDeviceMetricsOverride", width=self.width, height=self.height, deviceScaleFactor=1, mobile=False)
+        self.call(
+            "Emulation.setDeviceMetricsOverride",
+            width=self.width,
+            height=self.height,
+            deviceScaleFactor=1,
+            mobile=False,
+        )
         self.call("Page.navigate", url=url)
 
     def wait_for(self, expression: str, timeout: float | None = None, what: str = "") -> None:
@@ -170,10 +190,8 @@ class Browser:
 
     def close(self) -> None:
         if self._ws is not None:
-            try:
+            with contextlib.suppress(Exception):
                 self._ws.close()
-            except Exception:  # noqa: BLE001 - the browser may already be gone
-                pass
             self._ws = None
         if self.proc.poll() is None:
             # chromium runs in a session of its own: stop its whole process group (only its helpers)

@@ -26,12 +26,16 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 
 from .model import ViewError, ViewModel
 
-__all__ = ["ViewNode", "JointStateStats"]
+__all__ = ["JointStateStats", "ViewNode"]
 
 JOINT_STATE_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1, reliability=ReliabilityPolicy.BEST_EFFORT)
 EVENT_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1000, reliability=ReliabilityPolicy.RELIABLE)
-PLAN_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1, reliability=ReliabilityPolicy.RELIABLE,
-                      durability=DurabilityPolicy.TRANSIENT_LOCAL)
+PLAN_QOS = QoSProfile(
+    history=HistoryPolicy.KEEP_LAST,
+    depth=1,
+    reliability=ReliabilityPolicy.RELIABLE,
+    durability=DurabilityPolicy.TRANSIENT_LOCAL,
+)
 
 
 @dataclass
@@ -62,6 +66,7 @@ class ViewNode(Node):
     def __init__(self, model: ViewModel, rate: float = 250.0, node_name: str = "tmkit_view", **kwargs):
         super().__init__(node_name, **kwargs)
         from sensor_msgs.msg import JointState
+
         from tmkit_msgs.msg import ActionEvent, CheckReport, Reparent, TaskMotionPlan
 
         self.model = model
@@ -70,10 +75,12 @@ class ViewNode(Node):
         self._pump_lock = threading.Lock()
         self._JointState = JointState
         # a node of its own that no executor spins: pump() takes the newest sample itself
-        self._js_node = Node(f"{node_name}_joint_states", context=kwargs.get("context"),
-                             namespace=kwargs.get("namespace"))
-        self.js_sub = self._js_node.create_subscription(JointState, "joint_states", lambda _m: None,
-                                                        JOINT_STATE_QOS, raw=True)
+        self._js_node = Node(
+            f"{node_name}_joint_states", context=kwargs.get("context"), namespace=kwargs.get("namespace")
+        )
+        self.js_sub = self._js_node.create_subscription(
+            JointState, "joint_states", lambda _m: None, JOINT_STATE_QOS, raw=True
+        )
         self.create_subscription(Reparent, "tmkit/reparent", self._on_reparent, EVENT_QOS)
         self.create_subscription(ActionEvent, "tmkit/action", self._on_action, EVENT_QOS)
         self.create_subscription(CheckReport, "tmkit/check", self._on_check, EVENT_QOS)
@@ -116,7 +123,15 @@ class ViewNode(Node):
 
     def _on_reparent(self, msg) -> None:
         p = msg.pose
-        pose = (p.position.x, p.position.y, p.position.z, p.orientation.x, p.orientation.y, p.orientation.z, p.orientation.w)
+        pose = (
+            p.position.x,
+            p.position.y,
+            p.position.z,
+            p.orientation.x,
+            p.orientation.y,
+            p.orientation.z,
+            p.orientation.w,
+        )
         self.pump()  # the reparent happens at the state streamed just before it
         try:
             self.model.reparent(msg.frame, msg.new_parent, pose)

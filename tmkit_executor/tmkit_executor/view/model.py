@@ -24,8 +24,8 @@ from __future__ import annotations
 import math
 import re
 import threading
+from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
-from typing import Iterable, Mapping, Sequence
 
 import coal
 import numpy as np
@@ -36,7 +36,7 @@ from tmkit_planner.scene import WORLD, SceneModel, SceneState, package_dirs, pos
 
 from ..stream import Schedule
 
-__all__ = ["ViewError", "Snapshot", "ViewModel", "Poser", "RobotGeometry", "violation_bodies", "ee_paths"]
+__all__ = ["Poser", "RobotGeometry", "Snapshot", "ViewError", "ViewModel", "ee_paths", "violation_bodies"]
 
 #: at most this many points per drawn end-effector path
 MAX_PATH_POINTS = 400
@@ -90,8 +90,9 @@ def violation_bodies(scene: SceneModel, violations: Iterable[str]) -> frozenset[
     return frozenset(out)
 
 
-def ee_paths(scene: SceneModel, schedule: Schedule, checker: Checker | None = None,
-             max_points: int = MAX_PATH_POINTS) -> tuple[np.ndarray, ...]:
+def ee_paths(
+    scene: SceneModel, schedule: Schedule, checker: Checker | None = None, max_points: int = MAX_PATH_POINTS
+) -> tuple[np.ndarray, ...]:
     """World positions of the end effector along each motion of ``schedule`` (one array per motion)."""
     checker = checker if checker is not None else Checker(scene)
     fid = scene.robot_frame_id(scene.end_effector)
@@ -155,7 +156,9 @@ class ViewModel:
             self._q = q.copy()
             self._bump()
 
-    def set_joint_positions(self, names: Sequence[str], positions: Sequence[float], stamp_ns: int | None = None) -> None:
+    def set_joint_positions(
+        self, names: Sequence[str], positions: Sequence[float], stamp_ns: int | None = None
+    ) -> None:
         """A joint state: ``positions[i]`` of joint ``names[i]``; joints not named keep their value.
 
         Unknown names are ignored and noted once.  With ``stamp_ns`` and a known
@@ -323,10 +326,19 @@ class ViewModel:
     def snapshot(self) -> Snapshot:
         with self._lock:
             return Snapshot(
-                version=self.version, q=self._q.copy(), state=self._state, action=self._action,
-                op_index=self._op_index, progress=self._progress, paths=self._paths,
-                plan_version=self._plan_version, check_ok=self._check_ok, violations=self._violations,
-                bad_bodies=self._bad, world_version=self._world_version, joint_state_count=self._js_count,
+                version=self.version,
+                q=self._q.copy(),
+                state=self._state,
+                action=self._action,
+                op_index=self._op_index,
+                progress=self._progress,
+                paths=self._paths,
+                plan_version=self._plan_version,
+                check_ok=self._check_ok,
+                violations=self._violations,
+                bad_bodies=self._bad,
+                world_version=self._world_version,
+                joint_state_count=self._js_count,
                 notes=tuple(self._notes),
             )
 
@@ -360,9 +372,13 @@ class Poser:
     def __post_init__(self) -> None:
         scene = self.scene
         self._checker = Checker(scene)
-        gm = pin.buildGeomFromUrdf(scene.model, scene.spec.robot.urdf, pin.GeometryType.VISUAL, package_dirs=package_dirs())
+        gm = pin.buildGeomFromUrdf(
+            scene.model, scene.spec.robot.urdf, pin.GeometryType.VISUAL, package_dirs=package_dirs()
+        )
         if gm.ngeoms == 0:
-            gm = pin.buildGeomFromUrdf(scene.model, scene.spec.robot.urdf, pin.GeometryType.COLLISION, package_dirs=package_dirs())
+            gm = pin.buildGeomFromUrdf(
+                scene.model, scene.spec.robot.urdf, pin.GeometryType.COLLISION, package_dirs=package_dirs()
+            )
         self.visual_model = gm
         self._gdata = pin.GeometryData(gm)
         for i, go in enumerate(gm.geometryObjects):
@@ -374,7 +390,9 @@ class Poser:
             if isinstance(g, coal.Box):
                 rg = RobotGeometry(i, go.name, link, "box", "", scale, tuple(float(v) * 2 for v in g.halfSide), color)
             elif isinstance(g, coal.Cylinder):
-                rg = RobotGeometry(i, go.name, link, "cylinder", "", scale, (float(g.radius), 2 * float(g.halfLength)), color)
+                rg = RobotGeometry(
+                    i, go.name, link, "cylinder", "", scale, (float(g.radius), 2 * float(g.halfLength)), color
+                )
             elif isinstance(g, coal.Sphere):
                 rg = RobotGeometry(i, go.name, link, "sphere", "", scale, (float(g.radius),), color)
             elif path and path.upper() not in ("BOX", "CYLINDER", "SPHERE", "CAPSULE"):

@@ -14,6 +14,7 @@ to a time, play and pause at a speed.
 
 from __future__ import annotations
 
+import itertools
 import math
 import os
 import threading
@@ -28,7 +29,7 @@ from tmkit_planner.scene import SceneModel, SceneState
 from ..stream import Schedule
 from .model import MAX_PATH_POINTS, ViewError, ViewModel, ee_paths
 
-__all__ = ["CheckMark", "Timeline", "timeline_from_schedule", "timeline_from_bag", "Player"]
+__all__ = ["CheckMark", "Player", "Timeline", "timeline_from_bag", "timeline_from_schedule"]
 
 
 @dataclass(frozen=True)
@@ -112,6 +113,7 @@ def timeline_from_schedule(scene: SceneModel, schedule: Schedule, source: str = 
 def timeline_from_bag(scene: SceneModel, path: str | os.PathLike[str], namespace: str = "") -> Timeline:
     """The execution recorded in the rosbag2 directory ``path`` (topics under ``namespace``)."""
     from rclpy.serialization import deserialize_message
+
     from tmkit_msgs.msg import CheckReport
 
     from ..bag2plan import ACTION_FAILED, ACTION_STARTED, read_execution
@@ -125,8 +127,10 @@ def timeline_from_bag(scene: SceneModel, path: str | os.PathLike[str], namespace
     s = ex.samples
     unknown = [n for n in s.names if n not in scene.joint_names]
     if unknown:
-        raise ViewError(f"{path}: {jt} names joints that scene {scene.name} does not have "
-                        f"({', '.join(unknown)}); pass the scene the bag was recorded with (--scene)")
+        raise ViewError(
+            f"{path}: {jt} names joints that scene {scene.name} does not have "
+            f"({', '.join(unknown)}); pass the scene the bag was recorded with (--scene)"
+        )
     cols = np.array([scene.joint_index(n) for n in s.names], dtype=np.intp)
     q = np.repeat(scene.start_q[None, :], len(s.times), axis=0)
     q[:, cols] = s.positions
@@ -185,7 +189,7 @@ def timeline_from_bag(scene: SceneModel, path: str | os.PathLike[str], namespace
     paths = []
     import pinocchio as pin
 
-    for a, b in zip(bounds[:-1], bounds[1:]):
+    for a, b in itertools.pairwise(bounds):
         if b - a < 2 or np.ptp(q[a:b], axis=0).max() < 1e-9:
             continue
         step = max(1, math.ceil((b - a) / MAX_PATH_POINTS))
@@ -198,8 +202,16 @@ def timeline_from_bag(scene: SceneModel, path: str | os.PathLike[str], namespace
             pts[i] = checker.data.oMf[fid].translation
         paths.append(pts)
     return Timeline(
-        times=(times_ns - t0) * 1e-9, positions=q, states=states, state_index=state_index, op_index=op_index,
-        actions=actions, paths=tuple(paths), n_ops=n_ops, checks=checks, source=str(path),
+        times=(times_ns - t0) * 1e-9,
+        positions=q,
+        states=states,
+        state_index=state_index,
+        op_index=op_index,
+        actions=actions,
+        paths=tuple(paths),
+        n_ops=n_ops,
+        checks=checks,
+        source=str(path),
     )
 
 

@@ -16,14 +16,23 @@ import io
 import math
 import threading
 import time
+from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Callable
 
 import numpy as np
 
 from .model import Poser, RobotGeometry, Snapshot, ViewModel
 
-__all__ = ["Viewer", "Camera", "default_camera", "project", "add_player_controls", "DEFAULT_HOST", "DEFAULT_PORT", "DEFAULT_FPS"]
+__all__ = [
+    "DEFAULT_FPS",
+    "DEFAULT_HOST",
+    "DEFAULT_PORT",
+    "Camera",
+    "Viewer",
+    "add_player_controls",
+    "default_camera",
+    "project",
+]
 
 DEFAULT_HOST = "127.0.0.1"
 DEFAULT_PORT = 8080
@@ -84,8 +93,14 @@ class _Body:
 class Viewer:
     """Serve the view of ``model`` on ``host:port`` (port 0: any free port; a taken port: the next free one)."""
 
-    def __init__(self, model: ViewModel, host: str = DEFAULT_HOST, port: int = DEFAULT_PORT,
-                 title: str = "tmkit view", fps: float = DEFAULT_FPS):
+    def __init__(
+        self,
+        model: ViewModel,
+        host: str = DEFAULT_HOST,
+        port: int = DEFAULT_PORT,
+        title: str = "tmkit view",
+        fps: float = DEFAULT_FPS,
+    ):
         import viser
 
         if not (math.isfinite(fps) and fps > 0):
@@ -130,7 +145,7 @@ class Viewer:
 
             try:
                 loaded = trimesh.load(path)
-            except Exception as e:  # noqa: BLE001 - trimesh raises many kinds
+            except Exception as e:
                 raise RuntimeError(f"cannot load mesh {path}: {e}") from None
             buf = io.BytesIO()
             loaded.export(buf, file_type="glb")
@@ -147,10 +162,16 @@ class Viewer:
             if color is None:
                 h = sc.add_glb(name, glb, scale=g.scale)
             else:
-                h = sc.add_mesh_simple(name, np.asarray(merged.vertices) * g.scale, np.asarray(merged.faces),
-                                       color=color)
-            red = sc.add_mesh_simple(f"/robot_bad/{g.name}", np.asarray(merged.vertices) * g.scale,
-                                     np.asarray(merged.faces), color=_RED, visible=False)
+                h = sc.add_mesh_simple(
+                    name, np.asarray(merged.vertices) * g.scale, np.asarray(merged.faces), color=color
+                )
+            red = sc.add_mesh_simple(
+                f"/robot_bad/{g.name}",
+                np.asarray(merged.vertices) * g.scale,
+                np.asarray(merged.faces),
+                color=_RED,
+                visible=False,
+            )
             return _Body(h, red, color)
         c = color or _rgb(_DEFAULT_ROBOT)
         if g.kind == "box":
@@ -176,8 +197,13 @@ class Viewer:
             h = sc.add_icosphere(node, radius=geom.radius, color=color, opacity=opacity)
         else:
             _, merged = self._mesh(geom.mesh)
-            h = sc.add_mesh_simple(node, np.asarray(merged.vertices) * np.asarray(geom.scale), np.asarray(merged.faces),
-                                   color=color, opacity=opacity)
+            h = sc.add_mesh_simple(
+                node,
+                np.asarray(merged.vertices) * np.asarray(geom.scale),
+                np.asarray(merged.faces),
+                color=color,
+                opacity=opacity,
+            )
         return _Body(h, None, color)
 
     def _build_scene(self) -> None:
@@ -228,7 +254,7 @@ class Viewer:
 
     def _draw_bodies(self, snap: Snapshot) -> None:
         bad = snap.bad_bodies
-        for g, body, (p, wxyz) in zip(self.poser.geometries, self.robot, self.poser.robot_poses(snap.q)):
+        for g, body, (p, wxyz) in zip(self.poser.geometries, self.robot, self.poser.robot_poses(snap.q), strict=True):
             self._place(body, p, wxyz, g.link in bad)
         for name, (p, wxyz) in self.poser.object_poses(snap.q, snap.state).items():
             self._place(self.objects[name], p, wxyz, name in bad)
@@ -258,9 +284,16 @@ class Viewer:
                 continue
             seg = np.stack([pts[:-1], pts[1:]], axis=1).astype(np.float32)
             color = _PATH_COLORS[i % len(_PATH_COLORS)]
-            self._paths.append(self.server.scene.add_line_segments(
-                f"/plan/motion_{i}", seg, color, thickness=3.0, thickness_units="screen",
-                visible=self.show_paths.value))
+            self._paths.append(
+                self.server.scene.add_line_segments(
+                    f"/plan/motion_{i}",
+                    seg,
+                    color,
+                    thickness=3.0,
+                    thickness_units="screen",
+                    visible=self.show_paths.value,
+                )
+            )
         self._drawn_plan = snap.plan_version
 
     def _draw_text(self, snap: Snapshot) -> None:
@@ -284,8 +317,9 @@ class Viewer:
             # the client does not redraw a label whose text changes: replace it
             self.caption.remove()  # type: ignore[attr-defined]
             self._caption_n += 1
-            self.caption = self.server.scene.add_label(f"/caption/{self._caption_n}", text, font_screen_scale=1.2,
-                                                       position=pos, visible=visible)
+            self.caption = self.server.scene.add_label(
+                f"/caption/{self._caption_n}", text, font_screen_scale=1.2, position=pos, visible=visible
+            )
             self._caption_text = text
         else:
             self.caption.position = pos  # type: ignore[attr-defined]

@@ -63,7 +63,9 @@ def main() -> None:
             motion("on_table", "above_table"),
         ]
     )
-    write_file(unstack, HERE / "panda_unstack_c.tmp", header="panda_blocks: move block_c from block_a to the table (valid)")
+    write_file(
+        unstack, HERE / "panda_unstack_c.tmp", header="panda_blocks: move block_c from block_a to the table (valid)"
+    )
     into = Plan(
         [
             motion("ready", "lift_c", "grasp_c"),
@@ -71,18 +73,32 @@ def main() -> None:
             motion("grasp_c", "lift_c", "above_table", "into_table"),
         ]
     )
-    write_file(into, HERE / "panda_carry_into_table.tmp", header="panda_blocks: block_c carried into the table (invalid, op 2)")
+    write_file(
+        into, HERE / "panda_carry_into_table.tmp", header="panda_blocks: block_c carried into the table (invalid, op 2)"
+    )
     q_self = q0.copy()
     q_self[3], q_self[5] = -3.0, 0.925
     selfc = Plan([MotionPlan(("panda_joint4", "panda_joint6"), np.array([[q0[3], q0[5]], [q_self[3], q_self[5]]]))])
     write_file(selfc, HERE / "panda_self_collision.tmp", header="panda_blocks: hand folds into link1 (invalid)")
     limit = Plan([MotionPlan(("panda_joint4",), np.array([[q0[3]], [0.1]]))])
-    write_file(limit, HERE / "panda_joint_limit.tmp", header="panda_blocks: panda_joint4 beyond its upper limit -0.0698 (invalid)")
+    write_file(
+        limit,
+        HERE / "panda_joint_limit.tmp",
+        header="panda_blocks: panda_joint4 beyond its upper limit -0.0698 (invalid)",
+    )
     jump = Plan([motion("ready", "lift_c"), MotionPlan(ARM, np.array([at["above_table"][:7], at["ready"][:7]]))])
-    write_file(jump, HERE / "panda_jump.tmp", header="panda_blocks: the second motion does not start where the first ended (invalid, op 1)")
+    write_file(
+        jump,
+        HERE / "panda_jump.tmp",
+        header="panda_blocks: the second motion does not start where the first ended (invalid, op 1)",
+    )
     q_start = q0.copy()
     q_start[0] = 0.3
-    write_file(Plan([MotionPlan(ARM, q_start[None, :7])]), HERE / "panda_q0.tmp", header="start configuration: ready with panda_joint1 = 0.3")
+    write_file(
+        Plan([MotionPlan(ARM, q_start[None, :7])]),
+        HERE / "panda_q0.tmp",
+        header="start configuration: ready with panda_joint1 = 0.3",
+    )
 
 
 if __name__ == "__main__":
