@@ -16,6 +16,6 @@ case $_tmkit_u in *u*) set -u;; esac
 # All DDS traffic stays on this machine.
 export ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST
 # The tmkit command and the nodes' entry points.
-export PATH="$_tmkit_root/ros_ws/install/tmkit_executor/lib/tmkit_executor:$_tmkit_root/ros_ws/install/tmkit_planner/lib/tmkit_planner:$PATH"
+export PATH="$_tmkit_root/ros_ws/install/tmkit_cli/lib/tmkit_cli:$_tmkit_root/ros_ws/install/tmkit_executor/lib/tmkit_executor:$_tmkit_root/ros_ws/install/tmkit_planner/lib/tmkit_planner:$PATH"
 export TMKIT_ROOT="$_tmkit_root"
 unset _tmkit_root _tmkit_u

@@ -44,7 +44,7 @@ if [ ! -f "$STAMPS/cmake-fix" ]; then
 fi
 
 # 4. colcon build (symlink install: Python edits need no rebuild; build files do)
-build_inputs=$(find tmkit_msgs tmkit_planner tmkit_executor \
+build_inputs=$(find tmkit_msgs tmkit_planner tmkit_executor tmkit_cli \
   \( -name package.xml -o -name setup.py -o -name setup.cfg -o -name CMakeLists.txt \
      -o -name '*.msg' -o -name '*.srv' -o -name '*.action' -o -path '*/launch/*' \
      -o -path '*/resource/*' \) -type f | LC_ALL=C sort)

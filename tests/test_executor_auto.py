@@ -16,7 +16,8 @@ from sysproc import start_exec_node, stop_proc
 from visualization_msgs.msg import Marker, MarkerArray
 
 from tmkit_msgs.msg import ActionEvent, TaskMotionPlan
-from tmkit_planner import planfile, planmsg
+from tmkit_planner import planfile
+from tmkit_planner.ros import planmsg
 from tmkit_planner.scene import load_scene
 
 pytestmark = pytest.mark.system

@@ -25,8 +25,8 @@ from sysproc import proc_env, start_exec_node, stop_proc
 
 from tmkit_msgs.msg import Reparent
 from tmkit_planner.checker import Checker
+from tmkit_planner.ros.worldmsg import WORLD_QOS
 from tmkit_planner.scene import load_scene
-from tmkit_planner.worldmsg import WORLD_QOS
 
 pytestmark = pytest.mark.system
 
@@ -151,7 +151,7 @@ def test_planner_start_parameters_are_read_only(ros):
 
 
 def test_monitor_applies_a_late_reparent_at_the_configuration_of_its_stamp():
-    from tmkit_executor.monitor_node import MonitorNode
+    from tmkit_executor.ros.monitor_node import MonitorNode
 
     ctx = rclpy.Context()
     rclpy.init(context=ctx)

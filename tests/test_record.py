@@ -23,7 +23,7 @@ from sensor_msgs.msg import JointState
 from tmkit_executor import bag2plan, bagio
 from tmkit_msgs.msg import ActionEvent, CheckReport, Reparent, TaskMotionPlan
 from tmkit_planner import planfile as pf
-from tmkit_planner import planmsg
+from tmkit_planner.ros import planmsg
 
 pytestmark = pytest.mark.system
 

@@ -12,7 +12,7 @@ import pytest
 from test_record import _env, expect_line, finish, joint_states, proc, published, start
 
 from tmkit_executor import bagio
-from tmkit_executor.recorder_node import Recorder
+from tmkit_executor.ros.recorder_node import Recorder
 
 pytestmark = pytest.mark.system
 

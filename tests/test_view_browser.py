@@ -43,7 +43,7 @@ PANEL_JS = """(() => {
 
 def _start_view(*args: str) -> tuple[subprocess.Popen, str]:
     p = subprocess.Popen(
-        [sys.executable, "-m", "tmkit_executor.cli", "view", *args],
+        [sys.executable, "-m", "tmkit_cli", "view", *args],
         env=proc_env(),
         stdout=subprocess.PIPE,
         stderr=subprocess.PIPE,
@@ -122,7 +122,7 @@ def test_live_view_in_chromium_during_replay(tmp_path):
                 [
                     sys.executable,
                     "-m",
-                    "tmkit_executor.cli",
+                    "tmkit_cli",
                     "replay",
                     str(PLAN),
                     "--scene",

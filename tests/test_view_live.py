@@ -44,9 +44,9 @@ def _until(pred, what: str, spin, timeout: float = 30.0) -> None:
 def test_view_node_follows_its_namespace_only(scene):
     from sensor_msgs.msg import JointState
 
-    from tmkit_executor.executor_node import EVENT_QOS, JOINT_STATE_QOS, PLAN_QOS
+    from tmkit_executor.ros.executor_node import EVENT_QOS, JOINT_STATE_QOS, PLAN_QOS
     from tmkit_msgs.msg import ActionEvent, CheckReport, Reparent, TaskMotionPlan
-    from tmkit_planner.planmsg import plan_to_msg
+    from tmkit_planner.ros.planmsg import plan_to_msg
 
     model = ViewModel(scene)
     vctx, pctx = rclpy.Context(), rclpy.Context()

@@ -3,7 +3,7 @@
 <package format="3">
   <name>tmkit_executor</name>
   <version>0.1.0</version>
-  <description>Executes TMKit task-motion plans on ROS 2: time parameterization, JointState streaming, reparent and action events, online checking (monitor), replay, recording, and the tmkit command.</description>
+  <description>Executes TMKit task-motion plans on ROS 2: time parameterization, JointState streaming, reparent and action events, online checking (monitor), recording (rosbag2), bag-to-plan recovery, renders and the browser view.</description>
   <maintainer email="maintainers@tmkit-ros.org">tmkit maintainers</maintainer>
   <license>BSD-3-Clause</license>
 

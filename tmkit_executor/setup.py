@@ -18,14 +18,13 @@ setup(
     zip_safe=False,
     maintainer="tmkit maintainers",
     maintainer_email="maintainers@tmkit-ros.org",
-    description="Plan execution, checking, replay, recording and the tmkit command",
+    description="Plan execution over ROS 2: streaming, checking, monitoring, recording, pictures",
     license="BSD-3-Clause",
     entry_points={
         "console_scripts": [
-            "tmkit = tmkit_executor.cli:main",
-            "executor_node = tmkit_executor.executor_node:main",
-            "monitor_node = tmkit_executor.monitor_node:main",
-            "recorder_node = tmkit_executor.recorder_node:main",
+            "executor_node = tmkit_executor.ros.executor_node:main",
+            "monitor_node = tmkit_executor.ros.monitor_node:main",
+            "recorder_node = tmkit_executor.ros.recorder_node:main",
         ],
     },
 )

@@ -22,7 +22,7 @@ setup(
     license="BSD-3-Clause",
     entry_points={
         "console_scripts": [
-            "planner_node = tmkit_planner.planner_node:main",
+            "planner_node = tmkit_planner.ros.planner_node:main",
         ],
     },
 )

@@ -2,7 +2,7 @@
 
 import sys
 
-from tmkit_executor.executor_node import main
+from tmkit_executor.ros.executor_node import main
 
 if __name__ == "__main__":
     raise SystemExit(main(["tmkit_executor", *sys.argv[1:]]))

@@ -2,7 +2,7 @@
 
 import sys
 
-from tmkit_executor.cli import main
+from tmkit_cli import main
 
 if __name__ == "__main__":
     sys.argv = ["tmkit", "replay", *sys.argv[1:]]

@@ -2,7 +2,7 @@
 
 import sys
 
-from tmkit_executor.monitor_node import main
+from tmkit_executor.ros.monitor_node import main
 
 if __name__ == "__main__":
     raise SystemExit(main(["tmkit_monitor", *sys.argv[1:]]))

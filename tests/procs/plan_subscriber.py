@@ -7,7 +7,8 @@ import rclpy
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 
 from tmkit_msgs.msg import TaskMotionPlan
-from tmkit_planner import planfile, planmsg
+from tmkit_planner import planfile
+from tmkit_planner.ros import planmsg
 
 
 def main() -> int:

@@ -14,8 +14,8 @@ import pytest
 from click.testing import CliRunner
 from PIL import Image
 
+from tmkit_cli.render_cmd import plot, render
 from tmkit_executor import render as rnd
-from tmkit_executor.cli.render_cmd import plot, render
 from tmkit_planner import planfile
 from tmkit_planner.planfile import Action, MotionPlan, Plan, Reparent
 from tmkit_planner.scene import load_scene
@@ -99,7 +99,7 @@ def test_held_object_moves_with_the_hand(panda, sussman):
 def test_timeline_is_continuous_and_within_velocity_limits(panda, sussman):
     tl = rnd.plan_timeline(panda, sussman)
     assert tl.duration > 0 and len(tl.step_times) == 7
-    assert all(a <= b for a, b in zip(tl.step_times, tl.step_times[1:], strict=True))
+    assert all(a <= b for a, b in itertools.pairwise(tl.step_times))
     ts = np.linspace(0, tl.duration, 400)
     qs = np.array([tl.sample(float(t))[0] for t in ts])
     qds = np.array([tl.sample(float(t))[1] for t in ts])

@@ -12,7 +12,7 @@ import pinocchio as pin
 import pytest
 from click.testing import CliRunner
 
-from tmkit_executor.cli import main as cli
+from tmkit_cli import main as cli
 from tmkit_executor.stream import build_schedule
 from tmkit_executor.view.model import Poser, ViewError, ViewModel, ee_paths, violation_bodies
 from tmkit_executor.view.timeline import timeline_from_bag, timeline_from_schedule

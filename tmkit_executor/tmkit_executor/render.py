@@ -434,7 +434,7 @@ def _cylinder_triangles(radius: float, length: float, n: int = 24) -> np.ndarray
     """Outward triangles of a z-axis cylinder centred at the origin."""
     a = np.linspace(0.0, 2 * math.pi, n + 1)[:-1]
     ring = np.stack([radius * np.cos(a), radius * np.sin(a), np.zeros(n)], axis=1)
-    top = [*ring, 0, 0, length / 2]
+    top = ring + [0, 0, length / 2]
     bot = ring - [0, 0, length / 2]
     ct, cb = np.array([0, 0, length / 2]), np.array([0, 0, -length / 2])
     tris = []

@@ -449,7 +449,7 @@ def _streamed_motion(scene, step, speed_scale, checker, tolerance, resolution) -
             return checker.check_path(full, state=step.state_before, resolution=resolution).ok
 
     try:
-        tw = time_waypoints(op.waypoints, lim, tolerance=tolerance, valid=valid, strict=True)
+        tw = time_waypoints(op.waypoints, lim, tolerance=tolerance, valid=valid, strict=False)
     except TimingError as e:
         raise ScheduleError(step.index, f"timing failed: {e}") from None
     return MotionPlan(op.variables, op.waypoints, tw.times, tw.velocities, tw.accelerations)

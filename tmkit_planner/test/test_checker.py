@@ -392,7 +392,7 @@ def test_ur5_plan_with_held_block(ur5):
 
 
 def test_bench_check_reports_all_rates():
-    from tmkit_planner import bench_check
+    from tmkit_planner.bench import check as bench_check
 
     r = bench_check.run(seed=1, n_states=200)
     for key in (

@@ -6,7 +6,8 @@ from importlib import resources
 
 import pytest
 
-from tmkit_planner import bench_task, fd, task
+from tmkit_planner import fd, task
+from tmkit_planner.bench import task as bench_task
 
 DOMAINS = resources.files("tmkit_planner") / "domains"
 
@@ -33,7 +34,7 @@ def _tm_sussman(n_locations: int = 3) -> task.TaskProblem:
 
 def _valid(prob: task.TaskProblem, plan: task.TaskPlan) -> bool:
     state = prob.init
-    for a, s in zip(plan.actions, plan.states, strict=True):
+    for a, s in zip(plan.actions, plan.states[:-1], strict=True):  # states end with the goal state
         assert s == state
         if not prob.holds(a.pre, state):
             return False
@@ -62,7 +63,7 @@ def test_learned_constraint_changes_the_plan():
     assert second is not None and _valid(prob, second)
     assert planner.stats.constraints_learned == 1
     assert planner.stats.translator_runs == 0  # the full-state context became an axiom of the SAS+ task
-    for state, act in zip(second.states, second.actions, strict=True):
+    for state, act in zip(second.states[:-1], second.actions, strict=True):  # states end with the goal state
         assert not (state == first.states[i] and act == first.actions[i])
 
 

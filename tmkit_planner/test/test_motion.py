@@ -176,7 +176,7 @@ def test_holding_an_object(panda):
     qg = mp.solve_ik(g.pose, q0).q
     held = checker.reparent(scene.initial_state, qg, "block_c", scene.end_effector)
     R = top_down_rotation(g.yaw)
-    q_lift = mp.solve_ik(pin.SE3(R, [*g.pose.translation, 0, 0, 0.15]), qg, state=held).q
+    q_lift = mp.solve_ik(pin.SE3(R, g.pose.translation + [0, 0, 0.15]), qg, state=held).q
     target = pin.SE3(R, np.array([0.5, -0.15, 0.33]))  # block_c just above block_b
     res = mp.plan_to_pose(q_lift, target, state=held)
     assert res.ok, res.message
@@ -190,7 +190,7 @@ def test_holding_an_object(panda):
 def test_joint_trajectory_limits_and_waypoints(panda, around):
     pytest.importorskip("trajectory_msgs.msg")
     from tmkit_planner.interp import Interpolation
-    from tmkit_planner.planmsg import trajectory_to_motion
+    from tmkit_planner.ros.planmsg import trajectory_to_motion
 
     scene, mp = panda
     qa, qb = around
@@ -248,7 +248,7 @@ def test_ur5(around):
 
 
 def test_bench_shape():
-    from tmkit_planner import bench_motion
+    from tmkit_planner.bench import motion as bench_motion
 
     out = bench_motion.run(seed=0, n_queries=4, planners=("RRTConnect", "BiTRRT"), verbose=False)
     assert out["n_queries"] == 4

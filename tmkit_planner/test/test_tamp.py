@@ -131,7 +131,7 @@ def test_ur5_scene_plans_too():
 
 
 def test_tower_of_eight_on_the_room_scene_with_fast_downward():
-    from tmkit_planner.bench_tamp import room_scene, tower_goal
+    from tmkit_planner.bench.tamp import room_scene, tower_goal
 
     scene = room_scene(8)
     res = plan_tamp(scene, goal=tower_goal(8), options=TampOptions(timeout=120, seed=0))

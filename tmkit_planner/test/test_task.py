@@ -54,7 +54,7 @@ def test_learned_constraint_changes_the_plan_in_the_same_solver():
     second = planner.next_plan()
     assert planner.solver is solver and planner.stats.constraints_learned == 1
     assert second is not None and second.actions != first.actions
-    for state, act in zip(second.states, second.actions, strict=True):
+    for state, act in zip(second.states[:-1], second.actions, strict=True):  # states end with the goal state
         assert not (state == first.states[1] and act == first.actions[1])
     assert prob.holds(prob.goal, second.states[-1])
 
@@ -173,7 +173,7 @@ def _classic(n_blocks_text):
 
 
 def test_h2_mutexes_are_the_blocks_world_invariants_and_keep_plans_shortest():
-    from tmkit_planner import bench_task
+    from tmkit_planner.bench import task as bench_task
 
     prob = _classic(bench_task.random_problem(6, 0))
     mx = {frozenset(p) for p in task.mutex_pairs(prob)}
@@ -232,7 +232,7 @@ def test_encode_time_counts_the_invariants_once(monkeypatch):
     could exceed the wall time of the whole call."""
     import time
 
-    from tmkit_planner import bench_task
+    from tmkit_planner.bench import task as bench_task
 
     real = task.mutex_pairs
     big = _classic(bench_task.random_problem(9, 1))

@@ -256,7 +256,7 @@ class MotionResult:
 
 def to_joint_trajectory(timed: MotionPlan, frame_id: str = "") -> JointTrajectory:
     """``trajectory_msgs/JointTrajectory`` of a timed motion: one point per waypoint."""
-    from .planmsg import motion_to_trajectory  # ROS message types only here
+    from .ros.planmsg import motion_to_trajectory  # ROS message types only here
 
     return motion_to_trajectory(timed, frame_id=frame_id)
 

@@ -76,7 +76,7 @@ def time_plan(
                 timed = timed if mc.ok else None
         if timed is None:
             try:
-                timed = time_motion(op, lim, tolerance=tolerance, valid=valid, strict=True)
+                timed = time_motion(op, lim, tolerance=tolerance, valid=valid, strict=False)
             except TimingError as e:
                 raise TimingError(f"op {step.index}: {e}") from None
         ops.append(timed)

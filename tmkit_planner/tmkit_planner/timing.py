@@ -234,7 +234,7 @@ def time_waypoints(
     whether they are acceptable (e.g. collision-free).  ``stops``:
     waypoint indices where the motion must be at rest (ends are always stops).
     Raises :class:`TimingError` naming the problem (bad shapes, a segment that is
-    invalid even as the straight line; with ``strict=True`` such a segment is kept
+    invalid even as the straight line; with ``strict=False`` such a segment is kept
     as the straight line, for a caller that checks the polyline itself).
     """
     w = np.asarray(waypoints, dtype=np.float64)

@@ -151,7 +151,7 @@ class ViewNode(Node):
         self.model.set_check(bool(msg.ok), list(msg.violations))
 
     def _on_plan(self, msg) -> None:
-        from ..executor_node import PlanRequest
+        from ..ros.executor_node import PlanRequest
         from ..stream import ScheduleError, build_schedule
 
         try:

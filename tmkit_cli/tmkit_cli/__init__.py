@@ -1,0 +1,102 @@
+"""The ``tmkit`` command: one entry point with subcommands.
+
+Subcommands are imported lazily so that ``tmkit validate`` does not pay for
+Pinocchio, OMPL or rclpy.
+"""
+
+from __future__ import annotations
+
+import importlib
+import importlib.util
+import os
+
+import click
+
+__version__ = "0.1.0"
+
+# name -> (module, attribute, one-line help)
+_COMMANDS: dict[str, tuple[str, str, str]] = {
+    "validate": (
+        "tmkit_cli.planfile_cmds",
+        "validate",
+        "Check that plan files parse; print a summary of each.",
+    ),
+    "cat": ("tmkit_cli.planfile_cmds", "cat", "Print a plan file in canonical form (or as JSON)."),
+    "check": ("tmkit_cli.check_cmd", "check", "Check a plan against a scene: limits, collisions, jumps."),
+    "bench": ("tmkit_cli.bench_cmd", "bench", "Run benchmarks and print results as JSON or tables."),
+    "demo": (
+        "tmkit_cli.demo_cmd",
+        "demo",
+        "The main job: plan, execute, check and record, every node in its own process.",
+    ),
+    "bag": ("tmkit_cli.bag_cmd", "bag", "Inspect and recover recorded bags (tmkit bag info|recover DIR)."),
+    "node": ("tmkit_cli.node_cmd", "node", "Run a tmkit node (planner, executor, monitor, recorder)."),
+    "replay": ("tmkit_cli.replay_cmd", "replay", "Stream a plan file onto the ROS topics, checked."),
+    "record": ("tmkit_cli.record_cmd", "record", "Record topics to a rosbag2 bag (MCAP or sqlite3)."),
+    "bag2plan": ("tmkit_cli.bag_cmd", "bag2plan", "Rebuild a TMKit plan file from a recorded execution."),
+    "plan": ("tmkit_cli.plan_cmd", "plan", "Plan a task (PDDL) over a scene; write a TMKit plan file."),
+    "request": (
+        "tmkit_cli.request_cmd",
+        "request",
+        "Ask a running planner for a plan from the current world; --execute runs it.",
+    ),
+    "world": (
+        "tmkit_cli.world_cmd",
+        "world",
+        "Print the current world (tmkit/world): robot, frames, held objects.",
+    ),
+    "render": ("tmkit_cli.render_cmd", "render", "Draw a plan: storyboard PNG or animated GIF."),
+    "plot": ("tmkit_cli.render_cmd", "plot", "Plot joint positions and velocities over time."),
+    "tmsmt": (
+        "tmkit_cli.tmsmt_cmd",
+        "tmsmt",
+        "TMKit's tmsmt command line: URDF, robray, PDDL and script files in.",
+    ),
+    "view": ("tmkit_cli.view_cmd", "view", "3D view in the browser: live system, plan file or bag (viser)."),
+}
+
+
+class _LazyGroup(click.Group):
+    def list_commands(self, ctx: click.Context) -> list[str]:
+        return sorted(set(super().list_commands(ctx)) | set(_COMMANDS))
+
+    def get_command(self, ctx: click.Context, name: str) -> click.Command | None:
+        cmd = super().get_command(ctx, name)
+        if cmd is not None or name not in _COMMANDS:
+            return cmd
+        module, attr, _ = _COMMANDS[name]
+        try:
+            mod = importlib.import_module(module)
+        except ModuleNotFoundError as e:
+            if e.name == module:  # that subcommand is not part of this build
+                return None
+            raise
+        return getattr(mod, attr, None)
+
+    def format_commands(self, ctx: click.Context, formatter: click.HelpFormatter) -> None:
+        rows = [
+            (name, _COMMANDS[name][2]) for name in sorted(_COMMANDS) if importlib.util.find_spec(_COMMANDS[name][0])
+        ]
+        with formatter.section("Commands"):
+            formatter.write_dl(rows)
+
+
+@click.group(cls=_LazyGroup, context_settings={"help_option_names": ["-h", "--help"]})
+@click.version_option(__version__, prog_name="tmkit")
+@click.option(
+    "--namespace",
+    "-n",
+    default=None,
+    envvar="TMKIT_NAMESPACE",
+    metavar="NS",
+    help="ROS namespace of the stack to talk to (e.g. /r1); nodes started with 'tmkit node' run in it.",
+)
+def main(namespace: str | None) -> None:
+    """tmkit: task-motion planning for ROS 2, after TMKit.
+
+    Plan files use TMKit's format: 'a' action, 'r' reparent, 'm' motion start,
+    'p' waypoint, '#' comment.
+    """
+    os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+    if namespace:
+        os.environ["TMKIT_NAMESPACE"] = namespace

@@ -1,0 +1,5 @@
+"""``python -m tmkit_cli``: the tmkit command."""
+
+from . import main
+
+main()

@@ -1,0 +1,236 @@
+"""``tmkit bench``: benchmarks, printed as a table or as one JSON object."""
+
+from __future__ import annotations
+
+import importlib
+import json
+import platform
+import sys
+from collections.abc import Callable
+
+import click
+
+
+def machine() -> dict:
+    import os
+
+    return {"machine": platform.machine(), "cpus": os.cpu_count(), "python": platform.python_version()}
+
+
+def _fmt(v) -> str:
+    if isinstance(v, float):
+        return f"{v:.4g}"
+    if isinstance(v, (list, dict)):
+        return json.dumps(v)
+    return str(v)
+
+
+def emit(name: str, result: dict, as_json: bool) -> None:
+    """Print a benchmark result: JSON on one line, or tables.
+
+    Scalars go into a metric/value table; a list of row dicts (``rows``) or a dict
+    of dicts (``planners``) becomes a table of its own, one line per row.
+    """
+    if as_json:
+        click.echo(json.dumps(result, sort_keys=False, default=str))
+        return
+    from rich.console import Console
+    from rich.table import Table
+
+    con = Console(width=200) if not sys.stdout.isatty() else Console()
+    scalars = Table(title=f"tmkit bench {name}", show_header=True, header_style="bold")
+    scalars.add_column("metric")
+    scalars.add_column("value", justify="right")
+    subtables = []
+    for k, v in result.items():
+        rows = None
+        if isinstance(v, list) and v and all(isinstance(r, dict) for r in v):
+            rows = v
+        elif isinstance(v, dict) and v and all(isinstance(r, dict) for r in v.values()):
+            rows = [
+                {"name": n, **{kk: vv for kk, vv in r.items() if not isinstance(vv, (list, dict))}}
+                for n, r in v.items()
+            ]
+        elif isinstance(v, dict) and v and all(isinstance(r, list) for r in v.values()):
+            scalars.add_row(k, "(per-item details: see --json)")
+            continue
+        if rows is None:
+            scalars.add_row(k, _fmt(v))
+            continue
+        cols = list(dict.fromkeys(c for r in rows for c in r))
+        t = Table(title=f"{name}: {k}", show_header=True, header_style="bold")
+        for c in cols:
+            t.add_column(c, justify="right")
+        for r in rows:
+            t.add_row(*(_fmt(r.get(c, "")) for c in cols))
+        subtables.append(t)
+    for t in subtables:
+        con.print(t)
+    if scalars.row_count:
+        con.print(scalars)
+
+
+def _runner(module: str) -> Callable[..., dict]:
+    return importlib.import_module(module).run
+
+
+@click.group()
+def bench() -> None:
+    """Benchmarks. Each prints a table, or one JSON object with --json."""
+
+
+@bench.command("planfile")
+@click.option("--json", "as_json", is_flag=True, help="Print one JSON object.")
+@click.option("--waypoints", default=100_000, show_default=True, help="Waypoints in the generated plan.")
+@click.option("--repeat", default=3, show_default=True, help="Best of this many runs.")
+def bench_planfile(as_json: bool, waypoints: int, repeat: int) -> None:
+    """Parse and write a generated 7-variable plan file (about 14 MB)."""
+    result = _runner("tmkit_planner.bench.planfile")(waypoints=waypoints, repeat=repeat)
+    emit("planfile", result, as_json)
+
+
+@bench.command("check")
+@click.option("--json", "as_json", is_flag=True, help="Print one JSON object.")
+@click.option("--states", default=5000, show_default=True, help="Random configurations to check.")
+@click.option("--seed", default=0, show_default=True)
+def bench_check(as_json: bool, states: int, seed: int) -> None:
+    """Collision/limit checks per second on panda_blocks with full meshes."""
+    result = _runner("tmkit_planner.bench.check")(seed=seed, n_states=states)
+    emit("check", result, as_json)
+
+
+@bench.command("motion")
+@click.option("--json", "as_json", is_flag=True, help="Print one JSON object.")
+@click.option("--queries", default=50, show_default=True, help="Seeded queries per planner.")
+@click.option("--seed", default=0, show_default=True)
+def bench_motion(as_json: bool, queries: int, seed: int) -> None:
+    """OMPL planners on panda_blocks: success rate, median/p95 time, path length."""
+    result = _runner("tmkit_planner.bench.motion")(
+        seed=seed, n_queries=queries, planners=MOTION_PLANNERS, verbose=False
+    )
+    emit("motion", result, as_json)
+
+
+#: OMPL planners compared by ``tmkit bench motion`` (BiTRRT is not in the PyPI bindings)
+MOTION_PLANNERS = ("RRTConnect", "LBKPIECE1")
+
+
+@bench.command("task")
+@click.option("--json", "as_json", is_flag=True, help="Print one JSON object.")
+@click.option("--sizes", default="4-20", show_default=True, help="Numbers of blocks: ranges and lists, e.g. 4-20,30.")
+@click.option("--problems", default=3, show_default=True, help="Random problems per size.")
+@click.option("--timeout", default=60.0, show_default=True, help="Time limit per problem and planner (s).")
+@click.option(
+    "--optimal", is_flag=True, help="Time the SMT planner (shortest plans) instead of the default task planner."
+)
+@click.option(
+    "--goal",
+    type=click.Choice(["full", "on"]),
+    default="full",
+    show_default=True,
+    help="full: complete goal states; on: the goal towers' on facts only.",
+)
+def bench_task(as_json: bool, sizes: str, problems: int, timeout: float, optimal: bool, goal: str) -> None:
+    """Random blocks-world problems: our task layer vs Fast Downward (lama-first), same run."""
+    mod = importlib.import_module("tmkit_planner.bench.task")
+    try:
+        size_list = mod.parse_sizes(sizes)
+    except ValueError as e:
+        raise click.BadParameter(str(e), param_hint="--sizes") from None
+    result = mod.run(
+        sizes=size_list,
+        problems_per_size=problems,
+        timeout=timeout,
+        planner="optimal" if optimal else "default",
+        goal=goal,
+    )
+    emit("task", result, as_json)
+
+
+@bench.command("tamp")
+@click.option("--json", "as_json", is_flag=True, help="Print one JSON object.")
+@click.option("--seeds", default=5, show_default=True, help="Seeds per problem.")
+@click.option("--timeout", default=120.0, show_default=True, help="Time limit per planning call (s).")
+@click.option(
+    "--optimal/--fast",
+    default=None,
+    help="Task planner: SMT (shortest plans) or Fast Downward; default: by problem size.",
+)
+def bench_tamp(as_json: bool, seeds: int, timeout: float, optimal: bool | None) -> None:
+    """Sussman, towers of 4-6 blocks, and towers of 8 and 10 on panda_tower_room."""
+    emit("tamp", _runner("tmkit_planner.bench.tamp")(seeds=seeds, timeout=timeout, optimal=optimal), as_json)
+
+
+@bench.command("serve")
+@click.option("--json", "as_json", is_flag=True, help="Print one JSON object.")
+@click.option("--clients", default=10, show_default=True, help="Concurrent clients.")
+@click.option("--requests", default=5, show_default=True, help="Sussman requests per client.")
+@click.option("--workers", default=0, show_default=True, help="Worker processes; 0 = one per core.")
+def bench_serve(as_json: bool, clients: int, requests: int, workers: int) -> None:
+    """Concurrent planning requests: worker processes vs one at a time (same run)."""
+    result = _runner("tmkit_planner.bench.serve")(clients=clients, requests=requests, workers=workers or None)
+    emit("serve", result, as_json)
+
+
+@bench.command("record")
+@click.option("--json", "as_json", is_flag=True, help="Print one JSON object.")
+@click.option("--duration", default=20.0, show_default=True, help="Seconds of recording.")
+@click.option("--rate", default=1000.0, show_default=True, help="JointState rate (Hz).")
+@click.option("--storage", type=click.Choice(["mcap", "sqlite3"]), default="mcap", show_default=True)
+def bench_record(as_json: bool, duration: float, rate: float, storage: str) -> None:
+    """Record 1 kHz JointState plus events in another process: losses, CPU, bytes/s."""
+    emit("record", _runner("tmkit_executor.bench.record")(duration=duration, rate=rate, storage=storage), as_json)
+
+
+@bench.command("stream")
+@click.option("--json", "as_json", is_flag=True, help="Print one JSON object.")
+@click.option("--duration", default=20.0, show_default=True, help="Seconds of streaming (at least).")
+@click.option("--rate", default=1000.0, show_default=True, help="Stream rate (Hz).")
+@click.option(
+    "--priority", default=50, show_default=True, help="SCHED_FIFO priority of the stream thread; 0 = normal scheduling."
+)
+def bench_stream(as_json: bool, duration: float, rate: float, priority: int) -> None:
+    """Stream a long plan at 1 kHz with every state checked; a subscriber in another process counts."""
+    emit("stream", _runner("tmkit_executor.bench.stream")(duration=duration, rate=rate, priority=priority), as_json)
+
+
+@bench.command("timing")
+@click.option("--json", "as_json", is_flag=True, help="Print one JSON object.")
+@click.option("--seed", default=1, show_default=True, help="Seed of the Sussman plan.")
+@click.option("--no-sussman", is_flag=True, help="Skip the planned Sussman plan (no planning).")
+def bench_timing(as_json: bool, seed: int, no_sussman: bool) -> None:
+    """Timing through waypoints: dense, corner and curved paths and the Sussman plan vs TOPP-RA."""
+    emit("timing", _runner("tmkit_planner.bench.timing")(seed=seed, sussman=not no_sussman), as_json)
+
+
+#: benchmarks run by ``tmkit bench all`` (``make bench``): name -> (module, kwargs)
+ALL: dict[str, tuple[str, dict]] = {
+    "planfile": ("tmkit_planner.bench.planfile", {}),
+    "check": ("tmkit_planner.bench.check", {}),
+    "motion": ("tmkit_planner.bench.motion", {"planners": ("RRTConnect", "LBKPIECE1"), "verbose": False}),
+    "task": ("tmkit_planner.bench.task", {"sizes": tuple(range(4, 21)), "timeout": 60.0}),
+    "tamp": ("tmkit_planner.bench.tamp", {}),
+    "serve": ("tmkit_planner.bench.serve", {}),
+    "record": ("tmkit_executor.bench.record", {}),
+    "stream": ("tmkit_executor.bench.stream", {"priority": 50}),
+    "timing": ("tmkit_planner.bench.timing", {}),
+}
+
+
+@bench.command("all")
+@click.option("--json", "as_json", is_flag=True, help="Print one JSON object per benchmark.")
+def bench_all(as_json: bool) -> None:
+    """Run every benchmark in turn (what `make bench` runs)."""
+    info = machine()
+    click.echo(f"# machine: {info['machine']}, {info['cpus']} cpus, Python {info['python']}", err=True)
+    failed = []
+    for name, (module, kwargs) in ALL.items():
+        try:
+            result = _runner(module)(**kwargs)
+        except ModuleNotFoundError as e:
+            click.echo(f"# {name}: not available ({e})", err=True)
+            failed.append(name)
+            continue
+        emit(name, {"benchmark": name, **result}, as_json)
+    if failed:
+        raise SystemExit(1)

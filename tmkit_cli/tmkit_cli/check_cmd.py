@@ -1,0 +1,141 @@
+"""``tmkit check``: check a plan file against a scene (limits, collisions, jumps).
+
+Exit status: 0 when the plan is valid, 1 when it is not (or when the plan or
+start file cannot be read or parsed), 2 when the scene cannot be loaded (and
+for usage errors).
+"""
+
+from __future__ import annotations
+
+import math
+
+import click
+import orjson
+
+from tmkit_cli.planfile_cmds import load_plan_or_exit
+from tmkit_planner.checker import CLEARANCE_MODES, DEFAULT_JUMP_TOLERANCE, DEFAULT_RESOLUTION, Checker
+from tmkit_planner.planfile import Plan
+from tmkit_planner.scene import (
+    ConfigurationError,
+    SceneError,
+    SceneModel,
+    is_robray,
+    is_urdf,
+    load_scene,
+    load_scene_args,
+    split_scene_arg,
+)
+
+
+def _positive(ctx: click.Context, param: click.Parameter, value: float) -> float:
+    if not (value > 0 and math.isfinite(value)):
+        raise click.BadParameter(f"must be a positive number, got {value}")
+    return value
+
+
+def _read_plan(path: str) -> Plan:
+    """Parse ``path``; on error print ``FILE:LINE:COL: error: MESSAGE`` and exit 1."""
+    return load_plan_or_exit(path)
+
+
+@click.command("check")
+@click.argument("plan", type=click.Path(dir_okay=False))
+@click.option(
+    "--scene",
+    "-s",
+    "scene_name",
+    required=True,
+    metavar="SCENE",
+    multiple=True,
+    help="Bundled scene name (e.g. panda_blocks), a scene YAML file, a URDF (path or package://) "
+    "or a .robray file; repeat to merge several in order, as TMKit's command line does.",
+)
+@click.option(
+    "--start",
+    "start_path",
+    type=click.Path(dir_okay=False),
+    default=None,
+    metavar="START.tmp",
+    help="One-waypoint plan file with the start configuration (TMKit's q0.tmp); "
+    "default: the plan's start header (a leading one-waypoint motion), else the scene's start.",
+)
+@click.option(
+    "--resolution",
+    "-r",
+    type=float,
+    default=DEFAULT_RESOLUTION,
+    show_default=True,
+    callback=_positive,
+    help="Maximum joint step between checked states (rad, or m for prismatic joints).",
+)
+@click.option(
+    "--jump-tolerance",
+    type=float,
+    default=DEFAULT_JUMP_TOLERANCE,
+    show_default=True,
+    callback=_positive,
+    help="Largest allowed gap between a motion's first waypoint and the current configuration.",
+)
+@click.option(
+    "--clearance",
+    type=click.Choice(CLEARANCE_MODES),
+    default="waypoints",
+    show_default=True,
+    help="Where the minimum clearance is computed (collision checking always covers every state).",
+)
+@click.option("--json", "as_json", is_flag=True, help="Print the report as JSON.")
+def check(
+    plan: str,
+    scene_name: tuple[str, ...],
+    start_path: str | None,
+    resolution: float,
+    jump_tolerance: float,
+    clearance: str,
+    as_json: bool,
+) -> None:
+    """Check PLAN against a scene: joint limits, self and world collisions
+    (with held objects), jumps between motions, and reparents.
+
+    Prints a summary and exits 0 when the plan is valid; otherwise prints the
+    first violation (op index, waypoint, what was violated) and exits 1.
+    """
+    from tmkit_planner.planstart import plan_start
+    from tmkit_planner.robray import RobrayError
+
+    the_plan = _read_plan(plan)
+    start_plan = _read_plan(start_path) if start_path is not None else None
+    try:
+        values = plan_start(the_plan, start_plan)
+    except ValueError as e:
+        click.echo(f"{start_path}: error: {e}", err=True)
+        raise SystemExit(1) from None
+    try:
+        args = [part for a in scene_name for part in split_scene_arg(a)]
+        if len(args) == 1 and not (is_robray(args[0]) or is_urdf(args[0])):
+            scene: SceneModel = load_scene(args[0])
+        else:
+            scene = load_scene_args(args, start=values, warn=lambda m: click.echo(f"warning: {m}", err=True))
+    except (SceneError, RobrayError) as e:
+        click.echo(f"error: {e}", err=True)
+        raise SystemExit(2) from None
+    start = None
+    if values is not None and is_urdf(scene.spec.robot.source):
+        start = scene.start_q.copy()  # a bare URDF robot starts there (limits applied, see tmkit tmsmt)
+    elif values is not None:
+        try:
+            start = scene.q_from_dict(values)
+        except (ValueError, ConfigurationError) as e:
+            click.echo(f"{start_path or plan}: error: start configuration: {e}", err=True)
+            raise SystemExit(1) from None
+    report = Checker(scene).check_plan(
+        the_plan, start=start, resolution=resolution, jump_tolerance=jump_tolerance, clearance=clearance
+    )
+    if as_json:
+        d = report.to_dict()
+        d["plan"] = plan
+        d["scene"] = scene.name
+        click.echo(orjson.dumps(d, option=orjson.OPT_INDENT_2).decode())
+    else:
+        click.echo(f"{plan}: {report.summary()}")
+    if not report.ok:
+        raise SystemExit(1)

@@ -1,0 +1,349 @@
+"""``tmkit demo``: the main job, end to end over DDS.
+
+Starts the planner, executor, monitor and recorder nodes as separate processes
+(loopback only, a DDS domain of its own unless ROS_DOMAIN_ID is set), calls the
+plan service from a client node, executes the plan through the executor's action
+(watching the monitor's reports), records everything to a rosbag2 bag, draws the
+plan (storyboard PNG, animated GIF), shuts every node down, and prints a summary.
+A failure anywhere exits non-zero with the reason.
+"""
+
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import sys
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import click
+
+SUSSMAN = "(and (on block_a block_b) (on block_b block_c))"
+NODES = ("planner", "executor", "monitor", "recorder")
+
+
+class DemoError(RuntimeError):
+    pass
+
+
+@dataclass
+class _Proc:
+    name: str
+    popen: subprocess.Popen
+    log: Path
+
+
+@dataclass
+class _Watch:
+    """What the client sees on /tmkit/check from the monitor (op_index -1)."""
+
+    monitor_states: int = 0
+    monitor_violations: int = 0
+    monitor_min_distance: float = float("nan")
+    violation_reports: list[str] = field(default_factory=list)
+
+
+def _start_nodes(scene: str, rate: float, out: Path, bag: Path, env: dict[str, str]) -> list[_Proc]:
+    tmkit = [sys.executable, "-m", "tmkit_cli"]
+    args = {
+        "planner": ["-p", f"scene:={scene}", "-p", f"output_dir:={out}"],
+        "executor": ["-p", f"scene:={scene}", "-p", f"rate:={float(rate)}"],
+        "monitor": ["-p", f"scene:={scene}"],
+        "recorder": ["-p", f"output:={bag}"],
+    }
+    procs = []
+    for name in NODES:
+        log = out / f"{name}.log"
+        f = open(log, "w")
+        p = subprocess.Popen(
+            [*tmkit, "node", name, "--ros-args", *args[name]], env=env, stdout=f, stderr=subprocess.STDOUT
+        )
+        procs.append(_Proc(name, p, log))
+    return procs
+
+
+def _stop_nodes(procs: list[_Proc], timeout: float = 15.0) -> dict[str, int]:
+    for p in procs:
+        if p.popen.poll() is None:
+            p.popen.send_signal(signal.SIGINT)
+    codes = {}
+    deadline = time.monotonic() + timeout
+    for p in procs:
+        try:
+            codes[p.name] = p.popen.wait(timeout=max(0.1, deadline - time.monotonic()))
+        except subprocess.TimeoutExpired:
+            p.popen.kill()
+            codes[p.name] = p.popen.wait()
+    return codes
+
+
+def _tail(path: Path, n: int = 8) -> str:
+    try:
+        return "".join(path.read_text(errors="replace").splitlines(True)[-n:])
+    except OSError:
+        return ""
+
+
+def run_demo(
+    scene: str,
+    goal: str,
+    out: Path,
+    rate: float,
+    pictures: bool,
+    gif_frames: int,
+    timeout: float,
+    echo,
+    view_port: int | None = None,
+) -> dict:
+    """Run the demo; returns the summary rows.  Raises DemoError with the reason."""
+    import rclpy
+    from rclpy.action import ActionClient
+
+    from tmkit_msgs.action import ExecutePlan
+    from tmkit_msgs.msg import CheckReport
+    from tmkit_msgs.srv import PlanTask
+
+    out.mkdir(parents=True, exist_ok=True)
+    bag = out / "bag"
+    if bag.exists():
+        import shutil
+
+        shutil.rmtree(bag)
+    env = dict(os.environ)
+    env["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
+    # 1..100: Linux's ephemeral ports leave domains 0-101 (and 215-232) free of clashes
+    env.setdefault("ROS_DOMAIN_ID", str(1 + os.getpid() % 100))
+    env["PYTHONUNBUFFERED"] = "1"
+    os.environ["ROS_DOMAIN_ID"] = env["ROS_DOMAIN_ID"]
+    rows: dict = {}
+    t_all = time.monotonic()
+    echo(
+        f"[1/6] starting planner, executor, monitor and recorder (ROS_DOMAIN_ID={env['ROS_DOMAIN_ID']}, loopback only)"
+    )
+    procs = _start_nodes(scene, rate, out, bag, env)
+    if view_port is not None:  # the browser view (tmkit view), a process of its own like the nodes
+        from .view_cmd import start_live_view
+
+        vp, url = start_live_view(scene, port=view_port, env=env, log=open(out / "view.log", "w"))
+        procs.append(_Proc("view", vp, out / "view.log"))
+        echo(f"      3D view: {url}")
+    rclpy.init(domain_id=int(env["ROS_DOMAIN_ID"]))
+    node = rclpy.create_node("tmkit_demo_client")
+    watch = _Watch()
+
+    def on_check(msg: CheckReport) -> None:
+        if msg.op_index == -1:  # the monitor's reports
+            watch.monitor_states = max(watch.monitor_states, int(msg.states_checked))
+            if not msg.ok:
+                watch.monitor_violations = max(watch.monitor_violations, len(msg.violations))
+                watch.violation_reports = list(msg.violations)
+            if msg.min_distance == msg.min_distance:  # not NaN
+                watch.monitor_min_distance = float(msg.min_distance)
+
+    from rclpy.qos import QoSProfile, ReliabilityPolicy
+
+    node.create_subscription(
+        CheckReport, "/tmkit/check", on_check, QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE)
+    )
+    plan_client = node.create_client(PlanTask, "/tmkit/plan_task")
+    exec_client = ActionClient(node, ExecutePlan, "/tmkit/execute_plan")
+
+    def spin_until(pred, limit: float, what: str) -> None:
+        """Spin until pred(); any node that exits meanwhile ends the demo at once, naming it."""
+        deadline = time.monotonic() + limit
+        while True:
+            for p in procs:
+                if p.popen.poll() is not None:
+                    raise DemoError(
+                        f"the {p.name} node exited (code {p.popen.returncode}) while {what}; "
+                        f"the end of {p.log}:\n{_tail(p.log)}"
+                    )
+            if pred():
+                return
+            if time.monotonic() > deadline:
+                raise DemoError(f"timed out after {limit:g} s {what}")
+            rclpy.spin_once(node, timeout_sec=0.05)
+
+    try:
+        spin_until(
+            lambda: plan_client.service_is_ready() and exec_client.server_is_ready(),
+            90,
+            "waiting for the planner and executor",
+        )
+
+        def recording() -> bool:
+            names = {i.node_name for i in node.get_subscriptions_info_by_topic("/joint_states")}
+            return {"tmkit_recorder", "tmkit_monitor"} <= names
+
+        spin_until(recording, 60, "waiting for the monitor and recorder to subscribe")
+        echo("      all nodes up")
+
+        echo(f"[2/6] planning {goal} on {scene}")
+        fut = plan_client.call_async(PlanTask.Request(goal=goal, timeout=float(timeout), seed=-1))
+        spin_until(fut.done, timeout + 60, "waiting for the plan")
+        res = fut.result()
+        if not res.success:
+            raise DemoError(f"planning failed: {res.message}")
+        stats = {kv.key: kv.value for kv in res.statistics}
+        plan_path = out / "plan.tmp"
+        plan_path.write_text(res.plan_file)
+        echo(f"      {res.message}")
+        echo(f"      wrote {plan_path}")
+
+        echo("[3/6] executing through /tmkit/execute_plan (checked online by the executor and the monitor)")
+        progress = {"p": 0.0, "action": ""}
+
+        def on_fb(m) -> None:
+            progress["p"], progress["action"] = m.feedback.progress, m.feedback.action
+
+        gfut = exec_client.send_goal_async(ExecutePlan.Goal(plan=res.plan), feedback_callback=on_fb)
+        spin_until(gfut.done, 30, "sending the plan to the executor")
+        handle = gfut.result()
+        if not handle.accepted:
+            raise DemoError("the executor rejected the plan")
+        rfut = handle.get_result_async()
+        last = [-1.0]
+
+        def executed() -> bool:
+            # a progress line when there is something to say: an action running, 20 % more done
+            if progress["action"] and progress["p"] - last[0] >= 0.2:
+                last[0] = progress["p"]
+                echo(f"      {100 * progress['p']:5.1f}%  {progress['action']}")
+            return rfut.done()
+
+        spin_until(executed, 600, "executing")
+        result = rfut.result().result
+        if not result.success:
+            raise DemoError(f"execution failed: {result.message}")
+        echo(f"      {result.message}")
+        # let the monitor's running summary catch up with the last streamed state
+        t_wait = time.monotonic() + 5
+        while time.monotonic() < t_wait and watch.monitor_states < result.report.states_checked:
+            rclpy.spin_once(node, timeout_sec=0.1)
+    finally:
+        echo("[4/6] stopping the nodes (the recorder finalizes the bag)")
+        node.destroy_node()
+        rclpy.try_shutdown()
+        codes = _stop_nodes(procs)
+    bad = {k: v for k, v in codes.items() if v not in (0, -signal.SIGINT, 130)}
+    if bad:
+        raise DemoError(f"nodes exited with errors: {bad}; logs in {out}")
+    if watch.monitor_violations:
+        raise DemoError(f"the monitor saw violations: {watch.violation_reports}")
+
+    echo("[5/6] reading the bag back")
+    from tmkit_executor.bagio import bag_info
+    from tmkit_planner import planfile
+    from tmkit_planner.checker import check_plan
+    from tmkit_planner.scene import load_scene
+
+    info = bag_info(bag)
+    counts = info.counts()
+    plan = planfile.parse_file(plan_path)
+    sc = load_scene(scene)
+    report = check_plan(sc, plan)
+    if not report.ok:
+        raise DemoError(f"the plan file does not pass the checker: {report.summary()}")
+    if counts.get("/joint_states", 0) < result.report.states_checked:
+        raise DemoError(
+            f"the bag holds {counts.get('/joint_states', 0)} JointStates, fewer than the {result.report.states_checked} streamed"
+        )
+
+    png = gif = None
+    if pictures:
+        echo("[6/6] drawing the storyboard and the animation")
+        from tmkit_executor.render import render_animation, render_storyboard
+
+        png, gif = out / "plan.png", out / "plan.gif"
+        render_storyboard(sc, plan, png, title=f"{scene}: {goal}")
+        render_animation(sc, plan, gif, max_frames=gif_frames)
+    else:
+        echo("[6/6] pictures skipped")
+    s = plan.summary()
+    rows = {
+        "actions": s.actions,
+        "motions": s.motion_plans,
+        "waypoints": s.waypoints,
+        "reparents": s.reparents,
+        "planning time: task layer": f"{float(stats.get('task_time', 0)):.3f} s",
+        "planning time: motion layer": f"{float(stats.get('motion_time', 0)):.3f} s",
+        "planning time: final check": f"{float(stats.get('check_time', 0)):.3f} s",
+        "planning time: total": f"{res.planning_time:.3f} s",
+        "task plans tried / constraints": f"{stats.get('candidates', '?')} / {stats.get('constraints', '?')}",
+        "states streamed and checked (executor)": result.report.states_checked,
+        "states checked (monitor)": watch.monitor_states,
+        "violations": watch.monitor_violations,
+        "minimum distance (monitor, contacts included)": f"{watch.monitor_min_distance:.4f} m",
+        "bag": f"{bag} ({info.size_bytes / 1024:.0f} KiB, {info.message_count} messages, {info.storage})",
+        "bag /joint_states": counts.get("/joint_states", 0),
+        "plan file": str(plan_path),
+        "storyboard": str(png) if png else "-",
+        "animation": str(gif) if gif else "-",
+        "wall time": f"{time.monotonic() - t_all:.1f} s",
+    }
+    return rows
+
+
+@click.command()
+@click.option("--scene", default="panda_blocks", show_default=True, help="Scene for every node.")
+@click.option("--goal", default=SUSSMAN, show_default=True, help="PDDL goal formula.")
+@click.option(
+    "-o",
+    "--output-dir",
+    default="out/demo",
+    show_default=True,
+    type=click.Path(file_okay=False),
+    help="Where the plan file, bag, pictures and node logs go.",
+)
+@click.option("--rate", default=250.0, show_default=True, help="JointState stream rate (Hz).")
+@click.option("--timeout", default=60.0, show_default=True, help="Planning time limit (s).")
+@click.option("--pictures/--no-pictures", default=True, show_default=True, help="Draw the storyboard and the GIF.")
+@click.option("--gif-frames", default=120, show_default=True, help="Most frames in the GIF.")
+@click.option(
+    "--view",
+    "view_port",
+    type=int,
+    default=None,
+    is_flag=False,
+    flag_value=8080,
+    metavar="[PORT]",
+    help="Serve the live 3D view (tmkit view) on 127.0.0.1 while the demo runs (default port 8080).",
+)
+def demo(
+    scene: str,
+    goal: str,
+    output_dir: str,
+    rate: float,
+    timeout: float,
+    pictures: bool,
+    gif_frames: int,
+    view_port: int | None,
+) -> None:
+    """Plan, execute, check and record a task on a scene, with every node in its own process."""
+    from rich.console import Console
+    from rich.table import Table
+
+    con = Console() if sys.stdout.isatty() else Console(width=120)
+    try:
+        rows = run_demo(
+            scene,
+            goal,
+            Path(output_dir),
+            rate,
+            pictures,
+            gif_frames,
+            timeout,
+            lambda m: con.print(m, highlight=False),
+            view_port=view_port,
+        )
+    except DemoError as e:
+        click.echo(f"demo failed: {e}", err=True)
+        raise SystemExit(1) from None
+    t = Table(title=f"tmkit demo: {goal} on {scene}", show_header=False)
+    t.add_column("what")
+    t.add_column("value")
+    for k, v in rows.items():
+        t.add_row(k, str(v))
+    con.print(t)

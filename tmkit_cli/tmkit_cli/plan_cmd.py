@@ -1,0 +1,162 @@
+"""``tmkit plan``: task planning (PDDL -> Z3) and, with a scene, task-motion planning."""
+
+from __future__ import annotations
+
+import sys
+import time
+
+import click
+
+from tmkit_planner import planfile
+from tmkit_planner.planfile import Action, Plan
+
+
+def _console():
+    from rich.console import Console
+
+    return Console(stderr=True)
+
+
+def _summary_table(title: str, rows: list[tuple[str, str]]):
+    from rich.table import Table
+
+    t = Table(title=title, show_header=False)
+    t.add_column("what")
+    t.add_column("value", justify="right")
+    for k, v in rows:
+        t.add_row(k, v)
+    return t
+
+
+def plan_task_only(
+    domain_path: str,
+    problem_path: str,
+    output: str | None,
+    timeout: float,
+    max_horizon: int,
+    optimal: bool | None = None,
+) -> int:
+    """TMKit without a scene: an action-only plan file."""
+    from tmkit_planner import task
+
+    con = _console()
+    t0 = time.perf_counter()
+    try:
+        dom = task.load_domain_file(domain_path)
+        prob = task.load_problem_file(dom, problem_path)
+    except task.TaskError as e:
+        click.echo(f"error: {e}", err=True)
+        return 2
+    t_ground = time.perf_counter() - t0
+    from tmkit_planner.fd import make_task_planner
+
+    planner = make_task_planner(prob, optimal=optimal, max_horizon=max_horizon)
+    deadline = time.monotonic() + timeout if timeout > 0 else None
+    with con.status("task planning ...") as status:
+        try:
+            result = planner.next_plan(
+                deadline=deadline, on_horizon=lambda h: status.update(f"task planning: horizon {h}")
+            )
+        except TimeoutError as e:
+            click.echo(f"error: timeout: {e}", err=True)
+            return 1
+    if result is None:
+        bound = f" of length {max_horizon} or less" if isinstance(planner, task.SmtPlanner) else ""
+        click.echo(f"error: infeasible: no plan{bound} (proven by the solver)", err=True)
+        return 1
+    plan = Plan([Action(a.text) for a in result.actions])
+    header = f"task plan for {problem_path} (domain {domain_path})"
+    if output and output != "-":
+        planfile.write_file(plan, output, header=header)
+    else:
+        planfile.write(plan, sys.stdout, header=header)
+    rows = [
+        ("actions", str(len(result.actions))),
+        ("grounded actions", str(len(prob.actions))),
+        ("fluents", str(len(prob.fluents))),
+        ("horizon", str(result.horizon)),
+        ("solver calls", str(planner.stats.solver_calls)),
+        ("parse + ground", f"{t_ground:.3f} s"),
+        ("encode", f"{planner.stats.encode_time:.3f} s"),
+        ("solve", f"{planner.stats.solve_time:.3f} s"),
+    ]
+    if output and output != "-":
+        rows.append(("plan file", output))
+    con.print(_summary_table("tmkit plan", rows))
+    return 0
+
+
+@click.command()
+@click.option(
+    "--scene",
+    help="Scene: bundled name (panda_blocks), YAML path, .robray/URDF, or several joined by commas "
+    "(baxter.urdf,start.robray). Without it: pure task planning.",
+)
+@click.option(
+    "--domain",
+    "domain_path",
+    help="PDDL domain file, or a bundled one by name (blocks, tm-blocks); default: the semantics' own.",
+)
+@click.option("--problem", "problem_path", type=click.Path(dir_okay=False), help="PDDL problem file.")
+@click.option("--goal", help='PDDL goal formula, e.g. "(and (on block_a block_b) (on block_b block_c))".')
+@click.option(
+    "--goal-scene",
+    help="A scene that places the objects as wanted: a complete YAML scene, or .robray files "
+    "(comma-joined) naming only the frames that move.",
+)
+@click.option("--semantics", help="Domain semantics: 'blocks' (default) or a Python file defining them.")
+@click.option("--start", type=click.Path(dir_okay=False), help="Start configuration as a one-waypoint plan file.")
+@click.option("--timeout", default=60.0, show_default=True, help="Planning time limit in seconds.")
+@click.option("--seed", default=0, show_default=True, help="Random seed of the motion layer.")
+@click.option("--max-horizon", default=40, show_default=True, help="Longest task plan considered.")
+@click.option("--planner", "ompl_planner", default="RRTConnect", show_default=True, help="OMPL planner.")
+@click.option(
+    "--optimal/--fast",
+    default=None,
+    help="Task planner: SMT, shortest plans (--optimal) or Fast Downward (--fast); default: by problem size.",
+)
+@click.option(
+    "-o", "--output", type=click.Path(dir_okay=False, allow_dash=True), help="Plan file to write (default stdout)."
+)
+def plan(
+    scene,
+    domain_path,
+    problem_path,
+    goal,
+    goal_scene,
+    semantics,
+    start,
+    timeout,
+    seed,
+    max_horizon,
+    ompl_planner,
+    optimal,
+    output,
+):
+    """Plan a task over a scene and write a TMKit plan file.
+
+    Without --scene, plans the PDDL --domain/--problem and writes an action-only plan.
+    """
+    if scene is None:
+        if not (domain_path and problem_path):
+            raise click.UsageError("without --scene, give both --domain and --problem (pure task planning)")
+        raise SystemExit(plan_task_only(domain_path, problem_path, output, timeout, max_horizon, optimal))
+    from tmkit_cli.tamp_cli import run_tamp_cli
+
+    raise SystemExit(
+        run_tamp_cli(
+            scene=scene,
+            domain_path=domain_path,
+            problem_path=problem_path,
+            goal=goal,
+            goal_scene=goal_scene,
+            semantics=semantics,
+            start=start,
+            timeout=timeout,
+            seed=seed,
+            max_horizon=max_horizon,
+            ompl_planner=ompl_planner,
+            optimal=optimal,
+            output=output,
+        )
+    )

@@ -1,0 +1,291 @@
+"""``tmkit render`` and ``tmkit plot``: pictures of a plan (headless).
+
+``tmkit render PLAN --scene SCENE -o OUT`` draws a storyboard (``.png``,
+``.svg``, ``.pdf``: the scene at the start and after every action) or an
+animation of the timed execution (``.gif``).  ``tmkit plot PLAN -o OUT``
+plots joint positions and velocities over time.
+
+Exit status: 0 on success; 1 when the plan (or start file) cannot be read or
+parsed (``FILE:LINE:COL: error: MESSAGE``) or cannot be drawn over the scene
+(variables not in the robot, bad reparents, no motions to animate or plot);
+2 when the scene cannot be loaded and for usage errors (unknown option,
+unknown output format).
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from pathlib import Path
+
+import click
+
+from tmkit_cli.planfile_cmds import load_plan_or_exit
+from tmkit_planner.planfile import Plan
+from tmkit_planner.scene import ConfigurationError, SceneError, SceneModel, load_scene
+
+__all__ = ["plot", "render"]
+
+_RENDER_FORMATS = (".png", ".svg", ".pdf", ".gif")
+_PLOT_FORMATS = (".png", ".svg", ".pdf")
+
+
+def _read_plan(path: str) -> Plan:
+    """Parse ``path``; on error print ``FILE:LINE:COL: error: MESSAGE`` and exit 1."""
+    return load_plan_or_exit(path)
+
+
+def _load_scene(name: str) -> SceneModel:
+    try:
+        return load_scene(name)
+    except SceneError as e:
+        click.echo(f"error: {e}", err=True)
+        raise SystemExit(2) from None
+
+
+def _start(scene: SceneModel, start_path: str | None, plan: Plan, plan_path: str) -> object:
+    """The start: ``--start`` when given, else the plan's start header, else None (the scene's)."""
+    from tmkit_planner.planstart import plan_start
+
+    start_plan = _read_plan(start_path) if start_path is not None else None
+    where = start_path if start_path is not None else f"{plan_path}: start header"
+    try:
+        values = plan_start(plan, start_plan)
+        return None if values is None else scene.q_from_dict(values)
+    except (ValueError, ConfigurationError) as e:
+        click.echo(f"{where}: error: {e}", err=True)
+        raise SystemExit(1) from None
+
+
+def _output(allowed: tuple[str, ...]):
+    def check(ctx: click.Context, param: click.Parameter, value: str) -> str:
+        ext = Path(value).suffix.lower()
+        if ext not in allowed:
+            raise click.BadParameter(f"unknown format {ext or '(no extension)'!r}; use one of {', '.join(allowed)}")
+        return value
+
+    return check
+
+
+def _positive(ctx: click.Context, param: click.Parameter, value: float | None) -> float | None:
+    if value is not None and not (value > 0 and math.isfinite(value)):
+        raise click.BadParameter(f"must be a positive number, got {value}")
+    return value
+
+
+def _speed(ctx: click.Context, param: click.Parameter, value: float) -> float:
+    if not (0 < value <= 1):
+        raise click.BadParameter(f"must be in (0, 1], got {value}")
+    return value
+
+
+_scene_option = click.option(
+    "--scene",
+    "-s",
+    "scene_name",
+    default="panda_blocks",
+    show_default=True,
+    metavar="SCENE",
+    help="Bundled scene name (panda_blocks, ur5_blocks) or path of a scene YAML file.",
+)
+_start_option = click.option(
+    "--start",
+    "start_path",
+    type=click.Path(dir_okay=False),
+    default=None,
+    metavar="START.tmp",
+    help="One-waypoint plan file with the start configuration; default: the plan's start header "
+    "(a leading one-waypoint motion), else the scene's start.",
+)
+_speed_option = click.option(
+    "--speed-scale",
+    type=float,
+    default=1.0,
+    show_default=True,
+    callback=_speed,
+    help="Scale of the URDF velocity limits (acceleration and jerk scale with its square and cube).",
+)
+
+
+@click.command("render")
+@click.argument("plan", type=click.Path(dir_okay=False))
+@_scene_option
+@click.option(
+    "--output",
+    "-o",
+    required=True,
+    metavar="OUT",
+    callback=_output(_RENDER_FORMATS),
+    help="Output file: .png/.svg/.pdf for a storyboard, .gif for an animation.",
+)
+@_start_option
+@click.option(
+    "--fps",
+    type=float,
+    default=10.0,
+    show_default=True,
+    callback=_positive,
+    help="GIF: frames per second of plan time.",
+)
+@click.option(
+    "--max-frames",
+    type=click.IntRange(min=2),
+    default=200,
+    show_default=True,
+    help="GIF: at most this many frames (spread over the plan when there would be more).",
+)
+@_speed_option
+@click.option(
+    "--mesh",
+    type=click.Choice(["collision", "visual"]),
+    default="collision",
+    show_default=True,
+    help="Robot meshes to draw (visual meshes are decimated).",
+)
+@click.option(
+    "--max-faces",
+    type=click.IntRange(min=20),
+    default=None,
+    help="Triangles per robot mesh at most [storyboard 400, GIF 160].",
+)
+@click.option("--columns", type=click.IntRange(min=1), default=None, help="Storyboard: panels per row.")
+@click.option(
+    "--dpi",
+    type=click.IntRange(min=30, max=600),
+    default=100,
+    show_default=True,
+    help="Storyboard: pixels per inch (a panel is 4 x 3.6 inches).",
+)
+@click.option("--size", default="640x480", show_default=True, metavar="WxH", help="GIF: frame size in pixels.")
+@click.option("--azim", type=float, default=None, help="Camera azimuth in degrees (default: from the scene).")
+@click.option("--elev", type=float, default=None, help="Camera elevation in degrees [28].")
+@click.option("--title", default=None, help="Title (default: scene, plan file, number of actions).")
+def render(
+    plan: str,
+    scene_name: str,
+    output: str,
+    start_path: str | None,
+    fps: float,
+    max_frames: int,
+    speed_scale: float,
+    mesh: str,
+    max_faces: int | None,
+    columns: int | None,
+    dpi: int,
+    size: str,
+    azim: float | None,
+    elev: float | None,
+    title: str | None,
+) -> None:
+    """Draw PLAN over a scene: a storyboard of the scene at the start and after
+    every action (.png, .svg, .pdf) or an animation of the timed execution (.gif).
+
+    Motions and reparents are applied in order as the checker does; held
+    objects move with the hand.  Storyboard panels outline the objects each
+    action moved, dash where they were and trace the hand's path.
+    """
+    from tmkit_executor import render as rnd
+
+    scene = _load_scene(scene_name)
+    the_plan = _read_plan(plan)
+    start = _start(scene, start_path, the_plan, plan)
+    n_actions = len(the_plan.actions)
+    if title is None:
+        title = f"{scene.name} \u2014 {Path(plan).name}: {n_actions} action{'s' if n_actions != 1 else ''}"
+    t0 = time.perf_counter()
+    try:
+        if Path(output).suffix.lower() == ".gif":
+            try:
+                w, h = (int(v) for v in size.lower().split("x"))
+                if not (64 <= w <= 4096 and 64 <= h <= 4096):
+                    raise ValueError
+            except ValueError:
+                raise click.BadParameter(f"expected WxH in pixels (64..4096), got {size!r}", param_hint="--size")
+            info = rnd.render_animation(
+                scene,
+                the_plan,
+                output,
+                fps=fps,
+                max_frames=max_frames,
+                start=start,
+                speed_scale=speed_scale,
+                size=(w, h),
+                mesh=mesh,
+                max_faces=max_faces or 160,
+                azim=azim,
+                elev=elev,
+                title=title,
+            )
+            click.echo(
+                f"{output}: {info.frames} frames, {info.width}x{info.height}, plan {info.duration:.1f} s "
+                f"({time.perf_counter() - t0:.1f} s)"
+            )
+        else:
+            lay = rnd.render_storyboard(
+                scene,
+                the_plan,
+                output,
+                start=start,
+                title=title,
+                columns=columns,
+                dpi=dpi,
+                mesh=mesh,
+                max_faces=max_faces or 400,
+                azim=azim,
+                elev=elev,
+            )
+            click.echo(
+                f"{output}: {len(lay.panels)} panels ({lay.rows}x{lay.columns}), {lay.width}x{lay.height} px "
+                f"({time.perf_counter() - t0:.1f} s)"
+            )
+    except rnd.RenderError as e:
+        click.echo(f"{plan}: error: {e}", err=True)
+        raise SystemExit(1) from None
+
+
+@click.command("plot")
+@click.argument("plan", type=click.Path(dir_okay=False))
+@_scene_option
+@click.option(
+    "--output",
+    "-o",
+    required=True,
+    metavar="OUT",
+    callback=_output(_PLOT_FORMATS),
+    help="Output file (.png, .svg or .pdf).",
+)
+@_start_option
+@_speed_option
+@click.option("--dpi", type=click.IntRange(min=30, max=600), default=100, show_default=True, help="Pixels per inch.")
+@click.option("--title", default=None, help="Title (default: scene, plan file, duration).")
+def plot(
+    plan: str,
+    scene_name: str,
+    output: str,
+    start_path: str | None,
+    speed_scale: float,
+    dpi: int,
+    title: str | None,
+) -> None:
+    """Plot joint positions and velocities of PLAN over time, timed as the
+    executor streams it (URDF velocity limits), with the actions marked."""
+    from tmkit_executor import render as rnd
+
+    scene = _load_scene(scene_name)
+    the_plan = _read_plan(plan)
+    start = _start(scene, start_path, the_plan, plan)
+    try:
+        info = rnd.plot_joints(
+            scene,
+            the_plan,
+            output,
+            start=start,
+            speed_scale=speed_scale,
+            dpi=dpi,
+            title=title,
+            plan_name=Path(plan).name,
+        )
+    except rnd.RenderError as e:
+        click.echo(f"{plan}: error: {e}", err=True)
+        raise SystemExit(1) from None
+    click.echo(f"{output}: {len(info.joints)} joints, {info.samples} samples, {info.duration:.1f} s")

@@ -1,0 +1,269 @@
+"""``tmkit replay PLAN --scene SCENE``: stream a plan file onto the executor's topics.
+
+Runs the executor's streaming in this process (an ``ExecutorNode`` without the
+action server): the plan is validated first (parse errors, unknown joints or
+frames, limits, collisions, jumps), then streamed on ``/joint_states`` with its
+reparent and action events, every state checked online.
+
+Exit status: 0 when the whole plan was streamed; 1 when the plan is invalid or
+a violation stopped it (the report is printed); 2 when the scene or the start
+file cannot be loaded; 3 when another node already publishes ``joint_states``
+(an executor, another replay): two sources would interleave, and a monitor would
+read them as jumps and collisions.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import sys
+import threading
+import time
+
+import click
+
+
+def _positive(ctx: click.Context, param: click.Parameter, value: float) -> float:
+    if not (value > 0 and math.isfinite(value)):
+        raise click.BadParameter(f"must be a positive number, got {value}")
+    return value
+
+
+@click.command("replay")
+@click.argument("plan", type=click.Path(dir_okay=False))
+@click.option(
+    "--scene",
+    "-s",
+    "scene_name",
+    required=True,
+    metavar="SCENE",
+    help="Bundled scene name (e.g. panda_blocks) or path of a scene YAML file.",
+)
+@click.option(
+    "--rate",
+    "-r",
+    type=float,
+    default=250.0,
+    show_default=True,
+    callback=_positive,
+    help="Stream rate of /joint_states (Hz).",
+)
+@click.option(
+    "--speed",
+    type=float,
+    default=1.0,
+    show_default=True,
+    callback=_positive,
+    help="Velocity scale of the time parameterization, in (0, 1].",
+)
+@click.option(
+    "--start",
+    "start_path",
+    type=click.Path(dir_okay=False),
+    default=None,
+    metavar="START.tmp",
+    help="One-waypoint plan file with the start configuration (TMKit's q0.tmp); "
+    "default: the plan's start header, else the scene's start.",
+)
+@click.option(
+    "--wait-subscribers",
+    type=int,
+    default=1,
+    show_default=True,
+    metavar="N",
+    help="Before streaming, wait until N subscribers of /joint_states (and one of each event "
+    "topic) are matched, at most --wait-timeout seconds.",
+)
+@click.option("--wait-timeout", type=float, default=2.0, show_default=True, help="Seconds to wait for subscribers.")
+@click.option(
+    "--priority",
+    type=int,
+    default=0,
+    show_default=True,
+    help="SCHED_FIFO priority of the stream thread (0: normal scheduling).",
+)
+@click.option(
+    "--record",
+    "record_dir",
+    type=click.Path(file_okay=False),
+    default=None,
+    metavar="DIR",
+    help="Record the execution (/joint_states and /tmkit/*) to this rosbag2 directory (MCAP).",
+)
+def replay(
+    plan: str,
+    scene_name: str,
+    rate: float,
+    speed: float,
+    start_path: str | None,
+    wait_subscribers: int,
+    wait_timeout: float,
+    priority: int,
+    record_dir: str | None,
+) -> None:
+    """Stream PLAN (a TMKit plan file) on /joint_states, /tmkit/reparent and /tmkit/action, checked.
+
+    Accepts TMKit's own plan files when the robot's joint names match the scene's.
+    """
+    os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+    if speed > 1:
+        raise click.BadParameter(f"must be in (0, 1], got {speed}", param_hint="--speed")
+    try:
+        text = open(plan, encoding="utf-8").read()
+    except (OSError, UnicodeDecodeError) as e:
+        click.echo(f"{plan}: error: {getattr(e, 'strerror', None) or e}", err=True)
+        raise SystemExit(1) from None
+
+    if start_path is None:  # the plan's start header (a leading one-waypoint motion), as TMKit reads it
+        from tmkit_planner.planstart import header_file
+
+        start_path = header_file(text)
+    import rclpy
+    from rclpy.executors import SingleThreadedExecutor
+    from rclpy.parameter import Parameter
+    from rich.console import Console
+    from rich.progress import BarColumn, Progress, TextColumn, TimeRemainingColumn
+
+    from tmkit_executor.ros.executor_node import ExecutorNode, PlanRequest
+    from tmkit_planner.scene import ConfigurationError, SceneError
+
+    sys.setswitchinterval(0.0005)
+    context = rclpy.Context()
+    rclpy.init(args=["tmkit_replay", "--ros-args", "--log-level", "warn"], context=context)
+    try:
+        node = ExecutorNode(
+            "tmkit_replay",
+            serve=False,
+            context=context,
+            parameter_overrides=[
+                Parameter("scene", value=scene_name),
+                Parameter("start", value=start_path or ""),
+                Parameter("rate", value=float(rate)),
+                Parameter("idle_rate", value=0.0),
+                Parameter("stream_priority", value=int(priority)),
+                Parameter("publish_robot_description", value=False),
+            ],
+        )
+    except (SceneError, ConfigurationError, FileNotFoundError) as e:
+        click.echo(f"error: {e}", err=True)
+        rclpy.try_shutdown(context=context)
+        raise SystemExit(2) from None
+    recorder = None
+    if record_dir:
+        from tmkit_executor.bagio import BagError
+        from tmkit_executor.ros.recorder_node import Recorder
+
+        try:
+            recorder = Recorder(record_dir).start()
+        except BagError as e:
+            click.echo(f"error: {e}", err=True)
+            node.destroy_node()
+            rclpy.try_shutdown(context=context)
+            raise SystemExit(2) from None
+        # the recorder subscribes as the topics appear; wait for the ones we publish
+        topics = [node.joint_state_pub.topic_name, node.reparent_pub.topic_name, node.action_pub.topic_name]
+        if not recorder.wait_for_topics(topics, timeout=10.0):
+            click.echo(f"warning: the recorder did not subscribe to all of {topics} in time", err=True)
+        wait_subscribers = max(wait_subscribers, 1)
+    ex = SingleThreadedExecutor(context=context)
+    ex.add_node(node)
+    spinner = threading.Thread(target=ex.spin, daemon=True)
+    spinner.start()
+    err = Console(stderr=True)
+    code = 1
+    try:
+        if wait_subscribers > 0:
+            deadline = time.monotonic() + wait_timeout
+            pubs = (node.reparent_pub, node.action_pub)
+            while time.monotonic() < deadline and (
+                node.joint_state_pub.get_subscription_count() < wait_subscribers
+                or any(p.get_subscription_count() < 1 for p in pubs)
+            ):
+                time.sleep(0.02)
+        from tmkit_planner.ros.nodeutil import publisher_names
+
+        def other_sources() -> list[str]:
+            names = [n for n in publisher_names(node, "joint_states") if not n.endswith("/tmkit_replay")]
+            return ["a node not yet known by name" if "_UNKNOWN_" in n else n for n in names]
+
+        # let discovery settle (the graph unchanged for 0.5 s, at most --wait-timeout) before looking
+        settle_until = time.monotonic() + max(wait_timeout, 0.5)
+        last, stable_since = None, time.monotonic()
+        while time.monotonic() < settle_until:
+            snap = (tuple(sorted(node.get_node_names_and_namespaces())), tuple(other_sources()))
+            if snap != last:
+                last, stable_since = snap, time.monotonic()
+            elif time.monotonic() - stable_since >= 0.5:
+                break
+            time.sleep(0.05)
+
+        def refuse(others: list[str], when: str) -> None:
+            click.echo(
+                f"{plan}: error: {node.joint_state_pub.topic_name} {when} another publisher ({', '.join(others)}); "
+                "a second source interleaves with it (a monitor reports it as such). Stop it, or execute "
+                "through the running executor: tmkit request --execute",
+                err=True,
+            )
+            raise SystemExit(3)
+
+        others = other_sources()
+        if others:
+            refuse(others, "already has")
+        job = node.start_job(PlanRequest(text=text, filename=plan, speed_scale=speed, source=plan))
+        with Progress(
+            TextColumn("[bold]{task.description}"),
+            BarColumn(),
+            TextColumn("{task.percentage:>5.1f}%"),
+            TextColumn("{task.fields[action]}"),
+            TimeRemainingColumn(),
+            console=err,
+            disable=not err.is_terminal,
+            transient=False,
+        ) as progress:
+            task = progress.add_task("replay", total=1.0, action="")
+            while not job.done.wait(0.1):
+                others = other_sources()  # one discovered late (or started meanwhile): stop at once
+                if others:
+                    node.shutdown()
+                    refuse(others, "has")
+                if job.schedule is not None and job.streaming:
+                    p = job.progress
+                    progress.update(task, completed=p.fraction, action=job.schedule.action_of_op(p.op_index))
+            progress.update(task, completed=1.0 if job.result and job.result.success else job.progress.fraction)
+        result = job.result
+        assert result is not None
+        for pub in (node.joint_state_pub, node.reparent_pub, node.action_pub, node.check_pub):
+            pub.wait_for_all_acked(rclpy.duration.Duration(seconds=2.0))
+        sr, sch = result.stream, result.schedule
+        if sr is not None and sch is not None:
+            reparents = sum(1 for e in sch.events[: sr.events] if e.kind.value == "reparent")
+            click.echo(
+                f"{plan}: {sr.ticks} states streamed at {rate:g} Hz ({sr.ticks / rate:.3f} s of plan time "
+                f"in {sr.wall_s:.3f} s), {sr.events} events ({reparents} reparents, {sr.events - reparents} "
+                f"action events), {sr.checks} states checked; jitter p50 {sr.jitter_percentile_us(50):.0f} us, "
+                f"p99 {sr.jitter_percentile_us(99):.0f} us, {sr.missed_ticks} late ticks"
+            )
+        if result.success:
+            click.echo(f"{plan}: {result.message}")
+            code = 0
+        else:
+            click.echo(f"{plan}: error: {result.message}", err=True)
+            for v in result.report.violations:
+                click.echo(f"  {v}", err=True)
+            code = 1
+    except KeyboardInterrupt:
+        node.shutdown()
+        click.echo(f"{plan}: interrupted", err=True)
+        code = 130
+    finally:
+        if recorder is not None:
+            summary = recorder.stop()
+            click.echo(
+                f"recorded {summary.total} messages to {record_dir}: "
+                + ", ".join(f"{t} {n}" for t, n in sorted(summary.counts.items()))
+            )
+        ex.shutdown(timeout_sec=1.0)
+        spinner.join(timeout=2.0)
+        node.destroy_node()
+        rclpy.try_shutdown(context=context)
+    raise SystemExit(code)

@@ -1,0 +1,209 @@
+"""``tmkit request``: call a running planner node's ``tmkit/plan_task`` service, and with
+``--execute`` run the plan on the running executor (``tmkit/execute_plan``).
+
+The planner plans from the current world (where the last execution left the robot
+and the blocks), so ``tmkit request --goal G --execute`` repeated with new goals is
+a live plan -> execute loop.  Every wait is bounded, a server that leaves the graph
+ends the wait within about a second, Ctrl-C exits 130.
+
+Exit status: 0 success; 1 no plan or the execution failed; 2 no server, a server
+gone or a deadline passed; 130 interrupted.
+"""
+
+from __future__ import annotations
+
+import sys
+
+import click
+
+from .rosclient import ClientError, client_session, wait_for_server, wait_future
+
+#: Seconds added to the planning time limit for the answer to arrive.
+ANSWER_MARGIN = 30.0
+#: Planning time assumed when a request leaves the limit to the planner (its default is 60 s).
+DEFAULT_PLANNING = 120.0
+
+
+def call_plan_task(
+    node,
+    goal: str = "",
+    problem: str = "",
+    scene: str = "",
+    domain: str = "",
+    timeout: float = 0.0,
+    seed: int = -1,
+    wait: float = 10.0,
+    service: str = "tmkit/plan_task",
+    min_world_version: int = 0,
+    start_world=None,
+):
+    """Call the planner from ``node``; returns the PlanTask response (raises ClientError).
+
+    ``start_world``: a :class:`tmkit_planner.world.WorldState` to plan from (None: the current world).
+    Text holding a NUL is refused with ClientError before anything is sent (ROS strings end at NUL)."""
+    from tmkit_planner.guard import nul_refusal
+
+    refusal = nul_refusal({"goal": goal, "problem": problem, "scene": scene, "domain": domain})
+    if refusal:
+        raise ClientError(refusal)
+    from tmkit_msgs.srv import PlanTask
+    from tmkit_planner.ros.worldmsg import world_to_msg
+
+    client = node.create_client(PlanTask, service)
+    name = node.resolve_service_name(service)
+    try:
+        wait_for_server(
+            node, client.service_is_ready, f"planner serves {name}; start one with: tmkit node planner", wait
+        )
+        req = PlanTask.Request(
+            goal=goal,
+            problem=problem,
+            scene=scene,
+            domain=domain,
+            timeout=float(timeout),
+            seed=int(seed),
+            min_world_version=int(min_world_version),
+        )
+        if start_world is not None:
+            req.start_world = world_to_msg(start_world)
+        limit = (timeout if timeout > 0 else DEFAULT_PLANNING) + ANSWER_MARGIN
+        return wait_future(node, client.call_async(req), limit, client.service_is_ready, f"the planner ({name})")
+    finally:
+        node.destroy_client(client)
+
+
+def execute_plan(
+    node,
+    plan_msg,
+    speed_scale: float = 0.0,
+    wait: float = 10.0,
+    action: str = "tmkit/execute_plan",
+    timeout: float = 0.0,
+    echo=lambda s: click.echo(s, err=True),
+):
+    """Send a TaskMotionPlan to the executor; print feedback; return (GoalStatus, Result)."""
+    from rclpy.action import ActionClient
+
+    from tmkit_msgs.action import ExecutePlan
+    from tmkit_planner.ros.planmsg import duration_to_seconds
+
+    client = ActionClient(node, ExecutePlan, action)
+    name = node.resolve_topic_name(action)
+    duration = sum(
+        duration_to_seconds(op.motion.points[-1].time_from_start)
+        for op in plan_msg.ops
+        if op.type == op.MOTION_PLAN and op.motion.points
+    )
+    limit = timeout if timeout > 0 else 60.0 + 4.0 * duration  # untimed motions are slower at small speed scales
+    last = [None]
+
+    def feedback(msg) -> None:
+        f = msg.feedback
+        key = (f.op_index, f.action, round(f.progress, 1))
+        if key != last[0]:
+            last[0] = key
+            echo(f"  op {f.op_index + 1}/{f.op_count} {f.action or '-'}: {100 * f.progress:.0f}%")
+
+    try:
+        wait_for_server(
+            node, client.server_is_ready, f"executor serves {name}; start one with: tmkit node executor", wait
+        )
+        goal = ExecutePlan.Goal(plan=plan_msg, speed_scale=float(speed_scale))
+        handle = wait_future(
+            node,
+            client.send_goal_async(goal, feedback_callback=feedback),
+            10.0,
+            client.server_is_ready,
+            f"the executor ({name})",
+        )
+        if not handle.accepted:
+            raise ClientError(f"the executor ({name}) rejected the goal: a plan is already executing")
+        try:
+            res = wait_future(node, handle.get_result_async(), limit, client.server_is_ready, f"the executor ({name})")
+        except KeyboardInterrupt:
+            handle.cancel_goal_async()
+            import rclpy
+
+            rclpy.spin_once(node, timeout_sec=0.5)
+            raise
+        return res.status, res.result
+    finally:
+        client.destroy()
+
+
+_STATUS = {4: "succeeded", 5: "canceled", 6: "aborted"}
+
+
+@click.command()
+@click.option("--goal", default="", help="PDDL goal formula.")
+@click.option("--problem", "problem_path", type=click.Path(exists=True, dir_okay=False), help="PDDL problem file.")
+@click.option("--scene", default="", help="Scene name, path or YAML; empty = the planner's default.")
+@click.option("--domain", default="", help="PDDL domain; empty = the planner's default.")
+@click.option("--timeout", default=0.0, help="Planning time limit (s); 0 = the planner's default.")
+@click.option("--seed", default=-1, help="Motion seed; negative = the planner's default.")
+@click.option(
+    "--wait", default=10.0, show_default=True, help="Seconds to wait for the planner (and executor) to appear."
+)
+@click.option(
+    "--start-world",
+    "start_world_path",
+    type=click.Path(exists=True, dir_okay=False),
+    help="Plan from this world (JSON, as 'tmkit world --json' prints it) instead of the current one.",
+)
+@click.option(
+    "--execute",
+    is_flag=True,
+    help="Execute the plan on the running executor (tmkit/execute_plan) and wait for the result.",
+)
+@click.option("--speed", default=0.0, help="With --execute: speed scale in (0, 1]; 0 = the executor's default.")
+@click.option(
+    "-o",
+    "--output",
+    type=click.Path(dir_okay=False, allow_dash=True),
+    help="Write the plan file here (default stdout).",
+)
+def request(goal, problem_path, scene, domain, timeout, seed, wait, start_world_path, execute, speed, output):
+    """Ask a running planner node for a plan (tmkit/plan_task), from the current world; optionally execute it."""
+    problem = open(problem_path, encoding="utf-8").read() if problem_path else ""
+    start_world = None
+    if start_world_path:
+        import json
+
+        from tmkit_planner.world import WorldError, WorldState
+
+        try:
+            with open(start_world_path, encoding="utf-8") as f:
+                start_world = WorldState.from_dict(json.load(f))
+        except (OSError, ValueError, WorldError) as e:
+            click.echo(f"{start_world_path}: error: {e}", err=True)
+            raise SystemExit(2) from None
+    code = 0
+    with client_session("tmkit_request") as node:
+        res = call_plan_task(
+            node,
+            goal=goal,
+            problem=problem,
+            scene=scene,
+            domain=domain,
+            timeout=timeout,
+            seed=seed,
+            wait=wait,
+            start_world=start_world,
+        )
+        if not res.success:
+            click.echo(f"error: {res.message}", err=True)
+            raise SystemExit(1)
+        where = f"world version {res.world_version}" if res.world_version else "the scene file's start"
+        click.echo(f"{res.message} (planning time {res.planning_time:.2f} s, from {where})", err=True)
+        if output and output != "-":
+            with open(output, "w", encoding="utf-8") as f:
+                f.write(res.plan_file)
+            click.echo(f"wrote {output}", err=True)
+        elif not execute or output == "-":
+            sys.stdout.write(res.plan_file)
+        if execute:
+            status, result = execute_plan(node, res.plan, speed_scale=speed, wait=wait)
+            word = _STATUS.get(status, f"status {status}")
+            click.echo(f"execution {word}: {result.message} (world version {result.world_version})", err=True)
+            code = 0 if result.success else 1
+    raise SystemExit(code)

@@ -1,5 +1,0 @@
-"""``python -m tmkit_executor.cli``: the tmkit command."""
-
-from . import main
-
-main()

@@ -1,0 +1,227 @@
+"""Conversions between plans and ROS messages.
+
+* :func:`plan_to_msg` / :func:`msg_to_plan`: :class:`~tmkit_planner.planfile.Plan`
+  <-> ``tmkit_msgs/TaskMotionPlan``.
+* :func:`motion_to_trajectory` / :func:`trajectory_to_motion`:
+  :class:`~tmkit_planner.planfile.MotionPlan` <-> ``trajectory_msgs/JointTrajectory``.
+
+A message point is a waypoint: positions, and for a timed motion its
+``time_from_start``, velocities and accelerations.  An untimed motion (a plan
+file's) has every ``time_from_start`` zero and no derivatives.  Both directions
+are lossless: float64 values, and times as whole nanoseconds (the planner's
+times are whole nanoseconds; :func:`quantize_times`).
+
+This is the one core module that imports ROS message types (no node, no DDS).
+"""
+
+from __future__ import annotations
+
+import array
+import math
+from collections.abc import Mapping, Sequence
+
+import numpy as np
+from builtin_interfaces.msg import Duration, Time
+from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
+
+from tmkit_msgs.msg import PlanOp, TaskMotionPlan
+
+from ..planfile import Action, MotionPlan, Plan, Reparent
+
+__all__ = [
+    "duration_to_seconds",
+    "motion_to_trajectory",
+    "msg_to_plan",
+    "plan_to_msg",
+    "quantize_times",
+    "seconds_to_duration",
+    "trajectory_times",
+    "trajectory_to_motion",
+]
+
+
+def _f64(values: np.ndarray) -> array.array:
+    a = array.array("d")
+    a.frombytes(np.ascontiguousarray(values, dtype=np.float64).tobytes())
+    return a
+
+
+def seconds_to_duration(t: float) -> Duration:
+    """``t`` seconds as a Duration, rounded to the nanosecond."""
+    if not math.isfinite(t) or t < 0:
+        raise ValueError(f"time_from_start must be a finite non-negative number, got {t}")
+    ns = int(round(t * 1e9))
+    return Duration(sec=ns // 1_000_000_000, nanosec=ns % 1_000_000_000)
+
+
+def duration_to_seconds(d: Duration) -> float:
+    """A Duration in seconds (the float nearest to its whole nanoseconds)."""
+    return (int(d.sec) * 1_000_000_000 + int(d.nanosec)) / 1e9
+
+
+def quantize_times(times: np.ndarray) -> np.ndarray:
+    """Times rounded to whole nanoseconds (exactly what a message carries)."""
+    return np.round(np.asarray(times, dtype=np.float64) * 1e9) / 1e9
+
+
+def motion_to_trajectory(
+    motion: MotionPlan,
+    times: Sequence[float] | np.ndarray | None = None,
+    velocities: np.ndarray | None = None,
+    accelerations: np.ndarray | None = None,
+    frame_id: str = "",
+) -> JointTrajectory:
+    """A ``JointTrajectory`` with one point per waypoint of ``motion``, with its timing.
+
+    ``times``/``velocities``/``accelerations`` given here replace the motion's own.
+    """
+    if times is not None or velocities is not None or accelerations is not None:
+        motion = MotionPlan(
+            motion.variables,
+            motion.waypoints,
+            motion.times if times is None else times,
+            motion.velocities if velocities is None else velocities,
+            motion.accelerations if accelerations is None else accelerations,
+        )
+    n, _k = motion.waypoints.shape
+    traj = JointTrajectory()
+    traj.header.frame_id = frame_id
+    traj.joint_names = list(motion.variables)
+    points = []
+    for i in range(n):
+        pt = JointTrajectoryPoint()
+        pt.positions = _f64(motion.waypoints[i])
+        if motion.velocities is not None:
+            pt.velocities = _f64(motion.velocities[i])
+        if motion.accelerations is not None:
+            pt.accelerations = _f64(motion.accelerations[i])
+        if motion.times is not None:
+            pt.time_from_start = seconds_to_duration(float(motion.times[i]))
+        points.append(pt)
+    traj.points = points
+    return traj
+
+
+def _field(traj: JointTrajectory, name: str, k: int) -> np.ndarray | None:
+    """One field of every point as an (n, k) array, None when no point has it."""
+    lens = [len(getattr(p, name)) for p in traj.points]
+    if not any(lens):
+        return None
+    out = np.empty((len(traj.points), k))
+    for i, (p, ln) in enumerate(zip(traj.points, lens, strict=True)):
+        if ln != k:
+            raise ValueError(
+                f"trajectory point {i} has {ln} {name} for {k} joint names (give {name} for every point or for none)"
+            )
+        v = getattr(p, name)
+        out[i] = np.frombuffer(v, dtype=np.float64) if isinstance(v, array.array) else v
+    return out
+
+
+def trajectory_to_motion(traj: JointTrajectory) -> MotionPlan:
+    """The motion of a ``JointTrajectory``: its points as waypoints, with their timing.
+
+    A trajectory whose ``time_from_start`` are all zero (and has no
+    derivatives) is an untimed motion.  Raises ValueError naming the problem for
+    an empty trajectory, a point whose width differs from ``joint_names``,
+    non-finite values, or times that are not strictly increasing.
+    """
+    names = tuple(traj.joint_names)
+    if not traj.points:
+        raise ValueError(f"trajectory over {list(names)} has no points")
+    k = len(names)
+    flat = np.empty((len(traj.points), k), dtype=np.float64)
+    for i, pt in enumerate(traj.points):
+        pos = pt.positions
+        if len(pos) != k:
+            raise ValueError(f"trajectory point {i} has {len(pos)} positions for {k} joint names")
+        flat[i] = np.frombuffer(pos, dtype=np.float64) if isinstance(pos, array.array) else pos
+    bad = np.argwhere(~np.isfinite(flat))
+    if bad.size:
+        i, j = (int(x) for x in bad[0])
+        raise ValueError(f"trajectory point {i}: position of {names[j]} is not finite ({flat[i, j]})")
+    vel = _field(traj, "velocities", k)
+    acc = _field(traj, "accelerations", k)
+    t = trajectory_times(traj)
+    if not t.any() and vel is None and acc is None:
+        return MotionPlan(names, flat)
+    if len(t) == 1 and vel is None and acc is None and t[0] == 0:
+        return MotionPlan(names, flat)
+    if acc is not None and vel is None:
+        raise ValueError("trajectory has accelerations but no velocities")
+    for name, arr in (("velocity", vel), ("acceleration", acc)):
+        if arr is not None:
+            bad = np.argwhere(~np.isfinite(arr))
+            if bad.size:
+                i, j = (int(x) for x in bad[0])
+                raise ValueError(f"trajectory point {i}: {name} of {names[j]} is not finite ({arr[i, j]})")
+    d = np.diff(t)
+    if (d <= 0).any():
+        i = int(np.flatnonzero(d <= 0)[0]) + 1
+        raise ValueError(
+            f"trajectory point {i}: time_from_start {t[i]:.9g} s is not after point {i - 1}'s {t[i - 1]:.9g} s "
+            "(times must be strictly increasing)"
+        )
+    return MotionPlan(names, flat, t, vel, acc)
+
+
+def trajectory_times(traj: JointTrajectory) -> np.ndarray:
+    """``time_from_start`` of every point, in seconds."""
+    return np.array([duration_to_seconds(p.time_from_start) for p in traj.points], dtype=np.float64)
+
+
+def plan_to_msg(
+    plan: Plan,
+    trajectories: Mapping[int, JointTrajectory] | None = None,
+    stamp: Time | None = None,
+    frame_id: str = "world",
+) -> TaskMotionPlan:
+    """A ``TaskMotionPlan`` for ``plan`` (timed motions carry their timing).
+
+    ``trajectories`` optionally maps op indices of motion plans to trajectories
+    to use instead; their positions must be the motion's waypoints.
+    """
+    msg = TaskMotionPlan()
+    msg.header.frame_id = frame_id
+    if stamp is not None:
+        msg.header.stamp = stamp
+    ops = []
+    for i, op in enumerate(plan.ops):
+        m = PlanOp()
+        if isinstance(op, Action):
+            m.type = PlanOp.ACTION
+            m.action = op.text
+        elif isinstance(op, MotionPlan):
+            m.type = PlanOp.MOTION_PLAN
+            if trajectories is not None and i in trajectories:
+                tr = trajectories[i]
+                if trajectory_to_motion(tr).geometry() != op.geometry():
+                    raise ValueError(f"op {i}: the trajectory given for the motion has other waypoints")
+                m.motion = tr
+            else:
+                m.motion = motion_to_trajectory(op, frame_id=frame_id)
+        elif isinstance(op, Reparent):
+            m.type = PlanOp.REPARENT
+            m.frame = op.frame
+            m.new_parent = op.new_parent
+        ops.append(m)
+    msg.ops = ops
+    return msg
+
+
+def msg_to_plan(msg: TaskMotionPlan) -> Plan:
+    """The plan of a ``TaskMotionPlan`` (with timing); ValueError names the first bad op."""
+    ops = []
+    for i, m in enumerate(msg.ops):
+        try:
+            if m.type == PlanOp.ACTION:
+                ops.append(Action(m.action))
+            elif m.type == PlanOp.MOTION_PLAN:
+                ops.append(trajectory_to_motion(m.motion))
+            elif m.type == PlanOp.REPARENT:
+                ops.append(Reparent(m.frame, m.new_parent))
+            else:
+                raise ValueError(f"unknown op type {m.type} (expected ACTION=0, MOTION_PLAN=1, REPARENT=2)")
+        except ValueError as e:
+            raise ValueError(f"op {i}: {e}") from None
+    return Plan(ops)

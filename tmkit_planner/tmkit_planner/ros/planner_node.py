@@ -1,0 +1,382 @@
+"""The planner node: ``tmkit/plan_task`` (service), ``tmkit/plan_task_motion`` (action
+with feedback and cancel), ``tmkit/check_plan`` (service); publishes every new plan
+on ``tmkit/plan`` (transient local).  All names are relative: ``__ns:=/r1`` gives a
+separate stack.
+
+It plans from the world: by default from the latest ``tmkit_msgs/WorldState`` it
+has received on ``tmkit/world`` (the executor publishes one after every change:
+robot configuration and object placement, the symbolic initial state derived from
+it), from the scene file's start while no world has been published; a request may
+give its own start world.  Every answer says which world version it planned from.
+
+Concurrency: requests are served by a multi-threaded executor, each callback in its
+own thread; planning calls run in ``workers`` worker processes (parameter; default
+one per core, :mod:`tmkit_planner.pool`), first come first served, or with
+``workers`` = 1 in the node behind one lock (a planning call holds a CPU core).  Every request gets an
+answer; a client that gives up does not affect the node.  Checking requests are not
+queued behind planning.  SIGINT/SIGTERM cancels a running planning call and ends the
+node within 2 s.
+
+Run: ``ros2 run tmkit_planner planner_node --ros-args -p scene:=panda_blocks`` on a
+full ROS 2 install, or ``tmkit node planner --ros-args ...`` here.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import os
+import sys
+import threading
+import time
+
+import rclpy
+from diagnostic_msgs.msg import KeyValue
+from rclpy.action import ActionServer, CancelResponse, GoalResponse
+from rclpy.callback_groups import ReentrantCallbackGroup
+from rclpy.executors import MultiThreadedExecutor
+from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+
+from tmkit_msgs.action import PlanTaskMotion
+from tmkit_msgs.msg import CheckReport, TaskMotionPlan
+from tmkit_msgs.srv import CheckPlan, PlanTask
+
+from .. import planfile
+from ..pool import PlanningPool, default_workers
+from ..service import PlanAnswer, PlanningService, PlanRequest
+from ..tamp import TampOptions
+from ..world import WorldState
+from . import planmsg
+from .nodeutil import declare, spin_until_shutdown
+from .worldmsg import WORLD_QOS, WORLD_TOPIC, WorldStateMsg, msg_to_world
+
+#: QoS of tmkit/plan: late subscribers (an executor started later) get the last plan.
+PLAN_QOS = QoSProfile(
+    depth=1,
+    history=HistoryPolicy.KEEP_LAST,
+    reliability=ReliabilityPolicy.RELIABLE,
+    durability=DurabilityPolicy.TRANSIENT_LOCAL,
+)
+
+#: Longest wait for a request's ``min_world_version`` (s).
+WORLD_WAIT = 5.0
+
+_AT_START = "read at start"
+
+
+def _start_dict(js) -> dict[str, float]:
+    if len(js.name) != len(js.position):
+        raise ValueError(f"start: {len(js.name)} joint names but {len(js.position)} positions")
+    return dict(zip(js.name, (float(x) for x in js.position), strict=True))
+
+
+class PlannerNode(Node):
+    def __init__(self) -> None:
+        super().__init__("tmkit_planner")
+        p = lambda *a, **k: declare(self, *a, **k)  # noqa: E731
+        scene = p(
+            "scene", "panda_blocks", "Default scene: bundled name or path to a scene YAML file.", read_only=_AT_START
+        )
+        domain = p(
+            "domain", "", "Default PDDL domain: path or bundled name; empty = the semantics' own.", read_only=_AT_START
+        )
+        semantics = p("semantics", "blocks", "Domain semantics: 'blocks' or a Python file.", read_only=_AT_START)
+        p("timeout", 60.0, "Default planning time limit (s) when a request gives 0.", fp=(0.001, 86400.0))
+        p("seed", 0, "Default motion-layer seed when a request gives a negative seed.", ir=(0, 2**31 - 1))
+        self.output_dir = p(
+            "output_dir", "", "Directory to write each plan file to; empty = do not write.", read_only=_AT_START
+        )
+        planner = p(
+            "planner", "RRTConnect", "OMPL geometric planner (RRTConnect, RRT, PRM, BiTRRT, ...).", read_only=_AT_START
+        )
+        horizon = p("max_horizon", 40, "Longest task plan considered.", read_only=_AT_START, ir=(1, 1000))
+        motion_timeout = p(
+            "motion_timeout", 2.0, "Time limit (s) of one motion query.", read_only=_AT_START, fp=(0.001, 3600.0)
+        )
+        self.frame_id = p("frame_id", "world", "frame_id of published plans.", read_only=_AT_START)
+        roots = p(
+            "allowed_roots",
+            "",
+            "Directories (':'-separated) whose files requests may name; empty = bundled data and package share dirs.",
+            read_only=_AT_START,
+        )
+        self.use_world = p(
+            "use_world",
+            True,
+            "Plan from the latest world on tmkit/world when a request gives no start world "
+            "(false: always from the scene file's start).",
+            read_only=_AT_START,
+        )
+        workers = p(
+            "workers",
+            default_workers(),
+            "Planning worker processes (1: plan in the node, one at a time).",
+            read_only=_AT_START,
+            ir=(1, 256),
+        )
+        settings = dict(
+            scene=scene,
+            domain=domain,
+            semantics=semantics,
+            timeout=float(self.get_parameter("timeout").value),
+            seed=int(self.get_parameter("seed").value),
+            allowed_roots=roots,
+            options=TampOptions(planner=planner, max_horizon=horizon, motion_timeout=motion_timeout),
+        )
+        self.service = PlanningService(**settings)
+        self.pool = PlanningPool(workers, **settings) if workers > 1 else None
+        self._pool_args = (workers, settings)
+        self._plan_lock = threading.Lock()
+        self._count_lock = threading.Lock()
+        self._count = 0
+        self._stopping = threading.Event()
+        self._world_cv = threading.Condition()
+        self._world: WorldStateMsg | None = None
+        group = ReentrantCallbackGroup()
+        self.plan_pub = self.create_publisher(TaskMotionPlan, "tmkit/plan", PLAN_QOS)
+        self.create_subscription(WorldStateMsg, WORLD_TOPIC, self._on_world, WORLD_QOS, callback_group=group)
+        self.create_service(PlanTask, "tmkit/plan_task", self._on_plan_task, callback_group=group)
+        self.create_service(CheckPlan, "tmkit/check_plan", self._on_check_plan, callback_group=group)
+        self._action = ActionServer(
+            self,
+            PlanTaskMotion,
+            "tmkit/plan_task_motion",
+            execute_callback=self._on_plan_goal,
+            goal_callback=lambda goal: GoalResponse.ACCEPT,
+            cancel_callback=lambda handle: CancelResponse.ACCEPT,
+            callback_group=group,
+        )
+        # load the default scene now, so the first request does not pay for it
+        try:
+            sc = self.service.scene("")
+            self.get_logger().info(f"ready: scene '{sc.name}' ({len(sc.joint_names)} joints), semantics '{semantics}'")
+        except Exception as e:  # keep serving: requests may name another scene
+            self.get_logger().error(f"default scene '{scene}' does not load: {e}")
+
+    # ------------------------------------------------------------------ world
+    def _on_world(self, msg: WorldStateMsg) -> None:
+        with self._world_cv:  # the latest received (a restarted executor starts again at version 1)
+            self._world = msg
+            self._world_cv.notify_all()
+
+    def latest_world(self, min_version: int = 0, wait: float = WORLD_WAIT) -> WorldStateMsg | None:
+        """The latest world received; with ``min_version``, wait up to ``wait`` s for one that new.
+        Raises ValueError when it does not come."""
+        with self._world_cv:
+            if min_version > 0:
+                ok = self._world_cv.wait_for(
+                    lambda: (self._world is not None and self._world.version >= min_version) or self._stopping.is_set(),
+                    timeout=wait,
+                )
+                if not ok or self._world is None or self._world.version < min_version:
+                    have = "none" if self._world is None else str(self._world.version)
+                    raise ValueError(
+                        f"min_world_version {min_version}: no such world received on {WORLD_TOPIC} "
+                        f"within {wait:g} s (latest: {have})"
+                    )
+            return self._world
+
+    def _start_world(self, r, scene_spec: str) -> WorldState | None:
+        """The start world of a request: its own, the latest received, or None (the scene file's start)."""
+        given = msg_to_world(r.start_world)
+        if not given.empty:
+            return given
+        latest = self.latest_world(int(r.min_world_version))
+        if latest is None or not self.use_world:
+            return None
+        w = msg_to_world(latest)
+        try:
+            name = self.service.scene(scene_spec).name
+        except Exception:
+            return w  # the planning call reports the bad scene
+        if w.scene and w.scene != name:
+            self.get_logger().info(
+                f"the current world is of scene '{w.scene}'; planning on scene '{name}' from its file's start"
+            )
+            return None
+        return w
+
+    # ------------------------------------------------------------------ planning
+    def _restart_pool(self) -> None:
+        old, (workers, settings) = self.pool, self._pool_args
+        self.pool = PlanningPool(workers, **settings)
+        if old is not None:
+            try:
+                old.close()
+            except Exception:  # already broken
+                pass
+
+    def _run(self, req: PlanRequest, progress=None, cancel=None) -> PlanAnswer:
+        def stop() -> bool:
+            return self._stopping.is_set() or (cancel is not None and cancel())
+
+        self.service.default_timeout = float(self.get_parameter("timeout").value)
+        self.service.default_seed = int(self.get_parameter("seed").value)
+        if self._stopping.is_set():
+            return PlanAnswer(False, "canceled", "the planner is shutting down")
+        where = f"world version {req.world.version}" if req.world is not None else "the scene file's start"
+        self.get_logger().info(
+            f"planning: goal {req.goal or '<from problem>'} on scene "
+            f"'{req.scene or self.service.default_scene}' from {where}"
+        )
+        if self.pool is not None:  # in a free worker process (queued when all are busy)
+            # the workers were started with the defaults of that time: send today's
+            req = dataclasses.replace(
+                req,
+                timeout=req.timeout or self.service.default_timeout,
+                seed=req.seed if req.seed >= 0 else self.service.default_seed,
+            )
+            try:
+                ans = self.pool.plan(req, progress=progress, cancel=stop)
+            except Exception as e:  # a worker died (killed, out of memory) or the pool is closing
+                if self._stopping.is_set():
+                    return PlanAnswer(False, "canceled", "the planner is shutting down")
+                self.get_logger().error(f"planning worker failed ({type(e).__name__}: {e}); restarting the workers")
+                self._restart_pool()
+                return PlanAnswer(
+                    False,
+                    "error",
+                    f"the planning worker failed ({type(e).__name__}); "
+                    "the workers were restarted, send the request again",
+                )
+        else:
+            with self._plan_lock:  # one planning call at a time; others wait here (queued)
+                ans = self.service.plan(req, progress=progress, cancel=stop)
+        if ans.success:
+            with self._count_lock:
+                self._count += 1
+                n = self._count
+            self.get_logger().info(ans.message)
+            msg = self._plan_msg(ans)
+            self.plan_pub.publish(msg)
+            if self.output_dir:
+                try:
+                    os.makedirs(self.output_dir, exist_ok=True)
+                    path = os.path.join(self.output_dir, time.strftime("plan-%Y%m%d-%H%M%S") + f"-{n}.tmp")
+                    planfile.write_file(ans.file_plan, path, header=ans.plan_file.splitlines()[0].lstrip("# ").rstrip())
+                    self.get_logger().info(f"wrote {path}")
+                except OSError as e:
+                    self.get_logger().error(f"cannot write the plan file to {self.output_dir}: {e}")
+        else:
+            self.get_logger().warning(f"planning failed ({ans.status}): {ans.message}")
+        return ans
+
+    def _plan_msg(self, ans: PlanAnswer) -> TaskMotionPlan:
+        res = ans.result
+        return planmsg.plan_to_msg(res.plan, stamp=self.get_clock().now().to_msg(), frame_id=self.frame_id)
+
+    def _fill(self, out, ans: PlanAnswer) -> None:
+        out.success = ans.success
+        out.message = ans.message
+        out.planning_time = float(ans.planning_time)
+        out.world_version = int(ans.world_version)
+        out.statistics = [KeyValue(key=k, value=v) for k, v in ans.statistics.items()]
+        if ans.success:
+            msg = self._plan_msg(ans)
+            out.plan_file = ans.plan_file
+            out.plan = msg
+            out.trajectories = [op.motion for op in msg.ops if op.type == op.MOTION_PLAN]
+
+    def _request(self, r) -> PlanRequest:
+        return PlanRequest(
+            domain=r.domain,
+            problem=r.problem,
+            goal=r.goal,
+            scene=r.scene,
+            start=_start_dict(r.start) if r.start.name else {},
+            timeout=float(r.timeout),
+            seed=int(r.seed),
+            world=self._start_world(r, r.scene),
+        )
+
+    def _on_plan_task(self, request: PlanTask.Request, response: PlanTask.Response) -> PlanTask.Response:
+        try:
+            ans = self._run(self._request(request))
+        except Exception as e:  # never let a request take the node down
+            self.get_logger().error(f"plan_task failed: {type(e).__name__}: {e}")
+            ans = PlanAnswer(False, "invalid_request", f"{type(e).__name__}: {e}")
+        self._fill(response, ans)
+        return response
+
+    def _on_plan_goal(self, handle) -> PlanTaskMotion.Result:
+        t0 = time.monotonic()
+        fb = PlanTaskMotion.Feedback()
+        phase_of = {"horizon": "task", "candidate": "motion", "motion": "motion", "learned": "task"}
+
+        def progress(kind: str, info: dict) -> None:
+            fb.phase = phase_of.get(kind, kind)
+            if kind == "horizon":
+                fb.horizon = int(info["horizon"])
+            elif kind == "candidate":
+                fb.candidates = int(info["n"])
+            elif kind == "motion":
+                fb.motion_attempts += 1
+            elif kind == "learned":
+                fb.constraints += 1
+            fb.elapsed = time.monotonic() - t0
+            handle.publish_feedback(fb)
+
+        result = PlanTaskMotion.Result()
+        try:
+            fb.phase = "loading"
+            handle.publish_feedback(fb)
+            ans = self._run(self._request(handle.request), progress=progress, cancel=lambda: handle.is_cancel_requested)
+        except Exception as e:
+            ans = PlanAnswer(False, "invalid_request", f"{type(e).__name__}: {e}")
+        self._fill(result, ans)
+        result.status = ans.status
+        if ans.status == "canceled":
+            handle.canceled()
+        elif ans.success:
+            handle.succeed()
+        else:
+            handle.abort()
+        return result
+
+    # ------------------------------------------------------------------ checking
+    def _on_check_plan(self, request: CheckPlan.Request, response: CheckPlan.Response) -> CheckPlan.Response:
+        try:
+            start = _start_dict(request.start) if request.start.name else None
+            ans = self.service.check(request.plan_file, request.scene, start, float(request.resolution))
+        except Exception as e:
+            response.ok, response.message = False, f"{type(e).__name__}: {e}"
+            return response
+        response.ok = ans.ok
+        response.message = ans.message
+        rep = CheckReport()
+        rep.header.stamp = self.get_clock().now().to_msg()
+        rep.ok = ans.ok
+        r = ans.report
+        if r is not None:
+            rep.op_index = -1 if r.op_index is None else int(r.op_index)
+            rep.waypoint_index = -1 if r.waypoint_index is None else int(r.waypoint_index)
+            rep.violations = list(r.violations)
+            rep.min_distance = float("nan") if r.min_distance is None else float(r.min_distance)
+            rep.states_checked = int(r.states_checked)
+        else:
+            rep.op_index = rep.waypoint_index = -1
+            rep.violations = [ans.message]
+            rep.min_distance = float("nan")
+        response.report = rep
+        return response
+
+
+def main(args: list[str] | None = None) -> int:
+    os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+    rclpy.init(args=args if args is not None else sys.argv)
+    node = PlannerNode()
+
+    def stop() -> None:
+        node._stopping.set()  # a running planning call is canceled at its next step
+        with node._world_cv:
+            node._world_cv.notify_all()
+        print("tmkit_planner: shutting down", file=sys.stderr, flush=True)
+        if node.pool is not None:
+            node.pool.close()
+
+    spin_until_shutdown(node, MultiThreadedExecutor(num_threads=max(4, (os.cpu_count() or 2) + 2)), stop=stop)
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

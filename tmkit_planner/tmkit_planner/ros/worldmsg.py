@@ -1,0 +1,82 @@
+"""Conversions between :class:`tmkit_planner.world.WorldState` and ``tmkit_msgs/WorldState``.
+
+The adapter between the ROS-free world model and its message (no node, no DDS).
+The QoS every ``tmkit/world`` publisher and subscriber uses is here too.
+"""
+
+from __future__ import annotations
+
+import array
+
+from geometry_msgs.msg import Pose
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+
+from tmkit_msgs.msg import WorldState as WorldStateMsg
+
+from ..world import WorldError, WorldState
+
+__all__ = ["WORLD_QOS", "WORLD_TOPIC", "WorldStateMsg", "msg_to_world", "world_to_msg"]
+
+#: Relative name of the world topic (``/tmkit/world`` in the root namespace).
+WORLD_TOPIC = "tmkit/world"
+#: Reliable, transient local, depth 1: a late subscriber gets the latest world.
+WORLD_QOS = QoSProfile(
+    history=HistoryPolicy.KEEP_LAST,
+    depth=1,
+    reliability=ReliabilityPolicy.RELIABLE,
+    durability=DurabilityPolicy.TRANSIENT_LOCAL,
+)
+
+
+def world_to_msg(w: WorldState) -> WorldStateMsg:
+    m = WorldStateMsg()
+    m.header.stamp.sec, m.header.stamp.nanosec = divmod(int(w.stamp_ns), 1_000_000_000)
+    m.header.frame_id = w.frame_id
+    m.version = int(w.version)
+    m.scene = w.scene
+    m.robot.header = m.header
+    m.robot.name = list(w.joint_names)
+    m.robot.position = array.array("d", w.positions)
+    m.frames = list(w.frames)
+    m.parents = list(w.parents)
+    poses = []
+    for x in w.poses:
+        p = Pose()
+        p.position.x, p.position.y, p.position.z = x[0], x[1], x[2]
+        p.orientation.x, p.orientation.y, p.orientation.z, p.orientation.w = x[3], x[4], x[5], x[6]
+        poses.append(p)
+    m.poses = poses
+    m.held = [f for f, _ in w.held]
+    m.held_from = [s for _, s in w.held]
+    return m
+
+
+def msg_to_world(m: WorldStateMsg) -> WorldState:
+    """The world of a message; raises :class:`WorldError` for misaligned arrays."""
+    if len(m.held) != len(m.held_from):
+        raise WorldError(f"world: {len(m.held)} held frames but {len(m.held_from)} held_from entries")
+    if len(m.robot.name) != len(m.robot.position):
+        raise WorldError(f"world: robot has {len(m.robot.name)} joint names but {len(m.robot.position)} positions")
+    return WorldState(
+        version=int(m.version),
+        scene=m.scene,
+        joint_names=tuple(m.robot.name),
+        positions=tuple(float(x) for x in m.robot.position),
+        frames=tuple(m.frames),
+        parents=tuple(m.parents),
+        poses=tuple(
+            (
+                p.position.x,
+                p.position.y,
+                p.position.z,
+                p.orientation.x,
+                p.orientation.y,
+                p.orientation.z,
+                p.orientation.w,
+            )
+            for p in m.poses
+        ),
+        held=tuple(zip(m.held, m.held_from, strict=True)),
+        stamp_ns=int(m.header.stamp.sec) * 1_000_000_000 + int(m.header.stamp.nanosec),
+        frame_id=m.header.frame_id or "world",
+    )
