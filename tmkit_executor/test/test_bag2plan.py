@@ -7,7 +7,7 @@ import itertools
 import numpy as np
 import pytest
 
-from tmkit_executor import bag2plan as b2p
+from tmkit_executor import bag as b2p
 from tmkit_planner import planfile as pf
 
 
@@ -101,7 +101,7 @@ def test_bag_to_plan_from_a_bag_written_without_dds(tmp_path):
     from rclpy.serialization import serialize_message
     from sensor_msgs.msg import JointState
 
-    from tmkit_executor.bagio import BagWriter, TopicSpec
+    from tmkit_executor.bag import BagWriter, TopicSpec
     from tmkit_msgs.msg import ActionEvent
     from tmkit_msgs.msg import Reparent as ReparentMsg
 

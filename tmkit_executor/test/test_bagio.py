@@ -19,7 +19,8 @@ from rosbags.rosbag2 import Reader
 from rosbags.typesys import Stores, get_types_from_msg, get_typestore
 from sensor_msgs.msg import JointState
 
-from tmkit_executor import bagio
+from tmkit_executor import bag as bagio
+from tmkit_executor.bag.reader import decode_cdr
 from tmkit_msgs.msg import ActionEvent, PlanOp, TaskMotionPlan
 
 T0 = 1_700_000_000_000_000_000
@@ -82,7 +83,7 @@ def test_type_hash_matches_rosidl(defs, msgtype):
 
 
 def test_unknown_type_is_a_clear_error(defs):
-    with pytest.raises(bagio.BagError, match="no_such_pkg/msg/Nope.msg"):
+    with pytest.raises(bagio.BagError, match=r"no_such_pkg/msg/Nope\.msg"):
         defs.definition("no_such_pkg/msg/Nope")
 
 
@@ -116,9 +117,42 @@ def test_write_and_read_back(tmp_path, storage):
         assert conn.ext.offered_qos_profiles[0].durability.name == "TRANSIENT_LOCAL"
 
 
+@pytest.mark.parametrize("storage", ["mcap", "sqlite3"])
+def test_read_decoded_matches_rclpy_without_ros(tmp_path, storage):
+    """Decoding with the bag's own definitions (rosbags) gives the fields rclpy gives,
+    padded Fast CDR buffers (empty velocity/effort) included."""
+    path = tmp_path / "bag"
+    state = serialize_message(JointState(name=["a", "b", "c"], position=[0.5, -1.0, 2.0]))
+    plan = TaskMotionPlan(ops=[PlanOp(type=PlanOp.ACTION, action="PICK-UP a")])
+    plan.header.stamp.sec, plan.header.stamp.nanosec = 7, 11
+    with bagio.BagWriter(path, storage) as bag:
+        a = bag.add_topic(bagio.TopicSpec("/joint_states", "sensor_msgs/msg/JointState"))
+        p = bag.add_topic(bagio.TopicSpec("/tmkit/plan", "tmkit_msgs/msg/TaskMotionPlan"))
+        bag.write(a, T0, state)
+        bag.write(p, T0 + 1, serialize_message(plan))
+    got = list(bagio.read_decoded(path))
+    assert [m.topic for m, _ in got] == ["/joint_states", "/tmkit/plan"]
+    (m0, j), (_, pl) = got
+    ref = deserialize_message(m0.data, JointState)
+    assert list(j.name) == list(ref.name) == ["a", "b", "c"]
+    assert j.position.tolist() == list(ref.position) == [0.5, -1.0, 2.0]
+    assert len(j.velocity) == len(j.effort) == 0
+    assert pl.ops[0].action == "PICK-UP a" and pl.ops[0].type == PlanOp.ACTION
+    assert (pl.header.stamp.sec, pl.header.stamp.nanosec) == (7, 11)
+    assert list(bagio.read_decoded(path, ["/nothing"])) == []
+
+
+def test_decode_rejects_bytes_that_are_not_cdr():
+    store = get_typestore(Stores.ROS2_JAZZY)
+    with pytest.raises(bagio.BagError, match="not a CDR message"):
+        decode_cdr(store, b"\x07\x07\x00\x00", "sensor_msgs/msg/JointState")
+    with pytest.raises(bagio.BagError, match="cannot decode"):
+        decode_cdr(store, js(3)[:20], "sensor_msgs/msg/JointState")
+
+
 def test_existing_output_needs_overwrite(tmp_path):
     bagio.BagWriter(tmp_path / "bag").close()
-    with pytest.raises(bagio.BagError, match="exists already.*--overwrite"):
+    with pytest.raises(bagio.BagError, match=r"exists already.*--overwrite"):
         bagio.BagWriter(tmp_path / "bag")
     bagio.BagWriter(tmp_path / "bag", overwrite=True).close()
     (tmp_path / "notabag").mkdir()

@@ -156,7 +156,7 @@ def _write_bag(path, schedule, violation_tick=None):
     from rclpy.serialization import serialize_message
     from sensor_msgs.msg import JointState
 
-    from tmkit_executor.bagio import BagWriter, TopicSpec
+    from tmkit_executor.bag import BagWriter, TopicSpec
     from tmkit_executor.stream import EventKind
     from tmkit_msgs.msg import ActionEvent, CheckReport
     from tmkit_msgs.msg import Reparent as ReparentMsg
@@ -238,7 +238,7 @@ def test_bag_check_reports_turn_bodies_red_from_their_time(tmp_path, scene, sche
 
 def test_bag_of_another_robot_is_refused(tmp_path, schedule):
     _write_bag(tmp_path / "bag", schedule)
-    with pytest.raises(ViewError, match="does not have .*panda_joint1.*--scene"):
+    with pytest.raises(ViewError, match=r"does not have .*panda_joint1.*--scene"):
         timeline_from_bag(load_scene("ur5_blocks"), tmp_path / "bag")
 
 

@@ -1,4 +1,4 @@
-"""Offline playback: a plan file or a recorded bag as a :class:`Timeline` (ROS-free but for bag decoding).
+"""Offline playback: a plan file or a recorded bag as a :class:`Timeline` (ROS-free).
 
 * :func:`timeline_from_schedule` -- the schedule the executor would stream
   (:func:`tmkit_executor.stream.build_schedule`: same rate, same timing, same
@@ -26,6 +26,8 @@ import numpy as np
 from tmkit_planner.checker import Checker
 from tmkit_planner.scene import SceneModel, SceneState
 
+from ..bag.execution import ACTION_FAILED, ACTION_STARTED, read_execution, stamp_ns
+from ..bag.reader import read_decoded
 from ..stream import Schedule
 from .model import MAX_PATH_POINTS, ViewError, ViewModel, ee_paths
 
@@ -112,13 +114,6 @@ def timeline_from_schedule(scene: SceneModel, schedule: Schedule, source: str = 
 
 def timeline_from_bag(scene: SceneModel, path: str | os.PathLike[str], namespace: str = "") -> Timeline:
     """The execution recorded in the rosbag2 directory ``path`` (topics under ``namespace``)."""
-    from rclpy.serialization import deserialize_message
-
-    from tmkit_msgs.msg import CheckReport
-
-    from ..bag2plan import ACTION_FAILED, ACTION_STARTED, read_execution
-    from ..bagio import read_messages
-
     ns = "/" + namespace.strip("/") if namespace.strip("/") else ""
     jt, at, rt, ct = f"{ns}/joint_states", f"{ns}/tmkit/action", f"{ns}/tmkit/reparent", f"{ns}/tmkit/check"
     ex = read_execution(path, joint_topic=jt, action_topic=at, reparent_topic=rt)
@@ -143,9 +138,8 @@ def timeline_from_bag(scene: SceneModel, path: str | os.PathLike[str], namespace
     events = sorted(ex.events, key=lambda e: e.time_ns)
     t0 = int(min(times_ns[0], events[0].time_ns if events else times_ns[0]))
     checks: list[CheckMark] = []
-    for m in read_messages(path, [ct]):
-        r = deserialize_message(m.data, CheckReport)
-        stamp = r.header.stamp.sec * 1_000_000_000 + r.header.stamp.nanosec
+    for m, r in read_decoded(path, [ct]):
+        stamp = stamp_ns(r.header)
         when = stamp if (stamp > 0 and ex.used_stamps) else m.timestamp_ns
         checks.append(CheckMark(max(0.0, (when - t0) * 1e-9), bool(r.ok), tuple(r.violations)))
     checks.sort(key=lambda c: c.time)

@@ -1,0 +1,165 @@
+"""Rebuild a TMKit plan file from a recorded execution: :func:`bag_to_plan`.
+
+From the events and joint states of a run (:func:`~.execution.read_execution`):
+
+* every ``ActionEvent`` with status STARTED becomes an action op, every ``Reparent``
+  event a reparent op, in the order of their stamps (FINISHED and FAILED events
+  only separate motions);
+* the JointStates between two consecutive events become one motion plan over the
+  joints that moved anywhere in the recording (or a given ``joints`` list), reduced to
+  the waypoints needed to stay within ``tolerance`` of every recorded state
+  (:func:`simplify`); stretches with no motion are dropped.  The plan is timed: each
+  waypoint keeps its recorded time (from the stretch's first state; ``timed=False``
+  drops the times), so replaying the plan reproduces the recorded motion within the
+  tolerance (linear interpolation between the kept points), and the plan file written
+  from it holds the same waypoints.
+
+The reduction (:func:`simplify`, :func:`build_plan`) works on numpy arrays.
+"""
+
+from __future__ import annotations
+
+import os
+from collections.abc import Iterable, Sequence
+
+import numpy as np
+
+from tmkit_planner.planfile import Action, MotionPlan, Plan, Reparent
+
+from .execution import ACTION_STARTED, Event, JointSamples, read_execution
+
+__all__ = [
+    "DEFAULT_TOLERANCE",
+    "bag_to_plan",
+    "build_plan",
+    "moving_joints",
+    "segment_deviation",
+    "simplify",
+]
+
+#: default waypoint tolerance, rad (or m for prismatic joints)
+DEFAULT_TOLERANCE = 1e-4
+
+
+def segment_deviation(points: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Largest per-joint deviation of each point from the straight segment ``a``-``b``.
+
+    Each point is projected (Euclidean, clamped to the segment) and the deviation is
+    the max-norm of the residual, so a tolerance reads as "every joint within tol".
+    """
+    d = b - a
+    dd = float(d @ d)
+    rel = points - a
+    if dd == 0.0:
+        return np.abs(rel).max(axis=1)
+    s = np.clip(rel @ d / dd, 0.0, 1.0)
+    return np.abs(rel - s[:, None] * d).max(axis=1)
+
+
+def simplify(points: np.ndarray, tolerance: float = DEFAULT_TOLERANCE) -> np.ndarray:
+    """Indices of the waypoints to keep so that the polyline through them stays within
+    ``tolerance`` of every point (Douglas-Peucker in joint space, vectorized per span).
+
+    The first and last points are always kept; the result is sorted.
+    """
+    pts = np.asarray(points, dtype=np.float64)
+    n = len(pts)
+    if n <= 2:
+        return np.arange(n)
+    if not tolerance >= 0:
+        raise ValueError(f"tolerance must be >= 0, got {tolerance}")
+    keep = np.zeros(n, dtype=bool)
+    keep[0] = keep[-1] = True
+    stack = [(0, n - 1)]
+    while stack:
+        i, j = stack.pop()
+        if j - i < 2:
+            continue
+        dev = segment_deviation(pts[i + 1 : j], pts[i], pts[j])
+        k = int(np.argmax(dev))
+        if dev[k] > tolerance:
+            m = i + 1 + k
+            keep[m] = True
+            stack.append((i, m))
+            stack.append((m, j))
+    return np.flatnonzero(keep)
+
+
+def moving_joints(samples: JointSamples, tolerance: float = DEFAULT_TOLERANCE) -> tuple[str, ...]:
+    """Names of the joints whose position range exceeds ``tolerance``, in stream order."""
+    if len(samples.times) == 0:
+        return ()
+    span = samples.positions.max(axis=0) - samples.positions.min(axis=0)
+    return tuple(n for n, s in zip(samples.names, span, strict=True) if s > tolerance)
+
+
+def build_plan(
+    events: Sequence[Event],
+    samples: JointSamples,
+    *,
+    joints: Sequence[str] | None = None,
+    tolerance: float = DEFAULT_TOLERANCE,
+    timed: bool = True,
+) -> Plan:
+    """Turn events and joint samples (both time-stamped) into a plan; see the module doc."""
+    if joints:
+        missing = [j for j in joints if j not in samples.names]
+        if missing:
+            raise ValueError(f"joints not in the recorded states: {', '.join(missing)}")
+        names = tuple(joints)
+    else:
+        names = moving_joints(samples, tolerance)
+    cols = [samples.names.index(n) for n in names]
+    q = samples.positions[:, cols] if cols else np.zeros((len(samples.times), 0))
+    order = np.argsort(samples.times, kind="stable")
+    t, q = samples.times[order], q[order]
+    evs = sorted(events, key=lambda e: (e.time_ns, e.op_index))
+    # states strictly before event k's time belong to the segment ending at event k
+    bounds = np.searchsorted(t, np.array([e.time_ns for e in evs], dtype=np.int64), side="left")
+    edges = [0, *bounds.tolist(), len(t)]
+    plan = Plan()
+
+    def add_motion(lo: int, hi: int) -> None:
+        if hi <= lo or not names:
+            return
+        seg = q[lo:hi]
+        if np.abs(seg - seg[0]).max() <= tolerance:
+            return  # no motion here
+        keep = simplify(seg, tolerance)
+        times = None
+        if timed and len(keep) > 1:
+            ts = t[lo:hi][keep]
+            if np.all(np.diff(ts) > 0):  # recorded times of the kept states, from the first
+                times = (ts - ts[0]) / 1e9
+        plan.append(MotionPlan(names, seg[keep], times))
+
+    for k, ev in enumerate(evs):
+        add_motion(edges[k], edges[k + 1])
+        if ev.kind == "action":
+            if ev.status == ACTION_STARTED:
+                plan.append(Action(ev.text))
+        elif ev.kind == "reparent":
+            plan.append(Reparent(ev.frame, ev.new_parent))
+        else:
+            raise ValueError(f"unknown event kind {ev.kind!r}")
+    add_motion(edges[-2], edges[-1])
+    return plan
+
+
+def bag_to_plan(
+    path: str | os.PathLike[str],
+    *,
+    joints: Iterable[str] | None = None,
+    tolerance: float = DEFAULT_TOLERANCE,
+    joint_topic: str = "/joint_states",
+    action_topic: str = "/tmkit/action",
+    reparent_topic: str = "/tmkit/reparent",
+    timed: bool = True,
+) -> Plan:
+    """The plan a recorded execution carried out (see the module doc)."""
+    ex = read_execution(path, joint_topic=joint_topic, action_topic=action_topic, reparent_topic=reparent_topic)
+    samples = ex.samples or JointSamples(np.zeros(0, dtype=np.int64), (), np.zeros((0, 0)))
+    jl = list(joints) if joints is not None else None
+    if jl and ex.samples is None:
+        raise ValueError(f"{path}: no {joint_topic} messages in the bag")
+    return build_plan(ex.events, samples, joints=jl, tolerance=tolerance, timed=timed)
