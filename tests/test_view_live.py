@@ -17,7 +17,7 @@ import pytest
 import rclpy
 from rclpy.executors import SingleThreadedExecutor
 
-from tmkit_executor.view.live import ViewNode
+from tmkit_executor.ros.live_view import ViewNode
 from tmkit_executor.view.model import ViewModel
 from tmkit_executor.view.viewer import Viewer
 from tmkit_planner import planfile

@@ -346,7 +346,7 @@ def _run_live(
     import rclpy
     from rclpy.executors import SingleThreadedExecutor
 
-    from tmkit_executor.view.live import ViewNode
+    from tmkit_executor.ros.live_view import ViewNode
     from tmkit_executor.view.viewer import Viewer
 
     ns = namespace.strip()

@@ -171,7 +171,7 @@ def run(duration: float = 20.0, rate: float = 1000.0, storage: str = "mcap") -> 
                 if p.poll() is None:
                     p.kill()
                     p.wait()
-        from tmkit_executor.bagio import bag_info
+        from ..bag.info import bag_info
 
         info = bag_info(out)
         recorded = info.counts()
@@ -198,24 +198,29 @@ def run(duration: float = 20.0, rate: float = 1000.0, storage: str = "mcap") -> 
 def _publish(duration: float, rate: float) -> int:
     """The benchmark's publisher process."""
     import rclpy
-    from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
     from sensor_msgs.msg import JointState
 
     from tmkit_msgs.msg import ActionEvent, CheckReport, Reparent, TaskMotionPlan
+    from tmkit_planner.ros.interfaces import (
+        ACTION_TOPIC,
+        CHECK_TOPIC,
+        EVENT_QOS,
+        JOINT_STATE_QOS,
+        JOINT_STATES_TOPIC,
+        PLAN_QOS,
+        PLAN_TOPIC,
+        REPARENT_TOPIC,
+    )
 
     rclpy.init()
     node = rclpy.create_node("tmkit_bench_record_publisher")
-    qos = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE)
+    # the executor's topics with the executor's QoS (in the root namespace, as the recorder sees them)
     pubs = {
-        "/joint_states": node.create_publisher(JointState, "/joint_states", qos),
-        "/tmkit/action": node.create_publisher(ActionEvent, "/tmkit/action", qos),
-        "/tmkit/reparent": node.create_publisher(Reparent, "/tmkit/reparent", qos),
-        "/tmkit/check": node.create_publisher(CheckReport, "/tmkit/check", qos),
-        "/tmkit/plan": node.create_publisher(
-            TaskMotionPlan,
-            "/tmkit/plan",
-            QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL),
-        ),
+        f"/{JOINT_STATES_TOPIC}": node.create_publisher(JointState, JOINT_STATES_TOPIC, JOINT_STATE_QOS),
+        f"/{ACTION_TOPIC}": node.create_publisher(ActionEvent, ACTION_TOPIC, EVENT_QOS),
+        f"/{REPARENT_TOPIC}": node.create_publisher(Reparent, REPARENT_TOPIC, EVENT_QOS),
+        f"/{CHECK_TOPIC}": node.create_publisher(CheckReport, CHECK_TOPIC, EVENT_QOS),
+        f"/{PLAN_TOPIC}": node.create_publisher(TaskMotionPlan, PLAN_TOPIC, PLAN_QOS),
     }
     counts = dict.fromkeys(pubs, 0)
     pubs["/tmkit/plan"].publish(TaskMotionPlan())

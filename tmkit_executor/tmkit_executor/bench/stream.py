@@ -76,6 +76,8 @@ def _subscriber(out: str, expect: int, rate: float, timeout: float) -> int:
     from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
     from sensor_msgs.msg import JointState
 
+    from tmkit_planner.ros.interfaces import JOINT_STATES_TOPIC, stamp_to_ns
+
     rclpy.init()
     node = rclpy.create_node("tmkit_bench_stream_subscriber")
     recv = np.zeros(expect + 16, dtype=np.int64)
@@ -86,11 +88,13 @@ def _subscriber(out: str, expect: int, rate: float, timeout: float) -> int:
         i = count[0]
         if i < recv.shape[0]:
             recv[i] = time.monotonic_ns()
-            stamps[i] = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
+            stamps[i] = stamp_to_ns(msg.header.stamp)
         count[0] = i + 1
 
+    # deeper than JOINT_STATE_QOS on purpose: the measuring reader must lose no sample while
+    # its Python callback lags behind a 1 kHz stream (1000 samples: a second of slack)
     qos = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1000, reliability=ReliabilityPolicy.RELIABLE)
-    node.create_subscription(JointState, "/joint_states", cb, qos)
+    node.create_subscription(JointState, JOINT_STATES_TOPIC, cb, qos)
     ex = _fast_executor()
     ex.add_node(node)
     spinner = threading.Thread(target=ex.spin, daemon=True)

@@ -112,7 +112,7 @@ def run(rate: float = 1000.0, browser: bool = False, port: int = 8131, repeat: i
     kinds = ["executor alone", "executor + view"] + (["executor + view + headless Chromium"] if browser else [])
     rounds = [_round(rate, kinds, port) for _ in range(repeat)]
     rows = []
-    for i, kind in enumerate(kinds):
+    for i in range(len(kinds)):
         runs = sorted((r[i] for r in rounds), key=lambda r: r["added_cpu_pct"])
         row = dict(runs[len(runs) // 2])
         row["added_cpu_pct_all"] = [round(r["added_cpu_pct"], 2) for r in runs]
@@ -165,7 +165,8 @@ def main(argv: list[str] | None = None) -> int:
         print(json.dumps(rows, indent=1))
         return 0
     print(
-        f"{'run':40} {'states':>7} {'stream s':>8} {'late':>5} {'exec CPU':>9} {'added':>7} {'view CPU':>9} {'drawn':>6} {'age mean':>9} {'age max':>8}"
+        f"{'run':40} {'states':>7} {'stream s':>8} {'late':>5} {'exec CPU':>9} {'added':>7} "
+        f"{'view CPU':>9} {'drawn':>6} {'age mean':>9} {'age max':>8}"
     )
     for r in rows:
         print(

@@ -1,4 +1,4 @@
-"""The live view's ROS side: a node that feeds a :class:`~.model.ViewModel` from the topics.
+"""The live view's ROS side: a node that feeds a :class:`~tmkit_executor.view.model.ViewModel` from the topics.
 
 Subscriptions use relative names, so ``--namespace /r1`` (``__ns``) follows
 ``/r1/joint_states``, ``/r1/tmkit/...``:
@@ -8,8 +8,10 @@ Subscriptions use relative names, so ``--namespace /r1`` (``__ns``) follows
   takes the newest sample (raw bytes) and decodes only that one, so a 1 kHz
   stream wakes the view 30 times a second instead of 1000, and costs the
   publisher nothing extra (no acknowledgements from a best-effort reader);
-* ``tmkit/reparent``, ``tmkit/action``, ``tmkit/check``: reliable, depth 1000;
-* ``tmkit/plan`` (TaskMotionPlan): reliable, transient local (the latest plan).
+* ``tmkit/reparent``, ``tmkit/action``, ``tmkit/check``: ``EVENT_QOS`` (reliable, depth 1000);
+* ``tmkit/plan`` (TaskMotionPlan): ``PLAN_QOS`` (reliable, transient local: the latest plan).
+
+Names, QoS profiles and stamp conversion come from :mod:`tmkit_planner.ros.interfaces`.
 
 The plan's timing comes from :func:`tmkit_executor.stream.build_schedule` with
 the scene and the rate of the stream it is executed at, exactly as the
@@ -22,20 +24,31 @@ import threading
 from dataclasses import dataclass
 
 from rclpy.node import Node
-from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.serialization import deserialize_message
+from sensor_msgs.msg import JointState
 
-from .model import ViewError, ViewModel
-
-__all__ = ["JointStateStats", "ViewNode"]
-
-JOINT_STATE_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1, reliability=ReliabilityPolicy.BEST_EFFORT)
-EVENT_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1000, reliability=ReliabilityPolicy.RELIABLE)
-PLAN_QOS = QoSProfile(
-    history=HistoryPolicy.KEEP_LAST,
-    depth=1,
-    reliability=ReliabilityPolicy.RELIABLE,
-    durability=DurabilityPolicy.TRANSIENT_LOCAL,
+from tmkit_msgs.msg import ActionEvent, CheckReport, Reparent, TaskMotionPlan
+from tmkit_planner.ros.interfaces import (
+    ACTION_TOPIC,
+    CHECK_TOPIC,
+    EVENT_QOS,
+    JOINT_STATES_TOPIC,
+    PLAN_QOS,
+    PLAN_TOPIC,
+    REPARENT_TOPIC,
+    stamp_to_ns,
 )
+from tmkit_planner.ros.planmsg import msg_to_plan
+
+from ..stream.schedule import ScheduleError, build_schedule
+from ..view.model import ViewError, ViewModel
+
+__all__ = ["VIEW_JOINT_STATE_QOS", "JointStateStats", "ViewNode"]
+
+#: Differs from ``JOINT_STATE_QOS`` on purpose: the view only ever draws the newest state, so
+#: best effort, keep last 1 (no acknowledgements cost the publisher, older samples are replaced).
+VIEW_JOINT_STATE_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1, reliability=ReliabilityPolicy.BEST_EFFORT)
 
 
 @dataclass
@@ -65,27 +78,21 @@ class ViewNode(Node):
 
     def __init__(self, model: ViewModel, rate: float = 250.0, node_name: str = "tmkit_view", **kwargs):
         super().__init__(node_name, **kwargs)
-        from sensor_msgs.msg import JointState
-
-        from tmkit_msgs.msg import ActionEvent, CheckReport, Reparent, TaskMotionPlan
-
         self.model = model
         self.rate = rate
         self.stats = JointStateStats()
         self._pump_lock = threading.Lock()
-        self._JointState = JointState
         # a node of its own that no executor spins: pump() takes the newest sample itself
         self._js_node = Node(
             f"{node_name}_joint_states", context=kwargs.get("context"), namespace=kwargs.get("namespace")
         )
         self.js_sub = self._js_node.create_subscription(
-            JointState, "joint_states", lambda _m: None, JOINT_STATE_QOS, raw=True
+            JointState, JOINT_STATES_TOPIC, lambda _m: None, VIEW_JOINT_STATE_QOS, raw=True
         )
-        self.create_subscription(Reparent, "tmkit/reparent", self._on_reparent, EVENT_QOS)
-        self.create_subscription(ActionEvent, "tmkit/action", self._on_action, EVENT_QOS)
-        self.create_subscription(CheckReport, "tmkit/check", self._on_check, EVENT_QOS)
-        self.create_subscription(TaskMotionPlan, "tmkit/plan", self._on_plan, PLAN_QOS)
-        self._ActionEvent = ActionEvent
+        self.create_subscription(Reparent, REPARENT_TOPIC, self._on_reparent, EVENT_QOS)
+        self.create_subscription(ActionEvent, ACTION_TOPIC, self._on_action, EVENT_QOS)
+        self.create_subscription(CheckReport, CHECK_TOPIC, self._on_check, EVENT_QOS)
+        self.create_subscription(TaskMotionPlan, PLAN_TOPIC, self._on_plan, PLAN_QOS)
 
     # ------------------------------------------------------------------ callbacks
 
@@ -102,11 +109,9 @@ class ViewNode(Node):
                     data = info[0]
             if data is None:
                 return False
-            from rclpy.serialization import deserialize_message
-
             self.stats.received += 1
-            msg = deserialize_message(data, self._JointState)
-            stamp = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
+            msg = deserialize_message(data, JointState)
+            stamp = stamp_to_ns(msg.header.stamp)
             try:
                 self.model.set_joint_positions(msg.name, msg.position, stamp_ns=stamp if stamp > 0 else None)
             except ViewError as e:
@@ -139,10 +144,10 @@ class ViewNode(Node):
             self.model.note(f"tmkit/reparent: {e}")
 
     def _on_action(self, msg) -> None:
-        stamp = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
-        started = msg.status == self._ActionEvent.STARTED
+        stamp = stamp_to_ns(msg.header.stamp)
+        started = msg.status == ActionEvent.STARTED
         self.model.set_action(int(msg.op_index), msg.action, started=started, stamp_ns=stamp if stamp > 0 else None)
-        if msg.status == self._ActionEvent.FAILED:
+        if msg.status == ActionEvent.FAILED:
             self.model.note(f"action failed: {msg.action}: {msg.message}")
 
     def _on_check(self, msg) -> None:
@@ -151,12 +156,8 @@ class ViewNode(Node):
         self.model.set_check(bool(msg.ok), list(msg.violations))
 
     def _on_plan(self, msg) -> None:
-        from ..ros.executor_node import PlanRequest
-        from ..stream import ScheduleError, build_schedule
-
         try:
-            req = PlanRequest.from_msg(msg)
-            sched = build_schedule(self.model.scene, req.plan, rate=self.rate)
+            sched = build_schedule(self.model.scene, msg_to_plan(msg), rate=self.rate)
         except (ScheduleError, ValueError) as e:
             self.model.note(f"tmkit/plan: cannot draw the plan: {e}")
             return
