@@ -16,6 +16,7 @@ from PIL import Image
 
 from tmkit_cli.render_cmd import plot, render
 from tmkit_executor import render as rnd
+from tmkit_executor.render.meshes import _decimate, _sphere_triangles
 from tmkit_planner import planfile
 from tmkit_planner.planfile import Action, MotionPlan, Plan, Reparent
 from tmkit_planner.scene import load_scene
@@ -133,10 +134,10 @@ def test_animation_times():
 
 def test_decimation_reduces_faces_and_keeps_extent():
     # a finely tessellated unit sphere
-    tris = rnd._sphere_triangles(0.5, 40, 80)
+    tris = _sphere_triangles(0.5, 40, 80)
     v, inv = np.unique(tris.reshape(-1, 3).round(9), axis=0, return_inverse=True)
     f = inv.reshape(-1, 3)
-    v2, f2 = rnd._decimate(v, f, 300)
+    v2, f2 = _decimate(v, f, 300)
     assert 50 < len(f2) <= 300 < len(f)
     np.testing.assert_allclose(v2.max(axis=0) - v2.min(axis=0), v.max(axis=0) - v.min(axis=0), atol=0.1)
 
@@ -160,12 +161,12 @@ def test_storyboard_png(panda, sussman, tmp_path):
     assert red.sum() > 50 and green.sum() > 50 and blue.sum() > 50
     # every panel shows all three blocks (the hand may hide part of one, never all of it)
     for p in lay.panels:
-        l, t, r, b = p.box
+        left, t, r, b = p.box
         for mask in (red, green, blue):
-            assert mask[t:b, l:r].sum() > 3, p.caption
+            assert mask[t:b, left:r].sum() > 3, p.caption
     # empty grid slot (8th) is blank background
-    l, t, r, b = (3 * 240, lay.panels[4].box[1], 4 * 240, lay.height)
-    assert rgb[t + 10 : b - 10, l + 10 : r - 10].std() < 1.0
+    left, t, r, b = (3 * 240, lay.panels[4].box[1], 4 * 240, lay.height)
+    assert rgb[t + 10 : b - 10, left + 10 : r - 10].std() < 1.0
 
 
 def test_storyboard_svg_and_pdf(panda, tmp_path):
@@ -176,7 +177,7 @@ def test_storyboard_svg_and_pdf(panda, tmp_path):
     assert text.lstrip().startswith("<?xml") and "<svg" in text
     rnd.render_storyboard(panda, plan, tmp_path / "p.pdf", dpi=50)
     assert (tmp_path / "p.pdf").read_bytes()[:5] == b"%PDF-"
-    with pytest.raises(rnd.RenderError, match="unknown storyboard format '.jpg'"):
+    with pytest.raises(rnd.RenderError, match=r"unknown storyboard format '\.jpg'"):
         rnd.render_storyboard(panda, plan, tmp_path / "p.jpg")
 
 
