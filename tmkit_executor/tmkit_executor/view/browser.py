@@ -78,7 +78,8 @@ class Browser:
             "--remote-debugging-port=0",
             "about:blank",
         ]
-        self._log = open(Path(self._profile) / "chromium.log", "wb")
+        # open for the browser process's whole life (its stdout/stderr); closed in close()
+        self._log = open(Path(self._profile) / "chromium.log", "wb")  # noqa: SIM115
         self.proc = subprocess.Popen(args, stdout=self._log, stderr=subprocess.STDOUT, start_new_session=True)
         self._ids = itertools.count(1)
         self.requests: list[str] = []
