@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import itertools
 import math
-import time
+import threading
 from pathlib import Path
 
 import numpy as np
@@ -278,17 +278,22 @@ def test_player_plays_to_the_end_and_seeks(scene):
     tl = timeline_from_schedule(scene, build_schedule(scene, plan, rate=250.0))
     m = ViewModel(scene)
     seen: list[float] = []
-    player = Player(tl, m, on_time=seen.append)
+    at_end = threading.Event()
+
+    def on_time(t: float) -> None:
+        seen.append(t)
+        if t >= tl.duration:
+            at_end.set()
+
+    player = Player(tl, m, on_time=on_time)
     try:
         player.seek(1e9)
         assert player.time == tl.duration
         np.testing.assert_array_equal(m.snapshot().q, tl.positions[-1])
         player.seek(0.0)
         player.play()
-        deadline = time.monotonic() + 60
-        while player.playing:
-            assert time.monotonic() < deadline, "the player did not reach the end"
-            time.sleep(0.02)
+        assert at_end.wait(60), "the player did not reach the end"
+        assert not player.playing
         assert player.time == tl.duration and seen and seen[-1] == tl.duration
         assert m.snapshot().action == "TURN" and m.snapshot().progress == 1.0
         assert all(x <= y for x, y in itertools.pairwise(seen))  # time only moves forward

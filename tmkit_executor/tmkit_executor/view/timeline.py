@@ -22,6 +22,7 @@ import time
 from dataclasses import dataclass, field
 
 import numpy as np
+import pinocchio as pin
 
 from tmkit_planner.checker import Checker
 from tmkit_planner.scene import SceneModel, SceneState
@@ -181,8 +182,6 @@ def timeline_from_bag(scene: SceneModel, path: str | os.PathLike[str], namespace
     bounds.append(n)
     fid = scene.robot_frame_id(scene.end_effector)
     paths = []
-    import pinocchio as pin
-
     for a, b in itertools.pairwise(bounds):
         if b - a < 2 or np.ptp(q[a:b], axis=0).max() < 1e-9:
             continue
