@@ -10,6 +10,7 @@ import functools
 import json
 import shutil
 from pathlib import Path
+from types import SimpleNamespace
 
 import pytest
 from ament_index_python import get_package_share_directory
@@ -20,7 +21,7 @@ from rosbags.typesys import Stores, get_types_from_msg, get_typestore
 from sensor_msgs.msg import JointState
 
 from tmkit_executor import bag as bagio
-from tmkit_executor.bag.reader import decode_cdr
+from tmkit_executor.bag.reader import _typestore, decode_cdr
 from tmkit_msgs.msg import ActionEvent, PlanOp, TaskMotionPlan
 
 T0 = 1_700_000_000_000_000_000
@@ -140,6 +141,17 @@ def test_read_decoded_matches_rclpy_without_ros(tmp_path, storage):
     assert pl.ops[0].action == "PICK-UP a" and pl.ops[0].type == PlanOp.ACTION
     assert (pl.header.stamp.sec, pl.header.stamp.nanosec) == (7, 11)
     assert list(bagio.read_decoded(path, ["/nothing"])) == []
+
+
+def test_topic_stored_without_definition_is_decoded_from_installed_msg_files():
+    conn = SimpleNamespace(topic="/tmkit/action", msgtype="tmkit_msgs/msg/ActionEvent", msgdef=None)
+    store = _typestore([conn], bagio.MessageDefinitions())
+    ev = ActionEvent(op_index=3, action="PUT a", status=ActionEvent.FINISHED)
+    got = decode_cdr(store, serialize_message(ev), "tmkit_msgs/msg/ActionEvent")
+    assert (got.op_index, got.action, got.status) == (3, "PUT a", ActionEvent.FINISHED)
+    missing = SimpleNamespace(topic="/x", msgtype="no_such_pkg/msg/Nope", msgdef=None)
+    with pytest.raises(bagio.BagError, match=r"no_such_pkg/msg/Nope\.msg"):
+        _typestore([missing], bagio.MessageDefinitions())
 
 
 def test_decode_rejects_bytes_that_are_not_cdr():
