@@ -358,7 +358,8 @@ def run(args: TmsmtArgs) -> int:
 
     from tmkit_planner.checker import Checker
     from tmkit_planner.scene import load_goal_scene, load_scene_args
-    from tmkit_planner.semantics import World, load_semantics
+    from tmkit_planner.semantics import World
+    from tmkit_planner.semantics_loader import load_semantics
     from tmkit_planner.tamp import TampOptions, plan_tamp
 
     t0 = time.perf_counter()

@@ -32,6 +32,10 @@ def _tm_sussman(n_locations: int = 3) -> task.TaskProblem:
     return task.make_problem(dom, objs, init, "(and (on block_a block_b) (on block_b block_c))")
 
 
+def _action(prob: task.TaskProblem, text: str) -> task.GroundAction:
+    return next(a for a in prob.actions if a.text == text)
+
+
 def _valid(prob: task.TaskProblem, plan: task.TaskPlan) -> bool:
     state = prob.init
     for a, s in zip(plan.actions, plan.states[:-1], strict=True):  # states end with the goal state
@@ -71,7 +75,7 @@ def test_partial_state_constraints_and_proven_infeasibility():
     prob = _tm_sussman(n_locations=3)
     planner = fd.FastDownwardPlanner(prob)
     # forbid putting block_c down on loc2 whenever block_c is held: another route is needed
-    put = prob.action_by_text("PUT-DOWN block_c loc2")
+    put = _action(prob, "PUT-DOWN block_c loc2")
     planner.forbid(task.PartialState(true=frozenset({("holding", "block_c")})), put)
     plan = planner.next_plan()
     assert plan is not None and _valid(prob, plan)
@@ -102,7 +106,7 @@ def test_disjunctive_goal_goes_through_the_translator():
     assert plan is not None and _valid(prob, plan) and len(plan.actions) == 2
     assert planner.stats.translator_runs == 1
     # a constraint in the translator route too: no stacking block_a on block_b
-    planner.forbid(task.PartialState(), prob.action_by_text("STACK block_a block_b"))
+    planner.forbid(task.PartialState(), _action(prob, "STACK block_a block_b"))
     second = planner.next_plan()
     assert _valid(prob, second) and second.actions[-1].text == "STACK block_b block_a"
 

@@ -13,6 +13,8 @@ from hypothesis import strategies as st
 
 from tmkit_planner import planfile as pf
 from tmkit_planner.planfile import Action, MotionPlan, Plan, PlanFileError, Reparent
+from tmkit_planner.planfile import parser as pf_parser
+from tmkit_planner.planfile import writer as pf_writer
 
 
 def ops(text: str) -> list:
@@ -258,7 +260,9 @@ def test_the_bulk_path_is_taken_for_canonical_blocks(zeros):
 
 
 def test_dev_zero_is_refused_at_once():
-    e = pytest.raises(PlanFileError, pf.parse_file, "/dev/zero").value
+    with pytest.raises(PlanFileError) as info:
+        pf.parse_file("/dev/zero")
+    e = info.value
     assert (e.filename, e.line, e.column) == ("/dev/zero", 1, 1)
     assert "not a regular file" in e.message
 
@@ -267,7 +271,13 @@ def test_a_fifo_is_refused_without_blocking(tmp_path):
     fifo = tmp_path / "plan.fifo"
     os.mkfifo(fifo)
     result = []
-    t = threading.Thread(target=lambda: result.append(pytest.raises(PlanFileError, pf.parse_file, fifo).value))
+
+    def parse_fifo() -> None:
+        with pytest.raises(PlanFileError) as info:
+            pf.parse_file(fifo)
+        result.append(info.value)
+
+    t = threading.Thread(target=parse_fifo)
     t.start()
     t.join(timeout=30)
     if t.is_alive():  # unblock the reader so the test run can end, then fail
@@ -279,17 +289,21 @@ def test_a_fifo_is_refused_without_blocking(tmp_path):
 
 
 def test_a_directory_is_refused(tmp_path):
-    e = pytest.raises(PlanFileError, pf.parse_file, tmp_path).value
+    with pytest.raises(PlanFileError) as info:
+        pf.parse_file(tmp_path)
+    e = info.value
     assert "not a regular file" in e.message
 
 
 def test_files_over_the_maximum_size_are_refused(tmp_path, monkeypatch):
     path = tmp_path / "big.tmp"
     path.write_text("a x\n" * 100)
-    monkeypatch.setattr(pf, "MAX_FILE_BYTES", 399)
-    e = pytest.raises(PlanFileError, pf.parse_file, path).value
+    monkeypatch.setattr(pf_parser, "MAX_FILE_BYTES", 399)
+    with pytest.raises(PlanFileError) as info:
+        pf.parse_file(path)
+    e = info.value
     assert "larger than the maximum of 399 bytes" in e.message
-    monkeypatch.setattr(pf, "MAX_FILE_BYTES", 400)
+    monkeypatch.setattr(pf_parser, "MAX_FILE_BYTES", 400)
     assert len(pf.parse_file(path)) == 100
 
 
@@ -306,7 +320,7 @@ def test_write_file_leaves_no_temporary_file_on_failure(tmp_path, monkeypatch):
         stream.write("a PARTIAL\n")
         raise OSError(28, "No space left on device")
 
-    monkeypatch.setattr(pf, "write", broken)
+    monkeypatch.setattr(pf_writer, "write", broken)
     with pytest.raises(OSError):
         pf.write_file(Plan([Action("NEW")]), path)
     assert sorted(p.name for p in tmp_path.iterdir()) == ["out.tmp"]

@@ -9,7 +9,7 @@ from tmkit_planner.blocks import BlocksSemantics
 from tmkit_planner.checker import check_plan
 from tmkit_planner.planfile import Action, MotionPlan, Reparent
 from tmkit_planner.scene import load_scene
-from tmkit_planner.semantics import load_semantics
+from tmkit_planner.semantics_loader import load_semantics
 from tmkit_planner.tamp import TampOptions, plan_tamp
 
 DATA = Path(__file__).parent / "data"

@@ -39,7 +39,8 @@ from .grasps import gripper_for, object_top, place_poses, top_down_rotation, top
 from .ik import IKOptions, IKSolver, MotionPlanningError
 from .scene import WORLD, SceneModel, SceneState
 from .semantics import Attach, MoveTo, RefinementError, Semantics, Step, World
-from .task import Atom, GroundAction, PartialState
+from .task.model import Atom, GroundAction
+from .task.smt import PartialState
 
 __all__ = ["BlocksSemantics", "Location"]
 
@@ -102,12 +103,9 @@ class BlocksSemantics(Semantics):
         # tool point below the top face of a grasped block: 2 cm into the fingers of a
         # gripper; 2 mm above the face for a bare flange or suction tool (no fingers)
         if grasp_depth is None:
-            if gripper_for(scene).max_opening is not None:
-                grasp_depth = 0.02
-            else:
-                # no finger joints among the gripper links: the hand may still reach past
-                # the tool frame (Baxter's closed fingers); hover 2 mm beyond its farthest part
-                grasp_depth = -0.002 - tool_protrusion(scene)
+            # without finger joints among the gripper links the hand may still reach past
+            # the tool frame (Baxter's closed fingers): hover 2 mm beyond its farthest part
+            grasp_depth = 0.02 if gripper_for(scene).max_opening is not None else -0.002 - tool_protrusion(scene)
         self.grasp_depth = float(grasp_depth)
         self.checker = Checker(scene)
         self.blocks = [f for f in scene.frames if "moveable" in scene.frames[f].types]
@@ -277,7 +275,8 @@ class BlocksSemantics(Semantics):
                 )
                 if best is None or math.hypot(pos[0] - best.center[0], pos[1] - best.center[1]) > self.cell / 2:
                     raise ValueError(
-                        f"{goal_scene.spec.filename if hasattr(goal_scene, 'spec') else 'goal scene'}: {b} is not on a location of {p}"
+                        f"{goal_scene.spec.filename if hasattr(goal_scene, 'spec') else 'goal scene'}: "
+                        f"{b} is not on a location of {p}"
                     )
                 parts.append(f"(ontable {b} {best.name})")
             else:

@@ -36,7 +36,8 @@ from dataclasses import dataclass
 from pddl.logic.base import And, Formula, Imply, Not, Or
 from pddl.logic.predicates import EqualTo, Predicate
 
-from .task import Atom, GroundAction, PartialState, SmtPlanner, TaskError, TaskPlan, TaskProblem, _atom
+from .task.model import Atom, GroundAction, TaskError, TaskProblem, _atom
+from .task.smt import PartialState, SmtPlanner, TaskPlan
 
 __all__ = [
     "AUTO_SMT_ACTIONS",

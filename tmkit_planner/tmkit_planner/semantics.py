@@ -10,8 +10,8 @@ A semantics plug-in tells the task-motion planner three things about a domain:
    configuration) and :class:`Attach` steps (reparent a frame).
 
 A plug-in is any object with these attributes; subclass :class:`Semantics` for
-the defaults.  ``tmkit plan --semantics FILE.py`` loads a Python file that
-defines ``SEMANTICS`` (an instance) or ``make_semantics(scene) -> Semantics``.
+the defaults.  ``tmkit plan --semantics FILE.py`` loads (:mod:`tmkit_planner.semantics_loader`)
+a Python file that defines ``SEMANTICS`` (an instance) or ``make_semantics(scene) -> Semantics``.
 The blocks-world semantics (:mod:`tmkit_planner.blocks`) is written against
 this interface and is the default.
 
@@ -25,8 +25,6 @@ a motion failure, into a constraint on the task level.
 
 from __future__ import annotations
 
-import importlib.util
-import os
 import re
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -37,7 +35,7 @@ import pinocchio as pin
 
 from .checker import Checker
 from .scene import SceneModel, SceneState
-from .task import Atom, GroundAction
+from .task.model import Atom, GroundAction
 
 __all__ = [
     "Attach",
@@ -47,7 +45,7 @@ __all__ = [
     "SemanticsPlugin",
     "Step",
     "World",
-    "load_semantics",
+    "tmkit_script_import",
 ]
 
 
@@ -146,39 +144,3 @@ def tmkit_script_import(path: str) -> str | None:
     if m is None:
         return None
     return f"{path}:{text.count(chr(10), 0, m.start(1)) + 1}: imports {m.group(1)}"
-
-
-def load_semantics(spec: str | None, scene: SceneModel) -> SemanticsPlugin:
-    """``None``/``"blocks"``: the built-in blocks semantics; otherwise a Python file path."""
-    if spec in (None, "", "blocks", "tm-blocks"):
-        from .blocks import BlocksSemantics
-
-        return BlocksSemantics(scene)
-    if not os.path.isfile(spec):
-        raise ValueError(f"semantics {spec!r} is neither 'blocks' nor a Python file")
-    tmkit = tmkit_script_import(spec)
-    if tmkit is not None:
-        raise ValueError(
-            f"{tmkit}: TMKit's Python 2 runtime (aminopy/tmsmtpy), which cannot run here. For TMKit's "
-            "blocks domains the built-in blocks semantics stands in (the default, or --semantics blocks; "
-            "`tmkit tmsmt` picks it by itself); other scripts need porting to tmkit_planner.semantics "
-            "(README: Coming from TMKit)"
-        )
-    mod_spec = importlib.util.spec_from_file_location(f"tmkit_user_semantics_{abs(hash(spec))}", spec)
-    if mod_spec is None or mod_spec.loader is None:
-        raise ValueError(f"{spec}: cannot load as a Python module")
-    module = importlib.util.module_from_spec(mod_spec)
-    try:
-        mod_spec.loader.exec_module(module)
-    except Exception as e:
-        raise ValueError(f"{spec}: error while loading the semantics: {type(e).__name__}: {e}") from e
-    if hasattr(module, "make_semantics"):
-        sem = module.make_semantics(scene)
-    elif hasattr(module, "SEMANTICS"):
-        sem = module.SEMANTICS
-    else:
-        raise ValueError(f"{spec}: defines neither make_semantics(scene) nor SEMANTICS")
-    missing = [m for m in ("name", "domain_text", "objects", "initial_state", "refine") if not hasattr(sem, m)]
-    if missing:
-        raise ValueError(f"{spec}: the semantics object lacks {', '.join(missing)}")
-    return sem

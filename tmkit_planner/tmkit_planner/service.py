@@ -17,13 +17,15 @@ from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field, replace
 from typing import Any
 
-from . import planfile, task
+from . import planfile
 from .checker import DEFAULT_RESOLUTION, check_plan, start_configuration
 from .guard import RequestGuard, RequestRefused, default_roots
 from .planfile import Plan, PlanFileError
 from .planstart import with_start_header
 from .scene import ConfigurationError, SceneError, SceneModel, load_scene, parse_scene_text, resolve_scene
 from .tamp import TampOptions, TampResult, plan_tamp
+from .task.model import TaskError
+from .task.parsing import read_domain_file, resolve_domain
 from .timeplan import streamed_path_violation
 from .world import WorldError, WorldState
 
@@ -137,14 +139,10 @@ class PlanningService:
             return None, "<domain>"
         if spec.startswith("("):
             return spec, "<request domain>"
-        path = task.resolve_domain(spec)
+        path = resolve_domain(spec)
         if spec != self.default_domain and path == spec:  # a path, not a bundled name
             self.guard.file("domain", path)
-        try:
-            with open(path, encoding="utf-8") as f:
-                return f.read(), path
-        except OSError as e:
-            raise task.TaskError(f"{path}: cannot read the PDDL domain: {e.strerror or e}") from None
+        return read_domain_file(path), path
 
     # ------------------------------------------------------------------ planning
     def plan(
@@ -168,7 +166,7 @@ class PlanningService:
             return fail("invalid_request", f"bad scene: {e}")
         try:
             domain_text, domain_name = self.domain_text(req.domain)
-        except (task.TaskError, RequestRefused) as e:
+        except (TaskError, RequestRefused) as e:
             return fail("invalid_request", str(e))
         if bool(req.goal.strip()) == bool(req.problem.strip()):
             return fail("invalid_request", "give exactly one of goal (a PDDL formula) or problem (PDDL problem text)")
@@ -234,7 +232,7 @@ class PlanningService:
                 opts.seed += 1
         except _Canceled:
             return fail("canceled", "planning was canceled")
-        except task.TaskError as e:
+        except TaskError as e:
             return fail("invalid_request", str(e))
         except RecursionError:
             return fail("invalid_request", "the goal, problem or domain is nested too deeply")

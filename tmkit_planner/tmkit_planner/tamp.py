@@ -34,13 +34,18 @@ from typing import Any
 
 import numpy as np
 
-from . import task as tasklib
 from .checker import Checker, start_configuration
 from .fd import make_task_planner
 from .motion import MotionPlanner
 from .planfile import Action, MotionPlan, Op, Plan, Reparent
 from .scene import ReparentError, SceneModel, SceneState
-from .semantics import Attach, MoveTo, RefinementError, SemanticsPlugin, World, load_semantics
+from .semantics import Attach, MoveTo, RefinementError, SemanticsPlugin, World
+from .semantics_loader import load_semantics
+from .task.grounding import ground
+from .task.model import TaskError
+from .task.parsing import _parse_problem_text, parse_domain
+from .task.problems import check_problem_against_scene, make_problem
+from .task.smt import SmtPlanner
 from .timeplan import DEFAULT_MAX_STEP, time_plan
 
 __all__ = ["STATUSES", "TampOptions", "TampResult", "TampStats", "plan_tamp"]
@@ -113,6 +118,65 @@ class _Prefix:
 ProgressFn = Callable[[str, dict[str, Any]], None]
 
 
+@dataclass
+class _Refiner:
+    """Refines one action after a refined prefix: the semantics' steps, motions planned, frames reparented."""
+
+    scene: SceneModel
+    checker: Checker
+    sem: SemanticsPlugin
+    mp: MotionPlanner
+    opts: TampOptions
+    deadline: float
+    stats: TampStats
+    emit: ProgressFn
+    motion_seed: int
+
+    def refine(self, act: Any, pre: _Prefix) -> tuple[_Prefix | None, str | None, str]:
+        """(the prefix extended by ``act``, None, "") or (None, the error, its reason)."""
+        ops: list[Op] = [Action(act.text)]
+        q, state = pre.q.copy(), pre.state
+        try:
+            for step in self.sem.refine(act, World(self.scene, self.checker, pre.q, pre.state)):
+                if isinstance(step, MoveTo):
+                    res, error, reason = self._move(act, step, q, state)
+                    if error is not None:
+                        return None, error, reason
+                    ops.append(res.motion)
+                    q = res.q_goal.copy()
+                elif isinstance(step, Attach):
+                    state = self.checker.reparent(state, q, step.frame, step.new_parent)
+                    ops.append(Reparent(step.frame, step.new_parent))
+        except RefinementError as e:
+            return None, str(e), e.reason
+        except ReparentError as e:
+            return None, str(e), "reparent"
+        return _Prefix(pre.ops + ops, q, state), None, ""
+
+    def _move(self, act: Any, step: MoveTo, q: np.ndarray, state: SceneState) -> tuple[Any, str | None, str]:
+        """(the motion result, None, "") or (None, the error, its reason)."""
+        self.stats.motion_attempts += 1
+        remaining = self.deadline - time.monotonic()
+        if remaining <= 0:
+            return None, "time limit reached", "refinement"
+        tm = time.perf_counter()
+        to = min(self.opts.motion_timeout, remaining)
+        if step.configuration is not None:
+            res = self.mp.plan_to_configuration(
+                q, np.asarray(step.configuration), state, timeout=to, seed=self.motion_seed
+            )
+        else:
+            res = self.mp.plan_to_pose(q, list(step.poses), state, timeout=to, seed=self.motion_seed)
+        self.motion_seed += 1
+        self.stats.motion_time += time.perf_counter() - tm
+        self.emit("motion", {"action": act.text, "target": step.label, "ok": res.ok, "reason": res.reason})
+        if not res.ok:
+            self.stats.motion_failures += 1
+            return None, f"{step.label or 'motion'}: {res.reason}: {res.message}", res.reason or "no_path"
+        assert res.motion is not None and res.q_goal is not None
+        return res, None, ""
+
+
 def _goal_text(
     sem: SemanticsPlugin,
     world: World,
@@ -125,15 +189,15 @@ def _goal_text(
     """(goal formula text or None, parsed goal formula or None)."""
     given = [x is not None and x != "" for x in (goal, problem_text, goal_scene)]
     if sum(given) != 1:
-        raise tasklib.TaskError("give exactly one of a goal formula, a PDDL problem or a goal scene")
+        raise TaskError("give exactly one of a goal formula, a PDDL problem or a goal scene")
     if goal:
         return goal, None
     if goal_scene is not None:
         return sem.goal_from_scene(world, goal_scene), None
-    prob = tasklib._parse_problem_text(domain, problem_text or "", problem_filename, sem.objects(world))
+    prob = _parse_problem_text(domain, problem_text or "", problem_filename, sem.objects(world))
     if prob.goal is None:
-        raise tasklib.TaskError(f"{problem_filename}: problem has no :goal")
-    tasklib.check_problem_against_scene(
+        raise TaskError(f"{problem_filename}: problem has no :goal")
+    check_problem_against_scene(
         prob,
         sem.objects(world),
         sem.initial_state(world),
@@ -184,7 +248,7 @@ def plan_tamp(
             False, "invalid_request", f"the start configuration is invalid: {'; '.join(bad.violations)}", stats=stats
         )
 
-    dom = tasklib.parse_domain(domain_text if domain_text else sem.domain_text(), domain_filename)
+    dom = parse_domain(domain_text if domain_text else sem.domain_text(), domain_filename)
     objects = sem.objects(world0)
     init = sem.initial_state(world0)
     gtext, gformula = _goal_text(sem, world0, dom, goal, problem_text, goal_scene, problem_filename)
@@ -197,9 +261,9 @@ def plan_tamp(
             stats=stats,
         )
     if gtext is not None:
-        prob = tasklib.make_problem(dom, objects, init, gtext)
+        prob = make_problem(dom, objects, init, gtext)
     else:
-        prob = tasklib.ground(dom, objects, init, gformula, filename=problem_filename)
+        prob = ground(dom, objects, init, gformula, filename=problem_filename)
 
     smt = make_task_planner(prob, optimal=opts.optimal, max_horizon=opts.max_horizon)
     mp = MotionPlanner(
@@ -211,10 +275,10 @@ def plan_tamp(
         speed_scale=opts.speed_scale,
         sample_period=opts.sample_period,
     )
+    refiner = _Refiner(scene, checker, sem, mp, opts, deadline, stats, emit, opts.seed)
     cache: dict[tuple[str, ...], _Prefix] = {(): _Prefix([], q0.copy(), state0)}
     learned: list[str] = []
     reasons: dict[str, int] = {}
-    motion_seed = opts.seed
 
     while True:
         if time.monotonic() > deadline:
@@ -247,7 +311,7 @@ def plan_tamp(
                 "infeasible",
                 (
                     f"no task plan of {opts.max_horizon} actions or fewer"
-                    if isinstance(smt, tasklib.SmtPlanner)
+                    if isinstance(smt, SmtPlanner)
                     else "no task plan"
                 )
                 + f" can be refined into motion ({why})",
@@ -264,47 +328,8 @@ def plan_tamp(
                 stats.cache_hits += 1
                 continue
             pre = cache[tuple(texts[:i])]
-            world = World(scene, checker, pre.q, pre.state)
-            ops: list[Op] = [Action(act.text)]
-            q, state = pre.q.copy(), pre.state
-            error = None
-            reason = "refinement"
-            try:
-                steps = sem.refine(act, world)
-                for step in steps:
-                    if isinstance(step, MoveTo):
-                        stats.motion_attempts += 1
-                        remaining = deadline - time.monotonic()
-                        if remaining <= 0:
-                            error = "time limit reached"
-                            break
-                        tm = time.perf_counter()
-                        to = min(opts.motion_timeout, remaining)
-                        if step.configuration is not None:
-                            res = mp.plan_to_configuration(
-                                q, np.asarray(step.configuration), state, timeout=to, seed=motion_seed
-                            )
-                        else:
-                            res = mp.plan_to_pose(q, list(step.poses), state, timeout=to, seed=motion_seed)
-                        motion_seed += 1
-                        stats.motion_time += time.perf_counter() - tm
-                        emit("motion", {"action": act.text, "target": step.label, "ok": res.ok, "reason": res.reason})
-                        if not res.ok:
-                            stats.motion_failures += 1
-                            reason = res.reason or "no_path"
-                            error = f"{step.label or 'motion'}: {res.reason}: {res.message}"
-                            break
-                        assert res.motion is not None and res.q_goal is not None
-                        ops.append(res.motion)
-                        q = res.q_goal.copy()
-                    elif isinstance(step, Attach):
-                        state = checker.reparent(state, q, step.frame, step.new_parent)
-                        ops.append(Reparent(step.frame, step.new_parent))
-            except RefinementError as e:
-                error, reason = str(e), e.reason
-            except ReparentError as e:
-                error, reason = str(e), "reparent"
-            if error is not None:
+            done, error, reason = refiner.refine(act, pre)
+            if done is None:
                 if time.monotonic() > deadline:
                     break  # the outer loop reports the timeout
                 # the symbolic situation the failure depends on (the whole state unless
@@ -320,7 +345,7 @@ def plan_tamp(
                 emit("learned", {"constraint": note})
                 failed = True
                 break
-            cache[key] = _Prefix(pre.ops + ops, q, state)
+            cache[key] = done
         if failed or time.monotonic() > deadline:
             continue
         final = cache[tuple(texts)]
@@ -362,7 +387,8 @@ def plan_tamp(
             True,
             "success",
             f"found a plan with {s.actions} actions, {s.motion_plans} motions and {s.waypoints} waypoints "
-            f"in {stats.total_time:.2f} s ({stats.candidates} task plans tried, {stats.constraints} constraints learned)",
+            f"in {stats.total_time:.2f} s "
+            f"({stats.candidates} task plans tried, {stats.constraints} constraints learned)",
             plan=plan,
             trajectories=trajectories,
             task_plan=texts,

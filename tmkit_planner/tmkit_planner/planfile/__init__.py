@@ -1,0 +1,54 @@
+"""TMKit plan files: parse, build and write task-motion plans.
+
+A plan file has one statement a line (TMKit ``tmplan.h``; the grammar is the one
+of TMKit's lexer ``src/planfile.l``, see :mod:`.parser`)::
+
+    a ACTION TEXT...      # an action; the rest of the line, trimmed
+    r FRAME NEW_PARENT    # a reparent: FRAME moves under NEW_PARENT
+    m VAR...              # start of a motion plan over configuration variables
+    p X...                # one waypoint, one value per variable of the last m
+
+plus ``#`` comments (whole line or trailing) and blank lines.  In memory a plan
+is an ordered list of ops: :class:`Action`, :class:`MotionPlan` and
+:class:`Reparent`.  Writing is lossless (shortest round-trip float text), and
+every parse error is a :class:`PlanFileError` carrying file, line and column.
+
+The package is ROS-free; see :mod:`tmkit_planner.ros.planmsg` for the conversions to
+``tmkit_msgs`` and ``trajectory_msgs``.
+"""
+
+from .model import Action, MotionPlan, Op, Plan, PlanFileError, PlanSummary, Reparent
+from .parser import (
+    MAX_FILE_BYTES,
+    MAX_REPORTED_ERRORS,
+    _Parser,
+    decode,
+    parse_file,
+    parse_stream,
+    parse_string,
+    read_bytes,
+)
+from .syntax import TMKIT_NUMBER
+from .writer import dumps, write, write_file
+
+__all__ = [
+    "MAX_FILE_BYTES",
+    "MAX_REPORTED_ERRORS",
+    "TMKIT_NUMBER",
+    "Action",
+    "MotionPlan",
+    "Op",
+    "Plan",
+    "PlanFileError",
+    "PlanSummary",
+    "Reparent",
+    "_Parser",
+    "decode",
+    "dumps",
+    "parse_file",
+    "parse_stream",
+    "parse_string",
+    "read_bytes",
+    "write",
+    "write_file",
+]

@@ -1,0 +1,64 @@
+"""The task layer: PDDL domains and problems, grounding, and incremental SMT planning.
+
+Modules: :mod:`.model` (atoms, ground actions, grounded problems), :mod:`.parsing`
+(PDDL text and domain files), :mod:`.grounding`, :mod:`.problems` (problem files,
+goals over a scene), :mod:`.mutex` (h^2 invariants) and :mod:`.smt` (the planner).
+
+PDDL text is parsed with the ``pddl`` library; this package grounds the actions
+over the problem's objects (typed, with static and relaxed-reachability pruning)
+and plans with Z3 the way TMKit does: the grounded problem is encoded for a
+horizon (one action per step, explanatory frame axioms), solved, and the horizon
+deepened while the goal is unsatisfiable.  One solver is kept for the whole
+search: step constraints are added permanently, the goal at horizon h is an
+assumption literal, and constraints learned from the motion layer
+(:meth:`SmtPlanner.forbid`) go into the same solver, for every step, present and
+future.
+
+Supported PDDL: ``:strips``, ``:typing`` (type hierarchies), ``:negative-preconditions``,
+``:disjunctive-preconditions``, ``:equality``, constants; preconditions and goals
+with ``and``/``or``/``not``/``imply``/``=``/``exists``/``forall`` (expanded over the
+typed objects); ``:derived`` predicates (non-recursive, replaced by their
+definitions); effects that are conjunctions of literals and ``forall``; actions
+without ``:precondition`` or ``:effect``; problems without ``:init``/``:objects``.
+Anything else (conditional effects, object-valued functions, ...) is a
+:class:`TaskError` naming the construct.
+"""
+
+from .grounding import ground
+from .model import Atom, GroundAction, TaskError, TaskProblem, _atom, _atoms_in
+from .mutex import mutex_pairs
+from .parsing import (
+    _parse_problem_text,
+    bundled_domains,
+    load_domain_file,
+    parse_domain,
+    read_domain_file,
+    resolve_domain,
+)
+from .problems import check_problem_against_scene, load_problem_file, make_problem, parse_problem
+from .smt import PartialState, SmtPlanner, SmtStats, TaskPlan
+
+__all__ = [
+    "Atom",
+    "GroundAction",
+    "PartialState",
+    "SmtPlanner",
+    "SmtStats",
+    "TaskError",
+    "TaskPlan",
+    "TaskProblem",
+    "_atom",
+    "_atoms_in",
+    "_parse_problem_text",
+    "bundled_domains",
+    "check_problem_against_scene",
+    "ground",
+    "load_domain_file",
+    "load_problem_file",
+    "make_problem",
+    "mutex_pairs",
+    "parse_domain",
+    "parse_problem",
+    "read_domain_file",
+    "resolve_domain",
+]

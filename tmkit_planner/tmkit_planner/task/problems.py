@@ -1,0 +1,134 @@
+"""Problems: PDDL problem text and files, goals over a scene's objects, problems checked against a scene."""
+
+from __future__ import annotations
+
+import re
+from collections.abc import Iterable, Mapping
+
+from pddl.core import Domain, Problem
+from pddl.logic.predicates import Predicate
+
+from .grounding import ground
+from .model import Atom, TaskError, TaskProblem, _atom, _atom_text, _object_list, _single_type
+from .parsing import _parse_problem_text, _requirements_text
+
+
+def parse_problem(domain: Domain, text: str, filename: str = "<problem>") -> TaskProblem:
+    """Parse and ground a PDDL problem for ``domain``."""
+    prob = _parse_problem_text(domain, text, filename)
+    if prob.domain_name and str(prob.domain_name) != str(domain.name):
+        raise TaskError(f"{filename}: problem is for domain '{prob.domain_name}', not '{domain.name}'")
+    objects = {str(o.name): _single_type(o.type_tags, f"object {o.name}", filename) for o in prob.objects}
+    init: list[Atom] = []
+    for x in prob.init:
+        if not isinstance(x, Predicate):
+            raise TaskError(f"{filename}: :init element {x} is not supported (only atoms)")
+        init.append(_atom(x))
+    if prob.goal is None:
+        raise TaskError(f"{filename}: problem has no :goal")
+    return ground(domain, objects, init, prob.goal, filename=filename)
+
+
+def load_problem_file(domain: Domain, path: str) -> TaskProblem:
+    try:
+        with open(path, encoding="utf-8") as f:
+            text = f.read()
+    except OSError as e:
+        raise TaskError(f"{path}: cannot read the PDDL problem: {e.strerror or e}") from None
+    return parse_problem(domain, text, filename=path)
+
+
+_NAME_RE = re.compile(r"^[A-Za-z][A-Za-z0-9_\-]*$")
+
+
+def make_problem(
+    domain: Domain,
+    objects: Mapping[str, str],
+    init: Iterable[Atom],
+    goal_text: str,
+    filename: str = "<goal>",
+) -> TaskProblem:
+    """Ground a problem whose objects and initial state come from a scene and whose goal is a formula."""
+    for name in objects:
+        if not _NAME_RE.match(name):
+            raise TaskError(f"{filename}: object name '{name}' is not a PDDL name")
+    goal_text = goal_text.strip()
+    if not goal_text:
+        raise TaskError(f"{filename}: the goal is empty")
+    if not goal_text.startswith("("):
+        raise TaskError(f"{filename}: the goal must be a PDDL formula in parentheses, got {goal_text!r}")
+    if all(t == "object" for t in objects.values()):
+        decl = " ".join(objects)  # an untyped domain takes no '- object'
+    else:
+        decl = " ".join(f"{o} - {t}" for o, t in objects.items())
+    reqs = _requirements_text(domain)
+    # a domain without :requirements gets none here either (an empty list does not parse);
+    # the goal stays on line 5 for the error positions below
+    text = (
+        f"(define (problem goal) (:domain {domain.name})\n"
+        + (f" (:requirements {reqs})\n" if reqs else "\n")
+        + f" (:objects {decl})\n (:init)\n (:goal {goal_text}))"
+    )
+    try:
+        prob = _parse_problem_text(domain, text, filename, objects)
+    except TaskError as e:
+        # point at the goal text, not at the problem wrapped around it
+        msg = re.sub(
+            r"line 5, column (\d+)",
+            lambda m: f"column {max(1, int(m.group(1)) - 8)} of the goal",
+            str(e),
+        ).replace("cannot parse the PDDL problem", "cannot parse the goal formula")
+        raise TaskError(msg) from None
+    return ground(domain, objects, init, prob.goal, filename=filename)
+
+
+def check_problem_against_scene(
+    problem: Problem,
+    objects: Mapping[str, str],
+    init: Iterable[Atom],
+    filename: str = "<problem>",
+    hint: str = "",
+) -> None:
+    """A PDDL problem given together with a scene: its :objects and :init must fit.
+
+    With a scene the objects and the initial state come from the scene (its
+    frames and the start configuration).  A problem may leave out :objects and
+    :init (its goal is used); when it gives them, every object must be one of
+    the scene's, and the :init must be the scene's initial state exactly --
+    anything else is refused here, never dropped silently.
+    """
+    declared = {str(o.name): _single_type(o.type_tags, f"object {o.name}", filename) for o in problem.objects}
+    unknown = sorted(o for o in declared if o not in objects)
+    if unknown:
+        raise TaskError(
+            f"{filename}: :objects names {', '.join(repr(u) for u in unknown)}, not in the scene "
+            f"(scene objects: {_object_list(objects)}). With a scene, the objects come from it: "
+            f"leave out :objects or use the scene's names{hint}"
+        )
+    given: set[Atom] = set()
+    for x in problem.init:
+        if not isinstance(x, Predicate):
+            raise TaskError(f"{filename}: :init element {x} is not supported (only atoms)")
+        given.add(_atom(x))
+    if not given:
+        return
+    scene_init = set(init)
+    key = lambda a: (a[0] == "clear", a)  # noqa: E731 - the telling atoms first
+    only_problem = sorted(given - scene_init, key=key)
+    only_scene = sorted(scene_init - given, key=key)
+    if only_problem or only_scene:
+
+        def show(atoms: list[Atom]) -> str:
+            s = " ".join(_atom_text(a) for a in atoms[:6])
+            return s + (f" ... ({len(atoms)} in all)" if len(atoms) > 6 else "")
+
+        parts = []
+        if only_problem:
+            parts.append(f"true in :init but not in the scene: {show(only_problem)}")
+        if only_scene:
+            parts.append(f"true in the scene but not in :init: {show(only_scene)}")
+        raise TaskError(
+            f"{filename}: the problem's :init is not the scene's initial state ({'; '.join(parts)}). "
+            "With a scene, the initial state comes from the scene: leave out :init (the goal is used), "
+            f"or change the scene so that it holds{hint}"
+        )
