@@ -123,7 +123,7 @@ def test_deep_formulas_are_refused_not_recursion_errors(service):
 
 def test_text_sizes_are_bounded():
     g = RequestGuard(limits=Limits(max_goal_chars=10))
-    with pytest.raises(RequestRefused, match="^goal: is 11 characters long"):
+    with pytest.raises(RequestRefused, match=r"^goal: is 11 characters long"):
         g.plan_request("", "", "(" + "x" * 9 + ")", "", {}, 0.0)
 
 
@@ -151,7 +151,7 @@ def test_speed_scale_range():
     g.speed_scale(0.0)
     g.speed_scale(0.5)
     for bad in (1e-300, 2.0, float("inf"), float("nan"), -1.0):
-        with pytest.raises(RequestRefused, match="^speed_scale: "):
+        with pytest.raises(RequestRefused, match=r"^speed_scale: "):
             g.speed_scale(bad)
 
 

@@ -132,7 +132,9 @@ def test_parse_file_errors_carry_the_path(tmp_path):
 def test_non_utf8_file_is_a_plan_file_error(tmp_path):
     path = tmp_path / "bin.tmp"
     path.write_bytes(b"a ok\na \xff\xfe\n")
-    e = pytest.raises(PlanFileError, pf.parse_file, path).value
+    with pytest.raises(PlanFileError) as info:
+        pf.parse_file(path)
+    e = info.value
     assert (e.line, e.column) == (2, 3)
     assert "UTF-8" in e.message
 

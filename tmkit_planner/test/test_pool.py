@@ -37,7 +37,7 @@ def test_concurrent_requests_are_planned_in_parallel_workers(pool):
     for t in threads:
         t.join()
     scene = load_scene("panda_blocks")
-    for seed, ans in answers.items():
+    for ans in answers.values():
         assert ans.success, ans.message
         assert len(ans.result.task_plan) == 6  # shortest
         assert ans.scene is None  # the model stays in the worker

@@ -148,7 +148,7 @@ def test_malformed_domain_names_the_file():
 
 def test_problem_for_another_domain_and_unknown_init():
     dom = tm_blocks()
-    with pytest.raises(task.TaskError, match="p.pddl: problem is for domain 'other'"):
+    with pytest.raises(task.TaskError, match=r"p\.pddl: problem is for domain 'other'"):
         task.parse_problem(dom, "(define (problem p) (:domain other) (:objects) (:init) (:goal (handempty)))", "p.pddl")
     with pytest.raises(task.TaskError, match="unknown object 'ghost'"):
         task.parse_problem(

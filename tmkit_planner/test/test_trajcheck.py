@@ -90,7 +90,7 @@ def test_the_walker_gives_the_world_before_and_after_each_op():
     assert steps[2].state_before.parent("block_c") != "panda_hand_tcp"
     assert steps[2].state_after.parent("block_c") == "panda_hand_tcp"
     assert steps[3].state_before is steps[2].state_after and steps[3].q_after[j] == 0.0
-    with pytest.raises(WalkError, match="op 0: .*unknown frame 'nope'"):
+    with pytest.raises(WalkError, match=r"op 0: .*unknown frame 'nope'"):
         list(walk(scene, Plan([Reparent("nope", "table")])))
     with pytest.raises(WalkError, match="op 0: motion: variables not in robot"):
         list(walk(scene, Plan([MotionPlan(("elbow",), [[0.0]])])))

@@ -28,6 +28,7 @@ from importlib import resources
 
 import numpy as np
 
+from . import defaults
 from . import scene as _scene
 
 __all__ = ["Limits", "RequestGuard", "RequestRefused", "default_roots", "nesting_depth"]
@@ -47,7 +48,7 @@ class Limits:
     """Bounds of one request (documented in the README, "Limits of requests")."""
 
     #: planning timeout, seconds (0 = the node's default; anything else in (0, max])
-    max_timeout: float = 600.0
+    max_timeout: float = defaults.MAX_TIMEOUT
     #: PDDL goal formula text, characters
     max_goal_chars: int = 64 * 1024
     #: PDDL problem or domain text, characters
@@ -59,14 +60,14 @@ class Limits:
     #: plan-file text sent to CheckPlan, characters
     max_plan_chars: int = 64 * 1024 * 1024
     #: finest checking resolution (radians, max-norm between checked states)
-    min_resolution: float = 1e-3
+    min_resolution: float = defaults.MIN_RESOLUTION
     #: states one CheckPlan may check at its resolution
     max_check_states: int = 200_000
     #: joints in a request's start state
     max_start_joints: int = 1000
     #: executor speed scale range (as the executor's ``speed_scale`` parameter)
-    min_speed_scale: float = 1e-3
-    max_speed_scale: float = 1.0
+    min_speed_scale: float = defaults.MIN_SPEED_SCALE
+    max_speed_scale: float = defaults.MAX_SPEED_SCALE
 
 
 def nesting_depth(text: str) -> int:

@@ -67,10 +67,8 @@ def _init(kwargs: dict[str, Any]) -> None:
 
 def _warm(barrier: Any = None) -> int:
     assert _service is not None
-    try:
+    with contextlib.suppress(Exception):  # a bad default scene is reported per request, not here
         _service.scene("")
-    except Exception:  # a bad default scene is reported per request, not here
-        pass
     if barrier is not None:  # hold this worker until every worker has a warm-up task
         with contextlib.suppress(Exception):
             barrier.wait(timeout=120)

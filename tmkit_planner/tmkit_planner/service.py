@@ -14,11 +14,11 @@ import os
 import threading
 import time
 from collections.abc import Callable, Mapping, Sequence
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field
 from typing import Any
 
-from . import planfile
-from .checker import DEFAULT_RESOLUTION, check_plan, start_configuration
+from . import defaults, planfile
+from .checker import check_plan, start_configuration
 from .guard import RequestGuard, RequestRefused, default_roots
 from .planfile import Plan, PlanFileError
 from .planstart import with_start_header
@@ -26,14 +26,9 @@ from .scene import ConfigurationError, SceneError, SceneModel, load_scene, parse
 from .tamp import TampOptions, TampResult, plan_tamp
 from .task.model import TaskError
 from .task.parsing import read_domain_file, resolve_domain
-from .timeplan import streamed_path_violation
 from .world import WorldError, WorldState
 
 __all__ = ["CheckAnswer", "PlanAnswer", "PlanRequest", "PlanningService"]
-
-
-#: Plans tried (with the next seeds) when the streamed trajectory fails the fine re-check.
-VERIFY_ATTEMPTS = 3
 
 
 @dataclass
@@ -74,11 +69,11 @@ class PlanningService:
 
     def __init__(
         self,
-        scene: str = "panda_blocks",
+        scene: str = defaults.SCENE,
         domain: str = "",
-        semantics: str = "blocks",
-        timeout: float = 60.0,
-        seed: int = 0,
+        semantics: str = defaults.SEMANTICS,
+        timeout: float = defaults.TIMEOUT,
+        seed: int = defaults.SEED,
         options: TampOptions | None = None,
         cache_size: int = 8,
         guard: RequestGuard | None = None,
@@ -200,36 +195,20 @@ class PlanningService:
                 progress(kind, info)
 
         try:
-            for attempt in range(VERIFY_ATTEMPTS):
-                res = plan_tamp(
-                    sc,
-                    goal=req.goal.strip() or None,
-                    problem_text=req.problem.strip() or None,
-                    domain_text=domain_text,
-                    semantics=self.semantics,
-                    start=start,
-                    start_state=start_state,
-                    options=opts,
-                    progress=prog,
-                    problem_filename="<request problem>",
-                    domain_filename=domain_name,
-                )
-                if not res.ok or res.plan is None:
-                    break
-                # what the executor streams, checked more finely than the planner sampled it
-                why = streamed_path_violation(sc, res.plan, start_q=res.start_q, start_state=start_state)
-                if why is None:
-                    break
-                prog("replan", {"attempt": attempt + 1, "reason": why})
-                if attempt + 1 == VERIFY_ATTEMPTS:
-                    res = replace(
-                        res,
-                        ok=False,
-                        status="unreachable",
-                        message=f"every planned trajectory grazed an obstacle between checked states "
-                        f"({VERIFY_ATTEMPTS} tries; last: {why})",
-                    )
-                opts.seed += 1
+            # plan_tamp re-checks what the executor streams and replans with the next seeds
+            res = plan_tamp(
+                sc,
+                goal=req.goal.strip() or None,
+                problem_text=req.problem.strip() or None,
+                domain_text=domain_text,
+                semantics=self.semantics,
+                start=start,
+                start_state=start_state,
+                options=opts,
+                progress=prog,
+                problem_filename="<request problem>",
+                domain_filename=domain_name,
+            )
         except _Canceled:
             return fail("canceled", "planning was canceled")
         except TaskError as e:
@@ -291,7 +270,7 @@ class PlanningService:
         except PlanFileError as e:
             return CheckAnswer(False, "; ".join(f"{x.filename}:{x.line}:{x.column}: {x.message}" for x in e.errors[:5]))
         try:
-            self.guard.check_states(plan, resolution if resolution > 0 else DEFAULT_RESOLUTION)
+            self.guard.check_states(plan, resolution if resolution > 0 else defaults.RESOLUTION)
         except RequestRefused as e:
             return CheckAnswer(False, str(e))
         try:

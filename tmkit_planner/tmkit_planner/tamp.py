@@ -29,11 +29,12 @@ from __future__ import annotations
 
 import time
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Any
 
 import numpy as np
 
+from . import defaults
 from .checker import Checker, start_configuration
 from .fd import make_task_planner
 from .motion import MotionPlanner
@@ -46,7 +47,7 @@ from .task.model import TaskError
 from .task.parsing import _parse_problem_text, parse_domain
 from .task.problems import check_problem_against_scene, make_problem
 from .task.smt import SmtPlanner
-from .timeplan import DEFAULT_MAX_STEP, time_plan
+from .timeplan import DEFAULT_MAX_STEP, streamed_path_violation, time_plan
 
 __all__ = ["STATUSES", "TampOptions", "TampResult", "TampStats", "plan_tamp"]
 
@@ -58,20 +59,23 @@ STATUSES = ("success", "timeout", "infeasible", "unreachable", "invalid_request"
 class TampOptions:
     """Knobs of :func:`plan_tamp`."""
 
-    timeout: float = 60.0  # s, whole call
-    seed: int = 0
-    planner: str = "RRTConnect"
-    max_horizon: int = 40
-    motion_timeout: float = 2.0  # s, one motion query
-    resolution: float = 0.01  # rad, checker step
-    speed_scale: float = 1.0
-    sample_period: float = 0.02  # s, unused (motions are timed at their waypoints)
+    timeout: float = defaults.TIMEOUT  # s, one planning attempt
+    seed: int = defaults.SEED
+    planner: str = defaults.MOTION_PLANNER
+    max_horizon: int = defaults.MAX_HORIZON
+    motion_timeout: float = defaults.MOTION_TIMEOUT  # s, one motion query
+    resolution: float = defaults.RESOLUTION  # rad, checker step
+    speed_scale: float = defaults.SPEED_SCALE
+    sample_period: float = defaults.SAMPLE_PERIOD  # s, unused (motions are timed at their waypoints)
     max_step: float | None = DEFAULT_MAX_STEP  # rad, largest joint step between returned waypoints
     # True: the SMT task planner (shortest task plans); False: Fast Downward with
     # the learned constraints compiled in (much faster on long plans, not always
     # shortest); None: the SMT planner for small problems (at most
     # fd.AUTO_SMT_ACTIONS ground actions), Fast Downward for larger ones
     optimal: bool | None = None
+    # plans tried, each with the next seed, while the returned trajectory fails the fine
+    # re-check of the interpolation the executor streams (timeplan.streamed_path_violation)
+    verify_attempts: int = defaults.VERIFY_ATTEMPTS
 
 
 @dataclass
@@ -230,7 +234,62 @@ def plan_tamp(
     state); the symbolic initial state is derived from it and ``start``.
     Bad input raises ``TaskError``/``ValueError`` with a message naming it;
     planning outcomes (timeout, infeasible, unreachable) come back as a result.
+
+    The plan returned has passed the fine re-check of the interpolation the executor
+    streams (:func:`timeplan.streamed_path_violation`); one that fails it is planned
+    again with the next seed, up to ``options.verify_attempts`` times (progress
+    ``"replan"``), after which the result is ``unreachable``.
     """
+    opts = replace(options or TampOptions())  # a copy: the seed advances per attempt
+    emit = progress or (lambda kind, info: None)
+    attempts = max(1, opts.verify_attempts)
+    for attempt in range(attempts):
+        res = _plan_once(
+            scene,
+            goal=goal,
+            problem_text=problem_text,
+            goal_scene=goal_scene,
+            domain_text=domain_text,
+            semantics=semantics,
+            start=start,
+            start_state=start_state,
+            options=opts,
+            progress=progress,
+            problem_filename=problem_filename,
+            domain_filename=domain_filename,
+        )
+        if not res.ok or res.plan is None:
+            return res
+        # what the executor streams, checked more finely than the planner sampled it
+        why = streamed_path_violation(scene, res.plan, start_q=res.start_q, start_state=start_state)
+        if why is None:
+            return res
+        emit("replan", {"attempt": attempt + 1, "reason": why})
+        opts.seed += 1
+    return replace(
+        res,
+        ok=False,
+        status="unreachable",
+        message=f"every planned trajectory grazed an obstacle between checked states ({attempts} tries; last: {why})",
+    )
+
+
+def _plan_once(
+    scene: SceneModel,
+    *,
+    goal: str | None = None,
+    problem_text: str | None = None,
+    goal_scene: SceneModel | None = None,
+    domain_text: str | None = None,
+    semantics: SemanticsPlugin | str | None = None,
+    start: Any = None,
+    start_state: SceneState | None = None,
+    options: TampOptions | None = None,
+    progress: ProgressFn | None = None,
+    problem_filename: str = "<problem>",
+    domain_filename: str = "<domain>",
+) -> TampResult:
+    """One planning attempt of :func:`plan_tamp`, without the streamed re-check."""
     opts = options or TampOptions()
     t_start = time.perf_counter()
     deadline = time.monotonic() + opts.timeout

@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from . import defaults
 from .checker import Checker
 from .interp import Interpolation
 from .limits import joint_limits
@@ -34,11 +35,11 @@ def time_plan(
     checker: Checker | None = None,
     start_q: np.ndarray | None = None,
     start_state: SceneState | None = None,
-    speed_scale: float = 1.0,
+    speed_scale: float = defaults.SPEED_SCALE,
     acceleration=None,
     jerk=None,
     tolerance: float = DEFAULT_TOLERANCE,
-    resolution: float = 0.01,
+    resolution: float = defaults.RESOLUTION,
     max_step: float | None = DEFAULT_MAX_STEP,
 ) -> Plan:
     """``plan`` with every motion timed (see the module docstring).

@@ -38,6 +38,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from . import defaults
 from .interp import Interpolation
 from .limits import DEFAULT_ACCELERATION, DEFAULT_JERK, Limits
 
@@ -225,7 +226,7 @@ def time_waypoints(
     valid: Valid | None = None,
     stops: set[int] | None = None,
     strict: bool = True,
-    valid_resolution: float = 0.01,
+    valid_resolution: float = defaults.RESOLUTION,
 ) -> TimedWaypoints:
     """Time ``waypoints`` ``(n, k)`` under ``limits`` (see the module docstring).
 

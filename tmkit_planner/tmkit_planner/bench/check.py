@@ -191,7 +191,8 @@ def run(
         "geometries": int(sm.geometry_model.ngeoms),
         "collision_pairs": len(sm.pairs),
         "active_pairs": int(np.count_nonzero(checker._active)),
-        "method": "covering-sphere filter (compiled), then pinocchio BroadPhaseManager (coal) + narrow phase on the full meshes for the states it cannot pass",
+        "method": "covering-sphere filter (compiled), then pinocchio BroadPhaseManager (coal) + narrow phase "
+        "on the full meshes for the states it cannot pass",
         "trajectory_baseline_method": "state by state: pinocchio BroadPhaseManager + narrow phase on the full meshes",
         "baseline_method": "pin.computeCollisions over all pairs, stop at first collision",
     }

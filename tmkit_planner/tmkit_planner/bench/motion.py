@@ -216,7 +216,8 @@ def format_table(result: dict[str, Any]) -> str:
         f"motion benchmark: scene {result['scene']}, {result['n_queries']} queries, seed {result['seed']}, "
         f"timeout {result['timeout_s']:g} s (query set built in {result['setup_ms']:.0f} ms)",
         f"{'planner':<12} {'success_rate':>12} {'median_ms':>10} {'p95_ms':>9} {'mean_path_length':>17} "
-        f"{'checker_calls_per_plan':>23} {'direct_share':>13} {'ompl_median_ms':>15} {'ompl_p95_ms':>12} {'full_mesh_valid':>16}",
+        f"{'checker_calls_per_plan':>23} {'direct_share':>13} {'ompl_median_ms':>15} {'ompl_p95_ms':>12} "
+        f"{'full_mesh_valid':>16}",
     ]
     for name, s in result["planners"].items():
         if not s.get("available", True):

@@ -10,7 +10,8 @@ in the same run:
 * ``pool``: a :class:`~tmkit_planner.pool.PlanningPool` of ``workers``
   processes (the planner node's default: one per core).
 
-Reported per mode (``modes``: ``serial`` and ``pool``, one table row each): wall time, throughput (answers/s), latency percentiles
+Reported per mode (``modes``: ``serial`` and ``pool``, one table row each): wall time,
+throughput (answers/s), latency percentiles
 (time from sending to answer, so queueing included) and answers; ``speedup``
 is the serial wall time over the pool's; ``same_answers`` says whether every
 request got the same outcome both ways (status and task-plan length: every
@@ -18,7 +19,8 @@ task plan is a shortest one), ``plans_valid`` counts the plans that pass the
 checker on the full meshes, and ``identical_plans`` the requests whose plans
 are identical to the waypoint.  (They need not be: Z3's models depend on the
 solver's history in a process, and the IK and OMPL time limits on the
-machine's load, so a request can get another, equally short and valid, plan.)  Worker start-up (interpreter, imports, scene) is excluded: the pool is
+machine's load, so a request can get another, equally short and valid, plan.)  Worker
+start-up (interpreter, imports, scene) is excluded: the pool is
 warmed up before the clock starts.  ``cpu_parallelism_before``/``_after``:
 how much faster ``workers`` plain CPU-bound jobs run in parallel than one
 after the other, measured just before and after the pool (on a shared machine

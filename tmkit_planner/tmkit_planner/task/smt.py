@@ -10,6 +10,7 @@ import z3
 from pddl.logic.base import And, Formula, Imply, Not, Or
 from pddl.logic.predicates import EqualTo, Predicate
 
+from .. import defaults
 from .model import Atom, GroundAction, TaskError, TaskProblem, _atom
 from .mutex import mutex_pairs
 
@@ -56,7 +57,11 @@ class SmtPlanner:
     """
 
     def __init__(
-        self, problem: TaskProblem, max_horizon: int = 40, logic: str = "QF_FD", invariants_from: int | None = 10
+        self,
+        problem: TaskProblem,
+        max_horizon: int = defaults.MAX_HORIZON,
+        logic: str = "QF_FD",
+        invariants_from: int | None = 10,
     ):
         self.problem = problem
         self.max_horizon = max_horizon

@@ -1,0 +1,54 @@
+"""Planning defaults: the one home of the numbers a planning call uses when its caller gives none.
+
+The ROS-free core (``tamp``, ``service``, ``timeplan``, ``timing``, ``guard``, the task
+planners) takes its defaults from here; the nodes and the command line should too, so
+that a default changes in one place.
+"""
+
+from __future__ import annotations
+
+__all__ = [
+    "MAX_HORIZON",
+    "MAX_SPEED_SCALE",
+    "MAX_TIMEOUT",
+    "MIN_RESOLUTION",
+    "MIN_SPEED_SCALE",
+    "MOTION_PLANNER",
+    "MOTION_TIMEOUT",
+    "RESOLUTION",
+    "SAMPLE_PERIOD",
+    "SCENE",
+    "SEED",
+    "SEMANTICS",
+    "SPEED_SCALE",
+    "TIMEOUT",
+    "VERIFY_ATTEMPTS",
+]
+
+#: Time limit of one whole planning call, seconds.
+TIMEOUT = 60.0
+#: Largest planning time limit a request may ask for, seconds.
+MAX_TIMEOUT = 600.0
+#: Time limit of one motion query of the motion layer, seconds.
+MOTION_TIMEOUT = 2.0
+#: Motion-layer seed (OMPL and IK); a request's negative seed means this one.
+SEED = 0
+#: Longest task plan (actions) the task planners search for.
+MAX_HORIZON = 40
+#: The OMPL planner of the motion layer.
+MOTION_PLANNER = "RRTConnect"
+#: Checking resolution: largest joint step (rad or m) between checked states.
+RESOLUTION = 0.01
+#: Finest checking resolution a request may ask for (rad or m).
+MIN_RESOLUTION = 1e-3
+#: Speed scale of timed motions (a fraction of the joint limits), and its range.
+SPEED_SCALE = 1.0
+MIN_SPEED_SCALE = 1e-3
+MAX_SPEED_SCALE = 1.0
+#: Sample period of streamed states, seconds.
+SAMPLE_PERIOD = 0.02
+#: Plans tried (with the next seeds) when a planned trajectory fails the fine re-check of its interpolation.
+VERIFY_ATTEMPTS = 3
+#: The planning service's default scene and semantics.
+SCENE = "panda_blocks"
+SEMANTICS = "blocks"
