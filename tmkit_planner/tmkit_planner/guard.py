@@ -30,6 +30,7 @@ import numpy as np
 
 from . import defaults
 from . import scene as _scene
+from .planfile.model import MotionPlan
 
 __all__ = ["Limits", "RequestGuard", "RequestRefused", "default_roots", "nesting_depth"]
 
@@ -179,8 +180,6 @@ class RequestGuard:
 
     def check_states(self, plan, resolution: float, field: str = "plan_file") -> int:
         """States a check of ``plan`` at ``resolution`` visits (an upper estimate); refused over the budget."""
-        from .planfile import MotionPlan
-
         total = 0
         for op in plan:
             if isinstance(op, MotionPlan):

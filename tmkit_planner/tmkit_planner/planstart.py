@@ -27,7 +27,7 @@ from collections.abc import Mapping, Sequence
 
 import numpy as np
 
-from .planfile import MotionPlan, Plan
+from .planfile.model import MotionPlan, Plan
 
 __all__ = [
     "StartHeaderMismatch",

@@ -17,10 +17,12 @@ from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
-from . import defaults, planfile
+from . import defaults
 from .checker import check_plan, start_configuration
 from .guard import RequestGuard, RequestRefused, default_roots
-from .planfile import Plan, PlanFileError
+from .planfile.model import Plan, PlanFileError
+from .planfile.parser import parse_string
+from .planfile.writer import dumps
 from .planstart import with_start_header
 from .scene import ConfigurationError, SceneError, SceneModel, load_scene, parse_scene_text, resolve_scene
 from .tamp import TampOptions, TampResult, plan_tamp
@@ -232,7 +234,7 @@ class PlanningService:
             )
         where = f"world version {wv}" if wv else "the scene file's start"
         headed = with_start_header(res.plan, sc.joint_names, res.start_q if res.start_q is not None else sc.start_q)
-        text = planfile.dumps(
+        text = dumps(
             headed,
             header=f"tmkit plan on scene {sc.name} from {where}: {res.message}; "
             "the first motion is the start configuration",
@@ -266,7 +268,7 @@ class PlanningService:
         except SceneError as e:
             return CheckAnswer(False, f"bad scene: {e}")
         try:
-            plan = planfile.parse_string(plan_text, filename="<plan_file>")
+            plan = parse_string(plan_text, filename="<plan_file>")
         except PlanFileError as e:
             return CheckAnswer(False, "; ".join(f"{x.filename}:{x.line}:{x.column}: {x.message}" for x in e.errors[:5]))
         try:

@@ -38,7 +38,7 @@ from . import defaults
 from .checker import Checker, start_configuration
 from .fd import make_task_planner
 from .motion import MotionPlanner
-from .planfile import Action, MotionPlan, Op, Plan, Reparent
+from .planfile.model import Action, MotionPlan, Op, Plan, Reparent
 from .scene import ReparentError, SceneModel, SceneState
 from .semantics import Attach, MoveTo, RefinementError, SemanticsPlugin, World
 from .semantics_loader import load_semantics

@@ -17,7 +17,7 @@ from . import defaults
 from .checker import Checker
 from .interp import Interpolation
 from .limits import joint_limits
-from .planfile import MotionPlan, Plan
+from .planfile.model import MotionPlan, Plan
 from .scene import SceneModel, SceneState
 from .timing import DEFAULT_TOLERANCE, TimingError, time_motion
 from .trajcheck import validate_timed_plan

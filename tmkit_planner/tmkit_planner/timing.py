@@ -41,6 +41,7 @@ import numpy as np
 from . import defaults
 from .interp import Interpolation
 from .limits import DEFAULT_ACCELERATION, DEFAULT_JERK, Limits
+from .planfile.model import MotionPlan
 
 __all__ = [
     "DEFAULT_ACCELERATION",
@@ -382,8 +383,6 @@ def time_motion(
     (default ``max_step / 25``) from each end of a segment (:func:`densify`); the result's waypoints are then
     the plan's waypoints everywhere (plan file, messages, execution).
     """
-    from .planfile import MotionPlan
-
     w = (
         motion.waypoints
         if max_step is None

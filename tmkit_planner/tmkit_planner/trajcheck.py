@@ -26,7 +26,7 @@ import numpy as np
 
 from .interp import Interpolation
 from .limits import LimitError, Limits, joint_limits
-from .planfile import MotionPlan, Plan
+from .planfile.model import MotionPlan, Plan
 
 __all__ = [
     "MAX_TIME_FROM_START",

@@ -37,7 +37,7 @@ from typing import Any
 import numpy as np
 
 from ..checker import check_plan
-from ..planfile import MotionPlan
+from ..planfile.model import MotionPlan
 from ..pool import PlanningPool, default_workers
 from ..service import PlanAnswer, PlanningService, PlanRequest
 

@@ -26,7 +26,9 @@ import tempfile
 import time
 from importlib import resources
 
-from .. import task
+from ..fd import make_task_planner
+from ..task.parsing import load_domain_file
+from ..task.problems import parse_problem
 
 
 def _towers(rng: random.Random, blocks: list[str]) -> list[list[str]]:
@@ -104,11 +106,9 @@ def _fast_downward(domain: str, problem: str, timeout: float) -> tuple[float, fl
 
 
 def _ours(dom, problem_text: str, timeout: float, planner: str = "default") -> tuple[float, int | None]:
-    from .. import fd
-
     t0 = time.perf_counter()
-    prob = task.parse_problem(dom, problem_text)
-    tp = fd.make_task_planner(prob, optimal=(planner == "optimal"), max_horizon=200)
+    prob = parse_problem(dom, problem_text)
+    tp = make_task_planner(prob, optimal=(planner == "optimal"), max_horizon=200)
     try:
         plan = tp.next_plan(deadline=time.monotonic() + timeout)
     except TimeoutError:
@@ -154,7 +154,7 @@ def run(
     if planner not in ("default", "optimal"):
         raise ValueError(f"planner must be 'default' or 'optimal', got {planner!r}")
     domain_path = str(resources.files("tmkit_planner") / "domains" / "blocks.pddl")
-    dom = task.load_domain_file(domain_path)
+    dom = load_domain_file(domain_path)
     rows = []
     with tempfile.TemporaryDirectory() as d:
         for n in sizes:

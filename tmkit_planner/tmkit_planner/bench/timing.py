@@ -28,7 +28,7 @@ import numpy as np
 
 from ..interp import Interpolation
 from ..limits import Limits, joint_limits
-from ..planfile import MotionPlan
+from ..planfile.model import MotionPlan
 from ..timing import time_waypoints, toppra_duration
 
 __all__ = ["measure", "run"]
