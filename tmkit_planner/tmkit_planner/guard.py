@@ -28,7 +28,9 @@ from importlib import resources
 
 import numpy as np
 
+from . import defaults
 from . import scene as _scene
+from .planfile.model import MotionPlan
 
 __all__ = ["Limits", "RequestGuard", "RequestRefused", "default_roots", "nesting_depth"]
 
@@ -47,7 +49,7 @@ class Limits:
     """Bounds of one request (documented in the README, "Limits of requests")."""
 
     #: planning timeout, seconds (0 = the node's default; anything else in (0, max])
-    max_timeout: float = 600.0
+    max_timeout: float = defaults.MAX_TIMEOUT
     #: PDDL goal formula text, characters
     max_goal_chars: int = 64 * 1024
     #: PDDL problem or domain text, characters
@@ -59,14 +61,14 @@ class Limits:
     #: plan-file text sent to CheckPlan, characters
     max_plan_chars: int = 64 * 1024 * 1024
     #: finest checking resolution (radians, max-norm between checked states)
-    min_resolution: float = 1e-3
+    min_resolution: float = defaults.MIN_RESOLUTION
     #: states one CheckPlan may check at its resolution
     max_check_states: int = 200_000
     #: joints in a request's start state
     max_start_joints: int = 1000
     #: executor speed scale range (as the executor's ``speed_scale`` parameter)
-    min_speed_scale: float = 1e-3
-    max_speed_scale: float = 1.0
+    min_speed_scale: float = defaults.MIN_SPEED_SCALE
+    max_speed_scale: float = defaults.MAX_SPEED_SCALE
 
 
 def nesting_depth(text: str) -> int:
@@ -178,8 +180,6 @@ class RequestGuard:
 
     def check_states(self, plan, resolution: float, field: str = "plan_file") -> int:
         """States a check of ``plan`` at ``resolution`` visits (an upper estimate); refused over the budget."""
-        from .planfile import MotionPlan
-
         total = 0
         for op in plan:
             if isinstance(op, MotionPlan):

@@ -14,24 +14,23 @@ import os
 import threading
 import time
 from collections.abc import Callable, Mapping, Sequence
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field
 from typing import Any
 
-from . import planfile, task
-from .checker import DEFAULT_RESOLUTION, check_plan, start_configuration
+from . import defaults
+from .checker import check_plan, start_configuration
 from .guard import RequestGuard, RequestRefused, default_roots
-from .planfile import Plan, PlanFileError
+from .planfile.model import Plan, PlanFileError
+from .planfile.parser import parse_string
+from .planfile.writer import dumps
 from .planstart import with_start_header
 from .scene import ConfigurationError, SceneError, SceneModel, load_scene, parse_scene_text, resolve_scene
 from .tamp import TampOptions, TampResult, plan_tamp
-from .timeplan import streamed_path_violation
+from .task.model import TaskError
+from .task.parsing import read_domain_file, resolve_domain
 from .world import WorldError, WorldState
 
 __all__ = ["CheckAnswer", "PlanAnswer", "PlanRequest", "PlanningService"]
-
-
-#: Plans tried (with the next seeds) when the streamed trajectory fails the fine re-check.
-VERIFY_ATTEMPTS = 3
 
 
 @dataclass
@@ -72,11 +71,11 @@ class PlanningService:
 
     def __init__(
         self,
-        scene: str = "panda_blocks",
+        scene: str = defaults.SCENE,
         domain: str = "",
-        semantics: str = "blocks",
-        timeout: float = 60.0,
-        seed: int = 0,
+        semantics: str = defaults.SEMANTICS,
+        timeout: float = defaults.TIMEOUT,
+        seed: int = defaults.SEED,
         options: TampOptions | None = None,
         cache_size: int = 8,
         guard: RequestGuard | None = None,
@@ -137,14 +136,10 @@ class PlanningService:
             return None, "<domain>"
         if spec.startswith("("):
             return spec, "<request domain>"
-        path = task.resolve_domain(spec)
+        path = resolve_domain(spec)
         if spec != self.default_domain and path == spec:  # a path, not a bundled name
             self.guard.file("domain", path)
-        try:
-            with open(path, encoding="utf-8") as f:
-                return f.read(), path
-        except OSError as e:
-            raise task.TaskError(f"{path}: cannot read the PDDL domain: {e.strerror or e}") from None
+        return read_domain_file(path), path
 
     # ------------------------------------------------------------------ planning
     def plan(
@@ -168,7 +163,7 @@ class PlanningService:
             return fail("invalid_request", f"bad scene: {e}")
         try:
             domain_text, domain_name = self.domain_text(req.domain)
-        except (task.TaskError, RequestRefused) as e:
+        except (TaskError, RequestRefused) as e:
             return fail("invalid_request", str(e))
         if bool(req.goal.strip()) == bool(req.problem.strip()):
             return fail("invalid_request", "give exactly one of goal (a PDDL formula) or problem (PDDL problem text)")
@@ -202,39 +197,23 @@ class PlanningService:
                 progress(kind, info)
 
         try:
-            for attempt in range(VERIFY_ATTEMPTS):
-                res = plan_tamp(
-                    sc,
-                    goal=req.goal.strip() or None,
-                    problem_text=req.problem.strip() or None,
-                    domain_text=domain_text,
-                    semantics=self.semantics,
-                    start=start,
-                    start_state=start_state,
-                    options=opts,
-                    progress=prog,
-                    problem_filename="<request problem>",
-                    domain_filename=domain_name,
-                )
-                if not res.ok or res.plan is None:
-                    break
-                # what the executor streams, checked more finely than the planner sampled it
-                why = streamed_path_violation(sc, res.plan, start_q=res.start_q, start_state=start_state)
-                if why is None:
-                    break
-                prog("replan", {"attempt": attempt + 1, "reason": why})
-                if attempt + 1 == VERIFY_ATTEMPTS:
-                    res = replace(
-                        res,
-                        ok=False,
-                        status="unreachable",
-                        message=f"every planned trajectory grazed an obstacle between checked states "
-                        f"({VERIFY_ATTEMPTS} tries; last: {why})",
-                    )
-                opts.seed += 1
+            # plan_tamp re-checks what the executor streams and replans with the next seeds
+            res = plan_tamp(
+                sc,
+                goal=req.goal.strip() or None,
+                problem_text=req.problem.strip() or None,
+                domain_text=domain_text,
+                semantics=self.semantics,
+                start=start,
+                start_state=start_state,
+                options=opts,
+                progress=prog,
+                problem_filename="<request problem>",
+                domain_filename=domain_name,
+            )
         except _Canceled:
             return fail("canceled", "planning was canceled")
-        except task.TaskError as e:
+        except TaskError as e:
             return fail("invalid_request", str(e))
         except RecursionError:
             return fail("invalid_request", "the goal, problem or domain is nested too deeply")
@@ -255,7 +234,7 @@ class PlanningService:
             )
         where = f"world version {wv}" if wv else "the scene file's start"
         headed = with_start_header(res.plan, sc.joint_names, res.start_q if res.start_q is not None else sc.start_q)
-        text = planfile.dumps(
+        text = dumps(
             headed,
             header=f"tmkit plan on scene {sc.name} from {where}: {res.message}; "
             "the first motion is the start configuration",
@@ -289,11 +268,11 @@ class PlanningService:
         except SceneError as e:
             return CheckAnswer(False, f"bad scene: {e}")
         try:
-            plan = planfile.parse_string(plan_text, filename="<plan_file>")
+            plan = parse_string(plan_text, filename="<plan_file>")
         except PlanFileError as e:
             return CheckAnswer(False, "; ".join(f"{x.filename}:{x.line}:{x.column}: {x.message}" for x in e.errors[:5]))
         try:
-            self.guard.check_states(plan, resolution if resolution > 0 else DEFAULT_RESOLUTION)
+            self.guard.check_states(plan, resolution if resolution > 0 else defaults.RESOLUTION)
         except RequestRefused as e:
             return CheckAnswer(False, str(e))
         try:

@@ -29,19 +29,25 @@ from __future__ import annotations
 
 import time
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Any
 
 import numpy as np
 
-from . import task as tasklib
+from . import defaults
 from .checker import Checker, start_configuration
 from .fd import make_task_planner
 from .motion import MotionPlanner
-from .planfile import Action, MotionPlan, Op, Plan, Reparent
+from .planfile.model import Action, MotionPlan, Op, Plan, Reparent
 from .scene import ReparentError, SceneModel, SceneState
-from .semantics import Attach, MoveTo, RefinementError, SemanticsPlugin, World, load_semantics
-from .timeplan import DEFAULT_MAX_STEP, time_plan
+from .semantics import Attach, MoveTo, RefinementError, SemanticsPlugin, World
+from .semantics_loader import load_semantics
+from .task.grounding import ground
+from .task.model import TaskError
+from .task.parsing import _parse_problem_text, parse_domain
+from .task.problems import check_problem_against_scene, make_problem
+from .task.smt import SmtPlanner
+from .timeplan import DEFAULT_MAX_STEP, streamed_path_violation, time_plan
 
 __all__ = ["STATUSES", "TampOptions", "TampResult", "TampStats", "plan_tamp"]
 
@@ -53,20 +59,23 @@ STATUSES = ("success", "timeout", "infeasible", "unreachable", "invalid_request"
 class TampOptions:
     """Knobs of :func:`plan_tamp`."""
 
-    timeout: float = 60.0  # s, whole call
-    seed: int = 0
-    planner: str = "RRTConnect"
-    max_horizon: int = 40
-    motion_timeout: float = 2.0  # s, one motion query
-    resolution: float = 0.01  # rad, checker step
-    speed_scale: float = 1.0
-    sample_period: float = 0.02  # s, unused (motions are timed at their waypoints)
+    timeout: float = defaults.TIMEOUT  # s, one planning attempt
+    seed: int = defaults.SEED
+    planner: str = defaults.MOTION_PLANNER
+    max_horizon: int = defaults.MAX_HORIZON
+    motion_timeout: float = defaults.MOTION_TIMEOUT  # s, one motion query
+    resolution: float = defaults.RESOLUTION  # rad, checker step
+    speed_scale: float = defaults.SPEED_SCALE
+    sample_period: float = defaults.SAMPLE_PERIOD  # s, unused (motions are timed at their waypoints)
     max_step: float | None = DEFAULT_MAX_STEP  # rad, largest joint step between returned waypoints
     # True: the SMT task planner (shortest task plans); False: Fast Downward with
     # the learned constraints compiled in (much faster on long plans, not always
     # shortest); None: the SMT planner for small problems (at most
     # fd.AUTO_SMT_ACTIONS ground actions), Fast Downward for larger ones
     optimal: bool | None = None
+    # plans tried, each with the next seed, while the returned trajectory fails the fine
+    # re-check of the interpolation the executor streams (timeplan.streamed_path_violation)
+    verify_attempts: int = defaults.VERIFY_ATTEMPTS
 
 
 @dataclass
@@ -113,6 +122,65 @@ class _Prefix:
 ProgressFn = Callable[[str, dict[str, Any]], None]
 
 
+@dataclass
+class _Refiner:
+    """Refines one action after a refined prefix: the semantics' steps, motions planned, frames reparented."""
+
+    scene: SceneModel
+    checker: Checker
+    sem: SemanticsPlugin
+    mp: MotionPlanner
+    opts: TampOptions
+    deadline: float
+    stats: TampStats
+    emit: ProgressFn
+    motion_seed: int
+
+    def refine(self, act: Any, pre: _Prefix) -> tuple[_Prefix | None, str | None, str]:
+        """(the prefix extended by ``act``, None, "") or (None, the error, its reason)."""
+        ops: list[Op] = [Action(act.text)]
+        q, state = pre.q.copy(), pre.state
+        try:
+            for step in self.sem.refine(act, World(self.scene, self.checker, pre.q, pre.state)):
+                if isinstance(step, MoveTo):
+                    res, error, reason = self._move(act, step, q, state)
+                    if error is not None:
+                        return None, error, reason
+                    ops.append(res.motion)
+                    q = res.q_goal.copy()
+                elif isinstance(step, Attach):
+                    state = self.checker.reparent(state, q, step.frame, step.new_parent)
+                    ops.append(Reparent(step.frame, step.new_parent))
+        except RefinementError as e:
+            return None, str(e), e.reason
+        except ReparentError as e:
+            return None, str(e), "reparent"
+        return _Prefix(pre.ops + ops, q, state), None, ""
+
+    def _move(self, act: Any, step: MoveTo, q: np.ndarray, state: SceneState) -> tuple[Any, str | None, str]:
+        """(the motion result, None, "") or (None, the error, its reason)."""
+        self.stats.motion_attempts += 1
+        remaining = self.deadline - time.monotonic()
+        if remaining <= 0:
+            return None, "time limit reached", "refinement"
+        tm = time.perf_counter()
+        to = min(self.opts.motion_timeout, remaining)
+        if step.configuration is not None:
+            res = self.mp.plan_to_configuration(
+                q, np.asarray(step.configuration), state, timeout=to, seed=self.motion_seed
+            )
+        else:
+            res = self.mp.plan_to_pose(q, list(step.poses), state, timeout=to, seed=self.motion_seed)
+        self.motion_seed += 1
+        self.stats.motion_time += time.perf_counter() - tm
+        self.emit("motion", {"action": act.text, "target": step.label, "ok": res.ok, "reason": res.reason})
+        if not res.ok:
+            self.stats.motion_failures += 1
+            return None, f"{step.label or 'motion'}: {res.reason}: {res.message}", res.reason or "no_path"
+        assert res.motion is not None and res.q_goal is not None
+        return res, None, ""
+
+
 def _goal_text(
     sem: SemanticsPlugin,
     world: World,
@@ -125,15 +193,15 @@ def _goal_text(
     """(goal formula text or None, parsed goal formula or None)."""
     given = [x is not None and x != "" for x in (goal, problem_text, goal_scene)]
     if sum(given) != 1:
-        raise tasklib.TaskError("give exactly one of a goal formula, a PDDL problem or a goal scene")
+        raise TaskError("give exactly one of a goal formula, a PDDL problem or a goal scene")
     if goal:
         return goal, None
     if goal_scene is not None:
         return sem.goal_from_scene(world, goal_scene), None
-    prob = tasklib._parse_problem_text(domain, problem_text or "", problem_filename, sem.objects(world))
+    prob = _parse_problem_text(domain, problem_text or "", problem_filename, sem.objects(world))
     if prob.goal is None:
-        raise tasklib.TaskError(f"{problem_filename}: problem has no :goal")
-    tasklib.check_problem_against_scene(
+        raise TaskError(f"{problem_filename}: problem has no :goal")
+    check_problem_against_scene(
         prob,
         sem.objects(world),
         sem.initial_state(world),
@@ -166,7 +234,62 @@ def plan_tamp(
     state); the symbolic initial state is derived from it and ``start``.
     Bad input raises ``TaskError``/``ValueError`` with a message naming it;
     planning outcomes (timeout, infeasible, unreachable) come back as a result.
+
+    The plan returned has passed the fine re-check of the interpolation the executor
+    streams (:func:`timeplan.streamed_path_violation`); one that fails it is planned
+    again with the next seed, up to ``options.verify_attempts`` times (progress
+    ``"replan"``), after which the result is ``unreachable``.
     """
+    opts = replace(options or TampOptions())  # a copy: the seed advances per attempt
+    emit = progress or (lambda kind, info: None)
+    attempts = max(1, opts.verify_attempts)
+    for attempt in range(attempts):
+        res = _plan_once(
+            scene,
+            goal=goal,
+            problem_text=problem_text,
+            goal_scene=goal_scene,
+            domain_text=domain_text,
+            semantics=semantics,
+            start=start,
+            start_state=start_state,
+            options=opts,
+            progress=progress,
+            problem_filename=problem_filename,
+            domain_filename=domain_filename,
+        )
+        if not res.ok or res.plan is None:
+            return res
+        # what the executor streams, checked more finely than the planner sampled it
+        why = streamed_path_violation(scene, res.plan, start_q=res.start_q, start_state=start_state)
+        if why is None:
+            return res
+        emit("replan", {"attempt": attempt + 1, "reason": why})
+        opts.seed += 1
+    return replace(
+        res,
+        ok=False,
+        status="unreachable",
+        message=f"every planned trajectory grazed an obstacle between checked states ({attempts} tries; last: {why})",
+    )
+
+
+def _plan_once(
+    scene: SceneModel,
+    *,
+    goal: str | None = None,
+    problem_text: str | None = None,
+    goal_scene: SceneModel | None = None,
+    domain_text: str | None = None,
+    semantics: SemanticsPlugin | str | None = None,
+    start: Any = None,
+    start_state: SceneState | None = None,
+    options: TampOptions | None = None,
+    progress: ProgressFn | None = None,
+    problem_filename: str = "<problem>",
+    domain_filename: str = "<domain>",
+) -> TampResult:
+    """One planning attempt of :func:`plan_tamp`, without the streamed re-check."""
     opts = options or TampOptions()
     t_start = time.perf_counter()
     deadline = time.monotonic() + opts.timeout
@@ -184,7 +307,7 @@ def plan_tamp(
             False, "invalid_request", f"the start configuration is invalid: {'; '.join(bad.violations)}", stats=stats
         )
 
-    dom = tasklib.parse_domain(domain_text if domain_text else sem.domain_text(), domain_filename)
+    dom = parse_domain(domain_text if domain_text else sem.domain_text(), domain_filename)
     objects = sem.objects(world0)
     init = sem.initial_state(world0)
     gtext, gformula = _goal_text(sem, world0, dom, goal, problem_text, goal_scene, problem_filename)
@@ -197,9 +320,9 @@ def plan_tamp(
             stats=stats,
         )
     if gtext is not None:
-        prob = tasklib.make_problem(dom, objects, init, gtext)
+        prob = make_problem(dom, objects, init, gtext)
     else:
-        prob = tasklib.ground(dom, objects, init, gformula, filename=problem_filename)
+        prob = ground(dom, objects, init, gformula, filename=problem_filename)
 
     smt = make_task_planner(prob, optimal=opts.optimal, max_horizon=opts.max_horizon)
     mp = MotionPlanner(
@@ -211,10 +334,10 @@ def plan_tamp(
         speed_scale=opts.speed_scale,
         sample_period=opts.sample_period,
     )
+    refiner = _Refiner(scene, checker, sem, mp, opts, deadline, stats, emit, opts.seed)
     cache: dict[tuple[str, ...], _Prefix] = {(): _Prefix([], q0.copy(), state0)}
     learned: list[str] = []
     reasons: dict[str, int] = {}
-    motion_seed = opts.seed
 
     while True:
         if time.monotonic() > deadline:
@@ -247,7 +370,7 @@ def plan_tamp(
                 "infeasible",
                 (
                     f"no task plan of {opts.max_horizon} actions or fewer"
-                    if isinstance(smt, tasklib.SmtPlanner)
+                    if isinstance(smt, SmtPlanner)
                     else "no task plan"
                 )
                 + f" can be refined into motion ({why})",
@@ -264,47 +387,8 @@ def plan_tamp(
                 stats.cache_hits += 1
                 continue
             pre = cache[tuple(texts[:i])]
-            world = World(scene, checker, pre.q, pre.state)
-            ops: list[Op] = [Action(act.text)]
-            q, state = pre.q.copy(), pre.state
-            error = None
-            reason = "refinement"
-            try:
-                steps = sem.refine(act, world)
-                for step in steps:
-                    if isinstance(step, MoveTo):
-                        stats.motion_attempts += 1
-                        remaining = deadline - time.monotonic()
-                        if remaining <= 0:
-                            error = "time limit reached"
-                            break
-                        tm = time.perf_counter()
-                        to = min(opts.motion_timeout, remaining)
-                        if step.configuration is not None:
-                            res = mp.plan_to_configuration(
-                                q, np.asarray(step.configuration), state, timeout=to, seed=motion_seed
-                            )
-                        else:
-                            res = mp.plan_to_pose(q, list(step.poses), state, timeout=to, seed=motion_seed)
-                        motion_seed += 1
-                        stats.motion_time += time.perf_counter() - tm
-                        emit("motion", {"action": act.text, "target": step.label, "ok": res.ok, "reason": res.reason})
-                        if not res.ok:
-                            stats.motion_failures += 1
-                            reason = res.reason or "no_path"
-                            error = f"{step.label or 'motion'}: {res.reason}: {res.message}"
-                            break
-                        assert res.motion is not None and res.q_goal is not None
-                        ops.append(res.motion)
-                        q = res.q_goal.copy()
-                    elif isinstance(step, Attach):
-                        state = checker.reparent(state, q, step.frame, step.new_parent)
-                        ops.append(Reparent(step.frame, step.new_parent))
-            except RefinementError as e:
-                error, reason = str(e), e.reason
-            except ReparentError as e:
-                error, reason = str(e), "reparent"
-            if error is not None:
+            done, error, reason = refiner.refine(act, pre)
+            if done is None:
                 if time.monotonic() > deadline:
                     break  # the outer loop reports the timeout
                 # the symbolic situation the failure depends on (the whole state unless
@@ -320,7 +404,7 @@ def plan_tamp(
                 emit("learned", {"constraint": note})
                 failed = True
                 break
-            cache[key] = _Prefix(pre.ops + ops, q, state)
+            cache[key] = done
         if failed or time.monotonic() > deadline:
             continue
         final = cache[tuple(texts)]
@@ -362,7 +446,8 @@ def plan_tamp(
             True,
             "success",
             f"found a plan with {s.actions} actions, {s.motion_plans} motions and {s.waypoints} waypoints "
-            f"in {stats.total_time:.2f} s ({stats.candidates} task plans tried, {stats.constraints} constraints learned)",
+            f"in {stats.total_time:.2f} s "
+            f"({stats.candidates} task plans tried, {stats.constraints} constraints learned)",
             plan=plan,
             trajectories=trajectories,
             task_plan=texts,

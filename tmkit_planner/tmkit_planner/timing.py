@@ -38,8 +38,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from . import defaults
 from .interp import Interpolation
 from .limits import DEFAULT_ACCELERATION, DEFAULT_JERK, Limits
+from .planfile.model import MotionPlan
 
 __all__ = [
     "DEFAULT_ACCELERATION",
@@ -225,7 +227,7 @@ def time_waypoints(
     valid: Valid | None = None,
     stops: set[int] | None = None,
     strict: bool = True,
-    valid_resolution: float = 0.01,
+    valid_resolution: float = defaults.RESOLUTION,
 ) -> TimedWaypoints:
     """Time ``waypoints`` ``(n, k)`` under ``limits`` (see the module docstring).
 
@@ -381,8 +383,6 @@ def time_motion(
     (default ``max_step / 25``) from each end of a segment (:func:`densify`); the result's waypoints are then
     the plan's waypoints everywhere (plan file, messages, execution).
     """
-    from .planfile import MotionPlan
-
     w = (
         motion.waypoints
         if max_step is None
