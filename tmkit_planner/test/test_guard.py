@@ -96,7 +96,7 @@ def test_request_scene_yaml_uses_the_duplicate_key_checking_loader(service):
 def test_mesh_size_is_bounded(tmp_path, monkeypatch):
     mesh = tmp_path / "big.stl"
     mesh.write_bytes(b"x" * 2000)
-    monkeypatch.setattr(sc, "MAX_MESH_BYTES", 1000)
+    monkeypatch.setattr(sc.yamlio, "MAX_MESH_BYTES", 1000)
     text = PANDA.replace("type: box, size: [2.0, 2.0, 0.02]", f"type: mesh, file: {mesh}", 1)
     with pytest.raises(sc.SceneError, match="more than the maximum of 1000"):
         sc.parse_scene_text(text, "<t>")

@@ -45,7 +45,7 @@ def test_scene_files_are_bounded_and_regular(tmp_path, monkeypatch):
         sc.parse_scene_file(fifo)
     big = tmp_path / "big.yaml"
     big.write_text(PANDA)
-    monkeypatch.setattr(sc, "MAX_SCENE_BYTES", 100)
+    monkeypatch.setattr(sc.yamlio, "MAX_SCENE_BYTES", 100)
     with pytest.raises(sc.SceneError, match="more than the maximum of 100"):
         sc.parse_scene_file(big)
 

@@ -1,222 +1,15 @@
-"""Amino/TMKit ``.robray`` scene files (ROS-free).
-
-A robray file is a sequence of statements (amino's curly-brace scene syntax):
-
-* ``include "FILE";`` -- the statements of FILE (relative to the including file),
-* ``def NAME EXPR;`` -- a numeric constant; ``EXPR`` uses ``+ - * /``, ``^``/``**``,
-  parentheses, numbers, earlier ``def`` names and the built-ins ``pi``/``π`` and
-  ``deg`` (= pi/180),
-* ``class NAME { ATTR VALUE; ... }`` -- named geometry attributes; ``isa OTHER;``
-  takes another class's attributes (later ``isa`` wins over earlier ones, a
-  statement's own attributes over every class).  ``isa surface``/``moveable``/
-  ``stackable`` are the frame types even when no class of that name exists,
-* ``frame NAME { parent P; translation [x,y,z]; rpy [r,p,y]; quaternion [x,y,z,w];
-  geometry { ... } frame CHILD { ... } }`` -- a fixed frame (parent default
-  ``world``, or the enclosing frame for a nested one); ``geometry`` takes
-  ``shape`` (box, sphere, cylinder) or ``mesh "FILE"``, ``dimension``,
-  ``radius``, ``height``, ``color``, ``alpha``, ``scale``, ``isa``,
-* ``allow_collision "A" "B";`` -- names in amino's form (see
-  :func:`tmkit_planner.scene.map_amino_name`),
-* comments ``# ...``, ``// ...`` and ``/* ... */``.
-
-:func:`parse_file` returns a :class:`RobrayScene`; every problem raises
-:class:`RobrayError` located as ``FILE:LINE:COL``.  Amino's cylinders stand on
-their frame's origin (they extend along +z); :mod:`tmkit_planner.scene`
-converts them to this project's centred geometry.
-"""
+"""The robray parser: statements, expressions, classes, includes (every problem located FILE:LINE:COL)."""
 
 from __future__ import annotations
 
 import math
 import os
-import re
-from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-__all__ = [
-    "BUILTIN_TYPES",
-    "RobrayError",
-    "RobrayFrame",
-    "RobrayGeometry",
-    "RobrayScene",
-    "parse_file",
-    "parse_string",
-]
-
-#: ``isa`` names that need no ``class``: this project's frame types.
-BUILTIN_TYPES = frozenset({"surface", "moveable", "stackable"})
-
-
-class RobrayError(ValueError):
-    """A located problem in a robray file: ``FILE:LINE:COL: message``."""
-
-    def __init__(self, filename: str, line: int, column: int, message: str):
-        self.filename = filename
-        self.line = line
-        self.column = column
-        self.message = message
-        super().__init__(f"{filename}:{line}:{column}: {message}")
-
-
-@dataclass(frozen=True)
-class Loc:
-    filename: str
-    line: int
-    column: int
-
-    def err(self, message: str) -> RobrayError:
-        return RobrayError(self.filename, self.line, self.column, message)
-
-    def __str__(self) -> str:
-        return f"{self.filename}:{self.line}:{self.column}"
-
-
-@dataclass(frozen=True)
-class RobrayGeometry:
-    """One geometry of a frame, attributes resolved through its classes."""
-
-    shape: str  # box | sphere | cylinder | mesh
-    dimension: tuple[float, ...] | None
-    radius: float | None
-    height: float | None
-    mesh: str | None  # resolved absolute path for meshes
-    scale: float
-    color: tuple[float, float, float] | None
-    alpha: float
-    types: frozenset[str]
-    collision: bool
-    loc: Loc
-
-
-@dataclass(frozen=True)
-class RobrayFrame:
-    """A fixed frame: its parent (None: world) and pose in it."""
-
-    name: str
-    parent: str | None
-    translation: tuple[float, float, float]
-    quaternion: tuple[float, float, float, float]  # amino's order: x, y, z, w
-    geometry: tuple[RobrayGeometry, ...]
-    types: frozenset[str]
-    loc: Loc
-
-
-@dataclass
-class RobrayScene:
-    """The frames (in file order) and allowed-collision pairs of robray files."""
-
-    frames: dict[str, RobrayFrame] = field(default_factory=dict)
-    allowed_collisions: list[tuple[str, str, Loc]] = field(default_factory=list)
-    files: list[str] = field(default_factory=list)
-
-
-# --------------------------------------------------------------------------- lexer
-
-_TOKEN_RE = re.compile(
-    r"""
-    (?P<ws>[ \t\r\f\v]+)
-  | (?P<nl>\n)
-  | (?P<bcomment>/\*)
-  | (?P<lcomment>(?:\#|//)[^\n]*)
-  | (?P<string>"[^"\n]*")
-  | (?P<number>(?:\d+\.\d*|\.\d+)(?:[eEdDsS][-+]?\d+)?|\d+(?:[eEdDsS][-+]?\d+)?)
-  | (?P<pi>π)
-  | (?P<ident>[A-Za-z][A-Za-z0-9_\-]*)
-  | (?P<op>\*\*|[-+*/^])
-  | (?P<punct>[{}()\[\],;])
-    """,
-    re.VERBOSE,
-)
-
-_KEYWORDS = {"frame", "object", "geometry", "class", "include", "allow_collision", "def"}
-
-
-@dataclass(frozen=True)
-class Tok:
-    kind: str  # string number ident keyword op punct eof
-    text: str
-    loc: Loc
-    value: Any = None
-
-
-def tokenize(text: str, filename: str) -> list[Tok]:
-    toks: list[Tok] = []
-    pos, line, line_start = 0, 1, 0
-    n = len(text)
-    while pos < n:
-        m = _TOKEN_RE.match(text, pos)
-        col = pos - line_start + 1
-        loc = Loc(filename, line, col)
-        if m is None:
-            raise loc.err(f"unexpected character {text[pos]!r}")
-        kind = m.lastgroup
-        s = m.group()
-        if kind == "nl":
-            line += 1
-            line_start = m.end()
-        elif kind == "bcomment":
-            end = text.find("*/", m.end())
-            if end < 0:
-                raise loc.err("block comment '/*' is never closed with '*/'")
-            body = text[pos : end + 2]
-            nls = body.count("\n")
-            if nls:
-                line += nls
-                line_start = pos + body.rfind("\n") + 1
-            pos = end + 2
-            continue
-        elif kind in ("ws", "lcomment"):
-            pass
-        elif kind == "string":
-            toks.append(Tok("string", s, loc, s[1:-1]))
-        elif kind == "number":
-            toks.append(Tok("number", s, loc, float(re.sub(r"[dDsS]", "e", s))))
-        elif kind == "pi":
-            toks.append(Tok("number", s, loc, math.pi))
-        elif kind == "ident":
-            if s in _KEYWORDS:
-                toks.append(Tok("keyword", s, loc))
-            elif s == "pi":
-                toks.append(Tok("number", s, loc, math.pi))
-            elif s == "deg":
-                toks.append(Tok("number", s, loc, math.pi / 180.0))
-            else:
-                toks.append(Tok("ident", s, loc))
-        elif kind == "op":
-            toks.append(Tok("op", "^" if s == "**" else s, loc))
-        else:
-            toks.append(Tok("punct", s, loc))
-        pos = m.end()
-    toks.append(Tok("eof", "", Loc(filename, line, n - line_start + 1)))
-    return toks
-
-
-# --------------------------------------------------------------------------- values
-
-
-@dataclass(frozen=True)
-class _Sym:
-    """A bare identifier used as a value (``shape box``, ``parent table``)."""
-
-    name: str
-
-
-@dataclass
-class _Prop:
-    key: str
-    value: Any  # float | str | _Sym | tuple[float, ...]
-    loc: Loc
-
-
-@dataclass
-class _Class:
-    props: dict[str, _Prop]  # resolved: own over classes
-    types: frozenset[str]
-
-
-# --------------------------------------------------------------------------- parser
-
+from .lexer import Tok, tokenize
+from .nodes import BUILTIN_TYPES, Loc, RobrayError, RobrayFrame, RobrayGeometry, RobrayScene
+from .values import _Class, _Prop, _rpy_to_quat, _show, _Sym
 
 _FRAME_KEYS = {"parent", "translation", "quaternion", "rpy", "type", "axis", "offset", "variable", "isa"}
 _GEOM_KEYS = {
@@ -239,6 +32,10 @@ _GEOM_KEYS = {
     "end_radius",
 }
 _CLASS_KEYS = _GEOM_KEYS | _FRAME_KEYS
+
+
+#: Binary operator precedence (``^`` binds tightest).
+_PREC = {"+": 1, "-": 1, "*": 2, "/": 2, "^": 3}
 
 
 class _Parser:
@@ -340,16 +137,15 @@ class _Parser:
         return t
 
     # -- expressions (precedence climbing)
-    _PREC = {"+": 1, "-": 1, "*": 2, "/": 2, "^": 3}
 
     def expr(self, min_prec: int = 1) -> float:
         lhs = self.unary()
         while True:
             t = self.peek()
-            if t.kind != "op" or self._PREC[t.text] < min_prec:
+            if t.kind != "op" or _PREC[t.text] < min_prec:
                 return lhs
             op = self.next()
-            prec = self._PREC[op.text]
+            prec = _PREC[op.text]
             rhs = self.expr(prec if op.text == "^" else prec + 1)
             lhs = self.apply(op, lhs, rhs)
 
@@ -471,7 +267,8 @@ class _Parser:
             elif name not in BUILTIN_TYPES:
                 known = ", ".join(sorted(self.classes)) or "none"
                 raise loc.err(
-                    f"unknown class '{name}' (classes so far: {known}; built-in types: {', '.join(sorted(BUILTIN_TYPES))})"
+                    f"unknown class '{name}' (classes so far: {known}; "
+                    f"built-in types: {', '.join(sorted(BUILTIN_TYPES))})"
                 )
             types.add(name)
         for p in props:  # own attributes win
@@ -640,29 +437,6 @@ class _Parser:
             collision=collision,
             loc=loc,
         )
-
-
-def _show(v: Any) -> str:
-    if isinstance(v, _Sym):
-        return v.name
-    if isinstance(v, tuple):
-        return "[" + ", ".join(f"{x:g}" for x in v) + "]"
-    if isinstance(v, float):
-        return f"{v:g}"
-    return repr(v)
-
-
-def _rpy_to_quat(r: float, p: float, y: float) -> tuple[float, float, float, float]:
-    """Quaternion (x, y, z, w) of R = Rz(y) Ry(p) Rx(r) (roll, pitch, yaw about fixed axes)."""
-    cr, sr = math.cos(r / 2), math.sin(r / 2)
-    cp, sp = math.cos(p / 2), math.sin(p / 2)
-    cy, sy = math.cos(y / 2), math.sin(y / 2)
-    return (
-        sr * cp * cy - cr * sp * sy,
-        cr * sp * cy + sr * cp * sy,
-        cr * cp * sy - sr * sp * cy,
-        cr * cp * cy + sr * sp * sy,
-    )
 
 
 # --------------------------------------------------------------------------- API
