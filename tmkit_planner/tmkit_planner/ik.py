@@ -157,11 +157,9 @@ class IKSolver:
         self.options = options if options is not None else IKOptions()
         self.frame = scene.end_effector if frame is None else frame
         self._fid = scene.robot_frame_id(self.frame)
-        self._qidx = np.asarray(scene.group_indices, dtype=np.intp)
-        self._vidx = np.array([self.model.joints[self.model.getJointId(j)].idx_v for j in scene.group], dtype=np.intp)
-        self._lo = scene.lower[self._qidx].copy()
-        self._hi = scene.upper[self._qidx].copy()
-        self._mimic_from_group = any(m.master in set(self._qidx.tolist()) for m in scene.mimics)
+        gj = scene.group_joints
+        self._qidx, self._vidx, self._lo, self._hi = gj.q, gj.v, gj.lower, gj.upper
+        self._mimic_from_group = gj.mimic_from_group
 
     # ------------------------------------------------------------------ pose
 

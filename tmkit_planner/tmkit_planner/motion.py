@@ -339,11 +339,10 @@ class MotionPlanner:
         self.sample_period = float(sample_period)
         self.ik = IKSolver(scene, self.checker, options=ik_options)
         self.variables: tuple[str, ...] = tuple(scene.group)
-        self._qi = np.asarray(scene.group_indices, dtype=np.intp)
+        gj = scene.group_joints
+        self._qi, self._lo, self._hi = gj.q, gj.lower, gj.upper
         self._k = len(self._qi)
-        self._lo = scene.lower[self._qi].copy()
-        self._hi = scene.upper[self._qi].copy()
-        self._mimic_from_group = any(m.master in set(self._qi.tolist()) for m in scene.mimics)
+        self._mimic_from_group = gj.mimic_from_group
 
         # timing limits (group joints): the one source of joint limits
         try:

@@ -35,7 +35,7 @@ the offending key, e.g.
 from .args import is_robray, load_scene, load_scene_args, parse_scene_args, split_scene_arg
 from .errors import REFUSED_MESSAGE, ConfigurationError, FileRefused, ReparentError, SceneError
 from .goal import load_goal_scene
-from .model import SceneModel
+from .model import GroupJoints, SceneModel
 from .parse import parse_scene_dict, parse_scene_file, parse_scene_text
 from .paths import (
     EXAMPLE_ROBOT_DATA_ROBOTS,
@@ -76,6 +76,7 @@ __all__ = [
     "FileRefused",
     "FrameSpec",
     "GeometrySpec",
+    "GroupJoints",
     "ReparentError",
     "RobotSpec",
     "SceneError",

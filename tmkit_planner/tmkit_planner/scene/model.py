@@ -34,6 +34,35 @@ class _Mimic:
     offset: float
 
 
+@dataclass(frozen=True)
+class GroupJoints:
+    """The planning group's indices and limits, the one set-up the IK solver and the motion planner share.
+
+    ``q`` are the group's configuration-vector indices (order of ``SceneModel.group``),
+    ``v`` its velocity-vector indices, ``lower``/``upper`` its position limits and
+    ``mimic_from_group`` whether a mimic joint follows a group joint (then a change of
+    the group changes more of the configuration than the group).
+    """
+
+    q: np.ndarray
+    v: np.ndarray
+    lower: np.ndarray
+    upper: np.ndarray
+    mimic_from_group: bool
+
+    @classmethod
+    def of(cls, scene: SceneModel) -> GroupJoints:
+        qi = np.asarray(scene.group_indices, dtype=np.intp)
+        model = scene.model
+        vi = np.array([model.joints[model.getJointId(j)].idx_v for j in scene.group], dtype=np.intp)
+        lower = scene.lower[qi].copy()
+        upper = scene.upper[qi].copy()
+        for a in (vi, lower, upper):
+            a.flags.writeable = False
+        group = set(qi.tolist())
+        return cls(qi, vi, lower, upper, any(m.master in group for m in scene.mimics))
+
+
 class SceneModel:
     """The immutable model of a scene: robot, environment, collision pairs.
 
@@ -49,7 +78,8 @@ class SceneModel:
     Attributes (read-only by convention): ``spec``, ``name``, ``filename``,
     ``model`` (pinocchio.Model), ``geometry_model`` (the template
     pinocchio.GeometryModel, copied by each Checker), ``joint_names``,
-    ``lower``/``upper`` (position limits), ``group``, ``end_effector``,
+    ``lower``/``upper`` (position limits), ``group``, ``group_indices``,
+    ``group_joints`` (:class:`GroupJoints`), ``end_effector``,
     ``gripper_links``, ``configurations``, ``start_q``, ``frames`` (env
     :class:`FrameSpec` by name), ``initial_state``, ``contact_tolerance``.
     """
@@ -59,19 +89,40 @@ class SceneModel:
         self.name = spec.name
         self.filename = spec.filename
         self.contact_tolerance = spec.contact_tolerance
-        fname = spec.filename
-        rs = spec.robot
+        gmodel = self._load_robot()
+        self._set_mimics()
+        self._set_group()
+        link_names = {self.model.frames[g.parentFrame].name for g in gmodel.geometryObjects}
+        body_names = {f.name for f in self.model.frames if f.type == pin.FrameType.BODY}
+        self._set_gripper_and_limits(body_names)
+        self._set_configurations()
+        self._set_frames()
+        owners = self._add_collision_pairs(gmodel)
+        self._remove_allowed_pairs(gmodel, owners, set(link_names) | body_names | set(self.frames))
+        self.geometry_model: pin.GeometryModel = gmodel
+        self.pairs: tuple[tuple[int, int], ...] = tuple((cp.first, cp.second) for cp in gmodel.collisionPairs)
+        self.pair_names: tuple[tuple[str, str], ...] = tuple((owners[a], owners[b]) for a, b in self.pairs)
+        self.geometry_parent_joint: tuple[int, ...] = tuple(g.parentJoint for g in gmodel.geometryObjects)
+
+    def _err(self, key: str, message: str) -> SceneError:
+        return SceneError(self.spec.filename, key, message)
+
+    def _unknown_joint(self, key: str, name: str) -> SceneError:
+        return self._err(key, f"unknown joint {name!r}; robot joints: {', '.join(self.joint_names)}")
+
+    def _load_robot(self) -> pin.GeometryModel:
+        """The Pinocchio model of the URDF (one-dof joints only), its joint names and position limits."""
+        rs = self.spec.robot
         try:
             model, gmodel = pin.buildModelsFromUrdf(
                 rs.urdf, package_dirs=package_dirs(), geometry_types=pin.GeometryType.COLLISION
             )
         except (ValueError, RuntimeError, OSError) as e:
-            raise SceneError(fname, "robot.urdf", f"cannot load URDF {rs.urdf}: {e}") from None
+            raise self._err("robot.urdf", f"cannot load URDF {rs.urdf}: {e}") from None
         self.model: pin.Model = model
         for j in range(1, model.njoints):
             if model.nqs[j] != 1 or model.nvs[j] != 1:
-                raise SceneError(
-                    fname,
+                raise self._err(
                     "robot.urdf",
                     f"joint {model.names[j]!r} has {model.nqs[j]} position variables; only one-dof "
                     "joints (revolute, prismatic) are supported",
@@ -85,83 +136,80 @@ class SceneModel:
         upper.flags.writeable = False
         self.lower = lower
         self.upper = upper
+        self._robot_frames: dict[str, int] = {}
+        for i, f in enumerate(model.frames):
+            self._robot_frames.setdefault(f.name, i)
+        self._robot_frames[WORLD] = 0
+        return gmodel
 
+    def _set_mimics(self) -> None:
         mimics: list[_Mimic] = []
-        for j, (master, mult, off) in _parse_mimics(rs.urdf).items():
+        for j, (master, mult, off) in _parse_mimics(self.spec.robot.urdf).items():
             if j in self._jidx and master in self._jidx:
                 mimics.append(_Mimic(self._jidx[j], self._jidx[master], mult, off))
         self.mimics: tuple[_Mimic, ...] = tuple(mimics)
         self._mimic_names = frozenset(self.joint_names[m.index] for m in mimics)
 
-        # robot frames and the planning group
-        self._robot_frames: dict[str, int] = {}
-        for i, f in enumerate(model.frames):
-            self._robot_frames.setdefault(f.name, i)
-        self._robot_frames[WORLD] = 0
+    def _set_group(self) -> None:
+        """The planning group (joints known, their indices) and the end effector."""
+        rs = self.spec.robot
         for i, g in enumerate(rs.group):
             if g not in self._jidx:
-                raise SceneError(
-                    fname, f"robot.group[{i}]", f"unknown joint {g!r}; robot joints: {', '.join(self.joint_names)}"
-                )
+                raise self._unknown_joint(f"robot.group[{i}]", g)
         self.group: tuple[str, ...] = rs.group
         gi = np.array([self._jidx[g] for g in rs.group], dtype=np.intp)
         gi.flags.writeable = False
         self.group_indices = gi
+        self.group_joints = GroupJoints.of(self)
         if rs.end_effector not in self._robot_frames or rs.end_effector == WORLD:
-            raise SceneError(fname, "robot.end_effector", f"unknown robot frame {rs.end_effector!r}")
+            raise self._err("robot.end_effector", f"unknown robot frame {rs.end_effector!r}")
         self.end_effector: str = rs.end_effector
-        link_names = {model.frames[g.parentFrame].name for g in gmodel.geometryObjects}
-        body_names = {f.name for f in model.frames if f.type == pin.FrameType.BODY}
+
+    def _set_gripper_and_limits(self, body_names: set[str]) -> None:
+        rs = self.spec.robot
         for i, ln in enumerate(rs.gripper_links):
             if ln not in body_names:
-                raise SceneError(fname, f"robot.gripper_links[{i}]", f"unknown robot link {ln!r}")
+                raise self._err(f"robot.gripper_links[{i}]", f"unknown robot link {ln!r}")
         self.gripper_links: frozenset[str] = frozenset(rs.gripper_links)
         for what, value in rs.limits.items():
             if isinstance(value, Mapping):
                 for j in value:
                     if j not in self._jidx:
-                        raise SceneError(
-                            fname,
-                            f"robot.limits.{what}.{j}",
-                            f"unknown joint {j!r}; robot joints: {', '.join(self.joint_names)}",
-                        )
+                        raise self._unknown_joint(f"robot.limits.{what}.{j}", j)
 
-        # named configurations
+    def _set_configurations(self) -> None:
+        """The named configurations: known joints, every joint given, within the limits."""
+        rs = self.spec.robot
         confs: dict[str, np.ndarray] = {}
         for cname, values in rs.configurations.items():
             key = f"robot.configurations.{cname}"
             unknown = [j for j in values if j not in self._jidx]
             if unknown:
-                raise SceneError(
-                    fname,
-                    f"{key}.{unknown[0]}",
-                    f"unknown joint {unknown[0]!r}; robot joints: {', '.join(self.joint_names)}",
-                )
+                raise self._unknown_joint(f"{key}.{unknown[0]}", unknown[0])
             missing = [j for j in self.joint_names if j not in values and j not in self._mimic_names]
             if missing:
-                raise SceneError(fname, key, f"missing joints: {', '.join(missing)} (every joint needs a value)")
+                raise self._err(key, f"missing joints: {', '.join(missing)} (every joint needs a value)")
             q = self.q_from_dict(values, base=np.zeros(self.nq))
             for j, v in values.items():
                 k = self._jidx[j]
                 if not (self.lower[k] - 1e-9 <= v <= self.upper[k] + 1e-9):
-                    raise SceneError(
-                        fname,
-                        f"{key}.{j}",
-                        f"value {v:g} outside the joint limits [{self.lower[k]:g}, {self.upper[k]:g}]",
+                    raise self._err(
+                        f"{key}.{j}", f"value {v:g} outside the joint limits [{self.lower[k]:g}, {self.upper[k]:g}]"
                     )
             q.flags.writeable = False
             confs[cname] = q
         self.configurations: Mapping[str, np.ndarray] = confs
         self.start_q: np.ndarray = confs[rs.start]
 
-        # environment frames
+    def _set_frames(self) -> None:
+        """The environment frames (names not the robot's, parents known) and the initial state."""
+        spec = self.spec
         self.frames: dict[str, FrameSpec] = {f.name: f for f in spec.frames}
         for f in spec.frames:
             if f.name in self._robot_frames:
-                raise SceneError(fname, f"frames[{f.index}].name", f"{f.name!r} is already a robot frame")
+                raise self._err(f"frames[{f.index}].name", f"{f.name!r} is already a robot frame")
             if f.parent not in self.frames and f.parent not in self._robot_frames:
-                raise SceneError(
-                    fname,
+                raise self._err(
                     f"frames[{f.index}].parent",
                     f"unknown parent {f.parent!r}: not 'world', a robot link or another frame",
                 )
@@ -171,24 +219,27 @@ class SceneModel:
             poses=tuple(f.pose for f in spec.frames),
         )
 
-        # collision model: robot geometries (SRDF-filtered pairs) + environment objects
+    def _add_collision_pairs(self, gmodel: pin.GeometryModel) -> list[str]:
+        """Robot pairs (less the SRDF's), environment geometries and their pairs; the owner of each geometry."""
+        rs = self.spec.robot
+        model = self.model
         n_robot = len(gmodel.geometryObjects)
         gmodel.addAllCollisionPairs()
         if rs.srdf is not None:
             try:
                 pin.removeCollisionPairs(model, gmodel, rs.srdf)
             except (ValueError, RuntimeError, OSError) as e:
-                raise SceneError(fname, "robot.srdf", f"cannot apply SRDF {rs.srdf}: {e}") from None
+                raise self._err("robot.srdf", f"cannot apply SRDF {rs.srdf}: {e}") from None
         self.n_robot_geometries = n_robot
         owners: list[str] = [model.frames[g.parentFrame].name for g in gmodel.geometryObjects]
         env_geom: dict[str, int] = {}
-        for f in spec.frames:
+        for f in self.spec.frames:
             if f.geometry is None:
                 continue
             try:
                 shape = f.geometry.make_shape()
             except Exception as e:  # coal raises plain exceptions on unreadable meshes
-                raise SceneError(fname, f"frames[{f.index}].geometry", f"cannot build geometry: {e}") from None
+                raise self._err(f"frames[{f.index}].geometry", f"cannot build geometry: {e}") from None
             go = pin.GeometryObject(f"env/{f.name}", 0, 0, pin.SE3.Identity(), shape)
             go.meshColor = np.asarray(f.geometry.color, dtype=np.float64)
             if f.geometry.mesh:
@@ -203,14 +254,15 @@ class SceneModel:
             for b in range(gmodel.ngeoms):
                 if b != a and not (b in env_ids and b > a):
                     gmodel.addCollisionPair(pin.CollisionPair(min(a, b), max(a, b)))
+        return owners
 
-        # explicit allowed pairs are removed from the model altogether
-        names_known = set(link_names) | body_names | set(self.frames)
+    def _remove_allowed_pairs(self, gmodel: pin.GeometryModel, owners: list[str], names_known: set[str]) -> None:
+        """Explicitly allowed pairs are removed from the model altogether."""
         allowed: set[frozenset[str]] = set()
-        for i, (a, b) in enumerate(spec.allowed_collisions):
+        for i, (a, b) in enumerate(self.spec.allowed_collisions):
             for j, n in enumerate((a, b)):
                 if n not in names_known:
-                    raise SceneError(fname, f"allowed_collisions[{i}][{j}]", f"unknown link or frame {n!r}")
+                    raise self._err(f"allowed_collisions[{i}][{j}]", f"unknown link or frame {n!r}")
             allowed.add(frozenset((a, b)))
         self.allowed_collisions: frozenset[frozenset[str]] = frozenset(allowed)
         if allowed:
@@ -220,10 +272,6 @@ class SceneModel:
             gmodel.removeAllCollisionPairs()
             for cp in keep:
                 gmodel.addCollisionPair(cp)
-        self.geometry_model: pin.GeometryModel = gmodel
-        self.pairs: tuple[tuple[int, int], ...] = tuple((cp.first, cp.second) for cp in gmodel.collisionPairs)
-        self.pair_names: tuple[tuple[str, str], ...] = tuple((owners[a], owners[b]) for a, b in self.pairs)
-        self.geometry_parent_joint: tuple[int, ...] = tuple(g.parentJoint for g in gmodel.geometryObjects)
 
     # -- construction
 

@@ -150,6 +150,41 @@ def _parse_robot(ctx: _Ctx, raw: Any) -> RobotSpec:
     urdf_text = r["urdf"]
     if not isinstance(urdf_text, str) or not urdf_text:
         raise ctx.err("robot.urdf", "expected a path, package:// URI or example-robot-data:NAME")
+    urdf, srdf = _robot_urdf(ctx, urdf_text)
+    if "srdf" in r:
+        srdf = _robot_srdf(ctx, r["srdf"])
+    if srdf is not None:
+        if ctx.allow is not None and not ctx.allow(Path(srdf)):
+            raise ctx.err("robot.srdf", REFUSED_MESSAGE)
+        check_file_size(ctx, Path(srdf), "robot.srdf", "SRDF")
+    group = ctx.string_list(r["group"], "robot.group")
+    if not group:
+        raise ctx.err("robot.group", "the planning group needs at least one joint")
+    if len(set(group)) != len(group):
+        dup = next(g for g in group if group.count(g) > 1)
+        raise ctx.err("robot.group", f"joint {dup!r} listed twice")
+    ee = ctx.string(r["end_effector"], "robot.end_effector")
+    gripper = ctx.string_list(r.get("gripper_links", []) or [], "robot.gripper_links")
+    confs = _parse_configurations(ctx, r["configurations"])
+    start = ctx.string(r["start"], "robot.start")
+    if start not in confs:
+        raise ctx.err("robot.start", f"no configuration named {start!r}; defined: {', '.join(confs)}")
+    limits = _parse_limits(ctx, r["limits"]) if "limits" in r else {}
+    return RobotSpec(
+        urdf=urdf,
+        srdf=srdf,
+        group=tuple(group),
+        end_effector=ee,
+        gripper_links=tuple(gripper),
+        configurations=confs,
+        start=start,
+        source=urdf_text,
+        limits=limits,
+    )
+
+
+def _robot_urdf(ctx: _Ctx, urdf_text: str) -> tuple[str, str | None]:
+    """The URDF file of ``robot.urdf`` and, for an example-robot-data short form, its SRDF."""
     srdf: str | None = None
     if urdf_text.startswith(_ERD_PREFIX):
         short = urdf_text[len(_ERD_PREFIX) :]
@@ -181,60 +216,37 @@ def _parse_robot(ctx: _Ctx, raw: Any) -> RobotSpec:
     if ctx.allow is not None and not ctx.allow(Path(urdf)):
         raise ctx.err("robot.urdf", REFUSED_MESSAGE)
     check_file_size(ctx, Path(urdf), "robot.urdf", "URDF")
-    if "srdf" in r:
-        if r["srdf"] is None:
-            srdf = None  # explicitly no SRDF, even for a short form
-        else:
-            if not isinstance(r["srdf"], str) or not r["srdf"]:
-                raise ctx.err("robot.srdf", "expected a path or package:// URI (or null for none)")
-            if r["srdf"].startswith(_ERD_PREFIX):
-                p: Path | None = (
-                    example_robot_data_share() / "example-robot-data" / "robots" / r["srdf"][len(_ERD_PREFIX) :]
-                )
-                if not p.is_file():  # type: ignore[union-attr]
-                    p = None
-            else:
-                p = ctx.resolve(r["srdf"], "robot.srdf")
-            if p is None:
-                raise ctx.err("robot.srdf", f"SRDF file not found: {_r(r['srdf'])}")
-            srdf = str(p)
-    if srdf is not None:
-        if ctx.allow is not None and not ctx.allow(Path(srdf)):
-            raise ctx.err("robot.srdf", REFUSED_MESSAGE)
-        check_file_size(ctx, Path(srdf), "robot.srdf", "SRDF")
-    group = ctx.string_list(r["group"], "robot.group")
-    if not group:
-        raise ctx.err("robot.group", "the planning group needs at least one joint")
-    if len(set(group)) != len(group):
-        dup = next(g for g in group if group.count(g) > 1)
-        raise ctx.err("robot.group", f"joint {dup!r} listed twice")
-    ee = ctx.string(r["end_effector"], "robot.end_effector")
-    gripper = ctx.string_list(r.get("gripper_links", []) or [], "robot.gripper_links")
-    confs_raw = r["configurations"]
-    if not isinstance(confs_raw, dict) or not confs_raw:
+    return urdf, srdf
+
+
+def _robot_srdf(ctx: _Ctx, raw: Any) -> str | None:
+    """The SRDF file of an explicit ``robot.srdf`` (null: none, even for a short form)."""
+    if raw is None:
+        return None
+    if not isinstance(raw, str) or not raw:
+        raise ctx.err("robot.srdf", "expected a path or package:// URI (or null for none)")
+    if raw.startswith(_ERD_PREFIX):
+        p: Path | None = example_robot_data_share() / "example-robot-data" / "robots" / raw[len(_ERD_PREFIX) :]
+        if not p.is_file():  # type: ignore[union-attr]
+            p = None
+    else:
+        p = ctx.resolve(raw, "robot.srdf")
+    if p is None:
+        raise ctx.err("robot.srdf", f"SRDF file not found: {_r(raw)}")
+    return str(p)
+
+
+def _parse_configurations(ctx: _Ctx, raw: Any) -> dict[str, dict[str, float]]:
+    if not isinstance(raw, dict) or not raw:
         raise ctx.err("robot.configurations", "expected a mapping of NAME: {JOINT: VALUE, ...}")
     confs: dict[str, dict[str, float]] = {}
-    for cname, values in confs_raw.items():
+    for cname, values in raw.items():
         key = f"robot.configurations.{cname}"
         ctx.string(cname, key)
         if not isinstance(values, dict) or not values:
             raise ctx.err(key, "expected a mapping JOINT: VALUE")
         confs[cname] = {ctx.string(j, key): ctx.number(v, f"{key}.{j}") for j, v in values.items()}
-    start = ctx.string(r["start"], "robot.start")
-    if start not in confs:
-        raise ctx.err("robot.start", f"no configuration named {start!r}; defined: {', '.join(confs)}")
-    limits = _parse_limits(ctx, r["limits"]) if "limits" in r else {}
-    return RobotSpec(
-        urdf=urdf,
-        srdf=srdf,
-        group=tuple(group),
-        end_effector=ee,
-        gripper_links=tuple(gripper),
-        configurations=confs,
-        start=start,
-        source=urdf_text,
-        limits=limits,
-    )
+    return confs
 
 
 def _limit_value(ctx: _Ctx, raw: Any, key: str, what: str) -> float:
