@@ -13,7 +13,7 @@ import click
 import orjson
 
 from tmkit_cli.planfile_cmds import load_plan_or_exit
-from tmkit_planner.checker import CLEARANCE_MODES, DEFAULT_JUMP_TOLERANCE, DEFAULT_RESOLUTION, Checker
+from tmkit_planner.checker import CLEARANCE_MODES, DEFAULT_JUMP_TOLERANCE, DEFAULT_RESOLUTION, Checker, check_plan_with
 from tmkit_planner.planfile import Plan
 from tmkit_planner.scene import (
     ConfigurationError,
@@ -127,8 +127,8 @@ def check(
         except (ValueError, ConfigurationError) as e:
             click.echo(f"{start_path or plan}: error: start configuration: {e}", err=True)
             raise SystemExit(1) from None
-    report = Checker(scene).check_plan(
-        the_plan, start=start, resolution=resolution, jump_tolerance=jump_tolerance, clearance=clearance
+    report = check_plan_with(
+        Checker(scene), the_plan, start=start, resolution=resolution, jump_tolerance=jump_tolerance, clearance=clearance
     )
     if as_json:
         d = report.to_dict()

@@ -18,7 +18,7 @@ from tmkit_executor.stream import (
     tick_offset_ns,
 )
 from tmkit_planner import planfile
-from tmkit_planner.checker import Checker
+from tmkit_planner.checker import Checker, check_plan_with
 from tmkit_planner.interp import Interpolation
 from tmkit_planner.limits import joint_limits
 from tmkit_planner.planfile import Action, MotionPlan, Plan, Reparent
@@ -111,7 +111,7 @@ def test_collisions_are_checked_along_the_interpolation_not_only_at_ticks(scene)
     v = np.array([[40.0], [40.0]])  # far out and back within the segment
     plan = Plan([MotionPlan(names, w, times=[0.0, 1.0], velocities=v)])
     ck = Checker(scene)
-    assert ck.check_plan(plan).ok  # the polyline is fine
+    assert check_plan_with(ck, plan).ok  # the polyline is fine
     s = build_schedule(scene, plan, rate=1.0)  # only two ticks: both at the waypoints
     assert all(ck.is_valid(s.positions[k], s.states[0]) for k in range(len(s)))
     r = check_schedule_path(s, ck, 0.01)

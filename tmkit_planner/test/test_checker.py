@@ -10,7 +10,7 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from tmkit_planner.checker import Checker, check_plan, start_configuration
+from tmkit_planner.checker import Checker, check_plan, check_plan_with, start_configuration
 from tmkit_planner.planfile import Action, MotionPlan, Plan, Reparent, parse_file
 from tmkit_planner.scene import ConfigurationError, ReparentError, load_scene
 
@@ -354,7 +354,7 @@ def test_violation_between_free_waypoints_is_found(panda):
     q_a = panda.q_from_dict(start)
     q_b = panda.q_from_dict({"panda_joint1": 2.8}, base=q_a)
     assert c.is_valid(q_a) and c.is_valid(q_b)  # both ends free, the sweep passes the table
-    r = c.check_plan(Plan([MotionPlan(("panda_joint1",), np.array([[-2.8], [2.8]]))]), start=start)
+    r = check_plan_with(c, Plan([MotionPlan(("panda_joint1",), np.array([[-2.8], [2.8]]))]), start=start)
     assert not r.ok and (r.op_index, r.waypoint_index) == (0, 0)
     assert 0.2 < r.parameter < 0.8
     assert any("table" in v for v in r.violations)
@@ -382,12 +382,12 @@ def test_ur5_plan_with_held_block(ur5):
             MotionPlan(("wrist_3_joint",), np.array([[0.0], [1.0]])),
         ]
     )
-    r = Checker(ur5).check_plan(plan)
+    r = check_plan_with(Checker(ur5), plan)
     assert r.ok and r.motions == 2 and r.final_q[0] == 0.3 and r.final_q[5] == 1.0
     down = Plan(
         [MotionPlan(("shoulder_lift_joint",), np.array([[q[1]], [0.0]]))]
     )  # swing the arm down to the floor/table
-    r = Checker(ur5).check_plan(down)
+    r = check_plan_with(Checker(ur5), down)
     assert not r.ok and any(("floor" in v) or ("table" in v) or ("block" in v) for v in r.violations)
 
 

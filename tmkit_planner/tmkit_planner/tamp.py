@@ -35,7 +35,7 @@ from typing import Any
 import numpy as np
 
 from . import task as tasklib
-from .checker import Checker, start_configuration
+from .checker import Checker, check_plan_with, start_configuration
 from .fd import make_task_planner
 from .motion import MotionPlanner
 from .planfile import Action, MotionPlan, Op, Plan, Reparent
@@ -327,7 +327,7 @@ def plan_tamp(
         plan = Plan(list(final.ops))
         tc = time.perf_counter()
         # validity only (every interpolated state, full meshes); no clearance distances
-        report = checker.check_plan(plan, start=q0, state=state0, resolution=opts.resolution, clearance="none")
+        report = check_plan_with(checker, plan, start=q0, state=state0, resolution=opts.resolution, clearance="none")
         stats.check_time += time.perf_counter() - tc
         if not report.ok:
             # map the failing op back to its action and learn from it

@@ -89,7 +89,7 @@ def walk(
             yield WalkStep(i, op, q, st, q, st, action, action_index)
         elif isinstance(op, Reparent):
             if checker is None:
-                from .checker import Checker
+                from .checker.core import Checker
 
                 checker = Checker(scene)
             try:

@@ -48,7 +48,7 @@ from visualization_msgs.msg import MarkerArray
 from tmkit_msgs.action import ExecutePlan
 from tmkit_msgs.msg import ActionEvent, CheckReport, Reparent, TaskMotionPlan
 from tmkit_planner import planfile
-from tmkit_planner.checker import DEFAULT_JUMP_TOLERANCE, DEFAULT_RESOLUTION, Checker
+from tmkit_planner.checker import DEFAULT_JUMP_TOLERANCE, DEFAULT_RESOLUTION, Checker, check_plan_with
 from tmkit_planner.guard import RequestGuard, RequestRefused
 from tmkit_planner.planfile import Plan, PlanFileError
 from tmkit_planner.planstart import StartHeaderMismatch, settle_start_header
@@ -579,7 +579,8 @@ class ExecutorNode(Node):
         job.schedule = schedule
         # 3. limits, collisions and jumps along the whole plan
         min_distance: float | None = None
-        pre = self.checker.check_plan(
+        pre = check_plan_with(
+            self.checker,
             plan,
             start=q0,
             state=st0,

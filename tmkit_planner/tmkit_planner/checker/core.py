@@ -1,0 +1,417 @@
+"""The Checker: per-caller scratch data of a scene model, and its single-state queries."""
+
+from __future__ import annotations
+
+import math
+import warnings
+from collections.abc import Sequence
+from typing import Any
+
+import coal
+import numpy as np
+import pinocchio as pin
+
+from .. import bounds
+from ..scene.errors import ReparentError
+from ..scene.model import SceneModel
+from ..scene.spec import WORLD
+from ..scene.state import SceneState
+from .motions import MotionChecks
+from .results import _FIRST_CHUNK, Clearance, StateCheck, _dedupe
+
+#: Pairs whose covering spheres overlap in more than this fraction of random
+#: configurations are checked exactly on their own instead of by the filter.
+HARD_PAIR_RATE = 0.5
+#: Random configurations (fixed seed) the rate is measured on.
+HARD_PAIR_SAMPLES = 64
+
+
+class Checker(MotionChecks):
+    """Per-caller scratch data and queries for one :class:`SceneModel`.
+
+    ``prefilter=False`` turns the bounding-volume filter off (every state goes
+    to the full-mesh check; the answers are the same, only slower): the
+    reference for benchmarks and tests.
+
+    Not thread-safe itself; use one Checker per thread.  Every query takes an
+    optional ``state``; without it the last state set (initially the scene's
+    initial state) is used.  Switching state costs a little (pair
+    classification and the once-per-state checks) and is cached.
+    """
+
+    def __init__(self, scene: SceneModel, state: SceneState | None = None, prefilter: bool = True):
+        self.scene = scene
+        self.model = scene.model
+        self.data = scene.model.createData()
+        self.geometry_model = scene.geometry_model.copy()
+        self.geometry_data = pin.GeometryData(self.geometry_model)
+        _no_warm_start(self.geometry_data)
+        self._n_pairs = len(scene.pairs)
+        self._state: SceneState | None = None
+        self._static_collisions: list[tuple[str, str]] = []
+        self._tolerant_active: list[int] = []
+        self._active: np.ndarray = np.zeros(self._n_pairs, dtype=bool)
+        self._has_clearance_pairs = False
+        self._broadphase: Any = None
+        # bounding-volume prefilter (None when the model has joints it does not support)
+        self._filter: bounds.PairFilter | None = None
+        self._use_filter = prefilter and bounds.supported(self.model)
+        self._robot_covers: dict[int, tuple[np.ndarray, np.ndarray]] = {}
+        self._hard_pairs: list[int] = []
+        self._sample: np.ndarray | None = None
+        self._kin: dict | None = None
+        self.set_state(scene.initial_state if state is None else state)
+
+    # ------------------------------------------------------------------ state
+
+    @property
+    def state(self) -> SceneState:
+        """The scene state the Checker is currently set to."""
+        assert self._state is not None
+        return self._state
+
+    def _anchor(self, state: SceneState, name: str) -> tuple[int, pin.SE3, str]:
+        """(joint, placement in joint, robot frame or 'world') of environment frame ``name``."""
+        scene = self.scene
+        T = pin.SE3.Identity()
+        cur = name
+        seen = 0
+        while cur in scene.frames:
+            T = state.pose(cur) * T
+            cur = state.parent(cur)
+            seen += 1
+            if seen > len(scene.frames):
+                raise ReparentError(f"frame tree has a cycle through {name!r}")
+        if cur == WORLD:
+            return 0, T, WORLD
+        f = self.model.frames[scene.robot_frame_id(cur)]
+        return int(f.parentJoint), f.placement * T, cur
+
+    def set_state(self, state: SceneState) -> None:
+        """Make ``state`` current: place environment geometries, classify pairs,
+        and run the once-per-state checks of configuration-independent pairs."""
+        if state is self._state or (self._state is not None and state == self._state):
+            return
+        scene = self.scene
+        gm, gd = self.geometry_model, self.geometry_data
+        anchors = list(scene.geometry_parent_joint)
+        carrier: dict[str, str] = {}  # held env frame -> robot frame it hangs from
+        for name in scene.frames:
+            joint, placement, top = self._anchor(state, name)
+            if top != WORLD:
+                carrier[name] = top
+            g = scene.env_geometry.get(name)
+            if g is not None:
+                go = gm.geometryObjects[g]
+                go.parentJoint = joint
+                go.placement = placement
+                anchors[g] = joint
+        held_from = dict(state.grasped_from)
+        tol = scene.contact_tolerance
+        frames = scene.frames
+        active = np.zeros(self._n_pairs, dtype=bool)
+        static: list[int] = []
+        tolerant_active: list[int] = []
+        n_robot = scene.n_robot_geometries
+        for k, ((ga, gb), (na, nb)) in enumerate(zip(scene.pairs, scene.pair_names, strict=True)):
+            a_env, b_env = ga >= n_robot, gb >= n_robot
+            margin = 0.0
+            allowed = False
+            if a_env != b_env:
+                obj, link = (na, nb) if a_env else (nb, na)
+                if obj in carrier and (link in scene.gripper_links or link == carrier[obj]):
+                    allowed = True
+            elif (
+                a_env
+                and b_env
+                and (
+                    state.parent(na) == nb
+                    or state.parent(nb) == na
+                    or held_from.get(na) == nb
+                    or held_from.get(nb) == na
+                    or (na in carrier and frames[nb].types & {"surface", "stackable"})
+                    or (nb in carrier and frames[na].types & {"surface", "stackable"})
+                )
+            ):
+                margin = -tol
+            gd.collisionRequests[k].security_margin = margin
+            if allowed:
+                continue
+            if anchors[ga] == anchors[gb]:
+                static.append(k)
+            else:
+                active[k] = True
+                if margin != 0.0:
+                    tolerant_active.append(k)
+        for k in range(self._n_pairs):
+            if active[k]:
+                gd.activateCollisionPair(k)
+            else:
+                gd.deactivateCollisionPair(k)
+        self._active = active
+        self._tolerant_active = tolerant_active
+        self._has_clearance_pairs = int(active.sum()) > len(tolerant_active)
+        # rebuilt per state so that it sees the new placements and pair flags
+        self._broadphase = pin.BroadPhaseManager_DynamicAABBTreeCollisionManager(self.model, gm, gd)
+        self._filter = self._make_filter(active) if self._use_filter else None
+        # configuration-independent pairs: any configuration gives the same answer
+        pin.updateGeometryPlacements(self.model, self.data, gm, gd, self.scene.start_q)
+        coll: list[tuple[str, str]] = []
+        for k in static:
+            if pin.computeCollision(gm, gd, k):
+                coll.append(scene.pair_names[k])
+        self._static_collisions = _dedupe(coll)
+        self._state = state
+
+    def _make_filter(self, active: np.ndarray) -> bounds.PairFilter:
+        """The bounding-volume filter for the current placements and active pairs."""
+        scene, gm, gd = self.scene, self.geometry_model, self.geometry_data
+        n_robot = scene.n_robot_geometries
+        covers, joints, boxes = [], [], []
+        for g, go in enumerate(gm.geometryObjects):
+            if g < n_robot:
+                cover = self._robot_covers.get(g)
+                if cover is None:
+                    cover = self._robot_covers[g] = bounds.sphere_cover(go.geometry, go.placement)
+            else:
+                cover = bounds.sphere_cover(go.geometry, go.placement)
+            covers.append(cover)
+            joints.append(int(go.parentJoint))
+            if isinstance(go.geometry, coal.Box):
+                pl = go.placement
+                boxes.append(
+                    (
+                        pl.rotation.copy(),
+                        pl.translation.copy(),
+                        np.asarray(go.geometry.halfSide, dtype=np.float64).copy(),
+                    )
+                )
+            else:
+                boxes.append(None)
+        ks = np.flatnonzero(active).tolist()
+        pairs = [(scene.pairs[k][0], scene.pairs[k][1], float(gd.collisionRequests[k].security_margin)) for k in ks]
+        if self._kin is None:
+            self._kin = bounds.kinematic_tables(self.model)
+        flt = bounds.PairFilter(self.model, covers, joints, boxes, pairs, self._kin)
+        # pairs whose covers overlap in most configurations (a link resting just
+        # above the floor, say) would flag nearly every state: they leave the
+        # filter and get the exact check of their own (see _hard_pairs_ok)
+        if self._sample is None:
+            self._sample = np.ascontiguousarray(scene.random_q(np.random.default_rng(0), HARD_PAIR_SAMPLES))
+        rates = flt.pair_hit_rates(self._sample)
+        hard = [i for i, r in enumerate(rates) if r > HARD_PAIR_RATE]
+        self._hard_pairs = [ks[i] for i in hard]
+        if hard:
+            keep = [i for i in range(len(ks)) if i not in set(hard)]
+            flt = bounds.PairFilter(self.model, covers, joints, boxes, [pairs[i] for i in keep], self._kin)
+        return flt
+
+    def _hard_pairs_ok(self, q: np.ndarray) -> bool:
+        """Exact check of the pairs the filter leaves out, at ``q``."""
+        gm, gd = self.geometry_model, self.geometry_data
+        pin.updateGeometryPlacements(self.model, self.data, gm, gd, q)
+        return all(not pin.computeCollision(gm, gd, k) for k in self._hard_pairs)
+
+    # ------------------------------------------------------------------ poses
+
+    def frame_pose(self, name: str, q: np.ndarray, state: SceneState | None = None) -> pin.SE3:
+        """World pose of a robot frame, ``world`` or an environment frame at ``q``."""
+        state = self.state if state is None else state
+        q = self.scene.check_q(q)
+        pin.forwardKinematics(self.model, self.data, q)
+        return self._pose_after_fk(name, state)
+
+    def _pose_after_fk(self, name: str, state: SceneState) -> pin.SE3:
+        if name in self.scene.frames:
+            joint, placement, _ = self._anchor(state, name)
+            return self.data.oMi[joint] * placement
+        fid = self.scene.robot_frame_id(name)
+        return pin.updateFramePlacement(self.model, self.data, fid).copy()
+
+    def reparent(self, state: SceneState, q: np.ndarray, frame: str, new_parent: str) -> SceneState:
+        """The state with ``frame`` under ``new_parent``, keeping its world pose at ``q``.
+
+        Moving an object under a robot frame (directly or via an object the
+        robot holds) grasps it: the frame it was on is remembered in
+        ``grasped_from`` (contact with it stays allowed until it is placed).
+        Moving it under a frame that does not hang from the robot places it.
+        Raises :class:`ReparentError` for unknown frames, fixed (not
+        ``moveable``) frames and cycles.
+        """
+        self.scene.check_reparent(state, frame, new_parent)
+        q = self.scene.check_q(q)
+        pin.forwardKinematics(self.model, self.data, q)
+        world_frame = self._pose_after_fk(frame, state)
+        world_parent = self._pose_after_fk(new_parent, state) if new_parent != WORLD else pin.SE3.Identity()
+        rel = world_parent.inverse() * world_frame
+        # does the new parent hang from the robot?
+        cur = new_parent
+        while cur in self.scene.frames:
+            cur = state.parent(cur)
+        held = cur != WORLD
+        grasped_from: str | None = None
+        if held:
+            grasped_from = state.held_from(frame)
+            if grasped_from is None:
+                old = state.parent(frame)
+                grasped_from = old if old in self.scene.frames else None
+        new_state = state.with_parent(frame, new_parent, rel, grasped_from=grasped_from)
+        return new_state
+
+    # ------------------------------------------------------------------ single states
+
+    def is_valid(self, q: np.ndarray, state: SceneState | None = None) -> bool:
+        """True when ``q`` is within the joint limits and collision-free.
+
+        The fast path for planners: no distances, stops at the first
+        collision.  ``q`` must be a float64 vector of length ``scene.nq``.
+        """
+        if state is not None and state is not self._state:
+            self.set_state(state)
+        if self._static_collisions:
+            return False
+        scene = self.scene
+        if (q < scene.lower).any() or (q > scene.upper).any():
+            return False
+        f = self._filter
+        if f is not None and not f.maybe_colliding_one(q):
+            return not self._hard_pairs or self._hard_pairs_ok(q)
+        return not pin.computeCollisions(self.model, self.data, self._broadphase, q, True)
+
+    def states_valid(self, states: np.ndarray, state: SceneState | None = None) -> np.ndarray:
+        """:meth:`is_valid` for each row of ``states`` ``(n, nq)``: a boolean array."""
+        if state is not None and state is not self._state:
+            self.set_state(state)
+        Q = np.ascontiguousarray(states, dtype=np.float64)
+        n = Q.shape[0]
+        if self._static_collisions:
+            return np.zeros(n, dtype=bool)
+        ok = ~((self.scene.lower > Q) | (self.scene.upper < Q)).any(axis=1)
+        rows = np.flatnonzero(ok)
+        f = self._filter
+        if f is not None:
+            flagged = f.maybe_colliding(Q[rows])
+            if self._hard_pairs:
+                for k in rows[~flagged].tolist():
+                    ok[k] = self._hard_pairs_ok(Q[k])
+            rows = rows[flagged]
+        model, data, bp = self.model, self.data, self._broadphase
+        for k in rows.tolist():
+            if pin.computeCollisions(model, data, bp, Q[k], True):
+                ok[k] = False
+        return ok
+
+    def all_valid(
+        self, states: np.ndarray, order: Sequence[int] | None = None, state: SceneState | None = None
+    ) -> bool:
+        """True when every row of ``states`` is valid (:meth:`is_valid`); stops at
+        the first invalid one.  ``order``: the order in which the rows the
+        filter cannot pass are checked exactly (default: row order), e.g. a
+        bisection order that finds a collision in the middle of a motion early."""
+        if state is not None and state is not self._state:
+            self.set_state(state)
+        if self._static_collisions:
+            return False
+        Q = np.ascontiguousarray(states, dtype=np.float64)
+        if ((self.scene.lower > Q) | (self.scene.upper < Q)).any():
+            return False
+        f = self._filter
+        model, data, bp = self.model, self.data, self._broadphase
+        n = Q.shape[0]
+        if f is None:
+            for k in order if order is not None else range(n):
+                if pin.computeCollisions(model, data, bp, Q[k], True):
+                    return False
+            return True
+        idx = np.asarray(order, dtype=np.intp) if order is not None else np.arange(n)
+        hard = self._hard_pairs
+        # growing chunks in the given order: an invalid motion is usually
+        # rejected after a few states, a valid one costs few filter calls
+        a, size = 0, _FIRST_CHUNK
+        while a < idx.size:
+            rows = idx[a : a + size]
+            flagged = f.maybe_colliding(Q[rows])
+            for k, fl in zip(rows.tolist(), flagged.tolist(), strict=True):
+                if fl:
+                    if pin.computeCollisions(model, data, bp, Q[k], True):
+                        return False
+                elif hard and not self._hard_pairs_ok(Q[k]):
+                    return False
+            a += size
+            size *= 4
+        return True
+
+    def collisions(self, q: np.ndarray, state: SceneState | None = None) -> list[tuple[str, str]]:
+        """Every colliding pair at ``q`` as (name, name), deduplicated."""
+        if state is not None:
+            self.set_state(state)
+        q = self.scene.check_q(q)
+        out = list(self._static_collisions)
+        gd = self.geometry_data
+        # the broad phase answers "any collision?" fast; name pairs only when there is one
+        if not pin.computeCollisions(self.model, self.data, self._broadphase, q, True):
+            return out
+        if pin.computeCollisions(self.model, self.data, self.geometry_model, gd, q, False):
+            names = self.scene.pair_names
+            results = gd.collisionResults
+            for k in np.flatnonzero(self._active).tolist():
+                if results[k].isCollision():
+                    out.append(names[k])
+        return _dedupe(out)
+
+    def clearance(self, q: np.ndarray, state: SceneState | None = None) -> Clearance:
+        """Minimum distance over the configuration-dependent, non-touching pairs.
+
+        Allowed pairs, configuration-independent pairs and pairs that may
+        touch (rule 3 of the module docstring) are left out; ``inf`` when no
+        pair is left.  The distance is 0 or negative when a pair collides.
+        """
+        if state is not None:
+            self.set_state(state)
+        q = self.scene.check_q(q)
+        gm, gd = self.geometry_model, self.geometry_data
+        if not self._has_clearance_pairs:
+            return Clearance(math.inf, None)
+        for k in self._tolerant_active:
+            gd.deactivateCollisionPair(k)
+        try:
+            k = pin.computeDistances(self.model, self.data, gm, gd, q)
+        finally:
+            for j in self._tolerant_active:
+                gd.activateCollisionPair(j)
+        if k < 0 or k >= self._n_pairs:
+            return Clearance(math.inf, None)
+        return Clearance(float(gd.distanceResults[k].min_distance), self.scene.pair_names[k])
+
+    def check(self, q: np.ndarray, state: SceneState | None = None, distance: bool = False) -> StateCheck:
+        """Every violation at ``q``: joint limits, then collisions (named).
+
+        With ``distance=True`` the clearance is computed too.
+        """
+        if state is not None:
+            self.set_state(state)
+        q = self.scene.check_q(q)
+        violations = self.scene.limit_violations(q)
+        violations += [f"collision {a} <-> {b}" for a, b in self.collisions(q)]
+        res = StateCheck(ok=not violations, violations=violations)
+        if distance:
+            c = self.clearance(q)
+            res.min_distance, res.closest_pair = c.distance, c.pair
+        return res
+
+
+def _no_warm_start(gd: Any) -> None:
+    """Make every collision query of ``gd`` independent of the queries before it.
+
+    Pinocchio's GeometryData warm-starts GJK with the previous query's result
+    (coal's cached guess).  At an exact face-to-face contact (a block lifted off
+    the block it stood on) a stale guess can make EPA fail and report a collision
+    with depth -DBL_MAX that a fresh query does not see, so the same state was
+    valid or not depending on what the checker had checked before.  A fixed
+    initial guess gives every caller (planner, executor, monitor) the same answer.
+    """
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", DeprecationWarning)  # coal: use gjk_initial_guess instead
+        for req in gd.collisionRequests:
+            req.enable_cached_gjk_guess = False
+            req.gjk_initial_guess = coal.GJKInitialGuess.DefaultGuess

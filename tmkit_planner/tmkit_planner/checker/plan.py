@@ -1,0 +1,207 @@
+"""Whole-plan checking: walk a plan (reparents applied) and check every state; the report."""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from ..planfile import Action, MotionPlan, Plan, Reparent
+from ..scene.errors import ConfigurationError
+from ..scene.model import SceneModel
+from ..scene.state import SceneState
+from ..walk import WalkError, walk
+from .core import Checker
+from .results import DEFAULT_JUMP_TOLERANCE, DEFAULT_RESOLUTION, Clearance, _check_clearance_mode
+
+
+@dataclass
+class CheckReport:
+    """Result of checking a whole plan (first violation only).
+
+    ``op_index`` is the index of the failing op in ``Plan.ops`` (None when the
+    plan is valid, or when the start configuration itself is invalid);
+    ``waypoint_index``/``parameter`` locate the state inside a motion (see
+    :class:`MotionCheck`).  ``min_distance`` is the smallest clearance over
+    the states where it was computed (None: not computed).  ``final_q`` and
+    ``final_state`` are where the walk stopped.
+    """
+
+    ok: bool
+    op_index: int | None
+    waypoint_index: int | None
+    parameter: float | None
+    violations: list[str]
+    states_checked: int
+    min_distance: float | None
+    motions: int
+    closest_pair: tuple[str, str] | None = None
+    configuration: dict[str, float] | None = None
+    ops: int = 0
+    resolution: float = DEFAULT_RESOLUTION
+    final_q: np.ndarray | None = field(default=None, repr=False)
+    final_state: SceneState | None = field(default=None, repr=False)
+
+    def to_dict(self) -> dict[str, Any]:
+        """A JSON-ready dict (``min_distance`` is None when not computed)."""
+        md = self.min_distance
+        return {
+            "ok": self.ok,
+            "op_index": self.op_index,
+            "waypoint_index": self.waypoint_index,
+            "parameter": self.parameter,
+            "violations": list(self.violations),
+            "states_checked": self.states_checked,
+            "motions": self.motions,
+            "ops": self.ops,
+            "min_distance": None if md is None or not math.isfinite(md) else md,
+            "closest_pair": list(self.closest_pair) if self.closest_pair else None,
+            "configuration": self.configuration,
+            "resolution": self.resolution,
+        }
+
+    def summary(self) -> str:
+        """One human-readable paragraph."""
+        md = (
+            "n/a" if self.min_distance is None or not math.isfinite(self.min_distance) else f"{self.min_distance:.4f} m"
+        )
+        if self.ok:
+            pair = f" ({self.closest_pair[0]} <-> {self.closest_pair[1]})" if self.closest_pair else ""
+            return (
+                f"plan valid: {self.motions} motions, {self.states_checked} states checked at "
+                f"resolution {self.resolution:g}, minimum clearance {md}{pair}"
+            )
+        where = "start configuration" if self.op_index is None else f"op {self.op_index}"
+        if self.waypoint_index is not None:
+            where += f", waypoint {self.waypoint_index}"
+            if self.parameter:
+                where += f" + {self.parameter:.4g} toward waypoint {self.waypoint_index + 1}"
+        lines = [f"plan invalid at {where}:"] + [f"  {v}" for v in self.violations]
+        lines.append(f"({self.states_checked} states checked, {self.motions} motions before the violation)")
+        return "\n".join(lines)
+
+
+def start_configuration(scene: SceneModel, start: Any = None) -> np.ndarray:
+    """The full start configuration from None (the scene's), a vector,
+    ``{joint: value}`` or a one-waypoint :class:`Plan` (TMKit's ``q0.tmp``).
+
+    Joints a dict or plan does not name keep the scene's start value.
+    Raises :class:`ConfigurationError`.
+    """
+    if start is None:
+        return scene.start_q.copy()
+    if isinstance(start, Plan):
+        try:
+            values = start.configuration()
+        except ValueError as e:
+            raise ConfigurationError(str(e)) from None
+        return scene.q_from_dict(values)
+    if isinstance(start, Mapping):
+        return scene.q_from_dict(start)
+    return scene.check_q(start).copy()
+
+
+def check_plan_with(
+    checker: Checker,
+    plan: Plan,
+    start: Any = None,
+    state: SceneState | None = None,
+    resolution: float = DEFAULT_RESOLUTION,
+    jump_tolerance: float = DEFAULT_JUMP_TOLERANCE,
+    clearance: str = "waypoints",
+) -> CheckReport:
+    """Walk ``plan`` from ``start`` (see :func:`start_configuration`) and ``state``
+    (default: the scene's initial state) with ``checker``, applying reparents and
+    checking every motion; stop at the first violation.
+
+    ``clearance`` says where the reported minimum distance is computed:
+    ``"waypoints"`` (default: the start, every waypoint and every state
+    after a reparent), ``"states"`` (every checked state, slow with full
+    meshes) or ``"none"``.  Collision checking itself always covers every
+    interpolated state.
+    """
+    _check_clearance_mode(clearance)
+    scene = checker.scene
+    q = start_configuration(scene, start)
+    st = scene.initial_state if state is None else state
+    checker.set_state(st)
+    n_motions = 0
+    total = 0
+    best = Clearance(math.inf, None)
+
+    def report(
+        ok: bool, op: int | None, wp: int | None, t: float | None, viol: list[str], qv: np.ndarray | None
+    ) -> CheckReport:
+        md = best.distance if best.pair is not None else None
+        return CheckReport(
+            ok=ok,
+            op_index=op,
+            waypoint_index=wp,
+            parameter=t,
+            violations=viol,
+            states_checked=total,
+            min_distance=md,
+            motions=n_motions,
+            closest_pair=best.pair,
+            configuration=None if qv is None else scene.q_to_dict(qv),
+            ops=len(plan.ops),
+            resolution=resolution,
+            final_q=q.copy(),
+            final_state=st,
+        )
+
+    want = clearance != "none"
+    sc = checker.check(q, distance=want)
+    total += 1
+    if not sc.ok:
+        return report(False, None, None, None, [f"start configuration: {v}" for v in sc.violations], q)
+    if sc.min_distance is not None and sc.closest_pair is not None:
+        best = Clearance(sc.min_distance, sc.closest_pair)
+    steps = walk(scene, plan, start_q=q, start_state=st, checker=checker)
+    while True:
+        try:
+            step = next(steps, None)
+        except WalkError as e:  # a reparent of an unknown or fixed frame, unknown motion variables
+            return report(False, e.op_index, None, None, [str(e.error if e.error is not None else e.message)], None)
+        if step is None:
+            break
+        i, op = step.index, step.op
+        if isinstance(op, Action):
+            continue
+        if isinstance(op, Reparent):
+            st = step.state_after
+            checker.set_state(st)
+            sc = checker.check(q, distance=want)
+            total += 1
+            if not sc.ok:
+                return report(False, i, None, None, [f"after reparent: {v}" for v in sc.violations], q)
+            if sc.min_distance is not None and sc.closest_pair is not None and sc.min_distance < best.distance:
+                best = Clearance(sc.min_distance, sc.closest_pair)
+            continue
+        assert isinstance(op, MotionPlan)
+        mc = checker.check_motion(op, q, resolution=resolution, jump_tolerance=jump_tolerance, clearance=clearance)
+        total += mc.states_checked
+        if mc.min_distance is not None and mc.closest_pair is not None and mc.min_distance < best.distance:
+            best = Clearance(mc.min_distance, mc.closest_pair)
+        if not mc.ok:
+            return report(False, i, mc.waypoint_index, mc.parameter, mc.violations, mc.q_violation)
+        n_motions += 1
+        q = step.q_after
+    return report(True, None, None, None, [], None)
+
+
+def check_plan(
+    scene: SceneModel,
+    plan: Plan,
+    start: Any = None,
+    resolution: float = DEFAULT_RESOLUTION,
+    jump_tolerance: float = DEFAULT_JUMP_TOLERANCE,
+    clearance: str = "waypoints",
+) -> CheckReport:
+    """Check ``plan`` with a fresh :class:`Checker` (see :func:`check_plan_with`)."""
+    return check_plan_with(
+        Checker(scene), plan, start=start, resolution=resolution, jump_tolerance=jump_tolerance, clearance=clearance
+    )
