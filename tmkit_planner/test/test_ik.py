@@ -61,7 +61,7 @@ def test_pregrasp_above_each_block(panda, block):
     T = ik.frame_pose(sol.q)
     assert T.rotation[:, 2] == pytest.approx([0, 0, -1], abs=1e-3)
     top = object_top(checker, block, q0)
-    assert T.translation == pytest.approx(top.center + [0, 0, 0.1], abs=1e-3)
+    assert T.translation == pytest.approx(top.center + np.array([0.0, 0.0, 0.1]), abs=1e-3)
     # fingers untouched
     assert sol.q[7:] == pytest.approx(q0[7:])
 
@@ -139,7 +139,7 @@ def test_ik_respects_attached_objects(panda):
     assert checker.check(sol.q, held).ok
     T = checker.frame_pose("block_c", sol.q, held)
     top_b = object_top(checker, "block_b", q0, scene.initial_state)
-    assert T.translation == pytest.approx(top_b.center + [0, 0, 0.025], abs=1e-3)
+    assert T.translation == pytest.approx(top_b.center + np.array([0.0, 0.0, 0.025]), abs=1e-3)
     assert T.rotation[:, 2] == pytest.approx([0, 0, 1], abs=1e-3)
     # a pose that puts the held block into the table is refused, naming it
     inside = pin.SE3(poses[0].rotation, poses[0].translation - np.array([0, 0, 0.07]))

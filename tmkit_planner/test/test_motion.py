@@ -176,7 +176,7 @@ def test_holding_an_object(panda):
     qg = mp.solve_ik(g.pose, q0).q
     held = checker.reparent(scene.initial_state, qg, "block_c", scene.end_effector)
     R = top_down_rotation(g.yaw)
-    q_lift = mp.solve_ik(pin.SE3(R, g.pose.translation + [0, 0, 0.15]), qg, state=held).q
+    q_lift = mp.solve_ik(pin.SE3(R, g.pose.translation + np.array([0.0, 0.0, 0.15])), qg, state=held).q
     target = pin.SE3(R, np.array([0.5, -0.15, 0.33]))  # block_c just above block_b
     res = mp.plan_to_pose(q_lift, target, state=held)
     assert res.ok, res.message
@@ -219,9 +219,9 @@ def test_joint_trajectory_limits_and_waypoints(panda, around):
 
 
 def mp_to_msg(timed):
-    from tmkit_planner.motion import to_joint_trajectory
+    from tmkit_planner.ros.planmsg import motion_to_trajectory
 
-    return to_joint_trajectory(timed)
+    return motion_to_trajectory(timed)
 
 
 def test_ur5(around):

@@ -158,7 +158,7 @@ def test_unknown_allow_collision_name_is_located(tmp_path):
 
 
 def test_robray_without_robot_says_what_to_add():
-    with pytest.raises(SceneError, match="no robot: a .robray scene names none"):
+    with pytest.raises(SceneError, match=r"no robot: a \.robray scene names none"):
         parse_scene_args([str(DATA / "stack.robray")])
 
 
@@ -189,7 +189,8 @@ def test_partial_goal_scene_constrains_only_named_frames(tmp_path):
     assert sem.goal_from_scene(w, g) == "(and (on block_a block_b) (on block_b block_c))"
     only_b = tmp_path / "b.robray"
     only_b.write_text(
-        "frame block_b { parent block_c; translation [0, 0, .05]; geometry { shape box; dimension [.05,.05,.05]; isa moveable; } }\n"
+        "frame block_b { parent block_c; translation [0, 0, .05]; "
+        "geometry { shape box; dimension [.05,.05,.05]; isa moveable; } }\n"
     )
     g2 = load_goal_scene(["panda_blocks"], [str(only_b)])
     assert sem.goal_from_scene(w, g2) == "(and (on block_b block_c))"
@@ -212,7 +213,7 @@ def test_robot_from_urdf_follows_the_grasp_frames_chain():
 
 
 def test_start_outside_limits_in_the_group_is_an_error():
-    with pytest.raises(SceneError, match="start value 2.5 of joint 'right_s0' is outside its URDF limits"):
+    with pytest.raises(SceneError, match=r"start value 2\.5 of joint 'right_s0' is outside its URDF limits"):
         robot_from_urdf(BAXTER, grasp_link="right_endpoint", start={"right_s0": 2.5})
 
 

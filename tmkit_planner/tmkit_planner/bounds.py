@@ -170,33 +170,33 @@ _HDR = 6 + len(_I_NAMES) + len(_F_NAMES)  # nj, n_sph, n_box, n_pairs, n_members
 
 
 @njit(cache=True, nogil=True)
-def _run(Q, I, F, out, counts, R, P, C, count):  # pragma: no cover - compiled
+def _run(Q, IT, FT, out, counts, R, P, C, count):  # pragma: no cover - compiled
     """For each row of ``Q``: ``out[n]`` = some pair's covers overlap (stops at
     the first), or with ``count`` every pair's overlaps added to ``counts``."""
-    nj, ns, npairs = I[0], I[1], I[3]
+    nj, ns, npairs = IT[0], IT[1], IT[3]
     o = 6
-    o_par, o_iq, o_kind, o_sj = I[o], I[o + 1], I[o + 2], I[o + 3]
+    o_par, o_iq, o_kind, o_sj = IT[o], IT[o + 1], IT[o + 2], IT[o + 3]
     o_pk, o_ca, o_cb, o_a0, o_a1, o_b0, o_b1, o_mem = (
-        I[o + 4],
-        I[o + 5],
-        I[o + 6],
-        I[o + 7],
-        I[o + 8],
-        I[o + 9],
-        I[o + 10],
-        I[o + 11],
+        IT[o + 4],
+        IT[o + 5],
+        IT[o + 6],
+        IT[o + 7],
+        IT[o + 8],
+        IT[o + 9],
+        IT[o + 10],
+        IT[o + 11],
     )
     o = 6 + 12
     o_ax, o_R0, o_p0, o_sc, o_r, o_bR, o_bp, o_bh, o_m = (
-        I[o],
-        I[o + 1],
-        I[o + 2],
-        I[o + 3],
-        I[o + 4],
-        I[o + 5],
-        I[o + 6],
-        I[o + 7],
-        I[o + 8],
+        IT[o],
+        IT[o + 1],
+        IT[o + 2],
+        IT[o + 3],
+        IT[o + 4],
+        IT[o + 5],
+        IT[o + 6],
+        IT[o + 7],
+        IT[o + 8],
     )
     for n in range(Q.shape[0]):
         # forward kinematics
@@ -205,14 +205,14 @@ def _run(Q, I, F, out, counts, R, P, C, count):  # pragma: no cover - compiled
                 R[0, i, k] = 1.0 if i == k else 0.0
             P[0, i] = 0.0
         for j in range(1, nj):
-            par = I[o_par + j]
-            q = Q[n, I[o_iq + j]]
-            ax = F[o_ax + 3 * j]
-            ay = F[o_ax + 3 * j + 1]
-            az = F[o_ax + 3 * j + 2]
+            par = IT[o_par + j]
+            q = Q[n, IT[o_iq + j]]
+            ax = FT[o_ax + 3 * j]
+            ay = FT[o_ax + 3 * j + 1]
+            az = FT[o_ax + 3 * j + 2]
             r0 = o_R0 + 9 * j
             p0 = o_p0 + 3 * j
-            if I[o_kind + j] == 1:
+            if IT[o_kind + j] == 1:
                 c = np.cos(q)
                 s = np.sin(q)
                 t = 1.0 - c
@@ -229,36 +229,36 @@ def _run(Q, I, F, out, counts, R, P, C, count):  # pragma: no cover - compiled
                 m00, m01, m02, m10, m11, m12, m20, m21, m22 = 1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0
             for i in range(3):
                 # row i of (parent rotation) x (placement rotation)
-                a0 = R[par, i, 0] * F[r0] + R[par, i, 1] * F[r0 + 3] + R[par, i, 2] * F[r0 + 6]
-                a1 = R[par, i, 0] * F[r0 + 1] + R[par, i, 1] * F[r0 + 4] + R[par, i, 2] * F[r0 + 7]
-                a2 = R[par, i, 0] * F[r0 + 2] + R[par, i, 1] * F[r0 + 5] + R[par, i, 2] * F[r0 + 8]
-                P[j, i] = P[par, i] + R[par, i, 0] * F[p0] + R[par, i, 1] * F[p0 + 1] + R[par, i, 2] * F[p0 + 2]
-                if I[o_kind + j] == 2:
+                a0 = R[par, i, 0] * FT[r0] + R[par, i, 1] * FT[r0 + 3] + R[par, i, 2] * FT[r0 + 6]
+                a1 = R[par, i, 0] * FT[r0 + 1] + R[par, i, 1] * FT[r0 + 4] + R[par, i, 2] * FT[r0 + 7]
+                a2 = R[par, i, 0] * FT[r0 + 2] + R[par, i, 1] * FT[r0 + 5] + R[par, i, 2] * FT[r0 + 8]
+                P[j, i] = P[par, i] + R[par, i, 0] * FT[p0] + R[par, i, 1] * FT[p0 + 1] + R[par, i, 2] * FT[p0 + 2]
+                if IT[o_kind + j] == 2:
                     P[j, i] += (a0 * ax + a1 * ay + a2 * az) * q
                 R[j, i, 0] = a0 * m00 + a1 * m10 + a2 * m20
                 R[j, i, 1] = a0 * m01 + a1 * m11 + a2 * m21
                 R[j, i, 2] = a0 * m02 + a1 * m12 + a2 * m22
         # sphere centres in the world
         for si in range(ns):
-            j = I[o_sj + si]
-            cx = F[o_sc + 3 * si]
-            cy = F[o_sc + 3 * si + 1]
-            cz = F[o_sc + 3 * si + 2]
+            j = IT[o_sj + si]
+            cx = FT[o_sc + 3 * si]
+            cy = FT[o_sc + 3 * si + 1]
+            cz = FT[o_sc + 3 * si + 2]
             for i in range(3):
                 C[si, i] = R[j, i, 0] * cx + R[j, i, 1] * cy + R[j, i, 2] * cz + P[j, i]
         any_hit = False
         for pk in range(npairs):
-            m = F[o_m + pk]
-            ca = I[o_ca + pk]
-            cb = I[o_cb + pk]
+            m = FT[o_m + pk]
+            ca = IT[o_ca + pk]
+            cb = IT[o_cb + pk]
             hit = False
-            if I[o_pk + pk] == 1:
+            if IT[o_pk + pk] == 1:
                 # sphere(s) against a box fixed in the world
                 bp = o_bp + 3 * cb
                 r9 = o_bR + 9 * cb
                 bh = o_bh + 3 * cb
                 u = -1
-                end = I[o_a1 + pk]
+                end = IT[o_a1 + pk]
                 first = True
                 while True:
                     if first:
@@ -267,23 +267,23 @@ def _run(Q, I, F, out, counts, R, P, C, count):  # pragma: no cover - compiled
                         u += 1
                         if u >= end:
                             break
-                        sa = I[o_mem + u]
-                    rx = C[sa, 0] - F[bp]
-                    ry = C[sa, 1] - F[bp + 1]
-                    rz = C[sa, 2] - F[bp + 2]
+                        sa = IT[o_mem + u]
+                    rx = C[sa, 0] - FT[bp]
+                    ry = C[sa, 1] - FT[bp + 1]
+                    rz = C[sa, 2] - FT[bp + 2]
                     acc = 0.0
                     for k in range(3):
-                        lk = rx * F[r9 + k] + ry * F[r9 + 3 + k] + rz * F[r9 + 6 + k]
-                        e = abs(lk) - F[bh + k]
+                        lk = rx * FT[r9 + k] + ry * FT[r9 + 3 + k] + rz * FT[r9 + 6 + k]
+                        e = abs(lk) - FT[bh + k]
                         if e > 0.0:
                             acc += e * e
-                    t = F[o_r + sa] + m
+                    t = FT[o_r + sa] + m
                     ov = acc <= t * t
                     if first:
                         if not ov:
                             break
                         first = False
-                        u = I[o_a0 + pk] - 1
+                        u = IT[o_a0 + pk] - 1
                     elif ov:
                         hit = True
                         break
@@ -291,24 +291,24 @@ def _run(Q, I, F, out, counts, R, P, C, count):  # pragma: no cover - compiled
                 dx = C[ca, 0] - C[cb, 0]
                 dy = C[ca, 1] - C[cb, 1]
                 dz = C[ca, 2] - C[cb, 2]
-                t = F[o_r + ca] + F[o_r + cb] + m
+                t = FT[o_r + ca] + FT[o_r + cb] + m
                 if dx * dx + dy * dy + dz * dz <= t * t:
-                    rb = F[o_r + cb]
-                    for u in range(I[o_a0 + pk], I[o_a1 + pk]):
-                        sa = I[o_mem + u]
-                        ra = F[o_r + sa]
+                    rb = FT[o_r + cb]
+                    for u in range(IT[o_a0 + pk], IT[o_a1 + pk]):
+                        sa = IT[o_mem + u]
+                        ra = FT[o_r + sa]
                         dx = C[sa, 0] - C[cb, 0]
                         dy = C[sa, 1] - C[cb, 1]
                         dz = C[sa, 2] - C[cb, 2]
                         t = ra + rb + m
                         if dx * dx + dy * dy + dz * dz > t * t:
                             continue
-                        for v in range(I[o_b0 + pk], I[o_b1 + pk]):
-                            sb = I[o_mem + v]
+                        for v in range(IT[o_b0 + pk], IT[o_b1 + pk]):
+                            sb = IT[o_mem + v]
                             dx = C[sa, 0] - C[sb, 0]
                             dy = C[sa, 1] - C[sb, 1]
                             dz = C[sa, 2] - C[sb, 2]
-                            t = ra + F[o_r + sb] + m
+                            t = ra + FT[o_r + sb] + m
                             if dx * dx + dy * dy + dz * dz <= t * t:
                                 hit = True
                                 break

@@ -1,52 +1,11 @@
-"""The motion layer: OMPL in the planning group's joint space (ROS-free core).
-
-:class:`MotionPlanner` is built once per scene (and thread) and answers many
-queries cheaply: the OMPL state space (bounds from the URDF), space
-information, validity checker and motion validator are set up once; each
-query only makes a fresh planner object (so that a ``seed`` gives the same
-path every time).
-
-A query (:meth:`MotionPlanner.plan_to_configuration`,
-:meth:`MotionPlanner.plan_to_pose`):
-
-1. checks the start and the goal (``start_invalid`` / ``goal_invalid``,
-   naming the colliding pair or the joint out of its limits);
-2. tries the straight line from start to goal, checked with
-   :meth:`Checker.check_path` at the resolution -- often valid and far
-   cheaper than sampling;
-3. otherwise runs the OMPL geometric planner (RRTConnect by default, any
-   planner of :func:`available_planners` by name) with validity from the
-   checker's fast boolean :meth:`Checker.is_valid` and motions checked by
-   interpolating so that no joint moves more than ``resolution`` between
-   checked states (the checker's own rule), then OMPL's path simplifier;
-4. re-checks the final path with :meth:`Checker.check_path` at the
-   resolution: a path that fails is a planning failure (``no_path``), never
-   an output.
-
-The result (:class:`MotionResult`) carries the full-configuration waypoints,
-the group waypoints as a plan-file :class:`~tmkit_planner.planfile.MotionPlan`
-(what goes into the plan file), timing statistics and checker call counts.
-:meth:`MotionPlanner.time_parameterize` times a motion at its waypoints under
-:func:`tmkit_planner.limits.joint_limits` and a speed scale
-(:mod:`tmkit_planner.timing`, TOPP-RA through the waypoints), checking every
-timed segment for collisions; :func:`to_joint_trajectory` turns that into a
-``trajectory_msgs/JointTrajectory`` (the only function here that touches ROS
-message types).
-
-OMPL's random seed is process-global: a query seeds it (``seed``), so do not
-run OMPL from several threads at once.
-"""
+"""The motion planner: IK and OMPL in the planning group's joint space of one scene."""
 
 from __future__ import annotations
 
-import functools
 import math
 import time
-import weakref
-from collections import deque
 from collections.abc import Sequence
-from dataclasses import dataclass, field
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 import numpy as np
 import pinocchio as pin
@@ -54,236 +13,24 @@ from ompl import base as ob
 from ompl import geometric as og
 from ompl import util as ou
 
-from . import timing
-from .checker import DEFAULT_RESOLUTION, Checker
-from .ik import FAILURE_REASONS, IKOptions, IKSolution, IKSolver, MotionPlanningError
-from .limits import LimitError, joint_limits
-from .planfile import MotionPlan
-from .scene import ConfigurationError, SceneModel, SceneState
+from ..checker.core import Checker
+from ..checker.results import DEFAULT_RESOLUTION
+from ..ik import IKOptions, IKSolution, IKSolver, MotionPlanningError
+from ..limits import LimitError, joint_limits
+from ..scene.errors import ConfigurationError
+from ..scene.model import SceneModel
+from ..scene.state import SceneState
+from .ompl import DEFAULT_PLANNER, _bisection_order, _check_timeout, _MotionValidator, _planner_class, _seed_ompl
+from .paths import PathProcessing
+from .results import MotionResult, PlanStats
 
-if TYPE_CHECKING:  # pragma: no cover
-    from trajectory_msgs.msg import JointTrajectory
-
-__all__ = [
-    "DEFAULT_PLANNER",
-    "DEFAULT_SAMPLE_PERIOD",
-    "FAILURE_REASONS",
-    "MotionPlanner",
-    "MotionPlanningError",
-    "MotionResult",
-    "PlanStats",
-    "UnknownPlannerError",
-    "available_planners",
-    "path_length",
-    "to_joint_trajectory",
-]
-
-#: The planner used when none is named.
-DEFAULT_PLANNER = "RRTConnect"
 #: Default sample period (s) of timed trajectories.
 DEFAULT_SAMPLE_PERIOD = 0.02
 #: Default spacing (rad) at which paths are subdivided for shortcutting.
 DEFAULT_SHORTCUT_STEP = 0.5
 
 
-class UnknownPlannerError(ValueError):
-    """A planner name that the OMPL bindings do not provide."""
-
-
-@functools.lru_cache(maxsize=1)
-def available_planners() -> tuple[str, ...]:
-    """Names of the OMPL geometric planners these bindings provide, sorted."""
-    names = []
-    for n in dir(og):
-        c = getattr(og, n)
-        if isinstance(c, type) and issubclass(c, ob.Planner) and c is not ob.Planner:
-            names.append(n)
-    return tuple(sorted(names))
-
-
-def _planner_class(name: str) -> type:
-    known = available_planners()
-    if name not in known:
-        close = [k for k in known if k.lower() == name.lower()]
-        hint = f" (did you mean {close[0]!r}?)" if close else ""
-        raise UnknownPlannerError(
-            f"unknown planner {name!r}{hint}; planners available in these OMPL bindings: {', '.join(known)}"
-        )
-    return getattr(og, name)
-
-
-def path_length(waypoints: np.ndarray) -> float:
-    """Euclidean joint-space length of the polyline through ``waypoints`` (n, k)."""
-    w = np.asarray(waypoints, dtype=np.float64)
-    if w.shape[0] < 2:
-        return 0.0
-    return float(np.linalg.norm(np.diff(w, axis=0), axis=1).sum())
-
-
-@functools.lru_cache(maxsize=4096)
-def _bisection_order(n: int) -> tuple[int, ...]:
-    """Indices 0..n-1 of a segment's interpolated states: the end first, then midpoints
-    breadth-first (finds a collision in the middle of a motion early)."""
-    order = [n - 1]
-    queue: deque[tuple[int, int]] = deque([(-1, n - 1)])
-    while queue:
-        lo, hi = queue.popleft()
-        if hi - lo < 2:
-            continue
-        mid = (lo + hi) // 2
-        order.append(mid)
-        queue.append((lo, mid))
-        queue.append((mid, hi))
-    return tuple(order)
-
-
-@dataclass
-class PlanStats:
-    """Timing (seconds) and checker call counts of one query.
-
-    ``state_checks``: OMPL state validity calls; ``motion_checks``: OMPL
-    motion validations and ``motion_states`` the states they checked;
-    ``direct_states``/``recheck_states``: states checked on the straight line
-    and in the final re-check; ``ik_checks``: checks of IK solutions;
-    ``endpoint_checks``: start/goal checks.
-    """
-
-    total: float = 0.0
-    ik: float = 0.0
-    direct: float = 0.0
-    ompl: float = 0.0
-    simplify: float = 0.0
-    recheck: float = 0.0
-    state_checks: int = 0
-    motion_checks: int = 0
-    motion_states: int = 0
-    direct_states: int = 0
-    recheck_states: int = 0
-    ik_checks: int = 0
-    ik_attempts: int = 0
-    endpoint_checks: int = 0
-    waypoints_raw: int = 0
-    recheck_failures: int = 0
-
-    @property
-    def checker_calls(self) -> int:
-        """Every configuration the checker was asked about in this query."""
-        return (
-            self.state_checks
-            + self.motion_states
-            + self.direct_states
-            + self.recheck_states
-            + self.ik_checks
-            + self.endpoint_checks
-        )
-
-    def to_dict(self) -> dict[str, float | int]:
-        """JSON-ready: times in milliseconds, counts as they are."""
-        d: dict[str, float | int] = {
-            f"{k}_ms": round(getattr(self, k) * 1e3, 4)
-            for k in ("total", "ik", "direct", "ompl", "simplify", "recheck")
-        }
-        for k in (
-            "state_checks",
-            "motion_checks",
-            "motion_states",
-            "direct_states",
-            "recheck_states",
-            "ik_checks",
-            "ik_attempts",
-            "endpoint_checks",
-            "waypoints_raw",
-            "recheck_failures",
-        ):
-            d[k] = getattr(self, k)
-        d["checker_calls"] = self.checker_calls
-        return d
-
-
-@dataclass
-class MotionResult:
-    """Outcome of one planning query.
-
-    When ``ok``: ``path`` holds the full configurations ``(n, nq)`` of the
-    waypoints (first = start, last = goal), ``motion`` the group waypoints as
-    a plan-file motion, ``q_goal`` the goal reached, ``direct`` whether the
-    straight line was used (then ``planner`` is ``"direct"``).  When not:
-    ``reason`` is one of :data:`FAILURE_REASONS` and ``message`` says what
-    failed (``pair`` names a colliding pair where there is one).
-    """
-
-    ok: bool
-    reason: str | None
-    message: str
-    planner: str
-    direct: bool = False
-    path: np.ndarray | None = field(default=None, repr=False)
-    motion: MotionPlan | None = field(default=None, repr=False)
-    q_goal: np.ndarray | None = field(default=None, repr=False)
-    path_length: float = 0.0
-    pair: tuple[str, str] | None = None
-    stats: PlanStats = field(default_factory=PlanStats)
-
-    @property
-    def error(self) -> MotionPlanningError | None:
-        """The failure as an exception (None when ok)."""
-        if self.ok:
-            return None
-        assert self.reason is not None
-        return MotionPlanningError(self.reason, self.message, self.pair)
-
-    def raise_if_failed(self) -> MotionResult:
-        """``self`` when ok; raises the :class:`MotionPlanningError` otherwise."""
-        err = self.error
-        if err is not None:
-            raise err
-        return self
-
-    def to_dict(self) -> dict[str, Any]:
-        """A JSON-ready summary (no waypoints)."""
-        return {
-            "ok": self.ok,
-            "reason": self.reason,
-            "message": self.message,
-            "planner": self.planner,
-            "direct": self.direct,
-            "waypoints": 0 if self.path is None else int(self.path.shape[0]),
-            "path_length": self.path_length,
-            "pair": list(self.pair) if self.pair else None,
-            "stats": self.stats.to_dict(),
-        }
-
-
-def to_joint_trajectory(timed: MotionPlan, frame_id: str = "") -> JointTrajectory:
-    """``trajectory_msgs/JointTrajectory`` of a timed motion: one point per waypoint."""
-    from .ros.planmsg import motion_to_trajectory  # ROS message types only here
-
-    return motion_to_trajectory(timed, frame_id=frame_id)
-
-
-class _MotionValidator(ob.MotionValidator):
-    """OMPL motion validator that interpolates like :meth:`Checker.check_path`."""
-
-    def __init__(self, si: ob.SpaceInformation, planner: MotionPlanner):
-        super().__init__(si)
-        self._planner = weakref.proxy(planner)
-
-    def checkMotion(self, s1: ob.State, s2: ob.State) -> bool:
-        return self._planner._motion_valid(s1, s2)
-
-
-def _seed_ompl(seed: int) -> None:
-    """Seed OMPL's RNG for the objects created from now on (quietly: OMPL
-    complains when sampling already started, but reseeds nevertheless)."""
-    level = ou.getLogLevel()
-    ou.setLogLevel(ou.LOG_NONE)
-    try:
-        ou.RNG.setSeed(int(seed) % 2_147_483_646 + 1)
-    finally:
-        ou.setLogLevel(level)
-
-
-class MotionPlanner:
+class MotionPlanner(PathProcessing):
     """IK and OMPL planning for the planning group of one scene.
 
     Build once and query many times; not thread-safe (use one per thread).
@@ -463,8 +210,8 @@ class MotionPlanner:
         (default: the scene's initial state).
 
         Only the planning group moves: the other joints of ``q_goal`` must
-        equal those of ``q_start`` (:class:`ConfigurationError` otherwise).  ``timeout`` (s) defaults to the planner's; ``seed`` makes
-        the result reproducible; ``planner`` names an OMPL planner
+        equal those of ``q_start`` (:class:`ConfigurationError` otherwise).  ``timeout`` (s)
+        defaults to the planner's; ``seed`` makes the result reproducible; ``planner`` names an OMPL planner
         (:class:`UnknownPlannerError` lists the known ones).
         """
         return self._plan(q_start, q_goal, state, timeout, seed, planner, PlanStats(), time.perf_counter())
@@ -585,83 +332,6 @@ class MotionPlanner:
         assert last is not None
         return last
 
-    def _path_array(self, path: og.PathGeometric) -> np.ndarray:
-        n = path.getStateCount()
-        G = np.empty((n, self._k))
-        for i in range(n):
-            G[i] = self._group(path.getState(i))
-        return G
-
-    def _simplify(self, path: og.PathGeometric) -> list[np.ndarray]:
-        """OMPL path simplification, most simplified first.
-
-        1. ``reduceVertices`` (shortcuts between vertices, each checked by the
-           motion validator) and ``collapseCloseVertices``: every segment of
-           the result was checked exactly as the final re-check will;
-        2. the path interpolated at ``shortcut_step`` and reduced again, which
-           shortcuts from the middle of segments: much shorter paths, but its
-           untouched sub-segments were sampled differently from the re-check,
-           so stage 1 is kept as the fallback should it fail the re-check.
-        (OMPL's B-spline smoothing is not used: it adds many waypoints, and a
-        timed motion stops at every waypoint.)
-        """
-        ps = og.PathSimplifier(self._si)
-        for _ in range(3):
-            if not ps.reduceVertices(path, 0, 0, 1.0):
-                break
-        ps.collapseCloseVertices(path)
-        reduced = self._path_array(path)
-        n = int(path.length() / self.shortcut_step) + 1
-        if n > path.getStateCount():
-            path.interpolate(n)
-            for _ in range(4):
-                if not ps.reduceVertices(path, 0, 0, 0.5):
-                    break
-            ps.collapseCloseVertices(path)
-            return [self._path_array(path), reduced]
-        return [reduced]
-
-    def _take_counts(self, stats: PlanStats) -> None:
-        stats.state_checks += self._counts[0]
-        stats.motion_checks += self._counts[1]
-        stats.motion_states += self._counts[2]
-        self._counts[:] = [0, 0, 0]
-
-    def _success(self, W: np.ndarray, name: str, direct: bool, stats: PlanStats, t0: float) -> MotionResult:
-        if direct:
-            # the direct check is the re-check: same path, same resolution
-            stats.recheck = 0.0
-        else:
-            t1 = time.perf_counter()
-            mc = self.checker.check_path(W, resolution=self.resolution)
-            stats.recheck += time.perf_counter() - t1
-            stats.recheck_states += mc.states_checked
-            if not mc.ok:
-                pair = None
-                return self._fail(
-                    "no_path",
-                    f"{name}'s path failed the re-check at resolution {self.resolution:g} "
-                    f"(waypoint {mc.waypoint_index} + {mc.parameter:.3g}): {'; '.join(mc.violations)}",
-                    name,
-                    stats,
-                    t0,
-                    pair,
-                )
-        G = W[:, self._qi]
-        stats.total = time.perf_counter() - t0
-        return MotionResult(
-            True,
-            None,
-            f"{'direct connection' if direct else name}: {W.shape[0]} waypoints, length {path_length(G):.4g} rad",
-            name,
-            direct=direct,
-            path=W,
-            motion=MotionPlan(self.variables, G),
-            q_goal=W[-1].copy(),
-            path_length=path_length(G),
-            stats=stats,
-        )
-
     def solve_ik(
         self,
         pose: pin.SE3 | Sequence[pin.SE3],
@@ -739,46 +409,3 @@ class MotionPlanner:
                 last = res
         assert last is not None
         return last
-
-    # ------------------------------------------------------------------ timing
-
-    def time_parameterize(
-        self,
-        motion: MotionResult | MotionPlan,
-        speed_scale: float | None = None,
-        state: SceneState | None = None,
-        q_base: np.ndarray | None = None,
-        max_step: float | None = None,
-        tolerance: float = timing.DEFAULT_TOLERANCE,
-    ) -> MotionPlan:
-        """``motion`` timed at its waypoints (a timed :class:`MotionPlan`) under the
-        limits times the speed scale; every timed segment is checked for
-        collisions along its interpolation in ``state`` with the joints the motion
-        does not name at ``q_base`` (default: the scene's start).  ``max_step``:
-        densify the polyline first (:func:`tmkit_planner.timing.densify`)."""
-        if isinstance(motion, MotionResult):
-            motion.raise_if_failed()
-            assert motion.motion is not None
-            motion = motion.motion
-        if tuple(motion.variables) != self.variables:
-            idx = {v: i for i, v in enumerate(self.variables)}
-            unknown = [v for v in motion.variables if v not in idx]
-            if unknown:
-                raise ValueError(f"motion variables not in the planning group: {', '.join(unknown)}")
-            lim = self.limits.select([idx[v] for v in motion.variables])
-        else:
-            lim = self.limits
-        lim = lim.scaled(self.speed_scale if speed_scale is None else speed_scale)
-        base = self.scene.start_q if q_base is None else q_base
-        checker = self.checker
-
-        def valid(j: int, q: np.ndarray) -> bool:
-            states = self.scene.motion_states(motion.variables, q, base)
-            return checker.check_path(states, state=state, resolution=self.resolution).ok
-
-        return timing.time_motion(motion.geometry(), lim, tolerance=tolerance, valid=valid, max_step=max_step)
-
-
-def _check_timeout(timeout: float) -> None:
-    if not (timeout > 0 and math.isfinite(timeout)):
-        raise ValueError(f"timeout must be a positive number of seconds, got {timeout!r}")

@@ -1,0 +1,89 @@
+"""The OMPL side: planner names, seeding, the motion validator, the bisection order of checks."""
+
+from __future__ import annotations
+
+import functools
+import math
+import weakref
+from collections import deque
+from typing import TYPE_CHECKING
+
+from ompl import base as ob
+from ompl import geometric as og
+from ompl import util as ou
+
+if TYPE_CHECKING:
+    from .planner import MotionPlanner
+
+#: The planner used when none is named.
+DEFAULT_PLANNER = "RRTConnect"
+
+
+class UnknownPlannerError(ValueError):
+    """A planner name that the OMPL bindings do not provide."""
+
+
+@functools.lru_cache(maxsize=1)
+def available_planners() -> tuple[str, ...]:
+    """Names of the OMPL geometric planners these bindings provide, sorted."""
+    names = []
+    for n in dir(og):
+        c = getattr(og, n)
+        if isinstance(c, type) and issubclass(c, ob.Planner) and c is not ob.Planner:
+            names.append(n)
+    return tuple(sorted(names))
+
+
+def _planner_class(name: str) -> type:
+    known = available_planners()
+    if name not in known:
+        close = [k for k in known if k.lower() == name.lower()]
+        hint = f" (did you mean {close[0]!r}?)" if close else ""
+        raise UnknownPlannerError(
+            f"unknown planner {name!r}{hint}; planners available in these OMPL bindings: {', '.join(known)}"
+        )
+    return getattr(og, name)
+
+
+@functools.lru_cache(maxsize=4096)
+def _bisection_order(n: int) -> tuple[int, ...]:
+    """Indices 0..n-1 of a segment's interpolated states: the end first, then midpoints
+    breadth-first (finds a collision in the middle of a motion early)."""
+    order = [n - 1]
+    queue: deque[tuple[int, int]] = deque([(-1, n - 1)])
+    while queue:
+        lo, hi = queue.popleft()
+        if hi - lo < 2:
+            continue
+        mid = (lo + hi) // 2
+        order.append(mid)
+        queue.append((lo, mid))
+        queue.append((mid, hi))
+    return tuple(order)
+
+
+class _MotionValidator(ob.MotionValidator):
+    """OMPL motion validator that interpolates like :meth:`Checker.check_path`."""
+
+    def __init__(self, si: ob.SpaceInformation, planner: MotionPlanner):
+        super().__init__(si)
+        self._planner = weakref.proxy(planner)
+
+    def checkMotion(self, s1: ob.State, s2: ob.State) -> bool:
+        return self._planner._motion_valid(s1, s2)
+
+
+def _seed_ompl(seed: int) -> None:
+    """Seed OMPL's RNG for the objects created from now on (quietly: OMPL
+    complains when sampling already started, but reseeds nevertheless)."""
+    level = ou.getLogLevel()
+    ou.setLogLevel(ou.LOG_NONE)
+    try:
+        ou.RNG.setSeed(int(seed) % 2_147_483_646 + 1)
+    finally:
+        ou.setLogLevel(level)
+
+
+def _check_timeout(timeout: float) -> None:
+    if not (timeout > 0 and math.isfinite(timeout)):
+        raise ValueError(f"timeout must be a positive number of seconds, got {timeout!r}")

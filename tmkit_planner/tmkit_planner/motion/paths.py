@@ -1,0 +1,130 @@
+"""After a search: simplification of OMPL paths, the final re-check, the result, and timing."""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+from ompl import geometric as og
+
+from .. import timing
+from ..planfile import MotionPlan
+from ..scene.state import SceneState
+from .results import MotionResult, PlanStats, path_length
+
+
+class PathProcessing:
+    """The path post-processing of :class:`~.planner.MotionPlanner` (a base class: it uses the planner's set-up)."""
+
+    def _path_array(self, path: og.PathGeometric) -> np.ndarray:
+        n = path.getStateCount()
+        G = np.empty((n, self._k))
+        for i in range(n):
+            G[i] = self._group(path.getState(i))
+        return G
+
+    def _simplify(self, path: og.PathGeometric) -> list[np.ndarray]:
+        """OMPL path simplification, most simplified first.
+
+        1. ``reduceVertices`` (shortcuts between vertices, each checked by the
+           motion validator) and ``collapseCloseVertices``: every segment of
+           the result was checked exactly as the final re-check will;
+        2. the path interpolated at ``shortcut_step`` and reduced again, which
+           shortcuts from the middle of segments: much shorter paths, but its
+           untouched sub-segments were sampled differently from the re-check,
+           so stage 1 is kept as the fallback should it fail the re-check.
+        (OMPL's B-spline smoothing is not used: it adds many waypoints, and a
+        timed motion stops at every waypoint.)
+        """
+        ps = og.PathSimplifier(self._si)
+        for _ in range(3):
+            if not ps.reduceVertices(path, 0, 0, 1.0):
+                break
+        ps.collapseCloseVertices(path)
+        reduced = self._path_array(path)
+        n = int(path.length() / self.shortcut_step) + 1
+        if n > path.getStateCount():
+            path.interpolate(n)
+            for _ in range(4):
+                if not ps.reduceVertices(path, 0, 0, 0.5):
+                    break
+            ps.collapseCloseVertices(path)
+            return [self._path_array(path), reduced]
+        return [reduced]
+
+    def _take_counts(self, stats: PlanStats) -> None:
+        stats.state_checks += self._counts[0]
+        stats.motion_checks += self._counts[1]
+        stats.motion_states += self._counts[2]
+        self._counts[:] = [0, 0, 0]
+
+    def _success(self, W: np.ndarray, name: str, direct: bool, stats: PlanStats, t0: float) -> MotionResult:
+        if direct:
+            # the direct check is the re-check: same path, same resolution
+            stats.recheck = 0.0
+        else:
+            t1 = time.perf_counter()
+            mc = self.checker.check_path(W, resolution=self.resolution)
+            stats.recheck += time.perf_counter() - t1
+            stats.recheck_states += mc.states_checked
+            if not mc.ok:
+                pair = None
+                return self._fail(
+                    "no_path",
+                    f"{name}'s path failed the re-check at resolution {self.resolution:g} "
+                    f"(waypoint {mc.waypoint_index} + {mc.parameter:.3g}): {'; '.join(mc.violations)}",
+                    name,
+                    stats,
+                    t0,
+                    pair,
+                )
+        G = W[:, self._qi]
+        stats.total = time.perf_counter() - t0
+        return MotionResult(
+            True,
+            None,
+            f"{'direct connection' if direct else name}: {W.shape[0]} waypoints, length {path_length(G):.4g} rad",
+            name,
+            direct=direct,
+            path=W,
+            motion=MotionPlan(self.variables, G),
+            q_goal=W[-1].copy(),
+            path_length=path_length(G),
+            stats=stats,
+        )
+
+    def time_parameterize(
+        self,
+        motion: MotionResult | MotionPlan,
+        speed_scale: float | None = None,
+        state: SceneState | None = None,
+        q_base: np.ndarray | None = None,
+        max_step: float | None = None,
+        tolerance: float = timing.DEFAULT_TOLERANCE,
+    ) -> MotionPlan:
+        """``motion`` timed at its waypoints (a timed :class:`MotionPlan`) under the
+        limits times the speed scale; every timed segment is checked for
+        collisions along its interpolation in ``state`` with the joints the motion
+        does not name at ``q_base`` (default: the scene's start).  ``max_step``:
+        densify the polyline first (:func:`tmkit_planner.timing.densify`)."""
+        if isinstance(motion, MotionResult):
+            motion.raise_if_failed()
+            assert motion.motion is not None
+            motion = motion.motion
+        if tuple(motion.variables) != self.variables:
+            idx = {v: i for i, v in enumerate(self.variables)}
+            unknown = [v for v in motion.variables if v not in idx]
+            if unknown:
+                raise ValueError(f"motion variables not in the planning group: {', '.join(unknown)}")
+            lim = self.limits.select([idx[v] for v in motion.variables])
+        else:
+            lim = self.limits
+        lim = lim.scaled(self.speed_scale if speed_scale is None else speed_scale)
+        base = self.scene.start_q if q_base is None else q_base
+        checker = self.checker
+
+        def valid(j: int, q: np.ndarray) -> bool:
+            states = self.scene.motion_states(motion.variables, q, base)
+            return checker.check_path(states, state=state, resolution=self.resolution).ok
+
+        return timing.time_motion(motion.geometry(), lim, tolerance=tolerance, valid=valid, max_step=max_step)
