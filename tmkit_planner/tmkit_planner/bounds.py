@@ -147,7 +147,7 @@ def sphere_cover(geometry, placement: pin.SE3) -> tuple[np.ndarray, np.ndarray]:
 
 
 # ---------------------------------------------------------------------- kernel
-# Layout of the packed tables (one int array I, one float array F; offsets in I's header).
+# Layout of the packed tables (one int array IT, one float array FT; offsets in IT's header).
 # Per pair: kind (0 spheres, 1 sphere set against a world box), the enclosing
 # spheres (or box) of both sides, and the ranges of both sides' fine spheres
 # in the list "members".
@@ -169,151 +169,151 @@ _F_NAMES = ("axis", "R0", "p0", "sph_c", "radius", "box_R", "box_p", "box_h", "p
 _HDR = 6 + len(_I_NAMES) + len(_F_NAMES)  # nj, n_sph, n_box, n_pairs, n_members, nq + offsets
 
 
+@njit(cache=True, nogil=True, inline="always")
+def _place_spheres(Q, n, IT, FT, R, P, C):  # pragma: no cover - compiled
+    """Forward kinematics of row ``n`` of ``Q`` into ``R``/``P`` (joint frames), then the
+    world centres of every sphere into ``C``."""
+    nj, ns = IT[0], IT[1]
+    o_par, o_iq, o_kind, o_sj = IT[6], IT[7], IT[8], IT[9]
+    o_ax, o_R0, o_p0, o_sc = IT[18], IT[19], IT[20], IT[21]
+    for i in range(3):
+        for k in range(3):
+            R[0, i, k] = 1.0 if i == k else 0.0
+        P[0, i] = 0.0
+    for j in range(1, nj):
+        par = IT[o_par + j]
+        q = Q[n, IT[o_iq + j]]
+        ax = FT[o_ax + 3 * j]
+        ay = FT[o_ax + 3 * j + 1]
+        az = FT[o_ax + 3 * j + 2]
+        r0 = o_R0 + 9 * j
+        p0 = o_p0 + 3 * j
+        if IT[o_kind + j] == 1:
+            c = np.cos(q)
+            s = np.sin(q)
+            t = 1.0 - c
+            m00 = c + ax * ax * t
+            m01 = ax * ay * t - az * s
+            m02 = ax * az * t + ay * s
+            m10 = ay * ax * t + az * s
+            m11 = c + ay * ay * t
+            m12 = ay * az * t - ax * s
+            m20 = az * ax * t - ay * s
+            m21 = az * ay * t + ax * s
+            m22 = c + az * az * t
+        else:
+            m00, m01, m02, m10, m11, m12, m20, m21, m22 = 1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0
+        for i in range(3):
+            # row i of (parent rotation) x (placement rotation)
+            a0 = R[par, i, 0] * FT[r0] + R[par, i, 1] * FT[r0 + 3] + R[par, i, 2] * FT[r0 + 6]
+            a1 = R[par, i, 0] * FT[r0 + 1] + R[par, i, 1] * FT[r0 + 4] + R[par, i, 2] * FT[r0 + 7]
+            a2 = R[par, i, 0] * FT[r0 + 2] + R[par, i, 1] * FT[r0 + 5] + R[par, i, 2] * FT[r0 + 8]
+            P[j, i] = P[par, i] + R[par, i, 0] * FT[p0] + R[par, i, 1] * FT[p0 + 1] + R[par, i, 2] * FT[p0 + 2]
+            if IT[o_kind + j] == 2:
+                P[j, i] += (a0 * ax + a1 * ay + a2 * az) * q
+            R[j, i, 0] = a0 * m00 + a1 * m10 + a2 * m20
+            R[j, i, 1] = a0 * m01 + a1 * m11 + a2 * m21
+            R[j, i, 2] = a0 * m02 + a1 * m12 + a2 * m22
+    for si in range(ns):
+        j = IT[o_sj + si]
+        cx = FT[o_sc + 3 * si]
+        cy = FT[o_sc + 3 * si + 1]
+        cz = FT[o_sc + 3 * si + 2]
+        for i in range(3):
+            C[si, i] = R[j, i, 0] * cx + R[j, i, 1] * cy + R[j, i, 2] * cz + P[j, i]
+
+
+@njit(cache=True, nogil=True, inline="always")
+def _box_pair_hit(pk, ca, cb, m, IT, FT, C):  # pragma: no cover - compiled
+    """Sphere(s) against a box fixed in the world: the enclosing sphere ``ca`` first, then
+    the fine spheres of side a."""
+    o_a0, o_a1, o_mem = IT[6 + 7], IT[6 + 8], IT[6 + 11]
+    o_r, o_bR, o_bp, o_bh = IT[18 + 4], IT[18 + 5], IT[18 + 6], IT[18 + 7]
+    bp = o_bp + 3 * cb
+    r9 = o_bR + 9 * cb
+    bh = o_bh + 3 * cb
+    u = -1
+    end = IT[o_a1 + pk]
+    first = True
+    while True:
+        if first:
+            sa = ca
+        else:
+            u += 1
+            if u >= end:
+                return False
+            sa = IT[o_mem + u]
+        rx = C[sa, 0] - FT[bp]
+        ry = C[sa, 1] - FT[bp + 1]
+        rz = C[sa, 2] - FT[bp + 2]
+        acc = 0.0
+        for k in range(3):
+            lk = rx * FT[r9 + k] + ry * FT[r9 + 3 + k] + rz * FT[r9 + 6 + k]
+            e = abs(lk) - FT[bh + k]
+            if e > 0.0:
+                acc += e * e
+        t = FT[o_r + sa] + m
+        ov = acc <= t * t
+        if first:
+            if not ov:
+                return False
+            first = False
+            u = IT[o_a0 + pk] - 1
+        elif ov:
+            return True
+
+
+@njit(cache=True, nogil=True, inline="always")
+def _sphere_pair_hit(pk, ca, cb, m, IT, FT, C):  # pragma: no cover - compiled
+    """Two sphere sets: enclosing spheres, then side a's fine spheres against side b's
+    enclosing sphere, then against its fine spheres."""
+    o_a0, o_a1, o_b0, o_b1, o_mem = IT[6 + 7], IT[6 + 8], IT[6 + 9], IT[6 + 10], IT[6 + 11]
+    o_r = IT[18 + 4]
+    dx = C[ca, 0] - C[cb, 0]
+    dy = C[ca, 1] - C[cb, 1]
+    dz = C[ca, 2] - C[cb, 2]
+    t = FT[o_r + ca] + FT[o_r + cb] + m
+    if dx * dx + dy * dy + dz * dz > t * t:
+        return False
+    rb = FT[o_r + cb]
+    for u in range(IT[o_a0 + pk], IT[o_a1 + pk]):
+        sa = IT[o_mem + u]
+        ra = FT[o_r + sa]
+        dx = C[sa, 0] - C[cb, 0]
+        dy = C[sa, 1] - C[cb, 1]
+        dz = C[sa, 2] - C[cb, 2]
+        t = ra + rb + m
+        if dx * dx + dy * dy + dz * dz > t * t:
+            continue
+        for v in range(IT[o_b0 + pk], IT[o_b1 + pk]):
+            sb = IT[o_mem + v]
+            dx = C[sa, 0] - C[sb, 0]
+            dy = C[sa, 1] - C[sb, 1]
+            dz = C[sa, 2] - C[sb, 2]
+            t = ra + FT[o_r + sb] + m
+            if dx * dx + dy * dy + dz * dz <= t * t:
+                return True
+    return False
+
+
 @njit(cache=True, nogil=True)
 def _run(Q, IT, FT, out, counts, R, P, C, count):  # pragma: no cover - compiled
     """For each row of ``Q``: ``out[n]`` = some pair's covers overlap (stops at
     the first), or with ``count`` every pair's overlaps added to ``counts``."""
-    nj, ns, npairs = IT[0], IT[1], IT[3]
-    o = 6
-    o_par, o_iq, o_kind, o_sj = IT[o], IT[o + 1], IT[o + 2], IT[o + 3]
-    o_pk, o_ca, o_cb, o_a0, o_a1, o_b0, o_b1, o_mem = (
-        IT[o + 4],
-        IT[o + 5],
-        IT[o + 6],
-        IT[o + 7],
-        IT[o + 8],
-        IT[o + 9],
-        IT[o + 10],
-        IT[o + 11],
-    )
-    o = 6 + 12
-    o_ax, o_R0, o_p0, o_sc, o_r, o_bR, o_bp, o_bh, o_m = (
-        IT[o],
-        IT[o + 1],
-        IT[o + 2],
-        IT[o + 3],
-        IT[o + 4],
-        IT[o + 5],
-        IT[o + 6],
-        IT[o + 7],
-        IT[o + 8],
-    )
+    npairs = IT[3]
+    o_pk, o_ca, o_cb = IT[6 + 4], IT[6 + 5], IT[6 + 6]
+    o_m = IT[18 + 8]
     for n in range(Q.shape[0]):
-        # forward kinematics
-        for i in range(3):
-            for k in range(3):
-                R[0, i, k] = 1.0 if i == k else 0.0
-            P[0, i] = 0.0
-        for j in range(1, nj):
-            par = IT[o_par + j]
-            q = Q[n, IT[o_iq + j]]
-            ax = FT[o_ax + 3 * j]
-            ay = FT[o_ax + 3 * j + 1]
-            az = FT[o_ax + 3 * j + 2]
-            r0 = o_R0 + 9 * j
-            p0 = o_p0 + 3 * j
-            if IT[o_kind + j] == 1:
-                c = np.cos(q)
-                s = np.sin(q)
-                t = 1.0 - c
-                m00 = c + ax * ax * t
-                m01 = ax * ay * t - az * s
-                m02 = ax * az * t + ay * s
-                m10 = ay * ax * t + az * s
-                m11 = c + ay * ay * t
-                m12 = ay * az * t - ax * s
-                m20 = az * ax * t - ay * s
-                m21 = az * ay * t + ax * s
-                m22 = c + az * az * t
-            else:
-                m00, m01, m02, m10, m11, m12, m20, m21, m22 = 1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0
-            for i in range(3):
-                # row i of (parent rotation) x (placement rotation)
-                a0 = R[par, i, 0] * FT[r0] + R[par, i, 1] * FT[r0 + 3] + R[par, i, 2] * FT[r0 + 6]
-                a1 = R[par, i, 0] * FT[r0 + 1] + R[par, i, 1] * FT[r0 + 4] + R[par, i, 2] * FT[r0 + 7]
-                a2 = R[par, i, 0] * FT[r0 + 2] + R[par, i, 1] * FT[r0 + 5] + R[par, i, 2] * FT[r0 + 8]
-                P[j, i] = P[par, i] + R[par, i, 0] * FT[p0] + R[par, i, 1] * FT[p0 + 1] + R[par, i, 2] * FT[p0 + 2]
-                if IT[o_kind + j] == 2:
-                    P[j, i] += (a0 * ax + a1 * ay + a2 * az) * q
-                R[j, i, 0] = a0 * m00 + a1 * m10 + a2 * m20
-                R[j, i, 1] = a0 * m01 + a1 * m11 + a2 * m21
-                R[j, i, 2] = a0 * m02 + a1 * m12 + a2 * m22
-        # sphere centres in the world
-        for si in range(ns):
-            j = IT[o_sj + si]
-            cx = FT[o_sc + 3 * si]
-            cy = FT[o_sc + 3 * si + 1]
-            cz = FT[o_sc + 3 * si + 2]
-            for i in range(3):
-                C[si, i] = R[j, i, 0] * cx + R[j, i, 1] * cy + R[j, i, 2] * cz + P[j, i]
+        _place_spheres(Q, n, IT, FT, R, P, C)
         any_hit = False
         for pk in range(npairs):
             m = FT[o_m + pk]
             ca = IT[o_ca + pk]
             cb = IT[o_cb + pk]
-            hit = False
             if IT[o_pk + pk] == 1:
-                # sphere(s) against a box fixed in the world
-                bp = o_bp + 3 * cb
-                r9 = o_bR + 9 * cb
-                bh = o_bh + 3 * cb
-                u = -1
-                end = IT[o_a1 + pk]
-                first = True
-                while True:
-                    if first:
-                        sa = ca
-                    else:
-                        u += 1
-                        if u >= end:
-                            break
-                        sa = IT[o_mem + u]
-                    rx = C[sa, 0] - FT[bp]
-                    ry = C[sa, 1] - FT[bp + 1]
-                    rz = C[sa, 2] - FT[bp + 2]
-                    acc = 0.0
-                    for k in range(3):
-                        lk = rx * FT[r9 + k] + ry * FT[r9 + 3 + k] + rz * FT[r9 + 6 + k]
-                        e = abs(lk) - FT[bh + k]
-                        if e > 0.0:
-                            acc += e * e
-                    t = FT[o_r + sa] + m
-                    ov = acc <= t * t
-                    if first:
-                        if not ov:
-                            break
-                        first = False
-                        u = IT[o_a0 + pk] - 1
-                    elif ov:
-                        hit = True
-                        break
+                hit = _box_pair_hit(pk, ca, cb, m, IT, FT, C)
             else:
-                dx = C[ca, 0] - C[cb, 0]
-                dy = C[ca, 1] - C[cb, 1]
-                dz = C[ca, 2] - C[cb, 2]
-                t = FT[o_r + ca] + FT[o_r + cb] + m
-                if dx * dx + dy * dy + dz * dz <= t * t:
-                    rb = FT[o_r + cb]
-                    for u in range(IT[o_a0 + pk], IT[o_a1 + pk]):
-                        sa = IT[o_mem + u]
-                        ra = FT[o_r + sa]
-                        dx = C[sa, 0] - C[cb, 0]
-                        dy = C[sa, 1] - C[cb, 1]
-                        dz = C[sa, 2] - C[cb, 2]
-                        t = ra + rb + m
-                        if dx * dx + dy * dy + dz * dz > t * t:
-                            continue
-                        for v in range(IT[o_b0 + pk], IT[o_b1 + pk]):
-                            sb = IT[o_mem + v]
-                            dx = C[sa, 0] - C[sb, 0]
-                            dy = C[sa, 1] - C[sb, 1]
-                            dz = C[sa, 2] - C[sb, 2]
-                            t = ra + FT[o_r + sb] + m
-                            if dx * dx + dy * dy + dz * dz <= t * t:
-                                hit = True
-                                break
-                        if hit:
-                            break
+                hit = _sphere_pair_hit(pk, ca, cb, m, IT, FT, C)
             if hit:
                 any_hit = True
                 if count:
