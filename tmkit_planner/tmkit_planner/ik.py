@@ -30,8 +30,9 @@ from dataclasses import dataclass
 import numpy as np
 import pinocchio as pin
 
-from .checker import Checker
-from .scene import SceneModel, SceneState
+from .checker.core import Checker
+from .scene.model import SceneModel
+from .scene.state import SceneState
 
 __all__ = [
     "FAILURE_REASONS",

@@ -23,7 +23,10 @@ from typing import Any
 
 import numpy as np
 
-from .scene import WORLD, ConfigurationError, SceneModel, SceneState
+from .scene.errors import ConfigurationError
+from .scene.model import SceneModel
+from .scene.spec import WORLD
+from .scene.state import SceneState
 
 __all__ = ["WorldError", "WorldModel", "WorldState"]
 
@@ -112,10 +115,6 @@ class WorldState:
     def empty(self) -> bool:
         """True for "no world" (version 0, no joints, no frames): a request's "use the current one"."""
         return self.version == 0 and not self.joint_names and not self.frames
-
-    @property
-    def held_frames(self) -> tuple[str, ...]:
-        return tuple(f for f, _ in self.held)
 
     def parent(self, frame: str) -> str:
         try:

@@ -21,24 +21,23 @@ A robray file is a sequence of statements (amino's curly-brace scene syntax):
 
 :func:`parse_file` returns a :class:`RobrayScene`; every problem raises
 :class:`RobrayError` located as ``FILE:LINE:COL``.  Amino's cylinders stand on
-their frame's origin (they extend along +z); :mod:`tmkit_planner.scene`
-converts them to this project's centred geometry.
+their frame's origin (they extend along +z); :mod:`.toscene` converts the frames
+to this project's scene frames and centred geometry.
+
+Modules: :mod:`.nodes` (what files parse into, located errors), :mod:`.lexer`,
+:mod:`.values` (property values), :mod:`.parser`, :mod:`.toscene`.
 """
 
-from .lexer import Tok, tokenize
-from .nodes import BUILTIN_TYPES, Loc, RobrayError, RobrayFrame, RobrayGeometry, RobrayScene
+from .nodes import BUILTIN_TYPES, RobrayError, RobrayFrame, RobrayGeometry, RobrayScene
 from .parser import parse_file, parse_files, parse_string
 
 __all__ = [
     "BUILTIN_TYPES",
-    "Loc",
     "RobrayError",
     "RobrayFrame",
     "RobrayGeometry",
     "RobrayScene",
-    "Tok",
     "parse_file",
     "parse_files",
     "parse_string",
-    "tokenize",
 ]
