@@ -7,6 +7,8 @@
 * :func:`spin_until_shutdown` spins until the first SIGINT/SIGTERM, runs the
   node's clean-up once and makes sure the process ends within about 2 s even
   when a callback (a planning call, a stream) is still busy.
+* :func:`start_parameter` reads the ``start`` parameter of the executor and the
+  monitor (a one-waypoint plan file) as the scene's configuration vector.
 """
 
 from __future__ import annotations
@@ -24,7 +26,10 @@ from rclpy.executors import Executor, ExternalShutdownException
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 
-__all__ = ["EXIT_DEADLINE", "declare", "spin_until_shutdown"]
+from .. import planfile
+from ..scene import ConfigurationError, SceneModel
+
+__all__ = ["EXIT_DEADLINE", "declare", "spin_until_shutdown", "start_parameter"]
 
 #: Seconds from the shutdown signal to the end of the process at the latest.
 EXIT_DEADLINE = 1.8
@@ -193,3 +198,15 @@ def publisher_names(node: Node, topic: str) -> list[str]:
         ns = info.node_namespace.rstrip("/")
         out.append(f"{ns}/{info.node_name}")
     return sorted(out)
+
+
+def start_parameter(scene: SceneModel, path: str):
+    """The configuration of the ``start`` parameter: the scene's start when ``path`` is empty,
+    else the one waypoint of that plan file (the scene's start for joints it does not name).
+    Raises :class:`ConfigurationError` naming the parameter and the file."""
+    if not path:
+        return scene.start_q.copy()
+    try:
+        return scene.q_from_dict(planfile.parse_file(path).configuration())
+    except (OSError, ValueError) as e:
+        raise ConfigurationError(f"parameter start: {path}: {e}") from None

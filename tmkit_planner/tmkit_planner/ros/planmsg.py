@@ -30,6 +30,7 @@ from ..planfile import Action, MotionPlan, Plan, Reparent
 
 __all__ = [
     "duration_to_seconds",
+    "joint_state_to_dict",
     "motion_to_trajectory",
     "msg_to_plan",
     "plan_to_msg",
@@ -225,3 +226,11 @@ def msg_to_plan(msg: TaskMotionPlan) -> Plan:
         except ValueError as e:
             raise ValueError(f"op {i}: {e}") from None
     return Plan(ops)
+
+
+def joint_state_to_dict(js) -> dict[str, float]:
+    """The positions of a ``sensor_msgs/JointState`` by joint name (a request's start state);
+    ValueError when names and positions differ in number."""
+    if len(js.name) != len(js.position):
+        raise ValueError(f"start: {len(js.name)} joint names but {len(js.position)} positions")
+    return dict(zip(js.name, (float(x) for x in js.position), strict=True))
