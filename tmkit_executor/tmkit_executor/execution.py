@@ -26,7 +26,7 @@ from __future__ import annotations
 import threading
 import time
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Protocol
 
 import numpy as np
@@ -40,6 +40,7 @@ from tmkit_planner.scene import SceneModel, SceneState
 from tmkit_planner.trajcheck import validate_timed_plan
 from tmkit_planner.world import WorldModel, WorldState
 
+from .report import Report
 from .stream import (
     DEFAULT_RATE,
     EventKind,
@@ -63,7 +64,6 @@ __all__ = [
     "JobResult",
     "PlanRequest",
     "Refusal",
-    "Report",
 ]
 
 
@@ -77,20 +77,6 @@ class PlanRequest:
     speed_scale: float = 0.0  # 0: the executor's speed_scale setting
     source: str = "goal"
     error: str | None = None  # the request could not be read (refused with this message)
-
-
-@dataclass
-class Report:
-    """What a ``tmkit_msgs/CheckReport`` carries (-1: no op / waypoint; None: no distance)."""
-
-    ok: bool
-    violations: list[str] = field(default_factory=list)
-    op_index: int = -1
-    waypoint_index: int = -1
-    time: float = 0.0
-    min_distance: float | None = None
-    states_checked: int = 0
-    stamp_ns: int = 0
 
 
 @dataclass

@@ -66,7 +66,8 @@ from tmkit_planner.scene import ConfigurationError, SceneError, SceneModel, Scen
 from tmkit_planner.world import WorldState
 
 from .. import execution
-from ..execution import ExecutionSettings, Executor, Job, JobResult, Report
+from ..execution import ExecutionSettings, Executor, Job, JobResult
+from ..report import Report
 from ..stream import DEFAULT_RATE, EventKind, StreamEvent
 from . import markers as markers_mod
 

@@ -23,6 +23,7 @@ full ROS 2 install, or ``tmkit node planner --ros-args ...`` here.
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import os
 import sys
@@ -201,10 +202,8 @@ class PlannerNode(Node):
         old, (workers, settings) = self.pool, self._pool_args
         self.pool = PlanningPool(workers, **settings)
         if old is not None:
-            try:
+            with contextlib.suppress(Exception):  # already broken
                 old.close()
-            except Exception:  # already broken
-                pass
 
     def _run(self, req: PlanRequest, progress=None, cancel=None) -> PlanAnswer:
         def stop() -> bool:

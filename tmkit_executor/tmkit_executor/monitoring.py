@@ -1,0 +1,389 @@
+"""The monitor's checks, free of ROS: follow a stream of robot states and reparents, check each state.
+
+A :class:`Monitor` keeps its own configuration and :class:`~tmkit_planner.scene.SceneState`
+(applying each reparent with its own forward kinematics) and checks every state it is
+given with Pinocchio and coal (:meth:`Checker.is_valid`, then :meth:`Checker.check` to
+name the violation), the straight line from the previous state at ``check_resolution``,
+and the joint velocities implied by consecutive stamps (URDF limits times
+``velocity_tolerance``; non-finite values are violations too).
+
+* A run of consecutive invalid states with the same violations is one violation: one
+  :class:`~tmkit_executor.report.Report` (stamped with its first state).
+* Reparents are applied in stream-time order: a reparent stamped ``r`` takes effect for
+  states stamped after ``r``, at the configuration of the last state stamped at or
+  before ``r`` (kept in a short history), however states and reparents interleave on
+  arrival.  A reparent no later state arrives for is applied once the stream has been
+  quiet for :data:`QUIET_S` (:meth:`Monitor.flush_pending`).
+* A world (:class:`~tmkit_planner.world.WorldState`) replaces the scene-graph state,
+  unless reparents stamped after it were applied already.
+* The clearance (minimum distance) is computed at most once per ``clearance_period``
+  seconds of the ``clock``, since a distance query costs ~100 boolean checks.
+
+Everything the monitor says goes to a :class:`MonitorOutput` (the monitor node publishes
+and logs it; a test collects it).
+"""
+
+from __future__ import annotations
+
+import bisect
+import math
+import time
+from collections import deque
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+from typing import Protocol
+
+import numpy as np
+import pinocchio as pin
+
+from tmkit_planner.checker import Checker
+from tmkit_planner.limits import joint_limits
+from tmkit_planner.scene import ReparentError, SceneModel, SceneState
+from tmkit_planner.trajcheck import VELOCITY_TOLERANCE, step_violations
+from tmkit_planner.world import WorldError, WorldState
+
+from .report import Report
+
+__all__ = ["MAX_LISTED", "QUIET_S", "Monitor", "MonitorOutput", "MonitorStats", "ReparentNote"]
+
+#: Distinct violation texts kept in :attr:`MonitorStats.seen` (and in a summary report).
+MAX_LISTED = 20
+#: Seconds without states after which a pending reparent is applied.
+QUIET_S = 0.5
+
+
+@dataclass
+class MonitorStats:
+    """Running counts of a monitor."""
+
+    states_checked: int = 0
+    violations: int = 0  # violation episodes reported
+    invalid_states: int = 0
+    min_distance: float = math.inf
+    closest_pair: tuple[str, str] | None = None
+    clearance_queries: int = 0
+    reparents: int = 0
+    worlds: int = 0  # worlds applied from tmkit/world
+    source_conflicts: int = 0  # episodes of two joint_states publishers
+    unchecked_states: int = 0  # states not checked because of a source conflict
+    seen: list[str] = field(default_factory=list)  # distinct violation texts, first MAX_LISTED
+
+    def note(self, texts: Sequence[str]) -> None:
+        """Remember violation texts not seen before (the first :data:`MAX_LISTED`)."""
+        for v in texts:
+            if v not in self.seen and len(self.seen) < MAX_LISTED:
+                self.seen.append(v)
+
+    def summary(self) -> str:
+        md = "n/a" if not math.isfinite(self.min_distance) else f"{self.min_distance:.4f} m"
+        pair = f" ({self.closest_pair[0]} <-> {self.closest_pair[1]})" if self.closest_pair else ""
+        head = (
+            f"{self.states_checked} states checked, {self.violations} violations ({self.invalid_states} invalid states)"
+        )
+        conflict = (
+            f", {self.source_conflicts} times two joint_states publishers ({self.unchecked_states} states not checked)"
+            if self.source_conflicts
+            else ""
+        )
+        return (
+            f"{head}, {self.reparents} reparents, {self.worlds} worlds{conflict}, "
+            f"minimum clearance {md}{pair} over {self.clearance_queries} queries"
+        )
+
+
+@dataclass(frozen=True)
+class ReparentNote:
+    """A reparent event: ``frame`` now under ``new_parent``; ``pose`` (x, y, z, qx, qy, qz, qw)
+    is the frame's pose in its new parent as the sender computed it."""
+
+    frame: str
+    new_parent: str
+    stamp_ns: int = 0
+    op_index: int = -1
+    pose: tuple[float, ...] = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0)
+
+
+class MonitorOutput(Protocol):
+    """Where a :class:`Monitor` sends reports and log lines."""
+
+    def report(self, report: Report) -> None: ...
+
+    def log(self, level: str, text: str) -> None:
+        """``level``: info, warning or error."""
+
+
+class Monitor:
+    """Checks a stream of robot states on ``scene``; see the module docstring."""
+
+    def __init__(
+        self,
+        scene: SceneModel,
+        out: MonitorOutput,
+        start_q: np.ndarray | None = None,
+        *,
+        check_resolution: float = 0.01,
+        velocity_tolerance: float = VELOCITY_TOLERANCE,
+        pose_tolerance: float = 1e-3,
+        clearance_period: float = 0.05,
+        clock: Callable[[], float] = time.monotonic,
+    ):
+        self.scene = scene
+        self.out = out
+        self.checker = Checker(scene)
+        self.check_resolution = float(check_resolution)
+        self.velocity_tolerance = float(velocity_tolerance)
+        self.pose_tolerance = float(pose_tolerance)
+        self.clearance_period = float(clearance_period)
+        self.clock = clock
+        self._vlim = joint_limits(scene, scene.joint_names).velocity  # the one source of limits
+        self.q = (scene.start_q if start_q is None else np.asarray(start_q, dtype=np.float64)).copy()
+        self.state: SceneState = scene.initial_state
+        self.stats = MonitorStats()
+        self._prev: tuple[int, np.ndarray, SceneState] | None = None  # last checked (stamp, q, state)
+        self._last_state_wall = 0.0  # clock time the last joint state was processed
+        self._names: dict[tuple[str, ...], tuple[np.ndarray, np.ndarray]] = {}
+        self._unknown_reported: set[str] = set()
+        self._shape_reported = False
+        self._in_violation: frozenset[str] | None = None
+        self._first_ns: int | None = None
+        self._last_ns = 0
+        self._pending: list[tuple[int, float, ReparentNote]] = []  # (stamp, clock time, note)
+        self._history: deque[tuple[int, np.ndarray]] = deque(maxlen=5000)  # (stamp, q) of recent states
+        self._last_reparent_ns = 0
+        self._world_version = 0
+        self._next_clearance = 0.0
+
+    @property
+    def last_stamp_ns(self) -> int:
+        """The latest state stamp seen."""
+        return self._last_ns
+
+    @property
+    def pending(self) -> int:
+        """Reparents waiting for the states after them."""
+        return len(self._pending)
+
+    # ------------------------------------------------------------------ worlds and reparents
+
+    def _q_at(self, stamp_ns: int) -> np.ndarray:
+        """The configuration of the last state stamped at or before ``stamp_ns`` (else the current one)."""
+        h = self._history
+        if not h or stamp_ns <= 0 or stamp_ns >= h[-1][0]:
+            return self.q
+        i = bisect.bisect_right([t for t, _ in h], stamp_ns) - 1
+        return h[i][1] if i >= 0 else h[0][1]
+
+    def on_world(self, w: WorldState) -> bool:
+        """Follow world ``w``; False (and an error logged) when it was ignored."""
+        try:
+            if w.scene and w.scene != self.scene.name:
+                raise WorldError(f"it is a world of scene '{w.scene}', the monitor checks scene '{self.scene.name}'")
+            q, st = w.check(self.scene)
+        except WorldError as e:
+            self.out.log("error", f"ignored world version {w.version}: {e}")
+            return False
+        if w.version == self._world_version:
+            return False  # seen (a lower version: the executor restarted)
+        self._world_version = w.version
+        if w.stamp_ns and w.stamp_ns < self._last_reparent_ns:
+            return False  # reparents after this world were applied already; they are newer
+        self.state = st
+        if not self._history:
+            self.q = q.copy()  # no state received yet: start where the world says the robot is
+        self.stats.worlds += 1
+        self._pending = [x for x in self._pending if not (w.stamp_ns and x[0] <= w.stamp_ns)]
+        return True
+
+    def _apply(self, r: ReparentNote) -> None:
+        try:
+            new = self.checker.reparent(self.state, self._q_at(r.stamp_ns), r.frame, r.new_parent)
+        except ReparentError as e:
+            self.out.log("error", f"ignored reparent of op {r.op_index}: {e}")
+            return
+        self.state = new
+        self._last_reparent_ns = max(self._last_reparent_ns, r.stamp_ns)
+        self.stats.reparents += 1
+        self._compare_pose(r, new)
+        self.out.log("info", f"reparent: {r.frame} now under {r.new_parent}")
+
+    def _compare_pose(self, r: ReparentNote, new: SceneState) -> None:
+        """Warn when the sender's pose of the frame is not the monitor's own."""
+        x, y, z, qx, qy, qz, qw = r.pose
+        norm = math.sqrt(qx * qx + qy * qy + qz * qz + qw * qw)
+        if not 0.9 < norm < 1.1:
+            self.out.log(
+                "warning",
+                f"reparent {r.frame} -> {r.new_parent}: the message's orientation quaternion "
+                f"has norm {norm:.4g}, not 1",
+            )
+            return
+        # every pose is a pose: the identity (the message default) is compared like any other
+        theirs = pin.XYZQUATToSE3(np.array([x, y, z, qx / norm, qy / norm, qz / norm, qw / norm]))
+        err = pin.log6(new.pose(r.frame).inverse() * theirs).vector
+        if np.abs(err).max() > self.pose_tolerance:
+            self.out.log(
+                "warning",
+                f"reparent {r.frame} -> {r.new_parent}: the message's pose differs from the monitor's "
+                f"scene graph by {np.abs(err[:3]).max():.4g} m / {np.abs(err[3:]).max():.4g} rad",
+            )
+
+    def on_reparent(self, r: ReparentNote) -> None:
+        """Apply ``r`` now, or when the first state stamped after it arrives."""
+        if r.stamp_ns == 0 or r.stamp_ns < self._last_ns:
+            self._apply(r)  # unstamped, or the states after it were already checked
+        else:
+            self._pending.append((r.stamp_ns, self.clock(), r))
+            self._pending.sort(key=lambda x: x[0])
+
+    def _apply_pending_before(self, stamp_ns: int) -> None:
+        while self._pending and self._pending[0][0] < stamp_ns:
+            self._apply(self._pending.pop(0)[2])
+
+    def flush_pending(self) -> None:
+        """Apply reparents no later state has arrived for within :data:`QUIET_S` (e.g. at the end of a plan).
+
+        Only once the stream has been quiet that long: a monitor still working through a
+        backlog of states must not apply a reparent at an earlier configuration."""
+        now = self.clock()
+        while self._pending and now - max(self._pending[0][1], self._last_state_wall) > QUIET_S:
+            self._apply(self._pending.pop(0)[2])
+
+    # ------------------------------------------------------------------ states
+
+    def _indices(self, names: tuple[str, ...]) -> tuple[np.ndarray, np.ndarray]:
+        got = self._names.get(names)
+        if got is not None:
+            return got
+        known = [i for i, n in enumerate(names) if n in self.scene.joint_names]
+        unknown = [n for n in names if n not in self.scene.joint_names and n not in self._unknown_reported]
+        if unknown:
+            self._unknown_reported.update(unknown)
+            self.out.log(
+                "warning",
+                f"JointState names joints not in the robot of scene {self.scene.name}: {', '.join(unknown)} "
+                "(ignored; reported once)",
+            )
+        idx = self.scene.variable_indices([names[i] for i in known]) if known else np.zeros(0, dtype=np.intp)
+        got = (np.array(known, dtype=np.intp), idx)
+        self._names[names] = got
+        return got
+
+    def on_joint_state(self, names: Sequence[str], positions: Sequence[float], stamp_ns: int) -> bool | None:
+        """Take a received state and check it; None when it was ignored (names and positions
+        differ in number), else whether it is valid.  Unknown joint names are logged once each."""
+        names = tuple(names)
+        if len(positions) != len(names):
+            if not self._shape_reported:
+                self._shape_reported = True
+                self.out.log(
+                    "warning",
+                    f"ignored JointState with {len(names)} names but {len(positions)} positions (reported once)",
+                )
+            return None
+        if self._first_ns is None and stamp_ns > 0:
+            self._first_ns = stamp_ns  # time 0 of reports: the first stamped state
+        if self._pending:
+            self._apply_pending_before(stamp_ns)
+        cols, idx = self._indices(names)
+        if idx.size:
+            values = np.asarray(positions, dtype=np.float64)
+            self.q[idx] = values[cols]
+            self.scene.apply_mimics(self.q, idx)
+        self._last_ns = max(self._last_ns, stamp_ns)
+        self._last_state_wall = self.clock()
+        self._history.append((stamp_ns, self.q.copy()))
+        return self.check_state(stamp_ns)
+
+    def _violations(self, q: np.ndarray, st: SceneState, prev) -> list[str]:
+        """Name what is wrong with an invalid state (or the line to it from ``prev``)."""
+        sc = self.checker.check(q, st)
+        if sc.ok and prev is not None:
+            sc = self.checker.check_path(np.stack([prev[1], q]), resolution=self.check_resolution)
+            sc.violations = [f"between states: {v}" for v in sc.violations]
+        return sc.violations or ["invalid state (no violation named on re-check)"]
+
+    def check_state(self, stamp_ns: int) -> bool:
+        """Check the current configuration (stamped ``stamp_ns``); report a new violation."""
+        q, st, stats = self.q, self.state, self.stats
+        stats.states_checked += 1
+        prev, self._prev = self._prev, (stamp_ns, q.copy(), st)
+        # non-finite values and velocities implied by the step from the previous state
+        step = step_violations(
+            self.scene.joint_names,
+            None if prev is None else prev[1],
+            q,
+            (stamp_ns - prev[0]) * 1e-9 if prev is not None else 0.0,
+            self._vlim,
+            self.velocity_tolerance,
+        )
+        ok = not step and self.checker.is_valid(q, st)
+        resolution = self.check_resolution
+        if (
+            ok
+            and prev is not None
+            and prev[2] is st
+            and np.isfinite(prev[1]).all()
+            and float(np.max(np.abs(q - prev[1]))) > resolution
+        ):
+            # the straight line from the previous state, not only the states themselves
+            # (a step within the resolution has no states to check between its ends)
+            ok = self.checker.check_path(np.stack([prev[1], q]), resolution=resolution).ok
+        if ok:
+            self._in_violation = None
+        else:
+            stats.invalid_states += 1
+            viol = step or self._violations(q, st, prev)
+            key = frozenset(viol)
+            if key != self._in_violation:
+                self._in_violation = key
+                stats.violations += 1
+                stats.note(viol)
+                self.out.report(self.report(False, viol, stamp_ns))
+                self.out.log(
+                    "error",
+                    f"violation at t = {self._t(stamp_ns):.4f} s (state {stats.states_checked}): {'; '.join(viol)}",
+                )
+        self._clearance(q, st)
+        return ok
+
+    def _clearance(self, q: np.ndarray, st: SceneState) -> None:
+        now = self.clock()
+        if now >= self._next_clearance:
+            self._next_clearance = now + self.clearance_period
+            c = self.checker.clearance(q, st)
+            self.stats.clearance_queries += 1
+            if c.pair is not None and c.distance < self.stats.min_distance:
+                self.stats.min_distance, self.stats.closest_pair = c.distance, c.pair
+
+    # ------------------------------------------------------------------ sources and reports
+
+    def unchecked(self, conflict: str | None = None, stamp_ns: int = 0) -> None:
+        """A state not checked because two sources interleave; ``conflict`` (the text naming
+        them) starts a new conflict episode and is reported."""
+        self.stats.unchecked_states += 1
+        if conflict is not None:
+            self.stats.source_conflicts += 1
+            self.stats.note([conflict])
+            self.out.report(self.report(False, [conflict], stamp_ns))
+
+    def _t(self, stamp_ns: int) -> float:
+        return 0.0 if self._first_ns is None else (stamp_ns - self._first_ns) * 1e-9
+
+    def report(self, ok: bool, violations: Sequence[str], stamp_ns: int) -> Report:
+        """A report at ``stamp_ns`` with the running counts."""
+        md = self.stats.min_distance
+        return Report(
+            ok,
+            list(violations),
+            -1,
+            -1,
+            self._t(stamp_ns),
+            md if math.isfinite(md) else None,
+            self.stats.states_checked,
+            stamp_ns,
+        )
+
+    def summary_report(self) -> Report:
+        """The running summary: ok when no violation so far; violations lists what was seen."""
+        s = self.stats
+        return self.report(s.violations == 0, s.seen, self._last_ns)
