@@ -36,10 +36,9 @@ from rclpy.action import ActionServer, CancelResponse, GoalResponse
 from rclpy.callback_groups import ReentrantCallbackGroup
 from rclpy.executors import MultiThreadedExecutor
 from rclpy.node import Node
-from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
 from tmkit_msgs.action import PlanTaskMotion
-from tmkit_msgs.msg import CheckReport, TaskMotionPlan
+from tmkit_msgs.msg import TaskMotionPlan
 from tmkit_msgs.srv import CheckPlan, PlanTask
 
 from .. import planfile
@@ -48,27 +47,24 @@ from ..service import PlanAnswer, PlanningService, PlanRequest
 from ..tamp import TampOptions
 from ..world import WorldState
 from . import planmsg
-from .nodeutil import declare, spin_until_shutdown
-from .worldmsg import WORLD_QOS, WORLD_TOPIC, WorldStateMsg, msg_to_world
-
-#: QoS of tmkit/plan: late subscribers (an executor started later) get the last plan.
-PLAN_QOS = QoSProfile(
-    depth=1,
-    history=HistoryPolicy.KEEP_LAST,
-    reliability=ReliabilityPolicy.RELIABLE,
-    durability=DurabilityPolicy.TRANSIENT_LOCAL,
+from .interfaces import (
+    CHECK_PLAN_SERVICE,
+    PLAN_QOS,
+    PLAN_TASK_MOTION_SERVICE,
+    PLAN_TASK_SERVICE,
+    PLAN_TOPIC,
+    WORLD_QOS,
+    WORLD_TOPIC,
+    check_report,
 )
+from .nodeutil import declare, spin_until_shutdown
+from .planmsg import joint_state_to_dict
+from .worldmsg import WorldStateMsg, msg_to_world
 
 #: Longest wait for a request's ``min_world_version`` (s).
 WORLD_WAIT = 5.0
 
 _AT_START = "read at start"
-
-
-def _start_dict(js) -> dict[str, float]:
-    if len(js.name) != len(js.position):
-        raise ValueError(f"start: {len(js.name)} joint names but {len(js.position)} positions")
-    return dict(zip(js.name, (float(x) for x in js.position), strict=True))
 
 
 class PlannerNode(Node):
@@ -134,14 +130,14 @@ class PlannerNode(Node):
         self._world_cv = threading.Condition()
         self._world: WorldStateMsg | None = None
         group = ReentrantCallbackGroup()
-        self.plan_pub = self.create_publisher(TaskMotionPlan, "tmkit/plan", PLAN_QOS)
+        self.plan_pub = self.create_publisher(TaskMotionPlan, PLAN_TOPIC, PLAN_QOS)
         self.create_subscription(WorldStateMsg, WORLD_TOPIC, self._on_world, WORLD_QOS, callback_group=group)
-        self.create_service(PlanTask, "tmkit/plan_task", self._on_plan_task, callback_group=group)
-        self.create_service(CheckPlan, "tmkit/check_plan", self._on_check_plan, callback_group=group)
+        self.create_service(PlanTask, PLAN_TASK_SERVICE, self._on_plan_task, callback_group=group)
+        self.create_service(CheckPlan, CHECK_PLAN_SERVICE, self._on_check_plan, callback_group=group)
         self._action = ActionServer(
             self,
             PlanTaskMotion,
-            "tmkit/plan_task_motion",
+            PLAN_TASK_MOTION_SERVICE,
             execute_callback=self._on_plan_goal,
             goal_callback=lambda goal: GoalResponse.ACCEPT,
             cancel_callback=lambda handle: CancelResponse.ACCEPT,
@@ -282,7 +278,7 @@ class PlannerNode(Node):
             problem=r.problem,
             goal=r.goal,
             scene=r.scene,
-            start=_start_dict(r.start) if r.start.name else {},
+            start=joint_state_to_dict(r.start) if r.start.name else {},
             timeout=float(r.timeout),
             seed=int(r.seed),
             world=self._start_world(r, r.scene),
@@ -335,27 +331,28 @@ class PlannerNode(Node):
     # ------------------------------------------------------------------ checking
     def _on_check_plan(self, request: CheckPlan.Request, response: CheckPlan.Response) -> CheckPlan.Response:
         try:
-            start = _start_dict(request.start) if request.start.name else None
+            start = joint_state_to_dict(request.start) if request.start.name else None
             ans = self.service.check(request.plan_file, request.scene, start, float(request.resolution))
         except Exception as e:
             response.ok, response.message = False, f"{type(e).__name__}: {e}"
             return response
         response.ok = ans.ok
         response.message = ans.message
-        rep = CheckReport()
-        rep.header.stamp = self.get_clock().now().to_msg()
-        rep.ok = ans.ok
         r = ans.report
-        if r is not None:
-            rep.op_index = -1 if r.op_index is None else int(r.op_index)
-            rep.waypoint_index = -1 if r.waypoint_index is None else int(r.waypoint_index)
-            rep.violations = list(r.violations)
-            rep.min_distance = float("nan") if r.min_distance is None else float(r.min_distance)
-            rep.states_checked = int(r.states_checked)
+        stamp = self.get_clock().now().to_msg()
+        if r is None:
+            rep = check_report(ans.ok, [ans.message], stamp=stamp, frame_id="")
         else:
-            rep.op_index = rep.waypoint_index = -1
-            rep.violations = [ans.message]
-            rep.min_distance = float("nan")
+            rep = check_report(
+                ans.ok,
+                r.violations,
+                stamp=stamp,
+                frame_id="",
+                op_index=r.op_index,
+                waypoint_index=r.waypoint_index,
+                min_distance=r.min_distance,
+                states_checked=r.states_checked,
+            )
         response.report = rep
         return response
 

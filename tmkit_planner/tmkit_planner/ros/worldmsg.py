@@ -1,7 +1,8 @@
 """Conversions between :class:`tmkit_planner.world.WorldState` and ``tmkit_msgs/WorldState``.
 
 The adapter between the ROS-free world model and its message (no node, no DDS).
-The QoS every ``tmkit/world`` publisher and subscriber uses is here too.
+The topic name and QoS are in :mod:`tmkit_planner.ros.interfaces` (re-exported here
+for the importers that still take them from this module).
 """
 
 from __future__ import annotations
@@ -9,28 +10,18 @@ from __future__ import annotations
 import array
 
 from geometry_msgs.msg import Pose
-from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
 from tmkit_msgs.msg import WorldState as WorldStateMsg
 
 from ..world import WorldError, WorldState
+from .interfaces import WORLD_QOS, WORLD_TOPIC, ns_to_stamp, stamp_to_ns
 
 __all__ = ["WORLD_QOS", "WORLD_TOPIC", "WorldStateMsg", "msg_to_world", "world_to_msg"]
-
-#: Relative name of the world topic (``/tmkit/world`` in the root namespace).
-WORLD_TOPIC = "tmkit/world"
-#: Reliable, transient local, depth 1: a late subscriber gets the latest world.
-WORLD_QOS = QoSProfile(
-    history=HistoryPolicy.KEEP_LAST,
-    depth=1,
-    reliability=ReliabilityPolicy.RELIABLE,
-    durability=DurabilityPolicy.TRANSIENT_LOCAL,
-)
 
 
 def world_to_msg(w: WorldState) -> WorldStateMsg:
     m = WorldStateMsg()
-    m.header.stamp.sec, m.header.stamp.nanosec = divmod(int(w.stamp_ns), 1_000_000_000)
+    m.header.stamp = ns_to_stamp(w.stamp_ns)
     m.header.frame_id = w.frame_id
     m.version = int(w.version)
     m.scene = w.scene
@@ -77,6 +68,6 @@ def msg_to_world(m: WorldStateMsg) -> WorldState:
             for p in m.poses
         ),
         held=tuple(zip(m.held, m.held_from, strict=True)),
-        stamp_ns=int(m.header.stamp.sec) * 1_000_000_000 + int(m.header.stamp.nanosec),
+        stamp_ns=stamp_to_ns(m.header.stamp),
         frame_id=m.header.frame_id or "world",
     )

@@ -1,0 +1,194 @@
+"""The executor's job logic without ROS: refusal rules, checks, streaming, reports and the world.
+
+Real scene, Pinocchio and coal; the output is collected in lists (no DDS)."""
+
+from __future__ import annotations
+
+import dataclasses
+import threading
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from tmkit_executor.execution import ExecutionSettings, Executor, PlanRequest
+from tmkit_executor.stream import EventKind
+from tmkit_planner import planfile
+from tmkit_planner.planstart import with_start_header
+from tmkit_planner.scene import load_scene
+
+DATA = Path(__file__).resolve().parents[2] / "tmkit_planner" / "test" / "data"
+ARM = [f"panda_joint{i}" for i in range(1, 8)]
+
+
+class Collect:
+    """An ExecutionOutput that keeps everything; ``first_state`` is set at the first streamed state."""
+
+    def __init__(self) -> None:
+        self.clock = 1_000_000_000
+        self.states: list[tuple[np.ndarray, int]] = []
+        self.reparents: list[tuple[str, str, int]] = []
+        self.actions: list[tuple[int, str, str | None]] = []
+        self.reports = []
+        self.worlds = []
+        self.logs: list[tuple[str, str]] = []
+        self.first_state = threading.Event()
+
+    def now_ns(self) -> int:
+        self.clock += 1000
+        return self.clock
+
+    def joint_state(self, q, qd, stamp_ns):
+        self.states.append((np.array(q), stamp_ns))
+        self.first_state.set()
+
+    def reparent(self, ev, stamp_ns):
+        self.reparents.append((ev.frame, ev.new_parent, stamp_ns))
+
+    def action(self, ev, stamp_ns, failed=None):
+        self.actions.append((ev.op_index, ev.kind.value, failed))
+
+    def report(self, report):
+        self.reports.append(report)
+
+    def world(self, world):
+        self.worlds.append(world)
+
+    def log(self, level, text):
+        self.logs.append((level, text))
+
+
+@pytest.fixture(scope="module")
+def scene():
+    return load_scene("panda_blocks")
+
+
+def _executor(scene, **settings):
+    out = Collect()
+    s = ExecutionSettings(**settings)
+    return Executor(scene, out, lambda: s), out
+
+
+def _run(ex: Executor, req: PlanRequest, timeout: float = 120.0):
+    job = ex.start_job(req)
+    res = job.wait(timeout)
+    assert res is not None, "the job did not end"
+    return res
+
+
+def _wiggle(scene, q, dq=0.05) -> planfile.Plan:
+    a = q[: len(ARM)].tolist()
+    b = list(a)
+    b[0] += dq
+    return planfile.Plan([planfile.MotionPlan(tuple(ARM), [a, b, a])])
+
+
+def test_a_plan_file_that_does_not_parse_is_refused_with_its_line(scene):
+    ex, out = _executor(scene)
+    res = _run(ex, PlanRequest(text="a move\nm panda_joint1\np 0.0\np 0.1 oops\n"))
+    assert (res.success, res.status) == (False, "rejected")
+    assert res.message.startswith("<plan_file>:4:"), res.message
+    assert not res.report.ok and res.report.op_index == -1
+    assert out.reports == [res.report] and not out.states
+    assert out.logs[-1][0] == "error" and "refused" in out.logs[-1][1]
+
+
+@pytest.mark.parametrize(
+    ("request_", "expected"),
+    [
+        (PlanRequest(text=""), "the plan has no ops"),
+        (PlanRequest(text="a noop\n", speed_scale=2.0), "speed_scale"),
+        (PlanRequest(error="bad TaskMotionPlan: op 0: unknown op type 7"), "unknown op type 7"),
+    ],
+)
+def test_requests_that_cannot_run_are_refused_naming_why(scene, request_, expected):
+    ex, out = _executor(scene)
+    res = _run(ex, request_)
+    assert res.status == "rejected" and expected in res.message, res.message
+    assert out.reports and expected in " ".join(out.reports[-1].violations)
+    assert not out.states
+
+
+def test_a_start_header_far_from_the_robot_is_refused_at_op_0(scene):
+    ex, out = _executor(scene)
+    far = scene.start_q.copy()
+    far[0] += 0.5
+    plan = with_start_header(_wiggle(scene, far), scene.joint_names, far)
+    res = _run(ex, PlanRequest(plan=plan))
+    assert res.status == "rejected"
+    assert (res.report.op_index, res.report.waypoint_index) == (0, 0)
+    assert not out.states
+
+
+def test_a_colliding_plan_is_refused_before_anything_moves(scene):
+    ex, out = _executor(scene)
+    res = _run(ex, PlanRequest(text=(DATA / "panda_carry_into_table.tmp").read_text()))
+    assert res.status == "rejected" and res.message.startswith("plan invalid at op "), res.message
+    assert res.report.op_index >= 0 and res.report.violations
+    assert not out.states and not out.reparents
+
+
+def test_allow_unchecked_streams_a_colliding_plan_until_the_online_check_stops_it(scene):
+    ex, out = _executor(scene, allow_unchecked=True, rate=100.0)
+    res = _run(ex, PlanRequest(text=(DATA / "panda_carry_into_table.tmp").read_text()))
+    assert res.status == "aborted" and res.message.startswith("stopped at op "), res.message
+    assert not res.report.ok and res.report.violations and res.report.op_index >= 0
+    assert any(level == "warning" and "allow_unchecked" in text for level, text in out.logs)
+    assert out.states, "states before the collision were streamed"
+    assert out.reports[-1] is res.report
+
+
+def test_a_valid_plan_streams_checked_states_reports_and_updates_the_world(scene):
+    ex, out = _executor(scene, rate=100.0, report_period=0.5)
+    v0 = ex.world.version
+    plan = planfile.parse_file(DATA / "panda_unstack_c.tmp")
+    res = _run(ex, PlanRequest(plan=plan, source="test"))
+    assert (res.success, res.status) == (True, "succeeded"), res.message
+    assert res.ops_executed == len(plan.ops)
+    assert res.schedule is not None and len(out.states) == len(res.schedule)
+    stamps = [s for _, s in out.states]
+    assert stamps == sorted(stamps)
+    # the final report: every state checked, the plan's clearance
+    assert res.report.ok and res.report.states_checked == len(res.schedule)
+    assert res.report.min_distance is not None and res.report.min_distance > 0
+    running = [r for r in out.reports if r.op_index >= 0]
+    assert running and all(r.ok for r in running)
+    assert [r.states_checked for r in running] == sorted(r.states_checked for r in running)
+    # events: the action started and finished, two reparents, each a new world
+    assert [(i, k) for i, k, _ in out.actions] == [(0, "action_started"), (0, "action_finished")]
+    assert [(f, p) for f, p, _ in out.reparents] == [("block_c", "panda_hand_tcp"), ("block_c", "table")]
+    assert res.world_version == ex.world.version >= v0 + 2
+    q, st = ex.current()
+    assert np.allclose(q, out.states[-1][0])
+    assert st.parent("block_c") == "table"
+
+
+def test_a_cancelled_job_holds_the_last_state_and_frees_the_executor(scene):
+    ex, out = _executor(scene, rate=100.0)
+    plan = planfile.parse_file(DATA / "panda_unstack_c.tmp")
+    job = ex.start_job(PlanRequest(plan=plan))
+    assert out.first_state.wait(60), "no state streamed"
+    assert not ex.try_reserve(), "one job at a time"
+    with pytest.raises(RuntimeError, match="already executing"):
+        ex.start_job(PlanRequest(plan=plan))
+    ex.cancel(wait=10.0)
+    res = job.wait(10.0)
+    assert res is not None and res.status == "canceled" and not res.success
+    assert res.report.ok, "a cancel is not a violation"
+    assert np.allclose(ex.current()[0], out.states[-1][0])
+    # the action that was running when the stream stopped is reported failed, with the message
+    assert out.actions[0][:2] == (0, EventKind.ACTION_STARTED.value)
+    assert out.actions[-1] == (0, EventKind.ACTION_STARTED.value, res.message)  # the open action, failed
+    assert ex.try_reserve(), "free again"
+
+
+def test_settings_are_read_when_a_job_starts(scene):
+    out = Collect()
+    settings = [ExecutionSettings(rate=50.0)]
+    ex = Executor(scene, out, lambda: settings[-1])
+    plan = _wiggle(scene, scene.start_q)
+    first = _run(ex, PlanRequest(plan=plan))
+    settings.append(dataclasses.replace(settings[-1], rate=200.0))
+    second = _run(ex, PlanRequest(plan=plan))
+    assert first.success and second.success
+    assert first.schedule.rate == 50.0 and second.schedule.rate == 200.0
