@@ -1,0 +1,61 @@
+"""What the nodes share: the start parameter, the joint_states source detector, a request's start state."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from sensor_msgs.msg import JointState
+
+from tmkit_planner.ros.nodeutil import PublisherSources, start_parameter
+from tmkit_planner.ros.planmsg import joint_state_to_dict
+from tmkit_planner.scene import ConfigurationError, load_scene
+
+
+@pytest.fixture(scope="module")
+def scene():
+    return load_scene("panda_blocks")
+
+
+def test_start_parameter_is_the_scene_start_or_a_one_waypoint_plan_file(scene, tmp_path):
+    assert np.array_equal(start_parameter(scene, ""), scene.start_q)
+    f = tmp_path / "q0.tmp"
+    f.write_text("m panda_joint1 panda_joint4\np 0.3 -2.0\n")
+    q = start_parameter(scene, str(f))
+    names = list(scene.joint_names)
+    assert q[names.index("panda_joint1")] == 0.3 and q[names.index("panda_joint4")] == -2.0
+    assert q[names.index("panda_joint2")] == scene.start_q[names.index("panda_joint2")]
+
+
+@pytest.mark.parametrize(
+    ("text", "expected"),
+    [
+        (None, "No such file"),
+        ("m panda_joint1\np 0\np 1\n", "exactly one 'm' line and one 'p' line"),
+        ("m no_such_joint\np 0\n", "no_such_joint"),
+    ],
+)
+def test_a_bad_start_parameter_names_the_parameter_and_the_file(scene, tmp_path, text, expected):
+    f = tmp_path / "start.tmp"
+    if text is not None:
+        f.write_text(text)
+    with pytest.raises(ConfigurationError, match=f"parameter start: {f}") as e:
+        start_parameter(scene, str(f))
+    assert expected.lower() in str(e.value).lower(), str(e.value)
+
+
+def test_two_sources_are_a_conflict_while_sequence_numbers_go_back():
+    s = PublisherSources(window=1.0)
+    assert not s.see(1, 2, 0.0)
+    assert not s.see(5, 2, 0.1), "a gap forward is a reader dropping messages, not a second source"
+    assert s.see(2, 2, 0.2), "going back: two sources interleave"
+    assert s.see(6, 2, 0.9), "within the window"
+    assert not s.see(7, 2, 1.3), "the window passed without going back"
+    assert not s.see(1, 1, 1.4), "one publisher: never a conflict"
+    assert s.see(None, 2, 2.0) and not s.see(None, 1, 2.0), "without sequence numbers: the publisher count"
+
+
+def test_a_start_joint_state_is_a_dict_and_mismatched_lengths_are_refused():
+    js = JointState(name=["a", "b"], position=[0.5, -1.0])
+    assert joint_state_to_dict(js) == {"a": 0.5, "b": -1.0}
+    with pytest.raises(ValueError, match="2 joint names but 1 positions"):
+        joint_state_to_dict(JointState(name=["a", "b"], position=[0.5]))
