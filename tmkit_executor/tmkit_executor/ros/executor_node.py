@@ -1,6 +1,6 @@
 """The executor node: stream task-motion plans as checked ``sensor_msgs/JointState``.
 
-A thin ROS shell over :mod:`tmkit_executor.stream` (see ``docs/executor.md``):
+A thin ROS shell over :class:`tmkit_executor.execution.Executor` (see ``docs/executor.md``):
 
 * action ``tmkit/execute_plan`` (``tmkit_msgs/action/ExecutePlan``), one goal
   at a time (a goal arriving while a plan executes is rejected);
@@ -24,7 +24,6 @@ Run: ``tmkit node executor --ros-args -p scene:=panda_blocks`` (or
 
 from __future__ import annotations
 
-import array
 import sys
 
 import numpy as np
@@ -39,7 +38,7 @@ from visualization_msgs.msg import MarkerArray
 
 from tmkit_msgs.action import ExecutePlan
 from tmkit_msgs.msg import ActionEvent, CheckReport, Reparent, TaskMotionPlan
-from tmkit_planner.checker import DEFAULT_JUMP_TOLERANCE, DEFAULT_RESOLUTION, Checker
+from tmkit_planner.checker import Checker
 from tmkit_planner.guard import RequestGuard, RequestRefused
 from tmkit_planner.ros.interfaces import (
     ACTION_TOPIC,
@@ -56,30 +55,23 @@ from tmkit_planner.ros.interfaces import (
     SCENE_MARKERS_TOPIC,
     WORLD_QOS,
     WORLD_TOPIC,
-    check_report,
-    ns_to_stamp,
 )
-from tmkit_planner.ros.nodeutil import declare, spin_until_shutdown, start_parameter
+from tmkit_planner.ros.nodeutil import spin_until_shutdown, start_parameter
 from tmkit_planner.ros.planmsg import msg_to_plan
-from tmkit_planner.ros.worldmsg import WorldStateMsg, world_to_msg
+from tmkit_planner.ros.worldmsg import WorldStateMsg
 from tmkit_planner.scene import ConfigurationError, SceneError, SceneModel, SceneState, load_scene
 from tmkit_planner.world import WorldState
 
 from .. import execution
-from ..execution import ExecutionSettings, Executor, Job, JobResult
+from ..execution import Executor, Job, JobResult
 from ..report import Report
-from ..stream import DEFAULT_RATE, EventKind, StreamEvent
 from . import markers as markers_mod
+from .executor_params import declare_parameters, settings
+from .output import ExecutorOutput, f64, report_msg
 
 # EVENT_QOS, JOINT_STATE_QOS and PLAN_QOS are re-exported for importers of this module;
 # their home is tmkit_planner.ros.interfaces.
 __all__ = ["EVENT_QOS", "JOINT_STATE_QOS", "PLAN_QOS", "ExecutorNode", "Job", "JobResult", "PlanRequest", "main"]
-
-
-def _f64(values: np.ndarray) -> array.array:
-    a = array.array("d")
-    a.frombytes(np.ascontiguousarray(values, dtype=np.float64).tobytes())
-    return a
 
 
 class PlanRequest(execution.PlanRequest):
@@ -89,168 +81,6 @@ class PlanRequest(execution.PlanRequest):
     def from_msg(cls, msg: TaskMotionPlan, **kw) -> PlanRequest:
         """The plan of a ``TaskMotionPlan``; motions whose points have times are timed."""
         return cls(plan=msg_to_plan(msg), **kw)
-
-
-class _RosOutput:
-    """An executor's output published on the node's topics."""
-
-    def __init__(self, node: ExecutorNode):
-        self.node = node
-        self.msg = JointState()  # one message for every streamed state (the scene's joint order)
-        self.msg.name = list(node.scene.joint_names)
-
-    def now_ns(self) -> int:
-        return self.node.get_clock().now().nanoseconds
-
-    def joint_state(self, q: np.ndarray, qd: np.ndarray, stamp_ns: int) -> None:
-        m = self.msg
-        m.header.stamp = ns_to_stamp(stamp_ns)
-        m.position = _f64(q)
-        m.velocity = _f64(qd)
-        self.node.joint_state_pub.publish(m)
-
-    def reparent(self, ev: StreamEvent, stamp_ns: int) -> None:
-        r = Reparent()
-        r.header.stamp = ns_to_stamp(stamp_ns)
-        r.header.frame_id = ev.new_parent
-        r.op_index = ev.op_index
-        r.frame = ev.frame
-        r.new_parent = ev.new_parent
-        assert ev.pose is not None
-        x, y, z, qx, qy, qz, qw = ev.pose
-        r.pose.position.x, r.pose.position.y, r.pose.position.z = x, y, z
-        r.pose.orientation.x, r.pose.orientation.y, r.pose.orientation.z, r.pose.orientation.w = qx, qy, qz, qw
-        self.node.reparent_pub.publish(r)
-
-    def action(self, ev: StreamEvent, stamp_ns: int, failed: str | None = None) -> None:
-        a = ActionEvent()
-        a.header.stamp = ns_to_stamp(stamp_ns)
-        a.op_index = ev.op_index
-        a.action = ev.action
-        if failed is not None:
-            a.status, a.message = ActionEvent.FAILED, failed
-        else:
-            a.status = ActionEvent.STARTED if ev.kind is EventKind.ACTION_STARTED else ActionEvent.FINISHED
-        self.node.action_pub.publish(a)
-
-    def report(self, report: Report) -> None:
-        self.node.check_pub.publish(self.node.report_msg(report))
-
-    def world(self, world: WorldState) -> None:
-        if self.node.context.ok():
-            self.node.world_pub.publish(world_to_msg(world))
-
-    def log(self, level: str, text: str) -> None:
-        if level == "error" and not self.node.context.ok():
-            return  # during shutdown
-        log = self.node.get_logger()  # one call site per severity (rclpy wants that)
-        if level == "info":
-            log.info(text)
-        elif level == "warning":
-            log.warning(text)
-        else:
-            log.error(text)
-
-
-_AT_START = "read at start"
-_SAFETY = "a safety setting, fixed for the node's life"
-#: (name, default, description, read-only reason, float range, integer range)
-_PARAMETERS = [
-    ("scene", "panda_blocks", "Bundled scene name or scene YAML path.", _AT_START, None, None),
-    (
-        "start",
-        "",
-        "One-waypoint plan file with the start configuration; empty: the scene's start.",
-        _AT_START,
-        None,
-        None,
-    ),
-    (
-        "rate",
-        float(DEFAULT_RATE),
-        "Stream rate of joint_states while executing (Hz); used from the next goal on.",
-        None,
-        (1.0, 10000.0),
-        None,
-    ),
-    (
-        "speed_scale",
-        1.0,
-        "Velocity scale for untimed motions in (0, 1]; a goal's nonzero speed_scale wins.",
-        None,
-        (0.001, 1.0),
-        None,
-    ),
-    (
-        "allow_unchecked",
-        False,
-        "Stream plans that fail the pre-check (limits, collisions, jumps) with a warning; "
-        "online checks still stop the stream.",
-        _SAFETY,
-        None,
-        None,
-    ),
-    ("auto_execute", False, "Execute every new plan published on tmkit/plan.", None, None, None),
-    (
-        "idle_rate",
-        10.0,
-        "Rate of joint_states with the current state while idle (Hz); 0 disables.",
-        _AT_START,
-        (0.0, 1000.0),
-        None,
-    ),
-    ("marker_rate", 10.0, "Rate of tmkit/scene_markers (Hz); 0 disables.", _AT_START, (0.0, 100.0), None),
-    (
-        "markers_include_robot",
-        False,
-        "Also draw the robot's collision geometries in tmkit/scene_markers.",
-        None,
-        None,
-        None,
-    ),
-    ("frame_id", "world", "Frame of the scene markers and worlds (the scene's root).", _AT_START, None, None),
-    (
-        "stream_priority",
-        0,
-        "SCHED_FIFO priority (1-99) of the stream thread; 0 keeps normal scheduling. "
-        "Needs CAP_SYS_NICE or an rtprio limit; falls back with a warning.",
-        None,
-        None,
-        (0, 99),
-    ),
-    (
-        "check_resolution",
-        DEFAULT_RESOLUTION,
-        "Maximum joint step between states checked before streaming (rad).",
-        _SAFETY,
-        (1e-5, 1.0),
-        None,
-    ),
-    (
-        "jump_tolerance",
-        DEFAULT_JUMP_TOLERANCE,
-        "Largest allowed gap between a motion's first waypoint and the current state (rad).",
-        _SAFETY,
-        (0.0, 1.0),
-        None,
-    ),
-    (
-        "report_period",
-        1.0,
-        "Seconds of plan time between running CheckReports while streaming; 0 disables.",
-        None,
-        (0.0, 3600.0),
-        None,
-    ),
-    (
-        "publish_robot_description",
-        True,
-        "Publish the URDF on robot_description (transient local).",
-        _AT_START,
-        None,
-        None,
-    ),
-]
 
 
 class ExecutorNode(Node):
@@ -263,8 +93,7 @@ class ExecutorNode(Node):
 
     def __init__(self, node_name: str = "tmkit_executor", serve: bool = True, **kwargs):
         super().__init__(node_name, **kwargs)
-        for name, default, description, read_only, fp, ir in _PARAMETERS:
-            declare(self, name, default, description, read_only=read_only, fp=fp, ir=ir)
+        declare_parameters(self)
         self.frame_id = str(self.get_parameter("frame_id").value)
         self.scene: SceneModel = load_scene(self.get_parameter("scene").value)
         start_q = start_parameter(self.scene, self.get_parameter("start").value)
@@ -277,7 +106,7 @@ class ExecutorNode(Node):
         self.check_pub = self.create_publisher(CheckReport, CHECK_TOPIC, EVENT_QOS)
         self.marker_pub = self.create_publisher(MarkerArray, SCENE_MARKERS_TOPIC, 10)
         self.world_pub = self.create_publisher(WorldStateMsg, WORLD_TOPIC, WORLD_QOS)
-        self.core = Executor(self.scene, _RosOutput(self), self._settings, start_q, frame_id=self.frame_id)
+        self.core = Executor(self.scene, ExecutorOutput(self), lambda: settings(self), start_q, frame_id=self.frame_id)
         self.checker = self.core.checker
         self.publish_world(*self.core.current())
         if self.get_parameter("publish_robot_description").value:
@@ -315,31 +144,9 @@ class ExecutorNode(Node):
             + (", auto_execute on" if self.get_parameter("auto_execute").value else "")
         )
 
-    def _settings(self) -> ExecutionSettings:
-        v = lambda name: self.get_parameter(name).value  # noqa: E731
-        return ExecutionSettings(
-            rate=float(v("rate")),
-            speed_scale=float(v("speed_scale")),
-            check_resolution=float(v("check_resolution")),
-            jump_tolerance=float(v("jump_tolerance")),
-            allow_unchecked=bool(v("allow_unchecked")),
-            stream_priority=int(v("stream_priority")),
-            report_period=float(v("report_period")),
-        )
-
     def report_msg(self, r: Report) -> CheckReport:
         """The ``tmkit_msgs/CheckReport`` of an executor report (in the node's frame)."""
-        return check_report(
-            r.ok,
-            r.violations,
-            stamp_ns=r.stamp_ns,
-            frame_id=self.frame_id,
-            op_index=r.op_index,
-            waypoint_index=r.waypoint_index,
-            time=r.time,
-            min_distance=r.min_distance,
-            states_checked=r.states_checked,
-        )
+        return report_msg(r, self.frame_id)
 
     # ------------------------------------------------------------------ state (the executor's)
 
@@ -370,8 +177,8 @@ class ExecutorNode(Node):
         m = JointState()
         m.header.stamp = self.get_clock().now().to_msg()
         m.name = list(self.scene.joint_names)
-        m.position = _f64(q)
-        m.velocity = _f64(np.zeros(self.scene.nq))
+        m.position = f64(q)
+        m.velocity = f64(np.zeros(self.scene.nq))
         self.joint_state_pub.publish(m)
 
     def _publish_markers(self) -> None:

@@ -61,7 +61,6 @@ from tmkit_planner.ros.interfaces import (
     REPARENT_TOPIC,
     WORLD_QOS,
     WORLD_TOPIC,
-    check_report,
     stamp_to_ns,
 )
 from tmkit_planner.ros.nodeutil import PublisherSources, declare, publisher_names, spin_until_shutdown, start_parameter
@@ -71,7 +70,7 @@ from tmkit_planner.trajcheck import VELOCITY_TOLERANCE
 from tmkit_planner.world import WorldError
 
 from ..monitoring import Monitor, MonitorStats, ReparentNote
-from ..report import Report
+from .output import MonitorOutput, report_msg
 
 __all__ = ["MonitorNode", "MonitorStats", "main"]
 
@@ -142,25 +141,6 @@ _PARAMETERS = [
 ]
 
 
-class _RosOutput:
-    """The monitor's reports on tmkit/check, its log lines in the node's log."""
-
-    def __init__(self, node: MonitorNode):
-        self.node = node
-
-    def report(self, report: Report) -> None:
-        self.node.check_pub.publish(self.node.report_msg(report))
-
-    def log(self, level: str, text: str) -> None:
-        log = self.node.get_logger()  # one call site per severity (rclpy wants that)
-        if level == "info":
-            log.info(text)
-        elif level == "warning":
-            log.warning(text)
-        else:
-            log.error(text)
-
-
 class MonitorNode(Node):
     """Checks a JointState stream someone else produces; see the module docstring."""
 
@@ -176,7 +156,7 @@ class MonitorNode(Node):
             raise ValueError(f"parameter reliability must be reliable or best_effort, got {rel!r}")
         self.monitor = Monitor(
             self.scene,
-            _RosOutput(self),
+            MonitorOutput(self),
             start_parameter(self.scene, v("start")),
             check_resolution=float(v("check_resolution")),
             velocity_tolerance=float(v("velocity_tolerance")),
@@ -215,18 +195,6 @@ class MonitorNode(Node):
     @property
     def stats(self) -> MonitorStats:
         return self.monitor.stats
-
-    def report_msg(self, r: Report) -> CheckReport:
-        return check_report(
-            r.ok,
-            r.violations,
-            stamp_ns=r.stamp_ns,
-            op_index=r.op_index,
-            waypoint_index=r.waypoint_index,
-            time=r.time,
-            min_distance=r.min_distance,
-            states_checked=r.states_checked,
-        )
 
     def _on_world(self, msg: WorldStateMsg) -> None:
         try:
@@ -281,7 +249,7 @@ class MonitorNode(Node):
 
     def publish_summary(self) -> None:
         """The running summary: ok when no violation so far; violations lists what was seen."""
-        self.check_pub.publish(self.report_msg(self.monitor.summary_report()))
+        self.check_pub.publish(report_msg(self.monitor.summary_report()))
 
 
 def main(args: list[str] | None = None) -> int:

@@ -1,0 +1,131 @@
+"""What the executor and the monitor produce, as messages on their nodes' publishers.
+
+:class:`ExecutorOutput` (states, events, reports, worlds) and :class:`MonitorOutput`
+(reports) implement the ROS-free output protocols of :mod:`tmkit_executor.execution`
+and :mod:`tmkit_executor.monitoring`; log lines go to the node's logger.
+"""
+
+from __future__ import annotations
+
+import array
+from typing import TYPE_CHECKING
+
+import numpy as np
+from sensor_msgs.msg import JointState
+
+from tmkit_msgs.msg import ActionEvent, CheckReport, Reparent
+from tmkit_planner.ros.interfaces import check_report, ns_to_stamp
+from tmkit_planner.ros.worldmsg import world_to_msg
+from tmkit_planner.world import WorldState
+
+from ..report import Report
+from ..stream import EventKind, StreamEvent
+
+if TYPE_CHECKING:
+    from rclpy.node import Node
+
+    from .executor_node import ExecutorNode
+    from .monitor_node import MonitorNode
+
+__all__ = ["ExecutorOutput", "MonitorOutput", "f64", "log", "report_msg"]
+
+
+def f64(values: np.ndarray) -> array.array:
+    """A float64 ``array`` of ``values`` (what a message's float64[] field takes fastest)."""
+    a = array.array("d")
+    a.frombytes(np.ascontiguousarray(values, dtype=np.float64).tobytes())
+    return a
+
+
+def log(node: Node, level: str, text: str) -> None:
+    """``text`` in ``node``'s log at ``level`` (info, warning or error)."""
+    logger = node.get_logger()  # one call site per severity (rclpy wants that)
+    if level == "info":
+        logger.info(text)
+    elif level == "warning":
+        logger.warning(text)
+    else:
+        logger.error(text)
+
+
+def report_msg(r: Report, frame_id: str = "world") -> CheckReport:
+    """The ``tmkit_msgs/CheckReport`` of a report."""
+    return check_report(
+        r.ok,
+        r.violations,
+        stamp_ns=r.stamp_ns,
+        frame_id=frame_id,
+        op_index=r.op_index,
+        waypoint_index=r.waypoint_index,
+        time=r.time,
+        min_distance=r.min_distance,
+        states_checked=r.states_checked,
+    )
+
+
+class ExecutorOutput:
+    """An executor's output published on the node's topics."""
+
+    def __init__(self, node: ExecutorNode):
+        self.node = node
+        self.msg = JointState()  # one message for every streamed state (the scene's joint order)
+        self.msg.name = list(node.scene.joint_names)
+
+    def now_ns(self) -> int:
+        return self.node.get_clock().now().nanoseconds
+
+    def joint_state(self, q: np.ndarray, qd: np.ndarray, stamp_ns: int) -> None:
+        m = self.msg
+        m.header.stamp = ns_to_stamp(stamp_ns)
+        m.position = f64(q)
+        m.velocity = f64(qd)
+        self.node.joint_state_pub.publish(m)
+
+    def reparent(self, ev: StreamEvent, stamp_ns: int) -> None:
+        r = Reparent()
+        r.header.stamp = ns_to_stamp(stamp_ns)
+        r.header.frame_id = ev.new_parent
+        r.op_index = ev.op_index
+        r.frame = ev.frame
+        r.new_parent = ev.new_parent
+        assert ev.pose is not None
+        x, y, z, qx, qy, qz, qw = ev.pose
+        r.pose.position.x, r.pose.position.y, r.pose.position.z = x, y, z
+        r.pose.orientation.x, r.pose.orientation.y, r.pose.orientation.z, r.pose.orientation.w = qx, qy, qz, qw
+        self.node.reparent_pub.publish(r)
+
+    def action(self, ev: StreamEvent, stamp_ns: int, failed: str | None = None) -> None:
+        a = ActionEvent()
+        a.header.stamp = ns_to_stamp(stamp_ns)
+        a.op_index = ev.op_index
+        a.action = ev.action
+        if failed is not None:
+            a.status, a.message = ActionEvent.FAILED, failed
+        else:
+            a.status = ActionEvent.STARTED if ev.kind is EventKind.ACTION_STARTED else ActionEvent.FINISHED
+        self.node.action_pub.publish(a)
+
+    def report(self, report: Report) -> None:
+        self.node.check_pub.publish(report_msg(report, self.node.frame_id))
+
+    def world(self, world: WorldState) -> None:
+        if self.node.context.ok():
+            self.node.world_pub.publish(world_to_msg(world))
+
+    def log(self, level: str, text: str) -> None:
+        if level == "error" and not self.node.context.ok():
+            return  # during shutdown
+        log(self.node, level, text)
+
+
+class MonitorOutput:
+    """A monitor's reports on tmkit/check."""
+
+    def __init__(self, node: MonitorNode):
+        self.node = node
+
+    def report(self, report: Report) -> None:
+        self.node.check_pub.publish(report_msg(report))
+
+    def log(self, level: str, text: str) -> None:
+        log(self.node, level, text)
