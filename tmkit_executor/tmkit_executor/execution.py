@@ -242,11 +242,6 @@ class Executor:
 
     # ------------------------------------------------------------------ state
 
-    @property
-    def job(self) -> Job | None:
-        """The latest job (running or done)."""
-        return self._job
-
     def current(self) -> tuple[np.ndarray, SceneState]:
         """The robot configuration and scene state now (live while streaming)."""
         job = self._job

@@ -154,11 +154,6 @@ class Monitor:
         self._next_clearance = 0.0
 
     @property
-    def last_stamp_ns(self) -> int:
-        """The latest state stamp seen."""
-        return self._last_ns
-
-    @property
     def pending(self) -> int:
         """Reparents waiting for the states after them."""
         return len(self._pending)

@@ -57,7 +57,7 @@ from tmkit_planner.ros.interfaces import (
     WORLD_TOPIC,
 )
 from tmkit_planner.ros.nodeutil import spin_until_shutdown, start_parameter
-from tmkit_planner.ros.planmsg import msg_to_plan
+from tmkit_planner.ros.planmsg import f64_array, msg_to_plan
 from tmkit_planner.ros.worldmsg import WorldStateMsg
 from tmkit_planner.scene import ConfigurationError, SceneError, SceneModel, SceneState, load_scene
 from tmkit_planner.world import WorldState
@@ -67,7 +67,7 @@ from ..execution import Executor, Job, JobResult
 from ..report import Report
 from . import markers as markers_mod
 from .executor_params import declare_parameters, settings
-from .output import ExecutorOutput, f64, report_msg
+from .output import ExecutorOutput, report_msg
 
 # EVENT_QOS, JOINT_STATE_QOS and PLAN_QOS are re-exported for importers of this module;
 # their home is tmkit_planner.ros.interfaces.
@@ -177,8 +177,8 @@ class ExecutorNode(Node):
         m = JointState()
         m.header.stamp = self.get_clock().now().to_msg()
         m.name = list(self.scene.joint_names)
-        m.position = f64(q)
-        m.velocity = f64(np.zeros(self.scene.nq))
+        m.position = f64_array(q)
+        m.velocity = f64_array(np.zeros(self.scene.nq))
         self.joint_state_pub.publish(m)
 
     def _publish_markers(self) -> None:

@@ -12,10 +12,12 @@ from __future__ import annotations
 
 import re
 from dataclasses import dataclass
+from pathlib import Path
 
 import coal
 import numpy as np
 import pinocchio as pin
+from visualization_msgs.msg import Marker, MarkerArray
 
 from tmkit_planner.checker import Checker
 from tmkit_planner.scene import SceneState, pose_to_xyzquat
@@ -106,8 +108,6 @@ def scene_shapes(checker: Checker, q: np.ndarray, state: SceneState, include_rob
 
 def to_marker_array(shapes: list[Shape], stamp, frame_id: str = "world", delete_first: bool = False):
     """A ``MarkerArray`` of ``shapes`` (ids stable per name order); ``delete_first`` prepends DELETEALL."""
-    from visualization_msgs.msg import Marker, MarkerArray
-
     kinds = {"box": Marker.CUBE, "cylinder": Marker.CYLINDER, "sphere": Marker.SPHERE, "mesh": Marker.MESH_RESOURCE}
     arr = MarkerArray()
     markers = []
@@ -156,8 +156,6 @@ def robot_description(scene) -> str:
     package of that name.  A mesh that cannot be found raises ``FileNotFoundError``
     naming it.
     """
-    from pathlib import Path
-
     from tmkit_planner.scene import _resolve_uri
 
     urdf = Path(scene.spec.robot.urdf)

@@ -7,7 +7,6 @@ and :mod:`tmkit_executor.monitoring`; log lines go to the node's logger.
 
 from __future__ import annotations
 
-import array
 from typing import TYPE_CHECKING
 
 import numpy as np
@@ -15,6 +14,7 @@ from sensor_msgs.msg import JointState
 
 from tmkit_msgs.msg import ActionEvent, CheckReport, Reparent
 from tmkit_planner.ros.interfaces import check_report, ns_to_stamp
+from tmkit_planner.ros.planmsg import f64_array
 from tmkit_planner.ros.worldmsg import world_to_msg
 from tmkit_planner.world import WorldState
 
@@ -27,14 +27,7 @@ if TYPE_CHECKING:
     from .executor_node import ExecutorNode
     from .monitor_node import MonitorNode
 
-__all__ = ["ExecutorOutput", "MonitorOutput", "f64", "log", "report_msg"]
-
-
-def f64(values: np.ndarray) -> array.array:
-    """A float64 ``array`` of ``values`` (what a message's float64[] field takes fastest)."""
-    a = array.array("d")
-    a.frombytes(np.ascontiguousarray(values, dtype=np.float64).tobytes())
-    return a
+__all__ = ["ExecutorOutput", "MonitorOutput", "log", "report_msg"]
 
 
 def log(node: Node, level: str, text: str) -> None:
@@ -77,8 +70,8 @@ class ExecutorOutput:
     def joint_state(self, q: np.ndarray, qd: np.ndarray, stamp_ns: int) -> None:
         m = self.msg
         m.header.stamp = ns_to_stamp(stamp_ns)
-        m.position = f64(q)
-        m.velocity = f64(qd)
+        m.position = f64_array(q)
+        m.velocity = f64_array(qd)
         self.node.joint_state_pub.publish(m)
 
     def reparent(self, ev: StreamEvent, stamp_ns: int) -> None:

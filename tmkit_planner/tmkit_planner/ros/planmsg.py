@@ -30,6 +30,7 @@ from ..planfile import Action, MotionPlan, Plan, Reparent
 
 __all__ = [
     "duration_to_seconds",
+    "f64_array",
     "joint_state_to_dict",
     "motion_to_trajectory",
     "msg_to_plan",
@@ -41,7 +42,8 @@ __all__ = [
 ]
 
 
-def _f64(values: np.ndarray) -> array.array:
+def f64_array(values: np.ndarray) -> array.array:
+    """A float64 ``array`` of ``values`` (what a message's float64[] field takes fastest)."""
     a = array.array("d")
     a.frombytes(np.ascontiguousarray(values, dtype=np.float64).tobytes())
     return a
@@ -91,11 +93,11 @@ def motion_to_trajectory(
     points = []
     for i in range(n):
         pt = JointTrajectoryPoint()
-        pt.positions = _f64(motion.waypoints[i])
+        pt.positions = f64_array(motion.waypoints[i])
         if motion.velocities is not None:
-            pt.velocities = _f64(motion.velocities[i])
+            pt.velocities = f64_array(motion.velocities[i])
         if motion.accelerations is not None:
-            pt.accelerations = _f64(motion.accelerations[i])
+            pt.accelerations = f64_array(motion.accelerations[i])
         if motion.times is not None:
             pt.time_from_start = seconds_to_duration(float(motion.times[i]))
         points.append(pt)
