@@ -24,6 +24,7 @@ __all__ = [
     "JOINT_STATES_TOPIC",
     "JOINT_STATE_QOS",
     "LATCHED_QOS",
+    "NS_PER_S",
     "PLAN_QOS",
     "PLAN_TASK_MOTION_SERVICE",
     "PLAN_TASK_SERVICE",
@@ -38,6 +39,7 @@ __all__ = [
     "stamp_to_ns",
 ]
 
+#: Nanoseconds per second (stamps and durations are whole nanoseconds).
 NS_PER_S = 1_000_000_000
 
 # --------------------------------------------------------------------------- names (relative)

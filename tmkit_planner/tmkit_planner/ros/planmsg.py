@@ -27,6 +27,7 @@ from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 from tmkit_msgs.msg import PlanOp, TaskMotionPlan
 
 from ..planfile import Action, MotionPlan, Plan, Reparent
+from .interfaces import NS_PER_S
 
 __all__ = [
     "duration_to_seconds",
@@ -54,12 +55,13 @@ def seconds_to_duration(t: float) -> Duration:
     if not math.isfinite(t) or t < 0:
         raise ValueError(f"time_from_start must be a finite non-negative number, got {t}")
     ns = int(round(t * 1e9))
-    return Duration(sec=ns // 1_000_000_000, nanosec=ns % 1_000_000_000)
+    sec, nanosec = divmod(ns, NS_PER_S)
+    return Duration(sec=sec, nanosec=nanosec)
 
 
 def duration_to_seconds(d: Duration) -> float:
     """A Duration in seconds (the float nearest to its whole nanoseconds)."""
-    return (int(d.sec) * 1_000_000_000 + int(d.nanosec)) / 1e9
+    return (int(d.sec) * NS_PER_S + int(d.nanosec)) / 1e9
 
 
 def quantize_times(times: np.ndarray) -> np.ndarray:
