@@ -192,3 +192,18 @@ def test_settings_are_read_when_a_job_starts(scene):
     second = _run(ex, PlanRequest(plan=plan))
     assert first.success and second.success
     assert first.schedule.rate == 50.0 and second.schedule.rate == 200.0
+
+
+def test_idle_states_are_published_only_while_no_job_streams(scene):
+    ex, out = _executor(scene, rate=100.0)
+    idle: list[np.ndarray] = []
+    assert ex.when_idle(lambda q: idle.append(q.copy()))
+    assert np.array_equal(idle[0], scene.start_q)
+    job = ex.start_job(PlanRequest(plan=planfile.parse_file(DATA / "panda_unstack_c.tmp")))
+    assert out.first_state.wait(60), "no state streamed"
+    assert not ex.when_idle(lambda q: idle.append(q.copy()))
+    assert len(idle) == 1
+    ex.cancel(wait=10.0)
+    assert job.wait(10.0) is not None
+    assert ex.when_idle(lambda q: idle.append(q.copy()))
+    assert np.allclose(idle[-1], out.states[-1][0]), "idle again: where the stream stopped"

@@ -250,13 +250,15 @@ class Executor:
             return job.schedule.positions[k], job.schedule.states[job.schedule.state_index[k]]
         return self._q, self._state
 
-    def idle_state(self) -> np.ndarray | None:
-        """The configuration to publish while idle; None while a job streams."""
+    def when_idle(self, publish: Callable[[np.ndarray], None]) -> bool:
+        """Call ``publish(q)`` with the current configuration unless a job streams (then False);
+        a job cannot start streaming meanwhile, so an idle state never interleaves with a stream."""
         with self._lock:
             job = self._job
             if job is not None and job.streaming:
-                return None
-            return self._q.copy()
+                return False
+            publish(self._q)
+            return True
 
     def publish_world(self, q: np.ndarray, state: SceneState, stamp_ns: int | None = None) -> WorldState:
         """Make (q, state) the world and send it (the version grows when it changed)."""

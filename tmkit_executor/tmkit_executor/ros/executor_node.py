@@ -171,9 +171,9 @@ class ExecutorNode(Node):
         return self.core.start_job(request, reserved=reserved, on_done=on_done)
 
     def _publish_idle(self) -> None:
-        q = self.core.idle_state()
-        if q is None:
-            return
+        self.core.when_idle(self._publish_state_now)
+
+    def _publish_state_now(self, q: np.ndarray) -> None:
         m = JointState()
         m.header.stamp = self.get_clock().now().to_msg()
         m.name = list(self.scene.joint_names)
