@@ -59,8 +59,7 @@ from tmkit_planner.ros.interfaces import (
 from tmkit_planner.ros.nodeutil import spin_until_shutdown, start_parameter
 from tmkit_planner.ros.planmsg import f64_array, msg_to_plan
 from tmkit_planner.ros.worldmsg import WorldStateMsg
-from tmkit_planner.scene import ConfigurationError, SceneError, SceneModel, SceneState, load_scene
-from tmkit_planner.world import WorldState
+from tmkit_planner.scene import ConfigurationError, SceneError, SceneModel, load_scene
 
 from .. import execution
 from ..execution import Executor, Job, JobResult
@@ -107,8 +106,7 @@ class ExecutorNode(Node):
         self.marker_pub = self.create_publisher(MarkerArray, SCENE_MARKERS_TOPIC, 10)
         self.world_pub = self.create_publisher(WorldStateMsg, WORLD_TOPIC, WORLD_QOS)
         self.core = Executor(self.scene, ExecutorOutput(self), lambda: settings(self), start_q, frame_id=self.frame_id)
-        self.checker = self.core.checker
-        self.publish_world(*self.core.current())
+        self.core.publish_world(*self.core.current())
         if self.get_parameter("publish_robot_description").value:
             self.description_pub = self.create_publisher(String, ROBOT_DESCRIPTION_TOPIC, LATCHED_QOS)
             try:
@@ -148,23 +146,7 @@ class ExecutorNode(Node):
         """The ``tmkit_msgs/CheckReport`` of an executor report (in the node's frame)."""
         return report_msg(r, self.frame_id)
 
-    # ------------------------------------------------------------------ state (the executor's)
-
-    @property
-    def world(self):
-        return self.core.world
-
-    def current(self) -> tuple[np.ndarray, SceneState]:
-        """The robot configuration and scene state now (live while streaming)."""
-        return self.core.current()
-
-    def publish_world(self, q: np.ndarray, state: SceneState, stamp_ns: int | None = None) -> WorldState:
-        """Make (q, state) the world; publish it on tmkit/world (the version grows when it changed)."""
-        return self.core.publish_world(q, state, stamp_ns)
-
-    def try_reserve(self) -> bool:
-        """Claim the executor for one job; False when a plan is already executing."""
-        return self.core.try_reserve()
+    # ------------------------------------------------------------------ jobs
 
     def start_job(self, request: execution.PlanRequest, reserved: bool = False, on_done=None) -> Job:
         """Validate and stream ``request`` on a new thread; returns at once (see :meth:`Executor.start_job`)."""
@@ -182,7 +164,7 @@ class ExecutorNode(Node):
         self.joint_state_pub.publish(m)
 
     def _publish_markers(self) -> None:
-        q, st = self.current()
+        q, st = self.core.current()
         try:
             shapes = markers_mod.scene_shapes(
                 self._marker_checker,
@@ -202,7 +184,7 @@ class ExecutorNode(Node):
     # ------------------------------------------------------------------ action server
 
     def _on_goal(self, goal: ExecutePlan.Goal) -> GoalResponse:
-        if not self.try_reserve():
+        if not self.core.try_reserve():
             self.get_logger().warning("rejected a goal: a plan is already executing (one goal at a time)")
             return GoalResponse.REJECT
         return GoalResponse.ACCEPT
@@ -264,7 +246,7 @@ class ExecutorNode(Node):
         except ValueError as e:
             self.get_logger().error(f"ignored a plan on {PLAN_TOPIC}: {e}")
             return
-        if not self.try_reserve():
+        if not self.core.try_reserve():
             self.get_logger().warning(f"ignored a plan on {PLAN_TOPIC}: a plan is already executing")
             return
         self.start_job(req, reserved=True)
