@@ -83,7 +83,7 @@ def _traj(names, rows):
 
 
 def test_bad_timing_in_messages_is_named():
-    with pytest.raises(ValueError, match="point 1: time_from_start .* not after point 0"):
+    with pytest.raises(ValueError, match=r"point 1: time_from_start .* not after point 0"):
         planmsg.trajectory_to_motion(_traj(["a"], [(0.5, [0.0], []), (0.5, [1.0], [])]))
     with pytest.raises(ValueError, match="point 1: velocity of a is not finite"):
         planmsg.trajectory_to_motion(_traj(["a"], [(0.0, [0.0], [0.0]), (0.5, [1.0], [float("nan")])]))
@@ -101,12 +101,12 @@ def test_bad_messages_name_the_op():
         planmsg.msg_to_plan(msg)
     empty = PlanOp(type=PlanOp.MOTION_PLAN, motion=JointTrajectory(joint_names=["a"]))
     msg.ops = [empty]
-    with pytest.raises(ValueError, match="op 0: .*no points"):
+    with pytest.raises(ValueError, match=r"op 0: .*no points"):
         planmsg.msg_to_plan(msg)
     ragged = JointTrajectory(joint_names=["a", "b"], points=[JointTrajectoryPoint(positions=[1.0])])
     msg.ops = [PlanOp(type=PlanOp.MOTION_PLAN, motion=ragged)]
     with pytest.raises(ValueError, match="1 positions for 2 joint names"):
         planmsg.msg_to_plan(msg)
     msg.ops = [PlanOp(type=PlanOp.REPARENT, frame="a b", new_parent="c")]
-    with pytest.raises(ValueError, match="op 0: .*blanks"):
+    with pytest.raises(ValueError, match=r"op 0: .*blanks"):
         planmsg.msg_to_plan(msg)
