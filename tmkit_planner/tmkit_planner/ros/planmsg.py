@@ -27,9 +27,12 @@ from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 from tmkit_msgs.msg import PlanOp, TaskMotionPlan
 
 from ..planfile import Action, MotionPlan, Plan, Reparent
+from .interfaces import NS_PER_S
 
 __all__ = [
     "duration_to_seconds",
+    "f64_array",
+    "joint_state_to_dict",
     "motion_to_trajectory",
     "msg_to_plan",
     "plan_to_msg",
@@ -40,7 +43,8 @@ __all__ = [
 ]
 
 
-def _f64(values: np.ndarray) -> array.array:
+def f64_array(values: np.ndarray) -> array.array:
+    """A float64 ``array`` of ``values`` (what a message's float64[] field takes fastest)."""
     a = array.array("d")
     a.frombytes(np.ascontiguousarray(values, dtype=np.float64).tobytes())
     return a
@@ -51,12 +55,13 @@ def seconds_to_duration(t: float) -> Duration:
     if not math.isfinite(t) or t < 0:
         raise ValueError(f"time_from_start must be a finite non-negative number, got {t}")
     ns = int(round(t * 1e9))
-    return Duration(sec=ns // 1_000_000_000, nanosec=ns % 1_000_000_000)
+    sec, nanosec = divmod(ns, NS_PER_S)
+    return Duration(sec=sec, nanosec=nanosec)
 
 
 def duration_to_seconds(d: Duration) -> float:
     """A Duration in seconds (the float nearest to its whole nanoseconds)."""
-    return (int(d.sec) * 1_000_000_000 + int(d.nanosec)) / 1e9
+    return (int(d.sec) * NS_PER_S + int(d.nanosec)) / 1e9
 
 
 def quantize_times(times: np.ndarray) -> np.ndarray:
@@ -90,11 +95,11 @@ def motion_to_trajectory(
     points = []
     for i in range(n):
         pt = JointTrajectoryPoint()
-        pt.positions = _f64(motion.waypoints[i])
+        pt.positions = f64_array(motion.waypoints[i])
         if motion.velocities is not None:
-            pt.velocities = _f64(motion.velocities[i])
+            pt.velocities = f64_array(motion.velocities[i])
         if motion.accelerations is not None:
-            pt.accelerations = _f64(motion.accelerations[i])
+            pt.accelerations = f64_array(motion.accelerations[i])
         if motion.times is not None:
             pt.time_from_start = seconds_to_duration(float(motion.times[i]))
         points.append(pt)
@@ -225,3 +230,11 @@ def msg_to_plan(msg: TaskMotionPlan) -> Plan:
         except ValueError as e:
             raise ValueError(f"op {i}: {e}") from None
     return Plan(ops)
+
+
+def joint_state_to_dict(js) -> dict[str, float]:
+    """The positions of a ``sensor_msgs/JointState`` by joint name (a request's start state);
+    ValueError when names and positions differ in number."""
+    if len(js.name) != len(js.position):
+        raise ValueError(f"start: {len(js.name)} joint names but {len(js.position)} positions")
+    return dict(zip(js.name, (float(x) for x in js.position), strict=True))
