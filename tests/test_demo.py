@@ -17,7 +17,7 @@ def test_demo_plans_executes_records_and_draws(tmp_path):
     tmkit = shutil.which("tmkit")
     out = tmp_path / "demo"
     r = subprocess.run(
-        [tmkit, "demo", "-o", str(out), "--goal", "(on block_c block_b)", "--rate", "500", "--gif-frames", "12"],
+        [tmkit, "demo", "--out-dir", str(out), "--goal", "(on block_c block_b)", "--rate", "500", "--gif-frames", "12"],
         capture_output=True,
         text=True,
         timeout=600,
@@ -48,7 +48,7 @@ def test_demo_plans_executes_records_and_draws(tmp_path):
     assert gif.n_frames >= 5
     # a failure exits non-zero with the reason
     bad = subprocess.run(
-        [tmkit, "demo", "-o", str(tmp_path / "bad"), "--goal", "(on block_c block_q)", "--no-pictures"],
+        [tmkit, "demo", "--out-dir", str(tmp_path / "bad"), "--goal", "(on block_c block_q)", "--no-pictures"],
         capture_output=True,
         text=True,
         timeout=300,

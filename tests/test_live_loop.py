@@ -193,7 +193,7 @@ def test_the_demo_ends_at_once_naming_a_node_that_dies_while_executing(tmp_path)
     import signal
 
     demo = subprocess.Popen(
-        [TMKIT, "demo", "-o", str(tmp_path / "demo"), "--no-pictures", "--rate", "250"],
+        [TMKIT, "demo", "--out-dir", str(tmp_path / "demo"), "--no-pictures", "--rate", "250"],
         env=proc_env(),
         stdout=subprocess.PIPE,
         stderr=subprocess.PIPE,

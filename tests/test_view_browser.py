@@ -127,7 +127,7 @@ def test_live_view_in_chromium_during_replay(tmp_path):
                     str(PLAN),
                     "--scene",
                     "panda_blocks",
-                    "--speed",
+                    "--speed-scale",
                     "0.3",
                     "--wait-subscribers",
                     "1",

@@ -15,7 +15,7 @@ def test_demo_serves_the_live_view_while_it_runs(tmp_path):
     tmkit = shutil.which("tmkit")
     out = tmp_path / "demo"
     p = subprocess.Popen(
-        [tmkit, "demo", "-o", str(out), "--goal", "(on block_c block_b)", "--no-pictures", "--view", "8130"],
+        [tmkit, "demo", "--out-dir", str(out), "--goal", "(on block_c block_b)", "--no-pictures", "--view", "8130"],
         stdout=subprocess.PIPE,
         stderr=subprocess.PIPE,
         text=True,

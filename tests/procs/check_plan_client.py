@@ -9,7 +9,8 @@ from tmkit_msgs.srv import CheckPlan
 
 
 def main() -> int:
-    text = open(sys.argv[1]).read()
+    with open(sys.argv[1]) as f:
+        text = f.read()
     rclpy.init()
     node = rclpy.create_node("test_check_plan_client")
     client = node.create_client(CheckPlan, "/tmkit/check_plan")

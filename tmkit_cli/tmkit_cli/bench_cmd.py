@@ -174,8 +174,8 @@ def bench_serve(as_json: bool, clients: int, requests: int, workers: int) -> Non
 
 @bench.command("record")
 @click.option("--json", "as_json", is_flag=True, help="Print one JSON object.")
-@click.option("--duration", default=20.0, show_default=True, help="Seconds of recording.")
-@click.option("--rate", default=1000.0, show_default=True, help="JointState rate (Hz).")
+@click.option("-d", "--duration", default=20.0, show_default=True, help="Seconds of recording.")
+@click.option("-r", "--rate", default=1000.0, show_default=True, help="JointState rate (Hz).")
 @click.option("--storage", type=click.Choice(["mcap", "sqlite3"]), default="mcap", show_default=True)
 def bench_record(as_json: bool, duration: float, rate: float, storage: str) -> None:
     """Record 1 kHz JointState plus events in another process: losses, CPU, bytes/s."""
@@ -184,8 +184,8 @@ def bench_record(as_json: bool, duration: float, rate: float, storage: str) -> N
 
 @bench.command("stream")
 @click.option("--json", "as_json", is_flag=True, help="Print one JSON object.")
-@click.option("--duration", default=20.0, show_default=True, help="Seconds of streaming (at least).")
-@click.option("--rate", default=1000.0, show_default=True, help="Stream rate (Hz).")
+@click.option("-d", "--duration", default=20.0, show_default=True, help="Seconds of streaming (at least).")
+@click.option("-r", "--rate", default=1000.0, show_default=True, help="Stream rate (Hz).")
 @click.option(
     "--priority", default=50, show_default=True, help="SCHED_FIFO priority of the stream thread; 0 = normal scheduling."
 )
@@ -203,6 +203,14 @@ def bench_timing(as_json: bool, seed: int, no_sussman: bool) -> None:
     emit("timing", _runner("tmkit_planner.bench.timing")(seed=seed, sussman=not no_sussman), as_json)
 
 
+@bench.command("cli")
+@click.option("--json", "as_json", is_flag=True, help="Print one JSON object.")
+@click.option("--runs", type=click.IntRange(min=1), default=11, show_default=True, help="Runs per command (median).")
+def bench_cli(as_json: bool, runs: int) -> None:
+    """Start-up of the tmkit command: `tmkit --help` and `tmkit validate FILE` (target: help under 0.3 s)."""
+    emit("cli", _runner("tmkit_cli.bench_startup")(runs=runs), as_json)
+
+
 #: benchmarks run by ``tmkit bench all`` (``make bench``): name -> (module, kwargs)
 ALL: dict[str, tuple[str, dict]] = {
     "planfile": ("tmkit_planner.bench.planfile", {}),
@@ -214,6 +222,7 @@ ALL: dict[str, tuple[str, dict]] = {
     "record": ("tmkit_executor.bench.record", {}),
     "stream": ("tmkit_executor.bench.stream", {"priority": 50}),
     "timing": ("tmkit_planner.bench.timing", {}),
+    "cli": ("tmkit_cli.bench_startup", {}),
 }
 
 

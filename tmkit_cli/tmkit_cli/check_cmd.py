@@ -12,6 +12,7 @@ import math
 import click
 import orjson
 
+from tmkit_cli.options import retired_option, scene_option, start_option
 from tmkit_cli.planfile_cmds import load_plan_or_exit
 from tmkit_planner.checker import CLEARANCE_MODES, DEFAULT_JUMP_TOLERANCE, DEFAULT_RESOLUTION, Checker
 from tmkit_planner.planfile import Plan
@@ -40,28 +41,14 @@ def _read_plan(path: str) -> Plan:
 
 @click.command("check")
 @click.argument("plan", type=click.Path(dir_okay=False))
-@click.option(
-    "--scene",
-    "-s",
-    "scene_name",
-    required=True,
-    metavar="SCENE",
+@scene_option(
+    "Bundled scene name (e.g. panda_blocks), a scene YAML file, a URDF (path or package://) "
+    "or a .robray file; repeat to merge several in order, as TMKit's command line does",
     multiple=True,
-    help="Bundled scene name (e.g. panda_blocks), a scene YAML file, a URDF (path or package://) "
-    "or a .robray file; repeat to merge several in order, as TMKit's command line does.",
 )
-@click.option(
-    "--start",
-    "start_path",
-    type=click.Path(dir_okay=False),
-    default=None,
-    metavar="START.tmp",
-    help="One-waypoint plan file with the start configuration (TMKit's q0.tmp); "
-    "default: the plan's start header (a leading one-waypoint motion), else the scene's start.",
-)
+@start_option()
 @click.option(
     "--resolution",
-    "-r",
     type=float,
     default=DEFAULT_RESOLUTION,
     show_default=True,
@@ -84,6 +71,7 @@ def _read_plan(path: str) -> Plan:
     help="Where the minimum clearance is computed (collision checking always covers every state).",
 )
 @click.option("--json", "as_json", is_flag=True, help="Print the report as JSON.")
+@retired_option("-r", use="--resolution", why="-r is --rate everywhere")
 def check(
     plan: str,
     scene_name: tuple[str, ...],

@@ -20,6 +20,8 @@ from pathlib import Path
 
 import click
 
+from tmkit_cli.options import retired_option, scene_option
+
 SUSSMAN = "(and (on block_a block_b) (on block_b block_c))"
 NODES = ("planner", "executor", "monitor", "recorder")
 
@@ -56,10 +58,10 @@ def _start_nodes(scene: str, rate: float, out: Path, bag: Path, env: dict[str, s
     procs = []
     for name in NODES:
         log = out / f"{name}.log"
-        f = open(log, "w")
-        p = subprocess.Popen(
-            [*tmkit, "node", name, "--ros-args", *args[name]], env=env, stdout=f, stderr=subprocess.STDOUT
-        )
+        with open(log, "w") as f:  # the node writes to its own copy of the descriptor
+            p = subprocess.Popen(
+                [*tmkit, "node", name, "--ros-args", *args[name]], env=env, stdout=f, stderr=subprocess.STDOUT
+            )
         procs.append(_Proc(name, p, log))
     return procs
 
@@ -126,7 +128,8 @@ def run_demo(
     if view_port is not None:  # the browser view (tmkit view), a process of its own like the nodes
         from .view_cmd import start_live_view
 
-        vp, url = start_live_view(scene, port=view_port, env=env, log=open(out / "view.log", "w"))
+        with open(out / "view.log", "w") as log:
+            vp, url = start_live_view(scene, port=view_port, env=env, log=log)
         procs.append(_Proc("view", vp, out / "view.log"))
         echo(f"      3D view: {url}")
     rclpy.init(domain_id=int(env["ROS_DOMAIN_ID"]))
@@ -248,7 +251,8 @@ def run_demo(
         raise DemoError(f"the plan file does not pass the checker: {report.summary()}")
     if counts.get("/joint_states", 0) < result.report.states_checked:
         raise DemoError(
-            f"the bag holds {counts.get('/joint_states', 0)} JointStates, fewer than the {result.report.states_checked} streamed"
+            f"the bag holds {counts.get('/joint_states', 0)} JointStates, "
+            f"fewer than the {result.report.states_checked} streamed"
         )
 
     png = gif = None
@@ -287,17 +291,19 @@ def run_demo(
 
 
 @click.command()
-@click.option("--scene", default="panda_blocks", show_default=True, help="Scene for every node.")
+@scene_option("Scene for every node")
 @click.option("--goal", default=SUSSMAN, show_default=True, help="PDDL goal formula.")
 @click.option(
-    "-o",
-    "--output-dir",
+    "--out-dir",
+    "output_dir",
     default="out/demo",
     show_default=True,
     type=click.Path(file_okay=False),
-    help="Where the plan file, bag, pictures and node logs go.",
+    help="Folder where the plan file, bag, pictures and node logs go.",
 )
-@click.option("--rate", default=250.0, show_default=True, help="JointState stream rate (Hz).")
+@retired_option("-o", use="--out-dir DIR", why="-o is always a file; demo writes a folder")
+@retired_option("--output-dir", use="--out-dir DIR")
+@click.option("-r", "--rate", default=250.0, show_default=True, help="JointState stream rate (Hz).")
 @click.option("--timeout", default=60.0, show_default=True, help="Planning time limit (s).")
 @click.option("--pictures/--no-pictures", default=True, show_default=True, help="Draw the storyboard and the GIF.")
 @click.option("--gif-frames", default=120, show_default=True, help="Most frames in the GIF.")
@@ -312,7 +318,7 @@ def run_demo(
     help="Serve the live 3D view (tmkit view) on 127.0.0.1 while the demo runs (default port 8080).",
 )
 def demo(
-    scene: str,
+    scene_name: str,
     goal: str,
     output_dir: str,
     rate: float,
@@ -328,7 +334,7 @@ def demo(
     con = Console() if sys.stdout.isatty() else Console(width=120)
     try:
         rows = run_demo(
-            scene,
+            scene_name,
             goal,
             Path(output_dir),
             rate,
@@ -341,7 +347,7 @@ def demo(
     except DemoError as e:
         click.echo(f"demo failed: {e}", err=True)
         raise SystemExit(1) from None
-    t = Table(title=f"tmkit demo: {goal} on {scene}", show_header=False)
+    t = Table(title=f"tmkit demo: {goal} on {scene_name}", show_header=False)
     t.add_column("what")
     t.add_column("value")
     for k, v in rows.items():

@@ -89,6 +89,8 @@ def plan_task_only(
 @click.command()
 @click.option(
     "--scene",
+    "-s",
+    metavar="SCENE",
     help="Scene: bundled name (panda_blocks), YAML path, .robray/URDF, or several joined by commas "
     "(baxter.urdf,start.robray). Without it: pure task planning.",
 )

@@ -11,6 +11,7 @@ import sys
 
 import click
 
+from tmkit_cli.options import retired_option
 from tmkit_executor.bagio import STORAGES
 
 
@@ -24,8 +25,9 @@ def _positive(ctx: click.Context, param: click.Parameter, value: float | None) -
 @click.argument("topics", nargs=-1)
 @click.option("-o", "--output", required=True, metavar="DIR", help="Bag directory to create.")
 @click.option(
-    "-s", "--storage", type=click.Choice(sorted(STORAGES)), default="mcap", show_default=True, help="Storage plugin."
+    "--storage", type=click.Choice(sorted(STORAGES)), default="mcap", show_default=True, help="Storage plugin."
 )
+@retired_option("-s", use="--storage", why="-s is --scene everywhere")
 @click.option("-a", "--all", "all_topics", is_flag=True, help="Record every topic (hidden ones only when named).")
 @click.option("--overwrite", is_flag=True, help="Replace DIR if it is an existing bag.")
 @click.option(

@@ -20,6 +20,7 @@ from pathlib import Path
 
 import click
 
+from tmkit_cli.options import scene_option, speed_scale_option, start_option
 from tmkit_cli.planfile_cmds import load_plan_or_exit
 from tmkit_planner.planfile import Plan
 from tmkit_planner.scene import ConfigurationError, SceneError, SceneModel, load_scene
@@ -73,38 +74,9 @@ def _positive(ctx: click.Context, param: click.Parameter, value: float | None) -
     return value
 
 
-def _speed(ctx: click.Context, param: click.Parameter, value: float) -> float:
-    if not (0 < value <= 1):
-        raise click.BadParameter(f"must be in (0, 1], got {value}")
-    return value
-
-
-_scene_option = click.option(
-    "--scene",
-    "-s",
-    "scene_name",
-    default="panda_blocks",
-    show_default=True,
-    metavar="SCENE",
-    help="Bundled scene name (panda_blocks, ur5_blocks) or path of a scene YAML file.",
-)
-_start_option = click.option(
-    "--start",
-    "start_path",
-    type=click.Path(dir_okay=False),
-    default=None,
-    metavar="START.tmp",
-    help="One-waypoint plan file with the start configuration; default: the plan's start header "
-    "(a leading one-waypoint motion), else the scene's start.",
-)
-_speed_option = click.option(
-    "--speed-scale",
-    type=float,
-    default=1.0,
-    show_default=True,
-    callback=_speed,
-    help="Scale of the URDF velocity limits (acceleration and jerk scale with its square and cube).",
-)
+_scene_option = scene_option("Bundled scene name (panda_blocks, ur5_blocks) or path of a scene YAML file")
+_start_option = start_option()
+_speed_option = speed_scale_option()
 
 
 @click.command("render")
@@ -200,7 +172,9 @@ def render(
                 if not (64 <= w <= 4096 and 64 <= h <= 4096):
                     raise ValueError
             except ValueError:
-                raise click.BadParameter(f"expected WxH in pixels (64..4096), got {size!r}", param_hint="--size")
+                raise click.BadParameter(
+                    f"expected WxH in pixels (64..4096), got {size!r}", param_hint="--size"
+                ) from None
             info = rnd.render_animation(
                 scene,
                 the_plan,

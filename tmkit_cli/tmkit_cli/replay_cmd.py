@@ -22,6 +22,8 @@ import time
 
 import click
 
+from tmkit_cli.options import scene_option, speed_scale_option, start_option
+
 
 def _positive(ctx: click.Context, param: click.Parameter, value: float) -> float:
     if not (value > 0 and math.isfinite(value)):
@@ -31,14 +33,7 @@ def _positive(ctx: click.Context, param: click.Parameter, value: float) -> float
 
 @click.command("replay")
 @click.argument("plan", type=click.Path(dir_okay=False))
-@click.option(
-    "--scene",
-    "-s",
-    "scene_name",
-    required=True,
-    metavar="SCENE",
-    help="Bundled scene name (e.g. panda_blocks) or path of a scene YAML file.",
-)
+@scene_option("Bundled scene name (e.g. panda_blocks) or path of a scene YAML file")
 @click.option(
     "--rate",
     "-r",
@@ -48,23 +43,8 @@ def _positive(ctx: click.Context, param: click.Parameter, value: float) -> float
     callback=_positive,
     help="Stream rate of /joint_states (Hz).",
 )
-@click.option(
-    "--speed",
-    type=float,
-    default=1.0,
-    show_default=True,
-    callback=_positive,
-    help="Velocity scale of the time parameterization, in (0, 1].",
-)
-@click.option(
-    "--start",
-    "start_path",
-    type=click.Path(dir_okay=False),
-    default=None,
-    metavar="START.tmp",
-    help="One-waypoint plan file with the start configuration (TMKit's q0.tmp); "
-    "default: the plan's start header, else the scene's start.",
-)
+@speed_scale_option(help="Velocity scale of the time parameterization, in (0, 1].")
+@start_option()
 @click.option(
     "--wait-subscribers",
     type=int,
@@ -94,7 +74,7 @@ def replay(
     plan: str,
     scene_name: str,
     rate: float,
-    speed: float,
+    speed_scale: float,
     start_path: str | None,
     wait_subscribers: int,
     wait_timeout: float,
@@ -106,10 +86,9 @@ def replay(
     Accepts TMKit's own plan files when the robot's joint names match the scene's.
     """
     os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
-    if speed > 1:
-        raise click.BadParameter(f"must be in (0, 1], got {speed}", param_hint="--speed")
     try:
-        text = open(plan, encoding="utf-8").read()
+        with open(plan, encoding="utf-8") as f:
+            text = f.read()
     except (OSError, UnicodeDecodeError) as e:
         click.echo(f"{plan}: error: {getattr(e, 'strerror', None) or e}", err=True)
         raise SystemExit(1) from None
@@ -209,7 +188,7 @@ def replay(
         others = other_sources()
         if others:
             refuse(others, "already has")
-        job = node.start_job(PlanRequest(text=text, filename=plan, speed_scale=speed, source=plan))
+        job = node.start_job(PlanRequest(text=text, filename=plan, speed_scale=speed_scale, source=plan))
         with Progress(
             TextColumn("[bold]{task.description}"),
             BarColumn(),

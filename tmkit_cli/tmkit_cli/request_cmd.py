@@ -16,6 +16,7 @@ import sys
 
 import click
 
+from .options import speed_scale_option
 from .rosclient import ClientError, client_session, wait_for_server, wait_future
 
 #: Seconds added to the planning time limit for the answer to arrive.
@@ -137,7 +138,13 @@ _STATUS = {4: "succeeded", 5: "canceled", 6: "aborted"}
 @click.command()
 @click.option("--goal", default="", help="PDDL goal formula.")
 @click.option("--problem", "problem_path", type=click.Path(exists=True, dir_okay=False), help="PDDL problem file.")
-@click.option("--scene", default="", help="Scene name, path or YAML; empty = the planner's default.")
+@click.option(
+    "--scene",
+    "-s",
+    default="",
+    metavar="SCENE",
+    help="Scene name, path or YAML; default: the planner's scene (its `scene` parameter, panda_blocks unless set).",
+)
 @click.option("--domain", default="", help="PDDL domain; empty = the planner's default.")
 @click.option("--timeout", default=0.0, help="Planning time limit (s); 0 = the planner's default.")
 @click.option("--seed", default=-1, help="Motion seed; negative = the planner's default.")
@@ -155,16 +162,19 @@ _STATUS = {4: "succeeded", 5: "canceled", 6: "aborted"}
     is_flag=True,
     help="Execute the plan on the running executor (tmkit/execute_plan) and wait for the result.",
 )
-@click.option("--speed", default=0.0, help="With --execute: speed scale in (0, 1]; 0 = the executor's default.")
+@speed_scale_option(0.0, help="With --execute: velocity scale in (0, 1]; 0 = the executor's default.", allow_zero=True)
 @click.option(
     "-o",
     "--output",
     type=click.Path(dir_okay=False, allow_dash=True),
     help="Write the plan file here (default stdout).",
 )
-def request(goal, problem_path, scene, domain, timeout, seed, wait, start_world_path, execute, speed, output):
+def request(goal, problem_path, scene, domain, timeout, seed, wait, start_world_path, execute, speed_scale, output):
     """Ask a running planner node for a plan (tmkit/plan_task), from the current world; optionally execute it."""
-    problem = open(problem_path, encoding="utf-8").read() if problem_path else ""
+    problem = ""
+    if problem_path:
+        with open(problem_path, encoding="utf-8") as f:
+            problem = f.read()
     start_world = None
     if start_world_path:
         import json
@@ -202,7 +212,7 @@ def request(goal, problem_path, scene, domain, timeout, seed, wait, start_world_
         elif not execute or output == "-":
             sys.stdout.write(res.plan_file)
         if execute:
-            status, result = execute_plan(node, res.plan, speed_scale=speed, wait=wait)
+            status, result = execute_plan(node, res.plan, speed_scale=speed_scale, wait=wait)
             word = _STATUS.get(status, f"status {status}")
             click.echo(f"execution {word}: {result.message} (world version {result.world_version})", err=True)
             code = 0 if result.success else 1

@@ -24,6 +24,8 @@ from pathlib import Path
 
 import click
 
+from tmkit_cli.options import scene_option, speed_scale_option, start_option
+
 
 def _positive(ctx: click.Context, param: click.Parameter, value: float) -> float:
     if not (value > 0 and math.isfinite(value)):
@@ -51,15 +53,7 @@ def _wait_for_stop(duration: float | None) -> None:
 
 @click.command("view")
 @click.argument("source", required=False, type=click.Path(exists=True), metavar="[PLAN.tmp|BAG_DIR]")
-@click.option(
-    "--scene",
-    "-s",
-    "scene_name",
-    default="panda_blocks",
-    show_default=True,
-    metavar="SCENE",
-    help="Bundled scene name or scene YAML: the robot and objects to draw (a bag must match it).",
-)
+@scene_option("Bundled scene name or scene YAML: the robot and objects to draw (a bag must match it)")
 @click.option(
     "--namespace",
     "-n",
@@ -84,28 +78,15 @@ def _wait_for_stop(duration: float | None) -> None:
 @click.option("--fps", type=float, default=30.0, show_default=True, callback=_positive, help="Most redraws per second.")
 @click.option(
     "--rate",
+    "-r",
     type=float,
     default=250.0,
     show_default=True,
     callback=_positive,
     help="Stream rate the plan is timed at (the executor's `rate`), Hz.",
 )
-@click.option(
-    "--speed",
-    type=float,
-    default=1.0,
-    show_default=True,
-    callback=_positive,
-    help="Velocity scale of untimed plan-file motions, in (0, 1] (as tmkit replay --speed).",
-)
-@click.option(
-    "--start",
-    "start_path",
-    type=click.Path(dir_okay=False, exists=True),
-    default=None,
-    metavar="START.tmp",
-    help="Start configuration of a plan file (one-waypoint plan file).",
-)
+@speed_scale_option(help="Velocity scale of untimed plan-file motions, in (0, 1] (as tmkit replay --speed-scale).")
+@start_option(exists=True)
 @click.option("--play/--no-play", default=True, show_default=True, help="Offline: start playing at once.")
 @click.option("--loop/--no-loop", default=True, show_default=True, help="Offline: play in a loop.")
 @click.option(
@@ -127,6 +108,7 @@ def _wait_for_stop(duration: float | None) -> None:
 @click.option("--size", default="1280x800", show_default=True, metavar="WxH", help="Screenshot size.")
 @click.option(
     "--duration",
+    "-d",
     type=float,
     default=None,
     callback=lambda c, p, v: v if v is None else _positive(c, p, v),
@@ -140,7 +122,7 @@ def view(
     port: int,
     fps: float,
     rate: float,
-    speed: float,
+    speed_scale: float,
     start_path: str | None,
     play: bool,
     loop: bool,
@@ -156,8 +138,6 @@ def view(
     directory: play it offline with a timeline.
     """
     os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
-    if speed > 1:
-        raise click.BadParameter(f"must be in (0, 1], got {speed}", param_hint="--speed")
     from tmkit_planner.scene import ConfigurationError, SceneError, load_scene
 
     try:
@@ -190,7 +170,7 @@ def view(
             step = float(max(1e-3, min(0.01, np.median(np.diff(tl.times))))) if len(tl) > 1 else 0.01
             what = f"bag {path} ({len(tl)} states, {tl.duration:.2f} s)"
         else:
-            tl, step = _plan_timeline(scene, path, rate, speed, start_path)
+            tl, step = _plan_timeline(scene, path, rate, speed_scale, start_path)
             what = f"plan {path} ({len(tl)} ticks at {rate:g} Hz, {tl.duration:.2f} s)"
     except ViewError as e:
         _fail(str(e), 1)
@@ -224,8 +204,9 @@ def view(
         viewer.stop()
 
 
-_HIDE_NOTIFICATIONS = """document.querySelectorAll('button[class*="Notification-close"], .mantine-Notification-closeButton')
-  .forEach(b => b.click()); true"""
+_HIDE_NOTIFICATIONS = """document.querySelectorAll(
+  'button[class*="Notification-close"], .mantine-Notification-closeButton'
+).forEach(b => b.click()); true"""
 
 
 def _screenshot(url: str, path: str, size: str) -> None:

@@ -1,7 +1,7 @@
 # A domain script written for TMKit's runtime (Python 2, aminopy/tmsmtpy).
 GRID = 0.1
 
-import tmsmtpy as tm
+import tmsmtpy as tm  # noqa: E402 (TMKit scripts set constants before importing, as here)
 
 
 def scene_objects(scene):
