@@ -14,10 +14,10 @@ import orjson
 
 from tmkit_cli.options import retired_option, scene_option, start_option
 from tmkit_cli.planfile_cmds import load_plan_or_exit
+from tmkit_cli.startconf import start_or_exit, start_q_or_exit
 from tmkit_planner.checker import CLEARANCE_MODES, DEFAULT_JUMP_TOLERANCE, DEFAULT_RESOLUTION, Checker
 from tmkit_planner.planfile import Plan
 from tmkit_planner.scene import (
-    ConfigurationError,
     SceneError,
     SceneModel,
     is_robray,
@@ -87,16 +87,10 @@ def check(
     Prints a summary and exits 0 when the plan is valid; otherwise prints the
     first violation (op index, waypoint, what was violated) and exits 1.
     """
-    from tmkit_planner.planstart import plan_start
     from tmkit_planner.robray import RobrayError
 
     the_plan = _read_plan(plan)
-    start_plan = _read_plan(start_path) if start_path is not None else None
-    try:
-        values = plan_start(the_plan, start_plan)
-    except ValueError as e:
-        click.echo(f"{start_path}: error: {e}", err=True)
-        raise SystemExit(1) from None
+    values = start_or_exit(the_plan, start_path, code=1)
     try:
         args = [part for a in scene_name for part in split_scene_arg(a)]
         if len(args) == 1 and not (is_robray(args[0]) or is_urdf(args[0])):
@@ -109,12 +103,8 @@ def check(
     start = None
     if values is not None and is_urdf(scene.spec.robot.source):
         start = scene.start_q.copy()  # a bare URDF robot starts there (limits applied, see tmkit tmsmt)
-    elif values is not None:
-        try:
-            start = scene.q_from_dict(values)
-        except (ValueError, ConfigurationError) as e:
-            click.echo(f"{start_path or plan}: error: start configuration: {e}", err=True)
-            raise SystemExit(1) from None
+    else:
+        start = start_q_or_exit(scene, values, start_path or plan, what="start configuration: ")
     report = Checker(scene).check_plan(
         the_plan, start=start, resolution=resolution, jump_tolerance=jump_tolerance, clearance=clearance
     )

@@ -22,8 +22,9 @@ import click
 
 from tmkit_cli.options import scene_option, speed_scale_option, start_option
 from tmkit_cli.planfile_cmds import load_plan_or_exit
+from tmkit_cli.startconf import start_or_exit, start_q_or_exit
 from tmkit_planner.planfile import Plan
-from tmkit_planner.scene import ConfigurationError, SceneError, SceneModel, load_scene
+from tmkit_planner.scene import SceneError, SceneModel, load_scene
 
 __all__ = ["plot", "render"]
 
@@ -46,16 +47,9 @@ def _load_scene(name: str) -> SceneModel:
 
 def _start(scene: SceneModel, start_path: str | None, plan: Plan, plan_path: str) -> object:
     """The start: ``--start`` when given, else the plan's start header, else None (the scene's)."""
-    from tmkit_planner.planstart import plan_start
-
-    start_plan = _read_plan(start_path) if start_path is not None else None
+    values = start_or_exit(plan, start_path, code=1)
     where = start_path if start_path is not None else f"{plan_path}: start header"
-    try:
-        values = plan_start(plan, start_plan)
-        return None if values is None else scene.q_from_dict(values)
-    except (ValueError, ConfigurationError) as e:
-        click.echo(f"{where}: error: {e}", err=True)
-        raise SystemExit(1) from None
+    return start_q_or_exit(scene, values, where)
 
 
 def _output(allowed: tuple[str, ...]):

@@ -6,6 +6,7 @@ import sys
 
 import click
 
+from tmkit_cli.startconf import start_or_exit
 from tmkit_planner import planfile
 
 
@@ -17,6 +18,36 @@ def _read(path: str | None, what: str) -> str | None:
             return f.read()
     except OSError as e:
         raise click.ClickException(f"{path}: cannot read the {what}: {e.strerror or e}") from None
+
+
+def call_plan_tamp(scene, **kwargs):
+    """:func:`tmkit_planner.tamp.plan_tamp` for a command: bad input (PDDL, goal, semantics)
+    is printed as ``error: ...`` and exits 2; returns the result, solved or not."""
+    from tmkit_planner import task
+    from tmkit_planner.tamp import plan_tamp
+
+    try:
+        return plan_tamp(scene, **kwargs)
+    except (task.TaskError, ValueError) as e:
+        click.echo(f"error: {e}", err=True)
+        raise SystemExit(2) from None
+
+
+def write_result(res, scene, output: str | None, header: str) -> None:
+    """Write a solved result's plan, behind its start header, to ``output`` (None or ``-``: stdout).
+
+    An unsolved one is printed as ``error: STATUS: MESSAGE`` and exits 1.
+    """
+    from tmkit_planner.planstart import with_start_header
+
+    if not res.ok:
+        click.echo(f"error: {res.status}: {res.message}", err=True)
+        raise SystemExit(1)
+    headed = with_start_header(res.plan, scene.joint_names, res.start_q if res.start_q is not None else scene.start_q)
+    if output and output != "-":
+        planfile.write_file(headed, output, header=header)
+    else:
+        planfile.write(headed, sys.stdout, header=header)
 
 
 def run_tamp_cli(
@@ -41,34 +72,24 @@ def run_tamp_cli(
     from tmkit_planner import task
     from tmkit_planner.robray import RobrayError
     from tmkit_planner.scene import SceneError, is_urdf, load_goal_scene, load_scene, load_scene_args, split_scene_arg
-    from tmkit_planner.tamp import TampOptions, plan_tamp
+    from tmkit_planner.tamp import TampOptions
 
     con = Console(stderr=True)
     if sum(x is not None for x in (goal, problem_path, goal_scene)) != 1:
         raise click.UsageError("give exactly one of --goal, --problem or --goal-scene")
-    start_plan = None
-    if start:
-        try:
-            start_plan = planfile.parse_file(start)
-        except planfile.PlanFileError as e:
-            click.echo(f"{e.filename}:{e.line}:{e.column}: error: {e.message}", err=True)
-            return 2
+    start_values = start_or_exit(None, start, code=2)
     parts = split_scene_arg(scene)
     try:
         if any(is_urdf(p) for p in parts):
             # a bare URDF robot starts at --start, with TMKit's limits rule (see tmkit tmsmt)
-            values = start_plan.configuration() if start_plan is not None else None
-            sc = load_scene_args(parts, start=values, warn=lambda m: click.echo(f"warning: {m}", err=True))
-            start_plan = None
+            sc = load_scene_args(parts, start=start_values, warn=lambda m: click.echo(f"warning: {m}", err=True))
+            start_values = None
         else:
             sc = load_scene(scene)
         # a goal scene may be partial (.robray naming only the frames that move)
         gs = load_goal_scene(parts, split_scene_arg(goal_scene)) if goal_scene else None
     except (SceneError, RobrayError) as e:
         click.echo(f"error: {e}", err=True)
-        return 2
-    except ValueError as e:  # a --start file that is not one waypoint
-        click.echo(f"{start}: error: {e}", err=True)
         return 2
     domain_text = None
     if domain_path:
@@ -94,34 +115,21 @@ def run_tamp_cli(
                 f"motion attempts {info['motions']}, constraints {info['learned']}"
             )
 
-        try:
-            res = plan_tamp(
-                sc,
-                goal=goal,
-                problem_text=problem_text,
-                goal_scene=gs,
-                domain_text=domain_text,
-                semantics=semantics,
-                start=start_plan,
-                options=opts,
-                progress=progress,
-                problem_filename=problem_path or "<problem>",
-                domain_filename=domain_path or "<domain>",
-            )
-        except (task.TaskError, ValueError) as e:
-            click.echo(f"error: {e}", err=True)
-            return 2
-    if not res.ok:
-        click.echo(f"error: {res.status}: {res.message}", err=True)
-        return 1
-    from tmkit_planner.planstart import with_start_header
-
+        res = call_plan_tamp(
+            sc,
+            goal=goal,
+            problem_text=problem_text,
+            goal_scene=gs,
+            domain_text=domain_text,
+            semantics=semantics,
+            start=start_values,
+            options=opts,
+            progress=progress,
+            problem_filename=problem_path or "<problem>",
+            domain_filename=domain_path or "<domain>",
+        )
     header = f"task-motion plan on scene {sc.name}: {res.message}; the first motion is the start configuration"
-    headed = with_start_header(res.plan, sc.joint_names, res.start_q if res.start_q is not None else sc.start_q)
-    if output and output != "-":
-        planfile.write_file(headed, output, header=header)
-    else:
-        planfile.write(headed, sys.stdout, header=header)
+    write_result(res, sc, output, header)
     s, st = res.plan.summary(), res.stats
     t = Table(title="tmkit plan", show_header=False)
     t.add_column("what")

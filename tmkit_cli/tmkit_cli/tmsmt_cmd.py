@@ -19,8 +19,8 @@ and the terminal says so.
 from __future__ import annotations
 
 import re
-import sys
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -99,90 +99,104 @@ class TmsmtArgs:
     verbose: bool = False
 
 
+def _number(opt: str, text: str, kind=float):
+    try:
+        v = kind(text)
+    except ValueError:
+        raise _ArgError(f"option {opt} needs a number, got {text!r}") from None
+    if not v > 0:
+        raise _ArgError(f"option {opt} needs a positive number, got {text!r}")
+    return v
+
+
+def _integer(opt: str, text: str) -> int:
+    try:
+        return int(text)
+    except ValueError:
+        raise _ArgError(f"option {opt} needs an integer") from None
+
+
+# options with a value: option -> (TmsmtArgs field, how to read the value; None: the text itself)
+_VALUED: dict[str, tuple[str, Callable[[str, str], object] | None]] = {
+    "-q": ("start", None),
+    "-g": ("goals", None),
+    "-o": ("output", None),
+    "-t": ("pddl", None),
+    "-l": ("scripts", None),
+    "-s": ("scenes", None),
+    "--steps": ("steps", lambda o, t: _number(o, t, int)),
+    "-m": ("motion_timeout", _number),
+    "--motion-timeout": ("motion_timeout", _number),
+    "-r": ("resolution", _number),
+    "-T": ("times_file", None),
+    "--timeout": ("timeout", _number),
+    "--seed": ("seed", _integer),
+}
+
+# inputs by extension: suffix -> TmsmtArgs list they go to, or the reason they are refused
+_INPUTS: tuple[tuple[tuple[str, ...], str | None, str], ...] = (
+    ((".robray", ".urdf", ".urdf.xml"), "scenes", ""),
+    ((".pddl",), "pddl", ""),
+    ((".py",), "scripts", ""),
+    (
+        (".lisp",),
+        None,
+        "Lisp domain scripts need TMKit's Lisp runtime; write the semantics in Python "
+        "against tmkit_planner.semantics (README: Coming from TMKit)",
+    ),
+    (
+        (".tmp",),
+        None,
+        "a plan file as input loads a plan into TMKit's GUI; "
+        "use `tmkit check`/`tmkit render`/`tmkit replay` with it, or -q for a start configuration",
+    ),
+)
+
+
+def _input(a: TmsmtArgs, arg: str) -> None:
+    low = arg.lower()
+    for suffixes, where, refused in _INPUTS:
+        if low.endswith(suffixes):
+            if where is None:
+                raise _ArgError(f"{arg}: {refused}")
+            getattr(a, where).append(arg)
+            return
+    raise _ArgError(f"unknown input type {arg!r} (expected .urdf, .robray, .pddl or .py)")
+
+
+def _set(a: TmsmtArgs, opt: str, text: str) -> None:
+    where, read = _VALUED[opt]
+    value = text if read is None else read(opt, text)
+    if isinstance(getattr(a, where), list):
+        getattr(a, where).append(value)
+    else:
+        setattr(a, where, value)
+
+
 def parse_args(argv: list[str]) -> TmsmtArgs:
     """TMKit's tmsmt arguments; raises a usage error naming the problem."""
     a = TmsmtArgs()
     i = 0
-
-    def value(opt: str) -> str:
-        nonlocal i
-        i += 1
-        if i >= len(argv):
-            raise _ArgError(f"option {opt} needs a value")
-        return argv[i]
-
-    def number(opt: str, text: str, kind=float):
-        try:
-            v = kind(text)
-        except ValueError:
-            raise _ArgError(f"option {opt} needs a number, got {text!r}") from None
-        if not v > 0:
-            raise _ArgError(f"option {opt} needs a positive number, got {text!r}")
-        return v
-
     while i < len(argv):
         arg = argv[i]
         name = arg.split("=", 1)[0]
         if name in _REFUSED:
             raise _ArgError(f"{name} is not supported: {_REFUSED[name]}")
-        if arg == "--":
+        if arg in _VALUED:
             i += 1
-            continue
-        if arg in ("-q",):
-            a.start = value(arg)
-        elif arg == "-g":
-            a.goals.append(value(arg))
-        elif arg == "-o":
-            a.output = value(arg)
-        elif arg == "-t":
-            a.pddl.append(value(arg))
-        elif arg == "-l":
-            a.scripts.append(value(arg))
-        elif arg == "-s":
-            a.scenes.append(value(arg))
-        elif arg == "--steps":
-            a.steps = number(arg, value(arg), int)
-        elif arg in ("-m", "--motion-timeout"):
-            a.motion_timeout = number(arg, value(arg))
-        elif arg == "-r":
-            a.resolution = number(arg, value(arg))
-        elif arg == "-T":
-            a.times_file = value(arg)
-        elif arg == "--timeout":
-            a.timeout = number(arg, value(arg))
-        elif arg == "--seed":
-            try:
-                a.seed = int(value(arg))
-            except ValueError:
-                raise _ArgError("option --seed needs an integer") from None
+            if i >= len(argv):
+                raise _ArgError(f"option {arg} needs a value")
+            _set(a, arg, argv[i])
         elif name == "--write-facts":
             if "=" not in arg or not arg.split("=", 1)[1]:
                 raise _ArgError("--write-facts needs a file: --write-facts=FILE")
             a.write_facts = arg.split("=", 1)[1]
         elif arg in ("-v", "--verbose"):
             a.verbose = True
-        elif arg.startswith("-") and arg != "-":
+        elif arg.startswith("-") and arg not in ("-", "--"):
             raise _ArgError(f"unrecognized option {arg!r} (see tmkit tmsmt --help)")
-        else:
-            low = arg.lower()
-            if low.endswith(".robray") or low.endswith(".urdf") or low.endswith(".urdf.xml"):
-                a.scenes.append(arg)
-            elif low.endswith(".pddl"):
-                a.pddl.append(arg)
-            elif low.endswith(".py"):
-                a.scripts.append(arg)
-            elif low.endswith(".lisp"):
-                raise _ArgError(
-                    f"{arg}: Lisp domain scripts need TMKit's Lisp runtime; write the semantics in Python "
-                    "against tmkit_planner.semantics (README: Coming from TMKit)"
-                )
-            elif low.endswith(".tmp"):
-                raise _ArgError(
-                    f"{arg}: a plan file as input loads a plan into TMKit's GUI; "
-                    "use `tmkit check`/`tmkit render`/`tmkit replay` with it, or -q for a start configuration"
-                )
-            else:
-                raise _ArgError(f"unknown input type {arg!r} (expected .urdf, .robray, .pddl or .py)")
+        elif arg != "--":
+            _input(a, arg)
         i += 1
     return a
 
@@ -268,156 +282,125 @@ def tmsmt(argv: tuple[str, ...]) -> None:
     raise SystemExit(run(args))
 
 
-def run(args: TmsmtArgs) -> int:
-    from tmkit_planner import planfile, task
-    from tmkit_planner.planstart import with_start_header
-    from tmkit_planner.robray import RobrayError
-    from tmkit_planner.scene import SceneError
-    from tmkit_planner.semantics import tmkit_script_import
+class _Fail(Exception):
+    """Stop ``tmkit tmsmt`` with ``message`` on stderr and exit status ``code``."""
 
-    say = lambda m: click.echo(m, err=True)  # noqa: E731
-    note = (lambda m: click.echo(f"tmsmt: {m}", err=True)) if args.verbose else (lambda m: None)
+    def __init__(self, message: str, code: int = 2):
+        super().__init__(message)
+        self.code = code
 
-    # PDDL: one domain, at most one facts/goal problem
+
+def _say(message: str) -> None:
+    click.echo(message, err=True)
+
+
+def _pddl_files(args: TmsmtArgs) -> tuple[tuple[str | None, str | None], tuple[str | None, str | None]]:
+    """``(domain path, text), (facts path, text)``: one domain, at most one facts/goal problem."""
     domains, problems = [], []
     for p in args.pddl:
         kind, text = _pddl_kind(p)
         (domains if kind == "domain" else problems).append((p, text))
     if len(domains) > 1:
-        say(f"error: several PDDL domains: {', '.join(p for p, _ in domains)}; give one")
-        return 2
+        raise _Fail(f"error: several PDDL domains: {', '.join(p for p, _ in domains)}; give one")
     if len(problems) > 1:
-        say(f"error: several PDDL facts/goal files: {', '.join(p for p, _ in problems)}; give one")
-        return 2
-    domain_path, domain_text = domains[0] if domains else (None, None)
-    problem_path, problem_text = problems[0] if problems else (None, None)
+        raise _Fail(f"error: several PDDL facts/goal files: {', '.join(p for p, _ in problems)}; give one")
+    return (domains[0] if domains else (None, None)), (problems[0] if problems else (None, None))
 
-    if not args.scenes:
-        # a pure task plan, as `tmsmt ops.pddl facts.pddl -o plan.tmp`
-        if args.goals or args.start:
-            say("error: -g and -q need a scene (a URDF and .robray files)")
-            return 2
-        if not (domain_path and problem_path):
-            say("error: without a scene, give a PDDL domain and a facts file (pure task planning)")
-            return 2
-        from tmkit_cli.plan_cmd import plan_task_only
 
-        return plan_task_only(domain_path, problem_path, args.output, args.timeout, args.steps)
+def _domain_scripts(args: TmsmtArgs) -> tuple[str | None, list[tuple[str, str]]]:
+    """The one semantics script of this project (or None) and TMKit's own scripts ``(path, import)``."""
+    from tmkit_planner.semantics import tmkit_script_import
 
-    # domain scripts
     semantics = None
     tmkit_scripts: list[tuple[str, str]] = []
     for s in args.scripts:
         try:
-            text = Path(s).read_text(encoding="utf-8")
+            Path(s).read_text(encoding="utf-8")
         except OSError as e:
-            say(f"error: {s}: cannot read: {e.strerror or e}")
-            return 2
+            raise _Fail(f"error: {s}: cannot read: {e.strerror or e}") from None
         found = tmkit_script_import(s)
         if found:
             tmkit_scripts.append((s, found))
         elif semantics is None:
             semantics = s
         else:
-            say(f"error: several domain scripts ({semantics}, {s}); give one")
-            return 2
+            raise _Fail(f"error: several domain scripts ({semantics}, {s}); give one")
+    return semantics, tmkit_scripts
 
-    try:
-        dom = task.parse_domain(domain_text, domain_path) if domain_text else None
-    except task.TaskError as e:
-        say(f"error: {e}")
-        return 2
-    if tmkit_scripts:
-        where = "; ".join(w for _, w in tmkit_scripts)
-        if semantics is None and (dom is None or _is_blocks_domain(dom)):
-            say(
-                f"tmsmt: {where} -- TMKit's Python 2 runtime (aminopy/tmsmtpy), which cannot run here. "
-                "The domain is TMKit's blocks world, so the built-in blocks semantics stands in "
-                "(tmkit_planner/blocks.py: grid locations on surfaces, top-down grasps)."
-            )
-        elif semantics is None:
-            say(
-                f"error: {where} -- TMKit's Python 2 runtime (aminopy/tmsmtpy), which cannot run here, and the "
-                f"domain{' ' + repr(str(dom.name)) if dom is not None else ''} is not TMKit's blocks world. Write its "
-                "scene_objects/scene_state/goal_state/refine operators as a semantics plug-in "
-                "(README: Coming from TMKit) and pass that .py instead."
-            )
-            return 2
 
-    # start configuration
-    start_values = None
-    if args.start:
-        try:
-            start_values = planfile.parse_file(args.start).configuration()
-        except planfile.PlanFileError as e:
-            say(f"{e.filename}:{e.line}:{e.column}: error: {e.message}")
-            return 2
-        except (OSError, ValueError) as e:
-            say(f"{args.start}: error: {getattr(e, 'strerror', None) or e}")
-            return 2
-
-    from tmkit_planner.checker import Checker
-    from tmkit_planner.scene import load_goal_scene, load_scene_args
-    from tmkit_planner.semantics import World, load_semantics
-    from tmkit_planner.tamp import TampOptions, plan_tamp
-
-    t0 = time.perf_counter()
-    try:
-        scene = load_scene_args(args.scenes, start=start_values, warn=lambda m: say(f"warning: {m}"))
-        goal_scene = load_goal_scene(args.scenes, args.goals, start=start_values) if args.goals else None
-    except (SceneError, RobrayError) as e:
-        say(f"error: {e}")
-        return 2
-    note(
-        f"scene: {len(scene.frames)} frames, robot {Path(scene.spec.robot.urdf).name}, "
-        f"planning group {', '.join(scene.group)} (the chain of {scene.end_effector})"
+def _stand_in_for_tmkit_scripts(tmkit_scripts: list[tuple[str, str]], semantics: str | None, dom) -> None:
+    """TMKit's scripts cannot run here: the blocks semantics stands in for a blocks domain, else an error."""
+    if not tmkit_scripts or semantics is not None:
+        return
+    where = "; ".join(w for _, w in tmkit_scripts)
+    if dom is None or _is_blocks_domain(dom):
+        _say(
+            f"tmsmt: {where} -- TMKit's Python 2 runtime (aminopy/tmsmtpy), which cannot run here. "
+            "The domain is TMKit's blocks world, so the built-in blocks semantics stands in "
+            "(tmkit_planner/blocks.py: grid locations on surfaces, top-down grasps)."
+        )
+        return
+    raise _Fail(
+        f"error: {where} -- TMKit's Python 2 runtime (aminopy/tmsmtpy), which cannot run here, and the "
+        f"domain{' ' + repr(str(dom.name)) if dom is not None else ''} is not TMKit's blocks world. Write its "
+        "scene_objects/scene_state/goal_state/refine operators as a semantics plug-in "
+        "(README: Coming from TMKit) and pass that .py instead."
     )
+
+
+def _make_semantics(args: TmsmtArgs, semantics: str | None, dom, scene):
+    from tmkit_planner.semantics import load_semantics
+
     try:
-        if semantics is None:
-            symbolic = _symbolic_actions(dom) if dom is not None else []
-            if symbolic:
-                say(
-                    f"tmsmt: {', '.join(symbolic)}: no motion in the blocks semantics; planned as symbolic "
-                    "actions (plan lines without motion), as in TMKit when a script binds no operator for them"
-                )
-            sem = _blocks_with_symbolic(scene, args.resolution or 0.1, symbolic)
-        else:
-            sem = load_semantics(semantics, scene)
-    except (ValueError, RuntimeError) as e:
-        say(f"error: {e}")
-        return 2
-
-    if goal_scene is None and problem_text is None:
-        say("error: no goal: give a goal scene (-g GOAL.robray) or a PDDL goal file")
-        return 2
-    # a goal scene and a PDDL goal together: both must hold (TMKit's safety demo)
-    goal_text = None
-    if goal_scene is not None and problem_text is not None:
-        try:
-            d = dom or task.parse_domain(sem.domain_text())
-            w0 = World(scene, Checker(scene), scene.start_q, scene.initial_state)
-            prob = task._parse_problem_text(d, problem_text, problem_path or "<problem>", sem.objects(w0))
-            task.check_problem_against_scene(prob, sem.objects(w0), sem.initial_state(w0), problem_path or "<problem>")
-            if prob.goal is not None:
-                goal_text = f"(and {sem.goal_from_scene(w0, goal_scene)} {prob.goal})"
-                note(f"goal: the goal scene and {problem_path}: {goal_text}")
-        except (task.TaskError, ValueError) as e:
-            say(f"error: {e}")
-            return 2
-
-    if args.write_facts:
-        try:
-            chk = Checker(scene)
-            w = World(scene, chk, scene.start_q, scene.initial_state)
-            gtext = sem.goal_from_scene(w, goal_scene) if goal_scene is not None else None
-            Path(args.write_facts).write_text(
-                _facts_text(dom or task.parse_domain(sem.domain_text()), sem.objects(w), sem.initial_state(w), gtext)
+        if semantics is not None:
+            return load_semantics(semantics, scene)
+        symbolic = _symbolic_actions(dom) if dom is not None else []
+        if symbolic:
+            _say(
+                f"tmsmt: {', '.join(symbolic)}: no motion in the blocks semantics; planned as symbolic "
+                "actions (plan lines without motion), as in TMKit when a script binds no operator for them"
             )
-            note(f"facts written to {args.write_facts}")
-        except (OSError, ValueError) as e:
-            say(f"error: --write-facts={args.write_facts}: {e}")
-            return 2
+        return _blocks_with_symbolic(scene, args.resolution or 0.1, symbolic)
+    except (ValueError, RuntimeError) as e:
+        raise _Fail(f"error: {e}") from None
 
+
+def _combined_goal(scene, sem, dom, goal_scene, problem_path: str | None, problem_text: str, note) -> str | None:
+    """A goal scene and a PDDL goal together: both must hold (TMKit's safety demo)."""
+    from tmkit_planner import task
+    from tmkit_planner.checker import Checker
+    from tmkit_planner.semantics import World
+
+    try:
+        d = dom or task.parse_domain(sem.domain_text())
+        w0 = World(scene, Checker(scene), scene.start_q, scene.initial_state)
+        prob = task._parse_problem_text(d, problem_text, problem_path or "<problem>", sem.objects(w0))
+        task.check_problem_against_scene(prob, sem.objects(w0), sem.initial_state(w0), problem_path or "<problem>")
+    except (task.TaskError, ValueError) as e:
+        raise _Fail(f"error: {e}") from None
+    if prob.goal is None:
+        return None
+    goal_text = f"(and {sem.goal_from_scene(w0, goal_scene)} {prob.goal})"
+    note(f"goal: the goal scene and {problem_path}: {goal_text}")
+    return goal_text
+
+
+def _write_facts(path: str, scene, sem, dom, goal_scene) -> None:
+    from tmkit_planner import task
+    from tmkit_planner.checker import Checker
+    from tmkit_planner.semantics import World
+
+    try:
+        w = World(scene, Checker(scene), scene.start_q, scene.initial_state)
+        gtext = sem.goal_from_scene(w, goal_scene) if goal_scene is not None else None
+        Path(path).write_text(
+            _facts_text(dom or task.parse_domain(sem.domain_text()), sem.objects(w), sem.initial_state(w), gtext)
+        )
+    except (OSError, ValueError) as e:
+        raise _Fail(f"error: --write-facts={path}: {e}") from None
+
+
+def _progress(args: TmsmtArgs, note) -> Callable[[str, dict], None]:
     def progress(kind: str, d: dict) -> None:
         if not args.verbose:
             return
@@ -428,41 +411,93 @@ def run(args: TmsmtArgs) -> int:
         elif kind == "learned":
             note(f"learned: {d['constraint']}")
 
-    opts = TampOptions(timeout=args.timeout, seed=args.seed, max_horizon=args.steps, motion_timeout=args.motion_timeout)
+    return progress
+
+
+def _append_times(path: str, res) -> None:
     try:
-        res = plan_tamp(
-            scene,
-            goal=goal_text,
-            problem_text=problem_text if goal_scene is None else None,
-            goal_scene=goal_scene if goal_text is None else None,
-            domain_text=domain_text,
-            semantics=sem,
-            options=opts,
-            progress=progress,
-            problem_filename=problem_path or "<problem>",
-            domain_filename=domain_path or "<domain>",
-        )
-    except (task.TaskError, ValueError) as e:
-        say(f"error: {e}")
-        return 2
+        with open(path, "a", encoding="utf-8") as f:
+            f.write(f"{res.stats.total_time:.6f} {res.stats.task_time:.6f} {res.stats.motion_time:.6f}\n")
+    except OSError as e:
+        _say(f"warning: -T {path}: {e.strerror or e}")
+
+
+def run(args: TmsmtArgs) -> int:
+    """Plan as TMKit's tmsmt does; the exit status (0 planned, 1 no plan, 2 bad input)."""
+    try:
+        return _run(args)
+    except _Fail as e:
+        _say(str(e))
+        return e.code
+
+
+def _run(args: TmsmtArgs) -> int:
+    from tmkit_cli.startconf import start_or_exit
+    from tmkit_cli.tamp_cli import call_plan_tamp, write_result
+    from tmkit_planner import task
+    from tmkit_planner.robray import RobrayError
+    from tmkit_planner.scene import SceneError, load_goal_scene, load_scene_args
+    from tmkit_planner.tamp import TampOptions
+
+    note = (lambda m: _say(f"tmsmt: {m}")) if args.verbose else (lambda m: None)
+    (domain_path, domain_text), (problem_path, problem_text) = _pddl_files(args)
+    if not args.scenes:
+        # a pure task plan, as `tmsmt ops.pddl facts.pddl -o plan.tmp`
+        if args.goals or args.start:
+            raise _Fail("error: -g and -q need a scene (a URDF and .robray files)")
+        if not (domain_path and problem_path):
+            raise _Fail("error: without a scene, give a PDDL domain and a facts file (pure task planning)")
+        from tmkit_cli.plan_cmd import plan_task_only
+
+        return plan_task_only(domain_path, problem_path, args.output, args.timeout, args.steps)
+
+    semantics, tmkit_scripts = _domain_scripts(args)
+    try:
+        dom = task.parse_domain(domain_text, domain_path) if domain_text else None
+    except task.TaskError as e:
+        raise _Fail(f"error: {e}") from None
+    _stand_in_for_tmkit_scripts(tmkit_scripts, semantics, dom)
+    start_values = start_or_exit(None, args.start, code=2)
+
+    t0 = time.perf_counter()
+    try:
+        scene = load_scene_args(args.scenes, start=start_values, warn=lambda m: _say(f"warning: {m}"))
+        goal_scene = load_goal_scene(args.scenes, args.goals, start=start_values) if args.goals else None
+    except (SceneError, RobrayError) as e:
+        raise _Fail(f"error: {e}") from None
+    note(
+        f"scene: {len(scene.frames)} frames, robot {Path(scene.spec.robot.urdf).name}, "
+        f"planning group {', '.join(scene.group)} (the chain of {scene.end_effector})"
+    )
+    sem = _make_semantics(args, semantics, dom, scene)
+    if goal_scene is None and problem_text is None:
+        raise _Fail("error: no goal: give a goal scene (-g GOAL.robray) or a PDDL goal file")
+    goal_text = None
+    if goal_scene is not None and problem_text is not None:
+        goal_text = _combined_goal(scene, sem, dom, goal_scene, problem_path, problem_text, note)
+    if args.write_facts:
+        _write_facts(args.write_facts, scene, sem, dom, goal_scene)
+        note(f"facts written to {args.write_facts}")
+
+    opts = TampOptions(timeout=args.timeout, seed=args.seed, max_horizon=args.steps, motion_timeout=args.motion_timeout)
+    res = call_plan_tamp(
+        scene,
+        goal=goal_text,
+        problem_text=problem_text if goal_scene is None else None,
+        goal_scene=goal_scene if goal_text is None else None,
+        domain_text=domain_text,
+        semantics=sem,
+        options=opts,
+        progress=_progress(args, note),
+        problem_filename=problem_path or "<problem>",
+        domain_filename=domain_path or "<domain>",
+    )
     elapsed = time.perf_counter() - t0
     if args.times_file:
-        try:
-            with open(args.times_file, "a", encoding="utf-8") as f:
-                f.write(f"{res.stats.total_time:.6f} {res.stats.task_time:.6f} {res.stats.motion_time:.6f}\n")
-        except OSError as e:
-            say(f"warning: -T {args.times_file}: {e.strerror or e}")
-    if not res.ok:
-        say(f"error: {res.status}: {res.message}")
-        return 1
-    plan = with_start_header(res.plan, scene.joint_names, res.start_q if res.start_q is not None else scene.start_q)
-    header = f"tmkit tmsmt: {res.message}; the first motion is the start configuration"
-    if args.output and args.output != "-":
-        planfile.write_file(plan, args.output, header=header)
-    else:
-        planfile.write(plan, sys.stdout, header=header)
+        _append_times(args.times_file, res)
+    write_result(res, scene, args.output, f"tmkit tmsmt: {res.message}; the first motion is the start configuration")
     s = res.plan.summary()
-    say(
+    _say(
         f"tmsmt: {s.actions} actions, {s.motion_plans} motions, {s.waypoints} waypoints in {elapsed:.2f} s"
         + (f" -> {args.output}" if args.output and args.output != "-" else "")
     )

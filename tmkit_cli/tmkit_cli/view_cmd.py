@@ -251,15 +251,12 @@ def _plan_timeline(scene, path: Path, rate: float, speed: float, start_path: str
         raise ViewError(str(e)) from None
     start_q = None
     if start_path:
+        from tmkit_cli.startconf import StartError, read_start_file
+
         try:
-            sp = planfile.parse_file(start_path)
-        except planfile.PlanFileError as e:  # type: ignore[attr-defined]
+            start_q = scene.q_from_dict(read_start_file(start_path))
+        except StartError as e:
             raise ViewError(str(e)) from None
-        motions = [op for op in sp.ops if isinstance(op, planfile.MotionPlan)]
-        if len(motions) != 1 or len(motions[0].waypoints) != 1:
-            raise ViewError(f"{start_path}: a start file holds exactly one waypoint")
-        try:
-            start_q = scene.q_from_dict(dict(zip(motions[0].variables, motions[0].waypoints[0], strict=True)))
         except ValueError as e:
             raise ViewError(f"{start_path}: {e}") from None
     try:
