@@ -24,6 +24,8 @@ from tmkit_cli.options import retired_option, scene_option
 
 SUSSMAN = "(and (on block_a block_b) (on block_b block_c))"
 NODES = ("planner", "executor", "monitor", "recorder")
+#: the executor's joint states as the recorder names them in the bag (the demo runs in the root namespace)
+_BAG_JOINT_STATES = "/joint_states"
 
 
 class DemoError(RuntimeError):
@@ -88,55 +90,37 @@ def _tail(path: Path, n: int = 8) -> str:
         return ""
 
 
-def run_demo(
-    scene: str,
-    goal: str,
-    out: Path,
-    rate: float,
-    pictures: bool,
-    gif_frames: int,
-    timeout: float,
-    echo,
-    view_port: int | None = None,
-) -> dict:
-    """Run the demo; returns the summary rows.  Raises DemoError with the reason."""
-    import rclpy
-    from rclpy.action import ActionClient
-
-    from tmkit_msgs.action import ExecutePlan
-    from tmkit_msgs.msg import CheckReport
-    from tmkit_msgs.srv import PlanTask
-
-    out.mkdir(parents=True, exist_ok=True)
-    bag = out / "bag"
-    if bag.exists():
-        import shutil
-
-        shutil.rmtree(bag)
+def _demo_env() -> dict[str, str]:
     env = dict(os.environ)
     env["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
     # 1..100: Linux's ephemeral ports leave domains 0-101 (and 215-232) free of clashes
     env.setdefault("ROS_DOMAIN_ID", str(1 + os.getpid() % 100))
     env["PYTHONUNBUFFERED"] = "1"
     os.environ["ROS_DOMAIN_ID"] = env["ROS_DOMAIN_ID"]
-    rows: dict = {}
-    t_all = time.monotonic()
-    echo(
-        f"[1/6] starting planner, executor, monitor and recorder (ROS_DOMAIN_ID={env['ROS_DOMAIN_ID']}, loopback only)"
-    )
-    procs = _start_nodes(scene, rate, out, bag, env)
-    if view_port is not None:  # the browser view (tmkit view), a process of its own like the nodes
-        from .view_cmd import start_live_view
+    return env
 
-        with open(out / "view.log", "w") as log:
-            vp, url = start_live_view(scene, port=view_port, env=env, log=log)
-        procs.append(_Proc("view", vp, out / "view.log"))
-        echo(f"      3D view: {url}")
-    rclpy.init(domain_id=int(env["ROS_DOMAIN_ID"]))
-    node = rclpy.create_node("tmkit_demo_client")
-    watch = _Watch()
 
-    def on_check(msg: CheckReport) -> None:
+class _Client:
+    """The demo's own ROS node: the planner's service, the executor's action, the monitor's reports."""
+
+    def __init__(self, procs: list[_Proc], domain_id: int, echo):
+        import rclpy
+        from rclpy.action import ActionClient
+
+        from tmkit_msgs.action import ExecutePlan
+        from tmkit_msgs.msg import CheckReport
+        from tmkit_msgs.srv import PlanTask
+        from tmkit_planner.ros.interfaces import CHECK_TOPIC, EVENT_QOS, EXECUTE_PLAN_ACTION, PLAN_TASK_SERVICE
+
+        self.procs, self.echo, self.watch = procs, echo, _Watch()
+        rclpy.init(domain_id=domain_id)
+        self.node = rclpy.create_node("tmkit_demo_client")
+        self.node.create_subscription(CheckReport, CHECK_TOPIC, self._on_check, EVENT_QOS)
+        self.plan_client = self.node.create_client(PlanTask, PLAN_TASK_SERVICE)
+        self.exec_client = ActionClient(self.node, ExecutePlan, EXECUTE_PLAN_ACTION)
+
+    def _on_check(self, msg) -> None:
+        watch = self.watch
         if msg.op_index == -1:  # the monitor's reports
             watch.monitor_states = max(watch.monitor_states, int(msg.states_checked))
             if not msg.ok:
@@ -145,19 +129,13 @@ def run_demo(
             if msg.min_distance == msg.min_distance:  # not NaN
                 watch.monitor_min_distance = float(msg.min_distance)
 
-    from rclpy.qos import QoSProfile, ReliabilityPolicy
-
-    node.create_subscription(
-        CheckReport, "/tmkit/check", on_check, QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE)
-    )
-    plan_client = node.create_client(PlanTask, "/tmkit/plan_task")
-    exec_client = ActionClient(node, ExecutePlan, "/tmkit/execute_plan")
-
-    def spin_until(pred, limit: float, what: str) -> None:
+    def spin_until(self, pred, limit: float, what: str) -> None:
         """Spin until pred(); any node that exits meanwhile ends the demo at once, naming it."""
+        import rclpy
+
         deadline = time.monotonic() + limit
         while True:
-            for p in procs:
+            for p in self.procs:
                 if p.popen.poll() is not None:
                     raise DemoError(
                         f"the {p.name} node exited (code {p.popen.returncode}) while {what}; "
@@ -167,42 +145,47 @@ def run_demo(
                 return
             if time.monotonic() > deadline:
                 raise DemoError(f"timed out after {limit:g} s {what}")
-            rclpy.spin_once(node, timeout_sec=0.05)
+            rclpy.spin_once(self.node, timeout_sec=0.05)
 
-    try:
-        spin_until(
-            lambda: plan_client.service_is_ready() and exec_client.server_is_ready(),
+    def wait_for_nodes(self) -> None:
+        from tmkit_planner.ros.interfaces import JOINT_STATES_TOPIC
+
+        self.spin_until(
+            lambda: self.plan_client.service_is_ready() and self.exec_client.server_is_ready(),
             90,
             "waiting for the planner and executor",
         )
+        topic = self.node.resolve_topic_name(JOINT_STATES_TOPIC)
 
         def recording() -> bool:
-            names = {i.node_name for i in node.get_subscriptions_info_by_topic("/joint_states")}
+            names = {i.node_name for i in self.node.get_subscriptions_info_by_topic(topic)}
             return {"tmkit_recorder", "tmkit_monitor"} <= names
 
-        spin_until(recording, 60, "waiting for the monitor and recorder to subscribe")
-        echo("      all nodes up")
+        self.spin_until(recording, 60, "waiting for the monitor and recorder to subscribe")
+        self.echo("      all nodes up")
 
-        echo(f"[2/6] planning {goal} on {scene}")
-        fut = plan_client.call_async(PlanTask.Request(goal=goal, timeout=float(timeout), seed=-1))
-        spin_until(fut.done, timeout + 60, "waiting for the plan")
+    def plan(self, goal: str, timeout: float):
+        from tmkit_msgs.srv import PlanTask
+
+        fut = self.plan_client.call_async(PlanTask.Request(goal=goal, timeout=float(timeout), seed=-1))
+        self.spin_until(fut.done, timeout + 60, "waiting for the plan")
         res = fut.result()
         if not res.success:
             raise DemoError(f"planning failed: {res.message}")
-        stats = {kv.key: kv.value for kv in res.statistics}
-        plan_path = out / "plan.tmp"
-        plan_path.write_text(res.plan_file)
-        echo(f"      {res.message}")
-        echo(f"      wrote {plan_path}")
+        return res
 
-        echo("[3/6] executing through /tmkit/execute_plan (checked online by the executor and the monitor)")
+    def execute(self, plan_msg):
+        import rclpy
+
+        from tmkit_msgs.action import ExecutePlan
+
         progress = {"p": 0.0, "action": ""}
 
         def on_fb(m) -> None:
             progress["p"], progress["action"] = m.feedback.progress, m.feedback.action
 
-        gfut = exec_client.send_goal_async(ExecutePlan.Goal(plan=res.plan), feedback_callback=on_fb)
-        spin_until(gfut.done, 30, "sending the plan to the executor")
+        gfut = self.exec_client.send_goal_async(ExecutePlan.Goal(plan=plan_msg), feedback_callback=on_fb)
+        self.spin_until(gfut.done, 30, "sending the plan to the executor")
         handle = gfut.result()
         if not handle.accepted:
             raise DemoError("the executor rejected the plan")
@@ -213,30 +196,41 @@ def run_demo(
             # a progress line when there is something to say: an action running, 20 % more done
             if progress["action"] and progress["p"] - last[0] >= 0.2:
                 last[0] = progress["p"]
-                echo(f"      {100 * progress['p']:5.1f}%  {progress['action']}")
+                self.echo(f"      {100 * progress['p']:5.1f}%  {progress['action']}")
             return rfut.done()
 
-        spin_until(executed, 600, "executing")
+        self.spin_until(executed, 600, "executing")
         result = rfut.result().result
         if not result.success:
             raise DemoError(f"execution failed: {result.message}")
-        echo(f"      {result.message}")
+        self.echo(f"      {result.message}")
         # let the monitor's running summary catch up with the last streamed state
         t_wait = time.monotonic() + 5
-        while time.monotonic() < t_wait and watch.monitor_states < result.report.states_checked:
-            rclpy.spin_once(node, timeout_sec=0.1)
-    finally:
-        echo("[4/6] stopping the nodes (the recorder finalizes the bag)")
-        node.destroy_node()
-        rclpy.try_shutdown()
-        codes = _stop_nodes(procs)
-    bad = {k: v for k, v in codes.items() if v not in (0, -signal.SIGINT, 130)}
-    if bad:
-        raise DemoError(f"nodes exited with errors: {bad}; logs in {out}")
-    if watch.monitor_violations:
-        raise DemoError(f"the monitor saw violations: {watch.violation_reports}")
+        while time.monotonic() < t_wait and self.watch.monitor_states < result.report.states_checked:
+            rclpy.spin_once(self.node, timeout_sec=0.1)
+        return result
 
-    echo("[5/6] reading the bag back")
+    def close(self) -> None:
+        import rclpy
+
+        self.node.destroy_node()
+        rclpy.try_shutdown()
+
+
+def _start_all(scene: str, rate: float, out: Path, bag: Path, env: dict[str, str], view_port, echo) -> list[_Proc]:
+    procs = _start_nodes(scene, rate, out, bag, env)
+    if view_port is not None:  # the browser view (tmkit view), a process of its own like the nodes
+        from .view_cmd import start_live_view
+
+        with open(out / "view.log", "w") as log:
+            vp, url = start_live_view(scene, port=view_port, env=env, log=log)
+        procs.append(_Proc("view", vp, out / "view.log"))
+        echo(f"      3D view: {url}")
+    return procs
+
+
+def _check_outputs(scene: str, bag: Path, plan_path: Path, states_streamed: int):
+    """The plan file passes the checker and the bag holds every streamed state; (scene, plan, bag info)."""
     from tmkit_executor.bagio import bag_info
     from tmkit_planner import planfile
     from tmkit_planner.checker import check_plan
@@ -249,24 +243,17 @@ def run_demo(
     report = check_plan(sc, plan)
     if not report.ok:
         raise DemoError(f"the plan file does not pass the checker: {report.summary()}")
-    if counts.get("/joint_states", 0) < result.report.states_checked:
+    if counts.get(_BAG_JOINT_STATES, 0) < states_streamed:
         raise DemoError(
-            f"the bag holds {counts.get('/joint_states', 0)} JointStates, "
-            f"fewer than the {result.report.states_checked} streamed"
+            f"the bag holds {counts.get(_BAG_JOINT_STATES, 0)} JointStates, fewer than the {states_streamed} streamed"
         )
+    return sc, plan, info
 
-    png = gif = None
-    if pictures:
-        echo("[6/6] drawing the storyboard and the animation")
-        from tmkit_executor.render import render_animation, render_storyboard
 
-        png, gif = out / "plan.png", out / "plan.gif"
-        render_storyboard(sc, plan, png, title=f"{scene}: {goal}")
-        render_animation(sc, plan, gif, max_frames=gif_frames)
-    else:
-        echo("[6/6] pictures skipped")
+def _rows(plan, res, result, watch: _Watch, bag: Path, info, plan_path: Path, png, gif, t_all: float) -> dict:
+    stats = {kv.key: kv.value for kv in res.statistics}
     s = plan.summary()
-    rows = {
+    return {
         "actions": s.actions,
         "motions": s.motion_plans,
         "waypoints": s.waypoints,
@@ -281,13 +268,72 @@ def run_demo(
         "violations": watch.monitor_violations,
         "minimum distance (monitor, contacts included)": f"{watch.monitor_min_distance:.4f} m",
         "bag": f"{bag} ({info.size_bytes / 1024:.0f} KiB, {info.message_count} messages, {info.storage})",
-        "bag /joint_states": counts.get("/joint_states", 0),
+        "bag /joint_states": info.counts().get(_BAG_JOINT_STATES, 0),
         "plan file": str(plan_path),
         "storyboard": str(png) if png else "-",
         "animation": str(gif) if gif else "-",
         "wall time": f"{time.monotonic() - t_all:.1f} s",
     }
-    return rows
+
+
+def run_demo(
+    scene: str,
+    goal: str,
+    out: Path,
+    rate: float,
+    pictures: bool,
+    gif_frames: int,
+    timeout: float,
+    echo,
+    view_port: int | None = None,
+) -> dict:
+    """Run the demo; returns the summary rows.  Raises DemoError with the reason."""
+    out.mkdir(parents=True, exist_ok=True)
+    bag = out / "bag"
+    if bag.exists():
+        import shutil
+
+        shutil.rmtree(bag)
+    env = _demo_env()
+    t_all = time.monotonic()
+    echo(
+        f"[1/6] starting planner, executor, monitor and recorder (ROS_DOMAIN_ID={env['ROS_DOMAIN_ID']}, loopback only)"
+    )
+    procs = _start_all(scene, rate, out, bag, env, view_port, echo)
+    client = _Client(procs, int(env["ROS_DOMAIN_ID"]), echo)
+    try:
+        client.wait_for_nodes()
+        echo(f"[2/6] planning {goal} on {scene}")
+        res = client.plan(goal, timeout)
+        plan_path = out / "plan.tmp"
+        plan_path.write_text(res.plan_file)
+        echo(f"      {res.message}")
+        echo(f"      wrote {plan_path}")
+        echo("[3/6] executing through /tmkit/execute_plan (checked online by the executor and the monitor)")
+        result = client.execute(res.plan)
+    finally:
+        echo("[4/6] stopping the nodes (the recorder finalizes the bag)")
+        client.close()
+        codes = _stop_nodes(procs)
+    bad = {k: v for k, v in codes.items() if v not in (0, -signal.SIGINT, 130)}
+    if bad:
+        raise DemoError(f"nodes exited with errors: {bad}; logs in {out}")
+    if client.watch.monitor_violations:
+        raise DemoError(f"the monitor saw violations: {client.watch.violation_reports}")
+
+    echo("[5/6] reading the bag back")
+    sc, plan, info = _check_outputs(scene, bag, plan_path, result.report.states_checked)
+    png = gif = None
+    if pictures:
+        echo("[6/6] drawing the storyboard and the animation")
+        from tmkit_executor.render import render_animation, render_storyboard
+
+        png, gif = out / "plan.png", out / "plan.gif"
+        render_storyboard(sc, plan, png, title=f"{scene}: {goal}")
+        render_animation(sc, plan, gif, max_frames=gif_frames)
+    else:
+        echo("[6/6] pictures skipped")
+    return _rows(plan, res, result, client.watch, bag, info, plan_path, png, gif, t_all)
 
 
 @click.command()

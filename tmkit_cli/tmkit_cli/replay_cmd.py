@@ -99,137 +99,28 @@ def replay(
         start_path = header_file(text)
     import rclpy
     from rclpy.executors import SingleThreadedExecutor
-    from rclpy.parameter import Parameter
-    from rich.console import Console
-    from rich.progress import BarColumn, Progress, TextColumn, TimeRemainingColumn
-
-    from tmkit_executor.ros.executor_node import ExecutorNode, PlanRequest
-    from tmkit_planner.scene import ConfigurationError, SceneError
 
     sys.setswitchinterval(0.0005)
     context = rclpy.Context()
     rclpy.init(args=["tmkit_replay", "--ros-args", "--log-level", "warn"], context=context)
-    try:
-        node = ExecutorNode(
-            "tmkit_replay",
-            serve=False,
-            context=context,
-            parameter_overrides=[
-                Parameter("scene", value=scene_name),
-                Parameter("start", value=start_path or ""),
-                Parameter("rate", value=float(rate)),
-                Parameter("idle_rate", value=0.0),
-                Parameter("stream_priority", value=int(priority)),
-                Parameter("publish_robot_description", value=False),
-            ],
-        )
-    except (SceneError, ConfigurationError, FileNotFoundError) as e:
-        click.echo(f"error: {e}", err=True)
-        rclpy.try_shutdown(context=context)
-        raise SystemExit(2) from None
+    node = _make_node(context, scene_name, start_path, rate, priority)
     recorder = None
     if record_dir:
-        from tmkit_executor.bagio import BagError
-        from tmkit_executor.ros.recorder_node import Recorder
-
-        try:
-            recorder = Recorder(record_dir).start()
-        except BagError as e:
-            click.echo(f"error: {e}", err=True)
-            node.destroy_node()
-            rclpy.try_shutdown(context=context)
-            raise SystemExit(2) from None
-        # the recorder subscribes as the topics appear; wait for the ones we publish
-        topics = [node.joint_state_pub.topic_name, node.reparent_pub.topic_name, node.action_pub.topic_name]
-        if not recorder.wait_for_topics(topics, timeout=10.0):
-            click.echo(f"warning: the recorder did not subscribe to all of {topics} in time", err=True)
+        recorder = _start_recorder(node, context, record_dir)
         wait_subscribers = max(wait_subscribers, 1)
     ex = SingleThreadedExecutor(context=context)
     ex.add_node(node)
     spinner = threading.Thread(target=ex.spin, daemon=True)
     spinner.start()
-    err = Console(stderr=True)
     code = 1
     try:
         if wait_subscribers > 0:
-            deadline = time.monotonic() + wait_timeout
-            pubs = (node.reparent_pub, node.action_pub)
-            while time.monotonic() < deadline and (
-                node.joint_state_pub.get_subscription_count() < wait_subscribers
-                or any(p.get_subscription_count() < 1 for p in pubs)
-            ):
-                time.sleep(0.02)
-        from tmkit_planner.ros.nodeutil import publisher_names
-
-        def other_sources() -> list[str]:
-            names = [n for n in publisher_names(node, "joint_states") if not n.endswith("/tmkit_replay")]
-            return ["a node not yet known by name" if "_UNKNOWN_" in n else n for n in names]
-
-        # let discovery settle (the graph unchanged for 0.5 s, at most --wait-timeout) before looking
-        settle_until = time.monotonic() + max(wait_timeout, 0.5)
-        last, stable_since = None, time.monotonic()
-        while time.monotonic() < settle_until:
-            snap = (tuple(sorted(node.get_node_names_and_namespaces())), tuple(other_sources()))
-            if snap != last:
-                last, stable_since = snap, time.monotonic()
-            elif time.monotonic() - stable_since >= 0.5:
-                break
-            time.sleep(0.05)
-
-        def refuse(others: list[str], when: str) -> None:
-            click.echo(
-                f"{plan}: error: {node.joint_state_pub.topic_name} {when} another publisher ({', '.join(others)}); "
-                "a second source interleaves with it (a monitor reports it as such). Stop it, or execute "
-                "through the running executor: tmkit request --execute",
-                err=True,
-            )
-            raise SystemExit(3)
-
-        others = other_sources()
-        if others:
-            refuse(others, "already has")
-        job = node.start_job(PlanRequest(text=text, filename=plan, speed_scale=speed_scale, source=plan))
-        with Progress(
-            TextColumn("[bold]{task.description}"),
-            BarColumn(),
-            TextColumn("{task.percentage:>5.1f}%"),
-            TextColumn("{task.fields[action]}"),
-            TimeRemainingColumn(),
-            console=err,
-            disable=not err.is_terminal,
-            transient=False,
-        ) as progress:
-            task = progress.add_task("replay", total=1.0, action="")
-            while not job.done.wait(0.1):
-                others = other_sources()  # one discovered late (or started meanwhile): stop at once
-                if others:
-                    node.shutdown()
-                    refuse(others, "has")
-                if job.schedule is not None and job.streaming:
-                    p = job.progress
-                    progress.update(task, completed=p.fraction, action=job.schedule.action_of_op(p.op_index))
-            progress.update(task, completed=1.0 if job.result and job.result.success else job.progress.fraction)
-        result = job.result
-        assert result is not None
-        for pub in (node.joint_state_pub, node.reparent_pub, node.action_pub, node.check_pub):
-            pub.wait_for_all_acked(rclpy.duration.Duration(seconds=2.0))
-        sr, sch = result.stream, result.schedule
-        if sr is not None and sch is not None:
-            reparents = sum(1 for e in sch.events[: sr.events] if e.kind.value == "reparent")
-            click.echo(
-                f"{plan}: {sr.ticks} states streamed at {rate:g} Hz ({sr.ticks / rate:.3f} s of plan time "
-                f"in {sr.wall_s:.3f} s), {sr.events} events ({reparents} reparents, {sr.events - reparents} "
-                f"action events), {sr.checks} states checked; jitter p50 {sr.jitter_percentile_us(50):.0f} us, "
-                f"p99 {sr.jitter_percentile_us(99):.0f} us, {sr.missed_ticks} late ticks"
-            )
-        if result.success:
-            click.echo(f"{plan}: {result.message}")
-            code = 0
-        else:
-            click.echo(f"{plan}: error: {result.message}", err=True)
-            for v in result.report.violations:
-                click.echo(f"  {v}", err=True)
-            code = 1
+            _wait_for_subscribers(node, wait_subscribers, wait_timeout)
+        guard = _SourceGuard(node, plan)
+        guard.settle(wait_timeout)
+        guard.refuse_if_others("already has")
+        result = _stream(node, guard, text, plan, speed_scale)
+        code = _report(node, result, plan, rate)
     except KeyboardInterrupt:
         node.shutdown()
         click.echo(f"{plan}: interrupted", err=True)
@@ -246,3 +137,155 @@ def replay(
         node.destroy_node()
         rclpy.try_shutdown(context=context)
     raise SystemExit(code)
+
+
+def _make_node(context, scene_name: str, start_path: str | None, rate: float, priority: int):
+    """The executor's streaming without its action server; a scene or start that does not load exits 2."""
+    import rclpy
+    from rclpy.parameter import Parameter
+
+    from tmkit_executor.ros.executor_node import ExecutorNode
+    from tmkit_planner.scene import ConfigurationError, SceneError
+
+    try:
+        return ExecutorNode(
+            "tmkit_replay",
+            serve=False,
+            context=context,
+            parameter_overrides=[
+                Parameter("scene", value=scene_name),
+                Parameter("start", value=start_path or ""),
+                Parameter("rate", value=float(rate)),
+                Parameter("idle_rate", value=0.0),
+                Parameter("stream_priority", value=int(priority)),
+                Parameter("publish_robot_description", value=False),
+            ],
+        )
+    except (SceneError, ConfigurationError, FileNotFoundError) as e:
+        click.echo(f"error: {e}", err=True)
+        rclpy.try_shutdown(context=context)
+        raise SystemExit(2) from None
+
+
+def _start_recorder(node, context, record_dir: str):
+    """A recorder of this replay's topics into ``record_dir``; a bag that cannot be made exits 2."""
+    import rclpy
+
+    from tmkit_executor.bagio import BagError
+    from tmkit_executor.ros.recorder_node import Recorder
+
+    try:
+        recorder = Recorder(record_dir).start()
+    except BagError as e:
+        click.echo(f"error: {e}", err=True)
+        node.destroy_node()
+        rclpy.try_shutdown(context=context)
+        raise SystemExit(2) from None
+    # the recorder subscribes as the topics appear; wait for the ones we publish
+    topics = [node.joint_state_pub.topic_name, node.reparent_pub.topic_name, node.action_pub.topic_name]
+    if not recorder.wait_for_topics(topics, timeout=10.0):
+        click.echo(f"warning: the recorder did not subscribe to all of {topics} in time", err=True)
+    return recorder
+
+
+def _wait_for_subscribers(node, n: int, timeout: float) -> None:
+    deadline = time.monotonic() + timeout
+    pubs = (node.reparent_pub, node.action_pub)
+    while time.monotonic() < deadline and (
+        node.joint_state_pub.get_subscription_count() < n or any(p.get_subscription_count() < 1 for p in pubs)
+    ):
+        time.sleep(0.02)
+
+
+class _SourceGuard:
+    """Refuses to stream next to another publisher of ``joint_states`` (exit 3)."""
+
+    def __init__(self, node, plan: str):
+        self.node, self.plan = node, plan
+
+    def others(self) -> list[str]:
+        from tmkit_planner.ros.interfaces import JOINT_STATES_TOPIC
+        from tmkit_planner.ros.nodeutil import publisher_names
+
+        names = [n for n in publisher_names(self.node, JOINT_STATES_TOPIC) if not n.endswith("/tmkit_replay")]
+        return ["a node not yet known by name" if "_UNKNOWN_" in n else n for n in names]
+
+    def settle(self, wait_timeout: float) -> None:
+        """Let discovery settle (the graph unchanged for 0.5 s, at most ``wait_timeout``) before looking."""
+        settle_until = time.monotonic() + max(wait_timeout, 0.5)
+        last, stable_since = None, time.monotonic()
+        while time.monotonic() < settle_until:
+            snap = (tuple(sorted(self.node.get_node_names_and_namespaces())), tuple(self.others()))
+            if snap != last:
+                last, stable_since = snap, time.monotonic()
+            elif time.monotonic() - stable_since >= 0.5:
+                break
+            time.sleep(0.05)
+
+    def refuse_if_others(self, when: str) -> None:
+        others = self.others()
+        if not others:
+            return
+        if when == "has":  # one discovered late (or started meanwhile): stop at once
+            self.node.shutdown()
+        click.echo(
+            f"{self.plan}: error: {self.node.joint_state_pub.topic_name} {when} another publisher "
+            f"({', '.join(others)}); a second source interleaves with it (a monitor reports it as such). "
+            "Stop it, or execute through the running executor: tmkit request --execute",
+            err=True,
+        )
+        raise SystemExit(3)
+
+
+def _stream(node, guard: _SourceGuard, text: str, plan: str, speed_scale: float):
+    """Stream the plan with a progress bar on a terminal; returns the job's result."""
+    from rich.console import Console
+    from rich.progress import BarColumn, Progress, TextColumn, TimeRemainingColumn
+
+    from tmkit_executor.ros.executor_node import PlanRequest
+
+    err = Console(stderr=True)
+    job = node.start_job(PlanRequest(text=text, filename=plan, speed_scale=speed_scale, source=plan))
+    with Progress(
+        TextColumn("[bold]{task.description}"),
+        BarColumn(),
+        TextColumn("{task.percentage:>5.1f}%"),
+        TextColumn("{task.fields[action]}"),
+        TimeRemainingColumn(),
+        console=err,
+        disable=not err.is_terminal,
+        transient=False,
+    ) as progress:
+        task = progress.add_task("replay", total=1.0, action="")
+        while not job.done.wait(0.1):
+            guard.refuse_if_others("has")
+            if job.schedule is not None and job.streaming:
+                p = job.progress
+                progress.update(task, completed=p.fraction, action=job.schedule.action_of_op(p.op_index))
+        progress.update(task, completed=1.0 if job.result and job.result.success else job.progress.fraction)
+    assert job.result is not None
+    return job.result
+
+
+def _report(node, result, plan: str, rate: float) -> int:
+    """Print what was streamed and the outcome; the exit status (0 streamed, 1 refused or stopped)."""
+    import rclpy
+
+    for pub in (node.joint_state_pub, node.reparent_pub, node.action_pub, node.check_pub):
+        pub.wait_for_all_acked(rclpy.duration.Duration(seconds=2.0))
+    sr, sch = result.stream, result.schedule
+    if sr is not None and sch is not None:
+        reparents = sum(1 for e in sch.events[: sr.events] if e.kind.value == "reparent")
+        click.echo(
+            f"{plan}: {sr.ticks} states streamed at {rate:g} Hz ({sr.ticks / rate:.3f} s of plan time "
+            f"in {sr.wall_s:.3f} s), {sr.events} events ({reparents} reparents, {sr.events - reparents} "
+            f"action events), {sr.checks} states checked; jitter p50 {sr.jitter_percentile_us(50):.0f} us, "
+            f"p99 {sr.jitter_percentile_us(99):.0f} us, {sr.missed_ticks} late ticks"
+        )
+    if result.success:
+        click.echo(f"{plan}: {result.message}")
+        return 0
+    click.echo(f"{plan}: error: {result.message}", err=True)
+    for v in result.report.violations:
+        click.echo(f"  {v}", err=True)
+    return 1

@@ -34,7 +34,7 @@ def call_plan_task(
     timeout: float = 0.0,
     seed: int = -1,
     wait: float = 10.0,
-    service: str = "tmkit/plan_task",
+    service: str | None = None,
     min_world_version: int = 0,
     start_world=None,
 ):
@@ -48,7 +48,10 @@ def call_plan_task(
     if refusal:
         raise ClientError(refusal)
     from tmkit_msgs.srv import PlanTask
+    from tmkit_planner.ros.interfaces import PLAN_TASK_SERVICE
     from tmkit_planner.ros.worldmsg import world_to_msg
+
+    service = service or PLAN_TASK_SERVICE
 
     client = node.create_client(PlanTask, service)
     name = node.resolve_service_name(service)
@@ -78,7 +81,7 @@ def execute_plan(
     plan_msg,
     speed_scale: float = 0.0,
     wait: float = 10.0,
-    action: str = "tmkit/execute_plan",
+    action: str | None = None,
     timeout: float = 0.0,
     echo=lambda s: click.echo(s, err=True),
 ):
@@ -86,7 +89,10 @@ def execute_plan(
     from rclpy.action import ActionClient
 
     from tmkit_msgs.action import ExecutePlan
+    from tmkit_planner.ros.interfaces import EXECUTE_PLAN_ACTION
     from tmkit_planner.ros.planmsg import duration_to_seconds
+
+    action = action or EXECUTE_PLAN_ACTION
 
     client = ActionClient(node, ExecutePlan, action)
     name = node.resolve_topic_name(action)

@@ -326,6 +326,7 @@ def _run_live(
 
     from tmkit_executor.view.live import ViewNode
     from tmkit_executor.view.viewer import Viewer
+    from tmkit_planner.ros.interfaces import JOINT_STATES_TOPIC, PLAN_TOPIC
 
     ns = namespace.strip()
     if ns and not ns.startswith("/"):
@@ -353,9 +354,9 @@ def _run_live(
         spinner = threading.Thread(target=ex.spin, daemon=True)
         spinner.start()
         viewer.start()
-        topic = node.resolve_topic_name("joint_states")
+        topic = node.resolve_topic_name(JOINT_STATES_TOPIC)
         click.echo(
-            f"tmkit view: {viewer.url}  (live: {topic}, {node.resolve_topic_name('tmkit/plan')}, ...; "
+            f"tmkit view: {viewer.url}  (live: {topic}, {node.resolve_topic_name(PLAN_TOPIC)}, ...; "
             f"scene {model.scene.name}; Ctrl-C stops)"
         )
         sys.stdout.flush()
