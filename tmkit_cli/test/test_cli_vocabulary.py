@@ -128,6 +128,24 @@ def test_old_spellings_name_the_new_option(tmp_path):
     assert r.exit_code == 2 and "(0, 1]" in r.output
 
 
+def test_a_retired_spelling_does_not_fire_when_the_new_option_is_given():
+    from tmkit_cli.options import retired_option
+
+    @click.command()
+    @click.option("--out-dir", "output_dir", default="d")
+    @retired_option("-o", use="--out-dir DIR")
+    @retired_option("--output-dir", use="--out-dir DIR")
+    def cmd(output_dir):
+        click.echo(f"dir={output_dir}")
+
+    r = CliRunner().invoke(cmd, ["--out-dir", "x"])
+    assert r.exit_code == 0 and r.output == "dir=x\n", r.output
+    r = CliRunner().invoke(cmd, [])
+    assert r.exit_code == 0 and r.output == "dir=d\n", r.output
+    r = CliRunner().invoke(cmd, ["--output-dir", "x"])
+    assert r.exit_code == 2 and "--out-dir" in r.output
+
+
 def test_old_speed_still_works_with_a_warning(tmp_path):
     plan = tmp_path / "p.tmp"
     plan.write_text("m a\np 0\n")

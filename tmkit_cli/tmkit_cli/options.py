@@ -123,7 +123,10 @@ def retired_option(*decls: str, use: str, why: str = "", takes_value: bool = Tru
         old = "/".join(decls)
         raise click.UsageError(f"{old} is gone{': ' + why if why else ''}; use {use}", ctx=ctx)
 
+    # a name of its own: click keys parsed values by name, and "--output-dir" would share "output_dir"
+    name = "retired_" + "_".join(d.lstrip("-").replace("-", "_") for d in decls)
     return click.option(
+        name,
         *decls,
         hidden=True,
         expose_value=False,
