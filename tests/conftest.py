@@ -3,10 +3,9 @@
 from __future__ import annotations
 
 import subprocess
-import sys
 
 import pytest
-from sysproc import PROCS, proc_env, stop_proc
+from sysproc import start_proc, stop_proc
 
 
 @pytest.fixture
@@ -15,14 +14,7 @@ def spawn():
     procs: list[subprocess.Popen] = []
 
     def _spawn(name: str, *args: str, **kw) -> subprocess.Popen:
-        p = subprocess.Popen(
-            [sys.executable, str(PROCS / f"{name}.py"), *map(str, args)],
-            env=proc_env(),
-            stdout=subprocess.PIPE,
-            stderr=subprocess.PIPE,
-            text=True,
-            **kw,
-        )
+        p = start_proc(name, *args, **kw)
         procs.append(p)
         return p
 

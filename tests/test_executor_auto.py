@@ -4,15 +4,11 @@ latched on /tmkit/plan, and draws the scene on /tmkit/scene_markers."""
 from __future__ import annotations
 
 import subprocess
-import sys
 from pathlib import Path
 
 import pytest
-
-sys.path.insert(0, str(Path(__file__).resolve().parent / "procs"))
-from exec_ros import Ros
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
-from sysproc import start_exec_node, stop_proc
+from sysproc import Ros, start_exec_node, stop_proc
 from visualization_msgs.msg import Marker, MarkerArray
 
 from tmkit_msgs.msg import ActionEvent, TaskMotionPlan

@@ -5,17 +5,13 @@ refusal before streaming, bad plan files, one goal at a time, feedback, cancel,
 from __future__ import annotations
 
 import subprocess
-import sys
 import time
 from pathlib import Path
 
 import numpy as np
 import pytest
-
-sys.path.insert(0, str(Path(__file__).resolve().parent / "procs"))
 from action_msgs.msg import GoalStatus
-from exec_ros import Ros
-from sysproc import start_exec_node, stop_proc
+from sysproc import Ros, start_exec_node, stop_proc
 
 from tmkit_msgs.action import ExecutePlan
 from tmkit_msgs.msg import ActionEvent

@@ -5,16 +5,10 @@ jumps to it); elsewhere, the goal is refused naming the joints."""
 
 from __future__ import annotations
 
-import sys
-from pathlib import Path
-
 import numpy as np
 import pytest
-
-sys.path.insert(0, str(Path(__file__).resolve().parent / "procs"))
 from action_msgs.msg import GoalStatus
-from exec_ros import Ros
-from sysproc import start_exec_node, stop_proc
+from sysproc import Ros, start_exec_node, stop_proc
 
 from tmkit_msgs.action import ExecutePlan
 from tmkit_planner import planfile

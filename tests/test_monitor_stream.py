@@ -6,13 +6,10 @@ from __future__ import annotations
 
 import importlib.util
 import signal
-import sys
 from pathlib import Path
 
 import pytest
-
-sys.path.insert(0, str(Path(__file__).resolve().parent / "procs"))
-from exec_ros import Ros, ns
+from sysproc import Ros, ns
 
 from tmkit_planner import planfile
 from tmkit_planner.checker import Checker

@@ -6,22 +6,18 @@ from __future__ import annotations
 import os
 import shutil
 import subprocess
-import sys
 import time
 from pathlib import Path
 
 import numpy as np
 import pytest
-
-sys.path.insert(0, str(Path(__file__).resolve().parent / "procs"))
 import rclpy
-from exec_ros import Ros
 from rcl_interfaces.msg import Parameter as ParameterMsg
 from rcl_interfaces.msg import ParameterType, ParameterValue
 from rcl_interfaces.srv import SetParameters
 from sensor_msgs.msg import JointState
 from std_msgs.msg import String
-from sysproc import proc_env, start_exec_node, stop_proc
+from sysproc import Ros, proc_env, start_exec_node, stop_proc
 
 from tmkit_msgs.msg import Reparent
 from tmkit_planner.checker import Checker

@@ -5,11 +5,7 @@ from __future__ import annotations
 
 import itertools
 import json
-import os
-import signal
 import subprocess
-import sys
-import time
 from pathlib import Path
 
 import numpy as np
@@ -18,7 +14,8 @@ from ament_index_python import get_package_share_directory
 from rclpy.serialization import deserialize_message
 from rosbags.highlevel import AnyReader
 from rosbags.rosbag2 import Reader
-from sensor_msgs.msg import JointState
+from sysproc import bag_joint_states as joint_states
+from sysproc import expect_line, finish, proc_cmd, proc_env, published, start
 
 from tmkit_executor import bag2plan, bagio
 from tmkit_msgs.msg import ActionEvent, CheckReport, Reparent, TaskMotionPlan
@@ -27,58 +24,7 @@ from tmkit_planner.ros import planmsg
 
 pytestmark = pytest.mark.system
 
-PROCS = Path(__file__).resolve().parent / "procs"
 TOPICS = ["/joint_states", "/tmkit/action", "/tmkit/reparent", "/tmkit/plan", "/tmkit/check"]
-
-
-def _env() -> dict[str, str]:
-    env = dict(os.environ)
-    env["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
-    env["PYTHONUNBUFFERED"] = "1"
-    return env
-
-
-def start(cmd: list[str]) -> subprocess.Popen:
-    return subprocess.Popen(cmd, env=_env(), stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-
-
-def proc(name: str, *args: object) -> list[str]:
-    return [sys.executable, str(PROCS / f"{name}.py"), *map(str, args)]
-
-
-def expect_line(p: subprocess.Popen, text: str, timeout: float = 30) -> None:
-    deadline = time.monotonic() + timeout
-    while time.monotonic() < deadline:
-        line = p.stdout.readline()
-        if not line:
-            break
-        if line.strip() == text:
-            return
-    p.kill()
-    raise AssertionError(f"{p.args}: no {text!r} line; stderr:\n{p.stderr.read()}")
-
-
-def finish(p: subprocess.Popen, sig: int | None = signal.SIGINT, timeout: float = 30) -> tuple[int, str]:
-    if sig is not None:
-        p.send_signal(sig)
-    try:
-        _, err = p.communicate(timeout=timeout)
-    except subprocess.TimeoutExpired:
-        p.kill()
-        _, err = p.communicate()
-        raise AssertionError(f"{p.args} did not end: {err}") from None
-    return p.returncode, err
-
-
-def published(dump: Path) -> dict[str, int]:
-    return json.loads((dump / "counts.json").read_text())
-
-
-def joint_states(path: Path) -> tuple[np.ndarray, np.ndarray]:
-    msgs = [deserialize_message(m.data, JointState) for m in bagio.read_messages(path, ["/joint_states"])]
-    pos = np.array([m.position for m in msgs]).reshape(len(msgs), -1)
-    stamps = np.array([m.header.stamp.sec * 1_000_000_000 + m.header.stamp.nanosec for m in msgs], dtype=np.int64)
-    return pos, stamps
 
 
 @pytest.fixture(scope="module")
@@ -86,13 +32,13 @@ def run(tmp_path_factory):
     """One recorded execution (MCAP, recorder node process, plan latched before it started)."""
     tmp = tmp_path_factory.mktemp("rec")
     dump, bag = tmp / "published", tmp / "bag"
-    pub = start(proc("rec_publisher", dump, "--rate", 500))
+    pub = start(proc_cmd("rec_publisher", dump, "--rate", 500))
     expect_line(pub, "ready")  # the latched plan is out before the recorder exists
-    rec = start(proc("rec_recorder", "--ros-args", "-p", f"output:={bag}", "-p", "discovery_period:=0.2"))
+    rec = start(proc_cmd("rec_recorder", "--ros-args", "-p", f"output:={bag}", "-p", "discovery_period:=0.2"))
     try:
+        # the publisher ends once the recorder acknowledged every sample; SIGINT drains them to the bag
         rc, err = finish(pub, None, timeout=60)
         assert rc == 0, err
-        time.sleep(0.3)
         rc, log = finish(rec)
         assert rc == 0, log
     finally:
@@ -172,7 +118,7 @@ def test_bag2plan_gives_back_the_executed_plan(run, tmp_path):
     sent = pf.parse_file(dump / "plan.tmp")
     out = tmp_path / "rebuilt.tmp"
     cp = subprocess.run(
-        ["tmkit", "bag2plan", str(bag), "-o", str(out)], env=_env(), capture_output=True, text=True, timeout=60
+        ["tmkit", "bag2plan", str(bag), "-o", str(out)], env=proc_env(), capture_output=True, text=True, timeout=60
     )
     assert cp.returncode == 0, cp.stderr
     got = pf.parse_file(out)
@@ -196,13 +142,13 @@ def test_bag2plan_gives_back_the_executed_plan(run, tmp_path):
 def test_bag_info_command(run):
     dump, bag, _ = run
     cp = subprocess.run(
-        ["tmkit", "bag", "info", "--json", str(bag)], env=_env(), capture_output=True, text=True, timeout=60
+        ["tmkit", "bag", "info", "--json", str(bag)], env=proc_env(), capture_output=True, text=True, timeout=60
     )
     assert cp.returncode == 0, cp.stderr
     info = json.loads(cp.stdout)
     assert {t["name"]: t["count"] for t in info["topics"]} == published(dump)
     assert info["storage"] == "mcap" and info["duration_s"] > 1.0 and info["size_bytes"] > 0
     text = subprocess.run(
-        ["tmkit", "bag", "info", str(bag)], env=_env(), capture_output=True, text=True, timeout=60
+        ["tmkit", "bag", "info", str(bag)], env=proc_env(), capture_output=True, text=True, timeout=60
     ).stdout
     assert "tmkit_msgs/msg/TaskMotionPlan" in text and "reliable/transient_local" in text

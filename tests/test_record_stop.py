@@ -9,24 +9,29 @@ import time
 
 import numpy as np
 import pytest
-from test_record import _env, expect_line, finish, joint_states, proc, published, start
+from sysproc import bag_joint_states as joint_states
+from sysproc import expect_line, finish, proc_cmd, proc_env, published, start
 
 from tmkit_executor import bagio
 from tmkit_executor.ros.recorder_node import Recorder
 
-pytestmark = pytest.mark.system
+RATE = 500
 
 
 def test_in_process_recorder_with_sqlite3(tmp_path):
     dump, bag = tmp_path / "published", tmp_path / "bag"
-    pub = start(proc("rec_publisher", dump, "--rate", 500, "--segment-steps", 60))
+    pub = start(proc_cmd("rec_publisher", dump, "--rate", RATE, "--segment-steps", 60))
     try:
         expect_line(pub, "ready")
         with Recorder(bag, storage="sqlite3") as rec:
             assert rec.wait_for_topics(["/joint_states", "/tmkit/plan", "/tmkit/action"], timeout=20)
             rc, err = finish(pub, None, timeout=60)
             assert rc == 0, err
-            time.sleep(0.3)
+            # every sample was acknowledged before the publisher ended: wait until the recorder took them all
+            want = published(dump)
+            deadline = time.monotonic() + 20
+            while rec.counts() != want and time.monotonic() < deadline:
+                time.sleep(0.02)
         assert rec.summary is not None and rec.summary.counts == published(dump)
     finally:
         if pub.poll() is None:
@@ -49,11 +54,11 @@ def _recorded_prefix(bag, dump) -> int:
 
 def test_sigint_mid_run_leaves_a_complete_bag(tmp_path):
     dump, bag = tmp_path / "published", tmp_path / "bag"
-    pub = start(proc("rec_publisher", dump, "--rate", 500, "--repeat", 20))
+    pub = start(proc_cmd("rec_publisher", dump, "--rate", RATE, "--repeat", 20))
     rec = start(["tmkit", "record", "-o", str(bag), "--discovery-period", "0.2"])
     try:
         expect_line(pub, "subscribed")
-        time.sleep(1.5)
+        expect_line(pub, f"published {int(1.5 * RATE)}")  # 1.5 s of states at 500 Hz are out
         rc, err = finish(rec, signal.SIGINT)
         assert rc == 0, err
         assert "/joint_states" in err and "total" in err
@@ -65,7 +70,7 @@ def test_sigint_mid_run_leaves_a_complete_bag(tmp_path):
     assert n > 300  # about 1.5 s at 500 Hz
     # a second recording into the same directory is refused unless --overwrite
     cp = subprocess.run(
-        ["tmkit", "record", "-o", str(bag), "-d", "0.1"], env=_env(), capture_output=True, text=True, timeout=60
+        ["tmkit", "record", "-o", str(bag), "-d", "0.1"], env=proc_env(), capture_output=True, text=True, timeout=60
     )
     assert cp.returncode == 2 and "exists already" in cp.stderr and "--overwrite" in cp.stderr
 
@@ -73,9 +78,9 @@ def test_sigint_mid_run_leaves_a_complete_bag(tmp_path):
 @pytest.mark.parametrize("storage", ["mcap", "sqlite3"])
 def test_sigkill_leaves_a_bag_that_opens_as_is(tmp_path, storage):
     dump, bag = tmp_path / "published", tmp_path / "bag"
-    pub = start(proc("rec_publisher", dump, "--rate", 500, "--repeat", 20))
+    pub = start(proc_cmd("rec_publisher", dump, "--rate", RATE, "--repeat", 20))
     rec = start(
-        proc(
+        proc_cmd(
             "rec_recorder",
             "--ros-args",
             "-p",
@@ -90,7 +95,7 @@ def test_sigkill_leaves_a_bag_that_opens_as_is(tmp_path, storage):
     )
     try:
         expect_line(pub, "subscribed")
-        time.sleep(2.0)
+        expect_line(pub, f"published {2 * RATE}")  # 2 s of states at 500 Hz are out
         rec.kill()
         rec.wait(timeout=10)
     finally:
@@ -101,7 +106,9 @@ def test_sigkill_leaves_a_bag_that_opens_as_is(tmp_path, storage):
     with Reader(bag) as r:  # plain rosbags, the bag exactly as the kill left it
         as_is = sum(1 for c, _, _ in r.messages() if c.topic == "/joint_states")
     assert _recorded_prefix(bag, dump) == as_is > 500
-    cp = subprocess.run(["tmkit", "bag", "recover", str(bag)], env=_env(), capture_output=True, text=True, timeout=60)
+    cp = subprocess.run(
+        ["tmkit", "bag", "recover", str(bag)], env=proc_env(), capture_output=True, text=True, timeout=60
+    )
     assert cp.returncode == 0, cp.stderr
     assert "was incomplete" in cp.stdout
     info = bagio.bag_info(bag)
@@ -118,10 +125,10 @@ def test_record_says_when_it_records_and_picks_up_later_topics(tmp_path):
         assert line.startswith(f"recording {bag} (mcap): /joint_states /tmkit/*"), line + rec.stderr.read()
         assert ready.is_file()
         # the publisher starts only now; it waits until the recorder has subscribed
-        pub = start(proc("rec_publisher", dump, "--rate", 500, "--segment-steps", 30))
+        pub = start(proc_cmd("rec_publisher", dump, "--rate", RATE, "--segment-steps", 30))
+        # the publisher ends once every sample was acknowledged; SIGINT drains them to the bag
         rc, err = finish(pub, None, timeout=120)
         assert rc == 0, err
-        time.sleep(0.3)
         rc, err = finish(rec, signal.SIGINT)
         assert rc == 0, err
     finally:

@@ -5,14 +5,11 @@ motions, no violations."""
 from __future__ import annotations
 
 import signal
-import sys
 from pathlib import Path
 
 import numpy as np
 import pytest
-
-sys.path.insert(0, str(Path(__file__).resolve().parent / "procs"))
-from exec_ros import Ros
+from sysproc import Ros
 
 from tmkit_msgs.msg import ActionEvent
 from tmkit_planner import planfile

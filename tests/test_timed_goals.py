@@ -6,18 +6,13 @@ from __future__ import annotations
 
 import math
 import subprocess
-import sys
 import threading
-from pathlib import Path
 
 import numpy as np
 import pytest
-
-sys.path.insert(0, str(Path(__file__).resolve().parent / "procs"))
 from action_msgs.msg import GoalStatus
-from exec_ros import QOS, Ros, ns
 from sensor_msgs.msg import JointState
-from sysproc import start_exec_node, stop_proc
+from sysproc import QOS, Ros, ns, start_exec_node, stop_proc
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
 from tmkit_msgs.action import ExecutePlan

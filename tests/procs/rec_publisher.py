@@ -11,6 +11,7 @@
    events, FINISHED; ``--hold`` static states around every event.  A ``/tmkit/check``
    publisher is created only once streaming started (a topic that appears late);
    CheckReports go out at 10 Hz once it is matched.
+   Every 250th JointState is announced as a line ``published N``.
 4. Waits for every sample to be acknowledged, writes ``plan.tmp`` (the executed
    plan), ``positions.npy``, ``stamps.npy`` and ``counts.json`` into DUMP_DIR and
    prints the counts as one JSON line.
@@ -41,6 +42,8 @@ from tmkit_planner.ros import planmsg
 
 JOINTS = (*tuple(f"panda_joint{i}" for i in range(1, 8)), "panda_finger_joint1")
 ARM = JOINTS[:7]
+#: a line ``published N`` goes to stdout after every this many JointStates (tests wait for them)
+ANNOUNCE_EVERY = 250
 
 
 def make_plan(seed: int = 3) -> pf.Plan:
@@ -70,7 +73,141 @@ def make_plan(seed: int = 3) -> pf.Plan:
     )
 
 
-def main() -> int:
+class Streamer:
+    """Publishes the plan's execution at a fixed rate and remembers what went out."""
+
+    def __init__(self, node, opt: argparse.Namespace):
+        self.node, self.opt = node, opt
+        self.stop = False
+        rel = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST)
+        latched = QoSProfile(
+            depth=1, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL
+        )
+        self.rel = rel
+        self.pub_js = node.create_publisher(JointState, "/joint_states", rel)
+        self.pub_act = node.create_publisher(ActionEvent, "/tmkit/action", rel)
+        self.pub_rep = node.create_publisher(ReparentMsg, "/tmkit/reparent", rel)
+        self.pub_plan = node.create_publisher(TaskMotionPlan, "/tmkit/plan", latched)
+        self.pub_check = None
+        self.last_check = 0.0
+        self.clock = node.get_clock()
+        self.period = 1.0 / opt.rate
+        self.next_t = time.monotonic()
+        self.positions: list[np.ndarray] = []
+        self.stamps: list[int] = []
+        self.q = np.zeros(len(JOINTS))
+        self.q[7] = 0.02  # the finger, constant
+        self.counts = {
+            "/joint_states": 0,
+            "/tmkit/action": 0,
+            "/tmkit/reparent": 0,
+            "/tmkit/plan": 0,
+            "/tmkit/check": 0,
+        }
+
+    @property
+    def pubs(self) -> list:
+        return [self.pub_js, self.pub_act, self.pub_rep, self.pub_plan]
+
+    def publish_plan(self, plan: pf.Plan) -> None:
+        self.pub_plan.publish(planmsg.plan_to_msg(plan, stamp=self.clock.now().to_msg()))
+        self.counts["/tmkit/plan"] += 1
+
+    def wait_for_subscribers(self, timeout: float = 30) -> bool:
+        deadline = time.monotonic() + timeout
+        while not all(p.get_subscription_count() > 0 for p in self.pubs):
+            if time.monotonic() > deadline or self.stop:
+                return False
+            time.sleep(0.02)
+        return True
+
+    def tick(self, arm: np.ndarray) -> None:
+        """One JointState at the next tick of the rate; every 250th is announced on stdout."""
+        now = time.monotonic()
+        if self.next_t > now:
+            time.sleep(self.next_t - now)
+        self.next_t += self.period
+        self.q[:7] = arm
+        msg = JointState()
+        msg.header.stamp = self.clock.now().to_msg()
+        msg.name = list(JOINTS)
+        msg.position = self.q.tolist()
+        self.pub_js.publish(msg)
+        self.counts["/joint_states"] += 1
+        self.positions.append(self.q.copy())
+        self.stamps.append(msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec)
+        if self.counts["/joint_states"] % ANNOUNCE_EVERY == 0:
+            print(f"published {self.counts['/joint_states']}", flush=True)
+        self._check(now, msg.header.stamp)
+
+    def _check(self, now: float, stamp) -> None:
+        if self.pub_check is None and self.counts["/joint_states"] == 50:
+            self.pub_check = self.node.create_publisher(CheckReport, "/tmkit/check", self.rel)
+        if self.pub_check is not None and self.pub_check.get_subscription_count() > 0 and now - self.last_check >= 0.1:
+            self.last_check = now
+            rep = CheckReport(ok=True, op_index=-1, waypoint_index=-1, time=float(now), min_distance=0.05)
+            rep.header.stamp = stamp
+            rep.states_checked = self.counts["/joint_states"]
+            self.pub_check.publish(rep)
+            self.counts["/tmkit/check"] += 1
+
+    def event(self, msg: object, pub: object, topic: str) -> None:
+        msg.header.stamp = self.clock.now().to_msg()  # type: ignore[attr-defined]
+        pub.publish(msg)  # type: ignore[attr-defined]
+        self.counts[topic] += 1
+
+    def action(self, plan: pf.Plan, i: int, status: int) -> None:
+        self.event(ActionEvent(op_index=i, action=plan[i].text, status=status), self.pub_act, "/tmkit/action")
+
+    def motion(self, op: pf.MotionPlan) -> np.ndarray:
+        w = op.waypoints
+        for a, b in itertools.pairwise(w):
+            for s in np.linspace(0.0, 1.0, self.opt.segment_steps, endpoint=False):
+                if self.stop:
+                    break
+                self.tick(a + s * (b - a))
+        arm = w[-1].copy()
+        self.tick(arm)
+        return arm
+
+    def execute(self, plan: pf.Plan, arm: np.ndarray) -> np.ndarray:
+        """Stream ``plan`` once from ``arm``; returns where the arm ends."""
+        current_action = -1
+        for i, op in enumerate(plan):
+            if self.stop:
+                break
+            for _ in range(self.opt.hold):
+                self.tick(arm)
+            if isinstance(op, pf.Action):
+                if current_action >= 0:
+                    self.action(plan, current_action, ActionEvent.FINISHED)
+                current_action = i
+                self.action(plan, i, ActionEvent.STARTED)
+            elif isinstance(op, pf.Reparent):
+                self.event(
+                    ReparentMsg(op_index=i, frame=op.frame, new_parent=op.new_parent), self.pub_rep, "/tmkit/reparent"
+                )
+            else:
+                arm = self.motion(op)
+        if current_action >= 0 and not self.stop:
+            self.action(plan, current_action, ActionEvent.FINISHED)
+        return arm
+
+    def wait_for_acks(self) -> None:
+        if self.stop:  # stopped early: the recorder may be gone, nobody will acknowledge
+            return
+        for p in [*self.pubs, *([self.pub_check] if self.pub_check else [])]:
+            p.wait_for_all_acked(rclpy.duration.Duration(seconds=5))
+
+    def dump(self, plan: pf.Plan, where: Path) -> None:
+        pf.write_file(plan, where / "plan.tmp")
+        np.save(where / "positions.npy", np.array(self.positions).reshape(-1, len(JOINTS)))
+        np.save(where / "stamps.npy", np.array(self.stamps, dtype=np.int64))
+        (where / "counts.json").write_text(json.dumps(self.counts))
+        print(json.dumps(self.counts), flush=True)
+
+
+def _options() -> argparse.Namespace:
     ap = argparse.ArgumentParser()
     ap.add_argument("dump", type=Path)
     ap.add_argument("--rate", type=float, default=500.0)
@@ -78,132 +215,42 @@ def main() -> int:
     ap.add_argument("--hold", type=int, default=25, help="static states around each event")
     ap.add_argument("--no-wait", action="store_true", help="do not wait for subscribers")
     ap.add_argument("--repeat", type=int, default=1, help="execute the plan this many times")
-    opt = ap.parse_args()
-    opt.dump.mkdir(parents=True, exist_ok=True)
+    return ap.parse_args()
 
-    stop = False
+
+def main() -> int:
+    opt = _options()
+    opt.dump.mkdir(parents=True, exist_ok=True)
+    rclpy.init(signal_handler_options=SignalHandlerOptions.NO)
+    node = rclpy.create_node("rec_test_publisher")
+    st = Streamer(node, opt)
 
     def on_signal(*_: object) -> None:
-        nonlocal stop
-        stop = True
+        st.stop = True
 
-    rclpy.init(signal_handler_options=SignalHandlerOptions.NO)
     signal.signal(signal.SIGINT, on_signal)
     signal.signal(signal.SIGTERM, on_signal)
-    node = rclpy.create_node("rec_test_publisher")
-    rel = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST)
-    latched = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)
-    pub_js = node.create_publisher(JointState, "/joint_states", rel)
-    pub_act = node.create_publisher(ActionEvent, "/tmkit/action", rel)
-    pub_rep = node.create_publisher(ReparentMsg, "/tmkit/reparent", rel)
-    pub_plan = node.create_publisher(TaskMotionPlan, "/tmkit/plan", latched)
     plan = make_plan()
-    pub_plan.publish(planmsg.plan_to_msg(plan, stamp=node.get_clock().now().to_msg()))
-    counts = {"/joint_states": 0, "/tmkit/action": 0, "/tmkit/reparent": 0, "/tmkit/plan": 1, "/tmkit/check": 0}
+    st.publish_plan(plan)
     print("ready", flush=True)
-
-    pubs = [pub_js, pub_act, pub_rep, pub_plan]
     if not opt.no_wait:
-        deadline = time.monotonic() + 30
-        while not all(p.get_subscription_count() > 0 for p in pubs):
-            if time.monotonic() > deadline or stop:
-                print("no subscriber appeared", file=sys.stderr)
-                return 2
-            time.sleep(0.02)
+        if not st.wait_for_subscribers():
+            print("no subscriber appeared", file=sys.stderr)
+            return 2
         print("subscribed", flush=True)
-
-    clock = node.get_clock()
-    period = 1.0 / opt.rate
-    next_t = time.monotonic()
-    positions: list[np.ndarray] = []
-    stamps: list[int] = []
-    pub_check = None
-    last_check = 0.0
-    q = np.zeros(len(JOINTS))
-    q[7] = 0.02  # the finger, constant
-
-    def tick(arm: np.ndarray) -> None:
-        nonlocal next_t, pub_check, last_check
-        now = time.monotonic()
-        if next_t > now:
-            time.sleep(next_t - now)
-        next_t += period
-        q[:7] = arm
-        msg = JointState()
-        msg.header.stamp = clock.now().to_msg()
-        msg.name = list(JOINTS)
-        msg.position = q.tolist()
-        pub_js.publish(msg)
-        counts["/joint_states"] += 1
-        positions.append(q.copy())
-        stamps.append(msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec)
-        if pub_check is None and counts["/joint_states"] == 50:
-            pub_check = node.create_publisher(CheckReport, "/tmkit/check", rel)
-        if pub_check is not None and pub_check.get_subscription_count() > 0 and now - last_check >= 0.1:
-            last_check = now
-            rep = CheckReport(ok=True, op_index=-1, waypoint_index=-1, time=float(now), min_distance=0.05)
-            rep.header.stamp = msg.header.stamp
-            rep.states_checked = counts["/joint_states"]
-            pub_check.publish(rep)
-            counts["/tmkit/check"] += 1
-
-    def event(msg: object, pub: object, topic: str) -> None:
-        msg.header.stamp = clock.now().to_msg()  # type: ignore[attr-defined]
-        pub.publish(msg)  # type: ignore[attr-defined]
-        counts[topic] += 1
 
     arm = np.zeros(7)
     for _ in range(opt.repeat):
-        current_action = -1
-        for i, op in enumerate(plan):
-            if stop:
-                break
-            for _ in range(opt.hold):
-                tick(arm)
-            if isinstance(op, pf.Action):
-                if current_action >= 0:
-                    event(
-                        ActionEvent(
-                            op_index=current_action, action=plan[current_action].text, status=ActionEvent.FINISHED
-                        ),
-                        pub_act,
-                        "/tmkit/action",
-                    )
-                current_action = i
-                event(ActionEvent(op_index=i, action=op.text, status=ActionEvent.STARTED), pub_act, "/tmkit/action")
-            elif isinstance(op, pf.Reparent):
-                event(ReparentMsg(op_index=i, frame=op.frame, new_parent=op.new_parent), pub_rep, "/tmkit/reparent")
-            else:
-                w = op.waypoints
-                for a, b in itertools.pairwise(w):
-                    for s in np.linspace(0.0, 1.0, opt.segment_steps, endpoint=False):
-                        if stop:
-                            break
-                        tick(a + s * (b - a))
-                arm = w[-1].copy()
-                tick(arm)
-        if current_action >= 0 and not stop:
-            event(
-                ActionEvent(op_index=current_action, action=plan[current_action].text, status=ActionEvent.FINISHED),
-                pub_act,
-                "/tmkit/action",
-            )
+        arm = st.execute(plan, arm)
     for _ in range(opt.hold):
-        if stop:
+        if st.stop:
             break
-        tick(arm)
-
-    if not stop:  # stopped early: the recorder may be gone, nobody will acknowledge
-        for p in [*pubs, *([pub_check] if pub_check else [])]:
-            p.wait_for_all_acked(rclpy.duration.Duration(seconds=5))
-    pf.write_file(plan, opt.dump / "plan.tmp")
-    np.save(opt.dump / "positions.npy", np.array(positions).reshape(-1, len(JOINTS)))
-    np.save(opt.dump / "stamps.npy", np.array(stamps, dtype=np.int64))
-    (opt.dump / "counts.json").write_text(json.dumps(counts))
-    print(json.dumps(counts), flush=True)
+        st.tick(arm)
+    st.wait_for_acks()
+    st.dump(plan, opt.dump)
     # stay until the recorder is gone or a short while passed, so the latched plan stays available
     deadline = time.monotonic() + 1.0
-    while time.monotonic() < deadline and not stop:
+    while time.monotonic() < deadline and not st.stop:
         time.sleep(0.05)
     node.destroy_node()
     rclpy.try_shutdown()
