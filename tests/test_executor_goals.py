@@ -4,7 +4,6 @@ refusal before streaming, bad plan files, one goal at a time, feedback, cancel,
 
 from __future__ import annotations
 
-import subprocess
 import time
 from pathlib import Path
 
@@ -26,14 +25,6 @@ PROCS = Path(__file__).resolve().parent / "procs"
 RATE = 500.0
 
 
-def _start(*ros_args: str) -> subprocess.Popen:
-    return start_exec_node(*ros_args)
-
-
-def _stop(p: subprocess.Popen) -> str:
-    return stop_proc(p)
-
-
 @pytest.fixture(scope="module")
 def ros():
     r = Ros("tmkit_test_executor")
@@ -41,16 +32,18 @@ def ros():
     r.close()
 
 
-@pytest.fixture(scope="module")
+@pytest.fixture
 def executor(ros):
-    """One executor for the module's tests, in order: they share its robot and scene state."""
-    p = _start("-p", "scene:=panda_blocks", "-p", f"rate:={RATE}", "-p", "idle_rate:=20.0")
+    """A fresh executor for each test: the robot at the scene's start, the blocks where the scene puts them."""
+    p = start_exec_node("-p", "scene:=panda_blocks", "-p", f"rate:={RATE}", "-p", "idle_rate:=20.0")
     try:
-        assert ros.client.wait_for_server(timeout_sec=30), _stop(p)
+        assert ros.client.wait_for_server(timeout_sec=30), stop_proc(p)
+        ros.clear()
         ros.wait_for(lambda: len(ros.rec.joint_states) > 0, 10, "idle joint states")
         yield p
     finally:
-        _stop(p)
+        stop_proc(p)
+        ros.wait_for(lambda: not ros.client.server_is_ready(), 20, "the executor to be gone")
 
 
 def _goal(text: str = "", speed: float = 0.0) -> ExecutePlan.Goal:
@@ -71,7 +64,7 @@ def test_plan_with_a_collision_is_refused_before_anything_moves(ros, executor):
     assert not r.success and r.ops_executed == 0
     assert "op 2" in r.message and "collision table <-> block_c" in r.message
     assert not r.report.ok and r.report.op_index == 2 and r.report.violations == ["collision table <-> block_c"]
-    time.sleep(0.2)
+    ros.wait_more_joint_states(2)  # the executor idles again: whatever it published for the goal has arrived
     assert ros.rec.actions == [] and ros.rec.reparents == []
     # only idle states (the start configuration) were published
     assert ros.rec.joint_states and all(np.array_equal(p, scene.start_q) for _, _, p in ros.rec.joint_states)
@@ -120,8 +113,15 @@ def test_bad_plan_file_is_rejected_with_its_line_and_the_node_keeps_serving(ros,
     assert counts == sorted(counts) and counts[0] == RATE + 1
 
 
+def _run_to_the_end(ros, path: Path) -> None:
+    res = ros.result(ros.send_goal(_goal(path.read_text())))
+    assert res.status == GoalStatus.STATUS_SUCCEEDED, res.result.message
+
+
 def test_cancel_stops_the_stream_and_holds_the_last_state(ros, executor):
     scene = load_scene("panda_blocks")
+    # the start: where panda_unstack_c.tmp leaves the robot (block_c put down on the table)
+    _run_to_the_end(ros, DATA / "panda_unstack_c.tmp")
     end = planfile.parse_file(DATA / "panda_unstack_c.tmp").ops[-1].waypoints[-1]  # where the robot is now
     ready = scene.group_values(scene.start_q)
     names = " ".join(scene.group)
@@ -130,7 +130,10 @@ def test_cancel_stops_the_stream_and_holds_the_last_state(ros, executor):
     h = ros.send_goal(_goal(text, speed=0.05))
     assert h.accepted
     ros.wait_for(lambda: len(ros.rec.actions) >= 1, 10, "the stream to start")
-    time.sleep(0.5)
+    first = len(ros.rec.joint_states)
+    ros.wait_for(  # the arm is on its way (0.5 s of states at RATE)
+        lambda: len(ros.rec.joint_states) > first + RATE / 2, 20, "the arm to move"
+    )
     t_cancel = time.monotonic()
     cf = h.cancel_goal_async()
     ros.wait_for(cf.done, 5, "cancel response")
@@ -140,7 +143,7 @@ def test_cancel_stops_the_stream_and_holds_the_last_state(ros, executor):
     assert time.monotonic() - t_cancel < 2.0
     ros.wait_for(lambda: any(a.status == ActionEvent.FAILED for a in ros.rec.actions), 5, "FAILED event")
     n_at_cancel = len(ros.rec.joint_states)
-    time.sleep(0.4)  # idle states only from now on: the last streamed state, held
+    ros.wait_more_joint_states(8)  # idle states only from now on (20 Hz): the last streamed state, held
     js = ros.rec.joint_states
     streamed = [p for _, _, p in js[:n_at_cancel]]
     later = [p for _, _, p in js[n_at_cancel:]]
