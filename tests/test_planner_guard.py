@@ -3,13 +3,12 @@ other files or exceed the bounds, over real DDS, and keeps serving."""
 
 from __future__ import annotations
 
-import os
 import shutil
 import subprocess
-import time
 from importlib import resources
 
 import pytest
+from sysproc import start_planner, stop_proc
 
 pytestmark = pytest.mark.system
 
@@ -24,30 +23,9 @@ def planner(tmp_path_factory):
     (root / "mine.yaml").write_text(panda)
     outside = tmp_path_factory.mktemp("outside")
     (outside / "theirs.yaml").write_text(panda)
-    env = dict(os.environ, ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST", PYTHONUNBUFFERED="1")
-    proc = subprocess.Popen(
-        [TMKIT, "node", "planner", "--ros-args", "-p", "scene:=panda_blocks", "-p", f"allowed_roots:={root}"],
-        env=env,
-        stdout=subprocess.PIPE,
-        stderr=subprocess.STDOUT,
-        text=True,
-    )
-    deadline = time.monotonic() + 60
-    lines = []
-    while time.monotonic() < deadline:
-        line = proc.stdout.readline()
-        lines.append(line)
-        if "ready:" in line:
-            break
-        if proc.poll() is not None:
-            pytest.fail("planner exited: " + "".join(lines))
+    proc = start_planner("-p", "scene:=panda_blocks", "-p", f"allowed_roots:={root}")
     yield root, outside
-    proc.terminate()
-    try:
-        proc.wait(timeout=10)
-    except subprocess.TimeoutExpired:
-        proc.kill()
-        proc.wait()
+    stop_proc(proc)
 
 
 def request(*args):

@@ -6,9 +6,9 @@ import os
 import shutil
 import subprocess
 import sys
-import time
 
 import pytest
+from sysproc import expect_line, start_planner, start_tmkit, stop_proc
 
 from tmkit_planner import planfile
 from tmkit_planner.checker import check_plan
@@ -25,41 +25,9 @@ TMKIT = shutil.which("tmkit")
 @pytest.fixture(scope="module")
 def planner(tmp_path_factory):
     out = tmp_path_factory.mktemp("plans")
-    env = dict(os.environ, ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST", PYTHONUNBUFFERED="1")
-    proc = subprocess.Popen(
-        [
-            TMKIT,
-            "node",
-            "planner",
-            "--ros-args",
-            "-p",
-            "scene:=panda_blocks",
-            "-p",
-            f"output_dir:={out}",
-            "-p",
-            "timeout:=60.0",
-        ],
-        env=env,
-        stdout=subprocess.PIPE,
-        stderr=subprocess.STDOUT,
-        text=True,
-    )
-    # wait for "ready"
-    deadline = time.monotonic() + 60
-    lines = []
-    while time.monotonic() < deadline:
-        line = proc.stdout.readline()
-        lines.append(line)
-        if "ready:" in line:
-            break
-        if proc.poll() is not None:
-            pytest.fail("planner exited: " + "".join(lines))
+    proc = start_planner("-p", "scene:=panda_blocks", "-p", f"output_dir:={out}", "-p", "timeout:=60.0")
     yield proc, out
-    proc.terminate()
-    try:
-        proc.wait(timeout=10)
-    except subprocess.TimeoutExpired:
-        proc.kill()
+    stop_proc(proc)
 
 
 def request(*args, timeout=180):
@@ -102,15 +70,7 @@ def test_bad_scene_yaml_is_named(planner):
 
 def test_five_concurrent_requests_are_all_answered(planner):
     goals = [SUSSMAN, "(on block_c block_b)", "(holding block_b)", "(on block_a block_q)", "(on block_b block_a)"]
-    procs = [
-        subprocess.Popen(
-            [TMKIT, "request", "--wait", "30", "--goal", g, "-o", os.devnull],
-            stdout=subprocess.PIPE,
-            stderr=subprocess.PIPE,
-            text=True,
-        )
-        for g in goals
-    ]
+    procs = [start_tmkit("request", "--wait", "30", "--goal", g, "-o", os.devnull) for g in goals]
     results = [p.communicate(timeout=300) for p in procs]
     codes = [p.returncode for p in procs]
     assert codes == [0, 0, 0, 1, 0], results
@@ -213,13 +173,10 @@ def test_check_plan_service(planner, tmp_path):
 
 
 def test_a_client_that_gives_up_does_not_break_the_node(planner, tmp_path):
-    quitter = subprocess.Popen(
-        [TMKIT, "request", "--wait", "30", "--goal", SUSSMAN, "-o", os.devnull],
-        stdout=subprocess.PIPE,
-        stderr=subprocess.PIPE,
-        text=True,
-    )
-    time.sleep(2.5)  # the request is in flight (or queued) when the client goes away
+    goal = "(and (on block_b block_c) (on block_a block_b))"  # Sussman, written as no other test here does
+    quitter = start_tmkit("request", "--wait", "30", "--goal", goal, "-o", os.devnull)
+    # the client goes away while its request is being planned
+    expect_line(planner[0], f"planning: goal {goal} ", timeout=60, contains=True)
     quitter.kill()
     quitter.wait()
     r = request("--goal", "(on block_c block_b)", "-o", str(tmp_path / "after.tmp"))
