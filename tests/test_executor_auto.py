@@ -3,7 +3,6 @@ latched on /tmkit/plan, and draws the scene on /tmkit/scene_markers."""
 
 from __future__ import annotations
 
-import subprocess
 from pathlib import Path
 
 import pytest
@@ -22,14 +21,6 @@ DATA = Path(__file__).resolve().parents[1] / "tmkit_planner" / "test" / "data"
 PROCS = Path(__file__).resolve().parent / "procs"
 
 
-def _start(*ros_args: str) -> subprocess.Popen:
-    return start_exec_node(*ros_args)
-
-
-def _stop(p: subprocess.Popen) -> str:
-    return stop_proc(p)
-
-
 @pytest.fixture
 def ros():
     r = Ros("tmkit_test_auto")
@@ -46,7 +37,9 @@ def test_auto_execute_runs_plans_from_the_plan_topic_and_draws_the_scene(ros):
     pub = ros.node.create_publisher(TaskMotionPlan, "/tmkit/plan", qos)
     pub.publish(planmsg.plan_to_msg(plan))  # published before the executor starts: transient local
     ros.clear()
-    p = _start("-p", "scene:=panda_blocks", "-p", "rate:=1000.0", "-p", "auto_execute:=true", "-p", "marker_rate:=20.0")
+    p = start_exec_node(
+        "-p", "scene:=panda_blocks", "-p", "rate:=1000.0", "-p", "auto_execute:=true", "-p", "marker_rate:=20.0"
+    )
     try:
         ros.wait_for(
             lambda: any(a.status == ActionEvent.FINISHED for a in ros.rec.actions),
@@ -63,5 +56,5 @@ def test_auto_execute_runs_plans_from_the_plan_topic_and_draws_the_scene(ros):
         assert [r.new_parent for r in ros.rec.reparents] == ["panda_hand_tcp", "table"]
         assert len(ros.rec.joint_states) > 1000
     finally:
-        err = _stop(p)
+        err = stop_proc(p)
     assert "executing plan from /tmkit/plan" in err

@@ -12,7 +12,7 @@ import time
 from pathlib import Path
 
 import pytest
-from sysproc import proc_env, stop_proc
+from sysproc import proc_env, start_tmkit, stop_proc
 
 pytestmark = pytest.mark.system
 
@@ -29,14 +29,7 @@ def _tmkit(*args, ns: str = "", timeout: float = 240, **kw) -> subprocess.Comple
 
 
 def _start(name: str, *ros_args: str, ns: str = "") -> subprocess.Popen:
-    pre = ["--namespace", ns] if ns else []
-    return subprocess.Popen(
-        [TMKIT, *pre, "node", name, "--ros-args", *ros_args],
-        env=proc_env(),
-        stdout=subprocess.DEVNULL,
-        stderr=subprocess.PIPE,
-        text=True,
-    )
+    return start_tmkit("node", name, "--ros-args", *ros_args, ns=ns, stdout=subprocess.DEVNULL)
 
 
 def _world(ns: str = "") -> dict:
@@ -140,28 +133,10 @@ def test_two_namespaced_stacks_plan_and_execute_without_cross_talk(stack):
 def test_a_request_whose_planner_dies_ends_at_once_and_ctrl_c_exits_130():
     import signal
 
-    planner = subprocess.Popen(
-        [TMKIT, "node", "planner"], env=proc_env(), stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True
-    )
+    planner = start_tmkit("node", "planner", stdout=subprocess.DEVNULL)
     try:
-        req = subprocess.Popen(
-            [
-                TMKIT,
-                "request",
-                "--wait",
-                "60",
-                "--goal",
-                "(and (on block_a block_b) (on block_b block_c) (on block_c block_a))",
-                "--timeout",
-                "300",
-                "-o",
-                os.devnull,
-            ],
-            env=proc_env(),
-            stdout=subprocess.PIPE,
-            stderr=subprocess.PIPE,
-            text=True,
-        )
+        impossible = "(and (on block_a block_b) (on block_b block_c) (on block_c block_a))"
+        req = start_tmkit("request", "--wait", "60", "--goal", impossible, "--timeout", "300", "-o", os.devnull)
         for line in planner.stderr:  # the request is being planned (an impossible goal: it takes the time limit)
             if "planning:" in line:
                 break
@@ -175,14 +150,7 @@ def test_a_request_whose_planner_dies_ends_at_once_and_ctrl_c_exits_130():
     finally:
         stop_proc(planner)
     # nothing serves: Ctrl-C while the client waits exits 130 without a traceback
-    req = subprocess.Popen(
-        [TMKIT, "request", "--wait", "60", "--goal", SUSSMAN],
-        env=proc_env(),
-        stdout=subprocess.PIPE,
-        stderr=subprocess.PIPE,
-        text=True,
-        start_new_session=True,
-    )
+    req = start_tmkit("request", "--wait", "60", "--goal", SUSSMAN, start_new_session=True)
     time.sleep(3)  # the client is up and waiting (sleeping is fine here: no result depends on it)
     req.send_signal(signal.SIGINT)
     _, err = req.communicate(timeout=20)
@@ -192,13 +160,7 @@ def test_a_request_whose_planner_dies_ends_at_once_and_ctrl_c_exits_130():
 def test_the_demo_ends_at_once_naming_a_node_that_dies_while_executing(tmp_path):
     import signal
 
-    demo = subprocess.Popen(
-        [TMKIT, "demo", "--out-dir", str(tmp_path / "demo"), "--no-pictures", "--rate", "250"],
-        env=proc_env(),
-        stdout=subprocess.PIPE,
-        stderr=subprocess.PIPE,
-        text=True,
-    )
+    demo = start_tmkit("demo", "--out-dir", tmp_path / "demo", "--no-pictures", "--rate", "250")
     try:
         for line in demo.stdout:
             if "[3/6]" in line:  # executing the Sussman plan (about 14 s of motion)

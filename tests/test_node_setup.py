@@ -17,7 +17,7 @@ from rcl_interfaces.msg import ParameterType, ParameterValue
 from rcl_interfaces.srv import SetParameters
 from sensor_msgs.msg import JointState
 from std_msgs.msg import String
-from sysproc import Ros, proc_env, start_exec_node, stop_proc
+from sysproc import Ros, proc_env, start_exec_node, start_tmkit, stop_proc
 
 from tmkit_msgs.msg import Reparent
 from tmkit_planner.checker import Checker
@@ -63,13 +63,7 @@ def test_executor_parameters_robot_description_and_a_second_joint_states_source(
     got: list[String] = []
     ros.node.create_subscription(String, "/robot_description", got.append, WORLD_QOS)
     ex = start_exec_node("-p", "scene:=panda_blocks", "-p", "rate:=250", "-p", "idle_rate:=20")  # an integer rate
-    mon = subprocess.Popen(
-        [TMKIT, "node", "monitor", "--ros-args", "-p", "summary_period:=0.0"],
-        env=proc_env(),
-        stdout=subprocess.DEVNULL,
-        stderr=subprocess.PIPE,
-        text=True,
-    )
+    mon = start_tmkit("node", "monitor", "--ros-args", "-p", "summary_period:=0.0", stdout=subprocess.DEVNULL)
     try:
         ros.wait_for(lambda: got, 30, "robot_description")
         urdf = got[-1].data
@@ -130,13 +124,7 @@ def test_executor_parameters_robot_description_and_a_second_joint_states_source(
 
 
 def test_planner_start_parameters_are_read_only(ros):
-    p = subprocess.Popen(
-        [TMKIT, "node", "planner", "--ros-args", "-p", "timeout:=30"],
-        env=proc_env(),
-        stdout=subprocess.DEVNULL,
-        stderr=subprocess.PIPE,
-        text=True,
-    )
+    p = start_tmkit("node", "planner", "--ros-args", "-p", "timeout:=30", stdout=subprocess.DEVNULL)
     try:
         for name, value in [("scene", "ur5_blocks"), ("semantics", "x.py"), ("output_dir", "/tmp")]:
             ok, reason = _set(ros, "tmkit_planner", name, value)

@@ -19,7 +19,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from sysproc import proc_env, stop_proc
+from sysproc import start, stop_proc
 
 from tmkit_executor.view.browser import Browser, find_chromium
 
@@ -42,13 +42,7 @@ PANEL_JS = """(() => {
 
 
 def _start_view(*args: str) -> tuple[subprocess.Popen, str]:
-    p = subprocess.Popen(
-        [sys.executable, "-m", "tmkit_cli", "view", *args],
-        env=proc_env(),
-        stdout=subprocess.PIPE,
-        stderr=subprocess.PIPE,
-        text=True,
-    )
+    p = start([sys.executable, "-m", "tmkit_cli", "view", *args])
     assert p.stdout is not None
     for line in p.stdout:
         if line.startswith("tmkit view: http"):
@@ -118,26 +112,11 @@ def test_live_view_in_chromium_during_replay(tmp_path):
             while not _drawn(_rgb(b.screenshot()), region)[0]:
                 assert time.monotonic() < deadline, f"the robot was never drawn: {_drawn(_rgb(b.screenshot()), region)}"
                 time.sleep(0.2)
-            replay = subprocess.Popen(
+            replay = start(
                 [
-                    sys.executable,
-                    "-m",
-                    "tmkit_cli",
-                    "replay",
-                    str(PLAN),
-                    "--scene",
-                    "panda_blocks",
-                    "--speed-scale",
-                    "0.3",
-                    "--wait-subscribers",
-                    "1",
-                    "--wait-timeout",
-                    "30",
-                ],
-                env=proc_env(),
-                stdout=subprocess.PIPE,
-                stderr=subprocess.PIPE,
-                text=True,
+                    *(sys.executable, "-m", "tmkit_cli", "replay", PLAN, "--scene", "panda_blocks"),
+                    *("--speed-scale", "0.3", "--wait-subscribers", "1", "--wait-timeout", "30"),
+                ]
             )
             # the page shows states arriving and the first action's caption
             b.wait_for(r"/([1-9]\d*) received/.test(document.body.innerText)", 60, "joint states in the page")

@@ -1,25 +1,18 @@
 """`tmkit demo --view`: the live view runs beside the demo's nodes, prints its URL, and follows the execution."""
 
 import re
-import shutil
-import subprocess
 import urllib.request
 
 import pytest
+from sysproc import start_tmkit
 
 pytestmark = pytest.mark.system
 
 
 @pytest.mark.timeout(600)
 def test_demo_serves_the_live_view_while_it_runs(tmp_path):
-    tmkit = shutil.which("tmkit")
     out = tmp_path / "demo"
-    p = subprocess.Popen(
-        [tmkit, "demo", "--out-dir", str(out), "--goal", "(on block_c block_b)", "--no-pictures", "--view", "8130"],
-        stdout=subprocess.PIPE,
-        stderr=subprocess.PIPE,
-        text=True,
-    )
+    p = start_tmkit("demo", "--out-dir", out, "--goal", "(on block_c block_b)", "--no-pictures", "--view", "8130")
     served = None
     lines = []
     for line in p.stdout:
