@@ -8,7 +8,7 @@ from pathlib import Path
 
 import pytest
 
-from tmkit_cli.tmsmt_cmd import parse_args
+from tmkit_cli.tmsmt_args import parse_args
 from tmkit_planner import planfile, task
 from tmkit_planner.planstart import start_header
 
