@@ -3,16 +3,11 @@ latched on /tmkit/plan, and draws the scene on /tmkit/scene_markers."""
 
 from __future__ import annotations
 
-import subprocess
-import sys
 from pathlib import Path
 
 import pytest
-
-sys.path.insert(0, str(Path(__file__).resolve().parent / "procs"))
-from exec_ros import Ros
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
-from sysproc import start_exec_node, stop_proc
+from sysproc import Ros, start_exec_node, stop_proc
 from visualization_msgs.msg import Marker, MarkerArray
 
 from tmkit_msgs.msg import ActionEvent, TaskMotionPlan
@@ -24,14 +19,6 @@ pytestmark = pytest.mark.system
 
 DATA = Path(__file__).resolve().parents[1] / "tmkit_planner" / "test" / "data"
 PROCS = Path(__file__).resolve().parent / "procs"
-
-
-def _start(*ros_args: str) -> subprocess.Popen:
-    return start_exec_node(*ros_args)
-
-
-def _stop(p: subprocess.Popen) -> str:
-    return stop_proc(p)
 
 
 @pytest.fixture
@@ -50,7 +37,9 @@ def test_auto_execute_runs_plans_from_the_plan_topic_and_draws_the_scene(ros):
     pub = ros.node.create_publisher(TaskMotionPlan, "/tmkit/plan", qos)
     pub.publish(planmsg.plan_to_msg(plan))  # published before the executor starts: transient local
     ros.clear()
-    p = _start("-p", "scene:=panda_blocks", "-p", "rate:=1000.0", "-p", "auto_execute:=true", "-p", "marker_rate:=20.0")
+    p = start_exec_node(
+        "-p", "scene:=panda_blocks", "-p", "rate:=1000.0", "-p", "auto_execute:=true", "-p", "marker_rate:=20.0"
+    )
     try:
         ros.wait_for(
             lambda: any(a.status == ActionEvent.FINISHED for a in ros.rec.actions),
@@ -67,5 +56,5 @@ def test_auto_execute_runs_plans_from_the_plan_topic_and_draws_the_scene(ros):
         assert [r.new_parent for r in ros.rec.reparents] == ["panda_hand_tcp", "table"]
         assert len(ros.rec.joint_states) > 1000
     finally:
-        err = _stop(p)
+        err = stop_proc(p)
     assert "executing plan from /tmkit/plan" in err

@@ -12,11 +12,12 @@ import math
 import click
 import orjson
 
+from tmkit_cli.options import retired_option, scene_option, start_option
 from tmkit_cli.planfile_cmds import load_plan_or_exit
+from tmkit_cli.startconf import start_or_exit, start_q_or_exit
 from tmkit_planner.checker import CLEARANCE_MODES, DEFAULT_JUMP_TOLERANCE, DEFAULT_RESOLUTION, Checker, check_plan_with
 from tmkit_planner.planfile import Plan
 from tmkit_planner.scene import (
-    ConfigurationError,
     SceneError,
     SceneModel,
     is_robray,
@@ -40,28 +41,14 @@ def _read_plan(path: str) -> Plan:
 
 @click.command("check")
 @click.argument("plan", type=click.Path(dir_okay=False))
-@click.option(
-    "--scene",
-    "-s",
-    "scene_name",
-    required=True,
-    metavar="SCENE",
+@scene_option(
+    "Bundled scene name (e.g. panda_blocks), a scene YAML file, a URDF (path or package://) "
+    "or a .robray file; repeat to merge several in order, as TMKit's command line does",
     multiple=True,
-    help="Bundled scene name (e.g. panda_blocks), a scene YAML file, a URDF (path or package://) "
-    "or a .robray file; repeat to merge several in order, as TMKit's command line does.",
 )
-@click.option(
-    "--start",
-    "start_path",
-    type=click.Path(dir_okay=False),
-    default=None,
-    metavar="START.tmp",
-    help="One-waypoint plan file with the start configuration (TMKit's q0.tmp); "
-    "default: the plan's start header (a leading one-waypoint motion), else the scene's start.",
-)
+@start_option()
 @click.option(
     "--resolution",
-    "-r",
     type=float,
     default=DEFAULT_RESOLUTION,
     show_default=True,
@@ -84,6 +71,7 @@ def _read_plan(path: str) -> Plan:
     help="Where the minimum clearance is computed (collision checking always covers every state).",
 )
 @click.option("--json", "as_json", is_flag=True, help="Print the report as JSON.")
+@retired_option("-r", use="--resolution", why="-r is --rate everywhere")
 def check(
     plan: str,
     scene_name: tuple[str, ...],
@@ -99,16 +87,10 @@ def check(
     Prints a summary and exits 0 when the plan is valid; otherwise prints the
     first violation (op index, waypoint, what was violated) and exits 1.
     """
-    from tmkit_planner.planstart import plan_start
     from tmkit_planner.robray import RobrayError
 
     the_plan = _read_plan(plan)
-    start_plan = _read_plan(start_path) if start_path is not None else None
-    try:
-        values = plan_start(the_plan, start_plan)
-    except ValueError as e:
-        click.echo(f"{start_path}: error: {e}", err=True)
-        raise SystemExit(1) from None
+    values = start_or_exit(the_plan, start_path, code=1)
     try:
         args = [part for a in scene_name for part in split_scene_arg(a)]
         if len(args) == 1 and not (is_robray(args[0]) or is_urdf(args[0])):
@@ -121,12 +103,8 @@ def check(
     start = None
     if values is not None and is_urdf(scene.spec.robot.source):
         start = scene.start_q.copy()  # a bare URDF robot starts there (limits applied, see tmkit tmsmt)
-    elif values is not None:
-        try:
-            start = scene.q_from_dict(values)
-        except (ValueError, ConfigurationError) as e:
-            click.echo(f"{start_path or plan}: error: start configuration: {e}", err=True)
-            raise SystemExit(1) from None
+    else:
+        start = start_q_or_exit(scene, values, start_path or plan, what="start configuration: ")
     report = check_plan_with(
         Checker(scene), the_plan, start=start, resolution=resolution, jump_tolerance=jump_tolerance, clearance=clearance
     )

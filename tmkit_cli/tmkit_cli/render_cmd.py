@@ -20,9 +20,11 @@ from pathlib import Path
 
 import click
 
+from tmkit_cli.options import scene_option, speed_scale_option, start_option
 from tmkit_cli.planfile_cmds import load_plan_or_exit
+from tmkit_cli.startconf import start_or_exit, start_q_or_exit
 from tmkit_planner.planfile import Plan
-from tmkit_planner.scene import ConfigurationError, SceneError, SceneModel, load_scene
+from tmkit_planner.scene import SceneError, SceneModel, load_scene
 
 __all__ = ["plot", "render"]
 
@@ -45,16 +47,9 @@ def _load_scene(name: str) -> SceneModel:
 
 def _start(scene: SceneModel, start_path: str | None, plan: Plan, plan_path: str) -> object:
     """The start: ``--start`` when given, else the plan's start header, else None (the scene's)."""
-    from tmkit_planner.planstart import plan_start
-
-    start_plan = _read_plan(start_path) if start_path is not None else None
+    values = start_or_exit(plan, start_path, code=1)
     where = start_path if start_path is not None else f"{plan_path}: start header"
-    try:
-        values = plan_start(plan, start_plan)
-        return None if values is None else scene.q_from_dict(values)
-    except (ValueError, ConfigurationError) as e:
-        click.echo(f"{where}: error: {e}", err=True)
-        raise SystemExit(1) from None
+    return start_q_or_exit(scene, values, where)
 
 
 def _output(allowed: tuple[str, ...]):
@@ -73,38 +68,9 @@ def _positive(ctx: click.Context, param: click.Parameter, value: float | None) -
     return value
 
 
-def _speed(ctx: click.Context, param: click.Parameter, value: float) -> float:
-    if not (0 < value <= 1):
-        raise click.BadParameter(f"must be in (0, 1], got {value}")
-    return value
-
-
-_scene_option = click.option(
-    "--scene",
-    "-s",
-    "scene_name",
-    default="panda_blocks",
-    show_default=True,
-    metavar="SCENE",
-    help="Bundled scene name (panda_blocks, ur5_blocks) or path of a scene YAML file.",
-)
-_start_option = click.option(
-    "--start",
-    "start_path",
-    type=click.Path(dir_okay=False),
-    default=None,
-    metavar="START.tmp",
-    help="One-waypoint plan file with the start configuration; default: the plan's start header "
-    "(a leading one-waypoint motion), else the scene's start.",
-)
-_speed_option = click.option(
-    "--speed-scale",
-    type=float,
-    default=1.0,
-    show_default=True,
-    callback=_speed,
-    help="Scale of the URDF velocity limits (acceleration and jerk scale with its square and cube).",
-)
+_scene_option = scene_option("Bundled scene name (panda_blocks, ur5_blocks) or path of a scene YAML file")
+_start_option = start_option()
+_speed_option = speed_scale_option()
 
 
 @click.command("render")
@@ -200,7 +166,9 @@ def render(
                 if not (64 <= w <= 4096 and 64 <= h <= 4096):
                     raise ValueError
             except ValueError:
-                raise click.BadParameter(f"expected WxH in pixels (64..4096), got {size!r}", param_hint="--size")
+                raise click.BadParameter(
+                    f"expected WxH in pixels (64..4096), got {size!r}", param_hint="--size"
+                ) from None
             info = rnd.render_animation(
                 scene,
                 the_plan,
