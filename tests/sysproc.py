@@ -34,7 +34,7 @@ from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.serialization import deserialize_message
 from sensor_msgs.msg import JointState
 
-from tmkit_executor import bagio
+from tmkit_executor import bag as bags
 from tmkit_msgs.action import ExecutePlan
 from tmkit_msgs.msg import ActionEvent, CheckReport, Reparent
 from tmkit_planner.ros.interfaces import stamp_to_ns
@@ -154,7 +154,7 @@ def published(dump: Path) -> dict[str, int]:
 
 def bag_joint_states(path: Path) -> tuple[np.ndarray, np.ndarray]:
     """Positions (one row a state) and stamps (ns) of the ``/joint_states`` recorded in a bag."""
-    msgs = [deserialize_message(m.data, JointState) for m in bagio.read_messages(path, ["/joint_states"])]
+    msgs = [deserialize_message(m.data, JointState) for m in bags.read_messages(path, ["/joint_states"])]
     pos = np.array([m.position for m in msgs]).reshape(len(msgs), -1)
     stamps = np.array([ns(m.header.stamp) for m in msgs], dtype=np.int64)
     return pos, stamps

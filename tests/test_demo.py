@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 from PIL import Image
 
-from tmkit_executor.bagio import bag_info, read_messages
+from tmkit_executor.bag import bag_info, read_messages
 from tmkit_planner import planfile
 
 pytestmark = pytest.mark.system

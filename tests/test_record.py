@@ -17,7 +17,7 @@ from rosbags.rosbag2 import Reader
 from sysproc import bag_joint_states as joint_states
 from sysproc import expect_line, finish, proc_cmd, proc_env, published, start
 
-from tmkit_executor import bag2plan, bagio
+from tmkit_executor import bag as bags
 from tmkit_msgs.msg import ActionEvent, CheckReport, Reparent, TaskMotionPlan
 from tmkit_planner import planfile as pf
 from tmkit_planner.ros import planmsg
@@ -52,7 +52,7 @@ def test_every_published_message_is_recorded(run):
     dump, bag, log = run
     counts = published(dump)
     assert counts["/joint_states"] > 1000 and counts["/tmkit/check"] > 0
-    info = bagio.bag_info(bag)
+    info = bags.bag_info(bag)
     assert info.complete and info.storage == "mcap"
     assert info.counts() == counts
     assert "/joint_states" in log and "total" in log  # per-topic counts logged at shutdown
@@ -75,7 +75,7 @@ def test_custom_messages_decode_to_the_published_values(run):
         "/tmkit/plan": TaskMotionPlan,
         "/tmkit/check": CheckReport,
     }
-    for m in bagio.read_messages(bag, msgs):
+    for m in bags.read_messages(bag, msgs):
         msgs[m.topic].append(deserialize_message(m.data, types[m.topic]))
     # the transient-local plan, published before the recorder started, is in the bag
     (plan_msg,) = msgs["/tmkit/plan"]
@@ -135,7 +135,7 @@ def test_bag2plan_gives_back_the_executed_plan(run, tmp_path):
     # every recorded state lies within the tolerance of the rebuilt path
     motions = np.vstack([m.waypoints for m in got.motion_plans])
     arm = pos[:, :7]
-    dev = np.min([bag2plan.segment_deviation(arm, a, b) for a, b in itertools.pairwise(motions)], axis=0)
+    dev = np.min([bags.segment_deviation(arm, a, b) for a, b in itertools.pairwise(motions)], axis=0)
     assert dev.max() <= 1e-4 + 1e-12
 
 

@@ -12,7 +12,7 @@ import pytest
 from sysproc import bag_joint_states as joint_states
 from sysproc import expect_line, finish, proc_cmd, proc_env, published, start
 
-from tmkit_executor import bagio
+from tmkit_executor import bag as bags
 from tmkit_executor.ros.recorder_node import Recorder
 
 RATE = 500
@@ -36,7 +36,7 @@ def test_in_process_recorder_with_sqlite3(tmp_path):
     finally:
         if pub.poll() is None:
             pub.kill()
-    info = bagio.bag_info(bag)
+    info = bags.bag_info(bag)
     assert info.storage == "sqlite3" and info.complete and info.counts() == published(dump)
     assert (bag / "bag.db3").is_file()
     pos, _ = joint_states(bag)
@@ -64,7 +64,7 @@ def test_sigint_mid_run_leaves_a_complete_bag(tmp_path):
         assert "/joint_states" in err and "total" in err
     finally:
         finish(pub, signal.SIGTERM)
-    info = bagio.bag_info(bag)
+    info = bags.bag_info(bag)
     assert info.complete and info.counts()["/tmkit/plan"] == 1
     n = _recorded_prefix(bag, dump)
     assert n > 300  # about 1.5 s at 500 Hz
@@ -100,7 +100,7 @@ def test_sigkill_leaves_a_bag_that_opens_as_is(tmp_path, storage):
         rec.wait(timeout=10)
     finally:
         finish(pub, signal.SIGTERM)
-    assert bagio.is_incomplete(bag)
+    assert bags.is_incomplete(bag)
     from rosbags.rosbag2 import Reader
 
     with Reader(bag) as r:  # plain rosbags, the bag exactly as the kill left it
@@ -111,7 +111,7 @@ def test_sigkill_leaves_a_bag_that_opens_as_is(tmp_path, storage):
     )
     assert cp.returncode == 0, cp.stderr
     assert "was incomplete" in cp.stdout
-    info = bagio.bag_info(bag)
+    info = bags.bag_info(bag)
     assert info.complete and info.counts()["/tmkit/plan"] == 1
     n = _recorded_prefix(bag, dump)
     assert n > 500  # 2 s at 500 Hz, less at most the last flush period and start-up
@@ -134,5 +134,5 @@ def test_record_says_when_it_records_and_picks_up_later_topics(tmp_path):
     finally:
         if rec.poll() is None:
             rec.kill()
-    info = bagio.bag_info(bag)
+    info = bags.bag_info(bag)
     assert info.complete and info.counts() == published(dump)

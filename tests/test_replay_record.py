@@ -5,7 +5,7 @@ import subprocess
 
 import pytest
 
-from tmkit_executor.bagio import bag_info
+from tmkit_executor.bag import bag_info
 from tmkit_planner import planfile
 
 pytestmark = pytest.mark.system

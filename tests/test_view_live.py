@@ -44,8 +44,8 @@ def _until(pred, what: str, spin, timeout: float = 30.0) -> None:
 def test_view_node_follows_its_namespace_only(scene):
     from sensor_msgs.msg import JointState
 
-    from tmkit_executor.ros.executor_node import EVENT_QOS, JOINT_STATE_QOS, PLAN_QOS
     from tmkit_msgs.msg import ActionEvent, CheckReport, Reparent, TaskMotionPlan
+    from tmkit_planner.ros.interfaces import EVENT_QOS, JOINT_STATE_QOS, PLAN_QOS
     from tmkit_planner.ros.planmsg import plan_to_msg
 
     model = ViewModel(scene)

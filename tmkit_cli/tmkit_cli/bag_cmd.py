@@ -29,7 +29,7 @@ def bag() -> None:
 )
 def info(path: str, as_json: bool, recover: bool) -> None:
     """Topics, types, message counts, duration, storage and size of the bag PATH."""
-    from tmkit_executor.bagio import BagError, bag_info, recover_bag
+    from tmkit_executor.bag import BagError, bag_info, recover_bag
 
     try:
         if recover:
@@ -54,7 +54,7 @@ def recover(path: str) -> None:
     flush), drops a trailing partial MCAP chunk, and rewrites the index and
     metadata.yaml.  A complete bag is left untouched.
     """
-    from tmkit_executor.bagio import BagError, recover_bag
+    from tmkit_executor.bag import BagError, recover_bag
 
     try:
         report = recover_bag(path)
@@ -102,8 +102,7 @@ def bag2plan(
     """
     if not tolerance >= 0:
         raise click.BadParameter(f"must be >= 0, got {tolerance}", param_hint="--tolerance")
-    from tmkit_executor.bag2plan import bag_to_plan
-    from tmkit_executor.bagio import BagError
+    from tmkit_executor.bag import BagError, bag_to_plan
     from tmkit_planner import planfile
 
     names = [j.strip() for j in joints.split(",") if j.strip()] if joints else None

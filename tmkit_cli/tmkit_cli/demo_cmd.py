@@ -231,7 +231,7 @@ def _start_all(scene: str, rate: float, out: Path, bag: Path, env: dict[str, str
 
 def _check_outputs(scene: str, bag: Path, plan_path: Path, states_streamed: int):
     """The plan file passes the checker and the bag holds every streamed state; (scene, plan, bag info)."""
-    from tmkit_executor.bagio import bag_info
+    from tmkit_executor.bag import bag_info
     from tmkit_planner import planfile
     from tmkit_planner.checker import check_plan
     from tmkit_planner.scene import load_scene

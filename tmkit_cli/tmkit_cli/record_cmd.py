@@ -12,7 +12,7 @@ import sys
 import click
 
 from tmkit_cli.options import retired_option
-from tmkit_executor.bagio import STORAGES
+from tmkit_executor.bag import STORAGES
 
 
 def _positive(ctx: click.Context, param: click.Parameter, value: float | None) -> float | None:

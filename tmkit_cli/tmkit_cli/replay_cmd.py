@@ -171,7 +171,7 @@ def _start_recorder(node, context, record_dir: str):
     """A recorder of this replay's topics into ``record_dir``; a bag that cannot be made exits 2."""
     import rclpy
 
-    from tmkit_executor.bagio import BagError
+    from tmkit_executor.bag import BagError
     from tmkit_executor.ros.recorder_node import Recorder
 
     try:

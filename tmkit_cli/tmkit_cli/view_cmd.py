@@ -156,7 +156,7 @@ def view(
     path = Path(source)
     try:
         if path.is_dir():
-            from tmkit_executor.bagio import BagError
+            from tmkit_executor.bag import BagError
             from tmkit_executor.view.timeline import timeline_from_bag
 
             try:

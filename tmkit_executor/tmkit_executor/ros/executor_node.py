@@ -68,9 +68,7 @@ from . import markers as markers_mod
 from .executor_params import declare_parameters, settings
 from .output import ExecutorOutput, report_msg
 
-# EVENT_QOS, JOINT_STATE_QOS and PLAN_QOS are re-exported for importers of this module;
-# their home is tmkit_planner.ros.interfaces.
-__all__ = ["EVENT_QOS", "JOINT_STATE_QOS", "PLAN_QOS", "ExecutorNode", "Job", "JobResult", "PlanRequest", "main"]
+__all__ = ["ExecutorNode", "Job", "JobResult", "PlanRequest", "main"]
 
 
 class PlanRequest(execution.PlanRequest):

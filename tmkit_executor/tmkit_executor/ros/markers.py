@@ -156,7 +156,7 @@ def robot_description(scene) -> str:
     package of that name.  A mesh that cannot be found raises ``FileNotFoundError``
     naming it.
     """
-    from tmkit_planner.scene import _resolve_uri
+    from tmkit_planner.scene import resolve_uri
 
     urdf = Path(scene.spec.robot.urdf)
     text = urdf.read_text(encoding="utf-8")
@@ -164,7 +164,7 @@ def robot_description(scene) -> str:
 
     def fix(m: re.Match) -> str:
         uri = m.group(3)
-        p = _resolve_uri(uri, urdf.parent)
+        p = resolve_uri(uri, urdf.parent)
         if p is None:
             missing.append(uri)
             return m.group(0)

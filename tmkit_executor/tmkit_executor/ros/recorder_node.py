@@ -1,7 +1,7 @@
 """The recorder: subscribe to topics as they appear and store them in a rosbag2 bag.
 
 It replaces ``ros2 bag record`` where rosbag2 is not installed, and writes the same
-kind of bag (:mod:`tmkit_executor.bagio`): standard rosbag2 directories, MCAP by
+kind of bag (:mod:`tmkit_executor.bag`): standard rosbag2 directories, MCAP by
 default or sqlite3, with message definitions, type hashes and offered QoS profiles.
 
 * Topics are selected by names or ``fnmatch`` patterns (default ``/joint_states`` and
@@ -42,7 +42,7 @@ from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.signals import SignalHandlerOptions
 
-from tmkit_executor.bagio import (
+from tmkit_executor.bag import (
     STORAGES,
     BagError,
     BagRecorder,

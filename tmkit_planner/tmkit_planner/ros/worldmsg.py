@@ -14,9 +14,9 @@ from geometry_msgs.msg import Pose
 from tmkit_msgs.msg import WorldState as WorldStateMsg
 
 from ..world import WorldError, WorldState
-from .interfaces import WORLD_QOS, WORLD_TOPIC, ns_to_stamp, stamp_to_ns
+from .interfaces import ns_to_stamp, stamp_to_ns
 
-__all__ = ["WORLD_QOS", "WORLD_TOPIC", "WorldStateMsg", "msg_to_world", "world_to_msg"]
+__all__ = ["WorldStateMsg", "msg_to_world", "world_to_msg"]
 
 
 def world_to_msg(w: WorldState) -> WorldStateMsg:

@@ -46,7 +46,6 @@ from .paths import (
     resolve_urdf,
     resolve_uri,
 )
-from .paths import resolve_uri as _resolve_uri  # noqa: F401 -- the name tmkit_executor.ros.markers imports
 from .spec import (
     DEFAULT_CONTACT_TOLERANCE,
     FRAME_TYPES,
