@@ -5,10 +5,12 @@ export ROS_AUTOMATIC_DISCOVERY_RANGE := LOCALHOST
 ENV := source ./env.sh &&
 PYTEST_ARGS ?=
 
-.PHONY: help setup test test-unit test-system bench demo fuzz clean distclean
+.PHONY: help setup lint format test test-unit test-system bench demo fuzz clean distclean
 
 help:
 	@echo "make setup   - install everything into .venv and build ros_ws (idempotent)"
+	@echo "make lint    - ruff: lint rules and formatting (configuration in pyproject.toml)"
+	@echo "make format  - ruff: apply the formatting and the safe fixes"
 	@echo "make test    - set up if needed, then run the whole test suite"
 	@echo "make bench   - run the benchmarks and print their tables"
 	@echo "make demo    - the main job: plan, execute, check and record the Sussman anomaly"
@@ -17,6 +19,12 @@ help:
 
 setup:
 	@bash scripts/setup.sh
+
+lint: setup
+	@$(ENV) ruff check . && ruff format --check .
+
+format: setup
+	@$(ENV) ruff check --fix . && ruff format .
 
 test: setup
 	@$(ENV) pytest $(PYTEST_ARGS)
