@@ -162,3 +162,14 @@ def test_pip_lines_in_package_xml_match_requirements(name):
         assert pins.get(dist.lower()) == version, (
             f"{name}/package.xml pins {dist}=={version}, requirements.txt {pins.get(dist.lower())}"
         )
+
+
+def test_pip_line_in_the_readme_matches_requirements():
+    pins = _pins()
+    lines = [ln for ln in (ROOT / "README.md").read_text().splitlines() if ln.startswith("pip install ") and "==" in ln]
+    assert lines, "README.md: the pip line for full ROS 2 installs is missing"
+    for ln in lines:
+        for dist, version in re.findall(r"\b([A-Za-z][A-Za-z0-9_.\-]*)==([0-9][^\s]*)", ln):
+            assert pins.get(dist.lower()) == version, (
+                f"README.md pins {dist}=={version}, requirements.txt {pins.get(dist.lower())}"
+            )
