@@ -22,7 +22,13 @@ from .timing import DEFAULT_TOLERANCE, TimingError, time_motion
 from .trajcheck import validate_timed_plan
 from .walk import walk
 
-__all__ = ["DEFAULT_MAX_STEP", "VERIFY_RESOLUTION", "streamed_path_violation", "time_plan"]
+__all__ = [
+    "DEFAULT_MAX_STEP",
+    "VERIFY_FINE_RESOLUTION",
+    "VERIFY_RESOLUTION",
+    "streamed_path_violation",
+    "time_plan",
+]
 
 #: Largest joint step (rad or m) between the waypoints of a planned motion.
 DEFAULT_MAX_STEP = 0.05
@@ -92,6 +98,9 @@ def time_plan(
 #: a fifth of the executor's default ``check_resolution``, so that a state streamed
 #: between two checked states is very close to one of them.
 VERIFY_RESOLUTION = 0.002
+#: Resolution (rad) of the second pass where an end of a sampled interval is near an
+#: object (the bounding spheres of some pair overlap): a tenth of the first.
+VERIFY_FINE_RESOLUTION = 0.0002
 
 
 def streamed_path_violation(
@@ -101,21 +110,53 @@ def streamed_path_violation(
     start_q: np.ndarray | None = None,
     start_state: SceneState | None = None,
     resolution: float = VERIFY_RESOLUTION,
+    fine_resolution: float | None = VERIFY_FINE_RESOLUTION,
 ) -> str | None:
     """None when every timed motion of ``plan`` is collision-free along the
     interpolation the executor streams (ros2_control's rule, checked every
     ``resolution`` in configuration space, in each op's scene state), else the first
     violation, naming op and segment.  The planner's own checks sample the motions at
-    other states; this is the check of what will actually move."""
+    other states; this is the check of what will actually move.
+
+    Where the checker's bounding spheres cannot rule contact out at either end of a
+    sampled interval (near an object), the interval is sampled again every
+    ``fine_resolution`` (None: not refined): a finger clipping a block's edge can
+    collide over a window thinner than ``resolution``, which an executor streaming
+    at a few hundred hertz would now and then land in."""
     checker = checker if checker is not None else Checker(scene)
     for step in walk(scene, plan, start_q, start_state, checker):
         op = step.op
         if not isinstance(op, MotionPlan) or op.times is None or len(op) < 2:
             continue
         it = Interpolation(op.times - op.times[0], op.waypoints, op.velocities, op.accelerations)
-        for j, _, q in it.iter_dense(resolution):
+        for j, t, q in it.iter_dense(resolution):
             states = scene.motion_states(op.variables, q, step.q_before)
             mc = checker.check_path(states, state=step.state_before, resolution=resolution)
             if not mc.ok:
                 return f"op {step.index}: between waypoints {j} and {j + 1}: {'; '.join(mc.violations)}"
+            if fine_resolution is None:
+                continue
+            bad = _refined_violation(scene, checker, step, it, t, q, states, fine_resolution)
+            if bad is not None:
+                return f"op {step.index}: between waypoints {j} and {j + 1}: {bad}"
     return None
+
+
+def _refined_violation(scene, checker, step, it, t, q, states, fine_resolution) -> str | None:
+    """The first violation on the interpolation between samples ``t`` where an
+    end is near an object, sampled every ``fine_resolution``; None if none."""
+    near = checker.near(states, state=step.state_before)
+    idx = np.flatnonzero(near[:-1] | near[1:])
+    if idx.size == 0:
+        return None
+    steps = np.maximum(1, np.ceil(np.max(np.abs(q[idx + 1] - q[idx]), axis=1) / fine_resolution - 1e-12)).astype(int)
+    ts = np.concatenate([np.linspace(t[i], t[i + 1], m + 1)[1:-1] for i, m in zip(idx, steps, strict=True)])
+    if ts.size == 0:
+        return None
+    fine_q, _, _ = it.sample(ts)
+    full = scene.motion_states(step.op.variables, fine_q, step.q_before)
+    ok = checker.states_valid(full, state=step.state_before)
+    if ok.all():
+        return None
+    first = int(np.argmax(~ok))
+    return "; ".join(checker.check(full[first], state=step.state_before).violations) or "invalid state"
