@@ -1,0 +1,194 @@
+"""The package layers, read from the source (no imports executed).
+
+* The ROS-free core (``tmkit_planner`` and ``tmkit_executor`` outside their
+  ``ros/`` and ``bench/`` subpackages) imports nothing from ROS, neither at
+  module level nor inside functions.
+* The core never imports the ROS adapters, the benchmarks or the CLI; the
+  adapters never import the CLI; the planner never imports the executor.
+* No import cycles between modules (lazy imports inside functions count too).
+"""
+
+from __future__ import annotations
+
+import ast
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+PACKAGES = {
+    "tmkit_planner": ROOT / "tmkit_planner" / "tmkit_planner",
+    "tmkit_executor": ROOT / "tmkit_executor" / "tmkit_executor",
+    "tmkit_cli": ROOT / "tmkit_cli" / "tmkit_cli",
+}
+#: top-level modules that belong to ROS 2 (client library, messages, launch)
+ROS_TOPS = {
+    "rclpy",
+    "rosidl_runtime_py",
+    "launch",
+    "launch_ros",
+    "ament_index_python",
+    "builtin_interfaces",
+    "rosbag2_py",
+}
+
+
+def _is_ros(top: str) -> bool:
+    return top in ROS_TOPS or top.endswith("_msgs") or top.endswith("_interfaces")
+
+
+def _modules() -> dict[str, Path]:
+    mods = {}
+    for pkg, base in PACKAGES.items():
+        for f in sorted(base.rglob("*.py")):
+            rel = f.relative_to(base).with_suffix("")
+            parts = [pkg, *rel.parts]
+            if parts[-1] == "__init__":
+                parts = parts[:-1]
+            mods[".".join(parts)] = f
+    return mods
+
+
+MODULES = _modules()
+
+
+def _imports(name: str, path: Path) -> set[str]:
+    """Every module ``name`` imports (absolute names, resolved relative imports)."""
+    tree = ast.parse(path.read_text(), str(path))
+    is_pkg = path.name == "__init__.py"
+    here = name.split(".") if is_pkg else name.split(".")[:-1]
+    out: set[str] = set()
+    for node in ast.walk(tree):
+        if isinstance(node, ast.Import):
+            out.update(a.name for a in node.names)
+        elif isinstance(node, ast.ImportFrom):
+            if node.level:
+                base = here[: len(here) - (node.level - 1)] if node.level > 1 else here
+                mod = ".".join([*base, node.module] if node.module else base)
+            else:
+                mod = node.module or ""
+            out.add(mod)
+            for a in node.names:  # `from pkg import module`
+                if f"{mod}.{a.name}" in MODULES:
+                    out.add(f"{mod}.{a.name}")
+        elif isinstance(node, ast.If) and _is_type_checking(node.test):
+            # imports only for type checkers are not dependencies at run time
+            for sub in ast.walk(node):
+                sub._tmkit_typing_only = True  # type: ignore[attr-defined]
+    typing_only = set()
+    for node in ast.walk(tree):
+        if getattr(node, "_tmkit_typing_only", False) and isinstance(node, ast.Import | ast.ImportFrom):
+            typing_only.update(_names_of(node, here))
+    return out - typing_only
+
+
+def _names_of(node: ast.Import | ast.ImportFrom, here: list[str]) -> set[str]:
+    if isinstance(node, ast.Import):
+        return {a.name for a in node.names}
+    if node.level:
+        base = here[: len(here) - (node.level - 1)] if node.level > 1 else here
+        mod = ".".join([*base, node.module] if node.module else base)
+    else:
+        mod = node.module or ""
+    return {mod} | {f"{mod}.{a.name}" for a in node.names if f"{mod}.{a.name}" in MODULES}
+
+
+def _is_type_checking(test: ast.expr) -> bool:
+    return (isinstance(test, ast.Name) and test.id == "TYPE_CHECKING") or (
+        isinstance(test, ast.Attribute) and test.attr == "TYPE_CHECKING"
+    )
+
+
+IMPORTS = {name: _imports(name, path) for name, path in MODULES.items()}
+
+
+def layer(name: str) -> str:
+    """core | ros | bench | cli of a module."""
+    parts = name.split(".")
+    if parts[0] == "tmkit_cli":
+        return "cli"
+    if len(parts) > 1 and parts[1] in ("ros", "bench"):
+        return parts[1]
+    return "core"
+
+
+def _internal(mod: str) -> str | None:
+    """The project module ``mod`` names (itself or the package it is in), if any."""
+    while mod:
+        if mod in MODULES:
+            return mod
+        mod = mod.rpartition(".")[0]
+    return None
+
+
+def test_the_tree_has_every_layer():
+    layers = {layer(m) for m in MODULES}
+    assert layers == {"core", "ros", "bench", "cli"}, layers
+    assert len([m for m in MODULES if layer(m) == "core"]) > 20
+
+
+@pytest.mark.parametrize("name", sorted(m for m in MODULES if layer(m) == "core"))
+def test_the_core_imports_nothing_from_ros(name):
+    ros = sorted(m for m in IMPORTS[name] if _is_ros(m.split(".")[0]))
+    assert not ros, f"{MODULES[name].relative_to(ROOT)} (core) imports ROS: {ros}"
+
+
+#: which layers a layer may import
+ALLOWED = {
+    "core": {"core"},
+    "ros": {"core", "ros"},
+    "bench": {"core", "ros", "bench"},
+    "cli": {"core", "ros", "bench", "cli"},
+}
+
+
+@pytest.mark.parametrize("name", sorted(MODULES))
+def test_layers_only_import_downwards(name):
+    bad = []
+    for m in IMPORTS[name]:
+        target = _internal(m)
+        if target is None or target == name:
+            continue
+        if layer(target) not in ALLOWED[layer(name)]:
+            bad.append(target)
+        if name.startswith("tmkit_planner") and target.startswith(("tmkit_executor", "tmkit_cli")):
+            bad.append(target)
+    assert not bad, f"{name} ({layer(name)}) imports {sorted(set(bad))}"
+
+
+def test_no_import_cycles():
+    graph = {n: {t for m in IMPORTS[n] if (t := _internal(m)) and t != n} for n in MODULES}
+    # a package's __init__ re-exporting its own submodules is not a cycle through them
+    for n, deps in graph.items():
+        graph[n] = {d for d in deps if not (MODULES[d].name == "__init__.py" and n.startswith(d + "."))}
+    index: dict[str, int] = {}
+    low: dict[str, int] = {}
+    stack: list[str] = []
+    on: set[str] = set()
+    cycles: list[list[str]] = []
+
+    def strong(v: str) -> None:  # Tarjan
+        index[v] = low[v] = len(index)
+        stack.append(v)
+        on.add(v)
+        for w in graph[v]:
+            if w not in index:
+                strong(w)
+                low[v] = min(low[v], low[w])
+            elif w in on:
+                low[v] = min(low[v], index[w])
+        if low[v] == index[v]:
+            comp = []
+            while True:
+                w = stack.pop()
+                on.discard(w)
+                comp.append(w)
+                if w == v:
+                    break
+            if len(comp) > 1:
+                cycles.append(sorted(comp))
+
+    for v in sorted(graph):
+        if v not in index:
+            strong(v)
+    assert not cycles, f"import cycles: {cycles}"
