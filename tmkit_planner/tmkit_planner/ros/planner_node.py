@@ -41,7 +41,7 @@ from tmkit_msgs.action import PlanTaskMotion
 from tmkit_msgs.msg import TaskMotionPlan
 from tmkit_msgs.srv import CheckPlan, PlanTask
 
-from .. import planfile
+from .. import defaults, planfile
 from ..pool import PlanningPool, default_workers
 from ..service import PlanAnswer, PlanningService, PlanRequest
 from ..tamp import TampOptions
@@ -72,23 +72,34 @@ class PlannerNode(Node):
         super().__init__("tmkit_planner")
         p = lambda *a, **k: declare(self, *a, **k)  # noqa: E731
         scene = p(
-            "scene", "panda_blocks", "Default scene: bundled name or path to a scene YAML file.", read_only=_AT_START
+            "scene", defaults.SCENE, "Default scene: bundled name or path to a scene YAML file.", read_only=_AT_START
         )
         domain = p(
             "domain", "", "Default PDDL domain: path or bundled name; empty = the semantics' own.", read_only=_AT_START
         )
-        semantics = p("semantics", "blocks", "Domain semantics: 'blocks' or a Python file.", read_only=_AT_START)
-        p("timeout", 60.0, "Default planning time limit (s) when a request gives 0.", fp=(0.001, 86400.0))
-        p("seed", 0, "Default motion-layer seed when a request gives a negative seed.", ir=(0, 2**31 - 1))
+        semantics = p(
+            "semantics", defaults.SEMANTICS, "Domain semantics: 'blocks' or a Python file.", read_only=_AT_START
+        )
+        p("timeout", defaults.TIMEOUT, "Default planning time limit (s) when a request gives 0.", fp=(0.001, 86400.0))
+        p("seed", defaults.SEED, "Default motion-layer seed when a request gives a negative seed.", ir=(0, 2**31 - 1))
         self.output_dir = p(
             "output_dir", "", "Directory to write each plan file to; empty = do not write.", read_only=_AT_START
         )
         planner = p(
-            "planner", "RRTConnect", "OMPL geometric planner (RRTConnect, RRT, PRM, BiTRRT, ...).", read_only=_AT_START
+            "planner",
+            defaults.MOTION_PLANNER,
+            "OMPL geometric planner (RRTConnect, RRT, PRM, BiTRRT, ...).",
+            read_only=_AT_START,
         )
-        horizon = p("max_horizon", 40, "Longest task plan considered.", read_only=_AT_START, ir=(1, 1000))
+        horizon = p(
+            "max_horizon", defaults.MAX_HORIZON, "Longest task plan considered.", read_only=_AT_START, ir=(1, 1000)
+        )
         motion_timeout = p(
-            "motion_timeout", 2.0, "Time limit (s) of one motion query.", read_only=_AT_START, fp=(0.001, 3600.0)
+            "motion_timeout",
+            defaults.MOTION_TIMEOUT,
+            "Time limit (s) of one motion query.",
+            read_only=_AT_START,
+            fp=(0.001, 3600.0),
         )
         self.frame_id = p("frame_id", "world", "frame_id of published plans.", read_only=_AT_START)
         roots = p(
