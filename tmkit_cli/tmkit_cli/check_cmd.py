@@ -7,12 +7,10 @@ for usage errors).
 
 from __future__ import annotations
 
-import math
-
 import click
 import orjson
 
-from tmkit_cli.options import retired_option, scene_option, start_option
+from tmkit_cli.options import positive, retired_option, scene_option, start_option
 from tmkit_cli.planfile_cmds import load_plan_or_exit
 from tmkit_cli.startconf import start_or_exit, start_q_or_exit
 from tmkit_planner.checker import CLEARANCE_MODES, DEFAULT_JUMP_TOLERANCE, DEFAULT_RESOLUTION, Checker, check_plan_with
@@ -26,12 +24,6 @@ from tmkit_planner.scene import (
     load_scene_args,
     split_scene_arg,
 )
-
-
-def _positive(ctx: click.Context, param: click.Parameter, value: float) -> float:
-    if not (value > 0 and math.isfinite(value)):
-        raise click.BadParameter(f"must be a positive number, got {value}")
-    return value
 
 
 def _read_plan(path: str) -> Plan:
@@ -52,7 +44,7 @@ def _read_plan(path: str) -> Plan:
     type=float,
     default=DEFAULT_RESOLUTION,
     show_default=True,
-    callback=_positive,
+    callback=positive,
     help="Maximum joint step between checked states (rad, or m for prismatic joints).",
 )
 @click.option(
@@ -60,7 +52,7 @@ def _read_plan(path: str) -> Plan:
     type=float,
     default=DEFAULT_JUMP_TOLERANCE,
     show_default=True,
-    callback=_positive,
+    callback=positive,
     help="Largest allowed gap between a motion's first waypoint and the current configuration.",
 )
 @click.option(

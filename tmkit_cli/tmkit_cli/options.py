@@ -37,6 +37,13 @@ DEFAULT_SCENE = "panda_blocks"
 SCENE_DEFAULT_HELP = f"default: {DEFAULT_SCENE}, the default scene of every tmkit node"
 
 
+def positive(ctx: click.Context, param: click.Parameter, value: float | None) -> float | None:
+    """click callback: a finite number above zero (None passes: the option was not given)."""
+    if value is not None and not (value > 0 and math.isfinite(value)):
+        raise click.BadParameter(f"must be a positive number, got {value}")
+    return value
+
+
 def scene_option(help: str, *, multiple: bool = False) -> Callable:
     """``-s/--scene SCENE`` (parameter ``scene_name``), defaulted to :data:`DEFAULT_SCENE`."""
     return click.option(

@@ -11,14 +11,8 @@ import sys
 
 import click
 
-from tmkit_cli.options import retired_option
+from tmkit_cli.options import positive, retired_option
 from tmkit_executor.bag import STORAGES
-
-
-def _positive(ctx: click.Context, param: click.Parameter, value: float | None) -> float | None:
-    if value is not None and not value > 0:
-        raise click.BadParameter(f"must be positive, got {value}")
-    return value
 
 
 @click.command("record")
@@ -35,7 +29,7 @@ def _positive(ctx: click.Context, param: click.Parameter, value: float | None) -
     "--duration",
     type=float,
     default=None,
-    callback=_positive,
+    callback=positive,
     metavar="SECONDS",
     help="Stop after this many seconds (default: until Ctrl-C / SIGTERM).",
 )
@@ -44,7 +38,7 @@ def _positive(ctx: click.Context, param: click.Parameter, value: float | None) -
     type=float,
     default=0.1,
     show_default=True,
-    callback=_positive,
+    callback=positive,
     help="Seconds between polls for new topics (a topic that appears is recorded within this).",
 )
 @click.option(
@@ -52,7 +46,7 @@ def _positive(ctx: click.Context, param: click.Parameter, value: float | None) -
     type=float,
     default=0.5,
     show_default=True,
-    callback=_positive,
+    callback=positive,
     help="Seconds between flushes to disk; a killed recorder loses at most this much.",
 )
 @click.option(

@@ -14,13 +14,12 @@ unknown output format).
 
 from __future__ import annotations
 
-import math
 import time
 from pathlib import Path
 
 import click
 
-from tmkit_cli.options import scene_option, speed_scale_option, start_option
+from tmkit_cli.options import positive, scene_option, speed_scale_option, start_option
 from tmkit_cli.planfile_cmds import load_plan_or_exit
 from tmkit_cli.startconf import start_or_exit, start_q_or_exit
 from tmkit_planner.planfile import Plan
@@ -62,12 +61,6 @@ def _output(allowed: tuple[str, ...]):
     return check
 
 
-def _positive(ctx: click.Context, param: click.Parameter, value: float | None) -> float | None:
-    if value is not None and not (value > 0 and math.isfinite(value)):
-        raise click.BadParameter(f"must be a positive number, got {value}")
-    return value
-
-
 _scene_option = scene_option("Bundled scene name (panda_blocks, ur5_blocks) or path of a scene YAML file")
 _start_option = start_option()
 _speed_option = speed_scale_option()
@@ -90,7 +83,7 @@ _speed_option = speed_scale_option()
     type=float,
     default=10.0,
     show_default=True,
-    callback=_positive,
+    callback=positive,
     help="GIF: frames per second of plan time.",
 )
 @click.option(

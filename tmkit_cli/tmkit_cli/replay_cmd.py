@@ -14,7 +14,6 @@ read them as jumps and collisions.
 
 from __future__ import annotations
 
-import math
 import os
 import sys
 import threading
@@ -22,13 +21,7 @@ import time
 
 import click
 
-from tmkit_cli.options import scene_option, speed_scale_option, start_option
-
-
-def _positive(ctx: click.Context, param: click.Parameter, value: float) -> float:
-    if not (value > 0 and math.isfinite(value)):
-        raise click.BadParameter(f"must be a positive number, got {value}")
-    return value
+from tmkit_cli.options import positive, scene_option, speed_scale_option, start_option
 
 
 @click.command("replay")
@@ -40,7 +33,7 @@ def _positive(ctx: click.Context, param: click.Parameter, value: float) -> float
     type=float,
     default=250.0,
     show_default=True,
-    callback=_positive,
+    callback=positive,
     help="Stream rate of /joint_states (Hz).",
 )
 @speed_scale_option(help="Velocity scale of the time parameterization, in (0, 1].")

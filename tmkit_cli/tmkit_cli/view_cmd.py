@@ -13,7 +13,6 @@ is printed on the first line of output.  Ctrl-C (or SIGTERM) stops.
 
 from __future__ import annotations
 
-import math
 import os
 import re
 import signal
@@ -24,13 +23,7 @@ from pathlib import Path
 
 import click
 
-from tmkit_cli.options import scene_option, speed_scale_option, start_option
-
-
-def _positive(ctx: click.Context, param: click.Parameter, value: float) -> float:
-    if not (value > 0 and math.isfinite(value)):
-        raise click.BadParameter(f"must be a positive number, got {value}")
-    return value
+from tmkit_cli.options import positive, scene_option, speed_scale_option, start_option
 
 
 def _fail(message: str, code: int = 2) -> None:
@@ -75,14 +68,14 @@ def _wait_for_stop(duration: float | None) -> None:
     show_default=True,
     help="HTTP/WebSocket port (0: any free port; a taken port: the next free one).",
 )
-@click.option("--fps", type=float, default=30.0, show_default=True, callback=_positive, help="Most redraws per second.")
+@click.option("--fps", type=float, default=30.0, show_default=True, callback=positive, help="Most redraws per second.")
 @click.option(
     "--rate",
     "-r",
     type=float,
     default=250.0,
     show_default=True,
-    callback=_positive,
+    callback=positive,
     help="Stream rate the plan is timed at (the executor's `rate`), Hz.",
 )
 @speed_scale_option(help="Velocity scale of untimed plan-file motions, in (0, 1] (as tmkit replay --speed-scale).")
@@ -111,7 +104,7 @@ def _wait_for_stop(duration: float | None) -> None:
     "-d",
     type=float,
     default=None,
-    callback=lambda c, p, v: v if v is None else _positive(c, p, v),
+    callback=positive,
     help="Stop after this many seconds (default: until Ctrl-C).",
 )
 def view(

@@ -40,6 +40,7 @@ from tmkit_planner.ros.interfaces import (
     stamp_to_ns,
 )
 from tmkit_planner.ros.planmsg import msg_to_plan
+from tmkit_planner.ros.worldmsg import pose7
 
 from ..stream.schedule import ScheduleError, build_schedule
 from ..view.model import ViewError, ViewModel
@@ -127,16 +128,7 @@ class ViewNode(Node):
             return True
 
     def _on_reparent(self, msg) -> None:
-        p = msg.pose
-        pose = (
-            p.position.x,
-            p.position.y,
-            p.position.z,
-            p.orientation.x,
-            p.orientation.y,
-            p.orientation.z,
-            p.orientation.w,
-        )
+        pose = pose7(msg.pose)
         self.pump()  # the reparent happens at the state streamed just before it
         try:
             self.model.reparent(msg.frame, msg.new_parent, pose)

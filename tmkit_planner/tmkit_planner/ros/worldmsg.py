@@ -16,7 +16,7 @@ from tmkit_msgs.msg import WorldState as WorldStateMsg
 from ..world import WorldError, WorldState
 from .interfaces import ns_to_stamp, stamp_to_ns
 
-__all__ = ["WorldStateMsg", "msg_to_world", "world_to_msg"]
+__all__ = ["WorldStateMsg", "msg_to_world", "pose7", "world_to_msg"]
 
 
 def world_to_msg(w: WorldState) -> WorldStateMsg:
@@ -42,6 +42,12 @@ def world_to_msg(w: WorldState) -> WorldStateMsg:
     return m
 
 
+def pose7(p) -> tuple[float, ...]:
+    """A ``geometry_msgs/Pose`` as ``(x, y, z, qx, qy, qz, qw)``."""
+    o, t = p.orientation, p.position
+    return (t.x, t.y, t.z, o.x, o.y, o.z, o.w)
+
+
 def msg_to_world(m: WorldStateMsg) -> WorldState:
     """The world of a message; raises :class:`WorldError` for misaligned arrays."""
     if len(m.held) != len(m.held_from):
@@ -55,18 +61,7 @@ def msg_to_world(m: WorldStateMsg) -> WorldState:
         positions=tuple(float(x) for x in m.robot.position),
         frames=tuple(m.frames),
         parents=tuple(m.parents),
-        poses=tuple(
-            (
-                p.position.x,
-                p.position.y,
-                p.position.z,
-                p.orientation.x,
-                p.orientation.y,
-                p.orientation.z,
-                p.orientation.w,
-            )
-            for p in m.poses
-        ),
+        poses=tuple(pose7(p) for p in m.poses),
         held=tuple(zip(m.held, m.held_from, strict=True)),
         stamp_ns=stamp_to_ns(m.header.stamp),
         frame_id=m.header.frame_id or "world",
