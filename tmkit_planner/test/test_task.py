@@ -233,6 +233,7 @@ def test_encode_time_counts_the_invariants_once(monkeypatch):
     import time
 
     from tmkit_planner.bench import task as bench_task
+    from tmkit_planner.task import smt
 
     real = task.mutex_pairs
     big = _classic(bench_task.random_problem(9, 1))
@@ -241,7 +242,7 @@ def test_encode_time_counts_the_invariants_once(monkeypatch):
         real(big)
         return real(problem)
 
-    monkeypatch.setattr(task, "mutex_pairs", heavier)
+    monkeypatch.setattr(smt, "mutex_pairs", heavier)  # where the SMT planner looks it up
     p = _classic(bench_task.random_problem(5, 0))
     t0 = time.perf_counter()
     planner = task.SmtPlanner(p, invariants_from=0)
