@@ -151,7 +151,9 @@ def test_a_request_whose_planner_dies_ends_at_once_and_ctrl_c_exits_130():
         stop_proc(planner)
     # nothing serves: Ctrl-C while the client waits exits 130 without a traceback
     req = start_tmkit("request", "--wait", "60", "--goal", SUSSMAN, start_new_session=True)
-    time.sleep(3)  # the client is up and waiting (sleeping is fine here: no result depends on it)
+    for line in req.stderr:  # the client is up and says it waits for a planner
+        if "waiting up to 60 s until a planner serves" in line:
+            break
     req.send_signal(signal.SIGINT)
     _, err = req.communicate(timeout=20)
     assert req.returncode == 130 and "Traceback" not in err and "interrupted" in err, err

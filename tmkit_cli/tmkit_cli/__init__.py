@@ -73,6 +73,13 @@ class _LazyGroup(click.Group):
             raise
         return getattr(mod, attr, None)
 
+    def invoke(self, ctx: click.Context):
+        try:
+            return super().invoke(ctx)
+        except KeyboardInterrupt:  # click would say "Aborted!" and exit 1; Ctrl-C is 130 everywhere
+            click.echo("tmkit: interrupted", err=True)
+            ctx.exit(130)
+
     def format_commands(self, ctx: click.Context, formatter: click.HelpFormatter) -> None:
         rows = [
             (name, _COMMANDS[name][2]) for name in sorted(_COMMANDS) if importlib.util.find_spec(_COMMANDS[name][0])

@@ -43,10 +43,10 @@ def client_session(name: str) -> Iterator:
     from rclpy.signals import SignalHandlerOptions
 
     os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
-    rclpy.init(signal_handler_options=SignalHandlerOptions.NO)  # Ctrl-C stays a KeyboardInterrupt here
     node = None
     code = 0
-    try:
+    try:  # a Ctrl-C at any point from here on, even inside rclpy.init, ends in the finally below
+        rclpy.init(signal_handler_options=SignalHandlerOptions.NO)  # Ctrl-C stays a KeyboardInterrupt here
         node = rclpy.create_node(name, namespace=namespace() or None)
         yield node
     except KeyboardInterrupt:
@@ -70,10 +70,14 @@ def wait_for_server(node, ready: Callable[[], bool], what: str, wait: float) -> 
     import rclpy
 
     deadline = time.monotonic() + wait
+    said = False
     while not ready():
         if time.monotonic() > deadline:
             raise ClientError(f"no {what} (waited {wait:g} s)")
         rclpy.spin_once(node, timeout_sec=0.05)
+        if not said and not ready():
+            click.echo(f"tmkit: waiting up to {wait:g} s until a {what} ...", err=True)
+            said = True
 
 
 def wait_future(
