@@ -2,6 +2,7 @@
 deterministic property tests (hypothesis derandomized, no example database)."""
 
 import os
+import signal
 
 from hypothesis import HealthCheck, settings
 
@@ -29,6 +30,11 @@ def test_domain_id(environ, pid: int) -> str:
 test_domain_id.__test__ = False  # a helper, not a test
 
 os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
+# A run started in the background by a non-interactive shell ignores SIGINT, and every
+# process it starts would inherit that: the tests that press Ctrl-C on a child (exit
+# 130, a recorder that drains its queue) need the default, as in a terminal.
+if signal.getsignal(signal.SIGINT) == signal.SIG_IGN:
+    signal.signal(signal.SIGINT, signal.default_int_handler)
 os.environ["ROS_DOMAIN_ID"] = test_domain_id(os.environ, os.getpid())
 
 # Property tests are reproducible: the same examples on every run and machine,
