@@ -38,7 +38,7 @@ def test_files_outside_the_roots_are_refused_alike(planner):
     for scene in (outside / "theirs.yaml", outside / "missing.yaml", "/etc/passwd"):
         r = request("--goal", "(on block_c block_b)", "--scene", str(scene))
         assert r.returncode == 1
-        answers.append(r.stderr.replace(str(scene), "S"))
+        answers.append(r.stderr.splitlines()[-1].replace(str(scene), "S"))  # the answer, not progress lines
     assert len(set(answers)) == 1 and REFUSED in answers[0]
     r = request("--goal", "(on block_c block_b)", "--domain", "/etc/passwd")
     assert r.returncode == 1 and f"domain: {REFUSED}" in r.stderr and "Token" not in r.stderr

@@ -21,6 +21,8 @@ import click
 
 __all__ = ["ClientError", "client_session", "namespace", "wait_for_server", "wait_future"]
 
+#: Seconds a client waits for its server in silence before it says what it waits for.
+SAY_WAITING_AFTER = 1.0
 #: Seconds a server may be missing from the graph before a waiting client gives up.
 GONE_AFTER = 1.0
 
@@ -75,7 +77,7 @@ def wait_for_server(node, ready: Callable[[], bool], what: str, wait: float) -> 
         if time.monotonic() > deadline:
             raise ClientError(f"no {what} (waited {wait:g} s)")
         rclpy.spin_once(node, timeout_sec=0.05)
-        if not said and not ready():
+        if not said and time.monotonic() > deadline - wait + SAY_WAITING_AFTER and not ready():
             click.echo(f"tmkit: waiting up to {wait:g} s until a {what} ...", err=True)
             said = True
 

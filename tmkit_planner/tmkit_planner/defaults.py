@@ -48,7 +48,7 @@ MAX_SPEED_SCALE = 1.0
 #: Sample period of streamed states, seconds.
 SAMPLE_PERIOD = 0.02
 #: Plans tried (with the next seeds) when a planned trajectory fails the fine re-check of its interpolation.
-VERIFY_ATTEMPTS = 3
+VERIFY_ATTEMPTS = 5
 #: The planning service's default scene and semantics.
 SCENE = "panda_blocks"
 SEMANTICS = "blocks"
