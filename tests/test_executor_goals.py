@@ -43,7 +43,8 @@ def executor(ros):
         yield p
     finally:
         stop_proc(p)
-        ros.wait_for(lambda: not ros.client.server_is_ready(), 20, "the executor to be gone")
+        # a node killed after the grace of stop_proc leaves the graph when its DDS lease (20 s) runs out
+        ros.wait_for(lambda: not ros.client.server_is_ready(), 45, "the executor to be gone")
 
 
 def _goal(text: str = "", speed: float = 0.0) -> ExecutePlan.Goal:
