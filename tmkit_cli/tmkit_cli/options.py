@@ -44,6 +44,11 @@ def positive(ctx: click.Context, param: click.Parameter, value: float | None) ->
     return value
 
 
+def rate_option(help: str, default: float = 250.0) -> Callable:
+    """``-r/--rate``: a stream rate in Hz, a positive number."""
+    return click.option("--rate", "-r", type=float, default=default, show_default=True, callback=positive, help=help)
+
+
 def scene_option(help: str, *, multiple: bool = False) -> Callable:
     """``-s/--scene SCENE`` (parameter ``scene_name``), defaulted to :data:`DEFAULT_SCENE`."""
     return click.option(

@@ -21,21 +21,13 @@ import time
 
 import click
 
-from tmkit_cli.options import positive, scene_option, speed_scale_option, start_option
+from tmkit_cli.options import rate_option, scene_option, speed_scale_option, start_option
 
 
 @click.command("replay")
 @click.argument("plan", type=click.Path(dir_okay=False))
 @scene_option("Bundled scene name (e.g. panda_blocks) or path of a scene YAML file")
-@click.option(
-    "--rate",
-    "-r",
-    type=float,
-    default=250.0,
-    show_default=True,
-    callback=positive,
-    help="Stream rate of /joint_states (Hz).",
-)
+@rate_option("Stream rate of /joint_states (Hz).")
 @speed_scale_option(help="Velocity scale of the time parameterization, in (0, 1].")
 @start_option()
 @click.option(

@@ -71,13 +71,13 @@ def wait_for_server(node, ready: Callable[[], bool], what: str, wait: float) -> 
     """Spin until ``ready()``; ClientError after ``wait`` s naming ``what``."""
     import rclpy
 
-    deadline = time.monotonic() + wait
+    start = time.monotonic()
     said = False
     while not ready():
-        if time.monotonic() > deadline:
+        if time.monotonic() - start > wait:
             raise ClientError(f"no {what} (waited {wait:g} s)")
         rclpy.spin_once(node, timeout_sec=0.05)
-        if not said and time.monotonic() > deadline - wait + SAY_WAITING_AFTER and not ready():
+        if not said and time.monotonic() - start > SAY_WAITING_AFTER and not ready():
             click.echo(f"tmkit: waiting up to {wait:g} s until a {what} ...", err=True)
             said = True
 

@@ -23,7 +23,7 @@ from pathlib import Path
 
 import click
 
-from tmkit_cli.options import positive, scene_option, speed_scale_option, start_option
+from tmkit_cli.options import positive, rate_option, scene_option, speed_scale_option, start_option
 
 
 def _fail(message: str, code: int = 2) -> None:
@@ -69,15 +69,7 @@ def _wait_for_stop(duration: float | None) -> None:
     help="HTTP/WebSocket port (0: any free port; a taken port: the next free one).",
 )
 @click.option("--fps", type=float, default=30.0, show_default=True, callback=positive, help="Most redraws per second.")
-@click.option(
-    "--rate",
-    "-r",
-    type=float,
-    default=250.0,
-    show_default=True,
-    callback=positive,
-    help="Stream rate the plan is timed at (the executor's `rate`), Hz.",
-)
+@rate_option("Stream rate the plan is timed at (the executor's `rate`), Hz.")
 @speed_scale_option(help="Velocity scale of untimed plan-file motions, in (0, 1] (as tmkit replay --speed-scale).")
 @start_option(exists=True)
 @click.option("--play/--no-play", default=True, show_default=True, help="Offline: start playing at once.")

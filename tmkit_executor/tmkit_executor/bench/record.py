@@ -61,33 +61,34 @@ def _readline(proc: subprocess.Popen, timeout: float) -> str:
     raise RuntimeError(f"benchmark process {proc.args!r} gave no output: {proc.stderr.read() if proc.stderr else ''}")
 
 
-def _kill_run(duration: float, rate: float, storage: str, tmp: str) -> dict:
-    """Stream, kill the recorder with SIGKILL at 60% of the stream, read the bag as it is."""
-    out = Path(tmp) / "killed_bag"
-    rec = subprocess.Popen(
-        [
-            sys.executable,
-            "-m",
-            "tmkit_executor.ros.recorder_node",
-            "--ros-args",
-            "-p",
-            f"output:={out}",
-            "-p",
-            f"storage:={storage}",
-            "--log-level",
-            "warn",
-        ],
+def _start_recorder(out: Path, storage: str, stderr) -> subprocess.Popen:
+    """The recorder node in its own process, writing ``out``."""
+    args = ["--ros-args", "-p", f"output:={out}", "-p", f"storage:={storage}", "--log-level", "warn"]
+    return subprocess.Popen(
+        [sys.executable, "-m", "tmkit_executor.ros.recorder_node", *args],
         env=_env(),
         stdout=subprocess.DEVNULL,
-        stderr=subprocess.DEVNULL,
+        stderr=stderr,
+        text=True,
     )
-    pub = subprocess.Popen(
+
+
+def _start_publisher(duration: float, rate: float) -> subprocess.Popen:
+    """This module's publisher (``--publish``) in its own process."""
+    return subprocess.Popen(
         [sys.executable, "-m", "tmkit_executor.bench.record", "--publish", str(duration), str(rate)],
         env=_env(),
         stdout=subprocess.PIPE,
         stderr=subprocess.PIPE,
         text=True,
     )
+
+
+def _kill_run(duration: float, rate: float, storage: str, tmp: str) -> dict:
+    """Stream, kill the recorder with SIGKILL at 60% of the stream, read the bag as it is."""
+    out = Path(tmp) / "killed_bag"
+    rec = _start_recorder(out, storage, stderr=subprocess.DEVNULL)
+    pub = _start_publisher(duration, rate)
     try:
         if _readline(pub, 60) != "start":
             raise RuntimeError("publisher did not start")
@@ -129,31 +130,8 @@ def run(duration: float = 20.0, rate: float = 1000.0, storage: str = "mcap") -> 
         raise ValueError("duration and rate must be positive")
     with tempfile.TemporaryDirectory(prefix="tmkit-bench-record-") as tmp:
         out = Path(tmp) / "bench_bag"
-        rec = subprocess.Popen(
-            [
-                sys.executable,
-                "-m",
-                "tmkit_executor.ros.recorder_node",
-                "--ros-args",
-                "-p",
-                f"output:={out}",
-                "-p",
-                f"storage:={storage}",
-                "--log-level",
-                "warn",
-            ],
-            env=_env(),
-            stdout=subprocess.DEVNULL,
-            stderr=subprocess.PIPE,
-            text=True,
-        )
-        pub = subprocess.Popen(
-            [sys.executable, "-m", "tmkit_executor.bench.record", "--publish", str(duration), str(rate)],
-            env=_env(),
-            stdout=subprocess.PIPE,
-            stderr=subprocess.PIPE,
-            text=True,
-        )
+        rec = _start_recorder(out, storage, stderr=subprocess.PIPE)
+        pub = _start_publisher(duration, rate)
         try:
             if _readline(pub, 60) != "start":
                 raise RuntimeError("publisher did not start")
