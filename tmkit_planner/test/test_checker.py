@@ -258,7 +258,7 @@ def test_plan_carrying_block_into_table(panda):
     assert not r.ok
     assert (r.op_index, r.waypoint_index) == (2, 2)
     assert 0 < r.parameter < 1
-    assert r.violations == ["collision table <-> block_c"]
+    assert r.violations[0].startswith("collision table <-> block_c (depth ")
     assert r.motions == 1
 
 
@@ -337,15 +337,16 @@ def test_bad_reparent_in_plan(panda, op, message):
     assert message in r.violations[0]
 
 
-def test_resolution_controls_the_number_of_states(panda):
+def test_resolution_controls_the_number_of_states_of_the_sampled_fallback(panda):
     m = MotionPlan(("panda_joint1",), np.array([[0.0], [1.0]]))
-    fine = check_plan(panda, Plan([m]), resolution=0.01, clearance="none")
-    coarse = check_plan(panda, Plan([m]), resolution=0.1, clearance="none")
-    assert fine.ok and coarse.ok
+    fine = check_plan(panda, Plan([m]), resolution=0.01, clearance="none", certify=False)
+    coarse = check_plan(panda, Plan([m]), resolution=0.1, clearance="none", certify=False)
+    assert fine.ok and coarse.ok and not fine.certified
     assert fine.states_checked == 1 + 1 + 100 and coarse.states_checked == 1 + 1 + 10
-    assert fine.min_distance is None
-    with pytest.raises(ValueError):
-        check_plan(panda, Plan([m]), resolution=0.0)
+    # certified, the same free motion needs a few evaluations, whatever the resolution
+    cert = check_plan(panda, Plan([m]), resolution=0.01, clearance="none")
+    assert cert.ok and cert.certified and cert.states_checked < 30
+    assert cert.min_distance is not None and cert.min_distance > 0
 
 
 def test_violation_between_free_waypoints_is_found(panda):

@@ -10,6 +10,7 @@ from tmkit_planner.planstart import start_header
 from tmkit_planner.scene import resolve_scene
 from tmkit_planner.semantics_loader import load_semantics
 from tmkit_planner.service import PlanningService, PlanRequest
+from tmkit_planner.timeplan import streamed_path_violation
 from tmkit_planner.tamp import TampOptions
 from tmkit_planner.world import WorldState
 
@@ -97,15 +98,15 @@ def test_a_world_of_another_scene_or_a_broken_world_is_refused(service, panda):
     assert ans.status == "invalid_request" and ans.message.startswith("bad start world: "), ans.message
 
 
-def test_a_streamed_trajectory_that_fails_the_recheck_is_replanned_then_refused():
-    # checked only at the motions' ends, the sweep across the table passes the planner;
-    # the re-check of what the executor would stream does not
+def test_a_coarse_resolution_still_gives_a_certified_trajectory():
+    # sampled only at the motions' ends, the sweep across the table used to pass the
+    # planner; every motion is now certified between its samples, whatever the resolution
     sweep = str(DATA / "semantics" / "sweep.py")
     svc = PlanningService(
         scene="panda_blocks",
         semantics=sweep,
         seed=4,
-        options=TampOptions(resolution=10.0, max_step=None, verify_attempts=2),
+        options=TampOptions(resolution=10.0, max_step=None),
     )
     start = load_semantics(sweep, svc.scene("")).start
     events = []
@@ -113,11 +114,10 @@ def test_a_streamed_trajectory_that_fails_the_recheck_is_replanned_then_refused(
         PlanRequest(goal="(swept)", start=svc.scene("").q_to_dict(start), timeout=20),
         progress=lambda kind, info: events.append((kind, info)),
     )
-    assert not ans.success and ans.status == "unreachable"
-    assert "grazed an obstacle between checked states (2 tries" in ans.message
-    assert [info["attempt"] for kind, info in events if kind == "replan"] == [1, 2]
+    assert ans.success, ans.message
+    assert not [kind for kind, _ in events if kind == "replan"]
+    assert streamed_path_violation(svc.scene(""), ans.result.plan, start_q=start) is None
     assert svc.options.seed == 0  # the service's own options are not changed by a request
-
 
 def test_planning_can_be_canceled(service):
     ans = service.plan(PlanRequest(goal=GOAL), cancel=lambda: True)

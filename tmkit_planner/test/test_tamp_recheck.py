@@ -1,19 +1,23 @@
-"""plan_tamp re-checks the interpolation the executor streams and replans with the next seed.
+"""plan_tamp returns only certified trajectories, whatever the sampled resolution.
 
-The sweep semantics (data/semantics/sweep.py) moves the low hand across the
-table.  Planned with a checking resolution so coarse that only a motion's ends
-are checked, the direct sweep passes the planner's own checks; the fine re-check
-of the streamed interpolation finds the table, and every caller of plan_tamp
-(the planning service, ``tmkit plan``, ``tmkit tmsmt``) gets that verdict.
+The sweep semantics (data/semantics/sweep.py) moves the low hand across the table.
+Planned with a sampled resolution so coarse that only a motion's ends would be
+checked, the straight sweep used to pass the planner's own checks and was caught
+only by a re-check of the streamed interpolation, which planned again with the next
+seed.  Every motion is now certified between its samples by the motion layer itself
+(the OMPL validator, the path re-check and the timing), so the resolution does not
+matter, nothing is re-planned for a graze, and what comes back passes the plan check.
 """
 
 from pathlib import Path
 
 import pytest
 
+from tmkit_planner.checker import check_plan
 from tmkit_planner.scene import load_scene
 from tmkit_planner.semantics_loader import load_semantics
 from tmkit_planner.tamp import TampOptions, plan_tamp
+from tmkit_planner.timeplan import streamed_path_violation
 
 SWEEP = str(Path(__file__).parent / "data" / "semantics" / "sweep.py")
 
@@ -23,35 +27,19 @@ def panda():
     return load_scene("panda_blocks")
 
 
-def test_a_trajectory_through_the_table_is_replanned_then_refused(panda):
+@pytest.mark.parametrize("resolution", [10.0, 0.01])
+def test_the_sweep_is_certified_whatever_the_resolution(panda, resolution):
     sem = load_semantics(SWEEP, panda)
     events = []
-    opts = TampOptions(resolution=10.0, max_step=None, timeout=20, seed=3, verify_attempts=2)
+    opts = TampOptions(resolution=resolution, max_step=None, timeout=30, seed=3)
     res = plan_tamp(
-        panda, goal="(swept)", semantics=sem, start=sem.start, options=opts, progress=lambda k, i: events.append((k, i))
-    )
-    assert not res.ok and res.status == "unreachable"
-    assert "every planned trajectory grazed an obstacle between checked states (2 tries; last: op 1:" in res.message
-    assert "table" in res.message
-    replans = [info for kind, info in events if kind == "replan"]
-    assert [r["attempt"] for r in replans] == [1, 2]
-    assert all("collision" in r["reason"] and "table" in r["reason"] for r in replans)
-    assert opts.seed == 3  # the caller's options are left as they were
-    # each attempt planned the task again: two candidates, one per attempt
-    assert [kind for kind, _ in events].count("candidate") == 2
-
-
-def test_a_finely_checked_sweep_passes_the_recheck(panda):
-    sem = load_semantics(SWEEP, panda)
-    events = []
-    res = plan_tamp(
-        panda,
-        goal="(swept)",
-        semantics=sem,
-        start=sem.start,
-        options=TampOptions(timeout=30, seed=3),
-        progress=lambda k, i: events.append(k),
+        panda, goal="(swept)", semantics=sem, start=sem.start, options=opts, progress=lambda k, i: events.append(k)
     )
     assert res.ok, res.message
     assert "replan" not in events
     assert res.task_plan == ["SWEEP"]
+    assert streamed_path_violation(panda, res.plan, start_q=res.start_q) is None
+    rep = check_plan(panda, res.plan, start=res.start_q)
+    assert rep.ok and rep.certified
+    # the hand passes the table with a proven clearance
+    assert rep.min_distance is not None and rep.min_distance > 0

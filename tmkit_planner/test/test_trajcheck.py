@@ -8,6 +8,7 @@ import pytest
 from tmkit_planner.limits import Limits
 from tmkit_planner.planfile import Action, MotionPlan, Plan, Reparent
 from tmkit_planner.scene import load_scene
+from tmkit_planner.timing import TimingError
 from tmkit_planner.trajcheck import (
     MAX_TIME_FROM_START,
     check_timed_motion,
@@ -96,28 +97,6 @@ def test_the_walker_gives_the_world_before_and_after_each_op():
         list(walk(scene, Plan([MotionPlan(("elbow",), [[0.0]])])))
 
 
-def test_time_plan_keeps_the_checked_waypoints_where_densified_ones_would_touch():
-    # a motion whose polyline passes the check at its own states; a checker that rejects
-    # every state off the original waypoints stands for a grazing contact seen only there
-    from tmkit_planner.checker import Checker
-    from tmkit_planner.timeplan import time_plan
-
-    scene = load_scene("panda_blocks")
-    w = np.array([[0.0], [0.2], [0.5]])
-
-    class Picky(Checker):
-        def check_motion(self, motion, *a, **kw):
-            res = super().check_motion(motion, *a, **kw)
-            if len(motion) > len(w):
-                res.ok = False
-            return res
-
-    plain = time_plan(scene, Plan([MotionPlan(("panda_joint1",), w)]))
-    assert len(plain.ops[0]) > len(w) and plain.ops[0].timed  # densified when that is fine
-    kept = time_plan(scene, Plan([MotionPlan(("panda_joint1",), w)]), checker=Picky(scene))
-    assert np.array_equal(kept.ops[0].waypoints, w) and kept.ops[0].timed
-
-
 def test_the_streamed_interpolation_is_rechecked_finely():
     """What the planner returns is checked along the interpolation the executor
     streams: a timed motion through the table is named, a valid plan passes."""
@@ -131,6 +110,9 @@ def test_the_streamed_interpolation_is_rechecked_finely():
     data = Path(__file__).resolve().parent / "data"
     good = time_plan(scene, planfile.parse_file(data / "panda_unstack_c.tmp"))
     assert streamed_path_violation(scene, good) is None
-    bad = time_plan(scene, planfile.parse_file(data / "panda_carry_into_table.tmp"))
+    bad = planfile.parse_file(data / "panda_carry_into_table.tmp")
     why = streamed_path_violation(scene, bad)
-    assert why is not None and why.startswith("op ") and "collision" in why and "table" in why, why
+    assert why is not None and why.startswith("op 2: between waypoints 2 and 3") and "table <-> block_c" in why, why
+    # the timing certifies what it returns: a motion that collides even as straight lines is refused
+    with pytest.raises(TimingError, match=r"op 2: segment \d+ -> \d+ is not collision-free even as the straight line"):
+        time_plan(scene, bad)

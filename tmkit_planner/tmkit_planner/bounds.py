@@ -324,6 +324,76 @@ def _run(Q, IT, FT, out, counts, R, P, C, count):  # pragma: no cover - compiled
     return out
 
 
+@njit(cache=True, nogil=True)
+def _lower_bounds(q, IT, FT, out, R, P, C, coarse_above):  # pragma: no cover - compiled
+    """For configuration ``q`` ``(1, nq)``: ``out[pk]`` = a lower bound of the distance
+    between the two geometries of pair ``pk`` (the covers' separation; negative where
+    they overlap).  Where the enclosing spheres are farther apart than
+    ``coarse_above`` their separation is the bound, else the fine covers'."""
+    npairs = IT[3]
+    o_pk, o_ca, o_cb = IT[6 + 4], IT[6 + 5], IT[6 + 6]
+    o_a0, o_a1, o_b0, o_b1, o_mem = IT[6 + 7], IT[6 + 8], IT[6 + 9], IT[6 + 10], IT[6 + 11]
+    o_r, o_bR, o_bp, o_bh = IT[18 + 4], IT[18 + 5], IT[18 + 6], IT[18 + 7]
+    _place_spheres(q, 0, IT, FT, R, P, C)
+    for pk in range(npairs):
+        ca = IT[o_ca + pk]
+        cb = IT[o_cb + pk]
+        if IT[o_pk + pk] == 1:
+            bp = o_bp + 3 * cb
+            r9 = o_bR + 9 * cb
+            bh = o_bh + 3 * cb
+            best = 1e300
+            first = True
+            u = IT[o_a0 + pk] - 1
+            while True:
+                if first:
+                    sa = ca
+                else:
+                    u += 1
+                    if u >= IT[o_a1 + pk]:
+                        break
+                    sa = IT[o_mem + u]
+                rx = C[sa, 0] - FT[bp]
+                ry = C[sa, 1] - FT[bp + 1]
+                rz = C[sa, 2] - FT[bp + 2]
+                acc = 0.0
+                for k in range(3):
+                    lk = rx * FT[r9 + k] + ry * FT[r9 + 3 + k] + rz * FT[r9 + 6 + k]
+                    e = abs(lk) - FT[bh + k]
+                    if e > 0.0:
+                        acc += e * e
+                d = np.sqrt(acc) - FT[o_r + sa]
+                if first:
+                    first = False
+                    if d > coarse_above:
+                        best = d
+                        break
+                elif d < best:
+                    best = d
+            out[pk] = best
+        else:
+            dx = C[ca, 0] - C[cb, 0]
+            dy = C[ca, 1] - C[cb, 1]
+            dz = C[ca, 2] - C[cb, 2]
+            d = np.sqrt(dx * dx + dy * dy + dz * dz) - FT[o_r + ca] - FT[o_r + cb]
+            if d > coarse_above:
+                out[pk] = d
+                continue
+            best = 1e300
+            for u in range(IT[o_a0 + pk], IT[o_a1 + pk]):
+                sa = IT[o_mem + u]
+                for v in range(IT[o_b0 + pk], IT[o_b1 + pk]):
+                    sb = IT[o_mem + v]
+                    dx = C[sa, 0] - C[sb, 0]
+                    dy = C[sa, 1] - C[sb, 1]
+                    dz = C[sa, 2] - C[sb, 2]
+                    d = np.sqrt(dx * dx + dy * dy + dz * dz) - FT[o_r + sa] - FT[o_r + sb]
+                    if d < best:
+                        best = d
+            out[pk] = best
+    return out
+
+
 def _enclosing(centers: np.ndarray, radii: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """One sphere containing the given spheres."""
     c = 0.5 * (centers.min(axis=0) + centers.max(axis=0))
@@ -476,6 +546,25 @@ class PairFilter:
         if Q.shape[0] and self.n_pairs:
             _run(Q, self._I, self._F, np.zeros(Q.shape[0], dtype=np.bool_), counts, self._R, self._P, self._C, True)
         return counts / max(1, Q.shape[0])
+
+    def lower_bounds(self, q: np.ndarray, coarse_above: float = 0.1) -> np.ndarray:
+        """For one configuration ``q`` ``(nq,)``: a lower bound of the distance (m) of every
+        pair (in the order given), from the covers (negative where they overlap).  Pairs
+        whose enclosing spheres are more than ``coarse_above`` apart get that separation
+        (cheaper, looser); the others the fine covers' separation."""
+        out = np.empty(max(1, self.n_pairs))
+        if self.n_pairs:
+            _lower_bounds(
+                np.ascontiguousarray(q, dtype=np.float64).reshape(1, -1),
+                self._I,
+                self._F,
+                out,
+                self._R,
+                self._P,
+                self._C,
+                float(coarse_above),
+            )
+        return out[: self.n_pairs]
 
     def maybe_colliding_one(self, q: np.ndarray) -> bool:
         """:meth:`maybe_colliding` for one configuration ``q`` ``(nq,)``."""

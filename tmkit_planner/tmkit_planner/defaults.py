@@ -22,7 +22,6 @@ __all__ = [
     "SEMANTICS",
     "SPEED_SCALE",
     "TIMEOUT",
-    "VERIFY_ATTEMPTS",
 ]
 
 #: Time limit of one whole planning call, seconds.
@@ -37,7 +36,9 @@ SEED = 0
 MAX_HORIZON = 40
 #: The OMPL planner of the motion layer.
 MOTION_PLANNER = "RRTConnect"
-#: Checking resolution: largest joint step (rad or m) between checked states.
+#: Sampled-checking resolution: largest joint step (rad or m) between checked states.  Motions
+#: are certified (checker.MotionCertifier); the resolution applies only where a model's joints
+#: cannot be bounded (the documented sampled fallback).
 RESOLUTION = 0.01
 #: Finest checking resolution a request may ask for (rad or m).
 MIN_RESOLUTION = 1e-3
@@ -47,8 +48,6 @@ MIN_SPEED_SCALE = 1e-3
 MAX_SPEED_SCALE = 1.0
 #: Sample period of streamed states, seconds.
 SAMPLE_PERIOD = 0.02
-#: Plans tried (with the next seeds) when a planned trajectory fails the fine re-check of its interpolation.
-VERIFY_ATTEMPTS = 5
 #: The planning service's default scene and semantics.
 SCENE = "panda_blocks"
 SEMANTICS = "blocks"

@@ -163,6 +163,13 @@ class Interpolation:
         qdd = 2 * c[2] + tau * (6 * c[3] + tau * (12 * c[4] + tau * 20 * c[5]))
         return self.times[j] + tau[:, 0], q, qd, qdd
 
+    def coefficients(self, j: int) -> np.ndarray:
+        """The polynomial of segment ``j``: ``c[i]`` (``(6, k)``) multiplies ``tau**i``, ``tau``
+        the time since the segment's first point (a read-only view)."""
+        c = self._c[j]
+        c.flags.writeable = False
+        return c
+
     def speed_bound(self, j: int) -> np.ndarray:
         """An upper bound of |velocity| of each coordinate over segment ``j`` (from the coefficients)."""
         T = self.segment_duration(j)

@@ -47,7 +47,7 @@ from .task.model import TaskError
 from .task.parsing import _parse_problem_text, parse_domain
 from .task.problems import check_problem_against_scene, make_problem
 from .task.smt import SmtPlanner
-from .timeplan import DEFAULT_MAX_STEP, streamed_path_violation, time_plan
+from .timeplan import DEFAULT_MAX_STEP, time_plan
 
 __all__ = ["STATUSES", "TampOptions", "TampResult", "TampStats", "plan_tamp"]
 
@@ -59,12 +59,12 @@ STATUSES = ("success", "timeout", "infeasible", "unreachable", "invalid_request"
 class TampOptions:
     """Knobs of :func:`plan_tamp`."""
 
-    timeout: float = defaults.TIMEOUT  # s, one planning attempt
+    timeout: float = defaults.TIMEOUT  # s, the whole call
     seed: int = defaults.SEED
     planner: str = defaults.MOTION_PLANNER
     max_horizon: int = defaults.MAX_HORIZON
     motion_timeout: float = defaults.MOTION_TIMEOUT  # s, one motion query
-    resolution: float = defaults.RESOLUTION  # rad, checker step
+    resolution: float = defaults.RESOLUTION  # rad, sampled fallback only (models the certifier cannot bound)
     speed_scale: float = defaults.SPEED_SCALE
     sample_period: float = defaults.SAMPLE_PERIOD  # s, unused (motions are timed at their waypoints)
     max_step: float | None = DEFAULT_MAX_STEP  # rad, largest joint step between returned waypoints
@@ -73,9 +73,6 @@ class TampOptions:
     # shortest); None: the SMT planner for small problems (at most
     # fd.AUTO_SMT_ACTIONS ground actions), Fast Downward for larger ones
     optimal: bool | None = None
-    # plans tried, each with the next seed, while the returned trajectory fails the fine
-    # re-check of the interpolation the executor streams (timeplan.streamed_path_violation)
-    verify_attempts: int = defaults.VERIFY_ATTEMPTS
 
 
 @dataclass
@@ -235,42 +232,24 @@ def plan_tamp(
     Bad input raises ``TaskError``/``ValueError`` with a message naming it;
     planning outcomes (timeout, infeasible, unreachable) come back as a result.
 
-    The plan returned has passed the fine re-check of the interpolation the executor
-    streams (:func:`timeplan.streamed_path_violation`); one that fails it is planned
-    again with the next seed, up to ``options.verify_attempts`` times (progress
-    ``"replan"``), after which the result is ``unreachable``.
+    Every motion of the plan returned is certified collision-free between its
+    samples along the interpolation a controller executes (the motion layer, the plan
+    check and the timing all judge motions with :class:`checker.MotionCertifier`), so
+    no plan is ever re-planned for a graze.  ``options.timeout`` bounds the whole call.
     """
-    opts = replace(options or TampOptions())  # a copy: the seed advances per attempt
-    emit = progress or (lambda kind, info: None)
-    attempts = max(1, opts.verify_attempts)
-    for attempt in range(attempts):
-        res = _plan_once(
-            scene,
-            goal=goal,
-            problem_text=problem_text,
-            goal_scene=goal_scene,
-            domain_text=domain_text,
-            semantics=semantics,
-            start=start,
-            start_state=start_state,
-            options=opts,
-            progress=progress,
-            problem_filename=problem_filename,
-            domain_filename=domain_filename,
-        )
-        if not res.ok or res.plan is None:
-            return res
-        # what the executor streams, checked more finely than the planner sampled it
-        why = streamed_path_violation(scene, res.plan, start_q=res.start_q, start_state=start_state)
-        if why is None:
-            return res
-        emit("replan", {"attempt": attempt + 1, "reason": why})
-        opts.seed += 1
-    return replace(
-        res,
-        ok=False,
-        status="unreachable",
-        message=f"every planned trajectory grazed an obstacle between checked states ({attempts} tries; last: {why})",
+    return _plan_once(
+        scene,
+        goal=goal,
+        problem_text=problem_text,
+        goal_scene=goal_scene,
+        domain_text=domain_text,
+        semantics=semantics,
+        start=start,
+        start_state=start_state,
+        options=replace(options or TampOptions()),
+        progress=progress,
+        problem_filename=problem_filename,
+        domain_filename=domain_filename,
     )
 
 
@@ -289,7 +268,7 @@ def _plan_once(
     problem_filename: str = "<problem>",
     domain_filename: str = "<domain>",
 ) -> TampResult:
-    """One planning attempt of :func:`plan_tamp`, without the streamed re-check."""
+    """The task-motion loop of :func:`plan_tamp`."""
     opts = options or TampOptions()
     t_start = time.perf_counter()
     deadline = time.monotonic() + opts.timeout
@@ -435,7 +414,6 @@ def _plan_once(
             start_q=q0,
             start_state=state0,
             speed_scale=opts.speed_scale,
-            resolution=opts.resolution,
             max_step=opts.max_step,
         )
         stats.check_time += time.perf_counter() - tc

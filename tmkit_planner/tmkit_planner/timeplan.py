@@ -1,12 +1,14 @@
-"""Timing a whole plan for execution: every motion timed, checked densely, in one walk.
+"""Timing a whole plan for execution: every motion timed and certified, in one walk.
 
 :func:`time_plan` is what the planner does to a checked plan before returning
 it: each motion is (optionally densified and) timed by
 :func:`tmkit_planner.timing.time_motion` under :func:`tmkit_planner.limits.joint_limits`
-times the speed scale, and each timed segment is checked for collisions
-along its interpolation (``resolution`` in configuration space) in the scene
-state of that op; a segment whose blend collides becomes the exact straight
-line between its waypoints.
+times the speed scale, and the timed motion, exactly as a controller interpolates it
+(ros2_control's rule, the rounded times the messages carry), is certified
+collision-free by :class:`~tmkit_planner.checker.MotionCertifier` in the scene state
+of that op.  A segment whose blend cannot be certified is made a stop at both ends
+(there the motion is the exact straight line between its waypoints, which the plan
+check certified), and the motion is timed again (:func:`time_certified`).
 """
 
 from __future__ import annotations
@@ -14,8 +16,7 @@ from __future__ import annotations
 import numpy as np
 
 from . import defaults
-from .checker import Checker
-from .interp import Interpolation
+from .checker import Checker, MotionCertifier, check_plan_with
 from .limits import joint_limits
 from .planfile.model import MotionPlan, Plan
 from .scene import SceneModel, SceneState
@@ -25,14 +26,44 @@ from .walk import walk
 
 __all__ = [
     "DEFAULT_MAX_STEP",
-    "VERIFY_FINE_RESOLUTION",
-    "VERIFY_RESOLUTION",
     "streamed_path_violation",
+    "time_certified",
     "time_plan",
 ]
 
 #: Largest joint step (rad or m) between the waypoints of a planned motion.
 DEFAULT_MAX_STEP = 0.05
+
+
+def time_certified(
+    motion: MotionPlan,
+    limits,
+    certifier: MotionCertifier | None,
+    q_before: np.ndarray,
+    state: SceneState | None = None,
+    tolerance: float = DEFAULT_TOLERANCE,
+    max_step: float | None = DEFAULT_MAX_STEP,
+) -> MotionPlan:
+    """``motion`` timed (:func:`time_motion`) and certified along the interpolation a
+    controller executes, from ``q_before`` in ``state``.  Segments that fail get stops
+    at both ends and the motion is timed again; a segment between two stops is the
+    straight line, so this ends, at worst with the rest-to-rest polyline.  Raises
+    :class:`TimingError` when even a straight segment fails (the polyline itself was
+    not collision-free).  ``certifier=None`` times without a collision check."""
+    stops: set[int] = set()
+    for _ in range(len(motion) * 4 + 4):
+        timed = time_motion(motion, limits, tolerance=tolerance, max_step=max_step, stops=stops)
+        if certifier is None:
+            return timed
+        cert = certifier.certify_motion(timed, q_before, state)
+        if cert.ok:
+            return timed
+        j = int(cert.segment or 0)
+        new = {j, j + 1} - stops
+        if not new:
+            raise TimingError(f"segment {j} -> {j + 1} is not collision-free even as the straight line: {cert.violation}")
+        stops |= new
+    raise TimingError("timing did not converge")  # pragma: no cover - each round adds stops
 
 
 def time_plan(
@@ -45,7 +76,6 @@ def time_plan(
     acceleration=None,
     jerk=None,
     tolerance: float = DEFAULT_TOLERANCE,
-    resolution: float = defaults.RESOLUTION,
     max_step: float | None = DEFAULT_MAX_STEP,
 ) -> Plan:
     """``plan`` with every motion timed (see the module docstring).
@@ -55,6 +85,7 @@ def time_plan(
     without limits, :class:`~tmkit_planner.walk.WalkError` for a bad op.
     """
     checker = checker if checker is not None else Checker(scene)
+    certifier = MotionCertifier.for_checker(checker)
     ops = []
     for step in walk(scene, plan, start_q, start_state, checker):
         op = step.op
@@ -62,30 +93,10 @@ def time_plan(
             ops.append(op)
             continue
         lim = joint_limits(scene, op.variables, acceleration, jerk).scaled(speed_scale)
-
-        def valid(j: int, q: np.ndarray, step=step) -> bool:
-            states = scene.motion_states(step.op.variables, q, step.q_before)
-            return checker.check_path(states, state=step.state_before, resolution=resolution).ok
-
-        # The densified polyline is checked at other states than the planner's check of the
-        # original one; where the checker's own rule finds a (grazing) contact there, keep the
-        # waypoints that passed, whose straight segments are that checked path.
-        timed = None
-        if max_step is not None:
-            try:
-                timed = time_motion(op, lim, tolerance=tolerance, valid=valid, max_step=max_step)
-            except TimingError:
-                timed = None
-            if timed is not None and len(timed) != len(op):
-                mc = checker.check_motion(
-                    timed.geometry(), step.q_before, state=step.state_before, resolution=resolution
-                )
-                timed = timed if mc.ok else None
-        if timed is None:
-            try:
-                timed = time_motion(op, lim, tolerance=tolerance, valid=valid, strict=False)
-            except TimingError as e:
-                raise TimingError(f"op {step.index}: {e}") from None
+        try:
+            timed = time_certified(op, lim, certifier, step.q_before, step.state_before, tolerance, max_step)
+        except TimingError as e:
+            raise TimingError(f"op {step.index}: {e}") from None
         ops.append(timed)
     plan_out = Plan(ops)
     # what the executor will check before streaming it holds by construction; verify anyway
@@ -95,69 +106,23 @@ def time_plan(
     return plan_out
 
 
-#: Joint step (rad or m) at which the planner re-checks the interpolation it returns:
-#: a fifth of the executor's default ``check_resolution``, so that a state streamed
-#: between two checked states is very close to one of them.
-VERIFY_RESOLUTION = 0.002
-#: Resolution (rad) of the second pass where an end of a sampled interval is near an
-#: object (the bounding spheres of some pair overlap): a tenth of the first.
-VERIFY_FINE_RESOLUTION = 0.0002
-
-
 def streamed_path_violation(
     scene: SceneModel,
     plan: Plan,
     checker: Checker | None = None,
     start_q: np.ndarray | None = None,
     start_state: SceneState | None = None,
-    resolution: float = VERIFY_RESOLUTION,
-    fine_resolution: float | None = VERIFY_FINE_RESOLUTION,
 ) -> str | None:
-    """None when every timed motion of ``plan`` is collision-free along the
-    interpolation the executor streams (ros2_control's rule, checked every
-    ``resolution`` in configuration space, in each op's scene state), else the first
-    violation, naming op and segment.  The planner's own checks sample the motions at
-    other states; this is the check of what will actually move.
-
-    Where the checker's bounding spheres cannot rule contact out at either end of a
-    sampled interval (near an object), the interval is sampled again every
-    ``fine_resolution`` (None: not refined): a finger clipping a block's edge can
-    collide over a window thinner than ``resolution``, which an executor streaming
-    at a few hundred hertz would now and then land in."""
+    """None when every motion of ``plan`` is certified collision-free along what a
+    controller executes (ros2_control's interpolation of timed motions, straight lines
+    of untimed ones) in each op's scene state, else the first violation, naming op,
+    segment, pair and depth."""
     checker = checker if checker is not None else Checker(scene)
-    for step in walk(scene, plan, start_q, start_state, checker):
-        op = step.op
-        if not isinstance(op, MotionPlan) or op.times is None or len(op) < 2:
-            continue
-        it = Interpolation(op.times - op.times[0], op.waypoints, op.velocities, op.accelerations)
-        for j, t, q in it.iter_dense(resolution):
-            states = scene.motion_states(op.variables, q, step.q_before)
-            mc = checker.check_path(states, state=step.state_before, resolution=resolution)
-            if not mc.ok:
-                return f"op {step.index}: between waypoints {j} and {j + 1}: {'; '.join(mc.violations)}"
-            if fine_resolution is None:
-                continue
-            bad = _refined_violation(scene, checker, step, it, t, q, states, fine_resolution)
-            if bad is not None:
-                return f"op {step.index}: between waypoints {j} and {j + 1}: {bad}"
-    return None
-
-
-def _refined_violation(scene, checker, step, it, t, q, states, fine_resolution) -> str | None:
-    """The first violation on the interpolation between samples ``t`` where an
-    end is near an object, sampled every ``fine_resolution``; None if none."""
-    near = checker.near(states, state=step.state_before)
-    idx = np.flatnonzero(near[:-1] | near[1:])
-    if idx.size == 0:
+    rep = check_plan_with(checker, plan, start=start_q, state=start_state, clearance="none")
+    if rep.ok:
         return None
-    steps = np.maximum(1, np.ceil(np.max(np.abs(q[idx + 1] - q[idx]), axis=1) / fine_resolution - 1e-12)).astype(int)
-    ts = np.concatenate([np.linspace(t[i], t[i + 1], m + 1)[1:-1] for i, m in zip(idx, steps, strict=True)])
-    if ts.size == 0:
-        return None
-    fine_q, _, _ = it.sample(ts)
-    full = scene.motion_states(step.op.variables, fine_q, step.q_before)
-    ok = checker.states_valid(full, state=step.state_before)
-    if ok.all():
-        return None
-    first = int(np.argmax(~ok))
-    return "; ".join(checker.check(full[first], state=step.state_before).violations) or "invalid state"
+    where = "" if rep.waypoint_index is None else (
+        f": between waypoints {rep.waypoint_index} and {rep.waypoint_index + 1} at {rep.parameter or 0.0:.6f}"
+    )
+    op = "start" if rep.op_index is None else f"op {rep.op_index}"
+    return f"{op}{where}: {'; '.join(rep.violations)}"

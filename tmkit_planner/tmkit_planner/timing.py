@@ -374,6 +374,7 @@ def time_motion(
     min_pieces: int = 4,
     end_step: float | None = None,
     strict: bool = True,
+    stops: set[int] | None = None,
 ):
     """``motion`` (a :class:`~tmkit_planner.planfile.MotionPlan`) timed by :func:`time_waypoints`,
     as a timed MotionPlan (times in whole nanoseconds, as messages carry them).
@@ -381,13 +382,14 @@ def time_motion(
     ``max_step``: first insert points on the polyline so that no joint moves more
     than this between waypoints, at least ``min_pieces`` per segment and ``end_step``
     (default ``max_step / 25``) from each end of a segment (:func:`densify`); the result's waypoints are then
-    the plan's waypoints everywhere (plan file, messages, execution).
+    the plan's waypoints everywhere (plan file, messages, execution).  ``stops``:
+    indices of (the densified) waypoints where the motion must be at rest.
     """
     w = (
         motion.waypoints
         if max_step is None
         else densify(motion.waypoints, max_step, min_pieces, max_step / 25 if end_step is None else end_step)
     )
-    tw = time_waypoints(w, limits, tolerance=tolerance, valid=valid, strict=strict)
+    tw = time_waypoints(w, limits, tolerance=tolerance, valid=valid, strict=strict, stops=stops)
     t = np.round(tw.times * 1e9) / 1e9
     return MotionPlan(motion.variables, w, t, tw.velocities, tw.accelerations)

@@ -22,9 +22,13 @@ Queries:
   ``panda_joint4 above upper limit -0.0698 (value 0.1)``), optionally clearance.
 * :meth:`Checker.clearance` -- minimum distance over the pairs that can change
   with the configuration.
-* :meth:`Checker.check_motion` / :func:`check_plan_with` (:func:`check_plan` with a
-  fresh Checker) -- interpolate at a resolution (maximum joint step) and report the
-  first violation.
+* :class:`MotionCertifier` (:mod:`.certify`) -- the one judge of a motion: proves it
+  collision-free *between* its samples (distance lower bounds against bounds on how
+  far any point of a body can move), or names the first colliding parameter, pair
+  and depth.  :func:`check_plan_with` (:func:`check_plan` with a fresh Checker)
+  certifies every motion of a plan.
+* :meth:`Checker.check_path` / :meth:`Checker.check_motion` -- the sampled fallback:
+  interpolate at a resolution (maximum joint step) and report the first violation.
 * :meth:`Checker.frame_pose` -- world pose of any robot or environment frame.
 * :meth:`Checker.reparent` -- move a frame under a new parent, keeping its
   world pose at the given configuration.
@@ -52,12 +56,18 @@ state, pair classification, the bounding-volume filter, single states, clearance
 :func:`tmkit_planner.walk.walk`, and their :class:`CheckReport`).
 """
 
+from .certify import FLOOR, Certificate, GapCheck, MotionCertifier, UncertifiableError
 from .core import HARD_PAIR_RATE, HARD_PAIR_SAMPLES, Checker
 from .plan import CheckReport, check_plan, check_plan_with, start_configuration
 from .results import CLEARANCE_MODES, DEFAULT_JUMP_TOLERANCE, DEFAULT_RESOLUTION, Clearance, MotionCheck, StateCheck
 
 __all__ = [
     "CLEARANCE_MODES",
+    "FLOOR",
+    "Certificate",
+    "GapCheck",
+    "MotionCertifier",
+    "UncertifiableError",
     "DEFAULT_JUMP_TOLERANCE",
     "DEFAULT_RESOLUTION",
     "HARD_PAIR_RATE",

@@ -59,6 +59,7 @@ class Checker(MotionChecks):
         self._robot_covers: dict[int, tuple[np.ndarray, np.ndarray]] = {}
         self._hard_pairs: list[int] = []
         self._sample: np.ndarray | None = None
+        self._cover_tables: tuple[list, list, list] | None = None
         self._kin: dict | None = None
         self.set_state(scene.initial_state if state is None else state)
 
@@ -153,6 +154,7 @@ class Checker(MotionChecks):
         self._has_clearance_pairs = int(active.sum()) > len(tolerant_active)
         # rebuilt per state so that it sees the new placements and pair flags
         self._broadphase = pin.BroadPhaseManager_DynamicAABBTreeCollisionManager(self.model, gm, gd)
+        self._cover_tables = None
         self._filter = self._make_filter(active) if self._use_filter else None
         # configuration-independent pairs: any configuration gives the same answer
         pin.updateGeometryPlacements(self.model, self.data, gm, gd, self.scene.start_q)
@@ -163,10 +165,12 @@ class Checker(MotionChecks):
         self._static_collisions = _dedupe(coll)
         self._state = state
 
-    def _make_filter(self, active: np.ndarray) -> bounds.PairFilter:
-        """The bounding-volume filter for the current placements and active pairs."""
-        scene, gm, gd = self.scene, self.geometry_model, self.geometry_data
-        n_robot = scene.n_robot_geometries
+    def _covers(self) -> tuple[list, list, list]:
+        """``(covers, joints, boxes)`` of every geometry at the current placements (cached per state)."""
+        if self._cover_tables is not None:
+            return self._cover_tables
+        gm = self.geometry_model
+        n_robot = self.scene.n_robot_geometries
         covers, joints, boxes = [], [], []
         for g, go in enumerate(gm.geometryObjects):
             if g < n_robot:
@@ -188,6 +192,13 @@ class Checker(MotionChecks):
                 )
             else:
                 boxes.append(None)
+        self._cover_tables = (covers, joints, boxes)
+        return self._cover_tables
+
+    def _make_filter(self, active: np.ndarray) -> bounds.PairFilter:
+        """The bounding-volume filter for the current placements and active pairs."""
+        scene, gd = self.scene, self.geometry_data
+        covers, joints, boxes = self._covers()
         ks = np.flatnonzero(active).tolist()
         pairs = [(scene.pairs[k][0], scene.pairs[k][1], float(gd.collisionRequests[k].security_margin)) for k in ks]
         if self._kin is None:
@@ -205,6 +216,33 @@ class Checker(MotionChecks):
             keep = [i for i in range(len(ks)) if i not in set(hard)]
             flt = bounds.PairFilter(self.model, covers, joints, boxes, [pairs[i] for i in keep], self._kin)
         return flt
+
+    def moving_pairs(self) -> list[tuple[int, float]]:
+        """The configuration-dependent pairs of the current state that must stay apart:
+        ``(pair index, security margin)`` (the margin is ``-contact_tolerance`` for an
+        object and its support, else 0).  Allowed and configuration-independent pairs
+        are left out."""
+        gd = self.geometry_data
+        return [(k, float(gd.collisionRequests[k].security_margin)) for k in np.flatnonzero(self._active).tolist()]
+
+    def static_collisions(self) -> list[tuple[str, str]]:
+        """Configuration-independent pairs that collide in the current state (any
+        configuration is invalid while there is one)."""
+        return list(self._static_collisions)
+
+    def cover_tables(self) -> tuple[list, list, list] | None:
+        """``(covers, joints, boxes)`` of every geometry in the current state, as
+        :class:`bounds.PairFilter` takes them; None when the model has joints the
+        bounding volumes do not support."""
+        if not bounds.supported(self.model):
+            return None
+        return self._covers()
+
+    def kinematic_tables(self) -> dict:
+        """:func:`bounds.kinematic_tables` of the model (built once)."""
+        if self._kin is None:
+            self._kin = bounds.kinematic_tables(self.model)
+        return self._kin
 
     def _hard_pairs_ok(self, q: np.ndarray) -> bool:
         """Exact check of the pairs the filter leaves out, at ``q``."""

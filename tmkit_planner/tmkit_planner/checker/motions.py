@@ -137,6 +137,22 @@ class MotionChecks:
         """
         if state is not None:
             self.set_state(state)
+        bad = self.motion_start_violation(motion, q_current, jump_tolerance)
+        if bad is not None:
+            return bad
+        scene = self.scene
+        q0 = scene.start_q if q_current is None else scene.check_q(q_current)
+        states = scene.motion_states(motion.variables, motion.waypoints, q0)
+        return self.check_path(states, resolution=resolution, clearance=clearance)
+
+    def motion_start_violation(
+        self,
+        motion: MotionPlan,
+        q_current: np.ndarray | None = None,
+        jump_tolerance: float = DEFAULT_JUMP_TOLERANCE,
+    ) -> MotionCheck | None:
+        """None when ``motion`` names robot joints only and starts where ``q_current``
+        is (within ``jump_tolerance``), else the failed :class:`MotionCheck` (at waypoint 0)."""
         scene = self.scene
         q0 = scene.start_q if q_current is None else scene.check_q(q_current)
         try:
@@ -162,5 +178,4 @@ class MotionChecks:
                 None,
                 scene.motion_states(motion.variables, motion.waypoints[:1], q0)[0],
             )
-        states = scene.motion_states(motion.variables, motion.waypoints, q0)
-        return self.check_path(states, resolution=resolution, clearance=clearance)
+        return None

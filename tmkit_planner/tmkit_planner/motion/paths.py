@@ -8,6 +8,7 @@ import numpy as np
 from ompl import geometric as og
 
 from .. import timing
+from ..timeplan import time_certified
 from ..planfile import MotionPlan
 from ..scene.state import SceneState
 from .results import MotionResult, PlanStats, path_length
@@ -64,20 +65,11 @@ class PathProcessing:
             stats.recheck = 0.0
         else:
             t1 = time.perf_counter()
-            mc = self.checker.check_path(W, resolution=self.resolution)
+            ok, n_states, why = self._path_ok(W)
             stats.recheck += time.perf_counter() - t1
-            stats.recheck_states += mc.states_checked
-            if not mc.ok:
-                pair = None
-                return self._fail(
-                    "no_path",
-                    f"{name}'s path failed the re-check at resolution {self.resolution:g} "
-                    f"(waypoint {mc.waypoint_index} + {mc.parameter:.3g}): {'; '.join(mc.violations)}",
-                    name,
-                    stats,
-                    t0,
-                    pair,
-                )
+            stats.recheck_states += n_states
+            if not ok:
+                return self._fail("no_path", f"{name}'s path failed the re-check: {why}", name, stats, t0, None)
         G = W[:, self._qi]
         stats.total = time.perf_counter() - t0
         return MotionResult(
@@ -121,10 +113,12 @@ class PathProcessing:
             lim = self.limits
         lim = lim.scaled(self.speed_scale if speed_scale is None else speed_scale)
         base = self.scene.start_q if q_base is None else q_base
-        checker = self.checker
+        if self.certifier is None:
+            checker = self.checker
 
-        def valid(j: int, q: np.ndarray) -> bool:
-            states = self.scene.motion_states(motion.variables, q, base)
-            return checker.check_path(states, state=state, resolution=self.resolution).ok
+            def valid(j: int, q: np.ndarray) -> bool:
+                states = self.scene.motion_states(motion.variables, q, base)
+                return checker.check_path(states, state=state, resolution=self.resolution).ok
 
-        return timing.time_motion(motion.geometry(), lim, tolerance=tolerance, valid=valid, max_step=max_step)
+            return timing.time_motion(motion.geometry(), lim, tolerance=tolerance, valid=valid, max_step=max_step)
+        return time_certified(motion.geometry(), lim, self.certifier, base, state, tolerance, max_step)

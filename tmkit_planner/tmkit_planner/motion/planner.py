@@ -13,6 +13,7 @@ from ompl import base as ob
 from ompl import geometric as og
 from ompl import util as ou
 
+from ..checker.certify import MotionCertifier
 from ..checker.core import Checker
 from ..checker.results import DEFAULT_RESOLUTION
 from ..ik import IKOptions, IKSolution, IKSolver, MotionPlanningError
@@ -84,6 +85,8 @@ class MotionPlanner(PathProcessing):
         self.shortcut_step = float(shortcut_step)
         self.try_direct = try_direct
         self.sample_period = float(sample_period)
+        # the one judge of a motion (None: a model it cannot bound; sampled at the resolution)
+        self.certifier = MotionCertifier.for_checker(self.checker)
         self.ik = IKSolver(scene, self.checker, options=ik_options)
         self.variables: tuple[str, ...] = tuple(scene.group)
         gj = scene.group_joints
@@ -161,6 +164,16 @@ class MotionPlanner(PathProcessing):
         counts[1] += 1
         a = self._group(s1)
         b = self._group(s2)
+        if self.certifier is not None:
+            qa = self._base.copy()
+            qa[self._qi] = a
+            qb = self._base.copy()
+            qb[self._qi] = b
+            if self._mimic_from_group:
+                self.scene.apply_mimics(qa)
+                self.scene.apply_mimics(qb)
+            counts[2] += 1
+            return self.checker.is_valid(qb) and self.certifier.segment_valid(qa, qb)
         d = float(np.max(np.abs(b - a)))
         steps = max(1, int(math.ceil(d / self.resolution - 1e-12)))
         ts = np.arange(1, steps + 1, dtype=np.float64) / steps
@@ -176,6 +189,17 @@ class MotionPlanner(PathProcessing):
         return self.checker.all_valid(seg, order=_bisection_order(steps))
 
     # ------------------------------------------------------------------ helpers
+
+    def _path_ok(self, W: np.ndarray) -> tuple[bool, int, str]:
+        """Judge full configurations ``W`` joined by straight lines: certified (the
+        sampled fallback at the resolution for models the certifier cannot bound);
+        (ok, configurations evaluated, what failed and where)."""
+        if self.certifier is not None:
+            c = self.certifier.certify_path(W)
+            return c.ok, c.evaluations, "" if c.ok else c.message
+        mc = self.checker.check_path(W, resolution=self.resolution)
+        where = "" if mc.ok else f"waypoint {mc.waypoint_index} + {mc.parameter:.3g}: {'; '.join(mc.violations)}"
+        return mc.ok, mc.states_checked, where
 
     def full(self, group_values: Sequence[float], base: np.ndarray) -> np.ndarray:
         """The full configuration with the group joints set (mimics follow)."""
@@ -260,10 +284,10 @@ class MotionPlanner(PathProcessing):
         # 1. the straight line
         if self.try_direct:
             t1 = time.perf_counter()
-            mc = self.checker.check_path(np.stack([qs, qg]), resolution=self.resolution)
+            ok, n_states, _ = self._path_ok(np.stack([qs, qg]))
             stats.direct = time.perf_counter() - t1
-            stats.direct_states = mc.states_checked
-            if mc.ok:
+            stats.direct_states = n_states
+            if ok:
                 return self._success(np.stack([qs, qg]), "direct", True, stats, t0)
 
         # 2. OMPL

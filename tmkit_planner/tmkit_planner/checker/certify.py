@@ -1,0 +1,625 @@
+"""Certified motion checking: a motion is collision-free *between* its samples, proven (ROS-free).
+
+A sampled check (every ``resolution`` radians) can step over a collision: a link's
+outer vertex clipping a 1 mm obstacle for 4 mrad passes a 10 mrad check.  This
+module proves the opposite instead, after the adaptive dynamic collision checking of
+Schwarzer, Saha and Latombe (IEEE T-RO 2005) and the continuous path validation of
+HPP (``hpp-core``): for every pair of bodies that must stay apart,
+
+* a **lower bound of their distance** at a configuration: the separation of the
+  bodies' covering spheres (:mod:`tmkit_planner.bounds`, one compiled kernel for all
+  pairs), and where that is small, the exact distance of the meshes (coal);
+* an **upper bound of how far any point of one body moves relative to the other**
+  over the next stretch of the motion: ``sum_j |dq_j| * r_j`` over the joints ``j``
+  between the two bodies in the kinematic tree (joints they share move both alike),
+  where ``r_j`` bounds the distance of the body's points from joint ``j``'s axis
+  (from its covering spheres and the chain's link lengths) and ``|dq_j|`` bounds the
+  joint's displacement along the *actual* interpolation: the straight line for
+  untimed motions, ros2_control's cubic or quintic between timed points (bounded by
+  the segment polynomial's speed bound, :meth:`Interpolation.speed_bound`);
+
+and advances only as far as the bounds prove safe (each pair keeps its own window,
+so a far pair is not re-evaluated for many steps).  A pair whose distance falls to
+:data:`FLOOR` is a collision, there.  The answer is either certified collision-free,
+with a certified lower bound of the clearance and where it was smallest, or the
+first colliding parameter with its pair and depth.
+
+Contacts are the scene's: pairs the scene allows (a held object and the gripper) are
+not checked; an object and its support (a block lifted off, or placed on, another)
+collide only beyond ``contact_tolerance``; a pair that already touches (within
+:data:`FLOOR`) at an end of the motion is treated the same way for that motion, so
+the rest of the motion is certified.  Configuration-independent pairs and joint
+limits are the state check's (:meth:`Checker.check`).
+
+:class:`MotionCertifier` is the one place a motion is judged: the OMPL motion
+validator, the task-motion loop, ``tmkit check`` and CheckPlan, the executor's
+pre-check and the monitor's gap check all use it.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+import pinocchio as pin
+
+from .. import bounds
+from .core import Checker
+from ..interp import Interpolation
+from ..scene.state import SceneState
+
+__all__ = [
+    "EXACT_BELOW",
+    "FLOOR",
+    "Certificate",
+    "GapCheck",
+    "MotionCertifier",
+    "UncertifiableError",
+]
+
+#: Distance (m) at or below which two bodies that must stay apart are in collision.
+#: Certification stops there: a pair this close is never passed.
+FLOOR = 1e-5
+#: Where the covering spheres' separation of a pair is below this (m), the exact
+#: distance of the meshes (coal) is computed instead: the spheres are a few
+#: millimetres to centimetres looser than the bodies.
+EXACT_BELOW = 0.02
+#: Each window is advanced until the pair's guaranteed distance falls to this
+#: fraction of its measured distance (or to :data:`FLOOR` / 2): the certified
+#: clearance is then at least this fraction of the smallest distance measured.
+KEEP_FRACTION = 0.25
+#: Enclosing spheres farther apart than this (m) give their separation directly.
+_COARSE_ABOVE = 0.1
+#: Steps of the depth search after a collision is found (each moves at most 0.1 mm).
+_DEPTH_STEPS = 400
+
+
+class UncertifiableError(ValueError):
+    """The model has joints whose motion the certifier cannot bound (not one-dof revolute or prismatic)."""
+
+
+@dataclass
+class Certificate:
+    """What :class:`MotionCertifier` proved about one motion.
+
+    ``ok``: certified collision-free.  ``min_clearance``: a certified lower bound (m)
+    of the distance of every pair that must keep apart, over the whole motion (None:
+    no such pair); ``closest_pair`` and ``closest_at`` (segment, fraction) say where
+    that bound was smallest.  ``measured_min``: the smallest distance measured exactly
+    (an upper bound of the true minimum; None where no exact distance was needed).
+
+    On a collision: ``segment`` and ``fraction`` locate the first colliding
+    parameter (``fraction`` of the way from point ``segment`` to ``segment + 1``;
+    for a timed motion, of the segment's duration), ``pair`` the bodies, ``depth``
+    the deepest penetration (m) found right after it, ``q`` the configuration.
+    ``evaluations``: configurations evaluated; ``exact``: exact distance queries.
+    """
+
+    ok: bool
+    min_clearance: float | None = None
+    closest_pair: tuple[str, str] | None = None
+    closest_at: tuple[int, float] | None = None
+    measured_min: float | None = None
+    segment: int | None = None
+    fraction: float | None = None
+    pair: tuple[str, str] | None = None
+    depth: float | None = None
+    q: np.ndarray | None = field(default=None, repr=False)
+    evaluations: int = 0
+    exact: int = 0
+    limit: str | None = None
+
+    @property
+    def violation(self) -> str:
+        """What failed, without where: ``collision A <-> B (depth 0.1 mm)`` or the limit."""
+        if self.ok:
+            return ""
+        if self.limit is not None:
+            return self.limit
+        a, b = self.pair or ("?", "?")
+        depth = "" if self.depth is None else f" (depth {self.depth * 1e3:.3g} mm)"
+        return f"collision {a} <-> {b}{depth}"
+
+    @property
+    def message(self) -> str:
+        """One line: the collision (pair, where, depth) or the certified clearance."""
+        if self.ok:
+            if self.min_clearance is None:
+                return "certified collision-free (no pair to keep apart)"
+            a, b = self.closest_pair or ("?", "?")
+            return f"certified collision-free, clearance >= {self.min_clearance:.4g} m ({a} <-> {b})"
+        if self.limit is not None:
+            return f"between points {self.segment} and {(self.segment or 0) + 1}: {self.limit}"
+        a, b = self.pair or ("?", "?")
+        depth = "" if self.depth is None else f", depth {self.depth * 1e3:.3g} mm"
+        return (
+            f"collision {a} <-> {b} between points {self.segment} and {(self.segment or 0) + 1} "
+            f"at {self.fraction:.6f} of the way{depth}"
+        )
+
+
+@dataclass(frozen=True)
+class GapCheck:
+    """Outcome of :meth:`MotionCertifier.certify_gap` for two received states.
+
+    ``certified``: no motion between them within the velocity limits can collide.
+    Otherwise ``pairs`` are those the gap is too large to certify (their distances at
+    both ends do not cover what the limits allow in ``dt``), ``needed_dt`` the longest
+    gap that could have been certified.  That is not a collision.
+    """
+
+    certified: bool
+    pairs: tuple[tuple[str, str], ...] = ()
+    needed_dt: float | None = None
+
+
+class _Tables:
+    """What certification needs of one scene state: the pairs, their margins, the
+    sphere covers and the motion weights ``W`` (``|displacement| <= W @ |dq|``)."""
+
+    def __init__(self, checker: Checker, floor: float):
+        scene = checker.scene
+        model = checker.model
+        covers_joints_boxes = checker.cover_tables()
+        if covers_joints_boxes is None:
+            raise UncertifiableError(
+                "certified checking needs one-dof revolute or prismatic joints; this model has others"
+            )
+        covers, joints, boxes = covers_joints_boxes
+        moving = checker.moving_pairs()
+        self.pairs = [k for k, _ in moving]
+        self.names = [scene.pair_names[k] for k in self.pairs]
+        tol = float(scene.contact_tolerance)
+        # effective distance = distance + offset: objects on their supports may sink by the tolerance
+        self.offset = np.array([(-m if m < 0 else 0.0) for _, m in moving], dtype=np.float64)
+        self.tolerant = self.offset > 0
+        self.tol = tol
+        self.floor = floor
+        n = len(self.pairs)
+        geo = [(scene.pairs[k][0], scene.pairs[k][1]) for k in self.pairs]
+        self.filter = bounds.PairFilter(
+            model, covers, joints, boxes, [(a, b, 0.0) for a, b in geo], checker.kinematic_tables()
+        )
+        radii = _joint_radii(model, covers, joints)
+        W = np.zeros((n, model.nq))
+        supports = [set(int(j) for j in model.supports[jn]) for jn in range(model.njoints)]
+        for i, (ga, gb) in enumerate(geo):
+            sa, sb = supports[joints[ga]], supports[joints[gb]]
+            for j in sa - sb:
+                W[i, model.joints[j].idx_q] += radii[ga][j]
+            for j in sb - sa:
+                W[i, model.joints[j].idx_q] += radii[gb][j]
+        self.W = W
+
+
+def _joint_radii(model: pin.Model, covers: Sequence, joints: Sequence[int]) -> list[dict[int, float]]:
+    """For each geometry ``g`` and each joint ``j`` it hangs from: how far any point of ``g``
+    moves per unit of ``q_j`` (m/rad: the point's largest distance from the axis; 1 for a
+    prismatic joint).  Ancestor joints use the distance from the joint's origin, bounded
+    by the link lengths down the chain (prismatic joints' travel included)."""
+    kinds = [None] + [bounds._joint_kind(model.joints[j]) for j in range(1, model.njoints)]
+    link = np.zeros(model.njoints)  # |origin of j - origin of its parent|, upper bound
+    for j in range(1, model.njoints):
+        link[j] = float(np.linalg.norm(model.jointPlacements[j].translation))
+        parent = int(model.parents[j])
+        kind = kinds[parent] if parent > 0 else None
+        if kind is not None and kind[0] == "p":
+            iq = model.joints[parent].idx_q
+            link[j] += max(abs(float(model.lowerPositionLimit[iq])), abs(float(model.upperPositionLimit[iq])))
+    out: list[dict[int, float]] = []
+    for g, (centers, rad) in enumerate(covers):
+        J = int(joints[g])
+        c = np.asarray(centers, dtype=np.float64).reshape(-1, 3)
+        r = np.asarray(rad, dtype=np.float64).reshape(-1)
+        rho = float((np.linalg.norm(c, axis=1) + r).max()) if r.size else 0.0
+        radii: dict[int, float] = {}
+        chain = [int(j) for j in model.supports[J]][1:]  # root .. J, universe left out
+        reach = rho
+        for j in reversed(chain):
+            kind = kinds[j]
+            assert kind is not None
+            if kind[0] == "p":
+                radii[j] = 1.0
+            elif j == J:
+                axis = kind[1] / np.linalg.norm(kind[1])
+                along = c @ axis
+                off_axis = np.sqrt(np.maximum(0.0, (c * c).sum(axis=1) - along * along))
+                radii[j] = float((off_axis + r).max()) if r.size else 0.0
+            else:
+                radii[j] = reach
+            reach += link[j]
+        out.append(radii)
+    return out
+
+
+class _Segment:
+    """One stretch of a motion, ``u`` in ``[0, U]``: ``position(u)`` (full configuration)
+    and ``rate`` (per coordinate, a bound of ``|dq/du|`` over the whole stretch)."""
+
+    __slots__ = ("U", "position", "rate")
+
+    def __init__(self, U: float, position: Callable[[float], np.ndarray], rate: np.ndarray):
+        self.U = U
+        self.position = position
+        self.rate = rate
+
+
+class MotionCertifier:
+    """Certified collision checks of motions over one :class:`Checker` (see the module docstring).
+
+    Build once per checker; not thread-safe (one per thread, like the checker).  The
+    tables of a scene state are built on first use and kept for the last few states.
+    """
+
+    def __init__(self, checker: Checker, floor: float = FLOOR, exact_below: float = EXACT_BELOW):
+        if not (floor > 0 and math.isfinite(floor)):
+            raise ValueError(f"floor must be a positive distance in metres, got {floor!r}")
+        self.checker = checker
+        self.scene = checker.scene
+        self.floor = float(floor)
+        self.exact_below = float(exact_below)
+        self._tables: dict[Any, _Tables] = {}
+        self._order: list[Any] = []
+
+    @classmethod
+    def for_checker(cls, checker: Checker, **kwargs: Any) -> MotionCertifier | None:
+        """A certifier over ``checker``, or None when its model has joints whose motion
+        cannot be bounded (the caller then samples at a resolution: the fallback)."""
+        try:
+            cert = cls(checker, **kwargs)
+            cert._prepare(None)
+        except UncertifiableError:
+            return None
+        return cert
+
+    # ------------------------------------------------------------------ tables
+
+    def _prepare(self, state: SceneState | None) -> _Tables:
+        ch = self.checker
+        if state is not None:
+            ch.set_state(state)
+        key = ch.state
+        tab = self._tables.get(key)
+        if tab is None:
+            tab = _Tables(ch, self.floor)
+            self._tables[key] = tab
+            self._order.append(key)
+            if len(self._order) > 8:
+                self._tables.pop(self._order.pop(0), None)
+        return tab
+
+    def _exact(self, tab: _Tables, i: int) -> float:
+        """Exact distance of pair ``i`` at the placements last set (m; <= 0 in contact)."""
+        ch = self.checker
+        return float(pin.computeDistance(ch.geometry_model, ch.geometry_data, tab.pairs[i]).min_distance)
+
+    def _place(self, q: np.ndarray) -> None:
+        ch = self.checker
+        pin.updateGeometryPlacements(ch.model, ch.data, ch.geometry_model, ch.geometry_data, q)
+
+    def _evaluate(self, tab: _Tables, q: np.ndarray, which: np.ndarray, stats: list) -> tuple[np.ndarray, np.ndarray]:
+        """Lower bounds of the effective distance of every pair at ``q`` (spheres), with the
+        exact distance for the pairs in ``which`` whose sphere bound is below
+        ``exact_below``; returns (bounds, exact mask)."""
+        lb = tab.filter.lower_bounds(q, _COARSE_ABOVE) + tab.offset
+        need = np.flatnonzero(which & (lb < self.exact_below + tab.offset))
+        exact = np.zeros(lb.shape[0], dtype=bool)
+        stats[0] += 1
+        if need.size:
+            self._place(q)
+            for i in need.tolist():
+                d = self._exact(tab, i) + tab.offset[i]
+                lb[i] = max(lb[i], d) if d > self.floor else d
+                exact[i] = True
+            stats[1] += need.size
+        return lb, exact
+
+    # ------------------------------------------------------------------ the walk
+
+    def _certify(self, tab: _Tables, segments: Sequence[_Segment], first_only: bool = False) -> Certificate:
+        """Walk ``segments`` (a continuous motion) with per-pair windows."""
+        n = len(tab.pairs)
+        stats = [0, 0]
+        if n == 0 or not segments:
+            return Certificate(True, evaluations=0, exact=0)
+        floor = self.floor
+        keep = np.zeros(n)  # the distance each window keeps (target)
+        best = math.inf
+        best_pair: int | None = None
+        best_at: tuple[int, float] | None = None
+        measured = math.inf
+        clear = ~tab.tolerant  # pairs whose clearance is reported
+        all_pairs = np.ones(n, dtype=bool)
+
+        # the start: every pair, exactly where near
+        q0 = segments[0].position(0.0)
+        g, exact = self._evaluate(tab, q0, all_pairs, stats)
+        # pairs touching at the ends of the motion (by design: a grasp, a place) may touch
+        # within the contact tolerance on this motion
+        q_end = segments[-1].position(segments[-1].U)
+        g_end, ex_end = self._evaluate(tab, q_end, all_pairs, stats)
+        touching = ((g <= floor) & (g >= 0) & exact) | ((g_end <= floor) & (g_end >= 0) & ex_end)
+        touching &= ~tab.tolerant
+        offset_extra = np.where(touching, tab.tol, 0.0)
+        if touching.any():
+            g = g + offset_extra
+            clear = clear & ~touching
+        bad = np.flatnonzero(g <= floor)
+        if bad.size:
+            return self._collision(tab, segments, 0, 0.0, int(bad[0]), offset_extra, stats)
+        if exact.any():
+            measured = min(measured, float(np.min(np.where(exact & clear, g, math.inf))))
+        keep[:] = np.maximum(0.5 * floor, KEEP_FRACTION * g)
+
+        for si, seg in enumerate(segments):
+            D = tab.W @ seg.rate  # m per unit u, every pair
+            U = seg.U
+            u = 0.0
+            moving = D > 0
+            if not moving.any():
+                continue
+            while u < U:
+                with np.errstate(divide="ignore", invalid="ignore"):
+                    window = np.where(moving, (g - keep) / D, math.inf)
+                h = float(window.min())
+                if u + h >= U:
+                    g = g - D * (U - u)
+                    break
+                h = max(h, 0.0)
+                u += h
+                g = g - D * h
+                due = moving & (window <= h * (1 + 1e-9) + 1e-15)
+                # the pairs reaching their kept distance: their lowest proven distance
+                lows = np.flatnonzero(due & clear)
+                if lows.size:
+                    k = int(lows[np.argmin(g[lows])])
+                    if g[k] < best:
+                        best, best_pair, best_at = float(g[k]), k, (si, u / U)
+                q = seg.position(u)
+                lb, ex = self._evaluate(tab, q, due, stats)
+                lb = lb + offset_extra
+                hit = np.flatnonzero(due & ex & (lb <= floor))
+                if hit.size:
+                    return self._collision(tab, segments, si, u, int(hit[0]), offset_extra, stats)
+                if (ex & clear).any():
+                    measured = min(measured, float(np.min(np.where(ex & clear, lb - offset_extra, math.inf))))
+                g = np.where(due, lb, np.maximum(g, lb))
+                keep = np.where(due, np.maximum(0.5 * floor, KEEP_FRACTION * lb), keep)
+                if first_only and stats[0] > 1_000_000:  # pragma: no cover - runaway guard
+                    break
+        # the end of the motion: what is left of every window
+        ends = np.flatnonzero(clear)
+        if ends.size:
+            k = int(ends[np.argmin(g[ends])])
+            if g[k] < best:
+                best, best_pair, best_at = float(g[k]), k, (len(segments) - 1, 1.0)
+        return Certificate(
+            True,
+            min_clearance=None if best_pair is None else best,
+            closest_pair=None if best_pair is None else tab.names[best_pair],
+            closest_at=best_at,
+            measured_min=None if not math.isfinite(measured) else measured,
+            evaluations=stats[0],
+            exact=stats[1],
+        )
+
+    def _collision(
+        self, tab: _Tables, segments: Sequence[_Segment], si: int, u: float, i: int, extra: np.ndarray, stats: list
+    ) -> Certificate:
+        """The certificate of a collision of pair ``i`` at ``u`` of segment ``si``, with the
+        deepest penetration found on a short walk after it."""
+        seg = segments[si]
+        q = seg.position(u)
+        D = float(tab.W[i] @ seg.rate)
+        self._place(q)
+        d0 = self._exact(tab, i)
+        depth = max(0.0, -(d0 + tab.offset[i] + extra[i]))
+        if D > 0:
+            h = 1e-4 / D
+            uu = u
+            for _ in range(_DEPTH_STEPS):
+                uu += h
+                if uu > seg.U:
+                    break
+                self._place(seg.position(uu))
+                d = self._depth(tab, i)
+                depth = max(depth, d - tab.offset[i] - extra[i])
+        U = seg.U if seg.U > 0 else 1.0
+        return Certificate(
+            False,
+            segment=si,
+            fraction=u / U,
+            pair=tab.names[i],
+            depth=depth,
+            q=q.copy(),
+            evaluations=stats[0],
+            exact=stats[1],
+        )
+
+    def _depth(self, tab: _Tables, i: int) -> float:
+        """Penetration depth (m, >= 0) of pair ``i`` at the placements last set."""
+        ch = self.checker
+        k = tab.pairs[i]
+        d = self._exact(tab, i)
+        if d > 0:
+            return 0.0
+        gd = ch.geometry_data
+        req = gd.collisionRequests[k]
+        old = (req.enable_contact, req.num_max_contacts, req.security_margin)
+        req.enable_contact, req.num_max_contacts, req.security_margin = True, 1, 0.0
+        try:
+            gd.collisionResults[k].clear()
+            pin.computeCollision(ch.geometry_model, gd, k)
+            res = gd.collisionResults[k]
+            if res.isCollision() and res.numContacts():
+                return abs(float(res.getContact(0).penetration_depth))
+        finally:
+            req.enable_contact, req.num_max_contacts, req.security_margin = old
+        return -d
+
+    # ------------------------------------------------------------------ motions
+
+    def certify_path(self, states: np.ndarray, state: SceneState | None = None) -> Certificate:
+        """Certify full configurations ``states`` ``(n, nq)`` joined by straight lines
+        (an untimed motion; a single row is certified as a state)."""
+        tab = self._prepare(state)
+        W = np.asarray(states, dtype=np.float64)
+        scene = self.scene
+        out = np.flatnonzero(((W < scene.lower) | (W > scene.upper)).any(axis=1))
+        if out.size:  # a polyline between waypoints within the limits stays within them
+            i = int(out[0])
+            seg, frac = i, 0.0
+            if i > 0:  # where the line from the previous waypoint crosses the limit
+                a, b = W[i - 1], W[i]
+                with np.errstate(divide="ignore", invalid="ignore"):
+                    t_hi = np.where(b > scene.upper, (scene.upper - a) / (b - a), np.inf)
+                    t_lo = np.where(b < scene.lower, (scene.lower - a) / (b - a), np.inf)
+                seg, frac = i - 1, float(np.clip(min(t_hi.min(), t_lo.min()), 0.0, 1.0))
+            return Certificate(
+                False, segment=seg, fraction=frac, limit="; ".join(scene.limit_violations(W[i])), q=W[i].copy()
+            )
+        segs = [_line(W[i], W[i + 1]) for i in range(W.shape[0] - 1)] or [_line(W[0], W[0])]
+        return self._certify(tab, segs)
+
+    def segment_valid(self, a: np.ndarray, b: np.ndarray) -> bool:
+        """True when the straight line from ``a`` to ``b`` (full configurations) is
+        certified collision-free in the checker's current state (the OMPL motion validator)."""
+        tab = self._prepare(None)
+        return self._certify(tab, [_line(a, b)], first_only=True).ok
+
+    def certify_interpolation(
+        self,
+        it: Interpolation,
+        variables: Sequence[str],
+        q_base: np.ndarray,
+        state: SceneState | None = None,
+    ) -> Certificate:
+        """Certify the motion a controller executes through ``it`` (ros2_control's rule:
+        linear, cubic or quintic between its points) with the joints ``variables``; the
+        other joints stay at ``q_base`` (mimic joints follow their masters).  Segments
+        are located by point index and the fraction of the segment's duration."""
+        tab = self._prepare(state)
+        scene = self.scene
+        idx = scene.variable_indices(variables)
+        base = scene.check_q(q_base).copy()
+        mimics = [m for m in scene.mimics if m.index not in set(idx.tolist())]
+        segs: list[_Segment] = []
+        over = _limit_overshoot(it, scene, idx, variables)
+        if over is not None:
+            return over
+        if it.n_segments == 0:
+            q = scene.motion_states(variables, it.positions[:1], base)[0]
+            return self._certify(tab, [_line(q, q)])
+        for j in range(it.n_segments):
+            rate = np.zeros(scene.nq)
+            rate[idx] = it.speed_bound(j)
+            for m in mimics:
+                rate[m.index] = abs(m.multiplier) * rate[m.master]
+            segs.append(_Segment(it.segment_duration(j), _poly_position(it, j, idx, base, mimics), rate))
+        return self._certify(tab, segs)
+
+    def certify_motion(self, motion: Any, q_before: np.ndarray, state: SceneState | None = None) -> Certificate:
+        """Certify one plan motion (a :class:`~tmkit_planner.planfile.MotionPlan`) from
+        ``q_before``: along ros2_control's interpolation when it is timed, along the
+        straight lines between its waypoints when not."""
+        if motion.times is not None and len(motion) > 1:
+            it = Interpolation(motion.times - motion.times[0], motion.waypoints, motion.velocities, motion.accelerations)
+            return self.certify_interpolation(it, motion.variables, q_before, state)
+        states = self.scene.motion_states(motion.variables, motion.waypoints, q_before)
+        return self.certify_path(states, state)
+
+    def certify_gap(
+        self,
+        q1: np.ndarray,
+        q2: np.ndarray,
+        dt: float,
+        velocity: np.ndarray,
+        state: SceneState | None = None,
+    ) -> GapCheck:
+        """Can any motion from ``q1`` to ``q2`` in ``dt`` seconds, within the joint
+        velocity limits ``velocity`` (full configuration, per joint), collide?  Certified
+        when, for every pair, the distances at both ends cover the relative travel the
+        limits allow in ``dt``.  Endpoint collisions are the state check's."""
+        tab = self._prepare(state)
+        if not tab.pairs:
+            return GapCheck(True)
+        stats = [0, 0]
+        every = np.ones(len(tab.pairs), dtype=bool)
+        d1, _ = self._evaluate(tab, np.asarray(q1, dtype=np.float64), every, stats)
+        d2, _ = self._evaluate(tab, np.asarray(q2, dtype=np.float64), every, stats)
+        speed = tab.W @ np.abs(np.asarray(velocity, dtype=np.float64))
+        travel = speed * max(0.0, float(dt))
+        room = np.maximum(d1 - self.floor, 0.0) + np.maximum(d2 - self.floor, 0.0)
+        short = np.flatnonzero(travel > room)
+        if short.size == 0:
+            return GapCheck(True)
+        with np.errstate(divide="ignore"):
+            needed = float(np.min(room[short] / speed[short]))
+        return GapCheck(False, tuple(tab.names[i] for i in short.tolist()), needed)
+
+
+def _line(a: np.ndarray, b: np.ndarray) -> _Segment:
+    a = np.asarray(a, dtype=np.float64).copy()
+    d = np.asarray(b, dtype=np.float64) - a
+    b = a + d
+
+    def position(u: float) -> np.ndarray:
+        return b.copy() if u >= 1.0 else a + u * d
+
+    return _Segment(1.0, position, np.abs(d))
+
+
+def _poly_position(it: Interpolation, j: int, idx: np.ndarray, base: np.ndarray, mimics: list) -> Callable:
+    c = it.coefficients(j)
+    t_end = it.segment_duration(j)
+    p_end = it.positions[j + 1]
+    p_start = it.positions[j]
+
+    def position(tau: float) -> np.ndarray:
+        q = base.copy()
+        if tau <= 0.0:
+            q[idx] = p_start
+        elif tau >= t_end:
+            q[idx] = p_end
+        else:
+            q[idx] = c[0] + tau * (c[1] + tau * (c[2] + tau * (c[3] + tau * (c[4] + tau * c[5]))))
+        for m in mimics:
+            q[m.index] = m.multiplier * q[m.master] + m.offset
+        return q
+
+    return position
+
+
+def _limit_overshoot(it: Interpolation, scene: Any, idx: np.ndarray, variables: Sequence[str]) -> Certificate | None:
+    """The first segment where the interpolation leaves a joint's limits (between points
+    inside them a cubic or quintic can overshoot), as a failed certificate; None if none.
+    Each segment's range is bounded from its end points and speed bound, and where that
+    bound crosses a limit the polynomial's extrema are found exactly."""
+    lo, hi = scene.lower[idx], scene.upper[idx]
+    P = it.positions
+    for j in range(it.n_segments):
+        T = it.segment_duration(j)
+        v = it.speed_bound(j)
+        mid = 0.5 * (P[j] + P[j + 1])
+        half = 0.5 * v * T
+        cross = np.flatnonzero((mid + half > hi) | (mid - half < lo))
+        if cross.size == 0:
+            continue
+        c = it.coefficients(j)
+        for k in cross.tolist():
+            poly = np.polynomial.Polynomial(c[:, k])
+            ts = [r.real for r in poly.deriv().roots() if abs(r.imag) < 1e-12 and 0.0 < r.real < T]
+            for tau in [0.0, T, *ts]:
+                x = float(poly(tau))
+                if x > hi[k] + 1e-12 or x < lo[k] - 1e-12:
+                    side, lim = ("above upper", hi[k]) if x > hi[k] else ("below lower", lo[k])
+                    return Certificate(
+                        False,
+                        segment=j,
+                        fraction=tau / T if T > 0 else 0.0,
+                        limit=f"{variables[k]} {side} limit {lim:g} on the {it.kind} interpolation (value {x:.6g})",
+                    )
+    return None
