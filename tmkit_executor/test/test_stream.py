@@ -111,7 +111,9 @@ def test_collisions_are_checked_along_the_interpolation_not_only_at_ticks(scene)
     v = np.array([[40.0], [40.0]])  # far out and back within the segment
     plan = Plan([MotionPlan(names, w, times=[0.0, 1.0], velocities=v)])
     ck = Checker(scene)
-    assert check_plan_with(ck, plan).ok  # the polyline is fine
+    assert check_plan_with(ck, Plan([MotionPlan(names, w)])).ok  # the polyline is fine
+    bad = check_plan_with(ck, plan)  # the plan check judges the interpolation a controller executes
+    assert not bad.ok and bad.op_index == 0 and bad.waypoint_index == 0 and 0 < bad.parameter < 1
     s = build_schedule(scene, plan, rate=1.0)  # only two ticks: both at the waypoints
     assert all(ck.is_valid(s.positions[k], s.states[0]) for k in range(len(s)))
     r = check_schedule_path(s, ck, 0.01)

@@ -74,6 +74,7 @@ class Interpolation:
                 c[:, 5] = (12 * dp - 6 * (v1 + v0) * T - (a0 - a1) * T2) / (2 * T**5)
         self._c = c
         self._times_list = t.tolist()
+        self._speed_cache: dict[int, np.ndarray] = {}
 
     @property
     def duration(self) -> float:
@@ -175,6 +176,74 @@ class Interpolation:
         T = self.segment_duration(j)
         c = np.abs(self._c[j])
         return sum(i * c[i] * T ** (i - 1) for i in range(1, 6))
+
+    def speed_max(self, j: int, pieces: int = 1) -> np.ndarray:
+        """The largest |velocity| of each coordinate on each of ``pieces`` equal parts of
+        segment ``j`` (``(pieces, k)``), exact: the velocity polynomial's values at the
+        parts' ends and at its extrema inside them (roots of the acceleration).  Computed
+        for every segment at once on first use, then cached."""
+        cache = self._speed_cache.get(pieces)
+        if cache is None:
+            cache = self._speed_cache[pieces] = self._speed_max_all(pieces)
+        return cache[j]
+
+    def _speed_max_all(self, pieces: int) -> np.ndarray:
+        n, k = self.n_segments, self.positions.shape[1]
+        if n == 0:
+            return np.zeros((0, pieces, k))
+        T = np.diff(self.times)  # (n,)
+        c = self._c  # (n, 6, k)
+        d = np.stack([i * c[:, i] for i in range(1, 6)], axis=1)  # velocity coefficients (n, 5, k)
+        x = np.linspace(0.0, 1.0, pieces + 1)
+        tau = T[:, None] * x[None, :]  # (n, pieces + 1)
+
+        def vel(t):  # t (n, m) -> |velocity| (n, m, k)
+            acc = np.zeros(t.shape + (k,))
+            for i in range(4, -1, -1):
+                acc = acc * t[..., None] + d[:, i][:, None, :]
+            return np.abs(acc)
+
+        at = vel(tau)
+        out = np.maximum(at[:, :-1], at[:, 1:])  # (n, pieces, k)
+        if self.kind == LINEAR:
+            return out
+        # acceleration in x = tau / T: b0 + b1 x + b2 x^2 + b3 x^3 (per segment and coordinate)
+        b = np.stack([i * (i - 1) * c[:, i] * T[:, None] ** (i - 2) for i in range(2, 6)], axis=1)  # (n, 4, k)
+        B = np.moveaxis(b, 2, 1).reshape(-1, 4)  # (n * k, 4)
+        scale = np.abs(B).max(axis=1)
+        roots = np.full((B.shape[0], 3), np.nan)
+        eps = 1e-12
+        cub = np.abs(B[:, 3]) > eps * scale
+        if cub.any():
+            Bc = B[cub] / B[cub, 3:4]
+            comp = np.zeros((Bc.shape[0], 3, 3))
+            comp[:, 1, 0] = comp[:, 2, 1] = 1.0
+            comp[:, :, 2] = -Bc[:, :3]
+            ev = np.linalg.eigvals(comp)
+            real = np.abs(ev.imag) <= 1e-9 * np.maximum(1.0, np.abs(ev.real))
+            roots[cub] = np.where(real, ev.real, np.nan)
+        quad = ~cub & (np.abs(B[:, 2]) > eps * scale)
+        if quad.any():
+            a2, a1, a0 = B[quad, 2], B[quad, 1], B[quad, 0]
+            disc = a1 * a1 - 4 * a2 * a0
+            sq = np.sqrt(np.where(disc >= 0, disc, np.nan))
+            roots[quad, 0] = (-a1 + sq) / (2 * a2)
+            roots[quad, 1] = (-a1 - sq) / (2 * a2)
+        lin = ~cub & ~quad & (np.abs(B[:, 1]) > eps * scale)
+        if lin.any():
+            roots[lin, 0] = -B[lin, 0] / B[lin, 1]
+        roots = roots.reshape(n, k, 3)
+        inside = (roots > 0.0) & (roots < 1.0)
+        if inside.any():
+            seg, col, r = np.nonzero(inside)
+            xr = roots[seg, col, r]
+            t = xr * T[seg]
+            acc = np.zeros_like(t)
+            for i in range(4, -1, -1):
+                acc = acc * t + d[seg, i, col]
+            p = np.minimum(pieces - 1, (xr * pieces).astype(np.intp))
+            np.maximum.at(out, (seg, p, col), np.abs(acc))
+        return out
 
     def iter_dense(self, resolution: float) -> Iterator[tuple[int, np.ndarray, np.ndarray]]:
         """Per segment, samples ``(j, t, q)`` no farther apart than ``resolution`` in any coordinate.

@@ -15,11 +15,12 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from tmkit_planner.checker import Checker
+from tmkit_planner.checker import Checker, MotionCertifier
 from tmkit_planner.interp import Interpolation
 from tmkit_planner.limits import LimitError, joint_limits
 from tmkit_planner.planfile import Action, MotionPlan, Plan, Reparent
 from tmkit_planner.scene import SceneModel, SceneState
+from tmkit_planner.timeplan import time_certified
 from tmkit_planner.timing import DEFAULT_TOLERANCE, TimingError, time_waypoints
 from tmkit_planner.walk import WalkError, walk
 
@@ -380,27 +381,45 @@ def build_schedule(
 
 
 def _streamed_motion(scene, step, speed_scale, checker, tolerance, resolution) -> MotionPlan:
-    """The timed motion to stream for a walk step's motion (times from 0)."""
+    """The timed motion to stream for a walk step's motion (times from 0).
+
+    A timed motion is slowed down by ``speed_scale`` (times / s, velocities x s,
+    accelerations x s^2: the same path); an untimed one is timed under the limits
+    times ``speed_scale``, certified collision-free along the interpolation
+    (:func:`tmkit_planner.timeplan.time_certified`) unless ``resolution`` is None."""
     op: MotionPlan = step.op
     if len(op) == 1:
         return op
     if op.times is not None:
-        if op.times[0] == 0.0:
+        if op.times[0] == 0.0 and speed_scale == 1.0:
             return op
-        return MotionPlan(op.variables, op.waypoints, op.times - op.times[0], op.velocities, op.accelerations)
+        s = float(speed_scale)
+        return MotionPlan(
+            op.variables,
+            op.waypoints,
+            (op.times - op.times[0]) / s,
+            None if op.velocities is None else op.velocities * s,
+            None if op.accelerations is None else op.accelerations * (s * s),
+        )
     try:
         lim = joint_limits(scene, op.variables).scaled(speed_scale)
     except LimitError as e:
         raise ScheduleError(step.index, str(e)) from None
-    valid = None
-    if resolution is not None:
-
-        def valid(j: int, q: np.ndarray) -> bool:
-            full = scene.motion_states(op.variables, q, step.q_before)
-            return checker.check_path(full, state=step.state_before, resolution=resolution).ok
-
+    certifier = MotionCertifier.for_checker(checker) if resolution is not None else None
     try:
-        tw = time_waypoints(op.waypoints, lim, tolerance=tolerance, valid=valid, strict=False)
+        if certifier is None and resolution is not None:
+
+            def valid(j: int, q: np.ndarray) -> bool:
+                full = scene.motion_states(op.variables, q, step.q_before)
+                return checker.check_path(full, state=step.state_before, resolution=resolution).ok
+
+            tw = time_waypoints(op.waypoints, lim, tolerance=tolerance, valid=valid, strict=False)
+            return MotionPlan(op.variables, op.waypoints, tw.times, tw.velocities, tw.accelerations)
+        try:
+            return time_certified(op, lim, certifier, step.q_before, step.state_before, tolerance, max_step=None)
+        except TimingError:
+            # the polyline itself collides: stream it rest to rest, and let the pre-check name the collision
+            tw = time_waypoints(op.waypoints, lim, tolerance=tolerance, stops=set(range(len(op))))
+            return MotionPlan(op.variables, op.waypoints, tw.times, tw.velocities, tw.accelerations)
     except TimingError as e:
         raise ScheduleError(step.index, f"timing failed: {e}") from None
-    return MotionPlan(op.variables, op.waypoints, tw.times, tw.velocities, tw.accelerations)

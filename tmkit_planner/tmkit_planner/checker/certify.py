@@ -73,6 +73,8 @@ EXACT_BELOW = 0.02
 KEEP_FRACTION = 0.25
 #: Enclosing spheres farther apart than this (m) give their separation directly.
 _COARSE_ABOVE = 0.1
+#: Parts a cubic or quintic segment is cut into, each with its own exact speed bound.
+POLY_PIECES = 8
 #: Steps of the depth search after a collision is found (each moves at most 0.1 mm).
 _DEPTH_STEPS = 400
 
@@ -237,14 +239,30 @@ def _joint_radii(model: pin.Model, covers: Sequence, joints: Sequence[int]) -> l
 
 class _Segment:
     """One stretch of a motion, ``u`` in ``[0, U]``: ``position(u)`` (full configuration)
-    and ``rate`` (per coordinate, a bound of ``|dq/du|`` over the whole stretch)."""
+    and ``rate`` (per coordinate, a bound of ``|dq/du|`` over the whole stretch).  It is
+    part ``[u0, u0 + U]`` of segment ``index`` (between points ``index`` and
+    ``index + 1``), whose length is ``total``."""
 
-    __slots__ = ("U", "position", "rate")
+    __slots__ = ("U", "index", "position", "rate", "total", "u0")
 
-    def __init__(self, U: float, position: Callable[[float], np.ndarray], rate: np.ndarray):
+    def __init__(
+        self,
+        U: float,
+        position: Callable[[float], np.ndarray],
+        rate: np.ndarray,
+        index: int = 0,
+        u0: float = 0.0,
+        total: float | None = None,
+    ):
         self.U = U
         self.position = position
         self.rate = rate
+        self.index = index
+        self.u0 = u0
+        self.total = U if total is None else total
+
+    def fraction(self, u: float) -> float:
+        return (self.u0 + u) / self.total if self.total > 0 else 0.0
 
 
 class MotionCertifier:
@@ -377,7 +395,7 @@ class MotionCertifier:
                 if lows.size:
                     k = int(lows[np.argmin(g[lows])])
                     if g[k] < best:
-                        best, best_pair, best_at = float(g[k]), k, (si, u / U)
+                        best, best_pair, best_at = float(g[k]), k, (seg.index, seg.fraction(u))
                 q = seg.position(u)
                 lb, ex = self._evaluate(tab, q, due, stats)
                 lb = lb + offset_extra
@@ -395,7 +413,7 @@ class MotionCertifier:
         if ends.size:
             k = int(ends[np.argmin(g[ends])])
             if g[k] < best:
-                best, best_pair, best_at = float(g[k]), k, (len(segments) - 1, 1.0)
+                best, best_pair, best_at = float(g[k]), k, (segments[-1].index, 1.0)
         return Certificate(
             True,
             min_clearance=None if best_pair is None else best,
@@ -427,11 +445,10 @@ class MotionCertifier:
                 self._place(seg.position(uu))
                 d = self._depth(tab, i)
                 depth = max(depth, d - tab.offset[i] - extra[i])
-        U = seg.U if seg.U > 0 else 1.0
         return Certificate(
             False,
-            segment=si,
-            fraction=u / U,
+            segment=seg.index,
+            fraction=seg.fraction(u),
             pair=tab.names[i],
             depth=depth,
             q=q.copy(),
@@ -481,7 +498,7 @@ class MotionCertifier:
             return Certificate(
                 False, segment=seg, fraction=frac, limit="; ".join(scene.limit_violations(W[i])), q=W[i].copy()
             )
-        segs = [_line(W[i], W[i + 1]) for i in range(W.shape[0] - 1)] or [_line(W[0], W[0])]
+        segs = [_line(W[i], W[i + 1], i) for i in range(W.shape[0] - 1)] or [_line(W[0], W[0])]
         return self._certify(tab, segs)
 
     def segment_valid(self, a: np.ndarray, b: np.ndarray) -> bool:
@@ -514,11 +531,17 @@ class MotionCertifier:
             q = scene.motion_states(variables, it.positions[:1], base)[0]
             return self._certify(tab, [_line(q, q)])
         for j in range(it.n_segments):
-            rate = np.zeros(scene.nq)
-            rate[idx] = it.speed_bound(j)
-            for m in mimics:
-                rate[m.index] = abs(m.multiplier) * rate[m.master]
-            segs.append(_Segment(it.segment_duration(j), _poly_position(it, j, idx, base, mimics), rate))
+            T = it.segment_duration(j)
+            pieces = 1 if it.kind == "linear" else POLY_PIECES
+            speeds = it.speed_max(j, pieces)
+            position = _poly_position(it, j, idx, base, mimics)
+            for p in range(pieces):
+                rate = np.zeros(scene.nq)
+                rate[idx] = speeds[p]
+                for m in mimics:
+                    rate[m.index] = abs(m.multiplier) * rate[m.master]
+                u0 = T * p / pieces
+                segs.append(_Segment(T / pieces, _shifted(position, u0), rate, j, u0, T))
         return self._certify(tab, segs)
 
     def certify_motion(self, motion: Any, q_before: np.ndarray, state: SceneState | None = None) -> Certificate:
@@ -561,7 +584,7 @@ class MotionCertifier:
         return GapCheck(False, tuple(tab.names[i] for i in short.tolist()), needed)
 
 
-def _line(a: np.ndarray, b: np.ndarray) -> _Segment:
+def _line(a: np.ndarray, b: np.ndarray, index: int = 0) -> _Segment:
     a = np.asarray(a, dtype=np.float64).copy()
     d = np.asarray(b, dtype=np.float64) - a
     b = a + d
@@ -569,7 +592,11 @@ def _line(a: np.ndarray, b: np.ndarray) -> _Segment:
     def position(u: float) -> np.ndarray:
         return b.copy() if u >= 1.0 else a + u * d
 
-    return _Segment(1.0, position, np.abs(d))
+    return _Segment(1.0, position, np.abs(d), index)
+
+
+def _shifted(position: Callable[[float], np.ndarray], u0: float) -> Callable[[float], np.ndarray]:
+    return lambda u: position(u0 + u)
 
 
 def _poly_position(it: Interpolation, j: int, idx: np.ndarray, base: np.ndarray, mimics: list) -> Callable:

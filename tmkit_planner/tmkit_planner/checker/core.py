@@ -465,3 +465,6 @@ def _no_warm_start(gd: Any) -> None:
         for req in gd.collisionRequests:
             req.enable_cached_gjk_guess = False
             req.gjk_initial_guess = coal.GJKInitialGuess.DefaultGuess
+        for req in gd.distanceRequests:  # the certified checks' distances likewise
+            req.enable_cached_gjk_guess = False
+            req.gjk_initial_guess = coal.GJKInitialGuess.DefaultGuess
