@@ -3,10 +3,17 @@
 A :class:`Monitor` keeps its own configuration and :class:`~tmkit_planner.scene.SceneState`
 (applying each reparent with its own forward kinematics) and checks every state it is
 given with Pinocchio and coal (:meth:`Checker.is_valid`, then :meth:`Checker.check` to
-name the violation), the straight line from the previous state at ``check_resolution``,
-and the joint velocities implied by consecutive stamps (URDF limits times
+name the violation), the motion between consecutive states, and the joint velocities implied by consecutive stamps (URDF limits times
 ``velocity_tolerance``; non-finite values are violations too).
 
+* Between two received states the robot may have moved anywhere the joint velocity
+  limits (times ``velocity_tolerance``) allow: the step is *certified* when, for every
+  pair of bodies, the distances at both ends cover the relative travel those limits
+  allow in the time between the stamps (:meth:`MotionCertifier.certify_gap`).  A step
+  that cannot be certified (a gap too large for how close the bodies are) is not a
+  collision: its straight line is certified instead, and the step is counted as an
+  uncertified gap (``MonitorStats.uncertified_gaps``, one warning per run of them).
+  A collision on the straight line is a violation.
 * A run of consecutive invalid states with the same violations is one violation: one
   :class:`~tmkit_executor.report.Report` (stamped with its first state).
 * Reparents are applied in stream-time order: a reparent stamped ``r`` takes effect for
@@ -36,7 +43,7 @@ from typing import Protocol
 import numpy as np
 import pinocchio as pin
 
-from tmkit_planner.checker import Checker
+from tmkit_planner.checker import Checker, MotionCertifier
 from tmkit_planner.limits import joint_limits
 from tmkit_planner.scene import ReparentError, SceneModel, SceneState
 from tmkit_planner.trajcheck import VELOCITY_TOLERANCE, step_violations
@@ -66,6 +73,8 @@ class MonitorStats:
     worlds: int = 0  # worlds applied from tmkit/world
     source_conflicts: int = 0  # episodes of two joint_states publishers
     unchecked_states: int = 0  # states not checked because of a source conflict
+    uncertified_gaps: int = 0  # steps between states too large to certify (not collisions)
+    gap_episodes: int = 0  # runs of consecutive uncertified steps (each logged once)
     seen: list[str] = field(default_factory=list)  # distinct violation texts, first MAX_LISTED
 
     def note(self, texts: Sequence[str]) -> None:
@@ -85,8 +94,13 @@ class MonitorStats:
             if self.source_conflicts
             else ""
         )
+        gaps = (
+            f", {self.uncertified_gaps} steps too long to certify ({self.gap_episodes} runs; not collisions)"
+            if self.uncertified_gaps
+            else ""
+        )
         return (
-            f"{head}, {self.reparents} reparents, {self.worlds} worlds{conflict}, "
+            f"{head}, {self.reparents} reparents, {self.worlds} worlds{conflict}{gaps}, "
             f"minimum clearance {md}{pair} over {self.clearance_queries} queries"
         )
 
@@ -136,6 +150,10 @@ class Monitor:
         self.clearance_period = float(clearance_period)
         self.clock = clock
         self._vlim = joint_limits(scene, scene.joint_names).velocity  # the one source of limits
+        self._vlim_full = self._vlim.copy()  # per configuration index (joint_names are the q order)
+        self._certifier = MotionCertifier.for_checker(self.checker)
+        self._in_gap = False
+        self._line_violation: list[str] = []
         self.q = (scene.start_q if start_q is None else np.asarray(start_q, dtype=np.float64)).copy()
         self.state: SceneState = scene.initial_state
         self.stats = MonitorStats()
@@ -289,12 +307,46 @@ class Monitor:
         self._history.append((stamp_ns, self.q.copy()))
         return self.check_state(stamp_ns)
 
+    def _between_ok(self, q1: np.ndarray, q2: np.ndarray, dt: float, st: SceneState, stamp_ns: int) -> bool:
+        """The step from ``q1`` to ``q2`` (``dt`` s): certified for any motion within the
+        velocity limits, else its straight line certified and the gap counted."""
+        cert = self._certifier
+        if cert is None:  # a model the certifier cannot bound: the sampled line
+            res = self.check_resolution
+            return float(np.max(np.abs(q2 - q1))) <= res or self.checker.check_path(
+                np.stack([q1, q2]), resolution=res
+            ).ok
+        if dt > 0:
+            gap = cert.certify_gap(q1, q2, dt, self._vlim_full * self.velocity_tolerance, st)
+            if gap.certified:
+                self._in_gap = False
+                return True
+        else:
+            gap = None
+        line = cert.certify_path(np.stack([q1, q2]), st)
+        if not line.ok:
+            self._line_violation = [f"between states: {line.violation}"]
+            return False
+        self.stats.uncertified_gaps += 1
+        if not self._in_gap:
+            self._in_gap = True
+            self.stats.gap_episodes += 1
+            pairs = "" if gap is None else ", ".join(f"{a} <-> {b}" for a, b in gap.pairs[:3])
+            need = "" if gap is None or gap.needed_dt is None else f" (certifiable up to {gap.needed_dt * 1e3:.3g} ms)"
+            self.out.log(
+                "warning",
+                f"uncertified gap at t = {self._t(stamp_ns):.4f} s: {dt * 1e3:.3g} ms between states is too long to "
+                f"prove no collision near {pairs}{need}; its straight line is collision-free (reported once per run)",
+            )
+        return True
+
     def _violations(self, q: np.ndarray, st: SceneState, prev) -> list[str]:
-        """Name what is wrong with an invalid state (or the line to it from ``prev``)."""
+        """Name what is wrong with an invalid state (or the motion to it from ``prev``)."""
         sc = self.checker.check(q, st)
         if sc.ok and prev is not None:
-            sc = self.checker.check_path(np.stack([prev[1], q]), resolution=self.check_resolution)
-            sc.violations = [f"between states: {v}" for v in sc.violations]
+            viol, self._line_violation = self._line_violation, []
+            if viol:
+                return viol
         return sc.violations or ["invalid state (no violation named on re-check)"]
 
     def check_state(self, stamp_ns: int) -> bool:
@@ -312,17 +364,8 @@ class Monitor:
             self.velocity_tolerance,
         )
         ok = not step and self.checker.is_valid(q, st)
-        resolution = self.check_resolution
-        if (
-            ok
-            and prev is not None
-            and prev[2] is st
-            and np.isfinite(prev[1]).all()
-            and float(np.max(np.abs(q - prev[1]))) > resolution
-        ):
-            # the straight line from the previous state, not only the states themselves
-            # (a step within the resolution has no states to check between its ends)
-            ok = self.checker.check_path(np.stack([prev[1], q]), resolution=resolution).ok
+        if ok and prev is not None and prev[2] is st and np.isfinite(prev[1]).all() and not np.array_equal(prev[1], q):
+            ok = self._between_ok(prev[1], q, (stamp_ns - prev[0]) * 1e-9, st, stamp_ns)
         if ok:
             self._in_violation = None
         else:

@@ -1,0 +1,238 @@
+"""Certified motions: collision-free between samples is proven, and a graze thinner than any
+sampling is found, with its pair, where it starts and how deep it goes.
+
+The obstacles are built here around the Panda's own geometry: the robot vertex farthest
+from ``panda_joint1``'s axis (on ``panda_link6``) sweeps a circle when joint 1 turns, and
+a 1 mm sphere (or a 0.5 mm plate) is put where that circle clips it by 0.1 mm, at an
+angle between two samples of a 0.01 rad check.  Ground truth is sampling every 1e-5 rad.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pinocchio as pin
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from tmkit_planner.checker import Checker, MotionCertifier, check_plan
+from tmkit_planner.interp import Interpolation
+from tmkit_planner.planfile import MotionPlan, Plan
+from tmkit_planner.scene import load_scene
+from tmkit_planner.scene.args import resolve_scene
+
+SWEEP = 0.2  # rad of panda_joint1 in the sweeps
+
+
+@pytest.fixture(scope="module")
+def panda():
+    return load_scene("panda_blocks")
+
+
+def _outer_vertex(scene):
+    """(radius about joint 1's axis, height) of the robot vertex farthest from that axis at the start."""
+    ch = Checker(scene)
+    gm, gd = ch.geometry_model, ch.geometry_data
+    pin.updateGeometryPlacements(ch.model, ch.data, gm, gd, scene.start_q)
+    best = (0.0, 0.0, 0.0)
+    for g in range(scene.n_robot_geometries):
+        geom = gm.geometryObjects[g].geometry
+        if not hasattr(geom, "vertices"):
+            continue
+        M = gd.oMg[g]
+        W = np.asarray(geom.vertices()) @ np.asarray(M.rotation).T + np.asarray(M.translation)
+        r = np.hypot(W[:, 0], W[:, 1])
+        i = int(np.argmax(r))
+        if r[i] > best[0]:
+            best = (float(r[i]), float(W[i, 2]), float(math.atan2(W[i, 1], W[i, 0])))
+    return best
+
+
+def _scene_with(tmp_path, frame_yaml: str):
+    text = resolve_scene("panda_blocks").read_text()
+    text = text.replace("allowed_collisions:", frame_yaml + "allowed_collisions:")
+    path = tmp_path / "obstacle.yaml"
+    path.write_text(text)
+    return load_scene(path)
+
+
+@pytest.fixture(scope="module")
+def pin_scene(panda, tmp_path_factory):
+    """A 1 mm sphere clipped 0.1 mm deep by the outer vertex, 0.1053 rad into the sweep."""
+    R, z, theta = _outer_vertex(panda)
+    rad, depth, ang = 0.0005, 0.0001, theta + 0.1053
+    c = ((R + rad - depth) * math.cos(ang), (R + rad - depth) * math.sin(ang), z)
+    frame = (
+        "  - name: pin\n    parent: world\n"
+        f"    pose: {{translation: [{c[0]!r}, {c[1]!r}, {c[2]!r}]}}\n"
+        f"    geometry: {{type: sphere, radius: {rad}}}\n"
+    )
+    return _scene_with(tmp_path_factory.mktemp("pin"), frame)
+
+
+@pytest.fixture(scope="module")
+def plate_scene(panda, tmp_path_factory):
+    """A 0.5 mm thick radial plate that the outer vertex enters by 0.1 mm, between samples."""
+    R, z, theta = _outer_vertex(panda)
+    ang = theta + 0.1047
+    h = 0.02  # the plate's radial extent; its inner edge 0.1 mm inside the vertex's circle
+    r_mid = R - 0.0001 + h / 2
+    c = (r_mid * math.cos(ang), r_mid * math.sin(ang), z)
+    qz, qw = math.sin(ang / 2), math.cos(ang / 2)
+    frame = (
+        "  - name: plate\n    parent: world\n"
+        f"    pose: {{translation: [{c[0]!r}, {c[1]!r}, {c[2]!r}], quaternion: [0.0, 0.0, {qz!r}, {qw!r}]}}\n"
+        f"    geometry: {{type: box, size: [{h}, 0.0005, 0.02]}}\n"
+    )
+    return _scene_with(tmp_path_factory.mktemp("plate"), frame)
+
+
+def _sweep(scene):
+    a = scene.start_q.copy()
+    b = a.copy()
+    b[scene.joint_index("panda_joint1")] += SWEEP
+    return a, b
+
+
+def _ground_truth(checker, a, b, step=1e-5):
+    """Fractions of the straight line a -> b where a state collides (sampled every ``step`` rad)."""
+    n = int(math.ceil(float(np.max(np.abs(b - a))) / step)) + 1
+    t = np.linspace(0.0, 1.0, n)
+    Q = a[None, :] + t[:, None] * (b - a)[None, :]
+    Q[-1] = b  # exactly the end (a rounding past a joint limit is not a collision)
+    ok = checker.states_valid(Q)
+    return t[~ok]
+
+
+@pytest.mark.parametrize("which", ["pin_scene", "plate_scene"])
+def test_a_graze_between_samples_passes_sampling_and_is_caught_certified(which, request):
+    scene = request.getfixturevalue(which)
+    ch = Checker(scene)
+    a, b = _sweep(scene)
+    bad = _ground_truth(ch, a, b)
+    assert bad.size, "the obstacle must really be hit"
+    assert (bad.max() - bad.min()) * SWEEP < 0.01  # the window is thinner than the 0.01 rad sampling
+    assert ch.check_path(np.stack([a, b]), resolution=0.01).ok  # sampling steps over it
+    cert = MotionCertifier(ch).certify_path(np.stack([a, b]))
+    assert not cert.ok
+    obstacle = "pin" if which == "pin_scene" else "plate"
+    assert set(cert.pair) == {"panda_link6", obstacle}
+    # the first colliding parameter: never after the true window starts, and at most about
+    # 1 mm of the vertex's travel before it (the bodies are within FLOOR there)
+    assert bad.min() - 0.015 <= cert.fraction <= bad.min() + 1e-9
+    assert 0.05e-3 <= cert.depth <= 0.15e-3  # 0.1 mm deep, found on the walk after it
+    # tmkit check's plan check says so, naming op, segment and pair
+    plan = Plan([MotionPlan(scene.joint_names, np.stack([a, b]))])
+    rep = check_plan(scene, plan)
+    assert not rep.ok and rep.certified and rep.op_index == 0 and rep.waypoint_index == 0
+    assert rep.violations[0].startswith(f"collision panda_link6 <-> {obstacle} (depth 0.")
+    assert rep.collision_pair == cert.pair and rep.depth == pytest.approx(cert.depth)
+    assert "0.0001 of the way" not in rep.summary()  # the fraction is given to 6 places
+    assert f"op 0, waypoint 0 + {rep.parameter:.6f}" in rep.summary()
+
+
+@pytest.mark.parametrize("kind", ["linear", "cubic", "quintic"])
+def test_each_interpolation_rule_is_certified_along_its_own_curve(pin_scene, panda, kind):
+    """The same sweep, timed by each of ros2_control's rules: through the pin it is refused,
+    away from it (in the scene without the pin) it is certified with a clearance."""
+    names = ("panda_joint1",)
+    j1 = panda.joint_index("panda_joint1")
+    q0 = panda.start_q[j1]
+    w = np.array([[q0], [q0 + SWEEP / 2], [q0 + SWEEP]])
+    t = np.array([0.0, 1.0, 2.0])
+    v = None if kind == "linear" else np.array([[0.0], [SWEEP / 2], [0.0]])
+    acc = np.zeros_like(w) if kind == "quintic" else None
+    it = Interpolation(t, w, v, acc)
+    assert it.kind == kind
+    hit = MotionCertifier(Checker(pin_scene)).certify_interpolation(it, names, pin_scene.start_q)
+    assert not hit.ok and set(hit.pair) == {"panda_link6", "pin"} and hit.segment == 1
+    free = MotionCertifier(Checker(panda)).certify_interpolation(it, names, panda.start_q)
+    assert free.ok and free.min_clearance is not None and free.min_clearance > 0
+    # the same as a timed plan motion, through the plan check
+    rep = check_plan(pin_scene, Plan([MotionPlan(names, w, t, v, acc)]))
+    assert not rep.ok and rep.op_index == 0 and rep.waypoint_index == 1
+
+
+def test_an_overshoot_past_a_joint_limit_between_points_is_refused(panda):
+    """A cubic between two points inside the limits can leave them: refused, named."""
+    names = ("panda_joint4",)
+    j4 = panda.joint_index("panda_joint4")
+    hi = panda.upper[j4]
+    w = np.array([[hi - 0.01], [hi - 0.01]])
+    it = Interpolation(np.array([0.0, 1.0]), w, np.array([[1.0], [-1.0]]))
+    cert = MotionCertifier(Checker(panda)).certify_interpolation(it, names, panda.start_q)
+    assert not cert.ok and cert.limit is not None and "panda_joint4 above upper limit" in cert.limit
+    assert 0 < cert.fraction < 1
+
+
+def test_contacts_by_design_pass(panda):
+    """Lifting a block off the one below, setting it down within the contact tolerance,
+    and a planned Sussman plan (grasps, stacking) are certified."""
+    from pathlib import Path
+
+    from tmkit_planner import planfile
+
+    data = Path(__file__).resolve().parents[2] / "tmkit_executor" / "test" / "data" / "sussman_planned.tmp"
+    rep = check_plan(panda, planfile.parse_file(data))
+    assert rep.ok and rep.certified, rep.summary()
+    assert rep.min_distance is not None and rep.min_distance >= 0
+    assert rep.clearance_at is not None and rep.summary().startswith("plan valid: ")
+    assert "certified collision-free between their waypoints" in rep.summary()
+
+
+def test_a_pair_touching_at_an_end_is_certified_on_the_rest(pin_scene):
+    """A motion that starts touching the pin (within the floor, not into it) and moves away."""
+    ch = Checker(pin_scene)
+    cert = MotionCertifier(ch)
+    a, b = _sweep(pin_scene)
+    bad = _ground_truth(ch, a, b, step=1e-6)
+    # the last free state before the window, then back out the way it came
+    t_touch = bad.min() - 2e-6
+    q_touch = a + t_touch * (b - a)
+    assert ch.is_valid(q_touch)
+    res = cert.certify_path(np.stack([q_touch, a]))
+    assert res.ok, res.message
+
+
+def test_the_gap_between_received_states_is_certified_or_said_to_be_too_long(panda):
+    """Two states 2 ms apart far from everything are certified for any motion within the
+    velocity limits; the same two states 2 s apart are not (the arm could have gone far),
+    which is a gap, not a collision."""
+    from tmkit_planner.limits import joint_limits
+
+    ch = Checker(panda)
+    cert = MotionCertifier(ch)
+    v = joint_limits(panda, panda.joint_names).velocity
+    a, b = _sweep(panda)
+    q1 = a
+    q2 = a + 0.001 * (b - a)
+    assert cert.certify_gap(q1, q2, 0.002, v).certified
+    far = cert.certify_gap(q1, q2, 2.0, v)
+    assert not far.certified and far.pairs and far.needed_dt is not None and 0.002 < far.needed_dt < 2.0
+
+
+@settings(max_examples=12)
+@given(
+    seed=st.integers(0, 10_000),
+    length=st.floats(0.05, 0.6),
+)
+def test_certified_valid_implies_no_collision_at_fine_sampling(panda, seed, length):
+    """Random straight motions from random valid states of panda_blocks: whenever the
+    certifier says collision-free, sampling every 1e-5 rad finds no collision."""
+    ch = Checker(panda)
+    cert = MotionCertifier(ch)
+    rng = np.random.default_rng(seed)
+    for _ in range(50):
+        a = panda.random_q(rng)
+        if ch.is_valid(a):
+            break
+    else:
+        return
+    d = rng.normal(size=panda.nq)
+    d[[panda.joint_index("panda_finger_joint1"), panda.joint_index("panda_finger_joint2")]] = 0.0
+    b = np.clip(a + length * d / np.max(np.abs(d)), panda.lower, panda.upper)
+    res = cert.certify_path(np.stack([a, b]))
+    if res.ok:
+        assert _ground_truth(ch, a, b).size == 0
