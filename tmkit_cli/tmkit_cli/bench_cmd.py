@@ -115,6 +115,19 @@ def bench_motion(as_json: bool, queries: int, seed: int) -> None:
 MOTION_PLANNERS = ("RRTConnect", "LBKPIECE1")
 
 
+@bench.command("certify")
+@click.option("--json", "as_json", is_flag=True, help="Print one JSON object.")
+@click.option("--random", "n_random", default=200, show_default=True, help="Random straight motions on panda_blocks.")
+@click.option("--queries", default=30, show_default=True, help="Motion-planning queries for planning_ratio.")
+@click.option("--seed", default=0, show_default=True)
+def bench_certify(as_json: bool, n_random: int, queries: int, seed: int) -> None:
+    """Certified motion checks against 0.01/0.002/0.0002 rad sampling: seconds and misses
+    (collisions that 1e-5 rad sampling finds and a method passes), the Sussman plan's
+    certification time, and planning time with each validator."""
+    result = _runner("tmkit_planner.bench.certify")(n_random=n_random, seed=seed, queries=queries)
+    emit("certify", result, as_json)
+
+
 @bench.command("task")
 @click.option("--json", "as_json", is_flag=True, help="Print one JSON object.")
 @click.option("--sizes", default="4-20", show_default=True, help="Numbers of blocks: ranges and lists, e.g. 4-20,30.")
@@ -215,6 +228,7 @@ def bench_cli(as_json: bool, runs: int) -> None:
 ALL: dict[str, tuple[str, dict]] = {
     "planfile": ("tmkit_planner.bench.planfile", {}),
     "check": ("tmkit_planner.bench.check", {}),
+    "certify": ("tmkit_planner.bench.certify", {}),
     "motion": ("tmkit_planner.bench.motion", {"planners": ("RRTConnect", "LBKPIECE1"), "verbose": False}),
     "task": ("tmkit_planner.bench.task", {"sizes": tuple(range(4, 21)), "timeout": 60.0}),
     "tamp": ("tmkit_planner.bench.tamp", {}),

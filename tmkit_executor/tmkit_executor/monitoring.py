@@ -3,8 +3,9 @@
 A :class:`Monitor` keeps its own configuration and :class:`~tmkit_planner.scene.SceneState`
 (applying each reparent with its own forward kinematics) and checks every state it is
 given with Pinocchio and coal (:meth:`Checker.is_valid`, then :meth:`Checker.check` to
-name the violation), the motion between consecutive states, and the joint velocities implied by consecutive stamps (URDF limits times
-``velocity_tolerance``; non-finite values are violations too).
+name the violation), the motion between consecutive states, and the joint velocities
+implied by consecutive stamps (URDF limits times ``velocity_tolerance``; non-finite
+values are violations too).
 
 * Between two received states the robot may have moved anywhere the joint velocity
   limits (times ``velocity_tolerance``) allow: the step is *certified* when, for every
@@ -313,9 +314,9 @@ class Monitor:
         cert = self._certifier
         if cert is None:  # a model the certifier cannot bound: the sampled line
             res = self.check_resolution
-            return float(np.max(np.abs(q2 - q1))) <= res or self.checker.check_path(
-                np.stack([q1, q2]), resolution=res
-            ).ok
+            return (
+                float(np.max(np.abs(q2 - q1))) <= res or self.checker.check_path(np.stack([q1, q2]), resolution=res).ok
+            )
         if dt > 0:
             gap = cert.certify_gap(q1, q2, dt, self._vlim_full * self.velocity_tolerance, st)
             if gap.certified:

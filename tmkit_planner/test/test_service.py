@@ -10,8 +10,8 @@ from tmkit_planner.planstart import start_header
 from tmkit_planner.scene import resolve_scene
 from tmkit_planner.semantics_loader import load_semantics
 from tmkit_planner.service import PlanningService, PlanRequest
-from tmkit_planner.timeplan import streamed_path_violation
 from tmkit_planner.tamp import TampOptions
+from tmkit_planner.timeplan import streamed_path_violation
 from tmkit_planner.world import WorldState
 
 DATA = Path(__file__).parent / "data"
@@ -118,6 +118,7 @@ def test_a_coarse_resolution_still_gives_a_certified_trajectory():
     assert not [kind for kind, _ in events if kind == "replan"]
     assert streamed_path_violation(svc.scene(""), ans.result.plan, start_q=start) is None
     assert svc.options.seed == 0  # the service's own options are not changed by a request
+
 
 def test_planning_can_be_canceled(service):
     ans = service.plan(PlanRequest(goal=GOAL), cancel=lambda: True)

@@ -198,7 +198,7 @@ class Interpolation:
         tau = T[:, None] * x[None, :]  # (n, pieces + 1)
 
         def vel(t):  # t (n, m) -> |velocity| (n, m, k)
-            acc = np.zeros(t.shape + (k,))
+            acc = np.zeros((*t.shape, k))
             for i in range(4, -1, -1):
                 acc = acc * t[..., None] + d[:, i][:, None, :]
             return np.abs(acc)

@@ -61,7 +61,9 @@ def time_certified(
         j = int(cert.segment or 0)
         new = {j, j + 1} - stops
         if not new:
-            raise TimingError(f"segment {j} -> {j + 1} is not collision-free even as the straight line: {cert.violation}")
+            raise TimingError(
+                f"segment {j} -> {j + 1} is not collision-free even as the straight line: {cert.violation}"
+            )
         stops |= new
     raise TimingError("timing did not converge")  # pragma: no cover - each round adds stops
 
@@ -121,8 +123,10 @@ def streamed_path_violation(
     rep = check_plan_with(checker, plan, start=start_q, state=start_state, clearance="none")
     if rep.ok:
         return None
-    where = "" if rep.waypoint_index is None else (
-        f": between waypoints {rep.waypoint_index} and {rep.waypoint_index + 1} at {rep.parameter or 0.0:.6f}"
+    where = (
+        ""
+        if rep.waypoint_index is None
+        else (f": between waypoints {rep.waypoint_index} and {rep.waypoint_index + 1} at {rep.parameter or 0.0:.6f}")
     )
     op = "start" if rep.op_index is None else f"op {rep.op_index}"
     return f"{op}{where}: {'; '.join(rep.violations)}"

@@ -47,9 +47,9 @@ import numpy as np
 import pinocchio as pin
 
 from .. import bounds
-from .core import Checker
 from ..interp import Interpolation
 from ..scene.state import SceneState
+from .core import Checker
 
 __all__ = [
     "EXACT_BELOW",
@@ -485,7 +485,7 @@ class MotionCertifier:
         tab = self._prepare(state)
         W = np.asarray(states, dtype=np.float64)
         scene = self.scene
-        out = np.flatnonzero(((W < scene.lower) | (W > scene.upper)).any(axis=1))
+        out = np.flatnonzero(((scene.lower > W) | (scene.upper < W)).any(axis=1))
         if out.size:  # a polyline between waypoints within the limits stays within them
             i = int(out[0])
             seg, frac = i, 0.0
@@ -549,7 +549,9 @@ class MotionCertifier:
         ``q_before``: along ros2_control's interpolation when it is timed, along the
         straight lines between its waypoints when not."""
         if motion.times is not None and len(motion) > 1:
-            it = Interpolation(motion.times - motion.times[0], motion.waypoints, motion.velocities, motion.accelerations)
+            it = Interpolation(
+                motion.times - motion.times[0], motion.waypoints, motion.velocities, motion.accelerations
+            )
             return self.certify_interpolation(it, motion.variables, q_before, state)
         states = self.scene.motion_states(motion.variables, motion.waypoints, q_before)
         return self.certify_path(states, state)

@@ -252,10 +252,10 @@ def check_plan_with(
                 rep = report(False, i, cert.segment, cert.fraction, [cert.violation], cert.q)
                 rep.collision_pair, rep.depth = cert.pair, cert.depth
                 return rep
-            if cert.min_clearance is not None and cert.closest_pair is not None:
-                if cert_best is None or cert.min_clearance < cert_best[0]:
-                    seg, frac = cert.closest_at or (0, 0.0)
-                    cert_best = (cert.min_clearance, cert.closest_pair, (i, seg, frac))
+            mc_ = cert.min_clearance
+            if mc_ is not None and cert.closest_pair is not None and (cert_best is None or mc_ < cert_best[0]):
+                seg, frac = cert.closest_at or (0, 0.0)
+                cert_best = (mc_, cert.closest_pair, (i, seg, frac))
         else:
             mc = checker.check_motion(op, q, resolution=resolution, jump_tolerance=jump_tolerance, clearance=clearance)
             total += mc.states_checked

@@ -8,9 +8,9 @@ import numpy as np
 from ompl import geometric as og
 
 from .. import timing
-from ..timeplan import time_certified
 from ..planfile import MotionPlan
 from ..scene.state import SceneState
+from ..timeplan import time_certified
 from .results import MotionResult, PlanStats, path_length
 
 

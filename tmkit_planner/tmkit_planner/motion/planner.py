@@ -45,7 +45,10 @@ class MotionPlanner(PathProcessing):
     default :data:`timing.DEFAULT_ACCELERATION`/``DEFAULT_JERK``);
     ``speed_scale`` in (0, 1]; ``sample_period`` (s) of timed trajectories.
     ``ik_options``: see :class:`IKOptions`.  ``ompl_log_level``: OMPL's
-    (process-global) log level, warnings and errors by default.
+    (process-global) log level, warnings and errors by default.  ``certified``:
+    judge motions with :class:`~tmkit_planner.checker.MotionCertifier` (default);
+    False samples them every ``resolution`` instead (a benchmark baseline; also what
+    happens for models the certifier cannot bound).
     """
 
     def __init__(
@@ -65,6 +68,7 @@ class MotionPlanner(PathProcessing):
         sample_period: float = DEFAULT_SAMPLE_PERIOD,
         ik_options: IKOptions | None = None,
         ompl_log_level: Any = ou.LOG_WARN,
+        certified: bool = True,
     ):
         if not (resolution > 0 and math.isfinite(resolution)):
             raise ValueError(f"resolution must be a positive number, got {resolution!r}")
@@ -86,7 +90,7 @@ class MotionPlanner(PathProcessing):
         self.try_direct = try_direct
         self.sample_period = float(sample_period)
         # the one judge of a motion (None: a model it cannot bound; sampled at the resolution)
-        self.certifier = MotionCertifier.for_checker(self.checker)
+        self.certifier = MotionCertifier.for_checker(self.checker) if certified else None
         self.ik = IKSolver(scene, self.checker, options=ik_options)
         self.variables: tuple[str, ...] = tuple(scene.group)
         gj = scene.group_joints
