@@ -424,6 +424,7 @@ class Executor:
         Returns the plan's minimum clearance (None when it failed); raises :class:`Refusal`
         unless ``allow_unchecked``."""
         resolution = float(s.check_resolution)
+        # the start, the jumps between motions and the states after reparents ...
         pre = check_plan_with(
             self.checker,
             plan,
@@ -431,16 +432,19 @@ class Executor:
             state=st0,
             resolution=resolution,
             jump_tolerance=float(s.jump_tolerance),
-            clearance="waypoints",
+            clearance="none",
+            check_motions=False,
         )
         op_index, waypoint_index, violations = pre.op_index, pre.waypoint_index, pre.violations
         ok = pre.ok
-        if ok:  # the polyline is fine: now the interpolated path that is streamed
+        clearance = None
+        if ok:  # ... then every motion certified along the exact interpolation that is streamed
             along = check_schedule_path(schedule, self.checker, resolution)
+            clearance = along.min_clearance
             if not along.ok:
                 ok, op_index, waypoint_index, violations = False, along.op_index, along.waypoint_index, along.violations
         if ok:
-            return pre.min_distance
+            return clearance
         where = "start configuration" if op_index is None else f"op {op_index}"
         if waypoint_index is not None:
             where += f", waypoint {waypoint_index}"

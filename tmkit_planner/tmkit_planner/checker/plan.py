@@ -144,6 +144,7 @@ def check_plan_with(
     clearance: str = "waypoints",
     certify: bool = True,
     certifier: MotionCertifier | None = None,
+    check_motions: bool = True,
 ) -> CheckReport:
     """Walk ``plan`` from ``start`` (see :func:`start_configuration`) and ``state``
     (default: the scene's initial state) with ``checker``, applying reparents and
@@ -160,6 +161,9 @@ def check_plan_with(
     and ``clearance`` then apply only to the start and reparent states' clearance.
     ``certify=False``, or a model the certifier cannot bound, samples the motions at
     ``resolution`` instead (the documented fallback, not a proof).
+    ``check_motions=False`` checks the start, the jumps and the reparent states only
+    (for a caller that certifies the motions it will execute itself, as the executor
+    does on its schedule).
     """
     _check_clearance_mode(clearance)
     scene = checker.scene
@@ -242,7 +246,11 @@ def check_plan_with(
                 best = Clearance(sc.min_distance, sc.closest_pair)
             continue
         assert isinstance(op, MotionPlan)
-        if certifier is not None:
+        if not check_motions:
+            bad = checker.motion_start_violation(op, q, jump_tolerance)
+            if bad is not None:
+                return report(False, i, bad.waypoint_index, bad.parameter, bad.violations, bad.q_violation)
+        elif certifier is not None:
             bad = checker.motion_start_violation(op, q, jump_tolerance)
             if bad is not None:
                 return report(False, i, bad.waypoint_index, bad.parameter, bad.violations, bad.q_violation)
