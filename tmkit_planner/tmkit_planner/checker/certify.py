@@ -39,12 +39,13 @@ pre-check and the monitor's gap check all use it.
 from __future__ import annotations
 
 import math
-from collections.abc import Callable, Sequence
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
 import pinocchio as pin
+from numba import njit
 
 from .. import bounds
 from ..interp import Interpolation
@@ -237,32 +238,96 @@ def _joint_radii(model: pin.Model, covers: Sequence, joints: Sequence[int]) -> l
     return out
 
 
-class _Segment:
-    """One stretch of a motion, ``u`` in ``[0, U]``: ``position(u)`` (full configuration)
-    and ``rate`` (per coordinate, a bound of ``|dq/du|`` over the whole stretch).  It is
-    part ``[u0, u0 + U]`` of segment ``index`` (between points ``index`` and
-    ``index + 1``), whose length is ``total``."""
+class _Pieces:
+    """A continuous motion cut into pieces ``p``, each ``u`` in ``[0, U[p]]``: the full
+    configuration is the polynomial ``coef[p]`` (``(6, nq)``, ascending powers) at
+    ``tau = u0[p] + u``, and ``rate[p]`` bounds ``|dq/du|`` per coordinate on the piece.
+    Piece ``p`` is part of segment ``seg[p]`` (between points ``seg[p]`` and
+    ``seg[p] + 1``) of length ``total[p]``."""
 
-    __slots__ = ("U", "index", "position", "rate", "total", "u0")
+    __slots__ = ("U", "coef", "rate", "seg", "total", "u0")
 
-    def __init__(
-        self,
-        U: float,
-        position: Callable[[float], np.ndarray],
-        rate: np.ndarray,
-        index: int = 0,
-        u0: float = 0.0,
-        total: float | None = None,
-    ):
-        self.U = U
-        self.position = position
-        self.rate = rate
-        self.index = index
-        self.u0 = u0
-        self.total = U if total is None else total
+    def __init__(self, coef, u0, U, rate, seg, total):
+        self.coef = np.ascontiguousarray(coef, dtype=np.float64)
+        self.u0 = np.asarray(u0, dtype=np.float64)
+        self.U = np.asarray(U, dtype=np.float64)
+        self.rate = np.asarray(rate, dtype=np.float64)
+        self.seg = np.asarray(seg, dtype=np.int64)
+        self.total = np.asarray(total, dtype=np.float64)
 
-    def fraction(self, u: float) -> float:
-        return (self.u0 + u) / self.total if self.total > 0 else 0.0
+    def __len__(self) -> int:
+        return int(self.U.shape[0])
+
+    def position(self, p: int, u: float) -> np.ndarray:
+        out = np.empty(self.coef.shape[2])
+        _poly_q(self.coef, p, self.u0[p] + u, out)
+        return out
+
+    def fraction(self, p: int, u: float) -> float:
+        t = float(self.total[p])
+        return (float(self.u0[p]) + u) / t if t > 0 else 0.0
+
+
+def _line_pieces(W: np.ndarray) -> _Pieces:
+    """Straight lines between the rows of ``W`` (one row: the state itself)."""
+    W = np.asarray(W, dtype=np.float64)
+    if W.shape[0] == 1:
+        W = np.concatenate([W, W])
+    n, nq = W.shape[0] - 1, W.shape[1]
+    coef = np.zeros((n, 6, nq))
+    coef[:, 0] = W[:-1]
+    d = W[1:] - W[:-1]
+    coef[:, 1] = d
+    ones = np.ones(n)
+    return _Pieces(coef, np.zeros(n), ones, np.abs(d), np.arange(n), ones)
+
+
+@njit(cache=True, nogil=True)
+def _poly_q(coef, p, tau, out):  # pragma: no cover - compiled
+    """``out`` = the polynomial ``coef[p]`` at ``tau`` (Horner, every coordinate)."""
+    nq = coef.shape[2]
+    for j in range(nq):
+        acc = coef[p, 5, j]
+        for i in range(4, -1, -1):
+            acc = acc * tau + coef[p, i, j]
+        out[j] = acc
+
+
+@njit(cache=True, nogil=True)
+def _advance(p, u, g, keep, D, U, due):  # pragma: no cover - compiled
+    """Advance the walk from piece ``p``, offset ``u``, as far as every pair's window
+    allows (``g``: guaranteed distances, reduced in place by the travel bound ``D``).
+    Returns ``(p, u, found)``: ``found`` with ``due`` marking the pairs whose window
+    ends at ``(p, u)``; not found at the end of the motion."""
+    P, n = D.shape
+    while p < P:
+        h = np.inf
+        for k in range(n):
+            d = D[p, k]
+            if d > 0.0:
+                w = (g[k] - keep[k]) / d
+                if w < h:
+                    h = w
+        rem = U[p] - u
+        if h >= rem:
+            for k in range(n):
+                g[k] -= D[p, k] * rem
+            p += 1
+            u = 0.0
+            continue
+        if h < 0.0:
+            h = 0.0
+        u += h
+        thr = h * (1.0 + 1e-9) + 1e-15
+        for k in range(n):
+            d = D[p, k]
+            if d > 0.0:
+                due[k] = (g[k] - keep[k]) / d <= thr
+            else:
+                due[k] = False
+            g[k] -= d * h
+        return p, u, True
+    return p, 0.0, False
 
 
 class MotionCertifier:
@@ -337,14 +402,13 @@ class MotionCertifier:
 
     # ------------------------------------------------------------------ the walk
 
-    def _certify(self, tab: _Tables, segments: Sequence[_Segment], first_only: bool = False) -> Certificate:
-        """Walk ``segments`` (a continuous motion) with per-pair windows."""
+    def _certify(self, tab: _Tables, pc: _Pieces) -> Certificate:
+        """Walk the pieces of a continuous motion with per-pair windows."""
         n = len(tab.pairs)
         stats = [0, 0]
-        if n == 0 or not segments:
+        if n == 0 or len(pc) == 0:
             return Certificate(True, evaluations=0, exact=0)
         floor = self.floor
-        keep = np.zeros(n)  # the distance each window keeps (target)
         best = math.inf
         best_pair: int | None = None
         best_at: tuple[int, float] | None = None
@@ -353,67 +417,54 @@ class MotionCertifier:
         all_pairs = np.ones(n, dtype=bool)
 
         # the start: every pair, exactly where near
-        q0 = segments[0].position(0.0)
-        g, exact = self._evaluate(tab, q0, all_pairs, stats)
+        g, exact = self._evaluate(tab, pc.position(0, 0.0), all_pairs, stats)
         # pairs touching at the ends of the motion (by design: a grasp, a place) may touch
         # within the contact tolerance on this motion
-        q_end = segments[-1].position(segments[-1].U)
-        g_end, ex_end = self._evaluate(tab, q_end, all_pairs, stats)
+        last = len(pc) - 1
+        g_end, ex_end = self._evaluate(tab, pc.position(last, float(pc.U[last])), all_pairs, stats)
         touching = ((g <= floor) & (g >= 0) & exact) | ((g_end <= floor) & (g_end >= 0) & ex_end)
         touching &= ~tab.tolerant
-        offset_extra = np.where(touching, tab.tol, 0.0)
+        extra = np.where(touching, tab.tol, 0.0)
         if touching.any():
-            g = g + offset_extra
+            g = g + extra
             clear = clear & ~touching
         bad = np.flatnonzero(g <= floor)
         if bad.size:
-            return self._collision(tab, segments, 0, 0.0, int(bad[0]), offset_extra, stats)
+            return self._collision(tab, pc, 0, 0.0, int(bad[0]), extra, stats)
         if exact.any():
             measured = min(measured, float(np.min(np.where(exact & clear, g, math.inf))))
-        keep[:] = np.maximum(0.5 * floor, KEEP_FRACTION * g)
-
-        for si, seg in enumerate(segments):
-            D = tab.W @ seg.rate  # m per unit u, every pair
-            U = seg.U
-            u = 0.0
-            moving = D > 0
-            if not moving.any():
-                continue
-            while u < U:
-                with np.errstate(divide="ignore", invalid="ignore"):
-                    window = np.where(moving, (g - keep) / D, math.inf)
-                h = float(window.min())
-                if u + h >= U:
-                    g = g - D * (U - u)
-                    break
-                h = max(h, 0.0)
-                u += h
-                g = g - D * h
-                due = moving & (window <= h * (1 + 1e-9) + 1e-15)
-                # the pairs reaching their kept distance: their lowest proven distance
-                lows = np.flatnonzero(due & clear)
-                if lows.size:
-                    k = int(lows[np.argmin(g[lows])])
-                    if g[k] < best:
-                        best, best_pair, best_at = float(g[k]), k, (seg.index, seg.fraction(u))
-                q = seg.position(u)
-                lb, ex = self._evaluate(tab, q, due, stats)
-                lb = lb + offset_extra
-                hit = np.flatnonzero(due & ex & (lb <= floor))
-                if hit.size:
-                    return self._collision(tab, segments, si, u, int(hit[0]), offset_extra, stats)
-                if (ex & clear).any():
-                    measured = min(measured, float(np.min(np.where(ex & clear, lb - offset_extra, math.inf))))
-                g = np.where(due, lb, np.maximum(g, lb))
-                keep = np.where(due, np.maximum(0.5 * floor, KEEP_FRACTION * lb), keep)
-                if first_only and stats[0] > 1_000_000:  # pragma: no cover - runaway guard
-                    break
+        keep = np.maximum(0.5 * floor, KEEP_FRACTION * g)
+        D = np.ascontiguousarray(pc.rate @ tab.W.T)  # (pieces, pairs): m per unit u
+        g = np.ascontiguousarray(g)
+        due = np.zeros(n, dtype=np.bool_)
+        p, u = 0, 0.0
+        while True:
+            p, u, found = _advance(p, u, g, keep, D, pc.U, due)
+            if not found:
+                break
+            # the pairs reaching their kept distance: their lowest proven distance
+            lows = np.flatnonzero(due & clear)
+            if lows.size:
+                k = int(lows[np.argmin(g[lows])])
+                if g[k] < best:
+                    best, best_pair, best_at = float(g[k]), k, (int(pc.seg[p]), pc.fraction(p, u))
+            lb, ex = self._evaluate(tab, pc.position(p, u), due, stats)
+            lb += extra
+            hit = np.flatnonzero(due & ex & (lb <= floor))
+            if hit.size:
+                return self._collision(tab, pc, p, u, int(hit[0]), extra, stats)
+            if ex.any():
+                m = ex & clear
+                if m.any():
+                    measured = min(measured, float(np.min(lb[m] - extra[m])))
+            np.copyto(g, np.where(due, lb, np.maximum(g, lb)))
+            keep = np.where(due, np.maximum(0.5 * floor, KEEP_FRACTION * lb), keep)
         # the end of the motion: what is left of every window
         ends = np.flatnonzero(clear)
         if ends.size:
             k = int(ends[np.argmin(g[ends])])
             if g[k] < best:
-                best, best_pair, best_at = float(g[k]), k, (segments[-1].index, 1.0)
+                best, best_pair, best_at = float(g[k]), k, (int(pc.seg[last]), 1.0)
         return Certificate(
             True,
             min_clearance=None if best_pair is None else best,
@@ -425,30 +476,27 @@ class MotionCertifier:
         )
 
     def _collision(
-        self, tab: _Tables, segments: Sequence[_Segment], si: int, u: float, i: int, extra: np.ndarray, stats: list
+        self, tab: _Tables, pc: _Pieces, p: int, u: float, i: int, extra: np.ndarray, stats: list
     ) -> Certificate:
-        """The certificate of a collision of pair ``i`` at ``u`` of segment ``si``, with the
+        """The certificate of a collision of pair ``i`` at ``u`` of piece ``p``, with the
         deepest penetration found on a short walk after it."""
-        seg = segments[si]
-        q = seg.position(u)
-        D = float(tab.W[i] @ seg.rate)
+        q = pc.position(p, u)
+        D = float(tab.W[i] @ pc.rate[p])
         self._place(q)
-        d0 = self._exact(tab, i)
-        depth = max(0.0, -(d0 + tab.offset[i] + extra[i]))
+        depth = max(0.0, -self._exact(tab, i))
         if D > 0:
             h = 1e-4 / D
             uu = u
             for _ in range(_DEPTH_STEPS):
                 uu += h
-                if uu > seg.U:
+                if uu > pc.U[p]:
                     break
-                self._place(seg.position(uu))
-                d = self._depth(tab, i)
-                depth = max(depth, d - tab.offset[i] - extra[i])
+                self._place(pc.position(p, uu))
+                depth = max(depth, self._depth(tab, i))
         return Certificate(
             False,
-            segment=seg.index,
-            fraction=seg.fraction(u),
+            segment=int(pc.seg[p]),
+            fraction=pc.fraction(p, u),
             pair=tab.names[i],
             depth=depth,
             q=q.copy(),
@@ -498,14 +546,13 @@ class MotionCertifier:
             return Certificate(
                 False, segment=seg, fraction=frac, limit="; ".join(scene.limit_violations(W[i])), q=W[i].copy()
             )
-        segs = [_line(W[i], W[i + 1], i) for i in range(W.shape[0] - 1)] or [_line(W[0], W[0])]
-        return self._certify(tab, segs)
+        return self._certify(tab, _line_pieces(W))
 
     def segment_valid(self, a: np.ndarray, b: np.ndarray) -> bool:
         """True when the straight line from ``a`` to ``b`` (full configurations) is
         certified collision-free in the checker's current state (the OMPL motion validator)."""
         tab = self._prepare(None)
-        return self._certify(tab, [_line(a, b)], first_only=True).ok
+        return self._certify(tab, _line_pieces(np.stack([a, b]))).ok
 
     def certify_interpolation(
         self,
@@ -523,26 +570,13 @@ class MotionCertifier:
         idx = scene.variable_indices(variables)
         base = scene.check_q(q_base).copy()
         mimics = [m for m in scene.mimics if m.index not in set(idx.tolist())]
-        segs: list[_Segment] = []
         over = _limit_overshoot(it, scene, idx, variables)
         if over is not None:
             return over
         if it.n_segments == 0:
             q = scene.motion_states(variables, it.positions[:1], base)[0]
-            return self._certify(tab, [_line(q, q)])
-        for j in range(it.n_segments):
-            T = it.segment_duration(j)
-            pieces = 1 if it.kind == "linear" else POLY_PIECES
-            speeds = it.speed_max(j, pieces)
-            position = _poly_position(it, j, idx, base, mimics)
-            for p in range(pieces):
-                rate = np.zeros(scene.nq)
-                rate[idx] = speeds[p]
-                for m in mimics:
-                    rate[m.index] = abs(m.multiplier) * rate[m.master]
-                u0 = T * p / pieces
-                segs.append(_Segment(T / pieces, _shifted(position, u0), rate, j, u0, T))
-        return self._certify(tab, segs)
+            return self._certify(tab, _line_pieces(q[None, :]))
+        return self._certify(tab, _poly_pieces(it, idx, base, mimics, scene.nq))
 
     def certify_motion(self, motion: Any, q_before: np.ndarray, state: SceneState | None = None) -> Certificate:
         """Certify one plan motion (a :class:`~tmkit_planner.planfile.MotionPlan`) from
@@ -586,40 +620,30 @@ class MotionCertifier:
         return GapCheck(False, tuple(tab.names[i] for i in short.tolist()), needed)
 
 
-def _line(a: np.ndarray, b: np.ndarray, index: int = 0) -> _Segment:
-    a = np.asarray(a, dtype=np.float64).copy()
-    d = np.asarray(b, dtype=np.float64) - a
-    b = a + d
-
-    def position(u: float) -> np.ndarray:
-        return b.copy() if u >= 1.0 else a + u * d
-
-    return _Segment(1.0, position, np.abs(d), index)
-
-
-def _shifted(position: Callable[[float], np.ndarray], u0: float) -> Callable[[float], np.ndarray]:
-    return lambda u: position(u0 + u)
-
-
-def _poly_position(it: Interpolation, j: int, idx: np.ndarray, base: np.ndarray, mimics: list) -> Callable:
-    c = it.coefficients(j)
-    t_end = it.segment_duration(j)
-    p_end = it.positions[j + 1]
-    p_start = it.positions[j]
-
-    def position(tau: float) -> np.ndarray:
-        q = base.copy()
-        if tau <= 0.0:
-            q[idx] = p_start
-        elif tau >= t_end:
-            q[idx] = p_end
-        else:
-            q[idx] = c[0] + tau * (c[1] + tau * (c[2] + tau * (c[3] + tau * (c[4] + tau * c[5]))))
-        for m in mimics:
-            q[m.index] = m.multiplier * q[m.master] + m.offset
-        return q
-
-    return position
+def _poly_pieces(it: Interpolation, idx: np.ndarray, base: np.ndarray, mimics: list, nq: int) -> _Pieces:
+    """The segments of ``it`` as full-configuration polynomials, each cut into
+    :data:`POLY_PIECES` parts (one for linear segments) with exact speed bounds."""
+    n = it.n_segments
+    pieces = 1 if it.kind == "linear" else POLY_PIECES
+    seg_coef = np.zeros((n, 6, nq))
+    seg_coef[:, 0, :] = base
+    for j in range(n):
+        seg_coef[j][:, idx] = it.coefficients(j)
+    for m in mimics:
+        seg_coef[:, :, m.index] = m.multiplier * seg_coef[:, :, m.master]
+        seg_coef[:, 0, m.index] += m.offset
+    T = np.diff(it.times)
+    coef = np.repeat(seg_coef, pieces, axis=0)
+    part = np.tile(np.arange(pieces), n)
+    seg = np.repeat(np.arange(n), pieces)
+    U = T[seg] / pieces
+    u0 = part * U
+    rate = np.zeros((n * pieces, nq))
+    speeds = np.stack([it.speed_max(j, pieces) for j in range(n)])  # (n, pieces, k)
+    rate[:, idx] = speeds.reshape(n * pieces, -1)
+    for m in mimics:
+        rate[:, m.index] = abs(m.multiplier) * rate[:, m.master]
+    return _Pieces(coef, u0, U, rate, seg, T[seg])
 
 
 def _limit_overshoot(it: Interpolation, scene: Any, idx: np.ndarray, variables: Sequence[str]) -> Certificate | None:
