@@ -1,11 +1,11 @@
 """A planned trajectory whose finger clips a block for about 2 ms of a motion.
 
 The plan (``data/thin_graze.*``: geometry, its timing, the start world) came out of
-the planner for the third goal of the live loop (seed 5). Sampled every 0.002 rad
-the collision window (about 0.001 rad wide) falls between samples, so an executor
-at 500 Hz hit it at run time now and then and stopped mid-plan. The planner's
-re-check of the streamed interpolation therefore samples finer wherever the
-checker's bounding spheres cannot rule contact out.
+the planner for the third goal of the live loop (seed 5), when motions were still
+sampled. Sampled every 0.002 rad the collision window (about 0.001 rad wide) falls
+between samples, so an executor at 500 Hz hit it at run time now and then and stopped
+mid-plan. The certified check of the streamed interpolation finds it, naming the op
+and the pair.
 """
 
 from __future__ import annotations
