@@ -266,3 +266,24 @@ def test_lift_off_from_a_block_is_valid_whatever_was_checked_before(scene):
         in_order = Checker(scene, **checker_kind).states_valid(states, state)
         alone = [Checker(scene, **checker_kind).is_valid(s, state) for s in states]
         assert in_order.tolist() == alone == [True] * len(states)
+
+
+def test_speed_scale_slows_timed_motions_on_the_same_path(scene):
+    """A timed motion at speed scale 0.5 takes twice as long, through the same states
+    (times / s, velocities x s, accelerations x s^2)."""
+    names = ("panda_joint1",)
+    j1 = scene.joint_index("panda_joint1")
+    q0 = scene.start_q[j1]
+    w = np.array([[q0], [q0 + 0.1], [q0 + 0.2]])
+    v = np.array([[0.0], [0.1], [0.0]])
+    a = np.zeros_like(w)
+    plan = Plan([MotionPlan(names, w, times=[0.0, 1.0, 2.0], velocities=v, accelerations=a)])
+    full = build_schedule(scene, plan, rate=100.0)
+    half = build_schedule(scene, plan, rate=100.0, speed_scale=0.5)
+    assert full.duration == pytest.approx(2.0, abs=0.011) and half.duration == pytest.approx(4.0, abs=0.011)
+    m_full, m_half = full.motions[0].motion, half.motions[0].motion
+    assert np.allclose(m_half.times, 2.0 * m_full.times)
+    assert np.allclose(m_half.velocities, 0.5 * m_full.velocities)
+    # the state at scaled time 2t is the state at t
+    for k in (0, 37, 100, 150, 200):
+        assert np.allclose(half.positions[2 * k], full.positions[k], atol=1e-9)
