@@ -204,3 +204,24 @@ def test_the_list_of_seen_violations_is_bounded(mon):
     mon.stats.note([f"v{i}" for i in range(MAX_LISTED + 5)])
     mon.stats.note(["v0"])
     assert mon.stats.seen == [f"v{i}" for i in range(MAX_LISTED)]
+
+
+def test_a_step_too_long_to_certify_is_a_gap_not_a_collision(scene, mon):
+    """Near the table, states 2 s apart cannot be certified (the arm could have gone
+    anywhere the velocity limits allow): counted and warned about once per run, not a
+    violation; 2 ms apart far from everything they are certified."""
+    q0 = scene.start_q.copy()
+    q1 = q0.copy()
+    q1[0] += 0.001
+    assert _send(mon, q0, 1 * S) and _send(mon, q1, 1 * S + 2_000_000)
+    assert mon.stats.uncertified_gaps == 0
+    for k in range(3):
+        assert _send(mon, q1 if k % 2 else q0, (3 + 2 * k) * S) is True
+    assert mon.stats.violations == 0 and not mon.out_.reports
+    assert mon.stats.uncertified_gaps == 3 and mon.stats.gap_episodes == 1
+    warnings = [t for lvl, t in mon.out_.logs if lvl == "warning" and "uncertified gap" in t]
+    assert len(warnings) == 1 and "certifiable up to" in warnings[0]
+    assert "3 steps too long to certify (1 runs; not collisions)" in mon.stats.summary()
+    # a certified step ends the run: the next long gap is a new one
+    assert _send(mon, q1, 7 * S + 2_000_000) and mon.stats.uncertified_gaps == 3
+    assert _send(mon, q0, 12 * S) and mon.stats.gap_episodes == 2
