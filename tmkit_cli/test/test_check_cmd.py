@@ -20,8 +20,8 @@ def run(*args: str):
 def test_valid_plan_exits_0_with_summary():
     r = run(DATA / "panda_unstack_c.tmp", "--scene", "panda_blocks")
     assert r.exit_code == 0, r.output
-    assert "plan valid: 3 motions" in r.stdout
-    assert "states checked" in r.stdout and "minimum clearance 0.0" in r.stdout
+    assert "plan valid: 3 motions certified collision-free between their waypoints" in r.stdout
+    assert "configurations evaluated" in r.stdout and "certified clearance >= " in r.stdout
 
 
 def test_collision_exits_1_naming_op_waypoint_and_pair():
@@ -37,7 +37,7 @@ def test_limit_violation_and_json():
     d = json.loads(r.stdout)
     assert d["ok"] is False and d["op_index"] == 0 and d["waypoint_index"] == 0
     assert d["violations"][0].startswith("panda_joint4 above upper limit -0.0698")
-    assert d["states_checked"] > 1 and d["scene"] == "panda_blocks"
+    assert d["states_checked"] >= 1 and d["scene"] == "panda_blocks"
 
 
 def test_json_of_a_valid_plan():
@@ -46,8 +46,10 @@ def test_json_of_a_valid_plan():
     d = json.loads(r.stdout)
     assert d["ok"] is True and d["op_index"] is None and d["violations"] == []
     assert d["motions"] == 3 and d["resolution"] == 0.05 and d["min_distance"] > 0
+    assert d["certified"] is True and set(d["clearance_at"]) == {"op", "segment", "fraction"}
+    # certified, the resolution (the sampled fallback's) does not change the proof
     fine = json.loads(run(DATA / "panda_unstack_c.tmp", "-s", "panda_blocks", "--json").stdout)
-    assert fine["states_checked"] > d["states_checked"]
+    assert fine["states_checked"] == d["states_checked"] and fine["min_distance"] == d["min_distance"]
 
 
 def test_start_file(tmp_path):

@@ -45,7 +45,8 @@ def _read_plan(path: str) -> Plan:
     default=DEFAULT_RESOLUTION,
     show_default=True,
     callback=positive,
-    help="Maximum joint step between checked states (rad, or m for prismatic joints).",
+    help="Motions are certified collision-free between samples; this joint step (rad, or m) applies only to a "
+    "model that cannot be certified (the sampled fallback).",
 )
 @click.option(
     "--jump-tolerance",

@@ -95,7 +95,11 @@ class CheckReport:
                 if self.clearance_at is not None:
                     op, seg, frac = self.clearance_at
                     where = f" at op {op}, {frac:.3f} of the way from waypoint {seg} to {seg + 1}"
-                clear = "no pair to keep apart" if self.min_distance is None else f"clearance >= {md}{pair}{where}"
+                clear = (
+                    "no pair to keep apart"
+                    if self.min_distance is None
+                    else f"certified clearance >= {self.min_distance * 1e3:.3g} mm{pair}{where}"
+                )
                 return (
                     f"plan valid: {self.motions} motions certified collision-free between their waypoints "
                     f"({self.states_checked} configurations evaluated), {clear}"
@@ -110,7 +114,8 @@ class CheckReport:
             if self.parameter:
                 where += f" + {self.parameter:.6f} of the way to waypoint {self.waypoint_index + 1}"
         lines = [f"plan invalid at {where}:"] + [f"  {v}" for v in self.violations]
-        lines.append(f"({self.states_checked} states checked, {self.motions} motions before the violation)")
+        what = "configurations evaluated" if self.certified else "states checked"
+        lines.append(f"({self.states_checked} {what}, {self.motions} motions before the violation)")
         return "\n".join(lines)
 
 
