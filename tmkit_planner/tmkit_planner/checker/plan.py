@@ -222,6 +222,22 @@ def check_plan_with(
             final_state=st,
         )
 
+    def certified(op: MotionPlan, q: np.ndarray, st: SceneState, i: int) -> CheckReport | None:
+        """Certify one motion: None when certified (the clearance noted), else the report."""
+        nonlocal total, cert_best
+        assert certifier is not None
+        cert = certifier.certify_motion(op, q, st)
+        total += cert.evaluations
+        if not cert.ok:
+            rep = report(False, i, cert.segment, cert.fraction, [cert.violation], cert.q)
+            rep.collision_pair, rep.depth = cert.pair, cert.depth
+            return rep
+        mc_ = cert.min_clearance
+        if mc_ is not None and cert.closest_pair is not None and (cert_best is None or mc_ < cert_best[0]):
+            seg, frac = cert.closest_at or (0, 0.0)
+            cert_best = (mc_, cert.closest_pair, (i, seg, frac))
+        return None
+
     want = clearance != "none" and certifier is None
     sc = checker.check(q, distance=want)
     total += 1
@@ -251,24 +267,16 @@ def check_plan_with(
                 best = Clearance(sc.min_distance, sc.closest_pair)
             continue
         assert isinstance(op, MotionPlan)
+        if not check_motions or certifier is not None:
+            bad = checker.motion_start_violation(op, q, jump_tolerance)
+            if bad is not None:
+                return report(False, i, bad.waypoint_index, bad.parameter, bad.violations, bad.q_violation)
         if not check_motions:
-            bad = checker.motion_start_violation(op, q, jump_tolerance)
-            if bad is not None:
-                return report(False, i, bad.waypoint_index, bad.parameter, bad.violations, bad.q_violation)
+            pass
         elif certifier is not None:
-            bad = checker.motion_start_violation(op, q, jump_tolerance)
-            if bad is not None:
-                return report(False, i, bad.waypoint_index, bad.parameter, bad.violations, bad.q_violation)
-            cert = certifier.certify_motion(op, q, st)
-            total += cert.evaluations
-            if not cert.ok:
-                rep = report(False, i, cert.segment, cert.fraction, [cert.violation], cert.q)
-                rep.collision_pair, rep.depth = cert.pair, cert.depth
-                return rep
-            mc_ = cert.min_clearance
-            if mc_ is not None and cert.closest_pair is not None and (cert_best is None or mc_ < cert_best[0]):
-                seg, frac = cert.closest_at or (0, 0.0)
-                cert_best = (mc_, cert.closest_pair, (i, seg, frac))
+            failed = certified(op, q, st, i)
+            if failed is not None:
+                return failed
         else:
             mc = checker.check_motion(op, q, resolution=resolution, jump_tolerance=jump_tolerance, clearance=clearance)
             total += mc.states_checked
