@@ -9,7 +9,7 @@ from typing import Any
 
 import numpy as np
 
-from ..planfile import Action, MotionPlan, Plan, Reparent
+from ..planfile import MotionPlan, Plan, Reparent
 from ..scene.errors import ConfigurationError
 from ..scene.model import SceneModel
 from ..scene.state import SceneState
@@ -171,122 +171,128 @@ def check_plan_with(
     does on its schedule).
     """
     _check_clearance_mode(clearance)
-    scene = checker.scene
     if certifier is None and certify:
         certifier = MotionCertifier.for_checker(checker)
-    cert_best: tuple[float, tuple[str, str], tuple[int, int, float]] | None = None
-    q = start_configuration(scene, start)
-    st = scene.initial_state if state is None else state
-    checker.set_state(st)
-    n_motions = 0
-    total = 0
-    best = Clearance(math.inf, None)
+    run = _PlanCheck(checker, plan, certifier, resolution, jump_tolerance, clearance, check_motions)
+    return run.walk(start_configuration(checker.scene, start), checker.scene.initial_state if state is None else state)
+
+
+class _PlanCheck:
+    """One walk of :func:`check_plan_with`: its running counts and the first violation."""
+
+    def __init__(self, checker, plan, certifier, resolution, jump_tolerance, clearance, check_motions):
+        self.checker, self.plan, self.certifier = checker, plan, certifier
+        self.resolution, self.jump_tolerance, self.clearance = resolution, jump_tolerance, clearance
+        self.check_motions = check_motions
+        self.want = clearance != "none" and certifier is None  # state clearances (sampled mode only)
+        self.n_motions = 0
+        self.total = 0
+        self.best = Clearance(math.inf, None)
+        self.cert_best: tuple[float, tuple[str, str], tuple[int, int, float]] | None = None
+        self.q: np.ndarray = np.zeros(0)
+        self.st: SceneState | None = None
 
     def report(
-        ok: bool, op: int | None, wp: int | None, t: float | None, viol: list[str], qv: np.ndarray | None
+        self, ok: bool, op: int | None, wp: int | None, t: float | None, viol: list[str], qv: np.ndarray | None
     ) -> CheckReport:
-        md = best.distance if best.pair is not None else None
-        if certifier is not None:
-            return CheckReport(
-                ok=ok,
-                op_index=op,
-                waypoint_index=wp,
-                parameter=t,
-                violations=viol,
-                states_checked=total,
-                min_distance=None if cert_best is None else cert_best[0],
-                motions=n_motions,
-                closest_pair=None if cert_best is None else cert_best[1],
-                configuration=None if qv is None else scene.q_to_dict(qv),
-                ops=len(plan.ops),
-                resolution=resolution,
-                certified=True,
-                clearance_at=None if cert_best is None else cert_best[2],
-                final_q=q.copy(),
-                final_state=st,
-            )
+        scene = self.checker.scene
+        certified = self.certifier is not None
+        cb = self.cert_best
+        if certified:
+            md, pair, where = (None, None, None) if cb is None else cb
+        else:
+            md = self.best.distance if self.best.pair is not None else None
+            pair, where = self.best.pair, None
         return CheckReport(
             ok=ok,
             op_index=op,
             waypoint_index=wp,
             parameter=t,
             violations=viol,
-            states_checked=total,
+            states_checked=self.total,
             min_distance=md,
-            motions=n_motions,
-            closest_pair=best.pair,
+            motions=self.n_motions,
+            closest_pair=pair,
             configuration=None if qv is None else scene.q_to_dict(qv),
-            ops=len(plan.ops),
-            resolution=resolution,
-            final_q=q.copy(),
-            final_state=st,
+            ops=len(self.plan.ops),
+            resolution=self.resolution,
+            certified=certified,
+            clearance_at=where,
+            final_q=self.q.copy(),
+            final_state=self.st,
         )
 
-    def certified(op: MotionPlan, q: np.ndarray, st: SceneState, i: int) -> CheckReport | None:
-        """Certify one motion: None when certified (the clearance noted), else the report."""
-        nonlocal total, cert_best
-        assert certifier is not None
-        cert = certifier.certify_motion(op, q, st)
-        total += cert.evaluations
-        if not cert.ok:
-            rep = report(False, i, cert.segment, cert.fraction, [cert.violation], cert.q)
-            rep.collision_pair, rep.depth = cert.pair, cert.depth
-            return rep
-        mc_ = cert.min_clearance
-        if mc_ is not None and cert.closest_pair is not None and (cert_best is None or mc_ < cert_best[0]):
-            seg, frac = cert.closest_at or (0, 0.0)
-            cert_best = (mc_, cert.closest_pair, (i, seg, frac))
+    def _state(self, op: int | None, label: str) -> CheckReport | None:
+        """Check the current configuration in the current scene state."""
+        sc = self.checker.check(self.q, distance=self.want)
+        self.total += 1
+        if not sc.ok:
+            return self.report(False, op, None, None, [f"{label}: {v}" for v in sc.violations], self.q)
+        if sc.min_distance is not None and sc.closest_pair is not None and sc.min_distance < self.best.distance:
+            self.best = Clearance(sc.min_distance, sc.closest_pair)
         return None
 
-    want = clearance != "none" and certifier is None
-    sc = checker.check(q, distance=want)
-    total += 1
-    if not sc.ok:
-        return report(False, None, None, None, [f"start configuration: {v}" for v in sc.violations], q)
-    if sc.min_distance is not None and sc.closest_pair is not None:
-        best = Clearance(sc.min_distance, sc.closest_pair)
-    steps = walk(scene, plan, start_q=q, start_state=st, checker=checker)
-    while True:
-        try:
-            step = next(steps, None)
-        except WalkError as e:  # a reparent of an unknown or fixed frame, unknown motion variables
-            return report(False, e.op_index, None, None, [str(e.error if e.error is not None else e.message)], None)
-        if step is None:
-            break
-        i, op = step.index, step.op
-        if isinstance(op, Action):
-            continue
-        if isinstance(op, Reparent):
-            st = step.state_after
-            checker.set_state(st)
-            sc = checker.check(q, distance=want)
-            total += 1
-            if not sc.ok:
-                return report(False, i, None, None, [f"after reparent: {v}" for v in sc.violations], q)
-            if sc.min_distance is not None and sc.closest_pair is not None and sc.min_distance < best.distance:
-                best = Clearance(sc.min_distance, sc.closest_pair)
-            continue
-        assert isinstance(op, MotionPlan)
-        if not check_motions or certifier is not None:
-            bad = checker.motion_start_violation(op, q, jump_tolerance)
+    def _motion(self, i: int, op: MotionPlan) -> CheckReport | None:
+        checker, q = self.checker, self.q
+        if not self.check_motions or self.certifier is not None:
+            bad = checker.motion_start_violation(op, q, self.jump_tolerance)
             if bad is not None:
-                return report(False, i, bad.waypoint_index, bad.parameter, bad.violations, bad.q_violation)
-        if not check_motions:
-            pass
-        elif certifier is not None:
-            failed = certified(op, q, st, i)
-            if failed is not None:
-                return failed
-        else:
-            mc = checker.check_motion(op, q, resolution=resolution, jump_tolerance=jump_tolerance, clearance=clearance)
-            total += mc.states_checked
-            if mc.min_distance is not None and mc.closest_pair is not None and mc.min_distance < best.distance:
-                best = Clearance(mc.min_distance, mc.closest_pair)
-            if not mc.ok:
-                return report(False, i, mc.waypoint_index, mc.parameter, mc.violations, mc.q_violation)
-        n_motions += 1
-        q = step.q_after
-    return report(True, None, None, None, [], None)
+                return self.report(False, i, bad.waypoint_index, bad.parameter, bad.violations, bad.q_violation)
+        if not self.check_motions:
+            return None
+        if self.certifier is not None:
+            cert = self.certifier.certify_motion(op, q, self.st)
+            self.total += cert.evaluations
+            if not cert.ok:
+                rep = self.report(False, i, cert.segment, cert.fraction, [cert.violation], cert.q)
+                rep.collision_pair, rep.depth = cert.pair, cert.depth
+                return rep
+            m = cert.min_clearance
+            if m is not None and cert.closest_pair is not None and (self.cert_best is None or m < self.cert_best[0]):
+                seg, frac = cert.closest_at or (0, 0.0)
+                self.cert_best = (m, cert.closest_pair, (i, seg, frac))
+            return None
+        mc = checker.check_motion(
+            op, q, resolution=self.resolution, jump_tolerance=self.jump_tolerance, clearance=self.clearance
+        )
+        self.total += mc.states_checked
+        if mc.min_distance is not None and mc.closest_pair is not None and mc.min_distance < self.best.distance:
+            self.best = Clearance(mc.min_distance, mc.closest_pair)
+        if not mc.ok:
+            return self.report(False, i, mc.waypoint_index, mc.parameter, mc.violations, mc.q_violation)
+        return None
+
+    def walk(self, q: np.ndarray, st: SceneState) -> CheckReport:
+        checker = self.checker
+        self.q, self.st = q, st
+        checker.set_state(st)
+        bad = self._state(None, "start configuration")
+        if bad is not None:
+            bad.op_index = None
+            return bad
+        steps = walk(checker.scene, self.plan, start_q=q, start_state=st, checker=checker)
+        while True:
+            try:
+                step = next(steps, None)
+            except WalkError as e:  # a reparent of an unknown or fixed frame, unknown motion variables
+                msg = str(e.error if e.error is not None else e.message)
+                return self.report(False, e.op_index, None, None, [msg], None)
+            if step is None:
+                return self.report(True, None, None, None, [], None)
+            i, op = step.index, step.op
+            if isinstance(op, Reparent):
+                self.st = step.state_after
+                checker.set_state(self.st)
+                bad = self._state(i, "after reparent")
+            elif isinstance(op, MotionPlan):
+                bad = self._motion(i, op)
+                if bad is None:
+                    self.n_motions += 1
+                    self.q = step.q_after
+            else:
+                bad = None
+            if bad is not None:
+                return bad
 
 
 def check_plan(
