@@ -174,7 +174,8 @@ class BlocksSemantics(Semantics):
         ik = IKSolver(
             self.scene,
             self.checker,
-            options=IKOptions(attempts=12, timeout=0.3, position_tolerance=1e-4, orientation_tolerance=1e-3),
+            # bounded by attempts, not time: the same places are dropped on any machine load
+            options=IKOptions(attempts=12, timeout=None, position_tolerance=1e-4, orientation_tolerance=1e-3),
         )
         heights = [2 * object_top(self.checker, b, q0).half_height for b in self.blocks] or [0.05]
         h = max(heights)

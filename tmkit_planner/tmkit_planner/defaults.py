@@ -13,6 +13,7 @@ __all__ = [
     "MAX_TIMEOUT",
     "MIN_RESOLUTION",
     "MIN_SPEED_SCALE",
+    "MOTION_ITERATIONS",
     "MOTION_PLANNER",
     "MOTION_TIMEOUT",
     "RESOLUTION",
@@ -30,6 +31,8 @@ TIMEOUT = 60.0
 MAX_TIMEOUT = 600.0
 #: Time limit of one motion query of the motion layer, seconds.
 MOTION_TIMEOUT = 2.0
+#: Deterministic mode: OMPL iterations of one motion query (instead of MOTION_TIMEOUT).
+MOTION_ITERATIONS = 20_000
 #: Motion-layer seed (OMPL and IK); a request's negative seed means this one.
 SEED = 0
 #: Longest task plan (actions) the task planners search for.

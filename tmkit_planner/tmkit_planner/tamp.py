@@ -49,7 +49,7 @@ from .task.problems import check_problem_against_scene, make_problem
 from .task.smt import SmtPlanner
 from .timeplan import DEFAULT_MAX_STEP, time_plan
 
-__all__ = ["STATUSES", "TampOptions", "TampResult", "TampStats", "plan_tamp"]
+__all__ = ["STATUSES", "TampOptions", "TampResult", "TampSession", "TampStats", "plan_tamp"]
 
 #: Result statuses: success, or why there is no plan.
 STATUSES = ("success", "timeout", "infeasible", "unreachable", "invalid_request")
@@ -73,6 +73,10 @@ class TampOptions:
     # shortest); None: the SMT planner for small problems (at most
     # fd.AUTO_SMT_ACTIONS ground actions), Fast Downward for larger ones
     optimal: bool | None = None
+    # True: bound the motion layer by work, not wall time (OMPL iterations, IK attempts), so
+    # that the same request on the same world gives the same plan on any machine load; the
+    # timeout still bounds the call (reaching it is a timeout, never a different plan)
+    deterministic: bool = False
 
 
 @dataclass
@@ -161,7 +165,8 @@ class _Refiner:
         if remaining <= 0:
             return None, "time limit reached", "refinement"
         tm = time.perf_counter()
-        to = min(self.opts.motion_timeout, remaining)
+        # deterministic: the motion layer is bounded by iterations; the call's deadline is a hard stop
+        to = remaining if self.opts.deterministic else min(self.opts.motion_timeout, remaining)
         if step.configuration is not None:
             res = self.mp.plan_to_configuration(
                 q, np.asarray(step.configuration), state, timeout=to, seed=self.motion_seed
@@ -235,50 +240,128 @@ def plan_tamp(
     Every motion of the plan returned is certified collision-free between its
     samples along the interpolation a controller executes (the motion layer, the plan
     check and the timing all judge motions with :class:`checker.MotionCertifier`), so
-    no plan is ever re-planned for a graze.  ``options.timeout`` bounds the whole call.
+    no plan is ever re-planned for a graze.  ``options.timeout`` bounds the whole call,
+    set-up included.  A one-shot :class:`TampSession`; keep a session to plan many
+    goals on one scene.
     """
-    return _plan_once(
-        scene,
+    opts = replace(options or TampOptions())
+    deadline = time.monotonic() + opts.timeout
+    session = TampSession(scene, semantics=semantics, domain_text=domain_text, domain_filename=domain_filename)
+    return session.solve(
         goal=goal,
         problem_text=problem_text,
         goal_scene=goal_scene,
-        domain_text=domain_text,
-        semantics=semantics,
         start=start,
         start_state=start_state,
-        options=replace(options or TampOptions()),
+        options=opts,
         progress=progress,
         problem_filename=problem_filename,
-        domain_filename=domain_filename,
+        deadline=deadline,
     )
 
 
-def _plan_once(
-    scene: SceneModel,
-    *,
-    goal: str | None = None,
-    problem_text: str | None = None,
-    goal_scene: SceneModel | None = None,
-    domain_text: str | None = None,
-    semantics: SemanticsPlugin | str | None = None,
-    start: Any = None,
-    start_state: SceneState | None = None,
-    options: TampOptions | None = None,
-    progress: ProgressFn | None = None,
-    problem_filename: str = "<problem>",
-    domain_filename: str = "<domain>",
+class TampSession:
+    """What task-motion planning sets up once for one scene, semantics and domain: the
+    checker (and its certifier's tables per scene state), the motion planners (one per
+    set of motion options, OMPL set up once), the semantics and the parsed domain.
+
+    :meth:`solve` plans one goal; it builds only that goal's problem, grounding and task
+    planner, whose learned constraints hold for its whole loop.  A planner worker keeps
+    one session per scene and domain across requests.  Not thread-safe: one per thread.
+    """
+
+    def __init__(
+        self,
+        scene: SceneModel,
+        *,
+        semantics: SemanticsPlugin | str | None = None,
+        domain_text: str | None = None,
+        domain_filename: str = "<domain>",
+    ):
+        self.scene = scene
+        self.checker = Checker(scene)
+        self.semantics = (
+            semantics
+            if (semantics is not None and not isinstance(semantics, str))
+            else load_semantics(semantics, scene)
+        )
+        self.domain = parse_domain(domain_text if domain_text else self.semantics.domain_text(), domain_filename)
+        self._planners: dict[tuple, MotionPlanner] = {}
+
+    def motion_planner(self, opts: TampOptions) -> MotionPlanner:
+        """The session's motion planner for these options (built on first use)."""
+        key = (
+            opts.planner,
+            opts.resolution,
+            opts.motion_timeout,
+            opts.speed_scale,
+            opts.sample_period,
+            opts.deterministic,
+        )
+        mp = self._planners.get(key)
+        if mp is None:
+            mp = self._planners[key] = MotionPlanner(
+                self.scene,
+                self.checker,
+                planner=opts.planner,
+                resolution=opts.resolution,
+                timeout=opts.motion_timeout,
+                speed_scale=opts.speed_scale,
+                sample_period=opts.sample_period,
+                iterations=defaults.MOTION_ITERATIONS if opts.deterministic else None,
+            )
+        return mp
+
+    def solve(
+        self,
+        *,
+        goal: str | None = None,
+        problem_text: str | None = None,
+        goal_scene: SceneModel | None = None,
+        start: Any = None,
+        start_state: SceneState | None = None,
+        options: TampOptions | None = None,
+        progress: ProgressFn | None = None,
+        problem_filename: str = "<problem>",
+        deadline: float | None = None,
+    ) -> TampResult:
+        """Plan one goal (see :func:`plan_tamp`); ``deadline`` (``time.monotonic()``)
+        defaults to now plus ``options.timeout``."""
+        return _solve(
+            self,
+            goal,
+            problem_text,
+            goal_scene,
+            start,
+            start_state,
+            options or TampOptions(),
+            progress,
+            problem_filename,
+            deadline,
+        )
+
+
+def _solve(
+    session: TampSession,
+    goal: str | None,
+    problem_text: str | None,
+    goal_scene: SceneModel | None,
+    start: Any,
+    start_state: SceneState | None,
+    opts: TampOptions,
+    progress: ProgressFn | None,
+    problem_filename: str,
+    deadline: float | None,
 ) -> TampResult:
-    """The task-motion loop of :func:`plan_tamp`."""
-    opts = options or TampOptions()
+    """The task-motion loop of :meth:`TampSession.solve`."""
     t_start = time.perf_counter()
-    deadline = time.monotonic() + opts.timeout
+    deadline = time.monotonic() + opts.timeout if deadline is None else deadline
     stats = TampStats()
     emit = progress or (lambda kind, info: None)
 
-    checker = Checker(scene)
+    scene, checker, sem, dom = session.scene, session.checker, session.semantics, session.domain
     q0 = start_configuration(scene, start)
     state0 = scene.initial_state if start_state is None else start_state
-    sem = semantics if (semantics is not None and not isinstance(semantics, str)) else load_semantics(semantics, scene)
     world0 = World(scene, checker, q0, state0)
     bad = checker.check(q0, state0)
     if not bad.ok:
@@ -286,7 +369,6 @@ def _plan_once(
             False, "invalid_request", f"the start configuration is invalid: {'; '.join(bad.violations)}", stats=stats
         )
 
-    dom = parse_domain(domain_text if domain_text else sem.domain_text(), domain_filename)
     objects = sem.objects(world0)
     init = sem.initial_state(world0)
     gtext, gformula = _goal_text(sem, world0, dom, goal, problem_text, goal_scene, problem_filename)
@@ -304,15 +386,7 @@ def _plan_once(
         prob = ground(dom, objects, init, gformula, filename=problem_filename)
 
     smt = make_task_planner(prob, optimal=opts.optimal, max_horizon=opts.max_horizon)
-    mp = MotionPlanner(
-        scene,
-        checker,
-        planner=opts.planner,
-        resolution=opts.resolution,
-        timeout=opts.motion_timeout,
-        speed_scale=opts.speed_scale,
-        sample_period=opts.sample_period,
-    )
+    mp = session.motion_planner(opts)
     refiner = _Refiner(scene, checker, sem, mp, opts, deadline, stats, emit, opts.seed)
     cache: dict[tuple[str, ...], _Prefix] = {(): _Prefix([], q0.copy(), state0)}
     learned: list[str] = []

@@ -48,7 +48,10 @@ class MotionPlanner(PathProcessing):
     (process-global) log level, warnings and errors by default.  ``certified``:
     judge motions with :class:`~tmkit_planner.checker.MotionCertifier` (default);
     False samples them every ``resolution`` instead (a benchmark baseline; also what
-    happens for models the certifier cannot bound).
+    happens for models the certifier cannot bound).  ``iterations``: deterministic
+    mode: each OMPL query stops after this many planner iterations instead of at its
+    time limit (which remains a hard stop, reported as ``timeout``), and IK is bounded
+    by its attempts only, so that results do not depend on the machine's load.
     """
 
     def __init__(
@@ -69,6 +72,7 @@ class MotionPlanner(PathProcessing):
         ik_options: IKOptions | None = None,
         ompl_log_level: Any = ou.LOG_WARN,
         certified: bool = True,
+        iterations: int | None = None,
     ):
         if not (resolution > 0 and math.isfinite(resolution)):
             raise ValueError(f"resolution must be a positive number, got {resolution!r}")
@@ -91,6 +95,11 @@ class MotionPlanner(PathProcessing):
         self.sample_period = float(sample_period)
         # the one judge of a motion (None: a model it cannot bound; sampled at the resolution)
         self.certifier = MotionCertifier.for_checker(self.checker) if certified else None
+        if iterations is not None and iterations < 1:
+            raise ValueError(f"iterations must be >= 1, got {iterations!r}")
+        self.iterations = iterations
+        if ik_options is None and iterations is not None:
+            ik_options = IKOptions(timeout=None)  # attempts bound the work
         self.ik = IKSolver(scene, self.checker, options=ik_options)
         self.variables: tuple[str, ...] = tuple(scene.group)
         gj = scene.group_joints
@@ -193,6 +202,29 @@ class MotionPlanner(PathProcessing):
         return self.checker.all_valid(seg, order=_bisection_order(steps))
 
     # ------------------------------------------------------------------ helpers
+
+    def _solve(self, timeout: float) -> tuple[Any, float]:
+        """Run OMPL: until ``timeout`` s, or (deterministic) for ``iterations`` iterations
+        with the timeout as a hard stop; (status, the hard stop's ``time.monotonic()``)."""
+        hard = time.monotonic() + timeout
+        if self.iterations is None:
+            return self._ss.solve(timeout), hard
+        count = [0]
+        limit = self.iterations
+
+        def stop() -> bool:
+            count[0] += 1
+            return count[0] > limit or time.monotonic() > hard
+
+        return self._ss.solve(ob.PlannerTerminationCondition(stop)), hard
+
+    def _why_no_path(self, st: str, name: str, timeout: float, hard: float) -> tuple[str, str]:
+        """(reason, message) of a search that found no exact path."""
+        if self.iterations is not None and time.monotonic() <= hard:
+            return "no_path", f"{name} found no path in {self.iterations} iterations (OMPL status: {st})"
+        if "timeout" in st.lower() or "approximate" in st.lower():
+            return "timeout", f"{name} found no path within {timeout:g} s (OMPL status: {st}); raise the timeout"
+        return "no_path", f"{name} found no path (OMPL status: {st})"
 
     def _path_ok(self, W: np.ndarray) -> tuple[bool, int, str]:
         """Judge full configurations ``W`` joined by straight lines: certified (the
@@ -310,18 +342,12 @@ class MotionPlanner(PathProcessing):
         # to the exact goal by one step that checks only the (valid) goal
         ss.setStartAndGoalStates(self._start, self._goal, self.resolution)
         t1 = time.perf_counter()
-        status = ss.solve(timeout)
+        status, hard = self._solve(timeout)
         stats.ompl = time.perf_counter() - t1
         exact = ss.haveExactSolutionPath()
         if not exact:
             self._take_counts(stats)
-            st = str(status)
-            reason = "timeout" if ("timeout" in st.lower() or "approximate" in st.lower()) else "no_path"
-            if reason == "timeout":
-                msg = f"{name} found no path within {timeout:g} s (OMPL status: {st}); raise the timeout"
-            else:
-                msg = f"{name} found no path (OMPL status: {st})"
-            return self._fail(reason, msg, name, stats, t0)
+            return self._fail(*self._why_no_path(str(status), name, timeout, hard), name, stats, t0)
         path = ss.getSolutionPath()
         stats.waypoints_raw = path.getStateCount()
         candidates = [self._path_array(path)]
@@ -407,8 +433,11 @@ class MotionPlanner(PathProcessing):
         deadline = t0 + timeout
         tried: list[np.ndarray] = []
         last: MotionResult | None = None
+        det = self.iterations is not None  # deterministic: the deadline is a hard stop, not a branch
         for round_ in range(2 if goal_candidates > 1 else 1):
             if round_ and time.perf_counter() >= deadline:
+                if det:
+                    return self._fail("timeout", f"no path within {timeout:g} s", name, stats, t0)
                 break
             t1 = time.perf_counter()
             try:
@@ -429,6 +458,8 @@ class MotionPlanner(PathProcessing):
                     continue
                 remaining = deadline - time.perf_counter()
                 if remaining <= 0 and last is not None:
+                    if det:
+                        return self._fail("timeout", f"no path within {timeout:g} s", name, stats, t0)
                     break
                 tried.append(sol.q)
                 res = self._plan(qs, sol.q, state, max(remaining, 1e-3), seed, name, stats, t0, check_start=False)
