@@ -339,18 +339,6 @@ class Checker(MotionChecks):
                 ok[k] = False
         return ok
 
-    def near(self, states: np.ndarray, state: SceneState | None = None) -> np.ndarray:
-        """For each row of ``states`` ``(n, nq)``: True where the bounding spheres of some
-        active pair overlap, so that contact is not ruled out near that state (every row
-        without the prefilter, or when some pairs are checked outside it)."""
-        if state is not None and state is not self._state:
-            self.set_state(state)
-        Q = np.ascontiguousarray(states, dtype=np.float64)
-        f = self._filter
-        if f is None or self._hard_pairs:
-            return np.ones(Q.shape[0], dtype=bool)
-        return f.maybe_colliding(Q)
-
     def all_valid(
         self, states: np.ndarray, order: Sequence[int] | None = None, state: SceneState | None = None
     ) -> bool:
