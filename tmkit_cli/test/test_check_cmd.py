@@ -20,7 +20,7 @@ def run(*args: str):
 def test_valid_plan_exits_0_with_summary():
     r = run(DATA / "panda_unstack_c.tmp", "--scene", "panda_blocks")
     assert r.exit_code == 0, r.output
-    assert "plan valid: 3 motions" in r.stdout
+    assert "plan valid: 6 ops: 1 actions, 3 motions, 9 waypoints, 2 reparents;" in r.stdout
     assert "states checked" in r.stdout and "minimum clearance 0.0" in r.stdout
 
 

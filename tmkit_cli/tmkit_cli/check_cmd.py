@@ -7,6 +7,8 @@ for usage errors).
 
 from __future__ import annotations
 
+import math
+
 import click
 import orjson
 
@@ -24,6 +26,28 @@ from tmkit_planner.scene import (
     load_scene_args,
     split_scene_arg,
 )
+
+
+def _motions_checked(report, counts) -> int:
+    """Motions that passed, the start header not counted (the checker counts it)."""
+    return max(report.motions - (1 if counts.start_header else 0), 0)
+
+
+def summary_line(report, counts) -> str:
+    """The check's outcome with the plan's counts as :meth:`Plan.summary` defines them."""
+    if report.ok:
+        md = report.min_distance
+        clear = "n/a" if md is None or not math.isfinite(md) else f"{md:.4f} m"
+        pair = f" ({report.closest_pair[0]} <-> {report.closest_pair[1]})" if report.closest_pair else ""
+        return (
+            f"plan valid: {counts}; {report.states_checked} states checked at resolution "
+            f"{report.resolution:g}, minimum clearance {clear}{pair}"
+        )
+    lines = report.summary().splitlines()[:-1]  # where and what; the count line follows
+    lines.append(
+        f"({report.states_checked} states checked, {_motions_checked(report, counts)} motions before the violation)"
+    )
+    return "\n".join(lines)
 
 
 def _read_plan(path: str) -> Plan:
@@ -100,12 +124,17 @@ def check(
     report = check_plan_with(
         Checker(scene), the_plan, start=start, resolution=resolution, jump_tolerance=jump_tolerance, clearance=clearance
     )
+    counts = the_plan.summary()
     if as_json:
         d = report.to_dict()
         d["plan"] = plan
         d["scene"] = scene.name
+        # the plan's counts (Plan.summary: a start header is not a motion); motions: those checked
+        d["ops"] = counts.ops
+        d["motions"] = _motions_checked(report, counts)
+        d["start_header"] = counts.start_header
         click.echo(orjson.dumps(d, option=orjson.OPT_INDENT_2).decode())
     else:
-        click.echo(f"{plan}: {report.summary()}")
+        click.echo(f"{plan}: {summary_line(report, counts)}")
     if not report.ok:
         raise SystemExit(1)

@@ -108,14 +108,23 @@ class _Client:
         from rclpy.action import ActionClient
 
         from tmkit_msgs.action import ExecutePlan
-        from tmkit_msgs.msg import CheckReport
+        from tmkit_msgs.msg import ActionEvent, CheckReport
         from tmkit_msgs.srv import PlanTask
-        from tmkit_planner.ros.interfaces import CHECK_TOPIC, EVENT_QOS, EXECUTE_PLAN_ACTION, PLAN_TASK_SERVICE
+        from tmkit_planner.ros.interfaces import (
+            ACTION_TOPIC,
+            CHECK_TOPIC,
+            EVENT_QOS,
+            EXECUTE_PLAN_ACTION,
+            PLAN_TASK_SERVICE,
+        )
 
         self.procs, self.echo, self.watch = procs, echo, _Watch()
+        self.progress = 0.0
+        self.actions_started: list[str] = []
         rclpy.init(domain_id=domain_id)
         self.node = rclpy.create_node("tmkit_demo_client")
         self.node.create_subscription(CheckReport, CHECK_TOPIC, self._on_check, EVENT_QOS)
+        self.node.create_subscription(ActionEvent, ACTION_TOPIC, self._on_action, EVENT_QOS)
         self.plan_client = self.node.create_client(PlanTask, PLAN_TASK_SERVICE)
         self.exec_client = ActionClient(self.node, ExecutePlan, EXECUTE_PLAN_ACTION)
 
@@ -128,6 +137,12 @@ class _Client:
                 watch.violation_reports = list(msg.violations)
             if msg.min_distance == msg.min_distance:  # not NaN
                 watch.monitor_min_distance = float(msg.min_distance)
+
+    def _on_action(self, msg) -> None:
+        """One progress line per action, as the executor starts it (every action of the plan)."""
+        if msg.status == msg.STARTED:
+            self.actions_started.append(msg.action)
+            self.echo(f"      {100 * self.progress:5.1f}%  {msg.action}")
 
     def spin_until(self, pred, limit: float, what: str) -> None:
         """Spin until pred(); any node that exits meanwhile ends the demo at once, naming it."""
@@ -179,10 +194,8 @@ class _Client:
 
         from tmkit_msgs.action import ExecutePlan
 
-        progress = {"p": 0.0, "action": ""}
-
         def on_fb(m) -> None:
-            progress["p"], progress["action"] = m.feedback.progress, m.feedback.action
+            self.progress = m.feedback.progress
 
         gfut = self.exec_client.send_goal_async(ExecutePlan.Goal(plan=plan_msg), feedback_callback=on_fb)
         self.spin_until(gfut.done, 30, "sending the plan to the executor")
@@ -190,13 +203,8 @@ class _Client:
         if not handle.accepted:
             raise DemoError("the executor rejected the plan")
         rfut = handle.get_result_async()
-        last = [-1.0]
 
         def executed() -> bool:
-            # a progress line when there is something to say: an action running, 20 % more done
-            if progress["action"] and progress["p"] - last[0] >= 0.2:
-                last[0] = progress["p"]
-                self.echo(f"      {100 * progress['p']:5.1f}%  {progress['action']}")
             return rfut.done()
 
         self.spin_until(executed, 600, "executing")
@@ -254,6 +262,7 @@ def _rows(plan, res, result, watch: _Watch, bag: Path, info, plan_path: Path, pn
     stats = {kv.key: kv.value for kv in res.statistics}
     s = plan.summary()
     return {
+        "ops": s.ops,
         "actions": s.actions,
         "motions": s.motion_plans,
         "waypoints": s.waypoints,
@@ -261,7 +270,8 @@ def _rows(plan, res, result, watch: _Watch, bag: Path, info, plan_path: Path, pn
         "planning time: task layer": f"{float(stats.get('task_time', 0)):.3f} s",
         "planning time: motion layer": f"{float(stats.get('motion_time', 0)):.3f} s",
         "planning time: final check": f"{float(stats.get('check_time', 0)):.3f} s",
-        "planning time: total": f"{res.planning_time:.3f} s",
+        # one planning time: the planner's own total (the figure its message gives)
+        "planning time: total": f"{float(stats.get('total_time', res.planning_time)):.3f} s",
         "task plans tried / constraints": f"{stats.get('candidates', '?')} / {stats.get('constraints', '?')}",
         "states streamed and checked (executor)": result.report.states_checked,
         "states checked (monitor)": watch.monitor_states,

@@ -105,7 +105,7 @@ def replay(
         guard.settle(wait_timeout)
         guard.refuse_if_others("already has")
         result = _stream(node, guard, text, plan, speed_scale)
-        code = _report(node, result, plan, rate)
+        code = _report(node, result, plan, rate, text)
     except KeyboardInterrupt:
         node.shutdown()
         click.echo(f"{plan}: interrupted", err=True)
@@ -252,7 +252,20 @@ def _stream(node, guard: _SourceGuard, text: str, plan: str, speed_scale: float)
     return job.result
 
 
-def _report(node, result, plan: str, rate: float) -> int:
+def executed_line(text: str, result) -> str:
+    """The outcome of a streamed plan with its counts as :meth:`Plan.summary` defines them
+    (a start header is not an op of the plan)."""
+    from tmkit_planner import planfile
+
+    sr, sch = result.stream, result.schedule
+    counts = planfile.parse_string(text).summary()
+    return (
+        f"executed {counts}; {len(sch)} states in {sch.duration:.3f} s, {sr.events} events, "
+        f"{sr.checks} states checked, no violation"
+    )
+
+
+def _report(node, result, plan: str, rate: float, text: str) -> int:
     """Print what was streamed and the outcome; the exit status (0 streamed, 1 refused or stopped)."""
     import rclpy
 
@@ -268,7 +281,7 @@ def _report(node, result, plan: str, rate: float) -> int:
             f"p99 {sr.jitter_percentile_us(99):.0f} us, {sr.missed_ticks} late ticks"
         )
     if result.success:
-        click.echo(f"{plan}: {result.message}")
+        click.echo(f"{plan}: {executed_line(text, result)}")
         return 0
     click.echo(f"{plan}: error: {result.message}", err=True)
     for v in result.report.violations:

@@ -19,7 +19,6 @@ and the terminal says so.
 from __future__ import annotations
 
 import re
-import time
 from collections.abc import Callable
 from pathlib import Path
 
@@ -288,7 +287,6 @@ def _run(args: TmsmtArgs) -> int:
     _stand_in_for_tmkit_scripts(tmkit_scripts, semantics, dom)
     start_values = start_or_exit(None, args.start, code=2)
 
-    t0 = time.perf_counter()
     try:
         scene = load_scene_args(args.scenes, start=start_values, warn=lambda m: _say(f"warning: {m}"))
         goal_scene = load_goal_scene(args.scenes, args.goals, start=start_values) if args.goals else None
@@ -321,13 +319,12 @@ def _run(args: TmsmtArgs) -> int:
         problem_filename=problem_path or "<problem>",
         domain_filename=domain_path or "<domain>",
     )
-    elapsed = time.perf_counter() - t0
     if args.times_file:
         _append_times(args.times_file, res)
     write_result(res, scene, args.output, f"tmkit tmsmt: {res.message}; the first motion is the start configuration")
-    s = res.plan.summary()
+    # the counts of Plan.summary and one planning time, the figure the plan file's header gives
     _say(
-        f"tmsmt: {s.actions} actions, {s.motion_plans} motions, {s.waypoints} waypoints in {elapsed:.2f} s"
+        f"tmsmt: {res.plan.summary()} in {res.stats.total_time:.2f} s"
         + (f" -> {args.output}" if args.output and args.output != "-" else "")
     )
     return 0

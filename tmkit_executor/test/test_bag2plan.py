@@ -74,23 +74,30 @@ def test_build_plan_orders_ops_and_drops_static_stretches():
     ]
     plan = b2p.build_plan(events, samples, tolerance=1e-6)
     kinds = [type(op).__name__ for op in plan]
-    assert kinds == ["Action", "MotionPlan", "Reparent", "Action", "MotionPlan"]
-    assert plan[0] == pf.Action("PICK-UP a") and plan[3] == pf.Action("PUT a")
-    assert plan[2] == pf.Reparent("a", "hand")
-    assert plan[1].variables == ("j1", "j2")  # "fixed" never moved
-    np.testing.assert_allclose(plan[1].waypoints, [[0, 0], [1, 0]])
-    np.testing.assert_allclose(plan[4].waypoints, [[1, 0], [1, 1], [0, 1]])
-    # the kept waypoints carry their recorded times, from the stretch's first state
+    assert kinds == ["MotionPlan", "Action", "MotionPlan", "Reparent", "Action", "MotionPlan"]
+    # the start header: every recorded joint at the first state
+    assert plan[0].variables == ("j1", "j2", "fixed") and plan[0].waypoints.tolist() == [[0.0, 0.0, 0.5]]
+    assert plan.summary().start_header and plan.summary().motion_plans == 2
+    assert plan[1] == pf.Action("PICK-UP a") and plan[4] == pf.Action("PUT a")
+    assert plan[3] == pf.Reparent("a", "hand")
+    assert plan[2].variables == ("j1", "j2")  # "fixed" never moved
+    np.testing.assert_allclose(plan[2].waypoints, [[0, 0], [1, 0]])
+    np.testing.assert_allclose(plan[5].waypoints, [[1, 0], [1, 1], [0, 1]])
+    # the kept waypoints carry their recorded times, from the stretch's first state; a stretch
+    # runs from the state at its opening event to the state at its closing one
     dt = (t[1] - t[0]) / 1e9
-    np.testing.assert_allclose(plan[1].times, [0.0, 29 * dt])
-    np.testing.assert_allclose(plan[4].times, [0.0, (t[69] - t[40]) / 1e9, (t[100] - t[40]) / 1e9])
+    np.testing.assert_allclose(plan[2].times, [0.0, 30 * dt])
+    # (PUT a is stamped 1 ns before state 40: stamps are rounded to ns, so state 40 is at the event)
+    np.testing.assert_allclose(plan[5].times, [0.0, (t[69] - t[40]) / 1e9, (t[100] - t[40]) / 1e9])
     untimed = b2p.build_plan(events, samples, tolerance=1e-6, timed=False)
-    assert untimed == plan.geometry() and untimed.ops[1].times is None
+    assert untimed == plan.geometry() and untimed.ops[2].times is None
+    headless = b2p.build_plan(events, samples, tolerance=1e-6, start_header=False)
+    assert headless.ops == plan.ops[1:]
 
 
 def test_build_plan_with_given_joints_and_unknown_joint():
     samples = _samples([np.linspace([0.0, 0.0], [1.0, 0.0], 10)])
-    plan = b2p.build_plan([], samples, joints=["fixed", "j1"], tolerance=1e-6)
+    plan = b2p.build_plan([], samples, joints=["fixed", "j1"], tolerance=1e-6, start_header=False)
     assert plan[0].variables == ("fixed", "j1")
     np.testing.assert_allclose(plan[0].waypoints, [[0.5, 0.0], [0.5, 1.0]])
     with pytest.raises(ValueError, match="nope"):
@@ -137,6 +144,7 @@ def test_bag_to_plan_from_a_bag_written_without_dds(tmp_path):
     )
     bag.close()
     plan = b2p.bag_to_plan(tmp_path / "bag")
-    assert [type(op).__name__ for op in plan] == ["Action", "MotionPlan", "Reparent"]
-    assert plan[1].variables == ("a", "b")
-    np.testing.assert_allclose(plan[1].waypoints, wps, atol=1e-12)
+    assert [type(op).__name__ for op in plan] == ["MotionPlan", "Action", "MotionPlan", "Reparent"]
+    assert plan[0].variables == ("a", "b") and plan[0].waypoints.tolist() == [[0.0, 0.0]]
+    assert plan[2].variables == ("a", "b")
+    np.testing.assert_allclose(plan[2].waypoints, wps, atol=1e-12)

@@ -2,6 +2,9 @@
 
 From the events and joint states of a run (:func:`~.execution.read_execution`):
 
+* the plan starts with a start header (a one-waypoint motion over every recorded
+  joint, as ``tmkit plan`` writes one, :mod:`tmkit_planner.planstart`): the
+  first recorded configuration;
 * every ``ActionEvent`` with status STARTED becomes an action op, every ``Reparent``
   event a reparent op, in the order of their stamps (FINISHED and FAILED events
   only separate motions);
@@ -13,6 +16,21 @@ From the events and joint states of a run (:func:`~.execution.read_execution`):
   drops the times), so replaying the plan reproduces the recorded motion within the
   tolerance (linear interpolation between the kept points), and the plan file written
   from it holds the same waypoints.
+
+Where motions join
+------------------
+An executor stamps an event with the time of the state the robot is at when it
+happens: the last state of the motion before it (:mod:`tmkit_executor.stream`), so
+that state and the event carry the same stamp.  That state is where one motion ends
+and the next begins, so it belongs to both stretches: a stretch runs from the last
+state stamped at or before its opening event to the last state stamped at or before
+its closing event (:func:`boundary_indices`), and consecutive motions share their
+joining state exactly.  (Assigning it to one side only made the earlier motion end one
+tick short of where the robot stopped, a jump of about 1e-5 rad at the next motion.)
+Stamps are whole nanoseconds: the executor rounds the state's time and the event's
+time to nanoseconds separately, so "at or before" allows :data:`STAMP_ROUNDING_NS`.
+A motion that begins after a dropped stretch (the robot held still, within
+``tolerance``) starts where the previous motion ended.
 
 The reduction (:func:`simplify`, :func:`build_plan`) works on numpy arrays.
 """
@@ -30,7 +48,9 @@ from .execution import ACTION_STARTED, Event, JointSamples, read_execution
 
 __all__ = [
     "DEFAULT_TOLERANCE",
+    "STAMP_ROUNDING_NS",
     "bag_to_plan",
+    "boundary_indices",
     "build_plan",
     "moving_joints",
     "segment_deviation",
@@ -39,6 +59,8 @@ __all__ = [
 
 #: default waypoint tolerance, rad (or m for prismatic joints)
 DEFAULT_TOLERANCE = 1e-4
+#: a state stamped at most this much after an event is at the event (stamps are rounded to ns)
+STAMP_ROUNDING_NS = 1
 
 
 def segment_deviation(points: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
@@ -93,6 +115,18 @@ def moving_joints(samples: JointSamples, tolerance: float = DEFAULT_TOLERANCE) -
     return tuple(n for n, s in zip(samples.names, span, strict=True) if s > tolerance)
 
 
+def boundary_indices(times: np.ndarray, event_times: np.ndarray) -> np.ndarray:
+    """For each event time, the index of the state the robot was at when it happened.
+
+    That is the last state stamped at or before the event (within
+    :data:`STAMP_ROUNDING_NS`); 0 when every state is later (an event before the first
+    state).  ``times`` must be sorted.
+    """
+    t = np.asarray(times, dtype=np.int64)
+    e = np.asarray(event_times, dtype=np.int64)
+    return np.maximum(np.searchsorted(t, e + STAMP_ROUNDING_NS, side="right") - 1, 0)
+
+
 def build_plan(
     events: Sequence[Event],
     samples: JointSamples,
@@ -100,8 +134,12 @@ def build_plan(
     joints: Sequence[str] | None = None,
     tolerance: float = DEFAULT_TOLERANCE,
     timed: bool = True,
+    start_header: bool = True,
 ) -> Plan:
-    """Turn events and joint samples (both time-stamped) into a plan; see the module doc."""
+    """Turn events and joint samples (both time-stamped) into a plan; see the module doc.
+
+    ``start_header=False`` leaves the start header out.
+    """
     if joints:
         missing = [j for j in joints if j not in samples.names]
         if missing:
@@ -109,41 +147,58 @@ def build_plan(
         names = tuple(joints)
     else:
         names = moving_joints(samples, tolerance)
-    cols = [samples.names.index(n) for n in names]
-    q = samples.positions[:, cols] if cols else np.zeros((len(samples.times), 0))
     order = np.argsort(samples.times, kind="stable")
-    t, q = samples.times[order], q[order]
+    t, full = samples.times[order], samples.positions[order]
+    cols = [samples.names.index(n) for n in names]
+    q = full[:, cols] if cols else np.zeros((len(t), 0))
     evs = sorted(events, key=lambda e: (e.time_ns, e.op_index))
-    # states strictly before event k's time belong to the segment ending at event k
-    bounds = np.searchsorted(t, np.array([e.time_ns for e in evs], dtype=np.int64), side="left")
-    edges = [0, *bounds.tolist(), len(t)]
     plan = Plan()
+    if len(t) == 0:
+        for ev in evs:
+            _append_event(plan, ev)
+        return plan
+    # the state at each event: where the stretch before it ends and the one after it begins
+    at = boundary_indices(t, np.array([e.time_ns for e in evs], dtype=np.int64)).tolist()
+    if start_header:
+        plan.append(MotionPlan(samples.names, full[:1]))
+    # stretch k runs from the state at event k-1 to the state at event k (both included)
+    los = [0, *at]
+    his = [*at, len(t) - 1]
+    last_end: np.ndarray | None = q[0].copy()
 
     def add_motion(lo: int, hi: int) -> None:
+        nonlocal last_end
         if hi <= lo or not names:
             return
-        seg = q[lo:hi]
+        seg = q[lo : hi + 1].copy()
         if np.abs(seg - seg[0]).max() <= tolerance:
             return  # no motion here
+        if last_end is not None and np.abs(seg[0] - last_end).max() <= tolerance:
+            seg[0] = last_end  # held still in between (within tolerance): start where the robot was
         keep = simplify(seg, tolerance)
         times = None
         if timed and len(keep) > 1:
-            ts = t[lo:hi][keep]
+            ts = t[lo : hi + 1][keep]
             if np.all(np.diff(ts) > 0):  # recorded times of the kept states, from the first
                 times = (ts - ts[0]) / 1e9
         plan.append(MotionPlan(names, seg[keep], times))
+        last_end = seg[-1].copy()
 
     for k, ev in enumerate(evs):
-        add_motion(edges[k], edges[k + 1])
-        if ev.kind == "action":
-            if ev.status == ACTION_STARTED:
-                plan.append(Action(ev.text))
-        elif ev.kind == "reparent":
-            plan.append(Reparent(ev.frame, ev.new_parent))
-        else:
-            raise ValueError(f"unknown event kind {ev.kind!r}")
-    add_motion(edges[-2], edges[-1])
+        add_motion(los[k], his[k])
+        _append_event(plan, ev)
+    add_motion(los[-1], his[-1])
     return plan
+
+
+def _append_event(plan: Plan, ev: Event) -> None:
+    if ev.kind == "action":
+        if ev.status == ACTION_STARTED:
+            plan.append(Action(ev.text))
+    elif ev.kind == "reparent":
+        plan.append(Reparent(ev.frame, ev.new_parent))
+    else:
+        raise ValueError(f"unknown event kind {ev.kind!r}")
 
 
 def bag_to_plan(
@@ -155,6 +210,7 @@ def bag_to_plan(
     action_topic: str = "/tmkit/action",
     reparent_topic: str = "/tmkit/reparent",
     timed: bool = True,
+    start_header: bool = True,
 ) -> Plan:
     """The plan a recorded execution carried out (see the module doc)."""
     ex = read_execution(path, joint_topic=joint_topic, action_topic=action_topic, reparent_topic=reparent_topic)
@@ -162,4 +218,4 @@ def bag_to_plan(
     jl = list(joints) if joints is not None else None
     if jl and ex.samples is None:
         raise ValueError(f"{path}: no {joint_topic} messages in the bag")
-    return build_plan(ex.events, samples, joints=jl, tolerance=tolerance, timed=timed)
+    return build_plan(ex.events, samples, joints=jl, tolerance=tolerance, timed=timed, start_header=start_header)

@@ -199,16 +199,27 @@ Op = Action | MotionPlan | Reparent
 
 @dataclass(frozen=True, slots=True)
 class PlanSummary:
+    """The counts of a plan, the one definition every command and node reports.
+
+    A leading one-waypoint motion is the plan's start header (the configuration it
+    starts from, :mod:`tmkit_planner.planstart`), not a motion of the plan: it is not
+    counted in ``ops``, ``motion_plans`` or ``waypoints``; ``start_header`` says
+    whether there is one.  Op *indices* (``op 4`` in messages and events) stay
+    positions in the file, where a header is op 0.
+    """
+
     ops: int
     actions: int
     motion_plans: int
     waypoints: int
     reparents: int
+    start_header: bool = False
 
     def __str__(self) -> str:
+        header = ", after a start header" if self.start_header else ""
         return (
-            f"{self.ops} ops: {self.actions} actions, {self.motion_plans} motion plans, "
-            f"{self.waypoints} waypoints, {self.reparents} reparents"
+            f"{self.ops} ops: {self.actions} actions, {self.motion_plans} motions, "
+            f"{self.waypoints} waypoints, {self.reparents} reparents{header}"
         )
 
 
@@ -255,13 +266,20 @@ class Plan:
         return Plan([op.geometry() if isinstance(op, MotionPlan) else op for op in self.ops])
 
     def summary(self) -> PlanSummary:
-        mps = self.motion_plans
+        """The plan's counts (:class:`PlanSummary`: a start header is not counted)."""
+        ops = self.ops
+        first = ops[0] if ops else None
+        header = isinstance(first, MotionPlan) and len(first) == 1
+        if header:
+            ops = ops[1:]
+        mps = [op for op in ops if isinstance(op, MotionPlan)]
         return PlanSummary(
-            ops=len(self.ops),
-            actions=len(self.actions),
+            ops=len(ops),
+            actions=sum(isinstance(op, Action) for op in ops),
             motion_plans=len(mps),
             waypoints=sum(len(m) for m in mps),
-            reparents=len(self.reparents),
+            reparents=sum(isinstance(op, Reparent) for op in ops),
+            start_header=header,
         )
 
     def configuration(self) -> dict[str, float]:
