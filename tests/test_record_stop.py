@@ -3,6 +3,8 @@ sqlite3, `tmkit record` stopped by SIGINT mid-run, and a recorder killed with SI
 
 from __future__ import annotations
 
+import json
+import shutil
 import signal
 import subprocess
 import time
@@ -14,6 +16,8 @@ from sysproc import expect_line, finish, proc_cmd, proc_env, published, start
 
 from tmkit_executor import bag as bags
 from tmkit_executor.ros.recorder_node import Recorder
+
+pytestmark = pytest.mark.system
 
 RATE = 500
 
@@ -54,11 +58,11 @@ def _recorded_prefix(bag, dump) -> int:
 
 def test_sigint_mid_run_leaves_a_complete_bag(tmp_path):
     dump, bag = tmp_path / "published", tmp_path / "bag"
-    pub = start(proc_cmd("rec_publisher", dump, "--rate", RATE, "--repeat", 20))
+    pub = start(proc_cmd("rec_publisher", dump, "--rate", RATE, "--repeat", 20, "--ack-every", 250))
     rec = start(["tmkit", "record", "-o", str(bag), "--discovery-period", "0.2"])
     try:
         expect_line(pub, "subscribed")
-        expect_line(pub, f"published {int(1.5 * RATE)}")  # 1.5 s of states at 500 Hz are out
+        expect_line(pub, "acked 750", timeout=120)  # the recorder has received 750 states (1.5 s at 500 Hz)
         rc, err = finish(rec, signal.SIGINT)
         assert rc == 0, err
         assert "/joint_states" in err and "total" in err
@@ -67,7 +71,7 @@ def test_sigint_mid_run_leaves_a_complete_bag(tmp_path):
     info = bags.bag_info(bag)
     assert info.complete and info.counts()["/tmkit/plan"] == 1
     n = _recorded_prefix(bag, dump)
-    assert n > 300  # about 1.5 s at 500 Hz
+    assert n >= 750  # every state it had acknowledged before the signal
     # a second recording into the same directory is refused unless --overwrite
     cp = subprocess.run(
         ["tmkit", "record", "-o", str(bag), "-d", "0.1"], env=proc_env(), capture_output=True, text=True, timeout=60
@@ -75,10 +79,27 @@ def test_sigint_mid_run_leaves_a_complete_bag(tmp_path):
     assert cp.returncode == 2 and "exists already" in cp.stderr and "--overwrite" in cp.stderr
 
 
+def _on_disk(bag, scratch) -> int:
+    """JointStates a recorder has made crash-safe so far: a copy of the bag as it is on disk
+    now, recovered (only what was flushed survives), counted."""
+    copy = scratch / f"copy{len(list(scratch.iterdir()))}"
+    shutil.copytree(bag, copy)
+    bags.recover_bag(copy)
+    return bags.bag_info(copy).counts().get("/joint_states", 0)
+
+
+#: JointStates acknowledged by the recorder and flushed to disk before it is killed
+BEFORE_KILL = 500
+
+
 @pytest.mark.parametrize("storage", ["mcap", "sqlite3"])
 def test_sigkill_leaves_a_bag_that_opens_as_is(tmp_path, storage):
-    dump, bag = tmp_path / "published", tmp_path / "bag"
-    pub = start(proc_cmd("rec_publisher", dump, "--rate", RATE, "--repeat", 20))
+    """Checked against what was published and acknowledged before the kill, however fast the
+    machine: the kill comes only once the recorder acknowledged BEFORE_KILL states and they
+    are on disk (events, not a time)."""
+    dump, bag, scratch = tmp_path / "published", tmp_path / "bag", tmp_path / "scratch"
+    scratch.mkdir()
+    pub = start(proc_cmd("rec_publisher", dump, "--rate", RATE, "--repeat", 20, "--ack-every", BEFORE_KILL))
     rec = start(
         proc_cmd(
             "rec_recorder",
@@ -95,17 +116,27 @@ def test_sigkill_leaves_a_bag_that_opens_as_is(tmp_path, storage):
     )
     try:
         expect_line(pub, "subscribed")
-        expect_line(pub, f"published {2 * RATE}")  # 2 s of states at 500 Hz are out
+        expect_line(pub, f"acked {BEFORE_KILL}", timeout=120)  # the recorder has them
+        deadline = time.monotonic() + 120
+        flushed = 0
+        while flushed < BEFORE_KILL:  # and has flushed them (its flush period, however slow)
+            assert time.monotonic() < deadline, f"the recorder flushed {flushed} of {BEFORE_KILL} acknowledged states"
+            time.sleep(0.1)
+            flushed = _on_disk(bag, scratch)
         rec.kill()
         rec.wait(timeout=10)
     finally:
         finish(pub, signal.SIGTERM)
+    sent = published(dump)["/joint_states"]
+    acked = [n for n, _t in json.loads((dump / "acked.json").read_text())]
+    assert acked and acked[0] == BEFORE_KILL
     assert bags.is_incomplete(bag)
     from rosbags.rosbag2 import Reader
 
     with Reader(bag) as r:  # plain rosbags, the bag exactly as the kill left it
         as_is = sum(1 for c, _, _ in r.messages() if c.topic == "/joint_states")
-    assert _recorded_prefix(bag, dump) == as_is > 500
+    # what was flushed before the kill survives it, in order, and nothing else is in it
+    assert flushed <= as_is == _recorded_prefix(bag, dump) <= sent
     cp = subprocess.run(
         ["tmkit", "bag", "recover", str(bag)], env=proc_env(), capture_output=True, text=True, timeout=60
     )
@@ -113,8 +144,7 @@ def test_sigkill_leaves_a_bag_that_opens_as_is(tmp_path, storage):
     assert "was incomplete" in cp.stdout
     info = bags.bag_info(bag)
     assert info.complete and info.counts()["/tmkit/plan"] == 1
-    n = _recorded_prefix(bag, dump)
-    assert n > 500  # 2 s at 500 Hz, less at most the last flush period and start-up
+    assert flushed <= as_is <= _recorded_prefix(bag, dump) <= sent
 
 
 def test_record_says_when_it_records_and_picks_up_later_topics(tmp_path):

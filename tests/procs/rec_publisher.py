@@ -1,6 +1,6 @@
 """Test process: mimic a plan execution on the tmkit topics, for the recorder tests.
 
-    rec_publisher.py DUMP_DIR [--rate HZ] [--segment-steps N] [--hold N] [--no-wait]
+    rec_publisher.py DUMP_DIR [--rate HZ] [--segment-steps N] [--hold N] [--no-wait] [--ack-every N]
 
 1. Publishes a ``TaskMotionPlan`` on ``/tmkit/plan`` (transient local) and prints
    ``ready``: a recorder started after that must still get it.
@@ -11,9 +11,12 @@
    events, FINISHED; ``--hold`` static states around every event.  A ``/tmkit/check``
    publisher is created only once streaming started (a topic that appears late);
    CheckReports go out at 10 Hz once it is matched.
-   Every 250th JointState is announced as a line ``published N``.
+   Every 250th JointState is announced as a line ``published N``.  With
+   ``--ack-every N``, after every N JointStates the publisher waits until the
+   subscribers acknowledged all of them (reliable QoS) and prints ``acked N``; the
+   acknowledged counts and their times are kept (``acked.json``).
 4. Waits for every sample to be acknowledged, writes ``plan.tmp`` (the executed
-   plan), ``positions.npy``, ``stamps.npy`` and ``counts.json`` into DUMP_DIR and
+   plan), ``positions.npy``, ``stamps.npy``, ``counts.json`` and ``acked.json`` into DUMP_DIR and
    prints the counts as one JSON line.
 
 SIGTERM/SIGINT end the stream early (counts are still written).
@@ -95,6 +98,8 @@ class Streamer:
         self.next_t = time.monotonic()
         self.positions: list[np.ndarray] = []
         self.stamps: list[int] = []
+        #: [JointStates sent, monotonic time] each time every one sent so far was acknowledged
+        self.acked: list[list[float]] = []
         self.q = np.zeros(len(JOINTS))
         self.q[7] = 0.02  # the finger, constant
         self.counts = {
@@ -136,9 +141,22 @@ class Streamer:
         self.counts["/joint_states"] += 1
         self.positions.append(self.q.copy())
         self.stamps.append(msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec)
-        if self.counts["/joint_states"] % ANNOUNCE_EVERY == 0:
-            print(f"published {self.counts['/joint_states']}", flush=True)
+        n = self.counts["/joint_states"]
+        if n % ANNOUNCE_EVERY == 0:
+            print(f"published {n}", flush=True)
+        if self.opt.ack_every and n % self.opt.ack_every == 0:
+            self._wait_acked(n)
         self._check(now, msg.header.stamp)
+
+    def _wait_acked(self, n: int) -> None:
+        """Wait (in short steps, so that a stop is seen) until every JointState sent was acknowledged."""
+        deadline = time.monotonic() + 60
+        while not self.stop and time.monotonic() < deadline:
+            if self.pub_js.wait_for_all_acked(rclpy.duration.Duration(seconds=0.2)):
+                self.acked.append([n, time.monotonic()])
+                print(f"acked {n}", flush=True)
+                break
+        self.next_t = max(self.next_t, time.monotonic())  # the stream goes on from now
 
     def _check(self, now: float, stamp) -> None:
         if self.pub_check is None and self.counts["/joint_states"] == 50:
@@ -204,6 +222,7 @@ class Streamer:
         np.save(where / "positions.npy", np.array(self.positions).reshape(-1, len(JOINTS)))
         np.save(where / "stamps.npy", np.array(self.stamps, dtype=np.int64))
         (where / "counts.json").write_text(json.dumps(self.counts))
+        (where / "acked.json").write_text(json.dumps(self.acked))
         print(json.dumps(self.counts), flush=True)
 
 
@@ -215,6 +234,7 @@ def _options() -> argparse.Namespace:
     ap.add_argument("--hold", type=int, default=25, help="static states around each event")
     ap.add_argument("--no-wait", action="store_true", help="do not wait for subscribers")
     ap.add_argument("--repeat", type=int, default=1, help="execute the plan this many times")
+    ap.add_argument("--ack-every", type=int, default=0, help="wait for acknowledgements every N JointStates")
     return ap.parse_args()
 
 

@@ -4,7 +4,11 @@ import shutil
 import subprocess
 from pathlib import Path
 
+import pytest
+
 from tmkit_planner import planfile
+
+pytestmark = pytest.mark.system  # every test here runs the tmkit command as a process
 
 ROOT = Path(__file__).resolve().parents[2]
 

@@ -7,6 +7,8 @@ import subprocess
 
 import pytest
 
+pytestmark = pytest.mark.system  # every test here runs the tmkit command as a process
+
 TMKIT = shutil.which("tmkit")
 GOOD = "# demo\na PICK-UP a\nm j1 j2\np 0 1.5\np 2. -1e-3\nr a hand\n"
 

@@ -4,6 +4,10 @@ import os
 import shutil
 import subprocess
 
+import pytest
+
+pytestmark = pytest.mark.system  # every test here runs the tmkit command as a process
+
 
 def test_request_refuses_a_problem_file_with_a_nul(tmp_path):
     problem = tmp_path / "p.pddl"

@@ -12,6 +12,8 @@ from tmkit_cli.tmsmt_args import parse_args
 from tmkit_planner import planfile, task
 from tmkit_planner.planstart import start_header
 
+pytestmark = pytest.mark.system  # every test here runs the tmkit command as a process
+
 ROOT = Path(__file__).resolve().parents[2]
 DATA = Path(__file__).resolve().parent / "data" / "tmsmt"
 BAXTER = "package://baxter_description/urdf/baxter.urdf"

@@ -45,6 +45,7 @@ def test_the_header_is_the_requested_start(service):
     assert header == dict(zip(scene.joint_names, want.tolist(), strict=True))
 
 
+@pytest.mark.system  # runs the tmkit command as a process
 def test_tmkit_plan_writes_a_start_header(tmp_path):
     out = tmp_path / "p.tmp"
     r = subprocess.run(

@@ -50,6 +50,7 @@ def test_scene_files_are_bounded_and_regular(tmp_path, monkeypatch):
         sc.parse_scene_file(big)
 
 
+@pytest.mark.system  # runs the tmkit command as a process
 def test_the_cli_exits_2_on_a_huge_integer(tmp_path):
     path = tmp_path / "bad.yaml"
     path.write_text(PANDA.replace("size: [2.0, 2.0, 0.02]", f"size: [{HUGE}, 2.0, 0.02]", 1))
