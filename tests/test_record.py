@@ -20,6 +20,7 @@ from sysproc import expect_line, finish, proc_cmd, proc_env, published, start
 from tmkit_executor import bag as bags
 from tmkit_msgs.msg import ActionEvent, CheckReport, Reparent, TaskMotionPlan
 from tmkit_planner import planfile as pf
+from tmkit_planner.planstart import start_header
 from tmkit_planner.ros import planmsg
 
 pytestmark = pytest.mark.system
@@ -121,12 +122,17 @@ def test_bag2plan_gives_back_the_executed_plan(run, tmp_path):
         ["tmkit", "bag2plan", str(bag), "-o", str(out)], env=proc_env(), capture_output=True, text=True, timeout=60
     )
     assert cp.returncode == 0, cp.stderr
-    got = pf.parse_file(out)
+    headed = pf.parse_file(out)
+    pos, _ = joint_states(bag)
+    # a start header over every recorded joint (the finger too) at the first recorded state
+    header = start_header(headed)
+    assert header is not None and list(header.values()) == pos[0].tolist()
+    got = pf.Plan(headed.ops[1:])
+    assert got.summary() == sent.summary() and headed.summary().ops == sent.summary().ops  # the header: no op
     assert [op for op in got if not isinstance(op, pf.MotionPlan)] == [
         op for op in sent if not isinstance(op, pf.MotionPlan)
     ]
     assert [type(op) for op in got] == [type(op) for op in sent]
-    pos, _ = joint_states(bag)
     for g, s in zip(got, sent, strict=True):
         if isinstance(g, pf.MotionPlan):
             assert g.variables == s.variables  # the finger never moved, so it is left out
@@ -147,7 +153,10 @@ def test_bag_info_command(run):
     assert cp.returncode == 0, cp.stderr
     info = json.loads(cp.stdout)
     assert {t["name"]: t["count"] for t in info["topics"]} == published(dump)
-    assert info["storage"] == "mcap" and info["duration_s"] > 1.0 and info["size_bytes"] > 0
+    # the duration is the span of the receive times (how fast they arrived depends on the machine's load)
+    recv = [m.timestamp_ns for m in bags.read_messages(bag)]
+    assert info["duration_s"] == pytest.approx((max(recv) - min(recv)) / 1e9, abs=1e-9) and info["duration_s"] > 0
+    assert info["storage"] == "mcap" and info["size_bytes"] > 0
     text = subprocess.run(
         ["tmkit", "bag", "info", str(bag)], env=proc_env(), capture_output=True, text=True, timeout=60
     ).stdout

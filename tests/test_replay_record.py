@@ -38,7 +38,8 @@ def test_replay_records_its_execution(tmp_path):
     assert r.returncode == 0, r.stderr
     back = planfile.parse_file(out)
     assert [a.text for a in back.actions] == ["UNSTACK block_c block_a", "PAUSE"]
-    mp = back.motion_plans[0]
+    assert back.summary().start_header and back.summary().motion_plans == 1
+    mp = back.motion_plans[1]  # after the start header
     goal = dict(zip([f"panda_joint{i}" for i in range(1, 8)], [0.1, -0.6, 0.0, -2.2, 0.0, 1.6, 0.785], strict=True))
     # bag2plan keeps the joints that moved: 1, 2, 4 and 6 here
     assert set(mp.variables) == {"panda_joint1", "panda_joint2", "panda_joint4", "panda_joint6"}

@@ -10,7 +10,8 @@
    motion's waypoints linearly at HZ (the waypoints themselves included), Reparent
    events, FINISHED; ``--hold`` static states around every event.  A ``/tmkit/check``
    publisher is created only once streaming started (a topic that appears late);
-   CheckReports go out at 10 Hz once it is matched.
+   CheckReports go out at 10 Hz once it is matched (and one at the end, once matched,
+   when the stream ended before that).
    Every 250th JointState is announced as a line ``published N``.  With
    ``--ack-every N``, after every N JointStates the publisher waits until the
    subscribers acknowledged all of them (reliable QoS) and prints ``acked N``; the
@@ -211,6 +212,17 @@ class Streamer:
             self.action(plan, current_action, ActionEvent.FINISHED)
         return arm
 
+    def ensure_check_report(self, timeout: float = 60) -> None:
+        """At least one CheckReport went out on the late topic, however slowly it was matched."""
+        if self.pub_check is None or self.counts["/tmkit/check"] > 0 or self.stop:
+            return
+        deadline = time.monotonic() + timeout
+        while self.pub_check.get_subscription_count() == 0 and time.monotonic() < deadline and not self.stop:
+            time.sleep(0.02)
+        if self.pub_check.get_subscription_count() > 0:
+            self.last_check = 0.0
+            self._check(time.monotonic(), self.clock.now().to_msg())
+
     def wait_for_acks(self) -> None:
         if self.stop:  # stopped early: the recorder may be gone, nobody will acknowledge
             return
@@ -266,6 +278,7 @@ def main() -> int:
         if st.stop:
             break
         st.tick(arm)
+    st.ensure_check_report()
     st.wait_for_acks()
     st.dump(plan, opt.dump)
     # stay until the recorder is gone or a short while passed, so the latched plan stays available
