@@ -2,8 +2,13 @@
 
 from __future__ import annotations
 
+import re
 import shutil
+import signal
 import subprocess
+import threading
+import urllib.parse
+import urllib.request
 from pathlib import Path
 
 import pytest
@@ -66,13 +71,14 @@ def test_arguments_dispatch_on_extension_in_any_order():
 @pytest.mark.parametrize(
     "argv, needle",
     [
-        (["--gui"], "--gui is not supported: TMKit's GUI"),
+        (["--load-plan"], "--load-plan needs a file"),
+        (["-i"], "option -i needs a value"),
         (["--render-4k"], "--render-4k is not supported"),
         (["--camera-tf=0,0,0"], "--camera-tf is not supported"),
         (["--python-shell"], "--python-shell is not supported"),
         (["-x"], "unrecognized option '-x'"),
         (["script.lisp"], "Lisp domain scripts need TMKit's Lisp runtime"),
-        (["plan.tmp"], "use `tmkit check`/`tmkit render`/`tmkit replay`"),
+        (["plan.tmp"], "add --gui (or give it with -i PLAN.tmp) to open the browser view"),
         (["scene.dae"], "unknown input type 'scene.dae'"),
         (["-q"], "option -q needs a value"),
         (["--steps", "zero"], "option --steps needs a number"),
@@ -87,9 +93,114 @@ def test_bad_arguments_are_named(argv, needle):
     assert needle in ei.value.message
 
 
-def test_gui_option_refused_on_the_command_line():
-    r = run("tmsmt", BAXTER, "start.robray", "--gui")
-    assert r.returncode == 2 and "--gui is not supported" in r.stderr and "tmkit render" in r.stderr
+def test_command_md_options_d_and_i():
+    """TMKit's command.md: ``-d DOMAIN.pddl`` is the task domain, ``-i PLAN.tmp`` loads a plan to show."""
+    a = parse_args([BAXTER, "start.robray", "-d", "blocks.pddl", "-g", "goal.robray"])
+    assert a.pddl == ["blocks.pddl"] and not a.gui and a.load_plan is None
+    a = parse_args([BAXTER, "start.robray", "-i", "plan.tmp"])
+    assert a.load_plan == "plan.tmp" and a.gui  # shown, not planned
+    a = parse_args([BAXTER, "start.robray", "plan.tmp", "--gui", "--gui-port", "0"])
+    assert a.load_plan == "plan.tmp" and a.gui and a.gui_port == 0
+    assert parse_args([BAXTER, "--load-plan=p.tmp", "--gui"]).load_plan == "p.tmp"
+
+
+def test_a_plan_to_show_without_gui_is_refused_with_what_to_do():
+    r = run("tmsmt", BAXTER, "start.robray", "q0.tmp")
+    assert r.returncode == 2 and "add --gui (or give it with -i PLAN.tmp)" in r.stderr and "tmkit check" in r.stderr
+    r = run("tmsmt", BAXTER, "--gui-port", "70000")
+    assert r.returncode == 2 and "port in 0..65535" in r.stderr
+
+
+class _Served:
+    """A ``tmkit tmsmt ... --gui`` process: its view's URL (the ``view at`` line on stderr)."""
+
+    def __init__(self, *args, cwd=DATA):
+        self.p = subprocess.Popen(
+            [shutil.which("tmkit"), *map(str, args)], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, cwd=cwd
+        )
+        self.lines: list[str] = []
+        self.url: str | None = None
+        got = threading.Event()
+
+        def read() -> None:
+            for line in self.p.stderr:
+                self.lines.append(line)
+                m = re.search(r"view at (http://\S+)", line)
+                if m and self.url is None:
+                    self.url = m.group(1)
+                    got.set()
+            got.set()  # ended without one
+
+        self.reader = threading.Thread(target=read, daemon=True)
+        self.reader.start()
+        got.wait(300)
+
+    def page(self) -> str:
+        with urllib.request.urlopen(self.url, timeout=30) as r:
+            assert r.status == 200
+            return r.read().decode("utf-8", "replace")
+
+    def stop(self) -> int:
+        if self.p.poll() is None:
+            self.p.send_signal(signal.SIGTERM)
+        try:
+            return self.p.wait(timeout=60)
+        finally:
+            if self.p.poll() is None:
+                self.p.kill()
+            self.reader.join(5)
+
+
+def _check_served(served: _Served) -> None:
+    try:
+        assert served.url is not None, "".join(served.lines)
+        u = urllib.parse.urlsplit(served.url)
+        assert u.hostname == "127.0.0.1" and u.port  # loopback only, a real port
+        assert "<html" in served.page().lower()
+    finally:
+        code = served.stop()
+    assert code == 0, "".join(served.lines)
+
+
+def test_i_shows_a_plan_in_the_browser_view(tmp_path):
+    plan = tmp_path / "show.tmp"
+    plan.write_text(
+        "m right_s0 right_s1 right_e0 right_e1 right_w0 right_w1 right_w2 left_s0 left_s1 left_e1\n"
+        "p 0.2 -0.8 0.0 0.8 0.0 1.5 0.0 1.7 -1.5 2.3\n"
+        "a WAVE\n"
+        "m right_s0 right_s1\n"
+        "p 0.2 -0.8\n"
+        "p 0.4 -0.6\n"
+    )
+    _check_served(_Served("tmsmt", BAXTER, "start.robray", "hands.robray", "-i", plan, "--gui-port", 0))
+
+
+def test_gui_serves_the_plan_after_planning(tmp_path):
+    """TMKit's demo scripts pass --gui: the plan is written, then shown in the browser view."""
+    out = tmp_path / "plan.tmp"
+    served = _Served(
+        "tmsmt",
+        BAXTER,
+        "start.robray",
+        "hands.robray",
+        "-d",
+        "blocks.pddl",
+        "tm_script.py",
+        "-q",
+        "q0.tmp",
+        "-g",
+        "goal.robray",
+        "-o",
+        out,
+        "--gui",
+        "--gui-port",
+        0,
+    )
+    assert out.is_file() or served.url is None  # written before the view starts
+    _check_served(served)
+    assert [a.text.split()[0] for a in planfile.parse_file(out).actions][-1] == "STACK"
+    said = "".join(served.lines)
+    assert said.index("tmsmt: 18 ops: 6 actions, 6 motions") < said.index("view at")
 
 
 def test_tmkit_demo_command_shape_writes_a_checked_six_action_plan(tmp_path):

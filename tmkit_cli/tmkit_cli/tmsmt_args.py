@@ -13,10 +13,8 @@ import click
 
 __all__ = ["USAGE", "TmsmtArgs", "parse_args"]
 
-# options that need TMKit's GUI, renderer or Lisp runtime, and what to use instead
+# options that need TMKit's renderer or Lisp runtime, and what to use instead
 _REFUSED = {
-    "--gui": "TMKit's GUI is not part of this project; draw the plan with `tmkit render PLAN --scene ...` "
-    "or stream it with `tmkit replay` (RViz/Foxglove read /tmkit/scene_markers)",
     "--render": "use `tmkit render PLAN --scene ... -o plan.gif` for an animation",
     "--camera-tf": "the renderer's camera is not configurable here; `tmkit render` draws a fixed view",
     "--render-options": "use `tmkit render` (see its --help)",
@@ -28,8 +26,13 @@ _REFUSED = {
     "--render-4k": "use `tmkit render` (see its --help)",
     "--encode-video": "use `tmkit render PLAN --scene ... -o plan.gif`",
     "--python-shell": "TMKit's CLPython shell is not available; use python3 with `import tmkit_planner`",
-    "--load-plan": "to look at or check a plan, use `tmkit render`/`tmkit check PLAN --scene ...`",
 }
+
+#: a plan given to look at (``PLAN.tmp``, ``--load-plan=PLAN``) without --gui
+_PLAN_WITHOUT_GUI = (
+    "a plan file as input is loaded to be shown: add --gui (or give it with -i PLAN.tmp) to open the "
+    "browser view, or use `tmkit check`/`tmkit render`/`tmkit replay` with it, or -q for a start configuration"
+)
 
 USAGE = """Usage: tmkit tmsmt [OPTIONS] INPUT...
 
@@ -43,9 +46,11 @@ Inputs (any order, by extension):
 
 Options:
   -q PLAN.tmp            initial configuration (one-waypoint plan file)
+  -i PLAN.tmp            load and show PLAN.tmp in the browser view (no planning)
   -g SCENE.robray        goal scene (may be partial: only the frames that move)
   -o PLAN.tmp            output plan file (default: stdout)
   -t FILE.pddl           task domain or facts file
+  -d DOMAIN.pddl         task domain file
   -l SCRIPT.py           load a domain script
   -s SCENE.robray        start scene file
   --steps N              maximum number of task steps (default 40)
@@ -54,11 +59,15 @@ Options:
   --timeout SECONDS      whole planning time limit (default 120)
   --seed N               random seed of the motion layer (default 0)
   --write-facts=FILE     write the initial task facts (PDDL problem) to FILE
+  --gui                  after planning, serve the plan in the browser view (tmkit view)
+                         on 127.0.0.1 and print its URL; Ctrl-C stops
+  --gui-port PORT        port of that view (default 8080; taken: the next free one; 0: any)
+  --load-plan=PLAN.tmp   with --gui: show PLAN.tmp instead of planning (as -i)
   -v, --verbose          be verbose
   -h, --help             show this message
 
-Refused (need TMKit's GUI or renderer): --gui, --render, --camera-tf, --render-*,
---encode-video, --python-shell, --load-plan.
+Refused (need TMKit's renderer or Lisp runtime): --render, --camera-tf, --render-*,
+--encode-video, --python-shell.
 """
 
 
@@ -82,6 +91,10 @@ class TmsmtArgs:
     write_facts: str | None = None
     times_file: str | None = None
     verbose: bool = False
+    gui: bool = False
+    gui_port: int = 8080
+    #: a plan to show instead of planning (-i, --load-plan, a PLAN.tmp input)
+    load_plan: str | None = None
 
 
 def _number(opt: str, text: str, kind=float):
@@ -101,9 +114,22 @@ def _integer(opt: str, text: str) -> int:
         raise _ArgError(f"option {opt} needs an integer") from None
 
 
+def _port(opt: str, text: str) -> int:
+    try:
+        v = int(text)
+    except ValueError:
+        raise _ArgError(f"option {opt} needs a port number, got {text!r}") from None
+    if not 0 <= v <= 65535:
+        raise _ArgError(f"option {opt} needs a port in 0..65535, got {text!r}")
+    return v
+
+
 # options with a value: option -> (TmsmtArgs field, how to read the value; None: the text itself)
 _VALUED: dict[str, tuple[str, Callable[[str, str], object] | None]] = {
     "-q": ("start", None),
+    "-i": ("load_plan", None),
+    "-d": ("pddl", None),
+    "--gui-port": ("gui_port", lambda o, t: _port(o, t)),
     "-g": ("goals", None),
     "-o": ("output", None),
     "-t": ("pddl", None),
@@ -129,12 +155,7 @@ _INPUTS: tuple[tuple[tuple[str, ...], str | None, str], ...] = (
         "Lisp domain scripts need TMKit's Lisp runtime; write the semantics in Python "
         "against tmkit_planner.semantics (README: Coming from TMKit)",
     ),
-    (
-        (".tmp",),
-        None,
-        "a plan file as input loads a plan into TMKit's GUI; "
-        "use `tmkit check`/`tmkit render`/`tmkit replay` with it, or -q for a start configuration",
-    ),
+    ((".tmp",), "load_plan", ""),
 )
 
 
@@ -144,7 +165,10 @@ def _input(a: TmsmtArgs, arg: str) -> None:
         if low.endswith(suffixes):
             if where is None:
                 raise _ArgError(f"{arg}: {refused}")
-            getattr(a, where).append(arg)
+            if isinstance(getattr(a, where), list):
+                getattr(a, where).append(arg)
+            else:
+                setattr(a, where, arg)
             return
     raise _ArgError(f"unknown input type {arg!r} (expected .urdf, .robray, .pddl or .py)")
 
@@ -172,10 +196,18 @@ def parse_args(argv: list[str]) -> TmsmtArgs:
             if i >= len(argv):
                 raise _ArgError(f"option {arg} needs a value")
             _set(a, arg, argv[i])
+            if arg == "-i":
+                a.gui = True  # TMKit's command.md: -i loads a plan and shows it
         elif name == "--write-facts":
             if "=" not in arg or not arg.split("=", 1)[1]:
                 raise _ArgError("--write-facts needs a file: --write-facts=FILE")
             a.write_facts = arg.split("=", 1)[1]
+        elif name == "--load-plan":
+            if "=" not in arg or not arg.split("=", 1)[1]:
+                raise _ArgError("--load-plan needs a file: --load-plan=PLAN.tmp")
+            a.load_plan = arg.split("=", 1)[1]
+        elif arg == "--gui":
+            a.gui = True
         elif arg in ("-v", "--verbose"):
             a.verbose = True
         elif arg.startswith("-") and arg not in ("-", "--"):
@@ -183,4 +215,6 @@ def parse_args(argv: list[str]) -> TmsmtArgs:
         elif arg != "--":
             _input(a, arg)
         i += 1
+    if a.load_plan is not None and not a.gui:
+        raise _ArgError(f"{a.load_plan}: {_PLAN_WITHOUT_GUI}")
     return a

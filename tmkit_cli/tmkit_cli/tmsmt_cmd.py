@@ -5,8 +5,12 @@ extension (``.urdf``/``package://...urdf`` and ``.robray``: the start scene,
 merged in order; ``.pddl``: the domain and facts/goal; ``.py``: a domain
 script), and TMKit's options ``-q START.tmp``, ``-g GOAL.robray``, ``-o
 PLAN.tmp``, ``-t FILE.pddl``, ``-l SCRIPT``, ``-s SCENE``, ``--steps N``,
-``-m SECONDS``, ``-r RESOLUTION``, ``--write-facts=FILE``, ``-v``.  Options
-that need TMKit's GUI or renderer are refused by name, with what to use
+``-m SECONDS``, ``-r RESOLUTION``, ``--write-facts=FILE``, ``-v``, and those of
+TMKit's command.md: ``-d DOMAIN.pddl`` (the task domain) and ``-i PLAN.tmp`` (load a
+plan and show it).  TMKit's GUI is this project's browser view: ``--gui`` serves the
+plan in it (``tmkit view``) on 127.0.0.1 once planned and prints its URL; ``-i``,
+``--load-plan=PLAN`` or a ``PLAN.tmp`` input with ``--gui`` show a plan without
+planning.  Options that need TMKit's renderer are refused by name, with what to use
 instead.
 
 TMKit's domain scripts import ``aminopy``/``tmsmtpy`` (TMKit's embedded
@@ -259,7 +263,73 @@ def run(args: TmsmtArgs) -> int:
         return e.code
 
 
+def _serve_view(scene, plan, port: int, what: str) -> int:
+    """TMKit's GUI: the plan in the browser view (``tmkit view``), served on 127.0.0.1 until
+    Ctrl-C or SIGTERM; its URL is printed first.  Exit status 0, 1 when the plan cannot be
+    streamed on the scene."""
+    import signal
+    import threading
+
+    from tmkit_executor.stream import DEFAULT_RATE, ScheduleError, build_schedule
+    from tmkit_executor.view.model import ViewModel
+    from tmkit_executor.view.timeline import Player, timeline_from_schedule
+    from tmkit_executor.view.viewer import Viewer, add_player_controls
+    from tmkit_planner.planstart import plan_start
+
+    start = plan_start(plan)
+    try:
+        q0 = scene.q_from_dict(start) if start else None
+        schedule = build_schedule(scene, plan, rate=DEFAULT_RATE, start_q=q0)
+    except (ScheduleError, ValueError) as e:
+        raise _Fail(f"error: --gui: {what}: {e}", 1) from None
+    timeline = timeline_from_schedule(scene, schedule, source=what)
+    model = ViewModel(scene)
+    viewer = Viewer(model, host="127.0.0.1", port=port, title=f"tmkit tmsmt: {what}")
+    player = Player(timeline, model)
+    player.loop = True
+    add_player_controls(viewer, player, 1.0 / DEFAULT_RATE)
+    model.set_paths(timeline.paths)
+    stop = threading.Event()
+    old = {sig: signal.signal(sig, lambda *_: stop.set()) for sig in (signal.SIGINT, signal.SIGTERM)}
+    viewer.start()
+    try:
+        _say(f"tmsmt: view at {viewer.url}  ({what}, {timeline.duration:.2f} s; Ctrl-C stops)")
+        player.play()
+        stop.wait()
+    finally:
+        for sig, h in old.items():
+            signal.signal(sig, h)
+        player.close()
+        viewer.stop()
+    return 0
+
+
+def _run_view_only(args: TmsmtArgs) -> int:
+    """``-i PLAN.tmp`` (``--load-plan``, a PLAN.tmp input with ``--gui``): show a plan, no planning."""
+    from tmkit_cli.startconf import start_or_exit
+    from tmkit_planner import planfile
+    from tmkit_planner.robray import RobrayError
+    from tmkit_planner.scene import SceneError, load_scene_args
+
+    if not args.scenes:
+        raise _Fail(f"error: {args.load_plan}: showing a plan needs its scene (a URDF and .robray files)")
+    try:
+        plan = planfile.parse_file(args.load_plan)
+    except planfile.PlanFileError as e:
+        raise _Fail(f"error: {e}", 1) from None
+    except OSError as e:
+        raise _Fail(f"error: {args.load_plan}: {e.strerror or e}", 1) from None
+    start_values = start_or_exit(plan, args.start, code=2)
+    try:
+        scene = load_scene_args(args.scenes, start=start_values, warn=lambda m: _say(f"warning: {m}"))
+    except (SceneError, RobrayError) as e:
+        raise _Fail(f"error: {e}") from None
+    return _serve_view(scene, plan, args.gui_port, f"plan {args.load_plan}")
+
+
 def _run(args: TmsmtArgs) -> int:
+    if args.load_plan is not None:
+        return _run_view_only(args)
     from tmkit_cli.startconf import start_or_exit
     from tmkit_cli.tamp_cli import call_plan_tamp, write_result
     from tmkit_planner import task
@@ -327,4 +397,9 @@ def _run(args: TmsmtArgs) -> int:
         f"tmsmt: {res.plan.summary()} in {res.stats.total_time:.2f} s"
         + (f" -> {args.output}" if args.output and args.output != "-" else "")
     )
+    if args.gui:
+        from tmkit_planner.planstart import with_start_header
+
+        start = res.start_q if res.start_q is not None else scene.start_q
+        return _serve_view(scene, with_start_header(res.plan, scene.joint_names, start), args.gui_port, "the plan")
     return 0
