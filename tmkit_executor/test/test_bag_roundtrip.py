@@ -8,6 +8,7 @@ separately); rosbags writes them, so the reading side sees what a recorder store
 
 from __future__ import annotations
 
+import itertools
 from pathlib import Path
 
 import numpy as np
@@ -137,7 +138,7 @@ def test_rebuilt_plan_joins_where_the_recording_joined_and_round_trips(tmp_path,
     for m, r in zip(moved, rebuilt, strict=True):
         cols = [m.variables.index(v) for v in r.variables]
         np.testing.assert_array_equal(r.waypoints[-1], m.waypoints[-1, cols])
-    for r0, r1 in zip(rebuilt, rebuilt[1:]):
+    for r0, r1 in itertools.pairwise(rebuilt):
         np.testing.assert_array_equal(r1.waypoints[0], r0.waypoints[-1])
     report = _check(checker, a)
     assert report.ok, report.summary()  # at the checker's own jump tolerance

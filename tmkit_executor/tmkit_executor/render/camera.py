@@ -23,7 +23,8 @@ class View:
     ``zoom``: mplot3d's box zoom; ``ground``: indices of the parts drawn as a
     ground plane at height ``ground_z`` over ``ground_rect`` (x0, y0, x1, y1);
     ``points``: world points of everything drawn (for fitting); ``fitted``:
-    limits and zoom already fill the panel.
+    limits and zoom already fill the panel; ``walls``: parts left out of the
+    picture (see :func:`auto_view`).
     """
 
     azim: float
@@ -36,6 +37,8 @@ class View:
     ground_rect: tuple[float, float, float, float] | None = None
     points: np.ndarray = field(default_factory=lambda: np.zeros((0, 3)), repr=False, compare=False)
     fitted: bool = False
+    #: indices of the walls: fixed parts reaching out of the framed region, not drawn (:func:`auto_view`)
+    walls: tuple[int, ...] = ()
 
     @property
     def eye(self) -> np.ndarray:
@@ -86,6 +89,23 @@ def content_points(
     return np.concatenate(pts) if pts else np.zeros((0, 3))
 
 
+#: the framed region reaches this fraction of its size beyond the robot, the moved objects and the path
+FOCUS_MARGIN = 0.25
+
+
+def _focus_parts(drawing: SceneDrawing, ground: Sequence[int]) -> tuple[list[int], list[int]]:
+    """(robot and moveable parts, fixed environment parts that are not the ground)."""
+    scene = drawing.scene
+    nr = drawing.n_robot_parts
+    focus, fixed = list(range(nr)), []
+    for i in range(nr, len(drawing.parts)):
+        if i in ground:
+            continue
+        frame = scene.frames.get(drawing.parts[i].frame or "")
+        (focus if frame is not None and frame.moveable else fixed).append(i)
+    return focus, fixed
+
+
 def auto_view(
     drawing: SceneDrawing,
     configurations: Sequence[tuple[np.ndarray, SceneState]],
@@ -94,7 +114,15 @@ def auto_view(
     elev: float | None = None,
     margin: float = 0.03,
 ) -> View:
-    """A camera that shows the robot in every given configuration and all objects.
+    """A camera that frames the robot in every given configuration and the objects.
+
+    The picture is framed on what the plan is about: the robot, the moveable
+    objects and ``extra_points`` (the hand's path), and the fixed parts within
+    :data:`FOCUS_MARGIN` of them (the tables the objects stand on).  A fixed part
+    that reaches further out is low furniture when its top is below the middle of
+    that region (drawn, cut at the picture's edge) and otherwise a wall, a curtain
+    or a shelf (:attr:`View.walls`: not drawn, so that it neither hides the robot
+    nor shrinks it to a speck).
 
     Default azimuth: 55 degrees off the direction from the robot base to the
     moveable objects, so that the arm reaches across the picture and objects
@@ -107,9 +135,24 @@ def auto_view(
     q0, s0 = configurations[0]
     poses0 = drawing.poses(q0, s0)
     ground = _ground_parts(drawing, poses0)
-    pts = content_points(drawing, configurations, exclude=ground)
+    focus, fixed = _focus_parts(drawing, ground)
+    everything = set(range(len(drawing.parts)))
+    pts = content_points(drawing, configurations, exclude=everything - set(focus))
     if extra_points is not None and len(extra_points):
         pts = np.concatenate([pts, np.asarray(extra_points, dtype=np.float64).reshape(-1, 3)])
+    flo, fhi = pts.min(axis=0), pts.max(axis=0)
+    reach = FOCUS_MARGIN * float((fhi - flo).max())
+    elo, ehi = flo - reach, fhi + reach
+    walls: list[int] = []
+    near: list[int] = []
+    for i in fixed:
+        plo, phi = drawing.bounds(poses0, [i])
+        if (plo >= elo).all() and (phi <= ehi).all():
+            near.append(i)
+        elif phi[2] > 0.5 * (flo[2] + fhi[2]):
+            walls.append(i)
+    if near:
+        pts = np.concatenate([pts, content_points(drawing, configurations[:1], exclude=everything - set(near))])
     lo, hi = pts.min(axis=0), pts.max(axis=0)
     pad = margin * float((hi - lo).max())
     ground_z = float(lo[2])
@@ -123,7 +166,7 @@ def auto_view(
     lo, hi = lo - pad, hi + pad
     if azim is None:
         base = drawing.data.oMi[1].translation.copy() if scene.model.njoints > 1 else np.zeros(3)
-        env = [i for i in range(drawing.n_robot_parts, len(drawing.parts)) if i not in ground]
+        env = [i for i in range(drawing.n_robot_parts, len(drawing.parts)) if i not in ground and i not in walls]
         moveable = [i for i in env if scene.frames[drawing.parts[i].frame or ""].moveable]
         targets = moveable or env
         d = np.mean([poses0[i].translation for i in targets], axis=0) - base if targets else np.array([1.0, 0.0, 0.0])
@@ -138,4 +181,5 @@ def auto_view(
         ground_z=ground_z,
         ground_rect=rect,
         points=pts,
+        walls=tuple(walls),
     )

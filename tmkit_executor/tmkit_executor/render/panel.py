@@ -171,7 +171,7 @@ class Panel:
         for i, (part, T) in enumerate(zip(d.parts, poses, strict=True)):
             if part.frame is not None:
                 by_name[part.frame] = i
-            if i in view.ground:
+            if i in view.ground or i in view.walls:
                 continue
             R, p = T.rotation, T.translation
             n = part.normals @ R.T

@@ -54,6 +54,8 @@ class StoryboardLayout:
     width: int
     height: int
     seconds: float = 0.0
+    #: frames of the walls left out of the picture (:func:`~.camera.auto_view`)
+    walls: tuple[str, ...] = ()
 
 
 def _grid(n: int, columns: int | None) -> tuple[int, int]:
@@ -111,6 +113,17 @@ def render_storyboard(
         title = f"{scene.name}: {n_actions} action{'s' if n_actions != 1 else ''}"
     fig.text(0.5, 1 - (title_h * 0.5) / fig_h, title, ha="center", va="center", fontsize=13, weight="bold")
     _storyboard_legend(fig, 1 - (title_h * 0.5) / fig_h)
+    walls = tuple(dict.fromkeys(d.parts[i].frame or "?" for i in view.walls))
+    if walls:  # said where they would have been: the picture is framed without them
+        fig.text(
+            0.006,
+            1 - (title_h * 0.5) / fig_h,
+            ellipsize(f"not drawn (walls): {', '.join(walls)}", 60),
+            ha="left",
+            va="center",
+            fontsize=8,
+            color="#555555",
+        )
     panels: list[PanelLayout] = []
     W, H = int(round(fig_w * dpi)), int(round(fig_h * dpi))
     for k, step in enumerate(steps):
@@ -162,7 +175,7 @@ def render_storyboard(
             PanelLayout(k, step.caption, step.moved, (px_l, px_t, px_l + int(pw * dpi), px_t + int((ph + cap_h) * dpi)))
         )
     fig.savefig(os.fspath(path), dpi=dpi, facecolor=BG)
-    return StoryboardLayout(os.fspath(path), rows, cols, tuple(panels), W, H, time.perf_counter() - t_start)
+    return StoryboardLayout(os.fspath(path), rows, cols, tuple(panels), W, H, time.perf_counter() - t_start, walls)
 
 
 def _storyboard_legend(fig: Figure, y: float) -> None:
