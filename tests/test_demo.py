@@ -1,5 +1,6 @@
 """The main job end to end: every node in its own process, real DDS, a real bag, real pictures."""
 
+import re
 import shutil
 import subprocess
 
@@ -24,6 +25,17 @@ def test_demo_plans_executes_records_and_draws(tmp_path):
     )
     assert r.returncode == 0, r.stdout[-3000:] + r.stderr[-3000:]
     assert "violations" in r.stdout and "states checked (monitor)" in r.stdout
+    # one line per action as the executor starts it, every action of the plan
+    progress = [line.split("%", 1)[1].strip() for line in r.stdout.splitlines() if re.match(r"\s+[\d.]+%  ", line)]
+    assert progress == ["UNSTACK block_c block_a", "STACK block_c block_b"]
+    # one set of counts (Plan.summary: the start header is no motion) and one planning time
+    table = dict(re.findall(r"│ ([a-z][a-z :/()]+?)\s+│ (\S+)", r.stdout))
+    found = re.search(r"found a plan with (\d+) actions, (\d+) motions and (\d+) waypoints in ([\d.]+) s", r.stdout)
+    executed = re.search(r"executed (\d+) ops", r.stdout)
+    assert found and executed, r.stdout
+    assert (table["actions"], table["motions"], table["waypoints"]) == found.groups()[:3]
+    assert table["ops"] == executed.group(1) == "6"  # 2 actions, 2 motions, 2 reparents
+    assert f"{float(table['planning time: total']):.2f}" == found.group(4)
     # the plan file passes tmkit check
     plan_path = out / "plan.tmp"
     plan = planfile.parse_file(plan_path)
