@@ -24,6 +24,22 @@ def test_valid_plan_exits_0_with_summary():
     assert "states checked" in r.stdout and "minimum clearance 0.0" in r.stdout
 
 
+def test_the_counts_are_the_plans_with_or_without_a_start_header(tmp_path):
+    from tmkit_planner import planfile
+    from tmkit_planner.planstart import with_start_header
+    from tmkit_planner.scene import load_scene
+
+    plan = planfile.parse_file(DATA / "panda_unstack_c.tmp")
+    scene = load_scene("panda_blocks")
+    headed = tmp_path / "headed.tmp"
+    planfile.write_file(with_start_header(plan, scene.joint_names, scene.start_q), headed)
+    r = run(headed, "--scene", "panda_blocks")
+    assert r.exit_code == 0, r.output
+    assert f"plan valid: {plan.summary()}, after a start header;" in r.stdout
+    d = json.loads(run(headed, "--scene", "panda_blocks", "--json").stdout)
+    assert (d["ops"], d["motions"], d["start_header"]) == (6, 3, True)
+
+
 def test_collision_exits_1_naming_op_waypoint_and_pair():
     r = run(DATA / "panda_carry_into_table.tmp", "--scene", "panda_blocks")
     assert r.exit_code == 1
