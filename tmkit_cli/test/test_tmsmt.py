@@ -109,6 +109,8 @@ def test_a_plan_to_show_without_gui_is_refused_with_what_to_do():
     assert r.returncode == 2 and "add --gui (or give it with -i PLAN.tmp)" in r.stderr and "tmkit check" in r.stderr
     r = run("tmsmt", BAXTER, "--gui-port", "70000")
     assert r.returncode == 2 and "port in 0..65535" in r.stderr
+    r = run("tmsmt", "blocks.pddl", "--gui")
+    assert r.returncode == 2 and "--gui shows the plan over its scene" in r.stderr
 
 
 class _Served:

@@ -343,6 +343,8 @@ def _run(args: TmsmtArgs) -> int:
         # a pure task plan, as `tmsmt ops.pddl facts.pddl -o plan.tmp`
         if args.goals or args.start:
             raise _Fail("error: -g and -q need a scene (a URDF and .robray files)")
+        if args.gui:
+            raise _Fail("error: --gui shows the plan over its scene: give a URDF and .robray files")
         if not (domain_path and problem_path):
             raise _Fail("error: without a scene, give a PDDL domain and a facts file (pure task planning)")
         from tmkit_cli.plan_cmd import plan_task_only
