@@ -98,9 +98,10 @@ def test_plan_check_replay_and_bag2plan_give_one_set_of_counts(tmp_path):
     plan = pf.parse_file(out)
     want = summary_tuple(plan)
     assert want[-1] and want[2] == want[1]  # a start header, then one motion per action here
-    # tmkit plan's table: actions, motions, waypoints, reparents of the plan (header not counted)
-    table = {k: int(v) for k, v in re.findall(r"│ (actions|motions|waypoints|reparents)\s*│\s*(\d+)", r.stderr)}
-    assert table == {"actions": want[1], "motions": want[2], "waypoints": want[3], "reparents": want[4]}
+    # tmkit plan's table: the counts of the plan (header not counted)
+    rows = re.findall(r"│ (ops|actions|motions|waypoints|reparents)\s*│\s*(\d+)", r.stderr)
+    names = ["ops", "actions", "motions", "waypoints", "reparents"]
+    assert {k: int(v) for k, v in rows} == dict(zip(names, want[:5], strict=True))
     (found,) = re.findall(r"found a plan with (\d+) actions, (\d+) motions and (\d+) waypoints", out.read_text())
     assert tuple(map(int, found)) == want[1:4]
 

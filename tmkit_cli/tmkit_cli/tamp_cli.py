@@ -135,6 +135,7 @@ def run_tamp_cli(
     t.add_column("what")
     t.add_column("value", justify="right")
     for k, v in [
+        ("ops", s.ops),  # Plan.summary's counts: the start header written in front is not one
         ("actions", s.actions),
         ("motions", s.motion_plans),
         ("waypoints", s.waypoints),
