@@ -20,8 +20,25 @@ def run(*args: str):
 def test_valid_plan_exits_0_with_summary():
     r = run(DATA / "panda_unstack_c.tmp", "--scene", "panda_blocks")
     assert r.exit_code == 0, r.output
-    assert "plan valid: 3 motions certified collision-free between their waypoints" in r.stdout
+    assert "plan valid: 6 ops: 1 actions, 3 motions, 9 waypoints, 2 reparents;" in r.stdout
+    assert "every motion certified collision-free between its waypoints" in r.stdout
     assert "configurations evaluated" in r.stdout and "certified clearance >= " in r.stdout
+
+
+def test_the_counts_are_the_plans_with_or_without_a_start_header(tmp_path):
+    from tmkit_planner import planfile
+    from tmkit_planner.planstart import with_start_header
+    from tmkit_planner.scene import load_scene
+
+    plan = planfile.parse_file(DATA / "panda_unstack_c.tmp")
+    scene = load_scene("panda_blocks")
+    headed = tmp_path / "headed.tmp"
+    planfile.write_file(with_start_header(plan, scene.joint_names, scene.start_q), headed)
+    r = run(headed, "--scene", "panda_blocks")
+    assert r.exit_code == 0, r.output
+    assert f"plan valid: {plan.summary()}, after a start header;" in r.stdout
+    d = json.loads(run(headed, "--scene", "panda_blocks", "--json").stdout)
+    assert (d["ops"], d["motions"], d["start_header"]) == (6, 3, True)
 
 
 def test_collision_exits_1_naming_op_waypoint_and_pair():

@@ -7,6 +7,8 @@ for usage errors).
 
 from __future__ import annotations
 
+import math
+
 import click
 import orjson
 
@@ -24,6 +26,31 @@ from tmkit_planner.scene import (
     load_scene_args,
     split_scene_arg,
 )
+
+
+def summary_line(report, counts) -> str:
+    """The check's outcome with the plan's counts as :meth:`Plan.summary` defines them."""
+    if report.ok:
+        pair = f" ({report.closest_pair[0]} <-> {report.closest_pair[1]})" if report.closest_pair else ""
+        md = report.min_distance
+        if report.certified:
+            if md is None:
+                clear = "no pair to keep apart"
+            else:
+                clear = f"certified clearance >= {md * 1e3:.3g} mm{pair}"
+                if report.clearance_at is not None:
+                    op, seg, frac = report.clearance_at
+                    clear += f" at op {op}, {frac:.3f} of the way from waypoint {seg} to {seg + 1}"
+            return (
+                f"plan valid: {counts}; every motion certified collision-free between its waypoints "
+                f"({report.states_checked} configurations evaluated), {clear}"
+            )
+        clear = "n/a" if md is None or not math.isfinite(md) else f"{md:.4f} m"
+        return (
+            f"plan valid: {counts}; {report.states_checked} states sampled at resolution "
+            f"{report.resolution:g} (not certified), minimum clearance {clear}{pair}"
+        )
+    return report.summary()
 
 
 def _read_plan(path: str) -> Plan:
@@ -101,12 +128,16 @@ def check(
     report = check_plan_with(
         Checker(scene), the_plan, start=start, resolution=resolution, jump_tolerance=jump_tolerance, clearance=clearance
     )
+    counts = the_plan.summary()
     if as_json:
         d = report.to_dict()
         d["plan"] = plan
         d["scene"] = scene.name
+        # the plan's counts (Plan.summary: a start header is not a motion); motions: those checked
+        d["ops"] = counts.ops
+        d["start_header"] = counts.start_header
         click.echo(orjson.dumps(d, option=orjson.OPT_INDENT_2).decode())
     else:
-        click.echo(f"{plan}: {report.summary()}")
+        click.echo(f"{plan}: {summary_line(report, counts)}")
     if not report.ok:
         raise SystemExit(1)

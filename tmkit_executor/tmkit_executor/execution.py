@@ -367,7 +367,7 @@ class Executor:
         with self._lock:
             self._q, self._state = res.last_q.copy(), res.last_state
             job.streaming = False
-        return self._conclude(schedule, res, sink.base_ns, min_distance)
+        return self._conclude(schedule, res, sink.base_ns, min_distance, plan.summary().ops)
 
     def _admit(self, req: PlanRequest, q0: np.ndarray, s: ExecutionSettings) -> tuple[Plan, float]:
         """The plan to execute (start header settled) and its speed scale; raises :class:`Refusal`."""
@@ -458,7 +458,10 @@ class Executor:
         )
         return None
 
-    def _conclude(self, schedule: Schedule, res: StreamResult, base_ns: int, min_distance: float | None) -> JobResult:
+    def _conclude(
+        self, schedule: Schedule, res: StreamResult, base_ns: int, min_distance: float | None, n_ops: int
+    ) -> JobResult:
+        """``n_ops``: the plan's ops as :meth:`Plan.summary` counts them (a start header is not an op)."""
         """The final report (sent) and the job's result."""
         end_tick = res.violation_tick if res.violation_tick is not None else max(res.last_tick, 0)
         t_end = schedule.time(end_tick) if len(schedule) else 0.0
@@ -468,7 +471,7 @@ class Executor:
         if res.status is StreamStatus.DONE:
             report = Report(True, [], -1, -1, schedule.duration, min_distance, res.checks, stamp_ns)
             message = (
-                f"executed {schedule.n_ops} ops: {len(schedule)} states in {schedule.duration:.3f} s, "
+                f"executed {n_ops} ops: {len(schedule)} states in {schedule.duration:.3f} s, "
                 f"{res.events} events, {res.checks} states checked, no violation"
             )
             self.out.log(

@@ -10,6 +10,7 @@ from typing import Any
 import numpy as np
 
 from ..planfile import MotionPlan, Plan, Reparent
+from ..planstart import start_header
 from ..scene.errors import ConfigurationError
 from ..scene.model import SceneModel
 from ..scene.state import SceneState
@@ -287,7 +288,8 @@ class _PlanCheck:
             elif isinstance(op, MotionPlan):
                 bad = self._motion(i, op)
                 if bad is None:
-                    self.n_motions += 1
+                    # a start header (a leading one-waypoint motion) is where the plan starts, not a motion
+                    self.n_motions += 0 if (i == 0 and start_header(self.plan) is not None) else 1
                     self.q = step.q_after
             else:
                 bad = None
