@@ -20,6 +20,8 @@ pytestmark = pytest.mark.system
 DATA = Path(__file__).resolve().parents[1] / "tmkit_planner" / "test" / "data"
 PROCS = Path(__file__).resolve().parent / "procs"
 RATE = 500.0
+#: the stream these tests judge is the test publisher's (no executor runs)
+SOURCE = ("-p", "stream_source:=/test_stream_publisher")
 
 
 def _publisher_module():
@@ -52,7 +54,7 @@ def test_monitor_catches_a_carried_block_hitting_the_table(ros, spawn):
             st = ck.reparent(st, q, *reparents[k])
     assert first_bad is not None and first_bad > min(reparents)
 
-    mon = spawn("mon_node", "--ros-args", "-p", "scene:=panda_blocks", "-p", "summary_period:=0.5")
+    mon = spawn("mon_node", "--ros-args", *SOURCE, "-p", "scene:=panda_blocks", "-p", "summary_period:=0.5")
     ros.wait_publishers("/tmkit/check")
     pub = spawn("mon_stream_publisher", plan_path, RATE, 2)  # the monitor and this test's recorder
     base = int(pub.stdout.readline().split()[1])
@@ -90,7 +92,15 @@ def test_monitor_reports_no_violation_for_a_valid_stream(ros, spawn):
     scene = load_scene("panda_blocks")
     qs, _ = _publisher_module().states(scene, planfile.parse_file(plan_path))
     mon = spawn(
-        "mon_node", "--ros-args", "-p", "scene:=panda_blocks", "-p", "summary_period:=0.3", "-p", "clearance_rate:=50.0"
+        "mon_node",
+        "--ros-args",
+        *SOURCE,
+        "-p",
+        "scene:=panda_blocks",
+        "-p",
+        "summary_period:=0.3",
+        "-p",
+        "clearance_rate:=50.0",
     )
     ros.wait_publishers("/tmkit/check")
     pub = spawn("mon_stream_publisher", plan_path, RATE, 2)  # 1 rad/s: within the URDF limits
@@ -107,7 +117,7 @@ def test_monitor_reports_no_violation_for_a_valid_stream(ros, spawn):
 
 def test_monitor_catches_a_stream_faster_than_the_robot(ros, spawn):
     plan_path = DATA / "panda_unstack_c.tmp"
-    mon = spawn("mon_node", "--ros-args", "-p", "scene:=panda_blocks", "-p", "summary_period:=0.3")
+    mon = spawn("mon_node", "--ros-args", *SOURCE, "-p", "scene:=panda_blocks", "-p", "summary_period:=0.3")
     ros.wait_publishers("/tmkit/check")
     # 0.02 rad per state at 500 Hz: up to 10 rad/s, above every arm joint's URDF limit
     pub = spawn("mon_stream_publisher", plan_path, RATE, 2, 0.02)

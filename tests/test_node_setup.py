@@ -63,7 +63,12 @@ def test_executor_parameters_robot_description_and_a_second_joint_states_source(
     got: list[String] = []
     ros.node.create_subscription(String, "/robot_description", got.append, WORLD_QOS)
     ex = start_exec_node("-p", "scene:=panda_blocks", "-p", "rate:=250", "-p", "idle_rate:=20")  # an integer rate
-    mon = start_tmkit("node", "monitor", "--ros-args", "-p", "summary_period:=0.0", stdout=subprocess.DEVNULL)
+    # any publisher's stream (stream_source:='*', quoted for YAML): two at once are a conflict
+    # (the default, the executor's stream only, ignores the second: tests/test_world_trust.py)
+    any_source = ("-p", "stream_source:='*'")
+    mon = start_tmkit(
+        "node", "monitor", "--ros-args", "-p", "summary_period:=0.0", *any_source, stdout=subprocess.DEVNULL
+    )
     try:
         ros.wait_for(lambda: got, 30, "robot_description")
         urdf = got[-1].data

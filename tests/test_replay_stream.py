@@ -36,7 +36,16 @@ def ros():
 def test_replayed_plan_streams_every_waypoint_at_its_time(ros, spawn):
     scene = load_scene("panda_blocks")
     plan = planfile.parse_file(PLAN)
-    mon = spawn("mon_node", "--ros-args", "-p", "scene:=panda_blocks", "-p", "summary_period:=0.5")
+    mon = spawn(
+        "mon_node",
+        "--ros-args",
+        "-p",
+        "scene:=panda_blocks",
+        "-p",
+        "summary_period:=0.5",
+        "-p",
+        "world_source:=/tmkit_replay",  # the replay's stream and world, no executor's
+    )
     ros.wait_publishers("/tmkit/check")  # the monitor is up
     rep = spawn(
         "exec_replay",

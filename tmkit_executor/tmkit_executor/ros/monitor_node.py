@@ -33,7 +33,19 @@ It follows the world: a ``tmkit_msgs/WorldState`` on ``tmkit/world`` (transient
 local, so a monitor started late begins where the executor is) replaces its
 scene-graph state, unless reparents stamped after that world were applied already.
 
-Two ``joint_states`` publishers heard within a second of each other are one
+It judges only what the executor it follows streams: ``world_source`` names that
+node (default ``tmkit_executor`` of the monitor's namespace) and ``stream_source``
+the node whose ``joint_states`` and ``tmkit/reparent`` it checks (default: the same
+node; in controller mode, the node publishing the robot's ``joint_states``).  Every
+message's publisher is looked up by its GID (:mod:`tmkit_planner.ros.sourced`);
+messages from any other publisher are ignored (each such publisher logged once),
+so a second source can neither make false violations nor hide real ones.  A world
+is adopted only after :func:`tmkit_planner.worldgate.validate_world` accepts it,
+with versions that only increase from that publisher; a refused world never
+replaces the one followed, and each reason is logged once.
+
+``stream_source:=*`` checks whatever publishes (a test stream, ``tmkit replay``):
+then two ``joint_states`` publishers heard within a second of each other are one
 conflict, reported as such (one CheckReport naming the publishers); their
 interleaved states are not checked (they would read as jumps and collisions).
 
@@ -64,10 +76,12 @@ from tmkit_planner.ros.interfaces import (
     stamp_to_ns,
 )
 from tmkit_planner.ros.nodeutil import PublisherSources, declare, publisher_names, spin_until_shutdown, start_parameter
+from tmkit_planner.ros.sourced import Sender, SourcedReader, expected_node
 from tmkit_planner.ros.worldmsg import WorldStateMsg, msg_to_world
 from tmkit_planner.scene import ConfigurationError, SceneError, SceneModel, SceneState, load_scene
 from tmkit_planner.trajcheck import VELOCITY_TOLERANCE
 from tmkit_planner.world import WorldError
+from tmkit_planner.worldgate import WorldGate
 
 from ..monitoring import Monitor, MonitorStats, ReparentNote
 from .output import MonitorOutput, report_msg
@@ -110,6 +124,24 @@ _PARAMETERS = [
         "QoS reliability of the joint_states subscription: reliable or best_effort "
         "(best_effort also hears best-effort publishers).",
         _AT_START,
+        None,
+        None,
+    ),
+    (
+        "world_source",
+        "",
+        "Node whose worlds on tmkit/world are followed (fully qualified, or relative to this node's "
+        "namespace); empty = tmkit_executor of this namespace.",
+        _SAFETY,
+        None,
+        None,
+    ),
+    (
+        "stream_source",
+        "",
+        "Node whose joint_states and tmkit/reparent are checked; others' are ignored. Empty = world_source; "
+        "'*' (quoted: -p \"stream_source:='*'\") = any publisher (two at once are reported as a conflict).",
+        _SAFETY,
         None,
         None,
     ),
@@ -174,18 +206,31 @@ class MonitorNode(Node):
             depth=int(v("depth")),
             reliability=ReliabilityPolicy.RELIABLE if rel == "reliable" else ReliabilityPolicy.BEST_EFFORT,
         )
+        self.world_source = expected_node(self, str(v("world_source")))
+        stream = str(v("stream_source")).strip()
+        self.stream_source = "*" if stream == "*" else expected_node(self, stream) if stream else self.world_source
+        self._gate = WorldGate(self.scene)
+        self._ignored: set[tuple[str, str]] = set()  # (topic, publisher) logged as ignored
         self.check_pub = self.create_publisher(CheckReport, CHECK_TOPIC, EVENT_QOS)
-        self.create_subscription(JointState, JOINT_STATES_TOPIC, self._on_joint_state, qos)
-        self.create_subscription(Reparent, REPARENT_TOPIC, self._on_reparent, EVENT_QOS)
-        self.create_subscription(WorldStateMsg, WORLD_TOPIC, self._on_world, WORLD_QOS)
+        self._reader = SourcedReader(self)
+        self._reader.subscribe(JointState, JOINT_STATES_TOPIC, qos, self._on_sourced_joint_state)
+        self._reader.subscribe(Reparent, REPARENT_TOPIC, EVENT_QOS, self._on_sourced_reparent)
+        self._reader.subscribe(WorldStateMsg, WORLD_TOPIC, WORLD_QOS, self._on_sourced_world)
+        self._reader.start()
         period = float(v("summary_period"))
         if period > 0:
             self.create_timer(period, self.publish_summary)
         self.create_timer(0.25, self.monitor.flush_pending)
         self.get_logger().info(
             f"monitor ready: scene {self.scene.name}, {len(self.scene.pairs)} collision pairs, "
-            f"clearance at most {rate:g}/s, {self._js_topic} QoS {rel}"
+            f"clearance at most {rate:g}/s, {self._js_topic} QoS {rel}, "
+            f"stream from {'any publisher' if self.stream_source == '*' else self.stream_source}, "
+            f"worlds from {self.world_source}"
         )
+
+    def destroy_node(self) -> None:
+        self._reader.close()
+        super().destroy_node()
 
     @property
     def state(self) -> SceneState:
@@ -195,6 +240,42 @@ class MonitorNode(Node):
     @property
     def stats(self) -> MonitorStats:
         return self.monitor.stats
+
+    # ------------------------------------------------------------------ who sent it
+    def _from_stream(self, topic: str, sender: Sender) -> bool:
+        """True for a message of the stream judged; others are ignored (each publisher logged once)."""
+        if self.stream_source == "*" or sender.node == self.stream_source:
+            return True
+        key = (topic, sender.key)
+        if key not in self._ignored and len(self._ignored) < 1024:
+            self._ignored.add(key)
+            self.get_logger().warning(
+                f"ignoring {topic} from {sender}: this monitor checks only {self.stream_source} (stream_source)"
+            )
+        return False
+
+    def _on_sourced_joint_state(self, msg: JointState, sender: Sender) -> None:
+        if self._from_stream(JOINT_STATES_TOPIC, sender):
+            self._on_joint_state(msg, {"publication_sequence_number": sender.sequence})
+
+    def _on_sourced_reparent(self, msg: Reparent, sender: Sender) -> None:
+        if self._from_stream(REPARENT_TOPIC, sender):
+            self._on_reparent(msg)
+
+    def _on_sourced_world(self, msg: WorldStateMsg, sender: Sender) -> None:
+        if sender.node != self.world_source:
+            v = self._gate.refuse(sender.key, f"it comes from {sender}, not from {self.world_source} (world_source)")
+        else:
+            try:
+                v = self._gate.offer(msg_to_world(msg), sender.key)
+            except WorldError as e:
+                v = self._gate.refuse(sender.key, str(e).removeprefix("world: "))
+        if not v.adopted:
+            if v.log:
+                self.get_logger().warning(f"refused a world (version {msg.version}) on {WORLD_TOPIC}: {v.reason}")
+            return
+        if not v.repeat:
+            self._on_world(msg)
 
     def _on_world(self, msg: WorldStateMsg) -> None:
         try:
@@ -217,7 +298,10 @@ class MonitorNode(Node):
         )
 
     def _conflict(self, info) -> bool:
-        """True while two joint_states publishers interleave (the first time: reported)."""
+        """True while two joint_states publishers interleave (the first time: reported); only
+        with ``stream_source:=*`` (a named source's stream has one publisher)."""
+        if self.stream_source != "*":
+            return False
         now = time.monotonic()
         if now >= self._pubs_checked_at + 0.25:  # the graph, at most 4 times a second
             self._pubs_checked_at = now

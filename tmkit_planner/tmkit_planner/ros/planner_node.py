@@ -9,6 +9,13 @@ robot configuration and object placement, the symbolic initial state derived fro
 it), from the scene file's start while no world has been published; a request may
 give its own start world.  Every answer says which world version it planned from.
 
+It adopts a world only from the executor it follows (parameter ``world_source``, a
+node name; default ``tmkit_executor`` of the planner's namespace), checked against
+the publisher of every message (:mod:`tmkit_planner.ros.sourced`), and only after
+:func:`tmkit_planner.worldgate.validate_world` accepts it against the planner's
+scene, with versions that only increase from that publisher.  A refused world never
+replaces the one adopted before; each reason is logged once.
+
 Concurrency: requests are served by a multi-threaded executor, each callback in its
 own thread; planning calls run in ``workers`` worker processes (parameter; default
 one per core, :mod:`tmkit_planner.pool`), first come first served, or with
@@ -45,7 +52,8 @@ from .. import defaults, planfile
 from ..pool import PlanningPool, default_workers
 from ..service import PlanAnswer, PlanningService, PlanRequest
 from ..tamp import TampOptions
-from ..world import WorldState
+from ..world import WorldError, WorldState
+from ..worldgate import WorldGate
 from . import planmsg
 from .interfaces import (
     CHECK_PLAN_SERVICE,
@@ -59,6 +67,7 @@ from .interfaces import (
 )
 from .nodeutil import declare, spin_until_shutdown
 from .planmsg import joint_state_to_dict
+from .sourced import Sender, SourcedReader, expected_node
 from .worldmsg import WorldStateMsg, msg_to_world
 
 #: Longest wait for a request's ``min_world_version`` (s).
@@ -115,6 +124,14 @@ class PlannerNode(Node):
             "(false: always from the scene file's start).",
             read_only=_AT_START,
         )
+        source = p(
+            "world_source",
+            "",
+            "Node whose worlds on tmkit/world are adopted (fully qualified, or relative to this node's "
+            "namespace); empty = tmkit_executor of this namespace.",
+            read_only=_AT_START,
+        )
+        self.world_source = expected_node(self, source)
         workers = p(
             "workers",
             default_workers(),
@@ -140,9 +157,23 @@ class PlannerNode(Node):
         self._stopping = threading.Event()
         self._world_cv = threading.Condition()
         self._world: WorldStateMsg | None = None
+        self._gate: WorldGate | None = None
+        self._gate_lock = threading.Lock()
         group = ReentrantCallbackGroup()
         self.plan_pub = self.create_publisher(TaskMotionPlan, PLAN_TOPIC, PLAN_QOS)
-        self.create_subscription(WorldStateMsg, WORLD_TOPIC, self._on_world, WORLD_QOS, callback_group=group)
+        # load the default scene now, so the first request does not pay for it
+        try:
+            sc = self.service.scene("")
+            self._gate = WorldGate(sc)
+            self.get_logger().info(
+                f"ready: scene '{sc.name}' ({len(sc.joint_names)} joints), semantics '{semantics}', "
+                f"worlds from {self.world_source}"
+            )
+        except Exception as e:  # keep serving: requests may name another scene
+            self.get_logger().error(f"default scene '{scene}' does not load: {e}")
+        self._reader = SourcedReader(self, callback_group=group)
+        self._reader.subscribe(WorldStateMsg, WORLD_TOPIC, WORLD_QOS, self._on_world)
+        self._reader.start()
         self.create_service(PlanTask, PLAN_TASK_SERVICE, self._on_plan_task, callback_group=group)
         self.create_service(CheckPlan, CHECK_PLAN_SERVICE, self._on_check_plan, callback_group=group)
         self._action = ActionServer(
@@ -154,16 +185,30 @@ class PlannerNode(Node):
             cancel_callback=lambda handle: CancelResponse.ACCEPT,
             callback_group=group,
         )
-        # load the default scene now, so the first request does not pay for it
-        try:
-            sc = self.service.scene("")
-            self.get_logger().info(f"ready: scene '{sc.name}' ({len(sc.joint_names)} joints), semantics '{semantics}'")
-        except Exception as e:  # keep serving: requests may name another scene
-            self.get_logger().error(f"default scene '{scene}' does not load: {e}")
+
+    def destroy_node(self) -> None:
+        self._reader.close()
+        super().destroy_node()
 
     # ------------------------------------------------------------------ world
-    def _on_world(self, msg: WorldStateMsg) -> None:
-        with self._world_cv:  # the latest received (a restarted executor starts again at version 1)
+    def _on_world(self, msg: WorldStateMsg, sender: Sender) -> None:
+        """Adopt ``msg`` if it comes from the executor followed and passes the gate; else log why, once."""
+        with self._gate_lock:
+            gate = self._gate
+            if gate is None:
+                return  # no scene to check worlds against (logged at start)
+            if sender.node != self.world_source:
+                v = gate.refuse(sender.key, f"it comes from {sender}, not from {self.world_source} (world_source)")
+            else:
+                try:
+                    v = gate.offer(msg_to_world(msg), sender.key)
+                except WorldError as e:
+                    v = gate.refuse(sender.key, str(e).removeprefix("world: "))
+            if not v.adopted:
+                if v.log:
+                    self.get_logger().warning(f"refused a world (version {msg.version}) on {WORLD_TOPIC}: {v.reason}")
+                return
+        with self._world_cv:  # the latest adopted (a restarted executor starts again at version 1)
             self._world = msg
             self._world_cv.notify_all()
 
@@ -380,6 +425,7 @@ def main(args: list[str] | None = None) -> int:
         print("tmkit_planner: shutting down", file=sys.stderr, flush=True)
         if node.pool is not None:
             node.pool.close()
+        node._reader.close()
 
     spin_until_shutdown(node, MultiThreadedExecutor(num_threads=max(4, (os.cpu_count() or 2) + 2)), stop=stop)
     return 0

@@ -1,0 +1,304 @@
+"""Subscriptions that know who sent each message: the publisher's GID, and its node in the graph.
+
+Any process on a DDS domain can publish on any topic.  A node that must act only
+on one sender (the planner and the monitor follow only *their* executor's
+``tmkit/world``; the monitor judges only that executor's stream) needs the
+sender of every message.  The middleware has it (``rmw_message_info_t``'s
+``publisher_gid``), but rclpy 7.1 (Jazzy) does not pass it on: its message info
+has the timestamps and sequence numbers only.  :class:`SourcedReader` therefore
+takes these subscriptions' messages itself, through rcl's
+``rcl_take_serialized_message`` (which fills the whole message info), on a thread
+of its own that waits on them with an rclpy wait set, and hands each message with
+its sender to the node's callback *in the node's executor* (through a guard
+condition), in arrival order.
+
+:class:`Senders` maps a GID to the node that owns it (``get_publishers_info_by_topic``
+gives node name, namespace and endpoint GID).  The graph may learn of a new
+publisher a moment after its first message arrives: an unknown GID is looked up
+again for up to :data:`RESOLVE_WAIT` seconds (on the reader's thread, never the
+executor's) before it counts as an unknown sender.
+
+What this tells is the node *name* a publisher announced: it keeps out other
+processes, mistakes and casual forgery; a peer that announces the executor's own
+name, or forges DDS traffic, needs SROS2 to keep out (see docs/security.md).
+"""
+
+from __future__ import annotations
+
+import contextlib
+import ctypes
+import threading
+import time
+from collections import deque
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Any
+
+from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
+from rclpy.node import Node
+from rclpy.qos import QoSProfile
+from rclpy.serialization import deserialize_message
+from rclpy.type_support import check_is_valid_msg_type
+
+__all__ = ["RESOLVE_WAIT", "Sender", "Senders", "SourcedReader", "expected_node", "gid_hex"]
+
+#: Longest wait (s) for the graph to name a publisher whose message came first.
+RESOLVE_WAIT = 3.0
+#: rmw's GID size in Jazzy (RMW_GID_STORAGE_SIZE).
+_GID_SIZE = 16
+_RCL_RET_OK = 0
+_RCL_RET_SUBSCRIPTION_TAKE_FAILED = 401
+
+
+class _Allocator(ctypes.Structure):
+    _fields_ = [
+        ("allocate", ctypes.c_void_p),
+        ("deallocate", ctypes.c_void_p),
+        ("reallocate", ctypes.c_void_p),
+        ("zero_allocate", ctypes.c_void_p),
+        ("state", ctypes.c_void_p),
+    ]
+
+
+class _Uint8Array(ctypes.Structure):  # rcutils_uint8_array_t == rmw_serialized_message_t
+    _fields_ = [
+        ("buffer", ctypes.POINTER(ctypes.c_uint8)),
+        ("buffer_length", ctypes.c_size_t),
+        ("buffer_capacity", ctypes.c_size_t),
+        ("allocator", _Allocator),
+    ]
+
+
+class _Gid(ctypes.Structure):  # rmw_gid_t
+    _fields_ = [("implementation_identifier", ctypes.c_char_p), ("data", ctypes.c_uint8 * _GID_SIZE)]
+
+
+class _MessageInfo(ctypes.Structure):  # rmw_message_info_t
+    _fields_ = [
+        ("source_timestamp", ctypes.c_int64),
+        ("received_timestamp", ctypes.c_int64),
+        ("publication_sequence_number", ctypes.c_uint64),
+        ("reception_sequence_number", ctypes.c_uint64),
+        ("publisher_gid", _Gid),
+        ("from_intra_process", ctypes.c_bool),
+    ]
+
+
+_libs: tuple[Any, Any] | None = None
+_libs_lock = threading.Lock()
+
+
+def _load() -> tuple[Any, Any]:
+    """librcl and librcutils, as rclpy already loaded them."""
+    global _libs
+    with _libs_lock:
+        if _libs is None:
+            rcl = ctypes.CDLL("librcl.so")
+            rcu = ctypes.CDLL("librcutils.so")
+            rcu.rcutils_get_default_allocator.restype = _Allocator
+            rcu.rcutils_get_default_allocator.argtypes = []
+            rcu.rcutils_uint8_array_init.restype = ctypes.c_int
+            rcu.rcutils_uint8_array_init.argtypes = [
+                ctypes.POINTER(_Uint8Array),
+                ctypes.c_size_t,
+                ctypes.POINTER(_Allocator),
+            ]
+            rcu.rcutils_uint8_array_fini.restype = ctypes.c_int
+            rcu.rcutils_uint8_array_fini.argtypes = [ctypes.POINTER(_Uint8Array)]
+            rcl.rcl_take_serialized_message.restype = ctypes.c_int
+            rcl.rcl_take_serialized_message.argtypes = [
+                ctypes.c_void_p,
+                ctypes.POINTER(_Uint8Array),
+                ctypes.POINTER(_MessageInfo),
+                ctypes.c_void_p,
+            ]
+            _libs = (rcl, rcu)
+        return _libs
+
+
+def gid_hex(gid: bytes | list[int]) -> str:
+    """A GID as the graph tools print it (dotted hex)."""
+    return ".".join(f"{x:02x}" for x in bytes(gid))
+
+
+def expected_node(node: Node, name: str) -> str:
+    """The fully qualified node name a ``*_source`` parameter means: ``""`` is the executor of
+    ``node``'s namespace (``<ns>/tmkit_executor``); a relative name is taken in ``node``'s namespace."""
+    ns = node.get_namespace().rstrip("/")
+    name = name.strip() or "tmkit_executor"
+    return name.rstrip("/") if name.startswith("/") else f"{ns}/{name}"
+
+
+@dataclass(frozen=True)
+class Sender:
+    """The publisher of one message: its GID and the node the graph says owns it ("" if unknown)."""
+
+    gid: bytes
+    node: str
+    sequence: int
+
+    @property
+    def key(self) -> str:
+        return self.gid.hex()
+
+    def __str__(self) -> str:
+        return self.node or f"an unknown publisher (GID {gid_hex(self.gid)})"
+
+
+class Senders:
+    """GID -> ``/ns/node`` of the publishers on a topic, from the graph (cached; thread-safe)."""
+
+    def __init__(self, node: Node, topic: str):
+        self.node = node
+        self.topic = node.resolve_topic_name(topic)
+        self._known: dict[bytes, str] = {}
+        self._unknown: dict[bytes, float] = {}  # GID -> when it was last looked up in vain
+        self._lock = threading.Lock()
+
+    def _lookup(self) -> None:
+        for info in self.node.get_publishers_info_by_topic(self.topic):
+            gid = bytes(info.endpoint_gid)[:_GID_SIZE]
+            ns = info.node_namespace.rstrip("/")
+            self._known[gid] = f"{ns}/{info.node_name}"
+        if len(self._known) > 1024:  # publishers come and go: keep those in the graph now
+            live = {bytes(i.endpoint_gid)[:_GID_SIZE] for i in self.node.get_publishers_info_by_topic(self.topic)}
+            self._known = {g: n for g, n in self._known.items() if g in live}
+
+    def name(self, gid: bytes, wait: float = RESOLVE_WAIT, stop: threading.Event | None = None) -> str:
+        """The node of publisher ``gid``; "" when the graph does not know it (after waiting once)."""
+        with self._lock:
+            if gid in self._known:
+                return self._known[gid]
+            first = gid not in self._unknown
+            if not first and time.monotonic() - self._unknown[gid] < 0.5:
+                return ""
+        deadline = time.monotonic() + (wait if first else 0.0)
+        while True:
+            with self._lock:
+                self._lookup()
+                if gid in self._known:
+                    self._unknown.pop(gid, None)
+                    return self._known[gid]
+            if time.monotonic() >= deadline or (stop is not None and stop.is_set()):
+                break
+            time.sleep(0.01)  # the graph is a cache filled by discovery: poll it briefly
+        with self._lock:
+            self._unknown[gid] = time.monotonic()
+            if len(self._unknown) > 1024:
+                self._unknown.pop(next(iter(self._unknown)))
+        return ""
+
+
+class _Sub:
+    def __init__(self, node: Node, msg_type, topic: str, qos: QoSProfile, callback):
+        check_is_valid_msg_type(msg_type)  # imports the type support
+        with node.handle:
+            self.handle = _rclpy.Subscription(node.handle, msg_type, topic, qos.get_c_qos_profile())
+        self.msg_type = msg_type
+        self.callback = callback
+        self.senders = Senders(node, topic)
+
+
+class SourcedReader:
+    """Subscriptions whose callbacks get ``(msg, sender)``; see the module docstring.
+
+    ``subscribe`` before :meth:`start`; :meth:`close` before the node is destroyed.
+    """
+
+    def __init__(self, node: Node, callback_group=None):
+        self.node = node
+        self._subs: list[_Sub] = []
+        self._queue: deque = deque()
+        self._qlock = threading.Lock()
+        self._drain_lock = threading.Lock()
+        self._stop = threading.Event()
+        self._thread: threading.Thread | None = None
+        self._wake = _rclpy.GuardCondition(node.context.handle)
+        self._deliver = node.create_guard_condition(self._drain, callback_group=callback_group)
+        self.dropped_errors = 0
+
+    def subscribe(self, msg_type, topic: str, qos: QoSProfile, callback: Callable[[Any, Sender], None]) -> None:
+        if self._thread is not None:
+            raise RuntimeError("subscribe before start()")
+        self._subs.append(_Sub(self.node, msg_type, topic, qos, callback))
+
+    def start(self) -> SourcedReader:
+        self._thread = threading.Thread(target=self._run, name="sourced-reader", daemon=True)
+        self._thread.start()
+        return self
+
+    def close(self) -> None:
+        self._stop.set()
+        with contextlib.suppress(Exception):  # the context is shut down already: the wait returns by itself
+            self._wake.trigger_guard_condition()
+        if self._thread is not None:
+            self._thread.join(timeout=5.0)
+        for s in self._subs:
+            s.handle.destroy_when_not_in_use()
+        self._subs = []
+
+    # ------------------------------------------------------------------ the reader's thread
+    def _run(self) -> None:
+        rcl, rcu = _load()
+        buf = _Uint8Array()
+        alloc = rcu.rcutils_get_default_allocator()
+        if rcu.rcutils_uint8_array_init(ctypes.byref(buf), 4096, ctypes.byref(alloc)) != 0:
+            raise MemoryError("cannot allocate the serialized-message buffer")
+        ws = _rclpy.WaitSet(len(self._subs), 1, 0, 0, 0, 0, self.node.context.handle)
+        try:
+            while not self._stop.is_set():
+                ws.clear_entities()
+                for s in self._subs:
+                    ws.add_subscription(s.handle)
+                ws.add_guard_condition(self._wake)
+                try:
+                    ws.wait(500_000_000)  # 0.5 s: also notices a context shut down under it
+                except Exception:
+                    if self._stop.is_set() or not self.node.context.ok():
+                        return
+                    raise
+                ready = set(ws.get_ready_entities("subscription"))
+                got = False
+                for s in self._subs:
+                    if s.handle.pointer in ready:
+                        got |= self._take_all(rcl, s, buf)
+                if got:
+                    self._deliver.trigger()
+        finally:
+            rcu.rcutils_uint8_array_fini(ctypes.byref(buf))
+
+    def _take_all(self, rcl, s: _Sub, buf: _Uint8Array) -> bool:
+        got = False
+        while not self._stop.is_set():
+            info = _MessageInfo()
+            ret = rcl.rcl_take_serialized_message(s.handle.pointer, ctypes.byref(buf), ctypes.byref(info), None)
+            if ret == _RCL_RET_SUBSCRIPTION_TAKE_FAILED:
+                return got
+            if ret != _RCL_RET_OK:
+                self.dropped_errors += 1
+                return got
+            data = ctypes.string_at(buf.buffer, buf.buffer_length)
+            try:
+                msg = deserialize_message(data, s.msg_type)
+            except Exception:
+                self.dropped_errors += 1
+                continue
+            gid = bytes(info.publisher_gid.data)
+            sender = Sender(gid, s.senders.name(gid, stop=self._stop), int(info.publication_sequence_number))
+            with self._qlock:
+                self._queue.append((s.callback, msg, sender))
+            got = True
+        return got
+
+    # ------------------------------------------------------------------ the node's executor
+    def _drain(self) -> None:
+        with self._drain_lock:  # in arrival order, one batch at a time
+            while True:
+                with self._qlock:
+                    if not self._queue:
+                        return
+                    cb, msg, sender = self._queue.popleft()
+                try:
+                    cb(msg, sender)
+                except Exception as e:  # a callback's bug must not stop delivery
+                    self.node.get_logger().error(f"callback failed: {type(e).__name__}: {e}")
