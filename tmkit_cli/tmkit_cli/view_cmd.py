@@ -9,6 +9,12 @@
 
 The page is served on 127.0.0.1 only unless ``--host`` says otherwise; the URL
 is printed on the first line of output.  Ctrl-C (or SIGTERM) stops.
+
+Viewers are read-only for shared state: each browser has its own panel and
+scrubs or plays its own timeline.  ``--control`` lets every viewer drive the
+shared timeline (what viewers that follow it see); ``--control-token TOKEN``
+only those that type TOKEN into their panel.  At most ``--max-clients``
+viewers at once; one more is told the view is full and disconnected.
 """
 
 from __future__ import annotations
@@ -92,6 +98,25 @@ def _wait_for_stop(duration: float | None) -> None:
 )
 @click.option("--size", default="1280x800", show_default=True, metavar="WxH", help="Screenshot size.")
 @click.option(
+    "--control",
+    is_flag=True,
+    default=False,
+    help="Offline: every viewer drives the shared timeline (default: each viewer scrubs its own).",
+)
+@click.option(
+    "--control-token",
+    default=None,
+    metavar="TOKEN",
+    help="Offline: a viewer that types TOKEN into its panel drives the shared timeline.",
+)
+@click.option(
+    "--max-clients",
+    type=click.IntRange(1, 1024),
+    default=16,
+    show_default=True,
+    help="Most viewers at once; one more is told the view is full and disconnected.",
+)
+@click.option(
     "--duration",
     "-d",
     type=float,
@@ -115,6 +140,9 @@ def view(
     screenshot_path: str | None,
     size: str,
     duration: float | None,
+    control: bool,
+    control_token: str | None,
+    max_clients: int,
 ) -> None:
     """Serve a 3D view of the robot, the scene, the plan and the checks in the browser.
 
@@ -136,7 +164,7 @@ def view(
     if source is None and (screenshot_path or at_time is not None):
         _fail("--screenshot and --at need a plan file or a bag (offline)")
     if source is None:
-        _run_live(model, scene_name, namespace, host, port, fps, rate, duration)
+        _run_live(model, scene_name, namespace, host, port, fps, rate, duration, max_clients)
         return
     path = Path(source)
     try:
@@ -161,7 +189,16 @@ def view(
         _fail(str(e), 1)
     from tmkit_executor.view.timeline import Player
 
-    viewer = Viewer(model, host=host, port=port, title=f"tmkit view: {path.name}", fps=fps)
+    viewer = Viewer(
+        model,
+        host=host,
+        port=port,
+        title=f"tmkit view: {path.name}",
+        fps=fps,
+        max_clients=max_clients,
+        control=control,
+        control_token=control_token,
+    )
     player = Player(tl, model)
     player.loop = loop
     add_player_controls(viewer, player, step)
@@ -171,7 +208,6 @@ def view(
     sys.stdout.flush()
     if at_time is not None:
         player.seek(at_time)
-        player.on_time(player.time)  # the scrubber shows it
     elif play:
         player.play()
     if screenshot_path:
@@ -304,7 +340,15 @@ def start_live_view(
 
 
 def _run_live(
-    model, scene_name: str, namespace: str, host: str, port: int, fps: float, rate: float, duration: float | None
+    model,
+    scene_name: str,
+    namespace: str,
+    host: str,
+    port: int,
+    fps: float,
+    rate: float,
+    duration: float | None,
+    max_clients: int = 16,
 ) -> None:
     import rclpy
     from rclpy.executors import SingleThreadedExecutor
@@ -331,6 +375,7 @@ def _run_live(
             port=port,
             title=f"tmkit view: {model.scene.name} (live{', ' + ns if ns else ''})",
             fps=fps,
+            max_clients=max_clients,
         )
         viewer.before_draw = node.pump
         viewer.extra_status = node.status_line

@@ -12,6 +12,13 @@ For each run: the replay process's CPU time (user + system, from ``wait4``)
 over the stream's wall time, the difference to the baseline; the view
 process's CPU and how many states it received and drew.  Prints a table or
 JSON.
+
+``--clients N`` measures viewers instead: ``tmkit view`` playing the stored plan
+(its own process), N viewers (:class:`~.viewclient.ViewClient`, a real websocket
+client) connecting, getting their panel, scrubbing their own timeline and
+disconnecting one after another; the view's RSS after a warm-up, after the
+cycles and after the last disconnect settled, and whether one viewer more than
+``--max-clients`` is refused.
 """
 
 from __future__ import annotations
@@ -153,13 +160,105 @@ def _round(rate: float, kinds: list[str], port: int) -> list[dict]:
     return rows
 
 
+def _rss_mb(pid: int) -> float:
+    with open(f"/proc/{pid}/status") as f:
+        return int(re.search(r"VmRSS:\s+(\d+)", f.read()).group(1)) / 1024  # type: ignore[union-attr]
+
+
+def run_clients(cycles: int = 250, port: int = 8132, max_clients: int = 4, warmup: int = 10) -> dict:
+    """Viewers connecting and disconnecting ``cycles`` times; the view's RSS (MB) along the way."""
+    from .viewclient import ViewClient
+
+    env = dict(os.environ)
+    env["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
+    env["PYTHONUNBUFFERED"] = "1"
+    cmd = [sys.executable, "-m", "tmkit_cli", "view", str(PLAN), "--scene", "panda_blocks", "--port", str(port)]
+    p = subprocess.Popen(
+        [*cmd, "--max-clients", str(max_clients), "--loop"],
+        env=env,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.STDOUT,
+        text=True,
+        start_new_session=True,
+    )
+    try:
+        assert p.stdout is not None
+        url = ""
+        for line in p.stdout:
+            if line.startswith("tmkit view: http"):
+                url = line.split()[2]
+                break
+        if not url:
+            raise RuntimeError("the view did not start")
+        threading.Thread(target=lambda: [None for _ in p.stdout], daemon=True).start()  # type: ignore[union-attr]
+
+        def one(k: int) -> None:
+            with ViewClient(url) as c:
+                c.wait_for(lambda v: v.element("Time (s)") is not None, 60, "the viewer's panel")
+                c.set("Time (s)", float(k % 10 + 1))  # this viewer scrubs its own timeline (its own robot nodes)
+
+        for k in range(warmup):
+            one(k)
+        start = _rss_mb(p.pid)
+        t0 = time.monotonic()
+        for k in range(cycles):
+            one(k)
+        wall = time.monotonic() - t0
+        after = _rss_mb(p.pid)
+        time.sleep(2.0)  # the last disconnect's teardown
+        settled = _rss_mb(p.pid)
+        # one viewer more than the most: refused politely
+        held = [ViewClient(url) for _ in range(max_clients)]
+        for c in held:
+            c.wait_for(lambda v: v.element("Time (s)") is not None, 60, "a viewer's panel")
+        extra = ViewClient(url)
+        code = extra.wait_closed(30)
+        extra.close()
+        for c in held:
+            c.close()
+        return {
+            "cycles": cycles,
+            "warmup": warmup,
+            "rss_start_mb": start,
+            "rss_after_mb": after,
+            "rss_settled_mb": settled,
+            "growth_mb": settled - start,
+            "cycles_per_s": cycles / wall,
+            "max_clients": max_clients,
+            "extra_client_close_code": code,
+        }
+    finally:
+        p.send_signal(signal.SIGTERM)
+        try:
+            p.wait(timeout=30)
+        except subprocess.TimeoutExpired:
+            p.kill()
+            p.wait()
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--rate", type=float, default=1000.0)
     ap.add_argument("--browser", action="store_true", help="also a run with headless Chromium drawing the page")
     ap.add_argument("--repeat", type=int, default=1, help="rounds; each row is the median round")
     ap.add_argument("--json", action="store_true")
+    ap.add_argument("--clients", type=int, default=0, help="measure N viewer connect/disconnect cycles instead")
     a = ap.parse_args(argv)
+    if a.clients:
+        r = run_clients(a.clients)
+        if a.json:
+            print(json.dumps(r, indent=1))
+            return 0
+        print(
+            f"{'viewer cycles':>13} {'RSS start':>10} {'after':>8} {'settled':>8} {'growth':>8} {'cycles/s':>9} "
+            f"{'max viewers':>11} {'one more':>9}"
+        )
+        print(
+            f"{r['cycles']:13d} {r['rss_start_mb']:7.0f} MB {r['rss_after_mb']:5.0f} MB {r['rss_settled_mb']:5.0f} MB "
+            f"{r['growth_mb']:+5.0f} MB {r['cycles_per_s']:9.2f} {r['max_clients']:11d} "
+            f"{'closed ' + str(r['extra_client_close_code']):>9}"
+        )
+        return 0
     rows = run(a.rate, a.browser, repeat=a.repeat)
     if a.json:
         print(json.dumps(rows, indent=1))
