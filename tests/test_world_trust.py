@@ -12,6 +12,7 @@ refusal is logged once.
 from __future__ import annotations
 
 import subprocess
+import threading
 
 import numpy as np
 import pytest
@@ -50,6 +51,9 @@ def test_a_forger_changes_nothing_for_the_planner_and_the_monitor():
         procs.append(mon)
         planner = start_planner("-p", "workers:=1", timeout=120)
         procs.append(planner)
+        plines: list[str] = []
+        reader = threading.Thread(target=lambda: plines.extend(planner.stdout), daemon=True)
+        reader.start()
 
         # 1. the planner plans from the executor's world (version 1), not from any forged one
         first = _plan(ros, 1)
@@ -87,10 +91,23 @@ def test_a_forger_changes_nothing_for_the_planner_and_the_monitor():
         second = _plan(ros, n_real)
         assert second.success, second.message
         assert second.world_version == n_real
+
+        # 4. the executor restarts (a new publisher GID, from version 1 again): followed, the forger still not
+        stop_proc(ex)
+        procs.remove(ex)
+        ex = start_exec_node(
+            "-p", "scene:=panda_blocks", "-p", "rate:=500", "-p", "idle_rate:=20", "-p", "marker_rate:=0.0"
+        )
+        procs.insert(1, ex)
+        ros.wait_for(lambda: sum("following the worlds of /tmkit_executor" in x for x in plines) == 2, 60, "a restart")
+        third = _plan(ros, 1)
+        assert third.success, third.message
+        assert third.world_version == 1
     finally:
         logs = [stop_proc(p) for p in reversed(procs)]
         ros.close()
-    planner_log = planner.stdout.read()  # its stderr went to stdout
+    reader.join(timeout=10)
+    planner_log = "".join(plines)  # its stderr went to stdout
     mon_log = logs[1]
     for log, who in ((planner_log, "planner"), (mon_log, "monitor")):
         refusals = [line for line in log.splitlines() if "refused a world" in line]

@@ -76,7 +76,7 @@ from tmkit_planner.ros.interfaces import (
     stamp_to_ns,
 )
 from tmkit_planner.ros.nodeutil import PublisherSources, declare, publisher_names, spin_until_shutdown, start_parameter
-from tmkit_planner.ros.sourced import Sender, SourcedReader, expected_node
+from tmkit_planner.ros.sourced import Sender, SourcedReader, expected_node, gid_hex
 from tmkit_planner.ros.worldmsg import WorldStateMsg, msg_to_world
 from tmkit_planner.scene import ConfigurationError, SceneError, SceneModel, SceneState, load_scene
 from tmkit_planner.trajcheck import VELOCITY_TOLERANCE
@@ -210,6 +210,7 @@ class MonitorNode(Node):
         stream = str(v("stream_source")).strip()
         self.stream_source = "*" if stream == "*" else expected_node(self, stream) if stream else self.world_source
         self._gate = WorldGate(self.scene)
+        self._world_sender = ""
         self._ignored: set[tuple[str, str]] = set()  # (topic, publisher) logged as ignored
         self.check_pub = self.create_publisher(CheckReport, CHECK_TOPIC, EVENT_QOS)
         self._reader = SourcedReader(self)
@@ -274,6 +275,11 @@ class MonitorNode(Node):
             if v.log:
                 self.get_logger().warning(f"refused a world (version {msg.version}) on {WORLD_TOPIC}: {v.reason}")
             return
+        if sender.key != self._world_sender:
+            self._world_sender = sender.key
+            self.get_logger().info(
+                f"following the worlds of {sender} (publisher GID {gid_hex(sender.gid)}) from version {msg.version}"
+            )
         if not v.repeat:
             self._on_world(msg)
 

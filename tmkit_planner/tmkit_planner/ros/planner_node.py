@@ -67,7 +67,7 @@ from .interfaces import (
 )
 from .nodeutil import declare, spin_until_shutdown
 from .planmsg import joint_state_to_dict
-from .sourced import Sender, SourcedReader, expected_node
+from .sourced import Sender, SourcedReader, expected_node, gid_hex
 from .worldmsg import WorldStateMsg, msg_to_world
 
 #: Longest wait for a request's ``min_world_version`` (s).
@@ -159,6 +159,7 @@ class PlannerNode(Node):
         self._world: WorldStateMsg | None = None
         self._gate: WorldGate | None = None
         self._gate_lock = threading.Lock()
+        self._world_sender = ""
         group = ReentrantCallbackGroup()
         self.plan_pub = self.create_publisher(TaskMotionPlan, PLAN_TOPIC, PLAN_QOS)
         # load the default scene now, so the first request does not pay for it
@@ -208,6 +209,11 @@ class PlannerNode(Node):
                 if v.log:
                     self.get_logger().warning(f"refused a world (version {msg.version}) on {WORLD_TOPIC}: {v.reason}")
                 return
+            if sender.key != self._world_sender:
+                self._world_sender = sender.key
+                self.get_logger().info(
+                    f"following the worlds of {sender} (publisher GID {gid_hex(sender.gid)}) from version {msg.version}"
+                )
         with self._world_cv:  # the latest adopted (a restarted executor starts again at version 1)
             self._world = msg
             self._world_cv.notify_all()
