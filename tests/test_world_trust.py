@@ -118,3 +118,44 @@ def test_a_forger_changes_nothing_for_the_planner_and_the_monitor():
     ignored = [line for line in mon_log.splitlines() if "ignoring" in line]
     assert len(ignored) == 2 and all("tmkit_world_forger" in x for x in ignored), ignored  # joint_states, reparent
     assert "collision panda" not in mon_log and ", 0 violations" in mon_log, mon_log[-2000:]
+
+
+def test_the_monitor_adopts_only_valid_worlds_of_its_executor_in_order():
+    import dataclasses
+    import math
+
+    import rclpy
+
+    from tmkit_executor.ros.monitor_node import MonitorNode
+    from tmkit_planner.ros.sourced import Sender
+    from tmkit_planner.ros.worldmsg import world_to_msg
+    from tmkit_planner.world import WorldState
+
+    ctx = rclpy.Context()
+    rclpy.init(context=ctx)
+    node = MonitorNode("tmkit_test_monitor_worlds", context=ctx)
+    try:
+        w1 = WorldState.initial(node.scene)
+        exe = Sender(b"\x01" * 16, "/tmkit_executor", 1)
+        forger = Sender(b"\x02" * 16, "/tmkit_world_forger", 1)
+        node._on_sourced_world(world_to_msg(w1), exe)
+        assert node.stats.worlds == 1
+        pos = list(w1.positions)
+        pos[2] = math.nan
+        nan = dataclasses.replace(w1, version=2, positions=tuple(pos))
+        node._on_sourced_world(world_to_msg(nan), exe)  # refused: not finite
+        i_c = w1.frames.index("block_c")
+        poses = list(w1.poses)
+        poses[i_c] = (*poses[i_c][:2], poses[i_c][2] + 0.3, *poses[i_c][3:])
+        forged = dataclasses.replace(w1, version=2, poses=tuple(poses))
+        node._on_sourced_world(world_to_msg(forged), forger)  # refused: not the executor
+        assert node.stats.worlds == 1
+        real = dataclasses.replace(w1, version=2)
+        node._on_sourced_world(world_to_msg(real), exe)  # the real version 2 is not blocked
+        assert node.stats.worlds == 2
+        assert node.state.pose("block_c").translation[2] == pytest.approx(
+            node.scene.initial_state.pose("block_c").translation[2]
+        )
+    finally:
+        node.destroy_node()
+        rclpy.try_shutdown(context=ctx)

@@ -107,7 +107,9 @@ def _wait_for_stop(duration: float | None) -> None:
     "--control-token",
     default=None,
     metavar="TOKEN",
-    help="Offline: a viewer that types TOKEN into its panel drives the shared timeline.",
+    envvar="TMKIT_VIEW_CONTROL_TOKEN",
+    help="Offline: a viewer that types TOKEN into its panel drives the shared timeline "
+    "(or set TMKIT_VIEW_CONTROL_TOKEN, which other users cannot read in the process list).",
 )
 @click.option(
     "--max-clients",
