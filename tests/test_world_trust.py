@@ -11,6 +11,7 @@ refusal is logged once.
 
 from __future__ import annotations
 
+import math
 import subprocess
 import threading
 
@@ -20,7 +21,9 @@ from sysproc import Ros, expect_line, start_exec_node, start_planner, start_proc
 
 from tmkit_msgs.action import ExecutePlan
 from tmkit_msgs.srv import PlanTask
+from tmkit_planner.ros.worldmsg import world_to_msg
 from tmkit_planner.scene import load_scene
+from tmkit_planner.world import WorldState
 
 pytestmark = pytest.mark.system
 
@@ -64,6 +67,18 @@ def test_a_forger_changes_nothing_for_the_planner_and_the_monitor():
         names = list(first.trajectories[0].joint_names)
         expected = scene.q_from_dict({})  # the executor's start: the scene file's
         assert np.allclose(start, [expected[scene.joint_names.index(n)] for n in names], atol=1e-9)
+
+        # a request's own start world with a NaN joint: named as not finite, not as a collision
+        nan_world = world_to_msg(WorldState.initial(scene))
+        nan_world.robot.position[2] = math.nan
+        cli = ros.node.create_client(PlanTask, "/tmkit/plan_task")
+        assert cli.wait_for_service(timeout_sec=30)
+        fut = cli.call_async(PlanTask.Request(goal=GOAL, timeout=30.0, start_world=nan_world))
+        ros.wait_for(fut.done, 60, "the planner's answer")
+        ros.node.destroy_client(cli)
+        bad = fut.result()
+        assert not bad.success and "joint panda_joint3 is not finite (nan)" in bad.message, bad.message
+        assert "collision" not in bad.message
 
         # 2. the forger publishes N+1 .. N+5 before the executor's real N+1; then a clean execution
         forger.stdin.write("next 1\n")

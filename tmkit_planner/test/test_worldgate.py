@@ -9,7 +9,7 @@ import pytest
 
 from tmkit_planner.scene import load_scene
 from tmkit_planner.world import WorldError, WorldState
-from tmkit_planner.worldgate import MAX_VERSION, WorldGate, validate_world
+from tmkit_planner.worldgate import MAX_VERSION, WorldGate, check_values, validate_world
 
 
 @pytest.fixture(scope="module")
@@ -136,3 +136,13 @@ def test_a_refused_world_does_not_move_the_last_version(scene, w0):
     assert not g.offer(dataclasses.replace(_joint(w0, 0, math.nan), version=3), "exec").adopted
     assert g.last_version("exec") == 2
     assert g.offer(dataclasses.replace(w0, version=3), "exec").adopted  # the real 3 is not blocked
+
+
+def test_a_requests_world_is_checked_for_finite_values_and_its_version(w0):
+    check_values(dataclasses.replace(w0, joint_names=w0.joint_names[:2], positions=w0.positions[:2]))  # partial: ok
+    with pytest.raises(WorldError, match="joint panda_joint3 is not finite"):
+        check_values(_joint(w0, 2, math.nan))
+    with pytest.raises(WorldError, match="pose of frame block_b is not finite"):
+        check_values(_pose(w0, "block_b", (0, math.nan, 0, 0, 0, 0, 1)))
+    with pytest.raises(WorldError, match="version must be within"):
+        check_values(dataclasses.replace(w0, version=2**64 - 1))

@@ -30,7 +30,7 @@ from .scene.model import SceneModel
 from .scene.state import SceneState
 from .world import WorldError, WorldState
 
-__all__ = ["MAX_VERSION", "QUATERNION_TOLERANCE", "Verdict", "WorldGate", "validate_world"]
+__all__ = ["MAX_VERSION", "QUATERNION_TOLERANCE", "Verdict", "WorldGate", "check_values", "validate_world"]
 
 #: The largest version accepted: 2**53 - 1, the largest integer a double holds exactly
 #: (JSON readers, JavaScript and float conversions all keep it).
@@ -51,6 +51,23 @@ def _finite(x) -> bool:
         return math.isfinite(float(x))
     except (TypeError, ValueError):
         return False
+
+
+def check_values(w: WorldState) -> None:
+    """The checks that need no scene: a version within ``0 .. MAX_VERSION``, finite joint values
+    and poses of 7 finite numbers; :class:`WorldError` naming the first problem.  For a world a
+    request gives (which may name only some joints); :func:`validate_world` does these and more."""
+    if not 0 <= w.version <= MAX_VERSION:
+        raise WorldError(f"world: version must be within 0 .. 2^53 - 1 ({MAX_VERSION})")
+    for n, v in zip(w.joint_names, w.positions, strict=True):
+        if not _finite(v):
+            raise WorldError(f"world: joint {n} is not finite ({v})")
+    for f, pose in zip(w.frames, w.poses, strict=True):
+        if len(pose) != 7:
+            raise WorldError(f"world: the pose of frame {f} needs 7 numbers (x y z qx qy qz qw), got {len(pose)}")
+        bad = [i for i, x in enumerate(pose) if not _finite(x)]
+        if bad:
+            raise WorldError(f"world: the pose of frame {f} is not finite ({_POSE_FIELDS[bad[0]]})")
 
 
 def validate_world(w: WorldState, scene: SceneModel) -> tuple[np.ndarray, SceneState]:

@@ -53,7 +53,7 @@ from ..pool import PlanningPool, default_workers
 from ..service import PlanAnswer, PlanningService, PlanRequest
 from ..tamp import TampOptions
 from ..world import WorldError, WorldState
-from ..worldgate import WorldGate
+from ..worldgate import WorldGate, check_values
 from . import planmsg
 from .interfaces import (
     CHECK_PLAN_SERVICE,
@@ -239,6 +239,7 @@ class PlannerNode(Node):
         """The start world of a request: its own, the latest received, or None (the scene file's start)."""
         given = msg_to_world(r.start_world)
         if not given.empty:
+            check_values(given)  # a NaN is "not finite", named, not a collision found later
             return given
         latest = self.latest_world(int(r.min_world_version))
         if latest is None or not self.use_world:
