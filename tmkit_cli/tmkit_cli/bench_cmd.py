@@ -207,6 +207,17 @@ def bench_stream(as_json: bool, duration: float, rate: float, priority: int) -> 
     emit("stream", _runner("tmkit_executor.bench.stream")(duration=duration, rate=rate, priority=priority), as_json)
 
 
+@bench.command("view")
+@click.option("--json", "as_json", is_flag=True, help="Print one JSON object.")
+@click.option("--clients", default=250, show_default=True, help="Viewer connect/disconnect cycles.")
+def bench_view(as_json: bool, clients: int) -> None:
+    """The browser view's memory over viewers connecting and leaving (RSS before, after and settled)."""
+    from tmkit_executor.bench.view import run_clients
+
+    result = run_clients(cycles=clients)
+    emit("view", result, as_json)
+
+
 @bench.command("timing")
 @click.option("--json", "as_json", is_flag=True, help="Print one JSON object.")
 @click.option("--seed", default=1, show_default=True, help="Seed of the Sussman plan.")
