@@ -83,6 +83,6 @@ def test_workers_run_single_threaded_math_and_leave_the_parent_alone(pool):
     import os
 
     before = {k: os.environ.get(k) for k in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS")}
-    env = pool._exec.submit(_worker_env).result(timeout=60)
+    env = pool.call(_worker_env, timeout=60)
     assert env == {"OMP_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1"}
     assert {k: os.environ.get(k) for k in before} == before

@@ -129,16 +129,16 @@ def test_classic_blocks_domain_ships_and_plans():
 )
 def test_bad_goals_name_the_construct(goal, fragment):
     objs, init = sussman()
-    with pytest.raises(task.TaskError, match="^<goal>: .*" if goal else "the goal is empty") as info:
+    with pytest.raises(task.TaskError, match=r"^<goal>:( |\d+:\d+: ).*" if goal else "the goal is empty") as info:
         task.make_problem(tm_blocks(), objs, init, goal)
     assert fragment in str(info.value)
 
 
 def test_malformed_domain_names_the_file():
-    with pytest.raises(task.TaskError, match=r"^bad.pddl: cannot parse the PDDL domain: .*line"):
+    with pytest.raises(task.TaskError, match=r"^bad.pddl:1:75: cannot parse the PDDL domain: unexpected end of file"):
         task.parse_domain("(define (domain x) (:predicates (p)) (:action a :parameters () :effect (p))", "bad.pddl")
     # constructs outside the supported subset are a TaskError naming the file, never a crash
-    with pytest.raises(task.TaskError, match=r"^bad.pddl: "):
+    with pytest.raises(task.TaskError, match=r"^bad.pddl:(\d+:\d+:)? "):
         task.parse_domain(
             """(define (domain x) (:requirements :strips :conditional-effects) (:predicates (p) (q))
                (:action a :parameters () :effect (when (p) (q))))""",

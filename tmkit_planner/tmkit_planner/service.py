@@ -19,12 +19,14 @@ from typing import Any
 
 from . import defaults
 from .checker import check_plan, start_configuration
+from .files import FileRefused
 from .guard import RequestGuard, RequestRefused, default_roots
 from .planfile.model import Plan, PlanFileError
 from .planfile.parser import parse_string
 from .planfile.writer import dumps
 from .planstart import with_start_header
 from .scene import ConfigurationError, SceneError, SceneModel, load_scene, parse_scene_text, resolve_scene
+from .semantics import RefinementError
 from .tamp import TampOptions, TampResult, plan_tamp
 from .task.model import TaskError
 from .task.parsing import read_domain_file, resolve_domain
@@ -148,22 +150,35 @@ class PlanningService:
         progress: Callable[[str, dict], None] | None = None,
         cancel: Callable[[], bool] | None = None,
     ) -> PlanAnswer:
+        """Plan ``req``; every failure, from any cause, is an answer with ``success=False``
+        (bad input and what the semantics refuse: ``invalid_request``; anything unexpected:
+        ``error``, naming the exception), never an exception."""
         t0 = time.perf_counter()
 
         def fail(status: str, msg: str) -> PlanAnswer:
             return PlanAnswer(False, status, msg, planning_time=time.perf_counter() - t0)
 
         try:
+            return self._plan(req, progress, cancel, t0, fail)
+        except RefinementError as e:
+            return fail("invalid_request", f"the {self.semantics} semantics cannot plan this request: {e}")
+        except RecursionError:
+            return fail("invalid_request", "the goal, problem, domain or scene is nested too deeply")
+        except Exception as e:  # a bug, or input no check foresaw: this request's answer, not the caller's crash
+            return fail("error", f"planning failed: {type(e).__name__}: {e}")
+
+    def _plan(self, req: PlanRequest, progress, cancel, t0: float, fail) -> PlanAnswer:
+        try:
             self.guard.plan_request(req.domain, req.problem, req.goal, req.scene, dict(req.start), req.timeout)
         except RequestRefused as e:
             return fail("invalid_request", str(e))
         try:
             sc = self.scene(req.scene)
-        except SceneError as e:
+        except (SceneError, FileRefused) as e:
             return fail("invalid_request", f"bad scene: {e}")
         try:
             domain_text, domain_name = self.domain_text(req.domain)
-        except (TaskError, RequestRefused) as e:
+        except (TaskError, RequestRefused, FileRefused) as e:
             return fail("invalid_request", str(e))
         if bool(req.goal.strip()) == bool(req.problem.strip()):
             return fail("invalid_request", "give exactly one of goal (a PDDL formula) or problem (PDDL problem text)")
@@ -256,6 +271,15 @@ class PlanningService:
     def check(
         self, plan_text: str, scene: str = "", start: Mapping[str, float] | None = None, resolution: float = 0.0
     ) -> CheckAnswer:
+        """Check a plan; every failure is an answer with ``ok=False``, never an exception."""
+        try:
+            return self._check(plan_text, scene, start, resolution)
+        except RecursionError:
+            return CheckAnswer(False, "the plan or scene is nested too deeply")
+        except Exception as e:
+            return CheckAnswer(False, f"checking failed: {type(e).__name__}: {e}")
+
+    def _check(self, plan_text: str, scene: str, start: Mapping[str, float] | None, resolution: float) -> CheckAnswer:
         try:
             self.guard.text("plan_file", plan_text, self.guard.limits.max_plan_chars)
             self.guard.text("scene", scene, self.guard.limits.max_scene_chars)

@@ -26,11 +26,11 @@ from __future__ import annotations
 import math
 import os
 import re
-import stat
 from typing import IO
 
 import numpy as np
 
+from .. import files as _files
 from .bulk import BULK_CHUNK, read_block
 from .model import Action, MotionPlan, Op, Plan, PlanFileError, Reparent
 from .syntax import _BAD_CHAR, _BLANKS, _NAME, _NUMBER, _TOKEN, _char_name
@@ -349,32 +349,16 @@ def read_bytes(path: str | os.PathLike[str], limit: int | None = None) -> bytes:
     """The bytes of a regular file of at most ``limit`` (default :data:`MAX_FILE_BYTES`) bytes.
 
     Devices, FIFOs, sockets and directories are refused at once (the file is opened
-    without blocking and checked before anything is read); so is a file that is or
-    grows larger than the limit: :class:`PlanFileError` at ``path:1:1``.  A file that
-    cannot be opened (missing, no permission) is the ``OSError`` of ``open``.
+    without blocking and checked before anything is read, :mod:`tmkit_planner.files`);
+    so is a file that is or grows larger than the limit: :class:`PlanFileError` at
+    ``path:1:1``.  A file that cannot be opened (missing, no permission) is the
+    ``OSError`` of ``open``.
     """
     p = os.fspath(path)
-    limit = MAX_FILE_BYTES if limit is None else limit
-    fd = os.open(p, os.O_RDONLY | os.O_NONBLOCK | getattr(os, "O_CLOEXEC", 0))  # OSError: missing, no permission
     try:
-        st = os.fstat(fd)
-        if not stat.S_ISREG(st.st_mode):
-            raise PlanFileError(p, 1, 1, "not a regular file (devices, FIFOs and directories are refused)")
-        if st.st_size > limit:
-            raise PlanFileError(p, 1, 1, f"file is larger than the maximum of {limit} bytes")
-        chunks = []
-        total = 0
-        while True:
-            chunk = os.read(fd, min(1 << 24, limit + 1 - total))
-            if not chunk:
-                break
-            chunks.append(chunk)
-            total += len(chunk)
-            if total > limit:
-                raise PlanFileError(p, 1, 1, f"file is larger than the maximum of {limit} bytes")
-        return b"".join(chunks)
-    finally:
-        os.close(fd)
+        return _files.read_bytes(p, "plan file", MAX_FILE_BYTES if limit is None else limit)
+    except _files.FileRefused as e:
+        raise PlanFileError(p, 1, 1, e.reason) from None
 
 
 def parse_file(path: str | os.PathLike[str]) -> Plan:

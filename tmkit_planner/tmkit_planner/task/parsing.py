@@ -17,13 +17,104 @@ from pddl.parser.domain import DomainParser
 from pddl.parser.problem import ProblemParser
 from pddl.requirements import Requirements
 
+from .. import files as _files
 from .model import TaskError, _single_type, _type_closure
 
+#: lark's terminal names, as a reader of PDDL sees them.
+_TERMINALS = {"LPAR": "'('", "RPAR": "')'", "$END": "the end of the file", "NAME": "a name", "VARIABLE": "a ?variable"}
+#: Characters a PDDL file may hold besides printable text: tab, line feed, carriage return, form feed.
+_CONTROL = re.compile(r"[\x00-\x08\x0b\x0e-\x1f\x7f]")
 
-def _pddl_error(filename: str, what: str, e: Exception) -> TaskError:
-    msg = str(e).strip()
-    # lark errors span lines; keep them, but lead with the file
-    return TaskError(f"{filename}: cannot parse the PDDL {what}: {msg}")
+
+def _terminal(name: str) -> str:
+    if "END" in name.upper() and ("$" in name or "<" in name):
+        return "the end of the file"
+    return _TERMINALS.get(name, ":" + name.lower().replace("_", "-") if name.isupper() and len(name) > 4 else name)
+
+
+def _map_back(pos: int, inserts: list[tuple[int, int]]) -> int:
+    """A position in the text after ``inserts`` ((position in the text before, length), in
+    order of position) as a position in the text before them."""
+    acc = 0
+    for p, n in sorted(inserts):
+        start = p + acc
+        if pos >= start + n:
+            acc += n
+        elif pos >= start:
+            return p
+        else:
+            break
+    return pos - acc
+
+
+def _name_position(text: str, message: str) -> int | None:
+    """Where the first name quoted in ``message`` occurs in ``text`` (comments skipped), or None."""
+    clean = re.sub(r";[^\n]*", lambda m: " " * len(m.group()), text)
+    for name in re.findall(r"'([^'\s()]+)'", message):
+        m = re.search(r"(?<![\w\-?])" + re.escape(name) + r"(?![\w\-])", clean, re.IGNORECASE)
+        if m is not None:
+            return m.start()
+    return None
+
+
+def _pddl_error(
+    filename: str, what: str, e: Exception, text: str = "", passes: list[list[tuple[int, int]]] | None = None
+) -> TaskError:
+    """The located TaskError (``file:line:col: ...``) of a failure of the ``pddl`` library on ``text``
+    (the file's own text; ``passes`` are the inserts each pass made before the library saw it)."""
+    import lark
+
+    pos: int | None = None
+    if isinstance(e, lark.exceptions.UnexpectedInput):
+        at = getattr(e, "pos_in_stream", None)
+        if isinstance(e, lark.exceptions.UnexpectedToken) and getattr(e.token, "start_pos", None) is not None:
+            at = e.token.start_pos
+        if at is not None:
+            pos = int(at)
+            for inserts in reversed(passes or []):
+                pos = _map_back(pos, inserts)
+        if isinstance(e, lark.exceptions.UnexpectedToken):
+            tok = e.token
+            got = "end of file" if tok.type == "$END" else f"'{tok.value}'"
+            expected = sorted(_terminal(t) for t in (e.expected or e.accepts or ()))
+        elif isinstance(e, lark.exceptions.UnexpectedCharacters):
+            got = f"'{e.char}'" if pos is None or pos >= len(text) else f"'{_token_at(text, pos)}'"
+            expected = sorted(_terminal(t) for t in (e.allowed or ()))
+        else:
+            got = "end of file"
+            expected = sorted(_terminal(t) for t in (getattr(e, "expected", None) or ()))
+        msg = f"unexpected {got}"
+        if expected:
+            msg += f"; expected {', '.join(expected[:8])}{', ...' if len(expected) > 8 else ''}"
+    else:
+        inner = getattr(e, "orig_exc", None) or e
+        msg = str(inner).strip() or type(inner).__name__
+        pos = _name_position(text, msg)
+        if pos is None:
+            m = re.search(r"\(\s*define\b", text, re.IGNORECASE)
+            pos = m.start() if m else 0
+    line, col = _line_col(text, min(pos if pos is not None else 0, len(text)))
+    return TaskError(f"{filename}:{line}:{col}: cannot parse the PDDL {what}: {msg}")
+
+
+def _token_at(text: str, pos: int) -> str:
+    m = re.match(r"[^\s()]+", text[pos:])
+    return m.group() if m else text[pos]
+
+
+def _check_pddl_text(text: str, filename: str, what: str) -> None:
+    """Empty text, text without a parenthesis and control characters are located errors."""
+    m = _CONTROL.search(text)
+    if m is not None:
+        line, col = _line_col(text, m.start())
+        raise TaskError(
+            f"{filename}:{line}:{col}: the PDDL {what} holds the control character U+{ord(m.group()):04X}: "
+            "is it a binary file?"
+        )
+    clean = re.sub(r";[^\n]*", "", text)
+    if not clean.strip():
+        kind = "empty" if not text.strip() else "only comments"
+        raise TaskError(f"{filename}:1:1: the PDDL {what} is {kind}: expected (define ({what.split()[-1]} NAME) ...)")
 
 
 def _sexp_spans(text: str) -> list[tuple[int, int, int]]:
@@ -51,7 +142,7 @@ def _line_col(text: str, pos: int) -> tuple[int, int]:
     return line, pos - (text.rfind("\n", 0, pos) + 1) + 1
 
 
-def _fill_action_parts(text: str) -> str:
+def _fill_action_parts(text: str, inserted: list[tuple[int, int]] | None = None) -> str:
     """Give actions without ``:precondition`` or ``:effect`` empty ones (legal PDDL the
     ``pddl`` library does not take)."""
     inserts: list[tuple[int, str]] = []
@@ -69,10 +160,12 @@ def _fill_action_parts(text: str) -> str:
             inserts.append((end - 1, " :effect (and)"))
     for pos, add in sorted(inserts, reverse=True):
         text = text[:pos] + add + text[pos:]
+    if inserted is not None:
+        inserted.extend((pos, len(add)) for pos, add in sorted(inserts))
     return text
 
 
-def _declare_derived(text: str) -> str:
+def _declare_derived(text: str, inserted: list[tuple[int, int]] | None = None) -> str:
     """Declare ``:derived`` predicates in ``:predicates`` when the domain does not
     (PDDL allows it, TMKit's domains do it; the ``pddl`` library insists)."""
     clean = re.sub(r";[^\n]*", lambda m: " " * len(m.group()), text)
@@ -99,9 +192,13 @@ def _declare_derived(text: str) -> str:
     if not missing:
         return text
     if preds is not None:
-        return text[: preds[1] - 1] + " " + " ".join(missing) + text[preds[1] - 1 :]
-    assert first_derived is not None
-    return text[:first_derived] + "(:predicates " + " ".join(missing) + ") " + text[first_derived:]
+        at, add = preds[1] - 1, " " + " ".join(missing)
+    else:
+        assert first_derived is not None
+        at, add = first_derived, "(:predicates " + " ".join(missing) + ") "
+    if inserted is not None:
+        inserted.append((at, len(add)))
+    return text[:at] + add + text[at:]
 
 
 def _unsupported_domain_constructs(text: str, filename: str) -> None:
@@ -129,11 +226,15 @@ def parse_domain(text: str, filename: str = "<domain>") -> Domain:
     Actions without ``:precondition`` or ``:effect`` are taken as having empty
     ones; object-valued ``:functions`` are refused with their place.
     """
+    _check_pddl_text(text, filename, "domain")
     _unsupported_domain_constructs(text, filename)
+    first: list[tuple[int, int]] = []
+    second: list[tuple[int, int]] = []
+    filled = _fill_action_parts(text, first)
     try:
-        domain = DomainParser()(_declare_derived(_fill_action_parts(text)))
+        domain = DomainParser()(_declare_derived(filled, second))
     except Exception as e:  # the library raises lark and its own exception types
-        raise _pddl_error(filename, "domain", e) from None
+        raise _pddl_error(filename, "domain", e, text, [first, second]) from None
     for act in domain.actions:
         bad = _find_when(act.effect)
         if bad is not None:
@@ -173,13 +274,19 @@ def resolve_domain(name_or_path: str) -> str:
     return name_or_path
 
 
+def read_pddl_file(path: str, kind: str = "PDDL domain") -> str:
+    """The text of a PDDL file, read within its bounds (:mod:`tmkit_planner.files`: a regular
+    file of at most :data:`~tmkit_planner.files.MAX_PDDL_BYTES`, UTF-8); TaskError names the
+    file (and the place of a byte that is not UTF-8) when it cannot be read."""
+    try:
+        return _files.read_input(path, kind)
+    except _files.FileRefused as e:
+        raise TaskError(str(e)) from None
+
+
 def read_domain_file(path: str) -> str:
     """The text of a PDDL domain file; TaskError names the file when it cannot be read."""
-    try:
-        with open(path, encoding="utf-8") as f:
-            return f.read()
-    except OSError as e:
-        raise TaskError(f"{path}: cannot read the PDDL domain: {e.strerror or e}") from None
+    return read_pddl_file(path, "PDDL domain")
 
 
 def load_domain_file(path: str) -> Domain:
@@ -312,12 +419,15 @@ def _parse_problem_text_plain(domain: Domain, text: str, filename: str) -> Probl
     inner = getattr(getattr(parser, "_transformer", None), "_domain_transformer", None)
     if inner is not None and hasattr(inner, "_extended_requirements"):
         inner._extended_requirements = reqs
+    _check_pddl_text(text, filename, "problem")
+    original, added = text, []
     clean = re.sub(r";[^\n]*", lambda m: " " * len(m.group()), text)
     if not re.search(r"\(\s*:init\b", clean, re.IGNORECASE):
         g = re.search(r"\(\s*:goal\b", clean, re.IGNORECASE)
         if g is not None:  # a goal-only file (TMKit's blocks-safety-goal.pddl): no facts of its own
             text = text[: g.start()] + "(:init) " + text[g.start() :]
+            added.append((g.start(), len("(:init) ")))
     try:
         return parser(text)
     except Exception as e:
-        raise _pddl_error(filename, "problem", e) from None
+        raise _pddl_error(filename, "problem", e, original, [added]) from None

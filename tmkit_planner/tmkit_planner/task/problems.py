@@ -10,7 +10,7 @@ from pddl.logic.predicates import Predicate
 
 from .grounding import ground
 from .model import Atom, TaskError, TaskProblem, _atom, _atom_text, _object_list, _single_type
-from .parsing import _parse_problem_text, _requirements_text
+from .parsing import _parse_problem_text, _requirements_text, read_pddl_file
 
 
 def parse_problem(domain: Domain, text: str, filename: str = "<problem>") -> TaskProblem:
@@ -30,12 +30,8 @@ def parse_problem(domain: Domain, text: str, filename: str = "<problem>") -> Tas
 
 
 def load_problem_file(domain: Domain, path: str) -> TaskProblem:
-    try:
-        with open(path, encoding="utf-8") as f:
-            text = f.read()
-    except OSError as e:
-        raise TaskError(f"{path}: cannot read the PDDL problem: {e.strerror or e}") from None
-    return parse_problem(domain, text, filename=path)
+    """Parse and ground a PDDL problem file (read within its bounds, :func:`read_pddl_file`)."""
+    return parse_problem(domain, read_pddl_file(path, "PDDL problem"), filename=path)
 
 
 _NAME_RE = re.compile(r"^[A-Za-z][A-Za-z0-9_\-]*$")
@@ -72,12 +68,16 @@ def make_problem(
     try:
         prob = _parse_problem_text(domain, text, filename, objects)
     except TaskError as e:
-        # point at the goal text, not at the problem wrapped around it
-        msg = re.sub(
-            r"line 5, column (\d+)",
-            lambda m: f"column {max(1, int(m.group(1)) - 8)} of the goal",
-            str(e),
-        ).replace("cannot parse the PDDL problem", "cannot parse the goal formula")
+        # point at the goal text (it starts on line 5, column 9), not at the problem wrapped around it
+        def at_goal(m: re.Match) -> str:
+            line, col = int(m.group(1)), int(m.group(2))
+            if line < 5:
+                return f"{filename}:1:1:"
+            return f"{filename}:{line - 4}:{max(1, col - 8) if line == 5 else col}:"
+
+        msg = re.sub(r"^" + re.escape(filename) + r":(\d+):(\d+):", at_goal, str(e)).replace(
+            "cannot parse the PDDL problem", "cannot parse the goal formula"
+        )
         raise TaskError(msg) from None
     return ground(domain, objects, init, prob.goal, filename=filename)
 
