@@ -390,3 +390,40 @@ def test_only_space_and_tab_separate_tokens(sep):
     assert (e.line, e.column) == (2, 3) and "malformed number" in e.message
     e = err(f"{sep}{sep}\n")
     assert e.line == 1 and "unknown statement" in e.message
+
+
+#: Any code point, lone surrogates included (``st.text()`` leaves them out; a ``str`` may hold them).
+_any_char = st.characters(min_codepoint=0, max_codepoint=0x10FFFF, exclude_categories=())
+_surrogate = st.characters(min_codepoint=0xD800, max_codepoint=0xDFFF, exclude_categories=())
+_text_with_surrogates = st.lists(
+    st.one_of(_plan_alphabet, _any_char, _surrogate, st.just("p 1 2\n"), st.just("p 0.5 -1e3\n")), max_size=120
+).map("".join)
+
+
+@settings(max_examples=1500, deadline=None)
+@given(_text_with_surrogates)
+def test_any_str_with_surrogates_is_a_plan_or_a_located_plan_file_error(text):
+    try:
+        plan = pf.parse_string(text, filename="s.tmp")
+    except PlanFileError as e:
+        assert e.filename == "s.tmp" and e.line >= 1 and e.column >= 1 and e.message
+        assert str(e).startswith(f"s.tmp:{e.line}:{e.column}: ")
+        assert all(isinstance(x, PlanFileError) and x.line >= 1 for x in e.errors)
+    else:
+        assert not any("\ud800" <= c <= "\udfff" for c in text)  # a surrogate is never read into a plan
+        assert pf.parse_string(pf.dumps(plan)) == plan
+
+
+@pytest.mark.parametrize(
+    "text,line,col",
+    [
+        ("a pick\ud800\n", 1, 7),
+        ("# comment \udc00\n", 1, 11),
+        ("m a b\np 1 2\np 1 \udfff\n", 3, 5),
+        ("m a b\n" + "p 1 2\n" * 40 + "p 3 4\ud83d\n", 42, 6),  # inside a bulk block of waypoints
+        ("r obj\udc80 table\n", 1, 6),
+    ],
+)
+def test_a_lone_surrogate_is_a_located_plan_file_error(text, line, col):
+    e = err(text)
+    assert (e.line, e.column) == (line, col) and "lone surrogate" in e.message

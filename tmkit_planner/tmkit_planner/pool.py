@@ -136,7 +136,7 @@ def _worker_main(conn: Any, cancel_flag: Any, kwargs: dict[str, Any]) -> None:
             else:
                 out = fn(*args)
             reply = ("answer", job_id, out)
-        except BaseException as e:  # noqa: BLE001 - any failure is this request's answer, not the worker's end
+        except BaseException as e:  # any failure is this request's answer, not the end of the worker
             reply = ("failed", job_id, f"{type(e).__name__}: {e}", time.perf_counter() - t0)
         try:
             conn.send(reply)

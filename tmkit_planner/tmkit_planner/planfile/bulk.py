@@ -24,8 +24,10 @@ def read_block(block: str, rows: int, k: int) -> np.ndarray | None:
     the markers must then fall exactly at every (k+1)-th place, which checks
     the width of every row without a Python loop over rows.
     """
-    b = block.encode()
-    if len(b) != len(block) or b.translate(None, _BULK_BYTES):
+    if not block.isascii():
+        return None  # other characters (lone surrogates included): the exact path reports or reads them
+    b = block.encode("ascii")
+    if b.translate(None, _BULK_BYTES):
         return None  # other characters: the exact path reports or reads them
     if b.endswith(b"\n"):
         b = b[:-1]

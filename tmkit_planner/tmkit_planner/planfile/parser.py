@@ -166,6 +166,8 @@ class _Parser:
             c = bad.group()
             if c == "\r":
                 msg = "carriage return not followed by a line feed (line ends are LF or CRLF)"
+            elif "\ud800" <= c <= "\udfff":
+                msg = f"lone surrogate {_char_name(c)} is not a character (a plan file is UTF-8 text)"
             else:
                 msg = f"control character {_char_name(c)} is not allowed in a plan file"
             self.error(lineno, bad.start() + 1, msg)

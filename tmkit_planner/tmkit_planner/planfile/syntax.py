@@ -14,9 +14,10 @@ _NUMBER = re.compile(r"[+-]?(?:[0-9]+\.?[0-9]*|\.[0-9]+)(?:[eE][+-]?[0-9]+)?")
 #: TMKit's ``[[:graph:]]+`` (C locale): printable ASCII without the space.
 _NAME = re.compile(r"[!-~]+")
 _TOKEN = re.compile(r"[^ \t]+")
-#: Control characters (except tab; line feeds never reach a line) and the Unicode
-#: line and paragraph separators.
-_BAD_CHAR = re.compile("[\x00-\x08\x0a-\x1f\x7f-\x9f\u2028\u2029]")
+#: Control characters (except tab; line feeds never reach a line), the Unicode
+#: line and paragraph separators, and lone surrogates (a ``str`` may hold them,
+#: UTF-8 text cannot).
+_BAD_CHAR = re.compile("[\x00-\x08\x0a-\x1f\x7f-\x9f\u2028\u2029\ud800-\udfff]")
 
 
 def _char_name(c: str) -> str:
