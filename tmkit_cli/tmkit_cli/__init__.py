@@ -14,6 +14,9 @@ import click
 
 __version__ = "0.1.0"
 
+#: Set to 1 to see the traceback of an unexpected error (otherwise one line is printed).
+DEBUG_ENV = "TMKIT_DEBUG"
+
 # name -> (module, attribute, one-line help)
 _COMMANDS: dict[str, tuple[str, str, str]] = {
     "validate": (
@@ -79,6 +82,15 @@ class _LazyGroup(click.Group):
         except KeyboardInterrupt:  # click would say "Aborted!" and exit 1; Ctrl-C is 130 everywhere
             click.echo("tmkit: interrupted", err=True)
             ctx.exit(130)
+        except (click.exceptions.ClickException, click.exceptions.Exit, click.exceptions.Abort):
+            raise
+        except Exception as e:  # no traceback reaches a user: one line, and how to see more
+            if os.environ.get(DEBUG_ENV, "") not in ("", "0"):
+                raise
+            text = " ".join(str(e).split()) or "(no message)"
+            click.echo(f"tmkit: error: {type(e).__name__}: {text[:2000]}", err=True)
+            click.echo(f"tmkit: this is unexpected; rerun with {DEBUG_ENV}=1 for the traceback", err=True)
+            ctx.exit(1)
 
     def format_commands(self, ctx: click.Context, formatter: click.HelpFormatter) -> None:
         rows = [

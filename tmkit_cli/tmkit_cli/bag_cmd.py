@@ -30,13 +30,15 @@ def bag() -> None:
 def info(path: str, as_json: bool, recover: bool) -> None:
     """Topics, types, message counts, duration, storage and size of the bag PATH."""
     from tmkit_executor.bag import BagError, bag_info, recover_bag
+    from tmkit_planner import files
 
     try:
+        files.check_bag(path)
         if recover:
             report = recover_bag(path)
             click.echo(report.format(), err=True)
         result = bag_info(path)
-    except BagError as e:
+    except (BagError, files.FileRefused) as e:
         _fail(str(e))
         return
     if as_json:
@@ -55,10 +57,12 @@ def recover(path: str) -> None:
     metadata.yaml.  A complete bag is left untouched.
     """
     from tmkit_executor.bag import BagError, recover_bag
+    from tmkit_planner import files
 
     try:
+        files.check_bag(path)
         report = recover_bag(path)
-    except BagError as e:
+    except (BagError, files.FileRefused) as e:
         _fail(str(e))
         return
     click.echo(report.format())
@@ -103,10 +107,11 @@ def bag2plan(
     if not tolerance >= 0:
         raise click.BadParameter(f"must be >= 0, got {tolerance}", param_hint="--tolerance")
     from tmkit_executor.bag import BagError, bag_to_plan
-    from tmkit_planner import planfile
+    from tmkit_planner import files, planfile
 
     names = [j.strip() for j in joints.split(",") if j.strip()] if joints else None
     try:
+        files.check_bag(path)
         plan = bag_to_plan(
             path,
             joints=names,
@@ -115,7 +120,7 @@ def bag2plan(
             action_topic=action_topic,
             reparent_topic=reparent_topic,
         )
-    except (BagError, ValueError) as e:
+    except (BagError, ValueError) as e:  # files.FileRefused is a ValueError
         _fail(str(e))
         return
     header = f"rebuilt by tmkit bag2plan from {path} (tolerance {tolerance:g})"

@@ -71,12 +71,13 @@ def replay(
     Accepts TMKit's own plan files when the robot's joint names match the scene's.
     """
     os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
-    try:
-        with open(plan, encoding="utf-8") as f:
-            text = f.read()
-    except (OSError, UnicodeDecodeError) as e:
-        click.echo(f"{plan}: error: {getattr(e, 'strerror', None) or e}", err=True)
-        raise SystemExit(1) from None
+    from tmkit_planner import files
+
+    try:  # a regular file within its size limit (never a FIFO or a device), UTF-8
+        text = files.read_input(plan, "plan file")
+    except files.FileRefused as e:
+        click.echo(f"error: {e}", err=True)
+        raise SystemExit(2) from None
 
     if start_path is None:  # the plan's start header (a leading one-waypoint motion), as TMKit reads it
         from tmkit_planner.planstart import header_file

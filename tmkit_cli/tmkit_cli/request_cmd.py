@@ -177,10 +177,15 @@ _STATUS = {4: "succeeded", 5: "canceled", 6: "aborted"}
 )
 def request(goal, problem_path, scene, domain, timeout, seed, wait, start_world_path, execute, speed_scale, output):
     """Ask a running planner node for a plan (tmkit/plan_task), from the current world; optionally execute it."""
+    from tmkit_planner import files
+
     problem = ""
     if problem_path:
-        with open(problem_path, encoding="utf-8") as f:
-            problem = f.read()
+        try:  # a regular file within its size limit (never a FIFO or a device)
+            problem = files.read_input(problem_path, "PDDL problem")
+        except files.FileRefused as e:
+            click.echo(f"error: {e}", err=True)
+            raise SystemExit(2) from None
     start_world = None
     if start_world_path:
         import json
@@ -188,9 +193,11 @@ def request(goal, problem_path, scene, domain, timeout, seed, wait, start_world_
         from tmkit_planner.world import WorldError, WorldState
 
         try:
-            with open(start_world_path, encoding="utf-8") as f:
-                start_world = WorldState.from_dict(json.load(f))
-        except (OSError, ValueError, WorldError) as e:
+            start_world = WorldState.from_dict(json.loads(files.read_input(start_world_path, "start world")))
+        except files.FileRefused as e:
+            click.echo(f"error: {e}", err=True)
+            raise SystemExit(2) from None
+        except (ValueError, WorldError, TypeError, AttributeError, RecursionError) as e:
             click.echo(f"{start_world_path}: error: {e}", err=True)
             raise SystemExit(2) from None
     code = 0

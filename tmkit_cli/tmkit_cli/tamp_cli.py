@@ -11,13 +11,19 @@ from tmkit_planner import planfile
 
 
 def _read(path: str | None, what: str) -> str | None:
+    """The text of a PDDL file (a regular file within its size limit, UTF-8, not empty);
+    anything else is ``error: FILE[:LINE:COL]: ...`` and exit 2."""
     if path is None:
         return None
+    from tmkit_planner import task
+
     try:
-        with open(path, encoding="utf-8") as f:
-            return f.read()
-    except OSError as e:
-        raise click.ClickException(f"{path}: cannot read the {what}: {e.strerror or e}") from None
+        text = task.read_pddl_file(path, what)
+        task.check_pddl_text(text, path, what.split()[-1])
+    except task.TaskError as e:
+        click.echo(f"error: {e}", err=True)
+        raise SystemExit(2) from None
+    return text
 
 
 def call_plan_tamp(scene, **kwargs):

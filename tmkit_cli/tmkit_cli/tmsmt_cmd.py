@@ -31,10 +31,12 @@ _BLOCKS_ACTIONS = {"pick-up": 2, "put-down": 2, "stack": 2, "unstack": 2}
 
 
 def _pddl_kind(path: str) -> tuple[str, str]:
-    try:
-        text = Path(path).read_text(encoding="utf-8")
-    except OSError as e:
-        raise click.ClickException(f"{path}: cannot read: {e.strerror or e}") from None
+    from tmkit_planner import files
+
+    try:  # a regular file within the PDDL size limit, UTF-8
+        text = files.read_input(path, "PDDL file", files.MAX_PDDL_BYTES)
+    except files.FileRefused as e:
+        raise click.ClickException(str(e)) from None
     stripped = re.sub(r";[^\n]*", "", text)
     m = re.search(r"\(\s*define\s*\(\s*(domain|problem)\b", stripped, re.IGNORECASE)
     if m is None:
@@ -138,15 +140,16 @@ def _pddl_files(args: TmsmtArgs) -> tuple[tuple[str | None, str | None], tuple[s
 
 def _domain_scripts(args: TmsmtArgs) -> tuple[str | None, list[tuple[str, str]]]:
     """The one semantics script of this project (or None) and TMKit's own scripts ``(path, import)``."""
+    from tmkit_planner import files
     from tmkit_planner.semantics import tmkit_script_import
 
     semantics = None
     tmkit_scripts: list[tuple[str, str]] = []
     for s in args.scripts:
         try:
-            Path(s).read_text(encoding="utf-8")
-        except OSError as e:
-            raise _Fail(f"error: {s}: cannot read: {e.strerror or e}") from None
+            files.read_input(s, "script")
+        except files.FileRefused as e:
+            raise _Fail(f"error: {e}") from None
         found = tmkit_script_import(s)
         if found:
             tmkit_scripts.append((s, found))

@@ -143,8 +143,10 @@ def view(
         if path.is_dir():
             from tmkit_executor.bag import BagError
             from tmkit_executor.view.timeline import timeline_from_bag
+            from tmkit_planner import files
 
             try:
+                files.check_bag(path)  # no FIFO or device in it: a reader would block or read forever
                 tl = timeline_from_bag(scene, path, namespace=namespace)
             except ViewError:
                 raise

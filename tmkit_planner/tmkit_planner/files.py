@@ -29,6 +29,7 @@ __all__ = [
     "MAX_SCENE_BYTES",
     "MAX_WORLD_BYTES",
     "FileRefused",
+    "check_bag",
     "check_regular",
     "read_bytes",
     "read_input",
@@ -43,6 +44,10 @@ MAX_SCENE_BYTES = 4 * 1024 * 1024
 MAX_WORLD_BYTES = 16 * 1024 * 1024
 #: A TMKit plan file.
 MAX_PLAN_BYTES = 256 * 1024 * 1024
+#: A bag's ``metadata.yaml``.
+MAX_BAG_METADATA_BYTES = 16 * 1024 * 1024
+#: A robray scene file, a semantics script.
+MAX_SOURCE_BYTES = 16 * 1024 * 1024
 
 #: Size limit of each kind of input file, bytes (documented in the README, "Limits of requests").
 LIMITS: dict[str, int] = {
@@ -51,6 +56,9 @@ LIMITS: dict[str, int] = {
     "scene": MAX_SCENE_BYTES,
     "start world": MAX_WORLD_BYTES,
     "plan file": MAX_PLAN_BYTES,
+    "robray file": MAX_SOURCE_BYTES,
+    "script": MAX_SOURCE_BYTES,
+    "bag metadata": MAX_BAG_METADATA_BYTES,
 }
 
 
@@ -80,7 +88,7 @@ def check_regular(fd: int, path: str, kind: str = "file", limit: int | None = No
     """The size of the open file ``fd``; :class:`FileRefused` when it is not a regular file or too large."""
     st = os.fstat(fd)
     if stat.S_ISDIR(st.st_mode):
-        raise FileRefused(path, f"a directory, not a {kind} file")
+        raise FileRefused(path, f"not a regular file: a directory (a {kind} must be a file)")
     if not stat.S_ISREG(st.st_mode):
         raise FileRefused(path, f"not a regular file (a {kind} must be one; devices, FIFOs and sockets are refused)")
     lim = _limit(kind, limit)
@@ -142,3 +150,39 @@ def read_input(path: str | os.PathLike[str], kind: str = "file", limit: int | No
         raise
     except OSError as e:
         raise FileRefused(p, f"cannot read the {kind}: {e.strerror or e}") from None
+
+
+def check_bag(path: str | os.PathLike[str]) -> None:
+    """A bag (a rosbag2 directory, or one ``.mcap``/``.db3`` file) whose every file is a regular
+    file, and whose ``metadata.yaml`` is within :data:`MAX_BAG_METADATA_BYTES`: nothing in it can
+    make a reader block (a FIFO) or read forever (a device).  :class:`FileRefused` otherwise; a
+    missing path is left to the bag reader to report."""
+    p = os.fspath(path)
+    try:
+        st = os.stat(p)
+    except OSError:
+        return
+    if stat.S_ISDIR(st.st_mode):
+        try:
+            names = sorted(os.listdir(p))
+        except OSError as e:
+            raise FileRefused(p, f"cannot list the bag directory: {e.strerror or e}") from None
+        for name in names:
+            q = os.path.join(p, name)
+            try:
+                sq = os.stat(q)
+            except OSError:
+                continue  # a dangling link: the reader reports what it misses
+            if stat.S_ISDIR(sq.st_mode):
+                continue
+            if not stat.S_ISREG(sq.st_mode):
+                raise FileRefused(
+                    q, "not a regular file (a bag holds files only; devices, FIFOs and sockets are refused)"
+                )
+            if name == "metadata.yaml" and sq.st_size > MAX_BAG_METADATA_BYTES:
+                raise FileRefused(
+                    q,
+                    f"larger than the maximum of {MAX_BAG_METADATA_BYTES} bytes for a bag's metadata ({sq.st_size})",
+                )
+    elif not stat.S_ISREG(st.st_mode):
+        raise FileRefused(p, "not a regular file or directory (a bag is a directory or one file)")

@@ -7,6 +7,7 @@ import os
 from pathlib import Path
 from typing import Any
 
+from .. import files as _files
 from .lexer import Tok, tokenize
 from .nodes import BUILTIN_TYPES, Loc, RobrayError, RobrayFrame, RobrayGeometry, RobrayScene
 from .values import _Class, _Prop, _rpy_to_quat, _show, _Sym
@@ -82,13 +83,17 @@ class _Parser:
         if real in self.stack:
             chain = " -> ".join([*self.stack[self.stack.index(real) :], real])
             raise (loc or Loc(shown, 1, 1)).err(f"include cycle: {chain}")
-        try:
-            text = path.read_text(encoding="utf-8")
+        try:  # a regular file within its size limit (never a FIFO or a device), UTF-8
+            text = _files.read_text(path, "robray file")
         except FileNotFoundError:
             if loc is None:
                 raise RobrayError(shown, 1, 1, "no such file") from None
             raise loc.err(f"included file not found: {shown}") from None
-        except (OSError, UnicodeDecodeError) as e:
+        except _files.FileRefused as e:
+            if e.line:
+                raise RobrayError(shown, e.line, e.column, e.reason) from None
+            raise (loc or Loc(shown, 1, 1)).err(f"cannot read {shown}: {e.reason}") from None
+        except OSError as e:
             raise (loc or Loc(shown, 1, 1)).err(f"cannot read {shown}: {e}") from None
         self.scene.files.append(shown)
         sub = _Parser(self.scene, self.defs, self.classes, [*self.stack, real])

@@ -30,9 +30,11 @@ from .mutex import mutex_pairs
 from .parsing import (
     _parse_problem_text,
     bundled_domains,
+    check_pddl_text,
     load_domain_file,
     parse_domain,
     read_domain_file,
+    read_pddl_file,
     resolve_domain,
 )
 from .problems import check_problem_against_scene, load_problem_file, make_problem, parse_problem
@@ -51,6 +53,7 @@ __all__ = [
     "_atoms_in",
     "_parse_problem_text",
     "bundled_domains",
+    "check_pddl_text",
     "check_problem_against_scene",
     "ground",
     "load_domain_file",
@@ -60,5 +63,6 @@ __all__ = [
     "parse_domain",
     "parse_problem",
     "read_domain_file",
+    "read_pddl_file",
     "resolve_domain",
 ]

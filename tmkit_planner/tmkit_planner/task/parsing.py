@@ -102,7 +102,7 @@ def _token_at(text: str, pos: int) -> str:
     return m.group() if m else text[pos]
 
 
-def _check_pddl_text(text: str, filename: str, what: str) -> None:
+def check_pddl_text(text: str, filename: str, what: str) -> None:
     """Empty text, text without a parenthesis and control characters are located errors."""
     m = _CONTROL.search(text)
     if m is not None:
@@ -226,7 +226,7 @@ def parse_domain(text: str, filename: str = "<domain>") -> Domain:
     Actions without ``:precondition`` or ``:effect`` are taken as having empty
     ones; object-valued ``:functions`` are refused with their place.
     """
-    _check_pddl_text(text, filename, "domain")
+    check_pddl_text(text, filename, "domain")
     _unsupported_domain_constructs(text, filename)
     first: list[tuple[int, int]] = []
     second: list[tuple[int, int]] = []
@@ -419,7 +419,7 @@ def _parse_problem_text_plain(domain: Domain, text: str, filename: str) -> Probl
     inner = getattr(getattr(parser, "_transformer", None), "_domain_transformer", None)
     if inner is not None and hasattr(inner, "_extended_requirements"):
         inner._extended_requirements = reqs
-    _check_pddl_text(text, filename, "problem")
+    check_pddl_text(text, filename, "problem")
     original, added = text, []
     clean = re.sub(r";[^\n]*", lambda m: " " * len(m.group()), text)
     if not re.search(r"\(\s*:init\b", clean, re.IGNORECASE):
