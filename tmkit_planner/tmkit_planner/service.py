@@ -92,6 +92,8 @@ class PlanningService:
         self.cache_size = cache_size
         self._scenes: dict[str, SceneModel] = {}
         self._lock = threading.Lock()
+        self._ground_lock = threading.Lock()
+        self._grounding: dict[int, tuple] = {}  # precheck: scene -> (scene, checker, semantics, parsed domains)
         if isinstance(allowed_roots, str):
             allowed_roots = [r for r in allowed_roots.split(os.pathsep) if r]
         roots = default_roots() if not allowed_roots else [*default_roots()[:2], *allowed_roots]
@@ -167,7 +169,73 @@ class PlanningService:
         except Exception as e:  # a bug, or input no check foresaw: this request's answer, not the caller's crash
             return fail("error", f"planning failed: {type(e).__name__}: {e}")
 
-    def _plan(self, req: PlanRequest, progress, cancel, t0: float, fail) -> PlanAnswer:
+    def precheck(self, req: PlanRequest) -> PlanAnswer | None:
+        """The refusal of ``req`` when it can be refused without planning, else None.
+
+        Runs everything :meth:`plan` checks before planning starts (bounds, files, scene,
+        domain, start world and state) and grounds the goal or problem against the
+        scene's objects and initial state (unknown objects or predicates, what the
+        semantics refuse in the start world).  It takes milliseconds, so a caller
+        (the planner node) answers bad requests at once instead of queueing them behind
+        planning.  An unexpected failure here is not a refusal: the request is then
+        planned and answered as usual.
+        """
+        t0 = time.perf_counter()
+
+        def fail(status: str, msg: str) -> PlanAnswer:
+            return PlanAnswer(False, status, msg, planning_time=time.perf_counter() - t0)
+
+        try:
+            prep = self._prepare(req, fail)
+            if isinstance(prep, PlanAnswer):
+                return prep
+            self._ground(req, prep)
+        except RefinementError as e:
+            return fail("invalid_request", f"the {self.semantics} semantics cannot plan this request: {e}")
+        except TaskError as e:
+            return fail("invalid_request", str(e))
+        except RecursionError:
+            return fail("invalid_request", "the goal, problem, domain or scene is nested too deeply")
+        except Exception:
+            return None  # planning reports it, with its own message
+        return None
+
+    def _ground(self, req: PlanRequest, prep: _Prepared) -> None:
+        """Ground the request's goal or problem as planning will (TaskError, RefinementError)."""
+        from .checker import Checker
+        from .semantics import World
+        from .semantics_loader import load_semantics
+        from .task.parsing import _parse_problem_text, parse_domain
+        from .task.problems import check_problem_against_scene, make_problem
+
+        sc = prep.scene
+        with self._ground_lock:  # one checker and semantics per scene, shared by the callers' threads
+            key = id(sc)
+            if key not in self._grounding or self._grounding[key][0] is not sc:
+                if len(self._grounding) >= self.cache_size:
+                    self._grounding.pop(next(iter(self._grounding)))
+                self._grounding[key] = (sc, Checker(sc), load_semantics(self.semantics, sc), {})
+            _, checker, sem, domains = self._grounding[key]
+            text = prep.domain_text if prep.domain_text else sem.domain_text()
+            dkey = hashlib.sha256(text.encode("utf-8", "surrogatepass")).hexdigest()
+            if dkey not in domains:
+                if len(domains) >= self.cache_size:
+                    domains.pop(next(iter(domains)))
+                domains[dkey] = parse_domain(text, prep.domain_name)
+            dom = domains[dkey]
+            q0 = start_configuration(sc, prep.start)
+            state0 = sc.initial_state if prep.start_state is None else prep.start_state
+            world0 = World(sc, checker, q0, state0)
+            objects = sem.objects(world0)
+            init = sem.initial_state(world0)
+            if req.goal.strip():
+                make_problem(dom, objects, init, req.goal.strip())
+            else:
+                prob = _parse_problem_text(dom, req.problem.strip(), "<request problem>", objects)
+                check_problem_against_scene(prob, objects, init, "<request problem>")
+
+    def _prepare(self, req: PlanRequest, fail) -> _Prepared | PlanAnswer:
+        """What planning ``req`` needs, checked; a failed answer when something is refused."""
         try:
             self.guard.plan_request(req.domain, req.problem, req.goal, req.scene, dict(req.start), req.timeout)
         except RequestRefused as e:
@@ -201,6 +269,14 @@ class PlanningService:
             start = sc.q_from_dict(dict(req.start), base=base) if req.start else base
         except (ConfigurationError, ValueError) as e:
             return fail("invalid_request", f"bad start state: {e}")
+        return _Prepared(sc, domain_text, domain_name, start, start_state, wv)
+
+    def _plan(self, req: PlanRequest, progress, cancel, t0: float, fail) -> PlanAnswer:
+        prep = self._prepare(req, fail)
+        if isinstance(prep, PlanAnswer):
+            return prep
+        sc, domain_text, domain_name = prep.scene, prep.domain_text, prep.domain_name
+        start, start_state, wv = prep.start, prep.start_state, prep.world_version
         opts = TampOptions(**{**self.options.__dict__})
         opts.timeout = req.timeout if req.timeout > 0 else self.default_timeout
         opts.seed = req.seed if req.seed >= 0 else self.default_seed
@@ -317,3 +393,15 @@ def _is_bundled_name(spec: str) -> bool:
 
 class _Canceled(Exception):
     pass
+
+
+@dataclass
+class _Prepared:
+    """A request's inputs, checked (:meth:`PlanningService._prepare`)."""
+
+    scene: SceneModel
+    domain_text: str | None
+    domain_name: str
+    start: Any
+    start_state: Any
+    world_version: int

@@ -6,7 +6,9 @@ from __future__ import annotations
 import itertools
 import os
 import re
+import threading
 from collections.abc import Callable, Mapping
+from typing import Any
 from importlib import resources
 
 from pddl.core import Domain, Problem
@@ -232,7 +234,8 @@ def parse_domain(text: str, filename: str = "<domain>") -> Domain:
     second: list[tuple[int, int]] = []
     filled = _fill_action_parts(text, first)
     try:
-        domain = DomainParser()(_declare_derived(filled, second))
+        with _PARSERS_LOCK:
+            domain = _parser("domain")(_declare_derived(filled, second))
     except Exception as e:  # the library raises lark and its own exception types
         raise _pddl_error(filename, "domain", e, text, [first, second]) from None
     for act in domain.actions:
@@ -407,8 +410,25 @@ def _parse_problem_text(domain: Domain, text: str, filename: str, objects: Mappi
     return _parse_problem_text_plain(domain, text, filename)
 
 
+#: One parser of each kind per process: building one compiles the grammar (about 0.2 s, more on a
+#: loaded machine); a parse holds the lock, since a problem parse sets the parser's requirements.
+_PARSERS: dict[str, Any] = {}
+_PARSERS_LOCK = threading.RLock()
+
+
+def _parser(kind: str) -> Any:
+    p = _PARSERS.get(kind)
+    if p is None:
+        p = _PARSERS[kind] = DomainParser() if kind == "domain" else ProblemParser()
+    return p
+
+
 def _parse_problem_text_plain(domain: Domain, text: str, filename: str) -> Problem:
-    parser = ProblemParser()
+    with _PARSERS_LOCK:
+        return _parse_problem_text_locked(domain, text, filename, _parser("problem"))
+
+
+def _parse_problem_text_locked(domain: Domain, text: str, filename: str, parser: Any) -> Problem:
     # pddl 0.5.1 checks goal connectives against the requirements of an empty
     # inner domain transformer; give it the domain's requirements (extended).
     # Goals may use not/or/= whatever the domain declares (TMKit's goal files do, e.g.
