@@ -172,6 +172,23 @@ def bench_serve(as_json: bool, clients: int, requests: int, workers: int) -> Non
     emit("serve", result, as_json)
 
 
+@bench.command("hammer")
+@click.option("--json", "as_json", is_flag=True, help="Print one JSON object.")
+@click.option("--clients", type=click.IntRange(min=1), default=20, show_default=True, help="Concurrent clients.")
+@click.option("--seconds", type=click.FloatRange(min=1), default=120.0, show_default=True, help="Duration.")
+@click.option(
+    "--timeout", type=click.FloatRange(min=1), default=60.0, show_default=True, help="Timeout of a request (s)."
+)
+@click.option("--workers", default=0, show_default=True, help="Planner worker processes; 0 = one per core.")
+@click.option("--seed", default=1, show_default=True, help="Seed of the clients' request mix.")
+def bench_hammer(as_json: bool, clients: int, seconds: float, timeout: float, workers: int, seed: int) -> None:
+    """Many clients against one planner node (loopback), valid and bad goals mixed: lost requests, latency, RSS."""
+    result = _runner("tmkit_planner.bench.hammer")(
+        clients=clients, seconds=seconds, timeout=timeout, workers=workers, seed=seed
+    )
+    emit("hammer", result, as_json)
+
+
 @bench.command("record")
 @click.option("--json", "as_json", is_flag=True, help="Print one JSON object.")
 @click.option("-d", "--duration", default=20.0, show_default=True, help="Seconds of recording.")

@@ -13,7 +13,11 @@ Concurrency: requests are served by a multi-threaded executor, each callback in 
 own thread; planning calls run in ``workers`` worker processes (parameter; default
 one per core, :mod:`tmkit_planner.pool`), first come first served, or with
 ``workers`` = 1 in the node behind one lock (a planning call holds a CPU core).  Every request gets an
-answer; a client that gives up does not affect the node.  Checking requests are not
+answer; a client that gives up does not affect the node.  What can be refused without planning
+(bounds, files, scene, start world, a goal that does not ground) is refused in the callback at
+once (:meth:`PlanningService.precheck`), never queued behind planning; a worker that fails or
+dies costs only its own request; beyond :data:`MAX_IN_FLIGHT` planning requests at once, more
+are answered "busy" at once.  Checking requests are not
 queued behind planning.  SIGINT/SIGTERM cancels a running planning call and ends the
 node within 2 s.
 
@@ -23,7 +27,6 @@ full ROS 2 install, or ``tmkit node planner --ros-args ...`` here.
 
 from __future__ import annotations
 
-import contextlib
 import dataclasses
 import os
 import sys
@@ -63,6 +66,14 @@ from .worldmsg import WorldStateMsg, msg_to_world
 
 #: Longest wait for a request's ``min_world_version`` (s).
 WORLD_WAIT = 5.0
+#: Executor threads.  A planning request holds its callback's thread until its answer is
+#: back (queued in the pool or planning), and a request is only taken from DDS when a
+#: thread is free: with too few threads, later requests (refusals included) wait untaken,
+#: and beyond the service's DDS history (10) they are dropped unanswered.
+EXECUTOR_THREADS = 64
+#: Planning requests in flight at once; more are answered "busy" at once, so threads stay
+#: free to take (and refuse or answer) every request.
+MAX_IN_FLIGHT = EXECUTOR_THREADS - 16
 
 _AT_START = "read at start"
 
@@ -133,7 +144,7 @@ class PlannerNode(Node):
         )
         self.service = PlanningService(**settings)
         self.pool = PlanningPool(workers, **settings) if workers > 1 else None
-        self._pool_args = (workers, settings)
+        self._in_flight = 0
         self._plan_lock = threading.Lock()
         self._count_lock = threading.Lock()
         self._count = 0
@@ -205,13 +216,6 @@ class PlannerNode(Node):
         return w
 
     # ------------------------------------------------------------------ planning
-    def _restart_pool(self) -> None:
-        old, (workers, settings) = self.pool, self._pool_args
-        self.pool = PlanningPool(workers, **settings)
-        if old is not None:
-            with contextlib.suppress(Exception):  # already broken
-                old.close()
-
     def _run(self, req: PlanRequest, progress=None, cancel=None) -> PlanAnswer:
         def stop() -> bool:
             return self._stopping.is_set() or (cancel is not None and cancel())
@@ -220,6 +224,29 @@ class PlannerNode(Node):
         self.service.default_seed = int(self.get_parameter("seed").value)
         if self._stopping.is_set():
             return PlanAnswer(False, "canceled", "the planner is shutting down")
+        # what can be refused without planning is answered now, not queued behind planning
+        pre = self.service.precheck(req)
+        if pre is not None:
+            self.get_logger().warning(f"refused ({pre.status}): {pre.message}")
+            return pre
+        with self._count_lock:
+            busy = self._in_flight >= MAX_IN_FLIGHT
+            if not busy:
+                self._in_flight += 1
+        if busy:
+            return PlanAnswer(
+                False,
+                "error",
+                f"the planner is busy ({MAX_IN_FLIGHT} requests in flight); send the request again later",
+            )
+        try:
+            ans = self._plan_now(req, progress, stop)
+        finally:
+            with self._count_lock:
+                self._in_flight -= 1
+        return ans
+
+    def _plan_now(self, req: PlanRequest, progress, stop) -> PlanAnswer:
         where = f"world version {req.world.version}" if req.world is not None else "the scene file's start"
         self.get_logger().info(
             f"planning: goal {req.goal or '<from problem>'} on scene "
@@ -232,19 +259,12 @@ class PlannerNode(Node):
                 timeout=req.timeout or self.service.default_timeout,
                 seed=req.seed if req.seed >= 0 else self.service.default_seed,
             )
-            try:
+            try:  # a worker that fails or dies costs only this request (the pool answers it)
                 ans = self.pool.plan(req, progress=progress, cancel=stop)
-            except Exception as e:  # a worker died (killed, out of memory) or the pool is closing
+            except Exception as e:  # the pool is closing
                 if self._stopping.is_set():
                     return PlanAnswer(False, "canceled", "the planner is shutting down")
-                self.get_logger().error(f"planning worker failed ({type(e).__name__}: {e}); restarting the workers")
-                self._restart_pool()
-                return PlanAnswer(
-                    False,
-                    "error",
-                    f"the planning worker failed ({type(e).__name__}); "
-                    "the workers were restarted, send the request again",
-                )
+                return PlanAnswer(False, "error", f"planning failed: {type(e).__name__}: {e}")
         else:
             with self._plan_lock:  # one planning call at a time; others wait here (queued)
                 ans = self.service.plan(req, progress=progress, cancel=stop)
@@ -381,7 +401,7 @@ def main(args: list[str] | None = None) -> int:
         if node.pool is not None:
             node.pool.close()
 
-    spin_until_shutdown(node, MultiThreadedExecutor(num_threads=max(4, (os.cpu_count() or 2) + 2)), stop=stop)
+    spin_until_shutdown(node, MultiThreadedExecutor(num_threads=EXECUTOR_THREADS), stop=stop)
     return 0
 
 

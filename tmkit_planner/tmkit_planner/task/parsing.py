@@ -8,8 +8,8 @@ import os
 import re
 import threading
 from collections.abc import Callable, Mapping
-from typing import Any
 from importlib import resources
+from typing import Any
 
 from pddl.core import Domain, Problem
 from pddl.logic.base import And
