@@ -47,3 +47,76 @@ def test_infeasible_and_usage_errors(tmp_path):
     assert r.returncode == 1 and "infeasible" in r.stderr and "6" in r.stderr
     r = run("plan", "--problem", str(p))
     assert r.returncode == 2 and "--domain and --problem" in r.stderr
+
+
+# ---------------------------------------------------------------- bounded reads, no tracebacks
+def _one_line_error(r, code=2):
+    assert r.returncode == code, (r.returncode, r.stderr)
+    assert "Traceback" not in r.stderr and r.stderr.strip(), r.stderr
+    return r.stderr.strip().splitlines()[-1]
+
+
+def test_dev_zero_is_refused_at_once_by_every_command(tmp_path):
+    # each would read until memory runs out without the bound (the subprocess timeout guards the test)
+    for args in (
+        ("plan", "--domain", "/dev/zero", "--problem", str(ROOT / "examples" / "sussman.pddl")),
+        ("plan", "--scene", "panda_blocks", "--domain", "/dev/zero", "--goal", "(on block_a block_b)"),
+        ("request", "--start-world", "/dev/zero", "--goal", "(on block_a block_b)"),
+        ("request", "--problem", "/dev/zero"),
+        ("replay", "/dev/zero"),
+    ):
+        r = subprocess.run([shutil.which("tmkit"), *args], capture_output=True, text=True, timeout=120)
+        line = _one_line_error(r)
+        assert "/dev/zero: not a regular file" in line, (args, line)
+
+
+def test_a_fifo_is_refused_without_waiting_for_a_writer(tmp_path):
+    import os
+
+    fifo = tmp_path / "domain.fifo"
+    os.mkfifo(fifo)
+    r = subprocess.run(
+        [shutil.which("tmkit"), "plan", "--domain", str(fifo), "--problem", str(fifo)],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
+    assert f"{fifo}: not a regular file" in _one_line_error(r)
+
+
+def test_empty_and_binary_domains_are_located_errors(tmp_path):
+    empty = tmp_path / "empty.tmp"
+    empty.write_bytes(b"")
+    garbage = tmp_path / "garbage.bin"
+    garbage.write_bytes(bytes(range(256)) * 8)
+    control = tmp_path / "control.pddl"
+    control.write_bytes(b"(define (domain x)\n \x01\x02)")
+    sussman = str(ROOT / "examples" / "sussman.pddl")
+    for path, where in (
+        (empty, ":1:1: the PDDL domain is empty"),
+        (garbage, ":1:1: the PDDL domain holds"),
+        (control, ":2:2: the PDDL domain holds the control character U+0001"),
+    ):
+        for extra in (["--problem", sussman], ["--scene", "panda_blocks", "--goal", "(on block_a block_b)"]):
+            r = run("plan", "--domain", str(path), *extra)
+            assert f"{path}{where}" in _one_line_error(r), (path, extra, r.stderr)
+
+
+def test_a_domain_over_the_size_limit_is_refused(tmp_path):
+    big = tmp_path / "big.pddl"
+    big.write_text("; " + "x" * (2 * 1024 * 1024) + "\n(define (domain x))\n")
+    r = run("plan", "--domain", str(big), "--problem", str(ROOT / "examples" / "sussman.pddl"))
+    assert "larger than the maximum of 1048576 bytes" in _one_line_error(r)
+
+
+def test_a_start_world_nested_too_deeply_is_one_line(tmp_path):
+    # JSON nested deeper than the JSON reader goes: reported with the file, never a traceback
+    deep = tmp_path / "world.json"
+    deep.write_text("[" * 100000 + "]" * 100000)
+    r = subprocess.run(
+        [shutil.which("tmkit"), "request", "--start-world", str(deep), "--goal", "(on a b)"],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
+    assert str(deep) in _one_line_error(r)

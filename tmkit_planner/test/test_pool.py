@@ -86,3 +86,106 @@ def test_workers_run_single_threaded_math_and_leave_the_parent_alone(pool):
     env = pool.call(_worker_env, timeout=60)
     assert env == {"OMP_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1"}
     assert {k: os.environ.get(k) for k in before} == before
+
+
+# ---------------------------------------------------------------- containment
+def _wait_for(path: str, limit: float = 120.0) -> str:
+    """Run in a worker: hold it until ``path`` exists (the test's event), then return."""
+    import os
+    import time
+
+    end = time.monotonic() + limit
+    while not os.path.exists(path) and time.monotonic() < end:
+        time.sleep(0.01)
+    return "released"
+
+
+def _raise_in_worker() -> None:
+    raise RuntimeError("a failure inside the worker")
+
+
+def test_an_exception_in_a_worker_is_that_call_s_answer_only(pool):
+    with pytest.raises(RuntimeError, match="RuntimeError: a failure inside the worker"):
+        pool.call(_raise_in_worker, timeout=60)
+    pids = pool.pids()
+    ok = pool.plan(PlanRequest(goal="(on block_a block_b)", seed=0))
+    assert ok.success, ok.message
+    assert pool.pids() == pids  # no worker was replaced
+
+
+def test_a_worker_killed_by_a_signal_costs_only_its_own_request(pool):
+    import os
+    import signal
+
+    pool.wait_ready(timeout=120)
+    before = pool.replaced
+    seen = threading.Event()
+    doomed = pool.start(PlanRequest(goal=SUSSMAN, seed=7, timeout=120))
+    other = pool.start(PlanRequest(goal="(on block_a block_b)", seed=0, timeout=120))
+    assert doomed.started.wait(60) and other.started.wait(60)
+    assert doomed.pid != other.pid
+
+    def kill_on_first_event():
+        ev = doomed.events.get(timeout=120)  # the worker is planning now
+        seen.set()
+        if ev is not None:
+            os.kill(doomed.pid, signal.SIGSEGV)  # what a crash in a native library does
+
+    t = threading.Thread(target=kill_on_first_event)
+    t.start()
+    ans = doomed.future.result(timeout=120)
+    t.join()
+    assert seen.is_set()
+    assert not ans.success and ans.status == "error"
+    assert "SIGSEGV" in ans.message and f"pid {doomed.pid}" in ans.message
+    good = other.future.result(timeout=120)
+    assert good.success, good.message  # the request next to it is not affected
+    assert pool.replaced == before + 1
+    pool.wait_ready(timeout=120)  # the replacement worker
+    assert doomed.pid not in pool.pids()
+    again = pool.plan(PlanRequest(goal="(on block_a block_b)", seed=1))
+    assert again.success, again.message
+
+
+def test_a_request_that_waits_for_a_worker_past_its_timeout_is_answered_timeout(pool, tmp_path):
+    pool.wait_ready(timeout=120)
+    gate = str(tmp_path / "open")
+    blockers = [pool.start_call(_wait_for, gate) for _ in range(pool.workers)]
+    for b in blockers:
+        assert b.started.wait(60)  # every worker is busy now
+    ans = pool.plan(PlanRequest(goal="(on block_a block_b)", timeout=0.5))
+    assert ans.status == "timeout" and "no worker became free" in ans.message
+    open(gate, "w").close()
+    assert [b.future.result(timeout=60) for b in blockers] == ["released"] * pool.workers
+    ok = pool.plan(PlanRequest(goal="(on block_a block_b)", seed=0))
+    assert ok.success, ok.message
+
+
+def test_a_call_running_past_its_deadline_is_answered_and_its_worker_replaced(pool, tmp_path):
+    pool.wait_ready(timeout=120)
+    before = pool.replaced
+    stuck = pool.start_call(_wait_for, str(tmp_path / "never"), 600.0, timeout=0.5)
+    assert stuck.started.wait(60)
+    out = stuck.future.result(timeout=60)
+    assert "timeout" in getattr(out, "message", "")
+    pid = stuck.pid
+    # it ignores the request to stop: after the grace it is killed, and a new worker takes its place
+    assert pool.wait_replaced(before + 1, timeout=60)
+    assert pid not in pool.pids()
+    ok = pool.plan(PlanRequest(goal="(on block_a block_b)", seed=0))
+    assert ok.success, ok.message
+
+
+def test_a_start_world_off_the_grid_is_refused_by_the_semantics(pool):
+    from tmkit_planner.world import WorldState
+
+    d = WorldState.initial(load_scene("panda_blocks")).to_dict()
+    pose = d["frames"]["block_a"]["pose"]
+    pose[0] += 0.037  # on the table, between two of its locations
+    pose[1] += 0.041
+    w = WorldState.from_dict(d)
+    ans = pool.plan(PlanRequest(goal="(on block_a block_b)", world=w))
+    assert not ans.success and ans.status == "invalid_request"
+    assert "block_a stands on table but on none of its locations" in ans.message
+    ok = pool.plan(PlanRequest(goal="(on block_a block_b)", seed=0))
+    assert ok.success, ok.message

@@ -23,6 +23,9 @@ HUGE = "1" + "0" * 5000
         (PANDA + "\ncontact_tolerance: " + "1" + "0" * 400 + "\n", "contact_tolerance"),
         (PANDA + "\nextra: " + "[" * 200 + "]" * 200 + "\n", "nesting deeper than 32"),
         (PANDA + "\nname: twice\n", "duplicate key 'name'"),
+        (PANDA + "\n? [a, b]\n: 1\n", "a list cannot be a mapping key"),
+        (PANDA + "\n{x: 1}: 2\n", "a mapping cannot be a mapping key"),
+        (PANDA.replace("robot:", "robot:\n  [urdf]: 1", 1), "a list cannot be a mapping key"),
     ],
 )
 def test_malformed_scene_text_is_a_scene_error(tmp_path, text, where):
@@ -64,3 +67,16 @@ def test_the_cli_exits_2_on_a_huge_integer(tmp_path):
     )
     assert r.returncode == 2, r.stderr
     assert r.stderr.startswith(f"error: {path}: invalid YAML: line ") and "Traceback" not in r.stderr
+
+
+def test_a_list_as_a_mapping_key_is_located(tmp_path):
+    path = tmp_path / "key.yaml"
+    path.write_text("name: x\n? [a, b]\n: 1\n")
+    with pytest.raises(sc.SceneError, match=r"line 2, column 3: a list cannot be a mapping key"):
+        sc.parse_scene_file(path)
+    plan = tmp_path / "p.tmp"
+    plan.write_text("a X\n")
+    r = subprocess.run(
+        [shutil.which("tmkit"), "check", str(plan), "--scene", str(path)], capture_output=True, text=True
+    )
+    assert r.returncode == 2 and "a list cannot be a mapping key" in r.stderr and "Traceback" not in r.stderr

@@ -253,6 +253,17 @@ class PlanningPool:
         """Plan ``req`` in a worker; a future of its :class:`PlanAnswer`."""
         return self.start(req).future
 
+    def start_call(self, fn: Callable, *args: Any, timeout: float | None = None) -> Job:
+        """Queue the module-level function ``fn(*args)`` for a worker (a request that is not a
+        plan, e.g. a maintenance task); its :class:`Job`, whose future holds the result, or an
+        object with a ``message`` when it raised, timed out or its worker died."""
+        return self._submit(fn, args, False, None if timeout is None else time.monotonic() + timeout)
+
+    def wait_replaced(self, count: int, timeout: float | None = None) -> bool:
+        """Wait until ``count`` workers in all have been replaced (:attr:`replaced`); False on timeout."""
+        with self._ready_cv:
+            return self._ready_cv.wait_for(lambda: self.replaced >= count, timeout=timeout)
+
     def call(self, fn: Callable, *args: Any, timeout: float | None = None) -> Any:
         """Run the module-level function ``fn(*args)`` in a worker; its result (an exception becomes RuntimeError)."""
         job = self._submit(fn, args, False, None if timeout is None else time.monotonic() + timeout)
@@ -509,6 +520,7 @@ class PlanningPool:
                     return
             self._workers[i] = self._spawn()
             self.replaced += 1
+            self._ready_cv.notify_all()
 
     def _deadlines(self) -> None:
         now = time.monotonic()

@@ -15,7 +15,7 @@ covers waiting, loading and planning); a client waits ``timeout`` + ``grace``
 seconds for its answer.  Reported:
 
 * ``sent``, ``answered`` (within the wait), ``lost`` (no answer within it),
-  ``late`` (answered, but after the request's own timeout);
+  ``late`` (answered, but more than 1 s after the request's own timeout);
 * ``planned`` (valid and solved), ``failed`` (valid, not solved: e.g. timeout),
   ``refused`` (bad and refused), ``accepted_bad`` (bad, yet planned: must be 0);
 * latency percentiles of every answer (``p50``/``p90``/``p99``, seconds, from
@@ -258,7 +258,7 @@ def run(
         "sent": len(records),
         "answered": len(answered),
         "lost": len(lost),
-        "late": sum(1 for r in answered if r["latency"] > timeout),
+        "late": sum(1 for r in answered if r["latency"] > timeout + 1.0),
         "planned": sum(1 for r in valid if r["success"]),
         "failed": sum(1 for r in valid if not r["success"]),
         "refused": len(refusals),

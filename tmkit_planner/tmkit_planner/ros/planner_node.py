@@ -39,6 +39,7 @@ from rclpy.action import ActionServer, CancelResponse, GoalResponse
 from rclpy.callback_groups import ReentrantCallbackGroup
 from rclpy.executors import MultiThreadedExecutor
 from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
 from tmkit_msgs.action import PlanTaskMotion
 from tmkit_msgs.msg import TaskMotionPlan
@@ -74,6 +75,16 @@ EXECUTOR_THREADS = 64
 #: Planning requests in flight at once; more are answered "busy" at once, so threads stay
 #: free to take (and refuse or answer) every request.
 MAX_IN_FLIGHT = EXECUTOR_THREADS - 16
+#: QoS of the services.  The default keeps the last 10 requests and responses: a burst of
+#: answers (refusals take milliseconds) to more clients than that, not yet acknowledged by
+#: them, overwrote older responses in the writer's history, and those requests were never
+#: answered.  The depth bounds requests and answers in flight, as MAX_IN_FLIGHT does.
+SERVICE_QOS = QoSProfile(
+    history=HistoryPolicy.KEEP_LAST,
+    depth=4 * EXECUTOR_THREADS,
+    reliability=ReliabilityPolicy.RELIABLE,
+    durability=DurabilityPolicy.VOLATILE,
+)
 
 _AT_START = "read at start"
 
@@ -154,8 +165,12 @@ class PlannerNode(Node):
         group = ReentrantCallbackGroup()
         self.plan_pub = self.create_publisher(TaskMotionPlan, PLAN_TOPIC, PLAN_QOS)
         self.create_subscription(WorldStateMsg, WORLD_TOPIC, self._on_world, WORLD_QOS, callback_group=group)
-        self.create_service(PlanTask, PLAN_TASK_SERVICE, self._on_plan_task, callback_group=group)
-        self.create_service(CheckPlan, CHECK_PLAN_SERVICE, self._on_check_plan, callback_group=group)
+        self.create_service(
+            PlanTask, PLAN_TASK_SERVICE, self._on_plan_task, qos_profile=SERVICE_QOS, callback_group=group
+        )
+        self.create_service(
+            CheckPlan, CHECK_PLAN_SERVICE, self._on_check_plan, qos_profile=SERVICE_QOS, callback_group=group
+        )
         self._action = ActionServer(
             self,
             PlanTaskMotion,

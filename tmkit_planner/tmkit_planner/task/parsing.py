@@ -71,6 +71,10 @@ def _pddl_error(
         at = getattr(e, "pos_in_stream", None)
         if isinstance(e, lark.exceptions.UnexpectedToken) and getattr(e.token, "start_pos", None) is not None:
             at = e.token.start_pos
+        if isinstance(e, lark.exceptions.UnexpectedEOF) or (
+            isinstance(e, lark.exceptions.UnexpectedToken) and e.token.type == "$END"
+        ):
+            at, passes = len(text.rstrip()), []  # just after the last character of the file
         if at is not None:
             pos = int(at)
             for inserts in reversed(passes or []):
