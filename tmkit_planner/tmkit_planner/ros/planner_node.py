@@ -232,6 +232,8 @@ class PlannerNode(Node):
 
     # ------------------------------------------------------------------ planning
     def _run(self, req: PlanRequest, progress=None, cancel=None) -> PlanAnswer:
+        t_arrival = time.monotonic()  # the request's timeout counts from here, its checks included
+
         def stop() -> bool:
             return self._stopping.is_set() or (cancel is not None and cancel())
 
@@ -255,13 +257,13 @@ class PlannerNode(Node):
                 f"the planner is busy ({MAX_IN_FLIGHT} requests in flight); send the request again later",
             )
         try:
-            ans = self._plan_now(req, progress, stop)
+            ans = self._plan_now(req, progress, stop, t_arrival)
         finally:
             with self._count_lock:
                 self._in_flight -= 1
         return ans
 
-    def _plan_now(self, req: PlanRequest, progress, stop) -> PlanAnswer:
+    def _plan_now(self, req: PlanRequest, progress, stop, t_arrival: float) -> PlanAnswer:
         where = f"world version {req.world.version}" if req.world is not None else "the scene file's start"
         self.get_logger().info(
             f"planning: goal {req.goal or '<from problem>'} on scene "
@@ -269,9 +271,13 @@ class PlannerNode(Node):
         )
         if self.pool is not None:  # in a free worker process (queued when all are busy)
             # the workers were started with the defaults of that time: send today's
+            timeout = req.timeout or self.service.default_timeout
+            left = timeout - (time.monotonic() - t_arrival)
+            if left <= 0:
+                return PlanAnswer(False, "timeout", f"no plan within the request's timeout of {timeout:g} s")
             req = dataclasses.replace(
                 req,
-                timeout=req.timeout or self.service.default_timeout,
+                timeout=left,
                 seed=req.seed if req.seed >= 0 else self.service.default_seed,
             )
             try:  # a worker that fails or dies costs only this request (the pool answers it)
