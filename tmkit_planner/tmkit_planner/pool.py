@@ -402,10 +402,11 @@ class PlanningPool:
                         while self._wake_r.poll():
                             self._wake_r.recv_bytes()
             for w in workers:
-                if w.conn in ready:
-                    self._drain(w)
-                if w.proc.sentinel in ready or not w.proc.is_alive():
-                    self._drain(w)
+                open_ = self._drain(w) if w.conn in ready else True
+                if not open_ or w.proc.sentinel in ready or not w.proc.is_alive():
+                    if open_:
+                        self._drain(w)  # what it sent before it ended
+                    w.proc.join(timeout=2.0)  # its pipes close a moment before its exit status is there
                     self._replace(w, _death_reason(w.proc.exitcode))
             self._deadlines()
 
@@ -456,14 +457,15 @@ class PlanningPool:
             job.pid = w.pid
             job.started.set()
 
-    def _drain(self, w: _Worker) -> None:
+    def _drain(self, w: _Worker) -> bool:
+        """Handle what ``w`` sent; False when its pipe is closed (it ended)."""
         while True:
             try:
                 if not w.conn.poll():
-                    return
+                    return True
                 msg = w.conn.recv()
             except (EOFError, OSError):
-                return
+                return False
             except Exception as e:  # an answer that does not unpickle here
                 if w.job is not None:
                     w.job._finish(self._answer_for(w.job, "error", f"the worker's answer is unreadable: {e}"))
