@@ -16,7 +16,7 @@ def cli() -> None:
 
 @cli.command("boom")
 def boom() -> None:
-    raise KeyError("a value\nover two lines")
+    raise RuntimeError("a value\nover two lines")
 
 
 @cli.command("usage")
@@ -35,7 +35,7 @@ def test_an_unexpected_exception_is_one_line_and_a_hint(monkeypatch):
     assert r.exit_code == 1
     lines = r.output.strip().splitlines()
     assert lines == [
-        "tmkit: error: KeyError: 'a value over two lines'",
+        "tmkit: error: RuntimeError: a value over two lines",
         f"tmkit: this is unexpected; rerun with {DEBUG_ENV}=1 for the traceback",
     ]
     assert "Traceback" not in r.output
@@ -44,7 +44,7 @@ def test_an_unexpected_exception_is_one_line_and_a_hint(monkeypatch):
 def test_the_debug_variable_lets_the_exception_through(monkeypatch):
     monkeypatch.setenv(DEBUG_ENV, "1")
     r = CliRunner().invoke(cli, ["boom"])
-    assert isinstance(r.exception, KeyError)
+    assert isinstance(r.exception, RuntimeError)
 
 
 @pytest.mark.parametrize("cmd,code", [("usage", 2), ("exits", 3)])

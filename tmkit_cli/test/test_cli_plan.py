@@ -34,7 +34,7 @@ def test_broken_pddl_names_the_file(tmp_path):
     bad.write_text("(define (problem p) (:domain blocks) (:objects a - block) (:init (ontable a) (:goal (holding a)))")
     r = run("plan", "--domain", "blocks", "--problem", str(bad))
     assert r.returncode == 2
-    assert f"{bad}: cannot parse the PDDL problem" in r.stderr
+    assert f"{bad}:1:" in r.stderr and ": cannot parse the PDDL problem: unexpected" in r.stderr
 
 
 def test_infeasible_and_usage_errors(tmp_path):
@@ -88,13 +88,13 @@ def test_empty_and_binary_domains_are_located_errors(tmp_path):
     empty = tmp_path / "empty.tmp"
     empty.write_bytes(b"")
     garbage = tmp_path / "garbage.bin"
-    garbage.write_bytes(bytes(range(256)) * 8)
+    garbage.write_bytes(bytes(range(256)) * 8)  # ASCII up to 0x7f, a line feed at 0x0a, then 0x80
     control = tmp_path / "control.pddl"
     control.write_bytes(b"(define (domain x)\n \x01\x02)")
     sussman = str(ROOT / "examples" / "sussman.pddl")
     for path, where in (
         (empty, ":1:1: the PDDL domain is empty"),
-        (garbage, ":1:1: the PDDL domain holds"),
+        (garbage, ":2:118: not UTF-8 text (byte 0x80)"),
         (control, ":2:2: the PDDL domain holds the control character U+0001"),
     ):
         for extra in (["--problem", sussman], ["--scene", "panda_blocks", "--goal", "(on block_a block_b)"]):
