@@ -75,16 +75,11 @@ def _cpu_ticks(pid: int) -> int:
     return int(fields[11]) + int(fields[12])  # utime + stime
 
 
-def _node_pid(proc) -> int:
-    """The planner node's process: ``tmkit node planner`` itself (the test started it)."""
-    return proc.pid
-
-
 def test_a_worker_killed_by_a_signal_costs_only_its_own_request(planner):
     proc, _ = planner
     r = request("--goal", GOAL)  # both workers up and warm
     assert r.returncode == 0, r.stderr
-    workers = _workers(_node_pid(proc))
+    workers = _workers(proc.pid)
     assert len(workers) == 2, workers
     idle = {w: _cpu_ticks(w) for w in workers}
     doomed = subprocess.Popen(
@@ -112,5 +107,17 @@ def test_a_worker_killed_by_a_signal_costs_only_its_own_request(planner):
     assert "SIGSEGV" in err and "the other requests are not affected" in err and "Traceback" not in err
     r = request("--goal", GOAL)  # the node serves on, a new worker took the dead one's place
     assert r.returncode == 0, r.stderr
-    now = _workers(_node_pid(proc))
+    now = _workers(proc.pid)
     assert busy not in now and len(now) == 2
+
+
+def test_with_one_worker_in_the_node_a_fifo_is_refused_and_planning_goes_on(tmp_path):
+    os.mkfifo(tmp_path / "domain.fifo")
+    proc = start_planner("-p", "scene:=panda_blocks", "-p", f"allowed_roots:={tmp_path}", "-p", "workers:=1")
+    try:
+        r = request("--goal", GOAL, "--domain", str(tmp_path / "domain.fifo"))
+        assert r.returncode == 1 and "not a regular file" in r.stderr
+        r = request("--goal", GOAL)
+        assert r.returncode == 0, r.stderr
+    finally:
+        stop_proc(proc)

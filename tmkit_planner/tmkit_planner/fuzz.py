@@ -45,6 +45,10 @@ _PALETTE = [
     "\ufeff",
     "é",
     "🤖",
+    "\ud800",  # lone surrogates: a str may hold them, UTF-8 text cannot
+    "\udfff",
+    "? [k]\n: ",  # a list, a mapping as a key
+    "{k: 1}: ",
     "nan",
     "inf",
     "1e999",

@@ -286,9 +286,19 @@ class PlannerNode(Node):
                 if self._stopping.is_set():
                     return PlanAnswer(False, "canceled", "the planner is shutting down")
                 return PlanAnswer(False, "error", f"planning failed: {type(e).__name__}: {e}")
-        else:
-            with self._plan_lock:  # one planning call at a time; others wait here (queued)
-                ans = self.service.plan(req, progress=progress, cancel=stop)
+        else:  # one planning call at a time; others wait here (queued), within their timeout
+            timeout = req.timeout or self.service.default_timeout
+            if not self._plan_lock.acquire(timeout=max(0.0, timeout - (time.monotonic() - t_arrival))):
+                return PlanAnswer(
+                    False, "timeout", f"the planner was busy for the request's whole timeout ({timeout:g} s)"
+                )
+            try:
+                left = timeout - (time.monotonic() - t_arrival)
+                ans = self.service.plan(
+                    dataclasses.replace(req, timeout=max(left, 1e-3)), progress=progress, cancel=stop
+                )
+            finally:
+                self._plan_lock.release()
         if ans.success:
             with self._count_lock:
                 self._count += 1
