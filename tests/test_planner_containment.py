@@ -29,10 +29,9 @@ def planner(tmp_path_factory):
     stop_proc(proc)
 
 
-def request(*args, **kw):
-    return subprocess.run(
-        [TMKIT, "request", "--wait", "60", *args], capture_output=True, text=True, timeout=300, env=proc_env(), **kw
-    )
+def request(*args, ns: str = ""):
+    cmd = [TMKIT, *(["--namespace", ns] if ns else []), "request", "--wait", "60", *args]
+    return subprocess.run(cmd, capture_output=True, text=True, timeout=300, env=proc_env())
 
 
 def test_a_fifo_named_as_domain_is_answered_and_the_planner_serves_the_next_request(planner):
@@ -113,11 +112,14 @@ def test_a_worker_killed_by_a_signal_costs_only_its_own_request(planner):
 
 def test_with_one_worker_in_the_node_a_fifo_is_refused_and_planning_goes_on(tmp_path):
     os.mkfifo(tmp_path / "domain.fifo")
-    proc = start_planner("-p", "scene:=panda_blocks", "-p", f"allowed_roots:={tmp_path}", "-p", "workers:=1")
+    # a namespace of its own: the module's planner serves the default one
+    proc = start_planner(
+        "-r", "__ns:=/one", "-p", "scene:=panda_blocks", "-p", f"allowed_roots:={tmp_path}", "-p", "workers:=1"
+    )
     try:
-        r = request("--goal", GOAL, "--domain", str(tmp_path / "domain.fifo"))
-        assert r.returncode == 1 and "not a regular file" in r.stderr
-        r = request("--goal", GOAL)
+        r = request("--goal", GOAL, "--domain", str(tmp_path / "domain.fifo"), ns="/one")
+        assert r.returncode == 1 and "not a regular file" in r.stderr, r.stderr
+        r = request("--goal", GOAL, ns="/one")
         assert r.returncode == 0, r.stderr
     finally:
         stop_proc(proc)
