@@ -135,7 +135,7 @@ def test_bad_goals_name_the_construct(goal, fragment):
 
 
 def test_malformed_domain_names_the_file():
-    with pytest.raises(task.TaskError, match=r"^bad.pddl:1:75: cannot parse the PDDL domain: unexpected end of file"):
+    with pytest.raises(task.TaskError, match=r"^bad.pddl:1:76: cannot parse the PDDL domain: unexpected end of file"):
         task.parse_domain("(define (domain x) (:predicates (p)) (:action a :parameters () :effect (p))", "bad.pddl")
     # constructs outside the supported subset are a TaskError naming the file, never a crash
     with pytest.raises(task.TaskError, match=r"^bad.pddl:(\d+:\d+:)? "):

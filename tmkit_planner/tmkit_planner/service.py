@@ -113,7 +113,7 @@ class PlanningService:
     def scene(self, spec: str) -> SceneModel:
         """A scene from a bundled name, a path or YAML text (cached). Raises SceneError."""
         spec = spec.strip() or self.default_scene
-        key = spec if "\n" not in spec else "yaml:" + hashlib.sha256(spec.encode()).hexdigest()
+        key = spec if "\n" not in spec else "yaml:" + hashlib.sha256(spec.encode("utf-8", "surrogatepass")).hexdigest()
         with self._lock:
             if key in self._scenes:
                 return self._scenes[key]
@@ -172,10 +172,12 @@ class PlanningService:
     def precheck(self, req: PlanRequest) -> PlanAnswer | None:
         """The refusal of ``req`` when it can be refused without planning, else None.
 
-        Runs everything :meth:`plan` checks before planning starts (bounds, files, scene,
-        domain, start world and state) and grounds the goal or problem against the
-        scene's objects and initial state (unknown objects or predicates, what the
-        semantics refuse in the start world).  It takes milliseconds, so a caller
+        Runs everything :meth:`plan` checks before planning starts (bounds, files, domain,
+        scene, start world and state) and grounds the goal or problem against the scene's
+        objects and initial state (unknown objects or predicates, what the semantics refuse
+        in the start world).  A scene the request brings (a path or YAML text not loaded
+        yet) is not loaded here: only the checks before it run, and the rest is left to
+        the worker that plans it.  It takes milliseconds, so a caller
         (the planner node) answers bad requests at once instead of queueing them behind
         planning.  An unexpected failure here is not a refusal: the request is then
         planned and answered as usual.
@@ -186,9 +188,9 @@ class PlanningService:
             return PlanAnswer(False, status, msg, planning_time=time.perf_counter() - t0)
 
         try:
-            prep = self._prepare(req, fail)
-            if isinstance(prep, PlanAnswer):
-                return prep
+            prep = self._prepare(req, fail, trusted_only=True)
+            if prep is None or isinstance(prep, PlanAnswer):
+                return prep  # None: the request's own scene, loaded and checked in a worker
             self._ground(req, prep)
         except RefinementError as e:
             return fail("invalid_request", f"the {self.semantics} semantics cannot plan this request: {e}")
@@ -234,22 +236,36 @@ class PlanningService:
                 prob = _parse_problem_text(dom, req.problem.strip(), "<request problem>", objects)
                 check_problem_against_scene(prob, objects, init, "<request problem>")
 
-    def _prepare(self, req: PlanRequest, fail) -> _Prepared | PlanAnswer:
-        """What planning ``req`` needs, checked; a failed answer when something is refused."""
+    def trusted_scene(self, spec: str) -> SceneModel | None:
+        """The scene of ``spec`` when it may be loaded here without a worker's isolation: the
+        default scene, a bundled one, or one already loaded; None for a request's own scene
+        file or YAML (loading those runs native code over foreign data, in a worker)."""
+        spec = spec.strip() or self.default_scene
+        if spec == self.default_scene or _is_bundled_name(spec):
+            return self.scene(spec)
+        key = spec if "\n" not in spec else "yaml:" + hashlib.sha256(spec.encode("utf-8", "surrogatepass")).hexdigest()
+        with self._lock:
+            return self._scenes.get(key)
+
+    def _prepare(self, req: PlanRequest, fail, trusted_only: bool = False) -> _Prepared | PlanAnswer | None:
+        """What planning ``req`` needs, checked; a failed answer when something is refused.
+        ``trusted_only``: None instead of loading a scene the request brings (see :meth:`trusted_scene`)."""
         try:
             self.guard.plan_request(req.domain, req.problem, req.goal, req.scene, dict(req.start), req.timeout)
         except RequestRefused as e:
             return fail("invalid_request", str(e))
-        try:
-            sc = self.scene(req.scene)
-        except (SceneError, FileRefused) as e:
-            return fail("invalid_request", f"bad scene: {e}")
         try:
             domain_text, domain_name = self.domain_text(req.domain)
         except (TaskError, RequestRefused, FileRefused) as e:
             return fail("invalid_request", str(e))
         if bool(req.goal.strip()) == bool(req.problem.strip()):
             return fail("invalid_request", "give exactly one of goal (a PDDL formula) or problem (PDDL problem text)")
+        try:
+            sc = self.trusted_scene(req.scene) if trusted_only else self.scene(req.scene)
+        except (SceneError, FileRefused) as e:
+            return fail("invalid_request", f"bad scene: {e}")
+        if sc is None:
+            return None
         start_state = None
         base = None
         wv = 0
@@ -273,7 +289,7 @@ class PlanningService:
 
     def _plan(self, req: PlanRequest, progress, cancel, t0: float, fail) -> PlanAnswer:
         prep = self._prepare(req, fail)
-        if isinstance(prep, PlanAnswer):
+        if not isinstance(prep, _Prepared):
             return prep
         sc, domain_text, domain_name = prep.scene, prep.domain_text, prep.domain_name
         start, start_state, wv = prep.start, prep.start_state, prep.world_version

@@ -73,6 +73,10 @@ def make_problem(
             line, col = int(m.group(1)), int(m.group(2))
             if line < 5:
                 return f"{filename}:1:1:"
+            last = goal_text.split("\n")[-1]
+            end = len(last) + 1 + (8 if "\n" not in goal_text else 0)  # just after the goal: what the wrapper adds
+            if line >= 5 + goal_text.count("\n") and col > end:  # is not the user's to fix
+                line, col = 5 + goal_text.count("\n"), end
             return f"{filename}:{line - 4}:{max(1, col - 8) if line == 5 else col}:"
 
         msg = re.sub(r"^" + re.escape(filename) + r":(\d+):(\d+):", at_goal, str(e)).replace(
