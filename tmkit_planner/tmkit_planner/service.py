@@ -19,12 +19,14 @@ from typing import Any
 
 from . import defaults
 from .checker import check_plan, start_configuration
+from .files import FileRefused
 from .guard import RequestGuard, RequestRefused, default_roots
 from .planfile.model import Plan, PlanFileError
 from .planfile.parser import parse_string
 from .planfile.writer import dumps
 from .planstart import with_start_header
 from .scene import ConfigurationError, SceneError, SceneModel, load_scene, parse_scene_text, resolve_scene
+from .semantics import RefinementError
 from .tamp import TampOptions, TampResult, plan_tamp
 from .task.model import TaskError
 from .task.parsing import read_domain_file, resolve_domain
@@ -90,6 +92,8 @@ class PlanningService:
         self.cache_size = cache_size
         self._scenes: dict[str, SceneModel] = {}
         self._lock = threading.Lock()
+        self._ground_lock = threading.Lock()
+        self._grounding: dict[int, tuple] = {}  # precheck: scene -> (scene, checker, semantics, parsed domains)
         if isinstance(allowed_roots, str):
             allowed_roots = [r for r in allowed_roots.split(os.pathsep) if r]
         roots = default_roots() if not allowed_roots else [*default_roots()[:2], *allowed_roots]
@@ -109,7 +113,7 @@ class PlanningService:
     def scene(self, spec: str) -> SceneModel:
         """A scene from a bundled name, a path or YAML text (cached). Raises SceneError."""
         spec = spec.strip() or self.default_scene
-        key = spec if "\n" not in spec else "yaml:" + hashlib.sha256(spec.encode()).hexdigest()
+        key = spec if "\n" not in spec else "yaml:" + hashlib.sha256(spec.encode("utf-8", "surrogatepass")).hexdigest()
         with self._lock:
             if key in self._scenes:
                 return self._scenes[key]
@@ -148,25 +152,120 @@ class PlanningService:
         progress: Callable[[str, dict], None] | None = None,
         cancel: Callable[[], bool] | None = None,
     ) -> PlanAnswer:
+        """Plan ``req``; every failure, from any cause, is an answer with ``success=False``
+        (bad input and what the semantics refuse: ``invalid_request``; anything unexpected:
+        ``error``, naming the exception), never an exception."""
         t0 = time.perf_counter()
 
         def fail(status: str, msg: str) -> PlanAnswer:
             return PlanAnswer(False, status, msg, planning_time=time.perf_counter() - t0)
 
         try:
+            return self._plan(req, progress, cancel, t0, fail)
+        except RefinementError as e:
+            return fail("invalid_request", f"the {self.semantics} semantics cannot plan this request: {e}")
+        except RecursionError:
+            return fail("invalid_request", "the goal, problem, domain or scene is nested too deeply")
+        except Exception as e:  # a bug, or input no check foresaw: this request's answer, not the caller's crash
+            return fail("error", f"planning failed: {type(e).__name__}: {e}")
+
+    def precheck(self, req: PlanRequest) -> PlanAnswer | None:
+        """The refusal of ``req`` when it can be refused without planning, else None.
+
+        Runs everything :meth:`plan` checks before planning starts (bounds, files, domain,
+        scene, start world and state) and grounds the goal or problem against the scene's
+        objects and initial state (unknown objects or predicates, what the semantics refuse
+        in the start world).  A scene the request brings (a path or YAML text not loaded
+        yet) is not loaded here: only the checks before it run, and the rest is left to
+        the worker that plans it.  It takes milliseconds, so a caller
+        (the planner node) answers bad requests at once instead of queueing them behind
+        planning.  An unexpected failure here is not a refusal: the request is then
+        planned and answered as usual.
+        """
+        t0 = time.perf_counter()
+
+        def fail(status: str, msg: str) -> PlanAnswer:
+            return PlanAnswer(False, status, msg, planning_time=time.perf_counter() - t0)
+
+        try:
+            prep = self._prepare(req, fail, trusted_only=True)
+            if prep is None or isinstance(prep, PlanAnswer):
+                return prep  # None: the request's own scene, loaded and checked in a worker
+            self._ground(req, prep)
+        except RefinementError as e:
+            return fail("invalid_request", f"the {self.semantics} semantics cannot plan this request: {e}")
+        except TaskError as e:
+            return fail("invalid_request", str(e))
+        except RecursionError:
+            return fail("invalid_request", "the goal, problem, domain or scene is nested too deeply")
+        except Exception:
+            return None  # planning reports it, with its own message
+        return None
+
+    def _ground(self, req: PlanRequest, prep: _Prepared) -> None:
+        """Ground the request's goal or problem as planning will (TaskError, RefinementError)."""
+        from .checker import Checker
+        from .semantics import World
+        from .semantics_loader import load_semantics
+        from .task.parsing import _parse_problem_text, parse_domain
+        from .task.problems import check_problem_against_scene, make_problem
+
+        sc = prep.scene
+        with self._ground_lock:  # one checker and semantics per scene, shared by the callers' threads
+            key = id(sc)
+            if key not in self._grounding or self._grounding[key][0] is not sc:
+                if len(self._grounding) >= self.cache_size:
+                    self._grounding.pop(next(iter(self._grounding)))
+                self._grounding[key] = (sc, Checker(sc), load_semantics(self.semantics, sc), {})
+            _, checker, sem, domains = self._grounding[key]
+            text = prep.domain_text if prep.domain_text else sem.domain_text()
+            dkey = hashlib.sha256(text.encode("utf-8", "surrogatepass")).hexdigest()
+            if dkey not in domains:
+                if len(domains) >= self.cache_size:
+                    domains.pop(next(iter(domains)))
+                domains[dkey] = parse_domain(text, prep.domain_name)
+            dom = domains[dkey]
+            q0 = start_configuration(sc, prep.start)
+            state0 = sc.initial_state if prep.start_state is None else prep.start_state
+            world0 = World(sc, checker, q0, state0)
+            objects = sem.objects(world0)
+            init = sem.initial_state(world0)
+            if req.goal.strip():
+                make_problem(dom, objects, init, req.goal.strip())
+            else:
+                prob = _parse_problem_text(dom, req.problem.strip(), "<request problem>", objects)
+                check_problem_against_scene(prob, objects, init, "<request problem>")
+
+    def trusted_scene(self, spec: str) -> SceneModel | None:
+        """The scene of ``spec`` when it may be loaded here without a worker's isolation: the
+        default scene, a bundled one, or one already loaded; None for a request's own scene
+        file or YAML (loading those runs native code over foreign data, in a worker)."""
+        spec = spec.strip() or self.default_scene
+        if spec == self.default_scene or _is_bundled_name(spec):
+            return self.scene(spec)
+        key = spec if "\n" not in spec else "yaml:" + hashlib.sha256(spec.encode("utf-8", "surrogatepass")).hexdigest()
+        with self._lock:
+            return self._scenes.get(key)
+
+    def _prepare(self, req: PlanRequest, fail, trusted_only: bool = False) -> _Prepared | PlanAnswer | None:
+        """What planning ``req`` needs, checked; a failed answer when something is refused.
+        ``trusted_only``: None instead of loading a scene the request brings (see :meth:`trusted_scene`)."""
+        try:
             self.guard.plan_request(req.domain, req.problem, req.goal, req.scene, dict(req.start), req.timeout)
         except RequestRefused as e:
             return fail("invalid_request", str(e))
         try:
-            sc = self.scene(req.scene)
-        except SceneError as e:
-            return fail("invalid_request", f"bad scene: {e}")
-        try:
             domain_text, domain_name = self.domain_text(req.domain)
-        except (TaskError, RequestRefused) as e:
+        except (TaskError, RequestRefused, FileRefused) as e:
             return fail("invalid_request", str(e))
         if bool(req.goal.strip()) == bool(req.problem.strip()):
             return fail("invalid_request", "give exactly one of goal (a PDDL formula) or problem (PDDL problem text)")
+        try:
+            sc = self.trusted_scene(req.scene) if trusted_only else self.scene(req.scene)
+        except (SceneError, FileRefused) as e:
+            return fail("invalid_request", f"bad scene: {e}")
+        if sc is None:
+            return None
         start_state = None
         base = None
         wv = 0
@@ -186,6 +285,14 @@ class PlanningService:
             start = sc.q_from_dict(dict(req.start), base=base) if req.start else base
         except (ConfigurationError, ValueError) as e:
             return fail("invalid_request", f"bad start state: {e}")
+        return _Prepared(sc, domain_text, domain_name, start, start_state, wv)
+
+    def _plan(self, req: PlanRequest, progress, cancel, t0: float, fail) -> PlanAnswer:
+        prep = self._prepare(req, fail)
+        if not isinstance(prep, _Prepared):
+            return prep
+        sc, domain_text, domain_name = prep.scene, prep.domain_text, prep.domain_name
+        start, start_state, wv = prep.start, prep.start_state, prep.world_version
         opts = TampOptions(**{**self.options.__dict__})
         opts.timeout = req.timeout if req.timeout > 0 else self.default_timeout
         opts.seed = req.seed if req.seed >= 0 else self.default_seed
@@ -256,6 +363,15 @@ class PlanningService:
     def check(
         self, plan_text: str, scene: str = "", start: Mapping[str, float] | None = None, resolution: float = 0.0
     ) -> CheckAnswer:
+        """Check a plan; every failure is an answer with ``ok=False``, never an exception."""
+        try:
+            return self._check(plan_text, scene, start, resolution)
+        except RecursionError:
+            return CheckAnswer(False, "the plan or scene is nested too deeply")
+        except Exception as e:
+            return CheckAnswer(False, f"checking failed: {type(e).__name__}: {e}")
+
+    def _check(self, plan_text: str, scene: str, start: Mapping[str, float] | None, resolution: float) -> CheckAnswer:
         try:
             self.guard.text("plan_file", plan_text, self.guard.limits.max_plan_chars)
             self.guard.text("scene", scene, self.guard.limits.max_scene_chars)
@@ -293,3 +409,15 @@ def _is_bundled_name(spec: str) -> bool:
 
 class _Canceled(Exception):
     pass
+
+
+@dataclass
+class _Prepared:
+    """A request's inputs, checked (:meth:`PlanningService._prepare`)."""
+
+    scene: SceneModel
+    domain_text: str | None
+    domain_name: str
+    start: Any
+    start_state: Any
+    world_version: int

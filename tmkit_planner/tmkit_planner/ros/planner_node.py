@@ -20,7 +20,11 @@ Concurrency: requests are served by a multi-threaded executor, each callback in 
 own thread; planning calls run in ``workers`` worker processes (parameter; default
 one per core, :mod:`tmkit_planner.pool`), first come first served, or with
 ``workers`` = 1 in the node behind one lock (a planning call holds a CPU core).  Every request gets an
-answer; a client that gives up does not affect the node.  Checking requests are not
+answer; a client that gives up does not affect the node.  What can be refused without planning
+(bounds, files, scene, start world, a goal that does not ground) is refused in the callback at
+once (:meth:`PlanningService.precheck`), never queued behind planning; a worker that fails or
+dies costs only its own request; beyond :data:`MAX_IN_FLIGHT` planning requests at once, more
+are answered "busy" at once.  Checking requests are not
 queued behind planning.  SIGINT/SIGTERM cancels a running planning call and ends the
 node within 2 s.
 
@@ -30,7 +34,6 @@ full ROS 2 install, or ``tmkit node planner --ros-args ...`` here.
 
 from __future__ import annotations
 
-import contextlib
 import dataclasses
 import os
 import sys
@@ -43,6 +46,7 @@ from rclpy.action import ActionServer, CancelResponse, GoalResponse
 from rclpy.callback_groups import ReentrantCallbackGroup
 from rclpy.executors import MultiThreadedExecutor
 from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
 from tmkit_msgs.action import PlanTaskMotion
 from tmkit_msgs.msg import TaskMotionPlan
@@ -72,6 +76,24 @@ from .worldmsg import WorldStateMsg, msg_to_world
 
 #: Longest wait for a request's ``min_world_version`` (s).
 WORLD_WAIT = 5.0
+#: Executor threads.  A planning request holds its callback's thread until its answer is
+#: back (queued in the pool or planning), and a request is only taken from DDS when a
+#: thread is free: with too few threads, later requests (refusals included) wait untaken,
+#: and beyond the service's DDS history (10) they are dropped unanswered.
+EXECUTOR_THREADS = 64
+#: Planning requests in flight at once; more are answered "busy" at once, so threads stay
+#: free to take (and refuse or answer) every request.
+MAX_IN_FLIGHT = EXECUTOR_THREADS - 16
+#: QoS of the services.  The default keeps the last 10 requests and responses: a burst of
+#: answers (refusals take milliseconds) to more clients than that, not yet acknowledged by
+#: them, overwrote older responses in the writer's history, and those requests were never
+#: answered.  The depth bounds requests and answers in flight, as MAX_IN_FLIGHT does.
+SERVICE_QOS = QoSProfile(
+    history=HistoryPolicy.KEEP_LAST,
+    depth=4 * EXECUTOR_THREADS,
+    reliability=ReliabilityPolicy.RELIABLE,
+    durability=DurabilityPolicy.VOLATILE,
+)
 
 _AT_START = "read at start"
 
@@ -150,7 +172,7 @@ class PlannerNode(Node):
         )
         self.service = PlanningService(**settings)
         self.pool = PlanningPool(workers, **settings) if workers > 1 else None
-        self._pool_args = (workers, settings)
+        self._in_flight = 0
         self._plan_lock = threading.Lock()
         self._count_lock = threading.Lock()
         self._count = 0
@@ -175,8 +197,12 @@ class PlannerNode(Node):
         self._reader = SourcedReader(self, callback_group=group)
         self._reader.subscribe(WorldStateMsg, WORLD_TOPIC, WORLD_QOS, self._on_world)
         self._reader.start()
-        self.create_service(PlanTask, PLAN_TASK_SERVICE, self._on_plan_task, callback_group=group)
-        self.create_service(CheckPlan, CHECK_PLAN_SERVICE, self._on_check_plan, callback_group=group)
+        self.create_service(
+            PlanTask, PLAN_TASK_SERVICE, self._on_plan_task, qos_profile=SERVICE_QOS, callback_group=group
+        )
+        self.create_service(
+            CheckPlan, CHECK_PLAN_SERVICE, self._on_check_plan, qos_profile=SERVICE_QOS, callback_group=group
+        )
         self._action = ActionServer(
             self,
             PlanTaskMotion,
@@ -257,14 +283,9 @@ class PlannerNode(Node):
         return w
 
     # ------------------------------------------------------------------ planning
-    def _restart_pool(self) -> None:
-        old, (workers, settings) = self.pool, self._pool_args
-        self.pool = PlanningPool(workers, **settings)
-        if old is not None:
-            with contextlib.suppress(Exception):  # already broken
-                old.close()
-
     def _run(self, req: PlanRequest, progress=None, cancel=None) -> PlanAnswer:
+        t_arrival = time.monotonic()  # the request's timeout counts from here, its checks included
+
         def stop() -> bool:
             return self._stopping.is_set() or (cancel is not None and cancel())
 
@@ -272,6 +293,29 @@ class PlannerNode(Node):
         self.service.default_seed = int(self.get_parameter("seed").value)
         if self._stopping.is_set():
             return PlanAnswer(False, "canceled", "the planner is shutting down")
+        # what can be refused without planning is answered now, not queued behind planning
+        pre = self.service.precheck(req)
+        if pre is not None:
+            self.get_logger().warning(f"refused ({pre.status}): {pre.message}")
+            return pre
+        with self._count_lock:
+            busy = self._in_flight >= MAX_IN_FLIGHT
+            if not busy:
+                self._in_flight += 1
+        if busy:
+            return PlanAnswer(
+                False,
+                "error",
+                f"the planner is busy ({MAX_IN_FLIGHT} requests in flight); send the request again later",
+            )
+        try:
+            ans = self._plan_now(req, progress, stop, t_arrival)
+        finally:
+            with self._count_lock:
+                self._in_flight -= 1
+        return ans
+
+    def _plan_now(self, req: PlanRequest, progress, stop, t_arrival: float) -> PlanAnswer:
         where = f"world version {req.world.version}" if req.world is not None else "the scene file's start"
         self.get_logger().info(
             f"planning: goal {req.goal or '<from problem>'} on scene "
@@ -279,27 +323,34 @@ class PlannerNode(Node):
         )
         if self.pool is not None:  # in a free worker process (queued when all are busy)
             # the workers were started with the defaults of that time: send today's
+            timeout = req.timeout or self.service.default_timeout
+            left = timeout - (time.monotonic() - t_arrival)
+            if left <= 0:
+                return PlanAnswer(False, "timeout", f"no plan within the request's timeout of {timeout:g} s")
             req = dataclasses.replace(
                 req,
-                timeout=req.timeout or self.service.default_timeout,
+                timeout=left,
                 seed=req.seed if req.seed >= 0 else self.service.default_seed,
             )
-            try:
+            try:  # a worker that fails or dies costs only this request (the pool answers it)
                 ans = self.pool.plan(req, progress=progress, cancel=stop)
-            except Exception as e:  # a worker died (killed, out of memory) or the pool is closing
+            except Exception as e:  # the pool is closing
                 if self._stopping.is_set():
                     return PlanAnswer(False, "canceled", "the planner is shutting down")
-                self.get_logger().error(f"planning worker failed ({type(e).__name__}: {e}); restarting the workers")
-                self._restart_pool()
+                return PlanAnswer(False, "error", f"planning failed: {type(e).__name__}: {e}")
+        else:  # one planning call at a time; others wait here (queued), within their timeout
+            timeout = req.timeout or self.service.default_timeout
+            if not self._plan_lock.acquire(timeout=max(0.0, timeout - (time.monotonic() - t_arrival))):
                 return PlanAnswer(
-                    False,
-                    "error",
-                    f"the planning worker failed ({type(e).__name__}); "
-                    "the workers were restarted, send the request again",
+                    False, "timeout", f"the planner was busy for the request's whole timeout ({timeout:g} s)"
                 )
-        else:
-            with self._plan_lock:  # one planning call at a time; others wait here (queued)
-                ans = self.service.plan(req, progress=progress, cancel=stop)
+            try:
+                left = timeout - (time.monotonic() - t_arrival)
+                ans = self.service.plan(
+                    dataclasses.replace(req, timeout=max(left, 1e-3)), progress=progress, cancel=stop
+                )
+            finally:
+                self._plan_lock.release()
         if ans.success:
             with self._count_lock:
                 self._count += 1
@@ -434,7 +485,7 @@ def main(args: list[str] | None = None) -> int:
             node.pool.close()
         node._reader.close()
 
-    spin_until_shutdown(node, MultiThreadedExecutor(num_threads=max(4, (os.cpu_count() or 2) + 2)), stop=stop)
+    spin_until_shutdown(node, MultiThreadedExecutor(num_threads=EXECUTOR_THREADS), stop=stop)
     return 0
 
 
