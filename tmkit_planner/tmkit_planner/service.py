@@ -1,7 +1,8 @@
 """What the planner node serves, without ROS: requests in, answers out.
 
 :class:`PlanningService` resolves a request's scene (bundled name, path or YAML
-text; cached), domain, goal and start state, runs :func:`tamp.plan_tamp`, and
+text; cached), domain, goal and start state, plans with a warm :class:`tamp.TampSession` of
+that scene and domain (kept across requests), and
 turns every bad input into an answer with ``success=False`` and a message naming
 the cause -- it never raises for user input, so the node keeps serving.
 """
@@ -27,7 +28,7 @@ from .planfile.writer import dumps
 from .planstart import with_start_header
 from .scene import ConfigurationError, SceneError, SceneModel, load_scene, parse_scene_text, resolve_scene
 from .semantics import RefinementError
-from .tamp import TampOptions, TampResult, plan_tamp
+from .tamp import TampOptions, TampResult, TampSession
 from .task.model import TaskError
 from .task.parsing import read_domain_file, resolve_domain
 from .world import WorldError, WorldState
@@ -91,6 +92,8 @@ class PlanningService:
         self.options = options or TampOptions()
         self.cache_size = cache_size
         self._scenes: dict[str, SceneModel] = {}
+        # warm task-motion sessions: (scene, domain text, domain name) -> session, at most cache_size
+        self._sessions: dict[tuple[int, str, str], TampSession] = {}
         self._lock = threading.Lock()
         self._ground_lock = threading.Lock()
         self._grounding: dict[int, tuple] = {}  # precheck: scene -> (scene, checker, semantics, parsed domains)
@@ -110,6 +113,19 @@ class PlanningService:
         return out
 
     # ------------------------------------------------------------------ inputs
+    def session(self, scene: SceneModel, domain_text: str | None, domain_name: str) -> TampSession:
+        """The warm :class:`TampSession` of a scene and domain (built on first use: checker,
+        motion planners, semantics and parsed domain are kept across requests).  Raises what
+        building it raises (a bad domain: TaskError; bad semantics: ValueError)."""
+        key = (id(scene), domain_text or "", domain_name)
+        sess = self._sessions.get(key)
+        if sess is None or sess.scene is not scene:
+            sess = TampSession(scene, semantics=self.semantics, domain_text=domain_text, domain_filename=domain_name)
+            if len(self._sessions) >= self.cache_size:
+                self._sessions.pop(next(iter(self._sessions)))
+            self._sessions[key] = sess
+        return sess
+
     def scene(self, spec: str) -> SceneModel:
         """A scene from a bundled name, a path or YAML text (cached). Raises SceneError."""
         spec = spec.strip() or self.default_scene
@@ -304,19 +320,16 @@ class PlanningService:
                 progress(kind, info)
 
         try:
-            # plan_tamp re-checks what the executor streams and replans with the next seeds
-            res = plan_tamp(
-                sc,
+            deadline = time.monotonic() + opts.timeout
+            res = self.session(sc, domain_text, domain_name).solve(
                 goal=req.goal.strip() or None,
                 problem_text=req.problem.strip() or None,
-                domain_text=domain_text,
-                semantics=self.semantics,
                 start=start,
                 start_state=start_state,
                 options=opts,
                 progress=prog,
                 problem_filename="<request problem>",
-                domain_filename=domain_name,
+                deadline=deadline,
             )
         except _Canceled:
             return fail("canceled", "planning was canceled")
