@@ -23,7 +23,8 @@ In its own mode the executor *is* the robot: it streams the states.  In controll
    ``feedback_timeout`` seconds) the controller gets a **hold trajectory** at the last
    measured state (one point, at rest), and the goal ends with a result that says
    which: aborted (violation, lost feedback) or canceled.  After a hold, the runner
-   waits up to ``settle_time`` for the arm to stop, so the world says where it stopped.
+   waits up to ``settle_time`` for the arm to come to rest (:data:`REST_MOTION` over
+   :data:`REST_STATES` states), so the world says where it stopped.
 """
 
 from __future__ import annotations
@@ -43,7 +44,13 @@ from tmkit_planner.scene import SceneModel
 from .execution import Refusal
 from .stream import EventKind, Schedule, StreamEvent, StreamProgress, StreamResult, StreamStatus
 
+#: The arm is at rest after a hold when no joint moved more than REST_MOTION (rad) over REST_STATES states.
+REST_MOTION = 1e-4
+REST_STATES = 10
+
 __all__ = [
+    "REST_MOTION",
+    "REST_STATES",
     "ControllerRunner",
     "ControllerSettings",
     "Measured",
@@ -67,7 +74,7 @@ class ControllerSettings:
     goal_time_tolerance: float = 1.0
     feedback_timeout: float = 0.5
     lead_time: float = 0.05
-    settle_time: float = 0.5
+    settle_time: float = 1.0
 
 
 def parse_tolerances(text: str, joint_names: Sequence[str], default: float, what: str) -> np.ndarray:
@@ -95,11 +102,13 @@ def parse_tolerances(text: str, joint_names: Sequence[str], default: float, what
 
 @dataclass(frozen=True)
 class Measured:
-    """One state of the robot: every scene joint's position (scene order), its stamp, a sequence number."""
+    """One state of the robot: every scene joint's position (scene order), its stamp, a sequence
+    number and when it arrived (the executor's clock; 0: at its stamp)."""
 
     q: np.ndarray
     stamp_ns: int
     seq: int
+    received_ns: int = 0
 
 
 class RobotLink(Protocol):
@@ -180,7 +189,7 @@ class ControllerRunner:
         m = self.link.latest()
         if m is None:
             return None
-        age = (self.link.now_ns() - m.stamp_ns) * 1e-9
+        age = (self.link.now_ns() - (m.received_ns or m.stamp_ns)) * 1e-9
         return m if age <= s.feedback_timeout else None
 
     def _worst(self, err: np.ndarray, tol: np.ndarray) -> tuple[int, float]:
@@ -255,8 +264,8 @@ class ControllerRunner:
                         raise Refusal(msg + "; nothing was sent", op_index=span.op_index, waypoint_index=0)
                     raise _Stop(StreamStatus.VIOLATION, msg, span.first_tick)
                 if span.n_ticks > 1:
-                    meas = self._follow(span, s, meas, cancel, prog, schedule, commanded)
                     sent = True
+                    meas = self._follow(span, s, meas, cancel, prog, schedule, commanded)
                 last_tick = span.last_tick
                 ops_done = max(ops_done, span.op_index + 1)
                 prog.ops_done = ops_done
@@ -270,7 +279,8 @@ class ControllerRunner:
             if stop.status is StreamStatus.VIOLATION:
                 violation = StateCheck(False, [stop.message])
             last_tick = max(stop.tick - 1, 0) if stop.status is StreamStatus.VIOLATION else stop.tick
-            if sent or stop.status is not StreamStatus.CANCELLED:
+            meas = self.link.latest() or meas
+            if sent:
                 meas = self._hold(s, commanded, stop.message) or meas
         if status is StreamStatus.DONE:
             last_state = schedule.final_state
@@ -377,16 +387,17 @@ class ControllerRunner:
         names = [self.scene.joint_names[i] for i in idx]
         self.link.hold(names, last.q[idx])
         self.log("warning", f"the arm holds at its last measured state ({why})")
+        # at rest: no joint moved more than REST_MOTION over the last REST_STATES states
         deadline = time.monotonic() + s.settle_time
-        prev = last
+        window = [last]
         while time.monotonic() < deadline:
-            nxt = self.link.wait_state(prev.seq, max(deadline - time.monotonic(), 0.0))
+            nxt = self.link.wait_state(window[-1].seq, max(deadline - time.monotonic(), 0.0))
             if nxt is None:
                 break
-            moved = float(np.abs(nxt.q - prev.q).max())
-            prev = nxt
-            if moved < 1e-5:  # at rest
+            window = [*window[-(REST_STATES - 1) :], nxt]
+            if len(window) == REST_STATES and float(np.abs(window[-1].q - window[0].q).max()) < REST_MOTION:
                 break
+        prev = window[-1]
         return prev
 
 

@@ -5,7 +5,8 @@ executor node:
 
 * it subscribes ``joint_states`` (the robot's, taken as the truth); a state naming only
   some joints updates those, the others keep their last value; the first state must
-  name every non-mimic joint of the scene;
+  name every non-mimic joint of the scene; a position at most :data:`LIMIT_SLACK` beyond
+  a joint limit (a finger pressing on its stop) is taken at the limit;
 * it commands ``<controller>/joint_trajectory`` (``trajectory_msgs/JointTrajectory``,
   ros2_control's topic interface) or, where ``control_msgs`` is installed and
   ``controller_interface`` allows it, the ``<controller>/follow_joint_trajectory``
@@ -34,6 +35,8 @@ from ..controller import Measured
 __all__ = ["CONTROLLER_INTERFACES", "RobotLinkNode", "control_msgs_action"]
 
 CONTROLLER_INTERFACES = ("auto", "topic", "action")
+#: A measured position this far (rad or m) beyond a joint limit is taken at the limit.
+LIMIT_SLACK = 1e-3
 TRAJECTORY_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10, reliability=ReliabilityPolicy.RELIABLE)
 
 
@@ -83,6 +86,7 @@ class RobotLinkNode:
         self._index = {n: i for i, n in enumerate(self.names)}
         self._mimic = {scene.joint_names[m.index] for m in scene.mimics}
         self._q = np.array(scene.start_q, dtype=np.float64)
+        self._lower, self._upper = np.asarray(scene.lower), np.asarray(scene.upper)
         self._seen: set[str] = set()
         self._latest: Measured | None = None
         self._seq = 0
@@ -128,8 +132,11 @@ class RobotLinkNode:
                 return  # not every joint known yet
             q = self.scene.apply_mimics(q, given=[self._index[n] for n in m.name if n in self._index])
             self._q = q
+            # a joint measured at most LIMIT_SLACK beyond its limit (a servo pressing on it) is at the limit
+            c = np.clip(q, self._lower, self._upper)
+            q = np.where(np.abs(q - c) <= LIMIT_SLACK, c, q)
             self._seq += 1
-            self._latest = Measured(q, stamp_to_ns(m.header.stamp), self._seq)
+            self._latest = Measured(q, stamp_to_ns(m.header.stamp), self._seq, self.now_ns())
             self._cond.notify_all()
 
     def latest(self) -> Measured | None:

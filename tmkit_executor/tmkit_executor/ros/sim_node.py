@@ -281,6 +281,7 @@ class SimNode(Node):
 
     def _loop(self) -> None:
         period_ns = 1e9 / self.rate
+        self._base_ns = self.get_clock().now().nanoseconds - int(round(self.sim.time * 1e9))
         t0 = time.monotonic_ns()
         wall0 = time.perf_counter()
         sim0 = self.sim.time
