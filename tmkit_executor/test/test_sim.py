@@ -153,3 +153,28 @@ def test_a_locked_joint_does_not_follow_its_command(scene, sm):
     r.unlock()
     r.step(1000)
     assert _arm(scene, r.positions())[0] == pytest.approx(target[0], abs=5e-3)
+
+
+def test_object_errors_measure_position_and_tilt_against_the_plans_world(scene, sm):
+    from tmkit_executor.sim.compare import object_errors
+    from tmkit_planner.world import WorldState
+
+    r = SimRobot(sm)
+    r.step(500)
+    planned = WorldState.of(scene, scene.start_q, scene.initial_state)
+
+    def simulated(poses):
+        names = tuple(sm.objects)
+        return WorldState(1, scene.name, (), (), names, ("world",) * len(names), tuple(poses[n] for n in names))
+
+    poses = {n: r.object_pose(n) for n in sm.objects}
+    errs = {e.name: e for e in object_errors(scene, planned, simulated(poses))}
+    assert set(errs) == {"block_a", "block_b", "block_c"}
+    assert all(e.ok and e.position_m < 1e-3 for e in errs.values())
+    x, y, z = poses["block_b"][:3]
+    s = np.sqrt(0.5)
+    poses["block_b"] = (x + 0.01, y, z, s, 0.0, 0.0, s)  # 1 cm off and on its side
+    e = {e.name: e for e in object_errors(scene, planned, simulated(poses))}["block_b"]
+    assert e.position_m == pytest.approx(0.01, abs=1e-3)
+    assert e.tilt_deg == pytest.approx(90.0, abs=0.5)
+    assert e.fell and not e.ok

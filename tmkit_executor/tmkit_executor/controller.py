@@ -73,7 +73,7 @@ class ControllerSettings:
     start_tolerance: float = 0.01
     goal_time_tolerance: float = 1.0
     feedback_timeout: float = 0.5
-    lead_time: float = 0.05
+    lead_time: float = 0.1
     settle_time: float = 1.0
 
 
@@ -182,6 +182,7 @@ class ControllerRunner:
         self.settings = settings
         self.stats = TrackingStats.empty(scene.joint_names)
         self.log: Callable[[str, str], None] = lambda level, text: None
+        self.on_stats: Callable[[TrackingStats], None] | None = None  # called at the end of every goal
 
     # ------------------------------------------------------------------ helpers
 
@@ -296,6 +297,8 @@ class ControllerRunner:
                 f"tracking error: max {self.stats.max_error[worst]:.5f} rad ({names[worst]}), "
                 f"RMS {float(np.sqrt(np.mean(self.stats.rms_error**2))):.5f} rad over {self.stats.samples} states",
             )
+        if self.on_stats is not None:
+            self.on_stats(self.stats)
         return StreamResult(
             status=status,
             ticks=max(last_tick + 1, 0),

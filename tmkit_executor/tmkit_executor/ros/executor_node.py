@@ -20,7 +20,8 @@ With ``mode:=controller`` it publishes no ``joint_states``: it commands a
 ros2_control ``joint_trajectory_controller`` (``<controller>/joint_trajectory``, or the
 ``FollowJointTrajectory`` action where ``control_msgs`` is installed) and takes the
 robot's ``joint_states`` as the truth (:mod:`tmkit_executor.controller`,
-:mod:`tmkit_executor.ros.robot_link`).
+:mod:`tmkit_executor.ros.robot_link`), and publishes each goal's tracking errors on
+``tmkit/tracking`` (``std_msgs/String``, JSON).
 
 All names are relative: ``__ns:=/r1`` gives a separate stack.
 
@@ -30,6 +31,7 @@ Run: ``tmkit node executor --ros-args -p scene:=panda_blocks`` (or
 
 from __future__ import annotations
 
+import json
 import sys
 
 import numpy as np
@@ -76,7 +78,15 @@ from .executor_params import controller_settings, declare_parameters, settings
 from .output import ExecutorOutput, report_msg
 from .robot_link import RobotLinkNode
 
-__all__ = ["ExecutorNode", "Job", "JobResult", "PlanRequest", "main"]
+__all__ = ["TRACKING_TOPIC", "ExecutorNode", "Job", "JobResult", "PlanRequest", "main", "subscribe_tracking"]
+
+#: controller mode: the tracking errors of each goal (std_msgs/String, JSON: samples, max_rad, rms_rad per joint)
+TRACKING_TOPIC = "tmkit/tracking"
+
+
+def subscribe_tracking(node: Node, callback) -> None:
+    """Call ``callback(dict)`` with each goal's tracking errors published on :data:`TRACKING_TOPIC`."""
+    node.create_subscription(String, TRACKING_TOPIC, lambda m: callback(json.loads(m.data)), EVENT_QOS)
 
 
 class PlanRequest(execution.PlanRequest):
@@ -136,6 +146,8 @@ class ExecutorNode(Node):
         self.core = Executor(self.scene, out, lambda: settings(self), start_q, frame_id=self.frame_id, runner=runner)
         if runner is not None:
             runner.log = out.log
+            self.tracking_pub = self.create_publisher(String, TRACKING_TOPIC, EVENT_QOS)
+            runner.on_stats = lambda st: self.tracking_pub.publish(String(data=json.dumps(st.as_dict())))
         self.core.publish_world(*self.core.current())
         if self.get_parameter("publish_robot_description").value:
             self.description_pub = self.create_publisher(String, ROBOT_DESCRIPTION_TOPIC, LATCHED_QOS)

@@ -37,7 +37,11 @@ from tmkit_planner.interp import Interpolation
 
 from .model import CONTACT_ENV, CONTACT_HELD, SimModel
 
-__all__ = ["RESTORE_CLEARANCE", "SimRobot", "Trajectory", "TrajectoryError"]
+__all__ = ["LIMIT_MARGIN", "RESTORE_CLEARANCE", "SimRobot", "Trajectory", "TrajectoryError"]
+
+#: Servo targets stay this far (rad or m) inside the URDF limits: a servo aiming exactly at a limit
+#: would press a hair past MuJoCo's soft joint limit, and the robot would report a position out of limits.
+LIMIT_MARGIN = 1e-5
 
 #: Distance (m) from every robot geometry at which a released object collides with the robot again.
 RESTORE_CLEARANCE = 0.005
@@ -78,6 +82,11 @@ class SimRobot:
         self._act = np.flatnonzero(sm.actuated >= 0)  # scene joint indices with a servo
         self._act_ids = sm.actuated[self._act]
         self._ff = sm.kv[self._act_ids] / sm.kp[self._act_ids]
+        self._effort = sm.effort[self._act_ids]
+        self._v_prev: np.ndarray | None = None
+        lo, hi = self.scene.lower[self._act], self.scene.upper[self._act]
+        self._lo = np.where(np.isfinite(lo), lo + LIMIT_MARGIN, -np.inf)
+        self._hi = np.where(np.isfinite(hi), hi - LIMIT_MARGIN, np.inf)
         self._hold = q0.copy()  # desired position of joints no trajectory moves
         self._traj: tuple[Interpolation, np.ndarray, float] | None = None
         self._locks: dict[int, float] = {}
@@ -97,11 +106,18 @@ class SimRobot:
         return float(self.d.time)
 
     def positions(self) -> np.ndarray:
-        """Joint positions in the scene's joint order."""
-        return self.d.qpos[self.sm.qpos_adr].copy()
+        """Joint positions in the scene's joint order; a mimic joint reads its master's (one motor
+        drives both, as the Panda's gripper reports its fingers)."""
+        q = self.d.qpos[self.sm.qpos_adr].copy()
+        for m in self.scene.mimics:
+            q[m.index] = m.multiplier * q[m.master] + m.offset
+        return q
 
     def velocities(self) -> np.ndarray:
-        return self.d.qvel[self.sm.dof_adr].copy()
+        v = self.d.qvel[self.sm.dof_adr].copy()
+        for m in self.scene.mimics:
+            v[m.index] = m.multiplier * v[m.master]
+        return v
 
     def efforts(self) -> np.ndarray:
         """Each joint's servo force (0 for mimic joints)."""
@@ -265,11 +281,26 @@ class SimRobot:
     # ------------------------------------------------------------------ physics
 
     def step(self, n: int = 1) -> None:
-        """Advance the physics ``n`` steps with the controller in the loop."""
+        """Advance the physics ``n`` steps with the controller in the loop.
+
+        Besides the servo, the controller feeds the desired acceleration forward through the
+        arm's mass matrix (``M(q) qdd_d``, the inertial part of inverse dynamics; ``qdd_d``
+        by differencing the desired velocity over one step), as a torque-feedforward
+        position controller does; the total stays within each joint's effort limit."""
         m, d = self.m, self.d
+        dt = m.opt.timestep
+        acc = np.zeros(m.nv)
+        tau = np.zeros(m.nv)
+        dofs = self.sm.dof_adr[self._act]
         for _ in range(n):
             q, v = self.desired(d.time)
-            d.ctrl[self._act_ids] = q[self._act] + self._ff * v[self._act]
+            d.ctrl[self._act_ids] = np.clip(q[self._act], self._lo, self._hi) + self._ff * v[self._act]
+            vd = v[self._act]
+            if self._v_prev is not None:
+                acc[dofs] = (vd - self._v_prev) / dt
+                mujoco.mj_mulM(m, d, tau, acc)
+                d.qfrc_applied[dofs] = np.clip(tau[dofs], -self._effort, self._effort)
+            self._v_prev = vd
             mujoco.mj_step(m, d)
             if self._grip:
                 self._carry()
