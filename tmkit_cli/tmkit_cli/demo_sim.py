@@ -7,8 +7,9 @@ After the plan ran, the objects settle and every moveable object's pose in MuJoC
 compared with the plan's final world: the demo fails when one is more than
 :data:`~tmkit_executor.sim.compare.POSITION_TOLERANCE` (5 mm) or
 :data:`~tmkit_executor.sim.compare.TILT_TOLERANCE_DEG` (2 degrees) off, or fell.
-The storyboard and GIF are drawn from the robot's recorded joint states
-(``bag2plan`` of the bag).
+The plan file goes to the executor, which times it at ``--speed-scale``.  The
+storyboard and GIF are drawn from the robot's recorded joint states (``bag2plan`` of
+the bag).
 """
 
 from __future__ import annotations
@@ -98,6 +99,24 @@ def _real_time_factor(log: Path) -> float | None:
     return float(found[-1]) if found else None
 
 
+def _execute(demo, client, plan_file: str, speed_scale: float):
+    """The plan file through the executor's action, timed by the executor at ``speed_scale``."""
+    from tmkit_msgs.action import ExecutePlan
+
+    gfut = client.exec_client.send_goal_async(ExecutePlan.Goal(plan_file=plan_file, speed_scale=float(speed_scale)))
+    client.spin_until(gfut.done, 30, "sending the plan to the executor")
+    handle = gfut.result()
+    if not handle.accepted:
+        raise demo.DemoError("the executor rejected the plan")
+    rfut = handle.get_result_async()
+    client.spin_until(rfut.done, 900, "executing")
+    result = rfut.result().result
+    if not result.success:
+        raise demo.DemoError(f"execution failed: {result.message}")
+    client.echo(f"      {result.message}")
+    return result
+
+
 def _settled(watch: _SimWatch, since: int) -> bool:
     """Two sim worlds after ``since``, 0.5 s apart, with no object moved more than 0.1 mm."""
     from tmkit_planner.ros.worldmsg import msg_to_world
@@ -159,8 +178,11 @@ def run_sim_demo(
         plan_path = out / "plan.tmp"
         plan_path.write_text(res.plan_file)
         echo(f"      {res.message}")
-        echo("[3/6] executing on the MuJoCo robot (controller mode, tracked against the timed plan)")
-        result = client.execute(res.plan)
+        echo(
+            f"[3/6] executing on the MuJoCo robot at speed scale {speed_scale:g} "
+            "(controller mode, tracked against the timed plan)"
+        )
+        result = _execute(demo, client, res.plan_file, speed_scale)
         echo("[4/6] letting the objects settle, comparing them with the plan's final world")
         since = len(watch.sim_worlds)
         client.spin_until(lambda: _settled(watch, since), SETTLE_LIMIT + 30, "waiting for the objects to settle")
@@ -215,6 +237,7 @@ def run_sim_demo(
         "violations": int(client.watch.monitor_violations),
         "monitor_states": int(client.watch.monitor_states),
         "execution": result.message,
+        "plan_duration_s": float(result.report.time),
         "speed_scale": speed_scale,
         "plan_file": str(plan_path),
         "bag": str(bag),

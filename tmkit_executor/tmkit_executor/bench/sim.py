@@ -48,6 +48,7 @@ def run(speed_scales: tuple[float, ...] = (1.0, 0.5), out_dir: str = "out/bench_
         row = {
             "speed_scale": s,
             "success": r.get("success"),
+            "plan_duration_s": r.get("plan_duration_s"),
             "tracking_max_rad": r.get("tracking_error_max_rad"),
             "objects_max_error_mm": 1000 * r["objects_max_error_m"] if "objects_max_error_m" in r else None,
             "objects_max_tilt_deg": r.get("objects_max_tilt_deg"),

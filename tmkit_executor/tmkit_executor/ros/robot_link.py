@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import importlib
 import threading
+import time
 from collections.abc import Sequence
 
 import numpy as np
@@ -35,6 +36,8 @@ from ..controller import Measured
 __all__ = ["CONTROLLER_INTERFACES", "RobotLinkNode", "control_msgs_action"]
 
 CONTROLLER_INTERFACES = ("auto", "topic", "action")
+#: Seconds a goal waits for the controller to be discovered before it is refused.
+DISCOVERY_WAIT = 2.0
 #: A measured position this far (rad or m) beyond a joint limit is taken at the limit.
 LIMIT_SLACK = 1e-3
 TRAJECTORY_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10, reliability=ReliabilityPolicy.RELIABLE)
@@ -154,13 +157,21 @@ class RobotLinkNode:
     # ------------------------------------------------------------------ commands
 
     def ready(self) -> str | None:
-        if self._client is not None:
-            if not self._client.server_is_ready():
-                return f"no action server {self.node.resolve_topic_name(self.action_name)}: is the controller running?"
-            return None
-        if self.pub.get_subscription_count() == 0:
-            return f"no subscriber on {self.node.resolve_topic_name(self.topic)}: is the controller running?"
-        return None
+        """None when the controller is there; waits up to :data:`DISCOVERY_WAIT` for it (a goal
+        that arrives just after start-up may come before DDS discovery has matched it)."""
+        deadline = time.monotonic() + DISCOVERY_WAIT
+        while True:
+            if self._client is not None:
+                if self._client.server_is_ready():
+                    return None
+                why = f"no action server {self.node.resolve_topic_name(self.action_name)}"
+            else:
+                if self.pub.get_subscription_count() > 0:
+                    return None
+                why = f"no subscriber on {self.node.resolve_topic_name(self.topic)}"
+            if time.monotonic() > deadline:
+                return f"{why} (waited {DISCOVERY_WAIT:g} s): is the controller running?"
+            time.sleep(0.05)
 
     def send(self, names, times, positions, velocities, accelerations, start_ns: int) -> None:
         msg = trajectory_msg(names, times, positions, velocities, accelerations, start_ns)
