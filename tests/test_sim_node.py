@@ -116,3 +116,27 @@ def test_a_trajectory_on_the_controller_topic_moves_the_arm_and_a_grasped_block_
         20,
         "block_c to fall",
     )
+
+
+@pytest.mark.parametrize(
+    ("cmd", "expected"),
+    [
+        (["node", "sim", "--ros-args", "-p", "scene:=no_such_scene"], "tmkit sim: error:"),
+        (["node", "sim", "--ros-args", "-p", "rate:=300.0"], "not a multiple of rate"),
+        (
+            ["node", "executor", "--ros-args", "-p", "mode:=controller", "-p", "controller_interface:=action"],
+            "'action' needs control_msgs, which is not installed",
+        ),
+        (["node", "executor", "--ros-args", "-p", "mode:=robot"], "parameter mode: 'robot'"),
+        (
+            ["node", "executor", "--ros-args", "-p", "mode:=controller", "-p", "joint_path_tolerances:=elbow=0.1"],
+            "joint_path_tolerances: unknown joint 'elbow'",
+        ),
+    ],
+)
+def test_bad_settings_stop_the_node_at_start_with_the_reason(cmd, expected):
+    p = start_tmkit(*cmd)
+    _, err = p.communicate(timeout=120)
+    assert p.returncode == 2, err
+    assert expected in err
+    assert "Traceback" not in err
