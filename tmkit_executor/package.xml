@@ -3,7 +3,7 @@
 <package format="3">
   <name>tmkit_executor</name>
   <version>0.1.0</version>
-  <description>Executes TMKit task-motion plans on ROS 2: time parameterization, JointState streaming, reparent and action events, online checking (monitor), recording (rosbag2), bag-to-plan recovery, renders and the browser view.</description>
+  <description>Executes TMKit task-motion plans on ROS 2: time parameterization, JointState streaming, reparent and action events, online checking (monitor), recording (rosbag2), bag-to-plan recovery, renders and the browser view; controller mode (a ros2_control joint_trajectory_controller, the robot's joint states) and a MuJoCo robot behind that interface.</description>
   <maintainer email="maintainers@tmkit-ros.org">tmkit maintainers</maintainer>
   <license>BSD-3-Clause</license>
 

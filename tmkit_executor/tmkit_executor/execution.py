@@ -504,7 +504,8 @@ class Executor:
             self.out.log("error", message)
         else:
             viol = []
-            message = f"cancelled at op {op_at}, t = {t_end:.4f} s; the last published state is held"
+            held = "the arm holds where it stopped" if self.runner is not None else "the last published state is held"
+            message = f"cancelled at op {op_at}, t = {t_end:.4f} s; {held}"
             status = "canceled"
             self.out.log("warning", message)
         report = Report(
