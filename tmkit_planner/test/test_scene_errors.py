@@ -75,6 +75,12 @@ def test_a_list_as_a_mapping_key_is_located(tmp_path):
     path.write_text("name: x\n? [a, b]\n: 1\n")
     with pytest.raises(sc.SceneError, match=r"line 2, column 3: a list cannot be a mapping key"):
         sc.parse_scene_file(path)
+
+
+@pytest.mark.system
+def test_a_list_as_a_mapping_key_is_one_line_from_the_cli(tmp_path):
+    path = tmp_path / "key.yaml"
+    path.write_text("name: x\n? [a, b]\n: 1\n")
     plan = tmp_path / "p.tmp"
     plan.write_text("a X\n")
     r = subprocess.run(
