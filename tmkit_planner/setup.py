@@ -23,6 +23,7 @@ setup(
     entry_points={
         "console_scripts": [
             "planner_node = tmkit_planner.ros.planner_node:main",
+            "dispatcher_node = tmkit_planner.ros.dispatcher_node:main",
         ],
     },
 )

@@ -14,6 +14,7 @@ import click
 #: node name -> module whose ``main(args: list[str] | None) -> int`` runs it
 NODES: dict[str, str] = {
     "planner": "tmkit_planner.ros.planner_node",
+    "dispatcher": "tmkit_planner.ros.dispatcher_node",
     "executor": "tmkit_executor.ros.executor_node",
     "monitor": "tmkit_executor.ros.monitor_node",
     "recorder": "tmkit_executor.ros.recorder_node",
