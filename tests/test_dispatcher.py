@@ -298,3 +298,22 @@ def test_a_bad_planners_parameter_is_named_without_a_traceback():
     out, err = p.communicate(timeout=60)
     assert p.returncode == 2
     assert "parameter planners: '9x' is not a ROS namespace" in err and "Traceback" not in err + out
+
+
+def test_a_requests_own_timeout_bounds_the_forwarded_call(stack):
+    planners, _dsp, client, _out = stack
+    frozen = planners["/dp3"].p
+    dsp = start_dispatcher("/dsp_t", ["/dp3"], "-p", "grace:=1.0")
+    try:
+        dsp.wait_count("(1 of 1)", 1)
+        frozen.send_signal(signal.SIGSTOP)  # in the graph, but it cannot answer
+        r = wait(client.plan_client("/dsp_t").call_async(PlanTask.Request(goal=SUSSMAN, timeout=2.0)), 60, "answer")
+        assert not r.success
+        assert "timeout: planner /dp3 did not answer within 3 s" in r.message, r.message
+        h = wait(client.action_client("/dsp_t").send_goal_async(PlanTaskMotion.Goal(goal=SUSSMAN, timeout=2.0)), 60, "")
+        res = wait(h.get_result_async(), 60, "result")
+        assert res.status == GoalStatus.STATUS_ABORTED and res.result.status == "timeout", res.result.message
+        assert dsp.p.poll() is None
+    finally:
+        frozen.send_signal(signal.SIGCONT)
+        dsp.stop()
