@@ -186,7 +186,7 @@ def planning_counts(planners: dict[str, Proc]) -> dict[str, int]:
 
 
 def test_concurrent_requests_are_spread_and_answered_as_a_direct_call(stack):
-    planners, dsp, client, out = stack
+    planners, _dsp, client, out = stack
     requests = [
         (SUSSMAN, 1),
         ("(on block_c block_b)", 2),
@@ -245,7 +245,7 @@ def test_killing_a_planner_mid_request_still_answers_every_request(stack):
 
 
 def test_the_planning_action_is_forwarded_with_feedback_and_cancel(stack):
-    planners, dsp, client, out = stack
+    _planners, _dsp, client, _out = stack
     goal = PlanTaskMotion.Goal(goal="(on block_c block_b)", seed=3, timeout=60.0)
     results = {}
     for ns in (DISPATCHER, PLANNERS[0]):

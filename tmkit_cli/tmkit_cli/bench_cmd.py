@@ -178,10 +178,25 @@ def bench_tamp(as_json: bool, seeds: int, timeout: float, optimal: bool | None) 
 @click.option("--json", "as_json", is_flag=True, help="Print one JSON object.")
 @click.option("--clients", default=10, show_default=True, help="Concurrent clients.")
 @click.option("--requests", default=5, show_default=True, help="Sussman requests per client.")
-@click.option("--workers", default=0, show_default=True, help="Worker processes; 0 = one per core.")
-def bench_serve(as_json: bool, clients: int, requests: int, workers: int) -> None:
-    """Concurrent planning requests: worker processes vs one at a time (same run)."""
-    result = _runner("tmkit_planner.bench.serve")(clients=clients, requests=requests, workers=workers or None)
+@click.option(
+    "--workers", default=0, show_default=True, help="Worker processes (per planner with --planners); 0 = one per core."
+)
+@click.option(
+    "--planners",
+    type=click.IntRange(min=0),
+    default=0,
+    show_default=True,
+    help="N > 0: one planner node vs a dispatcher over N planner nodes (workers default 1 each), over DDS.",
+)
+def bench_serve(as_json: bool, clients: int, requests: int, workers: int, planners: int) -> None:
+    """Concurrent planning requests: worker processes vs one at a time, or with --planners N
+    a dispatcher over N planner processes vs one planner (same run)."""
+    try:
+        result = _runner("tmkit_planner.bench.serve")(
+            clients=clients, requests=requests, workers=workers or None, planners=planners
+        )
+    except (RuntimeError, ValueError) as e:
+        raise click.ClickException(str(e)) from None
     emit("serve", result, as_json)
 
 

@@ -25,10 +25,23 @@ warmed up before the clock starts.  ``cpu_parallelism_before``/``_after``:
 how much faster ``workers`` plain CPU-bound jobs run in parallel than one
 after the other, measured just before and after the pool (on a shared machine
 other jobs take cores too; this bounds what the pool can gain).
+
+With ``planners`` = N (``tmkit bench serve --planners 3``) it measures the dispatcher
+instead, over DDS on loopback, in the same run: the same client load sent
+
+* ``one_planner``: straight to one planner node process;
+* ``dispatcher``: to a dispatcher node process (:mod:`tmkit_planner.ros.dispatcher_node`)
+  in front of N planner node processes;
+
+every planner with ``workers`` worker processes (default 1: one plan at a time per
+planner).  The clients are rclpy service clients in this process.  ``served`` says how
+many requests each planner planned (from its own log).  All processes run in
+namespaces of this run's own (``/tmkit_bench_PID/...``) and are ended at the end.
 """
 
 from __future__ import annotations
 
+import os
 import statistics
 import threading
 import time
@@ -134,10 +147,15 @@ def cpu_parallelism(workers: int, n: int = 20_000_000) -> float:
     return round(workers * one / par, 3) if par > 0 else float("nan")
 
 
-def run(clients: int = 10, requests: int = 5, workers: int | None = None, timeout: float = 60.0) -> dict[str, Any]:
-    """Serve ``clients`` x ``requests`` Sussman requests serially and with a pool; see the module docstring."""
+def run(
+    clients: int = 10, requests: int = 5, workers: int | None = None, timeout: float = 60.0, planners: int = 0
+) -> dict[str, Any]:
+    """Serve ``clients`` x ``requests`` Sussman requests serially and with a pool, or (``planners`` > 0)
+    by one planner node and by a dispatcher over ``planners`` planner nodes; see the module docstring."""
     if clients < 1 or requests < 1:
         raise ValueError("clients and requests must be at least 1")
+    if planners:
+        return run_dispatch(clients, requests, planners, workers or 1, timeout)
     workers = default_workers() if workers is None else int(workers)
     kwargs = {"scene": "panda_blocks", "timeout": timeout}
 
@@ -179,6 +197,156 @@ def run(clients: int = 10, requests: int = 5, workers: int | None = None, timeou
         "identical_plans": f"{identical}/{len(ans_s)}",
         "note": "serial = one planning call at a time in one process (workers=1); pool = worker processes; "
         "same seeds per request in both; latency includes queueing",
+    }
+
+
+# --------------------------------------------------------------------------- the dispatcher
+class _Node:
+    """A node process whose output is read line by line (and counted)."""
+
+    def __init__(self, module: str, ns: str, *params: str):
+        import subprocess
+        import sys
+
+        env = dict(os.environ, ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST", PYTHONUNBUFFERED="1")
+        cmd = [sys.executable, "-m", module, "--ros-args", "-r", f"__ns:={ns}", *params]
+        self.ns = ns
+        self.p = subprocess.Popen(
+            cmd, env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, start_new_session=True
+        )
+        self.lines: list[str] = []
+        self.cv = threading.Condition()
+        threading.Thread(target=self._read, daemon=True).start()
+
+    def _read(self) -> None:
+        assert self.p.stdout is not None
+        for line in self.p.stdout:
+            with self.cv:
+                self.lines.append(line)
+                self.cv.notify_all()
+        with self.cv:
+            self.cv.notify_all()
+
+    def count(self, text: str) -> int:
+        with self.cv:
+            return sum(text in line for line in self.lines)
+
+    def wait_for(self, text: str, timeout: float) -> None:
+        with self.cv:
+            ok = self.cv.wait_for(lambda: any(text in x for x in self.lines) or self.p.poll() is not None, timeout)
+            found = any(text in x for x in self.lines)
+        if not ok or not found:
+            raise RuntimeError(f"{self.ns}: no {text!r} line within {timeout:g} s:\n{''.join(self.lines[-20:])}")
+
+    def stop(self) -> None:
+        import subprocess
+
+        if self.p.poll() is None:
+            self.p.terminate()
+            try:
+                self.p.wait(timeout=10)
+            except subprocess.TimeoutExpired:
+                self.p.kill()
+                self.p.wait()
+
+
+def _serve_ros(node, service: str, clients: int, requests: int, timeout: float):
+    """``clients`` threads, each sending ``requests`` Sussman requests to ``service`` one after another."""
+    from tmkit_msgs.srv import PlanTask
+
+    client = node.create_client(PlanTask, service)
+    if not client.wait_for_service(timeout_sec=60.0):
+        raise RuntimeError(f"no {service} within 60 s")
+
+    def call(req):
+        ev = threading.Event()
+        fut = client.call_async(req)
+        fut.add_done_callback(lambda f: ev.set())
+        if not ev.wait(timeout + 300.0):
+            client.remove_pending_request(fut)
+            return PlanAnswer(False, "missing", "no answer")
+        r = fut.result()
+        return PlanAnswer(
+            r.success,
+            "success" if r.success else "failed",
+            r.message,
+            planning_time=r.planning_time,
+            plan_file=r.plan_file,
+        )
+
+    def ros_call(req: PlanRequest) -> PlanAnswer:
+        return call(PlanTask.Request(goal=req.goal, scene=req.scene, timeout=req.timeout, seed=req.seed))
+
+    return _serve(ros_call, clients, requests, timeout)
+
+
+def _actions(ans: PlanAnswer) -> tuple:
+    if not ans.success:
+        return (ans.status,)
+    return (ans.status, sum(line.startswith("a ") for line in ans.plan_file.splitlines()))
+
+
+def run_dispatch(clients: int, requests: int, planners: int, workers: int, timeout: float) -> dict[str, Any]:
+    """One planner node vs a dispatcher over ``planners`` planner nodes, same client load, same run."""
+    import rclpy
+    from rclpy.executors import MultiThreadedExecutor
+
+    if planners < 1 or workers < 1:
+        raise ValueError("planners and workers must be at least 1")
+    prefix = f"/tmkit_bench_{os.getpid()}"
+    planner_params = ("-p", "scene:=panda_blocks", "-p", f"workers:={workers}", "-p", f"timeout:={float(timeout)}")
+    module = "tmkit_planner.ros.planner_node"
+    solo = _Node(module, f"{prefix}/solo", *planner_params)
+    many = [_Node(module, f"{prefix}/p{i + 1}", *planner_params) for i in range(planners)]
+    names = ",".join(n.ns for n in many)
+    dispatcher = _Node("tmkit_planner.ros.dispatcher_node", f"{prefix}/dispatch", "-p", f"planners:={names}")
+    procs = [solo, *many, dispatcher]
+    context = rclpy.Context()
+    rclpy.init(context=context)
+    node = rclpy.create_node("tmkit_bench_serve", context=context)
+    executor = MultiThreadedExecutor(num_threads=4, context=context)
+    executor.add_node(node)
+    spinner = threading.Thread(target=executor.spin, daemon=True)
+    spinner.start()
+    try:
+        for n in [solo, *many]:
+            n.wait_for("ready:", 300.0)
+        dispatcher.wait_for(f"({planners} of {planners})", 120.0)
+        # warm-up: one request in every planner (imports, compiled kernels, caches)
+        for n in [solo, *many]:
+            _serve_ros(node, f"{n.ns}/tmkit/plan_task", 1, 1, timeout)
+        before = {n.ns: n.count("planning: goal") for n in many}
+        available_before = cpu_parallelism(min(planners, default_workers()))
+        wall_1, lat_1, ans_1 = _serve_ros(node, f"{solo.ns}/tmkit/plan_task", clients, requests, timeout)
+        wall_d, lat_d, ans_d = _serve_ros(node, f"{dispatcher.ns}/tmkit/plan_task", clients, requests, timeout)
+        available_after = cpu_parallelism(min(planners, default_workers()))
+        served = {n.ns.rsplit("/", 1)[1]: n.count("planning: goal") - before[n.ns] for n in many}
+    finally:
+        executor.shutdown(timeout_sec=1.0)
+        node.destroy_node()
+        rclpy.try_shutdown(context=context)
+        for n in procs:
+            n.stop()
+    missing = PlanAnswer(False, "missing", "")
+    same = all(_actions(ans_1[k]) == _actions(ans_d.get(k, missing)) for k in ans_1)
+    return {
+        "clients": clients,
+        "requests_per_client": requests,
+        "planners": planners,
+        "workers_per_planner": workers,
+        "cpus": default_workers(),
+        "modes": {
+            "one_planner": _stats(wall_1, lat_1, ans_1),
+            f"dispatcher_{planners}_planners": _stats(wall_d, lat_d, ans_d),
+        },
+        "speedup": round(wall_1 / wall_d, 3) if wall_d > 0 else None,
+        "served": served,
+        "cpu_parallelism_before": available_before,
+        "cpu_parallelism_after": available_after,
+        "same_answers": same,
+        "note": "one_planner = clients straight to one planner node; dispatcher = the same clients through "
+        "tmkit node dispatcher over the planner nodes; same seeds per request; latency includes queueing; "
+        "all processes on this machine, DDS on loopback",
     }
 
 

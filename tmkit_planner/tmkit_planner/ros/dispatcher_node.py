@@ -83,9 +83,7 @@ class DispatcherNode(Node):
     def __init__(self) -> None:
         super().__init__("tmkit_dispatcher")
         p = lambda *a, **k: declare(self, *a, **k)  # noqa: E731
-        text = p(
-            "planners", "", "Planner namespaces, comma-separated (e.g. /p1,/p2,/p3).", read_only=_AT_START
-        )
+        text = p("planners", "", "Planner namespaces, comma-separated (e.g. /p1,/p2,/p3).", read_only=_AT_START)
         self.planners = parse_planners(text, own_namespace=self.get_namespace())
         self.default_timeout = p(
             "timeout",
@@ -111,8 +109,7 @@ class DispatcherNode(Node):
         self._stopping = False
         group = ReentrantCallbackGroup()
         self._plan_clients = {
-            ns: self.create_client(PlanTask, f"{ns}/{PLAN_TASK_SERVICE}", callback_group=group)
-            for ns in self.planners
+            ns: self.create_client(PlanTask, f"{ns}/{PLAN_TASK_SERVICE}", callback_group=group) for ns in self.planners
         }
         self._goal_clients = {
             ns: ActionClient(self, PlanTaskMotion, f"{ns}/{PLAN_TASK_MOTION_SERVICE}", callback_group=group)
@@ -222,7 +219,7 @@ class DispatcherNode(Node):
                 )
                 return planner, ""
             serving = set(self.book.serving())
-            if serving and serving <= job.excluded or time.monotonic() - t0 >= wait:
+            if (serving and serving <= job.excluded) or time.monotonic() - t0 >= wait:
                 break
             kind, _ = await self._await(job, None, t0 + wait)
             if kind in ("shutdown", "canceled"):
