@@ -288,11 +288,26 @@ def _actions(ans: PlanAnswer) -> tuple:
 
 def run_dispatch(clients: int, requests: int, planners: int, workers: int, timeout: float) -> dict[str, Any]:
     """One planner node vs a dispatcher over ``planners`` planner nodes, same client load, same run."""
+    if planners < 1 or workers < 1:
+        raise ValueError("planners and workers must be at least 1")
+    import signal
+
+    def _terminated(signum, frame):
+        raise SystemExit(128 + signum)  # run the clean-up below: end the node processes
+
+    in_main = threading.current_thread() is threading.main_thread()
+    previous = signal.signal(signal.SIGTERM, _terminated) if in_main else None
+    try:
+        return _run_dispatch(clients, requests, planners, workers, timeout)
+    finally:
+        if in_main:
+            signal.signal(signal.SIGTERM, previous)
+
+
+def _run_dispatch(clients: int, requests: int, planners: int, workers: int, timeout: float) -> dict[str, Any]:
     import rclpy
     from rclpy.executors import MultiThreadedExecutor
 
-    if planners < 1 or workers < 1:
-        raise ValueError("planners and workers must be at least 1")
     prefix = f"/tmkit_bench_{os.getpid()}"
     planner_params = ("-p", "scene:=panda_blocks", "-p", f"workers:={workers}", "-p", f"timeout:={float(timeout)}")
     module = "tmkit_planner.ros.planner_node"
