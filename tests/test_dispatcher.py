@@ -7,6 +7,7 @@ serves /dsp.  Which planner served a request is read from the planners' own logs
 
 from __future__ import annotations
 
+import json
 import signal
 import subprocess
 import threading
@@ -16,7 +17,7 @@ import rclpy
 from action_msgs.msg import GoalStatus
 from rclpy.action import ActionClient
 from rclpy.executors import MultiThreadedExecutor
-from sysproc import expect_line, start_tmkit, stop_proc
+from sysproc import expect_line, proc_env, start_tmkit, stop_proc, tmkit_cmd
 
 from tmkit_msgs.action import PlanTaskMotion
 from tmkit_msgs.srv import PlanTask
@@ -291,6 +292,39 @@ def test_with_no_planner_left_a_request_gets_an_error_naming_them():
     finally:
         client.close()
         dsp.stop()
+
+
+def test_a_goal_canceled_while_it_waits_for_a_planner_ends_canceled():
+    dsp = start_dispatcher("/dsp_wait", ["/nobody3"], "-p", "wait:=300.0")
+    client = Client()
+    try:
+        h = wait(client.action_client("/dsp_wait").send_goal_async(PlanTaskMotion.Goal(goal=SUSSMAN)), 60, "accept")
+        assert h.accepted
+        wait(h.cancel_goal_async(), 60, "cancel response")
+        res = wait(h.get_result_async(), 60, "result")
+        assert res.status == GoalStatus.STATUS_CANCELED and res.result.status == "canceled", res.result.message
+    finally:
+        client.close()
+        dsp.stop()
+
+
+def test_bench_serve_through_a_dispatcher_spreads_the_load():
+    r = subprocess.run(
+        tmkit_cmd("bench", "serve", "--planners", "2", "--clients", "2", "--requests", "1", "--json"),
+        capture_output=True,
+        text=True,
+        timeout=900,
+        env=proc_env(),
+    )
+    assert r.returncode == 0, r.stderr
+    res = json.loads(r.stdout.strip().splitlines()[-1])
+    # two requests at once: one to each planner
+    assert res["served"] == {"p1": 1, "p2": 1}
+    for mode in ("one_planner", "dispatcher_2_planners"):
+        assert res["modes"][mode]["answered"] == res["modes"][mode]["succeeded"] == 2
+    assert res["same_answers"] is True
+    bad = subprocess.run(tmkit_cmd("bench", "serve", "--planners", "-1"), capture_output=True, text=True, timeout=60)
+    assert bad.returncode == 2 and "--planners" in bad.stderr and "Traceback" not in bad.stderr
 
 
 def test_a_bad_planners_parameter_is_named_without_a_traceback():

@@ -183,11 +183,15 @@ class DispatcherNode(Node):
             job.outcome, job.deadline, job.waiting = outcome, deadline, fut is None
             if self._stopping:
                 outcome.set_result(("shutdown", None))
-            elif job.canceled and fut is None:
+            elif fut is None and self._cancel_asked(job):
                 outcome.set_result(("canceled", None))
         if fut is not None:
             fut.add_done_callback(lambda f: self._settle(job, outcome, "done", f))
         return await outcome
+
+    @staticmethod
+    def _cancel_asked(job: _Job) -> bool:
+        return job.canceled or (job.handle is not None and job.handle.is_cancel_requested)
 
     # ------------------------------------------------------------------ choosing a planner
     def _new_job(self, service: str, timeout: float) -> _Job:
@@ -312,7 +316,9 @@ class DispatcherNode(Node):
             while True:
                 planner, why = await self._pick(job)
                 if planner is None:
-                    return self._result(handle, job, "canceled" if why == "canceled" else "error", why)
+                    if why == "canceled":
+                        return self._result(handle, job, "canceled", "canceled while waiting for a planner")
+                    return self._result(handle, job, "error", why)
                 deadline = time.monotonic() + job.bound
                 job.remote = None
 
@@ -330,14 +336,14 @@ class DispatcherNode(Node):
                         job.failed[planner] = "rejected the goal"
                         continue
                     job.remote = remote
-                    if handle.is_cancel_requested or job.canceled:
+                    if self._cancel_asked(job):
                         remote.cancel_goal_async()
                     kind, value = await self._await(job, remote.get_result_async(), deadline)
                 if kind == "done":
                     self.book.release(job.id, answered=True)
                     got = value.result()
                     r = got.result
-                    cancel_asked = handle.is_cancel_requested or job.canceled
+                    cancel_asked = self._cancel_asked(job)
                     if planner_stopped(
                         success=r.success, message=r.message, status=r.status, cancel_requested=cancel_asked
                     ):
