@@ -135,6 +135,12 @@ class DispatcherNode(Node):
 
     # ------------------------------------------------------------------ graph and deadlines
     def _watch(self) -> None:
+        try:
+            self._look()
+        except Exception as e:  # a failing callback would end the node: log and look again next time
+            self.get_logger().error(f"graph check failed: {type(e).__name__}: {e}")
+
+    def _look(self) -> None:
         now = time.monotonic()
         changed = False
         for ns in self.planners:
@@ -185,6 +191,8 @@ class DispatcherNode(Node):
                 outcome.set_result(("shutdown", None))
             elif fut is None and self._cancel_asked(job):
                 outcome.set_result(("canceled", None))
+            elif fut is not None and self.book.where(job.id) is None:  # its planner left just now
+                outcome.set_result(("left", None))
         if fut is not None:
             fut.add_done_callback(lambda f: self._settle(job, outcome, "done", f))
         return await outcome
@@ -290,6 +298,13 @@ class DispatcherNode(Node):
 
     # ------------------------------------------------------------------ the action
     def _on_cancel(self, handle) -> CancelResponse:
+        try:
+            self._forward_cancel(handle)
+        except Exception as e:
+            self.get_logger().error(f"cancel: {type(e).__name__}: {e}")
+        return CancelResponse.ACCEPT
+
+    def _forward_cancel(self, handle) -> None:
         with self._lock:
             job = next((j for j in self._jobs.values() if j.handle is handle), None)
         if job is not None:
@@ -298,7 +313,6 @@ class DispatcherNode(Node):
                 job.remote.cancel_goal_async()
             elif job.waiting:
                 self._settle(job, job.outcome, "canceled", None)
-        return CancelResponse.ACCEPT
 
     def _result(self, handle, job: _Job, status: str, message: str) -> PlanTaskMotion.Result:
         res = PlanTaskMotion.Result(success=False, status=status, message=message)
@@ -323,8 +337,11 @@ class DispatcherNode(Node):
                 job.remote = None
 
                 def feedback(msg, job=job, planner=planner) -> None:
-                    if self.book.where(job.id) == planner:
-                        handle.publish_feedback(msg.feedback)
+                    if self.book.where(job.id) == planner and handle.is_active:
+                        try:
+                            handle.publish_feedback(msg.feedback)
+                        except Exception as e:  # the goal ended meanwhile: never end the node
+                            self.get_logger().debug(f"request {job.id}: feedback dropped: {e}")
 
                 sent = self._goal_clients[planner].send_goal_async(handle.request, feedback_callback=feedback)
                 kind, value = await self._await(job, sent, deadline)
