@@ -221,28 +221,39 @@ def test_concurrent_requests_are_spread_and_answered_as_a_direct_call(stack):
     ]
 
 
-def test_killing_a_planner_mid_request_still_answers_every_request(stack):
+@pytest.mark.parametrize(
+    "victim,sig,says",
+    [
+        # a crash: the planner is noticed gone when DDS's liveliness lease runs out
+        ("/dp2", signal.SIGKILL, ("planner /dp2 left; sending its",)),
+        # a planner told to stop answers its running request "canceled", or leaves first
+        ("/dp1", signal.SIGTERM, ("planner /dp1 stopped under it", "planner /dp1 left; sending its")),
+    ],
+    ids=["SIGKILL", "SIGTERM"],
+)
+def test_killing_a_planner_mid_request_still_answers_every_request(stack, victim, sig, says):
     planners, dsp, client, out = stack
-    victim = "/dp2"
     requests = [(SUSSMAN, 20 + i) for i in range(6)]
     before = planning_counts(planners)
-    left = dsp.count(f"planner {victim} left")
+    resent = {m: dsp.count(m) for m in says}
+    left, back = dsp.count(f"planner {victim} left"), dsp.count("(3 of 3)")
     futs = [
         client.plan_client(DISPATCHER).call_async(PlanTask.Request(goal=g, seed=s, timeout=60.0)) for g, s in requests
     ]
     planners[victim].wait_count("planning: goal", before[victim] + 1, timeout=120)  # it is planning one now
-    planners[victim].p.send_signal(signal.SIGKILL)
+    planners[victim].p.send_signal(sig)
     try:
         got = [wait(f, ANSWER_WAIT, f"answer to {r}") for f, r in zip(futs, requests, strict=True)]
         for r in got:
             assert r.success, r.message
             assert [a.split()[1] for a in actions(r.plan_file)] == TASK_PLANS[SUSSMAN]
-        dsp.wait_count(f"planner {victim} left; sending its", left + 1)
+        dsp.wait_count(f"planner {victim} left", left + 1)
+        assert any(dsp.count(m) > n for m, n in resent.items()), "".join(dsp.lines)
         assert dsp.count("(2 of 3)") >= 1
     finally:  # the planner comes back and is served again
         planners[victim].p.wait(timeout=30)
         planners[victim] = Proc(start_planner(victim, out), "ready:")
-        dsp.wait_count("(3 of 3)", 2, timeout=120)
+        dsp.wait_count("(3 of 3)", back + 1, timeout=120)
 
 
 def test_the_planning_action_is_forwarded_with_feedback_and_cancel(stack):
