@@ -203,7 +203,9 @@ def test_concurrent_requests_are_spread_and_answered_as_a_direct_call(stack):
         p.wait_count("planning: goal", before[ns] + 1)
     after = planning_counts(planners)
     served = {ns: after[ns] - before[ns] for ns in PLANNERS}
-    assert all(n >= 1 for n in served.values()) and sum(served.values()) == len(requests), served
+    # (a planner may refuse the bad request before planning, without that log line)
+    planned = sum(g in TASK_PLANS for g, _ in requests)
+    assert all(n >= 1 for n in served.values()) and planned <= sum(served.values()) <= len(requests), served
     for (g, _), r in zip(requests, got, strict=True):
         if g in TASK_PLANS:
             assert r.success, r.message
