@@ -110,6 +110,12 @@ def plan_task_only(
 @click.option("--start", type=click.Path(dir_okay=False), help="Start configuration as a one-waypoint plan file.")
 @click.option("--timeout", default=60.0, show_default=True, help="Planning time limit in seconds.")
 @click.option("--seed", default=0, show_default=True, help="Random seed of the motion layer.")
+@click.option(
+    "--deterministic",
+    is_flag=True,
+    help="Bound planning by work (OMPL iterations, IK attempts), not wall time: the same plan file on any "
+    "machine load (the timeout still bounds the call).",
+)
 @click.option("--max-horizon", default=40, show_default=True, help="Longest task plan considered.")
 @click.option("--planner", "ompl_planner", default="RRTConnect", show_default=True, help="OMPL planner.")
 @click.option(
@@ -130,6 +136,7 @@ def plan(
     start,
     timeout,
     seed,
+    deterministic,
     max_horizon,
     ompl_planner,
     optimal,
@@ -160,5 +167,6 @@ def plan(
             ompl_planner=ompl_planner,
             optimal=optimal,
             output=output,
+            deterministic=deterministic,
         )
     )

@@ -37,6 +37,7 @@ def call_plan_task(
     service: str | None = None,
     min_world_version: int = 0,
     start_world=None,
+    deterministic: bool = False,
 ):
     """Call the planner from ``node``; returns the PlanTask response (raises ClientError).
 
@@ -66,6 +67,7 @@ def call_plan_task(
             domain=domain,
             timeout=float(timeout),
             seed=int(seed),
+            deterministic=bool(deterministic),
             min_world_version=int(min_world_version),
         )
         if start_world is not None:
@@ -155,6 +157,9 @@ _STATUS = {4: "succeeded", 5: "canceled", 6: "aborted"}
 @click.option("--timeout", default=0.0, help="Planning time limit (s); 0 = the planner's default.")
 @click.option("--seed", default=-1, help="Motion seed; negative = the planner's default.")
 @click.option(
+    "--deterministic", is_flag=True, help="Ask for a plan bounded by work, not wall time (the same on any load)."
+)
+@click.option(
     "--wait", default=10.0, show_default=True, help="Seconds to wait for the planner (and executor) to appear."
 )
 @click.option(
@@ -175,7 +180,20 @@ _STATUS = {4: "succeeded", 5: "canceled", 6: "aborted"}
     type=click.Path(dir_okay=False, allow_dash=True),
     help="Write the plan file here (default stdout).",
 )
-def request(goal, problem_path, scene, domain, timeout, seed, wait, start_world_path, execute, speed_scale, output):
+def request(
+    goal,
+    problem_path,
+    scene,
+    domain,
+    timeout,
+    seed,
+    deterministic,
+    wait,
+    start_world_path,
+    execute,
+    speed_scale,
+    output,
+):
     """Ask a running planner node for a plan (tmkit/plan_task), from the current world; optionally execute it."""
     from tmkit_planner import files
 
@@ -212,6 +230,7 @@ def request(goal, problem_path, scene, domain, timeout, seed, wait, start_world_
             seed=seed,
             wait=wait,
             start_world=start_world,
+            deterministic=deterministic,
         )
         if not res.success:
             click.echo(f"error: {res.message}", err=True)

@@ -71,6 +71,7 @@ def run_tamp_cli(
     ompl_planner: str,
     output: str | None,
     optimal: bool | None = None,
+    deterministic: bool = False,
 ) -> int:
     from rich.console import Console
     from rich.table import Table
@@ -102,7 +103,14 @@ def run_tamp_cli(
         domain_path = task.resolve_domain(domain_path)
         domain_text = _read(domain_path, "PDDL domain")
     problem_text = _read(problem_path, "PDDL problem")
-    opts = TampOptions(timeout=timeout, seed=seed, max_horizon=max_horizon, planner=ompl_planner, optimal=optimal)
+    opts = TampOptions(
+        timeout=timeout,
+        seed=seed,
+        max_horizon=max_horizon,
+        planner=ompl_planner,
+        optimal=optimal,
+        deterministic=deterministic,
+    )
     with con.status("planning ...") as status:
         info = {"horizon": 0, "candidates": 0, "motions": 0, "learned": 0}
 

@@ -46,6 +46,7 @@ class PlanRequest:
     timeout: float = 0.0
     seed: int = -1
     world: WorldState | None = None  # start world; None: the scene file's start
+    deterministic: bool = False  # bound planning by work, not wall time (also on when the service's options say so)
 
 
 @dataclass
@@ -312,6 +313,7 @@ class PlanningService:
         opts = TampOptions(**{**self.options.__dict__})
         opts.timeout = req.timeout if req.timeout > 0 else self.default_timeout
         opts.seed = req.seed if req.seed >= 0 else self.default_seed
+        opts.deterministic = bool(opts.deterministic or req.deterministic)
 
         def prog(kind: str, info: dict) -> None:
             if cancel is not None and cancel():

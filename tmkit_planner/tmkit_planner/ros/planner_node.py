@@ -132,6 +132,13 @@ class PlannerNode(Node):
             read_only=_AT_START,
             fp=(0.001, 3600.0),
         )
+        deterministic = p(
+            "deterministic",
+            False,
+            "Bound planning by work (OMPL iterations, IK attempts), not wall time: the same request on the same "
+            "world gives the same plan on any load (a request's deterministic field turns it on for that request).",
+            read_only=_AT_START,
+        )
         self.frame_id = p("frame_id", "world", "frame_id of published plans.", read_only=_AT_START)
         roots = p(
             "allowed_roots",
@@ -168,7 +175,9 @@ class PlannerNode(Node):
             timeout=float(self.get_parameter("timeout").value),
             seed=int(self.get_parameter("seed").value),
             allowed_roots=roots,
-            options=TampOptions(planner=planner, max_horizon=horizon, motion_timeout=motion_timeout),
+            options=TampOptions(
+                planner=planner, max_horizon=horizon, motion_timeout=motion_timeout, deterministic=bool(deterministic)
+            ),
         )
         self.service = PlanningService(**settings)
         self.pool = PlanningPool(workers, **settings) if workers > 1 else None
@@ -396,6 +405,7 @@ class PlannerNode(Node):
             timeout=float(r.timeout),
             seed=int(r.seed),
             world=self._start_world(r, r.scene),
+            deterministic=bool(r.deterministic),
         )
 
     def _on_plan_task(self, request: PlanTask.Request, response: PlanTask.Response) -> PlanTask.Response:
