@@ -236,3 +236,19 @@ def test_certified_valid_implies_no_collision_at_fine_sampling(panda, seed, leng
     res = cert.certify_path(np.stack([a, b]))
     if res.ok:
         assert _ground_truth(ch, a, b).size == 0
+
+
+def test_interpenetrating_meshes_at_the_end_are_a_collision_not_a_touch(panda):
+    """Coal gives 0, not a negative distance, for two meshes that interpenetrate: a motion
+    ending with panda_link5 inside panda_link1 must not pass as 'touching at an end'.
+    (A random motion of tmkit bench certify that the first version passed.)"""
+    a = np.array([-1.7684290365161548, 1.1198521746784338, -1.3742900978113632, -2.895369452428699,
+                  -1.9134031545689747, 0.9139786395868373, -2.003853644525355, 0.013258859209150313,
+                  0.013258859209150313])  # fmt: skip
+    b = np.array([-1.5747004590181497, 1.2661991849001022, -1.3888655693212058, -3.0718, -2.169947439490668,
+                  1.0210467981335407, -2.1515238322390924, 0.013258859209150313, 0.013258859209150313])  # fmt: skip
+    ch = Checker(panda)
+    assert ch.is_valid(a) and ("panda_link1", "panda_link5") in ch.collisions(b)
+    cert = MotionCertifier(ch).certify_path(np.stack([a, b]))
+    assert not cert.ok and set(cert.pair) == {"panda_link1", "panda_link5"}
+    assert _ground_truth(ch, a, b).min() >= cert.fraction - 1e-9

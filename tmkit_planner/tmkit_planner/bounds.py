@@ -394,6 +394,11 @@ def _lower_bounds(q, IT, FT, out, R, P, C, coarse_above):  # pragma: no cover - 
     return out
 
 
+#: The compiled per-pair lower-bound kernel, for compiled callers: ``(Q (1, nq), IT, FT, out,
+#: R, P, C, coarse_above)`` with the arrays of :meth:`PairFilter.tables`.
+pair_lower_bounds = _lower_bounds
+
+
 def _enclosing(centers: np.ndarray, radii: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """One sphere containing the given spheres."""
     c = 0.5 * (centers.min(axis=0) + centers.max(axis=0))
@@ -565,6 +570,11 @@ class PairFilter:
                 float(coarse_above),
             )
         return out[: self.n_pairs]
+
+    def tables(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """The packed tables and scratch arrays ``(IT, FT, R, P, C)`` of the kernels (for a
+        compiled caller, such as the certified walk, that evaluates the covers itself)."""
+        return self._I, self._F, self._R, self._P, self._C
 
     def maybe_colliding_one(self, q: np.ndarray) -> bool:
         """:meth:`maybe_colliding` for one configuration ``q`` ``(nq,)``."""

@@ -38,7 +38,9 @@ pre-check and the monitor's gap check all use it.
 
 from __future__ import annotations
 
+import functools
 import math
+from collections import deque
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from typing import Any
@@ -48,6 +50,7 @@ import pinocchio as pin
 from numba import njit
 
 from .. import bounds
+from ..bounds import pair_lower_bounds
 from ..interp import Interpolation
 from ..scene.state import SceneState
 from .core import Checker
@@ -74,6 +77,9 @@ EXACT_BELOW = 0.02
 KEEP_FRACTION = 0.25
 #: Enclosing spheres farther apart than this (m) give their separation directly.
 _COARSE_ABOVE = 0.1
+#: Joint step (rad) of the sampled pass that rejects colliding candidate edges before the
+#: walk (a sampled collision is a real one; passing it proves nothing, the walk does).
+PRESAMPLE = 0.05
 #: Parts a cubic or quintic segment is cut into, each with its own exact speed bound.
 POLY_PIECES = 8
 #: Steps of the depth search after a collision is found (each moves at most 0.1 mm).
@@ -330,6 +336,45 @@ def _advance(p, u, g, keep, D, U, due):  # pragma: no cover - compiled
     return p, 0.0, False
 
 
+@njit(cache=True, nogil=True)
+def _walk(
+    p, u, g, keep, D, U, due, coef, u0, IT, FT, R, P, C, coarse, lb, q, off, exact_below, floor, kf, clear, best, count
+):  # pragma: no cover - compiled
+    """The walk's inner loop: advance to the next window end, evaluate the covers there and
+    go on while the sphere bounds suffice.  Returns ``(p, u, status)``: status 0 at the end of
+    the motion; 1 where a due pair's sphere bound is below ``exact_below`` (``q`` holds the
+    configuration, ``lb`` the bounds with ``off`` added, ``due`` the pairs).  ``best``:
+    (lowest proven distance of a ``clear`` pair, its index, piece, u) so far; ``count[0]``
+    counts evaluations."""
+    n = g.shape[0]
+    while True:
+        p, u, found = _advance(p, u, g, keep, D, U, due)
+        if not found:
+            return p, u, 0
+        for k in range(n):
+            if due[k] and clear[k] and g[k] < best[0]:
+                best[0] = g[k]
+                best[1] = k
+                best[2] = p
+                best[3] = u
+        _poly_q(coef, p, u0[p] + u, q[0])
+        pair_lower_bounds(q, IT, FT, lb, R, P, C, coarse)
+        count[0] += 1
+        need = False
+        for k in range(n):
+            if due[k] and lb[k] < exact_below:
+                need = True
+            lb[k] += off[k]
+        if need:
+            return p, u, 1
+        for k in range(n):
+            if due[k]:
+                g[k] = lb[k]
+                keep[k] = max(0.5 * floor, kf * lb[k])
+            elif lb[k] > g[k]:
+                g[k] = lb[k]
+
+
 class MotionCertifier:
     """Certified collision checks of motions over one :class:`Checker` (see the module docstring).
 
@@ -379,6 +424,20 @@ class MotionCertifier:
         ch = self.checker
         return float(pin.computeDistance(ch.geometry_model, ch.geometry_data, tab.pairs[i]).min_distance)
 
+    def _collides(self, tab: _Tables, i: int, q: np.ndarray) -> bool:
+        """Coal's collision test of pair ``i`` at ``q`` (no security margin)."""
+        ch = self.checker
+        self._place(q)
+        gd = ch.geometry_data
+        k = tab.pairs[i]
+        req = gd.collisionRequests[k]
+        old = req.security_margin
+        req.security_margin = 0.0
+        try:
+            return bool(pin.computeCollision(ch.geometry_model, gd, k))
+        finally:
+            req.security_margin = old
+
     def _place(self, q: np.ndarray) -> None:
         ch = self.checker
         pin.updateGeometryPlacements(ch.model, ch.data, ch.geometry_model, ch.geometry_data, q)
@@ -402,8 +461,10 @@ class MotionCertifier:
 
     # ------------------------------------------------------------------ the walk
 
-    def _certify(self, tab: _Tables, pc: _Pieces) -> Certificate:
-        """Walk the pieces of a continuous motion with per-pair windows."""
+    def _certify(self, tab: _Tables, pc: _Pieces, depth: bool = True) -> Certificate:
+        """Walk the pieces of a continuous motion with per-pair windows.  ``depth=False``: a
+        yes/no answer for a planner (no depth walk, windows kept only above :data:`FLOOR`,
+        so the clearance bound is only the floor)."""
         n = len(tab.pairs)
         stats = [0, 0]
         if n == 0 or len(pc) == 0:
@@ -422,43 +483,71 @@ class MotionCertifier:
         # within the contact tolerance on this motion
         last = len(pc) - 1
         g_end, ex_end = self._evaluate(tab, pc.position(last, float(pc.U[last])), all_pairs, stats)
-        touching = ((g <= floor) & (g >= 0) & exact) | ((g_end <= floor) & (g_end >= 0) & ex_end)
-        touching &= ~tab.tolerant
+        q_start, q_end = pc.position(0, 0.0), pc.position(last, float(pc.U[last]))
+        # an end closer than the floor touches only when coal finds no collision there (a mesh
+        # pair's distance is 0, not negative, when the meshes interpenetrate)
+        at_start = (g <= floor) & (g >= 0) & exact & ~tab.tolerant
+        at_end = (g_end <= floor) & (g_end >= 0) & ex_end & ~tab.tolerant
+        hits = [i for i in np.flatnonzero(at_start).tolist() if self._collides(tab, i, q_start)]
+        if hits:
+            return self._collision(tab, pc, 0, 0.0, hits[0], np.zeros(n), stats, depth)
+        for i in np.flatnonzero(at_end).tolist():
+            if self._collides(tab, i, q_end):  # not a touch: the walk finds where it begins
+                at_end[i] = False
+        touching = at_start | at_end
         extra = np.where(touching, tab.tol, 0.0)
         if touching.any():
             g = g + extra
             clear = clear & ~touching
         bad = np.flatnonzero(g <= floor)
         if bad.size:
-            return self._collision(tab, pc, 0, 0.0, int(bad[0]), extra, stats)
+            return self._collision(tab, pc, 0, 0.0, int(bad[0]), extra, stats, depth)
         if exact.any():
             measured = min(measured, float(np.min(np.where(exact & clear, g, math.inf))))
-        keep = np.maximum(0.5 * floor, KEEP_FRACTION * g)
+        kf = KEEP_FRACTION if depth else 0.0  # a yes/no answer needs no clearance bound
+        keep = np.maximum(0.5 * floor, kf * g)
         D = np.ascontiguousarray(pc.rate @ tab.W.T)  # (pieces, pairs): m per unit u
         g = np.ascontiguousarray(g)
         due = np.zeros(n, dtype=np.bool_)
+        off = np.ascontiguousarray(tab.offset + extra)
+        IT, FT, Rs, Ps, Cs = tab.filter.tables()
+        qbuf = np.empty((1, pc.coef.shape[2]))
+        lbuf = np.empty(max(1, n))
+        best_k = np.array([math.inf, -1.0, 0.0, 0.0])
+        count = np.zeros(1, dtype=np.int64)
+        clear_k = np.ascontiguousarray(clear)
         p, u = 0, 0.0
         while True:
-            p, u, found = _advance(p, u, g, keep, D, pc.U, due)
-            if not found:
+            p, u, status = _walk(
+                p, u, g, keep, D, pc.U, due, pc.coef, pc.u0, IT, FT, Rs, Ps, Cs, _COARSE_ABOVE,
+                lbuf, qbuf, off, self.exact_below, floor, kf, clear_k, best_k, count,
+            )  # fmt: skip
+            if status == 0:
                 break
-            # the pairs reaching their kept distance: their lowest proven distance
-            lows = np.flatnonzero(due & clear)
-            if lows.size:
-                k = int(lows[np.argmin(g[lows])])
-                if g[k] < best:
-                    best, best_pair, best_at = float(g[k]), k, (int(pc.seg[p]), pc.fraction(p, u))
-            lb, ex = self._evaluate(tab, pc.position(p, u), due, stats)
-            lb += extra
+            # exact distances where the covers are too close to tell
+            lb = lbuf[:n].copy()
+            need = np.flatnonzero(due & (lb - off < self.exact_below))
+            ex = np.zeros(n, dtype=bool)
+            self._place(qbuf[0])
+            for i in need.tolist():
+                d = self._exact(tab, i) + off[i]
+                lb[i] = max(lb[i], d) if d > floor else d
+                ex[i] = True
+            stats[1] += need.size
             hit = np.flatnonzero(due & ex & (lb <= floor))
             if hit.size:
-                return self._collision(tab, pc, p, u, int(hit[0]), extra, stats)
-            if ex.any():
-                m = ex & clear
-                if m.any():
-                    measured = min(measured, float(np.min(lb[m] - extra[m])))
+                stats[0] += int(count[0])
+                return self._collision(tab, pc, p, u, int(hit[0]), extra, stats, depth)
+            m = ex & clear
+            if m.any():
+                measured = min(measured, float(np.min(lb[m] - extra[m])))
             np.copyto(g, np.where(due, lb, np.maximum(g, lb)))
-            keep = np.where(due, np.maximum(0.5 * floor, KEEP_FRACTION * lb), keep)
+            keep = np.where(due, np.maximum(0.5 * floor, kf * lb), keep)
+        stats[0] += int(count[0])
+        if best_k[1] >= 0:
+            k = int(best_k[1])
+            bp = int(best_k[2])
+            best, best_pair, best_at = float(best_k[0]), k, (int(pc.seg[bp]), pc.fraction(bp, float(best_k[3])))
         # the end of the motion: what is left of every window
         ends = np.flatnonzero(clear)
         if ends.size:
@@ -476,15 +565,23 @@ class MotionCertifier:
         )
 
     def _collision(
-        self, tab: _Tables, pc: _Pieces, p: int, u: float, i: int, extra: np.ndarray, stats: list
+        self,
+        tab: _Tables,
+        pc: _Pieces,
+        p: int,
+        u: float,
+        i: int,
+        extra: np.ndarray,
+        stats: list,
+        depth_walk: bool = True,
     ) -> Certificate:
         """The certificate of a collision of pair ``i`` at ``u`` of piece ``p``, with the
-        deepest penetration found on a short walk after it."""
+        deepest penetration found on a short walk after it (``depth_walk``)."""
         q = pc.position(p, u)
         D = float(tab.W[i] @ pc.rate[p])
         self._place(q)
         depth = max(0.0, -self._exact(tab, i))
-        if D > 0:
+        if D > 0 and depth_walk:
             h = 1e-4 / D
             uu = u
             for _ in range(_DEPTH_STEPS):
@@ -552,7 +649,32 @@ class MotionCertifier:
         """True when the straight line from ``a`` to ``b`` (full configurations) is
         certified collision-free in the checker's current state (the OMPL motion validator)."""
         tab = self._prepare(None)
-        return self._certify(tab, _line_pieces(np.stack([a, b]))).ok
+        ch = self.checker
+        # a sampled collision is a real one, and sampling finds most of them sooner than the walk
+        d = float(np.max(np.abs(b - a)))
+        steps = max(1, int(math.ceil(d / PRESAMPLE - 1e-12)))
+        t = np.arange(1, steps + 1, dtype=np.float64) / steps
+        seg = a[None, :] + t[:, None] * (b - a)[None, :]
+        seg[-1] = b
+        if not ch.all_valid(seg, order=_bisection(steps)):
+            return False
+        return self._certify(tab, _line_pieces(np.stack([a, b])), depth=False).ok
+
+    def path_valid(self, states: np.ndarray, state: SceneState | None = None) -> Certificate:
+        """:meth:`certify_path`, with a sampled pass first that rejects colliding paths
+        quickly (no depth walk): what a planner needs to judge candidate paths."""
+        tab = self._prepare(state)
+        mc = self.checker.check_path(np.asarray(states, dtype=np.float64), resolution=PRESAMPLE)
+        if not mc.ok:
+            return Certificate(
+                False,
+                segment=mc.waypoint_index,
+                fraction=mc.parameter,
+                limit="; ".join(mc.violations),
+                q=mc.q_violation,
+            )
+        W = np.asarray(states, dtype=np.float64)
+        return self._certify(tab, _line_pieces(W), depth=False)
 
     def certify_interpolation(
         self,
@@ -618,6 +740,23 @@ class MotionCertifier:
         with np.errstate(divide="ignore"):
             needed = float(np.min(room[short] / speed[short]))
         return GapCheck(False, tuple(tab.names[i] for i in short.tolist()), needed)
+
+
+@functools.lru_cache(maxsize=4096)
+def _bisection(n: int) -> tuple[int, ...]:
+    """Indices 0..n-1: the end first, then midpoints breadth-first (a collision in the middle
+    of an edge is found early)."""
+    order = [n - 1]
+    queue: deque[tuple[int, int]] = deque([(-1, n - 1)])
+    while queue:
+        lo, hi = queue.popleft()
+        if hi - lo < 2:
+            continue
+        mid = (lo + hi) // 2
+        order.append(mid)
+        queue.append((lo, mid))
+        queue.append((mid, hi))
+    return tuple(order)
 
 
 def _poly_pieces(it: Interpolation, idx: np.ndarray, base: np.ndarray, mimics: list, nq: int) -> _Pieces:

@@ -186,7 +186,7 @@ class MotionPlanner(PathProcessing):
                 self.scene.apply_mimics(qa)
                 self.scene.apply_mimics(qb)
             counts[2] += 1
-            return self.checker.is_valid(qb) and self.certifier.segment_valid(qa, qb)
+            return self.certifier.segment_valid(qa, qb)
         d = float(np.max(np.abs(b - a)))
         steps = max(1, int(math.ceil(d / self.resolution - 1e-12)))
         ts = np.arange(1, steps + 1, dtype=np.float64) / steps
@@ -231,7 +231,7 @@ class MotionPlanner(PathProcessing):
         sampled fallback at the resolution for models the certifier cannot bound);
         (ok, configurations evaluated, what failed and where)."""
         if self.certifier is not None:
-            c = self.certifier.certify_path(W)
+            c = self.certifier.path_valid(W)
             return c.ok, c.evaluations, "" if c.ok else c.message
         mc = self.checker.check_path(W, resolution=self.resolution)
         where = "" if mc.ok else f"waypoint {mc.waypoint_index} + {mc.parameter:.3g}: {'; '.join(mc.violations)}"
