@@ -117,32 +117,47 @@ MOTION_PLANNERS = ("RRTConnect", "LBKPIECE1")
 
 @bench.command("task")
 @click.option("--json", "as_json", is_flag=True, help="Print one JSON object.")
-@click.option("--sizes", default="4-20", show_default=True, help="Numbers of blocks: ranges and lists, e.g. 4-20,30.")
-@click.option("--problems", default=3, show_default=True, help="Random problems per size.")
+@click.option("--sizes", default="4-30", show_default=True, help="Numbers of blocks: ranges and lists, e.g. 4-20,30.")
+@click.option("--problems", default=2, show_default=True, help="Random problems per family and size.")
 @click.option("--timeout", default=60.0, show_default=True, help="Time limit per problem and planner (s).")
+@click.option("--seed", default=0, show_default=True, help="First seed of the random problems.")
 @click.option(
     "--optimal", is_flag=True, help="Time the SMT planner (shortest plans) instead of the default task planner."
 )
 @click.option(
-    "--goal",
-    type=click.Choice(["full", "on"]),
-    default="full",
+    "--families",
+    default="all",
     show_default=True,
-    help="full: complete goal states; on: the goal towers' on facts only.",
+    help="Problem families, comma-separated: full, on, partial, tower (blocks), tm-blocks, centers; or all.",
 )
-def bench_task(as_json: bool, sizes: str, problems: int, timeout: float, optimal: bool, goal: str) -> None:
-    """Random blocks-world problems: our task layer vs Fast Downward (lama-first), same run."""
+@click.option(
+    "--goal",
+    type=click.Choice(["full", "on", "partial", "tower"]),
+    default=None,
+    help="One blocks-world family only (the same as --families GOAL).",
+)
+def bench_task(
+    as_json: bool, sizes: str, problems: int, timeout: float, seed: int, optimal: bool, families: str, goal: str | None
+) -> None:
+    """Random problems of several families: our task layer vs Fast Downward (lama-first), same run, worst cases."""
     mod = importlib.import_module("tmkit_planner.bench.task")
     try:
         size_list = mod.parse_sizes(sizes)
     except ValueError as e:
         raise click.BadParameter(str(e), param_hint="--sizes") from None
+    try:
+        family_list = (goal,) if goal else mod.parse_families(families)
+        for f in family_list:
+            mod.family_domain(f)
+    except ValueError as e:
+        raise click.BadParameter(str(e), param_hint="--families") from None
     result = mod.run(
         sizes=size_list,
         problems_per_size=problems,
         timeout=timeout,
+        seed=seed,
         planner="optimal" if optimal else "default",
-        goal=goal,
+        families=family_list,
     )
     emit("task", result, as_json)
 
@@ -216,7 +231,7 @@ ALL: dict[str, tuple[str, dict]] = {
     "planfile": ("tmkit_planner.bench.planfile", {}),
     "check": ("tmkit_planner.bench.check", {}),
     "motion": ("tmkit_planner.bench.motion", {"planners": ("RRTConnect", "LBKPIECE1"), "verbose": False}),
-    "task": ("tmkit_planner.bench.task", {"sizes": tuple(range(4, 21)), "timeout": 60.0}),
+    "task": ("tmkit_planner.bench.task", {"sizes": tuple(range(4, 31)), "timeout": 60.0}),
     "tamp": ("tmkit_planner.bench.tamp", {}),
     "serve": ("tmkit_planner.bench.serve", {}),
     "record": ("tmkit_executor.bench.record", {}),

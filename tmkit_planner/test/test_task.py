@@ -254,3 +254,70 @@ def test_encode_time_counts_the_invariants_once(monkeypatch):
     # the set-up dominates the call, so counting it twice would pass the wall time
     assert st.invariant_time > 0.5 * wall
     assert st.encode_time + st.solve_time <= wall
+
+
+def _blocks_problem(text):
+    dom = task.parse_domain((DOMAINS / "blocks.pddl").read_text(), "blocks.pddl")
+    return task.parse_problem(dom, text)
+
+
+def _act(prob, text):
+    return next(a for a in prob.actions if str(a) == text)
+
+
+def test_action_elimination_drops_detours_and_keeps_constraints():
+    from tmkit_planner.task.plans import PlanChecker
+
+    prob = _blocks_problem(
+        "(define (problem p) (:domain blocks) (:objects a b c d - block)"
+        " (:init (ontable a) (ontable b) (ontable c) (ontable d) (clear a) (clear b) (clear c) (clear d)"
+        " (handempty)) (:goal (on a b)))"
+    )
+    detour = [_act(prob, t) for t in ("(pick-up c)", "(stack c d)", "(pick-up a)", "(stack a b)")]
+    assert PlanChecker(prob).states(detour) is not None
+    assert [str(a) for a in PlanChecker(prob).shorten(detour)] == ["(pick-up a)", "(stack a b)"]
+    # picking up a is forbidden in the start state: the detour (which changes the state) stays
+    checker = PlanChecker(prob, [(prob.init, prob.actions.index(_act(prob, "(pick-up a)")))])
+    assert checker.states(detour) is not None
+    assert checker.shorten(detour) == detour
+    # a partial context: no stacking a on b while c is on the table
+    ctx = task.PartialState(true=frozenset({("ontable", "c")}))
+    checker = PlanChecker(prob, [(ctx, prob.actions.index(_act(prob, "(stack a b)")))])
+    assert checker.shorten(detour) == detour
+    assert checker.states([_act(prob, "(pick-up a)"), _act(prob, "(stack a b)")]) is None
+    # an invalid plan is not a plan
+    assert PlanChecker(prob).states(detour[1:]) is None
+
+
+def test_grounding_templates_match_the_general_path():
+    """The precompiled per-schema path of the grounding gives the formulas and effects
+    the general path (build the ground formula, then simplify) gives."""
+    import itertools
+
+    from tmkit_planner.task import grounding
+
+    cases = [(tm_blocks(), *sussman())]
+    blocks = task.parse_domain((DOMAINS / "blocks.pddl").read_text(), "blocks.pddl")
+    cases.append((blocks, {f"b{i}": "block" for i in range(5)}, {("ontable", "b0"), ("clear", "b0"), ("handempty",)}))
+    for dom, objs, _init in cases:
+        static = frozenset()
+        fluent_preds = set()
+        for act in dom.actions:
+            fluent_preds |= grounding._effect_predicates(act.effect, set())
+        gr = grounding._Grounder(lambda t, o=objs: sorted(x for x, ty in o.items() if t in (ty, "object")), {}, "x")
+        seen = 0
+        for act in dom.actions:
+            names = {str(p.name) for p in act.parameters}
+            tpl = grounding._literal_template(act.precondition, names, {})
+            eff = grounding._effect_template(act.effect, names, {})
+            assert tpl is not None and eff is not None
+            params = [str(p.name) for p in act.parameters]
+            for combo in itertools.product(sorted(objs), repeat=len(params)):
+                b = dict(zip(params, combo, strict=True))
+                fast = gr.conjunction(tpl, b, static, fluent_preds)
+                slow = grounding._simplify(gr.formula(act.precondition, b, "x"), static, fluent_preds)
+                assert fast == slow
+                add = {(p, *[b[x] if v else x for v, x in args]) for p, args in eff[0]}
+                assert add == gr.effect(act.effect, b, "x")[0]
+                seen += 1
+        assert seen > 20

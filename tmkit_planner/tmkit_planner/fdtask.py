@@ -10,12 +10,19 @@ every ground action a parameterless action).  Both compile every learned constra
 
 from __future__ import annotations
 
+import functools
+import importlib
+import importlib.util
+import os
+import sys
+import threading
+import types
 from collections.abc import Sequence
 
 from pddl.logic.base import And, Formula, Imply, Not, Or
 from pddl.logic.predicates import EqualTo, Predicate
 
-from .task.model import Atom, TaskError, TaskProblem, _atom
+from .task.model import Atom, TaskError, TaskProblem, _atom, _no_gc
 from .task.smt import PartialState
 
 __all__ = ["grounded_pddl", "sas_task"]
@@ -285,3 +292,331 @@ def sas_task(
         body = "\n".join(f"{v} {0 if val else 1}" for v, val in lits)
         out.append(f"begin_rule\n{len(lits)}\n{body}\n{n + j} 1 0\nend_rule")
     return "\n".join(out) + "\n", index
+
+
+# --------------------------------------------------------------------------- Fast Downward's own translator
+
+#: The translator keeps its options and counters in module globals: one translation at a time.
+_TRANSLATE_LOCK = threading.Lock()
+
+
+def _downward_dir() -> str:
+    spec = importlib.util.find_spec("up_fast_downward")
+    if spec is None or not spec.submodule_search_locations:
+        raise TaskError("Fast Downward is not installed (pip package up-fast-downward)")
+    return os.path.join(next(iter(spec.submodule_search_locations)), "downward")
+
+
+def _quiet_print(*args, file=None, **kwargs) -> None:
+    """``print`` for the translator's modules: its progress lines are dropped, writes to a file kept."""
+    if file is not None and file is not sys.stdout:
+        print(*args, file=file, **kwargs)
+
+
+@functools.cache
+def _translator() -> types.SimpleNamespace:
+    """Fast Downward's translator (the Python package inside the up-fast-downward wheel),
+    imported in this process and silenced.
+
+    Its modules import each other as ``fast_downward.translate.*``: the namespace
+    package ``fast_downward`` is registered for its directory (``sys.path`` is left alone)."""
+    bin_dir = os.path.join(_downward_dir(), "builds", "release", "bin")
+    pkg_dir = os.path.join(bin_dir, "fast_downward")
+    if not os.path.isdir(os.path.join(pkg_dir, "translate")):
+        raise TaskError(f"the up-fast-downward package has no translator under {pkg_dir}")
+    if "fast_downward" not in sys.modules:
+        ns = types.ModuleType("fast_downward")
+        ns.__path__ = [pkg_dir]  # type: ignore[attr-defined]
+        sys.modules["fast_downward"] = ns
+    mods = {}
+    for name in ("options", "normalize", "main", "pddl_parser.lisp_parser", "pddl_parser.parsing_functions"):
+        mods[name.rsplit(".", 1)[-1]] = importlib.import_module(f"fast_downward.translate.{name}")
+    for name, mod in list(sys.modules.items()):
+        if name.startswith("fast_downward.translate") and not name.endswith("sas_tasks"):
+            mod.print = _quiet_print  # type: ignore[attr-defined]
+    mods["sas_tasks"] = importlib.import_module("fast_downward.translate.sas_tasks")
+    return types.SimpleNamespace(**mods)
+
+
+def _ground_text(f: Formula) -> str:
+    """A ground formula (the problem's goal) as PDDL text."""
+    if isinstance(f, Predicate):
+        return "(" + " ".join([str(f.name), *(str(t.name) for t in f.terms)]) + ")"
+    if isinstance(f, EqualTo):
+        return f"(= {f.left.name} {f.right.name})"
+    if isinstance(f, Not):
+        return f"(not {_ground_text(f.argument)})"
+    if isinstance(f, (And, Or)):
+        return f"({'and' if isinstance(f, And) else 'or'} {' '.join(_ground_text(x) for x in f.operands)})"
+    if isinstance(f, Imply):
+        return f"(imply {_ground_text(f.operands[0])} {_ground_text(f.operands[1])})"
+    raise TaskError(f"unsupported construct {type(f).__name__} ({f}) for Fast Downward")
+
+
+_DOMAIN_TEXTS: dict[int, tuple[object, str]] = {}
+
+
+def pddl_texts(problem: TaskProblem) -> tuple[str, str]:
+    """The lifted domain and the problem (objects, every initial fact, the goal) as PDDL text
+    for Fast Downward's translator.  TaskError when the problem does not know its domain."""
+    dom = problem.domain
+    if dom is None:
+        raise TaskError(f"{problem.filename}: the grounded problem does not carry its domain")
+    cached = _DOMAIN_TEXTS.get(id(dom))
+    if cached is None or cached[0] is not dom:
+        from pddl.formatter import domain_to_string
+
+        cached = _DOMAIN_TEXTS[id(dom)] = (dom, domain_to_string(dom))
+    consts = {str(c.name) for c in dom.constants}
+    objs = [(o, t) for o, t in problem.objects.items() if o not in consts]
+    decl = " ".join(o if t == "object" else f"{o} - {t}" for o, t in objs)
+    init = " ".join(_lit(a) for a in sorted(problem.init | problem.static_true))
+    goal = _ground_text(problem.goal)
+    text = f"(define (problem tmkit) (:domain {dom.name})\n (:objects {decl})\n (:init {init})\n (:goal {goal}))\n"
+    return cached[1], text
+
+
+def op_key(text: str) -> str:
+    """An operator's name the way it is looked up: ``"(stack b1 b2)"``, ``"(switch-off )"``
+    and ``"STACK b1 b2"`` -> ``"stack b1 b2"``."""
+    return " ".join(text.strip().strip("()").split()).lower()
+
+
+def _value_atom(name: str) -> tuple[bool, Atom] | None:
+    """``"Atom on(b1, b2)"`` -> (True, ("on", "b1", "b2")); NegatedAtom -> False; else None."""
+    for prefix, truth in (("Atom ", True), ("NegatedAtom ", False)):
+        if name.startswith(prefix):
+            body = name[len(prefix) :]
+            i = body.find("(")
+            if i < 0 or not body.endswith(")"):
+                return None
+            args = [x.strip() for x in body[i + 1 : -1].split(",") if x.strip()]
+            return truth, (body[:i], *args)
+    return None
+
+
+class FdTranslation:
+    """A grounded problem as Fast Downward's translator sees it (finite-domain variables
+    from its invariant synthesis, its operators), kept in memory so that learned
+    constraints can be compiled into the task without translating again.
+
+    ``keep_unimportant``: keep the variables the translator would drop as irrelevant
+    to the goal (needed when a learned constraint's context mentions one of them).
+    """
+
+    def __init__(self, problem: TaskProblem, keep_unimportant: bool = False):
+        self.problem = problem
+        self.keep_unimportant = keep_unimportant
+        tr = _translator()
+        dtext, ptext = pddl_texts(problem)
+        args = ["domain.pddl", "problem.pddl"] + (["--keep-unimportant-variables"] if keep_unimportant else [])
+        with _TRANSLATE_LOCK, _no_gc():
+            tr.options.options = tr.options.parse_args(args)
+            try:
+                lp = tr.lisp_parser
+                task = tr.parsing_functions.parse_task(
+                    lp.parse_nested_list(dtext.splitlines()), lp.parse_nested_list(ptext.splitlines())
+                )
+                tr.normalize.normalize(task)
+                self.sas = tr.main.pddl_to_sas(task)
+            except (Exception, SystemExit, AssertionError) as e:
+                raise TaskError(f"{problem.filename}: Fast Downward's translator failed: {e!r}") from None
+        self._tr = tr
+        # our atoms by Fast Downward's spelling (it lower-cases names)
+        ours: dict[Atom, Atom] = {}
+        for f in problem.fluents:
+            key = tuple(x.lower() for x in f)
+            if key in ours:
+                raise TaskError(f"{problem.filename}: fluents {ours[key]} and {f} differ only in case")
+            ours[key] = f
+        self.fact: dict[Atom, tuple[int, int]] = {}  # fluent true  <=> var == val
+        self.neg_fact: dict[Atom, tuple[int, int]] = {}  # fluent false <=> var == val (binary variables)
+        var_names = self.sas.variables.value_names
+        for var, names in enumerate(var_names):
+            if self.sas.variables.axiom_layers[var] != -1:
+                continue
+            for val, name in enumerate(names):
+                parsed = _value_atom(name)
+                if parsed is None or parsed[1] not in ours:
+                    continue
+                truth, a = parsed[0], ours[parsed[1]]
+                (self.fact if truth else self.neg_fact)[a] = (var, val)
+        # operators by action: Fast Downward names them "(stack b1 b2)", lower case
+        by_text: dict[str, int] = {}
+        for i, a in enumerate(problem.actions):
+            key = op_key(" ".join([a.name, *a.args]))
+            if key in by_text:
+                other = problem.actions[by_text[key]]
+                raise TaskError(f"{problem.filename}: actions {other} and {a} differ only in case")
+            by_text[key] = i
+        self.action_of_text = by_text
+        self.ops_of: dict[int, list[int]] = {}
+        for k, op in enumerate(self.sas.operators):
+            ai = by_text.get(op_key(op.name))
+            if ai is None:
+                raise TaskError(f"{problem.filename}: Fast Downward's operator {op.name} is no grounded action")
+            self.ops_of.setdefault(ai, []).append(k)
+        changed = {f for a in problem.actions for f in a.add | a.delete}
+        #: fluents some action changes that the translation has no variable for (dropped as
+        #: irrelevant to the goal, or proven constant): a context on them needs keep_unimportant
+        self.unrepresented = frozenset(f for f in changed if f not in self.fact and f not in self.neg_fact)
+
+    # -- learned constraints
+    def context_condition(self, state: frozenset[Atom] | PartialState) -> list[tuple[int, int, bool]] | None:
+        """A learned constraint's context as (var, val, equal) literals over the translation's
+        variables; None when no reachable state matches it."""
+        p = self.problem
+        if isinstance(state, PartialState):
+            true, false = state.true, state.false
+        else:
+            true = frozenset(state)
+            false = frozenset(f for f in p.fluents if f not in state)
+        out: list[tuple[int, int, bool]] = []
+        for a in true:
+            if a in self.fact:
+                out.append((*self.fact[a], True))
+            elif a in self.neg_fact:
+                out.append((*self.neg_fact[a], False))
+            elif a not in p.init and a not in p.static_true:
+                return None  # never true
+        for a in false:
+            if a in self.neg_fact:
+                out.append((*self.neg_fact[a], True))
+            elif a in self.fact:
+                out.append((*self.fact[a], False))
+            elif a in p.init or a in p.static_true:
+                return None  # always true
+        eq: dict[int, int] = {}
+        neq: dict[int, set[int]] = {}
+        for var, val, is_eq in out:
+            if is_eq:
+                if eq.setdefault(var, val) != val:
+                    return None  # two values of one variable
+            else:
+                neq.setdefault(var, set()).add(val)
+        for var, vals in neq.items():
+            if var in eq:
+                if eq[var] in vals:
+                    return None
+                continue  # implied by the value the variable has
+            rest = [v for v in range(self.sas.variables.ranges[var]) if v not in vals]
+            if not rest:
+                return None
+            if len(rest) == 1:
+                eq[var] = rest[0]
+        cond = [(var, val, True) for var, val in eq.items()]
+        cond += [(var, val, False) for var, vals in neq.items() if var not in eq for val in vals]
+        return sorted(cond)
+
+    def needs_unimportant(self, state: frozenset[Atom] | PartialState) -> bool:
+        """Whether a context names a fluent this translation dropped as irrelevant to the goal."""
+        if not self.unrepresented or self.keep_unimportant:
+            return False
+        if isinstance(state, PartialState):
+            return bool((state.true | state.false) & self.unrepresented)
+        return True  # a full state names every fluent
+
+    def task_text(self, forbidden: Sequence[tuple[frozenset[Atom] | PartialState, int]] = ()) -> str:
+        """The SAS+ task text with every learned constraint "not action in context" compiled in:
+        a context becomes a derived variable (set by one axiom), which the action's operators
+        require to be false; an empty context removes the action."""
+        st = self.sas
+        if not forbidden:
+            if not hasattr(self, "_base_text"):
+                self._base_text = sas_text(st)
+            return self._base_text
+        sas_tasks = self._tr.sas_tasks
+        ranges = list(st.variables.ranges)
+        layers = list(st.variables.axiom_layers)
+        names = [list(v) for v in st.variables.value_names]
+        init = list(st.init.values)
+        axioms = list(st.axioms)
+        removed: set[int] = set()
+        extra: dict[int, list[tuple[int, int]]] = {}
+        neg_vars: dict[tuple[int, int], int] = {}
+        base_layer = max([x for x in layers if x >= 0], default=-1) + 1
+
+        def new_var(name: str, layer: int) -> int:
+            ranges.append(2)
+            layers.append(layer)
+            names.append([f"Atom {name}()", f"NegatedAtom {name}()"])
+            init.append(1)  # derived variables start at their default: false
+            return len(ranges) - 1
+
+        seen: dict[tuple, int] = {}
+        for state, ai in forbidden:
+            ops = self.ops_of.get(ai)
+            if not ops:
+                continue  # the translator found the action unreachable
+            cond = self.context_condition(state)
+            if cond is None:
+                continue
+            if not cond:
+                removed.update(ops)
+                continue
+            key = tuple(cond)
+            ctx = seen.get(key)
+            if ctx is None:
+                body = []
+                uses_neg = False
+                for var, val, eq in cond:
+                    if eq:
+                        body.append((var, val))
+                        continue
+                    nv = neg_vars.get((var, val))
+                    if nv is None:  # "var != val": true when var has any other value
+                        nv = neg_vars[(var, val)] = new_var(f"tmkit-not-{var}-{val}", base_layer)
+                        for other in range(ranges[var]):
+                            if other != val:
+                                axioms.append(sas_tasks.SASAxiom([(var, other)], (nv, 0)))
+                    body.append((nv, 0))
+                    uses_neg = True
+                ctx = seen[key] = new_var(f"tmkit-learned-{len(seen)}", base_layer + 1 if uses_neg else base_layer)
+                axioms.append(sas_tasks.SASAxiom(body, (ctx, 0)))
+            for k in ops:
+                extra.setdefault(k, []).append((ctx, 1))
+        operators = []
+        for k, op in enumerate(st.operators):
+            if k in removed:
+                continue
+            if k in extra:
+                op = sas_tasks.SASOperator(op.name, list(op.prevail) + sorted(set(extra[k])), op.pre_post, op.cost)
+            operators.append(op)
+        task = sas_tasks.SASTask(
+            sas_tasks.SASVariables(ranges, layers, names),
+            st.mutexes,
+            sas_tasks.SASInit(init),
+            st.goal,
+            operators,
+            axioms,
+            st.metric,
+        )
+        return sas_text(task)
+
+
+def sas_text(task) -> str:
+    """A translated task (Fast Downward's ``SASTask``) in its file format, byte for byte what
+    ``SASTask.output`` writes, built without one ``print`` call per line."""
+    out = ["begin_version", "3", "end_version", "begin_metric", str(int(task.metric)), "end_metric"]
+    v = task.variables
+    out.append(str(len(v.ranges)))
+    for var, (rang, layer, values) in enumerate(zip(v.ranges, v.axiom_layers, v.value_names, strict=True)):
+        out += ["begin_variable", f"var{var}", str(layer), str(rang), *values, "end_variable"]
+    out.append(str(len(task.mutexes)))
+    for m in task.mutexes:
+        out += ["begin_mutex_group", str(len(m.facts)), *(f"{a} {b}" for a, b in m.facts), "end_mutex_group"]
+    out += ["begin_state", *map(str, task.init.values), "end_state"]
+    out += ["begin_goal", str(len(task.goal.pairs)), *(f"{a} {b}" for a, b in task.goal.pairs), "end_goal"]
+    out.append(str(len(task.operators)))
+    for op in task.operators:
+        out += ["begin_operator", op.name[1:-1], str(len(op.prevail)), *(f"{a} {b}" for a, b in op.prevail)]
+        out.append(str(len(op.pre_post)))
+        for var, pre, post, cond in op.pre_post:
+            out.append(" ".join([str(len(cond)), *(f"{a} {b}" for a, b in cond), f"{var} {pre} {post}"]))
+        out += [str(op.cost), "end_operator"]
+    out.append(str(len(task.axioms)))
+    for ax in task.axioms:
+        var, val = ax.effect
+        out += ["begin_rule", str(len(ax.condition)), *(f"{a} {b}" for a, b in ax.condition)]
+        out += [f"{var} {1 - val} {val}", "end_rule"]
+    return "\n".join(out) + "\n"

@@ -1,16 +1,21 @@
-"""Task-layer benchmark: seeded random 4-operator blocks-world problems, ours vs Fast Downward.
+"""Task-layer benchmark: seeded random problems of several families, our task layer vs
+Fast Downward (``lama-first``) on the same PDDL files, in the same run.
 
-For each size (number of blocks) a few problems with random start and goal towers
-are planned by our task layer and by Fast Downward (``up-fast-downward``, alias
-``lama-first``) on the same PDDL files, in the same run.  Fast Downward runs as a
-subprocess (its own driver): we report its wall time and the planner time it prints.
+Families (``FAMILIES``): random blocks-world problems on the bundled ``blocks`` domain
+with ``full`` goal states, the goal towers' ``on`` facts only, a ``partial`` goal (a
+random half of the goal state's ``on``/``ontable`` facts) and one ``tower`` of every
+block; ``tm-blocks`` (the bundled domain of blocks on named locations, random towers on
+random locations); ``centers`` (the ``examples/tmkit_port`` domain: objects placed on the
+centres of surfaces or on each other).  Sizes are numbers of blocks.
 
-``planner``: ``"default"`` is what the task-motion loop uses without
-``optimal`` (:func:`tmkit_planner.fd.make_task_planner`: Fast Downward on the
-grounded problem with the learned constraints compiled in), ``"optimal"`` the
-incremental SMT planner (shortest sequential plans).  Our time includes parsing
-and grounding.  ``goal``: ``"full"`` (every ``on``/``ontable`` fact of the goal
-towers: a complete goal state) or ``"on"`` (the ``on`` facts only).
+For each problem both planners run one after the other, the order alternating:
+ours in this process (parsing, grounding, :func:`tmkit_planner.fd.make_task_planner`
+and its first plan, every plan checked against the grounded problem; the one-time
+imports are timed apart as ``first_call_s``), Fast Downward
+as a process of its own (its driver: translator and search).  Each row reports the
+worst problem of its size (the largest time ratio ours / Fast Downward), never a
+median, and the worst length difference (ours - Fast Downward; <= 0 is no longer).
+The seeds are fixed: the same problems every run.
 """
 
 from __future__ import annotations
@@ -18,17 +23,21 @@ from __future__ import annotations
 import itertools
 import os
 import random
-import re
-import statistics
 import subprocess
 import sys
 import tempfile
 import time
 from importlib import resources
+from pathlib import Path
 
-from ..fd import make_task_planner
+from ..fd import driver_path, make_task_planner
 from ..task.parsing import load_domain_file
 from ..task.problems import parse_problem
+
+#: problem families, in the order they are reported
+FAMILIES = ("full", "on", "partial", "tower", "tm-blocks", "centers")
+#: the goals of random blocks-world problems (:func:`random_problem`)
+BLOCKS_GOALS = ("full", "on", "partial", "tower")
 
 
 def _towers(rng: random.Random, blocks: list[str]) -> list[list[str]]:
@@ -55,16 +64,31 @@ def _facts(towers: list[list[str]], with_hand: bool) -> list[str]:
 
 
 def random_problem(n: int, seed: int, goal: str = "on") -> str:
-    """A random problem; ``goal``: ``"on"`` (the goal towers' ``on`` facts) or
-    ``"full"`` (their ``on``, ``ontable`` and ``clear`` facts: a complete state)."""
-    if goal not in ("on", "full"):
-        raise ValueError(f"goal must be 'on' or 'full', got {goal!r}")
+    """A random problem of the bundled ``blocks`` domain with ``n`` blocks in random towers.
+
+    ``goal``: ``"on"`` (random goal towers' ``on`` facts), ``"full"`` (their ``on``,
+    ``ontable`` and ``clear`` facts and ``handempty``: a complete state), ``"partial"``
+    (a random half of their ``on`` and ``ontable`` facts) or ``"tower"`` (one tower of
+    every block, in random order, as a complete state)."""
+    if goal not in BLOCKS_GOALS:
+        raise ValueError(f"goal must be one of {', '.join(BLOCKS_GOALS)}, got {goal!r}")
     rng = random.Random(seed * 1000 + n)
     blocks = [f"b{i}" for i in range(n)]
     init = _facts(_towers(rng, blocks), True)
-    facts = _facts(_towers(rng, blocks), False)
-    goal = [f for f in facts if f.startswith("(on ")] if goal == "on" else [*facts, "(handempty)"]
-    goal_facts = goal
+    if goal == "tower":
+        order = blocks[:]
+        rng.shuffle(order)
+        goal_towers = [order]
+    else:
+        goal_towers = _towers(rng, blocks)
+    facts = _facts(goal_towers, False)
+    if goal == "on":
+        goal_facts = [f for f in facts if f.startswith("(on ")]
+    elif goal == "partial":
+        cand = [f for f in facts if not f.startswith("(clear ")]
+        goal_facts = sorted(rng.sample(cand, max(1, len(cand) // 2)))
+    else:
+        goal_facts = [*facts, "(handempty)"]
     if not goal_facts:
         goal_facts = ["(on b1 b0)"]
     return (
@@ -73,52 +97,134 @@ def random_problem(n: int, seed: int, goal: str = "on") -> str:
     )
 
 
-def _fast_downward(domain: str, problem: str, timeout: float) -> tuple[float, float | None, int | None]:
-    """(wall s, planner s or None, plan length or None)."""
-    import importlib.util
+def tm_blocks_problem(n: int, seed: int) -> str:
+    """A random problem of the bundled ``tm-blocks`` domain: ``n`` blocks in random towers
+    on ``n // 2 + 3`` locations; the goal: random towers, each on a given location."""
+    rng = random.Random(seed * 1000 + n + 7)
+    blocks = [f"b{i}" for i in range(n)]
+    locs = [f"l{i}" for i in range(n // 2 + 3)]
 
-    # the driver script shipped inside the wheel (importing the package itself
-    # would need unified_planning, which we do not use)
-    spec = importlib.util.find_spec("up_fast_downward")
-    if spec is None or not spec.submodule_search_locations:
-        raise RuntimeError("up-fast-downward is not installed")
-    fd = os.path.join(next(iter(spec.submodule_search_locations)), "downward", "fast-downward.py")
+    def place(towers: list[list[str]]) -> list[str]:
+        where = rng.sample(locs, len(towers))
+        out = []
+        for t, loc in zip(towers, where, strict=True):
+            out.append(f"(ontable {t[0]} {loc})")
+            out += [f"(on {a} {b})" for b, a in itertools.pairwise(t)]
+        return out, where
+
+    def towers() -> list[list[str]]:
+        while True:  # no more towers than locations
+            t = _towers(rng, blocks)
+            if len(t) <= len(locs):
+                return t
+
+    start = towers()
+    init, used = place(start)
+    init += [f"(clear {t[-1]})" for t in start] + [f"(clear {x})" for x in locs if x not in used] + ["(handempty)"]
+    goal, _ = place(towers())
+    return (
+        f"(define (problem tmb-{n}-{seed}) (:domain tm-blocks)\n"
+        f" (:objects {' '.join(blocks)} - block {' '.join(locs)} - location)\n"
+        f" (:init {' '.join(init)})\n (:goal (and {' '.join(goal)})))\n"
+    )
+
+
+def centers_problem(n: int, seed: int) -> str:
+    """A random problem of the ``centers`` example domain: ``n`` objects in random towers,
+    each tower on the centre of a surface, as many free surfaces as objects; the goal:
+    random towers (``on`` facts between objects)."""
+    rng = random.Random(seed * 1000 + n + 13)
+    blocks = [f"o{i}" for i in range(n)]
+    start = _towers(rng, blocks)
+    surfaces = [f"s{i}" for i in range(len(start) + n)]
+    init = ["(handempty)"] + [f"(moveable {b})" for b in blocks] + [f"(surface {s})" for s in surfaces]
+    for t, s in zip(start, surfaces, strict=False):
+        init.append(f"(on {t[0]} {s})")
+        init += [f"(on {a} {b})" for b, a in itertools.pairwise(t)]
+        init.append(f"(clear {t[-1]})")
+    init += [f"(centre-free {s})" for s in surfaces[len(start) :]]
+    goal = [f"(on {a} {b})" for t in _towers(rng, blocks) for b, a in itertools.pairwise(t)]
+    if not goal:
+        goal = [f"(on {blocks[1]} {blocks[0]})"]
+    return (
+        f"(define (problem centers-{n}-{seed}) (:domain centers)\n"
+        f" (:objects {' '.join(blocks + surfaces)} - thing)\n"
+        f" (:init {' '.join(init)})\n (:goal (and {' '.join(goal)})))\n"
+    )
+
+
+def _examples_dir() -> Path | None:
+    """The source tree's ``examples/`` (the bench runs from a checkout), or None."""
+    for parent in Path(__file__).resolve().parents:
+        if (parent / "examples" / "tmkit_port" / "centers.pddl").is_file():
+            return parent / "examples"
+    return None
+
+
+def family_domain(family: str) -> str:
+    """Path of the PDDL domain of a family."""
+    if family in BLOCKS_GOALS:
+        return str(resources.files("tmkit_planner") / "domains" / "blocks.pddl")
+    if family == "tm-blocks":
+        return str(resources.files("tmkit_planner") / "domains" / "tm-blocks.pddl")
+    if family == "centers":
+        ex = _examples_dir()
+        if ex is None:
+            raise ValueError("the centers family needs the source tree's examples/tmkit_port/centers.pddl")
+        return str(ex / "tmkit_port" / "centers.pddl")
+    raise ValueError(f"unknown family {family!r} (families: {', '.join(FAMILIES)})")
+
+
+def family_problem(family: str, n: int, seed: int) -> str:
+    """The problem text of a family, size and seed."""
+    if family in BLOCKS_GOALS:
+        return random_problem(n, seed, family)
+    if family == "tm-blocks":
+        return tm_blocks_problem(n, seed)
+    if family == "centers":
+        return centers_problem(n, seed)
+    raise ValueError(f"unknown family {family!r} (families: {', '.join(FAMILIES)})")
+
+
+def _fast_downward(domain: str, problem: str, timeout: float) -> tuple[float, int | None]:
+    """Fast Downward's driver (``lama-first``) as a process: (wall s, plan length or None)."""
     with tempfile.TemporaryDirectory() as d:
         plan = os.path.join(d, "plan")
         t0 = time.perf_counter()
         try:
-            r = subprocess.run(
-                [sys.executable, fd, "--plan-file", plan, "--alias", "lama-first", domain, problem],
+            subprocess.run(
+                [sys.executable, driver_path(), "--plan-file", plan, "--alias", "lama-first", domain, problem],
                 capture_output=True,
                 text=True,
                 timeout=timeout,
                 cwd=d,
             )
         except subprocess.TimeoutExpired:
-            return timeout, None, None
+            return timeout, None
         wall = time.perf_counter() - t0
-        m = re.search(r"Planner time: ([0-9.]+)s", r.stdout)
-        length = None
-        if os.path.exists(plan):
-            with open(plan) as f:
-                length = sum(1 for line in f if line.startswith("("))
-        return wall, (float(m.group(1)) if m else None), length
+        if not os.path.exists(plan):
+            return wall, None
+        with open(plan) as f:
+            return wall, sum(1 for line in f if line.startswith("("))
 
 
-def _ours(dom, problem_text: str, timeout: float, planner: str = "default") -> tuple[float, int | None]:
+def _ours(dom, problem_text: str, timeout: float, planner: str = "default") -> tuple[float, int | None, str]:
+    """Our task layer in this process: (s, plan length or None, route)."""
     t0 = time.perf_counter()
     prob = parse_problem(dom, problem_text)
-    tp = make_task_planner(prob, optimal=(planner == "optimal"), max_horizon=200)
+    tp = make_task_planner(prob, optimal=True if planner == "optimal" else None, max_horizon=200)
     try:
         plan = tp.next_plan(deadline=time.monotonic() + timeout)
     except TimeoutError:
-        return timeout, None
+        return timeout, None, getattr(tp, "route", "smt")
+    t = time.perf_counter() - t0
     if plan is not None:  # the plan must be valid: every action applicable, goal reached
         state = prob.init
         for a in plan.actions:
             state = prob.apply(state, a)
-        assert prob.holds(prob.goal, state)
-    return time.perf_counter() - t0, (len(plan.actions) if plan else None)
+        if not prob.holds(prob.goal, state):
+            raise AssertionError(f"the task layer's plan does not reach the goal of {problem_text[:60]!r}")
+    return t, (len(plan.actions) if plan else None), getattr(tp, "route", "smt")
 
 
 def parse_sizes(text: str) -> tuple[int, ...]:
@@ -143,63 +249,104 @@ def parse_sizes(text: str) -> tuple[int, ...]:
     return tuple(out)
 
 
+def parse_families(text: str) -> tuple[str, ...]:
+    """``"all"`` or a comma-separated list of :data:`FAMILIES`."""
+    if str(text).strip() in ("", "all"):
+        return FAMILIES
+    out = tuple(dict.fromkeys(x.strip() for x in str(text).split(",") if x.strip()))
+    bad = [x for x in out if x not in FAMILIES]
+    if bad or not out:
+        raise ValueError(f"unknown families {', '.join(bad) or text!r}: choose from {', '.join(FAMILIES)} or all")
+    return out
+
+
 def run(
-    sizes=tuple(range(4, 21)),
-    problems_per_size: int = 3,
+    sizes=tuple(range(4, 31)),
+    problems_per_size: int = 2,
     timeout: float = 60.0,
     seed: int = 0,
     planner: str = "default",
-    goal: str = "full",
+    goal: str | None = None,
+    families: tuple[str, ...] | None = None,
 ) -> dict:
+    """The benchmark; ``goal`` (a blocks-world goal kind) is the one-family form of ``families``."""
     if planner not in ("default", "optimal"):
         raise ValueError(f"planner must be 'default' or 'optimal', got {planner!r}")
-    domain_path = str(resources.files("tmkit_planner") / "domains" / "blocks.pddl")
-    dom = load_domain_file(domain_path)
-    rows = []
+    if families is None:
+        families = (goal,) if goal is not None else FAMILIES
+    for f in families:
+        family_domain(f)  # fails early on an unknown or missing family
+    load0 = os.getloadavg()
+    result: dict = {"planner": planner, "families": list(families), "sizes": list(sizes)}
+    # once per process: imports (Fast Downward's translator, the PDDL parser's grammar);
+    # timed apart, the rows are the steady state of a long-lived planner
+    t0 = time.perf_counter()
+    _ours(load_domain_file(family_domain(families[0])), family_problem(families[0], 3, 999), timeout, planner)
+    result["first_call_s"] = round(time.perf_counter() - t0, 3)
+    worst: dict | None = None
+    worst_len: dict | None = None
+    started = time.perf_counter()
     with tempfile.TemporaryDirectory() as d:
-        for n in sizes:
-            ours_t, fd_t, fd_pt, ours_len, fd_len, solved = [], [], [], [], [], 0
-            ours_len_all: list[int | None] = []
-            fd_len_all: list[int | None] = []
-            for k in range(problems_per_size):
-                text = random_problem(n, seed + k, goal)
-                path = os.path.join(d, f"p{n}_{k}.pddl")
-                with open(path, "w") as f:
-                    f.write(text)
-                t, length = _ours(dom, text, timeout, planner)
-                ours_t.append(t)
-                if length is not None:
-                    solved += 1
-                w, pt, fl = _fast_downward(domain_path, path, timeout)
-                ours_len_all.append(length)
-                fd_len_all.append(fl)
-                fd_t.append(w)
-                if pt is not None:
-                    fd_pt.append(pt)
-                if length is not None and fl is not None:  # lengths compared where both solved
-                    ours_len.append(length)
-                    fd_len.append(fl)
-            rows.append(
-                {
+        turn = 0
+        for family in families:
+            domain_path = family_domain(family)
+            dom = load_domain_file(domain_path)
+            rows = []
+            for n in sizes:
+                cases = []
+                for k in range(problems_per_size):
+                    text = family_problem(family, n, seed + k)
+                    path = os.path.join(d, f"{family}_{n}_{k}.pddl")
+                    with open(path, "w") as f:
+                        f.write(text)
+                    turn += 1
+                    if turn % 2:
+                        ours = _ours(dom, text, timeout, planner)
+                        theirs = _fast_downward(domain_path, path, timeout)
+                    else:
+                        theirs = _fast_downward(domain_path, path, timeout)
+                        ours = _ours(dom, text, timeout, planner)
+                    cases.append({"seed": seed + k, "ours": ours, "fd": theirs})
+                w = max(cases, key=lambda c: c["ours"][0] / max(c["fd"][0], 1e-9))
+                both = [c for c in cases if c["ours"][1] is not None and c["fd"][1] is not None]
+                diffs = [c["ours"][1] - c["fd"][1] for c in both]
+                row = {
                     "blocks": n,
-                    "problems": problems_per_size,
-                    "ours_solved": solved,
-                    "ours_median_s": round(statistics.median(ours_t), 4),
-                    "fd_median_wall_s": round(statistics.median(fd_t), 4),
-                    "fd_median_planner_s": round(statistics.median(fd_pt), 4) if fd_pt else None,
-                    "ours_mean_length": round(statistics.mean(ours_len), 2) if ours_len else None,
-                    "fd_mean_length": round(statistics.mean(fd_len), 2) if fd_len else None,
-                    "ours_lengths": ours_len_all,
-                    "fd_lengths": fd_len_all,
-                    "ratio_vs_fast_downward": round(statistics.median(ours_t) / statistics.median(fd_t), 3),
+                    "tmkit_s": round(w["ours"][0], 3),
+                    "fd_s": round(w["fd"][0], 3),
+                    "ratio": round(w["ours"][0] / max(w["fd"][0], 1e-9), 2),
+                    "tmkit_len": "/".join(str(c["ours"][1]) for c in cases),
+                    "fd_len": "/".join(str(c["fd"][1]) for c in cases),
+                    "len_diff": max(diffs) if diffs else None,
+                    "solved": f"{sum(c['ours'][1] is not None for c in cases)}/{len(cases)}",
+                    "route": "/".join(sorted({c["ours"][2] for c in cases})),
+                    "worst_seed": w["seed"],
                 }
-            )
-    return {
-        "planner": planner,
-        "goal": goal,
-        "rows": rows,
-        "ratio_vs_fast_downward": round(statistics.median(r["ratio_vs_fast_downward"] for r in rows), 3),
-        "max_ratio_vs_fast_downward": max(r["ratio_vs_fast_downward"] for r in rows),
-        "note": "ratio = our median time (a timeout counts as the time limit) / Fast Downward's median wall "
-        "time (lama-first, subprocess); mean lengths over the problems both solved",
-    }
+                rows.append(row)
+                if worst is None or row["ratio"] > worst["ratio"]:
+                    worst = {"family": family, **row}
+                if diffs and (worst_len is None or max(diffs) > worst_len["len_diff"]):
+                    worst_len = {"family": family, **row}
+            result[family] = rows
+    load1 = os.getloadavg()
+    assert worst is not None
+    result["worst_ratio"] = worst["ratio"]
+    result["worst_case"] = (
+        f"{worst['family']}, {worst['blocks']} blocks, seed {worst['worst_seed']}: "
+        f"tmkit {worst['tmkit_s']} s, Fast Downward {worst['fd_s']} s, ratio {worst['ratio']}"
+    )
+    result["worst_len_diff"] = worst_len["len_diff"] if worst_len else None
+    result["worst_len_case"] = (
+        f"{worst_len['family']}, {worst_len['blocks']} blocks: tmkit {worst_len['tmkit_len']}, "
+        f"Fast Downward {worst_len['fd_len']}"
+        if worst_len
+        else None
+    )
+    result["load_average"] = f"{load0[0]:.1f} at the start, {load1[0]:.1f} at the end ({os.cpu_count()} cpus)"
+    result["wall_s"] = round(time.perf_counter() - started, 1)
+    result["note"] = (
+        "per size the worst problem: ratio = tmkit time / Fast Downward wall time on the same problem "
+        "(tmkit in this process: parse, ground, plan; Fast Downward lama-first as a process: translate, search); "
+        "len_diff = the largest tmkit length - Fast Downward length (<= 0: never longer)"
+    )
+    return result

@@ -22,6 +22,7 @@ from .model import (
     _atom,
     _atom_text,
     _atoms_in,
+    _no_gc,
     _object_list,
     _positive_atoms,
     _single_type,
@@ -38,16 +39,71 @@ class _Grounder:
     derived: Mapping[str, tuple[tuple[str, ...], Formula]]  # name -> (parameter names, body)
     filename: str
 
-    def formula(self, f: Formula, binding: Mapping[str, str], where: str, expanding: tuple[str, ...] = ()) -> Formula:
-        def term(t) -> Constant:
-            if isinstance(t, Variable):
-                if t.name not in binding:
-                    raise TaskError(f"{where}: unbound variable ?{t.name}")
-                return Constant(binding[t.name])
-            if isinstance(t, Constant):
-                return Constant(t.name)
-            raise TaskError(f"{where}: unsupported term {t!r} (function terms are not supported)")
+    def __post_init__(self) -> None:
+        # ground terms and atoms are built once each: the pddl library's constructors
+        # validate every name, which dominated the grounding time
+        self._constants: dict[str, Constant] = {}
+        self._predicates: dict[Atom, Predicate] = {}
+        self._negations: dict[Atom, Not] = {}
 
+    def _arg(self, t, binding: Mapping[str, str], where: str) -> str:
+        if isinstance(t, Variable):
+            name = t.name
+            if name not in binding:
+                raise TaskError(f"{where}: unbound variable ?{name}")
+            return binding[name]
+        if isinstance(t, Constant):
+            return str(t.name)
+        raise TaskError(f"{where}: unsupported term {t!r} (function terms are not supported)")
+
+    def constant(self, name: str) -> Constant:
+        c = self._constants.get(name)
+        if c is None:
+            c = self._constants[name] = Constant(name)
+        return c
+
+    def predicate(self, atom: Atom) -> Predicate:
+        p = self._predicates.get(atom)
+        if p is None:
+            p = self._predicates[atom] = Predicate(atom[0], *[self.constant(o) for o in atom[1:]])
+        return p
+
+    def negation(self, atom: Atom) -> Not:
+        n = self._negations.get(atom)
+        if n is None:
+            n = self._negations[atom] = Not(self.predicate(atom))
+        return n
+
+    def conjunction(
+        self, template: list[tuple], binding: Mapping[str, str], static: frozenset[Atom], fluent_preds: set[str]
+    ) -> Formula | bool:
+        """A :func:`_literal_template` precondition under ``binding``, static atoms and
+        equalities evaluated: what ``_simplify(formula(...))`` gives, without building the
+        ground formula first."""
+        parts: list[Formula] = []
+        for neg, kind, name, args in template:
+            vals = tuple(binding[x] if v else x for v, x in args)
+            if kind == "=":
+                if (vals[0] == vals[1]) == neg:
+                    return False
+                continue
+            atom = (name, *vals)
+            if name in fluent_preds:
+                parts.append(self.negation(atom) if neg else self.predicate(atom))
+            elif (atom in static) == neg:
+                return False
+        if not parts:
+            return True
+        out = And(*parts)  # one literal, or the same conjunction the general path builds
+        if isinstance(out, And) and not out.operands:
+            return True
+        return out
+
+    def atom(self, f: Predicate, binding: Mapping[str, str], where: str) -> Atom:
+        """The ground atom of (non-derived) ``f`` under ``binding``."""
+        return (str(f.name), *[self._arg(t, binding, where) for t in f.terms])
+
+    def formula(self, f: Formula, binding: Mapping[str, str], where: str, expanding: tuple[str, ...] = ()) -> Formula:
         if isinstance(f, Predicate):
             name = str(f.name)
             if name in self.derived:
@@ -58,11 +114,13 @@ class _Grounder:
                     raise TaskError(
                         f"{where}: derived predicate '{name}' takes {len(params)} arguments, got {len(f.terms)}"
                     )
-                inner = {p: str(term(t).name) for p, t in zip(params, f.terms, strict=True)}
+                inner = {p: self._arg(t, binding, where) for p, t in zip(params, f.terms, strict=True)}
                 return self.formula(body, inner, where, (*expanding, name))
-            return Predicate(f.name, *[term(t) for t in f.terms])
+            return self.predicate(self.atom(f, binding, where))
         if isinstance(f, EqualTo):
-            return EqualTo(term(f.left), term(f.right))
+            return EqualTo(
+                self.constant(self._arg(f.left, binding, where)), self.constant(self._arg(f.right, binding, where))
+            )
         if isinstance(f, Not):
             return Not(self.formula(f.argument, binding, where, expanding))
         if isinstance(f, And):
@@ -108,9 +166,14 @@ class _Grounder:
                         f"{where}: effect on derived predicate '{x.name}' "
                         "(derived predicates cannot be changed by actions)"
                     )
-                add.add(_atom(self.formula(x, b, where)))
+                add.add(self.atom(x, b, where))
             elif isinstance(x, Not) and isinstance(x.argument, Predicate):
-                delete.add(_atom(self.formula(x.argument, b, where)))
+                if str(x.argument.name) in self.derived:
+                    raise TaskError(
+                        f"{where}: effect on derived predicate '{x.argument.name}' "
+                        "(derived predicates cannot be changed by actions)"
+                    )
+                delete.add(self.atom(x.argument, b, where))
             elif isinstance(x, When):
                 raise TaskError(f"{where}: conditional effect (when ...) is not supported: {x}")
             else:
@@ -121,6 +184,65 @@ class _Grounder:
 
         walk(f, binding)
         return add, delete - add
+
+
+_ArgSpec = tuple[tuple[bool, str], ...]  # (is a variable, name) per argument
+
+
+def _args_template(terms, params: set[str]) -> _ArgSpec | None:
+    out = []
+    for t in terms:
+        if isinstance(t, Variable):
+            if t.name not in params:
+                return None
+            out.append((True, str(t.name)))
+        elif isinstance(t, Constant):
+            out.append((False, str(t.name)))
+        else:
+            return None
+    return tuple(out)
+
+
+def _literal_template(f: Formula, params: set[str], derived: Mapping) -> list[tuple] | None:
+    """A precondition that is one literal or a flat conjunction of literals (over the
+    action's parameters, no derived predicates), as (negated, kind, name, args) entries;
+    None for anything else (the general path grounds those)."""
+    parts = f.operands if isinstance(f, And) else (f,)
+    out = []
+    for x in parts:
+        neg = isinstance(x, Not)
+        y = x.argument if neg else x
+        if isinstance(y, Predicate) and str(y.name) not in derived:
+            args = _args_template(y.terms, params)
+            kind, name = "p", str(y.name)
+        elif isinstance(y, EqualTo):
+            args = _args_template((y.left, y.right), params)
+            kind, name = "=", "="
+        else:
+            return None
+        if args is None:
+            return None
+        out.append((neg, kind, name, args))
+    return out
+
+
+def _effect_template(f: Formula | None, params: set[str], derived: Mapping) -> tuple[list, list] | None:
+    """A conjunction of effect literals as (add, delete) lists of (predicate, args); None
+    for anything else (forall, when, derived predicates: the general path)."""
+    if f is None:
+        return [], []
+    parts = f.operands if isinstance(f, And) else (f,)
+    add, delete = [], []
+    for x in parts:
+        neg = isinstance(x, Not)
+        y = x.argument if neg else x
+        if not isinstance(y, Predicate) or str(y.name) in derived:
+            return None
+        args = _args_template(y.terms, params)
+        if args is None:
+            return None
+        (delete if neg else add).append((str(y.name), args))
+    return add, delete
 
 
 def _effect_predicates(f: Formula | None, out: set[str]) -> set[str]:
@@ -249,13 +371,22 @@ def _ground_actions(
         params = [(p.name, _single_type(p.type_tags, f"{where} parameter ?{p.name}", filename)) for p in act.parameters]
         domains = [gr.objs_of(t) for _, t in params]
         pre_schema = act.precondition if act.precondition is not None else And()
+        names = {name for name, _ in params}
+        fast_pre = _literal_template(pre_schema, names, gr.derived)
+        fast_eff = _effect_template(act.effect, names, gr.derived)
         for combo in itertools.product(*domains):
             binding = {name: o for (name, _), o in zip(params, combo, strict=True)}
-            pre = gr.formula(pre_schema, binding, where)
-            simple = _simplify(pre, static, fluent_preds)
+            if fast_pre is not None:
+                simple = gr.conjunction(fast_pre, binding, static, fluent_preds)
+            else:
+                simple = _simplify(gr.formula(pre_schema, binding, where), static, fluent_preds)
             if simple is False:
                 continue
-            add, delete = gr.effect(act.effect, binding, where)
+            if fast_eff is not None:
+                add = {(p, *[binding[x] if v else x for v, x in args]) for p, args in fast_eff[0]}
+                delete = {(p, *[binding[x] if v else x for v, x in args]) for p, args in fast_eff[1]} - add
+            else:
+                add, delete = gr.effect(act.effect, binding, where)
             grounded.append(
                 GroundAction(
                     name=str(act.name),
@@ -272,22 +403,21 @@ def _relaxed_reachable(
     grounded: list[GroundAction], init: frozenset[Atom], static: frozenset[Atom]
 ) -> list[GroundAction]:
     """Relaxed reachability: the actions whose positive preconditions can become true."""
-    reached = set(init)
+    reached = set(init) | static
     live: list[GroundAction] = []
-    pending = grounded
+    pending = [(frozenset(_positive_atoms(a.pre) or ()), a) for a in grounded]
     changed = True
     while changed:
         changed = False
         rest = []
-        for a in pending:
-            need = _positive_atoms(a.pre) or set()
-            if need <= reached | static:
-                live.append(a)
+        for need, a in pending:
+            if need <= reached:
+                live.append(a)  # in the order they become reachable
                 if not a.add <= reached:
                     reached |= a.add
                     changed = True
             else:
-                rest.append(a)
+                rest.append((need, a))
         pending = rest
     return live
 
@@ -335,7 +465,8 @@ def ground(
     for act in domain.actions:
         fluent_preds |= _effect_predicates(act.effect, set())
     static = frozenset(a for a in init if a[0] not in fluent_preds)
-    live = _relaxed_reachable(_ground_actions(domain, gr, static, fluent_preds, filename), init, static)
+    with _no_gc():
+        live = _relaxed_reachable(_ground_actions(domain, gr, static, fluent_preds, filename), init, static)
     fluents = sorted(
         {a for a in init if a[0] in fluent_preds}
         | {x for a in live for x in a.add | a.delete}
@@ -351,4 +482,5 @@ def ground(
         actions=live,
         static_true=static,
         filename=filename,
+        domain=domain,
     )

@@ -2,8 +2,10 @@
 
 from __future__ import annotations
 
-from collections.abc import Iterable, Mapping
-from dataclasses import dataclass
+import contextlib
+import gc
+from collections.abc import Iterable, Iterator, Mapping
+from dataclasses import dataclass, field
 
 from pddl.core import Domain
 from pddl.logic.base import And, Formula, Imply, Not, Or
@@ -14,6 +16,19 @@ Atom = tuple[str, ...]  # ("on", "block_a", "block_b")
 
 class TaskError(ValueError):
     """Bad PDDL or an unsupported construct; the message names the file and the construct."""
+
+
+@contextlib.contextmanager
+def _no_gc() -> Iterator[None]:
+    """Cyclic garbage collection paused: grounding and translating build many small
+    objects that live on, and collections over them took up to half the time."""
+    was = gc.isenabled()
+    gc.disable()
+    try:
+        yield
+    finally:
+        if was:
+            gc.enable()
 
 
 def _atom_text(a: Atom) -> str:
@@ -51,6 +66,8 @@ class TaskProblem:
     actions: list[GroundAction]
     static_true: frozenset[Atom]
     filename: str = "<problem>"
+    #: the lifted domain the problem was grounded from (Fast Downward's translator reads it)
+    domain: Domain | None = field(default=None, repr=False, compare=False)
 
     def holds(self, formula: Formula, state: frozenset[Atom]) -> bool:
         return _eval(formula, state | self.static_true)

@@ -6,6 +6,7 @@ from __future__ import annotations
 import itertools
 import os
 import re
+import threading
 from collections.abc import Callable, Mapping
 from importlib import resources
 
@@ -13,7 +14,7 @@ from pddl.core import Domain, Problem
 from pddl.logic.base import And
 from pddl.logic.effects import Forall as ForallEffect
 from pddl.logic.effects import When
-from pddl.parser.domain import DomainParser
+from pddl.parser.domain import DomainParser, DomainTransformer
 from pddl.parser.problem import ProblemParser
 from pddl.requirements import Requirements
 
@@ -300,8 +301,24 @@ def _parse_problem_text(domain: Domain, text: str, filename: str, objects: Mappi
     return _parse_problem_text_plain(domain, text, filename)
 
 
+_parsers = threading.local()
+
+
+def _problem_parser() -> ProblemParser:
+    """This thread's problem parser (building its grammar takes longer than parsing a
+    problem), its transformer's state reset for the next problem."""
+    parser = getattr(_parsers, "problem", None)
+    if parser is None:
+        parser = _parsers.problem = ProblemParser()
+    tr = getattr(parser, "_transformer", None)
+    if tr is not None and hasattr(tr, "_objects_by_name"):
+        tr._objects_by_name = {}
+        tr._domain_transformer = DomainTransformer()
+    return parser
+
+
 def _parse_problem_text_plain(domain: Domain, text: str, filename: str) -> Problem:
-    parser = ProblemParser()
+    parser = _problem_parser()
     # pddl 0.5.1 checks goal connectives against the requirements of an empty
     # inner domain transformer; give it the domain's requirements (extended).
     # Goals may use not/or/= whatever the domain declares (TMKit's goal files do, e.g.
