@@ -158,6 +158,7 @@ def bench_task(
         seed=seed,
         planner="optimal" if optimal else "default",
         families=family_list,
+        progress=lambda line: click.echo(f"# {line}", err=True),
     )
     emit("task", result, as_json)
 

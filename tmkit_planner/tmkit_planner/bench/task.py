@@ -30,7 +30,7 @@ import time
 from importlib import resources
 from pathlib import Path
 
-from ..fd import driver_path, make_task_planner
+from ..fd import _run_driver, driver_path, make_task_planner
 from ..task.parsing import load_domain_file
 from ..task.problems import parse_problem
 
@@ -191,13 +191,11 @@ def _fast_downward(domain: str, problem: str, timeout: float) -> tuple[float, in
     with tempfile.TemporaryDirectory() as d:
         plan = os.path.join(d, "plan")
         t0 = time.perf_counter()
-        try:
-            subprocess.run(
+        try:  # in a process group of its own: on a timeout its search process goes too
+            _run_driver(
                 [sys.executable, driver_path(), "--plan-file", plan, "--alias", "lama-first", domain, problem],
-                capture_output=True,
-                text=True,
-                timeout=timeout,
-                cwd=d,
+                d,
+                timeout,
             )
         except subprocess.TimeoutExpired:
             return timeout, None
@@ -268,8 +266,10 @@ def run(
     planner: str = "default",
     goal: str | None = None,
     families: tuple[str, ...] | None = None,
+    progress=None,
 ) -> dict:
-    """The benchmark; ``goal`` (a blocks-world goal kind) is the one-family form of ``families``."""
+    """The benchmark; ``goal`` (a blocks-world goal kind) is the one-family form of ``families``;
+    ``progress``: called with a line of text after each size."""
     if planner not in ("default", "optimal"):
         raise ValueError(f"planner must be 'default' or 'optimal', got {planner!r}")
     if families is None:
@@ -323,6 +323,11 @@ def run(
                     "worst_seed": w["seed"],
                 }
                 rows.append(row)
+                if progress is not None:
+                    progress(
+                        f"{family} {n}: tmkit {row['tmkit_s']} s, Fast Downward {row['fd_s']} s, "
+                        f"ratio {row['ratio']}, lengths {row['tmkit_len']} vs {row['fd_len']}"
+                    )
                 if worst is None or row["ratio"] > worst["ratio"]:
                     worst = {"family": family, **row}
                 if diffs and (worst_len is None or max(diffs) > worst_len["len_diff"]):
