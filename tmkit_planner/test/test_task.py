@@ -321,3 +321,44 @@ def test_grounding_templates_match_the_general_path():
                 assert add == gr.effect(act.effect, b, "x")[0]
                 seen += 1
         assert seen > 20
+
+
+def test_compiled_preconditions_match_the_general_path():
+    """Preconditions with or/not/imply (the centers example's place) are compiled per
+    schema; under every binding they give what the general path gives."""
+    import itertools
+
+    from tmkit_planner.bench import task as bench_task
+    from tmkit_planner.task import grounding
+
+    dom = task.load_domain_file(bench_task.family_domain("centers"))
+    objs = {x: "thing" for x in ("t1", "t2", "a", "b")}
+    static = frozenset({("surface", "t1"), ("surface", "t2"), ("moveable", "a"), ("moveable", "b")})
+    fluent_preds = set()
+    for act in dom.actions:
+        fluent_preds |= grounding._effect_predicates(act.effect, set())
+    gr = grounding._Grounder(lambda t: sorted(objs), {}, "x")
+    compiled_seen = 0
+    for act in dom.actions:
+        names = {str(p.name) for p in act.parameters}
+        compiled = grounding._compile_formula(act.precondition, names, {})
+        assert compiled is not None
+        if grounding._literal_template(act.precondition, names, {}) is None:
+            compiled_seen += 1
+        params = [str(p.name) for p in act.parameters]
+        for combo in itertools.product(sorted(objs), repeat=len(params)):
+            b = dict(zip(params, combo, strict=True))
+            slow = grounding._simplify(gr.formula(act.precondition, b, "x"), static, fluent_preds)
+            assert compiled(gr, b, static, fluent_preds) == slow
+    assert compiled_seen == 1  # place: (or (and ...) (and (not ...) ...))
+    # an implication, compiled the same way
+    f = task._parse_problem_text(
+        dom,
+        "(define (problem p) (:domain centers) (:objects a b - thing) (:init)"
+        " (:goal (imply (surface a) (and (clear b) (not (holding a))))))",
+        "x",
+    ).goal
+    c = grounding._compile_formula(f, set(), {})
+    assert c is not None
+    for st in (frozenset(), frozenset({("surface", "a")})):
+        assert c(gr, {}, st, fluent_preds) == grounding._simplify(gr.formula(f, {}, "x"), st, fluent_preds)

@@ -226,6 +226,81 @@ def _literal_template(f: Formula, params: set[str], derived: Mapping) -> list[tu
     return out
 
 
+_Compiled = Callable[["_Grounder", Mapping[str, str], frozenset, set], "Formula | bool"]
+
+
+def _compile_formula(f: Formula, params: set[str], derived: Mapping) -> _Compiled | None:
+    """A precondition of literals under and/or/not/imply (over the action's parameters, no
+    derived predicates or quantifiers) as a function of the binding that returns what
+    ``_simplify(formula(...))`` returns, without building the ground formula first; None
+    for anything else."""
+    neg = isinstance(f, Not)
+    y = f.argument if neg else f
+    if isinstance(y, (Predicate, EqualTo)):
+        tpl = _literal_template(f, params, derived)
+        if tpl is None:
+            return None
+        (n, kind, name, args) = tpl[0]
+
+        def lit(gr, b, static, fluent_preds):
+            vals = tuple(b[x] if v else x for v, x in args)
+            if kind == "=":
+                return (vals[0] == vals[1]) != n
+            atom = (name, *vals)
+            if name in fluent_preds:
+                return gr.negation(atom) if n else gr.predicate(atom)
+            return (atom in static) != n
+
+        return lit
+    if neg:
+        inner = _compile_formula(y, params, derived)
+        if inner is None:
+            return None
+
+        def negation(gr, b, static, fluent_preds):
+            x = inner(gr, b, static, fluent_preds)
+            return (not x) if isinstance(x, bool) else Not(x)
+
+        return negation
+    if isinstance(f, (And, Or)):
+        subs = [_compile_formula(x, params, derived) for x in f.operands]
+        if any(c is None for c in subs):
+            return None
+        is_and = isinstance(f, And)
+        op = And if is_and else Or
+
+        def junction(gr, b, static, fluent_preds):
+            parts = []
+            for c in subs:
+                x = c(gr, b, static, fluent_preds)  # type: ignore[misc]
+                if x is (not is_and):
+                    return not is_and  # a false conjunct, a true disjunct
+                if x is not is_and:
+                    parts.append(x)
+            if not parts:
+                return is_and
+            return parts[0] if len(parts) == 1 else op(*parts)
+
+        return junction
+    if isinstance(f, Imply):
+        a, c2 = (_compile_formula(x, params, derived) for x in f.operands)
+        if a is None or c2 is None:
+            return None
+
+        def imply(gr, b, static, fluent_preds):
+            x, z = a(gr, b, static, fluent_preds), c2(gr, b, static, fluent_preds)
+            if x is False or z is True:
+                return True
+            if x is True:
+                return z
+            if z is False:
+                return Not(x)
+            return Imply(x, z)
+
+        return imply
+    return None
+
+
 def _effect_template(f: Formula | None, params: set[str], derived: Mapping) -> tuple[list, list] | None:
     """A conjunction of effect literals as (add, delete) lists of (predicate, args); None
     for anything else (forall, when, derived predicates: the general path)."""
@@ -373,11 +448,14 @@ def _ground_actions(
         pre_schema = act.precondition if act.precondition is not None else And()
         names = {name for name, _ in params}
         fast_pre = _literal_template(pre_schema, names, gr.derived)
+        compiled = _compile_formula(pre_schema, names, gr.derived) if fast_pre is None else None
         fast_eff = _effect_template(act.effect, names, gr.derived)
         for combo in itertools.product(*domains):
             binding = {name: o for (name, _), o in zip(params, combo, strict=True)}
             if fast_pre is not None:
                 simple = gr.conjunction(fast_pre, binding, static, fluent_preds)
+            elif compiled is not None:
+                simple = compiled(gr, binding, static, fluent_preds)
             else:
                 simple = _simplify(gr.formula(pre_schema, binding, where), static, fluent_preds)
             if simple is False:
