@@ -429,8 +429,10 @@ def _run_driver(
     the search process included."""
     with contextlib.ExitStack() as stack:
         inp = stack.enter_context(open(stdin)) if stdin is not None else subprocess.DEVNULL
+        # a process group of its own in the caller's session: killable as a group, and
+        # scheduled with the caller (the kernel's autogroups share the CPU by session)
         proc = subprocess.Popen(
-            cmd, cwd=cwd, stdin=inp, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True
+            cmd, cwd=cwd, stdin=inp, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, process_group=0
         )
     if started is not None:
         started(proc.pid)

@@ -15,6 +15,9 @@ imports are timed apart as ``first_call_s``), Fast Downward
 as a process of its own (its driver: translator and search).  Each row reports the
 worst problem of its size (the largest time ratio ours / Fast Downward), never a
 median, and the worst length difference (ours - Fast Downward; <= 0 is no longer).
+``cpu_ratio`` compares CPU time (ours: this process and the search processes it ran; Fast
+Downward: its driver and the processes it ran): on a shared, loaded machine the wall
+times of both swing by several times, their CPU times much less.
 The seeds are fixed: the same problems every run.
 """
 
@@ -23,6 +26,7 @@ from __future__ import annotations
 import itertools
 import os
 import random
+import resource
 import subprocess
 import sys
 import tempfile
@@ -186,10 +190,17 @@ def family_problem(family: str, n: int, seed: int) -> str:
     raise ValueError(f"unknown family {family!r} (families: {', '.join(FAMILIES)})")
 
 
-def _fast_downward(domain: str, problem: str, timeout: float) -> tuple[float, int | None]:
-    """Fast Downward's driver (``lama-first``) as a process: (wall s, plan length or None)."""
+def _children_cpu() -> float:
+    r = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return r.ru_utime + r.ru_stime
+
+
+def _fast_downward(domain: str, problem: str, timeout: float) -> tuple[float, int | None, float]:
+    """Fast Downward's driver (``lama-first``) as a process: (wall s, plan length or None,
+    CPU s of the driver and the processes it ran)."""
     with tempfile.TemporaryDirectory() as d:
         plan = os.path.join(d, "plan")
+        c0 = _children_cpu()
         t0 = time.perf_counter()
         try:  # in a process group of its own: on a timeout its search process goes too
             _run_driver(
@@ -198,31 +209,35 @@ def _fast_downward(domain: str, problem: str, timeout: float) -> tuple[float, in
                 timeout,
             )
         except subprocess.TimeoutExpired:
-            return timeout, None
+            return timeout, None, _children_cpu() - c0
         wall = time.perf_counter() - t0
+        cpu = _children_cpu() - c0
         if not os.path.exists(plan):
-            return wall, None
+            return wall, None, cpu
         with open(plan) as f:
-            return wall, sum(1 for line in f if line.startswith("("))
+            return wall, sum(1 for line in f if line.startswith("(")), cpu
 
 
-def _ours(dom, problem_text: str, timeout: float, planner: str = "default") -> tuple[float, int | None, str]:
-    """Our task layer in this process: (s, plan length or None, route)."""
+def _ours(dom, problem_text: str, timeout: float, planner: str = "default") -> tuple[float, int | None, str, float]:
+    """Our task layer in this process: (s, plan length or None, route, CPU s of this
+    process and of the search processes it ran)."""
+    c0 = time.process_time() + _children_cpu()
     t0 = time.perf_counter()
     prob = parse_problem(dom, problem_text)
     tp = make_task_planner(prob, optimal=True if planner == "optimal" else None, max_horizon=200)
     try:
         plan = tp.next_plan(deadline=time.monotonic() + timeout)
     except TimeoutError:
-        return timeout, None, getattr(tp, "route", "smt")
+        return timeout, None, getattr(tp, "route", "smt"), time.process_time() + _children_cpu() - c0
     t = time.perf_counter() - t0
+    cpu = time.process_time() + _children_cpu() - c0
     if plan is not None:  # the plan must be valid: every action applicable, goal reached
         state = prob.init
         for a in plan.actions:
             state = prob.apply(state, a)
         if not prob.holds(prob.goal, state):
             raise AssertionError(f"the task layer's plan does not reach the goal of {problem_text[:60]!r}")
-    return t, (len(plan.actions) if plan else None), getattr(tp, "route", "smt")
+    return t, (len(plan.actions) if plan else None), getattr(tp, "route", "smt"), cpu
 
 
 def parse_sizes(text: str) -> tuple[int, ...]:
@@ -315,6 +330,7 @@ def run(
                     "tmkit_s": round(w["ours"][0], 3),
                     "fd_s": round(w["fd"][0], 3),
                     "ratio": round(w["ours"][0] / max(w["fd"][0], 1e-9), 2),
+                    "cpu_ratio": round(max(c["ours"][3] / max(c["fd"][2], 1e-9) for c in cases), 2),
                     "tmkit_len": "/".join(str(c["ours"][1]) for c in cases),
                     "fd_len": "/".join(str(c["fd"][1]) for c in cases),
                     "len_diff": max(diffs) if diffs else None,
@@ -340,6 +356,7 @@ def run(
         f"{worst['family']}, {worst['blocks']} blocks, seed {worst['worst_seed']}: "
         f"tmkit {worst['tmkit_s']} s, Fast Downward {worst['fd_s']} s, ratio {worst['ratio']}"
     )
+    result["worst_cpu_ratio"] = max(r["cpu_ratio"] for f in families for r in result[f])
     result["worst_len_diff"] = worst_len["len_diff"] if worst_len else None
     result["worst_len_case"] = (
         f"{worst_len['family']}, {worst_len['blocks']} blocks: tmkit {worst_len['tmkit_len']}, "
@@ -352,6 +369,8 @@ def run(
     result["note"] = (
         "per size the worst problem: ratio = tmkit time / Fast Downward wall time on the same problem "
         "(tmkit in this process: parse, ground, plan; Fast Downward lama-first as a process: translate, search); "
+        "cpu_ratio = the largest CPU-time ratio (tmkit: this process and its search processes; Fast Downward: "
+        "its driver and the processes it ran), which a loaded machine distorts less; "
         "len_diff = the largest tmkit length - Fast Downward length (<= 0: never longer)"
     )
     return result

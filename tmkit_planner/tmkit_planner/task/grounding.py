@@ -229,6 +229,64 @@ def _literal_template(f: Formula, params: set[str], derived: Mapping) -> list[tu
 _Compiled = Callable[["_Grounder", Mapping[str, str], frozenset, set], "Formula | bool"]
 
 
+def _compile_literal(f: Formula, params: set[str], derived: Mapping) -> _Compiled | None:
+    tpl = _literal_template(f, params, derived)
+    if tpl is None:
+        return None
+    (n, kind, name, args) = tpl[0]
+
+    def lit(gr, b, static, fluent_preds):
+        vals = tuple(b[x] if v else x for v, x in args)
+        if kind == "=":
+            return (vals[0] == vals[1]) != n
+        atom = (name, *vals)
+        if name in fluent_preds:
+            return gr.negation(atom) if n else gr.predicate(atom)
+        return (atom in static) != n
+
+    return lit
+
+
+def _compile_junction(f: And | Or, params: set[str], derived: Mapping) -> _Compiled | None:
+    subs = [_compile_formula(x, params, derived) for x in f.operands]
+    if any(c is None for c in subs):
+        return None
+    is_and = isinstance(f, And)
+    op = And if is_and else Or
+
+    def junction(gr, b, static, fluent_preds):
+        parts = []
+        for c in subs:
+            x = c(gr, b, static, fluent_preds)  # type: ignore[misc]
+            if x is (not is_and):
+                return not is_and  # a false conjunct, a true disjunct
+            if x is not is_and:
+                parts.append(x)
+        if not parts:
+            return is_and
+        return parts[0] if len(parts) == 1 else op(*parts)
+
+    return junction
+
+
+def _compile_imply(f: Imply, params: set[str], derived: Mapping) -> _Compiled | None:
+    a, c2 = (_compile_formula(x, params, derived) for x in f.operands)
+    if a is None or c2 is None:
+        return None
+
+    def imply(gr, b, static, fluent_preds):
+        x, z = a(gr, b, static, fluent_preds), c2(gr, b, static, fluent_preds)
+        if x is False or z is True:
+            return True
+        if x is True:
+            return z
+        if z is False:
+            return Not(x)
+        return Imply(x, z)
+
+    return imply
+
+
 def _compile_formula(f: Formula, params: set[str], derived: Mapping) -> _Compiled | None:
     """A precondition of literals under and/or/not/imply (over the action's parameters, no
     derived predicates or quantifiers) as a function of the binding that returns what
@@ -237,21 +295,7 @@ def _compile_formula(f: Formula, params: set[str], derived: Mapping) -> _Compile
     neg = isinstance(f, Not)
     y = f.argument if neg else f
     if isinstance(y, (Predicate, EqualTo)):
-        tpl = _literal_template(f, params, derived)
-        if tpl is None:
-            return None
-        (n, kind, name, args) = tpl[0]
-
-        def lit(gr, b, static, fluent_preds):
-            vals = tuple(b[x] if v else x for v, x in args)
-            if kind == "=":
-                return (vals[0] == vals[1]) != n
-            atom = (name, *vals)
-            if name in fluent_preds:
-                return gr.negation(atom) if n else gr.predicate(atom)
-            return (atom in static) != n
-
-        return lit
+        return _compile_literal(f, params, derived)
     if neg:
         inner = _compile_formula(y, params, derived)
         if inner is None:
@@ -263,41 +307,9 @@ def _compile_formula(f: Formula, params: set[str], derived: Mapping) -> _Compile
 
         return negation
     if isinstance(f, (And, Or)):
-        subs = [_compile_formula(x, params, derived) for x in f.operands]
-        if any(c is None for c in subs):
-            return None
-        is_and = isinstance(f, And)
-        op = And if is_and else Or
-
-        def junction(gr, b, static, fluent_preds):
-            parts = []
-            for c in subs:
-                x = c(gr, b, static, fluent_preds)  # type: ignore[misc]
-                if x is (not is_and):
-                    return not is_and  # a false conjunct, a true disjunct
-                if x is not is_and:
-                    parts.append(x)
-            if not parts:
-                return is_and
-            return parts[0] if len(parts) == 1 else op(*parts)
-
-        return junction
+        return _compile_junction(f, params, derived)
     if isinstance(f, Imply):
-        a, c2 = (_compile_formula(x, params, derived) for x in f.operands)
-        if a is None or c2 is None:
-            return None
-
-        def imply(gr, b, static, fluent_preds):
-            x, z = a(gr, b, static, fluent_preds), c2(gr, b, static, fluent_preds)
-            if x is False or z is True:
-                return True
-            if x is True:
-                return z
-            if z is False:
-                return Not(x)
-            return Imply(x, z)
-
-        return imply
+        return _compile_imply(f, params, derived)
     return None
 
 
