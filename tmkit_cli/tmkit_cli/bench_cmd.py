@@ -170,7 +170,7 @@ def bench_task(
 @click.option(
     "--optimal/--fast",
     default=None,
-    help="Task planner: SMT (shortest plans) or Fast Downward; default: by problem size.",
+    help="Task planner: SMT (shortest plans) or Fast Downward; default: Fast Downward.",
 )
 def bench_tamp(as_json: bool, seeds: int, timeout: float, optimal: bool | None) -> None:
     """Sussman, towers of 4-6 blocks, and towers of 8 and 10 on panda_tower_room."""

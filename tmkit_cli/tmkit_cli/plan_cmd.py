@@ -115,7 +115,7 @@ def plan_task_only(
 @click.option(
     "--optimal/--fast",
     default=None,
-    help="Task planner: SMT, shortest plans (--optimal) or Fast Downward (--fast); default: by problem size.",
+    help="Task planner: SMT, shortest plans (--optimal) or Fast Downward (--fast); default: Fast Downward.",
 )
 @click.option(
     "-o", "--output", type=click.Path(dir_okay=False, allow_dash=True), help="Plan file to write (default stdout)."
