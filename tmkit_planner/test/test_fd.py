@@ -426,3 +426,25 @@ def test_bench_families_are_seeded_and_solvable():
                 bench_task.parse_families(bad)
     assert bench_task.parse_families("all") == bench_task.FAMILIES
     assert bench_task.parse_families("tower,full") == ("tower", "full")
+
+
+def test_default_planner_replans_shortest_after_a_learned_constraint():
+    """make_task_planner's default: the first plan from Fast Downward, the plans after a
+    learned constraint shortest (the SMT planner, on a problem this small); --fast
+    (optimal=False) keeps Fast Downward's."""
+    prob = _tm_sussman(n_locations=3)
+    default = fd.make_task_planner(prob)
+    fast = fd.make_task_planner(prob, optimal=False)
+    assert default.replan_shortest and not fast.replan_shortest
+    first = default.next_plan()
+    assert first.actions == fast.next_plan().actions  # the same first plan
+    ctx, act = first.states[5], first.actions[5]
+    smt = task.SmtPlanner(prob)
+    smt.forbid(ctx, act)
+    shortest = len(smt.next_plan().actions)
+    for planner in (default, fast):
+        planner.forbid(ctx, act)
+        plan = planner.next_plan()
+        assert _valid(prob, plan) and _respects(plan, [(ctx, act)])
+    assert len(default.best.actions) == shortest and default.proven_shortest
+    assert len(fast.best.actions) >= shortest

@@ -42,6 +42,7 @@ from .task.smt import PartialState, SmtPlanner, TaskPlan
 __all__ = [
     "DEFAULT_ALIAS",
     "LAMA_FIRST",
+    "SMT_REPLAN_STEPS",
     "FastDownwardError",
     "FastDownwardPlanner",
     "FdStats",
@@ -100,6 +101,13 @@ LAMA_IMPROVE = (
 SEARCH_CONFIGS = {"lama-first": LAMA_FIRST}
 
 
+#: With ``replan_shortest``, plans after a learned constraint are made shortest by the SMT
+#: planner when (plan length x ground actions) is at most this: measured, the SMT planner
+#: needs about 1 s for a 20-step plan over 144 ground actions (8 blocks); it deepens from
+#: the shortest horizon, so its cost follows the length of the plan it finds.
+SMT_REPLAN_STEPS = 6000
+
+
 def search_binary() -> str:
     """Path of Fast Downward's search binary inside the up-fast-downward wheel."""
     path = os.path.join(os.path.dirname(driver_path()), "builds", "release", "bin", "downward")
@@ -155,12 +163,16 @@ class FastDownwardPlanner:
         max_horizon: int = defaults.MAX_HORIZON,
         alias: str = DEFAULT_ALIAS,
         route: str | None = None,
+        replan_shortest: bool = False,
     ):
         if route is not None and route not in self.ROUTES:
             raise ValueError(f"route must be one of {', '.join(self.ROUTES)}, got {route!r}")
         self.problem = problem
         self.max_horizon = max_horizon
         self.alias = alias
+        #: once constraints are learned, plans come from :meth:`shortest` where the SMT
+        #: planner is cheap (see :data:`SMT_REPLAN_STEPS`)
+        self.replan_shortest = replan_shortest
         self.stats = FdStats()
         self._forbidden: list[tuple[frozenset[Atom] | PartialState, int]] = []
         self._index = {a: i for i, a in enumerate(problem.actions)}
@@ -269,7 +281,17 @@ class FastDownwardPlanner:
         plan = self._plan(plans[-1], action_of)
         self.best = plan
         self.proven_shortest = False
-        return plan
+        if (
+            self.replan_shortest
+            and self._forbidden
+            and len(plan.actions) * len(self.problem.actions) <= SMT_REPLAN_STEPS
+        ):
+            # a learned constraint sends lama-first on detours; a shortest plan around it
+            # costs the SMT planner little on a problem this small
+            shorter = self.shortest(deadline if deadline is not None else time.monotonic() + 60.0)
+            if shorter is not None:
+                return shorter
+        return self.best
 
     def improve(self, deadline: float) -> TaskPlan | None:
         """A plan shorter than the last one returned, respecting every learned constraint,
@@ -467,7 +489,10 @@ def make_task_planner(
     own.  Shorter plans come from its :meth:`~FastDownwardPlanner.improve`
     (Fast Downward's anytime search) and
     :meth:`~FastDownwardPlanner.shortest` (the SMT planner, bounded by the
-    current length: a proof when it finds nothing shorter).  The choice
+    current length: a proof when it finds nothing shorter).  With ``optimal=None``
+    the plans after a learned constraint are made shortest that way when the
+    problem is small (:data:`SMT_REPLAN_STEPS`): lama-first goes around a forbidden
+    state on detours, the SMT planner finds another shortest plan.  The choice
     depends on ``optimal`` and on what is installed only, never on timing:
     the same problem always gets the same planner.  Without Fast Downward, the
     SMT planner.
@@ -475,6 +500,6 @@ def make_task_planner(
     if optimal:
         return SmtPlanner(problem, max_horizon=max_horizon)
     try:
-        return FastDownwardPlanner(problem, max_horizon=max_horizon, alias=alias)
+        return FastDownwardPlanner(problem, max_horizon=max_horizon, alias=alias, replan_shortest=optimal is None)
     except FastDownwardError:
         return SmtPlanner(problem, max_horizon=max_horizon)
