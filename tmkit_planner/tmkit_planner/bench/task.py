@@ -322,15 +322,16 @@ def run(
                         theirs = _fast_downward(domain_path, path, timeout)
                         ours = _ours(dom, text, timeout, planner)
                     cases.append({"seed": seed + k, "ours": ours, "fd": theirs})
-                w = max(cases, key=lambda c: c["ours"][0] / max(c["fd"][0], 1e-9))
                 both = [c for c in cases if c["ours"][1] is not None and c["fd"][1] is not None]
                 diffs = [c["ours"][1] - c["fd"][1] for c in both]
+                w = max(cases, key=lambda c: c["ours"][0] / max(c["fd"][0], 1e-9))
                 row = {
                     "blocks": n,
                     "tmkit_s": round(w["ours"][0], 3),
                     "fd_s": round(w["fd"][0], 3),
                     "ratio": round(w["ours"][0] / max(w["fd"][0], 1e-9), 2),
-                    "cpu_ratio": round(max(c["ours"][3] / max(c["fd"][2], 1e-9) for c in cases), 2),
+                    # where both finished (a killed search's CPU time is not counted)
+                    "cpu_ratio": max((round(c["ours"][3] / max(c["fd"][2], 1e-9), 2) for c in both), default=None),
                     "tmkit_len": "/".join(str(c["ours"][1]) for c in cases),
                     "fd_len": "/".join(str(c["fd"][1]) for c in cases),
                     "len_diff": max(diffs) if diffs else None,
@@ -356,7 +357,9 @@ def run(
         f"{worst['family']}, {worst['blocks']} blocks, seed {worst['worst_seed']}: "
         f"tmkit {worst['tmkit_s']} s, Fast Downward {worst['fd_s']} s, ratio {worst['ratio']}"
     )
-    result["worst_cpu_ratio"] = max(r["cpu_ratio"] for f in families for r in result[f])
+    result["worst_cpu_ratio"] = max(
+        (r["cpu_ratio"] for f in families for r in result[f] if r["cpu_ratio"] is not None), default=None
+    )
     result["worst_len_diff"] = worst_len["len_diff"] if worst_len else None
     result["worst_len_case"] = (
         f"{worst_len['family']}, {worst_len['blocks']} blocks: tmkit {worst_len['tmkit_len']}, "
