@@ -15,7 +15,7 @@ from pddl.core import Domain, Problem
 from pddl.logic.base import And
 from pddl.logic.effects import Forall as ForallEffect
 from pddl.logic.effects import When
-from pddl.parser.domain import DomainParser
+from pddl.parser.domain import DomainParser, DomainTransformer
 from pddl.parser.problem import ProblemParser
 from pddl.requirements import Requirements
 
@@ -429,7 +429,13 @@ def _parser(kind: str) -> Any:
 
 def _parse_problem_text_plain(domain: Domain, text: str, filename: str) -> Problem:
     with _PARSERS_LOCK:
-        return _parse_problem_text_locked(domain, text, filename, _parser("problem"))
+        parser = _parser("problem")
+        # the transformer keeps the last problem's objects: reset them for this one
+        tr = getattr(parser, "_transformer", None)
+        if tr is not None and hasattr(tr, "_objects_by_name"):
+            tr._objects_by_name = {}
+            tr._domain_transformer = DomainTransformer()
+        return _parse_problem_text_locked(domain, text, filename, parser)
 
 
 def _parse_problem_text_locked(domain: Domain, text: str, filename: str, parser: Any) -> Problem:
