@@ -498,8 +498,9 @@ def _solve(
             True,
             "success",
             f"found a plan with {s.actions} actions, {s.motion_plans} motions and {s.waypoints} waypoints "
-            f"in {stats.total_time:.2f} s "
-            f"({stats.candidates} task plans tried, {stats.constraints} constraints learned)",
+            # deterministic: the same bytes on any load, so no wall time in the text (it is in the stats)
+            + ("" if opts.deterministic else f"in {stats.total_time:.2f} s ")
+            + f"({stats.candidates} task plans tried, {stats.constraints} constraints learned)",
             plan=plan,
             trajectories=trajectories,
             task_plan=texts,
