@@ -182,4 +182,6 @@ def test_a_cancel_mid_motion_holds_the_arm_and_the_world_says_where_it_stopped(r
     world = [w for w in ros.worlds if w.version == r.result.world_version][-1]
     stopped = np.array(world.robot.position[: len(ARM)])
     assert np.abs(stopped - here).max() < 2e-3  # the world is where the arm stopped
-    assert np.abs(stopped - start).max() > 0.03  # which is not where it started
+    assert (
+        np.abs(stopped - start).max() > 0.01
+    )  # which is not where it started (the hold is at the last state the executor measured)

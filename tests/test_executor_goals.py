@@ -64,7 +64,8 @@ def test_plan_with_a_collision_is_refused_before_anything_moves(ros, executor):
     r = res.result
     assert not r.success and r.ops_executed == 0
     assert "op 2" in r.message and "collision table <-> block_c" in r.message
-    assert not r.report.ok and r.report.op_index == 2 and r.report.violations == ["collision table <-> block_c"]
+    assert not r.report.ok and r.report.op_index == 2 and len(r.report.violations) == 1
+    assert "collision table <-> block_c (depth " in r.report.violations[0]  # certified: pair, where, depth
     ros.wait_more_joint_states(2)  # the executor idles again: whatever it published for the goal has arrived
     assert ros.rec.actions == [] and ros.rec.reparents == []
     # only idle states (the start configuration) were published

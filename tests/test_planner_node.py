@@ -122,7 +122,8 @@ def test_planning_action_gives_feedback(planner):
 
     res = _action(SUSSMAN)
     assert res["success"] and res["goal_status"] == GoalStatus.STATUS_SUCCEEDED
-    assert res["feedback"] >= 3 and "task" in res["phases"] and res["max_horizon"] == 6
+    # the default task planner (Fast Downward) reports no horizons; the phases come all the same
+    assert res["feedback"] >= 3 and "task" in res["phases"] and "motion" in res["phases"]
     assert "a STACK block_a block_b" in res["plan_file"]
 
 

@@ -48,6 +48,8 @@ def test_infeasible_and_usage_errors(tmp_path):
         " (:init (ontable a) (ontable b) (clear a) (clear b) (handempty)) (:goal (and (on a b) (on b a))))"
     )
     r = run("plan", "--domain", "blocks", "--problem", str(p), "--max-horizon", "6")
+    assert r.returncode == 1 and "infeasible" in r.stderr and "proven" in r.stderr
+    r = run("plan", "--domain", "blocks", "--problem", str(p), "--max-horizon", "6", "--optimal")
     assert r.returncode == 1 and "infeasible" in r.stderr and "6" in r.stderr
     r = run("plan", "--problem", str(p))
     assert r.returncode == 2 and "--domain and --problem" in r.stderr

@@ -338,6 +338,7 @@ def _fd_translate_as_a_process(domain_path: str, problem_text: str, tmp_path) ->
     return out.read_text()
 
 
+@pytest.mark.system  # runs Fast Downward's translator as a process
 @pytest.mark.parametrize(
     "family,n,seed", [("full", 9, 0), ("partial", 14, 1), ("tower", 6, 2), ("tm-blocks", 7, 0), ("centers", 5, 1)]
 )
@@ -360,6 +361,7 @@ def test_translation_is_fast_downwards_own(family, n, seed, tmp_path):
     assert fdtask.sas_text(ours.sas) == buf.getvalue()
 
 
+@pytest.mark.system  # runs Fast Downward's driver as a process
 @pytest.mark.parametrize("family,n,seed", [("full", 16, 0), ("tower", 12, 0), ("tm-blocks", 10, 1)])
 def test_plans_are_never_longer_than_fast_downwards(family, n, seed, tmp_path):
     """Fast Downward's driver on the original files finds the plan our search finds before

@@ -492,6 +492,7 @@ class Viewer:
         self.duration = 0.0
         self.step = 0.01
         self._clients: dict[int, _ClientView] = {}
+        self._closing = 0  # viewers gone whose state is being dropped
         self._clients_lock = threading.Lock()
         self._left = threading.Event()  # a viewer left since the last memory release
         self.server.on_client_connect(self._on_connect)
@@ -512,7 +513,7 @@ class Viewer:
     @property
     def n_clients(self) -> int:
         with self._clients_lock:
-            return len(self._clients)
+            return len(self._clients) + self._closing
 
     def attach_timeline(self, player, step: float) -> None:
         """Give every viewer timeline controls over ``player``'s timeline (see the class docstring)."""
@@ -608,7 +609,12 @@ class Viewer:
             if int(client.client_id) in self._clients:
                 self._clients[int(client.client_id)] = cv
                 return
-        cv.close()  # disconnected meanwhile
+            self._closing += 1
+        try:
+            cv.close()  # disconnected meanwhile
+        finally:
+            with self._clients_lock:
+                self._closing -= 1
 
     def _refuse(self, client) -> None:
         """Tell one viewer too many that the view is full, and close its connection."""
@@ -626,8 +632,13 @@ class Viewer:
     def _on_disconnect(self, client) -> None:
         with self._clients_lock:
             cv = self._clients.pop(int(client.client_id), None)
-        if cv is not None:
-            cv.close()
+            self._closing += 1  # a viewer counts until its state is dropped
+        try:
+            if cv is not None:
+                cv.close()
+        finally:
+            with self._clients_lock:
+                self._closing -= 1
         self._left.set()
 
     def _views(self) -> list[_ClientView]:

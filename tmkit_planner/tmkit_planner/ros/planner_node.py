@@ -405,7 +405,7 @@ class PlannerNode(Node):
             timeout=float(r.timeout),
             seed=int(r.seed),
             world=self._start_world(r, r.scene),
-            deterministic=bool(r.deterministic),
+            deterministic=bool(getattr(r, "deterministic", False)),  # PlanTaskMotion goals: the node's setting
         )
 
     def _on_plan_task(self, request: PlanTask.Request, response: PlanTask.Response) -> PlanTask.Response:

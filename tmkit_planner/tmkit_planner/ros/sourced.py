@@ -14,9 +14,11 @@ condition), in arrival order.
 
 :class:`Senders` maps a GID to the node that owns it (``get_publishers_info_by_topic``
 gives node name, namespace and endpoint GID).  The graph may learn of a new
-publisher a moment after its first message arrives: an unknown GID is looked up
-again for up to :data:`RESOLVE_WAIT` seconds (on the reader's thread, never the
-executor's) before it counts as an unknown sender.
+publisher a moment after its first message arrives (discovery fills the graph after
+the data path, later on a loaded machine): an unknown GID is looked up for
+:data:`RESOLVE_WAIT` seconds, then its latest message is held and looked up again at
+least every 0.5 s for up to :data:`PENDING_MAX` seconds (on the reader's thread, never
+the executor's) before it is delivered as from an unknown sender.
 
 What this tells is the node *name* a publisher announced: it keeps out other
 processes, mistakes and casual forgery; a peer that announces the executor's own
@@ -42,8 +44,17 @@ from rclpy.type_support import check_is_valid_msg_type
 
 __all__ = ["RESOLVE_WAIT", "Sender", "Senders", "SourcedReader", "expected_node", "gid_hex"]
 
-#: Longest wait (s) for the graph to name a publisher whose message came first.
-RESOLVE_WAIT = 3.0
+#: Wait (s) for the graph to name a publisher whose message came first, before the message
+#: is held (the reader goes on with other messages meanwhile).
+RESOLVE_WAIT = 0.2
+#: How long (s) the latest message of a publisher the graph does not name yet is held and
+#: looked up again (at least every 0.5 s), before it is delivered as from an unknown sender.
+#: Discovery fills the graph after the data path under load; holding the message instead of
+#: dropping it means a world sent once (the executor sends one per change) is not lost.
+PENDING_MAX = 60.0
+#: What the graph says of an endpoint whose node it has not discovered yet.
+_UNKNOWN_NODE = "_NODE_NAME_UNKNOWN_"
+_UNKNOWN_NAMESPACE = "_NODE_NAMESPACE_UNKNOWN_"
 #: rmw's GID size in Jazzy (RMW_GID_STORAGE_SIZE).
 _GID_SIZE = 16
 _RCL_RET_OK = 0
@@ -157,6 +168,8 @@ class Senders:
 
     def _lookup(self) -> None:
         for info in self.node.get_publishers_info_by_topic(self.topic):
+            if info.node_name == _UNKNOWN_NODE or info.node_namespace == _UNKNOWN_NAMESPACE:
+                continue  # the endpoint is discovered, its node not yet: not a name to judge by
             gid = bytes(info.endpoint_gid)[:_GID_SIZE]
             ns = info.node_namespace.rstrip("/")
             self._known[gid] = f"{ns}/{info.node_name}"
@@ -216,6 +229,8 @@ class SourcedReader:
         self._wake = _rclpy.GuardCondition(node.context.handle)
         self._deliver = node.create_guard_condition(self._drain, callback_group=callback_group)
         self.dropped_errors = 0
+        # (subscription, GID) -> the latest message of a publisher the graph does not name yet
+        self._pending: dict[tuple[int, bytes], tuple[_Sub, Any, bytes, int, float]] = {}
 
     def subscribe(self, msg_type, topic: str, qos: QoSProfile, callback: Callable[[Any, Sender], None]) -> None:
         if self._thread is not None:
@@ -262,6 +277,7 @@ class SourcedReader:
                 for s in self._subs:
                     if s.handle.pointer in ready:
                         got |= self._take_all(rcl, s, buf)
+                got |= self._retry_pending()
                 if got:
                     self._deliver.trigger()
         finally:
@@ -284,10 +300,33 @@ class SourcedReader:
                 self.dropped_errors += 1
                 continue
             gid = bytes(info.publisher_gid.data)
-            sender = Sender(gid, s.senders.name(gid, stop=self._stop), int(info.publication_sequence_number))
+            seq = int(info.publication_sequence_number)
+            name = s.senders.name(gid, stop=self._stop)
             with self._qlock:
-                self._queue.append((s.callback, msg, sender))
+                if not name:  # held until the graph names it (a newer message replaces it)
+                    self._pending[(id(s), gid)] = (s, msg, gid, seq, time.monotonic())
+                    continue
+                self._pending.pop((id(s), gid), None)  # this newer message supersedes a held one
+                self._queue.append((s.callback, msg, Sender(gid, name, seq)))
             got = True
+        return got
+
+    def _retry_pending(self) -> bool:
+        """Deliver held messages whose publisher the graph now names (or that waited
+        :data:`PENDING_MAX`, as from an unknown sender); True when any was queued."""
+        if not self._pending:
+            return False
+        got = False
+        now = time.monotonic()
+        for key, (s, msg, gid, seq, t0) in list(self._pending.items()):
+            name = s.senders.name(gid, wait=0.0, stop=self._stop)
+            if name or now - t0 > PENDING_MAX:
+                with self._qlock:
+                    if self._pending.get(key, (None,))[0] is not s or self._pending[key][1] is not msg:
+                        continue
+                    del self._pending[key]
+                    self._queue.append((s.callback, msg, Sender(gid, name, seq)))
+                got = True
         return got
 
     # ------------------------------------------------------------------ the node's executor
