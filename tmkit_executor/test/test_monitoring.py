@@ -89,6 +89,22 @@ def test_a_jump_faster_than_the_velocity_limits_is_a_violation(scene, mon):
     assert "panda_joint1" in " ".join(mon.out_.reports[-1].violations)
 
 
+def test_a_new_publisher_starts_a_new_stream_and_the_step_to_it_is_not_judged(scene, mon):
+    """A restarted executor (a new publisher GID) starts where it starts: the jump from the
+    old stream's last state is no motion, so neither velocity nor the line is judged; the
+    next step of the new stream is."""
+    q0 = scene.start_q.copy()
+    q1 = q0.copy()
+    q1[0] += 0.2  # 0.2 rad in 1 ms: a violation within one stream
+    names = scene.joint_names
+    assert mon.on_joint_state(names, q0.tolist(), 1 * S, "gid-a") is True
+    assert mon.on_joint_state(names, q1.tolist(), 1 * S + 1_000_000, "gid-b") is True
+    assert mon.stats.violations == 0 and mon.stats.states_checked == 2
+    assert any("new joint_states publisher" in t for lvl, t in mon.out_.logs if lvl == "info")
+    assert mon.on_joint_state(names, q0.tolist(), 1 * S + 2_000_000, "gid-b") is False
+    assert "panda_joint1" in " ".join(mon.out_.reports[-1].violations)
+
+
 def test_non_finite_values_are_violations(scene, mon):
     q = scene.start_q.copy()
     q[2] = math.nan

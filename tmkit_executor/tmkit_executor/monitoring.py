@@ -159,6 +159,7 @@ class Monitor:
         self.state: SceneState = scene.initial_state
         self.stats = MonitorStats()
         self._prev: tuple[int, np.ndarray, SceneState] | None = None  # last checked (stamp, q, state)
+        self._source = ""  # the publisher of the states checked (a new one starts a new stream)
         self._last_state_wall = 0.0  # clock time the last joint state was processed
         self._names: dict[tuple[str, ...], tuple[np.ndarray, np.ndarray]] = {}
         self._unknown_reported: set[str] = set()
@@ -282,10 +283,20 @@ class Monitor:
         self._names[names] = got
         return got
 
-    def on_joint_state(self, names: Sequence[str], positions: Sequence[float], stamp_ns: int) -> bool | None:
+    def on_joint_state(
+        self, names: Sequence[str], positions: Sequence[float], stamp_ns: int, source: str = ""
+    ) -> bool | None:
         """Take a received state and check it; None when it was ignored (names and positions
-        differ in number), else whether it is valid.  Unknown joint names are logged once each."""
+        differ in number), else whether it is valid.  Unknown joint names are logged once each.
+
+        ``source`` names the stream's publisher (its GID): the first state of a new publisher
+        (a restarted executor) starts a new stream, and the step from the last state of the
+        old one is not a motion, so it is neither certified nor bounded by velocity."""
         names = tuple(names)
+        if source != self._source:
+            if self._source and self._prev is not None:
+                self.out.log("info", "a new joint_states publisher: its stream is checked from its first state on")
+            self._source, self._prev = source, None
         if len(positions) != len(names):
             if not self._shape_reported:
                 self._shape_reported = True

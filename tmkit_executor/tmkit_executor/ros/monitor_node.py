@@ -257,7 +257,7 @@ class MonitorNode(Node):
 
     def _on_sourced_joint_state(self, msg: JointState, sender: Sender) -> None:
         if self._from_stream(JOINT_STATES_TOPIC, sender):
-            self._on_joint_state(msg, {"publication_sequence_number": sender.sequence})
+            self._on_joint_state(msg, {"publication_sequence_number": sender.sequence}, sender.key)
 
     def _on_sourced_reparent(self, msg: Reparent, sender: Sender) -> None:
         if self._from_stream(REPARENT_TOPIC, sender):
@@ -320,7 +320,7 @@ class MonitorNode(Node):
             return False
         return True
 
-    def _on_joint_state(self, msg: JointState, info) -> None:
+    def _on_joint_state(self, msg: JointState, info, source: str = "") -> None:
         stamp = stamp_to_ns(msg.header.stamp)
         if self._conflict(info):
             text = None
@@ -335,7 +335,7 @@ class MonitorNode(Node):
                 self.get_logger().error(text)
             self.monitor.unchecked(text, stamp)
             return
-        self.monitor.on_joint_state(msg.name, msg.position, stamp)
+        self.monitor.on_joint_state(msg.name, msg.position, stamp, source)
 
     def publish_summary(self) -> None:
         """The running summary: ok when no violation so far; violations lists what was seen."""
