@@ -25,6 +25,7 @@ setup(
             "executor_node = tmkit_executor.ros.executor_node:main",
             "monitor_node = tmkit_executor.ros.monitor_node:main",
             "recorder_node = tmkit_executor.ros.recorder_node:main",
+            "sim_node = tmkit_executor.ros.sim_node:main",
         ],
     },
 )

@@ -243,6 +243,19 @@ def bench_record(as_json: bool, duration: float, rate: float, storage: str) -> N
     emit("record", _runner("tmkit_executor.bench.record")(duration=duration, rate=rate, storage=storage), as_json)
 
 
+@bench.command("sim")
+@click.option("--json", "as_json", is_flag=True, help="Print one JSON object.")
+@click.option("--speed-scales", default="1.0,0.5", show_default=True, help="Comma-separated speed scales.")
+@click.option("--out-dir", default="out/bench_sim", show_default=True, type=click.Path(file_okay=False))
+def bench_sim(as_json: bool, speed_scales: str, out_dir: str) -> None:
+    """The Sussman plan on the MuJoCo robot: tracking errors, object pose errors, real-time factor, CPU."""
+    try:
+        scales = tuple(float(x) for x in speed_scales.split(",") if x.strip())
+    except ValueError:
+        raise click.BadParameter(f"{speed_scales!r} is not a list of numbers", param_hint="--speed-scales") from None
+    emit("sim", _runner("tmkit_executor.bench.sim")(speed_scales=scales, out_dir=out_dir), as_json)
+
+
 @bench.command("stream")
 @click.option("--json", "as_json", is_flag=True, help="Print one JSON object.")
 @click.option("-d", "--duration", default=20.0, show_default=True, help="Seconds of streaming (at least).")

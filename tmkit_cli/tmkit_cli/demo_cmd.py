@@ -373,6 +373,9 @@ def run_demo(
     metavar="[PORT]",
     help="Serve the live 3D view (tmkit view) on 127.0.0.1 while the demo runs (default port 8080).",
 )
+@click.option("--sim", is_flag=True, help="Run on the MuJoCo robot (tmkit node sim) in controller mode.")
+@click.option("--speed-scale", default=1.0, show_default=True, help="With --sim: velocity scale of the plan.")
+@click.option("--json", "as_json", is_flag=True, help="With --sim: print one JSON object last.")
 def demo(
     scene_name: str,
     goal: str,
@@ -382,12 +385,33 @@ def demo(
     pictures: bool,
     gif_frames: int,
     view_port: int | None,
+    sim: bool = False,
+    speed_scale: float = 1.0,
+    as_json: bool = False,
 ) -> None:
     """Plan, execute, check and record a task on a scene, with every node in its own process."""
     from rich.console import Console
     from rich.table import Table
 
     con = Console() if sys.stdout.isatty() else Console(width=120)
+    if sim or as_json:
+        from .demo_sim import main_sim
+
+        main_sim(
+            sys.modules[__name__],
+            con,
+            sim,
+            scene_name,
+            goal,
+            Path(output_dir),
+            rate,
+            speed_scale,
+            pictures,
+            gif_frames,
+            timeout,
+            as_json,
+        )
+        return
     try:
         rows = run_demo(
             scene_name,

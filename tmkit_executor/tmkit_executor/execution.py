@@ -200,13 +200,16 @@ class _Sink:
                 )
             )
 
-    def event(self, ev: StreamEvent, offset_ns: int) -> None:
+    def event(self, ev: StreamEvent, offset_ns: int, q: np.ndarray | None = None) -> None:
+        """An event; a reparent's world has ``q`` (controller mode: the measured configuration)
+        or the schedule's state before the event."""
         stamp_ns = self.base_ns + offset_ns
         if ev.kind is EventKind.REPARENT:
             self.out.reparent(ev, stamp_ns)
             sch = self.schedule
-            k = min(max(ev.tick - 1, 0), len(sch) - 1) if len(sch) else -1
-            q = sch.positions[k] if k >= 0 else sch.start_q
+            if q is None:
+                k = min(max(ev.tick - 1, 0), len(sch) - 1) if len(sch) else -1
+                q = sch.positions[k] if k >= 0 else sch.start_q
             self.executor.publish_world(q, sch.states[ev.state_index], stamp_ns)
         else:
             self.out.action(ev, stamp_ns)
@@ -216,6 +219,10 @@ class Executor:
     """Executes plans on ``scene`` from ``start_q``: validates, times, streams and checks them.
 
     ``settings`` is called when a job starts (settings may change between jobs).
+    ``runner`` plays a schedule (default :func:`~tmkit_executor.stream.run_stream`, the
+    executor streams the states itself; controller mode passes a
+    :class:`tmkit_executor.controller.ControllerRunner`, which may raise :class:`Refusal`
+    before it sends anything).
     """
 
     def __init__(
@@ -225,8 +232,10 @@ class Executor:
         settings: Callable[[], ExecutionSettings] = ExecutionSettings,
         start_q: np.ndarray | None = None,
         frame_id: str = "world",
+        runner: Callable[..., StreamResult] | None = None,
     ):
         self.scene = scene
+        self.runner = runner
         self.out = out
         self.settings = settings
         self.frame_id = frame_id
@@ -258,6 +267,15 @@ class Executor:
             if job is not None and job.streaming:
                 return False
             publish(self._q)
+            return True
+
+    def follow(self, q: np.ndarray) -> bool:
+        """Controller mode: take the robot's measured configuration as the current one while no
+        job runs (False, and nothing changes, while one does)."""
+        with self._lock:
+            if self._busy:
+                return False
+            self._q = np.array(q, dtype=np.float64)
             return True
 
     def publish_world(self, q: np.ndarray, state: SceneState, stamp_ns: int | None = None) -> WorldState:
@@ -361,9 +379,15 @@ class Executor:
         if why and not self._priority_warned:
             self._priority_warned = True
             self.out.log("warning", f"stream_priority: {why}; streaming with normal scheduling")
-        res = run_stream(
-            schedule, sink, checker=self.checker, cancel=job.cancel, progress=job.progress, on_start=sink.on_start
-        )
+        runner = self.runner or run_stream
+        try:
+            res = runner(
+                schedule, sink, checker=self.checker, cancel=job.cancel, progress=job.progress, on_start=sink.on_start
+            )
+        except Refusal as why:  # controller mode: refused before anything was sent
+            with self._lock:
+                job.streaming = False
+            return self._refuse(job, why)
         with self._lock:
             self._q, self._state = res.last_q.copy(), res.last_state
             job.streaming = False
@@ -487,7 +511,8 @@ class Executor:
             self.out.log("error", message)
         else:
             viol = []
-            message = f"cancelled at op {op_at}, t = {t_end:.4f} s; the last published state is held"
+            held = "the arm holds where it stopped" if self.runner is not None else "the last published state is held"
+            message = f"cancelled at op {op_at}, t = {t_end:.4f} s; {held}"
             status = "canceled"
             self.out.log("warning", message)
         report = Report(

@@ -16,6 +16,13 @@ A thin ROS shell over :class:`tmkit_executor.execution.Executor` (see ``docs/exe
 * ``tmkit/scene_markers`` (``visualization_msgs/MarkerArray``) at ``marker_rate``;
 * with ``auto_execute``, every new plan on ``tmkit/plan`` (transient local).
 
+With ``mode:=controller`` it publishes no ``joint_states``: it commands a
+ros2_control ``joint_trajectory_controller`` (``<controller>/joint_trajectory``, or the
+``FollowJointTrajectory`` action where ``control_msgs`` is installed) and takes the
+robot's ``joint_states`` as the truth (:mod:`tmkit_executor.controller`,
+:mod:`tmkit_executor.ros.robot_link`), and publishes each goal's tracking errors on
+``tmkit/tracking`` (``std_msgs/String``, JSON).
+
 All names are relative: ``__ns:=/r1`` gives a separate stack.
 
 Run: ``tmkit node executor --ros-args -p scene:=panda_blocks`` (or
@@ -24,6 +31,7 @@ Run: ``tmkit node executor --ros-args -p scene:=panda_blocks`` (or
 
 from __future__ import annotations
 
+import json
 import sys
 
 import numpy as np
@@ -62,13 +70,23 @@ from tmkit_planner.ros.worldmsg import WorldStateMsg
 from tmkit_planner.scene import ConfigurationError, SceneError, SceneModel, load_scene
 
 from .. import execution
+from ..controller import ControllerRunner
 from ..execution import Executor, Job, JobResult
 from ..report import Report
 from . import markers as markers_mod
-from .executor_params import declare_parameters, settings
+from .executor_params import controller_settings, declare_parameters, settings
 from .output import ExecutorOutput, report_msg
+from .robot_link import RobotLinkNode
 
-__all__ = ["ExecutorNode", "Job", "JobResult", "PlanRequest", "main"]
+__all__ = ["TRACKING_TOPIC", "ExecutorNode", "Job", "JobResult", "PlanRequest", "main", "subscribe_tracking"]
+
+#: controller mode: the tracking errors of each goal (std_msgs/String, JSON: samples, max_rad, rms_rad per joint)
+TRACKING_TOPIC = "tmkit/tracking"
+
+
+def subscribe_tracking(node: Node, callback) -> None:
+    """Call ``callback(dict)`` with each goal's tracking errors published on :data:`TRACKING_TOPIC`."""
+    node.create_subscription(String, TRACKING_TOPIC, lambda m: callback(json.loads(m.data)), EVENT_QOS)
 
 
 class PlanRequest(execution.PlanRequest):
@@ -97,13 +115,39 @@ class ExecutorNode(Node):
         self._marker_checker = Checker(self.scene)  # used by the marker timer only
         self._markers_sent = False
 
-        self.joint_state_pub = self.create_publisher(JointState, JOINT_STATES_TOPIC, JOINT_STATE_QOS)
+        self.mode = str(self.get_parameter("mode").value)
+        if self.mode not in ("stream", "controller"):
+            raise ConfigurationError(f"parameter mode: {self.mode!r} is not 'stream' or 'controller'")
+        self.link: RobotLinkNode | None = None
+        runner = None
+        self.joint_state_pub = None
+        if self.mode == "stream":
+            self.joint_state_pub = self.create_publisher(JointState, JOINT_STATES_TOPIC, JOINT_STATE_QOS)
+        else:
+            try:
+                controller_settings(self)  # bad tolerances fail at start
+                self.link = RobotLinkNode(
+                    self,
+                    self.scene,
+                    str(self.get_parameter("controller").value),
+                    str(self.get_parameter("controller_interface").value),
+                    callback_group=ReentrantCallbackGroup(),
+                )
+            except ValueError as e:
+                raise ConfigurationError(str(e)) from None
+            runner = ControllerRunner(self.scene, self.link, lambda: controller_settings(self))
+        self._world_from_robot = False
         self.reparent_pub = self.create_publisher(Reparent, REPARENT_TOPIC, EVENT_QOS)
         self.action_pub = self.create_publisher(ActionEvent, ACTION_TOPIC, EVENT_QOS)
         self.check_pub = self.create_publisher(CheckReport, CHECK_TOPIC, EVENT_QOS)
         self.marker_pub = self.create_publisher(MarkerArray, SCENE_MARKERS_TOPIC, 10)
         self.world_pub = self.create_publisher(WorldStateMsg, WORLD_TOPIC, WORLD_QOS)
-        self.core = Executor(self.scene, ExecutorOutput(self), lambda: settings(self), start_q, frame_id=self.frame_id)
+        out = ExecutorOutput(self)
+        self.core = Executor(self.scene, out, lambda: settings(self), start_q, frame_id=self.frame_id, runner=runner)
+        if runner is not None:
+            runner.log = out.log
+            self.tracking_pub = self.create_publisher(String, TRACKING_TOPIC, EVENT_QOS)
+            runner.on_stats = lambda st: self.tracking_pub.publish(String(data=json.dumps(st.as_dict())))
         self.core.publish_world(*self.core.current())
         if self.get_parameter("publish_robot_description").value:
             self.description_pub = self.create_publisher(String, ROBOT_DESCRIPTION_TOPIC, LATCHED_QOS)
@@ -138,6 +182,7 @@ class ExecutorNode(Node):
             f"rate {self.get_parameter('rate').value:g} Hz"
             + (f", serving {self.resolve_topic_name(EXECUTE_PLAN_ACTION)}" if serve else "")
             + (", auto_execute on" if self.get_parameter("auto_execute").value else "")
+            + (f", controller mode: {self.link.describe()}" if self.link is not None else "")
         )
 
     def report_msg(self, r: Report) -> CheckReport:
@@ -151,7 +196,13 @@ class ExecutorNode(Node):
         return self.core.start_job(request, reserved=reserved, on_done=on_done)
 
     def _publish_idle(self) -> None:
-        self.core.when_idle(self._publish_state_now)
+        if self.link is None:
+            self.core.when_idle(self._publish_state_now)
+            return
+        m = self.link.latest()  # controller mode: the robot's state is the current one
+        if m is not None and self.core.follow(m.q) and not self._world_from_robot:
+            self._world_from_robot = True
+            self.core.publish_world(m.q, self.core.current()[1])
 
     def _publish_state_now(self, q: np.ndarray) -> None:
         m = JointState()

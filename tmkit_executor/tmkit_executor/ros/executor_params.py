@@ -7,10 +7,11 @@ from rclpy.node import Node
 from tmkit_planner.checker import DEFAULT_JUMP_TOLERANCE, DEFAULT_RESOLUTION
 from tmkit_planner.ros.nodeutil import declare
 
+from ..controller import ControllerSettings, settings_of
 from ..execution import ExecutionSettings
 from ..stream import DEFAULT_RATE
 
-__all__ = ["PARAMETERS", "declare_parameters", "settings"]
+__all__ = ["PARAMETERS", "controller_settings", "declare_parameters", "settings"]
 
 _AT_START = "read at start"
 _SAFETY = "a safety setting, fixed for the node's life"
@@ -103,6 +104,88 @@ PARAMETERS = [
         None,
     ),
     (
+        "mode",
+        "stream",
+        "'stream': the executor publishes the states itself (no robot); 'controller': it commands a "
+        "joint_trajectory_controller and follows the robot's joint_states.",
+        _AT_START,
+        None,
+        None,
+    ),
+    (
+        "controller",
+        "joint_trajectory_controller",
+        "Controller mode: the controller's name (<controller>/joint_trajectory, <controller>/follow_joint_trajectory).",
+        _AT_START,
+        None,
+        None,
+    ),
+    (
+        "controller_interface",
+        "auto",
+        "Controller mode: 'topic', 'action' (control_msgs/FollowJointTrajectory; needs control_msgs) or 'auto' "
+        "(the action where control_msgs is installed, else the topic).",
+        _AT_START,
+        None,
+        None,
+    ),
+    (
+        "path_tolerance",
+        0.05,
+        "Controller mode: largest error of every joint from the timed plan while a motion runs (rad).",
+        None,
+        (1e-6, 10.0),
+        None,
+    ),
+    (
+        "joint_path_tolerances",
+        "",
+        "Controller mode: per-joint path tolerances overriding path_tolerance ('joint=rad,joint=rad').",
+        None,
+        None,
+        None,
+    ),
+    (
+        "goal_tolerance",
+        0.002,
+        "Controller mode: largest error of every joint from a motion's last point for it to be reached (rad).",
+        None,
+        (1e-6, 10.0),
+        None,
+    ),
+    (
+        "joint_goal_tolerances",
+        "",
+        "Controller mode: per-joint goal tolerances overriding goal_tolerance ('joint=rad,joint=rad').",
+        None,
+        None,
+        None,
+    ),
+    (
+        "goal_time_tolerance",
+        1.0,
+        "Controller mode: seconds after a motion's end within which the goal tolerance must be reached.",
+        None,
+        (0.0, 3600.0),
+        None,
+    ),
+    (
+        "start_tolerance",
+        0.01,
+        "Controller mode: largest gap between the measured state and a motion's start before it is sent (rad).",
+        None,
+        (1e-6, 1.0),
+        None,
+    ),
+    (
+        "feedback_timeout",
+        0.5,
+        "Controller mode: seconds without a joint state from the robot after which the goal aborts (lost feedback).",
+        None,
+        (0.001, 60.0),
+        None,
+    ),
+    (
         "publish_robot_description",
         True,
         "Publish the URDF on robot_description (transient local).",
@@ -131,3 +214,17 @@ def settings(node: Node) -> ExecutionSettings:
         stream_priority=int(v("stream_priority")),
         report_period=float(v("report_period")),
     )
+
+
+def controller_settings(node: Node) -> ControllerSettings:
+    """Controller mode's tolerances and times, from the node's parameters now; raises ValueError."""
+    names = (
+        "path_tolerance",
+        "joint_path_tolerances",
+        "goal_tolerance",
+        "joint_goal_tolerances",
+        "goal_time_tolerance",
+        "start_tolerance",
+        "feedback_timeout",
+    )
+    return settings_of({n: node.get_parameter(n).value for n in names}, node.scene.joint_names)

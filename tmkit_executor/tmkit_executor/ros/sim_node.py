@@ -1,0 +1,381 @@
+"""The sim node: a MuJoCo robot behind a ros2_control joint trajectory controller's interface.
+
+``tmkit node sim --ros-args -p scene:=panda_blocks`` runs :class:`tmkit_executor.sim.SimRobot`
+in real time (see ``tmkit_executor/docs/sim.md``):
+
+* subscribes ``<controller>/joint_trajectory`` (``trajectory_msgs/JointTrajectory``;
+  ``controller`` is a parameter, default ``joint_trajectory_controller``), the
+  topic interface of ros2_control's ``joint_trajectory_controller``: a new trajectory
+  replaces the running one, ``header.stamp`` zero means "start now", joints it does not
+  name hold, an empty trajectory stops the arm where it is;
+* publishes ``joint_states`` (``sensor_msgs/JointState``: position, velocity, effort
+  of every joint) at ``rate`` Hz, each stamped with the node clock at the simulated
+  instant it describes;
+* follows ``tmkit/reparent`` (``tmkit_msgs/Reparent``): an object reparented to a
+  robot frame is welded to it (kinematic grasp), reparented anywhere else released;
+* publishes ``sim/world`` (``tmkit_msgs/WorldState``, transient local) at
+  ``world_rate`` Hz: the measured robot and every scene frame's pose in ``world``
+  as the physics has it;
+* takes faults for tests on ``sim/fault`` (``std_msgs/String``): ``lock JOINT``
+  (the joint is blocked where it is), ``unlock [JOINT]``, ``mute`` (stop publishing
+  ``joint_states``: a robot whose feedback is lost), ``unmute``.
+
+Physics steps at ``physics_rate`` Hz (>= 1000), ``physics_rate / rate`` steps per
+published state, against the monotonic clock; it never runs ahead of real time and
+catches up when it falls behind.  The real-time factor is logged every 10 s.
+"""
+
+from __future__ import annotations
+
+import math
+import queue
+import sys
+import threading
+import time
+
+import numpy as np
+import rclpy
+from rclpy.callback_groups import ReentrantCallbackGroup
+from rclpy.executors import MultiThreadedExecutor
+from rclpy.node import Node
+from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
+from sensor_msgs.msg import JointState
+from std_msgs.msg import String
+from trajectory_msgs.msg import JointTrajectory
+
+from tmkit_msgs.msg import Reparent
+from tmkit_planner.ros.interfaces import (
+    EVENT_QOS,
+    JOINT_STATE_QOS,
+    JOINT_STATES_TOPIC,
+    REPARENT_TOPIC,
+    WORLD_QOS,
+    ns_to_stamp,
+    stamp_to_ns,
+)
+from tmkit_planner.ros.nodeutil import declare, spin_until_shutdown, start_parameter
+from tmkit_planner.ros.planmsg import f64_array
+from tmkit_planner.ros.worldmsg import WorldStateMsg, world_to_msg
+from tmkit_planner.scene import ConfigurationError, SceneError, load_scene
+from tmkit_planner.world import WorldState
+
+from ..sim import Gains, SimModelError, SimOptions, SimRobot, Trajectory, TrajectoryError, build_model
+
+__all__ = ["DEFAULT_CONTROLLER", "SIM_FAULT_TOPIC", "SIM_WORLD_TOPIC", "SimNode", "main", "trajectory_from_msg"]
+
+DEFAULT_CONTROLLER = "joint_trajectory_controller"
+SIM_FAULT_TOPIC = "sim/fault"
+SIM_WORLD_TOPIC = "sim/world"
+#: QoS of a controller's command topic (reliable, as ros2_control subscribes it)
+TRAJECTORY_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10, reliability=ReliabilityPolicy.RELIABLE)
+
+_AT_START = "read at start"
+
+
+def trajectory_from_msg(msg: JointTrajectory, sim_time_of_ns) -> Trajectory:
+    """The :class:`Trajectory` of a message; ``sim_time_of_ns(stamp_ns)`` maps a stamp to simulated time."""
+    n = len(msg.points)
+    k = len(msg.joint_names)
+    times = np.array([p.time_from_start.sec + p.time_from_start.nanosec * 1e-9 for p in msg.points])
+    for i, p in enumerate(msg.points):
+        if len(p.positions) != k:
+            raise TrajectoryError(f"point {i} has {len(p.positions)} positions for {k} joints")
+    pos = np.array([list(p.positions) for p in msg.points], dtype=np.float64).reshape(n, k)
+
+    def column(field: str) -> np.ndarray | None:
+        vals = [list(getattr(p, field)) for p in msg.points]
+        if n == 0 or any(len(v) != k for v in vals):
+            if any(len(v) not in (0, k) for v in vals):
+                raise TrajectoryError(f"{field} must be empty or one per joint at every point")
+            return None
+        return np.array(vals, dtype=np.float64)
+
+    vel = column("velocities")
+    acc = column("accelerations") if vel is not None else None
+    stamp = stamp_to_ns(msg.header.stamp)
+    return Trajectory(tuple(msg.joint_names), times, pos, vel, acc, None if stamp == 0 else sim_time_of_ns(stamp))
+
+
+class SimNode(Node):
+    """The simulated robot on ROS (see the module docstring)."""
+
+    def __init__(self, node_name: str = "tmkit_sim", **kwargs):
+        super().__init__(node_name, **kwargs)
+        p = lambda *a, **kw: declare(self, *a, **kw)  # noqa: E731
+        scene_name = p("scene", "panda_blocks", "Bundled scene name or scene YAML path.", read_only=_AT_START)
+        start = p(
+            "start",
+            "",
+            "One-waypoint plan file with the start configuration; empty: the scene's start.",
+            read_only=_AT_START,
+        )
+        self.controller = p(
+            "controller",
+            DEFAULT_CONTROLLER,
+            "Name of the simulated joint_trajectory_controller: it listens on <controller>/joint_trajectory.",
+            read_only=_AT_START,
+        )
+        self.rate = p(
+            "rate",
+            250.0,
+            "Controller rate: joint_states are published at this rate (Hz).",
+            read_only=_AT_START,
+            fp=(1.0, 1000.0),
+        )
+        physics_rate = p(
+            "physics_rate",
+            1000.0,
+            "Physics steps per second (Hz, >= 1000; a multiple of rate).",
+            read_only=_AT_START,
+            fp=(1000.0, 20000.0),
+        )
+        stiffness = p(
+            "stiffness_per_effort",
+            Gains.stiffness_per_effort,
+            "Servo stiffness per N m of the URDF's effort limit (kp = this * effort; 1/rad).",
+            read_only=_AT_START,
+            fp=(0.1, 10000.0),
+        )
+        damping = p(
+            "damping_ratio",
+            Gains.damping_ratio,
+            "Servo damping ratio (1: critically damped).",
+            read_only=_AT_START,
+            fp=(0.0, 10.0),
+        )
+        armature = p(
+            "armature",
+            SimOptions.armature,
+            "Rotor inertia added to every joint (kg m^2).",
+            read_only=_AT_START,
+            fp=(0.0, 10.0),
+        )
+        friction = p(
+            "friction",
+            SimOptions.friction[0],
+            "Sliding friction coefficient of the scene's objects.",
+            read_only=_AT_START,
+            fp=(0.0, 10.0),
+        )
+        density = p(
+            "object_density",
+            SimOptions.object_density,
+            "Density of the free bodies (kg/m^3).",
+            read_only=_AT_START,
+            fp=(1.0, 100000.0),
+        )
+        grasp = p(
+            "grasp",
+            "kinematic",
+            "How objects are held: 'kinematic' holds an object by the gripper from its reparent to the robot "
+            "and releases it on the reparent to a surface.",
+            read_only=_AT_START,
+        )
+        self.world_rate = p(
+            "world_rate", 10.0, "Rate of sim/world (Hz); 0 disables.", read_only=_AT_START, fp=(0.0, 100.0)
+        )
+        if grasp != "kinematic":
+            raise ConfigurationError(f"parameter grasp: {grasp!r} is not supported (only 'kinematic')")
+        steps = physics_rate / self.rate
+        if abs(steps - round(steps)) > 1e-9:
+            raise ConfigurationError(
+                f"parameter physics_rate: {physics_rate:g} Hz is not a multiple of rate {self.rate:g} Hz"
+            )
+        self.steps_per_tick = int(round(steps))
+        self.scene = load_scene(scene_name)
+        start_q = start_parameter(self.scene, start)
+        opts = SimOptions(
+            timestep=1.0 / physics_rate,
+            gains=Gains(stiffness_per_effort=stiffness, damping_ratio=damping),
+            armature=armature,
+            friction=(friction, SimOptions.friction[1], SimOptions.friction[2]),
+            object_density=density,
+        )
+        self.sim = SimRobot(build_model(self.scene, opts), start_q)
+        self._inbox: queue.SimpleQueue = queue.SimpleQueue()  # callbacks -> physics thread
+        self._muted = False
+        self._base_ns = self.get_clock().now().nanoseconds  # node clock at simulated time 0
+        self._world_version = 0
+        self.stats = {"ticks": 0, "late_ticks": 0, "wall_s": 0.0}
+
+        self.state_pub = self.create_publisher(JointState, JOINT_STATES_TOPIC, JOINT_STATE_QOS)
+        self.world_pub = self.create_publisher(WorldStateMsg, SIM_WORLD_TOPIC, WORLD_QOS)
+        group = ReentrantCallbackGroup()
+        self.trajectory_topic = f"{self.controller}/joint_trajectory"
+        self.create_subscription(
+            JointTrajectory, self.trajectory_topic, self._on_trajectory, TRAJECTORY_QOS, callback_group=group
+        )
+        self.create_subscription(Reparent, REPARENT_TOPIC, self._on_reparent, EVENT_QOS, callback_group=group)
+        self.create_subscription(String, SIM_FAULT_TOPIC, self._on_fault, 10, callback_group=group)
+        self._stop = threading.Event()
+        self._msg = JointState()
+        self._msg.name = list(self.scene.joint_names)
+        self._thread = threading.Thread(target=self._loop, name="tmkit-sim", daemon=True)
+        self._thread.start()
+        self.get_logger().info(
+            f"sim ready: scene {self.scene.name}, {len(self.sim.sm.objects)} free bodies, physics "
+            f"{physics_rate:g} Hz, joint_states at {self.rate:g} Hz, listening on "
+            f"{self.resolve_topic_name(self.trajectory_topic)}"
+        )
+
+    # ------------------------------------------------------------------ clocks
+
+    def sim_time_of_ns(self, stamp_ns: int) -> float:
+        return (stamp_ns - self._base_ns) * 1e-9
+
+    def stamp_ns_of(self, t: float) -> int:
+        return self._base_ns + int(round(t * 1e9))
+
+    # ------------------------------------------------------------------ callbacks (queued)
+
+    def _on_trajectory(self, msg: JointTrajectory) -> None:
+        try:
+            traj = trajectory_from_msg(msg, self.sim_time_of_ns)
+        except TrajectoryError as e:
+            self.get_logger().error(f"refused a trajectory on {self.trajectory_topic}: {e}")
+            return
+        self._inbox.put(("trajectory", traj))
+
+    def _on_reparent(self, msg: Reparent) -> None:
+        self._inbox.put(("reparent", (msg.frame, msg.new_parent)))
+
+    def _on_fault(self, msg: String) -> None:
+        self._inbox.put(("fault", msg.data.strip()))
+
+    def _handle(self, kind: str, value) -> None:
+        log = self.get_logger()
+        if kind == "trajectory":
+            try:
+                self.sim.command(value)
+            except TrajectoryError as e:
+                log.error(f"refused a trajectory on {self.trajectory_topic}: {e}")
+        elif kind == "reparent":
+            frame, parent = value
+            try:
+                done = self.sim.reparent(frame, parent)
+            except KeyError as e:
+                log.error(f"reparent {frame} -> {parent}: {e}")
+                return
+            if done != "ignored":
+                log.info(f"{frame} {done} ({parent})")
+        elif kind == "fault":
+            words = value.split()
+            try:
+                if words[:1] == ["lock"] and len(words) == 2:
+                    self.sim.lock(words[1])
+                elif words[:1] == ["unlock"] and len(words) <= 2:
+                    self.sim.unlock(words[1] if len(words) == 2 else None)
+                elif words == ["mute"]:
+                    self._muted = True
+                elif words == ["unmute"]:
+                    self._muted = False
+                else:
+                    log.error(f"{SIM_FAULT_TOPIC}: unknown fault {value!r} (lock JOINT, unlock [JOINT], mute, unmute)")
+                    return
+            except KeyError as e:
+                log.error(f"{SIM_FAULT_TOPIC}: {e}")
+                return
+            log.warning(f"fault injected: {value}")
+
+    # ------------------------------------------------------------------ physics thread
+
+    def _loop(self) -> None:
+        period_ns = 1e9 / self.rate
+        self._base_ns = self.get_clock().now().nanoseconds - int(round(self.sim.time * 1e9))
+        t0 = time.monotonic_ns()
+        wall0 = time.perf_counter()
+        sim0 = self.sim.time
+        k = 0
+        world_every = max(1, int(round(self.rate / self.world_rate))) if self.world_rate > 0 else 0
+        log_every = int(round(10.0 * self.rate))
+        while not self._stop.is_set():
+            while True:
+                try:
+                    kind, value = self._inbox.get_nowait()
+                except queue.Empty:
+                    break
+                self._handle(kind, value)
+            self.sim.step(self.steps_per_tick)
+            k += 1
+            if not self._muted:
+                self._publish_state()
+            if world_every and k % world_every == 0:
+                self._publish_world()
+            deadline = t0 + int(round(k * period_ns))
+            now = time.monotonic_ns()
+            if now < deadline:
+                time.sleep((deadline - now) * 1e-9)
+            elif now - deadline > period_ns:
+                self.stats["late_ticks"] += 1
+            self.stats["ticks"] = k
+            wall = time.perf_counter() - wall0
+            self.stats["wall_s"] = wall
+            if log_every and k % log_every == 0:
+                rtf = (self.sim.time - sim0) / wall if wall > 0 else math.nan
+                self.get_logger().info(f"real-time factor {rtf:.3f}, {self.stats['late_ticks']} late ticks")
+
+    def real_time_factor(self) -> float:
+        wall = self.stats["wall_s"]
+        return self.sim.time / wall if wall > 0 else math.nan
+
+    def _publish_state(self) -> None:
+        m = self._msg
+        m.header.stamp = ns_to_stamp(self.stamp_ns_of(self.sim.time))
+        m.position = f64_array(self.sim.positions())
+        m.velocity = f64_array(self.sim.velocities())
+        m.effort = f64_array(self.sim.efforts())
+        try:
+            self.state_pub.publish(m)
+        except Exception:  # the context went down during shutdown
+            if self.context.ok():
+                raise
+
+    def world_state(self) -> WorldState:
+        """The measured robot and every scene frame with geometry, in ``world``, as simulated now."""
+        frames, poses = [], []
+        for name, pose in self.sim.sm.start_poses.items():
+            frames.append(name)
+            poses.append(self.sim.object_pose(name) if name in self.sim.sm.objects else pose)
+        self._world_version += 1
+        return WorldState(
+            version=self._world_version,
+            scene=self.scene.name,
+            joint_names=tuple(self.scene.joint_names),
+            positions=tuple(float(x) for x in self.sim.positions()),
+            frames=tuple(frames),
+            parents=tuple("world" for _ in frames),
+            poses=tuple(poses),
+            held=tuple((o, f) for o, f in self.sim.held.items()),
+            stamp_ns=self.stamp_ns_of(self.sim.time),
+        )
+
+    def _publish_world(self) -> None:
+        if self.context.ok():
+            self.world_pub.publish(world_to_msg(self.world_state()))
+
+    def shutdown(self) -> None:
+        self._stop.set()
+        self._thread.join(timeout=1.0)
+        wall = self.stats["wall_s"]
+        if wall > 0:
+            self.get_logger().info(
+                f"sim stopped: {self.sim.time:.2f} s simulated in {wall:.2f} s "
+                f"(real-time factor {self.real_time_factor():.3f}), {self.stats['late_ticks']} late ticks"
+            )
+
+
+def main(args: list[str] | None = None) -> int:
+    """Run the sim node until shutdown; returns the exit code."""
+    rclpy.init(args=args)
+    try:
+        node = SimNode()
+    except (SceneError, ConfigurationError, SimModelError, FileNotFoundError) as e:
+        print(f"tmkit sim: error: {e}", file=sys.stderr)
+        rclpy.try_shutdown()
+        return 2
+    spin_until_shutdown(node, MultiThreadedExecutor(num_threads=2), stop=node.shutdown)
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main(sys.argv))
