@@ -103,7 +103,12 @@ def _execute(demo, client, plan_file: str, speed_scale: float):
     """The plan file through the executor's action, timed by the executor at ``speed_scale``."""
     from tmkit_msgs.action import ExecutePlan
 
-    gfut = client.exec_client.send_goal_async(ExecutePlan.Goal(plan_file=plan_file, speed_scale=float(speed_scale)))
+    def on_feedback(m) -> None:  # the progress the action lines print
+        client.progress = m.feedback.progress
+
+    gfut = client.exec_client.send_goal_async(
+        ExecutePlan.Goal(plan_file=plan_file, speed_scale=float(speed_scale)), feedback_callback=on_feedback
+    )
     client.spin_until(gfut.done, 30, "sending the plan to the executor")
     handle = gfut.result()
     if not handle.accepted:
@@ -115,6 +120,24 @@ def _execute(demo, client, plan_file: str, speed_scale: float):
         raise demo.DemoError(f"execution failed: {result.message}")
     client.echo(f"      {result.message}")
     return result
+
+
+#: What the ROS graph says of an endpoint whose node it has not discovered yet.
+_UNKNOWN_NODE = "_NODE_NAME_UNKNOWN_"
+
+
+def _named_publishers(client, topic: str) -> list[str]:
+    """The nodes publishing ``topic``, once the graph names every one of them (discovery
+    learns of an endpoint before it learns its node: wait up to 30 s for the names)."""
+    names: list[str] = []
+
+    def named() -> bool:
+        nonlocal names
+        names = sorted({i.node_name for i in client.node.get_publishers_info_by_topic(topic)})
+        return bool(names) and _UNKNOWN_NODE not in names
+
+    client.spin_until(named, 30, f"waiting for the graph to name the publishers of {topic}")
+    return names
 
 
 def _settled(watch: _SimWatch, since: int) -> bool:
@@ -170,7 +193,7 @@ def run_sim_demo(
     try:
         client.wait_for_nodes()
         topic = client.node.resolve_topic_name(JOINT_STATES_TOPIC)
-        publishers = sorted({i.node_name for i in client.node.get_publishers_info_by_topic(topic)})
+        publishers = _named_publishers(client, topic)
         states_from_robot = publishers == ["tmkit_sim"]
         echo(f"      {topic} published by {', '.join(publishers) or 'nobody'}")
         echo(f"[2/6] planning {goal} on {scene}")
@@ -211,6 +234,8 @@ def run_sim_demo(
         )
     if client.watch.monitor_violations:
         message += f"; the monitor saw violations: {client.watch.violation_reports}"
+    if not states_from_robot:
+        message += f"; {JOINT_STATES_TOPIC} was published by {', '.join(publishers)}, not by the sim alone"
     success = not failed and not client.watch.monitor_violations and states_from_robot
     png = gif = None
     if pictures:

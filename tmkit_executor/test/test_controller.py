@@ -88,6 +88,22 @@ def test_no_controller_listening_refuses_before_anything_is_sent(scene, sm):
     assert link.sent == []
 
 
+def test_a_stale_state_at_the_start_waits_for_the_next_one_and_none_refuses(scene, sm):
+    """The state the goal finds may be old (this process was busy checking the plan):
+    the next one within feedback_timeout is taken; a robot that sends none is refused."""
+    ex, _, link, robot, _ = _setup(scene, sm, feedback_timeout=0.3)
+    robot.step(1000)  # 1 s of physics without a state taken: the latest is 1 s old
+    res = _run(ex)
+    assert res.success, res.message
+    ex, _, link, robot, _ = _setup(scene, sm, feedback_timeout=0.3)
+    robot.step(1000)
+    link.muted = True
+    res = _run(ex)
+    assert res.status == "rejected"
+    assert "within feedback_timeout (0.3 s)" in res.message and "nothing was sent" in res.message
+    assert link.sent == []
+
+
 def test_a_robot_away_from_the_plans_start_is_refused(scene, sm):
     ex, _, link, robot, _ = _setup(scene, sm)
     q = robot.positions()[list(scene.group_indices)]

@@ -187,11 +187,13 @@ class ControllerRunner:
     # ------------------------------------------------------------------ helpers
 
     def _fresh(self, s: ControllerSettings) -> Measured | None:
+        """The robot's state, received at most ``feedback_timeout`` ago; else the next one
+        within ``feedback_timeout`` from now (the goal's own checks may have kept this
+        process from taking states for a moment), else None."""
         m = self.link.latest()
-        if m is None:
-            return None
-        age = (self.link.now_ns() - (m.received_ns or m.stamp_ns)) * 1e-9
-        return m if age <= s.feedback_timeout else None
+        if m is not None and (self.link.now_ns() - (m.received_ns or m.stamp_ns)) * 1e-9 <= s.feedback_timeout:
+            return m
+        return self.link.wait_state(-1 if m is None else m.seq, s.feedback_timeout)
 
     def _worst(self, err: np.ndarray, tol: np.ndarray) -> tuple[int, float]:
         ratio = err / tol

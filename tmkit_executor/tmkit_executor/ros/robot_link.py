@@ -28,7 +28,7 @@ from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
-from tmkit_planner.ros.interfaces import JOINT_STATE_QOS, JOINT_STATES_TOPIC, ns_to_stamp, stamp_to_ns
+from tmkit_planner.ros.interfaces import JOINT_STATES_TOPIC, ns_to_stamp, stamp_to_ns
 from tmkit_planner.scene import SceneModel
 
 from ..controller import Measured
@@ -41,6 +41,11 @@ DISCOVERY_WAIT = 2.0
 #: A measured position this far (rad or m) beyond a joint limit is taken at the limit.
 LIMIT_SLACK = 1e-3
 TRAJECTORY_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10, reliability=ReliabilityPolicy.RELIABLE)
+#: The robot's joint_states: only the newest state matters.  A reader that falls behind the
+#: robot's rate (a loaded machine, a callback delayed by other work in the process) takes the
+#: newest state next, not a queue of old ones: what the executor tracks, holds at and
+#: publishes as the world is then never more than one state behind the arm.
+ROBOT_STATE_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1, reliability=ReliabilityPolicy.RELIABLE)
 
 
 def control_msgs_action():
@@ -107,7 +112,7 @@ class RobotLinkNode:
 
             self._client = ActionClient(node, self._fjt, self.action_name, callback_group=callback_group)
         node.create_subscription(
-            JointState, JOINT_STATES_TOPIC, self._on_state, JOINT_STATE_QOS, callback_group=callback_group
+            JointState, JOINT_STATES_TOPIC, self._on_state, ROBOT_STATE_QOS, callback_group=callback_group
         )
 
     @property
