@@ -116,6 +116,13 @@ def plan_task_only(
     help="Bound planning by work (OMPL iterations, IK attempts), not wall time: the same plan file on any "
     "machine load (the timeout still bounds the call).",
 )
+@click.option(
+    "--gripper-motions/--kinematic-grasps",
+    default=True,
+    show_default=True,
+    help="Where the robot has finger joints: the fingers close on an object before its grasp and open "
+    "before its release, as motions of their own (--kinematic-grasps: TMKit's grasps, the fingers never move).",
+)
 @click.option("--max-horizon", default=40, show_default=True, help="Longest task plan considered.")
 @click.option("--planner", "ompl_planner", default="RRTConnect", show_default=True, help="OMPL planner.")
 @click.option(
@@ -137,6 +144,7 @@ def plan(
     timeout,
     seed,
     deterministic,
+    gripper_motions,
     max_horizon,
     ompl_planner,
     optimal,
@@ -168,5 +176,6 @@ def plan(
             optimal=optimal,
             output=output,
             deterministic=deterministic,
+            gripper_motions=gripper_motions,
         )
     )

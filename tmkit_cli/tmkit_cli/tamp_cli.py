@@ -72,6 +72,7 @@ def run_tamp_cli(
     output: str | None,
     optimal: bool | None = None,
     deterministic: bool = False,
+    gripper_motions: bool = True,
 ) -> int:
     from rich.console import Console
     from rich.table import Table
@@ -110,6 +111,7 @@ def run_tamp_cli(
         planner=ompl_planner,
         optimal=optimal,
         deterministic=deterministic,
+        gripper_motions=gripper_motions,
     )
     with con.status("planning ...") as status:
         info = {"horizon": 0, "candidates": 0, "motions": 0, "learned": 0}

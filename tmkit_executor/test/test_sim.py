@@ -7,7 +7,15 @@ import mujoco
 import numpy as np
 import pytest
 
-from tmkit_executor.sim import SimModelError, SimOptions, SimRobot, Trajectory, TrajectoryError, build_model
+from tmkit_executor.sim import (
+    GRIP_SQUEEZE,
+    SimModelError,
+    SimOptions,
+    SimRobot,
+    Trajectory,
+    TrajectoryError,
+    build_model,
+)
 from tmkit_planner.checker import Checker
 from tmkit_planner.interp import Interpolation
 from tmkit_planner.scene import load_scene
@@ -178,3 +186,26 @@ def test_object_errors_measure_position_and_tilt_against_the_plans_world(scene, 
     assert e.position_m == pytest.approx(0.01, abs=1e-3)
     assert e.tilt_deg == pytest.approx(90.0, abs=0.5)
     assert e.fell and not e.ok
+
+
+def test_friction_grasps_press_the_fingers_past_a_closing_command_and_weld_nothing(scene, sm):
+    """grasp="friction": a finger commanded anywhere but open aims GRIP_SQUEEZE further
+    closed (with nothing between them the fingers end that far past the command: what a
+    tracking goal tolerance sees as a grasp of nothing); open is open; a reparent to the
+    hand welds nothing.  grasp="kinematic" follows the command as it is."""
+    fingers = ("panda_finger_joint1",)
+    for grasp, past in (("friction", GRIP_SQUEEZE), ("kinematic", 0.0)):
+        r = SimRobot(sm, grasp=grasp)
+        r.command(Trajectory(fingers, np.array([0.3]), np.array([[0.03]])))
+        r.step(800)
+        assert r.positions()[7] == pytest.approx(0.03 - past, abs=2e-4), grasp
+        assert r.positions()[8] == pytest.approx(r.positions()[7], abs=1e-5)  # the mimic finger follows
+        r.command(Trajectory(fingers, np.array([0.3]), np.array([[0.04]])))
+        r.step(800)
+        assert r.positions()[7] == pytest.approx(0.04, abs=2e-4), grasp
+    r = SimRobot(sm, grasp="friction")
+    assert r.reparent("block_c", "panda_hand_tcp") == "attached"
+    assert r.held == {"block_c": "panda_hand_tcp"} and not r._grip  # bookkeeping only: nothing welded
+    assert r.reparent("block_c", "table") == "released" and r.held == {}
+    with pytest.raises(ValueError, match="grasp 'glue' is not one of kinematic, friction"):
+        SimRobot(sm, grasp="glue")

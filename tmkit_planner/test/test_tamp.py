@@ -26,11 +26,20 @@ def test_sussman_anomaly_six_actions_and_passes_the_checker(panda):
     assert res.ok, res.message
     assert [t.split()[0] for t in res.task_plan] == ["UNSTACK", "PUT-DOWN", "PICK-UP", "STACK", "PICK-UP", "STACK"]
     ops = res.plan.ops
-    # TMKit's layout: a, then the motion, then the reparent, for every action
-    for i in range(0, len(ops), 3):
-        assert isinstance(ops[i], Action) and isinstance(ops[i + 1], MotionPlan) and isinstance(ops[i + 2], Reparent)
-    assert ops[2] == Reparent("block_c", "panda_hand_tcp")
-    assert ops[5].frame == "block_c" and ops[5].new_parent == "table"
+    # TMKit's layout, with the gripper's own motion before each reparent: a, the arm's
+    # motion, the fingers' motion (closing on a grasp, opening on a release), the reparent
+    fingers = ("panda_finger_joint1",)
+    for i in range(0, len(ops), 4):
+        assert isinstance(ops[i], Action) and isinstance(ops[i + 1], MotionPlan)
+        assert isinstance(ops[i + 2], MotionPlan) and isinstance(ops[i + 3], Reparent)
+        assert ops[i + 1].variables == panda.group and ops[i + 2].variables == fingers
+        w = ops[i + 2].waypoints[:, 0]
+        if ops[i + 3].new_parent == "panda_hand_tcp":  # closes on the 5 cm block, 0.1 mm short of it
+            assert w[0] == 0.04 and 0.025 < w[-1] < 0.0265
+        else:  # opens to the start value before the block is let go
+            assert w[-1] == 0.04
+    assert ops[3] == Reparent("block_c", "panda_hand_tcp")
+    assert ops[7].frame == "block_c" and ops[7].new_parent == "table"
     assert ops[-1] == Reparent("block_a", "block_b")
     # the written plan file passes the checker against the start scene
     text = planfile.dumps(res.plan)

@@ -37,6 +37,7 @@ import numpy as np
 from . import defaults
 from .checker import Checker, check_plan_with, start_configuration
 from .fd import make_task_planner
+from .gripper import GripError, Gripper, gripper_of, holds
 from .motion import MotionPlanner
 from .planfile.model import Action, MotionPlan, Op, Plan, Reparent
 from .scene import ReparentError, SceneModel, SceneState
@@ -77,6 +78,10 @@ class TampOptions:
     # that the same request on the same world gives the same plan on any machine load; the
     # timeout still bounds the call (reaching it is a timeout, never a different plan)
     deterministic: bool = False
+    # True: where the robot has finger joints, the fingers close on an object before it is
+    # grasped and open before it is placed (motions of their own, :mod:`tmkit_planner.gripper`);
+    # False: kinematic grasps only, as in TMKit (the fingers never move)
+    gripper_motions: bool = True
 
 
 @dataclass
@@ -136,6 +141,7 @@ class _Refiner:
     stats: TampStats
     emit: ProgressFn
     motion_seed: int
+    gripper: Gripper | None = None
 
     def refine(self, act: Any, pre: _Prefix) -> tuple[_Prefix | None, str | None, str]:
         """(the prefix extended by ``act``, None, "") or (None, the error, its reason)."""
@@ -150,6 +156,10 @@ class _Refiner:
                     ops.append(res.motion)
                     q = res.q_goal.copy()
                 elif isinstance(step, Attach):
+                    grip = self._grip(step, q, state)
+                    if grip is not None:
+                        ops.append(grip[0])
+                        q = grip[1]
                     state = self.checker.reparent(state, q, step.frame, step.new_parent)
                     ops.append(Reparent(step.frame, step.new_parent))
         except RefinementError as e:
@@ -157,6 +167,28 @@ class _Refiner:
         except ReparentError as e:
             return None, str(e), "reparent"
         return _Prefix(pre.ops + ops, q, state), None, ""
+
+    def _grip(self, step: Attach, q: np.ndarray, state: SceneState) -> tuple[MotionPlan, np.ndarray] | None:
+        """The finger motion before ``step`` (closing on a grasp, opening on a release) and the
+        configuration after it; None without one.  Raises :class:`RefinementError`."""
+        g = self.gripper
+        if g is None:
+            return None
+        grasp = holds(self.scene, state, step.new_parent)  # the new parent hangs from the robot
+        if grasp == holds(self.scene, state, step.frame):
+            return None  # the same holder: a restack under the hand, a move between surfaces
+        try:
+            q_to = g.close_on(self.checker, q, state, step.frame) if grasp else g.opened(q)
+        except GripError as e:
+            raise RefinementError("grasp", str(e)) from None
+        m = g.motion(q, q_to)
+        if m is None:
+            return None
+        ok, where = self.mp.line_ok(np.stack([q, q_to]), state)
+        if not ok:
+            what = "closing on" if grasp else "opening around"
+            raise RefinementError("grasp", f"the fingers {what} {step.frame} collide: {where}")
+        return m, q_to
 
     def _move(self, act: Any, step: MoveTo, q: np.ndarray, state: SceneState) -> tuple[Any, str | None, str]:
         """(the motion result, None, "") or (None, the error, its reason)."""
@@ -387,7 +419,8 @@ def _solve(
 
     smt = make_task_planner(prob, optimal=opts.optimal, max_horizon=opts.max_horizon)
     mp = session.motion_planner(opts)
-    refiner = _Refiner(scene, checker, sem, mp, opts, deadline, stats, emit, opts.seed)
+    gripper = gripper_of(scene) if opts.gripper_motions else None
+    refiner = _Refiner(scene, checker, sem, mp, opts, deadline, stats, emit, opts.seed, gripper)
     cache: dict[tuple[str, ...], _Prefix] = {(): _Prefix([], q0.copy(), state0)}
     learned: list[str] = []
     reasons: dict[str, int] = {}

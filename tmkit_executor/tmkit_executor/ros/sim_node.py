@@ -59,7 +59,17 @@ from tmkit_planner.ros.worldmsg import WorldStateMsg, world_to_msg
 from tmkit_planner.scene import ConfigurationError, SceneError, load_scene
 from tmkit_planner.world import WorldState
 
-from ..sim import Gains, SimModelError, SimOptions, SimRobot, Trajectory, TrajectoryError, build_model
+from ..sim import (
+    GRASPS,
+    GRIP_SQUEEZE,
+    Gains,
+    SimModelError,
+    SimOptions,
+    SimRobot,
+    Trajectory,
+    TrajectoryError,
+    build_model,
+)
 
 __all__ = ["DEFAULT_CONTROLLER", "SIM_FAULT_TOPIC", "SIM_WORLD_TOPIC", "SimNode", "main", "trajectory_from_msg"]
 
@@ -168,14 +178,22 @@ class SimNode(Node):
             "grasp",
             "kinematic",
             "How objects are held: 'kinematic' holds an object by the gripper from its reparent to the robot "
-            "and releases it on the reparent to a surface.",
+            "and releases it on the reparent to a surface; 'friction' holds it by the fingers' contact and "
+            "friction only (their servo presses grip_squeeze past a closing command).",
             read_only=_AT_START,
         )
         self.world_rate = p(
             "world_rate", 10.0, "Rate of sim/world (Hz); 0 disables.", read_only=_AT_START, fp=(0.0, 100.0)
         )
-        if grasp != "kinematic":
-            raise ConfigurationError(f"parameter grasp: {grasp!r} is not supported (only 'kinematic')")
+        squeeze = p(
+            "grip_squeeze",
+            GRIP_SQUEEZE,
+            "grasp:=friction: how far (m) the finger servo aims past a closing command.",
+            read_only=_AT_START,
+            fp=(0.0, 0.02),
+        )
+        if grasp not in GRASPS:
+            raise ConfigurationError(f"parameter grasp: {grasp!r} is not one of {', '.join(GRASPS)}")
         steps = physics_rate / self.rate
         if abs(steps - round(steps)) > 1e-9:
             raise ConfigurationError(
@@ -191,7 +209,7 @@ class SimNode(Node):
             friction=(friction, SimOptions.friction[1], SimOptions.friction[2]),
             object_density=density,
         )
-        self.sim = SimRobot(build_model(self.scene, opts), start_q)
+        self.sim = SimRobot(build_model(self.scene, opts), start_q, grasp=grasp, squeeze=squeeze)
         self._inbox: queue.SimpleQueue = queue.SimpleQueue()  # callbacks -> physics thread
         self._muted = False
         self._base_ns = self.get_clock().now().nanoseconds  # node clock at simulated time 0

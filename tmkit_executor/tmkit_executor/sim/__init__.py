@@ -1,7 +1,7 @@
 """A robot that behaves like hardware: MuJoCo physics behind a joint trajectory controller (ROS-free).
 
 * :mod:`.model` -- the MuJoCo model of a scene (robot from its URDF, objects as free bodies);
-* :mod:`.robot` -- :class:`SimRobot`, the controller and the physics step, kinematic grasps,
+* :mod:`.robot` -- :class:`SimRobot`, the controller and the physics step, kinematic or friction grasps,
   faults for tests;
 * :mod:`.link` -- :class:`LockstepLink`, controller mode's link to a SimRobot in the same
   process, stepping in lockstep (tests, benchmarks).
@@ -12,9 +12,11 @@ controller's topic interface in, ``joint_states`` out, in real time.
 
 from .link import LockstepLink
 from .model import Gains, SimModel, SimModelError, SimOptions, build_model
-from .robot import RESTORE_CLEARANCE, SimRobot, Trajectory, TrajectoryError
+from .robot import GRASPS, GRIP_SQUEEZE, RESTORE_CLEARANCE, SimRobot, Trajectory, TrajectoryError
 
 __all__ = [
+    "GRASPS",
+    "GRIP_SQUEEZE",
     "RESTORE_CLEARANCE",
     "Gains",
     "LockstepLink",

@@ -21,6 +21,13 @@ ros2_control ``joint_trajectory_controller`` does on a position-servoed arm:
   release it is a free body again and settles under physics.  Its contacts with the robot come back once every robot
   geometry is :data:`RESTORE_CLEARANCE` away from it (the gripper may still enclose
   it at the release).
+* ``grasp="friction"``: no weld.  The plan's finger motions (:mod:`tmkit_planner.gripper`)
+  close the fingers on the object, and the fingers' servo aims :data:`GRIP_SQUEEZE`
+  (``squeeze``) beyond the commanded position toward closed whenever the command is not
+  the open gripper: the fingers press on the object with the servo's force (within the
+  URDF's effort limit), as a force-limited gripper does, and contact and friction hold
+  it.  A gripper that closes on nothing closes that much past the plan, which the
+  executor's goal tolerance sees.
 * Faults for tests: :meth:`SimRobot.lock` blocks a joint where it is (a brake: a joint
   equality constraint holds it whatever its servo does).
 """
@@ -33,11 +40,17 @@ from dataclasses import dataclass
 import mujoco
 import numpy as np
 
+from tmkit_planner.gripper import gripper_of
 from tmkit_planner.interp import Interpolation
 
 from .model import CONTACT_ENV, CONTACT_HELD, SimModel
 
-__all__ = ["LIMIT_MARGIN", "RESTORE_CLEARANCE", "SimRobot", "Trajectory", "TrajectoryError"]
+__all__ = ["GRASPS", "GRIP_SQUEEZE", "LIMIT_MARGIN", "RESTORE_CLEARANCE", "SimRobot", "Trajectory", "TrajectoryError"]
+
+#: How objects are held: welded from the reparent on (TMKit's kinematic grasps), or by the fingers.
+GRASPS = ("kinematic", "friction")
+#: Distance (m) the finger servo aims past a closing command (``grasp="friction"``).
+GRIP_SQUEEZE = 0.002
 
 #: Servo targets stay this far (rad or m) inside the URDF limits: a servo aiming exactly at a limit
 #: would press a hair past MuJoCo's soft joint limit, and the robot would report a position out of limits.
@@ -71,8 +84,13 @@ class Trajectory:
 class SimRobot:
     """A simulated arm with a trajectory controller (see the module docstring)."""
 
-    def __init__(self, sm: SimModel, start_q: np.ndarray | None = None):
+    def __init__(
+        self, sm: SimModel, start_q: np.ndarray | None = None, grasp: str = "kinematic", squeeze: float = GRIP_SQUEEZE
+    ):
+        if grasp not in GRASPS:
+            raise ValueError(f"grasp {grasp!r} is not one of {', '.join(GRASPS)}")
         self.sm = sm
+        self.grasp = grasp
         self.scene = sm.scene
         self.m = sm.model
         self.d = mujoco.MjData(self.m)
@@ -94,6 +112,17 @@ class SimRobot:
         self._grip: dict[str, tuple[int, np.ndarray, np.ndarray]] = {}  # object -> (body, pos, quat in it)
         self._restore: set[str] = set()
         self._step_count = 0
+        # friction grasps: the servo offset of each finger joint toward closed (in _act's order)
+        self._squeeze = np.zeros(len(self._act))
+        self._open = np.full(len(self._act), np.nan)
+        g = gripper_of(self.scene) if grasp == "friction" else None
+        if g is not None:
+            for j, i in enumerate(self._act.tolist()):
+                hit = np.flatnonzero(g.indices == i)
+                if hit.size:
+                    k = int(hit[0])
+                    self._squeeze[j] = squeeze * np.sign(g.closed_q[k] - g.open_q[k])
+                    self._open[j] = g.open_q[k]
         for obj in sm.held_at_start:
             parent = self.scene.initial_state.parent(obj)
             self.attach(obj, parent)
@@ -247,6 +276,12 @@ class SimRobot:
         if frame not in self.sm.objects:
             return "ignored"
         to_robot = new_parent in self.sm.body_of_frame or new_parent in self.held
+        if self.grasp == "friction":  # the fingers hold it or not: bookkeeping only
+            if to_robot:
+                self.held[frame] = new_parent
+                return "attached"
+            self.held.pop(frame, None)
+            return "released"
         if to_robot:
             self.attach(frame, new_parent)
             return "attached"
@@ -294,7 +329,10 @@ class SimRobot:
         dofs = self.sm.dof_adr[self._act]
         for _ in range(n):
             q, v = self.desired(d.time)
-            d.ctrl[self._act_ids] = np.clip(q[self._act], self._lo, self._hi) + self._ff * v[self._act]
+            target = q[self._act]
+            if self.grasp == "friction":  # fingers commanded anywhere but open press on
+                target = target + np.where(np.abs(target - self._open) > 1e-9, self._squeeze, 0.0)
+            d.ctrl[self._act_ids] = np.clip(target, self._lo, self._hi) + self._ff * v[self._act]
             vd = v[self._act]
             if self._v_prev is not None:
                 acc[dofs] = (vd - self._v_prev) / dt

@@ -421,6 +421,23 @@ class Checker(MotionChecks):
             return Clearance(math.inf, None)
         return Clearance(float(gd.distanceResults[k].min_distance), self.scene.pair_names[k])
 
+    def distance_between(
+        self, q: np.ndarray, a: frozenset[str], b: frozenset[str], state: SceneState | None = None
+    ) -> float:
+        """Smallest distance between the geometries of the links or frames ``a`` and those of
+        ``b`` at ``q`` (0 or less where they touch or overlap; ``inf`` when no pair joins them),
+        whatever pairs the state allows: a gripper closing on the object it is about to hold."""
+        if state is not None:
+            self.set_state(state)
+        q = self.scene.check_q(q)
+        gm, gd = self.geometry_model, self.geometry_data
+        pin.updateGeometryPlacements(self.model, self.data, gm, gd, q)
+        best = math.inf
+        for k, (na, nb) in enumerate(self.scene.pair_names):
+            if (na in a and nb in b) or (na in b and nb in a):
+                best = min(best, float(pin.computeDistance(gm, gd, k).min_distance))
+        return best
+
     def check(self, q: np.ndarray, state: SceneState | None = None, distance: bool = False) -> StateCheck:
         """Every violation at ``q``: joint limits, then collisions (named).
 

@@ -226,6 +226,13 @@ class MotionPlanner(PathProcessing):
             return "timeout", f"{name} found no path within {timeout:g} s (OMPL status: {st}); raise the timeout"
         return "no_path", f"{name} found no path (OMPL status: {st})"
 
+    def line_ok(self, W: np.ndarray, state: SceneState) -> tuple[bool, str]:
+        """Whether the straight lines joining the full configurations ``W`` are valid in
+        ``state`` (certified, as every path this planner returns); (ok, what failed and where)."""
+        self.checker.set_state(state)
+        ok, _, where = self._path_ok(np.asarray(W, dtype=np.float64))
+        return ok, where
+
     def _path_ok(self, W: np.ndarray) -> tuple[bool, int, str]:
         """Judge full configurations ``W`` joined by straight lines: certified (the
         sampled fallback at the resolution for models the certifier cannot bound);

@@ -139,6 +139,13 @@ class PlannerNode(Node):
             "world gives the same plan on any load (a request's deterministic field turns it on for that request).",
             read_only=_AT_START,
         )
+        gripper_motions = p(
+            "gripper_motions",
+            True,
+            "Where the robot has finger joints, the fingers close on an object before its grasp and open before "
+            "its release, as motions of their own (false: TMKit's kinematic grasps, the fingers never move).",
+            read_only=_AT_START,
+        )
         self.frame_id = p("frame_id", "world", "frame_id of published plans.", read_only=_AT_START)
         roots = p(
             "allowed_roots",
@@ -176,7 +183,11 @@ class PlannerNode(Node):
             seed=int(self.get_parameter("seed").value),
             allowed_roots=roots,
             options=TampOptions(
-                planner=planner, max_horizon=horizon, motion_timeout=motion_timeout, deterministic=bool(deterministic)
+                planner=planner,
+                max_horizon=horizon,
+                motion_timeout=motion_timeout,
+                deterministic=bool(deterministic),
+                gripper_motions=bool(gripper_motions),
             ),
         )
         self.service = PlanningService(**settings)
