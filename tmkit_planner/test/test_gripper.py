@@ -59,7 +59,7 @@ def test_the_fingers_close_to_the_objects_width_measured_on_the_geometry(panda, 
 def test_closing_on_nothing_or_on_an_object_wider_than_the_hand_is_an_error(panda, at_grasp):
     g = gripper_of(panda)
     ck = Checker(panda)
-    with pytest.raises(GripError, match="closes on nothing: .* from block_b"):
+    with pytest.raises(GripError, match=r"closes on nothing: .* from block_b"):
         g.close_on(ck, at_grasp, panda.initial_state, "block_b")  # block_b is 30 cm away
     q = at_grasp.copy()
     q[7] = q[8] = 0.0235  # the fingers already inside the block
