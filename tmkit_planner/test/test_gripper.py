@@ -76,9 +76,7 @@ def test_holds_follows_the_chain_to_the_robot(panda, at_grasp):
 
 
 def test_without_gripper_motions_the_plan_is_tmkits_kinematic_layout(panda):
-    res = plan_tamp(
-        panda, goal="(on block_c block_b)", options=TampOptions(timeout=60, seed=1, gripper_motions=False)
-    )
+    res = plan_tamp(panda, goal="(on block_c block_b)", options=TampOptions(timeout=60, seed=1, gripper_motions=False))
     assert res.ok, res.message
     motions = [op for op in res.plan.ops if isinstance(op, MotionPlan)]
     assert motions and all(m.variables == panda.group for m in motions)
