@@ -74,21 +74,25 @@ def test_build_plan_orders_ops_and_drops_static_stretches():
     ]
     plan = b2p.build_plan(events, samples, tolerance=1e-6)
     kinds = [type(op).__name__ for op in plan]
-    assert kinds == ["MotionPlan", "Action", "MotionPlan", "Reparent", "Action", "MotionPlan"]
+    # the last stretch moves j2, then j1 alone: two motions of their own joints
+    assert kinds == ["MotionPlan", "Action", "MotionPlan", "Reparent", "Action", "MotionPlan", "MotionPlan"]
     # the start header: every recorded joint at the first state
     assert plan[0].variables == ("j1", "j2", "fixed") and plan[0].waypoints.tolist() == [[0.0, 0.0, 0.5]]
-    assert plan.summary().start_header and plan.summary().motion_plans == 2
+    assert plan.summary().start_header and plan.summary().motion_plans == 3
     assert plan[1] == pf.Action("PICK-UP a") and plan[4] == pf.Action("PUT a")
     assert plan[3] == pf.Reparent("a", "hand")
     assert plan[2].variables == ("j1", "j2")  # "fixed" never moved
     np.testing.assert_allclose(plan[2].waypoints, [[0, 0], [1, 0]])
-    np.testing.assert_allclose(plan[5].waypoints, [[1, 0], [1, 1], [0, 1]])
+    assert plan[5].variables == ("j2",) and plan[6].variables == ("j1",)
+    np.testing.assert_allclose(plan[5].waypoints, [[0], [1]])
+    np.testing.assert_allclose(plan[6].waypoints, [[1], [0]])
     # the kept waypoints carry their recorded times, from the stretch's first state; a stretch
     # runs from the state at its opening event to the state at its closing one
     dt = (t[1] - t[0]) / 1e9
     np.testing.assert_allclose(plan[2].times, [0.0, 30 * dt])
     # (PUT a is stamped 1 ns before state 40: stamps are rounded to ns, so state 40 is at the event)
-    np.testing.assert_allclose(plan[5].times, [0.0, (t[69] - t[40]) / 1e9, (t[100] - t[40]) / 1e9])
+    np.testing.assert_allclose(plan[5].times, [0.0, (t[69] - t[40]) / 1e9])
+    np.testing.assert_allclose(plan[6].times, [0.0, (t[100] - t[69]) / 1e9])
     untimed = b2p.build_plan(events, samples, tolerance=1e-6, timed=False)
     assert untimed == plan.geometry() and untimed.ops[2].times is None
     headless = b2p.build_plan(events, samples, tolerance=1e-6, start_header=False)
@@ -148,3 +152,34 @@ def test_bag_to_plan_from_a_bag_written_without_dds(tmp_path):
     assert plan[0].variables == ("a", "b") and plan[0].waypoints.tolist() == [[0.0, 0.0]]
     assert plan[2].variables == ("a", "b")
     np.testing.assert_allclose(plan[2].waypoints, wps, atol=1e-12)
+
+
+def test_joint_runs_cut_where_the_moving_joints_change_to_a_disjoint_set():
+    arm = np.linspace(0.0, 1.0, 5)
+    # the arm (columns 0, 1) moves, rests, then the fingers (2, 3: a mimic pair) close
+    seg = np.zeros((9, 4))
+    seg[:5, 0], seg[:5, 1] = arm, -arm
+    seg[5:, 0], seg[5:, 1] = 1.0, -1.0
+    seg[:, 2] = seg[:, 3] = 0.04
+    seg[6:, 2] = seg[6:, 3] = [0.035, 0.03, 0.025]
+    runs = b2p.joint_runs(seg)
+    assert [(a, b, c.tolist()) for a, b, c in runs] == [(0, 4, [0, 1]), (4, 8, [2, 3])]
+    # overlapping sets (joint 1 rests while joint 0 goes on) stay one motion over every column
+    seg2 = np.zeros((5, 2))
+    seg2[:, 0] = arm
+    seg2[:3, 1] = [0.0, 0.1, 0.2]
+    seg2[3:, 1] = 0.2
+    assert [(a, b, c.tolist()) for a, b, c in b2p.joint_runs(seg2)] == [(0, 4, [0, 1])]
+
+
+def test_build_plan_gives_the_arm_and_the_fingers_their_own_motions():
+    names = ("j1", "finger")
+    t = np.arange(7, dtype=np.int64) * 1_000_000
+    pos = np.array([[0.0, 0.04], [0.5, 0.04], [1.0, 0.04], [1.0, 0.035], [1.0, 0.03], [1.0, 0.03], [1.0, 0.03]])
+    events = [b2p.Event(int(t[4]) + 1, "reparent", 1, frame="block", new_parent="hand")]
+    plan = b2p.build_plan(events, b2p.JointSamples(t, names, pos), start_header=False)
+    kinds = [(type(op).__name__, getattr(op, "variables", None)) for op in plan.ops]
+    assert kinds == [("MotionPlan", ("j1",)), ("MotionPlan", ("finger",)), ("Reparent", None)]
+    arm, fingers = plan.ops[0], plan.ops[1]
+    assert arm.waypoints[:, 0].tolist() == [0.0, 1.0] and fingers.waypoints[:, 0].tolist() == [0.04, 0.03]
+    assert fingers.times.tolist() == [0.0, 0.002]  # from the arm's last state on, as recorded

@@ -28,7 +28,7 @@ from .qos import make_qos, qos_summary
 from .reader import RecordedMessage, read_decoded, read_messages
 from .recorder import BagRecorder, RecordingSummary
 from .recover import RecoveryReport, recover_bag
-from .toplan import DEFAULT_TOLERANCE, bag_to_plan, build_plan, moving_joints, segment_deviation, simplify
+from .toplan import DEFAULT_TOLERANCE, bag_to_plan, build_plan, joint_runs, moving_joints, segment_deviation, simplify
 from .writer import BagWriter, TopicSpec
 
 __all__ = [
@@ -55,6 +55,7 @@ __all__ = [
     "bag_to_plan",
     "build_plan",
     "is_incomplete",
+    "joint_runs",
     "make_qos",
     "moving_joints",
     "qos_summary",

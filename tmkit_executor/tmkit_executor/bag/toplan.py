@@ -8,7 +8,8 @@ From the events and joint states of a run (:func:`~.execution.read_execution`):
 * every ``ActionEvent`` with status STARTED becomes an action op, every ``Reparent``
   event a reparent op, in the order of their stamps (FINISHED and FAILED events
   only separate motions);
-* the JointStates between two consecutive events become one motion plan over the
+* the JointStates between two consecutive events become one motion plan (or several:
+  see "Motions of their own joints") over the
   joints that moved anywhere in the recording (or a given ``joints`` list), reduced to
   the waypoints needed to stay within ``tolerance`` of every recorded state
   (:func:`simplify`); stretches with no motion are dropped.  The plan is timed: each
@@ -32,6 +33,15 @@ time to nanoseconds separately, so "at or before" allows :data:`STAMP_ROUNDING_N
 A motion that begins after a dropped stretch (the robot held still, within
 ``tolerance``) starts where the previous motion ended.
 
+Motions of their own joints
+---------------------------
+A plan may move different joints in consecutive motions with no event between them (the
+arm's approach, then the fingers closing before the reparent).  A stretch is cut where the
+joints that move change to a disjoint set (:func:`joint_runs`): each part becomes a motion
+over the joints it moves, as the plan had it.  Motions whose joints overlap (an arm motion
+in which one joint rests for a while) stay one; a stretch that is not cut keeps every joint
+that moved in the recording.
+
 The reduction (:func:`simplify`, :func:`build_plan`) works on numpy arrays.
 """
 
@@ -52,6 +62,7 @@ __all__ = [
     "bag_to_plan",
     "boundary_indices",
     "build_plan",
+    "joint_runs",
     "moving_joints",
     "segment_deviation",
     "simplify",
@@ -115,6 +126,32 @@ def moving_joints(samples: JointSamples, tolerance: float = DEFAULT_TOLERANCE) -
     return tuple(n for n, s in zip(samples.names, span, strict=True) if s > tolerance)
 
 
+#: a joint whose value changes by more than this between two states moves (the executor
+#: streams the joints a motion does not move bit for bit unchanged)
+MOVE_EPS = 1e-12
+
+
+def joint_runs(seg: np.ndarray) -> list[tuple[int, int, np.ndarray]]:
+    """Cut the states ``seg`` ``(n, k)`` where the moving joints change to a disjoint set:
+    ``(first, last, columns)`` per part (``last`` shared with the next part's ``first``);
+    one part over every column when nothing cuts it."""
+    steps = np.abs(np.diff(seg, axis=0)) > MOVE_EPS  # (n - 1, k): which joints move in each step
+    runs: list[tuple[int, int, np.ndarray]] = []
+    first, union = 0, np.zeros(seg.shape[1], dtype=bool)
+    for i, moving in enumerate(steps):
+        if not moving.any():
+            continue  # held still: part of the run it is in
+        if union.any() and not (moving & union).any():
+            end = int(np.flatnonzero(steps[:i].any(axis=1))[-1]) + 1  # where the run's last move ended
+            runs.append((first, end, np.flatnonzero(union)))
+            first, union = end, np.zeros_like(union)
+        union |= moving
+    if not runs:
+        return [(0, len(seg) - 1, np.arange(seg.shape[1]))]
+    runs.append((first, len(seg) - 1, np.flatnonzero(union)))
+    return runs
+
+
 def boundary_indices(times: np.ndarray, event_times: np.ndarray) -> np.ndarray:
     """For each event time, the index of the state the robot was at when it happened.
 
@@ -175,14 +212,16 @@ def build_plan(
             return  # no motion here
         if last_end is not None and np.abs(seg[0] - last_end).max() <= tolerance:
             seg[0] = last_end  # held still in between (within tolerance): start where the robot was
-        keep = simplify(seg, tolerance)
-        times = None
-        if timed and len(keep) > 1:
-            ts = t[lo : hi + 1][keep]
-            if np.all(np.diff(ts) > 0):  # recorded times of the kept states, from the first
-                times = (ts - ts[0]) / 1e9
-        plan.append(MotionPlan(names, seg[keep], times))
         last_end = seg[-1].copy()
+        for a, b, cols in joint_runs(seg):
+            part = seg[a : b + 1][:, cols]
+            keep = simplify(part, tolerance)
+            times = None
+            if timed and len(keep) > 1:
+                ts = t[lo + a : lo + b + 1][keep]
+                if np.all(np.diff(ts) > 0):  # recorded times of the kept states, from the first
+                    times = (ts - ts[0]) / 1e9
+            plan.append(MotionPlan(tuple(names[c] for c in cols), part[keep], times))
 
     for k, ev in enumerate(evs):
         add_motion(los[k], his[k])
