@@ -34,7 +34,8 @@ def test_demo_plans_executes_records_and_draws(tmp_path):
     executed = re.search(r"executed (\d+) ops", r.stdout)
     assert found and executed, r.stdout
     assert (table["actions"], table["motions"], table["waypoints"]) == found.groups()[:3]
-    assert table["ops"] == executed.group(1) == "6"  # 2 actions, 2 motions, 2 reparents
+    # 2 actions, 4 motions (the arm's and the fingers' before each reparent), 2 reparents
+    assert table["ops"] == executed.group(1) == "8"
     assert f"{float(table['planning time: total']):.2f}" == found.group(4)
     # the plan file passes tmkit check
     plan_path = out / "plan.tmp"

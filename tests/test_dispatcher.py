@@ -210,7 +210,8 @@ def test_concurrent_requests_are_spread_and_answered_as_a_direct_call(stack):
         if g in TASK_PLANS:
             assert r.success, r.message
             assert [a.split()[1] for a in actions(r.plan_file)] == TASK_PLANS[g]
-            assert len(r.trajectories) == len(TASK_PLANS[g]) and r.plan.ops
+            # per action the arm's motion and the fingers' (closing on a grasp, opening on a release)
+            assert len(r.trajectories) == 2 * len(TASK_PLANS[g]) and r.plan.ops
             # the answer is a planner's own: the plan file that planner wrote
             wrote = [planfile.parse_file(f) for f in out.glob("*/plan-*.tmp")]
             assert planfile.parse_string(r.plan_file) in wrote

@@ -97,7 +97,8 @@ def test_plan_check_replay_and_bag2plan_give_one_set_of_counts(tmp_path):
     assert r.returncode == 0, r.stderr
     plan = pf.parse_file(out)
     want = summary_tuple(plan)
-    assert want[-1] and want[2] == want[1]  # a start header, then one motion per action here
+    # a start header, then per action the arm's motion and the fingers' (before the reparent)
+    assert want[-1] and want[2] == 2 * want[1]
     # tmkit plan's table: the counts of the plan (header not counted)
     rows = re.findall(r"│ (ops|actions|motions|waypoints|reparents)\s*│\s*(\d+)", r.stderr)
     names = ["ops", "actions", "motions", "waypoints", "reparents"]

@@ -59,6 +59,9 @@ def test_a_forger_changes_nothing_for_the_planner_and_the_monitor():
         reader.start()
 
         # 1. the planner plans from the executor's world (version 1), not from any forged one
+        #    (once it follows the executor: the graph names a new publisher a moment after its
+        #    first message, later on a loaded machine)
+        ros.wait_for(lambda: any("following the worlds of /tmkit_executor" in x for x in plines), 60, "the world")
         first = _plan(ros, 1)
         assert first.success, first.message
         assert first.world_version == 1

@@ -83,7 +83,10 @@ class Streamer:
     def __init__(self, node, opt: argparse.Namespace):
         self.node, self.opt = node, opt
         self.stop = False
-        rel = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST)
+        # lossless on the publisher's side: the test asserts that the recorder records every
+        # message it is offered, and a KEEP_LAST writer overwrites what a reader starved of CPU
+        # has not acknowledged yet (a loss the publisher chose, not the recorder)
+        rel = QoSProfile(reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_ALL)
         latched = QoSProfile(
             depth=1, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL
         )

@@ -26,11 +26,15 @@ from pathlib import Path
 __all__ = ["SIM_NODES", "run_sim_demo"]
 
 SIM_NODES = ("planner", "sim", "executor", "monitor", "recorder")
+#: the sim node's name (tmkit node sim)
+SIM_NODE = "tmkit_sim"
 #: seconds the objects get to come to rest after the plan (they usually need well under one)
 SETTLE_LIMIT = 10.0
 
 
 def _start(demo, scene: str, rate: float, speed_scale: float, out: Path, bag: Path, env: dict[str, str]) -> list:
+    from tmkit_executor.controller import LIMIT_SLACK
+
     tmkit = [sys.executable, "-m", "tmkit_cli"]
     args = {
         "planner": ["-p", f"scene:={scene}", "-p", f"output_dir:={out}"],
@@ -44,8 +48,18 @@ def _start(demo, scene: str, rate: float, speed_scale: float, out: Path, bag: Pa
             f"speed_scale:={float(speed_scale)}",
             "-p",
             "jump_tolerance:=0.001",
+            "-p",
+            f"robot_source:={SIM_NODE}",  # the robot's states are the sim's, nobody else's
         ],
-        "monitor": ["-p", f"scene:={scene}"],
+        # the monitor judges the robot's stream (the sim's), in the executor's worlds
+        "monitor": [
+            "-p",
+            f"scene:={scene}",
+            "-p",
+            f"stream_source:={SIM_NODE}",
+            "-p",
+            f"limit_tolerance:={LIMIT_SLACK}",  # as the executor takes the robot's states
+        ],
         "recorder": ["-p", f"output:={bag}"],
     }
     procs = []

@@ -241,3 +241,18 @@ def test_a_step_too_long_to_certify_is_a_gap_not_a_collision(scene, mon):
     # a certified step ends the run: the next long gap is a new one
     assert _send(mon, q1, 7 * S + 2_000_000) and mon.stats.uncertified_gaps == 3
     assert _send(mon, q0, 12 * S) and mon.stats.gap_episodes == 2
+
+
+def test_a_robots_servo_a_hair_past_a_limit_is_at_the_limit_within_limit_tolerance(scene):
+    """A finger sent to its open limit settles 2e-5 m past it: a violation for an exact
+    stream (limit_tolerance 0), at the limit for a robot's stream (limit_tolerance 1e-3);
+    further than the tolerance it is a violation either way."""
+    q = scene.start_q.copy()
+    q[7] = q[8] = 0.04 + 2e-5  # the Panda's fingers open at their 0.04 m limit
+    far = scene.start_q.copy()
+    far[7] = far[8] = 0.04 + 2e-3
+    for tol, ok in ((0.0, False), (1e-3, True)):
+        m = Monitor(scene, Collect(), clearance_period=math.inf, clock=Clock(), limit_tolerance=tol)
+        assert _send(m, q, 1 * S) is ok
+        assert _send(m, far, 2 * S) is False
+        assert "panda_finger_joint1 above upper limit" in " ".join(m.out.reports[-1].violations)

@@ -47,8 +47,12 @@ from .stream import EventKind, Schedule, StreamEvent, StreamProgress, StreamResu
 #: The arm is at rest after a hold when no joint moved more than REST_MOTION (rad) over REST_STATES states.
 REST_MOTION = 1e-4
 REST_STATES = 10
+#: A measured position this far (rad or m) beyond a joint limit is taken at the limit (a servo
+#: settling on a limit overshoots it a little; the monitor's limit_tolerance for a robot's stream).
+LIMIT_SLACK = 1e-3
 
 __all__ = [
+    "LIMIT_SLACK",
     "REST_MOTION",
     "REST_STATES",
     "ControllerRunner",

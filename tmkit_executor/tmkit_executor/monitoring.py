@@ -141,8 +141,12 @@ class Monitor:
         pose_tolerance: float = 1e-3,
         clearance_period: float = 0.05,
         clock: Callable[[], float] = time.monotonic,
+        limit_tolerance: float = 0.0,
     ):
         self.scene = scene
+        # a measured position at most this far beyond a joint limit is taken at the limit (a
+        # robot's servo settling on a limit it was sent to overshoots it by a few micrometres)
+        self.limit_tolerance = float(limit_tolerance)
         self.out = out
         self.checker = Checker(scene)
         self.check_resolution = float(check_resolution)
@@ -314,6 +318,9 @@ class Monitor:
             values = np.asarray(positions, dtype=np.float64)
             self.q[idx] = values[cols]
             self.scene.apply_mimics(self.q, idx)
+            if self.limit_tolerance > 0:
+                c = np.clip(self.q, self.scene.lower, self.scene.upper)
+                self.q = np.where(np.abs(self.q - c) <= self.limit_tolerance, c, self.q)
         self._last_ns = max(self._last_ns, stamp_ns)
         self._last_state_wall = self.clock()
         self._history.append((stamp_ns, self.q.copy()))

@@ -132,6 +132,7 @@ class ExecutorNode(Node):
                     str(self.get_parameter("controller").value),
                     str(self.get_parameter("controller_interface").value),
                     callback_group=ReentrantCallbackGroup(),
+                    robot_source=str(self.get_parameter("robot_source").value),
                 )
             except ValueError as e:
                 raise ConfigurationError(str(e)) from None
@@ -303,6 +304,11 @@ class ExecutorNode(Node):
     def shutdown(self) -> None:
         """Stop a running stream (as a cancel) and wait for its thread."""
         self.core.cancel(wait=1.0)
+
+    def destroy_node(self) -> None:
+        if self.link is not None:
+            self.link.close()
+        super().destroy_node()
 
 
 def main(args: list[str] | None = None) -> int:

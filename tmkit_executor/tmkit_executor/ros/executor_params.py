@@ -130,6 +130,16 @@ PARAMETERS = [
         None,
     ),
     (
+        "robot_source",
+        "",
+        "Controller mode: the node whose joint_states are the robot's (its driver or joint_state_broadcaster; "
+        "fully qualified, or relative to this node's namespace); states of other publishers are ignored. "
+        "Empty: any publisher (a warning names them when there are several).",
+        _AT_START,
+        None,
+        None,
+    ),
+    (
         "path_tolerance",
         0.05,
         "Controller mode: largest error of every joint from the timed plan while a motion runs (rad).",

@@ -163,6 +163,15 @@ _PARAMETERS = [
         None,
     ),
     (
+        "limit_tolerance",
+        0.0,
+        "A measured position at most this far (rad or m) beyond a joint limit is taken at the limit "
+        "(a robot's stream: a servo settling on a limit overshoots it a little; 0: exact, for streamed plans).",
+        _SAFETY,
+        (0.0, 0.01),
+        None,
+    ),
+    (
         "velocity_tolerance",
         VELOCITY_TOLERANCE,
         "A joint velocity implied by consecutive states may exceed the URDF limit by this factor.",
@@ -194,6 +203,7 @@ class MonitorNode(Node):
             velocity_tolerance=float(v("velocity_tolerance")),
             pose_tolerance=float(v("pose_tolerance")),
             clearance_period=1.0 / rate if rate > 0 else math.inf,
+            limit_tolerance=float(v("limit_tolerance")),
         )
         self._sources = PublisherSources(window=1.0)
         self._js_topic = self.resolve_topic_name(JOINT_STATES_TOPIC)

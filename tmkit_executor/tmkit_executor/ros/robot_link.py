@@ -29,17 +29,16 @@ from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
 from tmkit_planner.ros.interfaces import JOINT_STATES_TOPIC, ns_to_stamp, stamp_to_ns
+from tmkit_planner.ros.sourced import Sender, SourcedReader, expected_node
 from tmkit_planner.scene import SceneModel
 
-from ..controller import Measured
+from ..controller import LIMIT_SLACK, Measured
 
 __all__ = ["CONTROLLER_INTERFACES", "RobotLinkNode", "control_msgs_action"]
 
 CONTROLLER_INTERFACES = ("auto", "topic", "action")
 #: Seconds a goal waits for the controller to be discovered before it is refused.
 DISCOVERY_WAIT = 2.0
-#: A measured position this far (rad or m) beyond a joint limit is taken at the limit.
-LIMIT_SLACK = 1e-3
 TRAJECTORY_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10, reliability=ReliabilityPolicy.RELIABLE)
 #: The robot's joint_states: only the newest state matters.  A reader that falls behind the
 #: robot's rate (a loaded machine, a callback delayed by other work in the process) takes the
@@ -83,7 +82,15 @@ def trajectory_msg(names: Sequence[str], times, positions, velocities, accelerat
 class RobotLinkNode:
     """Topics (and optionally the action) of one controller, on ``node`` (see the module docstring)."""
 
-    def __init__(self, node, scene: SceneModel, controller: str, interface: str = "auto", callback_group=None):
+    def __init__(
+        self,
+        node,
+        scene: SceneModel,
+        controller: str,
+        interface: str = "auto",
+        callback_group=None,
+        robot_source: str = "",
+    ):
         if interface not in CONTROLLER_INTERFACES:
             raise ValueError(
                 f"parameter controller_interface: {interface!r} is not one of {', '.join(CONTROLLER_INTERFACES)}"
@@ -111,9 +118,23 @@ class RobotLinkNode:
             from rclpy.action import ActionClient
 
             self._client = ActionClient(node, self._fjt, self.action_name, callback_group=callback_group)
-        node.create_subscription(
-            JointState, JOINT_STATES_TOPIC, self._on_state, ROBOT_STATE_QOS, callback_group=callback_group
-        )
+        self._reader: SourcedReader | None = None
+        self.robot_source = ""
+        self._ignored: set[str] = set()
+        if robot_source.strip():
+            self.robot_source = expected_node(node, robot_source)
+            self._reader = SourcedReader(node, callback_group=callback_group)
+            self._reader.subscribe(JointState, JOINT_STATES_TOPIC, ROBOT_STATE_QOS, self._on_sourced, latest_only=True)
+            self._reader.start()
+        else:
+            node.create_subscription(
+                JointState, JOINT_STATES_TOPIC, self._on_state, ROBOT_STATE_QOS, callback_group=callback_group
+            )
+
+    def close(self) -> None:
+        """Stop taking states (before the node is destroyed)."""
+        if self._reader is not None:
+            self._reader.close()
 
     @property
     def interface(self) -> str:
@@ -124,6 +145,16 @@ class RobotLinkNode:
         return f"{self.interface} {self.node.resolve_topic_name(name)}"
 
     # ------------------------------------------------------------------ feedback
+
+    def _on_sourced(self, m: JointState, sender: Sender) -> None:
+        if sender.node == self.robot_source:
+            self._on_state(m)
+        elif sender.key not in self._ignored and len(self._ignored) < 1024:
+            self._ignored.add(sender.key)
+            self.node.get_logger().warning(
+                f"ignoring {JOINT_STATES_TOPIC} from {sender}: the robot's states come from "
+                f"{self.robot_source} (robot_source)"
+            )
 
     def _on_state(self, m: JointState) -> None:
         if len(m.position) != len(m.name):
@@ -163,7 +194,17 @@ class RobotLinkNode:
 
     def ready(self) -> str | None:
         """None when the controller is there; waits up to :data:`DISCOVERY_WAIT` for it (a goal
-        that arrives just after start-up may come before DDS discovery has matched it)."""
+        that arrives just after start-up may come before DDS discovery has matched it).
+        Without ``robot_source``, several publishers of joint_states are named in a warning."""
+        if not self.robot_source:
+            topic = self.node.resolve_topic_name(JOINT_STATES_TOPIC)
+            pubs = self.node.get_publishers_info_by_topic(topic)
+            if len(pubs) > 1:
+                who = ", ".join(sorted(f"{i.node_namespace.rstrip('/')}/{i.node_name}" for i in pubs))
+                self.node.get_logger().warning(
+                    f"{len(pubs)} publishers on {topic} ({who}): the executor takes every one as the robot; "
+                    "set robot_source to the robot's driver"
+                )
         deadline = time.monotonic() + DISCOVERY_WAIT
         while True:
             if self._client is not None:

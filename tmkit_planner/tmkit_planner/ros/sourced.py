@@ -203,12 +203,13 @@ class Senders:
 
 
 class _Sub:
-    def __init__(self, node: Node, msg_type, topic: str, qos: QoSProfile, callback):
+    def __init__(self, node: Node, msg_type, topic: str, qos: QoSProfile, callback, latest_only: bool = False):
         check_is_valid_msg_type(msg_type)  # imports the type support
         with node.handle:
             self.handle = _rclpy.Subscription(node.handle, msg_type, topic, qos.get_c_qos_profile())
         self.msg_type = msg_type
         self.callback = callback
+        self.latest_only = latest_only
         self.senders = Senders(node, topic)
 
 
@@ -231,11 +232,22 @@ class SourcedReader:
         self.dropped_errors = 0
         # (subscription, GID) -> the latest message of a publisher the graph does not name yet
         self._pending: dict[tuple[int, bytes], tuple[_Sub, Any, bytes, int, float]] = {}
+        # (subscription, GID) -> the newest undelivered message of a latest_only subscription
+        self._newest: dict[tuple[int, bytes], tuple[Callable, Any, Sender]] = {}
 
-    def subscribe(self, msg_type, topic: str, qos: QoSProfile, callback: Callable[[Any, Sender], None]) -> None:
+    def subscribe(
+        self,
+        msg_type,
+        topic: str,
+        qos: QoSProfile,
+        callback: Callable[[Any, Sender], None],
+        latest_only: bool = False,
+    ) -> None:
+        """``latest_only``: of a publisher's messages not delivered yet, only the newest is (a
+        robot's states: a node that falls behind takes the newest, not a backlog)."""
         if self._thread is not None:
             raise RuntimeError("subscribe before start()")
-        self._subs.append(_Sub(self.node, msg_type, topic, qos, callback))
+        self._subs.append(_Sub(self.node, msg_type, topic, qos, callback, latest_only))
 
     def start(self) -> SourcedReader:
         self._thread = threading.Thread(target=self._run, name="sourced-reader", daemon=True)
@@ -307,7 +319,10 @@ class SourcedReader:
                     self._pending[(id(s), gid)] = (s, msg, gid, seq, time.monotonic())
                     continue
                 self._pending.pop((id(s), gid), None)  # this newer message supersedes a held one
-                self._queue.append((s.callback, msg, Sender(gid, name, seq)))
+                if s.latest_only:
+                    self._newest[(id(s), gid)] = (s.callback, msg, Sender(gid, name, seq))
+                else:
+                    self._queue.append((s.callback, msg, Sender(gid, name, seq)))
             got = True
         return got
 
@@ -335,7 +350,10 @@ class SourcedReader:
             while True:
                 with self._qlock:
                     if not self._queue:
-                        return
+                        if not self._newest:
+                            return
+                        self._queue.extend(self._newest.values())
+                        self._newest.clear()
                     cb, msg, sender = self._queue.popleft()
                 try:
                     cb(msg, sender)
