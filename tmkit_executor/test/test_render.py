@@ -332,6 +332,23 @@ def _headed_plan(panda, tmp_path):
     return headed, there, scene_start
 
 
+def test_a_start_header_is_the_start_not_a_step_of_its_own(panda, sussman):
+    """What ``tmkit plan`` writes (a start header, then the actions) has one panel and one
+    timeline step per action after the start, as the same plan without its header does;
+    other ops before the first action still form a step."""
+    from tmkit_planner.planstart import with_start_header
+
+    headed = with_start_header(sussman, panda.joint_names, panda.start_q)
+    steps = rnd.plan_steps(panda, headed)
+    assert [s.caption for s in steps] == [s.caption for s in rnd.plan_steps(panda, sussman)]
+    assert len(steps) == 7 and "(before the first action)" not in [s.caption for s in steps]
+    tl = rnd.plan_timeline(panda, headed)
+    assert len(tl.step_times) == 7 and tl.captions == rnd.plan_timeline(panda, sussman).captions
+    q = panda.group_values(panda.start_q)
+    loose = Plan([MotionPlan(panda.group, np.stack([q, q])), *headed.ops])
+    assert rnd.plan_steps(panda, loose)[1].caption == "(before the first action)"
+
+
 def test_cli_render_and_plot_start_from_the_plans_start_header(panda, tmp_path):
     headed, there, scene_start = _headed_plan(panda, tmp_path)
     pictures = {}

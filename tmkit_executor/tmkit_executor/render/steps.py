@@ -9,6 +9,7 @@ import numpy as np
 
 from tmkit_planner.checker import Checker, start_configuration
 from tmkit_planner.planfile import Action, MotionPlan, Plan, Reparent
+from tmkit_planner.planstart import start_header
 from tmkit_planner.scene import ConfigurationError, SceneModel, SceneState
 from tmkit_planner.walk import WalkError, walk
 
@@ -64,7 +65,8 @@ def plan_steps(scene: SceneModel, plan: Plan, start: object = None) -> list[Step
     """Walk ``plan`` from ``start`` (see :func:`~tmkit_planner.checker.start_configuration`)
     and return the start plus one :class:`Step` per action.
 
-    Ops before the first action (rare) form a step captioned
+    A leading start header is the start, not a step of its own.  Other ops
+    before the first action (rare) form a step captioned
     ``"(before the first action)"``.  Raises :class:`RenderError` for
     variables not in the robot and for invalid reparents.
     """
@@ -99,8 +101,11 @@ def plan_steps(scene: SceneModel, plan: Plan, start: object = None) -> list[Step
             )
         )
 
+    header = start_header(plan) is not None
     for st in walk_plan(scene, plan, q, checker):
         op = st.op
+        if header and st.index == 0:  # the start header: where the start panel already is
+            continue
         if isinstance(op, Action) or cur is None:
             close()
             if isinstance(op, Action):

@@ -9,6 +9,7 @@ import numpy as np
 
 from tmkit_planner.checker import Checker, start_configuration
 from tmkit_planner.planfile import Action, Plan
+from tmkit_planner.planstart import start_header
 from tmkit_planner.scene import ConfigurationError, SceneModel, SceneState
 
 from ..stream.schedule import DEFAULT_RATE, EventKind, ScheduleError, build_schedule
@@ -135,7 +136,9 @@ def plan_timeline(
     except ScheduleError as e:
         where = op_where(e.op_index, plan.ops[e.op_index]) if e.op_index is not None else "plan"
         raise RenderError(f"{where}: cannot time the plan: {e.message}") from None
-    # step boundaries: each action starts a step; ops before any action form a step of their own
+    # step boundaries: each action starts a step; ops before any action form a step of their own,
+    # except a leading start header, which belongs to the start
+    header = start_header(plan) is not None
     step_of_op: list[int] = []
     step_times = [0.0]
     captions = ["start"]
@@ -154,7 +157,7 @@ def plan_timeline(
             step += 1
             step_times.append(t_cursor)
             captions.append(f"{n_actions}. {op.text}" if op.text else f"{n_actions}. (empty action)")
-        elif step == 0:
+        elif step == 0 and not (header and i == 0):
             step = 1
             step_times.append(t_cursor)
             captions.append("(before the first action)")
