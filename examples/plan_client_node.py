@@ -34,6 +34,11 @@ STATUS = {
 }
 
 
+#: Seconds to wait for the planner and the executor to appear: nodes started just before
+#: this client (``tmkit node planner &``) take several seconds to serve on a busy machine.
+SERVER_WAIT = 60.0
+
+
 class Gone(RuntimeError):
     pass
 
@@ -58,16 +63,16 @@ class PlanClient(Node):
         return future.result()
 
     def plan(self, goal: str, min_world_version: int = 0, timeout: float = 60.0) -> PlanTask.Response:
-        if not self.plan_client.wait_for_service(timeout_sec=10.0):
-            raise Gone("no planner is serving tmkit/plan_task")
+        if not self.plan_client.wait_for_service(timeout_sec=SERVER_WAIT):
+            raise Gone(f"no planner is serving tmkit/plan_task (waited {SERVER_WAIT:g} s)")
         request = PlanTask.Request(goal=goal, timeout=timeout, seed=-1, min_world_version=min_world_version)
         return self._wait(
             self.plan_client.call_async(request), timeout + 30.0, self.plan_client.service_is_ready, "the planner"
         )
 
     def execute(self, plan_msg) -> tuple[int, ExecutePlan.Result]:
-        if not self.exec_client.wait_for_server(timeout_sec=10.0):
-            raise Gone("no executor is serving tmkit/execute_plan")
+        if not self.exec_client.wait_for_server(timeout_sec=SERVER_WAIT):
+            raise Gone(f"no executor is serving tmkit/execute_plan (waited {SERVER_WAIT:g} s)")
 
         def feedback(msg):
             f = msg.feedback  # op_index, op_count, action, progress

@@ -1,0 +1,255 @@
+"""The README's shell blocks run as pasted, in order, in one bash session.
+
+Every ```bash, ```sh and ```console block of README.md is run (a console block: its
+``$ `` lines), in a copy of the repository (the venv and the built workspace linked, not
+copied), so what the blocks write never lands in the checkout. A block that is not
+meant to be run has ``<!-- not run: REASON -->`` on the line above it. Each block has a
+time limit; a failing block is reported with its line in README.md and the tail of its
+output. The session must end with no background job left running: a block that starts
+nodes also stops them.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import os
+import queue
+import re
+import shutil
+import signal
+import subprocess
+import tempfile
+import threading
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+README = ROOT / "README.md"
+SHELLS = {"bash", "sh", "console"}
+#: Seconds one block may take (a loaded 2-core machine; the slowest block, the demo,
+#: takes a minute or two there).
+BLOCK_TIMEOUT = 420.0
+#: Longest the README's user path may grow (reference material belongs in docs/).
+MAX_README_LINES = 300
+_NOT_RUN = re.compile(r"^<!--\s*not run:(?P<reason>.*?)-->\s*$")
+#: Left out of the copy: git's data, what make setup builds (linked instead), outputs, caches.
+_SKIP = {".git", ".venv", "ros_ws", "out", ".pytest_cache", ".hypothesis", "__pycache__", ".ruff_cache"}
+
+
+@dataclass(frozen=True)
+class Block:
+    line: int  # line of the opening fence in README.md, 1-based
+    lang: str
+    text: str
+    not_run: str | None  # the reason, when marked not to be run
+
+
+def shell_blocks(text: str) -> list[Block]:
+    """The shell blocks of ``text`` in order, with their not-run marks."""
+    lines = text.splitlines()
+    blocks: list[Block] = []
+    i = 0
+    while i < len(lines):
+        m = re.match(r"^```\s*([A-Za-z0-9_+-]*)\s*$", lines[i])
+        if not m:
+            i += 1
+            continue
+        lang, start = m.group(1).lower(), i
+        j = i + 1
+        while j < len(lines) and not lines[j].startswith("```"):
+            j += 1
+        if j == len(lines):
+            raise AssertionError(f"README.md:{start + 1}: code block never closed")
+        if lang in SHELLS:
+            body = lines[start + 1 : j]
+            if lang == "console":
+                body = [ln[2:] for ln in body if ln.startswith("$ ")]
+            k = start - 1
+            while k >= 0 and not lines[k].strip():
+                k -= 1
+            mark = _NOT_RUN.match(lines[k].strip()) if k >= 0 else None
+            blocks.append(Block(start + 1, lang, "\n".join(body), mark.group("reason").strip() if mark else None))
+        i = j + 1
+    return blocks
+
+
+def _not_run_marks(text: str) -> list[int]:
+    return [n for n, ln in enumerate(text.splitlines(), 1) if ln.strip().startswith("<!-- not run")]
+
+
+def test_readme_user_path_is_short():
+    n = len(README.read_text().splitlines())
+    assert n <= MAX_README_LINES, f"README.md has {n} lines; reference material goes to docs/"
+
+
+def test_every_skipped_block_says_why_and_marks_a_block():
+    text = README.read_text()
+    blocks = shell_blocks(text)
+    assert [b for b in blocks if b.not_run is None], "README.md: no shell block is run"
+    for b in blocks:
+        assert b.not_run is None or b.not_run, f"README.md:{b.line}: 'not run' without a reason"
+    marked = {b.line for b in blocks if b.not_run is not None}
+    for n in _not_run_marks(text):
+        # the mark is on the line above a shell block's fence (blank lines between allowed)
+        following = [b.line for b in blocks if b.line > n]
+        assert following and following[0] in marked, f"README.md:{n}: a 'not run' mark that marks no shell block"
+
+
+def test_the_parser_sees_marks_console_prompts_and_unclosed_blocks():
+    text = "x\n<!-- not run: needs a robot -->\n```bash\necho a\n```\n```console\n$ echo b\nb\n```\n```python\n1\n```\n"
+    blocks = shell_blocks(text)
+    assert [(b.line, b.lang, b.text, b.not_run) for b in blocks] == [
+        (3, "bash", "echo a", "needs a robot"),
+        (6, "console", "echo b", None),
+    ]
+    with pytest.raises(AssertionError, match=re.escape("README.md:1: code block never closed")):
+        shell_blocks("```bash\necho\n")
+
+
+def test_files_the_docs_name_under_examples_are_shipped():
+    pages = [README, *sorted((ROOT / "docs").glob("*.md"))]
+    missing = []
+    for page in pages:
+        for n, line in enumerate(page.read_text().splitlines(), 1):
+            for m in re.finditer(r"(?<![\w/.])examples/[\w./-]*[\w/]", line):
+                if not (ROOT / m.group(0)).exists():
+                    missing.append(f"{page.relative_to(ROOT)}:{n}: {m.group(0)}")
+    assert not missing, "named but not shipped:\n" + "\n".join(missing)
+
+
+def _copy_repo(dest: Path) -> None:
+    """The repository's files without git data, outputs and caches; the venv and the
+    built workspace linked, so ``make setup`` in the copy finds everything up to date."""
+    dest.mkdir()
+    for entry in ROOT.iterdir():
+        if entry.name in _SKIP:
+            continue
+        if entry.is_dir() and not entry.is_symlink():
+            shutil.copytree(entry, dest / entry.name, symlinks=True, ignore=shutil.ignore_patterns(*_SKIP))
+        else:
+            shutil.copy2(entry, dest / entry.name, follow_symlinks=False)
+    for linked in (".venv", "ros_ws"):
+        (dest / linked).symlink_to(ROOT / linked)
+
+
+def _git_status() -> str | None:
+    try:
+        r = subprocess.run(["git", "status", "--porcelain"], cwd=ROOT, capture_output=True, text=True, timeout=60)
+    except (OSError, subprocess.TimeoutExpired):
+        return None
+    return r.stdout if r.returncode == 0 else None
+
+
+class _Session:
+    """One bash process fed block after block; its output read line by line."""
+
+    def __init__(self, cwd: Path):
+        self.proc = subprocess.Popen(
+            ["bash", "--noprofile", "--norc"],
+            cwd=cwd,
+            stdin=subprocess.PIPE,
+            stdout=subprocess.PIPE,
+            stderr=subprocess.STDOUT,
+            text=True,
+            env=dict(os.environ),
+            start_new_session=True,
+        )
+        self.lines: queue.Queue[str | None] = queue.Queue()
+        threading.Thread(target=self._read, daemon=True).start()
+        self.send("set -e -o pipefail")
+
+    def _read(self) -> None:
+        assert self.proc.stdout is not None
+        for line in self.proc.stdout:
+            self.lines.put(line.rstrip("\n"))
+        self.lines.put(None)
+
+    def send(self, text: str) -> None:
+        assert self.proc.stdin is not None
+        self.proc.stdin.write(text + "\n")
+        self.proc.stdin.flush()
+
+    def run(self, script: Path, marker: str, timeout: float) -> tuple[str, list[str]]:
+        """Source ``script`` (stdin from /dev/null, so no command reads what comes next);
+        ('ok' | 'failed' | 'timeout', its output lines)."""
+        self.send(f"source {script} </dev/null\necho {marker}")
+        out: list[str] = []
+        deadline = time.monotonic() + timeout
+        exited_at = None
+        while True:
+            try:
+                line = self.lines.get(timeout=0.5)
+            except queue.Empty:
+                now = time.monotonic()
+                if self.proc.poll() is not None:  # bash exited (set -e); nodes it left may hold the pipe
+                    exited_at = exited_at or now
+                    if now - exited_at > 2.0:
+                        return "failed", out
+                if now > deadline:
+                    return "timeout", out
+                continue
+            if line is None:
+                return "failed", out
+            if line == marker:
+                # as an interactive shell does before its next prompt: report finished jobs
+                # and drop them from the job table, so the next block's jobs are %1, %2, ...
+                self.send("jobs >/dev/null")
+                return "ok", out
+            out.append(line)
+
+    def close(self) -> None:
+        with contextlib.suppress(ProcessLookupError):
+            os.killpg(self.proc.pid, signal.SIGKILL)
+        self.proc.wait(timeout=30)
+
+
+def _tail(lines: list[str], n: int = 40) -> str:
+    return "\n".join(lines[-n:]) or "(no output)"
+
+
+@pytest.mark.system
+def test_readme_shell_blocks_run_as_pasted():
+    blocks = [b for b in shell_blocks(README.read_text()) if b.not_run is None]
+    before = _git_status()
+    # a directory of its own, not pytest's tmp_path: other pytest runs on the machine
+    # prune old tmp_path directories, and the blocks run for minutes
+    with tempfile.TemporaryDirectory(prefix="tmkit_readme_") as tmp:
+        _run_blocks(blocks, Path(tmp))
+    if before is not None:
+        assert _git_status() == before, "the README's blocks changed files in the checkout"
+
+
+def _run_blocks(blocks: list[Block], tmp_path: Path) -> None:
+    work = tmp_path / "repo"
+    _copy_repo(work)
+    domain = os.environ["ROS_DOMAIN_ID"]  # the test run's own (conftest.py)
+    scripts = tmp_path / "blocks"
+    scripts.mkdir()
+    session = _Session(work)
+    took: list[str] = []
+    try:
+        for b in blocks:
+            script = scripts / f"readme_line_{b.line}.sh"
+            script.write_text(b.text + "\n")
+            t0 = time.monotonic()
+            status, out = session.run(script, f"__readme_block_{b.line}_done__", BLOCK_TIMEOUT)
+            took.append(f"README.md:{b.line}: {time.monotonic() - t0:.1f} s")
+            where = f"README.md:{b.line}: the ```{b.lang} block"
+            if status == "timeout":
+                pytest.fail(f"{where} did not finish within {BLOCK_TIMEOUT:g} s; its output's tail:\n{_tail(out)}")
+            if status == "failed":
+                code = session.proc.wait(timeout=30)
+                pytest.fail(f"{where} failed (exit {code}); its output's tail:\n{_tail(out)}")
+        print("\n".join(took))
+        end = scripts / "end.sh"
+        end.write_text('echo "jobs: $(jobs -pr | wc -l) domain: ${ROS_DOMAIN_ID:-unset}"\n')
+        status, out = session.run(end, "__end__", 60)
+        assert status == "ok", _tail(out)
+        assert out[-1] == f"jobs: 0 domain: {domain}", (
+            "after the last block: background jobs still running, or env.sh changed ROS_DOMAIN_ID: " + out[-1]
+        )
+    finally:
+        session.close()
