@@ -5,7 +5,7 @@ export ROS_AUTOMATIC_DISCOVERY_RANGE := LOCALHOST
 ENV := source ./env.sh &&
 PYTEST_ARGS ?=
 
-.PHONY: help setup lint format test test-unit test-system bench demo fuzz clean distclean
+.PHONY: help setup lint format test test-unit test-system bench demo figures fuzz clean distclean
 
 help:
 	@echo "make setup   - install everything into .venv and build ros_ws (idempotent)"
@@ -14,6 +14,7 @@ help:
 	@echo "make test    - set up if needed, then run the whole test suite"
 	@echo "make bench   - run the benchmarks and print their tables"
 	@echo "make demo    - the main job: plan, execute, check and record the Sussman anomaly"
+	@echo "make figures - redraw every picture of the README and docs/ (docs/images, scripts/figures.sh)"
 	@echo "make fuzz    - fuzz the plan-file parser and the scene loader (FUZZ_SECONDS per campaign)"
 	@echo "make clean   - remove ros_ws build/install/log (make distclean also removes .venv)"
 
@@ -40,6 +41,9 @@ bench: setup
 
 demo: setup
 	@$(ENV) tmkit demo
+
+figures: setup
+	@bash scripts/figures.sh
 
 FUZZ_SECONDS ?= 180
 fuzz: setup

@@ -135,14 +135,6 @@ def _copy_repo(dest: Path) -> None:
         (dest / linked).symlink_to(ROOT / linked)
 
 
-def _git_status() -> str | None:
-    try:
-        r = subprocess.run(["git", "status", "--porcelain"], cwd=ROOT, capture_output=True, text=True, timeout=60)
-    except (OSError, subprocess.TimeoutExpired):
-        return None
-    return r.stdout if r.returncode == 0 else None
-
-
 class _Session:
     """One bash process fed block after block; its output read line by line."""
 
@@ -213,20 +205,32 @@ def _tail(lines: list[str], n: int = 40) -> str:
 @pytest.mark.system
 def test_readme_shell_blocks_run_as_pasted():
     blocks = [b for b in shell_blocks(README.read_text()) if b.not_run is None]
-    before = _git_status()
+    started = time.time()
     # a directory of its own, not pytest's tmp_path: other pytest runs on the machine
     # prune old tmp_path directories, and the blocks run for minutes
     with tempfile.TemporaryDirectory(prefix="tmkit_readme_") as tmp:
-        _run_blocks(blocks, Path(tmp))
-    if before is not None:
-        assert _git_status() == before, "the README's blocks changed files in the checkout"
+        work = Path(tmp) / "repo"
+        _copy_repo(work)
+        copied = _files(work)
+        _run_blocks(blocks, work, Path(tmp) / "blocks")
+        written = _files(work) - copied
+    assert written, "the README's blocks wrote no file (plans, pictures, bags)"
+    # what they wrote stayed in the copy: none of it appeared in the checkout meanwhile
+    leaked = sorted(str(f) for f in written if (ROOT / f).exists() and (ROOT / f).stat().st_mtime >= started)
+    assert not leaked, f"the README's blocks wrote into the checkout: {leaked}"
 
 
-def _run_blocks(blocks: list[Block], tmp_path: Path) -> None:
-    work = tmp_path / "repo"
-    _copy_repo(work)
+def _files(top: Path) -> set[Path]:
+    """Files under ``top`` (relative), not following the linked venv and workspace."""
+    out: set[Path] = set()
+    for d, dirs, files in os.walk(top):  # links to directories are not followed
+        dirs[:] = [x for x in dirs if x not in _SKIP]
+        out.update(Path(d, f).relative_to(top) for f in files)
+    return out
+
+
+def _run_blocks(blocks: list[Block], work: Path, scripts: Path) -> None:
     domain = os.environ["ROS_DOMAIN_ID"]  # the test run's own (conftest.py)
-    scripts = tmp_path / "blocks"
     scripts.mkdir()
     session = _Session(work)
     took: list[str] = []
