@@ -257,3 +257,17 @@ def _run_blocks(blocks: list[Block], work: Path, scripts: Path) -> None:
         )
     finally:
         session.close()
+
+
+@pytest.mark.system
+def test_a_failing_block_is_named_by_its_line_even_while_a_job_holds_the_output(tmp_path):
+    text = "# t\n```bash\necho one\n```\n\n```bash\nsleep 60 &\nfalse\n```\n"
+    with pytest.raises(pytest.fail.Exception, match=r"README\.md:6: the ```bash block failed \(exit 1\)"):
+        _run_blocks(shell_blocks(text), tmp_path, tmp_path / "blocks")
+
+
+@pytest.mark.system
+def test_a_block_that_leaves_a_job_running_fails(tmp_path):
+    text = "```bash\nsleep 60 &\n```\n"
+    with pytest.raises(AssertionError, match="background jobs still running"):
+        _run_blocks(shell_blocks(text), tmp_path, tmp_path / "blocks")
