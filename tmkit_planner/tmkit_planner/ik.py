@@ -31,6 +31,7 @@ import numpy as np
 import pinocchio as pin
 
 from .checker.core import Checker
+from .scene.joints import nearest_turn
 from .scene.model import SceneModel
 from .scene.state import SceneState
 
@@ -161,6 +162,10 @@ class IKSolver:
         gj = scene.group_joints
         self._qidx, self._vidx, self._lo, self._hi = gj.q, gj.v, gj.lower, gj.upper
         self._mimic_from_group = gj.mimic_from_group
+        # continuous joints: random starts within half a turn of the seed, solutions moved
+        # by whole turns to the seed's nearest (the motion to them takes the shortest way)
+        self._cont = gj.continuous
+        self._slo, self._shi = gj.sample_lower, gj.sample_upper
 
     # ------------------------------------------------------------------ pose
 
@@ -275,12 +280,19 @@ class IKSolver:
             ti = (attempt - 1) % len(targets)
             q = q0.copy()
             if attempt > len(targets):
-                q[self._qidx] = rng.uniform(self._lo, self._hi)
+                g0 = q0[self._qidx]
+                q[self._qidx] = rng.uniform(
+                    np.where(self._cont, g0 + self._slo, self._slo), np.where(self._cont, g0 + self._shi, self._shi)
+                )
                 if self._mimic_from_group:
                     scene.apply_mimics(q)
             else:
                 q[self._qidx] = np.clip(q[self._qidx], self._lo, self._hi)
             q, pe, re, iters = self._descend(q, targets[ti], fid)
+            if self._cont.any():
+                q[self._qidx] = nearest_turn(q[self._qidx], q0[self._qidx], self._cont)
+                if self._mimic_from_group:
+                    scene.apply_mimics(q)
             if (pe, re) < best_err:
                 best_err = (pe, re)
             if pe <= o.position_tolerance and re <= o.orientation_tolerance:

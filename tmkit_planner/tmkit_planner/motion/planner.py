@@ -29,6 +29,9 @@ from .results import MotionResult, PlanStats
 DEFAULT_SAMPLE_PERIOD = 0.02
 #: Default spacing (rad) at which paths are subdivided for shortcutting.
 DEFAULT_SHORTCUT_STEP = 0.5
+#: OMPL's bounds (rad) of a continuous joint, about the query's start reduced to [-pi, pi]:
+#: one and a half turns each way.
+CONTINUOUS_WINDOW = 3.0 * math.pi
 
 
 class MotionPlanner(PathProcessing):
@@ -121,12 +124,19 @@ class MotionPlanner(PathProcessing):
         self.limits.scaled(self.speed_scale)  # validates
 
         ou.setLogLevel(ompl_log_level)
-        # OMPL: the state space, space information and setup, built once
+        # OMPL: the state space, space information and setup, built once.  A continuous
+        # joint is an unbounded real, not SO2: the motion that runs is the straight way in
+        # angle, and OMPL's straight lines must be those.  OMPL searches it within
+        # CONTINUOUS_WINDOW of zero, each query shifted by whole turns so that its start
+        # lies in [-pi, pi] (the pose does not change; _group adds the turns back).
+        self._cont = gj.continuous
+        self._shift = np.zeros(self._k)
         space = ob.RealVectorStateSpace(self._k)
         bounds = ob.RealVectorBounds(self._k)
         for i in range(self._k):
-            bounds.setLow(i, float(self._lo[i]))
-            bounds.setHigh(i, float(self._hi[i]))
+            lo, hi = (-CONTINUOUS_WINDOW, CONTINUOUS_WINDOW) if self._cont[i] else (self._lo[i], self._hi[i])
+            bounds.setLow(i, float(lo))
+            bounds.setHigh(i, float(hi))
             space.setDimensionName(i, self.variables[i])
         space.setBounds(bounds)
         self._space = space
@@ -170,7 +180,8 @@ class MotionPlanner(PathProcessing):
         return valid
 
     def _group(self, s: ob.State) -> np.ndarray:
-        return np.fromiter((s[i] for i in range(self._k)), dtype=np.float64, count=self._k)
+        """The group values of an OMPL state (the query's whole turns of continuous joints added back)."""
+        return np.fromiter((s[i] for i in range(self._k)), dtype=np.float64, count=self._k) + self._shift
 
     def _motion_valid(self, s1: ob.State, s2: ob.State) -> bool:
         counts = self._counts
@@ -331,9 +342,22 @@ class MotionPlanner(PathProcessing):
         self._qbuf[:] = qs
         self._counts[:] = [0, 0, 0]
         ss = self._ss
+        gs, gg = qs[self._qi], qg[self._qi]
+        self._shift[:] = np.where(self._cont, 2.0 * math.pi * np.round(gs / (2.0 * math.pi)), 0.0)
+        far = np.flatnonzero(self._cont & (np.abs(gg - self._shift) > CONTINUOUS_WINDOW))
+        if far.size:
+            j = int(far[0])
+            return self._fail(
+                "no_path",
+                f"continuous joint {self.variables[j]}: the goal is {abs(gg[j] - gs[j]) / (2 * math.pi):.3g} turns "
+                f"from the start and the straight line is blocked; the search covers +-{CONTINUOUS_WINDOW:.4g} rad",
+                name,
+                stats,
+                t0,
+            )
         for i in range(self._k):
-            self._start[i] = float(qs[self._qi[i]])
-            self._goal[i] = float(qg[self._qi[i]])
+            self._start[i] = float(gs[i] - self._shift[i])
+            self._goal[i] = float(gg[i] - self._shift[i])
         ss.clear()
         _seed_ompl(seed)
         p = cls(self._si)
@@ -356,7 +380,6 @@ class MotionPlanner(PathProcessing):
             candidates = self._simplify(path) + candidates
             stats.simplify = time.perf_counter() - t1
         self._take_counts(stats)
-        gs, gg = qs[self._qi], qg[self._qi]
         last: MotionResult | None = None
         for G in candidates:
             # the ends are the query's, exactly

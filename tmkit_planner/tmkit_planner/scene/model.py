@@ -10,8 +10,9 @@ import numpy as np
 import pinocchio as pin
 
 from .errors import ConfigurationError, ReparentError, SceneError
+from .joints import SAMPLE_HALF_RANGE, angle_model, is_unbounded
 from .paths import package_dirs
-from .spec import WORLD, FrameSpec, SceneSpec
+from .spec import WORLD, FrameSpec, SceneSpec, xyzquat_to_pose
 from .state import SceneState
 
 
@@ -41,7 +42,9 @@ class GroupJoints:
     ``q`` are the group's configuration-vector indices (order of ``SceneModel.group``),
     ``v`` its velocity-vector indices, ``lower``/``upper`` its position limits and
     ``mimic_from_group`` whether a mimic joint follows a group joint (then a change of
-    the group changes more of the configuration than the group).
+    the group changes more of the configuration than the group), ``continuous`` which
+    group joints are continuous (unbounded angles, infinite limits) and
+    ``sample_lower``/``sample_upper`` finite bounds to draw random values from.
     """
 
     q: np.ndarray
@@ -49,6 +52,9 @@ class GroupJoints:
     lower: np.ndarray
     upper: np.ndarray
     mimic_from_group: bool
+    continuous: np.ndarray
+    sample_lower: np.ndarray
+    sample_upper: np.ndarray
 
     @classmethod
     def of(cls, scene: SceneModel) -> GroupJoints:
@@ -57,10 +63,13 @@ class GroupJoints:
         vi = np.array([model.joints[model.getJointId(j)].idx_v for j in scene.group], dtype=np.intp)
         lower = scene.lower[qi].copy()
         upper = scene.upper[qi].copy()
-        for a in (vi, lower, upper):
+        cont = scene.continuous[qi].copy()
+        slo = scene.sample_lower[qi].copy()
+        shi = scene.sample_upper[qi].copy()
+        for a in (vi, lower, upper, cont, slo, shi):
             a.flags.writeable = False
         group = set(qi.tolist())
-        return cls(qi, vi, lower, upper, any(m.master in group for m in scene.mimics))
+        return cls(qi, vi, lower, upper, any(m.master in group for m in scene.mimics), cont, slo, shi)
 
 
 class SceneModel:
@@ -70,15 +79,19 @@ class SceneModel:
     queries go through a per-caller :class:`tmkit_planner.checker.Checker`.
 
     Configurations are numpy vectors of length :attr:`nq` in model order
-    (:attr:`joint_names`); only one-dof joints (revolute, prismatic) are
-    supported.  Mimic joints (URDF ``<mimic>``) are part of the vector and are
+    (:attr:`joint_names`), one value per joint; only one-dof joints (revolute,
+    continuous, prismatic) are supported.  A continuous joint's value is its
+    angle, unbounded (:attr:`continuous` marks them; their ``lower``/``upper``
+    are ``-inf``/``inf``): the Pinocchio model takes it as it is (see
+    :mod:`tmkit_planner.scene.joints`).  Mimic joints (URDF ``<mimic>``) are part of the vector and are
     filled from their master by :meth:`q_from_dict` / :meth:`motion_states`
     whenever a caller does not give them.
 
     Attributes (read-only by convention): ``spec``, ``name``, ``filename``,
     ``model`` (pinocchio.Model), ``geometry_model`` (the template
     pinocchio.GeometryModel, copied by each Checker), ``joint_names``,
-    ``lower``/``upper`` (position limits), ``group``, ``group_indices``,
+    ``lower``/``upper`` (position limits), ``continuous`` (which joints are),
+    ``sample_lower``/``sample_upper`` (where random samples come from), ``group``, ``group_indices``,
     ``group_joints`` (:class:`GroupJoints`), ``end_effector``,
     ``gripper_links``, ``configurations``, ``start_q``, ``frames`` (env
     :class:`FrameSpec` by name), ``initial_state``, ``contact_tolerance``.
@@ -111,7 +124,8 @@ class SceneModel:
         return self._err(key, f"unknown joint {name!r}; robot joints: {', '.join(self.joint_names)}")
 
     def _load_robot(self) -> pin.GeometryModel:
-        """The Pinocchio model of the URDF (one-dof joints only), its joint names and position limits."""
+        """The Pinocchio model of the URDF (one-dof joints only; continuous joints as unlimited
+        revolute ones, see :mod:`.joints`), its joint names and position limits."""
         rs = self.spec.robot
         try:
             model, gmodel = pin.buildModelsFromUrdf(
@@ -119,14 +133,19 @@ class SceneModel:
             )
         except (ValueError, RuntimeError, OSError) as e:
             raise self._err("robot.urdf", f"cannot load URDF {rs.urdf}: {e}") from None
-        self.model: pin.Model = model
         for j in range(1, model.njoints):
-            if model.nqs[j] != 1 or model.nvs[j] != 1:
+            if (model.nqs[j] != 1 or model.nvs[j] != 1) and not is_unbounded(model.joints[j]):
                 raise self._err(
                     "robot.urdf",
-                    f"joint {model.names[j]!r} has {model.nqs[j]} position variables; only one-dof "
-                    "joints (revolute, prismatic) are supported",
+                    f"joint {model.names[j]!r} ({model.joints[j].shortname()}) has {model.nqs[j]} position "
+                    "variables; only one-dof joints (revolute, continuous, prismatic) are supported",
                 )
+        # continuous joints: one unbounded angle each (scene/joints.py)
+        model, continuous = angle_model(model)
+        self.model: pin.Model = model
+        continuous.flags.writeable = False
+        self.continuous: np.ndarray = continuous
+        self._add_tool_frames(model)
         self.nq: int = model.nq
         self.joint_names: tuple[str, ...] = tuple(model.names[j] for j in range(1, model.njoints))
         self._jidx: dict[str, int] = {n: model.idx_qs[j] for j, n in enumerate(model.names) if j > 0}
@@ -136,11 +155,32 @@ class SceneModel:
         upper.flags.writeable = False
         self.lower = lower
         self.upper = upper
+        # where random samples are drawn: the limits, one turn around zero for a continuous joint
+        slo = np.where(continuous, -SAMPLE_HALF_RANGE, lower)
+        shi = np.where(continuous, SAMPLE_HALF_RANGE, upper)
+        slo.flags.writeable = False
+        shi.flags.writeable = False
+        self.sample_lower = slo
+        self.sample_upper = shi
         self._robot_frames: dict[str, int] = {}
         for i, f in enumerate(model.frames):
             self._robot_frames.setdefault(f.name, i)
         self._robot_frames[WORLD] = 0
         return gmodel
+
+    def _add_tool_frames(self, model: pin.Model) -> None:
+        """``robot.tool_frames`` as operational frames of the model (after the URDF's, so
+        the geometry's frame indices stay valid)."""
+        for t in self.spec.robot.tool_frames:
+            key = f"robot.tool_frames[{t.index}]"
+            if model.existFrame(t.name):
+                raise self._err(f"{key}.name", f"{t.name!r} is already a frame of the robot")
+            if not model.existFrame(t.parent) or t.parent == "universe":
+                raise self._err(f"{key}.parent", f"unknown robot link {t.parent!r}")
+            pid = model.getFrameId(t.parent)
+            parent = model.frames[pid]
+            placement = parent.placement * xyzquat_to_pose(t.pose)
+            model.addFrame(pin.Frame(t.name, parent.parentJoint, pid, placement, pin.FrameType.OP_FRAME), False)
 
     def _set_mimics(self) -> None:
         mimics: list[_Mimic] = []
@@ -411,9 +451,10 @@ class SceneModel:
         return self.apply_mimics(out, idx)
 
     def random_q(self, rng: np.random.Generator, n: int | None = None) -> np.ndarray:
-        """Uniform random configuration(s) within the joint limits (mimics applied)."""
+        """Uniform random configuration(s) within the joint limits (mimics applied); a
+        continuous joint's angle is drawn from [-pi, pi]."""
         shape = (self.nq,) if n is None else (n, self.nq)
-        q = rng.uniform(self.lower, self.upper, size=shape)
+        q = rng.uniform(self.sample_lower, self.sample_upper, size=shape)
         return self.apply_mimics(q)
 
     def limit_violations(self, q: np.ndarray, tolerance: float = 0.0) -> list[str]:

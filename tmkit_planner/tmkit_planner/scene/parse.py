@@ -22,6 +22,7 @@ from .spec import (
     GeometrySpec,
     RobotSpec,
     SceneSpec,
+    ToolFrameSpec,
     pose_to_xyzquat,
 )
 from .yamlio import (
@@ -63,7 +64,18 @@ def parse_scene_file(path: str | os.PathLike[str]) -> SceneSpec:
 
 
 _TOP_KEYS = ("name", "description", "robot", "frames", "allowed_collisions", "contact_tolerance")
-_ROBOT_KEYS = ("urdf", "srdf", "group", "end_effector", "gripper_links", "configurations", "start", "limits")
+_ROBOT_KEYS = (
+    "urdf",
+    "srdf",
+    "group",
+    "end_effector",
+    "gripper_links",
+    "configurations",
+    "start",
+    "limits",
+    "tool_frames",
+)
+_TOOL_KEYS = ("name", "parent", "pose")
 #: Keys of ``robot.limits`` and the unit of each.
 _LIMIT_KEYS = {"acceleration": "rad/s^2 or m/s^2", "jerk": "rad/s^3 or m/s^3"}
 _FRAME_KEYS = ("name", "parent", "pose", "geometry", "types")
@@ -170,6 +182,7 @@ def _parse_robot(ctx: _Ctx, raw: Any) -> RobotSpec:
     if start not in confs:
         raise ctx.err("robot.start", f"no configuration named {start!r}; defined: {', '.join(confs)}")
     limits = _parse_limits(ctx, r["limits"]) if "limits" in r else {}
+    tools = _parse_tool_frames(ctx, r.get("tool_frames"))
     return RobotSpec(
         urdf=urdf,
         srdf=srdf,
@@ -180,7 +193,26 @@ def _parse_robot(ctx: _Ctx, raw: Any) -> RobotSpec:
         start=start,
         source=urdf_text,
         limits=limits,
+        tool_frames=tools,
     )
+
+
+def _parse_tool_frames(ctx: _Ctx, raw: Any) -> tuple[ToolFrameSpec, ...]:
+    """``robot.tool_frames``: a list of ``{name, parent, pose}`` (the robot model checks the names)."""
+    if raw is None:
+        return ()
+    if not isinstance(raw, list):
+        raise ctx.err("robot.tool_frames", f"expected a list of {{name, parent, pose}}, got {_type_name(raw)}")
+    out: list[ToolFrameSpec] = []
+    for i, t in enumerate(raw):
+        key = f"robot.tool_frames[{i}]"
+        m = ctx.mapping(t, key, _TOOL_KEYS, required=("name", "parent"))
+        name = ctx.string(m["name"], f"{key}.name")
+        if any(o.name == name for o in out):
+            raise ctx.err(f"{key}.name", f"duplicate tool frame name {name!r}")
+        parent = ctx.string(m["parent"], f"{key}.parent")
+        out.append(ToolFrameSpec(name, parent, _parse_pose(ctx, m.get("pose"), f"{key}.pose"), i))
+    return tuple(out)
 
 
 def _robot_urdf(ctx: _Ctx, urdf_text: str) -> tuple[str, str | None]:

@@ -17,6 +17,7 @@ from .errors import FileRefused, SceneError
 EXAMPLE_ROBOT_DATA_ROBOTS: dict[str, tuple[str, str | None]] = {
     "panda": ("panda_description/urdf/panda.urdf", "panda_description/srdf/panda.srdf"),
     "ur5": ("ur_description/urdf/ur5_robot.urdf", "ur_description/srdf/ur5.srdf"),
+    "kinova": ("kinova_description/robots/kinova.urdf", "kinova_description/srdf/kinova.srdf"),
     "ur5_limited": (
         "ur_description/urdf/ur5_joint_limited_robot.urdf",
         "ur_description/srdf/ur5.srdf",

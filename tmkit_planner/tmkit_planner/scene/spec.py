@@ -89,6 +89,16 @@ class FrameSpec:
 
 
 @dataclass(frozen=True)
+class ToolFrameSpec:
+    """A frame fixed to a robot link (``robot.tool_frames``): ``pose`` in ``parent`` as ``(x, y, z, qx, qy, qz, qw)``."""
+
+    name: str
+    parent: str
+    pose: tuple[float, ...] = _IDENTITY_XYZQUAT
+    index: int = 0
+
+
+@dataclass(frozen=True)
 class RobotSpec:
     """The robot of a scene file, with paths already resolved to files."""
 
@@ -103,6 +113,9 @@ class RobotSpec:
     #: ``robot.limits`` as written: ``{"acceleration": v | {JOINT: v}, "jerk": ...}``
     #: (keys absent when not given; the defaults live in :mod:`tmkit_planner.limits`).
     limits: Mapping[str, float | Mapping[str, float]] = field(default_factory=dict)
+    #: ``robot.tool_frames``: frames fixed to robot links, added to the robot model (a grasp
+    #: point such as ``end_effector_grasp`` the end effector may name).
+    tool_frames: tuple[ToolFrameSpec, ...] = ()
 
 
 @dataclass(frozen=True)
