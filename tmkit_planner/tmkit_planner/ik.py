@@ -216,6 +216,28 @@ class IKSolver:
                 self.scene.apply_mimics(q)
         return q, pe, re, it
 
+    def _start(self, q0: np.ndarray, rng: np.random.Generator | None) -> np.ndarray:
+        """A start for the descent: ``q0`` within the limits, or random (``rng``) group values;
+        a continuous joint's within half a turn of its value in ``q0``."""
+        q = q0.copy()
+        if rng is None:
+            q[self._qidx] = np.clip(q[self._qidx], self._lo, self._hi)
+            return q
+        g0 = q0[self._qidx]
+        lo = np.where(self._cont, g0 + self._slo, self._slo)
+        hi = np.where(self._cont, g0 + self._shi, self._shi)
+        q[self._qidx] = rng.uniform(lo, hi)
+        if self._mimic_from_group:
+            self.scene.apply_mimics(q)
+        return q
+
+    def _nearest_turn(self, q: np.ndarray, q0: np.ndarray) -> None:
+        """Continuous group joints of ``q`` (in place) by whole turns to within half a turn of ``q0``."""
+        if self._cont.any():
+            q[self._qidx] = nearest_turn(q[self._qidx], q0[self._qidx], self._cont)
+            if self._mimic_from_group:
+                self.scene.apply_mimics(q)
+
     # ------------------------------------------------------------------ solve
 
     def solve(
@@ -278,21 +300,9 @@ class IKSolver:
         attempt = 0
         for attempt in range(1, o.attempts + 1):
             ti = (attempt - 1) % len(targets)
-            q = q0.copy()
-            if attempt > len(targets):
-                g0 = q0[self._qidx]
-                q[self._qidx] = rng.uniform(
-                    np.where(self._cont, g0 + self._slo, self._slo), np.where(self._cont, g0 + self._shi, self._shi)
-                )
-                if self._mimic_from_group:
-                    scene.apply_mimics(q)
-            else:
-                q[self._qidx] = np.clip(q[self._qidx], self._lo, self._hi)
+            q = self._start(q0, rng if attempt > len(targets) else None)
             q, pe, re, iters = self._descend(q, targets[ti], fid)
-            if self._cont.any():
-                q[self._qidx] = nearest_turn(q[self._qidx], q0[self._qidx], self._cont)
-                if self._mimic_from_group:
-                    scene.apply_mimics(q)
+            self._nearest_turn(q, q0)
             if (pe, re) < best_err:
                 best_err = (pe, re)
             if pe <= o.position_tolerance and re <= o.orientation_tolerance:

@@ -42,7 +42,11 @@ __all__ = [
 #: Half the interval (rad) random samples of a continuous joint are drawn from (one turn).
 SAMPLE_HALF_RANGE = math.pi
 
-_UNBOUNDED = {"JointModelRUBX": pin.JointModelRX, "JointModelRUBY": pin.JointModelRY, "JointModelRUBZ": pin.JointModelRZ}
+_UNBOUNDED = {
+    "JointModelRUBX": pin.JointModelRX,
+    "JointModelRUBY": pin.JointModelRY,
+    "JointModelRUBZ": pin.JointModelRZ,
+}
 
 
 def is_unbounded(jm) -> bool:
@@ -129,7 +133,7 @@ def to_pinocchio(model: pin.Model, q: np.ndarray) -> np.ndarray:
     a = np.asarray(q, dtype=np.float64)
     if a.shape[-1] != model.nv:
         raise ValueError(f"{model.nv} joint values needed, got {a.shape[-1]}")
-    out = np.empty(a.shape[:-1] + (model.nq,))
+    out = np.empty((*a.shape[:-1], model.nq))
     for j in range(1, model.njoints):
         jm = model.joints[j]
         if is_unbounded(jm):
@@ -146,7 +150,7 @@ def from_pinocchio(model: pin.Model, q: np.ndarray) -> np.ndarray:
     a = np.asarray(q, dtype=np.float64)
     if a.shape[-1] != model.nq:
         raise ValueError(f"{model.nq} configuration entries needed, got {a.shape[-1]}")
-    out = np.empty(a.shape[:-1] + (model.nv,))
+    out = np.empty((*a.shape[:-1], model.nv))
     for j in range(1, model.njoints):
         jm = model.joints[j]
         if is_unbounded(jm):

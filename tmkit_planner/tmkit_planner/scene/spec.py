@@ -90,7 +90,10 @@ class FrameSpec:
 
 @dataclass(frozen=True)
 class ToolFrameSpec:
-    """A frame fixed to a robot link (``robot.tool_frames``): ``pose`` in ``parent`` as ``(x, y, z, qx, qy, qz, qw)``."""
+    """A frame fixed to a robot link (``robot.tool_frames``).
+
+    ``pose`` is the pose in ``parent`` as ``(x, y, z, qx, qy, qz, qw)``.
+    """
 
     name: str
     parent: str
