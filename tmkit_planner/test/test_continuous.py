@@ -5,6 +5,7 @@ example-robot-data (three continuous joints)."""
 from __future__ import annotations
 
 import math
+from pathlib import Path
 
 import numpy as np
 import pinocchio as pin
@@ -18,7 +19,6 @@ from tmkit_planner.planstart import with_start_header
 from tmkit_planner.scene import SceneError, load_scene, parse_scene_text
 from tmkit_planner.scene.joints import angle_model, from_pinocchio, nearest_turn, to_pinocchio, unwrap
 from tmkit_planner.scene.model import SceneModel
-from tmkit_planner.scene.paths import package_dirs
 from tmkit_planner.tamp import TampOptions, plan_tamp
 
 ARM = [f"j2s6s200_joint_{i}" for i in range(1, 7)]
@@ -127,9 +127,7 @@ def test_ik_and_ompl_take_the_short_way_across_pi(kinova):
 
 
 def test_a_pick_on_the_kinova_passes_the_checker_and_the_plan_file_round_trips(kinova, tmp_path):
-    res = plan_tamp(
-        kinova, goal="(holding block_a)", options=TampOptions(timeout=120, seed=0, deterministic=True)
-    )
+    res = plan_tamp(kinova, goal="(holding block_a)", options=TampOptions(timeout=120, seed=0, deterministic=True))
     assert res.ok, res.message
     assert [t.split()[0] for t in res.task_plan] == ["PICK-UP"]
     motions = [op for op in res.plan.ops if isinstance(op, planfile.MotionPlan)]
@@ -170,8 +168,11 @@ def test_joints_with_more_than_one_variable_are_refused_by_name(tmp_path):
         '<robot name="p"><link name="a"/><link name="b"/>'
         '<joint name="slide" type="planar"><parent link="a"/><child link="b"/></joint></robot>'
     )
-    text = f"robot:\n  urdf: {urdf}\n  group: [slide]\n  end_effector: b\n  configurations: {{s: {{slide: 0}}}}\n  start: s\n"
-    with pytest.raises(SceneError, match="'slide'.*only one-dof joints \\(revolute, continuous, prismatic\\)"):
+    text = (
+        f"robot:\n  urdf: {urdf}\n  group: [slide]\n  end_effector: b\n"
+        "  configurations: {s: {slide: 0}}\n  start: s\n"
+    )
+    with pytest.raises(SceneError, match=r"'slide'.*only one-dof joints \(revolute, continuous, prismatic\)"):
         SceneModel.from_spec(parse_scene_text(text, filename=str(tmp_path / "s.yaml")))
 
 
@@ -183,9 +184,8 @@ def test_tool_frames_name_the_end_effector_and_bad_ones_are_located(kinova, tmp_
     # +z of the grasp frame is the hand's +x (its approach axis), pointing down at the start
     assert np.allclose(d.oMf[fid].rotation[:, 2], ee.rotation[:, 0])
     assert d.oMf[fid].rotation[2, 2] < -0.99
-    src = (tmp_path / "k.yaml")
-    text = open(kinova.filename).read().replace("parent: j2s6s200_end_effector", "parent: no_such_link")
+    src = tmp_path / "k.yaml"
+    text = Path(kinova.filename).read_text().replace("parent: j2s6s200_end_effector", "parent: no_such_link")
     src.write_text(text)
     with pytest.raises(SceneError, match=r"robot\.tool_frames\[0\]\.parent: unknown robot link 'no_such_link'"):
         load_scene(str(src))
-    _ = package_dirs  # the robots resolve through example-robot-data's share directory
