@@ -49,6 +49,11 @@ _COMMANDS: dict[str, tuple[str, str, str]] = {
         "Print the current world (tmkit/world): robot, frames, held objects.",
     ),
     "render": ("tmkit_cli.render_cmd", "render", "Draw a plan: storyboard PNG or animated GIF."),
+    "scene": (
+        "tmkit_cli.scene_cmd",
+        "scene",
+        "Scene files: tmkit scene init URDF -o SCENE.yaml writes one to start from.",
+    ),
     "plot": ("tmkit_cli.render_cmd", "plot", "Plot joint positions and velocities over time."),
     "tmsmt": (
         "tmkit_cli.tmsmt_cmd",

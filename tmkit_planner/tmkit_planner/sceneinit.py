@@ -1,0 +1,481 @@
+"""A scene to start from, written from a robot's URDF (``tmkit scene init``; ROS-free).
+
+:func:`init_scene` reads a URDF and proposes what a scene file needs:
+
+* **the planning group**: the moving joints (revolute, continuous, prismatic; not
+  mimic) from the root to the *tip*.  The tip is ``tip`` when given, else found by
+  walking down from the root: at a link where the tree splits into branches of two
+  moving joints or fewer (a gripper's fingers), or at a leaf, the walk stops, and the
+  tip is the child link of the last moving joint on the way; where branches are longer
+  (two arms on a torso) the walk takes the one with most moving joints (the first in the
+  file on a tie; pass ``tip`` for another).
+* **the end effector**: a link rigidly attached to the tip named like a tool point
+  (``tcp``, ``grasp``, ``tool``, ``end_effector``, ``eef``, ``ee``, in that order of
+  preference), else the tip.
+* **the gripper links**: the tip and every link below it.
+* **the grasp frame** ``end_effector_grasp`` (a ``robot.tool_frames`` entry on the end
+  effector, and the scene's ``end_effector``): its +z is the approach axis (from the
+  tip toward the gripper's geometry, snapped to an axis of the end-effector frame within
+  30 degrees; the end effector's +z without geometry below the tip), its +y the axis the
+  fingers close along (between the first two finger branches), and its origin the
+  fingertip midpoint: the gripper's geometry centre across the approach, its farthest
+  point along it.  ``grasp_offset`` (metres, in the end-effector frame) overrides the
+  origin.
+* **a table and a block within reach**: the reach is the length of the chain from the
+  first moving joint to the grasp point (the sum of its links' lengths); a table in
+  front (+x) at half the reach, its top at a fifth of the reach above the robot's root,
+  a 5 cm block on it, and a floor.
+* **the start configuration** ``ready``: the grasp frame 0.2 reach above the block,
+  pointing down, by collision-checked IK from the URDF's zero configuration (joints
+  outside the group: 0 within their limits, prismatic finger joints open).
+* **allowed collisions**: the floor against the root link, and link pairs that touch by
+  construction: a joint's parent and child, and links rigidly fixed to each other.
+  An SRDF beside the URDF (``../srdf/NAME*.srdf``) is named for its pairs too.
+
+Errors are :class:`~tmkit_planner.scene.SceneError`: an unreadable URDF with its
+``file:line:col``, an unknown ``tip`` with the links it could be.
+"""
+
+from __future__ import annotations
+
+import math
+import xml.etree.ElementTree as ET
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import pinocchio as pin
+import yaml
+
+from .scene.errors import SceneError
+from .scene.paths import resolve_urdf
+
+__all__ = ["InitResult", "init_scene"]
+
+_MOVING = ("revolute", "continuous", "prismatic")
+_TOOL_NAMES = ("tcp", "grasp", "tool", "end_effector", "eef", "ee")
+#: A branch with at most this many moving joints is a finger, not an arm.
+_FINGER_JOINTS = 2
+#: Size (m) of the block the scene puts on the table.
+BLOCK = 0.05
+
+
+@dataclass(frozen=True)
+class _Joint:
+    name: str
+    type: str
+    parent: str
+    child: str
+    lower: float
+    upper: float
+    mimic: bool
+
+    @property
+    def moving(self) -> bool:
+        return self.type in _MOVING and not self.mimic
+
+
+@dataclass(frozen=True)
+class InitResult:
+    """What :func:`init_scene` wrote: the scene's YAML text and the choices made."""
+
+    text: str
+    group: tuple[str, ...]
+    tip: str
+    end_effector: str
+    gripper_links: tuple[str, ...]
+    reach: float
+
+
+class _Tree:
+    def __init__(self, path: Path, shown: str):
+        self.shown = shown
+        try:
+            root = ET.parse(path).getroot()
+        except ET.ParseError as e:
+            line, col = e.position
+            raise SceneError(
+                f"{shown}:{line}:{col + 1}", "", f"not a readable URDF: {str(e.msg).split(':')[0]}"
+            ) from None
+        except OSError as e:
+            raise SceneError(shown, "", f"cannot read the URDF: {e.strerror or e}") from None
+        if root.tag != "robot":
+            raise SceneError(shown, "", f"not a URDF: the root element is <{root.tag}>, not <robot>")
+        self.name = root.get("name") or path.stem
+        self.links = [el.get("name", "") for el in root.findall("link")]
+        self.joints: dict[str, _Joint] = {}
+        for j in root.findall("joint"):
+            p, c = j.find("parent"), j.find("child")
+            if p is None or c is None:
+                raise SceneError(shown, "", f"joint {j.get('name')!r} has no <parent> or <child>")
+            lim = j.find("limit")
+            lo = float(lim.get("lower", "-inf")) if lim is not None else -math.inf
+            hi = float(lim.get("upper", "inf")) if lim is not None else math.inf
+            jt = _Joint(
+                j.get("name", ""),
+                j.get("type", "fixed"),
+                p.get("link", ""),
+                c.get("link", ""),
+                lo,
+                hi,
+                j.find("mimic") is not None,
+            )
+            self.joints[jt.name] = jt
+        self.by_child = {j.child: j for j in self.joints.values()}
+        self.children: dict[str, list[_Joint]] = {ln: [] for ln in self.links}
+        for j in self.joints.values():
+            self.children.setdefault(j.parent, []).append(j)
+        roots = [ln for ln in self.links if ln not in self.by_child]
+        if len(roots) != 1:
+            raise SceneError(shown, "", f"a URDF needs one root link, this one has {len(roots)}: {', '.join(roots)}")
+        self.root = roots[0]
+
+    def chain(self, link: str) -> list[_Joint]:
+        out: list[_Joint] = []
+        while link in self.by_child:
+            j = self.by_child[link]
+            out.append(j)
+            link = j.parent
+        return out[::-1]
+
+    def depth(self, j: _Joint) -> int:
+        """Most moving joints on a path down from (and including) joint ``j``."""
+        below = [self.depth(c) for c in self.children.get(j.child, [])]
+        return int(j.moving) + (max(below) if below else 0)
+
+    def below(self, link: str) -> list[str]:
+        out = [link]
+        for j in self.children.get(link, []):
+            out += self.below(j.child)
+        return out
+
+    def rigid(self, link: str) -> list[str]:
+        """Links fixed to ``link`` (through fixed joints, either way), ``link`` first."""
+        seen = [link]
+        todo = [link]
+        while todo:
+            cur = todo.pop()
+            nxt = [j.child for j in self.children.get(cur, []) if j.type == "fixed"]
+            up = self.by_child.get(cur)
+            if up is not None and up.type == "fixed":
+                nxt.append(up.parent)
+            for n in nxt:
+                if n not in seen:
+                    seen.append(n)
+                    todo.append(n)
+        return seen
+
+    def find_tip(self) -> tuple[str, list[_Joint]]:
+        """(tip link, the finger branches at the split below it)."""
+        link = self.root
+        last_moving_child = None
+        while True:
+            kids = self.children.get(link, [])
+            arms = [j for j in kids if self.depth(j) > _FINGER_JOINTS]
+            if len(kids) == 1 or arms:
+                j = max(arms, key=self.depth) if arms and len(kids) > 1 else kids[0]
+                if j.moving:
+                    last_moving_child = j.child
+                link = j.child
+                continue
+            fingers = kids if len(kids) > 1 else []
+            if last_moving_child is None:
+                raise SceneError(self.shown, "", f"no moving joint between the root '{self.root}' and '{link}'")
+            return last_moving_child, fingers
+
+
+def _tool_link(tree: _Tree, tip: str) -> str:
+    rigid = [ln for ln in tree.rigid(tip) if ln in tree.below(tip)]
+    for key in _TOOL_NAMES:
+        for ln in rigid:
+            low = ln.lower()
+            if key == "ee" and not (low.endswith("_ee") or low.startswith("ee_") or "_ee_" in low):
+                continue
+            if key in low:
+                return ln
+    return tip
+
+
+def _snap(v: np.ndarray, degrees: float = 30.0) -> np.ndarray:
+    """``v`` (unit) as the nearest coordinate axis when within ``degrees``, else itself."""
+    k = int(np.argmax(np.abs(v)))
+    if abs(v[k]) >= math.cos(math.radians(degrees)):
+        out = np.zeros(3)
+        out[k] = math.copysign(1.0, v[k])
+        return out
+    return v
+
+
+def _geometry_points(model, data, gmodel, links: set[str]) -> list[np.ndarray]:
+    """World AABB corners of the collision geometry of ``links`` (after FK)."""
+    pts = []
+    for go in gmodel.geometryObjects:
+        if model.frames[go.parentFrame].name not in links:
+            continue
+        g = go.geometry
+        g.computeLocalAABB()
+        lo, hi = np.asarray(g.aabb_local.min_), np.asarray(g.aabb_local.max_)
+        corners = np.array([[x, y, z] for x in (lo[0], hi[0]) for y in (lo[1], hi[1]) for z in (lo[2], hi[2])])
+        M = data.oMi[int(go.parentJoint)] * go.placement
+        pts.append((M.rotation @ corners.T).T + M.translation)
+    return pts
+
+
+def _grasp_frame(tree: _Tree, model, data, gmodel, tip: str, ee: str, fingers: list[_Joint]):
+    """(rotation, origin) of the grasp frame in the end-effector frame ``ee`` (after FK):
+    +z the approach, +y the closing axis, the origin at the fingertip midpoint."""
+    T_ee = data.oMf[model.getFrameId(ee)]
+    R_ee = T_ee.rotation
+    pts = _geometry_points(model, data, gmodel, set(tree.below(tip)) - {tip})
+    approach = np.array([0.0, 0.0, 1.0])
+    origin = np.zeros(3)
+    if pts:
+        P = np.vstack(pts)
+        d = P.mean(axis=0) - data.oMf[model.getFrameId(tip)].translation
+        if np.linalg.norm(d) >= 1e-6:
+            approach = _snap(R_ee.T @ (d / np.linalg.norm(d)))
+        local = (R_ee.T @ (P - T_ee.translation).T).T
+        centre = local.mean(axis=0)
+        origin = centre - (centre @ approach) * approach + float((local @ approach).max()) * approach
+    # closing axis: between the first two finger branches, across the approach
+    candidates = []
+    if len(fingers) >= 2:
+        c = []
+        for f in fingers[:2]:
+            fp = _geometry_points(model, data, gmodel, set(tree.below(f.child)))
+            c.append(np.vstack(fp).mean(axis=0) if fp else data.oMf[model.getFrameId(f.child)].translation)
+        v = R_ee.T @ (c[1] - c[0])
+        v = v - (v @ approach) * approach
+        if np.linalg.norm(v) > 1e-6:
+            candidates.append(_snap(v / np.linalg.norm(v)))
+    candidates += [np.array([0.0, 1.0, 0.0]), np.array([1.0, 0.0, 0.0]), np.array([0.0, 0.0, 1.0])]
+    for axis in candidates:
+        v = axis - (axis @ approach) * approach
+        if np.linalg.norm(v) > 1e-3:
+            closing = v / np.linalg.norm(v)
+            break
+    return np.column_stack([np.cross(closing, approach), closing, approach]), origin
+
+
+def _zero_config(tree: _Tree, gripper: list[str]) -> dict[str, float]:
+    """Every non-mimic moving joint: 0 within its limits; a prismatic joint of the gripper
+    (a finger) open, at its upper limit."""
+    out: dict[str, float] = {}
+    for j in tree.joints.values():
+        if not j.moving:
+            continue
+        if j.type == "prismatic" and j.child in gripper and math.isfinite(j.upper):
+            out[j.name] = j.upper
+        else:
+            out[j.name] = 0.0 if j.type == "continuous" else min(max(0.0, j.lower), j.upper)
+    return out
+
+
+def init_scene(
+    urdf: str,
+    *,
+    tip: str | None = None,
+    grasp_offset: tuple[float, float, float] | None = None,
+    name: str | None = None,
+    seed: int = 0,
+    out_dir: str | Path | None = None,
+) -> InitResult:
+    """The YAML text of a scene for ``urdf`` (a path or ``package://`` URI); see the module doc.
+
+    The scene names the URDF (and SRDF) as ``example-robot-data:...`` when it is one of
+    example-robot-data's, else by a path relative to ``out_dir`` (where the scene will be
+    written; absolute without it)."""
+    from .checker.core import Checker
+    from .ik import IKSolver, MotionPlanningError
+    from .scene.joints import angle_model
+    from .scene.model import SceneModel
+    from .scene.parse import parse_scene_text
+    from .scene.paths import package_dirs
+
+    path = resolve_urdf(urdf)
+    tree = _Tree(path, urdf)
+    fingers: list[_Joint] = []
+    if tip is None:
+        tip, fingers = tree.find_tip()
+    elif tip not in tree.links:
+        near = [ln for ln in tree.links if tip.lower() in ln.lower() or ln.lower() in tip.lower()]
+        hint = f"; did you mean {', '.join(near[:5])}?" if near else f"; its links: {', '.join(tree.links[:30])}"
+        raise SceneError(urdf, "--tip", f"no link {tip!r} in the URDF{hint}")
+    else:
+        kids = tree.children.get(tip, [])
+        fingers = kids if len(kids) > 1 else []
+    group = [j.name for j in tree.chain(tip) if j.moving]
+    if not group:
+        raise SceneError(urdf, "--tip", f"no moving joint between the root '{tree.root}' and '{tip}'")
+    ee = _tool_link(tree, tip)
+    gripper = tree.below(tip)
+    try:
+        model, gmodel = pin.buildModelsFromUrdf(
+            str(path), package_dirs=package_dirs(), geometry_types=pin.GeometryType.COLLISION
+        )
+    except (ValueError, RuntimeError, OSError) as e:
+        raise SceneError(urdf, "", f"Pinocchio cannot load the URDF: {' '.join(str(e).split())}") from None
+
+    amodel, _ = angle_model(model)
+    zero = _zero_config(tree, gripper)
+    q = np.zeros(amodel.nq)
+    for jn, v in zero.items():
+        if amodel.existJointName(jn):
+            q[amodel.joints[amodel.getJointId(jn)].idx_q] = v
+    data = amodel.createData()
+    pin.framesForwardKinematics(amodel, data, q)
+    T_ee = data.oMf[amodel.getFrameId(ee)]
+    R_grasp, origin = _grasp_frame(tree, amodel, data, gmodel, tip, ee, fingers)
+    if grasp_offset is not None:
+        origin = np.asarray(grasp_offset, dtype=np.float64)
+    rpy = [float(round(v, 12)) + 0.0 for v in pin.rpy.matrixToRpy(R_grasp)]
+    # the reach: the chain's link lengths from the first moving joint to the grasp point
+    first = tree.joints[group[0]]
+    p_first = data.oMf[amodel.getFrameId(first.child)].translation
+    chain_ids = [amodel.getJointId(g) for g in group]
+    reach = sum(float(np.linalg.norm(amodel.jointPlacements[j].translation)) for j in chain_ids[1:])
+    grasp_world = T_ee.act(origin)
+    last = data.oMi[chain_ids[-1]].translation
+    reach += float(np.linalg.norm(grasp_world - last))
+    if not reach > 0.05:
+        raise SceneError(urdf, "", f"the chain to '{tip}' is too short ({reach:.3g} m) for a table scene")
+    root_z = float(data.oMf[amodel.getFrameId(tree.root)].translation[2]) if amodel.existFrame(tree.root) else 0.0
+    robot: dict = {
+        "urdf": str(path),
+        "group": group,
+        "tool_frames": [
+            {
+                "name": "end_effector_grasp",
+                "parent": ee,
+                "pose": {"translation": [round(float(v), 6) + 0.0 for v in origin], "rpy": rpy},
+            }
+        ],
+        "end_effector": "end_effector_grasp",
+        "gripper_links": gripper,
+        "configurations": {"ready": dict(zero)},
+        "start": "ready",
+    }
+    srdf_dir = path.parent.parent / "srdf"
+    srdfs = sorted(srdf_dir.glob(f"{path.stem}*.srdf")) if srdf_dir.is_dir() else []
+    if srdfs:
+        robot["srdf"] = str(srdfs[0])
+    allowed = [["floor", ln] for ln in tree.rigid(tree.root)] + [list(p) for p in _touching_pairs(tree)]
+    last_error = ""
+    # the table at half the reach, nearer when the ready pose above the block is out of reach
+    for frac, above in _PLACEMENTS:
+        dist = float(p_first[0]) + frac * reach
+        top = root_z + 0.2 * reach
+        doc = {
+            "name": name or path.stem,
+            "description": f"{tree.name}: a table and a block within reach (written by tmkit scene init)",
+            "robot": robot,
+            "contact_tolerance": 0.001,
+            "frames": _frames(dist, top, root_z, reach),
+            "allowed_collisions": allowed,
+        }
+        robot["configurations"] = {"ready": dict(zero)}
+        scene = SceneModel.from_spec(parse_scene_text(_dump(doc), filename=f"<scene of {urdf}>", base_dir=Path.cwd()))
+        ik = IKSolver(scene, Checker(scene))
+        target = pin.SE3(np.diag([1.0, -1.0, -1.0]), np.array([dist, 0.0, top + BLOCK + above * reach]))
+        try:
+            sol = ik.solve(target, scene.start_q, seed=seed)
+        except MotionPlanningError as e:
+            last_error = e.message
+            continue
+        values = scene.q_to_dict(sol.q)
+        robot["configurations"] = {"ready": {k: round(float(v), 4) + 0.0 for k, v in values.items() if k in zero}}
+        final = SceneModel.from_spec(parse_scene_text(_dump(doc), filename=f"<scene of {urdf}>", base_dir=Path.cwd()))
+        if Checker(final).check(final.start_q).ok:
+            break
+        last_error = "the ready pose found collides once rounded"
+    else:
+        raise SceneError(
+            urdf,
+            "",
+            f"no collision-free ready pose above a block within reach: {last_error}; "
+            "write the scene's ready configuration by hand",
+        )
+    header = (
+        f"# A scene for {tree.name} written by `tmkit scene init {Path(urdf).name}`: check the choices below\n"
+        f"# (planning group up to {tip}, end effector {ee}, the grasp frame, the table) and edit freely.\n"
+        f"# Reach along the chain: {reach:.3f} m.  See docs/your-robot.md.\n"
+    )
+    robot["urdf"] = _file_ref(path, out_dir)
+    if "srdf" in robot:
+        robot["srdf"] = _file_ref(Path(robot["srdf"]), out_dir)
+    text = header + _dump(doc)
+    return InitResult(text, tuple(group), tip, ee, tuple(gripper), reach)
+
+
+#: (table distance, height of the ready pose above the block), as fractions of the reach, in the order tried.
+_PLACEMENTS = ((0.5, 0.2), (0.45, 0.15), (0.4, 0.1), (0.55, 0.1), (0.35, 0.2), (0.3, 0.1))
+
+
+def _file_ref(path: Path, out_dir: str | Path | None) -> str:
+    """How a scene file names ``path``: example-robot-data's short form, or a path from ``out_dir``."""
+    import os
+
+    from .scene.paths import _ERD_PREFIX, example_robot_data_share
+
+    p = path.resolve()
+    try:
+        robots = (example_robot_data_share() / "example-robot-data" / "robots").resolve()
+        return _ERD_PREFIX + p.relative_to(robots).as_posix()
+    except (FileNotFoundError, ValueError):
+        pass
+    if out_dir is None:
+        return str(p)
+    return os.path.relpath(p, Path(out_dir).resolve())
+
+
+def _dump(doc: dict) -> str:
+    return yaml.safe_dump(doc, sort_keys=False, default_flow_style=None, width=100)
+
+
+def _frames(dist: float, top: float, root_z: float, reach: float) -> list[dict]:
+    """A floor, a table at ``dist`` in front (+x) with its top at ``top``, a block on it."""
+    half = 0.2 * reach
+    h = top - root_z
+    floor = round(2.0 * max(1.0, reach), 3)
+    return [
+        {
+            "name": "floor",
+            "parent": "world",
+            "pose": {"translation": [0.0, 0.0, round(root_z - 0.01, 6)]},
+            "geometry": {"type": "box", "size": [floor, floor, 0.02], "color": "gray"},
+            "types": ["surface"],
+        },
+        {
+            "name": "table",
+            "parent": "floor",
+            "pose": {"translation": [round(dist, 4), 0.0, round(0.5 * h + 0.01, 4)]},
+            "geometry": {"type": "box", "size": [round(2 * half, 4), round(4 * half, 4), round(h, 4)], "color": "wood"},
+            "types": ["surface"],
+        },
+        {
+            "name": "block_a",
+            "parent": "table",
+            "pose": {"translation": [0.0, 0.0, round(0.5 * h + BLOCK / 2, 4)]},
+            "geometry": {"type": "box", "size": [BLOCK, BLOCK, BLOCK], "color": "red"},
+            "types": ["moveable", "stackable"],
+        },
+    ]
+
+
+def _touching_pairs(tree: _Tree) -> list[tuple[str, str]]:
+    """Link pairs that touch by construction: each joint's parent and child, and links fixed to each other."""
+    out: list[tuple[str, str]] = []
+    seen: set[frozenset[str]] = set()
+
+    def add(a: str, b: str) -> None:
+        k = frozenset((a, b))
+        if a != b and k not in seen:
+            seen.add(k)
+            out.append((a, b))
+
+    for j in tree.joints.values():
+        add(j.parent, j.child)
+    for ln in tree.links:
+        for other in tree.rigid(ln):
+            add(ln, other)
+    return out
