@@ -70,3 +70,17 @@ def test_tip_and_grasp_offset_override_and_errors_name_the_problem(tmp_path):
     two.write_text('<robot name="a"><link name="x"/><link name="y"/></robot>')
     with pytest.raises(SceneError, match="one root link, this one has 2: x, y"):
         init_scene(str(two))
+
+
+def test_tiago_the_arm_not_a_finger_of_its_hand_beside_a_mobile_base_with_continuous_wheels():
+    res = init_scene("package://tiago_description/robots/tiago.urdf")
+    # the five-finger hand's branches are short: the tip is the wrist, not a fingertip
+    assert res.tip == "arm_7_link"
+    assert res.group == ("torso_lift_joint", *(f"arm_{i}_joint" for i in range(1, 8)))
+    assert res.end_effector == "hand_grasping_frame"
+    s = _scene(res)
+    assert [n for n, c in zip(s.joint_names, s.continuous, strict=True) if c] == [
+        "wheel_left_joint",
+        "wheel_right_joint",
+    ]
+    assert Checker(s).check(s.start_q).ok  # the table stands clear of the base

@@ -5,10 +5,10 @@
 * **the planning group**: the moving joints (revolute, continuous, prismatic; not
   mimic) from the root to the *tip*.  The tip is ``tip`` when given, else found by
   walking down from the root: at a link where the tree splits into branches of two
-  moving joints or fewer (a gripper's fingers), or at a leaf, the walk stops, and the
-  tip is the child link of the last moving joint on the way; where branches are longer
-  (two arms on a torso) the walk takes the one with most moving joints (the first in the
-  file on a tie; pass ``tip`` for another).
+  moving joints or fewer or 20 cm or shorter (a gripper's fingers), or at a leaf, the
+  walk stops, and the tip is the child link of the last moving joint on the way; where
+  branches are longer (two arms on a torso) the walk takes the one with most moving
+  joints (the first in the file on a tie; pass ``tip`` for another).
 * **the end effector**: a link rigidly attached to the tip named like a tool point
   (``tcp``, ``grasp``, ``tool``, ``end_effector``, ``eef``, ``ee``, in that order of
   preference), else the tip.
@@ -23,13 +23,15 @@
   origin.
 * **a table and a block within reach**: the reach is the length of the chain from the
   first moving joint to the grasp point (the sum of its links' lengths); a table in
-  front (+x) at half the reach, its top at a fifth of the reach above the robot's root,
+  front (+x) at half the reach (and 5 cm clear of the links that never move, such as a
+  mobile base), its top at a fifth of the reach above the robot's root,
   a 5 cm block on it, and a floor.
 * **the start configuration** ``ready``: the grasp frame 0.2 reach above the block,
   pointing down, by collision-checked IK from the URDF's zero configuration (joints
   outside the group: 0 within their limits, prismatic finger joints open).
 * **allowed collisions**: the floor against the root link, and link pairs that touch by
-  construction: a joint's parent and child, and links rigidly fixed to each other.
+  construction: a joint's parent and child, links rigidly fixed to each other, and pairs
+  that collide in every one of 100 random configurations.
   An SRDF beside the URDF (``../srdf/NAME*.srdf``) is named for its pairs too.
 
 Errors are :class:`~tmkit_planner.scene.SceneError`: an unreadable URDF with its
@@ -54,8 +56,9 @@ __all__ = ["InitResult", "init_scene"]
 
 _MOVING = ("revolute", "continuous", "prismatic")
 _TOOL_NAMES = ("tcp", "grasp", "tool", "end_effector", "eef", "ee")
-#: A branch with at most this many moving joints is a finger, not an arm.
+#: A branch with at most this many moving joints, or at most this long (m), is a finger, not an arm.
 _FINGER_JOINTS = 2
+_FINGER_LENGTH = 0.2
 #: Size (m) of the block the scene puts on the table.
 BLOCK = 0.05
 
@@ -69,6 +72,7 @@ class _Joint:
     lower: float
     upper: float
     mimic: bool
+    length: float = 0.0  # |origin xyz|: the distance from the parent link's frame
 
     @property
     def moving(self) -> bool:
@@ -119,6 +123,7 @@ class _Tree:
                 lo,
                 hi,
                 j.find("mimic") is not None,
+                _origin_length(j),
             )
             self.joints[jt.name] = jt
         self.by_child = {j.child: j for j in self.joints.values()}
@@ -142,6 +147,15 @@ class _Tree:
         """Most moving joints on a path down from (and including) joint ``j``."""
         below = [self.depth(c) for c in self.children.get(j.child, [])]
         return int(j.moving) + (max(below) if below else 0)
+
+    def length(self, j: _Joint) -> float:
+        """Longest path (m, joint origin to joint origin) down from (and including) joint ``j``."""
+        below = [self.length(c) for c in self.children.get(j.child, [])]
+        return j.length + (max(below) if below else 0.0)
+
+    def is_arm(self, j: _Joint) -> bool:
+        """A branch with more than two moving joints and longer than a hand is an arm, not a finger."""
+        return self.depth(j) > _FINGER_JOINTS and self.length(j) > _FINGER_LENGTH
 
     def below(self, link: str) -> list[str]:
         out = [link]
@@ -171,7 +185,7 @@ class _Tree:
         last_moving_child = None
         while True:
             kids = self.children.get(link, [])
-            arms = [j for j in kids if self.depth(j) > _FINGER_JOINTS]
+            arms = [j for j in kids if self.is_arm(j)]
             if len(kids) == 1 or arms:
                 j = max(arms, key=self.depth) if arms and len(kids) > 1 else kids[0]
                 if j.moving:
@@ -182,6 +196,17 @@ class _Tree:
             if last_moving_child is None:
                 raise SceneError(self.shown, "", f"no moving joint between the root '{self.root}' and '{link}'")
             return last_moving_child, fingers
+
+
+def _origin_length(j: ET.Element) -> float:
+    o = j.find("origin")
+    if o is None:
+        return 0.0
+    try:
+        xyz = [float(v) for v in (o.get("xyz") or "0 0 0").split()]
+    except ValueError:
+        return 0.0
+    return float(np.linalg.norm(xyz)) if len(xyz) == 3 else 0.0
 
 
 def _tool_link(tree: _Tree, tip: str) -> str:
@@ -360,10 +385,15 @@ def init_scene(
     if srdfs:
         robot["srdf"] = str(srdfs[0])
     allowed = [["floor", ln] for ln in tree.rigid(tree.root)] + [list(p) for p in _touching_pairs(tree)]
+    allowed += [list(p) for p in _always_colliding(robot, allowed, urdf, seed)]
     last_error = ""
-    # the table at half the reach, nearer when the ready pose above the block is out of reach
+    # the table at half the reach, nearer when the ready pose above the block is out of reach;
+    # the table clears what never moves (a mobile base, a pedestal) by 5 cm
+    fixed = set(tree.rigid(tree.root))
+    fixed_pts = _geometry_points(amodel, data, gmodel, fixed)
+    front = float(np.vstack(fixed_pts)[:, 0].max()) if fixed_pts else -math.inf
     for frac, above in _PLACEMENTS:
-        dist = float(p_first[0]) + frac * reach
+        dist = max(float(p_first[0]) + frac * reach, front + 0.05 + 0.2 * reach)
         top = root_z + 0.2 * reach
         doc = {
             "name": name or path.stem,
@@ -382,8 +412,9 @@ def init_scene(
         except MotionPlanningError as e:
             last_error = e.message
             continue
-        values = scene.q_to_dict(sol.q)
-        robot["configurations"] = {"ready": {k: round(float(v), 4) + 0.0 for k, v in values.items() if k in zero}}
+        lo, hi = scene.q_to_dict(scene.lower), scene.q_to_dict(scene.upper)
+        values = {k: min(max(round(float(v), 4), lo[k]), hi[k]) + 0.0 for k, v in scene.q_to_dict(sol.q).items()}
+        robot["configurations"] = {"ready": {k: v for k, v in values.items() if k in zero}}
         final = SceneModel.from_spec(parse_scene_text(_dump(doc), filename=f"<scene of {urdf}>", base_dir=Path.cwd()))
         if Checker(final).check(final.start_q).ok:
             break
@@ -460,6 +491,30 @@ def _frames(dist: float, top: float, root_z: float, reach: float) -> list[dict]:
             "types": ["moveable", "stackable"],
         },
     ]
+
+
+#: Random configurations in which a pair of links must collide to be taken as touching by construction.
+ALWAYS_SAMPLES = 100
+
+
+def _always_colliding(robot: dict, allowed: list, urdf: str, seed: int) -> list[tuple[str, str]]:
+    """Link pairs that collide in every one of :data:`ALWAYS_SAMPLES` random configurations
+    (within the limits): parts that overlap by construction (a telescoping torso), not
+    collisions a motion could avoid."""
+    from .checker.core import Checker
+    from .scene.model import SceneModel
+    from .scene.parse import parse_scene_text
+
+    doc = {"robot": robot, "frames": [], "allowed_collisions": [p for p in allowed if "floor" not in p]}
+    scene = SceneModel.from_spec(parse_scene_text(_dump(doc), filename=f"<robot of {urdf}>", base_dir=Path.cwd()))
+    checker = Checker(scene)
+    always: set[frozenset[str]] | None = None
+    for q in scene.random_q(np.random.default_rng(seed), ALWAYS_SAMPLES):
+        pairs = {frozenset(p) for p in checker.collisions(q) if p[0] != p[1]}
+        always = pairs if always is None else always & pairs
+        if not always:
+            return []
+    return [tuple(sorted(p)) for p in sorted(always or (), key=sorted)]  # type: ignore[misc]
 
 
 def _touching_pairs(tree: _Tree) -> list[tuple[str, str]]:
