@@ -189,3 +189,24 @@ def test_tool_frames_name_the_end_effector_and_bad_ones_are_located(kinova, tmp_
     src.write_text(text)
     with pytest.raises(SceneError, match=r"robot\.tool_frames\[0\]\.parent: unknown robot link 'no_such_link'"):
         load_scene(str(src))
+
+
+@pytest.mark.parametrize(
+    ("old", "new", "message"),
+    [
+        (
+            "name: end_effector_grasp              # approach",
+            "name: j2s6s200_link_6              # approach",
+            r"robot\.tool_frames\[0\]\.name: 'j2s6s200_link_6' is already a frame of the robot",
+        ),
+        ("pose: {rpy: [0.0, 1.5707963267948966, 0.0]}", "pose: {rpy: [0.0, 1.5]}", r"tool_frames\[0\]\.pose\.rpy"),
+        ("  end_effector: end_effector_grasp", "  end_effector: no_grasp", r"robot\.end_effector: unknown robot frame"),
+    ],
+)
+def test_bad_tool_frames_are_located(kinova, tmp_path, old, new, message):
+    text = Path(kinova.filename).read_text()
+    assert old in text
+    src = tmp_path / "k.yaml"
+    src.write_text(text.replace(old, new))
+    with pytest.raises(SceneError, match=message):
+        load_scene(str(src))
