@@ -13,7 +13,7 @@ each reparent that changes who holds an object:
   fingers open to the scene's start values (the open gripper); then the reparent.
 
 The finger joints are the scene's joints outside the planning group that move a
-``gripper_links`` link and mimic no other joint (the Panda's ``panda_finger_joint1``;
+``gripper_links`` link, mimic no other joint and have finite limits (the Panda's ``panda_finger_joint1``;
 ``panda_finger_joint2`` mimics it).  Each closes toward the limit farther from its start
 value.  A controller or gripper driver that presses with a force (a real gripper, or
 ``tmkit node sim`` with ``grasp:=friction``) takes the closed value as the place where
@@ -120,6 +120,11 @@ def gripper_of(scene: SceneModel) -> Gripper | None:
         if joint in group or joint not in scene.joint_names:
             continue
         moved.setdefault(mimic_of.get(joint, joint), set()).add(link)
+    # a finger needs a closed end to close toward: a joint without finite limits (continuous) is none
+    lo, hi = np.asarray(scene.lower), np.asarray(scene.upper)
+    moved = {
+        j: ls for j, ls in moved.items() if np.isfinite(lo[scene.joint_names.index(j)] + hi[scene.joint_names.index(j)])
+    }
     if not moved:
         return None
     names = tuple(n for n in scene.joint_names if n in moved)
