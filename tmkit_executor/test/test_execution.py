@@ -1,6 +1,7 @@
 """The executor's job logic without ROS: refusal rules, checks, streaming, reports and the world.
 
-Real scene, Pinocchio and coal; the output is collected in lists (no DDS)."""
+Real scene, Pinocchio and coal; the output is collected in lists (no DDS). The stream keeps
+simulated time (:class:`SimClock`): a plan streams at once, with the stamps of real time."""
 
 from __future__ import annotations
 
@@ -58,15 +59,40 @@ class Collect:
         self.logs.append((level, text))
 
 
+class SimClock:
+    """Monotonic nanoseconds that only ``sleep`` advances; :meth:`hold` makes the next sleep
+    wait until :meth:`release` (the stream is held between two states, as long as a test needs)."""
+
+    def __init__(self, hold_from: int = 0) -> None:
+        """``hold_from`` > 0: that sleep (counted from 1) and the later ones wait for :meth:`release`."""
+        self.t = 5_000_000_000
+        self.sleeps = 0
+        self.hold_from = hold_from
+        self._go = threading.Event()
+
+    def now_ns(self) -> int:
+        return self.t
+
+    def sleep(self, seconds: float) -> None:
+        self.sleeps += 1
+        if self.hold_from and self.sleeps >= self.hold_from:
+            assert self._go.wait(60), "the stream stayed held"
+        self.t += max(int(round(seconds * 1e9)), 0)
+
+    def release(self) -> None:
+        self._go.set()
+
+
 @pytest.fixture(scope="module")
 def scene():
     return load_scene("panda_blocks")
 
 
-def _executor(scene, **settings):
+def _executor(scene, clock: SimClock | None = None, **settings):
     out = Collect()
     s = ExecutionSettings(**settings)
-    return Executor(scene, out, lambda: s), out
+    clock = clock or SimClock()
+    return Executor(scene, out, lambda: s, clock=clock.now_ns, sleep=clock.sleep), out
 
 
 def _run(ex: Executor, req: PlanRequest, timeout: float = 120.0):
@@ -147,7 +173,7 @@ def test_a_valid_plan_streams_checked_states_reports_and_updates_the_world(scene
     assert res.ops_executed == len(plan.ops)
     assert res.schedule is not None and len(out.states) == len(res.schedule)
     stamps = [s for _, s in out.states]
-    assert stamps == sorted(stamps)
+    assert set(np.diff(stamps).tolist()) == {10_000_000}, "one state every period of 100 Hz"
     # the final report: every state checked, the plan's clearance
     assert res.report.ok and res.report.states_checked == len(res.schedule)
     assert res.report.min_distance is not None and res.report.min_distance > 0
@@ -164,14 +190,17 @@ def test_a_valid_plan_streams_checked_states_reports_and_updates_the_world(scene
 
 
 def test_a_cancelled_job_holds_the_last_state_and_frees_the_executor(scene):
-    ex, out = _executor(scene, rate=100.0)
+    clock = SimClock(hold_from=2)  # the stream waits after its first state
+    ex, out = _executor(scene, clock, rate=100.0)
     plan = planfile.parse_file(DATA / "panda_unstack_c.tmp")
     job = ex.start_job(PlanRequest(plan=plan))
     assert out.first_state.wait(60), "no state streamed"
     assert not ex.try_reserve(), "one job at a time"
     with pytest.raises(RuntimeError, match="already executing"):
         ex.start_job(PlanRequest(plan=plan))
-    ex.cancel(wait=10.0)
+    ex.cancel()
+    clock.release()
+    assert job.done.wait(10.0)
     res = job.wait(10.0)
     assert res is not None and res.status == "canceled" and not res.success
     assert res.report.ok, "a cancel is not a violation"
@@ -185,7 +214,8 @@ def test_a_cancelled_job_holds_the_last_state_and_frees_the_executor(scene):
 def test_settings_are_read_when_a_job_starts(scene):
     out = Collect()
     settings = [ExecutionSettings(rate=50.0)]
-    ex = Executor(scene, out, lambda: settings[-1])
+    clock = SimClock()
+    ex = Executor(scene, out, lambda: settings[-1], clock=clock.now_ns, sleep=clock.sleep)
     plan = _wiggle(scene, scene.start_q)
     first = _run(ex, PlanRequest(plan=plan))
     settings.append(dataclasses.replace(settings[-1], rate=200.0))
@@ -195,7 +225,8 @@ def test_settings_are_read_when_a_job_starts(scene):
 
 
 def test_idle_states_are_published_only_while_no_job_streams(scene):
-    ex, out = _executor(scene, rate=100.0)
+    clock = SimClock(hold_from=2)  # the stream waits after its first state
+    ex, out = _executor(scene, clock, rate=100.0)
     idle: list[np.ndarray] = []
     assert ex.when_idle(lambda q: idle.append(q.copy()))
     assert np.array_equal(idle[0], scene.start_q)
@@ -203,7 +234,8 @@ def test_idle_states_are_published_only_while_no_job_streams(scene):
     assert out.first_state.wait(60), "no state streamed"
     assert not ex.when_idle(lambda q: idle.append(q.copy()))
     assert len(idle) == 1
-    ex.cancel(wait=10.0)
+    ex.cancel()
+    clock.release()
     assert job.wait(10.0) is not None
     assert ex.when_idle(lambda q: idle.append(q.copy()))
     assert np.allclose(idle[-1], out.states[-1][0]), "idle again: where the stream stopped"

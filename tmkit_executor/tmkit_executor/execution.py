@@ -178,8 +178,10 @@ class _Sink:
         self.report_every = max(1, int(round(report_period / schedule.period))) if report_period > 0 else 0
 
     def on_start(self, t0_mono_ns: int) -> None:
-        # the output clock at the monotonic instant t0 of tick 0
-        self.base_ns = self.out.now_ns() + (t0_mono_ns - time.monotonic_ns())
+        # the output clock at the monotonic instant t0 of tick 0 (on the clock of the stream:
+        # the executor's for the built-in one, the real one for a runner)
+        now_mono = self.executor.clock() if self.executor.runner is None else time.monotonic_ns()
+        self.base_ns = self.out.now_ns() + (t0_mono_ns - now_mono)
 
     def state(self, tick: int, q: np.ndarray, qd: np.ndarray, offset_ns: int) -> None:
         stamp_ns = self.base_ns + offset_ns
@@ -223,6 +225,10 @@ class Executor:
     executor streams the states itself; controller mode passes a
     :class:`tmkit_executor.controller.ControllerRunner`, which may raise :class:`Refusal`
     before it sends anything).
+    ``clock`` (monotonic nanoseconds) and ``sleep`` (seconds) are the time the built-in
+    stream keeps (the real ones by default, as the executor node uses them; unit tests pass
+    a simulated clock whose ``sleep`` advances it, so a plan streams at once); a ``runner``
+    keeps its own time.
     """
 
     def __init__(
@@ -233,9 +239,13 @@ class Executor:
         start_q: np.ndarray | None = None,
         frame_id: str = "world",
         runner: Callable[..., StreamResult] | None = None,
+        clock: Callable[[], int] = time.monotonic_ns,
+        sleep: Callable[[float], None] = time.sleep,
     ):
         self.scene = scene
         self.runner = runner
+        self.clock = clock
+        self.sleep = sleep
         self.out = out
         self.settings = settings
         self.frame_id = frame_id
@@ -379,11 +389,27 @@ class Executor:
         if why and not self._priority_warned:
             self._priority_warned = True
             self.out.log("warning", f"stream_priority: {why}; streaming with normal scheduling")
-        runner = self.runner or run_stream
         try:
-            res = runner(
-                schedule, sink, checker=self.checker, cancel=job.cancel, progress=job.progress, on_start=sink.on_start
-            )
+            if self.runner is None:
+                res = run_stream(
+                    schedule,
+                    sink,
+                    checker=self.checker,
+                    cancel=job.cancel,
+                    progress=job.progress,
+                    on_start=sink.on_start,
+                    clock=self.clock,
+                    sleep=self.sleep,
+                )
+            else:
+                res = self.runner(
+                    schedule,
+                    sink,
+                    checker=self.checker,
+                    cancel=job.cancel,
+                    progress=job.progress,
+                    on_start=sink.on_start,
+                )
         except Refusal as why:  # controller mode: refused before anything was sent
             with self._lock:
                 job.streaming = False

@@ -140,6 +140,7 @@ def run_stream(
     lead_s: float = 0.002,
     clock: Callable[[], int] = time.monotonic_ns,
     on_start: Callable[[int], None] | None = None,
+    sleep: Callable[[float], None] = time.sleep,
 ) -> StreamResult:
     """Play ``schedule`` in real time into ``sink``; blocks until done, cancelled or invalid.
 
@@ -150,6 +151,10 @@ def run_stream(
     the violation) before it is published; the first invalid state stops the
     stream unpublished.  ``cancel`` is polled before every tick, so a cancel
     takes effect within one period.
+
+    ``clock`` (nanoseconds) and ``sleep`` (seconds) are the time the stream keeps: the
+    monotonic clock and :func:`time.sleep` by default; a test passes a simulated clock
+    whose ``sleep`` advances it, and the stream plays at once with the same stamps.
     """
     n = len(schedule)
     rate = schedule.rate
@@ -217,7 +222,7 @@ def run_stream(
         deadline = t0 + int(round(k * period_ns))
         now = clock()
         if now < deadline:
-            time.sleep((deadline - now) * 1e-9)
+            sleep((deadline - now) * 1e-9)
             now = clock()
         late = now - deadline
         if k < lateness.shape[0]:
