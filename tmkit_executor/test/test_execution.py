@@ -11,6 +11,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from simclock import SimClock
 
 from tmkit_executor.execution import ExecutionSettings, Executor, PlanRequest
 from tmkit_executor.stream import EventKind
@@ -57,30 +58,6 @@ class Collect:
 
     def log(self, level, text):
         self.logs.append((level, text))
-
-
-class SimClock:
-    """Monotonic nanoseconds that only ``sleep`` advances; :meth:`hold` makes the next sleep
-    wait until :meth:`release` (the stream is held between two states, as long as a test needs)."""
-
-    def __init__(self, hold_from: int = 0) -> None:
-        """``hold_from`` > 0: that sleep (counted from 1) and the later ones wait for :meth:`release`."""
-        self.t = 5_000_000_000
-        self.sleeps = 0
-        self.hold_from = hold_from
-        self._go = threading.Event()
-
-    def now_ns(self) -> int:
-        return self.t
-
-    def sleep(self, seconds: float) -> None:
-        self.sleeps += 1
-        if self.hold_from and self.sleeps >= self.hold_from:
-            assert self._go.wait(60), "the stream stayed held"
-        self.t += max(int(round(seconds * 1e9)), 0)
-
-    def release(self) -> None:
-        self._go.set()
 
 
 @pytest.fixture(scope="module")

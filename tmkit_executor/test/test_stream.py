@@ -7,6 +7,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from simclock import SimClock
 
 from tmkit_executor.stream import (
     EventKind,
@@ -27,6 +28,12 @@ from tmkit_planner.timing import time_waypoints
 
 DATA = Path(__file__).resolve().parents[2] / "tmkit_planner" / "test" / "data"
 EXAMPLES = Path(__file__).resolve().parents[1] / "tmkit_executor" / "examples"
+
+
+def _simulated_time() -> dict:
+    """``run_stream``'s clock and sleep, simulated: the stream plays at once, on its deadlines."""
+    c = SimClock()
+    return {"clock": c.now_ns, "sleep": c.sleep}
 
 
 @pytest.fixture(scope="module")
@@ -188,7 +195,7 @@ def test_run_stream_delivers_ticks_and_events_in_order_on_time(scene):
     plan = planfile.parse_file(DATA / "panda_unstack_c.tmp")
     s = build_schedule(scene, plan, rate=2000.0)
     sink = ListSink()
-    r = run_stream(s, sink, checker=Checker(scene))
+    r = run_stream(s, sink, checker=Checker(scene), **_simulated_time())
     assert r.status is StreamStatus.DONE and r.ticks == len(s) and r.checks == len(s)
     assert r.events == len(s.events) and r.ops_done == len(plan.ops)
     ticks = [it[1] for it in sink.items if it[0] == "state"]
@@ -200,6 +207,7 @@ def test_run_stream_delivers_ticks_and_events_in_order_on_time(scene):
             assert ("s", t - 1) in order[:i] and ("s", t) not in order[:i]
     offsets = [it[3] for it in sink.items if it[0] == "state"]
     assert offsets == [tick_offset_ns(k, 2000.0) for k in range(len(s))]
+    assert r.missed_ticks == 0 and not r.lateness_ns.any(), "every tick on its deadline"
     assert r.last_state.parent("block_c") == "table"
 
 
@@ -209,7 +217,7 @@ def test_run_stream_stops_before_the_first_invalid_state(scene):
     ck = Checker(scene)
     bad = next(k for k in range(len(s)) if not ck.is_valid(s.positions[k], s.states[s.state_index[k]]))
     sink = ListSink()
-    r = run_stream(s, sink, checker=Checker(scene))
+    r = run_stream(s, sink, checker=Checker(scene), **_simulated_time())
     assert r.status is StreamStatus.VIOLATION and r.violation_tick == bad
     assert r.ticks == bad and [it[1] for it in sink.items if it[0] == "state"][-1] == bad - 1
     assert any("table" in v and "block_c" in v for v in r.violation.violations)
@@ -228,7 +236,7 @@ def test_cancel_stops_before_the_next_tick(scene):
                 cancel.set()
 
     sink = CancelAt()
-    r = run_stream(s, sink, cancel=cancel)
+    r = run_stream(s, sink, cancel=cancel, **_simulated_time())
     assert r.status is StreamStatus.CANCELLED
     assert r.ticks == 31  # the tick after the cancel is not published
     assert np.array_equal(r.last_q, s.positions[30])
@@ -243,7 +251,7 @@ def test_non_finite_states_are_never_published(scene):
     bad._c[0, 1, 0] = np.nan
     s._cache = None
     sink = ListSink()
-    r = run_stream(s, sink)
+    r = run_stream(s, sink, **_simulated_time())
     assert r.status is StreamStatus.VIOLATION and r.violation_tick == 1
     assert "non-finite" in r.violation.violations[0] and "panda_joint1" in r.violation.violations[0]
     assert all(np.isfinite(it[2]).all() for it in sink.items if it[0] == "state")
