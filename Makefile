@@ -5,13 +5,14 @@ export ROS_AUTOMATIC_DISCOVERY_RANGE := LOCALHOST
 ENV := source ./env.sh &&
 PYTEST_ARGS ?=
 
-.PHONY: help setup lint format test test-unit test-system bench demo fuzz clean distclean
+.PHONY: help setup lint format test test-fast test-unit test-system bench demo fuzz clean distclean
 
 help:
 	@echo "make setup   - install everything into .venv and build ros_ws (idempotent)"
 	@echo "make lint    - ruff: lint rules and formatting (configuration in pyproject.toml)"
 	@echo "make format  - ruff: apply the formatting and the safe fixes"
 	@echo "make test    - set up if needed, then run the whole test suite"
+	@echo "make test-fast - the inner loop: no system and no slow tests (about a minute on 2 cores)"
 	@echo "make bench   - run the benchmarks and print their tables"
 	@echo "make demo    - the main job: plan, execute, check and record the Sussman anomaly"
 	@echo "make fuzz    - fuzz the plan-file parser and the scene loader (FUZZ_SECONDS per campaign)"
@@ -28,6 +29,9 @@ format: setup
 
 test: setup
 	@$(ENV) pytest $(PYTEST_ARGS)
+
+test-fast: setup
+	@$(ENV) pytest -q -m "not system and not slow" $(PYTEST_ARGS)
 
 test-unit: setup
 	@$(ENV) pytest -m "not system" $(PYTEST_ARGS)

@@ -101,3 +101,41 @@ def test_tests_that_start_processes_are_marked_system(path):
         f"{path.relative_to(ROOT)}: {', '.join(unmarked)} start processes but lack @pytest.mark.system "
         "(they would run in `pytest -m 'not system'`, where the machine's load must not matter)"
     )
+
+
+def _slow_tests(path: Path) -> list[str]:
+    """Names of the tests in ``path`` that carry ``@pytest.mark.slow`` (or whose module does)."""
+    tree = ast.parse(path.read_text(encoding="utf-8"))
+    module_slow = any(
+        isinstance(n, ast.Assign)
+        and any(isinstance(t, ast.Name) and t.id == "pytestmark" for t in n.targets)
+        and "mark.slow" in ast.unparse(n.value)
+        for n in tree.body
+    )
+    return [
+        n.name
+        for n in ast.walk(tree)
+        if isinstance(n, ast.FunctionDef | ast.AsyncFunctionDef)
+        and n.name.startswith("test_")
+        and (module_slow or any("mark.slow" in ast.unparse(d) for d in n.decorator_list))
+    ]
+
+
+def test_test_fast_leaves_out_the_system_and_the_slow_tests():
+    """``slow`` is registered next to ``system``, and ``make test-fast`` deselects both."""
+    ini = (ROOT / "pytest.ini").read_text(encoding="utf-8")
+    markers = [line.split(":")[0].strip() for line in ini.split("markers =", 1)[1].splitlines()[1:] if ":" in line]
+    assert {"system", "slow"} <= set(markers), markers
+    make = (ROOT / "Makefile").read_text(encoding="utf-8")
+    recipe = make.split("\ntest-fast:", 1)[1].split("\n\n", 1)[0]
+    assert '-m "not system and not slow"' in recipe, recipe
+    assert any(_slow_tests(p) for p in _test_files()), "no test is marked slow: test-fast would be the unit subset"
+
+
+@pytest.mark.parametrize("path", _test_files(), ids=lambda p: str(p.relative_to(ROOT)))
+def test_slow_marks_cost_not_processes(path):
+    """A test that starts processes is ``system`` (its time depends on the machine's load); ``slow``
+    is for in-process tests that cost much, so a test carries one or the other, not ``slow`` alone
+    for a process it starts."""
+    both = set(_slow_tests(path)) & set(_starts_processes(path, ignore_marks=True))
+    assert not both, f"{path.relative_to(ROOT)}: {', '.join(sorted(both))} start processes: mark them system, not slow"

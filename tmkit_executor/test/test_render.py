@@ -169,6 +169,7 @@ def test_storyboard_png(panda, sussman, tmp_path):
     assert rgb[t + 10 : b - 10, left + 10 : r - 10].std() < 1.0
 
 
+@pytest.mark.slow
 def test_storyboard_svg_and_pdf(panda, tmp_path):
     plan = planfile.parse_file(DATA / "panda_unstack_c.tmp")
     lay = rnd.render_storyboard(panda, plan, tmp_path / "p.svg", dpi=50)
@@ -181,6 +182,7 @@ def test_storyboard_svg_and_pdf(panda, tmp_path):
         rnd.render_storyboard(panda, plan, tmp_path / "p.jpg")
 
 
+@pytest.mark.slow
 def test_storyboard_of_ur5(tmp_path):
     ur5 = load_scene("ur5_blocks")
     res = plan_tamp(ur5, goal="(holding block_b)", options=TampOptions(timeout=30.0, seed=0))
@@ -195,6 +197,7 @@ def test_storyboard_of_ur5(tmp_path):
 # --------------------------------------------------------------------------- animation and plot
 
 
+@pytest.mark.slow
 def test_gif_frames_and_content(panda, sussman, tmp_path):
     out = tmp_path / "plan.gif"
     info = rnd.render_animation(panda, sussman, out, fps=4, max_frames=12, size=(320, 240))
@@ -238,6 +241,7 @@ def test_plot_png(panda, sussman, tmp_path):
 # --------------------------------------------------------------------------- CLI
 
 
+@pytest.mark.slow
 def test_cli_render_png_gif_and_plot(sussman_file, tmp_path):
     r = CliRunner().invoke(
         render, [str(sussman_file), "--scene", "panda_blocks", "-o", str(tmp_path / "a.png"), "--dpi", "50"]
@@ -332,6 +336,7 @@ def _headed_plan(panda, tmp_path):
     return headed, there, scene_start
 
 
+@pytest.mark.slow
 def test_cli_render_and_plot_start_from_the_plans_start_header(panda, tmp_path):
     headed, there, scene_start = _headed_plan(panda, tmp_path)
     pictures = {}

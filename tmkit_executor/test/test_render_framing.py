@@ -63,6 +63,7 @@ def test_walls_neither_widen_nor_hide(scenes):
     assert (vp.hi - vp.lo).max() < 2.5  # the robot and its bench, not a 5 m wall
 
 
+@pytest.mark.slow
 def test_storyboard_panels_are_the_same_with_walls_around(scenes, tmp_path):
     outs = []
     for k, sc in enumerate(scenes):

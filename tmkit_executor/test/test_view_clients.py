@@ -53,6 +53,7 @@ def _panel(c: ViewClient) -> ViewClient:
     return c
 
 
+@pytest.mark.slow
 def test_one_viewers_slider_does_not_move_anothers(view):
     v, player = view()
     with _panel(ViewClient(v.url)) as a, _panel(ViewClient(v.url)) as b:
@@ -70,6 +71,7 @@ def test_one_viewers_slider_does_not_move_anothers(view):
         a.wait_for(lambda x: x.value(SLIDER) == 0.0, 30, "a following the shared time again")
 
 
+@pytest.mark.slow
 def test_control_flag_lets_a_viewer_drive_everyones(view):
     v, player = view(control=True)
     with _panel(ViewClient(v.url)) as a, _panel(ViewClient(v.url)) as b:
@@ -78,6 +80,7 @@ def test_control_flag_lets_a_viewer_drive_everyones(view):
         assert player.time == 4.0
 
 
+@pytest.mark.slow
 def test_control_token_grants_control_to_who_types_it(view):
     v, player = view(control_token="s3cret")
     with _panel(ViewClient(v.url)) as a, _panel(ViewClient(v.url)) as b:
@@ -92,6 +95,7 @@ def test_control_token_grants_control_to_who_types_it(view):
         assert player.time == 5.0
 
 
+@pytest.mark.slow
 def test_connections_are_bounded_and_one_more_is_refused_politely(view):
     v, _ = view(max_clients=2)
     a, b = _panel(ViewClient(v.url)), _panel(ViewClient(v.url))
@@ -107,6 +111,7 @@ def test_connections_are_bounded_and_one_more_is_refused_politely(view):
     b.close()
 
 
+@pytest.mark.slow
 def test_a_viewer_leaves_nothing_behind(view):
     v, _ = view(max_clients=4)
     gc.collect()

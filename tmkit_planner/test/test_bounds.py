@@ -94,6 +94,7 @@ def test_shape_covers_contain_the_shape(shape):
     assert _covered(world, c, r).all()
 
 
+@pytest.mark.slow
 def test_filter_never_passes_a_colliding_state(scene):
     """Uniform random states: every state the full meshes find colliding is flagged."""
     checker = Checker(scene)

@@ -182,6 +182,7 @@ def test_contacts_by_design_pass(panda):
     assert "certified collision-free between their waypoints" in rep.summary()
 
 
+@pytest.mark.slow
 def test_a_pair_touching_at_an_end_is_certified_on_the_rest(pin_scene):
     """A motion that starts touching the pin (within the floor, not into it) and moves away."""
     ch = Checker(pin_scene)
@@ -213,6 +214,7 @@ def test_the_gap_between_received_states_is_certified_or_said_to_be_too_long(pan
     assert not far.certified and far.pairs and far.needed_dt is not None and 0.002 < far.needed_dt < 2.0
 
 
+@pytest.mark.slow
 @settings(max_examples=12)
 @given(
     seed=st.integers(0, 10_000),
@@ -238,6 +240,7 @@ def test_certified_valid_implies_no_collision_at_fine_sampling(panda, seed, leng
         assert _ground_truth(ch, a, b).size == 0
 
 
+@pytest.mark.slow
 def test_interpenetrating_meshes_at_the_end_are_a_collision_not_a_touch(panda):
     """Coal gives 0, not a negative distance, for two meshes that interpenetrate: a motion
     ending with panda_link5 inside panda_link1 must not pass as 'touching at an end'.

@@ -392,6 +392,7 @@ def test_ur5_plan_with_held_block(ur5):
     assert not r.ok and any(("floor" in v) or ("table" in v) or ("block" in v) for v in r.violations)
 
 
+@pytest.mark.slow
 def test_bench_check_reports_all_rates():
     from tmkit_planner.bench import check as bench_check
 

@@ -222,6 +222,7 @@ def test_optimal_keeps_the_smt_planner():
     assert _valid(prob, plan) and len(plan.actions) >= len(smt.actions)
 
 
+@pytest.mark.slow
 def test_improve_and_shortest():
     """7 blocks, seed 0: lama-first's plan is 22 actions, the shortest 20."""
     import time

@@ -16,6 +16,7 @@ def test_plan_file_fuzz_finds_no_defect(seed):
     assert camp.counts["ok"] > 100 and camp.counts["rejected"] > 100
 
 
+@pytest.mark.slow
 def test_scene_fuzz_finds_no_defect():
     camp = fuzz.fuzz_scene(seed=0, cases=300, build_every=30)
     assert camp.counts["defect"] == 0, camp.defects

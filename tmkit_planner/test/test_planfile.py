@@ -332,6 +332,7 @@ _op = st.one_of(
 )
 
 
+@pytest.mark.slow
 @settings(max_examples=300, deadline=None)
 @given(st.lists(_op, max_size=12))
 def test_write_then_parse_is_the_identity(ops):
@@ -348,6 +349,7 @@ def test_write_then_parse_is_the_identity(ops):
 _plan_alphabet = st.sampled_from([*list("armp# \t\r\n01-.e+x5naif,[]"), "\n", "p ", "m a b\n", "é"])
 
 
+@pytest.mark.slow
 @settings(max_examples=1000, deadline=None)
 @given(st.lists(_plan_alphabet, max_size=80).map("".join))
 def test_arbitrary_text_parses_or_raises_plan_file_error(text):
@@ -360,6 +362,7 @@ def test_arbitrary_text_parses_or_raises_plan_file_error(text):
         assert pf.parse_string(pf.dumps(plan)) == plan
 
 
+@pytest.mark.slow
 @settings(max_examples=300, deadline=None)
 @given(st.text(max_size=200))
 def test_any_unicode_text_parses_or_raises_plan_file_error(text):
@@ -400,6 +403,7 @@ _text_with_surrogates = st.lists(
 ).map("".join)
 
 
+@pytest.mark.slow
 @settings(max_examples=1500, deadline=None)
 @given(_text_with_surrogates)
 def test_any_str_with_surrogates_is_a_plan_or_a_located_plan_file_error(text):

@@ -232,6 +232,7 @@ def _outcome(text: str, bulk: bool):
     return "ok", [(m.variables, m.waypoints.tolist(), np.signbit(m.waypoints).tolist()) for m in plan.motion_plans]
 
 
+@pytest.mark.slow
 @settings(max_examples=400, deadline=None)
 @given(_block())
 def test_bulk_and_exact_paths_accept_the_same_inputs_with_the_same_values(text):

@@ -11,6 +11,8 @@ from tmkit_planner.pool import PlanningPool, default_workers
 from tmkit_planner.scene import load_scene
 from tmkit_planner.service import PlanRequest
 
+pytestmark = pytest.mark.system  # every test starts worker processes (multiprocessing)
+
 SUSSMAN = "(and (on block_a block_b) (on block_b block_c))"
 
 

@@ -45,6 +45,7 @@ def test_sussman_anomaly_six_actions_and_passes_the_checker(panda):
     assert planfile.parse_string(text) == res.plan.geometry()
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("optimal", [True, False], ids=["smt", "fast-downward"])
 def test_blocked_task_plan_is_learned_around(optimal):
     scene = load_scene(DATA / "panda_boxed_in.yaml")
@@ -67,6 +68,7 @@ def test_goal_place_out_of_reach_says_so():
     assert "far_table_1_1" in res.message and "out of the robot's reach" in res.message
 
 
+@pytest.mark.slow
 def test_object_out_of_reach_is_proven_infeasible():
     scene = load_scene(DATA / "panda_far_table.yaml")
     res = plan_tamp(scene, goal="(on block_d block_a)", options=TampOptions(timeout=60, max_horizon=12))
@@ -83,6 +85,7 @@ def test_bad_goals_are_clear_errors(panda):
         plan_tamp(panda)
 
 
+@pytest.mark.slow
 def test_goal_from_a_pddl_problem_and_from_a_goal_scene(panda, tmp_path):
     problem = "(define (problem p) (:domain tm-blocks) (:objects) (:init) (:goal (on block_b block_a)))"
     res = plan_tamp(panda, problem_text=problem, options=TampOptions(timeout=60))
@@ -121,6 +124,7 @@ def test_user_semantics_plugin_file(panda, tmp_path):
         load_semantics(str(bad), panda)
 
 
+@pytest.mark.slow
 def test_ur5_scene_plans_too():
     scene = load_scene("ur5_blocks")
     blocks = [f for f in scene.frames if "moveable" in scene.frames[f].types]
@@ -130,6 +134,7 @@ def test_ur5_scene_plans_too():
     assert check_plan(scene, res.plan).ok
 
 
+@pytest.mark.slow
 def test_tower_of_eight_on_the_room_scene_with_fast_downward():
     from tmkit_planner.bench.tamp import room_scene, tower_goal
 

@@ -172,6 +172,7 @@ def _classic(n_blocks_text):
     return task.parse_problem(dom, n_blocks_text)
 
 
+@pytest.mark.slow
 def test_h2_mutexes_are_the_blocks_world_invariants_and_keep_plans_shortest():
     from tmkit_planner.bench import task as bench_task
 

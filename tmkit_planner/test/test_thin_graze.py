@@ -57,6 +57,7 @@ def _colliding_window(scene, plan, q, state):
     return checker, step, qs[~ok], full[~ok]
 
 
+@pytest.mark.slow
 def test_the_graze_is_real_and_thinner_than_the_sampling(case):
     scene, plan, q, state = case
     checker, step, bad_q, bad_full = _colliding_window(scene, plan, q, state)

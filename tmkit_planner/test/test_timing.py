@@ -65,6 +65,7 @@ def _assert_good(tw, w, lim, tol=DEFAULT_TOLERANCE):
     return it
 
 
+@pytest.mark.slow
 def test_dense_straight_sweep_does_not_stop_and_matches_its_corner_twin():
     lim = Limits.from_velocity([2.175] * 7)
     w = np.zeros((201, 7))
@@ -80,6 +81,7 @@ def test_dense_straight_sweep_does_not_stop_and_matches_its_corner_twin():
     assert tw.duration <= 1.1 * toppra_duration(w, lim)
 
 
+@pytest.mark.slow
 def test_curved_dense_path():
     th = np.linspace(0, np.pi, 200)
     w = np.stack([0.5 * np.cos(th), 0.5 * np.sin(th), 0.1 * th], axis=1)

@@ -90,6 +90,7 @@ def test_misaligned_world_is_refused():
         WorldState(1, "s", ("a", "b"), (0.0,), (), (), ())
 
 
+@pytest.mark.slow
 def test_the_planner_plans_from_a_given_world_and_derives_the_symbolic_state(scene):
     """From the world after Sussman (a on b on c), 'c on b' needs the tower taken apart first."""
     svc = PlanningService()
