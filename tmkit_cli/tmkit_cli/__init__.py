@@ -6,9 +6,12 @@ Pinocchio, OMPL or rclpy.
 
 from __future__ import annotations
 
+import atexit
+import contextlib
 import importlib
 import importlib.util
 import os
+import sys
 
 import click
 
@@ -57,6 +60,30 @@ _COMMANDS: dict[str, tuple[str, str, str]] = {
     ),
     "view": ("tmkit_cli.view_cmd", "view", "3D view in the browser: live system, plan file or bag (viser)."),
 }
+
+
+def _in_tmkit_process() -> bool:
+    """Whether this process is the ``tmkit`` command (its script, or ``python -m tmkit_cli``),
+    not a program that calls a command's function (a test's ``CliRunner``)."""
+    argv0 = os.path.basename(sys.argv[0]) if sys.argv else ""
+    return argv0 == "tmkit" or (argv0 == "__main__.py" and "tmkit_cli" in sys.argv[0])
+
+
+def exit_now(code: int) -> None:
+    """End a finished command with ``code``.
+
+    In the tmkit process: flush the output, run the exit handlers, and end without the
+    interpreter's teardown of every loaded module (with Pinocchio, coal, OMPL, numba, SciPy
+    and toppra loaded it takes 0.4-0.6 s and does nothing a finished command needs).
+    Elsewhere: ``SystemExit(code)``.
+    """
+    if not _in_tmkit_process():
+        raise SystemExit(code)
+    for stream in (sys.stdout, sys.stderr):
+        with contextlib.suppress(OSError, ValueError):  # a closed pipe: nothing more can reach it
+            stream.flush()
+    atexit._run_exitfuncs()
+    os._exit(code)
 
 
 class _LazyGroup(click.Group):

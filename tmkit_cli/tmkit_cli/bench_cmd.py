@@ -296,6 +296,20 @@ def bench_cli(as_json: bool, runs: int) -> None:
     emit("cli", _runner("tmkit_cli.bench_startup")(runs=runs), as_json)
 
 
+@bench.command("e2e")
+@click.option("--json", "as_json", is_flag=True, help="Print one JSON object.")
+@click.option("--runs", type=click.IntRange(min=1), default=5, show_default=True, help="Fresh processes (median).")
+@click.option("--deterministic", is_flag=True, help="Plan with --deterministic.")
+def bench_e2e(as_json: bool, runs: int, deterministic: bool) -> None:
+    """`tmkit plan` of the Sussman anomaly as a fresh process, split into phases: start + imports,
+    scene build, set-up, task, motion, check, write, exit (target: 1.5 s wall on an idle machine)."""
+    try:
+        result = _runner("tmkit_cli.bench_e2e")(runs=runs, deterministic=deterministic)
+    except RuntimeError as e:
+        raise click.ClickException(str(e)) from None
+    emit("e2e", result, as_json)
+
+
 #: benchmarks run by ``tmkit bench all`` (``make bench``): name -> (module, kwargs)
 ALL: dict[str, tuple[str, dict]] = {
     "planfile": ("tmkit_planner.bench.planfile", {}),
@@ -309,6 +323,7 @@ ALL: dict[str, tuple[str, dict]] = {
     "stream": ("tmkit_executor.bench.stream", {"priority": 50}),
     "timing": ("tmkit_planner.bench.timing", {}),
     "cli": ("tmkit_cli.bench_startup", {}),
+    "e2e": ("tmkit_cli.bench_e2e", {}),
 }
 
 

@@ -126,6 +126,12 @@ def plan_task_only(
 @click.option(
     "-o", "--output", type=click.Path(dir_okay=False, allow_dash=True), help="Plan file to write (default stdout)."
 )
+@click.option(
+    "--timings",
+    type=click.Path(dir_okay=False),
+    help="With --scene: write when each phase ended and how long planning's layers took, as JSON "
+    "(what `tmkit bench e2e` reads).",
+)
 def plan(
     scene,
     domain_path,
@@ -141,6 +147,7 @@ def plan(
     ompl_planner,
     optimal,
     output,
+    timings,
 ):
     """Plan a task over a scene and write a TMKit plan file.
 
@@ -150,9 +157,10 @@ def plan(
         if not (domain_path and problem_path):
             raise click.UsageError("without --scene, give both --domain and --problem (pure task planning)")
         raise SystemExit(plan_task_only(domain_path, problem_path, output, timeout, max_horizon, optimal))
+    from tmkit_cli import exit_now
     from tmkit_cli.tamp_cli import run_tamp_cli
 
-    raise SystemExit(
+    exit_now(
         run_tamp_cli(
             scene=scene,
             domain_path=domain_path,
@@ -168,5 +176,6 @@ def plan(
             optimal=optimal,
             output=output,
             deterministic=deterministic,
+            timings=timings,
         )
     )

@@ -2,7 +2,9 @@
 
 from __future__ import annotations
 
+import json
 import sys
+import time
 
 import click
 
@@ -72,7 +74,10 @@ def run_tamp_cli(
     output: str | None,
     optimal: bool | None = None,
     deterministic: bool = False,
+    timings: str | None = None,
 ) -> int:
+    """``timings``: a file to write the wall-clock instants (``time.time()``) and durations of the
+    phases to, as JSON (what ``tmkit bench e2e`` reads)."""
     from rich.console import Console
     from rich.table import Table
 
@@ -81,6 +86,7 @@ def run_tamp_cli(
     from tmkit_planner.scene import SceneError, is_urdf, load_goal_scene, load_scene, load_scene_args, split_scene_arg
     from tmkit_planner.tamp import TampOptions
 
+    stamps = {"imported": time.time()}
     con = Console(stderr=True)
     if sum(x is not None for x in (goal, problem_path, goal_scene)) != 1:
         raise click.UsageError("give exactly one of --goal, --problem or --goal-scene")
@@ -98,6 +104,7 @@ def run_tamp_cli(
     except (SceneError, RobrayError) as e:
         click.echo(f"error: {e}", err=True)
         return 2
+    stamps["scene"] = time.time()
     domain_text = None
     if domain_path:
         domain_path = task.resolve_domain(domain_path)
@@ -129,6 +136,7 @@ def run_tamp_cli(
                 f"motion attempts {info['motions']}, constraints {info['learned']}"
             )
 
+        stamps["plan_start"] = time.time()
         res = call_plan_tamp(
             sc,
             goal=goal,
@@ -142,8 +150,14 @@ def run_tamp_cli(
             problem_filename=problem_path or "<problem>",
             domain_filename=domain_path or "<domain>",
         )
+    stamps["planned"] = time.time()
     header = f"task-motion plan on scene {sc.name}: {res.message}; the first motion is the start configuration"
     write_result(res, sc, output, header)
+    stamps["written"] = time.time()
+    if timings:
+        st = res.stats
+        with open(timings, "w", encoding="utf-8") as f:
+            json.dump({"stamps": stamps, "stats": st.to_dict()}, f)
     s, st = res.plan.summary(), res.stats
     t = Table(title="tmkit plan", show_header=False)
     t.add_column("what")

@@ -113,7 +113,9 @@ def tmsmt(argv: tuple[str, ...]) -> None:
     except click.UsageError as e:
         click.echo(f"tmkit tmsmt: {e.message}\nTry 'tmkit tmsmt --help' for more information.", err=True)
         raise SystemExit(2) from None
-    raise SystemExit(run(args))
+    from . import exit_now
+
+    exit_now(run(args))
 
 
 class _Fail(Exception):

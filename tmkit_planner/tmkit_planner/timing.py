@@ -31,8 +31,12 @@ two stops are the minimum-jerk quintic).
 
 from __future__ import annotations
 
+import importlib
 import itertools
 import math
+import sys
+import threading
+import types
 from collections.abc import Callable
 from dataclasses import dataclass
 
@@ -116,6 +120,32 @@ def _straight(p0: np.ndarray, p1: np.ndarray, lim: Limits) -> float:
     return float(np.max(T)) / _MARGIN
 
 
+class _DeferredPyplot(types.ModuleType):
+    """Stands in for ``matplotlib.pyplot`` until something uses it: the first attribute asked
+    for imports the real module (which then replaces this one in ``sys.modules``)."""
+
+    _lock = threading.Lock()
+
+    def __getattr__(self, name: str):
+        with self._lock:
+            if sys.modules.get("matplotlib.pyplot") is self:
+                del sys.modules["matplotlib.pyplot"]
+            real = importlib.import_module("matplotlib.pyplot")
+        return getattr(real, name)
+
+
+def _import_toppra():
+    """``toppra``, imported without running ``matplotlib.pyplot`` (0.3-0.6 s of a planning
+    process's start): toppra imports pyplot at its top for plotting methods tmkit never calls.
+    Until then, :class:`_DeferredPyplot` stands in; anything that uses pyplot later (a render)
+    gets the real one, so nothing changes but when it is imported."""
+    if "toppra" not in sys.modules and "matplotlib.pyplot" not in sys.modules:
+        sys.modules["matplotlib.pyplot"] = _DeferredPyplot("matplotlib.pyplot")
+    import toppra
+
+    return toppra
+
+
 def _toppra_stretch(
     pts: np.ndarray,
     lim: Limits,
@@ -130,7 +160,7 @@ def _toppra_stretch(
     reference; only its duration is meaningful).  ``ramp_start``/``ramp_end``: zero acceleration
     at that end (an interior stop, shared with the next stretch); else the motion starts (ends)
     at rest with TOPP-RA's acceleration."""
-    import toppra as ta
+    ta = _import_toppra()
     import toppra.algorithm as algo
     import toppra.constraint as constraint
 
