@@ -86,8 +86,11 @@ def start_exec_node(*ros_args: str) -> subprocess.Popen:
 
 
 def start_planner(*ros_args: str, timeout: float = 60) -> subprocess.Popen:
-    """Start ``tmkit node planner --ros-args ROS_ARGS...`` and wait until it says it is ready."""
-    p = start_tmkit("node", "planner", "--ros-args", *ros_args, stderr=subprocess.STDOUT)
+    """Start ``tmkit node planner --ros-args ROS_ARGS...`` and wait until it says it is ready.
+
+    It plans deterministically (bounded by work, not wall time: the same plans on any machine
+    load) unless ``ROS_ARGS`` set ``deterministic`` themselves."""
+    p = start_tmkit("node", "planner", "--ros-args", "-p", "deterministic:=true", *ros_args, stderr=subprocess.STDOUT)
     expect_line(p, "ready:", timeout=timeout, contains=True)
     return p
 

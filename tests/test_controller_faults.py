@@ -3,6 +3,7 @@
 
 from __future__ import annotations
 
+import signal
 import subprocess
 
 import numpy as np
@@ -68,7 +69,8 @@ def executor(ros, sim):
     ros.wait_subscribers("/joint_trajectory_controller/joint_trajectory")
     yield p
     stop_proc(p)
-    ros.wait_for(lambda: not ros.client.server_is_ready(), 45, "the executor to be gone")
+    assert p.returncode != -signal.SIGKILL, "the executor did not end on SIGTERM within 10 s"
+    ros.wait_for(lambda: not ros.client.server_is_ready(), 20, "the executor to be gone")
 
 
 @pytest.fixture

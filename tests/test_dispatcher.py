@@ -74,7 +74,7 @@ def start_planner(ns: str, out_dir) -> subprocess.Popen:
         "node",
         "planner",
         "--ros-args",
-        *("-p", "scene:=panda_blocks", "-p", "workers:=1", "-p", "timeout:=60.0"),
+        *("-p", "scene:=panda_blocks", "-p", "workers:=1", "-p", "timeout:=60.0", "-p", "deterministic:=true"),
         *("-p", f"output_dir:={out_dir / ns.strip('/')}"),
         ns=ns,
         stderr=subprocess.STDOUT,

@@ -4,6 +4,7 @@ refusal before streaming, bad plan files, one goal at a time, feedback, cancel,
 
 from __future__ import annotations
 
+import signal
 import time
 from pathlib import Path
 
@@ -43,8 +44,10 @@ def executor(ros):
         yield p
     finally:
         stop_proc(p)
-        # a node killed after the grace of stop_proc leaves the graph when its DDS lease (20 s) runs out
-        ros.wait_for(lambda: not ros.client.server_is_ready(), 45, "the executor to be gone")
+        # a stopped executor leaves the graph at once; one that needed the kill of stop_proc would
+        # leave only when its DDS lease (20 s) runs out, and not ending on SIGTERM is a defect itself
+        assert p.returncode != -signal.SIGKILL, "the executor did not end on SIGTERM within 10 s"
+        ros.wait_for(lambda: not ros.client.server_is_ready(), 20, "the executor to be gone")
 
 
 def _goal(text: str = "", speed: float = 0.0) -> ExecutePlan.Goal:

@@ -47,7 +47,7 @@ def stack():
     procs: list[subprocess.Popen] = []
 
     def start(ns: str = "") -> None:
-        procs.append(_start("planner", "-p", "timeout:=90", ns=ns))
+        procs.append(_start("planner", "-p", "timeout:=90", "-p", "deterministic:=true", ns=ns))
         procs.append(_start("executor", "-p", "rate:=500", "-p", "marker_rate:=0.0", ns=ns))
         procs.append(_start("monitor", "-p", "summary_period:=0.0", ns=ns))
 

@@ -93,7 +93,7 @@ def test_record_bag2plan_check_replay_record_gives_the_same_plan(tmp_path):
 
 def test_plan_check_replay_and_bag2plan_give_one_set_of_counts(tmp_path):
     out = tmp_path / "c.tmp"
-    r = tmkit("plan", "--scene", SCENE, "--goal", "(on block_c block_b)", "-o", out)
+    r = tmkit("plan", "--scene", SCENE, "--goal", "(on block_c block_b)", "--deterministic", "-o", out)
     assert r.returncode == 0, r.stderr
     plan = pf.parse_file(out)
     want = summary_tuple(plan)

@@ -24,8 +24,17 @@ DATA = Path(__file__).resolve().parent / "data" / "tmsmt"
 BAXTER = "package://baxter_description/urdf/baxter.urdf"
 
 
+def _argv(args) -> list[str]:
+    """The tmkit command line of ``args``; a planning command (``tmsmt`` with inputs, ``plan``
+    over a scene) plans with ``--deterministic``, so that its plan is the same on any load."""
+    argv = [shutil.which("tmkit"), *map(str, args)]
+    if (args[0] == "tmsmt" and len(args) > 1) or (args[0] == "plan" and "--scene" in argv):
+        argv.append("--deterministic")
+    return argv
+
+
 def run(*args, cwd=DATA):
-    return subprocess.run([shutil.which("tmkit"), *map(str, args)], capture_output=True, text=True, cwd=cwd)
+    return subprocess.run(_argv(args), capture_output=True, text=True, cwd=cwd)
 
 
 def test_arguments_dispatch_on_extension_in_any_order():
@@ -66,6 +75,7 @@ def test_arguments_dispatch_on_extension_in_any_order():
         True,
     )
     assert (a.steps, a.motion_timeout, a.resolution) == (9, 1.5, 0.2)
+    assert not a.deterministic and parse_args(["blocks.pddl", "--deterministic"]).deterministic
 
 
 @pytest.mark.parametrize(
@@ -117,9 +127,7 @@ class _Served:
     """A ``tmkit tmsmt ... --gui`` process: its view's URL (the ``view at`` line on stderr)."""
 
     def __init__(self, *args, cwd=DATA):
-        self.p = subprocess.Popen(
-            [shutil.which("tmkit"), *map(str, args)], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, cwd=cwd
-        )
+        self.p = subprocess.Popen(_argv(args), stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, cwd=cwd)
         self.lines: list[str] = []
         self.url: str | None = None
         got = threading.Event()

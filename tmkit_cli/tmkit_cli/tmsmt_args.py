@@ -58,6 +58,8 @@ Options:
   -r RESOLUTION          grid resolution of the blocks semantics, m (default 0.1)
   --timeout SECONDS      whole planning time limit (default 120)
   --seed N               random seed of the motion layer (default 0)
+  --deterministic        bound planning by work, not wall time: the same plan on any
+                         machine load (as tmkit plan --deterministic)
   --write-facts=FILE     write the initial task facts (PDDL problem) to FILE
   --gui                  after planning, serve the plan in the browser view (tmkit view)
                          on 127.0.0.1 and print its URL; Ctrl-C stops
@@ -88,6 +90,7 @@ class TmsmtArgs:
     resolution: float | None = None
     timeout: float = 120.0
     seed: int = 0
+    deterministic: bool = False
     write_facts: str | None = None
     times_file: str | None = None
     verbose: bool = False
@@ -208,6 +211,8 @@ def parse_args(argv: list[str]) -> TmsmtArgs:
             a.load_plan = arg.split("=", 1)[1]
         elif arg == "--gui":
             a.gui = True
+        elif arg == "--deterministic":
+            a.deterministic = True
         elif arg in ("-v", "--verbose"):
             a.verbose = True
         elif arg.startswith("-") and arg not in ("-", "--"):

@@ -383,7 +383,13 @@ def _run(args: TmsmtArgs) -> int:
         _write_facts(args.write_facts, scene, sem, dom, goal_scene)
         note(f"facts written to {args.write_facts}")
 
-    opts = TampOptions(timeout=args.timeout, seed=args.seed, max_horizon=args.steps, motion_timeout=args.motion_timeout)
+    opts = TampOptions(
+        timeout=args.timeout,
+        seed=args.seed,
+        max_horizon=args.steps,
+        motion_timeout=args.motion_timeout,
+        deterministic=args.deterministic,
+    )
     res = call_plan_tamp(
         scene,
         goal=goal_text,

@@ -185,7 +185,7 @@ def test_storyboard_svg_and_pdf(panda, tmp_path):
 @pytest.mark.slow
 def test_storyboard_of_ur5(tmp_path):
     ur5 = load_scene("ur5_blocks")
-    res = plan_tamp(ur5, goal="(holding block_b)", options=TampOptions(timeout=30.0, seed=0))
+    res = plan_tamp(ur5, goal="(holding block_b)", options=TampOptions(timeout=30.0, seed=0, deterministic=True))
     assert res.ok and res.plan is not None, res.message
     out = tmp_path / "ur5.png"
     lay = rnd.render_storyboard(ur5, res.plan, out, dpi=50)

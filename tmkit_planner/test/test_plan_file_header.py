@@ -15,11 +15,12 @@ from tmkit_planner.planfile import Plan
 from tmkit_planner.planstart import start_header
 from tmkit_planner.scene import load_scene
 from tmkit_planner.service import PlanningService, PlanRequest
+from tmkit_planner.tamp import TampOptions
 
 
 @pytest.fixture(scope="module")
 def service():
-    return PlanningService(seed=0)
+    return PlanningService(seed=0, options=TampOptions(deterministic=True))
 
 
 def test_the_service_plan_file_is_the_start_header_then_the_plan(service):
@@ -58,6 +59,7 @@ def test_tmkit_plan_writes_a_start_header(tmp_path):
             "(holding block_c)",
             "--seed",
             "0",
+            "--deterministic",
             "-o",
             str(out),
         ],

@@ -59,7 +59,7 @@ def test_what_the_semantics_refuse_in_the_start_world_is_refused(service):
     assert ans is not None and ans.status == "invalid_request"
     assert "block_a stands on table but on none of its locations" in ans.message
     # and planning itself answers the same, as a refusal, not a crash
-    planned = s.plan(PlanRequest(goal="(on block_a block_b)", world=WorldState.from_dict(d)))
+    planned = s.plan(PlanRequest(goal="(on block_a block_b)", world=WorldState.from_dict(d), deterministic=True))
     assert planned.status == "invalid_request" and "none of its locations" in planned.message
 
 

@@ -20,7 +20,7 @@ GOAL = "(on block_c block_b)"
 
 @pytest.fixture(scope="module")
 def service():
-    return PlanningService(scene="panda_blocks", timeout=60, seed=1)
+    return PlanningService(scene="panda_blocks", timeout=60, seed=1, options=TampOptions(deterministic=True))
 
 
 @pytest.fixture(scope="module")
@@ -106,7 +106,7 @@ def test_a_coarse_resolution_still_gives_a_certified_trajectory():
         scene="panda_blocks",
         semantics=sweep,
         seed=4,
-        options=TampOptions(resolution=10.0, max_step=None),
+        options=TampOptions(resolution=10.0, max_step=None, deterministic=True),
     )
     start = load_semantics(sweep, svc.scene("")).start
     events = []

@@ -14,6 +14,8 @@ from tmkit_planner.tamp import TampOptions, plan_tamp
 
 DATA = Path(__file__).parent / "data"
 SUSSMAN = "(and (on block_a block_b) (on block_b block_c))"
+#: every plan here is bounded by work, not wall time: the same plan on any machine load
+DETERMINISTIC = TampOptions(deterministic=True)
 
 
 @pytest.fixture(scope="module")
@@ -22,7 +24,7 @@ def panda():
 
 
 def test_sussman_anomaly_six_actions_and_passes_the_checker(panda):
-    res = plan_tamp(panda, goal=SUSSMAN, options=TampOptions(timeout=60, seed=1))
+    res = plan_tamp(panda, goal=SUSSMAN, options=TampOptions(timeout=60, seed=1, deterministic=True))
     assert res.ok, res.message
     assert [t.split()[0] for t in res.task_plan] == ["UNSTACK", "PUT-DOWN", "PICK-UP", "STACK", "PICK-UP", "STACK"]
     ops = res.plan.ops
@@ -50,7 +52,12 @@ def test_sussman_anomaly_six_actions_and_passes_the_checker(panda):
 def test_blocked_task_plan_is_learned_around(optimal):
     scene = load_scene(DATA / "panda_boxed_in.yaml")
     sem = BlocksSemantics(scene, cell=0.06)  # 1 cm gaps: no finger fits between neighbours
-    res = plan_tamp(scene, goal="(on block_a block_c)", semantics=sem, options=TampOptions(timeout=90, optimal=optimal))
+    res = plan_tamp(
+        scene,
+        goal="(on block_a block_c)",
+        semantics=sem,
+        options=TampOptions(timeout=90, optimal=optimal, deterministic=True),
+    )
     assert res.ok, res.message
     assert res.stats.constraints >= 1
     assert res.learned[0].startswith("not (pick-up block_a ")  # boxed in by block_b and block_d
@@ -63,7 +70,7 @@ def test_blocked_task_plan_is_learned_around(optimal):
 
 def test_goal_place_out_of_reach_says_so():
     scene = load_scene(DATA / "panda_far_table.yaml")
-    res = plan_tamp(scene, goal="(ontable block_a far_table_1_1)")
+    res = plan_tamp(scene, goal="(ontable block_a far_table_1_1)", options=DETERMINISTIC)
     assert not res.ok and res.status == "unreachable"
     assert "far_table_1_1" in res.message and "out of the robot's reach" in res.message
 
@@ -71,7 +78,9 @@ def test_goal_place_out_of_reach_says_so():
 @pytest.mark.slow
 def test_object_out_of_reach_is_proven_infeasible():
     scene = load_scene(DATA / "panda_far_table.yaml")
-    res = plan_tamp(scene, goal="(on block_d block_a)", options=TampOptions(timeout=60, max_horizon=12))
+    res = plan_tamp(
+        scene, goal="(on block_d block_a)", options=TampOptions(timeout=60, max_horizon=12, deterministic=True)
+    )
     assert not res.ok and res.status == "infeasible"
     assert "unreachable_pose" in res.message and "block_d" in res.message
 
@@ -88,7 +97,7 @@ def test_bad_goals_are_clear_errors(panda):
 @pytest.mark.slow
 def test_goal_from_a_pddl_problem_and_from_a_goal_scene(panda, tmp_path):
     problem = "(define (problem p) (:domain tm-blocks) (:objects) (:init) (:goal (on block_b block_a)))"
-    res = plan_tamp(panda, problem_text=problem, options=TampOptions(timeout=60))
+    res = plan_tamp(panda, problem_text=problem, options=TampOptions(timeout=60, deterministic=True))
     assert res.ok, res.message
     assert res.task_plan[-1] == "STACK block_b block_a"
     # a goal scene: block_c moved onto block_b
@@ -100,7 +109,7 @@ def test_goal_from_a_pddl_problem_and_from_a_goal_scene(panda, tmp_path):
     assert goal_yaml != src
     g = tmp_path / "goal.yaml"
     g.write_text(goal_yaml)
-    res = plan_tamp(panda, goal_scene=load_scene(g), options=TampOptions(timeout=60))
+    res = plan_tamp(panda, goal_scene=load_scene(g), options=TampOptions(timeout=60, deterministic=True))
     assert res.ok, res.message
     assert res.task_plan == ["UNSTACK block_c block_a", "STACK block_c block_b"]
 
@@ -116,7 +125,7 @@ def test_user_semantics_plugin_file(panda, tmp_path):
     )
     sem = load_semantics(str(plugin), panda)
     assert sem.name == "coarse-blocks" and len(sem.locations) < 12
-    res = plan_tamp(panda, goal="(on block_c block_b)", semantics=sem)
+    res = plan_tamp(panda, goal="(on block_c block_b)", semantics=sem, options=DETERMINISTIC)
     assert res.ok and res.task_plan == ["UNSTACK block_c block_a", "STACK block_c block_b"]
     bad = tmp_path / "bad.py"
     bad.write_text("x = 1\n")
@@ -129,7 +138,7 @@ def test_ur5_scene_plans_too():
     scene = load_scene("ur5_blocks")
     blocks = [f for f in scene.frames if "moveable" in scene.frames[f].types]
     assert len(blocks) >= 2
-    res = plan_tamp(scene, goal=f"(holding {blocks[0]})", options=TampOptions(timeout=60))
+    res = plan_tamp(scene, goal=f"(holding {blocks[0]})", options=TampOptions(timeout=60, deterministic=True))
     assert res.ok, res.message
     assert check_plan(scene, res.plan).ok
 
@@ -139,7 +148,7 @@ def test_tower_of_eight_on_the_room_scene_with_fast_downward():
     from tmkit_planner.bench.tamp import room_scene, tower_goal
 
     scene = room_scene(8)
-    res = plan_tamp(scene, goal=tower_goal(8), options=TampOptions(timeout=120, seed=0))
+    res = plan_tamp(scene, goal=tower_goal(8), options=TampOptions(timeout=120, seed=0, deterministic=True))
     assert res.ok, res.message
     stacks = [t for t in res.task_plan if t.startswith("STACK")]
     assert {f"STACK b{i + 1} b{i}" for i in range(7)} <= set(stacks)

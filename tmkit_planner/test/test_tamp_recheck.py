@@ -31,7 +31,7 @@ def panda():
 def test_the_sweep_is_certified_whatever_the_resolution(panda, resolution):
     sem = load_semantics(SWEEP, panda)
     events = []
-    opts = TampOptions(resolution=resolution, max_step=None, timeout=30, seed=3)
+    opts = TampOptions(resolution=resolution, max_step=None, timeout=30, seed=3, deterministic=True)
     res = plan_tamp(
         panda, goal="(swept)", semantics=sem, start=sem.start, options=opts, progress=lambda k, i: events.append(k)
     )

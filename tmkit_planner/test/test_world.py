@@ -96,7 +96,9 @@ def test_the_planner_plans_from_a_given_world_and_derives_the_symbolic_state(sce
     svc = PlanningService()
     tower = WorldState.initial(scene)
     # place the blocks as Sussman leaves them: c on the table at a's old place, b on c, a on b
-    first = svc.plan(PlanRequest(goal="(and (on block_a block_b) (on block_b block_c))", timeout=60.0, seed=1))
+    first = svc.plan(
+        PlanRequest(goal="(and (on block_a block_b) (on block_b block_c))", timeout=60.0, seed=1, deterministic=True)
+    )
     assert first.success and first.world_version == 0
     from tmkit_planner.checker import Checker as _C
 
@@ -109,7 +111,7 @@ def test_the_planner_plans_from_a_given_world_and_derives_the_symbolic_state(sce
             st = chk.reparent(st, q, op.frame, op.new_parent)
     after = WorldState.of(scene, q, st, version=7)
     assert {f: after.parent(f) for f in ("block_a", "block_b")} == {"block_a": "block_b", "block_b": "block_c"}
-    ans = svc.plan(PlanRequest(goal="(on block_c block_b)", timeout=60.0, seed=1, world=after))
+    ans = svc.plan(PlanRequest(goal="(on block_c block_b)", timeout=60.0, seed=1, world=after, deterministic=True))
     assert ans.success, ans.message
     assert ans.world_version == 7
     actions = [op.text for op in ans.result.plan.ops if hasattr(op, "text")]
