@@ -139,5 +139,6 @@ def check(
         click.echo(orjson.dumps(d, option=orjson.OPT_INDENT_2).decode())
     else:
         click.echo(f"{plan}: {summary_line(report, counts)}")
-    if not report.ok:
-        raise SystemExit(1)
+    from tmkit_cli import exit_now
+
+    exit_now(0 if report.ok else 1)
