@@ -1,5 +1,6 @@
-"""``tmkit plan`` without a scene: pure task planning to an action-only plan file."""
+"""``tmkit plan`` without a scene: pure task planning to an action-only plan file; and ``tmkit bench e2e``."""
 
+import json
 import shutil
 import subprocess
 from pathlib import Path
@@ -126,3 +127,25 @@ def test_a_start_world_nested_too_deeply_is_one_line(tmp_path):
         timeout=120,
     )
     assert str(deep) in _one_line_error(r)
+
+
+def test_bench_e2e_splits_the_wall_time_into_phases():
+    r = run("bench", "e2e", "--runs", "1", "--deterministic", "--json")
+    assert r.returncode == 0, r.stderr
+    d = json.loads(r.stdout)
+    phases = {p["phase"]: p["median (s)"] for p in d["phases"]}
+    assert list(phases) == [
+        "start + imports",
+        "scene build",
+        "set-up",
+        "task",
+        "motion",
+        "check",
+        "other planning",
+        "write",
+        "summary + exit",
+    ]
+    assert all(v >= 0 for v in phases.values())
+    # the phases account for the whole wall time of the process, nothing twice
+    assert sum(phases.values()) == pytest.approx(d["wall, median (s)"], rel=1e-3)
+    assert d["command"].endswith("--deterministic") and d["runs"] == 1 and d["cpus"] >= 1
