@@ -70,7 +70,8 @@ def executor(ros, sim):
     yield p
     stop_proc(p)
     assert p.returncode != -signal.SIGKILL, "the executor did not end on SIGTERM within 10 s"
-    ros.wait_for(lambda: not ros.client.server_is_ready(), 20, "the executor to be gone")
+    # the graph forgets a cleanly ended executor only when its DDS lease (20 s) runs out
+    ros.wait_for(lambda: not ros.client.server_is_ready(), 45, "the executor to be gone")
 
 
 @pytest.fixture

@@ -35,7 +35,9 @@ def test_demo_plans_executes_records_and_draws(tmp_path):
     assert found and executed, r.stdout
     assert (table["actions"], table["motions"], table["waypoints"]) == found.groups()[:3]
     assert table["ops"] == executed.group(1) == "6"  # 2 actions, 2 motions, 2 reparents
-    assert f"{float(table['planning time: total']):.2f}" == found.group(4)
+    # one planning time: the table's (3 decimals) and the message's (2 decimals) round the same
+    # value, so they differ by at most half of each last digit (0.9149 shows as 0.915 and 0.91)
+    assert abs(float(table["planning time: total"]) - float(found.group(4))) <= 0.0055
     # the plan file passes tmkit check
     plan_path = out / "plan.tmp"
     plan = planfile.parse_file(plan_path)
