@@ -3,6 +3,7 @@
 
 from __future__ import annotations
 
+import signal
 import subprocess
 
 import numpy as np
@@ -70,6 +71,8 @@ def executor(ros, sim):
     ros.wait_subscribers("/joint_trajectory_controller/joint_trajectory")
     yield p
     stop_proc(p)
+    assert p.returncode != -signal.SIGKILL, "the executor did not end on SIGTERM within 10 s"
+    # the graph forgets a cleanly ended executor only when its DDS lease (20 s) runs out
     ros.wait_for(lambda: not ros.client.server_is_ready(), 45, "the executor to be gone")
 
 

@@ -4,6 +4,7 @@ refusal before streaming, bad plan files, one goal at a time, feedback, cancel,
 
 from __future__ import annotations
 
+import signal
 import time
 from pathlib import Path
 
@@ -43,7 +44,10 @@ def executor(ros):
         yield p
     finally:
         stop_proc(p)
-        # a node killed after the grace of stop_proc leaves the graph when its DDS lease (20 s) runs out
+        # the executor ends on SIGTERM at once, but the graph forgets its action server only when
+        # its DDS lease (20 s) runs out (measured: 19.9-20.1 s after a clean exit), so the wait is
+        # longer than the lease; not ending on SIGTERM would be a defect of its own
+        assert p.returncode != -signal.SIGKILL, "the executor did not end on SIGTERM within 10 s"
         ros.wait_for(lambda: not ros.client.server_is_ready(), 45, "the executor to be gone")
 
 

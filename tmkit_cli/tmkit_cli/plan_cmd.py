@@ -133,6 +133,12 @@ def plan_task_only(
 @click.option(
     "-o", "--output", type=click.Path(dir_okay=False, allow_dash=True), help="Plan file to write (default stdout)."
 )
+@click.option(
+    "--timings",
+    type=click.Path(dir_okay=False),
+    help="With --scene: write when each phase ended and how long planning's layers took, as JSON "
+    "(what `tmkit bench e2e` reads).",
+)
 def plan(
     scene,
     domain_path,
@@ -149,6 +155,7 @@ def plan(
     ompl_planner,
     optimal,
     output,
+    timings,
 ):
     """Plan a task over a scene and write a TMKit plan file.
 
@@ -158,9 +165,10 @@ def plan(
         if not (domain_path and problem_path):
             raise click.UsageError("without --scene, give both --domain and --problem (pure task planning)")
         raise SystemExit(plan_task_only(domain_path, problem_path, output, timeout, max_horizon, optimal))
+    from tmkit_cli import exit_now
     from tmkit_cli.tamp_cli import run_tamp_cli
 
-    raise SystemExit(
+    exit_now(
         run_tamp_cli(
             scene=scene,
             domain_path=domain_path,
@@ -177,5 +185,6 @@ def plan(
             output=output,
             deterministic=deterministic,
             gripper_motions=gripper_motions,
+            timings=timings,
         )
     )

@@ -113,7 +113,9 @@ def tmsmt(argv: tuple[str, ...]) -> None:
     except click.UsageError as e:
         click.echo(f"tmkit tmsmt: {e.message}\nTry 'tmkit tmsmt --help' for more information.", err=True)
         raise SystemExit(2) from None
-    raise SystemExit(run(args))
+    from . import exit_now
+
+    exit_now(run(args))
 
 
 class _Fail(Exception):
@@ -381,7 +383,13 @@ def _run(args: TmsmtArgs) -> int:
         _write_facts(args.write_facts, scene, sem, dom, goal_scene)
         note(f"facts written to {args.write_facts}")
 
-    opts = TampOptions(timeout=args.timeout, seed=args.seed, max_horizon=args.steps, motion_timeout=args.motion_timeout)
+    opts = TampOptions(
+        timeout=args.timeout,
+        seed=args.seed,
+        max_horizon=args.steps,
+        motion_timeout=args.motion_timeout,
+        deterministic=args.deterministic,
+    )
     res = call_plan_tamp(
         scene,
         goal=goal_text,
