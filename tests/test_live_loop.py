@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import json
 import os
+import re
 import shutil
 import subprocess
 import sys
@@ -75,6 +76,12 @@ def test_plan_execute_three_goals_each_from_where_the_last_left(stack, tmp_path)
     assert (
         "from world version 1" in r.stderr or "from the scene file's start" in r.stderr
     ) and "execution succeeded" in r.stderr
+    # progress counts ops as every count does (Plan.summary: the start header is none of them)
+    from tmkit_planner import planfile
+
+    n_ops = planfile.parse_file(tmp_path / "1.tmp").summary().ops
+    progress = [(int(a), int(b)) for a, b in re.findall(r"  op (\d+)/(\d+) ", r.stderr)]
+    assert progress and {b for _, b in progress} == {n_ops} and max(a for a, _ in progress) <= n_ops
     w1 = _world()
     assert w1["version"] > 1 and _on(w1) == {"block_a": "block_b", "block_b": "block_c", "block_c": "table"}
     assert w1["robot"] != w0["robot"] and not w1["held"]

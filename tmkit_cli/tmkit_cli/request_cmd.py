@@ -92,7 +92,7 @@ def execute_plan(
 
     from tmkit_msgs.action import ExecutePlan
     from tmkit_planner.ros.interfaces import EXECUTE_PLAN_ACTION
-    from tmkit_planner.ros.planmsg import duration_to_seconds
+    from tmkit_planner.ros.planmsg import duration_to_seconds, msg_to_plan
 
     action = action or EXECUTE_PLAN_ACTION
 
@@ -105,13 +105,17 @@ def execute_plan(
     )
     limit = timeout if timeout > 0 else 60.0 + 4.0 * duration  # untimed motions are slower at small speed scales
     last = [None]
+    # the counts of Plan.summary (a start header is no op of the plan); feedback's op_index and
+    # op_count are positions in the file, where the header is op 0
+    header = 1 if msg_to_plan(plan_msg).summary().start_header else 0
 
     def feedback(msg) -> None:
         f = msg.feedback
         key = (f.op_index, f.action, round(f.progress, 1))
         if key != last[0]:
             last[0] = key
-            echo(f"  op {f.op_index + 1}/{f.op_count} {f.action or '-'}: {100 * f.progress:.0f}%")
+            n = max(f.op_count - header, 0)
+            echo(f"  op {min(max(f.op_index + 1 - header, 1), n)}/{n} {f.action or '-'}: {100 * f.progress:.0f}%")
 
     try:
         wait_for_server(
