@@ -1,5 +1,5 @@
 # coarse.py: the blocks world on a coarser grid
-from tmkit_planner.blocks import BlocksSemantics
+from tmkit_planner.semantics.blocks import BlocksSemantics
 
 
 def make_semantics(scene):

@@ -14,10 +14,10 @@ from sysproc import Ros
 from tmkit_msgs.msg import ActionEvent
 from tmkit_planner import planfile
 from tmkit_planner.checker import Checker
-from tmkit_planner.limits import joint_limits
 from tmkit_planner.planfile import MotionPlan, Reparent
 from tmkit_planner.scene import load_scene
-from tmkit_planner.timing import time_waypoints
+from tmkit_planner.trajectory.limits import joint_limits
+from tmkit_planner.trajectory.timing import time_waypoints
 
 pytestmark = pytest.mark.system
 

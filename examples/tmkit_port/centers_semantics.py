@@ -4,8 +4,8 @@
         --semantics examples/tmkit_port/centers_semantics.py --goal "(on block_c table)" -o out.tmp
 """
 
-from tmkit_planner.grasps import place_poses, top_grasps
 from tmkit_planner.semantics import Attach, MoveTo, RefinementError, Semantics
+from tmkit_planner.semantics.grasps import place_poses, top_grasps
 
 
 class Centers(Semantics):

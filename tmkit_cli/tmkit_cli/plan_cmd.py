@@ -48,7 +48,7 @@ def plan_task_only(
         click.echo(f"error: {e}", err=True)
         return 2
     t_ground = time.perf_counter() - t0
-    from tmkit_planner.fd import make_task_planner
+    from tmkit_planner.task.fd import make_task_planner
 
     planner = make_task_planner(prob, optimal=optimal, max_horizon=max_horizon)
     deadline = time.monotonic() + timeout if timeout > 0 else None

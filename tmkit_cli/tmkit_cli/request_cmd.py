@@ -43,7 +43,7 @@ def call_plan_task(
 
     ``start_world``: a :class:`tmkit_planner.world.WorldState` to plan from (None: the current world).
     Text holding a NUL is refused with ClientError before anything is sent (ROS strings end at NUL)."""
-    from tmkit_planner.guard import nul_refusal
+    from tmkit_planner.service.guard import nul_refusal
 
     refusal = nul_refusal({"goal": goal, "problem": problem, "scene": scene, "domain": domain})
     if refusal:

@@ -66,7 +66,7 @@ def _symbolic_actions(domain) -> list[str]:
 
 def _blocks_with_symbolic(scene, cell: float, symbolic: list[str]):
     """The blocks semantics; actions outside its four refine to no motion at all."""
-    from tmkit_planner.blocks import BlocksSemantics
+    from tmkit_planner.semantics.blocks import BlocksSemantics
 
     names = {n.lower() for n in symbolic}
 
@@ -186,7 +186,7 @@ def _stand_in_for_tmkit_scripts(tmkit_scripts: list[tuple[str, str]], semantics:
 
 
 def _make_semantics(args: TmsmtArgs, semantics: str | None, dom, scene):
-    from tmkit_planner.semantics_loader import load_semantics
+    from tmkit_planner.semantics.loader import load_semantics
 
     try:
         if semantics is not None:

@@ -17,8 +17,8 @@ from tmkit_executor.sim import (
     build_model,
 )
 from tmkit_planner.checker import Checker
-from tmkit_planner.interp import Interpolation
 from tmkit_planner.scene import load_scene
+from tmkit_planner.trajectory.interp import Interpolation
 
 ARM = tuple(f"panda_joint{i}" for i in range(1, 8))
 

@@ -20,11 +20,11 @@ from tmkit_executor.stream import (
 )
 from tmkit_planner import planfile
 from tmkit_planner.checker import Checker, check_plan_with
-from tmkit_planner.interp import Interpolation
-from tmkit_planner.limits import joint_limits
 from tmkit_planner.planfile import Action, MotionPlan, Plan, Reparent
 from tmkit_planner.scene import load_scene
-from tmkit_planner.timing import time_waypoints
+from tmkit_planner.trajectory.interp import Interpolation
+from tmkit_planner.trajectory.limits import joint_limits
+from tmkit_planner.trajectory.timing import time_waypoints
 
 DATA = Path(__file__).resolve().parents[2] / "tmkit_planner" / "test" / "data"
 EXAMPLES = Path(__file__).resolve().parents[1] / "tmkit_executor" / "examples"

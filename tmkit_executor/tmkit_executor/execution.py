@@ -33,11 +33,11 @@ import numpy as np
 
 from tmkit_planner import planfile
 from tmkit_planner.checker import DEFAULT_JUMP_TOLERANCE, DEFAULT_RESOLUTION, Checker, check_plan_with
-from tmkit_planner.guard import RequestGuard, RequestRefused
 from tmkit_planner.planfile import Plan, PlanFileError
 from tmkit_planner.planstart import StartHeaderMismatch, settle_start_header
 from tmkit_planner.scene import SceneModel, SceneState
-from tmkit_planner.trajcheck import validate_timed_plan
+from tmkit_planner.service.guard import RequestGuard, RequestRefused
+from tmkit_planner.trajectory.trajcheck import validate_timed_plan
 from tmkit_planner.world import WorldModel, WorldState
 
 from .report import Report

@@ -45,9 +45,9 @@ import numpy as np
 import pinocchio as pin
 
 from tmkit_planner.checker import Checker, MotionCertifier
-from tmkit_planner.limits import joint_limits
 from tmkit_planner.scene import ReparentError, SceneModel, SceneState
-from tmkit_planner.trajcheck import VELOCITY_TOLERANCE, step_violations
+from tmkit_planner.trajectory.limits import joint_limits
+from tmkit_planner.trajectory.trajcheck import VELOCITY_TOLERANCE, step_violations
 from tmkit_planner.world import WorldError, WorldState
 
 from .report import Report

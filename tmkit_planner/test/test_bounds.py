@@ -10,8 +10,7 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from tmkit_planner import bounds
-from tmkit_planner.checker import Checker
+from tmkit_planner.checker import Checker, bounds
 from tmkit_planner.scene import load_scene
 
 

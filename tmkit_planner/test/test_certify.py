@@ -18,10 +18,10 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from tmkit_planner.checker import Checker, MotionCertifier, check_plan
-from tmkit_planner.interp import Interpolation
 from tmkit_planner.planfile import MotionPlan, Plan
 from tmkit_planner.scene import load_scene
 from tmkit_planner.scene.args import resolve_scene
+from tmkit_planner.trajectory.interp import Interpolation
 
 SWEEP = 0.2  # rad of panda_joint1 in the sweeps
 
@@ -201,7 +201,7 @@ def test_the_gap_between_received_states_is_certified_or_said_to_be_too_long(pan
     """Two states 2 ms apart far from everything are certified for any motion within the
     velocity limits; the same two states 2 s apart are not (the arm could have gone far),
     which is a gap, not a collision."""
-    from tmkit_planner.limits import joint_limits
+    from tmkit_planner.trajectory.limits import joint_limits
 
     ch = Checker(panda)
     cert = MotionCertifier(ch)

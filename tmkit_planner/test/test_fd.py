@@ -6,8 +6,9 @@ from importlib import resources
 
 import pytest
 
-from tmkit_planner import fd, task
+from tmkit_planner import task
 from tmkit_planner.bench import task as bench_task
+from tmkit_planner.task import fd
 
 DOMAINS = resources.files("tmkit_planner") / "domains"
 

@@ -1,4 +1,4 @@
-"""The gripper's own motions (tmkit_planner.gripper): which joints are fingers, how far they
+"""The gripper's own motions (tmkit_planner.semantics.gripper): which joints are fingers, how far they
 close on an object (measured with coal on the scene's geometry), and the errors."""
 
 from __future__ import annotations
@@ -10,9 +10,9 @@ import pytest
 
 from tmkit_planner import planfile
 from tmkit_planner.checker import Checker
-from tmkit_planner.gripper import CLOSE_CLEARANCE, GripError, gripper_of, holds
 from tmkit_planner.planfile import MotionPlan
 from tmkit_planner.scene import load_scene
+from tmkit_planner.semantics.gripper import CLOSE_CLEARANCE, GripError, gripper_of, holds
 from tmkit_planner.tamp import TampOptions, plan_tamp
 
 DATA = Path(__file__).parent / "data"

@@ -10,8 +10,8 @@ import pytest
 
 from tmkit_planner import planfile as pf
 from tmkit_planner import scene as sc
-from tmkit_planner.guard import Limits, RequestGuard, RequestRefused, nesting_depth, nul_refusal
 from tmkit_planner.service import PlanningService, PlanRequest
+from tmkit_planner.service.guard import Limits, RequestGuard, RequestRefused, nesting_depth, nul_refusal
 
 PANDA = (resources.files("tmkit_planner") / "scenes" / "panda_blocks.yaml").read_text()
 

@@ -9,9 +9,16 @@ import pinocchio as pin
 import pytest
 
 from tmkit_planner.checker import Checker
-from tmkit_planner.grasps import GripperSpec, gripper_for, object_top, place_poses, top_down_rotation, top_grasps
 from tmkit_planner.ik import IKOptions, IKSolver, MotionPlanningError
 from tmkit_planner.scene import load_scene
+from tmkit_planner.semantics.grasps import (
+    GripperSpec,
+    gripper_for,
+    object_top,
+    place_poses,
+    top_down_rotation,
+    top_grasps,
+)
 
 BLOCKS = ("block_a", "block_b", "block_c")
 POS_TOL = 1e-3

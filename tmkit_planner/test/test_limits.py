@@ -10,8 +10,8 @@ import pytest
 
 from tmkit_planner import planfile
 from tmkit_planner import scene as sc
-from tmkit_planner.limits import DEFAULT_ACCELERATION, DEFAULT_JERK, LimitError, joint_limits
-from tmkit_planner.timeplan import time_plan
+from tmkit_planner.trajectory.limits import DEFAULT_ACCELERATION, DEFAULT_JERK, LimitError, joint_limits
+from tmkit_planner.trajectory.timeplan import time_plan
 
 PANDA = (resources.files("tmkit_planner") / "scenes" / "panda_blocks.yaml").read_text()
 ANCHOR = "  start: ready\n"

@@ -7,7 +7,6 @@ import pinocchio as pin
 import pytest
 
 from tmkit_planner.checker import Checker
-from tmkit_planner.grasps import top_down_rotation, top_grasps
 from tmkit_planner.motion import (
     FAILURE_REASONS,
     MotionPlanner,
@@ -17,6 +16,7 @@ from tmkit_planner.motion import (
 )
 from tmkit_planner.planfile import MotionPlan
 from tmkit_planner.scene import load_scene
+from tmkit_planner.semantics.grasps import top_down_rotation, top_grasps
 
 RES = 0.01
 #: the tool 4 cm off block_b's centre, fingers along x: one finger inside block_b
@@ -189,8 +189,8 @@ def test_holding_an_object(panda):
 
 def test_joint_trajectory_limits_and_waypoints(panda, around):
     pytest.importorskip("trajectory_msgs.msg")
-    from tmkit_planner.interp import Interpolation
     from tmkit_planner.ros.planmsg import trajectory_to_motion
+    from tmkit_planner.trajectory.interp import Interpolation
 
     scene, mp = panda
     qa, qb = around

@@ -54,8 +54,8 @@ def test_timed_trajectory():
 
 
 def test_timed_plan_message_round_trip_is_lossless():
-    from tmkit_planner.limits import Limits
-    from tmkit_planner.timing import densify, time_motion
+    from tmkit_planner.trajectory.limits import Limits
+    from tmkit_planner.trajectory.timing import densify, time_motion
 
     geo = pf.MotionPlan(("j1", "j2"), densify(np.array([[0.0, 0.0], [1 / 3, 0.2], [0.5, -0.7]]), 0.05))
     timed = time_motion(geo, Limits.from_velocity([1.0, 2.0]))

@@ -7,9 +7,9 @@ import threading
 import pytest
 
 from tmkit_planner.checker import check_plan
-from tmkit_planner.pool import PlanningPool, default_workers
 from tmkit_planner.scene import load_scene
 from tmkit_planner.service import PlanRequest
+from tmkit_planner.service.pool import PlanningPool, default_workers
 
 pytestmark = pytest.mark.system  # every test starts worker processes (multiprocessing)
 

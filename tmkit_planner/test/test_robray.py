@@ -170,8 +170,8 @@ def test_cylinder_stands_on_its_frame_origin():
 
 
 def test_partial_goal_scene_constrains_only_named_frames(tmp_path):
-    from tmkit_planner.blocks import BlocksSemantics
     from tmkit_planner.semantics import World
+    from tmkit_planner.semantics.blocks import BlocksSemantics
 
     goal = tmp_path / "goal.robray"
     goal.write_text(

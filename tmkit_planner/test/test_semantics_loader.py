@@ -4,10 +4,10 @@ from pathlib import Path
 
 import pytest
 
-from tmkit_planner.blocks import BlocksSemantics
 from tmkit_planner.scene import load_scene
 from tmkit_planner.semantics import tmkit_script_import
-from tmkit_planner.semantics_loader import load_semantics
+from tmkit_planner.semantics.blocks import BlocksSemantics
+from tmkit_planner.semantics.loader import load_semantics
 
 SWEEP = Path(__file__).parent / "data" / "semantics" / "sweep.py"
 

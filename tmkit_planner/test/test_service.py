@@ -8,10 +8,10 @@ import pytest
 from tmkit_planner import planfile
 from tmkit_planner.planstart import start_header
 from tmkit_planner.scene import resolve_scene
-from tmkit_planner.semantics_loader import load_semantics
+from tmkit_planner.semantics.loader import load_semantics
 from tmkit_planner.service import PlanningService, PlanRequest
 from tmkit_planner.tamp import TampOptions
-from tmkit_planner.timeplan import streamed_path_violation
+from tmkit_planner.trajectory.timeplan import streamed_path_violation
 from tmkit_planner.world import WorldState
 
 DATA = Path(__file__).parent / "data"

@@ -5,11 +5,11 @@ from pathlib import Path
 import pytest
 
 from tmkit_planner import planfile, task
-from tmkit_planner.blocks import BlocksSemantics
 from tmkit_planner.checker import check_plan
 from tmkit_planner.planfile import Action, MotionPlan, Reparent
 from tmkit_planner.scene import load_scene
-from tmkit_planner.semantics_loader import load_semantics
+from tmkit_planner.semantics.blocks import BlocksSemantics
+from tmkit_planner.semantics.loader import load_semantics
 from tmkit_planner.tamp import TampOptions, plan_tamp
 
 DATA = Path(__file__).parent / "data"
@@ -126,7 +126,7 @@ def test_goal_from_a_pddl_problem_and_from_a_goal_scene(panda, tmp_path):
 def test_user_semantics_plugin_file(panda, tmp_path):
     plugin = tmp_path / "coarse.py"
     plugin.write_text(
-        "from tmkit_planner.blocks import BlocksSemantics\n"
+        "from tmkit_planner.semantics.blocks import BlocksSemantics\n"
         "class Coarse(BlocksSemantics):\n"
         "    name = 'coarse-blocks'\n"
         "def make_semantics(scene):\n"

@@ -15,9 +15,9 @@ import pytest
 
 from tmkit_planner.checker import check_plan
 from tmkit_planner.scene import load_scene
-from tmkit_planner.semantics_loader import load_semantics
+from tmkit_planner.semantics.loader import load_semantics
 from tmkit_planner.tamp import TampOptions, plan_tamp
-from tmkit_planner.timeplan import streamed_path_violation
+from tmkit_planner.trajectory.timeplan import streamed_path_violation
 
 SWEEP = str(Path(__file__).parent / "data" / "semantics" / "sweep.py")
 

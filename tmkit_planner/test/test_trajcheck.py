@@ -5,11 +5,11 @@ import math
 import numpy as np
 import pytest
 
-from tmkit_planner.limits import Limits
 from tmkit_planner.planfile import Action, MotionPlan, Plan, Reparent
 from tmkit_planner.scene import load_scene
-from tmkit_planner.timing import TimingError
-from tmkit_planner.trajcheck import (
+from tmkit_planner.trajectory.limits import Limits
+from tmkit_planner.trajectory.timing import TimingError
+from tmkit_planner.trajectory.trajcheck import (
     MAX_TIME_FROM_START,
     check_timed_motion,
     step_violations,
@@ -104,7 +104,7 @@ def test_the_streamed_interpolation_is_rechecked_finely():
 
     from tmkit_planner import planfile
     from tmkit_planner.scene import load_scene
-    from tmkit_planner.timeplan import streamed_path_violation, time_plan
+    from tmkit_planner.trajectory.timeplan import streamed_path_violation, time_plan
 
     scene = load_scene("panda_blocks")
     data = Path(__file__).resolve().parent / "data"

@@ -4,7 +4,7 @@
    comes from a PDDL formula, a PDDL problem (its goal) or a goal scene.
 2. The task planner proposes a task plan consistent with everything learned
    so far: Fast Downward with the learned constraints compiled in by default
-   (:mod:`tmkit_planner.fd`), or the incremental SMT planner, which proposes
+   (:mod:`tmkit_planner.task.fd`), or the incremental SMT planner, which proposes
    the shortest one (``TampOptions.optimal``; by default the SMT planner on
    small problems, Fast Downward on large ones).
 3. Its actions are refined in order: the semantics turn each action into
@@ -36,19 +36,19 @@ import numpy as np
 
 from . import defaults
 from .checker import Checker, check_plan_with, start_configuration
-from .fd import make_task_planner
-from .gripper import GripError, Gripper, gripper_of, holds
 from .motion import MotionPlanner
 from .planfile.model import Action, MotionPlan, Op, Plan, Reparent
 from .scene import ReparentError, SceneModel, SceneState
 from .semantics import Attach, MoveTo, RefinementError, SemanticsPlugin, World
-from .semantics_loader import load_semantics
+from .semantics.gripper import GripError, Gripper, gripper_of, holds
+from .semantics.loader import load_semantics
+from .task.fd import make_task_planner
 from .task.grounding import ground
 from .task.model import TaskError
 from .task.parsing import _parse_problem_text, parse_domain
 from .task.problems import check_problem_against_scene, make_problem
 from .task.smt import SmtPlanner
-from .timeplan import DEFAULT_MAX_STEP, time_plan
+from .trajectory.timeplan import DEFAULT_MAX_STEP, time_plan
 
 __all__ = ["STATUSES", "TampOptions", "TampResult", "TampSession", "TampStats", "plan_tamp"]
 
@@ -79,7 +79,7 @@ class TampOptions:
     # timeout still bounds the call (reaching it is a timeout, never a different plan)
     deterministic: bool = False
     # True: where the robot has finger joints, the fingers close on an object before it is
-    # grasped and open before it is placed (motions of their own, :mod:`tmkit_planner.gripper`);
+    # grasped and open before it is placed (motions of their own, :mod:`tmkit_planner.semantics.gripper`);
     # False: kinematic grasps only, as in TMKit (the fingers never move)
     gripper_motions: bool = True
 

@@ -47,7 +47,6 @@ from visualization_msgs.msg import MarkerArray
 from tmkit_msgs.action import ExecutePlan
 from tmkit_msgs.msg import ActionEvent, CheckReport, Reparent, TaskMotionPlan
 from tmkit_planner.checker import Checker
-from tmkit_planner.guard import RequestGuard, RequestRefused
 from tmkit_planner.ros.interfaces import (
     ACTION_TOPIC,
     CHECK_TOPIC,
@@ -68,6 +67,7 @@ from tmkit_planner.ros.nodeutil import spin_until_shutdown, start_parameter
 from tmkit_planner.ros.planmsg import f64_array, msg_to_plan
 from tmkit_planner.ros.worldmsg import WorldStateMsg
 from tmkit_planner.scene import ConfigurationError, SceneError, SceneModel, load_scene
+from tmkit_planner.service.guard import RequestGuard, RequestRefused
 
 from .. import execution
 from ..controller import ControllerRunner

@@ -9,7 +9,7 @@ Independent of the executor: it subscribes to ``joint_states`` and
 with Pinocchio and coal (:meth:`Checker.is_valid`, then :meth:`Checker.check`
 to name the violation), the straight line from the previous state at
 ``check_resolution``, and the joint velocities implied by consecutive stamps
-(URDF limits via :func:`tmkit_planner.limits.joint_limits` times
+(URDF limits via :func:`tmkit_planner.trajectory.limits.joint_limits` times
 ``velocity_tolerance``; non-finite values are violations too), and publishes
 ``tmkit_msgs/CheckReport`` on ``tmkit/check`` (all names relative):
 
@@ -79,7 +79,7 @@ from tmkit_planner.ros.nodeutil import PublisherSources, declare, publisher_name
 from tmkit_planner.ros.sourced import Sender, SourcedReader, expected_node, gid_hex
 from tmkit_planner.ros.worldmsg import WorldStateMsg, msg_to_world
 from tmkit_planner.scene import ConfigurationError, SceneError, SceneModel, SceneState, load_scene
-from tmkit_planner.trajcheck import VELOCITY_TOLERANCE
+from tmkit_planner.trajectory.trajcheck import VELOCITY_TOLERANCE
 from tmkit_planner.world import WorldError
 from tmkit_planner.worldgate import WorldGate
 

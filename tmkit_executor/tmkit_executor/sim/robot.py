@@ -6,7 +6,7 @@ ros2_control ``joint_trajectory_controller`` does on a position-servoed arm:
 * :meth:`SimRobot.command` takes a :class:`Trajectory` (joint names, points with
   ``time_from_start``, optional velocities and accelerations, a start time).  It
   replaces the running one, as the controller's topic interface does.  Between points
-  the desired state follows ros2_control's rule (:class:`tmkit_planner.interp.Interpolation`:
+  the desired state follows ros2_control's rule (:class:`tmkit_planner.trajectory.interp.Interpolation`:
   quintic, cubic or linear by what the points carry); when the first point lies after
   the moment the trajectory arrives, the motion starts from the desired state at that
   moment; before its start the trajectory holds; after its last point the last point
@@ -21,7 +21,7 @@ ros2_control ``joint_trajectory_controller`` does on a position-servoed arm:
   release it is a free body again and settles under physics.  Its contacts with the robot come back once every robot
   geometry is :data:`RESTORE_CLEARANCE` away from it (the gripper may still enclose
   it at the release).
-* ``grasp="friction"``: no weld.  The plan's finger motions (:mod:`tmkit_planner.gripper`)
+* ``grasp="friction"``: no weld.  The plan's finger motions (:mod:`tmkit_planner.semantics.gripper`)
   close the fingers on the object, and the fingers' servo aims :data:`GRIP_SQUEEZE`
   (``squeeze``) beyond the commanded position toward closed whenever the command is not
   the open gripper: the fingers press on the object with the servo's force (within the
@@ -40,8 +40,8 @@ from dataclasses import dataclass
 import mujoco
 import numpy as np
 
-from tmkit_planner.gripper import gripper_of
-from tmkit_planner.interp import Interpolation
+from tmkit_planner.semantics.gripper import gripper_of
+from tmkit_planner.trajectory.interp import Interpolation
 
 from .model import CONTACT_ENV, CONTACT_HELD, SimModel
 

@@ -25,14 +25,14 @@ the previous motion (the robot holds its state for one period at each
 boundary) and is at the motion's first point; tick ``j`` of the motion is at
 motion time ``min(j / rate, duration)``, so its last tick is exactly its last
 point.  Between points the state follows ros2_control's
-joint_trajectory_controller rule (:mod:`tmkit_planner.interp`: quintic,
+joint_trajectory_controller rule (:mod:`tmkit_planner.trajectory.interp`: quintic,
 cubic or linear by what the points carry):
 
 * timed motions (``MotionPlan.times``, e.g. from a ``JointTrajectory``) keep
   their times (relative to their first point);
 * untimed motions (plan files) are timed through their waypoints by
-  :func:`tmkit_planner.timing.time_waypoints` under
-  :func:`tmkit_planner.limits.joint_limits` times ``speed_scale``; a blend whose
+  :func:`tmkit_planner.trajectory.timing.time_waypoints` under
+  :func:`tmkit_planner.trajectory.limits.joint_limits` times ``speed_scale``; a blend whose
   interpolation collides (checked at ``resolution``) follows the straight line.
 
 An event that happens between motions is emitted before tick ``event.tick``

@@ -16,12 +16,12 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from tmkit_planner.checker import Checker, MotionCertifier
-from tmkit_planner.interp import Interpolation
-from tmkit_planner.limits import LimitError, joint_limits
 from tmkit_planner.planfile import Action, MotionPlan, Plan, Reparent
 from tmkit_planner.scene import SceneModel, SceneState
-from tmkit_planner.timeplan import time_certified
-from tmkit_planner.timing import DEFAULT_TOLERANCE, TimingError, time_waypoints
+from tmkit_planner.trajectory.interp import Interpolation
+from tmkit_planner.trajectory.limits import LimitError, joint_limits
+from tmkit_planner.trajectory.timeplan import time_certified
+from tmkit_planner.trajectory.timing import DEFAULT_TOLERANCE, TimingError, time_waypoints
 from tmkit_planner.walk import WalkError, walk
 
 __all__ = [
@@ -39,7 +39,7 @@ __all__ = [
 #: Default stream rate (Hz).
 DEFAULT_RATE = 250.0
 #: A schedule has at most this many ticks (about 46 days at 250 Hz); goals are also bounded by
-#: :data:`tmkit_planner.trajcheck.MAX_TIME_FROM_START` before a schedule is built.
+#: :data:`tmkit_planner.trajectory.trajcheck.MAX_TIME_FROM_START` before a schedule is built.
 MAX_TICKS = 1_000_000_000
 
 
@@ -386,7 +386,7 @@ def _streamed_motion(scene, step, speed_scale, checker, tolerance, resolution) -
     A timed motion is slowed down by ``speed_scale`` (times / s, velocities x s,
     accelerations x s^2: the same path); an untimed one is timed under the limits
     times ``speed_scale``, certified collision-free along the interpolation
-    (:func:`tmkit_planner.timeplan.time_certified`) unless ``resolution`` is None."""
+    (:func:`tmkit_planner.trajectory.timeplan.time_certified`) unless ``resolution`` is None."""
     op: MotionPlan = step.op
     if len(op) == 1:
         return op

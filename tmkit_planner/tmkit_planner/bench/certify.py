@@ -26,12 +26,12 @@ import numpy as np
 import pinocchio as pin
 
 from ..checker import Checker, MotionCertifier, check_plan
-from ..interp import Interpolation
 from ..motion import MotionPlanner
 from ..planfile import MotionPlan
 from ..scene import load_scene
 from ..scene.paths import resolve_scene
 from ..tamp import TampOptions, plan_tamp
+from ..trajectory.interp import Interpolation
 from ..walk import walk
 from .motion import make_queries
 

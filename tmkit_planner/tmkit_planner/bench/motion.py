@@ -32,10 +32,10 @@ import numpy as np
 import pinocchio as pin
 
 from ..checker import Checker
-from ..grasps import top_down_rotation, top_grasps
 from ..ik import MotionPlanningError
 from ..motion import MotionPlanner, UnknownPlannerError, available_planners
 from ..scene import SceneModel, load_scene
+from ..semantics.grasps import top_down_rotation, top_grasps
 
 __all__ = ["Query", "main", "make_queries", "run"]
 

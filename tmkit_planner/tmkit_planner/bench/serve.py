@@ -7,7 +7,7 @@ in the same run:
 
 * ``serial``: one :class:`~tmkit_planner.service.PlanningService` in this
   process behind one lock (the planner node with ``workers`` = 1);
-* ``pool``: a :class:`~tmkit_planner.pool.PlanningPool` of ``workers``
+* ``pool``: a :class:`~tmkit_planner.service.pool.PlanningPool` of ``workers``
   processes (the planner node's default: one per core).
 
 Reported per mode (``modes``: ``serial`` and ``pool``, one table row each): wall time,
@@ -51,8 +51,8 @@ import numpy as np
 
 from ..checker import check_plan
 from ..planfile.model import MotionPlan
-from ..pool import PlanningPool, default_workers
 from ..service import PlanAnswer, PlanningService, PlanRequest
+from ..service.pool import PlanningPool, default_workers
 
 __all__ = ["run"]
 

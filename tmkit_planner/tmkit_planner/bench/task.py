@@ -9,7 +9,7 @@ random locations); ``centers`` (the ``examples/tmkit_port`` domain: objects plac
 centres of surfaces or on each other).  Sizes are numbers of blocks.
 
 For each problem both planners run one after the other, the order alternating:
-ours in this process (parsing, grounding, :func:`tmkit_planner.fd.make_task_planner`
+ours in this process (parsing, grounding, :func:`tmkit_planner.task.fd.make_task_planner`
 and its first plan, every plan checked against the grounded problem; the one-time
 imports are timed apart as ``first_call_s``), Fast Downward
 as a process of its own (its driver: translator and search).  Each row reports the
@@ -34,7 +34,7 @@ import time
 from importlib import resources
 from pathlib import Path
 
-from ..fd import _run_driver, driver_path, make_task_planner
+from ..task.fd import _run_driver, driver_path, make_task_planner
 from ..task.parsing import load_domain_file
 from ..task.problems import parse_problem
 

@@ -1,4 +1,4 @@
-"""Benchmark of the timing through waypoints (:mod:`tmkit_planner.timing`).
+"""Benchmark of the timing through waypoints (:mod:`tmkit_planner.trajectory.timing`).
 
 ``run()`` times four paths on the Panda's URDF limits (default acceleration
 limits) and returns a dict (JSON-ready) with one row per path:
@@ -10,7 +10,7 @@ limits) and returns a dict (JSON-ready) with one row per path:
 
 each with ``waypoints``, ``duration_s``, ``toppra_s`` (TOPP-RA's time-optimal duration of
 the same geometric path under the same limits, on a 2000-point grid, computed in the
-same run: :func:`tmkit_planner.timing.toppra_duration`), ``ratio_to_toppra``,
+same run: :func:`tmkit_planner.trajectory.timing.toppra_duration`), ``ratio_to_toppra``,
 ``peak_velocity_fraction`` and ``peak_acceleration_fraction`` (largest |qd| / limit and
 |qdd| / limit over any joint, on 400 samples per segment of the interpolation a
 controller executes) and ``max_deviation`` (largest distance of those samples from the
@@ -26,10 +26,10 @@ from typing import Any
 
 import numpy as np
 
-from ..interp import Interpolation
-from ..limits import Limits, joint_limits
 from ..planfile.model import MotionPlan
-from ..timing import time_waypoints, toppra_duration
+from ..trajectory.interp import Interpolation
+from ..trajectory.limits import Limits, joint_limits
+from ..trajectory.timing import time_waypoints, toppra_duration
 
 __all__ = ["measure", "run"]
 

@@ -11,7 +11,7 @@ whose environment-object placements follow the current
 Queries:
 
 * :meth:`Checker.is_valid` -- fast boolean: joint limits, then a
-  conservative bounding-volume filter (:mod:`tmkit_planner.bounds`: covering
+  conservative bounding-volume filter (:mod:`tmkit_planner.checker.bounds`: covering
   spheres, compiled; it never passes a state that can collide), and only for
   the states it cannot pass ``pin.computeCollisions`` on the full meshes with
   stop at the first collision.  The answer is always the full-mesh answer.

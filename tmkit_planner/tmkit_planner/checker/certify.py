@@ -7,7 +7,7 @@ Schwarzer, Saha and Latombe (IEEE T-RO 2005) and the continuous path validation 
 HPP (``hpp-core``): for every pair of bodies that must stay apart,
 
 * a **lower bound of their distance** at a configuration: the separation of the
-  bodies' covering spheres (:mod:`tmkit_planner.bounds`, one compiled kernel for all
+  bodies' covering spheres (:mod:`tmkit_planner.checker.bounds`, one compiled kernel for all
   pairs), and where that is small, the exact distance of the meshes (coal);
 * an **upper bound of how far any point of one body moves relative to the other**
   over the next stretch of the motion: ``sum_j |dq_j| * r_j`` over the joints ``j``
@@ -49,10 +49,10 @@ import numpy as np
 import pinocchio as pin
 from numba import njit
 
-from .. import bounds
-from ..bounds import pair_lower_bounds
-from ..interp import Interpolation
 from ..scene.state import SceneState
+from ..trajectory.interp import Interpolation
+from . import bounds
+from .bounds import pair_lower_bounds
 from .core import Checker
 
 __all__ = [

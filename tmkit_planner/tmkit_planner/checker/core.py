@@ -11,11 +11,11 @@ import coal
 import numpy as np
 import pinocchio as pin
 
-from .. import bounds
 from ..scene.errors import ReparentError
 from ..scene.model import SceneModel
 from ..scene.spec import WORLD
 from ..scene.state import SceneState
+from . import bounds
 from .motions import MotionChecks
 from .results import _FIRST_CHUNK, Clearance, StateCheck, _dedupe
 

@@ -27,8 +27,8 @@ The result (:class:`MotionResult`) carries the full-configuration waypoints,
 the group waypoints as a plan-file :class:`~tmkit_planner.planfile.MotionPlan`
 (what goes into the plan file), timing statistics and checker call counts.
 :meth:`MotionPlanner.time_parameterize` times a motion at its waypoints under
-:func:`tmkit_planner.limits.joint_limits` and a speed scale
-(:mod:`tmkit_planner.timing`, TOPP-RA through the waypoints), checking every
+:func:`tmkit_planner.trajectory.limits.joint_limits` and a speed scale
+(:mod:`tmkit_planner.trajectory.timing`, TOPP-RA through the waypoints), checking every
 timed segment for collisions; :func:`tmkit_planner.ros.planmsg.motion_to_trajectory`
 turns that into a ``trajectory_msgs/JointTrajectory``.
 

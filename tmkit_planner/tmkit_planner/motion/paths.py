@@ -7,10 +7,10 @@ import time
 import numpy as np
 from ompl import geometric as og
 
-from .. import timing
 from ..planfile import MotionPlan
 from ..scene.state import SceneState
-from ..timeplan import time_certified
+from ..trajectory import timing
+from ..trajectory.timeplan import time_certified
 from .results import MotionResult, PlanStats, path_length
 
 
@@ -98,7 +98,7 @@ class PathProcessing:
         limits times the speed scale; every timed segment is checked for
         collisions along its interpolation in ``state`` with the joints the motion
         does not name at ``q_base`` (default: the scene's start).  ``max_step``:
-        densify the polyline first (:func:`tmkit_planner.timing.densify`)."""
+        densify the polyline first (:func:`tmkit_planner.trajectory.timing.densify`)."""
         if isinstance(motion, MotionResult):
             motion.raise_if_failed()
             assert motion.motion is not None

@@ -17,10 +17,10 @@ from ..checker.certify import MotionCertifier
 from ..checker.core import Checker
 from ..checker.results import DEFAULT_RESOLUTION
 from ..ik import IKOptions, IKSolution, IKSolver, MotionPlanningError
-from ..limits import LimitError, joint_limits
 from ..scene.errors import ConfigurationError
 from ..scene.model import SceneModel
 from ..scene.state import SceneState
+from ..trajectory.limits import LimitError, joint_limits
 from .ompl import DEFAULT_PLANNER, _bisection_order, _check_timeout, _MotionValidator, _planner_class, _seed_ompl
 from .paths import PathProcessing
 from .results import MotionResult, PlanStats

@@ -88,7 +88,7 @@ class MotionPlan:
     ``velocities`` and ``accelerations`` (``(n, k)``), the same points a
     ``trajectory_msgs/JointTrajectory`` carries.  Between points the motion
     follows ros2_control's joint_trajectory_controller rule
-    (:mod:`tmkit_planner.interp`): quintic with velocities and accelerations,
+    (:mod:`tmkit_planner.trajectory.interp`): quintic with velocities and accelerations,
     cubic with velocities only, linear with positions only.  Derivatives
     without times are an error.  Equality compares timing too; use
     :meth:`geometry` to compare paths only.

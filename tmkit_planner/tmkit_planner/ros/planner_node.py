@@ -18,7 +18,7 @@ replaces the one adopted before; each reason is logged once.
 
 Concurrency: requests are served by a multi-threaded executor, each callback in its
 own thread; planning calls run in ``workers`` worker processes (parameter; default
-one per core, :mod:`tmkit_planner.pool`), first come first served, or with
+one per core, :mod:`tmkit_planner.service.pool`), first come first served, or with
 ``workers`` = 1 in the node behind one lock (a planning call holds a CPU core).  Every request gets an
 answer; a client that gives up does not affect the node.  What can be refused without planning
 (bounds, files, scene, start world, a goal that does not ground) is refused in the callback at
@@ -53,8 +53,8 @@ from tmkit_msgs.msg import TaskMotionPlan
 from tmkit_msgs.srv import CheckPlan, PlanTask
 
 from .. import defaults, planfile
-from ..pool import PlanningPool, default_workers
 from ..service import PlanAnswer, PlanningService, PlanRequest
+from ..service.pool import PlanningPool, default_workers
 from ..tamp import TampOptions
 from ..world import WorldError, WorldState
 from ..worldgate import WorldGate, check_values

@@ -114,7 +114,7 @@ class RobotSpec:
     start: str
     source: str = ""  # the ``robot.urdf`` text as written
     #: ``robot.limits`` as written: ``{"acceleration": v | {JOINT: v}, "jerk": ...}``
-    #: (keys absent when not given; the defaults live in :mod:`tmkit_planner.limits`).
+    #: (keys absent when not given; the defaults live in :mod:`tmkit_planner.trajectory.limits`).
     limits: Mapping[str, float | Mapping[str, float]] = field(default_factory=dict)
     #: ``robot.tool_frames``: frames fixed to robot links, added to the robot model (a grasp
     #: point such as ``end_effector_grasp`` the end effector may name).

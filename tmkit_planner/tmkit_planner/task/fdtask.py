@@ -22,8 +22,8 @@ from collections.abc import Sequence
 from pddl.logic.base import And, Formula, Imply, Not, Or
 from pddl.logic.predicates import EqualTo, Predicate
 
-from .task.model import Atom, TaskError, TaskProblem, _atom, _no_gc
-from .task.smt import PartialState
+from .model import Atom, TaskError, TaskProblem, _atom, _no_gc
+from .smt import PartialState
 
 __all__ = ["grounded_pddl", "sas_task"]
 

@@ -28,9 +28,9 @@ from importlib import resources
 
 import numpy as np
 
-from . import defaults
-from . import scene as _scene
-from .planfile.model import MotionPlan
+from .. import defaults
+from .. import scene as _scene
+from ..planfile.model import MotionPlan
 
 __all__ = ["Limits", "RequestGuard", "RequestRefused", "default_roots", "nesting_depth"]
 

@@ -10,9 +10,9 @@ from __future__ import annotations
 import importlib.util
 import os
 
+from ..scene import SceneModel
+from . import SemanticsPlugin, tmkit_script_import
 from .blocks import BlocksSemantics
-from .scene import SceneModel
-from .semantics import SemanticsPlugin, tmkit_script_import
 
 __all__ = ["load_semantics"]
 

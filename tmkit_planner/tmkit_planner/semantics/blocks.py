@@ -34,13 +34,13 @@ from importlib import resources
 import numpy as np
 import pinocchio as pin
 
-from .checker import Checker
+from ..checker import Checker
+from ..ik import IKOptions, IKSolver, MotionPlanningError
+from ..scene import WORLD, SceneModel, SceneState
+from ..task.model import Atom, GroundAction
+from ..task.smt import PartialState
+from . import Attach, MoveTo, RefinementError, Semantics, Step, World
 from .grasps import gripper_for, object_top, place_poses, top_down_rotation, top_grasps
-from .ik import IKOptions, IKSolver, MotionPlanningError
-from .scene import WORLD, SceneModel, SceneState
-from .semantics import Attach, MoveTo, RefinementError, Semantics, Step, World
-from .task.model import Atom, GroundAction
-from .task.smt import PartialState
 
 __all__ = ["BlocksSemantics", "Location"]
 

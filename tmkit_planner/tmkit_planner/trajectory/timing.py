@@ -2,7 +2,7 @@
 
 :func:`time_waypoints` gives every waypoint of a path a time, a velocity and an
 acceleration, such that the motion ros2_control's joint_trajectory_controller
-makes of them (quintic between points, :mod:`tmkit_planner.interp`):
+makes of them (quintic between points, :mod:`tmkit_planner.trajectory.interp`):
 
 * passes exactly through every waypoint, without stopping at interior ones
   (velocity and acceleration continuous there);
@@ -42,10 +42,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from . import defaults
+from .. import defaults
+from ..planfile.model import MotionPlan
 from .interp import Interpolation
 from .limits import DEFAULT_ACCELERATION, DEFAULT_JERK, Limits
-from .planfile.model import MotionPlan
 
 __all__ = [
     "DEFAULT_ACCELERATION",

@@ -27,10 +27,10 @@ from dataclasses import dataclass
 import numpy as np
 import pinocchio as pin
 
-from .checker import Checker
-from .planfile.model import MotionPlan
-from .scene import SceneModel, SceneState
-from .scene.spec import WORLD
+from ..checker import Checker
+from ..planfile.model import MotionPlan
+from ..scene import SceneModel, SceneState
+from ..scene.spec import WORLD
 
 __all__ = ["CLOSE_CLEARANCE", "GripError", "Gripper", "gripper_of", "holds"]
 

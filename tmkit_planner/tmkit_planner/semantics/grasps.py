@@ -24,10 +24,10 @@ from dataclasses import dataclass
 import numpy as np
 import pinocchio as pin
 
-from .checker.core import Checker
-from .scene.model import SceneModel
-from .scene.spec import WORLD
-from .scene.state import SceneState
+from ..checker.core import Checker
+from ..scene.model import SceneModel
+from ..scene.spec import WORLD
+from ..scene.state import SceneState
 
 __all__ = [
     "Grasp",

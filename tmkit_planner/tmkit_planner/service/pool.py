@@ -59,7 +59,7 @@ from multiprocessing.connection import wait as _wait
 from typing import TYPE_CHECKING, Any
 
 if TYPE_CHECKING:  # the service is imported in the workers after their environment is set
-    from .service import PlanAnswer, PlanRequest
+    from . import PlanAnswer, PlanRequest
 
 __all__ = ["KILL_GRACE", "Job", "PlanningPool", "default_workers"]
 
@@ -100,7 +100,7 @@ def _plan(req: PlanRequest, progress: Callable | None = None, cancel: Callable |
 
 
 def _error_answer(message: str, status: str = "error", elapsed: float = 0.0) -> PlanAnswer:
-    from .service import PlanAnswer
+    from . import PlanAnswer
 
     return PlanAnswer(False, status, message, planning_time=elapsed)
 
@@ -111,7 +111,7 @@ def _worker_main(conn: Any, cancel_flag: Any, kwargs: dict[str, Any]) -> None:
     _die_with_parent()
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # the parent decides when a worker stops
     os.environ.update({k: "1" for k in _SINGLE_THREADED})  # before numpy and friends are imported
-    from .service import PlanningService
+    from . import PlanningService
 
     _service = PlanningService(**kwargs)
     with contextlib.suppress(Exception):  # a bad default scene is reported per request, not here
@@ -206,7 +206,7 @@ class PlanningPool:
     def __init__(self, workers: int, **service_kwargs: Any):
         if workers < 1:
             raise ValueError(f"workers must be at least 1, got {workers}")
-        from . import defaults
+        from .. import defaults
 
         self.workers = int(workers)
         self.default_timeout = float(service_kwargs.get("timeout", defaults.TIMEOUT))

@@ -24,9 +24,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..planfile.model import MotionPlan, Plan
 from .interp import Interpolation
 from .limits import LimitError, Limits, joint_limits
-from .planfile.model import MotionPlan, Plan
 
 __all__ = [
     "MAX_TIME_FROM_START",

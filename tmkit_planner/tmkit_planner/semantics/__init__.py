@@ -10,9 +10,9 @@ A semantics plug-in tells the task-motion planner three things about a domain:
    configuration) and :class:`Attach` steps (reparent a frame).
 
 A plug-in is any object with these attributes; subclass :class:`Semantics` for
-the defaults.  ``tmkit plan --semantics FILE.py`` loads (:mod:`tmkit_planner.semantics_loader`)
+the defaults.  ``tmkit plan --semantics FILE.py`` loads (:mod:`tmkit_planner.semantics.loader`)
 a Python file that defines ``SEMANTICS`` (an instance) or ``make_semantics(scene) -> Semantics``.
-The blocks-world semantics (:mod:`tmkit_planner.blocks`) is written against
+The blocks-world semantics (:mod:`tmkit_planner.semantics.blocks`) is written against
 this interface and is the default.
 
 Refinement is called with a :class:`World` (the scene model, a checker, the
@@ -33,9 +33,9 @@ from typing import Protocol, runtime_checkable
 import numpy as np
 import pinocchio as pin
 
-from .checker import Checker
-from .scene import SceneModel, SceneState
-from .task.model import Atom, GroundAction
+from ..checker import Checker
+from ..scene import SceneModel, SceneState
+from ..task.model import Atom, GroundAction
 
 __all__ = [
     "Attach",

@@ -5,7 +5,7 @@ which costs time on long problems.  :class:`FastDownwardPlanner` has the same
 interface (``next_plan``, ``forbid``, ``stats``, ``problem``) and runs Fast
 Downward (the ``up-fast-downward`` wheel's bundled driver, as a subprocess;
 alias ``lama-first`` by default) on the grounded problem.  The grounded
-problem is written (:mod:`tmkit_planner.fdtask`) as a SAS+ task directly (one binary variable per fluent,
+problem is written (:mod:`tmkit_planner.task.fdtask`) as a SAS+ task directly (one binary variable per fluent,
 disjunctive preconditions split into several operators), so Fast Downward's
 translator does not run; when a split would be too large, or the goal is
 disjunctive, it gets PDDL instead: fluents keep
@@ -33,11 +33,11 @@ import time
 from collections.abc import Callable
 from dataclasses import dataclass
 
-from . import defaults
+from .. import defaults
 from .fdtask import FdTranslation, grounded_pddl, op_key, sas_task
-from .task.model import Atom, GroundAction, TaskError, TaskProblem
-from .task.plans import PlanChecker
-from .task.smt import PartialState, SmtPlanner, TaskPlan
+from .model import Atom, GroundAction, TaskError, TaskProblem
+from .plans import PlanChecker
+from .smt import PartialState, SmtPlanner, TaskPlan
 
 __all__ = [
     "DEFAULT_ALIAS",
@@ -146,7 +146,7 @@ class FastDownwardPlanner:
     invariant synthesis gives finite-domain variables); learned constraints go
     into the translated task as derived variables, so the translator runs once.
     When the translator cannot take the problem: the grounded problem written as
-    a binary SAS+ task (:func:`~tmkit_planner.fdtask.sas_task`), else as grounded
+    a binary SAS+ task (:func:`~tmkit_planner.task.fdtask.sas_task`), else as grounded
     PDDL.  The search binary runs as a subprocess (``lama-first``); its plan is
     shortened by greedy action elimination and checked against the grounded
     problem.  ``alias``: another Fast Downward alias runs through its driver.

@@ -2,7 +2,7 @@
 
 :func:`time_plan` is what the planner does to a checked plan before returning
 it: each motion is (optionally densified and) timed by
-:func:`tmkit_planner.timing.time_motion` under :func:`tmkit_planner.limits.joint_limits`
+:func:`tmkit_planner.trajectory.timing.time_motion` under :func:`tmkit_planner.trajectory.limits.joint_limits`
 times the speed scale, and the timed motion, exactly as a controller interpolates it
 (ros2_control's rule, the rounded times the messages carry), is certified
 collision-free by :class:`~tmkit_planner.checker.MotionCertifier` in the scene state
@@ -15,14 +15,14 @@ from __future__ import annotations
 
 import numpy as np
 
-from . import defaults
-from .checker import Checker, MotionCertifier, check_plan_with
+from .. import defaults
+from ..checker import Checker, MotionCertifier, check_plan_with
+from ..planfile.model import MotionPlan, Plan
+from ..scene import SceneModel, SceneState
+from ..walk import walk
 from .limits import joint_limits
-from .planfile.model import MotionPlan, Plan
-from .scene import SceneModel, SceneState
 from .timing import DEFAULT_TOLERANCE, TimingError, time_motion
 from .trajcheck import validate_timed_plan
-from .walk import walk
 
 __all__ = [
     "DEFAULT_MAX_STEP",
@@ -82,8 +82,8 @@ def time_plan(
 ) -> Plan:
     """``plan`` with every motion timed (see the module docstring).
 
-    Raises :class:`~tmkit_planner.timing.TimingError` naming the op when a motion
-    cannot be timed, :class:`~tmkit_planner.limits.LimitError` for a joint
+    Raises :class:`~tmkit_planner.trajectory.timing.TimingError` naming the op when a motion
+    cannot be timed, :class:`~tmkit_planner.trajectory.limits.LimitError` for a joint
     without limits, :class:`~tmkit_planner.walk.WalkError` for a bad op.
     """
     checker = checker if checker is not None else Checker(scene)

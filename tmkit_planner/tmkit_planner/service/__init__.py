@@ -18,20 +18,20 @@ from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
-from . import defaults
-from .checker import check_plan, start_configuration
-from .files import FileRefused
+from .. import defaults
+from ..checker import check_plan, start_configuration
+from ..files import FileRefused
+from ..planfile.model import Plan, PlanFileError
+from ..planfile.parser import parse_string
+from ..planfile.writer import dumps
+from ..planstart import with_start_header
+from ..scene import ConfigurationError, SceneError, SceneModel, load_scene, parse_scene_text, resolve_scene
+from ..semantics import RefinementError
+from ..tamp import TampOptions, TampResult, TampSession
+from ..task.model import TaskError
+from ..task.parsing import read_domain_file, resolve_domain
+from ..world import WorldError, WorldState
 from .guard import RequestGuard, RequestRefused, default_roots
-from .planfile.model import Plan, PlanFileError
-from .planfile.parser import parse_string
-from .planfile.writer import dumps
-from .planstart import with_start_header
-from .scene import ConfigurationError, SceneError, SceneModel, load_scene, parse_scene_text, resolve_scene
-from .semantics import RefinementError
-from .tamp import TampOptions, TampResult, TampSession
-from .task.model import TaskError
-from .task.parsing import read_domain_file, resolve_domain
-from .world import WorldError, WorldState
 
 __all__ = ["CheckAnswer", "PlanAnswer", "PlanRequest", "PlanningService"]
 
@@ -221,11 +221,11 @@ class PlanningService:
 
     def _ground(self, req: PlanRequest, prep: _Prepared) -> None:
         """Ground the request's goal or problem as planning will (TaskError, RefinementError)."""
-        from .checker import Checker
-        from .semantics import World
-        from .semantics_loader import load_semantics
-        from .task.parsing import _parse_problem_text, parse_domain
-        from .task.problems import check_problem_against_scene, make_problem
+        from ..checker import Checker
+        from ..semantics import World
+        from ..semantics.loader import load_semantics
+        from ..task.parsing import _parse_problem_text, parse_domain
+        from ..task.problems import check_problem_against_scene, make_problem
 
         sc = prep.scene
         with self._ground_lock:  # one checker and semantics per scene, shared by the callers' threads
@@ -416,7 +416,7 @@ class PlanningService:
 
 
 def _is_bundled_name(spec: str) -> bool:
-    from .scene import bundled_scenes
+    from ..scene import bundled_scenes
 
     stem = spec[:-5] if spec.endswith(".yaml") else spec
     return "/" not in stem and os.sep not in stem and stem in bundled_scenes() and not os.path.exists(spec)
