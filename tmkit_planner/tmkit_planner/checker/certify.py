@@ -38,9 +38,7 @@ pre-check and the monitor's gap check all use it.
 
 from __future__ import annotations
 
-import functools
 import math
-from collections import deque
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from typing import Any
@@ -53,7 +51,7 @@ from ..scene.state import SceneState
 from ..trajectory.interp import Interpolation
 from . import bounds
 from .bounds import pair_lower_bounds
-from .core import Checker
+from .core import Checker, bisection_order
 
 __all__ = [
     "EXACT_BELOW",
@@ -656,7 +654,7 @@ class MotionCertifier:
         t = np.arange(1, steps + 1, dtype=np.float64) / steps
         seg = a[None, :] + t[:, None] * (b - a)[None, :]
         seg[-1] = b
-        if not ch.all_valid(seg, order=_bisection(steps)):
+        if not ch.all_valid(seg, order=bisection_order(steps)):
             return False
         return self._certify(tab, _line_pieces(np.stack([a, b])), depth=False).ok
 
@@ -740,23 +738,6 @@ class MotionCertifier:
         with np.errstate(divide="ignore"):
             needed = float(np.min(room[short] / speed[short]))
         return GapCheck(False, tuple(tab.names[i] for i in short.tolist()), needed)
-
-
-@functools.lru_cache(maxsize=4096)
-def _bisection(n: int) -> tuple[int, ...]:
-    """Indices 0..n-1: the end first, then midpoints breadth-first (a collision in the middle
-    of an edge is found early)."""
-    order = [n - 1]
-    queue: deque[tuple[int, int]] = deque([(-1, n - 1)])
-    while queue:
-        lo, hi = queue.popleft()
-        if hi - lo < 2:
-            continue
-        mid = (lo + hi) // 2
-        order.append(mid)
-        queue.append((lo, mid))
-        queue.append((mid, hi))
-    return tuple(order)
 
 
 def _poly_pieces(it: Interpolation, idx: np.ndarray, base: np.ndarray, mimics: list, nq: int) -> _Pieces:

@@ -2,8 +2,10 @@
 
 from __future__ import annotations
 
+import functools
 import math
 import warnings
+from collections import deque
 from collections.abc import Sequence
 from typing import Any
 
@@ -473,3 +475,20 @@ def _no_warm_start(gd: Any) -> None:
         for req in gd.distanceRequests:  # the certified checks' distances likewise
             req.enable_cached_gjk_guess = False
             req.gjk_initial_guess = coal.GJKInitialGuess.DefaultGuess
+
+
+@functools.lru_cache(maxsize=4096)
+def bisection_order(n: int) -> tuple[int, ...]:
+    """Indices 0..n-1 of a segment's interpolated states in the order to check them: the end
+    first, then midpoints breadth-first (a collision in the middle of a segment is found early)."""
+    order = [n - 1]
+    queue: deque[tuple[int, int]] = deque([(-1, n - 1)])
+    while queue:
+        lo, hi = queue.popleft()
+        if hi - lo < 2:
+            continue
+        mid = (lo + hi) // 2
+        order.append(mid)
+        queue.append((lo, mid))
+        queue.append((mid, hi))
+    return tuple(order)

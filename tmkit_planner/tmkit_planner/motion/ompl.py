@@ -5,7 +5,6 @@ from __future__ import annotations
 import functools
 import math
 import weakref
-from collections import deque
 from typing import TYPE_CHECKING
 
 from ompl import base as ob
@@ -43,23 +42,6 @@ def _planner_class(name: str) -> type:
             f"unknown planner {name!r}{hint}; planners available in these OMPL bindings: {', '.join(known)}"
         )
     return getattr(og, name)
-
-
-@functools.lru_cache(maxsize=4096)
-def _bisection_order(n: int) -> tuple[int, ...]:
-    """Indices 0..n-1 of a segment's interpolated states: the end first, then midpoints
-    breadth-first (finds a collision in the middle of a motion early)."""
-    order = [n - 1]
-    queue: deque[tuple[int, int]] = deque([(-1, n - 1)])
-    while queue:
-        lo, hi = queue.popleft()
-        if hi - lo < 2:
-            continue
-        mid = (lo + hi) // 2
-        order.append(mid)
-        queue.append((lo, mid))
-        queue.append((mid, hi))
-    return tuple(order)
 
 
 class _MotionValidator(ob.MotionValidator):

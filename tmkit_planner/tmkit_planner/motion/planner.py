@@ -14,14 +14,14 @@ from ompl import geometric as og
 from ompl import util as ou
 
 from ..checker.certify import MotionCertifier
-from ..checker.core import Checker
+from ..checker.core import Checker, bisection_order
 from ..checker.results import DEFAULT_RESOLUTION
 from ..ik import IKOptions, IKSolution, IKSolver, MotionPlanningError
 from ..scene.errors import ConfigurationError
 from ..scene.model import SceneModel
 from ..scene.state import SceneState
 from ..trajectory.limits import LimitError, joint_limits
-from .ompl import DEFAULT_PLANNER, _bisection_order, _check_timeout, _MotionValidator, _planner_class, _seed_ompl
+from .ompl import DEFAULT_PLANNER, _check_timeout, _MotionValidator, _planner_class, _seed_ompl
 from .paths import PathProcessing
 from .results import MotionResult, PlanStats
 
@@ -210,7 +210,7 @@ class MotionPlanner(PathProcessing):
         # rest get the full-mesh check in bisection order (a collision in the
         # middle of the motion is found early)
         counts[2] += steps
-        return self.checker.all_valid(seg, order=_bisection_order(steps))
+        return self.checker.all_valid(seg, order=bisection_order(steps))
 
     # ------------------------------------------------------------------ helpers
 
