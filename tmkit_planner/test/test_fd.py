@@ -323,7 +323,7 @@ def _fd_translate_as_a_process(domain_path: str, problem_text: str, tmp_path) ->
     import subprocess
     import sys
 
-    from tmkit_planner import fdtask
+    from tmkit_planner.task import fdtask
 
     problem_path = tmp_path / "problem.pddl"
     problem_path.write_text(problem_text)
@@ -347,7 +347,7 @@ def _fd_translate_as_a_process(domain_path: str, problem_text: str, tmp_path) ->
 def test_translation_is_fast_downwards_own(family, n, seed, tmp_path):
     """The task translated in this process from the grounded problem is byte for byte the
     one Fast Downward's translator writes from the original files."""
-    from tmkit_planner import fdtask
+    from tmkit_planner.task import fdtask
 
     domain_path = bench_task.family_domain(family)
     text = bench_task.family_problem(family, n, seed)
@@ -397,7 +397,7 @@ def test_lama_first_is_fast_downwards_alias():
     import ast
     import os
 
-    from tmkit_planner import fdtask
+    from tmkit_planner.task import fdtask
 
     with open(os.path.join(fdtask._downward_dir(), "driver", "aliases.py")) as f:
         src = f.read()
