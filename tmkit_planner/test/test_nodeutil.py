@@ -43,15 +43,13 @@ def test_a_bad_start_parameter_names_the_parameter_and_the_file(scene, tmp_path,
     assert expected.lower() in str(e.value).lower(), str(e.value)
 
 
-def test_two_sources_are_a_conflict_while_sequence_numbers_go_back():
+def test_two_publishers_heard_within_the_window_are_a_conflict():
     s = PublisherSources(window=1.0)
-    assert not s.see(1, 2, 0.0)
-    assert not s.see(5, 2, 0.1), "a gap forward is a reader dropping messages, not a second source"
-    assert s.see(2, 2, 0.2), "going back: two sources interleave"
-    assert s.see(6, 2, 0.9), "within the window"
-    assert not s.see(7, 2, 1.3), "the window passed without going back"
-    assert not s.see(1, 1, 1.4), "one publisher: never a conflict"
-    assert s.see(None, 2, 2.0) and not s.see(None, 1, 2.0), "without sequence numbers: the publisher count"
+    assert not s.see("a", 0.0) and not s.see("a", 0.5)
+    assert s.see("b", 0.6), "the second publisher's first message: a conflict before it is judged"
+    assert s.see("a", 0.7) and s.see("b", 1.2), "within the window"
+    assert s.see("b", 1.65) and not s.see("b", 1.71), "a silent for a window: b alone"
+    assert not s.see("c", 3.0), "a publisher that replaces another (b gone for 1.3 s) is no conflict"
 
 
 def test_a_start_joint_state_is_a_dict_and_mismatched_lengths_are_refused():

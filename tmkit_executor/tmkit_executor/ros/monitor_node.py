@@ -75,7 +75,7 @@ from tmkit_planner.ros.interfaces import (
     WORLD_TOPIC,
     stamp_to_ns,
 )
-from tmkit_planner.ros.nodeutil import PublisherSources, declare, publisher_names, spin_until_shutdown, start_parameter
+from tmkit_planner.ros.nodeutil import PublisherSources, declare, spin_until_shutdown, start_parameter
 from tmkit_planner.ros.sourced import Sender, SourcedReader, expected_node, gid_hex
 from tmkit_planner.ros.worldmsg import WorldStateMsg, msg_to_world
 from tmkit_planner.scene import ConfigurationError, SceneError, SceneModel, SceneState, load_scene
@@ -207,9 +207,8 @@ class MonitorNode(Node):
         )
         self._sources = PublisherSources(window=1.0)
         self._js_topic = self.resolve_topic_name(JOINT_STATES_TOPIC)
-        self._n_pubs = 1
-        self._pubs_checked_at = -math.inf
         self._in_conflict = False
+        self._sender_names: dict[str, str] = {}  # publisher GID -> its node, as the graph names it
 
         qos = QoSProfile(
             history=HistoryPolicy.KEEP_LAST,
@@ -267,6 +266,9 @@ class MonitorNode(Node):
 
     def _on_sourced_joint_state(self, msg: JointState, sender: Sender) -> None:
         if self._from_stream(JOINT_STATES_TOPIC, sender):
+            if len(self._sender_names) > 64:
+                self._sender_names = {k: v for k, v in self._sender_names.items() if k in self._sources.heard}
+            self._sender_names[sender.key] = str(sender)
             self._on_joint_state(msg, {"publication_sequence_number": sender.sequence}, sender.key)
 
     def _on_sourced_reparent(self, msg: Reparent, sender: Sender) -> None:
@@ -313,17 +315,12 @@ class MonitorNode(Node):
             )
         )
 
-    def _conflict(self, info) -> bool:
+    def _conflict(self, source: str) -> bool:
         """True while two joint_states publishers interleave (the first time: reported); only
         with ``stream_source:=*`` (a named source's stream has one publisher)."""
         if self.stream_source != "*":
             return False
-        now = time.monotonic()
-        if now >= self._pubs_checked_at + 0.25:  # the graph, at most 4 times a second
-            self._pubs_checked_at = now
-            self._n_pubs = self.count_publishers(self._js_topic)
-        seq = info.get("publication_sequence_number") if isinstance(info, dict) else None
-        if not self._sources.see(seq, self._n_pubs, now):
+        if not self._sources.see(source, time.monotonic()):
             if self._in_conflict:
                 self._in_conflict = False
                 self.get_logger().info("one joint_states publisher again: checking resumed")
@@ -332,13 +329,13 @@ class MonitorNode(Node):
 
     def _on_joint_state(self, msg: JointState, info, source: str = "") -> None:
         stamp = stamp_to_ns(msg.header.stamp)
-        if self._conflict(info):
+        if self._conflict(source):
             text = None
             if not self._in_conflict:
                 self._in_conflict = True
-                who = publisher_names(self, JOINT_STATES_TOPIC)
+                who = sorted(self._sender_names.get(k, k) for k in self._sources.heard)
                 text = (
-                    f"{self._n_pubs} publishers on {self._js_topic} "
+                    f"{len(self._sources.heard)} publishers on {self._js_topic} "
                     f"({', '.join(who) or 'unknown nodes'}): their states interleave and are not checked; "
                     "stop all but one source"
                 )

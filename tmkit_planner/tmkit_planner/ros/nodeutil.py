@@ -167,28 +167,24 @@ def spin_until_shutdown(
 class PublisherSources:
     """Tells when messages on one topic come from more than one publisher at a time.
 
-    rclpy's message info carries each message's ``publication_sequence_number``
-    (increasing per publisher) but not the publisher.  With more than one
-    publisher in the graph, a sequence number that goes back means two sources
-    interleave (their states are not one robot's motion); the conflict lasts
-    until ``window`` seconds pass without going back.  A gap forward is not one
-    (a reader that drops messages under load sees gaps).  Without sequence
-    numbers, more than one publisher is taken as a conflict.
+    Every message comes with its publisher (its GID, :mod:`.sourced`).  Two publishers
+    heard within ``window`` seconds of each other interleave: their states are not one
+    robot's motion.  The conflict starts with the first message of the second one (before
+    it is judged) and lasts until only one has been heard for ``window`` seconds.  A
+    publisher that replaces another (a restarted node: seconds pass while it starts) is
+    no conflict.
     """
 
     def __init__(self, window: float = 1.0):
         self.window = window
-        self.last_seq: int | None = None
-        self.last_break = -float("inf")
+        self.heard: dict[str, float] = {}  # publisher -> when it was last heard
 
-    def see(self, seq: int | None, n_publishers: int, now: float) -> bool:
-        if seq is None:
-            return n_publishers > 1
-        brk = self.last_seq is not None and seq <= self.last_seq
-        self.last_seq = seq
-        if brk and n_publishers > 1:
-            self.last_break = now
-        return n_publishers > 1 and now - self.last_break < self.window
+    def see(self, source: str, now: float) -> bool:
+        """Note a message of ``source`` at ``now``; True while another was heard within the window."""
+        self.heard[source] = now
+        for k in [k for k, t in self.heard.items() if now - t >= self.window]:
+            del self.heard[k]
+        return len(self.heard) > 1
 
 
 def publisher_names(node: Node, topic: str) -> list[str]:
