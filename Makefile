@@ -51,7 +51,7 @@ figures: setup
 
 FUZZ_SECONDS ?= 180
 fuzz: setup
-	@$(ENV) python -m tmkit_planner.fuzz --seconds $(FUZZ_SECONDS)
+	@$(ENV) python -m tmkit_planner.bench.fuzz --seconds $(FUZZ_SECONDS)
 
 clean:
 	rm -rf ros_ws/build ros_ws/install ros_ws/log

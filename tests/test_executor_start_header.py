@@ -13,7 +13,7 @@ from sysproc import Ros, start_exec_node, stop_proc
 from tmkit_msgs.action import ExecutePlan
 from tmkit_planner import planfile
 from tmkit_planner.planfile import Action, MotionPlan, Plan
-from tmkit_planner.planstart import with_start_header
+from tmkit_planner.planfile.start import with_start_header
 from tmkit_planner.ros.planmsg import plan_to_msg
 from tmkit_planner.scene import load_scene
 

@@ -192,3 +192,75 @@ def test_no_import_cycles():
         if v not in index:
             strong(v)
     assert not cycles, f"import cycles: {cycles}"
+
+
+#: The planner core's packages in the order data flows through them (a goal's path: files and
+#: plan files, the scene, the checker, trajectories, motions, the task layer, the semantics, the
+#: task-motion loop, the service); a module imports only from its own package or an earlier
+#: one. ``dispatch`` and ``sceneinit`` are tools on top.
+PLANNER_FLOW = [
+    "defaults",
+    "files",
+    "planfile",
+    "scene",
+    "checker",
+    "trajectory",
+    "motion",
+    "task",
+    "semantics",
+    "tamp",
+    "service",
+    "dispatch",
+    "sceneinit",
+]
+
+
+def _planner_stage(mod: str) -> str:
+    parts = mod.split(".")
+    return parts[1] if len(parts) > 1 else "__init__"
+
+
+def test_the_planner_core_has_a_stage_for_every_entry():
+    entries = {_planner_stage(m) for m in MODULES if m.startswith("tmkit_planner.") and layer(m) == "core"}
+    assert entries <= {*PLANNER_FLOW, "__init__"}, sorted(entries - set(PLANNER_FLOW))
+
+
+@pytest.mark.parametrize("name", sorted(m for m in MODULES if m.startswith("tmkit_planner.") and layer(m) == "core"))
+def test_the_planner_core_imports_only_earlier_stages(name):
+    here = PLANNER_FLOW.index(_planner_stage(name))
+    bad = []
+    for m in IMPORTS[name]:
+        target = _internal(m)
+        if target is None or target == "tmkit_planner" or not target.startswith("tmkit_planner."):
+            continue
+        stage = _planner_stage(target)
+        if stage in PLANNER_FLOW and PLANNER_FLOW.index(stage) > here:
+            bad.append(target)
+    assert not bad, f"{name} imports later stages (against the data flow): {sorted(bad)}"
+
+
+def _private_imports(name: str, path: Path) -> list[str]:
+    tree = ast.parse(path.read_text(), str(path))
+    return [
+        f"{path.relative_to(ROOT)}:{node.lineno} {a.name}"
+        for node in ast.walk(tree)
+        if isinstance(node, ast.ImportFrom)
+        for a in node.names
+        if a.name.startswith("_") and not a.name.startswith("__")
+    ]
+
+
+@pytest.mark.parametrize("name", sorted(MODULES))
+def test_no_private_name_is_imported_from_another_module(name):
+    bad = _private_imports(name, MODULES[name])
+    assert not bad, f"private names imported across modules (make them public or keep them home): {bad}"
+
+
+MAX_LOOSE_MODULES = 8
+
+
+# the CLI's root is its commands, one module each, and is not counted
+@pytest.mark.parametrize("pkg", sorted(set(PACKAGES) - {"tmkit_cli"}))
+def test_a_package_root_holds_few_loose_modules(pkg):
+    loose = sorted(p.name for p in PACKAGES[pkg].glob("*.py") if p.name != "__init__.py")
+    assert len(loose) <= MAX_LOOSE_MODULES, f"{pkg}: {len(loose)} loose modules {loose}"

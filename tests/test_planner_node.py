@@ -13,7 +13,7 @@ from sysproc import expect_line, start_planner, start_tmkit, stop_proc
 from tmkit_planner import planfile
 from tmkit_planner.checker import check_plan
 from tmkit_planner.planfile import Plan
-from tmkit_planner.planstart import start_header
+from tmkit_planner.planfile.start import start_header
 from tmkit_planner.scene import load_scene
 
 pytestmark = pytest.mark.system

@@ -20,7 +20,7 @@ from sysproc import expect_line, finish, proc_cmd, proc_env, published, start
 from tmkit_executor import bag as bags
 from tmkit_msgs.msg import ActionEvent, CheckReport, Reparent, TaskMotionPlan
 from tmkit_planner import planfile as pf
-from tmkit_planner.planstart import start_header
+from tmkit_planner.planfile.start import start_header
 from tmkit_planner.ros import planmsg
 
 pytestmark = pytest.mark.system

@@ -17,7 +17,7 @@ from sysproc import proc_env, tmkit_cmd
 
 from tmkit_executor import bag as bags
 from tmkit_planner import planfile as pf
-from tmkit_planner.planstart import start_header, with_start_header
+from tmkit_planner.planfile.start import start_header, with_start_header
 from tmkit_planner.scene import load_scene
 
 pytestmark = pytest.mark.system

@@ -10,7 +10,7 @@ import pytest
 
 from tmkit_planner import planfile
 from tmkit_planner.planfile import MotionPlan, Plan
-from tmkit_planner.planstart import with_start_header
+from tmkit_planner.planfile.start import with_start_header
 from tmkit_planner.scene import load_scene
 
 pytestmark = pytest.mark.system

@@ -23,7 +23,7 @@ from tmkit_msgs.action import ExecutePlan
 from tmkit_msgs.srv import PlanTask
 from tmkit_planner.ros.worldmsg import world_to_msg
 from tmkit_planner.scene import load_scene
-from tmkit_planner.world import WorldState
+from tmkit_planner.scene.world import WorldState
 
 pytestmark = pytest.mark.system
 
@@ -147,7 +147,7 @@ def test_the_monitor_adopts_only_valid_worlds_of_its_executor_in_order():
     from tmkit_executor.ros.monitor_node import MonitorNode
     from tmkit_planner.ros.sourced import Sender
     from tmkit_planner.ros.worldmsg import world_to_msg
-    from tmkit_planner.world import WorldState
+    from tmkit_planner.scene.world import WorldState
 
     ctx = rclpy.Context()
     rclpy.init(context=ctx)

@@ -29,7 +29,7 @@ from tmkit_planner.checker import Checker
 from tmkit_planner.ros.interfaces import EVENT_QOS, WORLD_QOS, WORLD_TOPIC
 from tmkit_planner.ros.worldmsg import WorldStateMsg, world_to_msg
 from tmkit_planner.scene import load_scene
-from tmkit_planner.world import WorldState
+from tmkit_planner.scene.world import WorldState
 
 
 def _with_pose(w: WorldState, frame: str, pose, **kw) -> WorldState:

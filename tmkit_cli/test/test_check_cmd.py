@@ -27,7 +27,7 @@ def test_valid_plan_exits_0_with_summary():
 
 def test_the_counts_are_the_plans_with_or_without_a_start_header(tmp_path):
     from tmkit_planner import planfile
-    from tmkit_planner.planstart import with_start_header
+    from tmkit_planner.planfile.start import with_start_header
     from tmkit_planner.scene import load_scene
 
     plan = planfile.parse_file(DATA / "panda_unstack_c.tmp")
@@ -81,7 +81,7 @@ def test_start_file(tmp_path):
 
 def test_start_header_is_the_start_when_none_is_given(tmp_path):
     from tmkit_planner import planfile
-    from tmkit_planner.planstart import start_header, with_start_header
+    from tmkit_planner.planfile.start import start_header, with_start_header
 
     q0 = planfile.parse_file(DATA / "panda_q0.tmp")
     body = planfile.parse_file(DATA / "panda_unstack_c.tmp")

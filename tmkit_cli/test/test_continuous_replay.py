@@ -11,7 +11,7 @@ import pytest
 
 from tmkit_executor.bag.execution import read_execution
 from tmkit_planner import planfile
-from tmkit_planner.planstart import with_start_header
+from tmkit_planner.planfile.start import with_start_header
 from tmkit_planner.scene import load_scene
 
 pytestmark = pytest.mark.system  # every test here runs the tmkit command as a process

@@ -15,7 +15,7 @@ import pytest
 
 from tmkit_cli.tmsmt_args import parse_args
 from tmkit_planner import planfile, task
-from tmkit_planner.planstart import start_header
+from tmkit_planner.planfile.start import start_header
 
 pytestmark = pytest.mark.system  # every test here runs the tmkit command as a process
 

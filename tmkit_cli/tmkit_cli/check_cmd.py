@@ -107,7 +107,7 @@ def check(
     Prints a summary and exits 0 when the plan is valid; otherwise prints the
     first violation (op index, waypoint, what was violated) and exits 1.
     """
-    from tmkit_planner.robray import RobrayError
+    from tmkit_planner.scene.robray import RobrayError
 
     the_plan = _read_plan(plan)
     values = start_or_exit(the_plan, start_path, code=1)

@@ -80,7 +80,7 @@ def replay(
         raise SystemExit(2) from None
 
     if start_path is None:  # the plan's start header (a leading one-waypoint motion), as TMKit reads it
-        from tmkit_planner.planstart import header_file
+        from tmkit_planner.planfile.start import header_file
 
         start_path = header_file(text)
     import rclpy

@@ -41,7 +41,7 @@ def call_plan_task(
 ):
     """Call the planner from ``node``; returns the PlanTask response (raises ClientError).
 
-    ``start_world``: a :class:`tmkit_planner.world.WorldState` to plan from (None: the current world).
+    ``start_world``: a :class:`tmkit_planner.scene.world.WorldState` to plan from (None: the current world).
     Text holding a NUL is refused with ClientError before anything is sent (ROS strings end at NUL)."""
     from tmkit_planner.service.guard import nul_refusal
 
@@ -212,7 +212,7 @@ def request(
     if start_world_path:
         import json
 
-        from tmkit_planner.world import WorldError, WorldState
+        from tmkit_planner.scene.world import WorldError, WorldState
 
         try:
             start_world = WorldState.from_dict(json.loads(files.read_input(start_world_path, "start world")))

@@ -1,7 +1,7 @@
 """The start configuration of a command: ``--start START.tmp``, else the plan's start header.
 
 One reading for every command (``check``, ``render``, ``plot``, ``plan``, ``tmsmt``, ``view``),
-over :mod:`tmkit_planner.planstart`: an explicit one-waypoint plan file wins, then the plan's
+over :mod:`tmkit_planner.planfile.start`: an explicit one-waypoint plan file wins, then the plan's
 own start header (a leading one-waypoint motion), then None (the scene's start).
 """
 
@@ -14,7 +14,7 @@ import click
 from tmkit_cli.planfile_cmds import report_parse_error
 from tmkit_planner import planfile
 from tmkit_planner.planfile import Plan
-from tmkit_planner.planstart import plan_start
+from tmkit_planner.planfile.start import plan_start
 
 __all__ = ["StartError", "read_start_file", "start_or_exit", "start_q_or_exit"]
 

@@ -46,7 +46,7 @@ def write_result(res, scene, output: str | None, header: str) -> None:
 
     An unsolved one is printed as ``error: STATUS: MESSAGE`` and exits 1.
     """
-    from tmkit_planner.planstart import with_start_header
+    from tmkit_planner.planfile.start import with_start_header
 
     if not res.ok:
         click.echo(f"error: {res.status}: {res.message}", err=True)
@@ -83,8 +83,8 @@ def run_tamp_cli(
     from rich.table import Table
 
     from tmkit_planner import task
-    from tmkit_planner.robray import RobrayError
     from tmkit_planner.scene import SceneError, is_urdf, load_goal_scene, load_scene, load_scene_args, split_scene_arg
+    from tmkit_planner.scene.robray import RobrayError
     from tmkit_planner.tamp import TampOptions
 
     stamps = {"imported": time.time()}

@@ -211,7 +211,7 @@ def _combined_goal(scene, sem, dom, goal_scene, problem_path: str | None, proble
     try:
         d = dom or task.parse_domain(sem.domain_text())
         w0 = World(scene, Checker(scene), scene.start_q, scene.initial_state)
-        prob = task._parse_problem_text(d, problem_text, problem_path or "<problem>", sem.objects(w0))
+        prob = task.parse_problem_text(d, problem_text, problem_path or "<problem>", sem.objects(w0))
         task.check_problem_against_scene(prob, sem.objects(w0), sem.initial_state(w0), problem_path or "<problem>")
     except (task.TaskError, ValueError) as e:
         raise _Fail(f"error: {e}") from None
@@ -279,7 +279,7 @@ def _serve_view(scene, plan, port: int, what: str) -> int:
     from tmkit_executor.view.model import ViewModel
     from tmkit_executor.view.timeline import Player, timeline_from_schedule
     from tmkit_executor.view.viewer import Viewer, add_player_controls
-    from tmkit_planner.planstart import plan_start
+    from tmkit_planner.planfile.start import plan_start
 
     start = plan_start(plan)
     try:
@@ -313,8 +313,8 @@ def _run_view_only(args: TmsmtArgs) -> int:
     """``-i PLAN.tmp`` (``--load-plan``, a PLAN.tmp input with ``--gui``): show a plan, no planning."""
     from tmkit_cli.startconf import start_or_exit
     from tmkit_planner import planfile
-    from tmkit_planner.robray import RobrayError
     from tmkit_planner.scene import SceneError, load_scene_args
+    from tmkit_planner.scene.robray import RobrayError
 
     if not args.scenes:
         raise _Fail(f"error: {args.load_plan}: showing a plan needs its scene (a URDF and .robray files)")
@@ -338,8 +338,8 @@ def _run(args: TmsmtArgs) -> int:
     from tmkit_cli.startconf import start_or_exit
     from tmkit_cli.tamp_cli import call_plan_tamp, write_result
     from tmkit_planner import task
-    from tmkit_planner.robray import RobrayError
     from tmkit_planner.scene import SceneError, load_goal_scene, load_scene_args
+    from tmkit_planner.scene.robray import RobrayError
     from tmkit_planner.tamp import TampOptions
 
     note = (lambda m: _say(f"tmsmt: {m}")) if args.verbose else (lambda m: None)
@@ -411,7 +411,7 @@ def _run(args: TmsmtArgs) -> int:
         + (f" -> {args.output}" if args.output and args.output != "-" else "")
     )
     if args.gui:
-        from tmkit_planner.planstart import with_start_header
+        from tmkit_planner.planfile.start import with_start_header
 
         start = res.start_q if res.start_q is not None else scene.start_q
         return _serve_view(scene, with_start_header(res.plan, scene.joint_names, start), args.gui_port, "the plan")

@@ -20,7 +20,7 @@ from tmkit_executor.bag.definitions import MessageDefinitions
 from tmkit_executor.stream import EventKind, build_schedule, tick_offset_ns
 from tmkit_planner import planfile as pf
 from tmkit_planner.checker import Checker, check_plan_with
-from tmkit_planner.planstart import start_header, with_start_header
+from tmkit_planner.planfile.start import start_header, with_start_header
 from tmkit_planner.scene import load_scene
 
 DATA = Path(__file__).resolve().parents[2] / "tmkit_planner" / "test" / "data"

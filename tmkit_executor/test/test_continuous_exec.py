@@ -14,7 +14,7 @@ import pytest
 
 from tmkit_executor.execution import ExecutionSettings, Executor, PlanRequest
 from tmkit_planner import planfile
-from tmkit_planner.planstart import with_start_header
+from tmkit_planner.planfile.start import with_start_header
 from tmkit_planner.scene import load_scene
 
 ARM = [f"j2s6s200_joint_{i}" for i in range(1, 7)]

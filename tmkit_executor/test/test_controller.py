@@ -15,7 +15,7 @@ from tmkit_executor.execution import ExecutionSettings, Executor, PlanRequest
 from tmkit_executor.sim import LockstepLink, SimRobot, build_model
 from tmkit_planner.checker import Checker
 from tmkit_planner.scene import load_scene
-from tmkit_planner.world import WorldState
+from tmkit_planner.scene.world import WorldState
 
 DATA = Path(__file__).resolve().parents[2] / "tmkit_planner" / "test" / "data"
 PLAN = (DATA / "panda_unstack_c.tmp").read_text()

@@ -16,7 +16,7 @@ from simclock import SimClock
 from tmkit_executor.execution import ExecutionSettings, Executor, PlanRequest
 from tmkit_executor.stream import EventKind
 from tmkit_planner import planfile
-from tmkit_planner.planstart import with_start_header
+from tmkit_planner.planfile.start import with_start_header
 from tmkit_planner.scene import load_scene
 
 DATA = Path(__file__).resolve().parents[2] / "tmkit_planner" / "test" / "data"

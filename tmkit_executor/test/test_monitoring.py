@@ -13,7 +13,7 @@ import pytest
 from tmkit_executor.monitoring import MAX_LISTED, QUIET_S, Monitor, ReparentNote
 from tmkit_planner.checker import Checker
 from tmkit_planner.scene import load_scene
-from tmkit_planner.world import WorldModel
+from tmkit_planner.scene.world import WorldModel
 
 S = 1_000_000_000
 

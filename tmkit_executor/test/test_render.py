@@ -320,7 +320,7 @@ def test_pictures_show_the_trajectory_the_executor_streams(panda):
 def _headed_plan(panda, tmp_path):
     """A plan that starts away from the scene's start, with its start header in front, and
     one-waypoint start files: at the header, and at the scene's start."""
-    from tmkit_planner.planstart import with_start_header
+    from tmkit_planner.planfile.start import with_start_header
 
     a = panda.group_values(panda.start_q).copy()
     a[0] += 0.8
@@ -340,7 +340,7 @@ def test_a_start_header_is_the_start_not_a_step_of_its_own(panda, sussman):
     """What ``tmkit plan`` writes (a start header, then the actions) has one panel and one
     timeline step per action after the start, as the same plan without its header does;
     other ops before the first action still form a step."""
-    from tmkit_planner.planstart import with_start_header
+    from tmkit_planner.planfile.start import with_start_header
 
     headed = with_start_header(sussman, panda.joint_names, panda.start_q)
     steps = rnd.plan_steps(panda, headed)

@@ -17,8 +17,8 @@ from tmkit_executor.sim import (
     build_model,
 )
 from tmkit_planner.checker import Checker
+from tmkit_planner.planfile.interp import Interpolation
 from tmkit_planner.scene import load_scene
-from tmkit_planner.trajectory.interp import Interpolation
 
 ARM = tuple(f"panda_joint{i}" for i in range(1, 8))
 
@@ -165,7 +165,7 @@ def test_a_locked_joint_does_not_follow_its_command(scene, sm):
 
 def test_object_errors_measure_position_and_tilt_against_the_plans_world(scene, sm):
     from tmkit_executor.sim.compare import object_errors
-    from tmkit_planner.world import WorldState
+    from tmkit_planner.scene.world import WorldState
 
     r = SimRobot(sm)
     r.step(500)

@@ -21,8 +21,8 @@ from tmkit_executor.stream import (
 from tmkit_planner import planfile
 from tmkit_planner.checker import Checker, check_plan_with
 from tmkit_planner.planfile import Action, MotionPlan, Plan, Reparent
+from tmkit_planner.planfile.interp import Interpolation
 from tmkit_planner.scene import load_scene
-from tmkit_planner.trajectory.interp import Interpolation
 from tmkit_planner.trajectory.limits import joint_limits
 from tmkit_planner.trajectory.timing import time_waypoints
 

@@ -1,7 +1,7 @@
 """The executor's job logic, free of ROS: refuse, check, schedule, stream and report one plan.
 
 An :class:`Executor` owns the robot's current configuration, its scene state and
-the world (:class:`~tmkit_planner.world.WorldModel`); it runs one :class:`Job` at a
+the world (:class:`~tmkit_planner.scene.world.WorldModel`); it runs one :class:`Job` at a
 time on its own thread.  A job goes through these steps, and the first one that
 fails refuses the plan with a :class:`Report` naming why:
 
@@ -34,11 +34,11 @@ import numpy as np
 from tmkit_planner import planfile
 from tmkit_planner.checker import DEFAULT_JUMP_TOLERANCE, DEFAULT_RESOLUTION, Checker, check_plan_with
 from tmkit_planner.planfile import Plan, PlanFileError
-from tmkit_planner.planstart import StartHeaderMismatch, settle_start_header
+from tmkit_planner.planfile.start import StartHeaderMismatch, settle_start_header
 from tmkit_planner.scene import SceneModel, SceneState
+from tmkit_planner.scene.world import WorldModel, WorldState
 from tmkit_planner.service.guard import RequestGuard, RequestRefused
 from tmkit_planner.trajectory.trajcheck import validate_timed_plan
-from tmkit_planner.world import WorldModel, WorldState
 
 from .report import Report
 from .stream import (

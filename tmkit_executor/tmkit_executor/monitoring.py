@@ -22,7 +22,7 @@ values are violations too).
   before ``r`` (kept in a short history), however states and reparents interleave on
   arrival.  A reparent no later state arrives for is applied once the stream has been
   quiet for :data:`QUIET_S` (:meth:`Monitor.flush_pending`).
-* A world (:class:`~tmkit_planner.world.WorldState`) replaces the scene-graph state,
+* A world (:class:`~tmkit_planner.scene.world.WorldState`) replaces the scene-graph state,
   unless reparents stamped after it were applied already.
 * The clearance (minimum distance) is computed at most once per ``clearance_period``
   seconds of the ``clock``, since a distance query costs ~100 boolean checks.
@@ -46,9 +46,9 @@ import pinocchio as pin
 
 from tmkit_planner.checker import Checker, MotionCertifier
 from tmkit_planner.scene import ReparentError, SceneModel, SceneState
+from tmkit_planner.scene.world import WorldError, WorldState
 from tmkit_planner.trajectory.limits import joint_limits
 from tmkit_planner.trajectory.trajcheck import VELOCITY_TOLERANCE, step_violations
-from tmkit_planner.world import WorldError, WorldState
 
 from .report import Report
 

@@ -19,9 +19,9 @@ from hypothesis import strategies as st
 
 from tmkit_planner.checker import Checker, MotionCertifier, check_plan
 from tmkit_planner.planfile import MotionPlan, Plan
+from tmkit_planner.planfile.interp import Interpolation
 from tmkit_planner.scene import load_scene
 from tmkit_planner.scene.args import resolve_scene
-from tmkit_planner.trajectory.interp import Interpolation
 
 SWEEP = 0.2  # rad of panda_joint1 in the sweeps
 

@@ -415,7 +415,7 @@ def test_bench_check_reports_all_rates():
 def test_check_plan_ends_where_the_walker_says(panda):
     """After every prefix of a grasp-and-place plan, check_plan's final configuration and
     scene state are exactly the walker's state after that op."""
-    from tmkit_planner.walk import walk_list
+    from tmkit_planner.checker.walk import walk_list
 
     plan = parse_file(DATA / "panda_unstack_c.tmp")
     steps = walk_list(panda, plan)

@@ -15,7 +15,7 @@ from tmkit_planner import planfile
 from tmkit_planner.checker import Checker
 from tmkit_planner.checker.plan import check_plan
 from tmkit_planner.motion import MotionPlanner
-from tmkit_planner.planstart import with_start_header
+from tmkit_planner.planfile.start import with_start_header
 from tmkit_planner.scene import SceneError, load_scene, parse_scene_text
 from tmkit_planner.scene.joints import angle_model, from_pinocchio, nearest_turn, to_pinocchio, unwrap
 from tmkit_planner.scene.model import SceneModel

@@ -277,7 +277,7 @@ def test_bench_size_lists_and_full_goals():
     prob = _blocks(bench_task.random_problem(6, 3, "full"))
     # a full goal fixes the place of every block
     goal_atoms = set()
-    task._atoms_in(prob.goal, goal_atoms)
+    task.atoms_in(prob.goal, goal_atoms)
     assert sum(a[0] in ("on", "ontable") for a in goal_atoms) == 6
 
 

@@ -5,7 +5,7 @@
 
 import pytest
 
-from tmkit_planner import fuzz
+from tmkit_planner.bench import fuzz
 
 
 @pytest.mark.parametrize("seed", [0, 1, 2])
@@ -30,6 +30,6 @@ def test_the_campaign_reports_a_defect_when_there_is_one(monkeypatch):
         raise KeyError("boom")
 
     camp = fuzz.Campaign("planfile")
-    monkeypatch.setattr(pf._Parser, "parse", lambda self, text: broken(text))
+    monkeypatch.setattr(pf.Parser, "parse", lambda self, text: broken(text))
     fuzz.check_planfile_case("a x\n", camp)
     assert camp.counts["defect"] == 1 and "KeyError" in camp.defects[0][1]

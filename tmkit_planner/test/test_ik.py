@@ -9,7 +9,7 @@ import pinocchio as pin
 import pytest
 
 from tmkit_planner.checker import Checker
-from tmkit_planner.ik import IKOptions, IKSolver, MotionPlanningError
+from tmkit_planner.motion.ik import IKOptions, IKSolver, MotionPlanningError
 from tmkit_planner.scene import load_scene
 from tmkit_planner.semantics.grasps import (
     GripperSpec,

@@ -189,8 +189,8 @@ def test_holding_an_object(panda):
 
 def test_joint_trajectory_limits_and_waypoints(panda, around):
     pytest.importorskip("trajectory_msgs.msg")
+    from tmkit_planner.planfile.interp import Interpolation
     from tmkit_planner.ros.planmsg import trajectory_to_motion
-    from tmkit_planner.trajectory.interp import Interpolation
 
     scene, mp = panda
     qa, qb = around

@@ -45,7 +45,7 @@ def test_actions_without_precondition_or_effect_and_a_goal_only_problem():
     dom = task.parse_domain(LIGHT_DOMAIN, "lit.pddl")
     acts = {str(a.name): a for a in dom.actions}
     assert set(acts) == {"light-on", "light-off", "idle", "pick-up", "stack"}
-    prob = task._parse_problem_text(dom, GOAL_ONLY, "goal.pddl")  # no :objects, no :init
+    prob = task.parse_problem_text(dom, GOAL_ONLY, "goal.pddl")  # no :objects, no :init
     assert len(prob.init) == 0 and len(prob.objects) == 0
     # the scene supplies the objects and the facts
     objects = {"a": "block", "b": "block"}

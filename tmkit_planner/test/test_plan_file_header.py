@@ -12,7 +12,7 @@ import pytest
 from tmkit_planner import planfile
 from tmkit_planner.checker import check_plan
 from tmkit_planner.planfile import Plan
-from tmkit_planner.planstart import start_header
+from tmkit_planner.planfile.start import start_header
 from tmkit_planner.scene import load_scene
 from tmkit_planner.service import PlanningService, PlanRequest
 from tmkit_planner.tamp import TampOptions

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 from tmkit_planner import planfile as pf
-from tmkit_planner.planstart import with_start_header
+from tmkit_planner.planfile.start import with_start_header
 
 BODY = """a PICK-UP block_a
 m j1 j2

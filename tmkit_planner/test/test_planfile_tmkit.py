@@ -222,7 +222,7 @@ def _block(draw):
 
 
 def _outcome(text: str, bulk: bool):
-    parser = pf._Parser("f.tmp")
+    parser = pf.Parser("f.tmp")
     if not bulk:
         parser._bulk = lambda block, rows: False  # type: ignore[method-assign]
     try:
@@ -249,7 +249,7 @@ def test_the_bulk_path_is_taken_for_canonical_blocks(zeros):
     plan = Plan([MotionPlan(("a", "b", "c"), w)])
     text = pf.dumps(plan)
     taken = []
-    parser = pf._Parser("f.tmp")
+    parser = pf.Parser("f.tmp")
     real = parser._bulk
     parser._bulk = lambda block, rows: taken.append(real(block, rows)) or taken[-1]  # type: ignore[method-assign]
     back = parser.parse(text)

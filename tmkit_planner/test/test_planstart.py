@@ -5,7 +5,7 @@ from __future__ import annotations
 import pytest
 
 from tmkit_planner import planfile
-from tmkit_planner.planstart import (
+from tmkit_planner.planfile.start import (
     StartHeaderMismatch,
     header_file,
     plan_start,

@@ -181,7 +181,7 @@ def test_a_call_running_past_its_deadline_is_answered_and_its_worker_replaced(po
 
 
 def test_a_start_world_off_the_grid_is_refused_by_the_semantics(pool):
-    from tmkit_planner.world import WorldState
+    from tmkit_planner.scene.world import WorldState
 
     d = WorldState.initial(load_scene("panda_blocks")).to_dict()
     pose = d["frames"]["block_a"]["pose"]

@@ -8,8 +8,8 @@ from importlib import resources
 import pytest
 
 from tmkit_planner.scene import load_scene
+from tmkit_planner.scene.world import WorldState
 from tmkit_planner.service import PlanningService, PlanRequest
-from tmkit_planner.world import WorldState
 
 PANDA = (resources.files("tmkit_planner") / "scenes" / "panda_blocks.yaml").read_text()
 

@@ -9,9 +9,7 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from tmkit_planner import robray
 from tmkit_planner.checker import Checker
-from tmkit_planner.robray import RobrayError
 from tmkit_planner.scene import (
     SceneError,
     load_goal_scene,
@@ -19,7 +17,9 @@ from tmkit_planner.scene import (
     load_scene_args,
     parse_scene_args,
     robot_from_urdf,
+    robray,
 )
+from tmkit_planner.scene.robray import RobrayError
 
 DATA = Path(__file__).parent / "data" / "robray"
 BAXTER = "package://baxter_description/urdf/baxter.urdf"

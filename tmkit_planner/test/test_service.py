@@ -6,13 +6,13 @@ import numpy as np
 import pytest
 
 from tmkit_planner import planfile
-from tmkit_planner.planstart import start_header
+from tmkit_planner.planfile.start import start_header
 from tmkit_planner.scene import resolve_scene
+from tmkit_planner.scene.world import WorldState
 from tmkit_planner.semantics.loader import load_semantics
 from tmkit_planner.service import PlanningService, PlanRequest
 from tmkit_planner.tamp import TampOptions
 from tmkit_planner.trajectory.timeplan import streamed_path_violation
-from tmkit_planner.world import WorldState
 
 DATA = Path(__file__).parent / "data"
 GOAL = "(on block_c block_b)"

@@ -353,7 +353,7 @@ def test_compiled_preconditions_match_the_general_path():
             assert compiled(gr, b, static, fluent_preds) == slow
     assert compiled_seen == 1  # place: (or (and ...) (and (not ...) ...))
     # an implication, compiled the same way
-    f = task._parse_problem_text(
+    f = task.parse_problem_text(
         dom,
         "(define (problem p) (:domain centers) (:objects a b - thing) (:init)"
         " (:goal (imply (surface a) (and (clear b) (not (holding a))))))",

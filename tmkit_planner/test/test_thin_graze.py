@@ -18,12 +18,12 @@ import pytest
 
 from tmkit_planner import planfile
 from tmkit_planner.checker import Checker
+from tmkit_planner.checker.walk import walk
 from tmkit_planner.planfile import MotionPlan, Plan
+from tmkit_planner.planfile.interp import Interpolation
 from tmkit_planner.scene import load_scene
-from tmkit_planner.trajectory.interp import Interpolation
+from tmkit_planner.scene.world import WorldState
 from tmkit_planner.trajectory.timeplan import streamed_path_violation
-from tmkit_planner.walk import walk
-from tmkit_planner.world import WorldState
 
 DATA = Path(__file__).resolve().parent / "data"
 GRAZED_OP = 13

@@ -5,8 +5,8 @@ import itertools
 import numpy as np
 import pytest
 
+from tmkit_planner.planfile.interp import Interpolation
 from tmkit_planner.scene import load_scene
-from tmkit_planner.trajectory.interp import Interpolation
 from tmkit_planner.trajectory.limits import LimitError, Limits, joint_limits
 from tmkit_planner.trajectory.timing import (
     DEFAULT_TOLERANCE,

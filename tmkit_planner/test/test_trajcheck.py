@@ -5,6 +5,7 @@ import math
 import numpy as np
 import pytest
 
+from tmkit_planner.checker.walk import WalkError, walk
 from tmkit_planner.planfile import Action, MotionPlan, Plan, Reparent
 from tmkit_planner.scene import load_scene
 from tmkit_planner.trajectory.limits import Limits
@@ -15,7 +16,6 @@ from tmkit_planner.trajectory.trajcheck import (
     step_violations,
     validate_timed_plan,
 )
-from tmkit_planner.walk import WalkError, walk
 
 LIM = Limits.from_velocity([2.0, 1.0])
 NAMES = ("a", "b")

@@ -8,8 +8,8 @@ import pytest
 
 from tmkit_planner.checker import Checker
 from tmkit_planner.scene import load_scene
+from tmkit_planner.scene.world import WorldError, WorldModel, WorldState
 from tmkit_planner.service import PlanningService, PlanRequest
-from tmkit_planner.world import WorldError, WorldModel, WorldState
 
 
 @pytest.fixture(scope="module")

@@ -1,4 +1,4 @@
-"""The world validator and the adoption rules (tmkit_planner.worldgate)."""
+"""The world validator and the adoption rules (tmkit_planner.scene.worldgate)."""
 
 from __future__ import annotations
 
@@ -8,8 +8,8 @@ import math
 import pytest
 
 from tmkit_planner.scene import load_scene
-from tmkit_planner.world import WorldError, WorldState
-from tmkit_planner.worldgate import MAX_VERSION, WorldGate, check_values, validate_world
+from tmkit_planner.scene.world import WorldError, WorldState
+from tmkit_planner.scene.worldgate import MAX_VERSION, WorldGate, check_values, validate_world
 
 
 @pytest.fixture(scope="module")

@@ -311,7 +311,7 @@ def init_scene(
     example-robot-data's, else by a path relative to ``out_dir`` (where the scene will be
     written; absolute without it)."""
     from .checker.core import Checker
-    from .ik import IKSolver, MotionPlanningError
+    from .motion.ik import IKSolver, MotionPlanningError
     from .scene.joints import angle_model
     from .scene.model import SceneModel
     from .scene.parse import parse_scene_text
@@ -446,12 +446,12 @@ def _file_ref(path: Path, out_dir: str | Path | None) -> str:
     """How a scene file names ``path``: example-robot-data's short form, or a path from ``out_dir``."""
     import os
 
-    from .scene.paths import _ERD_PREFIX, example_robot_data_share
+    from .scene.paths import ERD_PREFIX, example_robot_data_share
 
     p = path.resolve()
     try:
         robots = (example_robot_data_share() / "example-robot-data" / "robots").resolve()
-        return _ERD_PREFIX + p.relative_to(robots).as_posix()
+        return ERD_PREFIX + p.relative_to(robots).as_posix()
     except (FileNotFoundError, ValueError):
         pass
     if out_dir is None:

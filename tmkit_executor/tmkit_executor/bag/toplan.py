@@ -3,7 +3,7 @@
 From the events and joint states of a run (:func:`~.execution.read_execution`):
 
 * the plan starts with a start header (a one-waypoint motion over every recorded
-  joint, as ``tmkit plan`` writes one, :mod:`tmkit_planner.planstart`): the
+  joint, as ``tmkit plan`` writes one, :mod:`tmkit_planner.planfile.start`): the
   first recorded configuration;
 * every ``ActionEvent`` with status STARTED becomes an action op, every ``Reparent``
   event a reparent op, in the order of their stamps (FINISHED and FAILED events

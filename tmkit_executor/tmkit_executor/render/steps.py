@@ -8,10 +8,10 @@ from dataclasses import dataclass
 import numpy as np
 
 from tmkit_planner.checker import Checker, start_configuration
+from tmkit_planner.checker.walk import WalkError, walk
 from tmkit_planner.planfile import Action, MotionPlan, Plan, Reparent
-from tmkit_planner.planstart import start_header
+from tmkit_planner.planfile.start import start_header
 from tmkit_planner.scene import ConfigurationError, SceneModel, SceneState
-from tmkit_planner.walk import WalkError, walk
 
 from .base import (
     RenderError,
@@ -52,7 +52,7 @@ def _named_moveables(scene: SceneModel, text: str) -> list[str]:
 
 
 def walk_plan(scene: SceneModel, plan: Plan, q: np.ndarray, checker: Checker):
-    """The one plan walker (:func:`tmkit_planner.walk.walk`), errors as RenderErrors."""
+    """The one plan walker (:func:`tmkit_planner.checker.walk.walk`), errors as RenderErrors."""
     try:
         yield from walk(scene, plan, q, scene.initial_state, checker)
     except WalkError as e:

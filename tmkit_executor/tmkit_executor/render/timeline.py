@@ -9,7 +9,7 @@ import numpy as np
 
 from tmkit_planner.checker import Checker, start_configuration
 from tmkit_planner.planfile import Action, Plan
-from tmkit_planner.planstart import start_header
+from tmkit_planner.planfile.start import start_header
 from tmkit_planner.scene import ConfigurationError, SceneModel, SceneState
 
 from ..stream.schedule import DEFAULT_RATE, EventKind, ScheduleError, build_schedule

@@ -40,7 +40,7 @@ node; in controller mode, the node publishing the robot's ``joint_states``).  Ev
 message's publisher is looked up by its GID (:mod:`tmkit_planner.ros.sourced`);
 messages from any other publisher are ignored (each such publisher logged once),
 so a second source can neither make false violations nor hide real ones.  A world
-is adopted only after :func:`tmkit_planner.worldgate.validate_world` accepts it,
+is adopted only after :func:`tmkit_planner.scene.worldgate.validate_world` accepts it,
 with versions that only increase from that publisher; a refused world never
 replaces the one followed, and each reason is logged once.
 
@@ -79,9 +79,9 @@ from tmkit_planner.ros.nodeutil import PublisherSources, declare, spin_until_shu
 from tmkit_planner.ros.sourced import Sender, SourcedReader, expected_node, gid_hex
 from tmkit_planner.ros.worldmsg import WorldStateMsg, msg_to_world
 from tmkit_planner.scene import ConfigurationError, SceneError, SceneModel, SceneState, load_scene
+from tmkit_planner.scene.world import WorldError
+from tmkit_planner.scene.worldgate import WorldGate
 from tmkit_planner.trajectory.trajcheck import VELOCITY_TOLERANCE
-from tmkit_planner.world import WorldError
-from tmkit_planner.worldgate import WorldGate
 
 from ..monitoring import Monitor, MonitorStats, ReparentNote
 from .output import MonitorOutput, report_msg

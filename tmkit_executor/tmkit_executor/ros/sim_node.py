@@ -57,7 +57,7 @@ from tmkit_planner.ros.nodeutil import declare, spin_until_shutdown, start_param
 from tmkit_planner.ros.planmsg import f64_array
 from tmkit_planner.ros.worldmsg import WorldStateMsg, world_to_msg
 from tmkit_planner.scene import ConfigurationError, SceneError, load_scene
-from tmkit_planner.world import WorldState
+from tmkit_planner.scene.world import WorldState
 
 from ..sim import (
     GRASPS,

@@ -15,7 +15,7 @@ import pinocchio as pin
 
 from tmkit_planner.checker import Checker
 from tmkit_planner.scene import SceneModel, xyzquat_to_pose
-from tmkit_planner.world import WorldState
+from tmkit_planner.scene.world import WorldState
 
 __all__ = ["POSITION_TOLERANCE", "TILT_TOLERANCE_DEG", "ObjectError", "object_errors"]
 

@@ -6,7 +6,7 @@ ros2_control ``joint_trajectory_controller`` does on a position-servoed arm:
 * :meth:`SimRobot.command` takes a :class:`Trajectory` (joint names, points with
   ``time_from_start``, optional velocities and accelerations, a start time).  It
   replaces the running one, as the controller's topic interface does.  Between points
-  the desired state follows ros2_control's rule (:class:`tmkit_planner.trajectory.interp.Interpolation`:
+  the desired state follows ros2_control's rule (:class:`tmkit_planner.planfile.interp.Interpolation`:
   quintic, cubic or linear by what the points carry); when the first point lies after
   the moment the trajectory arrives, the motion starts from the desired state at that
   moment; before its start the trajectory holds; after its last point the last point
@@ -40,8 +40,8 @@ from dataclasses import dataclass
 import mujoco
 import numpy as np
 
+from tmkit_planner.planfile.interp import Interpolation
 from tmkit_planner.semantics.gripper import gripper_of
-from tmkit_planner.trajectory.interp import Interpolation
 
 from .model import CONTACT_ENV, CONTACT_HELD, SimModel
 

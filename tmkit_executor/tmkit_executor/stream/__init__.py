@@ -25,7 +25,7 @@ the previous motion (the robot holds its state for one period at each
 boundary) and is at the motion's first point; tick ``j`` of the motion is at
 motion time ``min(j / rate, duration)``, so its last tick is exactly its last
 point.  Between points the state follows ros2_control's
-joint_trajectory_controller rule (:mod:`tmkit_planner.trajectory.interp`: quintic,
+joint_trajectory_controller rule (:mod:`tmkit_planner.planfile.interp`: quintic,
 cubic or linear by what the points carry):
 
 * timed motions (``MotionPlan.times``, e.g. from a ``JointTrajectory``) keep

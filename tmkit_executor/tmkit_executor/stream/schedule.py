@@ -16,13 +16,13 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from tmkit_planner.checker import Checker, MotionCertifier
+from tmkit_planner.checker.walk import WalkError, walk
 from tmkit_planner.planfile import Action, MotionPlan, Plan, Reparent
+from tmkit_planner.planfile.interp import Interpolation
 from tmkit_planner.scene import SceneModel, SceneState
-from tmkit_planner.trajectory.interp import Interpolation
 from tmkit_planner.trajectory.limits import LimitError, joint_limits
 from tmkit_planner.trajectory.timeplan import time_certified
 from tmkit_planner.trajectory.timing import DEFAULT_TOLERANCE, TimingError, time_waypoints
-from tmkit_planner.walk import WalkError, walk
 
 __all__ = [
     "DEFAULT_RATE",

@@ -26,13 +26,13 @@ import numpy as np
 import pinocchio as pin
 
 from ..checker import Checker, MotionCertifier, check_plan
+from ..checker.walk import walk
 from ..motion import MotionPlanner
 from ..planfile import MotionPlan
+from ..planfile.interp import Interpolation
 from ..scene import load_scene
 from ..scene.paths import resolve_scene
 from ..tamp import TampOptions, plan_tamp
-from ..trajectory.interp import Interpolation
-from ..walk import walk
 from .motion import make_queries
 
 __all__ = ["run"]

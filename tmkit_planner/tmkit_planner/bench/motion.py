@@ -3,7 +3,7 @@
 A fixed, seeded set of feasible queries between collision-free
 configurations that reach over the table and to the blocks: the start pose,
 pre-grasp poses above every block and grasp poses of the clear blocks (every
-yaw the gripper allows, solved with the IK of :mod:`tmkit_planner.ik`), and
+yaw the gripper allows, solved with the IK of :mod:`tmkit_planner.motion.ik`), and
 top-down poses at random points above the table.  Every query is planned
 with each planner; per planner the benchmark reports the success rate,
 median and 95th-percentile planning time, mean path length (rad), checker
@@ -32,8 +32,8 @@ import numpy as np
 import pinocchio as pin
 
 from ..checker import Checker
-from ..ik import MotionPlanningError
 from ..motion import MotionPlanner, UnknownPlannerError, available_planners
+from ..motion.ik import MotionPlanningError
 from ..scene import SceneModel, load_scene
 from ..semantics.grasps import top_down_rotation, top_grasps
 

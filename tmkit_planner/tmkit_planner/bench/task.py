@@ -34,7 +34,7 @@ import time
 from importlib import resources
 from pathlib import Path
 
-from ..task.fd import _run_driver, driver_path, make_task_planner
+from ..task.fd import driver_path, make_task_planner, run_driver
 from ..task.parsing import load_domain_file
 from ..task.problems import parse_problem
 
@@ -203,7 +203,7 @@ def _fast_downward(domain: str, problem: str, timeout: float) -> tuple[float, in
         c0 = _children_cpu()
         t0 = time.perf_counter()
         try:  # in a process group of its own: on a timeout its search process goes too
-            _run_driver(
+            run_driver(
                 [sys.executable, driver_path(), "--plan-file", plan, "--alias", "lama-first", domain, problem],
                 d,
                 timeout,

@@ -26,8 +26,8 @@ from typing import Any
 
 import numpy as np
 
+from ..planfile.interp import Interpolation
 from ..planfile.model import MotionPlan
-from ..trajectory.interp import Interpolation
 from ..trajectory.limits import Limits, joint_limits
 from ..trajectory.timing import time_waypoints, toppra_duration
 

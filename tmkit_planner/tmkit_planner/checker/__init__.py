@@ -11,7 +11,7 @@ whose environment-object placements follow the current
 Queries:
 
 * :meth:`Checker.is_valid` -- fast boolean: joint limits, then a
-  conservative bounding-volume filter (:mod:`tmkit_planner.checker.bounds`: covering
+  conservative bounding-volume filter (:mod:`tmkit_planner.checker.prefilter`: covering
   spheres, compiled; it never passes a state that can collide), and only for
   the states it cannot pass ``pin.computeCollisions`` on the full meshes with
   stop at the first collision.  The answer is always the full-mesh answer.
@@ -53,7 +53,7 @@ Allowed contacts (see also ``docs/scenes.md``):
 Modules: :mod:`.results` (result types, defaults), :mod:`.core` (the Checker: scene
 state, pair classification, the bounding-volume filter, single states, clearance),
 :mod:`.motions` (paths and motions), :mod:`.plan` (whole plans, walked with
-:func:`tmkit_planner.walk.walk`, and their :class:`CheckReport`).
+:func:`tmkit_planner.checker.walk.walk`, and their :class:`CheckReport`).
 """
 
 from .certify import FLOOR, Certificate, GapCheck, MotionCertifier, UncertifiableError

@@ -7,7 +7,7 @@ Schwarzer, Saha and Latombe (IEEE T-RO 2005) and the continuous path validation 
 HPP (``hpp-core``): for every pair of bodies that must stay apart,
 
 * a **lower bound of their distance** at a configuration: the separation of the
-  bodies' covering spheres (:mod:`tmkit_planner.checker.bounds`, one compiled kernel for all
+  bodies' covering spheres (:mod:`tmkit_planner.checker.prefilter`, one compiled kernel for all
   pairs), and where that is small, the exact distance of the meshes (coal);
 * an **upper bound of how far any point of one body moves relative to the other**
   over the next stretch of the motion: ``sum_j |dq_j| * r_j`` over the joints ``j``
@@ -47,11 +47,11 @@ import numpy as np
 import pinocchio as pin
 from numba import njit
 
+from ..planfile.interp import Interpolation
 from ..scene.state import SceneState
-from ..trajectory.interp import Interpolation
-from . import bounds
-from .bounds import pair_lower_bounds
+from . import prefilter
 from .core import Checker, bisection_order
+from .prefilter import pair_lower_bounds
 
 __all__ = [
     "EXACT_BELOW",
@@ -187,7 +187,7 @@ class _Tables:
         self.floor = floor
         n = len(self.pairs)
         geo = [(scene.pairs[k][0], scene.pairs[k][1]) for k in self.pairs]
-        self.filter = bounds.PairFilter(
+        self.filter = prefilter.PairFilter(
             model, covers, joints, boxes, [(a, b, 0.0) for a, b in geo], checker.kinematic_tables()
         )
         radii = _joint_radii(model, covers, joints)
@@ -207,7 +207,7 @@ def _joint_radii(model: pin.Model, covers: Sequence, joints: Sequence[int]) -> l
     moves per unit of ``q_j`` (m/rad: the point's largest distance from the axis; 1 for a
     prismatic joint).  Ancestor joints use the distance from the joint's origin, bounded
     by the link lengths down the chain (prismatic joints' travel included)."""
-    kinds = [None] + [bounds._joint_kind(model.joints[j]) for j in range(1, model.njoints)]
+    kinds = [None] + [prefilter._joint_kind(model.joints[j]) for j in range(1, model.njoints)]
     link = np.zeros(model.njoints)  # |origin of j - origin of its parent|, upper bound
     for j in range(1, model.njoints):
         link[j] = float(np.linalg.norm(model.jointPlacements[j].translation))

@@ -17,9 +17,9 @@ from ..scene.errors import ReparentError
 from ..scene.model import SceneModel
 from ..scene.spec import WORLD
 from ..scene.state import SceneState
-from . import bounds
+from . import prefilter as spheres
 from .motions import MotionChecks
-from .results import _FIRST_CHUNK, Clearance, StateCheck, _dedupe
+from .results import FIRST_CHUNK, Clearance, StateCheck, dedupe
 
 #: Pairs whose covering spheres overlap in more than this fraction of random
 #: configurations are checked exactly on their own instead of by the filter.
@@ -56,8 +56,8 @@ class Checker(MotionChecks):
         self._has_clearance_pairs = False
         self._broadphase: Any = None
         # bounding-volume prefilter (None when the model has joints it does not support)
-        self._filter: bounds.PairFilter | None = None
-        self._use_filter = prefilter and bounds.supported(self.model)
+        self._filter: spheres.PairFilter | None = None
+        self._use_filter = prefilter and spheres.supported(self.model)
         self._robot_covers: dict[int, tuple[np.ndarray, np.ndarray]] = {}
         self._hard_pairs: list[int] = []
         self._sample: np.ndarray | None = None
@@ -164,7 +164,7 @@ class Checker(MotionChecks):
         for k in static:
             if pin.computeCollision(gm, gd, k):
                 coll.append(scene.pair_names[k])
-        self._static_collisions = _dedupe(coll)
+        self._static_collisions = dedupe(coll)
         self._state = state
 
     def _covers(self) -> tuple[list, list, list]:
@@ -178,9 +178,9 @@ class Checker(MotionChecks):
             if g < n_robot:
                 cover = self._robot_covers.get(g)
                 if cover is None:
-                    cover = self._robot_covers[g] = bounds.sphere_cover(go.geometry, go.placement)
+                    cover = self._robot_covers[g] = spheres.sphere_cover(go.geometry, go.placement)
             else:
-                cover = bounds.sphere_cover(go.geometry, go.placement)
+                cover = spheres.sphere_cover(go.geometry, go.placement)
             covers.append(cover)
             joints.append(int(go.parentJoint))
             if isinstance(go.geometry, coal.Box):
@@ -197,15 +197,15 @@ class Checker(MotionChecks):
         self._cover_tables = (covers, joints, boxes)
         return self._cover_tables
 
-    def _make_filter(self, active: np.ndarray) -> bounds.PairFilter:
+    def _make_filter(self, active: np.ndarray) -> spheres.PairFilter:
         """The bounding-volume filter for the current placements and active pairs."""
         scene, gd = self.scene, self.geometry_data
         covers, joints, boxes = self._covers()
         ks = np.flatnonzero(active).tolist()
         pairs = [(scene.pairs[k][0], scene.pairs[k][1], float(gd.collisionRequests[k].security_margin)) for k in ks]
         if self._kin is None:
-            self._kin = bounds.kinematic_tables(self.model)
-        flt = bounds.PairFilter(self.model, covers, joints, boxes, pairs, self._kin)
+            self._kin = spheres.kinematic_tables(self.model)
+        flt = spheres.PairFilter(self.model, covers, joints, boxes, pairs, self._kin)
         # pairs whose covers overlap in most configurations (a link resting just
         # above the floor, say) would flag nearly every state: they leave the
         # filter and get the exact check of their own (see _hard_pairs_ok)
@@ -216,7 +216,7 @@ class Checker(MotionChecks):
         self._hard_pairs = [ks[i] for i in hard]
         if hard:
             keep = [i for i in range(len(ks)) if i not in set(hard)]
-            flt = bounds.PairFilter(self.model, covers, joints, boxes, [pairs[i] for i in keep], self._kin)
+            flt = spheres.PairFilter(self.model, covers, joints, boxes, [pairs[i] for i in keep], self._kin)
         return flt
 
     def moving_pairs(self) -> list[tuple[int, float]]:
@@ -234,16 +234,16 @@ class Checker(MotionChecks):
 
     def cover_tables(self) -> tuple[list, list, list] | None:
         """``(covers, joints, boxes)`` of every geometry in the current state, as
-        :class:`bounds.PairFilter` takes them; None when the model has joints the
+        :class:`spheres.PairFilter` takes them; None when the model has joints the
         bounding volumes do not support."""
-        if not bounds.supported(self.model):
+        if not spheres.supported(self.model):
             return None
         return self._covers()
 
     def kinematic_tables(self) -> dict:
-        """:func:`bounds.kinematic_tables` of the model (built once)."""
+        """:func:`spheres.kinematic_tables` of the model (built once)."""
         if self._kin is None:
-            self._kin = bounds.kinematic_tables(self.model)
+            self._kin = spheres.kinematic_tables(self.model)
         return self._kin
 
     def _hard_pairs_ok(self, q: np.ndarray) -> bool:
@@ -367,7 +367,7 @@ class Checker(MotionChecks):
         hard = self._hard_pairs
         # growing chunks in the given order: an invalid motion is usually
         # rejected after a few states, a valid one costs few filter calls
-        a, size = 0, _FIRST_CHUNK
+        a, size = 0, FIRST_CHUNK
         while a < idx.size:
             rows = idx[a : a + size]
             flagged = f.maybe_colliding(Q[rows])
@@ -397,7 +397,7 @@ class Checker(MotionChecks):
             for k in np.flatnonzero(self._active).tolist():
                 if results[k].isCollision():
                     out.append(names[k])
-        return _dedupe(out)
+        return dedupe(out)
 
     def clearance(self, q: np.ndarray, state: SceneState | None = None) -> Clearance:
         """Minimum distance over the configuration-dependent, non-touching pairs.

@@ -11,12 +11,12 @@ from ..planfile import MotionPlan
 from ..scene.errors import ConfigurationError
 from ..scene.state import SceneState
 from .results import (
-    _FIRST_CHUNK,
     DEFAULT_JUMP_TOLERANCE,
     DEFAULT_RESOLUTION,
+    FIRST_CHUNK,
     Clearance,
     MotionCheck,
-    _check_clearance_mode,
+    check_clearance_mode,
 )
 
 
@@ -40,7 +40,7 @@ class MotionChecks:
         """
         if state is not None:
             self.set_state(state)
-        _check_clearance_mode(clearance)
+        check_clearance_mode(clearance)
         at_states = clearance == "states"
         at_waypoints = clearance == "waypoints"
         if not (resolution > 0 and math.isfinite(resolution)):
@@ -83,7 +83,7 @@ class MotionChecks:
                 seg = np.ascontiguousarray(seg)
                 hit = first_bad
                 hard = self._hard_pairs
-                a, size = 0, _FIRST_CHUNK * 4
+                a, size = 0, FIRST_CHUNK * 4
                 while a < first_bad and hit == first_bad:
                     b = min(first_bad, a + size)
                     flags = flt.maybe_colliding(seg[a:b])

@@ -10,14 +10,14 @@ from typing import Any
 import numpy as np
 
 from ..planfile import MotionPlan, Plan, Reparent
-from ..planstart import start_header
+from ..planfile.start import start_header
 from ..scene.errors import ConfigurationError
 from ..scene.model import SceneModel
 from ..scene.state import SceneState
-from ..walk import WalkError, walk
 from .certify import MotionCertifier
 from .core import Checker
-from .results import DEFAULT_JUMP_TOLERANCE, DEFAULT_RESOLUTION, Clearance, _check_clearance_mode
+from .results import DEFAULT_JUMP_TOLERANCE, DEFAULT_RESOLUTION, Clearance, check_clearance_mode
+from .walk import WalkError, walk
 
 
 @dataclass
@@ -171,7 +171,7 @@ def check_plan_with(
     (for a caller that certifies the motions it will execute itself, as the executor
     does on its schedule).
     """
-    _check_clearance_mode(clearance)
+    check_clearance_mode(clearance)
     if certifier is None and certify:
         certifier = MotionCertifier.for_checker(checker)
     run = _PlanCheck(checker, plan, certifier, resolution, jump_tolerance, clearance, check_motions)

@@ -10,7 +10,7 @@ import numpy as np
 #: Default maximum joint step (rad, or m for prismatic joints) between checked states.
 DEFAULT_RESOLUTION = 0.01
 #: States in the first batch of a motion given to the filter (later batches grow).
-_FIRST_CHUNK = 8
+FIRST_CHUNK = 8
 #: Default tolerance for "first waypoint equals the current configuration".
 DEFAULT_JUMP_TOLERANCE = 1e-6
 #: Where a minimum distance may be computed: nowhere, at waypoints, at every checked state.
@@ -56,12 +56,12 @@ class MotionCheck:
     q_violation: np.ndarray | None = None
 
 
-def _check_clearance_mode(mode: str) -> None:
+def check_clearance_mode(mode: str) -> None:
     if mode not in CLEARANCE_MODES:
         raise ValueError(f"clearance must be one of {', '.join(CLEARANCE_MODES)}, got {mode!r}")
 
 
-def _dedupe(pairs: Sequence[tuple[str, str]]) -> list[tuple[str, str]]:
+def dedupe(pairs: Sequence[tuple[str, str]]) -> list[tuple[str, str]]:
     seen: set[frozenset[str]] = set()
     out: list[tuple[str, str]] = []
     for a, b in pairs:

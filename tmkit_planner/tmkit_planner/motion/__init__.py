@@ -40,7 +40,7 @@ Modules: :mod:`.ompl` (the OMPL planners, seeding, the motion validator),
 the re-check and timing), :mod:`.planner` (:class:`MotionPlanner`).
 """
 
-from ..ik import FAILURE_REASONS, MotionPlanningError
+from .ik import FAILURE_REASONS, MotionPlanningError
 from .ompl import DEFAULT_PLANNER, UnknownPlannerError, available_planners
 from .planner import DEFAULT_SAMPLE_PERIOD, DEFAULT_SHORTCUT_STEP, MotionPlanner
 from .results import MotionResult, PlanStats, path_length

@@ -4,15 +4,11 @@ from __future__ import annotations
 
 import functools
 import math
-import weakref
-from typing import TYPE_CHECKING
+from collections.abc import Callable
 
 from ompl import base as ob
 from ompl import geometric as og
 from ompl import util as ou
-
-if TYPE_CHECKING:
-    from .planner import MotionPlanner
 
 #: The planner used when none is named.
 DEFAULT_PLANNER = "RRTConnect"
@@ -33,7 +29,7 @@ def available_planners() -> tuple[str, ...]:
     return tuple(sorted(names))
 
 
-def _planner_class(name: str) -> type:
+def planner_class(name: str) -> type:
     known = available_planners()
     if name not in known:
         close = [k for k in known if k.lower() == name.lower()]
@@ -44,18 +40,18 @@ def _planner_class(name: str) -> type:
     return getattr(og, name)
 
 
-class _MotionValidator(ob.MotionValidator):
+class MotionValidator(ob.MotionValidator):
     """OMPL motion validator that interpolates like :meth:`Checker.check_path`."""
 
-    def __init__(self, si: ob.SpaceInformation, planner: MotionPlanner):
+    def __init__(self, si: ob.SpaceInformation, valid: Callable[[ob.State, ob.State], bool]):
         super().__init__(si)
-        self._planner = weakref.proxy(planner)
+        self._valid = valid  # the motion planner's check (a weak reference: no cycle through OMPL)
 
     def checkMotion(self, s1: ob.State, s2: ob.State) -> bool:
-        return self._planner._motion_valid(s1, s2)
+        return self._valid(s1, s2)
 
 
-def _seed_ompl(seed: int) -> None:
+def seed_ompl(seed: int) -> None:
     """Seed OMPL's RNG for the objects created from now on (quietly: OMPL
     complains when sampling already started, but reseeds nevertheless)."""
     level = ou.getLogLevel()
@@ -66,6 +62,6 @@ def _seed_ompl(seed: int) -> None:
         ou.setLogLevel(level)
 
 
-def _check_timeout(timeout: float) -> None:
+def check_timeout(timeout: float) -> None:
     if not (timeout > 0 and math.isfinite(timeout)):
         raise ValueError(f"timeout must be a positive number of seconds, got {timeout!r}")

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import math
 import time
+import weakref
 from collections.abc import Sequence
 from typing import Any
 
@@ -16,12 +17,12 @@ from ompl import util as ou
 from ..checker.certify import MotionCertifier
 from ..checker.core import Checker, bisection_order
 from ..checker.results import DEFAULT_RESOLUTION
-from ..ik import IKOptions, IKSolution, IKSolver, MotionPlanningError
 from ..scene.errors import ConfigurationError
 from ..scene.model import SceneModel
 from ..scene.state import SceneState
 from ..trajectory.limits import LimitError, joint_limits
-from .ompl import DEFAULT_PLANNER, _check_timeout, _MotionValidator, _planner_class, _seed_ompl
+from .ik import IKOptions, IKSolution, IKSolver, MotionPlanningError
+from .ompl import DEFAULT_PLANNER, MotionValidator, check_timeout, planner_class, seed_ompl
 from .paths import PathProcessing
 from .results import MotionResult, PlanStats
 
@@ -79,10 +80,10 @@ class MotionPlanner(PathProcessing):
     ):
         if not (resolution > 0 and math.isfinite(resolution)):
             raise ValueError(f"resolution must be a positive number, got {resolution!r}")
-        _check_timeout(timeout)
+        check_timeout(timeout)
         if not (sample_period > 0 and math.isfinite(sample_period)):
             raise ValueError(f"sample_period must be positive, got {sample_period!r}")
-        _planner_class(planner)
+        planner_class(planner)
         self.scene = scene
         self.checker = checker if checker is not None else Checker(scene)
         if self.checker.scene is not scene:
@@ -147,7 +148,8 @@ class MotionPlanner(PathProcessing):
         self._qbuf = scene.start_q.copy()
         self._counts = [0, 0, 0]  # state checks, motion checks, motion states
         self._ss.setStateValidityChecker(self._make_state_validity())
-        self._mv = _MotionValidator(self._si, self)
+        me = weakref.proxy(self)
+        self._mv = MotionValidator(self._si, lambda s1, s2: me._motion_valid(s1, s2))
         self._si.setMotionValidator(self._mv)
         # OMPL's own interpolation (path simplification) at no more than the
         # resolution: an L2 step <= resolution keeps every joint step <= resolution
@@ -308,9 +310,9 @@ class MotionPlanner(PathProcessing):
     ) -> MotionResult:
         scene = self.scene
         name = self.planner_name if planner is None else planner
-        cls = _planner_class(name)
+        cls = planner_class(name)
         timeout = self.timeout if timeout is None else float(timeout)
-        _check_timeout(timeout)
+        check_timeout(timeout)
         qs = scene.check_q(q_start).astype(np.float64, copy=True)
         qg = scene.check_q(q_goal).astype(np.float64, copy=True)
         others = np.ones(scene.nq, dtype=bool)
@@ -366,7 +368,7 @@ class MotionPlanner(PathProcessing):
             self._start[i] = float(gs[i] - self._shift[i])
             self._goal[i] = float(gg[i] - self._shift[i])
         ss.clear()
-        _seed_ompl(seed)
+        seed_ompl(seed)
         p = cls(self._si)
         ss.setPlanner(p)
         # a goal reached within the resolution (L2, so every joint too) is joined
@@ -452,9 +454,9 @@ class MotionPlanner(PathProcessing):
         t0 = time.perf_counter()
         stats = PlanStats()
         name = self.planner_name if planner is None else planner
-        _planner_class(name)
+        planner_class(name)
         timeout = self.timeout if timeout is None else float(timeout)
-        _check_timeout(timeout)
+        check_timeout(timeout)
         qs = self.scene.check_q(q_start).astype(np.float64, copy=True)
         self.checker.set_state(self.scene.initial_state if state is None else state)
         bad = self._endpoint(qs, "start", stats)

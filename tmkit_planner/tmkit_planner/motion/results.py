@@ -7,8 +7,8 @@ from typing import Any
 
 import numpy as np
 
-from ..ik import MotionPlanningError
 from ..planfile import MotionPlan
+from .ik import MotionPlanningError
 
 
 def path_length(waypoints: np.ndarray) -> float:

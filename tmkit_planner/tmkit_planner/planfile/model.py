@@ -8,7 +8,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .syntax import _BAD_CHAR, _BLANKS, _NAME
+from .syntax import BAD_CHAR, BLANKS, NAME
 
 
 class PlanFileError(ValueError):
@@ -32,7 +32,7 @@ def _check_name(kind: str, name: str, comment_start: bool = False) -> str:
     """A name as TMKit's lexer reads it: ``[!-~]+`` (``#`` may not start a variable name)."""
     if not isinstance(name, str) or not name:
         raise ValueError(f"{kind} must be a non-empty string, got {name!r}")
-    if not _NAME.fullmatch(name):
+    if not NAME.fullmatch(name):
         raise ValueError(f"{kind} {name!r} must be printable ASCII without blanks")
     if comment_start and name.startswith("#"):
         raise ValueError(f"{kind} {name!r} must not start with '#' (it would start a comment)")
@@ -53,10 +53,10 @@ class Action:
     def __post_init__(self) -> None:
         if not isinstance(self.text, str):
             raise ValueError(f"action text must be a string, got {self.text!r}")
-        text = self.text.strip(_BLANKS)
+        text = self.text.strip(BLANKS)
         if not text:
             raise ValueError("action text must not be empty (a plan file cannot hold an empty action)")
-        bad = _BAD_CHAR.search(text)
+        bad = BAD_CHAR.search(text)
         if "#" in text or bad is not None:
             raise ValueError(f"action text {text!r} must not contain '#', line breaks or control characters")
         if text != self.text:
@@ -88,7 +88,7 @@ class MotionPlan:
     ``velocities`` and ``accelerations`` (``(n, k)``), the same points a
     ``trajectory_msgs/JointTrajectory`` carries.  Between points the motion
     follows ros2_control's joint_trajectory_controller rule
-    (:mod:`tmkit_planner.trajectory.interp`): quintic with velocities and accelerations,
+    (:mod:`tmkit_planner.planfile.interp`): quintic with velocities and accelerations,
     cubic with velocities only, linear with positions only.  Derivatives
     without times are an error.  Equality compares timing too; use
     :meth:`geometry` to compare paths only.
@@ -202,7 +202,7 @@ class PlanSummary:
     """The counts of a plan, the one definition every command and node reports.
 
     A leading one-waypoint motion is the plan's start header (the configuration it
-    starts from, :mod:`tmkit_planner.planstart`), not a motion of the plan: it is not
+    starts from, :mod:`tmkit_planner.planfile.start`), not a motion of the plan: it is not
     counted in ``ops``, ``motion_plans`` or ``waypoints``; ``start_header`` says
     whether there is one.  Op *indices* (``op 4`` in messages and events) stay
     positions in the file, where a header is op 0.

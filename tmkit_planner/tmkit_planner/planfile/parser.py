@@ -33,7 +33,7 @@ import numpy as np
 from .. import files as _files
 from .bulk import BULK_CHUNK, read_block
 from .model import Action, MotionPlan, Op, Plan, PlanFileError, Reparent
-from .syntax import _BAD_CHAR, _BLANKS, _NAME, _NUMBER, _TOKEN, _char_name
+from .syntax import BAD_CHAR, BLANKS, NAME, NUMBER, TOKEN, char_name
 
 #: A parse stops collecting errors after this many (the first is always raised).
 MAX_REPORTED_ERRORS = 100
@@ -43,7 +43,7 @@ MAX_REPORTED_ERRORS = 100
 _NOT_P_LINE = re.compile(r"\n(?!p )")
 
 
-class _Parser:
+class Parser:
     """TMKit's grammar, line by line, with a bulk path for blocks of plain ``p`` lines.
 
     The bulk path only ever takes a block when every line in it is ``p`` followed
@@ -161,15 +161,15 @@ class _Parser:
     # -- one line
     def statement(self, lineno: int, raw: str) -> None:
         line = raw[:-1] if raw.endswith("\r") else raw
-        bad = _BAD_CHAR.search(line)
+        bad = BAD_CHAR.search(line)
         if bad is not None:
             c = bad.group()
             if c == "\r":
                 msg = "carriage return not followed by a line feed (line ends are LF or CRLF)"
             elif "\ud800" <= c <= "\udfff":
-                msg = f"lone surrogate {_char_name(c)} is not a character (a plan file is UTF-8 text)"
+                msg = f"lone surrogate {char_name(c)} is not a character (a plan file is UTF-8 text)"
             else:
-                msg = f"control character {_char_name(c)} is not allowed in a plan file"
+                msg = f"control character {char_name(c)} is not allowed in a plan file"
             self.error(lineno, bad.start() + 1, msg)
             if self.m_vars is not None:
                 self.m_bad = True
@@ -178,13 +178,13 @@ class _Parser:
 
     def _statement(self, lineno: int, line: str, i: int) -> None:
         n = len(line)
-        while i < n and line[i] in _BLANKS:
+        while i < n and line[i] in BLANKS:
             i += 1
         if i >= n or line[i] == "#":
             return  # blank or comment
         letter = line[i]
-        if i + 1 < n and line[i + 1] not in _BLANKS:
-            word = _TOKEN.match(line, i).group()
+        if i + 1 < n and line[i + 1] not in BLANKS:
+            word = TOKEN.match(line, i).group()
             self.error(lineno, i + 1, f"unknown statement {word!r}; expected 'a', 'r', 'm', 'p' or '#'")
             return
         if letter == "p":
@@ -196,7 +196,7 @@ class _Parser:
         self.close_motion()
         if letter == "a":
             hash_at = line.find("#", i + 1)
-            text = line[i + 1 : n if hash_at < 0 else hash_at].strip(_BLANKS)
+            text = line[i + 1 : n if hash_at < 0 else hash_at].strip(BLANKS)
             if not text:
                 self.error(lineno, i + 1, "action 'a' has no text (TMKit's plan files have no empty action)")
                 return
@@ -209,13 +209,13 @@ class _Parser:
     def _names(self, lineno: int, line: str, tokens: list[re.Match]) -> bool:
         ok = True
         for t in tokens:
-            if not _NAME.fullmatch(t.group()):
+            if not NAME.fullmatch(t.group()):
                 off = next(k for k, c in enumerate(t.group()) if not ("!" <= c <= "~"))
                 c = t.group()[off]
                 self.error(
                     lineno,
                     t.start() + off + 1,
-                    f"character {_char_name(c)} is not allowed in a name (names are printable ASCII without blanks)",
+                    f"character {char_name(c)} is not allowed in a name (names are printable ASCII without blanks)",
                 )
                 ok = False
         return ok
@@ -223,7 +223,7 @@ class _Parser:
     def reparent(self, lineno: int, line: str, i: int) -> None:
         tokens = []
         pos = i + 1
-        for t in _TOKEN.finditer(line, pos):
+        for t in TOKEN.finditer(line, pos):
             tokens.append(t)
             if len(tokens) == 2:
                 break
@@ -234,7 +234,7 @@ class _Parser:
             return
         self.ops.append(Reparent(tokens[0].group(), tokens[1].group()))
         rest = tokens[1].end()
-        tail = _TOKEN.search(line, rest)
+        tail = TOKEN.search(line, rest)
         if tail is None or tail.group().startswith("#"):
             return
         if tail.group() in ("a", "r", "m", "p"):
@@ -249,7 +249,7 @@ class _Parser:
 
     def motion(self, lineno: int, line: str, i: int) -> None:
         tokens = []
-        for t in _TOKEN.finditer(line, i + 1):
+        for t in TOKEN.finditer(line, i + 1):
             if t.group().startswith("#"):
                 break  # a comment
             tokens.append(t)
@@ -280,13 +280,13 @@ class _Parser:
             return
         hash_at = line.find("#", i + 1)
         end = len(line) if hash_at < 0 else hash_at
-        toks = list(_TOKEN.finditer(line, i + 1, end))
+        toks = list(TOKEN.finditer(line, i + 1, end))
         k = len(self.m_vars)
         row: list[float] = []
         ok = True
         for t in toks:
             tok = t.group()
-            if not _NUMBER.fullmatch(tok):
+            if not NUMBER.fullmatch(tok):
                 self.error(lineno, t.start() + 1, f"malformed number {tok!r}")
                 ok = False
                 continue
@@ -317,7 +317,7 @@ def parse_string(text: str, filename: str = "<string>") -> Plan:
     """Parse plan-file text.  Raises :class:`PlanFileError` on bad input."""
     if not isinstance(text, str):
         raise TypeError(f"plan-file text must be str, got {type(text).__name__}")
-    return _Parser(filename).parse(text)
+    return Parser(filename).parse(text)
 
 
 def _too_big(name: str) -> PlanFileError:

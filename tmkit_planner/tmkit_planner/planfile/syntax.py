@@ -4,21 +4,21 @@ from __future__ import annotations
 
 import re
 
-_BLANKS = " \t"
+BLANKS = " \t"
 
 
 #: TMKit's number token: ``-?[0-9]+(\.[0-9]*)?(e-?[0-9]+)?``.
 TMKIT_NUMBER = re.compile(r"-?[0-9]+(?:\.[0-9]*)?(?:e-?[0-9]+)?")
 #: Numbers read here: TMKit's, plus a leading ``+``, ``.5``, ``E`` and ``e+``.
-_NUMBER = re.compile(r"[+-]?(?:[0-9]+\.?[0-9]*|\.[0-9]+)(?:[eE][+-]?[0-9]+)?")
+NUMBER = re.compile(r"[+-]?(?:[0-9]+\.?[0-9]*|\.[0-9]+)(?:[eE][+-]?[0-9]+)?")
 #: TMKit's ``[[:graph:]]+`` (C locale): printable ASCII without the space.
-_NAME = re.compile(r"[!-~]+")
-_TOKEN = re.compile(r"[^ \t]+")
+NAME = re.compile(r"[!-~]+")
+TOKEN = re.compile(r"[^ \t]+")
 #: Control characters (except tab; line feeds never reach a line), the Unicode
 #: line and paragraph separators, and lone surrogates (a ``str`` may hold them,
 #: UTF-8 text cannot).
-_BAD_CHAR = re.compile("[\x00-\x08\x0a-\x1f\x7f-\x9f\u2028\u2029\ud800-\udfff]")
+BAD_CHAR = re.compile("[\x00-\x08\x0a-\x1f\x7f-\x9f\u2028\u2029\ud800-\udfff]")
 
 
-def _char_name(c: str) -> str:
+def char_name(c: str) -> str:
     return f"U+{ord(c):04X}"

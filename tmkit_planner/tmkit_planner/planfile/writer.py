@@ -12,7 +12,7 @@ import numpy as np
 import orjson
 
 from .model import Action, MotionPlan, Plan, Reparent
-from .syntax import _BAD_CHAR
+from .syntax import BAD_CHAR
 
 
 def _waypoint_text(w: np.ndarray) -> str:
@@ -26,7 +26,7 @@ def _chunks(plan: Plan, header: str | None) -> Iterable[str]:
     if header:
         for hl in header.split("\n"):
             hl = hl[:-1] if hl.endswith("\r") else hl
-            if _BAD_CHAR.search(hl):
+            if BAD_CHAR.search(hl):
                 raise ValueError(f"header line {hl!r} holds a control character; a plan file cannot")
             yield f"# {hl}\n" if hl else "#\n"
     for op in plan.ops:

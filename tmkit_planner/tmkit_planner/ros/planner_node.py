@@ -12,7 +12,7 @@ give its own start world.  Every answer says which world version it planned from
 It adopts a world only from the executor it follows (parameter ``world_source``, a
 node name; default ``tmkit_executor`` of the planner's namespace), checked against
 the publisher of every message (:mod:`tmkit_planner.ros.sourced`), and only after
-:func:`tmkit_planner.worldgate.validate_world` accepts it against the planner's
+:func:`tmkit_planner.scene.worldgate.validate_world` accepts it against the planner's
 scene, with versions that only increase from that publisher.  A refused world never
 replaces the one adopted before; each reason is logged once.
 
@@ -53,11 +53,11 @@ from tmkit_msgs.msg import TaskMotionPlan
 from tmkit_msgs.srv import CheckPlan, PlanTask
 
 from .. import defaults, planfile
+from ..scene.world import WorldError, WorldState
+from ..scene.worldgate import WorldGate, check_values
 from ..service import PlanAnswer, PlanningService, PlanRequest
 from ..service.pool import PlanningPool, default_workers
 from ..tamp import TampOptions
-from ..world import WorldError, WorldState
-from ..worldgate import WorldGate, check_values
 from . import planmsg
 from .interfaces import (
     CHECK_PLAN_SERVICE,

@@ -1,4 +1,4 @@
-"""Conversions between :class:`tmkit_planner.world.WorldState` and ``tmkit_msgs/WorldState``.
+"""Conversions between :class:`tmkit_planner.scene.world.WorldState` and ``tmkit_msgs/WorldState``.
 
 The adapter between the ROS-free world model and its message (no node, no DDS).
 The topic name and QoS are in :mod:`tmkit_planner.ros.interfaces` (re-exported here
@@ -13,7 +13,7 @@ from geometry_msgs.msg import Pose
 
 from tmkit_msgs.msg import WorldState as WorldStateMsg
 
-from ..world import WorldError, WorldState
+from ..scene.world import WorldError, WorldState
 from .interfaces import ns_to_stamp, stamp_to_ns
 
 __all__ = ["WorldStateMsg", "msg_to_world", "pose7", "world_to_msg"]

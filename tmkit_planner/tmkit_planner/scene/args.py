@@ -14,16 +14,16 @@ from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
-from ..robray.nodes import RobrayError
-from ..robray.parser import parse_file as parse_robray_file
-from ..robray.toscene import scene_frames
 from .errors import SceneError
 from .model import SceneModel
-from .parse import _check_tree, parse_scene_file
+from .parse import check_tree, parse_scene_file
 from .paths import resolve_scene
+from .robray.nodes import RobrayError
+from .robray.parser import parse_file as parse_robray_file
+from .robray.toscene import scene_frames
 from .spec import DEFAULT_CONTACT_TOLERANCE, WORLD, FrameSpec, RobotSpec, SceneSpec
-from .urdf import _urdf_info, is_urdf, map_amino_name, robot_from_urdf
-from .yamlio import _Ctx
+from .urdf import is_urdf, map_amino_name, robot_from_urdf, urdf_info
+from .yamlio import Ctx
 
 
 def load_scene(name_or_path: str | os.PathLike[str]) -> SceneModel:
@@ -143,7 +143,7 @@ def parse_scene_args(
     Returns the spec and the names of the frames the ``.robray``/YAML
     arguments defined.  ``start`` and ``warn`` go to :func:`robot_from_urdf`
     when the robot comes from a bare URDF.  Raises :class:`SceneError` (and
-    :class:`tmkit_planner.robray.RobrayError`, located ``FILE:LINE:COL``).
+    :class:`tmkit_planner.scene.robray.RobrayError`, located ``FILE:LINE:COL``).
     """
     if isinstance(args, (str, os.PathLike)):
         args = [os.fspath(args)]
@@ -163,7 +163,7 @@ def parse_scene_args(
         m.robot_of_urdf(start, warn)
     robot = m.robot
     assert robot is not None
-    info = _urdf_info(robot.urdf)
+    info = urdf_info(robot.urdf)
     map_amino_parents(m.frames, info)
     m.map_amino_pairs(info)
     m.allow_static_pairs()
@@ -177,7 +177,7 @@ def parse_scene_args(
         contact_tolerance=m.tol,
         description="merged from " + ", ".join(os.fspath(a) for a in args),
     )
-    _check_tree(_Ctx(spec.filename, Path.cwd()), ordered)
+    check_tree(Ctx(spec.filename, Path.cwd()), ordered)
     return spec, frozenset(m.robray_frames | {f.name for f in ordered if f.name not in m.robray_frames})
 
 

@@ -11,7 +11,7 @@ _short_repr.maxother = 60
 _short_repr.maxlong = 40
 
 
-def _r(v: Any) -> str:
+def short_repr(v: Any) -> str:
     """A bounded repr for error messages (huge or deeply nested values stay short)."""
     try:
         return _short_repr.repr(v)

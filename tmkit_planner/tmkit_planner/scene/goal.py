@@ -8,15 +8,15 @@ from pathlib import Path
 
 import pinocchio as pin
 
-from ..robray.parser import parse_file as parse_robray_file
-from ..robray.toscene import scene_frames
 from .args import is_robray, load_scene, map_amino_parents, parse_scene_args
 from .errors import SceneError
 from .model import SceneModel
-from .parse import _check_tree
+from .parse import check_tree
+from .robray.parser import parse_file as parse_robray_file
+from .robray.toscene import scene_frames
 from .spec import WORLD, pose_to_xyzquat, xyzquat_to_pose
-from .urdf import _urdf_info, is_urdf
-from .yamlio import _Ctx
+from .urdf import is_urdf, urdf_info
+from .yamlio import Ctx
 
 
 def load_goal_scene(
@@ -47,7 +47,7 @@ def load_goal_scene(
                 f = replace(f, index=frames[f.name].index)
             frames[f.name] = f
             named.add(f.name)
-    map_amino_parents(frames, _urdf_info(spec.robot.urdf))
+    map_amino_parents(frames, urdf_info(spec.robot.urdf))
     # frames the goal does not name stay where they start, also when what they stood on moves
     start_frames = {f.name: f for f in spec.frames}
 
@@ -79,7 +79,7 @@ def load_goal_scene(
         frames["end_effector_grasp"] = replace(frames["end_effector_grasp"], parent=spec.robot.end_effector)
     ordered = tuple(replace(f, index=i) for i, f in enumerate(frames.values()))
     gspec = replace(spec, frames=ordered, filename=", ".join(goal_args), name="goal")
-    _check_tree(_Ctx(gspec.filename, Path.cwd()), ordered)
+    check_tree(Ctx(gspec.filename, Path.cwd()), ordered)
     model = SceneModel.from_spec(gspec)
     model.goal_frames = frozenset(named)  # type: ignore[attr-defined]
     return model

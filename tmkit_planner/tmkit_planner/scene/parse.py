@@ -11,12 +11,12 @@ from typing import Any
 import numpy as np
 import pinocchio as pin
 
-from .errors import REFUSED_MESSAGE, _r
-from .paths import _ERD_PREFIX, EXAMPLE_ROBOT_DATA_ROBOTS, example_robot_data_share
+from .errors import REFUSED_MESSAGE, short_repr
+from .paths import ERD_PREFIX, EXAMPLE_ROBOT_DATA_ROBOTS, example_robot_data_share
 from .spec import (
-    _IDENTITY_XYZQUAT,
     DEFAULT_CONTACT_TOLERANCE,
     FRAME_TYPES,
+    IDENTITY_XYZQUAT,
     WORLD,
     FrameSpec,
     GeometrySpec,
@@ -26,12 +26,12 @@ from .spec import (
     pose_to_xyzquat,
 )
 from .yamlio import (
-    _Ctx,
-    _is_finite,
-    _type_name,
+    Ctx,
     check_file_size,
+    is_finite,
     load_yaml,
     read_scene_file,
+    type_name,
 )
 
 _NAMED_COLORS: dict[str, tuple[float, float, float, float]] = {
@@ -105,7 +105,7 @@ def parse_scene_dict(
     the scene may name; any other is refused with :data:`REFUSED_MESSAGE`, before
     its existence is looked at.
     """
-    ctx = _Ctx(filename, Path(base_dir) if base_dir is not None else Path.cwd(), allow)
+    ctx = Ctx(filename, Path(base_dir) if base_dir is not None else Path.cwd(), allow)
     top = ctx.mapping(data, "", _TOP_KEYS, required=("robot",))
     name = ctx.string(top["name"], "name") if "name" in top else default_name
     description = top.get("description", "")
@@ -121,7 +121,7 @@ def parse_scene_dict(
     if frames_raw is None:
         frames_raw = []
     if not isinstance(frames_raw, list):
-        raise ctx.err("frames", f"expected a list of frames, got {_type_name(frames_raw)}")
+        raise ctx.err("frames", f"expected a list of frames, got {type_name(frames_raw)}")
     frames = tuple(_parse_frame(ctx, f, i) for i, f in enumerate(frames_raw))
     seen: dict[str, int] = {}
     for f in frames:
@@ -130,7 +130,7 @@ def parse_scene_dict(
         if f.name in seen:
             raise ctx.err(f"frames[{f.index}].name", f"duplicate frame name {f.name!r} (also frames[{seen[f.name]}])")
         seen[f.name] = f.index
-    _check_tree(ctx, frames)
+    check_tree(ctx, frames)
     allowed: list[tuple[str, str]] = []
     ac = top.get("allowed_collisions", [])
     if ac is None:
@@ -140,7 +140,7 @@ def parse_scene_dict(
     for i, pair in enumerate(ac):
         key = f"allowed_collisions[{i}]"
         if not isinstance(pair, list) or len(pair) != 2:
-            raise ctx.err(key, f"expected a pair [NAME, NAME], got {_r(pair)}")
+            raise ctx.err(key, f"expected a pair [NAME, NAME], got {short_repr(pair)}")
         a = ctx.string(pair[0], f"{key}[0]")
         b = ctx.string(pair[1], f"{key}[1]")
         if a == b:
@@ -157,7 +157,7 @@ def parse_scene_dict(
     )
 
 
-def _parse_robot(ctx: _Ctx, raw: Any) -> RobotSpec:
+def _parse_robot(ctx: Ctx, raw: Any) -> RobotSpec:
     r = ctx.mapping(raw, "robot", _ROBOT_KEYS, required=("urdf", "group", "end_effector", "configurations", "start"))
     urdf_text = r["urdf"]
     if not isinstance(urdf_text, str) or not urdf_text:
@@ -197,12 +197,12 @@ def _parse_robot(ctx: _Ctx, raw: Any) -> RobotSpec:
     )
 
 
-def _parse_tool_frames(ctx: _Ctx, raw: Any) -> tuple[ToolFrameSpec, ...]:
+def _parse_tool_frames(ctx: Ctx, raw: Any) -> tuple[ToolFrameSpec, ...]:
     """``robot.tool_frames``: a list of ``{name, parent, pose}`` (the robot model checks the names)."""
     if raw is None:
         return ()
     if not isinstance(raw, list):
-        raise ctx.err("robot.tool_frames", f"expected a list of {{name, parent, pose}}, got {_type_name(raw)}")
+        raise ctx.err("robot.tool_frames", f"expected a list of {{name, parent, pose}}, got {type_name(raw)}")
     out: list[ToolFrameSpec] = []
     for i, t in enumerate(raw):
         key = f"robot.tool_frames[{i}]"
@@ -215,11 +215,11 @@ def _parse_tool_frames(ctx: _Ctx, raw: Any) -> tuple[ToolFrameSpec, ...]:
     return tuple(out)
 
 
-def _robot_urdf(ctx: _Ctx, urdf_text: str) -> tuple[str, str | None]:
+def _robot_urdf(ctx: Ctx, urdf_text: str) -> tuple[str, str | None]:
     """The URDF file of ``robot.urdf`` and, for an example-robot-data short form, its SRDF."""
     srdf: str | None = None
-    if urdf_text.startswith(_ERD_PREFIX):
-        short = urdf_text[len(_ERD_PREFIX) :]
+    if urdf_text.startswith(ERD_PREFIX):
+        short = urdf_text[len(ERD_PREFIX) :]
         try:
             robots = example_robot_data_share() / "example-robot-data" / "robots"
         except FileNotFoundError as e:
@@ -243,7 +243,7 @@ def _robot_urdf(ctx: _Ctx, urdf_text: str) -> tuple[str, str | None]:
     else:
         found = ctx.resolve(urdf_text, "robot.urdf")
         if found is None:
-            raise ctx.err("robot.urdf", f"URDF file not found: {_r(urdf_text)}")
+            raise ctx.err("robot.urdf", f"URDF file not found: {short_repr(urdf_text)}")
         urdf = str(found)
     if ctx.allow is not None and not ctx.allow(Path(urdf)):
         raise ctx.err("robot.urdf", REFUSED_MESSAGE)
@@ -251,24 +251,24 @@ def _robot_urdf(ctx: _Ctx, urdf_text: str) -> tuple[str, str | None]:
     return urdf, srdf
 
 
-def _robot_srdf(ctx: _Ctx, raw: Any) -> str | None:
+def _robot_srdf(ctx: Ctx, raw: Any) -> str | None:
     """The SRDF file of an explicit ``robot.srdf`` (null: none, even for a short form)."""
     if raw is None:
         return None
     if not isinstance(raw, str) or not raw:
         raise ctx.err("robot.srdf", "expected a path or package:// URI (or null for none)")
-    if raw.startswith(_ERD_PREFIX):
-        p: Path | None = example_robot_data_share() / "example-robot-data" / "robots" / raw[len(_ERD_PREFIX) :]
+    if raw.startswith(ERD_PREFIX):
+        p: Path | None = example_robot_data_share() / "example-robot-data" / "robots" / raw[len(ERD_PREFIX) :]
         if not p.is_file():  # type: ignore[union-attr]
             p = None
     else:
         p = ctx.resolve(raw, "robot.srdf")
     if p is None:
-        raise ctx.err("robot.srdf", f"SRDF file not found: {_r(raw)}")
+        raise ctx.err("robot.srdf", f"SRDF file not found: {short_repr(raw)}")
     return str(p)
 
 
-def _parse_configurations(ctx: _Ctx, raw: Any) -> dict[str, dict[str, float]]:
+def _parse_configurations(ctx: Ctx, raw: Any) -> dict[str, dict[str, float]]:
     if not isinstance(raw, dict) or not raw:
         raise ctx.err("robot.configurations", "expected a mapping of NAME: {JOINT: VALUE, ...}")
     confs: dict[str, dict[str, float]] = {}
@@ -281,13 +281,15 @@ def _parse_configurations(ctx: _Ctx, raw: Any) -> dict[str, dict[str, float]]:
     return confs
 
 
-def _limit_value(ctx: _Ctx, raw: Any, key: str, what: str) -> float:
-    if not _is_finite(raw) or raw <= 0:
-        raise ctx.err(key, f"{what} limit must be a positive, finite number ({_LIMIT_KEYS[what]}), got {_r(raw)}")
+def _limit_value(ctx: Ctx, raw: Any, key: str, what: str) -> float:
+    if not is_finite(raw) or raw <= 0:
+        raise ctx.err(
+            key, f"{what} limit must be a positive, finite number ({_LIMIT_KEYS[what]}), got {short_repr(raw)}"
+        )
     return float(raw)
 
 
-def _parse_limits(ctx: _Ctx, raw: Any) -> dict[str, float | dict[str, float]]:
+def _parse_limits(ctx: Ctx, raw: Any) -> dict[str, float | dict[str, float]]:
     """``robot.limits``: acceleration and jerk, each one number or ``{JOINT: number}``.
 
     Joint names are checked against the robot in :meth:`SceneModel.from_spec`.
@@ -305,9 +307,9 @@ def _parse_limits(ctx: _Ctx, raw: Any) -> dict[str, float | dict[str, float]]:
     return out
 
 
-def _parse_pose(ctx: _Ctx, raw: Any, key: str) -> tuple[float, ...]:
+def _parse_pose(ctx: Ctx, raw: Any, key: str) -> tuple[float, ...]:
     if raw is None:
-        return _IDENTITY_XYZQUAT
+        return IDENTITY_XYZQUAT
     p = ctx.mapping(raw, key, _POSE_KEYS)
     t = ctx.numbers(p["translation"], f"{key}.translation", 3, "translation") if "translation" in p else (0.0, 0.0, 0.0)
     if "rpy" in p and "quaternion" in p:
@@ -326,38 +328,42 @@ def _parse_pose(ctx: _Ctx, raw: Any, key: str) -> tuple[float, ...]:
     return pose_to_xyzquat(pin.SE3(rot, np.asarray(t)))
 
 
-def _parse_color(ctx: _Ctx, raw: Any, key: str) -> tuple[float, float, float, float]:
+def _parse_color(ctx: Ctx, raw: Any, key: str) -> tuple[float, float, float, float]:
     if isinstance(raw, str):
         if raw not in _NAMED_COLORS:
             raise ctx.err(
-                key, f"unknown color name {_r(raw)}; use [r, g, b(, a)] in 0..1 or one of {', '.join(_NAMED_COLORS)}"
+                key,
+                f"unknown color name {short_repr(raw)}; use [r, g, b(, a)] in 0..1 or one of "
+                f"{', '.join(_NAMED_COLORS)}",
             )
         return _NAMED_COLORS[raw]
     if isinstance(raw, (list, tuple)) and len(raw) in (3, 4):
         vals = ctx.numbers(raw, key, len(raw), "color")
         if all(0.0 <= v <= 1.0 for v in vals):
             return (*vals, 1.0) if len(vals) == 3 else vals  # type: ignore[return-value]
-    raise ctx.err(key, f"color needs [r, g, b] or [r, g, b, a] in 0..1 or a color name, got {_r(raw)}")
+    raise ctx.err(key, f"color needs [r, g, b] or [r, g, b, a] in 0..1 or a color name, got {short_repr(raw)}")
 
 
-def _positive(ctx: _Ctx, raw: Any, key: str, what: str) -> float:
-    if not _is_finite(raw) or raw <= 0:
-        raise ctx.err(key, f"{what} needs a positive number, got {_r(raw)}")
+def _positive(ctx: Ctx, raw: Any, key: str, what: str) -> float:
+    if not is_finite(raw) or raw <= 0:
+        raise ctx.err(key, f"{what} needs a positive number, got {short_repr(raw)}")
     return float(raw)
 
 
-def _parse_geometry(ctx: _Ctx, raw: Any, key: str) -> GeometrySpec:
+def _parse_geometry(ctx: Ctx, raw: Any, key: str) -> GeometrySpec:
     if not isinstance(raw, dict):
-        raise ctx.err(key, f"expected a mapping with 'type', got {_type_name(raw)}")
+        raise ctx.err(key, f"expected a mapping with 'type', got {type_name(raw)}")
     kind = raw.get("type")
     if kind not in _GEOM_KEYS:
-        raise ctx.err(f"{key}.type", f"unknown geometry type {_r(kind)}; expected one of: {', '.join(_GEOM_KEYS)}")
+        raise ctx.err(
+            f"{key}.type", f"unknown geometry type {short_repr(kind)}; expected one of: {', '.join(_GEOM_KEYS)}"
+        )
     ctx.mapping(raw, key, _GEOM_KEYS[kind])
     color = _parse_color(ctx, raw["color"], f"{key}.color") if "color" in raw else (0.7, 0.7, 0.7, 1.0)
     if kind == "box":
         size = raw.get("size")
-        if not isinstance(size, (list, tuple)) or len(size) != 3 or any(not _is_finite(v) or v <= 0 for v in size):
-            raise ctx.err(f"{key}.size", f"box size needs 3 positive numbers, got {_r(size)}")
+        if not isinstance(size, (list, tuple)) or len(size) != 3 or any(not is_finite(v) or v <= 0 for v in size):
+            raise ctx.err(f"{key}.size", f"box size needs 3 positive numbers, got {short_repr(size)}")
         return GeometrySpec("box", size=tuple(float(v) for v in size), color=color)  # type: ignore[arg-type]
     if kind == "cylinder":
         return GeometrySpec(
@@ -376,20 +382,20 @@ def _parse_geometry(ctx: _Ctx, raw: Any, key: str) -> GeometrySpec:
         raise ctx.err(f"{key}.file", "mesh needs a file path or package:// URI")
     path = ctx.resolve(f, f"{key}.file")
     if path is None:
-        raise ctx.err(f"{key}.file", f"mesh file not found: {_r(f)}")
+        raise ctx.err(f"{key}.file", f"mesh file not found: {short_repr(f)}")
     check_file_size(ctx, path, f"{key}.file", "mesh file")
     scale: tuple[float, float, float] = (1.0, 1.0, 1.0)
     if "scale" in raw:
         s = raw["scale"]
-        if _is_finite(s):
+        if is_finite(s):
             s = [s, s, s]
-        if not isinstance(s, (list, tuple)) or len(s) != 3 or any(not _is_finite(v) or v <= 0 for v in s):
-            raise ctx.err(f"{key}.scale", f"mesh scale needs 1 or 3 positive numbers, got {_r(raw['scale'])}")
+        if not isinstance(s, (list, tuple)) or len(s) != 3 or any(not is_finite(v) or v <= 0 for v in s):
+            raise ctx.err(f"{key}.scale", f"mesh scale needs 1 or 3 positive numbers, got {short_repr(raw['scale'])}")
         scale = tuple(float(v) for v in s)  # type: ignore[assignment]
     return GeometrySpec("mesh", mesh=str(path), scale=scale, color=color)
 
 
-def _parse_frame(ctx: _Ctx, raw: Any, i: int) -> FrameSpec:
+def _parse_frame(ctx: Ctx, raw: Any, i: int) -> FrameSpec:
     key = f"frames[{i}]"
     f = ctx.mapping(raw, key, _FRAME_KEYS, required=("name", "parent"))
     name = ctx.string(f["name"], f"{key}.name")
@@ -400,12 +406,13 @@ def _parse_frame(ctx: _Ctx, raw: Any, i: int) -> FrameSpec:
     for j, t in enumerate(types):
         if t not in FRAME_TYPES:
             raise ctx.err(
-                f"{key}.types[{j}]", f"unknown frame type {_r(t)}; expected one of: {', '.join(sorted(FRAME_TYPES))}"
+                f"{key}.types[{j}]",
+                f"unknown frame type {short_repr(t)}; expected one of: {', '.join(sorted(FRAME_TYPES))}",
             )
     return FrameSpec(name=name, parent=parent, pose=pose, geometry=geometry, types=frozenset(types), index=i)
 
 
-def _check_tree(ctx: _Ctx, frames: Sequence[FrameSpec]) -> None:
+def check_tree(ctx: Ctx, frames: Sequence[FrameSpec]) -> None:
     """Cycles among environment frames (parents outside the list are robot frames, checked later)."""
     by_name = {f.name: f for f in frames}
     for f in frames:

@@ -24,7 +24,7 @@ EXAMPLE_ROBOT_DATA_ROBOTS: dict[str, tuple[str, str | None]] = {
     ),
 }
 
-_ERD_PREFIX = "example-robot-data:"
+ERD_PREFIX = "example-robot-data:"
 _SCENES_DIR = Path(__file__).resolve().parent.parent / "scenes"
 
 

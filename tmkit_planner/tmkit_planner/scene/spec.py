@@ -29,7 +29,7 @@ def xyzquat_to_pose(v: Sequence[float]) -> pin.SE3:
     return pin.XYZQUATToSE3(np.asarray(v, dtype=np.float64))
 
 
-_IDENTITY_XYZQUAT = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0)
+IDENTITY_XYZQUAT = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0)
 
 
 @dataclass(frozen=True)
@@ -78,7 +78,7 @@ class FrameSpec:
 
     name: str
     parent: str
-    pose: tuple[float, ...] = _IDENTITY_XYZQUAT
+    pose: tuple[float, ...] = IDENTITY_XYZQUAT
     geometry: GeometrySpec | None = None
     types: frozenset[str] = frozenset()
     index: int = 0  # position in the scene file's ``frames`` list
@@ -97,7 +97,7 @@ class ToolFrameSpec:
 
     name: str
     parent: str
-    pose: tuple[float, ...] = _IDENTITY_XYZQUAT
+    pose: tuple[float, ...] = IDENTITY_XYZQUAT
     index: int = 0
 
 

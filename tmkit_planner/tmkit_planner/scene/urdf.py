@@ -26,7 +26,7 @@ class _UrdfInfo:
     joints: Mapping[str, tuple[str, str, str, float, float, bool]]  # name -> (type, parent, child, lower, upper, mimic)
 
 
-def _urdf_info(path: str) -> _UrdfInfo:
+def urdf_info(path: str) -> _UrdfInfo:
     try:
         root = ET.parse(path).getroot()
     except (ET.ParseError, OSError) as e:
@@ -107,7 +107,7 @@ def robot_from_urdf(
     """
     fname = filename or urdf
     path = resolve_urdf(urdf)
-    info = _urdf_info(str(path))
+    info = urdf_info(str(path))
     if grasp_link is None:
         depth = {ln: len(_chain(info, ln)) for ln in info.links}
         grasp_link = max(info.links, key=lambda ln: depth[ln]) if info.links else None

@@ -11,7 +11,7 @@ from typing import Any
 
 import yaml
 
-from .errors import REFUSED_MESSAGE, FileRefused, SceneError, _r
+from .errors import REFUSED_MESSAGE, FileRefused, SceneError, short_repr
 from .paths import resolve_uri
 
 #: Largest scene file read (bytes); larger files are a SceneError.
@@ -44,7 +44,7 @@ def _construct_int(loader: _UniqueKeyLoader, node: yaml.ScalarNode) -> int:
         return yaml.constructor.SafeConstructor.construct_yaml_int(loader, node)
     except ValueError:
         raise yaml.constructor.ConstructorError(
-            None, None, f"integer too large: {_r(node.value)}", node.start_mark
+            None, None, f"integer too large: {short_repr(node.value)}", node.start_mark
         ) from None
 
 
@@ -70,7 +70,7 @@ def _construct_mapping(loader: _UniqueKeyLoader, node: yaml.MappingNode, deep: b
 _UniqueKeyLoader.add_constructor(yaml.resolver.BaseResolver.DEFAULT_MAPPING_TAG, _construct_mapping)
 
 
-class _Ctx:
+class Ctx:
     """Error helper bound to one scene file."""
 
     def __init__(self, filename: str, base_dir: Path, allow=None):
@@ -89,11 +89,11 @@ class _Ctx:
 
     def mapping(self, value: Any, key: str, allowed: Iterable[str], required: Iterable[str] = ()) -> dict:
         if not isinstance(value, dict):
-            raise self.err(key, f"expected a mapping, got {_type_name(value)}")
+            raise self.err(key, f"expected a mapping, got {type_name(value)}")
         allowed = list(allowed)
         for k in value:
             if not isinstance(k, str):
-                raise self.err(key, f"keys must be strings, got {_r(k)}")
+                raise self.err(key, f"keys must be strings, got {short_repr(k)}")
             if k not in allowed:
                 raise self.err(_join(key, k), f"unknown key; expected one of: {', '.join(allowed)}")
         for r in required:
@@ -103,28 +103,28 @@ class _Ctx:
 
     def string(self, value: Any, key: str) -> str:
         if not isinstance(value, str) or not value.strip():
-            raise self.err(key, f"expected a non-empty string, got {_r(value)}")
+            raise self.err(key, f"expected a non-empty string, got {short_repr(value)}")
         if any(c.isspace() for c in value) or "#" in value:
-            raise self.err(key, f"name {_r(value)} must not contain blanks or '#'")
+            raise self.err(key, f"name {short_repr(value)} must not contain blanks or '#'")
         return value
 
     def number(self, value: Any, key: str) -> float:
-        if not _is_finite(value):
-            raise self.err(key, f"expected a finite number, got {_r(value)}")
+        if not is_finite(value):
+            raise self.err(key, f"expected a finite number, got {short_repr(value)}")
         return float(value)
 
     def numbers(self, value: Any, key: str, n: int, what: str) -> tuple[float, ...]:
-        if not isinstance(value, (list, tuple)) or len(value) != n or any(not _is_finite(v) for v in value):
-            raise self.err(key, f"{what} needs {n} numbers, got {_r(value)}")
+        if not isinstance(value, (list, tuple)) or len(value) != n or any(not is_finite(v) for v in value):
+            raise self.err(key, f"{what} needs {n} numbers, got {short_repr(value)}")
         return tuple(float(v) for v in value)
 
     def string_list(self, value: Any, key: str) -> list[str]:
         if not isinstance(value, (list, tuple)):
-            raise self.err(key, f"expected a list of names, got {_type_name(value)}")
+            raise self.err(key, f"expected a list of names, got {type_name(value)}")
         return [self.string(v, f"{key}[{i}]") for i, v in enumerate(value)]
 
 
-def _is_finite(v: Any) -> bool:
+def is_finite(v: Any) -> bool:
     """A finite number, ints too large for a float included as not finite."""
     if isinstance(v, bool) or not isinstance(v, (int, float)):
         return False
@@ -138,7 +138,7 @@ def _join(key: str, sub: str) -> str:
     return f"{key}.{sub}" if key else sub
 
 
-def _type_name(v: Any) -> str:
+def type_name(v: Any) -> str:
     if v is None:
         return "nothing (null)"
     return {dict: "a mapping", list: "a list", str: "a string", bool: "a boolean"}.get(type(v), f"a {type(v).__name__}")
@@ -163,7 +163,7 @@ def load_yaml(text: str, filename: str) -> Any:
         raise SceneError(filename, "", f"invalid YAML: nesting deeper than {MAX_YAML_DEPTH} levels") from None
 
 
-def check_file_size(ctx: _Ctx, path: Path, key: str, what: str) -> None:
+def check_file_size(ctx: Ctx, path: Path, key: str, what: str) -> None:
     """A file a scene names must be a regular file within the size limit of its kind (``what``)."""
     limit = MAX_MESH_BYTES if what == "mesh file" else MAX_URDF_BYTES
     try:

@@ -35,7 +35,7 @@ import numpy as np
 import pinocchio as pin
 
 from ..checker import Checker
-from ..ik import IKOptions, IKSolver, MotionPlanningError
+from ..motion.ik import IKOptions, IKSolver, MotionPlanningError
 from ..scene import WORLD, SceneModel, SceneState
 from ..task.model import Atom, GroundAction
 from ..task.smt import PartialState

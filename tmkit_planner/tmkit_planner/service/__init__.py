@@ -15,59 +15,26 @@ import os
 import threading
 import time
 from collections.abc import Callable, Mapping, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Any
 
 from .. import defaults
 from ..checker import check_plan, start_configuration
 from ..files import FileRefused
-from ..planfile.model import Plan, PlanFileError
+from ..planfile.model import PlanFileError
 from ..planfile.parser import parse_string
+from ..planfile.start import with_start_header
 from ..planfile.writer import dumps
-from ..planstart import with_start_header
 from ..scene import ConfigurationError, SceneError, SceneModel, load_scene, parse_scene_text, resolve_scene
+from ..scene.world import WorldError
 from ..semantics import RefinementError
-from ..tamp import TampOptions, TampResult, TampSession
+from ..tamp import TampOptions, TampSession
 from ..task.model import TaskError
 from ..task.parsing import read_domain_file, resolve_domain
-from ..world import WorldError, WorldState
 from .guard import RequestGuard, RequestRefused, default_roots
+from .requests import CheckAnswer, PlanAnswer, PlanRequest
 
 __all__ = ["CheckAnswer", "PlanAnswer", "PlanRequest", "PlanningService"]
-
-
-@dataclass
-class PlanRequest:
-    domain: str = ""
-    problem: str = ""
-    goal: str = ""
-    scene: str = ""
-    start: Mapping[str, float] = field(default_factory=dict)  # joint name -> position
-    timeout: float = 0.0
-    seed: int = -1
-    world: WorldState | None = None  # start world; None: the scene file's start
-    deterministic: bool = False  # bound planning by work, not wall time (also on when the service's options say so)
-
-
-@dataclass
-class PlanAnswer:
-    success: bool
-    status: str
-    message: str
-    plan_file: str = ""  # the plan-file text: a start header (where the plan starts), then the ops
-    result: TampResult | None = None  # result.plan: the ops alone (what TaskMotionPlan carries)
-    file_plan: Plan | None = None  # what plan_file holds: the start header, then result.plan's ops
-    scene: SceneModel | None = None
-    planning_time: float = 0.0
-    statistics: dict[str, str] = field(default_factory=dict)
-    world_version: int = 0  # version of the start world (0: the scene file's start)
-
-
-@dataclass
-class CheckAnswer:
-    ok: bool
-    message: str
-    report: Any = None  # checker.CheckReport
 
 
 class PlanningService:
@@ -224,7 +191,7 @@ class PlanningService:
         from ..checker import Checker
         from ..semantics import World
         from ..semantics.loader import load_semantics
-        from ..task.parsing import _parse_problem_text, parse_domain
+        from ..task.parsing import parse_domain, parse_problem_text
         from ..task.problems import check_problem_against_scene, make_problem
 
         sc = prep.scene
@@ -250,7 +217,7 @@ class PlanningService:
             if req.goal.strip():
                 make_problem(dom, objects, init, req.goal.strip())
             else:
-                prob = _parse_problem_text(dom, req.problem.strip(), "<request problem>", objects)
+                prob = parse_problem_text(dom, req.problem.strip(), "<request problem>", objects)
                 check_problem_against_scene(prob, objects, init, "<request problem>")
 
     def trusted_scene(self, spec: str) -> SceneModel | None:

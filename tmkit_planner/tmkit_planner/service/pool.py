@@ -56,10 +56,9 @@ from collections import deque
 from collections.abc import Callable
 from concurrent.futures import Future
 from multiprocessing.connection import wait as _wait
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
-if TYPE_CHECKING:  # the service is imported in the workers after their environment is set
-    from . import PlanAnswer, PlanRequest
+from .requests import PlanAnswer, PlanRequest
 
 __all__ = ["KILL_GRACE", "Job", "PlanningPool", "default_workers"]
 
@@ -100,8 +99,6 @@ def _plan(req: PlanRequest, progress: Callable | None = None, cancel: Callable |
 
 
 def _error_answer(message: str, status: str = "error", elapsed: float = 0.0) -> PlanAnswer:
-    from . import PlanAnswer
-
     return PlanAnswer(False, status, message, planning_time=elapsed)
 
 

@@ -25,14 +25,14 @@ Anything else (conditional effects, object-valued functions, ...) is a
 """
 
 from .grounding import ground
-from .model import Atom, GroundAction, TaskError, TaskProblem, _atom, _atoms_in
+from .model import Atom, GroundAction, TaskError, TaskProblem, atom_of, atoms_in
 from .mutex import mutex_pairs
 from .parsing import (
-    _parse_problem_text,
     bundled_domains,
     check_pddl_text,
     load_domain_file,
     parse_domain,
+    parse_problem_text,
     read_domain_file,
     read_pddl_file,
     resolve_domain,
@@ -49,9 +49,8 @@ __all__ = [
     "TaskError",
     "TaskPlan",
     "TaskProblem",
-    "_atom",
-    "_atoms_in",
-    "_parse_problem_text",
+    "atom_of",
+    "atoms_in",
     "bundled_domains",
     "check_pddl_text",
     "check_problem_against_scene",
@@ -62,6 +61,7 @@ __all__ = [
     "mutex_pairs",
     "parse_domain",
     "parse_problem",
+    "parse_problem_text",
     "read_domain_file",
     "read_pddl_file",
     "resolve_domain",

@@ -382,7 +382,7 @@ class FastDownwardPlanner:
             t0 = time.perf_counter()
             timed_out = False
             try:
-                r = _run_driver(cmd, d, timeout, started=self._started, stdin=stdin)
+                r = run_driver(cmd, d, timeout, started=self._started, stdin=stdin)
             except subprocess.TimeoutExpired:
                 if not anytime:
                     raise TimeoutError("task planning timed out in Fast Downward") from None
@@ -439,7 +439,7 @@ def _numbered(line: str, index: list[int]) -> int | None:
     return index[int(k)]
 
 
-def _run_driver(
+def run_driver(
     cmd: list[str],
     cwd: str,
     timeout: float | None,

@@ -22,7 +22,7 @@ from collections.abc import Sequence
 from pddl.logic.base import And, Formula, Imply, Not, Or
 from pddl.logic.predicates import EqualTo, Predicate
 
-from .model import Atom, TaskError, TaskProblem, _atom, _no_gc
+from .model import Atom, TaskError, TaskProblem, atom_of, no_gc
 from .smt import PartialState
 
 __all__ = ["grounded_pddl", "sas_task"]
@@ -38,7 +38,7 @@ def _lit(a: Atom) -> str:
 def _fmt(f: Formula, fidx: dict[Atom, int], static_true: frozenset[Atom]) -> str | bool:
     """``f`` over the fluents (statics folded in); True/False when it is constant."""
     if isinstance(f, Predicate):
-        a = _atom(f)
+        a = atom_of(f)
         if a in fidx:
             return _lit(a)
         return a in static_true
@@ -178,7 +178,7 @@ def _dnf(f: Formula, fidx: dict[Atom, int], static_true: frozenset[Atom], neg: b
     """Disjunctive normal form of ``f`` (negated when ``neg``) over fluent
     indices; ``[{}]`` is true, ``[]`` false; None when it would exceed ``limit`` terms."""
     if isinstance(f, Predicate):
-        a = _atom(f)
+        a = atom_of(f)
         if a in fidx:
             return [{fidx[a]: not neg}]
         return [{}] if (a in static_true) != neg else []
@@ -410,7 +410,7 @@ class FdTranslation:
         tr = _translator()
         dtext, ptext = pddl_texts(problem)
         args = ["domain.pddl", "problem.pddl"] + (["--keep-unimportant-variables"] if keep_unimportant else [])
-        with _TRANSLATE_LOCK, _no_gc():
+        with _TRANSLATE_LOCK, no_gc():
             tr.options.options = tr.options.parse_args(args)
             try:
                 lp = tr.lisp_parser

@@ -19,14 +19,14 @@ from .model import (
     GroundAction,
     TaskError,
     TaskProblem,
-    _atom,
-    _atom_text,
-    _atoms_in,
-    _no_gc,
-    _object_list,
-    _positive_atoms,
-    _single_type,
-    _type_closure,
+    atom_of,
+    atom_text,
+    atoms_in,
+    no_gc,
+    object_list,
+    positive_atoms,
+    single_type,
+    type_closure,
 )
 
 
@@ -141,7 +141,7 @@ class _Grounder:
 
     def _bindings(self, variables, binding: Mapping[str, str], where: str):
         vs = sorted(variables, key=lambda v: str(v.name))
-        domains = [self.objs_of(_single_type(v.type_tags, f"{where}: variable ?{v.name}", self.filename)) for v in vs]
+        domains = [self.objs_of(single_type(v.type_tags, f"{where}: variable ?{v.name}", self.filename)) for v in vs]
         for combo in itertools.product(*domains):
             b = dict(binding)
             b.update({str(v.name): o for v, o in zip(vs, combo, strict=True)})
@@ -351,7 +351,7 @@ def _simplify(f: Formula, static: frozenset[Atom], fluent_preds: set[str]) -> Fo
     if isinstance(f, Predicate):
         if f.name in fluent_preds:
             return f
-        return _atom(f) in static
+        return atom_of(f) in static
     if isinstance(f, EqualTo):
         return f.left.name == f.right.name
     if isinstance(f, Not):
@@ -399,7 +399,7 @@ def _check_formula_symbols(f: Formula, predicates: Mapping[str, int], objects: M
             )
         for t in f.terms:
             if isinstance(t, Constant) and str(t.name) not in objects:
-                raise TaskError(f"{where}: unknown object '{t.name}' in {f} (objects: {_object_list(objects)})")
+                raise TaskError(f"{where}: unknown object '{t.name}' in {f} (objects: {object_list(objects)})")
     elif isinstance(f, EqualTo):
         for t in (f.left, f.right):
             if isinstance(t, Constant) and str(t.name) not in objects:
@@ -418,7 +418,7 @@ def _check_goal_terms(f: Formula, objects: Mapping[str, str], where: str) -> Non
     if isinstance(f, Predicate):
         for t in f.terms:
             if isinstance(t, Constant) and str(t.name) not in objects:
-                raise TaskError(f"{where}: unknown object '{t.name}' in {f} (objects: {_object_list(objects)})")
+                raise TaskError(f"{where}: unknown object '{t.name}' in {f} (objects: {object_list(objects)})")
     elif isinstance(f, Not):
         _check_goal_terms(f.argument, objects, where)
     elif isinstance(f, (And, Or, Imply)):
@@ -437,11 +437,11 @@ def _check_init(
             raise TaskError(f"{filename}: :init uses unknown predicate '{a[0]}'")
         if len(a) - 1 != predicates[a[0]]:
             raise TaskError(
-                f"{filename}: :init atom {_atom_text(a)} has {len(a) - 1} arguments, '{a[0]}' takes {predicates[a[0]]}"
+                f"{filename}: :init atom {atom_text(a)} has {len(a) - 1} arguments, '{a[0]}' takes {predicates[a[0]]}"
             )
         for o in a[1:]:
             if o not in objects:
-                raise TaskError(f"{filename}: :init atom {_atom_text(a)} names unknown object '{o}'")
+                raise TaskError(f"{filename}: :init atom {atom_text(a)} names unknown object '{o}'")
 
 
 def _ground_actions(
@@ -455,7 +455,7 @@ def _ground_actions(
     grounded: list[GroundAction] = []
     for act in domain.actions:
         where = f"action '{act.name}'"
-        params = [(p.name, _single_type(p.type_tags, f"{where} parameter ?{p.name}", filename)) for p in act.parameters]
+        params = [(p.name, single_type(p.type_tags, f"{where} parameter ?{p.name}", filename)) for p in act.parameters]
         domains = [gr.objs_of(t) for _, t in params]
         pre_schema = act.precondition if act.precondition is not None else And()
         names = {name for name, _ in params}
@@ -495,7 +495,7 @@ def _relaxed_reachable(
     """Relaxed reachability: the actions whose positive preconditions can become true."""
     reached = set(init) | static
     live: list[GroundAction] = []
-    pending = [(frozenset(_positive_atoms(a.pre) or ()), a) for a in grounded]
+    pending = [(frozenset(positive_atoms(a.pre) or ()), a) for a in grounded]
     changed = True
     while changed:
         changed = False
@@ -520,10 +520,10 @@ def ground(
     filename: str = "<problem>",
 ) -> TaskProblem:
     """Ground ``domain`` over ``objects`` (name -> type) with initial atoms and a goal."""
-    closure = _type_closure(domain)
+    closure = type_closure(domain)
     all_objects = dict(objects)
     for c in domain.constants:
-        all_objects.setdefault(str(c.name), _single_type(c.type_tags, f"constant {c.name}", filename))
+        all_objects.setdefault(str(c.name), single_type(c.type_tags, f"constant {c.name}", filename))
     for name, t in all_objects.items():
         if t != "object" and t not in closure:
             raise TaskError(f"{filename}: object '{name}' has unknown type '{t}' (types: {', '.join(sorted(closure))})")
@@ -555,13 +555,13 @@ def ground(
     for act in domain.actions:
         fluent_preds |= _effect_predicates(act.effect, set())
     static = frozenset(a for a in init if a[0] not in fluent_preds)
-    with _no_gc():
+    with no_gc():
         live = _relaxed_reachable(_ground_actions(domain, gr, static, fluent_preds, filename), init, static)
     fluents = sorted(
         {a for a in init if a[0] in fluent_preds}
         | {x for a in live for x in a.add | a.delete}
-        | {x for a in live for x in _atoms_in(a.pre, set()) if x[0] in fluent_preds}
-        | {x for x in _atoms_in(goal, set()) if x[0] in fluent_preds}
+        | {x for a in live for x in atoms_in(a.pre, set()) if x[0] in fluent_preds}
+        | {x for x in atoms_in(goal, set()) if x[0] in fluent_preds}
     )
     return TaskProblem(
         domain_name=str(domain.name),

@@ -19,7 +19,7 @@ class TaskError(ValueError):
 
 
 @contextlib.contextmanager
-def _no_gc() -> Iterator[None]:
+def no_gc() -> Iterator[None]:
     """Cyclic garbage collection paused: grounding and translating build many small
     objects that live on, and collections over them took up to half the time."""
     was = gc.isenabled()
@@ -31,7 +31,7 @@ def _no_gc() -> Iterator[None]:
             gc.enable()
 
 
-def _atom_text(a: Atom) -> str:
+def atom_text(a: Atom) -> str:
     return "(" + " ".join(a) + ")"
 
 
@@ -78,7 +78,7 @@ class TaskProblem:
         return frozenset((state - action.delete) | action.add)
 
 
-def _type_closure(domain: Domain) -> dict[str, set[str]]:
+def type_closure(domain: Domain) -> dict[str, set[str]]:
     """type -> itself and all its ancestors."""
     parents = {str(k): (str(v) if v is not None else None) for k, v in domain.types.items()}
     out: dict[str, set[str]] = {}
@@ -92,20 +92,20 @@ def _type_closure(domain: Domain) -> dict[str, set[str]]:
     return out
 
 
-def _single_type(tags: Iterable, what: str, filename: str) -> str:
+def single_type(tags: Iterable, what: str, filename: str) -> str:
     tags = sorted(str(t) for t in tags)
     if len(tags) > 1:
         raise TaskError(f"{filename}: {what}: 'either' types are not supported ({tags})")
     return tags[0] if tags else "object"
 
 
-def _atom(p: Predicate) -> Atom:
+def atom_of(p: Predicate) -> Atom:
     return (str(p.name), *[str(t.name) for t in p.terms])
 
 
 def _eval(f: Formula, state: frozenset[Atom] | set[Atom]) -> bool:
     if isinstance(f, Predicate):
-        return _atom(f) in state
+        return atom_of(f) in state
     if isinstance(f, EqualTo):
         return f.left.name == f.right.name
     if isinstance(f, Not):
@@ -119,25 +119,25 @@ def _eval(f: Formula, state: frozenset[Atom] | set[Atom]) -> bool:
     raise TaskError(f"unsupported construct {type(f).__name__} ({f})")
 
 
-def _atoms_in(f: Formula, out: set[Atom]) -> set[Atom]:
+def atoms_in(f: Formula, out: set[Atom]) -> set[Atom]:
     if isinstance(f, Predicate):
-        out.add(_atom(f))
+        out.add(atom_of(f))
     elif isinstance(f, Not):
-        _atoms_in(f.argument, out)
+        atoms_in(f.argument, out)
     elif isinstance(f, (And, Or, Imply)):
         for x in f.operands:
-            _atoms_in(x, out)
+            atoms_in(x, out)
     return out
 
 
-def _positive_atoms(f: Formula) -> set[Atom] | None:
+def positive_atoms(f: Formula) -> set[Atom] | None:
     """Atoms that must be true for ``f`` (None when f is not a plain conjunction)."""
     if isinstance(f, Predicate):
-        return {_atom(f)}
+        return {atom_of(f)}
     if isinstance(f, And):
         out: set[Atom] = set()
         for x in f.operands:
-            sub = _positive_atoms(x)
+            sub = positive_atoms(x)
             if sub is None:
                 continue
             out |= sub
@@ -145,7 +145,7 @@ def _positive_atoms(f: Formula) -> set[Atom] | None:
     return set()
 
 
-def _object_list(objects: Mapping[str, str], limit: int = 12) -> str:
+def object_list(objects: Mapping[str, str], limit: int = 12) -> str:
     """Objects for a message, grouped by type, long groups shortened."""
     by_type: dict[str, list[str]] = {}
     for o, t in sorted(objects.items()):

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from .model import Atom, TaskProblem, _positive_atoms
+from .model import Atom, TaskProblem, positive_atoms
 
 
 def mutex_pairs(problem: TaskProblem) -> list[tuple[Atom, Atom]]:
@@ -16,9 +16,7 @@ def mutex_pairs(problem: TaskProblem) -> list[tuple[Atom, Atom]]:
     init = set(problem.init)
     r1: set[Atom] = set(init)
     r2: set[frozenset] = {frozenset((p, q)) for p in init for q in init}
-    acts = [
-        (frozenset(_positive_atoms(a.pre) or set()) - problem.static_true, a.add, a.delete) for a in problem.actions
-    ]
+    acts = [(frozenset(positive_atoms(a.pre) or set()) - problem.static_true, a.add, a.delete) for a in problem.actions]
     changed = True
     while changed:
         changed = False

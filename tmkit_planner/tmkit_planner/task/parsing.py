@@ -20,7 +20,7 @@ from pddl.parser.problem import ProblemParser
 from pddl.requirements import Requirements
 
 from .. import files as _files
-from .model import TaskError, _single_type, _type_closure
+from .model import TaskError, single_type, type_closure
 
 #: lark's terminal names, as a reader of PDDL sees them.
 _TERMINALS = {"LPAR": "'('", "RPAR": "')'", "$END": "the end of the file", "NAME": "a name", "VARIABLE": "a ?variable"}
@@ -302,7 +302,7 @@ def load_domain_file(path: str) -> Domain:
     return parse_domain(read_domain_file(path), filename=path)
 
 
-def _requirements_text(domain: Domain) -> str:
+def requirements_text(domain: Domain) -> str:
     return " ".join(sorted(str(r) if str(r).startswith(":") else f":{r}" for r in domain.requirements))
 
 
@@ -384,10 +384,10 @@ def _goal_span(text: str) -> tuple[int, int] | None:
 
 
 def _objects_by_type(domain: Domain, objects: Mapping[str, str]) -> Callable[[str], list[str]]:
-    closure = _type_closure(domain)
+    closure = type_closure(domain)
     allobj = dict(objects)
     for c in domain.constants:
-        allobj.setdefault(str(c.name), _single_type(c.type_tags, f"constant {c.name}", "<domain>"))
+        allobj.setdefault(str(c.name), single_type(c.type_tags, f"constant {c.name}", "<domain>"))
 
     def objs_of(t: str) -> list[str]:
         if t == "object":
@@ -397,15 +397,15 @@ def _objects_by_type(domain: Domain, objects: Mapping[str, str]) -> Callable[[st
     return objs_of
 
 
-def _parse_problem_text(domain: Domain, text: str, filename: str, objects: Mapping[str, str] | None = None) -> Problem:
+def parse_problem_text(domain: Domain, text: str, filename: str, objects: Mapping[str, str] | None = None) -> Problem:
     """Parse a problem; quantified goals are expanded over ``objects`` (default:
     the problem's own :objects) before the library sees them."""
     span = _goal_span(text) if _has_quantifier(text) else None
     if span is not None:
         goal_text = text[span[0] : span[1]]
         if objects is None:
-            bare = _parse_problem_text(domain, text[: span[0]] + "(and)" + text[span[1] :], filename, {})
-            objects = {str(o.name): _single_type(o.type_tags, f"object {o.name}", filename) for o in bare.objects}
+            bare = parse_problem_text(domain, text[: span[0]] + "(and)" + text[span[1] :], filename, {})
+            objects = {str(o.name): single_type(o.type_tags, f"object {o.name}", filename) for o in bare.objects}
         try:
             expanded = _expand_quantifiers(_sexp_parse(goal_text)[0], _objects_by_type(domain, objects))
         except (ValueError, IndexError) as e:

@@ -10,7 +10,7 @@ from collections.abc import Sequence
 from pddl.logic.base import And, Formula, Not
 from pddl.logic.predicates import Predicate
 
-from .model import Atom, GroundAction, TaskProblem, _atom
+from .model import Atom, GroundAction, TaskProblem, atom_of
 from .smt import PartialState
 
 Forbidden = Sequence[tuple[frozenset[Atom] | PartialState, int]]
@@ -23,9 +23,9 @@ def _literals(f: Formula) -> tuple[frozenset[Atom], frozenset[Atom]] | None:
     parts = f.operands if isinstance(f, And) else (f,)
     for x in parts:
         if isinstance(x, Predicate):
-            pos.add(_atom(x))
+            pos.add(atom_of(x))
         elif isinstance(x, Not) and isinstance(x.argument, Predicate):
-            neg.add(_atom(x.argument))
+            neg.add(atom_of(x.argument))
         else:
             return None
     return frozenset(pos), frozenset(neg)

@@ -9,21 +9,21 @@ from pddl.core import Domain, Problem
 from pddl.logic.predicates import Predicate
 
 from .grounding import ground
-from .model import Atom, TaskError, TaskProblem, _atom, _atom_text, _object_list, _single_type
-from .parsing import _parse_problem_text, _requirements_text, read_pddl_file
+from .model import Atom, TaskError, TaskProblem, atom_of, atom_text, object_list, single_type
+from .parsing import parse_problem_text, read_pddl_file, requirements_text
 
 
 def parse_problem(domain: Domain, text: str, filename: str = "<problem>") -> TaskProblem:
     """Parse and ground a PDDL problem for ``domain``."""
-    prob = _parse_problem_text(domain, text, filename)
+    prob = parse_problem_text(domain, text, filename)
     if prob.domain_name and str(prob.domain_name) != str(domain.name):
         raise TaskError(f"{filename}: problem is for domain '{prob.domain_name}', not '{domain.name}'")
-    objects = {str(o.name): _single_type(o.type_tags, f"object {o.name}", filename) for o in prob.objects}
+    objects = {str(o.name): single_type(o.type_tags, f"object {o.name}", filename) for o in prob.objects}
     init: list[Atom] = []
     for x in prob.init:
         if not isinstance(x, Predicate):
             raise TaskError(f"{filename}: :init element {x} is not supported (only atoms)")
-        init.append(_atom(x))
+        init.append(atom_of(x))
     if prob.goal is None:
         raise TaskError(f"{filename}: problem has no :goal")
     return ground(domain, objects, init, prob.goal, filename=filename)
@@ -57,7 +57,7 @@ def make_problem(
         decl = " ".join(objects)  # an untyped domain takes no '- object'
     else:
         decl = " ".join(f"{o} - {t}" for o, t in objects.items())
-    reqs = _requirements_text(domain)
+    reqs = requirements_text(domain)
     # a domain without :requirements gets none here either (an empty list does not parse);
     # the goal stays on line 5 for the error positions below
     text = (
@@ -66,7 +66,7 @@ def make_problem(
         + f" (:objects {decl})\n (:init)\n (:goal {goal_text}))"
     )
     try:
-        prob = _parse_problem_text(domain, text, filename, objects)
+        prob = parse_problem_text(domain, text, filename, objects)
     except TaskError as e:
         # point at the goal text (it starts on line 5, column 9), not at the problem wrapped around it
         def at_goal(m: re.Match) -> str:
@@ -101,19 +101,19 @@ def check_problem_against_scene(
     the scene's, and the :init must be the scene's initial state exactly --
     anything else is refused here, never dropped silently.
     """
-    declared = {str(o.name): _single_type(o.type_tags, f"object {o.name}", filename) for o in problem.objects}
+    declared = {str(o.name): single_type(o.type_tags, f"object {o.name}", filename) for o in problem.objects}
     unknown = sorted(o for o in declared if o not in objects)
     if unknown:
         raise TaskError(
             f"{filename}: :objects names {', '.join(repr(u) for u in unknown)}, not in the scene "
-            f"(scene objects: {_object_list(objects)}). With a scene, the objects come from it: "
+            f"(scene objects: {object_list(objects)}). With a scene, the objects come from it: "
             f"leave out :objects or use the scene's names{hint}"
         )
     given: set[Atom] = set()
     for x in problem.init:
         if not isinstance(x, Predicate):
             raise TaskError(f"{filename}: :init element {x} is not supported (only atoms)")
-        given.add(_atom(x))
+        given.add(atom_of(x))
     if not given:
         return
     scene_init = set(init)
@@ -123,7 +123,7 @@ def check_problem_against_scene(
     if only_problem or only_scene:
 
         def show(atoms: list[Atom]) -> str:
-            s = " ".join(_atom_text(a) for a in atoms[:6])
+            s = " ".join(atom_text(a) for a in atoms[:6])
             return s + (f" ... ({len(atoms)} in all)" if len(atoms) > 6 else "")
 
         parts = []

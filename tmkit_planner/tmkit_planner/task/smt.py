@@ -11,7 +11,7 @@ from pddl.logic.base import And, Formula, Imply, Not, Or
 from pddl.logic.predicates import EqualTo, Predicate
 
 from .. import defaults
-from .model import Atom, GroundAction, TaskError, TaskProblem, _atom
+from .model import Atom, GroundAction, TaskError, TaskProblem, atom_of
 from .mutex import mutex_pairs
 
 
@@ -98,7 +98,7 @@ class SmtPlanner:
 
     def _formula(self, f: Formula, t: int) -> z3.BoolRef:
         if isinstance(f, Predicate):
-            a = _atom(f)
+            a = atom_of(f)
             if a in self._fidx:
                 return self._F[t][self._fidx[a]]
             return z3.BoolVal(a in self.problem.static_true)

@@ -17,9 +17,9 @@ import numpy as np
 
 from .. import defaults
 from ..checker import Checker, MotionCertifier, check_plan_with
+from ..checker.walk import walk
 from ..planfile.model import MotionPlan, Plan
 from ..scene import SceneModel, SceneState
-from ..walk import walk
 from .limits import joint_limits
 from .timing import DEFAULT_TOLERANCE, TimingError, time_motion
 from .trajcheck import validate_timed_plan
@@ -84,7 +84,7 @@ def time_plan(
 
     Raises :class:`~tmkit_planner.trajectory.timing.TimingError` naming the op when a motion
     cannot be timed, :class:`~tmkit_planner.trajectory.limits.LimitError` for a joint
-    without limits, :class:`~tmkit_planner.walk.WalkError` for a bad op.
+    without limits, :class:`~tmkit_planner.checker.walk.WalkError` for a bad op.
     """
     checker = checker if checker is not None else Checker(scene)
     certifier = MotionCertifier.for_checker(checker)

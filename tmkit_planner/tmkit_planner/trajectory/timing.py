@@ -2,7 +2,7 @@
 
 :func:`time_waypoints` gives every waypoint of a path a time, a velocity and an
 acceleration, such that the motion ros2_control's joint_trajectory_controller
-makes of them (quintic between points, :mod:`tmkit_planner.trajectory.interp`):
+makes of them (quintic between points, :mod:`tmkit_planner.planfile.interp`):
 
 * passes exactly through every waypoint, without stopping at interior ones
   (velocity and acceleration continuous there);
@@ -43,8 +43,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from .. import defaults
+from ..planfile.interp import Interpolation
 from ..planfile.model import MotionPlan
-from .interp import Interpolation
 from .limits import DEFAULT_ACCELERATION, DEFAULT_JERK, Limits
 
 __all__ = [

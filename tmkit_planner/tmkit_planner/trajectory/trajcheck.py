@@ -24,8 +24,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..planfile.interp import Interpolation
 from ..planfile.model import MotionPlan, Plan
-from .interp import Interpolation
 from .limits import LimitError, Limits, joint_limits
 
 __all__ = [

@@ -5,8 +5,8 @@ from __future__ import annotations
 from dataclasses import replace
 from pathlib import Path
 
-from ..scene.paths import resolve_uri
-from ..scene.spec import FRAME_TYPES, WORLD, FrameSpec, GeometrySpec
+from ..paths import resolve_uri
+from ..spec import FRAME_TYPES, WORLD, FrameSpec, GeometrySpec
 from .nodes import RobrayError, RobrayScene
 
 

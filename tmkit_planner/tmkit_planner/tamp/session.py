@@ -29,91 +29,29 @@ from __future__ import annotations
 
 import time
 from collections.abc import Callable
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, replace
 from typing import Any
 
 import numpy as np
 
-from . import defaults
-from .checker import Checker, check_plan_with, start_configuration
-from .motion import MotionPlanner
-from .planfile.model import Action, MotionPlan, Op, Plan, Reparent
-from .scene import ReparentError, SceneModel, SceneState
-from .semantics import Attach, MoveTo, RefinementError, SemanticsPlugin, World
-from .semantics.gripper import GripError, Gripper, gripper_of, holds
-from .semantics.loader import load_semantics
-from .task.fd import make_task_planner
-from .task.grounding import ground
-from .task.model import TaskError
-from .task.parsing import _parse_problem_text, parse_domain
-from .task.problems import check_problem_against_scene, make_problem
-from .task.smt import SmtPlanner
-from .trajectory.timeplan import DEFAULT_MAX_STEP, time_plan
+from .. import defaults
+from ..checker import Checker, check_plan_with, start_configuration
+from ..motion import MotionPlanner
+from ..planfile.model import Action, MotionPlan, Op, Plan, Reparent
+from ..scene import ReparentError, SceneModel, SceneState
+from ..semantics import Attach, MoveTo, RefinementError, SemanticsPlugin, World
+from ..semantics.gripper import GripError, Gripper, gripper_of, holds
+from ..semantics.loader import load_semantics
+from ..task.fd import make_task_planner
+from ..task.grounding import ground
+from ..task.model import TaskError
+from ..task.parsing import parse_domain, parse_problem_text
+from ..task.problems import check_problem_against_scene, make_problem
+from ..task.smt import SmtPlanner
+from ..trajectory.timeplan import time_plan
+from .options import TampOptions, TampResult, TampStats
 
-__all__ = ["STATUSES", "TampOptions", "TampResult", "TampSession", "TampStats", "plan_tamp"]
-
-#: Result statuses: success, or why there is no plan.
-STATUSES = ("success", "timeout", "infeasible", "unreachable", "invalid_request")
-
-
-@dataclass
-class TampOptions:
-    """Knobs of :func:`plan_tamp`."""
-
-    timeout: float = defaults.TIMEOUT  # s, the whole call
-    seed: int = defaults.SEED
-    planner: str = defaults.MOTION_PLANNER
-    max_horizon: int = defaults.MAX_HORIZON
-    motion_timeout: float = defaults.MOTION_TIMEOUT  # s, one motion query
-    resolution: float = defaults.RESOLUTION  # rad, sampled fallback only (models the certifier cannot bound)
-    speed_scale: float = defaults.SPEED_SCALE
-    sample_period: float = defaults.SAMPLE_PERIOD  # s, unused (motions are timed at their waypoints)
-    max_step: float | None = DEFAULT_MAX_STEP  # rad, largest joint step between returned waypoints
-    # True: the SMT task planner (shortest task plans); False: Fast Downward with
-    # the learned constraints compiled in (much faster on long plans, not always
-    # shortest); None: the SMT planner for small problems (at most
-    # fd.AUTO_SMT_ACTIONS ground actions), Fast Downward for larger ones
-    optimal: bool | None = None
-    # True: bound the motion layer by work, not wall time (OMPL iterations, IK attempts), so
-    # that the same request on the same world gives the same plan on any machine load; the
-    # timeout still bounds the call (reaching it is a timeout, never a different plan)
-    deterministic: bool = False
-    # True: where the robot has finger joints, the fingers close on an object before it is
-    # grasped and open before it is placed (motions of their own, :mod:`tmkit_planner.semantics.gripper`);
-    # False: kinematic grasps only, as in TMKit (the fingers never move)
-    gripper_motions: bool = True
-
-
-@dataclass
-class TampStats:
-    task_time: float = 0.0
-    motion_time: float = 0.0
-    check_time: float = 0.0
-    total_time: float = 0.0
-    horizon: int = 0
-    candidates: int = 0
-    motion_attempts: int = 0
-    motion_failures: int = 0
-    constraints: int = 0
-    cache_hits: int = 0
-
-    def to_dict(self) -> dict[str, float | int]:
-        return dict(self.__dict__)
-
-
-@dataclass
-class TampResult:
-    """Outcome of :func:`plan_tamp`; ``status`` is one of :data:`STATUSES`."""
-
-    ok: bool
-    status: str
-    message: str
-    plan: Plan | None = None
-    trajectories: dict[int, MotionPlan] = field(default_factory=dict)  # op index -> the timed motion of plan
-    task_plan: list[str] = field(default_factory=list)
-    learned: list[str] = field(default_factory=list)  # human-readable constraints
-    stats: TampStats = field(default_factory=TampStats)
-    start_q: np.ndarray | None = None
+__all__ = ["TampSession", "plan_tamp"]
 
 
 @dataclass
@@ -232,7 +170,7 @@ def _goal_text(
         return goal, None
     if goal_scene is not None:
         return sem.goal_from_scene(world, goal_scene), None
-    prob = _parse_problem_text(domain, problem_text or "", problem_filename, sem.objects(world))
+    prob = parse_problem_text(domain, problem_text or "", problem_filename, sem.objects(world))
     if prob.goal is None:
         raise TaskError(f"{problem_filename}: problem has no :goal")
     check_problem_against_scene(

@@ -30,10 +30,10 @@ from dataclasses import dataclass
 import numpy as np
 import pinocchio as pin
 
-from .checker.core import Checker
-from .scene.joints import nearest_turn
-from .scene.model import SceneModel
-from .scene.state import SceneState
+from ..checker.core import Checker
+from ..scene.joints import nearest_turn
+from ..scene.model import SceneModel
+from ..scene.state import SceneState
 
 __all__ = [
     "FAILURE_REASONS",

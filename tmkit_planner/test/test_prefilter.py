@@ -10,7 +10,7 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from tmkit_planner.checker import Checker, bounds
+from tmkit_planner.checker import Checker, prefilter
 from tmkit_planner.scene import load_scene
 
 
@@ -50,10 +50,10 @@ def test_mesh_covers_contain_every_triangle(scene):
         if not isinstance(go.geometry, coal.BVHModelBase):
             continue
         meshes += 1
-        c, r = bounds.sphere_cover(go.geometry, go.placement)
+        c, r = prefilter.sphere_cover(go.geometry, go.placement)
         pts = _triangle_points(go.geometry, go.placement, rng)
         assert _covered(pts, c, r).all(), go.name
-        assert len(r) <= bounds.MAX_SLABS
+        assert len(r) <= prefilter.MAX_SLABS
     assert meshes > 0
 
 
@@ -71,7 +71,7 @@ def test_mesh_covers_contain_every_triangle(scene):
 def test_shape_covers_contain_the_shape(shape):
     rng = np.random.default_rng(4)
     pl = pin.SE3(pin.utils.rpyToMatrix(0.3, -0.2, 1.1), np.array([0.1, -0.2, 0.3]))
-    c, r = bounds.sphere_cover(shape, pl)
+    c, r = prefilter.sphere_cover(shape, pl)
     # points of the solid, sampled in its local AABB and kept when inside
     shape.computeLocalAABB()
     lo, hi = np.asarray(shape.aabb_local.min_), np.asarray(shape.aabb_local.max_)
@@ -202,6 +202,6 @@ def test_filter_follows_held_objects():
 def test_unsupported_joint_model_is_refused():
     model = pin.Model()
     model.addJoint(0, pin.JointModelSpherical(), pin.SE3.Identity(), "ball")
-    assert not bounds.supported(model)
+    assert not prefilter.supported(model)
     with pytest.raises(ValueError, match="revolute and prismatic"):
-        bounds.PairFilter(model, [], [], [], [])
+        prefilter.PairFilter(model, [], [], [], [])

@@ -23,10 +23,10 @@ from typing import Any
 
 import numpy as np
 
-from .scene.errors import ConfigurationError
-from .scene.model import SceneModel
-from .scene.spec import WORLD
-from .scene.state import SceneState
+from .errors import ConfigurationError
+from .model import SceneModel
+from .spec import WORLD
+from .state import SceneState
 
 __all__ = ["WorldError", "WorldModel", "WorldState"]
 

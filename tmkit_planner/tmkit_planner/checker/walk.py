@@ -14,8 +14,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .planfile.model import Action, MotionPlan, Op, Plan, Reparent
-from .scene import ConfigurationError, ReparentError, SceneModel, SceneState
+from ..planfile.model import Action, MotionPlan, Op, Plan, Reparent
+from ..scene import ConfigurationError, ReparentError, SceneModel, SceneState
+from .core import Checker
 
 __all__ = ["WalkError", "WalkStep", "walk", "walk_list"]
 
@@ -89,8 +90,6 @@ def walk(
             yield WalkStep(i, op, q, st, q, st, action, action_index)
         elif isinstance(op, Reparent):
             if checker is None:
-                from .checker.core import Checker
-
                 checker = Checker(scene)
             try:
                 new = checker.reparent(st, q, op.frame, op.new_parent)

@@ -7,10 +7,10 @@ import os
 from pathlib import Path
 from typing import Any
 
-from .. import files as _files
+from ... import files as _files
 from .lexer import Tok, tokenize
 from .nodes import BUILTIN_TYPES, Loc, RobrayError, RobrayFrame, RobrayGeometry, RobrayScene
-from .values import _Class, _Prop, _rpy_to_quat, _show, _Sym
+from .values import Class, Prop, Sym, rpy_to_quat, show
 
 _FRAME_KEYS = {"parent", "translation", "quaternion", "rpy", "type", "axis", "offset", "variable", "isa"}
 _GEOM_KEYS = {
@@ -40,7 +40,7 @@ _PREC = {"+": 1, "-": 1, "*": 2, "/": 2, "^": 3}
 
 
 class _Parser:
-    def __init__(self, scene: RobrayScene, defs: dict[str, float], classes: dict[str, _Class], stack: list[str]):
+    def __init__(self, scene: RobrayScene, defs: dict[str, float], classes: dict[str, Class], stack: list[str]):
         self.scene = scene
         self.defs = defs
         self.classes = classes
@@ -227,14 +227,14 @@ class _Parser:
             nxt = self.toks[self.i + 1]
             if nxt.kind == "punct" and nxt.text == ";":
                 self.next()
-                return _Sym(t.text)
+                return Sym(t.text)
         return self.expr()
 
     # -- blocks
-    def props_block(self, allowed: set[str], what: str, nested=None) -> tuple[list[_Prop], list[tuple[str, Loc]]]:
+    def props_block(self, allowed: set[str], what: str, nested=None) -> tuple[list[Prop], list[tuple[str, Loc]]]:
         """``{ KEY VALUE; ... }`` -> (props, isa list); ``nested(keyword_token)`` parses inner blocks."""
         self.expect("punct", "{", f"'{{' to open {what}")
-        props: list[_Prop] = []
+        props: list[Prop] = []
         isas: list[tuple[str, Loc]] = []
         while True:
             t = self.next()
@@ -259,10 +259,10 @@ class _Parser:
                 continue
             v = self.value()
             self.expect("punct", ";", f"';' after the value of '{t.text}'")
-            props.append(_Prop(t.text, v, t.loc))
+            props.append(Prop(t.text, v, t.loc))
 
-    def resolve(self, props: list[_Prop], isas: list[tuple[str, Loc]]) -> tuple[dict[str, _Prop], frozenset[str]]:
-        merged: dict[str, _Prop] = {}
+    def resolve(self, props: list[Prop], isas: list[tuple[str, Loc]]) -> tuple[dict[str, Prop], frozenset[str]]:
+        merged: dict[str, Prop] = {}
         types: set[str] = set()
         for name, loc in isas:  # later isa overrides earlier
             if name in self.classes:
@@ -287,7 +287,7 @@ class _Parser:
             raise n.loc.err(f"class '{name}' is defined twice")
         props, isas = self.props_block(_CLASS_KEYS, f"class '{name}'")
         merged, types = self.resolve(props, isas)
-        self.classes[name] = _Class(merged, types)
+        self.classes[name] = Class(merged, types)
 
     def frame_stmt(self, enclosing: str | None) -> None:
         n = self.name_tok("a frame name")
@@ -307,9 +307,9 @@ class _Parser:
         for key in ("type",):
             if key in merged:
                 v = merged[key].value
-                if not (isinstance(v, _Sym) and v.name == "fixed"):
+                if not (isinstance(v, Sym) and v.name == "fixed"):
                     raise merged[key].loc.err(
-                        f"{what}: joint frames (type {v.name if isinstance(v, _Sym) else v}) are not supported; "
+                        f"{what}: joint frames (type {v.name if isinstance(v, Sym) else v}) are not supported; "
                         "robot joints come from the URDF"
                     )
         parent = enclosing
@@ -319,9 +319,9 @@ class _Parser:
                     f"{what} is nested in frame '{enclosing}' and cannot name another parent"
                 )
             pv = merged["parent"].value
-            if not isinstance(pv, (_Sym, str)):
+            if not isinstance(pv, (Sym, str)):
                 raise merged["parent"].loc.err(f"{what}: parent must be a frame name, got {pv!r}")
-            parent = pv.name if isinstance(pv, _Sym) else pv
+            parent = pv.name if isinstance(pv, Sym) else pv
         t = self._vec(merged, "translation", 3, what) or (0.0, 0.0, 0.0)
         quat = self._vec(merged, "quaternion", 4, what)
         rpy = self._vec(merged, "rpy", 3, what)
@@ -336,7 +336,7 @@ class _Parser:
                 )
             q = tuple(v / norm for v in quat)
         elif rpy is not None:
-            q = _rpy_to_quat(*rpy)
+            q = rpy_to_quat(*rpy)
         else:
             q = (0.0, 0.0, 0.0, 1.0)
         types = set(ftypes)
@@ -354,17 +354,17 @@ class _Parser:
             loc=n.loc,
         )
 
-    def _vec(self, merged: dict[str, _Prop], key: str, n: int, what: str) -> tuple[float, ...] | None:
+    def _vec(self, merged: dict[str, Prop], key: str, n: int, what: str) -> tuple[float, ...] | None:
         if key not in merged:
             return None
         v = merged[key].value
         if not isinstance(v, tuple) or len(v) != n:
-            raise merged[key].loc.err(f"{what}: {key} needs an array of {n} numbers, got {_show(v)}")
+            raise merged[key].loc.err(f"{what}: {key} needs an array of {n} numbers, got {show(v)}")
         if not all(math.isfinite(x) for x in v):
-            raise merged[key].loc.err(f"{what}: {key} must be finite, got {_show(v)}")
+            raise merged[key].loc.err(f"{what}: {key} must be finite, got {show(v)}")
         return v
 
-    def geometry(self, props: list[_Prop], isas: list[tuple[str, Loc]], loc: Loc, what: str) -> RobrayGeometry:
+    def geometry(self, props: list[Prop], isas: list[tuple[str, Loc]], loc: Loc, what: str) -> RobrayGeometry:
         merged, types = self.resolve(props, isas)
         gw = f"the geometry of {what}"
 
@@ -373,23 +373,21 @@ class _Parser:
                 return None
             v = merged[key].value
             if not isinstance(v, float) or not math.isfinite(v) or (positive and v <= 0):
-                raise merged[key].loc.err(
-                    f"{gw}: {key} needs a {'positive ' if positive else ''}number, got {_show(v)}"
-                )
+                raise merged[key].loc.err(f"{gw}: {key} needs a {'positive ' if positive else ''}number, got {show(v)}")
             return v
 
         mesh = None
         if "mesh" in merged:
             mv = merged["mesh"].value
             if not isinstance(mv, str):
-                raise merged["mesh"].loc.err(f"{gw}: mesh needs a file name in double quotes, got {_show(mv)}")
+                raise merged["mesh"].loc.err(f"{gw}: mesh needs a file name in double quotes, got {show(mv)}")
             mp = Path(os.path.expanduser(mv))
             if not mp.is_absolute() and not mv.startswith("package://"):
                 mp = self.base / mp  # type: ignore[attr-defined]
             mesh = str(mp) if not mv.startswith("package://") else mv
         if "shape" in merged:
             sv = merged["shape"].value
-            shape = sv.name if isinstance(sv, _Sym) else sv
+            shape = sv.name if isinstance(sv, Sym) else sv
             if shape not in ("box", "sphere", "cylinder"):
                 raise merged["shape"].loc.err(
                     f"{gw}: shape '{shape}' is not supported; use box, sphere, cylinder or mesh \"FILE\""
@@ -404,7 +402,7 @@ class _Parser:
                 raise loc.err(f"{gw}: a box needs 'dimension [x, y, z];'")
             d = merged["dimension"].value
             if not isinstance(d, tuple) or len(d) != 3 or not all(math.isfinite(x) and x > 0 for x in d):
-                raise merged["dimension"].loc.err(f"{gw}: box dimension needs 3 positive numbers, got {_show(d)}")
+                raise merged["dimension"].loc.err(f"{gw}: box dimension needs 3 positive numbers, got {show(d)}")
             dim = d
         radius = num("radius")
         height = num("height")
@@ -416,13 +414,13 @@ class _Parser:
         if "color" in merged:
             c = merged["color"].value
             if not isinstance(c, tuple) or len(c) != 3 or not all(0.0 <= x <= 1.0 for x in c):
-                raise merged["color"].loc.err(f"{gw}: color needs [r, g, b] in 0..1, got {_show(c)}")
+                raise merged["color"].loc.err(f"{gw}: color needs [r, g, b] in 0..1, got {show(c)}")
             color = c
         alpha = 1.0
         if "alpha" in merged:
             a = merged["alpha"].value
             if not isinstance(a, float) or not 0.0 <= a <= 1.0:
-                raise merged["alpha"].loc.err(f"{gw}: alpha needs a number in 0..1, got {_show(a)}")
+                raise merged["alpha"].loc.err(f"{gw}: alpha needs a number in 0..1, got {show(a)}")
             alpha = a
         scale = num("scale") or 1.0
         collision = True
@@ -451,7 +449,7 @@ def parse_files(paths: list[str | os.PathLike[str]], scene: RobrayScene | None =
     """Parse robray files in order into one scene (definitions and classes carry over)."""
     scene = scene if scene is not None else RobrayScene()
     defs: dict[str, float] = {}
-    classes: dict[str, _Class] = {}
+    classes: dict[str, Class] = {}
     for p in paths:
         _Parser(scene, defs, classes, []).run_file(Path(os.fspath(p)), None)
     return scene

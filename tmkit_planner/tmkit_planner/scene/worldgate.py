@@ -26,8 +26,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .scene.model import SceneModel
-from .scene.state import SceneState
+from .model import SceneModel
+from .state import SceneState
 from .world import WorldError, WorldState
 
 __all__ = ["MAX_VERSION", "QUATERNION_TOLERANCE", "Verdict", "WorldGate", "check_values", "validate_world"]

@@ -7,7 +7,7 @@ parsed and passed the round-trip checks), ``rejected`` (a PlanFileError /
 SceneError with a location) or ``defect`` (anything else: another exception, a
 round trip that changed the plan, the bulk and exact paths disagreeing, an
 error without location).  The test suite runs a bounded campaign with fixed
-seeds; ``make fuzz`` (``python -m tmkit_planner.fuzz``) runs a long one and
+seeds; ``make fuzz`` (``python -m tmkit_planner.bench.fuzz``) runs a long one and
 prints the counts by outcome.
 """
 
@@ -23,8 +23,8 @@ from importlib import resources
 
 import numpy as np
 
-from . import planfile as pf
-from . import scene as sc
+from .. import planfile as pf
+from .. import scene as sc
 
 __all__ = ["Campaign", "fuzz_planfile", "fuzz_scene", "main"]
 
@@ -122,7 +122,7 @@ def _mutate(rng: random.Random, text: str, rounds: int) -> str:
 
 
 def _parse_outcome(text: str, bulk: bool):
-    parser = pf._Parser("<fuzz>")
+    parser = pf.Parser("<fuzz>")
     if not bulk:
         parser._bulk = lambda block, rows: False  # type: ignore[method-assign]
     try:
@@ -264,7 +264,7 @@ def fuzz_scene(seed: int = 0, cases: int = 200, seconds: float | None = None, bu
 
 
 def main(argv: list[str] | None = None) -> int:
-    ap = argparse.ArgumentParser(prog="python -m tmkit_planner.fuzz", description=__doc__.split("\n\n")[0])
+    ap = argparse.ArgumentParser(prog="python -m tmkit_planner.bench.fuzz", description=__doc__.split("\n\n")[0])
     ap.add_argument("--seconds", type=float, default=180.0, help="length of each campaign (default 180)")
     ap.add_argument("--seed", type=int, default=None, help="seed (default: from the clock, printed)")
     args = ap.parse_args(argv)

@@ -10,27 +10,27 @@ from .nodes import Loc
 
 
 @dataclass(frozen=True)
-class _Sym:
+class Sym:
     """A bare identifier used as a value (``shape box``, ``parent table``)."""
 
     name: str
 
 
 @dataclass
-class _Prop:
+class Prop:
     key: str
-    value: Any  # float | str | _Sym | tuple[float, ...]
+    value: Any  # float | str | Sym | tuple[float, ...]
     loc: Loc
 
 
 @dataclass
-class _Class:
-    props: dict[str, _Prop]  # resolved: own over classes
+class Class:
+    props: dict[str, Prop]  # resolved: own over classes
     types: frozenset[str]
 
 
-def _show(v: Any) -> str:
-    if isinstance(v, _Sym):
+def show(v: Any) -> str:
+    if isinstance(v, Sym):
         return v.name
     if isinstance(v, tuple):
         return "[" + ", ".join(f"{x:g}" for x in v) + "]"
@@ -39,7 +39,7 @@ def _show(v: Any) -> str:
     return repr(v)
 
 
-def _rpy_to_quat(r: float, p: float, y: float) -> tuple[float, float, float, float]:
+def rpy_to_quat(r: float, p: float, y: float) -> tuple[float, float, float, float]:
     """Quaternion (x, y, z, w) of R = Rz(y) Ry(p) Rx(r) (roll, pitch, yaw about fixed axes)."""
     cr, sr = math.cos(r / 2), math.sin(r / 2)
     cp, sp = math.cos(p / 2), math.sin(p / 2)

@@ -27,7 +27,7 @@ from collections.abc import Mapping, Sequence
 
 import numpy as np
 
-from .planfile.model import MotionPlan, Plan
+from .model import MotionPlan, Plan
 
 __all__ = [
     "StartHeaderMismatch",
@@ -90,7 +90,7 @@ def header_file(text: str) -> str | None:
     import os
     import tempfile
 
-    from . import planfile
+    from .. import planfile
 
     try:
         plan = planfile.parse_string(text)

@@ -1,0 +1,10 @@
+"""Task-motion planning (TMKit's IDTMP loop), ROS-free.
+
+:class:`TampSession` (:mod:`.session`) sets up a scene once and solves many goals;
+:func:`plan_tamp` is a one-shot session. :mod:`.options` holds what a call takes and gives.
+"""
+
+from .options import STATUSES, TampOptions, TampResult, TampStats
+from .session import TampSession, plan_tamp
+
+__all__ = ["STATUSES", "TampOptions", "TampResult", "TampSession", "TampStats", "plan_tamp"]
