@@ -23,6 +23,7 @@ node publishes it over ROS; a test collects it in lists).
 
 from __future__ import annotations
 
+import functools
 import threading
 import time
 from collections.abc import Callable
@@ -390,26 +391,16 @@ class Executor:
             self._priority_warned = True
             self.out.log("warning", f"stream_priority: {why}; streaming with normal scheduling")
         try:
-            if self.runner is None:
-                res = run_stream(
-                    schedule,
-                    sink,
-                    checker=self.checker,
-                    cancel=job.cancel,
-                    progress=job.progress,
-                    on_start=sink.on_start,
-                    clock=self.clock,
-                    sleep=self.sleep,
-                )
-            else:
-                res = self.runner(
-                    schedule,
-                    sink,
-                    checker=self.checker,
-                    cancel=job.cancel,
-                    progress=job.progress,
-                    on_start=sink.on_start,
-                )
+            # the built-in stream on this executor's clock, or the controller mode's runner
+            runner = self.runner or functools.partial(run_stream, clock=self.clock, sleep=self.sleep)
+            res = runner(
+                schedule,
+                sink,
+                checker=self.checker,
+                cancel=job.cancel,
+                progress=job.progress,
+                on_start=sink.on_start,
+            )
         except Refusal as why:  # controller mode: refused before anything was sent
             with self._lock:
                 job.streaming = False

@@ -11,7 +11,7 @@ import pytest
 from tmkit_planner import planfile as pf
 from tmkit_planner import scene as sc
 from tmkit_planner.service import PlanningService, PlanRequest
-from tmkit_planner.service.guard import Limits, RequestGuard, RequestRefused, nesting_depth, nul_refusal
+from tmkit_planner.service.guard import RequestGuard, RequestLimits, RequestRefused, nesting_depth, nul_refusal
 
 PANDA = (resources.files("tmkit_planner") / "scenes" / "panda_blocks.yaml").read_text()
 
@@ -122,7 +122,7 @@ def test_deep_formulas_are_refused_not_recursion_errors(service):
 
 
 def test_text_sizes_are_bounded():
-    g = RequestGuard(limits=Limits(max_goal_chars=10))
+    g = RequestGuard(limits=RequestLimits(max_goal_chars=10))
     with pytest.raises(RequestRefused, match=r"^goal: is 11 characters long"):
         g.plan_request("", "", "(" + "x" * 9 + ")", "", {}, 0.0)
 

@@ -11,7 +11,7 @@ controller's topic interface in, ``joint_states`` out, in real time.
 """
 
 from .link import LockstepLink
-from .model import Gains, SimModel, SimModelError, SimOptions, build_model
+from .mjmodel import Gains, SimModel, SimModelError, SimOptions, build_model
 from .robot import GRASPS, GRIP_SQUEEZE, RESTORE_CLEARANCE, SimRobot, Trajectory, TrajectoryError
 
 __all__ = [

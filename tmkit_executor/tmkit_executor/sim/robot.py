@@ -43,7 +43,7 @@ import numpy as np
 from tmkit_planner.planfile.interp import Interpolation
 from tmkit_planner.semantics.gripper import gripper_of
 
-from .model import CONTACT_ENV, CONTACT_HELD, SimModel
+from .mjmodel import CONTACT_ENV, CONTACT_HELD, SimModel
 
 __all__ = ["GRASPS", "GRIP_SQUEEZE", "LIMIT_MARGIN", "RESTORE_CLEARANCE", "SimRobot", "Trajectory", "TrajectoryError"]
 

@@ -50,7 +50,7 @@ from typing import Any
 import numpy as np
 
 from ..checker import check_plan
-from ..planfile.model import MotionPlan
+from ..planfile.plan import MotionPlan
 from ..service import PlanAnswer, PlanningService, PlanRequest
 from ..service.pool import PlanningPool, default_workers
 

@@ -27,7 +27,7 @@ from typing import Any
 import numpy as np
 
 from ..planfile.interp import Interpolation
-from ..planfile.model import MotionPlan
+from ..planfile.plan import MotionPlan
 from ..trajectory.limits import Limits, joint_limits
 from ..trajectory.timing import time_waypoints, toppra_duration
 

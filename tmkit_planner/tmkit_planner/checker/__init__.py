@@ -53,12 +53,12 @@ Allowed contacts (see also ``docs/scenes.md``):
 Modules: :mod:`.results` (result types, defaults), :mod:`.core` (the Checker: scene
 state, pair classification, the bounding-volume filter, single states, clearance),
 :mod:`.motions` (paths and motions), :mod:`.plan` (whole plans, walked with
-:func:`tmkit_planner.checker.walk.walk`, and their :class:`CheckReport`).
+:func:`tmkit_planner.checker.walk.walk`, and their :class:`PlanCheckReport`).
 """
 
 from .certify import FLOOR, Certificate, GapCheck, MotionCertifier, UncertifiableError
 from .core import HARD_PAIR_RATE, HARD_PAIR_SAMPLES, Checker
-from .plan import CheckReport, check_plan, check_plan_with, start_configuration
+from .plan import PlanCheckReport, check_plan, check_plan_with, start_configuration
 from .results import CLEARANCE_MODES, DEFAULT_JUMP_TOLERANCE, DEFAULT_RESOLUTION, Clearance, MotionCheck, StateCheck
 
 __all__ = [
@@ -69,12 +69,12 @@ __all__ = [
     "HARD_PAIR_RATE",
     "HARD_PAIR_SAMPLES",
     "Certificate",
-    "CheckReport",
     "Checker",
     "Clearance",
     "GapCheck",
     "MotionCertifier",
     "MotionCheck",
+    "PlanCheckReport",
     "StateCheck",
     "UncertifiableError",
     "check_plan",

@@ -21,7 +21,7 @@ from .walk import WalkError, walk
 
 
 @dataclass
-class CheckReport:
+class PlanCheckReport:
     """Result of checking a whole plan (first violation only).
 
     ``op_index`` is the index of the failing op in ``Plan.ops`` (None when the
@@ -151,7 +151,7 @@ def check_plan_with(
     certify: bool = True,
     certifier: MotionCertifier | None = None,
     check_motions: bool = True,
-) -> CheckReport:
+) -> PlanCheckReport:
     """Walk ``plan`` from ``start`` (see :func:`start_configuration`) and ``state``
     (default: the scene's initial state) with ``checker``, applying reparents and
     checking every motion; stop at the first violation.
@@ -195,7 +195,7 @@ class _PlanCheck:
 
     def report(
         self, ok: bool, op: int | None, wp: int | None, t: float | None, viol: list[str], qv: np.ndarray | None
-    ) -> CheckReport:
+    ) -> PlanCheckReport:
         scene = self.checker.scene
         certified = self.certifier is not None
         cb = self.cert_best
@@ -204,7 +204,7 @@ class _PlanCheck:
         else:
             md = self.best.distance if self.best.pair is not None else None
             pair, where = self.best.pair, None
-        return CheckReport(
+        return PlanCheckReport(
             ok=ok,
             op_index=op,
             waypoint_index=wp,
@@ -223,7 +223,7 @@ class _PlanCheck:
             final_state=self.st,
         )
 
-    def _state(self, op: int | None, label: str) -> CheckReport | None:
+    def _state(self, op: int | None, label: str) -> PlanCheckReport | None:
         """Check the current configuration in the current scene state."""
         sc = self.checker.check(self.q, distance=self.want)
         self.total += 1
@@ -233,7 +233,7 @@ class _PlanCheck:
             self.best = Clearance(sc.min_distance, sc.closest_pair)
         return None
 
-    def _motion(self, i: int, op: MotionPlan) -> CheckReport | None:
+    def _motion(self, i: int, op: MotionPlan) -> PlanCheckReport | None:
         checker, q = self.checker, self.q
         if not self.check_motions or self.certifier is not None:
             bad = checker.motion_start_violation(op, q, self.jump_tolerance)
@@ -263,7 +263,7 @@ class _PlanCheck:
             return self.report(False, i, mc.waypoint_index, mc.parameter, mc.violations, mc.q_violation)
         return None
 
-    def walk(self, q: np.ndarray, st: SceneState) -> CheckReport:
+    def walk(self, q: np.ndarray, st: SceneState) -> PlanCheckReport:
         checker = self.checker
         self.q, self.st = q, st
         checker.set_state(st)
@@ -305,7 +305,7 @@ def check_plan(
     jump_tolerance: float = DEFAULT_JUMP_TOLERANCE,
     clearance: str = "waypoints",
     certify: bool = True,
-) -> CheckReport:
+) -> PlanCheckReport:
     """Check ``plan`` with a fresh :class:`Checker` (see :func:`check_plan_with`)."""
     return check_plan_with(
         Checker(scene),

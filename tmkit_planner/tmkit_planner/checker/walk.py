@@ -14,7 +14,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..planfile.model import Action, MotionPlan, Op, Plan, Reparent
+from ..planfile.plan import Action, MotionPlan, Op, Plan, Reparent
 from ..scene import ConfigurationError, ReparentError, SceneModel, SceneState
 from .core import Checker
 

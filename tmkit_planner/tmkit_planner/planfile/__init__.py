@@ -17,7 +17,6 @@ The package is ROS-free; see :mod:`tmkit_planner.ros.planmsg` for the conversion
 ``tmkit_msgs`` and ``trajectory_msgs``.
 """
 
-from .model import Action, MotionPlan, Op, Plan, PlanFileError, PlanSummary, Reparent
 from .parser import (
     MAX_FILE_BYTES,
     MAX_REPORTED_ERRORS,
@@ -28,6 +27,7 @@ from .parser import (
     parse_string,
     read_bytes,
 )
+from .plan import Action, MotionPlan, Op, Plan, PlanFileError, PlanSummary, Reparent
 from .syntax import TMKIT_NUMBER
 from .writer import dumps, write, write_file
 

@@ -32,7 +32,7 @@ import numpy as np
 
 from .. import files as _files
 from .bulk import BULK_CHUNK, read_block
-from .model import Action, MotionPlan, Op, Plan, PlanFileError, Reparent
+from .plan import Action, MotionPlan, Op, Plan, PlanFileError, Reparent
 from .syntax import BAD_CHAR, BLANKS, NAME, NUMBER, TOKEN, char_name
 
 #: A parse stops collecting errors after this many (the first is always raised).

@@ -27,7 +27,7 @@ from collections.abc import Mapping, Sequence
 
 import numpy as np
 
-from .model import MotionPlan, Plan
+from .plan import MotionPlan, Plan
 
 __all__ = [
     "StartHeaderMismatch",

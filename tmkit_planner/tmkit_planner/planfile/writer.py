@@ -11,7 +11,7 @@ from typing import IO
 import numpy as np
 import orjson
 
-from .model import Action, MotionPlan, Plan, Reparent
+from .plan import Action, MotionPlan, Plan, Reparent
 from .syntax import BAD_CHAR
 
 

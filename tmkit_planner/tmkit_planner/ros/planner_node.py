@@ -376,8 +376,6 @@ class PlannerNode(Node):
                 self._count += 1
                 n = self._count
             self.get_logger().info(ans.message)
-            msg = self._plan_msg(ans)
-            self.plan_pub.publish(msg)
             if self.output_dir:
                 try:
                     os.makedirs(self.output_dir, exist_ok=True)
@@ -400,8 +398,9 @@ class PlannerNode(Node):
         out.planning_time = float(ans.planning_time)
         out.world_version = int(ans.world_version)
         out.statistics = [KeyValue(key=k, value=v) for k, v in ans.statistics.items()]
-        if ans.success:
+        if ans.success:  # converted once: published on tmkit/plan and answered
             msg = self._plan_msg(ans)
+            self.plan_pub.publish(msg)
             out.plan_file = ans.plan_file
             out.plan = msg
             out.trajectories = [op.motion for op in msg.ops if op.type == op.MOTION_PLAN]

@@ -35,7 +35,7 @@ import pinocchio as pin
 
 from ..checker import Checker
 from ..scene import SceneModel, SceneState
-from ..task.model import Atom, GroundAction
+from ..task.grounded import Atom, GroundAction
 
 __all__ = [
     "Attach",

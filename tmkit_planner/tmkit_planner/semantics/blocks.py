@@ -37,7 +37,7 @@ import pinocchio as pin
 from ..checker import Checker
 from ..motion.ik import IKOptions, IKSolver, MotionPlanningError
 from ..scene import WORLD, SceneModel, SceneState
-from ..task.model import Atom, GroundAction
+from ..task.grounded import Atom, GroundAction
 from ..task.smt import PartialState
 from . import Attach, MoveTo, RefinementError, Semantics, Step, World
 from .grasps import gripper_for, object_top, place_poses, top_down_rotation, top_grasps

@@ -28,7 +28,7 @@ import numpy as np
 import pinocchio as pin
 
 from ..checker import Checker
-from ..planfile.model import MotionPlan
+from ..planfile.plan import MotionPlan
 from ..scene import SceneModel, SceneState
 from ..scene.spec import WORLD
 

@@ -21,15 +21,15 @@ from typing import Any
 from .. import defaults
 from ..checker import check_plan, start_configuration
 from ..files import FileRefused
-from ..planfile.model import PlanFileError
 from ..planfile.parser import parse_string
+from ..planfile.plan import PlanFileError
 from ..planfile.start import with_start_header
 from ..planfile.writer import dumps
 from ..scene import ConfigurationError, SceneError, SceneModel, load_scene, parse_scene_text, resolve_scene
 from ..scene.world import WorldError
 from ..semantics import RefinementError
 from ..tamp import TampOptions, TampSession
-from ..task.model import TaskError
+from ..task.grounded import TaskError
 from ..task.parsing import read_domain_file, resolve_domain
 from .guard import RequestGuard, RequestRefused, default_roots
 from .requests import CheckAnswer, PlanAnswer, PlanRequest

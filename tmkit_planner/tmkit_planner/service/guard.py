@@ -11,7 +11,7 @@ arbitrary file nor an unbounded amount of work:
   other file is refused with one message (:data:`scene.REFUSED_MESSAGE`) before
   anything about it is looked at, so the answer does not tell whether it
   exists.  Semantics plug-ins are code and come only from node parameters.
-* **Work.** Every bound of :class:`Limits` is refused with a message naming
+* **Work.** Every bound of :class:`RequestLimits` is refused with a message naming
   the request field.
 
 :class:`RequestRefused` carries the field and the message.
@@ -30,9 +30,9 @@ import numpy as np
 
 from .. import defaults
 from .. import scene as _scene
-from ..planfile.model import MotionPlan
+from ..planfile.plan import MotionPlan
 
-__all__ = ["Limits", "RequestGuard", "RequestRefused", "default_roots", "nesting_depth"]
+__all__ = ["RequestGuard", "RequestLimits", "RequestRefused", "default_roots", "nesting_depth"]
 
 
 class RequestRefused(ValueError):
@@ -45,8 +45,8 @@ class RequestRefused(ValueError):
 
 
 @dataclass(frozen=True)
-class Limits:
-    """Bounds of one request (documented in the README, "Limits of requests")."""
+class RequestLimits:
+    """Bounds of one request (documented in the README, "RequestLimits of requests")."""
 
     #: planning timeout, seconds (0 = the node's default; anything else in (0, max])
     max_timeout: float = defaults.MAX_TIMEOUT
@@ -104,8 +104,8 @@ class RequestGuard:
     symbolic links and ``..``, so neither leads out of a root.
     """
 
-    def __init__(self, roots: Iterable[str] = (), files: Iterable[str] = (), limits: Limits | None = None):
-        self.limits = limits or Limits()
+    def __init__(self, roots: Iterable[str] = (), files: Iterable[str] = (), limits: RequestLimits | None = None):
+        self.limits = limits or RequestLimits()
         self.roots = tuple(dict.fromkeys(os.path.realpath(r) for r in roots if r))
         self.files = frozenset(os.path.realpath(f) for f in files if f)
 

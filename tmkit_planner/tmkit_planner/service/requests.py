@@ -7,7 +7,7 @@ from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any
 
 if TYPE_CHECKING:  # the workers import this before their environment is set: no heavy imports
-    from ..planfile.model import Plan
+    from ..planfile.plan import Plan
     from ..scene import SceneModel
     from ..scene.world import WorldState
     from ..tamp import TampResult
@@ -46,4 +46,4 @@ class PlanAnswer:
 class CheckAnswer:
     ok: bool
     message: str
-    report: Any = None  # checker.CheckReport
+    report: Any = None  # checker.PlanCheckReport

@@ -7,7 +7,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .. import defaults
-from ..planfile.model import MotionPlan, Plan
+from ..planfile.plan import MotionPlan, Plan
 from ..trajectory.timeplan import DEFAULT_MAX_STEP
 
 __all__ = ["STATUSES", "TampOptions", "TampResult", "TampStats"]

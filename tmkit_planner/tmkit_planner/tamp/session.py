@@ -37,14 +37,14 @@ import numpy as np
 from .. import defaults
 from ..checker import Checker, check_plan_with, start_configuration
 from ..motion import MotionPlanner
-from ..planfile.model import Action, MotionPlan, Op, Plan, Reparent
+from ..planfile.plan import Action, MotionPlan, Op, Plan, Reparent
 from ..scene import ReparentError, SceneModel, SceneState
 from ..semantics import Attach, MoveTo, RefinementError, SemanticsPlugin, World
 from ..semantics.gripper import GripError, Gripper, gripper_of, holds
 from ..semantics.loader import load_semantics
 from ..task.fd import make_task_planner
+from ..task.grounded import TaskError
 from ..task.grounding import ground
-from ..task.model import TaskError
 from ..task.parsing import parse_domain, parse_problem_text
 from ..task.problems import check_problem_against_scene, make_problem
 from ..task.smt import SmtPlanner

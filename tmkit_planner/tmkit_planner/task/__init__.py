@@ -24,8 +24,8 @@ Anything else (conditional effects, object-valued functions, ...) is a
 :class:`TaskError` naming the construct.
 """
 
+from .grounded import Atom, GroundAction, TaskError, TaskProblem, atom_of, atoms_in
 from .grounding import ground
-from .model import Atom, GroundAction, TaskError, TaskProblem, atom_of, atoms_in
 from .mutex import mutex_pairs
 from .parsing import (
     bundled_domains,

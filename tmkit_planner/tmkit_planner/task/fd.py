@@ -35,7 +35,7 @@ from dataclasses import dataclass
 
 from .. import defaults
 from .fdtask import FdTranslation, grounded_pddl, op_key, sas_task
-from .model import Atom, GroundAction, TaskError, TaskProblem
+from .grounded import Atom, GroundAction, TaskError, TaskProblem
 from .plans import PlanChecker
 from .smt import PartialState, SmtPlanner, TaskPlan
 

@@ -22,7 +22,7 @@ from collections.abc import Sequence
 from pddl.logic.base import And, Formula, Imply, Not, Or
 from pddl.logic.predicates import EqualTo, Predicate
 
-from .model import Atom, TaskError, TaskProblem, atom_of, no_gc
+from .grounded import Atom, TaskError, TaskProblem, atom_of, no_gc
 from .smt import PartialState
 
 __all__ = ["grounded_pddl", "sas_task"]

@@ -14,7 +14,7 @@ from pddl.logic.effects import When
 from pddl.logic.predicates import EqualTo, Predicate
 from pddl.logic.terms import Constant, Variable
 
-from .model import (
+from .grounded import (
     Atom,
     GroundAction,
     TaskError,

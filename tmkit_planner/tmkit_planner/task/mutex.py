@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from .model import Atom, TaskProblem, positive_atoms
+from .grounded import Atom, TaskProblem, positive_atoms
 
 
 def mutex_pairs(problem: TaskProblem) -> list[tuple[Atom, Atom]]:

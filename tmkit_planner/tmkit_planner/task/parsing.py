@@ -20,7 +20,7 @@ from pddl.parser.problem import ProblemParser
 from pddl.requirements import Requirements
 
 from .. import files as _files
-from .model import TaskError, single_type, type_closure
+from .grounded import TaskError, single_type, type_closure
 
 #: lark's terminal names, as a reader of PDDL sees them.
 _TERMINALS = {"LPAR": "'('", "RPAR": "')'", "$END": "the end of the file", "NAME": "a name", "VARIABLE": "a ?variable"}

@@ -10,7 +10,7 @@ from collections.abc import Sequence
 from pddl.logic.base import And, Formula, Not
 from pddl.logic.predicates import Predicate
 
-from .model import Atom, GroundAction, TaskProblem, atom_of
+from .grounded import Atom, GroundAction, TaskProblem, atom_of
 from .smt import PartialState
 
 Forbidden = Sequence[tuple[frozenset[Atom] | PartialState, int]]

@@ -8,8 +8,8 @@ from collections.abc import Iterable, Mapping
 from pddl.core import Domain, Problem
 from pddl.logic.predicates import Predicate
 
+from .grounded import Atom, TaskError, TaskProblem, atom_of, atom_text, object_list, single_type
 from .grounding import ground
-from .model import Atom, TaskError, TaskProblem, atom_of, atom_text, object_list, single_type
 from .parsing import parse_problem_text, read_pddl_file, requirements_text
 
 

@@ -11,7 +11,7 @@ from pddl.logic.base import And, Formula, Imply, Not, Or
 from pddl.logic.predicates import EqualTo, Predicate
 
 from .. import defaults
-from .model import Atom, GroundAction, TaskError, TaskProblem, atom_of
+from .grounded import Atom, GroundAction, TaskError, TaskProblem, atom_of
 from .mutex import mutex_pairs
 
 

@@ -18,7 +18,7 @@ import numpy as np
 from .. import defaults
 from ..checker import Checker, MotionCertifier, check_plan_with
 from ..checker.walk import walk
-from ..planfile.model import MotionPlan, Plan
+from ..planfile.plan import MotionPlan, Plan
 from ..scene import SceneModel, SceneState
 from .limits import joint_limits
 from .timing import DEFAULT_TOLERANCE, TimingError, time_motion

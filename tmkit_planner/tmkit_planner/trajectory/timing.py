@@ -44,7 +44,7 @@ import numpy as np
 
 from .. import defaults
 from ..planfile.interp import Interpolation
-from ..planfile.model import MotionPlan
+from ..planfile.plan import MotionPlan
 from .limits import DEFAULT_ACCELERATION, DEFAULT_JERK, Limits
 
 __all__ = [

@@ -25,14 +25,14 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..planfile.interp import Interpolation
-from ..planfile.model import MotionPlan, Plan
+from ..planfile.plan import MotionPlan, Plan
 from .limits import LimitError, Limits, joint_limits
 
 __all__ = [
     "MAX_TIME_FROM_START",
     "SAMPLES_PER_SEGMENT",
     "VELOCITY_TOLERANCE",
-    "Refusal",
+    "TimedPlanRefusal",
     "check_timed_motion",
     "validate_timed_plan",
 ]
@@ -111,7 +111,7 @@ def check_timed_motion(
 
 
 @dataclass(frozen=True)
-class Refusal:
+class TimedPlanRefusal:
     """Why a plan may not be executed: ``message`` names op, point, joint and limit."""
 
     op_index: int
@@ -124,19 +124,19 @@ def validate_timed_plan(
     plan: Plan,
     max_time: float = MAX_TIME_FROM_START,
     velocity_tolerance: float = VELOCITY_TOLERANCE,
-) -> Refusal | None:
+) -> TimedPlanRefusal | None:
     """The first timed motion of ``plan`` that :func:`check_timed_motion` refuses (or whose
-    joints have no limits), as a :class:`Refusal`; None when every timed motion may run."""
+    joints have no limits), as a :class:`TimedPlanRefusal`; None when every timed motion may run."""
     for i, op in enumerate(plan.ops):
         if not isinstance(op, MotionPlan) or op.times is None:
             continue
         try:
             lim = joint_limits(scene, op.variables)
         except LimitError as e:
-            return Refusal(i, None, f"op {i}: {e}")
+            return TimedPlanRefusal(i, None, f"op {i}: {e}")
         point, why = check_timed_motion(op, lim, max_time, velocity_tolerance)
         if why is not None:
-            return Refusal(i, point, f"op {i}: {why}")
+            return TimedPlanRefusal(i, point, f"op {i}: {why}")
     return None
 
 
