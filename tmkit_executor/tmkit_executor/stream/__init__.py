@@ -10,7 +10,12 @@ real-time loop), :mod:`.pathcheck` (checks along the streamed path).
   the plan's events (action started/finished, reparents with the pose of the
   frame in its new parent) in plan order.  States are computed when asked for
   (lazily): a schedule's memory grows with the plan's points, never with its
-  duration.
+  duration.  :meth:`Schedule.from_execution` makes a schedule of a recorded run.
+* A schedule is the executor's one plan in time: :meth:`Schedule.state_at`
+  gives the full joint state, the scene state in force and the running op,
+  motion and waypoint (:meth:`Schedule.step_at`) at any time, interpolated as
+  the stream samples it; :meth:`Schedule.sample` at many times.  The pictures
+  and the browser view show schedules.
 * :func:`run_stream` plays a schedule in real time: absolute monotonic
   deadlines (``t0 + k / rate``, no accumulated ``sleep(dt)`` drift), every state
   checked with :meth:`Checker.is_valid` before it is handed to a
@@ -57,8 +62,12 @@ from .schedule import (
     MAX_TICKS,
     EventKind,
     MotionSpan,
+    RecordedTicks,
+    Samples,
     Schedule,
     ScheduleError,
+    ScheduleState,
+    ScheduleStep,
     StreamEvent,
     build_schedule,
     tick_offset_ns,
@@ -71,8 +80,12 @@ __all__ = [
     "EventKind",
     "MotionSpan",
     "PathCheck",
+    "RecordedTicks",
+    "Samples",
     "Schedule",
     "ScheduleError",
+    "ScheduleState",
+    "ScheduleStep",
     "StreamEvent",
     "StreamProgress",
     "StreamResult",
