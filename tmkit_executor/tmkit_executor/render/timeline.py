@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import bisect
 import math
 from dataclasses import dataclass, field
 
@@ -12,7 +13,7 @@ from tmkit_planner.planfile import Action, Plan
 from tmkit_planner.planstart import start_header
 from tmkit_planner.scene import ConfigurationError, SceneModel, SceneState
 
-from ..stream.schedule import DEFAULT_RATE, EventKind, ScheduleError, build_schedule
+from ..stream.schedule import DEFAULT_RATE, Schedule, ScheduleError, build_schedule
 from .base import (
     RenderError,
     op_where,
@@ -21,7 +22,7 @@ from .steps import walk_plan
 
 
 class _SpanPath:
-    """The streamed motion of one schedule span, as the pictures sample it."""
+    """The streamed motion of one schedule span, as the joint plots sample it."""
 
     def __init__(self, span):
         self.span = span
@@ -30,9 +31,6 @@ class _SpanPath:
     @property
     def duration(self) -> float:
         return self.interp.duration
-
-    def sample(self, t: float):
-        return self.interp.sample(self.interp.times[0] + min(max(t, 0.0), self.duration))
 
     def sample_uniform(self, dt: float):
         """Samples every ``dt`` s plus every waypoint: (t, q, qd, qdd), t from the motion's start."""
@@ -51,7 +49,6 @@ class _Segment:
     path: _SpanPath
     indices: np.ndarray
     q_base: np.ndarray
-    q_end: np.ndarray
 
     @property
     def t1(self) -> float:
@@ -60,59 +57,38 @@ class _Segment:
 
 @dataclass
 class Timeline:
-    """The executed plan in time, exactly as the executor streams it (its
-    :class:`~tmkit_executor.stream.Schedule`): motions back to back one stream
-    period apart, actions and reparents instantaneous at the motion boundaries.
+    """The executed plan in time: its :class:`~tmkit_executor.stream.Schedule` (motions
+    back to back one stream period apart, actions and reparents instantaneous at the
+    motion boundaries) with the pictures' steps.
 
-    ``step_times[k]`` is when step ``k`` (action ``k``; 0 is the start) begins,
-    ``duration`` the total time.  :meth:`sample` gives the full configuration,
-    velocity, scene-graph state and current step at any time.
+    ``step_times[k]`` is when step ``k`` (action ``k``; 0 is the start) begins and
+    ``captions[k]`` its caption; ``segments`` the motions as the plots sample them.
+    :meth:`sample` gives the full configuration, velocity, scene-graph state and
+    current step at any time (:meth:`Schedule.state_at <tmkit_executor.stream.Schedule.state_at>`).
     """
 
-    scene: SceneModel
-    q_start: np.ndarray
+    schedule: Schedule
     segments: list[_Segment]
-    events: list[tuple[float, SceneState]]  # (time, state from then on), sorted
     step_times: list[float]
     captions: list[str]
-    duration: float
     variables: tuple[str, ...] = field(default=())
+
+    @property
+    def duration(self) -> float:
+        return self.schedule.duration
 
     def step_at(self, t: float) -> int:
         """Index of the step running at time ``t`` (the latest step begun by ``t``)."""
-        k = 0
-        for i, ts in enumerate(self.step_times):
-            if ts <= t + 1e-12:
-                k = i
-        return k
+        return max(bisect.bisect_right(self.step_times, t + 1e-12) - 1, 0)
 
     def state_at(self, t: float) -> SceneState:
         """Scene-graph state at time ``t`` (reparents at ``t`` included)."""
-        st = self.events[0][1]
-        for te, s in self.events:
-            if te <= t + 1e-12:
-                st = s
-            else:
-                break
-        return st
+        return self.schedule.state_at(t).state
 
     def sample(self, t: float) -> tuple[np.ndarray, np.ndarray, SceneState, int]:
         """``(q, qd, state, step)`` at time ``t`` (clamped to [0, duration])."""
-        t = min(max(t, 0.0), self.duration)
-        q = self.q_start.copy()
-        qd = np.zeros_like(q)
-        for seg in self.segments:
-            if t < seg.t0:
-                break
-            if t <= seg.t1:
-                qq, vv, _ = seg.path.sample(t - seg.t0)
-                q = seg.q_base.copy()
-                q[seg.indices] = qq
-                qd[seg.indices] = vv
-                self.scene.apply_mimics(q, seg.indices)
-                break
-            q = seg.q_end.copy()
-        return q, qd, self.state_at(t), self.step_at(t)
+        st = self.schedule.state_at(t)
+        return st.q, st.qd, st.state, self.step_at(st.time)
 
 
 def plan_timeline(
@@ -165,27 +141,16 @@ def plan_timeline(
     segments = []
     seen_vars: list[str] = []
     for m in sch.motions:
-        q_end = m.q_base.copy()
-        q_end[m.indices] = m.motion.waypoints[-1]
-        scene.apply_mimics(q_end, m.indices)
-        segments.append(
-            _Segment(step_of_op[m.op_index], sch.time(m.first_tick), _SpanPath(m), m.indices, m.q_base.copy(), q_end)
-        )
+        t0 = sch.time(m.first_tick)
+        segments.append(_Segment(step_of_op[m.op_index], t0, _SpanPath(m), m.indices, m.q_base.copy()))
         for v in m.motion.variables:
             if v not in seen_vars:
                 seen_vars.append(v)
-    events: list[tuple[float, SceneState]] = [(-math.inf, sch.states[0])]
-    for ev in sch.events:
-        if ev.kind is EventKind.REPARENT:
-            events.append((ev.time, sch.states[ev.state_index]))
     order = {n: k for k, n in enumerate(scene.joint_names)}
     return Timeline(
-        scene=scene,
-        q_start=q.copy(),
+        schedule=sch,
         segments=segments,
-        events=events,
         step_times=step_times,
         captions=captions,
-        duration=sch.duration,
         variables=tuple(sorted(seen_vars, key=lambda n: order.get(n, 0))),
     )
