@@ -151,6 +151,29 @@ def test_timeline_of_a_plan_is_the_streamed_schedule(scene, schedule):
         timeline_from_schedule(scene, empty)
 
 
+def test_timeline_of_a_long_plan_is_not_materialised(scene):
+    import tracemalloc
+
+    from tmkit_planner.planfile import MotionPlan, Plan
+
+    q0 = scene.group_values(scene.start_q)
+    w = np.array([q0, q0 + np.full(len(q0), 0.1)])
+    hours = build_schedule(scene, Plan([MotionPlan(scene.group, w, times=[0.0, 7200.0])]), rate=250.0)
+    assert len(hours) == 1_800_001  # its positions alone would take 130 MB
+    tracemalloc.start()
+    try:
+        tl = timeline_from_schedule(scene, hours)
+        m = ViewModel(scene)
+        for t in (0.0, 3600.0, 7200.0):
+            k = tl.apply(m, t)
+            np.testing.assert_array_equal(m.snapshot().q, hours.positions[k])
+        assert tl.times[k] == 7200.0 and tl.actions[k] == ""
+        _, peak = tracemalloc.get_traced_memory()
+    finally:
+        tracemalloc.stop()
+    assert peak < 5_000_000, f"a timeline of a long plan took {peak} bytes"
+
+
 def _write_bag(path, schedule, violation_tick=None):
     """What an executor streaming ``schedule`` publishes, written as a bag (no DDS)."""
     from rclpy.serialization import serialize_message

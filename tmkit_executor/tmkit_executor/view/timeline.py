@@ -1,12 +1,15 @@
 """Offline playback: a plan file or a recorded bag as a :class:`Timeline` (ROS-free).
 
+A timeline is a :class:`~tmkit_executor.stream.Schedule` played tick by tick:
+
 * :func:`timeline_from_schedule` -- the schedule the executor would stream
   (:func:`tmkit_executor.stream.build_schedule`: same rate, same timing, same
-  scene states), tick by tick.
+  scene states), lazily: its states are computed as they are shown.
 * :func:`timeline_from_bag` -- the states and events an executor did stream,
-  as recorded (header stamps; reparents keep the frame's world pose at the
-  state they follow, as the executor computes them; check reports as
-  published).
+  as recorded (:meth:`Schedule.from_execution
+  <tmkit_executor.stream.Schedule.from_execution>`: header stamps; reparents
+  keep the frame's world pose at the state they follow, as the executor
+  computes them), with the check reports as published.
 
 A :class:`Player` drives a :class:`~.model.ViewModel` along a timeline: seek
 to a time, play and pause at a speed.
@@ -27,9 +30,9 @@ import pinocchio as pin
 from tmkit_planner.checker import Checker
 from tmkit_planner.scene import SceneModel, SceneState
 
-from ..bag.execution import ACTION_FAILED, ACTION_STARTED, read_execution, stamp_ns
+from ..bag.execution import read_execution, stamp_ns
 from ..bag.reader import read_decoded
-from ..stream import Schedule
+from ..stream import Schedule, ScheduleError
 from .model import MAX_PATH_POINTS, ViewError, ViewModel, ee_paths
 
 __all__ = ["CheckMark", "Player", "Timeline", "timeline_from_bag", "timeline_from_schedule"]
@@ -46,30 +49,56 @@ class CheckMark:
 
 @dataclass
 class Timeline:
-    """Robot states at ``times`` (s from the start, non-decreasing) with their scene states, actions and checks."""
+    """A :class:`~tmkit_executor.stream.Schedule` as the view plays it: the tick at or before a
+    time, with the end-effector ``paths`` drawn, the check reports and where it came from.
 
-    times: np.ndarray
-    positions: np.ndarray  # (n, nq), scene joint order
-    states: list[SceneState]
-    state_index: np.ndarray
-    op_index: np.ndarray
-    actions: list[str]  # per sample
+    The per-tick columns (``times``, ``positions``, ``state_index``, ``op_index``,
+    ``actions``) are the schedule's own: lazy for a plan (nothing is materialised
+    per tick), the recorded arrays for a bag.
+    """
+
+    schedule: Schedule
     paths: tuple[np.ndarray, ...]
-    n_ops: int
     checks: list[CheckMark] = field(default_factory=list)
     source: str = ""
 
+    def __post_init__(self) -> None:
+        self.actions = _Actions(self.schedule)
+
     def __len__(self) -> int:
-        return int(self.times.shape[0])
+        return len(self.schedule)
+
+    @property
+    def times(self):
+        return self.schedule.times
+
+    @property
+    def positions(self):
+        return self.schedule.positions
+
+    @property
+    def states(self) -> list[SceneState]:
+        return self.schedule.states
+
+    @property
+    def state_index(self):
+        return self.schedule.state_index
+
+    @property
+    def op_index(self):
+        return self.schedule.op_index
+
+    @property
+    def n_ops(self) -> int:
+        return self.schedule.n_ops
 
     @property
     def duration(self) -> float:
-        return float(self.times[-1]) if len(self) else 0.0
+        return self.schedule.duration
 
     def index_at(self, t: float) -> int:
         """The last sample at or before ``t`` (the first one before the start)."""
-        k = int(np.searchsorted(self.times, t, side="right")) - 1
-        return min(max(k, 0), len(self) - 1)
+        return self.schedule.tick_at(t)
 
     def check_at(self, t: float) -> CheckMark | None:
         last = None
@@ -82,9 +111,10 @@ class Timeline:
     def apply(self, model: ViewModel, t: float) -> int:
         """Show the state at time ``t`` in ``model``; returns the sample index."""
         k = self.index_at(t)
-        model.set_state(self.positions[k], self.states[int(self.state_index[k])])
+        sch = self.schedule
+        model.set_state(sch.positions[k], sch.states[int(sch.state_index[k])])
         d = self.duration
-        model.set_progress(1.0 if d <= 0 else min(1.0, max(0.0, t / d)), int(self.op_index[k]), self.actions[k])
+        model.set_progress(1.0 if d <= 0 else min(1.0, max(0.0, t / d)), int(sch.op_index[k]), sch.action_at_tick(k))
         c = self.check_at(t)
         if c is None:
             model.set_check(True, [])
@@ -93,93 +123,69 @@ class Timeline:
         return k
 
 
+class _Actions:
+    """The action shown at each tick of a schedule, computed on access."""
+
+    def __init__(self, schedule: Schedule):
+        self._s = schedule
+
+    def __len__(self) -> int:
+        return len(self._s)
+
+    def __getitem__(self, k: int) -> str:
+        n = len(self._s)
+        k = int(k) + (n if k < 0 else 0)
+        if not 0 <= k < n:
+            raise IndexError(f"tick {k} out of range 0..{n - 1}")
+        return self._s.action_at_tick(k)
+
+    def __iter__(self):
+        for k in range(len(self._s)):
+            yield self._s.action_at_tick(k)
+
+
 def timeline_from_schedule(scene: SceneModel, schedule: Schedule, source: str = "") -> Timeline:
     """The ticks of ``schedule`` (what the executor streams for it) as a timeline."""
-    n = len(schedule)
-    if n == 0:
+    if len(schedule) == 0:
         raise ViewError(f"{source or 'the plan'}: no motion to play (the plan has no waypoints)")
-    op_index = np.asarray(schedule.op_index)
-    actions = [schedule.action_of_op(int(i)) for i in op_index]
-    return Timeline(
-        times=np.arange(n, dtype=np.float64) / schedule.rate,
-        positions=np.asarray(schedule.positions),
-        states=list(schedule.states),
-        state_index=np.asarray(schedule.state_index),
-        op_index=op_index,
-        actions=actions,
-        paths=ee_paths(scene, schedule),
-        n_ops=schedule.n_ops,
-        source=source,
-    )
+    return Timeline(schedule=schedule, paths=ee_paths(scene, schedule), source=source)
 
 
 def timeline_from_bag(scene: SceneModel, path: str | os.PathLike[str], namespace: str = "") -> Timeline:
-    """The execution recorded in the rosbag2 directory ``path`` (topics under ``namespace``)."""
+    """The execution recorded in the rosbag2 directory ``path`` (topics under ``namespace``):
+    :meth:`Schedule.from_execution <tmkit_executor.stream.Schedule.from_execution>` of what
+    :func:`~tmkit_executor.bag.read_execution` reads, with the check reports as published."""
     ns = "/" + namespace.strip("/") if namespace.strip("/") else ""
     jt, at, rt, ct = f"{ns}/joint_states", f"{ns}/tmkit/action", f"{ns}/tmkit/reparent", f"{ns}/tmkit/check"
     ex = read_execution(path, joint_topic=jt, action_topic=at, reparent_topic=rt)
     if ex.samples is None or len(ex.samples.times) == 0:
         raise ViewError(f"{path}: no {jt} messages to play")
-    s = ex.samples
-    unknown = [n for n in s.names if n not in scene.joint_names]
+    unknown = [n for n in ex.samples.names if n not in scene.joint_names]
     if unknown:
         raise ViewError(
             f"{path}: {jt} names joints that scene {scene.name} does not have "
             f"({', '.join(unknown)}); pass the scene the bag was recorded with (--scene)"
         )
-    cols = np.array([scene.joint_index(n) for n in s.names], dtype=np.intp)
-    q = np.repeat(scene.start_q[None, :], len(s.times), axis=0)
-    q[:, cols] = s.positions
-    if scene.mimics:
-        for k in range(len(q)):
-            q[k] = scene.apply_mimics(q[k], given=cols.tolist())
-    order = np.argsort(s.times, kind="stable")
-    times_ns = np.asarray(s.times)[order]
-    q = q[order]
-    events = sorted(ex.events, key=lambda e: e.time_ns)
-    t0 = int(min(times_ns[0], events[0].time_ns if events else times_ns[0]))
+    checker = Checker(scene)
+    try:
+        sch = Schedule.from_execution(scene, ex, checker)
+    except ScheduleError as e:
+        raise ViewError(f"{path}: {e}") from None
+    t0 = int(min(ex.samples.times.min(), min((e.time_ns for e in ex.events), default=ex.samples.times.min())))
     checks: list[CheckMark] = []
     for m, r in read_decoded(path, [ct]):
         stamp = stamp_ns(r.header)
         when = stamp if (stamp > 0 and ex.used_stamps) else m.timestamp_ns
         checks.append(CheckMark(max(0.0, (when - t0) * 1e-9), bool(r.ok), tuple(r.violations)))
     checks.sort(key=lambda c: c.time)
+    return Timeline(schedule=sch, paths=_recorded_paths(scene, sch, checker), checks=checks, source=str(path))
 
-    checker = Checker(scene)
-    n = len(times_ns)
-    state = scene.initial_state
-    states = [state]
-    state_index = np.zeros(n, dtype=np.int32)
-    op_index = np.zeros(n, dtype=np.int32)
-    actions = [""] * n
-    action, op = "", 0
-    bounds = [0]
-    ei = 0
-    for k in range(n):
-        # an event is stamped with the state it follows: apply it before the next state
-        # (events at the very first stamp come before the first state)
-        while ei < len(events) and (events[ei].time_ns < times_ns[k] or (k == 0 and events[ei].time_ns <= times_ns[0])):
-            e = events[ei]
-            ei += 1
-            prev = max(k - 1, 0)
-            if e.kind == "reparent":
-                try:
-                    state = checker.reparent(state, q[prev], e.frame, e.new_parent)
-                except ValueError as err:
-                    raise ViewError(f"{path}: reparent of op {e.op_index}: {err}") from None
-                states.append(state)
-            elif e.status == ACTION_STARTED:
-                action = e.text
-            elif e.status == ACTION_FAILED:
-                action = f"{e.text} (failed)"
-            op = max(op, e.op_index)
-            if bounds[-1] != k:
-                bounds.append(k)
-        state_index[k] = len(states) - 1
-        op_index[k] = op
-        actions[k] = action
-    n_ops = max([e.op_index for e in events] + [0]) + 1
-    bounds.append(n)
+
+def _recorded_paths(scene: SceneModel, sch: Schedule, checker: Checker) -> tuple[np.ndarray, ...]:
+    """End-effector paths of a recorded run: one per stretch between events in which the robot moves."""
+    n = len(sch)
+    q = sch.recorded.positions
+    bounds = sorted({0, n} | {e.tick for e in sch.events if e.tick < n})
     fid = scene.robot_frame_id(scene.end_effector)
     paths = []
     for a, b in itertools.pairwise(bounds):
@@ -194,18 +200,7 @@ def timeline_from_bag(scene: SceneModel, path: str | os.PathLike[str], namespace
             pin.framesForwardKinematics(scene.model, checker.data, q[k])
             pts[i] = checker.data.oMf[fid].translation
         paths.append(pts)
-    return Timeline(
-        times=(times_ns - t0) * 1e-9,
-        positions=q,
-        states=states,
-        state_index=state_index,
-        op_index=op_index,
-        actions=actions,
-        paths=tuple(paths),
-        n_ops=n_ops,
-        checks=checks,
-        source=str(path),
-    )
+    return tuple(paths)
 
 
 class Player:
