@@ -6,6 +6,10 @@ with ``tmkit_msgs/ActionEvent`` and ``tmkit_msgs/Reparent`` events.
 lists.  Message times are the header stamps (the executor stamps states and events
 with one clock); when a bag has unstamped messages the receive times are used
 instead (:attr:`Execution.used_stamps`).
+
+An :class:`Execution` is the record as read; the run in time (the state at any
+time, the scene states its reparents lead to) is
+:meth:`Schedule.from_execution <tmkit_executor.stream.Schedule.from_execution>`.
 """
 
 from __future__ import annotations
@@ -67,7 +71,7 @@ def stamp_ns(header: Any) -> int:
 
 @dataclass
 class Execution:
-    """What a bag holds about one execution."""
+    """What a bag holds about one execution, as read (in time: ``Schedule.from_execution``)."""
 
     events: list[Event] = field(default_factory=list)
     samples: JointSamples | None = None

@@ -293,6 +293,8 @@ class _Times:
             yield k / self._s.rate
 
 
+#: ``tmkit_msgs/ActionEvent`` statuses (as :mod:`tmkit_executor.bag.execution` reads them)
+_ACTION_STARTED, _ACTION_FAILED = 0, 2
 #: times closer than this (s) to an event count as at the event
 _EVENT_EPS = 1e-12
 #: a time within this many ticks of a tick is that tick
@@ -605,8 +607,8 @@ class Schedule:
                 ),
             )
         else:
-            started = e.status == 0  # tmkit_msgs/ActionEvent STARTED
-            failed = e.status == 2  # FAILED
+            started = e.status == _ACTION_STARTED
+            failed = e.status == _ACTION_FAILED
             kind = EventKind.ACTION_STARTED if started else EventKind.ACTION_FINISHED
             events.append(StreamEvent(kind, e.op_index, k, when, len(states) - 1, e.text, failed=failed))
             if started:
