@@ -658,7 +658,7 @@ def build_schedule(
     events: list[StreamEvent] = []
     motions: list[MotionSpan] = []
     n_ticks = 0
-    action: tuple[int, str] | None = None
+    action: tuple[int, str] | None = None  # the action being carried out: (op index, text)
     op_actions: list[str] = []
 
     def event_time() -> float:
@@ -673,7 +673,6 @@ def build_schedule(
             if isinstance(op, Action):
                 if action is not None:
                     add_event(EventKind.ACTION_FINISHED, action[0], action=action[1])
-                action = (i, op.text)
                 add_event(EventKind.ACTION_STARTED, i, action=op.text)
             elif isinstance(op, Reparent):
                 st = step.state_after
@@ -681,7 +680,7 @@ def build_schedule(
                 add_event(
                     EventKind.REPARENT,
                     i,
-                    action=action[1] if action else "",
+                    action=step.action,
                     frame=op.frame,
                     new_parent=op.new_parent,
                     pose=tuple(st.poses[st.index(op.frame)]),
@@ -719,7 +718,8 @@ def build_schedule(
                     )
                 )
                 n_ticks += m
-            op_actions.append(action[1] if action else "")
+            op_actions.append(step.action)
+            action = (step.action_index, step.action) if step.action_index is not None else None
             q = step.q_after
     except WalkError as e:
         raise ScheduleError(e.op_index, e.message) from None
