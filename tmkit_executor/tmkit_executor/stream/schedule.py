@@ -314,7 +314,8 @@ class Schedule:
     streamed in).
 
     At any time: :meth:`state_at`, :meth:`step_at`, :meth:`sample`, :meth:`tick_at`.
-    A recorded run (:meth:`from_execution`) has ``recorded`` ticks and no ``motions``.
+    A recorded run (:meth:`from_execution`) has ``recorded`` ticks and no ``motions``;
+    its ``times``, ``positions``, ``op_index`` and ``state_index`` are the recorded arrays.
     """
 
     rate: float
@@ -345,6 +346,8 @@ class Schedule:
         self.waypoint_index = _Column(self, 3, None, np.int32)
         self.at_waypoint = _Column(self, 4, None, bool)
         self.state_index = _Column(self, 5, None, np.int32)
+        if rec is not None:  # recorded columns are arrays already
+            self.positions, self.op_index, self.state_index = rec.positions, rec.op_index, rec.state_index
         reps = [e for e in self.events if e.kind is EventKind.REPARENT]
         self._rep_times = [e.time for e in reps]
         self._rep_states = [e.state_index for e in reps]
