@@ -87,6 +87,38 @@ def test_monitor_catches_a_carried_block_hitting_the_table(ros, spawn):
     assert f"{len(qs) + 2} states checked, 1 violations" in err
 
 
+def test_a_robot_stream_with_the_executors_reparents_tracks_the_held_block(ros, spawn):
+    """Controller mode: the robot streams joint_states (stream_source), the executor
+    announces the plan's reparents (world_source); the monitor takes both."""
+    plan_path = DATA / "panda_carry_into_table.tmp"
+    mon = spawn(
+        "mon_node",
+        "--ros-args",
+        *SOURCE,
+        "-p",
+        "world_source:=/test_plan_events",
+        "-p",
+        "scene:=panda_blocks",
+        "-p",
+        "summary_period:=0.5",
+    )
+    ros.wait_publishers("/tmkit/check")
+    pub = spawn("mon_stream_publisher", plan_path, RATE, 2, 0.004, "test_plan_events")
+    assert pub.stdout.readline().startswith("base")
+    assert pub.stdout.readline().startswith("done"), pub.stderr.read()
+    assert pub.wait(timeout=20) == 0
+    # only with the block carried does it hit the table (left on the table, nothing collides)
+    ros.wait_for(
+        lambda: any(not c.ok and c.violations == ["collision table <-> block_c"] for c in ros.rec.checks),
+        10,
+        "the carried block's collision",
+    )
+    mon.send_signal(signal.SIGINT)
+    _, err = mon.communicate(timeout=15)
+    assert "reparent: block_c now under panda_hand_tcp" in err
+    assert "ignoring /tmkit/reparent" not in err and "ignoring tmkit/reparent" not in err, err
+
+
 def test_monitor_reports_no_violation_for_a_valid_stream(ros, spawn):
     plan_path = DATA / "panda_unstack_c.tmp"
     scene = load_scene("panda_blocks")

@@ -1,10 +1,12 @@
 """Test process: a stream produced by someone else than the executor.
 
-``mon_stream_publisher.py PLAN RATE [SUBSCRIBERS [STEP]]`` waits for SUBSCRIBERS (default 1)
-matched subscribers on both topics, then publishes the plan's motions as JointStates,
-linearly interpolated with at most STEP rad per state, at RATE Hz, and each reparent
-as a Reparent stamped with the state it happens at (no pose: the monitor computes its
-own).  A first JointState names an unknown joint (twice).  Prints ``base STAMP_NS``
+``mon_stream_publisher.py PLAN RATE [SUBSCRIBERS [STEP [REPARENT_NODE]]]`` waits for
+SUBSCRIBERS (default 1) matched subscribers on both topics, then publishes the plan's
+motions as JointStates, linearly interpolated with at most STEP rad per state, at RATE
+Hz, and each reparent as a Reparent stamped with the state it happens at (no pose: the
+monitor computes its own). The node is ``test_stream_publisher``; with REPARENT_NODE the
+reparents come from a second node of that name (as a robot streams and an executor
+announces the plan's reparents).  A first JointState names an unknown joint (twice).  Prints ``base STAMP_NS``
 (the stamp of state 0) and ``done N`` on stdout.  Importable: :func:`states`.
 """
 
@@ -52,13 +54,15 @@ def main() -> int:
     path, rate = sys.argv[1], float(sys.argv[2])
     want = int(sys.argv[3]) if len(sys.argv) > 3 else 1
     step = float(sys.argv[4]) if len(sys.argv) > 4 else STEP
+    reparent_node = sys.argv[5] if len(sys.argv) > 5 else ""
     scene = load_scene("panda_blocks")
     qs, reparents = states(scene, planfile.parse_file(path), step)
     rclpy.init()
     node = rclpy.create_node("test_stream_publisher")
     qos = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1000, reliability=ReliabilityPolicy.RELIABLE)
     js_pub = node.create_publisher(JointState, "/joint_states", qos)
-    rp_pub = node.create_publisher(Reparent, "/tmkit/reparent", qos)
+    rp_node = rclpy.create_node(reparent_node) if reparent_node else node
+    rp_pub = rp_node.create_publisher(Reparent, "/tmkit/reparent", qos)
     deadline = time.monotonic() + 20
     while (
         js_pub.get_subscription_count() < want or rp_pub.get_subscription_count() < want
@@ -93,6 +97,8 @@ def main() -> int:
     js_pub.wait_for_all_acked(rclpy.duration.Duration(seconds=5))
     rp_pub.wait_for_all_acked(rclpy.duration.Duration(seconds=5))
     print(f"done {len(qs)}", flush=True)
+    if rp_node is not node:
+        rp_node.destroy_node()
     node.destroy_node()
     rclpy.shutdown()
     return 0

@@ -36,7 +36,8 @@ scene-graph state, unless reparents stamped after that world were applied alread
 It judges only what the executor it follows streams: ``world_source`` names that
 node (default ``tmkit_executor`` of the monitor's namespace) and ``stream_source``
 the node whose ``joint_states`` and ``tmkit/reparent`` it checks (default: the same
-node; in controller mode, the node publishing the robot's ``joint_states``).  Every
+node; in controller mode, the node publishing the robot's ``joint_states``, while the
+plan's reparents still come from the executor: those of ``world_source`` are always taken).  Every
 message's publisher is looked up by its GID (:mod:`tmkit_planner.ros.sourced`);
 messages from any other publisher are ignored (each such publisher logged once),
 so a second source can neither make false violations nor hide real ones.  A world
@@ -139,7 +140,8 @@ _PARAMETERS = [
     (
         "stream_source",
         "",
-        "Node whose joint_states and tmkit/reparent are checked; others' are ignored. Empty = world_source; "
+        "Node whose joint_states and tmkit/reparent are checked (reparents from world_source are taken too: "
+        "the executor's, when the robot streams); others' are ignored. Empty = world_source; "
         "'*' (quoted: -p \"stream_source:='*'\") = any publisher (two at once are reported as a conflict).",
         _SAFETY,
         None,
@@ -272,7 +274,9 @@ class MonitorNode(Node):
             self._on_joint_state(msg, {"publication_sequence_number": sender.sequence}, sender.key)
 
     def _on_sourced_reparent(self, msg: Reparent, sender: Sender) -> None:
-        if self._from_stream(REPARENT_TOPIC, sender):
+        # the plan's reparents come from the executor also in controller mode, where the
+        # joint_states come from the robot (stream_source) and the robot announces no reparents
+        if sender.node == self.world_source or self._from_stream(REPARENT_TOPIC, sender):
             self._on_reparent(msg)
 
     def _on_sourced_world(self, msg: WorldStateMsg, sender: Sender) -> None:
