@@ -11,6 +11,7 @@ from collections.abc import Callable, Mapping
 from importlib import resources
 from typing import Any
 
+from lark import Transformer
 from pddl.core import Domain, Problem
 from pddl.logic.base import And
 from pddl.logic.effects import Forall as ForallEffect
@@ -414,16 +415,88 @@ def _parse_problem_text(domain: Domain, text: str, filename: str, objects: Mappi
     return _parse_problem_text_plain(domain, text, filename)
 
 
-#: One parser of each kind per process: building one compiles the grammar (about 0.2 s, more on a
-#: loaded machine); a parse holds the lock, since a problem parse sets the parser's requirements.
+#: One parser of each kind per process: building one loads the grammar (from :func:`_lark`'s cache;
+#: compiling it takes about 0.2 s, more on a loaded machine); a parse holds the lock, since a problem parse sets the parser's requirements.
 _PARSERS: dict[str, Any] = {}
 _PARSERS_LOCK = threading.RLock()
+
+
+def cache_dir() -> str | None:
+    """The directory of tmkit's caches that outlive a process: ``$TMKIT_CACHE_DIR``, else
+    ``$XDG_CACHE_HOME/tmkit``, else ``~/.cache/tmkit``; created on first use.  None when it
+    cannot be created (or ``TMKIT_CACHE_DIR`` is empty): then nothing is cached."""
+    d = os.environ.get("TMKIT_CACHE_DIR")
+    if d is None:
+        base = os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache")
+        d = os.path.join(base, "tmkit")
+    if not d:
+        return None
+    try:
+        os.makedirs(d, exist_ok=True)
+    except OSError:
+        return None
+    return d if os.access(d, os.W_OK) else None
+
+
+def _lark(kind: str, start: str, transformer: Any) -> Any:
+    """The ``pddl`` library's LALR parser of ``start``, its grammar analysis cached on disk
+    (lark's ``cache``: 0.1-0.2 s of a process's start, about a tenth of that from the cache).
+    lark keys the cache by the grammar, its imported files, the options, its own version and
+    Python's, and rebuilds on any mismatch or unreadable file; a new cache file is written
+    under a name of its own and renamed into place, so a reader never sees half of one."""
+    from lark import Lark
+    from pddl.parser import GRAMMAR_FILE, PARSERS_DIRECTORY
+
+    def build(cache: str | bool) -> Any:
+        return Lark(
+            GRAMMAR_FILE.read_text(),
+            parser="lalr",
+            import_paths=[PARSERS_DIRECTORY],
+            start=start,
+            transformer=transformer,
+            cache=cache,
+        )
+
+    d = cache_dir()
+    if d is None:
+        return build(False)
+    path = os.path.join(d, f"pddl-{kind}.lark")
+    if os.path.exists(path):
+        return build(path)
+    tmp = f"{path}.{os.getpid()}.{threading.get_ident()}.tmp"
+    try:
+        parser = build(tmp)
+        os.replace(tmp, path)
+    except OSError:
+        return build(False)
+    finally:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+    return parser
+
+
+class _CachedDomainParser(DomainParser):
+    """:class:`DomainParser` whose grammar comes from :func:`_lark`'s cache."""
+
+    def __init__(self) -> None:
+        Transformer.__init__(self)
+        self._transformer = self.transformer_cls()
+        self._parser = _lark("domain", self.start_symbol, self._transformer)
+
+
+class _CachedProblemParser(ProblemParser):
+    """:class:`ProblemParser` whose grammar comes from :func:`_lark`'s cache."""
+
+    def __init__(self) -> None:
+        Transformer.__init__(self)
+        self._transformer = self.transformer_cls()
+        self._parser = _lark("problem", self.start_symbol, self._transformer)
 
 
 def _parser(kind: str) -> Any:
     p = _PARSERS.get(kind)
     if p is None:
-        p = _PARSERS[kind] = DomainParser() if kind == "domain" else ProblemParser()
+        p = _PARSERS[kind] = _CachedDomainParser() if kind == "domain" else _CachedProblemParser()
     return p
 
 

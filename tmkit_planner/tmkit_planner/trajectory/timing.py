@@ -120,29 +120,73 @@ def _straight(p0: np.ndarray, p1: np.ndarray, lim: Limits) -> float:
     return float(np.max(T)) / _MARGIN
 
 
-class _DeferredPyplot(types.ModuleType):
-    """Stands in for ``matplotlib.pyplot`` until something uses it: the first attribute asked
-    for imports the real module (which then replaces this one in ``sys.modules``)."""
+class _Deferred(types.ModuleType):
+    """Stands in for the module of its name while toppra is imported: the first attribute asked
+    for that it does not hold imports the real module (the stand-in first leaves ``sys.modules``
+    if it is still there) and answers from it, so nothing changes but when that module is
+    imported.  ``attrs``: attributes it holds itself (other stand-ins, deferred functions).
+    It is no package: a submodule of it cannot be imported while it stands in."""
 
-    _lock = threading.Lock()
+    _lock = threading.RLock()
+
+    def __init__(self, name: str, **attrs) -> None:
+        super().__init__(name)
+        self.__dict__.update(attrs)
 
     def __getattr__(self, name: str):
+        if name == "__path__":
+            # asked by every ``from <module> import x``: a stand-in is no package
+            raise AttributeError(name)
         with self._lock:
-            if sys.modules.get("matplotlib.pyplot") is self:
-                del sys.modules["matplotlib.pyplot"]
-            real = importlib.import_module("matplotlib.pyplot")
+            if sys.modules.get(self.__name__) is self:
+                del sys.modules[self.__name__]
+            real = importlib.import_module(self.__name__)
         return getattr(real, name)
 
 
-def _import_toppra():
-    """``toppra``, imported without running ``matplotlib.pyplot`` (0.3-0.6 s of a planning
-    process's start): toppra imports pyplot at its top for plotting methods tmkit never calls.
-    Until then, :class:`_DeferredPyplot` stands in; anything that uses pyplot later (a render)
-    gets the real one, so nothing changes but when it is imported."""
-    if "toppra" not in sys.modules and "matplotlib.pyplot" not in sys.modules:
-        sys.modules["matplotlib.pyplot"] = _DeferredPyplot("matplotlib.pyplot")
-    import toppra
+def _deferred_function(module: str, name: str):
+    """A function that imports ``module`` at its first call and calls its ``name``."""
 
+    def call(*args, **kwargs):
+        return getattr(importlib.import_module(module), name)(*args, **kwargs)
+
+    call.__name__ = call.__qualname__ = name
+    call.__doc__ = f"``{module}.{name}``, imported at its first call."
+    return call
+
+
+_TOPPRA_LOCK = threading.Lock()
+
+
+def _import_toppra():
+    """``toppra``, imported without the modules it imports but tmkit never uses: ``matplotlib``
+    and its ``pyplot`` (toppra imports pyplot at its top for plotting methods; 0.3-0.6 s of a
+    planning process's start) and ``scipy.optimize`` (``scipy.interpolate``, whose splines toppra
+    uses, imports it for ``minimize_scalar``, which only its smoothing splines call; 0.2-0.4 s).
+    While toppra is imported, :class:`_Deferred` stand-ins take their places in ``sys.modules``
+    (only for modules not imported yet); afterwards they leave it, so a later import (a render)
+    gets the real modules, and toppra's references to them import the real ones when used."""
+    if "toppra" in sys.modules:
+        return sys.modules["toppra"]
+    with _TOPPRA_LOCK:
+        standins: dict[str, types.ModuleType] = {}
+        if "matplotlib.pyplot" not in sys.modules:
+            standins["matplotlib.pyplot"] = _Deferred("matplotlib.pyplot")
+            if "matplotlib" not in sys.modules:
+                standins["matplotlib"] = _Deferred("matplotlib", pyplot=standins["matplotlib.pyplot"])
+        if "scipy.optimize" not in sys.modules and "scipy.interpolate" not in sys.modules:
+            standins["scipy.optimize"] = _Deferred(
+                "scipy.optimize", minimize_scalar=_deferred_function("scipy.optimize", "minimize_scalar")
+            )
+        for name, mod in standins.items():
+            sys.modules.setdefault(name, mod)
+        try:
+            import toppra
+        finally:
+            with _Deferred._lock:
+                for name, mod in standins.items():
+                    if sys.modules.get(name) is mod:
+                        del sys.modules[name]
     return toppra
 
 
