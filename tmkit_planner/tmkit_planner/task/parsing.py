@@ -416,7 +416,8 @@ def _parse_problem_text(domain: Domain, text: str, filename: str, objects: Mappi
 
 
 #: One parser of each kind per process: building one loads the grammar (from :func:`_lark`'s cache;
-#: compiling it takes about 0.2 s, more on a loaded machine); a parse holds the lock, since a problem parse sets the parser's requirements.
+#: compiling it takes about 0.2 s, more on a loaded machine); a parse holds the lock, since a
+#: problem parse sets the parser's requirements.
 _PARSERS: dict[str, Any] = {}
 _PARSERS_LOCK = threading.RLock()
 
