@@ -443,8 +443,9 @@ def _lark(kind: str, start: str, transformer: Any) -> Any:
     """The ``pddl`` library's LALR parser of ``start``, its grammar analysis cached on disk
     (lark's ``cache``: 0.1-0.2 s of a process's start, about a tenth of that from the cache).
     lark keys the cache by the grammar, its imported files, the options, its own version and
-    Python's, and rebuilds on any mismatch or unreadable file; a new cache file is written
-    under a name of its own and renamed into place, so a reader never sees half of one."""
+    Python's (and the cache's file name, so the file is read under the name it was written
+    under), and rebuilds and rewrites it on any mismatch or unreadable file (one half written by
+    another process at the same moment, too)."""
     from lark import Lark
     from pddl.parser import GRAMMAR_FILE, PARSERS_DIRECTORY
 
@@ -459,21 +460,7 @@ def _lark(kind: str, start: str, transformer: Any) -> Any:
         )
 
     d = cache_dir()
-    if d is None:
-        return build(False)
-    path = os.path.join(d, f"pddl-{kind}.lark")
-    if os.path.exists(path):
-        return build(path)
-    tmp = f"{path}.{os.getpid()}.{threading.get_ident()}.tmp"
-    try:
-        parser = build(tmp)
-        os.replace(tmp, path)
-    except OSError:
-        return build(False)
-    finally:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-    return parser
+    return build(False if d is None else os.path.join(d, f"pddl-{kind}.lark"))
 
 
 class _CachedDomainParser(DomainParser):

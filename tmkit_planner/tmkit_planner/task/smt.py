@@ -6,13 +6,27 @@ import time
 from collections.abc import Callable
 from dataclasses import dataclass
 
-import z3
 from pddl.logic.base import And, Formula, Imply, Not, Or
 from pddl.logic.predicates import EqualTo, Predicate
 
 from .. import defaults
 from .model import Atom, GroundAction, TaskError, TaskProblem, _atom
 from .mutex import mutex_pairs
+
+
+class _DeferredZ3:
+    """``z3`` until its first use: Fast Downward plans most problems, and a planning process
+    that never builds an SMT planner need not import Z3 (0.03-0.06 s of its start).  The first
+    attribute asked for imports it and puts the module itself in this module's ``z3``."""
+
+    def __getattr__(self, name: str):
+        import z3 as real
+
+        globals()["z3"] = real
+        return getattr(real, name)
+
+
+z3 = _DeferredZ3()
 
 
 @dataclass(frozen=True)
