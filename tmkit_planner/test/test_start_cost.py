@@ -69,12 +69,14 @@ import sys
 from tmkit_planner.trajectory.timing import _import_toppra
 import tmkit_planner.task
 toppra = _import_toppra()
-print("after toppra:", sorted(m for m in ("matplotlib", "matplotlib.pyplot", "scipy.optimize", "z3") if m in sys.modules))
+names = ("matplotlib", "matplotlib.pyplot", "scipy.optimize", "z3")
+print("after toppra:", sorted(m for m in names if m in sys.modules))
 import numpy as np
 import scipy.interpolate as si
 spline = si.make_smoothing_spline(np.linspace(0, 1, 20), np.linspace(0, 1, 20) ** 2)  # calls minimize_scalar
 print("smoothing spline:", round(float(spline(0.5)), 2))
-print("scipy.optimize real:", type(sys.modules["scipy.optimize"]).__name__, hasattr(sys.modules["scipy.optimize"], "__path__"))
+opt = sys.modules["scipy.optimize"]
+print("scipy.optimize real:", type(opt).__name__, hasattr(opt, "__path__"))
 import matplotlib
 matplotlib.use("Agg")
 import matplotlib.patches
