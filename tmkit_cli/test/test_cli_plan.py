@@ -149,3 +149,4 @@ def test_bench_e2e_splits_the_wall_time_into_phases():
     # the phases account for the whole wall time of the process, nothing twice
     assert sum(phases.values()) == pytest.approx(d["wall, median (s)"], rel=1e-3)
     assert d["command"].endswith("--deterministic") and d["runs"] == 1 and d["cpus"] >= 1
+    assert d["cpu (user + system), median (s)"] > 0

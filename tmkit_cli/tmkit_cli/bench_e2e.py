@@ -13,13 +13,15 @@ phase ended) and reports the median of each phase next to the median wall time:
 - summary + exit: the summary table and the interpreter's exit
 
 The load average of the machine before and after is part of the result: numbers from a
-loaded machine are not the idle machine's.
+loaded machine are not the idle machine's.  So is the median CPU time (user + system) of the
+process and its children, which the load changes much less than the wall time.
 """
 
 from __future__ import annotations
 
 import json
 import os
+import resource
 import statistics
 import subprocess
 import sys
@@ -62,6 +64,7 @@ def _load() -> float:
 
 def _one(argv: list[str], tmp: Path, i: int) -> dict[str, float]:
     out, timings = tmp / f"plan{i}.tmp", tmp / f"timings{i}.json"
+    r0 = resource.getrusage(resource.RUSAGE_CHILDREN)
     t_spawn = time.time()
     p0 = time.perf_counter()
     proc = subprocess.run(
@@ -71,6 +74,7 @@ def _one(argv: list[str], tmp: Path, i: int) -> dict[str, float]:
         text=True,
     )
     wall = time.perf_counter() - p0
+    r1 = resource.getrusage(resource.RUSAGE_CHILDREN)
     t_end = t_spawn + wall
     if proc.returncode != 0:
         raise RuntimeError(f"tmkit plan exited with {proc.returncode}: {proc.stderr.strip()[-500:]}")
@@ -79,6 +83,8 @@ def _one(argv: list[str], tmp: Path, i: int) -> dict[str, float]:
     planning = s["planned"] - s["plan_start"]
     return {
         "wall": wall,
+        # CPU time of the process and its children (Fast Downward): what load changes least
+        "cpu": (r1.ru_utime - r0.ru_utime) + (r1.ru_stime - r0.ru_stime),
         "start + imports": s["imported"] - t_spawn,
         "scene build": s["scene"] - s["imported"],
         "set-up": max(planning - st["total_time"], 0.0) + (s["plan_start"] - s["scene"]),
@@ -102,7 +108,7 @@ def run(runs: int = 5, deterministic: bool = False) -> dict:
     with tempfile.TemporaryDirectory(prefix="tmkit_bench_e2e_") as tmp:
         samples = [_one(argv, Path(tmp), i) for i in range(runs)]
     load_after = _load()
-    med = {k: statistics.median(s[k] for s in samples) for k in ("wall", *PHASES)}
+    med = {k: statistics.median(s[k] for s in samples) for k in ("wall", "cpu", *PHASES)}
     return {
         "command": f"tmkit plan --scene panda_blocks --goal {GOAL!r}" + (" --deterministic" if deterministic else ""),
         "runs": runs,
@@ -110,6 +116,7 @@ def run(runs: int = 5, deterministic: bool = False) -> dict:
         "wall, median (s)": med["wall"],
         "wall, min (s)": min(s["wall"] for s in samples),
         "wall, max (s)": max(s["wall"] for s in samples),
+        "cpu (user + system), median (s)": med["cpu"],
         "target (s)": TARGET_S,
         "under target": med["wall"] <= TARGET_S,
         "load average before": load_before,

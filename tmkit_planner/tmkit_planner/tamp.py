@@ -27,6 +27,7 @@ blocks.
 
 from __future__ import annotations
 
+import threading
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field, replace
@@ -42,7 +43,7 @@ from .scene import ReparentError, SceneModel, SceneState
 from .semantics import Attach, MoveTo, RefinementError, SemanticsPlugin, World
 from .semantics.gripper import GripError, Gripper, gripper_of, holds
 from .semantics.loader import load_semantics
-from .task.fd import make_task_planner
+from .task.fd import FastDownwardError, FastDownwardPlanner, make_task_planner
 from .task.grounding import ground
 from .task.model import TaskError
 from .task.parsing import _parse_problem_text, parse_domain
@@ -82,6 +83,35 @@ class TampOptions:
     # grasped and open before it is placed (motions of their own, :mod:`tmkit_planner.semantics.gripper`);
     # False: kinematic grasps only, as in TMKit (the fingers never move)
     gripper_motions: bool = True
+    # True: once a task plan refines and passes the check, and the time left pays for it
+    # (:func:`improve_deadlines`), ask the task planner for a shorter plan (Fast Downward's
+    # anytime search, bounded by the current length) and keep it when it refines too; never
+    # with ``deterministic`` (that search is bounded by wall time only) nor with the SMT
+    # planner (its plans are the shortest already)
+    anytime: bool = True
+
+
+#: An improvement is tried only when the time left is at least this many times what the first
+#: plan took (task, motion and check): the first plan must still be timed (about as long again)
+#: after the improvement's search and refinement, each given at most that long again.
+IMPROVE_FACTOR = 4.0
+#: The least search time an improvement gets (s): Fast Downward's start alone is about 0.05 s.
+IMPROVE_MIN_SEARCH = 0.25
+
+
+def improve_deadlines(spent: float, now: float, deadline: float) -> float | None:
+    """When a search for a shorter task plan stops, after a first plan that took ``spent``
+    seconds, at ``now``, with the call's ``deadline`` (``time.monotonic()`` seconds); None when
+    the time left does not pay for a try: less than :data:`IMPROVE_FACTOR` times ``spent``, or
+    too little for :data:`IMPROVE_MIN_SEARCH` of search before ``2 * spent`` ahead of the
+    deadline (the refinement of a shorter plan and the timing of the plan need that).  The
+    search gets ``spent`` (at least the minimum)."""
+    spent = max(spent, 0.0)
+    left = deadline - now
+    search = max(spent, IMPROVE_MIN_SEARCH)
+    if left < IMPROVE_FACTOR * spent or left < 2 * spent + search:
+        return None
+    return now + search
 
 
 @dataclass
@@ -96,6 +126,9 @@ class TampStats:
     motion_failures: int = 0
     constraints: int = 0
     cache_hits: int = 0
+    improve_attempts: int = 0  # searches for a shorter task plan after the first refined one
+    improvements: int = 0  # shorter task plans refined, checked and kept
+    improve_time: float = 0.0  # s, those searches, refinements and checks (counted in task, motion, check too)
 
     def to_dict(self) -> dict[str, float | int]:
         return dict(self.__dict__)
@@ -213,6 +246,83 @@ class _Refiner:
             return None, f"{step.label or 'motion'}: {res.reason}: {res.message}", res.reason or "no_path"
         assert res.motion is not None and res.q_goal is not None
         return res, None, ""
+
+
+def _anytime(
+    plan: Plan,
+    texts: list[str],
+    spent: float,
+    planner: Any,
+    attempt: Callable[[Any, _Refiner, float], Plan | None],
+    timed: Callable[[Plan], Plan],
+    refiner: _Refiner,
+    deadline: float,
+    opts: TampOptions,
+    stats: TampStats,
+    emit: ProgressFn,
+) -> tuple[Plan, list[str]]:
+    """The timed plan to return and its task plan, from the checked ``plan`` found first.
+
+    Anytime: while the time left pays for it (:func:`improve_deadlines`), Fast Downward
+    searches for a shorter task plan (a process of its own) while this one is timed; a
+    shorter one that refines and passes the check is timed in turn (with the next search
+    beside it) and kept.  Never deterministic (that search is bounded by wall time only),
+    nor with the SMT planner (its plans are the shortest)."""
+    while True:
+        stop = None
+        if opts.anytime and not opts.deterministic and isinstance(planner, FastDownwardPlanner):
+            stop = improve_deadlines(spent, time.monotonic(), deadline)
+        if stop is None:
+            return timed(plan), texts
+        stats.improve_attempts += 1
+        search = _Search(planner, stop)
+        try:
+            timed_plan = timed(plan)
+        finally:
+            shorter, dt = search.result()
+        stats.task_time += dt
+        stats.improve_time += dt
+        if shorter is None or len(shorter.actions) >= len(texts):
+            return timed_plan, texts
+        ti = time.perf_counter()
+        # the refinement gets as long as the first plan took, and leaves the timing its time
+        until = min(time.monotonic() + max(spent, IMPROVE_MIN_SEARCH), deadline - 2 * spent)
+        better = attempt(shorter, replace(refiner, deadline=until), until)
+        stats.improve_time += time.perf_counter() - ti
+        if better is None:
+            return timed_plan, texts  # the plan found first stays
+        plan, texts = better, [a.text for a in shorter.actions]
+        stats.improvements += 1
+        stats.horizon = len(texts)
+        emit("improved", {"actions": texts})
+
+
+class _Search:
+    """Fast Downward's search for a plan shorter than the planner's last one
+    (:meth:`FastDownwardPlanner.improve`), run by a thread of its own until ``stop``: the
+    search is a process of its own, so it runs beside whatever this process does meanwhile
+    (the timing of the plan found first).  Nothing else uses the planner until
+    :meth:`result`."""
+
+    def __init__(self, planner: FastDownwardPlanner, stop: float):
+        self._out: list[Any] = [None, 0.0]
+
+        def run() -> None:
+            t0 = time.perf_counter()
+            try:
+                self._out[0] = planner.improve(stop)
+            except FastDownwardError:
+                self._out[0] = None
+            finally:
+                self._out[1] = time.perf_counter() - t0
+
+        self._thread = threading.Thread(target=run, name="tmkit-improve", daemon=True)
+        self._thread.start()
+
+    def result(self) -> tuple[Any, float]:
+        """(the shorter task plan or None, the search's wall time), once it ended."""
+        self._thread.join()
+        return self._out[0], self._out[1]
 
 
 def _goal_text(
@@ -425,6 +535,58 @@ def _solve(
     learned: list[str] = []
     reasons: dict[str, int] = {}
 
+    def attempt(cand: Any, ref: _Refiner, stop: float) -> Plan | None:
+        """Refine the task plan ``cand`` (refined prefixes from the cache) and check the plan
+        assembled: the plan, or None (a constraint learned, or ``stop`` passed)."""
+        stats.candidates += 1
+        texts = [a.text for a in cand.actions]
+        emit("candidate", {"n": stats.candidates, "actions": texts})
+        for i, act in enumerate(cand.actions):
+            key = tuple(texts[: i + 1])
+            if key in cache:
+                stats.cache_hits += 1
+                continue
+            pre = cache[tuple(texts[:i])]
+            done, error, reason = ref.refine(act, pre)
+            if done is None:
+                if time.monotonic() > stop:
+                    return None  # the caller reports the timeout
+                # the symbolic situation the failure depends on (the whole state unless
+                # the semantics know better, e.g. an unreachable fixed place)
+                narrow = getattr(sem, "failure_context", None)
+                context = narrow(act, cand.states[i], reason) if narrow else cand.states[i]
+                smt.forbid(context, act)
+                stats.constraints += 1
+                where = "in any state" if not context else f"in state #{i} of candidate {stats.candidates}"
+                note = f"not {act} {where}: {error}"
+                reasons[reason] = reasons.get(reason, 0) + 1
+                learned.append(note)
+                emit("learned", {"constraint": note})
+                return None
+            cache[key] = done
+        if time.monotonic() > stop:
+            return None
+        final = cache[tuple(texts)]
+        plan = Plan(list(final.ops))
+        tc = time.perf_counter()
+        # validity only (every interpolated state, full meshes); no clearance distances
+        report = check_plan_with(checker, plan, start=q0, state=state0, resolution=opts.resolution, clearance="none")
+        stats.check_time += time.perf_counter() - tc
+        if not report.ok:
+            # map the failing op back to its action and learn from it
+            idx = report.op_index or 0
+            n_actions = sum(1 for op in plan.ops[: idx + 1] if isinstance(op, Action))
+            ai = max(0, n_actions - 1)
+            smt.forbid(cand.states[ai], cand.actions[ai])
+            stats.constraints += 1
+            learned.append(
+                f"not {cand.actions[ai]}: the assembled plan fails the check: {'; '.join(report.violations)}"
+            )
+            for k in [k for k in cache if len(k) > ai and k[: ai + 1] == tuple(texts[: ai + 1])]:
+                del cache[k]
+            return None
+        return plan
+
     while True:
         if time.monotonic() > deadline:
             stats.total_time = time.perf_counter() - t_start
@@ -463,67 +625,28 @@ def _solve(
                 learned=learned,
                 stats=stats,
             )
-        stats.candidates += 1
+        plan = attempt(cand, refiner, deadline)
+        if plan is None:
+            continue
         texts = [a.text for a in cand.actions]
-        emit("candidate", {"n": stats.candidates, "actions": texts})
-        failed = False
-        for i, act in enumerate(cand.actions):
-            key = tuple(texts[: i + 1])
-            if key in cache:
-                stats.cache_hits += 1
-                continue
-            pre = cache[tuple(texts[:i])]
-            done, error, reason = refiner.refine(act, pre)
-            if done is None:
-                if time.monotonic() > deadline:
-                    break  # the outer loop reports the timeout
-                # the symbolic situation the failure depends on (the whole state unless
-                # the semantics know better, e.g. an unreachable fixed place)
-                narrow = getattr(sem, "failure_context", None)
-                context = narrow(act, cand.states[i], reason) if narrow else cand.states[i]
-                smt.forbid(context, act)
-                stats.constraints += 1
-                where = "in any state" if not context else f"in state #{i} of candidate {stats.candidates}"
-                note = f"not {act} {where}: {error}"
-                reasons[reason] = reasons.get(reason, 0) + 1
-                learned.append(note)
-                emit("learned", {"constraint": note})
-                failed = True
-                break
-            cache[key] = done
-        if failed or time.monotonic() > deadline:
-            continue
-        final = cache[tuple(texts)]
-        plan = Plan(list(final.ops))
-        tc = time.perf_counter()
-        # validity only (every interpolated state, full meshes); no clearance distances
-        report = check_plan_with(checker, plan, start=q0, state=state0, resolution=opts.resolution, clearance="none")
-        stats.check_time += time.perf_counter() - tc
-        if not report.ok:
-            # map the failing op back to its action and learn from it
-            idx = report.op_index or 0
-            n_actions = sum(1 for op in plan.ops[: idx + 1] if isinstance(op, Action))
-            ai = max(0, n_actions - 1)
-            smt.forbid(cand.states[ai], cand.actions[ai])
-            stats.constraints += 1
-            learned.append(
-                f"not {cand.actions[ai]}: the assembled plan fails the check: {'; '.join(report.violations)}"
+        spent = time.perf_counter() - t_start
+
+        def timed(p: Plan) -> Plan:
+            """The plan returned is timed: the same waypoints in the plan file and the messages."""
+            tc = time.perf_counter()
+            out = time_plan(
+                scene,
+                p,
+                checker,
+                start_q=q0,
+                start_state=state0,
+                speed_scale=opts.speed_scale,
+                max_step=opts.max_step,
             )
-            for k in [k for k in cache if len(k) > ai and k[: ai + 1] == tuple(texts[: ai + 1])]:
-                del cache[k]
-            continue
-        # the plan returned is timed: the same waypoints in the plan file and the messages
-        tc = time.perf_counter()
-        plan = time_plan(
-            scene,
-            plan,
-            checker,
-            start_q=q0,
-            start_state=state0,
-            speed_scale=opts.speed_scale,
-            max_step=opts.max_step,
-        )
-        stats.check_time += time.perf_counter() - tc
+            stats.check_time += time.perf_counter() - tc
+            return out
+
+        plan, texts = _anytime(plan, texts, spent, smt, attempt, timed, refiner, deadline, opts, stats, emit)
         trajectories = {i: op for i, op in enumerate(plan.ops) if isinstance(op, MotionPlan)}
         stats.total_time = time.perf_counter() - t_start
         s = plan.summary()
