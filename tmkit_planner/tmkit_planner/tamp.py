@@ -128,7 +128,9 @@ class TampStats:
     cache_hits: int = 0
     improve_attempts: int = 0  # searches for a shorter task plan after the first refined one
     improvements: int = 0  # shorter task plans refined, checked and kept
-    improve_time: float = 0.0  # s, those searches, refinements and checks (counted in task, motion, check too)
+    # s, those searches (beside the timing of the plan before them, so not in task_time) and the
+    # refinements and checks of shorter plans (in motion_time and check_time too)
+    improve_time: float = 0.0
 
     def to_dict(self) -> dict[str, float | int]:
         return dict(self.__dict__)
@@ -280,8 +282,7 @@ def _anytime(
             timed_plan = timed(plan)
         finally:
             shorter, dt = search.result()
-        stats.task_time += dt
-        stats.improve_time += dt
+        stats.improve_time += dt  # beside the timing: not in task_time, which adds up to the wall time
         if shorter is None or len(shorter.actions) >= len(texts):
             return timed_plan, texts
         ti = time.perf_counter()
