@@ -62,6 +62,13 @@ def test_no_cache_when_the_cache_dir_is_off(tmp_path, monkeypatch):
     monkeypatch.setenv("TMKIT_CACHE_DIR", str(blocked / "sub"))
     assert parsing.cache_dir() is None
     assert _fresh_parse(monkeypatch) == ["pick-up", "put-down", "stack", "unstack"]
+    shared = tmp_path / "shared"
+    shared.mkdir()
+    shared.chmod(0o777)  # others may write there: a pickle from there is never read
+    monkeypatch.setenv("TMKIT_CACHE_DIR", str(shared))
+    assert parsing.cache_dir() is None
+    assert _fresh_parse(monkeypatch) == ["pick-up", "put-down", "stack", "unstack"]
+    assert list(shared.iterdir()) == []
 
 
 _CHILD = r"""

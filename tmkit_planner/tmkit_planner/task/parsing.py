@@ -424,8 +424,10 @@ _PARSERS_LOCK = threading.RLock()
 
 def cache_dir() -> str | None:
     """The directory of tmkit's caches that outlive a process: ``$TMKIT_CACHE_DIR``, else
-    ``$XDG_CACHE_HOME/tmkit``, else ``~/.cache/tmkit``; created on first use.  None when it
-    cannot be created (or ``TMKIT_CACHE_DIR`` is empty): then nothing is cached."""
+    ``$XDG_CACHE_HOME/tmkit``, else ``~/.cache/tmkit``; created on first use (mode 0700).
+    None when it cannot be created or written, when ``TMKIT_CACHE_DIR`` is empty, or when it is
+    not this user's own or others may write to it (a cache is read with pickle): then nothing
+    is cached."""
     d = os.environ.get("TMKIT_CACHE_DIR")
     if d is None:
         base = os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache")
@@ -433,10 +435,14 @@ def cache_dir() -> str | None:
     if not d:
         return None
     try:
-        os.makedirs(d, exist_ok=True)
+        os.makedirs(d, mode=0o700, exist_ok=True)
+        st = os.stat(d)
     except OSError:
         return None
-    return d if os.access(d, os.W_OK) else None
+    # the cache is read with pickle: only from a directory no one else can write to
+    if st.st_uid != os.getuid() or st.st_mode & 0o022 or not os.access(d, os.W_OK):
+        return None
+    return d
 
 
 def _lark(kind: str, start: str, transformer: Any) -> Any:
