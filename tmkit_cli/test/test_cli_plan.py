@@ -150,3 +150,16 @@ def test_bench_e2e_splits_the_wall_time_into_phases():
     assert sum(phases.values()) == pytest.approx(d["wall, median (s)"], rel=1e-3)
     assert d["command"].endswith("--deterministic") and d["runs"] == 1 and d["cpus"] >= 1
     assert d["cpu (user + system), median (s)"] > 0
+
+
+def test_first_plan_keeps_the_first_task_plan(tmp_path):
+    """Without --deterministic the loop searches for a shorter task plan; --first-plan keeps the
+    first: the detour goal's 14 actions from lama-first stay 14 (docs/planning.md, Anytime)."""
+    goal = "(and (ontable block_a table_0_0) (on block_b block_c))"
+    out, timings = tmp_path / "p.tmp", tmp_path / "t.json"
+    args = ["--goal", goal, "--first-plan", "-o", str(out), "--timings", str(timings)]
+    r = run("plan", "--scene", "panda_blocks", *args)
+    assert r.returncode == 0, r.stderr
+    st = json.loads(timings.read_text())["stats"]
+    assert st["improve_attempts"] == 0 and st["improvements"] == 0 and st["candidates"] == 1
+    assert sum(1 for op in planfile.parse_file(str(out)).ops if type(op).__name__ == "Action") == 14

@@ -123,6 +123,12 @@ def plan_task_only(
     help="Where the robot has finger joints: the fingers close on an object before its grasp and open "
     "before its release, as motions of their own (--kinematic-grasps: TMKit's grasps, the fingers never move).",
 )
+@click.option(
+    "--first-plan",
+    is_flag=True,
+    help="Keep the first task plan that refines: no search for a shorter one while it is timed "
+    "(which runs by default when time is left, never with --deterministic).",
+)
 @click.option("--max-horizon", default=40, show_default=True, help="Longest task plan considered.")
 @click.option("--planner", "ompl_planner", default="RRTConnect", show_default=True, help="OMPL planner.")
 @click.option(
@@ -151,6 +157,7 @@ def plan(
     seed,
     deterministic,
     gripper_motions,
+    first_plan,
     max_horizon,
     ompl_planner,
     optimal,
@@ -185,6 +192,7 @@ def plan(
             output=output,
             deterministic=deterministic,
             gripper_motions=gripper_motions,
+            anytime=not first_plan,
             timings=timings,
         )
     )

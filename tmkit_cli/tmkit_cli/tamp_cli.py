@@ -75,6 +75,7 @@ def run_tamp_cli(
     optimal: bool | None = None,
     deterministic: bool = False,
     gripper_motions: bool = True,
+    anytime: bool = True,
     timings: str | None = None,
 ) -> int:
     """``timings``: a file to write the wall-clock instants (``time.time()``) and durations of the
@@ -119,6 +120,7 @@ def run_tamp_cli(
         optimal=optimal,
         deterministic=deterministic,
         gripper_motions=gripper_motions,
+        anytime=anytime,
     )
     with con.status("planning ...") as status:
         info = {"horizon": 0, "candidates": 0, "motions": 0, "learned": 0}
