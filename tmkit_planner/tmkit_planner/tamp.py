@@ -43,7 +43,7 @@ from .scene import ReparentError, SceneModel, SceneState
 from .semantics import Attach, MoveTo, RefinementError, SemanticsPlugin, World
 from .semantics.gripper import GripError, Gripper, gripper_of, holds
 from .semantics.loader import load_semantics
-from .task.fd import FastDownwardError, FastDownwardPlanner, make_task_planner
+from .task.fd import FastDownwardPlanner, make_task_planner
 from .task.grounding import ground
 from .task.model import TaskError
 from .task.parsing import _parse_problem_text, parse_domain
@@ -303,7 +303,10 @@ class _Search:
     (:meth:`FastDownwardPlanner.improve`), run by a thread of its own until ``stop``: the
     search is a process of its own, so it runs beside whatever this process does meanwhile
     (the timing of the plan found first).  Nothing else uses the planner until
-    :meth:`result`."""
+    :meth:`result`.  A search that fails (Fast Downward missing or crashing) finds nothing;
+    :attr:`error` says why."""
+
+    error: str | None = None
 
     def __init__(self, planner: FastDownwardPlanner, stop: float):
         self._out: list[Any] = [None, 0.0]
@@ -312,8 +315,9 @@ class _Search:
             t0 = time.perf_counter()
             try:
                 self._out[0] = planner.improve(stop)
-            except FastDownwardError:
+            except Exception as e:  # a failed search leaves the plan found first
                 self._out[0] = None
+                self.error = f"{type(e).__name__}: {e}"
             finally:
                 self._out[1] = time.perf_counter() - t0
 
