@@ -167,7 +167,9 @@ def _import_toppra():
     (only for modules not imported yet); afterwards they leave it, so a later import (a render)
     gets the real modules, and toppra's references to them import the real ones when used."""
     if "toppra" in sys.modules:
-        return sys.modules["toppra"]
+        import toppra  # waits for another thread's import of it to finish
+
+        return toppra
     with _TOPPRA_LOCK:
         standins: dict[str, types.ModuleType] = {}
         if "matplotlib.pyplot" not in sys.modules:
