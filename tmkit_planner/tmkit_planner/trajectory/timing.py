@@ -171,6 +171,10 @@ def _import_toppra():
 
         return toppra
     with _TOPPRA_LOCK:
+        if "toppra" in sys.modules:  # imported by the thread that held the lock
+            import toppra
+
+            return toppra
         standins: dict[str, types.ModuleType] = {}
         if "matplotlib.pyplot" not in sys.modules:
             standins["matplotlib.pyplot"] = _Deferred("matplotlib.pyplot")
