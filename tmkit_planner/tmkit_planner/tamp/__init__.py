@@ -5,6 +5,16 @@
 """
 
 from .options import STATUSES, TampOptions, TampResult, TampStats
-from .session import TampSession, plan_tamp
+from .session import IMPROVE_FACTOR, IMPROVE_MIN_SEARCH, TampSession, improve_deadlines, plan_tamp
 
-__all__ = ["STATUSES", "TampOptions", "TampResult", "TampSession", "TampStats", "plan_tamp"]
+__all__ = [
+    "IMPROVE_FACTOR",
+    "IMPROVE_MIN_SEARCH",
+    "STATUSES",
+    "TampOptions",
+    "TampResult",
+    "TampSession",
+    "TampStats",
+    "improve_deadlines",
+    "plan_tamp",
+]

@@ -42,6 +42,12 @@ class TampOptions:
     # grasped and open before it is placed (motions of their own, :mod:`tmkit_planner.semantics.gripper`);
     # False: kinematic grasps only, as in TMKit (the fingers never move)
     gripper_motions: bool = True
+    # True: once a task plan refines and passes the check, and the time left pays for it
+    # (:func:`tmkit_planner.tamp.improve_deadlines`), ask the task planner for a shorter plan
+    # (Fast Downward's anytime search, bounded by the current length) and keep it when it
+    # refines too; never with ``deterministic`` (that search is bounded by wall time only) nor
+    # with the SMT planner (its plans are the shortest already)
+    anytime: bool = True
 
 
 @dataclass
@@ -56,6 +62,11 @@ class TampStats:
     motion_failures: int = 0
     constraints: int = 0
     cache_hits: int = 0
+    improve_attempts: int = 0  # searches for a shorter task plan after the first refined one
+    improvements: int = 0  # shorter task plans refined, checked and kept
+    # s, those searches (beside the timing of the plan before them, so not in task_time) and the
+    # refinements and checks of shorter plans (in motion_time and check_time too)
+    improve_time: float = 0.0
 
     def to_dict(self) -> dict[str, float | int]:
         return dict(self.__dict__)

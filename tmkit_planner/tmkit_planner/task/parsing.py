@@ -11,6 +11,7 @@ from collections.abc import Callable, Mapping
 from importlib import resources
 from typing import Any
 
+from lark import Transformer
 from pddl.core import Domain, Problem
 from pddl.logic.base import And
 from pddl.logic.effects import Forall as ForallEffect
@@ -414,16 +415,82 @@ def parse_problem_text(domain: Domain, text: str, filename: str, objects: Mappin
     return _parse_problem_text_plain(domain, text, filename)
 
 
-#: One parser of each kind per process: building one compiles the grammar (about 0.2 s, more on a
-#: loaded machine); a parse holds the lock, since a problem parse sets the parser's requirements.
+#: One parser of each kind per process: building one loads the grammar (from :func:`_lark`'s cache;
+#: compiling it takes about 0.2 s, more on a loaded machine); a parse holds the lock, since a
+#: problem parse sets the parser's requirements.
 _PARSERS: dict[str, Any] = {}
 _PARSERS_LOCK = threading.RLock()
+
+
+def cache_dir() -> str | None:
+    """The directory of tmkit's caches that outlive a process: ``$TMKIT_CACHE_DIR``, else
+    ``$XDG_CACHE_HOME/tmkit``, else ``~/.cache/tmkit``; created on first use (mode 0700).
+    None when it cannot be created or written, when ``TMKIT_CACHE_DIR`` is empty, or when it is
+    not this user's own or others may write to it (a cache is read with pickle): then nothing
+    is cached."""
+    d = os.environ.get("TMKIT_CACHE_DIR")
+    if d is None:
+        base = os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache")
+        d = os.path.join(base, "tmkit")
+    if not d:
+        return None
+    try:
+        os.makedirs(d, mode=0o700, exist_ok=True)
+        st = os.stat(d)
+    except OSError:
+        return None
+    # the cache is read with pickle: only from a directory no one else can write to
+    if st.st_uid != os.getuid() or st.st_mode & 0o022 or not os.access(d, os.W_OK):
+        return None
+    return d
+
+
+def _lark(kind: str, start: str, transformer: Any) -> Any:
+    """The ``pddl`` library's LALR parser of ``start``, its grammar analysis cached on disk
+    (lark's ``cache``: 0.1-0.2 s of a process's start, about a tenth of that from the cache).
+    lark keys the cache by the grammar, its imported files, the options, its own version and
+    Python's (and the cache's file name, so the file is read under the name it was written
+    under), and rebuilds and rewrites it on any mismatch or unreadable file (one half written by
+    another process at the same moment, too)."""
+    from lark import Lark
+    from pddl.parser import GRAMMAR_FILE, PARSERS_DIRECTORY
+
+    def build(cache: str | bool) -> Any:
+        return Lark(
+            GRAMMAR_FILE.read_text(),
+            parser="lalr",
+            import_paths=[PARSERS_DIRECTORY],
+            start=start,
+            transformer=transformer,
+            cache=cache,
+        )
+
+    d = cache_dir()
+    return build(False if d is None else os.path.join(d, f"pddl-{kind}.lark"))
+
+
+class _CachedDomainParser(DomainParser):
+    """:class:`DomainParser` whose grammar comes from :func:`_lark`'s cache."""
+
+    def __init__(self) -> None:
+        Transformer.__init__(self)
+        self._transformer = self.transformer_cls()
+        self._parser = _lark("domain", self.start_symbol, self._transformer)
+
+
+class _CachedProblemParser(ProblemParser):
+    """:class:`ProblemParser` whose grammar comes from :func:`_lark`'s cache."""
+
+    def __init__(self) -> None:
+        Transformer.__init__(self)
+        self._transformer = self.transformer_cls()
+        self._parser = _lark("problem", self.start_symbol, self._transformer)
 
 
 def _parser(kind: str) -> Any:
     p = _PARSERS.get(kind)
     if p is None:
-        p = _PARSERS[kind] = DomainParser() if kind == "domain" else ProblemParser()
+        p = _PARSERS[kind] = _CachedDomainParser() if kind == "domain" else _CachedProblemParser()
     return p
 
 
