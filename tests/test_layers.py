@@ -6,6 +6,8 @@
 * The core never imports the ROS adapters, the benchmarks or the CLI; the
   adapters never import the CLI; the planner never imports the executor.
 * No import cycles between modules (lazy imports inside functions count too).
+* The request guard is the planner service's: no other core module and nothing
+  of the executor imports it (bounds come from ``tmkit_planner.defaults``).
 """
 
 from __future__ import annotations
@@ -192,3 +194,25 @@ def test_no_import_cycles():
         if v not in index:
             strong(v)
     assert not cycles, f"import cycles: {cycles}"
+
+
+#: the planner's request guard: what a request to the planner's service may ask for
+GUARD = "tmkit_planner.service.guard"
+
+
+def _imports_module(name: str, target: str) -> list[str]:
+    return sorted(m for m in IMPORTS[name] if m == target or m.startswith(target + "."))
+
+
+@pytest.mark.parametrize(
+    "name", sorted(m for m in MODULES if layer(m) == "core" and not m.startswith("tmkit_planner.service"))
+)
+def test_no_core_module_but_the_service_imports_the_request_guard(name):
+    bad = _imports_module(name, GUARD)
+    assert not bad, f"{MODULES[name].relative_to(ROOT)} (core) imports the request guard {bad} (bounds: defaults)"
+
+
+@pytest.mark.parametrize("name", sorted(m for m in MODULES if m.startswith("tmkit_executor")))
+def test_the_executor_does_not_import_the_planners_request_guard(name):
+    bad = _imports_module(name, GUARD)
+    assert not bad, f"{MODULES[name].relative_to(ROOT)} imports {bad}"

@@ -23,6 +23,7 @@ node publishes it over ROS; a test collects it in lists).
 
 from __future__ import annotations
 
+import math
 import threading
 import time
 from collections.abc import Callable
@@ -31,12 +32,11 @@ from typing import Protocol
 
 import numpy as np
 
-from tmkit_planner import planfile
+from tmkit_planner import defaults, planfile
 from tmkit_planner.checker import DEFAULT_JUMP_TOLERANCE, DEFAULT_RESOLUTION, Checker, check_plan_with
 from tmkit_planner.planfile import Plan, PlanFileError
 from tmkit_planner.planstart import StartHeaderMismatch, settle_start_header
 from tmkit_planner.scene import SceneModel, SceneState
-from tmkit_planner.service.guard import RequestGuard, RequestRefused
 from tmkit_planner.trajectory.trajcheck import validate_timed_plan
 from tmkit_planner.world import WorldModel, WorldState
 
@@ -64,7 +64,31 @@ __all__ = [
     "JobResult",
     "PlanRequest",
     "Refusal",
+    "plan_text_refusal",
+    "speed_scale_refusal",
 ]
+
+
+def speed_scale_refusal(scale: float) -> str | None:
+    """Why a goal's ``speed_scale`` is out of bounds (0: the default, else within
+    [:data:`~tmkit_planner.defaults.MIN_SPEED_SCALE`, :data:`~tmkit_planner.defaults.MAX_SPEED_SCALE`]), or None."""
+    lo, hi = defaults.MIN_SPEED_SCALE, defaults.MAX_SPEED_SCALE
+    if scale == 0:
+        return None
+    if not isinstance(scale, int | float) or not math.isfinite(scale) or not lo <= scale <= hi:
+        return f"speed_scale: must be 0 (the default) or in [{lo:g}, {hi:g}], got {scale!r}"
+    return None
+
+
+def plan_text_refusal(text: str, field: str = "plan_file") -> str | None:
+    """Why a goal's plan-file text is refused (a NUL character, more than
+    :data:`~tmkit_planner.defaults.MAX_PLAN_CHARS` characters), or None."""
+    at = text.find("\0")
+    if at >= 0:
+        return f"{field}: contains a NUL character at offset {at}"
+    if len(text) > defaults.MAX_PLAN_CHARS:
+        return f"{field}: is {len(text)} characters long, more than the maximum of {defaults.MAX_PLAN_CHARS}"
+    return None
 
 
 @dataclass
@@ -432,10 +456,9 @@ class Executor:
                 raise Refusal(f"{e}{extra}", violations=[str(x) for x in e.errors]) from None
         if not plan.ops:
             raise Refusal("the plan has no ops (empty TaskMotionPlan and empty plan_file)")
-        try:
-            RequestGuard().speed_scale(req.speed_scale)  # the same bounds as every request: [0.001, 1] or 0
-        except RequestRefused as e:
-            raise Refusal(str(e)) from None
+        bad_scale = speed_scale_refusal(req.speed_scale)  # the bounds of every request: [0.001, 1] or 0
+        if bad_scale is not None:
+            raise Refusal(bad_scale)
         speed = req.speed_scale if req.speed_scale else float(s.speed_scale)
         # a leading one-waypoint motion is the plan's start header: where the robot must already be
         try:

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 __all__ = [
     "MAX_HORIZON",
+    "MAX_PLAN_CHARS",
     "MAX_SPEED_SCALE",
     "MAX_TIMEOUT",
     "MIN_RESOLUTION",
@@ -49,6 +50,8 @@ MIN_RESOLUTION = 1e-3
 SPEED_SCALE = 1.0
 MIN_SPEED_SCALE = 1e-3
 MAX_SPEED_SCALE = 1.0
+#: Longest plan-file text a request may send (the planner's check service, the executor's goal), characters.
+MAX_PLAN_CHARS = 64 * 1024 * 1024
 #: Sample period of streamed states, seconds.
 SAMPLE_PERIOD = 0.02
 #: The planning service's default scene and semantics.

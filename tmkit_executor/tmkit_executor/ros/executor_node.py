@@ -67,11 +67,10 @@ from tmkit_planner.ros.nodeutil import spin_until_shutdown, start_parameter
 from tmkit_planner.ros.planmsg import f64_array, msg_to_plan
 from tmkit_planner.ros.worldmsg import WorldStateMsg
 from tmkit_planner.scene import ConfigurationError, SceneError, SceneModel, load_scene
-from tmkit_planner.service.guard import RequestGuard, RequestRefused
 
 from .. import execution
 from ..controller import ControllerRunner
-from ..execution import Executor, Job, JobResult
+from ..execution import Executor, Job, JobResult, plan_text_refusal
 from ..report import Report
 from . import markers as markers_mod
 from .executor_params import controller_settings, declare_parameters, settings
@@ -251,11 +250,11 @@ class ExecutorNode(Node):
             except ValueError as e:
                 req = PlanRequest(error=f"bad TaskMotionPlan: {e}", source="goal")
         else:
-            try:
-                RequestGuard().text("plan_file", goal.plan_file, RequestGuard().limits.max_plan_chars)
+            refused = plan_text_refusal(goal.plan_file)
+            if refused is None:
                 req = PlanRequest(text=goal.plan_file, speed_scale=goal.speed_scale, source="goal")
-            except RequestRefused as e:
-                req = PlanRequest(error=str(e), source="goal")
+            else:
+                req = PlanRequest(error=refused, source="goal")
         job = self.start_job(req, reserved=True)
         fb = ExecutePlan.Feedback()
         while not job.done.wait(0.1):

@@ -59,7 +59,7 @@ class Limits:
     #: scene YAML text sent in a request, characters
     max_scene_chars: int = 1024 * 1024
     #: plan-file text sent to CheckPlan, characters
-    max_plan_chars: int = 64 * 1024 * 1024
+    max_plan_chars: int = defaults.MAX_PLAN_CHARS
     #: finest checking resolution (radians, max-norm between checked states)
     min_resolution: float = defaults.MIN_RESOLUTION
     #: states one CheckPlan may check at its resolution
