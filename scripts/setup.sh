@@ -48,7 +48,10 @@ build_inputs=$(find tmkit_msgs tmkit_planner tmkit_executor tmkit_cli \
   \( -name package.xml -o -name setup.py -o -name setup.cfg -o -name CMakeLists.txt \
      -o -name '*.msg' -o -name '*.srv' -o -name '*.action' -o -path '*/launch/*' \
      -o -path '*/resource/*' \) -type f | LC_ALL=C sort)
-build_sum="$(sha $build_inputs)"
+# and which top-level Python packages each ROS package has (tmkit_planner also ships tmkit_ros):
+# a build links them into the build tree
+python_packages=$(find tmkit_planner tmkit_executor tmkit_cli -mindepth 2 -maxdepth 2 -name __init__.py | LC_ALL=C sort)
+build_sum="$( (cat $build_inputs; echo $python_packages) | sha256sum | cut -d' ' -f1)"
 if [ "$(cat "$STAMPS/colcon" 2>/dev/null || true)" != "$build_sum" ] || [ ! -f ros_ws/install/setup.bash ]; then
   say "colcon build of ros_ws ..."
   (

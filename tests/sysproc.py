@@ -37,7 +37,7 @@ from sensor_msgs.msg import JointState
 from tmkit_executor import bag as bags
 from tmkit_msgs.action import ExecutePlan
 from tmkit_msgs.msg import ActionEvent, CheckReport, Reparent
-from tmkit_planner.ros.interfaces import stamp_to_ns
+from tmkit_ros.interfaces import stamp_to_ns
 
 PROCS = Path(__file__).resolve().parent / "procs"
 TMKIT = shutil.which("tmkit")

@@ -14,9 +14,9 @@ from std_msgs.msg import String
 from sysproc import Ros, expect_line, start_exec_node, start_tmkit, stop_proc
 
 from tmkit_msgs.action import ExecutePlan
-from tmkit_planner.ros.interfaces import WORLD_QOS
-from tmkit_planner.ros.worldmsg import WorldStateMsg
 from tmkit_planner.scene import load_scene
+from tmkit_ros.interfaces import WORLD_QOS
+from tmkit_ros.worldmsg import WorldStateMsg
 
 pytestmark = pytest.mark.system
 

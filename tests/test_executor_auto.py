@@ -12,8 +12,8 @@ from visualization_msgs.msg import Marker, MarkerArray
 
 from tmkit_msgs.msg import ActionEvent, TaskMotionPlan
 from tmkit_planner import planfile
-from tmkit_planner.ros import planmsg
 from tmkit_planner.scene import load_scene
+from tmkit_ros import planmsg
 
 pytestmark = pytest.mark.system
 

@@ -14,8 +14,8 @@ from tmkit_msgs.action import ExecutePlan
 from tmkit_planner import planfile
 from tmkit_planner.planfile import Action, MotionPlan, Plan
 from tmkit_planner.planstart import with_start_header
-from tmkit_planner.ros.planmsg import plan_to_msg
 from tmkit_planner.scene import load_scene
+from tmkit_ros.planmsg import plan_to_msg
 
 pytestmark = pytest.mark.system
 

@@ -6,6 +6,8 @@
 * The core never imports the ROS adapters, the benchmarks or the CLI; the
   adapters never import the CLI; the planner never imports the executor.
 * No import cycles between modules (lazy imports inside functions count too).
+* ``tmkit_ros`` (the ROS layer every node shares) imports only the core and itself;
+  the executor never imports the planner's ROS layer (``tmkit_planner.ros``).
 * The request guard is the planner service's: no other core module and nothing
   of the executor imports it (bounds come from ``tmkit_planner.defaults``).
 """
@@ -20,6 +22,7 @@ import pytest
 ROOT = Path(__file__).resolve().parents[1]
 PACKAGES = {
     "tmkit_planner": ROOT / "tmkit_planner" / "tmkit_planner",
+    "tmkit_ros": ROOT / "tmkit_planner" / "tmkit_ros",
     "tmkit_executor": ROOT / "tmkit_executor" / "tmkit_executor",
     "tmkit_cli": ROOT / "tmkit_cli" / "tmkit_cli",
 }
@@ -109,6 +112,8 @@ def layer(name: str) -> str:
     parts = name.split(".")
     if parts[0] == "tmkit_cli":
         return "cli"
+    if parts[0] == "tmkit_ros":
+        return "ros"
     if len(parts) > 1 and parts[1] in ("ros", "bench"):
         return parts[1]
     return "core"
@@ -213,6 +218,16 @@ def test_no_core_module_but_the_service_imports_the_request_guard(name):
 
 
 @pytest.mark.parametrize("name", sorted(m for m in MODULES if m.startswith("tmkit_executor")))
-def test_the_executor_does_not_import_the_planners_request_guard(name):
-    bad = _imports_module(name, GUARD)
+def test_the_executor_imports_neither_the_planners_ros_layer_nor_its_guard(name):
+    bad = _imports_module(name, "tmkit_planner.ros") + _imports_module(name, GUARD)
     assert not bad, f"{MODULES[name].relative_to(ROOT)} imports {bad}"
+
+
+@pytest.mark.parametrize("name", sorted(m for m in MODULES if m.startswith("tmkit_ros")))
+def test_the_shared_ros_layer_imports_only_the_core_and_itself(name):
+    bad = sorted(
+        t
+        for m in IMPORTS[name]
+        if (t := _internal(m)) and t != name and not t.startswith("tmkit_ros") and layer(t) != "core"
+    )
+    assert not bad, f"{MODULES[name].relative_to(ROOT)} (the shared ROS layer) imports {bad}"

@@ -21,8 +21,8 @@ from sysproc import Ros, proc_env, start_exec_node, start_tmkit, stop_proc
 
 from tmkit_msgs.msg import Reparent
 from tmkit_planner.checker import Checker
-from tmkit_planner.ros.interfaces import WORLD_QOS
 from tmkit_planner.scene import load_scene
+from tmkit_ros.interfaces import WORLD_QOS
 
 pytestmark = pytest.mark.system
 

@@ -30,6 +30,7 @@ ROS_MODULES = {
     "ament_index_python": "ament_index_python",
     "rosidl_runtime_py": "rosidl_runtime_py",
     "builtin_interfaces": "builtin_interfaces",
+    "tmkit_ros": "tmkit_planner",  # the shared ROS layer, shipped by tmkit_planner (tmkit_ros/__init__.py says why)
 }
 
 
@@ -70,9 +71,14 @@ def _value(name: str, node: ast.expr) -> str:
     raise AssertionError(f"{name}/setup.py: cannot read {ast.dump(node)}")
 
 
+def _python_packages(name: str) -> list[Path]:
+    """The Python packages a ROS package ships: its own and any other top-level one (not its tests)."""
+    return sorted(d for d in (ROOT / name).iterdir() if (d / "__init__.py").is_file() and d.name != "test")
+
+
 def _imported_tops(name: str) -> set[str]:
     tops = set()
-    for f in (ROOT / name / name).rglob("*.py"):
+    for f in (f for d in _python_packages(name) for f in d.rglob("*.py")):
         for node in ast.walk(ast.parse(f.read_text(), str(f))):
             if isinstance(node, ast.Import):
                 tops.update(a.name.split(".")[0] for a in node.names)
@@ -139,7 +145,7 @@ def test_console_scripts_name_existing_functions(name):
 
 @pytest.mark.parametrize("name", PYTHON_PACKAGES)
 def test_every_imported_ros_package_is_an_exec_depend(name):
-    deps = {d.name for d in _pkg(name).exec_depends}
+    deps = {d.name for d in _pkg(name).exec_depends} | {name}
     ros_tops = {t for t in _imported_tops(name) if t in ROS_MODULES or t.endswith("_msgs") or t in PACKAGES} - {name}
     missing = sorted(ROS_MODULES.get(t, t) for t in ros_tops if ROS_MODULES.get(t, t) not in deps)
     assert not missing, f"{name}/package.xml lacks exec_depend for {missing}"

@@ -21,7 +21,7 @@ from tmkit_executor import bag as bags
 from tmkit_msgs.msg import ActionEvent, CheckReport, Reparent, TaskMotionPlan
 from tmkit_planner import planfile as pf
 from tmkit_planner.planstart import start_header
-from tmkit_planner.ros import planmsg
+from tmkit_ros import planmsg
 
 pytestmark = pytest.mark.system
 

@@ -12,9 +12,9 @@ from sysproc import QOS, Ros, expect_line, start_tmkit, stop_proc
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
 from tmkit_msgs.msg import Reparent
-from tmkit_planner.ros.interfaces import EVENT_QOS, WORLD_QOS
-from tmkit_planner.ros.worldmsg import WorldStateMsg, msg_to_world
 from tmkit_planner.scene import load_scene
+from tmkit_ros.interfaces import EVENT_QOS, WORLD_QOS
+from tmkit_ros.worldmsg import WorldStateMsg, msg_to_world
 
 pytestmark = pytest.mark.system
 

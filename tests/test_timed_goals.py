@@ -18,11 +18,11 @@ from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 from tmkit_msgs.action import ExecutePlan
 from tmkit_msgs.msg import PlanOp, TaskMotionPlan
 from tmkit_planner import planfile
-from tmkit_planner.ros import planmsg
 from tmkit_planner.scene import load_scene
 from tmkit_planner.trajectory.interp import Interpolation
 from tmkit_planner.trajectory.limits import joint_limits
 from tmkit_planner.trajectory.timing import time_motion
+from tmkit_ros import planmsg
 
 pytestmark = pytest.mark.system
 

@@ -45,8 +45,8 @@ def test_view_node_follows_its_namespace_only(scene):
     from sensor_msgs.msg import JointState
 
     from tmkit_msgs.msg import ActionEvent, CheckReport, Reparent, TaskMotionPlan
-    from tmkit_planner.ros.interfaces import EVENT_QOS, JOINT_STATE_QOS, PLAN_QOS
-    from tmkit_planner.ros.planmsg import plan_to_msg
+    from tmkit_ros.interfaces import EVENT_QOS, JOINT_STATE_QOS, PLAN_QOS
+    from tmkit_ros.planmsg import plan_to_msg
 
     model = ViewModel(scene)
     vctx, pctx = rclpy.Context(), rclpy.Context()

@@ -21,9 +21,9 @@ from sysproc import Ros, expect_line, start_exec_node, start_planner, start_proc
 
 from tmkit_msgs.action import ExecutePlan
 from tmkit_msgs.srv import PlanTask
-from tmkit_planner.ros.worldmsg import world_to_msg
 from tmkit_planner.scene import load_scene
 from tmkit_planner.world import WorldState
+from tmkit_ros.worldmsg import world_to_msg
 
 pytestmark = pytest.mark.system
 
@@ -145,9 +145,9 @@ def test_the_monitor_adopts_only_valid_worlds_of_its_executor_in_order():
     import rclpy
 
     from tmkit_executor.ros.monitor_node import MonitorNode
-    from tmkit_planner.ros.sourced import Sender
-    from tmkit_planner.ros.worldmsg import world_to_msg
     from tmkit_planner.world import WorldState
+    from tmkit_ros.sourced import Sender
+    from tmkit_ros.worldmsg import world_to_msg
 
     ctx = rclpy.Context()
     rclpy.init(context=ctx)

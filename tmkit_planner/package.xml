@@ -3,7 +3,7 @@
 <package format="3">
   <name>tmkit_planner</name>
   <version>0.1.0</version>
-  <description>Task-motion planning after TMKit: the ROS-free core (TMKit plan files, scenes, Pinocchio/coal checking, PDDL/Z3 task layer, OMPL motion layer) and the planner node.</description>
+  <description>Task-motion planning after TMKit: the ROS-free core (TMKit plan files, scenes, Pinocchio/coal checking, PDDL/Z3 task layer, OMPL motion layer) the planner node, and tmkit_ros, the ROS layer every tmkit node shares (names, QoS, message conversion, parameters).</description>
   <maintainer email="maintainers@tmkit-ros.org">tmkit maintainers</maintainer>
   <license>BSD-3-Clause</license>
 

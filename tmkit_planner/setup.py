@@ -18,7 +18,7 @@ setup(
     zip_safe=False,
     maintainer="tmkit maintainers",
     maintainer_email="maintainers@tmkit-ros.org",
-    description="Task-motion planning core and planner node for tmkit",
+    description="Task-motion planning core, planner node and the shared ROS layer (tmkit_ros) for tmkit",
     license="BSD-3-Clause",
     entry_points={
         "console_scripts": [

@@ -8,7 +8,7 @@ from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 
 from tmkit_msgs.msg import TaskMotionPlan
 from tmkit_planner import planfile
-from tmkit_planner.ros import planmsg
+from tmkit_ros import planmsg
 
 
 def main() -> int:

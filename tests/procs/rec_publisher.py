@@ -42,7 +42,7 @@ from sensor_msgs.msg import JointState
 from tmkit_msgs.msg import ActionEvent, CheckReport, TaskMotionPlan
 from tmkit_msgs.msg import Reparent as ReparentMsg
 from tmkit_planner import planfile as pf
-from tmkit_planner.ros import planmsg
+from tmkit_ros import planmsg
 
 JOINTS = (*tuple(f"panda_joint{i}" for i in range(1, 8)), "panda_finger_joint1")
 ARM = JOINTS[:7]

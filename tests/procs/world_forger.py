@@ -26,10 +26,10 @@ from sensor_msgs.msg import JointState
 
 from tmkit_msgs.msg import Reparent
 from tmkit_planner.checker import Checker
-from tmkit_planner.ros.interfaces import EVENT_QOS, WORLD_QOS, WORLD_TOPIC
-from tmkit_planner.ros.worldmsg import WorldStateMsg, world_to_msg
 from tmkit_planner.scene import load_scene
 from tmkit_planner.world import WorldState
+from tmkit_ros.interfaces import EVENT_QOS, WORLD_QOS, WORLD_TOPIC
+from tmkit_ros.worldmsg import WorldStateMsg, world_to_msg
 
 
 def _with_pose(w: WorldState, frame: str, pose, **kw) -> WorldState:

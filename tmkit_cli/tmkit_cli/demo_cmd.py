@@ -110,7 +110,7 @@ class _Client:
         from tmkit_msgs.action import ExecutePlan
         from tmkit_msgs.msg import ActionEvent, CheckReport
         from tmkit_msgs.srv import PlanTask
-        from tmkit_planner.ros.interfaces import (
+        from tmkit_ros.interfaces import (
             ACTION_TOPIC,
             CHECK_TOPIC,
             EVENT_QOS,
@@ -163,7 +163,7 @@ class _Client:
             rclpy.spin_once(self.node, timeout_sec=0.05)
 
     def wait_for_nodes(self) -> None:
-        from tmkit_planner.ros.interfaces import JOINT_STATES_TOPIC
+        from tmkit_ros.interfaces import JOINT_STATES_TOPIC
 
         self.spin_until(
             lambda: self.plan_client.service_is_ready() and self.exec_client.server_is_ready(),

@@ -79,8 +79,8 @@ class _SimWatch:
     def __init__(self, client):
         from tmkit_executor.ros.executor_node import subscribe_tracking
         from tmkit_executor.ros.sim_node import SIM_WORLD_TOPIC
-        from tmkit_planner.ros.interfaces import WORLD_QOS, WORLD_TOPIC
-        from tmkit_planner.ros.worldmsg import WorldStateMsg
+        from tmkit_ros.interfaces import WORLD_QOS, WORLD_TOPIC
+        from tmkit_ros.worldmsg import WorldStateMsg
 
         self.sim_worlds: list = []
         self.worlds: list = []
@@ -156,7 +156,7 @@ def _named_publishers(client, topic: str) -> list[str]:
 
 def _settled(watch: _SimWatch, since: int) -> bool:
     """Two sim worlds after ``since``, 0.5 s apart, with no object moved more than 0.1 mm."""
-    from tmkit_planner.ros.worldmsg import msg_to_world
+    from tmkit_ros.worldmsg import msg_to_world
 
     ws = watch.sim_worlds[since:]
     if len(ws) < 6:
@@ -185,9 +185,9 @@ def run_sim_demo(
     Raises DemoError with the reason when something fails before the comparison; a
     comparison that fails returns ``success`` False with the reason in ``message``."""
     from tmkit_executor.sim.compare import POSITION_TOLERANCE, TILT_TOLERANCE_DEG, object_errors
-    from tmkit_planner.ros.interfaces import JOINT_STATES_TOPIC
-    from tmkit_planner.ros.worldmsg import msg_to_world
     from tmkit_planner.scene import load_scene
+    from tmkit_ros.interfaces import JOINT_STATES_TOPIC
+    from tmkit_ros.worldmsg import msg_to_world
 
     out.mkdir(parents=True, exist_ok=True)
     bag = out / "bag"

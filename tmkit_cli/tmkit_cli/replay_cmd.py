@@ -190,8 +190,8 @@ class _SourceGuard:
         self.node, self.plan = node, plan
 
     def others(self) -> list[str]:
-        from tmkit_planner.ros.interfaces import JOINT_STATES_TOPIC
-        from tmkit_planner.ros.nodeutil import publisher_names
+        from tmkit_ros.interfaces import JOINT_STATES_TOPIC
+        from tmkit_ros.nodeutil import publisher_names
 
         names = [n for n in publisher_names(self.node, JOINT_STATES_TOPIC) if not n.endswith("/tmkit_replay")]
         return ["a node not yet known by name" if "_UNKNOWN_" in n else n for n in names]

@@ -49,8 +49,8 @@ def call_plan_task(
     if refusal:
         raise ClientError(refusal)
     from tmkit_msgs.srv import PlanTask
-    from tmkit_planner.ros.interfaces import PLAN_TASK_SERVICE
-    from tmkit_planner.ros.worldmsg import world_to_msg
+    from tmkit_ros.interfaces import PLAN_TASK_SERVICE
+    from tmkit_ros.worldmsg import world_to_msg
 
     service = service or PLAN_TASK_SERVICE
 
@@ -91,8 +91,8 @@ def execute_plan(
     from rclpy.action import ActionClient
 
     from tmkit_msgs.action import ExecutePlan
-    from tmkit_planner.ros.interfaces import EXECUTE_PLAN_ACTION
-    from tmkit_planner.ros.planmsg import duration_to_seconds, msg_to_plan
+    from tmkit_ros.interfaces import EXECUTE_PLAN_ACTION
+    from tmkit_ros.planmsg import duration_to_seconds, msg_to_plan
 
     action = action or EXECUTE_PLAN_ACTION
 

@@ -359,7 +359,7 @@ def _run_live(
 
     from tmkit_executor.ros.live_view import ViewNode
     from tmkit_executor.view.viewer import Viewer
-    from tmkit_planner.ros.interfaces import JOINT_STATES_TOPIC, PLAN_TOPIC
+    from tmkit_ros.interfaces import JOINT_STATES_TOPIC, PLAN_TOPIC
 
     ns = namespace.strip()
     if ns and not ns.startswith("/"):

@@ -23,8 +23,8 @@ def world(as_json: bool, wait: float) -> None:
     """Print the current world: robot configuration, frames, held objects (tmkit/world)."""
     import rclpy
 
-    from tmkit_planner.ros.interfaces import WORLD_QOS, WORLD_TOPIC
-    from tmkit_planner.ros.worldmsg import WorldStateMsg, msg_to_world
+    from tmkit_ros.interfaces import WORLD_QOS, WORLD_TOPIC
+    from tmkit_ros.worldmsg import WorldStateMsg, msg_to_world
 
     with client_session("tmkit_world") as node:
         got: list = []

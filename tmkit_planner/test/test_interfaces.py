@@ -8,7 +8,7 @@ import pytest
 from builtin_interfaces.msg import Time
 from rclpy.qos import DurabilityPolicy, ReliabilityPolicy
 
-from tmkit_planner.ros import interfaces as ifc
+from tmkit_ros import interfaces as ifc
 
 
 def test_names_are_relative_so_a_namespace_gives_a_separate_stack():

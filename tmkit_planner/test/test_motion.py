@@ -189,8 +189,8 @@ def test_holding_an_object(panda):
 
 def test_joint_trajectory_limits_and_waypoints(panda, around):
     pytest.importorskip("trajectory_msgs.msg")
-    from tmkit_planner.ros.planmsg import trajectory_to_motion
     from tmkit_planner.trajectory.interp import Interpolation
+    from tmkit_ros.planmsg import trajectory_to_motion
 
     scene, mp = panda
     qa, qb = around
@@ -219,7 +219,7 @@ def test_joint_trajectory_limits_and_waypoints(panda, around):
 
 
 def mp_to_msg(timed):
-    from tmkit_planner.ros.planmsg import motion_to_trajectory
+    from tmkit_ros.planmsg import motion_to_trajectory
 
     return motion_to_trajectory(timed)
 

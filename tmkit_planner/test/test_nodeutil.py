@@ -6,9 +6,9 @@ import numpy as np
 import pytest
 from sensor_msgs.msg import JointState
 
-from tmkit_planner.ros.nodeutil import PublisherSources, start_parameter
-from tmkit_planner.ros.planmsg import joint_state_to_dict
 from tmkit_planner.scene import ConfigurationError, load_scene
+from tmkit_ros.nodeutil import PublisherSources, start_parameter
+from tmkit_ros.planmsg import joint_state_to_dict
 
 
 @pytest.fixture(scope="module")

@@ -6,7 +6,7 @@ from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
 from tmkit_msgs.msg import PlanOp, TaskMotionPlan
 from tmkit_planner import planfile as pf
-from tmkit_planner.ros import planmsg
+from tmkit_ros import planmsg
 
 
 def _plan():

@@ -1,4 +1,4 @@
-"""The publisher of every message (tmkit_planner.ros.sourced), over real DDS in one process:
+"""The publisher of every message (tmkit_ros.sourced), over real DDS in one process:
 an executor-named node and a forger publish on one topic; each message arrives with its
 sender's node, in the subscribing node's executor."""
 
@@ -13,7 +13,7 @@ from rclpy.executors import SingleThreadedExecutor
 from rclpy.qos import QoSProfile
 from std_msgs.msg import String
 
-from tmkit_planner.ros.sourced import SourcedReader, expected_node
+from tmkit_ros.sourced import SourcedReader, expected_node
 
 pytestmark = pytest.mark.system
 

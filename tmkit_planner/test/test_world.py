@@ -41,7 +41,7 @@ def test_every_change_gets_the_next_version_and_no_change_keeps_it(scene):
 
 
 def test_dict_and_message_round_trips_are_lossless(scene):
-    from tmkit_planner.ros.worldmsg import msg_to_world, world_to_msg
+    from tmkit_ros.worldmsg import msg_to_world, world_to_msg
 
     chk = Checker(scene)
     m = WorldModel.start(scene)
@@ -131,7 +131,7 @@ def test_a_world_of_another_scene_is_refused(scene):
 
 def test_a_world_round_trip_gives_back_the_exact_scene_state(scene):
     """The planner must see the executor's scene graph bit for bit (contacts are checked to the last ulp)."""
-    from tmkit_planner.ros.worldmsg import msg_to_world, world_to_msg
+    from tmkit_ros.worldmsg import msg_to_world, world_to_msg
 
     chk = Checker(scene)
     q = scene.start_q.copy()

@@ -2,7 +2,7 @@
 
 ROS-free.  The executor owns one :class:`WorldModel` and publishes its
 :class:`WorldState` after every change (``tmkit_msgs/WorldState`` on
-``tmkit/world``, see :mod:`tmkit_planner.ros.worldmsg`); the planner plans from the
+``tmkit/world``, see :mod:`tmkit_ros.worldmsg`); the planner plans from the
 latest one it has received and the monitor follows it.  The scene file gives
 only the first world (version 1); version 0 means "no world".
 

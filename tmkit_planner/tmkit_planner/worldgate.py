@@ -2,7 +2,7 @@
 
 ROS-free.  The planner and the monitor follow the world the executor publishes
 (``tmkit/world``); any process on the DDS domain can publish there too.  The
-nodes check who sent a world (:mod:`tmkit_planner.ros.sourced`); this module
+nodes check who sent a world (:mod:`tmkit_ros.sourced`); this module
 decides whether a world from an accepted sender is one to adopt:
 
 * :func:`validate_world` checks a world against the scene it claims to be of:

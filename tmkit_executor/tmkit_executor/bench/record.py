@@ -179,7 +179,7 @@ def _publish(duration: float, rate: float) -> int:
     from sensor_msgs.msg import JointState
 
     from tmkit_msgs.msg import ActionEvent, CheckReport, Reparent, TaskMotionPlan
-    from tmkit_planner.ros.interfaces import (
+    from tmkit_ros.interfaces import (
         ACTION_TOPIC,
         CHECK_TOPIC,
         EVENT_QOS,

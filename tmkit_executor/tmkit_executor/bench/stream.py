@@ -76,7 +76,7 @@ def _subscriber(out: str, expect: int, rate: float, timeout: float) -> int:
     from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
     from sensor_msgs.msg import JointState
 
-    from tmkit_planner.ros.interfaces import JOINT_STATES_TOPIC, stamp_to_ns
+    from tmkit_ros.interfaces import JOINT_STATES_TOPIC, stamp_to_ns
 
     rclpy.init()
     node = rclpy.create_node("tmkit_bench_stream_subscriber")

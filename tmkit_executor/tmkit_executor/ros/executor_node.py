@@ -47,7 +47,8 @@ from visualization_msgs.msg import MarkerArray
 from tmkit_msgs.action import ExecutePlan
 from tmkit_msgs.msg import ActionEvent, CheckReport, Reparent, TaskMotionPlan
 from tmkit_planner.checker import Checker
-from tmkit_planner.ros.interfaces import (
+from tmkit_planner.scene import ConfigurationError, SceneError, SceneModel, load_scene
+from tmkit_ros.interfaces import (
     ACTION_TOPIC,
     CHECK_TOPIC,
     EVENT_QOS,
@@ -63,10 +64,9 @@ from tmkit_planner.ros.interfaces import (
     WORLD_QOS,
     WORLD_TOPIC,
 )
-from tmkit_planner.ros.nodeutil import spin_until_shutdown, start_parameter
-from tmkit_planner.ros.planmsg import f64_array, msg_to_plan
-from tmkit_planner.ros.worldmsg import WorldStateMsg
-from tmkit_planner.scene import ConfigurationError, SceneError, SceneModel, load_scene
+from tmkit_ros.nodeutil import spin_until_shutdown, start_parameter
+from tmkit_ros.planmsg import f64_array, msg_to_plan
+from tmkit_ros.worldmsg import WorldStateMsg
 
 from .. import execution
 from ..controller import ControllerRunner

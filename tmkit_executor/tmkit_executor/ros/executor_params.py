@@ -5,7 +5,7 @@ from __future__ import annotations
 from rclpy.node import Node
 
 from tmkit_planner.checker import DEFAULT_JUMP_TOLERANCE, DEFAULT_RESOLUTION
-from tmkit_planner.ros.nodeutil import declare
+from tmkit_ros.nodeutil import declare
 
 from ..controller import ControllerSettings, settings_of
 from ..execution import ExecutionSettings

@@ -11,7 +11,7 @@ Subscriptions use relative names, so ``--namespace /r1`` (``__ns``) follows
 * ``tmkit/reparent``, ``tmkit/action``, ``tmkit/check``: ``EVENT_QOS`` (reliable, depth 1000);
 * ``tmkit/plan`` (TaskMotionPlan): ``PLAN_QOS`` (reliable, transient local: the latest plan).
 
-Names, QoS profiles and stamp conversion come from :mod:`tmkit_planner.ros.interfaces`.
+Names, QoS profiles and stamp conversion come from :mod:`tmkit_ros.interfaces`.
 
 The plan's timing comes from :func:`tmkit_executor.stream.build_schedule` with
 the scene and the rate of the stream it is executed at, exactly as the
@@ -29,7 +29,7 @@ from rclpy.serialization import deserialize_message
 from sensor_msgs.msg import JointState
 
 from tmkit_msgs.msg import ActionEvent, CheckReport, Reparent, TaskMotionPlan
-from tmkit_planner.ros.interfaces import (
+from tmkit_ros.interfaces import (
     ACTION_TOPIC,
     CHECK_TOPIC,
     EVENT_QOS,
@@ -39,8 +39,8 @@ from tmkit_planner.ros.interfaces import (
     REPARENT_TOPIC,
     stamp_to_ns,
 )
-from tmkit_planner.ros.planmsg import msg_to_plan
-from tmkit_planner.ros.worldmsg import pose7
+from tmkit_ros.planmsg import msg_to_plan
+from tmkit_ros.worldmsg import pose7
 
 from ..stream.schedule import ScheduleError, build_schedule
 from ..view.model import ViewError, ViewModel

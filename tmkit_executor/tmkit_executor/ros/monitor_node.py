@@ -37,7 +37,7 @@ It judges only what the executor it follows streams: ``world_source`` names that
 node (default ``tmkit_executor`` of the monitor's namespace) and ``stream_source``
 the node whose ``joint_states`` and ``tmkit/reparent`` it checks (default: the same
 node; in controller mode, the node publishing the robot's ``joint_states``).  Every
-message's publisher is looked up by its GID (:mod:`tmkit_planner.ros.sourced`);
+message's publisher is looked up by its GID (:mod:`tmkit_ros.sourced`);
 messages from any other publisher are ignored (each such publisher logged once),
 so a second source can neither make false violations nor hide real ones.  A world
 is adopted only after :func:`tmkit_planner.worldgate.validate_world` accepts it,
@@ -66,7 +66,11 @@ from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState
 
 from tmkit_msgs.msg import CheckReport, Reparent
-from tmkit_planner.ros.interfaces import (
+from tmkit_planner.scene import ConfigurationError, SceneError, SceneModel, SceneState, load_scene
+from tmkit_planner.trajectory.trajcheck import VELOCITY_TOLERANCE
+from tmkit_planner.world import WorldError
+from tmkit_planner.worldgate import WorldGate
+from tmkit_ros.interfaces import (
     CHECK_TOPIC,
     EVENT_QOS,
     JOINT_STATES_TOPIC,
@@ -75,13 +79,9 @@ from tmkit_planner.ros.interfaces import (
     WORLD_TOPIC,
     stamp_to_ns,
 )
-from tmkit_planner.ros.nodeutil import PublisherSources, declare, spin_until_shutdown, start_parameter
-from tmkit_planner.ros.sourced import Sender, SourcedReader, expected_node, gid_hex
-from tmkit_planner.ros.worldmsg import WorldStateMsg, msg_to_world
-from tmkit_planner.scene import ConfigurationError, SceneError, SceneModel, SceneState, load_scene
-from tmkit_planner.trajectory.trajcheck import VELOCITY_TOLERANCE
-from tmkit_planner.world import WorldError
-from tmkit_planner.worldgate import WorldGate
+from tmkit_ros.nodeutil import PublisherSources, declare, spin_until_shutdown, start_parameter
+from tmkit_ros.sourced import Sender, SourcedReader, expected_node, gid_hex
+from tmkit_ros.worldmsg import WorldStateMsg, msg_to_world
 
 from ..monitoring import Monitor, MonitorStats, ReparentNote
 from .output import MonitorOutput, report_msg

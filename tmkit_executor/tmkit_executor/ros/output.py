@@ -13,10 +13,10 @@ import numpy as np
 from sensor_msgs.msg import JointState
 
 from tmkit_msgs.msg import ActionEvent, CheckReport, Reparent
-from tmkit_planner.ros.interfaces import check_report, ns_to_stamp
-from tmkit_planner.ros.planmsg import f64_array
-from tmkit_planner.ros.worldmsg import world_to_msg
 from tmkit_planner.world import WorldState
+from tmkit_ros.interfaces import check_report, ns_to_stamp
+from tmkit_ros.planmsg import f64_array
+from tmkit_ros.worldmsg import world_to_msg
 
 from ..report import Report
 from ..stream import EventKind, StreamEvent

@@ -28,9 +28,9 @@ from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
-from tmkit_planner.ros.interfaces import JOINT_STATES_TOPIC, ns_to_stamp, stamp_to_ns
-from tmkit_planner.ros.sourced import Sender, SourcedReader, expected_node
 from tmkit_planner.scene import SceneModel
+from tmkit_ros.interfaces import JOINT_STATES_TOPIC, ns_to_stamp, stamp_to_ns
+from tmkit_ros.sourced import Sender, SourcedReader, expected_node
 
 from ..controller import LIMIT_SLACK, Measured
 

@@ -44,7 +44,9 @@ from std_msgs.msg import String
 from trajectory_msgs.msg import JointTrajectory
 
 from tmkit_msgs.msg import Reparent
-from tmkit_planner.ros.interfaces import (
+from tmkit_planner.scene import ConfigurationError, SceneError, load_scene
+from tmkit_planner.world import WorldState
+from tmkit_ros.interfaces import (
     EVENT_QOS,
     JOINT_STATE_QOS,
     JOINT_STATES_TOPIC,
@@ -53,11 +55,9 @@ from tmkit_planner.ros.interfaces import (
     ns_to_stamp,
     stamp_to_ns,
 )
-from tmkit_planner.ros.nodeutil import declare, spin_until_shutdown, start_parameter
-from tmkit_planner.ros.planmsg import f64_array
-from tmkit_planner.ros.worldmsg import WorldStateMsg, world_to_msg
-from tmkit_planner.scene import ConfigurationError, SceneError, load_scene
-from tmkit_planner.world import WorldState
+from tmkit_ros.nodeutil import declare, spin_until_shutdown, start_parameter
+from tmkit_ros.planmsg import f64_array
+from tmkit_ros.worldmsg import WorldStateMsg, world_to_msg
 
 from ..sim import (
     GRASPS,

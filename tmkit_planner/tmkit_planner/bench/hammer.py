@@ -144,9 +144,9 @@ def run(
     from rclpy.executors import MultiThreadedExecutor
 
     from tmkit_msgs.srv import PlanTask
+    from tmkit_ros.interfaces import PLAN_TASK_SERVICE
 
     from .. import files
-    from ..ros.interfaces import PLAN_TASK_SERVICE
 
     ns = f"/tmkit_hammer_{os.getpid()}"
     with tempfile.TemporaryDirectory(prefix="tmkit_hammer_") as tmp:

@@ -29,7 +29,7 @@ the group waypoints as a plan-file :class:`~tmkit_planner.planfile.MotionPlan`
 :meth:`MotionPlanner.time_parameterize` times a motion at its waypoints under
 :func:`tmkit_planner.trajectory.limits.joint_limits` and a speed scale
 (:mod:`tmkit_planner.trajectory.timing`, TOPP-RA through the waypoints), checking every
-timed segment for collisions; :func:`tmkit_planner.ros.planmsg.motion_to_trajectory`
+timed segment for collisions; :func:`tmkit_ros.planmsg.motion_to_trajectory`
 turns that into a ``trajectory_msgs/JointTrajectory``.
 
 OMPL's random seed is process-global: a query seeds it (``seed``), so do not

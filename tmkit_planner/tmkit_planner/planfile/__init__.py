@@ -13,7 +13,7 @@ is an ordered list of ops: :class:`Action`, :class:`MotionPlan` and
 :class:`Reparent`.  Writing is lossless (shortest round-trip float text), and
 every parse error is a :class:`PlanFileError` carrying file, line and column.
 
-The package is ROS-free; see :mod:`tmkit_planner.ros.planmsg` for the conversions to
+The package is ROS-free; see :mod:`tmkit_ros.planmsg` for the conversions to
 ``tmkit_msgs`` and ``trajectory_msgs``.
 """
 

@@ -48,11 +48,11 @@ from rclpy.task import Future
 
 from tmkit_msgs.action import PlanTaskMotion
 from tmkit_msgs.srv import PlanTask
+from tmkit_ros.interfaces import PLAN_TASK_MOTION_SERVICE, PLAN_TASK_SERVICE
+from tmkit_ros.nodeutil import declare, spin_until_shutdown
 
 from .. import defaults
 from ..dispatch import Dispatch, call_bound, no_planner_message, parse_planners, planner_stopped
-from .interfaces import PLAN_TASK_MOTION_SERVICE, PLAN_TASK_SERVICE
-from .nodeutil import declare, spin_until_shutdown
 
 __all__ = ["DispatcherNode", "main"]
 

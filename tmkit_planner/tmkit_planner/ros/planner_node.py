@@ -11,7 +11,7 @@ give its own start world.  Every answer says which world version it planned from
 
 It adopts a world only from the executor it follows (parameter ``world_source``, a
 node name; default ``tmkit_executor`` of the planner's namespace), checked against
-the publisher of every message (:mod:`tmkit_planner.ros.sourced`), and only after
+the publisher of every message (:mod:`tmkit_ros.sourced`), and only after
 :func:`tmkit_planner.worldgate.validate_world` accepts it against the planner's
 scene, with versions that only increase from that publisher.  A refused world never
 replaces the one adopted before; each reason is logged once.
@@ -51,15 +51,8 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 from tmkit_msgs.action import PlanTaskMotion
 from tmkit_msgs.msg import TaskMotionPlan
 from tmkit_msgs.srv import CheckPlan, PlanTask
-
-from .. import defaults, planfile
-from ..service import PlanAnswer, PlanningService, PlanRequest
-from ..service.pool import PlanningPool, default_workers
-from ..tamp import TampOptions
-from ..world import WorldError, WorldState
-from ..worldgate import WorldGate, check_values
-from . import planmsg
-from .interfaces import (
+from tmkit_ros import planmsg
+from tmkit_ros.interfaces import (
     CHECK_PLAN_SERVICE,
     PLAN_QOS,
     PLAN_TASK_MOTION_SERVICE,
@@ -69,10 +62,17 @@ from .interfaces import (
     WORLD_TOPIC,
     check_report,
 )
-from .nodeutil import declare, spin_until_shutdown
-from .planmsg import joint_state_to_dict
-from .sourced import Sender, SourcedReader, expected_node, gid_hex
-from .worldmsg import WorldStateMsg, msg_to_world
+from tmkit_ros.nodeutil import declare, spin_until_shutdown
+from tmkit_ros.planmsg import joint_state_to_dict
+from tmkit_ros.sourced import Sender, SourcedReader, expected_node, gid_hex
+from tmkit_ros.worldmsg import WorldStateMsg, msg_to_world
+
+from .. import defaults, planfile
+from ..service import PlanAnswer, PlanningService, PlanRequest
+from ..service.pool import PlanningPool, default_workers
+from ..tamp import TampOptions
+from ..world import WorldError, WorldState
+from ..worldgate import WorldGate, check_values
 
 #: Longest wait for a request's ``min_world_version`` (s).
 WORLD_WAIT = 5.0

@@ -6,7 +6,7 @@ state is streamed.  It refuses, with a message naming the joint, the point and
 the limit:
 
 * non-finite positions, velocities or accelerations (also refused when a
-  message is read, :mod:`tmkit_planner.ros.planmsg`);
+  message is read, :mod:`tmkit_ros.planmsg`);
 * ``time_from_start`` not strictly increasing, or above
   :data:`MAX_TIME_FROM_START`;
 * a joint velocity above its limit x :data:`VELOCITY_TOLERANCE`, implied by

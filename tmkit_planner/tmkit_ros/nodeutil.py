@@ -26,8 +26,8 @@ from rclpy.executors import Executor, ExternalShutdownException
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 
-from .. import planfile
-from ..scene import ConfigurationError, SceneModel
+from tmkit_planner import planfile
+from tmkit_planner.scene import ConfigurationError, SceneModel
 
 __all__ = ["EXIT_DEADLINE", "declare", "spin_until_shutdown", "start_parameter"]
 

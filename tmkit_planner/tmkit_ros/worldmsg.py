@@ -1,8 +1,7 @@
 """Conversions between :class:`tmkit_planner.world.WorldState` and ``tmkit_msgs/WorldState``.
 
 The adapter between the ROS-free world model and its message (no node, no DDS).
-The topic name and QoS are in :mod:`tmkit_planner.ros.interfaces` (re-exported here
-for the importers that still take them from this module).
+The topic name and QoS are in :mod:`tmkit_ros.interfaces`.
 """
 
 from __future__ import annotations
@@ -12,8 +11,8 @@ import array
 from geometry_msgs.msg import Pose
 
 from tmkit_msgs.msg import WorldState as WorldStateMsg
+from tmkit_planner.world import WorldError, WorldState
 
-from ..world import WorldError, WorldState
 from .interfaces import ns_to_stamp, stamp_to_ns
 
 __all__ = ["WorldStateMsg", "msg_to_world", "pose7", "world_to_msg"]

@@ -11,7 +11,7 @@ file's) has every ``time_from_start`` zero and no derivatives.  Both directions
 are lossless: float64 values, and times as whole nanoseconds (the planner's
 times are whole nanoseconds; :func:`quantize_times`).
 
-This is the one core module that imports ROS message types (no node, no DDS).
+The adapter between the ROS-free plan model and its messages (no node, no DDS).
 """
 
 from __future__ import annotations
@@ -25,8 +25,8 @@ from builtin_interfaces.msg import Duration, Time
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
 from tmkit_msgs.msg import PlanOp, TaskMotionPlan
+from tmkit_planner.planfile import Action, MotionPlan, Plan, Reparent
 
-from ..planfile import Action, MotionPlan, Plan, Reparent
 from .interfaces import NS_PER_S
 
 __all__ = [
