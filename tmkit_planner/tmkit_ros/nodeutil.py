@@ -1,9 +1,5 @@
-"""What every tmkit node shares: parameter declaration and spinning until shutdown.
+"""What every tmkit node shares besides its parameters (:mod:`.params`): spinning until shutdown.
 
-* :func:`declare` declares a parameter with its description, marks it read-only
-  when it cannot take effect at run time (saying why in the descriptor), and
-  accepts an integer where a float is declared (``-p rate:=250``), both as a
-  ``--ros-args`` override and in a later ``set_parameters`` call.
 * :func:`spin_until_shutdown` spins until the first SIGINT/SIGTERM, runs the
   node's clean-up once and makes sure the process ends within about 2 s even
   when a callback (a planning call, a stream) is still busy.
@@ -18,70 +14,18 @@ import signal
 import sys
 import threading
 from collections.abc import Callable
-from typing import Any
 
 import rclpy
-from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
 from rclpy.executors import Executor, ExternalShutdownException
 from rclpy.node import Node
-from rclpy.parameter import Parameter
 
 from tmkit_planner import planfile
 from tmkit_planner.scene import ConfigurationError, SceneModel
 
-__all__ = ["EXIT_DEADLINE", "declare", "spin_until_shutdown", "start_parameter"]
+__all__ = ["EXIT_DEADLINE", "PublisherSources", "publisher_names", "spin_until_shutdown", "start_parameter"]
 
 #: Seconds from the shutdown signal to the end of the process at the latest.
 EXIT_DEADLINE = 1.8
-
-
-def _float_names(node: Node) -> set[str]:
-    names = getattr(node, "_tmkit_float_params", None)
-    if names is None:
-        names = set()
-        node._tmkit_float_params = names  # type: ignore[attr-defined]
-
-        def coerce(params: list[Parameter]) -> list[Parameter]:
-            out = []
-            for p in params:
-                if p.name in names and p.type_ == Parameter.Type.INTEGER:
-                    p = Parameter(p.name, Parameter.Type.DOUBLE, float(p.value))
-                out.append(p)
-            return out
-
-        node.add_pre_set_parameters_callback(coerce)
-    return names
-
-
-def declare(
-    node: Node,
-    name: str,
-    default: Any,
-    description: str,
-    *,
-    read_only: str | None = None,
-    fp: tuple[float, float] | None = None,
-    ir: tuple[int, int] | None = None,
-) -> Any:
-    """Declare ``name`` on ``node`` and return its value.
-
-    ``read_only``: None for a parameter that may change at run time, else the reason
-    it may not (e.g. "read at start", "safety: fixed for the node's life"); the
-    reason is appended to the description.  ``fp``/``ir``: an inclusive range.
-    A float parameter also accepts an integer value.
-    """
-    text = description if read_only is None else f"{description} Read-only ({read_only})."
-    d = ParameterDescriptor(description=text, read_only=read_only is not None)
-    if fp is not None:
-        d.floating_point_range = [FloatingPointRange(from_value=float(fp[0]), to_value=float(fp[1]), step=0.0)]
-    if ir is not None:
-        d.integer_range = [IntegerRange(from_value=int(ir[0]), to_value=int(ir[1]), step=1)]
-    if isinstance(default, float):
-        _float_names(node).add(name)
-        ov = node._parameter_overrides.get(name)
-        if ov is not None and ov.type_ == Parameter.Type.INTEGER:
-            node._parameter_overrides[name] = Parameter(name, Parameter.Type.DOUBLE, float(ov.value))
-    return node.declare_parameter(name, default, d).value
 
 
 def _hard_exit_after(seconds: float, code: int) -> None:

@@ -65,6 +65,7 @@ from tmkit_ros.interfaces import (
     WORLD_TOPIC,
 )
 from tmkit_ros.nodeutil import spin_until_shutdown, start_parameter
+from tmkit_ros.params import declare
 from tmkit_ros.planmsg import f64_array, msg_to_plan
 from tmkit_ros.worldmsg import WorldStateMsg
 
@@ -73,7 +74,7 @@ from ..controller import ControllerRunner
 from ..execution import Executor, Job, JobResult, plan_text_refusal
 from ..report import Report
 from . import markers as markers_mod
-from .executor_params import controller_settings, declare_parameters, settings
+from .executor_params import PARAMETERS, controller_settings, settings
 from .output import ExecutorOutput, report_msg
 from .robot_link import RobotLinkNode
 
@@ -107,14 +108,14 @@ class ExecutorNode(Node):
 
     def __init__(self, node_name: str = "tmkit_executor", serve: bool = True, **kwargs):
         super().__init__(node_name, **kwargs)
-        declare_parameters(self)
-        self.frame_id = str(self.get_parameter("frame_id").value)
-        self.scene: SceneModel = load_scene(self.get_parameter("scene").value)
-        start_q = start_parameter(self.scene, self.get_parameter("start").value)
+        self.params = declare(self, PARAMETERS)
+        self.frame_id = self.params.frame_id
+        self.scene: SceneModel = load_scene(self.params.scene)
+        start_q = start_parameter(self.scene, self.params.start)
         self._marker_checker = Checker(self.scene)  # used by the marker timer only
         self._markers_sent = False
 
-        self.mode = str(self.get_parameter("mode").value)
+        self.mode = self.params.mode
         if self.mode not in ("stream", "controller"):
             raise ConfigurationError(f"parameter mode: {self.mode!r} is not 'stream' or 'controller'")
         self.link: RobotLinkNode | None = None
@@ -124,18 +125,20 @@ class ExecutorNode(Node):
             self.joint_state_pub = self.create_publisher(JointState, JOINT_STATES_TOPIC, JOINT_STATE_QOS)
         else:
             try:
-                controller_settings(self)  # bad tolerances fail at start
+                controller_settings(self.params, self.scene.joint_names)  # bad tolerances fail at start
                 self.link = RobotLinkNode(
                     self,
                     self.scene,
-                    str(self.get_parameter("controller").value),
-                    str(self.get_parameter("controller_interface").value),
+                    self.params.controller,
+                    self.params.controller_interface,
                     callback_group=ReentrantCallbackGroup(),
-                    robot_source=str(self.get_parameter("robot_source").value),
+                    robot_source=self.params.robot_source,
                 )
             except ValueError as e:
                 raise ConfigurationError(str(e)) from None
-            runner = ControllerRunner(self.scene, self.link, lambda: controller_settings(self))
+            runner = ControllerRunner(
+                self.scene, self.link, lambda: controller_settings(self.params, self.scene.joint_names)
+            )
         self._world_from_robot = False
         self.reparent_pub = self.create_publisher(Reparent, REPARENT_TOPIC, EVENT_QOS)
         self.action_pub = self.create_publisher(ActionEvent, ACTION_TOPIC, EVENT_QOS)
@@ -143,13 +146,15 @@ class ExecutorNode(Node):
         self.marker_pub = self.create_publisher(MarkerArray, SCENE_MARKERS_TOPIC, 10)
         self.world_pub = self.create_publisher(WorldStateMsg, WORLD_TOPIC, WORLD_QOS)
         out = ExecutorOutput(self)
-        self.core = Executor(self.scene, out, lambda: settings(self), start_q, frame_id=self.frame_id, runner=runner)
+        self.core = Executor(
+            self.scene, out, lambda: settings(self.params), start_q, frame_id=self.frame_id, runner=runner
+        )
         if runner is not None:
             runner.log = out.log
             self.tracking_pub = self.create_publisher(String, TRACKING_TOPIC, EVENT_QOS)
             runner.on_stats = lambda st: self.tracking_pub.publish(String(data=json.dumps(st.as_dict())))
         self.core.publish_world(*self.core.current())
-        if self.get_parameter("publish_robot_description").value:
+        if self.params.publish_robot_description:
             self.description_pub = self.create_publisher(String, ROBOT_DESCRIPTION_TOPIC, LATCHED_QOS)
             try:
                 self.description_pub.publish(String(data=markers_mod.robot_description(self.scene)))
@@ -157,10 +162,10 @@ class ExecutorNode(Node):
                 self.get_logger().error(f"robot_description not published: {e}")
 
         self._timers_group = MutuallyExclusiveCallbackGroup()
-        idle_rate = float(self.get_parameter("idle_rate").value)
+        idle_rate = self.params.idle_rate
         if idle_rate > 0:
             self.create_timer(1.0 / idle_rate, self._publish_idle, callback_group=self._timers_group)
-        marker_rate = float(self.get_parameter("marker_rate").value)
+        marker_rate = self.params.marker_rate
         if marker_rate > 0:
             self.create_timer(1.0 / marker_rate, self._publish_markers, callback_group=self._timers_group)
 
@@ -179,9 +184,9 @@ class ExecutorNode(Node):
             self.create_subscription(TaskMotionPlan, PLAN_TOPIC, self._on_plan, PLAN_QOS, callback_group=group)
         self.get_logger().info(
             f"executor ready: scene {self.scene.name} ({len(self.scene.joint_names)} joints), "
-            f"rate {self.get_parameter('rate').value:g} Hz"
+            f"rate {self.params.rate:g} Hz"
             + (f", serving {self.resolve_topic_name(EXECUTE_PLAN_ACTION)}" if serve else "")
-            + (", auto_execute on" if self.get_parameter("auto_execute").value else "")
+            + (", auto_execute on" if self.params.auto_execute else "")
             + (f", controller mode: {self.link.describe()}" if self.link is not None else "")
         )
 
@@ -219,7 +224,7 @@ class ExecutorNode(Node):
                 self._marker_checker,
                 np.array(q),
                 st,
-                include_robot=bool(self.get_parameter("markers_include_robot").value),
+                include_robot=self.params.markers_include_robot,
             )
         except Exception as e:  # never let drawing take the node down
             self.get_logger().warning(f"scene markers: {e}", throttle_duration_sec=10.0)
@@ -288,7 +293,7 @@ class ExecutorNode(Node):
     # ------------------------------------------------------------------ /tmkit/plan
 
     def _on_plan(self, msg: TaskMotionPlan) -> None:
-        if not self.get_parameter("auto_execute").value:
+        if not self.params.auto_execute:
             return
         try:
             req = PlanRequest.from_msg(msg, source=self.resolve_topic_name(PLAN_TOPIC))

@@ -2,239 +2,172 @@
 
 from __future__ import annotations
 
-from rclpy.node import Node
-
-from tmkit_planner.checker import DEFAULT_JUMP_TOLERANCE, DEFAULT_RESOLUTION
-from tmkit_ros.nodeutil import declare
+from tmkit_planner import defaults
+from tmkit_ros.params import AT_START, SAFETY, SCENE, Param, Values
 
 from ..controller import ControllerSettings, settings_of
 from ..execution import ExecutionSettings
-from ..stream import DEFAULT_RATE
 
-__all__ = ["PARAMETERS", "controller_settings", "declare_parameters", "settings"]
+__all__ = ["CONTROLLER_PARAMETERS", "PARAMETERS", "controller_settings", "settings"]
 
-_AT_START = "read at start"
-_SAFETY = "a safety setting, fixed for the node's life"
-#: (name, default, description, read-only reason, float range, integer range)
-PARAMETERS = [
-    ("scene", "panda_blocks", "Bundled scene name or scene YAML path.", _AT_START, None, None),
-    (
-        "start",
-        "",
-        "One-waypoint plan file with the start configuration; empty: the scene's start.",
-        _AT_START,
-        None,
-        None,
-    ),
-    (
+#: The executor's parameters; a job's settings default to :class:`ExecutionSettings`'.
+PARAMETERS: tuple[Param, ...] = (
+    SCENE,
+    Param("start", "", "One-waypoint plan file with the start configuration; empty: the scene's start.", AT_START),
+    Param(
         "rate",
-        float(DEFAULT_RATE),
+        ExecutionSettings.rate,
         "Stream rate of joint_states while executing (Hz); used from the next goal on.",
-        None,
-        (1.0, 10000.0),
-        None,
+        fp=(1.0, 10000.0),
     ),
-    (
+    Param(
         "speed_scale",
-        1.0,
+        ExecutionSettings.speed_scale,
         "Velocity scale for untimed motions in (0, 1]; a goal's nonzero speed_scale wins.",
-        None,
-        (0.001, 1.0),
-        None,
+        fp=(defaults.MIN_SPEED_SCALE, defaults.MAX_SPEED_SCALE),
     ),
-    (
+    Param(
         "allow_unchecked",
-        False,
+        ExecutionSettings.allow_unchecked,
         "Stream plans that fail the pre-check (limits, collisions, jumps) with a warning; "
         "online checks still stop the stream.",
-        _SAFETY,
-        None,
-        None,
+        SAFETY,
     ),
-    ("auto_execute", False, "Execute every new plan published on tmkit/plan.", None, None, None),
-    (
+    Param("auto_execute", False, "Execute every new plan published on tmkit/plan."),
+    Param(
         "idle_rate",
         10.0,
         "Rate of joint_states with the current state while idle (Hz); 0 disables.",
-        _AT_START,
-        (0.0, 1000.0),
-        None,
+        AT_START,
+        fp=(0.0, 1000.0),
     ),
-    ("marker_rate", 10.0, "Rate of tmkit/scene_markers (Hz); 0 disables.", _AT_START, (0.0, 100.0), None),
-    (
-        "markers_include_robot",
-        False,
-        "Also draw the robot's collision geometries in tmkit/scene_markers.",
-        None,
-        None,
-        None,
-    ),
-    ("frame_id", "world", "Frame of the scene markers and worlds (the scene's root).", _AT_START, None, None),
-    (
+    Param("marker_rate", 10.0, "Rate of tmkit/scene_markers (Hz); 0 disables.", AT_START, fp=(0.0, 100.0)),
+    Param("markers_include_robot", False, "Also draw the robot's collision geometries in tmkit/scene_markers."),
+    Param("frame_id", "world", "Frame of the scene markers and worlds (the scene's root).", AT_START),
+    Param(
         "stream_priority",
-        0,
+        ExecutionSettings.stream_priority,
         "SCHED_FIFO priority (1-99) of the stream thread; 0 keeps normal scheduling. "
         "Needs CAP_SYS_NICE or an rtprio limit; falls back with a warning.",
-        None,
-        None,
-        (0, 99),
+        ir=(0, 99),
     ),
-    (
+    Param(
         "check_resolution",
-        DEFAULT_RESOLUTION,
+        ExecutionSettings.check_resolution,
         "Maximum joint step between states checked before streaming (rad).",
-        _SAFETY,
-        (1e-5, 1.0),
-        None,
+        SAFETY,
+        fp=(1e-5, 1.0),
     ),
-    (
+    Param(
         "jump_tolerance",
-        DEFAULT_JUMP_TOLERANCE,
+        ExecutionSettings.jump_tolerance,
         "Largest allowed gap between a motion's first waypoint and the current state (rad).",
-        _SAFETY,
-        (0.0, 1.0),
-        None,
+        SAFETY,
+        fp=(0.0, 1.0),
     ),
-    (
+    Param(
         "report_period",
-        1.0,
+        ExecutionSettings.report_period,
         "Seconds of plan time between running CheckReports while streaming; 0 disables.",
-        None,
-        (0.0, 3600.0),
-        None,
+        fp=(0.0, 3600.0),
     ),
-    (
+    Param(
         "mode",
         "stream",
         "'stream': the executor publishes the states itself (no robot); 'controller': it commands a "
         "joint_trajectory_controller and follows the robot's joint_states.",
-        _AT_START,
-        None,
-        None,
+        AT_START,
     ),
-    (
+    Param(
         "controller",
         "joint_trajectory_controller",
         "Controller mode: the controller's name (<controller>/joint_trajectory, <controller>/follow_joint_trajectory).",
-        _AT_START,
-        None,
-        None,
+        AT_START,
     ),
-    (
+    Param(
         "controller_interface",
         "auto",
         "Controller mode: 'topic', 'action' (control_msgs/FollowJointTrajectory; needs control_msgs) or 'auto' "
         "(the action where control_msgs is installed, else the topic).",
-        _AT_START,
-        None,
-        None,
+        AT_START,
     ),
-    (
+    Param(
         "robot_source",
         "",
         "Controller mode: the node whose joint_states are the robot's (its driver or joint_state_broadcaster; "
         "fully qualified, or relative to this node's namespace); states of other publishers are ignored. "
         "Empty: any publisher (a warning names them when there are several).",
-        _AT_START,
-        None,
-        None,
+        AT_START,
     ),
-    (
+    Param(
         "path_tolerance",
         0.05,
         "Controller mode: largest error of every joint from the timed plan while a motion runs (rad).",
-        None,
-        (1e-6, 10.0),
-        None,
+        fp=(1e-6, 10.0),
     ),
-    (
+    Param(
         "joint_path_tolerances",
         "",
         "Controller mode: per-joint path tolerances overriding path_tolerance ('joint=rad,joint=rad').",
-        None,
-        None,
-        None,
     ),
-    (
+    Param(
         "goal_tolerance",
         0.002,
         "Controller mode: largest error of every joint from a motion's last point for it to be reached (rad).",
-        None,
-        (1e-6, 10.0),
-        None,
+        fp=(1e-6, 10.0),
     ),
-    (
+    Param(
         "joint_goal_tolerances",
         "",
         "Controller mode: per-joint goal tolerances overriding goal_tolerance ('joint=rad,joint=rad').",
-        None,
-        None,
-        None,
     ),
-    (
+    Param(
         "goal_time_tolerance",
         1.0,
         "Controller mode: seconds after a motion's end within which the goal tolerance must be reached.",
-        None,
-        (0.0, 3600.0),
-        None,
+        fp=(0.0, 3600.0),
     ),
-    (
+    Param(
         "start_tolerance",
         0.01,
         "Controller mode: largest gap between the measured state and a motion's start before it is sent (rad).",
-        None,
-        (1e-6, 1.0),
-        None,
+        fp=(1e-6, 1.0),
     ),
-    (
+    Param(
         "feedback_timeout",
         0.5,
         "Controller mode: seconds without a joint state from the robot after which the goal aborts (lost feedback).",
-        None,
-        (0.001, 60.0),
-        None,
+        fp=(0.001, 60.0),
     ),
-    (
-        "publish_robot_description",
-        True,
-        "Publish the URDF on robot_description (transient local).",
-        _AT_START,
-        None,
-        None,
-    ),
-]
+    Param("publish_robot_description", True, "Publish the URDF on robot_description (transient local).", AT_START),
+)
 
 
-def declare_parameters(node: Node) -> None:
-    """Declare every executor parameter on ``node``."""
-    for name, default, description, read_only, fp, ir in PARAMETERS:
-        declare(node, name, default, description, read_only=read_only, fp=fp, ir=ir)
+#: The parameters of controller mode's tolerances and times (:func:`controller_settings`).
+CONTROLLER_PARAMETERS = (
+    "path_tolerance",
+    "joint_path_tolerances",
+    "goal_tolerance",
+    "joint_goal_tolerances",
+    "goal_time_tolerance",
+    "start_tolerance",
+    "feedback_timeout",
+)
 
 
-def settings(node: Node) -> ExecutionSettings:
+def settings(values: Values) -> ExecutionSettings:
     """The settings of the next job, from the node's parameters now."""
-    v = lambda name: node.get_parameter(name).value  # noqa: E731
     return ExecutionSettings(
-        rate=float(v("rate")),
-        speed_scale=float(v("speed_scale")),
-        check_resolution=float(v("check_resolution")),
-        jump_tolerance=float(v("jump_tolerance")),
-        allow_unchecked=bool(v("allow_unchecked")),
-        stream_priority=int(v("stream_priority")),
-        report_period=float(v("report_period")),
+        rate=values.rate,
+        speed_scale=values.speed_scale,
+        check_resolution=values.check_resolution,
+        jump_tolerance=values.jump_tolerance,
+        allow_unchecked=values.allow_unchecked,
+        stream_priority=values.stream_priority,
+        report_period=values.report_period,
     )
 
 
-def controller_settings(node: Node) -> ControllerSettings:
+def controller_settings(values: Values, joint_names) -> ControllerSettings:
     """Controller mode's tolerances and times, from the node's parameters now; raises ValueError."""
-    names = (
-        "path_tolerance",
-        "joint_path_tolerances",
-        "goal_tolerance",
-        "joint_goal_tolerances",
-        "goal_time_tolerance",
-        "start_tolerance",
-        "feedback_timeout",
-    )
-    return settings_of({n: node.get_parameter(n).value for n in names}, node.scene.joint_names)
+    return settings_of(values.of(CONTROLLER_PARAMETERS), joint_names)

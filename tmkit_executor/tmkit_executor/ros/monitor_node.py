@@ -79,7 +79,8 @@ from tmkit_ros.interfaces import (
     WORLD_TOPIC,
     stamp_to_ns,
 )
-from tmkit_ros.nodeutil import PublisherSources, declare, spin_until_shutdown, start_parameter
+from tmkit_ros.nodeutil import PublisherSources, spin_until_shutdown, start_parameter
+from tmkit_ros.params import AT_START, SAFETY, SCENE, Param, declare
 from tmkit_ros.sourced import Sender, SourcedReader, expected_node, gid_hex
 from tmkit_ros.worldmsg import WorldStateMsg, msg_to_world
 
@@ -88,98 +89,77 @@ from .output import MonitorOutput, report_msg
 
 __all__ = ["MonitorNode", "MonitorStats", "main"]
 
-_AT_START = "read at start"
-_SAFETY = "a safety setting, fixed for the node's life"
-#: (name, default, description, read-only reason, float range, integer range)
-_PARAMETERS = [
-    ("scene", "panda_blocks", "Bundled scene name or scene YAML path.", _AT_START, None, None),
-    (
+#: The monitor's parameters.
+PARAMETERS: tuple[Param, ...] = (
+    SCENE,
+    Param(
         "start",
         "",
         "One-waypoint plan file with the initial configuration; empty: the scene's start "
         "(a world on tmkit/world replaces it).",
-        _AT_START,
-        None,
-        None,
+        AT_START,
     ),
-    (
-        "summary_period",
-        1.0,
-        "Seconds between running-summary CheckReports; 0 disables.",
-        _AT_START,
-        (0.0, 3600.0),
-        None,
+    Param(
+        "summary_period", 1.0, "Seconds between running-summary CheckReports; 0 disables.", AT_START, fp=(0.0, 3600.0)
     ),
-    (
+    Param(
         "clearance_rate",
         20.0,
         "Clearance (minimum distance) queries per second at most; 0 disables.",
-        _AT_START,
-        (0.0, 10000.0),
-        None,
+        AT_START,
+        fp=(0.0, 10000.0),
     ),
-    (
+    Param(
         "reliability",
         "reliable",
         "QoS reliability of the joint_states subscription: reliable or best_effort "
         "(best_effort also hears best-effort publishers).",
-        _AT_START,
-        None,
-        None,
+        AT_START,
     ),
-    (
+    Param(
         "world_source",
         "",
         "Node whose worlds on tmkit/world are followed (fully qualified, or relative to this node's "
         "namespace); empty = tmkit_executor of this namespace.",
-        _SAFETY,
-        None,
-        None,
+        SAFETY,
     ),
-    (
+    Param(
         "stream_source",
         "",
         "Node whose joint_states and tmkit/reparent are checked; others' are ignored. Empty = world_source; "
         "'*' (quoted: -p \"stream_source:='*'\") = any publisher (two at once are reported as a conflict).",
-        _SAFETY,
-        None,
-        None,
+        SAFETY,
     ),
-    ("depth", 1000, "History depth of the joint_states subscription.", _AT_START, None, (1, 100000)),
-    (
+    Param("depth", 1000, "History depth of the joint_states subscription.", AT_START, ir=(1, 100000)),
+    Param(
         "pose_tolerance",
         1e-3,
         "Warn when a Reparent's pose differs from the monitor's own by more than this (m / rad).",
         "a safety tolerance, fixed for the node's life",
-        None,
-        None,
     ),
-    (
+    Param(
         "check_resolution",
         0.01,
         "Largest joint step (rad or m) between checked states on the straight line between received states.",
-        _SAFETY,
-        (0.001, 1.0),
-        None,
+        SAFETY,
+        fp=(0.001, 1.0),
     ),
-    (
+    Param(
         "limit_tolerance",
         0.0,
         "A measured position at most this far (rad or m) beyond a joint limit is taken at the limit "
         "(a robot's stream: a servo settling on a limit overshoots it a little; 0: exact, for streamed plans).",
-        _SAFETY,
-        (0.0, 0.01),
-        None,
+        SAFETY,
+        fp=(0.0, 0.01),
     ),
-    (
+    Param(
         "velocity_tolerance",
         VELOCITY_TOLERANCE,
         "A joint velocity implied by consecutive states may exceed the URDF limit by this factor.",
-        _SAFETY,
-        (1.0, 10.0),
-        None,
+        SAFETY,
+        fp=(1.0, 10.0),
     ),
-]
+)
 
 
 class MonitorNode(Node):
@@ -187,23 +167,22 @@ class MonitorNode(Node):
 
     def __init__(self, node_name: str = "tmkit_monitor", **kwargs):
         super().__init__(node_name, **kwargs)
-        for name, default, description, read_only, fp, ir in _PARAMETERS:
-            declare(self, name, default, description, read_only=read_only, fp=fp, ir=ir)
-        v = lambda name: self.get_parameter(name).value  # noqa: E731
-        self.scene: SceneModel = load_scene(v("scene"))
-        rate = float(v("clearance_rate"))
-        rel = str(v("reliability"))
+        self.params = declare(self, PARAMETERS)
+        v = self.params
+        self.scene: SceneModel = load_scene(v.scene)
+        rate = v.clearance_rate
+        rel = v.reliability
         if rel not in ("reliable", "best_effort"):
             raise ValueError(f"parameter reliability must be reliable or best_effort, got {rel!r}")
         self.monitor = Monitor(
             self.scene,
             MonitorOutput(self),
-            start_parameter(self.scene, v("start")),
-            check_resolution=float(v("check_resolution")),
-            velocity_tolerance=float(v("velocity_tolerance")),
-            pose_tolerance=float(v("pose_tolerance")),
+            start_parameter(self.scene, v.start),
+            check_resolution=v.check_resolution,
+            velocity_tolerance=v.velocity_tolerance,
+            pose_tolerance=v.pose_tolerance,
             clearance_period=1.0 / rate if rate > 0 else math.inf,
-            limit_tolerance=float(v("limit_tolerance")),
+            limit_tolerance=v.limit_tolerance,
         )
         self._sources = PublisherSources(window=1.0)
         self._js_topic = self.resolve_topic_name(JOINT_STATES_TOPIC)
@@ -212,11 +191,11 @@ class MonitorNode(Node):
 
         qos = QoSProfile(
             history=HistoryPolicy.KEEP_LAST,
-            depth=int(v("depth")),
+            depth=v.depth,
             reliability=ReliabilityPolicy.RELIABLE if rel == "reliable" else ReliabilityPolicy.BEST_EFFORT,
         )
-        self.world_source = expected_node(self, str(v("world_source")))
-        stream = str(v("stream_source")).strip()
+        self.world_source = expected_node(self, v.world_source)
+        stream = v.stream_source.strip()
         self.stream_source = "*" if stream == "*" else expected_node(self, stream) if stream else self.world_source
         self._gate = WorldGate(self.scene)
         self._world_sender = ""
@@ -227,7 +206,7 @@ class MonitorNode(Node):
         self._reader.subscribe(Reparent, REPARENT_TOPIC, EVENT_QOS, self._on_sourced_reparent)
         self._reader.subscribe(WorldStateMsg, WORLD_TOPIC, WORLD_QOS, self._on_sourced_world)
         self._reader.start()
-        period = float(v("summary_period"))
+        period = v.summary_period
         if period > 0:
             self.create_timer(period, self.publish_summary)
         self.create_timer(0.25, self.monitor.flush_pending)

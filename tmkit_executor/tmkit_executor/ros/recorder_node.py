@@ -34,7 +34,6 @@ from pathlib import Path
 from typing import Any
 
 import rclpy
-from rcl_interfaces.msg import ParameterDescriptor, ParameterType
 from rclpy.context import Context
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
@@ -52,6 +51,7 @@ from tmkit_executor.bag import (
     make_qos,
     qos_summary,
 )
+from tmkit_ros.params import AT_START, Param, declare
 
 __all__ = ["DEFAULT_TOPICS", "Recorder", "RecorderConfig", "RecorderNode", "main", "run"]
 
@@ -87,8 +87,16 @@ class RecorderConfig:
         ]
 
 
-def _descriptor(kind: int, text: str, **kw: Any) -> ParameterDescriptor:
-    return ParameterDescriptor(type=kind, description=text, read_only=True, **kw)
+#: The recorder's parameters (all read at start); the defaults are :class:`RecorderConfig`'s.
+PARAMETERS: tuple[Param, ...] = (
+    Param("output", "", "Bag directory to create (must not exist unless overwrite).", AT_START),
+    Param("topics", tuple(DEFAULT_TOPICS), "Topic names or fnmatch patterns to record.", AT_START),
+    Param("storage", RecorderConfig.storage, "Storage plugin: mcap or sqlite3.", AT_START, constraints="mcap|sqlite3"),
+    Param("discovery_period", RecorderConfig.discovery_period, "Seconds between polls of the ROS graph.", AT_START),
+    Param("flush_period", RecorderConfig.flush_period, "Seconds between flushes to disk (crash safety).", AT_START),
+    Param("overwrite", RecorderConfig.overwrite, "Replace an existing bag directory.", AT_START),
+    Param("queue_depth", RecorderConfig.queue_depth, "History depth of each subscription.", AT_START),
+)
 
 
 def _is_hidden(topic: str) -> bool:
@@ -119,35 +127,15 @@ class RecorderNode(Node):
 
     def __init__(self, *, node_name: str = "tmkit_recorder", **kwargs: Any) -> None:
         super().__init__(node_name, **kwargs)
-        s, sa, d, b, i = (
-            ParameterType.PARAMETER_STRING,
-            ParameterType.PARAMETER_STRING_ARRAY,
-            ParameterType.PARAMETER_DOUBLE,
-            ParameterType.PARAMETER_BOOL,
-            ParameterType.PARAMETER_INTEGER,
-        )
-        self.declare_parameter(
-            "output", "", _descriptor(s, "Bag directory to create (must not exist unless overwrite).")
-        )
-        self.declare_parameter(
-            "topics", list(DEFAULT_TOPICS), _descriptor(sa, "Topic names or fnmatch patterns to record.")
-        )
-        self.declare_parameter(
-            "storage", "mcap", _descriptor(s, "Storage plugin: mcap or sqlite3.", additional_constraints="mcap|sqlite3")
-        )
-        self.declare_parameter("discovery_period", 0.1, _descriptor(d, "Seconds between polls of the ROS graph."))
-        self.declare_parameter("flush_period", 0.5, _descriptor(d, "Seconds between flushes to disk (crash safety)."))
-        self.declare_parameter("overwrite", False, _descriptor(b, "Replace an existing bag directory."))
-        self.declare_parameter("queue_depth", 1000, _descriptor(i, "History depth of each subscription."))
-        p = self.get_parameter
+        p = declare(self, PARAMETERS)
         self.config = RecorderConfig(
-            output=p("output").value,
-            topics=tuple(p("topics").value or DEFAULT_TOPICS),
-            storage=p("storage").value,
-            discovery_period=float(p("discovery_period").value),
-            flush_period=float(p("flush_period").value),
-            overwrite=bool(p("overwrite").value),
-            queue_depth=int(p("queue_depth").value),
+            output=p.output,
+            topics=p.topics or DEFAULT_TOPICS,
+            storage=p.storage,
+            discovery_period=p.discovery_period,
+            flush_period=p.flush_period,
+            overwrite=p.overwrite,
+            queue_depth=p.queue_depth,
         )
         c = self.config
         if not c.output:

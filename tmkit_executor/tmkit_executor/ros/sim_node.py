@@ -55,7 +55,8 @@ from tmkit_ros.interfaces import (
     ns_to_stamp,
     stamp_to_ns,
 )
-from tmkit_ros.nodeutil import declare, spin_until_shutdown, start_parameter
+from tmkit_ros.nodeutil import spin_until_shutdown, start_parameter
+from tmkit_ros.params import AT_START, SCENE, Param, declare
 from tmkit_ros.planmsg import f64_array
 from tmkit_ros.worldmsg import WorldStateMsg, world_to_msg
 
@@ -79,7 +80,66 @@ SIM_WORLD_TOPIC = "sim/world"
 #: QoS of a controller's command topic (reliable, as ros2_control subscribes it)
 TRAJECTORY_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10, reliability=ReliabilityPolicy.RELIABLE)
 
-_AT_START = "read at start"
+#: The simulated robot's parameters (all read at start).
+PARAMETERS: tuple[Param, ...] = (
+    SCENE,
+    Param("start", "", "One-waypoint plan file with the start configuration; empty: the scene's start.", AT_START),
+    Param(
+        "controller",
+        DEFAULT_CONTROLLER,
+        "Name of the simulated joint_trajectory_controller: it listens on <controller>/joint_trajectory.",
+        AT_START,
+    ),
+    Param("rate", 250.0, "Controller rate: joint_states are published at this rate (Hz).", AT_START, fp=(1.0, 1000.0)),
+    Param(
+        "physics_rate",
+        1000.0,
+        "Physics steps per second (Hz, >= 1000; a multiple of rate).",
+        AT_START,
+        fp=(1000.0, 20000.0),
+    ),
+    Param(
+        "stiffness_per_effort",
+        Gains.stiffness_per_effort,
+        "Servo stiffness per N m of the URDF's effort limit (kp = this * effort; 1/rad).",
+        AT_START,
+        fp=(0.1, 10000.0),
+    ),
+    Param(
+        "damping_ratio", Gains.damping_ratio, "Servo damping ratio (1: critically damped).", AT_START, fp=(0.0, 10.0)
+    ),
+    Param("armature", SimOptions.armature, "Rotor inertia added to every joint (kg m^2).", AT_START, fp=(0.0, 10.0)),
+    Param(
+        "friction",
+        SimOptions.friction[0],
+        "Sliding friction coefficient of the scene's objects.",
+        AT_START,
+        fp=(0.0, 10.0),
+    ),
+    Param(
+        "object_density",
+        SimOptions.object_density,
+        "Density of the free bodies (kg/m^3).",
+        AT_START,
+        fp=(1.0, 100000.0),
+    ),
+    Param(
+        "grasp",
+        "kinematic",
+        "How objects are held: 'kinematic' holds an object by the gripper from its reparent to the robot "
+        "and releases it on the reparent to a surface; 'friction' holds it by the fingers' contact and "
+        "friction only (their servo presses grip_squeeze past a closing command).",
+        AT_START,
+    ),
+    Param("world_rate", 10.0, "Rate of sim/world (Hz); 0 disables.", AT_START, fp=(0.0, 100.0)),
+    Param(
+        "grip_squeeze",
+        GRIP_SQUEEZE,
+        "grasp:=friction: how far (m) the finger servo aims past a closing command.",
+        AT_START,
+        fp=(0.0, 0.02),
+    ),
+)
 
 
 def trajectory_from_msg(msg: JointTrajectory, sim_time_of_ns) -> Trajectory:
@@ -111,87 +171,20 @@ class SimNode(Node):
 
     def __init__(self, node_name: str = "tmkit_sim", **kwargs):
         super().__init__(node_name, **kwargs)
-        p = lambda *a, **kw: declare(self, *a, **kw)  # noqa: E731
-        scene_name = p("scene", "panda_blocks", "Bundled scene name or scene YAML path.", read_only=_AT_START)
-        start = p(
-            "start",
-            "",
-            "One-waypoint plan file with the start configuration; empty: the scene's start.",
-            read_only=_AT_START,
-        )
-        self.controller = p(
-            "controller",
-            DEFAULT_CONTROLLER,
-            "Name of the simulated joint_trajectory_controller: it listens on <controller>/joint_trajectory.",
-            read_only=_AT_START,
-        )
-        self.rate = p(
-            "rate",
-            250.0,
-            "Controller rate: joint_states are published at this rate (Hz).",
-            read_only=_AT_START,
-            fp=(1.0, 1000.0),
-        )
-        physics_rate = p(
-            "physics_rate",
-            1000.0,
-            "Physics steps per second (Hz, >= 1000; a multiple of rate).",
-            read_only=_AT_START,
-            fp=(1000.0, 20000.0),
-        )
-        stiffness = p(
-            "stiffness_per_effort",
-            Gains.stiffness_per_effort,
-            "Servo stiffness per N m of the URDF's effort limit (kp = this * effort; 1/rad).",
-            read_only=_AT_START,
-            fp=(0.1, 10000.0),
-        )
-        damping = p(
-            "damping_ratio",
-            Gains.damping_ratio,
-            "Servo damping ratio (1: critically damped).",
-            read_only=_AT_START,
-            fp=(0.0, 10.0),
-        )
-        armature = p(
-            "armature",
-            SimOptions.armature,
-            "Rotor inertia added to every joint (kg m^2).",
-            read_only=_AT_START,
-            fp=(0.0, 10.0),
-        )
-        friction = p(
-            "friction",
-            SimOptions.friction[0],
-            "Sliding friction coefficient of the scene's objects.",
-            read_only=_AT_START,
-            fp=(0.0, 10.0),
-        )
-        density = p(
-            "object_density",
-            SimOptions.object_density,
-            "Density of the free bodies (kg/m^3).",
-            read_only=_AT_START,
-            fp=(1.0, 100000.0),
-        )
-        grasp = p(
-            "grasp",
-            "kinematic",
-            "How objects are held: 'kinematic' holds an object by the gripper from its reparent to the robot "
-            "and releases it on the reparent to a surface; 'friction' holds it by the fingers' contact and "
-            "friction only (their servo presses grip_squeeze past a closing command).",
-            read_only=_AT_START,
-        )
-        self.world_rate = p(
-            "world_rate", 10.0, "Rate of sim/world (Hz); 0 disables.", read_only=_AT_START, fp=(0.0, 100.0)
-        )
-        squeeze = p(
-            "grip_squeeze",
-            GRIP_SQUEEZE,
-            "grasp:=friction: how far (m) the finger servo aims past a closing command.",
-            read_only=_AT_START,
-            fp=(0.0, 0.02),
-        )
+        p = declare(self, PARAMETERS)
+        scene_name = p.scene
+        start = p.start
+        self.controller = p.controller
+        self.rate = p.rate
+        physics_rate = p.physics_rate
+        stiffness = p.stiffness_per_effort
+        damping = p.damping_ratio
+        armature = p.armature
+        friction = p.friction
+        density = p.object_density
+        grasp = p.grasp
+        self.world_rate = p.world_rate
+        squeeze = p.grip_squeeze
         if grasp not in GRASPS:
             raise ConfigurationError(f"parameter grasp: {grasp!r} is not one of {', '.join(GRASPS)}")
         steps = physics_rate / self.rate

@@ -49,7 +49,8 @@ from rclpy.task import Future
 from tmkit_msgs.action import PlanTaskMotion
 from tmkit_msgs.srv import PlanTask
 from tmkit_ros.interfaces import PLAN_TASK_MOTION_SERVICE, PLAN_TASK_SERVICE
-from tmkit_ros.nodeutil import declare, spin_until_shutdown
+from tmkit_ros.nodeutil import spin_until_shutdown
+from tmkit_ros.params import AT_START, Param, declare
 
 from .. import defaults
 from ..dispatch import Dispatch, call_bound, no_planner_message, parse_planners, planner_stopped
@@ -59,7 +60,23 @@ __all__ = ["DispatcherNode", "main"]
 #: Seconds between two looks at the graph (planners joining and leaving) and the deadlines.
 WATCH_PERIOD = 0.2
 
-_AT_START = "read at start"
+#: The dispatcher's parameters.
+PARAMETERS: tuple[Param, ...] = (
+    Param("planners", "", "Planner namespaces, comma-separated (e.g. /p1,/p2,/p3).", AT_START),
+    Param(
+        "timeout",
+        defaults.TIMEOUT,
+        "Planning time limit (s) of a request that gives 0: the planners' default.",
+        fp=(0.001, 86400.0),
+    ),
+    Param("grace", 30.0, "Seconds a forwarded call may take beyond the request's planning limit.", fp=(0.0, 3600.0)),
+    Param(
+        "wait",
+        10.0,
+        "Seconds a request waits for a planner to serve before it is answered with an error.",
+        fp=(0.0, 3600.0),
+    ),
+)
 
 
 @dataclass
@@ -82,27 +99,8 @@ class _Job:
 class DispatcherNode(Node):
     def __init__(self) -> None:
         super().__init__("tmkit_dispatcher")
-        p = lambda *a, **k: declare(self, *a, **k)  # noqa: E731
-        text = p("planners", "", "Planner namespaces, comma-separated (e.g. /p1,/p2,/p3).", read_only=_AT_START)
-        self.planners = parse_planners(text, own_namespace=self.get_namespace())
-        self.default_timeout = p(
-            "timeout",
-            defaults.TIMEOUT,
-            "Planning time limit (s) of a request that gives 0: the planners' default.",
-            fp=(0.001, 86400.0),
-        )
-        self.grace = p(
-            "grace",
-            30.0,
-            "Seconds a forwarded call may take beyond the request's planning limit.",
-            fp=(0.0, 3600.0),
-        )
-        self.wait = p(
-            "wait",
-            10.0,
-            "Seconds a request waits for a planner to serve before it is answered with an error.",
-            fp=(0.0, 3600.0),
-        )
+        p = self.params = declare(self, PARAMETERS)
+        self.planners = parse_planners(p.planners, own_namespace=self.get_namespace())
         self.book = Dispatch(self.planners)
         self._lock = threading.Lock()
         self._jobs: dict[int, _Job] = {}
@@ -203,8 +201,8 @@ class DispatcherNode(Node):
 
     # ------------------------------------------------------------------ choosing a planner
     def _new_job(self, service: str, timeout: float) -> _Job:
-        t = float(self.get_parameter("timeout").value)
-        g = float(self.get_parameter("grace").value)
+        t = self.params.timeout
+        g = self.params.grace
         job = _Job(self.book.new_request(), service, call_bound(timeout, t, g))
         with self._lock:
             self._jobs[job.id] = job
@@ -218,7 +216,7 @@ class DispatcherNode(Node):
     async def _pick(self, job: _Job) -> tuple[str | None, str]:
         """The planner to send ``job`` to now, waiting up to ``wait`` s for one to serve;
         (None, error message) when none is left."""
-        wait = float(self.get_parameter("wait").value)
+        wait = self.params.wait
         t0 = time.monotonic()
         while True:
             planner = self.book.choose(job.id, job.excluded)
@@ -248,7 +246,7 @@ class DispatcherNode(Node):
     def _timeout_message(self, job: _Job, planner: str) -> str:
         return (
             f"timeout: planner {planner} did not answer within {job.bound:g} s "
-            f"(the request's planning limit plus {float(self.get_parameter('grace').value):g} s)"
+            f"(the request's planning limit plus {self.params.grace:g} s)"
         )
 
     # ------------------------------------------------------------------ the service

@@ -62,7 +62,8 @@ from tmkit_ros.interfaces import (
     WORLD_TOPIC,
     check_report,
 )
-from tmkit_ros.nodeutil import declare, spin_until_shutdown
+from tmkit_ros.nodeutil import spin_until_shutdown
+from tmkit_ros.params import AT_START, Param, declare
 from tmkit_ros.planmsg import joint_state_to_dict
 from tmkit_ros.sourced import Sender, SourcedReader, expected_node, gid_hex
 from tmkit_ros.worldmsg import WorldStateMsg, msg_to_world
@@ -95,99 +96,86 @@ SERVICE_QOS = QoSProfile(
     durability=DurabilityPolicy.VOLATILE,
 )
 
-_AT_START = "read at start"
+#: The planner's parameters; the defaults are tmkit_planner.defaults'.
+PARAMETERS: tuple[Param, ...] = (
+    Param("scene", defaults.SCENE, "Default scene: bundled name or path to a scene YAML file.", AT_START),
+    Param("domain", "", "Default PDDL domain: path or bundled name; empty = the semantics' own.", AT_START),
+    Param("semantics", defaults.SEMANTICS, "Domain semantics: 'blocks' or a Python file.", AT_START),
+    Param("timeout", defaults.TIMEOUT, "Default planning time limit (s) when a request gives 0.", fp=(0.001, 86400.0)),
+    Param("seed", defaults.SEED, "Default motion-layer seed when a request gives a negative seed.", ir=(0, 2**31 - 1)),
+    Param("output_dir", "", "Directory to write each plan file to; empty = do not write.", AT_START),
+    Param("planner", defaults.MOTION_PLANNER, "OMPL geometric planner (RRTConnect, RRT, PRM, BiTRRT, ...).", AT_START),
+    Param("max_horizon", defaults.MAX_HORIZON, "Longest task plan considered.", AT_START, ir=(1, 1000)),
+    Param(
+        "motion_timeout", defaults.MOTION_TIMEOUT, "Time limit (s) of one motion query.", AT_START, fp=(0.001, 3600.0)
+    ),
+    Param(
+        "deterministic",
+        False,
+        "Bound planning by work (OMPL iterations, IK attempts), not wall time: the same request on the same "
+        "world gives the same plan on any load (a request's deterministic field turns it on for that request).",
+        AT_START,
+    ),
+    Param(
+        "gripper_motions",
+        True,
+        "Where the robot has finger joints, the fingers close on an object before its grasp and open before "
+        "its release, as motions of their own (false: TMKit's kinematic grasps, the fingers never move).",
+        AT_START,
+    ),
+    Param("frame_id", "world", "frame_id of published plans.", AT_START),
+    Param(
+        "allowed_roots",
+        "",
+        "Directories (':'-separated) whose files requests may name; empty = bundled data and package share dirs.",
+        AT_START,
+    ),
+    Param(
+        "use_world",
+        True,
+        "Plan from the latest world on tmkit/world when a request gives no start world "
+        "(false: always from the scene file's start).",
+        AT_START,
+    ),
+    Param(
+        "world_source",
+        "",
+        "Node whose worlds on tmkit/world are adopted (fully qualified, or relative to this node's "
+        "namespace); empty = tmkit_executor of this namespace.",
+        AT_START,
+    ),
+    Param(
+        "workers",
+        default_workers(),
+        "Planning worker processes (1: plan in the node, one at a time).",
+        AT_START,
+        ir=(1, 256),
+    ),
+)
 
 
 class PlannerNode(Node):
     def __init__(self) -> None:
         super().__init__("tmkit_planner")
-        p = lambda *a, **k: declare(self, *a, **k)  # noqa: E731
-        scene = p(
-            "scene", defaults.SCENE, "Default scene: bundled name or path to a scene YAML file.", read_only=_AT_START
-        )
-        domain = p(
-            "domain", "", "Default PDDL domain: path or bundled name; empty = the semantics' own.", read_only=_AT_START
-        )
-        semantics = p(
-            "semantics", defaults.SEMANTICS, "Domain semantics: 'blocks' or a Python file.", read_only=_AT_START
-        )
-        p("timeout", defaults.TIMEOUT, "Default planning time limit (s) when a request gives 0.", fp=(0.001, 86400.0))
-        p("seed", defaults.SEED, "Default motion-layer seed when a request gives a negative seed.", ir=(0, 2**31 - 1))
-        self.output_dir = p(
-            "output_dir", "", "Directory to write each plan file to; empty = do not write.", read_only=_AT_START
-        )
-        planner = p(
-            "planner",
-            defaults.MOTION_PLANNER,
-            "OMPL geometric planner (RRTConnect, RRT, PRM, BiTRRT, ...).",
-            read_only=_AT_START,
-        )
-        horizon = p(
-            "max_horizon", defaults.MAX_HORIZON, "Longest task plan considered.", read_only=_AT_START, ir=(1, 1000)
-        )
-        motion_timeout = p(
-            "motion_timeout",
-            defaults.MOTION_TIMEOUT,
-            "Time limit (s) of one motion query.",
-            read_only=_AT_START,
-            fp=(0.001, 3600.0),
-        )
-        deterministic = p(
-            "deterministic",
-            False,
-            "Bound planning by work (OMPL iterations, IK attempts), not wall time: the same request on the same "
-            "world gives the same plan on any load (a request's deterministic field turns it on for that request).",
-            read_only=_AT_START,
-        )
-        gripper_motions = p(
-            "gripper_motions",
-            True,
-            "Where the robot has finger joints, the fingers close on an object before its grasp and open before "
-            "its release, as motions of their own (false: TMKit's kinematic grasps, the fingers never move).",
-            read_only=_AT_START,
-        )
-        self.frame_id = p("frame_id", "world", "frame_id of published plans.", read_only=_AT_START)
-        roots = p(
-            "allowed_roots",
-            "",
-            "Directories (':'-separated) whose files requests may name; empty = bundled data and package share dirs.",
-            read_only=_AT_START,
-        )
-        self.use_world = p(
-            "use_world",
-            True,
-            "Plan from the latest world on tmkit/world when a request gives no start world "
-            "(false: always from the scene file's start).",
-            read_only=_AT_START,
-        )
-        source = p(
-            "world_source",
-            "",
-            "Node whose worlds on tmkit/world are adopted (fully qualified, or relative to this node's "
-            "namespace); empty = tmkit_executor of this namespace.",
-            read_only=_AT_START,
-        )
-        self.world_source = expected_node(self, source)
-        workers = p(
-            "workers",
-            default_workers(),
-            "Planning worker processes (1: plan in the node, one at a time).",
-            read_only=_AT_START,
-            ir=(1, 256),
-        )
+        p = self.params = declare(self, PARAMETERS)
+        self.output_dir = p.output_dir
+        self.frame_id = p.frame_id
+        self.use_world = p.use_world
+        self.world_source = expected_node(self, p.world_source)
+        workers = p.workers
         settings = dict(
-            scene=scene,
-            domain=domain,
-            semantics=semantics,
-            timeout=float(self.get_parameter("timeout").value),
-            seed=int(self.get_parameter("seed").value),
-            allowed_roots=roots,
+            scene=p.scene,
+            domain=p.domain,
+            semantics=p.semantics,
+            timeout=p.timeout,
+            seed=p.seed,
+            allowed_roots=p.allowed_roots,
             options=TampOptions(
-                planner=planner,
-                max_horizon=horizon,
-                motion_timeout=motion_timeout,
-                deterministic=bool(deterministic),
-                gripper_motions=bool(gripper_motions),
+                planner=p.planner,
+                max_horizon=p.max_horizon,
+                motion_timeout=p.motion_timeout,
+                deterministic=p.deterministic,
+                gripper_motions=p.gripper_motions,
             ),
         )
         self.service = PlanningService(**settings)
@@ -209,11 +197,11 @@ class PlannerNode(Node):
             sc = self.service.scene("")
             self._gate = WorldGate(sc)
             self.get_logger().info(
-                f"ready: scene '{sc.name}' ({len(sc.joint_names)} joints), semantics '{semantics}', "
+                f"ready: scene '{sc.name}' ({len(sc.joint_names)} joints), semantics '{p.semantics}', "
                 f"worlds from {self.world_source}"
             )
         except Exception as e:  # keep serving: requests may name another scene
-            self.get_logger().error(f"default scene '{scene}' does not load: {e}")
+            self.get_logger().error(f"default scene '{p.scene}' does not load: {e}")
         self._reader = SourcedReader(self, callback_group=group)
         self._reader.subscribe(WorldStateMsg, WORLD_TOPIC, WORLD_QOS, self._on_world)
         self._reader.start()
@@ -309,8 +297,8 @@ class PlannerNode(Node):
         def stop() -> bool:
             return self._stopping.is_set() or (cancel is not None and cancel())
 
-        self.service.default_timeout = float(self.get_parameter("timeout").value)
-        self.service.default_seed = int(self.get_parameter("seed").value)
+        self.service.default_timeout = self.params.timeout
+        self.service.default_seed = self.params.seed
         if self._stopping.is_set():
             return PlanAnswer(False, "canceled", "the planner is shutting down")
         # what can be refused without planning is answered now, not queued behind planning

@@ -1,0 +1,98 @@
+"""docs/node-parameters.md agrees with the nodes' parameter tables (read from the modules,
+no node started): every documented parameter exists on its node with the documented type
+and default, every parameter of a node is documented, and every table is well formed."""
+
+from __future__ import annotations
+
+import re
+from pathlib import Path
+
+import pytest
+
+from tmkit_executor.ros import executor_params, monitor_node, recorder_node, sim_node
+from tmkit_planner.ros import dispatcher_node, planner_node
+from tmkit_planner.service.pool import default_workers
+
+ROOT = Path(__file__).resolve().parents[1]
+DOC = ROOT / "docs" / "node-parameters.md"
+TABLES = {
+    "planner": planner_node.PARAMETERS,
+    "dispatcher": dispatcher_node.PARAMETERS,
+    "executor": executor_params.PARAMETERS,
+    "monitor": monitor_node.PARAMETERS,
+    "recorder": recorder_node.PARAMETERS,
+    "sim": sim_node.PARAMETERS,
+}
+
+
+def _rows() -> list[tuple[int, str, list[str], list[str], str]]:
+    """(line, node, names, types, default text) of every row of the parameter table."""
+    rows = []
+    for i, line in enumerate(DOC.read_text().splitlines(), 1):
+        cols = [c.strip() for c in line.strip().strip("|").split("|")]
+        if len(cols) != 5 or cols[0] in ("node", "---") or not cols[1].startswith("`"):
+            continue
+        names = re.findall(r"`([^`]+)`", cols[1])
+        types = [t.strip() for t in cols[2].split(",")]
+        rows.append((i, cols[0], names, types, cols[3]))
+    return rows
+
+
+ROWS = _rows()
+
+
+def _value(text: str, kind: str):
+    text = text.strip()
+    if text.startswith("`") and text.endswith("`"):
+        text = text[1:-1]
+    if text == '""':
+        return ""
+    if kind == "bool":
+        return {"true": True, "false": False}[text]
+    if kind == "int":
+        return default_workers() if text == "cores" else int(text)
+    if kind == "float":
+        return float(text)
+    return text
+
+
+def test_the_document_lists_every_node():
+    assert {node for _, node, _, _, _ in ROWS} >= {"planner", "executor", "monitor", "recorder", "sim"}
+    assert len(ROWS) > 40
+
+
+@pytest.mark.parametrize("row", ROWS, ids=[f"line{r[0]}" for r in ROWS])
+def test_a_documented_parameter_has_its_documented_type_and_default(row):
+    line, node, names, types, default_text = row
+    where = f"{DOC.relative_to(ROOT)}:{line}"
+    params = {p.name: p for p in TABLES[node]}
+    for name in names:
+        assert name in params, f"{where}: {node} has no parameter {name}"
+    if len(types) == 1:
+        types = types * len(names)
+    assert len(types) == len(names), f"{where}: {len(types)} types for {len(names)} parameters"
+    if len(names) == 1 and types[0] == "string[]":
+        defaults = [tuple(re.findall(r"`([^`]+)`", default_text))]
+    else:
+        texts = [t.strip() for t in default_text.split(",")]
+        assert len(texts) == len(names), f"{where}: {len(texts)} defaults for {len(names)} parameters"
+        defaults = [_value(t, k) for t, k in zip(texts, types, strict=True)]
+    for name, kind, default in zip(names, types, defaults, strict=True):
+        p = params[name]
+        assert p.type_name == kind, f"{where}: {node} {name} is a {p.type_name}, the document says {kind}"
+        assert p.default == default, f"{where}: {node} {name} defaults to {p.default!r}, the document says {default!r}"
+
+
+@pytest.mark.parametrize("node", sorted(TABLES))
+def test_a_table_names_each_parameter_once_with_a_description(node):
+    names = [p.name for p in TABLES[node]]
+    assert len(names) == len(set(names)), f"{node}: a parameter is listed twice"
+    for p in TABLES[node]:
+        assert p.description.strip().endswith((".", ")")), f"{node} {p.name}: the description is not a sentence"
+
+
+@pytest.mark.parametrize("node", sorted(TABLES))
+def test_every_parameter_of_a_node_is_documented(node):
+    documented = {name for _, n, names, _, _ in ROWS if n == node for name in names}
+    missing = [p.name for p in TABLES[node] if p.name not in documented]
+    assert not missing, f"{DOC.relative_to(ROOT)} does not list {node}'s {missing}"
