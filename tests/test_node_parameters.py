@@ -96,3 +96,32 @@ def test_every_parameter_of_a_node_is_documented(node):
     documented = {name for _, n, names, _, _ in ROWS if n == node for name in names}
     missing = [p.name for p in TABLES[node] if p.name not in documented]
     assert not missing, f"{DOC.relative_to(ROOT)} does not list {node}'s {missing}"
+
+
+def test_the_check_resolution_has_one_default():
+    """The nodes' check_resolution, the settings, the monitor, the checker, the planner and
+    ``tmkit check`` take their default from tmkit_planner.defaults, the one home."""
+    import inspect
+
+    from tmkit_cli.check_cmd import check as check_command
+    from tmkit_executor.execution import ExecutionSettings
+    from tmkit_executor.monitoring import Monitor
+    from tmkit_planner import defaults
+    from tmkit_planner.checker.plan import check_plan, check_plan_with
+    from tmkit_planner.motion.planner import MotionPlanner
+    from tmkit_planner.tamp import TampOptions
+
+    params = {n: {p.name: p for p in t} for n, t in TABLES.items()}
+    found = {
+        "executor parameter": params["executor"]["check_resolution"].default,
+        "monitor parameter": params["monitor"]["check_resolution"].default,
+        "ExecutionSettings": ExecutionSettings().check_resolution,
+        "Monitor": inspect.signature(Monitor).parameters["check_resolution"].default,
+        "check_plan": inspect.signature(check_plan).parameters["resolution"].default,
+        "check_plan_with": inspect.signature(check_plan_with).parameters["resolution"].default,
+        "MotionPlanner": inspect.signature(MotionPlanner).parameters["resolution"].default,
+        "TampOptions": TampOptions().resolution,
+        "tmkit check --resolution": next(p.default for p in check_command.params if p.name == "resolution"),
+    }
+    assert found == dict.fromkeys(found, defaults.CHECK_RESOLUTION)
+    assert params["monitor"]["check_resolution"].fp[0] == defaults.MIN_CHECK_RESOLUTION

@@ -15,7 +15,8 @@ import orjson
 from tmkit_cli.options import positive, retired_option, scene_option, start_option
 from tmkit_cli.planfile_cmds import load_plan_or_exit
 from tmkit_cli.startconf import start_or_exit, start_q_or_exit
-from tmkit_planner.checker import CLEARANCE_MODES, DEFAULT_JUMP_TOLERANCE, DEFAULT_RESOLUTION, Checker, check_plan_with
+from tmkit_planner import defaults
+from tmkit_planner.checker import CLEARANCE_MODES, DEFAULT_JUMP_TOLERANCE, Checker, check_plan_with
 from tmkit_planner.planfile import Plan
 from tmkit_planner.scene import (
     SceneError,
@@ -69,7 +70,7 @@ def _read_plan(path: str) -> Plan:
 @click.option(
     "--resolution",
     type=float,
-    default=DEFAULT_RESOLUTION,
+    default=defaults.CHECK_RESOLUTION,
     show_default=True,
     callback=positive,
     help="Motions are certified collision-free between samples; this joint step (rad, or m) applies only to a "

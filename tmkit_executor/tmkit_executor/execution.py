@@ -33,7 +33,7 @@ from typing import Protocol
 import numpy as np
 
 from tmkit_planner import defaults, planfile
-from tmkit_planner.checker import DEFAULT_JUMP_TOLERANCE, DEFAULT_RESOLUTION, Checker, check_plan_with
+from tmkit_planner.checker import DEFAULT_JUMP_TOLERANCE, Checker, check_plan_with
 from tmkit_planner.planfile import Plan, PlanFileError
 from tmkit_planner.planstart import StartHeaderMismatch, settle_start_header
 from tmkit_planner.scene import SceneModel, SceneState
@@ -123,7 +123,7 @@ class ExecutionSettings:
 
     rate: float = float(DEFAULT_RATE)
     speed_scale: float = 1.0
-    check_resolution: float = DEFAULT_RESOLUTION
+    check_resolution: float = defaults.CHECK_RESOLUTION
     jump_tolerance: float = DEFAULT_JUMP_TOLERANCE
     allow_unchecked: bool = False
     stream_priority: int = 0

@@ -44,6 +44,7 @@ from typing import Protocol
 import numpy as np
 import pinocchio as pin
 
+from tmkit_planner import defaults
 from tmkit_planner.checker import Checker, MotionCertifier
 from tmkit_planner.scene import ReparentError, SceneModel, SceneState
 from tmkit_planner.trajectory.limits import joint_limits
@@ -136,7 +137,7 @@ class Monitor:
         out: MonitorOutput,
         start_q: np.ndarray | None = None,
         *,
-        check_resolution: float = 0.01,
+        check_resolution: float = defaults.CHECK_RESOLUTION,
         velocity_tolerance: float = VELOCITY_TOLERANCE,
         pose_tolerance: float = 1e-3,
         clearance_period: float = 0.05,

@@ -8,16 +8,16 @@ that a default changes in one place.
 from __future__ import annotations
 
 __all__ = [
+    "CHECK_RESOLUTION",
     "MAX_HORIZON",
     "MAX_PLAN_CHARS",
     "MAX_SPEED_SCALE",
     "MAX_TIMEOUT",
-    "MIN_RESOLUTION",
+    "MIN_CHECK_RESOLUTION",
     "MIN_SPEED_SCALE",
     "MOTION_ITERATIONS",
     "MOTION_PLANNER",
     "MOTION_TIMEOUT",
-    "RESOLUTION",
     "SAMPLE_PERIOD",
     "SCENE",
     "SEED",
@@ -40,12 +40,14 @@ SEED = 0
 MAX_HORIZON = 40
 #: The OMPL planner of the motion layer.
 MOTION_PLANNER = "RRTConnect"
-#: Sampled-checking resolution: largest joint step (rad or m) between checked states.  Motions
+#: Check resolution: the largest joint step (rad or m) between checked states (the executor's
+#: and the monitor's ``check_resolution`` parameters, a CheckPlan request's ``resolution`` when
+#: 0, ``tmkit check --resolution``, the checker's and the planner's ``resolution``).  Motions
 #: are certified (checker.MotionCertifier); the resolution applies only where a model's joints
 #: cannot be bounded (the documented sampled fallback).
-RESOLUTION = 0.01
-#: Finest checking resolution a request may ask for (rad or m).
-MIN_RESOLUTION = 1e-3
+CHECK_RESOLUTION = 0.01
+#: Finest check resolution a request (and the monitor's parameter) may ask for (rad or m).
+MIN_CHECK_RESOLUTION = 1e-3
 #: Speed scale of timed motions (a fraction of the joint limits), and its range.
 SPEED_SCALE = 1.0
 MIN_SPEED_SCALE = 1e-3

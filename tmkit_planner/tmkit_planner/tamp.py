@@ -65,7 +65,7 @@ class TampOptions:
     planner: str = defaults.MOTION_PLANNER
     max_horizon: int = defaults.MAX_HORIZON
     motion_timeout: float = defaults.MOTION_TIMEOUT  # s, one motion query
-    resolution: float = defaults.RESOLUTION  # rad, sampled fallback only (models the certifier cannot bound)
+    resolution: float = defaults.CHECK_RESOLUTION  # rad, sampled fallback only (models the certifier cannot bound)
     speed_scale: float = defaults.SPEED_SCALE
     sample_period: float = defaults.SAMPLE_PERIOD  # s, unused (motions are timed at their waypoints)
     max_step: float | None = DEFAULT_MAX_STEP  # rad, largest joint step between returned waypoints

@@ -66,6 +66,7 @@ from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState
 
 from tmkit_msgs.msg import CheckReport, Reparent
+from tmkit_planner import defaults
 from tmkit_planner.scene import ConfigurationError, SceneError, SceneModel, SceneState, load_scene
 from tmkit_planner.trajectory.trajcheck import VELOCITY_TOLERANCE
 from tmkit_planner.world import WorldError
@@ -139,10 +140,10 @@ PARAMETERS: tuple[Param, ...] = (
     ),
     Param(
         "check_resolution",
-        0.01,
+        defaults.CHECK_RESOLUTION,
         "Largest joint step (rad or m) between checked states on the straight line between received states.",
         SAFETY,
-        fp=(0.001, 1.0),
+        fp=(defaults.MIN_CHECK_RESOLUTION, 1.0),
     ),
     Param(
         "limit_tolerance",

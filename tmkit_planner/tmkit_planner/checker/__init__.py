@@ -59,12 +59,11 @@ state, pair classification, the bounding-volume filter, single states, clearance
 from .certify import FLOOR, Certificate, GapCheck, MotionCertifier, UncertifiableError
 from .core import HARD_PAIR_RATE, HARD_PAIR_SAMPLES, Checker
 from .plan import CheckReport, check_plan, check_plan_with, start_configuration
-from .results import CLEARANCE_MODES, DEFAULT_JUMP_TOLERANCE, DEFAULT_RESOLUTION, Clearance, MotionCheck, StateCheck
+from .results import CLEARANCE_MODES, DEFAULT_JUMP_TOLERANCE, Clearance, MotionCheck, StateCheck
 
 __all__ = [
     "CLEARANCE_MODES",
     "DEFAULT_JUMP_TOLERANCE",
-    "DEFAULT_RESOLUTION",
     "FLOOR",
     "HARD_PAIR_RATE",
     "HARD_PAIR_SAMPLES",

@@ -7,13 +7,13 @@ import math
 import numpy as np
 import pinocchio as pin
 
+from .. import defaults
 from ..planfile import MotionPlan
 from ..scene.errors import ConfigurationError
 from ..scene.state import SceneState
 from .results import (
     _FIRST_CHUNK,
     DEFAULT_JUMP_TOLERANCE,
-    DEFAULT_RESOLUTION,
     Clearance,
     MotionCheck,
     _check_clearance_mode,
@@ -27,7 +27,7 @@ class MotionChecks:
         self,
         states: np.ndarray,
         state: SceneState | None = None,
-        resolution: float = DEFAULT_RESOLUTION,
+        resolution: float = defaults.CHECK_RESOLUTION,
         clearance: str = "none",
     ) -> MotionCheck:
         """Check full configurations ``states`` ``(n, nq)`` as a piecewise-linear path.
@@ -124,7 +124,7 @@ class MotionChecks:
         motion: MotionPlan,
         q_current: np.ndarray | None = None,
         state: SceneState | None = None,
-        resolution: float = DEFAULT_RESOLUTION,
+        resolution: float = defaults.CHECK_RESOLUTION,
         jump_tolerance: float = DEFAULT_JUMP_TOLERANCE,
         clearance: str = "none",
     ) -> MotionCheck:

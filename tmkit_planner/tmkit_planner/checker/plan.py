@@ -9,6 +9,7 @@ from typing import Any
 
 import numpy as np
 
+from .. import defaults
 from ..planfile import MotionPlan, Plan, Reparent
 from ..planstart import start_header
 from ..scene.errors import ConfigurationError
@@ -17,7 +18,7 @@ from ..scene.state import SceneState
 from ..walk import WalkError, walk
 from .certify import MotionCertifier
 from .core import Checker
-from .results import DEFAULT_JUMP_TOLERANCE, DEFAULT_RESOLUTION, Clearance, _check_clearance_mode
+from .results import DEFAULT_JUMP_TOLERANCE, Clearance, _check_clearance_mode
 
 
 @dataclass
@@ -52,7 +53,7 @@ class CheckReport:
     closest_pair: tuple[str, str] | None = None
     configuration: dict[str, float] | None = None
     ops: int = 0
-    resolution: float = DEFAULT_RESOLUTION
+    resolution: float = defaults.CHECK_RESOLUTION
     certified: bool = False
     clearance_at: tuple[int, int, float] | None = None
     collision_pair: tuple[str, str] | None = None
@@ -145,7 +146,7 @@ def check_plan_with(
     plan: Plan,
     start: Any = None,
     state: SceneState | None = None,
-    resolution: float = DEFAULT_RESOLUTION,
+    resolution: float = defaults.CHECK_RESOLUTION,
     jump_tolerance: float = DEFAULT_JUMP_TOLERANCE,
     clearance: str = "waypoints",
     certify: bool = True,
@@ -301,7 +302,7 @@ def check_plan(
     scene: SceneModel,
     plan: Plan,
     start: Any = None,
-    resolution: float = DEFAULT_RESOLUTION,
+    resolution: float = defaults.CHECK_RESOLUTION,
     jump_tolerance: float = DEFAULT_JUMP_TOLERANCE,
     clearance: str = "waypoints",
     certify: bool = True,

@@ -1,4 +1,5 @@
-"""What checking answers: one state, the clearance, one motion; the defaults every check shares."""
+"""What checking answers: one state, the clearance, one motion; the defaults every check shares
+(the check resolution's is ``tmkit_planner.defaults.CHECK_RESOLUTION``)."""
 
 from __future__ import annotations
 
@@ -7,8 +8,6 @@ from dataclasses import dataclass
 
 import numpy as np
 
-#: Default maximum joint step (rad, or m for prismatic joints) between checked states.
-DEFAULT_RESOLUTION = 0.01
 #: States in the first batch of a motion given to the filter (later batches grow).
 _FIRST_CHUNK = 8
 #: Default tolerance for "first waypoint equals the current configuration".

@@ -13,9 +13,9 @@ from ompl import base as ob
 from ompl import geometric as og
 from ompl import util as ou
 
+from .. import defaults
 from ..checker.certify import MotionCertifier
 from ..checker.core import Checker, bisection_order
-from ..checker.results import DEFAULT_RESOLUTION
 from ..ik import IKOptions, IKSolution, IKSolver, MotionPlanningError
 from ..scene.errors import ConfigurationError
 from ..scene.model import SceneModel
@@ -63,7 +63,7 @@ class MotionPlanner(PathProcessing):
         checker: Checker | None = None,
         *,
         planner: str = DEFAULT_PLANNER,
-        resolution: float = DEFAULT_RESOLUTION,
+        resolution: float = defaults.CHECK_RESOLUTION,
         timeout: float = 1.0,
         simplify: bool = True,
         shortcut_step: float = DEFAULT_SHORTCUT_STEP,

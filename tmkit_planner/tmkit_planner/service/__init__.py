@@ -403,7 +403,7 @@ class PlanningService:
         except PlanFileError as e:
             return CheckAnswer(False, "; ".join(f"{x.filename}:{x.line}:{x.column}: {x.message}" for x in e.errors[:5]))
         try:
-            self.guard.check_states(plan, resolution if resolution > 0 else defaults.RESOLUTION)
+            self.guard.check_states(plan, resolution if resolution > 0 else defaults.CHECK_RESOLUTION)
         except RequestRefused as e:
             return CheckAnswer(False, str(e))
         try:

@@ -61,7 +61,7 @@ class Limits:
     #: plan-file text sent to CheckPlan, characters
     max_plan_chars: int = defaults.MAX_PLAN_CHARS
     #: finest checking resolution (radians, max-norm between checked states)
-    min_resolution: float = defaults.MIN_RESOLUTION
+    min_resolution: float = defaults.MIN_CHECK_RESOLUTION
     #: states one CheckPlan may check at its resolution
     max_check_states: int = 200_000
     #: joints in a request's start state

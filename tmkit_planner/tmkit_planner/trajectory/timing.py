@@ -257,7 +257,7 @@ def time_waypoints(
     valid: Valid | None = None,
     stops: set[int] | None = None,
     strict: bool = True,
-    valid_resolution: float = defaults.RESOLUTION,
+    valid_resolution: float = defaults.CHECK_RESOLUTION,
 ) -> TimedWaypoints:
     """Time ``waypoints`` ``(n, k)`` under ``limits`` (see the module docstring).
 
