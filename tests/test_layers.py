@@ -5,7 +5,12 @@
   module level nor inside functions.
 * The core never imports the ROS adapters, the benchmarks or the CLI; the
   adapters never import the CLI; the planner never imports the executor.
-* No import cycles between modules (lazy imports inside functions count too).
+* No import cycles between modules (lazy imports inside functions and imports only for
+  type checkers count too).
+* ``tmkit_ros`` (the ROS layer every node shares) imports only the core and itself;
+  the executor never imports the planner's ROS layer (``tmkit_planner.ros``).
+* The request guard is the planner service's: no other core module and nothing
+  of the executor imports it (bounds come from ``tmkit_planner.defaults``).
 """
 
 from __future__ import annotations
@@ -18,6 +23,7 @@ import pytest
 ROOT = Path(__file__).resolve().parents[1]
 PACKAGES = {
     "tmkit_planner": ROOT / "tmkit_planner" / "tmkit_planner",
+    "tmkit_ros": ROOT / "tmkit_planner" / "tmkit_ros",
     "tmkit_executor": ROOT / "tmkit_executor" / "tmkit_executor",
     "tmkit_cli": ROOT / "tmkit_cli" / "tmkit_cli",
 }
@@ -102,11 +108,28 @@ def _is_type_checking(test: ast.expr) -> bool:
 IMPORTS = {name: _imports(name, path) for name, path in MODULES.items()}
 
 
+def _all_imports(name: str, path: Path) -> set[str]:
+    """Every module ``name`` imports, those only for type checkers included."""
+    tree = ast.parse(path.read_text(), str(path))
+    here = name.split(".") if path.name == "__init__.py" else name.split(".")[:-1]
+    out: set[str] = set()
+    for node in ast.walk(tree):
+        if isinstance(node, ast.Import | ast.ImportFrom):
+            out |= _names_of(node, here)
+    return out
+
+
+#: with imports for type checkers: a cycle through type hints is a cycle of the design
+ALL_IMPORTS = {name: _all_imports(name, path) for name, path in MODULES.items()}
+
+
 def layer(name: str) -> str:
     """core | ros | bench | cli of a module."""
     parts = name.split(".")
     if parts[0] == "tmkit_cli":
         return "cli"
+    if parts[0] == "tmkit_ros":
+        return "ros"
     if len(parts) > 1 and parts[1] in ("ros", "bench"):
         return parts[1]
     return "core"
@@ -157,7 +180,7 @@ def test_layers_only_import_downwards(name):
 
 
 def test_no_import_cycles():
-    graph = {n: {t for m in IMPORTS[n] if (t := _internal(m)) and t != n} for n in MODULES}
+    graph = {n: {t for m in ALL_IMPORTS[n] if (t := _internal(m)) and t != n} for n in MODULES}
     # a package's __init__ re-exporting its own submodules is not a cycle through them
     for n, deps in graph.items():
         graph[n] = {d for d in deps if not (MODULES[d].name == "__init__.py" and n.startswith(d + "."))}
@@ -264,3 +287,35 @@ MAX_LOOSE_MODULES = 8
 def test_a_package_root_holds_few_loose_modules(pkg):
     loose = sorted(p.name for p in PACKAGES[pkg].glob("*.py") if p.name != "__init__.py")
     assert len(loose) <= MAX_LOOSE_MODULES, f"{pkg}: {len(loose)} loose modules {loose}"
+
+
+#: the planner's request guard: what a request to the planner's service may ask for
+GUARD = "tmkit_planner.service.guard"
+
+
+def _imports_module(name: str, target: str) -> list[str]:
+    return sorted(m for m in IMPORTS[name] if m == target or m.startswith(target + "."))
+
+
+@pytest.mark.parametrize(
+    "name", sorted(m for m in MODULES if layer(m) == "core" and not m.startswith("tmkit_planner.service"))
+)
+def test_no_core_module_but_the_service_imports_the_request_guard(name):
+    bad = _imports_module(name, GUARD)
+    assert not bad, f"{MODULES[name].relative_to(ROOT)} (core) imports the request guard {bad} (bounds: defaults)"
+
+
+@pytest.mark.parametrize("name", sorted(m for m in MODULES if m.startswith("tmkit_executor")))
+def test_the_executor_imports_neither_the_planners_ros_layer_nor_its_guard(name):
+    bad = _imports_module(name, "tmkit_planner.ros") + _imports_module(name, GUARD)
+    assert not bad, f"{MODULES[name].relative_to(ROOT)} imports {bad}"
+
+
+@pytest.mark.parametrize("name", sorted(m for m in MODULES if m.startswith("tmkit_ros")))
+def test_the_shared_ros_layer_imports_only_the_core_and_itself(name):
+    bad = sorted(
+        t
+        for m in IMPORTS[name]
+        if (t := _internal(m)) and t != name and not t.startswith("tmkit_ros") and layer(t) != "core"
+    )
+    assert not bad, f"{MODULES[name].relative_to(ROOT)} (the shared ROS layer) imports {bad}"

@@ -7,16 +7,16 @@ and :mod:`tmkit_executor.monitoring`; log lines go to the node's logger.
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any, Protocol
 
 import numpy as np
 from sensor_msgs.msg import JointState
 
 from tmkit_msgs.msg import ActionEvent, CheckReport, Reparent
-from tmkit_planner.ros.interfaces import check_report, ns_to_stamp
-from tmkit_planner.ros.planmsg import f64_array
-from tmkit_planner.ros.worldmsg import world_to_msg
 from tmkit_planner.scene.world import WorldState
+from tmkit_ros.interfaces import check_report, ns_to_stamp
+from tmkit_ros.planmsg import f64_array
+from tmkit_ros.worldmsg import world_to_msg
 
 from ..report import Report
 from ..stream import EventKind, StreamEvent
@@ -24,13 +24,34 @@ from ..stream import EventKind, StreamEvent
 if TYPE_CHECKING:
     from rclpy.node import Node
 
-    from .executor_node import ExecutorNode
-    from .monitor_node import MonitorNode
+    from tmkit_planner.scene import SceneModel
 
-__all__ = ["ExecutorOutput", "MonitorOutput", "log", "report_msg"]
+__all__ = ["ExecutorPublishers", "ExecutorTopics", "MonitorPublishers", "MonitorTopics", "log", "report_msg"]
 
 
-def log(node: Node, level: str, text: str) -> None:
+class MonitorPublishers(Protocol):
+    """What :class:`MonitorTopics` needs of its node."""
+
+    check_pub: Any
+
+    def get_logger(self) -> Any: ...
+
+
+class ExecutorPublishers(MonitorPublishers, Protocol):
+    """What :class:`ExecutorTopics` needs of its node."""
+
+    scene: SceneModel
+    frame_id: str
+    context: Any
+    joint_state_pub: Any
+    reparent_pub: Any
+    action_pub: Any
+    world_pub: Any
+
+    def get_clock(self) -> Any: ...
+
+
+def log(node: Node | MonitorPublishers, level: str, text: str) -> None:
     """``text`` in ``node``'s log at ``level`` (info, warning or error)."""
     logger = node.get_logger()  # one call site per severity (rclpy wants that)
     if level == "info":
@@ -56,10 +77,10 @@ def report_msg(r: Report, frame_id: str = "world") -> CheckReport:
     )
 
 
-class ExecutorOutput:
+class ExecutorTopics:
     """An executor's output published on the node's topics."""
 
-    def __init__(self, node: ExecutorNode):
+    def __init__(self, node: ExecutorPublishers):
         self.node = node
         self.msg = JointState()  # one message for every streamed state (the scene's joint order)
         self.msg.name = list(node.scene.joint_names)
@@ -111,10 +132,10 @@ class ExecutorOutput:
         log(self.node, level, text)
 
 
-class MonitorOutput:
+class MonitorTopics:
     """A monitor's reports on tmkit/check."""
 
-    def __init__(self, node: MonitorNode):
+    def __init__(self, node: MonitorPublishers):
         self.node = node
 
     def report(self, report: Report) -> None:

@@ -7,12 +7,12 @@ import math
 import numpy as np
 import pinocchio as pin
 
+from .. import defaults
 from ..planfile import MotionPlan
 from ..scene.errors import ConfigurationError
 from ..scene.state import SceneState
 from .results import (
     DEFAULT_JUMP_TOLERANCE,
-    DEFAULT_RESOLUTION,
     FIRST_CHUNK,
     Clearance,
     MotionCheck,
@@ -27,7 +27,7 @@ class MotionChecks:
         self,
         states: np.ndarray,
         state: SceneState | None = None,
-        resolution: float = DEFAULT_RESOLUTION,
+        resolution: float = defaults.CHECK_RESOLUTION,
         clearance: str = "none",
     ) -> MotionCheck:
         """Check full configurations ``states`` ``(n, nq)`` as a piecewise-linear path.
@@ -124,7 +124,7 @@ class MotionChecks:
         motion: MotionPlan,
         q_current: np.ndarray | None = None,
         state: SceneState | None = None,
-        resolution: float = DEFAULT_RESOLUTION,
+        resolution: float = defaults.CHECK_RESOLUTION,
         jump_tolerance: float = DEFAULT_JUMP_TOLERANCE,
         clearance: str = "none",
     ) -> MotionCheck:

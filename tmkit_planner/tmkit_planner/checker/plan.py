@@ -9,6 +9,7 @@ from typing import Any
 
 import numpy as np
 
+from .. import defaults
 from ..planfile import MotionPlan, Plan, Reparent
 from ..planfile.start import start_header
 from ..scene.errors import ConfigurationError
@@ -16,7 +17,7 @@ from ..scene.model import SceneModel
 from ..scene.state import SceneState
 from .certify import MotionCertifier
 from .core import Checker
-from .results import DEFAULT_JUMP_TOLERANCE, DEFAULT_RESOLUTION, Clearance, check_clearance_mode
+from .results import DEFAULT_JUMP_TOLERANCE, Clearance, check_clearance_mode
 from .walk import WalkError, walk
 
 
@@ -52,7 +53,7 @@ class PlanCheckReport:
     closest_pair: tuple[str, str] | None = None
     configuration: dict[str, float] | None = None
     ops: int = 0
-    resolution: float = DEFAULT_RESOLUTION
+    resolution: float = defaults.CHECK_RESOLUTION
     certified: bool = False
     clearance_at: tuple[int, int, float] | None = None
     collision_pair: tuple[str, str] | None = None
@@ -145,7 +146,7 @@ def check_plan_with(
     plan: Plan,
     start: Any = None,
     state: SceneState | None = None,
-    resolution: float = DEFAULT_RESOLUTION,
+    resolution: float = defaults.CHECK_RESOLUTION,
     jump_tolerance: float = DEFAULT_JUMP_TOLERANCE,
     clearance: str = "waypoints",
     certify: bool = True,
@@ -301,7 +302,7 @@ def check_plan(
     scene: SceneModel,
     plan: Plan,
     start: Any = None,
-    resolution: float = DEFAULT_RESOLUTION,
+    resolution: float = defaults.CHECK_RESOLUTION,
     jump_tolerance: float = DEFAULT_JUMP_TOLERANCE,
     clearance: str = "waypoints",
     certify: bool = True,
