@@ -79,15 +79,15 @@ class _SimWatch:
     def __init__(self, client):
         from tmkit_executor.ros.executor_node import subscribe_tracking
         from tmkit_executor.ros.sim_node import SIM_WORLD_TOPIC
-        from tmkit_ros.interfaces import WORLD_QOS, WORLD_TOPIC
+        from tmkit_ros.interfaces import WORLD_READER_QOS, WORLD_TOPIC
         from tmkit_ros.worldmsg import WorldStateMsg
 
         self.sim_worlds: list = []
         self.worlds: list = []
         self.tracking: list[dict] = []
         n = client.node
-        n.create_subscription(WorldStateMsg, SIM_WORLD_TOPIC, self.sim_worlds.append, WORLD_QOS)
-        n.create_subscription(WorldStateMsg, WORLD_TOPIC, self.worlds.append, WORLD_QOS)
+        n.create_subscription(WorldStateMsg, SIM_WORLD_TOPIC, self.sim_worlds.append, WORLD_READER_QOS)
+        n.create_subscription(WorldStateMsg, WORLD_TOPIC, self.worlds.append, WORLD_READER_QOS)
         subscribe_tracking(n, self.tracking.append)
 
 

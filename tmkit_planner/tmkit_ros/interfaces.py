@@ -33,6 +33,7 @@ __all__ = [
     "ROBOT_DESCRIPTION_TOPIC",
     "SCENE_MARKERS_TOPIC",
     "WORLD_QOS",
+    "WORLD_READER_QOS",
     "WORLD_TOPIC",
     "check_report",
     "ns_to_stamp",
@@ -85,6 +86,16 @@ LATCHED_QOS = QoSProfile(
 PLAN_QOS = LATCHED_QOS
 #: ``tmkit/world``: the latest world for late joiners.
 WORLD_QOS = LATCHED_QOS
+#: A reader that must see every world on ``tmkit/world`` (the planner and the monitor, which
+#: pick their executor's from whatever publishes): reliable, transient local, keep all. The
+#: topic has no key, so a depth-1 reader holds one sample of all its writers together: a burst
+#: from another publisher replaced the executor's latched world before it was taken, and the
+#: planner never followed the executor (a forger could starve it). Writers keep depth 1.
+WORLD_READER_QOS = QoSProfile(
+    history=HistoryPolicy.KEEP_ALL,
+    reliability=ReliabilityPolicy.RELIABLE,
+    durability=DurabilityPolicy.TRANSIENT_LOCAL,
+)
 
 
 # --------------------------------------------------------------------------- stamps

@@ -77,7 +77,7 @@ from tmkit_ros.interfaces import (
     EVENT_QOS,
     JOINT_STATES_TOPIC,
     REPARENT_TOPIC,
-    WORLD_QOS,
+    WORLD_READER_QOS,
     WORLD_TOPIC,
     stamp_to_ns,
 )
@@ -207,7 +207,7 @@ class MonitorNode(Node):
         self._reader = SourcedReader(self)
         self._reader.subscribe(JointState, JOINT_STATES_TOPIC, qos, self._on_sourced_joint_state)
         self._reader.subscribe(Reparent, REPARENT_TOPIC, EVENT_QOS, self._on_sourced_reparent)
-        self._reader.subscribe(WorldStateMsg, WORLD_TOPIC, WORLD_QOS, self._on_sourced_world)
+        self._reader.subscribe(WorldStateMsg, WORLD_TOPIC, WORLD_READER_QOS, self._on_sourced_world)
         self._reader.start()
         period = v.summary_period
         if period > 0:

@@ -58,7 +58,7 @@ from tmkit_ros.interfaces import (
     PLAN_TASK_MOTION_SERVICE,
     PLAN_TASK_SERVICE,
     PLAN_TOPIC,
-    WORLD_QOS,
+    WORLD_READER_QOS,
     WORLD_TOPIC,
     check_report,
 )
@@ -203,7 +203,7 @@ class PlannerNode(Node):
         except Exception as e:  # keep serving: requests may name another scene
             self.get_logger().error(f"default scene '{p.scene}' does not load: {e}")
         self._reader = SourcedReader(self, callback_group=group)
-        self._reader.subscribe(WorldStateMsg, WORLD_TOPIC, WORLD_QOS, self._on_world)
+        self._reader.subscribe(WorldStateMsg, WORLD_TOPIC, WORLD_READER_QOS, self._on_world)
         self._reader.start()
         self.create_service(
             PlanTask, PLAN_TASK_SERVICE, self._on_plan_task, qos_profile=SERVICE_QOS, callback_group=group
