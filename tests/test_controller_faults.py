@@ -72,8 +72,8 @@ def executor(ros, sim):
     yield p
     stop_proc(p)
     assert p.returncode != -signal.SIGKILL, "the executor did not end on SIGTERM within 10 s"
-    # the graph forgets a cleanly ended executor only when its DDS lease (20 s) runs out
-    ros.wait_for(lambda: not ros.client.server_is_ready(), 45, "the executor to be gone")
+    # a cleanly ended executor leaves the DDS graph as it ends, not when its lease (20 s) runs out
+    ros.wait_for(lambda: not ros.client.server_is_ready(), 10, "the executor to be gone")
 
 
 @pytest.fixture

@@ -44,11 +44,11 @@ def executor(ros):
         yield p
     finally:
         stop_proc(p)
-        # the executor ends on SIGTERM at once, but the graph forgets its action server only when
-        # its DDS lease (20 s) runs out (measured: 19.9-20.1 s after a clean exit), so the wait is
-        # longer than the lease; not ending on SIGTERM would be a defect of its own
+        # the executor ends on SIGTERM at once and its node leaves the DDS graph as it ends
+        # (nodeutil.destroy_node): the next test's executor is the only server; a node that
+        # left only when its DDS lease (20 s) ran out would fail this wait
         assert p.returncode != -signal.SIGKILL, "the executor did not end on SIGTERM within 10 s"
-        ros.wait_for(lambda: not ros.client.server_is_ready(), 45, "the executor to be gone")
+        ros.wait_for(lambda: not ros.client.server_is_ready(), 10, "the executor to be gone")
 
 
 def _goal(text: str = "", speed: float = 0.0) -> ExecutePlan.Goal:

@@ -1,12 +1,15 @@
-"""What the nodes share: the start parameter, the joint_states source detector, a request's start state."""
+"""What the nodes share: destroying a node, the start parameter, the joint_states source detector, a request's start state."""
 
 from __future__ import annotations
 
 import numpy as np
 import pytest
+import rclpy
+from rclpy.action import ActionServer
 from sensor_msgs.msg import JointState
 
-from tmkit_planner.ros.nodeutil import PublisherSources, start_parameter
+from tmkit_msgs.action import ExecutePlan
+from tmkit_planner.ros.nodeutil import PublisherSources, destroy_node, start_parameter
 from tmkit_planner.ros.planmsg import joint_state_to_dict
 from tmkit_planner.scene import ConfigurationError, load_scene
 
@@ -57,3 +60,26 @@ def test_a_start_joint_state_is_a_dict_and_mismatched_lengths_are_refused():
     assert joint_state_to_dict(js) == {"a": 0.5, "b": -1.0}
     with pytest.raises(ValueError, match="2 joint names but 1 positions"):
         joint_state_to_dict(JointState(name=["a", "b"], position=[0.5]))
+
+
+@pytest.mark.system
+def test_a_destroyed_node_with_an_action_server_leaves_the_graph():
+    # rclpy's Node.destroy_node alone leaves the action server holding the node: the graph
+    # (here, of another node of the same participant) still lists it, and a process that
+    # ends then leaves it to other participants until its DDS lease runs out
+    ctx = rclpy.Context()
+    rclpy.init(context=ctx)
+    try:
+        observer = rclpy.create_node("tmkit_test_observer", context=ctx)
+        for name, destroy, stays in (
+            ("tmkit_test_plain", rclpy.node.Node.destroy_node, True),
+            ("tmkit_test_leaving", destroy_node, False),
+        ):
+            node = rclpy.create_node(name, context=ctx)
+            ActionServer(node, ExecutePlan, f"{name}/execute", lambda goal: None)
+            assert name in observer.get_node_names()
+            destroy(node)
+            assert (name in observer.get_node_names()) is stays, name
+        observer.destroy_node()
+    finally:
+        rclpy.try_shutdown(context=ctx)

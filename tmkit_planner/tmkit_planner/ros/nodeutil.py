@@ -29,7 +29,7 @@ from rclpy.parameter import Parameter
 from .. import planfile
 from ..scene import ConfigurationError, SceneModel
 
-__all__ = ["EXIT_DEADLINE", "declare", "spin_until_shutdown", "start_parameter"]
+__all__ = ["EXIT_DEADLINE", "declare", "destroy_node", "spin_until_shutdown", "start_parameter"]
 
 #: Seconds from the shutdown signal to the end of the process at the latest.
 EXIT_DEADLINE = 1.8
@@ -97,6 +97,22 @@ def _hard_exit_after(seconds: float, code: int) -> None:
     t.start()
 
 
+def destroy_node(node: Node) -> None:
+    """Destroy ``node`` with its waitables, so that the node leaves the DDS graph at once.
+
+    ``Node.destroy_node`` leaves the node's waitables (action servers and clients, event
+    handlers) alive, and an action server keeps the node's handle in use: the node is
+    never finalized, the process ends without the DDS participant saying it leaves, and
+    every other participant keeps it (its action server "ready") until its liveliness
+    lease (20 s) runs out.
+    """
+    for waitable in list(node.waitables):
+        destroy = getattr(waitable, "destroy", None)
+        if destroy is not None:
+            destroy()
+    node.destroy_node()
+
+
 def spin_until_shutdown(
     node: Node, executor: Executor, on_exit: Callable[[], None] | None = None, stop: Callable[[], None] | None = None
 ) -> None:
@@ -107,7 +123,8 @@ def spin_until_shutdown(
     inside a DDS wait could miss a signal, so the node would keep spinning.
     ``stop`` (optional) is called first and should ask running work to end (cancel a
     stream or a planning call); ``on_exit`` then runs (e.g. a final summary), the
-    executor shuts down, the node is destroyed and rclpy shut down.  Clean-up that
+    executor shuts down, the node is destroyed with its waitables (:func:`destroy_node`:
+    it leaves the DDS graph at once) and rclpy shut down.  Clean-up that
     is still busy after :data:`EXIT_DEADLINE` seconds (a callback that does not
     return) ends the process anyway, so the first signal always stops the node.
     A second signal during the clean-up is ignored.
@@ -150,7 +167,7 @@ def spin_until_shutdown(
         if on_exit is not None:
             on_exit()
         executor.shutdown(timeout_sec=0.5)
-        node.destroy_node()
+        destroy_node(node)
         rclpy.try_shutdown()
     except KeyboardInterrupt:
         pass
