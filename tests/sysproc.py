@@ -38,6 +38,7 @@ from tmkit_executor import bag as bags
 from tmkit_msgs.action import ExecutePlan
 from tmkit_msgs.msg import ActionEvent, CheckReport, Reparent
 from tmkit_planner.ros.interfaces import stamp_to_ns
+from tmkit_planner.ros.nodeutil import destroy_node
 
 PROCS = Path(__file__).resolve().parent / "procs"
 TMKIT = shutil.which("tmkit")
@@ -248,5 +249,5 @@ class Ros:
     def close(self) -> None:
         self.executor.shutdown(timeout_sec=1.0)
         self.thread.join(timeout=2.0)
-        self.node.destroy_node()
+        destroy_node(self.node)  # with its action client: it leaves the graph now, not when the test process ends
         rclpy.try_shutdown(context=self.context)

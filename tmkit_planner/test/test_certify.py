@@ -106,6 +106,20 @@ def _ground_truth(checker, a, b, step=1e-5):
     return t[~ok]
 
 
+def _window_start(checker, a, b, step=1e-6, coarse=1e-5):
+    """The first colliding fraction of the straight line a -> b sampled every ``step`` rad,
+    found with the ``coarse`` sampling and refined at ``step`` over the coarse step before
+    it (the same value as sampling the whole line at ``step`` when no collision window
+    thinner than ``coarse`` comes first)."""
+    span = float(np.max(np.abs(b - a)))
+    hit = _ground_truth(checker, a, b, coarse).min()
+    before = 1.0 / math.ceil(span / coarse)  # the coarse sampling's step in fractions
+    t = np.linspace(0.0, 1.0, int(math.ceil(span / step)) + 1)
+    t = t[(t > hit - before) & (t <= hit)]
+    ok = checker.states_valid(a[None, :] + t[:, None] * (b - a)[None, :])
+    return t[~ok].min()
+
+
 @pytest.mark.parametrize("which", ["pin_scene", "plate_scene"])
 def test_a_graze_between_samples_passes_sampling_and_is_caught_certified(which, request):
     scene = request.getfixturevalue(which)
@@ -188,9 +202,8 @@ def test_a_pair_touching_at_an_end_is_certified_on_the_rest(pin_scene):
     ch = Checker(pin_scene)
     cert = MotionCertifier(ch)
     a, b = _sweep(pin_scene)
-    bad = _ground_truth(ch, a, b, step=1e-6)
     # the last free state before the window, then back out the way it came
-    t_touch = bad.min() - 2e-6
+    t_touch = _window_start(ch, a, b, step=1e-6) - 2e-6
     q_touch = a + t_touch * (b - a)
     assert ch.is_valid(q_touch)
     res = cert.certify_path(np.stack([q_touch, a]))

@@ -1,4 +1,5 @@
-"""What the nodes share: destroying a node, the start parameter, the joint_states source detector, a request's start state."""
+"""What the nodes share: destroying a node, the start parameter, the joint_states source detector,
+a request's start state."""
 
 from __future__ import annotations
 

@@ -201,8 +201,33 @@ def test_actions_the_lexer_cannot_read_back_are_refused(text):
 
 # ------------------------------------------------------------------ bulk path == exact path
 
-_tmkit_num = st.from_regex(r"\A-?[0-9]{1,4}(\.[0-9]{0,4})?(e-?[0-9]{1,3})?\Z")
-_ext_num = st.from_regex(r"\A[+-]?([0-9]{1,3}\.?[0-9]{0,3}|\.[0-9]{1,3})([eE][+-]?[0-9]{1,3})?\Z")
+
+# The number spellings are built from digit strings, not drawn with st.from_regex: the
+# same languages, -?[0-9]{1,4}(\.[0-9]{0,4})?(e-?[0-9]{1,3})? (TMKit's) and
+# [+-]?([0-9]{1,3}\.?[0-9]{0,3}|\.[0-9]{1,3})([eE][+-]?[0-9]{1,3})? (extended), at a
+# fifth of the cost per token (regex generation was most of this test's time).
+def _digits(lo: int, hi: int):
+    return st.text("0123456789", min_size=lo, max_size=hi)
+
+
+def _maybe(s):
+    return st.one_of(st.just(""), s)
+
+
+_tmkit_num = st.tuples(
+    st.sampled_from(["", "-"]),
+    _digits(1, 4),
+    _maybe(_digits(0, 4).map(lambda d: "." + d)),
+    _maybe(st.tuples(st.sampled_from(["e", "e-"]), _digits(1, 3)).map("".join)),
+).map("".join)
+_ext_num = st.tuples(
+    st.sampled_from(["", "+", "-"]),
+    st.one_of(
+        st.tuples(_digits(1, 3), st.sampled_from(["", "."]), _digits(0, 3)).map("".join),
+        _digits(1, 3).map(lambda d: "." + d),
+    ),
+    _maybe(st.tuples(st.sampled_from(["e", "E"]), st.sampled_from(["", "+", "-"]), _digits(1, 3)).map("".join)),
+).map("".join)
 _json_num = st.floats(allow_nan=False, allow_infinity=False).map(repr)
 _bad_tok = st.sampled_from(['"1"', "1,", "0x1", "nan", "-", "1e", "01.", "1..2", "e5", "-0", "+0", "1e999", ""])
 _token = st.one_of(_tmkit_num, _ext_num, _json_num, _bad_tok)
