@@ -221,7 +221,9 @@ class _Client:
     def close(self) -> None:
         import rclpy
 
-        self.node.destroy_node()
+        from tmkit_ros.nodeutil import destroy_node
+
+        destroy_node(self.node)  # with its action clients: it leaves the DDS graph at once
         rclpy.try_shutdown()
 
 

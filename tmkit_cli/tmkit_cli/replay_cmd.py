@@ -120,7 +120,9 @@ def replay(
             )
         ex.shutdown(timeout_sec=1.0)
         spinner.join(timeout=2.0)
-        node.destroy_node()
+        from tmkit_ros.nodeutil import destroy_node
+
+        destroy_node(node)  # with its action clients: it leaves the DDS graph at once
         rclpy.try_shutdown(context=context)
     raise SystemExit(code)
 
@@ -164,7 +166,9 @@ def _start_recorder(node, context, record_dir: str):
         recorder = Recorder(record_dir).start()
     except BagError as e:
         click.echo(f"error: {e}", err=True)
-        node.destroy_node()
+        from tmkit_ros.nodeutil import destroy_node
+
+        destroy_node(node)  # with its action clients: it leaves the DDS graph at once
         rclpy.try_shutdown(context=context)
         raise SystemExit(2) from None
     # the recorder subscribes as the topics appear; wait for the ones we publish

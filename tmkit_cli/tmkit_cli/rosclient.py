@@ -60,7 +60,9 @@ def client_session(name: str) -> Iterator:
     finally:
         with contextlib.suppress(Exception, KeyboardInterrupt):
             if node is not None:
-                node.destroy_node()
+                from tmkit_ros.nodeutil import destroy_node
+
+                destroy_node(node)  # with its action clients: it leaves the DDS graph at once
             rclpy.try_shutdown()
     if code:
         sys.stderr.flush()
