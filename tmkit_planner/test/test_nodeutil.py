@@ -56,6 +56,27 @@ def test_two_publishers_heard_within_the_window_are_a_conflict():
     assert not s.see("c", 3.0), "a publisher that replaces another (b gone for 1.3 s) is no conflict"
 
 
+def test_a_new_publisher_beside_a_stalled_one_still_in_the_graph_is_a_conflict():
+    in_graph = {"a"}
+    asked = []
+
+    def alive(pub: str) -> bool:
+        asked.append(pub)
+        return pub in in_graph
+
+    s = PublisherSources(window=1.0)
+    assert not s.see("a", 0.0, alive)
+    # a stalls for 2 s (a loaded machine) but is still a publisher: b does not replace it
+    assert s.see("b", 2.0, alive), "a is in the graph: b's first message is a conflict"
+    assert asked == ["a"]
+    assert s.see("b", 2.5, alive), "within the window of that"
+    assert not s.see("b", 3.1, alive), "b alone for a window"
+    assert asked == ["a"], "the graph is asked only when a publisher appears"
+    in_graph.clear()
+    assert not s.see("c", 5.0, alive), "b has left the graph: c replaces it"
+    assert asked == ["a", "b"]
+
+
 def test_a_start_joint_state_is_a_dict_and_mismatched_lengths_are_refused():
     js = JointState(name=["a", "b"], position=[0.5, -1.0])
     assert joint_state_to_dict(js) == {"a": 0.5, "b": -1.0}

@@ -146,12 +146,21 @@ class PublisherSources:
     def __init__(self, window: float = 1.0):
         self.window = window
         self.heard: dict[str, float] = {}  # publisher -> when it was last heard
+        self._last: str | None = None  # the publisher of the message before
 
-    def see(self, source: str, now: float) -> bool:
-        """Note a message of ``source`` at ``now``; True while another was heard within the window."""
+    def see(self, source: str, now: float, alive: Callable[[str], bool] | None = None) -> bool:
+        """Note a message of ``source`` at ``now``; True while another was heard within the window.
+
+        ``alive(publisher)``: whether the graph still has that publisher. A new publisher whose
+        predecessor was not heard within the window but is still alive (stalled, on a loaded
+        machine) does not replace it: that is a conflict too. Asked only when a publisher appears."""
+        new = source not in self.heard
+        prev, self._last = self._last, source
         self.heard[source] = now
         for k in [k for k, t in self.heard.items() if now - t >= self.window]:
             del self.heard[k]
+        if new and prev is not None and prev != source and prev not in self.heard and alive is not None and alive(prev):
+            self.heard[prev] = now
         return len(self.heard) > 1
 
 

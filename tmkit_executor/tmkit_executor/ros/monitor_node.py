@@ -299,12 +299,16 @@ class MonitorNode(Node):
             )
         )
 
+    def _publishing(self, key: str) -> bool:
+        """Whether the graph still has the joint_states publisher of GID ``key`` (hex)."""
+        return any(bytes(i.endpoint_gid)[:16].hex() == key for i in self.get_publishers_info_by_topic(self._js_topic))
+
     def _conflict(self, source: str) -> bool:
         """True while two joint_states publishers interleave (the first time: reported); only
         with ``stream_source:=*`` (a named source's stream has one publisher)."""
         if self.stream_source != "*":
             return False
-        if not self._sources.see(source, time.monotonic()):
+        if not self._sources.see(source, time.monotonic(), alive=self._publishing):
             if self._in_conflict:
                 self._in_conflict = False
                 self.get_logger().info("one joint_states publisher again: checking resumed")
