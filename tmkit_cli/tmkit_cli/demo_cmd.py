@@ -24,6 +24,8 @@ from tmkit_cli.options import retired_option, scene_option
 
 SUSSMAN = "(and (on block_a block_b) (on block_b block_c))"
 NODES = ("planner", "executor", "monitor", "recorder")
+#: Seconds the monitor may take, after the execution ended, to have checked its last state.
+MONITOR_CATCH_UP_S = 60.0
 #: the executor's joint states as the recorder names them in the bag (the demo runs in the root namespace)
 _BAG_JOINT_STATES = "/joint_states"
 
@@ -44,6 +46,7 @@ class _Watch:
     """What the client sees on /tmkit/check from the monitor (op_index -1)."""
 
     monitor_states: int = 0
+    monitor_stamp_ns: int = 0  # the stamp of the last state the monitor had checked, by its reports
     monitor_violations: int = 0
     monitor_min_distance: float = float("nan")
     violation_reports: list[str] = field(default_factory=list)
@@ -129,9 +132,12 @@ class _Client:
         self.exec_client = ActionClient(self.node, ExecutePlan, EXECUTE_PLAN_ACTION)
 
     def _on_check(self, msg) -> None:
+        from tmkit_ros.interfaces import stamp_to_ns
+
         watch = self.watch
         if msg.op_index == -1:  # the monitor's reports
             watch.monitor_states = max(watch.monitor_states, int(msg.states_checked))
+            watch.monitor_stamp_ns = max(watch.monitor_stamp_ns, stamp_to_ns(msg.header.stamp))
             if not msg.ok:
                 watch.monitor_violations = max(watch.monitor_violations, len(msg.violations))
                 watch.violation_reports = list(msg.violations)
@@ -189,33 +195,33 @@ class _Client:
             raise DemoError(f"planning failed: {res.message}")
         return res
 
-    def execute(self, plan_msg):
-        import rclpy
-
-        from tmkit_msgs.action import ExecutePlan
+    def execute(self, goal, limit: float = 600.0):
+        """Execute ``goal`` (a ``tmkit_msgs/ExecutePlan`` goal) through the executor's action,
+        then wait until the monitor has checked the last streamed state; the action's result."""
+        from tmkit_ros.interfaces import stamp_to_ns
 
         def on_fb(m) -> None:
             self.progress = m.feedback.progress
 
-        gfut = self.exec_client.send_goal_async(ExecutePlan.Goal(plan=plan_msg), feedback_callback=on_fb)
+        gfut = self.exec_client.send_goal_async(goal, feedback_callback=on_fb)
         self.spin_until(gfut.done, 30, "sending the plan to the executor")
         handle = gfut.result()
         if not handle.accepted:
             raise DemoError("the executor rejected the plan")
         rfut = handle.get_result_async()
-
-        def executed() -> bool:
-            return rfut.done()
-
-        self.spin_until(executed, 600, "executing")
+        self.spin_until(rfut.done, limit, "executing")
         result = rfut.result().result
         if not result.success:
             raise DemoError(f"execution failed: {result.message}")
         self.echo(f"      {result.message}")
-        # let the monitor's running summary catch up with the last streamed state
-        t_wait = time.monotonic() + 5
-        while time.monotonic() < t_wait and self.watch.monitor_states < result.report.states_checked:
-            rclpy.spin_once(self.node, timeout_sec=0.1)
+        # the monitor's verdict covers the whole execution once its running summary is stamped
+        # at or after the last streamed state (a loaded machine's monitor works through a backlog)
+        end_ns = stamp_to_ns(result.report.header.stamp)
+        self.spin_until(
+            lambda: self.watch.monitor_stamp_ns >= end_ns,
+            MONITOR_CATCH_UP_S,
+            "waiting for the monitor to check the last streamed state",
+        )
         return result
 
     def close(self) -> None:
@@ -322,7 +328,9 @@ def run_demo(
         echo(f"      {res.message}")
         echo(f"      wrote {plan_path}")
         echo("[3/6] executing through /tmkit/execute_plan (checked online by the executor and the monitor)")
-        result = client.execute(res.plan)
+        from tmkit_msgs.action import ExecutePlan
+
+        result = client.execute(ExecutePlan.Goal(plan=res.plan))
     finally:
         echo("[4/6] stopping the nodes (the recorder finalizes the bag)")
         client.close()

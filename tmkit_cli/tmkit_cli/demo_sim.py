@@ -113,29 +113,6 @@ def _real_time_factor(log: Path) -> float | None:
     return float(found[-1]) if found else None
 
 
-def _execute(demo, client, plan_file: str, speed_scale: float):
-    """The plan file through the executor's action, timed by the executor at ``speed_scale``."""
-    from tmkit_msgs.action import ExecutePlan
-
-    def on_feedback(m) -> None:  # the progress the action lines print
-        client.progress = m.feedback.progress
-
-    gfut = client.exec_client.send_goal_async(
-        ExecutePlan.Goal(plan_file=plan_file, speed_scale=float(speed_scale)), feedback_callback=on_feedback
-    )
-    client.spin_until(gfut.done, 30, "sending the plan to the executor")
-    handle = gfut.result()
-    if not handle.accepted:
-        raise demo.DemoError("the executor rejected the plan")
-    rfut = handle.get_result_async()
-    client.spin_until(rfut.done, 900, "executing")
-    result = rfut.result().result
-    if not result.success:
-        raise demo.DemoError(f"execution failed: {result.message}")
-    client.echo(f"      {result.message}")
-    return result
-
-
 #: What the ROS graph says of an endpoint whose node it has not discovered yet.
 _UNKNOWN_NODE = "_NODE_NAME_UNKNOWN_"
 
@@ -219,7 +196,10 @@ def run_sim_demo(
             f"[3/6] executing on the MuJoCo robot at speed scale {speed_scale:g} "
             "(controller mode, tracked against the timed plan)"
         )
-        result = _execute(demo, client, res.plan_file, speed_scale)
+        from tmkit_msgs.action import ExecutePlan
+
+        # the plan file, timed by the executor at speed_scale
+        result = client.execute(ExecutePlan.Goal(plan_file=res.plan_file, speed_scale=float(speed_scale)), 900)
         echo("[4/6] letting the objects settle, comparing them with the plan's final world")
         since = len(watch.sim_worlds)
         client.spin_until(lambda: _settled(watch, since), SETTLE_LIMIT + 30, "waiting for the objects to settle")

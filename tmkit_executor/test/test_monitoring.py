@@ -140,6 +140,9 @@ def test_a_late_reparent_is_applied_at_the_configuration_of_its_stamp(scene, mon
     assert not np.allclose(got.translation, wrong.translation, atol=1e-3)
     # the identity pose of the note is not the monitor's own: a warning, the reparent still applies
     assert any(level == "warning" and "differs" in text for level, text in mon.out_.logs)
+    # the state stamped after it was judged with the old attachment: said, and counted
+    assert mon.stats.late_reparents == 1
+    assert any(level == "warning" and "arrived after states up to" in text for level, text in mon.out_.logs)
 
 
 def test_an_early_reparent_waits_for_the_states_after_it_or_for_a_quiet_stream(scene, mon):
@@ -186,6 +189,31 @@ def test_worlds_replace_the_state_unless_from_another_scene_or_older_than_applie
     assert mon.state.parent("block_c") == "table"
     stale = wm.update(scene, q, scene.initial_state, 6 * S)
     assert mon.on_world(stale) is False and mon.state.parent("block_c") == "table"
+
+
+def test_a_world_sent_during_a_stream_holds_from_its_stamp_on(scene, mon):
+    chk = Checker(scene)
+    q = scene.start_q.copy()
+    held = chk.reparent(scene.initial_state, q, "block_c", scene.end_effector)
+    wm = WorldModel.start(scene, q, scene.initial_state)
+    start = mon.state.parent("block_c")
+    _send(mon, q, 1 * S)
+    assert mon.on_world(wm.update(scene, q, held, 3 * S)) is True
+    assert mon.pending == 1 and mon.state.parent("block_c") == start
+    _send(mon, q, 2 * S)  # stamped before the world: judged without it
+    assert mon.pending == 1 and mon.state.parent("block_c") == start and mon.stats.worlds == 0
+    _send(mon, q, 4 * S)
+    assert mon.pending == 0 and mon.state.parent("block_c") == scene.end_effector and mon.stats.worlds == 1
+    # a world stamped before states already checked holds at once
+    assert mon.on_world(wm.update(scene, q, scene.initial_state, 3 * S + 1)) is True
+    assert mon.pending == 0 and mon.state.parent("block_c") == start and mon.stats.worlds == 2
+    # a world with the reparent it follows (same stamp): both apply before the first later state
+    mon.on_reparent(ReparentNote("block_c", scene.end_effector, 5 * S))
+    assert mon.on_world(wm.update(scene, q, held, 5 * S)) is True
+    assert mon.pending == 2
+    _send(mon, q, 6 * S)
+    assert mon.pending == 0 and mon.state.parent("block_c") == scene.end_effector
+    assert mon.stats.reparents == 1 and mon.stats.worlds == 3
 
 
 def test_source_conflicts_and_the_summary(scene, mon):

@@ -23,7 +23,9 @@ values are violations too).
   arrival.  A reparent no later state arrives for is applied once the stream has been
   quiet for :data:`QUIET_S` (:meth:`Monitor.flush_pending`).
 * A world (:class:`~tmkit_planner.scene.world.WorldState`) replaces the scene-graph state,
-  unless reparents stamped after it were applied already.
+  unless reparents stamped after it were applied already.  Once states are flowing it
+  holds, like a reparent, from its stamp on: states stamped before it (the executor sends a
+  reparent's world with the reparent, before the states after it) are judged without it.
 * The clearance (minimum distance) is computed at most once per ``clearance_period``
   seconds of the ``clock``, since a distance query costs ~100 boolean checks.
 
@@ -77,6 +79,7 @@ class MonitorStats:
     unchecked_states: int = 0  # states not checked because of a source conflict
     uncertified_gaps: int = 0  # steps between states too large to certify (not collisions)
     gap_episodes: int = 0  # runs of consecutive uncertified steps (each logged once)
+    late_reparents: int = 0  # stamped reparents that arrived after later states were checked
     seen: list[str] = field(default_factory=list)  # distinct violation texts, first MAX_LISTED
 
     def note(self, texts: Sequence[str]) -> None:
@@ -101,8 +104,9 @@ class MonitorStats:
             if self.uncertified_gaps
             else ""
         )
+        late = f" ({self.late_reparents} arrived after later states)" if self.late_reparents else ""
         return (
-            f"{head}, {self.reparents} reparents, {self.worlds} worlds{conflict}{gaps}, "
+            f"{head}, {self.reparents} reparents{late}, {self.worlds} worlds{conflict}{gaps}, "
             f"minimum clearance {md}{pair} over {self.clearance_queries} queries"
         )
 
@@ -172,7 +176,8 @@ class Monitor:
         self._in_violation: frozenset[str] | None = None
         self._first_ns: int | None = None
         self._last_ns = 0
-        self._pending: list[tuple[int, float, ReparentNote]] = []  # (stamp, clock time, note)
+        # (stamp, clock time, reparent or (world, its checked q and state)) waiting for later states
+        self._pending: list[tuple[int, float, ReparentNote | tuple[WorldState, tuple[np.ndarray, SceneState]]]] = []
         self._history: deque[tuple[int, np.ndarray]] = deque(maxlen=5000)  # (stamp, q) of recent states
         self._last_reparent_ns = 0
         self._world_version = 0
@@ -194,27 +199,42 @@ class Monitor:
         return h[i][1] if i >= 0 else h[0][1]
 
     def on_world(self, w: WorldState) -> bool:
-        """Follow world ``w``; False (and an error logged) when it was ignored."""
+        """Follow world ``w`` (now, or like a reparent once the states after its stamp arrive);
+        False (and an error logged) when it was ignored."""
         try:
             if w.scene and w.scene != self.scene.name:
                 raise WorldError(f"it is a world of scene '{w.scene}', the monitor checks scene '{self.scene.name}'")
-            q, st = w.check(self.scene)
+            checked = w.check(self.scene)
         except WorldError as e:
             self.out.log("error", f"ignored world version {w.version}: {e}")
             return False
         if w.version == self._world_version:
             return False  # seen (a lower version: the executor restarted)
         self._world_version = w.version
+        if self._history and w.stamp_ns and w.stamp_ns >= self._last_ns:
+            # states stamped before it may still be on their way: it holds from its stamp on
+            self._pending.append((w.stamp_ns, self.clock(), (w, checked)))
+            self._pending.sort(key=lambda x: x[0])
+            return True
+        return self._adopt(w, checked)
+
+    def _adopt(self, w: WorldState, checked: tuple[np.ndarray, SceneState]) -> bool:
         if w.stamp_ns and w.stamp_ns < self._last_reparent_ns:
             return False  # reparents after this world were applied already; they are newer
+        q, st = checked
         self.state = st
         if not self._history:
             self.q = q.copy()  # no state received yet: start where the world says the robot is
         self.stats.worlds += 1
+        # the reparents it follows are in it
         self._pending = [x for x in self._pending if not (w.stamp_ns and x[0] <= w.stamp_ns)]
         return True
 
-    def _apply(self, r: ReparentNote) -> None:
+    def _apply(self, item: ReparentNote | tuple[WorldState, tuple[np.ndarray, SceneState]]) -> None:
+        if not isinstance(item, ReparentNote):
+            self._adopt(*item)
+            return
+        r = item
         try:
             new = self.checker.reparent(self.state, self._q_at(r.stamp_ns), r.frame, r.new_parent)
         except ReparentError as e:
@@ -250,6 +270,13 @@ class Monitor:
     def on_reparent(self, r: ReparentNote) -> None:
         """Apply ``r`` now, or when the first state stamped after it arrives."""
         if r.stamp_ns == 0 or r.stamp_ns < self._last_ns:
+            if r.stamp_ns:
+                self.stats.late_reparents += 1
+                self.out.log(
+                    "warning",
+                    f"reparent {r.frame} -> {r.new_parent} (t = {self._t(r.stamp_ns):.4f} s) arrived after states up "
+                    f"to t = {self._t(self._last_ns):.4f} s were checked: those were judged with the old attachment",
+                )
             self._apply(r)  # unstamped, or the states after it were already checked
         else:
             self._pending.append((r.stamp_ns, self.clock(), r))

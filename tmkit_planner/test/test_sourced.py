@@ -56,3 +56,80 @@ def test_each_message_comes_with_its_publishers_node():
         for n in (reader_node, exe, forger):
             n.destroy_node()
         rclpy.try_shutdown(context=ctx)
+
+
+class _GateLock:
+    """A lock whose first acquire by the reader's thread signals ``entered`` and waits for ``gate``."""
+
+    def __init__(self):
+        self._lock = threading.Lock()
+        self.entered = threading.Event()
+        self.gate = threading.Event()
+        self._armed = True
+
+    def __enter__(self):
+        if self._armed and threading.current_thread().name == "sourced-reader":
+            self._armed = False
+            self.entered.set()
+            assert self.gate.wait(30), "the test never opened the gate"
+        self._lock.acquire()
+        return self
+
+    def __exit__(self, *exc):
+        self._lock.release()
+
+
+def test_a_backlog_on_two_topics_is_handed_over_in_publication_order():
+    """The reader's thread is held after its first message while states and events go on
+    being published on two topics: the backlog comes out interleaved as it was published,
+    not all states first (a monitor would judge later states before the reparent between them)."""
+    ctx = rclpy.Context()
+    rclpy.init(context=ctx)
+    reader_node = rclpy.create_node("tmkit_test_reader", namespace="/r8", context=ctx)
+    probe_node = rclpy.create_node("tmkit_test_probe", namespace="/r8", context=ctx)
+    exe = rclpy.create_node("tmkit_executor", namespace="/r8", context=ctx)
+    got: list[str] = []
+    probed: list[str] = []
+    reader = SourcedReader(reader_node)
+    gate = _GateLock()
+    reader._qlock = gate  # the one seam to hold the reader's thread mid-batch
+    qos = QoSProfile(depth=100)
+    reader.subscribe(String, "states", qos, lambda m, s: got.append(m.data))
+    reader.subscribe(String, "events", qos, lambda m, s: got.append(m.data))
+    for topic in ("states", "events"):
+        probe_node.create_subscription(String, topic, lambda m: probed.append(m.data), qos)
+    states = exe.create_publisher(String, "/r8/states", qos)
+    events = exe.create_publisher(String, "/r8/events", qos)
+    probe_spin = SingleThreadedExecutor(context=ctx)
+    probe_spin.add_node(probe_node)
+    spin = SingleThreadedExecutor(context=ctx)
+    spin.add_node(reader_node)
+    reader.start()
+    try:
+        deadline = time.monotonic() + 30
+        while time.monotonic() < deadline and not (
+            states.get_subscription_count() >= 2 and events.get_subscription_count() >= 2
+        ):
+            probe_spin.spin_once(timeout_sec=0.05)
+        states.publish(String(data="s0"))
+        assert gate.entered.wait(30), "the reader never took the first state"
+        sent = ["s0"]
+        for k in range(1, 9):
+            pub, text = (events, f"e{k}") if k % 3 == 0 else (states, f"s{k}")
+            pub.publish(String(data=text))
+            sent.append(text)
+        deadline = time.monotonic() + 30
+        while time.monotonic() < deadline and len(probed) < len(sent):
+            probe_spin.spin_once(timeout_sec=0.05)
+        assert sorted(probed) == sorted(sent), "the probe in the same process did not get every message"
+        gate.gate.set()
+        deadline = time.monotonic() + 30
+        while time.monotonic() < deadline and len(got) < len(sent):
+            spin.spin_once(timeout_sec=0.05)
+        assert got == sent
+    finally:
+        gate.gate.set()
+        reader.close()
+        for n in (reader_node, probe_node, exe):
+            n.destroy_node()
+        rclpy.try_shutdown(context=ctx)

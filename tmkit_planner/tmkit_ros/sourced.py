@@ -10,7 +10,10 @@ takes these subscriptions' messages itself, through rcl's
 ``rcl_take_serialized_message`` (which fills the whole message info), on a thread
 of its own that waits on them with an rclpy wait set, and hands each message with
 its sender to the node's callback *in the node's executor* (through a guard
-condition), in arrival order.
+condition), in publication order across all its subscriptions: each wake-up takes
+everything the subscriptions hold and sorts it by the publishers' source timestamps,
+so an event published between two states on another topic is handed over between
+them however late the thread woke (a backlog is not taken topic by topic).
 
 :class:`Senders` maps a GID to the node that owns it (``get_publishers_info_by_topic``
 gives node name, namespace and endpoint GID).  The graph may learn of a new
@@ -42,7 +45,7 @@ from rclpy.qos import QoSProfile
 from rclpy.serialization import deserialize_message
 from rclpy.type_support import check_is_valid_msg_type
 
-__all__ = ["RESOLVE_WAIT", "Sender", "Senders", "SourcedReader", "expected_node", "gid_hex"]
+__all__ = ["BATCH_MAX", "RESOLVE_WAIT", "Sender", "Senders", "SourcedReader", "expected_node", "gid_hex"]
 
 #: Wait (s) for the graph to name a publisher whose message came first, before the message
 #: is held (the reader goes on with other messages meanwhile).
@@ -58,6 +61,8 @@ _UNKNOWN_NAMESPACE = "_NODE_NAMESPACE_UNKNOWN_"
 #: rmw's GID size in Jazzy (RMW_GID_STORAGE_SIZE).
 _GID_SIZE = 16
 _RCL_RET_OK = 0
+#: Most messages taken in one batch before they are queued (bounds the delay of the first).
+BATCH_MAX = 10000
 _RCL_RET_SUBSCRIPTION_TAKE_FAILED = 401
 
 
@@ -284,35 +289,31 @@ class SourcedReader:
                     if self._stop.is_set() or not self.node.context.ok():
                         return
                     raise
-                ready = set(ws.get_ready_entities("subscription"))
-                got = False
-                for s in self._subs:
-                    if s.handle.pointer in ready:
-                        got |= self._take_all(rcl, s, buf)
+                got = self._take_batch(rcl, buf)
                 got |= self._retry_pending()
                 if got:
                     self._deliver.trigger()
         finally:
             rcu.rcutils_uint8_array_fini(ctypes.byref(buf))
 
-    def _take_all(self, rcl, s: _Sub, buf: _Uint8Array) -> bool:
+    def _take_batch(self, rcl, buf: _Uint8Array) -> bool:
+        """Take what every subscription holds, pass after pass until one finds nothing, and
+        queue it in publication order (the publishers' source timestamps); True when any was queued.
+
+        A message published before one taken here was delivered before it (one host, one
+        receive path), so it is in its subscription when the empty pass runs: a reparent
+        the executor sent between two states is queued between them, not after a backlog of
+        states taken first (a monitor judging those states with the old attachment)."""
+        batch: list[tuple[int, int, _Sub, Any, bytes, int]] = []
+        while not self._stop.is_set() and len(batch) < BATCH_MAX:
+            n = len(batch)
+            for s in self._subs:
+                self._take_all(rcl, s, buf, batch)
+            if len(batch) == n:
+                break
+        batch.sort(key=lambda x: (x[0], x[1]))  # stable on arrival for equal timestamps
         got = False
-        while not self._stop.is_set():
-            info = _MessageInfo()
-            ret = rcl.rcl_take_serialized_message(s.handle.pointer, ctypes.byref(buf), ctypes.byref(info), None)
-            if ret == _RCL_RET_SUBSCRIPTION_TAKE_FAILED:
-                return got
-            if ret != _RCL_RET_OK:
-                self.dropped_errors += 1
-                return got
-            data = ctypes.string_at(buf.buffer, buf.buffer_length)
-            try:
-                msg = deserialize_message(data, s.msg_type)
-            except Exception:
-                self.dropped_errors += 1
-                continue
-            gid = bytes(info.publisher_gid.data)
-            seq = int(info.publication_sequence_number)
+        for _, _, s, msg, gid, seq in batch:
             name = s.senders.name(gid, stop=self._stop)
             with self._qlock:
                 if not name:  # held until the graph names it (a newer message replaces it)
@@ -325,6 +326,25 @@ class SourcedReader:
                     self._queue.append((s.callback, msg, Sender(gid, name, seq)))
             got = True
         return got
+
+    def _take_all(self, rcl, s: _Sub, buf: _Uint8Array, batch: list) -> None:
+        """Append ``(source timestamp, arrival index, sub, msg, gid, sequence)`` of each message ``s`` holds."""
+        while not self._stop.is_set() and len(batch) < BATCH_MAX:
+            info = _MessageInfo()
+            ret = rcl.rcl_take_serialized_message(s.handle.pointer, ctypes.byref(buf), ctypes.byref(info), None)
+            if ret == _RCL_RET_SUBSCRIPTION_TAKE_FAILED:
+                return
+            if ret != _RCL_RET_OK:
+                self.dropped_errors += 1
+                return
+            data = ctypes.string_at(buf.buffer, buf.buffer_length)
+            try:
+                msg = deserialize_message(data, s.msg_type)
+            except Exception:
+                self.dropped_errors += 1
+                continue
+            gid = bytes(info.publisher_gid.data)
+            batch.append((int(info.source_timestamp), len(batch), s, msg, gid, int(info.publication_sequence_number)))
 
     def _retry_pending(self) -> bool:
         """Deliver held messages whose publisher the graph now names (or that waited
@@ -346,7 +366,7 @@ class SourcedReader:
 
     # ------------------------------------------------------------------ the node's executor
     def _drain(self) -> None:
-        with self._drain_lock:  # in arrival order, one batch at a time
+        with self._drain_lock:  # in queue order, one batch at a time
             while True:
                 with self._qlock:
                     if not self._queue:
