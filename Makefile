@@ -4,6 +4,9 @@ SHELL := /bin/bash
 export ROS_AUTOMATIC_DISCOVERY_RANGE := LOCALHOST
 ENV := source ./env.sh &&
 PYTEST_ARGS ?=
+# pytest-xdist workers of make test / test-fast (each with its own ROS_DOMAIN_ID, conftest.py);
+# 0 runs the tests in the one pytest process
+TEST_JOBS ?= 2
 
 .PHONY: help setup lint format test test-fast test-unit test-system bench demo figures fuzz clean distclean
 
@@ -11,7 +14,7 @@ help:
 	@echo "make setup   - install everything into .venv and build ros_ws (idempotent)"
 	@echo "make lint    - ruff: lint rules and formatting (configuration in pyproject.toml)"
 	@echo "make format  - ruff: apply the formatting and the safe fixes"
-	@echo "make test    - set up if needed, then run the whole test suite"
+	@echo "make test    - set up if needed, then run the whole test suite (TEST_JOBS=2 workers)"
 	@echo "make test-fast - the inner loop: no system and no slow tests (about a minute on 2 cores)"
 	@echo "make bench   - run the benchmarks and print their tables"
 	@echo "make demo    - the main job: plan, execute, check and record the Sussman anomaly"
@@ -29,7 +32,7 @@ format: setup
 	@$(ENV) ruff check --fix . && ruff format .
 
 test: setup
-	@$(ENV) pytest $(PYTEST_ARGS)
+	@$(ENV) pytest -n $(TEST_JOBS) $(PYTEST_ARGS)
 
 test-fast: setup
 	@$(ENV) pytest -q -m "not system and not slow" $(PYTEST_ARGS)

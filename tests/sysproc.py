@@ -15,6 +15,7 @@ holds an ExecutePlan action client.
 
 from __future__ import annotations
 
+import contextlib
 import json
 import os
 import shutil
@@ -245,6 +246,33 @@ class Ros:
         fut = handle.get_result_async()
         self.wait_for(fut.done, timeout, "goal result")
         return fut.result()
+
+    @contextlib.contextmanager
+    def side_publisher(self, msg_type, topic: str, depth: int = 10, period: float = 0.0, msg=None):
+        """A publisher on a node of its own in this context, which no executor spins, destroyed
+        with it at the end of the block (destroying an entity of the spun node races with the
+        executor's wait: its thread dies of ``InvalidHandle``).  ``period`` > 0 and ``msg``:
+        a thread publishes ``msg`` every ``period`` seconds meanwhile."""
+        side = rclpy.create_node(f"{self.node.get_name()}_side", context=self.context)
+        pub = side.create_publisher(msg_type, topic, depth)
+        stop = threading.Event()
+        thread = None
+        if period > 0 and msg is not None:
+
+            def loop() -> None:
+                while not stop.is_set():
+                    pub.publish(msg)
+                    stop.wait(period)
+
+            thread = threading.Thread(target=loop, daemon=True)
+            thread.start()
+        try:
+            yield pub
+        finally:
+            stop.set()
+            if thread is not None:
+                thread.join(timeout=5.0)
+            side.destroy_node()
 
     def close(self) -> None:
         self.executor.shutdown(timeout_sec=1.0)

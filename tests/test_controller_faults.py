@@ -126,16 +126,14 @@ def _rests_short_of(ros, target: np.ndarray) -> np.ndarray:
 
 
 def test_states_of_another_publisher_are_not_the_robots(ros, robot):
-    """A stray /joint_states publisher (here the test's node, claiming the arm is 0.5 rad
+    """A stray /joint_states publisher (here a node of the test's, claiming the arm is 0.5 rad
     away) beside the sim: the executor follows only robot_source, so the goal runs as if
     the stray were not there."""
     from sensor_msgs.msg import JointState
 
     here = _q(ros)
-    pub = ros.node.create_publisher(JointState, "/joint_states", 10)
     stray = JointState(name=list(SCENE.joint_names), position=[*(READY + 0.5).tolist(), 0.04, 0.04])
-    timer = ros.node.create_timer(0.02, lambda: pub.publish(stray))
-    try:
+    with ros.side_publisher(JointState, "/joint_states", period=0.02, msg=stray):
         ros.wait_for(lambda: any(p[0] == stray.position[0] for _, _, p in ros.rec.joint_states[-20:]), 20, "a stray")
         target = READY + np.array([0.2, -0.2, 0, 0, 0, 0, 0])
         r = ros.result(ros.send_goal(_goal_to(ros, target, here=here)), 60)
@@ -143,9 +141,6 @@ def test_states_of_another_publisher_are_not_the_robots(ros, robot):
         ros.wait_more_joint_states(5)
         sim_states = [pos for _, names, pos in ros.rec.joint_states[-50:] if pos[0] != stray.position[0]]
         assert np.abs(np.array(sim_states[-1][: len(ARM)]) - target).max() < 5e-3  # the arm got there
-    finally:
-        ros.node.destroy_timer(timer)
-        ros.node.destroy_publisher(pub)
     # back to the arm's own states only
     ros.wait_more_joint_states(5)
 

@@ -94,23 +94,24 @@ def test_executor_parameters_robot_description_and_a_second_joint_states_source(
         q[1], q[3] = 1.6, -0.3  # the arm reaches down through the table
         assert not chk.is_valid(q, scene.initial_state)
         ros.wait_publishers("/joint_states", 1)
-        pub = ros.node.create_publisher(JointState, "/joint_states", 10)
-        ros.wait_for(lambda: mon.poll() is None and ros.node.count_subscribers("/joint_states") >= 2, 30, "the monitor")
-        time.sleep(1.0)  # the monitor hears the executor's idle states first (no result depends on the duration)
-        ros.clear()
-        m = JointState(name=list(scene.joint_names), position=[float(x) for x in q])
-        deadline = time.monotonic() + 20
-        while time.monotonic() < deadline and not any(
-            "publishers on /joint_states" in " ".join(c.violations) for c in ros.rec.checks
-        ):
-            m.header.stamp = ros.node.get_clock().now().to_msg()
-            pub.publish(m)
-            time.sleep(0.02)
-        reports = [v for c in ros.rec.checks for v in c.violations]
-        two = [v for v in reports if "publishers on /joint_states" in v]
-        assert two and "/tmkit_executor" in two[0] and "/tmkit_test_setup" in two[0], reports
-        assert not any("collision" in v for v in reports), reports
-        ros.node.destroy_publisher(pub)
+        with ros.side_publisher(JointState, "/joint_states") as pub:  # a node of the test's own
+            ros.wait_for(
+                lambda: mon.poll() is None and ros.node.count_subscribers("/joint_states") >= 2, 30, "the monitor"
+            )
+            time.sleep(1.0)  # the monitor hears the executor's idle states first (no result depends on the duration)
+            ros.clear()
+            m = JointState(name=list(scene.joint_names), position=[float(x) for x in q])
+            deadline = time.monotonic() + 20
+            while time.monotonic() < deadline and not any(
+                "publishers on /joint_states" in " ".join(c.violations) for c in ros.rec.checks
+            ):
+                m.header.stamp = ros.node.get_clock().now().to_msg()
+                pub.publish(m)
+                time.sleep(0.02)
+            reports = [v for c in ros.rec.checks for v in c.violations]
+            two = [v for v in reports if "publishers on /joint_states" in v]
+            assert two and "/tmkit_executor" in two[0] and "/tmkit_test_setup" in two[0], reports
+            assert not any("collision" in v for v in reports), reports
 
         # replay refuses to become a second source while the executor runs
         r = subprocess.run(

@@ -20,6 +20,13 @@ def test_an_explicit_ros_domain_id_takes_effect():
     assert pick({"ROS_DOMAIN_ID": "42"}, 5) == "42"
 
 
+def test_each_xdist_worker_takes_the_next_id():
+    env = {"ROS_DOMAIN_ID": "42"}
+    assert [pick({**env, "PYTEST_XDIST_WORKER": f"gw{n}"}, 5) for n in range(3)] == ["42", "43", "44"]
+    assert pick({"ROS_DOMAIN_ID": "101", "PYTEST_XDIST_WORKER": "gw1"}, 5) == "1"  # wraps within 1..101
+    assert pick({"PYTEST_XDIST_WORKER": "gw1"}, 5) == pick({}, 6)
+
+
 def test_otherwise_a_safe_id_from_the_pid():
     ids = {int(pick({}, pid)) for pid in range(1000)}
     assert ids == set(range(1, 102))

@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import io
 import re
+import signal
 import subprocess
 import sys
 import time
@@ -101,6 +102,7 @@ def test_live_view_in_chromium_during_replay(tmp_path):
 
     view, url = _start_view("--scene", "panda_blocks", "--port", str(PORT))
     replay = None
+    interrupted = False
     try:
         assert re.match(r"http://127\.0\.0\.1:\d+/$", url), url
         with Browser(W, H, executable=exe, timeout=60) as b:
@@ -126,6 +128,9 @@ def test_live_view_in_chromium_during_replay(tmp_path):
             time.sleep(1.0)  # the two pictures are a second apart by design
             second = b.screenshot(tmp_path / "view_2.png")
             still_running = replay.poll() is None
+            if still_running:  # seen what it had to show: Ctrl-C ends the replay (exit 130)
+                replay.send_signal(signal.SIGINT)
+                interrupted = True
             outside = [
                 u for u in b.requests if not u.startswith(("data:", "blob:", "http://127.0.0.1", "ws://127.0.0.1"))
             ]
@@ -155,6 +160,6 @@ def test_live_view_in_chromium_during_replay(tmp_path):
             if replay is not None:
                 replay.wait(timeout=120)
                 out, err = replay.communicate()
-                assert replay.returncode == 0, f"replay failed:\n{out}\n{err}"
+                assert replay.returncode == (130 if interrupted else 0), f"replay failed:\n{out}\n{err}"
         finally:
             stop_proc(view)  # whatever failed above: no view process outlives the test

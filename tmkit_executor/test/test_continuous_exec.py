@@ -11,6 +11,7 @@ import threading
 
 import numpy as np
 import pytest
+from simclock import SimClock
 
 from tmkit_executor.execution import ExecutionSettings, Executor, PlanRequest
 from tmkit_planner import planfile
@@ -68,7 +69,8 @@ def test_streamed_angles_cross_pi_and_a_whole_turn_the_straight_way(kinova):
     plan = with_start_header(planfile.Plan([planfile.MotionPlan(tuple(ARM), [a, b])]), ARM, q0)
     out = Collect()
     settings = ExecutionSettings(rate=50.0)
-    ex = Executor(kinova, out, lambda: settings)
+    clock = SimClock()  # the stream's own time: the turn streams at once, stamped as in real time
+    ex = Executor(kinova, out, lambda: settings, clock=clock.now_ns, sleep=clock.sleep)
     # the plan file's text, as a client sends it
     job = ex.start_job(PlanRequest(text=planfile.dumps(plan), source="test"))
     res = job.wait(300.0)
