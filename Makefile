@@ -32,10 +32,10 @@ format: setup
 	@$(ENV) ruff check --fix . && ruff format .
 
 test: setup
-	@$(ENV) pytest -n $(TEST_JOBS) $(PYTEST_ARGS)
+	@$(ENV) pytest -n $(TEST_JOBS) --dist load $(PYTEST_ARGS)
 
 test-fast: setup
-	@$(ENV) pytest -q -m "not system and not slow" $(PYTEST_ARGS)
+	@$(ENV) pytest -q -n $(TEST_JOBS) --dist load -m "not system and not slow" $(PYTEST_ARGS)
 
 test-unit: setup
 	@$(ENV) pytest -m "not system" $(PYTEST_ARGS)

@@ -229,6 +229,23 @@ class Ros:
         have = len(self.rec.joint_states)
         self.wait_for(lambda: len(self.rec.joint_states) >= have + n, timeout, f"{n} more joint states")
 
+    def idle_q(self, joint_names, timeout: float = 20.0) -> np.ndarray:
+        """The robot's configuration now, in the order of ``joint_names``, from fresh idle states.
+
+        Idle states repeat one configuration: two equal states in a row after the record is
+        cleared, not the first to arrive (on a loaded machine that may still be one of the
+        last motion's states, delivered late)."""
+        self.clear()
+
+        def idle() -> bool:
+            js = self.rec.joint_states
+            return len(js) >= 2 and js[-1][1:] == js[-2][1:]
+
+        self.wait_for(idle, timeout, "two equal idle joint states")
+        _, names, pos = self.rec.joint_states[-1]
+        by_name = dict(zip(names, pos, strict=True))
+        return np.array([by_name[n] for n in joint_names])
+
     def wait_publishers(self, topic: str, n: int = 1, timeout: float = 20.0) -> None:
         self.wait_for(lambda: self.node.count_publishers(topic) >= n, timeout, f"{n} publishers on {topic}")
 

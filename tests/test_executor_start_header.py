@@ -55,12 +55,8 @@ def executor(ros):
 
 
 def _current(ros, scene) -> np.ndarray:
-    """The robot's configuration now: a fresh idle /joint_states message, in the scene's order."""
-    ros.clear()
-    ros.wait_for(lambda: len(ros.rec.joint_states) > 0, 10, "an idle joint state")
-    _, names, pos = ros.rec.joint_states[-1]
-    by_name = dict(zip(names, pos, strict=True))
-    return np.array([by_name[n] for n in scene.joint_names])
+    """The robot's configuration now, in the scene's order (idle states, :meth:`Ros.idle_q`)."""
+    return ros.idle_q(scene.joint_names)
 
 
 def _wiggle(scene, q: np.ndarray) -> Plan:

@@ -62,11 +62,8 @@ def executor(ros):
 
 
 def _current(ros, scene) -> np.ndarray:
-    """The robot's configuration now: the last published joint state."""
-    ros.wait_for(lambda: len(ros.rec.joint_states) > 0, 10, "a joint state")
-    _, names, pos = ros.rec.joint_states[-1]
-    assert names == scene.joint_names
-    return np.array(pos)
+    """The robot's configuration now, in the scene's order (idle states, :meth:`Ros.idle_q`)."""
+    return ros.idle_q(scene.joint_names)
 
 
 def _timed_goal(names, rows) -> ExecutePlan.Goal:
