@@ -213,8 +213,7 @@ class Monitor:
         self._world_version = w.version
         if self._history and w.stamp_ns and w.stamp_ns >= self._last_ns:
             # states stamped before it may still be on their way: it holds from its stamp on
-            self._pending.append((w.stamp_ns, self.clock(), (w, checked)))
-            self._pending.sort(key=lambda x: x[0])
+            self._hold(w.stamp_ns, (w, checked))
             return True
         return self._adopt(w, checked)
 
@@ -279,8 +278,12 @@ class Monitor:
                 )
             self._apply(r)  # unstamped, or the states after it were already checked
         else:
-            self._pending.append((r.stamp_ns, self.clock(), r))
-            self._pending.sort(key=lambda x: x[0])
+            self._hold(r.stamp_ns, r)
+
+    def _hold(self, stamp_ns: int, item: ReparentNote | tuple[WorldState, tuple[np.ndarray, SceneState]]) -> None:
+        """Keep ``item`` until the first state stamped after ``stamp_ns`` (in stamp order; ties in arrival order)."""
+        self._pending.append((stamp_ns, self.clock(), item))
+        self._pending.sort(key=lambda x: x[0])
 
     def _apply_pending_before(self, stamp_ns: int) -> None:
         while self._pending and self._pending[0][0] < stamp_ns:

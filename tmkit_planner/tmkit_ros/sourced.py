@@ -61,9 +61,9 @@ _UNKNOWN_NAMESPACE = "_NODE_NAMESPACE_UNKNOWN_"
 #: rmw's GID size in Jazzy (RMW_GID_STORAGE_SIZE).
 _GID_SIZE = 16
 _RCL_RET_OK = 0
+_RCL_RET_SUBSCRIPTION_TAKE_FAILED = 401
 #: Most messages taken in one batch before they are queued (bounds the delay of the first).
 BATCH_MAX = 10000
-_RCL_RET_SUBSCRIPTION_TAKE_FAILED = 401
 
 
 class _Allocator(ctypes.Structure):
