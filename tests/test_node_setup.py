@@ -67,7 +67,7 @@ def test_executor_parameters_robot_description_and_a_second_joint_states_source(
     # (the default, the executor's stream only, ignores the second: tests/test_world_trust.py)
     any_source = ("-p", "stream_source:='*'")
     mon = start_tmkit(
-        "node", "monitor", "--ros-args", "-p", "summary_period:=0.0", *any_source, stdout=subprocess.DEVNULL
+        "node", "monitor", "--ros-args", "-p", "summary_period:=0.2", *any_source, stdout=subprocess.DEVNULL
     )
     try:
         ros.wait_for(lambda: got, 30, "robot_description")
@@ -98,16 +98,28 @@ def test_executor_parameters_robot_description_and_a_second_joint_states_source(
             ros.wait_for(
                 lambda: mon.poll() is None and ros.node.count_subscribers("/joint_states") >= 2, 30, "the monitor"
             )
-            time.sleep(1.0)  # the monitor hears the executor's idle states first (no result depends on the duration)
+            # the monitor has judged the executor's idle states (its running summary counts them)
+            # before the second source starts: else the second one's first state is all it has
+            # heard, one source, and judged as the robot's
+            ros.wait_for(
+                lambda: any(c.op_index == -1 and c.states_checked > 0 for c in ros.rec.checks),
+                45,
+                "the monitor's summary of the executor's idle states",
+            )
             ros.clear()
+            # a burst shorter than the monitor's 1 s window: the conflict lasts while both are heard,
+            # and ends (the second source judged alone) once the executor is silent for the window,
+            # which a loaded machine can make it while a longer stream goes on
             m = JointState(name=list(scene.joint_names), position=[float(x) for x in q])
-            deadline = time.monotonic() + 20
-            while time.monotonic() < deadline and not any(
-                "publishers on /joint_states" in " ".join(c.violations) for c in ros.rec.checks
-            ):
+            for _ in range(10):
                 m.header.stamp = ros.node.get_clock().now().to_msg()
                 pub.publish(m)
                 time.sleep(0.02)
+            ros.wait_for(
+                lambda: any("publishers on /joint_states" in " ".join(c.violations) for c in ros.rec.checks),
+                30,
+                "the monitor's report of two sources",
+            )
             reports = [v for c in ros.rec.checks for v in c.violations]
             two = [v for v in reports if "publishers on /joint_states" in v]
             assert two and "/tmkit_executor" in two[0] and "/tmkit_test_setup" in two[0], reports
