@@ -3,7 +3,8 @@
 #   1. a venv in .venv (CPython 3.11+),
 #   2. every dependency from requirements.txt (pinned),
 #   3. the CMake-export fix for the ROS wheels,
-#   4. colcon build of ros_ws (symlink install).
+#   4. colcon build of ros_ws (symlink install),
+#   5. the checker's kernels compiled ahead of time into tmkit's cache (tmkit kernels build).
 # Each step is skipped when its inputs have not changed since it last succeeded,
 # so a second run finishes in seconds.
 set -euo pipefail
@@ -69,5 +70,14 @@ if [ "$(cat "$STAMPS/colcon" 2>/dev/null || true)" != "$build_sum" ] || [ ! -f r
   echo "$build_sum" > "$STAMPS/colcon"
 else
   say "ros_ws build up to date"
+fi
+# 5. the checker's kernels, compiled ahead of time (a process then loads them without numba:
+#    0.3 s less per start); keyed by their source, so this is a no-op when nothing changed.
+#    Without a C compiler tmkit uses numba's just-in-time compilation of the same kernels.
+if ! out="$(bash -c 'source ./env.sh && tmkit kernels build' 2>&1)"; then
+  printf '%s\n' "$out" >&2
+  say "warning: the checker's kernels were not compiled ahead of time; tmkit uses numba's JIT (0.3 s more per process start)"
+else
+  case "$out" in *" s)"*) say "$out" ;; esac
 fi
 say "done. Use: source env.sh"

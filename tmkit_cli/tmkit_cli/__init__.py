@@ -52,6 +52,11 @@ _COMMANDS: dict[str, tuple[str, str, str]] = {
         "Print the current world (tmkit/world): robot, frames, held objects.",
     ),
     "render": ("tmkit_cli.render_cmd", "render", "Draw a plan: storyboard PNG or animated GIF."),
+    "kernels": (
+        "tmkit_cli.kernels_cmd",
+        "kernels",
+        "The checker's compiled kernels: build them ahead of time (setup does), or say which load.",
+    ),
     "scene": (
         "tmkit_cli.scene_cmd",
         "scene",

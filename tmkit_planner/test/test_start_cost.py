@@ -8,6 +8,7 @@ from importlib import resources
 
 import pytest
 
+from tmkit_planner import files
 from tmkit_planner.task import parsing
 
 DOMAIN = (resources.files("tmkit_planner") / "domains" / "tm-blocks.pddl").read_text()
@@ -55,18 +56,18 @@ def test_an_unreadable_cache_is_rebuilt(tmp_path, monkeypatch):
 
 def test_no_cache_when_the_cache_dir_is_off(tmp_path, monkeypatch):
     monkeypatch.setenv("TMKIT_CACHE_DIR", "")
-    assert parsing.cache_dir() is None
+    assert files.cache_dir() is None
     assert _fresh_parse(monkeypatch) == ["pick-up", "put-down", "stack", "unstack"]
     blocked = tmp_path / "file"
     blocked.write_text("a file where the directory would be")
     monkeypatch.setenv("TMKIT_CACHE_DIR", str(blocked / "sub"))
-    assert parsing.cache_dir() is None
+    assert files.cache_dir() is None
     assert _fresh_parse(monkeypatch) == ["pick-up", "put-down", "stack", "unstack"]
     shared = tmp_path / "shared"
     shared.mkdir()
     shared.chmod(0o777)  # others may write there: a pickle from there is never read
     monkeypatch.setenv("TMKIT_CACHE_DIR", str(shared))
-    assert parsing.cache_dir() is None
+    assert files.cache_dir() is None
     assert _fresh_parse(monkeypatch) == ["pick-up", "put-down", "stack", "unstack"]
     assert list(shared.iterdir()) == []
 

@@ -15,6 +15,9 @@ through :func:`read_bytes` or :func:`read_text`:
 A refusal is a :class:`FileRefused` (a ``ValueError``) whose message names the
 file; a file that cannot be opened at all (missing, no permission) is the
 ``OSError`` of ``open`` (:func:`read_input` makes it a :class:`FileRefused` too).
+
+:func:`cache_dir` is where tmkit keeps what outlives a process (the PDDL parser's
+grammar tables, the checker's kernels compiled ahead of time), and only there.
 """
 
 from __future__ import annotations
@@ -29,6 +32,7 @@ __all__ = [
     "MAX_SCENE_BYTES",
     "MAX_WORLD_BYTES",
     "FileRefused",
+    "cache_dir",
     "check_bag",
     "check_regular",
     "read_bytes",
@@ -186,3 +190,26 @@ def check_bag(path: str | os.PathLike[str]) -> None:
                 )
     elif not stat.S_ISREG(st.st_mode):
         raise FileRefused(p, "not a regular file or directory (a bag is a directory or one file)")
+
+
+def cache_dir() -> str | None:
+    """The directory of tmkit's caches that outlive a process: ``$TMKIT_CACHE_DIR``, else
+    ``$XDG_CACHE_HOME/tmkit``, else ``~/.cache/tmkit``; created on first use (mode 0700).
+    None when it cannot be created or written, when ``TMKIT_CACHE_DIR`` is empty, or when it is
+    not this user's own or others may write to it (caches are read with pickle, and the
+    checker's kernels loaded as native code): then nothing is cached."""
+    d = os.environ.get("TMKIT_CACHE_DIR")
+    if d is None:
+        base = os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache")
+        d = os.path.join(base, "tmkit")
+    if not d:
+        return None
+    try:
+        os.makedirs(d, mode=0o700, exist_ok=True)
+        st = os.stat(d)
+    except OSError:
+        return None
+    # read with pickle and loaded as native code: only from a directory no one else can write to
+    if st.st_uid != os.getuid() or st.st_mode & 0o022 or not os.access(d, os.W_OK):
+        return None
+    return d

@@ -45,13 +45,12 @@ from typing import Any
 
 import numpy as np
 import pinocchio as pin
-from numba import njit
 
 from ..planfile.interp import Interpolation
 from ..scene.state import SceneState
 from . import prefilter
 from .core import Checker, bisection_order
-from .prefilter import pair_lower_bounds
+from .kernels import load as load_kernels
 
 __all__ = [
     "EXACT_BELOW",
@@ -253,8 +252,8 @@ class _Pieces:
 
     def __init__(self, coef, u0, U, rate, seg, total):
         self.coef = np.ascontiguousarray(coef, dtype=np.float64)
-        self.u0 = np.asarray(u0, dtype=np.float64)
-        self.U = np.asarray(U, dtype=np.float64)
+        self.u0 = np.ascontiguousarray(u0, dtype=np.float64)
+        self.U = np.ascontiguousarray(U, dtype=np.float64)
         self.rate = np.asarray(rate, dtype=np.float64)
         self.seg = np.asarray(seg, dtype=np.int64)
         self.total = np.asarray(total, dtype=np.float64)
@@ -264,7 +263,7 @@ class _Pieces:
 
     def position(self, p: int, u: float) -> np.ndarray:
         out = np.empty(self.coef.shape[2])
-        _poly_q(self.coef, p, self.u0[p] + u, out)
+        load_kernels().poly_q(self.coef, p, float(self.u0[p]) + u, out)
         return out
 
     def fraction(self, p: int, u: float) -> float:
@@ -284,93 +283,6 @@ def _line_pieces(W: np.ndarray) -> _Pieces:
     coef[:, 1] = d
     ones = np.ones(n)
     return _Pieces(coef, np.zeros(n), ones, np.abs(d), np.arange(n), ones)
-
-
-@njit(cache=True, nogil=True)
-def _poly_q(coef, p, tau, out):  # pragma: no cover - compiled
-    """``out`` = the polynomial ``coef[p]`` at ``tau`` (Horner, every coordinate)."""
-    nq = coef.shape[2]
-    for j in range(nq):
-        acc = coef[p, 5, j]
-        for i in range(4, -1, -1):
-            acc = acc * tau + coef[p, i, j]
-        out[j] = acc
-
-
-@njit(cache=True, nogil=True)
-def _advance(p, u, g, keep, D, U, due):  # pragma: no cover - compiled
-    """Advance the walk from piece ``p``, offset ``u``, as far as every pair's window
-    allows (``g``: guaranteed distances, reduced in place by the travel bound ``D``).
-    Returns ``(p, u, found)``: ``found`` with ``due`` marking the pairs whose window
-    ends at ``(p, u)``; not found at the end of the motion."""
-    P, n = D.shape
-    while p < P:
-        h = np.inf
-        for k in range(n):
-            d = D[p, k]
-            if d > 0.0:
-                w = (g[k] - keep[k]) / d
-                if w < h:
-                    h = w
-        rem = U[p] - u
-        if h >= rem:
-            for k in range(n):
-                g[k] -= D[p, k] * rem
-            p += 1
-            u = 0.0
-            continue
-        if h < 0.0:
-            h = 0.0
-        u += h
-        thr = h * (1.0 + 1e-9) + 1e-15
-        for k in range(n):
-            d = D[p, k]
-            if d > 0.0:
-                due[k] = (g[k] - keep[k]) / d <= thr
-            else:
-                due[k] = False
-            g[k] -= d * h
-        return p, u, True
-    return p, 0.0, False
-
-
-@njit(cache=True, nogil=True)
-def _walk(
-    p, u, g, keep, D, U, due, coef, u0, IT, FT, R, P, C, coarse, lb, q, off, exact_below, floor, kf, clear, best, count
-):  # pragma: no cover - compiled
-    """The walk's inner loop: advance to the next window end, evaluate the covers there and
-    go on while the sphere bounds suffice.  Returns ``(p, u, status)``: status 0 at the end of
-    the motion; 1 where a due pair's sphere bound is below ``exact_below`` (``q`` holds the
-    configuration, ``lb`` the bounds with ``off`` added, ``due`` the pairs).  ``best``:
-    (lowest proven distance of a ``clear`` pair, its index, piece, u) so far; ``count[0]``
-    counts evaluations."""
-    n = g.shape[0]
-    while True:
-        p, u, found = _advance(p, u, g, keep, D, U, due)
-        if not found:
-            return p, u, 0
-        for k in range(n):
-            if due[k] and clear[k] and g[k] < best[0]:
-                best[0] = g[k]
-                best[1] = k
-                best[2] = p
-                best[3] = u
-        _poly_q(coef, p, u0[p] + u, q[0])
-        pair_lower_bounds(q, IT, FT, lb, R, P, C, coarse)
-        count[0] += 1
-        need = False
-        for k in range(n):
-            if due[k] and lb[k] < exact_below:
-                need = True
-            lb[k] += off[k]
-        if need:
-            return p, u, 1
-        for k in range(n):
-            if due[k]:
-                g[k] = lb[k]
-                keep[k] = max(0.5 * floor, kf * lb[k])
-            elif lb[k] > g[k]:
-                g[k] = lb[k]
 
 
 class MotionCertifier:
@@ -514,9 +426,10 @@ class MotionCertifier:
         best_k = np.array([math.inf, -1.0, 0.0, 0.0])
         count = np.zeros(1, dtype=np.int64)
         clear_k = np.ascontiguousarray(clear)
+        walk = load_kernels().walk
         p, u = 0, 0.0
         while True:
-            p, u, status = _walk(
+            p, u, status = walk(
                 p, u, g, keep, D, pc.U, due, pc.coef, pc.u0, IT, FT, Rs, Ps, Cs, _COARSE_ABOVE,
                 lbuf, qbuf, off, self.exact_below, floor, kf, clear_k, best_k, count,
             )  # fmt: skip

@@ -4,7 +4,7 @@ The exact collision check (Pinocchio + coal on the full meshes) costs tens of
 microseconds per configuration.  Most states of a motion are far from any
 contact, and proving that needs much less: every geometry is covered by a few
 spheres (in the frame of the joint it hangs from), boxes fixed in the world
-stay boxes, and a compiled kernel (numba) runs the forward kinematics and the
+stay boxes, and a compiled kernel (:mod:`.kernels`) runs the forward kinematics and the
 sphere tests for a whole batch of configurations.  A configuration whose
 covering volumes are separated for every active collision pair cannot
 collide; only the other ones go to the exact check.
@@ -31,7 +31,8 @@ from collections.abc import Sequence
 import coal
 import numpy as np
 import pinocchio as pin
-from numba import njit
+
+from .kernels import load as load_kernels
 
 __all__ = ["SAFETY", "PairFilter", "sphere_cover", "supported"]
 
@@ -169,236 +170,6 @@ _F_NAMES = ("axis", "R0", "p0", "sph_c", "radius", "box_R", "box_p", "box_h", "p
 _HDR = 6 + len(_I_NAMES) + len(_F_NAMES)  # nj, n_sph, n_box, n_pairs, n_members, nq + offsets
 
 
-@njit(cache=True, nogil=True, inline="always")
-def _place_spheres(Q, n, IT, FT, R, P, C):  # pragma: no cover - compiled
-    """Forward kinematics of row ``n`` of ``Q`` into ``R``/``P`` (joint frames), then the
-    world centres of every sphere into ``C``."""
-    nj, ns = IT[0], IT[1]
-    o_par, o_iq, o_kind, o_sj = IT[6], IT[7], IT[8], IT[9]
-    o_ax, o_R0, o_p0, o_sc = IT[18], IT[19], IT[20], IT[21]
-    for i in range(3):
-        for k in range(3):
-            R[0, i, k] = 1.0 if i == k else 0.0
-        P[0, i] = 0.0
-    for j in range(1, nj):
-        par = IT[o_par + j]
-        q = Q[n, IT[o_iq + j]]
-        ax = FT[o_ax + 3 * j]
-        ay = FT[o_ax + 3 * j + 1]
-        az = FT[o_ax + 3 * j + 2]
-        r0 = o_R0 + 9 * j
-        p0 = o_p0 + 3 * j
-        if IT[o_kind + j] == 1:
-            c = np.cos(q)
-            s = np.sin(q)
-            t = 1.0 - c
-            m00 = c + ax * ax * t
-            m01 = ax * ay * t - az * s
-            m02 = ax * az * t + ay * s
-            m10 = ay * ax * t + az * s
-            m11 = c + ay * ay * t
-            m12 = ay * az * t - ax * s
-            m20 = az * ax * t - ay * s
-            m21 = az * ay * t + ax * s
-            m22 = c + az * az * t
-        else:
-            m00, m01, m02, m10, m11, m12, m20, m21, m22 = 1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0
-        for i in range(3):
-            # row i of (parent rotation) x (placement rotation)
-            a0 = R[par, i, 0] * FT[r0] + R[par, i, 1] * FT[r0 + 3] + R[par, i, 2] * FT[r0 + 6]
-            a1 = R[par, i, 0] * FT[r0 + 1] + R[par, i, 1] * FT[r0 + 4] + R[par, i, 2] * FT[r0 + 7]
-            a2 = R[par, i, 0] * FT[r0 + 2] + R[par, i, 1] * FT[r0 + 5] + R[par, i, 2] * FT[r0 + 8]
-            P[j, i] = P[par, i] + R[par, i, 0] * FT[p0] + R[par, i, 1] * FT[p0 + 1] + R[par, i, 2] * FT[p0 + 2]
-            if IT[o_kind + j] == 2:
-                P[j, i] += (a0 * ax + a1 * ay + a2 * az) * q
-            R[j, i, 0] = a0 * m00 + a1 * m10 + a2 * m20
-            R[j, i, 1] = a0 * m01 + a1 * m11 + a2 * m21
-            R[j, i, 2] = a0 * m02 + a1 * m12 + a2 * m22
-    for si in range(ns):
-        j = IT[o_sj + si]
-        cx = FT[o_sc + 3 * si]
-        cy = FT[o_sc + 3 * si + 1]
-        cz = FT[o_sc + 3 * si + 2]
-        for i in range(3):
-            C[si, i] = R[j, i, 0] * cx + R[j, i, 1] * cy + R[j, i, 2] * cz + P[j, i]
-
-
-@njit(cache=True, nogil=True, inline="always")
-def _box_pair_hit(pk, ca, cb, m, IT, FT, C):  # pragma: no cover - compiled
-    """Sphere(s) against a box fixed in the world: the enclosing sphere ``ca`` first, then
-    the fine spheres of side a."""
-    o_a0, o_a1, o_mem = IT[6 + 7], IT[6 + 8], IT[6 + 11]
-    o_r, o_bR, o_bp, o_bh = IT[18 + 4], IT[18 + 5], IT[18 + 6], IT[18 + 7]
-    bp = o_bp + 3 * cb
-    r9 = o_bR + 9 * cb
-    bh = o_bh + 3 * cb
-    u = -1
-    end = IT[o_a1 + pk]
-    first = True
-    while True:
-        if first:
-            sa = ca
-        else:
-            u += 1
-            if u >= end:
-                return False
-            sa = IT[o_mem + u]
-        rx = C[sa, 0] - FT[bp]
-        ry = C[sa, 1] - FT[bp + 1]
-        rz = C[sa, 2] - FT[bp + 2]
-        acc = 0.0
-        for k in range(3):
-            lk = rx * FT[r9 + k] + ry * FT[r9 + 3 + k] + rz * FT[r9 + 6 + k]
-            e = abs(lk) - FT[bh + k]
-            if e > 0.0:
-                acc += e * e
-        t = FT[o_r + sa] + m
-        ov = acc <= t * t
-        if first:
-            if not ov:
-                return False
-            first = False
-            u = IT[o_a0 + pk] - 1
-        elif ov:
-            return True
-
-
-@njit(cache=True, nogil=True, inline="always")
-def _sphere_pair_hit(pk, ca, cb, m, IT, FT, C):  # pragma: no cover - compiled
-    """Two sphere sets: enclosing spheres, then side a's fine spheres against side b's
-    enclosing sphere, then against its fine spheres."""
-    o_a0, o_a1, o_b0, o_b1, o_mem = IT[6 + 7], IT[6 + 8], IT[6 + 9], IT[6 + 10], IT[6 + 11]
-    o_r = IT[18 + 4]
-    dx = C[ca, 0] - C[cb, 0]
-    dy = C[ca, 1] - C[cb, 1]
-    dz = C[ca, 2] - C[cb, 2]
-    t = FT[o_r + ca] + FT[o_r + cb] + m
-    if dx * dx + dy * dy + dz * dz > t * t:
-        return False
-    rb = FT[o_r + cb]
-    for u in range(IT[o_a0 + pk], IT[o_a1 + pk]):
-        sa = IT[o_mem + u]
-        ra = FT[o_r + sa]
-        dx = C[sa, 0] - C[cb, 0]
-        dy = C[sa, 1] - C[cb, 1]
-        dz = C[sa, 2] - C[cb, 2]
-        t = ra + rb + m
-        if dx * dx + dy * dy + dz * dz > t * t:
-            continue
-        for v in range(IT[o_b0 + pk], IT[o_b1 + pk]):
-            sb = IT[o_mem + v]
-            dx = C[sa, 0] - C[sb, 0]
-            dy = C[sa, 1] - C[sb, 1]
-            dz = C[sa, 2] - C[sb, 2]
-            t = ra + FT[o_r + sb] + m
-            if dx * dx + dy * dy + dz * dz <= t * t:
-                return True
-    return False
-
-
-@njit(cache=True, nogil=True)
-def _run(Q, IT, FT, out, counts, R, P, C, count):  # pragma: no cover - compiled
-    """For each row of ``Q``: ``out[n]`` = some pair's covers overlap (stops at
-    the first), or with ``count`` every pair's overlaps added to ``counts``."""
-    npairs = IT[3]
-    o_pk, o_ca, o_cb = IT[6 + 4], IT[6 + 5], IT[6 + 6]
-    o_m = IT[18 + 8]
-    for n in range(Q.shape[0]):
-        _place_spheres(Q, n, IT, FT, R, P, C)
-        any_hit = False
-        for pk in range(npairs):
-            m = FT[o_m + pk]
-            ca = IT[o_ca + pk]
-            cb = IT[o_cb + pk]
-            if IT[o_pk + pk] == 1:
-                hit = _box_pair_hit(pk, ca, cb, m, IT, FT, C)
-            else:
-                hit = _sphere_pair_hit(pk, ca, cb, m, IT, FT, C)
-            if hit:
-                any_hit = True
-                if count:
-                    counts[pk] += 1
-                else:
-                    break
-        out[n] = any_hit
-    return out
-
-
-@njit(cache=True, nogil=True)
-def _lower_bounds(q, IT, FT, out, R, P, C, coarse_above):  # pragma: no cover - compiled
-    """For configuration ``q`` ``(1, nq)``: ``out[pk]`` = a lower bound of the distance
-    between the two geometries of pair ``pk`` (the covers' separation; negative where
-    they overlap).  Where the enclosing spheres are farther apart than
-    ``coarse_above`` their separation is the bound, else the fine covers'."""
-    npairs = IT[3]
-    o_pk, o_ca, o_cb = IT[6 + 4], IT[6 + 5], IT[6 + 6]
-    o_a0, o_a1, o_b0, o_b1, o_mem = IT[6 + 7], IT[6 + 8], IT[6 + 9], IT[6 + 10], IT[6 + 11]
-    o_r, o_bR, o_bp, o_bh = IT[18 + 4], IT[18 + 5], IT[18 + 6], IT[18 + 7]
-    _place_spheres(q, 0, IT, FT, R, P, C)
-    for pk in range(npairs):
-        ca = IT[o_ca + pk]
-        cb = IT[o_cb + pk]
-        if IT[o_pk + pk] == 1:
-            bp = o_bp + 3 * cb
-            r9 = o_bR + 9 * cb
-            bh = o_bh + 3 * cb
-            best = 1e300
-            first = True
-            u = IT[o_a0 + pk] - 1
-            while True:
-                if first:
-                    sa = ca
-                else:
-                    u += 1
-                    if u >= IT[o_a1 + pk]:
-                        break
-                    sa = IT[o_mem + u]
-                rx = C[sa, 0] - FT[bp]
-                ry = C[sa, 1] - FT[bp + 1]
-                rz = C[sa, 2] - FT[bp + 2]
-                acc = 0.0
-                for k in range(3):
-                    lk = rx * FT[r9 + k] + ry * FT[r9 + 3 + k] + rz * FT[r9 + 6 + k]
-                    e = abs(lk) - FT[bh + k]
-                    if e > 0.0:
-                        acc += e * e
-                d = np.sqrt(acc) - FT[o_r + sa]
-                if first:
-                    first = False
-                    if d > coarse_above:
-                        best = d
-                        break
-                elif d < best:
-                    best = d
-            out[pk] = best
-        else:
-            dx = C[ca, 0] - C[cb, 0]
-            dy = C[ca, 1] - C[cb, 1]
-            dz = C[ca, 2] - C[cb, 2]
-            d = np.sqrt(dx * dx + dy * dy + dz * dz) - FT[o_r + ca] - FT[o_r + cb]
-            if d > coarse_above:
-                out[pk] = d
-                continue
-            best = 1e300
-            for u in range(IT[o_a0 + pk], IT[o_a1 + pk]):
-                sa = IT[o_mem + u]
-                for v in range(IT[o_b0 + pk], IT[o_b1 + pk]):
-                    sb = IT[o_mem + v]
-                    dx = C[sa, 0] - C[sb, 0]
-                    dy = C[sa, 1] - C[sb, 1]
-                    dz = C[sa, 2] - C[sb, 2]
-                    d = np.sqrt(dx * dx + dy * dy + dz * dz) - FT[o_r + sa] - FT[o_r + sb]
-                    if d < best:
-                        best = d
-            out[pk] = best
-    return out
-
-
-#: The compiled per-pair lower-bound kernel, for compiled callers: ``(Q (1, nq), IT, FT, out,
-#: R, P, C, coarse_above)`` with the arrays of :meth:`PairFilter.tables`.
-pair_lower_bounds = _lower_bounds
-
-
 def _enclosing(centers: np.ndarray, radii: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """One sphere containing the given spheres."""
     c = 0.5 * (centers.min(axis=0) + centers.max(axis=0))
@@ -532,24 +303,35 @@ class PairFilter:
         self._P = np.empty((nj, 3))
         self._C = np.empty((max(1, n_s), 3))
         self._counts = np.zeros(max(1, len(pairs)), dtype=np.int64)
+        # the tables pass the kernels' argument check once; each call converts its configurations
+        # (C-contiguous float64 of nq columns: the kernels do not check bounds) and needs no more
+        k = load_kernels()
+        if self.n_pairs:
+            k.run(np.zeros((1, self.nq)), self._I, self._F, self._one, self._counts, self._R, self._P, self._C, False)
+            k.lower_bounds(
+                np.zeros((1, self.nq)), self._I, self._F, np.empty(self.n_pairs), self._R, self._P, self._C, 0.1
+            )
+        self._k = k.unchecked
 
     def maybe_colliding(self, Q: np.ndarray) -> np.ndarray:
         """Boolean ``(N,)`` for configurations ``Q`` ``(N, nq)``: False where no
         active pair can collide (proven by the covers), True where the exact
         check must decide."""
-        Q = np.ascontiguousarray(Q, dtype=np.float64)
+        Q = self._rows(Q)
         out = np.zeros(Q.shape[0], dtype=np.bool_)
         if Q.shape[0] and self.n_pairs:
-            _run(Q, self._I, self._F, out, self._counts, self._R, self._P, self._C, False)
+            self._k.run(Q, self._I, self._F, out, self._counts, self._R, self._P, self._C, False)
         return out
 
     def pair_hit_rates(self, Q: np.ndarray) -> np.ndarray:
         """For each pair (in the order given), the fraction of the rows of ``Q``
         where its covers overlap."""
-        Q = np.ascontiguousarray(Q, dtype=np.float64)
+        Q = self._rows(Q)
         counts = np.zeros(self.n_pairs, dtype=np.int64)
         if Q.shape[0] and self.n_pairs:
-            _run(Q, self._I, self._F, np.zeros(Q.shape[0], dtype=np.bool_), counts, self._R, self._P, self._C, True)
+            self._k.run(
+                Q, self._I, self._F, np.zeros(Q.shape[0], dtype=np.bool_), counts, self._R, self._P, self._C, True
+            )
         return counts / max(1, Q.shape[0])
 
     def lower_bounds(self, q: np.ndarray, coarse_above: float = 0.1) -> np.ndarray:
@@ -559,8 +341,8 @@ class PairFilter:
         (cheaper, looser); the others the fine covers' separation."""
         out = np.empty(max(1, self.n_pairs))
         if self.n_pairs:
-            _lower_bounds(
-                np.ascontiguousarray(q, dtype=np.float64).reshape(1, -1),
+            self._k.lower_bounds(
+                self._row(q),
                 self._I,
                 self._F,
                 out,
@@ -571,6 +353,18 @@ class PairFilter:
             )
         return out[: self.n_pairs]
 
+    def _rows(self, Q: np.ndarray) -> np.ndarray:
+        Q = np.ascontiguousarray(Q, dtype=np.float64)
+        if Q.ndim != 2 or Q.shape[1] != self.nq:
+            raise ValueError(f"configurations of shape (N, {self.nq}) expected, got {Q.shape}")
+        return Q
+
+    def _row(self, q: np.ndarray) -> np.ndarray:
+        q = np.ascontiguousarray(q, dtype=np.float64)
+        if q.shape != (self.nq,):
+            raise ValueError(f"a configuration of {self.nq} values expected, got shape {q.shape}")
+        return q.reshape(1, -1)
+
     def tables(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """The packed tables and scratch arrays ``(IT, FT, R, P, C)`` of the kernels (for a
         compiled caller, such as the certified walk, that evaluates the covers itself)."""
@@ -580,5 +374,15 @@ class PairFilter:
         """:meth:`maybe_colliding` for one configuration ``q`` ``(nq,)``."""
         if not self.n_pairs:
             return False
-        _run(q.reshape(1, -1), self._I, self._F, self._one, self._counts, self._R, self._P, self._C, False)
+        self._k.run(
+            self._row(q),
+            self._I,
+            self._F,
+            self._one,
+            self._counts,
+            self._R,
+            self._P,
+            self._C,
+            False,
+        )
         return bool(self._one[0])

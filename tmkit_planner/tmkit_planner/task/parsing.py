@@ -422,29 +422,6 @@ _PARSERS: dict[str, Any] = {}
 _PARSERS_LOCK = threading.RLock()
 
 
-def cache_dir() -> str | None:
-    """The directory of tmkit's caches that outlive a process: ``$TMKIT_CACHE_DIR``, else
-    ``$XDG_CACHE_HOME/tmkit``, else ``~/.cache/tmkit``; created on first use (mode 0700).
-    None when it cannot be created or written, when ``TMKIT_CACHE_DIR`` is empty, or when it is
-    not this user's own or others may write to it (a cache is read with pickle): then nothing
-    is cached."""
-    d = os.environ.get("TMKIT_CACHE_DIR")
-    if d is None:
-        base = os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache")
-        d = os.path.join(base, "tmkit")
-    if not d:
-        return None
-    try:
-        os.makedirs(d, mode=0o700, exist_ok=True)
-        st = os.stat(d)
-    except OSError:
-        return None
-    # the cache is read with pickle: only from a directory no one else can write to
-    if st.st_uid != os.getuid() or st.st_mode & 0o022 or not os.access(d, os.W_OK):
-        return None
-    return d
-
-
 def _lark(kind: str, start: str, transformer: Any) -> Any:
     """The ``pddl`` library's LALR parser of ``start``, its grammar analysis cached on disk
     (lark's ``cache``: 0.1-0.2 s of a process's start, about a tenth of that from the cache).
@@ -465,7 +442,7 @@ def _lark(kind: str, start: str, transformer: Any) -> Any:
             cache=cache,
         )
 
-    d = cache_dir()
+    d = _files.cache_dir()
     return build(False if d is None else os.path.join(d, f"pddl-{kind}.lark"))
 
 

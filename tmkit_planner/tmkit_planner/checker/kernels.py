@@ -1,0 +1,276 @@
+"""The checker's compiled kernels, compiled ahead of time where ``make setup`` built them (ROS-free).
+
+The prefilter's and the certified walk's loops (:mod:`.kernels_jit`) are numba
+functions.  Compiled on a process's first call (from numba's cache), they cost every
+process about 0.3 s before its first check: importing numba, then numba's start-up
+(its typing and lowering registries, SciPy's BLAS for its linear algebra).  So
+``make setup`` also compiles them ahead of time with numba's ``pycc`` into a plain
+extension module in tmkit's cache directory (:func:`..files.cache_dir`), named by a
+key of the kernels' source, their signatures, NumPy's and Python's versions and the
+machine (:func:`key`).  :func:`load` imports that module without numba (under a
+millisecond); where there is none (another key: the source changed, NumPy was
+upgraded, or setup did not run) it falls back to numba's just-in-time compilation of
+the same functions, which gives the same results.
+
+``TMKIT_KERNELS`` chooses: ``auto`` (the default, as above), ``jit`` (always numba's
+JIT) or ``aot`` (the ahead-of-time module, an error without it).
+
+The ahead-of-time functions take exactly the types of :data:`SIGNATURES` and do not
+check them (a wrong dtype crashes the process, an array that is not C-contiguous is
+read wrongly); :func:`load` therefore wraps each in a check that raises
+``TypeError`` naming the argument.  The module is loaded only from a cache directory
+and a file that no other user can write to.
+
+Command line: ``tmkit kernels build`` (what setup runs; nothing to do when the
+module is there) and ``tmkit kernels status`` (which kernels a process uses, and why).
+"""
+
+from __future__ import annotations
+
+import contextlib
+import glob
+import hashlib
+import importlib.util
+import os
+import platform
+import shutil
+import stat
+import sys
+import sysconfig
+import tempfile
+import threading
+import warnings
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+from types import SimpleNamespace
+from typing import Any
+
+import numpy as np
+
+from ..files import cache_dir
+
+__all__ = ["KERNELS_ENV", "SIGNATURES", "Kernels", "aot_path", "build", "key", "load", "select"]
+
+#: The environment variable that chooses the kernels: ``auto`` (default), ``jit`` or ``aot``.
+KERNELS_ENV = "TMKIT_KERNELS"
+
+#: Each kernel's return type and argument types in numba's notation, every array
+#: C-contiguous (``[::1]``); a trailing ``!`` marks an array the kernel writes to.
+SIGNATURES: dict[str, tuple[str, tuple[str, ...]]] = {
+    # (Q, IT, FT, out, counts, R, P, C, count)
+    "run": (
+        "b1[::1]",
+        ("f8[:,::1]", "i8[::1]", "f8[::1]", "b1[::1]!", "i8[::1]!", "f8[:,:,::1]!", "f8[:,::1]!", "f8[:,::1]!", "b1"),
+    ),
+    # (q (1, nq), IT, FT, out, R, P, C, coarse_above)
+    "lower_bounds": (
+        "f8[::1]",
+        ("f8[:,::1]", "i8[::1]", "f8[::1]", "f8[::1]!", "f8[:,:,::1]!", "f8[:,::1]!", "f8[:,::1]!", "f8"),
+    ),
+    # (coef, piece, tau, out)
+    "poly_q": ("void", ("f8[:,:,::1]", "i8", "f8", "f8[::1]!")),
+    # (p, u, g, keep, D, U, due, coef, u0, IT, FT, R, P, C, coarse, lb, q, off,
+    #  exact_below, floor, kf, clear, best, count)
+    "walk": (
+        "Tuple((i8, f8, i8))",
+        (
+            "i8", "f8", "f8[::1]!", "f8[::1]!", "f8[:,::1]", "f8[::1]", "b1[::1]!", "f8[:,:,::1]", "f8[::1]",
+            "i8[::1]", "f8[::1]", "f8[:,:,::1]!", "f8[:,::1]!", "f8[:,::1]!", "f8", "f8[::1]!", "f8[:,::1]!",
+            "f8[::1]", "f8", "f8", "f8", "b1[::1]", "f8[::1]!", "i8[::1]!",
+        ),
+    ),
+}  # fmt: skip
+
+_SOURCE = Path(__file__).with_name("kernels_jit.py")
+_DTYPES = {"f8": np.dtype(np.float64), "i8": np.dtype(np.int64), "b1": np.dtype(np.bool_)}
+_SCALARS = {"f8": float, "i8": int, "b1": bool}
+_EXT = sysconfig.get_config_var("EXT_SUFFIX") or ".so"
+
+
+@dataclass(frozen=True)
+class Kernels:
+    """The kernels a process uses, and where they come from (``origin``, for logs and ``status``).
+
+    ``run``, ``lower_bounds``, ``poly_q`` and ``walk`` check their arguments; ``unchecked``
+    has the same functions without the check (about 2 us less per call), for a caller
+    whose arrays are its own, checked once through the checked function, and whose
+    other arguments it converts itself (the prefilter's per-state call)."""
+
+    run: Callable[..., Any]
+    lower_bounds: Callable[..., Any]
+    poly_q: Callable[..., Any]
+    walk: Callable[..., Any]
+    origin: str
+    ahead_of_time: bool
+    unchecked: Any = None
+
+
+def key() -> str:
+    """What an ahead-of-time module was built from: a digest of the kernels' source and
+    signatures, NumPy's version, the interpreter's ABI and the machine."""
+    h = hashlib.sha256(_SOURCE.read_bytes())
+    h.update(repr(sorted(SIGNATURES.items())).encode())
+    h.update(f"{np.__version__}|{sys.implementation.cache_tag}|{_EXT}|{platform.machine()}".encode())
+    return h.hexdigest()[:16]
+
+
+def _module_name() -> str:
+    return f"tmkit_kernels_{key()}"
+
+
+def aot_path(directory: str) -> str:
+    """Where the ahead-of-time module of this :func:`key` is in the cache ``directory``."""
+    return os.path.join(directory, "kernels", _module_name() + _EXT)
+
+
+def _arg_checks(name: str) -> list[tuple[str, Any, int, bool]]:
+    out = []
+    for t in SIGNATURES[name][1]:
+        code = t[:2]
+        if "[" in t:
+            out.append(("array", _DTYPES[code], t.count(",") + 1, t.endswith("!")))
+        else:
+            out.append(("scalar", _SCALARS[code], 0, False))
+    return out
+
+
+def _guarded(name: str, fn: Callable[..., Any]) -> Callable[..., Any]:
+    """``fn`` behind a check of every argument against :data:`SIGNATURES` (``TypeError``)."""
+    checks = _arg_checks(name)
+    n = len(checks)
+
+    def call(*args: Any) -> Any:
+        if len(args) != n:
+            raise TypeError(f"kernel {name}: {n} arguments expected, got {len(args)}")
+        conv = list(args)
+        for i, (kind, t, ndim, written) in enumerate(checks):
+            a = args[i]
+            if kind == "scalar":
+                conv[i] = t(a)
+            elif not (
+                isinstance(a, np.ndarray)
+                and a.dtype == t
+                and a.ndim == ndim
+                and a.flags.c_contiguous
+                and (a.flags.writeable or not written)
+            ):
+                got = f"{a.dtype}, {a.ndim}-d, {a.flags}" if isinstance(a, np.ndarray) else type(a).__name__
+                raise TypeError(
+                    f"kernel {name}: argument {i} must be a C-contiguous {'writeable ' if written else ''}"
+                    f"{ndim}-d {t} array, got {got}"
+                )
+        return fn(*conv)
+
+    call.__name__ = name
+    call.__doc__ = f"The ahead-of-time kernel {name} (arguments checked)."
+    return call
+
+
+def _safe_file(path: str) -> bool:
+    st = os.stat(path)
+    return stat.S_ISREG(st.st_mode) and st.st_uid == os.getuid() and not st.st_mode & 0o022
+
+
+def _import_aot(path: str) -> Any:
+    spec = importlib.util.spec_from_file_location(_module_name(), path)
+    if spec is None or spec.loader is None:
+        raise ImportError(f"cannot load {path}")
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod
+
+
+def select(mode: str = "auto") -> Kernels:
+    """The kernels of ``mode`` (``auto``, ``aot`` or ``jit``, as ``TMKIT_KERNELS``), loaded anew.
+    Raises ``RuntimeError`` for ``aot`` without a loadable module, ``ValueError`` for another mode."""
+    mode = mode.strip().lower() or "auto"
+    if mode not in ("auto", "aot", "jit"):
+        raise ValueError(f"{KERNELS_ENV}={mode!r}: expected auto, aot or jit")
+    if mode == "jit":
+        why = f"{KERNELS_ENV}=jit"
+    else:
+        d = cache_dir()
+        path = aot_path(d) if d is not None else None
+        if path is None:
+            why = "no usable cache directory (files.cache_dir)"
+        elif not os.path.isfile(path):
+            why = f"no ahead-of-time module {path} (make setup builds it)"
+        elif not _safe_file(path):
+            why = f"{path} is not this user's own or others may write to it"
+        else:
+            try:
+                mod = _import_aot(path)
+                raw = {name: getattr(mod, name) for name in SIGNATURES}
+            except (ImportError, AttributeError, OSError) as e:
+                why = f"{path} does not load: {e}"
+            else:
+                fns = {name: _guarded(name, fn) for name, fn in raw.items()}
+                return Kernels(
+                    **fns,
+                    origin=f"compiled ahead of time ({path})",
+                    ahead_of_time=True,
+                    unchecked=SimpleNamespace(**raw),
+                )
+        if mode == "aot":
+            raise RuntimeError(f"{KERNELS_ENV}=aot: {why}")
+    from . import kernels_jit
+
+    fns = {name: getattr(kernels_jit, name) for name in SIGNATURES}  # numba checks types itself
+    return Kernels(
+        **fns,
+        origin=f"numba's just-in-time compilation ({why})",
+        ahead_of_time=False,
+        unchecked=SimpleNamespace(**fns),
+    )
+
+
+_LOCK = threading.Lock()
+_LOADED: Kernels | None = None
+
+
+def load() -> Kernels:
+    """The kernels of this process (chosen once, on first use; see the module docstring)."""
+    global _LOADED
+    if _LOADED is None:
+        with _LOCK:
+            if _LOADED is None:
+                _LOADED = select(os.environ.get(KERNELS_ENV, "auto"))
+    return _LOADED
+
+
+def build(directory: str | None = None) -> str:
+    """Compile the kernels ahead of time into ``directory`` (default: the cache directory)
+    unless the module of this :func:`key` is there; returns its path.  Older keys' modules
+    there are removed.  Needs numba and a C compiler; takes 5-10 s."""
+    d = directory if directory is not None else cache_dir()
+    if d is None:
+        raise RuntimeError("no usable cache directory to build the kernels into (files.cache_dir)")
+    out = aot_path(d)
+    if os.path.isfile(out):
+        return out
+    kdir = os.path.dirname(out)
+    os.makedirs(kdir, mode=0o700, exist_ok=True)
+    tmp = tempfile.mkdtemp(prefix=".build-", dir=kdir)
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")  # numba.pycc is marked for deprecation (it still works)
+            from numba.pycc import CC
+
+            from . import kernels_jit
+
+            cc = CC(_module_name())
+            cc.output_dir = tmp
+            for name, (ret, args) in SIGNATURES.items():
+                sig = f"{ret}({', '.join(a.rstrip('!') for a in args)})"
+                cc.export(name, sig)(getattr(kernels_jit, name).py_func)
+            cc.compile()
+        os.chmod(os.path.join(tmp, _module_name() + _EXT), 0o700)
+        os.replace(os.path.join(tmp, _module_name() + _EXT), out)  # atomic: a reader sees all or nothing
+    finally:
+        shutil.rmtree(tmp, ignore_errors=True)
+    for old in glob.glob(os.path.join(kdir, "tmkit_kernels_*" + _EXT)):
+        if old != out:
+            with contextlib.suppress(OSError):
+                os.remove(old)
+    return out
