@@ -15,7 +15,7 @@ help:
 	@echo "make lint    - ruff: lint rules and formatting (configuration in pyproject.toml)"
 	@echo "make format  - ruff: apply the formatting and the safe fixes"
 	@echo "make test    - set up if needed, then run the whole test suite (TEST_JOBS=2 workers)"
-	@echo "make test-fast - the inner loop: no system and no slow tests (about a minute on 2 cores)"
+	@echo "make test-fast - the inner loop: no system and no slow tests (under a minute on 2 cores)"
 	@echo "make bench   - run the benchmarks and print their tables"
 	@echo "make demo    - the main job: plan, execute, check and record the Sussman anomaly"
 	@echo "make figures - redraw every picture of the README and docs/ (docs/images, scripts/figures.sh)"
