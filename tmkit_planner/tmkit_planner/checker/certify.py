@@ -206,7 +206,7 @@ def _joint_radii(model: pin.Model, covers: Sequence, joints: Sequence[int]) -> l
     moves per unit of ``q_j`` (m/rad: the point's largest distance from the axis; 1 for a
     prismatic joint).  Ancestor joints use the distance from the joint's origin, bounded
     by the link lengths down the chain (prismatic joints' travel included)."""
-    kinds = [None] + [prefilter._joint_kind(model.joints[j]) for j in range(1, model.njoints)]
+    kinds = [None] + [prefilter.joint_kind(model.joints[j]) for j in range(1, model.njoints)]
     link = np.zeros(model.njoints)  # |origin of j - origin of its parent|, upper bound
     for j in range(1, model.njoints):
         link[j] = float(np.linalg.norm(model.jointPlacements[j].translation))

@@ -34,7 +34,7 @@ import pinocchio as pin
 
 from .kernels import load as load_kernels
 
-__all__ = ["SAFETY", "PairFilter", "sphere_cover", "supported"]
+__all__ = ["SAFETY", "PairFilter", "joint_kind", "sphere_cover", "supported"]
 
 #: Extra separation (m) a pair of covers must have to be passed without the exact check.
 SAFETY = 1e-6
@@ -47,7 +47,9 @@ _REVOLUTE = {"JointModelRX": (1.0, 0.0, 0.0), "JointModelRY": (0.0, 1.0, 0.0), "
 _PRISMATIC = {"JointModelPX": (1.0, 0.0, 0.0), "JointModelPY": (0.0, 1.0, 0.0), "JointModelPZ": (0.0, 0.0, 1.0)}
 
 
-def _joint_kind(jm) -> tuple[str, np.ndarray] | None:
+def joint_kind(jm) -> tuple[str, np.ndarray] | None:
+    """``("r", axis)`` for a one-dof revolute joint model, ``("p", axis)`` for a prismatic
+    one (the axis in the joint's frame), None for any other (the kernels do not know it)."""
     name = jm.shortname()
     if name in _REVOLUTE:
         return "r", np.array(_REVOLUTE[name])
@@ -62,7 +64,7 @@ def _joint_kind(jm) -> tuple[str, np.ndarray] | None:
 
 def supported(model: pin.Model) -> bool:
     """True when every joint of ``model`` (after the universe) is one-dof revolute or prismatic."""
-    return all(_joint_kind(model.joints[j]) is not None for j in range(1, model.njoints))
+    return all(joint_kind(model.joints[j]) is not None for j in range(1, model.njoints))
 
 
 def _principal_frame(points: np.ndarray) -> np.ndarray:
@@ -183,7 +185,7 @@ def kinematic_tables(model: pin.Model) -> dict:
     if not supported(model):
         raise ValueError("the bounding-volume filter supports one-dof revolute and prismatic joints only")
     nj = model.njoints
-    kinds = [None] + [_joint_kind(model.joints[j]) for j in range(1, nj)]
+    kinds = [None] + [joint_kind(model.joints[j]) for j in range(1, nj)]
     out: dict[str, list] = {"parents": [], "idx_q": [], "kind": [], "axis": [], "R0": [], "p0": []}
     for j in range(nj):
         out["parents"].append(max(0, int(model.parents[j])))
