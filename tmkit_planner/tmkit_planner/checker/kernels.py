@@ -155,7 +155,10 @@ def _guarded(name: str, fn: Callable[..., Any]) -> Callable[..., Any]:
                 and a.flags.c_contiguous
                 and (a.flags.writeable or not written)
             ):
-                got = f"{a.dtype}, {a.ndim}-d, {a.flags}" if isinstance(a, np.ndarray) else type(a).__name__
+                got = type(a).__name__
+                if isinstance(a, np.ndarray):
+                    layout = "" if a.flags.c_contiguous else ", not C-contiguous"
+                    got = f"{a.ndim}-d {a.dtype}{layout}{'' if a.flags.writeable else ', read-only'}"
                 raise TypeError(
                     f"kernel {name}: argument {i} must be a C-contiguous {'writeable ' if written else ''}"
                     f"{ndim}-d {t} array, got {got}"
