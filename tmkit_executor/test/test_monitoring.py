@@ -284,3 +284,23 @@ def test_a_robots_servo_a_hair_past_a_limit_is_at_the_limit_within_limit_toleran
         assert _send(m, q, 1 * S) is ok
         assert _send(m, far, 2 * S) is False
         assert "panda_finger_joint1 above upper limit" in " ".join(m.out.reports[-1].violations)
+
+
+def test_a_continuous_joint_reported_wrapped_crosses_the_wrap_by_a_small_step():
+    """A driver may report a continuous joint in (-pi, pi]: the monitor follows it across the
+    wrap the short way (the same poses), not as a turn in one step."""
+    scene = load_scene("kinova_blocks")
+    assert scene.continuous[0]
+    out, clock = Collect(), Clock()
+    m = Monitor(scene, out, clearance_period=math.inf, clock=clock)
+    q = scene.start_q.copy()
+    angles = np.arange(q[0], 3.6, 0.02)  # base joint at 0.4 rad/s, past pi
+    for i, a in enumerate(angles):
+        q[0] = a
+        wrapped = q.copy()
+        wrapped[0] = math.atan2(math.sin(a), math.cos(a))
+        assert m.on_joint_state(scene.joint_names, [float(x) for x in wrapped], (1 + i) * S // 20) is True, a
+    assert wrapped[0] < 0 < angles[-1], "the last reports were wrapped"
+    assert m.q[0] == pytest.approx(angles[-1], abs=1e-9), "the angle the robot turned to, unbounded"
+    assert m.stats.violations == 0 and out.reports == [], out.reports
+    assert m.stats.states_checked == len(angles)

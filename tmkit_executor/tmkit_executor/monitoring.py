@@ -49,6 +49,7 @@ import pinocchio as pin
 from tmkit_planner import defaults
 from tmkit_planner.checker import Checker, MotionCertifier
 from tmkit_planner.scene import ReparentError, SceneModel, SceneState
+from tmkit_planner.scene.joints import nearest_turn
 from tmkit_planner.scene.world import WorldError, WorldState
 from tmkit_planner.trajectory.limits import joint_limits
 from tmkit_planner.trajectory.trajcheck import VELOCITY_TOLERANCE, step_violations
@@ -347,7 +348,11 @@ class Monitor:
         cols, idx = self._indices(names)
         if idx.size:
             values = np.asarray(positions, dtype=np.float64)
+            prev = self.q.copy()
             self.q[idx] = values[cols]
+            # a continuous joint's angle as the step from the last state, the short way: a driver
+            # that wraps it into (-pi, pi] crosses the wrap by a small step, not by a turn
+            self.q = nearest_turn(self.q, prev, self.scene.continuous)
             self.scene.apply_mimics(self.q, idx)
             if self.limit_tolerance > 0:
                 c = np.clip(self.q, self.scene.lower, self.scene.upper)

@@ -29,6 +29,7 @@ from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
 from tmkit_planner.scene import SceneModel
+from tmkit_planner.scene.joints import nearest_turn
 from tmkit_ros.interfaces import JOINT_STATES_TOPIC, ns_to_stamp, stamp_to_ns
 from tmkit_ros.sourced import Sender, SourcedReader, expected_node
 
@@ -101,6 +102,7 @@ class RobotLinkNode:
         self._index = {n: i for i, n in enumerate(self.names)}
         self._mimic = {scene.joint_names[m.index] for m in scene.mimics}
         self._q = np.array(scene.start_q, dtype=np.float64)
+        self._continuous = np.asarray(scene.continuous, dtype=bool)
         self._lower, self._upper = np.asarray(scene.lower), np.asarray(scene.upper)
         self._seen: set[str] = set()
         self._latest: Measured | None = None
@@ -166,6 +168,9 @@ class RobotLinkNode:
                 if i is not None:
                     q[i] = x
                     self._seen.add(n)
+            # a continuous joint's angle as the step from the last state, the short way (a driver
+            # may report it wrapped into (-pi, pi]); the plan's and the world's angles are unbounded
+            q = nearest_turn(q, self._q, self._continuous)
             if not all(n in self._seen for n in self.names if n not in self._mimic):
                 self._q = q
                 return  # not every joint known yet
