@@ -108,6 +108,8 @@ def run(runs: int = 5, deterministic: bool = False) -> dict:
     with tempfile.TemporaryDirectory(prefix="tmkit_bench_e2e_") as tmp:
         samples = [_one(argv, Path(tmp), i) for i in range(runs)]
     load_after = _load()
+    from tmkit_planner.checker import kernels  # which kernels the runs loaded (the same environment)
+
     med = {k: statistics.median(s[k] for s in samples) for k in ("wall", "cpu", *PHASES)}
     return {
         "command": f"tmkit plan --scene panda_blocks --goal {GOAL!r}" + (" --deterministic" if deterministic else ""),
@@ -122,4 +124,5 @@ def run(runs: int = 5, deterministic: bool = False) -> dict:
         "load average before": load_before,
         "load average after": load_after,
         "cpus": os.cpu_count(),
+        "checker kernels": kernels.load().origin,
     }
