@@ -29,7 +29,6 @@ from pathlib import Path
 
 import numpy as np
 import rclpy
-from rclpy.action import ActionClient
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.serialization import deserialize_message
@@ -38,6 +37,7 @@ from sensor_msgs.msg import JointState
 from tmkit_executor import bag as bags
 from tmkit_msgs.action import ExecutePlan
 from tmkit_msgs.msg import ActionEvent, CheckReport, Reparent
+from tmkit_ros.actions import ActionClient
 from tmkit_ros.interfaces import stamp_to_ns
 from tmkit_ros.nodeutil import destroy_node
 

@@ -9,12 +9,12 @@ import subprocess
 import numpy as np
 import pytest
 from action_msgs.msg import GoalStatus
-from rclpy.action import ActionClient
 from std_msgs.msg import String
 from sysproc import Ros, expect_line, start_exec_node, start_tmkit, stop_proc
 
 from tmkit_msgs.action import ExecutePlan
 from tmkit_planner.scene import load_scene
+from tmkit_ros.actions import ActionClient
 from tmkit_ros.interfaces import WORLD_QOS
 from tmkit_ros.worldmsg import WorldStateMsg
 

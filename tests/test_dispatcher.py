@@ -15,13 +15,13 @@ import threading
 import pytest
 import rclpy
 from action_msgs.msg import GoalStatus
-from rclpy.action import ActionClient
 from rclpy.executors import MultiThreadedExecutor
 from sysproc import expect_line, proc_env, start_tmkit, stop_proc, tmkit_cmd
 
 from tmkit_msgs.action import PlanTaskMotion
 from tmkit_msgs.srv import PlanTask
 from tmkit_planner import planfile
+from tmkit_ros.actions import ActionClient
 
 pytestmark = pytest.mark.system
 

@@ -108,11 +108,11 @@ class _Client:
 
     def __init__(self, procs: list[_Proc], domain_id: int, echo):
         import rclpy
-        from rclpy.action import ActionClient
 
         from tmkit_msgs.action import ExecutePlan
         from tmkit_msgs.msg import ActionEvent, CheckReport
         from tmkit_msgs.srv import PlanTask
+        from tmkit_ros.actions import ActionClient
         from tmkit_ros.interfaces import (
             ACTION_TOPIC,
             CHECK_TOPIC,

@@ -88,9 +88,8 @@ def execute_plan(
     echo=lambda s: click.echo(s, err=True),
 ):
     """Send a TaskMotionPlan to the executor; print feedback; return (GoalStatus, Result)."""
-    from rclpy.action import ActionClient
-
     from tmkit_msgs.action import ExecutePlan
+    from tmkit_ros.actions import ActionClient
     from tmkit_ros.interfaces import EXECUTE_PLAN_ACTION
     from tmkit_ros.planmsg import duration_to_seconds, msg_to_plan
 

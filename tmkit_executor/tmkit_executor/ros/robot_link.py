@@ -117,7 +117,7 @@ class RobotLinkNode:
         self._client = None
         self._goal = None
         if self._fjt is not None:
-            from rclpy.action import ActionClient
+            from tmkit_ros.actions import ActionClient
 
             self._client = ActionClient(node, self._fjt, self.action_name, callback_group=callback_group)
         self._reader: SourcedReader | None = None

@@ -40,7 +40,7 @@ from dataclasses import dataclass, field
 
 import rclpy
 from action_msgs.msg import GoalStatus
-from rclpy.action import ActionClient, ActionServer, CancelResponse, GoalResponse
+from rclpy.action import ActionServer, CancelResponse, GoalResponse
 from rclpy.callback_groups import MutuallyExclusiveCallbackGroup, ReentrantCallbackGroup
 from rclpy.executors import MultiThreadedExecutor
 from rclpy.node import Node
@@ -48,6 +48,7 @@ from rclpy.task import Future
 
 from tmkit_msgs.action import PlanTaskMotion
 from tmkit_msgs.srv import PlanTask
+from tmkit_ros.actions import ActionClient
 from tmkit_ros.interfaces import PLAN_TASK_MOTION_SERVICE, PLAN_TASK_SERVICE
 from tmkit_ros.nodeutil import spin_until_shutdown
 from tmkit_ros.params import AT_START, Param, declare
