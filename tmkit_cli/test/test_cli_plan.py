@@ -150,6 +150,7 @@ def test_bench_e2e_splits_the_wall_time_into_phases():
     assert sum(phases.values()) == pytest.approx(d["wall, median (s)"], rel=1e-3)
     assert d["command"].endswith("--deterministic") and d["runs"] == 1 and d["cpus"] >= 1
     assert d["cpu (user + system), median (s)"] > 0
+    assert 0 < d["speed probe (s)"] < 30
     assert d["checker kernels"].startswith(("compiled ahead of time", "numba's just-in-time")), d["checker kernels"]
 
 

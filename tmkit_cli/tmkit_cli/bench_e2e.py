@@ -20,6 +20,7 @@ process and its children, which the load changes much less than the wall time.
 from __future__ import annotations
 
 import json
+import math
 import os
 import resource
 import statistics
@@ -97,6 +98,20 @@ def _one(argv: list[str], tmp: Path, i: int) -> dict[str, float]:
     }
 
 
+def _speed_probe() -> float:
+    """Seconds of a fixed pure-Python loop (3 million additions), the best of 3: how fast this
+    machine runs Python right now, so that runs on a virtual machine whose speed changes from
+    hour to hour can be compared (the planner's phases scale with it)."""
+    best = math.inf
+    for _ in range(3):
+        t0 = time.perf_counter()
+        s = 0
+        for i in range(3_000_000):
+            s += i
+        best = min(best, time.perf_counter() - t0)
+    return best
+
+
 def run(runs: int = 5, deterministic: bool = False) -> dict:
     """Median wall time and phases (s) of ``runs`` fresh ``tmkit plan`` processes on the Sussman anomaly."""
     if runs < 1:
@@ -105,6 +120,7 @@ def run(runs: int = 5, deterministic: bool = False) -> dict:
     if deterministic:
         argv.append("--deterministic")
     load_before = _load()
+    probe = _speed_probe()
     with tempfile.TemporaryDirectory(prefix="tmkit_bench_e2e_") as tmp:
         samples = [_one(argv, Path(tmp), i) for i in range(runs)]
     load_after = _load()
@@ -125,4 +141,5 @@ def run(runs: int = 5, deterministic: bool = False) -> dict:
         "load average after": load_after,
         "cpus": os.cpu_count(),
         "checker kernels": kernels.load().origin,
+        "speed probe (s)": probe,
     }
