@@ -195,20 +195,27 @@ def test_only_the_current_and_safe_module_is_loaded(cache, tmp_path, monkeypatch
     os.chmod(tmp_path, 0o700)
 
 
-def test_a_build_replaces_older_keys_and_is_a_no_op_when_current(cache, tmp_path):
+def test_a_build_keeps_the_newest_other_keys_and_is_a_no_op_when_current(cache, tmp_path):
     d = tmp_path / "c"
     (d / "kernels").mkdir(parents=True)
     built = kernels.aot_path(str(cache))
-    old = d / "kernels" / ("tmkit_kernels_0000000000000000." + os.path.basename(built).split(".", 1)[1])
-    old.write_bytes(b"an older build")
+    suffix = os.path.basename(built).split(".", 1)[1]
+    olds = []
+    for i in range(5):  # other checkouts' modules, the first the oldest
+        old = d / "kernels" / f"tmkit_kernels_{i:016d}.{suffix}"
+        old.write_bytes(b"another key's build")
+        os.utime(old, (1_000_000 + i, 1_000_000 + i))
+        olds.append(old)
     target = kernels.aot_path(str(d))
     shutil.copy(built, target)
     before = os.stat(target).st_mtime_ns
     assert kernels.build(str(d)) == target and os.stat(target).st_mtime_ns == before, "current: nothing built"
-    assert old.exists(), "a no-op build leaves the directory alone"
+    assert all(o.exists() for o in olds), "a no-op build leaves the directory alone"
     os.remove(target)
     assert kernels.build(str(d)) == target and os.path.isfile(target)
-    assert not old.exists(), "a build removes older keys' modules"
+    kept = [o.exists() for o in olds]
+    assert kept == [False, False, True, True, True], "the newest other keys stay (other checkouts), the oldest go"
+    assert len(list((d / "kernels").glob("tmkit_kernels_*"))) == kernels.KEEP_BUILDS
 
 
 _CHILD = r"""

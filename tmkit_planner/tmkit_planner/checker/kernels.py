@@ -50,7 +50,7 @@ import numpy as np
 
 from ..files import cache_dir
 
-__all__ = ["KERNELS_ENV", "SIGNATURES", "Kernels", "aot_path", "build", "key", "load", "select"]
+__all__ = ["KEEP_BUILDS", "KERNELS_ENV", "SIGNATURES", "Kernels", "aot_path", "build", "key", "load", "select"]
 
 #: The environment variable that chooses the kernels: ``auto`` (default), ``jit`` or ``aot``.
 KERNELS_ENV = "TMKIT_KERNELS"
@@ -81,6 +81,9 @@ SIGNATURES: dict[str, tuple[str, tuple[str, ...]]] = {
         ),
     ),
 }  # fmt: skip
+
+#: Modules of different keys kept in the cache (the newest; other checkouts sharing it keep theirs).
+KEEP_BUILDS = 4
 
 _SOURCE = Path(__file__).with_name("kernels_jit.py")
 _DTYPES = {"f8": np.dtype(np.float64), "i8": np.dtype(np.int64), "b1": np.dtype(np.bool_)}
@@ -244,8 +247,9 @@ def load() -> Kernels:
 
 def build(directory: str | None = None) -> str:
     """Compile the kernels ahead of time into ``directory`` (default: the cache directory)
-    unless the module of this :func:`key` is there; returns its path.  Older keys' modules
-    there are removed.  Needs numba and a C compiler; takes 5-10 s."""
+    unless the module of this :func:`key` is there; returns its path.  Of other keys' modules
+    there the newest are kept, :data:`KEEP_BUILDS` in all.  Needs numba and a C compiler;
+    takes 5-10 s."""
     d = directory if directory is not None else cache_dir()
     if d is None:
         raise RuntimeError("no usable cache directory to build the kernels into (files.cache_dir)")
@@ -272,8 +276,18 @@ def build(directory: str | None = None) -> str:
         os.replace(os.path.join(tmp, _module_name() + _EXT), out)  # atomic: a reader sees all or nothing
     finally:
         shutil.rmtree(tmp, ignore_errors=True)
-    for old in glob.glob(os.path.join(kdir, "tmkit_kernels_*" + _EXT)):
-        if old != out:
-            with contextlib.suppress(OSError):
-                os.remove(old)
+    # other keys' modules: other checkouts (or versions) of tmkit sharing the cache keep theirs,
+    # up to KEEP_BUILDS in all; the oldest go
+    others = [p for p in glob.glob(os.path.join(kdir, "tmkit_kernels_*" + _EXT)) if p != out]
+    others.sort(key=lambda p: _mtime(p), reverse=True)
+    for old in others[KEEP_BUILDS - 1 :]:
+        with contextlib.suppress(OSError):
+            os.remove(old)
     return out
+
+
+def _mtime(path: str) -> float:
+    try:
+        return os.stat(path).st_mtime
+    except OSError:
+        return 0.0
