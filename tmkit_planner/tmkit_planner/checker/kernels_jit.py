@@ -74,6 +74,22 @@ def _place_spheres(Q, n, IT, FT, R, P, C):  # pragma: no cover - compiled
 
 
 @njit(cache=True, nogil=True, inline="always")
+def _box_sq_distance(C, sa, FT, bp, r9, bh):  # pragma: no cover - compiled
+    """Squared distance from the centre of sphere ``sa`` to the box at offsets ``bp``
+    (centre), ``r9`` (rotation, row-major) and ``bh`` (half sizes) of ``FT``; 0 inside."""
+    rx = C[sa, 0] - FT[bp]
+    ry = C[sa, 1] - FT[bp + 1]
+    rz = C[sa, 2] - FT[bp + 2]
+    acc = 0.0
+    for k in range(3):
+        lk = rx * FT[r9 + k] + ry * FT[r9 + 3 + k] + rz * FT[r9 + 6 + k]
+        e = abs(lk) - FT[bh + k]
+        if e > 0.0:
+            acc += e * e
+    return acc
+
+
+@njit(cache=True, nogil=True, inline="always")
 def _box_pair_hit(pk, ca, cb, m, IT, FT, C):  # pragma: no cover - compiled
     """Sphere(s) against a box fixed in the world: the enclosing sphere ``ca`` first, then
     the fine spheres of side a."""
@@ -93,15 +109,7 @@ def _box_pair_hit(pk, ca, cb, m, IT, FT, C):  # pragma: no cover - compiled
             if u >= end:
                 return False
             sa = IT[o_mem + u]
-        rx = C[sa, 0] - FT[bp]
-        ry = C[sa, 1] - FT[bp + 1]
-        rz = C[sa, 2] - FT[bp + 2]
-        acc = 0.0
-        for k in range(3):
-            lk = rx * FT[r9 + k] + ry * FT[r9 + 3 + k] + rz * FT[r9 + 6 + k]
-            e = abs(lk) - FT[bh + k]
-            if e > 0.0:
-                acc += e * e
+        acc = _box_sq_distance(C, sa, FT, bp, r9, bh)
         t = FT[o_r + sa] + m
         ov = acc <= t * t
         if first:
@@ -203,16 +211,7 @@ def lower_bounds(q, IT, FT, out, R, P, C, coarse_above):  # pragma: no cover - c
                     if u >= IT[o_a1 + pk]:
                         break
                     sa = IT[o_mem + u]
-                rx = C[sa, 0] - FT[bp]
-                ry = C[sa, 1] - FT[bp + 1]
-                rz = C[sa, 2] - FT[bp + 2]
-                acc = 0.0
-                for k in range(3):
-                    lk = rx * FT[r9 + k] + ry * FT[r9 + 3 + k] + rz * FT[r9 + 6 + k]
-                    e = abs(lk) - FT[bh + k]
-                    if e > 0.0:
-                        acc += e * e
-                d = np.sqrt(acc) - FT[o_r + sa]
+                d = np.sqrt(_box_sq_distance(C, sa, FT, bp, r9, bh)) - FT[o_r + sa]
                 if first:
                     first = False
                     if d > coarse_above:
