@@ -166,6 +166,7 @@ class Monitor:
         self._in_gap = False
         self._line_violation: list[str] = []
         self.q = (scene.start_q if start_q is None else np.asarray(start_q, dtype=np.float64)).copy()
+        self._wraps = bool(np.any(scene.continuous))  # a continuous joint a driver may report wrapped
         self.state: SceneState = scene.initial_state
         self.stats = MonitorStats()
         self._prev: tuple[int, np.ndarray, SceneState] | None = None  # last checked (stamp, q, state)
@@ -348,11 +349,12 @@ class Monitor:
         cols, idx = self._indices(names)
         if idx.size:
             values = np.asarray(positions, dtype=np.float64)
-            prev = self.q.copy()
+            prev = self.q.copy() if self._wraps else None
             self.q[idx] = values[cols]
-            # a continuous joint's angle as the step from the last state, the short way: a driver
-            # that wraps it into (-pi, pi] crosses the wrap by a small step, not by a turn
-            self.q = nearest_turn(self.q, prev, self.scene.continuous)
+            if prev is not None:
+                # a continuous joint's angle as the step from the last state, the short way: a
+                # driver that wraps it into (-pi, pi] crosses the wrap by a small step, not a turn
+                self.q = nearest_turn(self.q, prev, self.scene.continuous)
             self.scene.apply_mimics(self.q, idx)
             if self.limit_tolerance > 0:
                 c = np.clip(self.q, self.scene.lower, self.scene.upper)

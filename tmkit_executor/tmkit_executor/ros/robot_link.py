@@ -103,6 +103,7 @@ class RobotLinkNode:
         self._mimic = {scene.joint_names[m.index] for m in scene.mimics}
         self._q = np.array(scene.start_q, dtype=np.float64)
         self._continuous = np.asarray(scene.continuous, dtype=bool)
+        self._wraps = bool(self._continuous.any())
         self._lower, self._upper = np.asarray(scene.lower), np.asarray(scene.upper)
         self._seen: set[str] = set()
         self._latest: Measured | None = None
@@ -170,7 +171,8 @@ class RobotLinkNode:
                     self._seen.add(n)
             # a continuous joint's angle as the step from the last state, the short way (a driver
             # may report it wrapped into (-pi, pi]); the plan's and the world's angles are unbounded
-            q = nearest_turn(q, self._q, self._continuous)
+            if self._wraps:
+                q = nearest_turn(q, self._q, self._continuous)
             if not all(n in self._seen for n in self.names if n not in self._mimic):
                 self._q = q
                 return  # not every joint known yet
