@@ -59,6 +59,23 @@ def _read_plan(path: str) -> Plan:
     return load_plan_or_exit(path)
 
 
+def _assumed_world(path: str):
+    """The world the plan file at ``path`` says it was made for (its ``tmkit-world`` header), or
+    None; a malformed header is reported as ``FILE:LINE:COL`` and exits 1."""
+    from tmkit_planner.planfile import PlanFileError, decode, read_bytes
+    from tmkit_planner.scene.assumed import read_header
+
+    if path == "-":
+        return None  # stdin was read once, by the parser
+    try:
+        return read_header(decode(read_bytes(path), path), filename=path)
+    except PlanFileError as e:
+        from tmkit_cli.planfile_cmds import report_parse_error
+
+        report_parse_error(e)
+        raise SystemExit(1) from None
+
+
 @click.command("check")
 @click.argument("plan", type=click.Path(dir_okay=False))
 @scene_option(
@@ -127,7 +144,13 @@ def check(
     else:
         start = start_q_or_exit(scene, values, start_path or plan, what="start configuration: ")
     report = check_plan_with(
-        Checker(scene), the_plan, start=start, resolution=resolution, jump_tolerance=jump_tolerance, clearance=clearance
+        Checker(scene),
+        the_plan,
+        start=start,
+        resolution=resolution,
+        jump_tolerance=jump_tolerance,
+        clearance=clearance,
+        world=_assumed_world(plan),
     )
     counts = the_plan.summary()
     if as_json:

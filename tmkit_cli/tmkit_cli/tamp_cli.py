@@ -44,14 +44,18 @@ def call_plan_tamp(scene, **kwargs):
 def write_result(res, scene, output: str | None, header: str) -> None:
     """Write a solved result's plan, behind its start header, to ``output`` (None or ``-``: stdout).
 
+    The header states the world the plan was made for (the scene file's start: the frames
+    it touches, :mod:`tmkit_planner.scene.assumed`), so that an executor holds it to that.
     An unsolved one is printed as ``error: STATUS: MESSAGE`` and exits 1.
     """
     from tmkit_planner.planfile.start import with_start_header
+    from tmkit_planner.scene.assumed import assumed_world, header_text
 
     if not res.ok:
         click.echo(f"error: {res.status}: {res.message}", err=True)
         raise SystemExit(1)
     headed = with_start_header(res.plan, scene.joint_names, res.start_q if res.start_q is not None else scene.start_q)
+    header = header + "\n" + header_text(assumed_world(scene, res.plan, scene.initial_state, 0))
     if output and output != "-":
         planfile.write_file(headed, output, header=header)
     else:

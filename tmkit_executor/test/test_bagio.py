@@ -54,6 +54,10 @@ def test_definition_is_rosbag2_ros2msg_with_dependencies(defs):
         "MSG: trajectory_msgs/msg/JointTrajectory",
         "MSG: trajectory_msgs/msg/JointTrajectoryPoint",
         "MSG: builtin_interfaces/msg/Duration",
+        # world_poses: the world the plan was made for
+        "MSG: geometry_msgs/msg/Pose",
+        "MSG: geometry_msgs/msg/Point",
+        "MSG: geometry_msgs/msg/Quaternion",
     }
     # a reader that only has the bag (rosbags) can build the type from it
     store = get_typestore(Stores.EMPTY)

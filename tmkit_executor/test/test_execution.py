@@ -18,6 +18,8 @@ from tmkit_executor.stream import EventKind
 from tmkit_planner import planfile
 from tmkit_planner.planfile.start import with_start_header
 from tmkit_planner.scene import load_scene
+from tmkit_planner.scene.assumed import assumed_world, header_text
+from tmkit_planner.scene.spec import xyzquat_to_pose
 
 DATA = Path(__file__).resolve().parents[2] / "tmkit_planner" / "test" / "data"
 ARM = [f"panda_joint{i}" for i in range(1, 8)]
@@ -216,3 +218,50 @@ def test_idle_states_are_published_only_while_no_job_streams(scene):
     assert job.wait(10.0) is not None
     assert ex.when_idle(lambda q: idle.append(q.copy()))
     assert np.allclose(idle[-1], out.states[-1][0]), "idle again: where the stream stopped"
+
+
+def _shifted(state, frame: str, dx: float):
+    pose = list(state.poses[state.index(frame)])
+    pose[0] += dx
+    return state.with_parent(frame, state.parent(frame), xyzquat_to_pose(pose))
+
+
+def test_a_plan_made_for_a_world_15_cm_off_is_refused_before_anything_moves(scene):
+    plan = planfile.parse_file(DATA / "panda_unstack_c.tmp")
+    there = _shifted(_shifted(scene.initial_state, "block_a", 0.15), "block_c", 0.15)
+    made_for = assumed_world(scene, plan, there, 1)
+    ex, out = _executor(scene)
+    for req in (
+        PlanRequest(text=planfile.dumps(plan, header=header_text(made_for))),  # the plan file's header
+        PlanRequest(plan=plan, world=made_for),  # TaskMotionPlan's world fields
+    ):
+        res = _run(ex, req)
+        assert res.status == "rejected", res.message
+        assert res.message.startswith("the plan was made for another world (world version 1; this executor holds")
+        assert "frame block_a on table" in res.message and "150.0 mm away (tolerance 1 mm)" in res.message
+        assert any(v.startswith("frame block_a on table") for v in res.report.violations)
+    assert not out.states and not out.reparents and ex.world.version == 1
+    # the world it was made for is this executor's: it runs
+    res = _run(ex, PlanRequest(plan=plan, world=assumed_world(scene, plan, scene.initial_state, 1)))
+    assert res.status == "succeeded", res.message
+
+
+def test_a_plan_made_before_the_world_changed_is_refused_naming_the_frame(scene):
+    plan = planfile.parse_file(DATA / "panda_unstack_c.tmp")
+    stale = planfile.dumps(plan, header=header_text(assumed_world(scene, plan, scene.initial_state, 1)))
+    ex, _ = _executor(scene)
+    assert _run(ex, PlanRequest(text=stale)).status == "succeeded"  # block_c is now on the table
+    res = _run(ex, PlanRequest(text=stale))
+    assert res.status == "rejected"
+    assert "frame block_c: the plan assumes it on block_a, the world has it on table" in res.message
+    # a malformed header is a located refusal too
+    res = _run(ex, PlanRequest(text="# tmkit-world 1 panda_blocks\n# tmkit-frame block_c\na move\n"))
+    assert res.status == "rejected" and res.message.startswith("<plan_file>:2:"), res.message
+
+
+def test_a_plan_without_a_world_has_its_reparents_judged_by_geometry(scene):
+    ex, out = _executor(scene)
+    res = _run(ex, PlanRequest(text="a PICK-UP block_a\nr block_a panda_hand_tcp\n"))
+    assert res.status == "rejected"
+    assert "grasp of block_a by panda_hand_tcp from afar" in res.message
+    assert not out.reparents

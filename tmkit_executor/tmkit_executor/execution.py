@@ -7,7 +7,10 @@ fails refuses the plan with a :class:`Report` naming why:
 
 1. the request could be read, the plan text parses, the plan has ops, the goal's
    ``speed_scale`` is within the bounds every request has;
-2. a leading one-waypoint motion (the start header) matches where the robot is;
+2. a leading one-waypoint motion (the start header) matches where the robot is, and
+   the world the plan was made for (``PlanRequest.world``, or the plan text's
+   ``tmkit-world`` header: :mod:`tmkit_planner.scene.assumed`) is the world the
+   executor holds, frame by frame;
 3. timed motions are valid (finite, increasing, bounded times; velocities within
    the limits);
 4. the schedule can be built (names, timing);
@@ -38,6 +41,7 @@ from tmkit_planner.checker import DEFAULT_JUMP_TOLERANCE, Checker, check_plan_wi
 from tmkit_planner.planfile import Plan, PlanFileError
 from tmkit_planner.planfile.start import StartHeaderMismatch, settle_start_header
 from tmkit_planner.scene import SceneModel, SceneState
+from tmkit_planner.scene.assumed import read_header, world_mismatches
 from tmkit_planner.scene.world import WorldModel, WorldState
 from tmkit_planner.trajectory.trajcheck import validate_timed_plan
 
@@ -102,6 +106,9 @@ class PlanRequest:
     speed_scale: float = 0.0  # 0: the executor's speed_scale setting
     source: str = "goal"
     error: str | None = None  # the request could not be read (refused with this message)
+    #: the world the plan was made for (its touched frames); None: read the plan text's
+    #: header, and where there is none the reparents are judged by geometry alone
+    world: WorldState | None = None
 
 
 @dataclass
@@ -126,6 +133,8 @@ class ExecutionSettings:
     speed_scale: float = 1.0
     check_resolution: float = defaults.CHECK_RESOLUTION
     jump_tolerance: float = DEFAULT_JUMP_TOLERANCE
+    world_position_tolerance: float = defaults.WORLD_POSITION_TOLERANCE
+    world_angle_tolerance: float = defaults.WORLD_ANGLE_TOLERANCE
     allow_unchecked: bool = False
     stream_priority: int = 0
     report_period: float = 1.0  # seconds of plan time between running reports; 0: none
@@ -396,7 +405,7 @@ class Executor:
         s = self.settings()
         q0, st0 = self._q.copy(), self._state
         try:
-            plan, speed = self._admit(job.request, q0, s)
+            plan, speed = self._admit(job.request, q0, st0, s)
             schedule = self._schedule(plan, q0, st0, speed, s)
             job.schedule = schedule
             min_distance = self._precheck(plan, schedule, q0, st0, s)
@@ -434,14 +443,17 @@ class Executor:
             job.streaming = False
         return self._conclude(schedule, res, sink.base_ns, min_distance, plan.summary().ops)
 
-    def _admit(self, req: PlanRequest, q0: np.ndarray, s: ExecutionSettings) -> tuple[Plan, float]:
-        """The plan to execute (start header settled) and its speed scale; raises :class:`Refusal`."""
+    def _admit(self, req: PlanRequest, q0: np.ndarray, st0: SceneState, s: ExecutionSettings) -> tuple[Plan, float]:
+        """The plan to execute (start header settled, its world the executor's) and its speed
+        scale; raises :class:`Refusal`."""
         if req.error is not None:
             raise Refusal(req.error)
-        plan = req.plan
+        plan, world = req.plan, req.world
         if plan is None:
             try:
                 plan = planfile.parse_string(req.text or "", filename=req.filename)
+                if world is None:
+                    world = read_header(req.text or "", filename=req.filename)
             except PlanFileError as e:
                 extra = f" (and {len(e.errors) - 1} more errors)" if len(e.errors) > 1 else ""
                 raise Refusal(f"{e}{extra}", violations=[str(x) for x in e.errors]) from None
@@ -458,6 +470,17 @@ class Executor:
             )
         except StartHeaderMismatch as e:
             raise Refusal(str(e), op_index=0, waypoint_index=0) from None
+        if world is not None:
+            off = world_mismatches(
+                world, self.scene, st0, float(s.world_position_tolerance), float(s.world_angle_tolerance)
+            )
+            if off:
+                made = f"world version {world.version}" if world.version else "the scene file's start"
+                raise Refusal(
+                    f"the plan was made for another world ({made}; this executor holds world version "
+                    f"{self.world.version}): {'; '.join(off)}",
+                    violations=off,
+                )
         # timed motions: finite, increasing, bounded times, velocities within the limits
         bad = validate_timed_plan(self.scene, plan)
         if bad is not None:

@@ -83,7 +83,11 @@ def test_the_walker_gives_the_world_before_and_after_each_op():
             MotionPlan(("panda_joint1",), w[::-1]),
         ]
     )
-    steps = list(walk(scene, plan))
+    # the hand is nowhere near block_c: the walker's judge refuses the grasp, naming op and frame ...
+    with pytest.raises(WalkError, match=r"op 2: grasp of block_c by panda_hand_tcp from afar: block_c is 0\.\d+ m"):
+        list(walk(scene, plan))
+    # ... and without the judge (what a picture of any plan walks) it is walked as written
+    steps = list(walk(scene, plan, judge=False))
     assert [s.index for s in steps] == [0, 1, 2, 3]
     assert all(s.action == "PICK block_c" and s.action_index == 0 for s in steps)
     j = scene.joint_index("panda_joint1")

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 __all__ = [
     "CHECK_RESOLUTION",
+    "GRASP_STANDOFF",
     "MAX_HORIZON",
     "MAX_PLAN_CHARS",
     "MAX_SPEED_SCALE",
@@ -24,6 +25,8 @@ __all__ = [
     "SEMANTICS",
     "SPEED_SCALE",
     "TIMEOUT",
+    "WORLD_ANGLE_TOLERANCE",
+    "WORLD_POSITION_TOLERANCE",
 ]
 
 #: Time limit of one whole planning call, seconds.
@@ -59,3 +62,12 @@ SAMPLE_PERIOD = 0.02
 #: The planning service's default scene and semantics.
 SCENE = "panda_blocks"
 SEMANTICS = "blocks"
+#: A plan is held to the world it was made for (scene.assumed): a frame it touches may be this
+#: far (m) from where the plan assumed it, and turned this much (rad), before the executor and
+#: ``tmkit check`` refuse the plan (the executor's ``world_position_tolerance`` and
+#: ``world_angle_tolerance`` parameters).
+WORLD_POSITION_TOLERANCE = 1e-3
+WORLD_ANGLE_TOLERANCE = 1e-2
+#: A tool without fingers (a flange, a suction cup) grasps this far (m) above the object's top:
+#: the blocks semantics' grasp height, and the slack the reparent judge allows such a grasp.
+GRASP_STANDOFF = 0.002

@@ -2,6 +2,7 @@
 
 * :func:`plan_to_msg` / :func:`msg_to_plan`: :class:`~tmkit_planner.planfile.Plan`
   <-> ``tmkit_msgs/TaskMotionPlan``.
+* :func:`msg_assumed_world`: the world a ``TaskMotionPlan`` was made for.
 * :func:`motion_to_trajectory` / :func:`trajectory_to_motion`:
   :class:`~tmkit_planner.planfile.MotionPlan` <-> ``trajectory_msgs/JointTrajectory``.
 
@@ -26,14 +27,17 @@ from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
 from tmkit_msgs.msg import PlanOp, TaskMotionPlan
 from tmkit_planner.planfile import Action, MotionPlan, Plan, Reparent
+from tmkit_planner.scene.world import WorldError, WorldState
 
 from .interfaces import NS_PER_S
+from .worldmsg import pose7, pose_msg
 
 __all__ = [
     "duration_to_seconds",
     "f64_array",
     "joint_state_to_dict",
     "motion_to_trajectory",
+    "msg_assumed_world",
     "msg_to_plan",
     "plan_to_msg",
     "quantize_times",
@@ -180,14 +184,23 @@ def plan_to_msg(
     trajectories: Mapping[int, JointTrajectory] | None = None,
     stamp: Time | None = None,
     frame_id: str = "world",
+    assumed: WorldState | None = None,
 ) -> TaskMotionPlan:
     """A ``TaskMotionPlan`` for ``plan`` (timed motions carry their timing).
 
     ``trajectories`` optionally maps op indices of motion plans to trajectories
-    to use instead; their positions must be the motion's waypoints.
+    to use instead; their positions must be the motion's waypoints.  ``assumed``:
+    the world the plan was made for (:mod:`tmkit_planner.scene.assumed`), as
+    ``world_version``, ``world_scene``, ``world_frames``, ``world_parents`` and ``world_poses``.
     """
     msg = TaskMotionPlan()
     msg.header.frame_id = frame_id
+    if assumed is not None:
+        msg.world_version = int(assumed.version)
+        msg.world_scene = assumed.scene
+        msg.world_frames = list(assumed.frames)
+        msg.world_parents = list(assumed.parents)
+        msg.world_poses = [pose_msg(x) for x in assumed.poses]
     if stamp is not None:
         msg.header.stamp = stamp
     ops = []
@@ -230,6 +243,27 @@ def msg_to_plan(msg: TaskMotionPlan) -> Plan:
         except ValueError as e:
             raise ValueError(f"op {i}: {e}") from None
     return Plan(ops)
+
+
+def msg_assumed_world(msg: TaskMotionPlan) -> WorldState | None:
+    """The world a ``TaskMotionPlan`` was made for, or None when it states none (version 0
+    and no frames); raises :class:`~tmkit_planner.scene.world.WorldError` for misaligned arrays."""
+    if int(msg.world_version) == 0 and not msg.world_frames and not msg.world_parents and not msg.world_poses:
+        return None
+    if not (len(msg.world_frames) == len(msg.world_parents) == len(msg.world_poses)):
+        raise WorldError(
+            f"the plan's world: {len(msg.world_frames)} frames, {len(msg.world_parents)} parents and "
+            f"{len(msg.world_poses)} poses; they must be aligned"
+        )
+    return WorldState(
+        version=int(msg.world_version),
+        scene=msg.world_scene,
+        joint_names=(),
+        positions=(),
+        frames=tuple(msg.world_frames),
+        parents=tuple(msg.world_parents),
+        poses=tuple(pose7(p) for p in msg.world_poses),
+    )
 
 
 def joint_state_to_dict(js) -> dict[str, float]:

@@ -15,7 +15,7 @@ from tmkit_planner.scene.world import WorldError, WorldState
 
 from .interfaces import ns_to_stamp, stamp_to_ns
 
-__all__ = ["WorldStateMsg", "msg_to_world", "pose7", "world_to_msg"]
+__all__ = ["WorldStateMsg", "msg_to_world", "pose7", "pose_msg", "world_to_msg"]
 
 
 def world_to_msg(w: WorldState) -> WorldStateMsg:
@@ -29,16 +29,18 @@ def world_to_msg(w: WorldState) -> WorldStateMsg:
     m.robot.position = array.array("d", w.positions)
     m.frames = list(w.frames)
     m.parents = list(w.parents)
-    poses = []
-    for x in w.poses:
-        p = Pose()
-        p.position.x, p.position.y, p.position.z = x[0], x[1], x[2]
-        p.orientation.x, p.orientation.y, p.orientation.z, p.orientation.w = x[3], x[4], x[5], x[6]
-        poses.append(p)
-    m.poses = poses
+    m.poses = [pose_msg(x) for x in w.poses]
     m.held = [f for f, _ in w.held]
     m.held_from = [s for _, s in w.held]
     return m
+
+
+def pose_msg(x) -> Pose:
+    """``(x, y, z, qx, qy, qz, qw)`` as a ``geometry_msgs/Pose``."""
+    p = Pose()
+    p.position.x, p.position.y, p.position.z = x[0], x[1], x[2]
+    p.orientation.x, p.orientation.y, p.orientation.z, p.orientation.w = x[3], x[4], x[5], x[6]
+    return p
 
 
 def pose7(p) -> tuple[float, ...]:

@@ -54,7 +54,7 @@ def _named_moveables(scene: SceneModel, text: str) -> list[str]:
 def walk_plan(scene: SceneModel, plan: Plan, q: np.ndarray, checker: Checker):
     """The one plan walker (:func:`tmkit_planner.checker.walk.walk`), errors as RenderErrors."""
     try:
-        yield from walk(scene, plan, q, scene.initial_state, checker)
+        yield from walk(scene, plan, q, scene.initial_state, checker, judge=False)  # a picture shows any plan
     except WalkError as e:
         op = plan.ops[e.op_index]
         msg = e.message[len("motion: ") :] if e.message.startswith("motion: ") else e.message

@@ -66,7 +66,7 @@ from tmkit_ros.interfaces import (
 )
 from tmkit_ros.nodeutil import spin_until_shutdown, start_parameter
 from tmkit_ros.params import declare
-from tmkit_ros.planmsg import f64_array, msg_to_plan
+from tmkit_ros.planmsg import f64_array, msg_assumed_world, msg_to_plan
 from tmkit_ros.worldmsg import WorldStateMsg
 
 from .. import execution
@@ -94,8 +94,9 @@ class PlanRequest(execution.PlanRequest):
 
     @classmethod
     def from_msg(cls, msg: TaskMotionPlan, **kw) -> PlanRequest:
-        """The plan of a ``TaskMotionPlan``; motions whose points have times are timed."""
-        return cls(plan=msg_to_plan(msg), **kw)
+        """The plan of a ``TaskMotionPlan`` and the world it was made for; motions whose points
+        have times are timed.  Raises ValueError for a bad op or a malformed assumed world."""
+        return cls(plan=msg_to_plan(msg), world=msg_assumed_world(msg), **kw)
 
 
 class ExecutorNode(Node):

@@ -66,6 +66,21 @@ PARAMETERS: tuple[Param, ...] = (
         fp=(0.0, 1.0),
     ),
     Param(
+        "world_position_tolerance",
+        ExecutionSettings.world_position_tolerance,
+        "A plan is held to the world it was made for: how far (m) a frame it touches may be from "
+        "where the plan assumed it before the plan is refused.",
+        SAFETY,
+        fp=(0.0, 1.0),
+    ),
+    Param(
+        "world_angle_tolerance",
+        ExecutionSettings.world_angle_tolerance,
+        "How much (rad) a frame the plan touches may be turned from the orientation the plan assumed.",
+        SAFETY,
+        fp=(0.0, 3.2),
+    ),
+    Param(
         "report_period",
         ExecutionSettings.report_period,
         "Seconds of plan time between running CheckReports while streaming; 0 disables.",
@@ -162,6 +177,8 @@ def settings(values: Values) -> ExecutionSettings:
         speed_scale=values.speed_scale,
         check_resolution=values.check_resolution,
         jump_tolerance=values.jump_tolerance,
+        world_position_tolerance=values.world_position_tolerance,
+        world_angle_tolerance=values.world_angle_tolerance,
         allow_unchecked=values.allow_unchecked,
         stream_priority=values.stream_priority,
         report_period=values.report_period,

@@ -12,9 +12,11 @@ import numpy as np
 from .. import defaults
 from ..planfile import MotionPlan, Plan, Reparent
 from ..planfile.start import start_header
+from ..scene.assumed import world_mismatches
 from ..scene.errors import ConfigurationError
 from ..scene.model import SceneModel
 from ..scene.state import SceneState
+from ..scene.world import WorldState
 from .certify import MotionCertifier
 from .core import Checker
 from .results import DEFAULT_JUMP_TOLERANCE, Clearance, check_clearance_mode
@@ -152,6 +154,7 @@ def check_plan_with(
     certify: bool = True,
     certifier: MotionCertifier | None = None,
     check_motions: bool = True,
+    world: WorldState | None = None,
 ) -> PlanCheckReport:
     """Walk ``plan`` from ``start`` (see :func:`start_configuration`) and ``state``
     (default: the scene's initial state) with ``checker``, applying reparents and
@@ -170,13 +173,27 @@ def check_plan_with(
     ``resolution`` instead (the documented fallback, not a proof).
     ``check_motions=False`` checks the start, the jumps and the reparent states only
     (for a caller that certifies the motions it will execute itself, as the executor
-    does on its schedule).
+    does on its schedule).  Every reparent is judged by geometry (the walker's rule:
+    a grasp only where the object is in the hand, a release only where it ends
+    supported).  ``world``: the world the plan says it was made for (its
+    ``tmkit-world`` header, :mod:`tmkit_planner.scene.assumed`); a frame of it that is
+    not where ``state`` has it makes the plan invalid at its start.
     """
     check_clearance_mode(clearance)
     if certifier is None and certify:
         certifier = MotionCertifier.for_checker(checker)
     run = _PlanCheck(checker, plan, certifier, resolution, jump_tolerance, clearance, check_motions)
-    return run.walk(start_configuration(checker.scene, start), checker.scene.initial_state if state is None else state)
+    st = checker.scene.initial_state if state is None else state
+    q = start_configuration(checker.scene, start)
+    if world is not None:
+        off = world_mismatches(world, checker.scene, st)
+        if off:
+            run.q, run.st = q, st
+            made = f"world version {world.version}" if world.version else "the scene file's start"
+            return run.report(
+                False, None, None, None, [f"the plan was made for another world ({made}): {x}" for x in off], None
+            )
+    return run.walk(q, st)
 
 
 class _PlanCheck:
@@ -306,6 +323,7 @@ def check_plan(
     jump_tolerance: float = DEFAULT_JUMP_TOLERANCE,
     clearance: str = "waypoints",
     certify: bool = True,
+    world: WorldState | None = None,
 ) -> PlanCheckReport:
     """Check ``plan`` with a fresh :class:`Checker` (see :func:`check_plan_with`)."""
     return check_plan_with(
@@ -316,4 +334,5 @@ def check_plan(
         jump_tolerance=jump_tolerance,
         clearance=clearance,
         certify=certify,
+        world=world,
     )

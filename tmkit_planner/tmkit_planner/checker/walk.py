@@ -2,9 +2,11 @@
 
 Checking, execution scheduling, timing and the pictures all walk a plan the same
 way; :func:`walk` is that walk.  Reparents are applied here (with
-:meth:`Checker.reparent`, so a frame keeps its world pose), a motion moves the
-joints it names to its last waypoint (mimic joints follow their masters, other
-joints hold), and actions change nothing but the current action text.
+:meth:`Checker.reparent`, so a frame keeps its world pose) and judged by geometry
+(:func:`.reparents.judge_reparent`: a grasp only where the object is in the hand, a
+release only where it ends supported), a motion moves the joints it names to its last
+waypoint (mimic joints follow their masters, other joints hold), and actions change
+nothing but the current action text.
 """
 
 from __future__ import annotations
@@ -17,6 +19,7 @@ import numpy as np
 from ..planfile.plan import Action, MotionPlan, Op, Plan, Reparent
 from ..scene import ConfigurationError, ReparentError, SceneModel, SceneState
 from .core import Checker
+from .reparents import judge_reparent
 
 __all__ = ["WalkError", "WalkStep", "walk", "walk_list"]
 
@@ -71,14 +74,17 @@ def walk(
     start_q: np.ndarray | None = None,
     start_state: SceneState | None = None,
     checker=None,
+    judge: bool = True,
 ) -> Iterator[WalkStep]:
     """Yield a :class:`WalkStep` per op of ``plan`` from ``start_q``/``start_state``
     (default: the scene's start and initial state).
 
     Raises :class:`WalkError` naming the op for variables the robot does not
-    have and for reparents of unknown or fixed frames.  ``checker`` (a
-    :class:`~tmkit_planner.checker.Checker` of ``scene``) computes reparent
-    poses; a new one is made if needed.
+    have, for reparents of unknown or fixed frames and (``judge``, the default)
+    for reparents the geometry refuses: a grasp from afar, a release in mid-air
+    (``error`` is then the :class:`~.reparents.ReparentJudgement`'s message).
+    ``checker`` (a :class:`~tmkit_planner.checker.Checker` of ``scene``) computes
+    reparent poses and distances; a new one is made if needed.
     """
     q = scene.start_q.copy() if start_q is None else scene.check_q(start_q).copy()
     st = scene.initial_state if start_state is None else start_state
@@ -95,6 +101,10 @@ def walk(
                 new = checker.reparent(st, q, op.frame, op.new_parent)
             except ReparentError as e:
                 raise WalkError(i, str(e), e) from None
+            if judge:
+                bad = judge_reparent(checker, q, st, new, op.frame, op.new_parent)
+                if bad is not None:
+                    raise WalkError(i, bad.message, ReparentError(bad.message)) from None
             yield WalkStep(i, op, q, st, q, new, action, action_index)
             st = new
         elif isinstance(op, MotionPlan):

@@ -368,7 +368,7 @@ class PlannerNode(Node):
                 try:
                     os.makedirs(self.output_dir, exist_ok=True)
                     path = os.path.join(self.output_dir, time.strftime("plan-%Y%m%d-%H%M%S") + f"-{n}.tmp")
-                    planfile.write_file(ans.file_plan, path, header=ans.plan_file.splitlines()[0].lstrip("# ").rstrip())
+                    planfile.write_file(ans.file_plan, path, header=ans.header)
                     self.get_logger().info(f"wrote {path}")
                 except OSError as e:
                     self.get_logger().error(f"cannot write the plan file to {self.output_dir}: {e}")
@@ -378,7 +378,9 @@ class PlannerNode(Node):
 
     def _plan_msg(self, ans: PlanAnswer) -> TaskMotionPlan:
         res = ans.result
-        return planmsg.plan_to_msg(res.plan, stamp=self.get_clock().now().to_msg(), frame_id=self.frame_id)
+        return planmsg.plan_to_msg(
+            res.plan, stamp=self.get_clock().now().to_msg(), frame_id=self.frame_id, assumed=ans.assumed_world
+        )
 
     def _fill(self, out, ans: PlanAnswer) -> None:
         out.success = ans.success

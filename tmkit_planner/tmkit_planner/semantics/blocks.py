@@ -34,7 +34,9 @@ from importlib import resources
 import numpy as np
 import pinocchio as pin
 
+from .. import defaults
 from ..checker import Checker
+from ..checker.reparents import tool_reach
 from ..motion.ik import IKOptions, IKSolver, MotionPlanningError
 from ..scene import WORLD, SceneModel, SceneState
 from ..task.grounded import Atom, GroundAction
@@ -55,32 +57,9 @@ class Location:
     center: tuple[float, float, float]  # world position of the cell centre on the top face
 
 
-def tool_protrusion(scene: SceneModel) -> float:
-    """How far (m) the robot's geometry beyond the last planning-group joint reaches past
-    the end-effector frame along its approach axis (+z), at the start configuration."""
-    import pinocchio as pin
-
-    model, data = scene.model, scene.model.createData()
-    pin.framesForwardKinematics(model, data, scene.start_q)
-    T_ee = data.oMf[scene.robot_frame_id(scene.end_effector)]
-    last = int(model.getJointId(scene.group[-1]))
-    gm = scene.geometry_model
-    best = 0.0
-    for i in range(scene.n_robot_geometries):
-        go = gm.geometryObjects[i]
-        j = int(go.parentJoint)
-        while j > 0 and j != last:
-            j = int(model.parents[j])
-        if j != last:
-            continue
-        geom = go.geometry
-        geom.computeLocalAABB()
-        lo, hi = np.asarray(geom.aabb_local.min_), np.asarray(geom.aabb_local.max_)
-        corners = np.array([[x, y, z] for x in (lo[0], hi[0]) for y in (lo[1], hi[1]) for z in (lo[2], hi[2])])
-        M = T_ee.inverse() * data.oMi[int(go.parentJoint)] * go.placement
-        z = (M.rotation @ corners.T)[2] + M.translation[2]
-        best = max(best, float(z.max()))
-    return best
+#: How far (m) the robot's geometry reaches past the end-effector frame along its approach
+#: axis (:func:`tmkit_planner.checker.reparents.tool_reach`, the reach the reparent judge allows).
+tool_protrusion = tool_reach
 
 
 class BlocksSemantics(Semantics):
@@ -105,7 +84,11 @@ class BlocksSemantics(Semantics):
         if grasp_depth is None:
             # without finger joints among the gripper links the hand may still reach past
             # the tool frame (Baxter's closed fingers): hover 2 mm beyond its farthest part
-            grasp_depth = 0.02 if gripper_for(scene).max_opening is not None else -0.002 - tool_protrusion(scene)
+            grasp_depth = (
+                0.02
+                if gripper_for(scene).max_opening is not None
+                else -defaults.GRASP_STANDOFF - tool_protrusion(scene)
+            )
         self.grasp_depth = float(grasp_depth)
         self.checker = Checker(scene)
         self.blocks = [f for f in scene.frames if "moveable" in scene.frames[f].types]

@@ -26,6 +26,7 @@ from ..planfile.plan import PlanFileError
 from ..planfile.start import with_start_header
 from ..planfile.writer import dumps
 from ..scene import ConfigurationError, SceneError, SceneModel, load_scene, parse_scene_text, resolve_scene
+from ..scene.assumed import assumed_world, header_text, read_header
 from ..scene.world import WorldError
 from ..semantics import RefinementError
 from ..tamp import TampOptions, TampSession
@@ -323,11 +324,12 @@ class PlanningService:
             )
         where = f"world version {wv}" if wv else "the scene file's start"
         headed = with_start_header(res.plan, sc.joint_names, res.start_q if res.start_q is not None else sc.start_q)
-        text = dumps(
-            headed,
-            header=f"tmkit plan on scene {sc.name} from {where}: {res.message}; "
-            "the first motion is the start configuration",
+        assumed = assumed_world(sc, res.plan, sc.initial_state if start_state is None else start_state, wv)
+        header = (
+            f"tmkit plan on scene {sc.name} from {where}: {res.message}; "
+            "the first motion is the start configuration\n" + header_text(assumed)
         )
+        text = dumps(headed, header=header)
         return PlanAnswer(
             True,
             "success",
@@ -339,6 +341,8 @@ class PlanningService:
             planning_time=elapsed,
             statistics=stats,
             world_version=wv,
+            assumed_world=assumed,
+            header=header,
         )
 
     # ------------------------------------------------------------------ checking
@@ -376,7 +380,9 @@ class PlanningService:
         try:
             q0 = start_configuration(sc, dict(start)) if start else None
             kw = {"resolution": resolution} if resolution > 0 else {}
-            report = check_plan(sc, plan, start=q0, **kw)
+            report = check_plan(sc, plan, start=q0, world=read_header(plan_text, filename="<plan_file>"), **kw)
+        except PlanFileError as e:
+            return CheckAnswer(False, f"{e.filename}:{e.line}:{e.column}: {e.message}")
         except (ConfigurationError, ValueError) as e:
             return CheckAnswer(False, str(e))
         return CheckAnswer(report.ok, report.summary(), report)

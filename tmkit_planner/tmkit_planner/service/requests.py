@@ -40,6 +40,8 @@ class PlanAnswer:
     planning_time: float = 0.0
     statistics: dict[str, str] = field(default_factory=dict)
     world_version: int = 0  # version of the start world (0: the scene file's start)
+    assumed_world: WorldState | None = None  # the frames the plan touches, as it assumes them
+    header: str = ""  # plan_file's leading comment lines (without '#'), the assumed world's included
 
 
 @dataclass
