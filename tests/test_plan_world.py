@@ -35,11 +35,11 @@ def _plan(ros: Ros, **kw) -> PlanTask.Response:
     return fut.result()
 
 
-def _shifted(world: WorldState, dx: float, *frames: str) -> WorldState:
+def _shifted(world: WorldState, dy: float, *frames: str) -> WorldState:
     poses = list(world.poses)
     for f in frames:
         i = world.frames.index(f)
-        poses[i] = (poses[i][0] + dx, *poses[i][1:])
+        poses[i] = (poses[i][0], poses[i][1] + dy, *poses[i][2:])
     return dataclasses.replace(world, poses=tuple(poses))
 
 
@@ -59,7 +59,8 @@ def test_a_plan_made_for_a_world_15_cm_off_is_refused_and_the_plan_for_this_worl
         ros.wait_for(lambda: ros.rec.joint_states, 60, "the executor's idle states")
 
         # the executor holds the scene file's start (version 1); the request's world has the blocks moved
-        elsewhere = _shifted(WorldState.initial(scene), 0.15, "block_a", "block_c")
+        # (block_a and block_c 15 cm toward block_b, still on the table and in reach)
+        elsewhere = _shifted(WorldState.initial(scene), -0.15, "block_a")
         other = _plan(ros, start_world=world_to_msg(elsewhere))
         assert other.success, other.message
         assert "block_a" in other.plan.world_frames and "block_c" in other.plan.world_frames
