@@ -148,12 +148,24 @@ def test_cancel_stops_the_stream_and_holds_the_last_state(ros, executor):
     assert not res.result.success and "cancelled" in res.result.message
     assert time.monotonic() - t_cancel < 2.0
     ros.wait_for(lambda: any(a.status == ActionEvent.FAILED for a in ros.rec.actions), 5, "FAILED event")
-    n_at_cancel = len(ros.rec.joint_states)
-    ros.wait_more_joint_states(8)  # idle states only from now on (20 Hz): the last streamed state, held
-    js = ros.rec.joint_states
-    streamed = [p for _, _, p in js[:n_at_cancel]]
-    later = [p for _, _, p in js[n_at_cancel:]]
-    assert later and all(np.array_equal(p, streamed[-1]) for p in later)
+    # from now on the executor publishes idle states (20 Hz): the last streamed state, held.
+    # One topic from one publisher keeps its order, so the record ends with a run of equal
+    # states (the held one) right after the moving ones; the event on another topic may be
+    # taken before the last streamed states, so arrival around it does not split them
+    def held_run() -> int:
+        js = ros.rec.joint_states
+        k = len(js)
+        while k > 0 and np.array_equal(js[k - 1][2], js[-1][2]):
+            k -= 1
+        return len(js) - k
+
+    ros.wait_for(lambda: held_run() >= 9, 20, "the held state, repeated")
+    js = [p for _, _, p in ros.rec.joint_states]
+    n = held_run()
+    streamed, later = js[: len(js) - n + 1], js[len(js) - n + 1 :]  # the run's first is the last streamed
+    assert len(later) >= 8 and all(np.array_equal(p, streamed[-1]) for p in later)
+    step = np.abs(np.array(streamed[-1]) - np.array(streamed[-2])).max()
+    assert step < 0.01, f"the stream stopped where it was, no jump ({step} rad)"
     moving = np.array(streamed)
     assert not np.array_equal(moving[-1], np.r_[end, scene.start_q[7:]]), "it moved before the cancel"
     assert not np.allclose(moving[-1][:7], ready), "it stopped before reaching the goal"

@@ -67,6 +67,7 @@ from tmkit_ros.interfaces import (
 from tmkit_ros.nodeutil import spin_until_shutdown, start_parameter
 from tmkit_ros.params import declare
 from tmkit_ros.planmsg import f64_array, msg_assumed_world, msg_to_plan
+from tmkit_ros.tf import TfPublisher
 from tmkit_ros.worldmsg import WorldStateMsg
 
 from .. import execution
@@ -146,6 +147,12 @@ class ExecutorNode(Node):
         self.check_pub = self.create_publisher(CheckReport, CHECK_TOPIC, EVENT_QOS)
         self.marker_pub = self.create_publisher(MarkerArray, SCENE_MARKERS_TOPIC, 10)
         self.world_pub = self.create_publisher(WorldStateMsg, WORLD_TOPIC, WORLD_QOS)
+        # TF like robot_state_publisher, from the states this node publishes (its own mode)
+        self.tf = (
+            TfPublisher(self, self.scene, self.frame_id, self.params.tf_rate)
+            if runner is None and self.params.publish_tf
+            else None
+        )
         out = ExecutorTopics(self)
         self.core = Executor(
             self.scene, out, lambda: settings(self.params), start_q, frame_id=self.frame_id, runner=runner
@@ -211,12 +218,15 @@ class ExecutorNode(Node):
             self.core.publish_world(m.q, self.core.current()[1])
 
     def _publish_state_now(self, q: np.ndarray) -> None:
+        now = self.get_clock().now()
         m = JointState()
-        m.header.stamp = self.get_clock().now().to_msg()
+        m.header.stamp = now.to_msg()
         m.name = list(self.scene.joint_names)
         m.position = f64_array(q)
         m.velocity = f64_array(np.zeros(self.scene.nq))
         self.joint_state_pub.publish(m)
+        if self.tf is not None:
+            self.tf.publish(q, now.nanoseconds)
 
     def _publish_markers(self) -> None:
         q, st = self.core.current()

@@ -155,6 +155,21 @@ PARAMETERS: tuple[Param, ...] = (
         fp=(0.001, 60.0),
     ),
     Param("publish_robot_description", True, "Publish the URDF on robot_description (transient local).", AT_START),
+    Param(
+        "publish_tf",
+        True,
+        "Publish the robot's links and the scene's frames on /tf (with every joint state) and /tf_static, "
+        "as robot_state_publisher does (the executor's own mode; in controller mode the robot's driver does).",
+        AT_START,
+    ),
+    Param(
+        "tf_rate",
+        50.0,
+        "Most /tf messages per second of joint-state time while streaming (0: one per joint state); "
+        "a change of the scene (a reparent) goes out at once.",
+        AT_START,
+        fp=(0.0, 10000.0),
+    ),
 )
 
 

@@ -47,6 +47,7 @@ class ExecutorPublishers(MonitorPublishers, Protocol):
     reparent_pub: Any
     action_pub: Any
     world_pub: Any
+    tf: Any  # tmkit_ros.tf.TfPublisher, or None
 
     def get_clock(self) -> Any: ...
 
@@ -94,6 +95,8 @@ class ExecutorTopics:
         m.position = f64_array(q)
         m.velocity = f64_array(qd)
         self.node.joint_state_pub.publish(m)
+        if self.node.tf is not None:
+            self.node.tf.publish(q, stamp_ns)
 
     def reparent(self, ev: StreamEvent, stamp_ns: int) -> None:
         r = Reparent()
@@ -123,6 +126,8 @@ class ExecutorTopics:
         self.node.check_pub.publish(report_msg(report, self.node.frame_id))
 
     def world(self, world: WorldState) -> None:
+        if self.node.tf is not None:
+            self.node.tf.set_state(world.scene_state(self.node.scene))  # frames on /tf from now on
         if self.node.context.ok():
             self.node.world_pub.publish(world_to_msg(world))
 
