@@ -148,6 +148,7 @@ def test_cancel_stops_the_stream_and_holds_the_last_state(ros, executor):
     assert not res.result.success and "cancelled" in res.result.message
     assert time.monotonic() - t_cancel < 2.0
     ros.wait_for(lambda: any(a.status == ActionEvent.FAILED for a in ros.rec.actions), 5, "FAILED event")
+
     # from now on the executor publishes idle states (20 Hz): the last streamed state, held.
     # One topic from one publisher keeps its order, so the record ends with a run of equal
     # states (the held one) right after the moving ones; the event on another topic may be
