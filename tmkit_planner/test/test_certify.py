@@ -17,7 +17,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from tmkit_planner.checker import Checker, MotionCertifier, check_plan
+from tmkit_planner.checker import FLOOR, Checker, MotionCertifier, check_plan
 from tmkit_planner.planfile import MotionPlan, Plan
 from tmkit_planner.planfile.interp import Interpolation
 from tmkit_planner.scene import load_scene
@@ -196,6 +196,31 @@ def test_contacts_by_design_pass(panda):
     assert "certified collision-free between their waypoints" in rep.summary()
 
 
+def test_a_place_that_slides_into_its_support_is_refused_though_every_state_is_within_tolerance(panda):
+    """A planned Sussman plan whose last motion (op 16, STACK block_a block_b) comes in
+    almost level: the straight line between its last two waypoints takes block_a 0.27 mm
+    into block_b before it rises to the place.  Every state of it is valid (the support
+    rule allows contact_tolerance at a state), the motion is not: penetration is refused,
+    named with its pair and depth."""
+    from pathlib import Path
+
+    from tmkit_planner import planfile
+
+    plan = planfile.parse_file(Path(__file__).parent / "data" / "sussman_place_dips.tmp")
+    rep = check_plan(panda, plan)
+    assert not rep.ok and rep.certified and rep.op_index == 16 and rep.waypoint_index == 1
+    assert set(rep.collision_pair) == {"block_a", "block_b"}
+    assert rep.depth == pytest.approx(0.271e-3, abs=0.002e-3)
+    assert rep.violations[0].startswith("collision block_a <-> block_b (depth 0.27")
+    # the deepest state is valid as a state: the supported-object rule still holds at states
+    ch = Checker(panda)
+    state = rep.final_state
+    motion = plan.ops[16]
+    q = panda.motion_states(motion.variables, motion.waypoints, rep.final_q)
+    line = q[1][None, :] + np.linspace(0.0, 1.0, 2001)[:, None] * (q[2] - q[1])[None, :]
+    assert ch.states_valid(line, state).all()
+
+
 @pytest.mark.slow
 def test_a_pair_touching_at_an_end_is_certified_on_the_rest(pin_scene):
     """A motion that starts touching the pin (within the floor, not into it) and moves away."""
@@ -268,3 +293,179 @@ def test_interpenetrating_meshes_at_the_end_are_a_collision_not_a_touch(panda):
     cert = MotionCertifier(ch).certify_path(np.stack([a, b]))
     assert not cert.ok and set(cert.pair) == {"panda_link1", "panda_link5"}
     assert _ground_truth(ch, a, b).min() >= cert.fraction - 1e-9
+
+
+# ---------------------------------------------------------------- contact, not penetration
+
+
+def _pair_distance(ch, state, q, a, b):
+    """Coal's signed distance (m) of frames or links ``a`` and ``b`` at ``q`` (the least over
+    their geometries' pairs; boxes, so negative is the penetration)."""
+    scene = ch.scene
+    ch.set_state(state)
+    pin.updateGeometryPlacements(ch.model, ch.data, ch.geometry_model, ch.geometry_data, q)
+    ks = [k for k, names in enumerate(scene.pair_names) if set(names) == {a, b}]
+    assert ks, (a, b)
+    return min(pin.computeDistance(ch.geometry_model, ch.geometry_data, k).min_distance for k in ks)
+
+
+def _lowering(ch, state, q0, joint, a, b, depth):
+    """``q0`` with ``joint`` moved until ``a`` is ``depth`` (m) into ``b`` (bisection, to 1 nm)."""
+    j = ch.scene.joint_index(joint)
+    target = _pair_distance(ch, state, q0, a, b) - depth
+
+    def at(x):
+        q = q0.copy()
+        q[j] += x
+        return q
+
+    sign = 1.0 if _pair_distance(ch, state, at(1e-3), a, b) < _pair_distance(ch, state, at(-1e-3), a, b) else -1.0
+    lo, hi = 0.0, 0.0
+    step = 1e-4 * sign
+    for _ in range(20):
+        if _pair_distance(ch, state, at(hi), a, b) <= target:
+            break
+        lo, hi = hi, hi + step
+        step *= 2
+    else:
+        raise AssertionError(f"moving {joint} does not take {a} {depth} m into {b}")
+    while abs(hi - lo) > 1e-12:
+        mid = 0.5 * (lo + hi)
+        lo, hi = (mid, hi) if _pair_distance(ch, state, at(mid), a, b) > target else (lo, mid)
+    return at(hi)
+
+
+@pytest.fixture(scope="module")
+def resting(panda):
+    """block_b held by the robot where it stands on the table (the table is its support:
+    a state may sink it by contact_tolerance), and q0 with the robot at its start."""
+    ch = Checker(panda)
+    state = ch.reparent(panda.initial_state, panda.start_q, "block_b", "panda_hand_tcp")
+    assert dict(state.grasped_from)["block_b"] == "table"
+    return ch, state, panda.start_q.copy()
+
+
+def test_a_resting_block_pressed_into_its_support_is_refused_lifting_or_sliding_it_passes(resting):
+    """Contact, not penetration: pressing a resting block 0.5 mm into the table (half the
+    contact tolerance a state may have) and back is refused, naming the pair and the depth;
+    lifting it off, sliding it along the table (joint 1 turns about the vertical) and
+    setting it down pressed within the tolerance (the end is a state) pass."""
+    ch, state, q0 = resting
+    cert = MotionCertifier(ch)
+    assert abs(_pair_distance(ch, state, q0, "block_b", "table")) < 1e-9  # resting
+    pressed = _lowering(ch, state, q0, "panda_joint2", "block_b", "table", 0.5e-3)
+    assert ch.is_valid(pressed, state)  # as a state: within contact_tolerance
+    res = cert.certify_path(np.stack([q0, pressed, q0]), state)
+    assert not res.ok and set(res.pair) == {"block_b", "table"}
+    assert res.depth == pytest.approx(0.5e-3, abs=1e-6)
+    assert "collision table <-> block_b" in res.message and "depth 0.5 mm" in res.message
+    # the first colliding parameter is where the penetration passes the floor, not later
+    assert res.segment == 0 and res.fraction < 0.05
+    lifted = q0.copy()
+    lifted[ch.scene.joint_index("panda_joint2")] -= 0.05
+    up = cert.certify_path(np.stack([q0, lifted]), state)
+    assert up.ok, up.message
+    slid = q0.copy()
+    slid[ch.scene.joint_index("panda_joint1")] -= 0.05
+    assert abs(_pair_distance(ch, state, slid, "block_b", "table")) < 1e-9
+    slide = cert.certify_path(np.stack([q0, slid]), state)
+    assert slide.ok, slide.message
+    down = cert.certify_path(np.stack([q0, pressed]), state)
+    assert down.ok, down.message
+
+
+def test_a_block_resting_with_overlap_may_keep_it_but_not_go_deeper(panda, tmp_path):
+    """block_b resting 0.2 mm into the table (mesh overlap, say; a valid state): lifting it
+    and sliding it pass, 0.5 mm more on the way is refused with the depth reached."""
+    text = resolve_scene("panda_blocks").read_text()
+    old = "translation: [-0.05, -0.15, 0.125]"
+    assert text.count(old) == 1
+    path = tmp_path / "overlap.yaml"
+    path.write_text(text.replace(old, "translation: [-0.05, -0.15, 0.1248]"))
+    scene = load_scene(path)
+    ch = Checker(scene)
+    state = ch.reparent(scene.initial_state, scene.start_q, "block_b", "panda_hand_tcp")
+    q0 = scene.start_q.copy()
+    assert _pair_distance(ch, state, q0, "block_b", "table") == pytest.approx(-0.2e-3, abs=1e-9)
+    cert = MotionCertifier(ch)
+    lifted, slid = q0.copy(), q0.copy()
+    lifted[scene.joint_index("panda_joint2")] -= 0.05
+    slid[scene.joint_index("panda_joint1")] -= 0.05
+    assert cert.certify_path(np.stack([q0, lifted]), state).ok
+    assert cert.certify_path(np.stack([q0, slid, q0]), state).ok
+    deeper = _lowering(ch, state, q0, "panda_joint2", "block_b", "table", 0.5e-3)
+    res = cert.certify_path(np.stack([q0, deeper, q0]), state)
+    assert not res.ok and set(res.pair) == {"block_b", "table"}
+    assert res.depth == pytest.approx(0.7e-3, abs=1e-6)
+
+
+@pytest.fixture(scope="module")
+def plate_under_fingers(panda, tmp_path_factory):
+    """A plate (a plain obstacle: no support of anything) under the fingertips at the start,
+    parallel to the hand and 2 um below them (within the floor: touching)."""
+    ch = Checker(panda)
+    q = panda.start_q
+    pin.updateGeometryPlacements(ch.model, ch.data, ch.geometry_model, ch.geometry_data, q)
+    pin.framesForwardKinematics(ch.model, ch.data, q)
+    hand = ch.data.oMf[ch.model.getFrameId("panda_hand")]
+    tip = -math.inf  # the fingertips' reach along the hand's z axis
+    for g, go in enumerate(ch.geometry_model.geometryObjects):
+        if go.name.startswith(("panda_leftfinger", "panda_rightfinger")):
+            half = np.asarray(go.geometry.halfSide)
+            corners = np.array([[sx, sy, sz] for sx in (-1, 1) for sy in (-1, 1) for sz in (-1, 1)]) * half
+            M = hand.inverse() * ch.geometry_data.oMg[g]
+            local = corners @ np.asarray(M.rotation).T + np.asarray(M.translation)
+            tip = max(tip, float(local[:, 2].max()))
+    thick = 0.01
+    centre = [float(c) for c in hand.act(np.array([0.0, 0.0, tip + 2e-6 + thick / 2]))]
+    x, y, z, w = (float(c) for c in pin.Quaternion(hand.rotation).coeffs())
+    frame = (
+        "  - name: plate\n    parent: world\n"
+        f"    pose: {{translation: [{centre[0]!r}, {centre[1]!r}, {centre[2]!r}], "
+        f"quaternion: [{x!r}, {y!r}, {z!r}, {w!r}]}}\n"
+        f"    geometry: {{type: box, size: [0.12, 0.3, {thick}]}}\n"
+    )
+    return _scene_with(tmp_path_factory.mktemp("plate_under"), frame)
+
+
+def test_a_touching_pair_keeps_contact_but_never_presses_in(plate_under_fingers):
+    """Fingertips touching a plain obstacle at the start: opening the fingers slides them
+    along it (in contact the whole way) and passes; pressing them 0.5 mm in and back (the
+    whole contact tolerance was granted before) is refused, naming pair and depth."""
+    scene = plate_under_fingers
+    ch = Checker(scene)
+    state = scene.initial_state
+    q0 = scene.start_q.copy()
+    d0 = _pair_distance(ch, state, q0, "panda_leftfinger", "plate")
+    assert 0 < d0 <= FLOOR and ch.is_valid(q0, state)
+    cert = MotionCertifier(ch)
+    f = scene.joint_index("panda_finger_joint1")
+    closed = q0.copy()
+    closed[f] = scene.lower[f]
+    assert _pair_distance(ch, state, closed, "panda_leftfinger", "plate") == pytest.approx(d0, abs=1e-9)
+    slide = cert.certify_path(np.stack([q0, closed, q0]), state)
+    assert slide.ok, slide.message
+    pressed = _lowering(ch, state, q0, "panda_joint4", "panda_leftfinger", "plate", 0.5e-3)
+    depth = -min(_pair_distance(ch, state, pressed, f, "plate") for f in ("panda_leftfinger", "panda_rightfinger"))
+    res = cert.certify_path(np.stack([q0, pressed, q0]), state)
+    assert not res.ok and "plate" in res.pair and {"panda_leftfinger", "panda_rightfinger"} & set(res.pair)
+    assert res.depth == pytest.approx(depth, abs=1e-6) and res.depth > 0.4e-3
+
+
+def test_the_depth_of_a_timed_motion_is_its_deepest_across_segments(pin_scene):
+    """A timed motion with a waypoint just after the outer vertex enters the pin: the depth
+    walk goes on across the waypoint (and the polynomial pieces) to the deepest point, the
+    pin's 0.1 mm, and not what it was at the end of the first piece."""
+    names = ("panda_joint1",)
+    ch = Checker(pin_scene)
+    a, b = _sweep(pin_scene)
+    j1 = pin_scene.joint_index("panda_joint1")
+    enter = a[j1] + SWEEP * _window_start(ch, a, b, step=1e-6)
+    w = np.array([[a[j1]], [enter + 2e-5], [b[j1]]])
+    t = (w[:, 0] - w[0, 0]) / SWEEP  # constant speed: 1 s for the sweep
+    for kind, v, acc in [("linear", None, None), ("quintic", np.full_like(w, SWEEP), np.zeros_like(w))]:
+        it = Interpolation(t, w, v, acc)
+        assert it.kind == kind
+        res = MotionCertifier(ch).certify_interpolation(it, names, pin_scene.start_q)
+        assert not res.ok and set(res.pair) == {"panda_link6", "pin"} and res.segment == 0
+        assert res.depth == pytest.approx(1e-4, abs=1e-6), kind

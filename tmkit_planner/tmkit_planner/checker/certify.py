@@ -25,11 +25,14 @@ with a certified lower bound of the clearance and where it was smallest, or the
 first colliding parameter with its pair and depth.
 
 Contacts are the scene's: pairs the scene allows (a held object and the gripper) are
-not checked; an object and its support (a block lifted off, or placed on, another)
-collide only beyond ``contact_tolerance``; a pair that already touches (within
-:data:`FLOOR`) at an end of the motion is treated the same way for that motion, so
-the rest of the motion is certified.  Configuration-independent pairs and joint
-limits are the state check's (:meth:`Checker.check`).
+not checked.  Contact is allowed along a motion, penetration is not: a pair in
+contact at an end of the motion (a keep-apart pair within :data:`FLOOR`, not into
+each other; an object and its support, which a *state* may sink by up to
+``contact_tolerance``) may stay in contact on the rest of it, but its signed distance
+never falls below ``-(p + FLOOR)``, ``p`` the pair's penetration at the deeper end
+(0 for a keep-apart pair, at most ``contact_tolerance`` for a supported one).  The
+ends themselves are states, judged by the state rules.  Configuration-independent
+pairs and joint limits are the state check's (:meth:`Checker.check`).
 
 :class:`MotionCertifier` is the one place a motion is judged: the OMPL motion
 validator, the task-motion loop, ``tmkit check`` and CheckPlan, the executor's
@@ -43,6 +46,7 @@ from collections.abc import Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
+import coal
 import numpy as np
 import pinocchio as pin
 
@@ -79,8 +83,19 @@ _COARSE_ABOVE = 0.1
 PRESAMPLE = 0.05
 #: Parts a cubic or quintic segment is cut into, each with its own exact speed bound.
 POLY_PIECES = 8
-#: Steps of the depth search after a collision is found (each moves at most 0.1 mm).
-_DEPTH_STEPS = 400
+#: Halvings of a cubic or quintic segment's first and last part towards its ends (where a
+#: motion at rest starts to move, its speed grows from 0 and one bound for the part is loose).
+END_HALVINGS = 8
+#: Step (m of the pair's travel bound) of the depth walk after a collision: the sampled
+#: maximum is never more than half of it below the true one, and the deepest sample is
+#: then refined to its local maximum to :data:`_DEPTH_REFINE` of the step.
+_DEPTH_STEP = 1e-4
+#: Fraction of :data:`_DEPTH_STEP` to which the deepest sample of the depth walk is refined.
+_DEPTH_REFINE = 1e-3
+#: A pair in contact along a motion keeps its signed distance above ``-(p + FLOOR)``
+#: (``p``: its penetration at the deeper end): the walk guarantees an effective distance
+#: of ``FLOOR / 2`` between evaluations, so the offset is ``p + 1.5 FLOOR``.
+_CONTACT_OFFSET = 1.5
 
 
 class UncertifiableError(ValueError):
@@ -164,7 +179,10 @@ class GapCheck:
 
 class _Tables:
     """What certification needs of one scene state: the pairs, their margins, the
-    sphere covers and the motion weights ``W`` (``|displacement| <= W @ |dq|``)."""
+    sphere covers and the motion weights ``W`` (``|displacement| <= W @ |dq|``).
+    ``offset``: the state rule's allowance (``contact_tolerance`` for an object and its
+    support, else 0); ``meshy``: the pair has a non-convex mesh (coal measures no body
+    penetration for it)."""
 
     def __init__(self, checker: Checker, floor: float):
         scene = checker.scene
@@ -186,6 +204,11 @@ class _Tables:
         self.floor = floor
         n = len(self.pairs)
         geo = [(scene.pairs[k][0], scene.pairs[k][1]) for k in self.pairs]
+        self.geo = geo
+        objs = checker.geometry_model.geometryObjects
+        self.meshy = np.array(
+            [any(isinstance(objs[g].geometry, coal.BVHModelBase) for g in pair) for pair in geo], dtype=bool
+        )
         self.filter = prefilter.PairFilter(
             model, covers, joints, boxes, [(a, b, 0.0) for a, b in geo], checker.kinematic_tables()
         )
@@ -301,6 +324,7 @@ class MotionCertifier:
         self.exact_below = float(exact_below)
         self._tables: dict[Any, _Tables] = {}
         self._order: list[Any] = []
+        self._hulls: dict[int, Any] = {}
 
     @classmethod
     def for_checker(cls, checker: Checker, **kwargs: Any) -> MotionCertifier | None:
@@ -334,6 +358,44 @@ class MotionCertifier:
         ch = self.checker
         return float(pin.computeDistance(ch.geometry_model, ch.geometry_data, tab.pairs[i]).min_distance)
 
+    def _signed(self, tab: _Tables, i: int, d: float | None = None) -> float:
+        """A lower bound of the signed distance of pair ``i`` (m; negative: penetration) at
+        the placements last set.  Coal's distance where the bodies are apart, and where
+        both are convex shapes (its EPA gives the penetration); where a non-convex mesh
+        is in contact coal gives 0 or one triangle's penetration, not the body's, so the
+        signed distance of the convex hulls is taken, which is never above the bodies'
+        (``d``: coal's distance there, when known)."""
+        if d is None:
+            d = self._exact(tab, i)
+        if d > 0 or not tab.meshy[i]:
+            return d
+        gd = self.checker.geometry_data
+        shapes = []
+        for g in tab.geo[i]:
+            M = gd.oMg[g]
+            shapes += [self._hull(g), coal.Transform3s(M.rotation, M.translation)]
+        hull = coal.distance(*shapes, coal.DistanceRequest(), coal.DistanceResult())
+        return min(d, float(hull))
+
+    def _hull(self, g: int) -> Any:
+        """Geometry ``g`` itself, or the convex hull of it when it is a mesh (built once)."""
+        geom = self.checker.geometry_model.geometryObjects[g].geometry
+        if not isinstance(geom, coal.BVHModelBase):
+            return geom
+        hull = self._hulls.get(g)
+        if hull is None:
+            copy = geom.clone()  # the scene's mesh is shared: its copy gets the hull
+            copy.buildConvexRepresentation(False)
+            hull = self._hulls[g] = copy.convex
+        return hull
+
+    def _probe(self, tab: _Tables, i: int) -> tuple[float, float]:
+        """(:meth:`_signed`, :meth:`_depth`) of pair ``i`` at the placements last set."""
+        d = self._exact(tab, i)
+        if d > 0:
+            return d, 0.0
+        return self._signed(tab, i, d), self._depth(tab, i, d)
+
     def _collides(self, tab: _Tables, i: int, q: np.ndarray) -> bool:
         """Coal's collision test of pair ``i`` at ``q`` (no security margin)."""
         ch = self.checker
@@ -352,18 +414,22 @@ class MotionCertifier:
         ch = self.checker
         pin.updateGeometryPlacements(ch.model, ch.data, ch.geometry_model, ch.geometry_data, q)
 
-    def _evaluate(self, tab: _Tables, q: np.ndarray, which: np.ndarray, stats: list) -> tuple[np.ndarray, np.ndarray]:
+    def _evaluate(
+        self, tab: _Tables, q: np.ndarray, which: np.ndarray, stats: list, signed: bool = False
+    ) -> tuple[np.ndarray, np.ndarray]:
         """Lower bounds of the effective distance of every pair at ``q`` (spheres), with the
         exact distance for the pairs in ``which`` whose sphere bound is below
-        ``exact_below``; returns (bounds, exact mask)."""
+        ``exact_below`` (``signed``: :meth:`_signed`, penetration measured); returns
+        (bounds, exact mask)."""
         lb = tab.filter.lower_bounds(q, _COARSE_ABOVE) + tab.offset
         need = np.flatnonzero(which & (lb < self.exact_below + tab.offset))
         exact = np.zeros(lb.shape[0], dtype=bool)
         stats[0] += 1
         if need.size:
             self._place(q)
+            measure = self._signed if signed else self._exact
             for i in need.tolist():
-                d = self._exact(tab, i) + tab.offset[i]
+                d = measure(tab, i) + tab.offset[i]
                 lb[i] = max(lb[i], d) if d > self.floor else d
                 exact[i] = True
             stats[1] += need.size
@@ -384,76 +450,80 @@ class MotionCertifier:
         best_pair: int | None = None
         best_at: tuple[int, float] | None = None
         measured = math.inf
-        clear = ~tab.tolerant  # pairs whose clearance is reported
         all_pairs = np.ones(n, dtype=bool)
 
-        # the start: every pair, exactly where near
-        g, exact = self._evaluate(tab, pc.position(0, 0.0), all_pairs, stats)
-        # pairs touching at the ends of the motion (by design: a grasp, a place) may touch
-        # within the contact tolerance on this motion
+        # the ends: every pair, exactly where near, penetration measured (signed distances)
         last = len(pc) - 1
-        g_end, ex_end = self._evaluate(tab, pc.position(last, float(pc.U[last])), all_pairs, stats)
         q_start, q_end = pc.position(0, 0.0), pc.position(last, float(pc.U[last]))
-        # an end closer than the floor touches only when coal finds no collision there (a mesh
-        # pair's distance is 0, not negative, when the meshes interpenetrate)
-        at_start = (g <= floor) & (g >= 0) & exact & ~tab.tolerant
-        at_end = (g_end <= floor) & (g_end >= 0) & ex_end & ~tab.tolerant
+        g0, ex0 = self._evaluate(tab, q_start, all_pairs, stats, signed=True)
+        g1, ex1 = self._evaluate(tab, q_end, all_pairs, stats, signed=True)
+        sd0, sd1 = g0 - tab.offset, g1 - tab.offset
+        # a keep-apart pair touching at an end (a grasp, a place): within the floor, and not
+        # into each other (coal's collision test: a mesh pair's distance is 0, not negative,
+        # when the meshes interpenetrate); into each other at the start is a collision there
+        keep_apart = ~tab.tolerant
+        at_start = (sd0 <= floor) & (sd0 >= 0) & ex0 & keep_apart
+        at_end = (sd1 <= floor) & (sd1 >= 0) & ex1 & keep_apart
         hits = [i for i in np.flatnonzero(at_start).tolist() if self._collides(tab, i, q_start)]
         if hits:
             return self._collision(tab, pc, 0, 0.0, hits[0], np.zeros(n), stats, depth)
         for i in np.flatnonzero(at_end).tolist():
             if self._collides(tab, i, q_end):  # not a touch: the walk finds where it begins
                 at_end[i] = False
-        touching = at_start | at_end
-        extra = np.where(touching, tab.tol, 0.0)
-        if touching.any():
-            g = g + extra
-            clear = clear & ~touching
+        # contact, not penetration: a pair in contact may stay so, its signed distance above
+        # -(p + floor) with p its penetration at the deeper end (the supported object's, up
+        # to the tolerance its states have; 0 for a keep-apart pair)
+        contact = tab.tolerant | at_start | at_end
+        pen = np.maximum(np.where(ex0, -sd0, 0.0), np.where(ex1, -sd1, 0.0))
+        p_end = np.where(tab.tolerant, np.clip(pen, 0.0, tab.tol), 0.0)
+        off = np.ascontiguousarray(np.where(contact, p_end + _CONTACT_OFFSET * floor, 0.0))
+        clear = ~contact  # pairs whose clearance is reported
+        g = sd0 + off
         bad = np.flatnonzero(g <= floor)
         if bad.size:
-            return self._collision(tab, pc, 0, 0.0, int(bad[0]), extra, stats, depth)
-        if exact.any():
-            measured = min(measured, float(np.min(np.where(exact & clear, g, math.inf))))
+            return self._collision(tab, pc, 0, 0.0, int(bad[0]), off, stats, depth)
+        if (ex0 & clear).any():
+            measured = min(measured, float(np.min(np.where(ex0 & clear, g, math.inf))))
         kf = KEEP_FRACTION if depth else 0.0  # a yes/no answer needs no clearance bound
         keep = np.maximum(0.5 * floor, kf * g)
         D = np.ascontiguousarray(pc.rate @ tab.W.T)  # (pieces, pairs): m per unit u
         g = np.ascontiguousarray(g)
         due = np.zeros(n, dtype=np.bool_)
-        off = np.ascontiguousarray(tab.offset + extra)
         IT, FT, Rs, Ps, Cs = tab.filter.tables()
         qbuf = np.empty((1, pc.coef.shape[2]))
         lbuf = np.empty(max(1, n))
         best_k = np.array([math.inf, -1.0, 0.0, 0.0])
         count = np.zeros(1, dtype=np.int64)
         clear_k = np.ascontiguousarray(clear)
-        walk = load_kernels().walk
+        kernels = load_kernels()
+        walk = kernels.walk  # checks the arrays once; the same arrays go on unchecked
         p, u = 0, 0.0
         while True:
             p, u, status = walk(
                 p, u, g, keep, D, pc.U, due, pc.coef, pc.u0, IT, FT, Rs, Ps, Cs, _COARSE_ABOVE,
                 lbuf, qbuf, off, self.exact_below, floor, kf, clear_k, best_k, count,
             )  # fmt: skip
+            walk = kernels.unchecked.walk
             if status == 0:
                 break
-            # exact distances where the covers are too close to tell
-            lb = lbuf[:n].copy()
-            need = np.flatnonzero(due & (lb - off < self.exact_below))
-            ex = np.zeros(n, dtype=bool)
+            # exact distances where the covers are too close to tell (lbuf: the bounds there)
+            lb = lbuf
+            due_i = np.flatnonzero(due)
+            need = due_i[lb[due_i] - off[due_i] < self.exact_below].tolist()
             self._place(qbuf[0])
-            for i in need.tolist():
-                d = self._exact(tab, i) + off[i]
+            for i in need:
+                d = (self._signed(tab, i) if contact[i] else self._exact(tab, i)) + off[i]
                 lb[i] = max(lb[i], d) if d > floor else d
-                ex[i] = True
-            stats[1] += need.size
-            hit = np.flatnonzero(due & ex & (lb <= floor))
-            if hit.size:
-                stats[0] += int(count[0])
-                return self._collision(tab, pc, p, u, int(hit[0]), extra, stats, depth)
-            m = ex & clear
-            if m.any():
-                measured = min(measured, float(np.min(lb[m] - extra[m])))
-            np.copyto(g, np.where(due, lb, np.maximum(g, lb)))
-            keep = np.where(due, np.maximum(0.5 * floor, kf * lb), keep)
+                if lb[i] <= floor:
+                    stats[0] += int(count[0])
+                    stats[1] += len(need)
+                    return self._collision(tab, pc, p, u, i, off, stats, depth)
+                if clear[i] and lb[i] < measured:
+                    measured = float(lb[i])
+            stats[1] += len(need)
+            np.maximum(g, lb, out=g)
+            g[due_i] = lb[due_i]
+            keep[due_i] = np.maximum(0.5 * floor, kf * lb[due_i])
         stats[0] += int(count[0])
         if best_k[1] >= 0:
             k = int(best_k[1])
@@ -482,25 +552,19 @@ class MotionCertifier:
         p: int,
         u: float,
         i: int,
-        extra: np.ndarray,
+        off: np.ndarray,
         stats: list,
         depth_walk: bool = True,
     ) -> Certificate:
-        """The certificate of a collision of pair ``i`` at ``u`` of piece ``p``, with the
-        deepest penetration found on a short walk after it (``depth_walk``)."""
+        """The certificate of a collision of pair ``i`` at ``u`` of piece ``p`` (``off``: the
+        pairs' offsets on this motion), with the deepest penetration after it
+        (``depth_walk``: :meth:`_depth_after`; else the penetration there)."""
         q = pc.position(p, u)
-        D = float(tab.W[i] @ pc.rate[p])
-        self._place(q)
-        depth = max(0.0, -self._exact(tab, i))
-        if D > 0 and depth_walk:
-            h = 1e-4 / D
-            uu = u
-            for _ in range(_DEPTH_STEPS):
-                uu += h
-                if uu > pc.U[p]:
-                    break
-                self._place(pc.position(p, uu))
-                depth = max(depth, self._depth(tab, i))
+        if depth_walk:
+            depth = self._depth_after(tab, pc, p, u, i, float(off[i]))
+        else:
+            self._place(q)
+            depth = self._probe(tab, i)[1]
         return Certificate(
             False,
             segment=int(pc.seg[p]),
@@ -512,11 +576,70 @@ class MotionCertifier:
             exact=stats[1],
         )
 
-    def _depth(self, tab: _Tables, i: int) -> float:
-        """Penetration depth (m, >= 0) of pair ``i`` at the placements last set."""
+    def _depth_after(self, tab: _Tables, pc: _Pieces, p: int, u: float, i: int, off: float) -> float:
+        """The deepest penetration (m) of pair ``i`` from ``u`` of piece ``p`` until the pair is
+        out of collision again (its distance plus ``off`` above the floor) or the motion
+        ends, across pieces and segments.  Sampled along the pair's travel bound ``s`` (the
+        depth changes by at most ``|ds|``) every ``h = max(_DEPTH_STEP, depth / 40)``,
+        stepping further where the depth is below the deepest found (no point in between
+        can be deeper than it by more than ``h / 2``), then the deepest sample refined to
+        its local maximum between its neighbours (golden section, to ``_DEPTH_REFINE * h``)."""
+        rate = pc.rate @ tab.W[i]  # m of travel per unit u, per piece
+        base = np.zeros(len(pc))
+        base[p] = u
+        span = (pc.U - base) * rate
+        span[:p] = 0.0
+        cum = np.concatenate([[0.0], np.cumsum(span)])
+        total = float(cum[-1])
+        last = len(pc) - 1
+
+        def probe(s: float) -> tuple[float, float]:
+            k = min(int(np.searchsorted(cum, s, side="right")) - 1, last)
+            k = max(k, p)
+            uu = float(pc.U[k]) if rate[k] <= 0 else min(float(pc.U[k]), base[k] + (s - cum[k]) / rate[k])
+            self._place(pc.position(k, uu))
+            sd, dep = self._probe(tab, i)
+            return sd + off, dep
+
+        floor = self.floor
+        s_at, deep = [0.0], [probe(0.0)[1]]
+        s, top = 0.0, deep[0]
+        while s < total:
+            h = max(_DEPTH_STEP, top / 40.0)
+            s = min(total, s + h + (top - deep[-1]))
+            g, dep = probe(s)
+            s_at.append(s)
+            deep.append(dep)
+            top = max(top, dep)
+            if g > floor:
+                break
+        k = int(np.argmax(deep))
+        if deep[k] <= 0.0:
+            return 0.0
+        lo, hi = s_at[max(k - 1, 0)], s_at[min(k + 1, len(s_at) - 1)]
+        tol = _DEPTH_REFINE * max(_DEPTH_STEP, top / 40.0)
+        r = (math.sqrt(5.0) - 1.0) / 2.0
+        a, b = hi - r * (hi - lo), lo + r * (hi - lo)
+        fa, fb = probe(a)[1], probe(b)[1]
+        while hi - lo > tol:
+            if fa >= fb:
+                hi, b, fb = b, a, fa
+                a = hi - r * (hi - lo)
+                fa = probe(a)[1]
+            else:
+                lo, a, fa = a, b, fb
+                b = lo + r * (hi - lo)
+                fb = probe(b)[1]
+            top = max(top, fa, fb)
+        return top
+
+    def _depth(self, tab: _Tables, i: int, d: float | None = None) -> float:
+        """Penetration depth (m, >= 0) of pair ``i`` at the placements last set (coal's;
+        ``d``: its distance there, when known)."""
         ch = self.checker
         k = tab.pairs[i]
-        d = self._exact(tab, i)
+        if d is None:
+            d = self._exact(tab, i)
         if d > 0:
             return 0.0
         gd = ch.geometry_data
@@ -655,9 +778,12 @@ class MotionCertifier:
 
 def _poly_pieces(it: Interpolation, idx: np.ndarray, base: np.ndarray, mimics: list, nq: int) -> _Pieces:
     """The segments of ``it`` as full-configuration polynomials, each cut into
-    :data:`POLY_PIECES` parts (one for linear segments) with exact speed bounds."""
+    :data:`POLY_PIECES` parts (one for linear segments) with exact speed bounds; the first
+    and the last part are cut further, halving towards the segment's ends
+    (:data:`END_HALVINGS` times), where a motion starts or stops at rest and the speed
+    grows from 0: a part's bound there is ``(|v(a)| + |v(b)| + (b - a) A) / 2`` (``A``
+    bounds the acceleration on the segment), or the part's exact speed if lower."""
     n = it.n_segments
-    pieces = 1 if it.kind == "linear" else POLY_PIECES
     seg_coef = np.zeros((n, 6, nq))
     seg_coef[:, 0, :] = base
     for j in range(n):
@@ -666,17 +792,54 @@ def _poly_pieces(it: Interpolation, idx: np.ndarray, base: np.ndarray, mimics: l
         seg_coef[:, :, m.index] = m.multiplier * seg_coef[:, :, m.master]
         seg_coef[:, 0, m.index] += m.offset
     T = np.diff(it.times)
+    if it.kind == "linear":
+        x = np.array([0.0, 1.0])
+        speeds = np.stack([it.speed_max(j, 1) for j in range(n)])  # (n, 1, k)
+    else:
+        x, speeds = _end_refined_speeds(it, T)
+    pieces = x.size - 1
     coef = np.repeat(seg_coef, pieces, axis=0)
-    part = np.tile(np.arange(pieces), n)
     seg = np.repeat(np.arange(n), pieces)
-    U = T[seg] / pieces
-    u0 = part * U
+    u0 = (T[:, None] * x[None, :-1]).reshape(-1)
+    U = (T[:, None] * np.diff(x)[None, :]).reshape(-1)
     rate = np.zeros((n * pieces, nq))
-    speeds = np.stack([it.speed_max(j, pieces) for j in range(n)])  # (n, pieces, k)
     rate[:, idx] = speeds.reshape(n * pieces, -1)
     for m in mimics:
         rate[:, m.index] = abs(m.multiplier) * rate[:, m.master]
     return _Pieces(coef, u0, U, rate, seg, T[seg])
+
+
+def _end_refined_speeds(it: Interpolation, T: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The cut of every segment (fractions ``x``) and the speed bound of each part and
+    coordinate ``(n, parts, k)``, as :func:`_poly_pieces` says.  Near each end the
+    polynomial is taken in the time ``w`` from that end, and on a part ``[wa, wb]`` the
+    acceleration is bounded by ``sum i (i - 1) |e_i| wb^(i - 2)`` (``e``: its coefficients in ``w``)."""
+    P, K = POLY_PIECES, END_HALVINGS
+    n = T.shape[0]
+    coarse = np.stack([it.speed_max(j, P) for j in range(n)])  # (n, P, k)
+    c = np.stack([it.coefficients(j) for j in range(n)])  # (n, 6, k), in tau
+    # the same polynomials in w = T - tau (the time to the segment's end)
+    Tp = T[:, None]
+    e = np.zeros_like(c)
+    for m in range(6):
+        e[:, m] = (-1) ** m * sum(math.comb(i, m) * c[:, i] * Tp ** (i - m) for i in range(m, 6))
+    w = np.array([0.0, *(0.5**m / P for m in range(K, -1, -1))])  # 0, 2^-K / P, ..., 1 / P
+    wt = Tp * w[None, :]  # (n, K + 2)
+    sides = []
+    for poly in (c, e):
+        v = np.zeros((*wt.shape, c.shape[2]))
+        for i in range(5, 0, -1):  # the velocity at the cuts (Horner)
+            v = v * wt[..., None] + i * poly[:, i][:, None, :]
+        v = np.abs(v)
+        wb = wt[:, 1:, None]
+        A = sum(i * (i - 1) * np.abs(poly[:, i][:, None, :]) * wb ** (i - 2) for i in range(2, 6))
+        sides.append(0.5 * (v[:, :-1] + v[:, 1:] + (wt[:, 1:] - wt[:, :-1])[..., None] * A))  # (n, K + 1, k)
+    first = np.minimum(sides[0], coarse[:, :1])
+    last = np.minimum(sides[1][:, ::-1], coarse[:, -1:])
+    out = np.concatenate([first, coarse[:, 1:-1], last], axis=1)
+    inner = w[1:-1]
+    x = np.concatenate([[0.0], inner, np.arange(1, P) / P, 1.0 - inner[::-1], [1.0]])
+    return x, out
 
 
 def _limit_overshoot(it: Interpolation, scene: Any, idx: np.ndarray, variables: Sequence[str]) -> Certificate | None:
