@@ -86,10 +86,12 @@ POLY_PIECES = 8
 #: Halvings of a cubic or quintic segment's first and last part towards its ends (where a
 #: motion at rest starts to move, its speed grows from 0 and one bound for the part is loose).
 END_HALVINGS = 8
-#: Step (m of the pair's travel bound) of the depth walk after a collision: the sampled
-#: maximum is never more than half of it below the true one, and the deepest sample is
-#: then refined to its local maximum to :data:`_DEPTH_REFINE` of the step.
+#: Step (m of the pair's travel bound) of the depth walk after a collision, or
+#: :data:`_DEPTH_RELATIVE` of the depth found so far if larger: the sampled maximum is
+#: never more than half a step below the true one, and the deepest sample is then
+#: refined to its local maximum to :data:`_DEPTH_REFINE` of the step.
 _DEPTH_STEP = 1e-4
+_DEPTH_RELATIVE = 0.1
 #: Fraction of :data:`_DEPTH_STEP` to which the deepest sample of the depth walk is refined.
 _DEPTH_REFINE = 1e-3
 #: A pair in contact along a motion keeps its signed distance above ``-(p + FLOOR)``
@@ -389,13 +391,6 @@ class MotionCertifier:
             hull = self._hulls[g] = copy.convex
         return hull
 
-    def _probe(self, tab: _Tables, i: int) -> tuple[float, float]:
-        """(:meth:`_signed`, :meth:`_depth`) of pair ``i`` at the placements last set."""
-        d = self._exact(tab, i)
-        if d > 0:
-            return d, 0.0
-        return self._signed(tab, i, d), self._depth(tab, i, d)
-
     def _collides(self, tab: _Tables, i: int, q: np.ndarray) -> bool:
         """Coal's collision test of pair ``i`` at ``q`` (no security margin)."""
         ch = self.checker
@@ -564,7 +559,7 @@ class MotionCertifier:
             depth = self._depth_after(tab, pc, p, u, i, float(off[i]))
         else:
             self._place(q)
-            depth = self._probe(tab, i)[1]
+            depth = self._depth(tab, i)
         return Certificate(
             False,
             segment=int(pc.seg[p]),
@@ -580,7 +575,7 @@ class MotionCertifier:
         """The deepest penetration (m) of pair ``i`` from ``u`` of piece ``p`` until the pair is
         out of collision again (its distance plus ``off`` above the floor) or the motion
         ends, across pieces and segments.  Sampled along the pair's travel bound ``s`` (the
-        depth changes by at most ``|ds|``) every ``h = max(_DEPTH_STEP, depth / 40)``,
+        depth changes by at most ``|ds|``) every ``h = max(_DEPTH_STEP, _DEPTH_RELATIVE * depth)``,
         stepping further where the depth is below the deepest found (no point in between
         can be deeper than it by more than ``h / 2``), then the deepest sample refined to
         its local maximum between its neighbours (golden section, to ``_DEPTH_REFINE * h``)."""
@@ -598,14 +593,17 @@ class MotionCertifier:
             k = max(k, p)
             uu = float(pc.U[k]) if rate[k] <= 0 else min(float(pc.U[k]), base[k] + (s - cum[k]) / rate[k])
             self._place(pc.position(k, uu))
-            sd, dep = self._probe(tab, i)
-            return sd + off, dep
+            d = self._exact(tab, i)
+            if d > 0:
+                return d + off, 0.0
+            dep = self._depth(tab, i, d)
+            return (self._signed(tab, i, d) if off > 0 else d) + off, dep
 
         floor = self.floor
         s_at, deep = [0.0], [probe(0.0)[1]]
         s, top = 0.0, deep[0]
         while s < total:
-            h = max(_DEPTH_STEP, top / 40.0)
+            h = max(_DEPTH_STEP, _DEPTH_RELATIVE * top)
             s = min(total, s + h + (top - deep[-1]))
             g, dep = probe(s)
             s_at.append(s)
@@ -617,7 +615,7 @@ class MotionCertifier:
         if deep[k] <= 0.0:
             return 0.0
         lo, hi = s_at[max(k - 1, 0)], s_at[min(k + 1, len(s_at) - 1)]
-        tol = _DEPTH_REFINE * max(_DEPTH_STEP, top / 40.0)
+        tol = _DEPTH_REFINE * max(_DEPTH_STEP, _DEPTH_RELATIVE * top)
         r = (math.sqrt(5.0) - 1.0) / 2.0
         a, b = hi - r * (hi - lo), lo + r * (hi - lo)
         fa, fb = probe(a)[1], probe(b)[1]
