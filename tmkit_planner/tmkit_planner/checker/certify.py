@@ -117,7 +117,9 @@ class Certificate:
     On a collision: ``segment`` and ``fraction`` locate the first colliding
     parameter (``fraction`` of the way from point ``segment`` to ``segment + 1``;
     for a timed motion, of the segment's duration), ``pair`` the bodies, ``depth``
-    the deepest penetration (m) found right after it, ``q`` the configuration.
+    the deepest penetration (m) from there until the pair is out of collision or the
+    motion ends (see :meth:`MotionCertifier._depth_after` for its resolution), ``q``
+    the configuration.
     ``evaluations``: configurations evaluated; ``exact``: exact distance queries.
     """
 
@@ -553,13 +555,13 @@ class MotionCertifier:
     ) -> Certificate:
         """The certificate of a collision of pair ``i`` at ``u`` of piece ``p`` (``off``: the
         pairs' offsets on this motion), with the deepest penetration after it
-        (``depth_walk``: :meth:`_depth_after`; else the penetration there)."""
+        (``depth_walk``: :meth:`_depth_after`; else coal's distance there, negated)."""
         q = pc.position(p, u)
         if depth_walk:
             depth = self._depth_after(tab, pc, p, u, i, float(off[i]))
-        else:
+        else:  # a yes/no answer: what the distance there says, nothing more
             self._place(q)
-            depth = self._depth(tab, i)
+            depth = max(0.0, -self._exact(tab, i))
         return Certificate(
             False,
             segment=int(pc.seg[p]),
