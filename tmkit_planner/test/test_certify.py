@@ -233,6 +233,10 @@ def test_a_pair_touching_at_an_end_is_certified_on_the_rest(pin_scene):
     assert ch.is_valid(q_touch)
     res = cert.certify_path(np.stack([q_touch, a]))
     assert res.ok, res.message
+    # touching is no licence to go in: on through the pin (a mesh against a sphere) is refused
+    through = cert.certify_path(np.stack([q_touch, b]))
+    assert not through.ok and set(through.pair) == {"panda_link6", "pin"}
+    assert 0.05e-3 <= through.depth <= 0.15e-3
 
 
 def test_the_gap_between_received_states_is_certified_or_said_to_be_too_long(panda):
