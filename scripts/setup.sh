@@ -45,14 +45,28 @@ if [ ! -f "$STAMPS/cmake-fix" ]; then
 fi
 
 # 4. colcon build (symlink install: Python edits need no rebuild; build files do)
-build_inputs=$(find tmkit_msgs tmkit_planner tmkit_executor tmkit_cli \
+# control_msgs (interfaces/control_msgs): built only where no control_msgs is installed outside
+# ros_ws (a full ROS 2 install's own package, or a wheel in the venv, wins); see docs/install.md.
+system_control_msgs=""
+IFS=: read -r -a _prefixes <<< "${AMENT_PREFIX_PATH:-}:$VENV"
+for _p in "${_prefixes[@]}"; do
+  case "$_p" in "" | "$ROOT/ros_ws"/*) continue ;; esac
+  if [ -e "$_p/share/ament_index/resource_index/packages/control_msgs" ]; then system_control_msgs="$_p"; break; fi
+done
+colcon_skip=()
+if [ -n "$system_control_msgs" ]; then
+  say "control_msgs found in $system_control_msgs: not building interfaces/control_msgs"
+  colcon_skip=(--packages-ignore control_msgs)
+  rm -rf ros_ws/build/control_msgs ros_ws/install/control_msgs
+fi
+build_inputs=$(find tmkit_msgs tmkit_planner tmkit_executor tmkit_cli interfaces \
   \( -name package.xml -o -name setup.py -o -name setup.cfg -o -name CMakeLists.txt \
      -o -name '*.msg' -o -name '*.srv' -o -name '*.action' -o -path '*/launch/*' \
      -o -path '*/resource/*' \) -type f | LC_ALL=C sort)
 # and which top-level Python packages each ROS package has (tmkit_planner also ships tmkit_ros):
 # a build links them into the build tree
 python_packages=$(find tmkit_planner tmkit_executor tmkit_cli -mindepth 2 -maxdepth 2 -name __init__.py | LC_ALL=C sort)
-build_sum="$( (cat $build_inputs; echo $python_packages) | sha256sum | cut -d' ' -f1)"
+build_sum="$( (cat $build_inputs; echo $python_packages; echo "control_msgs from: ${system_control_msgs:-ros_ws}") | sha256sum | cut -d' ' -f1)"
 if [ "$(cat "$STAMPS/colcon" 2>/dev/null || true)" != "$build_sum" ] || [ ! -f ros_ws/install/setup.bash ]; then
   say "colcon build of ros_ws ..."
   (
@@ -61,7 +75,7 @@ if [ "$(cat "$STAMPS/colcon" 2>/dev/null || true)" != "$build_sum" ] || [ ! -f r
     export AMENT_PREFIX_PATH="$VENV" CMAKE_PREFIX_PATH="$VENV"
     export PYTHONWARNINGS="ignore::DeprecationWarning,ignore::UserWarning"
     cd ros_ws && mkdir -p log
-    colcon --log-base log build --symlink-install --base-paths src \
+    colcon --log-base log build --symlink-install --base-paths src "${colcon_skip[@]}" \
       --event-handlers console_cohesion- console_direct- summary+ status- \
       --cmake-args -DPython3_EXECUTABLE="$VENV/bin/python" -DBUILD_TESTING=OFF \
       > log/last_build.txt 2>&1 || { tail -n 60 log/last_build.txt >&2; say "colcon build FAILED (full log: ros_ws/log/last_build.txt)"; exit 1; }

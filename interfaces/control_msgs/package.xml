@@ -1,0 +1,25 @@
+<?xml version="1.0"?>
+<?xml-model href="http://download.ros.org/schema/package_format3.xsd" schematypens="http://www.w3.org/2001/XMLSchema"?>
+<package format="3">
+  <name>control_msgs</name>
+  <version>5.8.0</version>
+  <description>The part of ros-controls' control_msgs (Jazzy, 5.8.0) that tmkit uses, for systems that have no control_msgs: the FollowJointTrajectory and GripperCommand actions and the messages they need (JointTolerance, JointComponentTolerance, GripperCommand), with the published field names, types and constants, so that they are the same types on the wire as those of ros2_control's controllers. A full ROS 2 install's own control_msgs takes precedence; tmkit's setup builds this package only where none is found.</description>
+  <maintainer email="maintainers@tmkit-ros.org">tmkit maintainers</maintainer>
+  <license>BSD-3-Clause</license>
+
+  <buildtool_depend>ament_cmake</buildtool_depend>
+  <buildtool_depend>rosidl_default_generators</buildtool_depend>
+
+  <depend>action_msgs</depend>
+  <depend>builtin_interfaces</depend>
+  <depend>std_msgs</depend>
+  <depend>trajectory_msgs</depend>
+
+  <exec_depend>rosidl_default_runtime</exec_depend>
+
+  <member_of_group>rosidl_interface_packages</member_of_group>
+
+  <export>
+    <build_type>ament_cmake</build_type>
+  </export>
+</package>
