@@ -57,11 +57,84 @@ __all__ = [
     "REST_STATES",
     "ControllerRunner",
     "ControllerSettings",
+    "GripResult",
     "Measured",
+    "OwnGripper",
     "RobotLink",
     "TrackingStats",
+    "own_gripper",
     "parse_tolerances",
 ]
+
+
+@dataclass(frozen=True)
+class OwnGripper:
+    """A gripper with a controller of its own (the scene's ``robot.gripper_controller``): one finger
+    joint (others mimic it) driven by a ``control_msgs/action/GripperCommand`` action named
+    ``action``, whose goals carry the joint's position and ``max_effort``."""
+
+    action: str
+    joint: str
+    index: int
+    #: the joints that move with it (the finger joint and those mimicking it), scene indices
+    indices: tuple[int, ...]
+    max_effort: float
+    lower: float
+    upper: float
+    max_velocity: float
+
+
+def own_gripper(scene: SceneModel) -> OwnGripper | None:
+    """The scene's gripper when ``robot.gripper_controller`` says it has its own controller, else None.
+
+    Raises ValueError when the robot has no finger joint for it, or more than one (a
+    GripperCommand moves one joint; others must mimic it)."""
+    spec = getattr(scene.spec.robot, "gripper_controller", None)
+    if spec is None:
+        return None
+    from tmkit_planner.semantics.gripper import gripper_of
+
+    where = f"{scene.filename}: robot.gripper_controller"
+    g = gripper_of(scene)
+    if g is None:
+        raise ValueError(
+            f"{where}: the robot has no finger joint (a joint outside the group that moves a gripper_links "
+            "link, with finite limits)"
+        )
+    if len(g.variables) != 1:
+        raise ValueError(
+            f"{where}: a GripperCommand moves one joint, the gripper has {len(g.variables)} "
+            f"({', '.join(g.variables)}); the others must mimic one of them"
+        )
+    joint = g.variables[0]
+    i = scene.joint_names.index(joint)
+    moved = (i, *sorted(m.index for m in scene.mimics if m.master == i))
+    effort = float(scene.model.effortLimit[scene.model.joints[scene.model.getJointId(joint)].idx_v])
+    if spec.max_effort is not None:
+        effort = float(spec.max_effort)
+    vmax = float(scene.model.velocityLimit[scene.model.joints[scene.model.getJointId(joint)].idx_v])
+    return OwnGripper(
+        action=spec.action,
+        joint=joint,
+        index=i,
+        indices=moved,
+        max_effort=effort,
+        lower=float(scene.lower[i]),
+        upper=float(scene.upper[i]),
+        max_velocity=vmax if math.isfinite(vmax) and vmax > 0 else 0.1,
+    )
+
+
+@dataclass(frozen=True)
+class GripResult:
+    """How a gripper goal ended: ``status`` ``succeeded``, ``aborted``, ``canceled`` or ``rejected``;
+    the GripperCommand result's fields (position, effort, stalled, reached_goal)."""
+
+    status: str
+    position: float = math.nan
+    effort: float = math.nan
+    stalled: bool = False
+    reached_goal: bool = False
 
 
 @dataclass(frozen=True)
@@ -79,6 +152,8 @@ class ControllerSettings:
     feedback_timeout: float = 0.5
     lead_time: float = 0.1
     settle_time: float = 1.0
+    #: s a gripper goal (robot.gripper_controller) may take beyond its planned duration
+    gripper_timeout: float = 5.0
 
 
 def parse_tolerances(text: str, joint_names: Sequence[str], default: float, what: str) -> np.ndarray:
@@ -132,6 +207,18 @@ class RobotLink(Protocol):
 
     def hold(self, joint_names: Sequence[str], positions) -> None:
         """Stop the arm at ``positions`` (a one-point trajectory, at rest)."""
+
+    def motion_failed(self) -> str | None:
+        """Why the controller gave up the motion last sent (an action's rejection or abort), else None."""
+
+    def grip(self, position: float, max_effort: float) -> None:
+        """Send a goal to the gripper's own controller (robot.gripper_controller)."""
+
+    def grip_result(self) -> GripResult | None:
+        """How the last gripper goal ended (None: not yet)."""
+
+    def cancel_grip(self) -> None:
+        """Cancel the running gripper goal (the gripper stops where it is)."""
 
 
 @dataclass
@@ -187,6 +274,12 @@ class ControllerRunner:
         self.stats = TrackingStats.empty(scene.joint_names)
         self.log: Callable[[str, str], None] = lambda level, text: None
         self.on_stats: Callable[[TrackingStats], None] | None = None  # called at the end of every goal
+        #: the gripper's own controller (robot.gripper_controller): finger motions become its goals
+        self.gripper = own_gripper(scene)
+        self._gripper_joints = (
+            frozenset(scene.joint_names[i] for i in self.gripper.indices) if self.gripper else frozenset()
+        )
+        self._gripping = False
 
     # ------------------------------------------------------------------ helpers
 
@@ -232,7 +325,10 @@ class ControllerRunner:
         if on_start is not None:
             on_start(time.monotonic_ns())
         base_ns = getattr(sink, "base_ns", self.link.now_ns())
-        commanded = sorted({v for m in schedule.motions for v in m.motion.variables}, key=names.index)
+        commanded = sorted(
+            {v for m in schedule.motions for v in m.motion.variables if v not in self._gripper_joints},
+            key=names.index,
+        )
         events = schedule.events
         ev_i = 0
         n_events = 0
@@ -272,7 +368,10 @@ class ControllerRunner:
                     raise _Stop(StreamStatus.VIOLATION, msg, span.first_tick)
                 if span.n_ticks > 1:
                     sent = True
-                    meas = self._follow(span, s, meas, cancel, prog, schedule, commanded)
+                    if self._gripper_joints and set(span.motion.variables) <= self._gripper_joints:
+                        meas = self._grip(span, s, meas, cancel, prog, schedule)
+                    else:
+                        meas = self._follow(span, s, meas, cancel, prog, schedule, commanded)
                 last_tick = span.last_tick
                 ops_done = max(ops_done, span.op_index + 1)
                 prog.ops_done = ops_done
@@ -287,6 +386,9 @@ class ControllerRunner:
                 violation = StateCheck(False, [stop.message])
             last_tick = max(stop.tick - 1, 0) if stop.status is StreamStatus.VIOLATION else stop.tick
             meas = self.link.latest() or meas
+            if self._gripping:
+                self.link.cancel_grip()
+                self._gripping = False
             if sent:
                 meas = self._hold(s, commanded, stop.message) or meas
         if status is StreamStatus.DONE:
@@ -354,6 +456,9 @@ class ControllerRunner:
             meas = nxt
             if cancel is not None and cancel.is_set():
                 raise _Stop(StreamStatus.CANCELLED, "cancelled", tick_now)
+            failed = self.link.motion_failed()
+            if failed is not None:
+                raise _Stop(StreamStatus.VIOLATION, f"op {span.op_index}: {failed}; the arm was told to hold", tick_now)
             t = (meas.stamp_ns - start_ns) * 1e-9
             qq, _, _, _ = it.sample_at(it.times[0] + min(max(t, 0.0), duration))
             q_des[idx] = qq
@@ -387,12 +492,91 @@ class ControllerRunner:
                     span.last_tick,
                 )
 
+    def _grip(self, span, s: ControllerSettings, meas: Measured, cancel, prog, schedule) -> Measured:
+        """A motion of the gripper's joints alone, as a goal to its own controller: wait for its
+        result, then for the measured fingers within the goal tolerance (within
+        ``goal_time_tolerance``); the other joints must hold within their path tolerance."""
+        g = self.gripper
+        assert g is not None
+        names = self.scene.joint_names
+        final = schedule.positions[span.last_tick]
+        target = float(final[g.index])
+        self.link.grip(target, g.max_effort)
+        self._gripping = True
+        others = np.ones(len(names), dtype=bool)
+        others[list(g.indices)] = False
+        deadline_ns = self.link.now_ns() + int((span.interpolation.duration + s.gripper_timeout) * 1e9)
+        result: GripResult | None = None
+        result_ns = 0
+        prog.op_index = span.op_index
+        while True:
+            nxt = self.link.wait_state(meas.seq, s.feedback_timeout)
+            if nxt is None:
+                raise _Stop(
+                    StreamStatus.VIOLATION,
+                    f"lost feedback: no joint_states from the robot for {s.feedback_timeout:g} s (feedback_timeout) "
+                    f"during op {span.op_index}; the arm was told to hold",
+                    span.first_tick,
+                )
+            meas = nxt
+            prog.tick = span.first_tick + 1
+            if cancel is not None and cancel.is_set():
+                raise _Stop(StreamStatus.CANCELLED, "cancelled", span.first_tick)
+            err = np.where(others, np.abs(meas.q - span.q_base), 0.0)
+            if (err > s.path_tolerance).any():
+                j, e = self._worst(err, s.path_tolerance)
+                raise _Stop(
+                    StreamStatus.VIOLATION,
+                    f"path tolerance violated at op {span.op_index} while the gripper moves: {names[j]} is "
+                    f"{e:.4f} rad from the plan (path_tolerance {s.path_tolerance[j]:g})",
+                    span.first_tick,
+                )
+            now = self.link.now_ns()
+            if result is None:
+                result = self.link.grip_result()
+                result_ns = now
+            if result is None:
+                if now > deadline_ns:
+                    raise _Stop(
+                        StreamStatus.VIOLATION,
+                        f"the gripper ({g.action}) did not finish op {span.op_index} within its planned "
+                        f"{span.interpolation.duration:.2f} s plus {s.gripper_timeout:g} s (gripper_timeout)",
+                        span.first_tick,
+                    )
+                continue
+            if result.status in ("rejected", "canceled"):
+                self._gripping = False
+                raise _Stop(
+                    StreamStatus.VIOLATION,
+                    f"the gripper's controller ({g.action}) {result.status} the goal of op {span.op_index}",
+                    span.first_tick,
+                )
+            self._gripping = False
+            gerr = np.abs(meas.q - final)
+            if (gerr <= s.goal_tolerance).all():
+                if result.stalled:
+                    self.log("info", f"op {span.op_index}: the gripper stalled at {result.position:.5f} (holding)")
+                prog.tick = span.last_tick + 1
+                return meas
+            if (now - result_ns) * 1e-9 > s.goal_time_tolerance:
+                j, e = self._worst(gerr, s.goal_tolerance)
+                raise _Stop(
+                    StreamStatus.VIOLATION,
+                    f"goal tolerance not reached at op {span.op_index}: the gripper ({g.action}) ended "
+                    f"{result.status} at {result.position:.5f} (reached_goal {str(result.reached_goal).lower()}, "
+                    f"stalled {str(result.stalled).lower()}), {names[j]} is {e:.4f} from the goal "
+                    f"(goal_tolerance {s.goal_tolerance[j]:g})",
+                    span.last_tick,
+                )
+
     def _hold(self, s: ControllerSettings, commanded: list[str], why: str) -> Measured | None:
         """Send the hold trajectory at the last measured state; wait up to ``settle_time`` for the arm to stop."""
         last = self.link.latest()
         if last is None:
             return None
-        idx = [self.scene.joint_names.index(n) for n in commanded] or list(range(len(self.scene.joint_names)))
+        idx = [self.scene.joint_names.index(n) for n in commanded] or [
+            i for i, n in enumerate(self.scene.joint_names) if n not in self._gripper_joints
+        ]
         names = [self.scene.joint_names[i] for i in idx]
         self.link.hold(names, last.q[idx])
         self.log("warning", f"the arm holds at its last measured state ({why})")

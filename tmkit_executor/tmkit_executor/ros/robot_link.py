@@ -10,9 +10,14 @@ executor node:
 * it commands ``<controller>/joint_trajectory`` (``trajectory_msgs/JointTrajectory``,
   ros2_control's topic interface) or, where ``control_msgs`` is installed and
   ``controller_interface`` allows it, the ``<controller>/follow_joint_trajectory``
-  action (``control_msgs/action/FollowJointTrajectory``).  ``control_msgs`` is optional:
-  the PyPI set of ROS wheels does not have it, a full ROS 2 install does
-  (``apt install ros-jazzy-control-msgs``).
+  action (``control_msgs/action/FollowJointTrajectory``): one goal per motion, a hold as a
+  new goal (it preempts the running one); a goal the controller rejects or aborts (its
+  result code and error_string) is :meth:`RobotLinkNode.motion_failed`;
+* where the scene's gripper has a controller of its own (``robot.gripper_controller``), it
+  sends the gripper's motions as ``control_msgs/action/GripperCommand`` goals to that action.
+
+``control_msgs`` comes with a full ROS 2 install (``ros-jazzy-control-msgs``); where there is
+none, tmkit's setup builds it in ``ros_ws`` from ``interfaces/control_msgs``.
 """
 
 from __future__ import annotations
@@ -33,9 +38,9 @@ from tmkit_planner.scene.joints import nearest_turn
 from tmkit_ros.interfaces import JOINT_STATES_TOPIC, ns_to_stamp, stamp_to_ns
 from tmkit_ros.sourced import Sender, SourcedReader, expected_node
 
-from ..controller import LIMIT_SLACK, Measured
+from ..controller import LIMIT_SLACK, GripResult, Measured, own_gripper
 
-__all__ = ["CONTROLLER_INTERFACES", "RobotLinkNode", "control_msgs_action"]
+__all__ = ["CONTROLLER_INTERFACES", "RobotLinkNode", "control_msgs_action", "gripper_command_action"]
 
 CONTROLLER_INTERFACES = ("auto", "topic", "action")
 #: Seconds a goal waits for the controller to be discovered before it is refused.
@@ -54,6 +59,27 @@ def control_msgs_action():
         return importlib.import_module("control_msgs.action").FollowJointTrajectory
     except (ImportError, AttributeError):
         return None
+
+
+def gripper_command_action():
+    """``control_msgs.action.GripperCommand`` where it is installed, else None."""
+    try:
+        return importlib.import_module("control_msgs.action").GripperCommand
+    except (ImportError, AttributeError):
+        return None
+
+
+#: FollowJointTrajectory's result codes by value (control_msgs/action/FollowJointTrajectory)
+RESULT_CODES = {
+    0: "SUCCESSFUL",
+    -1: "INVALID_GOAL",
+    -2: "INVALID_JOINTS",
+    -3: "OLD_HEADER_TIMESTAMP",
+    -4: "PATH_TOLERANCE_VIOLATED",
+    -5: "GOAL_TOLERANCE_VIOLATED",
+}
+#: action_msgs/GoalStatus values
+_STATUS = {4: "succeeded", 5: "canceled", 6: "aborted"}
 
 
 def _duration(seconds: float) -> Duration:
@@ -116,11 +142,28 @@ class RobotLinkNode:
         if interface == "action" and self._fjt is None:
             raise ValueError("parameter controller_interface: 'action' needs control_msgs, which is not installed")
         self._client = None
-        self._goal = None
+        self._goal = None  # the future of the last FollowJointTrajectory goal's response
+        self._result = None  # ... and of its result
+        self._held = False  # the last goal is a hold (its end is no motion's)
+        self._lock = threading.Lock()
         if self._fjt is not None:
             from tmkit_ros.actions import ActionClient
 
             self._client = ActionClient(node, self._fjt, self.action_name, callback_group=callback_group)
+        self.gripper = own_gripper(scene)
+        self._grip_client = None
+        self._grip_goal = None
+        self._grip_result = None
+        if self.gripper is not None:
+            self._gc = gripper_command_action()
+            if self._gc is None:
+                raise ValueError(
+                    f"{scene.filename}: robot.gripper_controller needs control_msgs (GripperCommand), which is "
+                    "not installed"
+                )
+            from tmkit_ros.actions import ActionClient
+
+            self._grip_client = ActionClient(node, self._gc, self.gripper.action, callback_group=callback_group)
         self._reader: SourcedReader | None = None
         self.robot_source = ""
         self._ignored: set[str] = set()
@@ -143,9 +186,16 @@ class RobotLinkNode:
     def interface(self) -> str:
         return "action" if self._client is not None else "topic"
 
+    @property
+    def gripper_interface(self) -> str:
+        """``action NAME`` (the gripper's own controller) or ``trajectory`` (its joints go with the arm's)."""
+        if self.gripper is None:
+            return "trajectory"
+        return f"action {self.node.resolve_topic_name(self.gripper.action)}"
+
     def describe(self) -> str:
         name = self.action_name if self._client is not None else self.topic
-        return f"{self.interface} {self.node.resolve_topic_name(name)}"
+        return f"{self.interface} {self.node.resolve_topic_name(name)}, gripper: {self.gripper_interface}"
 
     # ------------------------------------------------------------------ feedback
 
@@ -214,24 +264,33 @@ class RobotLinkNode:
                 )
         deadline = time.monotonic() + DISCOVERY_WAIT
         while True:
+            why = None
             if self._client is not None:
-                if self._client.server_is_ready():
-                    return None
-                why = f"no action server {self.node.resolve_topic_name(self.action_name)}"
-            else:
-                if self.pub.get_subscription_count() > 0:
-                    return None
+                if not self._client.server_is_ready():
+                    why = f"no action server {self.node.resolve_topic_name(self.action_name)}"
+            elif self.pub.get_subscription_count() == 0:
                 why = f"no subscriber on {self.node.resolve_topic_name(self.topic)}"
+            if why is None and self._grip_client is not None and not self._grip_client.server_is_ready():
+                why = f"no action server {self.node.resolve_topic_name(self.gripper.action)} (robot.gripper_controller)"
+            if why is None:
+                return None
             if time.monotonic() > deadline:
                 return f"{why} (waited {DISCOVERY_WAIT:g} s): is the controller running?"
             time.sleep(0.05)
 
+    def _send_goal(self, msg: JointTrajectory, hold: bool) -> None:
+        goal = self._fjt.Goal()
+        goal.trajectory = msg
+        # tolerances are left to the controller's own configuration (the executor tracks its own)
+        with self._lock:
+            self._goal = self._client.send_goal_async(goal)
+            self._result = None
+            self._held = hold
+
     def send(self, names, times, positions, velocities, accelerations, start_ns: int) -> None:
         msg = trajectory_msg(names, times, positions, velocities, accelerations, start_ns)
         if self._client is not None:
-            goal = self._fjt.Goal()
-            goal.trajectory = msg
-            self._goal = self._client.send_goal_async(goal)
+            self._send_goal(msg, hold=False)
         else:
             self.pub.publish(msg)
 
@@ -239,10 +298,72 @@ class RobotLinkNode:
         q = np.asarray(positions, dtype=np.float64)[None, :]
         msg = trajectory_msg(names, [0.0], q, np.zeros_like(q), None, 0)
         if self._client is not None:
-            if self._goal is not None and self._goal.done() and self._goal.result() is not None:
-                self._goal.result().cancel_goal_async()
-            goal = self._fjt.Goal()
-            goal.trajectory = msg
-            self._goal = self._client.send_goal_async(goal)
+            self._send_goal(msg, hold=True)  # a new goal preempts the running one
         else:
             self.pub.publish(msg)
+
+    def motion_failed(self) -> str | None:
+        """Why the controller gave up the last motion's FollowJointTrajectory goal (rejected it, or
+        ended it other than by success), else None (the topic interface has no verdict)."""
+        with self._lock:
+            fut, held = self._goal, self._held
+            if fut is None or held or not fut.done():
+                return None
+            handle = fut.result()
+            name = self.node.resolve_topic_name(self.action_name)
+            if handle is None or not handle.accepted:
+                return f"the controller rejected the FollowJointTrajectory goal ({name})"
+            if self._result is None:
+                self._result = handle.get_result_async()
+            if not self._result.done():
+                return None
+            res = self._result.result()
+        if res is None:
+            return None
+        status = _STATUS.get(res.status, f"status {res.status}")
+        code = res.result.error_code
+        if status == "succeeded" and code == 0:
+            return None
+        return f"the controller ({name}) {status} the motion: {RESULT_CODES.get(code, f'error_code {code}')}" + (
+            f": {res.result.error_string}" if res.result.error_string else ""
+        )
+
+    # ------------------------------------------------------------------ gripper
+
+    def grip(self, position: float, max_effort: float) -> None:
+        goal = self._gc.Goal()
+        goal.command.position = float(position)
+        goal.command.max_effort = float(max_effort)
+        with self._lock:
+            self._grip_goal = self._grip_client.send_goal_async(goal)
+            self._grip_result = None
+
+    def grip_result(self) -> GripResult | None:
+        with self._lock:
+            fut = self._grip_goal
+            if fut is None or not fut.done():
+                return None
+            handle = fut.result()
+            if handle is None or not handle.accepted:
+                return GripResult("rejected")
+            if self._grip_result is None:
+                self._grip_result = handle.get_result_async()
+            if not self._grip_result.done():
+                return None
+            res = self._grip_result.result()
+        if res is None:
+            return None
+        r = res.result
+        return GripResult(
+            _STATUS.get(res.status, "aborted"),
+            float(r.position),
+            float(r.effort),
+            bool(r.stalled),
+            bool(r.reached_goal),
+        )
+
+    def cancel_grip(self) -> None:
+        with self._lock:
+            fut = self._grip_goal
+        if fut is not None and fut.done() and fut.result() is not None and fut.result().accepted:
+            fut.result().cancel_goal_async()

@@ -8,6 +8,16 @@ in real time (see ``tmkit_executor/docs/sim.md``):
   topic interface of ros2_control's ``joint_trajectory_controller``: a new trajectory
   replaces the running one, ``header.stamp`` zero means "start now", joints it does not
   name hold, an empty trajectory stops the arm where it is;
+* serves ``<controller>/follow_joint_trajectory``
+  (``control_msgs/action/FollowJointTrajectory``) as that controller does
+  (:mod:`tmkit_executor.sim.goals`): path and goal tolerances over the controller's defaults
+  (parameters ``path_tolerance``, ``goal_tolerance``, ``stopped_velocity_tolerance``,
+  ``goal_time``), result codes, feedback (desired, actual, error) at ``action_monitor_rate``,
+  cancel (the arm holds where it is) and preemption (a new goal or a trajectory on the topic
+  replaces the running goal, which aborts with ``INVALID_GOAL``, "preempted");
+* where the scene's gripper has a controller of its own (``robot.gripper_controller``), serves
+  its ``control_msgs/action/GripperCommand`` action (position, max_effort -> position, effort,
+  stalled, reached_goal) and refuses trajectories that name the gripper's joints;
 * publishes ``joint_states`` (``sensor_msgs/JointState``: position, velocity, effort
   of every joint) at ``rate`` Hz, each stamped with the node clock at the simulated
   instant it describes;
@@ -35,6 +45,8 @@ import time
 
 import numpy as np
 import rclpy
+from control_msgs.action import FollowJointTrajectory, GripperCommand
+from rclpy.action import ActionServer, CancelResponse, GoalResponse
 from rclpy.callback_groups import ReentrantCallbackGroup
 from rclpy.executors import MultiThreadedExecutor
 from rclpy.node import Node
@@ -63,14 +75,22 @@ from tmkit_ros.worldmsg import WorldStateMsg, world_to_msg
 from ..sim import (
     GRASPS,
     GRIP_SQUEEZE,
+    ControllerTolerances,
     Gains,
+    GoalError,
+    GoalOutcome,
+    GripGoal,
+    GripStatus,
     SimModelError,
     SimOptions,
     SimRobot,
     Trajectory,
     TrajectoryError,
+    TrajectoryGoal,
     build_model,
+    start_goal,
 )
+from ..sim.goals import CODES, INVALID_GOAL, INVALID_JOINTS, joint_values
 
 __all__ = ["DEFAULT_CONTROLLER", "SIM_FAULT_TOPIC", "SIM_WORLD_TOPIC", "SimNode", "main", "trajectory_from_msg"]
 
@@ -133,6 +153,50 @@ PARAMETERS: tuple[Param, ...] = (
     ),
     Param("world_rate", 10.0, "Rate of sim/world (Hz); 0 disables.", AT_START, fp=(0.0, 100.0)),
     Param(
+        "path_tolerance",
+        0.0,
+        "FollowJointTrajectory: the controller's default path position tolerance of every joint "
+        "(rad or m; 0: not checked), for goals that give none.",
+        AT_START,
+        fp=(0.0, 10.0),
+    ),
+    Param(
+        "joint_path_tolerances",
+        "",
+        "FollowJointTrajectory: per-joint default path position tolerances over path_tolerance "
+        "(joint=value,...; 0: not checked).",
+        AT_START,
+    ),
+    Param(
+        "goal_tolerance",
+        0.0,
+        "FollowJointTrajectory: the controller's default goal position tolerance of every joint "
+        "(rad or m; 0: not checked), for goals that give none.",
+        AT_START,
+        fp=(0.0, 10.0),
+    ),
+    Param(
+        "stopped_velocity_tolerance",
+        0.01,
+        "FollowJointTrajectory: the default goal velocity tolerance (rad/s or m/s; 0: not checked).",
+        AT_START,
+        fp=(0.0, 10.0),
+    ),
+    Param(
+        "goal_time",
+        0.0,
+        "FollowJointTrajectory: the default goal time tolerance (s; 0: no limit), for goals that give none.",
+        AT_START,
+        fp=(0.0, 1000.0),
+    ),
+    Param(
+        "action_monitor_rate",
+        20.0,
+        "Rate (Hz) of the actions' feedback.",
+        AT_START,
+        fp=(1.0, 1000.0),
+    ),
+    Param(
         "grip_squeeze",
         GRIP_SQUEEZE,
         "grasp:=friction: how far (m) the finger servo aims past a closing command.",
@@ -166,6 +230,33 @@ def trajectory_from_msg(msg: JointTrajectory, sim_time_of_ns) -> Trajectory:
     return Trajectory(tuple(msg.joint_names), times, pos, vel, acc, None if stamp == 0 else sim_time_of_ns(stamp))
 
 
+class _Goal:
+    """A FollowJointTrajectory or GripperCommand goal between its execute callback and the physics thread."""
+
+    def __init__(self, kind: str, request):
+        self.kind = kind  # "trajectory" or "grip"
+        self.request = request
+        self.done = threading.Event()
+        self.outcome: GoalOutcome | None = None
+        self.status: GripStatus | None = None  # grip: the last status
+        self.feedback = None  # trajectory: (stamp_ns, names, q_des, v_des, q, v)
+        self.tracker: TrajectoryGoal | GripGoal | None = None
+        self.cancel_sent = False
+
+    def finish(self, outcome: GoalOutcome) -> None:
+        if self.outcome is None:
+            self.outcome = outcome
+            self.done.set()
+
+
+def _tolerances(entries) -> list[tuple[str, float, float, float]]:
+    return [(t.name, float(t.position), float(t.velocity), float(t.acceleration)) for t in entries]
+
+
+def _grip_fields(msg, st: GripStatus) -> None:
+    msg.position, msg.effort, msg.stalled, msg.reached_goal = st.position, st.effort, st.stalled, st.reached_goal
+
+
 class SimNode(Node):
     """The simulated robot on ROS (see the module docstring)."""
 
@@ -185,6 +276,7 @@ class SimNode(Node):
         grasp = p.grasp
         self.world_rate = p.world_rate
         squeeze = p.grip_squeeze
+        self.monitor_period = 1.0 / p.action_monitor_rate
         if grasp not in GRASPS:
             raise ConfigurationError(f"parameter grasp: {grasp!r} is not one of {', '.join(GRASPS)}")
         steps = physics_rate / self.rate
@@ -202,7 +294,28 @@ class SimNode(Node):
             friction=(friction, SimOptions.friction[1], SimOptions.friction[2]),
             object_density=density,
         )
-        self.sim = SimRobot(build_model(self.scene, opts), start_q, grasp=grasp, squeeze=squeeze)
+        try:
+            self.sim = SimRobot(build_model(self.scene, opts), start_q, grasp=grasp, squeeze=squeeze)
+        except ValueError as e:  # a robot.gripper_controller without a finger joint for it
+            raise ConfigurationError(str(e)) from None
+        arm = [
+            n
+            for i, n in enumerate(self.scene.joint_names)
+            if self.sim.gripper is None or i not in self.sim.gripper.indices
+        ]
+        path = dict.fromkeys(arm, p.path_tolerance)
+        try:
+            path.update(joint_values(p.joint_path_tolerances, arm, "joint_path_tolerances"))
+        except ValueError as e:
+            raise ConfigurationError(str(e)) from None
+        self.tolerances = ControllerTolerances(
+            path_position=path,
+            goal_position=dict.fromkeys(arm, p.goal_tolerance),
+            stopped_velocity=p.stopped_velocity_tolerance,
+            goal_time=p.goal_time,
+        )
+        self._active: _Goal | None = None  # the running FollowJointTrajectory goal (physics thread)
+        self._grip_active: _Goal | None = None  # the running GripperCommand goal (physics thread)
         self._inbox: queue.SimpleQueue = queue.SimpleQueue()  # callbacks -> physics thread
         self._muted = False
         self._base_ns = self.get_clock().now().nanoseconds  # node clock at simulated time 0
@@ -218,6 +331,27 @@ class SimNode(Node):
         )
         self.create_subscription(Reparent, REPARENT_TOPIC, self._on_reparent, EVENT_QOS, callback_group=group)
         self.create_subscription(String, SIM_FAULT_TOPIC, self._on_fault, 10, callback_group=group)
+        self.action_name = f"{self.controller}/follow_joint_trajectory"
+        self._fjt_server = ActionServer(
+            self,
+            FollowJointTrajectory,
+            self.action_name,
+            execute_callback=self._execute_trajectory,
+            goal_callback=lambda goal: GoalResponse.ACCEPT,
+            cancel_callback=lambda handle: CancelResponse.ACCEPT,
+            callback_group=group,
+        )
+        self._grip_server = None
+        if self.sim.gripper is not None:
+            self._grip_server = ActionServer(
+                self,
+                GripperCommand,
+                self.sim.gripper.action,
+                execute_callback=self._execute_grip,
+                goal_callback=lambda goal: GoalResponse.ACCEPT,
+                cancel_callback=lambda handle: CancelResponse.ACCEPT,
+                callback_group=group,
+            )
         self._stop = threading.Event()
         self._msg = JointState()
         self._msg.name = list(self.scene.joint_names)
@@ -226,7 +360,12 @@ class SimNode(Node):
         self.get_logger().info(
             f"sim ready: scene {self.scene.name}, {len(self.sim.sm.objects)} free bodies, physics "
             f"{physics_rate:g} Hz, joint_states at {self.rate:g} Hz, listening on "
-            f"{self.resolve_topic_name(self.trajectory_topic)}"
+            f"{self.resolve_topic_name(self.trajectory_topic)}, serving {self.resolve_topic_name(self.action_name)}"
+            + (
+                f" and the gripper's {self.resolve_topic_name(self.sim.gripper.action)}"
+                if self.sim.gripper is not None
+                else ""
+            )
         )
 
     # ------------------------------------------------------------------ clocks
@@ -247,6 +386,84 @@ class SimNode(Node):
             return
         self._inbox.put(("trajectory", traj))
 
+    def _execute_trajectory(self, handle) -> FollowJointTrajectory.Result:
+        goal: FollowJointTrajectory.Goal = handle.request
+        g = _Goal("trajectory", goal)
+        try:
+            if goal.multi_dof_trajectory.joint_names or goal.component_path_tolerance or goal.component_goal_tolerance:
+                raise GoalError(INVALID_JOINTS, "this controller has no multi-dof joints")
+            g.request = (
+                trajectory_from_msg(goal.trajectory, self.sim_time_of_ns),
+                _tolerances(goal.path_tolerance),
+                _tolerances(goal.goal_tolerance),
+                goal.goal_time_tolerance.sec + goal.goal_time_tolerance.nanosec * 1e-9,
+            )
+        except TrajectoryError as e:
+            g.finish(GoalOutcome("aborted", INVALID_GOAL, str(e)))
+        except GoalError as e:
+            g.finish(GoalOutcome("aborted", e.code, str(e)))
+        if g.outcome is None:
+            self._inbox.put(("goal", g))
+        fb = FollowJointTrajectory.Feedback()
+        while not g.done.wait(self.monitor_period):
+            if handle.is_cancel_requested and not g.cancel_sent:
+                g.cancel_sent = True
+                self._inbox.put(("cancel", g))
+            if g.feedback is not None and handle.is_active:
+                stamp_ns, names, qd, vd, q, v = g.feedback
+                fb.header.stamp = ns_to_stamp(stamp_ns)
+                fb.joint_names = list(names)
+                fb.desired.positions, fb.desired.velocities = qd.tolist(), vd.tolist()
+                fb.actual.positions, fb.actual.velocities = q.tolist(), v.tolist()
+                fb.error.positions, fb.error.velocities = (qd - q).tolist(), (vd - v).tolist()
+                handle.publish_feedback(fb)
+        out = g.outcome
+        res = FollowJointTrajectory.Result(error_code=out.code, error_string=out.message)
+        self._end(handle, out, f"{self.action_name} goal")
+        return res
+
+    def _execute_grip(self, handle) -> GripperCommand.Result:
+        cmd = handle.request.command
+        g = _Goal("grip", (float(cmd.position), float(cmd.max_effort)))
+        if not math.isfinite(g.request[0]):
+            g.finish(GoalOutcome("aborted", INVALID_GOAL, f"position {g.request[0]} is not a number"))
+        else:
+            self._inbox.put(("goal", g))
+        fb = GripperCommand.Feedback()
+        while not g.done.wait(self.monitor_period):
+            if handle.is_cancel_requested and not g.cancel_sent:
+                g.cancel_sent = True
+                self._inbox.put(("cancel", g))
+            st = g.status
+            if st is not None and handle.is_active:
+                fb.position, fb.effort, fb.stalled, fb.reached_goal = (
+                    st.position,
+                    st.effort,
+                    st.stalled,
+                    st.reached_goal,
+                )
+                handle.publish_feedback(fb)
+        res = GripperCommand.Result()
+        st = g.status
+        if st is not None:
+            res.position, res.effort, res.stalled, res.reached_goal = (
+                st.position,
+                st.effort,
+                st.stalled,
+                st.reached_goal,
+            )
+        self._end(handle, g.outcome, f"{self.sim.gripper.action} goal")
+        return res
+
+    def _end(self, handle, out: GoalOutcome, what: str) -> None:
+        if out.status == "succeeded":
+            handle.succeed()
+        elif out.status == "canceled" and handle.is_cancel_requested:
+            handle.canceled()
+        else:
+            handle.abort()
+            self.get_logger().warning(f"{what} aborted: {out.message}")
+
     def _on_reparent(self, msg: Reparent) -> None:
         self._inbox.put(("reparent", (msg.frame, msg.new_parent)))
 
@@ -260,6 +477,22 @@ class SimNode(Node):
                 self.sim.command(value)
             except TrajectoryError as e:
                 log.error(f"refused a trajectory on {self.trajectory_topic}: {e}")
+                return
+            if self._active is not None:  # the topic's trajectory replaces the goal's
+                self._active.finish(
+                    GoalOutcome("aborted", INVALID_GOAL, f"preempted by a trajectory on {self.trajectory_topic}")
+                )
+                self._active = None
+        elif kind == "goal":
+            self._start_goal(value)
+        elif kind == "cancel":
+            if value is self._active:
+                self.sim.hold_here(value.tracker.joint_names)
+                self._active = None
+            elif value is self._grip_active:
+                self.sim.hold_gripper()
+                self._grip_active = None
+            value.finish(GoalOutcome("canceled", CODES["SUCCESSFUL"], "canceled"))
         elif kind == "reparent":
             frame, parent = value
             try:
@@ -288,6 +521,52 @@ class SimNode(Node):
                 return
             log.warning(f"fault injected: {value}")
 
+    def _start_goal(self, g: _Goal) -> None:
+        """Physics thread: a new goal preempts the running one of its kind, then starts."""
+        if g.kind == "trajectory":
+            if self._active is not None:
+                self._active.finish(GoalOutcome("aborted", INVALID_GOAL, "preempted by a new goal"))
+                self._active = None
+            traj, path, goal, goal_time = g.request
+            try:
+                g.tracker = start_goal(self.sim, traj, self.tolerances, path, goal, goal_time)
+            except GoalError as e:
+                g.finish(GoalOutcome("aborted", e.code, str(e)))
+                return
+            self._active = g
+        else:
+            if self._grip_active is not None:
+                self._grip_active.finish(GoalOutcome("aborted", INVALID_GOAL, "preempted by a new goal"))
+                self._grip_active = None
+            position, effort = g.request
+            self.sim.grip(position, effort)
+            g.tracker = GripGoal(self.sim.grip_target(), self.sim.time)
+            self._grip_active = g
+
+    def _update_goals(self) -> None:
+        """Physics thread, after each controller period: judge the running goals."""
+        t = self.sim.time
+        g = self._active
+        if g is not None:
+            q, v = self.sim.positions(), self.sim.velocities()
+            qd, vd = self.sim.desired(t)
+            tr = g.tracker
+            i = tr.indices
+            g.feedback = (self.stamp_ns_of(t), tr.joint_names, qd[i], vd[i], q[i], v[i])
+            out = tr.update(t, q, v, qd, vd)
+            if out is not None:
+                if out.status == "aborted":
+                    self.sim.hold_here(tr.joint_names)  # as the controller does on an abort
+                self._active = None
+                g.finish(out)
+        g = self._grip_active
+        if g is not None:
+            q, v, f = self.sim.gripper_state()
+            g.status = g.tracker.update(t, q, v, f, self.sim.grip_moving())
+            if g.tracker.done:
+                self._grip_active = None
+                g.finish(GoalOutcome("succeeded", CODES["SUCCESSFUL"], "stalled" if g.status.stalled else "reached"))
+
     # ------------------------------------------------------------------ physics thread
 
     def _loop(self) -> None:
@@ -307,6 +586,7 @@ class SimNode(Node):
                     break
                 self._handle(kind, value)
             self.sim.step(self.steps_per_tick)
+            self._update_goals()
             k += 1
             if not self._muted:
                 self._publish_state()
@@ -367,6 +647,9 @@ class SimNode(Node):
     def shutdown(self) -> None:
         self._stop.set()
         self._thread.join(timeout=1.0)
+        for g in (self._active, self._grip_active):  # running goals end with the sim
+            if g is not None:
+                g.finish(GoalOutcome("aborted", INVALID_GOAL, "the sim is shutting down"))
         wall = self.stats["wall_s"]
         if wall > 0:
             self.get_logger().info(
@@ -384,7 +667,8 @@ def main(args: list[str] | None = None) -> int:
         print(f"tmkit sim: error: {e}", file=sys.stderr)
         rclpy.try_shutdown()
         return 2
-    spin_until_shutdown(node, MultiThreadedExecutor(num_threads=2), stop=node.shutdown)
+    # threads: the topic and fault callbacks, and the execute callbacks of running (and preempted) goals
+    spin_until_shutdown(node, MultiThreadedExecutor(num_threads=6), stop=node.shutdown)
     return 0
 
 

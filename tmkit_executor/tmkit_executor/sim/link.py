@@ -4,7 +4,9 @@
 period (``rate``) per state, so a run is exact and as fast as the physics computes, with
 the simulated clock as the only clock.  Tests and benchmarks use it to drive the real
 controller logic against the real MuJoCo robot without DDS.  ``connected = False`` is a
-controller nobody listens to; ``muted = True`` a robot whose states stop coming.
+controller nobody listens to; ``muted = True`` a robot whose states stop coming.  Where the
+scene's gripper has a controller of its own, :meth:`LockstepLink.grip` runs a
+:class:`~.goals.GripGoal` on the robot as the sim node's GripperCommand action does.
 """
 
 from __future__ import annotations
@@ -13,7 +15,8 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from ..controller import Measured
+from ..controller import GripResult, Measured
+from .goals import GripGoal
 from .robot import SimRobot, Trajectory
 
 __all__ = ["LockstepLink"]
@@ -30,6 +33,9 @@ class LockstepLink:
         self.muted = False
         self.sent: list[Trajectory] = []
         self.on_state = None  # called with each Measured (tests inject faults from it)
+        self.grips: list[tuple[float, float]] = []  # every gripper goal: (position, max_effort)
+        self._grip: GripGoal | None = None
+        self._grip_result: GripResult | None = None
         self._seq = 0
         self._latest = self._measure()
 
@@ -54,6 +60,12 @@ class LockstepLink:
             return None
         self.robot.step(self.steps)
         self._latest = self._measure()
+        if self._grip is not None:
+            q, v, f = self.robot.gripper_state()
+            st = self._grip.update(self.robot.time, q, v, f, self.robot.grip_moving())
+            if self._grip.done:
+                self._grip = None
+                self._grip_result = GripResult("succeeded", st.position, st.effort, st.stalled, st.reached_goal)
         if self.on_state is not None:
             self.on_state(self._latest)
         return self._latest
@@ -75,3 +87,22 @@ class LockstepLink:
         t = Trajectory(tuple(joint_names), np.zeros(1), q, np.zeros_like(q))
         self.sent.append(t)
         self.robot.command(t)
+
+    def motion_failed(self) -> str | None:
+        return None
+
+    def grip(self, position: float, max_effort: float) -> None:
+        self.grips.append((float(position), float(max_effort)))
+        self.robot.grip(position, max_effort)
+        self._grip = GripGoal(position, self.robot.time)
+        self._grip_result = None
+
+    def grip_result(self) -> GripResult | None:
+        return self._grip_result
+
+    def cancel_grip(self) -> None:
+        if self._grip is not None:
+            self.robot.hold_gripper()
+            q, _, f = self.robot.gripper_state()
+            self._grip = None
+            self._grip_result = GripResult("canceled", q, f)

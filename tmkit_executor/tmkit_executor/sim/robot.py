@@ -43,6 +43,7 @@ import numpy as np
 from tmkit_planner.planfile.interp import Interpolation
 from tmkit_planner.semantics.gripper import gripper_of
 
+from ..controller import own_gripper
 from .mjmodel import CONTACT_ENV, CONTACT_HELD, SimModel
 
 __all__ = ["GRASPS", "GRIP_SQUEEZE", "LIMIT_MARGIN", "RESTORE_CLEARANCE", "SimRobot", "Trajectory", "TrajectoryError"]
@@ -61,7 +62,12 @@ RESTORE_CLEARANCE = 0.005
 
 
 class TrajectoryError(ValueError):
-    """A trajectory the controller refuses; the message says why."""
+    """A trajectory the controller refuses; the message says why.  ``code`` names the
+    FollowJointTrajectory result it is: ``INVALID_JOINTS`` (joint names) or ``INVALID_GOAL``."""
+
+    def __init__(self, message: str, code: str = "INVALID_GOAL"):
+        super().__init__(message)
+        self.code = code
 
 
 @dataclass
@@ -126,6 +132,14 @@ class SimRobot:
         for obj in sm.held_at_start:
             parent = self.scene.initial_state.parent(obj)
             self.attach(obj, parent)
+        # a gripper with a controller of its own (robot.gripper_controller): its joints are not the
+        # trajectory controller's; grip() moves them
+        self.gripper = own_gripper(self.scene)
+        self._grip_traj: tuple[Interpolation, np.ndarray, float] | None = None
+        self._grip_actuator = -1
+        if self.gripper is not None:
+            self._grip_actuator = int(sm.actuated[self.gripper.index])
+            self._grip_effort = float(self.m.actuator_forcerange[self._grip_actuator, 1])
 
     # ------------------------------------------------------------------ state
 
@@ -166,11 +180,14 @@ class SimRobot:
         t = self.time if t is None else t
         q = self._hold.copy()
         v = np.zeros_like(q)
-        if self._traj is not None:
-            it, idx, t0 = self._traj
+        for traj in (self._traj, self._grip_traj):
+            if traj is None:
+                continue
+            it, idx, t0 = traj
             rel = t - t0
             if rel >= it.times[-1]:
                 q[idx] = it.positions[-1]
+                v[idx] = 0.0
             else:
                 qq, vv, _, _ = it.sample_at(rel)
                 q[idx] = qq
@@ -196,8 +213,17 @@ class SimRobot:
         unknown = [n for n in names if n not in self.scene.joint_names]
         if unknown:
             raise TrajectoryError(
-                f"unknown joints {', '.join(unknown)}; the robot has {', '.join(self.scene.joint_names)}"
+                f"unknown joints {', '.join(unknown)}; the robot has {', '.join(self.scene.joint_names)}",
+                "INVALID_JOINTS",
             )
+        if self.gripper is not None:
+            theirs = [n for n in names if self.scene.joint_names.index(n) in self.gripper.indices]
+            if theirs:
+                raise TrajectoryError(
+                    f"{', '.join(theirs)} belong to the gripper's own controller (robot.gripper_controller: "
+                    f"{self.gripper.action}), not to this one",
+                    "INVALID_JOINTS",
+                )
         times = np.asarray(traj.times, dtype=np.float64).reshape(-1)
         pos = np.asarray(traj.positions, dtype=np.float64)
         n, k = len(times), len(names)
@@ -233,6 +259,80 @@ class SimRobot:
         q_keep, _ = self.desired(now)
         self._hold = q_keep
         self._traj = (Interpolation(times, pos, vel, acc), idx, t0)
+
+    def end_time(self) -> float | None:
+        """Simulated time at which the running trajectory ends (None: none runs)."""
+        if self._traj is None:
+            return None
+        it, _, t0 = self._traj
+        return t0 + float(it.times[-1])
+
+    def hold_here(self, joint_names=None) -> None:
+        """Stop the trajectory: ``joint_names`` (default: every joint the trajectory controller
+        owns) hold where they are now, at rest."""
+        q = self.positions()
+        desired, _ = self.desired()
+        self._traj = None
+        if joint_names is None:
+            idx = [i for i in range(len(q)) if self.gripper is None or i not in self.gripper.indices]
+        else:
+            idx = [self.scene.joint_names.index(n) for n in joint_names]
+        self._hold = desired
+        self._hold[idx] = q[idx]
+
+    # ------------------------------------------------------------------ gripper (robot.gripper_controller)
+
+    def grip(self, position: float, max_effort: float = 0.0) -> float:
+        """Move the gripper's finger joint to ``position`` (clipped to its limits) at half its velocity
+        limit, a quintic from rest to rest, pressing with at most ``max_effort`` (0 or less: its URDF
+        effort limit).  Returns the time (s) the motion takes.  Raises ValueError without an own gripper."""
+        g = self.gripper
+        if g is None:
+            raise ValueError("the robot's gripper has no controller of its own (robot.gripper_controller)")
+        if not math.isfinite(position):
+            raise ValueError(f"gripper position {position} is not a finite number")
+        target = float(np.clip(position, g.lower + LIMIT_MARGIN, g.upper - LIMIT_MARGIN))
+        now = self.time
+        q_d, _ = self.desired(now)
+        here = float(q_d[g.index])
+        # a quintic's peak velocity is 1.875 * distance / duration
+        duration = max(1.875 * abs(target - here) / (0.5 * g.max_velocity), 1e-3)
+        it = Interpolation(np.array([0.0, duration]), np.array([[here], [target]]), np.zeros((2, 1)), np.zeros((2, 1)))
+        self._grip_traj = (it, np.array([g.index], dtype=np.intp), now)
+        effort = self._grip_effort if not (max_effort > 0) else min(float(max_effort), self._grip_effort)
+        self.m.actuator_forcerange[self._grip_actuator] = (-effort, effort)
+        return duration
+
+    def grip_target(self) -> float | None:
+        """Where the last grip goes (None: no grip yet)."""
+        return None if self._grip_traj is None else float(self._grip_traj[0].positions[-1, 0])
+
+    def grip_moving(self) -> bool:
+        """True while the last grip's motion has not reached its end time."""
+        if self._grip_traj is None:
+            return False
+        it, _, t0 = self._grip_traj
+        return self.time - t0 < float(it.times[-1])
+
+    def hold_gripper(self) -> None:
+        """Stop the gripper where its finger is now."""
+        g = self.gripper
+        if g is None:
+            return
+        here = float(self.positions()[g.index])
+        it = Interpolation(np.array([0.0]), np.array([[here]]), np.zeros((1, 1)), None)
+        self._grip_traj = (it, np.array([g.index], dtype=np.intp), self.time)
+
+    def gripper_state(self) -> tuple[float, float, float]:
+        """The finger joint's position, velocity and servo force."""
+        g = self.gripper
+        if g is None:
+            raise ValueError("the robot's gripper has no controller of its own (robot.gripper_controller)")
+        return (
+            float(self.d.qpos[self.sm.qpos_adr[g.index]]),
+            float(self.d.qvel[self.sm.dof_adr[g.index]]),
+            float(self.d.actuator_force[self._grip_actuator]),
+        )
 
     def attach(self, obj: str, frame: str) -> None:
         """Hold free body ``obj`` by the robot body of ``frame`` (or by a held object) where it is now."""

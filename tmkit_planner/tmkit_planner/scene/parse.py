@@ -15,11 +15,13 @@ from .errors import REFUSED_MESSAGE, short_repr
 from .paths import ERD_PREFIX, EXAMPLE_ROBOT_DATA_ROBOTS, example_robot_data_share
 from .spec import (
     DEFAULT_CONTACT_TOLERANCE,
+    DEFAULT_GRIPPER_ACTION,
     FRAME_TYPES,
     IDENTITY_XYZQUAT,
     WORLD,
     FrameSpec,
     GeometrySpec,
+    GripperControllerSpec,
     RobotSpec,
     SceneSpec,
     ToolFrameSpec,
@@ -74,7 +76,9 @@ _ROBOT_KEYS = (
     "start",
     "limits",
     "tool_frames",
+    "gripper_controller",
 )
+_GRIPPER_CONTROLLER_KEYS = ("action", "max_effort")
 _TOOL_KEYS = ("name", "parent", "pose")
 #: Keys of ``robot.limits`` and the unit of each.
 _LIMIT_KEYS = {"acceleration": "rad/s^2 or m/s^2", "jerk": "rad/s^3 or m/s^3"}
@@ -183,6 +187,7 @@ def _parse_robot(ctx: Ctx, raw: Any) -> RobotSpec:
         raise ctx.err("robot.start", f"no configuration named {start!r}; defined: {', '.join(confs)}")
     limits = _parse_limits(ctx, r["limits"]) if "limits" in r else {}
     tools = _parse_tool_frames(ctx, r.get("tool_frames"))
+    gripper_controller = _parse_gripper_controller(ctx, r["gripper_controller"]) if "gripper_controller" in r else None
     return RobotSpec(
         urdf=urdf,
         srdf=srdf,
@@ -194,7 +199,24 @@ def _parse_robot(ctx: Ctx, raw: Any) -> RobotSpec:
         source=urdf_text,
         limits=limits,
         tool_frames=tools,
+        gripper_controller=gripper_controller,
     )
+
+
+def _parse_gripper_controller(ctx: Ctx, raw: Any) -> GripperControllerSpec:
+    key = "robot.gripper_controller"
+    m = ctx.mapping({} if raw is None else raw, key, _GRIPPER_CONTROLLER_KEYS)
+    action = ctx.string(m["action"], f"{key}.action") if "action" in m else DEFAULT_GRIPPER_ACTION
+    if action.startswith("/"):
+        raise ctx.err(
+            f"{key}.action", f"expected a relative action name such as {DEFAULT_GRIPPER_ACTION}, got {action!r}"
+        )
+    effort = None
+    if "max_effort" in m:
+        effort = ctx.number(m["max_effort"], f"{key}.max_effort")
+        if not (math.isfinite(effort) and effort > 0):
+            raise ctx.err(f"{key}.max_effort", f"must be a positive, finite number (N or N m), got {effort}")
+    return GripperControllerSpec(action=action, max_effort=effort)
 
 
 def _parse_tool_frames(ctx: Ctx, raw: Any) -> tuple[ToolFrameSpec, ...]:

@@ -101,6 +101,21 @@ class ToolFrameSpec:
     index: int = 0
 
 
+#: ``robot.gripper_controller.action`` when not given: ros2_control's GripperActionController
+#: named ``gripper_controller`` serves its action there.
+DEFAULT_GRIPPER_ACTION = "gripper_controller/gripper_cmd"
+
+
+@dataclass(frozen=True)
+class GripperControllerSpec:
+    """``robot.gripper_controller``: the gripper has a controller of its own, reached by a
+    ``control_msgs/action/GripperCommand`` action named ``action`` (relative to the node's
+    namespace); ``max_effort`` is the goals' ``max_effort`` (None: the finger joint's URDF effort limit)."""
+
+    action: str = DEFAULT_GRIPPER_ACTION
+    max_effort: float | None = None
+
+
 @dataclass(frozen=True)
 class RobotSpec:
     """The robot of a scene file, with paths already resolved to files."""
@@ -119,6 +134,8 @@ class RobotSpec:
     #: ``robot.tool_frames``: frames fixed to robot links, added to the robot model (a grasp
     #: point such as ``end_effector_grasp`` the end effector may name).
     tool_frames: tuple[ToolFrameSpec, ...] = ()
+    #: ``robot.gripper_controller`` (None: the fingers move with the arm's trajectory controller).
+    gripper_controller: GripperControllerSpec | None = None
 
 
 @dataclass(frozen=True)
