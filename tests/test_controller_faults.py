@@ -1,5 +1,5 @@
 """Controller mode over DDS: the real sim node (``tmkit node sim``) and the real executor node
-(``mode:=controller``), with faults injected into the robot mid-goal."""
+(``mode:=controller``, the controller's topic interface), with faults injected into the robot mid-goal."""
 
 from __future__ import annotations
 
@@ -60,6 +60,8 @@ def _executor(ros, *extra: str):
         "jump_tolerance:=0.001",
         "-p",
         "robot_source:=tmkit_sim",
+        "-p",
+        "controller_interface:=topic",  # the topic interface (tests/test_controller_action.py: the actions)
         *extra,
     )
 
