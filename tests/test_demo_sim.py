@@ -1,5 +1,6 @@
-"""``tmkit demo --sim`` end to end: planner, MuJoCo robot, executor in controller mode, monitor and
-recorder on the Sussman anomaly; the tower must stand in physics where the plan put it."""
+"""``tmkit demo --sim`` end to end: planner, MuJoCo robot, executor in controller mode (through the
+controller's FollowJointTrajectory action and through its topic), monitor and recorder on the
+Sussman anomaly; the tower must stand in physics where the plan put it."""
 
 from __future__ import annotations
 
@@ -14,10 +15,12 @@ from tmkit_executor.sim.compare import POSITION_TOLERANCE, TILT_TOLERANCE_DEG
 pytestmark = pytest.mark.system
 
 
-def test_the_sussman_tower_stands_in_physics_where_the_plan_put_it(tmp_path):
+@pytest.mark.parametrize("interface", ["action", "topic"])
+def test_the_sussman_tower_stands_in_physics_where_the_plan_put_it(tmp_path, interface):
     env = proc_env()  # this run's ROS_DOMAIN_ID
+    args = ("--sim", "--json", "--no-pictures", "--controller-interface", interface, "--out-dir", tmp_path)
     p = subprocess.run(
-        tmkit_cmd("demo", "--sim", "--json", "--no-pictures", "--out-dir", tmp_path / "demo"),
+        tmkit_cmd("demo", *args),
         env=env,
         capture_output=True,
         text=True,
@@ -32,3 +35,5 @@ def test_the_sussman_tower_stands_in_physics_where_the_plan_put_it(tmp_path):
     assert summary["objects_max_tilt_deg"] < TILT_TOLERANCE_DEG
     assert set(summary["objects"]) == {"block_a", "block_b", "block_c"}
     assert 0 < summary["tracking_error_max_rad"] < 0.05  # under the default path tolerance
+    assert summary["controller_interface"] == interface  # as the executor says it drove the arm
+    assert summary["gripper_interface"] == "trajectory"  # panda_blocks: the fingers go with the arm

@@ -386,6 +386,14 @@ def run_demo(
 @click.option("--sim", is_flag=True, help="Run on the MuJoCo robot (tmkit node sim) in controller mode.")
 @click.option("--speed-scale", default=1.0, show_default=True, help="With --sim: velocity scale of the plan.")
 @click.option("--json", "as_json", is_flag=True, help="With --sim: print one JSON object last.")
+@click.option(
+    "--controller-interface",
+    type=click.Choice(["auto", "topic", "action"]),
+    default="auto",
+    show_default=True,
+    help="With --sim: how the executor commands the arm: the controller's joint_trajectory topic or its "
+    "FollowJointTrajectory action (auto: the action where control_msgs is installed).",
+)
 def demo(
     scene_name: str,
     goal: str,
@@ -398,6 +406,7 @@ def demo(
     sim: bool = False,
     speed_scale: float = 1.0,
     as_json: bool = False,
+    controller_interface: str = "auto",
 ) -> None:
     """Plan, execute, check and record a task on a scene, with every node in its own process."""
     from rich.console import Console
@@ -420,6 +429,7 @@ def demo(
             gif_frames,
             timeout,
             as_json,
+            controller_interface=controller_interface,
         )
         return
     try:

@@ -32,7 +32,16 @@ SIM_NODE = "tmkit_sim"
 SETTLE_LIMIT = 10.0
 
 
-def _start(demo, scene: str, rate: float, speed_scale: float, out: Path, bag: Path, env: dict[str, str]) -> list:
+def _start(
+    demo,
+    scene: str,
+    rate: float,
+    speed_scale: float,
+    out: Path,
+    bag: Path,
+    env: dict[str, str],
+    controller_interface: str = "auto",
+) -> list:
     from tmkit_executor.controller import LIMIT_SLACK
 
     tmkit = [sys.executable, "-m", "tmkit_cli"]
@@ -50,6 +59,8 @@ def _start(demo, scene: str, rate: float, speed_scale: float, out: Path, bag: Pa
             "jump_tolerance:=0.001",
             "-p",
             f"robot_source:={SIM_NODE}",  # the robot's states are the sim's, nobody else's
+            "-p",
+            f"controller_interface:={controller_interface}",
         ],
         # the monitor judges the robot's stream (the sim's), in the executor's worlds
         "monitor": [
@@ -131,6 +142,18 @@ def _named_publishers(client, topic: str) -> list[str]:
     return names
 
 
+def _interfaces(log: Path) -> tuple[str | None, str | None]:
+    """How the executor drove the robot, from its start line (``controller mode: action NAME, gripper: G``):
+    ``topic`` or ``action``, and ``trajectory`` (the fingers go with the arm) or ``action NAME``."""
+    import re
+
+    try:
+        m = re.search(r"controller mode: (\w+) \S+, gripper: (.+)$", log.read_text(errors="replace"), re.M)
+    except OSError:
+        return None, None
+    return (m.group(1), m.group(2).strip()) if m else (None, None)
+
+
 def _settled(watch: _SimWatch, since: int) -> bool:
     """Two sim worlds after ``since``, 0.5 s apart, with no object moved more than 0.1 mm."""
     from tmkit_ros.worldmsg import msg_to_world
@@ -153,6 +176,7 @@ def run_sim_demo(
     gif_frames: int,
     timeout: float,
     echo,
+    controller_interface: str = "auto",
 ) -> dict:
     """Run the demo on the MuJoCo robot; returns the summary (the ``--json`` fields first).
 
@@ -177,7 +201,7 @@ def run_sim_demo(
         f"[1/6] starting planner, sim, executor (controller mode), monitor and recorder "
         f"(ROS_DOMAIN_ID={env['ROS_DOMAIN_ID']}, loopback only)"
     )
-    procs = _start(demo, scene, rate, speed_scale, out, bag, env)
+    procs = _start(demo, scene, rate, speed_scale, out, bag, env, controller_interface)
     client = demo._Client(procs, int(env["ROS_DOMAIN_ID"]), echo)
     watch = _SimWatch(client)
     sc = load_scene(scene)
@@ -213,6 +237,7 @@ def run_sim_demo(
     bad = {k: v for k, v in codes.items() if v not in (0, -signal.SIGINT, 130)}
     if bad:
         raise DemoError(f"nodes exited with errors: {bad}; logs in {out}")
+    interfaces = _interfaces(out / "executor.log")
     errors = object_errors(sc, planned, simulated)
     tracking = watch.tracking[-1]
     track_max = max(tracking["max_rad"].values()) if tracking["max_rad"] else 0.0
@@ -253,6 +278,8 @@ def run_sim_demo(
         "tracking_error_max_rad": track_max,
         "tracking": tracking,
         "states_from_robot": bool(states_from_robot),
+        "controller_interface": interfaces[0],
+        "gripper_interface": interfaces[1],
         "violations": int(client.watch.monitor_violations),
         "monitor_states": int(client.watch.monitor_states),
         "execution": result.message,
@@ -268,7 +295,21 @@ def run_sim_demo(
     }
 
 
-def main_sim(demo, con, sim, scene, goal, out, rate, speed_scale, pictures, gif_frames, timeout, as_json) -> None:
+def main_sim(
+    demo,
+    con,
+    sim,
+    scene,
+    goal,
+    out,
+    rate,
+    speed_scale,
+    pictures,
+    gif_frames,
+    timeout,
+    as_json,
+    controller_interface="auto",
+) -> None:
     """The ``--sim`` path of ``tmkit demo``: run, print a table (or one JSON object last), exit 1 on failure."""
     import click
     from rich.table import Table
@@ -279,7 +320,9 @@ def main_sim(demo, con, sim, scene, goal, out, rate, speed_scale, pictures, gif_
         raise click.BadParameter(f"{speed_scale} is not in (0, 1]", param_hint="--speed-scale")
     echo = (lambda m: click.echo(m, err=True)) if as_json else (lambda m: con.print(m, highlight=False))
     try:
-        summary = run_sim_demo(demo, scene, goal, out, rate, speed_scale, pictures, gif_frames, timeout, echo)
+        summary = run_sim_demo(
+            demo, scene, goal, out, rate, speed_scale, pictures, gif_frames, timeout, echo, controller_interface
+        )
     except demo.DemoError as e:
         if as_json:
             click.echo(json.dumps({"success": False, "message": str(e)}))
