@@ -292,6 +292,11 @@ class ControllerRunner:
             return m
         return self.link.wait_state(-1 if m is None else m.seq, s.feedback_timeout)
 
+    def _robot_now_ns(self, meas: Measured) -> int:
+        """Now in the robot's clock: the stamp of its latest state (or ``meas``) plus the time since it came."""
+        m = self.link.latest() or meas
+        return m.stamp_ns + max(self.link.now_ns() - (m.received_ns or m.stamp_ns), 0)
+
     def _worst(self, err: np.ndarray, tol: np.ndarray) -> tuple[int, float]:
         ratio = err / tol
         j = int(np.argmax(ratio))
@@ -434,7 +439,10 @@ class ControllerRunner:
         names = self.scene.joint_names
         mo = span.motion
         it = span.interpolation
-        start_ns = self.link.now_ns() + int(s.lead_time * 1e9)
+        # the start in the robot's clock: its latest state's stamp plus the time since that state
+        # came (a robot whose clock is offset from this one, or a sim behind real time, still
+        # starts lead_time ahead in its own clock, where its states' stamps are compared)
+        start_ns = self._robot_now_ns(meas) + int(s.lead_time * 1e9)
         self.link.send(mo.variables, it.times - it.times[0], mo.waypoints, mo.velocities, mo.accelerations, start_ns)
         duration = it.duration
         q_des = span.q_base.copy()
@@ -444,7 +452,8 @@ class ControllerRunner:
         while True:
             nxt = self.link.wait_state(meas.seq, s.feedback_timeout)
             tick_now = min(
-                span.first_tick + max(int((self.link.now_ns() - start_ns) * 1e-9 * span.rate), 0), span.last_tick
+                span.first_tick + max(int((self._robot_now_ns(meas) - start_ns) * 1e-9 * span.rate), 0),
+                span.last_tick,
             )
             if nxt is None:
                 raise _Stop(
