@@ -175,6 +175,8 @@ def test_a_blocked_joint_is_a_tracking_violation_the_arm_is_held_and_the_goal_ab
 def test_no_subscriber_on_the_controller_topic_refuses_before_anything_is_sent(ros, robot):
     # a second executor in /solo: nothing serves /solo/joint_trajectory_controller/joint_trajectory
     p = _executor(ros, "-r", "__ns:=/solo")
+    # destroyed with the node when the module ends: destroying it while the node spins races with
+    # the spinning thread's wait (it dies of an invalid action client, and every later test with it)
     client = ActionClient(ros.node, ExecutePlan, "/solo/tmkit/execute_plan")
     try:
         assert client.wait_for_server(timeout_sec=30), stop_proc(p)
@@ -189,7 +191,6 @@ def test_no_subscriber_on_the_controller_topic_refuses_before_anything_is_sent(r
         ros.wait_more_joint_states(25)
         assert np.abs(_q(ros) - start).max() < 1e-3  # the arm never moved
     finally:
-        client.destroy()
         stop_proc(p)
 
 

@@ -6,13 +6,17 @@ from __future__ import annotations
 
 import json
 import subprocess
+from pathlib import Path
 
 import pytest
+import yaml
 from sysproc import proc_env, tmkit_cmd
 
 from tmkit_executor.sim.compare import POSITION_TOLERANCE, TILT_TOLERANCE_DEG
 
 pytestmark = pytest.mark.system
+
+ROOT = Path(__file__).resolve().parents[1]
 
 
 @pytest.mark.parametrize("interface", ["action", "topic"])
@@ -37,3 +41,21 @@ def test_the_sussman_tower_stands_in_physics_where_the_plan_put_it(tmp_path, int
     assert 0 < summary["tracking_error_max_rad"] < 0.05  # under the default path tolerance
     assert summary["controller_interface"] == interface  # as the executor says it drove the arm
     assert summary["gripper_interface"] == "trajectory"  # panda_blocks: the fingers go with the arm
+
+
+def test_a_gripper_with_its_own_controller_is_driven_through_its_action(tmp_path):
+    """The scene says the gripper has its own controller (robot.gripper_controller): the plan's
+    finger motions go to the sim's GripperCommand action, the arm's to FollowJointTrajectory."""
+    d = yaml.safe_load((ROOT / "tmkit_planner" / "tmkit_planner" / "scenes" / "panda_blocks.yaml").read_text())
+    d["robot"]["gripper_controller"] = {"action": "hand/gripper_cmd", "max_effort": 40.0}
+    scene = tmp_path / "panda_blocks_hand.yaml"
+    scene.write_text(yaml.safe_dump(d))
+    args = ("--sim", "--json", "--no-pictures", "-s", scene, "--controller-interface", "action", "--out-dir", tmp_path)
+    p = subprocess.run(tmkit_cmd("demo", *args), env=proc_env(), capture_output=True, text=True, timeout=900)
+    summary = json.loads(p.stdout.strip().splitlines()[-1])
+    assert p.returncode == 0, f"{summary.get('message')}\n{p.stderr[-3000:]}"
+    assert summary["success"] is True and summary["violations"] == 0
+    assert summary["controller_interface"] == "action"
+    assert summary["gripper_interface"] == "action /hand/gripper_cmd"
+    assert summary["objects_max_error_m"] < POSITION_TOLERANCE
+    assert summary["objects_max_tilt_deg"] < TILT_TOLERANCE_DEG
