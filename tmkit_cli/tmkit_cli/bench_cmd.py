@@ -247,13 +247,29 @@ def bench_record(as_json: bool, duration: float, rate: float, storage: str) -> N
 @click.option("--json", "as_json", is_flag=True, help="Print one JSON object.")
 @click.option("--speed-scales", default="1.0,0.5", show_default=True, help="Comma-separated speed scales.")
 @click.option("--out-dir", default="out/bench_sim", show_default=True, type=click.Path(file_okay=False))
-def bench_sim(as_json: bool, speed_scales: str, out_dir: str) -> None:
+@click.option(
+    "--controller-interfaces",
+    default="topic,action",
+    show_default=True,
+    help="Comma-separated: the controller's joint_trajectory topic, its FollowJointTrajectory action.",
+)
+def bench_sim(as_json: bool, speed_scales: str, out_dir: str, controller_interfaces: str) -> None:
     """The Sussman plan on the MuJoCo robot: tracking errors, object pose errors, real-time factor, CPU."""
     try:
         scales = tuple(float(x) for x in speed_scales.split(",") if x.strip())
     except ValueError:
         raise click.BadParameter(f"{speed_scales!r} is not a list of numbers", param_hint="--speed-scales") from None
-    emit("sim", _runner("tmkit_executor.bench.sim")(speed_scales=scales, out_dir=out_dir), as_json)
+    interfaces = tuple(x.strip() for x in controller_interfaces.split(",") if x.strip())
+    bad = [x for x in interfaces if x not in ("topic", "action")]
+    if bad or not interfaces:
+        raise click.BadParameter(
+            f"{controller_interfaces!r}: each must be topic or action", param_hint="--controller-interfaces"
+        )
+    emit(
+        "sim",
+        _runner("tmkit_executor.bench.sim")(speed_scales=scales, out_dir=out_dir, interfaces=interfaces),
+        as_json,
+    )
 
 
 @bench.command("stream")

@@ -1,6 +1,7 @@
-"""``tmkit bench sim``: the Sussman plan on the MuJoCo robot at several speed scales.
+"""``tmkit bench sim``: the Sussman plan on the MuJoCo robot at several speed scales, through the
+controller's topic and its FollowJointTrajectory action.
 
-Each speed scale is one ``tmkit demo --sim --json --no-pictures`` run (planner, sim,
+Each speed scale and interface is one ``tmkit demo --sim --json --no-pictures`` run (planner, sim,
 executor in controller mode, monitor, recorder, each a process): the tracking error
 (max and RMS per joint) against the timed plan, the final object pose errors, the sim's
 real-time factor and the CPU seconds of each process.  Wall-clock numbers depend on the
@@ -17,7 +18,7 @@ import sys
 __all__ = ["run"]
 
 
-def _one(speed_scale: float, out_dir: str, timeout: float) -> dict:
+def _one(speed_scale: float, out_dir: str, timeout: float, interface: str = "auto") -> dict:
     cmd = [
         sys.executable,
         "-m",
@@ -28,8 +29,10 @@ def _one(speed_scale: float, out_dir: str, timeout: float) -> dict:
         "--no-pictures",
         "--speed-scale",
         str(speed_scale),
+        "--controller-interface",
+        interface,
         "--out-dir",
-        os.path.join(out_dir, f"speed_{speed_scale:g}"),
+        os.path.join(out_dir, f"{interface}_speed_{speed_scale:g}"),
     ]
     p = subprocess.run(cmd, capture_output=True, text=True, timeout=timeout)
     lines = p.stdout.strip().splitlines()
@@ -39,13 +42,19 @@ def _one(speed_scale: float, out_dir: str, timeout: float) -> dict:
         return {"success": False, "message": f"no JSON from the demo (exit {p.returncode}): {p.stderr[-500:]}"}
 
 
-def run(speed_scales: tuple[float, ...] = (1.0, 0.5), out_dir: str = "out/bench_sim", timeout: float = 1200.0) -> dict:
+def run(
+    speed_scales: tuple[float, ...] = (1.0, 0.5),
+    out_dir: str = "out/bench_sim",
+    timeout: float = 1200.0,
+    interfaces: tuple[str, ...] = ("topic", "action"),
+) -> dict:
     rows = []
     joints = []
-    for s in speed_scales:
-        r = _one(s, out_dir, timeout)
+    for interface, s in ((i, s) for i in interfaces for s in speed_scales):
+        r = _one(s, out_dir, timeout, interface)
         tr = r.get("tracking", {})
         row = {
+            "controller_interface": r.get("controller_interface", interface),
             "speed_scale": s,
             "success": r.get("success"),
             "plan_duration_s": r.get("plan_duration_s"),
@@ -58,7 +67,9 @@ def run(speed_scales: tuple[float, ...] = (1.0, 0.5), out_dir: str = "out/bench_
         }
         rows.append(row)
         for j, mx in tr.get("max_rad", {}).items():
-            joints.append({"speed_scale": s, "joint": j, "max_rad": mx, "rms_rad": tr["rms_rad"][j]})
+            joints.append(
+                {"interface": interface, "speed_scale": s, "joint": j, "max_rad": mx, "rms_rad": tr["rms_rad"][j]}
+            )
         for name, e in (r.get("objects") or {}).items():
             row[f"{name}_mm"] = 1000 * e["position_error_m"]
     return {"load_average": os.getloadavg()[0], "runs": rows, "joints": joints}
