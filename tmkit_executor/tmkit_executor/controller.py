@@ -549,7 +549,7 @@ class ControllerRunner:
                     raise _Stop(
                         StreamStatus.VIOLATION,
                         f"the gripper ({g.action}) did not finish op {span.op_index} within its planned "
-                        f"{span.interpolation.duration:.2f} s plus {s.gripper_timeout:g} s (gripper_timeout)",
+                        f"{span.interpolation.duration:.2f} s plus {s.gripper_timeout:g} s",
                         span.first_tick,
                     )
                 continue
