@@ -189,3 +189,12 @@ def test_a_plan_with_finger_motions_drives_the_grippers_own_controller(hand_scen
     assert link.grips == [(0.0253, 40.0), (0.04, 40.0)]  # the fingers went to the gripper's controller
     assert len(link.sent) == 3 and all("panda_finger_joint1" not in t.joint_names for t in link.sent)
     assert robot.positions()[7] == pytest.approx(0.04, abs=2e-3)
+
+
+def test_a_robot_without_a_finger_joint_cannot_have_a_gripper_controller(tmp_path):
+    d = yaml.safe_load((ROOT / "tmkit_planner" / "tmkit_planner" / "scenes" / "ur5_blocks.yaml").read_text())
+    d["robot"]["gripper_controller"] = {}
+    path = tmp_path / "ur5.yaml"
+    path.write_text(yaml.safe_dump(d))
+    with pytest.raises(ValueError, match=r"robot\.gripper_controller: the robot has no finger joint"):
+        own_gripper(load_scene(str(path)))
