@@ -45,7 +45,8 @@ if [ ! -f "$STAMPS/cmake-fix" ]; then
 fi
 
 # 4. colcon build (symlink install: Python edits need no rebuild; build files do)
-# The interface packages in interfaces/ (published ROS interfaces that have no wheel) are built
+# The interface packages in interfaces/ (published ROS interfaces that have no wheel: control_msgs,
+# tf2_msgs) are built
 # only where the system has none outside ros_ws: a full ROS 2 install's own package wins
 # (docs/install.md).
 colcon_skip=()
