@@ -8,11 +8,14 @@ import os
 import shutil
 import subprocess
 import sys
+import tempfile
 from dataclasses import fields
+from pathlib import Path
 
 import numpy as np
 import pytest
 
+from tmkit_planner import files
 from tmkit_planner.checker import Checker, MotionCertifier, kernels
 from tmkit_planner.scene import load_scene
 
@@ -22,14 +25,33 @@ pytestmark = pytest.mark.skipif(
 )
 
 
+def _private_dir() -> Path:
+    """A directory whose whole chain only this user (or root) may write to (a kernels module is
+    loaded only from such a one: pytest's tmp_path lies under the world-writable /tmp)."""
+    base = os.path.join(os.path.expanduser("~"), ".cache")
+    os.makedirs(base, mode=0o700, exist_ok=True)
+    try:
+        files.open_trusted_dir(base)
+    except files.UntrustedPath as e:
+        pytest.skip(f"no private directory to test in: {e}")
+    return Path(tempfile.mkdtemp(prefix="tmkit-test-", dir=base))
+
+
 @pytest.fixture(scope="module")
-def cache(tmp_path_factory):
+def cache():
     """A cache directory of this module's own, with the kernels built into it once."""
-    d = tmp_path_factory.mktemp("cache")
-    d.chmod(0o700)
+    d = _private_dir()
     path = kernels.build(str(d))
     assert os.path.isfile(path) and path == kernels.aot_path(str(d))
-    return d
+    yield d
+    shutil.rmtree(d, ignore_errors=True)
+
+
+@pytest.fixture()
+def private():
+    d = _private_dir()
+    yield d
+    shutil.rmtree(d, ignore_errors=True)
 
 
 @pytest.fixture()
@@ -165,7 +187,8 @@ def test_the_filter_takes_any_configuration_the_caller_has(both, panda_filter, m
         flt.maybe_colliding(np.zeros((2, scene.nq - 2)))
 
 
-def test_only_the_current_and_safe_module_is_loaded(cache, tmp_path, monkeypatch):
+def test_only_the_current_and_safe_module_is_loaded(cache, private, monkeypatch):
+    tmp_path = private
     monkeypatch.setenv("TMKIT_CACHE_DIR", str(tmp_path))
     os.chmod(tmp_path, 0o700)
     jit = kernels.select("auto")
@@ -184,13 +207,15 @@ def test_only_the_current_and_safe_module_is_loaded(cache, tmp_path, monkeypatch
     mine = kernels.aot_path(str(tmp_path))
     shutil.copy(built, mine)
     os.chmod(mine, 0o766)
-    k = kernels.select("auto")
+    with pytest.warns(files.CacheWarning, match="others may write to it"):
+        k = kernels.select("auto")
     assert not k.ahead_of_time and "others may write to it" in k.origin
     os.chmod(mine, 0o700)
     assert kernels.select("auto").ahead_of_time
     # the cache itself shared with others: nothing is loaded from it
     os.chmod(tmp_path, 0o777)
-    k = kernels.select("auto")
+    with pytest.warns(files.CacheWarning, match="others may write to it"):
+        k = kernels.select("auto")
     assert not k.ahead_of_time and "no usable cache directory" in k.origin
     os.chmod(tmp_path, 0o700)
 

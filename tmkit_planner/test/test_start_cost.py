@@ -1,7 +1,6 @@
-"""What a planning process's start avoids: the PDDL grammars load from lark's on-disk cache,
-toppra is imported without matplotlib and scipy.optimize, Z3 waits for an SMT planner."""
+"""What a planning process's start avoids: the PDDL grammars load from an on-disk cache
+(test_cache_trust.py), toppra is imported without matplotlib and scipy.optimize, Z3 waits for an SMT planner."""
 
-import os
 import subprocess
 import sys
 from importlib import resources
@@ -21,39 +20,6 @@ def _fresh_parse(monkeypatch) -> list[str]:
     return sorted(str(a.name) for a in dom.actions)
 
 
-def test_grammar_cache_is_written_once_and_read_back(tmp_path, monkeypatch):
-    monkeypatch.setenv("TMKIT_CACHE_DIR", str(tmp_path / "cache"))
-    first = _fresh_parse(monkeypatch)
-    path = tmp_path / "cache" / "pddl-domain.lark"
-    assert path.is_file() and path.stat().st_size > 1000
-    before = path.read_bytes()
-    os.utime(path, (1_000_000, 1_000_000))
-    again = _fresh_parse(monkeypatch)
-    assert again == first == ["pick-up", "put-down", "stack", "unstack"]
-    assert path.stat().st_mtime == 1_000_000  # read, not written again
-    assert path.read_bytes() == before
-
-
-def test_an_unreadable_cache_is_rebuilt(tmp_path, monkeypatch):
-    monkeypatch.setenv("TMKIT_CACHE_DIR", str(tmp_path))
-    good = _fresh_parse(monkeypatch)
-    path = tmp_path / "pddl-domain.lark"
-    path.write_bytes(b"not a cache\n\x00\x01 garbage")
-    assert _fresh_parse(monkeypatch) == good
-    head = path.read_bytes().split(b"\n", 1)[0]
-    assert len(head) == 64 and all(c in b"0123456789abcdef" for c in head)  # lark's key of the grammar
-    monkeypatch.setattr(parsing, "_PARSERS", {})
-    # a problem parser over the rebuilt domain parser works too
-    dom = parsing.parse_domain(DOMAIN, "tm-blocks.pddl")
-    prob = parsing.parse_problem_text(
-        dom,
-        "(define (problem p) (:domain tm-blocks) (:objects a b - block l - location)"
-        " (:init (ontable a l) (ontable b l) (clear a) (clear b) (handempty)) (:goal (on a b)))",
-        "p.pddl",
-    )
-    assert str(prob.name) == "p"
-
-
 def test_no_cache_when_the_cache_dir_is_off(tmp_path, monkeypatch):
     monkeypatch.setenv("TMKIT_CACHE_DIR", "")
     assert files.cache_dir() is None
@@ -65,10 +31,11 @@ def test_no_cache_when_the_cache_dir_is_off(tmp_path, monkeypatch):
     assert _fresh_parse(monkeypatch) == ["pick-up", "put-down", "stack", "unstack"]
     shared = tmp_path / "shared"
     shared.mkdir()
-    shared.chmod(0o777)  # others may write there: a pickle from there is never read
+    shared.chmod(0o777)  # others may write there: nothing is read from there (test_cache_trust.py)
     monkeypatch.setenv("TMKIT_CACHE_DIR", str(shared))
-    assert files.cache_dir() is None
-    assert _fresh_parse(monkeypatch) == ["pick-up", "put-down", "stack", "unstack"]
+    with pytest.warns(files.CacheWarning, match="others may write to it"):
+        assert files.cache_dir() is None
+        assert _fresh_parse(monkeypatch) == ["pick-up", "put-down", "stack", "unstack"]
     assert list(shared.iterdir()) == []
 
 

@@ -22,8 +22,11 @@ grammar tables, the checker's kernels compiled ahead of time), and only there.
 
 from __future__ import annotations
 
+import contextlib
+import errno
 import os
 import stat
+import warnings
 
 __all__ = [
     "LIMITS",
@@ -31,13 +34,20 @@ __all__ = [
     "MAX_PLAN_BYTES",
     "MAX_SCENE_BYTES",
     "MAX_WORLD_BYTES",
+    "CacheWarning",
     "FileRefused",
+    "UntrustedPath",
     "cache_dir",
     "check_bag",
     "check_regular",
+    "open_trusted",
+    "open_trusted_dir",
     "read_bytes",
+    "read_cache",
     "read_input",
     "read_text",
+    "warn_untrusted",
+    "write_cache",
 ]
 
 #: A PDDL domain or problem file (the same bound as PDDL text sent in a request).
@@ -50,6 +60,8 @@ MAX_WORLD_BYTES = 16 * 1024 * 1024
 MAX_PLAN_BYTES = 256 * 1024 * 1024
 #: A bag's ``metadata.yaml``.
 MAX_BAG_METADATA_BYTES = 16 * 1024 * 1024
+#: A cache file (a grammar's tables).
+MAX_CACHE_BYTES = 64 * 1024 * 1024
 #: A robray scene file, a semantics script.
 MAX_SOURCE_BYTES = 16 * 1024 * 1024
 
@@ -192,24 +204,178 @@ def check_bag(path: str | os.PathLike[str]) -> None:
         raise FileRefused(p, "not a regular file or directory (a bag is a directory or one file)")
 
 
+class CacheWarning(UserWarning):
+    """A cache file or directory that is not used (not trusted): what it holds is rebuilt in memory."""
+
+
+class UntrustedPath(ValueError):
+    """A path tmkit does not load code or data from: ``path`` and ``reason``."""
+
+    def __init__(self, path: str, reason: str):
+        self.path = path
+        self.reason = reason
+        super().__init__(f"{path}: {reason}")
+
+
+_DIR_FLAGS = os.O_RDONLY | os.O_DIRECTORY | os.O_NOFOLLOW | getattr(os, "O_CLOEXEC", 0)
+_FILE_FLAGS = (
+    os.O_RDONLY | os.O_NOFOLLOW | os.O_NONBLOCK | getattr(os, "O_CLOEXEC", 0) | getattr(os, "O_NOCTTY", 0)
+)
+
+
+def _open_component(name: str, dir_fd: int | None, shown: str) -> int:
+    try:
+        return os.open(name, _DIR_FLAGS, dir_fd=dir_fd)
+    except OSError as e:
+        if e.errno in (errno.ELOOP, errno.ENOTDIR) and dir_fd is not None:
+            with contextlib.suppress(OSError):
+                if stat.S_ISLNK(os.lstat(name, dir_fd=dir_fd).st_mode):
+                    raise UntrustedPath(shown, "a symbolic link (none is followed on the way to a cache)") from None
+        raise
+
+
+def open_trusted_dir(path: str | os.PathLike[str]) -> int:
+    """A descriptor of the directory ``path``, opened one component at a time from ``/``
+    without following a symbolic link, each directory on the way owned by this user or root
+    and writable by neither group nor others (a world-writable directory refuses, sticky or
+    not), the last one this user's own.  :class:`UntrustedPath` otherwise; the ``OSError`` of
+    a missing one.  The caller closes the descriptor."""
+    p = os.path.abspath(os.fspath(path))
+    uid = os.getuid()
+    fd = os.open("/", _DIR_FLAGS)
+    try:
+        shown = "/"
+        parts = [c for c in p.split("/") if c]
+        for i in range(len(parts) + 1):
+            st = os.fstat(fd)
+            last = i == len(parts)
+            if st.st_uid not in (uid, 0) or (last and st.st_uid != uid):
+                raise UntrustedPath(shown, f"owned by another user (uid {st.st_uid})")
+            if st.st_mode & 0o022:
+                who = "others" if st.st_mode & 0o002 else "its group"
+                raise UntrustedPath(shown, f"{who} may write to it (mode {stat.S_IMODE(st.st_mode):04o})")
+            if last:
+                return fd
+            shown = os.path.join(shown, parts[i])
+            nxt = _open_component(parts[i], fd, shown)
+            os.close(fd)
+            fd = nxt
+    except BaseException:
+        os.close(fd)
+        raise
+    raise AssertionError("unreachable")
+
+
+def open_trusted(path: str | os.PathLike[str]) -> int:
+    """A read-only descriptor of the file ``path`` that tmkit may load code or pickled data from:
+    its directory passes :func:`open_trusted_dir`, the file itself is no symbolic link (opened
+    with ``O_NOFOLLOW``) and its open descriptor (``fstat``: what is then read is what was
+    checked) shows a regular file of this user's own that neither group nor others may write to.
+    :class:`UntrustedPath` otherwise; the ``OSError`` of a missing one (``FileNotFoundError``)."""
+    p = os.fspath(path)
+    dfd = open_trusted_dir(os.path.dirname(os.path.abspath(p)))
+    try:
+        try:
+            fd = os.open(os.path.basename(p), _FILE_FLAGS, dir_fd=dfd)
+        except OSError as e:
+            if e.errno == errno.ELOOP:
+                raise UntrustedPath(p, "a symbolic link (none is followed on the way to a cache)") from None
+            raise
+    finally:
+        os.close(dfd)
+    try:
+        st = os.fstat(fd)
+        if not stat.S_ISREG(st.st_mode):
+            raise UntrustedPath(p, "not a regular file")
+        if st.st_uid != os.getuid():
+            raise UntrustedPath(p, f"owned by another user (uid {st.st_uid})")
+        if st.st_mode & 0o022:
+            who = "others" if st.st_mode & 0o002 else "its group"
+            raise UntrustedPath(p, f"{who} may write to it (mode {stat.S_IMODE(st.st_mode):04o})")
+    except BaseException:
+        os.close(fd)
+        raise
+    return fd
+
+
+def warn_untrusted(e: UntrustedPath, what: str) -> None:
+    """The one warning of a cache not used: ``what`` is rebuilt in memory."""
+    warnings.warn(f"{e}: not used for {what}, which is rebuilt in memory", CacheWarning, stacklevel=3)
+
+
+def read_cache(name: str, what: str, limit: int = MAX_CACHE_BYTES) -> bytes | None:
+    """The bytes of the file ``name`` in :func:`cache_dir` when it is there and trusted
+    (:func:`open_trusted`) and within ``limit``; None when there is no cache, no such file, or
+    (with a :class:`CacheWarning` naming the file) one that is not trusted."""
+    d = cache_dir()
+    if d is None:
+        return None
+    path = os.path.join(d, name)
+    try:
+        fd = open_trusted(path)
+    except FileNotFoundError:
+        return None
+    except UntrustedPath as e:
+        warn_untrusted(e, what)
+        return None
+    except OSError:
+        return None
+    try:
+        if os.fstat(fd).st_size > limit:
+            return None
+        chunks = []
+        while chunk := os.read(fd, 1 << 20):
+            chunks.append(chunk)
+        return b"".join(chunks)
+    finally:
+        os.close(fd)
+
+
+def write_cache(name: str, data: bytes) -> bool:
+    """Write ``data`` as the file ``name`` of :func:`cache_dir` (mode 0600, all or nothing: a
+    reader sees the old file or the new one); False when there is no cache or it fails."""
+    d = cache_dir()
+    if d is None:
+        return False
+    import tempfile  # only when a cache is written: not on every process's start
+
+    try:
+        fd, tmp = tempfile.mkstemp(prefix=f".{name}.", dir=d)
+        try:
+            with os.fdopen(fd, "wb") as f:
+                f.write(data)
+            os.replace(tmp, os.path.join(d, name))
+        except BaseException:
+            with contextlib.suppress(OSError):
+                os.remove(tmp)
+            raise
+    except OSError:
+        return False
+    return True
+
+
 def cache_dir() -> str | None:
     """The directory of tmkit's caches that outlive a process: ``$TMKIT_CACHE_DIR``, else
     ``$XDG_CACHE_HOME/tmkit``, else ``~/.cache/tmkit``; created on first use (mode 0700).
-    None when it cannot be created or written, when ``TMKIT_CACHE_DIR`` is empty, or when it is
-    not this user's own or others may write to it (caches are read with pickle, and the
-    checker's kernels loaded as native code): then nothing is cached."""
+    None when ``TMKIT_CACHE_DIR`` is empty, when it cannot be created or written, and (with a
+    :class:`CacheWarning`) when it fails :func:`open_trusted_dir`: a symbolic link on the way,
+    a directory on the way that another user owns or others may write to (caches hold pickled
+    or compiled code: what would be read from them is rebuilt in memory instead)."""
     d = os.environ.get("TMKIT_CACHE_DIR")
     if d is None:
         base = os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache")
         d = os.path.join(base, "tmkit")
     if not d:
         return None
+    d = os.path.abspath(d)
     try:
-        os.makedirs(d, mode=0o700, exist_ok=True)
-        st = os.stat(d)
+        if not os.path.lexists(d):
+            os.makedirs(d, mode=0o700, exist_ok=True)
+        fd = open_trusted_dir(d)
+    except UntrustedPath as e:
+        warn_untrusted(e, "what tmkit caches")
+        return None
     except OSError:
         return None
-    # read with pickle and loaded as native code: only from a directory no one else can write to
-    if st.st_uid != os.getuid() or st.st_mode & 0o022 or not os.access(d, os.W_OK):
-        return None
-    return d
+    os.close(fd)
+    return d if os.access(d, os.W_OK) else None

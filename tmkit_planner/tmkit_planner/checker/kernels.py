@@ -19,7 +19,10 @@ The ahead-of-time functions take exactly the types of :data:`SIGNATURES` and do 
 check them (a wrong dtype crashes the process, an array that is not C-contiguous is
 read wrongly); :func:`load` therefore wraps each in a check that raises
 ``TypeError`` naming the argument.  The module is loaded only from a cache directory
-and a file that no other user can write to.
+and a file that no other user can write to (:func:`..files.open_trusted`: the directories on the
+way, no symbolic link, the file's owner and mode, checked on the open descriptor the module is then
+loaded from); numba's own cache of the just-in-time kernels (pickled index files) is used under
+the same rule.
 
 Command line: ``tmkit kernels build`` (what setup runs; nothing to do when the
 module is there) and ``tmkit kernels status`` (which kernels a process uses, and why).
@@ -30,11 +33,11 @@ from __future__ import annotations
 import contextlib
 import glob
 import hashlib
+import importlib.machinery
 import importlib.util
 import os
 import platform
 import shutil
-import stat
 import sys
 import sysconfig
 import tempfile
@@ -48,7 +51,7 @@ from typing import Any
 
 import numpy as np
 
-from ..files import cache_dir
+from ..files import UntrustedPath, cache_dir, open_trusted, open_trusted_dir, warn_untrusted
 
 __all__ = ["KEEP_BUILDS", "KERNELS_ENV", "SIGNATURES", "Kernels", "aot_path", "build", "key", "load", "select"]
 
@@ -173,18 +176,76 @@ def _guarded(name: str, fn: Callable[..., Any]) -> Callable[..., Any]:
     return call
 
 
-def _safe_file(path: str) -> bool:
-    st = os.stat(path)
-    return stat.S_ISREG(st.st_mode) and st.st_uid == os.getuid() and not st.st_mode & 0o022
-
-
-def _import_aot(path: str) -> Any:
-    spec = importlib.util.spec_from_file_location(_module_name(), path)
-    if spec is None or spec.loader is None:
+def _import_aot(fd: int, path: str) -> Any:
+    """The extension module in the open, checked file ``fd`` (``path`` names it in messages):
+    loaded through ``/proc/self/fd``, so what the dynamic loader maps is the file that was
+    checked, not whatever the name points to by then."""
+    via = f"/proc/self/fd/{fd}"
+    if not os.path.exists(via):
+        raise ImportError(f"cannot load {path} from its checked descriptor (no /proc/self/fd on this system)")
+    loader = importlib.machinery.ExtensionFileLoader(_module_name(), via)
+    spec = importlib.util.spec_from_file_location(_module_name(), via, loader=loader)
+    if spec is None:
         raise ImportError(f"cannot load {path}")
     mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
+    loader.exec_module(mod)
     return mod
+
+
+def _jit_module() -> Any:
+    """:mod:`.kernels_jit`, numba's on-disk cache of its compiled functions (pickled index
+    files) in ``numba/`` of the cache directory, and used only where :func:`..files.open_trusted_dir`
+    trusts the directory numba chose and every file in it is trusted (:func:`..files.open_trusted`);
+    otherwise the functions compile in memory, with a :class:`..files.CacheWarning`."""
+    from numba.core import config
+
+    d = cache_dir()
+    if (
+        not os.environ.get("NUMBA_CACHE_DIR")
+        and d is not None
+        and "tmkit_planner.checker.kernels_jit" not in sys.modules
+    ):
+        config.CACHE_DIR = os.path.join(d, "numba")  # the dispatchers pick their cache on import
+    from numba.core.caching import NullCache
+
+    from . import kernels_jit
+
+    for fn in vars(kernels_jit).values():
+        cache = getattr(fn, "_cache", None)
+        where = getattr(cache, "cache_path", None)
+        if where is None:
+            continue
+        try:
+            _check_numba_cache(where)
+        except UntrustedPath as e:
+            warn_untrusted(e, f"numba's compiled {getattr(fn, '__name__', 'kernel')}")
+            fn._cache = NullCache()
+        except OSError:
+            fn._cache = NullCache()
+    return kernels_jit
+
+
+def _point_numba_cache() -> None:
+    """Before :mod:`.kernels_jit` is imported (its functions choose their cache then): numba's
+    cache in ``numba/`` of the cache directory, unless ``NUMBA_CACHE_DIR`` names another."""
+    if f"{__package__}.kernels_jit" in sys.modules or os.environ.get("NUMBA_CACHE_DIR"):
+        return
+    d = cache_dir()
+    if d is not None:
+        from numba.core import config
+
+        config.CACHE_DIR = os.path.join(d, "numba")
+
+
+def _check_numba_cache(where: str) -> None:
+    os.makedirs(where, mode=0o700, exist_ok=True)
+    dfd = open_trusted_dir(where)
+    try:
+        names = os.listdir(dfd)
+    finally:
+        os.close(dfd)
+    for name in names:
+        os.close(open_trusted(os.path.join(where, name)))
 
 
 def select(mode: str = "auto") -> Kernels:
@@ -198,15 +259,22 @@ def select(mode: str = "auto") -> Kernels:
     else:
         d = cache_dir()
         path = aot_path(d) if d is not None else None
+        fd = -1
         if path is None:
             why = "no usable cache directory (files.cache_dir)"
-        elif not os.path.isfile(path):
-            why = f"no ahead-of-time module {path} (make setup builds it)"
-        elif not _safe_file(path):
-            why = f"{path} is not this user's own or others may write to it"
         else:
             try:
-                mod = _import_aot(path)
+                fd = open_trusted(path)
+            except FileNotFoundError:
+                why = f"no ahead-of-time module {path} (make setup builds it)"
+            except UntrustedPath as e:
+                warn_untrusted(e, "the checker's kernels")
+                why = f"{e}: not loaded"
+            except OSError as e:
+                why = f"{path} does not open: {e.strerror or e}"
+        if fd >= 0:
+            try:
+                mod = _import_aot(fd, path)
                 raw = {name: getattr(mod, name) for name in SIGNATURES}
             except (ImportError, AttributeError, OSError) as e:
                 why = f"{path} does not load: {e}"
@@ -218,9 +286,11 @@ def select(mode: str = "auto") -> Kernels:
                     ahead_of_time=True,
                     unchecked=SimpleNamespace(**raw),
                 )
+            finally:
+                os.close(fd)
         if mode == "aot":
             raise RuntimeError(f"{KERNELS_ENV}=aot: {why}")
-    from . import kernels_jit
+    kernels_jit = _jit_module()
 
     fns = {name: getattr(kernels_jit, name) for name in SIGNATURES}  # numba checks types itself
     return Kernels(
@@ -264,6 +334,7 @@ def build(directory: str | None = None) -> str:
             warnings.simplefilter("ignore")  # numba.pycc is marked for deprecation (it still works)
             from numba.pycc import CC
 
+            _point_numba_cache()
             from . import kernels_jit
 
             cc = CC(_module_name())

@@ -416,34 +416,88 @@ def parse_problem_text(domain: Domain, text: str, filename: str, objects: Mappin
 
 
 #: One parser of each kind per process: building one loads the grammar (from :func:`_lark`'s cache;
-#: compiling it takes about 0.2 s, more on a loaded machine); a parse holds the lock, since a
-#: problem parse sets the parser's requirements.
+#: compiling it takes 0.05-0.2 s); a parse holds the lock, since a problem parse sets the parser's
+#: requirements.
 _PARSERS: dict[str, Any] = {}
 _PARSERS_LOCK = threading.RLock()
 
+#: The version of the grammar cache's format (part of its key).
+_CACHE_FORMAT = 1
+
+
+def _to_json(x: Any) -> Any:
+    """lark's serialised parser (dicts, lists, tuples, strings, numbers) as JSON data that keeps
+    tuples and non-string keys: such a dict is ``{"{": [[key, value], ...]}``, a tuple
+    ``{"(": [...]}`` (:func:`_json_hook` reads them back)."""
+    if isinstance(x, dict):
+        if all(type(k) is str for k in x) and "{" not in x and "(" not in x:
+            return {k: _to_json(v) for k, v in x.items()}
+        return {"{": [[_to_json(k), _to_json(v)] for k, v in x.items()]}
+    if isinstance(x, tuple):
+        return {"(": [_to_json(v) for v in x]}
+    if isinstance(x, list):
+        return [_to_json(v) for v in x]
+    if x is None or isinstance(x, str | int | float | bool):
+        return x
+    raise TypeError(f"cannot cache a {type(x).__name__} of lark's parser")
+
+
+def _json_hook(d: dict) -> Any:
+    if len(d) == 1:
+        if "{" in d:
+            return {k: v for k, v in d["{"]}
+        if "(" in d:
+            return tuple(d["("])
+    return d
+
 
 def _lark(kind: str, start: str, transformer: Any) -> Any:
-    """The ``pddl`` library's LALR parser of ``start``, its grammar analysis cached on disk
-    (lark's ``cache``: 0.1-0.2 s of a process's start, about a tenth of that from the cache).
-    lark keys the cache by the grammar, its imported files, the options, its own version and
-    Python's (and the cache's file name, so the file is read under the name it was written
-    under), and rebuilds and rewrites it on any mismatch or unreadable file (one half written by
-    another process at the same moment, too)."""
+    """The ``pddl`` library's LALR parser of ``start``, its grammar analysis cached on disk as
+    JSON data (``pddl-KIND.json`` in :func:`..files.cache_dir`; loading it takes a tenth of a
+    build).  Nothing in the cache can run code: it is read with ``json`` and handed to lark's
+    own deserialisation of parse tables; it is read only when :func:`..files.read_cache` trusts
+    it, and keyed by the grammar, ``start``, lark's and pddl's versions and the format: any
+    mismatch, unreadable or untrusted file means a build (and a new file when the cache is
+    usable)."""
+    import hashlib
+    import json
+
+    import lark
+    import pddl
     from lark import Lark
+    from lark.grammar import Rule
+    from lark.lexer import TerminalDef
     from pddl.parser import GRAMMAR_FILE, PARSERS_DIRECTORY
 
-    def build(cache: str | bool) -> Any:
-        return Lark(
-            GRAMMAR_FILE.read_text(),
-            parser="lalr",
-            import_paths=[PARSERS_DIRECTORY],
-            start=start,
-            transformer=transformer,
-            cache=cache,
-        )
+    grammar = GRAMMAR_FILE.read_text()
+    key = hashlib.sha256(
+        f"{_CACHE_FORMAT}|{lark.__version__}|{pddl.__version__}|{start}|{grammar}".encode()
+    ).hexdigest()
+    name = f"pddl-{kind}.json"
+    data = _files.read_cache(name, f"the PDDL {kind} grammar")
+    if data is not None:
+        try:
+            doc = json.loads(data, object_hook=_json_hook)
+            if isinstance(doc, dict) and doc.get("key") == key:
+                return Lark._load_from_dict(doc["data"], doc["memo"], transformer=transformer)
+        except Exception:  # a file half written, or of another layout: build it anew
+            pass
+    parser = Lark(grammar, parser="lalr", import_paths=[PARSERS_DIRECTORY], start=start, transformer=transformer)
+    if _files.cache_dir() is not None:
+        tables, memo = parser.memo_serialize([TerminalDef, Rule])
+        tables["options"] = {k: v for k, v in tables["options"].items() if k not in _NOT_CACHED}
+        try:
+            text = json.dumps({"key": key, "data": _to_json(tables), "memo": _to_json(memo)}, separators=(",", ":"))
+        except TypeError:
+            return parser
+        _files.write_cache(name, text.encode())
+    return parser
 
-    d = _files.cache_dir()
-    return build(False if d is None else os.path.join(d, f"pddl-{kind}.lark"))
+
+#: lark's options that are objects, or given again on loading: not in the cache.
+_NOT_CACHED = frozenset(
+    {"import_paths", "transformer", "postlex", "lexer_callbacks", "tree_class", "_plugins", "edit_terminals"}
+)
 
 
 class _CachedDomainParser(DomainParser):
