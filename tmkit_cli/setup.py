@@ -1,6 +1,18 @@
 from setuptools import find_packages, setup
+from setuptools.command import easy_install
 
 package_name = "tmkit_cli"
+
+# The `tmkit` script imports its entry point directly. setuptools' own wrapper looks the entry
+# point up with importlib.metadata first, which costs every start of the command 30-100 ms
+# (about half of a pure task plan's start; docs/benchmarks.md).
+easy_install.ScriptWriter.template = (
+    "# the tmkit command: tmkit_cli:main, imported directly (setup.py says why)\n"
+    "import sys\n\n"
+    "from tmkit_cli import main\n\n"
+    "if __name__ == '__main__':\n"
+    "    sys.exit(main())\n"
+)
 
 setup(
     name=package_name,

@@ -130,12 +130,22 @@ def bench_certify(as_json: bool, n_random: int, queries: int, seed: int) -> None
 
 @bench.command("task")
 @click.option("--json", "as_json", is_flag=True, help="Print one JSON object.")
-@click.option("--sizes", default="4-30", show_default=True, help="Numbers of blocks: ranges and lists, e.g. 4-20,30.")
+@click.option(
+    "--sizes",
+    default=None,
+    help="Numbers of blocks: ranges and lists, e.g. 4-20,30 (default 4-30; with --process 8,12,16,20,25,30).",
+)
 @click.option("--problems", default=2, show_default=True, help="Random problems per family and size.")
 @click.option("--timeout", default=60.0, show_default=True, help="Time limit per problem and planner (s).")
 @click.option("--seed", default=0, show_default=True, help="First seed of the random problems.")
 @click.option(
     "--optimal", is_flag=True, help="Time the SMT planner (shortest plans) instead of the default task planner."
+)
+@click.option(
+    "--process",
+    is_flag=True,
+    help="Time `tmkit plan --domain D --problem P` and Fast Downward's driver, each as a process "
+    "(start-up and imports included), instead of the task layer in this process.",
 )
 @click.option(
     "--families",
@@ -150,10 +160,22 @@ def bench_certify(as_json: bool, n_random: int, queries: int, seed: int) -> None
     help="One blocks-world family only (the same as --families GOAL).",
 )
 def bench_task(
-    as_json: bool, sizes: str, problems: int, timeout: float, seed: int, optimal: bool, families: str, goal: str | None
+    as_json: bool,
+    sizes: str | None,
+    problems: int,
+    timeout: float,
+    seed: int,
+    optimal: bool,
+    process: bool,
+    families: str,
+    goal: str | None,
 ) -> None:
     """Random problems of several families: our task layer vs Fast Downward (lama-first), same run, worst cases."""
     mod = importlib.import_module("tmkit_planner.bench.task")
+    if sizes is None:
+        sizes = "8,12,16,20,25,30" if process else "4-30"
+    if process and optimal:
+        raise click.UsageError("--process times the default task planner (tmkit plan); leave out --optimal")
     try:
         size_list = mod.parse_sizes(sizes)
     except ValueError as e:
@@ -164,6 +186,17 @@ def bench_task(
             mod.family_domain(f)
     except ValueError as e:
         raise click.BadParameter(str(e), param_hint="--families") from None
+    if process:
+        result = mod.run_process(
+            sizes=size_list,
+            problems_per_size=problems,
+            timeout=timeout,
+            seed=seed,
+            families=family_list,
+            progress=lambda line: click.echo(f"# {line}", err=True),
+        )
+        emit("task", result, as_json)
+        return
     result = mod.run(
         sizes=size_list,
         problems_per_size=problems,

@@ -1,31 +1,99 @@
-"""``tmkit plan``: task planning (PDDL -> Z3) and, with a scene, task-motion planning."""
+"""``tmkit plan``: task planning (PDDL -> Z3) and, with a scene, task-motion planning.
+
+A pure task plan (no ``--scene``) imports only what task planning needs: the PDDL parser,
+the grounding and the task planners, not NumPy (the plan file is written by
+:func:`write_actions`), not the motion layer, and ``rich`` only when the terminal shows
+its progress and table (``tests/test_layers.py`` checks the set of modules)."""
 
 from __future__ import annotations
 
+import contextlib
+import os
 import sys
 import time
 
 import click
 
-from tmkit_planner import planfile
-from tmkit_planner.planfile import Action, Plan
+
+def write_actions(texts: list[str], stream, header: str | None = None) -> None:
+    """An action-only plan file: the text :func:`tmkit_planner.planfile.write` writes for
+    ``Plan([Action(t) for t in texts])``, without importing NumPy (the plan file's module
+    needs it for motions).  The same checks: ``ValueError`` for an action text or a header
+    line a plan file cannot hold."""
+    from tmkit_planner.planfile.syntax import BAD_CHAR, BLANKS
+
+    out = []
+    if header:
+        for hl in header.split("\n"):
+            hl = hl[:-1] if hl.endswith("\r") else hl
+            if BAD_CHAR.search(hl):
+                raise ValueError(f"header line {hl!r} holds a control character; a plan file cannot")
+            out.append(f"# {hl}\n" if hl else "#\n")
+    for t in texts:
+        text = t.strip(BLANKS)
+        if not text:
+            raise ValueError("action text must not be empty (a plan file cannot hold an empty action)")
+        if "#" in text or BAD_CHAR.search(text) is not None:
+            raise ValueError(f"action text {text!r} must not contain '#', line breaks or control characters")
+        out.append(f"a {text}\n")
+    stream.write("".join(out))
 
 
-def _console():
-    from rich.console import Console
+def write_actions_file(texts: list[str], path: str, header: str | None = None) -> None:
+    """:func:`write_actions` to ``path``, atomically (a temporary file renamed into place; on
+    any failure ``path`` is left as it was), as :func:`tmkit_planner.planfile.write_file`."""
+    tmp = f"{path}.tmp-{os.getpid()}-actions"
+    try:
+        with open(tmp, "x", encoding="utf-8", newline="\n") as f:
+            write_actions(texts, f, header)
+        os.replace(tmp, path)
+    except BaseException:
+        with contextlib.suppress(OSError):
+            os.unlink(tmp)
+        raise
 
-    return Console(stderr=True)
+
+class _Progress:
+    """The terminal's progress line and summary table (``rich``, imported only for a terminal);
+    elsewhere no progress and the summary as plain ``what: value`` lines on stderr."""
+
+    def __init__(self) -> None:
+        self.tty = sys.stderr.isatty()
+        self.con = None
+        if self.tty:
+            from rich.console import Console
+
+            self.con = Console(stderr=True)
+
+    def status(self, text: str):
+        if self.con is not None:
+            return self.con.status(text)
+        return _NoStatus()
+
+    def table(self, title: str, rows: list[tuple[str, str]]) -> None:
+        if self.con is None:
+            width = max(len(k) for k, _ in rows)
+            click.echo("\n".join([title] + [f"  {k:<{width}}  {v}" for k, v in rows]), err=True)
+            return
+        from rich.table import Table
+
+        t = Table(title=title, show_header=False)
+        t.add_column("what")
+        t.add_column("value", justify="right")
+        for k, v in rows:
+            t.add_row(k, v)
+        self.con.print(t)
 
 
-def _summary_table(title: str, rows: list[tuple[str, str]]):
-    from rich.table import Table
+class _NoStatus:
+    def __enter__(self):
+        return self
 
-    t = Table(title=title, show_header=False)
-    t.add_column("what")
-    t.add_column("value", justify="right")
-    for k, v in rows:
-        t.add_row(k, v)
-    return t
+    def __exit__(self, *exc) -> None:
+        return None
+
+    def update(self, text: str) -> None:
+        return None
 
 
 def plan_task_only(
@@ -38,8 +106,8 @@ def plan_task_only(
 ) -> int:
     """TMKit without a scene: an action-only plan file."""
     from tmkit_planner import task
+    from tmkit_planner.task.fd import make_task_planner
 
-    con = _console()
     t0 = time.perf_counter()
     try:
         dom = task.load_domain_file(domain_path)
@@ -48,11 +116,11 @@ def plan_task_only(
         click.echo(f"error: {e}", err=True)
         return 2
     t_ground = time.perf_counter() - t0
-    from tmkit_planner.task.fd import make_task_planner
 
     planner = make_task_planner(prob, optimal=optimal, max_horizon=max_horizon)
     deadline = time.monotonic() + timeout if timeout > 0 else None
-    with con.status("task planning ...") as status:
+    ui = _Progress()
+    with ui.status("task planning ...") as status:
         try:
             result = planner.next_plan(
                 deadline=deadline, on_horizon=lambda h: status.update(f"task planning: horizon {h}")
@@ -64,12 +132,13 @@ def plan_task_only(
         bound = f" of length {max_horizon} or less" if isinstance(planner, task.SmtPlanner) else ""
         click.echo(f"error: infeasible: no plan{bound} (proven by the solver)", err=True)
         return 1
-    plan = Plan([Action(a.text) for a in result.actions])
+    texts = [a.text for a in result.actions]
     header = f"task plan for {problem_path} (domain {domain_path})"
     if output and output != "-":
-        planfile.write_file(plan, output, header=header)
+        write_actions_file(texts, output, header=header)
     else:
-        planfile.write(plan, sys.stdout, header=header)
+        write_actions(texts, sys.stdout, header=header)
+        sys.stdout.flush()
     rows = [
         ("actions", str(len(result.actions))),
         ("grounded actions", str(len(prob.actions))),
@@ -82,7 +151,7 @@ def plan_task_only(
     ]
     if output and output != "-":
         rows.append(("plan file", output))
-    con.print(_summary_table("tmkit plan", rows))
+    ui.table("tmkit plan", rows)
     return 0
 
 
@@ -171,7 +240,9 @@ def plan(
     if scene is None:
         if not (domain_path and problem_path):
             raise click.UsageError("without --scene, give both --domain and --problem (pure task planning)")
-        raise SystemExit(plan_task_only(domain_path, problem_path, output, timeout, max_horizon, optimal))
+        from tmkit_cli import exit_now
+
+        exit_now(plan_task_only(domain_path, problem_path, output, timeout, max_horizon, optimal))
     from tmkit_cli import exit_now
     from tmkit_cli.tamp_cli import run_tamp_cli
 

@@ -335,14 +335,6 @@ def _run_view_only(args: TmsmtArgs) -> int:
 def _run(args: TmsmtArgs) -> int:
     if args.load_plan is not None:
         return _run_view_only(args)
-    from tmkit_cli.startconf import start_or_exit
-    from tmkit_cli.tamp_cli import call_plan_tamp, write_result
-    from tmkit_planner import task
-    from tmkit_planner.scene import SceneError, load_goal_scene, load_scene_args
-    from tmkit_planner.scene.robray import RobrayError
-    from tmkit_planner.tamp import TampOptions
-
-    note = (lambda m: _say(f"tmsmt: {m}")) if args.verbose else (lambda m: None)
     (domain_path, domain_text), (problem_path, problem_text) = _pddl_files(args)
     if not args.scenes:
         # a pure task plan, as `tmsmt ops.pddl facts.pddl -o plan.tmp`
@@ -356,6 +348,15 @@ def _run(args: TmsmtArgs) -> int:
 
         return plan_task_only(domain_path, problem_path, args.output, args.timeout, args.steps)
 
+    # a scene: the motion layer (imported only here: a pure task plan above needs none of it)
+    from tmkit_cli.startconf import start_or_exit
+    from tmkit_cli.tamp_cli import call_plan_tamp, write_result
+    from tmkit_planner import task
+    from tmkit_planner.scene import SceneError, load_goal_scene, load_scene_args
+    from tmkit_planner.scene.robray import RobrayError
+    from tmkit_planner.tamp import TampOptions
+
+    note = (lambda m: _say(f"tmsmt: {m}")) if args.verbose else (lambda m: None)
     semantics, tmkit_scripts = _domain_scripts(args)
     try:
         dom = task.parse_domain(domain_text, domain_path) if domain_text else None

@@ -19,14 +19,20 @@ median, and the worst length difference (ours - Fast Downward; <= 0 is no longer
 Downward: its driver and the processes it ran): on a shared, loaded machine the wall
 times of both swing by several times, their CPU times much less.
 The seeds are fixed: the same problems every run.
+
+:func:`run_process` (``tmkit bench task --process``) times both as processes instead:
+``tmkit plan --domain D --problem P`` (start-up, imports and all) against Fast Downward's
+driver, the way a user runs either.
 """
 
 from __future__ import annotations
 
+import contextlib
 import itertools
 import os
 import random
 import resource
+import signal
 import subprocess
 import sys
 import tempfile
@@ -375,5 +381,141 @@ def run(
         "cpu_ratio = the largest CPU-time ratio (tmkit: this process and its search processes; Fast Downward: "
         "its driver and the processes it ran), which a loaded machine distorts less; "
         "len_diff = the largest tmkit length - Fast Downward length (<= 0: never longer)"
+    )
+    return result
+
+
+# --------------------------------------------------------------------------- both as processes
+
+
+def tmkit_command() -> list[str]:
+    """How the benchmark starts tmkit: the ``tmkit`` command on ``PATH`` (what a user runs),
+    else ``python -m tmkit_cli``."""
+    import shutil
+
+    found = shutil.which("tmkit")
+    return [found] if found else [sys.executable, "-m", "tmkit_cli"]
+
+
+def _tmkit_process(domain: str, problem: str, timeout: float) -> tuple[float, float | None, int | None]:
+    """``tmkit plan --domain D --problem P`` as a process, the plan on its stdout: (wall s from
+    the start to its exit, s from the start to its first byte of output or None, plan length
+    or None)."""
+    cmd = [*tmkit_command(), "plan", "--domain", domain, "--problem", problem, "--timeout", str(timeout)]
+    t0 = time.perf_counter()
+    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, process_group=0)
+    assert proc.stdout is not None
+    try:
+        first = proc.stdout.read(1)
+        t_first = time.perf_counter() - t0 if first else None
+        rest = proc.stdout.read()
+        proc.wait(timeout=timeout + 30)
+    except BaseException:
+        with contextlib.suppress(ProcessLookupError):
+            os.killpg(proc.pid, signal.SIGKILL)
+        proc.wait()
+        raise
+    wall = time.perf_counter() - t0
+    if proc.returncode != 0:
+        return wall, t_first, None
+    text = (first + rest).decode()
+    return wall, t_first, sum(1 for line in text.splitlines() if line.startswith("a "))
+
+
+def run_process(
+    sizes=(8, 12, 16, 20, 25, 30),
+    problems_per_size: int = 2,
+    timeout: float = 60.0,
+    seed: int = 0,
+    families: tuple[str, ...] | None = None,
+    startup_runs: int = 5,
+    progress=None,
+) -> dict:
+    """``tmkit plan --domain D --problem P`` and Fast Downward's driver (``lama-first``), each
+    as a process of its own, on the same problem files, one after the other (the order
+    alternating), in the same run.  Per family and size the worst problem (largest wall-time
+    ratio tmkit / Fast Downward) and the worst length difference; ``startup``: tmkit's start
+    to its first output (the first byte of the plan) on a 3-block problem, ``startup_runs``
+    times, the largest and the median."""
+    if families is None:
+        families = FAMILIES
+    for f in families:
+        family_domain(f)
+    load0 = os.getloadavg()
+    result: dict = {"mode": "process", "tmkit_command": " ".join(tmkit_command()), "families": list(families)}
+    result["sizes"] = list(sizes)
+    started = time.perf_counter()
+    worst: dict | None = None
+    worst_len: dict | None = None
+    with tempfile.TemporaryDirectory() as d:
+        small = os.path.join(d, "startup.pddl")
+        with open(small, "w") as f:
+            f.write(random_problem(3, 999, "on"))
+        firsts = []
+        for _ in range(max(1, startup_runs)):
+            _wall, t_first, _n = _tmkit_process(family_domain("on"), small, timeout)
+            firsts.append(t_first if t_first is not None else float("inf"))
+        firsts.sort()
+        result["startup_first_output_s"] = round(firsts[-1], 3)
+        result["startup_first_output_median_s"] = round(firsts[len(firsts) // 2], 3)
+        turn = 0
+        for family in families:
+            domain_path = family_domain(family)
+            rows = []
+            for n in sizes:
+                cases = []
+                for k in range(problems_per_size):
+                    path = os.path.join(d, f"{family}_{n}_{k}.pddl")
+                    with open(path, "w") as f:
+                        f.write(family_problem(family, n, seed + k))
+                    turn += 1
+                    if turn % 2:
+                        ours = _tmkit_process(domain_path, path, timeout)
+                        theirs = _fast_downward(domain_path, path, timeout)
+                    else:
+                        theirs = _fast_downward(domain_path, path, timeout)
+                        ours = _tmkit_process(domain_path, path, timeout)
+                    cases.append({"seed": seed + k, "ours": ours, "fd": theirs})
+                both = [c for c in cases if c["ours"][2] is not None and c["fd"][1] is not None]
+                diffs = [c["ours"][2] - c["fd"][1] for c in both]
+                w = max(cases, key=lambda c: c["ours"][0] / max(c["fd"][0], 1e-9))
+                row = {
+                    "blocks": n,
+                    "tmkit_s": round(w["ours"][0], 3),
+                    "fd_s": round(w["fd"][0], 3),
+                    "ratio": round(w["ours"][0] / max(w["fd"][0], 1e-9), 2),
+                    "tmkit_first_output_s": None if w["ours"][1] is None else round(w["ours"][1], 3),
+                    "tmkit_len": "/".join(str(c["ours"][2]) for c in cases),
+                    "fd_len": "/".join(str(c["fd"][1]) for c in cases),
+                    "len_diff": max(diffs) if diffs else None,
+                    "solved": f"{sum(c['ours'][2] is not None for c in cases)}/{len(cases)}",
+                    "worst_seed": w["seed"],
+                }
+                rows.append(row)
+                if progress is not None:
+                    progress(
+                        f"{family} {n}: tmkit {row['tmkit_s']} s, Fast Downward {row['fd_s']} s, "
+                        f"ratio {row['ratio']}, lengths {row['tmkit_len']} vs {row['fd_len']}"
+                    )
+                if worst is None or row["ratio"] > worst["ratio"]:
+                    worst = {"family": family, **row}
+                if diffs and (worst_len is None or max(diffs) > worst_len["len_diff"]):
+                    worst_len = {"family": family, **row}
+            result[family] = rows
+    assert worst is not None
+    load1 = os.getloadavg()
+    result["worst_ratio"] = worst["ratio"]
+    result["worst_case"] = (
+        f"{worst['family']}, {worst['blocks']} blocks, seed {worst['worst_seed']}: "
+        f"tmkit {worst['tmkit_s']} s, Fast Downward {worst['fd_s']} s, ratio {worst['ratio']}"
+    )
+    result["worst_len_diff"] = worst_len["len_diff"] if worst_len else None
+    result["load_average"] = f"{load0[0]:.1f} at the start, {load1[0]:.1f} at the end ({os.cpu_count()} cpus)"
+    result["wall_s"] = round(time.perf_counter() - started, 1)
+    result["note"] = (
+        "both as processes, same problem files, same run: ratio = tmkit plan's wall time (start to exit) / "
+        "Fast Downward's driver's (lama-first: translate, search), per size the worst problem; "
+        "len_diff = the largest tmkit length - Fast Downward length (<= 0: never longer); "
+        "startup_first_output_s: tmkit's start to the first byte of its plan on a 3-block problem (worst of the runs)"
     )
     return result

@@ -17,19 +17,42 @@ The package is ROS-free; see :mod:`tmkit_ros.planmsg` for the conversions to
 ``tmkit_msgs`` and ``trajectory_msgs``.
 """
 
-from .parser import (
-    MAX_FILE_BYTES,
-    MAX_REPORTED_ERRORS,
-    Parser,
-    decode,
-    parse_file,
-    parse_stream,
-    parse_string,
-    read_bytes,
-)
-from .plan import Action, MotionPlan, Op, Plan, PlanFileError, PlanSummary, Reparent
-from .syntax import TMKIT_NUMBER
-from .writer import dumps, write, write_file
+import importlib
+
+#: Where each name of the package lives; a module is imported on first use of one of its
+#: names (PEP 562), so that a process writing an action-only plan does not import NumPy.
+_WHERE = {
+    **dict.fromkeys(
+        (
+            "MAX_FILE_BYTES",
+            "MAX_REPORTED_ERRORS",
+            "Parser",
+            "decode",
+            "parse_file",
+            "parse_stream",
+            "parse_string",
+            "read_bytes",
+        ),
+        "parser",
+    ),
+    **dict.fromkeys(("Action", "MotionPlan", "Op", "Plan", "PlanFileError", "PlanSummary", "Reparent"), "plan"),
+    "TMKIT_NUMBER": "syntax",
+    **dict.fromkeys(("dumps", "write", "write_file"), "writer"),
+}
+
+
+def __getattr__(name: str):
+    where = _WHERE.get(name)
+    if where is None:
+        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+    value = getattr(importlib.import_module(f".{where}", __name__), name)
+    globals()[name] = value
+    return value
+
+
+def __dir__() -> list[str]:
+    return sorted(set(globals()) | set(_WHERE))
+
 
 __all__ = [
     "MAX_FILE_BYTES",
