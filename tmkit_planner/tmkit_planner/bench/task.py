@@ -397,13 +397,24 @@ def tmkit_command() -> list[str]:
     return [found] if found else [sys.executable, "-m", "tmkit_cli"]
 
 
-def _tmkit_process(domain: str, problem: str, timeout: float) -> tuple[float, float | None, int | None]:
+def _process_env() -> dict[str, str]:
+    """The environment of tmkit's process: this one's, with Python's bytecode cache on
+    (``PYTHONDONTWRITEBYTECODE`` unset), as in an installed package, whose modules pip compiles
+    at install (Fast Downward's wheel comes compiled): with it set, every module of a symlinked
+    build is compiled from source in every process."""
+    env = dict(os.environ)
+    env.pop("PYTHONDONTWRITEBYTECODE", None)
+    return env
+
+
+def _tmkit_process(domain: str, problem: str, timeout: float) -> tuple[float, float | None, int | None, float]:
     """``tmkit plan --domain D --problem P`` as a process, the plan on its stdout: (wall s from
     the start to its exit, s from the start to its first byte of output or None, plan length
-    or None)."""
+    or None, CPU s of it and the processes it ran)."""
     cmd = [*tmkit_command(), "plan", "--domain", domain, "--problem", problem, "--timeout", str(timeout)]
+    c0 = _children_cpu()
     t0 = time.perf_counter()
-    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, process_group=0)
+    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, process_group=0, env=_process_env())
     assert proc.stdout is not None
     try:
         first = proc.stdout.read(1)
@@ -416,10 +427,11 @@ def _tmkit_process(domain: str, problem: str, timeout: float) -> tuple[float, fl
         proc.wait()
         raise
     wall = time.perf_counter() - t0
+    cpu = _children_cpu() - c0
     if proc.returncode != 0:
-        return wall, t_first, None
+        return wall, t_first, None, cpu
     text = (first + rest).decode()
-    return wall, t_first, sum(1 for line in text.splitlines() if line.startswith("a "))
+    return wall, t_first, sum(1 for line in text.splitlines() if line.startswith("a ")), cpu
 
 
 def run_process(
@@ -453,7 +465,7 @@ def run_process(
             f.write(random_problem(3, 999, "on"))
         firsts = []
         for _ in range(max(1, startup_runs)):
-            _wall, t_first, _n = _tmkit_process(family_domain("on"), small, timeout)
+            _wall, t_first, _n, _cpu = _tmkit_process(family_domain("on"), small, timeout)
             firsts.append(t_first if t_first is not None else float("inf"))
         firsts.sort()
         result["startup_first_output_s"] = round(firsts[-1], 3)
@@ -484,6 +496,7 @@ def run_process(
                     "tmkit_s": round(w["ours"][0], 3),
                     "fd_s": round(w["fd"][0], 3),
                     "ratio": round(w["ours"][0] / max(w["fd"][0], 1e-9), 2),
+                    "cpu_ratio": max((round(c["ours"][3] / max(c["fd"][2], 1e-9), 2) for c in both), default=None),
                     "tmkit_first_output_s": None if w["ours"][1] is None else round(w["ours"][1], 3),
                     "tmkit_len": "/".join(str(c["ours"][2]) for c in cases),
                     "fd_len": "/".join(str(c["fd"][1]) for c in cases),
@@ -509,11 +522,15 @@ def run_process(
         f"{worst['family']}, {worst['blocks']} blocks, seed {worst['worst_seed']}: "
         f"tmkit {worst['tmkit_s']} s, Fast Downward {worst['fd_s']} s, ratio {worst['ratio']}"
     )
+    result["worst_cpu_ratio"] = max(
+        (r["cpu_ratio"] for f in families for r in result[f] if r["cpu_ratio"] is not None), default=None
+    )
     result["worst_len_diff"] = worst_len["len_diff"] if worst_len else None
     result["load_average"] = f"{load0[0]:.1f} at the start, {load1[0]:.1f} at the end ({os.cpu_count()} cpus)"
     result["wall_s"] = round(time.perf_counter() - started, 1)
     result["note"] = (
-        "both as processes, same problem files, same run: ratio = tmkit plan's wall time (start to exit) / "
+        "both as processes (tmkit with Python's bytecode cache on, as Fast Downward's wheel has it), "
+        "same problem files, same run: ratio = tmkit plan's wall time (start to exit) / "
         "Fast Downward's driver's (lama-first: translate, search), per size the worst problem; "
         "len_diff = the largest tmkit length - Fast Downward length (<= 0: never longer); "
         "startup_first_output_s: tmkit's start to the first byte of its plan on a 3-block problem (worst of the runs)"

@@ -8,7 +8,6 @@ import os
 import re
 import threading
 from collections.abc import Callable, Mapping
-from importlib import resources
 from typing import Any
 
 from lark import Transformer
@@ -268,6 +267,8 @@ def _find_when(f) -> object | None:
 
 def bundled_domains() -> list[str]:
     """Names of the PDDL domains shipped with tmkit_planner (``blocks``, ``tm-blocks``)."""
+    from importlib import resources
+
     return sorted(
         p.name[: -len(".pddl")]
         for p in (resources.files("tmkit_planner") / "domains").iterdir()
@@ -278,6 +279,8 @@ def bundled_domains() -> list[str]:
 def resolve_domain(name_or_path: str) -> str:
     """Path of a bundled domain given by name, or ``name_or_path`` itself."""
     if not os.path.exists(name_or_path) and name_or_path in bundled_domains():
+        from importlib import resources
+
         return str(resources.files("tmkit_planner") / "domains" / f"{name_or_path}.pddl")
     return name_or_path
 
