@@ -108,3 +108,5 @@ def test_bench_planfile_json_small():
     assert r.returncode == 0, r.stderr
     res = json.loads(r.stdout)
     assert res["waypoints"] == 2000 and res["parse_mb_per_s"] > 0 and res["write_mb_per_s"] > 0
+    # pyarrow's CSV reader on the same numbers, in the same run (a pinned benchmark dependency)
+    assert res["parse_vs_pyarrow"] > 0 and res["baseline_pyarrow_csv_mb_per_s"] > 0

@@ -121,3 +121,23 @@ def test_the_action_only_writer_refuses_what_the_plan_file_cannot_hold(texts, he
     with pytest.raises(ValueError):
         write_actions_file(texts, str(path), header)
     assert path.read_text() == "before\n" and list(tmp_path.iterdir()) == [path]
+
+
+@pytest.mark.system
+def test_bench_task_process_times_both_as_processes():
+    args = ("bench", "task", "--process", "--families", "on", "--sizes", "4", "--problems", "1", "--json")
+    out = subprocess.run(
+        [sys.executable, "-m", "tmkit_cli", *args],
+        capture_output=True,
+        text=True,
+        timeout=600,
+    )
+    assert out.returncode == 0, out.stderr
+    res = json.loads(out.stdout)
+    assert res["mode"] == "process" and res["families"] == ["on"]
+    (row,) = res["on"]
+    assert row["blocks"] == 4 and row["solved"] == "1/1"
+    assert row["tmkit_s"] > 0 and row["fd_s"] > 0 and row["ratio"] > 0 and row["cpu_ratio"] > 0
+    assert 0 < row["tmkit_first_output_s"] <= row["tmkit_s"]
+    assert row["len_diff"] is not None and row["len_diff"] <= 0, "never longer than Fast Downward's plan"
+    assert 0 < res["startup_first_output_median_s"] <= res["startup_first_output_s"]
