@@ -149,14 +149,18 @@ def test_a_symlinked_grammar_cache_file_is_refused(private, monkeypatch):
 
 def test_a_world_writable_directory_on_the_way_refuses_the_cache(private, monkeypatch):
     shared = os.path.join(private, "shared")
-    os.mkdir(shared)
-    os.chmod(shared, 0o1777)  # sticky, as /tmp: not enough
+    os.mkdir(shared, 0o700)
     cache = os.path.join(shared, "mine")
     os.mkdir(cache, 0o700)
-    _plant_cache(cache)
+    path = _plant_cache(cache)  # a valid cache of our own, written while the chain was private
+    assert os.path.isfile(path)
+    os.chmod(shared, 0o1777)  # sticky, as /tmp: not enough
+    os.utime(path, (1_000_000, 1_000_000))
     monkeypatch.setenv("TMKIT_CACHE_DIR", cache)
-    assert files.cache_dir() is None or pytest.fail("a cache below a world-writable directory")
+    with pytest.warns(files.CacheWarning, match="others may write to it"):
+        assert files.cache_dir() is None
     assert _parse_warns(monkeypatch, rf"{shared}: others may write to it \(mode 1777\)") == ACTIONS
+    assert os.stat(path).st_mtime == 1_000_000, "not written again"
 
 
 def test_a_symlinked_cache_directory_is_refused(private, monkeypatch):
