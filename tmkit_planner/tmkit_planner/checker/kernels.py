@@ -197,15 +197,7 @@ def _jit_module() -> Any:
     files) in ``numba/`` of the cache directory, and used only where :func:`..files.open_trusted_dir`
     trusts the directory numba chose and every file in it is trusted (:func:`..files.open_trusted`);
     otherwise the functions compile in memory, with a :class:`..files.CacheWarning`."""
-    from numba.core import config
-
-    d = cache_dir()
-    if (
-        not os.environ.get("NUMBA_CACHE_DIR")
-        and d is not None
-        and "tmkit_planner.checker.kernels_jit" not in sys.modules
-    ):
-        config.CACHE_DIR = os.path.join(d, "numba")  # the dispatchers pick their cache on import
+    _point_numba_cache()
     from numba.core.caching import NullCache
 
     from . import kernels_jit
