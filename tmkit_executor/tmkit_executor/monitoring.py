@@ -7,14 +7,27 @@ name the violation), the motion between consecutive states, and the joint veloci
 implied by consecutive stamps (URDF limits times ``velocity_tolerance``; non-finite
 values are violations too).
 
-* Between two received states the robot may have moved anywhere the joint velocity
-  limits (times ``velocity_tolerance``) allow: the step is *certified* when, for every
-  pair of bodies, the distances at both ends cover the relative travel those limits
-  allow in the time between the stamps (:meth:`MotionCertifier.certify_gap`).  A step
-  that cannot be certified (a gap too large for how close the bodies are) is not a
-  collision: its straight line is certified instead, and the step is counted as an
-  uncertified gap (``MonitorStats.uncertified_gaps``, one warning per run of them).
-  A collision on the straight line is a violation.
+* Between two received states the robot may have moved any way the joint velocity and
+  acceleration limits (times ``velocity_tolerance`` and ``acceleration_tolerance``) allow:
+  such a motion stays in a tube around the straight line between the states (at most
+  ``a dt^2/8`` per joint off it, :func:`~tmkit_planner.checker.certify.gap_tube`).  The step is
+  *certified* when that tube is proven clear (:meth:`MotionCertifier.certify_gap`).  A step
+  whose tube cannot be proven clear is not a collision: its straight line is certified
+  instead, and the step is counted as uncertified (``MonitorStats.uncertified_gaps``, one
+  warning per run of them).  A collision on the straight line is a violation.  Where three
+  consecutive states imply an acceleration above the limits (the tube's assumption does
+  not hold there), the step is bounded by the velocity limits alone and counted
+  (``MonitorStats.acceleration_exceeded``).
+* Every state received is checked, or counted as not checked.  States arrive in an inbox
+  (:meth:`Monitor.receive_state`; a node's subscription only queues them) that
+  :meth:`Monitor.process` works through in order.  When the oldest waiting state has
+  waited :data:`CATCH_UP_LAG_S` or more, the span from the last checked state to the
+  newest waiting one (a run of states of one stream, no reparent or world between them) is
+  certified in one step: the states inside it are *skipped* (their limits and velocities
+  are still checked; their collisions are covered by the span's certificate).  A span
+  that cannot be certified is checked state by state.  Gaps in a publisher's sequence
+  numbers are states that never arrived (``states_lost``).  :meth:`Monitor.drain` works
+  through the backlog at stop within a time budget and counts what it left.
 * A run of consecutive invalid states with the same violations is one violation: one
   :class:`~tmkit_executor.report.Report` (stamped with its first state).
 * Reparents are applied in stream-time order: a reparent stamped ``r`` takes effect for
@@ -37,6 +50,7 @@ from __future__ import annotations
 
 import bisect
 import math
+import threading
 import time
 from collections import deque
 from collections.abc import Callable, Sequence
@@ -56,12 +70,33 @@ from tmkit_planner.trajectory.trajcheck import VELOCITY_TOLERANCE, step_violatio
 
 from .report import Report
 
-__all__ = ["MAX_LISTED", "QUIET_S", "Monitor", "MonitorOutput", "MonitorStats", "ReparentNote"]
+__all__ = [
+    "ACCELERATION_TOLERANCE",
+    "CATCH_UP_LAG_S",
+    "DRAIN_S",
+    "MAX_LISTED",
+    "QUIET_S",
+    "Monitor",
+    "MonitorOutput",
+    "MonitorStats",
+    "ReparentNote",
+]
 
 #: Distinct violation texts kept in :attr:`MonitorStats.seen` (and in a summary report).
 MAX_LISTED = 20
 #: Seconds without states after which a pending reparent is applied.
 QUIET_S = 0.5
+#: A state that waited this long (s, from being received to being processed) makes the
+#: monitor certify the span to the newest waiting state in one step (see the module doc).
+CATCH_UP_LAG_S = 0.1
+#: Most states one span covers.
+MAX_SPAN = 1024
+#: Seconds a stopping monitor takes at most to work through the states it received; what
+#: is left then is counted (``MonitorStats.states_left``) and reported.
+DRAIN_S = 1.0
+#: Factor by which a stream's accelerations may exceed the scene's acceleration limits
+#: before the step bound stops relying on them (a servo's tracking transients).
+ACCELERATION_TOLERANCE = 1.5
 
 
 @dataclass
@@ -81,6 +116,12 @@ class MonitorStats:
     uncertified_gaps: int = 0  # steps between states too large to certify (not collisions)
     gap_episodes: int = 0  # runs of consecutive uncertified steps (each logged once)
     late_reparents: int = 0  # stamped reparents that arrived after later states were checked
+    states_received: int = 0  # every state of the stream judged that arrived
+    states_skipped: int = 0  # states inside a certified span (limits checked, collisions covered by the span)
+    states_left: int = 0  # states received but not processed when the monitor stopped
+    states_lost: int = 0  # states the publisher sent that never arrived (gaps in its sequence numbers)
+    acceleration_exceeded: int = 0  # steps whose states imply accelerations above the limits
+    max_lag_s: float = 0.0  # largest time from receiving a state to processing it
     seen: list[str] = field(default_factory=list)  # distinct violation texts, first MAX_LISTED
 
     def note(self, texts: Sequence[str]) -> None:
@@ -93,7 +134,10 @@ class MonitorStats:
         md = "n/a" if not math.isfinite(self.min_distance) else f"{self.min_distance:.4f} m"
         pair = f" ({self.closest_pair[0]} <-> {self.closest_pair[1]})" if self.closest_pair else ""
         head = (
-            f"{self.states_checked} states checked, {self.violations} violations ({self.invalid_states} invalid states)"
+            f"{self.states_received} states received: {self.states_checked} checked, {self.states_skipped} skipped "
+            f"(in certified spans), {self.unchecked_states} not checked, {self.states_left} left at stop"
+            f"{f', {self.states_lost} lost before arrival' if self.states_lost else ''}; "
+            f"{self.violations} violations ({self.invalid_states} invalid states)"
         )
         conflict = (
             f", {self.source_conflicts} times two joint_states publishers ({self.unchecked_states} states not checked)"
@@ -105,11 +149,37 @@ class MonitorStats:
             if self.uncertified_gaps
             else ""
         )
+        acc = (
+            f", {self.acceleration_exceeded} steps above the acceleration limits (bounded by velocity alone)"
+            if self.acceleration_exceeded
+            else ""
+        )
         late = f" ({self.late_reparents} arrived after later states)" if self.late_reparents else ""
         return (
-            f"{head}, {self.reparents} reparents{late}, {self.worlds} worlds{conflict}{gaps}, "
-            f"minimum clearance {md}{pair} over {self.clearance_queries} queries"
+            f"{head}, {self.reparents} reparents{late}, {self.worlds} worlds{conflict}{gaps}{acc}, "
+            f"largest lag {self.max_lag_s * 1e3:.1f} ms, minimum clearance {md}{pair} over "
+            f"{self.clearance_queries} queries"
         )
+
+    def as_dict(self) -> dict:
+        """The counts as JSON-ready values (``min_distance`` None when not measured)."""
+        return {
+            "received": self.states_received,
+            "checked": self.states_checked,
+            "skipped": self.states_skipped,
+            "unchecked": self.unchecked_states,
+            "left": self.states_left,
+            "lost": self.states_lost,
+            "uncertified_steps": self.uncertified_gaps,
+            "acceleration_exceeded": self.acceleration_exceeded,
+            "violations": self.violations,
+            "invalid_states": self.invalid_states,
+            "reparents": self.reparents,
+            "worlds": self.worlds,
+            "max_lag_s": self.max_lag_s,
+            "min_distance": self.min_distance if math.isfinite(self.min_distance) else None,
+            "closest_pair": list(self.closest_pair) if self.closest_pair else None,
+        }
 
 
 @dataclass(frozen=True)
@@ -148,6 +218,8 @@ class Monitor:
         clearance_period: float = 0.05,
         clock: Callable[[], float] = time.monotonic,
         limit_tolerance: float = 0.0,
+        acceleration_tolerance: float = ACCELERATION_TOLERANCE,
+        catch_up_lag: float = CATCH_UP_LAG_S,
     ):
         self.scene = scene
         # a measured position at most this far beyond a joint limit is taken at the limit (a
@@ -160,8 +232,21 @@ class Monitor:
         self.pose_tolerance = float(pose_tolerance)
         self.clearance_period = float(clearance_period)
         self.clock = clock
-        self._vlim = joint_limits(scene, scene.joint_names).velocity  # the one source of limits
+        limits = joint_limits(scene, scene.joint_names)  # the one source of limits
+        self._vlim = limits.velocity
         self._vlim_full = self._vlim.copy()  # per configuration index (joint_names are the q order)
+        self.acceleration_tolerance = float(acceleration_tolerance)
+        self._alim_full = limits.acceleration * self.acceleration_tolerance
+        self.catch_up_lag = float(catch_up_lag)
+        # the inbox: (kind, payload, clock time received); filled by any thread, emptied by process()
+        self._inbox: deque[tuple[str, object, float]] = deque()
+        self._cv = threading.Condition()
+        self._lock = threading.RLock()  # held while an item is processed and while a summary is built
+        self._sequence: dict[str, int] = {}  # publisher -> the last publication sequence number received
+        self._prev2: tuple[int, np.ndarray] | None = None  # the checked state before _prev (stamp, q)
+        self._no_span = 0  # items to process one by one before a span is tried again
+        self._span_taken = 0  # states the last span took from the inbox
+        self._backoff = 1  # states checked one by one after the next span that fails
         self._certifier = MotionCertifier.for_checker(self.checker)
         self._in_gap = False
         self._line_violation: list[str] = []
@@ -329,11 +414,25 @@ class Monitor:
         ``source`` names the stream's publisher (its GID): the first state of a new publisher
         (a restarted executor) starts a new stream, and the step from the last state of the
         old one is not a motion, so it is neither certified nor bounded by velocity."""
+        with self._lock:
+            self.stats.states_received += 1
+            return self._take_state(names, positions, stamp_ns, source)
+
+    def _take_state(
+        self, names: Sequence[str], positions: Sequence[float], stamp_ns: int, source: str, gap=None
+    ) -> bool | None:
+        if not self._configure(names, positions, stamp_ns, source):
+            self.stats.unchecked_states += 1
+            return None
+        return self.check_state(stamp_ns, gap)
+
+    def _configure(self, names: Sequence[str], positions: Sequence[float], stamp_ns: int, source: str) -> bool:
+        """Move :attr:`q` to a received state (False: ignored, names and positions differ in number)."""
         names = tuple(names)
         if source != self._source:
             if self._source and self._prev is not None:
                 self.out.log("info", "a new joint_states publisher: its stream is checked from its first state on")
-            self._source, self._prev = source, None
+            self._source, self._prev, self._prev2 = source, None, None
         if len(positions) != len(names):
             if not self._shape_reported:
                 self._shape_reported = True
@@ -341,7 +440,7 @@ class Monitor:
                     "warning",
                     f"ignored JointState with {len(names)} names but {len(positions)} positions (reported once)",
                 )
-            return None
+            return False
         if self._first_ns is None and stamp_ns > 0:
             self._first_ns = stamp_ns  # time 0 of reports: the first stamped state
         if self._pending:
@@ -362,24 +461,196 @@ class Monitor:
         self._last_ns = max(self._last_ns, stamp_ns)
         self._last_state_wall = self.clock()
         self._history.append((stamp_ns, self.q.copy()))
-        return self.check_state(stamp_ns)
+        return True
 
-    def _between_ok(self, q1: np.ndarray, q2: np.ndarray, dt: float, st: SceneState, stamp_ns: int) -> bool:
+    # ------------------------------------------------------------------ the inbox
+
+    def receive_state(
+        self, names: Sequence[str], positions: Sequence[float], stamp_ns: int, source: str = "", sequence: int = 0
+    ) -> None:
+        """Queue a received state for :meth:`process` (any thread).  ``sequence``: the
+        publisher's publication sequence number (0: unknown); a gap in them counts the
+        states that never arrived."""
+        with self._cv:
+            self.stats.states_received += 1
+            if sequence > 0:
+                last = self._sequence.get(source)
+                if last is not None and sequence > last + 1:
+                    self.stats.states_lost += sequence - last - 1
+                self._sequence[source] = sequence
+                if len(self._sequence) > 64:
+                    self._sequence.pop(next(iter(self._sequence)))
+            self._inbox.append(("state", (tuple(names), positions, int(stamp_ns), source), self.clock()))
+            self._cv.notify()
+
+    def receive(self, kind: str, payload: object) -> None:
+        """Queue a reparent (``"reparent"``, a :class:`ReparentNote`), a world (``"world"``, a
+        :class:`WorldState`) or a state not checked (``"unchecked"``, ``(conflict text or
+        None, stamp_ns)``) in the order of the states around it (any thread)."""
+        if kind not in ("reparent", "world", "unchecked"):
+            raise ValueError(f"unknown inbox item {kind!r}")
+        with self._cv:
+            if kind == "unchecked":
+                self.stats.states_received += 1
+            self._inbox.append((kind, payload, self.clock()))
+            self._cv.notify()
+
+    @property
+    def backlog(self) -> int:
+        """Items received and not processed yet."""
+        return len(self._inbox)
+
+    def wait(self, timeout: float) -> bool:
+        """Wait up to ``timeout`` s for an item in the inbox; True when there is one."""
+        with self._cv:
+            return self._cv.wait_for(lambda: bool(self._inbox), timeout)
+
+    def process(self, limit: int | None = None, catch_up: bool = False) -> int:
+        """Process what the inbox holds (at most ``limit`` items), in order; the number
+        processed.  ``catch_up``: certify spans whenever more than one state waits (a
+        stopping monitor), not only once the oldest waited :attr:`catch_up_lag`."""
+        done = 0
+        while limit is None or done < limit:
+            with self._cv:
+                if not self._inbox:
+                    break
+                kind, payload, t_recv = self._inbox[0]
+                run = min(self._run_length(), MAX_SPAN) if kind == "state" else 0
+            lag = self.clock() - t_recv
+            with self._lock:
+                self.stats.max_lag_s = max(self.stats.max_lag_s, lag)
+                if self._no_span > 0:
+                    self._no_span -= 1
+                elif run > 1 and (catch_up or lag >= self.catch_up_lag) and self._span(run):
+                    done += self._span_taken
+                    continue
+                with self._cv:
+                    self._inbox.popleft()
+                if kind == "state":
+                    names, positions, stamp_ns, source = payload  # type: ignore[misc]
+                    self._take_state(names, positions, stamp_ns, source)
+                elif kind == "reparent":
+                    self.on_reparent(payload)  # type: ignore[arg-type]
+                elif kind == "world":
+                    self.on_world(payload)  # type: ignore[arg-type]
+                else:
+                    conflict, stamp_ns = payload  # type: ignore[misc]
+                    self._unchecked(conflict, stamp_ns)
+            done += 1
+        return done
+
+    def drain(self, budget: float = DRAIN_S) -> int:
+        """Work through the inbox for at most ``budget`` s (spans certified wherever states
+        wait); what is left is counted in ``states_left`` and logged.  Returns that number."""
+        deadline = self.clock() + budget
+        while self._inbox and self.clock() < deadline:
+            self.process(limit=64, catch_up=True)
+        with self._cv:
+            left = sum(1 for kind, _, _ in self._inbox if kind in ("state", "unchecked"))
+            self._inbox.clear()
+        if left:
+            with self._lock:
+                self.stats.states_left += left
+            self.out.log("warning", f"stopped with {left} received states not checked (drain budget {budget:g} s)")
+        return left
+
+    def _run_length(self) -> int:
+        """States at the head of the inbox of one publisher and one name list (under the inbox lock)."""
+        head = self._inbox[0][1]
+        n = 0
+        for kind, payload, _ in self._inbox:
+            if kind != "state" or payload[0] != head[0] or payload[3] != head[3]:  # type: ignore[index]
+                break
+            n += 1
+        return n
+
+    def _span(self, run: int) -> bool:
+        """Certify the span from the last checked state to one of the ``run`` waiting ones in
+        one step: the newest, else half as far, and so on (the states between are skipped;
+        their limits and velocities are checked).  False (nothing taken) when no span of two
+        or more states can be certified: they are checked one by one then."""
+        prev = self._prev
+        if prev is None or self._pending or self._certifier is None:
+            return False
+        with self._cv:
+            items = [self._inbox[i][1] for i in range(run)]
+        names, _, _, source = items[0]  # type: ignore[misc]
+        if source != self._source:
+            return False
+        stamps = np.array([it[2] for it in items], dtype=np.int64)  # type: ignore[index]
+        if stamps[0] <= prev[0] or np.any(np.diff(stamps) <= 0):
+            return False
+        saved_q, saved_last, saved_hist = self.q.copy(), self._last_ns, len(self._history)
+        qs = []
+        for it in items:
+            if not self._configure(names, it[1], int(it[2]), source):  # type: ignore[index]
+                break
+            qs.append(self.q.copy())
+        # the longest prefix of finite states within the limits and the velocity limits
+        Q = np.array(qs).reshape(len(qs), -1)
+        scene = self.scene
+        good = np.isfinite(Q).all(axis=1) & ((scene.lower <= Q) & (scene.upper >= Q)).all(axis=1)
+        path = np.concatenate([prev[1][None, :], Q])
+        dt = np.diff(np.concatenate([[prev[0]], stamps[: len(qs)]])) * 1e-9
+        good &= (np.abs(np.diff(path, axis=0)) <= self._vlim_full * self.velocity_tolerance * dt[:, None]).all(axis=1)
+        bad = np.flatnonzero(~good)
+        end = int(bad[0]) if bad.size else len(qs)  # states [0, end) may be spanned
+        taken, gap = 0, None
+        if prev[2] is self.state:
+            k = end
+            while k >= 2:
+                g = self._certifier.certify_gap(
+                    prev[1],
+                    Q[k - 1],
+                    (int(stamps[k - 1]) - prev[0]) * 1e-9,
+                    self._vlim_full * self.velocity_tolerance,
+                    prev[2],
+                    self._alim_full,
+                )
+                if g.certified:
+                    taken, gap = k, g
+                    break
+                k //= 2
+        # keep the configuration and history up to the span's end; the rest waits in the inbox
+        while len(self._history) > saved_hist + taken:
+            self._history.pop()
+        if not taken:
+            self.q, self._last_ns = saved_q, saved_last
+            # the next states are checked one by one: 1, then 2, 4, ... while spans keep failing
+            self._no_span = self._backoff
+            self._backoff = min(2 * self._backoff, MAX_SPAN)
+            return False
+        self._backoff = 1
+        self.q = Q[taken - 1].copy()
+        self._last_ns = max(saved_last, int(stamps[taken - 1]))
+        with self._cv:
+            for _ in range(taken):
+                self._inbox.popleft()
+        self.stats.states_skipped += taken - 1
+        self._prev2 = None  # the span's states are not consecutive samples of the last step
+        self.check_state(int(stamps[taken - 1]), gap)
+        self._span_taken = taken
+        return True
+
+    def _between_ok(
+        self, q1: np.ndarray, q2: np.ndarray, dt: float, st: SceneState, stamp_ns: int, gap=None, accel: bool = True
+    ) -> bool:
         """The step from ``q1`` to ``q2`` (``dt`` s): certified for any motion within the
-        velocity limits, else its straight line certified and the gap counted."""
+        velocity and (``accel``) acceleration limits, else its straight line certified and
+        the step counted as uncertified.  ``gap``: the step's certificate, when known."""
         cert = self._certifier
         if cert is None:  # a model the certifier cannot bound: the sampled line
             res = self.check_resolution
             return (
                 float(np.max(np.abs(q2 - q1))) <= res or self.checker.check_path(np.stack([q1, q2]), resolution=res).ok
             )
-        if dt > 0:
-            gap = cert.certify_gap(q1, q2, dt, self._vlim_full * self.velocity_tolerance, st)
-            if gap.certified:
-                self._in_gap = False
-                return True
-        else:
-            gap = None
+        if gap is None and dt > 0:
+            gap = cert.certify_gap(
+                q1, q2, dt, self._vlim_full * self.velocity_tolerance, st, self._alim_full if accel else None
+            )
+        if gap is not None and gap.certified:
+            self._in_gap = False
+            return True
         line = cert.certify_path(np.stack([q1, q2]), st)
         if not line.ok:
             self._line_violation = [f"between states: {line.violation}"]
@@ -389,13 +660,30 @@ class Monitor:
             self._in_gap = True
             self.stats.gap_episodes += 1
             pairs = "" if gap is None else ", ".join(f"{a} <-> {b}" for a, b in gap.pairs[:3])
-            need = "" if gap is None or gap.needed_dt is None else f" (certifiable up to {gap.needed_dt * 1e3:.3g} ms)"
+            tube = "" if gap is None or not gap.tube else f", the limits' tube reaches {gap.tube * 1e3:.3g} mm"
+            need = (
+                ""
+                if gap is None or gap.needed_dt is None
+                else f" (velocity limits alone: certifiable up to {gap.needed_dt * 1e3:.3g} ms{tube})"
+            )
             self.out.log(
                 "warning",
                 f"uncertified gap at t = {self._t(stamp_ns):.4f} s: {dt * 1e3:.3g} ms between states is too long to "
                 f"prove no collision near {pairs}{need}; its straight line is collision-free (reported once per run)",
             )
         return True
+
+    def _accelerates(self, q: np.ndarray, stamp_ns: int) -> bool:
+        """Whether the last three states of the stream imply an acceleration within the limits
+        (the second divided difference is the acceleration somewhere between them)."""
+        p1, p2 = self._prev, self._prev2
+        if p1 is None or p2 is None:
+            return True
+        t0, t1 = (p1[0] - p2[0]) * 1e-9, (stamp_ns - p1[0]) * 1e-9
+        if not (t0 > 0 and t1 > 0):
+            return True
+        acc = 2.0 * ((q - p1[1]) / t1 - (p1[1] - p2[1]) / t0) / (t0 + t1)
+        return bool((np.abs(acc) <= self._alim_full).all())
 
     def _violations(self, q: np.ndarray, st: SceneState, prev) -> list[str]:
         """Name what is wrong with an invalid state (or the motion to it from ``prev``)."""
@@ -406,11 +694,14 @@ class Monitor:
                 return viol
         return sc.violations or ["invalid state (no violation named on re-check)"]
 
-    def check_state(self, stamp_ns: int) -> bool:
-        """Check the current configuration (stamped ``stamp_ns``); report a new violation."""
+    def check_state(self, stamp_ns: int, gap=None) -> bool:
+        """Check the current configuration (stamped ``stamp_ns``); report a new violation.
+        ``gap``: the certificate of the step to it, when known (a span's)."""
         q, st, stats = self.q, self.state, self.stats
         stats.states_checked += 1
+        accel = self._accelerates(q, stamp_ns)
         prev, self._prev = self._prev, (stamp_ns, q.copy(), st)
+        self._prev2 = None if prev is None else (prev[0], prev[1])
         # non-finite values and velocities implied by the step from the previous state
         step = step_violations(
             self.scene.joint_names,
@@ -422,7 +713,9 @@ class Monitor:
         )
         ok = not step and self.checker.is_valid(q, st)
         if ok and prev is not None and prev[2] is st and np.isfinite(prev[1]).all() and not np.array_equal(prev[1], q):
-            ok = self._between_ok(prev[1], q, (stamp_ns - prev[0]) * 1e-9, st, stamp_ns)
+            if not accel and gap is None:
+                stats.acceleration_exceeded += 1
+            ok = self._between_ok(prev[1], q, (stamp_ns - prev[0]) * 1e-9, st, stamp_ns, gap, accel)
         if ok:
             self._in_violation = None
         else:
@@ -455,6 +748,11 @@ class Monitor:
     def unchecked(self, conflict: str | None = None, stamp_ns: int = 0) -> None:
         """A state not checked because two sources interleave; ``conflict`` (the text naming
         them) starts a new conflict episode and is reported."""
+        with self._lock:
+            self.stats.states_received += 1
+            self._unchecked(conflict, stamp_ns)
+
+    def _unchecked(self, conflict: str | None, stamp_ns: int) -> None:
         self.stats.unchecked_states += 1
         if conflict is not None:
             self.stats.source_conflicts += 1
@@ -476,9 +774,15 @@ class Monitor:
             md if math.isfinite(md) else None,
             self.stats.states_checked,
             stamp_ns,
+            self.stats.as_dict(),
         )
 
-    def summary_report(self) -> Report:
-        """The running summary: ok when no violation so far; violations lists what was seen."""
-        s = self.stats
-        return self.report(s.violations == 0, s.seen, self._last_ns)
+    def summary_report(self, final: bool = False) -> Report:
+        """The running summary: ok when no violation so far; violations lists what was seen.
+        ``final``: the last one (the monitor stops)."""
+        with self._lock:
+            s = self.stats
+            r = self.report(s.violations == 0, s.seen, self._last_ns)
+        assert r.monitor is not None
+        r.monitor["final"] = bool(final)
+        return r

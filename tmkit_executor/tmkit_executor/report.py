@@ -4,6 +4,7 @@ their nodes publish them as ``tmkit_msgs/CheckReport``."""
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import Any
 
 __all__ = ["Report"]
 
@@ -20,3 +21,5 @@ class Report:
     min_distance: float | None = None
     states_checked: int = 0
     stamp_ns: int = 0
+    #: a monitor's counts (:meth:`MonitorStats.as_dict`, with ``final``); None in the executor's reports
+    monitor: dict[str, Any] | None = None

@@ -63,8 +63,8 @@ def log(node: Node | MonitorPublishers, level: str, text: str) -> None:
 
 
 def report_msg(r: Report, frame_id: str = "world") -> CheckReport:
-    """The ``tmkit_msgs/CheckReport`` of a report."""
-    return check_report(
+    """The ``tmkit_msgs/CheckReport`` of a report (with a monitor's counts when it has them)."""
+    msg = check_report(
         r.ok,
         r.violations,
         stamp_ns=r.stamp_ns,
@@ -75,6 +75,18 @@ def report_msg(r: Report, frame_id: str = "world") -> CheckReport:
         min_distance=r.min_distance,
         states_checked=r.states_checked,
     )
+    m = r.monitor
+    if m is not None:
+        msg.states_received = int(m["received"])
+        msg.states_skipped = int(m["skipped"])
+        msg.states_unchecked = int(m["unchecked"])
+        msg.states_left = int(m["left"])
+        msg.states_lost = int(m["lost"])
+        msg.uncertified_steps = int(m["uncertified_steps"])
+        msg.violation_count = int(m["violations"])
+        msg.max_lag = float(m["max_lag_s"])
+        msg.final = bool(m.get("final", False))
+    return msg
 
 
 class ExecutorTopics:

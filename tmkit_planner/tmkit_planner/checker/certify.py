@@ -38,6 +38,7 @@ pre-check and the monitor's gap check all use it.
 
 from __future__ import annotations
 
+import copy
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field
@@ -59,6 +60,7 @@ __all__ = [
     "GapCheck",
     "MotionCertifier",
     "UncertifiableError",
+    "gap_tube",
 ]
 
 #: Distance (m) at or below which two bodies that must stay apart are in collision.
@@ -153,13 +155,19 @@ class GapCheck:
 
     ``certified``: no motion between them within the velocity limits can collide.
     Otherwise ``pairs`` are those the gap is too large to certify (their distances at
-    both ends do not cover what the limits allow in ``dt``), ``needed_dt`` the longest
-    gap that could have been certified.  That is not a collision.
+    both ends cover neither what the velocity limits allow in ``dt`` nor the tube around
+    the straight line), ``needed_dt`` the longest gap the velocity limits alone would
+    have certified.  That is not a collision.  ``tube``: the largest swept radius (m) of
+    the tube the limits allow around the straight line; ``walked``: the straight line was
+    walked with the distances reduced by it; ``evaluations``: configurations evaluated.
     """
 
     certified: bool
     pairs: tuple[tuple[str, str], ...] = ()
     needed_dt: float | None = None
+    evaluations: int = 0
+    tube: float = 0.0
+    walked: bool = False
 
 
 class _Tables:
@@ -630,27 +638,95 @@ class MotionCertifier:
         dt: float,
         velocity: np.ndarray,
         state: SceneState | None = None,
+        acceleration: np.ndarray | None = None,
     ) -> GapCheck:
         """Can any motion from ``q1`` to ``q2`` in ``dt`` seconds, within the joint
-        velocity limits ``velocity`` (full configuration, per joint), collide?  Certified
-        when, for every pair, the distances at both ends cover the relative travel the
-        limits allow in ``dt``.  Endpoint collisions are the state check's."""
+        velocity limits ``velocity`` and (when given) the acceleration limits
+        ``acceleration`` (full configuration, per joint), collide?
+
+        Such a motion stays in a tube around the straight line from ``q1`` to ``q2``: at
+        every moment each joint is within :func:`gap_tube` of the line's value (the
+        deviation ``e(t)`` is zero at both ends and ``|e''| <= a``, so ``|e| <= a dt^2/8``;
+        the velocity limit alone bounds it too).  A pair is certified when (1) its
+        distances at both ends cover the relative travel the velocity limits allow in
+        ``dt``, or (2) they cover the straight line's travel plus twice the tube's swept
+        radius ``sum_j W_j e_j``, or else (3) the straight line is certified with every
+        pair's distance reduced by that swept radius.  Endpoint collisions are the state
+        check's; a straight line that collides is the caller's to judge."""
         tab = self._prepare(state)
         if not tab.pairs:
             return GapCheck(True)
+        q1 = np.asarray(q1, dtype=np.float64)
+        q2 = np.asarray(q2, dtype=np.float64)
+        dt = max(0.0, float(dt))
         stats = [0, 0]
         every = np.ones(len(tab.pairs), dtype=bool)
-        d1, _ = self._evaluate(tab, np.asarray(q1, dtype=np.float64), every, stats)
-        d2, _ = self._evaluate(tab, np.asarray(q2, dtype=np.float64), every, stats)
-        speed = tab.W @ np.abs(np.asarray(velocity, dtype=np.float64))
-        travel = speed * max(0.0, float(dt))
+        d1, _ = self._evaluate(tab, q1, every, stats)
+        d2, _ = self._evaluate(tab, q2, every, stats)
+        v = np.abs(np.asarray(velocity, dtype=np.float64))
+        speed = tab.W @ v
         room = np.maximum(d1 - self.floor, 0.0) + np.maximum(d2 - self.floor, 0.0)
-        short = np.flatnonzero(travel > room)
-        if short.size == 0:
-            return GapCheck(True)
-        with np.errstate(divide="ignore"):
+        ok = speed * dt <= room  # (1) any motion within the velocity limits
+        if ok.all():
+            return GapCheck(True, evaluations=stats[0])
+        e = gap_tube(q2 - q1, dt, v, acceleration)
+        swept = tab.W @ e  # (pairs,): how far the tube lets a point stray from the line's
+        line = tab.W @ np.abs(q2 - q1)
+        ok |= line + 2.0 * swept <= room  # (2) the line's travel and the tube on both sides
+        if ok.all():
+            return GapCheck(True, evaluations=stats[0], tube=float(swept.max()))
+        short = np.flatnonzero(~ok)
+        with np.errstate(divide="ignore", invalid="ignore"):
             needed = float(np.min(room[short] / speed[short]))
-        return GapCheck(False, tuple(tab.names[i] for i in short.tolist()), needed)
+        fail = GapCheck(
+            False,
+            tuple(tab.names[i] for i in short.tolist()),
+            needed,
+            evaluations=stats[0],
+            tube=float(swept.max()),
+        )
+        # (3) the straight line, every pair's distance reduced by its swept radius; a pair the
+        # tube reaches at an end cannot be proven (and the walk's touching rule must not apply)
+        if ((d1 - swept <= self.floor) | (d2 - swept <= self.floor)).any():
+            return fail
+        narrowed = _narrowed(tab, swept)
+        cert = self._certify(narrowed, _line_pieces(np.stack([q1, q2])), depth=False)
+        if cert.ok:
+            return GapCheck(True, evaluations=stats[0] + cert.evaluations, tube=float(swept.max()), walked=True)
+        return GapCheck(False, fail.pairs, needed, evaluations=stats[0] + cert.evaluations, tube=fail.tube, walked=True)
+
+
+def gap_tube(dq: np.ndarray, dt: float, velocity: np.ndarray, acceleration: np.ndarray | None = None) -> np.ndarray:
+    """Per joint, how far (rad or m) a motion from ``q1`` to ``q1 + dq`` in ``dt`` seconds
+    within the limits can stray from the straight line between them, at any moment.
+
+    With ``e(t) = q(t) - (q1 + dq t/dt)``: ``e(0) = e(dt) = 0``.  Acceleration
+    ``|q''| <= a`` gives ``|e''| <= a``, so ``a t (dt - t)/2 -/+ e(t)`` is concave and zero
+    at both ends, hence non-negative: ``|e(t)| <= a t (dt - t)/2 <= a dt^2/8``.  Velocity
+    ``|q'| <= v`` alone keeps ``q(t)`` within ``v t`` of ``q1`` and ``v (dt - t)`` of ``q2``:
+    ``|e(t)| <= dt (v^2 - s^2)/(2 v)`` with ``s = |dq|/dt`` (the two cones meet there).
+    The smaller of the two bounds holds."""
+    dq = np.abs(np.asarray(dq, dtype=np.float64))
+    v = np.abs(np.asarray(velocity, dtype=np.float64))
+    dt = max(0.0, float(dt))
+    if dt == 0.0:
+        return np.zeros_like(dq)
+    s = np.minimum(dq / dt, v)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        by_v = np.where(v > 0, dt * (v * v - s * s) / (2.0 * v), 0.0)
+    if acceleration is None:
+        return by_v
+    by_a = np.abs(np.asarray(acceleration, dtype=np.float64)) * dt * dt / 8.0
+    return np.minimum(by_v, by_a)
+
+
+def _narrowed(tab: _Tables, swept: np.ndarray) -> _Tables:
+    """``tab`` with every pair's effective distance reduced by ``swept`` (m): the tables that
+    certify a tube around a motion by certifying the motion itself (the same pairs, covers
+    and weights; which pairs are tolerant of contact does not change)."""
+    out = copy.copy(tab)
+    out.offset = np.ascontiguousarray(tab.offset - np.asarray(swept, dtype=np.float64))
+    return out
 
 
 def _poly_pieces(it: Interpolation, idx: np.ndarray, base: np.ndarray, mimics: list, nq: int) -> _Pieces:
