@@ -268,6 +268,16 @@ def bench_stream(as_json: bool, duration: float, rate: float, priority: int) -> 
     emit("stream", _runner("tmkit_executor.bench.stream")(duration=duration, rate=rate, priority=priority), as_json)
 
 
+@bench.command("monitor")
+@click.option("--json", "as_json", is_flag=True, help="Print one JSON object.")
+@click.option("-d", "--duration", default=10.0, show_default=True, help="Seconds of streaming per run.")
+@click.option("-r", "--rate", default=1000.0, show_default=True, help="Stream rate (Hz).")
+def bench_monitor(as_json: bool, duration: float, rate: float) -> None:
+    """The monitor node on a 1 kHz stream, alone and beside a CPU-bound process: states
+    received, checked, skipped, left and lost, and the largest lag (target: checked = received)."""
+    emit("monitor", _runner("tmkit_executor.bench.monitor")(duration=duration, rate=rate), as_json)
+
+
 @bench.command("view")
 @click.option("--json", "as_json", is_flag=True, help="Print one JSON object.")
 @click.option("--clients", default=250, show_default=True, help="Viewer connect/disconnect cycles.")
@@ -321,6 +331,7 @@ ALL: dict[str, tuple[str, dict]] = {
     "serve": ("tmkit_planner.bench.serve", {}),
     "record": ("tmkit_executor.bench.record", {}),
     "stream": ("tmkit_executor.bench.stream", {"priority": 50}),
+    "monitor": ("tmkit_executor.bench.monitor", {}),
     "timing": ("tmkit_planner.bench.timing", {}),
     "cli": ("tmkit_cli.bench_startup", {}),
     "e2e": ("tmkit_cli.bench_e2e", {}),

@@ -10,6 +10,7 @@ A failure anywhere exits non-zero with the reason.
 
 from __future__ import annotations
 
+import json
 import os
 import signal
 import subprocess
@@ -26,6 +27,11 @@ SUSSMAN = "(and (on block_a block_b) (on block_b block_c))"
 NODES = ("planner", "executor", "monitor", "recorder")
 #: Seconds the monitor may take, after the execution ended, to have checked its last state.
 MONITOR_CATCH_UP_S = 60.0
+#: Seconds the monitor may take to stop and send its final report (its drain budget, DRAIN_S,
+#: and the hard exit of every node, nodeutil.EXIT_DEADLINE, are within it).
+MONITOR_STOP_S = 10.0
+#: The monitor's node, whose own reports are the demo's monitor numbers (never the executor's).
+MONITOR_NODE = "/tmkit_monitor"
 #: the executor's joint states as the recorder names them in the bag (the demo runs in the root namespace)
 _BAG_JOINT_STATES = "/joint_states"
 
@@ -43,13 +49,51 @@ class _Proc:
 
 @dataclass
 class _Watch:
-    """What the client sees on /tmkit/check from the monitor (op_index -1)."""
+    """What the client sees on /tmkit/check from the monitor node itself (its publisher's node,
+    :data:`MONITOR_NODE`; the executor's reports on the same topic are not the monitor's)."""
 
     monitor_states: int = 0
     monitor_stamp_ns: int = 0  # the stamp of the last state the monitor had checked, by its reports
     monitor_violations: int = 0
     monitor_min_distance: float = float("nan")
     violation_reports: list[str] = field(default_factory=list)
+    counts: dict | None = None  # the counts of the monitor's latest report
+    final: dict | None = None  # the counts of its last report, sent as it stopped
+
+
+def report_counts(msg) -> dict:
+    """The monitor's counts in a ``tmkit_msgs/CheckReport`` (the keys of ``MonitorStats.as_dict``)."""
+    md = float(msg.min_distance)
+    return {
+        "received": int(msg.states_received),
+        "checked": int(msg.states_checked),
+        "skipped": int(msg.states_skipped),
+        "unchecked": int(msg.states_unchecked),
+        "left": int(msg.states_left),
+        "lost": int(msg.states_lost),
+        "uncertified_steps": int(msg.uncertified_steps),
+        "violations": int(msg.violation_count),
+        "max_lag_s": float(msg.max_lag),
+        "min_distance": md if md == md else None,
+        "final": bool(msg.final),
+    }
+
+
+def log_counts(log: Path) -> dict | None:
+    """The counts the monitor logged as it stopped (``monitor counts: {JSON}``), None if absent."""
+    import json
+
+    try:
+        lines = log.read_text(errors="replace").splitlines()
+    except OSError:
+        return None
+    for line in reversed(lines):
+        if line.startswith("monitor counts: "):
+            try:
+                return json.loads(line.removeprefix("monitor counts: "))
+            except ValueError:
+                return None
+    return None
 
 
 def _start_nodes(scene: str, rate: float, out: Path, bag: Path, env: dict[str, str]) -> list[_Proc]:
@@ -120,29 +164,73 @@ class _Client:
             EXECUTE_PLAN_ACTION,
             PLAN_TASK_SERVICE,
         )
+        from tmkit_ros.sourced import SourcedReader
 
         self.procs, self.echo, self.watch = procs, echo, _Watch()
         self.progress = 0.0
         self.actions_started: list[str] = []
         rclpy.init(domain_id=domain_id)
         self.node = rclpy.create_node("tmkit_demo_client")
-        self.node.create_subscription(CheckReport, CHECK_TOPIC, self._on_check, EVENT_QOS)
+        # the monitor's reports are those its node publishes (the executor's share the topic)
+        self._reader = SourcedReader(self.node)
+        self._reader.subscribe(CheckReport, CHECK_TOPIC, EVENT_QOS, self._on_sourced_check)
+        self._reader.start()
         self.node.create_subscription(ActionEvent, ACTION_TOPIC, self._on_action, EVENT_QOS)
         self.plan_client = self.node.create_client(PlanTask, PLAN_TASK_SERVICE)
         self.exec_client = ActionClient(self.node, ExecutePlan, EXECUTE_PLAN_ACTION)
 
+    def _on_sourced_check(self, msg, sender) -> None:
+        if sender.node == MONITOR_NODE:
+            self._on_check(msg)
+
     def _on_check(self, msg) -> None:
+        """A report of the monitor's own."""
         from tmkit_ros.interfaces import stamp_to_ns
 
         watch = self.watch
-        if msg.op_index == -1:  # the monitor's reports
-            watch.monitor_states = max(watch.monitor_states, int(msg.states_checked))
-            watch.monitor_stamp_ns = max(watch.monitor_stamp_ns, stamp_to_ns(msg.header.stamp))
-            if not msg.ok:
-                watch.monitor_violations = max(watch.monitor_violations, len(msg.violations))
-                watch.violation_reports = list(msg.violations)
-            if msg.min_distance == msg.min_distance:  # not NaN
-                watch.monitor_min_distance = float(msg.min_distance)
+        watch.monitor_states = max(watch.monitor_states, int(msg.states_checked))
+        watch.monitor_stamp_ns = max(watch.monitor_stamp_ns, stamp_to_ns(msg.header.stamp))
+        if not msg.ok:
+            watch.monitor_violations = max(watch.monitor_violations, int(msg.violation_count), 1)
+            watch.violation_reports = list(msg.violations)
+        if msg.min_distance == msg.min_distance:  # not NaN
+            watch.monitor_min_distance = float(msg.min_distance)
+        watch.counts = report_counts(msg)
+        if msg.final:
+            watch.final = watch.counts
+
+    def stop_monitor(self) -> dict:
+        """Stop the monitor node first and take the counts of its last report (it works through
+        its backlog, then reports and logs the same numbers); the counts it logged when no
+        report arrived.  Raises DemoError when neither did."""
+        mon = next(p for p in self.procs if p.name == "monitor")
+        if mon.popen.poll() is None:
+            mon.popen.send_signal(signal.SIGINT)
+        import rclpy
+
+        deadline = time.monotonic() + MONITOR_STOP_S
+        exited = None
+        while self.watch.final is None and time.monotonic() < deadline:
+            rclpy.spin_once(self.node, timeout_sec=0.05)
+            if mon.popen.poll() is not None:
+                exited = exited or time.monotonic()
+                if time.monotonic() - exited > 1.0:  # what it sent before it exited has arrived by now
+                    break
+        try:
+            mon.popen.wait(timeout=max(0.1, deadline - time.monotonic()))
+        except subprocess.TimeoutExpired:
+            mon.popen.kill()
+            mon.popen.wait()
+        logged = log_counts(mon.log)
+        final = self.watch.final or logged
+        if final is None:
+            raise DemoError(f"the monitor stopped without its final counts; the end of {mon.log}:\n{_tail(mon.log)}")
+        if logged is not None and self.watch.final is not None:
+            same = {k: logged.get(k) for k in final if k != "min_distance"}
+            if same != {k: v for k, v in final.items() if k != "min_distance"}:
+                raise DemoError(f"the monitor's final report {final} is not what it logged {logged}")
+        self.watch.final = final
+        return final
 
     def _on_action(self, msg) -> None:
         """One progress line per action, as the executor starts it (every action of the plan)."""
@@ -229,6 +317,7 @@ class _Client:
 
         from tmkit_ros.nodeutil import destroy_node
 
+        self._reader.close()
         destroy_node(self.node)  # with its action clients: it leaves the DDS graph at once
         rclpy.try_shutdown()
 
@@ -266,9 +355,31 @@ def _check_outputs(scene: str, bag: Path, plan_path: Path, states_streamed: int)
     return sc, plan, info
 
 
+def monitor_rows(m: dict) -> dict:
+    """The table rows of the monitor's own counts (its final report)."""
+    md = m.get("min_distance")
+    return {
+        "states received (monitor)": m["received"],
+        "states checked (monitor)": m["checked"],
+        "states skipped in certified spans (monitor)": m["skipped"],
+        "states not checked / left at stop / lost (monitor)": f"{m['unchecked']} / {m['left']} / {m['lost']}",
+        "uncertified steps (monitor)": m["uncertified_steps"],
+        "violations": m["violations"],
+        "largest lag (monitor)": f"{m['max_lag_s'] * 1e3:.1f} ms",
+        "minimum distance (monitor, contacts included)": "n/a" if md is None else f"{md:.4f} m",
+    }
+
+
+def monitor_json(m: dict) -> dict:
+    """The ``monitor`` object of ``tmkit demo --json``: the monitor's final counts."""
+    keys = ("received", "checked", "skipped", "unchecked", "left", "lost", "uncertified_steps", "violations")
+    return {**{k: int(m[k]) for k in keys}, "max_lag_s": float(m["max_lag_s"]), "min_distance": m.get("min_distance")}
+
+
 def _rows(plan, res, result, watch: _Watch, bag: Path, info, plan_path: Path, png, gif, t_all: float) -> dict:
     stats = {kv.key: kv.value for kv in res.statistics}
     s = plan.summary()
+    assert watch.final is not None
     return {
         "ops": s.ops,
         "actions": s.actions,
@@ -282,9 +393,7 @@ def _rows(plan, res, result, watch: _Watch, bag: Path, info, plan_path: Path, pn
         "planning time: total": f"{float(stats.get('total_time', res.planning_time)):.3f} s",
         "task plans tried / constraints": f"{stats.get('candidates', '?')} / {stats.get('constraints', '?')}",
         "states streamed and checked (executor)": result.report.states_checked,
-        "states checked (monitor)": watch.monitor_states,
-        "violations": watch.monitor_violations,
-        "minimum distance (monitor, contacts included)": f"{watch.monitor_min_distance:.4f} m",
+        **monitor_rows(watch.final),
         "bag": f"{bag} ({info.size_bytes / 1024:.0f} KiB, {info.message_count} messages, {info.storage})",
         "bag /joint_states": info.counts().get(_BAG_JOINT_STATES, 0),
         "plan file": str(plan_path),
@@ -331,6 +440,8 @@ def run_demo(
         from tmkit_msgs.action import ExecutePlan
 
         result = client.execute(ExecutePlan.Goal(plan=res.plan))
+        echo("      stopping the monitor: its final report")
+        client.stop_monitor()
     finally:
         echo("[4/6] stopping the nodes (the recorder finalizes the bag)")
         client.close()
@@ -338,7 +449,9 @@ def run_demo(
     bad = {k: v for k, v in codes.items() if v not in (0, -signal.SIGINT, 130)}
     if bad:
         raise DemoError(f"nodes exited with errors: {bad}; logs in {out}")
-    if client.watch.monitor_violations:
+    final = client.watch.final
+    assert final is not None
+    if final["violations"] or client.watch.monitor_violations:
         raise DemoError(f"the monitor saw violations: {client.watch.violation_reports}")
 
     echo("[5/6] reading the bag back")
@@ -353,7 +466,17 @@ def run_demo(
         render_animation(sc, plan, gif, max_frames=gif_frames)
     else:
         echo("[6/6] pictures skipped")
-    return _rows(plan, res, result, client.watch, bag, info, plan_path, png, gif, t_all)
+    rows = _rows(plan, res, result, client.watch, bag, info, plan_path, png, gif, t_all)
+    rows["json"] = {
+        "success": True,
+        "message": result.message,
+        "streamed": int(result.report.states_checked),
+        "monitor": monitor_json(final),
+        "plan_file": str(plan_path),
+        "bag": str(bag),
+        "wall_time_s": time.monotonic() - t_all,
+    }
+    return rows
 
 
 @click.command()
@@ -385,7 +508,7 @@ def run_demo(
 )
 @click.option("--sim", is_flag=True, help="Run on the MuJoCo robot (tmkit node sim) in controller mode.")
 @click.option("--speed-scale", default=1.0, show_default=True, help="With --sim: velocity scale of the plan.")
-@click.option("--json", "as_json", is_flag=True, help="With --sim: print one JSON object last.")
+@click.option("--json", "as_json", is_flag=True, help="Print one JSON object last (progress goes to stderr).")
 def demo(
     scene_name: str,
     goal: str,
@@ -404,7 +527,7 @@ def demo(
     from rich.table import Table
 
     con = Console() if sys.stdout.isatty() else Console(width=120)
-    if sim or as_json:
+    if sim:
         from .demo_sim import main_sim
 
         main_sim(
@@ -422,21 +545,20 @@ def demo(
             as_json,
         )
         return
+    echo = (lambda m: click.echo(m, err=True)) if as_json else (lambda m: con.print(m, highlight=False))
     try:
         rows = run_demo(
-            scene_name,
-            goal,
-            Path(output_dir),
-            rate,
-            pictures,
-            gif_frames,
-            timeout,
-            lambda m: con.print(m, highlight=False),
-            view_port=view_port,
+            scene_name, goal, Path(output_dir), rate, pictures, gif_frames, timeout, echo, view_port=view_port
         )
     except DemoError as e:
+        if as_json:
+            click.echo(json.dumps({"success": False, "message": str(e)}))
         click.echo(f"demo failed: {e}", err=True)
         raise SystemExit(1) from None
+    summary = rows.pop("json")
+    if as_json:
+        click.echo(json.dumps(summary))
+        return
     t = Table(title=f"tmkit demo: {goal} on {scene_name}", show_header=False)
     t.add_column("what")
     t.add_column("value")

@@ -207,6 +207,8 @@ def run_sim_demo(
         planned = msg_to_world(watch.worlds[-1])
         simulated = msg_to_world(watch.sim_worlds[-1])
         cpu = {p.name: _cpu_seconds(p.popen.pid) for p in procs}
+        echo("      stopping the monitor: its final report")
+        monitor = client.stop_monitor()
     finally:
         client.close()
         codes = demo._stop_nodes(procs)
@@ -226,11 +228,11 @@ def run_sim_demo(
             )
             + f" (tolerance {POSITION_TOLERANCE * 1000:g} mm, {TILT_TOLERANCE_DEG:g} deg)"
         )
-    if client.watch.monitor_violations:
+    if monitor["violations"]:
         message += f"; the monitor saw violations: {client.watch.violation_reports}"
     if not states_from_robot:
         message += f"; {JOINT_STATES_TOPIC} was published by {', '.join(publishers)}, not by the sim alone"
-    success = not failed and not client.watch.monitor_violations and states_from_robot
+    success = not failed and not monitor["violations"] and states_from_robot
     png = gif = None
     if pictures:
         echo("[5/6] drawing the storyboard and the animation from the robot's recorded joint states")
@@ -244,6 +246,9 @@ def run_sim_demo(
     else:
         echo("[5/6] pictures skipped")
     echo("[6/6] done")
+    from tmkit_executor.bag import bag_info
+
+    # the one place the summary (and --json's object) is assembled
     return {
         "success": bool(success),
         "message": message,
@@ -253,8 +258,11 @@ def run_sim_demo(
         "tracking_error_max_rad": track_max,
         "tracking": tracking,
         "states_from_robot": bool(states_from_robot),
-        "violations": int(client.watch.monitor_violations),
-        "monitor_states": int(client.watch.monitor_states),
+        "violations": int(monitor["violations"]),
+        "monitor_states": int(monitor["checked"]),
+        # the states the robot published, as the recorder recorded them, and the monitor's own counts
+        "streamed": int(bag_info(bag).counts().get(demo._BAG_JOINT_STATES, 0)),
+        "monitor": demo.monitor_json(monitor),
         "execution": result.message,
         "plan_duration_s": float(result.report.time),
         "speed_scale": speed_scale,
@@ -273,8 +281,6 @@ def main_sim(demo, con, sim, scene, goal, out, rate, speed_scale, pictures, gif_
     import click
     from rich.table import Table
 
-    if not sim:
-        raise click.UsageError("--json needs --sim")
     if not 0 < speed_scale <= 1:
         raise click.BadParameter(f"{speed_scale} is not in (0, 1]", param_hint="--speed-scale")
     echo = (lambda m: click.echo(m, err=True)) if as_json else (lambda m: con.print(m, highlight=False))
@@ -292,8 +298,10 @@ def main_sim(demo, con, sim, scene, goal, out, rate, speed_scale, pictures, gif_
         t.add_column("what")
         t.add_column("value")
         for k, v in summary.items():
-            if k != "tracking":
+            if k not in ("tracking", "monitor"):
                 t.add_row(k, f"{v:.6g}" if isinstance(v, float) else str(v))
+        for k, v in demo.monitor_rows(summary["monitor"]).items():
+            t.add_row(k, str(v))
         con.print(t)
     if not summary["success"]:
         click.echo(f"demo failed: {summary['message']}", err=True)

@@ -23,6 +23,60 @@ from .rosclient import ClientError, client_session, wait_for_server, wait_future
 ANSWER_MARGIN = 30.0
 #: Planning time assumed when a request leaves the limit to the planner (its default is 60 s).
 DEFAULT_PLANNING = 120.0
+#: Seconds ``--execute`` waits after the execution for the monitor's report that covers its last state.
+MONITOR_WAIT = 10.0
+
+
+class MonitorWatch:
+    """The reports of the monitor node (``tmkit_monitor`` of the client's namespace) itself,
+    by their publisher (the executor's reports share ``tmkit/check``)."""
+
+    def __init__(self, node):
+        from tmkit_msgs.msg import CheckReport
+        from tmkit_ros.interfaces import CHECK_TOPIC, EVENT_QOS
+        from tmkit_ros.sourced import SourcedReader, expected_node
+
+        self.name = expected_node(node, "tmkit_monitor")
+        self.latest = None
+        self._reader = SourcedReader(node)
+        self._reader.subscribe(CheckReport, CHECK_TOPIC, EVENT_QOS, self._on)
+        self._reader.start()
+
+    def _on(self, msg, sender) -> None:
+        if sender.node == self.name:
+            self.latest = msg
+
+    def wait_covering(self, node, stamp_ns: int, limit: float = MONITOR_WAIT):
+        """The monitor's first report stamped at or after ``stamp_ns`` (None after ``limit`` s)."""
+        import time
+
+        import rclpy
+
+        from tmkit_ros.interfaces import stamp_to_ns
+
+        deadline = time.monotonic() + limit
+        while time.monotonic() < deadline:
+            m = self.latest
+            if m is not None and stamp_to_ns(m.header.stamp) >= stamp_ns:
+                return m
+            rclpy.spin_once(node, timeout_sec=0.05)
+        return None
+
+    def close(self) -> None:
+        self._reader.close()
+
+
+def monitor_line(name: str, m) -> str:
+    """One line of a monitor's own counts (its running summary, since it started)."""
+    if m is None:
+        return f"monitor: no report of {name} covering the execution within {MONITOR_WAIT:g} s (is one running?)"
+    md = "n/a" if m.min_distance != m.min_distance else f"{m.min_distance:.4f} m"
+    return (
+        f"monitor ({name}, since it started): {m.states_received} states received, {m.states_checked} checked, "
+        f"{m.states_skipped} skipped in certified spans, {m.states_unchecked} not checked, "
+        f"{m.states_lost} lost; {m.uncertified_steps} uncertified steps, {m.violation_count} violations, "
+        f"largest lag {m.max_lag * 1e3:.1f} ms, minimum distance {md}"
+    )
 
 
 def call_plan_task(
@@ -247,8 +301,16 @@ def request(
         elif not execute or output == "-":
             sys.stdout.write(res.plan_file)
         if execute:
-            status, result = execute_plan(node, res.plan, speed_scale=speed_scale, wait=wait)
-            word = _STATUS.get(status, f"status {status}")
-            click.echo(f"execution {word}: {result.message} (world version {result.world_version})", err=True)
+            from tmkit_ros.interfaces import stamp_to_ns
+
+            watch = MonitorWatch(node)
+            try:
+                status, result = execute_plan(node, res.plan, speed_scale=speed_scale, wait=wait)
+                word = _STATUS.get(status, f"status {status}")
+                click.echo(f"execution {word}: {result.message} (world version {result.world_version})", err=True)
+                m = watch.wait_covering(node, stamp_to_ns(result.report.header.stamp))
+                click.echo(monitor_line(watch.name, m), err=True)
+            finally:
+                watch.close()
             code = 0 if result.success else 1
     raise SystemExit(code)

@@ -381,9 +381,10 @@ class Monitor:
 
         Only once the stream has been quiet that long: a monitor still working through a
         backlog of states must not apply a reparent at an earlier configuration."""
-        now = self.clock()
-        while self._pending and now - max(self._pending[0][1], self._last_state_wall) > QUIET_S:
-            self._apply(self._pending.pop(0)[2])
+        with self._lock:
+            now = self.clock()
+            while self._pending and now - max(self._pending[0][1], self._last_state_wall) > QUIET_S:
+                self._apply(self._pending.pop(0)[2])
 
     # ------------------------------------------------------------------ states
 

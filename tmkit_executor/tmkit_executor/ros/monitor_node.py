@@ -11,7 +11,17 @@ to name the violation), the straight line from the previous state at
 ``check_resolution``, and the joint velocities implied by consecutive stamps
 (URDF limits via :func:`tmkit_planner.trajectory.limits.joint_limits` times
 ``velocity_tolerance``; non-finite values are violations too), and publishes
-``tmkit_msgs/CheckReport`` on ``tmkit/check`` (all names relative):
+``tmkit_msgs/CheckReport`` on ``tmkit/check`` (all names relative).  The subscriptions
+only queue what arrives (:meth:`Monitor.receive_state`); a thread of the node's own
+works through that inbox in order (:meth:`Monitor.process`: behind by
+:data:`~tmkit_executor.monitoring.CATCH_UP_LAG_S` or more, it certifies the span to the
+newest state in one step), so no state is dropped unseen.  Every report carries the
+counts: states received, checked, skipped inside certified spans, not checked, left at
+stop and lost before arrival (publication sequence gaps), uncertified steps, violations
+and the largest lag.  On shutdown it works through its backlog for at most
+:data:`~tmkit_executor.monitoring.DRAIN_S` s, counts what it left, logs the summary
+(``monitor summary: ...`` and ``monitor counts: {JSON}``) and publishes the same numbers
+as its last report (``final`` true):
 
 * one report per violation (a run of consecutive invalid states with the same
   violations is one violation; the report carries the first such state's stamp);
@@ -56,8 +66,10 @@ Run: ``tmkit node monitor --ros-args -p scene:=panda_blocks``.
 from __future__ import annotations
 
 import contextlib
+import json
 import math
 import sys
+import threading
 import time
 
 import rclpy
@@ -86,7 +98,7 @@ from tmkit_ros.params import AT_START, SAFETY, SCENE, Param, declare
 from tmkit_ros.sourced import Sender, SourcedReader, expected_node, gid_hex
 from tmkit_ros.worldmsg import WorldStateMsg, msg_to_world
 
-from ..monitoring import Monitor, MonitorStats, ReparentNote
+from ..monitoring import ACCELERATION_TOLERANCE, DRAIN_S, Monitor, MonitorStats, ReparentNote
 from .output import MonitorTopics, report_msg
 
 __all__ = ["MonitorNode", "MonitorStats", "main"]
@@ -162,6 +174,14 @@ PARAMETERS: tuple[Param, ...] = (
         SAFETY,
         fp=(1.0, 10.0),
     ),
+    Param(
+        "acceleration_tolerance",
+        ACCELERATION_TOLERANCE,
+        "Factor on the scene's acceleration limits that bound the motion between two received states "
+        "(where three states imply more, that step is bounded by the velocity limits alone).",
+        SAFETY,
+        fp=(1.0, 100.0),
+    ),
 )
 
 
@@ -186,6 +206,7 @@ class MonitorNode(Node):
             pose_tolerance=v.pose_tolerance,
             clearance_period=1.0 / rate if rate > 0 else math.inf,
             limit_tolerance=v.limit_tolerance,
+            acceleration_tolerance=v.acceleration_tolerance,
         )
         self._sources = PublisherSources(window=1.0)
         self._js_topic = self.resolve_topic_name(JOINT_STATES_TOPIC)
@@ -212,7 +233,10 @@ class MonitorNode(Node):
         period = v.summary_period
         if period > 0:
             self.create_timer(period, self.publish_summary)
-        self.create_timer(0.25, self.monitor.flush_pending)
+        # the checks run on a thread of their own: the subscriptions only queue what arrives
+        self._stop_checks = threading.Event()
+        self._checks = threading.Thread(target=self._check_loop, name="tmkit-monitor-checks", daemon=True)
+        self._checks.start()
         self.get_logger().info(
             f"monitor ready: scene {self.scene.name}, {len(self.scene.pairs)} collision pairs, "
             f"clearance at most {rate:g}/s, {self._js_topic} QoS {rel}, "
@@ -221,8 +245,34 @@ class MonitorNode(Node):
         )
 
     def destroy_node(self) -> None:
+        self.stop_checks()
         self._reader.close()
         super().destroy_node()
+
+    def _check_loop(self) -> None:
+        """Work through the monitor's inbox in order (see :meth:`Monitor.process`)."""
+        mon = self.monitor
+        while not self._stop_checks.is_set():
+            if mon.wait(0.25):
+                try:
+                    mon.process(limit=32)
+                except Exception as e:  # a bug in one check must not stop the referee silently
+                    self.get_logger().error(f"check failed: {type(e).__name__}: {e}")
+            else:
+                mon.flush_pending()
+
+    def stop_checks(self) -> None:
+        """Stop the checking thread (what it has not processed stays in the inbox)."""
+        self._stop_checks.set()
+        if self._checks.is_alive() and self._checks is not threading.current_thread():
+            self._checks.join(timeout=1.0)
+
+    def finish(self, budget: float = DRAIN_S):
+        """Stop checking in the background, work through the backlog within ``budget`` s
+        (counting what is left) and return the final summary report."""
+        self.stop_checks()
+        self.monitor.drain(budget)
+        return self.monitor.summary_report(final=True)
 
     @property
     def state(self) -> SceneState:
@@ -285,18 +335,19 @@ class MonitorNode(Node):
         except WorldError as e:
             self.get_logger().error(f"ignored world version {msg.version}: {e}")
             return
-        self.monitor.on_world(w)
+        self.monitor.receive("world", w)
 
     def _on_reparent(self, msg: Reparent) -> None:
         p, o = msg.pose.position, msg.pose.orientation
-        self.monitor.on_reparent(
+        self.monitor.receive(
+            "reparent",
             ReparentNote(
                 msg.frame,
                 msg.new_parent,
                 stamp_to_ns(msg.header.stamp),
                 msg.op_index,
                 (p.x, p.y, p.z, o.x, o.y, o.z, o.w),
-            )
+            ),
         )
 
     def _publishing(self, key: str) -> bool:
@@ -328,9 +379,11 @@ class MonitorNode(Node):
                     "stop all but one source"
                 )
                 self.get_logger().error(text)
-            self.monitor.unchecked(text, stamp)
+            self.monitor.receive("unchecked", (text, stamp))
             return
-        self.monitor.on_joint_state(msg.name, msg.position, stamp, source)
+        self.monitor.receive_state(
+            msg.name, msg.position, stamp, source, int(info.get("publication_sequence_number", 0) or 0)
+        )
 
     def publish_summary(self) -> None:
         """The running summary: ok when no violation so far; violations lists what was seen."""
@@ -348,9 +401,11 @@ def main(args: list[str] | None = None) -> int:
         return 2
 
     def on_exit() -> None:
+        final = node.finish()
         print(f"monitor summary: {node.stats.summary()}", file=sys.stderr, flush=True)
+        print(f"monitor counts: {json.dumps(final.monitor)}", file=sys.stderr, flush=True)
         with contextlib.suppress(Exception):  # the context may already be shut down
-            node.publish_summary()
+            node.check_pub.publish(report_msg(final))
 
     spin_until_shutdown(node, SingleThreadedExecutor(), on_exit)
     return 0
