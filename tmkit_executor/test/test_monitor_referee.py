@@ -177,16 +177,16 @@ def test_a_burst_backlog_is_certified_in_one_span_and_counted(clear_scene):
     assert m.backlog == len(states) - 1
     m.process()  # not late yet: state by state
     assert m.stats.states_checked == len(states) and m.stats.states_skipped == 0
-    # the same again, received 0.2 s before it is processed
+    # the same again, received 1 s before it is processed
     later = [(t + S, q) for t, q in states]
     for k, (t, q) in enumerate(later, start=len(states) + 1):
         m.receive_state(names, q.tolist(), t, "gid", k)
-    clock.t += 0.2
+    clock.t += 1.0
     m.process()
     st = m.stats
     assert m.backlog == 0 and st.states_received == 2 * len(states)
     assert st.states_skipped > 0 and st.states_checked + st.states_skipped == st.states_received
-    assert st.max_lag_s >= 0.2 and st.violations == 0 and st.states_lost == 0
+    assert st.max_lag_s >= 1.0 and st.violations == 0 and st.states_lost == 0
     np.testing.assert_allclose(m.q, later[-1][1])
     # a gap in the publisher's sequence numbers is states lost before they arrived
     m.receive_state(names, later[-1][1].tolist(), later[-1][0] + S // 1000, "gid", 2 * len(states) + 5)

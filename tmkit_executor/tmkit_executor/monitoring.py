@@ -88,7 +88,7 @@ MAX_LISTED = 20
 QUIET_S = 0.5
 #: A state that waited this long (s, from being received to being processed) makes the
 #: monitor certify the span to the newest waiting state in one step (see the module doc).
-CATCH_UP_LAG_S = 0.1
+CATCH_UP_LAG_S = 0.5
 #: Most states one span covers.
 MAX_SPAN = 1024
 #: Seconds a stopping monitor takes at most to work through the states it received; what
@@ -134,10 +134,12 @@ class MonitorStats:
         md = "n/a" if not math.isfinite(self.min_distance) else f"{self.min_distance:.4f} m"
         pair = f" ({self.closest_pair[0]} <-> {self.closest_pair[1]})" if self.closest_pair else ""
         head = (
-            f"{self.states_received} states received: {self.states_checked} checked, {self.states_skipped} skipped "
-            f"(in certified spans), {self.unchecked_states} not checked, {self.states_left} left at stop"
-            f"{f', {self.states_lost} lost before arrival' if self.states_lost else ''}; "
-            f"{self.violations} violations ({self.invalid_states} invalid states)"
+            f"{self.states_checked} states checked, {self.violations} violations ({self.invalid_states} invalid states)"
+        )
+        counts = (
+            f" of {self.states_received} received ({self.states_skipped} skipped in certified spans, "
+            f"{self.unchecked_states} not checked, {self.states_left} left at stop, "
+            f"{self.states_lost} lost before arrival)"
         )
         conflict = (
             f", {self.source_conflicts} times two joint_states publishers ({self.unchecked_states} states not checked)"
@@ -156,7 +158,7 @@ class MonitorStats:
         )
         late = f" ({self.late_reparents} arrived after later states)" if self.late_reparents else ""
         return (
-            f"{head}, {self.reparents} reparents{late}, {self.worlds} worlds{conflict}{gaps}{acc}, "
+            f"{head}{counts}, {self.reparents} reparents{late}, {self.worlds} worlds{conflict}{gaps}{acc}, "
             f"largest lag {self.max_lag_s * 1e3:.1f} ms, minimum clearance {md}{pair} over "
             f"{self.clearance_queries} queries"
         )
@@ -516,13 +518,14 @@ class Monitor:
                 if not self._inbox:
                     break
                 kind, payload, t_recv = self._inbox[0]
-                run = min(self._run_length(), MAX_SPAN) if kind == "state" else 0
-            lag = self.clock() - t_recv
+                lag = self.clock() - t_recv
+                behind = kind == "state" and len(self._inbox) > 1 and (catch_up or lag >= self.catch_up_lag)
+                run = self._run_length() if behind and self._no_span == 0 else 0
             with self._lock:
                 self.stats.max_lag_s = max(self.stats.max_lag_s, lag)
                 if self._no_span > 0:
                     self._no_span -= 1
-                elif run > 1 and (catch_up or lag >= self.catch_up_lag) and self._span(run):
+                elif run > 1 and self._span(run):
                     done += self._span_taken
                     continue
                 with self._cv:
@@ -560,7 +563,7 @@ class Monitor:
         head = self._inbox[0][1]
         n = 0
         for kind, payload, _ in self._inbox:
-            if kind != "state" or payload[0] != head[0] or payload[3] != head[3]:  # type: ignore[index]
+            if kind != "state" or payload[0] != head[0] or payload[3] != head[3] or n >= MAX_SPAN:  # type: ignore[index]
                 break
             n += 1
         return n

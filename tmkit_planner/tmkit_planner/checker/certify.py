@@ -660,9 +660,8 @@ class MotionCertifier:
         q2 = np.asarray(q2, dtype=np.float64)
         dt = max(0.0, float(dt))
         stats = [0, 0]
-        every = np.ones(len(tab.pairs), dtype=bool)
-        d1, _ = self._evaluate(tab, q1, every, stats)
-        d2, _ = self._evaluate(tab, q2, every, stats)
+        d1 = self._gap_end(tab, q1, stats)
+        d2 = self._gap_end(tab, q2, stats)
         v = np.abs(np.asarray(velocity, dtype=np.float64))
         speed = tab.W @ v
         room = np.maximum(d1 - self.floor, 0.0) + np.maximum(d2 - self.floor, 0.0)
@@ -694,6 +693,20 @@ class MotionCertifier:
         if cert.ok:
             return GapCheck(True, evaluations=stats[0] + cert.evaluations, tube=float(swept.max()), walked=True)
         return GapCheck(False, fail.pairs, needed, evaluations=stats[0] + cert.evaluations, tube=fail.tube, walked=True)
+
+    def _gap_end(self, tab: _Tables, q: np.ndarray, stats: list) -> np.ndarray:
+        """:meth:`_evaluate` of every pair at ``q``, remembered for the last two ``q`` of each
+        tables (a stream's steps share their ends: the end of one is the start of the next)."""
+        memo = self.__dict__.setdefault("_gap_memo", {})
+        key = (id(tab), q.tobytes())
+        got = memo.get(key)
+        if got is not None and got[0] is tab:
+            return got[1]
+        d, _ = self._evaluate(tab, q, np.ones(len(tab.pairs), dtype=bool), stats)
+        if len(memo) >= 2:
+            memo.pop(next(iter(memo)))
+        memo[key] = (tab, d)
+        return d
 
 
 def gap_tube(dq: np.ndarray, dt: float, velocity: np.ndarray, acceleration: np.ndarray | None = None) -> np.ndarray:
