@@ -5,6 +5,7 @@ tracked through the reparent it receives; unknown joint names are reported once.
 from __future__ import annotations
 
 import importlib.util
+import json
 import signal
 from pathlib import Path
 
@@ -22,6 +23,12 @@ PROCS = Path(__file__).resolve().parent / "procs"
 RATE = 500.0
 #: the stream these tests judge is the test publisher's (no executor runs)
 SOURCE = ("-p", "stream_source:=/test_stream_publisher")
+
+
+def _counts(err: str) -> dict:
+    """The counts the monitor logged as it stopped."""
+    line = next(x for x in reversed(err.splitlines()) if x.startswith("monitor counts: "))
+    return json.loads(line.removeprefix("monitor counts: "))
 
 
 def _publisher_module():
@@ -75,7 +82,8 @@ def test_monitor_catches_a_carried_block_hitting_the_table(ros, spawn):
     assert abs(first.time - first_bad / RATE) < 1e-6
     ros.wait_for(
         lambda: any(
-            c.states_checked >= len(qs) + 2 and not c.ok and c.violations == first.violations for c in ros.rec.checks
+            c.states_checked + c.states_skipped >= len(qs) + 2 and not c.ok and c.violations == first.violations
+            for c in ros.rec.checks
         ),
         5,
         "a summary counting every state",
@@ -84,7 +92,8 @@ def test_monitor_catches_a_carried_block_hitting_the_table(ros, spawn):
     _, err = mon.communicate(timeout=15)
     assert err.count("bogus_joint") == 1, err  # two messages named it: reported once
     assert "reparent: block_c now under panda_hand_tcp" in err
-    assert f"{len(qs) + 2} states checked, 1 violations" in err
+    counts = _counts(err)  # every state judged: checked, or skipped inside a certified span
+    assert counts["received"] == counts["checked"] + counts["skipped"] == len(qs) + 2 and counts["violations"] == 1
 
 
 def test_a_robot_stream_with_the_executors_reparents_tracks_the_held_block(ros, spawn):
@@ -138,13 +147,16 @@ def test_monitor_reports_no_violation_for_a_valid_stream(ros, spawn):
     pub = spawn("mon_stream_publisher", plan_path, RATE, 2)  # 1 rad/s: within the URDF limits
     assert pub.wait(timeout=30) == 0, pub.stderr.read()
     n = len(qs) + 2
-    ros.wait_for(lambda: any(c.states_checked >= n for c in ros.rec.checks), 10, "the monitor's summary")
+    judged = lambda: any(c.states_checked + c.states_skipped >= n for c in ros.rec.checks)  # noqa: E731
+    ros.wait_for(judged, 10, "the monitor's summary")
     assert all(c.ok and not c.violations for c in ros.rec.checks), [c.violations for c in ros.rec.checks if not c.ok]
     last = max(ros.rec.checks, key=lambda c: c.states_checked)
     assert 0 < last.min_distance < 0.2  # the clearance was computed along the way
     mon.send_signal(signal.SIGINT)
     _, err = mon.communicate(timeout=15)
-    assert f"{n} states checked, 0 violations" in err and "2 reparents" in err
+    counts = _counts(err)
+    assert counts["received"] == counts["checked"] + counts["skipped"] == n and counts["violations"] == 0, counts
+    assert counts["reparents"] == 2 and counts["left"] == counts["lost"] == 0
 
 
 def test_monitor_catches_a_stream_faster_than_the_robot(ros, spawn):

@@ -127,11 +127,15 @@ def test_replayed_plan_streams_every_waypoint_at_its_time(ros, spawn):
 
     # the monitor checked the whole stream and found nothing
     ros.wait_for(
-        lambda: any(c.states_checked >= n_ticks and c.op_index == -1 and c.ok for c in ros.rec.checks),
+        lambda: any(
+            c.states_checked + c.states_skipped >= n_ticks and c.op_index == -1 and c.ok for c in ros.rec.checks
+        ),
         10,
         "the monitor's summary",
     )
     assert all(c.ok for c in ros.rec.checks), [c.violations for c in ros.rec.checks if not c.ok]
     mon.send_signal(signal.SIGINT)
     _, merr = mon.communicate(timeout=15)
-    assert f"{n_ticks} states checked, 0 violations" in merr, merr
+    # every state judged: checked, or skipped inside a span certified while behind
+    assert f" 0 violations (0 invalid states) of {n_ticks} received" in merr, merr
+    assert " 0 not checked, 0 left at stop, 0 lost before arrival" in merr, merr

@@ -17,7 +17,7 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from tmkit_executor.monitoring import Monitor
+from tmkit_executor.monitoring import Monitor, ReparentNote
 from tmkit_planner.checker import Checker, MotionCertifier
 from tmkit_planner.checker.certify import gap_tube
 from tmkit_planner.scene import load_scene
@@ -245,3 +245,22 @@ def test_an_acceleration_above_the_limits_falls_back_to_the_velocity_bound(clear
     m, _, _ = _monitor(clear_scene)
     assert all(_feed(m, rest + states[:5]))
     assert m.stats.acceleration_exceeded == 1
+
+
+def test_a_backlog_with_a_reparent_ahead_is_spanned_up_to_the_reparent(clear_scene):
+    """A reparent stamped in the middle of a late burst waits for the states after it; the
+    states before it may still be spanned, and the reparent applies at its stamp."""
+    states = _sweep(clear_scene, 1000.0, speed=0.3, span=0.06)
+    m, _, clock = _monitor(clear_scene)
+    names = clear_scene.joint_names
+    m.on_joint_state(names, states[0][1].tolist(), states[0][0])
+    for t, q in states[1:]:
+        m.receive_state(names, q.tolist(), t, "", 0)
+    mid = states[len(states) // 2][0]
+    m.on_reparent(ReparentNote("block_c", clear_scene.end_effector, mid))
+    assert m.pending == 1
+    clock.t += 2.0
+    m.process()
+    st = m.stats
+    assert m.pending == 0 and st.reparents == 1 and m.state.parent("block_c") == clear_scene.end_effector
+    assert st.states_skipped > 0 and st.states_checked + st.states_skipped == st.states_received == len(states)

@@ -20,7 +20,9 @@ values are violations too).
   (``MonitorStats.acceleration_exceeded``).
 * Every state received is checked, or counted as not checked.  States arrive in an inbox
   (:meth:`Monitor.receive_state`; a node's subscription only queues them) that
-  :meth:`Monitor.process` works through in order.  When the oldest waiting state has
+  :meth:`Monitor.process` works through in order (reparents and worlds are taken at once:
+  they hold from their stamps on, so the states before them still waiting are judged
+  without them).  When the oldest waiting state has
   waited :data:`CATCH_UP_LAG_S` or more, the span from the last checked state to the
   newest waiting one (a run of states of one stream, no reparent or world between them) is
   certified in one step: the states inside it are *skipped* (their limits and velocities
@@ -88,7 +90,7 @@ MAX_LISTED = 20
 QUIET_S = 0.5
 #: A state that waited this long (s, from being received to being processed) makes the
 #: monitor certify the span to the newest waiting state in one step (see the module doc).
-CATCH_UP_LAG_S = 0.5
+CATCH_UP_LAG_S = 1.0
 #: Most states one span covers.
 MAX_SPAN = 1024
 #: Seconds a stopping monitor takes at most to work through the states it received; what
@@ -289,7 +291,12 @@ class Monitor:
 
     def on_world(self, w: WorldState) -> bool:
         """Follow world ``w`` (now, or like a reparent once the states after its stamp arrive);
-        False (and an error logged) when it was ignored."""
+        False (and an error logged) when it was ignored.  Any thread: it holds from its stamp
+        on, so states before it still waiting in the inbox are judged without it."""
+        with self._lock:
+            return self._on_world(w)
+
+    def _on_world(self, w: WorldState) -> bool:
         try:
             if w.scene and w.scene != self.scene.name:
                 raise WorldError(f"it is a world of scene '{w.scene}', the monitor checks scene '{self.scene.name}'")
@@ -356,7 +363,11 @@ class Monitor:
             )
 
     def on_reparent(self, r: ReparentNote) -> None:
-        """Apply ``r`` now, or when the first state stamped after it arrives."""
+        """Apply ``r`` now, or when the first state stamped after it arrives (any thread)."""
+        with self._lock:
+            self._on_reparent(r)
+
+    def _on_reparent(self, r: ReparentNote) -> None:
         if r.stamp_ns == 0 or r.stamp_ns < self._last_ns:
             if r.stamp_ns:
                 self.stats.late_reparents += 1
@@ -486,16 +497,12 @@ class Monitor:
             self._inbox.append(("state", (tuple(names), positions, int(stamp_ns), source), self.clock()))
             self._cv.notify()
 
-    def receive(self, kind: str, payload: object) -> None:
-        """Queue a reparent (``"reparent"``, a :class:`ReparentNote`), a world (``"world"``, a
-        :class:`WorldState`) or a state not checked (``"unchecked"``, ``(conflict text or
-        None, stamp_ns)``) in the order of the states around it (any thread)."""
-        if kind not in ("reparent", "world", "unchecked"):
-            raise ValueError(f"unknown inbox item {kind!r}")
+    def receive_unchecked(self, conflict: str | None, stamp_ns: int) -> None:
+        """Queue a state that is not checked (two publishers interleave; ``conflict``: the
+        text naming them, starting a new episode) in the order of the states around it (any thread)."""
         with self._cv:
-            if kind == "unchecked":
-                self.stats.states_received += 1
-            self._inbox.append((kind, payload, self.clock()))
+            self.stats.states_received += 1
+            self._inbox.append(("unchecked", (conflict, stamp_ns), self.clock()))
             self._cv.notify()
 
     @property
@@ -533,10 +540,6 @@ class Monitor:
                 if kind == "state":
                     names, positions, stamp_ns, source = payload  # type: ignore[misc]
                     self._take_state(names, positions, stamp_ns, source)
-                elif kind == "reparent":
-                    self.on_reparent(payload)  # type: ignore[arg-type]
-                elif kind == "world":
-                    self.on_world(payload)  # type: ignore[arg-type]
                 else:
                     conflict, stamp_ns = payload  # type: ignore[misc]
                     self._unchecked(conflict, stamp_ns)
@@ -570,51 +573,56 @@ class Monitor:
 
     def _span(self, run: int) -> bool:
         """Certify the span from the last checked state to one of the ``run`` waiting ones in
-        one step: the newest, else half as far, and so on (the states between are skipped;
-        their limits and velocities are checked).  False (nothing taken) when no span of two
-        or more states can be certified: they are checked one by one then."""
+        one step: two states ahead, then four, eight, ... while each is certified (the cost
+        follows the span taken); the states between are skipped (their limits and
+        velocities are checked).  False (nothing taken) when not even the span to the
+        second waiting state can be certified: the next states are checked one by one."""
         prev = self._prev
-        if prev is None or self._pending or self._certifier is None:
+        if prev is None or self._certifier is None:
             return False
         with self._cv:
             items = [self._inbox[i][1] for i in range(run)]
         names, _, _, source = items[0]  # type: ignore[misc]
         if source != self._source:
             return False
-        stamps = np.array([it[2] for it in items], dtype=np.int64)  # type: ignore[index]
-        if stamps[0] <= prev[0] or np.any(np.diff(stamps) <= 0):
-            return False
+        if self._pending:  # a span ends at or before the next reparent or world takes effect
+            until = self._pending[0][0]
+            run = next((i for i, it in enumerate(items) if int(it[2]) > until), run)  # type: ignore[index]
+            items = items[:run]
         saved_q, saved_last, saved_hist = self.q.copy(), self._last_ns, len(self._history)
-        qs = []
-        for it in items:
-            if not self._configure(names, it[1], int(it[2]), source):  # type: ignore[index]
-                break
-            qs.append(self.q.copy())
-        # the longest prefix of finite states within the limits and the velocity limits
-        Q = np.array(qs).reshape(len(qs), -1)
-        scene = self.scene
-        good = np.isfinite(Q).all(axis=1) & ((scene.lower <= Q) & (scene.upper >= Q)).all(axis=1)
-        path = np.concatenate([prev[1][None, :], Q])
-        dt = np.diff(np.concatenate([[prev[0]], stamps[: len(qs)]])) * 1e-9
-        good &= (np.abs(np.diff(path, axis=0)) <= self._vlim_full * self.velocity_tolerance * dt[:, None]).all(axis=1)
-        bad = np.flatnonzero(~good)
-        end = int(bad[0]) if bad.size else len(qs)  # states [0, end) may be spanned
+        scene, cert = self.scene, self._certifier
+        vmax = self._vlim_full * self.velocity_tolerance
+        qs: list[np.ndarray] = []
+        stamps: list[int] = []
         taken, gap = 0, None
-        if prev[2] is self.state:
-            k = end
-            while k >= 2:
-                g = self._certifier.certify_gap(
-                    prev[1],
-                    Q[k - 1],
-                    (int(stamps[k - 1]) - prev[0]) * 1e-9,
-                    self._vlim_full * self.velocity_tolerance,
-                    prev[2],
-                    self._alim_full,
-                )
-                if g.certified:
-                    taken, gap = k, g
+        k = 2
+        while k <= run and prev[2] is self.state:
+            ok = True
+            while len(qs) < k:  # configure the states up to the candidate end, checking each
+                it = items[len(qs)]
+                t = int(it[2])  # type: ignore[index]
+                last_t, last_q = (stamps[-1], qs[-1]) if qs else (prev[0], prev[1])
+                if t <= last_t or not self._configure(names, it[1], t, source):  # type: ignore[index]
+                    ok = False
                     break
-                k //= 2
+                q = self.q.copy()
+                dt = (t - last_t) * 1e-9
+                if not (
+                    np.isfinite(q).all()
+                    and ((scene.lower <= q) & (scene.upper >= q)).all()
+                    and (np.abs(q - last_q) <= vmax * dt).all()
+                ):
+                    ok = False
+                    break
+                qs.append(q)
+                stamps.append(t)
+            if not ok:
+                break
+            g = cert.certify_gap(prev[1], qs[k - 1], (stamps[k - 1] - prev[0]) * 1e-9, vmax, prev[2], self._alim_full)
+            if not g.certified:
+                break
+            taken, gap = k, g
+            k = min(2 * k, run) if k < run else run + 1
         # keep the configuration and history up to the span's end; the rest waits in the inbox
         while len(self._history) > saved_hist + taken:
             self._history.pop()
@@ -625,14 +633,14 @@ class Monitor:
             self._backoff = min(2 * self._backoff, MAX_SPAN)
             return False
         self._backoff = 1
-        self.q = Q[taken - 1].copy()
-        self._last_ns = max(saved_last, int(stamps[taken - 1]))
+        self.q = qs[taken - 1].copy()
+        self._last_ns = max(saved_last, stamps[taken - 1])
         with self._cv:
             for _ in range(taken):
                 self._inbox.popleft()
         self.stats.states_skipped += taken - 1
         self._prev2 = None  # the span's states are not consecutive samples of the last step
-        self.check_state(int(stamps[taken - 1]), gap)
+        self.check_state(stamps[taken - 1], gap)
         self._span_taken = taken
         return True
 

@@ -222,10 +222,14 @@ class SourcedReader:
     """Subscriptions whose callbacks get ``(msg, sender)``; see the module docstring.
 
     ``subscribe`` before :meth:`start`; :meth:`close` before the node is destroyed.
+    ``on_reader_thread``: call the callbacks on the reader's own thread (in the same order),
+    not in the node's executor: for a high-rate stream whose callbacks are thread-safe and
+    quick (the executor's wake-up per message costs more than the message itself).
     """
 
-    def __init__(self, node: Node, callback_group=None):
+    def __init__(self, node: Node, callback_group=None, on_reader_thread: bool = False):
         self.node = node
+        self._on_reader_thread = bool(on_reader_thread)
         self._subs: list[_Sub] = []
         self._queue: deque = deque()
         self._qlock = threading.Lock()
@@ -292,7 +296,10 @@ class SourcedReader:
                 got = self._take_batch(rcl, buf)
                 got |= self._retry_pending()
                 if got:
-                    self._deliver.trigger()
+                    if self._on_reader_thread:
+                        self._drain()
+                    else:
+                        self._deliver.trigger()
         finally:
             rcu.rcutils_uint8_array_fini(ctypes.byref(buf))
 

@@ -7,7 +7,8 @@ monitor (SIGINT: it works through its backlog, then logs its counts) and reads t
 it logged (``monitor counts: {JSON}``).  Once with the machine as it is, once beside a
 process that keeps one core busy.  One row per run: states published, received, checked,
 skipped inside certified spans, left at stop, lost before arrival, uncertified steps,
-violations, the largest lag, and whether every received state was checked one by one.
+violations, the largest lag, the monitor's CPU time per state while the stream ran, and
+whether every received state was checked one by one.
 
 DDS stays on loopback (``ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST``); the domain is the
 caller's ``ROS_DOMAIN_ID``.
@@ -38,6 +39,15 @@ def _busy(stop) -> None:
     while not stop.is_set():
         for _ in range(100_000):
             x = (x * 1103515245 + 12345) & 0x7FFFFFFF
+
+
+def _cpu_seconds(pid: int) -> float | None:
+    """User + system CPU seconds of a live process (Linux /proc), None elsewhere."""
+    try:
+        fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
+        return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
+    except (OSError, IndexError, ValueError):
+        return None
 
 
 def _counts(log: Path) -> dict | None:
@@ -82,6 +92,7 @@ def _one(duration: float, rate: float, busy: bool) -> dict:
             time.sleep(1.0)  # the monitor learns this publisher's node (its sender lookup)
             if hog is not None:
                 hog.start()
+            cpu0 = _cpu_seconds(mon.pid)
             msg = JointState()
             msg.name = list(scene.joint_names)
             q0 = scene.start_q.copy()
@@ -105,6 +116,8 @@ def _one(duration: float, rate: float, busy: bool) -> dict:
                 pub.publish(msg)
             wall = time.monotonic() - t0
             time.sleep(0.5)
+            cpu1 = _cpu_seconds(mon.pid)
+            cpu = None if cpu0 is None or cpu1 is None else cpu1 - cpu0
         finally:
             stop.set()
             if hog is not None and hog.is_alive():
@@ -134,6 +147,7 @@ def _one(duration: float, rate: float, busy: bool) -> dict:
         "uncertified_steps": counts["uncertified_steps"],
         "violations": counts["violations"],
         "max_lag_ms": round(1e3 * counts["max_lag_s"], 1),
+        "monitor_cpu_us_per_state": None if cpu is None else round(1e6 * cpu / n, 1),
         "all_checked": counts["checked"] == counts["received"],
     }
 

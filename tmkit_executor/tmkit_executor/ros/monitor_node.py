@@ -225,7 +225,9 @@ class MonitorNode(Node):
         self._world_sender = ""
         self._ignored: set[tuple[str, str]] = set()  # (topic, publisher) logged as ignored
         self.check_pub = self.create_publisher(CheckReport, CHECK_TOPIC, EVENT_QOS)
-        self._reader = SourcedReader(self)
+        # quick, thread-safe callbacks (they queue into the monitor's inbox) on the reader's
+        # thread: at 1 kHz an executor wake-up per state would cost more than its check
+        self._reader = SourcedReader(self, on_reader_thread=True)
         self._reader.subscribe(JointState, JOINT_STATES_TOPIC, qos, self._on_sourced_joint_state)
         self._reader.subscribe(Reparent, REPARENT_TOPIC, EVENT_QOS, self._on_sourced_reparent)
         self._reader.subscribe(WorldStateMsg, WORLD_TOPIC, WORLD_READER_QOS, self._on_sourced_world)
@@ -335,19 +337,18 @@ class MonitorNode(Node):
         except WorldError as e:
             self.get_logger().error(f"ignored world version {msg.version}: {e}")
             return
-        self.monitor.receive("world", w)
+        self.monitor.on_world(w)
 
     def _on_reparent(self, msg: Reparent) -> None:
         p, o = msg.pose.position, msg.pose.orientation
-        self.monitor.receive(
-            "reparent",
+        self.monitor.on_reparent(
             ReparentNote(
                 msg.frame,
                 msg.new_parent,
                 stamp_to_ns(msg.header.stamp),
                 msg.op_index,
                 (p.x, p.y, p.z, o.x, o.y, o.z, o.w),
-            ),
+            )
         )
 
     def _publishing(self, key: str) -> bool:
@@ -379,7 +380,7 @@ class MonitorNode(Node):
                     "stop all but one source"
                 )
                 self.get_logger().error(text)
-            self.monitor.receive("unchecked", (text, stamp))
+            self.monitor.receive_unchecked(text, stamp)
             return
         self.monitor.receive_state(
             msg.name, msg.position, stamp, source, int(info.get("publication_sequence_number", 0) or 0)
