@@ -42,7 +42,8 @@ values are violations too).
   holds, like a reparent, from its stamp on: states stamped before it (the executor sends a
   reparent's world with the reparent, before the states after it) are judged without it.
 * The clearance (minimum distance) is computed at most once per ``clearance_period``
-  seconds of the ``clock``, since a distance query costs ~100 boolean checks.
+  seconds of the ``clock``, since a distance query costs ~100 boolean checks, and only
+  at a state no other state waits behind (a monitor that is behind checks first).
 
 Everything the monitor says goes to a :class:`MonitorOutput` (the monitor node publishes
 and logs it; a test collects it).
@@ -251,6 +252,7 @@ class Monitor:
         self._no_span = 0  # items to process one by one before a span is tried again
         self._span_taken = 0  # states the last span took from the inbox
         self._backoff = 1  # states checked one by one after the next span that fails
+        self._quiet = True  # no state waits behind the one being checked (clearance queries only then)
         self._certifier = MotionCertifier.for_checker(self.checker)
         self._in_gap = False
         self._line_violation: list[str] = []
@@ -537,6 +539,7 @@ class Monitor:
                     continue
                 with self._cv:
                     self._inbox.popleft()
+                    self._quiet = not self._inbox
                 if kind == "state":
                     names, positions, stamp_ns, source = payload  # type: ignore[misc]
                     self._take_state(names, positions, stamp_ns, source)
@@ -639,6 +642,7 @@ class Monitor:
             for _ in range(taken):
                 self._inbox.popleft()
         self.stats.states_skipped += taken - 1
+        self._quiet = False
         self._prev2 = None  # the span's states are not consecutive samples of the last step
         self.check_state(stamps[taken - 1], gap)
         self._span_taken = taken
@@ -747,6 +751,8 @@ class Monitor:
         return ok
 
     def _clearance(self, q: np.ndarray, st: SceneState) -> None:
+        if not self._quiet:
+            return  # behind: the checks first (a distance query costs ~100 boolean checks)
         now = self.clock()
         if now >= self._next_clearance:
             self._next_clearance = now + self.clearance_period
