@@ -1,5 +1,6 @@
 """The main job end to end: every node in its own process, real DDS, a real bag, real pictures."""
 
+import json
 import re
 import shutil
 import subprocess
@@ -36,6 +37,21 @@ def test_demo_plans_executes_records_and_draws(tmp_path):
     assert (table["actions"], table["motions"], table["waypoints"]) == found.groups()[:3]
     # 2 actions, 4 motions (the arm's and the fingers' before each reparent), 2 reparents
     assert table["ops"] == executed.group(1) == "8"
+    # the monitor's numbers are its own: the counts of its final report, as it logged them
+    logged = json.loads(
+        next(
+            x for x in reversed((out / "monitor.log").read_text().splitlines()) if x.startswith("monitor counts: ")
+        ).removeprefix("monitor counts: ")
+    )
+    assert int(table["states received (monitor)"]) == logged["received"]
+    assert int(table["states checked (monitor)"]) == logged["checked"]
+    assert int(table["states skipped in certified spans (monitor)"]) == logged["skipped"]
+    assert int(table["uncertified steps (monitor)"]) == logged["uncertified_steps"]
+    assert int(table["violations"]) == logged["violations"] == 0
+    # every state the executor streamed reached the monitor and was judged (idle states come on top)
+    streamed = int(table["states streamed and checked (executor)"])
+    assert logged["received"] >= streamed and logged["lost"] == logged["left"] == logged["unchecked"] == 0
+    assert logged["checked"] + logged["skipped"] == logged["received"]
     # one planning time: the table's (3 decimals) and the message's (2 decimals) round the same
     # value, so they differ by at most half of each last digit (0.9149 shows as 0.915 and 0.91)
     assert abs(float(table["planning time: total"]) - float(found.group(4))) <= 0.0055

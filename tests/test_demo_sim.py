@@ -28,6 +28,16 @@ def test_the_sussman_tower_stands_in_physics_where_the_plan_put_it(tmp_path):
     assert summary["success"] is True
     assert summary["states_from_robot"] is True  # the sim published joint_states, not the executor
     assert summary["violations"] == 0 and summary["monitor_states"] > 0
+    # the monitor's numbers are its own (its final report), as its log says, beside the robot's stream
+    mon = summary["monitor"]
+    log = (tmp_path / "demo" / "monitor.log").read_text().splitlines()
+    line = next(x for x in reversed(log) if x.startswith("monitor counts:"))
+    logged = json.loads(line.removeprefix("monitor counts: "))
+    for key in ("received", "checked", "skipped", "unchecked", "left", "lost", "uncertified_steps", "violations"):
+        assert mon[key] == logged[key], key
+    assert mon["max_lag_s"] == logged["max_lag_s"] and summary["streamed"] > 0
+    assert mon["checked"] + mon["skipped"] + mon["unchecked"] + mon["left"] == mon["received"]
+    assert mon["uncertified_steps"] <= 0.01 * mon["received"]
     assert summary["objects_max_error_m"] < POSITION_TOLERANCE
     assert summary["objects_max_tilt_deg"] < TILT_TOLERANCE_DEG
     assert set(summary["objects"]) == {"block_a", "block_b", "block_c"}

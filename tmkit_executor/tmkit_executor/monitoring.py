@@ -95,7 +95,8 @@ CATCH_UP_LAG_S = 1.0
 #: Most states one span covers.
 MAX_SPAN = 1024
 #: Seconds a stopping monitor takes at most to work through the states it received; what
-#: is left then is counted (``MonitorStats.states_left``) and reported.
+#: is left then is counted (``MonitorStats.states_left``) and reported.  Within the 1.8 s
+#: a stopping node has before it ends anyway (``tmkit_ros.nodeutil.EXIT_DEADLINE``).
 DRAIN_S = 1.0
 #: Factor by which a stream's accelerations may exceed the scene's acceleration limits
 #: before the step bound stops relying on them (a servo's tracking transients).
@@ -523,14 +524,14 @@ class Monitor:
         stopping monitor), not only once the oldest waited :attr:`catch_up_lag`."""
         done = 0
         while limit is None or done < limit:
-            with self._cv:
-                if not self._inbox:
-                    break
-                kind, payload, t_recv = self._inbox[0]
-                lag = self.clock() - t_recv
-                behind = kind == "state" and len(self._inbox) > 1 and (catch_up or lag >= self.catch_up_lag)
-                run = self._run_length() if behind and self._no_span == 0 else 0
-            with self._lock:
+            with self._lock:  # one item at a time, whichever thread processes (the node's, a drain)
+                with self._cv:
+                    if not self._inbox:
+                        break
+                    kind, payload, t_recv = self._inbox[0]
+                    lag = self.clock() - t_recv
+                    behind = kind == "state" and len(self._inbox) > 1 and (catch_up or lag >= self.catch_up_lag)
+                    run = self._run_length() if behind and self._no_span == 0 else 0
                 self.stats.max_lag_s = max(self.stats.max_lag_s, lag)
                 if self._no_span > 0:
                     self._no_span -= 1
@@ -554,7 +555,7 @@ class Monitor:
         wait); what is left is counted in ``states_left`` and logged.  Returns that number."""
         deadline = self.clock() + budget
         while self._inbox and self.clock() < deadline:
-            self.process(limit=64, catch_up=True)
+            self.process(limit=8, catch_up=True)
         with self._cv:
             left = sum(1 for kind, _, _ in self._inbox if kind in ("state", "unchecked"))
             self._inbox.clear()

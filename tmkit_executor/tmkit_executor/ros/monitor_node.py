@@ -267,7 +267,7 @@ class MonitorNode(Node):
         """Stop the checking thread (what it has not processed stays in the inbox)."""
         self._stop_checks.set()
         if self._checks.is_alive() and self._checks is not threading.current_thread():
-            self._checks.join(timeout=1.0)
+            self._checks.join(timeout=0.25)  # at most one item more (a drain after it waits its turn)
 
     def finish(self, budget: float = DRAIN_S):
         """Stop checking in the background, work through the backlog within ``budget`` s
