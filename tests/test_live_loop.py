@@ -50,7 +50,7 @@ def stack():
     def start(ns: str = "") -> None:
         procs.append(_start("planner", "-p", "timeout:=90", "-p", "deterministic:=true", ns=ns))
         procs.append(_start("executor", "-p", "rate:=500", "-p", "marker_rate:=0.0", ns=ns))
-        procs.append(_start("monitor", "-p", "summary_period:=0.0", ns=ns))
+        procs.append(_start("monitor", "-p", "summary_period:=0.5", ns=ns))
 
     yield start
     for p in procs:
@@ -76,6 +76,8 @@ def test_plan_execute_three_goals_each_from_where_the_last_left(stack, tmp_path)
     assert (
         "from world version 1" in r.stderr or "from the scene file's start" in r.stderr
     ) and "execution succeeded" in r.stderr
+    # the monitor's own counts, from its own report (not the executor's)
+    assert "monitor (/tmkit_monitor, since it started): " in r.stderr and " 0 violations" in r.stderr, r.stderr
     # progress counts ops as every count does (Plan.summary: the start header is none of them)
     from tmkit_planner import planfile
 

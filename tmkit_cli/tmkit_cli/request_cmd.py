@@ -24,7 +24,7 @@ ANSWER_MARGIN = 30.0
 #: Planning time assumed when a request leaves the limit to the planner (its default is 60 s).
 DEFAULT_PLANNING = 120.0
 #: Seconds ``--execute`` waits after the execution for the monitor's report that covers its last state.
-MONITOR_WAIT = 10.0
+MONITOR_WAIT = 5.0
 
 
 class MonitorWatch:
@@ -47,7 +47,8 @@ class MonitorWatch:
             self.latest = msg
 
     def wait_covering(self, node, stamp_ns: int, limit: float = MONITOR_WAIT):
-        """The monitor's first report stamped at or after ``stamp_ns`` (None after ``limit`` s)."""
+        """``(report, covers)``: the monitor's first report stamped at or after ``stamp_ns``, or
+        after ``limit`` s its latest one (None when it sent none)."""
         import time
 
         import rclpy
@@ -58,24 +59,27 @@ class MonitorWatch:
         while time.monotonic() < deadline:
             m = self.latest
             if m is not None and stamp_to_ns(m.header.stamp) >= stamp_ns:
-                return m
+                return m, True
             rclpy.spin_once(node, timeout_sec=0.05)
-        return None
+        return self.latest, False
 
     def close(self) -> None:
         self._reader.close()
 
 
-def monitor_line(name: str, m) -> str:
+def monitor_line(name: str, m, covers: bool = True) -> str:
     """One line of a monitor's own counts (its running summary, since it started)."""
     if m is None:
-        return f"monitor: no report of {name} covering the execution within {MONITOR_WAIT:g} s (is one running?)"
+        return (
+            f"monitor: no report of {name} within {MONITOR_WAIT:g} s (is one running, with a summary_period above 0?)"
+        )
+    behind = "" if covers else f" (not yet up to the execution's end after {MONITOR_WAIT:g} s: it is behind)"
     md = "n/a" if m.min_distance != m.min_distance else f"{m.min_distance:.4f} m"
     return (
         f"monitor ({name}, since it started): {m.states_received} states received, {m.states_checked} checked, "
         f"{m.states_skipped} skipped in certified spans, {m.states_unchecked} not checked, "
         f"{m.states_lost} lost; {m.uncertified_steps} uncertified steps, {m.violation_count} violations, "
-        f"largest lag {m.max_lag * 1e3:.1f} ms, minimum distance {md}"
+        f"largest lag {m.max_lag * 1e3:.1f} ms, minimum distance {md}{behind}"
     )
 
 
@@ -308,8 +312,8 @@ def request(
                 status, result = execute_plan(node, res.plan, speed_scale=speed_scale, wait=wait)
                 word = _STATUS.get(status, f"status {status}")
                 click.echo(f"execution {word}: {result.message} (world version {result.world_version})", err=True)
-                m = watch.wait_covering(node, stamp_to_ns(result.report.header.stamp))
-                click.echo(monitor_line(watch.name, m), err=True)
+                m, covers = watch.wait_covering(node, stamp_to_ns(result.report.header.stamp))
+                click.echo(monitor_line(watch.name, m, covers), err=True)
             finally:
                 watch.close()
             code = 0 if result.success else 1
