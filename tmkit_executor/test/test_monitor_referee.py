@@ -264,3 +264,36 @@ def test_a_backlog_with_a_reparent_ahead_is_spanned_up_to_the_reparent(clear_sce
     st = m.stats
     assert m.pending == 0 and st.reparents == 1 and m.state.parent("block_c") == clear_scene.end_effector
     assert st.states_skipped > 0 and st.states_checked + st.states_skipped == st.states_received == len(states)
+
+
+def test_a_certified_step_has_no_collision_on_any_motion_within_the_limits(pin_scene):
+    """Soundness: from states around the sphere, motions that bulge off the straight line by
+    the most the acceleration limit allows (a parabola in every joint, either way) are
+    sampled finely; wherever the step was certified, none of them collides.  Steps whose
+    straight line collides are never certified."""
+    ch = Checker(pin_scene)
+    cert = MotionCertifier(ch)
+    lim = joint_limits(pin_scene, pin_scene.joint_names)
+    v, a = lim.velocity * 1.05, lim.acceleration * 1.5
+    rng = np.random.default_rng(7)
+    certified = 0
+    for dt in (0.004, 0.02, 0.1):
+        for _ in range(12):
+            q1 = pin_scene.start_q.copy()
+            q1[0] += rng.uniform(0.0, 0.2)
+            q2 = q1.copy()
+            q2[0] += rng.uniform(-1.0, 1.0) * 0.9 * v[0] * dt
+            if not (ch.is_valid(q1, pin_scene.initial_state) and ch.is_valid(q2, pin_scene.initial_state)):
+                continue
+            g = cert.certify_gap(q1, q2, dt, v, None, a)
+            t = np.linspace(0.0, 1.0, 401)
+            line = q1[None, :] + t[:, None] * (q2 - q1)[None, :]
+            if not g.certified:
+                continue
+            certified += 1
+            assert ch.states_valid(line).all()
+            bulge = (a * dt * dt / 2.0)[None, :] * (t * (1.0 - t))[:, None]
+            for sign in (rng.choice([-1.0, 1.0], size=pin_scene.nq) for _ in range(4)):
+                bent = np.clip(line + sign[None, :] * bulge, pin_scene.lower, pin_scene.upper)  # within the limits
+                assert ch.states_valid(bent).all(), (dt, q1[0], q2[0])
+    assert certified > 10
