@@ -7,8 +7,9 @@ Independent of the executor: it subscribes to ``joint_states`` and
 ``tmkit/reparent``, keeps its own :class:`~tmkit_planner.scene.SceneState`
 (applying each reparent with its own forward kinematics), checks every state
 with Pinocchio and coal (:meth:`Checker.is_valid`, then :meth:`Checker.check`
-to name the violation), the straight line from the previous state at
-``check_resolution``, and the joint velocities implied by consecutive stamps
+to name the violation), proves the step from the previous state for every motion
+within the joint velocity and acceleration limits (``acceleration_tolerance``; see
+:mod:`tmkit_executor.monitoring`), and checks the joint velocities implied by consecutive stamps
 (URDF limits via :func:`tmkit_planner.trajectory.limits.joint_limits` times
 ``velocity_tolerance``; non-finite values are violations too), and publishes
 ``tmkit_msgs/CheckReport`` on ``tmkit/check`` (all names relative).  The subscriptions
