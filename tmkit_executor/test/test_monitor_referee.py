@@ -297,3 +297,25 @@ def test_a_certified_step_has_no_collision_on_any_motion_within_the_limits(pin_s
                 bent = np.clip(line + sign[None, :] * bulge, pin_scene.lower, pin_scene.upper)  # within the limits
                 assert ch.states_valid(bent).all(), (dt, q1[0], q2[0])
     assert certified > 10
+
+
+def test_a_late_burst_with_an_acceleration_above_the_limits_is_not_spanned_across_it(clear_scene):
+    """A burst that turns joint 1 around within one 1 ms step (600 rad/s^2): the tube of a
+    span across that turn would rest on a limit the stream breaks, so spans stop before
+    it and the turn is checked (and counted) state by state."""
+    names = clear_scene.joint_names
+    q = clear_scene.start_q.copy()
+    states = []
+    for k in range(80):
+        p = q.copy()
+        p[0] += 0.3e-3 * (k if k < 40 else 80 - k)  # 0.3 rad/s out, then at once back
+        states.append((S + k * S // 1000, p))
+    m, _, clock = _monitor(clear_scene)
+    m.on_joint_state(names, states[0][1].tolist(), states[0][0])
+    for t, p in states[1:]:
+        m.receive_state(names, p.tolist(), t)
+    clock.t += 2.0
+    m.process()
+    st = m.stats
+    assert st.states_skipped > 0 and st.states_checked + st.states_skipped == st.states_received == len(states)
+    assert st.acceleration_exceeded >= 1 and st.violations == 0

@@ -598,9 +598,10 @@ class Monitor:
         vmax = self._vlim_full * self.velocity_tolerance
         qs: list[np.ndarray] = []
         stamps: list[int] = []
-        taken, gap = 0, None
+        proven: list[tuple[int, object]] = []  # (span length, its certificate), growing
+        limit = run  # the longest span the states' accelerations allow
         k = 2
-        while k <= run and prev[2] is self.state:
+        while k <= min(run, limit) and prev[2] is self.state:
             ok = True
             while len(qs) < k:  # configure the states up to the candidate end, checking each
                 it = items[len(qs)]
@@ -618,6 +619,14 @@ class Monitor:
                 ):
                     ok = False
                     break
+                before = (stamps[-2], qs[-2]) if len(qs) >= 2 else (prev[0], prev[1]) if qs else self._prev2
+                if before is not None:  # the acceleration the last three states imply, between them
+                    d0, d1 = (last_t - before[0]) * 1e-9, dt
+                    acc = 2.0 * ((q - last_q) / d1 - (last_q - before[1]) / d0) / (d0 + d1)
+                    if d0 > 0 and not (np.abs(acc) <= self._alim_full).all():
+                        limit = len(qs) - 1  # no span may reach into the time of those states
+                        ok = False
+                        break
                 qs.append(q)
                 stamps.append(t)
             if not ok:
@@ -625,8 +634,10 @@ class Monitor:
             g = cert.certify_gap(prev[1], qs[k - 1], (stamps[k - 1] - prev[0]) * 1e-9, vmax, prev[2], self._alim_full)
             if not g.certified:
                 break
-            taken, gap = k, g
+            proven.append((k, g))
             k = min(2 * k, run) if k < run else run + 1
+        fit = [(n, g) for n, g in proven if n <= limit]
+        taken, gap = fit[-1] if fit else (0, None)
         # keep the configuration and history up to the span's end; the rest waits in the inbox
         while len(self._history) > saved_hist + taken:
             self._history.pop()
