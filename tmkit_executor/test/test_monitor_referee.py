@@ -217,11 +217,22 @@ def test_a_span_with_a_state_beyond_a_limit_is_checked_state_by_state(clear_scen
     assert st.violations == 1 and "panda_joint4 above upper limit" in " ".join(out.reports[-1].violations)
 
 
+class Ticking(Clock):
+    """A clock that advances 1 ms each time it is read (a slow, busy monitor)."""
+
+    def __call__(self) -> float:
+        self.t += 0.001
+        return self.t
+
+
 def test_a_stop_while_behind_drains_the_backlog_or_counts_what_it_left(clear_scene):
+    """Stopped with a backlog: state by state while half its budget lasts, then spans;
+    with no budget left, every state waiting is counted as left (and said)."""
     states = _sweep(clear_scene, 1000.0, speed=0.3, span=0.06)
     names = clear_scene.joint_names
-    for budget, left in ((1.0, 0), (0.0, len(states))):
-        m, out, _ = _monitor(clear_scene)
+    for clock, budget, left in ((Clock(), 1.0, 0), (Ticking(), 0.4, 0), (Clock(), 0.0, len(states))):
+        out = Collect()
+        m = Monitor(clear_scene, out, clearance_period=math.inf, clock=clock)
         for k, (t, q) in enumerate(states, start=1):
             m.receive_state(names, q.tolist(), t, "gid", k)
         assert m.drain(budget) == left
@@ -230,8 +241,10 @@ def test_a_stop_while_behind_drains_the_backlog_or_counts_what_it_left(clear_sce
         assert st.states_checked + st.states_skipped + st.states_left == st.states_received == len(states)
         if left:
             assert any("not checked" in t for lvl, t in out.logs if lvl == "warning")
+        elif isinstance(clock, Ticking):
+            assert st.states_skipped > 0, "the second half of the budget certifies spans"
         else:
-            assert st.states_skipped > 0, "draining certifies spans"
+            assert st.states_checked == len(states), "within the first half of the budget: one by one"
         summary = m.summary_report(final=True)
         assert summary.monitor["final"] and summary.monitor["left"] == left
         assert summary.monitor["received"] == len(states)

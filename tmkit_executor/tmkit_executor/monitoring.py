@@ -29,7 +29,8 @@ values are violations too).
   are still checked; their collisions are covered by the span's certificate).  A span
   that cannot be certified is checked state by state.  Gaps in a publisher's sequence
   numbers are states that never arrived (``states_lost``).  :meth:`Monitor.drain` works
-  through the backlog at stop within a time budget and counts what it left.
+  through the backlog at stop within a time budget (state by state for its first half,
+  then with spans) and counts what it left.
 * A run of consecutive invalid states with the same violations is one violation: one
   :class:`~tmkit_executor.report.Report` (stamped with its first state).
 * Reparents are applied in stream-time order: a reparent stamped ``r`` takes effect for
@@ -551,11 +552,13 @@ class Monitor:
         return done
 
     def drain(self, budget: float = DRAIN_S) -> int:
-        """Work through the inbox for at most ``budget`` s (spans certified wherever states
-        wait); what is left is counted in ``states_left`` and logged.  Returns that number."""
-        deadline = self.clock() + budget
+        """Work through the inbox for at most ``budget`` s: state by state for the first
+        half, then with spans certified wherever states wait; what is left is counted in
+        ``states_left`` and logged.  Returns that number."""
+        start = self.clock()
+        deadline = start + budget
         while self._inbox and self.clock() < deadline:
-            self.process(limit=8, catch_up=True)
+            self.process(limit=8, catch_up=self.clock() >= start + 0.5 * budget)
         with self._cv:
             left = sum(1 for kind, _, _ in self._inbox if kind in ("state", "unchecked"))
             self._inbox.clear()
