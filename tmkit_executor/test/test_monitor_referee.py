@@ -248,6 +248,8 @@ def test_a_stop_while_behind_drains_the_backlog_or_counts_what_it_left(clear_sce
         summary = m.summary_report(final=True)
         assert summary.monitor["final"] and summary.monitor["left"] == left
         assert summary.monitor["received"] == len(states)
+        m.receive_state(names, states[-1][1].tolist(), states[-1][0] + S, "gid", len(states) + 1)
+        assert m.stats.states_received == len(states) and m.backlog == 0, "a stopped monitor takes nothing more"
 
 
 def test_an_acceleration_above_the_limits_falls_back_to_the_velocity_bound(clear_scene):

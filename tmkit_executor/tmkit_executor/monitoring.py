@@ -254,6 +254,7 @@ class Monitor:
         self._no_span = 0  # items to process one by one before a span is tried again
         self._span_taken = 0  # states the last span took from the inbox
         self._backoff = 1  # states checked one by one after the next span that fails
+        self._closed = False  # drained at stop: nothing more is taken
         self._quiet = True  # no state waits behind the one being checked (clearance queries only then)
         self._certifier = MotionCertifier.for_checker(self.checker)
         self._in_gap = False
@@ -488,8 +489,10 @@ class Monitor:
     ) -> None:
         """Queue a received state for :meth:`process` (any thread).  ``sequence``: the
         publisher's publication sequence number (0: unknown); a gap in them counts the
-        states that never arrived."""
+        states that never arrived.  Ignored once :meth:`drain` ended (the monitor stopped)."""
         with self._cv:
+            if self._closed:
+                return
             self.stats.states_received += 1
             if sequence > 0:
                 last = self._sequence.get(source)
@@ -505,6 +508,8 @@ class Monitor:
         """Queue a state that is not checked (two publishers interleave; ``conflict``: the
         text naming them, starting a new episode) in the order of the states around it (any thread)."""
         with self._cv:
+            if self._closed:
+                return
             self.stats.states_received += 1
             self._inbox.append(("unchecked", (conflict, stamp_ns), self.clock()))
             self._cv.notify()
@@ -554,7 +559,8 @@ class Monitor:
     def drain(self, budget: float = DRAIN_S) -> int:
         """Work through the inbox for at most ``budget`` s: state by state for the first
         half, then with spans certified wherever states wait; what is left is counted in
-        ``states_left`` and logged.  Returns that number."""
+        ``states_left`` and logged; states that arrive later are not taken (the monitor
+        stopped, and its counts stay those of its final report).  Returns that number."""
         start = self.clock()
         deadline = start + budget
         while self._inbox and self.clock() < deadline:
@@ -562,6 +568,7 @@ class Monitor:
         with self._cv:
             left = sum(1 for kind, _, _ in self._inbox if kind in ("state", "unchecked"))
             self._inbox.clear()
+            self._closed = True  # what arrives from now on comes after the monitor stopped
         if left:
             with self._lock:
                 self.stats.states_left += left
