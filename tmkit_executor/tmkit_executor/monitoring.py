@@ -299,7 +299,7 @@ class Monitor:
         False (and an error logged) when it was ignored.  Any thread: it holds from its stamp
         on, so states before it still waiting in the inbox are judged without it."""
         with self._lock:
-            return self._on_world(w)
+            return False if self._closed else self._on_world(w)
 
     def _on_world(self, w: WorldState) -> bool:
         try:
@@ -370,7 +370,8 @@ class Monitor:
     def on_reparent(self, r: ReparentNote) -> None:
         """Apply ``r`` now, or when the first state stamped after it arrives (any thread)."""
         with self._lock:
-            self._on_reparent(r)
+            if not self._closed:
+                self._on_reparent(r)
 
     def _on_reparent(self, r: ReparentNote) -> None:
         if r.stamp_ns == 0 or r.stamp_ns < self._last_ns:
