@@ -35,6 +35,20 @@ def test_validate_summarises_each_file(files):
     assert lines == [f"{good}: ok: 3 ops, 1 actions, 1 motion plans, 2 waypoints, 1 reparents"] * 2
 
 
+def test_validate_counts_a_start_header_apart(tmp_path):
+    q0 = tmp_path / "q0.tmp"
+    q0.write_text("m a b\np 1 2\n")
+    plan = tmp_path / "plan.tmp"
+    plan.write_text("m a b\np 1 2\na PICK-UP a\nm a b\np 1 2\np 2 2\n")
+    r = run("validate", str(q0), str(plan))
+    assert r.returncode == 0, r.stderr
+    assert r.stdout.splitlines() == [
+        f"{q0}: ok: a start configuration: 1 motion plan of 1 waypoint, 2 variables; no ops after it",
+        f"{plan}: ok: 2 ops, 1 actions, 1 motion plans, 2 waypoints, 0 reparents, "
+        "after a start header (1 motion plan of 1 waypoint, 2 variables)",
+    ]
+
+
 def test_validate_reports_every_error_with_location(files):
     good, bad = files
     r = run("validate", str(good), str(bad))

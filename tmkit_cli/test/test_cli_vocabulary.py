@@ -6,6 +6,8 @@ option everywhere; the renamed options answer with their new names.
 
 from __future__ import annotations
 
+import itertools
+
 import click
 from click.testing import CliRunner
 
@@ -153,3 +155,19 @@ def test_old_speed_still_works_with_a_warning(tmp_path):
     r = CliRunner().invoke(main, ["plot", str(plan), "-o", str(out), "--speed", "0.5", "--scene", "/nonexistent.yaml"])
     assert "--speed is now --speed-scale" in r.output
     assert r.exit_code == 2  # got as far as loading the scene
+
+
+def test_help_names_every_node():
+    from tmkit_cli.node_cmd import NODES
+
+    top = CliRunner().invoke(main, ["--help"])
+    assert top.exit_code == 0, top.output
+    lines = top.output.splitlines()
+    (at,) = [i for i, ln in enumerate(lines) if ln.strip().startswith("node ")]
+    # the entry and its wrapped continuation lines (indented deeper than a command name)
+    entry = [lines[at], *itertools.takewhile(lambda ln: ln.startswith(" " * 6), lines[at + 1 :])]
+    line = " ".join(ln.strip() for ln in entry)
+    sub = CliRunner().invoke(main, ["node", "--help"])
+    for name in NODES:
+        assert name in line, f"tmkit --help does not name the node {name}: {line.strip()}"
+        assert name in sub.output.split("ROS_ARGS passed")[0], f"tmkit node --help does not name {name}"

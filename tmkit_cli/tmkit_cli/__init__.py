@@ -36,7 +36,7 @@ _COMMANDS: dict[str, tuple[str, str, str]] = {
         "The main job: plan, execute, check and record, every node in its own process.",
     ),
     "bag": ("tmkit_cli.bag_cmd", "bag", "Inspect and recover recorded bags (tmkit bag info|recover DIR)."),
-    "node": ("tmkit_cli.node_cmd", "node", "Run a tmkit node (planner, executor, monitor, recorder)."),
+    "node": ("tmkit_cli.node_cmd", "node", "Run a tmkit node (planner, dispatcher, executor, monitor, recorder, sim)."),
     "replay": ("tmkit_cli.replay_cmd", "replay", "Stream a plan file onto the ROS topics, checked."),
     "record": ("tmkit_cli.record_cmd", "record", "Record topics to a rosbag2 bag (MCAP or sqlite3)."),
     "bag2plan": ("tmkit_cli.bag_cmd", "bag2plan", "Rebuild a TMKit plan file from a recorded execution."),

@@ -26,7 +26,7 @@ NODES: dict[str, str] = {
 @click.argument("name", type=click.Choice(sorted(NODES)))
 @click.argument("ros_args", nargs=-1, type=click.UNPROCESSED)
 def node(name: str, ros_args: tuple[str, ...]) -> None:
-    """Run node NAME (planner, executor, monitor, recorder, sim) with ROS_ARGS passed through.
+    """Run node NAME (planner, dispatcher, executor, monitor, recorder, sim) with ROS_ARGS passed through.
 
     Example: tmkit node executor --ros-args -p scene:=panda_blocks -p rate:=500.0
     """

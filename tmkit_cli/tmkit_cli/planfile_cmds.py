@@ -45,6 +45,22 @@ def plan_to_jsonable(plan: Plan) -> dict:
     return {"ops": ops}
 
 
+def counts_line(plan: Plan) -> str:
+    """What ``plan`` holds, as ``validate`` prints it: the ops after a start header, and the
+    header itself (a first motion plan of one waypoint, TMKit's ``q0.tmp``) named apart."""
+    s = plan.summary()
+    counts = (
+        f"{s.ops} ops, {s.actions} actions, {s.motion_plans} motion plans, "
+        f"{s.waypoints} waypoints, {s.reparents} reparents"
+    )
+    if not s.start_header:
+        return counts
+    header = f"1 motion plan of 1 waypoint, {len(plan.ops[0].variables)} variables"
+    if not s.ops:
+        return f"a start configuration: {header}; no ops after it"
+    return f"{counts}, after a start header ({header})"
+
+
 @click.command()
 @click.argument("files", nargs=-1, required=True, type=click.Path(dir_okay=False, allow_dash=True))
 def validate(files: tuple[str, ...]) -> None:
@@ -65,11 +81,7 @@ def validate(files: tuple[str, ...]) -> None:
             click.echo(f"{path}: error: {e.strerror or e}", err=True)
             bad += 1
             continue
-        s = plan.summary()
-        click.echo(
-            f"{path}: ok: {s.ops} ops, {s.actions} actions, {s.motion_plans} motion plans, "
-            f"{s.waypoints} waypoints, {s.reparents} reparents"
-        )
+        click.echo(f"{path}: ok: {counts_line(plan)}")
     if bad:
         raise SystemExit(1)
 
