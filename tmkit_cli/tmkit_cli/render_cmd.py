@@ -1,6 +1,7 @@
 """``tmkit render`` and ``tmkit plot``: pictures of a plan (headless).
 
-``tmkit render PLAN --scene SCENE -o OUT`` draws a storyboard (``.png``,
+``tmkit render PLAN --scene SCENE... -o OUT`` (``--scene`` repeated merges scenes in
+order, as ``tmkit check`` does) draws a storyboard (``.png``,
 ``.svg``, ``.pdf``: the scene at the start and after every action) or an
 animation of the timed execution (``.gif``).  ``tmkit plot PLAN -o OUT``
 plots joint positions and velocities over time.
@@ -15,6 +16,7 @@ unknown output format).
 from __future__ import annotations
 
 import time
+from collections.abc import Mapping
 from pathlib import Path
 
 import click
@@ -23,9 +25,17 @@ from tmkit_cli.options import positive, scene_option, speed_scale_option, start_
 from tmkit_cli.planfile_cmds import load_plan_or_exit
 from tmkit_cli.startconf import start_or_exit, start_q_or_exit
 from tmkit_planner.planfile import Plan
-from tmkit_planner.scene import SceneError, SceneModel, load_scene
+from tmkit_planner.scene import (
+    SceneError,
+    SceneModel,
+    is_robray,
+    is_urdf,
+    load_scene,
+    load_scene_args,
+    split_scene_arg,
+)
 
-__all__ = ["plot", "render"]
+__all__ = ["SCENES_HELP", "load_scenes", "plot", "render"]
 
 _RENDER_FORMATS = (".png", ".svg", ".pdf", ".gif")
 _PLOT_FORMATS = (".png", ".svg", ".pdf")
@@ -36,19 +46,33 @@ def _read_plan(path: str) -> Plan:
     return load_plan_or_exit(path)
 
 
-def _load_scene(name: str) -> SceneModel:
+def load_scenes(names: tuple[str, ...] | str, start: Mapping[str, float] | None = None) -> SceneModel:
+    """The scene of the ``--scene`` arguments ``names``: one scene name or file, or several
+    (scenes, URDFs, robray files) merged in order as ``tmkit check`` merges them; ``start``
+    is the start configuration a bare URDF robot takes. Raises SceneError or RobrayError."""
+    if isinstance(names, str):
+        names = (names,)
+    args = [part for a in names for part in split_scene_arg(a)]
+    if len(args) == 1 and not (is_robray(args[0]) or is_urdf(args[0])):
+        return load_scene(args[0])
+    return load_scene_args(args, start=start, warn=lambda m: click.echo(f"warning: {m}", err=True))
+
+
+def _scene_and_start(names: tuple[str, ...], start_path: str | None, plan: Plan, plan_path: str):
+    """(scene, start): the scene of ``names``; the start ``--start`` when given, else the
+    plan's start header, else None (the scene's). Exits 2 on a scene that cannot be loaded."""
+    from tmkit_planner.scene.robray import RobrayError
+
+    values = start_or_exit(plan, start_path, code=1)
     try:
-        return load_scene(name)
-    except SceneError as e:
+        scene = load_scenes(names, start=values)
+    except (SceneError, RobrayError) as e:
         click.echo(f"error: {e}", err=True)
         raise SystemExit(2) from None
-
-
-def _start(scene: SceneModel, start_path: str | None, plan: Plan, plan_path: str) -> object:
-    """The start: ``--start`` when given, else the plan's start header, else None (the scene's)."""
-    values = start_or_exit(plan, start_path, code=1)
+    if values is not None and is_urdf(scene.spec.robot.source):
+        return scene, scene.start_q.copy()  # a bare URDF robot starts there (as tmkit check)
     where = start_path if start_path is not None else f"{plan_path}: start header"
-    return start_q_or_exit(scene, values, where)
+    return scene, start_q_or_exit(scene, values, where)
 
 
 def _output(allowed: tuple[str, ...]):
@@ -61,7 +85,12 @@ def _output(allowed: tuple[str, ...]):
     return check
 
 
-_scene_option = scene_option("Bundled scene name (panda_blocks, ur5_blocks) or path of a scene YAML file")
+#: The ``--scene`` help of every command that draws a plan (as ``tmkit check``'s).
+SCENES_HELP = (
+    "Bundled scene name (e.g. panda_blocks), a scene YAML file, a URDF (path or package://) "
+    "or a .robray file; repeat to merge several in order, as tmkit check does"
+)
+_scene_option = scene_option(SCENES_HELP, multiple=True)
 _start_option = start_option()
 _speed_option = speed_scale_option()
 
@@ -121,7 +150,7 @@ _speed_option = speed_scale_option()
 @click.option("--title", default=None, help="Title (default: scene, plan file, number of actions).")
 def render(
     plan: str,
-    scene_name: str,
+    scene_name: tuple[str, ...],
     output: str,
     start_path: str | None,
     fps: float,
@@ -145,9 +174,8 @@ def render(
     """
     from tmkit_executor import render as rnd
 
-    scene = _load_scene(scene_name)
     the_plan = _read_plan(plan)
-    start = _start(scene, start_path, the_plan, plan)
+    scene, start = _scene_and_start(scene_name, start_path, the_plan, plan)
     n_actions = len(the_plan.actions)
     if title is None:
         title = f"{scene.name} \u2014 {Path(plan).name}: {n_actions} action{'s' if n_actions != 1 else ''}"
@@ -221,7 +249,7 @@ def render(
 @click.option("--title", default=None, help="Title (default: scene, plan file, duration).")
 def plot(
     plan: str,
-    scene_name: str,
+    scene_name: tuple[str, ...],
     output: str,
     start_path: str | None,
     speed_scale: float,
@@ -232,9 +260,8 @@ def plot(
     executor streams it (URDF velocity limits), with the actions marked."""
     from tmkit_executor import render as rnd
 
-    scene = _load_scene(scene_name)
     the_plan = _read_plan(plan)
-    start = _start(scene, start_path, the_plan, plan)
+    scene, start = _scene_and_start(scene_name, start_path, the_plan, plan)
     try:
         info = rnd.plot_joints(
             scene,

@@ -52,7 +52,11 @@ def _wait_for_stop(duration: float | None) -> None:
 
 @click.command("view")
 @click.argument("source", required=False, type=click.Path(exists=True), metavar="[PLAN.tmp|BAG_DIR]")
-@scene_option("Bundled scene name or scene YAML: the robot and objects to draw (a bag must match it)")
+@scene_option(
+    "Bundled scene name, scene YAML, URDF or .robray file: the robot and objects to draw (a bag must "
+    "match it); repeat to merge several in order, as tmkit check does",
+    multiple=True,
+)
 @click.option(
     "--namespace",
     "-n",
@@ -128,7 +132,7 @@ def _wait_for_stop(duration: float | None) -> None:
 )
 def view(
     source: str | None,
-    scene_name: str,
+    scene_name: tuple[str, ...],
     namespace: str,
     host: str,
     port: int,
@@ -153,11 +157,13 @@ def view(
     directory: play it offline with a timeline.
     """
     os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
-    from tmkit_planner.scene import ConfigurationError, SceneError, load_scene
+    from tmkit_cli.render_cmd import load_scenes
+    from tmkit_planner.scene import ConfigurationError, SceneError
+    from tmkit_planner.scene.robray import RobrayError
 
     try:
-        scene = load_scene(scene_name)
-    except (SceneError, ConfigurationError, FileNotFoundError) as e:
+        scene = load_scenes(scene_name)
+    except (SceneError, RobrayError, ConfigurationError, FileNotFoundError) as e:
         _fail(str(e))
     from tmkit_executor.view.model import ViewError, ViewModel
     from tmkit_executor.view.viewer import Viewer, add_player_controls
@@ -345,7 +351,7 @@ def start_live_view(
 
 def _run_live(
     model,
-    scene_name: str,
+    scene_name: tuple[str, ...],
     namespace: str,
     host: str,
     port: int,
