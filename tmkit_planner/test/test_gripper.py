@@ -3,6 +3,7 @@ close on an object (measured with coal on the scene's geometry), and the errors.
 
 from __future__ import annotations
 
+import re
 from pathlib import Path
 
 import numpy as np
@@ -59,8 +60,16 @@ def test_the_fingers_close_to_the_objects_width_measured_on_the_geometry(panda, 
 def test_closing_on_nothing_or_on_an_object_wider_than_the_hand_is_an_error(panda, at_grasp):
     g = gripper_of(panda)
     ck = Checker(panda)
-    with pytest.raises(GripError, match=r"closes on nothing: .* from block_b"):
+    with pytest.raises(GripError, match=r"closes on nothing: .* from block_b") as err:
         g.close_on(ck, at_grasp, panda.initial_state, "block_b")  # block_b is 30 cm away
+    # the message gives the measured gap of the closed fingers and names the way out
+    (gap_mm,) = re.findall(r"its fingers are ([0-9.]+) mm from block_b", str(err.value))
+    closed = at_grasp.copy()
+    closed[g.indices] = g.closed_q
+    closed = panda.apply_mimics(closed, g.indices)
+    gap = ck.distance_between(closed, g.links, frozenset(["block_b"]), panda.initial_state)
+    assert float(gap_mm) == pytest.approx(gap * 1000, abs=0.05) and gap > 0.2
+    assert "--kinematic-grasps" in str(err.value) and "panda_finger_joint1" in str(err.value)
     q = at_grasp.copy()
     q[7] = q[8] = 0.0235  # the fingers already inside the block
     with pytest.raises(GripError, match="touch block_c before closing"):

@@ -37,6 +37,10 @@ __all__ = ["CLOSE_CLEARANCE", "GripError", "Gripper", "gripper_of", "holds"]
 #: Distance (m) the closed fingers keep from the object they grasp: the plan's fingers
 #: stop this close; pressing further is the gripper's (force-controlled) business.
 CLOSE_CLEARANCE = 1e-4
+#: How a user turns finger motions off, named where a grasp cannot close.
+KINEMATIC_GRASPS_HINT = (
+    "`tmkit plan --kinematic-grasps` (the planner node's gripper_motions:=false, TampOptions(gripper_motions=False))"
+)
 #: Bisection steps on the closing fraction (2^-30 of the finger travel).
 _STEPS = 30
 
@@ -81,7 +85,10 @@ class Gripper:
         d1 = gap(1.0)
         if d1 > CLOSE_CLEARANCE:
             raise GripError(
-                f"the gripper closes on nothing: fully closed, its fingers are {d1 * 1000:.1f} mm from {frame}"
+                f"the gripper closes on nothing: fully closed, its fingers are {d1 * 1000:.1f} mm from {frame} "
+                f"(finger joints {', '.join(self.variables)}); plan without finger motions, the object "
+                f"attached where the grasp frame holds it, with {KINEMATIC_GRASPS_HINT}, or move the grasp "
+                "frame (the scene's end_effector tool frame) between the fingers"
             )
         hi = 1.0
         for _ in range(_STEPS):
