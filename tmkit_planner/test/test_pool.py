@@ -193,3 +193,25 @@ def test_a_start_world_off_the_grid_is_refused_by_the_semantics(pool):
     assert "block_a stands on table but on none of its locations" in ans.message
     ok = pool.plan(PlanRequest(goal="(on block_a block_b)", seed=0, deterministic=True))
     assert ok.success, ok.message
+
+
+_HARD_EXIT_AFTER_CLOSE = """
+import os
+from tmkit_planner.service.pool import PlanningPool
+
+pool = PlanningPool(1, scene="panda_blocks", timeout=60.0)
+pool.wait_ready(timeout=120)
+pool.close()
+print("closed", flush=True)
+os._exit(0)  # as a node ends when a thread is still busy: no interpreter exit, no atexit
+"""
+
+
+def test_a_closed_pool_leaves_no_semaphore_to_the_resource_tracker():
+    import subprocess
+    import sys
+
+    r = subprocess.run([sys.executable, "-c", _HARD_EXIT_AFTER_CLOSE], capture_output=True, text=True, timeout=300)
+    assert r.returncode == 0 and r.stdout == "closed\n", r.stderr
+    # the tracker, which outlives the process, reads its pipe to the end before this returns
+    assert "leaked semaphore" not in r.stderr, r.stderr

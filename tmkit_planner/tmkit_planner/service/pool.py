@@ -335,6 +335,10 @@ class PlanningPool:
                 w.proc.join(timeout=5)
             with contextlib.suppress(Exception):
                 w.conn.close()
+            # its cancel flag's semaphores are followed by multiprocessing's resource tracker:
+            # dropping the last reference unlinks them now; left to interpreter exit, which a
+            # node's hard exit (os._exit) skips, the tracker warns of leaked semaphores
+            w.cancel_flag = None
         with contextlib.suppress(Exception):
             self._wake_r.close()
             self._wake_w.close()
