@@ -54,3 +54,38 @@ def test_bad_urdfs_and_unknown_tips_are_clear_errors(tmp_path):
     assert "--tip: no link 'link77' in the URDF; did you mean link7?" in r.stderr
     r = run("scene", "init", str(tmp_path / "missing.urdf"))
     assert r.returncode == 2 and "URDF file not found" in r.stderr
+
+
+def test_a_draft_is_written_exits_1_and_names_what_to_fill_in(tmp_path):
+    scene = tmp_path / "pendulum.yaml"
+    r = run("scene", "init", "package://double_pendulum_description/urdf/double_pendulum.urdf", "-o", str(scene))
+    assert r.returncode == 1, r.stderr
+    assert f"{scene} is a draft: 1 thing to fill in" in r.stderr
+    assert "FILL IN robot.configurations: the URDF gives joint1, joint2 no range" in r.stderr
+    assert "Traceback" not in r.stderr and "unexpected" not in r.stderr
+    assert "# FILL IN:" in scene.read_text() and yaml.safe_load(scene.read_text())["robot"]["group"]
+
+
+def test_z1_from_its_urdf_to_a_pick_with_kinematic_grasps_named_by_the_failure(tmp_path):
+    scene = tmp_path / "z1.yaml"
+    r = run("scene", "init", "package://z1_description/urdf/z1.urdf", "-o", str(scene))
+    assert r.returncode == 0, r.stderr
+    assert "planning group joint1, joint2, joint3, joint4, joint5, joint6;" in r.stderr  # not the jaw
+    # its one jaw closes short of the block: the failure gives the gap and names the option
+    pick = tmp_path / "pick.tmp"
+    r = run("plan", "-s", str(scene), "--goal", "(holding block_a)", "--deterministic", "-o", str(pick))
+    assert r.returncode != 0 and "closes on nothing" in r.stderr and "--kinematic-grasps" in r.stderr, r.stderr
+    r = run(
+        "plan",
+        "-s",
+        str(scene),
+        "--goal",
+        "(holding block_a)",
+        "--deterministic",
+        "--kinematic-grasps",
+        "-o",
+        str(pick),
+    )
+    assert r.returncode == 0, r.stderr
+    r = run("check", "-s", str(scene), str(pick))
+    assert r.returncode == 0 and "plan valid" in r.stdout, r.stdout + r.stderr

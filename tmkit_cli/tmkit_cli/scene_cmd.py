@@ -4,7 +4,10 @@ The planning group, end effector, gripper links, grasp frame (``end_effector_gra
 table and a block within reach and a collision-free ready pose, chosen as
 :mod:`tmkit_planner.sceneinit` says; the scene file says what was chosen, for editing.
 
-Exit status: 0 written; 2 a bad URDF, an unknown ``--tip``, no ready pose found.
+Exit status: 0 a scene written; 1 a draft written, with a ``# FILL IN:`` comment at each
+gap (what a step could not find: the planning group, the grasp frame, a ready pose), each
+named on stderr; 2 no draft: a URDF that cannot be read, an unknown ``--tip``, an existing
+output without ``--force``.
 """
 
 from __future__ import annotations
@@ -41,6 +44,9 @@ def scene() -> None:
 def init(urdf: str, output: str | None, tip: str | None, grasp_offset, name: str | None, force: bool) -> None:
     """Write a scene for the robot of URDF (a path or package:// URI).
 
+    When a step finds nothing (no ready pose, say), the scene is still written, as a
+    draft with a '# FILL IN:' comment at each gap, and the command exits 1 naming them.
+
     Planning group: the moving joints from the root to the tip (the link before the
     gripper's fingers, or --tip).  End effector: the tool link under the tip
     (tcp, tool, end_effector, eef), with the grasp frame end_effector_grasp on it:
@@ -63,11 +69,21 @@ def init(urdf: str, output: str | None, tip: str | None, grasp_offset, name: str
         raise SystemExit(2) from None
     if output is None:
         click.echo(res.text, nl=False)
+    else:
+        Path(output).write_text(res.text)
+    where = output or "the scene"
+    if not res.gaps:
+        click.echo(
+            f"{where}: planning group {', '.join(res.group)}; end effector {res.end_effector} "
+            f"(grasp frame end_effector_grasp); gripper links {', '.join(res.gripper_links)}; "
+            f"reach {res.reach:.2f} m",
+            err=True,
+        )
         return
-    Path(output).write_text(res.text)
-    click.echo(
-        f"{output}: planning group {', '.join(res.group)}; end effector {res.end_effector} "
-        f"(grasp frame end_effector_grasp); gripper links {', '.join(res.gripper_links)}; "
-        f"reach {res.reach:.2f} m",
-        err=True,
-    )
+    n = len(res.gaps)
+    click.echo(f"error: {urdf}: {where} is a draft: {n} thing{'s' if n != 1 else ''} to fill in", err=True)
+    for gap in res.gaps:
+        click.echo(f"  FILL IN {gap}", err=True)
+    if output is not None:
+        click.echo(f"  (each marked '# FILL IN:' in {output}; see docs/your-robot.md)", err=True)
+    raise SystemExit(1)

@@ -7,6 +7,7 @@ from __future__ import annotations
 import numpy as np
 import pinocchio as pin
 import pytest
+import yaml
 
 from tmkit_planner.checker import Checker
 from tmkit_planner.scene import SceneError, SceneModel, parse_scene_text
@@ -84,3 +85,78 @@ def test_tiago_the_arm_not_a_finger_of_its_hand_beside_a_mobile_base_with_contin
         "wheel_right_joint",
     ]
     assert Checker(s).check(s.start_q).ok  # the table stands clear of the base
+
+
+def _ready_above_block(s: SceneModel) -> None:
+    """The ready pose: collision-free, the grasp frame pointing down above block_a."""
+    assert Checker(s).check(s.start_q).ok
+    d = s.model.createData()
+    pin.framesForwardKinematics(s.model, d, s.start_q)
+    g = d.oMf[s.robot_frame_id("end_effector_grasp")]
+    assert g.rotation[2, 2] < -0.99
+    block = Checker(s).frame_pose("block_a", s.start_q)
+    assert g.translation[2] > block.translation[2] + 0.03
+    assert np.linalg.norm(g.translation[:2] - block.translation[:2]) < 1e-3
+
+
+def test_z1_the_jaw_is_not_in_the_arm_and_a_tip_named_like_its_joint_is_the_link():
+    res = init_scene("package://z1_description/urdf/z1.urdf")
+    assert res.group == tuple(f"joint{i}" for i in range(1, 7)) and not res.gaps  # jointGripper is the jaw
+    assert "gripperMover" in res.gripper_links
+    _ready_above_block(_scene(res))
+    # gripperStator is both a fixed joint and a link: the link is meant
+    res = init_scene("package://z1_description/urdf/z1.urdf", tip="gripperStator")
+    assert res.end_effector == "gripperStator" and not res.gaps
+    assert Checker(_scene(res)).check(_scene(res).start_q).ok
+
+
+def test_talos_arm_reaches_down_to_its_side_and_a_hand_shut_on_itself_is_opened(tmp_path):
+    # the arm hangs from the shoulder and reaches down beside the body, not in front at table height
+    res = init_scene("package://talos_data/robots/talos_left_arm.urdf")
+    assert not res.gaps, res.gaps
+    assert "srdf: example-robot-data:talos_data/srdf/talos.srdf" in res.text  # the whole robot's SRDF
+    _ready_above_block(_scene(res))
+    # without the SRDF, the gripper at 0 is shut on itself: its joint goes to an end of its range
+    from tmkit_planner.scene.paths import resolve_urdf
+
+    bare = tmp_path / "robots" / "talos_arm.urdf"
+    bare.parent.mkdir()
+    bare.write_text(resolve_urdf("package://talos_data/robots/talos_left_arm.urdf").read_text())
+    res = init_scene(str(bare))
+    assert not res.gaps and "srdf" not in yaml.safe_load(res.text)["robot"], res.gaps
+    s = _scene(res)
+    _ready_above_block(s)
+    assert s.q_to_dict(s.start_q)["gripper_left_joint"] == -1.0471975512
+
+
+def test_a_step_that_finds_nothing_leaves_a_draft_marked_at_the_gap(tmp_path):
+    # both joints of this URDF have no range: no ready pose can be searched
+    res = init_scene("package://double_pendulum_description/urdf/double_pendulum.urdf")
+    assert len(res.gaps) == 1 and res.gaps[0].startswith("robot.configurations: the URDF gives joint1, joint2 no range")
+    doc = yaml.safe_load(res.text)  # still a scene file, with what the other steps found
+    assert doc["robot"]["group"] == ["joint1", "joint2"] and doc["robot"]["configurations"]["ready"]
+    lines = res.text.splitlines()
+    at = lines.index("  configurations:")
+    assert lines[at - 2].startswith("  # FILL IN: the URDF gives joint1, joint2 no range"), lines[at - 3 : at]
+    assert "# A DRAFT: 1 thing to fill in" in res.text
+    # no moving joint at all: the group is the gap
+    still = tmp_path / "still.urdf"
+    still.write_text(
+        '<robot name="still"><link name="a"/><link name="b"/>'
+        '<joint name="j" type="fixed"><parent link="a"/><child link="b"/></joint></robot>'
+    )
+    res = init_scene(str(still))
+    assert [g.split(":")[0] for g in res.gaps] == ["robot.group"]
+    assert "no moving joint between the root 'a' and 'b'" in res.gaps[0]
+    assert yaml.safe_load(res.text)["robot"]["group"] == []
+    # a mesh that cannot be found: Pinocchio's refusal is the gap, not an exception
+    missing = tmp_path / "missing_mesh.urdf"
+    missing.write_text(
+        '<robot name="m"><link name="a"/><link name="b"><collision><geometry>'
+        '<mesh filename="package://nowhere/none.stl"/></geometry></collision></link>'
+        '<joint name="j" type="revolute"><parent link="a"/><child link="b"/>'
+        '<limit lower="-1" upper="1" velocity="1" effort="1"/></joint></robot>'
+    )
+    res = init_scene(str(missing))
+    assert res.gaps and res.gaps[0].startswith("robot.urdf: Pinocchio cannot load the URDF")
+    assert yaml.safe_load(res.text)["robot"]["group"] == ["j"]

@@ -177,7 +177,9 @@ class SceneModel:
                 raise self._err(f"{key}.name", f"{t.name!r} is already a frame of the robot")
             if not model.existFrame(t.parent) or t.parent == "universe":
                 raise self._err(f"{key}.parent", f"unknown robot link {t.parent!r}")
-            pid = model.getFrameId(t.parent)
+            # a link and a fixed joint may share a name: the link's frame
+            body = model.existFrame(t.parent, pin.FrameType.BODY)
+            pid = model.getFrameId(t.parent, pin.FrameType.BODY) if body else model.getFrameId(t.parent)
             parent = model.frames[pid]
             placement = parent.placement * xyzquat_to_pose(t.pose)
             model.addFrame(pin.Frame(t.name, parent.parentJoint, pid, placement, pin.FrameType.OP_FRAME), False)

@@ -118,9 +118,9 @@ def gripper_of(scene: SceneModel) -> Gripper | None:
     mimic_of = {scene.joint_names[m.index]: scene.joint_names[m.master] for m in scene.mimics}
     moved: dict[str, set[str]] = {}
     for link in sorted(scene.gripper_links):
-        if not model.existFrame(link):
+        if not model.existFrame(link, pin.FrameType.BODY):
             continue
-        f = model.frames[model.getFrameId(link)]
+        f = model.frames[model.getFrameId(link, pin.FrameType.BODY)]
         if f.type != pin.FrameType.BODY:
             continue
         joint = model.names[f.parentJoint]
