@@ -1,5 +1,7 @@
 #!/usr/bin/env bash
-# Redraw every picture the README and docs/ show (docs/images/*), from a plan made now:
+# Redraw every picture the README and docs/ show (docs/images/*), from a plan made now, and
+# rewrite the numbers the README quotes (scripts/readme_numbers.py; the README's own run,
+# tests/test_readme.py, leaves its timings in out/readme_timings.json):
 #   make figures        (or: bash scripts/figures.sh)
 # The Sussman anomaly is planned on panda_blocks with a fixed seed, bounded by work
 # (--deterministic), so the plan and its pictures do not depend on the machine's load.
@@ -29,4 +31,6 @@ say "docs/images/sussman_joints.png"
 tmkit plot "$plan" --scene panda_blocks -o "$IMAGES/sussman_joints.png"
 say "docs/images/view.png"
 tmkit view "$plan" --scene panda_blocks --port 0 --at 4.2 --screenshot "$IMAGES/view.png"
+say "README.md: the numbers it quotes, from this plan, the code, the last README run (scripts/readme_numbers.py)"
+python scripts/readme_numbers.py update --plan "$plan"
 say "done: $(cd "$IMAGES" && ls | tr '\n' ' ')"

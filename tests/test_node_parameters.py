@@ -125,3 +125,30 @@ def test_the_check_resolution_has_one_default():
     }
     assert found == dict.fromkeys(found, defaults.CHECK_RESOLUTION)
     assert params["monitor"]["check_resolution"].fp[0] == defaults.MIN_CHECK_RESOLUTION
+
+
+#: The ROS node name of each table (what a --params-file section is keyed by).
+NODE_NAMES = {f"tmkit_{node}": node for node in TABLES}
+PARAMS_FILES = sorted((ROOT / "examples" / "params").glob("*.yaml"))
+
+
+def test_an_example_params_file_is_shipped():
+    assert PARAMS_FILES, "no examples/params/*.yaml"
+
+
+@pytest.mark.parametrize("path", PARAMS_FILES, ids=[p.name for p in PARAMS_FILES])
+def test_example_params_files_set_declared_parameters_of_their_nodes_with_their_types(path):
+    import yaml
+
+    doc = yaml.safe_load(path.read_text())
+    where = path.relative_to(ROOT)
+    for section, body in doc.items():
+        node = NODE_NAMES.get(section.lstrip("/"))
+        assert node is not None, f"{where}: {section!r} is no tmkit node ({', '.join(sorted(NODE_NAMES))})"
+        assert set(body) == {"ros__parameters"}, f"{where}: {section}: expected only ros__parameters"
+        params = {p.name: p for p in TABLES[node]}
+        for name, value in body["ros__parameters"].items():
+            assert name in params, f"{where}: {section} has no parameter {name}"
+            want = params[name].type
+            got = tuple if isinstance(value, list) else type(value)
+            assert got is want, f"{where}: {section} {name} is a {params[name].type_name}, the file gives {value!r}"

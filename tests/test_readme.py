@@ -1,17 +1,23 @@
-"""The README's shell blocks run as pasted, in order, in one bash session.
+"""The README's shell blocks run as pasted, in order, in one bash session, twice.
 
 Every ```bash, ```sh and ```console block of README.md is run (a console block: its
-``$ `` lines), in a copy of the repository (the venv and the built workspace linked, not
-copied), so what the blocks write never lands in the checkout. A block that is not
-meant to be run has ``<!-- not run: REASON -->`` on the line above it. Each block has a
-time limit; a failing block is reported with its line in README.md and the tail of its
-output. The session must end with no background job left running: a block that starts
-nodes also stops them.
+``$ `` lines) in a ``git clone`` of the checkout (its committed files, with the working
+tree's changes to them; untracked files, such as an earlier run's outputs, are not in a
+clone), with the checkout's venv and built workspace linked in, not rebuilt. The blocks
+run once, then all again in the same clone: a second run must find nothing in its way (a
+bag "exists already"), and after each run ``git status`` in the clone must show nothing
+(every output git-ignored, under ``out/``). A block that is not meant to be run has
+``<!-- not run: REASON -->`` on the line above it. Each block has a time limit; a failing
+block is reported with its line in README.md, the run (1 or 2) and the tail of its output.
+The session must end with no background job left running: a block that starts nodes also
+stops them. The first run's times of the Quickstart and the demo, and the machine's load
+while it ran, go to ``out/readme_timings.json`` for ``scripts/readme_numbers.py``.
 """
 
 from __future__ import annotations
 
 import contextlib
+import json
 import os
 import queue
 import re
@@ -21,6 +27,7 @@ import subprocess
 import tempfile
 import threading
 import time
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -35,8 +42,10 @@ BLOCK_TIMEOUT = 420.0
 #: Longest the README's user path may grow (reference material belongs in docs/).
 MAX_README_LINES = 300
 _NOT_RUN = re.compile(r"^<!--\s*not run:(?P<reason>.*?)-->\s*$")
-#: Left out of the copy: git's data, what make setup builds (linked instead), outputs, caches.
-_SKIP = {".git", ".venv", "ros_ws", "out", ".pytest_cache", ".hypothesis", "__pycache__", ".ruff_cache"}
+#: Not walked when listing the clone's files: git's data, the linked venv and workspace, caches.
+_SKIP = {".git", ".venv", "ros_ws", ".pytest_cache", ".hypothesis", "__pycache__", ".ruff_cache"}
+#: Where the first run's timings go (git-ignored), for scripts/readme_numbers.py.
+TIMINGS = ROOT / "out" / "readme_timings.json"
 
 
 @dataclass(frozen=True)
@@ -120,19 +129,30 @@ def test_files_the_docs_name_under_examples_are_shipped():
     assert not missing, "named but not shipped:\n" + "\n".join(missing)
 
 
-def _copy_repo(dest: Path) -> None:
-    """The repository's files without git data, outputs and caches; the venv and the
-    built workspace linked, so ``make setup`` in the copy finds everything up to date."""
-    dest.mkdir()
-    for entry in ROOT.iterdir():
-        if entry.name in _SKIP:
-            continue
-        if entry.is_dir() and not entry.is_symlink():
-            shutil.copytree(entry, dest / entry.name, symlinks=True, ignore=shutil.ignore_patterns(*_SKIP))
-        else:
-            shutil.copy2(entry, dest / entry.name, follow_symlinks=False)
+def _clone_repo(dest: Path) -> None:
+    """A ``git clone`` of the checkout at its working tree's state (``git stash create``: the
+    tracked files with their uncommitted changes; HEAD when there are none), so that nothing
+    untracked, no earlier run's output, comes along. The venv and the built workspace are
+    linked, so ``make setup`` in the clone finds everything up to date and the installed
+    packages are the checkout's."""
+
+    def git(*args: str, cwd: Path = ROOT) -> str:
+        return subprocess.run(["git", *args], cwd=cwd, check=True, capture_output=True, text=True).stdout.strip()
+
+    state = git("stash", "create") or git("rev-parse", "HEAD")
+    git("clone", "--quiet", "--shared", "--no-checkout", str(ROOT), str(dest))
+    git("checkout", "--quiet", "--detach", state, cwd=dest)
+    shutil.rmtree(dest / "ros_ws")
     for linked in (".venv", "ros_ws"):
         (dest / linked).symlink_to(ROOT / linked)
+
+
+def _untracked(work: Path) -> list[str]:
+    """What ``git status`` in the clone shows (the links to the venv and workspace aside)."""
+    out = subprocess.run(
+        ["git", "status", "--porcelain", "--untracked-files=all"], cwd=work, check=True, capture_output=True, text=True
+    ).stdout.splitlines()
+    return [ln for ln in out if ln[3:] not in (".venv", "ros_ws") and not ln[3:].startswith("ros_ws/")]
 
 
 class _Session:
@@ -203,21 +223,53 @@ def _tail(lines: list[str], n: int = 40) -> str:
 
 
 @pytest.mark.system
-def test_readme_shell_blocks_run_as_pasted():
+def test_readme_shell_blocks_run_as_pasted_twice_in_a_clone():
     blocks = [b for b in shell_blocks(README.read_text()) if b.not_run is None]
     started = time.time()
     # a directory of its own, not pytest's tmp_path: other pytest runs on the machine
     # prune old tmp_path directories, and the blocks run for minutes
     with tempfile.TemporaryDirectory(prefix="tmkit_readme_") as tmp:
         work = Path(tmp) / "repo"
-        _copy_repo(work)
-        copied = _files(work)
-        _run_blocks(blocks, work, Path(tmp) / "blocks")
-        written = _files(work) - copied
+        _clone_repo(work)
+        cloned = _files(work)
+        took = _run_blocks(blocks, work, Path(tmp) / "blocks", runs=2, after_run=lambda n: _clean(work, n))
+        written = _files(work) - cloned
     assert written, "the README's blocks wrote no file (plans, pictures, bags)"
-    # what they wrote stayed in the copy: none of it appeared in the checkout meanwhile
+    assert all(f.parts[0] == "out" for f in written), f"written outside out/: {sorted(map(str, written))}"
+    # what they wrote stayed in the clone: none of it appeared in the checkout meanwhile
     leaked = sorted(str(f) for f in written if (ROOT / f).exists() and (ROOT / f).stat().st_mtime >= started)
     assert not leaked, f"the README's blocks wrote into the checkout: {leaked}"
+    _write_timings(blocks, took)
+
+
+def _clean(work: Path, run: int) -> None:
+    left = _untracked(work)
+    assert not left, f"after run {run} of the README's blocks, git status shows: {left}"
+
+
+def _write_timings(blocks: list[Block], took: list[dict]) -> None:
+    """The first run's seconds of the Quickstart (the block that replays into a bag) and of
+    the demo, and the load average's range while the blocks ran, for scripts/readme_numbers.py."""
+    first = took[0]
+    quick = [b.line for b in blocks if "tmkit replay" in b.text and "--record" in b.text]
+    demo = [b.line for b in blocks if re.search(r"^tmkit demo\b", b.text, re.M)]
+    if not (quick and demo):
+        return
+    TIMINGS.parent.mkdir(exist_ok=True)
+    loads = first["loads"]
+    TIMINGS.write_text(
+        json.dumps(
+            {
+                "quickstart_s": round(first[quick[0]], 1),
+                "demo_s": round(first[demo[0]], 1),
+                "load": [round(min(loads), 1), round(max(loads), 1)],
+                "blocks": {str(k): round(v, 1) for k, v in first.items() if isinstance(k, int)},
+                "second_run": {str(k): round(v, 1) for k, v in took[-1].items() if isinstance(k, int)},
+            },
+            indent=1,
+        )
+        + "\n"
+    )
 
 
 def _files(top: Path) -> set[Path]:
@@ -229,25 +281,34 @@ def _files(top: Path) -> set[Path]:
     return out
 
 
-def _run_blocks(blocks: list[Block], work: Path, scripts: Path) -> None:
+def _run_blocks(
+    blocks: list[Block], work: Path, scripts: Path, runs: int = 1, after_run: Callable[[int], None] | None = None
+) -> list[dict]:
+    """Run ``blocks`` ``runs`` times in one session; per run ``{line: seconds, "loads": [...]}``."""
     domain = os.environ["ROS_DOMAIN_ID"]  # the test run's own (conftest.py)
     scripts.mkdir()
     session = _Session(work)
-    took: list[str] = []
+    took: list[dict] = []
     try:
-        for b in blocks:
-            script = scripts / f"readme_line_{b.line}.sh"
-            script.write_text(b.text + "\n")
-            t0 = time.monotonic()
-            status, out = session.run(script, f"__readme_block_{b.line}_done__", BLOCK_TIMEOUT)
-            took.append(f"README.md:{b.line}: {time.monotonic() - t0:.1f} s")
-            where = f"README.md:{b.line}: the ```{b.lang} block"
-            if status == "timeout":
-                pytest.fail(f"{where} did not finish within {BLOCK_TIMEOUT:g} s; its output's tail:\n{_tail(out)}")
-            if status == "failed":
-                code = session.proc.wait(timeout=30)
-                pytest.fail(f"{where} failed (exit {code}); its output's tail:\n{_tail(out)}")
-        print("\n".join(took))
+        for run in range(1, runs + 1):
+            times: dict = {"loads": [os.getloadavg()[0]]}
+            for b in blocks:
+                script = scripts / f"readme_line_{b.line}.sh"
+                script.write_text(b.text + "\n")
+                t0 = time.monotonic()
+                status, out = session.run(script, f"__readme_block_{b.line}_done__", BLOCK_TIMEOUT)
+                times[b.line] = time.monotonic() - t0
+                times["loads"].append(os.getloadavg()[0])
+                where = f"README.md:{b.line}: the ```{b.lang} block" + (f" (run {run} of {runs})" if runs > 1 else "")
+                if status == "timeout":
+                    pytest.fail(f"{where} did not finish within {BLOCK_TIMEOUT:g} s; its output's tail:\n{_tail(out)}")
+                if status == "failed":
+                    code = session.proc.wait(timeout=30)
+                    pytest.fail(f"{where} failed (exit {code}); its output's tail:\n{_tail(out)}")
+            took.append(times)
+            print(f"run {run}: " + ", ".join(f"README.md:{k}: {v:.1f} s" for k, v in times.items() if k != "loads"))
+            if after_run is not None:
+                after_run(run)
         end = scripts / "end.sh"
         end.write_text('echo "jobs: $(jobs -pr | wc -l) domain: ${ROS_DOMAIN_ID:-unset}"\n')
         status, out = session.run(end, "__end__", 60)
@@ -257,6 +318,7 @@ def _run_blocks(blocks: list[Block], work: Path, scripts: Path) -> None:
         )
     finally:
         session.close()
+    return took
 
 
 @pytest.mark.system
@@ -271,3 +333,22 @@ def test_a_block_that_leaves_a_job_running_fails(tmp_path):
     text = "```bash\nsleep 60 &\n```\n"
     with pytest.raises(AssertionError, match="background jobs still running"):
         _run_blocks(shell_blocks(text), tmp_path, tmp_path / "blocks")
+
+
+@pytest.mark.system
+def test_a_second_run_that_finds_the_first_one_s_output_in_its_way_fails(tmp_path):
+    # what the README's bags did before they went to out/ and were removed first
+    text = "```bash\nmkdir once\n```\n"
+    with pytest.raises(pytest.fail.Exception, match=r"README\.md:1: the ```bash block \(run 2 of 2\) failed"):
+        _run_blocks(shell_blocks(text), tmp_path, tmp_path / "blocks", runs=2)
+
+
+@pytest.mark.system
+def test_a_clone_holds_the_working_tree_s_changes_and_no_untracked_file(tmp_path):
+    dest = tmp_path / "clone"
+    _clone_repo(dest)
+    assert (dest / "README.md").read_text() == README.read_text()  # uncommitted edits included
+    assert (dest / "ros_ws").resolve() == (ROOT / "ros_ws").resolve()
+    assert _untracked(dest) == []
+    (dest / "left_over.tmp").write_text("")
+    assert _untracked(dest) == ["?? left_over.tmp"]
