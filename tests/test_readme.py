@@ -39,6 +39,8 @@ SHELLS = {"bash", "sh", "console"}
 #: Seconds one block may take (a loaded 2-core machine; the slowest block, the demo,
 #: takes a minute or two there).
 BLOCK_TIMEOUT = 420.0
+#: How many times the blocks run in a row: a second run finds the first one's outputs.
+RUNS = 2
 #: Longest the README's user path may grow (reference material belongs in docs/).
 MAX_README_LINES = 300
 _NOT_RUN = re.compile(r"^<!--\s*not run:(?P<reason>.*?)-->\s*$")
@@ -223,6 +225,7 @@ def _tail(lines: list[str], n: int = 40) -> str:
 
 
 @pytest.mark.system
+@pytest.mark.timeout(RUNS * 900)  # a hang guard: one run took 270 s at load average 16-20
 def test_readme_shell_blocks_run_as_pasted_twice_in_a_clone():
     blocks = [b for b in shell_blocks(README.read_text()) if b.not_run is None]
     started = time.time()
@@ -232,7 +235,7 @@ def test_readme_shell_blocks_run_as_pasted_twice_in_a_clone():
         work = Path(tmp) / "repo"
         _clone_repo(work)
         cloned = _files(work)
-        took = _run_blocks(blocks, work, Path(tmp) / "blocks", runs=2, after_run=lambda n: _clean(work, n))
+        took = _run_blocks(blocks, work, Path(tmp) / "blocks", runs=RUNS, after_run=lambda n: _clean(work, n))
         written = _files(work) - cloned
     assert written, "the README's blocks wrote no file (plans, pictures, bags)"
     assert all(f.parts[0] == "out" for f in written), f"written outside out/: {sorted(map(str, written))}"
