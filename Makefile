@@ -58,7 +58,6 @@ fuzz: setup
 
 clean:
 	rm -rf ros_ws/build ros_ws/install ros_ws/log
-	rm -f .venv/.tmkit-stamps/colcon
 
 distclean: clean
 	rm -rf .venv

@@ -25,6 +25,10 @@ if [ ! -x "$VENV/bin/python" ]; then
   "$PY" -m venv "$VENV"
 fi
 mkdir -p "$STAMPS"
+# The colcon build's stamp lives with the build it describes, in this checkout's workspace:
+# a venv shared by several checkouts (or linked into a clone) must not make one checkout's
+# build look up to date, or stale, for another's sources.
+COLCON_STAMP="$ROOT/ros_ws/install/.tmkit-colcon-stamp"
 
 # 2. dependencies
 req_sum="$(sha requirements.txt)"
@@ -32,7 +36,7 @@ if [ "$(cat "$STAMPS/requirements" 2>/dev/null || true)" != "$req_sum" ]; then
   say "installing pinned dependencies (requirements.txt) ..."
   "$VENV/bin/python" -m pip install --quiet --disable-pip-version-check "$(grep -E '^pip==' requirements.txt)" 2>&1 | { grep -v "^WARNING: Location" || true; }
   "$VENV/bin/python" -m pip install --quiet --disable-pip-version-check -r requirements.txt 2>&1 | { grep -v "^WARNING: Location" || true; }
-  rm -f "$STAMPS/cmake-fix" "$STAMPS/colcon"
+  rm -f "$STAMPS/cmake-fix" "$COLCON_STAMP"
   echo "$req_sum" > "$STAMPS/requirements"
 else
   say "dependencies up to date"
@@ -53,21 +57,24 @@ build_inputs=$(find tmkit_msgs tmkit_planner tmkit_executor tmkit_cli \
 # a build links them into the build tree
 python_packages=$(find tmkit_planner tmkit_executor tmkit_cli -mindepth 2 -maxdepth 2 -name __init__.py | LC_ALL=C sort)
 build_sum="$( (cat $build_inputs; echo $python_packages) | sha256sum | cut -d' ' -f1)"
-if [ "$(cat "$STAMPS/colcon" 2>/dev/null || true)" != "$build_sum" ] || [ ! -f ros_ws/install/setup.bash ]; then
+if [ "$(cat "$COLCON_STAMP" 2>/dev/null || true)" != "$build_sum" ] || [ ! -f ros_ws/install/setup.bash ]; then
   say "colcon build of ros_ws ..."
   (
     # shellcheck disable=SC1091
     source "$VENV/bin/activate"
-    export AMENT_PREFIX_PATH="$VENV" CMAKE_PREFIX_PATH="$VENV"
+    # physical paths: a workspace or venv reached through a link (a clone that links a
+    # checkout's) is built where it really is, so the build never names the link's path
+    venv="$(cd -P "$VENV" && pwd)"
+    export AMENT_PREFIX_PATH="$venv" CMAKE_PREFIX_PATH="$venv"
     export PYTHONWARNINGS="ignore::DeprecationWarning,ignore::UserWarning"
-    cd ros_ws && mkdir -p log
+    cd -P ros_ws && mkdir -p log
     colcon --log-base log build --symlink-install --base-paths src \
       --event-handlers console_cohesion- console_direct- summary+ status- \
-      --cmake-args -DPython3_EXECUTABLE="$VENV/bin/python" -DBUILD_TESTING=OFF \
+      --cmake-args -DPython3_EXECUTABLE="$venv/bin/python" -DBUILD_TESTING=OFF \
       > log/last_build.txt 2>&1 || { tail -n 60 log/last_build.txt >&2; say "colcon build FAILED (full log: ros_ws/log/last_build.txt)"; exit 1; }
     tail -n 3 log/last_build.txt
   )
-  echo "$build_sum" > "$STAMPS/colcon"
+  echo "$build_sum" > "$COLCON_STAMP"
 else
   say "ros_ws build up to date"
 fi
