@@ -76,7 +76,7 @@ def test_an_update_rewrites_only_marked_numbers():
     assert [numbers.seconds(v) for v in (0.42, 15.74, 56.4, 182.0)] == ["0.4 s", "15.7 s", "56 s", "3 min"]
 
 
-@pytest.mark.slow
+@pytest.mark.system  # runs tmkit plan
 def test_the_quickstart_plan_streams_as_long_as_the_readme_says(tmp_path):
     # the README plans it with a fixed seed, bounded by work: the same plan on any machine
     plan = tmp_path / "sussman.tmp"
