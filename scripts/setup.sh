@@ -60,7 +60,10 @@ for _dir in interfaces/*/; do
   _pkg="$(basename "$_dir")"
   for _p in "${_prefixes[@]}"; do
     case "$_p" in "" | "$ROOT/ros_ws"/*) continue ;; esac
-    if [ -e "$_p/share/ament_index/resource_index/packages/$_pkg" ]; then
+    # a package built from a tmkit checkout's interfaces/ (this one's, or another's whose
+    # workspace is sourced) is not the system's: its package.xml says so
+    if [ -e "$_p/share/ament_index/resource_index/packages/$_pkg" ] \
+       && ! grep -qs "tmkit's setup builds this package" "$_p/share/$_pkg/package.xml"; then
       say "$_pkg found in $_p: not building interfaces/$_pkg"
       colcon_skip+=("$_pkg")
       system_interfaces+="$_pkg from $_p; "
