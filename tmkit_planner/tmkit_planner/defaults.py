@@ -8,9 +8,11 @@ that a default changes in one place.
 from __future__ import annotations
 
 __all__ = [
+    "CHECK_CPU_LIMIT",
     "CHECK_RESOLUTION",
     "MAX_HORIZON",
     "MAX_PLAN_CHARS",
+    "MAX_PLAN_OPS",
     "MAX_SPEED_SCALE",
     "MAX_TIMEOUT",
     "MIN_CHECK_RESOLUTION",
@@ -54,6 +56,14 @@ MIN_SPEED_SCALE = 1e-3
 MAX_SPEED_SCALE = 1.0
 #: Longest plan-file text a request may send (the planner's check service, the executor's goal), characters.
 MAX_PLAN_CHARS = 64 * 1024 * 1024
+#: Most ops (actions, motions, reparents) one plan may have: a CheckPlan request, an executor goal
+#: (plan file or TaskMotionPlan).  A plan the planner makes has tens to hundreds.
+MAX_PLAN_OPS = 10_000
+#: CPU time one plan check may take, seconds of the checking thread's own CPU time (not wall time,
+#: so the answer does not depend on the machine's load): a CheckPlan request, and the executor's
+#: pre-check of a goal (its schedule and the check of its path).  A check that runs out is answered
+#: with an error naming this limit.
+CHECK_CPU_LIMIT = 20.0
 #: Sample period of streamed states, seconds.
 SAMPLE_PERIOD = 0.02
 #: The planning service's default scene and semantics.

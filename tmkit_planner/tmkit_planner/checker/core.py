@@ -53,13 +53,18 @@ class Checker(MotionChecks):
         self._static_collisions: list[tuple[str, str]] = []
         self._tolerant_active: list[int] = []
         self._active: np.ndarray = np.zeros(self._n_pairs, dtype=bool)
+        # what geometry_data holds now (None/NaN: not set yet); a new state changes only what differs
+        self._applied_active: np.ndarray | None = None
+        self._margins = np.full(self._n_pairs, np.nan)
         self._has_clearance_pairs = False
         self._broadphase: Any = None
-        # bounding-volume prefilter (None when the model has joints it does not support)
-        self._filter: spheres.PairFilter | None = None
+        # bounding-volume prefilter (None when the model has joints it does not support),
+        # built for a state when a query first needs it (see _filter)
+        self._filter_built: spheres.PairFilter | None = None
+        self._filter_stale = False
         self._use_filter = prefilter and spheres.supported(self.model)
         self._robot_covers: dict[int, tuple[np.ndarray, np.ndarray]] = {}
-        self._hard_pairs: list[int] = []
+        self._hard_pairs_built: list[int] = []
         self._sample: np.ndarray | None = None
         self._cover_tables: tuple[list, list, list] | None = None
         self._kin: dict | None = None
@@ -113,6 +118,7 @@ class Checker(MotionChecks):
         tol = scene.contact_tolerance
         frames = scene.frames
         active = np.zeros(self._n_pairs, dtype=bool)
+        margins = np.zeros(self._n_pairs)
         static: list[int] = []
         tolerant_active: list[int] = []
         n_robot = scene.n_robot_geometries
@@ -137,7 +143,7 @@ class Checker(MotionChecks):
                 )
             ):
                 margin = -tol
-            gd.collisionRequests[k].security_margin = margin
+            margins[k] = margin
             if allowed:
                 continue
             if anchors[ga] == anchors[gb]:
@@ -146,18 +152,26 @@ class Checker(MotionChecks):
                 active[k] = True
                 if margin != 0.0:
                     tolerant_active.append(k)
-        for k in range(self._n_pairs):
+        # only the pairs whose margin or activity changed are touched (each access of
+        # geometry_data's requests goes through a Python wrapper of its own)
+        requests = gd.collisionRequests
+        for k in np.flatnonzero(margins != self._margins).tolist():
+            requests[k].security_margin = float(margins[k])
+        self._margins = margins
+        prev = self._applied_active
+        for k in range(self._n_pairs) if prev is None else np.flatnonzero(active != prev).tolist():
             if active[k]:
                 gd.activateCollisionPair(k)
             else:
                 gd.deactivateCollisionPair(k)
-        self._active = active
+        self._active = self._applied_active = active
         self._tolerant_active = tolerant_active
         self._has_clearance_pairs = int(active.sum()) > len(tolerant_active)
         # rebuilt per state so that it sees the new placements and pair flags
         self._broadphase = pin.BroadPhaseManager_DynamicAABBTreeCollisionManager(self.model, gm, gd)
         self._cover_tables = None
-        self._filter = self._make_filter(active) if self._use_filter else None
+        self._filter_built, self._hard_pairs_built = None, []
+        self._filter_stale = self._use_filter  # built by the first query that needs it
         # configuration-independent pairs: any configuration gives the same answer
         pin.updateGeometryPlacements(self.model, self.data, gm, gd, self.scene.start_q)
         coll: list[tuple[str, str]] = []
@@ -166,6 +180,22 @@ class Checker(MotionChecks):
                 coll.append(scene.pair_names[k])
         self._static_collisions = dedupe(coll)
         self._state = state
+
+    @property
+    def _filter(self) -> spheres.PairFilter | None:
+        """The bounding-volume filter of the current state, built on first use: a state that
+        is only checked once (after a reparent) does not pay for a filter it never uses."""
+        if self._filter_stale:
+            self._filter_stale = False
+            self._filter_built = self._make_filter(self._active)
+        return self._filter_built
+
+    @property
+    def _hard_pairs(self) -> list[int]:
+        """Active pairs the filter leaves to the exact check (see :meth:`_make_filter`)."""
+        if self._filter_stale:
+            self._filter  # noqa: B018 - builds the filter and its hard pairs
+        return self._hard_pairs_built
 
     def _covers(self) -> tuple[list, list, list]:
         """``(covers, joints, boxes)`` of every geometry at the current placements (cached per state)."""
@@ -199,10 +229,11 @@ class Checker(MotionChecks):
 
     def _make_filter(self, active: np.ndarray) -> spheres.PairFilter:
         """The bounding-volume filter for the current placements and active pairs."""
-        scene, gd = self.scene, self.geometry_data
+        scene = self.scene
         covers, joints, boxes = self._covers()
         ks = np.flatnonzero(active).tolist()
-        pairs = [(scene.pairs[k][0], scene.pairs[k][1], float(gd.collisionRequests[k].security_margin)) for k in ks]
+        margins = self._margins
+        pairs = [(scene.pairs[k][0], scene.pairs[k][1], float(margins[k])) for k in ks]
         if self._kin is None:
             self._kin = spheres.kinematic_tables(self.model)
         flt = spheres.PairFilter(self.model, covers, joints, boxes, pairs, self._kin)
@@ -213,7 +244,7 @@ class Checker(MotionChecks):
             self._sample = np.ascontiguousarray(scene.random_q(np.random.default_rng(0), HARD_PAIR_SAMPLES))
         rates = flt.pair_hit_rates(self._sample)
         hard = [i for i, r in enumerate(rates) if r > HARD_PAIR_RATE]
-        self._hard_pairs = [ks[i] for i in hard]
+        self._hard_pairs_built = [ks[i] for i in hard]
         if hard:
             keep = [i for i in range(len(ks)) if i not in set(hard)]
             flt = spheres.PairFilter(self.model, covers, joints, boxes, [pairs[i] for i in keep], self._kin)
@@ -224,8 +255,7 @@ class Checker(MotionChecks):
         ``(pair index, security margin)`` (the margin is ``-contact_tolerance`` for an
         object and its support, else 0).  Allowed and configuration-independent pairs
         are left out."""
-        gd = self.geometry_data
-        return [(k, float(gd.collisionRequests[k].security_margin)) for k in np.flatnonzero(self._active).tolist()]
+        return [(k, float(self._margins[k])) for k in np.flatnonzero(self._active).tolist()]
 
     def static_collisions(self) -> list[tuple[str, str]]:
         """Configuration-independent pairs that collide in the current state (any

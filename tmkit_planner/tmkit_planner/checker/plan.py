@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -152,6 +152,7 @@ def check_plan_with(
     certify: bool = True,
     certifier: MotionCertifier | None = None,
     check_motions: bool = True,
+    stop: Callable[[int], None] | None = None,
 ) -> PlanCheckReport:
     """Walk ``plan`` from ``start`` (see :func:`start_configuration`) and ``state``
     (default: the scene's initial state) with ``checker``, applying reparents and
@@ -171,19 +172,22 @@ def check_plan_with(
     ``check_motions=False`` checks the start, the jumps and the reparent states only
     (for a caller that certifies the motions it will execute itself, as the executor
     does on its schedule).
+    ``stop(op_index)`` (optional, e.g. a :class:`~.budget.CheckBudget`) is called before
+    each op and may raise to end the check there (the exception propagates).
     """
     check_clearance_mode(clearance)
     if certifier is None and certify:
         certifier = MotionCertifier.for_checker(checker)
-    run = _PlanCheck(checker, plan, certifier, resolution, jump_tolerance, clearance, check_motions)
+    run = _PlanCheck(checker, plan, certifier, resolution, jump_tolerance, clearance, check_motions, stop)
     return run.walk(start_configuration(checker.scene, start), checker.scene.initial_state if state is None else state)
 
 
 class _PlanCheck:
     """One walk of :func:`check_plan_with`: its running counts and the first violation."""
 
-    def __init__(self, checker, plan, certifier, resolution, jump_tolerance, clearance, check_motions):
+    def __init__(self, checker, plan, certifier, resolution, jump_tolerance, clearance, check_motions, stop=None):
         self.checker, self.plan, self.certifier = checker, plan, certifier
+        self.stop = stop
         self.resolution, self.jump_tolerance, self.clearance = resolution, jump_tolerance, clearance
         self.check_motions = check_motions
         self.want = clearance != "none" and certifier is None  # state clearances (sampled mode only)
@@ -282,6 +286,8 @@ class _PlanCheck:
             if step is None:
                 return self.report(True, None, None, None, [], None)
             i, op = step.index, step.op
+            if self.stop is not None:
+                self.stop(i)
             if isinstance(op, Reparent):
                 self.st = step.state_after
                 checker.set_state(self.st)
@@ -306,6 +312,7 @@ def check_plan(
     jump_tolerance: float = DEFAULT_JUMP_TOLERANCE,
     clearance: str = "waypoints",
     certify: bool = True,
+    stop: Callable[[int], None] | None = None,
 ) -> PlanCheckReport:
     """Check ``plan`` with a fresh :class:`Checker` (see :func:`check_plan_with`)."""
     return check_plan_with(
@@ -316,4 +323,5 @@ def check_plan(
         jump_tolerance=jump_tolerance,
         clearance=clearance,
         certify=certify,
+        stop=stop,
     )

@@ -25,8 +25,11 @@ answer; a client that gives up does not affect the node.  What can be refused wi
 once (:meth:`PlanningService.precheck`), never queued behind planning; a worker that fails or
 dies costs only its own request; beyond :data:`MAX_IN_FLIGHT` planning requests at once, more
 are answered "busy" at once.  Checking requests are not
-queued behind planning.  SIGINT/SIGTERM cancels a running planning call and ends the
-node within 2 s.
+queued behind planning: a CheckPlan is checked on one of :data:`CHECK_WORKERS` threads of
+its own (beyond :data:`MAX_CHECKS_IN_FLIGHT` at once, more are answered "busy" at once),
+its work bounded by the plan's ops and the check's CPU time
+(:data:`tmkit_planner.defaults.MAX_PLAN_OPS`, :data:`tmkit_planner.defaults.CHECK_CPU_LIMIT`).
+SIGINT/SIGTERM cancels a running planning call or check and ends the node within 2 s.
 
 Run: ``ros2 run tmkit_planner planner_node --ros-args -p scene:=panda_blocks`` on a
 full ROS 2 install, or ``tmkit node planner --ros-args ...`` here.
@@ -39,6 +42,7 @@ import os
 import sys
 import threading
 import time
+from concurrent.futures import CancelledError, ThreadPoolExecutor
 
 import rclpy
 from diagnostic_msgs.msg import KeyValue
@@ -85,6 +89,12 @@ EXECUTOR_THREADS = 64
 #: Planning requests in flight at once; more are answered "busy" at once, so threads stay
 #: free to take (and refuse or answer) every request.
 MAX_IN_FLIGHT = EXECUTOR_THREADS - 16
+#: Threads that run CheckPlan checks (each holds a CPU core while it checks); further checks wait
+#: for one, without holding up planning or the other services.
+CHECK_WORKERS = 2
+#: CheckPlan requests in flight at once (checking or waiting for a check thread); more are
+#: answered "busy" at once.
+MAX_CHECKS_IN_FLIGHT = 8
 #: QoS of the services.  The default keeps the last 10 requests and responses: a burst of
 #: answers (refusals take milliseconds) to more clients than that, not yet acknowledged by
 #: them, overwrote older responses in the writer's history, and those requests were never
@@ -185,6 +195,8 @@ class PlannerNode(Node):
         self._count_lock = threading.Lock()
         self._count = 0
         self._stopping = threading.Event()
+        self._checks = ThreadPoolExecutor(max_workers=CHECK_WORKERS, thread_name_prefix="tmkit-check")
+        self._checks_in_flight = 0
         self._world_cv = threading.Condition()
         self._world: WorldStateMsg | None = None
         self._gate: WorldGate | None = None
@@ -452,12 +464,40 @@ class PlannerNode(Node):
 
     # ------------------------------------------------------------------ checking
     def _on_check_plan(self, request: CheckPlan.Request, response: CheckPlan.Response) -> CheckPlan.Response:
+        with self._count_lock:
+            busy = self._checks_in_flight >= MAX_CHECKS_IN_FLIGHT
+            if not busy:
+                self._checks_in_flight += 1
+        if busy:
+            response.ok = False
+            response.message = (
+                f"the planner is busy ({MAX_CHECKS_IN_FLIGHT} checks in flight); send the request again later"
+            )
+            response.report = check_report(
+                False, [response.message], stamp=self.get_clock().now().to_msg(), frame_id=""
+            )
+            return response
         try:
             start = joint_state_to_dict(request.start) if request.start.name else None
-            ans = self.service.check(request.plan_file, request.scene, start, float(request.resolution))
+            # on a check thread: this callback's thread only waits (the check's CPU time is bounded)
+            job = self._checks.submit(
+                self.service.check,
+                request.plan_file,
+                request.scene,
+                start,
+                float(request.resolution),
+                cancel=self._stopping.is_set,
+            )
+            ans = job.result()
+        except (RuntimeError, CancelledError):  # the check threads are shut down: the node is stopping
+            response.ok, response.message = False, "the planner is shutting down"
+            return response
         except Exception as e:
             response.ok, response.message = False, f"{type(e).__name__}: {e}"
             return response
+        finally:
+            with self._count_lock:
+                self._checks_in_flight -= 1
         response.ok = ans.ok
         response.message = ans.message
         r = ans.report
@@ -485,7 +525,8 @@ def main(args: list[str] | None = None) -> int:
     node = PlannerNode()
 
     def stop() -> None:
-        node._stopping.set()  # a running planning call is canceled at its next step
+        node._stopping.set()  # a running planning call or check is canceled at its next step
+        node._checks.shutdown(wait=False, cancel_futures=True)
         with node._world_cv:
             node._world_cv.notify_all()
         print("tmkit_planner: shutting down", file=sys.stderr, flush=True)

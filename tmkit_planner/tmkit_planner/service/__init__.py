@@ -20,6 +20,7 @@ from typing import Any
 
 from .. import defaults
 from ..checker import check_plan, start_configuration
+from ..checker.budget import CheckBudget, CheckStopped
 from ..files import FileRefused
 from ..planfile.parser import parse_string
 from ..planfile.plan import PlanFileError
@@ -343,19 +344,33 @@ class PlanningService:
 
     # ------------------------------------------------------------------ checking
     def check(
-        self, plan_text: str, scene: str = "", start: Mapping[str, float] | None = None, resolution: float = 0.0
+        self,
+        plan_text: str,
+        scene: str = "",
+        start: Mapping[str, float] | None = None,
+        resolution: float = 0.0,
+        cancel: Callable[[], bool] | None = None,
     ) -> CheckAnswer:
-        """Check a plan; every failure is an answer with ``ok=False``, never an exception."""
+        """Check a plan; every failure is an answer with ``ok=False``, never an exception.
+
+        The work is bounded (:attr:`RequestLimits.max_plan_ops` ops, :attr:`RequestLimits.max_check_cpu`
+        s of this thread's CPU time: an answer naming the limit); ``cancel()`` true stops the
+        check at its next op (answered "canceled")."""
         try:
-            return self._check(plan_text, scene, start, resolution)
+            return self._check(plan_text, scene, start, resolution, cancel)
+        except CheckStopped as e:
+            return CheckAnswer(False, e.message)
         except RecursionError:
             return CheckAnswer(False, "the plan or scene is nested too deeply")
         except Exception as e:
             return CheckAnswer(False, f"checking failed: {type(e).__name__}: {e}")
 
-    def _check(self, plan_text: str, scene: str, start: Mapping[str, float] | None, resolution: float) -> CheckAnswer:
+    def _check(
+        self, plan_text: str, scene: str, start: Mapping[str, float] | None, resolution: float, cancel
+    ) -> CheckAnswer:
         try:
             self.guard.text("plan_file", plan_text, self.guard.limits.max_plan_chars)
+            self.guard.plan_text_ops(plan_text)
             self.guard.text("scene", scene, self.guard.limits.max_scene_chars)
             self.guard.resolution(resolution)
             self.guard.start(dict(start or {}))
@@ -370,13 +385,17 @@ class PlanningService:
         except PlanFileError as e:
             return CheckAnswer(False, "; ".join(f"{x.filename}:{x.line}:{x.column}: {x.message}" for x in e.errors[:5]))
         try:
+            self.guard.plan_ops(plan)
             self.guard.check_states(plan, resolution if resolution > 0 else defaults.CHECK_RESOLUTION)
         except RequestRefused as e:
             return CheckAnswer(False, str(e))
+        budget = CheckBudget(
+            self.guard.limits.max_check_cpu, cancel, n_ops=len(plan.ops), canceled_message="the check was canceled"
+        )
         try:
             q0 = start_configuration(sc, dict(start)) if start else None
             kw = {"resolution": resolution} if resolution > 0 else {}
-            report = check_plan(sc, plan, start=q0, **kw)
+            report = check_plan(sc, plan, start=q0, stop=budget, **kw)
         except (ConfigurationError, ValueError) as e:
             return CheckAnswer(False, str(e))
         return CheckAnswer(report.ok, report.summary(), report)

@@ -30,6 +30,7 @@ import numpy as np
 
 from .. import defaults
 from .. import scene as _scene
+from ..checker.budget import op_lines_over, ops_refusal
 from ..planfile.plan import MotionPlan
 
 __all__ = ["RequestGuard", "RequestLimits", "RequestRefused", "default_roots", "nesting_depth"]
@@ -64,6 +65,10 @@ class RequestLimits:
     min_resolution: float = defaults.MIN_CHECK_RESOLUTION
     #: states one CheckPlan may check at its resolution
     max_check_states: int = 200_000
+    #: ops of one plan sent to CheckPlan
+    max_plan_ops: int = defaults.MAX_PLAN_OPS
+    #: CPU time of one CheckPlan's check, seconds of the checking thread's CPU time
+    max_check_cpu: float = defaults.CHECK_CPU_LIMIT
     #: joints in a request's start state
     max_start_joints: int = 1000
     #: executor speed scale range (as the executor's ``speed_scale`` parameter)
@@ -177,6 +182,18 @@ class RequestGuard:
             )
         if 0 < resolution < lim:
             raise RequestRefused(field, f"{resolution:g} rad is finer than the minimum of {lim:g} rad")
+
+    def plan_text_ops(self, text: str, field: str = "plan_file") -> None:
+        """Before parsing: refused when ``text`` has more op lines than :attr:`RequestLimits.max_plan_ops`."""
+        why = op_lines_over(text, field, self.limits.max_plan_ops)
+        if why is not None:
+            raise RequestRefused(field, why.removeprefix(f"{field}: "))
+
+    def plan_ops(self, plan, field: str = "plan_file") -> None:
+        """Refused when ``plan`` has more ops than :attr:`RequestLimits.max_plan_ops`."""
+        why = ops_refusal(len(plan.ops), field, self.limits.max_plan_ops)
+        if why is not None:
+            raise RequestRefused(field, why.removeprefix(f"{field}: "))
 
     def check_states(self, plan, resolution: float, field: str = "plan_file") -> int:
         """States a check of ``plan`` at ``resolution`` visits (an upper estimate); refused over the budget."""
