@@ -35,6 +35,7 @@ import numpy as np
 
 from tmkit_planner import defaults, planfile
 from tmkit_planner.checker import DEFAULT_JUMP_TOLERANCE, Checker, check_plan_with
+from tmkit_planner.checker.budget import CheckBudget, CheckBudgetExceeded, CheckCanceled, op_lines_over, ops_refusal
 from tmkit_planner.planfile import Plan, PlanFileError
 from tmkit_planner.planfile.start import StartHeaderMismatch, settle_start_header
 from tmkit_planner.scene import SceneModel, SceneState
@@ -83,13 +84,14 @@ def speed_scale_refusal(scale: float) -> str | None:
 
 def plan_text_refusal(text: str, field: str = "plan_file") -> str | None:
     """Why a goal's plan-file text is refused (a NUL character, more than
-    :data:`~tmkit_planner.defaults.MAX_PLAN_CHARS` characters), or None."""
+    :data:`~tmkit_planner.defaults.MAX_PLAN_CHARS` characters, more than
+    :data:`~tmkit_planner.defaults.MAX_PLAN_OPS` op lines), or None."""
     at = text.find("\0")
     if at >= 0:
         return f"{field}: contains a NUL character at offset {at}"
     if len(text) > defaults.MAX_PLAN_CHARS:
         return f"{field}: is {len(text)} characters long, more than the maximum of {defaults.MAX_PLAN_CHARS}"
-    return None
+    return op_lines_over(text, field)
 
 
 @dataclass
@@ -129,6 +131,7 @@ class ExecutionSettings:
     allow_unchecked: bool = False
     stream_priority: int = 0
     report_period: float = 1.0  # seconds of plan time between running reports; 0: none
+    check_cpu_limit: float = defaults.CHECK_CPU_LIMIT  # CPU seconds of one goal's schedule and pre-check
 
 
 class ExecutionOutput(Protocol):
@@ -388,7 +391,10 @@ class Executor:
             stamp_ns=self.out.now_ns(),
         )
         self.out.report(report)
-        self.out.log("error", f"plan from {job.request.source} refused: {why.message}")
+        if status == "canceled":
+            self.out.log("warning", f"plan from {job.request.source}: {why.message}")
+        else:
+            self.out.log("error", f"plan from {job.request.source} refused: {why.message}")
         return JobResult(False, status, why.message, 0, report)
 
     def run(self, job: Job) -> JobResult:
@@ -397,9 +403,21 @@ class Executor:
         q0, st0 = self._q.copy(), self._state
         try:
             plan, speed = self._admit(job.request, q0, s)
-            schedule = self._schedule(plan, q0, st0, speed, s)
+            # the schedule and the pre-check: bounded CPU time, and a cancel ends them at the next op
+            budget = CheckBudget(
+                float(s.check_cpu_limit),
+                job.cancel.is_set,
+                what="the pre-check of the plan",
+                n_ops=len(plan.ops),
+                canceled_message="canceled during the pre-check, before anything moved",
+            )
+            schedule = self._schedule(plan, q0, st0, speed, s, budget)
             job.schedule = schedule
-            min_distance = self._precheck(plan, schedule, q0, st0, s)
+            min_distance = self._precheck(plan, schedule, q0, st0, s, budget)
+        except CheckCanceled as e:
+            return self._refuse(job, Refusal(e.message, op_index=e.op_index), status="canceled")
+        except CheckBudgetExceeded as e:
+            return self._refuse(job, Refusal(e.message, op_index=e.op_index))
         except Refusal as why:
             return self._refuse(job, why)
         sink = _Sink(self, schedule, s.report_period)
@@ -447,6 +465,9 @@ class Executor:
                 raise Refusal(f"{e}{extra}", violations=[str(x) for x in e.errors]) from None
         if not plan.ops:
             raise Refusal("the plan has no ops (empty TaskMotionPlan and empty plan_file)")
+        too_many = ops_refusal(len(plan.ops), "plan")  # MAX_PLAN_OPS, as CheckPlan's
+        if too_many is not None:
+            raise Refusal(too_many)
         bad_scale = speed_scale_refusal(req.speed_scale)  # the bounds of every request: [0.001, 1] or 0
         if bad_scale is not None:
             raise Refusal(bad_scale)
@@ -464,8 +485,17 @@ class Executor:
             raise Refusal(bad.message, op_index=bad.op_index, waypoint_index=bad.waypoint_index)
         return plan, speed
 
-    def _schedule(self, plan: Plan, q0: np.ndarray, st0: SceneState, speed: float, s: ExecutionSettings) -> Schedule:
-        """Names and timing: the states to stream; raises :class:`Refusal`."""
+    def _schedule(
+        self,
+        plan: Plan,
+        q0: np.ndarray,
+        st0: SceneState,
+        speed: float,
+        s: ExecutionSettings,
+        stop: CheckBudget | None = None,
+    ) -> Schedule:
+        """Names and timing: the states to stream; raises :class:`Refusal` (``stop``: called
+        before each op, may raise :class:`CheckCanceled` or :class:`CheckBudgetExceeded`)."""
         try:
             return build_schedule(
                 self.scene,
@@ -476,17 +506,25 @@ class Executor:
                 speed_scale=speed,
                 checker=self.checker,
                 resolution=float(s.check_resolution),
+                stop=stop,
             )
         except ScheduleError as e:
             raise Refusal(str(e), op_index=e.op_index) from None
 
     def _precheck(
-        self, plan: Plan, schedule: Schedule, q0: np.ndarray, st0: SceneState, s: ExecutionSettings
+        self,
+        plan: Plan,
+        schedule: Schedule,
+        q0: np.ndarray,
+        st0: SceneState,
+        s: ExecutionSettings,
+        stop: CheckBudget | None = None,
     ) -> float | None:
         """Limits, collisions and jumps along the whole plan, then along the streamed path.
 
         Returns the plan's minimum clearance (None when it failed); raises :class:`Refusal`
-        unless ``allow_unchecked``."""
+        unless ``allow_unchecked``.  ``stop`` is called before each op and each motion (see
+        :meth:`_schedule`)."""
         resolution = float(s.check_resolution)
         # the start, the jumps between motions and the states after reparents ...
         pre = check_plan_with(
@@ -498,12 +536,13 @@ class Executor:
             jump_tolerance=float(s.jump_tolerance),
             clearance="none",
             check_motions=False,
+            stop=stop,
         )
         op_index, waypoint_index, violations = pre.op_index, pre.waypoint_index, pre.violations
         ok = pre.ok
         clearance = None
         if ok:  # ... then every motion certified along the exact interpolation that is streamed
-            along = check_schedule_path(schedule, self.checker, resolution)
+            along = check_schedule_path(schedule, self.checker, resolution, stop=stop)
             clearance = along.min_clearance
             if not along.ok:
                 ok, op_index, waypoint_index, violations = False, along.op_index, along.waypoint_index, along.violations

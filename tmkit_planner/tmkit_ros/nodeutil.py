@@ -9,6 +9,7 @@
 
 from __future__ import annotations
 
+import faulthandler
 import os
 import signal
 import sys
@@ -33,9 +34,21 @@ __all__ = [
 
 #: Seconds from the shutdown signal to the end of the process at the latest.
 EXIT_DEADLINE = 1.8
+#: Seconds after :data:`EXIT_DEADLINE` at which a watchdog that needs no Python thread ends the
+#: process when the clean-up is stuck with the interpreter's lock held (or in the interpreter's
+#: own finalization, where a Python timer thread is no longer run); it prints every thread's
+#: stack on stderr first, and exits with status 1.
+WATCHDOG_MARGIN = 0.15
 
 
 def _hard_exit_after(seconds: float, code: int) -> None:
+    # faulthandler's watchdog is a C thread: it runs even when no Python thread can (a native
+    # call stuck with the GIL held, or the interpreter finalizing, which ends daemon threads)
+    try:
+        faulthandler.dump_traceback_later(seconds + WATCHDOG_MARGIN, exit=True, file=sys.__stderr__)
+    except (AttributeError, ValueError, RuntimeError, OSError):  # no stderr to write to: the timer alone
+        pass
+
     def run() -> None:
         try:
             sys.stdout.flush()

@@ -47,6 +47,7 @@ from visualization_msgs.msg import MarkerArray
 from tmkit_msgs.action import ExecutePlan
 from tmkit_msgs.msg import ActionEvent, CheckReport, Reparent, TaskMotionPlan
 from tmkit_planner.checker import Checker
+from tmkit_planner.checker.budget import ops_refusal
 from tmkit_planner.scene import ConfigurationError, SceneError, SceneModel, load_scene
 from tmkit_ros.interfaces import (
     ACTION_TOPIC,
@@ -80,6 +81,8 @@ from .robot_link import RobotLinkNode
 
 __all__ = ["TRACKING_TOPIC", "ExecutorNode", "Job", "JobResult", "PlanRequest", "main", "subscribe_tracking"]
 
+#: Seconds between two looks of a goal's execute loop at a cancel request (and its feedback).
+CANCEL_POLL = 0.1
 #: controller mode: the tracking errors of each goal (std_msgs/String, JSON: samples, max_rad, rms_rad per joint)
 TRACKING_TOPIC = "tmkit/tracking"
 
@@ -244,12 +247,16 @@ class ExecutorNode(Node):
         return GoalResponse.ACCEPT
 
     def _on_cancel(self, goal_handle) -> CancelResponse:
-        self.core.cancel()
+        # the goal's execute loop passes it to the job once the goal is CANCELING (within
+        # CANCEL_POLL): a job that ended canceled then always ends a goal that is canceling
         return CancelResponse.ACCEPT
 
     def _execute(self, goal_handle) -> ExecutePlan.Result:
         goal: ExecutePlan.Goal = goal_handle.request
-        if goal.plan.ops:
+        too_many = ops_refusal(len(goal.plan.ops), "plan")
+        if too_many is not None:  # before the message is converted
+            req = PlanRequest(error=too_many, source="goal")
+        elif goal.plan.ops:
             try:
                 req = PlanRequest.from_msg(goal.plan, speed_scale=goal.speed_scale, source="goal")
             except ValueError as e:
@@ -262,9 +269,9 @@ class ExecutorNode(Node):
                 req = PlanRequest(error=refused, source="goal")
         job = self.start_job(req, reserved=True)
         fb = ExecutePlan.Feedback()
-        while not job.done.wait(0.1):
+        while not job.done.wait(CANCEL_POLL):
             if goal_handle.is_cancel_requested:
-                job.cancel.set()
+                job.cancel.set()  # a stream stops at its next tick, a pre-check at its next op
             if job.schedule is not None and job.streaming:
                 p = job.progress
                 fb.op_index = int(p.op_index)

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass, field
 
 from tmkit_planner.checker import Checker, MotionCertifier
@@ -24,17 +25,22 @@ class PathCheck:
     min_clearance: float | None = None
 
 
-def check_schedule_path(schedule: Schedule, checker: Checker, resolution: float) -> PathCheck:
+def check_schedule_path(
+    schedule: Schedule, checker: Checker, resolution: float, stop: Callable[[int], None] | None = None
+) -> PathCheck:
     """Certify every motion of ``schedule`` along the exact interpolation it streams
     between ticks (:class:`MotionCertifier`); the first collision is reported with its
     op, segment, fraction, pair and depth.  ``resolution`` is the sampled fallback's
-    step, used only for a model the certifier cannot bound."""
+    step, used only for a model the certifier cannot bound.  ``stop(op_index)``
+    (optional) is called before each motion and may raise to end the check there."""
     scene = schedule.scene
     assert scene is not None
     certifier = MotionCertifier.for_checker(checker)
     total = 0
     best: float | None = None
     for m in schedule.motions:
+        if stop is not None:
+            stop(m.op_index)
         st = schedule.states[m.state_index]
         if certifier is None:
             for j, _, q in m.interpolation.iter_dense(resolution):

@@ -23,7 +23,7 @@ from __future__ import annotations
 import bisect
 import enum
 import math
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING
 
@@ -636,6 +636,7 @@ def build_schedule(
     checker: Checker | None = None,
     tolerance: float = DEFAULT_TOLERANCE,
     resolution: float | None = 0.01,
+    stop: Callable[[int], None] | None = None,
 ) -> Schedule:
     """The :class:`Schedule` of ``plan`` (see the module docstring).
 
@@ -649,6 +650,8 @@ def build_schedule(
     Raises :class:`ScheduleError` naming the op for unknown joints, unknown or
     fixed frames, joints without limits, and a bad ``rate``/``speed_scale``.
     The streamed path is not checked here (:func:`check_schedule_path`).
+    ``stop(op_index)`` (optional, e.g. a :class:`tmkit_planner.checker.budget.CheckBudget`)
+    is called before each op and may raise to end the build there (the exception propagates).
     """
     if not (math.isfinite(rate) and rate > 0):
         raise ScheduleError(None, f"rate must be a positive number of Hz, got {rate}")
@@ -673,6 +676,8 @@ def build_schedule(
     try:
         for step in walk(scene, plan, q, st0, checker):
             i, op = step.index, step.op
+            if stop is not None:
+                stop(i)
             if isinstance(op, Action):
                 if action is not None:
                     add_event(EventKind.ACTION_FINISHED, action[0], action=action[1])

@@ -478,6 +478,8 @@ class PlannerNode(Node):
             )
             return response
         try:
+            scene = "<request scene>" if "\n" in request.scene else (request.scene[:64] or self.service.default_scene)
+            self.get_logger().info(f"checking: a plan of {len(request.plan_file)} characters on scene '{scene}'")
             start = joint_state_to_dict(request.start) if request.start.name else None
             # on a check thread: this callback's thread only waits (the check's CPU time is bounded)
             job = self._checks.submit(

@@ -1,0 +1,212 @@
+"""Every node ends within 2 s of SIGTERM or SIGINT, whatever it is doing: idle, checking,
+planning, streaming, after goals, with a peer gone (real node processes over DDS).
+
+Each case starts the node, brings it into its state, signals it and waits on the process
+with a deadline of :data:`DEADLINE` seconds (the nodes' documented bound), then asserts
+it ended by itself with status 0.  Every case runs once with each signal per cycle;
+``TMKIT_STOP_CYCLES`` (default 1) repeats them, e.g. ``TMKIT_STOP_CYCLES=20`` to look for a
+stop that hangs once in a while.
+"""
+
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import threading
+
+import pytest
+from sensor_msgs.msg import JointState
+from sysproc import Ros, expect_line, start_planner, start_tmkit
+
+from tmkit_msgs.action import ExecutePlan
+from tmkit_msgs.srv import CheckPlan, PlanTask
+from tmkit_planner.scene import load_scene
+
+pytestmark = pytest.mark.system
+
+#: Seconds from the signal to the end of the process at the latest (docs/execution.md).
+DEADLINE = 2.0
+CYCLES = int(os.environ.get("TMKIT_STOP_CYCLES", "1"))
+SIGNALS = [signal.SIGTERM, signal.SIGINT] * CYCLES
+ARM = [f"panda_joint{i}" for i in range(1, 8)]
+SUSSMAN = "(and (on block_a block_b) (on block_b block_c))"
+
+
+def _wiggle(dq: float = 0.3, times: int = 1) -> str:
+    """A plan file that moves the first joint out and back ``times`` times from the scene's start."""
+    q = load_scene("panda_blocks").start_q[: len(ARM)].tolist()
+    b = list(q)
+    b[0] += dq
+    rows = [q] + [b, q] * times
+    return "a wiggle\nm " + " ".join(ARM) + "\n" + "".join("p " + " ".join(map(repr, w)) + "\n" for w in rows)
+
+
+def _many_reparents(ops: int) -> str:
+    """A plan file of ``ops`` action and reparent ops (no motion): seconds of checking."""
+    four = "a pick-up block_c block_a\nr block_c panda_hand\na put-down block_c block_a\nr block_c block_a\n"
+    return four * (ops // 4)
+
+
+def _stop(p: subprocess.Popen, sig: int, what: str, output: list[str]) -> None:
+    """Signal ``p`` and wait at most DEADLINE for it to end by itself with status 0."""
+    p.send_signal(sig)
+    try:
+        p.wait(timeout=DEADLINE)
+    except subprocess.TimeoutExpired:
+        p.kill()
+        p.wait()
+        pytest.fail(f"{what}: still running {DEADLINE:g} s after {signal.Signals(sig).name}:\n{''.join(output)}")
+    assert p.returncode == 0, f"{what}: exit status {p.returncode} after {signal.Signals(sig).name}:\n{''.join(output)}"
+
+
+def _drain(p: subprocess.Popen) -> list[str]:
+    """Keep reading ``p``'s output (so it never blocks on a full pipe); the lines read so far."""
+    lines: list[str] = []
+
+    def read() -> None:
+        for line in p.stdout:
+            lines.append(line)
+
+    threading.Thread(target=read, daemon=True).start()
+    return lines
+
+
+def _node(name: str, ready: str, *ros_args: str) -> tuple[subprocess.Popen, list[str]]:
+    p = start_tmkit("node", name, "--ros-args", *ros_args, stderr=subprocess.STDOUT)
+    expect_line(p, ready, timeout=60, contains=True)
+    return p, _drain(p)
+
+
+@pytest.fixture(scope="module")
+def ros():
+    r = Ros("tmkit_test_stop")
+    r.check = r.node.create_client(CheckPlan, "/tmkit/check_plan")
+    r.plan = r.node.create_client(PlanTask, "/tmkit/plan_task")
+    yield r
+    r.close()
+
+
+def _goal(text: str) -> ExecutePlan.Goal:
+    g = ExecutePlan.Goal()
+    g.plan_file = text
+    return g
+
+
+@pytest.mark.parametrize("sig", SIGNALS, ids=lambda s: signal.Signals(s).name)
+@pytest.mark.parametrize("state", ["idle", "after_goals", "streaming", "prechecking"])
+def test_the_executor_stops(ros, state, sig):
+    p, out = _node("executor", "executor ready", "-p", "rate:=500.0", "-p", "idle_rate:=20.0")
+    try:
+        assert ros.client.wait_for_server(timeout_sec=30)
+        if state == "after_goals":  # the reported case: two goals served, then the signal
+            for _ in range(2):
+                h = ros.send_goal(_goal(_wiggle()))
+                assert h.accepted and ros.result(h).result.success
+        elif state == "streaming":
+            fb: list = []
+            h = ros.send_goal(_goal(_wiggle(times=20)), feedback=fb)
+            assert h.accepted
+            ros.wait_for(lambda: len(fb) > 0, 30, "feedback of a streaming goal")
+        elif state == "prechecking":
+            h = ros.send_goal(_goal(_many_reparents(9000)))
+            assert h.accepted
+        _stop(p, sig, f"executor ({state})", out)
+    finally:
+        if p.poll() is None:
+            p.kill()
+            p.wait()
+    # its action server left the graph with it
+    ros.wait_for(lambda: not ros.client.server_is_ready(), 20, "the executor to be gone")
+
+
+@pytest.mark.parametrize("sig", SIGNALS, ids=lambda s: signal.Signals(s).name)
+@pytest.mark.parametrize("state", ["idle", "checking", "planning"])
+def test_the_planner_stops(ros, state, sig):
+    p = start_planner("-p", "scene:=panda_blocks")
+    out = _drain(p)
+    try:
+        if state == "checking":
+            assert ros.check.wait_for_service(timeout_sec=30)
+            ros.check.call_async(CheckPlan.Request(plan_file=_many_reparents(9000)))
+            ros.wait_for(lambda: any("checking: " in line for line in out), 60, "the planner to start checking")
+        elif state == "planning":
+            assert ros.plan.wait_for_service(timeout_sec=30)
+            ros.plan.call_async(PlanTask.Request(goal=SUSSMAN))
+            ros.wait_for(lambda: any("planning: goal" in line for line in out), 60, "the planner to start planning")
+        _stop(p, sig, f"planner ({state})", out)
+    finally:
+        if p.poll() is None:
+            p.kill()
+            p.wait()
+
+
+@pytest.mark.parametrize("sig", SIGNALS, ids=lambda s: signal.Signals(s).name)
+@pytest.mark.parametrize("state", ["idle", "following", "peer_gone"])
+def test_the_monitor_stops(ros, state, sig):
+    p, out = _node("monitor", "monitor ready", "-p", "scene:=panda_blocks")
+    try:
+        q = load_scene("panda_blocks").start_q
+        msg = JointState(name=list(load_scene("panda_blocks").joint_names), position=q.tolist())
+        if state == "idle":
+            _stop(p, sig, "monitor (idle)", out)
+        else:
+            with ros.side_publisher(JointState, "/joint_states", period=0.02, msg=msg):
+                ros.wait_subscribers("/joint_states", 2)  # the monitor's and the test node's own
+                if state == "following":
+                    _stop(p, sig, "monitor (following a stream)", out)
+            if state == "peer_gone":
+                _stop(p, sig, "monitor (its stream's publisher gone)", out)
+    finally:
+        if p.poll() is None:
+            p.kill()
+            p.wait()
+
+
+@pytest.mark.parametrize("sig", SIGNALS, ids=lambda s: signal.Signals(s).name)
+@pytest.mark.parametrize("state", ["idle", "recording"])
+def test_the_recorder_stops(ros, tmp_path, state, sig):
+    p = start_tmkit("node", "recorder", "--ros-args", "-p", f"output:={tmp_path / 'bag'}", stderr=subprocess.STDOUT)
+    out = _drain(p)
+    try:
+        ros.wait_for(lambda: any("recording" in line for line in out), 60, "the recorder to start")
+        msg = JointState(name=["j"], position=[0.0])
+        if state == "idle":
+            _stop(p, sig, "recorder (idle)", out)
+        else:
+            with ros.side_publisher(JointState, "/joint_states", period=0.01, msg=msg):
+                ros.wait_for(lambda: any("recording /joint_states" in line for line in out), 60, "joint_states")
+                _stop(p, sig, "recorder (recording)", out)
+    finally:
+        if p.poll() is None:
+            p.kill()
+            p.wait()
+
+
+@pytest.mark.parametrize("sig", SIGNALS, ids=lambda s: signal.Signals(s).name)
+@pytest.mark.parametrize("state", ["idle", "after_request"])
+def test_the_dispatcher_stops(ros, state, sig):
+    p, out = _node("dispatcher", "ready: serving", "-p", "planners:=/nobody", "-p", "wait:=0.2")
+    try:
+        if state == "after_request":  # answered: no planner serves
+            assert ros.plan.wait_for_service(timeout_sec=30)
+            fut = ros.plan.call_async(PlanTask.Request(goal=SUSSMAN))
+            ros.wait_for(fut.done, 30, "the dispatcher's answer")
+            assert not fut.result().success
+        _stop(p, sig, f"dispatcher ({state})", out)
+    finally:
+        if p.poll() is None:
+            p.kill()
+            p.wait()
+
+
+@pytest.mark.parametrize("sig", SIGNALS, ids=lambda s: signal.Signals(s).name)
+def test_the_sim_stops(ros, sig):
+    p, out = _node("sim", "sim ready:", "-p", "scene:=panda_blocks", "-p", "controller:=arm")
+    try:
+        ros.wait_publishers("/joint_states")
+        _stop(p, sig, "sim", out)
+    finally:
+        if p.poll() is None:
+            p.kill()
+            p.wait()
