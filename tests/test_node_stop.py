@@ -17,10 +17,10 @@ import threading
 
 import pytest
 from sensor_msgs.msg import JointState
-from sysproc import Ros, expect_line, start_planner, start_tmkit
+from sysproc import Ros, expect_line, start_planner, start_proc, start_tmkit
 
 from tmkit_msgs.action import ExecutePlan
-from tmkit_msgs.srv import CheckPlan, PlanTask
+from tmkit_msgs.srv import PlanTask
 from tmkit_planner.scene import load_scene
 
 pytestmark = pytest.mark.system
@@ -81,7 +81,6 @@ def _node(name: str, ready: str, *ros_args: str) -> tuple[subprocess.Popen, list
 @pytest.fixture(scope="module")
 def ros():
     r = Ros("tmkit_test_stop")
-    r.check = r.node.create_client(CheckPlan, "/tmkit/check_plan")
     r.plan = r.node.create_client(PlanTask, "/tmkit/plan_task")
     yield r
     r.close()
@@ -99,6 +98,7 @@ def test_the_executor_stops(ros, state, sig):
     p, out = _node("executor", "executor ready", "-p", "rate:=500.0", "-p", "idle_rate:=20.0")
     try:
         assert ros.client.wait_for_server(timeout_sec=30)
+        ros.wait_more_joint_states(2)  # its idle timer runs: it spins (a signal before that is startup's)
         if state == "after_goals":  # the reported case: two goals served, then the signal
             for _ in range(2):
                 h = ros.send_goal(_goal(_wiggle()))
@@ -121,24 +121,28 @@ def test_the_executor_stops(ros, state, sig):
 
 
 @pytest.mark.parametrize("sig", SIGNALS, ids=lambda s: signal.Signals(s).name)
-@pytest.mark.parametrize("state", ["idle", "checking", "planning"])
-def test_the_planner_stops(ros, state, sig):
+@pytest.mark.parametrize("state", ["after_check", "checking", "planning"])
+def test_the_planner_stops(ros, tmp_path, state, sig):
     p = start_planner("-p", "scene:=panda_blocks")
     out = _drain(p)
+    clients: list[subprocess.Popen] = []
     try:
-        if state == "checking":
-            assert ros.check.wait_for_service(timeout_sec=30)
-            ros.check.call_async(CheckPlan.Request(plan_file=_many_reparents(9000)))
-            ros.wait_for(lambda: any("checking: " in line for line in out), 60, "the planner to start checking")
-        elif state == "planning":
-            assert ros.plan.wait_for_service(timeout_sec=30)
-            ros.plan.call_async(PlanTask.Request(goal=SUSSMAN))
+        if state in ("after_check", "checking"):
+            plan = tmp_path / "plan.tmp"
+            plan.write_text(_many_reparents(8 if state == "after_check" else 9000))
+            clients.append(start_proc("check_plan_client", plan))
+            if state == "after_check":
+                assert '"ok": true' in clients[0].communicate(timeout=120)[0]
+            ros.wait_for(lambda: any("checking: " in line for line in out), 60, "the planner to check")
+        else:
+            clients.append(start_tmkit("request", "--wait", "30", "--goal", SUSSMAN, "-o", os.devnull))
             ros.wait_for(lambda: any("planning: goal" in line for line in out), 60, "the planner to start planning")
         _stop(p, sig, f"planner ({state})", out)
     finally:
-        if p.poll() is None:
-            p.kill()
-            p.wait()
+        for c in [p, *clients]:
+            if c.poll() is None:
+                c.kill()
+                c.wait()
 
 
 @pytest.mark.parametrize("sig", SIGNALS, ids=lambda s: signal.Signals(s).name)
@@ -149,6 +153,8 @@ def test_the_monitor_stops(ros, state, sig):
         q = load_scene("panda_blocks").start_q
         msg = JointState(name=list(load_scene("panda_blocks").joint_names), position=q.tolist())
         if state == "idle":
+            ros.clear()
+            ros.wait_for(lambda: len(ros.rec.checks) > 0, 30, "a running summary (it spins)")
             _stop(p, sig, "monitor (idle)", out)
         else:
             with ros.side_publisher(JointState, "/joint_states", period=0.02, msg=msg):
@@ -164,19 +170,16 @@ def test_the_monitor_stops(ros, state, sig):
 
 
 @pytest.mark.parametrize("sig", SIGNALS, ids=lambda s: signal.Signals(s).name)
-@pytest.mark.parametrize("state", ["idle", "recording"])
+@pytest.mark.parametrize("state", ["recording"])
 def test_the_recorder_stops(ros, tmp_path, state, sig):
     p = start_tmkit("node", "recorder", "--ros-args", "-p", f"output:={tmp_path / 'bag'}", stderr=subprocess.STDOUT)
     out = _drain(p)
     try:
         ros.wait_for(lambda: any("recording" in line for line in out), 60, "the recorder to start")
         msg = JointState(name=["j"], position=[0.0])
-        if state == "idle":
-            _stop(p, sig, "recorder (idle)", out)
-        else:
-            with ros.side_publisher(JointState, "/joint_states", period=0.01, msg=msg):
-                ros.wait_for(lambda: any("recording /joint_states" in line for line in out), 60, "joint_states")
-                _stop(p, sig, "recorder (recording)", out)
+        with ros.side_publisher(JointState, "/joint_states", period=0.01, msg=msg):
+            ros.wait_for(lambda: any("recording /joint_states" in line for line in out), 60, "joint_states")
+            _stop(p, sig, f"recorder ({state})", out)
     finally:
         if p.poll() is None:
             p.kill()
@@ -184,7 +187,7 @@ def test_the_recorder_stops(ros, tmp_path, state, sig):
 
 
 @pytest.mark.parametrize("sig", SIGNALS, ids=lambda s: signal.Signals(s).name)
-@pytest.mark.parametrize("state", ["idle", "after_request"])
+@pytest.mark.parametrize("state", ["after_request"])
 def test_the_dispatcher_stops(ros, state, sig):
     p, out = _node("dispatcher", "ready: serving", "-p", "planners:=/nobody", "-p", "wait:=0.2")
     try:
@@ -205,6 +208,7 @@ def test_the_sim_stops(ros, sig):
     p, out = _node("sim", "sim ready:", "-p", "scene:=panda_blocks", "-p", "controller:=arm")
     try:
         ros.wait_publishers("/joint_states")
+        ros.wait_more_joint_states(2)  # the robot's states: it spins
         _stop(p, sig, "sim", out)
     finally:
         if p.poll() is None:

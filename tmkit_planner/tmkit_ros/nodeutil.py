@@ -9,6 +9,8 @@
 
 from __future__ import annotations
 
+import atexit
+import contextlib
 import faulthandler
 import os
 import signal
@@ -44,10 +46,8 @@ WATCHDOG_MARGIN = 0.15
 def _hard_exit_after(seconds: float, code: int) -> None:
     # faulthandler's watchdog is a C thread: it runs even when no Python thread can (a native
     # call stuck with the GIL held, or the interpreter finalizing, which ends daemon threads)
-    try:
+    with contextlib.suppress(AttributeError, ValueError, RuntimeError, OSError):  # no stderr: the timer alone
         faulthandler.dump_traceback_later(seconds + WATCHDOG_MARGIN, exit=True, file=sys.__stderr__)
-    except (AttributeError, ValueError, RuntimeError, OSError):  # no stderr to write to: the timer alone
-        pass
 
     def run() -> None:
         try:
@@ -91,7 +91,9 @@ def spin_until_shutdown(
     it leaves the DDS graph at once) and rclpy shut down.  Clean-up that
     is still busy after :data:`EXIT_DEADLINE` seconds (a callback that does not
     return) ends the process anyway, so the first signal always stops the node.
-    A second signal during the clean-up is ignored.
+    A second signal during the clean-up is ignored.  Called from the main thread, it
+    ends the process itself once the clean-up is done (status 0; the interpreter's
+    finalization is skipped, see the end of the function) and does not return.
     """
     stop_requested = threading.Event()
 
@@ -138,8 +140,15 @@ def spin_until_shutdown(
     except Exception as e:  # the context may already be gone; never a traceback on the way out
         print(f"{node.get_name()}: during shutdown: {type(e).__name__}: {e}", file=sys.stderr, flush=True)
     spinner.join(timeout=0.5)
-    # threads still busy (a planning call in C code) would keep the interpreter alive
-    if threading.active_count() > 2:
+    if not in_main:
+        return
+    # The process ends here, not in the interpreter's finalization: that destroys what is left
+    # of rclpy and DDS (the context, its participant) in no particular order and was seen to
+    # hang there, where no Python thread runs any more (the timer above included).  What the
+    # interpreter would run at exit runs first (multiprocessing's clean-up, for one).
+    try:
+        atexit._run_exitfuncs()
+    finally:
         sys.stdout.flush()
         sys.stderr.flush()
         os._exit(0)

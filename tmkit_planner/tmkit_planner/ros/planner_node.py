@@ -205,13 +205,10 @@ class PlannerNode(Node):
         group = ReentrantCallbackGroup()
         self.plan_pub = self.create_publisher(TaskMotionPlan, PLAN_TOPIC, PLAN_QOS)
         # load the default scene now, so the first request does not pay for it
+        sc = None
         try:
             sc = self.service.scene("")
             self._gate = WorldGate(sc)
-            self.get_logger().info(
-                f"ready: scene '{sc.name}' ({len(sc.joint_names)} joints), semantics '{p.semantics}', "
-                f"worlds from {self.world_source}"
-            )
         except Exception as e:  # keep serving: requests may name another scene
             self.get_logger().error(f"default scene '{p.scene}' does not load: {e}")
         self._reader = SourcedReader(self, callback_group=group)
@@ -232,6 +229,11 @@ class PlannerNode(Node):
             cancel_callback=lambda handle: CancelResponse.ACCEPT,
             callback_group=group,
         )
+        if sc is not None:  # said once everything it serves exists
+            self.get_logger().info(
+                f"ready: scene '{sc.name}' ({len(sc.joint_names)} joints), semantics '{p.semantics}', "
+                f"worlds from {self.world_source}"
+            )
 
     def destroy_node(self) -> None:
         self._reader.close()

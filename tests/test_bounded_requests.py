@@ -1,0 +1,90 @@
+"""System tests: a request of bounded size costs bounded work, and the nodes keep answering
+meanwhile (real planner and executor processes, real clients over DDS).
+
+* CheckPlan with 100k ops (1.5 MB, within the text bound) is refused by the op limit; a long
+  check (thousands of reparents) runs on a check thread while other requests are answered.
+* An executor goal whose pre-check takes seconds is canceled during the pre-check, the cancel
+  is answered, and a second goal sent meanwhile gets its answer (rejected: one goal at a time).
+"""
+
+from __future__ import annotations
+
+import pytest
+from action_msgs.msg import GoalStatus
+from sysproc import Ros, start_exec_node, start_planner, stop_proc
+
+from tmkit_msgs.action import ExecutePlan
+from tmkit_msgs.srv import CheckPlan, PlanTask
+from tmkit_planner import defaults
+
+pytestmark = pytest.mark.system
+
+FOUR = "a pick-up block_c block_a\nr block_c panda_hand\na put-down block_c block_a\nr block_c block_a\n"
+
+
+def _plan_text(ops: int) -> str:
+    """``ops`` action and reparent ops (no motion): about a quarter of a millisecond per reparent."""
+    return FOUR * (ops // 4)
+
+
+@pytest.fixture(scope="module")
+def ros():
+    r = Ros("tmkit_test_bounded")
+    r.check = r.node.create_client(CheckPlan, "/tmkit/check_plan")
+    r.plan = r.node.create_client(PlanTask, "/tmkit/plan_task")
+    yield r
+    r.close()
+
+
+def test_check_plan_is_bounded_and_other_requests_are_answered_meanwhile(ros):
+    p = start_planner("-p", "scene:=panda_blocks")
+    try:
+        assert ros.check.wait_for_service(timeout_sec=30) and ros.plan.wait_for_service(timeout_sec=30)
+        long = ros.check.call_async(CheckPlan.Request(plan_file=_plan_text(9600)))  # seconds of checking
+        huge = ros.check.call_async(CheckPlan.Request(plan_file=_plan_text(100_000)))
+        ros.wait_for(huge.done, 60, "the answer to the 100k-op check")
+        r = huge.result()
+        assert not r.ok and f"more than {defaults.MAX_PLAN_OPS} op statements" in r.message, r.message
+        # while the long check runs: a small check and a planning request that is refused at once
+        small = ros.check.call_async(CheckPlan.Request(plan_file=_plan_text(8)))
+        bad = ros.plan.call_async(PlanTask.Request(goal="(on block_a block_q)"))
+        ros.wait_for(lambda: small.done() and bad.done(), 60, "the answers to the other requests")
+        assert not long.done(), "the long check ended before the others were answered: it is too short a test"
+        assert small.result().ok, small.result().message
+        assert not bad.result().success and "unknown object 'block_q'" in bad.result().message
+        ros.wait_for(long.done, 120, "the answer to the long check")
+        assert long.result().ok, long.result().message
+        assert p.poll() is None
+    finally:
+        stop_proc(p)
+
+
+def _goal(text: str) -> ExecutePlan.Goal:
+    g = ExecutePlan.Goal()
+    g.plan_file = text
+    return g
+
+
+def test_an_executor_goal_is_canceled_during_its_pre_check_and_other_goals_are_answered(ros):
+    p = start_exec_node("-p", "scene:=panda_blocks", "-p", "idle_rate:=20.0")
+    try:
+        assert ros.client.wait_for_server(timeout_sec=30)
+        h = ros.send_goal(_goal(_plan_text(9600)))  # seconds of pre-check
+        assert h.accepted
+        other = ros.send_goal(_goal(_plan_text(8)))  # answered meanwhile: one goal at a time
+        assert not other.accepted
+        cancel = h.cancel_goal_async()
+        ros.wait_for(cancel.done, 20, "the cancel response")
+        assert [bytes(g.goal_id.uuid) for g in cancel.result().goals_canceling] == [bytes(h.goal_id.uuid)]
+        res = ros.result(h, timeout=20)
+        assert res.status == GoalStatus.STATUS_CANCELED, res.result.message
+        assert res.result.message.startswith("canceled during the pre-check, before anything moved")
+        assert res.result.ops_executed == 0
+        # the executor is free again
+        after = ros.send_goal(_goal(_plan_text(8)))
+        assert after.accepted and ros.result(after).status == GoalStatus.STATUS_SUCCEEDED
+        # a goal over the op limit is refused naming it
+        r = ros.result(ros.send_goal(_goal(_plan_text(40_000))))
+        assert r.status == GoalStatus.STATUS_ABORTED and "MAX_PLAN_OPS" in r.result.message
+    finally:
+        stop_proc(p)
