@@ -66,6 +66,8 @@ __all__ = ["KILL_GRACE", "Job", "PlanningPool", "default_workers"]
 _SINGLE_THREADED = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS")
 #: Seconds a worker may take to stop after its request's deadline before it is killed and replaced.
 KILL_GRACE = 2.0
+#: Seconds :meth:`PlanningPool.close` waits for its idle workers (together) before it terminates them.
+CLOSE_GRACE = 0.5
 #: Longest sleep of the dispatcher between looks at deadlines and cancel requests (s).
 _TICK = 0.05
 
@@ -318,14 +320,21 @@ class PlanningPool:
         self._poke()
         self._thread.join(timeout=5)
         for w in workers:
-            if w.job is not None:
-                w.job._finish(_error_answer("the planner is shutting down", "canceled"))
+            if w.job is not None or not w.ready or w.kill_at is not None:
+                # busy (planning, starting, or a job it was told to drop): it reads no message
+                # until that ends, so it is stopped now rather than waited for
+                if w.job is not None:
+                    w.job._finish(_error_answer("the planner is shutting down", "canceled"))
+                with contextlib.suppress(Exception):
+                    w.proc.terminate()
+                continue
             with contextlib.suppress(Exception):
                 w.conn.send(None)
         for job in queued:
             job._finish(_error_answer("the planner is shutting down", "canceled"))
+        end = time.monotonic() + CLOSE_GRACE  # idle workers end on their message, all in one grace
         for w in workers:
-            w.proc.join(timeout=1)
+            w.proc.join(timeout=max(0.0, end - time.monotonic()))
             if w.proc.is_alive():
                 w.proc.terminate()
         for w in workers:
