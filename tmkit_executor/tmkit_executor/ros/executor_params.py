@@ -66,6 +66,21 @@ PARAMETERS: tuple[Param, ...] = (
         fp=(0.0, 1.0),
     ),
     Param(
+        "world_position_tolerance",
+        ExecutionSettings.world_position_tolerance,
+        "A plan is held to the world it was made for: how far (m) a frame it touches may be from "
+        "where the plan assumed it before the plan is refused.",
+        SAFETY,
+        fp=(0.0, 1.0),
+    ),
+    Param(
+        "world_angle_tolerance",
+        ExecutionSettings.world_angle_tolerance,
+        "How much (rad) a frame the plan touches may be turned from the orientation the plan assumed.",
+        SAFETY,
+        fp=(0.0, 3.2),
+    ),
+    Param(
         "report_period",
         ExecutionSettings.report_period,
         "Seconds of plan time between running CheckReports while streaming; 0 disables.",
@@ -140,6 +155,21 @@ PARAMETERS: tuple[Param, ...] = (
         fp=(0.001, 60.0),
     ),
     Param("publish_robot_description", True, "Publish the URDF on robot_description (transient local).", AT_START),
+    Param(
+        "publish_tf",
+        True,
+        "Publish the robot's links and the scene's frames on /tf (with every joint state) and /tf_static, "
+        "as robot_state_publisher does (the executor's own mode; in controller mode the robot's driver does).",
+        AT_START,
+    ),
+    Param(
+        "tf_rate",
+        50.0,
+        "Most /tf messages per second of joint-state time while streaming (0: one per joint state); "
+        "a change of the scene (a reparent) goes out at once.",
+        AT_START,
+        fp=(0.0, 10000.0),
+    ),
 )
 
 
@@ -162,6 +192,8 @@ def settings(values: Values) -> ExecutionSettings:
         speed_scale=values.speed_scale,
         check_resolution=values.check_resolution,
         jump_tolerance=values.jump_tolerance,
+        world_position_tolerance=values.world_position_tolerance,
+        world_angle_tolerance=values.world_angle_tolerance,
         allow_unchecked=values.allow_unchecked,
         stream_priority=values.stream_priority,
         report_period=values.report_period,
