@@ -9,6 +9,8 @@ meanwhile (real planner and executor processes, real clients over DDS).
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import pytest
 from action_msgs.msg import GoalStatus
 from sysproc import Ros, start_exec_node, start_planner, stop_proc
@@ -19,12 +21,22 @@ from tmkit_planner import defaults
 
 pytestmark = pytest.mark.system
 
+DATA = Path(__file__).resolve().parents[1] / "tmkit_planner" / "test" / "data"
 FOUR = "a pick-up block_c block_a\nr block_c panda_hand\na put-down block_c block_a\nr block_c block_a\n"
 
 
 def _plan_text(ops: int) -> str:
-    """``ops`` action and reparent ops (no motion): about a quarter of a millisecond per reparent."""
+    """``ops`` action and reparent ops (no motion), refused before they are checked."""
     return FOUR * (ops // 4)
+
+
+def _grasps(ops: int) -> str:
+    """A valid plan of about ``ops`` ops: panda_unstack_c.tmp up to its grasp of block_c, then the
+    block released onto block_a and grasped again, over and over (each a new scene state,
+    judged and checked: about a quarter of a millisecond of CPU each)."""
+    lines = (DATA / "panda_unstack_c.tmp").read_text().splitlines(keepends=True)
+    k = next(i for i, line in enumerate(lines) if line.startswith("r "))
+    return "".join(lines[: k + 1]) + "r block_c block_a\nr block_c panda_hand_tcp\n" * max(0, (ops - 3) // 2)
 
 
 @pytest.fixture(scope="module")
@@ -40,13 +52,13 @@ def test_check_plan_is_bounded_and_other_requests_are_answered_meanwhile(ros):
     p = start_planner("-p", "scene:=panda_blocks")
     try:
         assert ros.check.wait_for_service(timeout_sec=30) and ros.plan.wait_for_service(timeout_sec=30)
-        long = ros.check.call_async(CheckPlan.Request(plan_file=_plan_text(9600)))  # seconds of checking
+        long = ros.check.call_async(CheckPlan.Request(plan_file=_grasps(9601)))  # seconds of checking
         huge = ros.check.call_async(CheckPlan.Request(plan_file=_plan_text(100_000)))
         ros.wait_for(huge.done, 60, "the answer to the 100k-op check")
         r = huge.result()
         assert not r.ok and f"more than {defaults.MAX_PLAN_OPS} op statements" in r.message, r.message
         # while the long check runs: a small check and a planning request that is refused at once
-        small = ros.check.call_async(CheckPlan.Request(plan_file=_plan_text(8)))
+        small = ros.check.call_async(CheckPlan.Request(plan_file=_grasps(9)))
         bad = ros.plan.call_async(PlanTask.Request(goal="(on block_a block_q)"))
         ros.wait_for(lambda: small.done() and bad.done(), 60, "the answers to the other requests")
         assert not long.done(), "the long check ended before the others were answered: it is too short a test"
@@ -69,9 +81,9 @@ def test_an_executor_goal_is_canceled_during_its_pre_check_and_other_goals_are_a
     p = start_exec_node("-p", "scene:=panda_blocks", "-p", "idle_rate:=20.0")
     try:
         assert ros.client.wait_for_server(timeout_sec=30)
-        h = ros.send_goal(_goal(_plan_text(9600)))  # seconds of pre-check
+        h = ros.send_goal(_goal(_grasps(9601)))  # seconds of schedule and pre-check
         assert h.accepted
-        other = ros.send_goal(_goal(_plan_text(8)))  # answered meanwhile: one goal at a time
+        other = ros.send_goal(_goal(_grasps(9)))  # answered meanwhile: one goal at a time
         assert not other.accepted
         cancel = h.cancel_goal_async()
         ros.wait_for(cancel.done, 20, "the cancel response")
@@ -81,7 +93,7 @@ def test_an_executor_goal_is_canceled_during_its_pre_check_and_other_goals_are_a
         assert res.result.message.startswith("canceled during the pre-check, before anything moved")
         assert res.result.ops_executed == 0
         # the executor is free again
-        after = ros.send_goal(_goal(_plan_text(8)))
+        after = ros.send_goal(_goal(_grasps(9)))
         assert after.accepted and ros.result(after).status == GoalStatus.STATUS_SUCCEEDED
         # a goal over the op limit is refused naming it
         r = ros.result(ros.send_goal(_goal(_plan_text(40_000))))

@@ -14,6 +14,7 @@ import os
 import signal
 import subprocess
 import threading
+from pathlib import Path
 
 import pytest
 from sensor_msgs.msg import JointState
@@ -24,6 +25,7 @@ from tmkit_planner.scene import load_scene
 
 pytestmark = pytest.mark.system
 
+DATA = Path(__file__).resolve().parents[1] / "tmkit_planner" / "test" / "data"
 #: Seconds from the signal to the end of the process at the latest (docs/execution.md).
 DEADLINE = 2.0
 CYCLES = int(os.environ.get("TMKIT_STOP_CYCLES", "1"))
@@ -41,10 +43,13 @@ def _wiggle(dq: float = 0.3, times: int = 1) -> str:
     return "a wiggle\nm " + " ".join(ARM) + "\n" + "".join("p " + " ".join(map(repr, w)) + "\n" for w in rows)
 
 
-def _many_reparents(ops: int) -> str:
-    """A plan file of ``ops`` action and reparent ops (no motion): seconds of checking."""
-    four = "a pick-up block_c block_a\nr block_c panda_hand\na put-down block_c block_a\nr block_c block_a\n"
-    return four * (ops // 4)
+def _grasps(ops: int) -> str:
+    """A valid plan of about ``ops`` ops: panda_unstack_c.tmp up to its grasp of block_c, then the
+    block released onto block_a and grasped again, over and over (each a new scene state,
+    judged and checked: about a quarter of a millisecond of CPU each)."""
+    lines = (DATA / "panda_unstack_c.tmp").read_text().splitlines(keepends=True)
+    k = next(i for i, line in enumerate(lines) if line.startswith("r "))
+    return "".join(lines[: k + 1]) + "r block_c block_a\nr block_c panda_hand_tcp\n" * max(0, (ops - 3) // 2)
 
 
 def _stop(p: subprocess.Popen, sig: int, what: str, output: list[str]) -> None:
@@ -131,7 +136,7 @@ def test_the_executor_stops(ros, state, sig):
             assert h.accepted
             ros.wait_for(lambda: len(fb) > 0, 30, "feedback of a streaming goal")
         elif state == "prechecking":
-            h = ros.send_goal(_goal(_many_reparents(9000)))
+            h = ros.send_goal(_goal(_grasps(9000)))
             assert h.accepted
         _stop(p, sig, f"executor ({state})", out)
     finally:
@@ -151,7 +156,7 @@ def test_the_planner_stops(ros, tmp_path, state, sig):
     try:
         if state in ("after_check", "checking"):
             plan = tmp_path / "plan.tmp"
-            plan.write_text(_many_reparents(8 if state == "after_check" else 9000))
+            plan.write_text(_grasps(8 if state == "after_check" else 9000))
             clients += _use(ros, out, "checking: ", "check", lambda: start_proc("check_plan_client", plan))
             if state == "after_check":
                 assert '"ok": true' in clients[-1].communicate(timeout=120)[0]

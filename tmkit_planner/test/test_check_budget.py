@@ -6,6 +6,7 @@ Real scene, Pinocchio and coal; the limits are the service's :class:`RequestLimi
 from __future__ import annotations
 
 import threading
+from pathlib import Path
 
 import pytest
 
@@ -23,12 +24,22 @@ from tmkit_planner.scene import load_scene
 from tmkit_planner.service import PlanningService
 from tmkit_planner.service.guard import RequestGuard, RequestLimits, RequestRefused
 
+DATA = Path(__file__).resolve().parent / "data"
 FOUR = "a pick-up block_c block_a\nr block_c panda_hand\na put-down block_c block_a\nr block_c block_a\n"
 
 
 def _plan_text(ops: int) -> str:
     """``ops`` action and reparent ops (no motion), grasping and placing block_c again and again."""
     return FOUR * (ops // 4)
+
+
+def _grasps(ops: int) -> str:
+    """A valid plan of about ``ops`` ops: panda_unstack_c.tmp up to its grasp of block_c, then the
+    block released onto block_a and grasped again, over and over (each a new scene state,
+    judged and checked: about a quarter of a millisecond of CPU each)."""
+    lines = (DATA / "panda_unstack_c.tmp").read_text().splitlines(keepends=True)
+    k = next(i for i, line in enumerate(lines) if line.startswith("r "))
+    return "".join(lines[: k + 1]) + "r block_c block_a\nr block_c panda_hand_tcp\n" * max(0, (ops - 3) // 2)
 
 
 @pytest.fixture(scope="module")
@@ -67,10 +78,11 @@ def test_the_op_limit_is_exact_on_op_lines(ops):
 
 def test_a_check_that_runs_out_of_cpu_time_answers_naming_the_limit():
     svc = PlanningService(guard=RequestGuard(limits=RequestLimits(max_check_cpu=0.05)))
-    ans = svc.check(_plan_text(4000))  # 2000 reparents: far more than 0.05 s of checking
+    text = _grasps(4001)  # 4001 ops, 3999 reparents: far more than 0.05 s of checking
+    ans = svc.check(text)
     assert not ans.ok
     assert "took more than 0.05 s of CPU time" in ans.message and "CHECK_CPU_LIMIT" in ans.message
-    assert "stopped at op" in ans.message and "of 4000" in ans.message
+    assert "stopped at op" in ans.message and "of 4001" in ans.message
 
 
 def test_a_canceled_check_stops_at_its_next_op(service):
@@ -86,9 +98,9 @@ def test_a_canceled_check_stops_at_its_next_op(service):
 
 
 def test_a_plan_within_the_limits_is_checked_to_its_end(service):
-    ans = service.check(_plan_text(400))
+    ans = service.check(_grasps(401))
     assert ans.ok, ans.message
-    assert ans.report is not None and ans.report.ops == 400
+    assert ans.report is not None and ans.report.ops == 401
 
 
 def test_the_budget_raises_on_cancel_at_once_and_on_cpu_time_when_spent():
@@ -109,7 +121,8 @@ def test_the_budget_raises_on_cancel_at_once_and_on_cpu_time_when_spent():
 
 def test_a_walk_with_a_stop_ends_where_the_stop_raises():
     scene = load_scene("panda_blocks")
-    plan = parse_string(_plan_text(40))
+    plan = parse_string(_grasps(41))
+    assert check_plan(scene, plan).ok
     seen: list[int] = []
 
     def stop(i: int) -> None:
