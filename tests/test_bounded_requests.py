@@ -9,6 +9,7 @@ meanwhile (real planner and executor processes, real clients over DDS).
 
 from __future__ import annotations
 
+import threading
 from pathlib import Path
 
 import pytest
@@ -48,8 +49,16 @@ def ros():
     r.close()
 
 
+def _drain(p) -> list[str]:
+    """Keep reading ``p``'s output, so that it never blocks on a full pipe; the lines so far."""
+    lines: list[str] = []
+    threading.Thread(target=lambda: lines.extend(p.stdout), daemon=True).start()
+    return lines
+
+
 def test_check_plan_is_bounded_and_other_requests_are_answered_meanwhile(ros):
     p = start_planner("-p", "scene:=panda_blocks")
+    out = _drain(p)
     try:
         assert ros.check.wait_for_service(timeout_sec=30) and ros.plan.wait_for_service(timeout_sec=30)
         long = ros.check.call_async(CheckPlan.Request(plan_file=_grasps(9601)))  # seconds of checking
@@ -60,7 +69,10 @@ def test_check_plan_is_bounded_and_other_requests_are_answered_meanwhile(ros):
         # while the long check runs: a small check and a planning request that is refused at once
         small = ros.check.call_async(CheckPlan.Request(plan_file=_grasps(9)))
         bad = ros.plan.call_async(PlanTask.Request(goal="(on block_a block_q)"))
-        ros.wait_for(lambda: small.done() and bad.done(), 60, "the answers to the other requests")
+        try:
+            ros.wait_for(lambda: small.done() and bad.done(), 60, "the answers to the other requests")
+        except AssertionError as e:
+            raise AssertionError(f"{e}; planner output:\n{''.join(out)}") from None
         assert not long.done(), "the long check ended before the others were answered: it is too short a test"
         assert small.result().ok, small.result().message
         assert not bad.result().success and "unknown object 'block_q'" in bad.result().message
