@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -155,6 +155,7 @@ def check_plan_with(
     certifier: MotionCertifier | None = None,
     check_motions: bool = True,
     world: WorldState | None = None,
+    stop: Callable[[int], None] | None = None,
 ) -> PlanCheckReport:
     """Walk ``plan`` from ``start`` (see :func:`start_configuration`) and ``state``
     (default: the scene's initial state) with ``checker``, applying reparents and
@@ -178,11 +179,13 @@ def check_plan_with(
     supported).  ``world``: the world the plan says it was made for (its
     ``tmkit-world`` header, :mod:`tmkit_planner.scene.assumed`); a frame of it that is
     not where ``state`` has it makes the plan invalid at its start.
+    ``stop(op_index)`` (optional, e.g. a :class:`~.budget.CheckBudget`) is called before
+    each op and may raise to end the check there (the exception propagates).
     """
     check_clearance_mode(clearance)
     if certifier is None and certify:
         certifier = MotionCertifier.for_checker(checker)
-    run = _PlanCheck(checker, plan, certifier, resolution, jump_tolerance, clearance, check_motions)
+    run = _PlanCheck(checker, plan, certifier, resolution, jump_tolerance, clearance, check_motions, stop)
     st = checker.scene.initial_state if state is None else state
     q = start_configuration(checker.scene, start)
     if world is not None:
@@ -199,8 +202,9 @@ def check_plan_with(
 class _PlanCheck:
     """One walk of :func:`check_plan_with`: its running counts and the first violation."""
 
-    def __init__(self, checker, plan, certifier, resolution, jump_tolerance, clearance, check_motions):
+    def __init__(self, checker, plan, certifier, resolution, jump_tolerance, clearance, check_motions, stop=None):
         self.checker, self.plan, self.certifier = checker, plan, certifier
+        self.stop = stop
         self.resolution, self.jump_tolerance, self.clearance = resolution, jump_tolerance, clearance
         self.check_motions = check_motions
         self.want = clearance != "none" and certifier is None  # state clearances (sampled mode only)
@@ -299,6 +303,8 @@ class _PlanCheck:
             if step is None:
                 return self.report(True, None, None, None, [], None)
             i, op = step.index, step.op
+            if self.stop is not None:
+                self.stop(i)
             if isinstance(op, Reparent):
                 self.st = step.state_after
                 checker.set_state(self.st)
@@ -324,6 +330,7 @@ def check_plan(
     clearance: str = "waypoints",
     certify: bool = True,
     world: WorldState | None = None,
+    stop: Callable[[int], None] | None = None,
 ) -> PlanCheckReport:
     """Check ``plan`` with a fresh :class:`Checker` (see :func:`check_plan_with`)."""
     return check_plan_with(
@@ -335,4 +342,5 @@ def check_plan(
         clearance=clearance,
         certify=certify,
         world=world,
+        stop=stop,
     )
