@@ -50,6 +50,20 @@ from tmkit_executor.bag import STORAGES
     help="Seconds between flushes to disk; a killed recorder loses at most this much.",
 )
 @click.option(
+    "--world-source",
+    default="*",
+    show_default=True,
+    metavar="NODE",
+    help="Record tmkit/world, tmkit/reparent and tmkit/action only from this node (the planner's and the "
+    "monitor's world_source; relative to the namespace); '*' = every publisher, each listed in the bag.",
+)
+@click.option(
+    "--stream-source",
+    default=None,
+    metavar="NODE",
+    help="Record joint_states only from this node; '*' = every publisher (default: as --world-source).",
+)
+@click.option(
     "--ready-file",
     type=click.Path(dir_okay=False),
     default=None,
@@ -65,6 +79,8 @@ def record(
     duration: float | None,
     discovery_period: float,
     flush_period: float,
+    world_source: str,
+    stream_source: str | None,
     ready_file: str | None,
 ) -> None:
     """Record TOPICS (names or patterns such as '/tmkit/*') into the bag DIR.
@@ -73,6 +89,10 @@ def record(
     up; QoS follows the publishers (a latched /tmkit/plan is recorded too).  Ctrl-C or
     SIGTERM finishes the bag; a bag left by a hard kill opens as it is (at most the last
     flush period lost), and `tmkit bag recover DIR` adds its index.
+
+    Every message is recorded with its publisher: `tmkit bag info` lists the publishers
+    of each topic, and `tmkit bag2plan` refuses a topic several nodes published on.
+    --world-source/--stream-source keep only one node's execution topics.
 
     Once the bag is open and topics are being watched, one line `recording DIR
     (STORAGE): TOPICS` is printed on stdout (and FILE of --ready-file is created):
@@ -89,6 +109,8 @@ def record(
         discovery_period=discovery_period,
         flush_period=flush_period,
         overwrite=overwrite,
+        world_source=world_source,
+        stream_source=world_source if stream_source is None else stream_source,
     )
 
     def ready(node) -> None:

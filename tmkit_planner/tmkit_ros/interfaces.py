@@ -20,6 +20,7 @@ __all__ = [
     "CHECK_PLAN_SERVICE",
     "CHECK_TOPIC",
     "EVENT_QOS",
+    "EVENT_WRITER_QOS",
     "EXECUTE_PLAN_ACTION",
     "JOINT_STATES_TOPIC",
     "JOINT_STATE_QOS",
@@ -73,8 +74,22 @@ EXECUTE_PLAN_ACTION = "tmkit/execute_plan"
 #: ``joint_states`` from the executor: reliable, keep last 100 (a reliable writer also
 #: serves best-effort readers).
 JOINT_STATE_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=100, reliability=ReliabilityPolicy.RELIABLE)
-#: Events and reports: reliable, keep last 1000 (a plan's events are never dropped).
+#: Events and reports: reliable, keep last 1000 (a plan's events are never dropped).  What
+#: readers of events request (volatile: a reader that joins late gets no past events), and
+#: what the writers of reports use.
 EVENT_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1000, reliability=ReliabilityPolicy.RELIABLE)
+#: The executor's ``tmkit/reparent`` and ``tmkit/action`` writers: as :data:`EVENT_QOS`, and
+#: transient local, so that no event is lost to discovery: a reader that asks for transient
+#: local (the recorder) and is matched only after the first events went out still gets them
+#: (at most the last 1000).  Volatile readers (:data:`EVENT_QOS`: the monitor, the view) match
+#: it too and get only what is sent after they matched.  A transient-local reader gets events
+#: sent before it existed as well: the recorder keeps only those sent after it started.
+EVENT_WRITER_QOS = QoSProfile(
+    history=HistoryPolicy.KEEP_LAST,
+    depth=1000,
+    reliability=ReliabilityPolicy.RELIABLE,
+    durability=DurabilityPolicy.TRANSIENT_LOCAL,
+)
 #: Reliable, transient local, depth 1: a late subscriber gets the latest message.
 LATCHED_QOS = QoSProfile(
     history=HistoryPolicy.KEEP_LAST,

@@ -45,7 +45,17 @@ from rclpy.qos import QoSProfile
 from rclpy.serialization import deserialize_message
 from rclpy.type_support import check_is_valid_msg_type
 
-__all__ = ["BATCH_MAX", "RESOLVE_WAIT", "Sender", "Senders", "SourcedReader", "expected_node", "gid_hex"]
+__all__ = [
+    "BATCH_MAX",
+    "RESOLVE_WAIT",
+    "RawSubscription",
+    "Sender",
+    "Senders",
+    "SourcedReader",
+    "Taken",
+    "expected_node",
+    "gid_hex",
+]
 
 #: Wait (s) for the graph to name a publisher whose message came first, before the message
 #: is held (the reader goes on with other messages meanwhile).
@@ -182,6 +192,20 @@ class Senders:
             live = {bytes(i.endpoint_gid)[:_GID_SIZE] for i in self.node.get_publishers_info_by_topic(self.topic)}
             self._known = {g: n for g, n in self._known.items() if g in live}
 
+    def lookup(self, gid: bytes) -> str:
+        """The node of publisher ``gid`` as the graph names it now ("" when not yet), without waiting."""
+        with self._lock:
+            if gid not in self._known:
+                self._lookup()
+            return self._known.get(gid, "")
+
+    def publishers(self) -> dict[bytes, str]:
+        """GID -> node of every publisher on the topic the graph names now."""
+        with self._lock:
+            self._lookup()
+            live = {bytes(i.endpoint_gid)[:_GID_SIZE] for i in self.node.get_publishers_info_by_topic(self.topic)}
+            return {g: n for g, n in self._known.items() if g in live}
+
     def name(self, gid: bytes, wait: float = RESOLVE_WAIT, stop: threading.Event | None = None) -> str:
         """The node of publisher ``gid``; "" when the graph does not know it (after waiting once)."""
         with self._lock:
@@ -216,6 +240,84 @@ class _Sub:
         self.callback = callback
         self.latest_only = latest_only
         self.senders = Senders(node, topic)
+
+
+@dataclass(frozen=True, slots=True)
+class Taken:
+    """One message as a :class:`RawSubscription` took it: CDR bytes and what the middleware knows of it."""
+
+    data: bytes
+    gid: bytes
+    #: when the publisher sent it (ns, the publisher's wall clock)
+    source_ns: int
+    #: when it arrived here (ns, this host's wall clock)
+    received_ns: int
+    sequence: int
+
+
+class RawSubscription:
+    """A subscription no executor takes from: :meth:`take` gives its messages as CDR bytes
+    with their publishers' GIDs (for a recorder, or a one-shot reader such as ``tmkit world``).
+
+    Not thread-safe: one thread takes (and :meth:`wait` s); :meth:`destroy` when done.
+    """
+
+    def __init__(self, node: Node, msg_type, topic: str, qos: QoSProfile):
+        check_is_valid_msg_type(msg_type)  # imports the type support
+        with node.handle:
+            self.handle = _rclpy.Subscription(node.handle, msg_type, topic, qos.get_c_qos_profile())
+        self.msg_type = msg_type
+        self.topic = node.resolve_topic_name(topic)
+        self._context = node.context
+        self._rcl, rcu = _load()
+        self._rcu = rcu
+        self._buf = _Uint8Array()
+        alloc = rcu.rcutils_get_default_allocator()
+        if rcu.rcutils_uint8_array_init(ctypes.byref(self._buf), 4096, ctypes.byref(alloc)) != 0:
+            raise MemoryError("cannot allocate the serialized-message buffer")
+        self._ws = None
+        self.errors = 0
+
+    def take(self, limit: int = BATCH_MAX) -> list[Taken]:
+        """Every message the subscription holds now (at most ``limit``), oldest first."""
+        out: list[Taken] = []
+        rcl, buf = self._rcl, self._buf
+        while len(out) < limit:
+            info = _MessageInfo()
+            ret = rcl.rcl_take_serialized_message(self.handle.pointer, ctypes.byref(buf), ctypes.byref(info), None)
+            if ret == _RCL_RET_SUBSCRIPTION_TAKE_FAILED:
+                break
+            if ret != _RCL_RET_OK:
+                self.errors += 1
+                break
+            out.append(
+                Taken(
+                    ctypes.string_at(buf.buffer, buf.buffer_length),
+                    bytes(info.publisher_gid.data),
+                    int(info.source_timestamp),
+                    int(info.received_timestamp),
+                    int(info.publication_sequence_number),
+                )
+            )
+        return out
+
+    def decode(self, t: Taken):
+        """The message of ``t``."""
+        return deserialize_message(t.data, self.msg_type)
+
+    def wait(self, timeout: float) -> None:
+        """Wait until a message is waiting, at most ``timeout`` s."""
+        if self._ws is None:
+            self._ws = _rclpy.WaitSet(1, 0, 0, 0, 0, 0, self._context.handle)
+        self._ws.clear_entities()
+        self._ws.add_subscription(self.handle)
+        self._ws.wait(max(0, int(timeout * 1e9)))
+
+    def destroy(self) -> None:
+        if self._buf.buffer:
+            self._rcu.rcutils_uint8_array_fini(ctypes.byref(self._buf))
+            self._buf = _Uint8Array()
+        self.handle.destroy_when_not_in_use()
 
 
 class SourcedReader:

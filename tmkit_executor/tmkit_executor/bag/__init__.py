@@ -23,7 +23,7 @@ from .definitions import MessageDefinitions
 from .errors import BagError
 from .execution import ACTION_FAILED, ACTION_FINISHED, ACTION_STARTED, Event, Execution, JointSamples, read_execution
 from .info import BagInfo, TopicInfo, bag_info
-from .metadata import BAG_VERSION, STORAGES, is_incomplete
+from .metadata import BAG_VERSION, PUBLISHERS_KEY, STORAGES, is_incomplete
 from .qos import make_qos, qos_summary
 from .reader import RecordedMessage, read_decoded, read_messages
 from .recorder import BagRecorder, RecordingSummary
@@ -37,6 +37,7 @@ __all__ = [
     "ACTION_STARTED",
     "BAG_VERSION",
     "DEFAULT_TOLERANCE",
+    "PUBLISHERS_KEY",
     "STORAGES",
     "BagError",
     "BagInfo",

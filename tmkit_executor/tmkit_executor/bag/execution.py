@@ -21,6 +21,8 @@ from typing import Any
 import numpy as np
 
 from .definitions import MessageDefinitions
+from .errors import BagError
+from .info import publishers
 from .reader import read_decoded
 
 __all__ = [
@@ -31,6 +33,7 @@ __all__ = [
     "Execution",
     "JointSamples",
     "read_execution",
+    "single_sources",
     "stamp_ns",
 ]
 
@@ -78,6 +81,24 @@ class Execution:
     used_stamps: bool = True
 
 
+def single_sources(path: str | os.PathLike[str], topics: list[str]) -> None:
+    """Refuse (:class:`BagError`, naming them) a bag in which one of ``topics`` holds the
+    messages of several publishers: two sources interleave, and no one execution can be read
+    from their mix.  A bag that does not say who published (not recorded by tmkit) passes."""
+    pubs = publishers(path)
+    if pubs is None:
+        return
+    for topic in topics:
+        senders = [p for p in pubs.get(topic, ()) if p.messages]
+        if len(senders) > 1:
+            kind = "--stream-source" if topic.endswith("/joint_states") else "--world-source"
+            raise BagError(
+                f"{path}: {topic} holds the messages of {len(senders)} publishers: "
+                f"{', '.join(str(p) for p in senders)}; they interleave, so no one execution can be read "
+                f"from it. Record again keeping one: tmkit record {kind} NODE"
+            )
+
+
 def read_execution(
     path: str | os.PathLike[str],
     *,
@@ -86,7 +107,9 @@ def read_execution(
     reparent_topic: str = "/tmkit/reparent",
     definitions: MessageDefinitions | None = None,
 ) -> Execution:
-    """Decode the joint states and events of a bag (ROS-free, :func:`~.reader.read_decoded`)."""
+    """Decode the joint states and events of a bag (ROS-free, :func:`~.reader.read_decoded`); a bag
+    whose topics hold several publishers' messages is refused (:func:`single_sources`)."""
+    single_sources(path, [joint_topic, action_topic, reparent_topic])
     raw_events: list[tuple[int, int, Event]] = []
     stamps: list[int] = []
     recv: list[int] = []

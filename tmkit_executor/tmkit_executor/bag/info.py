@@ -2,17 +2,54 @@
 
 from __future__ import annotations
 
+import json
 import os
 import time
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from .metadata import INCOMPLETE_KEY, read_metadata
+from .errors import BagError
+from .metadata import INCOMPLETE_KEY, PUBLISHERS_KEY, read_metadata
 from .qos import qos_summary
 from .reader import open_reader
 
-__all__ = ["BagInfo", "TopicInfo", "bag_info"]
+__all__ = ["BagInfo", "PublisherInfo", "TopicInfo", "bag_info", "publishers"]
+
+
+@dataclass(frozen=True)
+class PublisherInfo:
+    """One publisher of a recorded topic, as the recorder identified it."""
+
+    node: str  # "/ns/name"; "" when the graph never named it
+    gid: str
+    messages: int  # recorded
+    ignored: int = 0  # not recorded: not the source the recorder kept
+
+    def __str__(self) -> str:
+        who = self.node or f"an unknown publisher (GID {self.gid})"
+        extra = f", {self.ignored} ignored" if self.ignored else ""
+        return f"{who} ({self.messages} msgs{extra})"
+
+
+def publishers(path: str | os.PathLike[str], meta: dict[str, Any] | None = None) -> dict[str, tuple[PublisherInfo, ...]] | None:
+    """The publishers of each topic the recorder wrote down (``tmkit.publishers``), or None for
+    a bag that does not say (another recorder's, or one older than this record)."""
+    meta = meta if meta is not None else read_metadata(Path(path))
+    text = (meta.get("custom_data") or {}).get(PUBLISHERS_KEY)
+    if text is None:
+        return None
+    try:
+        raw = json.loads(text)
+        return {
+            topic: tuple(
+                PublisherInfo(str(p["node"]), str(p["gid"]), int(p["messages"]), int(p.get("ignored", 0)))
+                for p in entries
+            )
+            for topic, entries in raw.items()
+        }
+    except (ValueError, TypeError, KeyError, AttributeError) as e:
+        raise BagError(f"{path}: unreadable {PUBLISHERS_KEY} in metadata.yaml ({e})") from e
 
 
 @dataclass(frozen=True)
@@ -25,6 +62,12 @@ class TopicInfo:
     qos: str
     type_hash: str
     has_definition: bool
+    #: who published it (None: the bag does not say)
+    publishers: tuple[PublisherInfo, ...] | None = None
+
+    def senders(self) -> list[PublisherInfo]:
+        """The publishers whose messages are in the bag."""
+        return [p for p in self.publishers or () if p.messages]
 
 
 @dataclass(frozen=True)
@@ -61,7 +104,13 @@ class BagInfo:
             "end_ns": self.end_ns,
             "duration_s": self.duration_s,
             "complete": self.complete,
-            "topics": [t.__dict__ for t in self.topics],
+            "topics": [
+                {
+                    **{k: v for k, v in t.__dict__.items() if k != "publishers"},
+                    "publishers": None if t.publishers is None else [p.__dict__ for p in t.publishers],
+                }
+                for t in self.topics
+            ],
         }
 
     def format(self) -> str:
@@ -82,6 +131,12 @@ class BagInfo:
         wt = max((len(t.msgtype) for t in self.topics), default=0)
         for t in self.topics:
             lines.append(f"  {t.name:<{w}}  {t.msgtype:<{wt}}  {t.count:>8d} msgs  {t.qos}")
+            if t.publishers is not None:
+                several = "  SEVERAL PUBLISHERS" if len(t.senders()) > 1 else ""
+                pubs = ", ".join(str(p) if p.messages or p.ignored else f"{p} (none recorded)" for p in t.publishers)
+                lines.append(f"  {'':<{w}}  from {pubs or 'nobody'}{several}")
+        if all(t.publishers is None for t in self.topics) and self.topics:
+            lines.append("Publishers:        not recorded in this bag")
         return "\n".join(lines)
 
 
@@ -105,6 +160,7 @@ def bag_info(path: str | os.PathLike[str]) -> BagInfo:
     path = Path(path)
     meta = read_metadata(path)
     complete = INCOMPLETE_KEY not in (meta.get("custom_data") or {})
+    pubs = publishers(path, meta)
     with open_reader(path) as reader:
         storage = meta.get("storage_identifier", "")
         counts: dict[str, int] = {}
@@ -122,6 +178,7 @@ def bag_info(path: str | os.PathLike[str]) -> BagInfo:
                     qos_summary(c.ext.offered_qos_profiles),
                     c.digest,
                     bool(c.msgdef.data),
+                    None if pubs is None else pubs.get(c.topic, ()),
                 )
             )
         files = tuple(meta.get("relative_file_paths", []))

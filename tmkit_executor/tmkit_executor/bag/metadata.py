@@ -20,6 +20,7 @@ __all__ = [
     "BAG_VERSION",
     "INCOMPLETE_KEY",
     "INCOMPLETE_VALUE",
+    "PUBLISHERS_KEY",
     "STORAGES",
     "SUFFIX",
     "TopicMeta",
@@ -37,6 +38,10 @@ SUFFIX = {"mcap": ".mcap", "sqlite3": ".db3"}
 #: custom_data key present in the provisional metadata.yaml of a bag still being written
 INCOMPLETE_KEY = "tmkit.recording"
 INCOMPLETE_VALUE = "incomplete: the recorder has not finished this bag (run `tmkit bag recover`)"
+#: custom_data key of the publishers of each topic, as the recorder identified every message's
+#: sender: JSON ``{topic: [{"node": "/ns/name" or "", "gid": "..", "messages": N, "ignored": M}]}``
+#: (``messages`` recorded; ``ignored`` not recorded: not the source the recorder was told to keep)
+PUBLISHERS_KEY = "tmkit.publishers"
 
 
 @dataclass

@@ -44,6 +44,7 @@ class RecordingSummary:
 _ADD = object()
 _STOP = object()
 _FLUSH = object()
+_CUSTOM = object()
 
 
 class BagRecorder:
@@ -108,6 +109,10 @@ class BagRecorder:
             self._q.put((_ADD, tid, spec))
         return tid
 
+    def set_custom(self, key: str, value: str) -> None:
+        """A ``custom_data`` entry of the bag (thread-safe; the last value set for a key wins)."""
+        self._q.put((_CUSTOM, key, value))
+
     @property
     def topics(self) -> list[str]:
         return list(self._names)
@@ -136,6 +141,8 @@ class BagRecorder:
                         break
                     if tid is _ADD:
                         bag.add_topic(item[2])
+                    elif tid is _CUSTOM:
+                        bag.set_custom(item[1], item[2])
                     elif tid is _FLUSH:
                         bag.flush(metadata=True)
                         item[1].set()

@@ -20,7 +20,7 @@ from ruamel.yaml import YAML
 from .errors import BagError
 from .info import bag_info
 from .mcapscan import mcap_scan
-from .metadata import BAG_VERSION, INCOMPLETE_KEY, TopicMeta, metadata_text, read_metadata, write_atomic
+from .metadata import BAG_VERSION, INCOMPLETE_KEY, PUBLISHERS_KEY, TopicMeta, metadata_text, read_metadata, write_atomic
 
 __all__ = ["RecoveryReport", "recover_bag"]
 
@@ -75,15 +75,21 @@ def recover_bag(path: str | os.PathLike[str]) -> RecoveryReport:
     if storage == "mcap":
         if len(mcaps) != 1:
             raise BagError(f"{path}: expected one .mcap file, found {len(mcaps)}")
-        return _recover_mcap(path, mcaps[0], prov_hashes)
+        return _recover_mcap(path, mcaps[0], prov_hashes, _kept_custom(meta))
     if storage == "sqlite3":
         if len(dbs) != 1:
             raise BagError(f"{path}: expected one .db3 file, found {len(dbs)}")
-        return _recover_sqlite3(path, dbs[0])
+        return _recover_sqlite3(path, dbs[0], _kept_custom(meta))
     raise BagError(f"{path}: no .mcap or .db3 file to recover")
 
 
-def _recover_mcap(path: Path, mcap: Path, prov_hashes: dict[str, str]) -> RecoveryReport:
+def _kept_custom(meta: dict[str, Any]) -> dict[str, str]:
+    """What a recovered bag keeps of the provisional ``custom_data`` (the publishers of each topic)."""
+    custom = meta.get("custom_data") or {}
+    return {k: str(v) for k, v in custom.items() if k == PUBLISHERS_KEY}
+
+
+def _recover_mcap(path: Path, mcap: Path, prov_hashes: dict[str, str], custom: dict[str, str]) -> RecoveryReport:
     data = mcap.read_bytes()
     schemas, channels, messages, end = mcap_scan(data)
     dropped = len(data) - end if end < len(data) else 0
@@ -113,6 +119,8 @@ def _recover_mcap(path: Path, mcap: Path, prov_hashes: dict[str, str]) -> Recove
                 writer.write(conn, ts, payload)
                 counts[conn.topic] += 1
         writer.set_custom_data("tmkit.recovered", f"{dropped} trailing bytes dropped")
+        for k, v in custom.items():
+            writer.set_custom_data(k, v)
         writer.close()
     except BaseException:
         writer.abort()
@@ -157,7 +165,7 @@ def _hash_from_definition(msgtype: str, text: str) -> str:
         return ""
 
 
-def _recover_sqlite3(path: Path, db: Path) -> RecoveryReport:
+def _recover_sqlite3(path: Path, db: Path, custom: dict[str, str]) -> RecoveryReport:
     # Opening the database rolls back a transaction the recorder did not commit.
     conn = sqlite3.connect(f"file:{db}", uri=True)
     try:
@@ -186,7 +194,7 @@ def _recover_sqlite3(path: Path, db: Path) -> RecoveryReport:
         if n:
             start, end = min(start, lo), max(end, hi)
     text = metadata_text(
-        "sqlite3", db.name, topics, start, end, {"tmkit.recovered": "metadata rebuilt from the database"}
+        "sqlite3", db.name, topics, start, end, {**custom, "tmkit.recovered": "metadata rebuilt from the database"}
     )
     write_atomic(path / "metadata.yaml", text)
     return RecoveryReport(path, "sqlite3", {t.name: t.count for t in topics}, 0, True)

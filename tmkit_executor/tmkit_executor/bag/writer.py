@@ -173,6 +173,7 @@ class BagWriter:
         self._start = 2**63 - 1
         self._end = 0
         self._closed = False
+        self._custom: dict[str, str] = {}
         self._write_provisional()
 
     # -- topics and messages
@@ -208,6 +209,10 @@ class BagWriter:
         """Messages written so far, per topic."""
         return {t.name: t.count for t in self._topics}
 
+    def set_custom(self, key: str, value: str) -> None:
+        """A ``custom_data`` entry of the bag (in the provisional metadata from the next flush on)."""
+        self._custom[str(key)] = str(value)
+
     # -- durability
     def flush(self, metadata: bool = False) -> None:
         """Make everything written so far survive a crash of this process.
@@ -229,7 +234,12 @@ class BagWriter:
 
     def _write_provisional(self) -> None:
         text = metadata_text(
-            self.storage, self.filename, self._topics, self._start, self._end, {INCOMPLETE_KEY: INCOMPLETE_VALUE}
+            self.storage,
+            self.filename,
+            self._topics,
+            self._start,
+            self._end,
+            {**self._custom, INCOMPLETE_KEY: INCOMPLETE_VALUE},
         )
         write_atomic(self.path / "metadata.yaml", text)
 
@@ -238,6 +248,8 @@ class BagWriter:
         if not self._closed:
             self._closed = True
             self._writer.set_custom_data("tmkit.recorder", "tmkit_executor")
+            for k, v in self._custom.items():
+                self._writer.set_custom_data(k, v)
             self._writer.close()
         return self.counts
 

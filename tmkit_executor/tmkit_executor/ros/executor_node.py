@@ -52,6 +52,7 @@ from tmkit_ros.interfaces import (
     ACTION_TOPIC,
     CHECK_TOPIC,
     EVENT_QOS,
+    EVENT_WRITER_QOS,
     EXECUTE_PLAN_ACTION,
     JOINT_STATE_QOS,
     JOINT_STATES_TOPIC,
@@ -140,8 +141,8 @@ class ExecutorNode(Node):
                 self.scene, self.link, lambda: controller_settings(self.params, self.scene.joint_names)
             )
         self._world_from_robot = False
-        self.reparent_pub = self.create_publisher(Reparent, REPARENT_TOPIC, EVENT_QOS)
-        self.action_pub = self.create_publisher(ActionEvent, ACTION_TOPIC, EVENT_QOS)
+        self.reparent_pub = self.create_publisher(Reparent, REPARENT_TOPIC, EVENT_WRITER_QOS)
+        self.action_pub = self.create_publisher(ActionEvent, ACTION_TOPIC, EVENT_WRITER_QOS)
         self.check_pub = self.create_publisher(CheckReport, CHECK_TOPIC, EVENT_QOS)
         self.marker_pub = self.create_publisher(MarkerArray, SCENE_MARKERS_TOPIC, 10)
         self.world_pub = self.create_publisher(WorldStateMsg, WORLD_TOPIC, WORLD_QOS)

@@ -12,8 +12,23 @@ default or sqlite3, with message definitions, type hashes and offered QoS profil
   (reliable unless one is best effort, transient local when all are, so a latched
   ``/tmkit/plan`` published before the recorder started is recorded too) and a deep
   history so that bursts do not overflow.
-* Subscriptions are ``raw=True``: the callback only queues the CDR bytes and the
-  receive time; a dedicated writer thread writes and periodically flushes.
+* Every message is taken with its publisher (:class:`tmkit_ros.sourced.RawSubscription`:
+  the CDR bytes, the receive time and the publisher's GID, named by the graph); the bag's
+  ``custom_data`` (``tmkit.publishers``) lists the publishers of each topic with their
+  message counts, also those the graph showed whose messages never came (``tmkit bag info``
+  prints them, ``tmkit bag2plan`` refuses a topic several nodes published on).  Nothing is
+  filtered by default: a recording is a witness of what was on the wire.  ``world_source``
+  and ``stream_source`` (node names, as the planner's and the monitor's parameters; ``*``
+  = any publisher, the default) keep only that node's messages on ``tmkit/world``,
+  ``tmkit/reparent``, ``tmkit/action`` and on ``joint_states``; the others are counted
+  as ignored.
+* No event is lost to discovery: the executor's event writers are transient local
+  (``EVENT_WRITER_QOS``), so the recorder, matched only after the first events went out,
+  still gets them.  Of a transient-local topic whose publishers keep more than one message
+  (an event history, not a latched state such as ``tmkit/plan``), what was sent before the
+  recorder started is not recorded (the publisher's source timestamp says when).
+* The queue of CDR bytes and receive times goes to a dedicated writer thread, which writes
+  and periodically flushes.
 
 Run it as a node (``tmkit node recorder --ros-args -p output:=run1`` or
 ``ros2 run tmkit_executor recorder_node ...``), as ``tmkit record -o run1``, or
@@ -24,6 +39,7 @@ from __future__ import annotations
 
 import fnmatch
 import importlib
+import json
 import signal
 import sys
 import threading
@@ -42,6 +58,7 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 from rclpy.signals import SignalHandlerOptions
 
 from tmkit_executor.bag import (
+    PUBLISHERS_KEY,
     STORAGES,
     BagError,
     BagRecorder,
@@ -52,6 +69,7 @@ from tmkit_executor.bag import (
     qos_summary,
 )
 from tmkit_ros.params import AT_START, Param, declare
+from tmkit_ros.sourced import RawSubscription, Senders, expected_node, gid_hex
 
 __all__ = ["DEFAULT_TOPICS", "Recorder", "RecorderConfig", "RecorderNode", "main", "run"]
 
@@ -73,6 +91,8 @@ class RecorderConfig:
     flush_period: float = 0.5
     overwrite: bool = False
     queue_depth: int = 1000
+    world_source: str = "*"
+    stream_source: str = "*"
 
     def overrides(self) -> list[Parameter]:
         """The node parameters that give this configuration."""
@@ -84,6 +104,8 @@ class RecorderConfig:
             Parameter("flush_period", value=float(self.flush_period)),
             Parameter("overwrite", value=bool(self.overwrite)),
             Parameter("queue_depth", value=int(self.queue_depth)),
+            Parameter("world_source", value=str(self.world_source)),
+            Parameter("stream_source", value=str(self.stream_source)),
         ]
 
 
@@ -96,7 +118,27 @@ PARAMETERS: tuple[Param, ...] = (
     Param("flush_period", RecorderConfig.flush_period, "Seconds between flushes to disk (crash safety).", AT_START),
     Param("overwrite", RecorderConfig.overwrite, "Replace an existing bag directory.", AT_START),
     Param("queue_depth", RecorderConfig.queue_depth, "History depth of each subscription.", AT_START),
+    Param(
+        "world_source",
+        RecorderConfig.world_source,
+        "Node whose tmkit/world, tmkit/reparent and tmkit/action messages are recorded (fully qualified, "
+        "or relative to this node's namespace; empty = tmkit_executor of the namespace); others' are "
+        "counted as ignored. '*' (quoted: -p \"world_source:='*'\") = every publisher.",
+        AT_START,
+    ),
+    Param(
+        "stream_source",
+        RecorderConfig.stream_source,
+        "Node whose joint_states are recorded, as world_source; '*' = every publisher.",
+        AT_START,
+    ),
 )
+
+#: Topics (their last name components) whose messages come from ``world_source``, and from ``stream_source``.
+WORLD_SOURCE_TOPICS = ("tmkit/world", "tmkit/reparent", "tmkit/action")
+STREAM_SOURCE_TOPICS = ("joint_states",)
+#: Messages held per publisher the graph does not name yet, when a source is to be kept.
+HELD_MAX = 10000
 
 
 def _is_hidden(topic: str) -> bool:
@@ -117,16 +159,65 @@ def _message_class(msgtype: str) -> type:
     return getattr(importlib.import_module(f"{pkg}.{kind}"), name)
 
 
+class _Publisher:
+    """What the recorder knows of one publisher on one topic."""
+
+    __slots__ = ("gid", "held", "ignored", "messages", "node")
+
+    def __init__(self, gid: bytes):
+        self.gid = gid
+        self.node = ""
+        self.messages = 0
+        self.ignored = 0
+        self.held: list[Any] = []  # taken before the graph named it (only when a source is kept)
+
+    def to_dict(self) -> dict[str, Any]:
+        return {"node": self.node, "gid": gid_hex(self.gid), "messages": self.messages, "ignored": self.ignored}
+
+
+class _Topic:
+    """One recorded topic: its subscription, the rule of what is kept, its publishers."""
+
+    def __init__(self, tid: int, sub: RawSubscription, senders: Senders, source: str, since_ns: int | None):
+        self.tid = tid
+        self.sub = sub
+        self.senders = senders
+        #: the node whose messages are kept ("*": every publisher's)
+        self.source = source
+        #: messages sent before this (ns, source timestamps) are past events, not recorded (None: all)
+        self.since_ns = since_ns
+        self.publishers: dict[bytes, _Publisher] = {}
+        #: nodes the graph showed publishing, by GID (also those whose messages never came)
+        self.seen: dict[bytes, str] = {}
+        self.before_start = 0
+
+    def publisher(self, gid: bytes) -> _Publisher:
+        p = self.publishers.get(gid)
+        if p is None:
+            p = self.publishers[gid] = _Publisher(gid)
+        return p
+
+    def summary(self) -> list[dict[str, Any]]:
+        out = [p.to_dict() for p in self.publishers.values()]
+        for gid, node in self.seen.items():
+            if gid not in self.publishers:
+                out.append({"node": node, "gid": gid_hex(gid), "messages": 0, "ignored": 0})
+        return out
+
+
 class RecorderNode(Node):
-    """The recorder node: parameters, graph polling and raw subscriptions; no bag code.
+    """The recorder node: parameters, graph polling and sourced raw subscriptions; no bag code.
 
     Parameters (read only): ``output`` (bag directory, required), ``topics`` (names or
     patterns), ``storage`` (``mcap`` or ``sqlite3``), ``discovery_period`` (s),
-    ``flush_period`` (s), ``overwrite`` (bool), ``queue_depth`` (subscription history).
+    ``flush_period`` (s), ``overwrite`` (bool), ``queue_depth`` (subscription history),
+    ``world_source`` and ``stream_source`` (whose messages to keep; ``*`` every publisher's).
     """
 
     def __init__(self, *, node_name: str = "tmkit_recorder", **kwargs: Any) -> None:
         super().__init__(node_name, **kwargs)
+        #: messages sent before this (wall clock, ns) are not part of the recording
+        self.start_ns = time.time_ns()
         p = declare(self, PARAMETERS)
         self.config = RecorderConfig(
             output=p.output,
@@ -136,6 +227,8 @@ class RecorderNode(Node):
             flush_period=p.flush_period,
             overwrite=p.overwrite,
             queue_depth=p.queue_depth,
+            world_source=p.world_source,
+            stream_source=p.stream_source,
         )
         c = self.config
         if not c.output:
@@ -144,6 +237,9 @@ class RecorderNode(Node):
             raise BagError(f"parameter 'storage' must be one of {', '.join(STORAGES)}, got {c.storage!r}")
         if not c.discovery_period > 0 or not c.flush_period > 0 or c.queue_depth < 1:
             raise BagError("discovery_period and flush_period must be positive and queue_depth at least 1")
+        self.world_source = "*" if c.world_source.strip() == "*" else expected_node(self, c.world_source)
+        stream = c.stream_source.strip()
+        self.stream_source = "*" if stream == "*" else expected_node(self, stream) if stream else self.world_source
         self.definitions = MessageDefinitions()
         self.bag = BagRecorder(
             c.output, c.storage, overwrite=c.overwrite, flush_period=c.flush_period, definitions=self.definitions
@@ -151,11 +247,16 @@ class RecorderNode(Node):
         #: messages received (queued) per topic id
         self.received: list[int] = []
         self._topic_names: list[str] = []
-        self._subs: dict[str, Any] = {}
+        self._topics: dict[str, _Topic] = {}
         self._skipped: set[str] = set()
-        self._takers: list[tuple[int, Any]] = []
+        self._published_summary = ""
         self._closed = False
-        self.get_logger().info(f"recording {', '.join(c.topics)} to {c.output} ({c.storage})")
+        kept = (
+            ""
+            if self.world_source == self.stream_source == "*"
+            else (f"; keeping the messages of {self.world_source} (world and events) and {self.stream_source} (states)")
+        )
+        self.get_logger().info(f"recording {', '.join(c.topics)} to {c.output} ({c.storage}){kept}")
         self._timer = self.create_timer(c.discovery_period, self.poll_graph)
         self.poll_graph()
 
@@ -165,12 +266,21 @@ class RecorderNode(Node):
         """Topics subscribed so far, in order."""
         return list(self._topic_names)
 
+    def source_of(self, topic: str) -> str:
+        """The node whose messages on ``topic`` are kept (``*``: every publisher's)."""
+        if any(topic == f"/{t}" or topic.endswith(f"/{t}") for t in STREAM_SOURCE_TOPICS):
+            return self.stream_source
+        if any(topic == f"/{t}" or topic.endswith(f"/{t}") for t in WORLD_SOURCE_TOPICS):
+            return self.world_source
+        return "*"
+
     def poll_graph(self) -> None:
-        """Subscribe to every selected topic that has publishers and is not yet recorded."""
+        """Subscribe to every selected topic that has publishers and is not yet recorded; name
+        the publishers of recorded topics and keep the bag's list of them up to date."""
         if self._closed:
             return
         for topic, types in self.get_topic_names_and_types():
-            if topic in self._subs or topic in self._skipped or not selects(self.config.topics, topic):
+            if topic in self._topics or topic in self._skipped or not selects(self.config.topics, topic):
                 continue
             pubs = self.get_publishers_info_by_topic(topic)
             if not pubs:
@@ -182,6 +292,20 @@ class RecorderNode(Node):
             except (BagError, ImportError, AttributeError, ValueError) as e:
                 self._skipped.add(topic)
                 self.get_logger().error(f"not recording {topic} ({types[0]}): {e}")
+        for t in self._topics.values():
+            t.seen.update(t.senders.publishers())
+            for p in t.publishers.values():
+                if not p.node:
+                    p.node = t.senders.lookup(p.gid)
+                    if p.node and p.held:
+                        self._release(t, p)
+        self._write_publishers()
+
+    def _write_publishers(self) -> None:
+        text = json.dumps({name: t.summary() for name, t in self._topics.items()}, sort_keys=True)
+        if text != self._published_summary:
+            self._published_summary = text
+            self.bag.set_custom(PUBLISHERS_KEY, text)
 
     def _subscribe(self, topic: str, msgtype: str, pubs: Sequence[Any]) -> None:
         cls = _message_class(msgtype)
@@ -201,6 +325,9 @@ class RecorderNode(Node):
         )
         reliable = all(pub.qos_profile.reliability == ReliabilityPolicy.RELIABLE for pub in pubs)
         latched = all(pub.qos_profile.durability == DurabilityPolicy.TRANSIENT_LOCAL for pub in pubs)
+        # a latched state (depth 1: tmkit/plan, tmkit/world) is recorded whenever it was sent; of an
+        # event history (deeper), only what was sent after the recorder started
+        history = latched and any(pub.qos_profile.depth > 1 for pub in pubs)
         qos = QoSProfile(
             history=HistoryPolicy.KEEP_LAST,
             depth=self.config.queue_depth,
@@ -211,56 +338,92 @@ class RecorderNode(Node):
         if not type_hash.startswith("RIHS01_"):
             type_hash = ""
         self.definitions.definition(msgtype)  # fail here, not in the writer, if unknown
+        sub = RawSubscription(self, cls, topic, qos)
         tid = self.bag.add_topic(TopicSpec(topic, msgtype, offered, type_hash))
         self.received.append(0)
         self._topic_names.append(topic)
-        put = self.bag.put_item
-        received = self.received
-        now = time.time_ns
-
-        def on_message(data: bytes, info: dict[str, Any]) -> None:
-            put((tid, info.get("received_timestamp") or now(), data))
-            received[tid] += 1
-
-        sub = self.create_subscription(cls, topic, on_message, qos, raw=True)
-        self._subs[topic] = sub
-        self._takers.append((tid, sub))
-        self.get_logger().info(f"recording {topic} [{msgtype}] ({qos_summary(offered)})")
+        source = self.source_of(topic)
+        self._topics[topic] = _Topic(tid, sub, Senders(self, topic), source, self.start_ns if history else None)
+        kept = "" if source == "*" else f", only {source}'s"
+        self.get_logger().info(f"recording {topic} [{msgtype}] ({qos_summary(offered)}{kept})")
 
     def take_pending(self) -> int:
-        """Take every message already waiting in the subscriptions, without the executor.
-
-        The executor takes one message per subscription per wake-up; at 1 kHz that
-        wake-up dominates the recorder's CPU.  After each wake-up the spin loop calls
-        this to empty the subscriptions' queues in one go.  Returns the number taken.
-        """
+        """Take every message waiting in the subscriptions, with its publisher; returns the number queued."""
         put = self.bag.put_item
         received = self.received
         now = time.time_ns
         taken = 0
-        for tid, sub in self._takers:
-            handle = sub.handle
-            with handle:
-                while True:
-                    got = handle.take_message(sub.msg_type, True)
-                    if got is None:
-                        break
-                    put((tid, got[1].get("received_timestamp") or now(), got[0]))
-                    received[tid] += 1
-                    taken += 1
+        for t in list(self._topics.values()):
+            for m in t.sub.take():
+                if t.since_ns is not None and m.source_ns < t.since_ns:
+                    t.before_start += 1
+                    continue
+                p = t.publisher(m.gid)
+                if t.source != "*":
+                    if not p.node:
+                        p.node = t.senders.lookup(m.gid)
+                    if not p.node:  # kept until the graph names it
+                        p.held.append(m)
+                        if len(p.held) > HELD_MAX:
+                            p.held.pop(0)
+                            p.ignored += 1
+                        continue
+                    if p.node != t.source:
+                        p.ignored += 1
+                        continue
+                put((t.tid, m.received_ns or now(), m.data))
+                p.messages += 1
+                received[t.tid] += 1
+                taken += 1
         return taken
+
+    def _release(self, t: _Topic, p: _Publisher) -> None:
+        """The messages held until the graph named ``p``: recorded if it is the source, else ignored."""
+        held, p.held = p.held, []
+        if p.node != t.source:
+            p.ignored += len(held)
+            return
+        for m in held:
+            self.bag.put_item((t.tid, m.received_ns or time.time_ns(), m.data))
+            p.messages += 1
+            self.received[t.tid] += 1
 
     # -- shutdown
     def finish(self) -> RecordingSummary:
-        """Stop subscribing, write what is queued, finish the bag, log per-topic counts."""
+        """Stop subscribing, write what is queued, finish the bag, log per-topic counts and publishers."""
         self._closed = True
         self._timer.cancel()
-        for sub in self._subs.values():
-            self.destroy_subscription(sub)
-        self._subs.clear()
+        self.take_pending()
+        for t in self._topics.values():
+            for p in t.publishers.values():
+                if not p.node:
+                    p.node = t.senders.lookup(p.gid)
+                if p.held:
+                    if p.node:
+                        self._release(t, p)
+                    else:
+                        p.ignored += len(p.held)
+                        p.held = []
+        self._write_publishers()
+        for t in self._topics.values():
+            t.sub.destroy()
         summary = self.bag.close()
         for line in summary.lines():
             self.get_logger().info(line)
+        for name, t in self._topics.items():
+            pubs = [p for p in t.publishers.values() if p.messages]
+            if len(pubs) > 1:
+                self.get_logger().warning(
+                    f"{name}: messages of {len(pubs)} publishers: "
+                    + ", ".join(f"{p.node or 'unknown (GID ' + gid_hex(p.gid) + ')'} ({p.messages})" for p in pubs)
+                )
+            if t.before_start:
+                self.get_logger().info(
+                    f"{name}: {t.before_start} messages sent before the recorder started not recorded"
+                )
+            ignored = sum(p.ignored for p in t.publishers.values())
+            if ignored:
+                self.get_logger().info(f"{name}: {ignored} messages of publishers other than {t.source} not recorded")
         for tid, topic in enumerate(self._topic_names):
             if summary.counts.get(topic, 0) != self.received[tid]:
                 self.get_logger().error(
