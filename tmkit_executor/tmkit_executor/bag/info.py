@@ -32,7 +32,9 @@ class PublisherInfo:
         return f"{who} ({self.messages} msgs{extra})"
 
 
-def publishers(path: str | os.PathLike[str], meta: dict[str, Any] | None = None) -> dict[str, tuple[PublisherInfo, ...]] | None:
+def publishers(
+    path: str | os.PathLike[str], meta: dict[str, Any] | None = None
+) -> dict[str, tuple[PublisherInfo, ...]] | None:
     """The publishers of each topic the recorder wrote down (``tmkit.publishers``), or None for
     a bag that does not say (another recorder's, or one older than this record)."""
     meta = meta if meta is not None else read_metadata(Path(path))
