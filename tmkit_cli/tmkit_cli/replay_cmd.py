@@ -178,6 +178,21 @@ def _start_recorder(node, context, record_dir: str):
     return recorder
 
 
+#: Seconds the replay waits at its end for the subscribers it knows of to be matched and to acknowledge.
+ACK_WAIT = 2.0
+
+
+def _wait_for_known_subscribers(node, pubs, timeout: float) -> None:
+    """Wait until every subscriber the graph shows on each of ``pubs``' topics is matched (at most
+    ``timeout`` s): one that subscribed late (a recorder that saw the topics only now) still gets
+    the events (transient local) before this process, and its writers' history, ends."""
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline and any(
+        p.get_subscription_count() < node.count_subscribers(p.topic_name) for p in pubs
+    ):
+        time.sleep(0.02)
+
+
 def _wait_for_subscribers(node, n: int, timeout: float) -> None:
     deadline = time.monotonic() + timeout
     pubs = (node.reparent_pub, node.action_pub)
@@ -274,8 +289,10 @@ def _report(node, result, plan: str, rate: float, text: str) -> int:
     """Print what was streamed and the outcome; the exit status (0 streamed, 1 refused or stopped)."""
     import rclpy
 
-    for pub in (node.joint_state_pub, node.reparent_pub, node.action_pub, node.check_pub):
-        pub.wait_for_all_acked(rclpy.duration.Duration(seconds=2.0))
+    pubs = (node.joint_state_pub, node.reparent_pub, node.action_pub, node.check_pub)
+    _wait_for_known_subscribers(node, pubs, ACK_WAIT)
+    for pub in pubs:
+        pub.wait_for_all_acked(rclpy.duration.Duration(seconds=ACK_WAIT))
     sr, sch = result.stream, result.schedule
     if sr is not None and sch is not None:
         reparents = sum(1 for e in sch.events[: sr.events] if e.kind.value == "reparent")

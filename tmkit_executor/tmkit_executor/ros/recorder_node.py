@@ -24,9 +24,9 @@ default or sqlite3, with message definitions, type hashes and offered QoS profil
   as ignored.
 * No event is lost to discovery: the executor's event writers are transient local
   (``EVENT_WRITER_QOS``), so the recorder, matched only after the first events went out,
-  still gets them.  Of a transient-local topic whose publishers keep more than one message
-  (an event history, not a latched state such as ``tmkit/plan``), what was sent before the
-  recorder started is not recorded (the publisher's source timestamp says when).
+  still gets them.  Of those histories (``tmkit/reparent``, ``tmkit/action``; not a latched
+  state such as ``tmkit/plan``), what was sent before the recorder started is not recorded
+  (the publisher's source timestamp says when).
 * The queue of CDR bytes and receive times goes to a dedicated writer thread, which writes
   and periodically flushes.
 
@@ -137,8 +137,16 @@ PARAMETERS: tuple[Param, ...] = (
 #: Topics (their last name components) whose messages come from ``world_source``, and from ``stream_source``.
 WORLD_SOURCE_TOPICS = ("tmkit/world", "tmkit/reparent", "tmkit/action")
 STREAM_SOURCE_TOPICS = ("joint_states",)
+#: Event topics: of a transient-local writer's history on them, only what was sent after the
+#: recorder started is recorded (the events of this recording, not of earlier runs).
+EVENT_TOPICS = ("tmkit/reparent", "tmkit/action")
 #: Messages held per publisher the graph does not name yet, when a source is to be kept.
 HELD_MAX = 10000
+
+
+def _ends_with(topic: str, names: Sequence[str]) -> bool:
+    """True when ``topic`` is one of ``names`` in the root namespace or in any other."""
+    return any(topic == f"/{n}" or topic.endswith(f"/{n}") for n in names)
 
 
 def _is_hidden(topic: str) -> bool:
@@ -268,9 +276,9 @@ class RecorderNode(Node):
 
     def source_of(self, topic: str) -> str:
         """The node whose messages on ``topic`` are kept (``*``: every publisher's)."""
-        if any(topic == f"/{t}" or topic.endswith(f"/{t}") for t in STREAM_SOURCE_TOPICS):
+        if _ends_with(topic, STREAM_SOURCE_TOPICS):
             return self.stream_source
-        if any(topic == f"/{t}" or topic.endswith(f"/{t}") for t in WORLD_SOURCE_TOPICS):
+        if _ends_with(topic, WORLD_SOURCE_TOPICS):
             return self.world_source
         return "*"
 
@@ -325,9 +333,10 @@ class RecorderNode(Node):
         )
         reliable = all(pub.qos_profile.reliability == ReliabilityPolicy.RELIABLE for pub in pubs)
         latched = all(pub.qos_profile.durability == DurabilityPolicy.TRANSIENT_LOCAL for pub in pubs)
-        # a latched state (depth 1: tmkit/plan, tmkit/world) is recorded whenever it was sent; of an
-        # event history (deeper), only what was sent after the recorder started
-        history = latched and any(pub.qos_profile.depth > 1 for pub in pubs)
+        # a latched state (tmkit/plan, tmkit/world) is recorded whenever it was sent; of an event
+        # history, only what was sent after the recorder started (discovery does not tell a
+        # writer's depth, so the topic's name says which it is)
+        history = latched and _ends_with(topic, EVENT_TOPICS)
         qos = QoSProfile(
             history=HistoryPolicy.KEEP_LAST,
             depth=self.config.queue_depth,
