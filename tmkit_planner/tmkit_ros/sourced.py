@@ -313,6 +313,17 @@ class RawSubscription:
         self._ws.add_subscription(self.handle)
         self._ws.wait(max(0, int(timeout * 1e9)))
 
+    @staticmethod
+    def wait_any(subs: list[RawSubscription], timeout: float) -> None:
+        """Wait until one of ``subs`` (of one context) holds a message, at most ``timeout`` s."""
+        if not subs:
+            time.sleep(timeout)
+            return
+        ws = _rclpy.WaitSet(len(subs), 0, 0, 0, 0, 0, subs[0]._context.handle)
+        for s in subs:
+            ws.add_subscription(s.handle)
+        ws.wait(max(0, int(timeout * 1e9)))
+
     def destroy(self) -> None:
         if self._buf.buffer:
             self._rcu.rcutils_uint8_array_fini(ctypes.byref(self._buf))

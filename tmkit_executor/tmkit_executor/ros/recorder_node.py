@@ -356,6 +356,10 @@ class RecorderNode(Node):
         kept = "" if source == "*" else f", only {source}'s"
         self.get_logger().info(f"recording {topic} [{msgtype}] ({qos_summary(offered)}{kept})")
 
+    def wait_for_messages(self, timeout: float) -> None:
+        """Wait until a subscription holds a message, at most ``timeout`` s."""
+        RawSubscription.wait_any([t.sub for t in self._topics.values()], timeout)
+
     def take_pending(self) -> int:
         """Take every message waiting in the subscriptions, with its publisher; returns the number queued."""
         put = self.bag.put_item
@@ -460,8 +464,9 @@ def _spin(
     # samples meanwhile (history depth queue_depth), and one wake-up per message would
     # cost far more CPU than the writing itself.
     while not stop.is_set() and (deadline is None or time.monotonic() < deadline):
-        executor.spin_once(timeout_sec=0.05)
+        node.wait_for_messages(0.05)  # the subscriptions are not the executor's: it runs the graph polls
         node.take_pending()
+        executor.spin_once(timeout_sec=0.0)
         time.sleep(BATCH_PERIOD)
     _drain(executor, node)
 
