@@ -101,9 +101,14 @@ def _take_world(node, sub, senders, source: str, wait: float):
             else:
                 others[name] = others.get(name, 0) + 1
         held = waiting
-        if mine:
-            newest = max((sub.decode(t) for t in mine), key=lambda m: m.version)
-            return newest, others
+        decoded = []
+        for t in mine:
+            try:
+                decoded.append(sub.decode(t))
+            except Exception as e:  # a message that does not decode is refused like a bad world
+                raise ClientError(f"refused a world of {source}: it does not decode ({e})") from None
+        if decoded:
+            return max(decoded, key=lambda m: m.version), others
         if time.monotonic() > deadline:
             raise ClientError(_nothing(node, sub.topic, source, wait, others, held))
         sub.wait(_POLL if held else min(0.2, max(0.0, deadline - time.monotonic())))
