@@ -61,7 +61,6 @@ def _preload() -> threading.Thread:
 )
 def world(as_json: bool, wait: float, world_source: str, scene_name: str | None) -> None:
     """Print the current world of the executor followed: robot configuration, frames, held objects."""
-    preload = _preload()
     from tmkit_ros.interfaces import WORLD_READER_QOS, WORLD_TOPIC
     from tmkit_ros.sourced import RawSubscription, Senders, expected_node
     from tmkit_ros.worldmsg import WorldStateMsg
@@ -69,6 +68,7 @@ def world(as_json: bool, wait: float, world_source: str, scene_name: str | None)
     with client_session("tmkit_world") as node:
         source = expected_node(node, world_source)
         sub = RawSubscription(node, WorldStateMsg, WORLD_TOPIC, WORLD_READER_QOS)
+        preload = _preload()  # discovery runs meanwhile
         try:
             msg, others = _take_world(node, sub, Senders(node, WORLD_TOPIC), source, wait)
         finally:
