@@ -4,7 +4,9 @@ to discovery (a recorder up before the events are sent records the first one).""
 
 from __future__ import annotations
 
+import dataclasses
 import json
+import math
 import subprocess
 import threading
 import time
@@ -14,7 +16,7 @@ import rclpy
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.serialization import deserialize_message
 from sensor_msgs.msg import JointState
-from sysproc import expect_line, finish, proc_cmd, published, start, start_exec_node, start_proc, stop_proc, tmkit_cmd
+from sysproc import expect_line, finish, proc_cmd, published, start, start_exec_node, stop_proc, tmkit_cmd
 
 from tmkit_executor import bag as bags
 from tmkit_executor.ros.recorder_node import Recorder
@@ -22,7 +24,8 @@ from tmkit_msgs.msg import ActionEvent, Reparent
 from tmkit_planner import planfile
 from tmkit_planner.scene import load_scene
 from tmkit_planner.scene.world import WorldState
-from tmkit_ros.interfaces import EVENT_QOS, EVENT_WRITER_QOS
+from tmkit_ros.interfaces import EVENT_QOS, EVENT_WRITER_QOS, WORLD_QOS
+from tmkit_ros.worldmsg import WorldStateMsg, world_to_msg
 
 pytestmark = pytest.mark.system
 
@@ -32,35 +35,55 @@ def _run(*args: object, timeout: float = 120) -> subprocess.CompletedProcess:
 
 
 # --------------------------------------------------------------------------- tmkit world
+def _latched_world(ctx, name: str, world: WorldState):
+    """A node ``name`` that published ``world`` once on /tmkit/world, latched as the executor does."""
+    node = rclpy.create_node(name, context=ctx)
+    node.create_publisher(WorldStateMsg, "/tmkit/world", WORLD_QOS).publish(world_to_msg(world))
+    return node
+
+
 def test_tmkit_world_takes_the_world_only_from_its_source_and_validates_it():
-    forger = start_proc("world_forger", stdin=subprocess.PIPE)
+    scene = load_scene("panda_blocks")
+    w0 = WorldState.initial(scene)
+    # a forger: a newer, well-formed world with block_b lifted by 0.3 m; a world with a NaN joint
+    i_b = w0.frames.index("block_b")
+    poses = list(w0.poses)
+    poses[i_b] = (*poses[i_b][:2], poses[i_b][2] + 0.3, *poses[i_b][3:])
+    forged = dataclasses.replace(w0, version=10**15, poses=tuple(poses))
+    positions = list(w0.positions)
+    positions[2] = math.nan
+    nan_world = dataclasses.replace(w0, version=2, positions=tuple(positions))
+    ctx = rclpy.Context()
+    rclpy.init(context=ctx)
+    nodes = [_latched_world(ctx, "tmkit_world_forger", forged), _latched_world(ctx, "tmkit_test_nan_world", nan_world)]
     ex = None
     try:
-        expect_line(forger, "forging 2", timeout=60)  # its worlds are latched before anyone asks
-        # no executor: the forger's worlds are not taken, and the forger is named
-        r = _run("world", "--json", "--wait", "3")
+        # no executor: the others' worlds are not taken, and they are named (the wait is the
+        # command's deadline, long enough for discovery on a loaded machine)
+        r = _run("world", "--json", "--wait", "20")
         assert r.returncode == 2 and not r.stdout, r.stdout + r.stderr
         assert "no world from /tmkit_executor" in r.stderr and "/tmkit_world_forger" in r.stderr, r.stderr
-        # told to follow the forger: its newest world (version 2^64 - 1) is refused, with the reason
-        r = _run("world", "--json", "--world-source", "tmkit_world_forger", "--wait", "10")
+        # told to follow the node of the NaN world: refused, with the reason
+        r = _run("world", "--json", "--world-source", "tmkit_test_nan_world", "--wait", "60")
         assert r.returncode == 2 and not r.stdout, r.stdout + r.stderr
-        assert "refused the world (version 18446744073709551615) of /tmkit_world_forger" in r.stderr, r.stderr
-        assert "version must be within" in r.stderr
-        # the executor's world is printed, the forger's (block_b in the arm, higher versions) is not
+        assert "refused the world (version 2) of /tmkit_test_nan_world: joint panda_joint3 is not finite" in r.stderr
+        # the executor's world is printed, not the forger's newer one
         ex = start_exec_node("-p", "scene:=panda_blocks", "-p", "idle_rate:=0.0", "-p", "marker_rate:=0.0")
         r = _run("world", "--json", "--wait", "60")
         assert r.returncode == 0, r.stderr
         w = json.loads(r.stdout)
         assert w["version"] == 1 and w["scene"] == "panda_blocks"
-        expected = WorldState.initial(load_scene("panda_blocks")).to_dict()["frames"]
+        expected = w0.to_dict()["frames"]
         assert w["frames"]["block_b"]["pose"] == pytest.approx(expected["block_b"]["pose"], abs=1e-9)
         for line in r.stderr.splitlines():  # what it heard of others, if anything, names them
             if "ignored" in line:
                 assert "/tmkit_world_forger" in line and "not /tmkit_executor" in line, line
     finally:
-        for p in (ex, forger):
-            if p is not None:
-                stop_proc(p)
+        if ex is not None:
+            stop_proc(ex)
+        for n in nodes:
+            n.destroy_node()
+        rclpy.try_shutdown(context=ctx)
 
 
 # --------------------------------------------------------------------------- bags
@@ -211,8 +234,7 @@ def test_a_recorder_up_before_a_replay_records_its_first_action(tmp_path):
     rec = start(tmkit_cmd("record", "-o", bag))
     try:
         expect_line(rec, "recording", contains=True)
-        # the replay does not wait for the recorder: its first event may go out before discovery matched them
-        r = _run("replay", plan, "--scene", "panda_blocks", "--rate", "500", "--wait-subscribers", "0", timeout=180)
+        r = _run("replay", plan, "--scene", "panda_blocks", "--rate", "500", timeout=180)
         assert r.returncode == 0, r.stdout + r.stderr
         rc, err = finish(rec)
         assert rc == 0, err

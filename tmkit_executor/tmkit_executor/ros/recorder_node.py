@@ -23,10 +23,13 @@ default or sqlite3, with message definitions, type hashes and offered QoS profil
   ``tmkit/reparent``, ``tmkit/action`` and on ``joint_states``; the others are counted
   as ignored.
 * No event is lost to discovery: the executor's event writers are transient local
-  (``EVENT_WRITER_QOS``), so the recorder, matched only after the first events went out,
-  still gets them.  Of those histories (``tmkit/reparent``, ``tmkit/action``; not a latched
-  state such as ``tmkit/plan``), what was sent before the recorder started is not recorded
-  (the publisher's source timestamp says when).
+  (``EVENT_WRITER_QOS``), and the recorder subscribes to ``tmkit/reparent`` and
+  ``tmkit/action`` (when selected) at start, transient local, before any publisher: the
+  writers of a run that starts later match a reader that exists, and one matched only
+  after the first events went out still gets them.  (A volatile writer on these topics,
+  not the executor's, is not matched, and the bag lists it as a publisher not recorded.)
+  Of these event histories (not of a latched state such as ``tmkit/plan``), what was sent
+  before the recorder started is not recorded (the publisher's source timestamp says when).
 * The queue of CDR bytes and receive times goes to a dedicated writer thread, which writes
   and periodically flushes.
 
@@ -68,6 +71,7 @@ from tmkit_executor.bag import (
     make_qos,
     qos_summary,
 )
+from tmkit_ros.interfaces import EVENT_WRITER_QOS
 from tmkit_ros.params import AT_START, Param, declare
 from tmkit_ros.sourced import RawSubscription, Senders, expected_node, gid_hex
 
@@ -144,6 +148,25 @@ EVENT_TOPICS = ("tmkit/reparent", "tmkit/action")
 HELD_MAX = 10000
 
 
+#: The event topics subscribed at start (relative names and types), before any publisher appears.
+EVENT_TYPES = (("tmkit/reparent", "tmkit_msgs/msg/Reparent"), ("tmkit/action", "tmkit_msgs/msg/ActionEvent"))
+
+
+def _stored_qos(q: QoSProfile) -> Any:
+    """A QoS profile as the bag stores it."""
+    return make_qos(
+        history=int(q.history),
+        depth=int(q.depth),
+        reliability=int(q.reliability),
+        durability=int(q.durability),
+        deadline_ns=q.deadline.nanoseconds,
+        lifespan_ns=q.lifespan.nanoseconds,
+        liveliness=int(q.liveliness),
+        liveliness_lease_duration_ns=q.liveliness_lease_duration.nanoseconds,
+        avoid_ros_namespace_conventions=q.avoid_ros_namespace_conventions,
+    )
+
+
 def _ends_with(topic: str, names: Sequence[str]) -> bool:
     """True when ``topic`` is one of ``names`` in the root namespace or in any other."""
     return any(topic == f"/{n}" or topic.endswith(f"/{n}") for n in names)
@@ -195,6 +218,8 @@ class _Topic:
         #: messages sent before this (ns, source timestamps) are past events, not recorded (None: all)
         self.since_ns = since_ns
         self.publishers: dict[bytes, _Publisher] = {}
+        #: subscribed at start as the executor's writers offer, before any publisher appeared
+        self.early = False
         #: nodes the graph showed publishing, by GID (also those whose messages never came)
         self.seen: dict[bytes, str] = {}
         self.before_start = 0
@@ -266,6 +291,7 @@ class RecorderNode(Node):
         )
         self.get_logger().info(f"recording {', '.join(c.topics)} to {c.output} ({c.storage}){kept}")
         self._timer = self.create_timer(c.discovery_period, self.poll_graph)
+        self._subscribe_events()
         self.poll_graph()
 
     # -- discovery
@@ -300,7 +326,9 @@ class RecorderNode(Node):
             except (BagError, ImportError, AttributeError, ValueError) as e:
                 self._skipped.add(topic)
                 self.get_logger().error(f"not recording {topic} ({types[0]}): {e}")
-        for t in self._topics.values():
+        for name, t in self._topics.items():
+            if t.early:
+                self._adapt(t, name)
             t.seen.update(t.senders.publishers())
             for p in t.publishers.values():
                 if not p.node:
@@ -316,27 +344,9 @@ class RecorderNode(Node):
             self.bag.set_custom(PUBLISHERS_KEY, text)
 
     def _subscribe(self, topic: str, msgtype: str, pubs: Sequence[Any]) -> None:
-        cls = _message_class(msgtype)
-        offered = tuple(
-            make_qos(
-                history=int(q.history),
-                depth=int(q.depth),
-                reliability=int(q.reliability),
-                durability=int(q.durability),
-                deadline_ns=q.deadline.nanoseconds,
-                lifespan_ns=q.lifespan.nanoseconds,
-                liveliness=int(q.liveliness),
-                liveliness_lease_duration_ns=q.liveliness_lease_duration.nanoseconds,
-                avoid_ros_namespace_conventions=q.avoid_ros_namespace_conventions,
-            )
-            for q in (pub.qos_profile for pub in pubs)
-        )
+        offered = tuple(_stored_qos(pub.qos_profile) for pub in pubs)
         reliable = all(pub.qos_profile.reliability == ReliabilityPolicy.RELIABLE for pub in pubs)
         latched = all(pub.qos_profile.durability == DurabilityPolicy.TRANSIENT_LOCAL for pub in pubs)
-        # a latched state (tmkit/plan, tmkit/world) is recorded whenever it was sent; of an event
-        # history, only what was sent after the recorder started (discovery does not tell a
-        # writer's depth, so the topic's name says which it is)
-        history = latched and _ends_with(topic, EVENT_TOPICS)
         qos = QoSProfile(
             history=HistoryPolicy.KEEP_LAST,
             depth=self.config.queue_depth,
@@ -346,6 +356,55 @@ class RecorderNode(Node):
         type_hash = str(pubs[0].topic_type_hash) if getattr(pubs[0], "topic_type_hash", None) else ""
         if not type_hash.startswith("RIHS01_"):
             type_hash = ""
+        # a latched state (tmkit/plan, tmkit/world) is recorded whenever it was sent; of an event
+        # history, only what was sent after the recorder started (discovery does not tell a
+        # writer's depth, so the topic's name says which it is)
+        self._add(topic, msgtype, qos, offered, type_hash, latched and _ends_with(topic, EVENT_TOPICS))
+
+    def _subscribe_events(self) -> None:
+        """Subscribe at once to the executor's event topics selected (before any publisher: the
+        writers of a run that starts later match a reader that exists, and their history reaches it)."""
+        for name, msgtype in EVENT_TYPES:
+            topic = self.resolve_topic_name(name)
+            if topic not in self._topics and selects(self.config.topics, topic):
+                qos = QoSProfile(
+                    history=HistoryPolicy.KEEP_LAST,
+                    depth=self.config.queue_depth,
+                    reliability=ReliabilityPolicy.RELIABLE,
+                    durability=DurabilityPolicy.TRANSIENT_LOCAL,
+                )
+                self._add(topic, msgtype, qos, (_stored_qos(EVENT_WRITER_QOS),), "", True)
+                self._topics[topic].early = True
+
+    def _adapt(self, t: _Topic, name: str) -> None:
+        """An early event subscription (transient local, reliable) meets a publisher it cannot
+        match (volatile or best effort: not the executor's): subscribe as that one allows, as a
+        topic subscribed on its appearance would be (its events are not kept for late joiners)."""
+        pubs = self.get_publishers_info_by_topic(name)
+        ok = all(
+            p.qos_profile.durability == DurabilityPolicy.TRANSIENT_LOCAL
+            and p.qos_profile.reliability == ReliabilityPolicy.RELIABLE
+            for p in pubs
+        )
+        if ok:
+            return
+        self._take(t)
+        t.sub.destroy()
+        reliable = all(p.qos_profile.reliability == ReliabilityPolicy.RELIABLE for p in pubs)
+        qos = QoSProfile(
+            history=HistoryPolicy.KEEP_LAST,
+            depth=self.config.queue_depth,
+            reliability=ReliabilityPolicy.RELIABLE if reliable else ReliabilityPolicy.BEST_EFFORT,
+            durability=DurabilityPolicy.VOLATILE,
+        )
+        t.sub = RawSubscription(self, t.sub.msg_type, name, qos)
+        t.early = False
+        self.get_logger().info(f"recording {name} as its publishers offer ({qos_summary((_stored_qos(qos),))})")
+
+    def _add(
+        self, topic: str, msgtype: str, qos: QoSProfile, offered: tuple[Any, ...], type_hash: str, history: bool
+    ) -> None:
+        cls = _message_class(msgtype)
         self.definitions.definition(msgtype)  # fail here, not in the writer, if unknown
         sub = RawSubscription(self, cls, topic, qos)
         tid = self.bag.add_topic(TopicSpec(topic, msgtype, offered, type_hash))
@@ -362,32 +421,34 @@ class RecorderNode(Node):
 
     def take_pending(self) -> int:
         """Take every message waiting in the subscriptions, with its publisher; returns the number queued."""
+        return sum(self._take(t) for t in list(self._topics.values()))
+
+    def _take(self, t: _Topic) -> int:
         put = self.bag.put_item
         received = self.received
         now = time.time_ns
         taken = 0
-        for t in list(self._topics.values()):
-            for m in t.sub.take():
-                if t.since_ns is not None and m.source_ns < t.since_ns:
-                    t.before_start += 1
-                    continue
-                p = t.publisher(m.gid)
-                if t.source != "*":
-                    if not p.node:
-                        p.node = t.senders.lookup(m.gid)
-                    if not p.node:  # kept until the graph names it
-                        p.held.append(m)
-                        if len(p.held) > HELD_MAX:
-                            p.held.pop(0)
-                            p.ignored += 1
-                        continue
-                    if p.node != t.source:
+        for m in t.sub.take():
+            if t.since_ns is not None and m.source_ns < t.since_ns:
+                t.before_start += 1
+                continue
+            p = t.publisher(m.gid)
+            if t.source != "*":
+                if not p.node:
+                    p.node = t.senders.lookup(m.gid)
+                if not p.node:  # kept until the graph names it
+                    p.held.append(m)
+                    if len(p.held) > HELD_MAX:
+                        p.held.pop(0)
                         p.ignored += 1
-                        continue
-                put((t.tid, m.received_ns or now(), m.data))
-                p.messages += 1
-                received[t.tid] += 1
-                taken += 1
+                    continue
+                if p.node != t.source:
+                    p.ignored += 1
+                    continue
+            put((t.tid, m.received_ns or now(), m.data))
+            p.messages += 1
+            received[t.tid] += 1
+            taken += 1
         return taken
 
     def _release(self, t: _Topic, p: _Publisher) -> None:
