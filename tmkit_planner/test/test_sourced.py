@@ -133,3 +133,38 @@ def test_a_backlog_on_two_topics_is_handed_over_in_publication_order():
         for n in (reader_node, probe_node, exe):
             n.destroy_node()
         rclpy.try_shutdown(context=ctx)
+
+
+def test_a_raw_subscription_takes_cdr_bytes_with_their_publishers():
+    from tmkit_ros.sourced import RawSubscription, Senders
+
+    ctx = rclpy.Context()
+    rclpy.init(context=ctx)
+    reader_node = rclpy.create_node("tmkit_test_raw_reader", context=ctx)
+    exe = rclpy.create_node("tmkit_executor", context=ctx)
+    forger = rclpy.create_node("tmkit_test_forger", context=ctx)
+    sub = RawSubscription(reader_node, String, "/raw_t", QoSProfile(depth=100))
+    senders = Senders(reader_node, "/raw_t")
+    try:
+        a = exe.create_publisher(String, "/raw_t", 100)
+        b = forger.create_publisher(String, "/raw_t", 100)
+        got: dict[str, str] = {}
+        deadline = time.monotonic() + 30
+        k = 0
+        while time.monotonic() < deadline and len(got) < 2:
+            a.publish(String(data=f"a{k}"))
+            b.publish(String(data=f"b{k}"))
+            k += 1
+            sub.wait(0.05)
+            for t in sub.take():
+                assert t.source_ns > 0 and t.received_ns > 0
+                name = senders.lookup(t.gid)
+                if name:
+                    got[sub.decode(t).data[:1]] = name
+        assert got == {"a": "/tmkit_executor", "b": "/tmkit_test_forger"}
+        assert set(senders.publishers().values()) == {"/tmkit_executor", "/tmkit_test_forger"}
+    finally:
+        sub.destroy()
+        for n in (reader_node, exe, forger):
+            n.destroy_node()
+        rclpy.try_shutdown(context=ctx)
