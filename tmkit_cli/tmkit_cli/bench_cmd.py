@@ -130,12 +130,22 @@ def bench_certify(as_json: bool, n_random: int, queries: int, seed: int) -> None
 
 @bench.command("task")
 @click.option("--json", "as_json", is_flag=True, help="Print one JSON object.")
-@click.option("--sizes", default="4-30", show_default=True, help="Numbers of blocks: ranges and lists, e.g. 4-20,30.")
+@click.option(
+    "--sizes",
+    default=None,
+    help="Numbers of blocks: ranges and lists, e.g. 4-20,30 (default 4-30; with --process 8,12,16,20,25,30).",
+)
 @click.option("--problems", default=2, show_default=True, help="Random problems per family and size.")
 @click.option("--timeout", default=60.0, show_default=True, help="Time limit per problem and planner (s).")
 @click.option("--seed", default=0, show_default=True, help="First seed of the random problems.")
 @click.option(
     "--optimal", is_flag=True, help="Time the SMT planner (shortest plans) instead of the default task planner."
+)
+@click.option(
+    "--process",
+    is_flag=True,
+    help="Time `tmkit plan --domain D --problem P` and Fast Downward's driver, each as a process "
+    "(start-up and imports included), instead of the task layer in this process.",
 )
 @click.option(
     "--families",
@@ -150,10 +160,22 @@ def bench_certify(as_json: bool, n_random: int, queries: int, seed: int) -> None
     help="One blocks-world family only (the same as --families GOAL).",
 )
 def bench_task(
-    as_json: bool, sizes: str, problems: int, timeout: float, seed: int, optimal: bool, families: str, goal: str | None
+    as_json: bool,
+    sizes: str | None,
+    problems: int,
+    timeout: float,
+    seed: int,
+    optimal: bool,
+    process: bool,
+    families: str,
+    goal: str | None,
 ) -> None:
     """Random problems of several families: our task layer vs Fast Downward (lama-first), same run, worst cases."""
     mod = importlib.import_module("tmkit_planner.bench.task")
+    if sizes is None:
+        sizes = "8,12,16,20,25,30" if process else "4-30"
+    if process and optimal:
+        raise click.UsageError("--process times the default task planner (tmkit plan); leave out --optimal")
     try:
         size_list = mod.parse_sizes(sizes)
     except ValueError as e:
@@ -164,6 +186,17 @@ def bench_task(
             mod.family_domain(f)
     except ValueError as e:
         raise click.BadParameter(str(e), param_hint="--families") from None
+    if process:
+        result = mod.run_process(
+            sizes=size_list,
+            problems_per_size=problems,
+            timeout=timeout,
+            seed=seed,
+            families=family_list,
+            progress=lambda line: click.echo(f"# {line}", err=True),
+        )
+        emit("task", result, as_json)
+        return
     result = mod.run(
         sizes=size_list,
         problems_per_size=problems,
@@ -247,13 +280,29 @@ def bench_record(as_json: bool, duration: float, rate: float, storage: str) -> N
 @click.option("--json", "as_json", is_flag=True, help="Print one JSON object.")
 @click.option("--speed-scales", default="1.0,0.5", show_default=True, help="Comma-separated speed scales.")
 @click.option("--out-dir", default="out/bench_sim", show_default=True, type=click.Path(file_okay=False))
-def bench_sim(as_json: bool, speed_scales: str, out_dir: str) -> None:
+@click.option(
+    "--controller-interfaces",
+    default="topic,action",
+    show_default=True,
+    help="Comma-separated: the controller's joint_trajectory topic, its FollowJointTrajectory action.",
+)
+def bench_sim(as_json: bool, speed_scales: str, out_dir: str, controller_interfaces: str) -> None:
     """The Sussman plan on the MuJoCo robot: tracking errors, object pose errors, real-time factor, CPU."""
     try:
         scales = tuple(float(x) for x in speed_scales.split(",") if x.strip())
     except ValueError:
         raise click.BadParameter(f"{speed_scales!r} is not a list of numbers", param_hint="--speed-scales") from None
-    emit("sim", _runner("tmkit_executor.bench.sim")(speed_scales=scales, out_dir=out_dir), as_json)
+    interfaces = tuple(x.strip() for x in controller_interfaces.split(",") if x.strip())
+    bad = [x for x in interfaces if x not in ("topic", "action")]
+    if bad or not interfaces:
+        raise click.BadParameter(
+            f"{controller_interfaces!r}: each must be topic or action", param_hint="--controller-interfaces"
+        )
+    emit(
+        "sim",
+        _runner("tmkit_executor.bench.sim")(speed_scales=scales, out_dir=out_dir, interfaces=interfaces),
+        as_json,
+    )
 
 
 @bench.command("stream")
@@ -266,6 +315,16 @@ def bench_sim(as_json: bool, speed_scales: str, out_dir: str) -> None:
 def bench_stream(as_json: bool, duration: float, rate: float, priority: int) -> None:
     """Stream a long plan at 1 kHz with every state checked; a subscriber in another process counts."""
     emit("stream", _runner("tmkit_executor.bench.stream")(duration=duration, rate=rate, priority=priority), as_json)
+
+
+@bench.command("monitor")
+@click.option("--json", "as_json", is_flag=True, help="Print one JSON object.")
+@click.option("-d", "--duration", default=10.0, show_default=True, help="Seconds of streaming per run.")
+@click.option("-r", "--rate", default=1000.0, show_default=True, help="Stream rate (Hz).")
+def bench_monitor(as_json: bool, duration: float, rate: float) -> None:
+    """The monitor node on a 1 kHz stream, alone and beside a CPU-bound process: states
+    received, checked, skipped, left and lost, and the largest lag (target: checked = received)."""
+    emit("monitor", _runner("tmkit_executor.bench.monitor")(duration=duration, rate=rate), as_json)
 
 
 @bench.command("view")
@@ -321,6 +380,7 @@ ALL: dict[str, tuple[str, dict]] = {
     "serve": ("tmkit_planner.bench.serve", {}),
     "record": ("tmkit_executor.bench.record", {}),
     "stream": ("tmkit_executor.bench.stream", {"priority": 50}),
+    "monitor": ("tmkit_executor.bench.monitor", {}),
     "timing": ("tmkit_planner.bench.timing", {}),
     "cli": ("tmkit_cli.bench_startup", {}),
     "e2e": ("tmkit_cli.bench_e2e", {}),

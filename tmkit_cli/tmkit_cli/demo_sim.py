@@ -32,7 +32,16 @@ SIM_NODE = "tmkit_sim"
 SETTLE_LIMIT = 10.0
 
 
-def _start(demo, scene: str, rate: float, speed_scale: float, out: Path, bag: Path, env: dict[str, str]) -> list:
+def _start(
+    demo,
+    scene: str,
+    rate: float,
+    speed_scale: float,
+    out: Path,
+    bag: Path,
+    env: dict[str, str],
+    controller_interface: str = "auto",
+) -> list:
     from tmkit_executor.controller import LIMIT_SLACK
 
     tmkit = [sys.executable, "-m", "tmkit_cli"]
@@ -50,6 +59,8 @@ def _start(demo, scene: str, rate: float, speed_scale: float, out: Path, bag: Pa
             "jump_tolerance:=0.001",
             "-p",
             f"robot_source:={SIM_NODE}",  # the robot's states are the sim's, nobody else's
+            "-p",
+            f"controller_interface:={controller_interface}",
         ],
         # the monitor judges the robot's stream (the sim's), in the executor's worlds
         "monitor": [
@@ -131,6 +142,18 @@ def _named_publishers(client, topic: str) -> list[str]:
     return names
 
 
+def _interfaces(log: Path) -> tuple[str | None, str | None]:
+    """How the executor drove the robot, from its start line (``controller mode: action NAME, gripper: G``):
+    ``topic`` or ``action``, and ``trajectory`` (the fingers go with the arm) or ``action NAME``."""
+    import re
+
+    try:
+        m = re.search(r"controller mode: (\w+) \S+, gripper: (.+)$", log.read_text(errors="replace"), re.M)
+    except OSError:
+        return None, None
+    return (m.group(1), m.group(2).strip()) if m else (None, None)
+
+
 def _settled(watch: _SimWatch, since: int) -> bool:
     """Two sim worlds after ``since``, 0.5 s apart, with no object moved more than 0.1 mm."""
     from tmkit_ros.worldmsg import msg_to_world
@@ -153,6 +176,7 @@ def run_sim_demo(
     gif_frames: int,
     timeout: float,
     echo,
+    controller_interface: str = "auto",
 ) -> dict:
     """Run the demo on the MuJoCo robot; returns the summary (the ``--json`` fields first).
 
@@ -177,7 +201,7 @@ def run_sim_demo(
         f"[1/6] starting planner, sim, executor (controller mode), monitor and recorder "
         f"(ROS_DOMAIN_ID={env['ROS_DOMAIN_ID']}, loopback only)"
     )
-    procs = _start(demo, scene, rate, speed_scale, out, bag, env)
+    procs = _start(demo, scene, rate, speed_scale, out, bag, env, controller_interface)
     client = demo._Client(procs, int(env["ROS_DOMAIN_ID"]), echo)
     watch = _SimWatch(client)
     sc = load_scene(scene)
@@ -207,12 +231,15 @@ def run_sim_demo(
         planned = msg_to_world(watch.worlds[-1])
         simulated = msg_to_world(watch.sim_worlds[-1])
         cpu = {p.name: _cpu_seconds(p.popen.pid) for p in procs}
+        echo("      stopping the monitor: its final report")
+        monitor = client.stop_monitor()
     finally:
         client.close()
         codes = demo._stop_nodes(procs)
     bad = {k: v for k, v in codes.items() if v not in (0, -signal.SIGINT, 130)}
     if bad:
         raise DemoError(f"nodes exited with errors: {bad}; logs in {out}")
+    interfaces = _interfaces(out / "executor.log")
     errors = object_errors(sc, planned, simulated)
     tracking = watch.tracking[-1]
     track_max = max(tracking["max_rad"].values()) if tracking["max_rad"] else 0.0
@@ -226,11 +253,11 @@ def run_sim_demo(
             )
             + f" (tolerance {POSITION_TOLERANCE * 1000:g} mm, {TILT_TOLERANCE_DEG:g} deg)"
         )
-    if client.watch.monitor_violations:
+    if monitor["violations"]:
         message += f"; the monitor saw violations: {client.watch.violation_reports}"
     if not states_from_robot:
         message += f"; {JOINT_STATES_TOPIC} was published by {', '.join(publishers)}, not by the sim alone"
-    success = not failed and not client.watch.monitor_violations and states_from_robot
+    success = not failed and not monitor["violations"] and states_from_robot
     png = gif = None
     if pictures:
         echo("[5/6] drawing the storyboard and the animation from the robot's recorded joint states")
@@ -244,6 +271,9 @@ def run_sim_demo(
     else:
         echo("[5/6] pictures skipped")
     echo("[6/6] done")
+    from tmkit_executor.bag import bag_info
+
+    # the one place the summary (and --json's object) is assembled
     return {
         "success": bool(success),
         "message": message,
@@ -253,8 +283,13 @@ def run_sim_demo(
         "tracking_error_max_rad": track_max,
         "tracking": tracking,
         "states_from_robot": bool(states_from_robot),
-        "violations": int(client.watch.monitor_violations),
-        "monitor_states": int(client.watch.monitor_states),
+        "controller_interface": interfaces[0],
+        "gripper_interface": interfaces[1],
+        "violations": int(monitor["violations"]),
+        "monitor_states": int(monitor["checked"]),
+        # the states the robot published, as the recorder recorded them, and the monitor's own counts
+        "streamed": int(bag_info(bag).counts().get(demo._BAG_JOINT_STATES, 0)),
+        "monitor": demo.monitor_json(monitor),
         "execution": result.message,
         "plan_duration_s": float(result.report.time),
         "speed_scale": speed_scale,
@@ -268,18 +303,32 @@ def run_sim_demo(
     }
 
 
-def main_sim(demo, con, sim, scene, goal, out, rate, speed_scale, pictures, gif_frames, timeout, as_json) -> None:
+def main_sim(
+    demo,
+    con,
+    sim,
+    scene,
+    goal,
+    out,
+    rate,
+    speed_scale,
+    pictures,
+    gif_frames,
+    timeout,
+    as_json,
+    controller_interface="auto",
+) -> None:
     """The ``--sim`` path of ``tmkit demo``: run, print a table (or one JSON object last), exit 1 on failure."""
     import click
     from rich.table import Table
 
-    if not sim:
-        raise click.UsageError("--json needs --sim")
     if not 0 < speed_scale <= 1:
         raise click.BadParameter(f"{speed_scale} is not in (0, 1]", param_hint="--speed-scale")
     echo = (lambda m: click.echo(m, err=True)) if as_json else (lambda m: con.print(m, highlight=False))
     try:
-        summary = run_sim_demo(demo, scene, goal, out, rate, speed_scale, pictures, gif_frames, timeout, echo)
+        summary = run_sim_demo(
+            demo, scene, goal, out, rate, speed_scale, pictures, gif_frames, timeout, echo, controller_interface
+        )
     except demo.DemoError as e:
         if as_json:
             click.echo(json.dumps({"success": False, "message": str(e)}))
@@ -292,8 +341,10 @@ def main_sim(demo, con, sim, scene, goal, out, rate, speed_scale, pictures, gif_
         t.add_column("what")
         t.add_column("value")
         for k, v in summary.items():
-            if k != "tracking":
+            if k not in ("tracking", "monitor"):
                 t.add_row(k, f"{v:.6g}" if isinstance(v, float) else str(v))
+        for k, v in demo.monitor_rows(summary["monitor"]).items():
+            t.add_row(k, str(v))
         con.print(t)
     if not summary["success"]:
         click.echo(f"demo failed: {summary['message']}", err=True)

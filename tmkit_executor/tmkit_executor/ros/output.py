@@ -47,6 +47,7 @@ class ExecutorPublishers(MonitorPublishers, Protocol):
     reparent_pub: Any
     action_pub: Any
     world_pub: Any
+    tf: Any  # tmkit_ros.tf.TfPublisher, or None
 
     def get_clock(self) -> Any: ...
 
@@ -63,8 +64,8 @@ def log(node: Node | MonitorPublishers, level: str, text: str) -> None:
 
 
 def report_msg(r: Report, frame_id: str = "world") -> CheckReport:
-    """The ``tmkit_msgs/CheckReport`` of a report."""
-    return check_report(
+    """The ``tmkit_msgs/CheckReport`` of a report (with a monitor's counts when it has them)."""
+    msg = check_report(
         r.ok,
         r.violations,
         stamp_ns=r.stamp_ns,
@@ -75,6 +76,18 @@ def report_msg(r: Report, frame_id: str = "world") -> CheckReport:
         min_distance=r.min_distance,
         states_checked=r.states_checked,
     )
+    m = r.monitor
+    if m is not None:
+        msg.states_received = int(m["received"])
+        msg.states_skipped = int(m["skipped"])
+        msg.states_unchecked = int(m["unchecked"])
+        msg.states_left = int(m["left"])
+        msg.states_lost = int(m["lost"])
+        msg.uncertified_steps = int(m["uncertified_steps"])
+        msg.violation_count = int(m["violations"])
+        msg.max_lag = float(m["max_lag_s"])
+        msg.final = bool(m.get("final", False))
+    return msg
 
 
 class ExecutorTopics:
@@ -94,6 +107,8 @@ class ExecutorTopics:
         m.position = f64_array(q)
         m.velocity = f64_array(qd)
         self.node.joint_state_pub.publish(m)
+        if self.node.tf is not None:
+            self.node.tf.publish(q, stamp_ns)
 
     def reparent(self, ev: StreamEvent, stamp_ns: int) -> None:
         r = Reparent()
@@ -123,6 +138,8 @@ class ExecutorTopics:
         self.node.check_pub.publish(report_msg(report, self.node.frame_id))
 
     def world(self, world: WorldState) -> None:
+        if self.node.tf is not None:
+            self.node.tf.set_state(world.scene_state(self.node.scene))  # frames on /tf from now on
         if self.node.context.ok():
             self.node.world_pub.publish(world_to_msg(world))
 
