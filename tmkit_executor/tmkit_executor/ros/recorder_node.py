@@ -12,8 +12,26 @@ default or sqlite3, with message definitions, type hashes and offered QoS profil
   (reliable unless one is best effort, transient local when all are, so a latched
   ``/tmkit/plan`` published before the recorder started is recorded too) and a deep
   history so that bursts do not overflow.
-* Subscriptions are ``raw=True``: the callback only queues the CDR bytes and the
-  receive time; a dedicated writer thread writes and periodically flushes.
+* Every message is taken with its publisher (:class:`tmkit_ros.sourced.RawSubscription`:
+  the CDR bytes, the receive time and the publisher's GID, named by the graph); the bag's
+  ``custom_data`` (``tmkit.publishers``) lists the publishers of each topic with their
+  message counts, also those the graph showed whose messages never came (``tmkit bag info``
+  prints them, ``tmkit bag2plan`` refuses a topic several nodes published on).  Nothing is
+  filtered by default: a recording is a witness of what was on the wire.  ``world_source``
+  and ``stream_source`` (node names, as the planner's and the monitor's parameters; ``*``
+  = any publisher, the default) keep only that node's messages on ``tmkit/world``,
+  ``tmkit/reparent``, ``tmkit/action`` and on ``joint_states``; the others are counted
+  as ignored.
+* No event is lost to discovery: the executor's event writers are transient local
+  (``EVENT_WRITER_QOS``), and the recorder subscribes to ``tmkit/reparent`` and
+  ``tmkit/action`` (when selected) at start, transient local, before any publisher: the
+  writers of a run that starts later match a reader that exists, and one matched only
+  after the first events went out still gets them.  (A volatile writer on these topics,
+  not the executor's, is not matched, and the bag lists it as a publisher not recorded.)
+  Of these event histories (not of a latched state such as ``tmkit/plan``), what was sent
+  before the recorder started is not recorded (the publisher's source timestamp says when).
+* The queue of CDR bytes and receive times goes to a dedicated writer thread, which writes
+  and periodically flushes.
 
 Run it as a node (``tmkit node recorder --ros-args -p output:=run1`` or
 ``ros2 run tmkit_executor recorder_node ...``), as ``tmkit record -o run1``, or
@@ -24,6 +42,7 @@ from __future__ import annotations
 
 import fnmatch
 import importlib
+import json
 import signal
 import sys
 import threading
@@ -42,6 +61,7 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 from rclpy.signals import SignalHandlerOptions
 
 from tmkit_executor.bag import (
+    PUBLISHERS_KEY,
     STORAGES,
     BagError,
     BagRecorder,
@@ -51,7 +71,9 @@ from tmkit_executor.bag import (
     make_qos,
     qos_summary,
 )
+from tmkit_ros.interfaces import EVENT_WRITER_QOS
 from tmkit_ros.params import AT_START, Param, declare
+from tmkit_ros.sourced import RawSubscription, Senders, expected_node, gid_hex
 
 __all__ = ["DEFAULT_TOPICS", "Recorder", "RecorderConfig", "RecorderNode", "main", "run"]
 
@@ -73,6 +95,8 @@ class RecorderConfig:
     flush_period: float = 0.5
     overwrite: bool = False
     queue_depth: int = 1000
+    world_source: str = "*"
+    stream_source: str = "*"
 
     def overrides(self) -> list[Parameter]:
         """The node parameters that give this configuration."""
@@ -84,6 +108,8 @@ class RecorderConfig:
             Parameter("flush_period", value=float(self.flush_period)),
             Parameter("overwrite", value=bool(self.overwrite)),
             Parameter("queue_depth", value=int(self.queue_depth)),
+            Parameter("world_source", value=str(self.world_source)),
+            Parameter("stream_source", value=str(self.stream_source)),
         ]
 
 
@@ -96,7 +122,54 @@ PARAMETERS: tuple[Param, ...] = (
     Param("flush_period", RecorderConfig.flush_period, "Seconds between flushes to disk (crash safety).", AT_START),
     Param("overwrite", RecorderConfig.overwrite, "Replace an existing bag directory.", AT_START),
     Param("queue_depth", RecorderConfig.queue_depth, "History depth of each subscription.", AT_START),
+    Param(
+        "world_source",
+        RecorderConfig.world_source,
+        "Node whose tmkit/world, tmkit/reparent and tmkit/action messages are recorded (fully qualified, "
+        "or relative to this node's namespace; empty = tmkit_executor of the namespace); others' are "
+        "counted as ignored. '*' (quoted: -p \"world_source:='*'\") = every publisher.",
+        AT_START,
+    ),
+    Param(
+        "stream_source",
+        RecorderConfig.stream_source,
+        "Node whose joint_states are recorded, as world_source; '*' = every publisher.",
+        AT_START,
+    ),
 )
+
+#: Topics (their last name components) whose messages come from ``world_source``, and from ``stream_source``.
+WORLD_SOURCE_TOPICS = ("tmkit/world", "tmkit/reparent", "tmkit/action")
+STREAM_SOURCE_TOPICS = ("joint_states",)
+#: Event topics: of a transient-local writer's history on them, only what was sent after the
+#: recorder started is recorded (the events of this recording, not of earlier runs).
+EVENT_TOPICS = ("tmkit/reparent", "tmkit/action")
+#: Messages held per publisher the graph does not name yet, when a source is to be kept.
+HELD_MAX = 10000
+
+
+#: The event topics subscribed at start (relative names and types), before any publisher appears.
+EVENT_TYPES = (("tmkit/reparent", "tmkit_msgs/msg/Reparent"), ("tmkit/action", "tmkit_msgs/msg/ActionEvent"))
+
+
+def _stored_qos(q: QoSProfile) -> Any:
+    """A QoS profile as the bag stores it."""
+    return make_qos(
+        history=int(q.history),
+        depth=int(q.depth),
+        reliability=int(q.reliability),
+        durability=int(q.durability),
+        deadline_ns=q.deadline.nanoseconds,
+        lifespan_ns=q.lifespan.nanoseconds,
+        liveliness=int(q.liveliness),
+        liveliness_lease_duration_ns=q.liveliness_lease_duration.nanoseconds,
+        avoid_ros_namespace_conventions=q.avoid_ros_namespace_conventions,
+    )
+
+
+def _ends_with(topic: str, names: Sequence[str]) -> bool:
+    """True when ``topic`` is one of ``names`` in the root namespace or in any other."""
+    return any(topic == f"/{n}" or topic.endswith(f"/{n}") for n in names)
 
 
 def _is_hidden(topic: str) -> bool:
@@ -117,16 +190,67 @@ def _message_class(msgtype: str) -> type:
     return getattr(importlib.import_module(f"{pkg}.{kind}"), name)
 
 
+class _Publisher:
+    """What the recorder knows of one publisher on one topic."""
+
+    __slots__ = ("gid", "held", "ignored", "messages", "node")
+
+    def __init__(self, gid: bytes):
+        self.gid = gid
+        self.node = ""
+        self.messages = 0
+        self.ignored = 0
+        self.held: list[Any] = []  # taken before the graph named it (only when a source is kept)
+
+    def to_dict(self) -> dict[str, Any]:
+        return {"node": self.node, "gid": gid_hex(self.gid), "messages": self.messages, "ignored": self.ignored}
+
+
+class _Topic:
+    """One recorded topic: its subscription, the rule of what is kept, its publishers."""
+
+    def __init__(self, tid: int, sub: RawSubscription, senders: Senders, source: str, since_ns: int | None):
+        self.tid = tid
+        self.sub = sub
+        self.senders = senders
+        #: the node whose messages are kept ("*": every publisher's)
+        self.source = source
+        #: messages sent before this (ns, source timestamps) are past events, not recorded (None: all)
+        self.since_ns = since_ns
+        self.publishers: dict[bytes, _Publisher] = {}
+        #: subscribed at start as the executor's writers offer, before any publisher appeared
+        self.early = False
+        #: nodes the graph showed publishing, by GID (also those whose messages never came)
+        self.seen: dict[bytes, str] = {}
+        self.before_start = 0
+
+    def publisher(self, gid: bytes) -> _Publisher:
+        p = self.publishers.get(gid)
+        if p is None:
+            p = self.publishers[gid] = _Publisher(gid)
+        return p
+
+    def summary(self) -> list[dict[str, Any]]:
+        out = [p.to_dict() for p in self.publishers.values()]
+        for gid, node in self.seen.items():
+            if gid not in self.publishers:
+                out.append({"node": node, "gid": gid_hex(gid), "messages": 0, "ignored": 0})
+        return out
+
+
 class RecorderNode(Node):
-    """The recorder node: parameters, graph polling and raw subscriptions; no bag code.
+    """The recorder node: parameters, graph polling and sourced raw subscriptions; no bag code.
 
     Parameters (read only): ``output`` (bag directory, required), ``topics`` (names or
     patterns), ``storage`` (``mcap`` or ``sqlite3``), ``discovery_period`` (s),
-    ``flush_period`` (s), ``overwrite`` (bool), ``queue_depth`` (subscription history).
+    ``flush_period`` (s), ``overwrite`` (bool), ``queue_depth`` (subscription history),
+    ``world_source`` and ``stream_source`` (whose messages to keep; ``*`` every publisher's).
     """
 
     def __init__(self, *, node_name: str = "tmkit_recorder", **kwargs: Any) -> None:
         super().__init__(node_name, **kwargs)
+        #: messages sent before this (wall clock, ns) are not part of the recording
+        self.start_ns = time.time_ns()
         p = declare(self, PARAMETERS)
         self.config = RecorderConfig(
             output=p.output,
@@ -136,6 +260,8 @@ class RecorderNode(Node):
             flush_period=p.flush_period,
             overwrite=p.overwrite,
             queue_depth=p.queue_depth,
+            world_source=p.world_source,
+            stream_source=p.stream_source,
         )
         c = self.config
         if not c.output:
@@ -144,6 +270,9 @@ class RecorderNode(Node):
             raise BagError(f"parameter 'storage' must be one of {', '.join(STORAGES)}, got {c.storage!r}")
         if not c.discovery_period > 0 or not c.flush_period > 0 or c.queue_depth < 1:
             raise BagError("discovery_period and flush_period must be positive and queue_depth at least 1")
+        self.world_source = "*" if c.world_source.strip() == "*" else expected_node(self, c.world_source)
+        stream = c.stream_source.strip()
+        self.stream_source = "*" if stream == "*" else expected_node(self, stream) if stream else self.world_source
         self.definitions = MessageDefinitions()
         self.bag = BagRecorder(
             c.output, c.storage, overwrite=c.overwrite, flush_period=c.flush_period, definitions=self.definitions
@@ -151,12 +280,18 @@ class RecorderNode(Node):
         #: messages received (queued) per topic id
         self.received: list[int] = []
         self._topic_names: list[str] = []
-        self._subs: dict[str, Any] = {}
+        self._topics: dict[str, _Topic] = {}
         self._skipped: set[str] = set()
-        self._takers: list[tuple[int, Any]] = []
+        self._published_summary = ""
         self._closed = False
-        self.get_logger().info(f"recording {', '.join(c.topics)} to {c.output} ({c.storage})")
+        kept = (
+            ""
+            if self.world_source == self.stream_source == "*"
+            else (f"; keeping the messages of {self.world_source} (world and events) and {self.stream_source} (states)")
+        )
+        self.get_logger().info(f"recording {', '.join(c.topics)} to {c.output} ({c.storage}){kept}")
         self._timer = self.create_timer(c.discovery_period, self.poll_graph)
+        self._subscribe_events()
         self.poll_graph()
 
     # -- discovery
@@ -165,12 +300,21 @@ class RecorderNode(Node):
         """Topics subscribed so far, in order."""
         return list(self._topic_names)
 
+    def source_of(self, topic: str) -> str:
+        """The node whose messages on ``topic`` are kept (``*``: every publisher's)."""
+        if _ends_with(topic, STREAM_SOURCE_TOPICS):
+            return self.stream_source
+        if _ends_with(topic, WORLD_SOURCE_TOPICS):
+            return self.world_source
+        return "*"
+
     def poll_graph(self) -> None:
-        """Subscribe to every selected topic that has publishers and is not yet recorded."""
+        """Subscribe to every selected topic that has publishers and is not yet recorded; name
+        the publishers of recorded topics and keep the bag's list of them up to date."""
         if self._closed:
             return
         for topic, types in self.get_topic_names_and_types():
-            if topic in self._subs or topic in self._skipped or not selects(self.config.topics, topic):
+            if topic in self._topics or topic in self._skipped or not selects(self.config.topics, topic):
                 continue
             pubs = self.get_publishers_info_by_topic(topic)
             if not pubs:
@@ -182,23 +326,25 @@ class RecorderNode(Node):
             except (BagError, ImportError, AttributeError, ValueError) as e:
                 self._skipped.add(topic)
                 self.get_logger().error(f"not recording {topic} ({types[0]}): {e}")
+        for name, t in self._topics.items():
+            if t.early:
+                self._adapt(t, name)
+            t.seen.update(t.senders.publishers())
+            for p in t.publishers.values():
+                if not p.node:
+                    p.node = t.senders.lookup(p.gid)
+                    if p.node and p.held:
+                        self._release(t, p)
+        self._write_publishers()
+
+    def _write_publishers(self) -> None:
+        text = json.dumps({name: t.summary() for name, t in self._topics.items()}, sort_keys=True)
+        if text != self._published_summary:
+            self._published_summary = text
+            self.bag.set_custom(PUBLISHERS_KEY, text)
 
     def _subscribe(self, topic: str, msgtype: str, pubs: Sequence[Any]) -> None:
-        cls = _message_class(msgtype)
-        offered = tuple(
-            make_qos(
-                history=int(q.history),
-                depth=int(q.depth),
-                reliability=int(q.reliability),
-                durability=int(q.durability),
-                deadline_ns=q.deadline.nanoseconds,
-                lifespan_ns=q.lifespan.nanoseconds,
-                liveliness=int(q.liveliness),
-                liveliness_lease_duration_ns=q.liveliness_lease_duration.nanoseconds,
-                avoid_ros_namespace_conventions=q.avoid_ros_namespace_conventions,
-            )
-            for q in (pub.qos_profile for pub in pubs)
-        )
+        offered = tuple(_stored_qos(pub.qos_profile) for pub in pubs)
         reliable = all(pub.qos_profile.reliability == ReliabilityPolicy.RELIABLE for pub in pubs)
         latched = all(pub.qos_profile.durability == DurabilityPolicy.TRANSIENT_LOCAL for pub in pubs)
         qos = QoSProfile(
@@ -210,57 +356,148 @@ class RecorderNode(Node):
         type_hash = str(pubs[0].topic_type_hash) if getattr(pubs[0], "topic_type_hash", None) else ""
         if not type_hash.startswith("RIHS01_"):
             type_hash = ""
+        # a latched state (tmkit/plan, tmkit/world) is recorded whenever it was sent; of an event
+        # history, only what was sent after the recorder started (discovery does not tell a
+        # writer's depth, so the topic's name says which it is)
+        self._add(topic, msgtype, qos, offered, type_hash, latched and _ends_with(topic, EVENT_TOPICS))
+
+    def _subscribe_events(self) -> None:
+        """Subscribe at once to the executor's event topics selected (before any publisher: the
+        writers of a run that starts later match a reader that exists, and their history reaches it)."""
+        for name, msgtype in EVENT_TYPES:
+            topic = self.resolve_topic_name(name)
+            if topic not in self._topics and selects(self.config.topics, topic):
+                qos = QoSProfile(
+                    history=HistoryPolicy.KEEP_LAST,
+                    depth=self.config.queue_depth,
+                    reliability=ReliabilityPolicy.RELIABLE,
+                    durability=DurabilityPolicy.TRANSIENT_LOCAL,
+                )
+                self._add(topic, msgtype, qos, (_stored_qos(EVENT_WRITER_QOS),), "", True)
+                self._topics[topic].early = True
+
+    def _adapt(self, t: _Topic, name: str) -> None:
+        """An early event subscription (transient local, reliable) meets a publisher it cannot
+        match (volatile or best effort: not the executor's): subscribe as that one allows, as a
+        topic subscribed on its appearance would be (its events are not kept for late joiners)."""
+        pubs = self.get_publishers_info_by_topic(name)
+        ok = all(
+            p.qos_profile.durability == DurabilityPolicy.TRANSIENT_LOCAL
+            and p.qos_profile.reliability == ReliabilityPolicy.RELIABLE
+            for p in pubs
+        )
+        if ok:
+            return
+        self._take(t)
+        t.sub.destroy()
+        reliable = all(p.qos_profile.reliability == ReliabilityPolicy.RELIABLE for p in pubs)
+        qos = QoSProfile(
+            history=HistoryPolicy.KEEP_LAST,
+            depth=self.config.queue_depth,
+            reliability=ReliabilityPolicy.RELIABLE if reliable else ReliabilityPolicy.BEST_EFFORT,
+            durability=DurabilityPolicy.VOLATILE,
+        )
+        t.sub = RawSubscription(self, t.sub.msg_type, name, qos)
+        t.early = False
+        self.get_logger().info(f"recording {name} as its publishers offer ({qos_summary((_stored_qos(qos),))})")
+
+    def _add(
+        self, topic: str, msgtype: str, qos: QoSProfile, offered: tuple[Any, ...], type_hash: str, history: bool
+    ) -> None:
+        cls = _message_class(msgtype)
         self.definitions.definition(msgtype)  # fail here, not in the writer, if unknown
+        sub = RawSubscription(self, cls, topic, qos)
         tid = self.bag.add_topic(TopicSpec(topic, msgtype, offered, type_hash))
         self.received.append(0)
         self._topic_names.append(topic)
-        put = self.bag.put_item
-        received = self.received
-        now = time.time_ns
+        source = self.source_of(topic)
+        self._topics[topic] = _Topic(tid, sub, Senders(self, topic), source, self.start_ns if history else None)
+        kept = "" if source == "*" else f", only {source}'s"
+        self.get_logger().info(f"recording {topic} [{msgtype}] ({qos_summary(offered)}{kept})")
 
-        def on_message(data: bytes, info: dict[str, Any]) -> None:
-            put((tid, info.get("received_timestamp") or now(), data))
-            received[tid] += 1
-
-        sub = self.create_subscription(cls, topic, on_message, qos, raw=True)
-        self._subs[topic] = sub
-        self._takers.append((tid, sub))
-        self.get_logger().info(f"recording {topic} [{msgtype}] ({qos_summary(offered)})")
+    def wait_for_messages(self, timeout: float) -> None:
+        """Wait until a subscription holds a message, at most ``timeout`` s."""
+        RawSubscription.wait_any([t.sub for t in self._topics.values()], timeout)
 
     def take_pending(self) -> int:
-        """Take every message already waiting in the subscriptions, without the executor.
+        """Take every message waiting in the subscriptions, with its publisher; returns the number queued."""
+        return sum(self._take(t) for t in list(self._topics.values()))
 
-        The executor takes one message per subscription per wake-up; at 1 kHz that
-        wake-up dominates the recorder's CPU.  After each wake-up the spin loop calls
-        this to empty the subscriptions' queues in one go.  Returns the number taken.
-        """
+    def _take(self, t: _Topic) -> int:
         put = self.bag.put_item
         received = self.received
         now = time.time_ns
         taken = 0
-        for tid, sub in self._takers:
-            handle = sub.handle
-            with handle:
-                while True:
-                    got = handle.take_message(sub.msg_type, True)
-                    if got is None:
-                        break
-                    put((tid, got[1].get("received_timestamp") or now(), got[0]))
-                    received[tid] += 1
-                    taken += 1
+        for m in t.sub.take():
+            if t.since_ns is not None and m.source_ns < t.since_ns:
+                t.before_start += 1
+                continue
+            p = t.publisher(m.gid)
+            if t.source != "*":
+                if not p.node:
+                    p.node = t.senders.lookup(m.gid)
+                if not p.node:  # kept until the graph names it
+                    p.held.append(m)
+                    if len(p.held) > HELD_MAX:
+                        p.held.pop(0)
+                        p.ignored += 1
+                    continue
+                if p.node != t.source:
+                    p.ignored += 1
+                    continue
+            put((t.tid, m.received_ns or now(), m.data))
+            p.messages += 1
+            received[t.tid] += 1
+            taken += 1
         return taken
+
+    def _release(self, t: _Topic, p: _Publisher) -> None:
+        """The messages held until the graph named ``p``: recorded if it is the source, else ignored."""
+        held, p.held = p.held, []
+        if p.node != t.source:
+            p.ignored += len(held)
+            return
+        for m in held:
+            self.bag.put_item((t.tid, m.received_ns or time.time_ns(), m.data))
+            p.messages += 1
+            self.received[t.tid] += 1
 
     # -- shutdown
     def finish(self) -> RecordingSummary:
-        """Stop subscribing, write what is queued, finish the bag, log per-topic counts."""
+        """Stop subscribing, write what is queued, finish the bag, log per-topic counts and publishers."""
         self._closed = True
         self._timer.cancel()
-        for sub in self._subs.values():
-            self.destroy_subscription(sub)
-        self._subs.clear()
+        self.take_pending()
+        for t in self._topics.values():
+            for p in t.publishers.values():
+                if not p.node:
+                    p.node = t.senders.lookup(p.gid)
+                if p.held:
+                    if p.node:
+                        self._release(t, p)
+                    else:
+                        p.ignored += len(p.held)
+                        p.held = []
+        self._write_publishers()
+        for t in self._topics.values():
+            t.sub.destroy()
         summary = self.bag.close()
         for line in summary.lines():
             self.get_logger().info(line)
+        for name, t in self._topics.items():
+            pubs = [p for p in t.publishers.values() if p.messages]
+            if len(pubs) > 1:
+                self.get_logger().warning(
+                    f"{name}: messages of {len(pubs)} publishers: "
+                    + ", ".join(f"{p.node or 'unknown (GID ' + gid_hex(p.gid) + ')'} ({p.messages})" for p in pubs)
+                )
+            if t.before_start:
+                self.get_logger().info(
+                    f"{name}: {t.before_start} messages sent before the recorder started not recorded"
+                )
+            ignored = sum(p.ignored for p in t.publishers.values())
+            if ignored:
+                self.get_logger().info(f"{name}: {ignored} messages of publishers other than {t.source} not recorded")
         for tid, topic in enumerate(self._topic_names):
             if summary.counts.get(topic, 0) != self.received[tid]:
                 self.get_logger().error(
@@ -288,8 +525,9 @@ def _spin(
     # samples meanwhile (history depth queue_depth), and one wake-up per message would
     # cost far more CPU than the writing itself.
     while not stop.is_set() and (deadline is None or time.monotonic() < deadline):
-        executor.spin_once(timeout_sec=0.05)
+        node.wait_for_messages(0.05)  # the subscriptions are not the executor's: it runs the graph polls
         node.take_pending()
+        executor.spin_once(timeout_sec=0.0)
         time.sleep(BATCH_PERIOD)
     _drain(executor, node)
 
