@@ -590,10 +590,10 @@ class ControllerRunner:
         self.link.hold(names, last.q[idx])
         self.log("warning", f"the arm holds at its last measured state ({why})")
         # at rest: no joint moved more than REST_MOTION over the last REST_STATES states
-        deadline = time.monotonic() + s.settle_time
+        deadline_ns = self.link.now_ns() + int(s.settle_time * 1e9)  # the node's clock: simulated time too
         window = [last]
-        while time.monotonic() < deadline:
-            nxt = self.link.wait_state(window[-1].seq, max(deadline - time.monotonic(), 0.0))
+        while self.link.now_ns() < deadline_ns:
+            nxt = self.link.wait_state(window[-1].seq, max(deadline_ns - self.link.now_ns(), 0) * 1e-9)
             if nxt is None:
                 break
             window = [*window[-(REST_STATES - 1) :], nxt]

@@ -45,6 +45,11 @@ __all__ = ["CONTROLLER_INTERFACES", "RobotLinkNode", "control_msgs_action", "gri
 CONTROLLER_INTERFACES = ("auto", "topic", "action")
 #: Seconds a goal waits for the controller to be discovered before it is refused.
 DISCOVERY_WAIT = 2.0
+#: Under simulated time: wall seconds after which a wait for the robot's next state ends
+#: even though the simulated clock has not advanced by its timeout (a sim that stopped).
+STALLED_CLOCK_WAIT = 10.0
+#: Under simulated time: wall seconds between two looks at the clock while waiting for a state.
+SIM_TIME_POLL = 0.005
 TRAJECTORY_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10, reliability=ReliabilityPolicy.RELIABLE)
 #: The robot's joint_states: only the newest state matters.  A reader that falls behind the
 #: robot's rate (a loaded machine, a callback delayed by other work in the process) takes the
@@ -240,9 +245,26 @@ class RobotLinkNode:
             return self._latest
 
     def wait_state(self, after_seq: int, timeout: float) -> Measured | None:
+        """The first state after ``after_seq``, or None when none came within ``timeout``
+        seconds of the node's clock: under simulated time (``use_sim_time`` and a ``/clock``)
+        simulated seconds, so a robot simulated slower than real time is not a lost one.  A
+        simulated clock that stops (its sim gone) still ends the wait after
+        :data:`STALLED_CLOCK_WAIT` wall seconds."""
+        clock = self.node.get_clock()
+        if not getattr(clock, "ros_time_is_active", False):
+            with self._cond:
+                ok = self._cond.wait_for(lambda: self._latest is not None and self._latest.seq > after_seq, timeout)
+                return self._latest if ok else None
+        end_ns = clock.now().nanoseconds + int(timeout * 1e9)
+        wall_end = time.monotonic() + max(timeout, STALLED_CLOCK_WAIT)
         with self._cond:
-            ok = self._cond.wait_for(lambda: self._latest is not None and self._latest.seq > after_seq, timeout)
-            return self._latest if ok else None
+            while True:
+                m = self._latest
+                if m is not None and m.seq > after_seq:
+                    return m
+                if clock.now().nanoseconds >= end_ns or time.monotonic() >= wall_end:
+                    return None
+                self._cond.wait(SIM_TIME_POLL)
 
     def now_ns(self) -> int:
         return self.node.get_clock().now().nanoseconds

@@ -33,6 +33,12 @@ in real time (see ``tmkit_executor/docs/sim.md``):
 Physics steps at ``physics_rate`` Hz (>= 1000), ``physics_rate / rate`` steps per
 published state, against the monotonic clock; it never runs ahead of real time and
 catches up when it falls behind.  The real-time factor is logged every 10 s.
+
+The sim is the clock (``publish_clock``, on by default): after every tick it publishes
+the simulated time on ``/clock`` (``rosgraph_msgs/Clock``), the stamp its states carry,
+starting at the wall clock's time.  Nodes started with ``use_sim_time:=true`` (the
+executor in controller mode, the monitor, the recorder) then keep the sim's time: a sim
+that runs slower than real time on a loaded machine is slower for them too, not late.
 """
 
 from __future__ import annotations
@@ -51,12 +57,14 @@ from rclpy.callback_groups import ReentrantCallbackGroup
 from rclpy.executors import MultiThreadedExecutor
 from rclpy.node import Node
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 from std_msgs.msg import String
 from trajectory_msgs.msg import JointTrajectory
 
 from tmkit_msgs.msg import Reparent
 from tmkit_planner.scene import ConfigurationError, SceneError, load_scene
+from tmkit_planner.scene.state import SceneState
 from tmkit_planner.scene.world import WorldState
 from tmkit_ros.interfaces import (
     EVENT_QOS,
@@ -70,6 +78,7 @@ from tmkit_ros.interfaces import (
 from tmkit_ros.nodeutil import spin_until_shutdown, start_parameter
 from tmkit_ros.params import AT_START, SCENE, Param, declare
 from tmkit_ros.planmsg import f64_array
+from tmkit_ros.tf import TfPublisher
 from tmkit_ros.worldmsg import WorldStateMsg, world_to_msg
 
 from ..sim import (
@@ -99,6 +108,10 @@ SIM_FAULT_TOPIC = "sim/fault"
 SIM_WORLD_TOPIC = "sim/world"
 #: QoS of a controller's command topic (reliable, as ros2_control subscribes it)
 TRAJECTORY_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10, reliability=ReliabilityPolicy.RELIABLE)
+#: /clock, the simulated time: reliable, so that best-effort readers (rclpy's and rclcpp's time
+#: sources) and reliable ones (recorders, tools) both match
+CLOCK_TOPIC = "/clock"
+CLOCK_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1, reliability=ReliabilityPolicy.RELIABLE)
 
 #: The simulated robot's parameters (all read at start).
 PARAMETERS: tuple[Param, ...] = (
@@ -152,6 +165,21 @@ PARAMETERS: tuple[Param, ...] = (
         AT_START,
     ),
     Param("world_rate", 10.0, "Rate of sim/world (Hz); 0 disables.", AT_START, fp=(0.0, 100.0)),
+    Param(
+        "publish_tf",
+        True,
+        "Publish the robot's links and the scene's bodies on /tf and /tf_static like robot_state_publisher "
+        "(the links from the simulated joints, each body in world where the physics has it).",
+        AT_START,
+    ),
+    Param("tf_rate", 50.0, "Most /tf messages per second of simulated time.", AT_START, fp=(0.0, 1000.0)),
+    Param(
+        "publish_clock",
+        True,
+        "Publish the simulated time on /clock after every tick (the nodes given use_sim_time:=true "
+        "follow the sim's clock, so a sim slower than real time is not a fault to them).",
+        AT_START,
+    ),
     Param(
         "path_tolerance",
         0.0,
@@ -318,11 +346,20 @@ class SimNode(Node):
         self._grip_active: _Goal | None = None  # the running GripperCommand goal (physics thread)
         self._inbox: queue.SimpleQueue = queue.SimpleQueue()  # callbacks -> physics thread
         self._muted = False
-        self._base_ns = self.get_clock().now().nanoseconds  # node clock at simulated time 0
+        self._base_ns = time.time_ns()  # the stamp of simulated time 0: the wall clock at the start
         self._world_version = 0
         self.stats = {"ticks": 0, "late_ticks": 0, "wall_s": 0.0}
 
         self.state_pub = self.create_publisher(JointState, JOINT_STATES_TOPIC, JOINT_STATE_QOS)
+        # the sim is the clock: /clock is its simulated time (stamps as its states have them)
+        self.clock_pub = self.create_publisher(Clock, CLOCK_TOPIC, CLOCK_QOS) if p.publish_clock else None
+        self._clock_msg = Clock()
+        self.tf = TfPublisher(self, self.scene, "world", p.tf_rate) if p.publish_tf else None
+        if p.publish_clock and self.get_parameter("use_sim_time").value:
+            self.get_logger().warning(
+                "use_sim_time is set on the sim, which publishes /clock itself: its stamps start at the wall "
+                "clock's time and follow the simulated time from there"
+            )
         self.world_pub = self.create_publisher(WorldStateMsg, SIM_WORLD_TOPIC, WORLD_QOS)
         group = ReentrantCallbackGroup()
         self.trajectory_topic = f"{self.controller}/joint_trajectory"
@@ -571,7 +608,7 @@ class SimNode(Node):
 
     def _loop(self) -> None:
         period_ns = 1e9 / self.rate
-        self._base_ns = self.get_clock().now().nanoseconds - int(round(self.sim.time * 1e9))
+        self._base_ns = time.time_ns() - int(round(self.sim.time * 1e9))
         t0 = time.monotonic_ns()
         wall0 = time.perf_counter()
         sim0 = self.sim.time
@@ -586,6 +623,9 @@ class SimNode(Node):
                     break
                 self._handle(kind, value)
             self.sim.step(self.steps_per_tick)
+            if self.clock_pub is not None:  # the time of the state about to be published, before it
+                self._clock_msg.clock = ns_to_stamp(self.stamp_ns_of(self.sim.time))
+                self.clock_pub.publish(self._clock_msg)
             self._update_goals()
             k += 1
             if not self._muted:
@@ -617,6 +657,8 @@ class SimNode(Node):
         m.effort = f64_array(self.sim.efforts())
         try:
             self.state_pub.publish(m)
+            if self.tf is not None:
+                self.tf.publish(self.sim.positions(), self.stamp_ns_of(self.sim.time))
         except Exception:  # the context went down during shutdown
             if self.context.ok():
                 raise
@@ -641,8 +683,11 @@ class SimNode(Node):
         )
 
     def _publish_world(self) -> None:
+        w = self.world_state()
+        if self.tf is not None:  # the bodies on /tf where the physics has them (in world)
+            self.tf.set_state(SceneState(names=w.frames, parents=w.parents, poses=w.poses))
         if self.context.ok():
-            self.world_pub.publish(world_to_msg(self.world_state()))
+            self.world_pub.publish(world_to_msg(w))
 
     def shutdown(self) -> None:
         self._stop.set()
