@@ -4,8 +4,10 @@ Sussman anomaly; the tower must stand in physics where the plan put it."""
 
 from __future__ import annotations
 
+import contextlib
 import json
 import subprocess
+import sys
 from pathlib import Path
 
 import pytest
@@ -19,17 +21,32 @@ pytestmark = pytest.mark.system
 ROOT = Path(__file__).resolve().parents[1]
 
 
-@pytest.mark.parametrize("interface", ["action", "topic"])
-def test_the_sussman_tower_stands_in_physics_where_the_plan_put_it(tmp_path, interface):
+@contextlib.contextmanager
+def cpu_bound(n: int):
+    """``n`` processes that keep a core busy each, for the block's duration."""
+    hogs = [subprocess.Popen([sys.executable, "-c", "while True: pass"]) for _ in range(n)]
+    try:
+        yield
+    finally:
+        for h in hogs:
+            h.kill()
+            h.wait()
+
+
+# the action's run beside two CPU-bound processes: on the sim's clock (use_sim_time), a sim
+# slower than real time is slower for every node, not a fault
+@pytest.mark.parametrize(("interface", "hogs"), [("action", 2), ("topic", 0)])
+def test_the_sussman_tower_stands_in_physics_where_the_plan_put_it(tmp_path, interface, hogs):
     env = proc_env()  # this run's ROS_DOMAIN_ID
-    args = ("--sim", "--json", "--no-pictures", "--controller-interface", interface, "--out-dir", tmp_path)
-    p = subprocess.run(
-        tmkit_cmd("demo", *args),
-        env=env,
-        capture_output=True,
-        text=True,
-        timeout=900,
-    )
+    args = ("--sim", "--json", "--no-pictures", "--controller-interface", interface, "--out-dir", tmp_path / "demo")
+    with cpu_bound(hogs):
+        p = subprocess.run(
+            tmkit_cmd("demo", *args),
+            env=env,
+            capture_output=True,
+            text=True,
+            timeout=900,
+        )
     summary = json.loads(p.stdout.strip().splitlines()[-1])  # one JSON object, last
     assert p.returncode == 0, f"{summary.get('message')}\n{p.stderr[-3000:]}"
     assert summary["success"] is True
@@ -51,6 +68,7 @@ def test_the_sussman_tower_stands_in_physics_where_the_plan_put_it(tmp_path, int
     assert 0 < summary["tracking_error_max_rad"] < 0.05  # under the default path tolerance
     assert summary["controller_interface"] == interface  # as the executor says it drove the arm
     assert summary["gripper_interface"] == "trajectory"  # panda_blocks: the fingers go with the arm
+    assert summary["sim_time"] is True and 0 < summary["sim_real_time_factor"] <= 1.05
 
 
 def test_a_gripper_with_its_own_controller_is_driven_through_its_action(tmp_path):

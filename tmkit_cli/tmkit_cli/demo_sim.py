@@ -52,6 +52,8 @@ def _start(
             "-p",
             f"scene:={scene}",
             "-p",
+            "use_sim_time:=true",  # the sim's /clock: a sim slower than real time is slower, not late
+            "-p",
             "mode:=controller",
             "-p",
             f"speed_scale:={float(speed_scale)}",
@@ -67,11 +69,13 @@ def _start(
             "-p",
             f"scene:={scene}",
             "-p",
+            "use_sim_time:=true",
+            "-p",
             f"stream_source:={SIM_NODE}",
             "-p",
             f"limit_tolerance:={LIMIT_SLACK}",  # as the executor takes the robot's states
         ],
-        "recorder": ["-p", f"output:={bag}"],
+        "recorder": ["-p", f"output:={bag}", "-p", "use_sim_time:=true"],
     }
     procs = []
     for name in SIM_NODES:
@@ -300,6 +304,7 @@ def run_sim_demo(
         "wall_time_s": time.monotonic() - t_all,
         "cpu_s": cpu,
         "sim_real_time_factor": _real_time_factor(out / "sim.log"),
+        "sim_time": True,  # the executor, monitor and recorder kept the sim's /clock (use_sim_time)
     }
 
 

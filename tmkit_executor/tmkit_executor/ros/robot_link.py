@@ -50,6 +50,10 @@ DISCOVERY_WAIT = 2.0
 STALLED_CLOCK_WAIT = 10.0
 #: Under simulated time: wall seconds between two looks at the clock while waiting for a state.
 SIM_TIME_POLL = 0.005
+#: Under simulated time: wall seconds a state gets to arrive after the clock passed its wait's
+#: end (``/clock`` and ``joint_states`` are two topics: a state sent before the clock moved on
+#: may be taken after it).
+SIM_TIME_GRACE = 0.05
 TRAJECTORY_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10, reliability=ReliabilityPolicy.RELIABLE)
 #: The robot's joint_states: only the newest state matters.  A reader that falls behind the
 #: robot's rate (a loaded machine, a callback delayed by other work in the process) takes the
@@ -257,12 +261,18 @@ class RobotLinkNode:
                 return self._latest if ok else None
         end_ns = clock.now().nanoseconds + int(timeout * 1e9)
         wall_end = time.monotonic() + max(timeout, STALLED_CLOCK_WAIT)
+        passed: float | None = None  # wall time at which the clock passed end_ns
         with self._cond:
             while True:
                 m = self._latest
                 if m is not None and m.seq > after_seq:
                     return m
-                if clock.now().nanoseconds >= end_ns or time.monotonic() >= wall_end:
+                now = time.monotonic()
+                if passed is None and clock.now().nanoseconds >= end_ns:
+                    passed = now
+                # a state sent before the clock passed may still be on its way (another topic):
+                # it gets SIM_TIME_GRACE wall seconds to arrive
+                if (passed is not None and now - passed >= SIM_TIME_GRACE) or now >= wall_end:
                     return None
                 self._cond.wait(SIM_TIME_POLL)
 

@@ -31,8 +31,9 @@ in real time (see ``tmkit_executor/docs/sim.md``):
   ``joint_states``: a robot whose feedback is lost), ``unmute``.
 
 Physics steps at ``physics_rate`` Hz (>= 1000), ``physics_rate / rate`` steps per
-published state, against the monotonic clock; it never runs ahead of real time and
-catches up when it falls behind.  The real-time factor is logged every 10 s.
+published state, against the monotonic clock; it never runs ahead of real time (or of
+``real_time_factor``) and, without ``/clock``, catches up when it falls behind.  The
+real-time factor is logged every 10 s.
 
 The sim is the clock (``publish_clock``, on by default): after every tick it publishes
 the simulated time on ``/clock`` (``rosgraph_msgs/Clock``), the stamp its states carry,
@@ -174,6 +175,14 @@ PARAMETERS: tuple[Param, ...] = (
     ),
     Param("tf_rate", 50.0, "Most /tf messages per second of simulated time.", AT_START, fp=(0.0, 1000.0)),
     Param(
+        "real_time_factor",
+        1.0,
+        "Most simulated seconds per wall second (1: real time; less: slow motion, as a loaded machine "
+        "would make it). Nodes with use_sim_time:=true follow it.",
+        AT_START,
+        fp=(0.01, 1.0),
+    ),
+    Param(
         "publish_clock",
         True,
         "Publish the simulated time on /clock after every tick (the nodes given use_sim_time:=true "
@@ -303,6 +312,7 @@ class SimNode(Node):
         density = p.object_density
         grasp = p.grasp
         self.world_rate = p.world_rate
+        self.max_rtf = p.real_time_factor
         squeeze = p.grip_squeeze
         self.monitor_period = 1.0 / p.action_monitor_rate
         if grasp not in GRASPS:
@@ -607,7 +617,7 @@ class SimNode(Node):
     # ------------------------------------------------------------------ physics thread
 
     def _loop(self) -> None:
-        period_ns = 1e9 / self.rate
+        period_ns = 1e9 / self.rate / self.max_rtf  # wall time per tick
         self._base_ns = time.time_ns() - int(round(self.sim.time * 1e9))
         t0 = time.monotonic_ns()
         wall0 = time.perf_counter()
@@ -638,6 +648,11 @@ class SimNode(Node):
                 time.sleep((deadline - now) * 1e-9)
             elif now - deadline > period_ns:
                 self.stats["late_ticks"] += 1
+                if self.clock_pub is not None:
+                    # the sim is the clock: behind, it goes on from here (slower), never in a
+                    # burst of ticks to catch up (readers keep only the newest /clock: a burst
+                    # would move their time past states they have not taken yet)
+                    t0 += now - deadline
             self.stats["ticks"] = k
             wall = time.perf_counter() - wall0
             self.stats["wall_s"] = wall
