@@ -136,7 +136,7 @@ def test_two_namespaced_stacks_plan_and_execute_without_cross_talk(stack):
     assert "block_b" not in _world("/r1")["held"]
     # nothing in the root namespace
     r = _tmkit("world", "--wait", "2", timeout=30)
-    assert r.returncode == 2 and "no world on /tmkit/world" in r.stderr
+    assert r.returncode == 2 and "no world from /tmkit_executor on /tmkit/world" in r.stderr
 
 
 def test_a_request_whose_planner_dies_ends_at_once_and_ctrl_c_exits_130():

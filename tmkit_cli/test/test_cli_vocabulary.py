@@ -96,7 +96,11 @@ def test_scene_is_dash_s_and_defaults_alike():
     assert {w for w, _ in scene_opts} >= {f"tmkit {c}" for c in ("check", "replay", "render", "plot", "view", "demo")}
     for where, opt in scene_opts:
         assert "-s" in opt.opts, where
-        if where in ("tmkit plan", "tmkit request"):  # no scene: task planning only / the planner's own
+        if where in (
+            "tmkit plan",
+            "tmkit request",
+            "tmkit world",
+        ):  # task planning only / the planner's own / the world names its scene
             continue
         default = opt.default[0] if opt.multiple else opt.default
         assert default == DEFAULT_SCENE, where

@@ -421,6 +421,7 @@ class Executor:
                 canceled_message="canceled during the pre-check, before anything moved",
             )
             schedule = self._schedule(plan, q0, st0, speed, s, budget)
+            job.progress.total_ticks = len(schedule)  # before the job is seen streaming: 0 of N, not "done"
             job.schedule = schedule
             min_distance = self._precheck(plan, schedule, q0, st0, s, budget)
         except CheckCanceled as e:

@@ -384,7 +384,7 @@ class MonitorNode(Node):
             self.monitor.receive_unchecked(text, stamp)
             return
         self.monitor.receive_state(
-            msg.name, msg.position, stamp, source, int(info.get("publication_sequence_number", 0) or 0)
+            msg.name, msg.position, stamp, source, int((info or {}).get("publication_sequence_number", 0) or 0)
         )
 
     def publish_summary(self) -> None:
