@@ -6,6 +6,7 @@ import subprocess
 import pytest
 
 from tmkit_executor.bag import bag_info
+from tmkit_executor.bag.reader import read_decoded
 from tmkit_planner import planfile
 
 pytestmark = pytest.mark.system
@@ -33,6 +34,13 @@ def test_replay_records_its_execution(tmp_path):
     info = bag_info(bag)
     counts = info.counts()
     assert info.complete and counts["/tmkit/action"] == 4 and counts["/joint_states"] > 10
+    # TF too, so that RViz or Foxglove draws the bag (a replay leaves robot_description to an
+    # executor that may be running; the recorder records it where one publishes it)
+    assert counts["/tf_static"] == 1 and counts["/tf"] > 1
+    static = next(m for rec, m in read_decoded(bag, ["/tf_static"]))
+    assert ("world", "panda_link0") in {(t.header.frame_id, t.child_frame_id) for t in static.transforms}
+    tf = next(m for rec, m in read_decoded(bag, ["/tf"]))
+    assert {"panda_link1", "block_c"} <= {t.child_frame_id for t in tf.transforms}
     out = tmp_path / "back.tmp"
     r = subprocess.run([tmkit, "bag2plan", str(bag), "-o", str(out)], capture_output=True, text=True)
     assert r.returncode == 0, r.stderr

@@ -38,6 +38,7 @@ import numpy as np
 import rclpy
 from rclpy.action import ActionServer, CancelResponse, GoalResponse
 from rclpy.callback_groups import MutuallyExclusiveCallbackGroup, ReentrantCallbackGroup
+from rclpy.duration import Duration
 from rclpy.executors import MultiThreadedExecutor
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
@@ -159,7 +160,13 @@ class ExecutorNode(Node):
         )
         out = ExecutorTopics(self)
         self.core = Executor(
-            self.scene, out, lambda: settings(self.params), start_q, frame_id=self.frame_id, runner=runner
+            self.scene,
+            out,
+            lambda: settings(self.params),
+            start_q,
+            frame_id=self.frame_id,
+            runner=runner,
+            **self._stream_time(),
         )
         if runner is not None:
             runner.log = out.log
@@ -220,6 +227,18 @@ class ExecutorNode(Node):
         if m is not None and self.core.follow(m.q) and not self._world_from_robot:
             self._world_from_robot = True
             self.core.publish_world(m.q, self.core.current()[1])
+
+    def _stream_time(self) -> dict:
+        """The time the stream keeps: the monotonic clock, or under ``use_sim_time`` the node's
+        clock (``/clock``), so that a plan streams at the pace of the clock the graph keeps."""
+        if not self.get_parameter("use_sim_time").value:
+            return {}
+        clk = self.get_clock()
+
+        def sleep(seconds: float) -> None:
+            clk.sleep_for(Duration(nanoseconds=max(int(seconds * 1e9), 0)))
+
+        return {"clock": lambda: clk.now().nanoseconds, "sleep": sleep}
 
     def _publish_state_now(self, q: np.ndarray) -> None:
         now = self.get_clock().now()

@@ -4,8 +4,9 @@ It replaces ``ros2 bag record`` where rosbag2 is not installed, and writes the s
 kind of bag (:mod:`tmkit_executor.bag`): standard rosbag2 directories, MCAP by
 default or sqlite3, with message definitions, type hashes and offered QoS profiles.
 
-* Topics are selected by names or ``fnmatch`` patterns (default ``/joint_states`` and
-  ``/tmkit/*``); hidden topics (a name component starting with ``_``) only when named
+* Topics are selected by names or ``fnmatch`` patterns (default ``/joint_states``,
+  ``/tmkit/*``, ``/tf``, ``/tf_static`` and ``/robot_description``: a bag that RViz and
+  Foxglove draw); hidden topics (a name component starting with ``_``) only when named
   exactly.  The ROS graph is polled every ``discovery_period`` seconds, so topics that
   appear after recording started are picked up.
 * A topic is subscribed once it has a publisher, with QoS adapted to the publishers
@@ -81,7 +82,7 @@ __all__ = ["DEFAULT_TOPICS", "Recorder", "RecorderConfig", "RecorderNode", "main
 BATCH_PERIOD = 0.005
 
 #: what is recorded when no topics are given
-DEFAULT_TOPICS: tuple[str, ...] = ("/joint_states", "/tmkit/*")
+DEFAULT_TOPICS: tuple[str, ...] = ("/joint_states", "/tmkit/*", "/tf", "/tf_static", "/robot_description")
 
 
 @dataclass
