@@ -174,6 +174,7 @@ def test_monitor_applies_a_late_reparent_at_the_configuration_of_its_stamp():
         r = Reparent(frame="block_c", new_parent=scene.end_effector)  # identity pose: a pose like any other
         r.header.stamp.sec, r.header.stamp.nanosec = 1, 500_000_000  # between the two states, arriving late
         node._on_reparent(r)
+        node.finish()  # the states are checked on the monitor's own thread: work through them now
         expected = Checker(scene).reparent(scene.initial_state, q_a, "block_c", scene.end_effector).pose("block_c")
         got = node.state.pose("block_c")
         assert node.state.parent("block_c") == scene.end_effector

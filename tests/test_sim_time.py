@@ -66,8 +66,7 @@ def sim(ros):
 
 
 def _executor(ros, sim_time: bool):
-    """An executor in controller mode, once it follows the robot (it publishes a world from the
-    robot's first state after its own first one)."""
+    """An executor in controller mode, once it follows the robot."""
     n = len(ros.worlds)
     p = start_exec_node(
         "-p",
@@ -87,9 +86,11 @@ def _executor(ros, sim_time: bool):
         "-p",
         "idle_rate:=20.0",
     )
-    # its first world, then (on the sim's clock) one from the robot's first state it follows
+    # once it follows the robot, it publishes the robot's measured configuration as a new world
+    # (version 2: the servos hold the arm a little off the scene's start); a reader matched
+    # late gets only the newest world, so look for that version, not for a count
     try:
-        ros.wait_for(lambda: len(ros.worlds) >= n + (2 if sim_time else 1), 60, "the executor's worlds")
+        ros.wait_for(lambda: any(w.version >= 2 for w in ros.worlds[n:]), 60, "the executor to follow the robot")
     except AssertionError:
         stop_proc(p)
         raise

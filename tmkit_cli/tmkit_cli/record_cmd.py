@@ -86,7 +86,8 @@ def record(
     """Record TOPICS (names or patterns such as '/tmkit/*') into the bag DIR.
 
     Default topics: /joint_states, /tmkit/*, /tf, /tf_static and /robot_description.
-    Topics that appear later are picked up; QoS follows the publishers (a latched /tmkit/plan is recorded too).  Ctrl-C or
+    Topics that appear later are picked up; QoS follows the publishers (a latched
+    /tmkit/plan is recorded too).  Ctrl-C or
     SIGTERM finishes the bag; a bag left by a hard kill opens as it is (at most the last
     flush period lost), and `tmkit bag recover DIR` adds its index.
 
