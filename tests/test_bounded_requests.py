@@ -61,19 +61,27 @@ def test_check_plan_is_bounded_and_other_requests_are_answered_meanwhile(ros):
     out = _drain(p)
     try:
         assert ros.check.wait_for_service(timeout_sec=30) and ros.plan.wait_for_service(timeout_sec=30)
+        # the first answers of each kind start the planner's workers and threads (seconds on a
+        # loaded machine): have them before the long check, so that the race below is seconds
+        # of checking against milliseconds of answering
+        warm = [
+            ros.check.call_async(CheckPlan.Request(plan_file=_grasps(9))),
+            ros.plan.call_async(PlanTask.Request(goal="(on block_a block_q)")),
+        ]
+        ros.wait_for(lambda: all(f.done() for f in warm), 60, "the first answers")
         long = ros.check.call_async(CheckPlan.Request(plan_file=_grasps(9601)))  # seconds of checking
+        # right behind it (no wait in between, which a loaded machine would stretch): the 100k-op
+        # check, a small check and a planning request that is refused at once
         huge = ros.check.call_async(CheckPlan.Request(plan_file=_plan_text(100_000)))
-        ros.wait_for(huge.done, 60, "the answer to the 100k-op check")
-        r = huge.result()
-        assert not r.ok and f"more than {defaults.MAX_PLAN_OPS} op statements" in r.message, r.message
-        # while the long check runs: a small check and a planning request that is refused at once
         small = ros.check.call_async(CheckPlan.Request(plan_file=_grasps(9)))
         bad = ros.plan.call_async(PlanTask.Request(goal="(on block_a block_q)"))
         try:
-            ros.wait_for(lambda: small.done() and bad.done(), 60, "the answers to the other requests")
+            ros.wait_for(lambda: huge.done() and small.done() and bad.done(), 60, "the answers to the others")
         except AssertionError as e:
             raise AssertionError(f"{e}; planner output:\n{''.join(out)}") from None
         assert not long.done(), "the long check ended before the others were answered: it is too short a test"
+        r = huge.result()
+        assert not r.ok and f"more than {defaults.MAX_PLAN_OPS} op statements" in r.message, r.message
         assert small.result().ok, small.result().message
         assert not bad.result().success and "unknown object 'block_q'" in bad.result().message
         ros.wait_for(long.done, 120, "the answer to the long check")
