@@ -197,12 +197,6 @@ def test_the_monitor_stops(ros, state, sig):
 
 @pytest.mark.parametrize("sig", SIGNALS, ids=lambda s: signal.Signals(s).name)
 @pytest.mark.parametrize("state", ["recording"])
-@pytest.mark.xfail(
-    reason="open: with a publisher still sending, the recorder drains for its full second after the "
-    "signal (no two quiet rounds), then finishes the bag and shuts its executor down (up to 1 s): "
-    "1.5-1.8 s measured, past 2 s on a loaded machine",
-    strict=False,
-)
 def test_the_recorder_stops(ros, tmp_path, state, sig):
     p = start_tmkit("node", "recorder", "--ros-args", "-p", f"output:={tmp_path / 'bag'}", stderr=subprocess.STDOUT)
     out = _drain(p)

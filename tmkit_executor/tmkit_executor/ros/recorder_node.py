@@ -81,6 +81,11 @@ __all__ = ["DEFAULT_TOPICS", "Recorder", "RecorderConfig", "RecorderNode", "main
 #: seconds the spin loop rests between wake-ups (messages are batched meanwhile)
 BATCH_PERIOD = 0.005
 
+#: seconds the recorder goes on taking what DDS delivers after it is told to stop: enough for
+#: what was in flight on loopback, short enough that a publisher still sending does not hold
+#: the stop (the drain ends earlier once two rounds bring nothing)
+STOP_DRAIN = 0.3
+
 #: what is recorded when no topics are given
 DEFAULT_TOPICS: tuple[str, ...] = ("/joint_states", "/tmkit/*", "/tf", "/tf_static", "/robot_description")
 
@@ -507,8 +512,8 @@ class RecorderNode(Node):
         return summary
 
 
-def _drain(executor: SingleThreadedExecutor, node: RecorderNode, limit: float = 1.0) -> None:
-    """Take what DDS already delivered: spin until no message arrived for two rounds."""
+def _drain(executor: SingleThreadedExecutor, node: RecorderNode, limit: float = STOP_DRAIN) -> None:
+    """Take what DDS already delivered: spin until no message arrived for two rounds, or ``limit`` s."""
     deadline = time.monotonic() + limit
     last, quiet = -1, 0
     while quiet < 2 and time.monotonic() < deadline:
@@ -630,7 +635,7 @@ class Recorder:
             self.summary = self._node.finish()
         finally:
             assert self._executor is not None and self._context is not None
-            self._executor.shutdown(timeout_sec=1.0)
+            self._executor.shutdown(timeout_sec=0.2)
             self._node.destroy_node()
             self._context.try_shutdown()
             self._node = None
@@ -686,7 +691,7 @@ def run(
         finally:
             for sig, handler in previous.items():
                 signal.signal(sig, handler)
-            executor.shutdown(timeout_sec=1.0)
+            executor.shutdown(timeout_sec=0.2)
         return 0 if summary.total == sum(node.received) else 1
     finally:
         if node is not None:
