@@ -14,6 +14,7 @@ import os
 import signal
 import subprocess
 import threading
+import time
 from pathlib import Path
 
 import pytest
@@ -241,3 +242,52 @@ def test_the_sim_stops(ros, sig):
         if p.poll() is None:
             p.kill()
             p.wait()
+
+
+#: node -> (the line it prints when it is ready, its ROS arguments); {tmp} is the test's folder
+STARTING = {
+    "executor": ("executor ready", ("-p", "rate:=500.0")),
+    "monitor": ("monitor ready", ("-p", "scene:=panda_blocks")),
+    "planner": ("ready: scene", ("-p", "scene:=panda_blocks")),
+    "sim": ("sim ready:", ("-p", "scene:=panda_blocks", "-p", "controller:=arm")),
+    "recorder": ("recording", ("-p", "output:={tmp}/bag{k}")),
+    "dispatcher": ("ready: serving", ("-p", "planners:=/nobody")),
+}
+#: when the signal is sent, as fractions of the node's time from process start to ready
+#: (measured first in the same test, so on the same machine load): import, scene, node, spin
+FRACTIONS = (0.3, 0.55, 0.8, 1.05)
+
+
+@pytest.mark.parametrize("name", sorted(STARTING))
+def test_a_starting_node_stops(ros, tmp_path, name):
+    """A signal while the node starts (importing, loading its scene, making its node, about to
+    spin) stops it like one while it runs: within the deadline, status 0, no traceback."""
+    ready, ros_args = STARTING[name]
+
+    def start(k: int) -> subprocess.Popen:
+        args = [a.format(tmp=tmp_path, k=k) for a in ros_args]
+        return start_tmkit("node", name, "--ros-args", *args, stderr=subprocess.STDOUT)
+
+    t0 = time.monotonic()
+    p = start(0)
+    expect_line(p, ready, timeout=120, contains=True)
+    startup = time.monotonic() - t0
+    _stop(p, signal.SIGTERM, f"{name} (ready)", _drain(p))
+    during = 0
+    for k, fraction in enumerate(FRACTIONS * 2, start=1):
+        sig = signal.SIGTERM if k % 2 else signal.SIGINT
+        p = start(k)
+        out = _drain(p)
+        try:
+            # the one wait on the clock: where in its start-up the signal lands is the variable
+            # (every landing must pass), not what the test waits for
+            time.sleep(fraction * startup)
+            _stop(p, sig, f"{name} ({fraction:.0%} into its start-up)", out)
+        finally:
+            if p.poll() is None:
+                p.kill()
+                p.wait()
+        text = "".join(out)
+        assert "Traceback" not in text and "unexpected" not in text, f"{name}: {text}"
+        during += "during start-up" in text
+    assert during, f"{name}: no signal landed in its start-up ({startup:.2f} s to ready)"

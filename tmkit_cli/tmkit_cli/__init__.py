@@ -13,7 +13,24 @@ import importlib.util
 import os
 import sys
 
-import click
+
+def _node_command() -> str | None:
+    """The node ``tmkit [--namespace NS] node NAME`` starts, read from the command line; else None."""
+    args = sys.argv[1:]
+    while args and args[0] in ("-n", "--namespace"):
+        args = args[2:]
+    if args and args[0].startswith("--namespace="):
+        args = args[1:]
+    return args[1] if len(args) > 1 and args[0] == "node" else None
+
+
+if (_node := _node_command()) is not None and os.path.basename(sys.argv[0]) == "tmkit":
+    # a node's process: a stop signal from its first line on stops it with status 0 (no traceback)
+    from tmkit_ros.nodeutil import guard_startup
+
+    guard_startup(f"tmkit_{_node}")
+
+import click  # noqa: E402
 
 __version__ = "0.1.0"
 

@@ -37,5 +37,8 @@ def node(name: str, ros_args: tuple[str, ...]) -> None:
     if ns:  # tmkit --namespace /r1 node ...: the node runs in that namespace
         ns = "/" + ns.strip("/")
         args += ["-r", f"__ns:={ns}"] if "--ros-args" in args else ["--ros-args", "-r", f"__ns:={ns}"]
+    from tmkit_ros.nodeutil import guard_startup
+
+    guard_startup(f"tmkit_{name}")  # a stop signal while the node's modules load ends it at once, status 0
     module = importlib.import_module(NODES[name])
     raise SystemExit(module.main([f"tmkit_{name}", *args]))

@@ -3,8 +3,15 @@
 * :func:`spin_until_shutdown` spins until the first SIGINT/SIGTERM, runs the
   node's clean-up once and makes sure the process ends within about 2 s even
   when a callback (a planning call, a stream) is still busy.
+* :func:`node_main` runs a node's ``main`` so that SIGINT/SIGTERM before it spins
+  (importing, loading its scene, creating its node) stops it within the same bound,
+  with status 0, as a signal once it runs; :func:`guard_startup` installs that from the
+  process's first line (``tmkit node`` calls it before it imports the node).
 * :func:`start_parameter` reads the ``start`` parameter of the executor and the
   monitor (a one-waypoint plan file) as the scene's configuration vector.
+
+It imports rclpy and the scene code only where they are used, so that the start-up
+guard costs nothing before the node's own imports.
 """
 
 from __future__ import annotations
@@ -17,21 +24,25 @@ import signal
 import sys
 import threading
 from collections.abc import Callable
+from typing import TYPE_CHECKING
 
-import rclpy
-from rclpy.executors import Executor, ExternalShutdownException
-from rclpy.node import Node
+if TYPE_CHECKING:
+    from rclpy.executors import Executor
+    from rclpy.node import Node
 
-from tmkit_planner import planfile
-from tmkit_planner.scene import ConfigurationError, SceneModel
+    from tmkit_planner.scene import SceneModel
 
 __all__ = [
     "EXIT_DEADLINE",
     "PublisherSources",
     "destroy_node",
+    "guard_startup",
+    "init_rclpy",
+    "node_main",
     "publisher_names",
     "spin_until_shutdown",
     "start_parameter",
+    "stop_requested_during_startup",
 ]
 
 #: Seconds from the shutdown signal to the end of the process at the latest.
@@ -43,7 +54,14 @@ EXIT_DEADLINE = 1.8
 WATCHDOG_MARGIN = 0.15
 
 
+_armed = threading.Event()
+
+
 def _hard_exit_after(seconds: float, code: int) -> None:
+    # once per process: the first stop request's deadline holds
+    if _armed.is_set():
+        return
+    _armed.set()
     # faulthandler's watchdog is a C thread: it runs even when no Python thread can (a native
     # call stuck with the GIL held, or the interpreter finalizing, which ends daemon threads)
     with contextlib.suppress(AttributeError, ValueError, RuntimeError, OSError):  # no stderr: the timer alone
@@ -59,6 +77,62 @@ def _hard_exit_after(seconds: float, code: int) -> None:
     t = threading.Timer(seconds, run)
     t.daemon = True
     t.start()
+
+
+#: set by a stop signal that came while the node was starting (:func:`guard_startup`)
+_STARTUP_STOP = threading.Event()
+#: set once :func:`init_rclpy` made the process's DDS participant
+_initialised = threading.Event()
+_startup_name = ["tmkit"]
+
+
+def _stop_starting(signum, frame) -> None:
+    if _STARTUP_STOP.is_set():
+        return
+    _STARTUP_STOP.set()
+    name = _startup_name[0]
+    if not _initialised.is_set():  # no DDS participant yet: nothing to leave, nothing to finish
+        print(f"{name}: stopped during start-up ({signal.Signals(signum).name})", file=sys.stderr, flush=True)
+        sys.stdout.flush()
+        os._exit(0)
+    # the node is being made: it stops as it starts to spin (spin_until_shutdown sees the
+    # request), with its clean-up; a start-up that takes longer is cut at the deadline
+    print(f"{name}: stopping ({signal.Signals(signum).name} during start-up)", file=sys.stderr, flush=True)
+    _hard_exit_after(EXIT_DEADLINE, 0)
+
+
+def init_rclpy(args: list[str] | None) -> None:
+    """``rclpy.init`` for a node's process: without rclpy's own signal handlers (they would
+    shut the context down under the node being made, which then fails with "context is
+    invalid"; :func:`guard_startup` and :func:`spin_until_shutdown` handle the signals)."""
+    import rclpy
+    from rclpy.signals import SignalHandlerOptions
+
+    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+    _initialised.set()
+
+
+def guard_startup(name: str) -> None:
+    """From now until node ``name`` spins, SIGINT and SIGTERM stop it: at once while no DDS
+    participant exists (importing, loading), else as soon as the node is made and spins, and
+    at the latest :data:`EXIT_DEADLINE` s after the signal; status 0 either way.  Only in
+    the main thread (elsewhere it does nothing)."""
+    _startup_name[0] = name
+    if threading.current_thread() is threading.main_thread():
+        for sig in (signal.SIGINT, signal.SIGTERM):
+            signal.signal(sig, _stop_starting)
+
+
+def stop_requested_during_startup() -> bool:
+    """Whether a stop signal came before the node spun (a node with its own loop checks it)."""
+    return _STARTUP_STOP.is_set()
+
+
+def node_main(name: str, main: Callable[[], int]) -> int:
+    """Run ``main`` (a node's start-up, then :func:`spin_until_shutdown`) under
+    :func:`guard_startup`; ``main`` initialises rclpy with :func:`init_rclpy`."""
+    guard_startup(name)
+    return main()
 
 
 def destroy_node(node: Node) -> None:
@@ -95,6 +169,8 @@ def spin_until_shutdown(
     ends the process itself once the clean-up is done (status 0; the interpreter's
     finalization is skipped, see the end of the function) and does not return.
     """
+    from rclpy.executors import ExternalShutdownException
+
     stop_requested = threading.Event()
 
     def on_signal(signum, frame) -> None:
@@ -104,6 +180,8 @@ def spin_until_shutdown(
     if in_main:
         for sig in (signal.SIGINT, signal.SIGTERM):
             signal.signal(sig, on_signal)
+    if _STARTUP_STOP.is_set():  # asked to stop while it was starting: stop now
+        stop_requested.set()
     executor.add_node(node)
 
     def spin() -> None:
@@ -134,6 +212,8 @@ def spin_until_shutdown(
             on_exit()
         executor.shutdown(timeout_sec=0.5)
         destroy_node(node)
+        import rclpy
+
         rclpy.try_shutdown()
     except KeyboardInterrupt:
         pass
@@ -199,6 +279,9 @@ def start_parameter(scene: SceneModel, path: str):
     """The configuration of the ``start`` parameter: the scene's start when ``path`` is empty,
     else the one waypoint of that plan file (the scene's start for joints it does not name).
     Raises :class:`ConfigurationError` naming the parameter and the file."""
+    from tmkit_planner import planfile
+    from tmkit_planner.scene import ConfigurationError
+
     if not path:
         return scene.start_q.copy()
     try:

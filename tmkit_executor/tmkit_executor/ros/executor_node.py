@@ -67,7 +67,7 @@ from tmkit_ros.interfaces import (
     WORLD_QOS,
     WORLD_TOPIC,
 )
-from tmkit_ros.nodeutil import spin_until_shutdown, start_parameter
+from tmkit_ros.nodeutil import init_rclpy, node_main, spin_until_shutdown, start_parameter
 from tmkit_ros.params import declare
 from tmkit_ros.planmsg import f64_array, msg_assumed_world, msg_to_plan
 from tmkit_ros.tf import TfPublisher
@@ -355,8 +355,12 @@ class ExecutorNode(Node):
 
 def main(args: list[str] | None = None) -> int:
     """Run the executor node until shutdown; returns the exit code."""
+    return node_main("tmkit_executor", lambda: _main(args))
+
+
+def _main(args: list[str] | None) -> int:
     sys.setswitchinterval(0.0005)  # the stream thread gets the GIL back quickly
-    rclpy.init(args=args)
+    init_rclpy(args)
     try:
         node = ExecutorNode()
     except (SceneError, ConfigurationError, FileNotFoundError) as e:

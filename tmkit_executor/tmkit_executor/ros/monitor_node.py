@@ -94,7 +94,7 @@ from tmkit_ros.interfaces import (
     WORLD_TOPIC,
     stamp_to_ns,
 )
-from tmkit_ros.nodeutil import PublisherSources, spin_until_shutdown, start_parameter
+from tmkit_ros.nodeutil import PublisherSources, init_rclpy, node_main, spin_until_shutdown, start_parameter
 from tmkit_ros.params import AT_START, SAFETY, SCENE, Param, declare
 from tmkit_ros.sourced import Sender, SourcedReader, expected_node, gid_hex
 from tmkit_ros.worldmsg import WorldStateMsg, msg_to_world
@@ -394,7 +394,11 @@ class MonitorNode(Node):
 
 def main(args: list[str] | None = None) -> int:
     """Run the monitor until shutdown; logs a summary at the end."""
-    rclpy.init(args=args)
+    return node_main("tmkit_monitor", lambda: _main(args))
+
+
+def _main(args: list[str] | None) -> int:
+    init_rclpy(args)
     try:
         node = MonitorNode()
     except (SceneError, ConfigurationError, ValueError, FileNotFoundError) as e:

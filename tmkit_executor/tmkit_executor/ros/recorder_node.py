@@ -73,6 +73,7 @@ from tmkit_executor.bag import (
     qos_summary,
 )
 from tmkit_ros.interfaces import EVENT_WRITER_QOS
+from tmkit_ros.nodeutil import init_rclpy, node_main, stop_requested_during_startup
 from tmkit_ros.params import AT_START, Param, declare
 from tmkit_ros.sourced import RawSubscription, Senders, expected_node, gid_hex
 
@@ -665,7 +666,7 @@ def run(
     exists).  ``ready(node)`` is called once the bag is open and the node polls the
     ROS graph (topics appearing from then on are subscribed within ``discovery_period``).
     """
-    rclpy.init(args=list(args) if args is not None else None, signal_handler_options=SignalHandlerOptions.NO)
+    init_rclpy(list(args) if args is not None else None)
     stop = threading.Event()
     node: RecorderNode | None = None
     try:
@@ -678,6 +679,8 @@ def run(
         previous = {}
         for sig in (signal.SIGINT, signal.SIGTERM):
             previous[sig] = signal.signal(sig, lambda *_: stop.set())
+        if stop_requested_during_startup():  # a signal while the bag was being opened
+            stop.set()
         executor = SingleThreadedExecutor()
         executor.add_node(node)
         if ready is not None:
@@ -701,7 +704,7 @@ def run(
 
 def main(args: list[str] | None = None) -> int:
     """Entry point: ``tmkit_recorder --ros-args -p output:=DIR [-p topics:=[...]] ...``."""
-    return run(args=args if args is not None else sys.argv)
+    return node_main("tmkit_recorder", lambda: run(args=args if args is not None else sys.argv))
 
 
 if __name__ == "__main__":

@@ -76,7 +76,7 @@ from tmkit_ros.interfaces import (
     ns_to_stamp,
     stamp_to_ns,
 )
-from tmkit_ros.nodeutil import spin_until_shutdown, start_parameter
+from tmkit_ros.nodeutil import init_rclpy, node_main, spin_until_shutdown, start_parameter
 from tmkit_ros.params import AT_START, SCENE, Param, declare
 from tmkit_ros.planmsg import f64_array
 from tmkit_ros.tf import TfPublisher
@@ -720,7 +720,11 @@ class SimNode(Node):
 
 def main(args: list[str] | None = None) -> int:
     """Run the sim node until shutdown; returns the exit code."""
-    rclpy.init(args=args)
+    return node_main("tmkit_sim", lambda: _main(args))
+
+
+def _main(args: list[str] | None) -> int:
+    init_rclpy(args)
     try:
         node = SimNode()
     except (SceneError, ConfigurationError, SimModelError, FileNotFoundError) as e:

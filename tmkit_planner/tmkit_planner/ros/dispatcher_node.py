@@ -50,7 +50,7 @@ from tmkit_msgs.action import PlanTaskMotion
 from tmkit_msgs.srv import PlanTask
 from tmkit_ros.actions import ActionClient
 from tmkit_ros.interfaces import PLAN_TASK_MOTION_SERVICE, PLAN_TASK_SERVICE
-from tmkit_ros.nodeutil import spin_until_shutdown
+from tmkit_ros.nodeutil import init_rclpy, node_main, spin_until_shutdown
 from tmkit_ros.params import AT_START, Param, declare
 
 from .. import defaults
@@ -407,8 +407,12 @@ class DispatcherNode(Node):
 
 
 def main(args: list[str] | None = None) -> int:
+    return node_main("tmkit_dispatcher", lambda: _main(args))
+
+
+def _main(args: list[str] | None) -> int:
     os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
-    rclpy.init(args=args if args is not None else sys.argv)
+    init_rclpy(args if args is not None else sys.argv)
     try:
         node = DispatcherNode()
     except ValueError as e:  # a bad parameter: say which, no traceback

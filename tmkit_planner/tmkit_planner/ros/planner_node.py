@@ -44,7 +44,6 @@ import threading
 import time
 from concurrent.futures import CancelledError, ThreadPoolExecutor
 
-import rclpy
 from diagnostic_msgs.msg import KeyValue
 from rclpy.action import ActionServer, CancelResponse, GoalResponse
 from rclpy.callback_groups import ReentrantCallbackGroup
@@ -66,7 +65,7 @@ from tmkit_ros.interfaces import (
     WORLD_TOPIC,
     check_report,
 )
-from tmkit_ros.nodeutil import spin_until_shutdown
+from tmkit_ros.nodeutil import init_rclpy, node_main, spin_until_shutdown
 from tmkit_ros.params import AT_START, Param, declare
 from tmkit_ros.planmsg import joint_state_to_dict
 from tmkit_ros.sourced import Sender, SourcedReader, expected_node, gid_hex
@@ -526,8 +525,12 @@ class PlannerNode(Node):
 
 
 def main(args: list[str] | None = None) -> int:
+    return node_main("tmkit_planner", lambda: _main(args))
+
+
+def _main(args: list[str] | None) -> int:
     os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
-    rclpy.init(args=args if args is not None else sys.argv)
+    init_rclpy(args if args is not None else sys.argv)
     node = PlannerNode()
 
     def stop() -> None:
