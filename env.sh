@@ -15,6 +15,11 @@ source "$_tmkit_root/ros_ws/install/setup.bash"
 case $_tmkit_u in *u*) set -u;; esac
 # All DDS traffic stays on this machine.
 export ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST
+# Participants announce themselves every 0.25 s (config/fastdds.xml), unless a profile is chosen.
+if [ -z "${FASTRTPS_DEFAULT_PROFILES_FILE:-}" ] && [ -z "${FASTDDS_DEFAULT_PROFILES_FILE:-}" ]; then
+  export FASTRTPS_DEFAULT_PROFILES_FILE="$_tmkit_root/config/fastdds.xml"
+  export FASTDDS_DEFAULT_PROFILES_FILE="$_tmkit_root/config/fastdds.xml"
+fi
 # The tmkit command and the nodes' entry points.
 export PATH="$_tmkit_root/ros_ws/install/tmkit_cli/lib/tmkit_cli:$_tmkit_root/ros_ws/install/tmkit_executor/lib/tmkit_executor:$_tmkit_root/ros_ws/install/tmkit_planner/lib/tmkit_planner:$PATH"
 export TMKIT_ROOT="$_tmkit_root"

@@ -10,7 +10,7 @@ Every duration the README's prose states is written between markers,
   nodes' exit deadline, rounded up);
 * ``colcon``: the last colcon build of ``ros_ws`` (its log's summary line);
 * ``setup_noop_s``: a ``make setup`` with nothing to do, timed here;
-* ``quickstart_s``, ``demo_s``, ``load``: the README's own run, as ``tests/test_readme.py``
+* ``quickstart_s``, ``demo_s``, ``live_s``, ``load``: the README's own run, as ``tests/test_readme.py``
   records it in ``out/readme_timings.json`` (the block's seconds; the machine's load
   average while the blocks ran).
 
@@ -118,11 +118,14 @@ def setup_noop() -> str:
 
 
 def readme_run() -> dict[str, str]:
-    """The README's own run (tests/test_readme.py): the Quickstart's and the demo's seconds, the load."""
+    """The README's own run (tests/test_readme.py): the Quickstart's, the demo's and the live
+    block's seconds, the load."""
     if not TIMINGS.is_file():
         return {}
     t = json.loads(TIMINGS.read_text())
     out = {"quickstart_s": seconds(t["quickstart_s"]), "demo_s": seconds(t["demo_s"])}
+    if "live_s" in t:
+        out["live_s"] = seconds(t["live_s"])
     lo, hi = t["load"]
     out["load"] = f"{math.floor(lo)}-{math.ceil(hi)}" if math.ceil(hi) > math.floor(lo) else f"{round(hi)}"
     return out

@@ -251,12 +251,13 @@ def _clean(work: Path, run: int) -> None:
 
 
 def _write_timings(blocks: list[Block], took: list[dict]) -> None:
-    """The first run's seconds of the Quickstart (the block that replays into a bag) and of
-    the demo, and the load average's range while the blocks ran, for scripts/readme_numbers.py."""
+    """The first run's seconds of the Quickstart (the block that replays into a bag), of the
+    demo and of the live system's block, and the load average's range while the blocks ran, for scripts/readme_numbers.py."""
     first = took[0]
     quick = [b.line for b in blocks if "tmkit replay" in b.text and "--record" in b.text]
     demo = [b.line for b in blocks if re.search(r"^tmkit demo\b", b.text, re.M)]
-    if not (quick and demo):
+    live = [b.line for b in blocks if "tmkit node executor &" in b.text and "--execute" in b.text]
+    if not (quick and demo and live):
         return
     TIMINGS.parent.mkdir(exist_ok=True)
     loads = first["loads"]
@@ -265,6 +266,7 @@ def _write_timings(blocks: list[Block], took: list[dict]) -> None:
             {
                 "quickstart_s": round(first[quick[0]], 1),
                 "demo_s": round(first[demo[0]], 1),
+                "live_s": round(first[live[0]], 1),
                 "load": [round(min(loads), 1), round(max(loads), 1)],
                 "blocks": {str(k): round(v, 1) for k, v in first.items() if isinstance(k, int)},
                 "second_run": {str(k): round(v, 1) for k, v in took[-1].items() if isinstance(k, int)},

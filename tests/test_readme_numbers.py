@@ -27,6 +27,7 @@ KEYS = {
     "load",
     "stream_s",
     "demo_s",
+    "live_s",
     "client_wait_s",
     "rate_hz",
     "stop_s",

@@ -24,7 +24,14 @@ def _node_command() -> str | None:
     return args[1] if len(args) > 1 and args[0] == "node" else None
 
 
-if (_node := _node_command()) is not None and os.path.basename(sys.argv[0]) == "tmkit":
+def _spawned_child() -> bool:
+    """Whether this is a process that multiprocessing spawned (it imports the parent's main
+    module with the parent's command line: a planner's worker is not the node)."""
+    mp = sys.modules.get("multiprocessing")
+    return mp is not None and mp.parent_process() is not None
+
+
+if (_node := _node_command()) is not None and os.path.basename(sys.argv[0]) == "tmkit" and not _spawned_child():
     # a node's process: a stop signal from its first line on stops it with status 0 (no traceback)
     from tmkit_ros.nodeutil import guard_startup
 

@@ -35,6 +35,7 @@ def _preload() -> threading.Thread:
 
     def run() -> None:
         import tmkit_planner.scene.worldgate  # noqa: F401
+        import tmkit_ros.worldmsg  # noqa: F401
 
     t = threading.Thread(target=run, name="tmkit-world-preload", daemon=True)
     t.start()
@@ -61,14 +62,14 @@ def _preload() -> threading.Thread:
 )
 def world(as_json: bool, wait: float, world_source: str, scene_name: str | None) -> None:
     """Print the current world of the executor followed: robot configuration, frames, held objects."""
+    from tmkit_msgs.msg import WorldState as WorldStateMsg  # the type alone: the scene code loads meanwhile
     from tmkit_ros.interfaces import WORLD_READER_QOS, WORLD_TOPIC
     from tmkit_ros.sourced import RawSubscription, Senders, expected_node
-    from tmkit_ros.worldmsg import WorldStateMsg
 
     with client_session("tmkit_world") as node:
         source = expected_node(node, world_source)
         sub = RawSubscription(node, WorldStateMsg, WORLD_TOPIC, WORLD_READER_QOS)
-        preload = _preload()  # discovery runs meanwhile
+        preload = _preload()  # discovery and matching run meanwhile
         try:
             msg, others = _take_world(node, sub, Senders(node, WORLD_TOPIC), source, wait)
         finally:

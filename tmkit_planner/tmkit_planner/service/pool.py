@@ -109,6 +109,7 @@ def _worker_main(conn: Any, cancel_flag: Any, kwargs: dict[str, Any]) -> None:
     global _service
     _die_with_parent()
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # the parent decides when a worker stops
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)  # the parent's death ends it (no handler of the node's)
     os.environ.update({k: "1" for k in _SINGLE_THREADED})  # before numpy and friends are imported
     from . import PlanningService
 
