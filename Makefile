@@ -8,7 +8,7 @@ PYTEST_ARGS ?=
 # 0 runs the tests in the one pytest process
 TEST_JOBS ?= 2
 
-.PHONY: help setup lint format test test-fast test-unit test-system bench demo figures fuzz clean distclean
+.PHONY: help setup lint format test test-fast test-unit test-system bench demo figures fuzz soak clean distclean
 
 help:
 	@echo "make setup   - install everything into .venv and build ros_ws (idempotent)"
@@ -20,6 +20,7 @@ help:
 	@echo "make demo    - the main job: plan, execute, check and record the Sussman anomaly"
 	@echo "make figures - redraw every picture of the README and docs/ (docs/images, scripts/figures.sh)"
 	@echo "make fuzz    - fuzz the plan-file parser and the scene loader (FUZZ_SECONDS per campaign)"
+	@echo "make soak    - start, use and stop every node SOAK_CYCLES (50) times per case beside 4 CPU-bound processes"
 	@echo "make clean   - remove ros_ws build/install/log (make distclean also removes .venv)"
 
 setup:
@@ -53,6 +54,11 @@ figures: setup
 	@bash scripts/figures.sh
 
 FUZZ_SECONDS ?= 180
+# every node started, used and stopped SOAK_CYCLES times per case beside four CPU-bound processes
+SOAK_CYCLES ?= 50
+soak: setup
+	@$(ENV) TMKIT_STOP_CYCLES=$(SOAK_CYCLES) TMKIT_STOP_HOGS=4 pytest -q -n 0 -p no:cacheprovider tests/test_node_stop.py $(PYTEST_ARGS)
+
 fuzz: setup
 	@$(ENV) python -m tmkit_planner.bench.fuzz --seconds $(FUZZ_SECONDS)
 

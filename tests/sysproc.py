@@ -54,6 +54,18 @@ def proc_env() -> dict[str, str]:
     return env
 
 
+@contextlib.contextmanager
+def cpu_bound(n: int):
+    """``n`` processes that keep a core busy each, for the block's duration."""
+    hogs = [subprocess.Popen([sys.executable, "-c", "while True: pass"]) for _ in range(n)]
+    try:
+        yield
+    finally:
+        for h in hogs:
+            h.kill()
+            h.wait()
+
+
 def start(cmd: list[str], *, stdout=subprocess.PIPE, stderr=subprocess.PIPE, **kw) -> subprocess.Popen:
     """Start ``cmd`` (text pipes unless told otherwise) in the test's environment."""
     return subprocess.Popen(

@@ -4,33 +4,19 @@ Sussman anomaly; the tower must stand in physics where the plan put it."""
 
 from __future__ import annotations
 
-import contextlib
 import json
 import subprocess
-import sys
 from pathlib import Path
 
 import pytest
 import yaml
-from sysproc import proc_env, tmkit_cmd
+from sysproc import cpu_bound, proc_env, tmkit_cmd
 
 from tmkit_executor.sim.compare import POSITION_TOLERANCE, TILT_TOLERANCE_DEG
 
 pytestmark = pytest.mark.system
 
 ROOT = Path(__file__).resolve().parents[1]
-
-
-@contextlib.contextmanager
-def cpu_bound(n: int):
-    """``n`` processes that keep a core busy each, for the block's duration."""
-    hogs = [subprocess.Popen([sys.executable, "-c", "while True: pass"]) for _ in range(n)]
-    try:
-        yield
-    finally:
-        for h in hogs:
-            h.kill()
-            h.wait()
 
 
 # the action's run beside two CPU-bound processes: on the sim's clock (use_sim_time), a sim

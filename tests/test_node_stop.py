@@ -4,8 +4,9 @@ planning, streaming, after goals, with a peer gone (real node processes over DDS
 Each case starts the node, brings it into its state, signals it and waits on the process
 with a deadline of :data:`DEADLINE` seconds (the nodes' documented bound), then asserts
 it ended by itself with status 0.  Every case runs once with each signal per cycle;
-``TMKIT_STOP_CYCLES`` (default 1) repeats them, e.g. ``TMKIT_STOP_CYCLES=20`` to look for a
-stop that hangs once in a while.
+``TMKIT_STOP_CYCLES`` (default 1) repeats them, and every case runs beside
+``TMKIT_STOP_HOGS`` (default 2) CPU-bound processes that the module starts: ``make soak``
+runs 50 cycles beside 4 (docs/testing.md).
 """
 
 from __future__ import annotations
@@ -19,7 +20,7 @@ from pathlib import Path
 
 import pytest
 from sensor_msgs.msg import JointState
-from sysproc import Ros, expect_line, start_planner, start_proc, start_tmkit
+from sysproc import Ros, cpu_bound, expect_line, start_planner, start_proc, start_tmkit
 
 from tmkit_msgs.action import ExecutePlan
 from tmkit_planner.scene import load_scene
@@ -30,6 +31,8 @@ DATA = Path(__file__).resolve().parents[1] / "tmkit_planner" / "test" / "data"
 #: Seconds from the signal to the end of the process at the latest (docs/execution.md).
 DEADLINE = 2.0
 CYCLES = int(os.environ.get("TMKIT_STOP_CYCLES", "1"))
+#: CPU-bound processes beside every case (a busy machine is the normal case)
+HOGS = int(os.environ.get("TMKIT_STOP_HOGS", "2"))
 SIGNALS = [signal.SIGTERM, signal.SIGINT] * CYCLES
 ARM = [f"panda_joint{i}" for i in range(1, 8)]
 SUSSMAN = "(and (on block_a block_b) (on block_b block_c))"
@@ -110,7 +113,8 @@ def _node(name: str, ready: str, *ros_args: str) -> tuple[subprocess.Popen, list
 @pytest.fixture(scope="module")
 def ros():
     r = Ros("tmkit_test_stop")
-    yield r
+    with cpu_bound(HOGS):
+        yield r
     r.close()
 
 

@@ -252,7 +252,8 @@ def _clean(work: Path, run: int) -> None:
 
 def _write_timings(blocks: list[Block], took: list[dict]) -> None:
     """The first run's seconds of the Quickstart (the block that replays into a bag), of the
-    demo and of the live system's block, and the load average's range while the blocks ran, for scripts/readme_numbers.py."""
+    demo and of the live system's block, and the load average's range while the blocks ran,
+    for scripts/readme_numbers.py."""
     first = took[0]
     quick = [b.line for b in blocks if "tmkit replay" in b.text and "--record" in b.text]
     demo = [b.line for b in blocks if re.search(r"^tmkit demo\b", b.text, re.M)]
