@@ -9,6 +9,10 @@ import subprocess
 import xml.etree.ElementTree as ET
 from pathlib import Path
 
+import pytest
+
+pytestmark = pytest.mark.system  # it runs bash and rclpy processes
+
 ROOT = Path(__file__).resolve().parents[1]
 PROFILE = ROOT / "config" / "fastdds.xml"
 NS = {"p": "http://www.eprosima.com/XMLSchemas/fastRTPS_Profiles"}

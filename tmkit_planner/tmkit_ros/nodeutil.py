@@ -4,9 +4,9 @@
   node's clean-up once and makes sure the process ends within about 2 s even
   when a callback (a planning call, a stream) is still busy.
 * :func:`node_main` runs a node's ``main`` so that SIGINT/SIGTERM before it spins
-  (importing, loading its scene, creating its node) stops it within the same bound,
-  with status 0, as a signal once it runs; :func:`guard_startup` installs that from the
-  process's first line (``tmkit node`` calls it before it imports the node).
+  (importing, loading its scene, creating its node) ends it at once, with status 0;
+  :func:`guard_startup` installs that from the process's first line (``tmkit node`` calls
+  it before it imports the node).
 * :func:`start_parameter` reads the ``start`` parameter of the executor and the
   monitor (a one-waypoint plan file) as the scene's configuration vector.
 
@@ -24,7 +24,7 @@ import signal
 import sys
 import threading
 from collections.abc import Callable
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, NoReturn
 
 if TYPE_CHECKING:
     from rclpy.executors import Executor
@@ -42,7 +42,6 @@ __all__ = [
     "publisher_names",
     "spin_until_shutdown",
     "start_parameter",
-    "stop_requested_during_startup",
 ]
 
 #: Seconds from the shutdown signal to the end of the process at the latest.
@@ -90,15 +89,18 @@ def _stop_starting(signum, frame) -> None:
     if _STARTUP_STOP.is_set():
         return
     _STARTUP_STOP.set()
-    name = _startup_name[0]
-    if not _initialised.is_set():  # no DDS participant yet: nothing to leave, nothing to finish
-        print(f"{name}: stopped during start-up ({signal.Signals(signum).name})", file=sys.stderr, flush=True)
-        sys.stdout.flush()
-        os._exit(0)
-    # the node is being made: it stops as it starts to spin (spin_until_shutdown sees the
-    # request), with its clean-up; a start-up that takes longer is cut at the deadline
-    print(f"{name}: stopping ({signal.Signals(signum).name} during start-up)", file=sys.stderr, flush=True)
+    print(f"{_startup_name[0]}: stopped during start-up ({signal.Signals(signum).name})", file=sys.stderr, flush=True)
+    # The node is not serving yet: nothing runs that a clean stop would finish.  Its DDS
+    # participant, if it has one, leaves the graph (rclpy shut down), then the process ends,
+    # without going back into the start-up (under load, making a node can take seconds);
+    # a shutdown that hangs (a lock the interrupted start-up holds) is cut at the deadline.
     _hard_exit_after(EXIT_DEADLINE, 0)
+    if _initialised.is_set():
+        with contextlib.suppress(Exception):
+            import rclpy
+
+            rclpy.try_shutdown()
+    _end_process(0)
 
 
 def init_rclpy(args: list[str] | None) -> None:
@@ -113,26 +115,39 @@ def init_rclpy(args: list[str] | None) -> None:
 
 
 def guard_startup(name: str) -> None:
-    """From now until node ``name`` spins, SIGINT and SIGTERM stop it: at once while no DDS
-    participant exists (importing, loading), else as soon as the node is made and spins, and
-    at the latest :data:`EXIT_DEADLINE` s after the signal; status 0 either way.  Only in
-    the main thread (elsewhere it does nothing)."""
+    """From now until node ``name`` spins, SIGINT and SIGTERM end its process at once (its DDS
+    participant, if made, leaves the graph first), and at the latest :data:`EXIT_DEADLINE` s
+    after the signal; status 0.  Only in the main thread (elsewhere it does nothing)."""
     _startup_name[0] = name
     if threading.current_thread() is threading.main_thread():
         for sig in (signal.SIGINT, signal.SIGTERM):
             signal.signal(sig, _stop_starting)
 
 
-def stop_requested_during_startup() -> bool:
-    """Whether a stop signal came before the node spun (a node with its own loop checks it)."""
-    return _STARTUP_STOP.is_set()
-
-
 def node_main(name: str, main: Callable[[], int]) -> int:
     """Run ``main`` (a node's start-up, then :func:`spin_until_shutdown`) under
-    :func:`guard_startup`; ``main`` initialises rclpy with :func:`init_rclpy`."""
+    :func:`guard_startup`; ``main`` initialises rclpy with :func:`init_rclpy`.  In the main
+    thread the process then ends with ``main``'s status (:func:`_end_process`), as it does after
+    :func:`spin_until_shutdown`: a node with its own loop (the recorder) ends the same way."""
     guard_startup(name)
-    return main()
+    code = main()
+    if threading.current_thread() is threading.main_thread():
+        _end_process(code)
+    return code
+
+
+def _end_process(code: int) -> NoReturn:
+    """End the process with ``code`` after the exit handlers, without the interpreter's
+    finalization: that destroys what is left of rclpy and DDS (the context, its participant)
+    in no particular order and was seen to hang there, where no Python thread runs any more
+    (the deadline's timer included).  What the interpreter would run at exit runs first
+    (multiprocessing's clean-up, for one)."""
+    try:
+        atexit._run_exitfuncs()
+    finally:
+        sys.stdout.flush()
+        sys.stderr.flush()
+        os._exit(code)
 
 
 def destroy_node(node: Node) -> None:
@@ -180,9 +195,8 @@ def spin_until_shutdown(
     if in_main:
         for sig in (signal.SIGINT, signal.SIGTERM):
             signal.signal(sig, on_signal)
-    if _STARTUP_STOP.is_set():  # asked to stop while it was starting: stop now
-        stop_requested.set()
     executor.add_node(node)
+    name = node.get_name()  # for the messages below: a node being destroyed no longer says its name
 
     def spin() -> None:
         try:
@@ -190,7 +204,8 @@ def spin_until_shutdown(
         except (KeyboardInterrupt, ExternalShutdownException):
             pass
         except Exception as e:  # a failing callback ends the node, with its reason
-            print(f"{node.get_name()}: {type(e).__name__}: {e}", file=sys.stderr, flush=True)
+            if not stop_requested.is_set():  # once stopping, the executor's entities go away under it
+                print(f"{name}: {type(e).__name__}: {e}", file=sys.stderr, flush=True)
         finally:
             stop_requested.set()
 
@@ -211,6 +226,7 @@ def spin_until_shutdown(
         if on_exit is not None:
             on_exit()
         executor.shutdown(timeout_sec=0.5)
+        spinner.join(timeout=0.5)  # out of its last spin before the node's entities are destroyed
         destroy_node(node)
         import rclpy
 
@@ -218,20 +234,11 @@ def spin_until_shutdown(
     except KeyboardInterrupt:
         pass
     except Exception as e:  # the context may already be gone; never a traceback on the way out
-        print(f"{node.get_name()}: during shutdown: {type(e).__name__}: {e}", file=sys.stderr, flush=True)
+        print(f"{name}: during shutdown: {type(e).__name__}: {e}", file=sys.stderr, flush=True)
     spinner.join(timeout=0.5)
     if not in_main:
         return
-    # The process ends here, not in the interpreter's finalization: that destroys what is left
-    # of rclpy and DDS (the context, its participant) in no particular order and was seen to
-    # hang there, where no Python thread runs any more (the timer above included).  What the
-    # interpreter would run at exit runs first (multiprocessing's clean-up, for one).
-    try:
-        atexit._run_exitfuncs()
-    finally:
-        sys.stdout.flush()
-        sys.stderr.flush()
-        os._exit(0)
+    _end_process(0)  # here, not in the interpreter's finalization
 
 
 class PublisherSources:

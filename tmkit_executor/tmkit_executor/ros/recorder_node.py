@@ -73,7 +73,7 @@ from tmkit_executor.bag import (
     qos_summary,
 )
 from tmkit_ros.interfaces import EVENT_WRITER_QOS
-from tmkit_ros.nodeutil import init_rclpy, node_main, stop_requested_during_startup
+from tmkit_ros.nodeutil import init_rclpy, node_main
 from tmkit_ros.params import AT_START, Param, declare
 from tmkit_ros.sourced import RawSubscription, Senders, expected_node, gid_hex
 
@@ -679,8 +679,6 @@ def run(
         previous = {}
         for sig in (signal.SIGINT, signal.SIGTERM):
             previous[sig] = signal.signal(sig, lambda *_: stop.set())
-        if stop_requested_during_startup():  # a signal while the bag was being opened
-            stop.set()
         executor = SingleThreadedExecutor()
         executor.add_node(node)
         if ready is not None:
