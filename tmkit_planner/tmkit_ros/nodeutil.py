@@ -96,6 +96,11 @@ def _stop_starting(signum, frame) -> None:
     # a shutdown that hangs (a lock the interrupted start-up holds) is cut at the deadline.
     _hard_exit_after(EXIT_DEADLINE, 0)
     if _initialised.is_set():
+        # threads the start-up began (a sim's physics, a pool) fail once the context is gone;
+        # the process ends in a moment, so what they would print is noise: stderr goes quiet
+        with contextlib.suppress(OSError, ValueError):
+            sys.stderr.flush()
+            os.dup2(os.open(os.devnull, os.O_WRONLY), 2)
         with contextlib.suppress(Exception):
             import rclpy
 
