@@ -5,6 +5,8 @@ from __future__ import annotations
 
 import itertools
 import json
+import re
+import signal
 import subprocess
 from pathlib import Path
 
@@ -161,3 +163,39 @@ def test_bag_info_command(run):
         ["tmkit", "bag", "info", str(bag)], env=proc_env(), capture_output=True, text=True, timeout=60
     ).stdout
     assert "tmkit_msgs/msg/TaskMotionPlan" in text and "reliable/transient_local" in text
+
+
+def test_messages_a_publisher_overwrote_are_counted_as_lost(tmp_path):
+    """A keep-last publisher overwrites what a recorder starved of CPU has not acknowledged: the
+    recorder cannot have those, but it says how many it never got (gaps in the publisher's sequence
+    numbers), and what it recorded plus what it reports lost is what was published."""
+    dump, bag = tmp_path / "published", tmp_path / "bag"
+    pub = start(proc_cmd("rec_publisher", dump, "--rate", 500, "--depth", 5))
+    rec = None
+    try:
+        expect_line(pub, "ready")
+        rec = start(proc_cmd("rec_recorder", "--ros-args", "-p", f"output:={bag}", "-p", "discovery_period:=0.2"))
+        expect_line(pub, "published 250", timeout=60)  # the recorder is subscribed and taking
+        rec.send_signal(signal.SIGSTOP)  # a recorder that gets no CPU at all
+        try:
+            expect_line(pub, "published 1000", timeout=60)  # 1.5 s of states, 5 kept
+        finally:
+            rec.send_signal(signal.SIGCONT)
+        rc, err = finish(pub, None, timeout=60)
+        assert rc == 0, err
+        rc, log = finish(rec)
+        assert rc == 0, log
+    finally:
+        for p in (pub, rec):
+            if p is not None and p.poll() is None:
+                p.kill()
+    sent = published(dump)["/joint_states"]
+    info = bags.bag_info(bag)
+    recorded = info.counts()["/joint_states"]
+    lost = [int(n) for n in re.findall(r"/joint_states: (\d+) messages of \S+ never reached the recorder", log)]
+    assert len(lost) == 1, log
+    # (DDS buffers part of what was sent meanwhile in the transport, so fewer than 745 are lost)
+    assert lost[0] > 0 and recorded + lost[0] == sent, (recorded, lost, sent)
+    # the bag says so too (its publishers record, shown by `tmkit bag info`)
+    (states,) = [t for t in info.topics if t.name == "/joint_states"]
+    assert [(p.messages, p.lost) for p in states.publishers] == [(recorded, lost[0])]

@@ -20,6 +20,8 @@
    plan), ``positions.npy``, ``stamps.npy``, ``counts.json`` and ``acked.json`` into DUMP_DIR and
    prints the counts as one JSON line.
 
+With ``--depth N`` the JointStates go out keep-last (depth N) instead of keep-all.
+
 SIGTERM/SIGINT end the stream early (counts are still written).
 """
 
@@ -91,7 +93,14 @@ class Streamer:
             depth=1, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL
         )
         self.rel = rel
-        self.pub_js = node.create_publisher(JointState, "/joint_states", rel)
+        # --depth N: JointStates from a keep-last writer of depth N, which overwrites what a
+        # starved reader has not acknowledged (the messages a recorder then never receives)
+        js_qos = (
+            QoSProfile(reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST, depth=opt.depth)
+            if opt.depth
+            else rel
+        )
+        self.pub_js = node.create_publisher(JointState, "/joint_states", js_qos)
         self.pub_act = node.create_publisher(ActionEvent, "/tmkit/action", rel)
         self.pub_rep = node.create_publisher(ReparentMsg, "/tmkit/reparent", rel)
         self.pub_plan = node.create_publisher(TaskMotionPlan, "/tmkit/plan", latched)
@@ -250,6 +259,7 @@ def _options() -> argparse.Namespace:
     ap.add_argument("--no-wait", action="store_true", help="do not wait for subscribers")
     ap.add_argument("--repeat", type=int, default=1, help="execute the plan this many times")
     ap.add_argument("--ack-every", type=int, default=0, help="wait for acknowledgements every N JointStates")
+    ap.add_argument("--depth", type=int, default=0, help="JointStates keep-last with this depth (0: keep all)")
     return ap.parse_args()
 
 

@@ -25,10 +25,12 @@ class PublisherInfo:
     gid: str
     messages: int  # recorded
     ignored: int = 0  # not recorded: not the source the recorder kept
+    lost: int = 0  # sent but never delivered to the recorder (gaps in the publisher's sequence numbers)
 
     def __str__(self) -> str:
         who = self.node or f"an unknown publisher (GID {self.gid})"
         extra = f", {self.ignored} ignored" if self.ignored else ""
+        extra += f", {self.lost} lost before the recorder got them" if self.lost else ""
         return f"{who} ({self.messages} msgs{extra})"
 
 
@@ -45,7 +47,13 @@ def publishers(
         raw = json.loads(text)
         return {
             topic: tuple(
-                PublisherInfo(str(p["node"]), str(p["gid"]), int(p["messages"]), int(p.get("ignored", 0)))
+                PublisherInfo(
+                    str(p["node"]),
+                    str(p["gid"]),
+                    int(p["messages"]),
+                    int(p.get("ignored", 0)),
+                    int(p.get("lost", 0)),
+                )
                 for p in entries
             )
             for topic, entries in raw.items()
@@ -135,7 +143,9 @@ class BagInfo:
             lines.append(f"  {t.name:<{w}}  {t.msgtype:<{wt}}  {t.count:>8d} msgs  {t.qos}")
             if t.publishers is not None:
                 several = "  SEVERAL PUBLISHERS" if len(t.senders()) > 1 else ""
-                pubs = ", ".join(str(p) if p.messages or p.ignored else f"{p} (none recorded)" for p in t.publishers)
+                pubs = ", ".join(
+                    str(p) if p.messages or p.ignored or p.lost else f"{p} (none recorded)" for p in t.publishers
+                )
                 lines.append(f"  {'':<{w}}  from {pubs or 'nobody'}{several}")
         if all(t.publishers is None for t in self.topics) and self.topics:
             lines.append("Publishers:        not recorded in this bag")

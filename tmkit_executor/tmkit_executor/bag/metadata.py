@@ -39,8 +39,9 @@ SUFFIX = {"mcap": ".mcap", "sqlite3": ".db3"}
 INCOMPLETE_KEY = "tmkit.recording"
 INCOMPLETE_VALUE = "incomplete: the recorder has not finished this bag (run `tmkit bag recover`)"
 #: custom_data key of the publishers of each topic, as the recorder identified every message's
-#: sender: JSON ``{topic: [{"node": "/ns/name" or "", "gid": "..", "messages": N, "ignored": M}]}``
-#: (``messages`` recorded; ``ignored`` not recorded: not the source the recorder was told to keep)
+#: sender: JSON ``{topic: [{"node": "/ns/name" or "", "gid": "..", "messages": N, "ignored": M, "lost": L}]}``
+#: (``messages`` recorded; ``ignored`` not recorded: not the source the recorder was told to keep;
+#: ``lost`` sent but never delivered to the recorder: gaps in the publisher's sequence numbers)
 PUBLISHERS_KEY = "tmkit.publishers"
 
 

@@ -128,7 +128,13 @@ PARAMETERS: tuple[Param, ...] = (
     Param("discovery_period", RecorderConfig.discovery_period, "Seconds between polls of the ROS graph.", AT_START),
     Param("flush_period", RecorderConfig.flush_period, "Seconds between flushes to disk (crash safety).", AT_START),
     Param("overwrite", RecorderConfig.overwrite, "Replace an existing bag directory.", AT_START),
-    Param("queue_depth", RecorderConfig.queue_depth, "History depth of each subscription.", AT_START),
+    Param(
+        "queue_depth",
+        RecorderConfig.queue_depth,
+        "History depth of each best-effort subscription (reliable topics are read keeping all: "
+        "what the recorder has not taken yet waits in DDS).",
+        AT_START,
+    ),
     Param(
         "world_source",
         RecorderConfig.world_source,
@@ -154,6 +160,9 @@ EVENT_TOPICS = ("tmkit/reparent", "tmkit/action")
 #: Messages held per publisher the graph does not name yet, when a source is to be kept.
 HELD_MAX = 10000
 
+
+#: rmw's "this middleware gives no publication sequence numbers" (UINT64_MAX)
+_SEQUENCE_UNSUPPORTED = 2**64 - 1
 
 #: The event topics subscribed at start (relative names and types), before any publisher appears.
 EVENT_TYPES = (("tmkit/reparent", "tmkit_msgs/msg/Reparent"), ("tmkit/action", "tmkit_msgs/msg/ActionEvent"))
@@ -200,17 +209,35 @@ def _message_class(msgtype: str) -> type:
 class _Publisher:
     """What the recorder knows of one publisher on one topic."""
 
-    __slots__ = ("gid", "held", "ignored", "messages", "node")
+    __slots__ = ("gid", "held", "ignored", "last_sequence", "lost", "messages", "node")
 
     def __init__(self, gid: bytes):
         self.gid = gid
         self.node = ""
         self.messages = 0
         self.ignored = 0
+        #: messages this publisher sent that never reached the recorder: gaps in its sequence
+        #: numbers after the first one taken (the publisher's history overwrote them, or a
+        #: best-effort sample was dropped)
+        self.lost = 0
+        self.last_sequence = 0
         self.held: list[Any] = []  # taken before the graph named it (only when a source is kept)
 
+    def sequence(self, seq: int) -> None:
+        """Count the messages between the last one taken and this one (``seq``) as lost."""
+        if 0 < seq < _SEQUENCE_UNSUPPORTED:
+            if self.last_sequence and seq > self.last_sequence + 1:
+                self.lost += seq - self.last_sequence - 1
+            self.last_sequence = max(self.last_sequence, seq)
+
     def to_dict(self) -> dict[str, Any]:
-        return {"node": self.node, "gid": gid_hex(self.gid), "messages": self.messages, "ignored": self.ignored}
+        return {
+            "node": self.node,
+            "gid": gid_hex(self.gid),
+            "messages": self.messages,
+            "ignored": self.ignored,
+            "lost": self.lost,
+        }
 
 
 class _Topic:
@@ -241,7 +268,7 @@ class _Topic:
         out = [p.to_dict() for p in self.publishers.values()]
         for gid, node in self.seen.items():
             if gid not in self.publishers:
-                out.append({"node": node, "gid": gid_hex(gid), "messages": 0, "ignored": 0})
+                out.append({"node": node, "gid": gid_hex(gid), "messages": 0, "ignored": 0, "lost": 0})
         return out
 
 
@@ -350,16 +377,27 @@ class RecorderNode(Node):
             self._published_summary = text
             self.bag.set_custom(PUBLISHERS_KEY, text)
 
-    def _subscribe(self, topic: str, msgtype: str, pubs: Sequence[Any]) -> None:
-        offered = tuple(_stored_qos(pub.qos_profile) for pub in pubs)
-        reliable = all(pub.qos_profile.reliability == ReliabilityPolicy.RELIABLE for pub in pubs)
-        latched = all(pub.qos_profile.durability == DurabilityPolicy.TRANSIENT_LOCAL for pub in pubs)
-        qos = QoSProfile(
-            history=HistoryPolicy.KEEP_LAST,
+    def _reader_qos(self, reliable: bool, latched: bool) -> QoSProfile:
+        """The QoS of a recording subscription.
+
+        Reliable: keep all. A reader whose history is full does not acknowledge what it could not
+        store, so a reliable publisher sends it again later: when the recorder is starved of CPU
+        (a busy machine) the samples wait in DDS, kept by a publisher that keeps all, instead of
+        being pushed out of a keep-last history by newer ones before the recorder takes them.
+        Best effort: keep the last ``queue_depth``.
+        """
+        return QoSProfile(
+            history=HistoryPolicy.KEEP_ALL if reliable else HistoryPolicy.KEEP_LAST,
             depth=self.config.queue_depth,
             reliability=ReliabilityPolicy.RELIABLE if reliable else ReliabilityPolicy.BEST_EFFORT,
             durability=DurabilityPolicy.TRANSIENT_LOCAL if latched else DurabilityPolicy.VOLATILE,
         )
+
+    def _subscribe(self, topic: str, msgtype: str, pubs: Sequence[Any]) -> None:
+        offered = tuple(_stored_qos(pub.qos_profile) for pub in pubs)
+        reliable = all(pub.qos_profile.reliability == ReliabilityPolicy.RELIABLE for pub in pubs)
+        latched = all(pub.qos_profile.durability == DurabilityPolicy.TRANSIENT_LOCAL for pub in pubs)
+        qos = self._reader_qos(reliable, latched)
         type_hash = str(pubs[0].topic_type_hash) if getattr(pubs[0], "topic_type_hash", None) else ""
         if not type_hash.startswith("RIHS01_"):
             type_hash = ""
@@ -374,12 +412,7 @@ class RecorderNode(Node):
         for name, msgtype in EVENT_TYPES:
             topic = self.resolve_topic_name(name)
             if topic not in self._topics and selects(self.config.topics, topic):
-                qos = QoSProfile(
-                    history=HistoryPolicy.KEEP_LAST,
-                    depth=self.config.queue_depth,
-                    reliability=ReliabilityPolicy.RELIABLE,
-                    durability=DurabilityPolicy.TRANSIENT_LOCAL,
-                )
+                qos = self._reader_qos(reliable=True, latched=True)
                 self._add(topic, msgtype, qos, (_stored_qos(EVENT_WRITER_QOS),), "", True)
                 self._topics[topic].early = True
 
@@ -398,12 +431,7 @@ class RecorderNode(Node):
         self._take(t)
         t.sub.destroy()
         reliable = all(p.qos_profile.reliability == ReliabilityPolicy.RELIABLE for p in pubs)
-        qos = QoSProfile(
-            history=HistoryPolicy.KEEP_LAST,
-            depth=self.config.queue_depth,
-            reliability=ReliabilityPolicy.RELIABLE if reliable else ReliabilityPolicy.BEST_EFFORT,
-            durability=DurabilityPolicy.VOLATILE,
-        )
+        qos = self._reader_qos(reliable, latched=False)
         t.sub = RawSubscription(self, t.sub.msg_type, name, qos)
         t.early = False
         self.get_logger().info(f"recording {name} as its publishers offer ({qos_summary((_stored_qos(qos),))})")
@@ -440,6 +468,7 @@ class RecorderNode(Node):
                 t.before_start += 1
                 continue
             p = t.publisher(m.gid)
+            p.sequence(m.sequence)
             if t.source != "*":
                 if not p.node:
                     p.node = t.senders.lookup(m.gid)
@@ -502,6 +531,13 @@ class RecorderNode(Node):
                 self.get_logger().info(
                     f"{name}: {t.before_start} messages sent before the recorder started not recorded"
                 )
+            for p in t.publishers.values():
+                if p.lost:
+                    self.get_logger().warning(
+                        f"{name}: {p.lost} messages of {p.node or 'GID ' + gid_hex(p.gid)} never reached the recorder "
+                        "(gaps in its sequence numbers: its history overwrote them before they were delivered, "
+                        "or they were sent best effort)"
+                    )
             ignored = sum(p.ignored for p in t.publishers.values())
             if ignored:
                 self.get_logger().info(f"{name}: {ignored} messages of publishers other than {t.source} not recorded")
