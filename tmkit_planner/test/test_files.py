@@ -91,3 +91,32 @@ def test_a_bag_holding_a_fifo_or_a_device_is_refused(tmp_path):
         f.truncate(files.MAX_BAG_METADATA_BYTES + 1)  # sparse: no disk used
     with pytest.raises(files.FileRefused, match="larger than the maximum"):
         files.check_bag(big)
+
+
+def test_a_urdf_is_read_with_its_root(tmp_path):
+    p = tmp_path / "r.urdf"
+    p.write_text('<?xml version="1.0"?>\n<robot name="r">\n  <link name="base"/>\n</robot>\n')
+    text, root = files.read_urdf(p)
+    assert text.startswith("<?xml") and root.tag == "robot" and root.get("name") == "r"
+    assert [el.get("name") for el in root.findall("link")] == ["base"]
+
+
+def test_a_broken_urdf_is_located(tmp_path):
+    p = tmp_path / "r.urdf"
+    p.write_text('<robot name="r">\n  <link name="base">\n</robot>\n')
+    with pytest.raises(files.FileRefused, match=r"shown\.urdf:3:3: not a readable URDF: mismatched tag") as e:
+        files.read_urdf(p, "shown.urdf")
+    assert (e.value.line, e.value.column) == (3, 3)
+    q = tmp_path / "s.urdf"
+    q.write_text("<sdf/>")
+    with pytest.raises(files.FileRefused, match=r"root element is <sdf>, not <robot>"):
+        files.read_urdf(q)
+
+
+def test_a_urdf_that_is_not_a_file_is_refused(tmp_path):
+    fifo = tmp_path / "fifo.urdf"
+    os.mkfifo(fifo)
+    with pytest.raises(files.FileRefused, match="not a regular file"):
+        files.read_urdf(fifo)
+    with pytest.raises(files.FileRefused, match="cannot read the URDF"):
+        files.read_urdf(tmp_path / "missing.urdf")

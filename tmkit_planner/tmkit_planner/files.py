@@ -1,7 +1,8 @@
 """Bounded reads of the files the planner and the command line are given (ROS-free).
 
-Every input file (PDDL domain and problem, scene, start world, plan file) is read
-through :func:`read_bytes` or :func:`read_text`:
+Every input file (PDDL domain and problem, scene, start world, plan file, URDF) is read
+through :func:`read_bytes` or :func:`read_text` (a URDF through :func:`read_urdf`, the one
+reader of URDF files: the scene, ``scene init``, the sim, TF and ``robot_description``):
 
 * The file is opened with ``O_NONBLOCK``, so opening a FIFO never waits for a
   writer, and ``fstat`` of the open descriptor (not of the name, which could be
@@ -27,6 +28,7 @@ import errno
 import os
 import stat
 import warnings
+from typing import Any
 
 __all__ = [
     "LIMITS",
@@ -46,6 +48,7 @@ __all__ = [
     "read_cache",
     "read_input",
     "read_text",
+    "read_urdf",
     "warn_untrusted",
     "write_cache",
 ]
@@ -62,7 +65,7 @@ MAX_PLAN_BYTES = 256 * 1024 * 1024
 MAX_BAG_METADATA_BYTES = 16 * 1024 * 1024
 #: A cache file (a grammar's tables).
 MAX_CACHE_BYTES = 64 * 1024 * 1024
-#: A robray scene file, a semantics script.
+#: A robray scene file, a semantics script, a URDF.
 MAX_SOURCE_BYTES = 16 * 1024 * 1024
 
 #: Size limit of each kind of input file, bytes (documented in the README, "Limits of requests").
@@ -74,6 +77,7 @@ LIMITS: dict[str, int] = {
     "plan file": MAX_PLAN_BYTES,
     "robray file": MAX_SOURCE_BYTES,
     "script": MAX_SOURCE_BYTES,
+    "URDF": MAX_SOURCE_BYTES,
     "bag metadata": MAX_BAG_METADATA_BYTES,
 }
 
@@ -166,6 +170,34 @@ def read_input(path: str | os.PathLike[str], kind: str = "file", limit: int | No
         raise
     except OSError as e:
         raise FileRefused(p, f"cannot read the {kind}: {e.strerror or e}") from None
+
+
+def read_urdf(path: str | os.PathLike[str], shown: str | None = None) -> tuple[str, Any]:
+    """The text of a URDF and its parsed root element ``<robot>`` (``xml.etree``).
+
+    The one reader of URDF files (tests/test_layers.py holds every other module to it). It reads
+    as :func:`read_input` does (a regular file within the limit of a ``URDF``, UTF-8) and raises
+    :class:`FileRefused`: at ``file:line:col`` for XML that does not parse, and for a root that is
+    not ``<robot>``. ``shown`` is the name errors give (default: ``path``).
+    """
+    import xml.etree.ElementTree as ET
+
+    p = os.fspath(path)
+    name = p if shown is None else shown
+    try:
+        text = read_text(p, "URDF")
+    except FileRefused as e:
+        raise FileRefused(name, e.reason, e.line, e.column) from None
+    except OSError as e:
+        raise FileRefused(name, f"cannot read the URDF: {e.strerror or e}") from None
+    try:
+        root = ET.fromstring(text)
+    except ET.ParseError as e:
+        line, col = e.position
+        raise FileRefused(name, f"not a readable URDF: {str(e.msg).split(':')[0]}", line, col + 1) from None
+    if root.tag != "robot":
+        raise FileRefused(name, f"not a URDF: the root element is <{root.tag}>, not <robot>")
+    return text, root
 
 
 def check_bag(path: str | os.PathLike[str]) -> None:

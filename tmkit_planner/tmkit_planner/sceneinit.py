@@ -59,6 +59,7 @@ import numpy as np
 import pinocchio as pin
 import yaml
 
+from .files import FileRefused, read_urdf
 from .scene.errors import SceneError
 from .scene.joints import angle_model
 from .scene.paths import package_dirs, resolve_urdf
@@ -111,16 +112,9 @@ class _Tree:
     def __init__(self, path: Path, shown: str):
         self.shown = shown
         try:
-            root = ET.parse(path).getroot()
-        except ET.ParseError as e:
-            line, col = e.position
-            raise SceneError(
-                f"{shown}:{line}:{col + 1}", "", f"not a readable URDF: {str(e.msg).split(':')[0]}"
-            ) from None
-        except OSError as e:
-            raise SceneError(shown, "", f"cannot read the URDF: {e.strerror or e}") from None
-        if root.tag != "robot":
-            raise SceneError(shown, "", f"not a URDF: the root element is <{root.tag}>, not <robot>")
+            _, root = read_urdf(path, shown)
+        except FileRefused as e:
+            raise SceneError(f"{shown}:{e.line}:{e.column}" if e.line else shown, "", e.reason) from None
         self.name = root.get("name") or path.stem
         self.links = [el.get("name", "") for el in root.findall("link")]
         self.joints: dict[str, _Joint] = {}

@@ -154,12 +154,16 @@ def robot_description(scene) -> str:
     path relative to the URDF) becomes a ``file://`` URI of the mesh on this machine,
     so ``robot_state_publisher`` and RViz resolve it on a full install without a ROS
     package of that name.  A mesh that cannot be found raises ``FileNotFoundError``
-    naming it.
+    naming it, a URDF that cannot be read an ``OSError`` naming the file.
     """
+    from tmkit_planner.files import FileRefused, read_urdf
     from tmkit_planner.scene import resolve_uri
 
     urdf = Path(scene.spec.robot.urdf)
-    text = urdf.read_text(encoding="utf-8")
+    try:
+        text, _ = read_urdf(urdf)
+    except FileRefused as e:  # the node reports an unreadable URDF as it reports a missing mesh
+        raise OSError(str(e)) from None
     missing: list[str] = []
 
     def fix(m: re.Match) -> str:

@@ -2,13 +2,13 @@
 
 from __future__ import annotations
 
-import xml.etree.ElementTree as ET
 from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass
 
 import numpy as np
 import pinocchio as pin
 
+from ..files import read_urdf
 from .errors import ConfigurationError, ReparentError, SceneError
 from .joints import SAMPLE_HALF_RANGE, angle_model, is_unbounded
 from .paths import package_dirs
@@ -19,7 +19,7 @@ from .state import SceneState
 def _parse_mimics(urdf_path: str) -> dict[str, tuple[str, float, float]]:
     """``{joint: (master, multiplier, offset)}`` from a URDF's ``<mimic>`` tags."""
     out: dict[str, tuple[str, float, float]] = {}
-    root = ET.parse(urdf_path).getroot()
+    _, root = read_urdf(urdf_path)
     for j in root.iter("joint"):
         m = j.find("mimic")
         if m is not None and j.get("name") and m.get("joint"):

@@ -4,11 +4,11 @@ from __future__ import annotations
 
 import math
 import os
-import xml.etree.ElementTree as ET
 from collections.abc import Iterable, Mapping
 from dataclasses import dataclass
 from typing import Any
 
+from ..files import FileRefused, read_urdf
 from .errors import SceneError
 from .paths import resolve_urdf
 from .spec import RobotSpec
@@ -28,8 +28,8 @@ class _UrdfInfo:
 
 def urdf_info(path: str) -> _UrdfInfo:
     try:
-        root = ET.parse(path).getroot()
-    except (ET.ParseError, OSError) as e:
+        _, root = read_urdf(path)
+    except FileRefused as e:
         raise SceneError(path, "", f"cannot read URDF: {e}") from None
     links = tuple(el.get("name", "") for el in root.findall("link"))
     joints: dict[str, tuple[str, str, str, float, float, bool]] = {}
