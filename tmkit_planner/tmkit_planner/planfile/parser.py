@@ -31,6 +31,7 @@ from typing import IO
 import numpy as np
 
 from .. import files as _files
+from . import kernels as _kernels
 from .bulk import BULK_CHUNK, read_block
 from .plan import Action, MotionPlan, Op, Plan, PlanFileError, Reparent
 from .syntax import BAD_CHAR, BLANKS, NAME, NUMBER, TOKEN, char_name
@@ -51,8 +52,12 @@ class Parser:
     the exact grammar, read to the same values); any other block goes line by line.
     """
 
-    def __init__(self, filename: str, max_errors: int = MAX_REPORTED_ERRORS):
+    def __init__(self, filename: str, max_errors: int = MAX_REPORTED_ERRORS, kernel: bool | None = None):
         self.filename = filename
+        #: the compiled waypoint kernel (:mod:`.kernels`), or None: the NumPy/orjson bulk path
+        self.kernel = _kernels.load() if kernel is None or kernel else None
+        if kernel and self.kernel is None:
+            raise RuntimeError(f"no plan-file kernel: {_kernels.origin()}")
         self.max_errors = max_errors
         self.errors: list[PlanFileError] = []
         self.ops: list[Op] = []
@@ -63,6 +68,9 @@ class Parser:
         self.m_blocks: list[np.ndarray] = []
         self.m_rows: list[list[float]] = []
         self.m_bad = False  # the open motion plan already had an error
+        # the kernel path's rows of the open motion plan: out[:used], out of room for more
+        self.out: np.ndarray | None = None
+        self.used = 0
 
     # -- error handling
     def error(self, line: int, col: int, msg: str) -> None:
@@ -82,6 +90,13 @@ class Parser:
     def close_motion(self) -> None:
         if self.m_vars is None:
             return
+        if self.out is not None:
+            if self.used:
+                w = self.out[: self.used]
+                if 2 * self.used < len(self.out):
+                    w = w.copy()  # not a view of a buffer mostly unused
+                self.m_blocks.append(w.reshape(-1, len(self.m_vars)))
+            self.out, self.used = None, 0
         self._flush_rows()
         if not self.m_blocks:
             if not self.m_bad:
@@ -100,6 +115,53 @@ class Parser:
 
     # -- main loop
     def parse(self, text: str) -> Plan:
+        if self.kernel is not None:
+            self._parse_kernel(text)
+        else:
+            self._parse_bulk(text)
+        self.close_motion()
+        if self.errors:
+            first_error = self.errors[0]
+            first_error.errors = list(self.errors)
+            raise first_error
+        return Plan(self.ops)
+
+    def _parse_kernel(self, text: str) -> None:
+        """Every line through :meth:`statement`, but for the runs of waypoint lines the compiled
+        kernel reads (:mod:`.kernels_jit`: it stops at any line it does not prove valid and
+        read exactly, which then goes through :meth:`statement`)."""
+        data = text.encode("utf-8", "surrogatepass")
+        buf = np.frombuffer(data, np.uint8)
+        lines = data.count(b"\n") + 1
+        n = len(data)
+        cur, lineno = 0, 1
+        kernel = self.kernel
+        while cur < n and not self.full:
+            if data[cur] == 112 and self.m_vars is not None and not self.m_bad:  # a "p" line
+                k = len(self.m_vars)
+                if self.out is None:
+                    self.out, self.used = np.empty((lines - lineno + 1) * k), 0
+                    self._flush_rows()
+                rows, cur = kernel(buf, cur, k, self.out, self.used)
+                self.used += rows * k
+                lineno += rows
+                if cur >= n:
+                    break
+            e = data.find(b"\n", cur)
+            if e < 0:
+                e = n
+            self.statement(lineno, data[cur:e].decode("utf-8", "surrogatepass"))
+            if self.m_rows and self.out is not None:  # a waypoint the exact parser read
+                row = self.m_rows.pop()
+                k = len(row)
+                if self.used + k > len(self.out):
+                    self.out = np.concatenate([self.out[: self.used], np.empty(max(self.used, 64 * k))])
+                self.out[self.used : self.used + k] = row
+                self.used += k
+            lineno += 1
+            cur = e + 1
+
+    def _parse_bulk(self, text: str) -> None:
         n = len(text)
         cur, lineno = 0, 1
         starts = _NOT_P_LINE.finditer(text)
@@ -122,12 +184,6 @@ class Parser:
             self.statement(lineno, text[s:e])
             lineno += 1
             cur = e + 1
-        self.close_motion()
-        if self.errors:
-            first_error = self.errors[0]
-            first_error.errors = list(self.errors)
-            raise first_error
-        return Plan(self.ops)
 
     def p_lines(self, text: str, start: int, end: int, lineno: int) -> int:
         """Parse the ``p`` lines of ``text[start:end]`` (which ends at a line end); return the next line number."""
@@ -256,6 +312,7 @@ class Parser:
         self.m_line, self.m_col = lineno, i + 1
         self.m_vars = tuple(t.group() for t in tokens)
         self.m_blocks, self.m_rows, self.m_bad = [], [], False
+        self.out, self.used = None, 0
         if not tokens:
             self.error(lineno, i + 1, "motion plan 'm' needs at least one variable name")
             self.m_bad = True
