@@ -43,6 +43,11 @@ __all__ = ["waypoints"]
 _U0 = np.uint64(0)
 _U1 = np.uint64(1)
 _U10 = np.uint64(10)
+_U8D = np.uint64(100000000)
+_ZEROS8 = np.uint64(0x3030303030303030)
+_HIGH8 = np.uint64(0xF0F0F0F0F0F0F0F0)
+_SIX8 = np.uint64(0x0606060606060606)
+_THREE8 = np.uint64(0x3333333333333333)
 _U32 = np.uint64(32)
 _M32 = np.uint64(0xFFFFFFFF)
 _U63 = np.uint64(63)
@@ -71,6 +76,20 @@ def _mul64(typingctx, a, b):  # pragma: no cover - compiled
 
 
 @intrinsic
+def _load8(typingctx, buf, i):  # pragma: no cover - compiled
+    """The 8 bytes ``buf[i:i+8]`` as a little-endian uint64 (the caller checks ``i + 8 <= len(buf)``)."""
+    sig = types.uint64(buf, types.intp)
+
+    def codegen(context, builder, signature, args):
+        ary = context.make_array(signature.args[0])(context, builder, value=args[0])
+        ptr = builder.gep(ary.data, [args[1]])
+        wide = builder.bitcast(ptr, ir.IntType(64).as_pointer())
+        return builder.load(wide, align=1)
+
+    return sig, codegen
+
+
+@intrinsic
 def _as_double(typingctx, bits):  # pragma: no cover - compiled
     """The double whose IEEE 754 bits are the uint64 ``bits``."""
     sig = types.float64(types.uint64)
@@ -79,6 +98,18 @@ def _as_double(typingctx, bits):  # pragma: no cover - compiled
         return builder.bitcast(args[0], ir.DoubleType())
 
     return sig, codegen
+
+
+@njit(cache=True, nogil=True, inline="always")
+def _eight_digits(v):  # pragma: no cover - compiled
+    """Whether the 8 bytes of ``v`` are all ASCII digits, and their value (first byte the most significant)."""
+    if ((v & _HIGH8) | (((v + _SIX8) & _HIGH8) >> np.uint64(4))) != _THREE8:
+        return False, _U0
+    v = v - _ZEROS8
+    v = (v * _U10 + (v >> np.uint64(8))) & np.uint64(0x00FF00FF00FF00FF)
+    v = (v * np.uint64(100) + (v >> np.uint64(16))) & np.uint64(0x0000FFFF0000FFFF)
+    v = (v * np.uint64(10000) + (v >> _U32)) & _M32
+    return True, v
 
 
 @njit(cache=True, nogil=True, inline="always")
@@ -148,59 +179,6 @@ def _significant(buf, first, end):  # pragma: no cover - compiled
 
 
 @njit(cache=True, nogil=True, inline="always")
-def _number(buf, i, n, tab_hi, tab_lo, tab_e):  # pragma: no cover - compiled
-    """The number token at ``buf[i]`` (``[+-]?([0-9]+\\.?[0-9]*|\\.[0-9]+)([eE][+-]?[0-9]+)?`` up to a
-    blank, ``#``, CR, LF or the end): (value, offset after it, whether it was read)."""
-    neg = False
-    c = buf[i]
-    if c == 43 or c == 45:  # '+' '-'
-        neg = c == 45
-        i += 1
-    # the digits, before and after the point, into w (it wraps past 19 significant
-    # digits: such a number is not read here)
-    w = _U0
-    first = i
-    while i < n and 48 <= buf[i] <= 57:
-        w = w * _U10 + np.uint64(buf[i] - 48)
-        i += 1
-    digits = i - first
-    q = 0
-    if i < n and buf[i] == 46:  # '.'
-        i += 1
-        frac = i
-        while i < n and 48 <= buf[i] <= 57:
-            w = w * _U10 + np.uint64(buf[i] - 48)
-            i += 1
-        q = frac - i
-        digits += i - frac
-    if digits == 0 or (digits > 19 and _significant(buf, first, i) > 19):
-        return 0.0, i, False
-    if i < n and (buf[i] == 101 or buf[i] == 69):  # 'e' 'E'
-        i += 1
-        eneg = False
-        if i < n and (buf[i] == 43 or buf[i] == 45):
-            eneg = buf[i] == 45
-            i += 1
-        ex = 0
-        start = i
-        while i < n and 48 <= buf[i] <= 57:
-            if ex < 100000:
-                ex = ex * 10 + np.int64(buf[i] - 48)
-            i += 1
-        if i == start:
-            return 0.0, i, False
-        q = q - ex if eneg else q + ex
-    if i < n:
-        c = buf[i]
-        if c != 32 and c != 9 and c != 10 and c != 13 and c != 35:
-            return 0.0, i, False  # more in the token: not a number, the exact parser says so
-    if w == _U0:
-        return (-0.0 if neg else 0.0), i, True
-    x, exact = _decimal(w, q, neg, tab_hi, tab_lo, tab_e)
-    return x, i, exact
-
-
-@njit(cache=True, nogil=True, inline="always")
 def _line_end(buf, i, n):  # pragma: no cover - compiled
     """After a line's values at ``buf[i]``: an optional comment of tabs and printable ASCII, an
     optional CR, then LF or the end.  (offset of the next line, whether the line ends so)."""
@@ -222,11 +200,14 @@ def _line_end(buf, i, n):  # pragma: no cover - compiled
 
 
 @njit(cache=True, nogil=True)
-def waypoints(buf, pos, k, out, used, tab_hi, tab_lo, tab_e):  # pragma: no cover - compiled
+def waypoints(buf, pos, k, out, used, tab_hi, tab_lo, tab_e):  # noqa: C901  # pragma: no cover - compiled
     """Read ``p`` lines of ``k`` values from ``buf[pos:]`` into ``out[used:]``, a row after the other,
     up to the first line it does not read (or the end of ``buf``, or a full ``out``).
 
-    Returns (rows read, offset of the first line not read: ``len(buf)`` at the end)."""
+    Returns (rows read, offset of the first line not read: ``len(buf)`` at the end).
+
+    One function on purpose: the number's scan split out into a function returning its
+    value and offset ran 1.4 times slower (numba kept the offset out of a register)."""
     n = buf.shape[0]
     cap = out.shape[0]
     rows = 0
@@ -249,9 +230,76 @@ def waypoints(buf, pos, k, out, used, tab_hi, tab_lo, tab_e):  # pragma: no cove
             if col >= k:
                 ok = False
                 break
-            x, i, ok = _number(buf, i, n, tab_hi, tab_lo, tab_e)
-            if not ok:
+            # one number: [+-]?([0-9]+\.?[0-9]*|\.[0-9]+)([eE][+-]?[0-9]+)?
+            neg = False
+            if c == 43 or c == 45:
+                neg = c == 45
+                i += 1
+            # the digits, before and after the point, into w, 8 at a time where they can be (it
+            # wraps past 19 significant digits: such a number is not read here)
+            w = _U0
+            first = i
+            while i + 8 <= n:
+                all8, v8 = _eight_digits(_load8(buf, i))
+                if not all8:
+                    break
+                w = w * _U8D + v8
+                i += 8
+            while i < n and 48 <= buf[i] <= 57:
+                w = w * _U10 + np.uint64(buf[i] - 48)
+                i += 1
+            digits = i - first
+            if i < n and buf[i] == 46:  # '.'
+                i += 1
+                frac = i
+                while i + 8 <= n:
+                    all8, v8 = _eight_digits(_load8(buf, i))
+                    if not all8:
+                        break
+                    w = w * _U8D + v8
+                    i += 8
+                while i < n and 48 <= buf[i] <= 57:
+                    w = w * _U10 + np.uint64(buf[i] - 48)
+                    i += 1
+                q = frac - i
+                digits += i - frac
+            else:
+                q = 0
+            if digits == 0:
+                ok = False
                 break
+            if digits > 19 and _significant(buf, first, i) > 19:
+                ok = False
+                break
+            if i < n and (buf[i] == 101 or buf[i] == 69):  # 'e' 'E'
+                i += 1
+                eneg = False
+                if i < n and (buf[i] == 43 or buf[i] == 45):
+                    eneg = buf[i] == 45
+                    i += 1
+                ex = 0
+                ed = 0
+                while i < n and 48 <= buf[i] <= 57:
+                    if ex < 100000:
+                        ex = ex * 10 + np.int64(buf[i] - 48)
+                    ed += 1
+                    i += 1
+                if ed == 0:
+                    ok = False
+                    break
+                q = q - ex if eneg else q + ex
+            if i < n:
+                c = buf[i]
+                if c != 32 and c != 9 and c != 10 and c != 13 and c != 35:
+                    ok = False  # more in the token: not a number, the exact parser says so
+                    break
+            if w == _U0:
+                x = -0.0 if neg else 0.0
+            else:
+                x, exact = _decimal(w, q, neg, tab_hi, tab_lo, tab_e)
+                if not exact:
+                    ok = False
+                    break
             out[used + col] = x
             col += 1
         if not ok or col != k:
