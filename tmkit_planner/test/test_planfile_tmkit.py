@@ -13,6 +13,7 @@ from hypothesis import strategies as st
 
 from tmkit_planner import planfile as pf
 from tmkit_planner.planfile import Action, MotionPlan, Plan, PlanFileError, Reparent
+from tmkit_planner.planfile import kernels as pk
 from tmkit_planner.planfile import parser as pf_parser
 from tmkit_planner.planfile import writer as pf_writer
 
@@ -246,8 +247,14 @@ def _block(draw):
     return "m " + " ".join(f"v{i}" for i in range(k)) + "\n" + "\n".join(lines) + draw(st.sampled_from(["\n", ""]))
 
 
-def _outcome(text: str, bulk: bool):
-    parser = pf.Parser("f.tmp")
+#: The plan-file kernel: compiled ahead of time where setup built it, else numba's JIT of the same.
+KERNEL = pk.load() or pk._choose("jit")[0]
+
+
+def _outcome(text: str, bulk: bool, kernel: object = False):
+    """The parse of ``text``: with the compiled kernel, with the NumPy/orjson bulk path, or
+    (neither) the exact line parser alone."""
+    parser = pf.Parser("f.tmp", kernel=kernel)
     if not bulk:
         parser._bulk = lambda block, rows: False  # type: ignore[method-assign]
     try:
@@ -261,7 +268,9 @@ def _outcome(text: str, bulk: bool):
 @settings(max_examples=400, deadline=None)
 @given(_block())
 def test_bulk_and_exact_paths_accept_the_same_inputs_with_the_same_values(text):
-    assert _outcome(text, bulk=True) == _outcome(text, bulk=False)
+    exact = _outcome(text, bulk=False)
+    assert _outcome(text, bulk=True) == exact
+    assert _outcome(text, bulk=False, kernel=KERNEL) == exact
 
 
 @pytest.mark.parametrize("zeros", [False, True])
@@ -274,7 +283,7 @@ def test_the_bulk_path_is_taken_for_canonical_blocks(zeros):
     plan = Plan([MotionPlan(("a", "b", "c"), w)])
     text = pf.dumps(plan)
     taken = []
-    parser = pf.Parser("f.tmp")
+    parser = pf.Parser("f.tmp", kernel=False)
     real = parser._bulk
     parser._bulk = lambda block, rows: taken.append(real(block, rows)) or taken[-1]  # type: ignore[method-assign]
     back = parser.parse(text)

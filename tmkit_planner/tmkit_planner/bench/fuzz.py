@@ -122,7 +122,7 @@ def _mutate(rng: random.Random, text: str, rounds: int) -> str:
 
 
 def _parse_outcome(text: str, bulk: bool):
-    parser = pf.Parser("<fuzz>")
+    parser = pf.Parser("<fuzz>", kernel=None if bulk else False)  # the exact path: the line parser alone
     if not bulk:
         parser._bulk = lambda block, rows: False  # type: ignore[method-assign]
     try:

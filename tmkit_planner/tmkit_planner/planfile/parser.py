@@ -26,7 +26,7 @@ from __future__ import annotations
 import math
 import os
 import re
-from typing import IO
+from typing import IO, Any
 
 import numpy as np
 
@@ -52,11 +52,12 @@ class Parser:
     the exact grammar, read to the same values); any other block goes line by line.
     """
 
-    def __init__(self, filename: str, max_errors: int = MAX_REPORTED_ERRORS, kernel: bool | None = None):
+    def __init__(self, filename: str, max_errors: int = MAX_REPORTED_ERRORS, kernel: Any = None):
         self.filename = filename
-        #: the compiled waypoint kernel (:mod:`.kernels`), or None: the NumPy/orjson bulk path
-        self.kernel = _kernels.load() if kernel is None or kernel else None
-        if kernel and self.kernel is None:
+        #: the compiled waypoint kernel (:func:`.kernels.load`; ``kernel`` False: none, a function:
+        #: that one), or None: the NumPy/orjson bulk path
+        self.kernel = kernel if callable(kernel) else _kernels.load() if kernel is None or kernel else None
+        if kernel is True and self.kernel is None:
             raise RuntimeError(f"no plan-file kernel: {_kernels.origin()}")
         self.max_errors = max_errors
         self.errors: list[PlanFileError] = []
