@@ -473,3 +473,99 @@ def test_the_depth_of_a_timed_motion_is_its_deepest_across_segments(pin_scene):
         res = MotionCertifier(ch).certify_interpolation(it, names, pin_scene.start_q)
         assert not res.ok and set(res.pair) == {"panda_link6", "pin"} and res.segment == 0
         assert res.depth == pytest.approx(1e-4, abs=1e-6), kind
+
+
+@pytest.fixture(scope="module")
+def near_motions(tmp_path_factory):
+    """Motions past thin obstacles (0.05-5 mm, some clipping), drawn from a fixed seed."""
+    from tmkit_planner.bench.certify import near_set
+
+    return near_set(7, 6, tmp_path_factory.mktemp("near"))
+
+
+def test_near_obstacle_motions_are_judged_as_ground_truth_judges_them(near_motions):
+    """Every near-obstacle motion: certified free exactly when sampling every 1e-5 rad finds
+    no collision (no miss, and on these no false alarm either)."""
+    from tmkit_planner.bench.certify import _truth
+
+    shapes = set()
+    for m in near_motions:
+        cert = MotionCertifier(m.checker).certify_path(np.stack(m.line), m.state)
+        assert cert.ok == _truth(m), (m.info, cert.message)
+        shapes.add(m.info["shape"])
+    assert len(shapes) >= 2
+
+
+def test_the_configuration_dependent_bound_needs_fewer_evaluations(near_motions):
+    """The per-pair bound from the spheres' distance to each joint's axis where the pair is
+    evaluated takes longer steps than the static one (the chain of link lengths) alone,
+    with the same verdicts."""
+    fewer = 0
+    for m in near_motions:
+        dyn = MotionCertifier(m.checker)
+        static = MotionCertifier(m.checker)
+        tab = static._prepare(m.state)
+        tab.DI = np.zeros(len(tab.pairs) + 1, dtype=np.int64)
+        tab.Wstat = tab.W
+        a = dyn.certify_path(np.stack(m.line), m.state)
+        b = static.certify_path(np.stack(m.line), m.state)
+        assert a.ok == b.ok
+        assert a.evaluations <= b.evaluations
+        fewer += a.evaluations < b.evaluations
+    assert fewer >= len(near_motions) // 2
+
+
+@settings(max_examples=10, deadline=None)
+@given(st.integers(0, 2**31 - 1))
+def test_the_configuration_dependent_travel_bound_holds(seed):
+    """For random straight motions of the Panda, no sphere centre of a body moves more than
+    ``A x + B x^2 / 2`` from where ``A`` was taken, for pairs with the world's obstacles
+    (checked at 20 points of the stretch ``x``)."""
+    scene = load_scene("panda_blocks")
+    ch = Checker(scene)
+    cert = MotionCertifier(ch)
+    tab = cert._prepare(None)
+    rng = np.random.default_rng(seed)
+    a = scene.random_q(rng)
+    b = np.clip(a + rng.uniform(-0.5, 0.5, scene.nq), scene.lower, scene.upper)
+    rate = np.abs(b - a)[None, :]
+    Ds = rate @ tab.Wstat.T
+    Bq = np.einsum("pi,kij,pj->pk", rate, tab.M, rate)[0]
+    covers, joints, _ = ch.cover_tables()
+
+    def centres(q):
+        pin.forwardKinematics(ch.model, ch.data, q)
+        out = []
+        for g, (c, _) in enumerate(covers):
+            M = ch.data.oMi[int(joints[g])]
+            out.append(np.asarray(c).reshape(-1, 3) @ np.asarray(M.rotation).T + np.asarray(M.translation))
+        return out
+
+    C0 = centres(a)
+    pin.forwardKinematics(ch.model, ch.data, a)
+    n = len(tab.pairs)
+    DI = tab.DI
+    for k in range(n):
+        A = float(Ds[0, k])
+        for e in range(DI[k], DI[k + 1]):
+            j, iq, s0, s1 = (int(x) for x in DI[n + 1 + 4 * e : n + 5 + 4 * e])
+            M = ch.data.oMi[j]
+            axis = np.asarray(M.rotation) @ prefilter_axis(ch.model, j)
+            allc = np.concatenate(C0)[s0:s1]
+            allr = np.concatenate([np.asarray(r).reshape(-1) for _, r in covers])[s0:s1]
+            d = np.linalg.norm(np.cross(allc - np.asarray(M.translation), axis), axis=1) + allr
+            A += rate[0, iq] * float(d.max())
+        ga, gb = tab.geo[k]
+        if int(joints[ga]) and int(joints[gb]):
+            continue
+        g = ga if int(joints[ga]) else gb
+        for x in np.linspace(0.0, 1.0, 21)[1:]:
+            moved = float(np.linalg.norm(centres(a + x * (b - a))[g] - C0[g], axis=1).max())
+            assert moved <= A * x + 0.5 * Bq[k] * x * x + 1e-9
+
+
+def prefilter_axis(model, j):
+    from tmkit_planner.checker import prefilter
+
+    ax = np.asarray(prefilter.joint_kind(model.joints[j])[1], dtype=np.float64)
+    return ax / np.linalg.norm(ax)

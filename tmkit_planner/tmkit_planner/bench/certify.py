@@ -8,6 +8,14 @@ vertex (a 1 mm sphere and a 0.5 mm plate, clipped by 0.1 mm between two samples 
 what a controller executes.  A *miss* is a motion a method passes that ground truth
 finds a collision on.  Each method is timed on the same motions in the same run.
 
+The **near set** (:mod:`.near`): motions drawn from seeds (other seeds than any tuning)
+that pass thin obstacles (small spheres, thin plates edge-on and face-on, small cubes,
+rods; several scenes and joint subsets) at 0.05-5 mm, a quarter of them clipping the
+obstacle by 0.02-0.2 mm instead.  ``near_ratio``: the time to certify them over the time
+to sample them at 0.002 rad, both timed in this run (the smaller of three passes each);
+a miss is a motion called free that ground truth finds colliding, a false alarm the
+reverse.
+
 ``planning_ratio``: the median planning time of ``tmkit bench motion``'s queries with
 the certified motion validator divided by the median with the 0.01 rad sampled
 validator, both measured here.
@@ -34,6 +42,7 @@ from ..scene import load_scene
 from ..scene.paths import resolve_scene
 from ..tamp import TampOptions, plan_tamp
 from .motion import make_queries
+from .near import near_cases
 
 __all__ = ["run"]
 
@@ -159,7 +168,46 @@ def _fixed(m: _Motion, res: float) -> bool:
     return m.checker.check_path(Q, state=m.state, resolution=res).ok
 
 
-def run(n_random: int = 200, seed: int = 0, queries: int = 30) -> dict[str, Any]:
+def near_set(seed: int, n: int, tmp: Path) -> list[_Motion]:
+    """The near-obstacle motions of ``seed`` (see the module docstring)."""
+    out = []
+    for sc, ch, line, info in near_cases(seed, n, tmp):
+        m = _Motion("near", sc, ch, sc.initial_state, line=line)
+        m.info = info
+        out.append(m)
+    return out
+
+
+def near_report(motions: list[_Motion], passes: int = 3) -> dict[str, Any]:
+    """Certified against 0.002 rad sampling on ``motions``, same run: times (the smaller of
+    ``passes`` alternated passes), misses and false alarms against ground truth."""
+    certs = {id(m.checker): MotionCertifier(m.checker) for m in motions}
+    truth = [_truth(m) for m in motions]
+    for m in motions:  # warm up
+        m.certify(certs[id(m.checker)])
+        _fixed(m, 0.002)
+    best = {"certified": math.inf, "fixed_0.002": math.inf}
+    verdicts: dict[str, list[bool]] = {}
+    for _ in range(passes):
+        for name, fn in (
+            ("fixed_0.002", lambda m: _fixed(m, 0.002)),
+            ("certified", lambda m: m.certify(certs[id(m.checker)])),
+        ):
+            t0 = time.perf_counter()
+            verdicts[name] = [fn(m) for m in motions]
+            best[name] = min(best[name], time.perf_counter() - t0)
+    out: dict[str, Any] = {"motions": len(motions), "colliding": sum(1 for t in truth if not t)}
+    for name, v in verdicts.items():
+        out[name] = {
+            "seconds": round(best[name], 4),
+            "misses": sum(1 for ok, t in zip(v, truth, strict=True) if ok and not t),
+            "false_alarms": sum(1 for ok, t in zip(v, truth, strict=True) if t and not ok),
+        }
+    out["near_ratio"] = round(best["certified"] / best["fixed_0.002"], 3) if best["fixed_0.002"] > 0 else None
+    return out
+
+
+def run(n_random: int = 200, seed: int = 0, queries: int = 30, n_near: int = 30) -> dict[str, Any]:
     """Measure and return the benchmark's numbers (see the module docstring)."""
     scene = load_scene("panda_blocks")
     checker = Checker(scene)
@@ -167,6 +215,7 @@ def run(n_random: int = 200, seed: int = 0, queries: int = 30) -> dict[str, Any]
     plans, sussman = _plan_motions(scene, checker, (SUSSMAN, *DEMO_GOALS))
     with tempfile.TemporaryDirectory() as tmp:
         thin = _thin_motions(Path(tmp))
+        near = near_report(near_set(seed + 1000, n_near, Path(tmp))) if n_near > 0 else None
     motions = plans + _random_motions(scene, checker, n_random, seed) + thin
     certifiers = {id(m.checker): MotionCertifier(m.checker) for m in motions}
     certifiers[id(checker)] = certifier
@@ -230,5 +279,7 @@ def run(n_random: int = 200, seed: int = 0, queries: int = 30) -> dict[str, Any]
         "certified_misses_by_family": cby,
         "planning_median_s": {k: round(v, 5) for k, v in med.items()},
         "planning_solved": solved,
+        "near": near,
+        "near_ratio": None if near is None else near["near_ratio"],
         "planning_ratio": round(med["certified"] / med["fixed_0.01"], 3) if med["fixed_0.01"] > 0 else None,
     }

@@ -83,6 +83,16 @@ SIGNATURES: dict[str, tuple[str, tuple[str, ...]]] = {
             "f8[::1]", "f8", "f8", "f8", "b1[::1]", "f8[::1]!", "i8[::1]!",
         ),
     ),
+    # walk's arguments, then (Ds, rate, Bq, DI, A, g0, ap, au)
+    "walk_near": (
+        "Tuple((i8, f8, i8))",
+        (
+            "i8", "f8", "f8[::1]!", "f8[::1]!", "f8[:,::1]", "f8[::1]", "b1[::1]!", "f8[:,:,::1]", "f8[::1]",
+            "i8[::1]", "f8[::1]", "f8[:,:,::1]!", "f8[:,::1]!", "f8[:,::1]!", "f8", "f8[::1]!", "f8[:,::1]!",
+            "f8[::1]", "f8", "f8", "f8", "b1[::1]", "f8[::1]!", "i8[::1]!",
+            "f8[:,::1]", "f8[:,::1]", "f8[:,::1]", "i8[::1]", "f8[::1]!", "f8[::1]!", "i8[::1]!", "f8[::1]!",
+        ),
+    ),
 }  # fmt: skip
 
 #: Modules of different keys kept in the cache (the newest; other checkouts sharing it keep theirs).
@@ -110,6 +120,7 @@ class Kernels:
     origin: str
     ahead_of_time: bool
     unchecked: Any = None
+    walk_near: Callable[..., Any] | None = None
 
 
 def key() -> str:

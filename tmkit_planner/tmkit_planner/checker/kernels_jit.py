@@ -16,7 +16,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-__all__ = ["lower_bounds", "poly_q", "run", "walk"]
+__all__ = ["lower_bounds", "poly_q", "run", "walk", "walk_near"]
 
 
 @njit(cache=True, nogil=True, inline="always")
@@ -325,6 +325,194 @@ def walk(
         for k in range(n):
             if due[k]:
                 g[k] = lb[k]
+                keep[k] = max(0.5 * floor, kf * lb[k])
+            elif lb[k] > g[k]:
+                g[k] = lb[k]
+
+
+@njit(cache=True, nogil=True, inline="always")
+def _near_window(k, p, u, g, keep, D, A, g0, ap, au, Bq):  # pragma: no cover - compiled
+    """How far (in u, from ``u``) pair ``k``'s window reaches on piece ``p``: the later of
+    the end of its static bound (``g`` falling by ``D`` per unit) and of its bound from
+    where it was last evaluated on this piece (``g0`` falling by ``A x + Bq x^2 / 2``)."""
+    d = D[p, k]
+    w = (g[k] - keep[k]) / d
+    if ap[k] == p:
+        room = g0[k] - keep[k]
+        a = A[k]
+        b = Bq[p, k]
+        if room <= 0.0:
+            x = 0.0
+        elif b > 0.0:
+            x = 2.0 * room / (a + np.sqrt(a * a + 2.0 * b * room))
+        elif a > 0.0:
+            x = room / a
+        else:
+            x = np.inf
+        wd = au[k] + x - u
+        if wd > w:
+            w = wd
+    return w
+
+
+@njit(cache=True, nogil=True, inline="always")
+def _near_guaranteed(k, p, u, gs, g0, ap, au, A, Bq):  # pragma: no cover - compiled
+    """Pair ``k``'s guaranteed distance at ``u`` of piece ``p``: the static one ``gs`` or, from
+    its last evaluation on this piece, ``g0 - A x - Bq x^2 / 2``, whichever is larger."""
+    if ap[k] == p:
+        x = u - au[k]
+        gd = g0[k] - A[k] * x - 0.5 * Bq[p, k] * x * x
+        if gd > gs:
+            return gd
+    return gs
+
+
+@njit(cache=True, nogil=True, inline="always")
+def _near_advance(p, u, g, keep, D, U, due, A, g0, ap, au, Bq):  # pragma: no cover - compiled
+    """:func:`_advance` with :func:`_near_window`'s windows; returns ``(p, u, found)``."""
+    n = g.shape[0]
+    NP = D.shape[0]
+    while p < NP:
+        h = np.inf
+        for k in range(n):
+            if D[p, k] > 0.0:
+                w = _near_window(k, p, u, g, keep, D, A, g0, ap, au, Bq)
+                if w < h:
+                    h = w
+        rem = U[p] - u
+        if h >= rem:
+            for k in range(n):
+                gs = g[k] - D[p, k] * rem
+                g[k] = _near_guaranteed(k, p, U[p], gs, g0, ap, au, A, Bq)
+            p += 1
+            u = 0.0
+            continue
+        if h < 0.0:
+            h = 0.0
+        thr = h * (1.0 + 1e-9) + 1e-15
+        for k in range(n):
+            if D[p, k] > 0.0:
+                due[k] = _near_window(k, p, u, g, keep, D, A, g0, ap, au, Bq) <= thr
+            else:
+                due[k] = False
+        u += h
+        for k in range(n):
+            gs = g[k] - D[p, k] * h
+            g[k] = _near_guaranteed(k, p, u, gs, g0, ap, au, A, Bq)
+        return p, u, True
+    return p, 0.0, False
+
+
+@njit(cache=True, nogil=True, inline="always")
+def _near_rate(k, p, n, Ds, rate, DI, FT, o_ax, o_r, R, P, C):  # pragma: no cover - compiled
+    """Pair ``k``'s travel rate at the configuration the spheres ``C`` and joints ``R``, ``P``
+    were placed at: ``Ds[p, k]`` plus each ``DI`` entry's joint rate times the largest
+    distance of its spheres from the joint's axis."""
+    a = Ds[p, k]
+    for e in range(DI[k], DI[k + 1]):
+        b0 = n + 1 + 4 * e
+        j = DI[b0]
+        rt = rate[p, DI[b0 + 1]]
+        if rt == 0.0:
+            continue
+        ax = FT[o_ax + 3 * j]
+        ay = FT[o_ax + 3 * j + 1]
+        az = FT[o_ax + 3 * j + 2]
+        wx = R[j, 0, 0] * ax + R[j, 0, 1] * ay + R[j, 0, 2] * az
+        wy = R[j, 1, 0] * ax + R[j, 1, 1] * ay + R[j, 1, 2] * az
+        wz = R[j, 2, 0] * ax + R[j, 2, 1] * ay + R[j, 2, 2] * az
+        wn = np.sqrt(wx * wx + wy * wy + wz * wz)
+        rmax = 0.0
+        for s in range(DI[b0 + 2], DI[b0 + 3]):
+            dx = C[s, 0] - P[j, 0]
+            dy = C[s, 1] - P[j, 1]
+            dz = C[s, 2] - P[j, 2]
+            cx = dy * wz - dz * wy
+            cy = dz * wx - dx * wz
+            cz = dx * wy - dy * wx
+            r = np.sqrt(cx * cx + cy * cy + cz * cz) / wn + FT[o_r + s]
+            if r > rmax:
+                rmax = r
+        a += rt * rmax
+    return a
+
+
+@njit(cache=True, nogil=True)
+def walk_near(
+    p,
+    u,
+    g,
+    keep,
+    D,
+    U,
+    due,
+    coef,
+    u0,
+    IT,
+    FT,
+    R,
+    P,
+    C,
+    coarse,
+    lb,
+    q,
+    off,
+    exact_below,
+    floor,
+    kf,
+    clear,
+    best,
+    count,
+    Ds,
+    rate,
+    Bq,
+    DI,
+    A,
+    g0,
+    ap,
+    au,
+):  # pragma: no cover - compiled
+    """:func:`walk` with a second, configuration-dependent travel bound per pair.  Where a
+    pair is evaluated (piece ``p``, ``u``), its travel from there on the piece is at most
+    ``A x + Bq[p] x^2 / 2``: ``A`` = ``Ds[p]`` (its own joints' and prismatic joints' static
+    rates) plus, for each entry of ``DI`` (a revolute joint ``j`` up the chain, its
+    coordinate, the body's spheres), the joint's rate times the largest distance of those
+    spheres from the joint's axis *there*; that distance grows by at most the travel the
+    joints between ``j`` and the body allow (``Bq``).  ``DI``: ``n + 1`` offsets, then
+    entries ``(j, iq, s0, s1)``.  Each window ends at the later of the two bounds' ends.
+    Python sets ``g0`` of the pairs it measures exactly (status 1)."""
+    n = g.shape[0]
+    o_ax, o_r = IT[18], IT[18 + 4]
+    while True:
+        p, u, found = _near_advance(p, u, g, keep, D, U, due, A, g0, ap, au, Bq)
+        if not found:
+            return p, 0.0, 0
+        for k in range(n):
+            if due[k] and clear[k] and g[k] < best[0]:
+                best[0] = g[k]
+                best[1] = k
+                best[2] = p
+                best[3] = u
+        poly_q(coef, p, u0[p] + u, q[0])
+        lower_bounds(q, IT, FT, lb, R, P, C, coarse)
+        count[0] += 1
+        # the due pairs' configuration-dependent rates here (C, R, P: the spheres and joints at q)
+        for k in range(n):
+            if due[k]:
+                A[k] = _near_rate(k, p, n, Ds, rate, DI, FT, o_ax, o_r, R, P, C)
+                ap[k] = p
+                au[k] = u
+        need = False
+        for k in range(n):
+            if due[k] and lb[k] < exact_below:
+                need = True
+            lb[k] += off[k]
+        if need:
+            return p, u, 1
+        for k in range(n):
+            if due[k]:
+                g[k] = lb[k]
+                g0[k] = lb[k]
                 keep[k] = max(0.5 * floor, kf * lb[k])
             elif lb[k] > g[k]:
                 g[k] = lb[k]
