@@ -26,6 +26,11 @@ from .results import FIRST_CHUNK, Clearance, StateCheck, dedupe
 HARD_PAIR_RATE = 0.5
 #: Random configurations (fixed seed) the rate is measured on.
 HARD_PAIR_SAMPLES = 64
+#: Most rows the filter takes in one call in the batch checks (its output has room for
+#: every pair of every row).
+BATCH_ROWS = 512
+
+_F8 = np.dtype(np.float64)
 
 
 class Checker(MotionChecks):
@@ -68,6 +73,12 @@ class Checker(MotionChecks):
         self._sample: np.ndarray | None = None
         self._cover_tables: tuple[list, list, list] | None = None
         self._kin: dict | None = None
+        # global pair index of each of the filter's pairs (its order), and the one-state fast path
+        # (None: not built for this state yet; (): there is none, see _fast_path)
+        self._filter_pairs = np.zeros(0, dtype=np.int64)
+        self._fast: tuple | None = None
+        self._q_shape = (scene.nq,)
+        self._cand_buf: np.ndarray | None = None
         self.set_state(scene.initial_state if state is None else state)
 
     # ------------------------------------------------------------------ state
@@ -171,6 +182,7 @@ class Checker(MotionChecks):
         self._broadphase = pin.BroadPhaseManager_DynamicAABBTreeCollisionManager(self.model, gm, gd)
         self._cover_tables = None
         self._filter_built, self._hard_pairs_built = None, []
+        self._fast = None
         self._filter_stale = self._use_filter  # built by the first query that needs it
         # configuration-independent pairs: any configuration gives the same answer
         pin.updateGeometryPlacements(self.model, self.data, gm, gd, self.scene.start_q)
@@ -231,12 +243,13 @@ class Checker(MotionChecks):
         """The bounding-volume filter for the current placements and active pairs."""
         scene = self.scene
         covers, joints, boxes = self._covers()
-        ks = np.flatnonzero(active).tolist()
+        ks = sorted(np.flatnonzero(active).tolist(), key=self._pair_cost)
         margins = self._margins
         pairs = [(scene.pairs[k][0], scene.pairs[k][1], float(margins[k])) for k in ks]
         if self._kin is None:
             self._kin = spheres.kinematic_tables(self.model)
-        flt = spheres.PairFilter(self.model, covers, joints, boxes, pairs, self._kin)
+        limits = (scene.lower, scene.upper)
+        flt = spheres.PairFilter(self.model, covers, joints, boxes, pairs, self._kin, limits)
         # pairs whose covers overlap in most configurations (a link resting just
         # above the floor, say) would flag nearly every state: they leave the
         # filter and get the exact check of their own (see _hard_pairs_ok)
@@ -245,10 +258,24 @@ class Checker(MotionChecks):
         rates = flt.pair_hit_rates(self._sample)
         hard = [i for i, r in enumerate(rates) if r > HARD_PAIR_RATE]
         self._hard_pairs_built = [ks[i] for i in hard]
+        keep = list(range(len(ks)))
         if hard:
             keep = [i for i in range(len(ks)) if i not in set(hard)]
-            flt = spheres.PairFilter(self.model, covers, joints, boxes, [pairs[i] for i in keep], self._kin)
+            flt = spheres.PairFilter(self.model, covers, joints, boxes, [pairs[i] for i in keep], self._kin, limits)
+        self._filter_pairs = np.asarray([ks[i] for i in keep], dtype=np.int64)
         return flt
+
+    def _pair_cost(self, k: int) -> tuple[int, int]:
+        """Order of the pairs in the filter, so that the exact check of a state's candidate pairs
+        meets a collision early: pairs with a primitive side (box, sphere: a link against the
+        table or the floor, cheap and the most common collisions) first, then mesh against
+        mesh, fewer triangles first."""
+        gos = self.geometry_model.geometryObjects
+        tris = [
+            int(g.num_tris) if isinstance(g, coal.BVHModelBase) else 0
+            for g in (gos[self.scene.pairs[k][0]].geometry, gos[self.scene.pairs[k][1]].geometry)
+        ]
+        return (int(min(tris) > 0), sum(tris))
 
     def moving_pairs(self) -> list[tuple[int, float]]:
         """The configuration-dependent pairs of the current state that must stay apart:
@@ -330,23 +357,115 @@ class Checker(MotionChecks):
 
     # ------------------------------------------------------------------ single states
 
+    def _fast_path(self) -> tuple:
+        """``(kernel, IT, FT, lim, R, P, C, cand, pairs, hard)`` of :meth:`is_valid` for the
+        current state (see :meth:`spheres.PairFilter.one_state_kernel`; ``pairs``: the global
+        index of each filter pair), or ``()`` where the state has no fast path (no filter, or a
+        configuration-independent collision)."""
+        f = self._filter
+        if f is None or self._static_collisions:
+            self._fast = ()
+        else:
+            self._fast = (*f.one_state_kernel(), self._filter_pairs, list(self._hard_pairs))
+        return self._fast
+
+    def _collide(self, q: np.ndarray, pairs: Sequence[int]) -> bool:
+        """True when one of the pairs ``pairs`` (global indices, in that order) collides at ``q``
+        on the full meshes: the narrow phase of the pairs the filter could not pass."""
+        gm, gd = self.geometry_model, self.geometry_data
+        pin.updateGeometryPlacements(self.model, self.data, gm, gd, q)
+        return any(pin.computeCollision(gm, gd, k) for k in pairs)
+
     def is_valid(self, q: np.ndarray, state: SceneState | None = None) -> bool:
         """True when ``q`` is within the joint limits and collision-free.
 
         The fast path for planners: no distances, stops at the first
         collision.  ``q`` must be a float64 vector of length ``scene.nq``.
+        One compiled call checks the limits and the covers of every active
+        pair; only the pairs whose covers overlap go to the narrow phase on
+        the full meshes (cheap pairs first), none when no cover overlaps.
         """
         if state is not None and state is not self._state:
             self.set_state(state)
+        fast = self._fast
+        if fast is None:
+            fast = self._fast_path()
+        if not fast or q.__class__ is not np.ndarray or q.dtype is not _F8 or q.shape != self._q_shape:
+            return self._is_valid_checked(q)
+        if not q.flags.c_contiguous:
+            q = q.copy()
+        kernel, IT, FT, lim, R, P, C, cand, pairs, hard = fast
+        n = kernel(q, IT, FT, lim, R, P, C, cand)
+        if n == 0:
+            return not hard or not self._collide(q, hard)
+        if n < 0:
+            return False
+        return not self._collide(q, pairs[cand[:n]].tolist() + hard)
+
+    def _is_valid_checked(self, q: np.ndarray) -> bool:
+        """:meth:`is_valid` without the fast path's assumptions: ``q`` of any array type (a
+        ``ValueError`` for a wrong length), a state without a filter or with a
+        configuration-independent collision."""
         if self._static_collisions:
             return False
         scene = self.scene
+        q = np.ascontiguousarray(q, dtype=np.float64)
+        if q.shape != self._q_shape:
+            raise ValueError(f"a configuration of {scene.nq} values expected, got shape {q.shape}")
         if (q < scene.lower).any() or (q > scene.upper).any():
             return False
         f = self._filter
-        if f is not None and not f.maybe_colliding_one(q):
-            return not self._hard_pairs or self._hard_pairs_ok(q)
+        if f is not None:
+            c = f.candidates_one(q)
+            if c is None:
+                return False
+            return not self._collide(q, self._filter_pairs[c].tolist() + self._hard_pairs)
         return not pin.computeCollisions(self.model, self.data, self._broadphase, q, True)
+
+    def _candidates(self, Q: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """The filter's answer for the rows of ``Q`` (C-contiguous float64): ``(count, start,
+        cand)``: row ``n``'s candidate pairs (global indices) are ``cand[start[n]:start[n] +
+        count[n]]`` (-1: outside the limits).  The filter must exist."""
+        f = self._filter
+        assert f is not None
+        buf = self._cand_buf
+        if buf is None or buf.shape[0] < Q.shape[0] * f.n_pairs:
+            buf = self._cand_buf = np.empty(max(1, Q.shape[0] * f.n_pairs), dtype=np.int64)
+        count, local = f.candidates(Q, buf)
+        start = np.zeros(Q.shape[0], dtype=np.int64)
+        if Q.shape[0] > 1:
+            np.cumsum(np.maximum(count[:-1], 0), out=start[1:])
+        return count, start, self._filter_pairs[local]
+
+    def _rows_valid(self, Q: np.ndarray, rows: np.ndarray, stop: bool) -> np.ndarray | int:
+        """Validity of the rows ``rows`` of ``Q`` (C-contiguous float64, filter present,
+        no configuration-independent collision), checked in the order given, in chunks.
+        ``stop``: the position in ``rows`` of the first invalid row (``len(rows)`` if none)
+        instead of the boolean array."""
+        hard = self._hard_pairs
+        ok = np.ones(rows.shape[0], dtype=bool)
+        a, size = 0, FIRST_CHUNK if stop else BATCH_ROWS
+        while a < rows.shape[0]:
+            chunk = rows[a : a + size]
+            sub = Q[chunk]
+            count, start, cand = self._candidates(sub)
+            for i in range(chunk.shape[0]) if hard else np.flatnonzero(count).tolist():
+                c = int(count[i])
+                if c < 0:
+                    bad = True
+                elif c == 0 and not hard:
+                    continue
+                else:
+                    s0 = int(start[i])
+                    bad = self._collide(sub[i], cand[s0 : s0 + c].tolist() + hard)
+                if bad:
+                    if stop:
+                        return a + i
+                    ok[a + i] = False
+            a += size
+            if stop:
+                size = min(size * 4, BATCH_ROWS)
+        return rows.shape[0] if stop else ok
 
     def states_valid(self, states: np.ndarray, state: SceneState | None = None) -> np.ndarray:
         """:meth:`is_valid` for each row of ``states`` ``(n, nq)``: a boolean array."""
@@ -356,17 +475,13 @@ class Checker(MotionChecks):
         n = Q.shape[0]
         if self._static_collisions:
             return np.zeros(n, dtype=bool)
+        if self._filter is not None:
+            if Q.ndim != 2 or Q.shape[1] != self.scene.nq:
+                raise ValueError(f"configurations of shape (N, {self.scene.nq}) expected, got {Q.shape}")
+            return self._rows_valid(Q, np.arange(n), stop=False)
         ok = ~((self.scene.lower > Q) | (self.scene.upper < Q)).any(axis=1)
-        rows = np.flatnonzero(ok)
-        f = self._filter
-        if f is not None:
-            flagged = f.maybe_colliding(Q[rows])
-            if self._hard_pairs:
-                for k in rows[~flagged].tolist():
-                    ok[k] = self._hard_pairs_ok(Q[k])
-            rows = rows[flagged]
         model, data, bp = self.model, self.data, self._broadphase
-        for k in rows.tolist():
+        for k in np.flatnonzero(ok).tolist():
             if pin.computeCollisions(model, data, bp, Q[k], True):
                 ok[k] = False
         return ok
@@ -375,9 +490,9 @@ class Checker(MotionChecks):
         self, states: np.ndarray, order: Sequence[int] | None = None, state: SceneState | None = None
     ) -> bool:
         """True when every row of ``states`` is valid (:meth:`is_valid`); stops at
-        the first invalid one.  ``order``: the order in which the rows the
-        filter cannot pass are checked exactly (default: row order), e.g. a
-        bisection order that finds a collision in the middle of a motion early."""
+        the first invalid one.  ``order``: the order in which the rows are
+        checked (default: row order), e.g. a bisection order that finds a
+        collision in the middle of a motion early."""
         if state is not None and state is not self._state:
             self.set_state(state)
         if self._static_collisions:
@@ -385,31 +500,17 @@ class Checker(MotionChecks):
         Q = np.ascontiguousarray(states, dtype=np.float64)
         if ((self.scene.lower > Q) | (self.scene.upper < Q)).any():
             return False
-        f = self._filter
-        model, data, bp = self.model, self.data, self._broadphase
         n = Q.shape[0]
-        if f is None:
+        if self._filter is None:
+            model, data, bp = self.model, self.data, self._broadphase
             for k in order if order is not None else range(n):
                 if pin.computeCollisions(model, data, bp, Q[k], True):
                     return False
             return True
         idx = np.asarray(order, dtype=np.intp) if order is not None else np.arange(n)
-        hard = self._hard_pairs
         # growing chunks in the given order: an invalid motion is usually
         # rejected after a few states, a valid one costs few filter calls
-        a, size = 0, FIRST_CHUNK
-        while a < idx.size:
-            rows = idx[a : a + size]
-            flagged = f.maybe_colliding(Q[rows])
-            for k, fl in zip(rows.tolist(), flagged.tolist(), strict=True):
-                if fl:
-                    if pin.computeCollisions(model, data, bp, Q[k], True):
-                        return False
-                elif hard and not self._hard_pairs_ok(Q[k]):
-                    return False
-            a += size
-            size *= 4
-        return True
+        return self._rows_valid(Q, idx, stop=True) == idx.shape[0]
 
     def collisions(self, q: np.ndarray, state: SceneState | None = None) -> list[tuple[str, str]]:
         """Every colliding pair at ``q`` as (name, name), deduplicated."""

@@ -83,6 +83,19 @@ SIGNATURES: dict[str, tuple[str, tuple[str, ...]]] = {
             "f8[::1]", "f8", "f8", "f8", "b1[::1]", "f8[::1]!", "i8[::1]!",
         ),
     ),
+    # (q (nq,), IT, FT, lim, R, P, C, cand)
+    "candidates_one": (
+        "i8",
+        ("f8[::1]", "i8[::1]", "f8[::1]", "f8[::1]", "f8[:,:,::1]!", "f8[:,::1]!", "f8[:,::1]!", "i8[::1]!"),
+    ),
+    # (Q, IT, FT, lim, R, P, C, cand, count)
+    "candidates": (
+        "i8",
+        (
+            "f8[:,::1]", "i8[::1]", "f8[::1]", "f8[::1]", "f8[:,:,::1]!", "f8[:,::1]!", "f8[:,::1]!", "i8[::1]!",
+            "i8[::1]!",
+        ),
+    ),
 }  # fmt: skip
 
 #: Modules of different keys kept in the cache (the newest; other checkouts sharing it keep theirs).
@@ -98,7 +111,8 @@ _EXT = sysconfig.get_config_var("EXT_SUFFIX") or ".so"
 class Kernels:
     """The kernels a process uses, and where they come from (``origin``, for logs and ``status``).
 
-    ``run``, ``lower_bounds``, ``poly_q`` and ``walk`` check their arguments; ``unchecked``
+    ``run``, ``lower_bounds``, ``poly_q``, ``walk``, ``candidates_one`` and ``candidates`` (the
+    prefilter's pairs the exact check must decide) check their arguments; ``unchecked``
     has the same functions without the check (about 2 us less per call), for a caller
     whose arrays are its own, checked once through the checked function, and whose
     other arguments it converts itself (the prefilter's per-state call)."""
@@ -110,6 +124,8 @@ class Kernels:
     origin: str
     ahead_of_time: bool
     unchecked: Any = None
+    candidates_one: Callable[..., Any] | None = None
+    candidates: Callable[..., Any] | None = None
 
 
 def key() -> str:

@@ -328,3 +328,59 @@ def walk(
                 keep[k] = max(0.5 * floor, kf * lb[k])
             elif lb[k] > g[k]:
                 g[k] = lb[k]
+
+
+__all__ += ["candidates", "candidates_one"]
+
+
+@njit(cache=True, nogil=True, inline="always")
+def _candidates_row(Q, n, IT, FT, lim, R, P, C, cand, at):  # pragma: no cover - compiled
+    """Row ``n`` of ``Q``: -1 where a coordinate is outside ``[lim[:nq], lim[nq:]]``, else the
+    number of pairs whose covers overlap, their indices (the filter's order) written to
+    ``cand`` from ``at`` on."""
+    nq = Q.shape[1]
+    for i in range(nq):
+        x = Q[n, i]
+        if x < lim[i] or x > lim[nq + i]:
+            return -1
+    npairs = IT[3]
+    if npairs == 0:
+        return 0
+    o_pk, o_ca, o_cb = IT[6 + 4], IT[6 + 5], IT[6 + 6]
+    o_m = IT[18 + 8]
+    _place_spheres(Q, n, IT, FT, R, P, C)
+    c = 0
+    for pk in range(npairs):
+        m = FT[o_m + pk]
+        ca = IT[o_ca + pk]
+        cb = IT[o_cb + pk]
+        if IT[o_pk + pk] == 1:
+            hit = _box_pair_hit(pk, ca, cb, m, IT, FT, C)
+        else:
+            hit = _sphere_pair_hit(pk, ca, cb, m, IT, FT, C)
+        if hit:
+            cand[at + c] = pk
+            c += 1
+    return c
+
+
+@njit(cache=True, nogil=True)
+def candidates_one(q, IT, FT, lim, R, P, C, cand):  # pragma: no cover - compiled
+    """One configuration ``q`` ``(nq,)``: -1 outside the limits ``lim`` (lower, then upper),
+    else how many pairs' covers overlap, their indices in ``cand`` (the pairs only the exact
+    check can decide; 0: no pair can collide)."""
+    return _candidates_row(q.reshape((1, q.shape[0])), 0, IT, FT, lim, R, P, C, cand, 0)
+
+
+@njit(cache=True, nogil=True)
+def candidates(Q, IT, FT, lim, R, P, C, cand, count):  # pragma: no cover - compiled
+    """:func:`candidates_one` for every row of ``Q``: ``count[n]`` for row ``n`` (-1 outside
+    the limits), the rows' pair indices one after the other in ``cand`` (room for
+    ``Q.shape[0] * n_pairs``).  Returns how many were written."""
+    at = 0
+    for n in range(Q.shape[0]):
+        c = _candidates_row(Q, n, IT, FT, lim, R, P, C, cand, at)
+        count[n] = c
+        if c > 0:
+            at += c
+    return at

@@ -13,7 +13,6 @@ from ..scene.errors import ConfigurationError
 from ..scene.state import SceneState
 from .results import (
     DEFAULT_JUMP_TOLERANCE,
-    FIRST_CHUNK,
     Clearance,
     MotionCheck,
     check_clearance_mode,
@@ -79,23 +78,10 @@ class MotionChecks:
             bad = np.flatnonzero(((seg < lower) | (seg > upper)).any(axis=1))
             first_bad = int(bad[0]) if bad.size else seg.shape[0]
             if fast and not static_bad:
-                # the filter passes most states; the rest get the exact check, in order
+                # the filter passes most states and names the pairs it cannot pass in the
+                # others: only those get the exact check, state by state in order
                 seg = np.ascontiguousarray(seg)
-                hit = first_bad
-                hard = self._hard_pairs
-                a, size = 0, FIRST_CHUNK * 4
-                while a < first_bad and hit == first_bad:
-                    b = min(first_bad, a + size)
-                    flags = flt.maybe_colliding(seg[a:b])
-                    for k in range(a, b):
-                        if (
-                            pin.computeCollisions(model, data, bp, seg[k], True)
-                            if flags[k - a]
-                            else (hard and not self._hard_pairs_ok(seg[k]))
-                        ):
-                            hit = k
-                            break
-                    a, size = b, size * 4
+                hit = self._rows_valid(seg[:first_bad], np.arange(first_bad), stop=True) if first_bad else 0
                 if hit < seg.shape[0]:
                     n_checked += hit + 1
                     t = float(ts[hit])
