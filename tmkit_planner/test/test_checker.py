@@ -403,6 +403,8 @@ def test_bench_check_reports_all_rates():
         "trajectory_states_per_s",
         "baseline_states_per_s",
         "ratio",
+        "batch_states_per_s",
+        "batch_ratio",
     ):
         assert r[key] > 0, key
     assert r["n_states"] == 200 and r["trajectory_states"] >= 200

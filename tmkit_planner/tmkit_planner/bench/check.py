@@ -22,7 +22,14 @@
 * ``baseline_states_per_s`` -- a raw ``pin.computeCollisions(model, data,
   geometry_model, geometry_data, q, True)`` loop over the same states and the
   same collision pairs (no broad phase, no limit check), measured in the same
-  process; ``ratio`` = ``states_per_s / baseline_states_per_s``.
+  process; ``ratio`` = ``states_per_s / baseline_states_per_s`` (the one-state
+  :meth:`Checker.is_valid`, a call per state, as planners call it);
+* ``batch_states_per_s`` / ``batch_ratio`` -- :meth:`Checker.states_valid` (all
+  the states in one call per block) on the same states, against the same raw loop.
+
+``states_per_s``, ``baseline_states_per_s`` and ``batch_states_per_s`` are measured
+in turns over blocks of :data:`BLOCK` states (a load that changes during the run
+weighs on all three alike); the trajectory rates likewise motion by motion.
 
 Single-threaded; numbers depend on the machine.
 """
@@ -39,7 +46,10 @@ import pinocchio as pin
 from ..checker import Checker
 from ..scene import load_scene
 
-__all__ = ["run"]
+__all__ = ["BLOCK", "run"]
+
+#: States per turn of the interleaved rate measurements.
+BLOCK = 250
 
 
 def _rate(n: int, seconds: float) -> float:
@@ -91,13 +101,37 @@ def run(
     Q = sm.random_q(rng, n_states)
     states = [np.ascontiguousarray(q) for q in Q]
 
+    model, data = sm.model, sm.model.createData()
+    gmodel = sm.geometry_model
+    gdata = pin.GeometryData(gmodel)
     # warm-up (first calls allocate)
     for q in states[: min(50, n_states)]:
         checker.is_valid(q)
+        pin.computeCollisions(model, data, gmodel, gdata, q, True)
+    checker.states_valid(Q[: min(50, n_states)])
 
-    t0 = time.perf_counter()
-    valid = [checker.is_valid(q) for q in states]
-    t_fast = time.perf_counter() - t0
+    # is_valid, the raw loop and states_valid take turns over blocks of the same states, so
+    # that a load changing during the run (a shared machine) weighs on all three alike
+    valid: list[bool] = []
+    t_fast = t_base = t_batch = 0.0
+    batch_bad = 0
+    for a in range(0, n_states, BLOCK):
+        block = states[a : a + BLOCK]
+        t0 = time.perf_counter()
+        got = [checker.is_valid(q) for q in block]
+        t1 = time.perf_counter()
+        for q in block:
+            pin.computeCollisions(model, data, gmodel, gdata, q, True)
+        t2 = time.perf_counter()
+        batch = checker.states_valid(Q[a : a + BLOCK])
+        t3 = time.perf_counter()
+        t_fast += t1 - t0
+        t_base += t2 - t1
+        t_batch += t3 - t2
+        valid += got
+        batch_bad += int(np.count_nonzero(batch != np.asarray(got, dtype=bool)))
+    if batch_bad:
+        raise RuntimeError(f"is_valid and states_valid disagree on {batch_bad} of {n_states} states")
 
     t0 = time.perf_counter()
     full = [checker.check(q).ok for q in states]
@@ -106,39 +140,26 @@ def run(
         bad = sum(a != b for a, b in zip(full, valid, strict=True))
         raise RuntimeError(f"is_valid and check disagree on {bad} of {n_states} states")
 
-    model, data = sm.model, sm.model.createData()
-    gmodel = sm.geometry_model
-    gdata = pin.GeometryData(gmodel)
-    t0 = time.perf_counter()
-    for q in states:
-        pin.computeCollisions(model, data, gmodel, gdata, q, True)
-    t_base = time.perf_counter() - t0
-
     # trajectories: random walks around the start configuration
     n_traj_states = 0
-    t_traj = 0.0
+    t_traj = t_ref = 0.0
     n_motions = 0
     n_ok = 0
-    walks: list[np.ndarray] = []
     while n_traj_states < n_states:
         steps = rng.uniform(-0.25, 0.25, size=(5, sm.nq))
         steps[:, [m.index for m in sm.mimics]] = 0.0
         W = np.clip(sm.start_q + np.cumsum(np.vstack([np.zeros(sm.nq), steps]), axis=0), sm.lower, sm.upper)
         sm.apply_mimics(W)
-        walks.append(W)
         t0 = time.perf_counter()
         mc = checker.check_path(W, resolution=resolution)
-        t_traj += time.perf_counter() - t0
+        t1 = time.perf_counter()
+        # the same motion state by state on the full meshes (the checker without its filter)
+        _reference_path(sm, checker, W, resolution)
+        t_ref += time.perf_counter() - t1
+        t_traj += t1 - t0
         n_traj_states += mc.states_checked
         n_motions += 1
         n_ok += int(mc.ok)
-
-    # the same motions state by state on the full meshes (the checker without its filter)
-    t_ref = 0.0
-    for W in walks:
-        t0 = time.perf_counter()
-        _reference_path(sm, checker, W, resolution)
-        t_ref += time.perf_counter() - t0
 
     # exactness: single states
     rng_e = np.random.default_rng(seed + 2)
@@ -187,6 +208,8 @@ def run(
         "motion_disagreements": motion_bad,
         "baseline_states_per_s": base,
         "ratio": fast / base if base > 0 else float("nan"),
+        "batch_states_per_s": _rate(n_states, t_batch),
+        "batch_ratio": (t_base / t_batch) if t_batch > 0 else float("nan"),
         "valid_fraction": float(np.mean(valid)),
         "geometries": int(sm.geometry_model.ngeoms),
         "collision_pairs": len(sm.pairs),

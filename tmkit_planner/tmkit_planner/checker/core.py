@@ -73,9 +73,7 @@ class Checker(MotionChecks):
         self._sample: np.ndarray | None = None
         self._cover_tables: tuple[list, list, list] | None = None
         self._kin: dict | None = None
-        # global pair index of each of the filter's pairs (its order), and the one-state fast path
-        # (None: not built for this state yet; (): there is none, see _fast_path)
-        self._filter_pairs = np.zeros(0, dtype=np.int64)
+        # the one-state fast path (None: not built for this state yet; (): there is none, see _fast_path)
         self._fast: tuple | None = None
         self._q_shape = (scene.nq,)
         self._cand_buf: np.ndarray | None = None
@@ -249,20 +247,20 @@ class Checker(MotionChecks):
         if self._kin is None:
             self._kin = spheres.kinematic_tables(self.model)
         limits = (scene.lower, scene.upper)
-        flt = spheres.PairFilter(self.model, covers, joints, boxes, pairs, self._kin, limits)
+        flt = spheres.PairFilter(self.model, covers, joints, boxes, pairs, self._kin, limits, ks)
         # pairs whose covers overlap in most configurations (a link resting just
-        # above the floor, say) would flag nearly every state: they leave the
-        # filter and get the exact check of their own (see _hard_pairs_ok)
+        # above the floor, say) would be a candidate in nearly every state: they
+        # leave the filter and go to the narrow phase in every state (_hard_pairs)
         if self._sample is None:
             self._sample = np.ascontiguousarray(scene.random_q(np.random.default_rng(0), HARD_PAIR_SAMPLES))
         rates = flt.pair_hit_rates(self._sample)
         hard = [i for i, r in enumerate(rates) if r > HARD_PAIR_RATE]
         self._hard_pairs_built = [ks[i] for i in hard]
-        keep = list(range(len(ks)))
         if hard:
             keep = [i for i in range(len(ks)) if i not in set(hard)]
-            flt = spheres.PairFilter(self.model, covers, joints, boxes, [pairs[i] for i in keep], self._kin, limits)
-        self._filter_pairs = np.asarray([ks[i] for i in keep], dtype=np.int64)
+            flt = spheres.PairFilter(
+                self.model, covers, joints, boxes, [pairs[i] for i in keep], self._kin, limits, [ks[i] for i in keep]
+            )
         return flt
 
     def _pair_cost(self, k: int) -> tuple[int, int]:
@@ -358,15 +356,15 @@ class Checker(MotionChecks):
     # ------------------------------------------------------------------ single states
 
     def _fast_path(self) -> tuple:
-        """``(kernel, IT, FT, lim, R, P, C, cand, pairs, hard)`` of :meth:`is_valid` for the
-        current state (see :meth:`spheres.PairFilter.one_state_kernel`; ``pairs``: the global
-        index of each filter pair), or ``()`` where the state has no fast path (no filter, or a
-        configuration-independent collision)."""
+        """``(kernel, IT, FT, lim, keys, R, P, C, cand, hard)`` of :meth:`is_valid` for the
+        current state (see :meth:`spheres.PairFilter.one_state_kernel`; the keys are the pairs'
+        indices; ``hard``: the pairs left out of the filter), or ``()`` where the state has no
+        fast path (no filter, or a configuration-independent collision)."""
         f = self._filter
         if f is None or self._static_collisions:
             self._fast = ()
         else:
-            self._fast = (*f.one_state_kernel(), self._filter_pairs, list(self._hard_pairs))
+            self._fast = (*f.one_state_kernel(), list(self._hard_pairs))
         return self._fast
 
     def _collide(self, q: np.ndarray, pairs: Sequence[int]) -> bool:
@@ -394,13 +392,13 @@ class Checker(MotionChecks):
             return self._is_valid_checked(q)
         if not q.flags.c_contiguous:
             q = q.copy()
-        kernel, IT, FT, lim, R, P, C, cand, pairs, hard = fast
-        n = kernel(q, IT, FT, lim, R, P, C, cand)
+        kernel, IT, FT, lim, keys, R, P, C, cand, hard = fast
+        n = kernel(q, IT, FT, lim, keys, R, P, C, cand)
         if n == 0:
             return not hard or not self._collide(q, hard)
         if n < 0:
             return False
-        return not self._collide(q, pairs[cand[:n]].tolist() + hard)
+        return not self._collide(q, cand[:n].tolist() + hard if hard else cand[:n].tolist())
 
     def _is_valid_checked(self, q: np.ndarray) -> bool:
         """:meth:`is_valid` without the fast path's assumptions: ``q`` of any array type (a
@@ -419,53 +417,48 @@ class Checker(MotionChecks):
             c = f.candidates_one(q)
             if c is None:
                 return False
-            return not self._collide(q, self._filter_pairs[c].tolist() + self._hard_pairs)
+            return not self._collide(q, c.tolist() + self._hard_pairs)
         return not pin.computeCollisions(self.model, self.data, self._broadphase, q, True)
 
-    def _candidates(self, Q: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """The filter's answer for the rows of ``Q`` (C-contiguous float64): ``(count, start,
-        cand)``: row ``n``'s candidate pairs (global indices) are ``cand[start[n]:start[n] +
-        count[n]]`` (-1: outside the limits).  The filter must exist."""
+    def _rows_valid(
+        self, Q: np.ndarray, order: np.ndarray | None = None, stop: bool = False, first: int = BATCH_ROWS
+    ) -> np.ndarray | int:
+        """Validity of the rows of ``Q`` (C-contiguous float64 ``(n, nq)``; the filter present,
+        no configuration-independent collision), in the order ``order`` (default: row order),
+        in chunks of ``first`` rows, then 4x as many each time up to :data:`BATCH_ROWS`.
+        ``stop``: the position in the order of the first invalid row (the number of rows if
+        none) instead of the boolean array."""
         f = self._filter
         assert f is not None
-        buf = self._cand_buf
-        if buf is None or buf.shape[0] < Q.shape[0] * f.n_pairs:
-            buf = self._cand_buf = np.empty(max(1, Q.shape[0] * f.n_pairs), dtype=np.int64)
-        count, local = f.candidates(Q, buf)
-        start = np.zeros(Q.shape[0], dtype=np.int64)
-        if Q.shape[0] > 1:
-            np.cumsum(np.maximum(count[:-1], 0), out=start[1:])
-        return count, start, self._filter_pairs[local]
-
-    def _rows_valid(self, Q: np.ndarray, rows: np.ndarray, stop: bool) -> np.ndarray | int:
-        """Validity of the rows ``rows`` of ``Q`` (C-contiguous float64, filter present,
-        no configuration-independent collision), checked in the order given, in chunks.
-        ``stop``: the position in ``rows`` of the first invalid row (``len(rows)`` if none)
-        instead of the boolean array."""
         hard = self._hard_pairs
-        ok = np.ones(rows.shape[0], dtype=bool)
-        a, size = 0, FIRST_CHUNK if stop else BATCH_ROWS
-        while a < rows.shape[0]:
-            chunk = rows[a : a + size]
-            sub = Q[chunk]
-            count, start, cand = self._candidates(sub)
-            for i in range(chunk.shape[0]) if hard else np.flatnonzero(count).tolist():
-                c = int(count[i])
-                if c < 0:
-                    bad = True
-                elif c == 0 and not hard:
-                    continue
-                else:
-                    s0 = int(start[i])
-                    bad = self._collide(sub[i], cand[s0 : s0 + c].tolist() + hard)
-                if bad:
-                    if stop:
-                        return a + i
-                    ok[a + i] = False
-            a += size
-            if stop:
-                size = min(size * 4, BATCH_ROWS)
-        return rows.shape[0] if stop else ok
+        n = Q.shape[0] if order is None else order.shape[0]
+        ok = None if stop else np.ones(n, dtype=bool)
+        buf = self._cand_buf
+        if buf is None or buf.shape[0] < BATCH_ROWS * f.n_pairs:
+            buf = self._cand_buf = np.empty(max(1, BATCH_ROWS * f.n_pairs), dtype=np.int64)
+        a, size = 0, min(first, BATCH_ROWS)
+        while a < n:
+            b = min(n, a + size)
+            sub = Q[a:b] if order is None else Q[order[a:b]]
+            count, cand = f.candidates(sub, buf)
+            if hard or count.any():
+                # each row's candidates follow the previous rows' (rows outside the limits have none)
+                start = np.cumsum(np.maximum(count, 0)) - np.maximum(count, 0)
+                for i in range(b - a) if hard else np.flatnonzero(count).tolist():
+                    c = int(count[i])
+                    if c < 0:
+                        bad = True
+                    elif c == 0 and not hard:
+                        continue
+                    else:
+                        s0 = int(start[i])
+                        bad = self._collide(sub[i], cand[s0 : s0 + c].tolist() + hard)
+                    if bad:
+                        if ok is None:
+                            return a + i
+                        ok[a + i] = False
+            a, size = b, min(size * 4, BATCH_ROWS)
+        return n if ok is None else ok
 
     def states_valid(self, states: np.ndarray, state: SceneState | None = None) -> np.ndarray:
         """:meth:`is_valid` for each row of ``states`` ``(n, nq)``: a boolean array."""
@@ -478,7 +471,7 @@ class Checker(MotionChecks):
         if self._filter is not None:
             if Q.ndim != 2 or Q.shape[1] != self.scene.nq:
                 raise ValueError(f"configurations of shape (N, {self.scene.nq}) expected, got {Q.shape}")
-            return self._rows_valid(Q, np.arange(n), stop=False)
+            return self._rows_valid(Q)
         ok = ~((self.scene.lower > Q) | (self.scene.upper < Q)).any(axis=1)
         model, data, bp = self.model, self.data, self._broadphase
         for k in np.flatnonzero(ok).tolist():
@@ -507,10 +500,10 @@ class Checker(MotionChecks):
                 if pin.computeCollisions(model, data, bp, Q[k], True):
                     return False
             return True
-        idx = np.asarray(order, dtype=np.intp) if order is not None else np.arange(n)
+        idx = np.asarray(order, dtype=np.intp) if order is not None else None
         # growing chunks in the given order: an invalid motion is usually
         # rejected after a few states, a valid one costs few filter calls
-        return self._rows_valid(Q, idx, stop=True) == idx.shape[0]
+        return self._rows_valid(Q, idx, stop=True, first=FIRST_CHUNK) == (n if idx is None else idx.shape[0])
 
     def collisions(self, q: np.ndarray, state: SceneState | None = None) -> list[tuple[str, str]]:
         """Every colliding pair at ``q`` as (name, name), deduplicated."""

@@ -334,10 +334,28 @@ __all__ += ["candidates", "candidates_one"]
 
 
 @njit(cache=True, nogil=True, inline="always")
-def _candidates_row(Q, n, IT, FT, lim, R, P, C, cand, at):  # pragma: no cover - compiled
-    """Row ``n`` of ``Q``: -1 where a coordinate is outside ``[lim[:nq], lim[nq:]]``, else the
-    number of pairs whose covers overlap, their indices (the filter's order) written to
-    ``cand`` from ``at`` on."""
+def _world_box_hit(pk, ca, cb, m, IT, FT, C, lim, o_ext):  # pragma: no cover - compiled
+    """:func:`_box_pair_hit` behind a cheaper test: the enclosing sphere ``ca`` against the
+    world-axis bounds of box ``cb`` (its half extents along the world axes at ``o_ext`` of
+    ``lim``), which contain the box."""
+    bp = IT[18 + 6] + 3 * cb
+    r = FT[IT[18 + 4] + ca] + m
+    e = o_ext + 3 * cb
+    for i in range(3):
+        d = C[ca, i] - FT[bp + i]
+        t = lim[e + i] + r
+        if d > t or d < -t:
+            return False
+    return _box_pair_hit(pk, ca, cb, m, IT, FT, C)
+
+
+@njit(cache=True, nogil=True, inline="always")
+def _candidates_row(Q, n, IT, FT, lim, keys, R, P, C, cand, at):  # pragma: no cover - compiled
+    """Row ``n`` of ``Q``: -1 where a coordinate is outside ``[lim[:nq], lim[nq:2 nq]]``, else
+    the number of pairs whose covers overlap, their keys (``keys[pair]``, the filter's order)
+    written to ``cand`` from ``at`` on.  ``lim`` holds the lower limits, the upper limits, then the half
+    extents along the world axes of each box fixed in the world (3 per box, the order of
+    ``IT``'s boxes)."""
     nq = Q.shape[1]
     for i in range(nq):
         x = Q[n, i]
@@ -355,31 +373,31 @@ def _candidates_row(Q, n, IT, FT, lim, R, P, C, cand, at):  # pragma: no cover -
         ca = IT[o_ca + pk]
         cb = IT[o_cb + pk]
         if IT[o_pk + pk] == 1:
-            hit = _box_pair_hit(pk, ca, cb, m, IT, FT, C)
+            hit = _world_box_hit(pk, ca, cb, m, IT, FT, C, lim, 2 * nq)
         else:
             hit = _sphere_pair_hit(pk, ca, cb, m, IT, FT, C)
         if hit:
-            cand[at + c] = pk
+            cand[at + c] = keys[pk]
             c += 1
     return c
 
 
 @njit(cache=True, nogil=True)
-def candidates_one(q, IT, FT, lim, R, P, C, cand):  # pragma: no cover - compiled
-    """One configuration ``q`` ``(nq,)``: -1 outside the limits ``lim`` (lower, then upper),
-    else how many pairs' covers overlap, their indices in ``cand`` (the pairs only the exact
+def candidates_one(q, IT, FT, lim, keys, R, P, C, cand):  # pragma: no cover - compiled
+    """One configuration ``q`` ``(nq,)``: -1 outside the limits in ``lim`` (see
+    :func:`_candidates_row`), else how many pairs' covers overlap, their keys in ``cand`` (the pairs only the exact
     check can decide; 0: no pair can collide)."""
-    return _candidates_row(q.reshape((1, q.shape[0])), 0, IT, FT, lim, R, P, C, cand, 0)
+    return _candidates_row(q.reshape((1, q.shape[0])), 0, IT, FT, lim, keys, R, P, C, cand, 0)
 
 
 @njit(cache=True, nogil=True)
-def candidates(Q, IT, FT, lim, R, P, C, cand, count):  # pragma: no cover - compiled
+def candidates(Q, IT, FT, lim, keys, R, P, C, cand, count):  # pragma: no cover - compiled
     """:func:`candidates_one` for every row of ``Q``: ``count[n]`` for row ``n`` (-1 outside
-    the limits), the rows' pair indices one after the other in ``cand`` (room for
+    the limits), the rows' pair keys one after the other in ``cand`` (room for
     ``Q.shape[0] * n_pairs``).  Returns how many were written."""
     at = 0
     for n in range(Q.shape[0]):
-        c = _candidates_row(Q, n, IT, FT, lim, R, P, C, cand, at)
+        c = _candidates_row(Q, n, IT, FT, lim, keys, R, P, C, cand, at)
         count[n] = c
         if c > 0:
             at += c

@@ -13,6 +13,7 @@ from ..scene.errors import ConfigurationError
 from ..scene.state import SceneState
 from .results import (
     DEFAULT_JUMP_TOLERANCE,
+    FIRST_CHUNK,
     Clearance,
     MotionCheck,
     check_clearance_mode,
@@ -81,7 +82,7 @@ class MotionChecks:
                 # the filter passes most states and names the pairs it cannot pass in the
                 # others: only those get the exact check, state by state in order
                 seg = np.ascontiguousarray(seg)
-                hit = self._rows_valid(seg[:first_bad], np.arange(first_bad), stop=True) if first_bad else 0
+                hit = self._rows_valid(seg[:first_bad], stop=True, first=FIRST_CHUNK * 4) if first_bad else 0
                 if hit < seg.shape[0]:
                     n_checked += hit + 1
                     t = float(ts[hit])
