@@ -356,9 +356,9 @@ class Checker(MotionChecks):
     # ------------------------------------------------------------------ single states
 
     def _fast_path(self) -> tuple:
-        """``(kernel, IT, FT, lim, keys, R, P, C, cand, hard)`` of :meth:`is_valid` for the
-        current state (see :meth:`spheres.PairFilter.one_state_kernel`; the keys are the pairs'
-        indices; ``hard``: the pairs left out of the filter), or ``()`` where the state has no
+        """``(kernel, IT, FT, X, K, n_pairs, hard)`` of :meth:`is_valid` for the current state
+        (see :meth:`spheres.PairFilter.one_state_kernel`; the keys are the pairs' indices;
+        ``hard``: the pairs left out of the filter), or ``()`` where the state has no
         fast path (no filter, or a configuration-independent collision)."""
         f = self._filter
         if f is None or self._static_collisions:
@@ -392,13 +392,13 @@ class Checker(MotionChecks):
             return self._is_valid_checked(q)
         if not q.flags.c_contiguous:
             q = q.copy()
-        kernel, IT, FT, lim, keys, R, P, C, cand, hard = fast
-        n = kernel(q, IT, FT, lim, keys, R, P, C, cand)
+        kernel, IT, FT, X, K, m, hard = fast
+        n = kernel(q, IT, FT, X, K)
         if n == 0:
             return not hard or not self._collide(q, hard)
         if n < 0:
             return False
-        return not self._collide(q, cand[:n].tolist() + hard if hard else cand[:n].tolist())
+        return not self._collide(q, K[m : m + n].tolist() + hard if hard else K[m : m + n].tolist())
 
     def _is_valid_checked(self, q: np.ndarray) -> bool:
         """:meth:`is_valid` without the fast path's assumptions: ``q`` of any array type (a

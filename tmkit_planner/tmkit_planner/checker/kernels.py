@@ -83,22 +83,10 @@ SIGNATURES: dict[str, tuple[str, tuple[str, ...]]] = {
             "f8[::1]", "f8", "f8", "f8", "b1[::1]", "f8[::1]!", "i8[::1]!",
         ),
     ),
-    # (q (nq,), IT, FT, lim, keys, R, P, C, cand)
-    "candidates_one": (
-        "i8",
-        (
-            "f8[::1]", "i8[::1]", "f8[::1]", "f8[::1]", "i8[::1]", "f8[:,:,::1]!", "f8[:,::1]!", "f8[:,::1]!",
-            "i8[::1]!",
-        ),
-    ),
-    # (Q, IT, FT, lim, keys, R, P, C, cand, count)
-    "candidates": (
-        "i8",
-        (
-            "f8[:,::1]", "i8[::1]", "f8[::1]", "f8[::1]", "i8[::1]", "f8[:,:,::1]!", "f8[:,::1]!", "f8[:,::1]!",
-            "i8[::1]!", "i8[::1]!",
-        ),
-    ),
+    # (q (nq,), IT, FT, X, K): X limits, box extents, then scratch; K keys, then room for as many
+    "candidates_one": ("i8", ("f8[::1]", "i8[::1]", "f8[::1]", "f8[::1]!", "i8[::1]!")),
+    # (Q, IT, FT, X, K, cand, count)
+    "candidates": ("i8", ("f8[:,::1]", "i8[::1]", "f8[::1]", "f8[::1]!", "i8[::1]!", "i8[::1]!", "i8[::1]!")),
 }  # fmt: skip
 
 #: Modules of different keys kept in the cache (the newest; other checkouts sharing it keep theirs).

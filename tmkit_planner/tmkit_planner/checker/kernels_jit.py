@@ -355,7 +355,7 @@ def _candidates_row(Q, n, IT, FT, lim, keys, R, P, C, cand, at):  # pragma: no c
     the number of pairs whose covers overlap, their keys (``keys[pair]``, the filter's order)
     written to ``cand`` from ``at`` on.  ``lim`` holds the lower limits, the upper limits, then the half
     extents along the world axes of each box fixed in the world (3 per box, the order of
-    ``IT``'s boxes)."""
+    ``IT``'s boxes); what follows is not read here."""
     nq = Q.shape[1]
     for i in range(nq):
         x = Q[n, i]
@@ -382,22 +382,42 @@ def _candidates_row(Q, n, IT, FT, lim, keys, R, P, C, cand, at):  # pragma: no c
     return c
 
 
-@njit(cache=True, nogil=True)
-def candidates_one(q, IT, FT, lim, keys, R, P, C, cand):  # pragma: no cover - compiled
-    """One configuration ``q`` ``(nq,)``: -1 outside the limits in ``lim`` (see
-    :func:`_candidates_row`), else how many pairs' covers overlap, their keys in ``cand`` (the pairs only the exact
-    check can decide; 0: no pair can collide)."""
-    return _candidates_row(q.reshape((1, q.shape[0])), 0, IT, FT, lim, keys, R, P, C, cand, 0)
+@njit(cache=True, nogil=True, inline="always")
+def _scratch(IT, X):  # pragma: no cover - compiled
+    """The scratch arrays ``(R, P, C)`` (joint rotations, joint positions, sphere centres) that
+    follow the limits and box extents in ``X`` (see :func:`candidates_one`)."""
+    nj, ns, nb, nq = IT[0], IT[1], IT[2], IT[5]
+    o = 2 * nq + 3 * nb
+    R = X[o : o + 9 * nj].reshape((nj, 3, 3))
+    o += 9 * nj
+    P = X[o : o + 3 * nj].reshape((nj, 3))
+    o += 3 * nj
+    C = X[o : o + 3 * max(1, ns)].reshape((max(1, ns), 3))
+    return R, P, C
 
 
 @njit(cache=True, nogil=True)
-def candidates(Q, IT, FT, lim, keys, R, P, C, cand, count):  # pragma: no cover - compiled
+def candidates_one(q, IT, FT, X, K):  # pragma: no cover - compiled
+    """One configuration ``q`` ``(nq,)``: -1 outside the limits, else how many pairs' covers
+    overlap (the pairs only the exact check can decide; 0: no pair can collide), their keys
+    written after the keys in ``K``.  ``X``: the limits and box extents of
+    :func:`_candidates_row`, then room for the scratch arrays (:func:`_scratch`); ``K``: each
+    pair's key, then room for one key per pair."""
+    R, P, C = _scratch(IT, X)
+    npairs = IT[3]
+    return _candidates_row(q.reshape((1, q.shape[0])), 0, IT, FT, X, K[:npairs], R, P, C, K, npairs)
+
+
+@njit(cache=True, nogil=True)
+def candidates(Q, IT, FT, X, K, cand, count):  # pragma: no cover - compiled
     """:func:`candidates_one` for every row of ``Q``: ``count[n]`` for row ``n`` (-1 outside
     the limits), the rows' pair keys one after the other in ``cand`` (room for
     ``Q.shape[0] * n_pairs``).  Returns how many were written."""
+    R, P, C = _scratch(IT, X)
+    keys = K[: IT[3]]
     at = 0
     for n in range(Q.shape[0]):
-        c = _candidates_row(Q, n, IT, FT, lim, keys, R, P, C, cand, at)
+        c = _candidates_row(Q, n, IT, FT, X, keys, R, P, C, cand, at)
         count[n] = c
         if c > 0:
             at += c

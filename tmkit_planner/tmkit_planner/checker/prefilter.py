@@ -323,19 +323,21 @@ class PairFilter:
         lo, hi = np.asarray(lo, np.float64).ravel(), np.asarray(hi, np.float64).ravel()
         if lo.shape != (nq,) or hi.shape != (nq,):
             raise ValueError(f"limits of {nq} values each expected, got {lo.size} and {hi.size}")
-        # the candidate kernels' table: limits, then each world box's half extents along the world axes
+        # the candidate kernels' tables: X the limits, each world box's half extents along the
+        # world axes, then their scratch arrays; K each pair's key, then room for one per pair
         extents = [
             np.abs(np.asarray(b[0], np.float64)) @ np.asarray(b[2], np.float64)
             for g, b in enumerate(boxes)
             if g in box_id
         ]
-        self._lim = np.ascontiguousarray(np.concatenate([lo, hi, *extents]))
-        self._keys = np.ascontiguousarray(np.arange(len(pairs)) if keys is None else keys, dtype=np.int64)
-        if self._keys.shape != (len(pairs),):
-            raise ValueError(f"{len(pairs)} pair keys expected, got {self._keys.size}")
-        self._cand = np.zeros(max(1, len(pairs)), dtype=np.int64)
+        scratch = np.zeros(9 * nj + 3 * nj + 3 * max(1, n_s))
+        self._X = np.ascontiguousarray(np.concatenate([lo, hi, *extents, scratch]))
+        keys = np.asarray(np.arange(len(pairs)) if keys is None else keys, dtype=np.int64)
+        if keys.shape != (len(pairs),):
+            raise ValueError(f"{len(pairs)} pair keys expected, got {keys.size}")
+        self._K = np.ascontiguousarray(np.concatenate([keys, np.zeros(max(1, len(pairs)), dtype=np.int64)]))
         self._k = k.unchecked
-        k.candidates_one(np.zeros(nq), self._I, self._F, self._lim, self._keys, self._R, self._P, self._C, self._cand)
+        k.candidates_one(np.zeros(nq), self._I, self._F, self._X, self._K)
 
     def maybe_colliding(self, Q: np.ndarray) -> np.ndarray:
         """Boolean ``(N,)`` for configurations ``Q`` ``(N, nq)``: False where no
@@ -412,29 +414,29 @@ class PairFilter:
         return bool(self._one[0])
 
     def one_state_kernel(self) -> tuple:
-        """``(kernel, IT, FT, lim, keys, R, P, C, cand)``: the arguments after ``q`` of the unchecked
-        :meth:`candidates_one` kernel, for a caller that checks ``q`` itself (a C-contiguous
-        float64 vector of ``nq`` values; anything else is read wrongly)."""
-        return (self._k.candidates_one, self._I, self._F, self._lim, self._keys, self._R, self._P, self._C, self._cand)
+        """``(kernel, IT, FT, X, K, n_pairs)``: the unchecked :meth:`candidates_one` kernel and
+        its arguments after ``q``, for a caller that checks ``q`` itself (a C-contiguous
+        float64 vector of ``nq`` values; anything else is read wrongly).  The kernel returns
+        -1 outside the limits, else the number of candidate pairs, their keys at
+        ``K[n_pairs:]``."""
+        return (self._k.candidates_one, self._I, self._F, self._X, self._K, self.n_pairs)
 
     def candidates_one(self, q: np.ndarray) -> np.ndarray | None:
         """For one configuration ``q`` ``(nq,)``: None outside the limits, else the keys
         (in the order given) of the pairs whose covers overlap: the only pairs that can
         collide (empty: none can)."""
-        n = self._k.candidates_one(
-            self._row(q)[0], self._I, self._F, self._lim, self._keys, self._R, self._P, self._C, self._cand
-        )
-        return None if n < 0 else self._cand[:n].copy()
+        n = self._k.candidates_one(self._row(q)[0], self._I, self._F, self._X, self._K)
+        return None if n < 0 else self._K[self.n_pairs : self.n_pairs + n].copy()
 
     def candidates(self, Q: np.ndarray, out: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
         """For configurations ``Q`` ``(N, nq)``: ``(count, cand)``; ``count[n]`` is -1 where row
         ``n`` is outside the limits, else how many pairs' covers overlap, their keys (in the
-        order given) one row after the other in ``cand``.  ``out``: room for the indices (at
+        order given) one row after the other in ``cand``.  ``out``: room for the keys (at
         least ``N * n_pairs`` int64 values) to reuse."""
         Q = self._rows(Q)
         count = np.empty(Q.shape[0], dtype=np.int64)
         need = max(1, Q.shape[0] * self.n_pairs)
         if out is None or out.shape[0] < need or out.dtype != np.int64 or not out.flags.c_contiguous:
             out = np.empty(need, dtype=np.int64)
-        n = self._k.candidates(Q, self._I, self._F, self._lim, self._keys, self._R, self._P, self._C, out, count)
+        n = self._k.candidates(Q, self._I, self._F, self._X, self._K, out, count)
         return count, out[:n]
