@@ -278,3 +278,36 @@ def test_the_key_changes_with_the_sources(monkeypatch, tmp_path):
     k1 = kernels.key()
     src.write_text(src.read_text() + "\n# a change\n")
     assert kernels.key() != k1 and len(k1) == 16
+
+
+def test_the_candidate_kernels_agree(both, scene):
+    """The candidate pairs: the same from both compilations, one state or a batch; a state has
+    some exactly where the stop-at-first kernel flags it; -1 outside the limits."""
+    aot, jit = both
+    flt = Checker(scene)._filter
+    IT, FT, R, P, C = flt.tables()
+    Q = _random_q(scene, 300, 2)
+    Q[:20, 0] = scene.upper[0] + 0.1  # outside the limits
+    flags = np.zeros(len(Q), dtype=np.bool_)
+    aot.run(Q, IT, FT, flags, np.zeros(flt.n_pairs, dtype=np.int64), R, P, C, False)
+    m = flt.n_pairs
+    answers = []
+    for k in (aot, jit):
+        X, K = flt._X.copy(), flt._K.copy()
+        cand, count = np.empty(len(Q) * m, dtype=np.int64), np.empty(len(Q), dtype=np.int64)
+        n = k.candidates(Q, IT, FT, X, K, cand, count)
+        one = []
+        for q in Q:
+            c = k.candidates_one(np.ascontiguousarray(q), IT, FT, X, K)
+            one.append((c, K[m : m + max(c, 0)].tolist()))
+        answers.append((count, cand[:n], one))
+    (c1, k1, o1), (c2, k2, o2) = answers
+    assert np.array_equal(c1, c2) and np.array_equal(k1, k2) and o1 == o2
+    assert (c1[:20] == -1).all() and (c1[20:] >= 0).all()
+    assert np.array_equal(c1[20:] > 0, flags[20:])
+    assert 0 < (c1[20:] > 0).mean() < 1
+    # the batch lists each row's keys in turn, as the one-state kernel does
+    assert k1.tolist() == [key for c, keys in o1 for key in keys]
+    assert [c for c, _ in o1] == c1.tolist()
+    with pytest.raises(TypeError, match="kernel candidates_one: argument 3"):
+        aot.candidates_one(np.zeros(scene.nq), IT, FT, flt._X.astype(np.float32), flt._K)

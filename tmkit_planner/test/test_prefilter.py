@@ -205,3 +205,45 @@ def test_unsupported_joint_model_is_refused():
     assert not prefilter.supported(model)
     with pytest.raises(ValueError, match="revolute and prismatic"):
         prefilter.PairFilter(model, [], [], [], [])
+
+
+def test_candidates_name_every_colliding_pair(scene):
+    """Pair by pair: every active pair that collides on the full meshes is among the state's
+    candidates (or among the pairs left out of the filter), in any order of the states."""
+    checker = Checker(scene)
+    flt = checker._filter
+    rng = np.random.default_rng(15)
+    Q = scene.random_q(rng, 600)
+    gm, gd = checker.geometry_model, checker.geometry_data
+    active = np.flatnonzero(checker._active).tolist()
+    hard = set(checker._hard_pairs)
+    seen = 0
+    for q in Q:
+        q = np.ascontiguousarray(q)
+        cand = flt.candidates_one(q)
+        assert cand is not None  # random states are within the limits
+        pin.updateGeometryPlacements(checker.model, checker.data, gm, gd, q)
+        colliding = {k for k in active if pin.computeCollision(gm, gd, k)}
+        assert colliding <= set(cand.tolist()) | hard
+        seen += bool(colliding)
+    assert seen > 20
+    # outside the limits there are no candidates: the state is invalid
+    out = scene.upper + 0.1
+    assert flt.candidates_one(out) is None and not checker.is_valid(out)
+
+
+def test_the_fast_path_takes_what_the_checked_path_takes(scene):
+    """is_valid on arrays the compiled call cannot take as they are (a strided view, integers,
+    float32) gives the answer of the same values as float64; a wrong length is refused."""
+    checker = Checker(scene)
+    rng = np.random.default_rng(16)
+    Q = scene.random_q(rng, 40)
+    wide = np.zeros((len(Q), 2 * scene.nq))
+    wide[:, ::2] = Q
+    for q, w in zip(Q, wide, strict=True):
+        ref = checker.is_valid(np.ascontiguousarray(q))
+        assert checker.is_valid(w[::2]) == ref
+        assert checker.is_valid(q.astype(np.float32)) == checker.is_valid(q.astype(np.float32).astype(np.float64))
+    assert checker.is_valid(np.zeros(scene.nq, dtype=np.int64)) == checker.is_valid(np.zeros(scene.nq))
+    with pytest.raises(ValueError, match=f"a configuration of {scene.nq} values expected"):
+        checker.is_valid(np.zeros(scene.nq + 1))
