@@ -353,9 +353,9 @@ def _world_box_hit(pk, ca, cb, m, IT, FT, C, lim, o_ext):  # pragma: no cover - 
 def _candidates_row(Q, n, IT, FT, lim, keys, R, P, C, cand, at):  # pragma: no cover - compiled
     """Row ``n`` of ``Q``: -1 where a coordinate is outside ``[lim[:nq], lim[nq:2 nq]]``, else
     the number of pairs whose covers overlap, their keys (``keys[pair]``, the filter's order)
-    written to ``cand`` from ``at`` on.  ``lim`` holds the lower limits, the upper limits, then the half
-    extents along the world axes of each box fixed in the world (3 per box, the order of
-    ``IT``'s boxes); what follows is not read here."""
+    written to ``cand`` from ``at`` on.  ``lim`` holds the lower limits, the upper limits,
+    then the half extents along the world axes of each box fixed in the world (3 per box,
+    the order of ``IT``'s boxes); what follows is not read here."""
     nq = Q.shape[1]
     for i in range(nq):
         x = Q[n, i]
