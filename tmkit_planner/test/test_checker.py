@@ -405,6 +405,7 @@ def test_bench_check_reports_all_rates():
         "ratio",
         "batch_states_per_s",
         "batch_ratio",
+        "ratio_cpu",
     ):
         assert r[key] > 0, key
     assert r["n_states"] == 200 and r["trajectory_states"] >= 200

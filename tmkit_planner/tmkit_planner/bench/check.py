@@ -24,6 +24,9 @@
   same collision pairs (no broad phase, no limit check), measured in the same
   process; ``ratio`` = ``states_per_s / baseline_states_per_s`` (the one-state
   :meth:`Checker.is_valid`, a call per state, as planners call it);
+* ``ratio_cpu`` -- the same ratio from the thread's CPU time instead of the wall
+  clock (the time the process waits for a core on a shared machine left out; on an
+  idle machine the two agree);
 * ``batch_states_per_s`` / ``batch_ratio`` -- :meth:`Checker.states_valid` (all
   the states in one call per block) on the same states, against the same raw loop.
 
@@ -113,21 +116,23 @@ def run(
     # is_valid, the raw loop and states_valid take turns over blocks of the same states, so
     # that a load changing during the run (a shared machine) weighs on all three alike
     valid: list[bool] = []
-    t_fast = t_base = t_batch = 0.0
+    t_fast = t_base = t_batch = c_fast = c_base = 0.0
     batch_bad = 0
     for a in range(0, n_states, BLOCK):
         block = states[a : a + BLOCK]
-        t0 = time.perf_counter()
+        c0, t0 = time.thread_time(), time.perf_counter()
         got = [checker.is_valid(q) for q in block]
-        t1 = time.perf_counter()
+        c1, t1 = time.thread_time(), time.perf_counter()
         for q in block:
             pin.computeCollisions(model, data, gmodel, gdata, q, True)
-        t2 = time.perf_counter()
+        c2, t2 = time.thread_time(), time.perf_counter()
         batch = checker.states_valid(Q[a : a + BLOCK])
         t3 = time.perf_counter()
         t_fast += t1 - t0
         t_base += t2 - t1
         t_batch += t3 - t2
+        c_fast += c1 - c0
+        c_base += c2 - c1
         valid += got
         batch_bad += int(np.count_nonzero(batch != np.asarray(got, dtype=bool)))
     if batch_bad:
@@ -208,6 +213,7 @@ def run(
         "motion_disagreements": motion_bad,
         "baseline_states_per_s": base,
         "ratio": fast / base if base > 0 else float("nan"),
+        "ratio_cpu": (c_base / c_fast) if c_fast > 0 else float("nan"),
         "batch_states_per_s": _rate(n_states, t_batch),
         "batch_ratio": (t_base / t_batch) if t_batch > 0 else float("nan"),
         "valid_fraction": float(np.mean(valid)),
