@@ -2,9 +2,9 @@
 
 ``run()`` returns a dict (JSON-ready) with
 
-* ``states_per_s`` -- :meth:`Checker.is_valid` (the boolean path: limits, then
-  broad phase + narrow phase, stop at the first collision) on uniform random
-  configurations;
+* ``states_per_s`` -- :meth:`Checker.is_valid` (the boolean path: limits and
+  covers in one compiled call, then the narrow phase of the pairs the covers cannot
+  pass, stop at the first collision) on uniform random configurations;
 * ``full_report_states_per_s`` -- :meth:`Checker.check` (every violation named,
   no distances) on the same configurations;
 * ``trajectory_states_per_s`` -- :meth:`Checker.check_path` at 0.01 rad over
@@ -220,8 +220,8 @@ def run(
         "geometries": int(sm.geometry_model.ngeoms),
         "collision_pairs": len(sm.pairs),
         "active_pairs": int(np.count_nonzero(checker._active)),
-        "method": "covering-sphere filter (compiled), then pinocchio BroadPhaseManager (coal) + narrow phase "
-        "on the full meshes for the states it cannot pass",
+        "method": "one compiled call per state (limits, covering spheres, the pairs they cannot pass named), "
+        "then coal's narrow phase (pin.computeCollision) on the full meshes for those pairs only",
         "trajectory_baseline_method": "state by state: pinocchio BroadPhaseManager + narrow phase on the full meshes",
         "baseline_method": "pin.computeCollisions over all pairs, stop at first collision",
     }
