@@ -16,7 +16,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-__all__ = ["lower_bounds", "poly_q", "run", "walk", "walk_near"]
+__all__ = ["candidates", "candidates_one", "lower_bounds", "poly_q", "run", "walk", "walk_near"]
 
 
 @njit(cache=True, nogil=True, inline="always")
@@ -516,3 +516,94 @@ def walk_near(
                 keep[k] = max(0.5 * floor, kf * lb[k])
             elif lb[k] > g[k]:
                 g[k] = lb[k]
+
+
+@njit(cache=True, nogil=True, inline="always")
+def _world_box_hit(pk, ca, cb, m, IT, FT, C, lim, o_ext):  # pragma: no cover - compiled
+    """:func:`_box_pair_hit` behind a cheaper test: the enclosing sphere ``ca`` against the
+    world-axis bounds of box ``cb`` (its half extents along the world axes at ``o_ext`` of
+    ``lim``), which contain the box."""
+    bp = IT[18 + 6] + 3 * cb
+    r = FT[IT[18 + 4] + ca] + m
+    e = o_ext + 3 * cb
+    for i in range(3):
+        d = C[ca, i] - FT[bp + i]
+        t = lim[e + i] + r
+        if d > t or d < -t:
+            return False
+    return _box_pair_hit(pk, ca, cb, m, IT, FT, C)
+
+
+@njit(cache=True, nogil=True, inline="always")
+def _candidates_row(Q, n, IT, FT, lim, keys, R, P, C, cand, at):  # pragma: no cover - compiled
+    """Row ``n`` of ``Q``: -1 where a coordinate is outside ``[lim[:nq], lim[nq:2 nq]]``, else
+    the number of pairs whose covers overlap, their keys (``keys[pair]``, the filter's order)
+    written to ``cand`` from ``at`` on.  ``lim`` holds the lower limits, the upper limits,
+    then the half extents along the world axes of each box fixed in the world (3 per box,
+    the order of ``IT``'s boxes); what follows is not read here."""
+    nq = Q.shape[1]
+    for i in range(nq):
+        x = Q[n, i]
+        if x < lim[i] or x > lim[nq + i]:
+            return -1
+    npairs = IT[3]
+    if npairs == 0:
+        return 0
+    o_pk, o_ca, o_cb = IT[6 + 4], IT[6 + 5], IT[6 + 6]
+    o_m = IT[18 + 8]
+    _place_spheres(Q, n, IT, FT, R, P, C)
+    c = 0
+    for pk in range(npairs):
+        m = FT[o_m + pk]
+        ca = IT[o_ca + pk]
+        cb = IT[o_cb + pk]
+        if IT[o_pk + pk] == 1:
+            hit = _world_box_hit(pk, ca, cb, m, IT, FT, C, lim, 2 * nq)
+        else:
+            hit = _sphere_pair_hit(pk, ca, cb, m, IT, FT, C)
+        if hit:
+            cand[at + c] = keys[pk]
+            c += 1
+    return c
+
+
+@njit(cache=True, nogil=True, inline="always")
+def _scratch(IT, X):  # pragma: no cover - compiled
+    """The scratch arrays ``(R, P, C)`` (joint rotations, joint positions, sphere centres) that
+    follow the limits and box extents in ``X`` (see :func:`candidates_one`)."""
+    nj, ns, nb, nq = IT[0], IT[1], IT[2], IT[5]
+    o = 2 * nq + 3 * nb
+    R = X[o : o + 9 * nj].reshape((nj, 3, 3))
+    o += 9 * nj
+    P = X[o : o + 3 * nj].reshape((nj, 3))
+    o += 3 * nj
+    C = X[o : o + 3 * max(1, ns)].reshape((max(1, ns), 3))
+    return R, P, C
+
+
+@njit(cache=True, nogil=True)
+def candidates_one(q, IT, FT, X, K):  # pragma: no cover - compiled
+    """One configuration ``q`` ``(nq,)``: -1 outside the limits, else how many pairs' covers
+    overlap (the pairs only the exact check can decide; 0: no pair can collide), their keys
+    written after the keys in ``K``.  ``X``: the limits and box extents of
+    :func:`_candidates_row`, then room for the scratch arrays (:func:`_scratch`); ``K``: each
+    pair's key, then room for one key per pair."""
+    R, P, C = _scratch(IT, X)
+    npairs = IT[3]
+    return _candidates_row(q.reshape((1, q.shape[0])), 0, IT, FT, X, K[:npairs], R, P, C, K, npairs)
+
+
+@njit(cache=True, nogil=True)
+def candidates(Q, IT, FT, X, K, cand, count):  # pragma: no cover - compiled
+    """:func:`candidates_one` for every row of ``Q``: ``count[n]`` for row ``n`` (-1 outside
+    the limits), the rows' pair keys one after the other in ``cand`` (room for
+    ``Q.shape[0] * n_pairs``).  Returns how many were written."""
+    R, P, C = _scratch(IT, X)
+    keys = K[: IT[3]]
+    at = 0
+    for n in range(Q.shape[0]):
+        c = _candidates_row(Q, n, IT, FT, X, keys, R, P, C, cand, at)
+        count[n] = c
+        if c > 0:
+            at += c
+    return at
