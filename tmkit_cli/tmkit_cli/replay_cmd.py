@@ -247,10 +247,10 @@ def _stream(node, guard: _SourceGuard, text: str, plan: str, speed_scale: float)
     from rich.console import Console
     from rich.progress import BarColumn, Progress, TextColumn, TimeRemainingColumn
 
-    from tmkit_executor.ros.executor_node import PlanRequest
+    from tmkit_executor.ros.executor_node import ExecutionRequest
 
     err = Console(stderr=True)
-    job = node.start_job(PlanRequest(text=text, filename=plan, speed_scale=speed_scale, source=plan))
+    job = node.start_job(ExecutionRequest(text=text, filename=plan, speed_scale=speed_scale, source=plan))
     with Progress(
         TextColumn("[bold]{task.description}"),
         BarColumn(),

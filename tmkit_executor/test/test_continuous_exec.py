@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 from simclock import SimClock
 
-from tmkit_executor.execution import ExecutionSettings, Executor, PlanRequest
+from tmkit_executor.execution import ExecutionRequest, ExecutionSettings, Executor
 from tmkit_planner import planfile
 from tmkit_planner.planfile.start import with_start_header
 from tmkit_planner.scene import load_scene
@@ -72,7 +72,7 @@ def test_streamed_angles_cross_pi_and_a_whole_turn_the_straight_way(kinova):
     clock = SimClock()  # the stream's own time: the turn streams at once, stamped as in real time
     ex = Executor(kinova, out, lambda: settings, clock=clock.now_ns, sleep=clock.sleep)
     # the plan file's text, as a client sends it
-    job = ex.start_job(PlanRequest(text=planfile.dumps(plan), source="test"))
+    job = ex.start_job(ExecutionRequest(text=planfile.dumps(plan), source="test"))
     res = job.wait(300.0)
     assert res is not None, "the job did not end"
     assert (res.success, res.status) == (True, "succeeded"), res.message

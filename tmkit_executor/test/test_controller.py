@@ -11,7 +11,7 @@ import pytest
 from test_execution import Collect
 
 from tmkit_executor.controller import ControllerRunner, ControllerSettings, parse_tolerances
-from tmkit_executor.execution import ExecutionSettings, Executor, PlanRequest
+from tmkit_executor.execution import ExecutionRequest, ExecutionSettings, Executor
 from tmkit_executor.sim import LockstepLink, SimRobot, build_model
 from tmkit_planner.checker import Checker
 from tmkit_planner.scene import load_scene
@@ -55,7 +55,7 @@ def _setup(scene, sm, **kw):
 
 
 def _run(ex, text=PLAN):
-    job = ex.start_job(PlanRequest(text=text, source="test"))
+    job = ex.start_job(ExecutionRequest(text=text, source="test"))
     res = job.wait(300)
     assert res is not None
     return res

@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 from simclock import SimClock
 
-from tmkit_executor.execution import ExecutionSettings, Executor, PlanRequest
+from tmkit_executor.execution import ExecutionRequest, ExecutionSettings, Executor
 from tmkit_executor.stream import EventKind
 from tmkit_planner import planfile
 from tmkit_planner.planfile.start import with_start_header
@@ -74,7 +74,7 @@ def _executor(scene, clock: SimClock | None = None, **settings):
     return Executor(scene, out, lambda: s, clock=clock.now_ns, sleep=clock.sleep), out
 
 
-def _run(ex: Executor, req: PlanRequest, timeout: float = 120.0):
+def _run(ex: Executor, req: ExecutionRequest, timeout: float = 120.0):
     job = ex.start_job(req)
     res = job.wait(timeout)
     assert res is not None, "the job did not end"
@@ -90,7 +90,7 @@ def _wiggle(scene, q, dq=0.05) -> planfile.Plan:
 
 def test_a_plan_file_that_does_not_parse_is_refused_with_its_line(scene):
     ex, out = _executor(scene)
-    res = _run(ex, PlanRequest(text="a move\nm panda_joint1\np 0.0\np 0.1 oops\n"))
+    res = _run(ex, ExecutionRequest(text="a move\nm panda_joint1\np 0.0\np 0.1 oops\n"))
     assert (res.success, res.status) == (False, "rejected")
     assert res.message.startswith("<plan_file>:4:"), res.message
     assert not res.report.ok and res.report.op_index == -1
@@ -101,9 +101,9 @@ def test_a_plan_file_that_does_not_parse_is_refused_with_its_line(scene):
 @pytest.mark.parametrize(
     ("request_", "expected"),
     [
-        (PlanRequest(text=""), "the plan has no ops"),
-        (PlanRequest(text="a noop\n", speed_scale=2.0), "speed_scale"),
-        (PlanRequest(error="bad TaskMotionPlan: op 0: unknown op type 7"), "unknown op type 7"),
+        (ExecutionRequest(text=""), "the plan has no ops"),
+        (ExecutionRequest(text="a noop\n", speed_scale=2.0), "speed_scale"),
+        (ExecutionRequest(error="bad TaskMotionPlan: op 0: unknown op type 7"), "unknown op type 7"),
     ],
 )
 def test_requests_that_cannot_run_are_refused_naming_why(scene, request_, expected):
@@ -119,7 +119,7 @@ def test_a_start_header_far_from_the_robot_is_refused_at_op_0(scene):
     far = scene.start_q.copy()
     far[0] += 0.5
     plan = with_start_header(_wiggle(scene, far), scene.joint_names, far)
-    res = _run(ex, PlanRequest(plan=plan))
+    res = _run(ex, ExecutionRequest(plan=plan))
     assert res.status == "rejected"
     assert (res.report.op_index, res.report.waypoint_index) == (0, 0)
     assert not out.states
@@ -127,7 +127,7 @@ def test_a_start_header_far_from_the_robot_is_refused_at_op_0(scene):
 
 def test_a_colliding_plan_is_refused_before_anything_moves(scene):
     ex, out = _executor(scene)
-    res = _run(ex, PlanRequest(text=(DATA / "panda_carry_into_table.tmp").read_text()))
+    res = _run(ex, ExecutionRequest(text=(DATA / "panda_carry_into_table.tmp").read_text()))
     assert res.status == "rejected" and res.message.startswith("plan invalid at op "), res.message
     assert res.report.op_index >= 0 and res.report.violations
     assert not out.states and not out.reparents
@@ -135,7 +135,7 @@ def test_a_colliding_plan_is_refused_before_anything_moves(scene):
 
 def test_allow_unchecked_streams_a_colliding_plan_until_the_online_check_stops_it(scene):
     ex, out = _executor(scene, allow_unchecked=True, rate=100.0)
-    res = _run(ex, PlanRequest(text=(DATA / "panda_carry_into_table.tmp").read_text()))
+    res = _run(ex, ExecutionRequest(text=(DATA / "panda_carry_into_table.tmp").read_text()))
     assert res.status == "aborted" and res.message.startswith("stopped at op "), res.message
     assert not res.report.ok and res.report.violations and res.report.op_index >= 0
     assert any(level == "warning" and "allow_unchecked" in text for level, text in out.logs)
@@ -147,7 +147,7 @@ def test_a_valid_plan_streams_checked_states_reports_and_updates_the_world(scene
     ex, out = _executor(scene, rate=100.0, report_period=0.5)
     v0 = ex.world.version
     plan = planfile.parse_file(DATA / "panda_unstack_c.tmp")
-    res = _run(ex, PlanRequest(plan=plan, source="test"))
+    res = _run(ex, ExecutionRequest(plan=plan, source="test"))
     assert (res.success, res.status) == (True, "succeeded"), res.message
     assert res.ops_executed == len(plan.ops)
     assert res.schedule is not None and len(out.states) == len(res.schedule)
@@ -172,11 +172,11 @@ def test_a_cancelled_job_holds_the_last_state_and_frees_the_executor(scene):
     clock = SimClock(hold_from=2)  # the stream waits after its first state
     ex, out = _executor(scene, clock, rate=100.0)
     plan = planfile.parse_file(DATA / "panda_unstack_c.tmp")
-    job = ex.start_job(PlanRequest(plan=plan))
+    job = ex.start_job(ExecutionRequest(plan=plan))
     assert out.first_state.wait(60), "no state streamed"
     assert not ex.try_reserve(), "one job at a time"
     with pytest.raises(RuntimeError, match="already executing"):
-        ex.start_job(PlanRequest(plan=plan))
+        ex.start_job(ExecutionRequest(plan=plan))
     ex.cancel()
     clock.release()
     assert job.done.wait(10.0)
@@ -196,9 +196,9 @@ def test_settings_are_read_when_a_job_starts(scene):
     clock = SimClock()
     ex = Executor(scene, out, lambda: settings[-1], clock=clock.now_ns, sleep=clock.sleep)
     plan = _wiggle(scene, scene.start_q)
-    first = _run(ex, PlanRequest(plan=plan))
+    first = _run(ex, ExecutionRequest(plan=plan))
     settings.append(dataclasses.replace(settings[-1], rate=200.0))
-    second = _run(ex, PlanRequest(plan=plan))
+    second = _run(ex, ExecutionRequest(plan=plan))
     assert first.success and second.success
     assert first.schedule.rate == 50.0 and second.schedule.rate == 200.0
 
@@ -209,7 +209,7 @@ def test_idle_states_are_published_only_while_no_job_streams(scene):
     idle: list[np.ndarray] = []
     assert ex.when_idle(lambda q: idle.append(q.copy()))
     assert np.array_equal(idle[0], scene.start_q)
-    job = ex.start_job(PlanRequest(plan=planfile.parse_file(DATA / "panda_unstack_c.tmp")))
+    job = ex.start_job(ExecutionRequest(plan=planfile.parse_file(DATA / "panda_unstack_c.tmp")))
     assert out.first_state.wait(60), "no state streamed"
     assert not ex.when_idle(lambda q: idle.append(q.copy()))
     assert len(idle) == 1
@@ -232,8 +232,8 @@ def test_a_plan_made_for_a_world_15_cm_off_is_refused_before_anything_moves(scen
     made_for = assumed_world(scene, plan, there, 1)
     ex, out = _executor(scene)
     for req in (
-        PlanRequest(text=planfile.dumps(plan, header=header_text(made_for))),  # the plan file's header
-        PlanRequest(plan=plan, world=made_for),  # TaskMotionPlan's world fields
+        ExecutionRequest(text=planfile.dumps(plan, header=header_text(made_for))),  # the plan file's header
+        ExecutionRequest(plan=plan, world=made_for),  # TaskMotionPlan's world fields
     ):
         res = _run(ex, req)
         assert res.status == "rejected", res.message
@@ -242,7 +242,7 @@ def test_a_plan_made_for_a_world_15_cm_off_is_refused_before_anything_moves(scen
         assert any(v.startswith("frame block_a on table") for v in res.report.violations)
     assert not out.states and not out.reparents and ex.world.version == 1
     # the world it was made for is this executor's: it runs
-    res = _run(ex, PlanRequest(plan=plan, world=assumed_world(scene, plan, scene.initial_state, 1)))
+    res = _run(ex, ExecutionRequest(plan=plan, world=assumed_world(scene, plan, scene.initial_state, 1)))
     assert res.status == "succeeded", res.message
 
 
@@ -250,18 +250,18 @@ def test_a_plan_made_before_the_world_changed_is_refused_naming_the_frame(scene)
     plan = planfile.parse_file(DATA / "panda_unstack_c.tmp")
     stale = planfile.dumps(plan, header=header_text(assumed_world(scene, plan, scene.initial_state, 1)))
     ex, _ = _executor(scene)
-    assert _run(ex, PlanRequest(text=stale)).status == "succeeded"  # block_c is now on the table
-    res = _run(ex, PlanRequest(text=stale))
+    assert _run(ex, ExecutionRequest(text=stale)).status == "succeeded"  # block_c is now on the table
+    res = _run(ex, ExecutionRequest(text=stale))
     assert res.status == "rejected"
     assert "frame block_c: the plan assumes it on block_a, the world has it on table" in res.message
     # a malformed header is a located refusal too
-    res = _run(ex, PlanRequest(text="# tmkit-world 1 panda_blocks\n# tmkit-frame block_c\na move\n"))
+    res = _run(ex, ExecutionRequest(text="# tmkit-world 1 panda_blocks\n# tmkit-frame block_c\na move\n"))
     assert res.status == "rejected" and res.message.startswith("<plan_file>:2:"), res.message
 
 
 def test_a_plan_without_a_world_has_its_reparents_judged_by_geometry(scene):
     ex, out = _executor(scene)
-    res = _run(ex, PlanRequest(text="a PICK-UP block_a\nr block_a panda_hand_tcp\n"))
+    res = _run(ex, ExecutionRequest(text="a PICK-UP block_a\nr block_a panda_hand_tcp\n"))
     assert res.status == "rejected"
     assert "grasp of block_a by panda_hand_tcp from afar" in res.message
     assert not out.reparents

@@ -10,7 +10,7 @@ from pathlib import Path
 from simclock import SimClock
 from test_execution import Collect
 
-from tmkit_executor.execution import ExecutionSettings, Executor, PlanRequest, plan_text_refusal
+from tmkit_executor.execution import ExecutionRequest, ExecutionSettings, Executor, plan_text_refusal
 from tmkit_planner import defaults, planfile
 from tmkit_planner.scene import load_scene
 from tmkit_planner.service.guard import RequestGuard, RequestRefused
@@ -45,14 +45,14 @@ def test_a_goal_over_the_op_limit_is_refused_naming_it():
         assert str(e) == why
     ex, _ = _executor()
     plan = planfile.parse_string(text)
-    res = ex.start_job(PlanRequest(plan=plan)).wait(60)  # a plan, not text: counted after conversion
+    res = ex.start_job(ExecutionRequest(plan=plan)).wait(60)  # a plan, not text: counted after conversion
     assert res is not None and res.status == "rejected"
     assert f"plan: has 40000 ops, more than the maximum of {defaults.MAX_PLAN_OPS}" in res.message
 
 
 def test_a_cancel_during_the_pre_check_ends_it_and_frees_the_executor():
     ex, out = _executor()
-    job = ex.start_job(PlanRequest(text=_grasps(9601)))  # seconds of schedule and pre-check
+    job = ex.start_job(ExecutionRequest(text=_grasps(9601)))  # seconds of schedule and pre-check
     # the schedule is built (job.schedule), the pre-check of its states runs: cancel now
     while job.schedule is None and not job.done.is_set():
         job.done.wait(0.005)
@@ -66,7 +66,7 @@ def test_a_cancel_during_the_pre_check_ends_it_and_frees_the_executor():
 
 def test_a_pre_check_that_runs_out_of_cpu_time_is_refused_naming_the_limit():
     ex, out = _executor(check_cpu_limit=0.05)
-    res = ex.start_job(PlanRequest(text=_grasps(4001))).wait(60)
+    res = ex.start_job(ExecutionRequest(text=_grasps(4001))).wait(60)
     assert res is not None and res.status == "rejected"
     assert "the pre-check of the plan took more than 0.05 s of CPU time" in res.message
     assert "CHECK_CPU_LIMIT" in res.message and "of 4001" in res.message
@@ -75,6 +75,6 @@ def test_a_pre_check_that_runs_out_of_cpu_time_is_refused_naming_the_limit():
 
 def test_a_goal_within_the_limits_runs_to_its_end():
     ex, out = _executor()
-    res = ex.start_job(PlanRequest(text=_grasps(101))).wait(60)
+    res = ex.start_job(ExecutionRequest(text=_grasps(101))).wait(60)
     assert res is not None and res.status == "succeeded", res.message
     assert len(out.reparents) == 99

@@ -12,7 +12,7 @@ import yaml
 from test_execution import Collect
 
 from tmkit_executor.controller import ControllerRunner, ControllerSettings, own_gripper
-from tmkit_executor.execution import ExecutionSettings, Executor, PlanRequest
+from tmkit_executor.execution import ExecutionRequest, ExecutionSettings, Executor
 from tmkit_executor.sim import LockstepLink, SimRobot, Trajectory, build_model
 from tmkit_executor.sim.goals import (
     GOAL_TOLERANCE_VIOLATED,
@@ -184,7 +184,7 @@ def test_a_plan_with_finger_motions_drives_the_grippers_own_controller(hand_scen
     close, open_ = "m panda_finger_joint1\np 0.04\np 0.0253\n", "m panda_finger_joint1\np 0.0253\np 0.04\n"
     plan = PLAN.replace("r block_c panda_hand_tcp", close + "r block_c panda_hand_tcp")
     plan = plan.replace("r block_c table", open_ + "r block_c table")
-    res = ex.start_job(PlanRequest(text=plan, source="test")).wait(300)
+    res = ex.start_job(ExecutionRequest(text=plan, source="test")).wait(300)
     assert res is not None and res.success, res.message
     assert link.grips == [(0.0253, 40.0), (0.04, 40.0)]  # the fingers went to the gripper's controller
     assert len(link.sent) == 3 and all("panda_finger_joint1" not in t.joint_names for t in link.sent)

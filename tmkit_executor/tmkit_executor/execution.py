@@ -6,9 +6,10 @@ time on its own thread.  A job goes through these steps, and the first one that
 fails refuses the plan with a :class:`Report` naming why:
 
 1. the request could be read, the plan text parses, the plan has ops, the goal's
-   ``speed_scale`` is within the bounds every request has;
+   ``speed_scale`` is within the bounds every request has (steps 1 to 3:
+   :func:`tmkit_executor.admission.admit`);
 2. a leading one-waypoint motion (the start header) matches where the robot is, and
-   the world the plan was made for (``PlanRequest.world``, or the plan text's
+   the world the plan was made for (``ExecutionRequest.world``, or the plan text's
    ``tmkit-world`` header: :mod:`tmkit_planner.scene.assumed`) is the world the
    executor holds, frame by frame;
 3. timed motions are valid (finite, increasing, bounded times; velocities within
@@ -27,7 +28,6 @@ node publishes it over ROS; a test collects it in lists).
 from __future__ import annotations
 
 import functools
-import math
 import threading
 import time
 from collections.abc import Callable
@@ -36,16 +36,14 @@ from typing import Protocol
 
 import numpy as np
 
-from tmkit_planner import defaults, planfile
+from tmkit_planner import defaults
 from tmkit_planner.checker import DEFAULT_JUMP_TOLERANCE, Checker, check_plan_with
-from tmkit_planner.checker.budget import CheckBudget, CheckBudgetExceeded, CheckCanceled, op_lines_over, ops_refusal
-from tmkit_planner.planfile import Plan, PlanFileError
-from tmkit_planner.planfile.start import StartHeaderMismatch, settle_start_header
+from tmkit_planner.checker.budget import CheckBudget, CheckBudgetExceeded, CheckCanceled
+from tmkit_planner.planfile import Plan
 from tmkit_planner.scene import SceneModel, SceneState
-from tmkit_planner.scene.assumed import read_header, world_mismatches
 from tmkit_planner.scene.world import WorldModel, WorldState
-from tmkit_planner.trajectory.trajcheck import validate_timed_plan
 
+from .admission import ExecutionRequest, Refusal, admit, plan_text_refusal, speed_scale_refusal
 from .report import Report
 from .stream import (
     DEFAULT_RATE,
@@ -64,53 +62,15 @@ from .stream import (
 
 __all__ = [
     "ExecutionOutput",
+    "ExecutionRequest",
     "ExecutionSettings",
     "Executor",
     "Job",
     "JobResult",
-    "PlanRequest",
     "Refusal",
     "plan_text_refusal",
     "speed_scale_refusal",
 ]
-
-
-def speed_scale_refusal(scale: float) -> str | None:
-    """Why a goal's ``speed_scale`` is out of bounds (0: the default, else within
-    [:data:`~tmkit_planner.defaults.MIN_SPEED_SCALE`, :data:`~tmkit_planner.defaults.MAX_SPEED_SCALE`]), or None."""
-    lo, hi = defaults.MIN_SPEED_SCALE, defaults.MAX_SPEED_SCALE
-    if scale == 0:
-        return None
-    if not isinstance(scale, int | float) or not math.isfinite(scale) or not lo <= scale <= hi:
-        return f"speed_scale: must be 0 (the default) or in [{lo:g}, {hi:g}], got {scale!r}"
-    return None
-
-
-def plan_text_refusal(text: str, field: str = "plan_file") -> str | None:
-    """Why a goal's plan-file text is refused (a NUL character, more than
-    :data:`~tmkit_planner.defaults.MAX_PLAN_CHARS` characters, more than
-    :data:`~tmkit_planner.defaults.MAX_PLAN_OPS` op lines), or None."""
-    at = text.find("\0")
-    if at >= 0:
-        return f"{field}: contains a NUL character at offset {at}"
-    if len(text) > defaults.MAX_PLAN_CHARS:
-        return f"{field}: is {len(text)} characters long, more than the maximum of {defaults.MAX_PLAN_CHARS}"
-    return op_lines_over(text, field)
-
-
-@dataclass
-class PlanRequest:
-    """What to execute: a plan (its motions may be timed) or plan-file text."""
-
-    plan: Plan | None = None
-    text: str | None = None
-    filename: str = "<plan_file>"
-    speed_scale: float = 0.0  # 0: the executor's speed_scale setting
-    source: str = "goal"
-    error: str | None = None  # the request could not be read (refused with this message)
-    #: the world the plan was made for (its touched frames); None: read the plan text's
-    #: header, and where there is none the reparents are judged by geometry alone
-    world: WorldState | None = None
 
 
 @dataclass
@@ -163,28 +123,10 @@ class ExecutionOutput(Protocol):
         """``level``: info, warning or error."""
 
 
-class Refusal(Exception):
-    """A plan refused before streaming; the fields go into the report."""
-
-    def __init__(
-        self,
-        message: str,
-        *,
-        op_index: int | None = None,
-        waypoint_index: int | None = None,
-        violations: list[str] | None = None,
-    ):
-        super().__init__(message)
-        self.message = message
-        self.op_index = op_index
-        self.waypoint_index = waypoint_index
-        self.violations = violations
-
-
 class Job:
     """One plan being validated and streamed on its own thread."""
 
-    def __init__(self, request: PlanRequest):
+    def __init__(self, request: ExecutionRequest):
         self.request = request
         self.cancel = threading.Event()
         self.done = threading.Event()
@@ -344,7 +286,7 @@ class Executor:
             return True
 
     def start_job(
-        self, request: PlanRequest, reserved: bool = False, on_done: Callable[[JobResult], None] | None = None
+        self, request: ExecutionRequest, reserved: bool = False, on_done: Callable[[JobResult], None] | None = None
     ) -> Job:
         """Validate and stream ``request`` on a new thread; returns at once.
 
@@ -411,7 +353,7 @@ class Executor:
         s = self.settings()
         q0, st0 = self._q.copy(), self._state
         try:
-            plan, speed = self._admit(job.request, q0, st0, s)
+            plan, speed = admit(job.request, self.scene, q0, st0, s, self.world.version)
             # the schedule and the pre-check: bounded CPU time, and a cancel ends them at the next op
             budget = CheckBudget(
                 float(s.check_cpu_limit),
@@ -461,53 +403,6 @@ class Executor:
             self._q, self._state = res.last_q.copy(), res.last_state
             job.streaming = False
         return self._conclude(schedule, res, sink.base_ns, min_distance, plan.summary().ops)
-
-    def _admit(self, req: PlanRequest, q0: np.ndarray, st0: SceneState, s: ExecutionSettings) -> tuple[Plan, float]:
-        """The plan to execute (start header settled, its world the executor's) and its speed
-        scale; raises :class:`Refusal`."""
-        if req.error is not None:
-            raise Refusal(req.error)
-        plan, world = req.plan, req.world
-        if plan is None:
-            try:
-                plan = planfile.parse_string(req.text or "", filename=req.filename)
-                if world is None:
-                    world = read_header(req.text or "", filename=req.filename)
-            except PlanFileError as e:
-                extra = f" (and {len(e.errors) - 1} more errors)" if len(e.errors) > 1 else ""
-                raise Refusal(f"{e}{extra}", violations=[str(x) for x in e.errors]) from None
-        if not plan.ops:
-            raise Refusal("the plan has no ops (empty TaskMotionPlan and empty plan_file)")
-        too_many = ops_refusal(len(plan.ops), "plan")  # MAX_PLAN_OPS, as CheckPlan's
-        if too_many is not None:
-            raise Refusal(too_many)
-        bad_scale = speed_scale_refusal(req.speed_scale)  # the bounds of every request: [0.001, 1] or 0
-        if bad_scale is not None:
-            raise Refusal(bad_scale)
-        speed = req.speed_scale if req.speed_scale else float(s.speed_scale)
-        # a leading one-waypoint motion is the plan's start header: where the robot must already be
-        try:
-            plan = settle_start_header(
-                plan, dict(zip(self.scene.joint_names, q0.tolist(), strict=True)), float(s.jump_tolerance)
-            )
-        except StartHeaderMismatch as e:
-            raise Refusal(str(e), op_index=0, waypoint_index=0) from None
-        if world is not None:
-            off = world_mismatches(
-                world, self.scene, st0, float(s.world_position_tolerance), float(s.world_angle_tolerance)
-            )
-            if off:
-                made = f"world version {world.version}" if world.version else "the scene file's start"
-                raise Refusal(
-                    f"the plan was made for another world ({made}; this executor holds world version "
-                    f"{self.world.version}): {'; '.join(off)}",
-                    violations=off,
-                )
-        # timed motions: finite, increasing, bounded times, velocities within the limits
-        bad = validate_timed_plan(self.scene, plan)
-        if bad is not None:
-            raise Refusal(bad.message, op_index=bad.op_index, waypoint_index=bad.waypoint_index)
-        return plan, speed
 
     def _schedule(
         self,

@@ -5,6 +5,9 @@
 * :func:`msg_assumed_world`: the world a ``TaskMotionPlan`` was made for.
 * :func:`motion_to_trajectory` / :func:`trajectory_to_motion`:
   :class:`~tmkit_planner.planfile.MotionPlan` <-> ``trajectory_msgs/JointTrajectory``.
+* :func:`trajectory_msg` / :func:`trajectory_arrays`: plain arrays <-> ``JointTrajectory``,
+  the one builder and the one reader of that message (the two above, the executor's commands
+  to a controller and the sim's controller use them).
 
 A message point is a waypoint: positions, and for a timed motion its
 ``time_from_start``, velocities and accelerations.  An untimed motion (a plan
@@ -20,6 +23,7 @@ from __future__ import annotations
 import array
 import math
 from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
 
 import numpy as np
 from builtin_interfaces.msg import Duration, Time
@@ -29,10 +33,11 @@ from tmkit_msgs.msg import PlanOp, TaskMotionPlan
 from tmkit_planner.planfile import Action, MotionPlan, Plan, Reparent
 from tmkit_planner.scene.world import WorldError, WorldState
 
-from .interfaces import NS_PER_S
+from .interfaces import NS_PER_S, ns_to_stamp, stamp_to_ns
 from .worldmsg import pose7, pose_msg
 
 __all__ = [
+    "TrajectoryArrays",
     "duration_to_seconds",
     "f64_array",
     "joint_state_to_dict",
@@ -42,6 +47,8 @@ __all__ = [
     "plan_to_msg",
     "quantize_times",
     "seconds_to_duration",
+    "trajectory_arrays",
+    "trajectory_msg",
     "trajectory_times",
     "trajectory_to_motion",
 ]
@@ -92,29 +99,111 @@ def motion_to_trajectory(
             motion.velocities if velocities is None else velocities,
             motion.accelerations if accelerations is None else accelerations,
         )
-    n, _k = motion.waypoints.shape
+    return trajectory_msg(
+        motion.variables,
+        motion.waypoints,
+        motion.times,
+        motion.velocities,
+        motion.accelerations,
+        frame_id=frame_id,
+    )
+
+
+def trajectory_msg(
+    joint_names: Sequence[str],
+    positions,
+    times=None,
+    velocities=None,
+    accelerations=None,
+    *,
+    start_ns: int = 0,
+    frame_id: str = "",
+) -> JointTrajectory:
+    """A ``JointTrajectory`` of plain arrays: one point per row of ``positions`` (``(n, k)`` for
+    the ``k`` joint names) with its ``time_from_start`` (``times[i]`` seconds; None: every one
+    zero, an untimed motion) and its velocities and accelerations where they are given (each
+    ``(n, k)``).  ``header.stamp`` is ``start_ns`` (0: left zero, "start on arrival").
+
+    Raises ValueError for an array whose shape does not fit, or a negative or non-finite time.
+    """
+    names = list(joint_names)
+    k = len(names)
+    pos = np.asarray(positions, dtype=np.float64)
+    if pos.ndim != 2 or pos.shape[1] != k:
+        raise ValueError(f"positions must have shape (n, {k}) for {k} joint names, got {pos.shape}")
+    n = pos.shape[0]
+    t = None if times is None else np.asarray(times, dtype=np.float64).reshape(-1)
+    if t is not None and t.shape != (n,):
+        raise ValueError(f"{t.shape[0]} times for {n} points")
+    fields = []
+    for name, a in (("velocities", velocities), ("accelerations", accelerations)):
+        if a is not None:
+            a = np.asarray(a, dtype=np.float64)
+            if a.shape != pos.shape:
+                raise ValueError(f"{name} must have shape {pos.shape}, got {a.shape}")
+        fields.append(a)
+    vel, acc = fields
     traj = JointTrajectory()
     traj.header.frame_id = frame_id
-    traj.joint_names = list(motion.variables)
+    if start_ns:
+        traj.header.stamp = ns_to_stamp(int(start_ns))
+    traj.joint_names = names
     points = []
     for i in range(n):
         pt = JointTrajectoryPoint()
-        pt.positions = f64_array(motion.waypoints[i])
-        if motion.velocities is not None:
-            pt.velocities = f64_array(motion.velocities[i])
-        if motion.accelerations is not None:
-            pt.accelerations = f64_array(motion.accelerations[i])
-        if motion.times is not None:
-            pt.time_from_start = seconds_to_duration(float(motion.times[i]))
+        pt.positions = f64_array(pos[i])
+        if vel is not None:
+            pt.velocities = f64_array(vel[i])
+        if acc is not None:
+            pt.accelerations = f64_array(acc[i])
+        if t is not None:
+            pt.time_from_start = seconds_to_duration(float(t[i]))
         points.append(pt)
     traj.points = points
     return traj
 
 
-def _field(traj: JointTrajectory, name: str, k: int) -> np.ndarray | None:
-    """One field of every point as an (n, k) array, None when no point has it."""
+@dataclass(frozen=True)
+class TrajectoryArrays:
+    """A ``JointTrajectory`` as plain arrays: ``times`` ``(n,)`` (each point's ``time_from_start``,
+    seconds), ``positions`` ``(n, k)`` in the order of ``joint_names``, ``velocities`` and
+    ``accelerations`` the same shape or None, ``stamp_ns`` its ``header.stamp`` (0: none)."""
+
+    joint_names: tuple[str, ...]
+    times: np.ndarray
+    positions: np.ndarray
+    velocities: np.ndarray | None
+    accelerations: np.ndarray | None
+    stamp_ns: int
+
+
+def trajectory_arrays(traj: JointTrajectory, drop_partial: bool = False) -> TrajectoryArrays:
+    """The arrays of a ``JointTrajectory``, as they are (no point is required, no value judged).
+
+    Raises ValueError naming the point for positions that do not match ``joint_names``, and for
+    velocities or accelerations that are neither empty nor one per joint.  A field given at some
+    points only is a ValueError too, or with ``drop_partial`` read as absent (a controller that
+    interpolates with a derivative only where every point has it)."""
+    names = tuple(traj.joint_names)
+    k = len(names)
+    flat = np.empty((len(traj.points), k), dtype=np.float64)
+    for i, pt in enumerate(traj.points):
+        pos = pt.positions
+        if len(pos) != k:
+            raise ValueError(f"trajectory point {i} has {len(pos)} positions for {k} joint names")
+        flat[i] = np.frombuffer(pos, dtype=np.float64) if isinstance(pos, array.array) else pos
+    vel = _field(traj, "velocities", k, drop_partial)
+    acc = _field(traj, "accelerations", k, drop_partial)
+    return TrajectoryArrays(names, trajectory_times(traj), flat, vel, acc, stamp_to_ns(traj.header.stamp))
+
+
+def _field(traj: JointTrajectory, name: str, k: int, drop_partial: bool = False) -> np.ndarray | None:
+    """One field of every point as an (n, k) array, None when no point has it (with
+    ``drop_partial``, also when some point has none)."""
     lens = [len(getattr(p, name)) for p in traj.points]
     if not any(lens):
+        return None
+    if drop_partial and all(ln in (0, k) for ln in lens) and 0 in lens:
         return None
     out = np.empty((len(traj.points), k))
     for i, (p, ln) in enumerate(zip(traj.points, lens, strict=True)):
@@ -135,23 +224,14 @@ def trajectory_to_motion(traj: JointTrajectory) -> MotionPlan:
     an empty trajectory, a point whose width differs from ``joint_names``,
     non-finite values, or times that are not strictly increasing.
     """
-    names = tuple(traj.joint_names)
-    if not traj.points:
+    a = trajectory_arrays(traj)
+    names, flat, vel, acc, t = a.joint_names, a.positions, a.velocities, a.accelerations, a.times
+    if not len(t):
         raise ValueError(f"trajectory over {list(names)} has no points")
-    k = len(names)
-    flat = np.empty((len(traj.points), k), dtype=np.float64)
-    for i, pt in enumerate(traj.points):
-        pos = pt.positions
-        if len(pos) != k:
-            raise ValueError(f"trajectory point {i} has {len(pos)} positions for {k} joint names")
-        flat[i] = np.frombuffer(pos, dtype=np.float64) if isinstance(pos, array.array) else pos
     bad = np.argwhere(~np.isfinite(flat))
     if bad.size:
         i, j = (int(x) for x in bad[0])
         raise ValueError(f"trajectory point {i}: position of {names[j]} is not finite ({flat[i, j]})")
-    vel = _field(traj, "velocities", k)
-    acc = _field(traj, "accelerations", k)
-    t = trajectory_times(traj)
     if not t.any() and vel is None and acc is None:
         return MotionPlan(names, flat)
     if len(t) == 1 and vel is None and acc is None and t[0] == 0:

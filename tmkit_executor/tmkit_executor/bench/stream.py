@@ -140,7 +140,7 @@ def run(duration: float = 20.0, rate: float = 1000.0, priority: int = 0) -> dict
     from rclpy.executors import SingleThreadedExecutor
     from rclpy.parameter import Parameter
 
-    from ..ros.executor_node import ExecutorNode, PlanRequest
+    from ..ros.executor_node import ExecutionRequest, ExecutorNode
     from ..stream import build_schedule
 
     scene, plan = bench_plan(duration, rate)
@@ -192,7 +192,7 @@ def run(duration: float = 20.0, rate: float = 1000.0, priority: int = 0) -> dict
             while node.joint_state_pub.get_subscription_count() < 1 and time.monotonic() < t_wait:
                 time.sleep(0.05)
             time.sleep(0.5)
-            job = node.start_job(PlanRequest(plan=plan, source="bench"))
+            job = node.start_job(ExecutionRequest(plan=plan, source="bench"))
             result = job.wait()
             node.joint_state_pub.wait_for_all_acked(rclpy.duration.Duration(seconds=5))
             sub.wait(timeout=30)

@@ -21,7 +21,8 @@ ros2_control ``joint_trajectory_controller`` (``<controller>/joint_trajectory``,
 ``FollowJointTrajectory`` action where ``control_msgs`` is installed) and takes the
 robot's ``joint_states`` as the truth (:mod:`tmkit_executor.controller`,
 :mod:`tmkit_executor.ros.robot_link`), and publishes each goal's tracking errors on
-``tmkit/tracking`` (``std_msgs/String``, JSON).
+``tmkit/tracking`` (``std_msgs/String``, JSON).  ``controller_interface`` names the link, looked
+up in the registry of controller interfaces (:func:`tmkit_executor.controller.create_link`).
 
 All names are relative: ``__ns:=/r1`` gives a separate stack.
 
@@ -74,15 +75,14 @@ from tmkit_ros.tf import TfPublisher
 from tmkit_ros.worldmsg import WorldStateMsg
 
 from .. import execution
-from ..controller import ControllerRunner
+from ..controller import ControllerRunner, RobotLink, create_link
 from ..execution import Executor, Job, JobResult, plan_text_refusal
 from ..report import Report
 from . import markers as markers_mod
-from .executor_params import PARAMETERS, controller_settings, settings
+from .executor_params import PARAMETERS, check_mode, controller_interface, controller_settings, settings
 from .output import ExecutorTopics, report_msg
-from .robot_link import RobotLinkNode
 
-__all__ = ["TRACKING_TOPIC", "ExecutorNode", "Job", "JobResult", "PlanRequest", "main", "subscribe_tracking"]
+__all__ = ["TRACKING_TOPIC", "ExecutionRequest", "ExecutorNode", "Job", "JobResult", "main", "subscribe_tracking"]
 
 #: Seconds between two looks of a goal's execute loop at a cancel request (and its feedback).
 CANCEL_POLL = 0.1
@@ -95,11 +95,11 @@ def subscribe_tracking(node: Node, callback) -> None:
     node.create_subscription(String, TRACKING_TOPIC, lambda m: callback(json.loads(m.data)), EVENT_QOS)
 
 
-class PlanRequest(execution.PlanRequest):
-    """:class:`tmkit_executor.execution.PlanRequest`, and read from a message."""
+class ExecutionRequest(execution.ExecutionRequest):
+    """:class:`tmkit_executor.execution.ExecutionRequest` ("run a plan"), and read from a message."""
 
     @classmethod
-    def from_msg(cls, msg: TaskMotionPlan, **kw) -> PlanRequest:
+    def from_msg(cls, msg: TaskMotionPlan, **kw) -> ExecutionRequest:
         """The plan of a ``TaskMotionPlan`` and the world it was made for; motions whose points
         have times are timed.  Raises ValueError for a bad op or a malformed assumed world."""
         return cls(plan=msg_to_plan(msg), world=msg_assumed_world(msg), **kw)
@@ -122,10 +122,11 @@ class ExecutorNode(Node):
         self._marker_checker = Checker(self.scene)  # used by the marker timer only
         self._markers_sent = False
 
-        self.mode = self.params.mode
-        if self.mode not in ("stream", "controller"):
-            raise ConfigurationError(f"parameter mode: {self.mode!r} is not 'stream' or 'controller'")
-        self.link: RobotLinkNode | None = None
+        try:
+            self.mode = check_mode(self.params)
+        except ValueError as e:
+            raise ConfigurationError(str(e)) from None
+        self.link: RobotLink | None = None
         runner = None
         self.joint_state_pub = None
         if self.mode == "stream":
@@ -133,11 +134,12 @@ class ExecutorNode(Node):
         else:
             try:
                 controller_settings(self.params, self.scene.joint_names)  # bad tolerances fail at start
-                self.link = RobotLinkNode(
+                # the registered controller interface (ros/robot_link.py: topic, action) on this node
+                self.link = create_link(
+                    controller_interface(self.params),
                     self,
                     self.scene,
                     self.params.controller,
-                    self.params.controller_interface,
                     callback_group=ReentrantCallbackGroup(),
                     robot_source=self.params.robot_source,
                 )
@@ -206,8 +208,13 @@ class ExecutorNode(Node):
             f"rate {self.params.rate:g} Hz"
             + (f", serving {self.resolve_topic_name(EXECUTE_PLAN_ACTION)}" if serve else "")
             + (", auto_execute on" if self.params.auto_execute else "")
-            + (f", controller mode: {self.link.describe()}" if self.link is not None else "")
+            + (f", controller mode: {self._describe_link()}" if self.link is not None else "")
         )
+
+    def _describe_link(self) -> str:
+        """The link's own description (``describe()``), else its interface's name."""
+        describe = getattr(self.link, "describe", None)
+        return describe() if describe is not None else self.params.controller_interface
 
     def report_msg(self, r: Report) -> CheckReport:
         """The ``tmkit_msgs/CheckReport`` of an executor report (in the node's frame)."""
@@ -215,7 +222,7 @@ class ExecutorNode(Node):
 
     # ------------------------------------------------------------------ jobs
 
-    def start_job(self, request: execution.PlanRequest, reserved: bool = False, on_done=None) -> Job:
+    def start_job(self, request: execution.ExecutionRequest, reserved: bool = False, on_done=None) -> Job:
         """Validate and stream ``request`` on a new thread; returns at once (see :meth:`Executor.start_job`)."""
         return self.core.start_job(request, reserved=reserved, on_done=on_done)
 
@@ -286,18 +293,18 @@ class ExecutorNode(Node):
         goal: ExecutePlan.Goal = goal_handle.request
         too_many = ops_refusal(len(goal.plan.ops), "plan")
         if too_many is not None:  # before the message is converted
-            req = PlanRequest(error=too_many, source="goal")
+            req = ExecutionRequest(error=too_many, source="goal")
         elif goal.plan.ops:
             try:
-                req = PlanRequest.from_msg(goal.plan, speed_scale=goal.speed_scale, source="goal")
+                req = ExecutionRequest.from_msg(goal.plan, speed_scale=goal.speed_scale, source="goal")
             except ValueError as e:
-                req = PlanRequest(error=f"bad TaskMotionPlan: {e}", source="goal")
+                req = ExecutionRequest(error=f"bad TaskMotionPlan: {e}", source="goal")
         else:
             refused = plan_text_refusal(goal.plan_file)
             if refused is None:
-                req = PlanRequest(text=goal.plan_file, speed_scale=goal.speed_scale, source="goal")
+                req = ExecutionRequest(text=goal.plan_file, speed_scale=goal.speed_scale, source="goal")
             else:
-                req = PlanRequest(error=refused, source="goal")
+                req = ExecutionRequest(error=refused, source="goal")
         job = self.start_job(req, reserved=True)
         fb = ExecutePlan.Feedback()
         while not job.done.wait(CANCEL_POLL):
@@ -334,7 +341,7 @@ class ExecutorNode(Node):
         if not self.params.auto_execute:
             return
         try:
-            req = PlanRequest.from_msg(msg, source=self.resolve_topic_name(PLAN_TOPIC))
+            req = ExecutionRequest.from_msg(msg, source=self.resolve_topic_name(PLAN_TOPIC))
         except ValueError as e:
             self.get_logger().error(f"ignored a plan on {PLAN_TOPIC}: {e}")
             return
@@ -348,8 +355,9 @@ class ExecutorNode(Node):
         self.core.cancel(wait=1.0)
 
     def destroy_node(self) -> None:
-        if self.link is not None:
-            self.link.close()
+        close = getattr(self.link, "close", None)  # a link stops taking states before the node goes
+        if close is not None:
+            close()
         super().destroy_node()
 
 

@@ -5,10 +5,23 @@ from __future__ import annotations
 from tmkit_planner import defaults
 from tmkit_ros.params import AT_START, SAFETY, SCENE, Param, Values
 
-from ..controller import ControllerSettings, settings_of
+from ..controller import ControllerSettings, link_kind, settings_of
 from ..execution import ExecutionSettings
+from .robot_link import AUTO, auto_interface  # registers the node's controller interfaces (topic, action)
 
-__all__ = ["CONTROLLER_PARAMETERS", "PARAMETERS", "controller_settings", "settings"]
+__all__ = [
+    "CONTROLLER_PARAMETERS",
+    "MODES",
+    "PARAMETERS",
+    "check_mode",
+    "controller_interface",
+    "controller_settings",
+    "settings",
+]
+
+#: The executor's modes: it streams the states itself, or commands a controller through a
+#: registered controller interface (:func:`controller_interface`).
+MODES = ("stream", "controller")
 
 #: The executor's parameters; a job's settings default to :class:`ExecutionSettings`'.
 PARAMETERS: tuple[Param, ...] = (
@@ -203,3 +216,20 @@ def settings(values: Values) -> ExecutionSettings:
 def controller_settings(values: Values, joint_names) -> ControllerSettings:
     """Controller mode's tolerances and times, from the node's parameters now; raises ValueError."""
     return settings_of(values.of(CONTROLLER_PARAMETERS), joint_names)
+
+
+def check_mode(values: Values) -> str:
+    """The node's ``mode``, one of :data:`MODES`; raises ValueError."""
+    if values.mode not in MODES:
+        raise ValueError(f"parameter mode: {values.mode!r} is not {' or '.join(repr(m) for m in MODES)}")
+    return values.mode
+
+
+def controller_interface(values: Values) -> str:
+    """The registered controller interface the node's ``controller_interface`` names (``auto``:
+    the action where control_msgs is installed, else the topic); raises ValueError listing the
+    registered ones (:func:`tmkit_executor.controller.link_names`) for a name it does not know."""
+    name = values.controller_interface
+    if name == AUTO:
+        name = auto_interface()
+    return link_kind(name, host="node", what="parameter controller_interface", also=(AUTO,)).name

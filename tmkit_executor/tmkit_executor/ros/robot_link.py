@@ -1,6 +1,6 @@
 """The executor's link to a robot in controller mode: ``joint_states`` in, a trajectory controller out.
 
-:class:`RobotLinkNode` implements :class:`tmkit_executor.controller.RobotLink` on an
+:class:`RobotLinkNode` implements :class:`tmkit_executor.controller.link.RobotLink` on an
 executor node:
 
 * it subscribes ``joint_states`` (the robot's, taken as the truth); a state naming only
@@ -16,6 +16,11 @@ executor node:
 * where the scene's gripper has a controller of its own (``robot.gripper_controller``), it
   sends the gripper's motions as ``control_msgs/action/GripperCommand`` goals to that action.
 
+Importing this module registers the two as controller interfaces ``topic`` and ``action``
+(:func:`tmkit_executor.controller.register_link`, made on the executor node); ``auto``, the
+executor node's default, is the action where ``control_msgs`` is installed (:func:`auto_interface`).
+The trajectories are built by :func:`tmkit_ros.planmsg.trajectory_msg`.
+
 ``control_msgs`` comes with a full ROS 2 install (``ros-jazzy-control-msgs``); where there is
 none, tmkit's setup builds it in ``ros_ws`` from ``interfaces/control_msgs``.
 """
@@ -25,24 +30,25 @@ from __future__ import annotations
 import importlib
 import threading
 import time
-from collections.abc import Sequence
 
 import numpy as np
-from builtin_interfaces.msg import Duration
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState
-from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
+from trajectory_msgs.msg import JointTrajectory
 
 from tmkit_planner.scene import SceneModel
 from tmkit_planner.scene.joints import nearest_turn
-from tmkit_ros.interfaces import JOINT_STATES_TOPIC, ns_to_stamp, stamp_to_ns
+from tmkit_ros.interfaces import JOINT_STATES_TOPIC, stamp_to_ns
+from tmkit_ros.planmsg import trajectory_msg
 from tmkit_ros.sourced import Sender, SourcedReader, expected_node
 
-from ..controller import LIMIT_SLACK, GripResult, Measured, own_gripper
+from ..controller.gripper import own_gripper
+from ..controller.link import LIMIT_SLACK, GripResult, Measured, register_link
 
-__all__ = ["CONTROLLER_INTERFACES", "RobotLinkNode", "control_msgs_action", "gripper_command_action"]
+__all__ = ["AUTO", "RobotLinkNode", "auto_interface", "control_msgs_action", "gripper_command_action"]
 
-CONTROLLER_INTERFACES = ("auto", "topic", "action")
+#: The interface the executor node picks itself: ``action`` where control_msgs is installed, else ``topic``.
+AUTO = "auto"
 #: Seconds a goal waits for the controller to be discovered before it is refused.
 DISCOVERY_WAIT = 2.0
 #: Under simulated time: wall seconds after which a wait for the robot's next state ends
@@ -78,6 +84,11 @@ def gripper_command_action():
         return None
 
 
+def auto_interface() -> str:
+    """What ``controller_interface:=auto`` is: ``action`` where control_msgs is installed, else ``topic``."""
+    return "action" if control_msgs_action() is not None else "topic"
+
+
 #: FollowJointTrajectory's result codes by value (control_msgs/action/FollowJointTrajectory)
 RESULT_CODES = {
     0: "SUCCESSFUL",
@@ -91,30 +102,6 @@ RESULT_CODES = {
 _STATUS = {4: "succeeded", 5: "canceled", 6: "aborted"}
 
 
-def _duration(seconds: float) -> Duration:
-    ns = int(round(max(seconds, 0.0) * 1e9))
-    return Duration(sec=ns // 1_000_000_000, nanosec=ns % 1_000_000_000)
-
-
-def trajectory_msg(names: Sequence[str], times, positions, velocities, accelerations, start_ns: int) -> JointTrajectory:
-    """A ``JointTrajectory`` of plain arrays; ``start_ns`` 0 means "start on arrival"."""
-    m = JointTrajectory()
-    m.header.stamp = ns_to_stamp(int(start_ns)) if start_ns else m.header.stamp
-    m.joint_names = list(names)
-    pts = []
-    for i, t in enumerate(np.asarray(times, dtype=np.float64).tolist()):
-        p = JointTrajectoryPoint()
-        p.positions = [float(x) for x in positions[i]]
-        if velocities is not None:
-            p.velocities = [float(x) for x in velocities[i]]
-            if accelerations is not None:
-                p.accelerations = [float(x) for x in accelerations[i]]
-        p.time_from_start = _duration(t)
-        pts.append(p)
-    m.points = pts
-    return m
-
-
 class RobotLinkNode:
     """Topics (and optionally the action) of one controller, on ``node`` (see the module docstring)."""
 
@@ -123,14 +110,14 @@ class RobotLinkNode:
         node,
         scene: SceneModel,
         controller: str,
-        interface: str = "auto",
+        interface: str = AUTO,
         callback_group=None,
         robot_source: str = "",
     ):
-        if interface not in CONTROLLER_INTERFACES:
-            raise ValueError(
-                f"parameter controller_interface: {interface!r} is not one of {', '.join(CONTROLLER_INTERFACES)}"
-            )
+        if interface == AUTO:
+            interface = auto_interface()
+        if interface not in ("topic", "action"):
+            raise ValueError(f"parameter controller_interface: {interface!r} is not one of {AUTO}, topic, action")
         self.node = node
         self.scene = scene
         self.names = scene.joint_names
@@ -147,7 +134,7 @@ class RobotLinkNode:
         self.topic = f"{controller}/joint_trajectory"
         self.pub = node.create_publisher(JointTrajectory, self.topic, TRAJECTORY_QOS)
         self.action_name = f"{controller}/follow_joint_trajectory"
-        self._fjt = control_msgs_action() if interface in ("auto", "action") else None
+        self._fjt = control_msgs_action() if interface == "action" else None
         if interface == "action" and self._fjt is None:
             raise ValueError("parameter controller_interface: 'action' needs control_msgs, which is not installed")
         self._client = None
@@ -320,7 +307,9 @@ class RobotLinkNode:
             self._held = hold
 
     def send(self, names, times, positions, velocities, accelerations, start_ns: int) -> None:
-        msg = trajectory_msg(names, times, positions, velocities, accelerations, start_ns)
+        # accelerations go with velocities only (the controller interpolates with both or with velocities)
+        acc = accelerations if velocities is not None else None
+        msg = trajectory_msg(names, positions, times, velocities, acc, start_ns=start_ns)
         if self._client is not None:
             self._send_goal(msg, hold=False)
         else:
@@ -328,7 +317,7 @@ class RobotLinkNode:
 
     def hold(self, names, positions) -> None:
         q = np.asarray(positions, dtype=np.float64)[None, :]
-        msg = trajectory_msg(names, [0.0], q, np.zeros_like(q), None, 0)
+        msg = trajectory_msg(names, q, [0.0], np.zeros_like(q))
         if self._client is not None:
             self._send_goal(msg, hold=True)  # a new goal preempts the running one
         else:
@@ -399,3 +388,25 @@ class RobotLinkNode:
             fut = self._grip_goal
         if fut is not None and fut.done() and fut.result() is not None and fut.result().accepted:
             fut.result().cancel_goal_async()
+
+
+def _topic_link(node, scene: SceneModel, controller: str, **options) -> RobotLinkNode:
+    return RobotLinkNode(node, scene, controller, "topic", **options)
+
+
+def _action_link(node, scene: SceneModel, controller: str, **options) -> RobotLinkNode:
+    return RobotLinkNode(node, scene, controller, "action", **options)
+
+
+register_link(
+    "topic",
+    _topic_link,
+    host="node",
+    summary="<controller>/joint_trajectory (trajectory_msgs/JointTrajectory), ros2_control's topic interface",
+)
+register_link(
+    "action",
+    _action_link,
+    host="node",
+    summary="<controller>/follow_joint_trajectory (control_msgs/action/FollowJointTrajectory; needs control_msgs)",
+)

@@ -1,4 +1,4 @@
-"""A :class:`~tmkit_executor.controller.RobotLink` to a :class:`SimRobot` in the same process (ROS-free).
+"""A :class:`~tmkit_executor.controller.link.RobotLink` to a :class:`SimRobot` in the same process (ROS-free).
 
 :class:`LockstepLink` steps the physics as the runner asks for states: one controller
 period (``rate``) per state, so a run is exact and as fast as the physics computes, with
@@ -7,6 +7,9 @@ controller logic against the real MuJoCo robot without DDS.  ``connected = False
 controller nobody listens to; ``muted = True`` a robot whose states stop coming.  Where the
 scene's gripper has a controller of its own, :meth:`LockstepLink.grip` runs a
 :class:`~.goals.GripGoal` on the robot as the sim node's GripperCommand action does.
+
+It is registered as the controller interface ``sim`` (made on a :class:`SimRobot`:
+``create_link("sim", robot, scene, controller, rate=250.0)``).
 """
 
 from __future__ import annotations
@@ -15,7 +18,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from ..controller import GripResult, Measured
+from ..controller.link import GripResult, Measured, register_link
 from .goals import GripGoal
 from .robot import SimRobot, Trajectory
 
@@ -106,3 +109,10 @@ class LockstepLink:
             q, _, f = self.robot.gripper_state()
             self._grip = None
             self._grip_result = GripResult("canceled", q, f)
+
+
+def _sim_link(robot: SimRobot, scene=None, controller: str = "", rate: float = 250.0) -> LockstepLink:
+    return LockstepLink(robot, rate)
+
+
+register_link("sim", _sim_link, host="robot", summary="a SimRobot in the same process, stepped in lockstep")

@@ -43,7 +43,7 @@ import numpy as np
 from tmkit_planner.planfile.interp import Interpolation
 from tmkit_planner.semantics.gripper import gripper_of
 
-from ..controller import own_gripper
+from ..controller.gripper import own_gripper
 from .mjmodel import CONTACT_ENV, CONTACT_HELD, SimModel
 
 __all__ = ["GRASPS", "GRIP_SQUEEZE", "LIMIT_MARGIN", "RESTORE_CLEARANCE", "SimRobot", "Trajectory", "TrajectoryError"]
