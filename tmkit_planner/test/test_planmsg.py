@@ -110,3 +110,48 @@ def test_bad_messages_name_the_op():
     msg.ops = [PlanOp(type=PlanOp.REPARENT, frame="a b", new_parent="c")]
     with pytest.raises(ValueError, match=r"op 0: .*blanks"):
         planmsg.msg_to_plan(msg)
+
+
+def test_plain_arrays_round_trip_through_the_one_trajectory_builder_and_reader():
+    pos = np.array([[0.0, 1 / 3], [0.5, -2e-9], [1.0, 5e-324]])
+    vel = np.array([[0.0, 0.0], [0.25, -0.1], [0.0, 0.0]])
+    acc = np.array([[1.0, 0.0], [0.0, 0.5], [-1.0, 0.0]])
+    msg = planmsg.trajectory_msg(["a", "b"], pos, [0.0, 0.5, 1.25], vel, acc, start_ns=3_000_000_007, frame_id="w")
+    assert (msg.header.stamp.sec, msg.header.stamp.nanosec, msg.header.frame_id) == (3, 7, "w")
+    back = planmsg.trajectory_arrays(msg)
+    assert back.joint_names == ("a", "b") and back.stamp_ns == 3_000_000_007
+    assert back.times.tolist() == [0.0, 0.5, 1.25]
+    assert np.array_equal(back.positions, pos) and np.array_equal(back.velocities, vel)
+    assert np.array_equal(back.accelerations, acc)
+    # positions only, no times, no stamp: an untimed motion, "start on arrival"
+    bare = planmsg.trajectory_arrays(planmsg.trajectory_msg(["a"], [[0.1], [0.2]]))
+    assert bare.times.tolist() == [0.0, 0.0] and bare.velocities is None and bare.accelerations is None
+    assert bare.stamp_ns == 0
+    # the motion builder is the same builder: a motion's message reads back as its arrays
+    mp = pf.MotionPlan(("a", "b"), pos, times=[0.0, 0.5, 1.25], velocities=vel, accelerations=acc)
+    again = planmsg.trajectory_arrays(planmsg.motion_to_trajectory(mp))
+    assert np.array_equal(again.positions, pos) and again.times.tolist() == [0.0, 0.5, 1.25]
+    # an empty trajectory reads as no points (the controller decides what that means)
+    empty = planmsg.trajectory_arrays(JointTrajectory(joint_names=["a", "b"]))
+    assert empty.positions.shape == (0, 2) and empty.times.shape == (0,) and empty.velocities is None
+
+
+def test_the_trajectory_builder_and_reader_name_bad_input():
+    with pytest.raises(ValueError, match=r"positions must have shape \(n, 2\)"):
+        planmsg.trajectory_msg(["a", "b"], [[0.0], [1.0]])
+    with pytest.raises(ValueError, match="1 times for 2 points"):
+        planmsg.trajectory_msg(["a"], [[0.0], [1.0]], [0.0])
+    with pytest.raises(ValueError, match="velocities must have shape"):
+        planmsg.trajectory_msg(["a"], [[0.0], [1.0]], [0.0, 1.0], np.zeros((3, 1)))
+    with pytest.raises(ValueError, match="non-negative"):
+        planmsg.trajectory_msg(["a"], [[0.0]], [-0.5])
+    with pytest.raises(ValueError, match="1 positions for 2 joint names"):
+        ragged = JointTrajectory(joint_names=["a", "b"], points=[JointTrajectoryPoint(positions=[1.0])])
+        planmsg.trajectory_arrays(ragged)
+    partial = _traj(["a"], [(0.0, [0.0], [0.0]), (0.5, [1.0], [])])
+    with pytest.raises(ValueError, match="point 1 has 0 velocities"):
+        planmsg.trajectory_arrays(partial)
+    assert planmsg.trajectory_arrays(partial, drop_partial=True).velocities is None  # a controller's reading
+    wide = _traj(["a"], [(0.0, [0.0], [0.0, 1.0])])
+    with pytest.raises(ValueError, match="point 0 has 2 velocities"):
+        planmsg.trajectory_arrays(wide, drop_partial=True)

@@ -50,7 +50,6 @@ import sys
 import threading
 import time
 
-import numpy as np
 import rclpy
 from control_msgs.action import FollowJointTrajectory, GripperCommand
 from rclpy.action import ActionServer, CancelResponse, GoalResponse
@@ -74,37 +73,32 @@ from tmkit_ros.interfaces import (
     REPARENT_TOPIC,
     WORLD_QOS,
     ns_to_stamp,
-    stamp_to_ns,
 )
 from tmkit_ros.nodeutil import init_rclpy, node_main, spin_until_shutdown, start_parameter
-from tmkit_ros.params import AT_START, SCENE, Param, declare
-from tmkit_ros.planmsg import f64_array
+from tmkit_ros.params import declare
+from tmkit_ros.planmsg import duration_to_seconds, f64_array, trajectory_arrays
 from tmkit_ros.tf import TfPublisher
 from tmkit_ros.worldmsg import WorldStateMsg, world_to_msg
 
 from ..sim import (
     GRASPS,
-    GRIP_SQUEEZE,
     ControllerTolerances,
     Gains,
     GoalError,
     GoalOutcome,
-    GripGoal,
-    GripStatus,
     SimModelError,
     SimOptions,
     SimRobot,
     Trajectory,
     TrajectoryError,
-    TrajectoryGoal,
     build_model,
-    start_goal,
 )
-from ..sim.goals import CODES, INVALID_GOAL, INVALID_JOINTS, joint_values
+from ..sim.goalbook import Goal, GoalBook
+from ..sim.goals import INVALID_GOAL, INVALID_JOINTS, joint_values
+from .sim_params import DEFAULT_CONTROLLER, PARAMETERS
 
 __all__ = ["DEFAULT_CONTROLLER", "SIM_FAULT_TOPIC", "SIM_WORLD_TOPIC", "SimNode", "main", "trajectory_from_msg"]
 
-DEFAULT_CONTROLLER = "joint_trajectory_controller"
 SIM_FAULT_TOPIC = "sim/fault"
 SIM_WORLD_TOPIC = "sim/world"
 #: QoS of a controller's command topic (reliable, as ros2_control subscribes it)
@@ -114,184 +108,22 @@ TRAJECTORY_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10, reliabili
 CLOCK_TOPIC = "/clock"
 CLOCK_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1, reliability=ReliabilityPolicy.RELIABLE)
 
-#: The simulated robot's parameters (all read at start).
-PARAMETERS: tuple[Param, ...] = (
-    SCENE,
-    Param("start", "", "One-waypoint plan file with the start configuration; empty: the scene's start.", AT_START),
-    Param(
-        "controller",
-        DEFAULT_CONTROLLER,
-        "Name of the simulated joint_trajectory_controller: it listens on <controller>/joint_trajectory.",
-        AT_START,
-    ),
-    Param("rate", 250.0, "Controller rate: joint_states are published at this rate (Hz).", AT_START, fp=(1.0, 1000.0)),
-    Param(
-        "physics_rate",
-        1000.0,
-        "Physics steps per second (Hz, >= 1000; a multiple of rate).",
-        AT_START,
-        fp=(1000.0, 20000.0),
-    ),
-    Param(
-        "stiffness_per_effort",
-        Gains.stiffness_per_effort,
-        "Servo stiffness per N m of the URDF's effort limit (kp = this * effort; 1/rad).",
-        AT_START,
-        fp=(0.1, 10000.0),
-    ),
-    Param(
-        "damping_ratio", Gains.damping_ratio, "Servo damping ratio (1: critically damped).", AT_START, fp=(0.0, 10.0)
-    ),
-    Param("armature", SimOptions.armature, "Rotor inertia added to every joint (kg m^2).", AT_START, fp=(0.0, 10.0)),
-    Param(
-        "friction",
-        SimOptions.friction[0],
-        "Sliding friction coefficient of the scene's objects.",
-        AT_START,
-        fp=(0.0, 10.0),
-    ),
-    Param(
-        "object_density",
-        SimOptions.object_density,
-        "Density of the free bodies (kg/m^3).",
-        AT_START,
-        fp=(1.0, 100000.0),
-    ),
-    Param(
-        "grasp",
-        "kinematic",
-        "How objects are held: 'kinematic' holds an object by the gripper from its reparent to the robot "
-        "and releases it on the reparent to a surface; 'friction' holds it by the fingers' contact and "
-        "friction only (their servo presses grip_squeeze past a closing command).",
-        AT_START,
-    ),
-    Param("world_rate", 10.0, "Rate of sim/world (Hz); 0 disables.", AT_START, fp=(0.0, 100.0)),
-    Param(
-        "publish_tf",
-        True,
-        "Publish the robot's links and the scene's bodies on /tf and /tf_static like robot_state_publisher "
-        "(the links from the simulated joints, each body in world where the physics has it).",
-        AT_START,
-    ),
-    Param("tf_rate", 50.0, "Most /tf messages per second of simulated time.", AT_START, fp=(0.0, 1000.0)),
-    Param(
-        "real_time_factor",
-        1.0,
-        "Most simulated seconds per wall second (1: real time; less: slow motion, as a loaded machine "
-        "would make it). Nodes with use_sim_time:=true follow it.",
-        AT_START,
-        fp=(0.01, 1.0),
-    ),
-    Param(
-        "publish_clock",
-        True,
-        "Publish the simulated time on /clock after every tick (the nodes given use_sim_time:=true "
-        "follow the sim's clock, so a sim slower than real time is not a fault to them).",
-        AT_START,
-    ),
-    Param(
-        "path_tolerance",
-        0.0,
-        "FollowJointTrajectory: the controller's default path position tolerance of every joint "
-        "(rad or m; 0: not checked), for goals that give none.",
-        AT_START,
-        fp=(0.0, 10.0),
-    ),
-    Param(
-        "joint_path_tolerances",
-        "",
-        "FollowJointTrajectory: per-joint default path position tolerances over path_tolerance "
-        "(joint=value,...; 0: not checked).",
-        AT_START,
-    ),
-    Param(
-        "goal_tolerance",
-        0.0,
-        "FollowJointTrajectory: the controller's default goal position tolerance of every joint "
-        "(rad or m; 0: not checked), for goals that give none.",
-        AT_START,
-        fp=(0.0, 10.0),
-    ),
-    Param(
-        "stopped_velocity_tolerance",
-        0.01,
-        "FollowJointTrajectory: the default goal velocity tolerance (rad/s or m/s; 0: not checked).",
-        AT_START,
-        fp=(0.0, 10.0),
-    ),
-    Param(
-        "goal_time",
-        0.0,
-        "FollowJointTrajectory: the default goal time tolerance (s; 0: no limit), for goals that give none.",
-        AT_START,
-        fp=(0.0, 1000.0),
-    ),
-    Param(
-        "action_monitor_rate",
-        20.0,
-        "Rate (Hz) of the actions' feedback.",
-        AT_START,
-        fp=(1.0, 1000.0),
-    ),
-    Param(
-        "grip_squeeze",
-        GRIP_SQUEEZE,
-        "grasp:=friction: how far (m) the finger servo aims past a closing command.",
-        AT_START,
-        fp=(0.0, 0.02),
-    ),
-)
-
 
 def trajectory_from_msg(msg: JointTrajectory, sim_time_of_ns) -> Trajectory:
-    """The :class:`Trajectory` of a message; ``sim_time_of_ns(stamp_ns)`` maps a stamp to simulated time."""
-    n = len(msg.points)
-    k = len(msg.joint_names)
-    times = np.array([p.time_from_start.sec + p.time_from_start.nanosec * 1e-9 for p in msg.points])
-    for i, p in enumerate(msg.points):
-        if len(p.positions) != k:
-            raise TrajectoryError(f"point {i} has {len(p.positions)} positions for {k} joints")
-    pos = np.array([list(p.positions) for p in msg.points], dtype=np.float64).reshape(n, k)
-
-    def column(field: str) -> np.ndarray | None:
-        vals = [list(getattr(p, field)) for p in msg.points]
-        if n == 0 or any(len(v) != k for v in vals):
-            if any(len(v) not in (0, k) for v in vals):
-                raise TrajectoryError(f"{field} must be empty or one per joint at every point")
-            return None
-        return np.array(vals, dtype=np.float64)
-
-    vel = column("velocities")
-    acc = column("accelerations") if vel is not None else None
-    stamp = stamp_to_ns(msg.header.stamp)
-    return Trajectory(tuple(msg.joint_names), times, pos, vel, acc, None if stamp == 0 else sim_time_of_ns(stamp))
-
-
-class _Goal:
-    """A FollowJointTrajectory or GripperCommand goal between its execute callback and the physics thread."""
-
-    def __init__(self, kind: str, request):
-        self.kind = kind  # "trajectory" or "grip"
-        self.request = request
-        self.done = threading.Event()
-        self.outcome: GoalOutcome | None = None
-        self.status: GripStatus | None = None  # grip: the last status
-        self.feedback = None  # trajectory: (stamp_ns, names, q_des, v_des, q, v)
-        self.tracker: TrajectoryGoal | GripGoal | None = None
-        self.cancel_sent = False
-
-    def finish(self, outcome: GoalOutcome) -> None:
-        if self.outcome is None:
-            self.outcome = outcome
-            self.done.set()
+    """The :class:`Trajectory` of a message (:func:`tmkit_ros.planmsg.trajectory_arrays`; a velocity or
+    acceleration given at some points only is not used, accelerations only with velocities);
+    ``sim_time_of_ns(stamp_ns)`` maps a stamp to simulated time.  Raises :class:`TrajectoryError`."""
+    try:
+        a = trajectory_arrays(msg, drop_partial=True)
+    except ValueError as e:
+        raise TrajectoryError(str(e)) from None
+    acc = a.accelerations if a.velocities is not None else None
+    start = None if a.stamp_ns == 0 else sim_time_of_ns(a.stamp_ns)
+    return Trajectory(a.joint_names, a.times, a.positions, a.velocities, acc, start)
 
 
 def _tolerances(entries) -> list[tuple[str, float, float, float]]:
     return [(t.name, float(t.position), float(t.velocity), float(t.acceleration)) for t in entries]
-
-
-def _grip_fields(msg, st: GripStatus) -> None:
-    msg.position, msg.effort, msg.stalled, msg.reached_goal = st.position, st.effort, st.stalled, st.reached_goal
 
 
 class SimNode(Node):
@@ -352,8 +184,7 @@ class SimNode(Node):
             stopped_velocity=p.stopped_velocity_tolerance,
             goal_time=p.goal_time,
         )
-        self._active: _Goal | None = None  # the running FollowJointTrajectory goal (physics thread)
-        self._grip_active: _Goal | None = None  # the running GripperCommand goal (physics thread)
+        self.goals = GoalBook(self.sim, self.tolerances, self.stamp_ns_of)  # the running goals (physics thread)
         self._inbox: queue.SimpleQueue = queue.SimpleQueue()  # callbacks -> physics thread
         self._muted = False
         self._base_ns = time.time_ns()  # the stamp of simulated time 0: the wall clock at the start
@@ -435,7 +266,7 @@ class SimNode(Node):
 
     def _execute_trajectory(self, handle) -> FollowJointTrajectory.Result:
         goal: FollowJointTrajectory.Goal = handle.request
-        g = _Goal("trajectory", goal)
+        g = Goal("trajectory", goal)
         try:
             if goal.multi_dof_trajectory.joint_names or goal.component_path_tolerance or goal.component_goal_tolerance:
                 raise GoalError(INVALID_JOINTS, "this controller has no multi-dof joints")
@@ -443,7 +274,7 @@ class SimNode(Node):
                 trajectory_from_msg(goal.trajectory, self.sim_time_of_ns),
                 _tolerances(goal.path_tolerance),
                 _tolerances(goal.goal_tolerance),
-                goal.goal_time_tolerance.sec + goal.goal_time_tolerance.nanosec * 1e-9,
+                duration_to_seconds(goal.goal_time_tolerance),
             )
         except TrajectoryError as e:
             g.finish(GoalOutcome("aborted", INVALID_GOAL, str(e)))
@@ -471,7 +302,7 @@ class SimNode(Node):
 
     def _execute_grip(self, handle) -> GripperCommand.Result:
         cmd = handle.request.command
-        g = _Goal("grip", (float(cmd.position), float(cmd.max_effort)))
+        g = Goal("grip", (float(cmd.position), float(cmd.max_effort)))
         if not math.isfinite(g.request[0]):
             g.finish(GoalOutcome("aborted", INVALID_GOAL, f"position {g.request[0]} is not a number"))
         else:
@@ -525,21 +356,11 @@ class SimNode(Node):
             except TrajectoryError as e:
                 log.error(f"refused a trajectory on {self.trajectory_topic}: {e}")
                 return
-            if self._active is not None:  # the topic's trajectory replaces the goal's
-                self._active.finish(
-                    GoalOutcome("aborted", INVALID_GOAL, f"preempted by a trajectory on {self.trajectory_topic}")
-                )
-                self._active = None
+            self.goals.preempted_by_topic(self.trajectory_topic)  # the topic's trajectory replaces the goal's
         elif kind == "goal":
-            self._start_goal(value)
+            self.goals.start(value)
         elif kind == "cancel":
-            if value is self._active:
-                self.sim.hold_here(value.tracker.joint_names)
-                self._active = None
-            elif value is self._grip_active:
-                self.sim.hold_gripper()
-                self._grip_active = None
-            value.finish(GoalOutcome("canceled", CODES["SUCCESSFUL"], "canceled"))
+            self.goals.cancel(value)
         elif kind == "reparent":
             frame, parent = value
             try:
@@ -568,52 +389,6 @@ class SimNode(Node):
                 return
             log.warning(f"fault injected: {value}")
 
-    def _start_goal(self, g: _Goal) -> None:
-        """Physics thread: a new goal preempts the running one of its kind, then starts."""
-        if g.kind == "trajectory":
-            if self._active is not None:
-                self._active.finish(GoalOutcome("aborted", INVALID_GOAL, "preempted by a new goal"))
-                self._active = None
-            traj, path, goal, goal_time = g.request
-            try:
-                g.tracker = start_goal(self.sim, traj, self.tolerances, path, goal, goal_time)
-            except GoalError as e:
-                g.finish(GoalOutcome("aborted", e.code, str(e)))
-                return
-            self._active = g
-        else:
-            if self._grip_active is not None:
-                self._grip_active.finish(GoalOutcome("aborted", INVALID_GOAL, "preempted by a new goal"))
-                self._grip_active = None
-            position, effort = g.request
-            self.sim.grip(position, effort)
-            g.tracker = GripGoal(self.sim.grip_target(), self.sim.time)
-            self._grip_active = g
-
-    def _update_goals(self) -> None:
-        """Physics thread, after each controller period: judge the running goals."""
-        t = self.sim.time
-        g = self._active
-        if g is not None:
-            q, v = self.sim.positions(), self.sim.velocities()
-            qd, vd = self.sim.desired(t)
-            tr = g.tracker
-            i = tr.indices
-            g.feedback = (self.stamp_ns_of(t), tr.joint_names, qd[i], vd[i], q[i], v[i])
-            out = tr.update(t, q, v, qd, vd)
-            if out is not None:
-                if out.status == "aborted":
-                    self.sim.hold_here(tr.joint_names)  # as the controller does on an abort
-                self._active = None
-                g.finish(out)
-        g = self._grip_active
-        if g is not None:
-            q, v, f = self.sim.gripper_state()
-            g.status = g.tracker.update(t, q, v, f, self.sim.grip_moving())
-            if g.tracker.done:
-                self._grip_active = None
-                g.finish(GoalOutcome("succeeded", CODES["SUCCESSFUL"], "stalled" if g.status.stalled else "reached"))
-
     # ------------------------------------------------------------------ physics thread
 
     def _loop(self) -> None:
@@ -636,7 +411,7 @@ class SimNode(Node):
             if self.clock_pub is not None:  # the time of the state about to be published, before it
                 self._clock_msg.clock = ns_to_stamp(self.stamp_ns_of(self.sim.time))
                 self.clock_pub.publish(self._clock_msg)
-            self._update_goals()
+            self.goals.update()
             k += 1
             if not self._muted:
                 self._publish_state()
@@ -707,9 +482,7 @@ class SimNode(Node):
     def shutdown(self) -> None:
         self._stop.set()
         self._thread.join(timeout=1.0)
-        for g in (self._active, self._grip_active):  # running goals end with the sim
-            if g is not None:
-                g.finish(GoalOutcome("aborted", INVALID_GOAL, "the sim is shutting down"))
+        self.goals.end_all("the sim is shutting down")  # running goals end with the sim
         wall = self.stats["wall_s"]
         if wall > 0:
             self.get_logger().info(
