@@ -12,7 +12,9 @@ sim's in-process link (``sim``: :class:`~tmkit_executor.sim.link.LockstepLink` o
 :class:`~tmkit_executor.sim.SimRobot`).  A factory is called as
 ``factory(host, scene, controller, **options)`` (the executor node passes ``callback_group`` and
 ``robot_source``); :func:`create_link` looks the name up and :func:`link_kind` raises a
-ValueError listing the registered names for one it does not know.
+ValueError listing the registered names for one it does not know.  A link the executor node
+makes may also have ``describe()`` (its part of the node's start-up line) and ``close()``
+(called before the node is destroyed).
 """
 
 from __future__ import annotations
