@@ -36,8 +36,11 @@ def test_the_node_the_sim_and_a_new_interface_are_registered_by_name():
 
 
 def test_an_unknown_interface_names_the_registered_ones():
-    with pytest.raises(ValueError, match=r"controller interface: 'serial' is not one of topic, action"):
+    with pytest.raises(ValueError, match=r"^controller interface: 'serial' is not one of ") as e:
         link_kind("serial")
+    assert {"topic", "action", "sim"} <= set(str(e.value).rpartition(" one of ")[2].split(", "))
+    with pytest.raises(ValueError, match=r"^controller interface: 'serial' is not one of topic, action$"):
+        link_kind("serial", host="node")
     with pytest.raises(ValueError, match=r"^parameter controller_interface: 'sim' is not one of auto, topic, action$"):
         controller_interface(_Values("sim"))  # the sim's link is made on a SimRobot, not on the node
     assert controller_interface(_Values("topic")) == "topic"
