@@ -42,6 +42,7 @@ import mujoco
 import numpy as np
 
 from tmkit_planner.checker import Checker
+from tmkit_planner.files import FileRefused, read_urdf
 from tmkit_planner.scene import SceneError, SceneModel, resolve_uri
 from tmkit_planner.scene.spec import pose_to_xyzquat
 
@@ -141,9 +142,9 @@ def _robot_xml(scene: SceneModel) -> tuple[str, dict[str, float]]:
     """The URDF as MuJoCo reads it (collision only, absolute mesh paths) and each joint's effort limit."""
     urdf = Path(scene.spec.robot.urdf)
     try:
-        root = ET.parse(urdf).getroot()
-    except (OSError, ET.ParseError) as e:
-        raise SimModelError(f"{urdf}: cannot read the URDF: {e}") from None
+        _, root = read_urdf(urdf)
+    except FileRefused as e:
+        raise SimModelError(f"cannot read the URDF: {e}") from None
     efforts: dict[str, float] = {}
     for j in root.findall("joint"):
         lim = j.find("limit")
