@@ -224,6 +224,7 @@ def test_no_import_cycles():
 PLANNER_FLOW = [
     "defaults",
     "files",
+    "kernelcache",
     "planfile",
     "scene",
     "checker",

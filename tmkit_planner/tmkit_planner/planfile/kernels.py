@@ -1,6 +1,6 @@
 """The plan file's compiled kernel (:mod:`.kernels_jit`), built and loaded as the checker's are (ROS-free).
 
-The kernel is a :class:`..checker.kernels.KernelSet` of its own, not a function added
+The kernel is a :class:`..kernelcache.KernelSet` of its own, not a function added
 to the checker's kernels: it has its own ahead-of-time module in tmkit's cache (named by
 a key of its own source), so that changing the checker's kernels does not rebuild it nor
 the other way round, and a process that reads a plan file loads only this small module.
@@ -22,7 +22,7 @@ from typing import Any
 
 import numpy as np
 
-from ..checker.kernels import KERNELS_ENV, KernelSet, select_set
+from ..kernelcache import KERNELS_ENV, KernelSet, select_set
 
 __all__ = ["PLANFILE", "Q_MAX", "Q_MIN", "load", "origin", "power_table"]
 
