@@ -19,10 +19,9 @@ import threading
 import types
 from collections.abc import Sequence
 
-from pddl.logic.base import And, Formula, Imply, Not, Or
-from pddl.logic.predicates import EqualTo, Predicate
-
-from .grounded import Atom, TaskError, TaskProblem, atom_of, no_gc
+from .formula import AND, EQ, IMPLY, NOT, OR, Formula, lifted_domain
+from .formula import text as formula_text
+from .grounded import Atom, TaskError, TaskProblem, no_gc
 from .smt import PartialState
 
 __all__ = ["grounded_pddl", "sas_task"]
@@ -37,20 +36,20 @@ def _lit(a: Atom) -> str:
 
 def _fmt(f: Formula, fidx: dict[Atom, int], static_true: frozenset[Atom]) -> str | bool:
     """``f`` over the fluents (statics folded in); True/False when it is constant."""
-    if isinstance(f, Predicate):
-        a = atom_of(f)
-        if a in fidx:
-            return _lit(a)
-        return a in static_true
-    if isinstance(f, EqualTo):
-        return f.left.name == f.right.name
-    if isinstance(f, Not):
-        x = _fmt(f.argument, fidx, static_true)
+    tag = f[0]
+    if type(tag) is str:
+        if f in fidx:
+            return _lit(f)
+        return f in static_true
+    if tag == EQ:
+        return f[1] == f[2]
+    if tag == NOT:
+        x = _fmt(f[1], fidx, static_true)
         return (not x) if isinstance(x, bool) else f"(not {x})"
-    if isinstance(f, (And, Or)):
-        is_and = isinstance(f, And)
+    if tag in (AND, OR):
+        is_and = tag == AND
         parts = []
-        for op in f.operands:
+        for op in f[1:]:
             x = _fmt(op, fidx, static_true)
             if isinstance(x, bool):
                 if x != is_and:  # a false conjunct / a true disjunct decides
@@ -62,9 +61,9 @@ def _fmt(f: Formula, fidx: dict[Atom, int], static_true: frozenset[Atom]) -> str
         if len(parts) == 1:
             return parts[0]
         return f"({'and' if is_and else 'or'} {' '.join(parts)})"
-    if isinstance(f, Imply):
-        a = _fmt(Not(f.operands[0]), fidx, static_true)
-        b = _fmt(f.operands[1], fidx, static_true)
+    if tag == IMPLY:
+        a = _fmt((NOT, f[1]), fidx, static_true)
+        b = _fmt(f[2], fidx, static_true)
         if a is True or b is True:
             return True
         if a is False:
@@ -72,7 +71,7 @@ def _fmt(f: Formula, fidx: dict[Atom, int], static_true: frozenset[Atom]) -> str
         if b is False:
             return a
         return f"(or {a} {b})"
-    raise TaskError(f"unsupported construct {type(f).__name__} ({f}) for Fast Downward")
+    raise TaskError(f"unsupported construct ({formula_text(f)}) for Fast Downward")
 
 
 def _context(state: frozenset[Atom] | PartialState, problem: TaskProblem, fidx: dict[Atom, int]) -> str | bool:
@@ -177,20 +176,20 @@ def _and_dnf(a: list[_Term], b: list[_Term], limit: int) -> list[_Term] | None:
 def _dnf(f: Formula, fidx: dict[Atom, int], static_true: frozenset[Atom], neg: bool, limit: int) -> list[_Term] | None:
     """Disjunctive normal form of ``f`` (negated when ``neg``) over fluent
     indices; ``[{}]`` is true, ``[]`` false; None when it would exceed ``limit`` terms."""
-    if isinstance(f, Predicate):
-        a = atom_of(f)
-        if a in fidx:
-            return [{fidx[a]: not neg}]
-        return [{}] if (a in static_true) != neg else []
-    if isinstance(f, EqualTo):
-        return [{}] if (f.left.name == f.right.name) != neg else []
-    if isinstance(f, Not):
-        return _dnf(f.argument, fidx, static_true, not neg, limit)
-    if isinstance(f, Imply):
-        return _dnf(Or(Not(f.operands[0]), f.operands[1]), fidx, static_true, neg, limit)
-    if isinstance(f, (And, Or)):
-        conj = isinstance(f, And) != neg
-        parts = [_dnf(op, fidx, static_true, neg, limit) for op in f.operands]
+    tag = f[0]
+    if type(tag) is str:
+        if f in fidx:
+            return [{fidx[f]: not neg}]
+        return [{}] if (f in static_true) != neg else []
+    if tag == EQ:
+        return [{}] if (f[1] == f[2]) != neg else []
+    if tag == NOT:
+        return _dnf(f[1], fidx, static_true, not neg, limit)
+    if tag == IMPLY:
+        return _dnf((OR, (NOT, f[1]), f[2]), fidx, static_true, neg, limit)
+    if tag in (AND, OR):
+        conj = (tag == AND) != neg
+        parts = [_dnf(op, fidx, static_true, neg, limit) for op in f[1:]]
         if any(p is None for p in parts):
             return None
         if conj:
@@ -202,7 +201,7 @@ def _dnf(f: Formula, fidx: dict[Atom, int], static_true: frozenset[Atom], neg: b
             return acc
         out = [t for p in parts for t in p]  # type: ignore[union-attr]
         return out if len(out) <= limit else None
-    raise TaskError(f"unsupported construct {type(f).__name__} ({f}) for Fast Downward")
+    raise TaskError(f"unsupported construct ({formula_text(f)}) for Fast Downward")
 
 
 def sas_task(
@@ -340,17 +339,10 @@ def _translator() -> types.SimpleNamespace:
 
 def _ground_text(f: Formula) -> str:
     """A ground formula (the problem's goal) as PDDL text."""
-    if isinstance(f, Predicate):
-        return "(" + " ".join([str(f.name), *(str(t.name) for t in f.terms)]) + ")"
-    if isinstance(f, EqualTo):
-        return f"(= {f.left.name} {f.right.name})"
-    if isinstance(f, Not):
-        return f"(not {_ground_text(f.argument)})"
-    if isinstance(f, (And, Or)):
-        return f"({'and' if isinstance(f, And) else 'or'} {' '.join(_ground_text(x) for x in f.operands)})"
-    if isinstance(f, Imply):
-        return f"(imply {_ground_text(f.operands[0])} {_ground_text(f.operands[1])})"
-    raise TaskError(f"unsupported construct {type(f).__name__} ({f}) for Fast Downward")
+    tag = f[0]
+    if type(tag) is str or tag in (EQ, NOT, AND, OR, IMPLY):
+        return formula_text(f)
+    raise TaskError(f"unsupported construct ({formula_text(f)}) for Fast Downward")
 
 
 _DOMAIN_TEXTS: dict[int, tuple[object, str]] = {}
@@ -362,18 +354,22 @@ def pddl_texts(problem: TaskProblem) -> tuple[str, str]:
     dom = problem.domain
     if dom is None:
         raise TaskError(f"{problem.filename}: the grounded problem does not carry its domain")
-    cached = _DOMAIN_TEXTS.get(id(dom))
-    if cached is None or cached[0] is not dom:
-        from pddl.formatter import domain_to_string
+    lifted = lifted_domain(dom)
+    dtext = lifted.fd_text
+    if dtext is None:
+        cached = _DOMAIN_TEXTS.get(id(dom))
+        if cached is None or cached[0] is not dom:
+            from pddl.formatter import domain_to_string
 
-        cached = _DOMAIN_TEXTS[id(dom)] = (dom, domain_to_string(dom))
-    consts = {str(c.name) for c in dom.constants}
+            cached = _DOMAIN_TEXTS[id(dom)] = (dom, domain_to_string(dom))
+        dtext = lifted.fd_text = cached[1]
+    consts = set(lifted.constants)
     objs = [(o, t) for o, t in problem.objects.items() if o not in consts]
     decl = " ".join(o if t == "object" else f"{o} - {t}" for o, t in objs)
     init = " ".join(_lit(a) for a in sorted(problem.init | problem.static_true))
     goal = _ground_text(problem.goal)
-    text = f"(define (problem tmkit) (:domain {dom.name})\n (:objects {decl})\n (:init {init})\n (:goal {goal}))\n"
-    return cached[1], text
+    text = f"(define (problem tmkit) (:domain {lifted.name})\n (:objects {decl})\n (:init {init})\n (:goal {goal}))\n"
+    return dtext, text
 
 
 def op_key(text: str) -> str:

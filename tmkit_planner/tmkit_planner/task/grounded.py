@@ -7,9 +7,8 @@ import gc
 from collections.abc import Iterable, Iterator, Mapping
 from dataclasses import dataclass, field
 
-from pddl.core import Domain
-from pddl.logic.base import And, Formula, Imply, Not, Or
-from pddl.logic.predicates import EqualTo, Predicate
+from .formula import AND, EQ, IMPLY, NOT, OR, Formula
+from .formula import text as formula_text
 
 Atom = tuple[str, ...]  # ("on", "block_a", "block_b")
 
@@ -41,7 +40,7 @@ class GroundAction:
 
     name: str
     args: tuple[str, ...]
-    pre: Formula  # ground pddl formula
+    pre: Formula  # ground formula (:mod:`.formula`)
     add: frozenset[Atom]
     delete: frozenset[Atom]
 
@@ -67,7 +66,7 @@ class TaskProblem:
     static_true: frozenset[Atom]
     filename: str = "<problem>"
     #: the lifted domain the problem was grounded from (Fast Downward's translator reads it)
-    domain: Domain | None = field(default=None, repr=False, compare=False)
+    domain: object | None = field(default=None, repr=False, compare=False)
 
     def holds(self, formula: Formula, state: frozenset[Atom]) -> bool:
         return _eval(formula, state | self.static_true)
@@ -78,7 +77,7 @@ class TaskProblem:
         return frozenset((state - action.delete) | action.add)
 
 
-def type_closure(domain: Domain) -> dict[str, set[str]]:
+def type_closure(domain) -> dict[str, set[str]]:
     """type -> itself and all its ancestors."""
     parents = {str(k): (str(v) if v is not None else None) for k, v in domain.types.items()}
     out: dict[str, set[str]] = {}
@@ -99,44 +98,50 @@ def single_type(tags: Iterable, what: str, filename: str) -> str:
     return tags[0] if tags else "object"
 
 
-def atom_of(p: Predicate) -> Atom:
+def atom_of(p) -> Atom:
+    """The atom of a ``pddl`` library predicate (a tuple atom as it is)."""
+    if isinstance(p, tuple):
+        return p
     return (str(p.name), *[str(t.name) for t in p.terms])
 
 
 def _eval(f: Formula, state: frozenset[Atom] | set[Atom]) -> bool:
-    if isinstance(f, Predicate):
-        return atom_of(f) in state
-    if isinstance(f, EqualTo):
-        return f.left.name == f.right.name
-    if isinstance(f, Not):
-        return not _eval(f.argument, state)
-    if isinstance(f, And):
-        return all(_eval(x, state) for x in f.operands)
-    if isinstance(f, Or):
-        return any(_eval(x, state) for x in f.operands)
-    if isinstance(f, Imply):
-        return (not _eval(f.operands[0], state)) or _eval(f.operands[1], state)
-    raise TaskError(f"unsupported construct {type(f).__name__} ({f})")
+    tag = f[0]
+    if type(tag) is str:
+        return f in state
+    if tag == NOT:
+        return not _eval(f[1], state)
+    if tag == AND:
+        return all(_eval(x, state) for x in f[1:])
+    if tag == OR:
+        return any(_eval(x, state) for x in f[1:])
+    if tag == IMPLY:
+        return (not _eval(f[1], state)) or _eval(f[2], state)
+    if tag == EQ:
+        return f[1] == f[2]
+    raise TaskError(f"unsupported construct ({formula_text(f)})")
 
 
 def atoms_in(f: Formula, out: set[Atom]) -> set[Atom]:
-    if isinstance(f, Predicate):
-        out.add(atom_of(f))
-    elif isinstance(f, Not):
-        atoms_in(f.argument, out)
-    elif isinstance(f, (And, Or, Imply)):
-        for x in f.operands:
+    tag = f[0]
+    if type(tag) is str:
+        out.add(f)
+    elif tag == NOT:
+        atoms_in(f[1], out)
+    elif tag in (AND, OR, IMPLY):
+        for x in f[1:]:
             atoms_in(x, out)
     return out
 
 
 def positive_atoms(f: Formula) -> set[Atom] | None:
     """Atoms that must be true for ``f`` (None when f is not a plain conjunction)."""
-    if isinstance(f, Predicate):
-        return {atom_of(f)}
-    if isinstance(f, And):
+    tag = f[0]
+    if type(tag) is str:
+        return {f}
+    if tag == AND:
         out: set[Atom] = set()
-        for x in f.operands:
+        for x in f[1:]:
             sub = positive_atoms(x)
             if sub is None:
                 continue

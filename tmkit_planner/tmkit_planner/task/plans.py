@@ -7,10 +7,8 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 
-from pddl.logic.base import And, Formula, Not
-from pddl.logic.predicates import Predicate
-
-from .grounded import Atom, GroundAction, TaskProblem, atom_of
+from .formula import AND, NOT, Formula
+from .grounded import Atom, GroundAction, TaskProblem
 from .smt import PartialState
 
 Forbidden = Sequence[tuple[frozenset[Atom] | PartialState, int]]
@@ -20,12 +18,12 @@ def _literals(f: Formula) -> tuple[frozenset[Atom], frozenset[Atom]] | None:
     """(atoms that must hold, atoms that must not) of a conjunction of literals; None otherwise."""
     pos: set[Atom] = set()
     neg: set[Atom] = set()
-    parts = f.operands if isinstance(f, And) else (f,)
+    parts = f[1:] if f[0] == AND else (f,)
     for x in parts:
-        if isinstance(x, Predicate):
-            pos.add(atom_of(x))
-        elif isinstance(x, Not) and isinstance(x.argument, Predicate):
-            neg.add(atom_of(x.argument))
+        if type(x[0]) is str:
+            pos.add(x)
+        elif x[0] == NOT and type(x[1][0]) is str:
+            neg.add(x[1])
         else:
             return None
     return frozenset(pos), frozenset(neg)

@@ -6,11 +6,10 @@ import time
 from collections.abc import Callable
 from dataclasses import dataclass
 
-from pddl.logic.base import And, Formula, Imply, Not, Or
-from pddl.logic.predicates import EqualTo, Predicate
-
 from .. import defaults
-from .grounded import Atom, GroundAction, TaskError, TaskProblem, atom_of
+from .formula import AND, EQ, IMPLY, NOT, OR, Formula
+from .formula import text as formula_text
+from .grounded import Atom, GroundAction, TaskError, TaskProblem
 from .mutex import mutex_pairs
 
 
@@ -111,22 +110,22 @@ class SmtPlanner:
         self._F.append([z3.Bool(f"f{t}_{'_'.join(f)}") for f in self.problem.fluents])
 
     def _formula(self, f: Formula, t: int) -> z3.BoolRef:
-        if isinstance(f, Predicate):
-            a = atom_of(f)
-            if a in self._fidx:
-                return self._F[t][self._fidx[a]]
-            return z3.BoolVal(a in self.problem.static_true)
-        if isinstance(f, EqualTo):
-            return z3.BoolVal(f.left.name == f.right.name)
-        if isinstance(f, Not):
-            return z3.Not(self._formula(f.argument, t))
-        if isinstance(f, And):
-            return z3.And([self._formula(x, t) for x in f.operands]) if f.operands else z3.BoolVal(True)
-        if isinstance(f, Or):
-            return z3.Or([self._formula(x, t) for x in f.operands]) if f.operands else z3.BoolVal(False)
-        if isinstance(f, Imply):
-            return z3.Implies(self._formula(f.operands[0], t), self._formula(f.operands[1], t))
-        raise TaskError(f"unsupported construct {type(f).__name__} ({f})")
+        tag = f[0]
+        if type(tag) is str:
+            if f in self._fidx:
+                return self._F[t][self._fidx[f]]
+            return z3.BoolVal(f in self.problem.static_true)
+        if tag == EQ:
+            return z3.BoolVal(f[1] == f[2])
+        if tag == NOT:
+            return z3.Not(self._formula(f[1], t))
+        if tag == AND:
+            return z3.And([self._formula(x, t) for x in f[1:]]) if len(f) > 1 else z3.BoolVal(True)
+        if tag == OR:
+            return z3.Or([self._formula(x, t) for x in f[1:]]) if len(f) > 1 else z3.BoolVal(False)
+        if tag == IMPLY:
+            return z3.Implies(self._formula(f[1], t), self._formula(f[2], t))
+        raise TaskError(f"unsupported construct ({formula_text(f)})")
 
     def _state_is(self, state: frozenset[Atom] | PartialState, t: int) -> z3.BoolRef:
         if isinstance(state, PartialState):
