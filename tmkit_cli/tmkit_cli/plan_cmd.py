@@ -110,7 +110,7 @@ def plan_task_only(
 
     t0 = time.perf_counter()
     try:
-        dom = task.load_domain_file(domain_path)
+        dom = task.load_task_domain(domain_path)
         prob = task.load_problem_file(dom, problem_path)
     except task.TaskError as e:
         click.echo(f"error: {e}", err=True)

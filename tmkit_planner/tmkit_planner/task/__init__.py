@@ -24,13 +24,16 @@ Anything else (conditional effects, object-valued functions, ...) is a
 :class:`TaskError` naming the construct.
 """
 
+from .formula import LiftedDomain
 from .grounded import Atom, GroundAction, TaskError, TaskProblem, atom_of, atoms_in
 from .grounding import ground
 from .mutex import mutex_pairs
 from .parsing import (
     bundled_domains,
     check_pddl_text,
+    library_domain,
     load_domain_file,
+    load_task_domain,
     parse_domain,
     parse_problem_text,
     read_domain_file,
@@ -43,6 +46,7 @@ from .smt import PartialState, SmtPlanner, SmtStats, TaskPlan
 __all__ = [
     "Atom",
     "GroundAction",
+    "LiftedDomain",
     "PartialState",
     "SmtPlanner",
     "SmtStats",
@@ -55,8 +59,10 @@ __all__ = [
     "check_pddl_text",
     "check_problem_against_scene",
     "ground",
+    "library_domain",
     "load_domain_file",
     "load_problem_file",
+    "load_task_domain",
     "make_problem",
     "mutex_pairs",
     "parse_domain",

@@ -53,6 +53,8 @@ def _junction(tag: int, parts) -> Formula:
             elif x not in seen:
                 seen.add(x)
                 flat.append(x)
+        if len(flat) == 1:
+            return flat[0]
         ops = flat
     return (tag, *ops)
 
@@ -140,9 +142,24 @@ class LiftedDomain:
     ``actions`` ((name, ((parameter, type tags), ...), precondition, effect) each, tuple
     formulas or None) and ``fd_text``, the domain's text for Fast Downward's translator."""
 
-    __slots__ = ("actions", "constants", "derived", "fd_text", "name", "predicates", "requirements", "types")
+    __slots__ = (
+        "actions",
+        "constants",
+        "derived",
+        "fd_text",
+        "library",
+        "name",
+        "predicates",
+        "requirements",
+        "source",
+        "types",
+    )
 
     def __init__(self, name, requirements, types, constants, predicates, derived, actions, fd_text=None):
+        #: the ``pddl`` library's domain, when made (see :func:`.parsing.library_domain`)
+        self.library: Any = None
+        #: (text, filename) of the domain file, to parse it with the library when needed
+        self.source: tuple[str, str] | None = None
         self.name = name
         self.requirements = tuple(requirements)
         self.types = dict(types)
@@ -226,6 +243,7 @@ def lifted_domain(domain: Any) -> LiftedDomain:
             for a in domain.actions
         ],
     )
+    out.library = domain
     with contextlib.suppress(AttributeError, TypeError):  # a domain object that takes no attribute
         object.__setattr__(domain, "_tmkit_lifted", out)
     return out

@@ -3,24 +3,25 @@ filled in, quantified goals expanded, bundled domains found and domain files rea
 
 from __future__ import annotations
 
+import contextlib
+import functools
 import itertools
 import os
 import re
 import threading
 from collections.abc import Callable, Mapping
-from typing import Any
-
-from lark import Transformer
-from pddl.core import Domain, Problem
-from pddl.logic.base import And
-from pddl.logic.effects import Forall as ForallEffect
-from pddl.logic.effects import When
-from pddl.parser.domain import DomainParser, DomainTransformer
-from pddl.parser.problem import ProblemParser
-from pddl.requirements import Requirements
+from typing import TYPE_CHECKING, Any
 
 from .. import files as _files
+from .formula import LiftedDomain, lifted_domain
 from .grounded import TaskError, single_type, type_closure
+
+if TYPE_CHECKING:
+    from pddl.core import Domain, Problem
+
+# The ``pddl`` library and lark are imported on first use: a task plan whose domain comes
+# from the cache (:func:`load_task_domain`) and whose problem the plain reader takes
+# (:mod:`.reader`) never needs them.
 
 #: lark's terminal names, as a reader of PDDL sees them.
 _TERMINALS = {"LPAR": "'('", "RPAR": "')'", "$END": "the end of the file", "NAME": "a name", "VARIABLE": "a ?variable"}
@@ -253,6 +254,10 @@ def parse_domain(text: str, filename: str = "<domain>") -> Domain:
 
 
 def _find_when(f) -> object | None:
+    from pddl.logic.base import And
+    from pddl.logic.effects import Forall as ForallEffect
+    from pddl.logic.effects import When
+
     if isinstance(f, When):
         return f
     if isinstance(f, And):
@@ -304,6 +309,84 @@ def load_domain_file(path: str) -> Domain:
     """Parse a PDDL domain file (or a bundled domain by name, see :func:`bundled_domains`)."""
     path = resolve_domain(path)
     return parse_domain(read_domain_file(path), filename=path)
+
+
+#: The version of the domain cache's format (part of its key): change it when what
+#: :func:`.formula.lifted_domain` makes of a domain changes.
+_DOMAIN_CACHE_FORMAT = 1
+
+
+def _pddl_version() -> str:
+    """The ``pddl`` library's version, read without importing it."""
+    import importlib.util
+
+    spec = importlib.util.find_spec("pddl")
+    if spec is None or not spec.submodule_search_locations:
+        return "none"
+    path = os.path.join(next(iter(spec.submodule_search_locations)), "__version__.py")
+    try:
+        with open(path, encoding="utf-8") as f:
+            return f.read()
+    except OSError:
+        return "unknown"
+
+
+def load_task_domain(path: str) -> LiftedDomain:
+    """A PDDL domain file (or a bundled domain by name) as grounding reads it
+    (:class:`.formula.LiftedDomain`), from tmkit's cache when the same bytes were parsed
+    before: the ``pddl`` library parses a domain once, later processes read its result, a
+    JSON file ``pddl-domain-HASH.json`` in :func:`..files.cache_dir` (read only when
+    :func:`..files.read_cache` trusts it; nothing in it can run code).  The key is the
+    file's text, the library's version and the cache's format; any mismatch or unreadable
+    file means a parse (and a new file when the cache is usable).  A domain the library
+    refuses is never cached: its errors are the library's, located, every time."""
+    import hashlib
+    import json
+
+    path = resolve_domain(path)
+    text = read_domain_file(path)
+    key = hashlib.sha256(f"{_DOMAIN_CACHE_FORMAT}|{_pddl_version()}|{text}".encode()).hexdigest()
+    name = f"pddl-domain-{key[:32]}.json"
+    data = _files.read_cache(name, "a parsed PDDL domain")
+    if data is not None:
+        try:
+            doc = json.loads(data)
+            if isinstance(doc, dict) and doc.get("key") == key:
+                out = LiftedDomain.from_json(doc["domain"])
+                out.source = (text, path)
+                return out
+        except Exception:  # a file half written, or of another layout: parse anew
+            pass
+    dom = parse_domain(text, filename=path)
+    out = lifted_domain(dom)
+    out.source = (text, path)
+    if out.fd_text is None:
+        from pddl.formatter import domain_to_string
+
+        out.fd_text = domain_to_string(dom)
+    if _files.cache_dir() is not None:
+        try:
+            blob = json.dumps({"key": key, "domain": out.to_json()}, separators=(",", ":"))
+        except TypeError:  # a construct the cache cannot hold (it is refused when grounded)
+            return out
+        _files.write_cache(name, blob.encode())
+    return out
+
+
+def library_domain(domain: Domain | LiftedDomain) -> Domain:
+    """The ``pddl`` library's domain of ``domain`` (parsed from its file's text the first time
+    for a domain read from the cache)."""
+    if not isinstance(domain, LiftedDomain):
+        return domain
+    if domain.library is None:
+        if domain.source is None:
+            raise TaskError(f"the domain '{domain.name}' has no text to parse")
+        text, filename = domain.source
+        lib = parse_domain(text, filename)
+        with contextlib.suppress(AttributeError, TypeError):
+            object.__setattr__(lib, "_tmkit_lifted", domain)
+        domain.library = lib
+    return domain.library
 
 
 def requirements_text(domain: Domain) -> str:
@@ -503,32 +586,39 @@ _NOT_CACHED = frozenset(
 )
 
 
-class _CachedDomainParser(DomainParser):
-    """:class:`DomainParser` whose grammar comes from :func:`_lark`'s cache."""
+@functools.cache
+def _parser_classes() -> tuple[type, type]:
+    """The ``pddl`` library's domain and problem parsers, their grammar from :func:`_lark`'s cache."""
+    from lark import Transformer
+    from pddl.parser.domain import DomainParser
+    from pddl.parser.problem import ProblemParser
 
-    def __init__(self) -> None:
-        Transformer.__init__(self)
-        self._transformer = self.transformer_cls()
-        self._parser = _lark("domain", self.start_symbol, self._transformer)
+    class _CachedDomainParser(DomainParser):
+        def __init__(self) -> None:
+            Transformer.__init__(self)
+            self._transformer = self.transformer_cls()
+            self._parser = _lark("domain", self.start_symbol, self._transformer)
 
+    class _CachedProblemParser(ProblemParser):
+        def __init__(self) -> None:
+            Transformer.__init__(self)
+            self._transformer = self.transformer_cls()
+            self._parser = _lark("problem", self.start_symbol, self._transformer)
 
-class _CachedProblemParser(ProblemParser):
-    """:class:`ProblemParser` whose grammar comes from :func:`_lark`'s cache."""
-
-    def __init__(self) -> None:
-        Transformer.__init__(self)
-        self._transformer = self.transformer_cls()
-        self._parser = _lark("problem", self.start_symbol, self._transformer)
+    return _CachedDomainParser, _CachedProblemParser
 
 
 def _parser(kind: str) -> Any:
     p = _PARSERS.get(kind)
     if p is None:
-        p = _PARSERS[kind] = _CachedDomainParser() if kind == "domain" else _CachedProblemParser()
+        dom_cls, prob_cls = _parser_classes()
+        p = _PARSERS[kind] = dom_cls() if kind == "domain" else prob_cls()
     return p
 
 
 def _parse_problem_text_plain(domain: Domain, text: str, filename: str) -> Problem:
+    from pddl.parser.domain import DomainTransformer
+
     with _PARSERS_LOCK:
         parser = _parser("problem")
         # the transformer keeps the last problem's objects: reset them for this one
@@ -545,6 +635,8 @@ def _parse_problem_text_locked(domain: Domain, text: str, filename: str, parser:
     # Goals may use not/or/= whatever the domain declares (TMKit's goal files do, e.g.
     # blocks-safety-goal.pddl's (not (safety-light)) over a :typing-only domain); the
     # grounder supports them all.
+    from pddl.requirements import Requirements
+
     reqs = set(domain.requirements)
     reqs |= {Requirements.DIS_PRECONDITION, Requirements.NEG_PRECONDITION, Requirements.EQUALITY}
     inner = getattr(getattr(parser, "_transformer", None), "_domain_transformer", None)

@@ -4,21 +4,37 @@ from __future__ import annotations
 
 import re
 from collections.abc import Iterable, Mapping
+from typing import TYPE_CHECKING
 
-from pddl.core import Domain, Problem
-from pddl.logic.predicates import Predicate
-
+from .formula import LiftedDomain, lifted_domain
 from .grounded import Atom, TaskError, TaskProblem, atom_of, atom_text, object_list, single_type
 from .grounding import ground
-from .parsing import parse_problem_text, read_pddl_file, requirements_text
+from .parsing import library_domain, parse_problem_text, read_pddl_file, requirements_text
+from .reader import read_problem
+
+if TYPE_CHECKING:
+    from pddl.core import Domain, Problem
 
 
-def parse_problem(domain: Domain, text: str, filename: str = "<problem>") -> TaskProblem:
-    """Parse and ground a PDDL problem for ``domain``."""
-    prob = parse_problem_text(domain, text, filename)
-    if prob.domain_name and str(prob.domain_name) != str(domain.name):
-        raise TaskError(f"{filename}: problem is for domain '{prob.domain_name}', not '{domain.name}'")
+def parse_problem(domain: Domain | LiftedDomain, text: str, filename: str = "<problem>") -> TaskProblem:
+    """Parse and ground a PDDL problem for ``domain`` (the ``pddl`` library's domain, or a
+    :class:`.formula.LiftedDomain` from :func:`.parsing.load_task_domain`).
+
+    A plain problem (:mod:`.reader`) is read without the library; every other one, and every
+    one with an error, by the library (its errors located in the file)."""
+    lifted = lifted_domain(domain)
+    reqs = {r if r.startswith(":") else f":{r}" for r in lifted.requirements}
+    plain = read_problem(text, lifted.name, reqs, typing=":typing" in reqs)
+    if plain is not None:
+        objects, init, goal = plain
+        return ground(domain, objects, init, goal, filename=filename)
+    lib = library_domain(domain)
+    prob = parse_problem_text(lib, text, filename)
+    if prob.domain_name and str(prob.domain_name) != str(lib.name):
+        raise TaskError(f"{filename}: problem is for domain '{prob.domain_name}', not '{lib.name}'")
     objects = {str(o.name): single_type(o.type_tags, f"object {o.name}", filename) for o in prob.objects}
+    from pddl.logic.predicates import Predicate
+
     init: list[Atom] = []
     for x in prob.init:
         if not isinstance(x, Predicate):
@@ -29,7 +45,7 @@ def parse_problem(domain: Domain, text: str, filename: str = "<problem>") -> Tas
     return ground(domain, objects, init, prob.goal, filename=filename)
 
 
-def load_problem_file(domain: Domain, path: str) -> TaskProblem:
+def load_problem_file(domain: Domain | LiftedDomain, path: str) -> TaskProblem:
     """Parse and ground a PDDL problem file (read within its bounds, :func:`read_pddl_file`)."""
     return parse_problem(domain, read_pddl_file(path, "PDDL problem"), filename=path)
 
@@ -109,6 +125,8 @@ def check_problem_against_scene(
             f"(scene objects: {object_list(objects)}). With a scene, the objects come from it: "
             f"leave out :objects or use the scene's names{hint}"
         )
+    from pddl.logic.predicates import Predicate
+
     given: set[Atom] = set()
     for x in problem.init:
         if not isinstance(x, Predicate):
