@@ -141,3 +141,146 @@ def test_bench_task_process_times_both_as_processes():
     assert 0 < row["tmkit_first_output_s"] <= row["tmkit_s"]
     assert row["len_diff"] is not None and row["len_diff"] <= 0, "never longer than Fast Downward's plan"
     assert 0 < res["startup_first_output_median_s"] <= res["startup_first_output_s"]
+
+
+# --------------------------------------------------------------------------- the command's own start
+
+#: What the ``tmkit`` process of a pure task plan imports beyond the standard library (its domain
+#: from the cache, a plain problem): tmkit and Fast Downward's translator, nothing else.
+START_ALLOWED = {"tmkit_cli", "tmkit_planner", "fast_downward"}
+#: Modules the command's start does without (each a few ms; Fast Downward's translator imports
+#: none of them either: its own imports, shutil among them, are the same in its driver).
+START_NOT_NEEDED = ("click", "lark", "pddl", "tempfile", "hashlib", "inspect", "dataclasses")
+
+
+@pytest.fixture
+def private_cache(monkeypatch):
+    """A cache directory whose whole chain only this user can write to (pytest's tmp_path lies
+    under the world-writable /tmp, which the cache refuses)."""
+    import os
+    import shutil
+    import tempfile
+
+    from tmkit_planner import files
+
+    base = os.path.join(os.path.expanduser("~"), ".cache")
+    os.makedirs(base, mode=0o700, exist_ok=True)
+    try:
+        files.open_trusted_dir(base)
+    except files.UntrustedPath as e:
+        pytest.skip(f"no private directory to test in: {e}")
+    d = tempfile.mkdtemp(prefix="tmkit-test-", dir=base)
+    monkeypatch.setenv("TMKIT_CACHE_DIR", d)
+    yield d
+    shutil.rmtree(d, ignore_errors=True)
+
+
+def _tmkit_imports(*args: str, cwd: Path) -> tuple[subprocess.CompletedProcess, set[str]]:
+    """``tmkit ARGS`` (the command's script, as a user runs it) under ``python -X importtime``:
+    its result and the modules it imported."""
+    import os
+    import shutil
+
+    script = shutil.which("tmkit")
+    assert script, "the tmkit command is not on PATH (source env.sh)"
+    env = dict(os.environ)
+    env.pop("PYTHONDONTWRITEBYTECODE", None)
+    out = subprocess.run(
+        [sys.executable, "-X", "importtime", script, *args],
+        capture_output=True,
+        text=True,
+        timeout=300,
+        cwd=cwd,
+        env=env,
+    )
+    names = [ln.rsplit("|", 1)[1] for ln in out.stderr.splitlines() if ln.startswith("import time:") and "|" in ln]
+    # what the interpreter's start imported (site and the environment's .pth hooks) is not the command's
+    starts = [i for i, n in enumerate(names) if n == " site"]
+    return out, {n.strip() for n in names[starts[-1] + 1 if starts else 1 :]}
+
+
+PLAN = ["a UNSTACK c a", "a PUT-DOWN c", "a PICK-UP b", "a STACK b c", "a PICK-UP a", "a STACK a b"]
+
+
+@pytest.mark.system
+def test_the_command_plans_a_task_without_the_heavy_modules(tmp_path, private_cache):
+    domain = ROOT / "tmkit_planner" / "tmkit_planner" / "domains" / "blocks.pddl"
+    args = ("plan", "--domain", str(domain), "--problem", str(SUSSMAN))
+    first, _ = _tmkit_imports(*args, cwd=tmp_path)  # parses the domain, fills the cache
+    assert first.returncode == 0, first.stderr
+    out, mods = _tmkit_imports(*args, cwd=tmp_path)
+    assert out.returncode == 0, out.stderr
+    assert [ln for ln in out.stdout.splitlines() if ln.startswith("a ")] == PLAN
+    assert out.stdout == first.stdout
+    assert "tmkit_planner.task.fd" in mods and "tmkit_cli.taskplan" in mods
+    # (org: the copy module's probe for Jython's org.python.core)
+    third = {m.split(".")[0] for m in mods} - set(sys.stdlib_module_names) - {"org"}
+    assert {t for t in third if not t.startswith("_")} <= START_ALLOWED
+    for heavy in (*START_NOT_NEEDED, "numpy", "rich", "z3", "pinocchio", "coal", "ompl", "rclpy"):
+        assert heavy not in mods, heavy
+    assert not [m for m in mods if m.startswith(NOT_NEEDED)]
+    assert "tmkit_cli.plan_cmd" not in mods
+
+
+@pytest.mark.system
+@pytest.mark.parametrize(
+    "extra",
+    [
+        (),
+        ("-o", "-"),
+        ("--timeout=30", "--max-horizon", "20"),
+        ("--fast",),
+        ("--timings", "t.json"),  # not a plain command line: click's path
+        ("--goal", "(on a b)"),  # click's path, and its error
+    ],
+)
+def test_the_plain_start_and_clicks_path_plan_the_same(extra, tmp_path, private_cache):
+    import os
+    import shutil
+
+    from tmkit_cli.taskplan import plain_plan_args
+
+    domain = ROOT / "tmkit_planner" / "tmkit_planner" / "domains" / "blocks.pddl"
+    args = ["plan", "--domain", str(domain), "--problem", str(SUSSMAN), *extra]
+    plain = plain_plan_args(args)
+    assert (plain is not None) == (extra[:1] not in (("--timings",), ("--goal",)))
+    env = dict(os.environ)
+    ours = subprocess.run([shutil.which("tmkit"), *args], capture_output=True, text=True, cwd=tmp_path, env=env)
+    # the same command line through click (python -m: the plain start is the tmkit script's only)
+    theirs = subprocess.run(
+        [sys.executable, "-m", "tmkit_cli", *args], capture_output=True, text=True, cwd=tmp_path, env=env
+    )
+    assert (ours.returncode, ours.stdout) == (theirs.returncode, theirs.stdout)
+    assert ours.stderr.splitlines()[:1] == theirs.stderr.splitlines()[:1]
+
+
+@pytest.mark.parametrize(
+    "args,expected",
+    [
+        (["plan", "--domain", "d", "--problem", "p"], {"domain_path": "d", "problem_path": "p"}),
+        (["plan", "--problem=p", "--domain=d", "-o", "-", "--optimal"], {"output": "-", "optimal": True}),
+        (["plan", "--domain", "d", "--problem", "p", "--timeout", "1.5", "--max-horizon=7"], {"max_horizon": 7}),
+        (["plan", "--domain", "d"], None),
+        (["plan", "--domain", "d", "--problem"], None),
+        (["plan", "--domain", "d", "--problem", "p", "--fast", "--optimal"], None),
+        (["plan", "--domain", "d", "--domain", "e", "--problem", "p"], None),
+        (["plan", "--domain", "d", "--problem", "p", "--timeout", "x"], None),
+        (["plan", "--domain", "d", "--problem", "p", "--timeout", "-1"], None),
+        (["plan", "--domain", "d", "--problem", "p", "--scene", "s"], None),
+        (["plan", "--domain", "d", "--problem", "p", "-h"], None),
+        (["plan", "--domain", "d", "--problem", "-"], None),
+        (["plan", "--domain", "d", "--problem", "p", "-ofile"], None),
+        (["--namespace", "x", "plan", "--domain", "d", "--problem", "p"], None),
+        (["check", "--domain", "d", "--problem", "p"], None),
+        ([], None),
+    ],
+)
+def test_plain_command_lines(args, expected):
+    from tmkit_cli.taskplan import plain_plan_args
+
+    got = plain_plan_args(args)
+    if expected is None:
+        assert got is None
+    else:
+        assert got is not None and expected.items() <= got.items()
+        assert set(got) >= {"domain_path", "problem_path", "timeout", "max_horizon"}

@@ -37,12 +37,48 @@ if (_node := _node_command()) is not None and os.path.basename(sys.argv[0]) == "
 
     guard_startup(f"tmkit_{_node}")
 
-import click  # noqa: E402
-
 __version__ = "0.1.0"
 
 #: Set to 1 to see the traceback of an unexpected error (otherwise one line is printed).
 DEBUG_ENV = "TMKIT_DEBUG"
+
+
+def _in_tmkit_process() -> bool:
+    """Whether this process is the ``tmkit`` command (its script, or ``python -m tmkit_cli``),
+    not a program that calls a command's function (a test's ``CliRunner``)."""
+    argv0 = os.path.basename(sys.argv[0]) if sys.argv else ""
+    return argv0 == "tmkit" or (argv0 == "__main__.py" and "tmkit_cli" in sys.argv[0])
+
+
+def exit_now(code: int) -> None:
+    """End a finished command with ``code``.
+
+    In the tmkit process: flush the output, run the exit handlers, and end without the
+    interpreter's teardown of every loaded module (with Pinocchio, coal, OMPL, numba, SciPy
+    and toppra loaded it takes 0.4-0.6 s and does nothing a finished command needs).
+    Elsewhere: ``SystemExit(code)``.
+    """
+    if not _in_tmkit_process():
+        raise SystemExit(code)
+    for stream in (sys.stdout, sys.stderr):
+        with contextlib.suppress(OSError, ValueError):  # a closed pipe: nothing more can reach it
+            stream.flush()
+    atexit._run_exitfuncs()
+    os._exit(code)
+
+
+if _in_tmkit_process() and not _spawned_child():
+    # `tmkit plan --domain D --problem P` spelled plainly: the task plan runs from here, before
+    # click is imported (its import is a fifth of such a process); any other command line
+    # (help, errors, a scene, other options) is click's below
+    from tmkit_cli.taskplan import plain_plan_args
+
+    if (_plain := plain_plan_args(sys.argv[1:])) is not None:
+        from tmkit_cli.taskplan import run_plain
+
+        run_plain(_plain)  # ends the process
+
+import click  # noqa: E402
 
 # name -> (module, attribute, one-line help)
 _COMMANDS: dict[str, tuple[str, str, str]] = {
@@ -94,30 +130,6 @@ _COMMANDS: dict[str, tuple[str, str, str]] = {
     ),
     "view": ("tmkit_cli.view_cmd", "view", "3D view in the browser: live system, plan file or bag (viser)."),
 }
-
-
-def _in_tmkit_process() -> bool:
-    """Whether this process is the ``tmkit`` command (its script, or ``python -m tmkit_cli``),
-    not a program that calls a command's function (a test's ``CliRunner``)."""
-    argv0 = os.path.basename(sys.argv[0]) if sys.argv else ""
-    return argv0 == "tmkit" or (argv0 == "__main__.py" and "tmkit_cli" in sys.argv[0])
-
-
-def exit_now(code: int) -> None:
-    """End a finished command with ``code``.
-
-    In the tmkit process: flush the output, run the exit handlers, and end without the
-    interpreter's teardown of every loaded module (with Pinocchio, coal, OMPL, numba, SciPy
-    and toppra loaded it takes 0.4-0.6 s and does nothing a finished command needs).
-    Elsewhere: ``SystemExit(code)``.
-    """
-    if not _in_tmkit_process():
-        raise SystemExit(code)
-    for stream in (sys.stdout, sys.stderr):
-        with contextlib.suppress(OSError, ValueError):  # a closed pipe: nothing more can reach it
-            stream.flush()
-    atexit._run_exitfuncs()
-    os._exit(code)
 
 
 class _LazyGroup(click.Group):

@@ -344,7 +344,7 @@ def _run(args: TmsmtArgs) -> int:
             raise _Fail("error: --gui shows the plan over its scene: give a URDF and .robray files")
         if not (domain_path and problem_path):
             raise _Fail("error: without a scene, give a PDDL domain and a facts file (pure task planning)")
-        from tmkit_cli.plan_cmd import plan_task_only
+        from tmkit_cli.taskplan import plan_task_only
 
         return plan_task_only(domain_path, problem_path, args.output, args.timeout, args.steps)
 

@@ -28,14 +28,12 @@ import os
 import signal
 import subprocess
 import sys
-import tempfile
 import time
 from collections.abc import Callable
-from dataclasses import dataclass
 
 from .. import defaults
 from .fdtask import FdTranslation, grounded_pddl, op_key, sas_task
-from .grounded import Atom, GroundAction, TaskError, TaskProblem
+from .grounded import Atom, GroundAction, Record, TaskError, TaskProblem
 from .plans import PlanChecker
 from .smt import PartialState, SmtPlanner, TaskPlan
 
@@ -116,21 +114,35 @@ def search_binary() -> str:
     return path
 
 
-@dataclass
-class FdStats:
+class FdStats(Record):
     """Statistics in the shape of :class:`tmkit_planner.task.SmtStats` (where they apply)."""
 
-    horizon: int = 0  # length of the last plan
-    solver_calls: int = 0  # Fast Downward runs
-    solve_time: float = 0.0  # wall time in Fast Downward's search
-    encode_time: float = 0.0  # translating the problem and writing the task
-    constraints_learned: int = 0
-    invariants: int = 0  # finite-domain variables of the translated task
-    invariant_time: float = 0.0  # Fast Downward's translator (part of encode_time)
-    translator_runs: int = 0  # runs of Fast Downward's translator
-    route: str = ""  # "translator", "sas" (binary SAS+ of our grounding) or "pddl" (grounded PDDL)
-    eliminated: int = 0  # actions removed from Fast Downward's plans by action elimination
-    improvements: int = 0  # shorter plans found by improve()
+    _fields = (
+        "horizon",
+        "solver_calls",
+        "solve_time",
+        "encode_time",
+        "constraints_learned",
+        "invariants",
+        "invariant_time",
+        "translator_runs",
+        "route",
+        "eliminated",
+        "improvements",
+    )
+    _defaults = dict.fromkeys(_fields, 0) | {"solve_time": 0.0, "encode_time": 0.0, "invariant_time": 0.0, "route": ""}
+
+    horizon: int  # length of the last plan
+    solver_calls: int  # Fast Downward runs
+    solve_time: float  # wall time in Fast Downward's search
+    encode_time: float  # translating the problem and writing the task
+    constraints_learned: int
+    invariants: int  # finite-domain variables of the translated task
+    invariant_time: float  # Fast Downward's translator (part of encode_time)
+    translator_runs: int  # runs of Fast Downward's translator
+    route: str  # "translator", "sas" (binary SAS+ of our grounding) or "pddl" (grounded PDDL)
+    eliminated: int  # actions removed from Fast Downward's plans by action elimination
+    improvements: int  # shorter plans found by improve()
 
 
 class FastDownwardPlanner:
@@ -365,7 +377,7 @@ class FastDownwardPlanner:
         """Run Fast Downward; the plans it wrote (each a list of action lines; the last is
         the best), None when it proved there is none.  With ``anytime`` the run is
         stopped at ``deadline`` and the plans written so far are kept."""
-        with tempfile.TemporaryDirectory(prefix="tmkit-fd-") as d:
+        with _scratch_dir() as d:
             plan_path = os.path.join(d, "plan")
             paths = []
             for name, text in inputs.items():
@@ -428,6 +440,47 @@ class FastDownwardPlanner:
         assert states is not None  # action elimination keeps a plan valid
         self.stats.horizon = len(short)
         return TaskPlan(actions=short, states=states, horizon=len(short))
+
+
+@contextlib.contextmanager
+def _scratch_dir():
+    """A new private directory (mode 0700) for one Fast Downward run, removed with what the run
+    left in it: ``tempfile.TemporaryDirectory`` without importing ``tempfile`` (with ``shutil``,
+    ``random`` and the compression modules, a tenth of a small task plan's start)."""
+    base = os.environ.get("TMPDIR") or "/tmp"
+    for _ in range(100):
+        d = os.path.join(base, f"tmkit-fd-{os.urandom(6).hex()}")
+        try:
+            os.mkdir(d, 0o700)
+            break
+        except FileExistsError:
+            continue
+        except OSError:  # no usable TMPDIR: the standard library's search of a directory
+            import tempfile
+
+            d = tempfile.mkdtemp(prefix="tmkit-fd-")
+            break
+    else:
+        raise FileExistsError(f"no new directory for Fast Downward under {base}")
+    try:
+        yield d
+    finally:
+        try:
+            with os.scandir(d) as it:
+                entries = list(it)
+            for e in entries:
+                if e.is_dir(follow_symlinks=False):
+                    import shutil
+
+                    shutil.rmtree(e.path, ignore_errors=True)
+                else:
+                    with contextlib.suppress(FileNotFoundError):
+                        os.unlink(e.path)
+            os.rmdir(d)
+        except OSError:
+            import shutil
+
+            shutil.rmtree(d, ignore_errors=True)
 
 
 def _numbered(line: str, index: list[int]) -> int | None:

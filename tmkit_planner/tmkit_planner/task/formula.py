@@ -82,6 +82,16 @@ def text(f: Formula) -> str:
     return str(f[-1])
 
 
+class Shown(tuple):
+    """A formula that prints as PDDL text (``str``), as the ``pddl`` library's formulas do;
+    equal to, and hashed as, the plain tuple.  A grounded problem's goal is one."""
+
+    __slots__ = ()
+
+    def __str__(self) -> str:
+        return text(self)
+
+
 # --------------------------------------------------------------------------- from the pddl library
 
 

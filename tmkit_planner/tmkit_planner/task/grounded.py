@@ -5,10 +5,13 @@ from __future__ import annotations
 import contextlib
 import gc
 from collections.abc import Iterable, Iterator, Mapping
-from dataclasses import dataclass, field
+from typing import TYPE_CHECKING
 
 from .formula import AND, EQ, IMPLY, NOT, OR, Formula
 from .formula import text as formula_text
+
+if TYPE_CHECKING:
+    from typing import ClassVar
 
 Atom = tuple[str, ...]  # ("on", "block_a", "block_b")
 
@@ -34,15 +37,95 @@ def atom_text(a: Atom) -> str:
     return "(" + " ".join(a) + ")"
 
 
-@dataclass(frozen=True)
-class GroundAction:
-    """One grounded action: ``name`` with ``args``, its precondition and effects."""
+class Record:
+    """A record class the way ``@dataclass`` makes one (``__init__`` by position or keyword,
+    defaults, ``==`` and ``repr`` over the fields; with ``_frozen`` immutable and hashed)
+    without the ``dataclasses`` module, which imports ``inspect`` (with ``dis``, ``ast`` and
+    ``tokenize``: milliseconds of every task plan's start).  Subclasses list ``_fields``,
+    ``_defaults`` and, when some fields are not compared or shown, ``_compared``."""
+
+    __slots__ = ()
+    _fields: tuple[str, ...] = ()
+    _defaults: ClassVar[dict] = {}
+    _compared: tuple[str, ...] | None = None
+    _frozen = False
+
+    def __init__(self, *args, **kw) -> None:
+        fields = self._fields
+        if len(args) > len(fields):
+            raise TypeError(f"{type(self).__name__}() takes {len(fields)} arguments, got {len(args)}")
+        values = dict(zip(fields, args, strict=False))
+        for k, v in kw.items():
+            if k not in fields or k in values:
+                raise TypeError(f"{type(self).__name__}() got an unexpected or repeated argument {k!r}")
+            values[k] = v
+        for f in fields:
+            if f not in values:
+                if f not in self._defaults:
+                    raise TypeError(f"{type(self).__name__}() is missing the argument {f!r}")
+                values[f] = self._defaults[f]
+            object.__setattr__(self, f, values[f])
+
+    def _key(self) -> tuple:
+        return tuple(getattr(self, f) for f in (self._compared or self._fields))
+
+    def __eq__(self, other: object) -> bool:
+        if other.__class__ is not self.__class__:
+            return NotImplemented
+        return self._key() == other._key()  # type: ignore[attr-defined]
+
+    def __repr__(self) -> str:
+        shown = ", ".join(f"{f}={getattr(self, f)!r}" for f in (self._compared or self._fields))
+        return f"{type(self).__name__}({shown})"
+
+    def __reduce__(self):
+        return (type(self), tuple(getattr(self, f) for f in self._fields))
+
+    def __init_subclass__(cls, **kw) -> None:
+        super().__init_subclass__(**kw)
+        if "__hash__" not in cls.__dict__:
+            cls.__hash__ = (lambda self: hash(self._key())) if cls._frozen else None  # type: ignore[assignment]
+
+    def __setattr__(self, name: str, value) -> None:
+        if self._frozen:
+            raise AttributeError(f"cannot assign to field {name!r} of a frozen {type(self).__name__}")
+        object.__setattr__(self, name, value)
+
+    def __delattr__(self, name: str) -> None:
+        if self._frozen:
+            raise AttributeError(f"cannot delete field {name!r} of a frozen {type(self).__name__}")
+        object.__delattr__(self, name)
+
+
+class GroundAction(Record):
+    """One grounded action: ``name`` with ``args``, its precondition (a ground formula,
+    :mod:`.formula`) and effects; immutable, equal and hashed by its fields."""
+
+    __slots__ = ("add", "args", "delete", "name", "pre")
+    _fields = ("name", "args", "pre", "add", "delete")
+    _frozen = True
 
     name: str
     args: tuple[str, ...]
-    pre: Formula  # ground formula (:mod:`.formula`)
+    pre: Formula
     add: frozenset[Atom]
     delete: frozenset[Atom]
+
+    def __init__(
+        self, name: str, args: tuple[str, ...], pre: Formula, add: frozenset[Atom], delete: frozenset[Atom]
+    ) -> None:
+        setattr_ = object.__setattr__
+        setattr_(self, "name", name)
+        setattr_(self, "args", args)
+        setattr_(self, "pre", pre)
+        setattr_(self, "add", add)
+        setattr_(self, "delete", delete)
+
+    def _key(self) -> tuple:
+        return (self.name, self.args, self.pre, self.add, self.delete)
+
+    def __hash__(self) -> int:
+        return hash((self.name, self.args, self.pre, self.add, self.delete))
 
     @property
     def text(self) -> str:
@@ -53,9 +136,12 @@ class GroundAction:
         return "(" + " ".join([self.name, *self.args]) + ")"
 
 
-@dataclass
-class TaskProblem:
-    """A grounded planning problem."""
+class TaskProblem(Record):
+    """A grounded planning problem (compared and shown without its ``domain``)."""
+
+    _fields = ("domain_name", "objects", "init", "goal", "fluents", "actions", "static_true", "filename", "domain")
+    _defaults: ClassVar[dict] = {"filename": "<problem>", "domain": None}
+    _compared = _fields[:-1]
 
     domain_name: str
     objects: dict[str, str]  # name -> type
@@ -64,9 +150,9 @@ class TaskProblem:
     fluents: list[Atom]
     actions: list[GroundAction]
     static_true: frozenset[Atom]
-    filename: str = "<problem>"
+    filename: str
     #: the lifted domain the problem was grounded from (Fast Downward's translator reads it)
-    domain: object | None = field(default=None, repr=False, compare=False)
+    domain: object | None
 
     def holds(self, formula: Formula, state: frozenset[Atom]) -> bool:
         return _eval(formula, state | self.static_true)

@@ -9,7 +9,6 @@ from __future__ import annotations
 
 import itertools
 from collections.abc import Callable, Iterable, Mapping
-from dataclasses import dataclass
 from typing import Any
 
 from .formula import (
@@ -24,6 +23,7 @@ from .formula import (
     UNSUPPORTED,
     WHEN,
     Formula,
+    Shown,
     as_tuple,
     conj,
     disj,
@@ -49,14 +49,19 @@ def _is_var(t: Any) -> bool:
     return isinstance(t, str) and t.startswith("?")
 
 
-@dataclass
 class _Grounder:
     """Grounds formulas and effects: quantifiers expanded over the typed objects,
     derived predicates (``:derived``) replaced by their ground definitions."""
 
-    objs_of: Callable[[str], list[str]]
-    derived: Mapping[str, tuple[tuple[str, ...], Formula]]  # name -> (parameter names, body)
-    filename: str
+    def __init__(
+        self,
+        objs_of: Callable[[str], list[str]],
+        derived: Mapping[str, tuple[tuple[str, ...], Formula]],  # name -> (parameter names, body)
+        filename: str,
+    ) -> None:
+        self.objs_of = objs_of
+        self.derived = derived
+        self.filename = filename
 
     def _arg(self, t, binding: Mapping[str, str], where: str) -> str:
         if isinstance(t, str):
@@ -559,7 +564,7 @@ def ground(
             raise TaskError(f"{filename}: :init sets derived predicate '{a[0]}' (it is defined by :derived)")
     goal = as_tuple(goal)
     _check_goal_terms(goal, all_objects, f"{filename}: :goal")
-    goal = gr.formula(goal, {}, f"{filename}: :goal")
+    goal = Shown(gr.formula(goal, {}, f"{filename}: :goal"))
     _check_formula_symbols(goal, predicates, all_objects, f"{filename}: :goal")
 
     # fluent predicates: the ones some action changes

@@ -335,23 +335,24 @@ def load_task_domain(path: str) -> LiftedDomain:
     """A PDDL domain file (or a bundled domain by name) as grounding reads it
     (:class:`.formula.LiftedDomain`), from tmkit's cache when the same bytes were parsed
     before: the ``pddl`` library parses a domain once, later processes read its result, a
-    JSON file ``pddl-domain-HASH.json`` in :func:`..files.cache_dir` (read only when
-    :func:`..files.read_cache` trusts it; nothing in it can run code).  The key is the
-    file's text, the library's version and the cache's format; any mismatch or unreadable
-    file means a parse (and a new file when the cache is usable).  A domain the library
+    JSON file ``pddl-domain-CRC-LENGTH.json`` in :func:`..files.cache_dir` (read only when
+    :func:`..files.read_cache` trusts it; nothing in it can run code).  It is used when it
+    holds the file's whole text, the library's version and the cache's format; any mismatch
+    or unreadable file means a parse (and a new file when the cache is usable).  A domain the library
     refuses is never cached: its errors are the library's, located, every time."""
-    import hashlib
+    import binascii
     import json
 
     path = resolve_domain(path)
     text = read_domain_file(path)
-    key = hashlib.sha256(f"{_DOMAIN_CACHE_FORMAT}|{_pddl_version()}|{text}".encode()).hexdigest()
-    name = f"pddl-domain-{key[:32]}.json"
+    # the file name from a checksum, the match by the whole text (kept in the file)
+    key = f"{_DOMAIN_CACHE_FORMAT}|{_pddl_version()}"
+    name = f"pddl-domain-{binascii.crc32(text.encode()):08x}-{len(text)}.json"
     data = _files.read_cache(name, "a parsed PDDL domain")
     if data is not None:
         try:
             doc = json.loads(data)
-            if isinstance(doc, dict) and doc.get("key") == key:
+            if isinstance(doc, dict) and doc.get("key") == key and doc.get("text") == text:
                 out = LiftedDomain.from_json(doc["domain"])
                 out.source = (text, path)
                 return out
@@ -366,7 +367,7 @@ def load_task_domain(path: str) -> LiftedDomain:
         out.fd_text = domain_to_string(dom)
     if _files.cache_dir() is not None:
         try:
-            blob = json.dumps({"key": key, "domain": out.to_json()}, separators=(",", ":"))
+            blob = json.dumps({"key": key, "text": text, "domain": out.to_json()}, separators=(",", ":"))
         except TypeError:  # a construct the cache cannot hold (it is refused when grounded)
             return out
         _files.write_cache(name, blob.encode())

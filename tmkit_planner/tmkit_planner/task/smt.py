@@ -4,13 +4,16 @@ from __future__ import annotations
 
 import time
 from collections.abc import Callable
-from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 from .. import defaults
 from .formula import AND, EQ, IMPLY, NOT, OR, Formula
 from .formula import text as formula_text
-from .grounded import Atom, GroundAction, TaskError, TaskProblem
+from .grounded import Atom, GroundAction, Record, TaskError, TaskProblem
 from .mutex import mutex_pairs
+
+if TYPE_CHECKING:
+    from typing import ClassVar
 
 
 class _DeferredZ3:
@@ -28,34 +31,49 @@ class _DeferredZ3:
 z3 = _DeferredZ3()
 
 
-@dataclass(frozen=True)
-class PartialState:
+class PartialState(Record):
     """A learned constraint's context that fixes only some fluents (``true`` ones and
     ``false`` ones); ``PartialState()`` matches every state."""
 
-    true: frozenset[Atom] = frozenset()
-    false: frozenset[Atom] = frozenset()
+    __slots__ = ("false", "true")
+    _fields = ("true", "false")
+    _defaults: ClassVar[dict] = {"true": frozenset(), "false": frozenset()}
+    _frozen = True
+
+    true: frozenset[Atom]
+    false: frozenset[Atom]
 
     def __bool__(self) -> bool:
         return bool(self.true or self.false)
 
 
-@dataclass
-class TaskPlan:
+class TaskPlan(Record):
+    _fields = ("actions", "states", "horizon")
+
     actions: list[GroundAction]
     states: list[frozenset[Atom]]  # states[0] = init, states[i+1] after actions[i]
     horizon: int
 
 
-@dataclass
-class SmtStats:
-    horizon: int = 0
-    solver_calls: int = 0
-    solve_time: float = 0.0
-    encode_time: float = 0.0
-    constraints_learned: int = 0
-    invariants: int = 0  # h^2 mutex pairs asserted (0 until the horizon reaches invariants_from)
-    invariant_time: float = 0.0  # computing and asserting them (already part of encode_time)
+class SmtStats(Record):
+    _fields = (
+        "horizon",
+        "solver_calls",
+        "solve_time",
+        "encode_time",
+        "constraints_learned",
+        "invariants",
+        "invariant_time",
+    )
+    _defaults = dict.fromkeys(_fields, 0) | {"solve_time": 0.0, "encode_time": 0.0, "invariant_time": 0.0}
+
+    horizon: int
+    solver_calls: int
+    solve_time: float
+    encode_time: float
+    constraints_learned: int
+    invariants: int  # h^2 mutex pairs asserted (0 until the horizon reaches invariants_from)
+    invariant_time: float  # computing and asserting them (already part of encode_time)
 
 
 class SmtPlanner:
