@@ -159,6 +159,14 @@ def bench_certify(as_json: bool, n_random: int, queries: int, seed: int) -> None
     default=None,
     help="One blocks-world family only (the same as --families GOAL).",
 )
+@click.option(
+    "--repeat",
+    default=1,
+    show_default=True,
+    type=click.IntRange(1, 99),
+    help="With --process: run each problem's pair this many times (the order alternating); its ratio is "
+    "the median of the pairs' (one pair's swings with the machine's load).",
+)
 def bench_task(
     as_json: bool,
     sizes: str | None,
@@ -169,6 +177,7 @@ def bench_task(
     process: bool,
     families: str,
     goal: str | None,
+    repeat: int,
 ) -> None:
     """Random problems of several families: our task layer vs Fast Downward (lama-first), same run, worst cases."""
     mod = importlib.import_module("tmkit_planner.bench.task")
@@ -193,10 +202,13 @@ def bench_task(
             timeout=timeout,
             seed=seed,
             families=family_list,
+            repeat=repeat,
             progress=lambda line: click.echo(f"# {line}", err=True),
         )
         emit("task", result, as_json)
         return
+    if repeat != 1:
+        raise click.UsageError("--repeat is for --process")
     result = mod.run(
         sizes=size_list,
         problems_per_size=problems,

@@ -407,6 +407,26 @@ def _process_env() -> dict[str, str]:
     return env
 
 
+def _median_pair(pairs: list[tuple[tuple, tuple]]) -> tuple[tuple, tuple]:
+    """The medians of several runs of tmkit's process and of Fast Downward's: each field's
+    median over the runs (a plan length that is None in any run stays None, a failure)."""
+    import statistics
+
+    def med(runs: list[tuple]) -> tuple:
+        out = []
+        for i in range(len(runs[0])):
+            vals = [r[i] for r in runs]
+            if any(v is None for v in vals):
+                out.append(None)
+            elif all(isinstance(v, int) for v in vals):
+                out.append(max(vals))  # a plan length: the longest
+            else:
+                out.append(statistics.median(vals))
+        return tuple(out)
+
+    return med([o for o, _ in pairs]), med([t for _, t in pairs])
+
+
 def _tmkit_process(domain: str, problem: str, timeout: float) -> tuple[float, float | None, int | None, float]:
     """``tmkit plan --domain D --problem P`` as a process, the plan on its stdout: (wall s from
     the start to its exit, s from the start to its first byte of output or None, plan length
@@ -442,13 +462,18 @@ def run_process(
     families: tuple[str, ...] | None = None,
     startup_runs: int = 5,
     progress=None,
+    repeat: int = 1,
 ) -> dict:
     """``tmkit plan --domain D --problem P`` and Fast Downward's driver (``lama-first``), each
     as a process of its own, on the same problem files, one after the other (the order
     alternating), in the same run.  Per family and size the worst problem (largest wall-time
     ratio tmkit / Fast Downward) and the worst length difference; ``startup``: tmkit's start
     to its first output (the first byte of the plan) on a 3-block problem, ``startup_runs``
-    times, the largest and the median."""
+    times, the largest and the median.  With ``repeat`` > 1 each problem's pair runs that many
+    times and the problem's figures are the medians over its pairs (its ratio the median of
+    the pairs' ratios, each pair's two runs a few seconds apart)."""
+    import statistics
+
     if families is None:
         families = FAMILIES
     for f in families:
@@ -480,23 +505,35 @@ def run_process(
                     path = os.path.join(d, f"{family}_{n}_{k}.pddl")
                     with open(path, "w") as f:
                         f.write(family_problem(family, n, seed + k))
-                    turn += 1
-                    if turn % 2:
-                        ours = _tmkit_process(domain_path, path, timeout)
-                        theirs = _fast_downward(domain_path, path, timeout)
-                    else:
-                        theirs = _fast_downward(domain_path, path, timeout)
-                        ours = _tmkit_process(domain_path, path, timeout)
-                    cases.append({"seed": seed + k, "ours": ours, "fd": theirs})
+                    pairs = []
+                    for _ in range(repeat):
+                        turn += 1
+                        if turn % 2:
+                            ours = _tmkit_process(domain_path, path, timeout)
+                            theirs = _fast_downward(domain_path, path, timeout)
+                        else:
+                            theirs = _fast_downward(domain_path, path, timeout)
+                            ours = _tmkit_process(domain_path, path, timeout)
+                        pairs.append((ours, theirs))
+                    ours, theirs = _median_pair(pairs)
+                    cases.append(
+                        {
+                            "seed": seed + k,
+                            "ours": ours,
+                            "fd": theirs,
+                            "ratio": statistics.median(o[0] / max(t[0], 1e-9) for o, t in pairs),
+                            "cpu_ratio": statistics.median(o[3] / max(t[2], 1e-9) for o, t in pairs),
+                        }
+                    )
                 both = [c for c in cases if c["ours"][2] is not None and c["fd"][1] is not None]
                 diffs = [c["ours"][2] - c["fd"][1] for c in both]
-                w = max(cases, key=lambda c: c["ours"][0] / max(c["fd"][0], 1e-9))
+                w = max(cases, key=lambda c: c["ratio"])
                 row = {
                     "blocks": n,
                     "tmkit_s": round(w["ours"][0], 3),
                     "fd_s": round(w["fd"][0], 3),
-                    "ratio": round(w["ours"][0] / max(w["fd"][0], 1e-9), 2),
-                    "cpu_ratio": max((round(c["ours"][3] / max(c["fd"][2], 1e-9), 2) for c in both), default=None),
+                    "ratio": round(w["ratio"], 2),
+                    "cpu_ratio": max((round(c["cpu_ratio"], 2) for c in both), default=None),
                     "tmkit_first_output_s": None if w["ours"][1] is None else round(w["ours"][1], 3),
                     "tmkit_len": "/".join(str(c["ours"][2]) for c in cases),
                     "fd_len": "/".join(str(c["fd"][1]) for c in cases),
@@ -528,7 +565,9 @@ def run_process(
     result["worst_len_diff"] = worst_len["len_diff"] if worst_len else None
     result["load_average"] = f"{load0[0]:.1f} at the start, {load1[0]:.1f} at the end ({os.cpu_count()} cpus)"
     result["wall_s"] = round(time.perf_counter() - started, 1)
+    result["repeat"] = repeat
     result["note"] = (
+        f"each problem's pair run {repeat} time(s), its figures the medians; "
         "both as processes (tmkit with Python's bytecode cache on, as Fast Downward's wheel has it), "
         "same problem files, same run: ratio = tmkit plan's wall time (start to exit) / "
         "Fast Downward's driver's (lama-first: translate, search), per size the worst problem; "
