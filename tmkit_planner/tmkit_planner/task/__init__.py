@@ -1,12 +1,16 @@
 """The task layer: PDDL domains and problems, grounding, and incremental SMT planning.
 
-Modules: :mod:`.model` (atoms, ground actions, grounded problems), :mod:`.parsing`
-(PDDL text and domain files), :mod:`.grounding`, :mod:`.problems` (problem files,
-goals over a scene), :mod:`.mutex` (h^2 invariants) and :mod:`.smt` (the planner).
+Modules: :mod:`.formula` (formulas as plain tuples, the lifted domain as plain data),
+:mod:`.grounded` (atoms, ground actions, grounded problems), :mod:`.parsing` (PDDL text
+and domain files, the domain cache), :mod:`.reader` (plain problems without the library),
+:mod:`.grounding`, :mod:`.problems` (problem files, goals over a scene), :mod:`.mutex`
+(h^2 invariants) and :mod:`.smt` (the planner).
 
-PDDL text is parsed with the ``pddl`` library; this package grounds the actions
-over the problem's objects (typed, with static and relaxed-reachability pruning)
-and plans with Z3 the way TMKit does: the grounded problem is encoded for a
+PDDL domains are parsed with the ``pddl`` library (once: :func:`load_task_domain` keeps the
+result in tmkit's cache), problems by :mod:`.reader` when they are plain and by the library
+otherwise; this package grounds the actions over the problem's objects (typed, with static
+and relaxed-reachability pruning, on plain tuples) and plans with Fast Downward, or with
+Z3 the way TMKit does: the grounded problem is encoded for a
 horizon (one action per step, explanatory frame axioms), solved, and the horizon
 deepened while the goal is unsatisfiable.  One solver is kept for the whole
 search: step constraints are added permanently, the goal at horizon h is an
