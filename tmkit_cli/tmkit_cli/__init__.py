@@ -67,7 +67,7 @@ def exit_now(code: int) -> None:
     os._exit(code)
 
 
-if _in_tmkit_process() and not _spawned_child():
+if sys.argv[1:2] == ["plan"] and _in_tmkit_process() and not _spawned_child():
     # `tmkit plan --domain D --problem P` spelled plainly: the task plan runs from here, before
     # click is imported (its import is a fifth of such a process); any other command line
     # (help, errors, a scene, other options) is click's below
