@@ -4,14 +4,16 @@ from __future__ import annotations
 
 import time
 from collections.abc import Callable
-from dataclasses import dataclass
-
-from pddl.logic.base import And, Formula, Imply, Not, Or
-from pddl.logic.predicates import EqualTo, Predicate
+from typing import TYPE_CHECKING
 
 from .. import defaults
-from .grounded import Atom, GroundAction, TaskError, TaskProblem, atom_of
+from .formula import AND, EQ, IMPLY, NOT, OR, Formula
+from .formula import text as formula_text
+from .grounded import Atom, GroundAction, Record, TaskError, TaskProblem
 from .mutex import mutex_pairs
+
+if TYPE_CHECKING:
+    from typing import ClassVar
 
 
 class _DeferredZ3:
@@ -29,34 +31,49 @@ class _DeferredZ3:
 z3 = _DeferredZ3()
 
 
-@dataclass(frozen=True)
-class PartialState:
+class PartialState(Record):
     """A learned constraint's context that fixes only some fluents (``true`` ones and
     ``false`` ones); ``PartialState()`` matches every state."""
 
-    true: frozenset[Atom] = frozenset()
-    false: frozenset[Atom] = frozenset()
+    __slots__ = ("false", "true")
+    _fields = ("true", "false")
+    _defaults: ClassVar[dict] = {"true": frozenset(), "false": frozenset()}
+    _frozen = True
+
+    true: frozenset[Atom]
+    false: frozenset[Atom]
 
     def __bool__(self) -> bool:
         return bool(self.true or self.false)
 
 
-@dataclass
-class TaskPlan:
+class TaskPlan(Record):
+    _fields = ("actions", "states", "horizon")
+
     actions: list[GroundAction]
     states: list[frozenset[Atom]]  # states[0] = init, states[i+1] after actions[i]
     horizon: int
 
 
-@dataclass
-class SmtStats:
-    horizon: int = 0
-    solver_calls: int = 0
-    solve_time: float = 0.0
-    encode_time: float = 0.0
-    constraints_learned: int = 0
-    invariants: int = 0  # h^2 mutex pairs asserted (0 until the horizon reaches invariants_from)
-    invariant_time: float = 0.0  # computing and asserting them (already part of encode_time)
+class SmtStats(Record):
+    _fields = (
+        "horizon",
+        "solver_calls",
+        "solve_time",
+        "encode_time",
+        "constraints_learned",
+        "invariants",
+        "invariant_time",
+    )
+    _defaults = dict.fromkeys(_fields, 0) | {"solve_time": 0.0, "encode_time": 0.0, "invariant_time": 0.0}
+
+    horizon: int
+    solver_calls: int
+    solve_time: float
+    encode_time: float
+    constraints_learned: int
+    invariants: int  # h^2 mutex pairs asserted (0 until the horizon reaches invariants_from)
+    invariant_time: float  # computing and asserting them (already part of encode_time)
 
 
 class SmtPlanner:
@@ -111,22 +128,22 @@ class SmtPlanner:
         self._F.append([z3.Bool(f"f{t}_{'_'.join(f)}") for f in self.problem.fluents])
 
     def _formula(self, f: Formula, t: int) -> z3.BoolRef:
-        if isinstance(f, Predicate):
-            a = atom_of(f)
-            if a in self._fidx:
-                return self._F[t][self._fidx[a]]
-            return z3.BoolVal(a in self.problem.static_true)
-        if isinstance(f, EqualTo):
-            return z3.BoolVal(f.left.name == f.right.name)
-        if isinstance(f, Not):
-            return z3.Not(self._formula(f.argument, t))
-        if isinstance(f, And):
-            return z3.And([self._formula(x, t) for x in f.operands]) if f.operands else z3.BoolVal(True)
-        if isinstance(f, Or):
-            return z3.Or([self._formula(x, t) for x in f.operands]) if f.operands else z3.BoolVal(False)
-        if isinstance(f, Imply):
-            return z3.Implies(self._formula(f.operands[0], t), self._formula(f.operands[1], t))
-        raise TaskError(f"unsupported construct {type(f).__name__} ({f})")
+        tag = f[0]
+        if type(tag) is str:
+            if f in self._fidx:
+                return self._F[t][self._fidx[f]]
+            return z3.BoolVal(f in self.problem.static_true)
+        if tag == EQ:
+            return z3.BoolVal(f[1] == f[2])
+        if tag == NOT:
+            return z3.Not(self._formula(f[1], t))
+        if tag == AND:
+            return z3.And([self._formula(x, t) for x in f[1:]]) if len(f) > 1 else z3.BoolVal(True)
+        if tag == OR:
+            return z3.Or([self._formula(x, t) for x in f[1:]]) if len(f) > 1 else z3.BoolVal(False)
+        if tag == IMPLY:
+            return z3.Implies(self._formula(f[1], t), self._formula(f[2], t))
+        raise TaskError(f"unsupported construct ({formula_text(f)})")
 
     def _state_is(self, state: frozenset[Atom] | PartialState, t: int) -> z3.BoolRef:
         if isinstance(state, PartialState):
