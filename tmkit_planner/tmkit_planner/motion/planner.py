@@ -221,7 +221,10 @@ class MotionPlanner(PathProcessing):
         with the timeout as a hard stop; (status, the hard stop's ``time.monotonic()``)."""
         hard = time.monotonic() + timeout
         if self.iterations is None:
-            return self._ss.solve(timeout), hard
+            # OMPL's solve(seconds) watches a limit of 1 s or more from a thread of its own,
+            # started and joined on every query (on a busy machine the join waits for that
+            # thread to be scheduled: milliseconds); the clock is read in the loop instead
+            return self._ss.solve(ob.timedPlannerTerminationCondition(timeout)), hard
         count = [0]
         limit = self.iterations
 
