@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import os
+
 import numpy as np
 import pinocchio as pin
 import pytest
@@ -79,6 +81,71 @@ def test_same_seed_same_path(panda, around):
     assert a.ok and b.ok and other.ok
     assert np.array_equal(a.path, b.path)
     assert np.array_equal(a.path, other.path)
+
+
+def test_memo_changes_no_answer(panda, around):
+    """OMPL's simplifier asks about the same edges again and again: each is judged once a
+    query, the rest answered from the memo, and the path is the one judging every edge gives."""
+    scene, mp = panda
+    qa, qb = around
+    res = mp.plan_to_configuration(qa, qb, seed=3)
+    assert res.ok and not res.direct
+    st = res.stats
+    assert st.motion_reused > 0
+    assert st.motion_states == st.motion_checks - st.motion_reused  # one certification per judged edge
+    fresh = MotionPlanner(scene, mp.checker, timeout=5.0)
+    fresh._edge_valid = fresh._judge_motion  # every edge judged afresh
+    ref = fresh.plan_to_configuration(qa, qb, seed=3)
+    assert ref.ok and ref.stats.motion_reused == 0
+    assert np.array_equal(res.path, ref.path)
+
+
+def test_line_on_a_certified_edge_is_not_judged_again(panda):
+    scene, mp = panda
+    mp.checker.set_state(scene.initial_state)
+    mp._base[:] = scene.start_q
+    mp._memo.clear()
+    mp._edges.clear()
+    a = scene.start_q[scene.group_indices].copy()
+    b = a.copy()
+    b[0] += 0.3
+    b[1] -= 0.2
+    mp._counts[:] = [0, 0, 0, 0]
+    assert mp._edge_valid(a, b)
+    assert mp._counts[2] == 1  # certified
+    assert mp._edge_valid(a + 0.25 * (b - a), a + 0.75 * (b - a))
+    assert mp._edge_valid(b, a + 0.5 * (b - a))
+    assert mp._counts[2] == 1 and mp._counts[3] == 2  # both taken from the certified edge
+    off = a + 0.5 * (b - a)
+    off[2] += 1e-3  # not on the edge: judged
+    assert mp._edge_valid(a, off)
+    assert mp._counts[2] == 2
+    mp._memo.clear()
+    mp._edges.clear()
+
+
+@pytest.mark.skipif(not os.path.isdir("/proc/self/task"), reason="needs /proc")
+def test_search_starts_no_thread(panda, around):
+    """OMPL's solve(seconds) watches a limit of 1 s or more from a thread it starts and joins
+    every query; the planner's termination condition reads the clock in the search instead."""
+    _, mp = panda
+    qa, qb = around
+    assert mp.timeout >= 1.0
+    seen = []
+    judge = mp._edge_valid
+
+    def counting(a, b):
+        seen.append(len(os.listdir("/proc/self/task")))
+        return judge(a, b)
+
+    before = len(os.listdir("/proc/self/task"))
+    mp._edge_valid = counting
+    try:
+        res = mp.plan_to_configuration(qa, qb, seed=1)
+    finally:
+        del mp._edge_valid
+    assert res.ok and not res.direct and seen
+    assert max(seen) == before
 
 
 def test_direct_connection_first(panda):

@@ -57,7 +57,8 @@ class PathProcessing:
         stats.state_checks += self._counts[0]
         stats.motion_checks += self._counts[1]
         stats.motion_states += self._counts[2]
-        self._counts[:] = [0, 0, 0]
+        stats.motion_reused += self._counts[3]
+        self._counts[:] = [0, 0, 0, 0]
 
     def _success(self, W: np.ndarray, name: str, direct: bool, stats: PlanStats, t0: float) -> MotionResult:
         if direct:

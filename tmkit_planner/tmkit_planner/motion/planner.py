@@ -33,6 +33,9 @@ DEFAULT_SHORTCUT_STEP = 0.5
 #: OMPL's bounds (rad) of a continuous joint, about the query's start reduced to [-pi, pi]:
 #: one and a half turns each way.
 CONTINUOUS_WINDOW = 3.0 * math.pi
+#: Distance (rad per joint) within which a point counts as lying on a certified edge
+#: (:meth:`MotionPlanner._within_certified`): floating-point round-off of interpolation.
+ON_EDGE = 1e-9
 
 
 class MotionPlanner(PathProcessing):
@@ -146,7 +149,12 @@ class MotionPlanner(PathProcessing):
         # per-query scratch used by the callbacks
         self._base = scene.start_q.copy()
         self._qbuf = scene.start_q.copy()
-        self._counts = [0, 0, 0]  # state checks, motion checks, motion states
+        self._counts = [0, 0, 0, 0]  # state checks, motion checks, motion states, motions answered from the memo
+        # the query's judged motions, both ways: (end, end) -> valid.  OMPL's simplifier asks
+        # about the same edges again and again (about two thirds of its checks on the bundled
+        # benchmark); one query has one scene state and one base, so an answer stands for it
+        self._memo: dict[bytes, bool] = {}
+        self._edges: list[tuple[np.ndarray, np.ndarray]] = []  # certified edges: (start, end - start)
         self._ss.setStateValidityChecker(self._make_state_validity())
         me = weakref.proxy(self)
         self._mv = MotionValidator(self._si, lambda s1, s2: me._motion_valid(s1, s2))
@@ -188,8 +196,53 @@ class MotionPlanner(PathProcessing):
     def _motion_valid(self, s1: ob.State, s2: ob.State) -> bool:
         counts = self._counts
         counts[1] += 1
-        a = self._group(s1)
-        b = self._group(s2)
+        return self._edge_valid(self._group(s1), self._group(s2))
+
+    def _edge_valid(self, a: np.ndarray, b: np.ndarray) -> bool:
+        """The motion validator's answer for the line between group values ``a`` and ``b``:
+        from the query's memo, or judged (and remembered)."""
+        counts = self._counts
+        ab, ba = a.tobytes(), b.tobytes()
+        known = self._memo.get(ab + ba)
+        if known is None and self._within_certified(a, b):
+            known = True
+        if known is not None:
+            counts[3] += 1
+            return known
+        ok = self._judge_motion(a, b)
+        self._memo[ab + ba] = self._memo[ba + ab] = ok
+        if ok and self.certifier is not None:
+            self._edges.append((a, b - a))
+        return ok
+
+    def _within_certified(self, a: np.ndarray, b: np.ndarray) -> bool:
+        """Whether the line from ``a`` to ``b`` lies on an edge certified in this query.
+
+        Every configuration of such a line is one of the certified edge's, so it is
+        collision-free as well (the simplifier's shortcuts between points it interpolated
+        on one edge are most of its checks).  On the line means within
+        :data:`ON_EDGE` rad of it per joint: a body point moves by far less than the
+        certifier's margin above its floor.  (The sampled fallback has no such
+        guarantee between its samples, so it judges every motion.)"""
+        edges = self._edges
+        if not edges:
+            return False
+        A = np.array([e[0] for e in edges])
+        D = np.array([e[1] for e in edges])
+        dd = np.einsum("ij,ij->i", D, D)
+        ok = dd > 0.0
+        for q in (a, b):
+            t = np.einsum("ij,ij->i", q[None, :] - A, D) / np.where(ok, dd, 1.0)
+            off = np.max(np.abs(A + t[:, None] * D - q[None, :]), axis=1)
+            ok &= (t >= -1e-12) & (t <= 1.0 + 1e-12) & (off <= ON_EDGE)
+            if not ok.any():
+                return False
+        return True
+
+    def _judge_motion(self, a: np.ndarray, b: np.ndarray) -> bool:
+        """Whether the straight line between group values ``a`` and ``b`` is valid (certified,
+        or sampled at the resolution for models the certifier cannot bound)."""
+        counts = self._counts
         if self.certifier is not None:
             qa = self._base.copy()
             qa[self._qi] = a
@@ -249,6 +302,16 @@ class MotionPlanner(PathProcessing):
         ok, _, where = self._path_ok(np.asarray(W, dtype=np.float64))
         return ok, where
 
+    def _line_valid(self, qa: np.ndarray, qb: np.ndarray) -> tuple[bool, int]:
+        """Whether the straight line between full configurations ``qa`` and ``qb`` is valid,
+        judged as :meth:`_path_ok` judges the path of these two (the certifier's segment
+        check: its sampled pass, then its certification; no report of what failed, which
+        the straight line does not need); (ok, configurations evaluated, at least 1)."""
+        if self.certifier is not None:
+            return self.certifier.segment_valid(qa, qb), 1
+        ok, n, _ = self._path_ok(np.stack([qa, qb]))
+        return ok, n
+
     def _path_ok(self, W: np.ndarray) -> tuple[bool, int, str]:
         """Judge full configurations ``W`` joined by straight lines: certified (the
         sampled fallback at the resolution for models the certifier cannot bound);
@@ -267,6 +330,8 @@ class MotionPlanner(PathProcessing):
     def _endpoint(self, q: np.ndarray, what: str, stats: PlanStats) -> tuple[str, tuple[str, str] | None] | None:
         """None when valid, else (message, pair)."""
         stats.endpoint_checks += 1
+        if self.checker.is_valid(q):  # the fast boolean check; the full one names what is wrong
+            return None
         sc = self.checker.check(q)
         if sc.ok:
             return None
@@ -343,7 +408,7 @@ class MotionPlanner(PathProcessing):
         # 1. the straight line
         if self.try_direct:
             t1 = time.perf_counter()
-            ok, n_states, _ = self._path_ok(np.stack([qs, qg]))
+            ok, n_states = self._line_valid(qs, qg)
             stats.direct = time.perf_counter() - t1
             stats.direct_states = n_states
             if ok:
@@ -352,7 +417,9 @@ class MotionPlanner(PathProcessing):
         # 2. OMPL
         self._base[:] = qs
         self._qbuf[:] = qs
-        self._counts[:] = [0, 0, 0]
+        self._counts[:] = [0, 0, 0, 0]
+        self._memo.clear()
+        self._edges.clear()
         ss = self._ss
         gs, gg = qs[self._qi], qg[self._qi]
         self._shift[:] = np.where(self._cont, 2.0 * math.pi * np.round(gs / (2.0 * math.pi)), 0.0)
@@ -370,6 +437,9 @@ class MotionPlanner(PathProcessing):
         for i in range(self._k):
             self._start[i] = float(gs[i] - self._shift[i])
             self._goal[i] = float(gg[i] - self._shift[i])
+        if self.try_direct:  # the straight line failed: neither OMPL nor the simplifier tries it again
+            a, b = self._group(self._start).tobytes(), self._group(self._goal).tobytes()
+            self._memo[a + b] = self._memo[b + a] = False
         ss.clear()
         seed_ompl(seed)
         p = cls(self._si)

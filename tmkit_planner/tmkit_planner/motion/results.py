@@ -24,7 +24,8 @@ class PlanStats:
     """Timing (seconds) and checker call counts of one query.
 
     ``state_checks``: OMPL state validity calls; ``motion_checks``: OMPL
-    motion validations and ``motion_states`` the states they checked;
+    motion validations, ``motion_reused`` those answered by an earlier judgement of the
+    same edge in the query, and ``motion_states`` the states the others checked;
     ``direct_states``/``recheck_states``: states checked on the straight line
     and in the final re-check; ``ik_checks``: checks of IK solutions;
     ``endpoint_checks``: start/goal checks.
@@ -39,6 +40,7 @@ class PlanStats:
     state_checks: int = 0
     motion_checks: int = 0
     motion_states: int = 0
+    motion_reused: int = 0
     direct_states: int = 0
     recheck_states: int = 0
     ik_checks: int = 0
@@ -69,6 +71,7 @@ class PlanStats:
             "state_checks",
             "motion_checks",
             "motion_states",
+            "motion_reused",
             "direct_states",
             "recheck_states",
             "ik_checks",
