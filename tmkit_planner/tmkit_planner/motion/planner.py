@@ -38,6 +38,46 @@ CONTINUOUS_WINDOW = 3.0 * math.pi
 ON_EDGE = 1e-9
 
 
+class _Edges:
+    """Straight edges in joint space, kept in arrays that grow; which of them a line lies on."""
+
+    def __init__(self, k: int):
+        self._A = np.empty((16, k))  # starts
+        self._D = np.empty((16, k))  # end - start
+        self._dd = np.empty(16)  # |end - start|^2
+        self.n = 0
+
+    def clear(self) -> None:
+        self.n = 0
+
+    def add(self, a: np.ndarray, b: np.ndarray) -> None:
+        n = self.n
+        if n == self._dd.shape[0]:
+            self._A = np.concatenate([self._A, np.empty_like(self._A)])
+            self._D = np.concatenate([self._D, np.empty_like(self._D)])
+            self._dd = np.concatenate([self._dd, np.empty_like(self._dd)])
+        self._A[n] = a
+        d = self._D[n] = b - a
+        self._dd[n] = float(d @ d)
+        self.n = n + 1
+
+    def covers(self, a: np.ndarray, b: np.ndarray, tol: float) -> bool:
+        """Whether ``a`` and ``b`` both lie on one edge (within ``tol`` per coordinate)."""
+        n = self.n
+        if n == 0:
+            return False
+        A, D, dd = self._A[:n], self._D[:n], self._dd[:n]
+        ok = dd > 0.0
+        den = np.where(ok, dd, 1.0)
+        for q in (a, b):
+            R = q - A
+            t = (R * D).sum(axis=1) / den
+            ok &= (t >= -1e-12) & (t <= 1.0 + 1e-12) & (np.abs(R - t[:, None] * D).max(axis=1) <= tol)
+            if not ok.any():
+                return False
+        return True
+
+
 class MotionPlanner(PathProcessing):
     """IK and OMPL planning for the planning group of one scene.
 
@@ -154,7 +194,7 @@ class MotionPlanner(PathProcessing):
         # about the same edges again and again (about two thirds of its checks on the bundled
         # benchmark); one query has one scene state and one base, so an answer stands for it
         self._memo: dict[bytes, bool] = {}
-        self._edges: list[tuple[np.ndarray, np.ndarray]] = []  # certified edges: (start, end - start)
+        self._edges = _Edges(self._k)  # the query's certified edges
         self._ss.setStateValidityChecker(self._make_state_validity())
         me = weakref.proxy(self)
         self._mv = MotionValidator(self._si, lambda s1, s2: me._motion_valid(s1, s2))
@@ -212,7 +252,7 @@ class MotionPlanner(PathProcessing):
         ok = self._judge_motion(a, b)
         self._memo[ab + ba] = self._memo[ba + ab] = ok
         if ok and self.certifier is not None:
-            self._edges.append((a, b - a))
+            self._edges.add(a, b)
         return ok
 
     def _within_certified(self, a: np.ndarray, b: np.ndarray) -> bool:
@@ -224,20 +264,7 @@ class MotionPlanner(PathProcessing):
         :data:`ON_EDGE` rad of it per joint: a body point moves by far less than the
         certifier's margin above its floor.  (The sampled fallback has no such
         guarantee between its samples, so it judges every motion.)"""
-        edges = self._edges
-        if not edges:
-            return False
-        A = np.array([e[0] for e in edges])
-        D = np.array([e[1] for e in edges])
-        dd = np.einsum("ij,ij->i", D, D)
-        ok = dd > 0.0
-        for q in (a, b):
-            t = np.einsum("ij,ij->i", q[None, :] - A, D) / np.where(ok, dd, 1.0)
-            off = np.max(np.abs(A + t[:, None] * D - q[None, :]), axis=1)
-            ok &= (t >= -1e-12) & (t <= 1.0 + 1e-12) & (off <= ON_EDGE)
-            if not ok.any():
-                return False
-        return True
+        return self._edges.covers(a, b, ON_EDGE)
 
     def _judge_motion(self, a: np.ndarray, b: np.ndarray) -> bool:
         """Whether the straight line between group values ``a`` and ``b`` is valid (certified,
