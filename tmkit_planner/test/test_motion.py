@@ -83,21 +83,48 @@ def test_same_seed_same_path(panda, around):
     assert np.array_equal(a.path, other.path)
 
 
-def test_memo_changes_no_answer(panda, around):
+def test_memo_and_sampled_shortcuts_change_no_answer(panda, around):
     """OMPL's simplifier asks about the same edges again and again: each is judged once a
-    query, the rest answered from the memo, and the path is the one judging every edge gives."""
+    query, the rest answered from the memo; its second stage samples shortcuts and the
+    re-check certifies the path: here the path is the one certifying every edge gives."""
     scene, mp = panda
     qa, qb = around
     res = mp.plan_to_configuration(qa, qb, seed=3)
     assert res.ok and not res.direct
     st = res.stats
-    assert st.motion_reused > 0
-    assert st.motion_states == st.motion_checks - st.motion_reused  # one certification per judged edge
+    assert st.motion_reused > 0 and st.shortcut_checks > 0 and st.recheck_failures == 0
+    # one certification per edge judged outside the sampled stage
+    assert st.motion_states == st.motion_checks - st.motion_reused - st.shortcut_checks
     fresh = MotionPlanner(scene, mp.checker, timeout=5.0)
-    fresh._edge_valid = fresh._judge_motion  # every edge judged afresh
+    fresh._edge_valid = fresh._judge_motion  # every edge certified afresh
     ref = fresh.plan_to_configuration(qa, qb, seed=3)
-    assert ref.ok and ref.stats.motion_reused == 0
+    assert ref.ok and ref.stats.motion_reused == 0 and ref.stats.shortcut_checks == 0
     assert np.array_equal(res.path, ref.path)
+
+
+def test_refused_shortcuts_fall_back_to_certified_edges(panda, around):
+    """A shortcut path the re-check refuses (a graze between the samples) gives way to the
+    path of stage 1, whose edges the motion validator certified."""
+    scene, mp = panda
+    qa, qb = around
+    judge = mp._path_ok
+    calls = []
+
+    def refuse_first(W):
+        calls.append(W.shape[0])
+        if len(calls) == 1:
+            return False, 1, "refused"
+        return judge(W)
+
+    mp._path_ok = refuse_first
+    try:
+        res = mp.plan_to_configuration(qa, qb, seed=3)
+    finally:
+        del mp._path_ok
+    assert res.ok and not res.direct
+    assert res.stats.recheck_failures == 1 and len(calls) == 2
+    assert Checker(scene).check_path(res.path, resolution=RES).ok
+    assert mp.certifier.path_valid(res.path, scene.initial_state).ok
 
 
 def test_line_on_a_certified_edge_is_not_judged_again(panda):
@@ -110,7 +137,7 @@ def test_line_on_a_certified_edge_is_not_judged_again(panda):
     b = a.copy()
     b[0] += 0.3
     b[1] -= 0.2
-    mp._counts[:] = [0, 0, 0, 0]
+    mp._counts[:] = [0] * len(mp._counts)
     assert mp._edge_valid(a, b)
     assert mp._counts[2] == 1  # certified
     assert mp._edge_valid(a + 0.25 * (b - a), a + 0.75 * (b - a))

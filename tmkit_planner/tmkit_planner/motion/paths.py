@@ -28,12 +28,15 @@ class PathProcessing:
         """OMPL path simplification, most simplified first.
 
         1. ``reduceVertices`` (shortcuts between vertices, each checked by the
-           motion validator) and ``collapseCloseVertices``: every segment of
-           the result was checked exactly as the final re-check will;
+           motion validator: certified) and ``collapseCloseVertices``;
         2. the path interpolated at ``shortcut_step`` and reduced again, which
-           shortcuts from the middle of segments: much shorter paths, but its
-           untouched sub-segments were sampled differently from the re-check,
-           so stage 1 is kept as the fallback should it fail the re-check.
+           shortcuts from the middle of segments: much shorter paths.  Here the
+           motion validator samples a shortcut every ``SHORTCUT_SAMPLE`` rad (a line
+           on a certified edge, or one judged before in the query, keeps that answer),
+           as the first pass of the final re-check does; the re-check's certification
+           of the path proves it once, instead of once per shortcut and again in the
+           re-check.  Should a shortcut graze an obstacle between its samples, the
+           re-check refuses this candidate and stage 1, certified edge by edge, is next.
         (OMPL's B-spline smoothing is not used: it adds many waypoints, and a
         timed motion stops at every waypoint.)
         """
@@ -46,10 +49,14 @@ class PathProcessing:
         n = int(path.length() / self.shortcut_step) + 1
         if n > path.getStateCount():
             path.interpolate(n)
-            for _ in range(4):
-                if not ps.reduceVertices(path, 0, 0, 0.5):
-                    break
-            ps.collapseCloseVertices(path)
+            self._sampling_shortcuts = True
+            try:
+                for _ in range(4):
+                    if not ps.reduceVertices(path, 0, 0, 0.5):
+                        break
+                ps.collapseCloseVertices(path)
+            finally:
+                self._sampling_shortcuts = False
             return [self._path_array(path), reduced]
         return [reduced]
 
@@ -58,7 +65,9 @@ class PathProcessing:
         stats.motion_checks += self._counts[1]
         stats.motion_states += self._counts[2]
         stats.motion_reused += self._counts[3]
-        self._counts[:] = [0, 0, 0, 0]
+        stats.shortcut_checks += self._counts[4]
+        stats.shortcut_states += self._counts[5]
+        self._counts[:] = [0, 0, 0, 0, 0, 0]
 
     def _success(self, W: np.ndarray, name: str, direct: bool, stats: PlanStats, t0: float) -> MotionResult:
         if direct:

@@ -36,6 +36,9 @@ CONTINUOUS_WINDOW = 3.0 * math.pi
 #: Distance (rad per joint) within which a point counts as lying on a certified edge
 #: (:meth:`MotionPlanner._within_certified`): floating-point round-off of interpolation.
 ON_EDGE = 1e-9
+#: Joint step (rad) at which the simplifier's second stage samples a shortcut: the step of
+#: the sampled first pass of the certifier's path check (the re-check then certifies the path).
+SHORTCUT_SAMPLE = 0.05
 
 
 class _Edges:
@@ -189,7 +192,11 @@ class MotionPlanner(PathProcessing):
         # per-query scratch used by the callbacks
         self._base = scene.start_q.copy()
         self._qbuf = scene.start_q.copy()
-        self._counts = [0, 0, 0, 0]  # state checks, motion checks, motion states, motions answered from the memo
+        # state checks, motion checks, motion states, motions answered from the memo, shortcuts
+        # sampled (the simplifier's second stage) and their states
+        self._counts = [0, 0, 0, 0, 0, 0]
+        self._sampling_shortcuts = False  # set by the simplifier's second stage
+        self._sampled: dict[bytes, bool] = {}  # its sampled answers, both ways
         # the query's judged motions, both ways: (end, end) -> valid.  OMPL's simplifier asks
         # about the same edges again and again (about two thirds of its checks on the bundled
         # benchmark); one query has one scene state and one base, so an answer stands for it
@@ -249,6 +256,15 @@ class MotionPlanner(PathProcessing):
         if known is not None:
             counts[3] += 1
             return known
+        if self._sampling_shortcuts and self.certifier is not None:
+            # the simplifier's second stage: sampled, the re-check certifies the path they make
+            known = self._sampled.get(ab + ba)
+            if known is None:
+                known, steps = self._sampled_line(a, b, SHORTCUT_SAMPLE)
+                self._sampled[ab + ba] = self._sampled[ba + ab] = known
+                counts[4] += 1
+                counts[5] += steps
+            return known
         ok = self._judge_motion(a, b)
         self._memo[ab + ba] = self._memo[ba + ab] = ok
         if ok and self.certifier is not None:
@@ -280,8 +296,15 @@ class MotionPlanner(PathProcessing):
                 self.scene.apply_mimics(qb)
             counts[2] += 1
             return self.certifier.segment_valid(qa, qb)
+        ok, steps = self._sampled_line(a, b, self.resolution)
+        counts[2] += steps
+        return ok
+
+    def _sampled_line(self, a: np.ndarray, b: np.ndarray, step: float) -> tuple[bool, int]:
+        """Whether the states every ``step`` (rad per joint) on the line from group values
+        ``a`` to ``b`` are valid, ``b`` included (``a`` is); (ok, states)."""
         d = float(np.max(np.abs(b - a)))
-        steps = max(1, int(math.ceil(d / self.resolution - 1e-12)))
+        steps = max(1, int(math.ceil(d / step - 1e-12)))
         ts = np.arange(1, steps + 1, dtype=np.float64) / steps
         seg = np.repeat(self._base[None, :], steps, axis=0)
         seg[:, self._qi] = a[None, :] + ts[:, None] * (b - a)[None, :]
@@ -291,8 +314,7 @@ class MotionPlanner(PathProcessing):
         # one batch: the bounding-volume filter passes most states at once, the
         # rest get the full-mesh check in bisection order (a collision in the
         # middle of the motion is found early)
-        counts[2] += steps
-        return self.checker.all_valid(seg, order=bisection_order(steps))
+        return self.checker.all_valid(seg, order=bisection_order(steps)), steps
 
     # ------------------------------------------------------------------ helpers
 
@@ -444,8 +466,9 @@ class MotionPlanner(PathProcessing):
         # 2. OMPL
         self._base[:] = qs
         self._qbuf[:] = qs
-        self._counts[:] = [0, 0, 0, 0]
+        self._counts[:] = [0, 0, 0, 0, 0, 0]
         self._memo.clear()
+        self._sampled.clear()
         self._edges.clear()
         ss = self._ss
         gs, gg = qs[self._qi], qg[self._qi]

@@ -26,6 +26,8 @@ class PlanStats:
     ``state_checks``: OMPL state validity calls; ``motion_checks``: OMPL
     motion validations, ``motion_reused`` those answered by an earlier judgement of the
     same edge in the query, and ``motion_states`` the states the others checked;
+    ``shortcut_checks``/``shortcut_states``: shortcuts of the simplifier's second stage
+    sampled (the re-check certifies the path they make) and their states;
     ``direct_states``/``recheck_states``: states checked on the straight line
     and in the final re-check; ``ik_checks``: checks of IK solutions;
     ``endpoint_checks``: start/goal checks.
@@ -41,6 +43,8 @@ class PlanStats:
     motion_checks: int = 0
     motion_states: int = 0
     motion_reused: int = 0
+    shortcut_checks: int = 0
+    shortcut_states: int = 0
     direct_states: int = 0
     recheck_states: int = 0
     ik_checks: int = 0
@@ -55,6 +59,7 @@ class PlanStats:
         return (
             self.state_checks
             + self.motion_states
+            + self.shortcut_states
             + self.direct_states
             + self.recheck_states
             + self.ik_checks
@@ -72,6 +77,8 @@ class PlanStats:
             "motion_checks",
             "motion_states",
             "motion_reused",
+            "shortcut_checks",
+            "shortcut_states",
             "direct_states",
             "recheck_states",
             "ik_checks",
