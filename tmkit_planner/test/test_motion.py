@@ -84,30 +84,32 @@ def test_same_seed_same_path(panda, around):
 
 
 def test_memo_and_sampled_shortcuts_change_no_answer(panda, around):
-    """OMPL's simplifier asks about the same edges again and again: each is judged once a
-    query, the rest answered from the memo; its second stage samples shortcuts and the
-    re-check certifies the path: here the path is the one certifying every edge gives."""
+    """Certified search: OMPL's simplifier asks about the same edges again and again: each is
+    judged once a query, the rest answered from the memo; its second stage samples shortcuts
+    and the re-check certifies the path: the path is the one certifying every edge gives."""
     scene, mp = panda
     qa, qb = around
-    res = mp.plan_to_configuration(qa, qb, seed=3)
+    certified = MotionPlanner(scene, mp.checker, timeout=5.0, lazy=False)
+    res = certified.plan_to_configuration(qa, qb, seed=1)
     assert res.ok and not res.direct
     st = res.stats
-    assert st.motion_reused > 0 and st.shortcut_checks > 0 and st.recheck_failures == 0
+    assert st.motion_reused > 0 and st.sampled_motions > 0 and st.recheck_failures == 0
     # one certification per edge judged outside the sampled stage
-    assert st.motion_states == st.motion_checks - st.motion_reused - st.shortcut_checks
-    fresh = MotionPlanner(scene, mp.checker, timeout=5.0)
+    assert st.motion_states == st.motion_checks - st.motion_reused - st.sampled_motions
+    fresh = MotionPlanner(scene, mp.checker, timeout=5.0, lazy=False)
     fresh._edge_valid = fresh._judge_motion  # every edge certified afresh
-    ref = fresh.plan_to_configuration(qa, qb, seed=3)
-    assert ref.ok and ref.stats.motion_reused == 0 and ref.stats.shortcut_checks == 0
+    ref = fresh.plan_to_configuration(qa, qb, seed=1)
+    assert ref.ok and ref.stats.motion_reused == 0 and ref.stats.sampled_motions == 0
     assert np.array_equal(res.path, ref.path)
 
 
 def test_refused_shortcuts_fall_back_to_certified_edges(panda, around):
-    """A shortcut path the re-check refuses (a graze between the samples) gives way to the
-    path of stage 1, whose edges the motion validator certified."""
+    """Certified search: a shortcut path the re-check refuses (a graze between the samples)
+    gives way to the path of stage 1, whose edges the motion validator certified."""
     scene, mp = panda
     qa, qb = around
-    judge = mp._path_ok
+    certified = MotionPlanner(scene, mp.checker, timeout=5.0, lazy=False)
+    judge = certified._path_ok
     calls = []
 
     def refuse_first(W):
@@ -116,15 +118,41 @@ def test_refused_shortcuts_fall_back_to_certified_edges(panda, around):
             return False, 1, "refused"
         return judge(W)
 
-    mp._path_ok = refuse_first
-    try:
-        res = mp.plan_to_configuration(qa, qb, seed=3)
-    finally:
-        del mp._path_ok
+    certified._path_ok = refuse_first
+    res = certified.plan_to_configuration(qa, qb, seed=1)
     assert res.ok and not res.direct
     assert res.stats.recheck_failures == 1 and len(calls) == 2
     assert Checker(scene).check_path(res.path, resolution=RES).ok
     assert mp.certifier.path_valid(res.path, scene.initial_state).ok
+
+
+def test_lazy_search_certifies_the_path_found(panda, around):
+    """The default search samples its edges and certifies only the path it returns; here
+    that is the path the search certifying every edge finds."""
+    scene, mp = panda
+    qa, qb = around
+    assert mp.lazy
+    res = mp.plan_to_configuration(qa, qb, seed=1)
+    assert res.ok and not res.direct and res.stats.lazy_refused == 0
+    assert res.stats.motion_states == 0 and res.stats.sampled_motions > 0  # no edge certified alone
+    assert mp.certifier.path_valid(res.path, scene.initial_state).ok
+    assert Checker(scene, prefilter=False).check_path(res.path, resolution=RES).ok
+    ref = MotionPlanner(scene, mp.checker, timeout=5.0, lazy=False).plan_to_configuration(qa, qb, seed=1)
+    assert np.array_equal(res.path, ref.path)
+
+
+def test_refused_lazy_path_is_planned_again_certified(panda, around):
+    """Seed 3: the lazy search's path passes block_c closer than its samples show and the
+    re-check refuses it; the search runs again with every edge certified, same seed."""
+    scene, mp = panda
+    qa, qb = around
+    res = mp.plan_to_configuration(qa, qb, seed=3)
+    assert res.ok and not res.direct
+    assert res.stats.lazy_refused == 1 and res.stats.recheck_failures == 1
+    assert mp.certifier.path_valid(res.path, scene.initial_state).ok
+    ref = MotionPlanner(scene, mp.checker, timeout=5.0, lazy=False).plan_to_configuration(qa, qb, seed=3)
+    assert ref.ok and ref.stats.lazy_refused == 0
+    assert np.array_equal(res.path, ref.path)
 
 
 def test_line_on_a_certified_edge_is_not_judged_again(panda):

@@ -31,7 +31,7 @@ class PathProcessing:
            motion validator: certified) and ``collapseCloseVertices``;
         2. the path interpolated at ``shortcut_step`` and reduced again, which
            shortcuts from the middle of segments: much shorter paths.  Here the
-           motion validator samples a shortcut every ``SHORTCUT_SAMPLE`` rad (a line
+           motion validator samples a shortcut every ``SAMPLE_STEP`` rad (a line
            on a certified edge, or one judged before in the query, keeps that answer),
            as the first pass of the final re-check does; the re-check's certification
            of the path proves it once, instead of once per shortcut and again in the
@@ -65,8 +65,8 @@ class PathProcessing:
         stats.motion_checks += self._counts[1]
         stats.motion_states += self._counts[2]
         stats.motion_reused += self._counts[3]
-        stats.shortcut_checks += self._counts[4]
-        stats.shortcut_states += self._counts[5]
+        stats.sampled_motions += self._counts[4]
+        stats.sampled_states += self._counts[5]
         self._counts[:] = [0, 0, 0, 0, 0, 0]
 
     def _success(self, W: np.ndarray, name: str, direct: bool, stats: PlanStats, t0: float) -> MotionResult:

@@ -36,9 +36,10 @@ CONTINUOUS_WINDOW = 3.0 * math.pi
 #: Distance (rad per joint) within which a point counts as lying on a certified edge
 #: (:meth:`MotionPlanner._within_certified`): floating-point round-off of interpolation.
 ON_EDGE = 1e-9
-#: Joint step (rad) at which the simplifier's second stage samples a shortcut: the step of
-#: the sampled first pass of the certifier's path check (the re-check then certifies the path).
-SHORTCUT_SAMPLE = 0.05
+#: Joint step (rad) at which a lazy search's edges and the simplifier's second stage's
+#: shortcuts are sampled: the step of the sampled first pass of the certifier's path check
+#: (the re-check then certifies the path they make).
+SAMPLE_STEP = 0.05
 
 
 class _Edges:
@@ -98,7 +99,10 @@ class MotionPlanner(PathProcessing):
     (process-global) log level, warnings and errors by default.  ``certified``:
     judge motions with :class:`~tmkit_planner.checker.MotionCertifier` (default);
     False samples them every ``resolution`` instead (a benchmark baseline; also what
-    happens for models the certifier cannot bound).  ``iterations``: deterministic
+    happens for models the certifier cannot bound).  ``lazy`` (certified planning): the
+    search and the simplifier sample motions every :data:`SAMPLE_STEP` rad and only the
+    path found is certified (the re-check); a refused path is planned again with every
+    edge certified (False: that search only).  ``iterations``: deterministic
     mode: each OMPL query stops after this many planner iterations instead of at its
     time limit (which remains a hard stop, reported as ``timeout``), and IK is bounded
     by its attempts only, so that results do not depend on the machine's load.
@@ -122,6 +126,7 @@ class MotionPlanner(PathProcessing):
         ik_options: IKOptions | None = None,
         ompl_log_level: Any = ou.LOG_WARN,
         certified: bool = True,
+        lazy: bool = True,
         iterations: int | None = None,
     ):
         if not (resolution > 0 and math.isfinite(resolution)):
@@ -145,6 +150,7 @@ class MotionPlanner(PathProcessing):
         self.sample_period = float(sample_period)
         # the one judge of a motion (None: a model it cannot bound; sampled at the resolution)
         self.certifier = MotionCertifier.for_checker(self.checker) if certified else None
+        self.lazy = bool(lazy)
         if iterations is not None and iterations < 1:
             raise ValueError(f"iterations must be >= 1, got {iterations!r}")
         self.iterations = iterations
@@ -192,9 +198,10 @@ class MotionPlanner(PathProcessing):
         # per-query scratch used by the callbacks
         self._base = scene.start_q.copy()
         self._qbuf = scene.start_q.copy()
-        # state checks, motion checks, motion states, motions answered from the memo, shortcuts
-        # sampled (the simplifier's second stage) and their states
+        # state checks, motion checks, motion states (certified motions), motions answered from
+        # the memo, motions sampled and their states
         self._counts = [0, 0, 0, 0, 0, 0]
+        self._lazy = False  # set for a lazy search
         self._sampling_shortcuts = False  # set by the simplifier's second stage
         self._sampled: dict[bytes, bool] = {}  # its sampled answers, both ways
         # the query's judged motions, both ways: (end, end) -> valid.  OMPL's simplifier asks
@@ -256,14 +263,12 @@ class MotionPlanner(PathProcessing):
         if known is not None:
             counts[3] += 1
             return known
-        if self._sampling_shortcuts and self.certifier is not None:
+        if self._sampling_shortcuts and self.certifier is not None and not self._lazy:
             # the simplifier's second stage: sampled, the re-check certifies the path they make
             known = self._sampled.get(ab + ba)
             if known is None:
-                known, steps = self._sampled_line(a, b, SHORTCUT_SAMPLE)
+                known = self._sample(a, b)
                 self._sampled[ab + ba] = self._sampled[ba + ab] = known
-                counts[4] += 1
-                counts[5] += steps
             return known
         ok = self._judge_motion(a, b)
         self._memo[ab + ba] = self._memo[ba + ab] = ok
@@ -271,8 +276,16 @@ class MotionPlanner(PathProcessing):
             self._edges.add(a, b)
         return ok
 
+    def _sample(self, a: np.ndarray, b: np.ndarray) -> bool:
+        """A motion judged by its states every :data:`SAMPLE_STEP` rad (counted)."""
+        ok, steps = self._sampled_line(a, b, SAMPLE_STEP)
+        self._counts[4] += 1
+        self._counts[5] += steps
+        return ok
+
     def _within_certified(self, a: np.ndarray, b: np.ndarray) -> bool:
-        """Whether the line from ``a`` to ``b`` lies on an edge certified in this query.
+        """Whether the line from ``a`` to ``b`` lies on an edge certified in this search (a
+        lazy search: accepted).
 
         Every configuration of such a line is one of the certified edge's, so it is
         collision-free as well (the simplifier's shortcuts between points it interpolated
@@ -286,6 +299,8 @@ class MotionPlanner(PathProcessing):
         """Whether the straight line between group values ``a`` and ``b`` is valid (certified,
         or sampled at the resolution for models the certifier cannot bound)."""
         counts = self._counts
+        if self.certifier is not None and self._lazy:
+            return self._sample(a, b)  # a lazy search: the path it finds is certified after
         if self.certifier is not None:
             qa = self._base.copy()
             qa[self._qi] = a
@@ -466,11 +481,6 @@ class MotionPlanner(PathProcessing):
         # 2. OMPL
         self._base[:] = qs
         self._qbuf[:] = qs
-        self._counts[:] = [0, 0, 0, 0, 0, 0]
-        self._memo.clear()
-        self._sampled.clear()
-        self._edges.clear()
-        ss = self._ss
         gs, gg = qs[self._qi], qg[self._qi]
         self._shift[:] = np.where(self._cont, 2.0 * math.pi * np.round(gs / (2.0 * math.pi)), 0.0)
         far = np.flatnonzero(self._cont & (np.abs(gg - self._shift) > CONTINUOUS_WINDOW))
@@ -487,31 +497,78 @@ class MotionPlanner(PathProcessing):
         for i in range(self._k):
             self._start[i] = float(gs[i] - self._shift[i])
             self._goal[i] = float(gg[i] - self._shift[i])
+        t_search = time.perf_counter()
+        if self.lazy and self.certifier is not None:
+            res = self._search(cls, name, qs, gs, gg, timeout, seed, stats, t0, lazy=True)
+            if res is not None and (res.ok or res.reason not in ("timeout", "no_path")):
+                return res
+            # the lazy path was refused (or none was found): the search again, every edge certified
+            stats.lazy_refused += 1
+            left = timeout - (time.perf_counter() - t_search)
+            if left <= 0:
+                if res is None:
+                    return self._fail(
+                        "timeout", f"{name} found no certified path within {timeout:g} s", name, stats, t0
+                    )
+                return res
+            timeout = left
+        res = self._search(cls, name, qs, gs, gg, timeout, seed, stats, t0, lazy=False)
+        assert res is not None
+        return res
+
+    def _search(
+        self,
+        cls: type,
+        name: str,
+        qs: np.ndarray,
+        gs: np.ndarray,
+        gg: np.ndarray,
+        timeout: float,
+        seed: int,
+        stats: PlanStats,
+        t0: float,
+        lazy: bool,
+    ) -> MotionResult | None:
+        """One OMPL search from the start to the goal states set, its simplification and the
+        re-check of its candidates.  ``lazy``: the motion validator samples every edge and
+        only the most simplified candidate is re-checked (certified); None when that fails."""
+        scene = self.scene
+        ss = self._ss
+        self._counts[:] = [0, 0, 0, 0, 0, 0]
+        self._memo.clear()
+        self._sampled.clear()
+        self._edges.clear()
+        self._lazy = lazy
         if self.try_direct:  # the straight line failed: neither OMPL nor the simplifier tries it again
             a, b = self._group(self._start).tobytes(), self._group(self._goal).tobytes()
             self._memo[a + b] = self._memo[b + a] = False
-        ss.clear()
-        seed_ompl(seed)
-        p = cls(self._si)
-        ss.setPlanner(p)
-        # a goal reached within the resolution (L2, so every joint too) is joined
-        # to the exact goal by one step that checks only the (valid) goal
-        ss.setStartAndGoalStates(self._start, self._goal, self.resolution)
-        t1 = time.perf_counter()
-        status, hard = self._solve(timeout)
-        stats.ompl = time.perf_counter() - t1
-        exact = ss.haveExactSolutionPath()
-        if not exact:
-            self._take_counts(stats)
-            return self._fail(*self._why_no_path(str(status), name, timeout, hard), name, stats, t0)
-        path = ss.getSolutionPath()
-        stats.waypoints_raw = path.getStateCount()
-        candidates = [self._path_array(path)]
-        if self.simplify:
+        try:
+            ss.clear()
+            seed_ompl(seed)
+            p = cls(self._si)
+            ss.setPlanner(p)
+            # a goal reached within the resolution (L2, so every joint too) is joined
+            # to the exact goal by one step that checks only the (valid) goal
+            ss.setStartAndGoalStates(self._start, self._goal, self.resolution)
             t1 = time.perf_counter()
-            candidates = self._simplify(path) + candidates
-            stats.simplify = time.perf_counter() - t1
-        self._take_counts(stats)
+            status, hard = self._solve(timeout)
+            stats.ompl += time.perf_counter() - t1
+            exact = ss.haveExactSolutionPath()
+            if not exact:
+                self._take_counts(stats)
+                return self._fail(*self._why_no_path(str(status), name, timeout, hard), name, stats, t0)
+            path = ss.getSolutionPath()
+            stats.waypoints_raw = path.getStateCount()
+            candidates = [self._path_array(path)]
+            if self.simplify:
+                t1 = time.perf_counter()
+                candidates = self._simplify(path) + candidates
+                stats.simplify += time.perf_counter() - t1
+            self._take_counts(stats)
+        finally:
+            self._lazy = False
+        if lazy:
+            candidates = candidates[:1]
         last: MotionResult | None = None
         for G in candidates:
             # the ends are the query's, exactly
@@ -538,6 +595,8 @@ class MotionPlanner(PathProcessing):
             if last.ok:
                 return last
             stats.recheck_failures += 1
+        if lazy:
+            return None
         assert last is not None
         return last
 

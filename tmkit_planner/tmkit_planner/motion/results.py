@@ -26,8 +26,10 @@ class PlanStats:
     ``state_checks``: OMPL state validity calls; ``motion_checks``: OMPL
     motion validations, ``motion_reused`` those answered by an earlier judgement of the
     same edge in the query, and ``motion_states`` the states the others checked;
-    ``shortcut_checks``/``shortcut_states``: shortcuts of the simplifier's second stage
-    sampled (the re-check certifies the path they make) and their states;
+    ``sampled_motions``/``sampled_states``: motions judged by their states every
+    ``SAMPLE_STEP`` (a lazy search's edges, the simplifier's second stage's shortcuts:
+    the re-check certifies the path they make) and those states; ``lazy_refused``: 1 when
+    the lazy search's path was refused (or none found) and the search ran again certified;
     ``direct_states``/``recheck_states``: states checked on the straight line
     and in the final re-check; ``ik_checks``: checks of IK solutions;
     ``endpoint_checks``: start/goal checks.
@@ -43,8 +45,8 @@ class PlanStats:
     motion_checks: int = 0
     motion_states: int = 0
     motion_reused: int = 0
-    shortcut_checks: int = 0
-    shortcut_states: int = 0
+    sampled_motions: int = 0
+    sampled_states: int = 0
     direct_states: int = 0
     recheck_states: int = 0
     ik_checks: int = 0
@@ -52,6 +54,7 @@ class PlanStats:
     endpoint_checks: int = 0
     waypoints_raw: int = 0
     recheck_failures: int = 0
+    lazy_refused: int = 0
 
     @property
     def checker_calls(self) -> int:
@@ -59,7 +62,7 @@ class PlanStats:
         return (
             self.state_checks
             + self.motion_states
-            + self.shortcut_states
+            + self.sampled_states
             + self.direct_states
             + self.recheck_states
             + self.ik_checks
@@ -77,8 +80,8 @@ class PlanStats:
             "motion_checks",
             "motion_states",
             "motion_reused",
-            "shortcut_checks",
-            "shortcut_states",
+            "sampled_motions",
+            "sampled_states",
             "direct_states",
             "recheck_states",
             "ik_checks",
@@ -86,6 +89,7 @@ class PlanStats:
             "endpoint_checks",
             "waypoints_raw",
             "recheck_failures",
+            "lazy_refused",
         ):
             d[k] = getattr(self, k)
         d["checker_calls"] = self.checker_calls
