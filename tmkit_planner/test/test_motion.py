@@ -156,11 +156,13 @@ def test_refused_lazy_path_is_planned_again_certified(panda, around):
 
 
 def test_line_on_a_certified_edge_is_not_judged_again(panda):
+    """The simplifier's shortcuts between points on one certified edge take its answer."""
     scene, mp = panda
     mp.checker.set_state(scene.initial_state)
     mp._base[:] = scene.start_q
     mp._memo.clear()
     mp._edges.clear()
+    mp._simplifying = True
     a = scene.start_q[scene.group_indices].copy()
     b = a.copy()
     b[0] += 0.3
@@ -175,6 +177,7 @@ def test_line_on_a_certified_edge_is_not_judged_again(panda):
     off[2] += 1e-3  # not on the edge: judged
     assert mp._edge_valid(a, off)
     assert mp._counts[2] == 2
+    mp._simplifying = False
     mp._memo.clear()
     mp._edges.clear()
 

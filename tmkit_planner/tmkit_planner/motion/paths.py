@@ -40,25 +40,26 @@ class PathProcessing:
         (OMPL's B-spline smoothing is not used: it adds many waypoints, and a
         timed motion stops at every waypoint.)
         """
-        ps = og.PathSimplifier(self._si)
-        for _ in range(3):
-            if not ps.reduceVertices(path, 0, 0, 1.0):
-                break
-        ps.collapseCloseVertices(path)
-        reduced = self._path_array(path)
-        n = int(path.length() / self.shortcut_step) + 1
-        if n > path.getStateCount():
+        self._simplifying = True
+        try:
+            ps = og.PathSimplifier(self._si)
+            for _ in range(3):
+                if not ps.reduceVertices(path, 0, 0, 1.0):
+                    break
+            ps.collapseCloseVertices(path)
+            reduced = self._path_array(path)
+            n = int(path.length() / self.shortcut_step) + 1
+            if n <= path.getStateCount():
+                return [reduced]
             path.interpolate(n)
             self._sampling_shortcuts = True
-            try:
-                for _ in range(4):
-                    if not ps.reduceVertices(path, 0, 0, 0.5):
-                        break
-                ps.collapseCloseVertices(path)
-            finally:
-                self._sampling_shortcuts = False
+            for _ in range(4):
+                if not ps.reduceVertices(path, 0, 0, 0.5):
+                    break
+            ps.collapseCloseVertices(path)
             return [self._path_array(path), reduced]
-        return [reduced]
+        finally:
+            self._simplifying = self._sampling_shortcuts = False
 
     def _take_counts(self, stats: PlanStats) -> None:
         stats.state_checks += self._counts[0]

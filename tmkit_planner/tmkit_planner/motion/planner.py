@@ -161,6 +161,7 @@ class MotionPlanner(PathProcessing):
         gj = scene.group_joints
         self._qi, self._lo, self._hi = gj.q, gj.lower, gj.upper
         self._k = len(self._qi)
+        self._range = range(self._k)
         self._mimic_from_group = gj.mimic_from_group
 
         # timing limits (group joints): the one source of joint limits
@@ -202,6 +203,7 @@ class MotionPlanner(PathProcessing):
         # the memo, motions sampled and their states
         self._counts = [0, 0, 0, 0, 0, 0]
         self._lazy = False  # set for a lazy search
+        self._simplifying = False  # set by the simplifier (its shortcuts may lie on edges judged)
         self._sampling_shortcuts = False  # set by the simplifier's second stage
         self._sampled: dict[bytes, bool] = {}  # its sampled answers, both ways
         # the query's judged motions, both ways: (end, end) -> valid.  OMPL's simplifier asks
@@ -245,7 +247,7 @@ class MotionPlanner(PathProcessing):
 
     def _group(self, s: ob.State) -> np.ndarray:
         """The group values of an OMPL state (the query's whole turns of continuous joints added back)."""
-        return np.fromiter((s[i] for i in range(self._k)), dtype=np.float64, count=self._k) + self._shift
+        return np.array(list(map(s.__getitem__, self._range))) + self._shift
 
     def _motion_valid(self, s1: ob.State, s2: ob.State) -> bool:
         counts = self._counts
@@ -258,7 +260,7 @@ class MotionPlanner(PathProcessing):
         counts = self._counts
         ab, ba = a.tobytes(), b.tobytes()
         known = self._memo.get(ab + ba)
-        if known is None and self._within_certified(a, b):
+        if known is None and self._simplifying and self._within_certified(a, b):
             known = True
         if known is not None:
             counts[3] += 1
