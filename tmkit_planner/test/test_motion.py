@@ -385,3 +385,15 @@ def test_bench_shape():
         assert out["planners"]["BiTRRT"]["available"] is False
     text = bench_motion.format_table(out)
     assert "RRTConnect" in text
+
+
+def test_bench_certified_baseline():
+    from tmkit_planner.bench import motion as bench_motion
+
+    out = bench_motion.run(seed=0, n_queries=4, planners=("RRTConnect",), verbose=False, certified_baseline=True)
+    assert set(out["planners"]) == {"RRTConnect", "RRTConnect/certified"}
+    for row in out["planners"].values():
+        assert row["success_rate"] == 1.0 and row["paths_valid_full_mesh"] == 1.0
+        assert "ompl_mean_path_length" in row and row["lazy_refused"] >= 0
+    assert out["planners"]["RRTConnect/certified"]["lazy_refused"] == 0
+    assert "RRTConnect/certified" in bench_motion.format_table(out)

@@ -10,11 +10,13 @@ median and 95th-percentile planning time, mean path length (rad), checker
 calls per plan and the share solved by the direct (straight-line)
 connection; over the queries the straight line does not solve (they need the
 sampling planner) the success rate, median and 95th percentile
-(``ompl_*``); and the fraction of returned paths that a checker without the
+(``ompl_*``, with ``ompl_mean_path_length`` and ``lazy_refused``: those whose lazy path the
+re-check refused, planned again certifying every edge); and the fraction of returned paths that a checker without the
 bounding-volume filter (full meshes, state by state) accepts at the
 planner's resolution (``paths_valid_full_mesh``, must be 1.0).
 
-Run: ``python -m tmkit_planner.bench.motion [--seed N] [--queries N] [--planners A,B] [--json]``.
+Run: ``python -m tmkit_planner.bench.motion [--seed N] [--queries N] [--planners A,B]
+[--certified-baseline] [--json]``.
 """
 
 from __future__ import annotations
@@ -131,10 +133,38 @@ def _summary(name: str, rows: list[dict[str, Any]]) -> dict[str, Any]:
         "ompl_median_ms": float(np.median([r["ms"] for r in ompl])) if ompl else math.nan,
         "ompl_p95_ms": float(np.percentile([r["ms"] for r in ompl], 95)) if ompl else math.nan,
         "ompl_success_rate": len(ompl) / len(sampled) if sampled else math.nan,
+        "ompl_mean_path_length": float(np.mean([r["path_length"] for r in ompl])) if ompl else math.nan,
+        # sampled queries whose lazy path the re-check refused (planned again, every edge certified)
+        "lazy_refused": sum(int(r.get("lazy_refused", 0)) for r in rows),
         "paths_valid_full_mesh": (sum(bool(r["full_mesh_valid"]) for r in checked) / len(checked))
         if checked
         else math.nan,
         "failures": failures,
+    }
+
+
+def _query_row(mp: MotionPlanner, reference: Checker, qi: int, q: Query, seed: int) -> dict[str, Any]:
+    t1 = time.perf_counter()
+    res = mp.plan_to_configuration(q.start, q.goal, seed=seed + qi)
+    ms = (time.perf_counter() - t1) * 1e3
+    # every returned path, re-checked state by state on the full meshes
+    # (no bounding-volume filter) at the planner's resolution
+    full_ok = None
+    if res.ok and res.path is not None:
+        full_ok = reference.check_path(res.path, resolution=mp.resolution).ok
+    return {
+        "query": qi,
+        "start": q.start_label,
+        "goal": q.goal_label,
+        "ok": res.ok,
+        "reason": res.reason,
+        "direct": res.direct,
+        "ms": ms,
+        "path_length": res.path_length,
+        "waypoints": 0 if res.path is None else int(res.path.shape[0]),
+        "checker_calls": res.stats.checker_calls,
+        "lazy_refused": res.stats.lazy_refused,
+        "full_mesh_valid": full_ok,
     }
 
 
@@ -145,13 +175,15 @@ def run(
     timeout: float = 2.0,
     verbose: bool = True,
     scene: SceneModel | None = None,
+    certified_baseline: bool = False,
 ) -> dict[str, Any]:
     """Plan the query set with every planner; print and return the statistics.
 
     Returns ``{"scene", "seed", "n_queries", "setup_ms", "planners": {name:
     summary}, "rows": {name: [per-query rows]}}``.  A planner these OMPL
     bindings lack gets ``{"available": False, "error": ...}`` instead of
-    numbers.
+    numbers.  ``certified_baseline``: each planner also as ``NAME/certified``, its search
+    certifying every edge (``MotionPlanner(lazy=False)``), query by query in the same run.
     """
     scene = scene if scene is not None else load_scene(SCENE)
     t0 = time.perf_counter()
@@ -163,38 +195,20 @@ def run(
     all_rows: dict[str, list[dict[str, Any]]] = {}
     for name in planners:
         try:
-            mp_p = MotionPlanner(scene, mp.checker, planner=name, timeout=timeout)
+            variants = {name: MotionPlanner(scene, mp.checker, planner=name, timeout=timeout)}
         except UnknownPlannerError as e:
             summaries[name] = {"planner": name, "available": False, "error": str(e)}
             all_rows[name] = []
             continue
-        rows = []
+        if certified_baseline:
+            variants[f"{name}/certified"] = MotionPlanner(scene, mp.checker, planner=name, timeout=timeout, lazy=False)
+        table: dict[str, list[dict[str, Any]]] = {v: [] for v in variants}
         for qi, q in enumerate(queries):
-            t1 = time.perf_counter()
-            res = mp_p.plan_to_configuration(q.start, q.goal, seed=seed + qi)
-            ms = (time.perf_counter() - t1) * 1e3
-            # every returned path, re-checked state by state on the full meshes
-            # (no bounding-volume filter) at the planner's resolution
-            full_ok = None
-            if res.ok and res.path is not None:
-                full_ok = reference.check_path(res.path, resolution=mp_p.resolution).ok
-            rows.append(
-                {
-                    "query": qi,
-                    "start": q.start_label,
-                    "goal": q.goal_label,
-                    "ok": res.ok,
-                    "reason": res.reason,
-                    "direct": res.direct,
-                    "ms": ms,
-                    "path_length": res.path_length,
-                    "waypoints": 0 if res.path is None else int(res.path.shape[0]),
-                    "checker_calls": res.stats.checker_calls,
-                    "full_mesh_valid": full_ok,
-                }
-            )
-        summaries[name] = _summary(name, rows)
-        all_rows[name] = rows
+            for label, mp_p in variants.items():  # alternated query by query: the same load
+                table[label].append(_query_row(mp_p, reference, qi, q, seed))
+        for label, rows in table.items():
+            summaries[label] = _summary(label, rows)
+            all_rows[label] = rows
     out = {
         "scene": scene.name,
         "seed": seed,
@@ -215,21 +229,22 @@ def format_table(result: dict[str, Any]) -> str:
     lines = [
         f"motion benchmark: scene {result['scene']}, {result['n_queries']} queries, seed {result['seed']}, "
         f"timeout {result['timeout_s']:g} s (query set built in {result['setup_ms']:.0f} ms)",
-        f"{'planner':<12} {'success_rate':>12} {'median_ms':>10} {'p95_ms':>9} {'mean_path_length':>17} "
+        f"{'planner':<21} {'success_rate':>12} {'median_ms':>10} {'p95_ms':>9} {'mean_path_length':>17} "
         f"{'checker_calls_per_plan':>23} {'direct_share':>13} {'ompl_median_ms':>15} {'ompl_p95_ms':>12} "
-        f"{'full_mesh_valid':>16}",
+        f"{'ompl_path_length':>17} {'lazy_refused':>13} {'full_mesh_valid':>16}",
     ]
     for name, s in result["planners"].items():
         if not s.get("available", True):
-            lines.append(f"{name:<12} unavailable: {s['error']}")
+            lines.append(f"{name:<21} unavailable: {s['error']}")
             continue
         lines.append(
-            f"{name:<12} {s['success_rate']:>12.3f} {s['median_ms']:>10.2f} {s['p95_ms']:>9.2f} "
+            f"{name:<21} {s['success_rate']:>12.3f} {s['median_ms']:>10.2f} {s['p95_ms']:>9.2f} "
             f"{s['mean_path_length']:>17.3f} {s['checker_calls_per_plan']:>23.0f} {s['direct_share']:>13.3f} "
-            f"{s['ompl_median_ms']:>15.2f} {s['ompl_p95_ms']:>12.2f} {s['paths_valid_full_mesh']:>16.3f}"
+            f"{s['ompl_median_ms']:>15.2f} {s['ompl_p95_ms']:>12.2f} {s['ompl_mean_path_length']:>17.3f} "
+            f"{s['lazy_refused']:>13d} {s['paths_valid_full_mesh']:>16.3f}"
         )
         if s["failures"]:
-            lines.append(f"{'':<12} failures: {s['failures']}")
+            lines.append(f"{'':<21} failures: {s['failures']}")
     return "\n".join(lines)
 
 
@@ -240,8 +255,20 @@ def main(argv: Sequence[str] | None = None) -> int:
     ap.add_argument("--planners", default="RRTConnect,BiTRRT", help="comma-separated OMPL planner names")
     ap.add_argument("--timeout", type=float, default=2.0)
     ap.add_argument("--json", action="store_true", help="print the result as JSON")
+    ap.add_argument(
+        "--certified-baseline",
+        action="store_true",
+        help="also run each planner with its search certifying every edge (NAME/certified), query by query",
+    )
     a = ap.parse_args(argv)
-    res = run(a.seed, a.queries, tuple(p for p in a.planners.split(",") if p), a.timeout, verbose=not a.json)
+    res = run(
+        a.seed,
+        a.queries,
+        tuple(p for p in a.planners.split(",") if p),
+        a.timeout,
+        verbose=not a.json,
+        certified_baseline=a.certified_baseline,
+    )
     if a.json:
         json.dump(res, sys.stdout, indent=2, default=float)
         print()
