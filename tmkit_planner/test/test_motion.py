@@ -83,19 +83,18 @@ def test_same_seed_same_path(panda, around):
     assert np.array_equal(a.path, other.path)
 
 
-def test_memo_and_sampled_shortcuts_change_no_answer(panda, around):
+def test_memo_changes_no_answer(panda, around):
     """Certified search: OMPL's simplifier asks about the same edges again and again: each is
-    judged once a query, the rest answered from the memo; its second stage samples shortcuts
-    and the re-check certifies the path: the path is the one certifying every edge gives."""
+    judged once a query, the rest answered from the memo (or from the edge a line lies on):
+    the path is the one certifying every edge afresh gives."""
     scene, mp = panda
     qa, qb = around
     certified = MotionPlanner(scene, mp.checker, timeout=5.0, lazy=False)
     res = certified.plan_to_configuration(qa, qb, seed=1)
     assert res.ok and not res.direct
     st = res.stats
-    assert st.motion_reused > 0 and st.sampled_motions > 0 and st.recheck_failures == 0
-    # one certification per edge judged outside the sampled stage
-    assert st.motion_states == st.motion_checks - st.motion_reused - st.sampled_motions
+    assert st.motion_reused > 0 and st.sampled_motions == 0 and st.recheck_failures == 0
+    assert st.motion_states == st.motion_checks - st.motion_reused  # one certification per edge judged
     fresh = MotionPlanner(scene, mp.checker, timeout=5.0, lazy=False)
     fresh._edge_valid = fresh._judge_motion  # every edge certified afresh
     ref = fresh.plan_to_configuration(qa, qb, seed=1)
@@ -103,9 +102,9 @@ def test_memo_and_sampled_shortcuts_change_no_answer(panda, around):
     assert np.array_equal(res.path, ref.path)
 
 
-def test_refused_shortcuts_fall_back_to_certified_edges(panda, around):
-    """Certified search: a shortcut path the re-check refuses (a graze between the samples)
-    gives way to the path of stage 1, whose edges the motion validator certified."""
+def test_refused_shortcuts_fall_back_to_less_simplified(panda, around):
+    """Certified search: a shortcut path the re-check refuses gives way to the path of the
+    simplifier's first stage."""
     scene, mp = panda
     qa, qb = around
     certified = MotionPlanner(scene, mp.checker, timeout=5.0, lazy=False)

@@ -28,15 +28,12 @@ class PathProcessing:
         """OMPL path simplification, most simplified first.
 
         1. ``reduceVertices`` (shortcuts between vertices, each checked by the
-           motion validator: certified) and ``collapseCloseVertices``;
+           motion validator) and ``collapseCloseVertices``;
         2. the path interpolated at ``shortcut_step`` and reduced again, which
-           shortcuts from the middle of segments: much shorter paths.  Here the
-           motion validator samples a shortcut every ``SAMPLE_STEP`` rad (a line
-           on a certified edge, or one judged before in the query, keeps that answer),
-           as the first pass of the final re-check does; the re-check's certification
-           of the path proves it once, instead of once per shortcut and again in the
-           re-check.  Should a shortcut graze an obstacle between its samples, the
-           re-check refuses this candidate and stage 1, certified edge by edge, is next.
+           shortcuts from the middle of segments: much shorter paths (most of its
+           checks are lines on an edge judged before: they take its answer).
+        A lazy search's motion validator samples every shortcut (the re-check certifies
+        the path); the certified search's certifies each.
         (OMPL's B-spline smoothing is not used: it adds many waypoints, and a
         timed motion stops at every waypoint.)
         """
@@ -52,14 +49,13 @@ class PathProcessing:
             if n <= path.getStateCount():
                 return [reduced]
             path.interpolate(n)
-            self._sampling_shortcuts = True
             for _ in range(4):
                 if not ps.reduceVertices(path, 0, 0, 0.5):
                     break
             ps.collapseCloseVertices(path)
             return [self._path_array(path), reduced]
         finally:
-            self._simplifying = self._sampling_shortcuts = False
+            self._simplifying = False
 
     def _take_counts(self, stats: PlanStats) -> None:
         stats.state_checks += self._counts[0]

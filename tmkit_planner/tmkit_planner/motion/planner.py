@@ -36,9 +36,8 @@ CONTINUOUS_WINDOW = 3.0 * math.pi
 #: Distance (rad per joint) within which a point counts as lying on a certified edge
 #: (:meth:`MotionPlanner._within_certified`): floating-point round-off of interpolation.
 ON_EDGE = 1e-9
-#: Joint step (rad) at which a lazy search's edges and the simplifier's second stage's
-#: shortcuts are sampled: the step of the sampled first pass of the certifier's path check
-#: (the re-check then certifies the path they make).
+#: Joint step (rad) at which a lazy search samples its edges and shortcuts: the step of the
+#: sampled first pass of the certifier's path check (the re-check then certifies the path).
 SAMPLE_STEP = 0.05
 
 
@@ -204,8 +203,6 @@ class MotionPlanner(PathProcessing):
         self._counts = [0, 0, 0, 0, 0, 0]
         self._lazy = False  # set for a lazy search
         self._simplifying = False  # set by the simplifier (its shortcuts may lie on edges judged)
-        self._sampling_shortcuts = False  # set by the simplifier's second stage
-        self._sampled: dict[bytes, bool] = {}  # its sampled answers, both ways
         # the query's judged motions, both ways: (end, end) -> valid.  OMPL's simplifier asks
         # about the same edges again and again (about two thirds of its checks on the bundled
         # benchmark); one query has one scene state and one base, so an answer stands for it
@@ -264,13 +261,6 @@ class MotionPlanner(PathProcessing):
             known = True
         if known is not None:
             counts[3] += 1
-            return known
-        if self._sampling_shortcuts and self.certifier is not None and not self._lazy:
-            # the simplifier's second stage: sampled, the re-check certifies the path they make
-            known = self._sampled.get(ab + ba)
-            if known is None:
-                known = self._sample(a, b)
-                self._sampled[ab + ba] = self._sampled[ba + ab] = known
             return known
         ok = self._judge_motion(a, b)
         self._memo[ab + ba] = self._memo[ba + ab] = ok
@@ -538,7 +528,6 @@ class MotionPlanner(PathProcessing):
         ss = self._ss
         self._counts[:] = [0, 0, 0, 0, 0, 0]
         self._memo.clear()
-        self._sampled.clear()
         self._edges.clear()
         self._lazy = lazy
         if self.try_direct:  # the straight line failed: neither OMPL nor the simplifier tries it again

@@ -26,9 +26,8 @@ class PlanStats:
     ``state_checks``: OMPL state validity calls; ``motion_checks``: OMPL
     motion validations, ``motion_reused`` those answered by an earlier judgement of the
     same edge in the query, and ``motion_states`` the states the others checked;
-    ``sampled_motions``/``sampled_states``: motions judged by their states every
-    ``SAMPLE_STEP`` (a lazy search's edges, the simplifier's second stage's shortcuts:
-    the re-check certifies the path they make) and those states; ``lazy_refused``: 1 when
+    ``sampled_motions``/``sampled_states``: motions a lazy search judged by their states
+    every ``SAMPLE_STEP`` (the re-check certifies the path they make) and those states; ``lazy_refused``: 1 when
     the lazy search's path was refused (or none found) and the search ran again certified;
     ``direct_states``/``recheck_states``: states checked on the straight line
     and in the final re-check; ``ik_checks``: checks of IK solutions;
