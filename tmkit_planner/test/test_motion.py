@@ -142,16 +142,34 @@ def test_lazy_search_certifies_the_path_found(panda, around):
 
 def test_refused_lazy_path_is_planned_again_certified(panda, around):
     """Seed 3: the lazy search's path passes block_c closer than its samples show and the
-    re-check refuses it; the search runs again with every edge certified, same seed."""
+    re-check refuses it; here its own path does not certify either, and the search runs
+    again with every edge certified, same seed: the certified search's path."""
     scene, mp = panda
     qa, qb = around
     res = mp.plan_to_configuration(qa, qb, seed=3)
     assert res.ok and not res.direct
-    assert res.stats.lazy_refused == 1 and res.stats.recheck_failures == 1
+    assert res.stats.lazy_refused == 1 and res.stats.lazy_recertified == 0
     assert mp.certifier.path_valid(res.path, scene.initial_state).ok
     ref = MotionPlanner(scene, mp.checker, timeout=5.0, lazy=False).plan_to_configuration(qa, qb, seed=3)
     assert ref.ok and ref.stats.lazy_refused == 0
     assert np.array_equal(res.path, ref.path)
+
+
+def test_refused_lazy_path_recertified_from_its_own_edges(panda):
+    """The benchmark's query from a grasp of block_c (a finger in contact with it): the
+    shortcut from the start sinks the finger into the block between samples and the
+    re-check refuses it; the lazy search's own edges certify, and that path, simplified
+    with certified shortcuts, is the answer (no second search)."""
+    from tmkit_planner.bench.motion import make_queries
+
+    scene, mp = panda
+    q = make_queries(mp, 0, 50)[38]
+    assert q.start_label.startswith("grasp:block_c")
+    res = mp.plan_to_configuration(q.start, q.goal, seed=38)
+    assert res.ok and not res.direct
+    assert res.stats.lazy_refused == 1 and res.stats.lazy_recertified == 1
+    assert mp.certifier.path_valid(res.path, scene.initial_state).ok
+    assert Checker(scene, prefilter=False).check_path(res.path, resolution=RES).ok
 
 
 def test_line_on_a_certified_edge_is_not_judged_again(panda):

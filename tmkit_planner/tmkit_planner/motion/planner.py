@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import itertools
 import math
 import time
 import weakref
@@ -202,6 +203,7 @@ class MotionPlanner(PathProcessing):
         # the memo, motions sampled and their states
         self._counts = [0, 0, 0, 0, 0, 0]
         self._lazy = False  # set for a lazy search
+        self._lazy_raw: og.PathGeometric | None = None  # the lazy search's raw path (for _recertify)
         self._simplifying = False  # set by the simplifier (its shortcuts may lie on edges judged)
         # the query's judged motions, both ways: (end, end) -> valid.  OMPL's simplifier asks
         # about the same edges again and again (about two thirds of its checks on the bundled
@@ -494,8 +496,15 @@ class MotionPlanner(PathProcessing):
             res = self._search(cls, name, qs, gs, gg, timeout, seed, stats, t0, lazy=True)
             if res is not None and (res.ok or res.reason not in ("timeout", "no_path")):
                 return res
-            # the lazy path was refused (or none was found): the search again, every edge certified
+            # the lazy path was refused (or none was found): the lazy search's own path with its
+            # edges certified, simplified as the certified search does; else the search again,
+            # every edge certified
             stats.lazy_refused += 1
+            if res is None:
+                res = self._recertify(name, qs, gs, gg, stats, t0)
+                if res is not None and res.ok:
+                    stats.lazy_recertified += 1
+                    return res
             left = timeout - (time.perf_counter() - t_search)
             if left <= 0:
                 if res is None:
@@ -524,7 +533,6 @@ class MotionPlanner(PathProcessing):
         """One OMPL search from the start to the goal states set, its simplification and the
         re-check of its candidates.  ``lazy``: the motion validator samples every edge and
         only the most simplified candidate is re-checked (certified); None when that fails."""
-        scene = self.scene
         ss = self._ss
         self._counts[:] = [0, 0, 0, 0, 0, 0]
         self._memo.clear()
@@ -550,6 +558,8 @@ class MotionPlanner(PathProcessing):
                 return self._fail(*self._why_no_path(str(status), name, timeout, hard), name, stats, t0)
             path = ss.getSolutionPath()
             stats.waypoints_raw = path.getStateCount()
+            if lazy:
+                self._lazy_raw = og.PathGeometric(path)  # a copy: the simplifier changes the path
             candidates = [self._path_array(path)]
             if self.simplify:
                 t1 = time.perf_counter()
@@ -558,8 +568,50 @@ class MotionPlanner(PathProcessing):
             self._take_counts(stats)
         finally:
             self._lazy = False
-        if lazy:
-            candidates = candidates[:1]
+        res = self._first_certified(candidates[:1] if lazy else candidates, name, qs, gs, gg, stats, t0)
+        return None if lazy and (res is None or not res.ok) else res
+
+    def _recertify(
+        self, name: str, qs: np.ndarray, gs: np.ndarray, gg: np.ndarray, stats: PlanStats, t0: float
+    ) -> MotionResult | None:
+        """After a refused lazy path: the lazy search's raw path, each edge certified, then
+        simplified and re-checked as the certified search does (the certified search's
+        candidates, from this path); None when one of its edges is refused."""
+        path, self._lazy_raw = self._lazy_raw, None
+        if path is None:
+            return None
+        self._counts[:] = [0, 0, 0, 0, 0, 0]
+        self._memo.clear()
+        self._edges.clear()
+        if self.try_direct:
+            a, b = self._group(self._start).tobytes(), self._group(self._goal).tobytes()
+            self._memo[a + b] = self._memo[b + a] = False
+        G = self._path_array(path)
+        if not all(self._edge_valid(a, b) for a, b in itertools.pairwise(G)):
+            self._take_counts(stats)
+            return None
+        candidates = [G]
+        if self.simplify:
+            t1 = time.perf_counter()
+            candidates = self._simplify(path) + candidates
+            stats.simplify += time.perf_counter() - t1
+        self._take_counts(stats)
+        res = self._first_certified(candidates, name, qs, gs, gg, stats, t0)
+        return res if res is not None and res.ok else None
+
+    def _first_certified(
+        self,
+        candidates: list[np.ndarray],
+        name: str,
+        qs: np.ndarray,
+        gs: np.ndarray,
+        gg: np.ndarray,
+        stats: PlanStats,
+        t0: float,
+    ) -> MotionResult | None:
+        """The first of the candidate paths (group values) that passes the re-check, as a
+        result; the last refusal when none does (None: no candidates)."""
+        scene = self.scene
         last: MotionResult | None = None
         for G in candidates:
             # the ends are the query's, exactly
@@ -586,9 +638,6 @@ class MotionPlanner(PathProcessing):
             if last.ok:
                 return last
             stats.recheck_failures += 1
-        if lazy:
-            return None
-        assert last is not None
         return last
 
     def solve_ik(

@@ -28,7 +28,9 @@ class PlanStats:
     same edge in the query, and ``motion_states`` the states the others checked;
     ``sampled_motions``/``sampled_states``: motions a lazy search judged by their states
     every ``SAMPLE_STEP`` (the re-check certifies the path they make) and those states; ``lazy_refused``: 1 when
-    the lazy search's path was refused (or none found) and the search ran again certified;
+    the lazy search's path was refused (or none found), ``lazy_recertified``: 1 when the
+    answer then came from that search's own path, its edges certified (else the search ran
+    again, every edge certified);
     ``direct_states``/``recheck_states``: states checked on the straight line
     and in the final re-check; ``ik_checks``: checks of IK solutions;
     ``endpoint_checks``: start/goal checks.
@@ -54,6 +56,7 @@ class PlanStats:
     waypoints_raw: int = 0
     recheck_failures: int = 0
     lazy_refused: int = 0
+    lazy_recertified: int = 0
 
     @property
     def checker_calls(self) -> int:
@@ -89,6 +92,7 @@ class PlanStats:
             "waypoints_raw",
             "recheck_failures",
             "lazy_refused",
+            "lazy_recertified",
         ):
             d[k] = getattr(self, k)
         d["checker_calls"] = self.checker_calls
