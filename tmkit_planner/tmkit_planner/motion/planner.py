@@ -101,8 +101,8 @@ class MotionPlanner(PathProcessing):
     False samples them every ``resolution`` instead (a benchmark baseline; also what
     happens for models the certifier cannot bound).  ``lazy`` (certified planning): the
     search and the simplifier sample motions every :data:`SAMPLE_STEP` rad and only the
-    path found is certified (the re-check); a refused path is planned again with every
-    edge certified (False: that search only).  ``iterations``: deterministic
+    path found is certified (the re-check); a refused path is recertified from the search's
+    own edges, else planned again with every edge certified (False: that search only).  ``iterations``: deterministic
     mode: each OMPL query stops after this many planner iterations instead of at its
     time limit (which remains a hard stop, reported as ``timeout``), and IK is bounded
     by its attempts only, so that results do not depend on the machine's load.
@@ -538,6 +538,7 @@ class MotionPlanner(PathProcessing):
         self._memo.clear()
         self._edges.clear()
         self._lazy = lazy
+        self._lazy_raw = None
         if self.try_direct:  # the straight line failed: neither OMPL nor the simplifier tries it again
             a, b = self._group(self._start).tobytes(), self._group(self._goal).tobytes()
             self._memo[a + b] = self._memo[b + a] = False
