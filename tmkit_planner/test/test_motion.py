@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import os
+
 import numpy as np
 import pinocchio as pin
 import pytest
@@ -79,6 +81,146 @@ def test_same_seed_same_path(panda, around):
     assert a.ok and b.ok and other.ok
     assert np.array_equal(a.path, b.path)
     assert np.array_equal(a.path, other.path)
+
+
+def test_memo_changes_no_answer(panda, around):
+    """Certified search: OMPL's simplifier asks about the same edges again and again: each is
+    judged once a query, the rest answered from the memo (or from the edge a line lies on):
+    the path is the one certifying every edge afresh gives."""
+    scene, mp = panda
+    qa, qb = around
+    certified = MotionPlanner(scene, mp.checker, timeout=5.0, lazy=False)
+    res = certified.plan_to_configuration(qa, qb, seed=1)
+    assert res.ok and not res.direct
+    st = res.stats
+    assert st.motion_reused > 0 and st.sampled_motions == 0 and st.recheck_failures == 0
+    assert st.motion_states == st.motion_checks - st.motion_reused  # one certification per edge judged
+    fresh = MotionPlanner(scene, mp.checker, timeout=5.0, lazy=False)
+    fresh._edge_valid = fresh._judge_motion  # every edge certified afresh
+    ref = fresh.plan_to_configuration(qa, qb, seed=1)
+    assert ref.ok and ref.stats.motion_reused == 0 and ref.stats.sampled_motions == 0
+    assert np.array_equal(res.path, ref.path)
+
+
+def test_refused_shortcuts_fall_back_to_less_simplified(panda, around):
+    """Certified search: a shortcut path the re-check refuses gives way to the path of the
+    simplifier's first stage."""
+    scene, mp = panda
+    qa, qb = around
+    certified = MotionPlanner(scene, mp.checker, timeout=5.0, lazy=False)
+    judge = certified._path_ok
+    calls = []
+
+    def refuse_first(W):
+        calls.append(W.shape[0])
+        if len(calls) == 1:
+            return False, 1, "refused"
+        return judge(W)
+
+    certified._path_ok = refuse_first
+    res = certified.plan_to_configuration(qa, qb, seed=1)
+    assert res.ok and not res.direct
+    assert res.stats.recheck_failures == 1 and len(calls) == 2
+    assert Checker(scene).check_path(res.path, resolution=RES).ok
+    assert mp.certifier.path_valid(res.path, scene.initial_state).ok
+
+
+def test_lazy_search_certifies_the_path_found(panda, around):
+    """The default search samples its edges and certifies only the path it returns; here
+    that is the path the search certifying every edge finds."""
+    scene, mp = panda
+    qa, qb = around
+    assert mp.lazy
+    res = mp.plan_to_configuration(qa, qb, seed=1)
+    assert res.ok and not res.direct and res.stats.lazy_refused == 0
+    assert res.stats.motion_states == 0 and res.stats.sampled_motions > 0  # no edge certified alone
+    assert mp.certifier.path_valid(res.path, scene.initial_state).ok
+    assert Checker(scene, prefilter=False).check_path(res.path, resolution=RES).ok
+    ref = MotionPlanner(scene, mp.checker, timeout=5.0, lazy=False).plan_to_configuration(qa, qb, seed=1)
+    assert np.array_equal(res.path, ref.path)
+
+
+def test_refused_lazy_path_is_planned_again_certified(panda, around):
+    """Seed 3: the lazy search's path passes block_c closer than its samples show and the
+    re-check refuses it; here its own path does not certify either, and the search runs
+    again with every edge certified, same seed: the certified search's path."""
+    scene, mp = panda
+    qa, qb = around
+    res = mp.plan_to_configuration(qa, qb, seed=3)
+    assert res.ok and not res.direct
+    assert res.stats.lazy_refused == 1 and res.stats.lazy_recertified == 0
+    assert mp.certifier.path_valid(res.path, scene.initial_state).ok
+    ref = MotionPlanner(scene, mp.checker, timeout=5.0, lazy=False).plan_to_configuration(qa, qb, seed=3)
+    assert ref.ok and ref.stats.lazy_refused == 0
+    assert np.array_equal(res.path, ref.path)
+
+
+def test_refused_lazy_path_recertified_from_its_own_edges(panda):
+    """The benchmark's query from a grasp of block_c (a finger in contact with it): the
+    shortcut from the start sinks the finger into the block between samples and the
+    re-check refuses it; the lazy search's own edges certify, and that path, simplified
+    with certified shortcuts, is the answer (no second search)."""
+    from tmkit_planner.bench.motion import make_queries
+
+    scene, mp = panda
+    q = make_queries(mp, 0, 50)[38]
+    assert q.start_label.startswith("grasp:block_c")
+    res = mp.plan_to_configuration(q.start, q.goal, seed=38)
+    assert res.ok and not res.direct
+    assert res.stats.lazy_refused == 1 and res.stats.lazy_recertified == 1
+    assert mp.certifier.path_valid(res.path, scene.initial_state).ok
+    assert Checker(scene, prefilter=False).check_path(res.path, resolution=RES).ok
+
+
+def test_line_on_a_certified_edge_is_not_judged_again(panda):
+    """The simplifier's shortcuts between points on one certified edge take its answer."""
+    scene, mp = panda
+    mp.checker.set_state(scene.initial_state)
+    mp._base[:] = scene.start_q
+    mp._memo.clear()
+    mp._edges.clear()
+    mp._simplifying = True
+    a = scene.start_q[scene.group_indices].copy()
+    b = a.copy()
+    b[0] += 0.3
+    b[1] -= 0.2
+    mp._counts[:] = [0] * len(mp._counts)
+    assert mp._edge_valid(a, b)
+    assert mp._counts[2] == 1  # certified
+    assert mp._edge_valid(a + 0.25 * (b - a), a + 0.75 * (b - a))
+    assert mp._edge_valid(b, a + 0.5 * (b - a))
+    assert mp._counts[2] == 1 and mp._counts[3] == 2  # both taken from the certified edge
+    off = a + 0.5 * (b - a)
+    off[2] += 1e-3  # not on the edge: judged
+    assert mp._edge_valid(a, off)
+    assert mp._counts[2] == 2
+    mp._simplifying = False
+    mp._memo.clear()
+    mp._edges.clear()
+
+
+@pytest.mark.skipif(not os.path.isdir("/proc/self/task"), reason="needs /proc")
+def test_search_starts_no_thread(panda, around):
+    """OMPL's solve(seconds) watches a limit of 1 s or more from a thread it starts and joins
+    every query; the planner's termination condition reads the clock in the search instead."""
+    _, mp = panda
+    qa, qb = around
+    assert mp.timeout >= 1.0
+    seen = []
+    judge = mp._edge_valid
+
+    def counting(a, b):
+        seen.append(len(os.listdir("/proc/self/task")))
+        return judge(a, b)
+
+    before = len(os.listdir("/proc/self/task"))
+    mp._edge_valid = counting
+    try:
+        res = mp.plan_to_configuration(qa, qb, seed=1)
+    finally:
+        del mp._edge_valid
+    assert res.ok and not res.direct and seen
+    assert max(seen) == before
 
 
 def test_direct_connection_first(panda):
@@ -260,3 +402,15 @@ def test_bench_shape():
         assert out["planners"]["BiTRRT"]["available"] is False
     text = bench_motion.format_table(out)
     assert "RRTConnect" in text
+
+
+def test_bench_certified_baseline():
+    from tmkit_planner.bench import motion as bench_motion
+
+    out = bench_motion.run(seed=0, n_queries=4, planners=("RRTConnect",), verbose=False, certified_baseline=True)
+    assert set(out["planners"]) == {"RRTConnect", "RRTConnect/certified"}
+    for row in out["planners"].values():
+        assert row["success_rate"] == 1.0 and row["paths_valid_full_mesh"] == 1.0
+        assert "ompl_mean_path_length" in row and row["lazy_refused"] >= 0
+    assert out["planners"]["RRTConnect/certified"]["lazy_refused"] == 0
+    assert "RRTConnect/certified" in bench_motion.format_table(out)

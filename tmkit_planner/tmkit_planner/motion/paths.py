@@ -28,36 +28,43 @@ class PathProcessing:
         """OMPL path simplification, most simplified first.
 
         1. ``reduceVertices`` (shortcuts between vertices, each checked by the
-           motion validator) and ``collapseCloseVertices``: every segment of
-           the result was checked exactly as the final re-check will;
+           motion validator) and ``collapseCloseVertices``;
         2. the path interpolated at ``shortcut_step`` and reduced again, which
-           shortcuts from the middle of segments: much shorter paths, but its
-           untouched sub-segments were sampled differently from the re-check,
-           so stage 1 is kept as the fallback should it fail the re-check.
+           shortcuts from the middle of segments: much shorter paths (most of its
+           checks are lines on an edge judged before: they take its answer).
+        A lazy search's motion validator samples every shortcut (the re-check certifies
+        the path); the certified search's certifies each.
         (OMPL's B-spline smoothing is not used: it adds many waypoints, and a
         timed motion stops at every waypoint.)
         """
-        ps = og.PathSimplifier(self._si)
-        for _ in range(3):
-            if not ps.reduceVertices(path, 0, 0, 1.0):
-                break
-        ps.collapseCloseVertices(path)
-        reduced = self._path_array(path)
-        n = int(path.length() / self.shortcut_step) + 1
-        if n > path.getStateCount():
+        self._simplifying = True
+        try:
+            ps = og.PathSimplifier(self._si)
+            for _ in range(3):
+                if not ps.reduceVertices(path, 0, 0, 1.0):
+                    break
+            ps.collapseCloseVertices(path)
+            reduced = self._path_array(path)
+            n = int(path.length() / self.shortcut_step) + 1
+            if n <= path.getStateCount():
+                return [reduced]
             path.interpolate(n)
             for _ in range(4):
                 if not ps.reduceVertices(path, 0, 0, 0.5):
                     break
             ps.collapseCloseVertices(path)
             return [self._path_array(path), reduced]
-        return [reduced]
+        finally:
+            self._simplifying = False
 
     def _take_counts(self, stats: PlanStats) -> None:
         stats.state_checks += self._counts[0]
         stats.motion_checks += self._counts[1]
         stats.motion_states += self._counts[2]
-        self._counts[:] = [0, 0, 0]
+        stats.motion_reused += self._counts[3]
+        stats.sampled_motions += self._counts[4]
+        stats.sampled_states += self._counts[5]
+        self._counts[:] = [0, 0, 0, 0, 0, 0]
 
     def _success(self, W: np.ndarray, name: str, direct: bool, stats: PlanStats, t0: float) -> MotionResult:
         if direct:

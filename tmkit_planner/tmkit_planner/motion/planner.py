@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import itertools
 import math
 import time
 import weakref
@@ -33,6 +34,52 @@ DEFAULT_SHORTCUT_STEP = 0.5
 #: OMPL's bounds (rad) of a continuous joint, about the query's start reduced to [-pi, pi]:
 #: one and a half turns each way.
 CONTINUOUS_WINDOW = 3.0 * math.pi
+#: Distance (rad per joint) within which a point counts as lying on a certified edge
+#: (:meth:`MotionPlanner._within_certified`): floating-point round-off of interpolation.
+ON_EDGE = 1e-9
+#: Joint step (rad) at which a lazy search samples its edges and shortcuts: the step of the
+#: sampled first pass of the certifier's path check (the re-check then certifies the path).
+SAMPLE_STEP = 0.05
+
+
+class _Edges:
+    """Straight edges in joint space, kept in arrays that grow; which of them a line lies on."""
+
+    def __init__(self, k: int):
+        self._A = np.empty((16, k))  # starts
+        self._D = np.empty((16, k))  # end - start
+        self._dd = np.empty(16)  # |end - start|^2
+        self.n = 0
+
+    def clear(self) -> None:
+        self.n = 0
+
+    def add(self, a: np.ndarray, b: np.ndarray) -> None:
+        n = self.n
+        if n == self._dd.shape[0]:
+            self._A = np.concatenate([self._A, np.empty_like(self._A)])
+            self._D = np.concatenate([self._D, np.empty_like(self._D)])
+            self._dd = np.concatenate([self._dd, np.empty_like(self._dd)])
+        self._A[n] = a
+        d = self._D[n] = b - a
+        self._dd[n] = float(d @ d)
+        self.n = n + 1
+
+    def covers(self, a: np.ndarray, b: np.ndarray, tol: float) -> bool:
+        """Whether ``a`` and ``b`` both lie on one edge (within ``tol`` per coordinate)."""
+        n = self.n
+        if n == 0:
+            return False
+        A, D, dd = self._A[:n], self._D[:n], self._dd[:n]
+        ok = dd > 0.0
+        den = np.where(ok, dd, 1.0)
+        for q in (a, b):
+            R = q - A
+            t = (R * D).sum(axis=1) / den
+            ok &= (t >= -1e-12) & (t <= 1.0 + 1e-12) & (np.abs(R - t[:, None] * D).max(axis=1) <= tol)
+            if not ok.any():
+                return False
+        return True
 
 
 class MotionPlanner(PathProcessing):
@@ -52,7 +99,10 @@ class MotionPlanner(PathProcessing):
     (process-global) log level, warnings and errors by default.  ``certified``:
     judge motions with :class:`~tmkit_planner.checker.MotionCertifier` (default);
     False samples them every ``resolution`` instead (a benchmark baseline; also what
-    happens for models the certifier cannot bound).  ``iterations``: deterministic
+    happens for models the certifier cannot bound).  ``lazy`` (certified planning): the
+    search and the simplifier sample motions every :data:`SAMPLE_STEP` rad and only the
+    path found is certified (the re-check); a refused path is recertified from the search's
+    own edges, else planned again with every edge certified (False: that search only).  ``iterations``: deterministic
     mode: each OMPL query stops after this many planner iterations instead of at its
     time limit (which remains a hard stop, reported as ``timeout``), and IK is bounded
     by its attempts only, so that results do not depend on the machine's load.
@@ -76,6 +126,7 @@ class MotionPlanner(PathProcessing):
         ik_options: IKOptions | None = None,
         ompl_log_level: Any = ou.LOG_WARN,
         certified: bool = True,
+        lazy: bool = True,
         iterations: int | None = None,
     ):
         if not (resolution > 0 and math.isfinite(resolution)):
@@ -99,6 +150,7 @@ class MotionPlanner(PathProcessing):
         self.sample_period = float(sample_period)
         # the one judge of a motion (None: a model it cannot bound; sampled at the resolution)
         self.certifier = MotionCertifier.for_checker(self.checker) if certified else None
+        self.lazy = bool(lazy)
         if iterations is not None and iterations < 1:
             raise ValueError(f"iterations must be >= 1, got {iterations!r}")
         self.iterations = iterations
@@ -109,6 +161,7 @@ class MotionPlanner(PathProcessing):
         gj = scene.group_joints
         self._qi, self._lo, self._hi = gj.q, gj.lower, gj.upper
         self._k = len(self._qi)
+        self._range = range(self._k)
         self._mimic_from_group = gj.mimic_from_group
 
         # timing limits (group joints): the one source of joint limits
@@ -146,7 +199,17 @@ class MotionPlanner(PathProcessing):
         # per-query scratch used by the callbacks
         self._base = scene.start_q.copy()
         self._qbuf = scene.start_q.copy()
-        self._counts = [0, 0, 0]  # state checks, motion checks, motion states
+        # state checks, motion checks, motion states (certified motions), motions answered from
+        # the memo, motions sampled and their states
+        self._counts = [0, 0, 0, 0, 0, 0]
+        self._lazy = False  # set for a lazy search
+        self._lazy_raw: og.PathGeometric | None = None  # the lazy search's raw path (for _recertify)
+        self._simplifying = False  # set by the simplifier (its shortcuts may lie on edges judged)
+        # the query's judged motions, both ways: (end, end) -> valid.  OMPL's simplifier asks
+        # about the same edges again and again (about two thirds of its checks on the bundled
+        # benchmark); one query has one scene state and one base, so an answer stands for it
+        self._memo: dict[bytes, bool] = {}
+        self._edges = _Edges(self._k)  # the query's certified edges
         self._ss.setStateValidityChecker(self._make_state_validity())
         me = weakref.proxy(self)
         self._mv = MotionValidator(self._si, lambda s1, s2: me._motion_valid(s1, s2))
@@ -183,13 +246,55 @@ class MotionPlanner(PathProcessing):
 
     def _group(self, s: ob.State) -> np.ndarray:
         """The group values of an OMPL state (the query's whole turns of continuous joints added back)."""
-        return np.fromiter((s[i] for i in range(self._k)), dtype=np.float64, count=self._k) + self._shift
+        return np.array(list(map(s.__getitem__, self._range))) + self._shift
 
     def _motion_valid(self, s1: ob.State, s2: ob.State) -> bool:
         counts = self._counts
         counts[1] += 1
-        a = self._group(s1)
-        b = self._group(s2)
+        return self._edge_valid(self._group(s1), self._group(s2))
+
+    def _edge_valid(self, a: np.ndarray, b: np.ndarray) -> bool:
+        """The motion validator's answer for the line between group values ``a`` and ``b``:
+        from the query's memo, or judged (and remembered)."""
+        counts = self._counts
+        ab, ba = a.tobytes(), b.tobytes()
+        known = self._memo.get(ab + ba)
+        if known is None and self._simplifying and self._within_certified(a, b):
+            known = True
+        if known is not None:
+            counts[3] += 1
+            return known
+        ok = self._judge_motion(a, b)
+        self._memo[ab + ba] = self._memo[ba + ab] = ok
+        if ok and self.certifier is not None:
+            self._edges.add(a, b)
+        return ok
+
+    def _sample(self, a: np.ndarray, b: np.ndarray) -> bool:
+        """A motion judged by its states every :data:`SAMPLE_STEP` rad (counted)."""
+        ok, steps = self._sampled_line(a, b, SAMPLE_STEP)
+        self._counts[4] += 1
+        self._counts[5] += steps
+        return ok
+
+    def _within_certified(self, a: np.ndarray, b: np.ndarray) -> bool:
+        """Whether the line from ``a`` to ``b`` lies on an edge certified in this search (a
+        lazy search: accepted).
+
+        Every configuration of such a line is one of the certified edge's, so it is
+        collision-free as well (the simplifier's shortcuts between points it interpolated
+        on one edge are most of its checks).  On the line means within
+        :data:`ON_EDGE` rad of it per joint: a body point moves by far less than the
+        certifier's margin above its floor.  (The sampled fallback has no such
+        guarantee between its samples, so it judges every motion.)"""
+        return self._edges.covers(a, b, ON_EDGE)
+
+    def _judge_motion(self, a: np.ndarray, b: np.ndarray) -> bool:
+        """Whether the straight line between group values ``a`` and ``b`` is valid (certified,
+        or sampled at the resolution for models the certifier cannot bound)."""
+        counts = self._counts
+        if self.certifier is not None and self._lazy:
+            return self._sample(a, b)  # a lazy search: the path it finds is certified after
         if self.certifier is not None:
             qa = self._base.copy()
             qa[self._qi] = a
@@ -200,8 +305,15 @@ class MotionPlanner(PathProcessing):
                 self.scene.apply_mimics(qb)
             counts[2] += 1
             return self.certifier.segment_valid(qa, qb)
+        ok, steps = self._sampled_line(a, b, self.resolution)
+        counts[2] += steps
+        return ok
+
+    def _sampled_line(self, a: np.ndarray, b: np.ndarray, step: float) -> tuple[bool, int]:
+        """Whether the states every ``step`` (rad per joint) on the line from group values
+        ``a`` to ``b`` are valid, ``b`` included (``a`` is); (ok, states)."""
         d = float(np.max(np.abs(b - a)))
-        steps = max(1, int(math.ceil(d / self.resolution - 1e-12)))
+        steps = max(1, int(math.ceil(d / step - 1e-12)))
         ts = np.arange(1, steps + 1, dtype=np.float64) / steps
         seg = np.repeat(self._base[None, :], steps, axis=0)
         seg[:, self._qi] = a[None, :] + ts[:, None] * (b - a)[None, :]
@@ -211,8 +323,7 @@ class MotionPlanner(PathProcessing):
         # one batch: the bounding-volume filter passes most states at once, the
         # rest get the full-mesh check in bisection order (a collision in the
         # middle of the motion is found early)
-        counts[2] += steps
-        return self.checker.all_valid(seg, order=bisection_order(steps))
+        return self.checker.all_valid(seg, order=bisection_order(steps)), steps
 
     # ------------------------------------------------------------------ helpers
 
@@ -221,7 +332,10 @@ class MotionPlanner(PathProcessing):
         with the timeout as a hard stop; (status, the hard stop's ``time.monotonic()``)."""
         hard = time.monotonic() + timeout
         if self.iterations is None:
-            return self._ss.solve(timeout), hard
+            # OMPL's solve(seconds) watches a limit of 1 s or more from a thread of its own,
+            # started and joined on every query (on a busy machine the join waits for that
+            # thread to be scheduled: milliseconds); the clock is read in the loop instead
+            return self._ss.solve(ob.timedPlannerTerminationCondition(timeout)), hard
         count = [0]
         limit = self.iterations
 
@@ -246,6 +360,16 @@ class MotionPlanner(PathProcessing):
         ok, _, where = self._path_ok(np.asarray(W, dtype=np.float64))
         return ok, where
 
+    def _line_valid(self, qa: np.ndarray, qb: np.ndarray) -> tuple[bool, int]:
+        """Whether the straight line between full configurations ``qa`` and ``qb`` is valid,
+        judged as :meth:`_path_ok` judges the path of these two (the certifier's segment
+        check: its sampled pass, then its certification; no report of what failed, which
+        the straight line does not need); (ok, configurations evaluated, at least 1)."""
+        if self.certifier is not None:
+            return self.certifier.segment_valid(qa, qb), 1
+        ok, n, _ = self._path_ok(np.stack([qa, qb]))
+        return ok, n
+
     def _path_ok(self, W: np.ndarray) -> tuple[bool, int, str]:
         """Judge full configurations ``W`` joined by straight lines: certified (the
         sampled fallback at the resolution for models the certifier cannot bound);
@@ -264,6 +388,8 @@ class MotionPlanner(PathProcessing):
     def _endpoint(self, q: np.ndarray, what: str, stats: PlanStats) -> tuple[str, tuple[str, str] | None] | None:
         """None when valid, else (message, pair)."""
         stats.endpoint_checks += 1
+        if self.checker.is_valid(q):  # the fast boolean check; the full one names what is wrong
+            return None
         sc = self.checker.check(q)
         if sc.ok:
             return None
@@ -340,7 +466,7 @@ class MotionPlanner(PathProcessing):
         # 1. the straight line
         if self.try_direct:
             t1 = time.perf_counter()
-            ok, n_states, _ = self._path_ok(np.stack([qs, qg]))
+            ok, n_states = self._line_valid(qs, qg)
             stats.direct = time.perf_counter() - t1
             stats.direct_states = n_states
             if ok:
@@ -349,8 +475,6 @@ class MotionPlanner(PathProcessing):
         # 2. OMPL
         self._base[:] = qs
         self._qbuf[:] = qs
-        self._counts[:] = [0, 0, 0]
-        ss = self._ss
         gs, gg = qs[self._qi], qg[self._qi]
         self._shift[:] = np.where(self._cont, 2.0 * math.pi * np.round(gs / (2.0 * math.pi)), 0.0)
         far = np.flatnonzero(self._cont & (np.abs(gg - self._shift) > CONTINUOUS_WINDOW))
@@ -367,28 +491,128 @@ class MotionPlanner(PathProcessing):
         for i in range(self._k):
             self._start[i] = float(gs[i] - self._shift[i])
             self._goal[i] = float(gg[i] - self._shift[i])
-        ss.clear()
-        seed_ompl(seed)
-        p = cls(self._si)
-        ss.setPlanner(p)
-        # a goal reached within the resolution (L2, so every joint too) is joined
-        # to the exact goal by one step that checks only the (valid) goal
-        ss.setStartAndGoalStates(self._start, self._goal, self.resolution)
-        t1 = time.perf_counter()
-        status, hard = self._solve(timeout)
-        stats.ompl = time.perf_counter() - t1
-        exact = ss.haveExactSolutionPath()
-        if not exact:
+        t_search = time.perf_counter()
+        if self.lazy and self.certifier is not None:
+            res = self._search(cls, name, qs, gs, gg, timeout, seed, stats, t0, lazy=True)
+            if res is not None and (res.ok or res.reason not in ("timeout", "no_path")):
+                return res
+            # the lazy path was refused (or none was found): the lazy search's own path with its
+            # edges certified, simplified as the certified search does; else the search again,
+            # every edge certified
+            stats.lazy_refused += 1
+            if res is None:
+                res = self._recertify(name, qs, gs, gg, stats, t0)
+                if res is not None and res.ok:
+                    stats.lazy_recertified += 1
+                    return res
+            left = timeout - (time.perf_counter() - t_search)
+            if left <= 0:
+                if res is None:
+                    return self._fail(
+                        "timeout", f"{name} found no certified path within {timeout:g} s", name, stats, t0
+                    )
+                return res
+            timeout = left
+        res = self._search(cls, name, qs, gs, gg, timeout, seed, stats, t0, lazy=False)
+        assert res is not None
+        return res
+
+    def _search(
+        self,
+        cls: type,
+        name: str,
+        qs: np.ndarray,
+        gs: np.ndarray,
+        gg: np.ndarray,
+        timeout: float,
+        seed: int,
+        stats: PlanStats,
+        t0: float,
+        lazy: bool,
+    ) -> MotionResult | None:
+        """One OMPL search from the start to the goal states set, its simplification and the
+        re-check of its candidates.  ``lazy``: the motion validator samples every edge and
+        only the most simplified candidate is re-checked (certified); None when that fails."""
+        ss = self._ss
+        self._counts[:] = [0, 0, 0, 0, 0, 0]
+        self._memo.clear()
+        self._edges.clear()
+        self._lazy = lazy
+        self._lazy_raw = None
+        if self.try_direct:  # the straight line failed: neither OMPL nor the simplifier tries it again
+            a, b = self._group(self._start).tobytes(), self._group(self._goal).tobytes()
+            self._memo[a + b] = self._memo[b + a] = False
+        try:
+            ss.clear()
+            seed_ompl(seed)
+            p = cls(self._si)
+            ss.setPlanner(p)
+            # a goal reached within the resolution (L2, so every joint too) is joined
+            # to the exact goal by one step that checks only the (valid) goal
+            ss.setStartAndGoalStates(self._start, self._goal, self.resolution)
+            t1 = time.perf_counter()
+            status, hard = self._solve(timeout)
+            stats.ompl += time.perf_counter() - t1
+            exact = ss.haveExactSolutionPath()
+            if not exact:
+                self._take_counts(stats)
+                return self._fail(*self._why_no_path(str(status), name, timeout, hard), name, stats, t0)
+            path = ss.getSolutionPath()
+            stats.waypoints_raw = path.getStateCount()
+            if lazy:
+                self._lazy_raw = og.PathGeometric(path)  # a copy: the simplifier changes the path
+            candidates = [self._path_array(path)]
+            if self.simplify:
+                t1 = time.perf_counter()
+                candidates = self._simplify(path) + candidates
+                stats.simplify += time.perf_counter() - t1
             self._take_counts(stats)
-            return self._fail(*self._why_no_path(str(status), name, timeout, hard), name, stats, t0)
-        path = ss.getSolutionPath()
-        stats.waypoints_raw = path.getStateCount()
-        candidates = [self._path_array(path)]
+        finally:
+            self._lazy = False
+        res = self._first_certified(candidates[:1] if lazy else candidates, name, qs, gs, gg, stats, t0)
+        return None if lazy and (res is None or not res.ok) else res
+
+    def _recertify(
+        self, name: str, qs: np.ndarray, gs: np.ndarray, gg: np.ndarray, stats: PlanStats, t0: float
+    ) -> MotionResult | None:
+        """After a refused lazy path: the lazy search's raw path, each edge certified, then
+        simplified and re-checked as the certified search does (the certified search's
+        candidates, from this path); None when one of its edges is refused."""
+        path, self._lazy_raw = self._lazy_raw, None
+        if path is None:
+            return None
+        self._counts[:] = [0, 0, 0, 0, 0, 0]
+        self._memo.clear()
+        self._edges.clear()
+        if self.try_direct:
+            a, b = self._group(self._start).tobytes(), self._group(self._goal).tobytes()
+            self._memo[a + b] = self._memo[b + a] = False
+        G = self._path_array(path)
+        if not all(self._edge_valid(a, b) for a, b in itertools.pairwise(G)):
+            self._take_counts(stats)
+            return None
+        candidates = [G]
         if self.simplify:
             t1 = time.perf_counter()
             candidates = self._simplify(path) + candidates
-            stats.simplify = time.perf_counter() - t1
+            stats.simplify += time.perf_counter() - t1
         self._take_counts(stats)
+        res = self._first_certified(candidates, name, qs, gs, gg, stats, t0)
+        return res if res is not None and res.ok else None
+
+    def _first_certified(
+        self,
+        candidates: list[np.ndarray],
+        name: str,
+        qs: np.ndarray,
+        gs: np.ndarray,
+        gg: np.ndarray,
+        stats: PlanStats,
+        t0: float,
+    ) -> MotionResult | None:
+        """The first of the candidate paths (group values) that passes the re-check, as a
+        result; the last refusal when none does (None: no candidates)."""
+        scene = self.scene
         last: MotionResult | None = None
         for G in candidates:
             # the ends are the query's, exactly
@@ -415,7 +639,6 @@ class MotionPlanner(PathProcessing):
             if last.ok:
                 return last
             stats.recheck_failures += 1
-        assert last is not None
         return last
 
     def solve_ik(

@@ -24,7 +24,13 @@ class PlanStats:
     """Timing (seconds) and checker call counts of one query.
 
     ``state_checks``: OMPL state validity calls; ``motion_checks``: OMPL
-    motion validations and ``motion_states`` the states they checked;
+    motion validations, ``motion_reused`` those answered by an earlier judgement of the
+    same edge in the query, and ``motion_states`` the states the others checked;
+    ``sampled_motions``/``sampled_states``: motions a lazy search judged by their states
+    every ``SAMPLE_STEP`` (the re-check certifies the path they make) and those states; ``lazy_refused``: 1 when
+    the lazy search's path was refused (or none found), ``lazy_recertified``: 1 when the
+    answer then came from that search's own path, its edges certified (else the search ran
+    again, every edge certified);
     ``direct_states``/``recheck_states``: states checked on the straight line
     and in the final re-check; ``ik_checks``: checks of IK solutions;
     ``endpoint_checks``: start/goal checks.
@@ -39,6 +45,9 @@ class PlanStats:
     state_checks: int = 0
     motion_checks: int = 0
     motion_states: int = 0
+    motion_reused: int = 0
+    sampled_motions: int = 0
+    sampled_states: int = 0
     direct_states: int = 0
     recheck_states: int = 0
     ik_checks: int = 0
@@ -46,6 +55,8 @@ class PlanStats:
     endpoint_checks: int = 0
     waypoints_raw: int = 0
     recheck_failures: int = 0
+    lazy_refused: int = 0
+    lazy_recertified: int = 0
 
     @property
     def checker_calls(self) -> int:
@@ -53,6 +64,7 @@ class PlanStats:
         return (
             self.state_checks
             + self.motion_states
+            + self.sampled_states
             + self.direct_states
             + self.recheck_states
             + self.ik_checks
@@ -69,6 +81,9 @@ class PlanStats:
             "state_checks",
             "motion_checks",
             "motion_states",
+            "motion_reused",
+            "sampled_motions",
+            "sampled_states",
             "direct_states",
             "recheck_states",
             "ik_checks",
@@ -76,6 +91,8 @@ class PlanStats:
             "endpoint_checks",
             "waypoints_raw",
             "recheck_failures",
+            "lazy_refused",
+            "lazy_recertified",
         ):
             d[k] = getattr(self, k)
         d["checker_calls"] = self.checker_calls
