@@ -10,7 +10,7 @@ import pytest
 
 from tmkit_planner import planfile as pf
 from tmkit_planner import scene as sc
-from tmkit_planner.service import PlanningService, PlanRequest
+from tmkit_planner.service import PlanningService, TaskRequest
 from tmkit_planner.service.guard import RequestGuard, RequestLimits, RequestRefused, nesting_depth, nul_refusal
 
 PANDA = (resources.files("tmkit_planner") / "scenes" / "panda_blocks.yaml").read_text()
@@ -22,7 +22,7 @@ def service():
 
 
 def plan_msg(service, **kw) -> str:
-    ans = service.plan(PlanRequest(**{"goal": "(on block_a block_b)", **kw}))
+    ans = service.plan(TaskRequest(**{"goal": "(on block_a block_b)", **kw}))
     assert not ans.success
     return ans.message
 

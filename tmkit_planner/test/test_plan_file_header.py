@@ -14,7 +14,7 @@ from tmkit_planner.checker import check_plan
 from tmkit_planner.planfile import Plan
 from tmkit_planner.planfile.start import start_header
 from tmkit_planner.scene import load_scene
-from tmkit_planner.service import PlanningService, PlanRequest
+from tmkit_planner.service import PlanningService, TaskRequest
 from tmkit_planner.tamp import TampOptions
 
 
@@ -25,7 +25,7 @@ def service():
 
 def test_the_service_plan_file_is_the_start_header_then_the_plan(service):
     scene = load_scene("panda_blocks")
-    ans = service.plan(PlanRequest(goal="(holding block_c)", seed=0))
+    ans = service.plan(TaskRequest(goal="(holding block_c)", seed=0))
     assert ans.success, ans.message
     parsed = planfile.parse_string(ans.plan_file)
     assert start_header(parsed) == dict(zip(scene.joint_names, scene.start_q.tolist(), strict=True))
@@ -38,7 +38,7 @@ def test_the_service_plan_file_is_the_start_header_then_the_plan(service):
 
 def test_the_header_is_the_requested_start(service):
     scene = load_scene("panda_blocks")
-    ans = service.plan(PlanRequest(goal="(holding block_c)", seed=0, start={"panda_joint1": 0.3}))
+    ans = service.plan(TaskRequest(goal="(holding block_c)", seed=0, start={"panda_joint1": 0.3}))
     assert ans.success, ans.message
     header = start_header(planfile.parse_string(ans.plan_file))
     want = scene.start_q.copy()

@@ -8,7 +8,7 @@ import pytest
 
 from tmkit_planner.checker import check_plan
 from tmkit_planner.scene import load_scene
-from tmkit_planner.service import PlanRequest
+from tmkit_planner.service import TaskRequest
 from tmkit_planner.service.pool import PlanningPool, default_workers
 
 pytestmark = pytest.mark.system  # every test starts worker processes (multiprocessing)
@@ -31,7 +31,7 @@ def test_concurrent_requests_are_planned_in_parallel_workers(pool):
     answers = {}
 
     def client(seed):
-        answers[seed] = pool.plan(PlanRequest(goal=SUSSMAN, seed=seed, deterministic=True))
+        answers[seed] = pool.plan(TaskRequest(goal=SUSSMAN, seed=seed, deterministic=True))
 
     threads = [threading.Thread(target=client, args=(s,)) for s in (1, 2, 3)]
     for t in threads:
@@ -48,23 +48,23 @@ def test_concurrent_requests_are_planned_in_parallel_workers(pool):
 
 
 def test_bad_request_is_an_answer_and_the_pool_keeps_serving(pool):
-    bad = pool.plan(PlanRequest(goal="(on block_a block_z)"))
+    bad = pool.plan(TaskRequest(goal="(on block_a block_z)"))
     assert not bad.success and bad.status == "invalid_request" and "block_z" in bad.message
-    ok = pool.submit(PlanRequest(goal="(on block_a block_b)", seed=0, deterministic=True)).result(timeout=120)
+    ok = pool.submit(TaskRequest(goal="(on block_a block_b)", seed=0, deterministic=True)).result(timeout=120)
     assert ok.success, ok.message
 
 
 def test_progress_is_forwarded_and_cancel_stops_the_worker(pool):
     events = []
     ans = pool.plan(
-        PlanRequest(goal="(on block_a block_b)", seed=0, deterministic=True), progress=lambda k, i: events.append(k)
+        TaskRequest(goal="(on block_a block_b)", seed=0, deterministic=True), progress=lambda k, i: events.append(k)
     )
     assert ans.success
     assert "candidate" in events and "motion" in events
     # cancel as soon as the first event arrives
     seen = threading.Event()
     ans = pool.plan(
-        PlanRequest(goal=SUSSMAN, seed=5, deterministic=True),
+        TaskRequest(goal=SUSSMAN, seed=5, deterministic=True),
         progress=lambda k, i: seen.set(),
         cancel=seen.is_set,
     )
@@ -112,7 +112,7 @@ def test_an_exception_in_a_worker_is_that_call_s_answer_only(pool):
     with pytest.raises(RuntimeError, match="RuntimeError: a failure inside the worker"):
         pool.call(_raise_in_worker, timeout=60)
     pids = pool.pids()
-    ok = pool.plan(PlanRequest(goal="(on block_a block_b)", seed=0, deterministic=True))
+    ok = pool.plan(TaskRequest(goal="(on block_a block_b)", seed=0, deterministic=True))
     assert ok.success, ok.message
     assert pool.pids() == pids  # no worker was replaced
 
@@ -124,8 +124,8 @@ def test_a_worker_killed_by_a_signal_costs_only_its_own_request(pool):
     pool.wait_ready(timeout=120)
     before = pool.replaced
     seen = threading.Event()
-    doomed = pool.start(PlanRequest(goal=SUSSMAN, seed=7, timeout=120, deterministic=True))
-    other = pool.start(PlanRequest(goal="(on block_a block_b)", seed=0, timeout=120, deterministic=True))
+    doomed = pool.start(TaskRequest(goal=SUSSMAN, seed=7, timeout=120, deterministic=True))
+    other = pool.start(TaskRequest(goal="(on block_a block_b)", seed=0, timeout=120, deterministic=True))
     assert doomed.started.wait(60) and other.started.wait(60)
     assert doomed.pid != other.pid
 
@@ -147,7 +147,7 @@ def test_a_worker_killed_by_a_signal_costs_only_its_own_request(pool):
     assert pool.replaced == before + 1
     pool.wait_ready(timeout=120)  # the replacement worker
     assert doomed.pid not in pool.pids()
-    again = pool.plan(PlanRequest(goal="(on block_a block_b)", seed=1, deterministic=True))
+    again = pool.plan(TaskRequest(goal="(on block_a block_b)", seed=1, deterministic=True))
     assert again.success, again.message
 
 
@@ -157,11 +157,11 @@ def test_a_request_that_waits_for_a_worker_past_its_timeout_is_answered_timeout(
     blockers = [pool.start_call(_wait_for, gate) for _ in range(pool.workers)]
     for b in blockers:
         assert b.started.wait(60)  # every worker is busy now
-    ans = pool.plan(PlanRequest(goal="(on block_a block_b)", timeout=0.5))
+    ans = pool.plan(TaskRequest(goal="(on block_a block_b)", timeout=0.5))
     assert ans.status == "timeout" and "no worker became free" in ans.message
     open(gate, "w").close()
     assert [b.future.result(timeout=60) for b in blockers] == ["released"] * pool.workers
-    ok = pool.plan(PlanRequest(goal="(on block_a block_b)", seed=0, deterministic=True))
+    ok = pool.plan(TaskRequest(goal="(on block_a block_b)", seed=0, deterministic=True))
     assert ok.success, ok.message
 
 
@@ -176,7 +176,7 @@ def test_a_call_running_past_its_deadline_is_answered_and_its_worker_replaced(po
     # it ignores the request to stop: after the grace it is killed, and a new worker takes its place
     assert pool.wait_replaced(before + 1, timeout=60)
     assert pid not in pool.pids()
-    ok = pool.plan(PlanRequest(goal="(on block_a block_b)", seed=0, deterministic=True))
+    ok = pool.plan(TaskRequest(goal="(on block_a block_b)", seed=0, deterministic=True))
     assert ok.success, ok.message
 
 
@@ -188,10 +188,10 @@ def test_a_start_world_off_the_grid_is_refused_by_the_semantics(pool):
     pose[0] += 0.037  # on the table, between two of its locations
     pose[1] += 0.041
     w = WorldState.from_dict(d)
-    ans = pool.plan(PlanRequest(goal="(on block_a block_b)", world=w))
+    ans = pool.plan(TaskRequest(goal="(on block_a block_b)", world=w))
     assert not ans.success and ans.status == "invalid_request"
     assert "block_a stands on table but on none of its locations" in ans.message
-    ok = pool.plan(PlanRequest(goal="(on block_a block_b)", seed=0, deterministic=True))
+    ok = pool.plan(TaskRequest(goal="(on block_a block_b)", seed=0, deterministic=True))
     assert ok.success, ok.message
 
 

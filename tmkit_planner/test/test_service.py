@@ -10,7 +10,7 @@ from tmkit_planner.planfile.start import start_header
 from tmkit_planner.scene import resolve_scene
 from tmkit_planner.scene.world import WorldState
 from tmkit_planner.semantics.loader import load_semantics
-from tmkit_planner.service import PlanningService, PlanRequest
+from tmkit_planner.service import PlanningService, TaskRequest
 from tmkit_planner.tamp import TampOptions
 from tmkit_planner.trajectory.timeplan import streamed_path_violation
 
@@ -29,7 +29,7 @@ def panda(service):
 
 
 def test_a_goal_is_planned_into_a_plan_file_with_its_start(service, panda):
-    ans = service.plan(PlanRequest(goal=GOAL))
+    ans = service.plan(TaskRequest(goal=GOAL))
     assert ans.success and ans.status == "success", ans.message
     assert ans.world_version == 0 and ans.scene is panda
     assert ans.result.task_plan == ["UNSTACK block_c block_a", "STACK block_c block_b"]
@@ -48,14 +48,14 @@ def test_a_goal_is_planned_into_a_plan_file_with_its_start(service, panda):
 @pytest.mark.parametrize(
     ("request_", "message"),
     [
-        (PlanRequest(goal=GOAL, problem="(define (problem p))"), "give exactly one of goal"),
-        (PlanRequest(), "give exactly one of goal"),
-        (PlanRequest(goal="(on block_c block_z)"), "unknown object 'block_z'"),
-        (PlanRequest(goal="on block_c block_b"), "the goal must be a PDDL formula in parentheses"),
-        (PlanRequest(goal=GOAL, domain="(define (domain d) (:predicates (p))"), "cannot parse the PDDL domain"),
-        (PlanRequest(goal=GOAL, scene="no_such_scene"), "bad scene: "),
-        (PlanRequest(goal=GOAL, start={"no_such_joint": 0.0}), "bad start state: "),
-        (PlanRequest(goal=GOAL, timeout=1e9), "timeout"),
+        (TaskRequest(goal=GOAL, problem="(define (problem p))"), "give exactly one of goal"),
+        (TaskRequest(), "give exactly one of goal"),
+        (TaskRequest(goal="(on block_c block_z)"), "unknown object 'block_z'"),
+        (TaskRequest(goal="on block_c block_b"), "the goal must be a PDDL formula in parentheses"),
+        (TaskRequest(goal=GOAL, domain="(define (domain d) (:predicates (p))"), "cannot parse the PDDL domain"),
+        (TaskRequest(goal=GOAL, scene="no_such_scene"), "bad scene: "),
+        (TaskRequest(goal=GOAL, start={"no_such_joint": 0.0}), "bad start state: "),
+        (TaskRequest(goal=GOAL, timeout=1e9), "timeout"),
     ],
     ids=["goal-and-problem", "neither", "unknown-object", "not-a-formula", "bad-domain", "scene", "start", "timeout"],
 )
@@ -67,8 +67,8 @@ def test_a_bad_request_is_refused_with_a_message_naming_it(service, request_, me
 
 
 def test_the_service_keeps_serving_after_a_refused_request(service):
-    assert not service.plan(PlanRequest(goal="(on block_c block_z)")).success
-    ans = service.plan(PlanRequest(goal="(on block_c block_a)"))  # already true: an empty plan
+    assert not service.plan(TaskRequest(goal="(on block_c block_z)")).success
+    ans = service.plan(TaskRequest(goal="(on block_c block_a)"))  # already true: an empty plan
     assert ans.success, ans.message
     assert ans.result.task_plan == []
 
@@ -77,7 +77,7 @@ def test_a_start_world_is_planned_from_and_named(service, panda):
     q = panda.start_q.copy()
     q[0] = 0.3
     world = WorldState.of(panda, q, panda.initial_state, version=5)
-    ans = service.plan(PlanRequest(goal=GOAL, world=world))
+    ans = service.plan(TaskRequest(goal=GOAL, world=world))
     assert ans.success, ans.message
     assert ans.world_version == 5
     assert "from world version 5: " in ans.plan_file.splitlines()[0]
@@ -89,12 +89,12 @@ def test_a_start_world_is_planned_from_and_named(service, panda):
 def test_a_world_of_another_scene_or_a_broken_world_is_refused(service, panda):
     other = WorldState.of(panda, panda.start_q, panda.initial_state, version=2)
     other = WorldState(**{**other.__dict__, "scene": "elsewhere"})
-    ans = service.plan(PlanRequest(goal=GOAL, world=other))
+    ans = service.plan(TaskRequest(goal=GOAL, world=other))
     assert ans.status == "invalid_request"
     assert "it is a world of scene 'elsewhere', the request plans on scene 'panda_blocks'" in ans.message
     good = WorldState.of(panda, panda.start_q, panda.initial_state, version=2)
     broken = WorldState(**{**good.__dict__, "frames": ("no_such_frame", *good.frames[1:])})
-    ans = service.plan(PlanRequest(goal=GOAL, world=broken))
+    ans = service.plan(TaskRequest(goal=GOAL, world=broken))
     assert ans.status == "invalid_request" and ans.message.startswith("bad start world: "), ans.message
 
 
@@ -111,7 +111,7 @@ def test_a_coarse_resolution_still_gives_a_certified_trajectory():
     start = load_semantics(sweep, svc.scene("")).start
     events = []
     ans = svc.plan(
-        PlanRequest(goal="(swept)", start=svc.scene("").q_to_dict(start), timeout=20),
+        TaskRequest(goal="(swept)", start=svc.scene("").q_to_dict(start), timeout=20),
         progress=lambda kind, info: events.append((kind, info)),
     )
     assert ans.success, ans.message
@@ -121,7 +121,7 @@ def test_a_coarse_resolution_still_gives_a_certified_trajectory():
 
 
 def test_planning_can_be_canceled(service):
-    ans = service.plan(PlanRequest(goal=GOAL), cancel=lambda: True)
+    ans = service.plan(TaskRequest(goal=GOAL), cancel=lambda: True)
     assert not ans.success and ans.status == "canceled"
 
 

@@ -9,7 +9,7 @@ import pytest
 from tmkit_planner.checker import Checker
 from tmkit_planner.scene import load_scene
 from tmkit_planner.scene.world import WorldError, WorldModel, WorldState
-from tmkit_planner.service import PlanningService, PlanRequest
+from tmkit_planner.service import PlanningService, TaskRequest
 
 
 @pytest.fixture(scope="module")
@@ -97,7 +97,7 @@ def test_the_planner_plans_from_a_given_world_and_derives_the_symbolic_state(sce
     tower = WorldState.initial(scene)
     # place the blocks as Sussman leaves them: c on the table at a's old place, b on c, a on b
     first = svc.plan(
-        PlanRequest(goal="(and (on block_a block_b) (on block_b block_c))", timeout=60.0, seed=1, deterministic=True)
+        TaskRequest(goal="(and (on block_a block_b) (on block_b block_c))", timeout=60.0, seed=1, deterministic=True)
     )
     assert first.success and first.world_version == 0
     from tmkit_planner.checker import Checker as _C
@@ -111,7 +111,7 @@ def test_the_planner_plans_from_a_given_world_and_derives_the_symbolic_state(sce
             st = chk.reparent(st, q, op.frame, op.new_parent)
     after = WorldState.of(scene, q, st, version=7)
     assert {f: after.parent(f) for f in ("block_a", "block_b")} == {"block_a": "block_b", "block_b": "block_c"}
-    ans = svc.plan(PlanRequest(goal="(on block_c block_b)", timeout=60.0, seed=1, world=after, deterministic=True))
+    ans = svc.plan(TaskRequest(goal="(on block_c block_b)", timeout=60.0, seed=1, world=after, deterministic=True))
     assert ans.success, ans.message
     assert ans.world_version == 7
     actions = [op.text for op in ans.result.plan.ops if hasattr(op, "text")]
@@ -124,7 +124,7 @@ def test_the_planner_plans_from_a_given_world_and_derives_the_symbolic_state(sce
 def test_a_world_of_another_scene_is_refused(scene):
     svc = PlanningService()
     w = replace(WorldState.initial(scene), scene="ur5_blocks")
-    ans = svc.plan(PlanRequest(goal="(holding block_a)", world=w))
+    ans = svc.plan(TaskRequest(goal="(holding block_a)", world=w))
     assert not ans.success and ans.status == "invalid_request"
     assert "a world of scene 'ur5_blocks'" in ans.message
 

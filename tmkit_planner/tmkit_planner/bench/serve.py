@@ -51,7 +51,7 @@ import numpy as np
 
 from ..checker import check_plan
 from ..planfile.plan import MotionPlan
-from ..service import PlanAnswer, PlanningService, PlanRequest
+from ..service import PlanAnswer, PlanningService, TaskRequest
 from ..service.pool import PlanningPool, default_workers
 
 __all__ = ["run"]
@@ -96,7 +96,7 @@ def _serve(call, clients: int, requests: int, timeout: float) -> tuple[float, li
         for j in range(requests):
             seed = c * requests + j
             t0 = time.perf_counter()
-            ans = call(PlanRequest(goal=GOAL, scene="panda_blocks", timeout=timeout, seed=seed))
+            ans = call(TaskRequest(goal=GOAL, scene="panda_blocks", timeout=timeout, seed=seed))
             dt = time.perf_counter() - t0
             with lock:
                 answers[seed] = ans
@@ -161,10 +161,10 @@ def run(
 
     service = PlanningService(**kwargs)
     service.scene("")
-    service.plan(PlanRequest(goal=GOAL, seed=10_000))  # warm-up: imports, compiled kernels, caches
+    service.plan(TaskRequest(goal=GOAL, seed=10_000))  # warm-up: imports, compiled kernels, caches
     serial_lock = threading.Lock()
 
-    def serial_call(req: PlanRequest) -> PlanAnswer:
+    def serial_call(req: TaskRequest) -> PlanAnswer:
         with serial_lock:
             return service.plan(req)
 
@@ -173,7 +173,7 @@ def run(
     available_before = cpu_parallelism(workers)
     with PlanningPool(workers, **kwargs) as pool:
         pool.wait_ready()
-        for f in [pool.submit(PlanRequest(goal=GOAL, seed=10_000 + i)) for i in range(workers)]:
+        for f in [pool.submit(TaskRequest(goal=GOAL, seed=10_000 + i)) for i in range(workers)]:
             f.result()  # warm-up in every worker
         wall_p, lat_p, ans_p = _serve(pool.plan, clients, requests, timeout)
     available_after = cpu_parallelism(workers)
@@ -274,7 +274,7 @@ def _serve_ros(node, service: str, clients: int, requests: int, timeout: float):
             plan_file=r.plan_file,
         )
 
-    def ros_call(req: PlanRequest) -> PlanAnswer:
+    def ros_call(req: TaskRequest) -> PlanAnswer:
         return call(PlanTask.Request(goal=req.goal, scene=req.scene, timeout=req.timeout, seed=req.seed))
 
     return _serve(ros_call, clients, requests, timeout)

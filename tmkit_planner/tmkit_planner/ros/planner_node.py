@@ -74,7 +74,7 @@ from tmkit_ros.worldmsg import WorldStateMsg, msg_to_world
 from .. import defaults, planfile
 from ..scene.world import WorldError, WorldState
 from ..scene.worldgate import WorldGate, check_values
-from ..service import PlanAnswer, PlanningService, PlanRequest
+from ..service import PlanAnswer, PlanningService, TaskRequest
 from ..service.pool import PlanningPool, default_workers
 from ..tamp import TampOptions
 
@@ -304,7 +304,7 @@ class PlannerNode(Node):
         return w
 
     # ------------------------------------------------------------------ planning
-    def _run(self, req: PlanRequest, progress=None, cancel=None) -> PlanAnswer:
+    def _run(self, req: TaskRequest, progress=None, cancel=None) -> PlanAnswer:
         t_arrival = time.monotonic()  # the request's timeout counts from here, its checks included
 
         def stop() -> bool:
@@ -336,7 +336,7 @@ class PlannerNode(Node):
                 self._in_flight -= 1
         return ans
 
-    def _plan_now(self, req: PlanRequest, progress, stop, t_arrival: float) -> PlanAnswer:
+    def _plan_now(self, req: TaskRequest, progress, stop, t_arrival: float) -> PlanAnswer:
         where = f"world version {req.world.version}" if req.world is not None else "the scene file's start"
         self.get_logger().info(
             f"planning: goal {req.goal or '<from problem>'} on scene "
@@ -408,8 +408,8 @@ class PlannerNode(Node):
             out.plan = msg
             out.trajectories = [op.motion for op in msg.ops if op.type == op.MOTION_PLAN]
 
-    def _request(self, r) -> PlanRequest:
-        return PlanRequest(
+    def _request(self, r) -> TaskRequest:
+        return TaskRequest(
             domain=r.domain,
             problem=r.problem,
             goal=r.goal,

@@ -34,9 +34,9 @@ from ..tamp import TampOptions, TampSession
 from ..task.grounded import TaskError
 from ..task.parsing import read_domain_file, resolve_domain
 from .guard import RequestGuard, RequestRefused, default_roots
-from .requests import CheckAnswer, PlanAnswer, PlanRequest
+from .requests import CheckAnswer, PlanAnswer, TaskRequest
 
-__all__ = ["CheckAnswer", "PlanAnswer", "PlanRequest", "PlanningService"]
+__all__ = ["CheckAnswer", "PlanAnswer", "PlanningService", "TaskRequest"]
 
 
 class PlanningService:
@@ -134,7 +134,7 @@ class PlanningService:
     # ------------------------------------------------------------------ planning
     def plan(
         self,
-        req: PlanRequest,
+        req: TaskRequest,
         progress: Callable[[str, dict], None] | None = None,
         cancel: Callable[[], bool] | None = None,
     ) -> PlanAnswer:
@@ -155,7 +155,7 @@ class PlanningService:
         except Exception as e:  # a bug, or input no check foresaw: this request's answer, not the caller's crash
             return fail("error", f"planning failed: {type(e).__name__}: {e}")
 
-    def precheck(self, req: PlanRequest) -> PlanAnswer | None:
+    def precheck(self, req: TaskRequest) -> PlanAnswer | None:
         """The refusal of ``req`` when it can be refused without planning, else None.
 
         Runs everything :meth:`plan` checks before planning starts (bounds, files, domain,
@@ -188,7 +188,7 @@ class PlanningService:
             return None  # planning reports it, with its own message
         return None
 
-    def _ground(self, req: PlanRequest, prep: _Prepared) -> None:
+    def _ground(self, req: TaskRequest, prep: _Prepared) -> None:
         """Ground the request's goal or problem as planning will (TaskError, RefinementError)."""
         from ..checker import Checker
         from ..semantics import World
@@ -233,7 +233,7 @@ class PlanningService:
         with self._lock:
             return self._scenes.get(key)
 
-    def _prepare(self, req: PlanRequest, fail, trusted_only: bool = False) -> _Prepared | PlanAnswer | None:
+    def _prepare(self, req: TaskRequest, fail, trusted_only: bool = False) -> _Prepared | PlanAnswer | None:
         """What planning ``req`` needs, checked; a failed answer when something is refused.
         ``trusted_only``: None instead of loading a scene the request brings (see :meth:`trusted_scene`)."""
         try:
@@ -273,7 +273,7 @@ class PlanningService:
             return fail("invalid_request", f"bad start state: {e}")
         return _Prepared(sc, domain_text, domain_name, start, start_state, wv)
 
-    def _plan(self, req: PlanRequest, progress, cancel, t0: float, fail) -> PlanAnswer:
+    def _plan(self, req: TaskRequest, progress, cancel, t0: float, fail) -> PlanAnswer:
         prep = self._prepare(req, fail)
         if not isinstance(prep, _Prepared):
             return prep

@@ -58,7 +58,7 @@ from concurrent.futures import Future
 from multiprocessing.connection import wait as _wait
 from typing import Any
 
-from .requests import PlanAnswer, PlanRequest
+from .requests import PlanAnswer, TaskRequest
 
 __all__ = ["KILL_GRACE", "Job", "PlanningPool", "default_workers"]
 
@@ -94,7 +94,7 @@ def _die_with_parent() -> None:
 _service: Any = None
 
 
-def _plan(req: PlanRequest, progress: Callable | None = None, cancel: Callable | None = None) -> PlanAnswer:
+def _plan(req: TaskRequest, progress: Callable | None = None, cancel: Callable | None = None) -> PlanAnswer:
     ans = _service.plan(req, progress=progress, cancel=cancel)
     ans.scene = None  # stays here: the caller needs the plan, not the model
     return ans
@@ -244,12 +244,12 @@ class PlanningPool:
         with self._lock:
             return [w.pid for w in self._workers if w.pid is not None]
 
-    def start(self, req: PlanRequest) -> Job:
+    def start(self, req: TaskRequest) -> Job:
         """Queue ``req`` for the next free worker; its :class:`Job`."""
         timeout = req.timeout if req.timeout and req.timeout > 0 else self.default_timeout
         return self._submit(_plan, (req,), True, time.monotonic() + timeout)
 
-    def submit(self, req: PlanRequest) -> Future:
+    def submit(self, req: TaskRequest) -> Future:
         """Plan ``req`` in a worker; a future of its :class:`PlanAnswer`."""
         return self.start(req).future
 
@@ -274,7 +274,7 @@ class PlanningPool:
 
     def plan(
         self,
-        req: PlanRequest,
+        req: TaskRequest,
         progress: Callable[[str, dict], None] | None = None,
         cancel: Callable[[], bool] | None = None,
         poll: float = _TICK,

@@ -12,11 +12,13 @@ if TYPE_CHECKING:  # the workers import this before their environment is set: no
     from ..scene.world import WorldState
     from ..tamp import TampResult
 
-__all__ = ["CheckAnswer", "PlanAnswer", "PlanRequest"]
+__all__ = ["CheckAnswer", "PlanAnswer", "TaskRequest"]
 
 
 @dataclass
-class PlanRequest:
+class TaskRequest:
+    """A request to plan a goal (or a problem) on a scene, from a start or a world."""
+
     domain: str = ""
     problem: str = ""
     goal: str = ""
