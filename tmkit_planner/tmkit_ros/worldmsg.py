@@ -1,4 +1,5 @@
-"""Conversions between :class:`tmkit_planner.scene.world.WorldState` and ``tmkit_msgs/WorldState``.
+"""Conversions between :class:`tmkit_planner.scene.world.WorldState` and ``tmkit_msgs/WorldState``,
+and :class:`WorldFollower`, the adoption of received worlds every node that follows one shares.
 
 The adapter between the ROS-free world model and its message (no node, no DDS).
 The topic name and QoS are in :mod:`tmkit_ros.interfaces`.
@@ -12,10 +13,12 @@ from geometry_msgs.msg import Pose
 
 from tmkit_msgs.msg import WorldState as WorldStateMsg
 from tmkit_planner.scene.world import WorldError, WorldState
+from tmkit_planner.scene.worldgate import Verdict, WorldGate
 
-from .interfaces import ns_to_stamp, stamp_to_ns
+from .interfaces import WORLD_TOPIC, ns_to_stamp, stamp_to_ns
+from .sourced import Sender, gid_hex
 
-__all__ = ["WorldStateMsg", "msg_to_world", "pose7", "pose_msg", "world_to_msg"]
+__all__ = ["WorldFollower", "WorldStateMsg", "msg_to_world", "pose7", "pose_msg", "world_to_msg"]
 
 
 def world_to_msg(w: WorldState) -> WorldStateMsg:
@@ -67,3 +70,36 @@ def msg_to_world(m: WorldStateMsg) -> WorldState:
         stamp_ns=stamp_to_ns(m.header.stamp),
         frame_id=m.header.frame_id or "world",
     )
+
+
+class WorldFollower:
+    """The worlds a node adopts: only those of the node ``source`` (a node name), and only
+    what ``gate`` accepts.  A refusal is logged (a warning) once per reason and sender, the
+    first world of a new publisher (an info line); ``logger`` is the node's.  Not thread-safe,
+    as the gate."""
+
+    def __init__(self, gate: WorldGate, source: str, logger) -> None:
+        self.gate = gate
+        self.source = source
+        self._logger = logger
+        self._sender = ""  # the publisher (GID, hex) of the worlds adopted last
+
+    def offer(self, msg: WorldStateMsg, sender: Sender) -> Verdict | None:
+        """The gate's verdict on ``msg`` when it is adopted (``repeat``: it changes nothing), None when refused."""
+        if sender.node != self.source:
+            v = self.gate.refuse(sender.key, f"it comes from {sender}, not from {self.source} (world_source)")
+        else:
+            try:
+                v = self.gate.offer(msg_to_world(msg), sender.key)
+            except WorldError as e:
+                v = self.gate.refuse(sender.key, str(e).removeprefix("world: "))
+        if not v.adopted:
+            if v.log:
+                self._logger.warning(f"refused a world (version {msg.version}) on {WORLD_TOPIC}: {v.reason}")
+            return None
+        if sender.key != self._sender:
+            self._sender = sender.key
+            self._logger.info(
+                f"following the worlds of {sender} (publisher GID {gid_hex(sender.gid)}) from version {msg.version}"
+            )
+        return v

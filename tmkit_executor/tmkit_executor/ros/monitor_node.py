@@ -96,8 +96,8 @@ from tmkit_ros.interfaces import (
 )
 from tmkit_ros.nodeutil import PublisherSources, init_rclpy, node_main, spin_until_shutdown, start_parameter
 from tmkit_ros.params import AT_START, SAFETY, SCENE, Param, declare
-from tmkit_ros.sourced import Sender, SourcedReader, expected_node, gid_hex
-from tmkit_ros.worldmsg import WorldStateMsg, msg_to_world
+from tmkit_ros.sourced import Sender, SourcedReader, expected_node
+from tmkit_ros.worldmsg import WorldFollower, WorldStateMsg, msg_to_world
 
 from ..monitoring import ACCELERATION_TOLERANCE, DRAIN_S, Monitor, MonitorStats, ReparentNote
 from .output import MonitorTopics, report_msg
@@ -222,8 +222,7 @@ class MonitorNode(Node):
         self.world_source = expected_node(self, v.world_source)
         stream = v.stream_source.strip()
         self.stream_source = "*" if stream == "*" else expected_node(self, stream) if stream else self.world_source
-        self._gate = WorldGate(self.scene)
-        self._world_sender = ""
+        self._worlds = WorldFollower(WorldGate(self.scene), self.world_source, self.get_logger())
         self._ignored: set[tuple[str, str]] = set()  # (topic, publisher) logged as ignored
         self.check_pub = self.create_publisher(CheckReport, CHECK_TOPIC, EVENT_QOS)
         # quick, thread-safe callbacks (they queue into the monitor's inbox) on the reader's
@@ -313,23 +312,8 @@ class MonitorNode(Node):
             self._on_reparent(msg)
 
     def _on_sourced_world(self, msg: WorldStateMsg, sender: Sender) -> None:
-        if sender.node != self.world_source:
-            v = self._gate.refuse(sender.key, f"it comes from {sender}, not from {self.world_source} (world_source)")
-        else:
-            try:
-                v = self._gate.offer(msg_to_world(msg), sender.key)
-            except WorldError as e:
-                v = self._gate.refuse(sender.key, str(e).removeprefix("world: "))
-        if not v.adopted:
-            if v.log:
-                self.get_logger().warning(f"refused a world (version {msg.version}) on {WORLD_TOPIC}: {v.reason}")
-            return
-        if sender.key != self._world_sender:
-            self._world_sender = sender.key
-            self.get_logger().info(
-                f"following the worlds of {sender} (publisher GID {gid_hex(sender.gid)}) from version {msg.version}"
-            )
-        if not v.repeat:
+        v = self._worlds.offer(msg, sender)
+        if v is not None and not v.repeat:
             self._on_world(msg)
 
     def _on_world(self, msg: WorldStateMsg) -> None:

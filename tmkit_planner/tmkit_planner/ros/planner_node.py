@@ -17,17 +17,18 @@ scene, with versions that only increase from that publisher.  A refused world ne
 replaces the one adopted before; each reason is logged once.
 
 Concurrency: requests are served by a multi-threaded executor, each callback in its
-own thread; planning calls run in ``workers`` worker processes (parameter; default
-one per core, :mod:`tmkit_planner.service.pool`), first come first served, or with
-``workers`` = 1 in the node behind one lock (a planning call holds a CPU core).  Every request gets an
-answer; a client that gives up does not affect the node.  What can be refused without planning
+own thread, and queued by :class:`tmkit_planner.service.queue.RequestQueue` (no ROS in it):
+planning calls run in ``workers`` worker processes (parameter; default one per core,
+:mod:`tmkit_planner.service.pool`), first come first served, or with ``workers`` = 1 in the
+node behind one lock (a planning call holds a CPU core).  Every request gets an answer; a
+client that gives up does not affect the node.  What can be refused without planning
 (bounds, files, scene, start world, a goal that does not ground) is refused in the callback at
 once (:meth:`PlanningService.precheck`), never queued behind planning; a worker that fails or
 dies costs only its own request; beyond :data:`MAX_IN_FLIGHT` planning requests at once, more
-are answered "busy" at once.  Checking requests are not
-queued behind planning: a CheckPlan is checked on one of :data:`CHECK_WORKERS` threads of
-its own (beyond :data:`MAX_CHECKS_IN_FLIGHT` at once, more are answered "busy" at once),
-its work bounded by the plan's ops and the check's CPU time
+are answered "busy" at once.  Checking requests are not queued behind planning: a CheckPlan
+is checked on one of :data:`~tmkit_planner.service.queue.CHECK_WORKERS` threads of its own
+(beyond :data:`~tmkit_planner.service.queue.MAX_CHECKS_IN_FLIGHT` at once, more are answered
+"busy" at once), its work bounded by the plan's ops and the check's CPU time
 (:data:`tmkit_planner.defaults.MAX_PLAN_OPS`, :data:`tmkit_planner.defaults.CHECK_CPU_LIMIT`).
 SIGINT/SIGTERM cancels a running planning call or check and ends the node within 2 s.
 
@@ -37,12 +38,10 @@ full ROS 2 install, or ``tmkit node planner --ros-args ...`` here.
 
 from __future__ import annotations
 
-import dataclasses
 import os
 import sys
 import threading
 import time
-from concurrent.futures import CancelledError, ThreadPoolExecutor
 
 from diagnostic_msgs.msg import KeyValue
 from rclpy.action import ActionServer, CancelResponse, GoalResponse
@@ -68,14 +67,15 @@ from tmkit_ros.interfaces import (
 from tmkit_ros.nodeutil import init_rclpy, node_main, spin_until_shutdown
 from tmkit_ros.params import AT_START, Param, declare
 from tmkit_ros.planmsg import joint_state_to_dict
-from tmkit_ros.sourced import Sender, SourcedReader, expected_node, gid_hex
-from tmkit_ros.worldmsg import WorldStateMsg, msg_to_world
+from tmkit_ros.sourced import Sender, SourcedReader, expected_node
+from tmkit_ros.worldmsg import WorldFollower, WorldStateMsg, msg_to_world
 
-from .. import defaults, planfile
-from ..scene.world import WorldError, WorldState
+from .. import defaults
+from ..scene.world import WorldState
 from ..scene.worldgate import WorldGate, check_values
 from ..service import PlanAnswer, PlanningService, TaskRequest
 from ..service.pool import PlanningPool, default_workers
+from ..service.queue import CheckFailed, RequestQueue
 from ..tamp import TampOptions
 
 #: Longest wait for a request's ``min_world_version`` (s).
@@ -88,12 +88,6 @@ EXECUTOR_THREADS = 64
 #: Planning requests in flight at once; more are answered "busy" at once, so threads stay
 #: free to take (and refuse or answer) every request.
 MAX_IN_FLIGHT = EXECUTOR_THREADS - 16
-#: Threads that run CheckPlan checks (each holds a CPU core while it checks); further checks wait
-#: for one, without holding up planning or the other services.
-CHECK_WORKERS = 2
-#: CheckPlan requests in flight at once (checking or waiting for a check thread); more are
-#: answered "busy" at once.
-MAX_CHECKS_IN_FLIGHT = 8
 #: QoS of the services.  The default keeps the last 10 requests and responses: a burst of
 #: answers (refusals take milliseconds) to more clients than that, not yet acknowledged by
 #: them, overwrote older responses in the writer's history, and those requests were never
@@ -189,25 +183,21 @@ class PlannerNode(Node):
         )
         self.service = PlanningService(**settings)
         self.pool = PlanningPool(workers, **settings) if workers > 1 else None
-        self._in_flight = 0
-        self._plan_lock = threading.Lock()
-        self._count_lock = threading.Lock()
-        self._count = 0
-        self._stopping = threading.Event()
-        self._checks = ThreadPoolExecutor(max_workers=CHECK_WORKERS, thread_name_prefix="tmkit-check")
-        self._checks_in_flight = 0
+        self.queue = RequestQueue(
+            self.service, self.pool, self.get_logger(), max_in_flight=MAX_IN_FLIGHT, output_dir=self.output_dir
+        )
+        self._stopping = self.queue.stopping
         self._world_cv = threading.Condition()
         self._world: WorldStateMsg | None = None
-        self._gate: WorldGate | None = None
+        self._worlds: WorldFollower | None = None
         self._gate_lock = threading.Lock()
-        self._world_sender = ""
         group = ReentrantCallbackGroup()
         self.plan_pub = self.create_publisher(TaskMotionPlan, PLAN_TOPIC, PLAN_QOS)
         # load the default scene now, so the first request does not pay for it
         sc = None
         try:
             sc = self.service.scene("")
-            self._gate = WorldGate(sc)
+            self._worlds = WorldFollower(WorldGate(sc), self.world_source, self.get_logger())
         except Exception as e:  # keep serving: requests may name another scene
             self.get_logger().error(f"default scene '{p.scene}' does not load: {e}")
         self._reader = SourcedReader(self, callback_group=group)
@@ -242,25 +232,10 @@ class PlannerNode(Node):
     def _on_world(self, msg: WorldStateMsg, sender: Sender) -> None:
         """Adopt ``msg`` if it comes from the executor followed and passes the gate; else log why, once."""
         with self._gate_lock:
-            gate = self._gate
-            if gate is None:
+            if self._worlds is None:
                 return  # no scene to check worlds against (logged at start)
-            if sender.node != self.world_source:
-                v = gate.refuse(sender.key, f"it comes from {sender}, not from {self.world_source} (world_source)")
-            else:
-                try:
-                    v = gate.offer(msg_to_world(msg), sender.key)
-                except WorldError as e:
-                    v = gate.refuse(sender.key, str(e).removeprefix("world: "))
-            if not v.adopted:
-                if v.log:
-                    self.get_logger().warning(f"refused a world (version {msg.version}) on {WORLD_TOPIC}: {v.reason}")
+            if self._worlds.offer(msg, sender) is None:
                 return
-            if sender.key != self._world_sender:
-                self._world_sender = sender.key
-                self.get_logger().info(
-                    f"following the worlds of {sender} (publisher GID {gid_hex(sender.gid)}) from version {msg.version}"
-                )
         with self._world_cv:  # the latest adopted (a restarted executor starts again at version 1)
             self._world = msg
             self._world_cv.notify_all()
@@ -305,89 +280,9 @@ class PlannerNode(Node):
 
     # ------------------------------------------------------------------ planning
     def _run(self, req: TaskRequest, progress=None, cancel=None) -> PlanAnswer:
-        t_arrival = time.monotonic()  # the request's timeout counts from here, its checks included
-
-        def stop() -> bool:
-            return self._stopping.is_set() or (cancel is not None and cancel())
-
         self.service.default_timeout = self.params.timeout
         self.service.default_seed = self.params.seed
-        if self._stopping.is_set():
-            return PlanAnswer(False, "canceled", "the planner is shutting down")
-        # what can be refused without planning is answered now, not queued behind planning
-        pre = self.service.precheck(req)
-        if pre is not None:
-            self.get_logger().warning(f"refused ({pre.status}): {pre.message}")
-            return pre
-        with self._count_lock:
-            busy = self._in_flight >= MAX_IN_FLIGHT
-            if not busy:
-                self._in_flight += 1
-        if busy:
-            return PlanAnswer(
-                False,
-                "error",
-                f"the planner is busy ({MAX_IN_FLIGHT} requests in flight); send the request again later",
-            )
-        try:
-            ans = self._plan_now(req, progress, stop, t_arrival)
-        finally:
-            with self._count_lock:
-                self._in_flight -= 1
-        return ans
-
-    def _plan_now(self, req: TaskRequest, progress, stop, t_arrival: float) -> PlanAnswer:
-        where = f"world version {req.world.version}" if req.world is not None else "the scene file's start"
-        self.get_logger().info(
-            f"planning: goal {req.goal or '<from problem>'} on scene "
-            f"'{req.scene or self.service.default_scene}' from {where}"
-        )
-        if self.pool is not None:  # in a free worker process (queued when all are busy)
-            # the workers were started with the defaults of that time: send today's
-            timeout = req.timeout or self.service.default_timeout
-            left = timeout - (time.monotonic() - t_arrival)
-            if left <= 0:
-                return PlanAnswer(False, "timeout", f"no plan within the request's timeout of {timeout:g} s")
-            req = dataclasses.replace(
-                req,
-                timeout=left,
-                seed=req.seed if req.seed >= 0 else self.service.default_seed,
-            )
-            try:  # a worker that fails or dies costs only this request (the pool answers it)
-                ans = self.pool.plan(req, progress=progress, cancel=stop)
-            except Exception as e:  # the pool is closing
-                if self._stopping.is_set():
-                    return PlanAnswer(False, "canceled", "the planner is shutting down")
-                return PlanAnswer(False, "error", f"planning failed: {type(e).__name__}: {e}")
-        else:  # one planning call at a time; others wait here (queued), within their timeout
-            timeout = req.timeout or self.service.default_timeout
-            if not self._plan_lock.acquire(timeout=max(0.0, timeout - (time.monotonic() - t_arrival))):
-                return PlanAnswer(
-                    False, "timeout", f"the planner was busy for the request's whole timeout ({timeout:g} s)"
-                )
-            try:
-                left = timeout - (time.monotonic() - t_arrival)
-                ans = self.service.plan(
-                    dataclasses.replace(req, timeout=max(left, 1e-3)), progress=progress, cancel=stop
-                )
-            finally:
-                self._plan_lock.release()
-        if ans.success:
-            with self._count_lock:
-                self._count += 1
-                n = self._count
-            self.get_logger().info(ans.message)
-            if self.output_dir:
-                try:
-                    os.makedirs(self.output_dir, exist_ok=True)
-                    path = os.path.join(self.output_dir, time.strftime("plan-%Y%m%d-%H%M%S") + f"-{n}.tmp")
-                    planfile.write_file(ans.file_plan, path, header=ans.header)
-                    self.get_logger().info(f"wrote {path}")
-                except OSError as e:
-                    self.get_logger().error(f"cannot write the plan file to {self.output_dir}: {e}")
-        else:
-            self.get_logger().warning(f"planning failed ({ans.status}): {ans.message}")
-        return ans
+        return self.queue.plan(req, progress, cancel)
 
     def _plan_msg(self, ans: PlanAnswer) -> TaskMotionPlan:
         res = ans.result
@@ -467,42 +362,16 @@ class PlannerNode(Node):
 
     # ------------------------------------------------------------------ checking
     def _on_check_plan(self, request: CheckPlan.Request, response: CheckPlan.Response) -> CheckPlan.Response:
-        with self._count_lock:
-            busy = self._checks_in_flight >= MAX_CHECKS_IN_FLIGHT
-            if not busy:
-                self._checks_in_flight += 1
-        if busy:
-            response.ok = False
-            response.message = (
-                f"the planner is busy ({MAX_CHECKS_IN_FLIGHT} checks in flight); send the request again later"
-            )
-            response.report = check_report(
-                False, [response.message], stamp=self.get_clock().now().to_msg(), frame_id=""
-            )
-            return response
         try:
-            scene = "<request scene>" if "\n" in request.scene else (request.scene[:64] or self.service.default_scene)
-            self.get_logger().info(f"checking: a plan of {len(request.plan_file)} characters on scene '{scene}'")
-            start = joint_state_to_dict(request.start) if request.start.name else None
-            # on a check thread: this callback's thread only waits (the check's CPU time is bounded)
-            job = self._checks.submit(
-                self.service.check,
+            ans = self.queue.check(
                 request.plan_file,
                 request.scene,
-                start,
+                lambda: joint_state_to_dict(request.start) if request.start.name else None,
                 float(request.resolution),
-                cancel=self._stopping.is_set,
             )
-            ans = job.result()
-        except (RuntimeError, CancelledError):  # the check threads are shut down: the node is stopping
-            response.ok, response.message = False, "the planner is shutting down"
+        except CheckFailed as e:
+            response.ok, response.message = False, str(e)
             return response
-        except Exception as e:
-            response.ok, response.message = False, f"{type(e).__name__}: {e}"
-            return response
-        finally:
-            with self._count_lock:
-                self._checks_in_flight -= 1
         response.ok = ans.ok
         response.message = ans.message
         r = ans.report
@@ -534,8 +403,7 @@ def _main(args: list[str] | None) -> int:
     node = PlannerNode()
 
     def stop() -> None:
-        node._stopping.set()  # a running planning call or check is canceled at its next step
-        node._checks.shutdown(wait=False, cancel_futures=True)
+        node.queue.stop()  # a running planning call or check is canceled at its next step
         with node._world_cv:
             node._world_cv.notify_all()
         print("tmkit_planner: shutting down", file=sys.stderr, flush=True)
