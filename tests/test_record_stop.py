@@ -15,7 +15,7 @@ from sysproc import bag_joint_states as joint_states
 from sysproc import expect_line, finish, proc_cmd, proc_env, published, start
 
 from tmkit_executor import bag as bags
-from tmkit_executor.ros.recorder_node import Recorder
+from tmkit_executor.ros.recorder import Recorder
 
 pytestmark = pytest.mark.system
 

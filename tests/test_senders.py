@@ -19,7 +19,7 @@ from sensor_msgs.msg import JointState
 from sysproc import expect_line, finish, proc_cmd, published, start, start_exec_node, stop_proc, tmkit_cmd
 
 from tmkit_executor import bag as bags
-from tmkit_executor.ros.recorder_node import Recorder
+from tmkit_executor.ros.recorder import Recorder
 from tmkit_msgs.msg import ActionEvent, Reparent
 from tmkit_planner import planfile
 from tmkit_planner.scene import load_scene

@@ -160,7 +160,7 @@ def _start_recorder(node, context, record_dir: str):
     import rclpy
 
     from tmkit_executor.bag import BagError
-    from tmkit_executor.ros.recorder_node import Recorder
+    from tmkit_executor.ros.recorder import Recorder
 
     try:
         recorder = Recorder(record_dir).start()

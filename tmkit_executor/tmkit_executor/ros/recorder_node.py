@@ -36,12 +36,11 @@ default or sqlite3, with message definitions, type hashes and offered QoS profil
 
 Run it as a node (``tmkit node recorder --ros-args -p output:=run1`` or
 ``ros2 run tmkit_executor recorder_node ...``), as ``tmkit record -o run1``, or
-in-process with :class:`Recorder` (``tmkit replay --record`` and the demo).
+in-process with :class:`tmkit_executor.ros.recorder.Recorder` (``tmkit replay --record`` and the demo).
 """
 
 from __future__ import annotations
 
-import fnmatch
 import importlib
 import json
 import signal
@@ -50,16 +49,13 @@ import threading
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
-from pathlib import Path
 from typing import Any
 
 import rclpy
-from rclpy.context import Context
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
-from rclpy.signals import SignalHandlerOptions
 
 from tmkit_executor.bag import (
     PUBLISHERS_KEY,
@@ -77,15 +73,9 @@ from tmkit_ros.nodeutil import init_rclpy, node_main
 from tmkit_ros.params import AT_START, Param, declare
 from tmkit_ros.sourced import RawSubscription, Senders, expected_node, gid_hex
 
-__all__ = ["DEFAULT_TOPICS", "Recorder", "RecorderConfig", "RecorderNode", "main", "run"]
+from .recording import PublisherRecord, TopicRecord, selects, spin
 
-#: seconds the spin loop rests between wake-ups (messages are batched meanwhile)
-BATCH_PERIOD = 0.005
-
-#: seconds the recorder goes on taking what DDS delivers after it is told to stop: enough for
-#: what was in flight on loopback, short enough that a publisher still sending does not hold
-#: the stop (the drain ends earlier once two rounds bring nothing)
-STOP_DRAIN = 0.3
+__all__ = ["DEFAULT_TOPICS", "RecorderConfig", "RecorderNode", "main", "run"]
 
 #: what is recorded when no topics are given
 DEFAULT_TOPICS: tuple[str, ...] = ("/joint_states", "/tmkit/*", "/tf", "/tf_static", "/robot_description")
@@ -161,9 +151,6 @@ EVENT_TOPICS = ("tmkit/reparent", "tmkit/action")
 HELD_MAX = 10000
 
 
-#: rmw's "this middleware gives no publication sequence numbers" (UINT64_MAX)
-_SEQUENCE_UNSUPPORTED = 2**64 - 1
-
 #: The event topics subscribed at start (relative names and types), before any publisher appears.
 EVENT_TYPES = (("tmkit/reparent", "tmkit_msgs/msg/Reparent"), ("tmkit/action", "tmkit_msgs/msg/ActionEvent"))
 
@@ -188,88 +175,9 @@ def _ends_with(topic: str, names: Sequence[str]) -> bool:
     return any(topic == f"/{n}" or topic.endswith(f"/{n}") for n in names)
 
 
-def _is_hidden(topic: str) -> bool:
-    return any(part.startswith("_") for part in topic.split("/"))
-
-
-def selects(patterns: Sequence[str], topic: str) -> bool:
-    """True when ``topic`` is selected by ``patterns`` (names or fnmatch patterns)."""
-    if topic in patterns:
-        return True
-    if _is_hidden(topic):
-        return False
-    return any(fnmatch.fnmatchcase(topic, p) for p in patterns)
-
-
 def _message_class(msgtype: str) -> type:
     pkg, kind, name = msgtype.split("/")
     return getattr(importlib.import_module(f"{pkg}.{kind}"), name)
-
-
-class _Publisher:
-    """What the recorder knows of one publisher on one topic."""
-
-    __slots__ = ("gid", "held", "ignored", "last_sequence", "lost", "messages", "node")
-
-    def __init__(self, gid: bytes):
-        self.gid = gid
-        self.node = ""
-        self.messages = 0
-        self.ignored = 0
-        #: messages this publisher sent that never reached the recorder: gaps in its sequence
-        #: numbers after the first one taken (the publisher's history overwrote them, or a
-        #: best-effort sample was dropped)
-        self.lost = 0
-        self.last_sequence = 0
-        self.held: list[Any] = []  # taken before the graph named it (only when a source is kept)
-
-    def sequence(self, seq: int) -> None:
-        """Count the messages between the last one taken and this one (``seq``) as lost."""
-        if 0 < seq < _SEQUENCE_UNSUPPORTED:
-            if self.last_sequence and seq > self.last_sequence + 1:
-                self.lost += seq - self.last_sequence - 1
-            self.last_sequence = max(self.last_sequence, seq)
-
-    def to_dict(self) -> dict[str, Any]:
-        return {
-            "node": self.node,
-            "gid": gid_hex(self.gid),
-            "messages": self.messages,
-            "ignored": self.ignored,
-            "lost": self.lost,
-        }
-
-
-class _Topic:
-    """One recorded topic: its subscription, the rule of what is kept, its publishers."""
-
-    def __init__(self, tid: int, sub: RawSubscription, senders: Senders, source: str, since_ns: int | None):
-        self.tid = tid
-        self.sub = sub
-        self.senders = senders
-        #: the node whose messages are kept ("*": every publisher's)
-        self.source = source
-        #: messages sent before this (ns, source timestamps) are past events, not recorded (None: all)
-        self.since_ns = since_ns
-        self.publishers: dict[bytes, _Publisher] = {}
-        #: subscribed at start as the executor's writers offer, before any publisher appeared
-        self.early = False
-        #: nodes the graph showed publishing, by GID (also those whose messages never came)
-        self.seen: dict[bytes, str] = {}
-        self.before_start = 0
-
-    def publisher(self, gid: bytes) -> _Publisher:
-        p = self.publishers.get(gid)
-        if p is None:
-            p = self.publishers[gid] = _Publisher(gid)
-        return p
-
-    def summary(self) -> list[dict[str, Any]]:
-        out = [p.to_dict() for p in self.publishers.values()]
-        for gid, node in self.seen.items():
-            if gid not in self.publishers:
-                out.append({"node": node, "gid": gid_hex(gid), "messages": 0, "ignored": 0, "lost": 0})
-        return out
 
 
 class RecorderNode(Node):
@@ -314,7 +222,7 @@ class RecorderNode(Node):
         #: messages received (queued) per topic id
         self.received: list[int] = []
         self._topic_names: list[str] = []
-        self._topics: dict[str, _Topic] = {}
+        self._topics: dict[str, TopicRecord] = {}
         self._skipped: set[str] = set()
         self._published_summary = ""
         self._closed = False
@@ -416,7 +324,7 @@ class RecorderNode(Node):
                 self._add(topic, msgtype, qos, (_stored_qos(EVENT_WRITER_QOS),), "", True)
                 self._topics[topic].early = True
 
-    def _adapt(self, t: _Topic, name: str) -> None:
+    def _adapt(self, t: TopicRecord, name: str) -> None:
         """An early event subscription (transient local, reliable) meets a publisher it cannot
         match (volatile or best effort: not the executor's): subscribe as that one allows, as a
         topic subscribed on its appearance would be (its events are not kept for late joiners)."""
@@ -446,7 +354,7 @@ class RecorderNode(Node):
         self.received.append(0)
         self._topic_names.append(topic)
         source = self.source_of(topic)
-        self._topics[topic] = _Topic(tid, sub, Senders(self, topic), source, self.start_ns if history else None)
+        self._topics[topic] = TopicRecord(tid, sub, Senders(self, topic), source, self.start_ns if history else None)
         kept = "" if source == "*" else f", only {source}'s"
         self.get_logger().info(f"recording {topic} [{msgtype}] ({qos_summary(offered)}{kept})")
 
@@ -458,7 +366,7 @@ class RecorderNode(Node):
         """Take every message waiting in the subscriptions, with its publisher; returns the number queued."""
         return sum(self._take(t) for t in list(self._topics.values()))
 
-    def _take(self, t: _Topic) -> int:
+    def _take(self, t: TopicRecord) -> int:
         put = self.bag.put_item
         received = self.received
         now = time.time_ns
@@ -487,7 +395,7 @@ class RecorderNode(Node):
             taken += 1
         return taken
 
-    def _release(self, t: _Topic, p: _Publisher) -> None:
+    def _release(self, t: TopicRecord, p: PublisherRecord) -> None:
         """The messages held until the graph named ``p``: recorded if it is the source, else ignored."""
         held, p.held = p.held, []
         if p.node != t.source:
@@ -549,142 +457,6 @@ class RecorderNode(Node):
         return summary
 
 
-def _drain(executor: SingleThreadedExecutor, node: RecorderNode, limit: float = STOP_DRAIN) -> None:
-    """Take what DDS already delivered: spin until no message arrived for two rounds, or ``limit`` s."""
-    deadline = time.monotonic() + limit
-    last, quiet = -1, 0
-    while quiet < 2 and time.monotonic() < deadline:
-        executor.spin_once(timeout_sec=0.02)
-        node.take_pending()
-        total = sum(node.received)
-        quiet = quiet + 1 if total == last else 0
-        last = total
-
-
-def _spin(
-    executor: SingleThreadedExecutor, node: RecorderNode, stop: threading.Event, deadline: float | None = None
-) -> None:
-    # Wake up at most every BATCH_PERIOD and take everything waiting: DDS buffers the
-    # samples meanwhile (history depth queue_depth), and one wake-up per message would
-    # cost far more CPU than the writing itself.
-    while not stop.is_set() and (deadline is None or time.monotonic() < deadline):
-        node.wait_for_messages(0.05)  # the subscriptions are not the executor's: it runs the graph polls
-        node.take_pending()
-        executor.spin_once(timeout_sec=0.0)
-        time.sleep(BATCH_PERIOD)
-    _drain(executor, node)
-
-
-class Recorder:
-    """Record topics from inside another program (``tmkit replay --record``, the demo).
-
-    It runs its own ROS context, node and executor in a background thread, so the
-    caller needs no ROS setup and may use rclpy itself::
-
-        with Recorder("run1", topics=["/joint_states", "/tmkit/*"]) as rec:
-            rec.wait_for_topics(["/joint_states"], timeout=5)
-            ...  # execute
-        print(rec.summary.counts)
-    """
-
-    def __init__(
-        self,
-        output: str | Path,
-        topics: Sequence[str] = DEFAULT_TOPICS,
-        storage: str = "mcap",
-        *,
-        overwrite: bool = False,
-        discovery_period: float = 0.1,
-        flush_period: float = 0.5,
-        queue_depth: int = 1000,
-        domain_id: int | None = None,
-    ) -> None:
-        self.config = RecorderConfig(
-            str(output),
-            tuple(topics) or DEFAULT_TOPICS,
-            storage,
-            discovery_period,
-            flush_period,
-            overwrite,
-            queue_depth,
-        )
-        self.domain_id = domain_id
-        self.summary: RecordingSummary | None = None
-        self._context: Context | None = None
-        self._node: RecorderNode | None = None
-        self._executor: SingleThreadedExecutor | None = None
-        self._thread: threading.Thread | None = None
-        self._stop = threading.Event()
-
-    def start(self) -> Recorder:
-        """Open the bag and start recording; raises :class:`BagError` (e.g. output exists)."""
-        if self._thread is not None:
-            raise RuntimeError("recorder already started")
-        ctx = Context()
-        rclpy.init(context=ctx, domain_id=self.domain_id, signal_handler_options=SignalHandlerOptions.NO)
-        try:
-            self._node = RecorderNode(context=ctx, parameter_overrides=self.config.overrides())
-        except BaseException:
-            ctx.try_shutdown()
-            raise
-        self._context = ctx
-        self._executor = SingleThreadedExecutor(context=ctx)
-        self._executor.add_node(self._node)
-        self._thread = threading.Thread(
-            target=_spin, args=(self._executor, self._node, self._stop), name="tmkit-recorder", daemon=True
-        )
-        self._thread.start()
-        return self
-
-    @property
-    def path(self) -> Path:
-        return Path(self.config.output)
-
-    @property
-    def subscribed_topics(self) -> list[str]:
-        return self._node.subscribed_topics if self._node else []
-
-    def wait_for_topics(self, topics: Sequence[str], timeout: float = 10.0) -> bool:
-        """Wait until all ``topics`` are subscribed; False on timeout."""
-        deadline = time.monotonic() + timeout
-        while time.monotonic() < deadline:
-            if set(topics) <= set(self.subscribed_topics):
-                return True
-            time.sleep(0.02)
-        return False
-
-    def counts(self) -> dict[str, int]:
-        """Messages received so far, per topic."""
-        node = self._node
-        if node is None:
-            return dict(self.summary.counts) if self.summary else {}
-        return dict(zip(node.subscribed_topics, node.received, strict=True))
-
-    def stop(self) -> RecordingSummary:
-        """Stop recording and finish the bag; returns what was written."""
-        if self.summary is not None:
-            return self.summary
-        if self._thread is None or self._node is None:
-            raise RuntimeError("recorder not started")
-        self._stop.set()
-        self._thread.join()
-        try:
-            self.summary = self._node.finish()
-        finally:
-            assert self._executor is not None and self._context is not None
-            self._executor.shutdown(timeout_sec=0.2)
-            self._node.destroy_node()
-            self._context.try_shutdown()
-            self._node = None
-        return self.summary
-
-    def __enter__(self) -> Recorder:
-        return self.start()
-
-    def __exit__(self, *exc: Any) -> None:
-        self.stop()
-
-
 def run(
     config: RecorderConfig | None = None,
     *,
@@ -720,7 +492,7 @@ def run(
         if ready is not None:
             ready(node)
         try:
-            _spin(executor, node, stop, None if duration is None else time.monotonic() + duration)
+            spin(executor, node, stop, None if duration is None else time.monotonic() + duration)
             summary = node.finish()
         except BagError as e:
             (echo or (lambda m: print(m, file=sys.stderr)))(f"tmkit recorder: error: {e}")
