@@ -36,7 +36,7 @@ from .meshes import SceneDrawing
 from .plots import PlotInfo, plot_joints
 from .steps import Step, plan_steps
 from .storyboard import PanelLayout, StoryboardLayout, render_storyboard
-from .timeline import Timeline, plan_timeline
+from .timeline import StepTimeline, plan_timeline
 
 __all__ = [
     "ANIMATION_FORMATS",
@@ -49,8 +49,8 @@ __all__ = [
     "RenderError",
     "SceneDrawing",
     "Step",
+    "StepTimeline",
     "StoryboardLayout",
-    "Timeline",
     "View",
     "animation_times",
     "auto_view",

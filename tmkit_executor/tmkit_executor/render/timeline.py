@@ -56,7 +56,7 @@ class _Segment:
 
 
 @dataclass
-class Timeline:
+class StepTimeline:
     """The executed plan in time: its :class:`~tmkit_executor.stream.Schedule` (motions
     back to back one stream period apart, actions and reparents instantaneous at the
     motion boundaries) with the pictures' steps.
@@ -93,7 +93,7 @@ class Timeline:
 
 def plan_timeline(
     scene: SceneModel, plan: Plan, start: object = None, speed_scale: float = 1.0, rate: float = DEFAULT_RATE
-) -> Timeline:
+) -> StepTimeline:
     """The timeline of ``plan`` as the executor streams it at ``rate`` and ``speed_scale``
     (:func:`tmkit_executor.stream.build_schedule`: timed motions keep their timing,
     untimed ones are timed through their waypoints under the URDF limits).
@@ -147,7 +147,7 @@ def plan_timeline(
             if v not in seen_vars:
                 seen_vars.append(v)
     order = {n: k for k, n in enumerate(scene.joint_names)}
-    return Timeline(
+    return StepTimeline(
         schedule=sch,
         segments=segments,
         step_times=step_times,

@@ -1,4 +1,4 @@
-"""Offline playback: a plan file or a recorded bag as a :class:`Timeline` (ROS-free).
+"""Offline playback: a plan file or a recorded bag as a :class:`Playback` (ROS-free).
 
 A timeline is a :class:`~tmkit_executor.stream.Schedule` played tick by tick:
 
@@ -35,7 +35,7 @@ from ..bag.reader import read_decoded
 from ..stream import Schedule, ScheduleError
 from .model import MAX_PATH_POINTS, ViewError, ViewModel, ee_paths
 
-__all__ = ["CheckMark", "Player", "Timeline", "timeline_from_bag", "timeline_from_schedule"]
+__all__ = ["CheckMark", "Playback", "Player", "timeline_from_bag", "timeline_from_schedule"]
 
 
 @dataclass(frozen=True)
@@ -48,7 +48,7 @@ class CheckMark:
 
 
 @dataclass
-class Timeline:
+class Playback:
     """A :class:`~tmkit_executor.stream.Schedule` as the view plays it: the tick at or before a
     time, with the end-effector ``paths`` drawn, the check reports and where it came from.
 
@@ -144,14 +144,14 @@ class _Actions:
             yield self._s.action_at_tick(k)
 
 
-def timeline_from_schedule(scene: SceneModel, schedule: Schedule, source: str = "") -> Timeline:
+def timeline_from_schedule(scene: SceneModel, schedule: Schedule, source: str = "") -> Playback:
     """The ticks of ``schedule`` (what the executor streams for it) as a timeline."""
     if len(schedule) == 0:
         raise ViewError(f"{source or 'the plan'}: no motion to play (the plan has no waypoints)")
-    return Timeline(schedule=schedule, paths=ee_paths(scene, schedule), source=source)
+    return Playback(schedule=schedule, paths=ee_paths(scene, schedule), source=source)
 
 
-def timeline_from_bag(scene: SceneModel, path: str | os.PathLike[str], namespace: str = "") -> Timeline:
+def timeline_from_bag(scene: SceneModel, path: str | os.PathLike[str], namespace: str = "") -> Playback:
     """The execution recorded in the rosbag2 directory ``path`` (topics under ``namespace``):
     :meth:`Schedule.from_execution <tmkit_executor.stream.Schedule.from_execution>` of what
     :func:`~tmkit_executor.bag.read_execution` reads, with the check reports as published."""
@@ -178,7 +178,7 @@ def timeline_from_bag(scene: SceneModel, path: str | os.PathLike[str], namespace
         when = stamp if (stamp > 0 and ex.used_stamps) else m.timestamp_ns
         checks.append(CheckMark(max(0.0, (when - t0) * 1e-9), bool(r.ok), tuple(r.violations)))
     checks.sort(key=lambda c: c.time)
-    return Timeline(schedule=sch, paths=_recorded_paths(scene, sch, checker), checks=checks, source=str(path))
+    return Playback(schedule=sch, paths=_recorded_paths(scene, sch, checker), checks=checks, source=str(path))
 
 
 def _recorded_paths(scene: SceneModel, sch: Schedule, checker: Checker) -> tuple[np.ndarray, ...]:
@@ -206,7 +206,7 @@ def _recorded_paths(scene: SceneModel, sch: Schedule, checker: Checker) -> tuple
 class Player:
     """Plays ``timeline`` into ``model``: :meth:`seek`, :meth:`play`, :meth:`pause`, ``speed``, ``loop``."""
 
-    def __init__(self, timeline: Timeline, model: ViewModel, on_time=None, fps: float = 60.0):
+    def __init__(self, timeline: Playback, model: ViewModel, on_time=None, fps: float = 60.0):
         self.timeline = timeline
         self.model = model
         self.speed = 1.0
