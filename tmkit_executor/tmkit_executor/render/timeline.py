@@ -13,7 +13,8 @@ from tmkit_planner.planfile import Action, Plan
 from tmkit_planner.planfile.start import start_header
 from tmkit_planner.scene import ConfigurationError, SceneModel, SceneState
 
-from ..stream.schedule import DEFAULT_RATE, Schedule, ScheduleError, build_schedule
+from ..stream.build import build_schedule
+from ..stream.schedule import DEFAULT_RATE, Schedule, ScheduleError
 from .base import (
     RenderError,
     op_where,

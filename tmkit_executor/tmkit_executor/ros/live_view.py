@@ -42,7 +42,8 @@ from tmkit_ros.interfaces import (
 from tmkit_ros.planmsg import msg_to_plan
 from tmkit_ros.worldmsg import pose7
 
-from ..stream.schedule import ScheduleError, build_schedule
+from ..stream.build import build_schedule
+from ..stream.schedule import ScheduleError
 from ..view.model import ViewError, ViewModel
 
 __all__ = ["VIEW_JOINT_STATE_QOS", "JointStateStats", "ViewNode"]

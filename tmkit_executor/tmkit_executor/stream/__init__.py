@@ -1,7 +1,8 @@
 """Streaming a task-motion plan as a fixed-rate schedule of robot states (ROS-free).
 
-Three modules, all free of ROS: :mod:`.schedule` (the model), :mod:`.loop` (the
-real-time loop), :mod:`.pathcheck` (checks along the streamed path).
+Its modules, all free of ROS: :mod:`.schedule` (the model; its lazy per-tick columns in
+:mod:`.columns`), :mod:`.build` (a plan's schedule), :mod:`.loop` (the real-time loop),
+:mod:`.pathcheck` (checks along the streamed path).
 
 * :func:`build_schedule` turns a :class:`~tmkit_planner.planfile.Plan` (timed
   or not), a scene, a start configuration and a rate into a :class:`Schedule`:
@@ -47,6 +48,7 @@ happens (the last tick before it; 0 before the first tick).
 
 from __future__ import annotations
 
+from .build import build_schedule
 from .loop import (
     MAX_LATENESS_SAMPLES,
     StreamProgress,
@@ -69,7 +71,6 @@ from .schedule import (
     ScheduleState,
     ScheduleStep,
     StreamEvent,
-    build_schedule,
     tick_offset_ns,
 )
 

@@ -23,20 +23,18 @@ from __future__ import annotations
 import bisect
 import enum
 import math
-from collections.abc import Callable, Sequence
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING
 
 import numpy as np
 
-from tmkit_planner.checker import Checker, MotionCertifier
-from tmkit_planner.checker.walk import WalkError, walk
-from tmkit_planner.planfile import Action, MotionPlan, Plan, Reparent
+from tmkit_planner.checker import Checker
+from tmkit_planner.planfile import MotionPlan
 from tmkit_planner.planfile.interp import Interpolation
 from tmkit_planner.scene import SceneModel, SceneState
-from tmkit_planner.trajectory.limits import LimitError, joint_limits
-from tmkit_planner.trajectory.timeplan import time_certified
-from tmkit_planner.trajectory.timing import DEFAULT_TOLERANCE, TimingError, time_waypoints
+
+from .columns import TickColumn, TickTimes
 
 if TYPE_CHECKING:  # the recorded run's type, from the bag reader (no import at run time)
     from ..bag.execution import Execution
@@ -53,7 +51,6 @@ __all__ = [
     "ScheduleState",
     "ScheduleStep",
     "StreamEvent",
-    "build_schedule",
     "tick_offset_ns",
 ]
 
@@ -147,57 +144,6 @@ class MotionSpan:
         return np.minimum(self.first_tick + j, self.last_tick)
 
 
-class _Column:
-    """One per-tick quantity of a schedule, computed on access (int, slice or index array)."""
-
-    def __init__(self, schedule: Schedule, field_: int, width: int | None, dtype):
-        self._s = schedule
-        self._f = field_
-        self._w = width
-        self._dtype = dtype
-
-    def __len__(self) -> int:
-        return len(self._s)
-
-    @property
-    def shape(self) -> tuple[int, ...]:
-        return (len(self._s),) if self._w is None else (len(self._s), self._w)
-
-    def __getitem__(self, key):
-        if isinstance(key, tuple):
-            rows, rest = key[0], key[1:]
-            base = np.asarray(self[rows])
-            if isinstance(rows, (int, np.integer)):
-                return base[rest]
-            return base[(slice(None), *rest)]
-        if isinstance(key, (int, np.integer)):
-            k = int(key)
-            if k < 0:
-                k += len(self._s)
-            if not 0 <= k < len(self._s):
-                raise IndexError(f"tick {key} out of range 0..{len(self._s) - 1}")
-            return self._s._tick(k)[self._f]
-        if isinstance(key, slice):
-            ks = range(*key.indices(len(self._s)))
-        else:
-            arr = np.asarray(key)
-            if arr.dtype == bool:
-                arr = np.flatnonzero(arr)
-            ks = [int(k) + (len(self._s) if k < 0 else 0) for k in arr.reshape(-1)]
-        vals = [self[int(k)] for k in ks]
-        if not vals:
-            return np.zeros((0,) if self._w is None else (0, self._w), dtype=self._dtype)
-        return np.array(vals, dtype=self._dtype)
-
-    def __array__(self, dtype=None, copy=None):
-        a = self[slice(None)]
-        return a if dtype is None else a.astype(dtype)
-
-    def __iter__(self):
-        for k in range(len(self._s)):
-            yield self[k]
-
-
 @dataclass(frozen=True)
 class ScheduleStep:
     """What runs at one time of a schedule (:meth:`Schedule.step_at`).
@@ -261,38 +207,6 @@ class RecordedTicks:
     actions: list[str]
 
 
-class _Times:
-    """Tick times of a built schedule, computed on access (``k / rate``; int, slice or index array)."""
-
-    def __init__(self, schedule: Schedule):
-        self._s = schedule
-
-    def __len__(self) -> int:
-        return len(self._s)
-
-    @property
-    def shape(self) -> tuple[int, ...]:
-        return (len(self._s),)
-
-    def __getitem__(self, key):
-        n = len(self._s)
-        if isinstance(key, (int, np.integer)):
-            k = int(key) + (n if key < 0 else 0)
-            if not 0 <= k < n:
-                raise IndexError(f"tick {key} out of range 0..{n - 1}")
-            return k / self._s.rate
-        ks = np.arange(n)[key]
-        return ks.astype(np.float64) / self._s.rate
-
-    def __array__(self, dtype=None, copy=None):
-        a = self[slice(None)]
-        return a if dtype is None else a.astype(dtype)
-
-    def __iter__(self):
-        for k in range(len(self._s)):
-            yield k / self._s.rate
-
-
 #: ``tmkit_msgs/ActionEvent`` statuses (as :mod:`tmkit_executor.bag.execution` reads them)
 _ACTION_STARTED, _ACTION_FAILED = 0, 2
 #: times closer than this (s) to an event count as at the event
@@ -339,13 +253,14 @@ class Schedule:
             self._n = self.motions[-1].last_tick + 1 if self.motions else 0
         self._cache: tuple[int, tuple] | None = None
         nq = len(self.joint_names)
-        self.times = _Times(self) if rec is None else rec.times
-        self.positions = _Column(self, 0, nq, np.float64)
-        self.velocities = _Column(self, 1, nq, np.float64)
-        self.op_index = _Column(self, 2, None, np.int32)
-        self.waypoint_index = _Column(self, 3, None, np.int32)
-        self.at_waypoint = _Column(self, 4, None, bool)
-        self.state_index = _Column(self, 5, None, np.int32)
+        n, tick = self._n, self._tick
+        self.times = TickTimes(n, self.rate) if rec is None else rec.times
+        self.positions = TickColumn(n, tick, 0, nq, np.float64)
+        self.velocities = TickColumn(n, tick, 1, nq, np.float64)
+        self.op_index = TickColumn(n, tick, 2, None, np.int32)
+        self.waypoint_index = TickColumn(n, tick, 3, None, np.int32)
+        self.at_waypoint = TickColumn(n, tick, 4, None, bool)
+        self.state_index = TickColumn(n, tick, 5, None, np.int32)
         if rec is not None:  # recorded columns are arrays already
             self.positions, self.op_index, self.state_index = rec.positions, rec.op_index, rec.state_index
         reps = [e for e in self.events if e.kind is EventKind.REPARENT]
@@ -624,169 +539,3 @@ class Schedule:
 def tick_offset_ns(tick: int, rate: float) -> int:
     """Nanoseconds from the stream start to tick ``tick`` (no accumulated rounding)."""
     return int(round(tick * 1e9 / rate))
-
-
-def build_schedule(
-    scene: SceneModel,
-    plan: Plan,
-    rate: float = DEFAULT_RATE,
-    start_q: np.ndarray | None = None,
-    start_state: SceneState | None = None,
-    speed_scale: float = 1.0,
-    checker: Checker | None = None,
-    tolerance: float = DEFAULT_TOLERANCE,
-    resolution: float | None = 0.01,
-    stop: Callable[[int], None] | None = None,
-) -> Schedule:
-    """The :class:`Schedule` of ``plan`` (see the module docstring).
-
-    ``start_q`` (full configuration; default the scene's start) and
-    ``start_state`` (default the scene's initial state) are where the plan
-    begins.  Timed motions keep their timing; untimed ones are timed under the
-    joint limits times ``speed_scale`` within ``tolerance`` of their polyline,
-    blends checked for collisions at ``resolution`` (None: not checked).
-    ``checker`` is used for reparent poses and those checks (a new one by default).
-
-    Raises :class:`ScheduleError` naming the op for unknown joints, unknown or
-    fixed frames, joints without limits, and a bad ``rate``/``speed_scale``.
-    The streamed path is not checked here (:func:`check_schedule_path`).
-    ``stop(op_index)`` (optional, e.g. a :class:`tmkit_planner.checker.budget.CheckBudget`)
-    is called before each op and may raise to end the build there (the exception propagates).
-    """
-    if not (math.isfinite(rate) and rate > 0):
-        raise ScheduleError(None, f"rate must be a positive number of Hz, got {rate}")
-    if not (math.isfinite(speed_scale) and 0 < speed_scale <= 1):
-        raise ScheduleError(None, f"speed_scale must be in (0, 1], got {speed_scale}")
-    checker = checker if checker is not None else Checker(scene)
-    q = scene.start_q.copy() if start_q is None else scene.check_q(start_q).copy()
-    st0 = scene.initial_state if start_state is None else start_state
-    states: list[SceneState] = [st0]
-    events: list[StreamEvent] = []
-    motions: list[MotionSpan] = []
-    n_ticks = 0
-    action: tuple[int, str] | None = None  # the action being carried out: (op index, text)
-    op_actions: list[str] = []
-
-    def event_time() -> float:
-        return max(n_ticks - 1, 0) / rate
-
-    def add_event(kind: EventKind, op: int, **kw) -> None:
-        events.append(StreamEvent(kind, op, n_ticks, event_time(), len(states) - 1, **kw))
-
-    try:
-        for step in walk(scene, plan, q, st0, checker):
-            i, op = step.index, step.op
-            if stop is not None:
-                stop(i)
-            if isinstance(op, Action):
-                if action is not None:
-                    add_event(EventKind.ACTION_FINISHED, action[0], action=action[1])
-                add_event(EventKind.ACTION_STARTED, i, action=op.text)
-            elif isinstance(op, Reparent):
-                st = step.state_after
-                states.append(st)
-                add_event(
-                    EventKind.REPARENT,
-                    i,
-                    action=step.action,
-                    frame=op.frame,
-                    new_parent=op.new_parent,
-                    pose=tuple(st.poses[st.index(op.frame)]),
-                )
-            elif isinstance(op, MotionPlan):
-                timed = _streamed_motion(scene, step, speed_scale, checker, tolerance, resolution)
-                it = (
-                    Interpolation(timed.times, timed.waypoints, timed.velocities, timed.accelerations)
-                    if timed.times is not None
-                    else Interpolation(np.zeros(1), timed.waypoints[:1])
-                )
-                m = max(1, int(math.ceil(it.duration * rate - 1e-9)) + 1) if it.n_segments else 1
-                if n_ticks + m > MAX_TICKS:
-                    raise ScheduleError(i, f"the plan would stream more than {MAX_TICKS} states at {rate:g} Hz")
-                named = set(step.indices.tolist())
-                mims = [mm for mm in scene.mimics if mm.index not in named]
-                mimic = (
-                    np.array([mm.index for mm in mims], dtype=np.intp),
-                    np.array([mm.master for mm in mims], dtype=np.intp),
-                    np.array([mm.multiplier for mm in mims], dtype=np.float64),
-                    np.array([mm.offset for mm in mims], dtype=np.float64),
-                )
-                motions.append(
-                    MotionSpan(
-                        i,
-                        n_ticks,
-                        n_ticks + m - 1,
-                        timed,
-                        it,
-                        step.indices,
-                        step.q_before.copy(),
-                        len(states) - 1,
-                        float(rate),
-                        mimic,
-                    )
-                )
-                n_ticks += m
-            op_actions.append(step.action)
-            action = (step.action_index, step.action) if step.action_index is not None else None
-            q = step.q_after
-    except WalkError as e:
-        raise ScheduleError(e.op_index, e.message) from None
-    if action is not None:
-        add_event(EventKind.ACTION_FINISHED, action[0], action=action[1])
-    return Schedule(
-        rate=float(rate),
-        joint_names=scene.joint_names,
-        states=states,
-        events=events,
-        motions=motions,
-        start_q=(scene.start_q.copy() if start_q is None else np.array(start_q, dtype=np.float64)),
-        final_q=np.array(q, dtype=np.float64),
-        n_ops=len(plan.ops),
-        op_actions=op_actions,
-        scene=scene,
-    )
-
-
-def _streamed_motion(scene, step, speed_scale, checker, tolerance, resolution) -> MotionPlan:
-    """The timed motion to stream for a walk step's motion (times from 0).
-
-    A timed motion is slowed down by ``speed_scale`` (times / s, velocities x s,
-    accelerations x s^2: the same path); an untimed one is timed under the limits
-    times ``speed_scale``, certified collision-free along the interpolation
-    (:func:`tmkit_planner.trajectory.timeplan.time_certified`) unless ``resolution`` is None."""
-    op: MotionPlan = step.op
-    if len(op) == 1:
-        return op
-    if op.times is not None:
-        if op.times[0] == 0.0 and speed_scale == 1.0:
-            return op
-        s = float(speed_scale)
-        return MotionPlan(
-            op.variables,
-            op.waypoints,
-            (op.times - op.times[0]) / s,
-            None if op.velocities is None else op.velocities * s,
-            None if op.accelerations is None else op.accelerations * (s * s),
-        )
-    try:
-        lim = joint_limits(scene, op.variables).scaled(speed_scale)
-    except LimitError as e:
-        raise ScheduleError(step.index, str(e)) from None
-    certifier = MotionCertifier.for_checker(checker) if resolution is not None else None
-    try:
-        if certifier is None and resolution is not None:
-
-            def valid(j: int, q: np.ndarray) -> bool:
-                full = scene.motion_states(op.variables, q, step.q_before)
-                return checker.check_path(full, state=step.state_before, resolution=resolution).ok
-
-            tw = time_waypoints(op.waypoints, lim, tolerance=tolerance, valid=valid, strict=False)
-            return MotionPlan(op.variables, op.waypoints, tw.times, tw.velocities, tw.accelerations)
-        try:
-            return time_certified(op, lim, certifier, step.q_before, step.state_before, tolerance, max_step=None)
-        except TimingError:
-            # the polyline itself collides: stream it rest to rest, and let the pre-check name the collision
-            tw = time_waypoints(op.waypoints, lim, tolerance=tolerance, stops=set(range(len(op))))
-            return MotionPlan(op.variables, op.waypoints, tw.times, tw.velocities, tw.accelerations)
-    except TimingError as e:
-        raise ScheduleError(step.index, f"timing failed: {e}") from None
