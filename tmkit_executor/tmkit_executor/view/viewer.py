@@ -3,7 +3,7 @@
 :class:`Viewer` binds 127.0.0.1 unless told otherwise, serves viser's bundled
 client (no file is fetched from anywhere else at run time), builds the scene
 once (robot visual meshes from the URDF, environment objects with their
-colors, a grid) and then redraws at its own frame rate from the model's
+colors, a grid: :mod:`.scene3d`) and then redraws at its own frame rate from the model's
 latest snapshot, only when the model changed: body poses, red bodies of a
 failed check, the end-effector path of each motion of the plan, the current
 action as a caption (panel and a label over the hand), progress.
@@ -34,7 +34,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .model import Poser, RobotGeometry, Snapshot, ViewModel
+from .model import Poser, Snapshot, ViewModel
+from .scene3d import Bodies, Camera, SceneNodes, default_camera, project
 
 __all__ = [
     "DEFAULT_FPS",
@@ -54,99 +55,7 @@ DEFAULT_FPS = 30.0
 #: Most viewers served at once (each costs its panel, and its own robot nodes while it scrubs alone).
 DEFAULT_MAX_CLIENTS = 16
 
-_RED = (230, 40, 40)
 _PATH_COLORS = ((80, 170, 255), (255, 170, 60), (120, 220, 120), (220, 120, 220), (240, 230, 90), (90, 220, 220))
-_DEFAULT_ROBOT = (0.85, 0.85, 0.88, 1.0)
-
-
-def _rgb(c) -> tuple[int, int, int]:
-    return tuple(int(round(255 * max(0.0, min(1.0, float(v))))) for v in c[:3])  # type: ignore[return-value]
-
-
-@dataclass(frozen=True)
-class Camera:
-    """A perspective camera: position, target, up, vertical field of view (rad)."""
-
-    position: np.ndarray
-    look_at: np.ndarray
-    up: np.ndarray
-    fov: float
-
-
-def default_camera(model_scene) -> Camera:
-    """The page's initial camera for a scene: the robot and its work space from the front-left, above."""
-    from tmkit_planner.checker import Checker
-
-    scene = model_scene
-    ee = np.array(Checker(scene).frame_pose(scene.end_effector, scene.start_q).translation)
-    target = np.array([ee[0] * 0.5, ee[1] * 0.5, max(0.3, ee[2] * 0.6)])
-    return Camera(target + np.array([1.1, -1.3, 0.7]), target, np.array([0.0, 0.0, 1.0]), math.radians(55.0))
-
-
-def project(points: np.ndarray, camera: Camera, width: int, height: int) -> np.ndarray:
-    """Pixel coordinates (n, 2) of world points seen by ``camera`` in a ``width`` x ``height`` view."""
-    p = np.atleast_2d(np.asarray(points, dtype=np.float64))
-    f = camera.look_at - camera.position
-    f = f / np.linalg.norm(f)
-    r = np.cross(f, camera.up)
-    r = r / np.linalg.norm(r)
-    u = np.cross(r, f)
-    d = p - camera.position
-    z = d @ f
-    t = math.tan(camera.fov / 2)
-    x = (d @ r) / (z * t * (width / height))
-    y = (d @ u) / (z * t)
-    return np.stack([(x + 1) / 2 * width, (1 - y) / 2 * height], axis=1)
-
-
-@dataclass
-class _Body:
-    handle: object
-    red: object | None  # the red copy shown during a violation (meshes), or None (primitives recolor)
-    color: tuple[int, int, int] | None
-
-
-class _Bodies:
-    """The robot's and the objects' scene nodes in one scope: the server's (every viewer) or one
-    client's (shadowing the server's nodes of the same names for that viewer only)."""
-
-    def __init__(self, viewer: Viewer, sc):
-        self.sc = sc
-        self.robot = [viewer._add_robot_geometry(sc, g) for g in viewer.poser.geometries]
-        self.objects = {n: viewer._add_object(sc, n) for n in viewer.poser.objects}
-        self.drawn = -1
-
-    def draw(self, poser: Poser, snap: Snapshot) -> None:
-        bad = snap.bad_bodies
-        for g, body, (p, wxyz) in zip(poser.geometries, self.robot, poser.robot_poses(snap.q), strict=True):
-            _place(body, p, wxyz, g.link in bad)
-        for name, (p, wxyz) in poser.object_poses(snap.q, snap.state).items():
-            _place(self.objects[name], p, wxyz, name in bad)
-        self.drawn = snap.version
-
-    def remove(self) -> None:
-        for b in [*self.robot, *self.objects.values()]:
-            for h in (b.handle, b.red):
-                if h is not None:
-                    with contextlib.suppress(Exception):  # a client gone: its nodes went with it
-                        h.remove()  # type: ignore[attr-defined]
-        self.robot, self.objects = [], {}
-
-
-def _place(body: _Body, p: np.ndarray, wxyz: np.ndarray, bad: bool) -> None:
-    h = body.handle
-    h.position = p  # type: ignore[attr-defined]
-    h.wxyz = wxyz  # type: ignore[attr-defined]
-    if body.red is not None:
-        body.red.visible = bad  # type: ignore[attr-defined]
-        h.visible = not bad  # type: ignore[attr-defined]
-        if bad:
-            body.red.position = p  # type: ignore[attr-defined]
-            body.red.wxyz = wxyz  # type: ignore[attr-defined]
-    elif body.color is not None:
-        want = _RED if bad else body.color
-        if tuple(h.color) != want:  # type: ignore[attr-defined]
-            h.color = want  # type: ignore[attr-defined]
 
 
 @dataclass
@@ -190,7 +99,7 @@ class _ClientView:
         self.cursor = _Cursor()
         self.private = False
         self.model: ViewModel | None = None
-        self.bodies: _Bodies | None = None
+        self.bodies: Bodies | None = None
         self.slider = self.play_btn = self.speed = self.loop = self.follow_btn = self.mode_md = None
         self.shown_time = -1.0
         if viewer.player is not None:
@@ -294,7 +203,7 @@ class _ClientView:
         self.model.set_paths(v.timeline.paths)
         self.cursor.time, self.cursor.playing = v.player.time, False
         v.timeline.apply(self.model, self.cursor.time)
-        self.bodies = _Bodies(v, self.sc)  # shadows the shared robot for this viewer
+        self.bodies = Bodies(v.nodes, self.sc)  # shadows the shared robot for this viewer
         self.private = True
         self.drawn = -1
         self.follow_btn.visible = True  # type: ignore[union-attr]
@@ -478,7 +387,7 @@ class Viewer:
             self.server = viser.ViserServer(host=host, port=port, label=title, verbose=False)
         self.server.gui.configure_theme(dark_mode=True, show_share_button=False, control_width="medium")
         self.server.scene.set_up_direction("+z")
-        self._meshes: dict[str, tuple[bytes, object]] = {}
+        self.nodes = SceneNodes(model.scene, self.poser)
         self._build_scene()
         self._drawn = -1
         self._stop = threading.Event()
@@ -522,65 +431,10 @@ class Viewer:
         self.duration = max(player.timeline.duration, step)
         self.step = step
 
-    def _mesh(self, path: str):
-        """(GLB bytes with the file's materials, one merged trimesh) of a mesh file, cached."""
-        if path not in self._meshes:
-            import trimesh
-
-            try:
-                loaded = trimesh.load(path)
-            except Exception as e:
-                raise RuntimeError(f"cannot load mesh {path}: {e}") from None
-            buf = io.BytesIO()
-            loaded.export(buf, file_type="glb")
-            merged = loaded.to_mesh() if isinstance(loaded, trimesh.Scene) else loaded
-            self._meshes[path] = (
-                buf.getvalue(),
-                (np.asarray(merged.vertices, dtype=np.float32), np.asarray(merged.faces, dtype=np.uint32)),
-            )
-        return self._meshes[path]
-
-    def _add_robot_geometry(self, sc, g: RobotGeometry) -> _Body:
-        name = f"/robot/{g.name}"
-        color = _rgb(g.color) if g.color is not None else None
-        if g.kind == "mesh":
-            glb, (verts, faces) = self._mesh(g.mesh_path)
-            if color is None:
-                h = sc.add_glb(name, glb, scale=g.scale)
-            else:
-                h = sc.add_mesh_simple(name, verts * g.scale, faces, color=color)
-            red = sc.add_mesh_simple(f"/robot_bad/{g.name}", verts * g.scale, faces, color=_RED, visible=False)
-            return _Body(h, red, color)
-        c = color or _rgb(_DEFAULT_ROBOT)
-        if g.kind == "box":
-            h = sc.add_box(name, color=c, dimensions=g.size)
-        elif g.kind == "cylinder":
-            h = sc.add_cylinder(name, radius=g.size[0], height=g.size[1], color=c)
-        else:
-            h = sc.add_icosphere(name, radius=g.size[0], color=c)
-        return _Body(h, None, c)
-
-    def _add_object(self, sc, name: str) -> _Body:
-        geom = self.model.scene.frames[name].geometry
-        assert geom is not None
-        color = _rgb(geom.color)
-        opacity = float(geom.color[3]) if geom.color[3] < 1 else None
-        node = f"/objects/{name}"
-        if geom.kind == "box":
-            h = sc.add_box(node, color=color, dimensions=tuple(geom.size), opacity=opacity)
-        elif geom.kind == "cylinder":
-            h = sc.add_cylinder(node, radius=geom.radius, height=geom.length, color=color, opacity=opacity)
-        elif geom.kind == "sphere":
-            h = sc.add_icosphere(node, radius=geom.radius, color=color, opacity=opacity)
-        else:
-            _, (verts, faces) = self._mesh(geom.mesh)
-            h = sc.add_mesh_simple(node, verts * np.asarray(geom.scale), faces, color=color, opacity=opacity)
-        return _Body(h, None, color)
-
     def _build_scene(self) -> None:
         sc = self.server.scene
         sc.add_grid("/grid", width=4.0, height=4.0, cell_size=0.1, section_size=1.0, position=(0.0, 0.0, 0.0005))
-        self._shared = _Bodies(self, sc)
+        self._shared = Bodies(self.nodes, sc)
         self.robot = self._shared.robot
         self.objects = self._shared.objects
         cam = default_camera(self.model.scene)
