@@ -7,28 +7,18 @@ name the violation), the motion between consecutive states, and the joint veloci
 implied by consecutive stamps (URDF limits times ``velocity_tolerance``; non-finite
 values are violations too).
 
-* Between two received states the robot may have moved any way the joint velocity and
-  acceleration limits (times ``velocity_tolerance`` and ``acceleration_tolerance``) allow:
-  such a motion stays in a tube around the straight line between the states (at most
-  ``a dt^2/8`` per joint off it, :func:`~tmkit_planner.checker.certify.gap_tube`).  The step is
-  *certified* when that tube is proven clear (:meth:`MotionCertifier.certify_gap`).  A step
-  whose tube cannot be proven clear is not a collision: its straight line is certified
-  instead, and the step is counted as uncertified (``MonitorStats.uncertified_gaps``, one
-  warning per run of them).  A collision on the straight line is a violation.  Where three
-  consecutive states imply an acceleration above the limits (the tube's assumption does
-  not hold there), the step is bounded by the velocity limits alone and counted
-  (``MonitorStats.acceleration_exceeded``).
+* The checks of each state are a list of rules (:mod:`tmkit_executor.monitor.rules`), run
+  in order: non-finite values and velocities, joint limits and collisions, the motion from
+  the last state (certified within the joint velocity and acceleration limits, else its
+  straight line: such a step is counted as uncertified, not a collision).
 * Every state received is checked, or counted as not checked.  States arrive in an inbox
   (:meth:`Monitor.receive_state`; a node's subscription only queues them) that
   :meth:`Monitor.process` works through in order (reparents and worlds are taken at once:
   they hold from their stamps on, so the states before them still waiting are judged
   without them).  When the oldest waiting state has
-  waited :data:`CATCH_UP_LAG_S` or more, the span from the last checked state to the
-  newest waiting one (a run of states of one stream, no reparent or world between them) is
-  certified in one step: the states inside it are *skipped* (their limits and velocities
-  are still checked; their collisions are covered by the span's certificate).  A span
-  that cannot be certified is checked state by state.  Gaps in a publisher's sequence
-  numbers are states that never arrived (``states_lost``).  :meth:`Monitor.drain` works
+  waited :data:`CATCH_UP_LAG_S` or more, the span to the newest waiting one is certified in
+  one step (:mod:`tmkit_executor.monitor.span`; the states inside it are *skipped*).  Gaps
+  in a publisher's sequence numbers are states that never arrived (``states_lost``).  :meth:`Monitor.drain` works
   through the backlog at stop within a time budget (state by state for its first half,
   then with spans) and counts what it left.
 * A run of consecutive invalid states with the same violations is one violation: one
@@ -58,20 +48,22 @@ import threading
 import time
 from collections import deque
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Protocol
 
 import numpy as np
-import pinocchio as pin
 
 from tmkit_planner import defaults
 from tmkit_planner.checker import Checker, MotionCertifier
 from tmkit_planner.scene import ReparentError, SceneModel, SceneState
-from tmkit_planner.scene.joints import nearest_turn
 from tmkit_planner.scene.world import WorldError, WorldState
 from tmkit_planner.trajectory.limits import joint_limits
-from tmkit_planner.trajectory.trajcheck import VELOCITY_TOLERANCE, step_violations
+from tmkit_planner.trajectory.trajcheck import VELOCITY_TOLERANCE
 
+from .monitor.joints import JointMap
+from .monitor.rules import MotionRule, Rule, StateRule, StateStep, StepRule, accelerates, pose_difference
+from .monitor.span import MAX_SPAN, longest_span
+from .monitor.stats import MAX_LISTED, MonitorStats
 from .report import Report
 
 __all__ = [
@@ -86,15 +78,11 @@ __all__ = [
     "ReparentNote",
 ]
 
-#: Distinct violation texts kept in :attr:`MonitorStats.seen` (and in a summary report).
-MAX_LISTED = 20
 #: Seconds without states after which a pending reparent is applied.
 QUIET_S = 0.5
 #: A state that waited this long (s, from being received to being processed) makes the
 #: monitor certify the span to the newest waiting state in one step (see the module doc).
 CATCH_UP_LAG_S = 1.0
-#: Most states one span covers.
-MAX_SPAN = 1024
 #: Seconds a stopping monitor takes at most to work through the states it received; what
 #: is left then is counted (``MonitorStats.states_left``) and reported.  Within the 1.8 s
 #: a stopping node has before it ends anyway (``tmkit_ros.nodeutil.EXIT_DEADLINE``).
@@ -102,91 +90,6 @@ DRAIN_S = 1.0
 #: Factor by which a stream's accelerations may exceed the scene's acceleration limits
 #: before the step bound stops relying on them (a servo's tracking transients).
 ACCELERATION_TOLERANCE = 1.5
-
-
-@dataclass
-class MonitorStats:
-    """Running counts of a monitor."""
-
-    states_checked: int = 0
-    violations: int = 0  # violation episodes reported
-    invalid_states: int = 0
-    min_distance: float = math.inf
-    closest_pair: tuple[str, str] | None = None
-    clearance_queries: int = 0
-    reparents: int = 0
-    worlds: int = 0  # worlds applied from tmkit/world
-    source_conflicts: int = 0  # episodes of two joint_states publishers
-    unchecked_states: int = 0  # states not checked because of a source conflict
-    uncertified_gaps: int = 0  # steps between states too large to certify (not collisions)
-    gap_episodes: int = 0  # runs of consecutive uncertified steps (each logged once)
-    late_reparents: int = 0  # stamped reparents that arrived after later states were checked
-    states_received: int = 0  # every state of the stream judged that arrived
-    states_skipped: int = 0  # states inside a certified span (limits checked, collisions covered by the span)
-    states_left: int = 0  # states received but not processed when the monitor stopped
-    states_lost: int = 0  # states the publisher sent that never arrived (gaps in its sequence numbers)
-    acceleration_exceeded: int = 0  # steps whose states imply accelerations above the limits
-    max_lag_s: float = 0.0  # largest time from receiving a state to processing it
-    seen: list[str] = field(default_factory=list)  # distinct violation texts, first MAX_LISTED
-
-    def note(self, texts: Sequence[str]) -> None:
-        """Remember violation texts not seen before (the first :data:`MAX_LISTED`)."""
-        for v in texts:
-            if v not in self.seen and len(self.seen) < MAX_LISTED:
-                self.seen.append(v)
-
-    def summary(self) -> str:
-        md = "n/a" if not math.isfinite(self.min_distance) else f"{self.min_distance:.4f} m"
-        pair = f" ({self.closest_pair[0]} <-> {self.closest_pair[1]})" if self.closest_pair else ""
-        head = (
-            f"{self.states_checked} states checked, {self.violations} violations ({self.invalid_states} invalid states)"
-        )
-        counts = (
-            f" of {self.states_received} received ({self.states_skipped} skipped in certified spans, "
-            f"{self.unchecked_states} not checked, {self.states_left} left at stop, "
-            f"{self.states_lost} lost before arrival)"
-        )
-        conflict = (
-            f", {self.source_conflicts} times two joint_states publishers ({self.unchecked_states} states not checked)"
-            if self.source_conflicts
-            else ""
-        )
-        gaps = (
-            f", {self.uncertified_gaps} steps too long to certify ({self.gap_episodes} runs; not collisions)"
-            if self.uncertified_gaps
-            else ""
-        )
-        acc = (
-            f", {self.acceleration_exceeded} steps above the acceleration limits (bounded by velocity alone)"
-            if self.acceleration_exceeded
-            else ""
-        )
-        late = f" ({self.late_reparents} arrived after later states)" if self.late_reparents else ""
-        return (
-            f"{head}{counts}, {self.reparents} reparents{late}, {self.worlds} worlds{conflict}{gaps}{acc}, "
-            f"largest lag {self.max_lag_s * 1e3:.1f} ms, minimum clearance {md}{pair} over "
-            f"{self.clearance_queries} queries"
-        )
-
-    def as_dict(self) -> dict:
-        """The counts as JSON-ready values (``min_distance`` None when not measured)."""
-        return {
-            "received": self.states_received,
-            "checked": self.states_checked,
-            "skipped": self.states_skipped,
-            "unchecked": self.unchecked_states,
-            "left": self.states_left,
-            "lost": self.states_lost,
-            "uncertified_steps": self.uncertified_gaps,
-            "acceleration_exceeded": self.acceleration_exceeded,
-            "violations": self.violations,
-            "invalid_states": self.invalid_states,
-            "reparents": self.reparents,
-            "worlds": self.worlds,
-            "max_lag_s": self.max_lag_s,
-            "min_distance": self.min_distance if math.isfinite(self.min_distance) else None,
-            "closest_pair": list(self.closest_pair) if self.closest_pair else None,
-        }
 
 
 @dataclass(frozen=True)
@@ -256,18 +159,30 @@ class Monitor:
         self._backoff = 1  # states checked one by one after the next span that fails
         self._closed = False  # drained at stop: nothing more is taken
         self._quiet = True  # no state waits behind the one being checked (clearance queries only then)
+        # None: a model the certifier cannot bound (the motion rule samples the straight line, no spans)
         self._certifier = MotionCertifier.for_checker(self.checker)
-        self._in_gap = False
-        self._line_violation: list[str] = []
         self.q = (scene.start_q if start_q is None else np.asarray(start_q, dtype=np.float64)).copy()
-        self._wraps = bool(np.any(scene.continuous))  # a continuous joint a driver may report wrapped
         self.state: SceneState = scene.initial_state
         self.stats = MonitorStats()
+        #: the checks of every state, in order (:mod:`tmkit_executor.monitor.rules`)
+        self.rules: list[Rule] = [
+            StepRule(scene.joint_names, self._vlim, self.velocity_tolerance),
+            StateRule(self.checker),
+            MotionRule(
+                self.checker,
+                self._certifier,
+                self.check_resolution,
+                self._vlim_full * self.velocity_tolerance,
+                self._alim_full,
+                self.stats,
+                out,
+                self._t,
+            ),
+        ]
         self._prev: tuple[int, np.ndarray, SceneState] | None = None  # last checked (stamp, q, state)
         self._source = ""  # the publisher of the states checked (a new one starts a new stream)
         self._last_state_wall = 0.0  # clock time the last joint state was processed
-        self._names: dict[tuple[str, ...], tuple[np.ndarray, np.ndarray]] = {}
-        self._unknown_reported: set[str] = set()
+        self._joints = JointMap(scene, out, self.limit_tolerance)
         self._shape_reported = False
         self._in_violation: frozenset[str] | None = None
         self._first_ns: int | None = None
@@ -343,29 +258,10 @@ class Monitor:
         self.state = new
         self._last_reparent_ns = max(self._last_reparent_ns, r.stamp_ns)
         self.stats.reparents += 1
-        self._compare_pose(r, new)
+        differs = pose_difference(r.frame, r.new_parent, r.pose, new, self.pose_tolerance)
+        if differs:  # the sender's pose of the frame is not the monitor's own
+            self.out.log("warning", differs)
         self.out.log("info", f"reparent: {r.frame} now under {r.new_parent}")
-
-    def _compare_pose(self, r: ReparentNote, new: SceneState) -> None:
-        """Warn when the sender's pose of the frame is not the monitor's own."""
-        x, y, z, qx, qy, qz, qw = r.pose
-        norm = math.sqrt(qx * qx + qy * qy + qz * qz + qw * qw)
-        if not 0.9 < norm < 1.1:
-            self.out.log(
-                "warning",
-                f"reparent {r.frame} -> {r.new_parent}: the message's orientation quaternion "
-                f"has norm {norm:.4g}, not 1",
-            )
-            return
-        # every pose is a pose: the identity (the message default) is compared like any other
-        theirs = pin.XYZQUATToSE3(np.array([x, y, z, qx / norm, qy / norm, qz / norm, qw / norm]))
-        err = pin.log6(new.pose(r.frame).inverse() * theirs).vector
-        if np.abs(err).max() > self.pose_tolerance:
-            self.out.log(
-                "warning",
-                f"reparent {r.frame} -> {r.new_parent}: the message's pose differs from the monitor's "
-                f"scene graph by {np.abs(err[:3]).max():.4g} m / {np.abs(err[3:]).max():.4g} rad",
-            )
 
     def on_reparent(self, r: ReparentNote) -> None:
         """Apply ``r`` now, or when the first state stamped after it arrives (any thread)."""
@@ -407,24 +303,6 @@ class Monitor:
 
     # ------------------------------------------------------------------ states
 
-    def _indices(self, names: tuple[str, ...]) -> tuple[np.ndarray, np.ndarray]:
-        got = self._names.get(names)
-        if got is not None:
-            return got
-        known = [i for i, n in enumerate(names) if n in self.scene.joint_names]
-        unknown = [n for n in names if n not in self.scene.joint_names and n not in self._unknown_reported]
-        if unknown:
-            self._unknown_reported.update(unknown)
-            self.out.log(
-                "warning",
-                f"JointState names joints not in the robot of scene {self.scene.name}: {', '.join(unknown)} "
-                "(ignored; reported once)",
-            )
-        idx = self.scene.variable_indices([names[i] for i in known]) if known else np.zeros(0, dtype=np.intp)
-        got = (np.array(known, dtype=np.intp), idx)
-        self._names[names] = got
-        return got
-
     def on_joint_state(
         self, names: Sequence[str], positions: Sequence[float], stamp_ns: int, source: str = ""
     ) -> bool | None:
@@ -465,19 +343,7 @@ class Monitor:
             self._first_ns = stamp_ns  # time 0 of reports: the first stamped state
         if self._pending:
             self._apply_pending_before(stamp_ns)
-        cols, idx = self._indices(names)
-        if idx.size:
-            values = np.asarray(positions, dtype=np.float64)
-            prev = self.q.copy() if self._wraps else None
-            self.q[idx] = values[cols]
-            if prev is not None:
-                # a continuous joint's angle as the step from the last state, the short way: a
-                # driver that wraps it into (-pi, pi] crosses the wrap by a small step, not a turn
-                self.q = nearest_turn(self.q, prev, self.scene.continuous)
-            self.scene.apply_mimics(self.q, idx)
-            if self.limit_tolerance > 0:
-                c = np.clip(self.q, self.scene.lower, self.scene.upper)
-                self.q = np.where(np.abs(self.q - c) <= self.limit_tolerance, c, self.q)
+        self.q = self._joints.apply(self.q, names, positions)
         self._last_ns = max(self._last_ns, stamp_ns)
         self._last_state_wall = self.clock()
         self._history.append((stamp_ns, self.q.copy()))
@@ -588,10 +454,10 @@ class Monitor:
 
     def _span(self, run: int) -> bool:
         """Certify the span from the last checked state to one of the ``run`` waiting ones in
-        one step: two states ahead, then four, eight, ... while each is certified (the cost
-        follows the span taken); the states between are skipped (their limits and
-        velocities are checked).  False (nothing taken) when not even the span to the
-        second waiting state can be certified: the next states are checked one by one."""
+        one step (:func:`~tmkit_executor.monitor.span.longest_span`); the states between are
+        skipped (their limits and velocities are checked).  False (nothing taken) when not
+        even the span to the second waiting state can be certified: the next states are
+        checked one by one."""
         prev = self._prev
         if prev is None or self._certifier is None:
             return False
@@ -605,50 +471,22 @@ class Monitor:
             run = next((i for i, it in enumerate(items) if int(it[2]) > until), run)  # type: ignore[index]
             items = items[:run]
         saved_q, saved_last, saved_hist = self.q.copy(), self._last_ns, len(self._history)
-        scene, cert = self.scene, self._certifier
-        vmax = self._vlim_full * self.velocity_tolerance
-        qs: list[np.ndarray] = []
-        stamps: list[int] = []
-        proven: list[tuple[int, object]] = []  # (span length, its certificate), growing
-        limit = run  # the longest span the states' accelerations allow
-        k = 2
-        while k <= min(run, limit) and prev[2] is self.state:
-            ok = True
-            while len(qs) < k:  # configure the states up to the candidate end, checking each
-                it = items[len(qs)]
-                t = int(it[2])  # type: ignore[index]
-                last_t, last_q = (stamps[-1], qs[-1]) if qs else (prev[0], prev[1])
-                if t <= last_t or not self._configure(names, it[1], t, source):  # type: ignore[index]
-                    ok = False
-                    break
-                q = self.q.copy()
-                dt = (t - last_t) * 1e-9
-                if not (
-                    np.isfinite(q).all()
-                    and ((scene.lower <= q) & (scene.upper >= q)).all()
-                    and (np.abs(q - last_q) <= vmax * dt).all()
-                ):
-                    ok = False
-                    break
-                before = (stamps[-2], qs[-2]) if len(qs) >= 2 else (prev[0], prev[1]) if qs else self._prev2
-                if before is not None:  # the acceleration the last three states imply, between them
-                    d0, d1 = (last_t - before[0]) * 1e-9, dt
-                    acc = 2.0 * ((q - last_q) / d1 - (last_q - before[1]) / d0) / (d0 + d1)
-                    if d0 > 0 and not (np.abs(acc) <= self._alim_full).all():
-                        limit = len(qs) - 1  # no span may reach into the time of those states
-                        ok = False
-                        break
-                qs.append(q)
-                stamps.append(t)
-            if not ok:
-                break
-            g = cert.certify_gap(prev[1], qs[k - 1], (stamps[k - 1] - prev[0]) * 1e-9, vmax, prev[2], self._alim_full)
-            if not g.certified:
-                break
-            proven.append((k, g))
-            k = min(2 * k, run) if k < run else run + 1
-        fit = [(n, g) for n, g in proven if n <= limit]
-        taken, gap = fit[-1] if fit else (0, None)
+
+        def configure(positions, stamp_ns: int) -> np.ndarray | None:
+            return self.q.copy() if self._configure(names, positions, stamp_ns, source) else None
+
+        sp = longest_span(
+            prev,
+            self._prev2,
+            items,
+            configure,
+            lambda: prev[2] is self.state,
+            self.scene,
+            self._certifier,
+            self._vlim_full * self.velocity_tolerance,
+            self._alim_full,
+        )
+        taken = sp.taken
         # keep the configuration and history up to the span's end; the rest waits in the inbox
         while len(self._history) > saved_hist + taken:
             self._history.pop()
@@ -659,107 +497,36 @@ class Monitor:
             self._backoff = min(2 * self._backoff, MAX_SPAN)
             return False
         self._backoff = 1
-        self.q = qs[taken - 1].copy()
-        self._last_ns = max(saved_last, stamps[taken - 1])
+        self.q = sp.qs[taken - 1].copy()
+        self._last_ns = max(saved_last, sp.stamps[taken - 1])
         with self._cv:
             for _ in range(taken):
                 self._inbox.popleft()
         self.stats.states_skipped += taken - 1
         self._quiet = False
         self._prev2 = None  # the span's states are not consecutive samples of the last step
-        self.check_state(stamps[taken - 1], gap)
+        self.check_state(sp.stamps[taken - 1], sp.gap)
         self._span_taken = taken
         return True
 
-    def _between_ok(
-        self, q1: np.ndarray, q2: np.ndarray, dt: float, st: SceneState, stamp_ns: int, gap=None, accel: bool = True
-    ) -> bool:
-        """The step from ``q1`` to ``q2`` (``dt`` s): certified for any motion within the
-        velocity and (``accel``) acceleration limits, else its straight line certified and
-        the step counted as uncertified.  ``gap``: the step's certificate, when known."""
-        cert = self._certifier
-        if cert is None:  # a model the certifier cannot bound: the sampled line
-            res = self.check_resolution
-            return (
-                float(np.max(np.abs(q2 - q1))) <= res or self.checker.check_path(np.stack([q1, q2]), resolution=res).ok
-            )
-        if gap is None and dt > 0:
-            gap = cert.certify_gap(
-                q1, q2, dt, self._vlim_full * self.velocity_tolerance, st, self._alim_full if accel else None
-            )
-        if gap is not None and gap.certified:
-            self._in_gap = False
-            return True
-        line = cert.certify_path(np.stack([q1, q2]), st)
-        if not line.ok:
-            self._line_violation = [f"between states: {line.violation}"]
-            return False
-        self.stats.uncertified_gaps += 1
-        if not self._in_gap:
-            self._in_gap = True
-            self.stats.gap_episodes += 1
-            pairs = "" if gap is None else ", ".join(f"{a} <-> {b}" for a, b in gap.pairs[:3])
-            tube = "" if gap is None or not gap.tube else f", the limits' tube reaches {gap.tube * 1e3:.3g} mm"
-            need = (
-                ""
-                if gap is None or gap.needed_dt is None
-                else f" (velocity limits alone: certifiable up to {gap.needed_dt * 1e3:.3g} ms{tube})"
-            )
-            self.out.log(
-                "warning",
-                f"uncertified gap at t = {self._t(stamp_ns):.4f} s: {dt * 1e3:.3g} ms between states is too long to "
-                f"prove no collision near {pairs}{need}; its straight line is collision-free (reported once per run)",
-            )
-        return True
-
-    def _accelerates(self, q: np.ndarray, stamp_ns: int) -> bool:
-        """Whether the last three states of the stream imply an acceleration within the limits
-        (the second divided difference is the acceleration somewhere between them)."""
-        p1, p2 = self._prev, self._prev2
-        if p1 is None or p2 is None:
-            return True
-        t0, t1 = (p1[0] - p2[0]) * 1e-9, (stamp_ns - p1[0]) * 1e-9
-        if not (t0 > 0 and t1 > 0):
-            return True
-        acc = 2.0 * ((q - p1[1]) / t1 - (p1[1] - p2[1]) / t0) / (t0 + t1)
-        return bool((np.abs(acc) <= self._alim_full).all())
-
-    def _violations(self, q: np.ndarray, st: SceneState, prev) -> list[str]:
-        """Name what is wrong with an invalid state (or the motion to it from ``prev``)."""
-        sc = self.checker.check(q, st)
-        if sc.ok and prev is not None:
-            viol, self._line_violation = self._line_violation, []
-            if viol:
-                return viol
-        return sc.violations or ["invalid state (no violation named on re-check)"]
-
     def check_state(self, stamp_ns: int, gap=None) -> bool:
-        """Check the current configuration (stamped ``stamp_ns``); report a new violation.
-        ``gap``: the certificate of the step to it, when known (a span's)."""
+        """Check the current configuration (stamped ``stamp_ns``) with :attr:`rules`; report a
+        new violation.  ``gap``: the certificate of the step to it, when known (a span's)."""
         q, st, stats = self.q, self.state, self.stats
         stats.states_checked += 1
-        accel = self._accelerates(q, stamp_ns)
+        accel = accelerates(q, stamp_ns, self._prev, self._prev2, self._alim_full)
         prev, self._prev = self._prev, (stamp_ns, q.copy(), st)
         self._prev2 = None if prev is None else (prev[0], prev[1])
-        # non-finite values and velocities implied by the step from the previous state
-        step = step_violations(
-            self.scene.joint_names,
-            None if prev is None else prev[1],
-            q,
-            (stamp_ns - prev[0]) * 1e-9 if prev is not None else 0.0,
-            self._vlim,
-            self.velocity_tolerance,
-        )
-        ok = not step and self.checker.is_valid(q, st)
-        if ok and prev is not None and prev[2] is st and np.isfinite(prev[1]).all() and not np.array_equal(prev[1], q):
-            if not accel and gap is None:
-                stats.acceleration_exceeded += 1
-            ok = self._between_ok(prev[1], q, (stamp_ns - prev[0]) * 1e-9, st, stamp_ns, gap, accel)
-        if ok:
+        step = StateStep(q, st, stamp_ns, prev, accel, gap)
+        viol: Sequence[str] = ()
+        for rule in self.rules:  # the first rule that finds violations judges the state
+            viol = rule.check(step)
+            if viol:
+                break
+        if not viol:
             self._in_violation = None
         else:
             stats.invalid_states += 1
-            viol = step or self._violations(q, st, prev)
             key = frozenset(viol)
             if key != self._in_violation:
                 self._in_violation = key
@@ -771,7 +538,7 @@ class Monitor:
                     f"violation at t = {self._t(stamp_ns):.4f} s (state {stats.states_checked}): {'; '.join(viol)}",
                 )
         self._clearance(q, st)
-        return ok
+        return not viol
 
     def _clearance(self, q: np.ndarray, st: SceneState) -> None:
         if not self._quiet:
