@@ -304,3 +304,29 @@ def test_a_continuous_joint_reported_wrapped_crosses_the_wrap_by_a_small_step():
     assert m.q[0] == pytest.approx(angles[-1], abs=1e-9), "the angle the robot turned to, unbounded"
     assert m.stats.violations == 0 and out.reports == [], out.reports
     assert m.stats.states_checked == len(angles)
+
+
+def test_a_rule_added_to_the_list_judges_every_state_after_the_default_ones(scene, mon):
+    from tmkit_executor.monitor.rules import StateStep
+
+    class AboveTable:  # the example of docs/architecture.md, "Where to put new code"
+        name = "above table"
+
+        def __init__(self, index: int, low: float):
+            self.index, self.low = index, low
+
+        def check(self, step: StateStep) -> list[str]:
+            return [] if step.q[self.index] >= self.low else [f"joint {self.index} below {self.low:g}"]
+
+    assert [r.name for r in mon.rules] == ["step", "state", "motion"]
+    mon.rules.append(AboveTable(0, 0.0))
+    q = scene.start_q.copy()
+    q[0] = 0.1
+    assert _send(mon, q, 1 * S) is True
+    q[0] = -0.1
+    assert _send(mon, q, 11 * S) is False
+    assert mon.stats.violations == 1 and mon.stats.seen == ["joint 0 below 0"]
+    bad = _colliding(scene)
+    bad[0] = -0.1
+    assert _send(mon, bad, 21 * S) is False  # the state rule, before it, names the collision
+    assert mon.stats.violations == 2 and all(v.startswith("collision") for v in mon.stats.seen[1:])
