@@ -310,16 +310,13 @@ def test_a_rule_added_to_the_list_judges_every_state_after_the_default_ones(scen
     from tmkit_executor.monitor.rules import StateStep
 
     class AboveTable:  # the example of docs/architecture.md, "Where to put new code"
-        name = "above table"
-
-        def __init__(self, index: int, low: float):
-            self.index, self.low = index, low
+        name, index, low = "above table", 0, 0.0
 
         def check(self, step: StateStep) -> list[str]:
             return [] if step.q[self.index] >= self.low else [f"joint {self.index} below {self.low:g}"]
 
     assert [r.name for r in mon.rules] == ["step", "state", "motion"]
-    mon.rules.append(AboveTable(0, 0.0))
+    mon.rules.append(AboveTable())
     q = scene.start_q.copy()
     q[0] = 0.1
     assert _send(mon, q, 1 * S) is True
