@@ -109,8 +109,13 @@ def start_planner(*ros_args: str, timeout: float = 60) -> subprocess.Popen:
     return p
 
 
-def expect_line(p: subprocess.Popen, text: str, timeout: float = 30, *, contains: bool = False) -> str:
-    """Read ``p``'s stdout until a line that is ``text`` (or holds it); returns that line.
+def expect_line(
+    p: subprocess.Popen, text: str, timeout: float = 30, *, contains: bool = False, prefix: bool = False
+) -> str:
+    """Read ``p``'s stdout until a line that is ``text`` (or holds it, or begins with it); returns that line.
+
+    Other lines are skipped: the middleware may log to stdout too (Fast DDS prints its
+    transport errors there, e.g. a shared-memory port another process still holds locked).
 
     The process is killed and the test fails with its output when the line does not come:
     the process exits first or ``timeout`` seconds pass.
@@ -122,7 +127,7 @@ def expect_line(p: subprocess.Popen, text: str, timeout: float = 30, *, contains
     def read() -> None:
         for line in p.stdout:
             seen.append(line)
-            if (text in line) if contains else (line.strip() == text):
+            if (text in line) if contains else line.startswith(text) if prefix else (line.strip() == text):
                 found.append(line)
                 return
 

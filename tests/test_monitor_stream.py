@@ -10,7 +10,7 @@ import signal
 from pathlib import Path
 
 import pytest
-from sysproc import Ros, ns
+from sysproc import Ros, expect_line, ns
 
 from tmkit_planner import planfile
 from tmkit_planner.checker import Checker
@@ -64,8 +64,8 @@ def test_monitor_catches_a_carried_block_hitting_the_table(ros, spawn):
     mon = spawn("mon_node", "--ros-args", *SOURCE, "-p", "scene:=panda_blocks", "-p", "summary_period:=0.5")
     ros.wait_publishers("/tmkit/check")
     pub = spawn("mon_stream_publisher", plan_path, RATE, 2)  # the monitor and this test's recorder
-    base = int(pub.stdout.readline().split()[1])
-    assert pub.stdout.readline().startswith("done"), pub.stderr.read()
+    base = int(expect_line(pub, "base ", prefix=True).split()[1])
+    expect_line(pub, "done", 120, prefix=True)  # after the whole stream
     assert pub.wait(timeout=20) == 0
     ros.wait_for(
         lambda: any(
@@ -113,8 +113,8 @@ def test_a_robot_stream_with_the_executors_reparents_tracks_the_held_block(ros, 
     )
     ros.wait_publishers("/tmkit/check")
     pub = spawn("mon_stream_publisher", plan_path, RATE, 2, 0.004, "test_plan_events")
-    assert pub.stdout.readline().startswith("base")
-    assert pub.stdout.readline().startswith("done"), pub.stderr.read()
+    expect_line(pub, "base ", prefix=True)
+    expect_line(pub, "done", 120, prefix=True)  # after the whole stream
     assert pub.wait(timeout=20) == 0
     # only with the block carried does it hit the table (left on the table, nothing collides)
     ros.wait_for(

@@ -2,6 +2,7 @@
 
 import numpy as np
 import pytest
+from sysproc import expect_line
 
 from tmkit_planner import planfile as pf
 
@@ -26,7 +27,7 @@ def test_plan_file_round_trips_through_dds(tmp_path, spawn):
     pf.write_file(plan, src)
     topic = "/tmkit_test/plan"
     sub = spawn("plan_subscriber", dst, topic)
-    assert sub.stdout.readline().strip() == "ready"
+    expect_line(sub, "ready")
     pub = spawn("plan_publisher", src, topic)
     sub_rc = sub.wait(timeout=60)
     pub_rc = pub.wait(timeout=60)
