@@ -226,36 +226,14 @@ class _Tables:
         )
         radii = _joint_radii(model, covers, joints)
         W = np.zeros((n, model.nq))
-        # the configuration-dependent bound (kernels' walk_near): revolute joints up a body's
-        # chain get the distance of the body's spheres from their axis where the pair is
-        # evaluated (Wdyn: those entries of W, left out of Wstat), growing by M's travel
-        Wstat = np.zeros((n, model.nq))
-        M = np.zeros((n, model.nq, model.nq))
-        entries: list[list[tuple[int, int, int, int]]] = [[] for _ in range(n)]
-        first = np.concatenate([[0], np.cumsum([len(np.asarray(r).reshape(-1)) for _, r in covers])]).astype(int)
-        kinds = [None] + [prefilter.joint_kind(model.joints[j]) for j in range(1, model.njoints)]
-        chains = [[int(j) for j in model.supports[jn]][1:] for jn in range(model.njoints)]
-        supports = [set(c) for c in chains]
+        supports = [set(int(j) for j in model.supports[jn]) for jn in range(model.njoints)]
         for i, (ga, gb) in enumerate(geo):
             sa, sb = supports[joints[ga]], supports[joints[gb]]
-            for g, own, other in ((ga, sa, sb), (gb, sb, sa)):
-                J = int(joints[g])
-                chain = chains[J]
-                for j in own - other:
-                    iq = model.joints[j].idx_q
-                    W[i, iq] += radii[g][j]
-                    if j == J or kinds[j][0] == "p" or first[g + 1] == first[g]:
-                        Wstat[i, iq] += radii[g][j]
-                        continue
-                    entries[i].append((j, iq, int(first[g]), int(first[g + 1])))
-                    for m in chain[chain.index(j) + 1 :]:
-                        M[i, iq, model.joints[m].idx_q] += radii[g][m]
+            for j in sa - sb:
+                W[i, model.joints[j].idx_q] += radii[ga][j]
+            for j in sb - sa:
+                W[i, model.joints[j].idx_q] += radii[gb][j]
         self.W = W
-        self.Wstat = Wstat
-        self.M = M
-        ptr = np.concatenate([[0], np.cumsum([len(e) for e in entries])])
-        flat = [x for e in entries for t in e for x in t]
-        self.DI = np.ascontiguousarray(np.concatenate([ptr, np.asarray(flat, dtype=np.int64)]), dtype=np.int64)
 
 
 def _joint_radii(model: pin.Model, covers: Sequence, joints: Sequence[int]) -> list[dict[int, float]]:
@@ -522,23 +500,15 @@ class MotionCertifier:
         best_k = np.array([math.inf, -1.0, 0.0, 0.0])
         count = np.zeros(1, dtype=np.int64)
         clear_k = np.ascontiguousarray(clear)
-        rate = np.ascontiguousarray(pc.rate)
-        Ds = np.ascontiguousarray(rate @ tab.Wstat.T)
-        Bq = np.ascontiguousarray(np.einsum("pi,kij,pj->pk", rate, tab.M, rate))
-        A = np.zeros(n)
-        g0 = np.zeros(n)
-        ap = np.full(n, -1, dtype=np.int64)
-        au = np.zeros(n)
         kernels = load_kernels()
-        walk = kernels.walk_near  # checks the arrays once; the same arrays go on unchecked
+        walk = kernels.walk  # checks the arrays once; the same arrays go on unchecked
         p, u = 0, 0.0
         while True:
             p, u, status = walk(
                 p, u, g, keep, D, pc.U, due, pc.coef, pc.u0, IT, FT, Rs, Ps, Cs, _COARSE_ABOVE,
                 lbuf, qbuf, off, self.exact_below, floor, kf, clear_k, best_k, count,
-                Ds, rate, Bq, tab.DI, A, g0, ap, au,
             )  # fmt: skip
-            walk = kernels.unchecked.walk_near
+            walk = kernels.unchecked.walk
             if status == 0:
                 break
             # exact distances where the covers are too close to tell (lbuf: the bounds there)
@@ -558,7 +528,6 @@ class MotionCertifier:
             stats[1] += len(need)
             np.maximum(g, lb, out=g)
             g[due_i] = lb[due_i]
-            g0[due_i] = lb[due_i]
             keep[due_i] = np.maximum(0.5 * floor, kf * lb[due_i])
         stats[0] += int(count[0])
         if best_k[1] >= 0:

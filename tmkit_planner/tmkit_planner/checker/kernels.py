@@ -80,16 +80,6 @@ SIGNATURES: dict[str, tuple[str, tuple[str, ...]]] = {
             "f8[::1]", "f8", "f8", "f8", "b1[::1]", "f8[::1]!", "i8[::1]!",
         ),
     ),
-    # walk's arguments, then (Ds, rate, Bq, DI, A, g0, ap, au)
-    "walk_near": (
-        "Tuple((i8, f8, i8))",
-        (
-            "i8", "f8", "f8[::1]!", "f8[::1]!", "f8[:,::1]", "f8[::1]", "b1[::1]!", "f8[:,:,::1]", "f8[::1]",
-            "i8[::1]", "f8[::1]", "f8[:,:,::1]!", "f8[:,::1]!", "f8[:,::1]!", "f8", "f8[::1]!", "f8[:,::1]!",
-            "f8[::1]", "f8", "f8", "f8", "b1[::1]", "f8[::1]!", "i8[::1]!",
-            "f8[:,::1]", "f8[:,::1]", "f8[:,::1]", "i8[::1]", "f8[::1]!", "f8[::1]!", "i8[::1]!", "f8[::1]!",
-        ),
-    ),
     # (q (nq,), IT, FT, X, K): X limits, box extents, then scratch; K keys, then room for as many
     "candidates_one": ("i8", ("f8[::1]", "i8[::1]", "f8[::1]", "f8[::1]!", "i8[::1]!")),
     # (Q, IT, FT, X, K, cand, count)
@@ -127,7 +117,6 @@ class Kernels:
     origin: str
     ahead_of_time: bool
     unchecked: Any = None
-    walk_near: Callable[..., Any] | None = None
     candidates_one: Callable[..., Any] | None = None
     candidates: Callable[..., Any] | None = None
 

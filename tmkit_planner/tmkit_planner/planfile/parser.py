@@ -131,9 +131,10 @@ class Parser:
         """Every line through :meth:`statement`, but for the runs of waypoint lines the compiled
         kernel reads (:mod:`.kernels_jit`: it stops at any line it does not prove valid and
         read exactly, which then goes through :meth:`statement`)."""
-        data = text.encode("utf-8", "surrogatepass")
+        # ASCII text (what a plan file nearly always is) encodes as a copy; the error handler
+        # alone makes encode take 8x longer, so it is asked for only where it matters
+        data = text.encode() if text.isascii() else text.encode("utf-8", "surrogatepass")
         buf = np.frombuffer(data, np.uint8)
-        lines = data.count(b"\n") + 1
         n = len(data)
         cur, lineno = 0, 1
         kernel = self.kernel
@@ -141,7 +142,11 @@ class Parser:
             if data[cur] == 112 and self.m_vars is not None and not self.m_bad:  # a "p" line
                 k = len(self.m_vars)
                 if self.out is None:
-                    self.out, self.used = np.empty((lines - lineno + 1) * k), 0
+                    # room for every waypoint the rest could hold ("p" and k values of at least
+                    # " d" each a line): pages never written are never mapped, and what is read
+                    # is copied out of a buffer mostly unused (close_motion); counting the lines
+                    # to size it exactly cost more than that copy
+                    self.out, self.used = np.empty(((n - cur) // (2 * k + 2) + 1) * k), 0
                     self._flush_rows()
                 rows, cur = kernel(buf, cur, k, self.out, self.used)
                 self.used += rows * k
